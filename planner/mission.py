@@ -1,0 +1,1486 @@
+"""Mission files: YAML → validated :class:`Mission`.
+
+A mission file (CONTRACTS §1) names a terrain, a robot, guidance/bounce/planner settings and
+a list of waypoints. :func:`load_mission` reads one, validates every field and returns frozen
+dataclasses in SI units and radians (degrees exist only in the YAML). Anything wrong raises
+:class:`planner.errors.MissionError` with ONE line::
+
+    <file>:<line>: <field>: <what is wrong, with the offending value and what is allowed>
+
+e.g. ``missions/x.yaml:14: waypoints[2].impact_angle_deg: must be a number in [-90, 0),
+got 'steep'``. Field paths use dots and ``[i]``; YAML syntax errors read
+``<file>:<line>: YAML syntax error: <problem>``.
+
+How the file is read
+--------------------
+* Safe loading only: the document is *composed* (``yaml.SafeLoader``) into a node graph and
+  validated from the nodes, so every value keeps its line; only plain scalars (str, int,
+  float, bool, null) are ever constructed. Explicit tags other than the standard ones, and
+  merge keys (``<<``), are refused.
+* Bounded: at most :data:`MAX_BYTES` bytes, :data:`MAX_DEPTH` levels of nesting, and aliases
+  may not expand the document beyond :data:`MAX_NODES` nodes ("billion laughs"); recursive
+  aliases are refused. Exactly one YAML document.
+* Booleans are not numbers, NaN and infinities are refused, an explicit ``null`` means "not
+  given" (the default applies). Unquoted exponent floats without a dot (``1e3``, which YAML 1.1
+  reads as a string) are accepted as numbers. Duplicate keys are errors.
+* Relative file paths (heightmaps, restitution grids) resolve against the mission file's
+  folder.
+
+Variants
+--------
+``variants:`` (an extension of CONTRACTS §1) is a list of ``{label: ..., <overrides>}``.
+Each variant is the base mission deep-merged with its overrides -- mappings merge key by
+key, lists and scalars replace, and ``terrain`` is replaced as a whole when the override
+gives ``type`` -- and is validated like a full mission; its errors name
+``variants[i].<field>``. The paper's cases are single missions whose variants are the curves
+of one figure.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import re
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any, NoReturn
+
+import numpy as np
+import yaml
+from yaml.constructor import SafeConstructor
+from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
+
+from .errors import MissionError
+from .terrain import Terrain
+
+__all__ = [
+    "BounceConfig",
+    "Dispersion",
+    "EARTH_GRAVITY",
+    "Expect",
+    "GuidanceConfig",
+    "MAX_BYTES",
+    "MAX_DEPTH",
+    "MAX_NODES",
+    "Mission",
+    "PlannerConfig",
+    "RobotConfig",
+    "Variant",
+    "Waypoint",
+    "load_mission",
+    "parse_mission",
+]
+
+#: Largest mission file accepted (bytes).
+MAX_BYTES = 1 << 20
+#: Largest number of YAML nodes after alias expansion.
+MAX_NODES = 100_000
+#: Deepest nesting of YAML collections.
+MAX_DEPTH = 64
+#: g_e of the paper, section 5 (m/s²); ``gravity: {earth_fraction: f}`` means ``f * 9.8``.
+EARTH_GRAVITY = 9.8
+#: A waypoint's explicit z must match the terrain height to this (m).
+Z_TOLERANCE = 1e-3
+
+_DEG = math.pi / 180.0
+
+
+# --------------------------------------------------------------------------------------------
+# The Mission object
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Dispersion:
+    """Launch dispersion, sampled by the planner with the mission/CLI seed.
+
+    Attributes
+    ----------
+    angle : float
+        σ of the launch elevation error (rad), >= 0.
+    heading : float
+        σ of the launch heading error (rad), >= 0.
+    speed : float
+        Relative σ of the launch speed (dimensionless), in [0, 0.5).
+    """
+
+    angle: float = 0.0
+    heading: float = 0.0
+    speed: float = 0.0
+
+
+@dataclass(frozen=True)
+class RobotConfig:
+    """The robot and its launch.
+
+    Attributes
+    ----------
+    launch_angle : float
+        Launch flight-path angle γ_i (rad), in (0, 90°).
+    launch_speed : {"ballistic", "seed"} or float
+        ``"ballistic"``: the exact speed of the unguided arc through the aim point;
+        ``"seed"``: the paper's section-5 formula; or a fixed speed (m/s), > 0.
+    max_lateral_accel : float or None
+        Saturation of the thruster's lateral acceleration (m/s²), > 0.
+    thruster_elevation : tuple of float or None
+        Cable-actuation range (θ_min, θ_max) of the thruster elevation (rad), section 4.1.
+    max_launch_speed : float or None
+        Hops needing a faster launch are routed via intermediate sites (m/s), > 0.
+    launch_dispersion : Dispersion or None
+        Launch errors to sample, or None for a perfect launch.
+    """
+
+    launch_angle: float = 50.0 * _DEG
+    launch_speed: str | float = "ballistic"
+    max_lateral_accel: float | None = None
+    thruster_elevation: tuple[float, float] | None = None
+    max_launch_speed: float | None = None
+    launch_dispersion: Dispersion | None = None
+
+
+@dataclass(frozen=True)
+class GuidanceConfig:
+    """GENEX settings.
+
+    Attributes
+    ----------
+    order : int
+        Order n >= 0 of the GENEX cost (section 3), at most 6.
+    time_to_go : {"planned", "min_effort", "range"}
+        Time-to-go estimator (see :mod:`guidance.time_to_go`).
+    """
+
+    order: int = 0
+    time_to_go: str = "planned"
+
+
+@dataclass(frozen=True)
+class BounceConfig:
+    """After-landing bounce chain.
+
+    Attributes
+    ----------
+    model : {"specular", "seed"}
+        ``"specular"``: reflect about the patch normal, speed × μ; ``"seed"``: the paper's
+        section 2.1 rule. Equal on flat ground.
+    stop_speed : float
+        The robot settles when an impact leaves it slower than this (m/s), > 0.
+    max_bounces : int
+        Cap on the number of bounces, >= 0.
+    """
+
+    model: str = "specular"
+    stop_speed: float = 1.0
+    max_bounces: int = 50
+
+
+@dataclass(frozen=True)
+class PlannerConfig:
+    """Choice of impact angle, aim point and routing.
+
+    Attributes
+    ----------
+    impact_angle : "auto" or float
+        ``"auto"`` (chosen per hop from predicted drift) or a fixed γ_f (rad) in [-90°, 0).
+    impact_angle_range : tuple of float
+        Range (lo, hi) searched by ``auto`` (rad), -90° <= lo < hi < 0.
+    candidates : int
+        Number of γ_f candidates tried by ``auto``, >= 2.
+    aim : {"waypoint", "compensate"}
+        Aim at the waypoint, or aim so that the settle point is the waypoint.
+    max_landing_slope : float
+        Patches steeper than this are not landing sites (rad), in (0, 90°).
+    routing : {"auto", "off"}
+        Route around hops that cannot be flown directly, or not.
+    """
+
+    impact_angle: str | float = "auto"
+    impact_angle_range: tuple[float, float] = (-90.0 * _DEG, -20.0 * _DEG)
+    candidates: int = 15
+    aim: str = "waypoint"
+    max_landing_slope: float = 35.0 * _DEG
+    routing: str = "auto"
+
+
+@dataclass(frozen=True, eq=False)
+class Waypoint:
+    """A waypoint on the terrain.
+
+    Attributes
+    ----------
+    position : ndarray, shape (3,)
+        Position (m); z is the terrain height when the file omits it. Read-only.
+    impact_angle : float or None
+        Impact angle (rad) of the hop that ARRIVES here, overriding the planner.
+    label : str or None
+        Free text.
+    line : int
+        Line of the waypoint in the YAML file.
+    """
+
+    position: np.ndarray
+    impact_angle: float | None = None
+    label: str | None = None
+    line: int = 0
+
+
+@dataclass(frozen=True)
+class Expect:
+    """Report thresholds checked on a planned mission (all optional, >= 0).
+
+    Attributes
+    ----------
+    max_final_error, max_miss, max_drift : float or None
+        Metres, every hop.
+    max_impact_angle_error : float or None
+        DEGREES (a report threshold, kept in the file's unit).
+    max_control_effort : float or None
+        ½∫|u|²dt (m²/s³), every hop.
+    max_bounces : int or None
+        Every hop.
+    """
+
+    max_final_error: float | None = None
+    max_miss: float | None = None
+    max_drift: float | None = None
+    max_impact_angle_error: float | None = None
+    max_control_effort: float | None = None
+    max_bounces: int | None = None
+
+
+@dataclass(frozen=True)
+class Variant:
+    """One labelled variant of a mission (e.g. one curve of a paper figure)."""
+
+    label: str
+    mission: Mission
+
+
+@dataclass(frozen=True, eq=False)
+class Mission:
+    """A validated mission.
+
+    Attributes
+    ----------
+    name : str
+        ``[A-Za-z0-9._-]+``, used in output file names.
+    gravity : float
+        Gravitational acceleration (m/s²), > 0.
+    terrain : planner.terrain.Terrain
+        The ground.
+    terrain_spec : dict
+        The validated ``terrain`` mapping with defaults filled in and file paths resolved
+        (YAML units), for the recording.
+    robot, guidance, bounce, planner
+        Settings, see the classes.
+    waypoints : tuple of Waypoint
+        At least two; the first is the start.
+    expect : Expect or None
+        Report thresholds.
+    description : str or None
+    seed : int or None
+        Random seed (launch dispersion), >= 0.
+    variants : tuple of Variant
+        Empty when none. A variant's own ``variants`` is empty.
+    source : pathlib.Path or None
+        The mission file, None for :func:`parse_mission` text.
+    source_sha256 : str
+        Hex SHA-256 of the file bytes (UTF-8 of the text for :func:`parse_mission`).
+    line_of : Mapping[str, int]
+        Field path (as in error messages, without the variant prefix) → YAML line. The base
+        mission also maps every ``variants[i].<field>``.
+    source_name : str
+        The file name as used in error messages.
+    field_prefix : str
+        ``""``, or ``"variants[i]."`` for a variant's mission.
+    """
+
+    name: str
+    gravity: float
+    terrain: Terrain
+    terrain_spec: dict
+    robot: RobotConfig
+    guidance: GuidanceConfig
+    bounce: BounceConfig
+    planner: PlannerConfig
+    waypoints: tuple[Waypoint, ...]
+    expect: Expect | None = None
+    description: str | None = None
+    seed: int | None = None
+    variants: tuple[Variant, ...] = ()
+    source: Path | None = None
+    source_sha256: str = field(default="", repr=False)
+    line_of: Mapping[str, int] = field(default_factory=lambda: MappingProxyType({}), repr=False)
+    source_name: str = "<string>"
+    field_prefix: str = ""
+
+    def where(self, path: str) -> str:
+        """``"<file>:<line>: <prefix><path>"`` for an error about field ``path``.
+
+        ``path`` is looked up in :attr:`line_of`; when it is not there, its longest known
+        parent is used (``"waypoints[3].at"`` → ``"waypoints[3]"``), else line 1.
+
+        Parameters
+        ----------
+        path : str
+            Field path, e.g. ``"waypoints[3]"``.
+        """
+        return (
+            f"{self.source_name}:{_lookup_line(self.line_of, path, 1)}: {self.field_prefix}{path}"
+        )
+
+
+# --------------------------------------------------------------------------------------------
+# Public entry points
+# --------------------------------------------------------------------------------------------
+
+
+def load_mission(path) -> Mission:
+    """Read and validate a mission file.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The YAML file. Relative paths inside it resolve against its folder.
+
+    Returns
+    -------
+    Mission
+
+    Raises
+    ------
+    MissionError
+        One line naming the file, the line and the field.
+    """
+    path = Path(path)
+    name = str(path)
+    try:
+        with open(path, "rb") as f:
+            data = f.read(MAX_BYTES + 1)
+    except OSError as exc:
+        reason = exc.strerror or type(exc).__name__
+        raise MissionError(_one_line(f"{name}: cannot read the mission file: {reason}")) from None
+    if len(data) > MAX_BYTES:
+        raise MissionError(
+            f"{name}: the mission file is larger than {MAX_BYTES} bytes (1 MiB), the limit"
+        )
+    try:
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        line = data.count(b"\n", 0, exc.start) + 1
+        raise MissionError(
+            f"{name}:{line}: the mission file is not UTF-8 text (byte {exc.start})"
+        ) from None
+    return _parse(text, name, path.resolve().parent, path, hashlib.sha256(data).hexdigest())
+
+
+def parse_mission(text: str, source: str = "<string>", base_dir=None) -> Mission:
+    """Validate a mission given as YAML text (for tests and tools).
+
+    Parameters
+    ----------
+    text : str
+        The YAML document.
+    source : str
+        Name used in error messages.
+    base_dir : str or os.PathLike, optional
+        Folder that relative file paths resolve against (default: the current folder).
+
+    Returns
+    -------
+    Mission
+    """
+    if isinstance(text, bytes):
+        data = text
+        text = text.decode("utf-8-sig")
+    else:
+        data = text.encode("utf-8")
+    if len(data) > MAX_BYTES:
+        raise MissionError(
+            f"{source}: the mission text is larger than {MAX_BYTES} bytes (1 MiB), the limit"
+        )
+    base = Path(base_dir) if base_dir is not None else Path.cwd()
+    return _parse(text, source, base.resolve(), None, hashlib.sha256(data).hexdigest())
+
+
+# --------------------------------------------------------------------------------------------
+# YAML → node graph, with limits
+# --------------------------------------------------------------------------------------------
+
+_T = "tag:yaml.org,2002:"
+_STR, _INT, _FLOAT, _BOOL, _NULL = (_T + t for t in ("str", "int", "float", "bool", "null"))
+_SEQ, _MAP, _MERGE = _T + "seq", _T + "map", _T + "merge"
+_PLAIN_TAGS = {_STR, _INT, _FLOAT, _BOOL, _NULL}
+# YAML 1.1 reads 1e3 (no dot) as a string; accept it as a float when unquoted.
+_EXP_FLOAT = re.compile(r"[-+]?(?:\d[\d_]*\.?[\d_]*|\.\d[\d_]*)[eE][-+]?\d+")
+
+
+class _TooDeep(Exception):
+    def __init__(self, line):
+        self.line = line
+
+
+class _Loader(yaml.SafeLoader):
+    """SafeLoader that bounds the nesting depth while composing (the composer recurses)."""
+
+    def __init__(self, stream):
+        super().__init__(stream)
+        self._depth = 0
+
+    def compose_node(self, parent, index):
+        self._depth += 1
+        try:
+            if self._depth > MAX_DEPTH:
+                raise _TooDeep(self.peek_event().start_mark.line + 1)
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+
+
+def _compose(text: str, source: str) -> Node | None:
+    loader = None
+    try:
+        loader = _Loader(text)  # the reader checks for unprintable characters here
+        return loader.get_single_node()
+    except _TooDeep as exc:
+        raise MissionError(
+            f"{source}:{exc.line}: YAML nesting deeper than {MAX_DEPTH} levels"
+        ) from None
+    except yaml.MarkedYAMLError as exc:
+        mark = exc.problem_mark or exc.context_mark
+        line = mark.line + 1 if mark else 1
+        problem = exc.problem or "invalid YAML"
+        if isinstance(exc, yaml.composer.ComposerError) and "single document" in problem:
+            raise MissionError(
+                f"{source}:{line}: more than one YAML document; a mission file holds exactly one"
+            ) from None
+        if exc.context:
+            at = f" at line {exc.context_mark.line + 1}" if exc.context_mark else ""
+            problem = f"{problem} ({exc.context}{at})"
+        raise MissionError(_one_line(f"{source}:{line}: YAML syntax error: {problem}")) from None
+    except yaml.reader.ReaderError as exc:
+        line = text.count("\n", 0, max(exc.position, 0)) + 1
+        char = f" (character #x{exc.character:04x})" if isinstance(exc.character, int) else ""
+        raise MissionError(
+            _one_line(f"{source}:{line}: YAML syntax error: {exc.reason}{char}")
+        ) from None
+    except yaml.YAMLError as exc:
+        raise MissionError(_one_line(f"{source}:1: YAML syntax error: {exc}")) from None
+    except RecursionError:
+        raise MissionError(f"{source}:1: YAML nesting too deep") from None
+    finally:
+        if loader is not None:
+            loader.dispose()
+
+
+def _check_expansion(root: Node, source: str) -> None:
+    """Refuse recursive aliases and documents expanding beyond MAX_NODES nodes.
+
+    Counts the nodes of the tree that aliases expand to, without expanding it: each distinct
+    node's expanded size is computed once (iterative post-order, memoized by identity).
+    """
+    size: dict[int, int] = {}
+    on_path: set[int] = set()
+    stack: list[tuple[Node, bool]] = [(root, False)]
+    while stack:
+        node, done = stack.pop()
+        key = id(node)
+        if done:
+            on_path.discard(key)
+            total = 1 + sum(size[id(c)] for c in _children(node))
+            size[key] = min(total, MAX_NODES + 1)
+            continue
+        if key in size:
+            continue
+        if key in on_path:
+            raise MissionError(
+                f"{source}:{node.start_mark.line + 1}: a YAML alias refers to a collection "
+                f"that contains it (recursive structure)"
+            )
+        on_path.add(key)
+        stack.append((node, True))
+        for child in _children(node):
+            if id(child) in on_path:
+                raise MissionError(
+                    f"{source}:{child.start_mark.line + 1}: a YAML alias refers to a "
+                    f"collection that contains it (recursive structure)"
+                )
+            if id(child) not in size:
+                stack.append((child, False))
+    if size[id(root)] > MAX_NODES:
+        line = 1
+        if isinstance(root, MappingNode):
+            for k, v in root.value:
+                if size[id(v)] > MAX_NODES:
+                    line = k.start_mark.line + 1
+                    break
+        raise MissionError(
+            f"{source}:{line}: YAML aliases expand the document to more than {MAX_NODES} "
+            f"nodes, the limit (write the values out instead)"
+        )
+
+
+def _children(node: Node):
+    if isinstance(node, SequenceNode):
+        return node.value
+    if isinstance(node, MappingNode):
+        return [n for pair in node.value for n in pair]
+    return ()
+
+
+# --------------------------------------------------------------------------------------------
+# Validation context and small helpers
+# --------------------------------------------------------------------------------------------
+
+
+def _one_line(text: str) -> str:
+    return " ".join(str(text).split())
+
+
+def _line(node: Node) -> int:
+    return node.start_mark.line + 1
+
+
+def _lookup_line(line_of: Mapping[str, int], path: str, default: int) -> int:
+    """Line of ``path`` or of its longest known parent."""
+    while path:
+        if path in line_of:
+            return line_of[path]
+        cut = max(path.rfind("."), path.rfind("["))
+        if cut <= 0:
+            break
+        path = path[:cut]
+    return line_of.get(path, default)
+
+
+def _fmt(x: float) -> str:
+    """Compact number for messages: -90, 0.5, 1e-06."""
+    return format(float(x), "g")
+
+
+class _Ctx:
+    """Where errors go: the source name, a field prefix and the path → line map."""
+
+    def __init__(self, source: str, base_dir: Path, prefix: str = ""):
+        self.source = source
+        self.base_dir = base_dir
+        self.prefix = prefix
+        self.line_of: dict[str, int] = {}
+
+    def fail(self, path: str, line: int, message: str) -> NoReturn:
+        raise MissionError(_one_line(f"{self.source}:{line}: {self.prefix}{path}: {message}"))
+
+    def note(self, path: str, line: int) -> None:
+        self.line_of[path] = line
+
+
+_CONSTRUCTOR = SafeConstructor()
+
+
+def _scalar(node: ScalarNode) -> Any:
+    """Python value of a plain scalar node (str, int, float, bool, None)."""
+    tag = node.tag
+    if tag == _STR:
+        if node.style is None and _EXP_FLOAT.fullmatch(node.value):
+            return float(node.value.replace("_", ""))
+        return node.value
+    if tag == _INT:
+        return _CONSTRUCTOR.construct_yaml_int(node)
+    if tag == _FLOAT:
+        return _CONSTRUCTOR.construct_yaml_float(node)
+    if tag == _BOOL:
+        return _CONSTRUCTOR.construct_yaml_bool(node)
+    if tag == _NULL:
+        return None
+    raise TypeError(tag)
+
+
+def _describe(node: Node) -> str:
+    """The offending value, as written, for messages."""
+    if isinstance(node, ScalarNode):
+        text = node.value if len(node.value) <= 60 else node.value[:57] + "..."
+        if node.tag == _BOOL:
+            return f"{text} (a boolean)"
+        if node.tag == _NULL:
+            return "null"
+        if node.tag in (_INT, _FLOAT) or (
+            node.tag == _STR and node.style is None and _EXP_FLOAT.fullmatch(node.value)
+        ):
+            return text
+        if node.tag == _STR:
+            return repr(text)
+        return f"{text!r} (tagged {node.tag})"
+    if isinstance(node, SequenceNode):
+        n = len(node.value)
+        return f"a list of {n} item{'s' if n != 1 else ''}"
+    return "a mapping"
+
+
+def _is_null(node: Node | None) -> bool:
+    return node is None or (isinstance(node, ScalarNode) and node.tag == _NULL)
+
+
+def _check_tag(ctx: _Ctx, node: Node, path: str) -> None:
+    ok = {ScalarNode: _PLAIN_TAGS, SequenceNode: {_SEQ}, MappingNode: {_MAP}}[type(node)]
+    if node.tag not in ok:
+        ctx.fail(path, _line(node), f"unsupported YAML tag {node.tag!r}; plain values only")
+
+
+def _mapping(ctx: _Ctx, node: Node, path: str, allowed, required=(), what="a mapping"):
+    """Check a mapping node; return {key: (key_node, value_node)} in file order.
+
+    Unknown, duplicate and non-string keys are errors; required keys must be present and not
+    null. Every key is noted in ``ctx.line_of`` (line of the key for collections, of the value
+    for scalars).
+    """
+    if not isinstance(node, MappingNode):
+        ctx.fail(path, _line(node), f"must be {what}, got {_describe(node)}")
+    _check_tag(ctx, node, path)
+    out: dict[str, tuple[Node, Node]] = {}
+    for knode, vnode in node.value:
+        if not isinstance(knode, ScalarNode) or knode.tag not in (
+            _STR,
+            _INT,
+            _FLOAT,
+            _BOOL,
+            _NULL,
+            _MERGE,
+        ):
+            ctx.fail(path, _line(knode), f"keys must be plain names, got {_describe(knode)}")
+        key = knode.value
+        sub = f"{path}.{key}" if path else key
+        if knode.tag == _MERGE:
+            ctx.fail(
+                sub,
+                _line(knode),
+                "YAML merge keys ('<<') are not supported; use variants or write the keys out",
+            )
+        if key in out:
+            ctx.fail(sub, _line(knode), f"duplicate key (first on line {_line(out[key][0])})")
+        if key not in allowed:
+            ctx.fail(sub, _line(knode), f"unknown key {key!r}; allowed: {', '.join(allowed)}")
+        out[key] = (knode, vnode)
+        ctx.note(sub, _line(vnode) if isinstance(vnode, ScalarNode) else _line(knode))
+    for key in required:
+        if key not in out or _is_null(out[key][1]):
+            sub = f"{path}.{key}" if path else key
+            line = _line(out[key][1]) if key in out else _line(node)
+            ctx.fail(sub, line, f"is required in {path}" if path else "is required")
+    return out
+
+
+def _value(m: dict, key: str) -> Node | None:
+    """The value node of ``key``, or None when absent or null."""
+    if key not in m or _is_null(m[key][1]):
+        return None
+    return m[key][1]
+
+
+def _range_text(lo, hi, lo_open, hi_open) -> str:
+    if lo is not None and hi is not None:
+        return f" in {'(' if lo_open else '['}{_fmt(lo)}, {_fmt(hi)}{')' if hi_open else ']'}"
+    if lo is not None:
+        return f" {'>' if lo_open else '>='} {_fmt(lo)}"
+    if hi is not None:
+        return f" {'<' if hi_open else '<='} {_fmt(hi)}"
+    return ""
+
+
+def _in_range(x, lo, hi, lo_open, hi_open) -> bool:
+    if lo is not None and (x <= lo if lo_open else x < lo):
+        return False
+    return not (hi is not None and (x >= hi if hi_open else x > hi))
+
+
+def _number(ctx, node, path, lo=None, hi=None, lo_open=False, hi_open=False, alt="") -> float:
+    """A finite number (not a boolean) within the given range.
+
+    ``alt`` (e.g. ``"'auto' or "``) is put in front of the description of what is allowed.
+    """
+    what = f"must be {alt}a number{_range_text(lo, hi, lo_open, hi_open)}"
+    if not isinstance(node, ScalarNode):
+        ctx.fail(path, _line(node), f"{what}, got {_describe(node)}")
+    _check_tag(ctx, node, path)
+    try:
+        x = _scalar(node)
+    except (ValueError, OverflowError, TypeError):
+        ctx.fail(path, _line(node), f"{what}, got {_describe(node)} (unreadable number)")
+    if isinstance(x, bool) or not isinstance(x, int | float):
+        ctx.fail(path, _line(node), f"{what}, got {_describe(node)}")
+    try:
+        x = float(x)
+    except OverflowError:
+        ctx.fail(path, _line(node), f"{what}, got {_describe(node)} (too large)")
+    if not math.isfinite(x):
+        ctx.fail(path, _line(node), f"{what}, got {_describe(node)} (not finite)")
+    if not _in_range(x, lo, hi, lo_open, hi_open):
+        ctx.fail(path, _line(node), f"{what}, got {_describe(node)}")
+    return x
+
+
+def _integer(ctx, node, path, lo=None, hi=None) -> int:
+    what = f"must be an integer{_range_text(lo, hi, False, False)}"
+    if not isinstance(node, ScalarNode):
+        ctx.fail(path, _line(node), f"{what}, got {_describe(node)}")
+    _check_tag(ctx, node, path)
+    if node.tag != _INT:
+        ctx.fail(path, _line(node), f"{what}, got {_describe(node)}")
+    try:
+        x = _scalar(node)
+    except (ValueError, OverflowError):
+        ctx.fail(path, _line(node), f"{what}, got {_describe(node)} (unreadable number)")
+    if not _in_range(x, lo, hi, False, False):
+        ctx.fail(path, _line(node), f"{what}, got {_describe(node)}")
+    return int(x)
+
+
+def _string(ctx, node, path, pattern=None, allowed_text="a string") -> str:
+    if (
+        not isinstance(node, ScalarNode)
+        or node.tag != _STR
+        or (node.style is None and _EXP_FLOAT.fullmatch(node.value))
+    ):
+        hint = "; quote it" if isinstance(node, ScalarNode) and node.tag != _NULL else ""
+        ctx.fail(path, _line(node), f"must be {allowed_text}, got {_describe(node)}{hint}")
+    s = node.value
+    if not s.strip():
+        ctx.fail(path, _line(node), f"must be {allowed_text}, got an empty string")
+    if pattern is not None and not re.fullmatch(pattern, s):
+        ctx.fail(path, _line(node), f"must be {allowed_text}, got {_describe(node)}")
+    return s
+
+
+def _word(node: Node) -> str | None:
+    """The text of a plain or quoted word scalar, as written (so ``off`` stays ``off``)."""
+    if isinstance(node, ScalarNode) and node.tag in (_STR, _BOOL):
+        return node.value
+    return None
+
+
+def _choice(ctx, node, path, choices) -> str:
+    word = _word(node)
+    if word not in choices:
+        ctx.fail(path, _line(node), f"must be one of {', '.join(choices)}, got {_describe(node)}")
+    return word
+
+
+def _choice_or_number(ctx, node, path, choices, **rng):
+    """One of the words ``choices``, or a number in the range ``rng`` (see :func:`_number`)."""
+    word = _word(node)
+    if word in choices:
+        return word
+    alt = " or ".join(map(repr, choices)) + " or "
+    if isinstance(node, ScalarNode) and word is None:  # int, float, null
+        return _number(ctx, node, path, alt=alt, **rng)
+    if isinstance(node, ScalarNode) and node.style is None and _EXP_FLOAT.fullmatch(node.value):
+        return _number(ctx, node, path, alt=alt, **rng)
+    what = _range_text(
+        rng.get("lo"), rng.get("hi"), rng.get("lo_open", False), rng.get("hi_open", False)
+    )
+    ctx.fail(path, _line(node), f"must be {alt}a number{what}, got {_describe(node)}")
+
+
+def _sequence(ctx, node, path, what, lengths=None, min_len=None) -> list[Node]:
+    if not isinstance(node, SequenceNode):
+        ctx.fail(path, _line(node), f"must be {what}, got {_describe(node)}")
+    _check_tag(ctx, node, path)
+    n = len(node.value)
+    if lengths is not None and n not in lengths:
+        ctx.fail(path, _line(node), f"must be {what}, got {_describe(node)}")
+    if min_len is not None and n < min_len:
+        ctx.fail(path, _line(node), f"must be {what}, got {_describe(node)}")
+    return node.value
+
+
+def _vector(ctx, node, path, lengths, what, **rng) -> list[float]:
+    items = _sequence(ctx, node, path, what, lengths=lengths)
+    out = []
+    for i, item in enumerate(items):
+        sub = f"{path}[{i}]"
+        ctx.note(sub, _line(item))
+        out.append(_number(ctx, item, sub, **rng))
+    return out
+
+
+def _angle_deg(ctx, node, path, **rng) -> float:
+    return _number(ctx, node, path, **rng) * _DEG
+
+
+# --------------------------------------------------------------------------------------------
+# Sections
+# --------------------------------------------------------------------------------------------
+
+_TOP_KEYS = (
+    "name",
+    "description",
+    "seed",
+    "gravity",
+    "terrain",
+    "robot",
+    "guidance",
+    "bounce",
+    "planner",
+    "waypoints",
+    "expect",
+    "variants",
+)
+_VARIANT_KEYS = (
+    "label",
+    "gravity",
+    "terrain",
+    "robot",
+    "guidance",
+    "bounce",
+    "planner",
+    "waypoints",
+    "expect",
+)
+_NAME_RE = r"[A-Za-z0-9._-]{1,100}"
+
+
+def _gravity(ctx: _Ctx, node: Node) -> float:
+    if isinstance(node, MappingNode):
+        m = _mapping(ctx, node, "gravity", ("earth_fraction",), required=("earth_fraction",))
+        f = _number(ctx, m["earth_fraction"][1], "gravity.earth_fraction", lo=0, lo_open=True)
+        return EARTH_GRAVITY * f
+    return _number(ctx, node, "gravity", lo=0, lo_open=True, alt="{earth_fraction: f} or ")
+
+
+def _robot(ctx: _Ctx, node: Node | None) -> RobotConfig:
+    if node is None:
+        return RobotConfig()
+    p = "robot"
+    m = _mapping(
+        ctx,
+        node,
+        p,
+        (
+            "launch_angle_deg",
+            "launch_speed",
+            "max_lateral_accel",
+            "thruster_elevation_deg",
+            "max_launch_speed",
+            "launch_dispersion",
+        ),
+    )
+    kw: dict[str, Any] = {}
+    if (v := _value(m, "launch_angle_deg")) is not None:
+        kw["launch_angle"] = _angle_deg(
+            ctx, v, f"{p}.launch_angle_deg", lo=0, hi=90, lo_open=True, hi_open=True
+        )
+    if (v := _value(m, "launch_speed")) is not None:
+        kw["launch_speed"] = _choice_or_number(
+            ctx, v, f"{p}.launch_speed", ("ballistic", "seed"), lo=0, lo_open=True
+        )
+    if (v := _value(m, "max_lateral_accel")) is not None:
+        kw["max_lateral_accel"] = _number(ctx, v, f"{p}.max_lateral_accel", lo=0, lo_open=True)
+    if (v := _value(m, "max_launch_speed")) is not None:
+        kw["max_launch_speed"] = _number(ctx, v, f"{p}.max_launch_speed", lo=0, lo_open=True)
+    if (v := _value(m, "thruster_elevation_deg")) is not None:
+        sub = f"{p}.thruster_elevation_deg"
+        lo, hi = _vector(ctx, v, sub, (2,), "a list [θ_min, θ_max] of degrees", lo=-180, hi=180)
+        if not lo < hi:
+            ctx.fail(sub, _line(v), f"θ_min must be less than θ_max, got [{_fmt(lo)}, {_fmt(hi)}]")
+        kw["thruster_elevation"] = (lo * _DEG, hi * _DEG)
+    if (v := _value(m, "launch_dispersion")) is not None:
+        sub = f"{p}.launch_dispersion"
+        d = _mapping(ctx, v, sub, ("angle_deg", "heading_deg", "speed_fraction"))
+        dk: dict[str, float] = {}
+        if (w := _value(d, "angle_deg")) is not None:
+            dk["angle"] = _angle_deg(ctx, w, f"{sub}.angle_deg", lo=0)
+        if (w := _value(d, "heading_deg")) is not None:
+            dk["heading"] = _angle_deg(ctx, w, f"{sub}.heading_deg", lo=0)
+        if (w := _value(d, "speed_fraction")) is not None:
+            dk["speed"] = _number(ctx, w, f"{sub}.speed_fraction", lo=0, hi=0.5, hi_open=True)
+        kw["launch_dispersion"] = Dispersion(**dk)
+    return RobotConfig(**kw)
+
+
+def _guidance(ctx: _Ctx, node: Node | None) -> GuidanceConfig:
+    if node is None:
+        return GuidanceConfig()
+    m = _mapping(ctx, node, "guidance", ("order", "time_to_go"))
+    kw: dict[str, Any] = {}
+    if (v := _value(m, "order")) is not None:
+        kw["order"] = _integer(ctx, v, "guidance.order", lo=0, hi=6)
+    if (v := _value(m, "time_to_go")) is not None:
+        kw["time_to_go"] = _choice(
+            ctx, v, "guidance.time_to_go", ("planned", "min_effort", "range")
+        )
+    return GuidanceConfig(**kw)
+
+
+def _bounce(ctx: _Ctx, node: Node | None) -> BounceConfig:
+    if node is None:
+        return BounceConfig()
+    m = _mapping(ctx, node, "bounce", ("model", "stop_speed", "max_bounces"))
+    kw: dict[str, Any] = {}
+    if (v := _value(m, "model")) is not None:
+        kw["model"] = _choice(ctx, v, "bounce.model", ("specular", "seed"))
+    if (v := _value(m, "stop_speed")) is not None:
+        kw["stop_speed"] = _number(ctx, v, "bounce.stop_speed", lo=0, lo_open=True)
+    if (v := _value(m, "max_bounces")) is not None:
+        kw["max_bounces"] = _integer(ctx, v, "bounce.max_bounces", lo=0)
+    return BounceConfig(**kw)
+
+
+def _planner(ctx: _Ctx, node: Node | None) -> PlannerConfig:
+    if node is None:
+        return PlannerConfig()
+    p = "planner"
+    m = _mapping(
+        ctx,
+        node,
+        p,
+        (
+            "impact_angle_deg",
+            "impact_angle_range_deg",
+            "candidates",
+            "aim",
+            "max_landing_slope_deg",
+            "routing",
+        ),
+    )
+    kw: dict[str, Any] = {}
+    if (v := _value(m, "impact_angle_deg")) is not None:
+        a = _choice_or_number(
+            ctx, v, f"{p}.impact_angle_deg", ("auto",), lo=-90, hi=0, hi_open=True
+        )
+        kw["impact_angle"] = a if a == "auto" else a * _DEG
+    if (v := _value(m, "impact_angle_range_deg")) is not None:
+        sub = f"{p}.impact_angle_range_deg"
+        lo, hi = _vector(
+            ctx, v, sub, (2,), "a list [lo, hi] of degrees in [-90, 0)", lo=-90, hi=0, hi_open=True
+        )
+        if not lo < hi:
+            ctx.fail(sub, _line(v), f"lo must be less than hi, got [{_fmt(lo)}, {_fmt(hi)}]")
+        kw["impact_angle_range"] = (lo * _DEG, hi * _DEG)
+    if (v := _value(m, "candidates")) is not None:
+        kw["candidates"] = _integer(ctx, v, f"{p}.candidates", lo=2, hi=1000)
+    if (v := _value(m, "aim")) is not None:
+        kw["aim"] = _choice(ctx, v, f"{p}.aim", ("waypoint", "compensate"))
+    if (v := _value(m, "max_landing_slope_deg")) is not None:
+        kw["max_landing_slope"] = _angle_deg(
+            ctx, v, f"{p}.max_landing_slope_deg", lo=0, hi=90, lo_open=True, hi_open=True
+        )
+    if (v := _value(m, "routing")) is not None:
+        kw["routing"] = _choice(ctx, v, f"{p}.routing", ("auto", "off"))
+    return PlannerConfig(**kw)
+
+
+def _expect(ctx: _Ctx, node: Node | None) -> Expect | None:
+    if node is None:
+        return None
+    keys = (
+        "max_final_error",
+        "max_miss",
+        "max_drift",
+        "max_impact_angle_error",
+        "max_control_effort",
+        "max_bounces",
+    )
+    m = _mapping(ctx, node, "expect", keys)
+    kw: dict[str, Any] = {}
+    for key in keys:
+        if (v := _value(m, key)) is not None:
+            if key == "max_bounces":
+                kw[key] = _integer(ctx, v, f"expect.{key}", lo=0)
+            else:
+                kw[key] = _number(ctx, v, f"expect.{key}", lo=0)
+    return Expect(**kw)
+
+
+# ---- terrain -------------------------------------------------------------------------------
+
+_TERRAIN_KEYS = {
+    "flat": ("type", "z", "restitution"),
+    "profile": ("type", "origin", "toward", "heading_deg", "stations", "half_width", "restitution"),
+    "points": ("type", "points", "restitution"),
+    "heightmap": ("type", "file", "key", "cell_size", "origin", "z_scale", "restitution"),
+}
+_DEFAULT_RESTITUTION = 0.6
+_FIELD_RE = re.compile(r"(terrain(?:\.[A-Za-z_]\w*|\[\d+\])*)\s*:\s*(.*)", re.S)
+
+
+def _restitution(ctx, node, path) -> float:
+    return _number(ctx, node, path, lo=0, hi=1, lo_open=True)
+
+
+def _restitution_list(ctx, node, path, count: int, per: str) -> float | list[float]:
+    """A scalar or a list of ``count`` restitutions (one per ``per``)."""
+    if isinstance(node, SequenceNode):
+        items = _sequence(
+            ctx,
+            node,
+            path,
+            f"a number in (0, 1] or a list of {count} (one per {per})",
+            lengths=(count,),
+        )
+        out = []
+        for i, item in enumerate(items):
+            ctx.note(f"{path}[{i}]", _line(item))
+            out.append(_restitution(ctx, item, f"{path}[{i}]"))
+        return out
+    if isinstance(node, ScalarNode) and node.tag in (_INT, _FLOAT, _BOOL, _STR):
+        return _restitution(ctx, node, path)
+    ctx.fail(
+        path,
+        _line(node),
+        f"must be a number in (0, 1] or a list of {count} (one per {per}), got {_describe(node)}",
+    )
+
+
+def _resolve(ctx: _Ctx, node: Node, path: str) -> Path:
+    name = _string(ctx, node, path, allowed_text="a file path (a string)")
+    p = Path(name).expanduser()
+    if not p.is_absolute():
+        p = ctx.base_dir / p
+    if not p.is_file():
+        ctx.fail(path, _line(node), f"file {name!r} not found (looked for {p})")
+    return p
+
+
+def _load_grid(ctx: _Ctx, node: Node, path: str, key: str | None) -> tuple[np.ndarray, Path]:
+    """Read a grid file named by ``node`` with :meth:`Terrain.load_grid`; errors name ``path``."""
+    file = _resolve(ctx, node, path)
+    try:
+        grid = Terrain.load_grid(file, key=key, field=path)
+    except ValueError as exc:  # MissionError is a ValueError
+        msg = _one_line(str(exc))
+        if msg.startswith(f"{path}:"):
+            msg = msg[len(path) + 1 :].strip()
+        ctx.fail(path, _line(node), msg)
+    return np.asarray(grid, dtype=float), file
+
+
+def _terrain(ctx: _Ctx, node: Node) -> tuple[Terrain, dict]:
+    p = "terrain"
+    if not isinstance(node, MappingNode):
+        ctx.fail(
+            p,
+            _line(node),
+            f"must be a mapping with a type ({', '.join(_TERRAIN_KEYS)}), got {_describe(node)}",
+        )
+    raw = {k.value: (k, v) for k, v in node.value if isinstance(k, ScalarNode)}
+    if "type" not in raw or _is_null(raw["type"][1]):
+        ctx.fail(f"{p}.type", _line(node), f"is required: one of {', '.join(_TERRAIN_KEYS)}")
+    kind = _choice(ctx, raw["type"][1], f"{p}.type", tuple(_TERRAIN_KEYS))
+    m = _mapping(ctx, node, p, _TERRAIN_KEYS[kind])
+    spec: dict[str, Any] = {"type": kind}
+    line = ctx.line_of.get(p, _line(node))
+
+    def build(factory, *args, **kwargs) -> Terrain:
+        try:
+            return factory(*args, **kwargs)
+        except ValueError as exc:  # MissionError is a ValueError
+            msg = _one_line(str(exc))
+            fm = _FIELD_RE.fullmatch(msg)
+            if fm:
+                ctx.fail(fm.group(1), _lookup_line(ctx.line_of, fm.group(1), line), fm.group(2))
+            ctx.fail(p, line, msg)
+
+    if kind == "flat":
+        z = _number(ctx, v, f"{p}.z") if (v := _value(m, "z")) is not None else 0.0
+        mu = (
+            _restitution(ctx, v, f"{p}.restitution")
+            if (v := _value(m, "restitution")) is not None
+            else _DEFAULT_RESTITUTION
+        )
+        spec.update(z=z, restitution=mu)
+        return build(Terrain.flat, z, mu), spec
+
+    if kind == "profile":
+        origin = _vector(ctx, _required(ctx, m, p, "origin"), f"{p}.origin", (2,), "[x, y]")
+        has_toward, has_heading = (
+            _value(m, "toward") is not None,
+            _value(m, "heading_deg") is not None,
+        )
+        if has_toward == has_heading:
+            ctx.fail(
+                p,
+                line,
+                "give exactly one of toward: [x, y] or heading_deg: number"
+                f" (got {'both' if has_toward else 'neither'})",
+            )
+        toward = heading = None
+        if has_toward:
+            toward = _vector(ctx, m["toward"][1], f"{p}.toward", (2,), "[x, y]")
+            if math.hypot(toward[0] - origin[0], toward[1] - origin[1]) < 1e-9:
+                ctx.fail(
+                    f"{p}.toward",
+                    _line(m["toward"][1]),
+                    "must differ from origin (it gives the direction of the section), "
+                    f"got [{_fmt(toward[0])}, {_fmt(toward[1])}]",
+                )
+            spec["toward"] = toward
+        else:
+            heading_deg = _number(ctx, m["heading_deg"][1], f"{p}.heading_deg", lo=-360, hi=360)
+            heading = heading_deg * _DEG
+            spec["heading_deg"] = heading_deg
+        snode = _required(ctx, m, p, "stations")
+        items = _sequence(
+            ctx, snode, f"{p}.stations", "a list of at least 2 [s, z] stations", min_len=2
+        )
+        stations = []
+        for i, item in enumerate(items):
+            sub = f"{p}.stations[{i}]"
+            ctx.note(sub, _line(item))
+            s, z = _vector(ctx, item, sub, (2,), "[s, z] (distance along the section, height)")
+            if stations and not s > stations[-1][0]:
+                ctx.fail(
+                    sub,
+                    _line(item),
+                    f"s must increase along the section, got s = "
+                    f"{_fmt(s)} after {_fmt(stations[-1][0])}",
+                )
+            stations.append((s, z))
+        half = (
+            _number(ctx, v, f"{p}.half_width", lo=0, lo_open=True)
+            if (v := _value(m, "half_width")) is not None
+            else 50.0
+        )
+        mu = (
+            _restitution_list(ctx, v, f"{p}.restitution", len(stations) - 1, "segment")
+            if (v := _value(m, "restitution")) is not None
+            else _DEFAULT_RESTITUTION
+        )
+        spec.update(
+            origin=origin, stations=[list(s) for s in stations], half_width=half, restitution=mu
+        )
+        return build(
+            Terrain.profile,
+            origin,
+            np.array(stations, dtype=float),
+            half,
+            mu,
+            toward=toward,
+            heading=heading,
+        ), spec
+
+    if kind == "points":
+        pnode = _required(ctx, m, p, "points")
+        items = _sequence(
+            ctx, pnode, f"{p}.points", "a list of at least 3 [x, y, z] points", min_len=3
+        )
+        pts = []
+        for i, item in enumerate(items):
+            sub = f"{p}.points[{i}]"
+            ctx.note(sub, _line(item))
+            pts.append(_vector(ctx, item, sub, (3,), "[x, y, z]"))
+        mu = (
+            _restitution_list(ctx, v, f"{p}.restitution", len(pts), "point")
+            if (v := _value(m, "restitution")) is not None
+            else _DEFAULT_RESTITUTION
+        )
+        spec.update(points=pts, restitution=mu)
+        return build(Terrain.points, np.array(pts, dtype=float), mu), spec
+
+    # heightmap
+    key = _string(ctx, v, f"{p}.key") if (v := _value(m, "key")) is not None else None
+    fnode = _required(ctx, m, p, "file")
+    grid, file = _load_grid(ctx, fnode, f"{p}.file", key)
+    if grid.ndim != 2 or min(grid.shape) < 2:
+        ctx.fail(
+            f"{p}.file",
+            _line(fnode),
+            f"must hold a 2-D grid of at least 2 x 2 heights, got shape {grid.shape}",
+        )
+    if not np.all(np.isfinite(grid)):
+        ctx.fail(f"{p}.file", _line(fnode), "heights must be finite (found NaN or inf)")
+    cell: float | list[float] = 1.0
+    if (v := _value(m, "cell_size")) is not None:
+        if isinstance(v, SequenceNode):
+            cell = _vector(
+                ctx, v, f"{p}.cell_size", (2,), "a number > 0 or [dx, dy]", lo=0, lo_open=True
+            )
+        else:
+            cell = _number(ctx, v, f"{p}.cell_size", lo=0, lo_open=True, alt="[dx, dy] or ")
+    origin = (
+        _vector(ctx, v, f"{p}.origin", (2,), "[x, y]")
+        if (v := _value(m, "origin")) is not None
+        else [0.0, 0.0]
+    )
+    z_scale = (
+        _number(ctx, v, f"{p}.z_scale", lo=0, lo_open=True)
+        if (v := _value(m, "z_scale")) is not None
+        else 1.0
+    )
+    mu: float | np.ndarray = _DEFAULT_RESTITUTION
+    spec_mu: float | str = _DEFAULT_RESTITUTION
+    if (v := _value(m, "restitution")) is not None:
+        if isinstance(v, ScalarNode) and v.tag == _STR and not _EXP_FLOAT.fullmatch(v.value):
+            grid_mu, mu_file = _load_grid(ctx, v, f"{p}.restitution", None)
+            if grid_mu.shape != grid.shape:
+                ctx.fail(
+                    f"{p}.restitution",
+                    _line(v),
+                    f"grid {mu_file.name} has shape {grid_mu.shape}, the heightmap "
+                    f"{grid.shape}; they must match",
+                )
+            if not (grid_mu.min() > 0 and grid_mu.max() <= 1):
+                ctx.fail(
+                    f"{p}.restitution",
+                    _line(v),
+                    f"values in {mu_file.name} must be in (0, 1], got "
+                    f"[{_fmt(grid_mu.min())}, {_fmt(grid_mu.max())}]",
+                )
+            mu, spec_mu = grid_mu, str(mu_file)
+        else:
+            mu = spec_mu = _number(
+                ctx, v, f"{p}.restitution", lo=0, hi=1, lo_open=True, alt="a file path or "
+            )
+    spec.update(file=str(file), cell_size=cell, origin=origin, z_scale=z_scale, restitution=spec_mu)
+    if key is not None:
+        spec["key"] = key
+    return build(Terrain.heightmap, grid, cell, origin, z_scale, mu), spec
+
+
+def _required(ctx: _Ctx, m: dict, path: str, key: str) -> Node:
+    v = _value(m, key)
+    if v is None:
+        line = _line(m[key][1]) if key in m else ctx.line_of.get(path, 1)
+        ctx.fail(f"{path}.{key}", line, f"is required in {path}")
+    return v
+
+
+# ---- waypoints -----------------------------------------------------------------------------
+
+
+def _waypoints(ctx: _Ctx, node: Node, terrain: Terrain) -> tuple[Waypoint, ...]:
+    items = _sequence(
+        ctx, node, "waypoints", "a list of at least 2 waypoints (the first is the start)", min_len=2
+    )
+    x_lo, x_hi, y_lo, y_hi = terrain.bounds
+    out: list[Waypoint] = []
+    for i, item in enumerate(items):
+        path = f"waypoints[{i}]"
+        ctx.note(path, _line(item))
+        angle = label = None
+        if isinstance(item, MappingNode):
+            m = _mapping(ctx, item, path, ("at", "impact_angle_deg", "label"), required=("at",))
+            at_node, at_path = m["at"][1], f"{path}.at"
+            if (v := _value(m, "impact_angle_deg")) is not None:
+                if i == 0:
+                    ctx.fail(
+                        f"{path}.impact_angle_deg",
+                        _line(v),
+                        "not allowed on the start; an impact angle belongs to the hop "
+                        "that arrives at a waypoint (waypoints[1] onward)",
+                    )
+                angle = _angle_deg(ctx, v, f"{path}.impact_angle_deg", lo=-90, hi=0, hi_open=True)
+            if (v := _value(m, "label")) is not None:
+                label = _string(ctx, v, f"{path}.label")
+        elif isinstance(item, SequenceNode):
+            at_node, at_path = item, path
+        else:
+            ctx.fail(
+                path,
+                _line(item),
+                "must be [x, y], [x, y, z] or {at: [x, y], "
+                f"impact_angle_deg: ..., label: ...}}, got "
+                f"{_describe(item)}",
+            )
+        xyz = _vector(ctx, at_node, at_path, (2, 3), "[x, y] or [x, y, z]")
+        x, y = xyz[0], xyz[1]
+        if not terrain.contains(x, y):
+            ctx.fail(
+                path,
+                _line(item),
+                f"(x, y) = ({_fmt(x)}, {_fmt(y)}) is outside the terrain "
+                f"(x in [{_fmt(x_lo)}, {_fmt(x_hi)}], y in [{_fmt(y_lo)}, {_fmt(y_hi)}])",
+            )
+        h = float(terrain.height(x, y))
+        if len(xyz) == 3 and abs(xyz[2] - h) > Z_TOLERANCE:
+            ctx.fail(
+                path,
+                _line(item),
+                f"z = {_fmt(xyz[2])} is not on the terrain (terrain height there is "
+                f"{h:.3f} m); omit z to use the terrain height",
+            )
+        if out and math.hypot(x - out[-1].position[0], y - out[-1].position[1]) < 1e-6:
+            ctx.fail(
+                path,
+                _line(item),
+                f"(x, y) = ({_fmt(x)}, {_fmt(y)}) is the same as "
+                f"waypoints[{i - 1}]; consecutive waypoints must differ",
+            )
+        pos = np.array([x, y, h], dtype=float)
+        pos.setflags(write=False)
+        out.append(Waypoint(position=pos, impact_angle=angle, label=label, line=_line(item)))
+    return tuple(out)
+
+
+# --------------------------------------------------------------------------------------------
+# The whole document
+# --------------------------------------------------------------------------------------------
+
+
+def _parse(text: str, source: str, base_dir: Path, path: Path | None, sha: str) -> Mission:
+    root = _compose(text, source)
+    if root is None:
+        raise MissionError(
+            f"{source}:1: the mission file is empty; expected a mapping with "
+            f"name, gravity, terrain and waypoints"
+        )
+    _check_expansion(root, source)
+    if not isinstance(root, MappingNode):
+        raise MissionError(
+            f"{source}:{_line(root)}: the top level must be a mapping (name: ..., "
+            f"gravity: ..., terrain: ..., waypoints: ...), got {_describe(root)}"
+        )
+    ctx = _Ctx(source, base_dir)
+    base = _mission(ctx, root, {})
+    m = _mapping(ctx, root, "", _TOP_KEYS)
+    variants: list[Variant] = []
+    if (vnode := _value(m, "variants")) is not None:
+        items = _sequence(ctx, vnode, "variants", "a list of {label: ..., <overrides>}")
+        seen: dict[str, int] = {}
+        cache = {id(_value(m, "terrain")): base["_terrain_cache"]}
+        base_root = MappingNode(
+            _MAP,
+            [
+                (k, v)
+                for k, v in root.value
+                if not (isinstance(k, ScalarNode) and k.value == "variants")
+            ],
+            root.start_mark,
+            root.end_mark,
+        )
+        for i, item in enumerate(items):
+            vp = f"variants[{i}]"
+            ctx.note(vp, _line(item))
+            vm = _mapping(ctx, item, vp, _VARIANT_KEYS, required=("label",))
+            label = _string(ctx, vm["label"][1], f"{vp}.label")
+            if label in seen:
+                ctx.fail(
+                    f"{vp}.label",
+                    _line(vm["label"][1]),
+                    f"duplicate label {label!r} (also variants[{seen[label]}])",
+                )
+            seen[label] = i
+            overrides = MappingNode(
+                _MAP,
+                [(k, v) for k, v in item.value if k.value != "label"],
+                item.start_mark,
+                item.end_mark,
+            )
+            merged = _merge(ctx, base_root, overrides, vp, top=True)
+            vctx = _Ctx(source, base_dir, prefix=f"{vp}.")
+            fields = _mission(vctx, merged, cache)
+            fields.pop("_terrain_cache")
+            variants.append(
+                Variant(
+                    label,
+                    Mission(
+                        **fields,
+                        variants=(),
+                        source=path,
+                        source_sha256=sha,
+                        line_of=MappingProxyType(dict(vctx.line_of)),
+                        source_name=source,
+                        field_prefix=f"{vp}.",
+                    ),
+                )
+            )
+            for k, line in vctx.line_of.items():
+                ctx.line_of[f"{vp}.{k}"] = line
+            ctx.line_of[vp] = _line(item)
+    base.pop("_terrain_cache")
+    return Mission(
+        **base,
+        variants=tuple(variants),
+        source=path,
+        source_sha256=sha,
+        line_of=MappingProxyType(dict(ctx.line_of)),
+        source_name=source,
+    )
+
+
+def _mission(ctx: _Ctx, root: MappingNode, terrain_cache: dict) -> dict:
+    """Validate one full mission mapping; return the Mission's fields (without variants)."""
+    m = _mapping(
+        ctx,
+        root,
+        "",
+        _TOP_KEYS if not ctx.prefix else _TOP_KEYS[:-1],
+        required=("name", "gravity", "terrain", "waypoints"),
+    )
+    name = _string(
+        ctx,
+        m["name"][1],
+        "name",
+        pattern=_NAME_RE,
+        allowed_text="a name of letters, digits, '.', '_' or '-' (at most 100)",
+    )
+    description = (
+        _string(ctx, v, "description") if (v := _value(m, "description")) is not None else None
+    )
+    seed = _integer(ctx, v, "seed", lo=0) if (v := _value(m, "seed")) is not None else None
+    gravity = _gravity(ctx, m["gravity"][1])
+    tnode = m["terrain"][1]
+    if id(tnode) in terrain_cache:
+        terrain, spec, sub_lines = terrain_cache[id(tnode)]
+        ctx.line_of.update(sub_lines)
+    else:
+        before = set(ctx.line_of)
+        terrain, spec = _terrain(ctx, tnode)
+        sub_lines = {k: v for k, v in ctx.line_of.items() if k not in before}
+    robot = _robot(ctx, _value(m, "robot"))
+    guidance = _guidance(ctx, _value(m, "guidance"))
+    bounce = _bounce(ctx, _value(m, "bounce"))
+    planner = _planner(ctx, _value(m, "planner"))
+    waypoints = _waypoints(ctx, m["waypoints"][1], terrain)
+    expect = _expect(ctx, _value(m, "expect"))
+    return dict(
+        name=name,
+        gravity=gravity,
+        terrain=terrain,
+        terrain_spec=spec,
+        robot=robot,
+        guidance=guidance,
+        bounce=bounce,
+        planner=planner,
+        waypoints=waypoints,
+        expect=expect,
+        description=description,
+        seed=seed,
+        _terrain_cache=(terrain, spec, sub_lines),
+    )
+
+
+def _merge(ctx: _Ctx, base: MappingNode, over: MappingNode, path: str, top=False) -> MappingNode:
+    """Deep-merge two mapping nodes: mappings key by key, everything else replaces.
+
+    At the top level a ``terrain`` override that names a ``type`` replaces the terrain as a
+    whole. Keys of ``over`` are checked for duplicates here (the merged mapping cannot show
+    them any more); unknown keys are left for the validation of the merged mission.
+    """
+    pairs = list(base.value)
+    index = {k.value: i for i, (k, _) in enumerate(pairs) if isinstance(k, ScalarNode)}
+    seen: dict[str, int] = {}
+    for knode, vnode in over.value:
+        if not isinstance(knode, ScalarNode):
+            ctx.fail(path, _line(knode), f"keys must be plain names, got {_describe(knode)}")
+        key = knode.value
+        sub = f"{path}.{key}"
+        if key in seen:
+            ctx.fail(sub, _line(knode), f"duplicate key (first on line {seen[key]})")
+        seen[key] = _line(knode)
+        if key not in index:
+            index[key] = len(pairs)
+            pairs.append((knode, vnode))
+            continue
+        bv = pairs[index[key]][1]
+        replace_whole = (
+            top
+            and key == "terrain"
+            and isinstance(vnode, MappingNode)
+            and any(isinstance(k, ScalarNode) and k.value == "type" for k, _ in vnode.value)
+        )
+        if isinstance(bv, MappingNode) and isinstance(vnode, MappingNode) and not replace_whole:
+            pairs[index[key]] = (knode, _merge(ctx, bv, vnode, sub))
+        else:
+            pairs[index[key]] = (knode, vnode)
+    return MappingNode(base.tag, pairs, base.start_mark, base.end_mark, base.flow_style)
