@@ -452,7 +452,9 @@ def _compose(text: str, source: str) -> Node | None:
         mark = exc.problem_mark or exc.context_mark
         line = mark.line + 1 if mark else 1
         problem = exc.problem or "invalid YAML"
-        if isinstance(exc, yaml.composer.ComposerError) and "single document" in problem:
+        if isinstance(exc, yaml.composer.ComposerError) and "single document" in (
+            exc.context or ""
+        ):
             raise MissionError(
                 f"{source}:{line}: more than one YAML document; a mission file holds exactly one"
             ) from None
@@ -520,6 +522,38 @@ def _check_expansion(root: Node, source: str) -> None:
             f"{source}:{line}: YAML aliases expand the document to more than {MAX_NODES} "
             f"nodes, the limit (write the values out instead)"
         )
+
+
+def _check_tags(root: Node, source: str) -> None:
+    """Refuse explicit tags other than the plain ones (``!!python/...``, ``!custom``, ...).
+
+    Walks the expanded tree iteratively (its size is bounded by :func:`_check_expansion`),
+    so the error can name the field.
+    """
+    stack: list[tuple[Node, str]] = [(root, "")]
+    while stack:
+        node, path = stack.pop()
+        ok = (
+            _PLAIN_TAGS
+            if isinstance(node, ScalarNode)
+            else ({_SEQ} if isinstance(node, SequenceNode) else {_MAP})
+        )
+        if node.tag not in ok and node.tag != _MERGE:
+            tag = node.tag.replace(_T, "!!")
+            where = f"{path}: " if path else ""
+            raise MissionError(
+                _one_line(
+                    f"{source}:{_line(node)}: {where}unsupported YAML tag {tag!r}; "
+                    f"mission files hold plain values only"
+                )
+            )
+        if isinstance(node, SequenceNode):
+            stack.extend((item, f"{path}[{i}]") for i, item in enumerate(node.value))
+        elif isinstance(node, MappingNode):
+            for k, v in node.value:
+                name = k.value if isinstance(k, ScalarNode) else "?"
+                stack.append((k, path or "(key)"))
+                stack.append((v, f"{path}.{name}" if path else name))
 
 
 def _children(node: Node):
@@ -666,7 +700,7 @@ def _mapping(ctx: _Ctx, node: Node, path: str, allowed, required=(), what="a map
     for key in required:
         if key not in out or _is_null(out[key][1]):
             sub = f"{path}.{key}" if path else key
-            line = _line(out[key][1]) if key in out else _line(node)
+            line = _line(out[key][1]) if key in out else ctx.line_of.get(path, _line(node))
             ctx.fail(sub, line, f"is required in {path}" if path else "is required")
     return out
 
@@ -783,14 +817,15 @@ def _choice_or_number(ctx, node, path, choices, **rng):
 
 
 def _sequence(ctx, node, path, what, lengths=None, min_len=None) -> list[Node]:
+    line = ctx.line_of.get(path, _line(node))  # the key's line for a block list
     if not isinstance(node, SequenceNode):
-        ctx.fail(path, _line(node), f"must be {what}, got {_describe(node)}")
+        ctx.fail(path, line, f"must be {what}, got {_describe(node)}")
     _check_tag(ctx, node, path)
     n = len(node.value)
     if lengths is not None and n not in lengths:
-        ctx.fail(path, _line(node), f"must be {what}, got {_describe(node)}")
+        ctx.fail(path, line, f"must be {what}, got {_describe(node)}")
     if min_len is not None and n < min_len:
-        ctx.fail(path, _line(node), f"must be {what}, got {_describe(node)}")
+        ctx.fail(path, line, f"must be {what}, got {_describe(node)}")
     return node.value
 
 
@@ -1065,7 +1100,11 @@ def _terrain(ctx: _Ctx, node: Node) -> tuple[Terrain, dict]:
         )
     raw = {k.value: (k, v) for k, v in node.value if isinstance(k, ScalarNode)}
     if "type" not in raw or _is_null(raw["type"][1]):
-        ctx.fail(f"{p}.type", _line(node), f"is required: one of {', '.join(_TERRAIN_KEYS)}")
+        ctx.fail(
+            f"{p}.type",
+            ctx.line_of.get(p, _line(node)),
+            f"is required: one of {', '.join(_TERRAIN_KEYS)}",
+        )
     kind = _choice(ctx, raw["type"][1], f"{p}.type", tuple(_TERRAIN_KEYS))
     m = _mapping(ctx, node, p, _TERRAIN_KEYS[kind])
     spec: dict[str, Any] = {"type": kind}
@@ -1248,11 +1287,10 @@ def _required(ctx: _Ctx, m: dict, path: str, key: str) -> Node:
 # ---- waypoints -----------------------------------------------------------------------------
 
 
-def _waypoints(ctx: _Ctx, node: Node, terrain: Terrain) -> tuple[Waypoint, ...]:
+def _waypoints(ctx: _Ctx, node: Node, terrain: Terrain, spec: dict) -> tuple[Waypoint, ...]:
     items = _sequence(
         ctx, node, "waypoints", "a list of at least 2 waypoints (the first is the start)", min_len=2
     )
-    x_lo, x_hi, y_lo, y_hi = terrain.bounds
     out: list[Waypoint] = []
     for i, item in enumerate(items):
         path = f"waypoints[{i}]"
@@ -1288,8 +1326,8 @@ def _waypoints(ctx: _Ctx, node: Node, terrain: Terrain) -> tuple[Waypoint, ...]:
             ctx.fail(
                 path,
                 _line(item),
-                f"(x, y) = ({_fmt(x)}, {_fmt(y)}) is outside the terrain "
-                f"(x in [{_fmt(x_lo)}, {_fmt(x_hi)}], y in [{_fmt(y_lo)}, {_fmt(y_hi)}])",
+                f"(x, y) = ({_fmt(x)}, {_fmt(y)}) is outside the "
+                f"terrain ({_extent_text(terrain, spec, x, y)})",
             )
         h = float(terrain.height(x, y))
         if len(xyz) == 3 and abs(xyz[2] - h) > Z_TOLERANCE:
@@ -1312,6 +1350,29 @@ def _waypoints(ctx: _Ctx, node: Node, terrain: Terrain) -> tuple[Waypoint, ...]:
     return tuple(out)
 
 
+def _extent_text(terrain: Terrain, spec: dict, x: float, y: float) -> str:
+    """What the terrain covers, in the terms of its type, for an off-terrain message."""
+    x_lo, x_hi, y_lo, y_hi = terrain.bounds
+    box = f"x in [{_fmt(x_lo)}, {_fmt(x_hi)}], y in [{_fmt(y_lo)}, {_fmt(y_hi)}]"
+    if spec["type"] == "points":
+        return f"the convex hull of the survey points, within {box}"
+    if spec["type"] == "profile":
+        ox, oy = spec["origin"]
+        if "toward" in spec:
+            h = math.atan2(spec["toward"][1] - oy, spec["toward"][0] - ox)
+        else:
+            h = spec["heading_deg"] * _DEG
+        s = (x - ox) * math.cos(h) + (y - oy) * math.sin(h)
+        w = -(x - ox) * math.sin(h) + (y - oy) * math.cos(h)
+        st = spec["stations"]
+        return (
+            f"it is at s = {s:.3f} m along the section and {w:.3f} m off it; the profile "
+            f"covers s in [{_fmt(st[0][0])}, {_fmt(st[-1][0])}] and "
+            f"±{_fmt(spec['half_width'])} m"
+        )
+    return box
+
+
 # --------------------------------------------------------------------------------------------
 # The whole document
 # --------------------------------------------------------------------------------------------
@@ -1325,6 +1386,7 @@ def _parse(text: str, source: str, base_dir: Path, path: Path | None, sha: str) 
             f"name, gravity, terrain and waypoints"
         )
     _check_expansion(root, source)
+    _check_tags(root, source)
     if not isinstance(root, MappingNode):
         raise MissionError(
             f"{source}:{_line(root)}: the top level must be a mapping (name: ..., "
@@ -1431,7 +1493,7 @@ def _mission(ctx: _Ctx, root: MappingNode, terrain_cache: dict) -> dict:
     guidance = _guidance(ctx, _value(m, "guidance"))
     bounce = _bounce(ctx, _value(m, "bounce"))
     planner = _planner(ctx, _value(m, "planner"))
-    waypoints = _waypoints(ctx, m["waypoints"][1], terrain)
+    waypoints = _waypoints(ctx, m["waypoints"][1], terrain, spec)
     expect = _expect(ctx, _value(m, "expect"))
     return dict(
         name=name,
