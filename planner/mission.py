@@ -394,7 +394,13 @@ def parse_mission(text: str, source: str = "<string>", base_dir=None) -> Mission
     """
     if isinstance(text, bytes):
         data = text
-        text = text.decode("utf-8-sig")
+        try:
+            text = text.decode("utf-8-sig")
+        except UnicodeDecodeError as exc:
+            line = data.count(b"\n", 0, exc.start) + 1
+            raise MissionError(
+                f"{source}:{line}: the mission text is not UTF-8 (byte {exc.start})"
+            ) from None
     else:
         data = text.encode("utf-8")
     if len(data) > MAX_BYTES:
