@@ -610,7 +610,9 @@ class _Ctx:
         self.line_of: dict[str, int] = {}
 
     def fail(self, path: str, line: int, message: str) -> NoReturn:
-        raise MissionError(_one_line(f"{self.source}:{line}: {self.prefix}{path}: {message}"))
+        field = f"{self.prefix}{path}".rstrip(".")
+        head = f"{field}: " if field else ""
+        raise MissionError(_one_line(f"{self.source}:{line}: {head}{message}"))
 
     def note(self, path: str, line: int) -> None:
         self.line_of[path] = line
