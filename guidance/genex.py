@@ -1,0 +1,163 @@
+"""Generalized Vector Explicit (GENEX) guidance, section 3.1 of Mondal & Upadhyay (2024).
+
+The command of Ohlmeyer & Phillips (2006) minimises ``J = ∫ u² / (2 T^n) dT`` for the double
+integrator ``r̈ = u`` and, for order ``n >= 0``, reads
+
+.. math:: \\mathbf{u} = \\frac{1}{T^2}\\left[K_1\\,\\mathbf{z} + K_2\\,\\mathbf{w}\\,T\\right],
+          \\qquad K_1 = (n+2)(n+3), \\quad K_2 = -(n+1)(n+2),
+
+with ``T`` the time to go, ``z`` the zero-effort miss and ``w`` the zero-effort velocity error.
+The paper writes ``z = R_f - R - V T`` and ``w = V_f - V`` (no gravity). A hop flies under
+gravity, ``r̈ = g + u`` with ``g = (0, 0, -g)``; because gravity is a known constant it is
+absorbed exactly into the coasting prediction:
+
+.. math:: \\mathbf{z} = \\mathbf{R}_f - \\mathbf{R} - \\mathbf{V}T - \\tfrac12\\mathbf{g}T^2,
+          \\qquad \\mathbf{w} = \\mathbf{V}_f - \\mathbf{V} - \\mathbf{g}T .
+
+With that substitution ``r̈ - g = u`` is again a double integrator in the deviation from the
+gravity-bent coasting arc, so the derivation of section 3.1 carries over unchanged and the
+command above (with gravity-compensated ``z``, ``w``) is the exact optimum of the unconstrained
+problem. Setting ``g = 0`` recovers the paper's expression term for term.
+
+The paper's inverse of ``Q`` drops the minus signs of the off-diagonal terms; the gains
+``C₁ = (n+2)(n+3)/T²`` and ``C₂ = -(n+1)(n+2)/T`` it derives (and these functions use) follow
+from the correct inverse ``Q⁻¹ = (n+1)(n+2)²(n+3)/T^{2n+4} [[T^{n+1}/(n+1), -T^{n+2}/(n+2)],
+[-T^{n+2}/(n+2), T^{n+3}/(n+3)]]``.
+
+A hopping robot's thrust is lateral, so only the part of ``u`` normal to the velocity is applied
+(:func:`guidance.frames.lateral_components`); see :mod:`guidance.laws` for how the flight uses it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["Gains", "gains", "zero_effort_errors", "genex_command", "predicted_effort"]
+
+
+@dataclass(frozen=True)
+class Gains:
+    """GENEX gains of order ``n``: ``K1 = (n+2)(n+3)``, ``K2 = -(n+1)(n+2)``."""
+
+    n: int
+    k1: float
+    k2: float
+
+
+def gains(n: int = 0) -> Gains:
+    """GENEX gains for cost order ``n`` (section 3.1).
+
+    Parameters
+    ----------
+    n : int
+        Order of the cost ``∫ u²/(2 T^n) dT``, ``n >= 0``.
+
+    Returns
+    -------
+    Gains
+        ``K1 = (n+2)(n+3)`` and ``K2 = -(n+1)(n+2)``; ``n = 0`` gives 6 and -2.
+    """
+    if isinstance(n, bool) or int(n) != n or n < 0:
+        raise ValueError(f"GENEX order n must be an integer >= 0, got {n!r}")
+    n = int(n)
+    return Gains(n, float((n + 2) * (n + 3)), float(-(n + 1) * (n + 2)))
+
+
+def _gravity_vector(g, like):
+    gv = np.zeros(np.shape(like)[-1:])
+    gv[2] = -g
+    return gv
+
+
+def zero_effort_errors(r, v, r_f, v_f, t_go, g=0.0):
+    """Zero-effort miss and zero-effort velocity error on the gravity-bent coasting arc.
+
+    Parameters
+    ----------
+    r, v : array_like, shape (..., 3)
+        Position (m) and velocity (m/s).
+    r_f, v_f : array_like, shape (..., 3)
+        Aim point (m) and desired final velocity (m/s).
+    t_go : array_like, shape (...)
+        Time to go ``T`` (s).
+    g : float, optional
+        Gravitational acceleration (m/s²), acting along -z. ``0`` gives the paper's form.
+
+    Returns
+    -------
+    zem, zev : ndarray, shape (..., 3)
+        ``R_f - R - V T - ½ g T²`` (m) and ``V_f - V - g T`` (m/s).
+    """
+    r, v, r_f, v_f = (np.asarray(a, dtype=float) for a in (r, v, r_f, v_f))
+    T = np.asarray(t_go, dtype=float)[..., None]
+    gv = _gravity_vector(g, r)
+    return r_f - r - v * T - 0.5 * gv * T * T, v_f - v - gv * T
+
+
+def genex_command(r, v, r_f, v_f, t_go, n=0, g=0.0):
+    """GENEX acceleration command in the inertial frame (vectorized).
+
+    .. math:: \\mathbf{U}^I = \\frac{1}{T^2}\\left[K_1 \\mathbf{z} + K_2 \\mathbf{w} T\\right]
+
+    Parameters
+    ----------
+    r, v : array_like, shape (..., 3)
+        Position (m) and velocity (m/s) of one or many robots.
+    r_f, v_f : array_like, shape (..., 3)
+        Aim point (m) and desired final velocity (m/s).
+    t_go : array_like, shape (...)
+        Time to go (s), > 0.
+    n : int, optional
+        GENEX order (cost ``∫ u²/(2T^n) dT``).
+    g : float, optional
+        Gravity (m/s², along -z) absorbed into ``z`` and ``w``; ``0`` is the paper's closed form.
+
+    Returns
+    -------
+    ndarray, shape (..., 3)
+        Acceleration command (m/s²) that the unconstrained double integrator would apply
+        *in addition to* gravity.
+    """
+    k = gains(n)
+    zem, zev = zero_effort_errors(r, v, r_f, v_f, t_go, g)
+    T = np.asarray(t_go, dtype=float)[..., None]
+    return (k.k1 * zem + k.k2 * zev * T) / (T * T)
+
+
+def predicted_effort(r, v, r_f, v_f, t_go, n=0, g=0.0):
+    """Effort ``½∫|u|² dt`` of the open-loop GENEX solution over the time to go.
+
+    The open-loop optimum of order ``n`` is ``u(s) = s^n (a s + b)`` in the remaining time
+    ``s ∈ [0, T]``, with ``(a, b) = Q⁻¹ (z, w)`` per axis (section 3.1); its effort is
+
+    .. math:: J = \\tfrac12\\left[|a|^2\\frac{T^{2n+3}}{2n+3} + 2 a\\cdot b\\frac{T^{2n+2}}{2n+2}
+              + |b|^2\\frac{T^{2n+1}}{2n+1}\\right].
+
+    Parameters
+    ----------
+    r, v, r_f, v_f, t_go, n, g
+        As in :func:`genex_command`.
+
+    Returns
+    -------
+    ndarray, shape (...)
+        Predicted effort (m²/s³) of the unconstrained (double-integrator) problem.
+    """
+    k = gains(n)
+    n = k.n
+    zem, zev = zero_effort_errors(r, v, r_f, v_f, t_go, g)
+    T = np.asarray(t_go, dtype=float)[..., None]
+    scale = (n + 1) * (n + 2) ** 2 * (n + 3) / T ** (2 * n + 4)
+    a = scale * (T ** (n + 1) / (n + 1) * zem - T ** (n + 2) / (n + 2) * zev)
+    b = scale * (-(T ** (n + 2)) / (n + 2) * zem + T ** (n + 3) / (n + 3) * zev)
+    T = T[..., 0]
+    aa = np.einsum("...i,...i->...", a, a)
+    ab = np.einsum("...i,...i->...", a, b)
+    bb = np.einsum("...i,...i->...", b, b)
+    return 0.5 * (
+        aa * T ** (2 * n + 3) / (2 * n + 3)
+        + 2 * ab * T ** (2 * n + 2) / (2 * n + 2)
+        + bb * T ** (2 * n + 1) / (2 * n + 1)
+    )
