@@ -1,0 +1,58 @@
+"""Guidance for one thruster-assisted hop (pure numerical code: SI units, radians).
+
+Knows nothing of missions, YAML or Rerun. The ground is a callable ``height(x, y)``.
+
+Main entry points
+-----------------
+fly_hop
+    Plan, launch and fly one hop; returns a :class:`Flight`.
+prepare_hop, fly
+    The same in two steps: the pre-launch plan (an in-flight law) and the closed-loop flight
+    from any state.
+plan_hop
+    The minimum-effort hop (:class:`HopPlan`) the default law follows.
+genex_command, gains, predicted_effort
+    The GENEX command of Mondal & Upadhyay (2024), section 3.1, vectorized.
+"""
+
+from .errors import InfeasibleHop
+from .flight import Flight, fly, fly_hop, launch_speed_for, prepare_hop
+from .frames import direction, flight_path_angles, hop_frame, lateral_components, velocity_frame
+from .genex import Gains, gains, genex_command, predicted_effort, zero_effort_errors
+from .launch import ballistic_launch_speed, hop_geometry, launch_velocity, seed_launch_speed
+from .laws import Command, GenexLaw, PlannedLaw
+from .plan import HopPlan, plan_hop
+from .thruster import attitude_correction, thruster_direction
+from .time_to_go import min_effort_time_to_go, range_over_speed
+
+__all__ = [
+    "InfeasibleHop",
+    "Flight",
+    "fly",
+    "fly_hop",
+    "prepare_hop",
+    "launch_speed_for",
+    "direction",
+    "flight_path_angles",
+    "hop_frame",
+    "lateral_components",
+    "velocity_frame",
+    "Gains",
+    "gains",
+    "genex_command",
+    "predicted_effort",
+    "zero_effort_errors",
+    "ballistic_launch_speed",
+    "hop_geometry",
+    "launch_velocity",
+    "seed_launch_speed",
+    "Command",
+    "GenexLaw",
+    "PlannedLaw",
+    "HopPlan",
+    "plan_hop",
+    "attitude_correction",
+    "thruster_direction",
+    "min_effort_time_to_go",
+    "range_over_speed",
+]

@@ -1,0 +1,457 @@
+"""Closed-loop flight of one hop until ground contact.
+
+The robot is a point mass under gravity and a lateral thruster (eq. (1) in Cartesian form):
+
+.. math:: \\dot{\\mathbf r} = \\mathbf v, \\qquad
+          \\dot{\\mathbf v} = \\mathbf g + u_v\\,\\hat n_v + u_h\\,\\hat n_h,
+
+with ``n̂_v``, ``n̂_h`` the velocity-frame normals (:mod:`guidance.frames`). The thrust is normal
+to the velocity, so ``d|v|²/dt = 2 v·g`` and the speed obeys ``V² = V₀² - 2 g (z - z₀)``
+exactly; the integrator is not told this, so the relation is a check of the integration. The
+effort ``½∫|u|²dt`` and ``∫|u|dt`` are integrated as two extra states.
+
+Ground contact is a terminal event ``z - ground(x, y) = 0`` crossed downward, located by
+root-finding on the integrator's dense output (:func:`scipy.integrate.solve_ivp`), not by step
+overshoot. The right-hand side has the ``fun(t, y)`` form, so any ``solve_ivp`` method can be
+used (``method=``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from .errors import InfeasibleHop
+from .launch import ballistic_launch_speed, launch_velocity, seed_launch_speed
+from .laws import GenexLaw, PlannedLaw
+from .plan import plan_hop
+from .thruster import attitude_correction, thruster_direction
+
+__all__ = ["Flight", "fly", "fly_hop", "prepare_hop", "launch_speed_for"]
+
+TIME_TO_GO_MODES = ("planned", "min_effort", "range")
+
+
+@dataclass(frozen=True, eq=False)
+class Flight:
+    """One guided hop from launch to ground contact.
+
+    Histories are sampled at a fixed interval from the integrator's dense output, plus the
+    launch and the contact instants; they have length ``N`` along the first axis.
+
+    Attributes
+    ----------
+    t : ndarray, shape (N,)
+        Time (s).
+    r, v : ndarray, shape (N, 3)
+        Position (m) and velocity (m/s).
+    gamma, psi : ndarray, shape (N,)
+        Flight-path angle and heading (rad).
+    u_v, u_h : ndarray, shape (N,)
+        Applied lateral acceleration along ``n̂_v`` and ``n̂_h`` (m/s²).
+    theta_d : ndarray, shape (N,)
+        Desired thruster elevation ``γ ± 90°`` (rad), section 4.1.
+    alpha : ndarray, shape (N,)
+        Attitude correction (rad), zero inside the thruster's elevation range.
+    t_go : ndarray, shape (N,)
+        Time to go the law used (s).
+    aim : ndarray, shape (3,)
+        Aim point (m).
+    gamma_f_cmd : float
+        Commanded impact angle (rad).
+    landing_time : float
+        Time of ground contact (s).
+    landing_position, landing_velocity : ndarray, shape (3,)
+        State at contact (m, m/s).
+    control_effort : float
+        ``½ ∫ |u|² dt`` (m²/s³).
+    delta_v : float
+        ``∫ |u| dt`` (m/s).
+    landed : bool
+        False if ``t_max`` passed without contact.
+    message : str
+        Integrator status.
+    nfev : int
+        Right-hand-side evaluations.
+    """
+
+    t: np.ndarray
+    r: np.ndarray
+    v: np.ndarray
+    gamma: np.ndarray
+    psi: np.ndarray
+    u_v: np.ndarray
+    u_h: np.ndarray
+    theta_d: np.ndarray
+    alpha: np.ndarray
+    t_go: np.ndarray
+    aim: np.ndarray
+    gamma_f_cmd: float
+    landing_time: float
+    landing_position: np.ndarray
+    landing_velocity: np.ndarray
+    control_effort: float
+    delta_v: float
+    landed: bool
+    message: str
+    nfev: int
+
+    @property
+    def flight_time(self):
+        """Launch to contact (s)."""
+        return float(self.landing_time - self.t[0])
+
+    @property
+    def miss(self):
+        """``|landing - aim|`` (m)."""
+        return float(np.linalg.norm(self.landing_position - self.aim))
+
+    @property
+    def impact_angle(self):
+        """Flight-path angle at contact, ``atan2(v_z, |v_xy|)`` (rad)."""
+        v = self.landing_velocity
+        return float(math.atan2(v[2], math.hypot(v[0], v[1])))
+
+    @property
+    def impact_angle_error(self):
+        """Achieved minus commanded impact angle (rad)."""
+        return self.impact_angle - self.gamma_f_cmd
+
+    @cached_property
+    def lateral_accel(self):
+        """``|u|`` history (m/s²)."""
+        return np.hypot(self.u_v, self.u_h)
+
+    @property
+    def max_lateral_accel(self):
+        """Largest sampled ``|u|`` (m/s²)."""
+        return float(np.max(self.lateral_accel))
+
+    @property
+    def speed(self):
+        """Speed history (m/s)."""
+        return np.linalg.norm(self.v, axis=1)
+
+
+def _hop_frame(vx, vy, vz, lx, ly):
+    """Scalar :func:`guidance.frames.hop_frame`: n̂_v = unit(v × ê_l), n̂_h = n̂_v × t̂."""
+    nx, ny, nz = -vz * ly, vz * lx, vx * ly - vy * lx
+    m = math.sqrt(nx * nx + ny * ny + nz * nz)
+    nx, ny, nz = nx / m, ny / m, nz / m
+    V = math.sqrt(vx * vx + vy * vy + vz * vz)
+    tx, ty, tz = vx / V, vy / V, vz / V
+    return nx, ny, nz, ny * tz - nz * ty, nz * tx - nx * tz, nx * ty - ny * tx
+
+
+def fly(
+    law,
+    r0,
+    v0,
+    g,
+    ground,
+    *,
+    t0=0.0,
+    t_max=None,
+    max_lateral_accel=None,
+    thruster_elevation=None,
+    method="RK45",
+    rtol=1e-7,
+    atol=1e-7,
+    sample_dt=0.05,
+):
+    """Fly a hop in closed loop from ``(r0, v0)`` until it meets the ground.
+
+    Parameters
+    ----------
+    law : callable
+        ``law(t, r, v) -> Command`` (:mod:`guidance.laws`), with a ``heading`` attribute.
+    r0, v0 : array_like, shape (3,)
+        Initial position (m) and velocity (m/s): any state, not only the planned launch.
+    g : float
+        Gravity (m/s²), along -z.
+    ground : callable
+        ``ground(x, y) -> float``, terrain height (m) at a horizontal position.
+    t0 : float, optional
+        Start time (s).
+    t_max : float, optional
+        Give up after this flight time (s). Default: 60 s or 20× the plan's flight time.
+    max_lateral_accel : float, optional
+        Thruster saturation (m/s²): the command is scaled down to ``|u| <= max_lateral_accel``.
+    thruster_elevation : tuple of float, optional
+        ``(θ_min, θ_max)`` reachable thruster elevation (rad) for the attitude correction.
+    method : str, optional
+        :func:`scipy.integrate.solve_ivp` method.
+    rtol, atol : float, optional
+        Integrator tolerances.
+    sample_dt : float, optional
+        Interval of the recorded histories (s).
+
+    Returns
+    -------
+    Flight
+    """
+    r0 = np.asarray(r0, dtype=float)
+    v0 = np.asarray(v0, dtype=float)
+    if not (np.all(np.isfinite(r0)) and np.all(np.isfinite(v0))):
+        raise ValueError("initial position r0 and velocity v0 must be finite")
+    if float(np.linalg.norm(v0)) <= 0.0:
+        raise ValueError("initial velocity v0 must be nonzero")
+    if t_max is None:
+        plan = getattr(law, "plan", None)
+        t_max = max(60.0, 20.0 * plan.t_f) if plan is not None else 60.0
+    heading = float(law.heading)
+    lx, ly = -math.sin(heading), math.cos(heading)
+    a_max = None if max_lateral_accel is None else float(max_lateral_accel)
+
+    def applied(t, y):
+        x, yy, z, vx, vy, vz = y
+        cmd = law(t, (x, yy, z), (vx, vy, vz))
+        u_v, u_h = cmd.u_v, cmd.u_h
+        if a_max is not None:
+            m = math.hypot(u_v, u_h)
+            if m > a_max:
+                u_v, u_h = u_v * a_max / m, u_h * a_max / m
+        return u_v, u_h, cmd.t_go
+
+    def rhs(t, y):
+        s = y.tolist()
+        x, yy, z, vx, vy, vz = s[:6]
+        u_v, u_h, _ = applied(t, s[:6])
+        nvx, nvy, nvz, nhx, nhy, nhz = _hop_frame(vx, vy, vz, lx, ly)
+        ax = u_v * nvx + u_h * nhx
+        ay = u_v * nvy + u_h * nhy
+        az = u_v * nvz + u_h * nhz - g
+        uu = u_v * u_v + u_h * u_h
+        return [vx, vy, vz, ax, ay, az, 0.5 * uu, math.sqrt(uu)]
+
+    def contact(t, y):
+        return y[2] - ground(y[0], y[1])
+
+    contact.terminal = True
+    contact.direction = -1.0
+
+    y0 = np.concatenate([r0, v0, [0.0, 0.0]])
+    if contact(t0, y0) < -1e-9:
+        raise InfeasibleHop(
+            f"the hop starts {-contact(t0, y0):.3g} m below the ground "
+            f"at ({r0[0]:.3f}, {r0[1]:.3f})"
+        )
+    sol = solve_ivp(
+        rhs,
+        (t0, t0 + t_max),
+        y0,
+        method=method,
+        rtol=rtol,
+        atol=atol,
+        events=contact,
+        dense_output=True,
+    )
+    landed = sol.status == 1 and len(sol.t_events[0]) > 0
+    if landed:
+        t_end = float(sol.t_events[0][0])
+        y_end = np.asarray(sol.y_events[0][0])
+    else:
+        t_end = float(sol.t[-1])
+        y_end = sol.y[:, -1]
+    n = max(int(math.ceil((t_end - t0) / sample_dt)), 1)
+    ts = np.linspace(t0, t_end, n + 1)
+    Y = sol.sol(ts)
+    Y[:, 0] = y0
+    Y[:, -1] = y_end
+    r, v = Y[0:3].T.copy(), Y[3:6].T.copy()
+    cmds = np.array([applied(ti, yi) for ti, yi in zip(ts.tolist(), Y[:6].T.tolist(), strict=True)])
+    u_v, u_h, t_go = cmds.T
+    vh = np.hypot(v[:, 0], v[:, 1])
+    gamma = np.arctan2(v[:, 2], vh)
+    psi = np.where(vh > 1e-9 * np.abs(v[:, 2]), np.arctan2(v[:, 1], v[:, 0]), heading)
+    theta_d = thruster_direction(gamma, u_v)
+    lo, hi = thruster_elevation if thruster_elevation is not None else (None, None)
+    alpha = attitude_correction(theta_d, lo, hi)
+    return Flight(
+        t=ts,
+        r=r,
+        v=v,
+        gamma=gamma,
+        psi=psi,
+        u_v=u_v,
+        u_h=u_h,
+        theta_d=theta_d,
+        alpha=alpha,
+        t_go=t_go,
+        aim=np.asarray(law.aim, dtype=float),
+        gamma_f_cmd=float(law.gamma_f),
+        landing_time=t_end,
+        landing_position=y_end[0:3].copy(),
+        landing_velocity=y_end[3:6].copy(),
+        control_effort=float(y_end[6]),
+        delta_v=float(y_end[7]),
+        landed=bool(landed),
+        message=str(sol.message),
+        nfev=int(sol.nfev),
+    )
+
+
+def launch_speed_for(rule, start, aim, gamma_i, g, slope=0.0):
+    """Launch speed by rule: ``"ballistic"``, ``"seed"`` (paper, section 5) or a number (m/s)."""
+    if isinstance(rule, str):
+        if rule == "ballistic":
+            return ballistic_launch_speed(start, aim, gamma_i, g)
+        if rule == "seed":
+            return seed_launch_speed(start, aim, gamma_i, g, slope)
+        raise ValueError(f"launch speed rule must be 'ballistic', 'seed' or a number, got {rule!r}")
+    speed = float(rule)
+    if not speed > 0.0:
+        raise ValueError(f"launch speed must be > 0 m/s, got {rule!r}")
+    return speed
+
+
+def prepare_hop(
+    start,
+    aim,
+    gamma_i,
+    gamma_f,
+    g,
+    *,
+    speed,
+    time_to_go="planned",
+    order=0,
+    max_lateral_accel=None,
+    t_floor=None,
+    gravity_compensation=True,
+):
+    """Everything done before launch: the in-flight law for the hop.
+
+    Parameters
+    ----------
+    start, aim : array_like, shape (3,)
+        Launch and aim points (m).
+    gamma_i, gamma_f : float
+        Launch and commanded impact flight-path angles (rad).
+    g : float
+        Gravity (m/s²).
+    speed : float
+        Planned launch speed (m/s).
+    time_to_go : {"planned", "min_effort", "range"}, optional
+        ``"planned"`` (default): plan the minimum-effort hop (:func:`guidance.plan.plan_hop`)
+        and follow it (:class:`guidance.laws.PlannedLaw`). The others fly
+        :class:`guidance.laws.GenexLaw` with that time-to-go estimator.
+    order : int, optional
+        GENEX order ``n``.
+    max_lateral_accel : float, optional
+        Thruster limit (m/s²), imposed on the plan.
+    t_floor : float, optional
+        Terminal floor on the time to go (s).
+    gravity_compensation : bool, optional
+        For the GENEX laws: absorb gravity in the zero-effort errors.
+
+    Returns
+    -------
+    PlannedLaw or GenexLaw
+    """
+    if time_to_go == "planned":
+        plan = plan_hop(start, aim, gamma_i, speed, gamma_f, g, max_lateral_accel=max_lateral_accel)
+        return PlannedLaw(plan, order, t_floor)
+    if time_to_go in ("min_effort", "range"):
+        psi = math.atan2(aim[1] - start[1], aim[0] - start[0])
+        kw = {} if t_floor is None else {"t_floor": t_floor}
+        return GenexLaw(aim, gamma_f, psi, g, order, time_to_go, gravity_compensation, **kw)
+    raise ValueError(f"time_to_go must be one of {TIME_TO_GO_MODES}, got {time_to_go!r}")
+
+
+def fly_hop(
+    start,
+    aim,
+    gamma_i,
+    gamma_f,
+    g,
+    ground=None,
+    *,
+    launch_speed="ballistic",
+    slope=0.0,
+    time_to_go="planned",
+    order=0,
+    launch_error=(0.0, 0.0, 0.0),
+    max_lateral_accel=None,
+    thruster_elevation=None,
+    t_floor=None,
+    **fly_options,
+):
+    """Plan, launch and fly one hop.
+
+    Parameters
+    ----------
+    start, aim : array_like, shape (3,)
+        Launch and aim points (m).
+    gamma_i, gamma_f : float
+        Launch and commanded impact flight-path angles (rad).
+    g : float
+        Gravity (m/s²).
+    ground : callable, optional
+        ``ground(x, y) -> height`` (m). Default: the plane through ``start`` and ``aim`` that
+        is level across the hop.
+    launch_speed : {"ballistic", "seed"} or float, optional
+        Launch rule (:func:`launch_speed_for`).
+    slope : float, optional
+        Landing-surface inclination for the ``"seed"`` rule (rad).
+    time_to_go : {"planned", "min_effort", "range"}, optional
+        See :func:`prepare_hop`.
+    order : int, optional
+        GENEX order.
+    launch_error : tuple of float, optional
+        ``(Δγ (rad), Δψ (rad), ΔV/V)`` of the actual launch against the planned one; the
+        plan is made for the planned launch, the flight starts from the actual one.
+    max_lateral_accel, thruster_elevation, t_floor
+        See :func:`fly` and :func:`prepare_hop`.
+    **fly_options
+        Passed to :func:`fly`.
+
+    Returns
+    -------
+    Flight
+    """
+    start = np.asarray(start, dtype=float)
+    aim = np.asarray(aim, dtype=float)
+    speed = launch_speed_for(launch_speed, start, aim, gamma_i, g, slope)
+    law = prepare_hop(
+        start,
+        aim,
+        gamma_i,
+        gamma_f,
+        g,
+        speed=speed,
+        time_to_go=time_to_go,
+        order=order,
+        max_lateral_accel=max_lateral_accel,
+        t_floor=t_floor,
+    )
+    d_gamma, d_psi, d_speed = launch_error
+    v0 = launch_velocity(start, aim, gamma_i + d_gamma, speed * (1.0 + d_speed), d_psi)
+    if ground is None:
+        ground = _ramp(start, aim)
+    return fly(
+        law,
+        start,
+        v0,
+        g,
+        ground,
+        max_lateral_accel=max_lateral_accel,
+        thruster_elevation=thruster_elevation,
+        **fly_options,
+    )
+
+
+def _ramp(start, aim):
+    """Plane through start and aim, level across the hop direction."""
+    sx, sy, sz = start.tolist()
+    dx, dy, dz = (aim - start).tolist()
+    L2 = dx * dx + dy * dy
+    k = dz / L2
+
+    def ground(x, y):
+        return sz + k * ((x - sx) * dx + (y - sy) * dy)
+
+    return ground

@@ -1,0 +1,288 @@
+"""In-flight guidance commands: the lateral acceleration ``(u_v, u_h)`` at a state.
+
+A law is a callable ``law(t, r, v) -> Command`` with attributes ``aim`` (m), ``gamma_f`` (rad)
+and ``heading`` (rad). The components ``u_v``, ``u_h`` are along the normals of
+:func:`guidance.frames.hop_frame` (the paper's ``n̂_v``, ``n̂_h`` for a velocity in the hop's
+vertical plane, and still defined when the velocity is vertical). Every law here is closed
+form and costs O(1) per call (the paper's requirement 3); whatever needs an optimisation is
+done before launch.
+
+:class:`PlannedLaw` (the default of :func:`guidance.flight.fly_hop`)
+    follows a :class:`guidance.plan.HopPlan`, the minimum-effort hop computed before launch.
+    At each call the current position is projected on the planned path (the point where the
+    along-path error vanishes, found by Newton's method from the previous call's point), the
+    time to go is the planned time remaining from that point, and the command is
+
+    .. math:: u_v = V^2\\kappa_p + g\\cos\\gamma
+              - \\frac{K_1 e + (K_1 + K_2)\\dot e\\,T}{T^2},
+              \\qquad
+              u_h = -\\frac{K_1 \\eta + (K_1 + K_2)\\dot\\eta\\,T}{T^2}
+
+    where ``κ_p = γ̇_p / V_p`` is the planned path curvature (the feed-forward: at the planned
+    state it reproduces the planned ``a`` exactly), ``e`` and ``η`` are the in-plane and
+    out-of-plane distances from the planned path and ``ė``, ``η̇`` their rates. The feedback
+    terms are the GENEX command (section 3.1) of order ``n`` for a double integrator whose
+    zero-effort miss is ``-(e + ė T)`` and zero-effort velocity error ``-ė``: the optimal
+    correction that brings the deviation and its rate to zero at the planned arrival.
+:class:`GenexLaw`
+    the paper's GENEX toward the aim point with the desired final velocity along
+    ``(γ_f, ψ)`` of the magnitude energy conservation gives at the aim, gravity absorbed in
+    the zero-effort errors (:func:`guidance.genex.genex_command`), projected on the velocity
+    normal (:func:`guidance.frames.lateral_components`), with the time to go from
+    :func:`guidance.time_to_go.range_over_speed` or
+    :func:`guidance.time_to_go.min_effort_time_to_go`.
+
+Terminal rule (both laws): the time to go in the gains is ``max(T, T_floor)``, so the
+``1/T²`` and ``1/T`` factors stay bounded as ``T → 0`` and after the planned arrival time
+(``T < 0`` is never used). ``T_floor`` defaults to 2 % of the planned flight time, at least
+0.02 s: by then the deviation has been driven to millimetres and the command is dominated by
+its feed-forward, which is finite.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from .frames import direction, lateral_components
+from .genex import gains, genex_command
+from .plan import HopPlan
+from .time_to_go import min_effort_time_to_go, range_over_speed
+
+__all__ = ["Command", "PlannedLaw", "GenexLaw", "default_time_floor"]
+
+
+class Command(NamedTuple):
+    """Lateral acceleration command at one state."""
+
+    u_v: float
+    """Along ``n̂_v``, normal to the velocity in the vertical plane (m/s²)."""
+    u_h: float
+    """Along ``n̂_h``, normal to the velocity in the horizontal plane (m/s²)."""
+    t_go: float
+    """Time to go the law used, before the terminal floor (s)."""
+
+
+def default_time_floor(t_f):
+    """Terminal floor on the time to go in the gains: ``max(0.02 s, 0.02 t_f)`` (s)."""
+    return max(0.02, 0.02 * float(t_f))
+
+
+class PlannedLaw:
+    """Follow a minimum-effort :class:`~guidance.plan.HopPlan` with GENEX feedback.
+
+    Parameters
+    ----------
+    plan : HopPlan
+        The hop planned before launch.
+    n : int, optional
+        GENEX order of the feedback.
+    t_floor : float, optional
+        Terminal floor on the time to go (s). Default :func:`default_time_floor`.
+    """
+
+    def __init__(self, plan: HopPlan, n=0, t_floor=None):
+        self.plan = plan
+        self.n = int(n)
+        k = gains(n)
+        self._k1, self._k12 = k.k1, k.k1 + k.k2
+        self.aim = plan.aim
+        self.gamma_f = plan.gamma_f
+        self.heading = plan.heading
+        self.t_floor = default_time_floor(plan.t_f) if t_floor is None else float(t_floor)
+        self._g = plan.g
+        self._tf = plan.t_f
+        self._ox, self._oy, self._oz = plan.start.tolist()
+        self._ch, self._sh = math.cos(plan.heading), math.sin(plan.heading)
+        # Cubic Hermite tables against tau: x, z, V, γ, γ̇ with their tau-derivatives.
+        g, tf = plan.g, plan.t_f
+        gam, gdot, gddot = plan.angle_at(plan.tau)
+        V = plan.speed_profile
+        vals = np.stack([plan.x, plan.z, V, gam, gdot])
+        ders = tf * np.stack([V * np.cos(gam), V * np.sin(gam), -g * np.sin(gam), gdot, gddot])
+        self._nodes = plan.tau.size
+        self._h = float(plan.tau[1] - plan.tau[0])
+        self._vals = vals.T.tolist()
+        self._ders = (self._h * ders).T.tolist()
+        self._end = (
+            plan.x[-1],
+            plan.z[-1],
+            V[-1],
+            math.cos(gam[-1]),
+            math.sin(gam[-1]),
+            float(gam[-1]),
+        )
+        self._tau = 0.0
+        self._t = None
+
+    # -- planned state -------------------------------------------------------------------
+    def planned(self, tau):
+        """Planned ``x, z`` (m), ``V`` (m/s), ``γ`` (rad), ``γ̇`` (rad/s) at normalised time.
+
+        Cubic Hermite interpolation of the plan's nodes; beyond ``tau = 1`` the plan is
+        extended straight along ``γ_f`` at the arrival speed.
+        """
+        if tau >= 1.0:
+            x1, z1, V1, c1, s1, g1 = self._end
+            s = (tau - 1.0) * self._tf * V1
+            return x1 + s * c1, z1 + s * s1, V1, g1, 0.0
+        h = self._h
+        i = int(tau / h)
+        if i > self._nodes - 2:
+            i = self._nodes - 2
+        u = tau / h - i
+        u2 = u * u
+        u3 = u2 * u
+        h00 = 2 * u3 - 3 * u2 + 1
+        h01 = 1 - h00
+        h10 = u3 - 2 * u2 + u
+        h11 = u3 - u2
+        a, b = self._vals[i], self._vals[i + 1]
+        da, db = self._ders[i], self._ders[i + 1]
+        return (
+            h00 * a[0] + h01 * b[0] + h10 * da[0] + h11 * db[0],
+            h00 * a[1] + h01 * b[1] + h10 * da[1] + h11 * db[1],
+            h00 * a[2] + h01 * b[2] + h10 * da[2] + h11 * db[2],
+            h00 * a[3] + h01 * b[3] + h10 * da[3] + h11 * db[3],
+            h00 * a[4] + h01 * b[4] + h10 * da[4] + h11 * db[4],
+        )
+
+    def locate(self, xi, zeta, tau=None):
+        """Planned point whose path normal passes through ``(xi, zeta)``.
+
+        Newton's method on the along-path error ``(ξ - x_p) cos γ_p + (ζ - z_p) sin γ_p``
+        from ``tau`` (default: the last located point, a cache that does not change the root);
+        falls back to the nearest node when Newton stalls.
+
+        Returns
+        -------
+        tau : float
+            Normalised planned time of the point.
+        state : tuple
+            :meth:`planned` at ``tau``.
+        """
+        if tau is None:
+            tau = self._tau
+        for attempt in range(2):
+            for _ in range(12):
+                st = self.planned(tau)
+                x, z, vp, gam, gdot = st
+                c, s = math.cos(gam), math.sin(gam)
+                dx, dz = xi - x, zeta - z
+                f = dx * c + dz * s
+                df = self._tf * (-vp + (dz * c - dx * s) * gdot)
+                if df >= -1e-9:
+                    break
+                step = f / df
+                tau_new = tau - step
+                if tau_new < 0.0:
+                    tau_new = 0.0
+                if abs(tau_new - tau) < 1e-11:
+                    self._tau = tau_new
+                    return tau_new, (st if tau_new == tau else self.planned(tau_new))
+                tau = tau_new
+            if attempt == 0:  # restart from the nearest node
+                X = np.array([v[0] for v in self._vals])
+                Z = np.array([v[1] for v in self._vals])
+                tau = float(self.plan.tau[np.argmin((X - xi) ** 2 + (Z - zeta) ** 2)])
+        self._tau = tau
+        return tau, self.planned(tau)
+
+    def __call__(self, t, r, v):
+        x, y, z = r
+        vx, vy, vz = v
+        ch, sh = self._ch, self._sh
+        dx, dy = x - self._ox, y - self._oy
+        xi = dx * ch + dy * sh  # along the hop plane
+        eta = -dx * sh + dy * ch  # out of the plane (left positive)
+        zeta = z - self._oz
+        guess = None
+        if self._t is not None:  # predict the point from the time since the last call
+            guess = min(max(self._tau + (t - self._t) / self._tf, 0.0), 1.5)
+        self._t = t
+        tau, (xp, zp, vp, gam_p, gdot_p) = self.locate(xi, zeta, guess)
+        c, s = math.cos(gam_p), math.sin(gam_p)
+        e = -(xi - xp) * s + (zeta - zp) * c
+        v_xi = vx * ch + vy * sh
+        e_dot = -v_xi * s + vz * c
+        eta_dot = -vx * sh + vy * ch
+        T = self._tf * (1.0 - tau)
+        Te = T if T > self.t_floor else self.t_floor
+        V2 = vx * vx + vy * vy + vz * vz
+        # gravity's share along n̂_v of the hop frame (cos γ for a velocity in the plane)
+        cos_g = v_xi / math.sqrt(v_xi * v_xi + vz * vz)
+        feed = V2 * gdot_p / vp + self._g * cos_g
+        k1, k12 = self._k1, self._k12
+        u_v = feed - (k1 * e + k12 * e_dot * Te) / (Te * Te)
+        u_h = -(k1 * eta + k12 * eta_dot * Te) / (Te * Te)
+        return Command(u_v, u_h, max(T, 0.0))
+
+
+class GenexLaw:
+    """GENEX toward the aim with a time-to-go estimator (section 3.1, projected laterally).
+
+    Parameters
+    ----------
+    aim : array_like, shape (3,)
+        Aim point (m).
+    gamma_f : float
+        Commanded impact flight-path angle (rad).
+    heading : float
+        Heading of the desired final velocity (rad).
+    g : float
+        Gravity (m/s²).
+    n : int, optional
+        GENEX order.
+    time_to_go : {"min_effort", "range"}, optional
+        Estimator of the time to go.
+    gravity_compensation : bool, optional
+        Absorb gravity in the zero-effort errors (default). ``False`` is the paper's
+        gravity-free form.
+    t_floor : float, optional
+        Terminal floor on the time to go (s); default 0.05 s.
+    """
+
+    def __init__(
+        self,
+        aim,
+        gamma_f,
+        heading,
+        g,
+        n=0,
+        time_to_go="min_effort",
+        gravity_compensation=True,
+        t_floor=0.05,
+    ):
+        if time_to_go not in ("min_effort", "range"):
+            raise ValueError(f"time_to_go must be 'min_effort' or 'range', got {time_to_go!r}")
+        self.aim = np.asarray(aim, dtype=float)
+        self.gamma_f = float(gamma_f)
+        self.heading = float(heading)
+        self.g = float(g)
+        self.n = int(n)
+        gains(n)
+        self.time_to_go = time_to_go
+        self.gravity_compensation = bool(gravity_compensation)
+        self.t_floor = float(t_floor)
+        self._dir_f = direction(self.gamma_f, self.heading)
+
+    def final_velocity(self, r, v):
+        """Desired final velocity: along ``(γ_f, ψ)``, speed from energy at the aim (m/s)."""
+        r, v = np.asarray(r, float), np.asarray(v, float)
+        V2 = np.einsum("...i,...i->...", v, v) - 2.0 * self.g * (self.aim[2] - r[..., 2])
+        return np.sqrt(np.maximum(V2, 0.0))[..., None] * self._dir_f
+
+    def __call__(self, t, r, v):
+        r, v = np.asarray(r, float), np.asarray(v, float)
+        v_f = self.final_velocity(r, v)
+        g = self.g if self.gravity_compensation else 0.0
+        if self.time_to_go == "range":
+            T = float(range_over_speed(r, v, self.aim))
+        else:
+            T = float(min_effort_time_to_go(r, v, self.aim, v_f, g, self.n))
+        Te = max(T, self.t_floor)
+        u = genex_command(r, v, self.aim, v_f, Te, self.n, g)
+        u_v, u_h = lateral_components(u, v, self.heading)
+        return Command(float(u_v), float(u_h), T)

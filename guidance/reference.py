@@ -1,0 +1,152 @@
+"""Numerical minimum-effort reference for one hop (for verification and benchmarks).
+
+An independent solution of the hop's optimal-control problem by the *indirect* method:
+Pontryagin's necessary conditions for
+
+.. math::
+
+    \\min \\tfrac12\\int_0^{t_f} a^2\\,dt, \\qquad
+    \\dot x = V\\cos\\gamma,\\ \\dot z = V\\sin\\gamma,\\
+    \\dot\\gamma = \\frac{a - g\\cos\\gamma}{V},\\ V = \\sqrt{V_0^2 - 2 g z}
+
+with free final time, solved as a two-point boundary-value problem by
+:func:`scipy.integrate.solve_bvp` (collocation with mesh refinement to a tight tolerance).
+With ``H = ½a² + p_x V cos γ + p_z V sin γ + p_γ (a - g cos γ)/V``:
+
+.. math::
+
+    a = -p_\\gamma / V, \\quad \\dot p_x = 0, \\quad
+    \\dot p_z = \\frac{g}{V}(p_x\\cos\\gamma + p_z\\sin\\gamma)
+               - \\frac{g\\,p_\\gamma (a - g\\cos\\gamma)}{V^3}, \\quad
+    \\dot p_\\gamma = p_x V\\sin\\gamma - p_z V\\cos\\gamma - \\frac{g\\,p_\\gamma\\sin\\gamma}{V},
+
+boundary conditions ``x, z, γ`` at both ends and ``H = 0`` (free ``t_f``). Unlike the planner
+(:mod:`guidance.plan`), this solves the continuous problem without a speed floor and without a
+finite shape basis, so the ratio of a flown hop's effort to this one measures how far from the
+true minimum the whole chain (plan + tracking) is. It is slower (tens to hundreds of ms) and
+needs a good first guess, which the planner provides; the answer does not depend on the guess
+once the conditions are met.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.integrate import solve_bvp
+
+from .launch import hop_geometry
+from .plan import plan_hop
+
+__all__ = ["ReferenceHop", "min_effort_reference"]
+
+
+@dataclass(frozen=True, eq=False)
+class ReferenceHop:
+    """Indirect-method minimum-effort hop.
+
+    Attributes
+    ----------
+    effort : float
+        ``½ ∫ a² dt`` (m²/s³).
+    t_f : float
+        Flight time (s).
+    t, x, z, gamma, lateral_accel : ndarray
+        Solution on the final mesh (s, m, m, rad, m/s²).
+    success : bool
+        Whether ``solve_bvp`` converged to the tolerance.
+    message : str
+        Solver message.
+    """
+
+    effort: float
+    t_f: float
+    t: np.ndarray
+    x: np.ndarray
+    z: np.ndarray
+    gamma: np.ndarray
+    lateral_accel: np.ndarray
+    success: bool
+    message: str
+
+
+def min_effort_reference(start, aim, gamma_i, speed, gamma_f, g, *, tol=1e-7, max_nodes=20000):
+    """Minimum-effort hop by Pontryagin's principle and collocation.
+
+    Parameters
+    ----------
+    start, aim : array_like, shape (3,)
+        Launch and aim points (m).
+    gamma_i : float
+        Launch flight-path angle (rad).
+    speed : float
+        Launch speed (m/s).
+    gamma_f : float
+        Impact flight-path angle (rad).
+    g : float
+        Gravity (m/s²).
+    tol : float, optional
+        ``solve_bvp`` residual tolerance (nondimensional).
+    max_nodes : int, optional
+        Mesh size limit.
+
+    Returns
+    -------
+    ReferenceHop
+    """
+    d, dz, _ = hop_geometry(start, aim)
+    ell = float(np.hypot(d, dz))
+    T0 = np.sqrt(ell / g)
+    U = ell / T0
+    V0 = speed / U
+    D, DZ = d / ell, dz / ell
+    # first guess: the direct solution without speed floor, nondimensional
+    guess = plan_hop(start, aim, gamma_i, speed, gamma_f, g, terms=16, min_speed_fraction=0.02)
+    tau = guess.tau
+    Vg = guess.speed_profile / U
+    a_g = guess.lateral_accel / g
+    p_gamma = -a_g * Vg
+    y0 = np.vstack([guess.x / ell, guess.z / ell, guess.gamma, 0 * tau, 0 * tau, p_gamma])
+    # constant costates from H = 0 along the guess are unknown: start them at zero
+
+    def speed_of(z):
+        return np.sqrt(np.maximum(V0 * V0 - 2.0 * z, 1e-10))
+
+    def fun(tau, y, p):
+        tf = p[0]
+        _, z, gm, px, pz, pg = y
+        V = speed_of(z)
+        a = -pg / V
+        cg, sg = np.cos(gm), np.sin(gm)
+        dx = V * cg
+        dzz = V * sg
+        dg = (a - cg) / V
+        dpx = np.zeros_like(z)
+        dpz = (px * cg + pz * sg) / V - pg * (a - cg) / V**3
+        dpg = px * V * sg - pz * V * cg - pg * sg / V
+        return tf * np.vstack([dx, dzz, dg, dpx, dpz, dpg])
+
+    def bc(ya, yb, p):
+        _, _, gm, px, pz, pg = ya
+        a = -pg / V0
+        H = 0.5 * a * a + px * V0 * np.cos(gm) + pz * V0 * np.sin(gm) + pg * (a - np.cos(gm)) / V0
+        return np.array([ya[0], ya[1], ya[2] - gamma_i, yb[0] - D, yb[1] - DZ, yb[2] - gamma_f, H])
+
+    sol = solve_bvp(fun, bc, tau, y0, p=[guess.t_f / T0], tol=tol, max_nodes=max_nodes)
+    tf = float(sol.p[0])
+    tt = np.linspace(0.0, 1.0, 4001)
+    yy = sol.sol(tt)
+    V = speed_of(yy[1])
+    a = -yy[5] / V
+    J = 0.5 * tf * np.trapezoid(a * a, tt)
+    return ReferenceHop(
+        effort=float(J * g * g * T0),
+        t_f=tf * T0,
+        t=tt * tf * T0,
+        x=yy[0] * ell,
+        z=yy[1] * ell,
+        gamma=yy[2],
+        lateral_accel=a * g,
+        success=bool(sol.success),
+        message=str(sol.message),
+    )
