@@ -31,9 +31,21 @@ from .laws import GenexLaw, PlannedLaw
 from .plan import plan_hop
 from .thruster import attitude_correction, thruster_direction
 
-__all__ = ["Flight", "fly", "fly_hop", "prepare_hop", "launch_speed_for"]
+__all__ = [
+    "Flight",
+    "fly",
+    "fly_hop",
+    "prepare_hop",
+    "launch_speed_for",
+    "check_ground",
+    "surface_angle",
+]
 
 TIME_TO_GO_MODES = ("planned", "min_effort", "range")
+PLAN_ACCEL_MARGIN = 0.95
+"""Fraction of ``max_lateral_accel`` the planned hop may use."""
+STALL_SPEED = 0.1
+"""Below this speed (m/s) the lateral thrust is faded out linearly to zero at rest."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -181,6 +193,8 @@ def fly(
         Give up after this flight time (s). Default: 60 s or 20× the plan's flight time.
     max_lateral_accel : float, optional
         Thruster saturation (m/s²): the command is scaled down to ``|u| <= max_lateral_accel``.
+        Below :data:`STALL_SPEED` the thrust is also faded out, since at rest no direction is
+        normal to the velocity (without this a point mass could hover on lateral thrust).
     thruster_elevation : tuple of float, optional
         ``(θ_min, θ_max)`` reachable thruster elevation (rad) for the attitude correction.
     method : str, optional
@@ -211,6 +225,9 @@ def fly(
         x, yy, z, vx, vy, vz = y
         cmd = law(t, (x, yy, z), (vx, vy, vz))
         u_v, u_h = cmd.u_v, cmd.u_h
+        V = math.sqrt(vx * vx + vy * vy + vz * vz)
+        if V < STALL_SPEED:  # no direction normal to a velocity at rest: fade the thrust out
+            u_v, u_h = u_v * V / STALL_SPEED, u_h * V / STALL_SPEED
         if a_max is not None:
             m = math.hypot(u_v, u_h)
             if m > a_max:
@@ -309,6 +326,69 @@ def launch_speed_for(rule, start, aim, gamma_i, g, slope=0.0):
     return speed
 
 
+MIN_SURFACE_ANGLE = math.radians(2.0)
+"""Launch and impact must make at least this angle with the ground along the hop (rad)."""
+
+
+def surface_angle(ground, point, heading, step=1e-3):
+    """Inclination of the ground along the heading at a point (rad, positive rising).
+
+    Central difference of ``ground`` over ``±step`` metres along the heading.
+    """
+    c, s = math.cos(heading), math.sin(heading)
+    x, y = float(point[0]), float(point[1])
+    rise = ground(x + step * c, y + step * s) - ground(x - step * c, y - step * s)
+    return math.atan2(rise, 2.0 * step)
+
+
+def check_ground(law, ground, start, gamma_i):
+    """Refuse hops the ground makes impossible, before launch.
+
+    Raises :class:`InfeasibleHop` when the launch points into the ground, when the commanded
+    impact is shallower than the ground along the hop at the aim (the robot would meet the
+    ground before the aim), each with less than :data:`MIN_SURFACE_ANGLE` to spare, or when
+    the planned path passes below the ground.
+
+    Parameters
+    ----------
+    law : PlannedLaw or GenexLaw
+        The prepared hop.
+    ground : callable
+        ``ground(x, y) -> height`` (m).
+    start : array_like, shape (3,)
+        Launch point (m).
+    gamma_i : float
+        Launch flight-path angle (rad).
+    """
+    heading, aim = law.heading, law.aim
+    up = surface_angle(ground, start, heading)
+    if gamma_i - up < MIN_SURFACE_ANGLE:
+        raise InfeasibleHop(
+            f"launch at {math.degrees(gamma_i):.2f}° does not clear the ground, which rises at "
+            f"{math.degrees(up):.2f}° along the hop at the start"
+        )
+    down = surface_angle(ground, aim, heading)
+    if down - law.gamma_f < MIN_SURFACE_ANGLE:
+        raise InfeasibleHop(
+            f"impact angle {math.degrees(law.gamma_f):.2f}° is not "
+            f"{math.degrees(MIN_SURFACE_ANGLE):.0f}° steeper than the ground at the aim "
+            f"({math.degrees(down):.2f}° along the hop): the robot would meet the ground first"
+        )
+    plan = getattr(law, "plan", None)
+    if plan is None:
+        return
+    P = plan.positions[1:-1]
+    h = np.array([ground(x, y) for x, y in P[:, :2].tolist()])
+    gap = P[:, 2] - h
+    tol = 1e-6 * max(1.0, float(np.hypot(plan.x[-1], plan.z[-1])))
+    if np.any(gap < -tol):
+        k = int(np.argmin(gap))
+        raise InfeasibleHop(
+            f"the planned arc passes {-gap[k]:.3f} m below the ground at "
+            f"({P[k, 0]:.2f}, {P[k, 1]:.2f}), {plan.t[k + 1]:.2f} s after launch"
+        )
+
+
 def prepare_hop(
     start,
     aim,
@@ -342,7 +422,7 @@ def prepare_hop(
     order : int, optional
         GENEX order ``n``.
     max_lateral_accel : float, optional
-        Thruster limit (m/s²), imposed on the plan.
+        Thruster limit (m/s²); the plan uses at most :data:`PLAN_ACCEL_MARGIN` of it.
     t_floor : float, optional
         Terminal floor on the time to go (s).
     gravity_compensation : bool, optional
@@ -353,7 +433,9 @@ def prepare_hop(
     PlannedLaw or GenexLaw
     """
     if time_to_go == "planned":
-        plan = plan_hop(start, aim, gamma_i, speed, gamma_f, g, max_lateral_accel=max_lateral_accel)
+        # plan within 95 % of the thruster limit, leaving the feedback room to correct
+        a_plan = None if max_lateral_accel is None else PLAN_ACCEL_MARGIN * max_lateral_accel
+        plan = plan_hop(start, aim, gamma_i, speed, gamma_f, g, max_lateral_accel=a_plan)
         return PlannedLaw(plan, order, t_floor)
     if time_to_go in ("min_effort", "range"):
         psi = math.atan2(aim[1] - start[1], aim[0] - start[0])
@@ -432,6 +514,7 @@ def fly_hop(
     v0 = launch_velocity(start, aim, gamma_i + d_gamma, speed * (1.0 + d_speed), d_psi)
     if ground is None:
         ground = _ramp(start, aim)
+    check_ground(law, ground, start, gamma_i)
     return fly(
         law,
         start,

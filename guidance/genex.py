@@ -34,7 +34,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Gains", "gains", "zero_effort_errors", "genex_command", "predicted_effort"]
+__all__ = [
+    "Gains",
+    "gains",
+    "zero_effort_errors",
+    "genex_command",
+    "effort_coefficients",
+    "predicted_effort",
+]
 
 
 @dataclass(frozen=True)
@@ -126,14 +133,46 @@ def genex_command(r, v, r_f, v_f, t_go, n=0, g=0.0):
     return (k.k1 * zem + k.k2 * zev * T) / (T * T)
 
 
+def effort_coefficients(n=0):
+    """Constants ``(A, B, C)`` of the predicted effort ``A|z|²/T³ + B z·w/T² + C|w|²/T``.
+
+    The open-loop optimum of order ``n`` over the time to go ``T`` is ``u(s) = s^n (a s + b)``
+    in the remaining time ``s``, with ``(a, b) = Q⁻¹ (z, w)`` per axis (section 3.1). Its
+    effort ``½∫|u|²ds`` is a quadratic form in ``z`` and ``w`` whose powers of ``T`` factor out;
+    for ``n = 0`` the constants are ``(6, -6, 2)``, the classic minimum-energy double integrator.
+
+    Parameters
+    ----------
+    n : int
+        GENEX order.
+
+    Returns
+    -------
+    tuple of float
+        ``(A, B, C)``.
+    """
+    n = gains(n).n
+    k2 = float((n + 1) * (n + 2) ** 2 * (n + 3)) ** 2
+    p, q, r = n + 1, n + 2, n + 3
+    # ½[|a|² T^{2n+3}/(2n+3) + 2 a·b T^{2n+2}/(2n+2) + |b|² T^{2n+1}/(2n+1)], term by term
+    A = 0.5 * k2 * (1 / (p * p * (2 * n + 3)) - 1 / (p * p * q) + 1 / (q * q * (2 * n + 1)))
+    B = (
+        0.5
+        * k2
+        * (-2 / (p * q * (2 * n + 3)) + (1 / (p * r) + 1 / (q * q)) / p - 2 / (q * r * (2 * n + 1)))
+    )
+    C = 0.5 * k2 * (1 / (q * q * (2 * n + 3)) - 1 / (p * q * r) + 1 / (r * r * (2 * n + 1)))
+    return A, B, C
+
+
 def predicted_effort(r, v, r_f, v_f, t_go, n=0, g=0.0):
     """Effort ``½∫|u|² dt`` of the open-loop GENEX solution over the time to go.
 
-    The open-loop optimum of order ``n`` is ``u(s) = s^n (a s + b)`` in the remaining time
-    ``s ∈ [0, T]``, with ``(a, b) = Q⁻¹ (z, w)`` per axis (section 3.1); its effort is
+    .. math:: J(T) = A\frac{|\\mathbf z|^2}{T^3} + B\frac{\\mathbf z\\cdot\\mathbf w}{T^2}
+              + C\frac{|\\mathbf w|^2}{T}
 
-    .. math:: J = \\tfrac12\\left[|a|^2\\frac{T^{2n+3}}{2n+3} + 2 a\\cdot b\\frac{T^{2n+2}}{2n+2}
-              + |b|^2\\frac{T^{2n+1}}{2n+1}\\right].
+    with the zero-effort errors ``z``, ``w`` of :func:`zero_effort_errors` and the constants of
+    :func:`effort_coefficients` (``6, -6, 2`` for ``n = 0``).
 
     Parameters
     ----------
@@ -145,19 +184,10 @@ def predicted_effort(r, v, r_f, v_f, t_go, n=0, g=0.0):
     ndarray, shape (...)
         Predicted effort (m²/s³) of the unconstrained (double-integrator) problem.
     """
-    k = gains(n)
-    n = k.n
+    A, B, C = effort_coefficients(n)
     zem, zev = zero_effort_errors(r, v, r_f, v_f, t_go, g)
-    T = np.asarray(t_go, dtype=float)[..., None]
-    scale = (n + 1) * (n + 2) ** 2 * (n + 3) / T ** (2 * n + 4)
-    a = scale * (T ** (n + 1) / (n + 1) * zem - T ** (n + 2) / (n + 2) * zev)
-    b = scale * (-(T ** (n + 2)) / (n + 2) * zem + T ** (n + 3) / (n + 3) * zev)
-    T = T[..., 0]
-    aa = np.einsum("...i,...i->...", a, a)
-    ab = np.einsum("...i,...i->...", a, b)
-    bb = np.einsum("...i,...i->...", b, b)
-    return 0.5 * (
-        aa * T ** (2 * n + 3) / (2 * n + 3)
-        + 2 * ab * T ** (2 * n + 2) / (2 * n + 2)
-        + bb * T ** (2 * n + 1) / (2 * n + 1)
-    )
+    T = np.asarray(t_go, dtype=float)
+    zz = np.einsum("...i,...i->...", zem, zem)
+    zw = np.einsum("...i,...i->...", zem, zev)
+    ww = np.einsum("...i,...i->...", zev, zev)
+    return A * zz / T**3 + B * zw / T**2 + C * ww / T

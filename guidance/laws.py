@@ -81,9 +81,14 @@ class PlannedLaw:
         GENEX order of the feedback.
     t_floor : float, optional
         Terminal floor on the time to go (s). Default :func:`default_time_floor`.
+    fallback : bool, optional
+        When the state cannot follow the plan -- its energy is too low to clear the planned
+        apex with half the planned speed there, or it is farther from the planned path than
+        a fifth of the hop -- fly :class:`GenexLaw` with the minimum-effort time to go
+        instead (default ``True``). Both tests are functions of the state alone.
     """
 
-    def __init__(self, plan: HopPlan, n=0, t_floor=None):
+    def __init__(self, plan: HopPlan, n=0, t_floor=None, fallback=True):
         self.plan = plan
         self.n = int(n)
         k = gains(n)
@@ -96,6 +101,16 @@ class PlannedLaw:
         self._tf = plan.t_f
         self._ox, self._oy, self._oz = plan.start.tolist()
         self._ch, self._sh = math.cos(plan.heading), math.sin(plan.heading)
+        self.fallback = (
+            GenexLaw(plan.aim, plan.gamma_f, plan.heading, plan.g, n, "min_effort")
+            if fallback
+            else None
+        )
+        # energy V² + 2 g z of the plan and the slowest planned speed from each node onward
+        self._energy = plan.speed**2
+        vmin = np.minimum.accumulate(plan.speed_profile[::-1])[::-1]
+        self._vmin_ahead = (vmin**2).tolist()
+        self._max_offset = max(2.0, 0.2 * float(np.hypot(plan.x[-1], plan.z[-1])))
         # Cubic Hermite tables against tau: x, z, V, γ, γ̇ with their tau-derivatives.
         g, tf = plan.g, plan.t_f
         gam, gdot, gddot = plan.angle_at(plan.tau)
@@ -209,8 +224,17 @@ class PlannedLaw:
         e_dot = -v_xi * s + vz * c
         eta_dot = -vx * sh + vy * ch
         T = self._tf * (1.0 - tau)
-        Te = T if T > self.t_floor else self.t_floor
         V2 = vx * vx + vy * vy + vz * vz
+        if self.fallback is not None:
+            i = min(int(tau * (self._nodes - 1)), self._nodes - 1)
+            deficit = self._energy - (V2 + 2.0 * self._g * zeta)
+            if (
+                deficit > 0.75 * self._vmin_ahead[i]
+                or abs(e) > self._max_offset
+                or abs(eta) > self._max_offset
+            ):
+                return self.fallback(t, r, v)
+        Te = T if T > self.t_floor else self.t_floor
         # gravity's share along n̂_v of the hop frame (cos γ for a velocity in the plane)
         cos_g = v_xi / math.sqrt(v_xi * v_xi + vz * vz)
         feed = V2 * gdot_p / vp + self._g * cos_g

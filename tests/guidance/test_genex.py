@@ -42,8 +42,12 @@ def test_paper_gains_from_inverse_of_Q():
     """[T 1] Q⁻¹ Tⁿ gives C1 = (n+2)(n+3)/T² and C2 = −(n+1)(n+2)/T (with the correct Q⁻¹)."""
     for n in range(4):
         T = 1.7
-        Q = np.array([[T ** (n + 3) / (n + 3), T ** (n + 2) / (n + 2)],
-                      [T ** (n + 2) / (n + 2), T ** (n + 1) / (n + 1)]])
+        Q = np.array(
+            [
+                [T ** (n + 3) / (n + 3), T ** (n + 2) / (n + 2)],
+                [T ** (n + 2) / (n + 2), T ** (n + 1) / (n + 1)],
+            ]
+        )
         C = np.array([T, 1.0]) @ np.linalg.inv(Q) * T**n
         k = gains(n)
         np.testing.assert_allclose(C, [k.k1 / T**2, k.k2 / T], rtol=1e-10)
@@ -93,5 +97,7 @@ def test_vectorized_over_states(n, T, g):
     one = genex_command(R[2, 3], V[2, 3], Rf[2, 3], Vf[2, 3], T, n, g)
     np.testing.assert_allclose(u[2, 3], one, rtol=1e-13)
     zem, zev = zero_effort_errors(R, V, Rf, Vf, T, g)
-    np.testing.assert_allclose(zem[..., 2], Rf[..., 2] - R[..., 2] - V[..., 2] * T + 0.5 * g * T * T)
+    np.testing.assert_allclose(
+        zem[..., 2], Rf[..., 2] - R[..., 2] - V[..., 2] * T + 0.5 * g * T * T
+    )
     np.testing.assert_allclose(zev[..., 2], Vf[..., 2] - V[..., 2] + g * T)

@@ -13,8 +13,8 @@ from guidance import (
     ballistic_launch_speed,
     direction,
     hop_frame,
-    launch_velocity,
     lateral_components,
+    launch_velocity,
     seed_launch_speed,
     thruster_direction,
     velocity_frame,
@@ -57,14 +57,16 @@ def test_seed_formula_equals_ballistic_on_level_ground_and_paper_value():
     # with a rise the seed ignores Δz: the unguided arc falls short
     rise = np.array([50.0, 50.0, 3.0])
     assert seed_launch_speed(START, rise, math.radians(70), 4.9, math.radians(15)) < (
-        ballistic_launch_speed(START, rise, math.radians(70), 4.9))
+        ballistic_launch_speed(START, rise, math.radians(70), 4.9)
+    )
 
 
 def test_thruster_direction_sides():
     g = np.radians([-30.0, 10.0, 60.0])
     np.testing.assert_allclose(np.degrees(thruster_direction(g, [1.0, 0.0, 2.0])), [60, 100, 150])
-    np.testing.assert_allclose(np.degrees(thruster_direction(g, [-1.0, -2.0, -0.1])),
-                               [-120, -80, -30])
+    np.testing.assert_allclose(
+        np.degrees(thruster_direction(g, [-1.0, -2.0, -0.1])), [-120, -80, -30]
+    )
 
 
 def test_attitude_correction_section_4_1():
@@ -91,8 +93,9 @@ def test_hop_frame_equals_velocity_frame_in_the_plane(gamma_deg, psi_deg, speed)
 
 def test_hop_frame_defined_for_vertical_velocity():
     t, nv, nh = hop_frame(np.array([0.0, 0.0, -7.0]), math.radians(40.0))
-    np.testing.assert_allclose(nv, [math.cos(math.radians(40)), math.sin(math.radians(40)), 0.0],
-                               atol=1e-12)
+    np.testing.assert_allclose(
+        nv, [math.cos(math.radians(40)), math.sin(math.radians(40)), 0.0], atol=1e-12
+    )
     np.testing.assert_allclose(np.cross(nv, t), nh)
     u_v, u_h = lateral_components(3.0 * nv + 2.0 * nh + 5.0 * t, [0, 0, -7.0], math.radians(40))
     assert (u_v, u_h) == pytest.approx((3.0, 2.0))
