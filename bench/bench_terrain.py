@@ -127,6 +127,10 @@ def bench(quick=False):
     z = rough_grid(n)
     t_build, terrain = timed(lambda: Terrain.heightmap(z, cell_size=1.0), 3 if quick else 5)
     rows.append((f"build heightmap {n}x{n} ({terrain.n_patches:,} patches)", t_build, None))
+    z2 = rough_grid(1000)
+    t_big, big = timed(lambda: Terrain.heightmap(z2, cell_size=1.0), 3)
+    rows.append((f"build heightmap 1000x1000 ({big.n_patches:,} patches)", t_big, None))
+    big = None  # free the memory before the chains
 
     states = landing_states(terrain, 100 if quick else 400)
     # warm up
@@ -193,8 +197,6 @@ def bench(quick=False):
     # scalar ground callables (the guided flight's event function)
     prof = Terrain.profile((0, 0), np.c_[np.linspace(0, 500, 200), rng.normal(0, 1, 200)],
                            heading=0.4)
-    xs = rng.uniform(100, 200, 2000).tolist()
-    ys = rng.uniform(100, 200, 2000).tolist()
     for name, ter in (("flat", Terrain.flat()), ("profile", prof), ("heightmap", terrain),
                       ("points", pter)):
         gfun = ter.ground()
@@ -207,7 +209,6 @@ def bench(quick=False):
 
         t_g, _ = timed(run, 5)
         rows.append((f"ground() per call, {name} (along a path)", t_g / len(seq), None))
-    del xs, ys
     return rows
 
 
@@ -216,7 +217,9 @@ def fmt_time(s):
         return f"{s:.2f} s"
     if s >= 1e-3:
         return f"{s * 1e3:.2f} ms"
-    return f"{s * 1e6:.1f} µs"
+    if s >= 1e-6:
+        return f"{s * 1e6:.1f} µs"
+    return f"{s * 1e9:.0f} ns"
 
 
 def print_table(rows):
