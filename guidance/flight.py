@@ -38,6 +38,7 @@ __all__ = [
     "prepare_hop",
     "launch_speed_for",
     "check_ground",
+    "check_clearance",
     "surface_angle",
 ]
 
@@ -375,10 +376,33 @@ def check_ground(law, ground, start, gamma_i):
             f"({math.degrees(down):.2f}° along the hop): the robot would meet the ground first"
         )
     plan = getattr(law, "plan", None)
-    if plan is None:
-        return
+    if plan is not None:
+        check_clearance(plan, ground)
+
+
+def check_clearance(plan, ground):
+    """Refuse a planned hop whose path passes below the ground or leaves it.
+
+    Parameters
+    ----------
+    plan : HopPlan
+        The planned hop.
+    ground : callable
+        ``ground(x, y) -> height`` (m), ``nan`` outside the terrain.
+
+    Raises
+    ------
+    InfeasibleHop
+        Naming where and when the planned path meets the ground, or leaves the terrain.
+    """
     P = plan.positions[1:-1]
     h = np.array([ground(x, y) for x, y in P[:, :2].tolist()])
+    if not np.all(np.isfinite(h)):
+        k = int(np.flatnonzero(~np.isfinite(h))[0])
+        raise InfeasibleHop(
+            f"the planned arc leaves the terrain at ({P[k, 0]:.2f}, {P[k, 1]:.2f}), "
+            f"{plan.t[k + 1]:.2f} s after launch"
+        )
     gap = P[:, 2] - h
     tol = 1e-6 * max(1.0, float(np.hypot(plan.x[-1], plan.z[-1])))
     if np.any(gap < -tol):

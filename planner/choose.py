@@ -1,0 +1,373 @@
+"""Choice of the impact angle ``γ_f`` of a hop from the predicted bounce drift.
+
+For a hop from ``start`` toward ``aim`` the landing state is known before launch: the speed
+from energy conservation (the thrust is lateral, ``V² = V₀² - 2gΔz``), the direction from the
+commanded ``γ_f`` and the hop heading. The after-landing bounce chain
+(:func:`planner.bounce.settle`) from that state on the actual terrain predicts where the robot
+settles, hence the drift.
+
+``auto`` scans ``γ_f`` over the mission's ``impact_angle_range_deg`` on a 0.25° grid aligned to
+whole degrees, plus the unguided arc's own impact angle (zero thrust effort), refines around the
+best grid points on a 0.01° grid, and takes the angle with the least predicted horizontal drift;
+drifts within 1 mm of the least count as equal and are broken by the lower predicted control
+effort. Candidates that graze the ground at the aim, whose chain leaves the terrain, or whose
+planned arc cannot be flown are dropped. The effort of ``K = planner.candidates`` evenly spaced
+angles is computed with the pre-launch planner (:func:`guidance.plan_hop`) and kept, with the
+drift scan, as the candidate curve for the recording.
+
+``aim: compensate`` then moves the aim so that the predicted settle point falls on the
+waypoint: it solves ``a + D(a) = W`` for the horizontal aim ``a`` (``D`` the predicted drift
+vector from ``a``, ``W`` the waypoint) by fixed-point iteration, which converges while the drift
+changes slowly with the landing point, falling back to the best iterate otherwise.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from guidance import InfeasibleHop, launch_speed_for, plan_hop
+from guidance.flight import MIN_SURFACE_ANGLE, PLAN_ACCEL_MARGIN, check_clearance, surface_angle
+from guidance.launch import hop_geometry
+
+from .bounce import Bounces, impact_velocity, settle
+from .terrain import Terrain
+
+__all__ = ["ImpactChoice", "predict_chain", "choose_impact_angle", "TIE_DRIFT"]
+
+TIE_DRIFT = 1e-3
+"""Predicted drifts closer than this (m) are equal; the lower effort wins."""
+_GRID_STEP = math.radians(0.25)
+_FINE_STEP = math.radians(0.01)
+
+
+@dataclass(frozen=True, eq=False)
+class ImpactChoice:
+    """The impact angle and aim point chosen for one hop, with the evidence.
+
+    Attributes
+    ----------
+    gamma_f : float
+        Chosen impact angle (rad).
+    aim : ndarray, shape (3,)
+        Aim point on the terrain (m).
+    mode : str
+        ``"auto"`` or ``"fixed"``.
+    scan_gamma, scan_drift : ndarray, shape (M,)
+        Drift scan: ``γ_f`` (rad) and predicted horizontal drift (m, ``inf`` where the
+        candidate is infeasible), at the final aim.
+    curve_gamma, curve_effort, curve_drift : ndarray, shape (K,)
+        Candidate curve: ``γ_f`` (rad), predicted control effort (m²/s³, ``nan`` where no
+        plan exists) and drift (m).
+    predicted : Bounces
+        Predicted chain at the chosen angle and aim.
+    predicted_effort : float
+        Planned effort at the chosen angle (m²/s³).
+    launch_speed : float
+        Launch speed for the chosen aim (m/s).
+    compensation_residual : float
+        Horizontal distance between the predicted settle point and the waypoint after aim
+        compensation (m); ``nan`` with ``aim: waypoint``.
+    compensation_iterations : int
+        Fixed-point iterations spent on the aim.
+    """
+
+    gamma_f: float
+    aim: np.ndarray
+    mode: str
+    scan_gamma: np.ndarray
+    scan_drift: np.ndarray
+    curve_gamma: np.ndarray
+    curve_effort: np.ndarray
+    curve_drift: np.ndarray
+    predicted: Bounces
+    predicted_effort: float
+    launch_speed: float
+    compensation_residual: float = math.nan
+    compensation_iterations: int = 0
+
+    @property
+    def predicted_drift(self):
+        """Predicted horizontal drift at the chosen angle (m)."""
+        return self.predicted.drift_horizontal
+
+
+class _Hop:
+    """One hop's fixed data for the predictions: mission settings and the geometry."""
+
+    def __init__(self, mission, start, aim):
+        self.m = mission
+        self.terrain: Terrain = mission.terrain
+        self.ground = mission.terrain.ground()
+        self.g = mission.gravity
+        self.start = np.asarray(start, dtype=float)
+        self.set_aim(aim)
+
+    def set_aim(self, aim):
+        aim = np.asarray(aim, dtype=float)
+        self.aim = aim
+        m = self.m
+        _, _, self.heading = hop_geometry(self.start, aim)
+        self.slope_at_aim = float(self.terrain.slope_at(aim[0], aim[1]))
+        self.surface = surface_angle(self.ground, aim, self.heading)
+        self.speed = launch_speed_for(
+            m.robot.launch_speed, self.start, aim, m.robot.launch_angle, self.g, self.slope_at_aim
+        )
+
+    def chain(self, gamma_f, label):
+        """Predicted settle chain for ``gamma_f``, or None when it is not a valid landing."""
+        if self.surface - gamma_f < MIN_SURFACE_ANGLE:
+            return None
+        b = self.m.bounce
+        try:
+            v = impact_velocity(
+                self.start, self.aim, self.m.robot.launch_angle, gamma_f, self.g, self.speed
+            )
+            return settle(
+                self.terrain,
+                self.aim,
+                v,
+                self.g,
+                b.model,
+                b.stop_speed,
+                b.max_bounces,
+                label=label,
+                heading=self.heading,
+            )
+        except InfeasibleHop:
+            return None
+
+    def drift(self, gamma_f, label):
+        c = self.chain(gamma_f, label)
+        return math.inf if c is None else c.drift_horizontal
+
+    def plan(self, gamma_f):
+        m = self.m
+        a = m.robot.max_lateral_accel
+        return plan_hop(
+            self.start,
+            self.aim,
+            m.robot.launch_angle,
+            self.speed,
+            gamma_f,
+            self.g,
+            max_lateral_accel=None if a is None else PLAN_ACCEL_MARGIN * a,
+        )
+
+    def plan_effort(self, gamma_f):
+        """Planned effort, or nan when no plan exists or its arc meets the ground."""
+        try:
+            plan = self.plan(gamma_f)
+            check_clearance(plan, self.ground)
+        except InfeasibleHop:
+            return math.nan
+        return plan.effort
+
+    def ballistic_angle(self):
+        """Impact angle of the unguided arc from the launch through the aim, or None."""
+        d, dz, _ = hop_geometry(self.start, self.aim)
+        gi = self.m.robot.launch_angle
+        vx, vz = self.speed * math.cos(gi), self.speed * math.sin(gi)
+        disc = vz * vz - 2.0 * self.g * dz
+        if disc < 0.0:
+            return None
+        t = (vz + math.sqrt(disc)) / self.g
+        if abs(vx * t - d) > 1e-6 * max(d, 1.0):  # the unguided arc misses the aim
+            return None
+        return math.atan2(-math.sqrt(disc), vx)
+
+
+def predict_chain(mission, start, aim, gamma_f, label="hop"):
+    """Predicted bounce chain of a hop landing at ``aim`` with impact angle ``gamma_f``.
+
+    Parameters
+    ----------
+    mission : planner.mission.Mission
+        Gravity, terrain, robot launch rule and bounce settings.
+    start, aim : array_like, shape (3,)
+        Launch and landing points (m).
+    gamma_f : float
+        Impact angle (rad).
+    label : str, optional
+        Names the hop in error messages.
+
+    Returns
+    -------
+    Bounces or None
+        None when the angle grazes the ground at the aim or the chain cannot be predicted.
+    """
+    return _Hop(mission, start, aim).chain(gamma_f, label)
+
+
+def _scan(hop, lo, hi, extra, label):
+    """Drift on the 0.25° grid over [lo, hi] (whole degrees included) plus extra angles."""
+    k0 = math.ceil(lo / _GRID_STEP - 1e-9)
+    k1 = math.floor(hi / _GRID_STEP + 1e-9)
+    grid = [k * _GRID_STEP for k in range(k0, k1 + 1)]
+    gam = sorted(set([lo, hi] + grid + [e for e in extra if lo <= e <= hi]))
+    gam = np.array(gam)
+    drift = np.array([hop.drift(x, label) for x in gam.tolist()])
+    return gam, drift
+
+
+def _refine(hop, gam, drift, lo, hi, label):
+    """Add a 0.01° scan around the three best grid angles."""
+    finite = np.isfinite(drift)
+    if not finite.any():
+        return gam, drift
+    best = np.argsort(np.where(finite, drift, np.inf))[:3]
+    extra = []
+    for i in best.tolist():
+        a, b = max(lo, gam[i] - _GRID_STEP), min(hi, gam[i] + _GRID_STEP)
+        n = int(round((b - a) / _FINE_STEP))
+        extra.extend(np.linspace(a, b, n + 1).tolist())
+    extra = np.array(sorted(set(extra) - set(gam.tolist())))
+    if extra.size == 0:
+        return gam, drift
+    d2 = np.array([hop.drift(x, label) for x in extra.tolist()])
+    g_all = np.concatenate([gam, extra])
+    d_all = np.concatenate([drift, d2])
+    order = np.argsort(g_all)
+    return g_all[order], d_all[order]
+
+
+def _pick(hop, gam, drift, curve_g, curve_e, ballistic):
+    """Least drift, ties by effort; returns (gamma_f, plan effort), skipping unflyable plans."""
+    drift = drift.copy()
+    ok = np.isfinite(curve_e)
+
+    def effort_proxy(x):
+        # the unguided arc's angle costs nothing; others from the candidate curve
+        if ballistic is not None and abs(x - ballistic) < 1e-12:
+            return 0.0
+        return float(np.interp(x, curve_g[ok], curve_e[ok])) if ok.sum() >= 2 else 0.0
+
+    while np.isfinite(drift).any():
+        dmin = float(np.min(drift[np.isfinite(drift)]))
+        ties = np.flatnonzero(drift <= dmin + TIE_DRIFT).tolist()
+        ties.sort(key=lambda i: (effort_proxy(gam[i]), drift[i]))
+        for i in ties:
+            e = hop.plan_effort(float(gam[i]))
+            if math.isfinite(e):
+                return float(gam[i]), e
+            drift[i] = math.inf
+    raise InfeasibleHop(
+        "no impact angle in planner.impact_angle_range_deg can be flown to a valid landing "
+        "(the ground is too close to the arc, the angle grazes the ground at the aim, or the "
+        "bounces leave the terrain)"
+    )
+
+
+def choose_impact_angle(mission, start, target, fixed=None, label="hop"):
+    """Choose ``γ_f`` (and the aim) for the hop from ``start`` to the waypoint ``target``.
+
+    Parameters
+    ----------
+    mission : planner.mission.Mission
+        The mission (terrain, gravity, robot, bounce, planner settings).
+    start : array_like, shape (3,)
+        Launch point on the terrain (m).
+    target : array_like, shape (3,)
+        Waypoint (m).
+    fixed : float, optional
+        A fixed impact angle (rad) from the mission or the waypoint; ``None`` means the
+        mission's ``planner.impact_angle`` (``"auto"`` or a number).
+    label : str, optional
+        Names the hop in messages.
+
+    Returns
+    -------
+    ImpactChoice
+
+    Raises
+    ------
+    InfeasibleHop
+        If no angle in the range gives a valid landing.
+    """
+    pl = mission.planner
+    if fixed is None and pl.impact_angle != "auto":
+        fixed = float(pl.impact_angle)
+    lo, hi = pl.impact_angle_range
+    if fixed is not None:
+        lo, hi = min(lo, fixed), max(hi, fixed)
+    target = np.asarray(target, dtype=float)
+    hop = _Hop(mission, start, target)
+    ballistic = hop.ballistic_angle()
+    gam, drift = _scan(hop, lo, hi, [] if ballistic is None else [ballistic], label)
+    if fixed is None:
+        gam, drift = _refine(hop, gam, drift, lo, hi, label)
+    curve_g = np.linspace(*pl.impact_angle_range, pl.candidates)
+    curve_e = (
+        np.array([hop.plan_effort(x) for x in curve_g.tolist()])
+        if fixed is None
+        else (np.full(curve_g.size, np.nan))
+    )
+    curve_d = np.array([hop.drift(x, label) for x in curve_g.tolist()])
+    if fixed is None:
+        gamma_f, effort = _pick(hop, gam, drift, curve_g, curve_e, ballistic)
+        mode = "auto"
+    else:
+        gamma_f, mode = float(fixed), "fixed"
+        effort = hop.plan_effort(gamma_f)
+    chain = hop.chain(gamma_f, label)
+    residual, iterations = math.nan, 0
+    if pl.aim == "compensate" and chain is not None:
+        chain, residual, iterations = _compensate(hop, target, gamma_f, chain, label)
+        effort = hop.plan_effort(gamma_f)
+        gam, drift = _scan(hop, lo, hi, [], label)
+        curve_d = np.array([hop.drift(x, label) for x in curve_g.tolist()])
+    if chain is None:
+        raise InfeasibleHop(
+            f"impact angle {math.degrees(gamma_f):.2f}° gives no valid landing at the aim "
+            f"(the ground there slopes at {math.degrees(hop.surface):.2f}° along the hop, or the "
+            "bounces leave the terrain)"
+        )
+    return ImpactChoice(
+        gamma_f=gamma_f,
+        aim=hop.aim.copy(),
+        mode=mode,
+        scan_gamma=gam,
+        scan_drift=drift,
+        curve_gamma=curve_g,
+        curve_effort=curve_e,
+        curve_drift=curve_d,
+        predicted=chain,
+        predicted_effort=effort,
+        launch_speed=hop.speed,
+        compensation_residual=residual,
+        compensation_iterations=iterations,
+    )
+
+
+def _compensate(hop, target, gamma_f, chain, label, tol=1e-3, maxiter=30):
+    """Move the aim so the predicted settle point is the waypoint (fixed-point iteration)."""
+    terrain = hop.terrain
+    W = target[:2]
+    best = (float(np.linalg.norm(chain.settle[:2] - W)), hop.aim.copy(), chain)
+    a = hop.aim[:2].copy()
+    it = 0
+    for it in range(1, maxiter + 1):
+        drift = chain.settle[:2] - chain.impacts[0, :2]
+        a_new = W - drift
+        step = a_new - a
+        a = a + step if it < 10 else a + 0.5 * step  # damp late iterations against cycling
+        z = float(terrain.height(a[0], a[1]))
+        if not math.isfinite(z):
+            break
+        try:
+            hop.set_aim(np.array([a[0], a[1], z]))
+        except InfeasibleHop:
+            break
+        chain = hop.chain(gamma_f, label)
+        if chain is None:
+            break
+        res = float(np.linalg.norm(chain.settle[:2] - W))
+        if res < best[0]:
+            best = (res, hop.aim.copy(), chain)
+        if res < tol:
+            break
+    res, aim, chain = best
+    hop.set_aim(aim)
+    return chain, res, it
