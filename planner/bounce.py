@@ -428,8 +428,11 @@ def settle(terrain: Terrain, r_land, v_land, g, model="specular", stop_speed=1.0
         times.append(t_now)
         n = tuple(normals[p].tolist())
     impacts = np.array(pts)
+    arrays = (impacts, np.array(pids, dtype=np.int64), np.array(vins), np.array(vouts),
+              np.array(times), impacts[-1].copy(), *arcs)
+    for a in arrays:
+        a.setflags(write=False)
     return Bounces(
-        impacts=impacts, patches=np.array(pids, dtype=np.int64), v_in=np.array(vins),
-        v_out=np.array(vouts), times=np.array(times), arcs=tuple(arcs),
-        settle=impacts[-1].copy(), settled=settled, model=model,
+        impacts=arrays[0], patches=arrays[1], v_in=arrays[2], v_out=arrays[3], times=arrays[4],
+        arcs=tuple(arcs), settle=arrays[5], settled=settled, model=model,
     )

@@ -226,6 +226,8 @@ def test_flat_chain_closed_form_and_models_agree():
     assert a.bounces == int(np.sum(MU**k * V >= 1.0)) == 5
     np.testing.assert_allclose(a.drift[:2] / a.drift_horizontal, E_HOP, atol=1e-12)
     assert a.settled and a.model == "specular" and b.model == "seed"
+    with pytest.raises(ValueError):  # results are read-only
+        a.impacts[0, 0] = 1.0
 
 
 def test_models_agree_on_a_level_heightmap():
