@@ -70,7 +70,8 @@ class RouteGraph:
 
     def path_cost(self, path):
         """Total weight of a node path."""
-        return float(sum(self.graph.edges[a, b]["weight"] for a, b in zip(path, path[1:], strict=False)))
+        edges = zip(path, path[1:], strict=False)
+        return float(sum(self.graph.edges[a, b]["weight"] for a, b in edges))
 
 
 def direct_problem(m, start, target):
