@@ -234,25 +234,37 @@ def _refine(hop, gam, drift, lo, hi, label):
 
 
 def _pick(hop, gam, drift, curve_g, curve_e, ballistic):
-    """Least drift, ties by effort; returns (gamma_f, plan effort), skipping unflyable plans."""
+    """Least drift, ties by effort; returns (gamma_f, plan effort), skipping unflyable plans.
+
+    The planned effort is unimodal in ``γ_f``, least at the unguided arc's impact angle (zero)
+    or, when the launch is not ballistic, near the least point of the candidate curve. So among
+    tied angles the cheapest is the one nearest that angle from above or from below; both are
+    planned and the cheaper is taken.
+    """
     drift = drift.copy()
     ok = np.isfinite(curve_e)
-
-    def effort_proxy(x):
-        # the unguided arc's angle costs nothing; others from the candidate curve
-        if ballistic is not None and abs(x - ballistic) < 1e-12:
-            return 0.0
-        return float(np.interp(x, curve_g[ok], curve_e[ok])) if ok.sum() >= 2 else 0.0
-
+    if ballistic is not None:
+        centre = ballistic
+    elif ok.any():
+        centre = float(curve_g[ok][np.argmin(curve_e[ok])])
+    else:
+        centre = 0.5 * (gam[0] + gam[-1])
     while np.isfinite(drift).any():
         dmin = float(np.min(drift[np.isfinite(drift)]))
-        ties = np.flatnonzero(drift <= dmin + TIE_DRIFT).tolist()
-        ties.sort(key=lambda i: (effort_proxy(gam[i]), drift[i]))
-        for i in ties:
-            e = hop.plan_effort(float(gam[i]))
-            if math.isfinite(e):
-                return float(gam[i]), e
-            drift[i] = math.inf
+        ties = np.flatnonzero(drift <= dmin + TIE_DRIFT)
+        below = ties[gam[ties] <= centre]
+        above = ties[gam[ties] > centre]
+        picks = []
+        if below.size:
+            picks.append(int(below[np.argmax(gam[below])]))
+        if above.size:
+            picks.append(int(above[np.argmin(gam[above])]))
+        efforts = [(hop.plan_effort(float(gam[i])), i) for i in picks]
+        good = [(e, i) for e, i in efforts if math.isfinite(e)]
+        if good:
+            e, i = min(good)
+            return float(gam[i]), e
+        drift[picks] = math.inf
     raise InfeasibleHop(
         "no impact angle in planner.impact_angle_range_deg can be flown to a valid landing "
         "(the ground is too close to the arc, the angle grazes the ground at the aim, or the "
@@ -294,30 +306,24 @@ def choose_impact_angle(mission, start, target, fixed=None, label="hop"):
         lo, hi = min(lo, fixed), max(hi, fixed)
     target = np.asarray(target, dtype=float)
     hop = _Hop(mission, start, target)
-    ballistic = hop.ballistic_angle()
-    gam, drift = _scan(hop, lo, hi, [] if ballistic is None else [ballistic], label)
-    if fixed is None:
-        gam, drift = _refine(hop, gam, drift, lo, hi, label)
-    curve_g = np.linspace(*pl.impact_angle_range, pl.candidates)
-    curve_e = (
-        np.array([hop.plan_effort(x) for x in curve_g.tolist()])
-        if fixed is None
-        else (np.full(curve_g.size, np.nan))
-    )
-    curve_d = np.array([hop.drift(x, label) for x in curve_g.tolist()])
-    if fixed is None:
-        gamma_f, effort = _pick(hop, gam, drift, curve_g, curve_e, ballistic)
-        mode = "auto"
-    else:
-        gamma_f, mode = float(fixed), "fixed"
-        effort = hop.plan_effort(gamma_f)
+    gamma_f, effort, scans = _choose_here(hop, fixed, lo, hi, pl, label)
     chain = hop.chain(gamma_f, label)
     residual, iterations = math.nan, 0
     if pl.aim == "compensate" and chain is not None:
-        chain, residual, iterations = _compensate(hop, target, gamma_f, chain, label)
-        effort = hop.plan_effort(gamma_f)
-        gam, drift = _scan(hop, lo, hi, [], label)
-        curve_d = np.array([hop.drift(x, label) for x in curve_g.tolist()])
+        # compensate the aim for γ_f, re-choose γ_f at the new aim, until γ_f stays put
+        for _ in range(4):
+            chain, residual, it = _compensate(hop, target, gamma_f, chain, label)
+            iterations += it
+            again = _choose_here(hop, fixed, lo, hi, pl, label)
+            if abs(again[0] - gamma_f) < 1e-9:
+                effort, scans = again[1], again[2]
+                break
+            gamma_f, effort, scans = again
+            chain = hop.chain(gamma_f, label)
+            if chain is None:
+                break
+    gam, drift, curve_g, curve_e, curve_d = scans
+    mode = "auto" if fixed is None else "fixed"
     if chain is None:
         raise InfeasibleHop(
             f"impact angle {math.degrees(gamma_f):.2f}° gives no valid landing at the aim "
@@ -339,6 +345,22 @@ def choose_impact_angle(mission, start, target, fixed=None, label="hop"):
         compensation_residual=residual,
         compensation_iterations=iterations,
     )
+
+
+def _choose_here(hop, fixed, lo, hi, pl, label):
+    """γ_f and its planned effort at the hop's current aim, with the scans for the record."""
+    ballistic = hop.ballistic_angle()
+    gam, drift = _scan(hop, lo, hi, [] if ballistic is None else [ballistic], label)
+    curve_g = np.linspace(*pl.impact_angle_range, pl.candidates)
+    curve_d = np.array([hop.drift(x, label) for x in curve_g.tolist()])
+    if fixed is None:
+        gam, drift = _refine(hop, gam, drift, lo, hi, label)
+        curve_e = np.array([hop.plan_effort(x) for x in curve_g.tolist()])
+        gamma_f, effort = _pick(hop, gam, drift, curve_g, curve_e, ballistic)
+    else:
+        curve_e = np.full(curve_g.size, np.nan)
+        gamma_f, effort = float(fixed), hop.plan_effort(float(fixed))
+    return gamma_f, effort, (gam, drift, curve_g, curve_e, curve_d)
 
 
 def _compensate(hop, target, gamma_f, chain, label, tol=1e-3, maxiter=30):
