@@ -11,9 +11,10 @@ exactly; the integrator is not told this, so the relation is a check of the inte
 effort ``½∫|u|²dt`` and ``∫|u|dt`` are integrated as two extra states.
 
 Ground contact is a terminal event ``z - ground(x, y) = 0`` crossed downward, located by
-root-finding on the integrator's dense output (:func:`scipy.integrate.solve_ivp`), not by step
-overshoot. The right-hand side has the ``fun(t, y)`` form, so any ``solve_ivp`` method can be
-used (``method=``).
+root-finding (not by step overshoot): on exact sub-steps with the default integrator
+(:mod:`guidance.integrate`), on the dense output with :func:`scipy.integrate.solve_ivp`. The
+right-hand side has the ``fun(t, y)`` form, so any ``solve_ivp`` method can be used
+(``method=``).
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from .errors import InfeasibleHop
+from .integrate import dopri45
 from .launch import ballistic_launch_speed, launch_velocity, seed_launch_speed
 from .laws import GenexLaw, PlannedLaw
 from .plan import plan_hop
@@ -53,8 +55,8 @@ STALL_SPEED = 0.1
 class Flight:
     """One guided hop from launch to ground contact.
 
-    Histories are sampled at a fixed interval from the integrator's dense output, plus the
-    launch and the contact instants; they have length ``N`` along the first axis.
+    Histories are recorded at every accepted integration step (at most ``max_step`` apart),
+    from the launch to the contact instant; they have length ``N`` along the first axis.
 
     Attributes
     ----------
@@ -171,10 +173,10 @@ def fly(
     t_max=None,
     max_lateral_accel=None,
     thruster_elevation=None,
-    method="RK45",
+    method="dp45",
     rtol=1e-7,
     atol=1e-7,
-    sample_dt=0.05,
+    max_step=0.1,
 ):
     """Fly a hop in closed loop from ``(r0, v0)`` until it meets the ground.
 
@@ -199,11 +201,12 @@ def fly(
     thruster_elevation : tuple of float, optional
         ``(θ_min, θ_max)`` reachable thruster elevation (rad) for the attitude correction.
     method : str, optional
-        :func:`scipy.integrate.solve_ivp` method.
+        ``"dp45"`` (default): the lean Dormand–Prince 5(4) of :mod:`guidance.integrate`; or any
+        :func:`scipy.integrate.solve_ivp` method name (``"RK45"``, ``"DOP853"``, ``"LSODA"``...).
     rtol, atol : float, optional
         Integrator tolerances.
-    sample_dt : float, optional
-        Interval of the recorded histories (s).
+    max_step : float, optional
+        Longest integration step (s); the histories are recorded at every step.
 
     Returns
     -------
@@ -235,8 +238,7 @@ def fly(
                 u_v, u_h = u_v * a_max / m, u_h * a_max / m
         return u_v, u_h, cmd.t_go
 
-    def rhs(t, y):
-        s = y.tolist()
+    def rhs(t, s):
         x, yy, z, vx, vy, vz = s[:6]
         u_v, u_h, _ = applied(t, s[:6])
         nvx, nvy, nvz, nhx, nhy, nhz = _hop_frame(vx, vy, vz, lx, ly)
@@ -258,28 +260,39 @@ def fly(
             f"the hop starts {-contact(t0, y0):.3g} m below the ground "
             f"at ({r0[0]:.3f}, {r0[1]:.3f})"
         )
-    sol = solve_ivp(
-        rhs,
-        (t0, t0 + t_max),
-        y0,
-        method=method,
-        rtol=rtol,
-        atol=atol,
-        events=contact,
-        dense_output=True,
-    )
-    landed = sol.status == 1 and len(sol.t_events[0]) > 0
-    if landed:
-        t_end = float(sol.t_events[0][0])
-        y_end = np.asarray(sol.y_events[0][0])
+    if method == "dp45":
+        res = dopri45(
+            lambda t, y: rhs(t, y),
+            t0,
+            y0.tolist(),
+            t0 + t_max,
+            rtol=rtol,
+            atol=atol,
+            event=lambda t, y: y[2] - ground(y[0], y[1]),
+            max_step=max_step,
+        )
+        landed, message, nfev = res.event, res.message, res.nfev
+        ts = np.array(res.t)
+        Y = np.array(res.y).T
     else:
-        t_end = float(sol.t[-1])
-        y_end = sol.y[:, -1]
-    n = max(int(math.ceil((t_end - t0) / sample_dt)), 1)
-    ts = np.linspace(t0, t_end, n + 1)
-    Y = sol.sol(ts)
-    Y[:, 0] = y0
-    Y[:, -1] = y_end
+        sol = solve_ivp(
+            lambda t, y: rhs(t, y.tolist()),
+            (t0, t0 + t_max),
+            y0,
+            method=method,
+            rtol=rtol,
+            atol=atol,
+            events=contact,
+            max_step=max_step,
+        )
+        landed = sol.status == 1 and len(sol.t_events[0]) > 0
+        message, nfev = sol.message, sol.nfev
+        ts, Y = sol.t, sol.y
+        if landed:
+            ts = np.append(ts[:-1], sol.t_events[0][0])
+            Y = np.column_stack([Y[:, :-1], sol.y_events[0][0]])
+    t_end = float(ts[-1])
+    y_end = Y[:, -1]
     r, v = Y[0:3].T.copy(), Y[3:6].T.copy()
     cmds = np.array([applied(ti, yi) for ti, yi in zip(ts.tolist(), Y[:6].T.tolist(), strict=True)])
     u_v, u_h, t_go = cmds.T
@@ -305,11 +318,11 @@ def fly(
         landing_time=t_end,
         landing_position=y_end[0:3].copy(),
         landing_velocity=y_end[3:6].copy(),
-        control_effort=float(y_end[6]),
+        control_effort=max(float(y_end[6]), 0.0),
         delta_v=float(y_end[7]),
         landed=bool(landed),
-        message=str(sol.message),
-        nfev=int(sol.nfev),
+        message=str(message),
+        nfev=int(nfev),
     )
 
 

@@ -191,13 +191,12 @@ class PlannedLaw:
                 if df >= -1e-9:
                     break
                 step = f / df
-                tau_new = tau - step
-                if tau_new < 0.0:
-                    tau_new = 0.0
-                if abs(tau_new - tau) < 1e-11:
-                    self._tau = tau_new
-                    return tau_new, (st if tau_new == tau else self.planned(tau_new))
-                tau = tau_new
+                if abs(step) < 1e-9:  # converged: the along-path error is < 1e-9 t_f V_p
+                    self._tau = tau
+                    return tau, st
+                tau = tau - step
+                if tau < 0.0:
+                    tau = 0.0
             if attempt == 0:  # restart from the nearest node
                 X = np.array([v[0] for v in self._vals])
                 Z = np.array([v[1] for v in self._vals])

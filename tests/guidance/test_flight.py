@@ -200,3 +200,26 @@ def test_initial_state_validation():
         fly(law, START - [0, 0, 1], launch_velocity(START, aim, 0.8, 15.0), 4.9, lambda x, y: 0.0)
     with pytest.raises(ValueError, match="time_to_go must be one of"):
         prepare_hop(START, aim, 0.8, -1.0, 4.9, speed=15.0, time_to_go="fast")
+
+
+@pytest.mark.parametrize("case", [(30, -90, True), (70, -30, False), (50, -70, True)])
+def test_default_integrator_agrees_with_solve_ivp(case, paper_hop):
+    """The lean Dormand–Prince integrator and scipy's DOP853 land at the same state."""
+    start, aim, gi, gf, g = paper_hop(*case)
+    V = ballistic_launch_speed(start, aim, gi, g)
+    law = prepare_hop(start, aim, gi, gf, g, speed=V)
+    v0 = launch_velocity(start, aim, gi, V)
+    dz = aim[2]
+
+    def ground(x, y):
+        return dz * ((x - 30.0) * 20.0 + (y - 20.0) * 30.0) / (20.0**2 + 30.0**2)
+
+    a = fly(law, start, v0, g, ground, rtol=1e-10, atol=1e-10)
+    b = fly(law, start, v0, g, ground, method="DOP853", rtol=1e-11, atol=1e-11)
+    np.testing.assert_allclose(a.landing_position, b.landing_position, atol=1e-6)
+    np.testing.assert_allclose(a.landing_velocity, b.landing_velocity, atol=1e-6)
+    assert a.landing_time == pytest.approx(b.landing_time, abs=1e-7)
+    assert a.control_effort == pytest.approx(b.control_effort, rel=1e-6)
+    for f in (a, b):  # both locate the contact on the ground, not past it
+        p = f.landing_position
+        assert abs(p[2] - ground(p[0], p[1])) < 1e-9
