@@ -1,0 +1,393 @@
+"""Mission files as pytest scenarios (issue 5).
+
+With this plugin active (entry point ``hopmission`` in the ``pytest11`` group, or
+``pytest -p planner.pytest_plugin``), ``pytest some/folder`` collects every ``*.yaml`` /
+``*.yml`` file that is a hopmission mission with an ``expect:`` block (CONTRACTS §1) and
+turns it into test items:
+
+* one item per run: the mission itself (item name = the mission's ``name``), or one item per
+  variant (item name = the variant's ``label``, e.g. ``paper-case-1.yaml::gamma_f=-60``);
+  a variant whose effective ``expect`` is ``null`` has nothing to check and is not collected;
+* running an item loads the file (:func:`planner.mission.load_mission`, once per file) and
+  flies the run (:func:`planner.run.run_mission`); every hop is then checked against the
+  run's thresholds (a variant's own ``expect``, deep-merged over the base one);
+* a violated threshold fails the item with one line per violated figure and no traceback::
+
+      hop[0].final_error 4.72 > 0.001
+
+  The figure is printed with 3 significant digits (``{:.3g}``; values of 1000 and more as
+  whole numbers, never in exponent form), widened digit by digit when the rounded figure
+  would not read as larger than the limit (``0.5004 > 0.5``, never ``0.5 > 0.5``). The
+  limit is printed as written in the file. Non-finite figures (``nan``) always fail.
+* a mission that does not validate (:class:`~planner.errors.MissionError`) or a hop that
+  cannot be flown (:class:`~guidance.errors.InfeasibleHop`) fails the item with the error's
+  one-line message, no traceback. Any other exception is a bug and shows its traceback.
+
+Which YAML files are missions: a cheap pre-check parses the file (safe loader, inside a
+try/except) and requires a mapping with the keys ``name``, ``terrain``, ``waypoints`` and a
+non-null ``expect`` (at the top, or in one of the ``variants``). Anything else -- other YAML,
+CI configurations, broken YAML, several documents, non-UTF-8 bytes -- is silently ignored,
+never a collection error. Files larger than the mission size limit (1 MiB) are collected only
+when their first MiB shows those top-level keys (and then fail with the loader's size error).
+
+Checked figures (``expect`` key → hop record field of CONTRACTS §3):
+
+==========================  ==============================================  =========
+``max_final_error``         ``final_error``                                 m
+``max_miss``                ``miss``                                        m
+``max_drift``               ``drift``                                       m
+``max_impact_angle_error``  ``impact_angle_error`` =                        degrees
+                            \\|impact_angle_deg − impact_angle_cmd_deg\\|
+``max_control_effort``      ``control_effort``                              m²/s³
+``max_bounces``             ``bounces``                                     count
+==========================  ==============================================  =========
+
+Every hop is checked, including hops inserted by routing. The items carry the ``mission``
+marker (``pytest -m mission`` / ``-m "not mission"``) and record every checked figure in
+``user_properties`` (``--junitxml``). ``--hopmission-seed N`` overrides the seed of the
+launch dispersion (default: the mission's ``seed``, else 0, as ``hopmission plan``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import re
+from pathlib import Path
+
+import pytest
+import yaml
+
+# The planner (numpy, scipy) is imported only when a mission item runs: with the entry point
+# installed this module is loaded by every pytest run in the environment.
+
+__all__ = ["MissionFile", "MissionItem", "ExpectationFailed", "check_expectations"]
+
+#: Mission files are at most this large (the loader's limit, :data:`planner.mission.MAX_BYTES`).
+_MAX_BYTES = 1 << 20
+_REQUIRED = ("name", "terrain", "waypoints")
+
+#: (expect key, figure name in failure lines, hop summary → value).
+_FIGURES = (
+    ("max_final_error", "final_error", lambda s: s["final_error"]),
+    ("max_miss", "miss", lambda s: s["miss"]),
+    ("max_drift", "drift", lambda s: s["drift"]),
+    (
+        "max_impact_angle_error",
+        "impact_angle_error",
+        lambda s: abs(s["impact_angle_deg"] - s["impact_angle_cmd_deg"]),
+    ),
+    ("max_control_effort", "control_effort", lambda s: s["control_effort"]),
+    ("max_bounces", "bounces", lambda s: s["bounces"]),
+)
+
+
+class ExpectationFailed(AssertionError):
+    """One or more ``expect:`` thresholds violated; the message has one line per figure."""
+
+
+# --------------------------------------------------------------------------------------------
+# Hooks
+# --------------------------------------------------------------------------------------------
+
+
+def _seed(text):
+    try:
+        value = int(text)
+    except ValueError:
+        value = -1
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {text!r}")
+    return value
+
+
+def pytest_addoption(parser):
+    group = parser.getgroup("hopmission", "hopmission mission scenarios")
+    group.addoption(
+        "--hopmission-seed",
+        dest="hopmission_seed",
+        type=_seed,
+        default=None,
+        metavar="N",
+        help="seed of the launch dispersion for mission items "
+        "(default: the mission's seed, else 0)",
+    )
+
+
+def pytest_configure(config):
+    config.addinivalue_line(
+        "markers",
+        "mission: a hopmission mission file with an expect: block, collected by "
+        "planner.pytest_plugin",
+    )
+
+
+def pytest_report_header(config):
+    seed = config.getoption("hopmission_seed", None)
+    if seed is not None:
+        return f"hopmission: mission items fly with seed {seed}"
+    return None
+
+
+def pytest_collect_file(file_path, parent):
+    if file_path.suffix.lower() not in (".yaml", ".yml"):
+        return None
+    plan = _precheck(file_path)
+    if plan is None:
+        return None
+    return MissionFile.from_parent(parent, path=file_path, plan=plan)
+
+
+# --------------------------------------------------------------------------------------------
+# Pre-check: is this YAML file a mission with expectations, and which items does it give?
+# --------------------------------------------------------------------------------------------
+
+
+def _precheck(path: Path):
+    """``(mission name, [(item name, variant label or None, expect line)])`` or None.
+
+    Never raises: anything that is not clearly a mission with an ``expect`` is None.
+    """
+    try:
+        with open(path, "rb") as f:
+            data = f.read(_MAX_BYTES + 1)
+        text = data.decode("utf-8-sig")
+    except (OSError, UnicodeDecodeError):
+        return None
+    if len(data) > _MAX_BYTES:
+        # Too big for a mission; collect only if it plainly claims to be one, so that the
+        # item fails with the loader's size message instead of vanishing.
+        keys = set(re.findall(r"^([a-z_]+)[ \t]*:", text, flags=re.MULTILINE))
+        if keys.issuperset(_REQUIRED + ("expect",)):
+            return path.stem, [(path.stem, None, 1)]
+        return None
+    try:
+        loader = yaml.SafeLoader(text)
+        try:
+            root = loader.get_single_node()
+            if not isinstance(root, yaml.MappingNode):
+                return None
+            doc = loader.construct_document(root)
+        finally:
+            loader.dispose()
+    except Exception:  # noqa: BLE001 -- not parseable as YAML: not a mission
+        return None
+    if not isinstance(doc, dict) or not all(k in doc for k in _REQUIRED):
+        return None
+    try:
+        return _plan_items(path, root, doc)
+    except Exception:  # noqa: BLE001 -- odd shapes (unhashable keys, ...): not a mission
+        return None
+
+
+def _key_lines(node):
+    """Plain-string keys of a mapping node → (1-based line of the key, value node)."""
+    out = {}
+    if isinstance(node, yaml.MappingNode):
+        for k, v in node.value:
+            if isinstance(k, yaml.ScalarNode) and k.value not in out:
+                out[k.value] = (k.start_mark.line + 1, v)
+    return out
+
+
+def _plan_items(path: Path, root, doc):
+    name = doc["name"] if isinstance(doc["name"], str) and doc["name"] else path.stem
+    lines = _key_lines(root)
+    base_expect = doc.get("expect")
+    base_line = lines["expect"][0] if "expect" in lines else 1
+    variants = doc.get("variants")
+    if variants is None:
+        return (name, [(name, None, base_line)]) if base_expect is not None else None
+    vnode_list = lines["variants"][1]
+    vnodes = vnode_list.value if isinstance(vnode_list, yaml.SequenceNode) else []
+    well_formed = (
+        isinstance(variants, list)
+        and len(vnodes) == len(variants)
+        and all(isinstance(v, dict) and isinstance(v.get("label"), str) for v in variants)
+        and len({v["label"] for v in variants}) == len(variants)
+    )
+    if not well_formed:
+        # Let the loader say what is wrong: one item for the whole file.
+        if base_expect is None and not any(
+            isinstance(v, dict) and v.get("expect") is not None for v in variants or ()
+        ):
+            return None
+        return name, [(name, None, base_line)]
+    items = []
+    for v, vnode in zip(variants, vnodes, strict=True):
+        if "expect" in v:
+            if v["expect"] is None:
+                continue  # `expect: null` unsets the base thresholds: nothing to check
+            line = _key_lines(vnode)["expect"][0]
+        elif base_expect is not None:
+            line = base_line
+        else:
+            continue
+        items.append((v["label"], v["label"], line))
+    return (name, items) if items else None
+
+
+# --------------------------------------------------------------------------------------------
+# Checking a run
+# --------------------------------------------------------------------------------------------
+
+
+def _format_limit(limit) -> str:
+    """The threshold as written in the file: ``0.5``, ``50``, ``0.001``."""
+    if isinstance(limit, float) and limit.is_integer() and abs(limit) < 1e15:
+        return str(int(limit))
+    return repr(limit) if isinstance(limit, float) else str(limit)
+
+
+def _format_figure(value, limit) -> str:
+    """3 significant digits, no exponent from 1000 up, widened until it reads > ``limit``."""
+    if isinstance(value, int | bool) or not isinstance(value, float):
+        return str(value)
+    if not math.isfinite(value):
+        return repr(value)
+    for digits in range(3, 18):
+        text = f"{value:.0f}" if abs(value) >= 10**digits else f"{value:.{digits}g}"
+        if float(text) > limit:
+            return text
+    return repr(value)
+
+
+def check_expectations(expect, hops, prefix=""):
+    """Failure lines (``hop[2].final_error 0.84 > 0.5``) of ``hops`` against ``expect``.
+
+    Parameters
+    ----------
+    expect : planner.mission.Expect or None
+        The thresholds of the run (m, degrees, m²/s³, count).
+    hops : sequence of planner.run.HopRecord
+        The hops of the run.
+    prefix : str
+        Put before every line (e.g. a variant label).
+
+    Returns
+    -------
+    lines : list of str
+        Empty when every hop meets every threshold.
+    figures : list of (str, float)
+        ``("hop[i].<figure>", value)`` for every checked figure.
+    """
+    lines, figures = [], []
+    if expect is None:
+        return lines, figures
+    for hop in hops:
+        summary = hop.summary()
+        index = summary["index"]
+        for key, figure, get in _FIGURES:
+            limit = getattr(expect, key)
+            if limit is None:
+                continue
+            value = get(summary)
+            value = int(value) if figure == "bounces" else float(value)
+            figures.append((f"{prefix}hop[{index}].{figure}", value))
+            if not value <= limit:  # NaN fails too
+                lines.append(
+                    f"{prefix}hop[{index}].{figure} "
+                    f"{_format_figure(value, limit)} > {_format_limit(limit)}"
+                )
+    return lines, figures
+
+
+# --------------------------------------------------------------------------------------------
+# Collector and items
+# --------------------------------------------------------------------------------------------
+
+
+class MissionFile(pytest.File):
+    """A mission file with an ``expect:`` block; loaded once, when its first item runs."""
+
+    def __init__(self, *, plan, **kwargs):
+        super().__init__(**kwargs)
+        self.mission_name, self._items = plan
+        self._loaded = None
+
+    def collect(self):
+        for item_name, label, line in self._items:
+            yield MissionItem.from_parent(self, name=item_name, label=label, expect_line=line)
+
+    def load(self):
+        """The validated :class:`~planner.mission.Mission` (raises MissionError)."""
+        from .errors import MissionError
+        from .mission import load_mission
+
+        if self._loaded is None:
+            try:
+                self._loaded = load_mission(_display_path(self.path))
+            except MissionError as exc:
+                self._loaded = exc
+        if isinstance(self._loaded, MissionError):
+            raise MissionError(str(self._loaded))
+        return self._loaded
+
+    def teardown(self):
+        self._loaded = None  # terrains can be large: let them go once the file is done
+
+
+def _display_path(path: Path) -> str:
+    """``path`` relative to the current folder when below it (error messages name it)."""
+    try:
+        rel = os.path.relpath(path)
+    except ValueError:  # another drive
+        return str(path)
+    return str(path) if rel.startswith("..") else rel
+
+
+class MissionItem(pytest.Item):
+    """One run (the mission, or one variant) checked against its ``expect:`` thresholds."""
+
+    def __init__(self, *, label, expect_line, **kwargs):
+        super().__init__(**kwargs)
+        self.label = label
+        self.expect_line = expect_line
+        self.add_marker("mission")
+
+    def runtest(self):
+        from .errors import MissionError
+        from .run import run_mission
+
+        base = self.parent.load()
+        seed = self.config.getoption("hopmission_seed", None)
+        if seed is None:
+            seed = base.seed if base.seed is not None else 0
+        if self.label is None:
+            # The mission, or (when the variants could not be read before loading) all of
+            # its variants in one item.
+            result = run_mission(base, seed=seed)
+            lines = []
+            for run in result.runs:
+                prefix = "" if run.label is None else f"{run.label}: "
+                bad, figures = check_expectations(run.mission.expect, run.hops, prefix)
+                lines += bad
+                self.user_properties.extend(figures)
+        else:
+            variant = next((v for v in base.variants if v.label == self.label), None)
+            if variant is None:  # the file changed under us
+                raise MissionError(f"{base.source_name}: no variant labelled {self.label!r}")
+            if variant.mission.expect is None:
+                pytest.skip(f"variant {self.label!r} has no expect: thresholds")
+            # A variant's mission has no variants of its own: flying it alone with the base
+            # seed is the variant's run of run_mission(base) (each run starts a fresh RNG).
+            result = run_mission(variant.mission, seed=seed)
+            (run,) = result.runs
+            lines, figures = check_expectations(variant.mission.expect, run.hops)
+            self.user_properties.extend(figures)
+        if lines:
+            raise ExpectationFailed("\n".join(lines))
+
+    def repr_failure(self, excinfo, style=None):
+        from .errors import InfeasibleHop, MissionError
+
+        if isinstance(excinfo.value, ExpectationFailed | MissionError | InfeasibleHop):
+            return str(excinfo.value)
+        return super().repr_failure(excinfo, style=style)
+
+    def reportinfo(self):
+        what = self.parent.mission_name
+        if self.label is not None:
+            what += f" [{self.label}]"
+        return self.path, self.expect_line - 1, f"{what} (expect: line {self.expect_line})"
