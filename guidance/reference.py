@@ -100,14 +100,6 @@ def min_effort_reference(start, aim, gamma_i, speed, gamma_f, g, *, tol=1e-7, ma
     U = ell / T0
     V0 = speed / U
     D, DZ = d / ell, dz / ell
-    # first guess: the direct solution without speed floor, nondimensional
-    guess = plan_hop(start, aim, gamma_i, speed, gamma_f, g, terms=16, min_speed_fraction=0.02)
-    tau = guess.tau
-    Vg = guess.speed_profile / U
-    a_g = guess.lateral_accel / g
-    p_gamma = -a_g * Vg
-    y0 = np.vstack([guess.x / ell, guess.z / ell, guess.gamma, 0 * tau, 0 * tau, p_gamma])
-    # constant costates from H = 0 along the guess are unknown: start them at zero
 
     def speed_of(z):
         return np.sqrt(np.maximum(V0 * V0 - 2.0 * z, 1e-10))
@@ -132,21 +124,50 @@ def min_effort_reference(start, aim, gamma_i, speed, gamma_f, g, *, tol=1e-7, ma
         H = 0.5 * a * a + px * V0 * np.cos(gm) + pz * V0 * np.sin(gm) + pg * (a - np.cos(gm)) / V0
         return np.array([ya[0], ya[1], ya[2] - gamma_i, yb[0] - D, yb[1] - DZ, yb[2] - gamma_f, H])
 
-    sol = solve_bvp(fun, bc, tau, y0, p=[guess.t_f / T0], tol=tol, max_nodes=max_nodes)
-    tf = float(sol.p[0])
-    tt = np.linspace(0.0, 1.0, 4001)
-    yy = sol.sol(tt)
-    V = speed_of(yy[1])
-    a = -yy[5] / V
-    J = 0.5 * tf * np.trapezoid(a * a, tt)
-    return ReferenceHop(
-        effort=float(J * g * g * T0),
-        t_f=tf * T0,
-        t=tt * tf * T0,
-        x=yy[0] * ell,
-        z=yy[1] * ell,
-        gamma=yy[2],
-        lateral_accel=a * g,
-        success=bool(sol.success),
-        message=str(sol.message),
-    )
+    best = None
+    # first guesses from direct solutions (the answer does not depend on them once the
+    # conditions are met, but a poor guess can converge to a worse stationary point)
+    for terms, floor in ((10, 0.1), (16, 0.02), (24, 0.02)):
+        try:
+            guess = plan_hop(
+                start, aim, gamma_i, speed, gamma_f, g, terms=terms, min_speed_fraction=floor
+            )
+        except Exception:  # noqa: BLE001 - try the next guess
+            continue
+        tau = guess.tau
+        Vg = guess.speed_profile / U
+        p_gamma = -(guess.lateral_accel / g) * Vg
+        y0 = np.vstack([guess.x / ell, guess.z / ell, guess.gamma, 0 * tau, 0 * tau, p_gamma])
+        sol = solve_bvp(fun, bc, tau, y0, p=[guess.t_f / T0], tol=tol, max_nodes=max_nodes)
+        if not sol.success:
+            continue
+        tf = float(sol.p[0])
+        tt = np.linspace(0.0, 1.0, 4001)
+        yy = sol.sol(tt)
+        a = -yy[5] / speed_of(yy[1])
+        J = float(0.5 * tf * np.trapezoid(a * a, tt)) * g * g * T0
+        if best is None or J < best.effort:
+            best = ReferenceHop(
+                effort=J,
+                t_f=tf * T0,
+                t=tt * tf * T0,
+                x=yy[0] * ell,
+                z=yy[1] * ell,
+                gamma=yy[2],
+                lateral_accel=a * g,
+                success=True,
+                message=str(sol.message),
+            )
+    if best is None:
+        return ReferenceHop(
+            effort=float("nan"),
+            t_f=float("nan"),
+            t=np.empty(0),
+            x=np.empty(0),
+            z=np.empty(0),
+            gamma=np.empty(0),
+            lateral_accel=np.empty(0),
+            success=False,
+            message="solve_bvp did not converge from any guess",
+        )
+    return best

@@ -1,0 +1,86 @@
+"""Pre-launch minimum-effort plan: constraints, exact gradients, optimality against a reference."""
+
+import math
+
+import numpy as np
+import pytest
+from conftest import START
+
+from guidance import InfeasibleHop, ballistic_launch_speed, fly_hop, plan_hop
+from guidance.plan import _Transcription
+from guidance.reference import min_effort_reference
+
+G = 4.9
+
+
+def hop(gi, gf, dz):
+    aim = np.array([50.0, 50.0, dz])
+    V = ballistic_launch_speed(START, aim, math.radians(gi), G)
+    return aim, math.radians(gi), V, math.radians(gf)
+
+
+@pytest.mark.parametrize(("gi", "gf", "dz"), [(30, -90, 0.0), (50, -30, 3.0), (70, -50, 0.0)])
+def test_plan_meets_its_end_conditions_and_energy(gi, gf, dz):
+    aim, gam_i, V, gam_f = hop(gi, gf, dz)
+    p = plan_hop(START, aim, gam_i, V, gam_f, G)
+    assert p.success
+    np.testing.assert_allclose(p.positions[-1], aim, atol=1e-6)
+    np.testing.assert_allclose(p.positions[0], START, atol=1e-12)
+    assert p.gamma[0] == pytest.approx(gam_i, abs=1e-12)
+    assert p.gamma[-1] == pytest.approx(gam_f, abs=1e-12)
+    # V² + 2 g z is the launch energy all along the plan (to quadrature accuracy)
+    E = p.speed_profile**2 + 2 * G * p.z
+    np.testing.assert_allclose(E, V * V, rtol=1e-4)
+    assert np.min(p.speed_profile) >= 0.1 * V - 1e-9
+    # the analytic shape agrees with the stored nodes
+    gam, gdot, _ = p.angle_at(p.tau)
+    np.testing.assert_allclose(gam, p.gamma, atol=1e-12)
+    np.testing.assert_allclose(
+        p.lateral_accel, p.speed_profile * gdot + G * np.cos(p.gamma), rtol=1e-9, atol=1e-9
+    )
+
+
+def test_exact_gradients_match_finite_differences():
+    tr = _Transcription(
+        36.0, 3.0, math.radians(40), math.radians(-70), 15.0, 4.9, 10, 0.1, 3.0, 129
+    )
+    rng = np.random.default_rng(1)
+    p = np.r_[0.1 * rng.standard_normal(10), tr.tb * 1.1]
+    _, gJ, _, gE, _, gI = tr.evaluate(p)
+    eps = 1e-6
+    for idx, grad in ((0, gJ), (2, gE), (4, gI)):
+        cols = []
+        for e in np.eye(p.size):
+            hi = np.atleast_1d(tr.evaluate(p + eps * e)[idx])
+            lo = np.atleast_1d(tr.evaluate(p - eps * e)[idx])
+            cols.append((hi - lo) / (2 * eps))
+        fd = np.array(cols).T
+        np.testing.assert_allclose(np.atleast_2d(grad), np.atleast_2d(fd), rtol=1e-5, atol=1e-7)
+
+
+# the non-ballistic hops of the acceptance grid with the largest efforts / hardest shapes
+HARD = [
+    (30, -90, 0.0),
+    (30, -90, 3.0),
+    (30, -70, 3.0),
+    (50, -90, 0.0),
+    (70, -90, 3.0),
+    (70, -50, 0.0),
+    (70, -30, 0.0),
+    (70, -30, 3.0),
+]
+
+
+@pytest.mark.parametrize(("gi", "gf", "dz"), HARD)
+def test_flown_effort_is_within_two_percent_of_the_numerical_minimum(gi, gf, dz):
+    aim, gam_i, V, gam_f = hop(gi, gf, dz)
+    ref = min_effort_reference(START, aim, gam_i, V, gam_f, G)
+    assert ref.success, ref.message
+    f = fly_hop(START, aim, gam_i, gam_f, G)
+    ratio = f.control_effort / ref.effort
+    assert 0.98 < ratio < 1.02, f"flown/minimum = {ratio:.4f}"
+
+
+def test_aim_above_the_reachable_height_is_infeasible():
+    with pytest.raises(InfeasibleHop, match="cannot climb"):
+        plan_hop(START, [40.0, 20.0, 30.0], math.radians(80), 10.0, math.radians(-60), 9.8)
