@@ -45,3 +45,11 @@ waypoints:
   - {at: [175, 75], impact_angle_deg: -75, label: "between the craters"}
   - [200, 60]
   - {at: [225, 45], label: "east rim survey"}
+
+# Regression expectations (`pytest missions/`): with aim compensation every hop settles
+# within 0.3 m of its waypoint although the bounces carry it up to ~3.7 m.
+expect:
+  max_final_error: 0.3
+  max_miss: 0.05
+  max_impact_angle_error: 0.5
+  max_control_effort: 5.0

@@ -195,3 +195,11 @@ waypoints:
   - [145, 75]
   - {at: [180, 61], label: "above the scarp"}
   - [196, 45]
+
+# Regression expectations (`pytest missions/`): aimed at the waypoints, so the final error is
+# the raw drift (largest on the mesa cap, where γ_f is fixed at -80°).
+expect:
+  max_miss: 0.05
+  max_impact_angle_error: 0.5
+  max_drift: 12.0
+  max_control_effort: 20.0

@@ -39,7 +39,13 @@ planner:
 waypoints:
   - [30, 20, 0]
   - [50, 50, 0]
+# Regression expectations (checked by `pytest missions/`): the acceptance accuracy of the
+# guidance (miss < 5 cm, impact angle within 0.5°) and the drift the physics gives for each
+# curve (measured with `hopmission plan`, bound = measured + a few per cent).
+expect:
+  max_miss: 0.05
+  max_impact_angle_error: 0.5
 variants:
-  - {label: "gamma_f=-90", planner: {impact_angle_deg: -90}}
-  - {label: "gamma_f=-60", planner: {impact_angle_deg: -60}}
-  - {label: "gamma_f=-30", planner: {impact_angle_deg: -30}}
+  - {label: "gamma_f=-90", planner: {impact_angle_deg: -90}, expect: {max_drift: 0.05}}
+  - {label: "gamma_f=-60", planner: {impact_angle_deg: -60}, expect: {max_drift: 18.0}}
+  - {label: "gamma_f=-30", planner: {impact_angle_deg: -30}, expect: {max_drift: 18.0}}

@@ -34,7 +34,13 @@ planner:
 waypoints:
   - [30, 20, 0]
   - [50, 50, 0]
+# Regression expectations (checked by `pytest missions/`): the acceptance accuracy of the
+# guidance (miss < 5 cm, impact angle within 0.5°) and the drift the physics gives for each
+# curve (measured with `hopmission plan`, bound = measured + a few per cent).
+expect:
+  max_miss: 0.05
+  max_impact_angle_error: 0.5
 variants:
-  - {label: "gamma_i=30", robot: {launch_angle_deg: 30}}
-  - {label: "gamma_i=50", robot: {launch_angle_deg: 50}}
-  - {label: "gamma_i=70", robot: {launch_angle_deg: 70}}
+  - {label: "gamma_i=30", robot: {launch_angle_deg: 30}, expect: {max_drift: 20.5}}
+  - {label: "gamma_i=50", robot: {launch_angle_deg: 50}, expect: {max_drift: 18.0}}
+  - {label: "gamma_i=70", robot: {launch_angle_deg: 70}, expect: {max_drift: 27.5}}

@@ -50,8 +50,15 @@ planner:
 waypoints:
   - [30, 20, 0]
   - [50, 50, 3]
+# Regression expectations (checked by `pytest missions/`): the acceptance accuracy of the
+# guidance (miss < 5 cm, impact angle within 0.5°) and the drift the physics gives for each
+# curve (measured with `hopmission plan`, bound = measured + a few per cent).
+expect:
+  max_miss: 0.05
+  max_impact_angle_error: 0.5
 variants:
   - label: "beta=5"
+    expect: {max_drift: 18.0}
     terrain:
       stations:
         - [-30, 0]
@@ -59,6 +66,7 @@ variants:
         - [41.05551275463989, 3.43744331762962]
         - [120, 3.43744331762962]
   - label: "beta=15"
+    expect: {max_drift: 13.6}
     terrain:
       stations:
         - [-30, 0]
@@ -66,6 +74,7 @@ variants:
         - [41.05551275463989, 4.339745962155614]
         - [120, 4.339745962155614]
   - label: "beta=25"
+    expect: {max_drift: 17.0}
     terrain:
       stations:
         - [-30, 0]

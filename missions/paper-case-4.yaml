@@ -50,8 +50,14 @@ planner:
 waypoints:
   - [30, 20, 0]
   - [50, 50, 3]
+# Regression expectations (checked by `pytest missions/`): the acceptance accuracy of the
+# guidance (miss < 5 cm, impact angle within 0.5°) and the drift the physics gives for each
+# curve (measured with `hopmission plan`, bound = measured + a few per cent).
+expect:
+  max_miss: 0.05
+  max_impact_angle_error: 0.5
 variants:
-  - {label: "gamma_f=-90", planner: {impact_angle_deg: -90}}
-  - {label: "gamma_f=-70", planner: {impact_angle_deg: -70}}
-  - {label: "gamma_f=-50", planner: {impact_angle_deg: -50}}
-  - {label: "gamma_f=-30", planner: {impact_angle_deg: -30}}
+  - {label: "gamma_f=-90", planner: {impact_angle_deg: -90}, expect: {max_drift: 26.5}}
+  - {label: "gamma_f=-70", planner: {impact_angle_deg: -70}, expect: {max_drift: 19.5}}
+  - {label: "gamma_f=-50", planner: {impact_angle_deg: -50}, expect: {max_drift: 8.6}}
+  - {label: "gamma_f=-30", planner: {impact_angle_deg: -30}, expect: {max_drift: 21.5}}

@@ -66,3 +66,10 @@ waypoints:
   - [163.81, 92.27]
   - {at: [185.56, 110.6], label: "second crest"}
   - [214.18, 119.04]
+
+# Regression expectations (`pytest missions/`).
+expect:
+  max_miss: 0.05
+  max_impact_angle_error: 0.5
+  max_drift: 20.0
+  max_control_effort: 8.0

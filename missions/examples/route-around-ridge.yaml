@@ -87,3 +87,9 @@ planner:
 waypoints:
   - {at: [10, 10], label: west of the ridge}
   - {at: [70, 10], label: east of the ridge}
+
+# Regression expectations (`pytest missions/`): every routed hop lands on its aim.
+expect:
+  max_miss: 0.05
+  max_impact_angle_error: 0.5
+  max_final_error: 3.0
