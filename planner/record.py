@@ -1,0 +1,913 @@
+"""Rerun recording of a mission run (one ``.rrd`` per run of ``hopmission plan``).
+
+The file carries its own layout (a default blueprint), so ``rerun x.rrd`` opens readable
+without clicking, and the exact JSON summary of the run, so ``hopmission inspect`` needs
+nothing else. See ``docs/recording.md`` for how to read it.
+
+Entity layout (``<run>`` is the variant label made path-safe, or ``mission``)::
+
+    /world                                  RIGHT_HAND_Z_UP, metres
+    /world/terrain                          Mesh3D coloured by restitution μ (static)
+    /world/waypoints                        Points3D with labels (static)
+    /world/<run>/hop_<k>/planned            pre-launch minimum-effort path (static)
+    /world/<run>/hop_<k>/flight             flown arc (static)
+    /world/<run>/hop_<k>/bounces            the bounce arcs, one strip each (static)
+    /world/<run>/hop_<k>/impacts            bounce impact points (static)
+    /world/<run>/hop_<k>/aim                aim point (static)
+    /world/<run>/hop_<k>/landing, settle    landing and settle points with labels (static)
+    /world/<run>/hop_<k>/drift              arrow landing → settle (static)
+    /world/<run>/robot                      the robot over mission time
+    /world/<run>/robot/velocity, thrust     its velocity and thrust vectors over mission time
+    /plots/<quantity>/<run>/hop_<k>         time series, one line per hop (quantity: gamma
+                                            (+ /target), thrust/u_v, thrust/u_h, speed, alpha,
+                                            t_go); degrees for angles
+    /log/<run>                              event log (launch, landing, impacts, settle, choice,
+                                            routing)
+    /hops/<run>                             per-hop figures, one row per hop (``hop`` timeline)
+    /hop_table                              the per-hop summary as a markdown table (static)
+    /summary                                the exact JSON summary (static TextDocument)
+    /candidates/<run>/hop_<k>/drift[/chosen]   predicted drift against γ_f (bar chart)
+    /candidates/<run>/hop_<k>/effort[/chosen]  predicted effort against γ_f (bar chart)
+
+Timelines: ``mission_time`` (duration, s; every variant starts at 0, so variants overlay as in
+the paper's figures) and ``hop`` (sequence, the hop index within its run). Time series and the
+robot are written in bulk with :meth:`rerun.RecordingStream.send_columns`; times are rounded to
+whole nanoseconds. Everything that does not change with time is static.
+
+The robot is one entity per run (not per hop): between hops it rests where it settled, and a
+per-hop entity would leave a frozen copy of the robot at the end of every earlier hop.
+
+The candidate curves have no time axis. A time-series view always plots against the time
+panel's active timeline, so curves logged on a ``gamma_f`` timeline would vanish from view
+whenever ``mission_time`` is selected (and the other plots would vanish when it is not). They
+are therefore static bar charts with the γ_f values (degrees) as abscissa: each bar spans the
+γ_f interval nearest its sample, so the dense drift scan reads as a step curve, and the chosen
+γ_f is a separate, red bar. One tab per hop.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+import shutil
+import subprocess
+import sys
+import uuid
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+import rerun as rr
+import rerun.blueprint as rrb
+
+from .inspect import APPLICATION_ID, SUMMARY_ENTITY, RecordingError
+
+__all__ = [
+    "write_recording",
+    "blueprint",
+    "spawn_viewer",
+    "run_slugs",
+    "terrain_mesh",
+    "RecordingError",
+    "TIMELINE",
+    "HOP_TIMELINE",
+    "MAX_MESH_PATCHES",
+]
+
+TIMELINE = "mission_time"
+"""Duration timeline of mission time (s)."""
+HOP_TIMELINE = "hop"
+"""Sequence timeline of the hop index within its run."""
+MAX_MESH_PATCHES = 200_000
+"""Terrains with more patches are drawn decimated (see :func:`terrain_mesh`)."""
+ARROW_FRACTION = 0.08
+"""The largest velocity (thrust) arrow is about this fraction of the scene's size; the scale
+is rounded to 1, 2 or 5 × 10^k (s for velocity, s² for thrust) and written in the hop table."""
+
+_PALETTE = np.array(
+    [
+        [31, 119, 180],
+        [255, 127, 14],
+        [44, 160, 44],
+        [214, 39, 40],
+        [148, 103, 189],
+        [140, 86, 75],
+        [227, 119, 194],
+        [127, 127, 127],
+        [188, 189, 34],
+        [23, 190, 207],
+    ],
+    dtype=np.uint8,
+)
+# viridis at 0, .25, .5, .75, 1 (restitution colour scale, low μ dark)
+_VIRIDIS = np.array(
+    [[68, 1, 84], [59, 82, 139], [33, 145, 140], [94, 201, 98], [253, 231, 37]], dtype=float
+)
+_CHOSEN = [230, 20, 20]
+_WAYPOINT = [235, 235, 235]
+_ROBOT = [255, 0, 255]
+_VELOCITY = [0, 210, 255]
+_THRUST = [255, 110, 0]
+
+
+# ------------------------------------------------------------------------------ helpers
+
+
+def _ns(t):
+    """Seconds → whole nanoseconds as ``timedelta64[ns]`` (rounded, not truncated)."""
+    return np.round(np.asarray(t, dtype=float) * 1e9).astype(np.int64).astype("timedelta64[ns]")
+
+
+def _slug(label):
+    s = re.sub(r"[^A-Za-z0-9_-]+", "_", str(label)).strip("_")
+    return s or "run"
+
+
+def run_slugs(result):
+    """Entity-path names of the runs of ``result``: variant labels made path-safe, unique;
+    ``"mission"`` for a mission without variants."""
+    out, seen = [], set()
+    for run in result.runs:
+        base = "mission" if run.label is None else _slug(run.label)
+        s, i = base, 2
+        while s in seen:
+            s, i = f"{base}_{i}", i + 1
+        seen.add(s)
+        out.append(s)
+    return out
+
+
+def _run_name(run):
+    return "mission" if run.label is None else str(run.label)
+
+
+def _colour(i):
+    return _PALETTE[i % len(_PALETTE)]
+
+
+def _lighter(c, f=0.45):
+    return np.round(np.asarray(c, float) + (255.0 - np.asarray(c, float)) * f).astype(np.uint8)
+
+
+def _restitution_colours(mu, lo, hi):
+    """RGB uint8 of restitution values on the viridis scale from ``lo`` to ``hi``."""
+    mu = np.asarray(mu, dtype=float)
+    s = np.full(mu.shape, 0.5) if hi - lo <= 1e-12 else np.clip((mu - lo) / (hi - lo), 0.0, 1.0)
+    x = s * (len(_VIRIDIS) - 1)
+    i = np.minimum(x.astype(np.int64), len(_VIRIDIS) - 2)
+    f = (x - i)[..., None]
+    return np.round(_VIRIDIS[i] * (1.0 - f) + _VIRIDIS[i + 1] * f).astype(np.uint8)
+
+
+def _mission_extent(result):
+    """``(xmin, xmax, ymin, ymax)`` of everything flown, with a margin, as a square."""
+    pts = [np.asarray(w.position, float)[None, :2] for w in result.mission.waypoints]
+    for run in result.runs:
+        pts += [np.asarray(w.position, float)[None, :2] for w in run.mission.waypoints]
+        for h in run.hops:
+            pts.append(h.flight.r[:, :2])
+            pts += [a[:, :2] for a in h.bounces.arcs]
+            pts.append(np.asarray(h.aim, float)[None, :2])
+    p = np.concatenate(pts)
+    lo, hi = p.min(axis=0), p.max(axis=0)
+    c = 0.5 * (lo + hi)
+    half = 0.5 * float(np.max(hi - lo)) * 1.2 + 5.0
+    return (c[0] - half, c[0] + half, c[1] - half, c[1] + half)
+
+
+def terrain_mesh(terrain, bounds=None, max_patches=MAX_MESH_PATCHES):
+    """What is drawn of the terrain: one colour per patch, from its restitution.
+
+    Every drawn triangle gets its own three vertices (so a patch has one flat colour and
+    its own flat-shading normal). A ``flat`` terrain is the square ``bounds``. A ``heightmap``
+    with more than ``max_patches`` patches is drawn on every ``s``-th grid line (``s`` the
+    smallest stride that brings it under the limit, the last row and column always kept), each
+    coarse triangle coloured by the restitution under its centroid. Other terrains that large
+    keep their triangles but share vertices, coloured by the mean μ of the patches around each.
+
+    Parameters
+    ----------
+    terrain : planner.terrain.Terrain
+    bounds : tuple of float, optional
+        ``(xmin, xmax, ymin, ymax)`` of the square drawn for a ``flat`` terrain (m).
+    max_patches : int, optional
+        Decimation threshold.
+
+    Returns
+    -------
+    dict
+        ``vertex_positions``, ``triangle_indices`` (or None), ``vertex_colors``,
+        ``vertex_normals`` (or None), and ``decimation`` (grid stride, 1 when drawn in full),
+        ``mu_range`` (lo, hi).
+    """
+    mu_all = np.asarray(terrain.restitution, dtype=float)
+    lo, hi = float(mu_all.min()), float(mu_all.max())
+    V, T, patch = terrain.mesh(bounds)
+    V = np.asarray(V, dtype=float)
+    T = np.asarray(T, dtype=np.int64)
+    stride = 1
+    if len(T) > max_patches and terrain.kind == "heightmap":
+        # vertex (i, j) has index j nx + i (Terrain.heightmap): recover the grid
+        nx = int(np.argmax(V[:, 1] != V[0, 1]))
+        ny = len(V) // nx
+        stride = math.ceil(math.sqrt(len(T) / max_patches))
+        while 2 * len(range(0, nx, stride)) * len(range(0, ny, stride)) > max_patches:
+            stride += 1
+        ii = np.unique(np.r_[np.arange(0, nx, stride), nx - 1])
+        jj = np.unique(np.r_[np.arange(0, ny, stride), ny - 1])
+        vid = jj[:, None] * nx + ii[None, :]
+        v00, v10 = vid[:-1, :-1].ravel(), vid[:-1, 1:].ravel()
+        v11, v01 = vid[1:, 1:].ravel(), vid[1:, :-1].ravel()
+        T = np.concatenate([np.stack([v00, v10, v11], axis=1), np.stack([v00, v11, v01], axis=1)])
+        c = V[T].mean(axis=1)
+        mu = np.asarray(terrain.restitution_at(c[:, 0], c[:, 1]), dtype=float)
+        mu = np.where(np.isfinite(mu), mu, 0.5 * (lo + hi))
+    elif len(T) > max_patches:
+        mu_p = mu_all[patch]
+        acc = np.bincount(T.ravel(), weights=np.repeat(mu_p, 3), minlength=len(V))
+        cnt = np.bincount(T.ravel(), minlength=len(V))
+        vmu = acc / np.maximum(cnt, 1)
+        return {
+            "vertex_positions": V.astype(np.float32),
+            "triangle_indices": T.astype(np.uint32),
+            "vertex_colors": _restitution_colours(vmu, lo, hi),
+            "vertex_normals": None,
+            "decimation": 1,
+            "mu_range": (lo, hi),
+        }
+    else:
+        mu = mu_all[patch]
+    P = V[T]  # (M, 3, 3)
+    n = np.cross(P[:, 1] - P[:, 0], P[:, 2] - P[:, 0])
+    n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+    return {
+        "vertex_positions": P.reshape(-1, 3).astype(np.float32),
+        "triangle_indices": None,
+        "vertex_colors": np.repeat(_restitution_colours(mu, lo, hi), 3, axis=0),
+        "vertex_normals": np.repeat(n, 3, axis=0).astype(np.float32),
+        "decimation": stride,
+        "mu_range": (lo, hi),
+    }
+
+
+def _planned_positions(h, mission):
+    """The pre-launch planned path of a hop, or None.
+
+    Taken from the hop record when it carries its plan (``h.plan``); otherwise, for the
+    ``planned`` time-to-go law, re-planned with the same deterministic inputs as the run
+    (:func:`guidance.plan_hop`, a few ms per hop). Never fails the recording.
+    """
+    plan = getattr(h, "plan", None)
+    if plan is None:
+        if mission.guidance.time_to_go != "planned":
+            return None
+        try:
+            from guidance import plan_hop
+            from guidance.flight import PLAN_ACCEL_MARGIN
+
+            a = mission.robot.max_lateral_accel
+            plan = plan_hop(
+                h.start,
+                h.aim,
+                h.launch_angle,
+                h.launch_speed,
+                h.choice.gamma_f,
+                mission.gravity,
+                max_lateral_accel=None if a is None else PLAN_ACCEL_MARGIN * a,
+            )
+        except Exception:  # noqa: BLE001 - a drawing aid only
+            return None
+    pos = np.asarray(plan.positions, dtype=float)
+    return pos if pos.ndim == 2 and len(pos) >= 2 and np.all(np.isfinite(pos)) else None
+
+
+def _bar_layout(x):
+    """Sorted unique abscissae and, for each, the width of the interval nearest to it."""
+    x = np.asarray(x, dtype=float)
+    if len(x) == 1:
+        return x, np.array([1.0])
+    mid = 0.5 * (x[1:] + x[:-1])
+    left = np.r_[x[0] - (mid[0] - x[0]), mid]
+    right = np.r_[mid, x[-1] + (x[-1] - mid[-1])]
+    return x, np.maximum(right - left, 1e-3)
+
+
+def _curve(gamma, values):
+    """Finite (γ_f in degrees, value) pairs, sorted, duplicates of γ_f merged."""
+    g = np.degrees(np.asarray(gamma, dtype=float))
+    v = np.asarray(values, dtype=float)
+    ok = np.isfinite(g) & np.isfinite(v)
+    g, v = g[ok], v[ok]
+    if len(g) == 0:
+        return g, v
+    o = np.argsort(g, kind="stable")
+    g, v = g[o], v[o]
+    keep = np.r_[True, np.diff(g) > 1e-9]
+    return g[keep], v[keep]
+
+
+def _fmt(v, nd=3):
+    return "–" if v is None or (isinstance(v, float) and not math.isfinite(v)) else f"{v:.{nd}f}"
+
+
+def _nice(x):
+    """The largest of 1, 2, 5 × 10^k not above ``x`` (> 0)."""
+    if not (x > 0.0 and math.isfinite(x)):
+        return 1.0
+    e = math.floor(math.log10(x))
+    for m in (5.0, 2.0, 1.0):
+        if m * 10.0**e <= x:
+            return m * 10.0**e
+    return 10.0**e  # pragma: no cover
+
+
+def _arrow_scales(result, size):
+    """(velocity scale s, thrust scale s²) for the robot's arrows."""
+    vmax = max([float(np.max(np.linalg.norm(h.flight.v, axis=1))) for h in result.hops] or [1])
+    umax = max([float(np.max(np.hypot(h.flight.u_v, h.flight.u_h))) for h in result.hops] or [1])
+    return (
+        _nice(ARROW_FRACTION * size / max(vmax, 1e-9)),
+        _nice(ARROW_FRACTION * size / max(umax, 1e-9)),
+    )
+
+
+def _hop_table_markdown(result, summary, mu_range, decimation, scales):
+    m = result.mission
+    lines = [
+        f"# {m.name}",
+        "",
+        *([m.description, ""] if m.description else []),
+        f"g = {m.gravity:g} m/s², seed {result.seed}, {len(summary['hops'])} hop(s), "
+        f"{m.terrain.kind} terrain ({m.terrain.n_patches} patches).",
+        "",
+        "| run | hop | target (m) | γ_f cmd ° | γ_f ° | miss m | bounces | drift m | "
+        "predicted drift m | final error m | effort m²/s³ | Δv m/s | flight s |",
+        "|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for h in summary["hops"]:
+        tgt = "(" + ", ".join(f"{c:.1f}" for c in h["target"]) + ")"
+        idx = f"{h['index']}" + (" (intermediate)" if h.get("intermediate") else "")
+        lines.append(
+            f"| {h.get('variant') or 'mission'} | {idx} | {tgt} | "
+            f"{_fmt(h['impact_angle_cmd_deg'], 2)} | {_fmt(h['impact_angle_deg'], 2)} | "
+            f"{_fmt(h['miss'], 4)} | {h['bounces']} | {_fmt(h['drift'])} | "
+            f"{_fmt(h['predicted_drift'])} | {_fmt(h['final_error'])} | "
+            f"{_fmt(h['control_effort'], 2)} | {_fmt(h['delta_v'], 2)} | "
+            f"{_fmt(h['flight_time'], 2)} |"
+        )
+    lo, hi = mu_range
+    scale = (
+        f"μ = {lo:.3g} everywhere"
+        if hi - lo <= 1e-12
+        else f"viridis from μ = {lo:.3g} (dark purple) to μ = {hi:.3g} (yellow)"
+    )
+    lines += [
+        "",
+        f"**Terrain colour**: restitution μ, {scale}"
+        + (f"; drawn on every {decimation}-th grid line (decimated)." if decimation > 1 else "."),
+        "",
+        f"**Robot** (magenta): velocity arrow (cyan) drawn as v × {scales[0]:g} s, thrust "
+        f"arrow (orange) as u × {scales[1]:g} s². **Red**: settle points and the drift arrows "
+        "from landing to settle. Thin pale line: the pre-launch plan.",
+    ]
+    return "\n".join(lines)
+
+
+# ------------------------------------------------------------------------------ blueprint
+
+
+def _eye(result):
+    """Camera: from the south-west, above, looking at the middle of what was flown."""
+    x0, x1, y0, y1 = _mission_extent(result)
+    size = _scene_size((x0, x1, y0, y1))
+    zs = [h.flight.r[:, 2] for h in result.hops] or [np.zeros(1)]
+    z = float(np.median(np.concatenate(zs)))
+    c = np.array([0.5 * (x0 + x1), 0.5 * (y0 + y1), z])
+    return rrb.EyeControls3D(
+        position=c + size * np.array([-0.3, -0.65, 0.75]), look_target=c, eye_up=[0.0, 0.0, 1.0]
+    )
+
+
+def blueprint(result):
+    """The default layout of a recording of ``result``.
+
+    Left: the 3-D scene over the event log, hop table, per-hop figures and JSON summary (tabs).
+    Middle: γ with its γ_f target, u_v and u_h, speed, attitude correction α, time to go, all
+    against mission time. Right: the γ_f candidate curves (drift and effort), one tab per hop.
+    The time panel opens on ``mission_time``.
+    """
+    slugs = run_slugs(result)
+    multi = len(result.runs) > 1
+    cand_tabs = []
+    no_legend = rrb.PlotLegend(visible=False)
+    for run, s in zip(result.runs, slugs, strict=True):
+        for h in run.hops:
+            k = h.index
+            title = (f"{run.label} · " if multi else "") + f"hop {k}"
+            base = f"/candidates/{s}/hop_{k}"
+            cand_tabs.append(
+                rrb.Vertical(
+                    rrb.BarChartView(
+                        name=f"{title}: predicted drift (m) vs γ_f (°), chosen red",
+                        origin=f"{base}/drift",
+                        plot_legend=no_legend,
+                    ),
+                    rrb.BarChartView(
+                        name=f"{title}: predicted effort (m²/s³) vs γ_f (°)",
+                        origin=f"{base}/effort",
+                        plot_legend=no_legend,
+                    ),
+                    name=title,
+                )
+            )
+    if not cand_tabs:  # a run without hops cannot happen, but keep the layout valid
+        cand_tabs.append(rrb.BarChartView(name="γ_f candidates", origin="/candidates"))
+
+    # a legend helps tell a few overlaid runs apart; with many hops it hides the plot (the
+    # colours are the hops' colours in the 3-D view)
+    legend = rrb.PlotLegend(corner="RightTop", visible=sum(len(r.hops) for r in result.runs) <= 4)
+    t_end = max([h.settle_time for h in result.hops] or [1.0])
+    whole = rrb.TimeRange(
+        start=rrb.TimeRangeBoundary.absolute(seconds=0.0),
+        end=rrb.TimeRangeBoundary.absolute(seconds=t_end),
+    )
+
+    def ts(name, origin):
+        return rrb.TimeSeriesView(
+            name=name,
+            origin=origin,
+            plot_legend=legend,
+            axis_x=rrb.TimeAxis(view_range=whole),
+        )
+
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Vertical(
+                rrb.Spatial3DView(
+                    name=f"{result.mission.name}: terrain (μ), hops, robot",
+                    origin="/world",
+                    eye_controls=_eye(result),
+                ),
+                rrb.Tabs(
+                    rrb.TextLogView(name="Events", origin="/log"),
+                    rrb.TextDocumentView(name="Hop table", origin="/hop_table"),
+                    rrb.DataframeView(
+                        name="Hop figures",
+                        origin="/hops",
+                        query=rrb.archetypes.DataframeQuery(timeline=HOP_TIMELINE),
+                    ),
+                    rrb.TextDocumentView(name="Summary (JSON)", origin=SUMMARY_ENTITY),
+                    name="Log and summary",
+                ),
+                row_shares=[3, 2],
+            ),
+            rrb.Vertical(
+                ts("γ and γ_f target (°)", "/plots/gamma"),
+                ts("lateral thrust u_v, u_h (m/s²)", "/plots/thrust"),
+                ts("speed (m/s)", "/plots/speed"),
+                ts("attitude correction α (°)", "/plots/alpha"),
+                ts("time to go (s)", "/plots/t_go"),
+                name="Time series",
+            ),
+            rrb.Tabs(*cand_tabs, name="γ_f candidates"),
+            column_shares=[5, 3, 2],
+        ),
+        rrb.TimePanel(timeline=TIMELINE, state="collapsed"),
+        rrb.BlueprintPanel(state="collapsed"),
+        rrb.SelectionPanel(state="collapsed"),
+        collapse_panels=False,
+    )
+
+
+# ------------------------------------------------------------------------------ logging
+
+
+def _log_static(rec, result, slugs, summary_text, extent, scales):
+    m = result.mission
+    size = _scene_size(extent)
+    rec.send_recording_name(m.name)
+    try:
+        version = metadata.version("hopmission")
+    except metadata.PackageNotFoundError:  # pragma: no cover - running from a bare tree
+        version = "unknown"
+    n_hops = sum(len(r.hops) for r in result.runs)
+    rec.send_property(
+        "mission",
+        rr.AnyValues(
+            name=m.name,
+            source=str(m.source) if m.source is not None else m.source_name,
+            source_sha256=m.source_sha256,
+            package_version=version,
+            rerun_sdk_version=rr.__version__,
+            seed=int(result.seed),
+            runs=len(result.runs),
+            hops=n_hops,
+            gravity=float(m.gravity),
+        ),
+    )
+    rec.log("/world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+
+    # terrain
+    t = m.terrain
+    bounds = extent if t.kind == "flat" else None
+    mesh = terrain_mesh(t, bounds)
+    kw = {}
+    if mesh["triangle_indices"] is not None:
+        kw["triangle_indices"] = mesh["triangle_indices"]
+    if mesh["vertex_normals"] is not None:
+        kw["vertex_normals"] = mesh["vertex_normals"]
+    rec.log(
+        "/world/terrain",
+        rr.Mesh3D(
+            vertex_positions=mesh["vertex_positions"], vertex_colors=mesh["vertex_colors"], **kw
+        ),
+        static=True,
+    )
+
+    # waypoints (the base mission's; a variant with other waypoints gets its own)
+    def log_waypoints(path, wps):
+        P = np.array([np.asarray(w.position, float) for w in wps])
+        labels = [f"{i}: {w.label}" if w.label else f"waypoint {i}" for i, w in enumerate(wps)]
+        rec.log(
+            path, rr.Points3D(P, labels=labels, colors=_WAYPOINT, radii=0.012 * size), static=True
+        )
+
+    log_waypoints("/world/waypoints", m.waypoints)
+    base_wp = np.array([np.asarray(w.position, float) for w in m.waypoints])
+    for run, s in zip(result.runs, slugs, strict=True):
+        wp = np.array([np.asarray(w.position, float) for w in run.mission.waypoints])
+        if wp.shape != base_wp.shape or not np.array_equal(wp, base_wp):
+            log_waypoints(f"/world/{s}/waypoints", run.mission.waypoints)
+
+    rec.log(
+        SUMMARY_ENTITY, rr.TextDocument(summary_text, media_type=rr.MediaType.TEXT), static=True
+    )
+    rec.log(
+        "/hop_table",
+        rr.TextDocument(
+            _hop_table_markdown(
+                result, json.loads(summary_text), mesh["mu_range"], mesh["decimation"], scales
+            ),
+            media_type=rr.MediaType.MARKDOWN,
+        ),
+        static=True,
+    )
+
+
+def _scene_size(extent):
+    x0, x1, y0, y1 = extent
+    return max(x1 - x0, y1 - y0, 1.0)
+
+
+def _log_hop_geometry(rec, run, slug, h, colour, size):
+    k = h.index
+    base = f"/world/{slug}/hop_{k}"
+    f, b = h.flight, h.bounces
+    w = 0.0025 * size
+    name = ("" if run.label is None else f"{run.label} ") + f"hop {k}"
+    planned = _planned_positions(h, run.mission)
+    if planned is not None:
+        rec.log(
+            f"{base}/planned",
+            rr.LineStrips3D([planned], colors=[_lighter(colour, 0.65)], radii=0.6 * w),
+            static=True,
+        )
+    rec.log(f"{base}/flight", rr.LineStrips3D([f.r], colors=[colour], radii=w), static=True)
+    if b.arcs:
+        rec.log(
+            f"{base}/bounces",
+            rr.LineStrips3D(list(b.arcs), colors=[_lighter(colour)], radii=0.7 * w),
+            static=True,
+        )
+    if len(b.impacts) > 1:
+        rec.log(
+            f"{base}/impacts",
+            rr.Points3D(b.impacts[1:], colors=[_lighter(colour)], radii=1.2 * w),
+            static=True,
+        )
+    rec.log(
+        f"{base}/aim", rr.Points3D([h.aim], colors=[[255, 255, 255]], radii=1.5 * w), static=True
+    )
+    rec.log(
+        f"{base}/landing",
+        rr.Points3D(
+            [f.landing_position],
+            colors=[colour],
+            radii=2.5 * w,
+            labels=[f"{name}: intermediate site"] if h.intermediate else None,
+        ),
+        static=True,
+    )
+    rec.log(f"{base}/settle", rr.Points3D([b.settle], colors=[_CHOSEN], radii=2.5 * w), static=True)
+    rec.log(
+        f"{base}/drift",
+        rr.Arrows3D(
+            origins=[f.landing_position],
+            vectors=[b.settle - f.landing_position],
+            colors=[_CHOSEN],
+            radii=0.8 * w,
+        ),
+        static=True,
+    )
+
+
+def _robot_track(run):
+    """Samples of the robot over one run: times, positions, velocities, thrust vectors, hop."""
+    from guidance import hop_frame, hop_geometry
+
+    g = float(run.mission.gravity)
+    ts, rs, vs, us, ks = [], [], [], [], []
+    for h in run.hops:
+        f, b = h.flight, h.bounces
+        heading = hop_geometry(h.start, h.aim)[2]
+        _, n_v, n_h = hop_frame(f.v, heading)
+        ts.append(h.launch_time + (f.t - f.t[0]))
+        rs.append(f.r)
+        vs.append(f.v)
+        us.append(f.u_v[:, None] * n_v + f.u_h[:, None] * n_h)
+        ks.append(np.full(len(f.t), h.index))
+        for i, arc in enumerate(b.arcs):
+            dt = float(b.times[i + 1] - b.times[i])
+            tau = np.linspace(0.0, dt, len(arc))
+            v = np.repeat(np.asarray(b.v_out[i], float)[None, :], len(arc), axis=0)
+            v[:, 2] -= g * tau
+            ts.append(h.landing_time + float(b.times[i]) + tau)
+            rs.append(arc)
+            vs.append(v)
+            us.append(np.zeros_like(v))
+            ks.append(np.full(len(arc), h.index))
+        # at rest where it settled
+        ts.append(np.array([h.settle_time]))
+        rs.append(np.asarray(b.settle, float)[None, :])
+        vs.append(np.zeros((1, 3)))
+        us.append(np.zeros((1, 3)))
+        ks.append(np.array([h.index]))
+    return (
+        np.concatenate(ts),
+        np.concatenate(rs),
+        np.concatenate(vs),
+        np.concatenate(us),
+        np.concatenate(ks).astype(np.int64),
+    )
+
+
+def _log_robot(rec, run, slug, size, scales):
+    t, r, v, u, k = _robot_track(run)
+    idx = [rr.TimeColumn(TIMELINE, duration=_ns(t)), rr.TimeColumn(HOP_TIMELINE, sequence=k)]
+    base = f"/world/{slug}/robot"
+    rec.log(base, rr.Points3D.from_fields(colors=[_ROBOT], radii=0.015 * size), static=True)
+    rec.send_columns(base, indexes=idx, columns=rr.Points3D.columns(positions=r))
+    rec.log(
+        f"{base}/velocity",
+        rr.Arrows3D.from_fields(colors=[_VELOCITY], radii=0.003 * size),
+        static=True,
+    )
+    rec.send_columns(
+        f"{base}/velocity",
+        indexes=idx,
+        columns=rr.Arrows3D.columns(origins=r, vectors=v * scales[0]),
+    )
+    rec.log(
+        f"{base}/thrust", rr.Arrows3D.from_fields(colors=[_THRUST], radii=0.003 * size), static=True
+    )
+    rec.send_columns(
+        f"{base}/thrust", indexes=idx, columns=rr.Arrows3D.columns(origins=r, vectors=u * scales[1])
+    )
+
+
+def _series(rec, path, t, k, values, name, colour, width=1.5):
+    rec.log(path, rr.SeriesLines(names=name, colors=[colour], widths=width), static=True)
+    rec.send_columns(
+        path,
+        indexes=[
+            rr.TimeColumn(TIMELINE, duration=_ns(t)),
+            rr.TimeColumn(HOP_TIMELINE, sequence=np.full(len(t), k, dtype=np.int64)),
+        ],
+        columns=rr.Scalars.columns(scalars=np.asarray(values, dtype=float)),
+    )
+
+
+def _log_hop_series(rec, run, slug, h, colour):
+    f = h.flight
+    k = h.index
+    t = h.launch_time + (f.t - f.t[0])
+    tag = ("" if run.label is None else f"{run.label} ") + f"hop {k}"
+    p = f"{slug}/hop_{k}"
+    _series(rec, f"/plots/gamma/{p}", t, k, np.degrees(f.gamma), f"γ {tag}", colour)
+    _series(
+        rec,
+        f"/plots/gamma/{p}/target",
+        [t[0], t[-1]],
+        k,
+        [math.degrees(h.choice.gamma_f)] * 2,
+        f"γ_f target {tag}",
+        _lighter(colour),
+        1.0,
+    )
+    _series(rec, f"/plots/thrust/{p}/u_v", t, k, f.u_v, f"u_v {tag}", colour)
+    _series(rec, f"/plots/thrust/{p}/u_h", t, k, f.u_h, f"u_h {tag}", _lighter(colour), 1.0)
+    _series(rec, f"/plots/speed/{p}", t, k, np.linalg.norm(f.v, axis=1), f"speed {tag}", colour)
+    _series(rec, f"/plots/alpha/{p}", t, k, np.degrees(f.alpha), f"α {tag}", colour)
+    _series(rec, f"/plots/t_go/{p}", t, k, f.t_go, f"t_go {tag}", colour)
+
+
+def _log_candidates(rec, slug, h, colour):
+    c = h.choice
+    base = f"/candidates/{slug}/hop_{h.index}"
+    g0 = math.degrees(c.gamma_f)
+    scan_x = _curve(c.scan_gamma, c.scan_drift)[0]
+    for what, (gam, val), chosen in (
+        ("drift", _curve(c.scan_gamma, c.scan_drift), float(c.predicted_drift)),
+        ("effort", _curve(c.curve_gamma, c.curve_effort), float(c.predicted_effort)),
+    ):
+        if len(gam):
+            x, wdt = _bar_layout(gam)
+            rec.log(
+                f"{base}/{what}",
+                rr.BarChart(val, abscissa=x, widths=wdt, color=colour),
+                static=True,
+            )
+        if what == "effort" and len(scan_x):
+            # invisible zero bars at the ends of the drift scan: both charts span the same γ_f
+            rec.log(
+                f"{base}/effort/range",
+                rr.BarChart(
+                    [0.0, 0.0],
+                    abscissa=[scan_x[0], scan_x[-1]],
+                    widths=[1e-3, 1e-3],
+                    color=[0, 0, 0, 0],
+                ),
+                static=True,
+            )
+        if math.isfinite(chosen):
+            width = 0.5 if len(gam) < 2 else max(0.5, float(np.median(np.diff(gam))) * 0.5)
+            rec.log(
+                f"{base}/{what}/chosen",
+                rr.BarChart([chosen], abscissa=[g0], widths=[width], color=_CHOSEN),
+                static=True,
+            )
+
+
+def _log_events(rec, run, slug):
+    ev = list(run.events)
+    if not ev:
+        return
+    pre = "" if run.label is None else f"[{run.label}] "
+    rec.send_columns(
+        f"/log/{slug}",
+        indexes=[
+            rr.TimeColumn(TIMELINE, duration=_ns([e.time for e in ev])),
+            rr.TimeColumn(
+                HOP_TIMELINE, sequence=np.array([max(e.hop, 0) for e in ev], dtype=np.int64)
+            ),
+        ],
+        columns=rr.TextLog.columns(
+            text=[f"{pre}{e.kind}: {e.text}" for e in ev], level=[e.level for e in ev]
+        ),
+    )
+
+
+_TABLE_FIELDS = (
+    ("impact_angle_cmd_deg", "gamma_f_cmd_deg"),
+    ("impact_angle_deg", "gamma_f_deg"),
+    ("miss", "miss_m"),
+    ("bounces", "bounces"),
+    ("drift", "drift_m"),
+    ("predicted_drift", "predicted_drift_m"),
+    ("final_error", "final_error_m"),
+    ("control_effort", "control_effort_m2s3"),
+    ("delta_v", "delta_v_mps"),
+    ("flight_time", "flight_time_s"),
+    ("launch_time", "launch_time_s"),
+)
+
+
+def _log_hop_figures(rec, result, slugs, hop_summaries):
+    """The per-hop figures as a table: entity ``/hops/<run>``, one row per hop on ``hop``.
+
+    One entity per run: rows of one entity at the same ``hop`` index would collapse to one in
+    the dataframe view (variants all have a hop 0), so variants appear side by side there; the
+    markdown hop table lists them one under the other.
+    """
+    for run, s in zip(result.runs, slugs, strict=True):
+        rows = [hs for hs in hop_summaries if hs["variant"] == run.label]
+        if not rows:
+            continue
+        cols = {dst: np.array([float(hs[src]) for hs in rows]) for src, dst in _TABLE_FIELDS}
+        cols["intermediate"] = np.array([bool(hs["intermediate"]) for hs in rows])
+        k = np.array([hs["index"] for hs in rows], dtype=np.int64)
+        rec.send_columns(
+            f"/hops/{s}",
+            indexes=[rr.TimeColumn(HOP_TIMELINE, sequence=k)],
+            columns=rr.AnyValues.columns(**cols),
+        )
+
+
+# ------------------------------------------------------------------------------ public API
+
+
+def write_recording(result, path) -> Path:
+    """Write the recording of a mission run to ``path`` (.rrd), atomically.
+
+    The data go to a temporary file in the same folder, the stream is disconnected (which
+    writes the RRD footer), and the file is renamed onto ``path``: ``path`` appears only
+    complete. On any exception the temporary file is removed and an existing ``path`` is left
+    as it was.
+
+    Parameters
+    ----------
+    result : planner.run.MissionResult
+    path : str or os.PathLike
+        Output file.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+    """
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex}.tmp")
+    summary = result.summary(recording=str(path))
+    summary_text = json.dumps(summary, indent=2)
+    bp = blueprint(result)
+    rec = rr.RecordingStream(APPLICATION_ID, recording_id=uuid.uuid4())
+    try:
+        rec.save(tmp, default_blueprint=bp)
+        slugs = run_slugs(result)
+        extent = _mission_extent(result)
+        size = _scene_size(extent)
+        scales = _arrow_scales(result, size)
+        _log_static(rec, result, slugs, summary_text, extent, scales)
+        i = 0
+        for run, s in zip(result.runs, slugs, strict=True):
+            for h in run.hops:
+                colour = _colour(i)
+                i += 1
+                _log_hop_geometry(rec, run, s, h, colour, size)
+                _log_hop_series(rec, run, s, h, colour)
+                _log_candidates(rec, s, h, colour)
+            if run.hops:
+                _log_robot(rec, run, s, size, scales)
+            _log_events(rec, run, s)
+        _log_hop_figures(rec, result, slugs, summary["hops"])
+        rec.disconnect()
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            rec.disconnect()
+        except Exception:  # noqa: BLE001 - already failing; the original error matters
+            pass
+        try:
+            tmp.unlink()
+        except FileNotFoundError:
+            pass
+        raise
+    return path
+
+
+def _viewer_executable():
+    exe = "rerun.exe" if os.name == "nt" else "rerun"
+    here = Path(sys.executable).parent / exe
+    if here.is_file() and os.access(here, os.X_OK):
+        return str(here)
+    return shutil.which("rerun")
+
+
+def spawn_viewer(path):
+    """Open ``path`` in the Rerun viewer, as a detached process (returns at once).
+
+    The ``rerun`` executable is looked for next to the running Python, then on ``PATH``.
+
+    Raises
+    ------
+    RecordingError
+        The file does not exist, or no ``rerun`` executable was found.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise RecordingError(f"{path}: no such recording to open")
+    exe = _viewer_executable()
+    if exe is None:
+        raise RecordingError(
+            "cannot open the viewer: no `rerun` executable next to "
+            f"{sys.executable} or on PATH (pip install rerun-sdk)"
+        )
+    kw = {}
+    if os.name == "nt":  # pragma: no cover
+        kw["creationflags"] = subprocess.DETACHED_PROCESS | subprocess.CREATE_NEW_PROCESS_GROUP
+    else:
+        kw["start_new_session"] = True
+    try:
+        proc = subprocess.Popen(
+            [exe, str(path)],
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            close_fds=True,
+            **kw,
+        )
+    except OSError as exc:
+        raise RecordingError(f"cannot start the viewer {exe}: {exc.strerror or exc}") from None
+    return proc
