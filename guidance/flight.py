@@ -174,9 +174,9 @@ def fly(
     max_lateral_accel=None,
     thruster_elevation=None,
     method="dp45",
-    rtol=1e-7,
-    atol=1e-7,
-    max_step=0.1,
+    rtol=1e-6,
+    atol=1e-6,
+    max_step=0.2,
 ):
     """Fly a hop in closed loop from ``(r0, v0)`` until it meets the ground.
 
