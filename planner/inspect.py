@@ -66,7 +66,7 @@ def read_summary(path) -> dict:
             reader = RrdReader(p)
             entries = reader.recordings()
     except Exception as exc:  # noqa: BLE001 - the reader's errors are not typed
-        raise RecordingError(f"{name}: unreadable RRD file ({_one_line(exc)})") from None
+        raise RecordingError(f"{name}: truncated or damaged RRD file ({_one_line(exc)})") from None
     ours = [e for e in entries if e.application_id == APPLICATION_ID]
     if not ours:
         apps = sorted({e.application_id for e in entries})
@@ -98,9 +98,9 @@ def read_summary(path) -> dict:
     try:
         summary = json.loads(texts[-1])
     except ValueError:
-        raise RecordingError(f"{name}: the {SUMMARY_ENTITY} summary is not valid JSON") from None
+        raise RecordingError(f"{name}: the {SUMMARY_ENTITY} document is not valid JSON") from None
     if not isinstance(summary, dict) or not isinstance(summary.get("hops"), list):
-        raise RecordingError(f"{name}: the {SUMMARY_ENTITY} summary has no hop list")
+        raise RecordingError(f"{name}: the {SUMMARY_ENTITY} document has no hop list")
     return summary
 
 

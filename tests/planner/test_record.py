@@ -1,0 +1,470 @@
+"""Recordings (issue 5): `rerun rrd verify`, inspect == plan, read-back contents, atomic
+writes, CLI error paths."""
+
+import json
+import math
+import os
+import subprocess
+import sys
+import uuid
+from pathlib import Path
+
+import numpy as np
+import pytest
+import rerun as rr
+from rerun.chunk import RrdReader
+
+import planner.record as record
+from planner import cli
+from planner.inspect import RecordingError, read_summary
+from planner.mission import load_mission
+from planner.record import run_slugs, terrain_mesh, write_recording
+from planner.run import run_mission
+from planner.terrain import Terrain
+
+ROOT = Path(__file__).resolve().parents[2]
+MISSIONS = sorted((ROOT / "missions").glob("*.yaml")) + sorted(
+    (ROOT / "missions" / "examples").glob("*.yaml")
+)
+RERUN = Path(sys.executable).parent / ("rerun.exe" if os.name == "nt" else "rerun")
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory):
+    """Every example mission run once and recorded: stem -> (MissionResult, path)."""
+    out = tmp_path_factory.mktemp("recordings")
+    got = {}
+    for p in MISSIONS:
+        r = run_mission(load_mission(p))
+        got[p.stem] = (r, write_recording(r, out / f"{p.stem}.rrd"))
+    return got
+
+
+def test_every_example_mission_is_recorded():
+    stems = {p.stem for p in MISSIONS}
+    assert {"paper-case-1", "lunar-heightmap-traverse", "route-around-ridge"} <= stems
+    assert len(MISSIONS) >= 8
+
+
+# ----------------------------------------------------------------------------- (1) verify
+
+
+def test_rerun_rrd_verify_passes_on_every_example_recording(recorded):
+    assert RERUN.is_file(), f"no rerun executable next to {sys.executable}"
+    paths = [str(p) for _, p in recorded.values()]
+    proc = subprocess.run(
+        [str(RERUN), "rrd", "verify", *paths], capture_output=True, text=True, timeout=120
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert f"{len(paths)} files verified without error" in proc.stderr
+
+
+def test_rerun_rrd_verify_rejects_a_truncated_recording(recorded, tmp_path):
+    # the gate above can fail: a recording cut short does not verify
+    _, path = recorded["paper-case-1"]
+    cut = tmp_path / "cut.rrd"
+    cut.write_bytes(path.read_bytes()[:-64])
+    proc = subprocess.run([str(RERUN), "rrd", "verify", str(cut)], capture_output=True, text=True)
+    assert proc.returncode != 0
+
+
+# ----------------------------------------------------------------------------- (2) inspect
+
+
+def assert_same(a, b, path="", tol=1e-9):
+    """Numbers equal to ``tol`` (relative, absolute near 0), everything else exactly."""
+    if isinstance(a, bool) or isinstance(b, bool) or a is None or isinstance(a, str):
+        assert a == b, f"{path}: {a!r} != {b!r}"
+    elif isinstance(a, int | float) and isinstance(b, int | float):
+        if math.isnan(a) or math.isnan(b):
+            assert math.isnan(a) and math.isnan(b), f"{path}: {a!r} != {b!r}"
+        else:
+            assert a == pytest.approx(b, rel=tol, abs=tol), f"{path}: {a!r} != {b!r}"
+    elif isinstance(a, dict):
+        assert isinstance(b, dict) and a.keys() == b.keys(), f"{path}: keys differ"
+        for k in a:
+            assert_same(a[k], b[k], f"{path}.{k}", tol)
+    elif isinstance(a, list):
+        assert isinstance(b, list) and len(a) == len(b), f"{path}: lengths differ"
+        for i, (x, y) in enumerate(zip(a, b, strict=True)):
+            assert_same(x, y, f"{path}[{i}]", tol)
+    else:  # pragma: no cover
+        raise AssertionError(f"{path}: unexpected type {type(a)}")
+
+
+def test_assert_same_can_fail():
+    with pytest.raises(AssertionError):
+        assert_same({"a": [1.0, 2.0]}, {"a": [1.0, 2.0 + 1e-6]})
+    with pytest.raises(AssertionError):
+        assert_same({"a": "x"}, {"a": "y"})
+    assert_same({"a": [1.0, None, True]}, {"a": [1.0 + 1e-12, None, True]})
+
+
+@pytest.mark.parametrize(
+    "mission", ["paper-case-1.yaml", "examples/route-around-ridge.yaml"], ids=["variants", "routed"]
+)
+def test_inspect_json_equals_plan_json(mission, tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    assert cli.main(["plan", str(ROOT / "missions" / mission), "--json", "-q"]) == 0
+    plan = json.loads(capsys.readouterr().out)
+    (rrd,) = tmp_path.glob("*.rrd")
+    assert rrd.name == Path(mission).stem + ".rrd"
+    assert cli.main(["inspect", str(rrd), "--json"]) == 0
+    inspected = json.loads(capsys.readouterr().out)
+    assert plan["hops"], "no hop records"
+    plan.pop("recording"), inspected.pop("recording")
+    assert_same(inspected, plan)
+    if "route" in mission:
+        assert any(h["intermediate"] for h in inspected["hops"])
+    else:
+        assert len(inspected["variants"]) == 3 == len(inspected["hops"])
+
+
+def test_summary_in_the_recording_is_bit_exact(recorded):
+    for r, path in recorded.values():
+        assert read_summary(path) == r.summary(recording=str(path))
+
+
+def test_inspect_table_reads_the_recording_only(recorded, tmp_path, monkeypatch, capsys):
+    # the recording alone: no mission file next to it, and simulating would fail loudly
+    r, path = recorded["route-around-ridge"]
+    alone = tmp_path / "moved.rrd"
+    alone.write_bytes(path.read_bytes())
+    monkeypatch.chdir(tmp_path)
+
+    def boom(*a, **k):
+        raise AssertionError("inspect must not simulate")
+
+    monkeypatch.setattr("planner.run.run_mission", boom)
+    monkeypatch.setattr("planner.mission.load_mission", boom)
+    assert cli.main(["inspect", str(alone)]) == 0
+    out = capsys.readouterr().out
+    assert "route-around-ridge" in out and "* intermediate hop" in out
+    assert len(out.strip().splitlines()) == 2 + len(r.hops) + 1
+
+
+# ----------------------------------------------------------------------------- (3) read back
+
+
+def static_column(store, entity, component):
+    chunks = store.stream().filter(content=entity, is_static=True, components=component).to_chunks()
+    assert chunks, f"no {component} at {entity}"
+    return chunks[-1].to_record_batch().column(component)
+
+
+def temporal(store, entity, component):
+    """(mission_time ns, hop, values list) of a temporal entity, sorted by time."""
+    sel = store.stream().filter(content=entity, is_static=False, components=component)
+    chunks = sel.to_chunks()
+    assert chunks, f"no temporal {component} at {entity}"
+    t, k, v = [], [], []
+    for ch in chunks:
+        rb = ch.to_record_batch()
+        t.append(rb.column("mission_time").cast("int64").to_numpy())
+        k.append(rb.column("hop").to_numpy())
+        v += rb.column(component).to_pylist()
+    t, k = np.concatenate(t), np.concatenate(k)
+    o = np.argsort(t, kind="stable")
+    return t[o], k[o], [v[i] for i in o]
+
+
+def points(cell):
+    """(N, 3) floats from a list of xyz: a Python list or an arrow fixed-size-list array."""
+    if hasattr(cell, "flatten"):
+        cell = cell.flatten().to_numpy(zero_copy_only=False)
+    return np.asarray(cell, dtype=float).reshape(-1, 3)
+
+
+@pytest.mark.parametrize(
+    "stem", ["lunar-heightmap-traverse", "route-around-ridge", "paper-case-1", "paper-case-3"]
+)
+def test_recording_reads_back(recorded, stem):
+    r, path = recorded[stem]
+    reader = RrdReader(path)
+    (entry,) = reader.recordings()
+    assert entry.application_id == "hopmission"
+    (bp,) = reader.blueprints()
+    assert bp.application_id == "hopmission"
+    store = reader.store(store=entry)
+    entities = set(store.schema().entity_paths())
+
+    # blueprint: every view of the layout is in the file
+    views = {}
+    for ch in reader.stream(store=bp).to_chunks():
+        rb = ch.to_record_batch()
+        if "ViewBlueprint:class_identifier" in rb.schema.names:
+            (cls,) = rb.column("ViewBlueprint:class_identifier").to_pylist()[0]
+            (name,) = rb.column("ViewBlueprint:display_name").to_pylist()[0]
+            views[name] = cls
+    kinds = sorted(views.values())
+    assert kinds.count("3D") == 1 and kinds.count("TimeSeries") == 5
+    assert kinds.count("TextLog") == 1 and kinds.count("Dataframe") == 1
+    assert kinds.count("BarChart") == 2 * len(r.hops)
+    assert "γ and γ_f target (°)" in views
+
+    # properties
+    props = static_column(store, "/__properties/mission", "source_sha256")
+    assert props.to_pylist() == [[r.mission.source_sha256]]
+    assert static_column(store, "/__properties/mission", "name").to_pylist() == [[r.mission.name]]
+    assert static_column(store, "/__properties/mission", "seed").to_pylist() == [[r.seed]]
+    version = static_column(store, "/__properties/mission", "package_version").to_pylist()[0][0]
+    assert version and version != "unknown"
+
+    # terrain: one colour per drawn vertex, three vertices per patch (flat: a square)
+    t = r.mission.terrain
+    V = points(static_column(store, "/world/terrain", "Mesh3D:vertex_positions")[0].values)
+    C = static_column(store, "/world/terrain", "Mesh3D:vertex_colors")[0]
+    assert len(V) == (6 if t.kind == "flat" else 3 * t.n_patches) == len(C)
+    if t.kind != "flat":
+        assert V[:, 0].min() == pytest.approx(t.bounds[0], abs=1e-3)
+        assert V[:, 1].max() == pytest.approx(t.bounds[3], abs=1e-3)
+    if np.ptp(t.restitution) > 0:
+        assert len(set(C.values.to_pylist())) > 1, "restitution does not show in the colours"
+
+    wp = points(static_column(store, "/world/waypoints", "Points3D:positions")[0].values)
+    assert np.allclose(wp, [w.position for w in r.mission.waypoints], atol=1e-4)
+    labels = static_column(store, "/world/waypoints", "Points3D:labels")[0].as_py()
+    assert len(labels) == len(r.mission.waypoints)
+
+    n_events = 0
+    for run, slug in zip(r.runs, run_slugs(r), strict=True):
+        for h in run.hops:
+            base = f"/world/{slug}/hop_{h.index}"
+            f, b = h.flight, h.bounces
+            (strip,) = static_column(store, f"{base}/flight", "LineStrips3D:strips")[0].as_py()
+            assert np.allclose(points(strip), f.r, atol=1e-3 * (1 + np.abs(f.r).max()))
+            if b.bounces:
+                strips = static_column(store, f"{base}/bounces", "LineStrips3D:strips")[0].as_py()
+                assert len(strips) == b.bounces
+                for s, arc in zip(strips, b.arcs, strict=True):
+                    assert np.allclose(points(s), arc, atol=1e-3 * (1 + np.abs(arc).max()))
+            else:
+                assert f"{base}/bounces" not in entities
+            for what in ("landing", "settle", "drift", "aim"):
+                assert f"{base}/{what}" in entities
+            settle = points(static_column(store, f"{base}/settle", "Points3D:positions")[0].values)
+            assert np.allclose(settle[0], b.settle, atol=1e-3)
+
+            # time series: one row per flight sample, on mission time (rounded ns) and hop
+            tt, kk, vals = temporal(store, f"/plots/gamma/{slug}/hop_{h.index}", "Scalars:scalars")
+            assert len(tt) == len(f.t)
+            assert np.array_equal(tt, np.round((h.launch_time + f.t - f.t[0]) * 1e9).astype(int))
+            assert np.all(kk == h.index)
+            assert np.allclose([v[0] for v in vals], np.degrees(f.gamma), rtol=0, atol=1e-9)
+            for q in ("thrust/{}/u_v", "thrust/{}/u_h", "speed/{}", "alpha/{}", "t_go/{}"):
+                e = "/plots/" + q.format(f"{slug}/hop_{h.index}")
+                assert len(temporal(store, e, "Scalars:scalars")[0]) == len(f.t), e
+            tgt = temporal(store, f"/plots/gamma/{slug}/hop_{h.index}/target", "Scalars:scalars")
+            assert [v[0] for v in tgt[2]] == pytest.approx([math.degrees(h.choice.gamma_f)] * 2)
+
+            drift = f"/candidates/{slug}/hop_{h.index}/drift"
+            assert drift in entities and f"{drift}/chosen" in entities
+
+        # the robot: flight samples + bounce-arc samples + the settled sample, per hop
+        expected = sum(len(h.flight.t) + sum(map(len, h.bounces.arcs)) + 1 for h in run.hops)
+        tt, kk, pos = temporal(store, f"/world/{slug}/robot", "Points3D:positions")
+        assert len(tt) == expected
+        assert np.all(np.diff(tt) >= 0)
+        last = run.hops[-1]
+        assert np.allclose(points(pos[-1])[0], last.settle, atol=1e-3)
+        assert tt[-1] == round(last.settle_time * 1e9)
+        assert len(temporal(store, f"/world/{slug}/robot/velocity", "Arrows3D:vectors")[0]) == (
+            expected
+        )
+        tt, _, texts = temporal(store, f"/log/{slug}", "TextLog:text")
+        assert len(tt) == len(run.events)
+        n_events += len(tt)
+        kinds = {e.kind for e in run.events}
+        assert {"launch", "landing", "settle"} <= kinds
+        assert all(any(k + ":" in s[0] for s in texts) for k in kinds)
+    assert n_events == sum(len(run.events) for run in r.runs)
+    summary = json.loads(static_column(store, "/summary", "TextDocument:text")[0][0].as_py())
+    assert summary == r.summary(recording=str(path))
+    table = static_column(store, "/hop_table", "TextDocument:text")[0][0].as_py()
+    assert table.count("\n|") >= 1 + len(r.hops)
+
+
+def test_routed_recording_logs_the_routing_decision(recorded):
+    r, path = recorded["route-around-ridge"]
+    store = RrdReader(path).store()
+    _, _, texts = temporal(store, "/log/mission", "TextLog:text")
+    assert any(s[0].startswith("route:") and "routed through" in s[0] for s in texts)
+    levels = temporal(store, "/log/mission", "TextLog:level")[2]
+    assert ["WARN"] in levels
+
+
+def test_large_heightmap_is_decimated_with_bounds_kept():
+    ny, nx = 330, 320  # 2 * 329 * 319 = 209,902 patches > 200k
+    z = np.sin(np.arange(nx)[None, :] / 17.0) + np.cos(np.arange(ny)[:, None] / 11.0)
+    mu = np.where(np.arange(nx)[None, :] < nx // 2, 0.3, 0.8) * np.ones((ny, 1))
+    t = Terrain.heightmap(z, cell_size=0.5, origin=(10.0, -5.0), restitution=mu)
+    assert t.n_patches > record.MAX_MESH_PATCHES
+    m = terrain_mesh(t)
+    n_drawn = len(m["vertex_positions"]) // 3
+    assert m["decimation"] >= 2 and n_drawn <= record.MAX_MESH_PATCHES
+    V = m["vertex_positions"]
+    assert (V[:, 0].min(), V[:, 0].max(), V[:, 1].min(), V[:, 1].max()) == pytest.approx(t.bounds)
+    assert len(m["vertex_colors"]) == len(V)
+    assert len({tuple(c) for c in m["vertex_colors"]}) > 2  # both halves and the blend between
+    small = terrain_mesh(Terrain.heightmap(z[:20, :20], restitution=0.6))
+    assert small["decimation"] == 1 and len(small["vertex_positions"]) == 3 * 2 * 19 * 19
+
+
+# ----------------------------------------------------------------------------- (4) atomicity
+
+
+def test_failed_write_leaves_existing_output_untouched(recorded, tmp_path, monkeypatch):
+    r, _ = recorded["paper-case-1"]
+    out = tmp_path / "out.rrd"
+    write_recording(r, out)
+    before = out.read_bytes()
+
+    def fail(*a, **k):
+        raise RuntimeError("disk on fire")
+
+    monkeypatch.setattr(record, "_log_robot", fail)  # after the terrain, hops and series
+    with pytest.raises(RuntimeError, match="disk on fire"):
+        write_recording(r, out)
+    assert out.read_bytes() == before
+    assert sorted(os.listdir(tmp_path)) == ["out.rrd"]
+    # a first write that fails leaves nothing at all
+    with pytest.raises(RuntimeError):
+        write_recording(r, tmp_path / "new.rrd")
+    assert sorted(os.listdir(tmp_path)) == ["out.rrd"]
+    assert read_summary(out) == r.summary(recording=str(out))
+
+
+def test_failed_write_through_the_cli_leaves_output_untouched(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    mission = str(ROOT / "missions" / "paper-case-1.yaml")
+    assert cli.main(["plan", mission, "-q"]) == 0
+    out = tmp_path / "paper-case-1.rrd"
+    before = out.read_bytes()
+    capsys.readouterr()
+
+    def fail(*a, **k):
+        raise RuntimeError("interrupted mid-write")
+
+    monkeypatch.setattr(record, "_log_candidates", fail)
+    code = cli.main(["plan", mission, "-q"])
+    err = capsys.readouterr().err
+    assert code != 0 and "interrupted mid-write" in err and len(err.strip().splitlines()) == 1
+    assert out.read_bytes() == before
+    assert sorted(os.listdir(tmp_path)) == ["paper-case-1.rrd"]
+
+
+# ----------------------------------------------------------------------------- (5) plan errors
+
+BAD_MISSION = """\
+name: bad
+gravity: -1.62
+terrain: {type: flat}
+waypoints:
+  - [0, 0]
+  - [10, 0]
+"""
+
+UNFLYABLE = """\
+name: too-far
+gravity: 1.62
+terrain: {type: flat}
+robot: {launch_angle_deg: 45, max_launch_speed: 1.0}
+planner: {routing: "off"}
+waypoints:
+  - [0, 0]
+  - [60, 0]
+"""
+
+
+@pytest.mark.parametrize(
+    ("text", "code", "needle"),
+    [(BAD_MISSION, 2, "gravity"), (UNFLYABLE, 3, "hop 0")],
+    ids=["invalid", "unflyable"],
+)
+def test_plan_error_prints_one_line_and_writes_nothing(
+    text, code, needle, tmp_path, monkeypatch, capsys
+):
+    work = tmp_path / "work"
+    work.mkdir()
+    mission = tmp_path / "m.yaml"
+    mission.write_text(text)
+    monkeypatch.chdir(work)
+    assert cli.main(["plan", str(mission), "--json"]) == code
+    cap = capsys.readouterr()
+    assert cap.out == ""
+    lines = cap.err.strip().splitlines()
+    assert len(lines) == 1 and needle in lines[0] and "Traceback" not in cap.err
+    assert os.listdir(work) == []
+    # with an explicit output too
+    assert cli.main(["plan", str(mission), "-o", str(work / "x.rrd")]) == code
+    assert os.listdir(work) == []
+
+
+# ----------------------------------------------------------------------------- (6) bad files
+
+
+def hopmission_without_summary(path):
+    rec = rr.RecordingStream("hopmission", recording_id=uuid.uuid4())
+    rec.save(path)
+    rec.log("/world/x", rr.Points3D([[0.0, 0.0, 0.0]]), static=True)
+    rec.disconnect()
+
+
+def foreign(path):
+    rec = rr.RecordingStream("someone-else", recording_id=uuid.uuid4())
+    rec.save(path)
+    rec.log("/summary", rr.TextDocument('{"hops": []}'), static=True)
+    rec.disconnect()
+
+
+@pytest.mark.parametrize(
+    ("make", "needle"),
+    [
+        (None, "no such file"),
+        (lambda p, good: p.write_bytes(b"not a recording\n" * 20), "not an RRD"),
+        (lambda p, good: p.write_bytes(b""), "not an RRD"),
+        (lambda p, good: p.write_bytes(good[: len(good) // 2]), "truncated"),
+        (lambda p, good: p.write_bytes(good[:-16]), "truncated"),
+        (lambda p, good: foreign(p), "not a hopmission recording"),
+        (lambda p, good: hopmission_without_summary(p), "no /summary"),
+    ],
+    ids=["missing", "junk", "empty", "cut-in-half", "no-footer", "foreign", "no-summary"],
+)
+def test_inspect_bad_files_exit_2_with_one_line(make, needle, recorded, tmp_path, capsys):
+    _, good = recorded["paper-case-1"]
+    p = tmp_path / "x.rrd"
+    if make is not None:
+        make(p, good.read_bytes())
+    with pytest.raises(RecordingError, match=needle):
+        read_summary(p)
+    assert cli.main(["inspect", str(p), "--json"]) == 2
+    cap = capsys.readouterr()
+    assert cap.out == ""
+    lines = cap.err.strip().splitlines()
+    assert len(lines) == 1 and str(p) in lines[0] and needle in lines[0]
+
+
+# ----------------------------------------------------------------------------- viewer
+
+
+def test_spawn_viewer_needs_an_executable(recorded, monkeypatch):
+    _, path = recorded["paper-case-1"]
+    monkeypatch.setattr(record, "_viewer_executable", lambda: None)
+    with pytest.raises(RecordingError, match="no `rerun` executable"):
+        record.spawn_viewer(path)
+
+
+def test_spawn_viewer_starts_a_detached_rerun_on_the_file(recorded, monkeypatch):
+    _, path = recorded["paper-case-1"]
+    seen = {}
+
+    class FakePopen:
+        def __init__(self, args, **kw):
+            seen["args"], seen["kw"] = args, kw
+
+    monkeypatch.setattr(record.subprocess, "Popen", FakePopen)
+    record.spawn_viewer(path)
+    assert seen["args"] == [str(RERUN), str(path)]
+    assert seen["kw"].get("start_new_session") or os.name == "nt"
+    with pytest.raises(RecordingError, match="no such recording"):
+        record.spawn_viewer(path.with_name("absent.rrd"))
