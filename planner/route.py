@@ -13,7 +13,8 @@ Otherwise, with ``planner.routing: auto``, the hop becomes a path in a graph
   exact and cheap: its launch speed, whether it clears the terrain (the exact first contact of
   the arc, :meth:`planner.terrain.Terrain.first_contact`, must be the site itself), its thrust
   effort (zero) and its predicted drift (the bounce chain from the arc's landing state). Edges
-  needing more than ``max_launch_speed``, meeting the terrain early, or whose chain leaves the
+  needing more than ``max_launch_speed``, meeting the terrain early, landing at an angle
+  outside ``planner.impact_angle_range_deg`` or grazing the ground, or whose chain leaves the
   terrain are left out;
 * **weights**: ``effort + DRIFT_WEIGHT × drift + HOP_WEIGHT`` (m²/s³), so the route trades
   thruster effort, predicted drift and the number of hops;
@@ -31,6 +32,7 @@ import networkx as nx
 import numpy as np
 
 from guidance import InfeasibleHop, ballistic_launch_speed, launch_velocity
+from guidance.flight import MIN_SURFACE_ANGLE, surface_angle
 
 from .bounce import settle
 from .choose import choose_impact_angle
@@ -149,6 +151,12 @@ def _edge(m, a, b, label):
     if c is None or float(np.linalg.norm(c.point - b)) > 1e-6 * (1.0 + np.linalg.norm(b - a)):
         return None  # meets the terrain before the site, or leaves it
     gamma_f = math.atan2(c.velocity[2], math.hypot(c.velocity[0], c.velocity[1]))
+    lo, hi = m.planner.impact_angle_range
+    if not lo <= gamma_f <= hi:
+        return None  # the hop's own γ_f choice could not use this arc
+    heading = math.atan2(b[1] - a[1], b[0] - a[0])
+    if surface_angle(m.terrain.ground(), b, heading) - gamma_f < MIN_SURFACE_ANGLE:
+        return None  # grazing landing
     bc = m.bounce
     try:
         chain = settle(

@@ -210,7 +210,8 @@ def test_blocked_hop_is_routed_and_the_route_is_the_cheapest_in_its_graph(runs):
 def test_routing_off_refuses_the_blocked_hop():
     m = load_mission(ROUTE)
     m = dataclasses.replace(m, planner=dataclasses.replace(m.planner, routing="off"))
-    with pytest.raises(InfeasibleHop, match=r"waypoints\[1\].*cannot be flown directly.*routing is off"):
+    pattern = r"waypoints\[1\].*cannot be flown directly.*routing is off"
+    with pytest.raises(InfeasibleHop, match=pattern):
         run_mission(m)
 
 
