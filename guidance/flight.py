@@ -27,6 +27,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from .errors import InfeasibleHop
+from .frames import hop_frame_scalar
 from .integrate import dopri45
 from .launch import ballistic_launch_speed, launch_velocity, seed_launch_speed
 from .laws import GenexLaw, PlannedLaw
@@ -152,16 +153,6 @@ class Flight:
         return np.linalg.norm(self.v, axis=1)
 
 
-def _hop_frame(vx, vy, vz, lx, ly):
-    """Scalar :func:`guidance.frames.hop_frame`: n̂_v = unit(v × ê_l), n̂_h = n̂_v × t̂."""
-    nx, ny, nz = -vz * ly, vz * lx, vx * ly - vy * lx
-    m = math.sqrt(nx * nx + ny * ny + nz * nz)
-    nx, ny, nz = nx / m, ny / m, nz / m
-    V = math.sqrt(vx * vx + vy * vy + vz * vz)
-    tx, ty, tz = vx / V, vy / V, vz / V
-    return nx, ny, nz, ny * tz - nz * ty, nz * tx - nx * tz, nx * ty - ny * tx
-
-
 def fly(
     law,
     r0,
@@ -222,6 +213,8 @@ def fly(
         plan = getattr(law, "plan", None)
         t_max = max(60.0, 20.0 * plan.t_f) if plan is not None else 60.0
     heading = float(law.heading)
+    if hasattr(law, "reset"):
+        law.reset()  # the laws' warm starts are caches; start each flight from scratch
     lx, ly = -math.sin(heading), math.cos(heading)
     a_max = None if max_lateral_accel is None else float(max_lateral_accel)
 
@@ -241,7 +234,7 @@ def fly(
     def rhs(t, s):
         x, yy, z, vx, vy, vz = s[:6]
         u_v, u_h, _ = applied(t, s[:6])
-        nvx, nvy, nvz, nhx, nhy, nhz = _hop_frame(vx, vy, vz, lx, ly)
+        nvx, nvy, nvz, nhx, nhy, nhz = hop_frame_scalar(vx, vy, vz, lx, ly)
         ax = u_v * nvx + u_h * nhx
         ay = u_v * nvy + u_h * nhy
         az = u_v * nvz + u_h * nhz - g

@@ -12,6 +12,8 @@ All functions broadcast over leading axes.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 __all__ = [
@@ -19,6 +21,7 @@ __all__ = [
     "direction",
     "velocity_frame",
     "hop_frame",
+    "hop_frame_scalar",
     "lateral_components",
 ]
 
@@ -102,6 +105,24 @@ def hop_frame(v, heading):
     n_v = np.cross(t, e_l)
     n_v = n_v / np.linalg.norm(n_v, axis=-1, keepdims=True)
     return t, n_v, np.cross(n_v, t)
+
+
+def hop_frame_scalar(vx, vy, vz, lx, ly):
+    """:func:`hop_frame` for one velocity, on floats: ``n̂_v`` and ``n̂_h`` components.
+
+    ``(lx, ly)`` is the horizontal unit vector ``ê_l`` to the left of the hop heading.
+
+    Returns
+    -------
+    tuple of float
+        ``(n_vx, n_vy, n_vz, n_hx, n_hy, n_hz)``.
+    """
+    nx, ny, nz = -vz * ly, vz * lx, vx * ly - vy * lx
+    m = math.sqrt(nx * nx + ny * ny + nz * nz)
+    nx, ny, nz = nx / m, ny / m, nz / m
+    V = math.sqrt(vx * vx + vy * vy + vz * vz)
+    tx, ty, tz = vx / V, vy / V, vz / V
+    return nx, ny, nz, ny * tz - nz * ty, nz * tx - nx * tz, nx * ty - ny * tx
 
 
 def lateral_components(u, v, heading=None):

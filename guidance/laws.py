@@ -46,10 +46,10 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .frames import direction, lateral_components
-from .genex import gains, genex_command
+from .frames import direction, hop_frame_scalar
+from .genex import gains
 from .plan import HopPlan
-from .time_to_go import min_effort_time_to_go, range_over_speed
+from .time_to_go import effort_quartic, min_effort_root, min_effort_time_to_go
 
 __all__ = ["Command", "PlannedLaw", "GenexLaw", "default_time_floor"]
 
@@ -129,8 +129,14 @@ class PlannedLaw:
             math.sin(gam[-1]),
             float(gam[-1]),
         )
+        self.reset()
+
+    def reset(self):
+        """Forget the warm start of the path projection (called at the start of a flight)."""
         self._tau = 0.0
         self._t = None
+        if self.fallback is not None:
+            self.fallback.reset()
 
     # -- planned state -------------------------------------------------------------------
     def planned(self, tau):
@@ -285,11 +291,20 @@ class GenexLaw:
         self.heading = float(heading)
         self.g = float(g)
         self.n = int(n)
-        gains(n)
         self.time_to_go = time_to_go
         self.gravity_compensation = bool(gravity_compensation)
         self.t_floor = float(t_floor)
         self._dir_f = direction(self.gamma_f, self.heading)
+        self._dir = tuple(self._dir_f.tolist())
+        self._aim = tuple(self.aim.tolist())
+        k = gains(n)
+        self._k1, self._k2 = k.k1, k.k2
+        self._lx, self._ly = -math.sin(self.heading), math.cos(self.heading)
+        self.reset()
+
+    def reset(self):
+        """Forget the warm start of the time to go (called at the start of a flight)."""
+        self._T = None
 
     def final_velocity(self, r, v):
         """Desired final velocity: along ``(γ_f, ψ)``, speed from energy at the aim (m/s)."""
@@ -297,15 +312,41 @@ class GenexLaw:
         V2 = np.einsum("...i,...i->...", v, v) - 2.0 * self.g * (self.aim[2] - r[..., 2])
         return np.sqrt(np.maximum(V2, 0.0))[..., None] * self._dir_f
 
-    def __call__(self, t, r, v):
-        r, v = np.asarray(r, float), np.asarray(v, float)
-        v_f = self.final_velocity(r, v)
-        g = self.g if self.gravity_compensation else 0.0
+    def time_to_go_at(self, r, v):
+        """The estimator's time to go at one state (s); scalar, warm-started."""
+        (x, y, z), (vx, vy, vz) = r, v
+        ax, ay, az = self._aim
+        dx, dy, dz = ax - x, ay - y, az - z
+        V2 = vx * vx + vy * vy + vz * vz
         if self.time_to_go == "range":
-            T = float(range_over_speed(r, v, self.aim))
-        else:
-            T = float(min_effort_time_to_go(r, v, self.aim, v_f, g, self.n))
-        Te = max(T, self.t_floor)
-        u = genex_command(r, v, self.aim, v_f, Te, self.n, g)
-        u_v, u_h = lateral_components(u, v, self.heading)
-        return Command(float(u_v), float(u_h), T)
+            return math.sqrt((dx * dx + dy * dy + dz * dz) / V2)
+        Vf = math.sqrt(max(V2 - 2.0 * self.g * dz, 0.0))
+        fx, fy, fz = self._dir
+        g = self.g if self.gravity_compensation else 0.0
+        p = effort_quartic(
+            (dx, dy, dz), (vx, vy, vz), (Vf * fx - vx, Vf * fy - vy, Vf * fz - vz), g, self.n
+        )
+        T = None if self._T is None else min_effort_root(p, self._T)
+        if T is None:  # first call, or lost the root: solve the quartic outright
+            T = float(
+                min_effort_time_to_go(r, v, self._aim, (Vf * fx, Vf * fy, Vf * fz), g, self.n)
+            )
+        self._T = T
+        return T
+
+    def __call__(self, t, r, v):
+        (x, y, z), (vx, vy, vz) = r, v
+        ax, ay, az = self._aim
+        T = self.time_to_go_at(r, v)
+        Te = T if T > self.t_floor else self.t_floor
+        V2 = vx * vx + vy * vy + vz * vz
+        Vf = math.sqrt(max(V2 - 2.0 * self.g * (az - z), 0.0))
+        fx, fy, fz = self._dir
+        g = self.g if self.gravity_compensation else 0.0
+        # genex_command with gravity-compensated zero-effort errors, one state, plain floats
+        c1, c2 = self._k1 / (Te * Te), self._k2 / Te
+        ux = c1 * (ax - x - vx * Te) + c2 * (Vf * fx - vx)
+        uy = c1 * (ay - y - vy * Te) + c2 * (Vf * fy - vy)
+        uz = c1 * (az - z - vz * Te + 0.5 * g * Te * Te) + c2 * (Vf * fz - vz + g * Te)
+        nvx, nvy, nvz, nhx, nhy, nhz = hop_frame_scalar(vx, vy, vz, self._lx, self._ly)
+        return Command(ux * nvx + uy * nvy + uz * nvz, ux * nhx + uy * nhy + uz * nhz, T)

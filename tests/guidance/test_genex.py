@@ -101,3 +101,43 @@ def test_vectorized_over_states(n, T, g):
         zem[..., 2], Rf[..., 2] - R[..., 2] - V[..., 2] * T + 0.5 * g * T * T
     )
     np.testing.assert_allclose(zev[..., 2], Vf[..., 2] - V[..., 2] + g * T)
+
+
+@pytest.mark.parametrize("mode", ["min_effort", "range"])
+@pytest.mark.parametrize("n", [0, 2])
+def test_scalar_genex_law_equals_the_vectorized_functions(mode, n):
+    """GenexLaw's float fast path is genex_command + lateral_components at one state."""
+    from guidance import GenexLaw, lateral_components, min_effort_time_to_go, range_over_speed
+
+    g, aim = 3.71, np.array([40.0, 12.0, 2.0])
+    law = GenexLaw(aim, -1.1, 0.3, g, n, mode)
+    rng = np.random.default_rng(n)
+    for _ in range(20):
+        r = rng.uniform(-5, 30, 3)
+        v = rng.uniform(-3, 9, 3) + [4, 2, 3]
+        vf = law.final_velocity(r, v)
+        T = (
+            range_over_speed(r, v, aim)
+            if mode == "range"
+            else min_effort_time_to_go(r, v, aim, vf, g, n)
+        )
+        u = genex_command(r, v, aim, vf, max(float(T), law.t_floor), n, g)
+        uv, uh = lateral_components(u, v, law.heading)
+        c = law(0.0, tuple(r), tuple(v))
+        assert c.t_go == pytest.approx(float(T), rel=1e-9)
+        assert (c.u_v, c.u_h) == pytest.approx((float(uv), float(uh)), rel=1e-9, abs=1e-9)
+
+
+def test_min_effort_time_to_go_is_the_minimum_of_the_predicted_effort():
+    from guidance import min_effort_time_to_go
+
+    r, v = np.zeros(3), np.array([10.0, 0.0, 8.0])
+    rf, vf = np.array([36.0, 0.0, 0.0]), 13 * np.array([0.5, 0.0, -0.866])
+    Ts = np.linspace(0.3, 15, 100001)
+    for n in range(3):
+        T = float(min_effort_time_to_go(r, v, rf, vf, 4.9, n))
+        J = predicted_effort(r, v, rf, vf, Ts, n, 4.9)
+        assert T == pytest.approx(Ts[np.argmin(J)], abs=2e-4)
+    # without gravity J only decreases with T: no finite minimum, range/speed is returned
+    T0 = float(min_effort_time_to_go(r, v, rf, vf, 0.0))
+    assert T0 == pytest.approx(np.linalg.norm(rf - r) / np.linalg.norm(v))
