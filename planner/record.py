@@ -82,6 +82,9 @@ HOP_TIMELINE = "hop"
 """Sequence timeline of the hop index within its run."""
 MAX_MESH_PATCHES = 200_000
 """Terrains with more patches are drawn decimated (see :func:`terrain_mesh`)."""
+MAX_CANDIDATE_TABS = 32
+"""The layout has one γ_f-candidate tab per hop for the first this many hops; the curves of
+every hop are in the recording (``/candidates/<run>/hop_<k>``) whatever the layout shows."""
 ARROW_FRACTION = 0.08
 """The largest velocity (thrust) arrow is about this fraction of the scene's size; the scale
 is rounded to 1, 2 or 5 × 10^k (s for velocity, s² for thrust) and written in the hop table."""
@@ -395,8 +398,8 @@ def blueprint(result):
 
     Left: the 3-D scene over the event log, hop table, per-hop figures and JSON summary (tabs).
     Middle: γ with its γ_f target, u_v and u_h, speed, attitude correction α, time to go, all
-    against mission time. Right: the γ_f candidate curves (drift and effort), one tab per hop.
-    The time panel opens on ``mission_time``.
+    against mission time. Right: the γ_f candidate curves (drift and effort), one tab per hop
+    (the first :data:`MAX_CANDIDATE_TABS`). The time panel opens on ``mission_time``.
     """
     slugs = run_slugs(result)
     multi = len(result.runs) > 1
@@ -404,6 +407,8 @@ def blueprint(result):
     no_legend = rrb.PlotLegend(visible=False)
     for run, s in zip(result.runs, slugs, strict=True):
         for h in run.hops:
+            if len(cand_tabs) >= MAX_CANDIDATE_TABS:
+                break
             k = h.index
             title = (f"{run.label} · " if multi else "") + f"hop {k}"
             base = f"/candidates/{s}/hop_{k}"
@@ -729,8 +734,9 @@ def _log_candidates(rec, slug, h, colour):
                 rr.BarChart(val, abscissa=x, widths=wdt, color=colour),
                 static=True,
             )
-        if what == "effort" and len(scan_x):
-            # invisible zero bars at the ends of the drift scan: both charts span the same γ_f
+        if what == "effort" and len(scan_x) and len(gam) < 2:
+            # no effort curve (γ_f fixed): invisible zero bars at the ends of the drift scan
+            # keep the chosen bar from filling the chart; both charts span the same γ_f
             rec.log(
                 f"{base}/effort/range",
                 rr.BarChart(
