@@ -382,15 +382,24 @@ def _hop_table_markdown(result, summary, mu_range, decimation, scales):
 
 
 def _eye(result):
-    """Camera: from the south-west, above, looking at the middle of what was flown."""
+    """Camera: from the side of the overall direction of travel, above, looking at the middle
+    of what was flown (so the arcs are seen across, not end on)."""
     x0, x1, y0, y1 = _mission_extent(result)
     size = _scene_size((x0, x1, y0, y1))
     zs = [h.flight.r[:, 2] for h in result.hops] or [np.zeros(1)]
     z = float(np.median(np.concatenate(zs)))
     c = np.array([0.5 * (x0 + x1), 0.5 * (y0 + y1), z])
-    return rrb.EyeControls3D(
-        position=c + size * np.array([-0.3, -0.65, 0.75]), look_target=c, eye_up=[0.0, 0.0, 1.0]
-    )
+    d = np.array([1.0, 0.0])
+    if result.hops:
+        travel = np.asarray(result.hops[-1].settle[:2], float) - result.hops[0].start[:2]
+        if np.hypot(*travel) > 1e-9:
+            d = travel / np.hypot(*travel)
+    side = np.array([d[1], -d[0]])
+    if side[1] > 0 or (side[1] == 0 and side[0] > 0):
+        side = -side  # look from the south (or west) side
+    offset = 0.8 * side - 0.25 * d
+    position = c + size * np.array([offset[0], offset[1], 0.65])
+    return rrb.EyeControls3D(position=position, look_target=c, eye_up=[0.0, 0.0, 1.0])
 
 
 def blueprint(result):
