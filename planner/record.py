@@ -8,13 +8,15 @@ Entity layout (``<run>`` is the variant label made path-safe, or ``mission``)::
 
     /world                                  RIGHT_HAND_Z_UP, metres
     /world/terrain                          Mesh3D coloured by restitution μ (static)
-    /world/waypoints                        Points3D with labels (static)
+    /world/waypoints                        Points3D with labels (static); /world/<run>/waypoints
+                                            for a variant whose waypoints differ
     /world/<run>/hop_<k>/planned            pre-launch minimum-effort path (static)
     /world/<run>/hop_<k>/flight             flown arc (static)
     /world/<run>/hop_<k>/bounces            the bounce arcs, one strip each (static)
     /world/<run>/hop_<k>/impacts            bounce impact points (static)
     /world/<run>/hop_<k>/aim                aim point (static)
-    /world/<run>/hop_<k>/landing, settle    landing and settle points with labels (static)
+    /world/<run>/hop_<k>/landing, settle    landing and settle points (static; intermediate
+                                            sites of a routed hop are labelled)
     /world/<run>/hop_<k>/drift              arrow landing → settle (static)
     /world/<run>/robot                      the robot over mission time
     /world/<run>/robot/velocity, thrust     its velocity and thrust vectors over mission time
@@ -27,7 +29,8 @@ Entity layout (``<run>`` is the variant label made path-safe, or ``mission``)::
     /hop_table                              the per-hop summary as a markdown table (static)
     /summary                                the exact JSON summary (static TextDocument)
     /candidates/<run>/hop_<k>/drift[/chosen]   predicted drift against γ_f (bar chart)
-    /candidates/<run>/hop_<k>/effort[/chosen]  predicted effort against γ_f (bar chart)
+    /candidates/<run>/hop_<k>/effort[/chosen]  predicted effort against γ_f (bar chart; with a
+                                            fixed γ_f only /chosen, plus invisible /range bars)
 
 Timelines: ``mission_time`` (duration, s; every variant starts at 0, so variants overlay as in
 the paper's figures) and ``hop`` (sequence, the hop index within its run). Time series and the
@@ -42,7 +45,7 @@ panel's active timeline, so curves logged on a ``gamma_f`` timeline would vanish
 whenever ``mission_time`` is selected (and the other plots would vanish when it is not). They
 are therefore static bar charts with the γ_f values (degrees) as abscissa: each bar spans the
 γ_f interval nearest its sample, so the dense drift scan reads as a step curve, and the chosen
-γ_f is a separate, red bar. One tab per hop.
+γ_f is a separate, red bar. One tab per hop (the first :data:`MAX_CANDIDATE_TABS`).
 """
 
 from __future__ import annotations
