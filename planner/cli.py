@@ -144,9 +144,12 @@ def _cmd_plan(args):
     else:
         print(format_table(summary))
     if args.spawn and out is not None:
-        from .record import spawn_viewer
+        from .record import RecordingError, spawn_viewer
 
-        spawn_viewer(out)
+        try:
+            spawn_viewer(out)
+        except RecordingError as exc:
+            raise _Fail(2, f"--spawn: {exc}") from None
     return 0
 
 

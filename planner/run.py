@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from guidance import Flight, InfeasibleHop, fly, launch_velocity, prepare_hop
+from guidance import Flight, HopPlan, InfeasibleHop, fly, launch_velocity, prepare_hop
 from guidance.flight import check_ground
 
 from .bounce import Bounces, settle
@@ -83,6 +83,8 @@ class HopRecord:
         The guided flight.
     bounces : Bounces
         The after-landing chain.
+    plan : HopPlan or None
+        The pre-launch minimum-effort plan the flight followed (``None`` for the GENEX laws).
     """
 
     index: int
@@ -98,6 +100,7 @@ class HopRecord:
     choice: ImpactChoice
     flight: Flight
     bounces: Bounces
+    plan: HopPlan | None = None
 
     @property
     def aim(self):
@@ -304,6 +307,7 @@ def fly_leg(
         choice=choice,
         flight=f,
         bounces=b,
+        plan=getattr(law, "plan", None),
     )
 
 

@@ -829,7 +829,10 @@ def test_every_mission_loads(path, loaded):
         for w in mission.waypoints:
             assert bool(mission.terrain.contains(*w.position[:2]))
             assert w.position[2] == pytest.approx(float(mission.terrain.height(*w.position[:2])))
-        assert mission.expect is None  # the lead adds expect: blocks once the planner runs
+        # every example mission is a pytest scenario with the acceptance accuracy
+        assert mission.expect is not None
+        assert mission.expect.max_miss == 0.05
+        assert mission.expect.max_impact_angle_error == 0.5
 
 
 def paper_common(m):
