@@ -133,7 +133,8 @@ def timing_table():
     me = median_time(lambda: run("min_effort")) / n
     rg = median_time(lambda: run("range")) / n
     out += [
-        f"| baseline: planned law, solve_ivp DOP853 rtol 1e-10 (flight only) | {base * 1e3:.2f} | 1.00 |",
+        "| baseline: planned law, solve_ivp DOP853 rtol 1e-10 (flight only) | "
+        f"{base * 1e3:.2f} | 1.00 |",
         f"| planned law, default integrator (flight only) | {fl * 1e3:.2f} | {fl / base:.2f} |",
         f"| pre-launch plan only | {plan * 1e3:.2f} | {plan / base:.2f} |",
         f"| whole hop, planned (plan + flight) | {whole * 1e3:.2f} | {whole / base:.2f} |",

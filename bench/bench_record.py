@@ -33,42 +33,24 @@ import rerun as rr
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import planner.record as record  # noqa: E402
-from guidance import plan_hop  # noqa: E402
-from guidance.flight import PLAN_ACCEL_MARGIN  # noqa: E402
 from planner.mission import load_mission  # noqa: E402
 from planner.run import Event, MissionResult, VariantRun, run_mission  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _plan(h, mission):
-    a = mission.robot.max_lateral_accel
-    return plan_hop(
-        h.start,
-        h.aim,
-        h.launch_angle,
-        h.launch_speed,
-        h.choice.gamma_f,
-        mission.gravity,
-        max_lateral_accel=None if a is None else PLAN_ACCEL_MARGIN * a,
-    )
-
-
 def tiled(result, n_hops):
     """A one-run result of ``n_hops`` hops: the run's hops repeated, shifted in mission time.
 
-    Each copy carries its pre-launch plan as ``plan`` (planned once per distinct hop), as a hop
-    record that keeps its plan would, so the recording does not re-plan every copy.
+    Each copy keeps the pre-launch plan of the hop it repeats.
     """
     (run,) = result.runs
-    plans = [_plan(h, run.mission) for h in run.hops]
     hops, events = [], []
     t = 0.0
     for k in range(n_hops):
         h = run.hops[k % len(run.hops)]
         shift = t - h.launch_time
         copy = dataclasses.replace(h, index=k, launch_time=h.launch_time + shift)
-        object.__setattr__(copy, "plan", plans[k % len(run.hops)])  # frozen dataclass
         hops.append(copy)
         events += [
             Event(e.time + shift, k, e.kind, e.text, e.level)

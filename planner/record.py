@@ -259,32 +259,10 @@ def terrain_mesh(terrain, bounds=None, max_patches=MAX_MESH_PATCHES):
 
 
 def _planned_positions(h, mission):
-    """The pre-launch planned path of a hop, or None.
-
-    Taken from the hop record when it carries its plan (``h.plan``); otherwise, for the
-    ``planned`` time-to-go law, re-planned with the same deterministic inputs as the run
-    (:func:`guidance.plan_hop`, a few ms per hop). Never fails the recording.
-    """
-    plan = getattr(h, "plan", None)
+    """The pre-launch planned path of a hop (``h.plan``), or None for the GENEX laws."""
+    plan = h.plan
     if plan is None:
-        if mission.guidance.time_to_go != "planned":
-            return None
-        try:
-            from guidance import plan_hop
-            from guidance.flight import PLAN_ACCEL_MARGIN
-
-            a = mission.robot.max_lateral_accel
-            plan = plan_hop(
-                h.start,
-                h.aim,
-                h.launch_angle,
-                h.launch_speed,
-                h.choice.gamma_f,
-                mission.gravity,
-                max_lateral_accel=None if a is None else PLAN_ACCEL_MARGIN * a,
-            )
-        except Exception:  # noqa: BLE001 - a drawing aid only
-            return None
+        return None
     pos = np.asarray(plan.positions, dtype=float)
     return pos if pos.ndim == 2 and len(pos) >= 2 and np.all(np.isfinite(pos)) else None
 
