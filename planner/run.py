@@ -398,7 +398,8 @@ def _run_one(m: Mission, label, rng, progress):
                     choice=choice,
                 )
             except InfeasibleHop as exc:
-                raise InfeasibleHop(f"{where}: hop {k} cannot be flown: {exc}") from exc
+                reason = str(exc).removeprefix(f"hop {k}: ")
+                raise InfeasibleHop(f"{where}: hop {k} cannot be flown: {reason}") from exc
             hops.append(h)
             events.extend(_events(h))
             pos = h.settle
