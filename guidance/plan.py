@@ -196,7 +196,7 @@ class _Transcription:
         self.dPhi = np.pi * k * np.cos(np.pi * k * tau)
         self.vmin = vmin_frac * self.V0
         self.a_max = None if a_max is None else a_max / g
-        self.sub = slice(None, None, 4)
+        self.sub = slice(None, None, 8)
 
     def cum(self, f):
         """Cumulative trapezoid along the last axis (zero at tau = 0)."""

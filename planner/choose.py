@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from guidance import InfeasibleHop, launch_speed_for, plan_hop
+from guidance import HopPlan, InfeasibleHop, launch_speed_for, plan_hop
 from guidance.flight import MIN_SURFACE_ANGLE, PLAN_ACCEL_MARGIN, check_clearance, surface_angle
 from guidance.launch import hop_geometry
 
@@ -72,6 +72,9 @@ class ImpactChoice:
         compensation (m); ``nan`` with ``aim: waypoint``.
     compensation_iterations : int
         Fixed-point iterations spent on the aim.
+    plan : HopPlan or None
+        The pre-launch minimum-effort plan at the chosen angle and aim (what the ``planned``
+        law then follows).
     """
 
     gamma_f: float
@@ -87,6 +90,7 @@ class ImpactChoice:
     launch_speed: float
     compensation_residual: float = math.nan
     compensation_iterations: int = 0
+    plan: HopPlan | None = None
 
     @property
     def predicted_drift(self):
@@ -102,6 +106,7 @@ class _Hop:
         self.terrain: Terrain = mission.terrain
         self.ground = mission.terrain.ground()
         self.g = mission.gravity
+        self._plans = {}
         self.start = np.asarray(start, dtype=float)
         self.set_aim(aim)
 
@@ -144,26 +149,26 @@ class _Hop:
         return math.inf if c is None else c.drift_horizontal
 
     def plan(self, gamma_f):
-        m = self.m
-        a = m.robot.max_lateral_accel
-        return plan_hop(
-            self.start,
-            self.aim,
-            m.robot.launch_angle,
-            self.speed,
-            gamma_f,
-            self.g,
-            max_lateral_accel=None if a is None else PLAN_ACCEL_MARGIN * a,
-        )
+        """The pre-launch plan for ``gamma_f`` at the current aim, or None when it cannot be
+        flown (no plan, or its arc meets the ground). Memoised per aim and angle."""
+        key = (tuple(self.aim.tolist()), self.speed, float(gamma_f))
+        if key not in self._plans:
+            m = self.m
+            a = m.robot.max_lateral_accel
+            try:
+                a_plan = None if a is None else PLAN_ACCEL_MARGIN * a
+                plan = plan_hop(self.start, self.aim, m.robot.launch_angle, self.speed, gamma_f,
+                                self.g, max_lateral_accel=a_plan)
+                check_clearance(plan, self.ground)
+            except InfeasibleHop:
+                plan = None
+            self._plans[key] = plan
+        return self._plans[key]
 
     def plan_effort(self, gamma_f):
         """Planned effort, or nan when no plan exists or its arc meets the ground."""
-        try:
-            plan = self.plan(gamma_f)
-            check_clearance(plan, self.ground)
-        except InfeasibleHop:
-            return math.nan
-        return plan.effort
+        plan = self.plan(gamma_f)
+        return math.nan if plan is None else plan.effort
 
     def ballistic_angle(self):
         """Impact angle of the unguided arc from the launch through the aim, or None."""
@@ -342,6 +347,7 @@ def choose_impact_angle(mission, start, target, fixed=None, label="hop"):
         predicted=chain,
         predicted_effort=effort,
         launch_speed=hop.speed,
+        plan=hop.plan(gamma_f),
         compensation_residual=residual,
         compensation_iterations=iterations,
     )
