@@ -255,13 +255,13 @@ def fly(
         )
     if method == "dp45":
         res = dopri45(
-            lambda t, y: rhs(t, y),
+            rhs,
             t0,
             y0.tolist(),
             t0 + t_max,
             rtol=rtol,
             atol=atol,
-            event=lambda t, y: y[2] - ground(y[0], y[1]),
+            event=contact,
             max_step=max_step,
         )
         landed, message, nfev = res.event, res.message, res.nfev

@@ -120,6 +120,23 @@ def _finite_vector(value, n, field):
     return arr
 
 
+def _finite_rows(value, width, field, what, least, noun):
+    """A list of rows of ``width`` finite numbers, at least ``least`` of them, as an array."""
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise MissionError(f"{field}: expected a list of {what}") from None
+    if arr.ndim != 2 or arr.shape[1] != width:
+        raise MissionError(f"{field}: expected a list of {what}, got shape {arr.shape}")
+    if len(arr) < least:
+        raise MissionError(f"{field}: need at least {least} {noun}, got {len(arr)}")
+    bad = ~np.isfinite(arr).all(axis=1)
+    if bad.any():
+        k = int(np.argmax(bad))
+        raise MissionError(f"{field}[{k}]: must be finite, got {arr[k].tolist()}")
+    return arr
+
+
 def _finite_positive(value, field):
     try:
         val = float(value)
@@ -315,19 +332,7 @@ class Terrain:
                 raise MissionError(f"terrain.heading: expected a number, got {heading!r}") from None
             if not math.isfinite(h):
                 raise MissionError(f"terrain.heading: must be finite, got {h!r}")
-        try:
-            st = np.asarray(stations, dtype=float)
-        except (TypeError, ValueError):
-            raise MissionError("terrain.stations: expected a list of [s, z] pairs") from None
-        if st.ndim != 2 or st.shape[1] != 2:
-            raise MissionError(f"terrain.stations: expected a list of [s, z] pairs, got shape "
-                               f"{st.shape}")
-        if len(st) < 2:
-            raise MissionError(f"terrain.stations: need at least 2 stations, got {len(st)}")
-        bad = ~np.isfinite(st).all(axis=1)
-        if bad.any():
-            k = int(np.argmax(bad))
-            raise MissionError(f"terrain.stations[{k}]: must be finite, got {st[k].tolist()}")
+        st = _finite_rows(stations, 2, "terrain.stations", "[s, z] pairs", 2, "stations")
         ds = np.diff(st[:, 0])
         if (ds <= 0).any():
             k = int(np.argmax(ds <= 0)) + 1
@@ -390,19 +395,7 @@ class Terrain:
         """
         from scipy.spatial import Delaunay, QhullError
 
-        try:
-            pts = np.asarray(points, dtype=float)
-        except (TypeError, ValueError):
-            raise MissionError("terrain.points: expected a list of [x, y, z] points") from None
-        if pts.ndim != 2 or pts.shape[1] != 3:
-            raise MissionError(f"terrain.points: expected a list of [x, y, z] points, got shape "
-                               f"{pts.shape}")
-        if len(pts) < 3:
-            raise MissionError(f"terrain.points: need at least 3 points, got {len(pts)}")
-        bad = ~np.isfinite(pts).all(axis=1)
-        if bad.any():
-            i = int(np.argmax(bad))
-            raise MissionError(f"terrain.points[{i}]: must be finite, got {pts[i].tolist()}")
+        pts = _finite_rows(points, 3, "terrain.points", "[x, y, z] points", 3, "points")
         xy = pts[:, :2]
         order = np.lexsort((xy[:, 1], xy[:, 0]))
         sx = xy[order]
