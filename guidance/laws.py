@@ -204,9 +204,8 @@ class PlannedLaw:
                 if tau < 0.0:
                     tau = 0.0
             if attempt == 0:  # restart from the nearest node
-                X = np.array([v[0] for v in self._vals])
-                Z = np.array([v[1] for v in self._vals])
-                tau = float(self.plan.tau[np.argmin((X - xi) ** 2 + (Z - zeta) ** 2)])
+                p = self.plan
+                tau = float(p.tau[np.argmin((p.x - xi) ** 2 + (p.z - zeta) ** 2)])
         self._tau = tau
         return tau, self.planned(tau)
 
