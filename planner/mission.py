@@ -366,14 +366,17 @@ def load_mission(path) -> Mission:
         raise MissionError(
             f"{name}: the mission file is larger than {MAX_BYTES} bytes (1 MiB), the limit"
         )
+    text = _decode(data, name, "the mission file is not UTF-8 text")
+    return _parse(text, name, path.resolve().parent, path, hashlib.sha256(data).hexdigest())
+
+
+def _decode(data: bytes, name: str, what: str) -> str:
+    """UTF-8 text of a mission, or a one-line MissionError with the line of the bad byte."""
     try:
-        text = data.decode("utf-8-sig")
+        return data.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
         line = data.count(b"\n", 0, exc.start) + 1
-        raise MissionError(
-            f"{name}:{line}: the mission file is not UTF-8 text (byte {exc.start})"
-        ) from None
-    return _parse(text, name, path.resolve().parent, path, hashlib.sha256(data).hexdigest())
+        raise MissionError(f"{name}:{line}: {what} (byte {exc.start})") from None
 
 
 def parse_mission(text: str, source: str = "<string>", base_dir=None) -> Mission:
@@ -394,13 +397,7 @@ def parse_mission(text: str, source: str = "<string>", base_dir=None) -> Mission
     """
     if isinstance(text, bytes):
         data = text
-        try:
-            text = text.decode("utf-8-sig")
-        except UnicodeDecodeError as exc:
-            line = data.count(b"\n", 0, exc.start) + 1
-            raise MissionError(
-                f"{source}:{line}: the mission text is not UTF-8 (byte {exc.start})"
-            ) from None
+        text = _decode(data, source, "the mission text is not UTF-8")
     else:
         data = text.encode("utf-8")
     if len(data) > MAX_BYTES:
