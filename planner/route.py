@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import networkx as nx
 import numpy as np
 
-from guidance import InfeasibleHop, ballistic_launch_speed, launch_velocity
+from guidance import InfeasibleHop, ballistic_launch_speed, launch_speed_for, launch_velocity
 from guidance.flight import MIN_SURFACE_ANGLE, surface_angle
 
 from .bounce import settle
@@ -89,7 +89,9 @@ def direct_problem(m, start, target):
             f"planner.max_landing_slope_deg = {math.degrees(m.planner.max_landing_slope):.1f}°"
         )
     try:
-        speed = _speed(m, start, target)
+        # the launch rule the flight will use (planner.choose does the same)
+        speed = launch_speed_for(m.robot.launch_speed, start, target, m.robot.launch_angle,
+                                 m.gravity, slope)
     except InfeasibleHop as exc:
         return str(exc)
     vmax = m.robot.max_launch_speed
@@ -99,13 +101,6 @@ def direct_problem(m, start, target):
             f"= {vmax:.2f} m/s"
         )
     return None
-
-
-def _speed(m, start, target):
-    rule = m.robot.launch_speed
-    if rule == "ballistic" or rule == "seed":
-        return ballistic_launch_speed(start, target, m.robot.launch_angle, m.gravity)
-    return float(rule)
 
 
 def _reach(m, start, target):
