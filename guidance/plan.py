@@ -197,11 +197,23 @@ class _Transcription:
         self.vmin = vmin_frac * self.V0
         self.a_max = None if a_max is None else a_max / g
         self.sub = slice(None, None, 8)
+        wq = np.full(n_nodes, self.h)  # trapezoid weights: the last value of cum()
+        wq[0] = wq[-1] = 0.5 * self.h
+        self.w = wq
 
     def cum(self, f):
         """Cumulative trapezoid along the last axis (zero at tau = 0)."""
-        c = np.cumsum(0.5 * (f[..., 1:] + f[..., :-1]) * self.h, axis=-1)
-        return np.concatenate([np.zeros(f.shape[:-1] + (1,)), c], axis=-1)
+        out = np.zeros(f.shape)
+        np.cumsum((f[..., 1:] + f[..., :-1]) * (0.5 * self.h), axis=-1, out=out[..., 1:])
+        return out
+
+    def cum_adjoint(self, u):
+        """``q`` with ``u · cum(f) = q · f`` for every ``f`` (the transpose of :meth:`cum`)."""
+        r = np.zeros(u.shape)
+        r[:-1] = np.cumsum(u[:0:-1])[::-1]  # r_m = sum of u_n over n > m
+        q = self.h * (r + 0.5 * u)
+        q[0] = 0.5 * self.h * r[0]
+        return q
 
     def profiles(self, p):
         """Angle, speed, position and lateral acceleration along the shape ``p = (c, T)``."""
@@ -215,36 +227,199 @@ class _Transcription:
         a = V * gdot + cg
         return gam, gdot, V, x, z, a
 
-    def evaluate(self, p):
-        """Cost, constraints and their exact gradients with respect to ``p = (c, T)``."""
-        T = p[self.K]
-        gam, gdot, V, x, z, a = self.profiles(p)
+    def merit(self, p):
+        """Cost and end-point errors only (the line search of :func:`_newton`)."""
+        c, T = p[: self.K], p[self.K]
+        gam = self.base + c @ self.Phi
+        gdot = (self.dbase + c @ self.dPhi) / T
         cg, sg = np.cos(gam), np.sin(gam)
-        Phi, dPhi = self.Phi, self.dPhi
+        V = self.V0 - T * self.cum(sg)
+        a = V * gdot + cg
+        w = self.w
+        return (0.5 * T * np.dot(w, a * a), T * np.dot(w, V * cg) - self.d,
+                T * np.dot(w, V * sg) - self.dz)
+
+    def evaluate(self, p, lam=None, inequalities=True):
+        """Cost, constraints and their exact gradients with respect to ``p = (c, T)``.
+
+        Returns ``(J, dJ/dp, E, dE/dp, I, dI/dp)`` with ``E`` the two end-point errors and ``I``
+        the inequalities (``>= 0``; None, None without ``inequalities``). With multipliers
+        ``lam`` (2,) also the exact Hessian of the Lagrangian ``J + lam · E``, appended as a
+        seventh item.
+        """
+        K = self.K
+        T = p[K]
+        c = p[:K]
+        Phi, dPhi, w = self.Phi, self.dPhi, self.w
+        gam = self.base + c @ Phi
+        gdot = (self.dbase + c @ dPhi) / T
+        cg, sg = np.cos(gam), np.sin(gam)
+        V = self.V0 - T * self.cum(sg)
+        a = V * gdot + cg
+        wV = w * V
         # d/dc_k (rows k) and d/dT of the profiles
         V_c = -T * self.cum(cg * Phi)  # (K, N)
         V_T = (V - self.V0) / T  # (N,)
-        a_c = V_c * gdot + V * dPhi / T - sg * Phi  # (K, N)
-        a_T = V_T * gdot - V * gdot / T
-        w = np.full(a.size, self.h)
-        w[0] = w[-1] = 0.5 * self.h
-        J = 0.5 * T * np.dot(w, a * a)
-        gJ = np.concatenate(
-            [T * (a_c @ (w * a)), [0.5 * np.dot(w, a * a) + T * np.dot(w, a * a_T)]]
+        a_c = V_c * gdot + (V / T) * dPhi - sg * Phi  # (K, N)
+        a_T = (V_T - V / T) * gdot
+        wa = w * a
+        S = np.dot(wa, a)
+        J = 0.5 * T * S
+        gJ = np.empty(K + 1)
+        gJ[:K] = T * (a_c @ wa)
+        gJ[K] = 0.5 * S + T * np.dot(wa, a_T)
+        wc, ws = w * cg, w * sg
+        xe = T * np.dot(wV, cg)
+        ze = T * np.dot(wV, sg)
+        gE = np.empty((2, K + 1))
+        gE[0, :K] = T * (V_c @ wc - Phi @ (wV * sg))  # d/dc of T ∫ V cos γ
+        gE[1, :K] = T * (V_c @ ws + Phi @ (wV * cg))  # d/dc of T ∫ V sin γ
+        wVTc = V_T * wc
+        wVTs = V_T * ws
+        sVTc, sVTs = wVTc.sum(), wVTs.sum()
+        gE[0, K] = xe / T + T * sVTc
+        gE[1, K] = ze / T + T * sVTs
+        E = np.array([xe - self.d, ze - self.dz])
+        ineq = gin = None
+        if inequalities:
+            sub = self.sub
+            Vs, VTs = V[sub], V_T[sub]
+            n_sub = Vs.size
+            if self.a_max is None:
+                ineq = Vs - self.vmin
+                gin = np.empty((n_sub, K + 1))
+                gin[:, :K] = V_c[:, sub].T
+                gin[:, K] = VTs
+            else:
+                asub = a[sub]
+                ineq = np.concatenate([Vs - self.vmin, self.a_max**2 - asub**2])
+                gin = np.empty((2 * n_sub, K + 1))
+                gin[:n_sub, :K] = V_c[:, sub].T
+                gin[:n_sub, K] = VTs
+                gin[n_sub:, :K] = (-2.0 * asub)[:, None] * a_c[:, sub].T
+                gin[n_sub:, K] = -2.0 * asub * a_T[sub]
+        if lam is None:
+            return J, gJ, E, gE, ineq, gin
+        # Exact Hessian of J + l1 x_end + l2 z_end. With g = dγ/dc_k = Φ_k: V_kl is the
+        # cumulative integral of T sin γ Φ_k Φ_l, so its weighted sums go through the adjoint of
+        # cum(); a_kl = V_kl γ̇ + V_k Φ'_l/T + V_l Φ'_k/T - cos γ Φ_k Φ_l, and the end points'
+        # integrands V cos γ, V sin γ likewise. The T derivatives follow from V_T = (V - V0)/T,
+        # V_kT = V_k/T and γ̇ ∝ 1/T.
+        l1, l2 = float(lam[0]), float(lam[1])
+        H = np.empty((K + 1, K + 1))
+        u = T * (wa * gdot + l1 * wc + l2 * ws)  # weight of V_kl in the Lagrangian
+        q = T * (self.cum_adjoint(u) * sg - wa * cg - l1 * wV * cg - l2 * wV * sg)
+        M = V_c @ (dPhi * wa + Phi * (T * (l2 * wc - l1 * ws))).T
+        H[:K, :K] = T * ((a_c * w) @ a_c.T) + (Phi * q) @ Phi.T + M + M.T
+        H[:K, K] = H[K, :K] = (
+            a_c @ (wa + T * w * a_T)
+            + V_c @ (l1 * wc + l2 * ws)
+            + Phi @ (T * (l2 * wVTc - l1 * wVTs))
+            + dPhi @ (wa * (V_T - V / T))
+            + (l1 * gE[0, :K] + l2 * gE[1, :K]) / T
         )
-        xe_c = T * ((V_c * cg - V * sg * Phi) @ w)
-        ze_c = T * ((V_c * sg + V * cg * Phi) @ w)
-        xe_T = x[-1] / T + T * np.dot(w, V_T * cg)
-        ze_T = z[-1] / T + T * np.dot(w, V_T * sg)
-        E = np.array([x[-1] - self.d, z[-1] - self.dz])
-        gE = np.array([np.append(xe_c, xe_T), np.append(ze_c, ze_T)])
-        sub = self.sub
-        ineq = [V[sub] - self.vmin]
-        gin = [np.vstack([V_c[:, sub], V_T[sub][None, :]]).T]
-        if self.a_max is not None:
-            ineq.append(self.a_max**2 - a[sub] ** 2)
-            gin.append(-2.0 * a[sub][:, None] * np.vstack([a_c[:, sub], a_T[sub][None, :]]).T)
-        return J, gJ, E, gE, np.concatenate(ineq), np.vstack(gin)
+        a_TT = 2.0 * gdot * (V / T - V_T) / T
+        H[K, K] = (2.0 * np.dot(wa, a_T) + T * np.dot(w, a_T * a_T + a * a_TT)
+                   + 2.0 * (l1 * sVTc + l2 * sVTs))
+        return J, gJ, E, gE, ineq, gin, H
+
+
+def _newton(tr, x0, bounds, maxiter=30):
+    """Equality-constrained Newton-SQP on the transcription, from ``x0``.
+
+    Newton steps on the KKT conditions of ``min J s.t. E = 0`` with the exact Hessian of the
+    Lagrangian (shifted to be positive definite on the constraints' tangent space when it is
+    not), an L1-merit backtracking line search, and the box ``bounds`` kept by shortening the
+    step. The speed floor and thruster limit are *not* imposed: the caller accepts the result
+    only when they hold with room to spare (then they are inactive and this is the optimum of
+    the full problem), and otherwise falls back to SLSQP. Convergence is quadratic; it stops
+    after a full step shorter than 1e-7 (the error left is then ~1e-14), and gives up when
+    the box or the line search stalls the step (the stalling arcs of a binding speed floor).
+
+    Returns ``(p, iterations)``, or ``(None, iterations)`` when it did not converge.
+    """
+    K = tr.K
+    n = K + 1
+    lo = np.array([b[0] for b in bounds])
+    hi = np.array([b[1] for b in bounds])
+    p = np.array(x0, dtype=float)
+    _, gJ, E, gE, _, _ = tr.evaluate(p, inequalities=False)
+    lam = -np.linalg.lstsq(gE.T, gJ, rcond=None)[0]
+    kkt = np.zeros((n + 2, n + 2))
+    rhs = np.empty(n + 2)
+    eye = np.eye(n)
+    for it in range(1, maxiter + 1):
+        J, gJ, E, gE, _, _, H = tr.evaluate(p, lam, inequalities=False)
+        # Newton's step heads for a minimum only where H is positive definite on the tangent
+        # space of the constraints; H + rho gE'gE positive definite proves it, else shift H
+        rho = (1.0 + float(np.max(np.abs(H)))) / max(float(np.min(np.sum(gE * gE, 1))), 1e-300)
+        try:
+            np.linalg.cholesky(H + rho * (gE.T @ gE))
+        except np.linalg.LinAlgError:
+            Z = np.linalg.qr(gE.T, mode="complete")[0][:, 2:]
+            ev = np.linalg.eigvalsh(Z.T @ H @ Z)
+            floor = 1e-8 * max(1.0, float(ev[-1]))
+            if ev[0] < floor:
+                H = H + (floor - ev[0]) * eye
+        kkt[:n, :n] = H
+        kkt[:n, n:] = gE.T
+        kkt[n:, :n] = gE
+        rhs[:n] = -gJ
+        rhs[n:] = -E
+        try:
+            sol = np.linalg.solve(kkt, rhs)
+        except np.linalg.LinAlgError:
+            return None, it
+        if not np.all(np.isfinite(sol)):
+            return None, it
+        dp, lam_new = sol[:n], sol[n:]
+        step = float(np.max(np.abs(dp)))
+        e_inf = float(np.max(np.abs(E)))
+        # largest step in the box
+        s = 1.0
+        out = p + dp
+        if np.any(out < lo) or np.any(out > hi):
+            with np.errstate(divide="ignore", invalid="ignore"):
+                room = np.where(dp > 0, (hi - p) / dp, np.where(dp < 0, (lo - p) / dp, np.inf))
+            s = 0.99 * float(np.min(room))
+            if not s > 1e-2:  # pressed against the box: not Newton's kind of problem
+                return None, it
+        done = s == 1.0 and step < 1e-7 and e_inf < 1e-8
+        if done:  # inside the region of quadratic convergence: take the full step
+            return out, it
+        # L1 merit J + mu |E|_1 with mu above the multipliers; Armijo backtracking
+        mu = 2.0 * float(np.max(np.abs(lam_new))) + 1e-3
+        e1 = float(np.sum(np.abs(E)))
+        phi0 = J + mu * e1
+        slope = min(float(gJ @ dp) - mu * e1, 0.0)
+        for _ in range(40):
+            pn = p + s * dp
+            Jn, e_x, e_z = tr.merit(pn)
+            if Jn + mu * (abs(e_x) + abs(e_z)) <= phi0 + 1e-4 * s * slope:
+                break
+            s *= 0.5
+        else:
+            return None, it
+        p = pn
+        lam = lam + s * (lam_new - lam)
+    return None, maxiter
+
+
+def _initial_guess(tr, K, bounds, warm):
+    """Start of the optimiser: the unguided arc, or the shape of the ``warm`` plan."""
+    x0 = np.zeros(K + 1)
+    x0[K] = tr.tb
+    if warm is None:
+        return x0
+    c = np.asarray(warm.coefficients, dtype=float)[:K]
+    x0[: c.size] = c
+    ell_w = math.hypot(float(warm.x[-1]), float(warm.z[-1]))
+    if ell_w > 0.0 and warm.g > 0.0 and math.isfinite(warm.t_f):
+        x0[K] = warm.t_f / math.sqrt(ell_w / warm.g)
+    lo = np.array([b[0] for b in bounds])
+    hi = np.array([b[1] for b in bounds])
+    x0 = np.clip(x0, lo, hi)
+    return x0 if np.all(np.isfinite(x0)) else np.concatenate([np.zeros(K), [tr.tb]])
 
 
 def plan_hop(
@@ -260,6 +435,8 @@ def plan_hop(
     max_lateral_accel=None,
     n_nodes=_N_NODES,
     maxiter=200,
+    warm=None,
+    method="auto",
 ):
     """Plan the minimum-effort hop from ``start`` to ``aim`` arriving at ``gamma_f``.
 
@@ -285,6 +462,17 @@ def plan_hop(
         Quadrature nodes.
     maxiter : int, optional
         SLSQP iteration limit.
+    warm : HopPlan, optional
+        A solved plan to start the optimiser from (a warm start), typically the same hop at a
+        nearby ``γ_f``: its shape coefficients and its flight time (in the units of its own hop)
+        are the initial guess instead of the unguided arc. Only the starting point changes, so
+        the optimum is the same to the optimiser's tolerance; solving a sweep of ``γ_f`` in
+        order, each from its neighbour, takes a few iterations per plan instead of ~20.
+    method : {"auto", "slsqp"}, optional
+        ``"auto"``: Newton's method on the optimality conditions of the equality-constrained
+        problem (exact Hessian, a handful of iterations), accepted when the speed floor and the
+        thruster limit are then inactive, with SLSQP otherwise (or if Newton does not
+        converge). ``"slsqp"``: SLSQP only.
 
     Returns
     -------
@@ -322,33 +510,46 @@ def plan_hop(
             memo[key] = tr.evaluate(p)
         return memo[key]
 
-    x0 = np.concatenate([np.zeros(K), [tr.tb]])
     bounds = [(-math.pi, math.pi)] * K + [(0.05 * tr.tb, 20.0 * tr.tb)]
+    x0 = _initial_guess(tr, K, bounds, warm)
     cons = [
         {"type": "eq", "fun": lambda p: both(p)[2], "jac": lambda p: both(p)[3]},
         {"type": "ineq", "fun": lambda p: both(p)[4], "jac": lambda p: both(p)[5]},
     ]
-    res = minimize(
-        lambda p: both(p)[0],
-        x0,
-        jac=lambda p: both(p)[1],
-        method="SLSQP",
-        bounds=bounds,
-        constraints=cons,
-        options={"maxiter": maxiter, "ftol": 1e-10},
-    )
-    p = res.x
-    Jn, _, E, _, In, _ = tr.evaluate(p)
+    p = None
+    if method == "auto":
+        p, nit = _newton(tr, x0, bounds)
+        if p is not None:
+            Jn, _, E, _, In, _ = tr.evaluate(p)
+            if float(np.max(np.abs(E))) > 1e-9 or float(np.min(In)) <= 0.0:
+                p = None  # an inequality binds: SLSQP handles the active set
+            else:
+                success, message = True, "Newton-SQP converged (inequalities inactive)"
+    elif method != "slsqp":
+        raise ValueError(f"method: expected 'auto' or 'slsqp', got {method!r}")
+    if p is None:
+        res = minimize(
+            lambda p: both(p)[0],
+            x0,
+            jac=lambda p: both(p)[1],
+            method="SLSQP",
+            bounds=bounds,
+            constraints=cons,
+            options={"maxiter": maxiter, "ftol": 1e-10},
+        )
+        p = res.x
+        success, message, nit = bool(res.success), str(res.message), int(res.nit)
+        Jn, _, E, _, In, _ = tr.evaluate(p)
     closure = float(np.max(np.abs(E)))
     if closure > 1e-6 or float(np.min(In)) < -1e-6:
         if max_lateral_accel is not None:
             raise InfeasibleHop(
                 f"no hop within the thruster limit {max_lateral_accel:.3f} m/s² reaches the aim "
-                f"at γ_f = {math.degrees(gamma_f):.2f}° ({res.message})"
+                f"at γ_f = {math.degrees(gamma_f):.2f}° ({message})"
             )
         raise InfeasibleHop(
             f"no trajectory found that reaches the aim at γ_f = {math.degrees(gamma_f):.2f}° "
-            f"(end-point error {closure * tr.ell:.3g} m; {res.message})"
+            f"(end-point error {closure * tr.ell:.3g} m; {message})"
         )
     gam, _, V, x, z, a = tr.profiles(p)
     U = tr.ell / tr.T0
@@ -370,8 +571,8 @@ def plan_hop(
         gamma=gam,
         lateral_accel=a * g,
         effort=float(Jn) * g * g * tr.T0,
-        success=bool(res.success),
-        message=str(res.message),
-        iterations=int(res.nit),
+        success=success,
+        message=message,
+        iterations=nit,
         _base=(tr.vx0 * U, tr.vz0 * U, tr.tb * tr.T0, tr.ramp, float(g)),
     )

@@ -84,3 +84,84 @@ def test_flown_effort_is_within_two_percent_of_the_numerical_minimum(gi, gf, dz)
 def test_aim_above_the_reachable_height_is_infeasible():
     with pytest.raises(InfeasibleHop, match="cannot climb"):
         plan_hop(START, [40.0, 20.0, 30.0], math.radians(80), 10.0, math.radians(-60), 9.8)
+
+
+def test_exact_lagrangian_hessian_matches_finite_differences():
+    tr = _Transcription(
+        36.0, 3.0, math.radians(40), math.radians(-70), 15.0, 4.9, 10, 0.1, 3.0, 129
+    )
+    rng = np.random.default_rng(2)
+    p = np.r_[0.1 * rng.standard_normal(10), tr.tb * 1.1]
+    lam = np.array([0.7, -1.3])
+    H = tr.evaluate(p, lam)[6]
+
+    def grad(q):
+        _, gJ, _, gE, _, _ = tr.evaluate(q)
+        return gJ + lam @ gE
+
+    eps = 1e-6
+    fd = np.array([(grad(p + eps * e) - grad(p - eps * e)) / (2 * eps) for e in np.eye(p.size)]).T
+    np.testing.assert_allclose(H, fd, rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(H, H.T, atol=1e-12)
+    # the adjoint of the cumulative trapezoid
+    u, f = rng.standard_normal(129), rng.standard_normal(129)
+    assert np.dot(u, tr.cum(f)) == pytest.approx(np.dot(tr.cum_adjoint(u), f), rel=1e-12)
+
+
+@pytest.mark.parametrize(("gi", "gf", "dz"), [(30, -90, 0.0), (50, -30, 3.0), (70, -50, 0.0),
+                                              (50, -50, 0.0), (70, -90, 3.0)])
+def test_newton_and_slsqp_find_the_same_optimum(gi, gf, dz):
+    aim, gam_i, V, gam_f = hop(gi, gf, dz)
+    a = plan_hop(START, aim, gam_i, V, gam_f, G)
+    b = plan_hop(START, aim, gam_i, V, gam_f, G, method="slsqp")
+    assert a.message.startswith("Newton") and a.iterations <= 10
+    assert a.effort == pytest.approx(b.effort, rel=1e-6, abs=1e-9)
+    np.testing.assert_allclose(a.positions[-1], aim, atol=1e-9)
+    np.testing.assert_allclose(a.lateral_accel, b.lateral_accel,
+                               atol=2e-3 * np.max(np.abs(b.lateral_accel)) + 1e-4)
+
+
+def test_stalling_optimum_under_the_speed_floor_is_left_to_slsqp():
+    # (70°, -30°, 3 m rise): the unconstrained optimum nearly stalls at the apex (HARD above)
+    aim, gam_i, V, gam_f = hop(70, -30, 3.0)
+    a = plan_hop(START, aim, gam_i, V, gam_f, G)
+    b = plan_hop(START, aim, gam_i, V, gam_f, G, method="slsqp")
+    assert not a.message.startswith("Newton")
+    assert a.effort == pytest.approx(b.effort, rel=1e-12)
+
+
+def test_warm_started_sweep_gives_the_cold_optimum_in_fewer_iterations():
+    aim, gam_i, V, _ = hop(50, -60, 2.0)
+    prev = None
+    warm_its = cold_its = 0
+    for gf in np.radians(np.linspace(-90, -30, 15)).tolist():
+        cold = plan_hop(START, aim, gam_i, V, gf, G, method="slsqp")
+        warm = plan_hop(START, aim, gam_i, V, gf, G, warm=prev)
+        assert warm.effort == pytest.approx(cold.effort, rel=1e-6, abs=1e-9)
+        assert warm.gamma[-1] == pytest.approx(gf, abs=1e-12)
+        np.testing.assert_allclose(warm.positions[-1], aim, atol=1e-9)
+        if prev is not None:
+            warm_its += warm.iterations
+            cold_its += cold.iterations
+        prev = warm
+    assert warm_its < 0.5 * cold_its
+    # a warm start from another hop (other units) is only a starting point
+    other = plan_hop(START, [20.0, 80.0, -1.0], gam_i, 14.0, math.radians(-45), G)
+    p = plan_hop(START, aim, gam_i, V, math.radians(-45), G, warm=other)
+    q = plan_hop(START, aim, gam_i, V, math.radians(-45), G, method="slsqp")
+    assert p.effort == pytest.approx(q.effort, rel=1e-6)
+
+
+def test_binding_thruster_limit_falls_back_to_slsqp():
+    aim, gam_i, V, gam_f = hop(50, -80, 0.0)
+    free = plan_hop(START, aim, gam_i, V, gam_f, G)
+    limit = 0.8 * free.max_lateral_accel
+    a = plan_hop(START, aim, gam_i, V, gam_f, G, max_lateral_accel=limit)
+    b = plan_hop(START, aim, gam_i, V, gam_f, G, max_lateral_accel=limit, method="slsqp")
+    assert not a.message.startswith("Newton")
+    assert a.effort == pytest.approx(b.effort, rel=1e-9) and a.effort > free.effort
+    # a limit that does not bind leaves Newton's answer
+    c = plan_hop(START, aim, gam_i, V, gam_f, G, max_lateral_accel=1.2 * free.max_lateral_accel)
+    assert c.message.startswith("Newton") and c.effort == pytest.approx(free.effort, rel=1e-12)
+    with pytest.raises(ValueError, match="method"):
+        plan_hop(START, aim, gam_i, V, gam_f, G, method="bfgs")
