@@ -130,48 +130,59 @@ def time_write(result, folder, repeat):
     return statistics.median(ts), out.stat().st_size
 
 
-def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--hops", type=int, default=1000, help="hops of the synthetic case")
-    ap.add_argument("--repeat", type=int, default=3, help="writes per measurement (median)")
-    args = ap.parse_args(argv)
-
+def table(hops=1000, repeat=3):
+    """Markdown lines: both cases written with send_columns and with the per-sample loop."""
     t0 = time.perf_counter()
     lunar = run_mission(load_mission(ROOT / "missions" / "lunar-heightmap-traverse.yaml"))
     print(f"(lunar traverse flown in {time.perf_counter() - t0:.1f} s)", file=sys.stderr)
     cases = [
         ("lunar-heightmap-traverse", lunar),
-        (f"synthetic {args.hops} hops", tiled(lunar, args.hops)),
+        (f"synthetic {hops} hops", tiled(lunar, hops)),
     ]
     rows = []
     with tempfile.TemporaryDirectory() as d:
         record.write_recording(lunar, Path(d) / "warmup.rrd")
         for name, res in cases:
             n_ts, n_robot, n_ev = samples(res)
-            bulk, bulk_size = time_write(res, d, args.repeat)
+            bulk, bulk_size = time_write(res, d, repeat)
             with per_sample_logging():
-                rep = args.repeat if len(res.hops) < 100 else 1
+                rep = repeat if len(res.hops) < 100 else 1
                 loop, loop_size = time_write(res, d, rep)
             rows.append(
                 (name, len(res.hops), n_ts, n_robot, n_ev, bulk, loop, bulk_size, loop_size)
             )
             print(f"({name}: done)", file=sys.stderr)
 
-    print(
+    out = [
         "| case | hops | series samples | robot samples | events | send_columns (s) "
-        "| per-sample log loop (s) | speed-up | file (MB) columns / loop |"
-    )
-    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
+        "| per-sample log loop (s) | speed-up | file (MB) columns / loop |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
     for name, n, n_ts, n_robot, n_ev, bulk, loop, bs, ls in rows:
-        print(
+        out.append(
             f"| {name} | {n} | {n_ts:,} | {n_robot:,} | {n_ev:,} | {bulk:.3f} | {loop:.3f} "
             f"| {loop / bulk:.1f}× | {bs / 1e6:.2f} / {ls / 1e6:.2f} |"
         )
-    print(
-        f"\nrerun-sdk {rr.__version__}; median of {args.repeat} writes (1 for the loop at "
+    out += [
+        "",
+        f"rerun-sdk {rr.__version__}; median of {repeat} writes (1 for the loop at "
         "≥ 100 hops); whole write_recording incl. terrain, static geometry, blueprint, footer "
-        "and rename."
-    )
+        "and rename.",
+    ]
+    return out
+
+
+def sections(quick=False):
+    """Markdown lines for ``bench/run.py`` (RESULTS.md); ``quick``: 200 hops, one write."""
+    return table(200, 1) if quick else table()
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--hops", type=int, default=1000, help="hops of the synthetic case")
+    ap.add_argument("--repeat", type=int, default=3, help="writes per measurement (median)")
+    args = ap.parse_args(argv)
+    print("\n".join(table(args.hops, args.repeat)))
 
 
 if __name__ == "__main__":

@@ -222,12 +222,21 @@ def fmt_time(s):
     return f"{s * 1e9:.0f} ns"
 
 
-def print_table(rows):
-    print("| benchmark | median | vs exact |")
-    print("|---|---:|---:|")
+def table_lines(rows):
+    out = ["| benchmark | median | vs exact |", "|---|---:|---:|"]
     for name, t, ref in rows:
         sp = f"{t / ref:.0f}× slower" if ref else ""
-        print(f"| {name} | {fmt_time(t)} | {sp} |")
+        out.append(f"| {name} | {fmt_time(t)} | {sp} |")
+    return out
+
+
+def print_table(rows):
+    print("\n".join(table_lines(rows)))
+
+
+def sections(quick=False):
+    """Markdown lines of the timing table, for ``bench/run.py`` (RESULTS.md)."""
+    return table_lines(bench(quick))
 
 
 # ------------------------------------------------------------------------------ paper cases

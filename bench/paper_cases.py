@@ -30,10 +30,11 @@ def with_model(m, model):
     return dataclasses.replace(swap(m), variants=v)
 
 
-def main():
-    print("| case | curve | model | γ_f flown ° | first bounce ° | bounces | drift m | "
-          "direction | effort m²/s³ |")
-    print("|---|---|---|---:|---:|---:|---:|---|---:|")
+def sections():
+    """Markdown lines of the table, for ``bench/run.py`` (RESULTS.md)."""
+    out = ["| case | curve | model | γ_f flown ° | first bounce ° | bounces | drift m | "
+           "direction | effort m²/s³ |",
+           "|---|---|---|---:|---:|---:|---:|---|---:|"]
     for k in (1, 2, 3, 4):
         m = load_mission(ROOT / "missions" / f"paper-case-{k}.yaml")
         for model in ("specular", "seed"):
@@ -46,9 +47,15 @@ def main():
                 first = math.degrees(math.atan2(v[2], float(v[:2] @ heading)))
                 d = (h.settle - h.flight.landing_position)[:2] @ heading
                 direction = "-" if h.drift < 0.01 else ("forward" if d > 0 else "back")
-                print(f"| {k} | {run.label} | {model} | {math.degrees(h.flight.impact_angle):.2f}"
-                      f" | {first:.1f} | {h.bounces.bounces} | {h.drift:.2f} | {direction} | "
-                      f"{h.flight.control_effort:.2f} |")
+                out.append(f"| {k} | {run.label} | {model} | "
+                           f"{math.degrees(h.flight.impact_angle):.2f} | {first:.1f} | "
+                           f"{h.bounces.bounces} | {h.drift:.2f} | {direction} | "
+                           f"{h.flight.control_effort:.2f} |")
+    return out
+
+
+def main():
+    print("\n".join(sections()))
 
 
 if __name__ == "__main__":
