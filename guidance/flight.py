@@ -168,6 +168,7 @@ def fly(
     rtol=1e-6,
     atol=1e-6,
     max_step=0.2,
+    thrust_scale=1.0,
 ):
     """Fly a hop in closed loop from ``(r0, v0)`` until it meets the ground.
 
@@ -198,12 +199,19 @@ def fly(
         Integrator tolerances.
     max_step : float, optional
         Longest integration step (s); the histories are recorded at every step.
+    thrust_scale : float, optional
+        The thruster delivers this multiple of the (saturated) command, ``> 0``: an actuator
+        gain error the law does not know of (default 1). The histories and the effort are of
+        the delivered acceleration.
 
     Returns
     -------
     Flight
     """
     r0 = np.asarray(r0, dtype=float)
+    thrust_scale = float(thrust_scale)
+    if not (math.isfinite(thrust_scale) and thrust_scale > 0.0):
+        raise ValueError(f"thrust_scale must be a finite number > 0, got {thrust_scale!r}")
     v0 = np.asarray(v0, dtype=float)
     if not (np.all(np.isfinite(r0)) and np.all(np.isfinite(v0))):
         raise ValueError("initial position r0 and velocity v0 must be finite")
@@ -229,6 +237,8 @@ def fly(
             m = math.hypot(u_v, u_h)
             if m > a_max:
                 u_v, u_h = u_v * a_max / m, u_h * a_max / m
+        if thrust_scale != 1.0:
+            u_v, u_h = u_v * thrust_scale, u_h * thrust_scale
         return u_v, u_h, cmd.t_go
 
     def rhs(t, s):
