@@ -18,6 +18,13 @@ bounce:
   model: specular
   stop_speed: 1.0
   max_bounces: 50
+dispersions:                # `hopmission montecarlo`: standard deviations of the errors
+  launch_angle_deg: 1.0
+  launch_heading_deg: 0.5
+  launch_speed: 0.1         # m/s
+  restitution: 0.03
+  start_position: 0.1       # m
+  thrust_scale: 0.05        # 5 %
 planner:
   impact_angle_deg: auto
   impact_angle_range_deg: [-90, -30]

@@ -15,7 +15,7 @@ import sys
 import time
 from pathlib import Path
 
-__all__ = ["main", "format_table"]
+__all__ = ["main", "format_table", "format_campaign"]
 
 EXAMPLES = """\
 examples:
@@ -24,6 +24,8 @@ examples:
   hopmission plan missions/mars-points-traverse.yaml --seed 7 --spawn   # and open the viewer
   hopmission inspect paper-case-1.rrd                    # the hop table, from the recording
   hopmission validate missions/paper-case-3.yaml        # check a mission file only
+  hopmission montecarlo missions/mars-points-traverse.yaml --runs 1000 --seed 1
+  hopmission plan missions/mars-points-traverse.yaml --seed <a run's seed>   # replay one run
 
 exit codes: 0 done, 2 invalid input, 3 a hop that cannot be planned or flown
 """
@@ -38,7 +40,8 @@ def _parser():
         epilog=EXAMPLES,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    sub = p.add_subparsers(dest="command", required=True, metavar="{plan,inspect,validate}")
+    sub = p.add_subparsers(dest="command", required=True,
+                           metavar="{plan,inspect,validate,montecarlo}")
     pp = sub.add_parser("plan", help="plan and fly a mission, write its recording",
                         epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
     pp.add_argument("mission", help="mission file (YAML)")
@@ -46,15 +49,39 @@ def _parser():
                     help="recording to write (default: <mission file stem>.rrd here)")
     pp.add_argument("--json", action="store_true", help="print the JSON summary only")
     pp.add_argument("--seed", type=int, default=None, metavar="N",
-                    help="seed of the launch dispersion (default: the mission's seed, else 0)")
+                    help="seed of the launch dispersion (default: the mission's seed, else 0); "
+                    "for a mission with dispersions:, the seed of one campaign run to replay "
+                    "(without it, the nominal mission is flown)")
     pp.add_argument("--spawn", action="store_true", help="open the recording in the viewer")
     pp.add_argument("--no-record", action="store_true", help="write no recording")
     pp.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
     pi = sub.add_parser("inspect", help="print the hop table stored in a recording")
     pi.add_argument("recording", help="recording written by `hopmission plan` (.rrd)")
     pi.add_argument("--json", action="store_true", help="print the JSON summary only")
+    pi.add_argument("--campaign", action="store_true",
+                    help="a montecarlo recording: the campaign's statistics instead of the "
+                    "nominal hop table")
     pv = sub.add_parser("validate", help="check a mission file without flying it")
     pv.add_argument("mission", help="mission file (YAML)")
+    pm = sub.add_parser("montecarlo", help="dispersion campaign: fly the plan N times with "
+                        "random errors (the mission's dispersions:)",
+                        epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
+    pm.add_argument("mission", help="mission file (YAML)")
+    pm.add_argument("--runs", type=int, required=True, metavar="N", help="number of runs")
+    pm.add_argument("--seed", type=int, default=None, metavar="S",
+                    help="campaign seed (default: the mission's seed, else 0)")
+    pm.add_argument("--workers", type=int, default=None, metavar="K",
+                    help="local worker processes (default: all cores)")
+    pm.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                    help="Dask scheduler address, e.g. tcp://host:8786 (needs the "
+                    "hopmission[cluster] extra)")
+    pm.add_argument("-o", "--output", metavar="OUT.rrd",
+                    help="recording to write (default: <mission file stem>-montecarlo.rrd here)")
+    pm.add_argument("--no-record", action="store_true", help="write no recording")
+    pm.add_argument("--json", action="store_true", help="print the JSON summary only")
+    pm.add_argument("--rows", action="store_true",
+                    help="with --json: also every run's per-hop figures and seed")
+    pm.add_argument("-q", "--quiet", action="store_true", help="no progress bar on stderr")
     return p
 
 
@@ -108,12 +135,24 @@ def _load(path):
         raise _Fail(2, str(exc)) from None
 
 
+def _output(args, default_name):
+    out = Path(args.output) if args.output else Path.cwd() / default_name
+    if out.suffix != ".rrd":
+        raise _Fail(2, f"--output: {out} must end in .rrd")
+    if not out.parent.is_dir():
+        raise _Fail(2, f"--output: folder {out.parent} does not exist")
+    return out
+
+
 def _cmd_plan(args):
     from guidance import InfeasibleHop
 
+    from .errors import MissionError
     from .run import run_mission
 
     mission = _load(args.mission)
+    if not args.no_record:
+        _output(args, f"{Path(args.mission).stem}.rrd")  # check before flying
     progress = None
     if not args.quiet and sys.stderr.isatty():
         t0 = time.perf_counter()
@@ -121,19 +160,24 @@ def _cmd_plan(args):
         def progress(msg):
             print(f"[{time.perf_counter() - t0:6.1f} s] {msg}", file=sys.stderr, flush=True)
 
+    if args.seed is not None and args.seed < 0:
+        raise _Fail(2, f"--seed: must be an integer >= 0, got {args.seed}")
     try:
-        result = run_mission(mission, seed=args.seed, progress=progress)
+        if mission.dispersions is not None and args.seed is not None:
+            from .campaign import replay_run
+
+            result = replay_run(mission, args.seed)
+        else:
+            result = run_mission(mission, seed=args.seed, progress=progress)
     except InfeasibleHop as exc:
         raise _Fail(3, f"{exc}") from None
+    except MissionError as exc:
+        raise _Fail(2, f"{exc}") from None
     out = None
     if not args.no_record:
         from .record import write_recording
 
-        out = Path(args.output) if args.output else Path.cwd() / f"{Path(args.mission).stem}.rrd"
-        if out.suffix != ".rrd":
-            raise _Fail(2, f"--output: {out} must end in .rrd")
-        if not out.parent.is_dir():
-            raise _Fail(2, f"--output: folder {out.parent} does not exist")
+        out = _output(args, f"{Path(args.mission).stem}.rrd")
         try:
             write_recording(result, out)
         except OSError as exc:
@@ -154,9 +198,13 @@ def _cmd_plan(args):
 
 
 def _cmd_inspect(args):
-    from .inspect import RecordingError, read_summary
+    from .inspect import CAMPAIGN_ENTITY, RecordingError, read_summary
 
     try:
+        if args.campaign:
+            summary = read_summary(args.recording, CAMPAIGN_ENTITY)
+            print(json.dumps(summary, indent=2) if args.json else format_campaign(summary))
+            return 0
         summary = read_summary(args.recording)
     except RecordingError as exc:
         raise _Fail(2, str(exc)) from None
@@ -174,12 +222,110 @@ def _cmd_validate(args):
     return 0
 
 
+def _progress_bar(quiet):
+    """``progress(done, total)`` drawing a bar on stderr (a line per 10 % when not a tty)."""
+    if quiet:
+        return None
+    tty = sys.stderr.isatty()
+    t0 = time.perf_counter()
+    last = [-1]
+
+    def progress(done, total):
+        el = time.perf_counter() - t0
+        frac = done / total
+        if tty:
+            n = int(30 * frac)
+            eta = el / frac - el if frac > 0 else 0.0
+            print(f"\r[{'#' * n}{'.' * (30 - n)}] {done}/{total} runs  {el:5.1f} s"
+                  f"  eta {eta:5.1f} s", end="" if done < total else "\n", file=sys.stderr,
+                  flush=True)
+        elif int(10 * frac) > last[0]:
+            last[0] = int(10 * frac)
+            print(f"montecarlo: {done}/{total} runs ({el:.1f} s)", file=sys.stderr, flush=True)
+
+    return progress
+
+
+def format_campaign(summary):
+    """The human-readable statistics of a campaign summary."""
+    def q(st, key, nd=3):
+        v = st.get(key)
+        return "-" if v is None else f"{v:.{nd}f}"
+
+    head = ["hop", "done", "miss p50/p95/max m", "drift p50/p95/max m", "final p50/p95/max m",
+            "settle 95% ellipse m"]
+    rows = []
+    for h in summary["hops"]:
+        e = h["settle_ellipse_95"]
+        ell = "-" if e["semi_major"] is None else (
+            f"{e['semi_major']:.2f} x {e['semi_minor']:.2f} @ {e['angle_deg']:.0f}°")
+        rows.append([
+            str(h["index"]) + ("*" if h.get("intermediate") else ""),
+            f"{h['completed']}/{h['reached']}",
+            "/".join(q(h["miss"], k, 4) for k in ("p50", "p95", "max")),
+            "/".join(q(h["drift"], k) for k in ("p50", "p95", "max")),
+            "/".join(q(h["final_error"], k) for k in ("p50", "p95", "max")),
+            ell,
+        ])
+    widths = [max(len(r[i]) for r in [head] + rows) for i in range(len(head))]
+    lines = [f"campaign {summary['mission']}: {summary['runs']} runs, seed {summary['seed']}"
+             + (f"  recording {summary['recording']}" if summary.get("recording") else "")]
+    lines.append("  ".join(c.rjust(w) for c, w in zip(head, widths, strict=True)))
+    lines += ["  ".join(c.rjust(w) for c, w in zip(r, widths, strict=True)) for r in rows]
+    lines.append(f"success {100 * summary['success_rate']:.1f} % (completed every hop and met "
+                 f"expect:), completed {100 * summary['completed_rate']:.1f} %")
+    for why, n in summary["failures"].items():
+        lines.append(f"  {n} run(s) failed: {why}")
+    w = summary.get("worst_run")
+    if w is not None:
+        what = (f"final error {w['final_error']:.3f} m" if w["completed"]
+                else f"failed: {w['failure']}")
+        lines.append(f"worst run {w['run']} ({what}); replay it with: hopmission plan "
+                     f"<mission> --seed {w['seed']}")
+    return "\n".join(lines)
+
+
+def _cmd_montecarlo(args):
+    from guidance import InfeasibleHop
+
+    from .campaign import run_campaign
+    from .errors import MissionError
+
+    mission = _load(args.mission)
+    if args.runs < 1:
+        raise _Fail(2, f"--runs: must be an integer >= 1, got {args.runs}")
+    if args.workers is not None and args.workers < 1:
+        raise _Fail(2, f"--workers: must be an integer >= 1, got {args.workers}")
+    if args.seed is not None and args.seed < 0:
+        raise _Fail(2, f"--seed: must be an integer >= 0, got {args.seed}")
+    if args.rows and not args.json:
+        raise _Fail(2, "--rows: only with --json")
+    out = None if args.no_record else _output(args, f"{Path(args.mission).stem}-montecarlo.rrd")
+    try:
+        c = run_campaign(mission, args.runs, seed=args.seed, workers=args.workers,
+                         scheduler=args.scheduler, progress=_progress_bar(args.quiet))
+    except InfeasibleHop as exc:
+        raise _Fail(3, f"the nominal mission cannot be flown: {exc}") from None
+    except MissionError as exc:
+        raise _Fail(2, f"{exc}") from None
+    if out is not None:
+        from .record import write_recording
+
+        try:
+            write_recording(c.nominal, out, campaign=c)
+        except OSError as exc:
+            raise _Fail(2, f"--output: cannot write {out}: {exc.strerror or exc}") from None
+    summary = c.summary(recording=None if out is None else str(out), rows=args.rows)
+    print(json.dumps(summary, indent=2) if args.json else format_campaign(summary))
+    return 0
+
+
 def main(argv=None):
     """Entry point of the ``hopmission`` console script; returns the exit code."""
     args = _parser().parse_args(argv)
     try:
-        return {"plan": _cmd_plan, "inspect": _cmd_inspect, "validate": _cmd_validate}[
-            args.command](args)
+        return {"plan": _cmd_plan, "inspect": _cmd_inspect, "validate": _cmd_validate,
+                "montecarlo": _cmd_montecarlo}[args.command](args)
     except _Fail as exc:
         print(f"hopmission {args.command}: error: {exc}", file=sys.stderr)
         return exc.code

@@ -18,6 +18,8 @@ APPLICATION_ID = "hopmission"
 """Application id of every recording hopmission writes."""
 SUMMARY_ENTITY = "/summary"
 """Entity holding the JSON summary (a static ``TextDocument``)."""
+CAMPAIGN_ENTITY = "/campaign/summary"
+"""Entity holding a dispersion campaign's JSON summary (``hopmission montecarlo``)."""
 _MAGIC = b"RRF2"
 
 
@@ -26,13 +28,16 @@ class RecordingError(ValueError):
     be started."""
 
 
-def read_summary(path) -> dict:
+def read_summary(path, entity=SUMMARY_ENTITY) -> dict:
     """The JSON summary (CONTRACTS §3) stored in a hopmission recording.
 
     Parameters
     ----------
     path : str or os.PathLike
-        A ``.rrd`` written by ``hopmission plan``.
+        A ``.rrd`` written by ``hopmission plan`` (or ``montecarlo``).
+    entity : str, optional
+        :data:`SUMMARY_ENTITY` (default: the mission's hop summary) or
+        :data:`CAMPAIGN_ENTITY` (a campaign's statistics).
 
     Returns
     -------
@@ -82,7 +87,7 @@ def read_summary(path) -> dict:
     try:
         chunks = (
             store.stream()
-            .filter(content=SUMMARY_ENTITY, is_static=True, components="TextDocument:text")
+            .filter(content=entity, is_static=True, components="TextDocument:text")
             .to_chunks()
         )
         texts = []
@@ -92,15 +97,16 @@ def read_summary(path) -> dict:
     except Exception as exc:  # noqa: BLE001
         raise RecordingError(f"{name}: damaged recording ({_one_line(exc)})") from None
     if not texts:
+        what = "plan" if entity == SUMMARY_ENTITY else "campaign"
         raise RecordingError(
-            f"{name}: not a hopmission plan recording (no {SUMMARY_ENTITY} summary in it)"
+            f"{name}: not a hopmission {what} recording (no {entity} summary in it)"
         )
     try:
         summary = json.loads(texts[-1])
     except ValueError:
-        raise RecordingError(f"{name}: the {SUMMARY_ENTITY} document is not valid JSON") from None
+        raise RecordingError(f"{name}: the {entity} document is not valid JSON") from None
     if not isinstance(summary, dict) or not isinstance(summary.get("hops"), list):
-        raise RecordingError(f"{name}: the {SUMMARY_ENTITY} document has no hop list")
+        raise RecordingError(f"{name}: the {entity} document has no hop list")
     return summary
 
 

@@ -58,6 +58,7 @@ from .terrain import Terrain
 __all__ = [
     "BounceConfig",
     "Dispersion",
+    "Dispersions",
     "EARTH_GRAVITY",
     "Expect",
     "GuidanceConfig",
@@ -109,6 +110,45 @@ class Dispersion:
     angle: float = 0.0
     heading: float = 0.0
     speed: float = 0.0
+
+
+@dataclass(frozen=True)
+class Dispersions:
+    """Standard deviations of a dispersion campaign (``dispersions:``), all >= 0.
+
+    Each run of ``hopmission montecarlo`` draws, from its own seed, a start-position error
+    for the first hop and, for every hop, independent normal errors with these standard
+    deviations (see :mod:`planner.campaign`).
+
+    Attributes
+    ----------
+    launch_angle : float
+        σ of the launch elevation error (rad).
+    launch_heading : float
+        σ of the launch heading error (rad).
+    launch_speed : float
+        σ of the launch speed error (m/s).
+    restitution : float
+        σ of the restitution error added to every patch of the hop's bounce chain
+        (dimensionless; the result is clipped to [0, 1]).
+    start_position : float
+        σ of each horizontal coordinate of the first hop's start (m).
+    thrust_scale : float
+        σ of the thruster's delivered/commanded ratio (fraction; 0.05 = 5 %).
+    """
+
+    launch_angle: float = 0.0
+    launch_heading: float = 0.0
+    launch_speed: float = 0.0
+    restitution: float = 0.0
+    start_position: float = 0.0
+    thrust_scale: float = 0.0
+
+    @property
+    def zero(self):
+        """All standard deviations are zero."""
+        return not any((self.launch_angle, self.launch_heading, self.launch_speed,
+                        self.restitution, self.start_position, self.thrust_scale))
 
 
 @dataclass(frozen=True)
@@ -281,7 +321,9 @@ class Mission:
         Report thresholds.
     description : str or None
     seed : int or None
-        Random seed (launch dispersion), >= 0.
+        Random seed (launch dispersion; the campaign seed of ``hopmission montecarlo``), >= 0.
+    dispersions : Dispersions or None
+        The dispersion campaign's standard deviations (``dispersions:``), None when absent.
     variants : tuple of Variant
         Empty when none. A variant's own ``variants`` is empty.
     source : pathlib.Path or None
@@ -309,6 +351,7 @@ class Mission:
     expect: Expect | None = None
     description: str | None = None
     seed: int | None = None
+    dispersions: Dispersions | None = None
     variants: tuple[Variant, ...] = ()
     source: Path | None = None
     source_sha256: str = field(default="", repr=False)
@@ -864,6 +907,7 @@ _TOP_KEYS = (
     "planner",
     "waypoints",
     "expect",
+    "dispersions",
     "variants",
 )
 _VARIANT_KEYS = (
@@ -1030,6 +1074,27 @@ def _expect(ctx: _Ctx, node: Node | None) -> Expect | None:
             else:
                 kw[key] = _number(ctx, v, f"expect.{key}", lo=0)
     return Expect(**kw)
+
+
+_DISPERSION_KEYS = (
+    # key, field, range, is an angle
+    ("launch_angle_deg", "launch_angle", {"lo": 0, "hi": 30}, True),
+    ("launch_heading_deg", "launch_heading", {"lo": 0, "hi": 30}, True),
+    ("launch_speed", "launch_speed", {"lo": 0}, False),
+    ("restitution", "restitution", {"lo": 0, "hi": 0.5}, False),
+    ("start_position", "start_position", {"lo": 0}, False),
+    ("thrust_scale", "thrust_scale", {"lo": 0, "hi": 0.25}, False),
+)
+
+
+def _dispersions(ctx: _Ctx, node: Node) -> Dispersions:
+    m = _mapping(ctx, node, "dispersions", tuple(k for k, *_ in _DISPERSION_KEYS))
+    kw: dict[str, float] = {}
+    for key, name, rng, angle in _DISPERSION_KEYS:
+        if (v := _value(m, key)) is not None:
+            fn = _angle_deg if angle else _number
+            kw[name] = fn(ctx, v, f"dispersions.{key}", **rng)
+    return Dispersions(**kw)
 
 
 # ---- terrain -------------------------------------------------------------------------------
@@ -1500,6 +1565,14 @@ def _mission(ctx: _Ctx, root: MappingNode, terrain_cache: dict) -> dict:
     planner = _planner(ctx, _value(m, "planner"))
     waypoints = _waypoints(ctx, m["waypoints"][1], terrain, spec)
     expect = _expect(ctx, _value(m, "expect"))
+    dispersions = None
+    if not ctx.prefix and (v := _value(m, "dispersions")) is not None:
+        dispersions = _dispersions(ctx, v)
+        if robot.launch_dispersion is not None:
+            ctx.fail("dispersions", _line(m["dispersions"][0]),
+                     "cannot be combined with robot.launch_dispersion (one plan's launch "
+                     "errors); put the campaign's launch errors in "
+                     "dispersions.launch_angle_deg, launch_heading_deg and launch_speed")
     return dict(
         name=name,
         gravity=gravity,
@@ -1513,6 +1586,7 @@ def _mission(ctx: _Ctx, root: MappingNode, terrain_cache: dict) -> dict:
         expect=expect,
         description=description,
         seed=seed,
+        dispersions=dispersions,
         _terrain_cache=(terrain, spec, sub_lines),
     )
 

@@ -28,6 +28,11 @@ Entity layout (``<run>`` is the variant label made path-safe, or ``mission``)::
     /hops/<run>                             per-hop figures, one row per hop (``hop`` timeline)
     /hop_table                              the per-hop summary as a markdown table (static)
     /summary                                the exact JSON summary (static TextDocument)
+    /campaign/summary, /campaign/statistics a dispersion campaign's JSON summary and its
+                                            statistics table (``hopmission montecarlo``)
+    /campaign/histograms/hop_<k>/final_error  final-error histogram of the campaign's runs
+    /world/campaign/hop_<k>/settle, landing the campaign's settle and landing points, with
+                                            ``settle_ellipse_95``, ``landing_ellipse_95``
     /candidates/<run>/hop_<k>/drift[/chosen]   predicted drift against γ_f (bar chart)
     /candidates/<run>/hop_<k>/effort[/chosen]  predicted effort against γ_f (bar chart; with a
                                             fixed γ_f only /chosen, plus invisible /range bars)
@@ -65,7 +70,7 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from .inspect import APPLICATION_ID, SUMMARY_ENTITY, RecordingError
+from .inspect import APPLICATION_ID, CAMPAIGN_ENTITY, SUMMARY_ENTITY, RecordingError
 
 __all__ = [
     "write_recording",
@@ -383,7 +388,7 @@ def _eye(result):
     return rrb.EyeControls3D(position=position, look_target=c, eye_up=[0.0, 0.0, 1.0])
 
 
-def blueprint(result):
+def blueprint(result, campaign=None):
     """The default layout of a recording of ``result``.
 
     Left: the 3-D scene over the event log, hop table, per-hop figures and JSON summary (tabs).
@@ -454,6 +459,7 @@ def blueprint(result):
                         query=rrb.archetypes.DataframeQuery(timeline=HOP_TIMELINE),
                     ),
                     rrb.TextDocumentView(name="Summary (JSON)", origin=SUMMARY_ENTITY),
+                    *_campaign_views(campaign),
                     name="Log and summary",
                 ),
                 row_shares=[3, 2],
@@ -804,7 +810,75 @@ def _log_hop_figures(rec, result, slugs, hop_summaries):
 # ------------------------------------------------------------------------------ public API
 
 
-def write_recording(result, path) -> Path:
+def _campaign_views(campaign):
+    """Tabs of a campaign recording: statistics, its JSON, final-error histograms."""
+    if campaign is None:
+        return []
+    hist = [
+        rrb.BarChartView(name=f"hop {h.index}: final error histogram (runs per bin, m)",
+                         origin=f"/campaign/histograms/hop_{h.index}/final_error",
+                         plot_legend=rrb.PlotLegend(visible=False))
+        for h in campaign.nominal.hops[:MAX_CANDIDATE_TABS]
+    ]
+    return [
+        rrb.TextDocumentView(name="Campaign", origin="/campaign/statistics"),
+        rrb.TextDocumentView(name="Campaign (JSON)", origin=CAMPAIGN_ENTITY),
+        rrb.Tabs(*hist, name="Campaign histograms"),
+    ]
+
+
+def _ellipse_points(e, z, n=65):
+    a, b = e["semi_major"], e["semi_minor"]
+    cx, cy = e["center"]
+    th = math.radians(e["angle_deg"])
+    s = np.linspace(0.0, 2.0 * math.pi, n)
+    x, y = a * np.cos(s), b * np.sin(s)
+    return np.stack([cx + x * math.cos(th) - y * math.sin(th),
+                     cy + x * math.sin(th) + y * math.cos(th), np.full(n, z)], axis=1)
+
+
+def _log_campaign(rec, campaign, summary, size):
+    """Settle and landing clouds, 95 % ellipses, histograms and statistics of a campaign."""
+    from .cli import format_campaign
+
+    terrain = campaign.mission.terrain
+    d = campaign.table.data
+    rec.log(CAMPAIGN_ENTITY, rr.TextDocument(json.dumps(summary, indent=2),
+                                             media_type=rr.MediaType.TEXT), static=True)
+    rec.log("/campaign/statistics", rr.TextDocument(
+        "```\n" + format_campaign(summary) + "\n```", media_type=rr.MediaType.MARKDOWN),
+        static=True)
+    lift = 0.002 * size
+    for k, hs in enumerate(summary["hops"]):
+        colour = _colour(k)
+        base = f"/world/campaign/hop_{k}"
+        for name, key, ell, radius, col in (
+            ("settle", "settle", "settle_ellipse_95", 0.004, colour),
+            ("landing", "landing", "landing_ellipse_95", 0.003, _lighter(colour)),
+        ):
+            P = d[key][:, k]
+            P = P[np.all(np.isfinite(P), axis=1)]
+            if P.size:
+                rec.log(f"{base}/{name}", rr.Points3D(P + [0.0, 0.0, lift], colors=col,
+                                                      radii=radius * size), static=True)
+            e = hs[ell]
+            if e["semi_major"] is not None:
+                z = float(terrain.height(*e["center"]))
+                z = float(np.nanmean(P[:, 2])) if not math.isfinite(z) else z
+                rec.log(f"{base}/{name}_ellipse_95",
+                        rr.LineStrips3D([_ellipse_points(e, z + 2 * lift)], colors=col,
+                                        radii=0.0015 * size,
+                                        labels=[f"hop {k} {name} 95 %"]), static=True)
+        fe = d["final_error"][:, k]
+        fe = fe[np.isfinite(fe)]
+        if fe.size:
+            counts, edges = np.histogram(fe, bins=min(40, max(5, int(math.sqrt(fe.size)))))
+            rec.log(f"/campaign/histograms/hop_{k}/final_error",
+                    rr.BarChart(counts.astype(np.float64),
+                                abscissa=0.5 * (edges[:-1] + edges[1:])), static=True)
+
+
+def write_recording(result, path, campaign=None) -> Path:
     """Write the recording of a mission run to ``path`` (.rrd), atomically.
 
     The data go to a temporary file in the same folder, the stream is disconnected (which
@@ -817,6 +891,11 @@ def write_recording(result, path) -> Path:
     result : planner.run.MissionResult
     path : str or os.PathLike
         Output file.
+    campaign : planner.campaign.Campaign, optional
+        A dispersion campaign of ``result`` (its nominal run): adds the settle and landing
+        point clouds with their 95 % ellipses (``/world/campaign/hop_<k>``), final-error
+        histograms (``/campaign/histograms``), the statistics and the campaign's JSON
+        summary (:data:`CAMPAIGN_ENTITY`).
 
     Returns
     -------
@@ -827,7 +906,7 @@ def write_recording(result, path) -> Path:
     tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex}.tmp")
     summary = result.summary(recording=str(path))
     summary_text = json.dumps(summary, indent=2)
-    bp = blueprint(result)
+    bp = blueprint(result, campaign)
     rec = rr.RecordingStream(APPLICATION_ID, recording_id=uuid.uuid4())
     try:
         rec.save(tmp, default_blueprint=bp)
@@ -848,6 +927,8 @@ def write_recording(result, path) -> Path:
                 _log_robot(rec, run, s, size, scales)
             _log_events(rec, run, s)
         _log_hop_figures(rec, result, slugs, summary["hops"])
+        if campaign is not None:
+            _log_campaign(rec, campaign, campaign.summary(recording=str(path)), size)
         rec.disconnect()
         os.replace(tmp, path)
     except BaseException:

@@ -207,6 +207,24 @@ BAD = [
      "robot.launch_dispersion.speed_fraction", r"\[0, 0.5\), got 0.5"),
     ("dispersion angle", doc("robot:\n  launch_dispersion: {angle_deg: -1} #<\n"),
      "robot.launch_dispersion.angle_deg", ">= 0, got -1"),
+    # ---- dispersions (campaigns)
+    ("dispersions key", doc("dispersions:\n  launch_angle: 1 #<\n"),
+     "dispersions.launch_angle", "unknown key 'launch_angle'.*launch_angle_deg"),
+    ("dispersions negative", doc("dispersions:\n  launch_speed: -0.1 #<\n"),
+     "dispersions.launch_speed", ">= 0, got -0.1"),
+    ("dispersions angle range", doc("dispersions:\n  launch_heading_deg: 45 #<\n"),
+     "dispersions.launch_heading_deg", r"\[0, 30\], got 45"),
+    ("dispersions thrust", doc("dispersions: {thrust_scale: 0.3} #<\n"),
+     "dispersions.thrust_scale", r"\[0, 0.25\], got 0.3"),
+    ("dispersions restitution", doc("dispersions: {restitution: 0.6} #<\n"),
+     "dispersions.restitution", r"\[0, 0.5\], got 0.6"),
+    ("dispersions word", doc("dispersions: {start_position: far} #<\n"),
+     "dispersions.start_position", "number"),
+    ("dispersions not mapping", doc("dispersions: 0.1 #<\n"), "dispersions",
+     "must be a mapping"),
+    ("dispersions and launch_dispersion",
+     doc("robot:\n  launch_dispersion: {angle_deg: 1}\ndispersions: #<\n  launch_angle_deg: 1\n"),
+     "dispersions", "cannot be combined with robot.launch_dispersion"),
     ("robot unknown key", doc("robot:\n  launch_angle: 50 #<\n"), "robot.launch_angle",
      "unknown key 'launch_angle'.*launch_angle_deg"),
     ("robot not mapping", doc("robot: [50] #<\n"), "robot", "must be a mapping, got a list"),
@@ -995,3 +1013,17 @@ def test_cli_validate_exit_2(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "planner.impact_angle_deg" in err and ":9:" in err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.yaml"]
+
+
+def test_dispersions_parsed_in_si():
+    m = parse_mission(doc("dispersions:\n  launch_angle_deg: 1.5\n  launch_heading_deg: 0.5\n"
+                          "  launch_speed: 0.2\n  restitution: 0.05\n  start_position: 0.3\n"
+                          "  thrust_scale: 0.04\n"))
+    d = m.dispersions
+    assert d.launch_angle == pytest.approx(1.5 * DEG) and d.launch_heading == pytest.approx(
+        0.5 * DEG)
+    assert (d.launch_speed, d.restitution, d.start_position, d.thrust_scale) == (
+        0.2, 0.05, 0.3, 0.04)
+    assert not d.zero
+    assert parse_mission(doc("dispersions: {}\n")).dispersions.zero
+    assert parse_mission(doc()).dispersions is None

@@ -1,0 +1,280 @@
+"""Dispersion campaigns (planner.campaign, ``hopmission montecarlo``)."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+import planner.campaign as pc
+from planner.campaign import ellipse_95, replay_run, run_campaign, run_seed
+from planner.cli import main
+from planner.errors import MissionError
+from planner.mission import parse_mission
+from planner.pytest_plugin import check_expectations
+from planner.run import run_mission
+
+MISSION = """\
+name: mc-test
+gravity: 3.71
+terrain: {type: flat, restitution: 0.5}
+robot: {launch_angle_deg: 55}
+planner: {impact_angle_deg: -65}
+bounce: {stop_speed: 1.0}
+waypoints:
+  - [0, 0]
+  - [25, 5]
+  - [45, 25]
+  - [60, 30]
+expect: {max_final_error: 4.0, max_miss: 0.01}
+"""
+DISP = """\
+dispersions:
+  launch_angle_deg: 1.5
+  launch_heading_deg: 1.0
+  launch_speed: 0.15
+  restitution: 0.05
+  start_position: 0.2
+  thrust_scale: 0.05
+"""
+
+
+@pytest.fixture(scope="module")
+def mission():
+    return parse_mission(MISSION + DISP)
+
+
+@pytest.fixture(scope="module")
+def nominal(mission):
+    return run_mission(mission)
+
+
+@pytest.fixture(scope="module")
+def campaign(mission, nominal):
+    return run_campaign(mission, 24, seed=5, workers=1, nominal=nominal)
+
+
+def test_run_seeds_are_distinct_and_replayable():
+    seeds = [run_seed(7, i) for i in range(5000)]
+    assert len(set(seeds)) == 5000
+    assert all(0 <= s < 2**63 for s in seeds)
+    assert run_seed(7, 12) == seeds[12] and run_seed(8, 12) != seeds[12]
+    # the draws of a run do not depend on the number of hops after them
+    a0, a = pc._draws(seeds[3], 5)
+    b0, b = pc._draws(seeds[3], 2)
+    assert np.array_equal(a0, b0) and np.array_equal(a[:2], b)
+
+
+def test_zero_dispersions_equal_the_nominal_plan(nominal):
+    m = parse_mission(MISSION)
+    c = run_campaign(m, 6, seed=1, workers=1, nominal=nominal)
+    d = c.table.data
+    assert np.all(c.table.hops_done == len(nominal.hops))
+    for k, h in enumerate(nominal.hops):
+        np.testing.assert_allclose(d["landing"][:, k], np.tile(h.flight.landing_position, (6, 1)),
+                                   atol=1e-6)
+        np.testing.assert_allclose(d["settle"][:, k], np.tile(h.settle, (6, 1)), atol=1e-6)
+        np.testing.assert_allclose(d["control_effort"][:, k], h.flight.control_effort,
+                                   rtol=1e-5, atol=1e-6)
+    s = c.summary()
+    assert s["hops"][0]["settle_ellipse_95"]["semi_major"] < 1e-6
+
+
+def test_replayed_run_equals_its_row(mission, nominal, campaign):
+    t = campaign.table
+    for i in (0, 13):
+        row = t.row(i)
+        rep = replay_run(mission, row["seed"], nominal=nominal).summary()
+        assert rep["seed"] == row["seed"]
+        assert len(rep["hops"]) == len(row["hops"])
+        for a, b in zip(rep["hops"], row["hops"], strict=True):
+            for key in ("landing", "settle", "start", "landing_velocity"):
+                np.testing.assert_allclose(a[key], b[key], rtol=0, atol=1e-9)
+            for key in ("miss", "drift", "final_error", "control_effort", "flight_time",
+                        "launch_time"):
+                assert a[key] == pytest.approx(b[key], abs=1e-9)
+            assert a["bounces"] == b["bounces"]
+            assert a["impact_angle_deg"] == pytest.approx(b["impact_angle_deg"], abs=1e-9)
+
+
+def test_dispersions_act_where_they_should(mission, nominal, campaign):
+    d = campaign.table.data
+    seeds = campaign.table.seeds
+    disp = mission.dispersions
+    # the first start: nominal + σ z (horizontal), on the terrain
+    z0 = np.array([pc._draws(s, 3)[0] for s in seeds])
+    np.testing.assert_allclose(d["start"][:, 0, :2] - nominal.hops[0].start[:2],
+                               disp.start_position * z0, atol=1e-12)
+    # every later hop starts where the previous one settled
+    np.testing.assert_array_equal(d["start"][:, 1:], d["settle"][:, :-1])
+    # the guidance absorbs the launch errors: landings within millimetres of the aim
+    assert np.nanmax(d["miss"]) < 0.01
+    assert np.nanmax(np.abs(d["impact_angle_error_deg"])) < 0.2
+    # ... and thrust/launch errors change the effort; restitution changes the drift
+    assert np.nanstd(d["control_effort"][:, 0]) > 1e-3
+    assert np.nanstd(d["drift"][:, 0]) > 1e-3
+
+
+def test_restitution_dispersion_sets_the_bounce_speed(mission, nominal, campaign):
+    seed = int(campaign.table.seeds[4])
+    rep = replay_run(mission, seed, nominal=nominal)
+    _, Z = pc._draws(seed, len(nominal.hops))
+    for k, h in enumerate(rep.hops):
+        b = h.bounces
+        mu = min(max(0.5 + mission.dispersions.restitution * Z[k, 3], 0.0), 1.0)
+        assert np.linalg.norm(b.v_out[0]) == pytest.approx(mu * np.linalg.norm(b.v_in[0]),
+                                                          rel=1e-12)
+
+
+def test_success_agrees_with_the_pytest_plugin(mission, nominal, campaign):
+    for i in range(0, 24, 5):
+        rep = replay_run(mission, int(campaign.table.seeds[i]), nominal=nominal)
+        bad, _ = check_expectations(mission.expect, rep.hops)
+        assert campaign.success[i] == (not bad)
+
+
+def test_same_seed_same_json_for_any_workers_and_dask(mission, nominal, monkeypatch):
+    base = run_campaign(mission, 20, seed=9, workers=1, nominal=nominal).summary(rows=True)
+    monkeypatch.setattr(pc, "CHUNK", 6)  # 4 chunks
+    one = run_campaign(mission, 20, seed=9, workers=1, nominal=nominal).summary(rows=True)
+    two = run_campaign(mission, 20, seed=9, workers=2, nominal=nominal).summary(rows=True)
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        dask = run_campaign(mission, 20, seed=9, scheduler=cluster.scheduler_address,
+                            nominal=nominal).summary(rows=True)
+    text = json.dumps(base, sort_keys=True)
+    assert json.dumps(one, sort_keys=True) == text
+    assert json.dumps(two, sort_keys=True) == text
+    assert json.dumps(dask, sort_keys=True) == text
+    assert base["runs"] == 20 and len(base["rows"]) == 20
+
+
+def test_summary_statistics(campaign):
+    s = campaign.summary()
+    assert set(s) >= {"mission", "runs", "seed", "hops", "success_rate"}
+    d = campaign.table.data
+    for k, h in enumerate(s["hops"]):
+        for key in ("miss", "drift", "final_error"):
+            x = d[key][:, k]
+            x = x[np.isfinite(x)]
+            st = h[key]
+            assert st["n"] == x.size
+            assert st["mean"] == pytest.approx(np.mean(x))
+            assert st["p50"] == pytest.approx(np.median(x))
+            assert st["p95"] == pytest.approx(np.percentile(x, 95))
+            assert st["max"] == pytest.approx(np.max(x))
+            assert st["p50"] <= st["p95"] <= st["max"]
+        assert set(h["settle_ellipse_95"]) == {"n", "center", "semi_major", "semi_minor",
+                                               "angle_deg"}
+    assert 0.0 <= s["success_rate"] <= s["completed_rate"] <= 1.0
+    assert s["success_rate"] == pytest.approx(np.mean(campaign.success))
+
+
+def test_ellipse_95_of_a_known_normal():
+    rng = np.random.default_rng(0)
+    th = math.radians(30)
+    R = np.array([[math.cos(th), -math.sin(th)], [math.sin(th), math.cos(th)]])
+    P = rng.standard_normal((200_000, 2)) * [3.0, 1.0] @ R.T + [10.0, -4.0]
+    e = ellipse_95(P)
+    assert e["center"] == pytest.approx([10.0, -4.0], abs=0.03)
+    assert e["semi_major"] == pytest.approx(3.0 * math.sqrt(5.991464547), rel=0.01)
+    assert e["semi_minor"] == pytest.approx(1.0 * math.sqrt(5.991464547), rel=0.01)
+    assert e["angle_deg"] == pytest.approx(30.0, abs=0.5)
+    # 95 % of the points inside
+    d = (P - e["center"]) @ R
+    inside = (d[:, 0] / e["semi_major"]) ** 2 + (d[:, 1] / e["semi_minor"]) ** 2 <= 1.0
+    assert np.mean(inside) == pytest.approx(0.95, abs=0.003)
+    assert ellipse_95(P[:1])["semi_major"] is None
+
+
+def test_failed_runs_are_counted_not_fatal(nominal):
+    # a start dispersion of 40 m puts some starts off a small terrain, others too far to reach
+    m = parse_mission(MISSION.replace("{type: flat, restitution: 0.5}",
+                                      "{type: profile, origin: [-20, 10], toward: [1, 0.2], "
+                                      "stations: [[0, 0], [120, 0]], half_width: 60, "
+                                      "restitution: 0.5}")
+                      + "dispersions: {start_position: 40}\n")
+    c = run_campaign(m, 12, seed=2, workers=1)
+    s = c.summary()
+    off = [f for f in c.table.failure if f]
+    assert any("off the terrain" in f for f in off)
+    assert all(f.startswith("hop ") for f in off)
+    assert s["completed_rate"] == pytest.approx(1 - len(off) / 12)
+    assert sum(s["failures"].values()) == len(off)
+
+
+def test_campaign_errors(mission, nominal):
+    with pytest.raises(MissionError, match="--runs: must be an integer >= 1"):
+        run_campaign(mission, 0)
+    with pytest.raises(MissionError, match="--workers: must be an integer >= 1"):
+        run_campaign(mission, 2, workers=0, nominal=nominal)
+    with pytest.raises(MissionError, match="--seed: must be an integer >= 0"):
+        run_campaign(mission, 2, seed=-1, nominal=nominal)
+    v = parse_mission(MISSION + "variants:\n  - {label: a}\n  - {label: b}\n")
+    with pytest.raises(MissionError, match="variants: a campaign flies one mission"):
+        run_campaign(v, 2)
+
+
+# ------------------------------------------------------------------------------ CLI
+
+
+@pytest.fixture
+def mission_file(tmp_path):
+    p = tmp_path / "mc.yaml"
+    p.write_text(MISSION + DISP)
+    return p
+
+
+def test_cli_montecarlo_json_and_replay(mission_file, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert main(["montecarlo", str(mission_file), "--runs", "6", "--seed", "4", "--workers",
+                 "1", "--json", "--rows", "-q", "--no-record"]) == 0
+    s = json.loads(capsys.readouterr().out)
+    assert s["runs"] == 6 and s["seed"] == 4 and len(s["hops"]) == 3
+    row = s["rows"][3]
+    assert row["seed"] == run_seed(4, 3)
+    assert main(["plan", str(mission_file), "--seed", str(row["seed"]), "--json",
+                 "--no-record", "-q"]) == 0
+    p = json.loads(capsys.readouterr().out)
+    for a, b in zip(p["hops"], row["hops"], strict=True):
+        np.testing.assert_allclose(a["settle"], b["settle"], atol=1e-9)
+        assert a["final_error"] == pytest.approx(b["final_error"], abs=1e-9)
+    assert not list(tmp_path.glob("*.rrd"))
+
+
+def test_cli_montecarlo_recording(mission_file, tmp_path, capsys):
+    out = tmp_path / "mc.rrd"
+    assert main(["montecarlo", str(mission_file), "--runs", "5", "--workers", "1", "-q",
+                 "-o", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "campaign mc-test: 5 runs" in text and "replay it with: hopmission plan" in text
+    assert out.is_file()
+    assert main(["inspect", str(out), "--campaign", "--json"]) == 0
+    s = json.loads(capsys.readouterr().out)
+    assert s["runs"] == 5 and s["recording"] == str(out)
+    assert main(["inspect", str(out), "--json"]) == 0  # the nominal hop summary
+    assert len(json.loads(capsys.readouterr().out)["hops"]) == 3
+
+
+@pytest.mark.parametrize("argv,code,message", [
+    (["--runs", "0"], 2, "--runs: must be an integer >= 1, got 0"),
+    (["--runs", "3", "--workers", "0"], 2, "--workers: must be an integer >= 1"),
+    (["--runs", "3", "--seed", "-2"], 2, "--seed: must be an integer >= 0"),
+    (["--runs", "3", "--rows"], 2, "--rows: only with --json"),
+    (["--runs", "3", "-o", "x.txt"], 2, "must end in .rrd"),
+    (["--runs", "3", "--scheduler", "tcp://127.0.0.1:9"], 2, "cannot reach the Dask scheduler"),
+])
+def test_cli_montecarlo_errors(mission_file, tmp_path, capsys, monkeypatch, argv, code, message):
+    monkeypatch.chdir(tmp_path)
+    assert main(["montecarlo", str(mission_file), "-q"] + argv) == code
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1 and "Traceback" not in err
+    assert not list(tmp_path.glob("*.rrd"))
+
+
+def test_cli_montecarlo_refuses_variants(tmp_path, capsys):
+    p = tmp_path / "v.yaml"
+    p.write_text(MISSION + "variants:\n  - {label: a}\n")
+    assert main(["montecarlo", str(p), "--runs", "2", "-q", "--no-record"]) == 2
+    assert "variants: a campaign flies one mission" in capsys.readouterr().err
