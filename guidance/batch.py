@@ -15,9 +15,12 @@ exact Dormand–Prince sub-steps), and the law is :class:`~guidance.laws.Planned
 term, so a batched flight agrees with :func:`guidance.flight.fly` to the integration tolerance
 (tests: < 1e-6 m).
 
-A run whose state leaves the plan (where :class:`~guidance.laws.PlannedLaw` hands over to its
-GENEX fallback) is flown again on its own by :func:`guidance.flight.fly`, from its launch, so it
-follows exactly the scalar law. So is every run of a law other than ``PlannedLaw``.
+Where a run's state leaves the plan, :class:`~guidance.laws.PlannedLaw` hands over to its GENEX
+fallback (:class:`~guidance.laws.GenexLaw`, minimum-effort time to go); the batch does the same,
+evaluation by evaluation, with a vectorized GenexLaw (warm-started Newton on the time-to-go
+quartic per run, the companion-matrix roots where it is lost). ``GenexLaw`` itself (both
+time-to-go modes) is batched the same way. Any other law is flown run by run with
+:func:`guidance.flight.fly`.
 """
 
 from __future__ import annotations
@@ -29,8 +32,9 @@ import numpy as np
 
 from .flight import STALL_SPEED, Flight, fly
 from .integrate import _A, _B, _C, _E
-from .laws import PlannedLaw
+from .laws import GenexLaw, PlannedLaw
 from .thruster import attitude_correction, thruster_direction
+from .time_to_go import effort_quartic, min_effort_time_to_go
 
 __all__ = ["BatchFlight", "fly_batch", "LANDED", "TIMEOUT", "LEFT_TERRAIN", "BELOW_GROUND"]
 
@@ -60,7 +64,8 @@ class BatchFlight:
     status : ndarray of int, shape (N,)
         :data:`LANDED`, :data:`TIMEOUT`, :data:`LEFT_TERRAIN` or :data:`BELOW_GROUND`.
     scalar : ndarray of bool, shape (N,)
-        Runs flown by :func:`guidance.flight.fly` (they left the plan).
+        Runs flown one by one by :func:`guidance.flight.fly` (a law that is neither
+        ``PlannedLaw`` nor ``GenexLaw``).
     nfev : ndarray of int, shape (N,)
         Right-hand-side evaluations per run.
     flights : tuple of Flight or None
@@ -208,11 +213,94 @@ class _Law:
         return u_v, u_h, np.maximum(T, 0.0), off
 
 
+class _Genex:
+    """:class:`GenexLaw` over arrays of states (the same terms, vectorized, per-run cache)."""
+
+    def __init__(self, law: GenexLaw, n):
+        self.mode = law.time_to_go
+        self.aim = tuple(float(a) for a in law.aim)
+        self.dir = tuple(float(a) for a in law._dir_f)
+        self.g = law.g
+        self.gc = law.g if law.gravity_compensation else 0.0
+        self.n = law.n
+        self.k1, self.k2 = law._k1, law._k2
+        self.t_floor = law.t_floor
+        self.lx, self.ly = law._lx, law._ly
+        self.T = np.full(n, np.nan)  # the warm start of the time to go, one per run
+
+    def time_to_go(self, idx, x, y, z, vx, vy, vz):
+        ax, ay, az = self.aim
+        dx, dy, dz = ax - x, ay - y, az - z
+        V2 = vx * vx + vy * vy + vz * vz
+        if self.mode == "range":
+            return np.sqrt((dx * dx + dy * dy + dz * dz) / V2)
+        Vf = np.sqrt(np.maximum(V2 - 2.0 * self.g * dz, 0.0))
+        fx, fy, fz = self.dir
+        wx, wy, wz = Vf * fx - vx, Vf * fy - vy, Vf * fz - vz
+        p0, p1, p2, _, p4 = effort_quartic((dx, dy, dz), (vx, vy, vz), (wx, wy, wz), self.gc,
+                                           self.n)
+        # Newton from the last time to go, per run (as guidance.time_to_go.min_effort_root)
+        T = self.T[idx].copy()
+        ok = np.isfinite(T)
+        act = np.flatnonzero(ok)
+        res = np.full(T.size, np.nan)
+        for _ in range(8):
+            if act.size == 0:
+                break
+            Ta = T[act]
+            a0, a1, a2, a4 = p0[act], p1[act], p2[act], p4[act]
+            q = ((a4 * Ta * Ta - a2) * Ta - 2 * a1) * Ta - 3 * a0
+            dq = (4 * a4 * Ta * Ta - 2 * a2) * Ta - 2 * a1
+            good = dq > 0.0
+            step = np.where(good, q / np.where(good, dq, 1.0), 0.0)
+            Tn = Ta - step
+            good &= Tn > 0.0
+            T[act] = Tn
+            conv = good & (np.abs(step) <= 1e-12 * Tn)
+            res[act[conv]] = Tn[conv]
+            act = act[good & ~conv]
+        lost = np.flatnonzero(np.isnan(res))
+        if lost.size:  # first call, or lost the root: solve the quartic outright
+            r = np.stack([x[lost], y[lost], z[lost]], axis=1)
+            v = np.stack([vx[lost], vy[lost], vz[lost]], axis=1)
+            vf = Vf[lost, None] * np.array(self.dir)
+            res[lost] = min_effort_time_to_go(r, v, np.array(self.aim), vf, self.gc, self.n)
+        self.T[idx] = res
+        return res
+
+    def __call__(self, idx, t, x, y, z, vx, vy, vz):
+        """``(u_v, u_h, t_go)`` for runs ``idx`` at their states."""
+        ax, ay, az = self.aim
+        T = self.time_to_go(idx, x, y, z, vx, vy, vz)
+        Te = np.where(T > self.t_floor, T, self.t_floor)
+        V2 = vx * vx + vy * vy + vz * vz
+        Vf = np.sqrt(np.maximum(V2 - 2.0 * self.g * (az - z), 0.0))
+        fx, fy, fz = self.dir
+        gc = self.gc
+        c1, c2 = self.k1 / (Te * Te), self.k2 / Te
+        ux = c1 * (ax - x - vx * Te) + c2 * (Vf * fx - vx)
+        uy = c1 * (ay - y - vy * Te) + c2 * (Vf * fy - vy)
+        uz = c1 * (az - z - vz * Te + 0.5 * gc * Te * Te) + c2 * (Vf * fz - vz + gc * Te)
+        nx, ny, nz, hx, hy, hz = _frame(vx, vy, vz, self.lx, self.ly)
+        return ux * nx + uy * ny + uz * nz, ux * hx + uy * hy + uz * hz, T
+
+
+def _frame(vx, vy, vz, lx, ly):
+    """:func:`guidance.frames.hop_frame_scalar` on arrays: ``n̂_v`` and ``n̂_h``."""
+    nx, ny, nz = -vz * ly, vz * lx, vx * ly - vy * lx
+    m = np.sqrt(nx * nx + ny * ny + nz * nz)
+    nx, ny, nz = nx / m, ny / m, nz / m
+    V = np.sqrt(vx * vx + vy * vy + vz * vz)
+    tx, ty, tz = vx / V, vy / V, vz / V
+    return nx, ny, nz, ny * tz - nz * ty, nz * tx - nx * tz, nx * ty - ny * tx
+
+
 class _Rhs:
     """Eq. (1) with the batched law, saturation, stall fade and thrust scale."""
 
-    def __init__(self, law, g, heading, a_max, scale):
+    def __init__(self, law, g, heading, a_max, scale, fallback=None):
         self.law = law
+        self.fallback = fallback  # _Genex flown where a _Law leaves the plan
         self.g = float(g)
         self.lx, self.ly = -math.sin(heading), math.cos(heading)
         self.a_max = a_max
@@ -221,7 +309,17 @@ class _Rhs:
 
     def applied(self, idx, t, Y):
         x, y, z, vx, vy, vz = Y[:, 0], Y[:, 1], Y[:, 2], Y[:, 3], Y[:, 4], Y[:, 5]
-        u_v, u_h, t_go, off = self.law(idx, t, x, y, z, vx, vy, vz)
+        if isinstance(self.law, _Genex):
+            u_v, u_h, t_go = self.law(idx, t, x, y, z, vx, vy, vz)
+            off = np.zeros(t.size, dtype=bool)
+        else:
+            u_v, u_h, t_go, off = self.law(idx, t, x, y, z, vx, vy, vz)
+            if self.fallback is not None and off.any():
+                k = np.flatnonzero(off)
+                fv, fh, ft = self.fallback(idx[k], t[k], x[k], y[k], z[k], vx[k], vy[k], vz[k])
+                u_v, u_h, t_go = u_v.copy(), u_h.copy(), t_go.copy()
+                u_v[k], u_h[k], t_go[k] = fv, fh, ft
+                off = np.zeros(t.size, dtype=bool)  # handled: the scalar law does the same
         V = np.sqrt(vx * vx + vy * vy + vz * vz)
         fade = np.where(V < STALL_SPEED, V / STALL_SPEED, 1.0)
         u_v, u_h = u_v * fade, u_h * fade
@@ -236,13 +334,7 @@ class _Rhs:
         u_v, u_h, _, off = self.applied(idx, t, Y)
         self.off[idx] |= off
         vx, vy, vz = Y[:, 3], Y[:, 4], Y[:, 5]
-        lx, ly = self.lx, self.ly
-        nx, ny, nz = -vz * ly, vz * lx, vx * ly - vy * lx
-        m = np.sqrt(nx * nx + ny * ny + nz * nz)
-        nx, ny, nz = nx / m, ny / m, nz / m
-        V = np.sqrt(vx * vx + vy * vy + vz * vz)
-        tx, ty, tz = vx / V, vy / V, vz / V
-        hx, hy, hz = ny * tz - nz * ty, nz * tx - nx * tz, nx * ty - ny * tx
+        nx, ny, nz, hx, hy, hz = _frame(vx, vy, vz, self.lx, self.ly)
         uu = u_v * u_v + u_h * u_h
         return np.stack([vx, vy, vz, u_v * nx + u_h * hx, u_v * ny + u_h * hy,
                          u_v * nz + u_h * hz - self.g, 0.5 * uu, np.sqrt(uu)], axis=1)
@@ -359,7 +451,8 @@ def fly_batch(
     Parameters
     ----------
     law : PlannedLaw or GenexLaw
-        The hop's law (the same object for every run; its caches are not used).
+        The hop's law (the same object for every run; its caches are not used). Another
+        law is flown run by run by :func:`guidance.flight.fly`.
     r0, v0 : array_like, shape (N, 3)
         Launch positions (m) and velocities (m/s).
     g : float
@@ -412,9 +505,13 @@ def fly_batch(
     nfev = np.zeros(N, dtype=np.int64)
     hist = [] if record else None
 
-    if isinstance(law, PlannedLaw):
-        blaw = _Law(law, N)
-        fun = _Rhs(blaw, g, float(law.heading), a_max, scale)
+    if isinstance(law, (PlannedLaw, GenexLaw)):
+        if isinstance(law, PlannedLaw):
+            blaw = _Law(law, N)
+            fb = None if law.fallback is None else _Genex(law.fallback, N)
+        else:
+            blaw, fb = _Genex(law, N), None
+        fun = _Rhs(blaw, g, float(law.heading), a_max, scale, fb)
         fun.off = np.zeros(N, dtype=bool)
         idx = np.arange(N)
         t = np.full(N, float(t0))
@@ -562,12 +659,42 @@ def fly_batch(
 
 def _record_commands(fun, idx, t, Y):
     """Delivered ``(t_go, u_v, u_h)`` at recorded states (the law's cache is kept)."""
-    tl, ta = fun.law.t_last[idx].copy(), fun.law.tau_last[idx].copy()
-    off = fun.off[idx].copy()
+    saved = _caches(fun, idx)
     u_v, u_h, t_go, _ = fun.applied(idx, t, Y)
-    fun.law.t_last[idx], fun.law.tau_last[idx] = tl, ta
-    fun.off[idx] = off
+    _restore(fun, idx, saved)
     return t_go, u_v, u_h
+
+
+def _laws(fun):
+    return [x for x in (fun.law, fun.fallback) if x is not None]
+
+
+def _caches(fun, idx):
+    out = [fun.off[idx].copy()]
+    for lw in _laws(fun):
+        out += [lw.T[idx].copy()] if isinstance(lw, _Genex) else [
+            lw.t_last[idx].copy(), lw.tau_last[idx].copy()]
+    return out
+
+
+def _restore(fun, idx, saved):
+    fun.off[idx] = saved[0]
+    k = 1
+    for lw in _laws(fun):
+        if isinstance(lw, _Genex):
+            lw.T[idx] = saved[k]
+            k += 1
+        else:
+            lw.t_last[idx], lw.tau_last[idx] = saved[k], saved[k + 1]
+            k += 2
+
+
+def _reset(fun, i):
+    for lw in _laws(fun):
+        if isinstance(lw, _Genex):
+            lw.T[i] = np.nan
+        else:
+            lw.t_last[i], lw.tau_last[i] = np.nan, 0.0
 
 
 def _flight_of(i, hist, fun, law, status, nfev, thruster_elevation):
@@ -582,10 +709,11 @@ def _flight_of(i, hist, fun, law, status, nfev, thruster_elevation):
     Y = np.concatenate(ys)
     order = np.argsort(t, kind="stable")
     t, Y = t[order], Y[order]
-    saved = fun.law.t_last[i], fun.law.tau_last[i], fun.off[i]
-    fun.law.t_last[i], fun.law.tau_last[i] = np.nan, 0.0
-    cmds = [fun.applied(np.array([i]), t[j:j + 1], Y[j:j + 1]) for j in range(t.size)]
-    fun.law.t_last[i], fun.law.tau_last[i], fun.off[i] = saved
+    ii = np.array([i])
+    saved = _caches(fun, ii)
+    _reset(fun, i)  # the scalar flight re-evaluates its histories from fresh caches
+    cmds = [fun.applied(ii, t[j:j + 1], Y[j:j + 1]) for j in range(t.size)]
+    _restore(fun, ii, saved)
     u_v = np.array([c[0][0] for c in cmds])
     u_h = np.array([c[1][0] for c in cmds])
     t_go = np.array([c[2][0] for c in cmds])

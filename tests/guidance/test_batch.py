@@ -105,16 +105,30 @@ def test_statuses_and_scalar_fallback():
     bf = fly_batch(law, r0, v0, G, island)
     assert bf.status.tolist() == [LEFT_TERRAIN, BELOW_GROUND]
     assert not bf.landed.any()
-    # a launch far off the plan is handed to the scalar law (GENEX fallback) and still lands
-    v_bad = launch_velocity(START, aim, gi + math.radians(25), V * 0.8)
-    bf = fly_batch(law, START[None, :], v_bad[None, :], G, ramp(0.0))
-    f = fly(law, START, v_bad, G, ramp(0.0))
-    assert bf.scalar[0] and bf.status[0] == LANDED
-    np.testing.assert_allclose(bf.landing_position[0], f.landing_position, atol=1e-12)
-    # a GENEX law is flown by the scalar integrator, run by run
-    glaw = GenexLaw(aim, math.radians(-60), law.heading, G)
-    bf = fly_batch(glaw, START[None, :], v0[:1], G, ramp(0.0))
-    assert bf.scalar.all() and bf.landed.all()
+    # launches far off the plan hand over to the GENEX fallback, batched, as the scalar law
+    v_bad = np.array([launch_velocity(START, aim, gi + math.radians(a), V * b)
+                      for a, b in ((25, 0.8), (-20, 0.7), (10, 1.3))])
+    bf = fly_batch(law, np.tile(START, (3, 1)), v_bad, G, ramp(0.0))
+    assert np.all(bf.status == LANDED) and not bf.scalar.any()
+    for i in range(3):
+        f = fly(law, START, v_bad[i], G, ramp(0.0))
+        np.testing.assert_allclose(bf.landing_position[i], f.landing_position, atol=1e-6)
+        assert bf.control_effort[i] == pytest.approx(f.control_effort, rel=1e-5)
+
+
+@pytest.mark.parametrize("mode,n", [("min_effort", 0), ("min_effort", 2), ("range", 1)])
+def test_genex_laws_batched_equal_scalar(mode, n):
+    aim = np.array([50.0, 50.0, 3.0])
+    gi = math.radians(50)
+    V = ballistic_launch_speed(START, aim, gi, G)
+    glaw = GenexLaw(aim, math.radians(-70), math.atan2(30.0, 20.0), G, n, mode)
+    v0 = launches(gi, aim, V, 12, seed=5)
+    bf = fly_batch(glaw, np.tile(START, (12, 1)), v0, G, ramp(3.0), thrust_scale=0.97)
+    assert not bf.scalar.any() and bf.landed.all()
+    for i in range(12):
+        f = fly(glaw, START, v0[i], G, ramp(3.0), thrust_scale=0.97)
+        np.testing.assert_allclose(bf.landing_position[i], f.landing_position, atol=1e-6)
+        assert bf.control_effort[i] == pytest.approx(f.control_effort, rel=1e-5)
 
 
 def test_bad_inputs():
