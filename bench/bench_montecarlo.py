@@ -1,0 +1,155 @@
+"""Benchmark: dispersion campaigns (issue 7), guided hops with settle chains per second per core.
+
+    .venv/bin/python bench/bench_montecarlo.py            # markdown tables
+    .venv/bin/python bench/bench_montecarlo.py --quick    # fewer runs
+
+For each mission, the runs of a campaign are flown hop by hop in chunks of
+``planner.campaign.CHUNK`` runs (:func:`planner.campaign.fly_runs`: the batched planned law
+plus the exact settle chain of every run), on ONE core, in this process: the figure is hops
+(flight + landing + settle chain) per second. The baseline in the same run is the same runs flown
+one at a time with the scalar flight (:func:`guidance.fly`, the integrator ``hopmission plan``
+uses) and the same settle chains, which is what a campaign would cost without batching. Then
+the whole command (nominal plan + campaign, no recording) with 1 and 2 local workers, and the
+agreement of the batched runs with the one-at-a-time runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+import planner.campaign as pc  # noqa: E402
+from guidance import fly  # noqa: E402
+from planner.bounce import settle  # noqa: E402
+from planner.mission import Dispersions, load_mission  # noqa: E402
+from planner.run import run_mission  # noqa: E402
+
+DISP = Dispersions(launch_angle=math.radians(1.0), launch_heading=math.radians(0.5),
+                   launch_speed=0.1, restitution=0.03, start_position=0.1, thrust_scale=0.05)
+MISSIONS = ("mars-points-traverse", "lunar-heightmap-traverse", "profile-ridge-traverse")
+
+
+def _kit(name):
+    m = load_mission(ROOT / "missions" / f"{name}.yaml")
+    if m.robot.launch_dispersion is not None:  # a campaign draws its own errors
+        import dataclasses
+
+        m = dataclasses.replace(m, robot=dataclasses.replace(m.robot, launch_dispersion=None))
+    nominal = run_mission(m)
+    kit = pc._kit(m, nominal)
+    if m.dispersions is None:
+        import dataclasses
+
+        kit = dataclasses.replace(kit, dispersions=DISP)
+    return m, nominal, kit
+
+
+def _scalar_runs(kit, seeds):
+    """The baseline: every run alone, scalar flight + settle (same draws as the campaign)."""
+    d = kit.dispersions
+    terrain = kit.terrain
+    ground = terrain.ground()
+    out = np.full((len(seeds), len(kit.hops), 3), np.nan)
+    gi = kit.robot.launch_angle
+    for j, s in enumerate(seeds):
+        z0, Z = pc._draws(s, len(kit.hops))
+        pos = kit.hops[0].start.copy()
+        if d.start_position > 0:
+            pos[:2] += d.start_position * z0
+            pos[2] = float(terrain.height(pos[0], pos[1]))
+        for k, h in enumerate(kit.hops):
+            z = Z[k]
+            law = kit.law(h)
+            psi = math.atan2(h.aim[1] - pos[1], h.aim[0] - pos[0]) + d.launch_heading * z[1]
+            gam = gi + d.launch_angle * z[0]
+            V = max(h.speed + d.launch_speed * z[2], 0.01 * h.speed)
+            v0 = V * np.array([math.cos(gam) * math.cos(psi), math.cos(gam) * math.sin(psi),
+                               math.sin(gam)])
+            f = fly(law, pos, v0, kit.g, ground, max_lateral_accel=kit.robot.max_lateral_accel,
+                    thrust_scale=max(1.0 + d.thrust_scale * z[4], 0.05))
+            if not f.landed:
+                break
+            try:
+                b = settle(pc._Surface(terrain, d.restitution * z[3]), f.landing_position,
+                           f.landing_velocity, kit.g, kit.bounce.model, kit.bounce.stop_speed,
+                           kit.bounce.max_bounces, heading=float(law.heading))
+            except Exception:  # noqa: BLE001 - a failed run stops, as in the campaign
+                break
+            pos = b.settle.copy()
+            out[j, k] = pos
+    return out
+
+
+def sections(quick=False):
+    runs = 512 if quick else 1024
+    base_runs = 16 if quick else 48
+    lines = [
+        f"Campaign runs flown on one core in this process, chunks of {pc.CHUNK} runs; "
+        "dispersions σ: launch angle 1°, heading 0.5°, speed 0.1 m/s, restitution 0.03, "
+        "start 0.1 m, thrust scale 5 % (the Mars mission's own `dispersions:`; the same values "
+        "for the others). A hop = guided flight to contact + the exact settle chain.",
+        "",
+        "| mission | hops/run | runs | batched: hops/s per core | µs per hop | baseline "
+        "(one run at a time): hops/s | speed-up | runs alone vs batched: max settle diff m |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for name in MISSIONS:
+        m, nominal, kit = _kit(name)
+        H = len(kit.hops)
+        seeds = [pc.run_seed(1, i) for i in range(runs)]
+        pc.fly_runs(kit, np.arange(8), seeds[:8])  # warm-up
+        t0 = time.perf_counter()
+        tab = pc.fly_runs(kit, np.arange(runs)[:pc.CHUNK], seeds[:pc.CHUNK])
+        parts = [tab]
+        for a in range(pc.CHUNK, runs, pc.CHUNK):
+            parts.append(pc.fly_runs(kit, np.arange(a, min(a + pc.CHUNK, runs)),
+                                     seeds[a:a + pc.CHUNK]))
+        dt = time.perf_counter() - t0
+        table = pc.RunTable.concat(parts)
+        hops = int(np.sum(table.hops_done))
+        t0 = time.perf_counter()
+        ref = _scalar_runs(kit, seeds[:base_runs])
+        db = time.perf_counter() - t0
+        base_hops = int(np.sum(np.isfinite(ref[:, :, 0])))
+        diff = np.nanmax(np.abs(ref - table.data["settle"][:base_runs]))
+        rate, brate = hops / dt, base_hops / db
+        lines.append(f"| {name} | {H} | {runs} | {rate:,.0f} | {1e6 / rate:.0f} | "
+                     f"{brate:,.0f} | {rate / brate:.1f}× | {diff:.1e} |")
+    # the whole command, 1 vs 2 workers (includes the nominal plan and the pool start)
+    lines += ["", "Whole campaign (`run_campaign`: nominal plan + runs, no recording), Mars "
+              f"mission, {2 * pc.CHUNK if quick else 4 * pc.CHUNK} runs:", "",
+              "| workers | wall s | runs/s | identical JSON to 1 worker |", "|---:|---:|---:|---|"]
+    m = load_mission(ROOT / "missions" / "mars-points-traverse.yaml")
+    n = 2 * pc.CHUNK if quick else 4 * pc.CHUNK
+    ref = None
+    for w in (1, 2):
+        t0 = time.perf_counter()
+        c = pc.run_campaign(m, n, seed=1, workers=w)
+        dt = time.perf_counter() - t0
+        import json
+
+        text = json.dumps(c.summary(rows=True), sort_keys=True)
+        same = "-" if ref is None else ("yes" if text == ref else "NO")
+        ref = ref or text
+        lines.append(f"| {w} | {dt:.2f} | {n / dt:,.0f} | {same} |")
+    return lines
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true")
+    a = ap.parse_args()
+    print("\n".join(sections(quick=a.quick)))
+
+
+if __name__ == "__main__":
+    main()
