@@ -61,12 +61,13 @@ import numpy as np
 from guidance.launch import ballistic_launch_speed, hop_geometry
 
 from .errors import InfeasibleHop, MissionError, TerrainExit
-from .terrain import Contact, Terrain
+from .terrain import Terrain
 
 __all__ = ["Bounces", "MODELS", "bounce_velocity", "settle", "impact_velocity"]
 
 MODELS = ("specular", "seed")
 _VERTICAL = 1e-9  # |v_xy| <= _VERTICAL |v|: a vertical impact
+_TINY = 1e-150  # below this |v_xy| (m/s) the horizontal direction is normalised after rescaling
 
 
 def _check_model(model):
@@ -181,6 +182,13 @@ def bounce_velocity(v_in, normal, mu, model="specular", heading=None) -> np.ndar
     with np.errstate(invalid="ignore", divide="ignore"):
         dx = vx / vh
         dy = vy / vh
+        tiny = (vh > 0.0) & (vh < _TINY)
+        if np.any(tiny):  # subnormal v_xy: vx / vh is not a unit direction, rescale first
+            sc = np.maximum(np.abs(vx), np.abs(vy))
+            ux, uy = vx / sc, vy / sc
+            un = np.hypot(ux, uy)
+            dx = np.where(tiny, ux / un, dx)
+            dy = np.where(tiny, uy / un, dy)
     nh = np.hypot(n[..., 0], n[..., 1])
     if heading is not None:
         hd = np.broadcast_to(np.asarray(heading, dtype=float), vh.shape)
@@ -215,8 +223,12 @@ def _bounce_one(v, n, mu, model, heading):
         return _bounce_one(v, n, mu, "specular", heading)
     vh = math.hypot(vx, vy)
     speed = math.sqrt(vh * vh + vz * vz)
-    if vh > 0.0:
+    if vh >= _TINY:
         dx, dy = vx / vh, vy / vh
+    elif vh > 0.0:  # subnormal v_xy: rescale before normalising
+        sc = max(abs(vx), abs(vy))
+        un = math.hypot(vx / sc, vy / sc)
+        dx, dy = vx / sc / un, vy / sc / un
     elif heading is not None:
         dx, dy = math.cos(heading), math.sin(heading)
     else:
@@ -345,21 +357,53 @@ def settle(terrain: Terrain, r_land, v_land, g, model="specular", stop_speed=1.0
         raise ValueError(f"samples: must be >= 2, got {samples}")
     x, y, z = r.tolist()
     vx, vy, vz = v.tolist()
+    pts, pids, vins, vouts, times, flights, settled = _chain(
+        terrain, x, y, z, vx, vy, vz, g, model, stop, max_bounces, label, heading, True
+    )
+    ts_unit = np.linspace(0.0, 1.0, samples)
+    arcs = []
+    for (ox, oy, oz), vo, t, end in flights:
+        ts = ts_unit * t
+        arc = np.empty((samples, 3))
+        arc[:, 0] = ox + vo[0] * ts
+        arc[:, 1] = oy + vo[1] * ts
+        arc[:, 2] = oz + vo[2] * ts - 0.5 * g * ts * ts
+        arc[-1] = end
+        arcs.append(arc)
+    impacts = np.array(pts)
+    arrays = (impacts, np.array(pids, dtype=np.int64), np.array(vins), np.array(vouts),
+              np.array(times), impacts[-1].copy(), *arcs)
+    for a in arrays:
+        a.setflags(write=False)
+    return Bounces(
+        impacts=arrays[0], patches=arrays[1], v_in=arrays[2], v_out=arrays[3], times=arrays[4],
+        arcs=tuple(arcs), settle=arrays[5], settled=settled, model=model,
+    )
+
+
+def _chain(terrain, x, y, z, vx, vy, vz, g, model, stop, max_bounces, label, heading, keep):
+    """The settle chain of :func:`settle` on plain floats (arguments already validated).
+
+    ``keep=True``: returns ``(points, patches, v_in, v_out, times, flights, settled)``, lists of
+    tuples, ``flights`` holding ``(start, v_out, duration, end)`` of each bounce flight.
+    ``keep=False``: returns ``(landing point, settle point)`` only, for the drift scans of
+    :mod:`planner.choose` (the same arithmetic, so the same numbers).
+    """
     speed = math.sqrt(vx * vx + vy * vy + vz * vz)
     if speed == 0.0:
         raise ValueError(f"{label}: v_land is zero")
     size = terrain._feature_size()
     # impact patch: the one the arc is over just before touching down (the approach side)
     vh = math.hypot(vx, vy)
-    p = int(terrain.patch_at(x, y))
+    p = terrain._patch_xy(x, y)
     if p < 0:
         raise TerrainExit(f"{label}: the landing point x={x:.3f}, y={y:.3f} is outside the terrain")
     if vh > _VERTICAL * speed and terrain._edge_margin(p, x, y) < 1e-7:
         step = 1e-7 * size / vh
-        q = int(terrain.patch_at(x - vx * step, y - vy * step))
+        q = terrain._patch_xy(x - vx * step, y - vy * step)
         if q >= 0:
             p = q
-    zt = float(terrain._plane_z(np.array([p]), np.array([x]), np.array([y]))[0])
+    zt = terrain._plane_z1(p, x, y)
     if abs(z - zt) > 1e-6 * (1.0 + abs(zt)):
         raise ValueError(f"{label}: r_land is {z - zt:+.3g} m from the terrain surface "
                          f"(z = {zt:.6f} at x={x:.3f}, y={y:.3f})")
@@ -370,69 +414,67 @@ def settle(terrain: Terrain, r_land, v_land, g, model="specular", stop_speed=1.0
     if vx * n[0] + vy * n[1] + vz * n[2] >= 0.0:
         raise ValueError(f"{label}: v_land does not point into the terrain at the landing point")
     hd = math.atan2(vy, vx) if vh > 0.0 else (None if heading is None else float(heading))
-    pts = [(x, y, z)]
-    pids = [p]
-    vins = [(vx, vy, vz)]
-    vouts = []
-    times = [0.0]
-    arcs = []
+    here = (x, y, z)
+    v_in = (vx, vy, vz)
+    if keep:
+        pts = [here]
+        pids = [p]
+        vins = [v_in]
+        vouts = []
+        times = [0.0]
+        flights = []
     t_now = 0.0
     settled = False
-    ts_unit = np.linspace(0.0, 1.0, samples)
+    n_flights = 0
+    contact_arc = terrain._hit_arc
     while True:
-        vo = _bounce_one(vins[-1], n, float(mus[p]), model, hd)
-        vouts.append(vo)
+        vo = _bounce_one(v_in, n, float(mus[p]), model, hd)
+        if keep:
+            vouts.append(vo)
         so = math.sqrt(vo[0] * vo[0] + vo[1] * vo[1] + vo[2] * vo[2])
         if so < stop:
             settled = True
             break
-        if len(arcs) >= max_bounces:
+        if n_flights >= max_bounces:
             break
-        ox, oy, oz = pts[-1]
+        ox, oy, oz = here
         oh = math.hypot(vo[0], vo[1])
         if oh > 0.0:
             hd = math.atan2(vo[1], vo[0])
-        contact = None
+        corner = -1
         if oh > _VERTICAL * so and terrain._edge_margin(p, ox, oy) < 1e-7:
             # concave corner: does the departure head under a neighbouring patch?
             step = 1e-6 * size / oh
-            q = int(terrain.patch_at(ox + vo[0] * step, oy + vo[1] * step))
+            q = terrain._patch_xy(ox + vo[0] * step, oy + vo[1] * step)
             if q >= 0 and q != p:
                 nq = normals[q]
                 if vo[0] * nq[0] + vo[1] * nq[1] + vo[2] * nq[2] < 0.0:
-                    contact = Contact(t=0.0, point=np.array(pts[-1]), velocity=np.array(vo),
-                                      patch=q)
-        if contact is None:
-            contact, t_end, reason = terrain._contact_arc((ox, oy, oz, *vo, g), 0.0, None, p)
-            if contact is None:
-                k = len(arcs) + 1
+                    corner = q
+        if corner >= 0:  # it strikes that patch at once, at the same point
+            t, p = 0.0, corner
+            v_in = vo
+        else:
+            hit, t_end, reason = contact_arc((ox, oy, oz, *vo, g), 0.0, None, p)
+            if hit is None:
+                k = n_flights + 1
                 if reason == "exit":
                     ex, ey = ox + vo[0] * t_end, oy + vo[1] * t_end
                     raise TerrainExit(f"{label}: bounce {k} leaves the terrain at "
                                       f"x={ex:.3f}, y={ey:.3f}")
                 raise TerrainExit(f"{label}: bounce {k} from x={ox:.3f}, y={oy:.3f} finds no "
                                   f"contact with the terrain")  # pragma: no cover
-        t = contact.t
-        ts = ts_unit * t
-        arc = np.empty((samples, 3))
-        arc[:, 0] = ox + vo[0] * ts
-        arc[:, 1] = oy + vo[1] * ts
-        arc[:, 2] = oz + vo[2] * ts - 0.5 * g * ts * ts
-        arc[-1] = contact.point
-        arcs.append(arc)
+            t, p = hit
+            here = (ox + vo[0] * t, oy + vo[1] * t, oz + vo[2] * t - 0.5 * g * t * t)
+            v_in = (vo[0], vo[1], vo[2] - g * t)
+        n_flights += 1
         t_now += t
-        pts.append(tuple(contact.point.tolist()))
-        p = contact.patch
-        pids.append(p)
-        vins.append(tuple(contact.velocity.tolist()))
-        times.append(t_now)
+        if keep:
+            flights.append(((ox, oy, oz), vo, t, here))
+            pts.append(here)
+            pids.append(p)
+            vins.append(v_in)
+            times.append(t_now)
         n = tuple(normals[p].tolist())
-    impacts = np.array(pts)
-    arrays = (impacts, np.array(pids, dtype=np.int64), np.array(vins), np.array(vouts),
-              np.array(times), impacts[-1].copy(), *arcs)
-    for a in arrays:
-        a.setflags(write=False)
-    return Bounces(
-        impacts=arrays[0], patches=arrays[1], v_in=arrays[2], v_out=arrays[3], times=arrays[4],
-        arcs=tuple(arcs), settle=arrays[5], settled=settled, model=model,
-    )
+    if keep:
+        return pts, pids, vins, vouts, times, flights, settled
+    return (x, y, z), here

@@ -365,7 +365,10 @@ class Terrain:
         impl = {"origin": (float(o[0]), float(o[1])), "e": (ex, ey), "hw": hw,
                 "s": _readonly(s.copy()), "z": _readonly(z.copy()), "m": _readonly(m),
                 "s_list": s.tolist(), "z_list": z.tolist(), "m_list": m.tolist(),
-                "heading": h}
+                "heading": h,
+                # plane of segment k (both its patches): first vertex (2k) and gradient
+                "seg_plane": [(*verts[2 * j].tolist(), *grad[2 * j].tolist())
+                              for j in range(nseg)]}
         return cls(kind="profile", vertices=verts, triangles=tris, grad=grad, restitution=mu,
                    bounds=(xs.min(), xs.max(), ys.min(), ys.max()), impl=impl)
 
@@ -434,6 +437,7 @@ class Terrain:
         mu = mu_pt[simp].mean(axis=1)
         hull = _hull_halfplanes(xy, tri.convex_hull)
         impl = {"tri": tri, "nbr": _readonly(nbr), "edge": _readonly(edge), "hull": hull,
+                "hull_list": list(zip(*(a.tolist() for a in hull), strict=True)),
                 "plane": _readonly(np.concatenate([pts[simp[:, 0]], grad], axis=1)),
                 "scale": float(np.sqrt(np.abs(det).mean()))}
         return cls(kind="points", vertices=pts, triangles=simp, grad=grad, restitution=mu,
@@ -967,6 +971,14 @@ class Terrain:
 
     def _contact_arc(self, arc, t_min, t_max, start_patch, walk="auto"):
         """:meth:`_contact` on a validated arc tuple ``(x0, y0, z0, vx, vy, vz, g)``."""
+        hit, t_end, reason = self._hit_arc(arc, t_min, t_max, start_patch, walk)
+        if hit is None:
+            return None, t_end, reason
+        return self._make_contact(arc, hit[0], hit[1]), None, None
+
+    def _hit_arc(self, arc, t_min, t_max, start_patch, walk="auto"):
+        """:meth:`_contact_arc` without building the :class:`Contact`: ``((t, patch), None,
+        None)`` or ``(None, t_end, reason)``. The bounce chain's inner loop."""
         x0, y0, z0, vx, vy, vz, g = arc
         zmin, zmax = self.z_range
         margin = 1e-9 * (1.0 + abs(zmin) + abs(zmax))
@@ -1008,9 +1020,11 @@ class Terrain:
             else:
                 k, _ = self._cells_grid(arc, t_lo, t_hi)
                 c = self._best_root(k, arc, t_min, t_hi, start_patch)
-        else:
+        elif walk == "vector":
             k, _ = self._cells_profile(arc, t_lo, t_hi)
             c = self._best_root(k, arc, t_min, t_hi, start_patch)
+        else:
+            c = self._walk_profile(arc, t_min, t_lo, t_hi, start_patch)
         if c is None:
             return None, t_end, reason
         return c, None, None
@@ -1038,20 +1052,22 @@ class Terrain:
                            sl[-1] + _SLAB * (sl[-1] - sl[-2]), lo, hi)
             lo, hi = _slab(w0, vw, -hw, hw, lo, hi)
             return lo, hi
-        # points: convex hull half-planes  m·x <= h
-        mx, my, h = P["hull"]
-        md = mx * vx + my * vy
+        # points: convex hull half-planes  m·x <= h (a few dozen: plain floats beat numpy)
         b = self.bounds
         tol = _SLAB * max(b[1] - b[0], b[3] - b[2])
-        rem = (h + tol) - (mx * x0 + my * y0)
-        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            tt = rem / md
-        if ((md == 0) & (rem < 0)).any():
-            return 1.0, 0.0
-        pos = md > 0
-        neg = md < 0
-        hi = float(tt[pos].min()) if pos.any() else _INF
-        lo = float(tt[neg].max()) if neg.any() else -_INF
+        for mx, my, h in P["hull_list"]:
+            md = mx * vx + my * vy
+            rem = (h + tol) - (mx * x0 + my * y0)
+            if md > 0.0:
+                t = rem / md
+                if t < hi:
+                    hi = t
+            elif md < 0.0:
+                t = rem / md
+                if t > lo:
+                    lo = t
+            elif rem < 0.0:
+                return 1.0, 0.0
         return lo, hi
 
     def _contact_flat(self, x0, y0, z0, vx, vy, vz, g, t_min, tb, reason):
@@ -1060,7 +1076,7 @@ class Terrain:
             c = 0.0
         t = _descend_time(c, vz, g)
         if t > t_min and t <= tb:
-            return self._make_contact((x0, y0, z0, vx, vy, vz, g), t, 0), None, None
+            return (t, 0), None, None
         return None, tb, reason
 
     @staticmethod
@@ -1135,7 +1151,7 @@ class Terrain:
         tbest = tt.min()
         tie = tt <= tbest + 1e-12 * (1.0 + tbest)
         m = int(np.argmax(tie))  # first in crossing order among ties: the approach side
-        return self._make_contact(arc, float(tt[m]), int(k[idx[m]]))
+        return float(tt[m]), int(k[idx[m]])
 
     def _cells_grid(self, arc, t_lo, t_hi):
         """Patches of the grid cells crossed by the horizontal line in ``[t_lo, t_hi]``."""
@@ -1223,7 +1239,7 @@ class Terrain:
                     best_t = t
                     best_k = k
             if best_k >= 0:
-                return self._make_contact(arc, best_t, best_k)
+                return best_t, best_k
             # next grid line crossed; a step off the grid ends that axis (a line on the outer
             # edge, within the extent tolerance, stays in the boundary cells)
             tx = ((i + (si > 0)) - gx0) / gvx if gvx != 0.0 and 0 <= i + si <= nx - 2 else _INF
@@ -1254,6 +1270,110 @@ class Terrain:
         k[0::2] = 2 * seg
         k[1::2] = 2 * seg + 1
         return k, None
+
+    def _walk_profile(self, arc, t_min, t_lo, t_hi, start_patch):
+        """Scalar version of :meth:`_cells_profile` + :meth:`_best_root` (same segments,
+        planes, roots, inside tests and tie rule, in plain floats; a bounce crosses a few)."""
+        x0, y0, z0, vx, vy, vz, g = arc
+        P = self._impl
+        st = P["s_list"]
+        ex, ey = P["e"]
+        ox, oy = P["origin"]
+        hw = P["hw"]
+        planes = P["seg_plane"]
+        snap = self._snap
+        tol = _IN_TOL
+        s0 = (x0 - ox) * ex + (y0 - oy) * ey
+        vs = vx * ex + vy * ey
+        nseg = len(st) - 1
+        ka = min(max(bisect.bisect_right(st, s0 + vs * t_lo) - 1, 0), nseg - 1)
+        kb = min(max(bisect.bisect_right(st, s0 + vs * t_hi) - 1, 0), nseg - 1)
+        step = 1 if ka <= kb else -1
+        tlim = t_hi * (1 + 1e-12) + 1e-300
+        hits = []
+        for seg in range(ka, kb + step, step):
+            rx, ry, rz, a, b_ = planes[seg]
+            c = (z0 - rz) - a * (x0 - rx) - b_ * (y0 - ry)
+            if abs(c) <= snap:
+                c = 0.0
+            b = vz - a * vx - b_ * vy
+            d = b * b + 2.0 * g * c
+            if d < 0.0:
+                continue
+            sq = math.sqrt(d)
+            if b > 0:
+                t = (b + sq) / g
+            elif c == 0.0:
+                t = 0.0
+            else:
+                t = 2.0 * c / (sq - b)
+            xt = x0 + vx * t
+            yt = y0 + vy * t
+            dx = xt - ox
+            dy = yt - oy
+            sf = (dx * ex + dy * ey - st[seg]) / (st[seg + 1] - st[seg])
+            wf = (-dx * ey + dy * ex + hw) / (2.0 * hw)
+            for k in (2 * seg, 2 * seg + 1):
+                if k == start_patch and t <= 0.0:
+                    continue
+                if not (t > t_min and t <= tlim):
+                    continue
+                if k & 1:
+                    ok = wf >= sf - tol and wf <= 1 + tol and sf >= -tol
+                else:
+                    ok = wf <= sf + tol and sf <= 1 + tol and wf >= -tol
+                if ok:
+                    hits.append((t, k))
+        if not hits:
+            return None
+        tbest = min(h[0] for h in hits)
+        for t, k in hits:  # first in crossing order among ties: the approach side
+            if t <= tbest + 1e-12 * (1.0 + tbest):
+                return t, k
+        return None  # pragma: no cover
+
+    def _patch_xy(self, x, y):
+        """:meth:`patch_at` of one point, in plain floats (the same tests and tolerances)."""
+        if not (math.isfinite(x) and math.isfinite(y)):
+            return -1
+        kind = self.kind
+        P = self._impl
+        if kind == "flat":
+            return 0
+        if kind == "heightmap":
+            nx, ny = P["nx"], P["ny"]
+            gx = (x - P["ox"]) / P["dx"]
+            gy = (y - P["oy"]) / P["dy"]
+            if not (gx >= -_EDGE and gx <= nx - 1 + _EDGE and gy >= -_EDGE
+                    and gy <= ny - 1 + _EDGE):
+                return -1
+            gx = max(gx, 0.0)
+            gy = max(gy, 0.0)
+            i = min(math.floor(gx), nx - 2)
+            j = min(math.floor(gy), ny - 2)
+            return 2 * (j * (nx - 1) + i) + ((gy - j) > (gx - i))
+        if kind == "profile":
+            st = P["s_list"]
+            hw = P["hw"]
+            s, w = self._sw(x, y)
+            if not (s >= st[0] - _EDGE * (st[1] - st[0]) and s <= st[-1] + _EDGE * (st[-1] - st[-2])
+                    and abs(w) <= hw * (1 + 2 * _EDGE)):
+                return -1
+            kseg = min(max(bisect.bisect_right(st, s) - 1, 0), len(st) - 2)
+            sf = (s - st[kseg]) / (st[kseg + 1] - st[kseg])
+            wf = (w + hw) / (2.0 * hw)
+            return 2 * kseg + (wf > sf)
+        return int(P["tri"].find_simplex(np.array([[x, y]], dtype=float), tol=_IN_TOL)[0])
+
+    def _plane_z1(self, k, x, y):
+        """:meth:`_plane_z` of one valid patch at one point (plain floats)."""
+        P = self._impl
+        if self.kind == "points":
+            rx, ry, rz, a, b = P["plane"][k].tolist()
+        else:
+            rx, ry, rz = self.vertices[self.triangles[k, 0]].tolist()
+            a, b = self._grad[k].tolist()
+        return rz + a * (x - rx) + b * (y - ry)
 
     def _walk_points(self, arc, t_min, t_lo, t_hi, start_patch):
         """Delaunay neighbour walk along the horizontal line from ``t_lo`` to ``t_hi``.
@@ -1312,7 +1432,7 @@ class Terrain:
                 yt = y0 + vy * t
                 if (e[0] * xt + e[1] * yt + e[2] >= -tol and e[3] * xt + e[4] * yt + e[5] >= -tol
                         and e[6] * xt + e[7] * yt + e[8] >= -tol):
-                    return self._make_contact(arc, t, k), None
+                    return (t, k), None
             if t_out >= t_hi:
                 return None, None
             nb = int(nbr[k, i_out])
@@ -1325,6 +1445,7 @@ class Terrain:
         return c, None
 
     def _contact_brute(self, arc, t_min, t_hi):
+        """Earliest root over every patch: ``(t, patch)`` or None."""
         k = np.arange(self.n_patches)
         x0, y0, z0, vx, vy, vz, g = arc
         t = self._roots(k, arc)
@@ -1337,7 +1458,7 @@ class Terrain:
         if not ins.any():
             return None
         m = int(np.argmin(np.where(ins, tt, np.inf)))
-        return self._make_contact(arc, float(tt[m]), int(idx[m]))
+        return float(tt[m]), int(idx[m])
 
     def first_contact_bruteforce(self, r0, v0, g, t_min=0.0, t_max=None) -> Contact | None:
         """Reference for :meth:`first_contact`: the quadratic solved on *every* patch.
@@ -1355,7 +1476,8 @@ class Terrain:
         tb = _descend_time(float(c0), float(v0[2]), float(g))
         if t_max is not None:
             tb = min(tb, float(t_max))
-        return self._contact_brute(arc, float(t_min), tb)
+        hit = self._contact_brute(arc, float(t_min), tb)
+        return None if hit is None else self._make_contact(arc, hit[0], hit[1])
 
 
 def _inside_generic(verts, tris, k, x, y, tol):

@@ -425,3 +425,14 @@ def test_case4_seed_reading_matches_the_paper_text():
         drift[gf] = along(b.drift)
     assert drift[-90] < 0 and drift[-50] > 0 and drift[-30] > 0
     assert abs(drift[-70]) == min(abs(d) for d in drift.values())
+
+
+@pytest.mark.parametrize("model", ["specular", "seed"])
+def test_subnormal_horizontal_velocity_still_gives_a_unit_direction(model):
+    # found by hypothesis: vx / hypot(vx, vy) is not a unit vector for subnormal components
+    v = np.array([5e-324, 5e-324, -1.0])
+    n = np.array([0.0, 1.0, 1.0]) / math.sqrt(2.0)
+    out = bounce_velocity(v, n, 1.0, model)
+    assert np.linalg.norm(out) == pytest.approx(1.0, rel=1e-13)
+    fast = _bounce_one(tuple(v.tolist()), tuple(n.tolist()), 1.0, model, None)
+    np.testing.assert_allclose(fast, out, atol=1e-12)

@@ -364,6 +364,81 @@ def test_grid_walk_scalar_and_vectorized_paths_agree():
     assert n_hit > 40
 
 
+def test_profile_walk_scalar_and_vectorized_paths_agree_exactly():
+    # bounces take the scalar segment walk, walk="vector" the numpy candidate list: the same
+    # floating-point operations, so the very same contacts; also from a patch (start_patch)
+    rng = np.random.default_rng(19)
+    n_hit = 0
+    for seed in range(12):
+        t = random_profile(seed)
+        for _ in range(50):
+            x, y = sample_xy(t, rng, 1)
+            k = int(t.patch_at(x[0], y[0]))
+            if k < 0:
+                continue
+            h = float(t.height(x[0], y[0]))
+            lift = rng.uniform(0, 3) if rng.uniform() < 0.6 else 0.0
+            start = None if lift > 0 else k
+            arc = (x[0], y[0], h + lift, *rng.normal(0, 4, 3), G)
+            a, ta, ra = t._contact_arc(arc, 0.0, None, start)
+            b, tb, rb = t._contact_arc(arc, 0.0, None, start, walk="vector")
+            assert (a is None) == (b is None)
+            if a is None:
+                assert (ta, ra) == (tb, rb)
+                continue
+            n_hit += 1
+            assert (a.t, a.patch) == (b.t, b.patch)
+            np.testing.assert_array_equal(a.point, b.point)
+    assert n_hit > 50
+
+
+@pytest.mark.parametrize("kind", [*sorted(BUILDERS), "flat"])
+def test_scalar_point_queries_match_the_vectorized_ones(kind):
+    rng = np.random.default_rng(5)
+    for seed in range(6):
+        t = Terrain.flat(z=0.5) if kind == "flat" else BUILDERS[kind](seed)
+        if kind == "flat":
+            x, y = rng.uniform(-50, 50, 200), rng.uniform(-50, 50, 200)
+        else:
+            x, y = sample_xy(t, rng, 200)
+            # and points on the vertices and edges, where the tie rules matter
+            v = t.vertices[:, :2]
+            mid = 0.5 * (v[t.triangles[:, 0]] + v[t.triangles[:, 1]])
+            x = np.concatenate([x, v[:, 0], mid[:, 0]])
+            y = np.concatenate([y, v[:, 1], mid[:, 1]])
+        for xi, yi in zip(x.tolist(), y.tolist(), strict=True):
+            # one point at a time: Delaunay.find_simplex walks from the previous point's
+            # simplex, so on a shared edge a batch may name the other patch
+            ki = int(t.patch_at(xi, yi))
+            assert t._patch_xy(xi, yi) == ki
+            if ki >= 0:
+                z = float(t._plane_z(np.array([ki]), np.array([xi]), np.array([yi]))[0])
+                assert t._plane_z1(ki, xi, yi) == z
+    assert Terrain.flat()._patch_xy(math.nan, 0.0) == -1
+
+
+def test_hull_window_of_survey_points_is_the_half_plane_clip():
+    rng = np.random.default_rng(8)
+    for seed in range(8):
+        t = random_points(seed)
+        mx, my, h = t._impl["hull"]
+        b = t.bounds
+        tol = 1e-8 * max(b[1] - b[0], b[3] - b[2])
+        for _ in range(30):
+            x0, y0 = rng.uniform(-15, 15, 2)
+            vx, vy = rng.normal(0, 3, 2) if rng.uniform() < 0.9 else (0.0, rng.normal())
+            lo, hi = t._extent_window(x0, y0, vx, vy)
+            md = mx * vx + my * vy
+            rem = (h + tol) - (mx * x0 + my * y0)
+            if np.any((md == 0) & (rem < 0)):
+                assert (lo, hi) == (1.0, 0.0)
+                continue
+            with np.errstate(divide="ignore"):
+                tt = rem / md
+            assert hi == (tt[md > 0].min() if np.any(md > 0) else math.inf)
+            assert lo == (tt[md < 0].max() if np.any(md < 0) else -math.inf)
+
+
 def test_flat_contact_closed_form():
     t = Terrain.flat(z=-1.0)
     r0 = np.array([3.0, 4.0, 2.0])
