@@ -138,33 +138,53 @@ class _Law:
         return out.T
 
     def locate(self, xi, zeta, tau):
-        """Newton on the along-path error, as :meth:`PlannedLaw.locate`, per element."""
+        """Newton on the along-path error, as :meth:`PlannedLaw.locate`, per element.
+
+        The working set shrinks as elements converge; every element follows its own
+        iterates (the same as alone).
+        """
         tau = tau.copy()
         n = tau.size
         done = np.zeros(n, dtype=bool)
         state = np.empty((5, n))
         tf = self.tf
         for attempt in range(2):
-            act = np.flatnonzero(~done)
+            ids = np.flatnonzero(~done)
+            if ids.size == n:
+                ta, xa, za = tau, xi, zeta
+            else:
+                ta, xa, za = tau[ids], xi[ids], zeta[ids]
             for _ in range(12):
-                if act.size == 0:
+                if ids.size == 0:
                     break
-                ta = tau[act]
                 st = self.planned(ta)
                 x, z, vp, gam, gdot = st
                 c, s = np.cos(gam), np.sin(gam)
-                dx, dz = xi[act] - x, zeta[act] - z
+                dx, dz = xa - x, za - z
                 f = dx * c + dz * s
                 df = tf * (-vp + (dz * c - dx * s) * gdot)
                 ok = df < -1e-9
-                step = np.where(ok, f / np.where(ok, df, -1.0), 0.0)
-                conv = ok & (np.abs(step) < 1e-9)
+                if ok.all():
+                    step = f / df
+                else:
+                    step = np.where(ok, f / np.where(ok, df, -1.0), 0.0)
+                small = np.abs(step) < 1e-9
+                conv = ok & small
                 if conv.any():
-                    done[act[conv]] = True
-                    state[:, act[conv]] = st[:, conv]
-                upd = ok & ~conv
-                tau[act[upd]] = np.maximum(ta[upd] - step[upd], 0.0)
-                act = act[upd]
+                    k = ids[conv]
+                    done[k] = True
+                    tau[k] = ta[conv]
+                    state[:, k] = st[:, conv]
+                upd = ok & ~small
+                tn = np.maximum(ta - step, 0.0)
+                if upd.all():
+                    ta = tn
+                else:
+                    stop = ~ok  # Newton stalls here: keep the iterate for the restart
+                    tau[ids[stop]] = ta[stop]
+                    ta, xa, za, ids = tn[upd], xa[upd], za[upd], ids[upd]
+            if ids.size:
+                tau[ids] = ta  # not converged in 12 iterations
             if attempt == 0:
                 rest = np.flatnonzero(~done)
                 if rest.size:
