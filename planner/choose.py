@@ -32,7 +32,7 @@ from guidance import HopPlan, InfeasibleHop, launch_speed_for, plan_hop
 from guidance.flight import MIN_SURFACE_ANGLE, PLAN_ACCEL_MARGIN, check_clearance, surface_angle
 from guidance.launch import hop_geometry
 
-from .bounce import Bounces, impact_velocity, settle
+from .bounce import Bounces, _chain, _check_model, impact_velocity, settle
 from .terrain import Terrain
 
 __all__ = ["ImpactChoice", "predict_chain", "choose_impact_angle", "TIE_DRIFT"]
@@ -107,6 +107,20 @@ class _Hop:
         self.ground = mission.terrain.ground()
         self.g = mission.gravity
         self._plans = {}
+        self._drifts = {}
+        b = mission.bounce
+        _check_model(b.model)
+        # the checks settle() makes on every call, once: the scans call the chain directly
+        try:
+            self._stop = float(b.stop_speed)
+        except (TypeError, ValueError):
+            self._stop = None
+        if self._stop is not None and not (math.isfinite(self._stop) and self._stop >= 0.0):
+            self._stop = None
+        mb = b.max_bounces
+        self._fast = (self._stop is not None and not isinstance(mb, bool)
+                      and isinstance(mb, (int, np.integer)) and mb >= 0
+                      and math.isfinite(self.g) and self.g > 0.0)
         self.start = np.asarray(start, dtype=float)
         self.set_aim(aim)
 
@@ -114,12 +128,18 @@ class _Hop:
         aim = np.asarray(aim, dtype=float)
         self.aim = aim
         m = self.m
-        _, _, self.heading = hop_geometry(self.start, aim)
+        _, dz, self.heading = hop_geometry(self.start, aim)
         self.slope_at_aim = float(self.terrain.slope_at(aim[0], aim[1]))
         self.surface = surface_angle(self.ground, aim, self.heading)
         self.speed = launch_speed_for(
             m.robot.launch_speed, self.start, aim, m.robot.launch_angle, self.g, self.slope_at_aim
         )
+        # landing speed from energy, as impact_velocity() computes it (None: cannot climb)
+        v2 = float(self.speed) ** 2 - 2.0 * self.g * dz
+        self._v_land = math.sqrt(v2) if v2 > 0.0 else None
+        self._aim_key = (tuple(aim.tolist()), self.speed)
+        self._aim_xyz = tuple(aim.tolist())
+        self._drift_here = self._drifts.setdefault(self._aim_key, {})
 
     def chain(self, gamma_f, label):
         """Predicted settle chain for ``gamma_f``, or None when it is not a valid landing."""
@@ -145,25 +165,66 @@ class _Hop:
             return None
 
     def drift(self, gamma_f, label):
-        c = self.chain(gamma_f, label)
-        return math.inf if c is None else c.drift_horizontal
+        """Predicted horizontal drift (m) for ``gamma_f`` at the current aim, ``inf`` when the
+        landing is not valid: ``chain(...).drift_horizontal`` without building the chain's
+        record (the same arithmetic, so the same number). Memoised per aim and angle."""
+        gamma_f = float(gamma_f)
+        memo = self._drift_here
+        d = memo.get(gamma_f)
+        if d is not None:
+            return d
+        if not self._fast:
+            c = self.chain(gamma_f, label)
+            d = math.inf if c is None else c.drift_horizontal
+        elif self.surface - gamma_f < MIN_SURFACE_ANGLE or self._v_land is None:
+            d = math.inf
+        else:
+            v = self._v_land
+            c = math.cos(gamma_f)
+            psi = self.heading
+            x, y, z = self._aim_xyz
+            b = self.m.bounce
+            try:
+                land, end = _chain(self.terrain, x, y, z, v * (c * math.cos(psi)),
+                                   v * (c * math.sin(psi)), v * math.sin(gamma_f), float(self.g),
+                                   b.model, self._stop, b.max_bounces, label, self.heading, False)
+                d = float(math.hypot(end[0] - land[0], end[1] - land[1]))
+            except InfeasibleHop:
+                d = math.inf
+        memo[gamma_f] = d
+        return d
 
     def plan(self, gamma_f):
         """The pre-launch plan for ``gamma_f`` at the current aim, or None when it cannot be
-        flown (no plan, or its arc meets the ground). Memoised per aim and angle."""
-        key = (tuple(self.aim.tolist()), self.speed, float(gamma_f))
+        flown (no plan, or its arc meets the ground). Memoised per aim and angle; each new plan
+        is warm-started from the solved plan of this hop nearest in ``γ_f`` (the same optimum,
+        in a few Newton iterations)."""
+        gamma_f = float(gamma_f)
+        key = (*self._aim_key, gamma_f)
         if key not in self._plans:
             m = self.m
             a = m.robot.max_lateral_accel
+            warm = self._warm(gamma_f)
             try:
                 a_plan = None if a is None else PLAN_ACCEL_MARGIN * a
                 plan = plan_hop(self.start, self.aim, m.robot.launch_angle, self.speed, gamma_f,
-                                self.g, max_lateral_accel=a_plan)
+                                self.g, max_lateral_accel=a_plan, warm=warm)
                 check_clearance(plan, self.ground)
             except InfeasibleHop:
                 plan = None
             self._plans[key] = plan
         return self._plans[key]
+
+    def _warm(self, gamma_f):
+        """The solved plan nearest to ``gamma_f``, at this aim if there is one, else any."""
+        best = None
+        for (*aim_key, g), plan in self._plans.items():
+            if plan is None:
+                continue
+            rank = (tuple(aim_key) != self._aim_key, abs(g - gamma_f))
+            if best is None or rank < best[0]:
+                best = (rank, plan)
+        return None if best is None else best[1]
 
     def plan_effort(self, gamma_f):
         """Planned effort, or nan when no plan exists or its arc meets the ground."""
@@ -238,27 +299,32 @@ def _refine(hop, gam, drift, lo, hi, label):
     return g_all[order], d_all[order]
 
 
-def _pick(hop, gam, drift, curve_g, curve_e, ballistic):
+def _pick(hop, gam, drift, curve, ballistic):
     """Least drift, ties by effort; returns (gamma_f, plan effort), skipping unflyable plans.
 
     The planned effort is unimodal in ``γ_f``, least at the unguided arc's impact angle (zero)
     or, when the launch is not ballistic, near the least point of the candidate curve. So among
     tied angles the cheapest is the one nearest that angle from above or from below; both are
-    planned and the cheaper is taken.
+    planned and the cheaper is taken. ``curve()`` gives the candidate curve ``(γ_f, effort)``;
+    it is only planned when there is a tie to break and no unguided arc to centre on.
     """
     drift = drift.copy()
-    ok = np.isfinite(curve_e)
-    if ballistic is not None:
-        centre = ballistic
-    elif ok.any():
-        centre = float(curve_g[ok][np.argmin(curve_e[ok])])
-    else:
-        centre = 0.5 * (gam[0] + gam[-1])
+    centre = ballistic
     while np.isfinite(drift).any():
         dmin = float(np.min(drift[np.isfinite(drift)]))
         ties = np.flatnonzero(drift <= dmin + TIE_DRIFT)
-        below = ties[gam[ties] <= centre]
-        above = ties[gam[ties] > centre]
+        if centre is None and ties.size > 1:
+            curve_g, curve_e = curve()
+            ok = np.isfinite(curve_e)
+            if ok.any():
+                centre = float(curve_g[ok][np.argmin(curve_e[ok])])
+            else:
+                centre = 0.5 * (gam[0] + gam[-1])
+        if centre is None:  # a single least-drift angle: nothing to break
+            below, above = ties, ties[:0]
+        else:
+            below = ties[gam[ties] <= centre]
+            above = ties[gam[ties] > centre]
         picks = []
         if below.size:
             picks.append(int(below[np.argmax(gam[below])]))
@@ -327,7 +393,8 @@ def choose_impact_angle(mission, start, target, fixed=None, label="hop"):
             chain = hop.chain(gamma_f, label)
             if chain is None:
                 break
-    gam, drift, curve_g, curve_e, curve_d = scans
+    gam, drift = scans
+    curve_g, curve_e, curve_d = _curve(hop, pl, fixed, label)
     mode = "auto" if fixed is None else "fixed"
     if chain is None:
         raise InfeasibleHop(
@@ -354,19 +421,33 @@ def choose_impact_angle(mission, start, target, fixed=None, label="hop"):
 
 
 def _choose_here(hop, fixed, lo, hi, pl, label):
-    """γ_f and its planned effort at the hop's current aim, with the scans for the record."""
+    """γ_f and its planned effort at the hop's current aim, with the drift scan for the record."""
     ballistic = hop.ballistic_angle()
     gam, drift = _scan(hop, lo, hi, [] if ballistic is None else [ballistic], label)
-    curve_g = np.linspace(*pl.impact_angle_range, pl.candidates)
-    curve_d = np.array([hop.drift(x, label) for x in curve_g.tolist()])
     if fixed is None:
         gam, drift = _refine(hop, gam, drift, lo, hi, label)
-        curve_e = np.array([hop.plan_effort(x) for x in curve_g.tolist()])
-        gamma_f, effort = _pick(hop, gam, drift, curve_g, curve_e, ballistic)
+
+        def curve():
+            curve_g, curve_e, _ = _curve(hop, pl, None, label, with_drift=False)
+            return curve_g, curve_e
+
+        gamma_f, effort = _pick(hop, gam, drift, curve, ballistic)
+    else:
+        gamma_f, effort = float(fixed), hop.plan_effort(float(fixed))
+    return gamma_f, effort, (gam, drift)
+
+
+def _curve(hop, pl, fixed, label, with_drift=True):
+    """The candidate curve at the hop's current aim: ``K = planner.candidates`` evenly spaced
+    ``γ_f`` over the range, their planned effort (``nan`` with a fixed angle) and drift."""
+    curve_g = np.linspace(*pl.impact_angle_range, pl.candidates)
+    gl = curve_g.tolist()
+    curve_d = np.array([hop.drift(x, label) for x in gl]) if with_drift else None
+    if fixed is None:
+        curve_e = np.array([hop.plan_effort(x) for x in gl])
     else:
         curve_e = np.full(curve_g.size, np.nan)
-        gamma_f, effort = float(fixed), hop.plan_effort(float(fixed))
-    return gamma_f, effort, (gam, drift, curve_g, curve_e, curve_d)
+    return curve_g, curve_e, curve_d
 
 
 def _compensate(hop, target, gamma_f, chain, label, tol=1e-3, maxiter=30):
