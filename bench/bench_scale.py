@@ -3,7 +3,7 @@
     .venv/bin/python bench/bench_scale.py            # all sections, markdown on stdout
     .venv/bin/python bench/bench_scale.py --quick    # smaller sizes (about 2 minutes)
     .venv/bin/python bench/bench_scale.py --only hop,profile
-    .venv/bin/python bench/bench_scale.py --max-hops 100
+    .venv/bin/python bench/bench_scale.py --only mission --sizes 1,10,100
 
 Sections (``--only`` names):
 
@@ -54,6 +54,7 @@ import subprocess
 import sys
 import tempfile
 import time
+import traceback
 import tracemalloc
 from pathlib import Path
 
@@ -447,6 +448,7 @@ def worker(kind, n_hops):
         rss1 = _rss_mb()
         res = run_mission(m)
         t2 = time.perf_counter()
+        rss2 = _rss_mb()
         out = Path(d) / "scale.rrd"
         write_recording(res, out)
         t3 = time.perf_counter()
@@ -454,7 +456,8 @@ def worker(kind, n_hops):
     hops = res.hops
     print(json.dumps({
         "kind": kind, "requested": n_hops, "hops": len(hops), "parse": t1 - t0, "run": t2 - t1,
-        "record": t3 - t2, "rss_import": rss0, "rss_parsed": rss1, "rss_peak": _rss_mb(),
+        "record": t3 - t2, "rss_import": rss0, "rss_parsed": rss1, "rss_run": rss2,
+        "rss_peak": _rss_mb(),
         "rrd_mb": size / 1e6, "max_final_error": max(h.final_error for h in hops),
         "bounces": sum(h.bounces.bounces for h in hops),
     }))
@@ -473,10 +476,9 @@ def _slope(n0, t0, n1, t1):
     return math.log(t1 / t0) / math.log(n1 / n0)
 
 
-def mission_section(quick=False, max_hops=None):
-    sizes = [1, 10, 100] if quick else [1, 10, 100, 1000]
-    if max_hops is not None:
-        sizes = [s for s in sizes if s <= max_hops]
+def mission_section(quick=False, sizes=None):
+    if sizes is None:
+        sizes = [1, 10, 100] if quick else [1, 10, 100, 1000]
     lines = ["### Whole missions: planned, flown and recorded", "",
              "Each size runs in a fresh subprocess (`bench_scale.py --worker KIND N`): parse = "
              "`parse_mission` (terrain build included), plan + fly = `run_mission`, record = "
@@ -487,8 +489,11 @@ def mission_section(quick=False, max_hops=None):
              "import' is before the mission is parsed.", ""]
     head = {}
     mem = ["### Peak memory per mission size", "",
-           "| mission | hops | RSS after import MB | RSS after parse MB | peak RSS MB | "
-           "peak - after parse, kB/hop | recording MB |", "|---|---:|---:|---:|---:|---:|---:|"]
+           "High-water marks of the resident set (VmHWM) of each mission's subprocess at each "
+           "stage; per hop: (peak after the stage − after parse) / hops.", "",
+           "| mission | hops | after import MB | after parse MB | after plan + fly MB | "
+           "after record (peak) MB | plan + fly kB/hop | peak kB/hop | recording MB |",
+           "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for kind in ("flat", "heightmap"):
         lines += [f"#### {kind}: {MISSION_NOTES[kind]}", "",
                   "| hops | parse s | plan + fly s | record s | total s | ms/hop | slope | "
@@ -514,9 +519,12 @@ def mission_section(quick=False, max_hops=None):
                 f"| {k} | {r['parse']:.3f} | {r['run']:.2f} | {r['record']:.2f} | "
                 f"{tot:.2f}{note} | {tot / k * 1e3:.0f} | {slope} | {r['run'] / k * 1e3:.0f} | "
                 f"{r['max_final_error']:.3f} |")
-            per_hop_kb = (r["rss_peak"] - r["rss_parsed"]) * 1024 / k
+            run_kb = (r["rss_run"] - r["rss_parsed"]) * 1024 / k
+            peak_kb = (r["rss_peak"] - r["rss_parsed"]) * 1024 / k
             mem.append(f"| {kind} | {k} | {r['rss_import']:.0f} | {r['rss_parsed']:.0f} | "
-                       f"{r['rss_peak']:.0f} | {per_hop_kb:.0f} | {r['rrd_mb']:.2f} |")
+                       f"{r['rss_run']:.0f} | {r['rss_peak']:.0f} | {run_kb:.0f} | "
+                       f"{peak_kb:.0f} | {r['rrd_mb']:.2f} |")
+            head.setdefault(kind, {})[f"mb{k}"] = r["rss_peak"]
         if len(rows) >= 2:
             ks = np.log([r[0] for r in rows])
             ts = np.log([r[1] for r in rows])
@@ -526,7 +534,7 @@ def mission_section(quick=False, max_hops=None):
                                       1)[0]) if len(big) >= 2 else float("nan"))
             lines += ["", f"Least-squares log-log slope of the total over all sizes: {fit:.2f}; "
                       f"from 10 hops on: {fit10:.2f}."]
-            head[kind] = {"slope": fit10 if len(big) >= 2 else fit}
+            head.setdefault(kind, {})["slope"] = fit10 if len(big) >= 2 else fit
         for k, tot, _r in rows:
             if k == 100:
                 head.setdefault(kind, {})["t100"] = tot
@@ -552,10 +560,20 @@ def heightmap_of(patches):
 
 
 def points_of(patches, seed=5):
-    n = max(4, patches // 2)
+    """A jittered survey grid (±30 % of the spacing) over the square, about ``patches`` patches.
+
+    Survey-like, well-shaped triangles. (Uniform random points are not used: at 500,000 of
+    them Delaunay slivers trip Terrain.points' degeneracy test, whose tolerance grows with
+    the number of points.)
+    """
+    m = max(2, int(round(math.sqrt(patches / 2.0)))) + 1  # points per side
+    h = EXTENT / (m - 1)
     rng = np.random.default_rng(seed)
-    xy = np.r_[[[0, 0], [EXTENT, 0], [0, EXTENT], [EXTENT, EXTENT]],
-               rng.uniform(0, EXTENT, (n - 4, 2))]
+    g = np.arange(m) * h
+    X, Y = np.meshgrid(g, g)
+    X = np.clip(X + rng.uniform(-0.3, 0.3, X.shape) * h, 0.0, EXTENT)
+    Y = np.clip(Y + rng.uniform(-0.3, 0.3, Y.shape) * h, 0.0, EXTENT)
+    xy = np.c_[X.ravel(), Y.ravel()]
     return np.c_[xy, smooth_z(xy[:, 0], xy[:, 1])]
 
 
@@ -583,7 +601,8 @@ def terrain_section(quick=False):
     sizes = [1_000, 10_000, 100_000] if quick else [1_000, 10_000, 100_000, 1_000_000]
     g = 4.9
     lines = ["### Terrain build and contact queries against the number of patches", "",
-             f"Both kinds cover the same {EXTENT:.0f} m square (smooth rolling ground), so more "
+             f"Both kinds cover the same {EXTENT:.0f} m square (smooth rolling ground; the "
+             "points are a survey grid jittered by ±30 % of its spacing), so more "
              "patches are smaller patches and every arc crosses more of them: a query that "
              "walks only the patches under the arc grows like √N (slope 0.5), one that visits "
              "every patch like N. first_contact: median over 200 arcs of ~10 m; settle chain: "
@@ -649,28 +668,46 @@ def _fmt(s):
 # --------------------------------------------------------------------------- profile
 
 STAGES = (
+    # label, callee file, callee function (None: any), caller file (None: any caller)
     ("choose γ_f and aim (planner/choose.py choose_impact_angle)", "planner/choose.py",
      "choose_impact_angle", None),
-    ("of which pre-launch plans (guidance/plan.py plan_hop, called from choose.py)",
-     "guidance/plan.py", "plan_hop", "planner/choose.py"),
-    ("of which predicted chains (planner/bounce.py settle, called from choose.py)",
-     "planner/bounce.py", "settle", "planner/choose.py"),
+    ("of which pre-launch plans (calls from choose.py into guidance/plan.py)",
+     "guidance/plan.py", None, "planner/choose.py"),
+    ("of which predicted chains (calls from choose.py into planner/bounce.py)",
+     "planner/bounce.py", None, "planner/choose.py"),
     ("flight (guidance/flight.py fly)", "guidance/flight.py", "fly", None),
-    ("flown chain (planner/bounce.py settle, called from run.py)", "planner/bounce.py", "settle",
+    ("flown chain (calls from planner/run.py into planner/bounce.py)", "planner/bounce.py", None,
      "planner/run.py"),
     ("record (planner/record.py write_recording)", "planner/record.py", "write_recording", None),
 )
 
 
-def _key(st, path, name):
-    for k in st.stats:
-        if k[2] == name and k[0].replace(os.sep, "/").endswith(path):
-            return k
-    return None
+def _path(k):
+    return k[0].replace(os.sep, "/")
+
+
+def _stage_time(st, callee, name, caller):
+    """Cumulative time of the calls into ``callee[:name]`` from ``caller`` (s); None if absent.
+
+    Summed over call edges, so a stage split over several functions of one file (e.g. a
+    public function and the private one it was refactored into) is counted whole, and calls
+    inside the callee file are not counted twice.
+    """
+    found = False
+    tot = 0.0
+    for k, (_cc, _nc, _tt, ct, callers) in st.stats.items():
+        if not _path(k).endswith(callee) or (name is not None and k[2] != name):
+            continue
+        found = True
+        if caller is None:
+            tot += ct
+        else:
+            tot += sum(v[3] for c, v in callers.items() if _path(c).endswith(caller))
+    return tot if found else None
 
 
 def _short(k):
-    f = k[0].replace(os.sep, "/")
+    f = _path(k)
     root = str(ROOT).replace(os.sep, "/") + "/"
     if f.startswith(root):
         f = f[len(root):]
@@ -706,14 +743,10 @@ def profile_section(quick=False):
     shares = {}
     top_level = 0.0
     for label, path, name, caller in STAGES:
-        k = _key(st, path, name)
-        if k is None:
+        ct = _stage_time(st, path, name, caller)
+        if ct is None:
             lines.append(f"| {label} | – | – |")
             continue
-        ct, callers = st.stats[k][3], st.stats[k][4]
-        if caller is not None:
-            ct = sum(v[3] for c, v in callers.items()
-                     if c[0].replace(os.sep, "/").endswith(caller))
         if not label.startswith("of which"):
             top_level += ct
         shares[label.strip()] = ct / total
@@ -765,41 +798,61 @@ def headline():
     return out
 
 
-def sections(quick=False, only=None, max_hops=None):
-    """Markdown lines of the selected sections (all by default)."""
+PARTS = (("hop", "hop_section"), ("mission", "mission_section"),
+         ("terrain", "terrain_section"), ("profile", "profile_section"))
+FAILED: list = []
+"""Parts of the last :func:`sections` call that raised (their text says so)."""
+
+
+def iter_sections(quick=False, only=None, sizes=None):
+    """Yield ``(name, lines)`` per selected part as it finishes; a failing part yields a note."""
     only = SECTIONS if only is None else tuple(only)
     unknown = set(only) - set(SECTIONS)
     if unknown:
         raise ValueError(f"unknown section(s) {sorted(unknown)}; choose from {SECTIONS}")
     LAST.clear()
-    lines = []
-    for name, fn in (("hop", hop_section), ("mission", mission_section),
-                     ("terrain", terrain_section), ("profile", profile_section)):
+    FAILED.clear()
+    for name, fn_name in PARTS:
         if name not in only:
             continue
         t0 = time.perf_counter()
-        kw = {"max_hops": max_hops} if name == "mission" else {}
-        part = fn(quick, **kw)
-        if lines:
-            lines.append("")
-        lines += part
+        kw = {"sizes": sizes} if name == "mission" else {}
+        try:
+            part = globals()[fn_name](quick, **kw)
+        except Exception as exc:  # noqa: BLE001 - keep the other parts of a long run
+            traceback.print_exc()
+            FAILED.append(name)
+            part = [f"**The {name} part failed** ({type(exc).__name__}: {exc})."]
         print(f"(bench_scale {name}: {time.perf_counter() - t0:.1f} s)", file=sys.stderr)
+        yield name, part
+
+
+def sections(quick=False, only=None, sizes=None):
+    """Markdown lines of the selected parts (all by default); failures are noted inline."""
+    lines = []
+    for _name, part in iter_sections(quick, only, sizes):
+        lines += ([""] if lines else []) + part
     return lines
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="smaller sizes, fewer repetitions")
-    ap.add_argument("--only", help=f"comma-separated sections of {', '.join(SECTIONS)}")
-    ap.add_argument("--max-hops", type=int, help="largest mission size to run")
+    ap.add_argument("--only", help=f"comma-separated parts of {', '.join(SECTIONS)}")
+    ap.add_argument("--sizes", help="mission sizes in hops, comma-separated (default 1,10,100,"
+                                    "1000; --quick 1,10,100)")
     ap.add_argument("--worker", nargs=2, metavar=("KIND", "N"), help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.worker:
         worker(args.worker[0], int(args.worker[1]))
-        return
+        return 0
     only = None if not args.only else [s.strip() for s in args.only.split(",") if s.strip()]
-    print("\n".join(sections(args.quick, only, args.max_hops)))
-
+    sizes = None if not args.sizes else [int(x) for x in args.sizes.split(",") if x.strip()]
+    first = True
+    for _name, part in iter_sections(args.quick, only, sizes):
+        print(("" if first else "\n") + "\n".join(part), flush=True)
+        first = False
+    return 1 if FAILED else 0
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

@@ -16,8 +16,10 @@ returning markdown lines; a module without it has its ``main()`` output captured
 ``bench/collocation.py`` is optional: when absent its section says so.
 
 A section that fails keeps its previous text from the existing file (marked as such) and the
-run exits with status 1. The "History" section at the end is carried over from the existing
-file and gains one row of headline numbers (from ``bench_scale``) per run that includes it.
+run exits with status 1; a module may instead note failing parts inline and list them in its
+``FAILED`` attribute (bench_scale does), which also makes the run exit 1. The "History"
+section at the end is carried over from the existing file and gains one row of headline
+numbers (from ``bench_scale``) per run that includes it.
 """
 
 from __future__ import annotations
@@ -196,6 +198,9 @@ def run_section(spec, quick):
         return f"failed: {type(exc).__name__}: {exc}", [], time.perf_counter() - t0
     secs = time.perf_counter() - t0
     print(f"[bench] {name}: {secs:.1f} s", file=sys.stderr, flush=True)
+    parts = getattr(mod, "FAILED", None)  # a module that notes its failing parts inline
+    if parts:
+        return f"partial: {', '.join(parts)} failed", lines, secs
     return "ok", lines, secs
 
 
@@ -205,6 +210,9 @@ def section_text(spec, quick, status, lines, secs, stamp, old=None):
     out = [f"## {title}", "", f"    {command}", ""]
     if status == "ok":
         out += [f"_Took {secs:.0f} s on {stamp}._", ""] + lines
+    elif status.startswith("partial"):
+        out += [f"_Took {secs:.0f} s on {stamp}; **incomplete**: "
+                f"{status.removeprefix('partial: ')} (noted below)._", ""] + lines
     elif status == "absent":
         out += lines
     else:
@@ -322,7 +330,7 @@ def main(argv=None):
     failed = []
     for spec in specs:
         status, lines, secs = run_section(spec, args.quick)
-        if status.startswith("failed"):
+        if status != "ok" and status != "absent":
             failed.append(spec[0])
         prev = _body_after_command(old.get(spec[2], [])) or None
         done[spec[2]] = section_text(spec, args.quick, status, lines, secs, stamp, prev)
