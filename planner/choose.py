@@ -6,14 +6,23 @@ commanded ``γ_f`` and the hop heading. The after-landing bounce chain
 (:func:`planner.bounce.settle`) from that state on the actual terrain predicts where the robot
 settles, hence the drift.
 
-``auto`` scans ``γ_f`` over the mission's ``impact_angle_range_deg`` on a 0.25° grid aligned to
-whole degrees, plus the unguided arc's own impact angle (zero thrust effort), refines around the
-best grid points on a 0.01° grid, and takes the angle with the least predicted horizontal drift;
-drifts within 1 mm of the least count as equal and are broken by the lower predicted control
-effort. Candidates that graze the ground at the aim, whose chain leaves the terrain, or whose
-planned arc cannot be flown are dropped. The effort of ``K = planner.candidates`` evenly spaced
-angles is computed with the pre-launch planner (:func:`guidance.plan_hop`) and kept, with the
-drift scan, as the candidate curve for the recording.
+``auto`` scans ``γ_f`` over the mission's ``impact_angle_range_deg``: every whole degree in the
+range, its two ends and the unguided arc's own impact angle (zero thrust effort). It then
+refines locally, in three nested levels: the 0.25° lattice points within ±0.75° of the three
+least-drift angles so far, then the 0.05° points within ±0.2° of the (new) three best, then the
+0.01° points within ±0.04° of the three best -- around each best angle the drift is then known
+at 0.01° spacing, about 90-120 chain predictions in all instead of an exhaustive fine grid. It
+takes the angle with the least predicted horizontal drift; drifts within 1 mm of the least
+count as equal and are broken by the lower predicted control effort. Since every whole degree
+is scanned, the chosen angle never drifts more than a fixed whole-degree ``γ_f`` in the range,
+except inside that 1 mm tie band (and then at lower effort). Candidates that graze the ground at
+the aim, whose chain leaves the terrain, or whose planned arc cannot be flown are dropped. The
+effort of ``K = planner.candidates`` evenly spaced angles is computed with the pre-launch planner
+(:func:`guidance.plan_hop`, each plan warm-started from the nearest one already solved) and
+kept, with the drift scan, as the candidate curve for the recording; it is planned once, at the
+final aim (and before, only to centre a tie on when there is no unguided arc). With a fixed
+``γ_f`` the drift scan kept for the recording is the whole-degree one. Predicted drifts are
+memoised per aim and angle, and computed without building the chain's record.
 
 ``aim: compensate`` then moves the aim so that the predicted settle point falls on the
 waypoint: it solves ``a + D(a) = W`` for the horizontal aim ``a`` (``D`` the predicted drift
@@ -39,8 +48,8 @@ __all__ = ["ImpactChoice", "predict_chain", "choose_impact_angle", "TIE_DRIFT"]
 
 TIE_DRIFT = 1e-3
 """Predicted drifts closer than this (m) are equal; the lower effort wins."""
-_GRID_STEP = math.radians(0.25)
-_FINE_STEP = math.radians(0.01)
+_LEVELS = ((25, 3), (5, 4), (1, 4))
+"""Refinement levels of the drift scan: (lattice step in 0.01°, half-width in steps)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -268,35 +277,36 @@ def predict_chain(mission, start, aim, gamma_f, label="hop"):
 
 
 def _scan(hop, lo, hi, extra, label):
-    """Drift on the 0.25° grid over [lo, hi] (whole degrees included) plus extra angles."""
-    k0 = math.ceil(lo / _GRID_STEP - 1e-9)
-    k1 = math.floor(hi / _GRID_STEP + 1e-9)
-    grid = [k * _GRID_STEP for k in range(k0, k1 + 1)]
+    """Drift at every whole degree in [lo, hi], at lo and hi, and at the extra angles."""
+    d0 = math.ceil(math.degrees(lo) - 1e-9)
+    d1 = math.floor(math.degrees(hi) + 1e-9)
+    grid = [math.radians(d) for d in range(d0, d1 + 1)]
     gam = sorted(set([lo, hi] + grid + [e for e in extra if lo <= e <= hi]))
-    gam = np.array(gam)
-    drift = np.array([hop.drift(x, label) for x in gam.tolist()])
-    return gam, drift
+    drift = np.array([hop.drift(x, label) for x in gam])
+    return np.array(gam), drift
 
 
 def _refine(hop, gam, drift, lo, hi, label):
-    """Add a 0.01° scan around the three best grid angles."""
-    finite = np.isfinite(drift)
-    if not finite.any():
-        return gam, drift
-    best = np.argsort(np.where(finite, drift, np.inf))[:3]
-    extra = []
-    for i in best.tolist():
-        a, b = max(lo, gam[i] - _GRID_STEP), min(hi, gam[i] + _GRID_STEP)
-        n = int(round((b - a) / _FINE_STEP))
-        extra.extend(np.linspace(a, b, n + 1).tolist())
-    extra = np.array(sorted(set(extra) - set(gam.tolist())))
-    if extra.size == 0:
-        return gam, drift
-    d2 = np.array([hop.drift(x, label) for x in extra.tolist()])
-    g_all = np.concatenate([gam, extra])
-    d_all = np.concatenate([drift, d2])
-    order = np.argsort(g_all)
-    return g_all[order], d_all[order]
+    """Local refinement of the scan: at each level of ``_LEVELS`` (a lattice step and a
+    half-width), the lattice points within the half-width of the three least-drift angles so
+    far. The levels nest (each half-width reaches the previous level's neighbours), so around
+    a best angle the drift is known on a 0.25°, then 0.05°, then 0.01° lattice."""
+    known = dict(zip(gam.tolist(), drift.tolist()))
+    for step, half in _LEVELS:
+        finite = [(d, g) for g, d in known.items() if math.isfinite(d)]
+        if not finite:
+            break
+        new = set()
+        for _, g in sorted(finite)[:3]:
+            c = round(math.degrees(g) * 100.0 / step)
+            for j in range(c - half, c + half + 1):
+                x = math.radians(j * step / 100.0)
+                if lo <= x <= hi and x not in known:
+                    new.add(x)
+        for x in sorted(new):
+            known[x] = hop.drift(x, label)
+    g_all = np.array(sorted(known))
+    return g_all, np.array([known[x] for x in g_all.tolist()])
 
 
 def _pick(hop, gam, drift, curve, ballistic):

@@ -1,0 +1,101 @@
+"""γ_f choice internals (issue 6): the drift scan's lattice, the fast drift path, warm plans."""
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from guidance import plan_hop
+from guidance.flight import PLAN_ACCEL_MARGIN
+from planner.choose import TIE_DRIFT, _Hop, choose_impact_angle, predict_chain
+from planner.mission import load_mission
+
+MISSIONS = Path(__file__).resolve().parents[2] / "missions"
+AUTO = ["lunar-heightmap-traverse.yaml", "mars-points-traverse.yaml",
+        "profile-ridge-traverse.yaml", "examples/route-around-ridge.yaml"]
+
+
+def first_hops(name, n=2):
+    m = load_mission(MISSIONS / name)
+    wps = [w.position for w in m.waypoints]
+    return m, [(wps[i], wps[i + 1]) for i in range(min(n, len(wps) - 1))]
+
+
+@pytest.mark.parametrize("name", [*AUTO, "paper-case-4.yaml"])
+def test_fast_drift_is_the_chains_drift_exactly(name):
+    m, hops = first_hops(name)
+    if m.variants:
+        m = m.variants[0].mission
+    lo, hi = m.planner.impact_angle_range
+    n = 0
+    for start, aim in hops:
+        hop = _Hop(m, start, aim)
+        for gf in np.linspace(lo, hi, 37).tolist():
+            chain = predict_chain(m, start, aim, gf)
+            d = hop.drift(gf, "hop")
+            if chain is None:
+                assert d == math.inf
+            else:
+                n += 1
+                assert d == chain.drift_horizontal  # bit for bit: the same arithmetic
+            assert hop.drift(gf, "hop") == d  # memoised
+    assert n > 5
+
+
+@pytest.mark.parametrize("name", AUTO)
+def test_scan_holds_every_whole_degree_and_a_fine_lattice_around_the_choice(name):
+    m, hops = first_hops(name, 1)
+    (start, target), = hops
+    if name.startswith("examples/"):
+        start, target = m.waypoints[0].position, m.waypoints[0].position + [12.0, 3.0, 0.0]
+        target[2] = float(m.terrain.height(target[0], target[1]))
+    c = choose_impact_angle(m, start, target)
+    lo, hi = m.planner.impact_angle_range
+    scanned = set(c.scan_gamma.tolist())
+    deg = range(math.ceil(math.degrees(lo)), math.floor(math.degrees(hi)) + 1)
+    assert {math.radians(d) for d in deg} <= scanned  # the very floats a fixed γ_f uses
+    assert lo in scanned and hi in scanned
+    assert np.all(np.diff(c.scan_gamma) > 0)
+    # the chosen angle (on the 0.01° lattice unless it is the unguided angle or an end) lies
+    # within 0.04° of a 0.05° lattice point around which the drift is known at 0.01° to ±0.05°
+    k = round(math.degrees(c.gamma_f) * 100)
+    if math.radians(k / 100) == c.gamma_f:
+        def covered(c2):
+            return all(math.radians(j / 100) in scanned for j in range(c2 - 5, c2 + 6)
+                       if lo <= math.radians(j / 100) <= hi)
+        assert any(covered(c2) for c2 in range(k - 4, k + 5) if c2 % 5 == 0)
+    fin = np.isfinite(c.scan_drift)
+    assert c.predicted_drift <= np.min(c.scan_drift[fin]) + TIE_DRIFT
+    # far fewer chains than an exhaustive 0.25° + 0.01° scan
+    assert len(c.scan_gamma) < 0.5 * (math.degrees(hi - lo) / 0.25)
+
+
+def test_fixed_angle_keeps_the_whole_degree_scan_only():
+    m, ((start, target),) = first_hops("mars-points-traverse.yaml", 1)
+    c = choose_impact_angle(m, start, target, fixed=math.radians(-62.5))
+    assert c.mode == "fixed" and c.gamma_f == math.radians(-62.5)
+    lo, hi = m.planner.impact_angle_range
+    whole = {math.radians(d) for d in range(-90, -29)} | {lo, hi}
+    scanned = set(c.scan_gamma.tolist())
+    ballistic = _Hop(m, start, target).ballistic_angle()
+    assert whole <= scanned and scanned - whole <= {ballistic}
+    assert np.all(np.isnan(c.curve_effort)) and c.curve_drift.shape == c.curve_gamma.shape
+
+
+@pytest.mark.parametrize("name", ["mars-points-traverse.yaml", "lunar-heightmap-traverse.yaml"])
+def test_warm_started_candidate_curve_has_the_cold_efforts(name):
+    m, ((start, target),) = first_hops(name, 1)
+    c = choose_impact_angle(m, start, target)
+    a = m.robot.max_lateral_accel
+    a_plan = None if a is None else PLAN_ACCEL_MARGIN * a
+    for gf, e in zip(c.curve_gamma.tolist(), c.curve_effort.tolist(), strict=True):
+        if not math.isfinite(e):
+            continue
+        cold = plan_hop(start, c.aim, m.robot.launch_angle, c.launch_speed, gf, m.gravity,
+                        max_lateral_accel=a_plan, method="slsqp")
+        assert e == pytest.approx(cold.effort, rel=1e-6, abs=1e-9)
+    # the chosen plan is the flown one, at the chosen angle and aim
+    assert c.plan is not None and c.plan.gamma_f == c.gamma_f
+    np.testing.assert_array_equal(c.plan.aim, c.aim)
+    assert c.plan.effort == c.predicted_effort
