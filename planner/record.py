@@ -33,6 +33,7 @@ Entity layout (``<run>`` is the variant label made path-safe, or ``mission``)::
     /campaign/histograms/hop_<k>/final_error  final-error histogram of the campaign's runs
     /world/campaign/hop_<k>/settle, landing the campaign's settle and landing points, with
                                             ``settle_ellipse_95``, ``landing_ellipse_95``
+    /campaign/scatter/hop_<k>/...           the same relative to the waypoint (2-D, north up)
     /candidates/<run>/hop_<k>/drift[/chosen]   predicted drift against γ_f (bar chart)
     /candidates/<run>/hop_<k>/effort[/chosen]  predicted effort against γ_f (bar chart; with a
                                             fixed γ_f only /chosen, plus invisible /range bars)
@@ -459,7 +460,8 @@ def blueprint(result, campaign=None):
                         query=rrb.archetypes.DataframeQuery(timeline=HOP_TIMELINE),
                     ),
                     rrb.TextDocumentView(name="Summary (JSON)", origin=SUMMARY_ENTITY),
-                    *_campaign_views(campaign),
+                    *([] if campaign is None else [
+                        rrb.TextDocumentView(name="Campaign (JSON)", origin=CAMPAIGN_ENTITY)]),
                     name="Log and summary",
                 ),
                 row_shares=[3, 2],
@@ -472,8 +474,8 @@ def blueprint(result, campaign=None):
                 ts("time to go (s)", "/plots/t_go"),
                 name="Time series",
             ),
-            rrb.Tabs(*cand_tabs, name="γ_f candidates"),
-            column_shares=[5, 3, 2],
+            *_right_column(cand_tabs, campaign),
+            column_shares=[5, 3, 2] if campaign is None else [5, 3, 3],
         ),
         rrb.TimePanel(timeline=TIMELINE, state="collapsed"),
         rrb.BlueprintPanel(state="collapsed"),
@@ -810,72 +812,134 @@ def _log_hop_figures(rec, result, slugs, hop_summaries):
 # ------------------------------------------------------------------------------ public API
 
 
-def _campaign_views(campaign):
-    """Tabs of a campaign recording: statistics, its JSON, final-error histograms."""
+def _right_column(cand_tabs, campaign):
+    """The γ_f candidates; for a campaign, its statistics and per-hop scatter come first."""
+    cands = rrb.Tabs(*cand_tabs, name="γ_f candidates")
     if campaign is None:
-        return []
-    hist = [
-        rrb.BarChartView(name=f"hop {h.index}: final error histogram (runs per bin, m)",
-                         origin=f"/campaign/histograms/hop_{h.index}/final_error",
-                         plot_legend=rrb.PlotLegend(visible=False))
+        return [cands]
+    per_hop = [
+        rrb.Vertical(
+            rrb.Spatial2DView(name=f"hop {h.index}: settle (dark) and landing (light) − "
+                              "waypoint, m; x east, y north; 95 % ellipses",
+                              origin=f"/campaign/scatter/hop_{h.index}"),
+            rrb.BarChartView(name=f"hop {h.index}: final error (m), runs per bin",
+                             origin=f"/campaign/histograms/hop_{h.index}/final_error",
+                             plot_legend=rrb.PlotLegend(visible=False)),
+            row_shares=[3, 2],
+            name=f"hop {h.index}",
+        )
         for h in campaign.nominal.hops[:MAX_CANDIDATE_TABS]
     ]
-    return [
+    return [rrb.Tabs(
         rrb.TextDocumentView(name="Campaign", origin="/campaign/statistics"),
-        rrb.TextDocumentView(name="Campaign (JSON)", origin=CAMPAIGN_ENTITY),
-        rrb.Tabs(*hist, name="Campaign histograms"),
-    ]
+        *per_hop,
+        cands,
+        name="Campaign",
+    )]
 
 
-def _ellipse_points(e, z, n=65):
+def _ellipse_points(e, n=65):
+    """``(n, 2)`` points of a :func:`planner.campaign.ellipse_95` ellipse."""
     a, b = e["semi_major"], e["semi_minor"]
     cx, cy = e["center"]
     th = math.radians(e["angle_deg"])
     s = np.linspace(0.0, 2.0 * math.pi, n)
     x, y = a * np.cos(s), b * np.sin(s)
     return np.stack([cx + x * math.cos(th) - y * math.sin(th),
-                     cy + x * math.sin(th) + y * math.cos(th), np.full(n, z)], axis=1)
+                     cy + x * math.sin(th) + y * math.cos(th)], axis=1)
+
+
+def _campaign_markdown(summary):
+    """The campaign's statistics as markdown (a table per figure keeps the columns narrow)."""
+    def q(st, key, nd):
+        v = st.get(key)
+        return "-" if v is None else f"{v:.{nd}f}"
+
+    s = summary
+    out = [f"## {s['mission']}: {s['runs']} runs, seed {s['seed']}", "",
+           f"**success {100 * s['success_rate']:.1f} %** (completed every hop and met "
+           f"`expect:`), completed {100 * s['completed_rate']:.1f} %", ""]
+    w = s.get("worst_run")
+    if w is not None:
+        what = (f"final error {w['final_error']:.3f} m" if w["completed"]
+                else f"failed: {w['failure']}")
+        out += [f"worst run {w['run']} ({what}); replay it with", "",
+                f"    hopmission plan <mission> --seed {w['seed']}", ""]
+    for why, n in s["failures"].items():
+        out.append(f"* {n} run(s) failed: {why}")
+    out += ["", "| hop | done | final p50 | p95 | max m | drift p95 m | miss p95 m |",
+            "|---:|---:|---:|---:|---:|---:|---:|"]
+    for h in s["hops"]:
+        f = h["final_error"]
+        out.append(f"| {h['index']} | {h['completed']}/{h['reached']} | {q(f, 'p50', 3)} | "
+                   f"{q(f, 'p95', 3)} | {q(f, 'max', 3)} | {q(h['drift'], 'p95', 3)} | "
+                   f"{q(h['miss'], 'p95', 4)} |")
+    out += ["", "| hop | settle 95 % ellipse: a × b m | angle ° | landing 95 % a × b m |",
+            "|---:|---:|---:|---:|"]
+    for h in s["hops"]:
+        e, e2 = h["settle_ellipse_95"], h["landing_ellipse_95"]
+        ab = "-" if e["semi_major"] is None else f"{e['semi_major']:.2f} × {e['semi_minor']:.2f}"
+        an = "-" if e["angle_deg"] is None else f"{e['angle_deg']:.0f}"
+        ab2 = "-" if e2["semi_major"] is None else (
+            f"{e2['semi_major']:.4f} × {e2['semi_minor']:.4f}")
+        out.append(f"| {h['index']} | {ab} | {an} | {ab2} |")
+    return "\n".join(out)
 
 
 def _log_campaign(rec, campaign, summary, size):
-    """Settle and landing clouds, 95 % ellipses, histograms and statistics of a campaign."""
-    from .cli import format_campaign
-
+    """Settle and landing clouds, 95 % ellipses, scatter plots, histograms and statistics."""
     terrain = campaign.mission.terrain
     d = campaign.table.data
     rec.log(CAMPAIGN_ENTITY, rr.TextDocument(json.dumps(summary, indent=2),
                                              media_type=rr.MediaType.TEXT), static=True)
     rec.log("/campaign/statistics", rr.TextDocument(
-        "```\n" + format_campaign(summary) + "\n```", media_type=rr.MediaType.MARKDOWN),
-        static=True)
-    lift = 0.002 * size
+        _campaign_markdown(summary), media_type=rr.MediaType.MARKDOWN), static=True)
+    lift = 0.003 * size
     for k, hs in enumerate(summary["hops"]):
         colour = _colour(k)
+        target = np.asarray(hs["target"], dtype=float)
         base = f"/world/campaign/hop_{k}"
-        for name, key, ell, radius, col in (
-            ("settle", "settle", "settle_ellipse_95", 0.004, colour),
-            ("landing", "landing", "landing_ellipse_95", 0.003, _lighter(colour)),
+        scat = f"/campaign/scatter/hop_{k}"
+        spread = max([hs["settle_ellipse_95"]["semi_major"] or 0.0, 1e-3])
+        for name, key, ell, col in (
+            ("settle", "settle", "settle_ellipse_95", colour),
+            ("landing", "landing", "landing_ellipse_95", _lighter(colour)),
         ):
             P = d[key][:, k]
             P = P[np.all(np.isfinite(P), axis=1)]
-            if P.size:
-                rec.log(f"{base}/{name}", rr.Points3D(P + [0.0, 0.0, lift], colors=col,
-                                                      radii=radius * size), static=True)
+            if P.size == 0:
+                continue
+            # points small against the spread (else the cloud is one blob), visible in the scene
+            r3 = float(np.clip(0.03 * spread, 0.0005 * size, 0.003 * size))
+            rec.log(f"{base}/{name}", rr.Points3D(P + [0.0, 0.0, lift], colors=col, radii=r3),
+                    static=True)
+            rel = (P[:, :2] - target[:2]) * [1.0, -1.0]  # 2-D views have y down: show north up
+            rec.log(f"{scat}/{name}", rr.Points2D(rel, colors=col, radii=0.01 * spread),
+                    static=True)
             e = hs[ell]
-            if e["semi_major"] is not None:
-                z = float(terrain.height(*e["center"]))
-                z = float(np.nanmean(P[:, 2])) if not math.isfinite(z) else z
-                rec.log(f"{base}/{name}_ellipse_95",
-                        rr.LineStrips3D([_ellipse_points(e, z + 2 * lift)], colors=col,
-                                        radii=0.0015 * size,
-                                        labels=[f"hop {k} {name} 95 %"]), static=True)
+            if e["semi_major"] is None:
+                continue
+            E = _ellipse_points(e)
+            z = terrain.height(E[:, 0], E[:, 1])
+            z = np.where(np.isfinite(z), z, np.nanmean(P[:, 2]))
+            rec.log(f"{base}/{name}_ellipse_95",
+                    rr.LineStrips3D([np.column_stack([E, z + 2 * lift])], colors=col,
+                                    radii=max(0.0015 * size, 0.02 * spread)), static=True)
+            rec.log(f"{scat}/{name}_ellipse_95",
+                    rr.LineStrips2D([(E - target[:2]) * [1.0, -1.0]], colors=col,
+                                    radii=0.004 * spread), static=True)
+        rec.log(f"{scat}/waypoint", rr.Points2D([[0.0, 0.0]], colors=_WAYPOINT,
+                                                radii=0.02 * spread,
+                                                labels=[f"waypoint {hs['waypoint']}"]),
+                static=True)
         fe = d["final_error"][:, k]
         fe = fe[np.isfinite(fe)]
         if fe.size:
             counts, edges = np.histogram(fe, bins=min(40, max(5, int(math.sqrt(fe.size)))))
             rec.log(f"/campaign/histograms/hop_{k}/final_error",
                     rr.BarChart(counts.astype(np.float64),
-                                abscissa=0.5 * (edges[:-1] + edges[1:])), static=True)
+                                abscissa=0.5 * (edges[:-1] + edges[1:]),
+                                widths=0.9 * np.diff(edges), color=colour), static=True)
 
 
 def write_recording(result, path, campaign=None) -> Path:
