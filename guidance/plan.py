@@ -172,6 +172,29 @@ def _ballistic_base(gamma_i, speed, dz, g):
     return vx0, vz0, max(tb, 1e-6)
 
 
+def _basis(K, n_nodes):
+    """Nodes, trapezoid weights and the sine basis with its derivative (shared, read-only)."""
+    key = (K, n_nodes)
+    b = _BASES.get(key)
+    if b is None:
+        tau = np.linspace(0.0, 1.0, n_nodes)
+        h = tau[1] - tau[0]
+        w = np.full(n_nodes, h)  # trapezoid weights: the last value of cum()
+        w[0] = w[-1] = 0.5 * h
+        k = np.arange(1, K + 1)[:, None]
+        Phi = np.sin(np.pi * k * tau)
+        dPhi = np.pi * k * np.cos(np.pi * k * tau)
+        both = np.ascontiguousarray(np.hstack([Phi, dPhi]))
+        b = tau, h, w, Phi, dPhi, both
+        for a in (tau, w, Phi, dPhi, both):
+            a.setflags(write=False)
+        _BASES[key] = b
+    return b
+
+
+_BASES = {}
+
+
 class _Transcription:
     """Batched evaluation of cost and constraints on the nondimensional problem."""
 
@@ -184,22 +207,17 @@ class _Transcription:
         self.K = K
         vx0, vz0, tb = _ballistic_base(gamma_i, speed, dz, g)
         self.vx0, self.vz0, self.tb = vx0 / U, vz0 / U, tb / self.T0
-        tau = np.linspace(0.0, 1.0, n_nodes)
-        self.tau, self.h = tau, tau[1] - tau[0]
+        tau, self.h, self.w, self.Phi, self.dPhi, self.PhiCat = _basis(K, n_nodes)
+        self.tau = tau
+        self.n = n_nodes
         w = self.vz0 - tau * self.tb
         gb = np.arctan2(w, self.vx0)
         self.ramp = gamma_f - gb[-1]
         self.base = gb + self.ramp * tau
         self.dbase = -self.tb * self.vx0 / (self.vx0**2 + w * w) + self.ramp
-        k = np.arange(1, K + 1)[:, None]
-        self.Phi = np.sin(np.pi * k * tau)
-        self.dPhi = np.pi * k * np.cos(np.pi * k * tau)
         self.vmin = vmin_frac * self.V0
         self.a_max = None if a_max is None else a_max / g
         self.sub = slice(None, None, 8)
-        wq = np.full(n_nodes, self.h)  # trapezoid weights: the last value of cum()
-        wq[0] = wq[-1] = 0.5 * self.h
-        self.w = wq
 
     def cum(self, f):
         """Cumulative trapezoid along the last axis (zero at tau = 0)."""
@@ -239,44 +257,58 @@ class _Transcription:
         return (0.5 * T * np.dot(w, a * a), T * np.dot(w, V * cg) - self.d,
                 T * np.dot(w, V * sg) - self.dz)
 
-    def evaluate(self, p, lam=None, inequalities=True):
+    def evaluate(self, p, lam=None, inequalities=True, fit=False):
         """Cost, constraints and their exact gradients with respect to ``p = (c, T)``.
 
         Returns ``(J, dJ/dp, E, dE/dp, I, dI/dp)`` with ``E`` the two end-point errors and ``I``
         the inequalities (``>= 0``; None, None without ``inequalities``). With multipliers
         ``lam`` (2,) also the exact Hessian of the Lagrangian ``J + lam · E``, appended as a
-        seventh item.
+        seventh item; with ``fit`` (and no ``lam``) the multipliers are the least-squares fit
+        of ``dJ/dp + lam · dE/dp = 0`` here, appended as an eighth item after the Hessian.
         """
-        K = self.K
-        T = p[K]
-        c = p[:K]
+        K, N = self.K, self.n
+        T = float(p[K])
         Phi, dPhi, w = self.Phi, self.dPhi, self.w
-        gam = self.base + c @ Phi
-        gdot = (self.dbase + c @ dPhi) / T
+        gg = p[:K] @ self.PhiCat  # (Σ c_k Φ_k, Σ c_k Φ'_k) in one product
+        gam = self.base + gg[:N]
+        gdot = (self.dbase + gg[N:]) / T
         cg, sg = np.cos(gam), np.sin(gam)
-        V = self.V0 - T * self.cum(sg)
+        # V and its derivatives d/dc_k (rows k) from one cumulative integral
+        F = np.empty((K + 1, N))
+        F[0] = sg
+        np.multiply(Phi, cg, out=F[1:])
+        C = self.cum(F)
+        V_T = -C[0]  # (V - V0) / T
+        V = self.V0 + T * V_T
+        V_c = C[1:]
+        V_c *= -T  # (K, N)
+        VoT = V / T
         a = V * gdot + cg
-        wV = w * V
-        # d/dc_k (rows k) and d/dT of the profiles
-        V_c = -T * self.cum(cg * Phi)  # (K, N)
-        V_T = (V - self.V0) / T  # (N,)
-        a_c = V_c * gdot + (V / T) * dPhi - sg * Phi  # (K, N)
-        a_T = (V_T - V / T) * gdot
+        a_c = V_c * gdot  # (K, N)
+        a_c += VoT * dPhi
+        a_c -= sg * Phi
+        a_T = (V_T - VoT) * gdot
         wa = w * a
+        wc, ws = w * cg, w * sg
+        wV = w * V
         S = np.dot(wa, a)
         J = 0.5 * T * S
         gJ = np.empty(K + 1)
         gJ[:K] = T * (a_c @ wa)
         gJ[K] = 0.5 * S + T * np.dot(wa, a_T)
-        wc, ws = w * cg, w * sg
-        xe = T * np.dot(wV, cg)
-        ze = T * np.dot(wV, sg)
+        R = np.empty((N, 4))
+        R[:, 0] = wc
+        R[:, 1] = ws
+        np.multiply(wV, sg, out=R[:, 2])
+        np.multiply(wV, cg, out=R[:, 3])
+        VR = V_c @ R[:, :2]
+        PR = Phi @ R[:, 2:]
+        xe = T * R[:, 3].sum()  # T ∫ V cos γ
+        ze = T * R[:, 2].sum()  # T ∫ V sin γ
+        sVTc, sVTs = np.dot(V_T, wc), np.dot(V_T, ws)
         gE = np.empty((2, K + 1))
-        gE[0, :K] = T * (V_c @ wc - Phi @ (wV * sg))  # d/dc of T ∫ V cos γ
-        gE[1, :K] = T * (V_c @ ws + Phi @ (wV * cg))  # d/dc of T ∫ V sin γ
-        wVTc = V_T * wc
-        wVTs = V_T * ws
-        sVTc, sVTs = wVTc.sum(), wVTs.sum()
+        gE[0, :K] = T * (VR[:, 0] - PR[:, 0])  # d/dc of T ∫ V cos γ
+        gE[1, :K] = T * (VR[:, 1] + PR[:, 1])  # d/dc of T ∫ V sin γ
         gE[0, K] = xe / T + T * sVTc
         gE[1, K] = ze / T + T * sVTs
         E = np.array([xe - self.d, ze - self.dz])
@@ -298,7 +330,9 @@ class _Transcription:
                 gin[:n_sub, K] = VTs
                 gin[n_sub:, :K] = (-2.0 * asub)[:, None] * a_c[:, sub].T
                 gin[n_sub:, K] = -2.0 * asub * a_T[sub]
-        if lam is None:
+        if lam is None and fit:
+            lam = -np.linalg.lstsq(gE.T, gJ, rcond=None)[0]
+        elif lam is None:
             return J, gJ, E, gE, ineq, gin
         # Exact Hessian of J + l1 x_end + l2 z_end. With g = dγ/dc_k = Φ_k: V_kl is the
         # cumulative integral of T sin γ Φ_k Φ_l, so its weighted sums go through the adjoint of
@@ -308,20 +342,37 @@ class _Transcription:
         l1, l2 = float(lam[0]), float(lam[1])
         H = np.empty((K + 1, K + 1))
         u = T * (wa * gdot + l1 * wc + l2 * ws)  # weight of V_kl in the Lagrangian
-        q = T * (self.cum_adjoint(u) * sg - wa * cg - l1 * wV * cg - l2 * wV * sg)
-        M = V_c @ (dPhi * wa + Phi * (T * (l2 * wc - l1 * ws))).T
-        H[:K, :K] = T * ((a_c * w) @ a_c.T) + (Phi * q) @ Phi.T + M + M.T
+        q = T * (self.cum_adjoint(u) * sg - (wa + l1 * wV) * cg - l2 * R[:, 2])
+        B = dPhi * wa
+        B += Phi * (T * (l2 * wc - l1 * ws))
+        M = V_c @ B.T
+        aw = a_c * w
+        H[:K, :K] = T * (aw @ a_c.T) + (Phi * q) @ Phi.T + M + M.T
+        r = np.empty(2 * N)
+        r[:N] = (T * V_T) * (l2 * wc - l1 * ws)
+        r[N:] = wa * (V_T - VoT)
         H[:K, K] = H[K, :K] = (
             a_c @ (wa + T * w * a_T)
-            + V_c @ (l1 * wc + l2 * ws)
-            + Phi @ (T * (l2 * wVTc - l1 * wVTs))
-            + dPhi @ (wa * (V_T - V / T))
+            + (l1 * VR[:, 0] + l2 * VR[:, 1])
+            + self.PhiCat @ r
             + (l1 * gE[0, :K] + l2 * gE[1, :K]) / T
         )
-        a_TT = 2.0 * gdot * (V / T - V_T) / T
+        a_TT = 2.0 * gdot * (VoT - V_T) / T
         H[K, K] = (2.0 * np.dot(wa, a_T) + T * np.dot(w, a_T * a_T + a * a_TT)
                    + 2.0 * (l1 * sVTc + l2 * sVTs))
+        if fit:
+            return J, gJ, E, gE, ineq, gin, H, lam
         return J, gJ, E, gE, ineq, gin, H
+
+    def values(self, prof, p):
+        """Cost, end-point errors and inequalities from :meth:`profiles` (no gradients)."""
+        _, _, V, x, z, a = prof
+        sub = self.sub
+        ineq = V[sub] - self.vmin
+        if self.a_max is not None:
+            ineq = np.concatenate([ineq, self.a_max**2 - a[sub] ** 2])
+        J = 0.5 * p[self.K] * np.dot(self.w, a * a)
+        return J, np.array([x[-1] - self.d, z[-1] - self.dz]), ineq
 
 
 def _newton(tr, x0, bounds, maxiter=30):
@@ -343,13 +394,15 @@ def _newton(tr, x0, bounds, maxiter=30):
     lo = np.array([b[0] for b in bounds])
     hi = np.array([b[1] for b in bounds])
     p = np.array(x0, dtype=float)
-    _, gJ, E, gE, _, _ = tr.evaluate(p, inequalities=False)
-    lam = -np.linalg.lstsq(gE.T, gJ, rcond=None)[0]
+    lam = None
     kkt = np.zeros((n + 2, n + 2))
     rhs = np.empty(n + 2)
     eye = np.eye(n)
     for it in range(1, maxiter + 1):
-        J, gJ, E, gE, _, _, H = tr.evaluate(p, lam, inequalities=False)
+        if lam is None:  # first iteration: multipliers fitted to the gradients at x0
+            J, gJ, E, gE, _, _, H, lam = tr.evaluate(p, inequalities=False, fit=True)
+        else:
+            J, gJ, E, gE, _, _, H = tr.evaluate(p, lam, inequalities=False)
         # Newton's step heads for a minimum only where H is positive definite on the tangent
         # space of the constraints; H + rho gE'gE positive definite proves it, else shift H
         rho = (1.0 + float(np.max(np.abs(H)))) / max(float(np.min(np.sum(gE * gE, 1))), 1e-300)
@@ -405,21 +458,41 @@ def _newton(tr, x0, bounds, maxiter=30):
     return None, maxiter
 
 
-def _initial_guess(tr, K, bounds, warm):
-    """Start of the optimiser: the unguided arc, or the shape of the ``warm`` plan."""
+def _shape_of(plan, K):
+    """``(c, T)`` of a solved plan in the units of its own hop (length ``ℓ``, time
+    ``sqrt(ℓ/g)``), padded or cut to ``K`` terms; None if it has no usable shape."""
+    p = np.zeros(K + 1)
+    c = np.asarray(plan.coefficients, dtype=float)[:K]
+    p[: c.size] = c
+    ell = math.hypot(float(plan.x[-1]), float(plan.z[-1]))
+    if not (ell > 0.0 and plan.g > 0.0 and math.isfinite(plan.t_f)):
+        return None
+    p[K] = plan.t_f / math.sqrt(ell / plan.g)
+    return p if np.all(np.isfinite(p)) else None
+
+
+def _initial_guess(tr, K, bounds, warm, gamma_f):
+    """Start of the optimiser: the unguided arc, the shape of the ``warm`` plan, or the linear
+    extrapolation in ``γ_f`` of the shapes of two warm plans."""
     x0 = np.zeros(K + 1)
     x0[K] = tr.tb
     if warm is None:
         return x0
-    c = np.asarray(warm.coefficients, dtype=float)[:K]
-    x0[: c.size] = c
-    ell_w = math.hypot(float(warm.x[-1]), float(warm.z[-1]))
-    if ell_w > 0.0 and warm.g > 0.0 and math.isfinite(warm.t_f):
-        x0[K] = warm.t_f / math.sqrt(ell_w / warm.g)
+    plans = [warm] if isinstance(warm, HopPlan) else [w for w in warm if w is not None][:2]
+    shapes = [(w.gamma_f, _shape_of(w, K)) for w in plans]
+    shapes = [(g, p) for g, p in shapes if p is not None]
+    if not shapes:
+        return x0
+    g1, p1 = shapes[0]
+    guess = p1
+    if len(shapes) == 2:
+        g0, p0 = shapes[1]
+        span = g1 - g0
+        if abs(span) > 1e-12 and abs(gamma_f - g1) <= 2.0 * abs(span):
+            guess = p1 + (p1 - p0) * ((gamma_f - g1) / span)
     lo = np.array([b[0] for b in bounds])
     hi = np.array([b[1] for b in bounds])
-    x0 = np.clip(x0, lo, hi)
-    return x0 if np.all(np.isfinite(x0)) else np.concatenate([np.zeros(K), [tr.tb]])
+    return np.clip(guess, lo, hi)
 
 
 def plan_hop(
@@ -462,12 +535,13 @@ def plan_hop(
         Quadrature nodes.
     maxiter : int, optional
         SLSQP iteration limit.
-    warm : HopPlan, optional
-        A solved plan to start the optimiser from (a warm start), typically the same hop at a
-        nearby ``γ_f``: its shape coefficients and its flight time (in the units of its own hop)
-        are the initial guess instead of the unguided arc. Only the starting point changes, so
-        the optimum is the same to the optimiser's tolerance; solving a sweep of ``γ_f`` in
-        order, each from its neighbour, takes a few iterations per plan instead of ~20.
+    warm : HopPlan or sequence of HopPlan, optional
+        Solved plans to start the optimiser from (a warm start), typically the same hop at
+        nearby ``γ_f``: the shape coefficients and flight time (in the units of each plan's own
+        hop) of ``warm``, or the linear extrapolation in ``γ_f`` of those of its first two
+        plans (the nearest first), are the initial guess instead of the unguided arc. Only the
+        starting point changes, so the optimum is the same to the optimiser's tolerance;
+        solving a sweep of ``γ_f`` in order, each from its neighbours, takes 2-4 iterations.
     method : {"auto", "slsqp"}, optional
         ``"auto"``: Newton's method on the optimality conditions of the equality-constrained
         problem (exact Hessian, a handful of iterations), accepted when the speed floor and the
@@ -511,16 +585,17 @@ def plan_hop(
         return memo[key]
 
     bounds = [(-math.pi, math.pi)] * K + [(0.05 * tr.tb, 20.0 * tr.tb)]
-    x0 = _initial_guess(tr, K, bounds, warm)
+    x0 = _initial_guess(tr, K, bounds, warm, float(gamma_f))
     cons = [
         {"type": "eq", "fun": lambda p: both(p)[2], "jac": lambda p: both(p)[3]},
         {"type": "ineq", "fun": lambda p: both(p)[4], "jac": lambda p: both(p)[5]},
     ]
-    p = None
+    p = prof = None
     if method == "auto":
         p, nit = _newton(tr, x0, bounds)
         if p is not None:
-            Jn, _, E, _, In, _ = tr.evaluate(p)
+            prof = tr.profiles(p)
+            Jn, E, In = tr.values(prof, p)
             if float(np.max(np.abs(E))) > 1e-9 or float(np.min(In)) <= 0.0:
                 p = None  # an inequality binds: SLSQP handles the active set
             else:
@@ -540,6 +615,7 @@ def plan_hop(
         p = res.x
         success, message, nit = bool(res.success), str(res.message), int(res.nit)
         Jn, _, E, _, In, _ = tr.evaluate(p)
+        prof = None
     closure = float(np.max(np.abs(E)))
     if closure > 1e-6 or float(np.min(In)) < -1e-6:
         if max_lateral_accel is not None:
@@ -551,7 +627,7 @@ def plan_hop(
             f"no trajectory found that reaches the aim at γ_f = {math.degrees(gamma_f):.2f}° "
             f"(end-point error {closure * tr.ell:.3g} m; {message})"
         )
-    gam, _, V, x, z, a = tr.profiles(p)
+    gam, _, V, x, z, a = tr.profiles(p) if prof is None else prof
     U = tr.ell / tr.T0
     t_f = float(p[K] * tr.T0)
     return HopPlan(

@@ -206,7 +206,7 @@ class _Hop:
     def plan(self, gamma_f):
         """The pre-launch plan for ``gamma_f`` at the current aim, or None when it cannot be
         flown (no plan, or its arc meets the ground). Memoised per aim and angle; each new plan
-        is warm-started from the solved plan of this hop nearest in ``γ_f`` (the same optimum,
+        is warm-started from the solved plans of this hop nearest in ``γ_f`` (the same optimum,
         in a few Newton iterations)."""
         gamma_f = float(gamma_f)
         key = (*self._aim_key, gamma_f)
@@ -225,15 +225,18 @@ class _Hop:
         return self._plans[key]
 
     def _warm(self, gamma_f):
-        """The solved plan nearest to ``gamma_f``, at this aim if there is one, else any."""
-        best = None
-        for (*aim_key, g), plan in self._plans.items():
-            if plan is None:
-                continue
-            rank = (tuple(aim_key) != self._aim_key, abs(g - gamma_f))
-            if best is None or rank < best[0]:
-                best = (rank, plan)
-        return None if best is None else best[1]
+        """The two solved plans nearest to ``gamma_f`` (at this aim first), for a warm start
+        from their linear extrapolation; None when nothing is solved yet."""
+        ranked = sorted(
+            ((tuple(aim_key) != self._aim_key, abs(g - gamma_f)), i, plan)
+            for i, ((*aim_key, g), plan) in enumerate(self._plans.items()) if plan is not None
+        )
+        if not ranked:
+            return None
+        near = [ranked[0][2]]
+        if len(ranked) > 1 and ranked[1][0][0] == ranked[0][0][0]:
+            near.append(ranked[1][2])
+        return near
 
     def plan_effort(self, gamma_f):
         """Planned effort, or nan when no plan exists or its arc meets the ground."""
