@@ -1,7 +1,7 @@
 """Speed and scale (issue 6): ours against an afternoon baseline, missions of 1-1000 hops.
 
     .venv/bin/python bench/bench_scale.py            # all sections, markdown on stdout
-    .venv/bin/python bench/bench_scale.py --quick    # smaller sizes (about 2 minutes)
+    .venv/bin/python bench/bench_scale.py --quick    # smaller sizes (about a minute)
     .venv/bin/python bench/bench_scale.py --only hop,profile
     .venv/bin/python bench/bench_scale.py --only mission --sizes 1,10,100
 
@@ -409,7 +409,8 @@ planner: {{impact_angle_deg: auto, impact_angle_range_deg: [-85, -35], candidate
 }
 MISSION_NOTES = {
     "flat": "flat ground, g = 4.9, γ_i 50°, μ 0.6, γ_f auto in [-90°, -20°], aim compensate",
-    "heightmap": "lunar-like heightmap 400 m x 400 m at 1 m (319,202 patches), g = 1.62, "
+    "heightmap": f"lunar-like heightmap {EXTENT:.0f} m x {EXTENT:.0f} m at 1 m "
+                 f"({2 * round(EXTENT) ** 2:,} patches), g = 1.62, "
                  "γ_i 55°, thruster limit 2 m/s², launch dispersion, μ 0.45, stop 0.5 m/s, "
                  "γ_f auto in [-85°, -35°], aim compensate (the lunar traverse's settings)",
 }

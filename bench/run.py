@@ -63,6 +63,15 @@ SECTIONS = (
      f"{PY} bench/bench_scale.py", f"{PY} bench/bench_scale.py --quick"),
 )
 HISTORY = "History"
+SEED_HISTORY = (
+    # Measured by `python -m bench --quick` while issue 6 was being worked on, before the
+    # RESULTS.md that first carried this table (the "before" of the profile-guided fixes):
+    # at 9276a58 the drift scan's settle chains and SLSQP plans took 89 % of a mission.
+    "| 2026-12-13 | 9276a582ff+dirty | quick | 116.2 | 20.6 | 5.6× | 16.58 | 19.00 | 0.99 "
+    "| 0.73 |",
+    "| 2026-12-13 | 725e8f8713+dirty | quick | 55.3 | 7.7 | 7.2× | 3.67 | 4.89 | 0.86 | 0.84 |",
+)
+"""History rows used when the existing file has no History section yet."""
 HISTORY_COLUMNS = ("date", "commit", "sizes", "baseline ms/hop", "ours ms/hop", "speed-up",
                    "100 hops flat s", "100 hops heightmap s", "slope flat", "slope heightmap")
 
@@ -247,6 +256,8 @@ def _body_after_command(body):
 
 
 def history_rows(old_parts):
+    if HISTORY not in old_parts:
+        return list(SEED_HISTORY)
     rows = []
     for line in old_parts.get(HISTORY, []):
         if line.startswith("|") and not line.startswith("|---") and "| date |" not in line:
