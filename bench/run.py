@@ -13,7 +13,7 @@ versions, the date and the git commit (with the tracked files that had uncommitt
 then one ``##`` section per benchmark module, each with the command that regenerates it and
 how long it took. A module provides ``sections()`` (optionally ``sections(quick=...)``)
 returning markdown lines; a module without it has its ``main()`` output captured instead.
-``bench/collocation.py`` is optional: when absent its section says so.
+A module missing from the checkout (e.g. ``bench/collocation.py``) gets a one-line note.
 
 A section that fails keeps its previous text from the existing file (marked as such) and the
 run exits with status 1; a module may instead note failing parts inline and list them in its
@@ -59,6 +59,8 @@ SECTIONS = (
      f"{PY} bench/bench_record.py --hops 200 --repeat 1"),
     ("paper", "paper_cases", "The paper's cases (section 5) under both bounce models",
      f"{PY} bench/paper_cases.py", None),
+    ("montecarlo", "bench_montecarlo", "Dispersion campaigns: batched runs per core",
+     f"{PY} bench/bench_montecarlo.py", f"{PY} bench/bench_montecarlo.py --quick"),
     ("scale", "bench_scale", "Speed and scale: baseline, missions, terrain size, memory, profile",
      f"{PY} bench/bench_scale.py", f"{PY} bench/bench_scale.py --quick"),
 )
