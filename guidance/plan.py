@@ -330,8 +330,14 @@ class _Transcription:
                 gin[:n_sub, K] = VTs
                 gin[n_sub:, :K] = (-2.0 * asub)[:, None] * a_c[:, sub].T
                 gin[n_sub:, K] = -2.0 * asub * a_T[sub]
-        if lam is None and fit:
-            lam = -np.linalg.lstsq(gE.T, gJ, rcond=None)[0]
+        if lam is None and fit:  # least squares: the 2 x 2 normal equations
+            a11, a12, a22 = gE[0] @ gE[0], gE[0] @ gE[1], gE[1] @ gE[1]
+            b1, b2 = gE[0] @ gJ, gE[1] @ gJ
+            det = a11 * a22 - a12 * a12
+            if det > 1e-12 * a11 * a22:
+                lam = np.array([(a12 * b2 - a22 * b1) / det, (a12 * b1 - a11 * b2) / det])
+            else:
+                lam = -np.linalg.lstsq(gE.T, gJ, rcond=None)[0]
         elif lam is None:
             return J, gJ, E, gE, ineq, gin
         # Exact Hessian of J + l1 x_end + l2 z_end. With g = dγ/dc_k = Φ_k: V_kl is the
@@ -394,6 +400,7 @@ def _newton(tr, x0, bounds, maxiter=30):
     lo = np.array([b[0] for b in bounds])
     hi = np.array([b[1] for b in bounds])
     p = np.array(x0, dtype=float)
+    gEt = np.empty((n, 2))
     lam = None
     kkt = np.zeros((n + 2, n + 2))
     rhs = np.empty(n + 2)
@@ -405,9 +412,10 @@ def _newton(tr, x0, bounds, maxiter=30):
             J, gJ, E, gE, _, _, H = tr.evaluate(p, lam, inequalities=False)
         # Newton's step heads for a minimum only where H is positive definite on the tangent
         # space of the constraints; H + rho gE'gE positive definite proves it, else shift H
-        rho = (1.0 + float(np.max(np.abs(H)))) / max(float(np.min(np.sum(gE * gE, 1))), 1e-300)
+        gEt[:] = gE.T
+        rho = (1.0 + float(np.abs(H).max())) / max(float((gEt * gEt).sum(0).min()), 1e-300)
         try:
-            np.linalg.cholesky(H + rho * (gE.T @ gE))
+            np.linalg.cholesky(H + rho * (gEt @ gE))
         except np.linalg.LinAlgError:
             Z = np.linalg.qr(gE.T, mode="complete")[0][:, 2:]
             ev = np.linalg.eigvalsh(Z.T @ H @ Z)
@@ -415,7 +423,7 @@ def _newton(tr, x0, bounds, maxiter=30):
             if ev[0] < floor:
                 H = H + (floor - ev[0]) * eye
         kkt[:n, :n] = H
-        kkt[:n, n:] = gE.T
+        kkt[:n, n:] = gEt
         kkt[n:, :n] = gE
         rhs[:n] = -gJ
         rhs[n:] = -E
@@ -423,15 +431,15 @@ def _newton(tr, x0, bounds, maxiter=30):
             sol = np.linalg.solve(kkt, rhs)
         except np.linalg.LinAlgError:
             return None, it
-        if not np.all(np.isfinite(sol)):
-            return None, it
         dp, lam_new = sol[:n], sol[n:]
-        step = float(np.max(np.abs(dp)))
-        e_inf = float(np.max(np.abs(E)))
+        step = float(np.abs(dp).max())
+        if not math.isfinite(step) or not math.isfinite(float(lam_new.sum())):
+            return None, it
+        e_inf = max(abs(float(E[0])), abs(float(E[1])))
         # largest step in the box
         s = 1.0
         out = p + dp
-        if np.any(out < lo) or np.any(out > hi):
+        if not ((out >= lo) & (out <= hi)).all():
             with np.errstate(divide="ignore", invalid="ignore"):
                 room = np.where(dp > 0, (hi - p) / dp, np.where(dp < 0, (lo - p) / dp, np.inf))
             s = 0.99 * float(np.min(room))
@@ -441,8 +449,8 @@ def _newton(tr, x0, bounds, maxiter=30):
         if done:  # inside the region of quadratic convergence: take the full step
             return out, it
         # L1 merit J + mu |E|_1 with mu above the multipliers; Armijo backtracking
-        mu = 2.0 * float(np.max(np.abs(lam_new))) + 1e-3
-        e1 = float(np.sum(np.abs(E)))
+        mu = 2.0 * max(abs(float(lam_new[0])), abs(float(lam_new[1]))) + 1e-3
+        e1 = abs(float(E[0])) + abs(float(E[1]))
         phi0 = J + mu * e1
         slope = min(float(gJ @ dp) - mu * e1, 0.0)
         for _ in range(40):
@@ -575,21 +583,8 @@ def plan_hop(
         d, dz, gamma_i, gamma_f, speed, g, terms, min_speed_fraction, max_lateral_accel, n_nodes
     )
     K = terms
-    memo = {}
-
-    def both(p):
-        key = p.tobytes()
-        if key not in memo:
-            memo.clear()
-            memo[key] = tr.evaluate(p)
-        return memo[key]
-
     bounds = [(-math.pi, math.pi)] * K + [(0.05 * tr.tb, 20.0 * tr.tb)]
     x0 = _initial_guess(tr, K, bounds, warm, float(gamma_f))
-    cons = [
-        {"type": "eq", "fun": lambda p: both(p)[2], "jac": lambda p: both(p)[3]},
-        {"type": "ineq", "fun": lambda p: both(p)[4], "jac": lambda p: both(p)[5]},
-    ]
     p = prof = None
     if method == "auto":
         p, nit = _newton(tr, x0, bounds)
@@ -603,6 +598,19 @@ def plan_hop(
     elif method != "slsqp":
         raise ValueError(f"method: expected 'auto' or 'slsqp', got {method!r}")
     if p is None:
+        memo = {}
+
+        def both(p):
+            key = p.tobytes()
+            if key not in memo:
+                memo.clear()
+                memo[key] = tr.evaluate(p)
+            return memo[key]
+
+        cons = [
+            {"type": "eq", "fun": lambda p: both(p)[2], "jac": lambda p: both(p)[3]},
+            {"type": "ineq", "fun": lambda p: both(p)[4], "jac": lambda p: both(p)[5]},
+        ]
         res = minimize(
             lambda p: both(p)[0],
             x0,

@@ -116,6 +116,7 @@ class _Hop:
         self.ground = mission.terrain.ground()
         self.g = mission.gravity
         self._plans = {}
+        self._solved = {}  # every solved plan, flyable or not: the warm starts
         self._drifts = {}
         b = mission.bounce
         _check_model(b.model)
@@ -206,8 +207,8 @@ class _Hop:
     def plan(self, gamma_f):
         """The pre-launch plan for ``gamma_f`` at the current aim, or None when it cannot be
         flown (no plan, or its arc meets the ground). Memoised per aim and angle; each new plan
-        is warm-started from the solved plans of this hop nearest in ``γ_f`` (the same optimum,
-        in a few Newton iterations)."""
+        is warm-started from the solved plans of this hop nearest in ``γ_f``, flyable or not
+        (the same optimum, in a few Newton iterations)."""
         gamma_f = float(gamma_f)
         key = (*self._aim_key, gamma_f)
         if key not in self._plans:
@@ -218,6 +219,7 @@ class _Hop:
                 a_plan = None if a is None else PLAN_ACCEL_MARGIN * a
                 plan = plan_hop(self.start, self.aim, m.robot.launch_angle, self.speed, gamma_f,
                                 self.g, max_lateral_accel=a_plan, warm=warm)
+                self._solved[key] = plan
                 check_clearance(plan, self.ground)
             except InfeasibleHop:
                 plan = None
@@ -229,7 +231,7 @@ class _Hop:
         from their linear extrapolation; None when nothing is solved yet."""
         ranked = sorted(
             ((tuple(aim_key) != self._aim_key, abs(g - gamma_f)), i, plan)
-            for i, ((*aim_key, g), plan) in enumerate(self._plans.items()) if plan is not None
+            for i, ((*aim_key, g), plan) in enumerate(self._solved.items())
         )
         if not ranked:
             return None
