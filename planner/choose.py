@@ -183,26 +183,31 @@ class _Hop:
         d = memo.get(gamma_f)
         if d is not None:
             return d
-        if not self._fast:
-            c = self.chain(gamma_f, label)
-            d = math.inf if c is None else c.drift_horizontal
-        elif self.surface - gamma_f < MIN_SURFACE_ANGLE or self._v_land is None:
-            d = math.inf
-        else:
-            v = self._v_land
-            c = math.cos(gamma_f)
-            psi = self.heading
-            x, y, z = self._aim_xyz
-            b = self.m.bounce
-            try:
-                land, end = _chain(self.terrain, x, y, z, v * (c * math.cos(psi)),
-                                   v * (c * math.sin(psi)), v * math.sin(gamma_f), float(self.g),
-                                   b.model, self._stop, b.max_bounces, label, self.heading, False)
-                d = float(math.hypot(end[0] - land[0], end[1] - land[1]))
-            except InfeasibleHop:
-                d = math.inf
+        ends = self.ends(gamma_f, label)
+        d = math.inf if ends is None else float(math.hypot(ends[1][0] - ends[0][0],
+                                                           ends[1][1] - ends[0][1]))
         memo[gamma_f] = d
         return d
+
+    def ends(self, gamma_f, label):
+        """``(landing point, settle point)`` of the predicted chain, or None when it is not a
+        valid landing: ``chain()``'s ``impacts[0]`` and ``settle`` without the record."""
+        if not self._fast:
+            c = self.chain(gamma_f, label)
+            return None if c is None else (tuple(c.impacts[0].tolist()), tuple(c.settle.tolist()))
+        if self.surface - gamma_f < MIN_SURFACE_ANGLE or self._v_land is None:
+            return None
+        v = self._v_land
+        c = math.cos(gamma_f)
+        psi = self.heading
+        x, y, z = self._aim_xyz
+        b = self.m.bounce
+        try:
+            return _chain(self.terrain, x, y, z, v * (c * math.cos(psi)),
+                          v * (c * math.sin(psi)), v * math.sin(gamma_f), float(self.g),
+                          b.model, self._stop, b.max_bounces, label, self.heading, False)
+        except InfeasibleHop:
+            return None
 
     def plan(self, gamma_f):
         """The pre-launch plan for ``gamma_f`` at the current aim, or None when it cannot be
@@ -469,11 +474,13 @@ def _compensate(hop, target, gamma_f, chain, label, tol=1e-3, maxiter=30):
     """Move the aim so the predicted settle point is the waypoint (fixed-point iteration)."""
     terrain = hop.terrain
     W = target[:2]
-    best = (float(np.linalg.norm(chain.settle[:2] - W)), hop.aim.copy(), chain)
+    wx, wy = W.tolist()
+    land, end = tuple(chain.impacts[0].tolist()), tuple(chain.settle.tolist())
+    best = (math.hypot(end[0] - wx, end[1] - wy), hop.aim.copy())
     a = hop.aim[:2].copy()
     it = 0
     for it in range(1, maxiter + 1):
-        drift = chain.settle[:2] - chain.impacts[0, :2]
+        drift = np.array([end[0] - land[0], end[1] - land[1]])
         a_new = W - drift
         step = a_new - a
         a = a + step if it < 10 else a + 0.5 * step  # damp late iterations against cycling
@@ -484,14 +491,15 @@ def _compensate(hop, target, gamma_f, chain, label, tol=1e-3, maxiter=30):
             hop.set_aim(np.array([a[0], a[1], z]))
         except InfeasibleHop:
             break
-        chain = hop.chain(gamma_f, label)
-        if chain is None:
+        ends = hop.ends(gamma_f, label)  # the chain's end points, without its record
+        if ends is None:
             break
-        res = float(np.linalg.norm(chain.settle[:2] - W))
+        land, end = ends
+        res = math.hypot(end[0] - wx, end[1] - wy)
         if res < best[0]:
-            best = (res, hop.aim.copy(), chain)
+            best = (res, hop.aim.copy())
         if res < tol:
             break
-    res, aim, chain = best
+    res, aim = best
     hop.set_aim(aim)
-    return chain, res, it
+    return hop.chain(gamma_f, label), res, it
