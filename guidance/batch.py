@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .flight import STALL_SPEED, Flight, fly
-from .integrate import _A, _B, _C, _E
+from .integrate import _A, _B, _BETA, _C, _E, _EXPO
 from .laws import GenexLaw, PlannedLaw
 from .thruster import attitude_correction, thruster_direction
 from .time_to_go import effort_quartic, min_effort_time_to_go
@@ -105,6 +105,7 @@ class _Law:
         self.coef = np.stack([a, da, -3 * a + 3 * b - 2 * da - db, 2 * a - 2 * b + da + db],
                              axis=1)
         self.inv_h = 1.0 / law._h
+        self.tau_ext = law._tau_ext
         self.nodes = law._nodes
         self.tf = law._tf
         self.end = law._end
@@ -128,7 +129,7 @@ class _Law:
         u = (tau * self.inv_h - i)[:, None]
         P = self.coef[i]  # (n, 4, 5): cubic in u per column
         out = P[:, 0] + u * (P[:, 1] + u * (P[:, 2] + u * P[:, 3]))
-        ext = tau >= 1.0
+        ext = tau >= self.tau_ext  # straight on; before it, the last cubic extrapolated
         if ext.any():
             x1, z1, V1, c1, s1, g1 = self.end
             s = (tau[ext] - 1.0) * self.tf * V1
@@ -566,6 +567,8 @@ def fly_batch(
             umax[live] = np.hypot(u0v, u0h)
         act = idx[live & ~fun.off]
         stopped = np.zeros(N, dtype=bool)
+        err_old = np.full(N, 1e-4)  # PI step-size control, as guidance.integrate
+        rejected = np.zeros(N, dtype=bool)
         brackets = []
         while act.size:
             ha = np.minimum(h[act], t_end - t[act])
@@ -578,8 +581,9 @@ def fly_batch(
             # rejected steps: shrink
             rj = ~acc & ~off
             if rj.any():
-                hr = ha[rj] * np.maximum(0.2, 0.9 * en[rj] ** -0.2)
+                hr = ha[rj] * np.maximum(0.2, 0.9 * en[rj] ** -_EXPO)
                 h[act[rj]] = hr
+                rejected[act[rj]] = True
                 tiny = hr < 1e-14 * np.maximum(1.0, np.abs(t[act[rj]]))
                 stopped[act[rj][tiny]] = True  # status stays TIMEOUT
                 out_t[act[rj][tiny]], out_y[act[rj][tiny]] = t[act[rj][tiny]], Y[act[rj][tiny]]
@@ -604,9 +608,11 @@ def fly_batch(
                 ib = ia[adv]
                 t[ib], Y[ib], F[ib], g_prev[ib] = tn[adv], Ya[adv], Fa[adv], gn[adv]
                 e_ok = en[ok][adv]
-                fac = np.where(e_ok == 0.0, 5.0,
-                               np.minimum(5.0, np.maximum(0.2, 0.9 * np.where(
-                                   e_ok > 0, e_ok, 1.0) ** -0.2)))
+                fac = np.where(e_ok == 0.0, 5.0, np.minimum(5.0, np.maximum(
+                    0.2, 0.9 * np.where(e_ok > 0, e_ok, 1.0) ** -_EXPO * err_old[ib] ** _BETA)))
+                fac = np.where(rejected[ib], np.minimum(fac, 1.0), fac)
+                err_old[ib] = np.maximum(e_ok, 1e-4)
+                rejected[ib] = False
                 h[ib] = np.minimum(ha[ok][adv] * fac, max_step)
                 if record and ib.size:
                     hist.append((ib, tn[adv].copy(), Ya[adv].copy()))

@@ -3,7 +3,7 @@
 :func:`scipy.integrate.solve_ivp` spends most of a hop's time in its own per-step bookkeeping
 (array allocation, validation, dense-output objects) rather than in the right-hand side, which
 for a hop is a few microseconds of scalar arithmetic. This integrator runs the same method --
-the Dormand–Prince 5(4) pair with FSAL and the standard step-size controller (Hairer, Nørsett &
+the Dormand–Prince 5(4) pair with FSAL and DOPRI5's PI step-size controller (Hairer, Nørsett &
 Wanner, *Solving ODEs I*, II.4) -- on plain lists of floats, and locates a terminal event
 exactly:
 
@@ -187,6 +187,8 @@ def dopri45(
     h = min(h, max_step, t_end - t)
     ts, ys, fs = [t], [y], [f]
     g_prev = event(t, y) if event is not None else None
+    err_old = 1e-4  # the last accepted step's error norm (PI control)
+    rejected = False
     for _ in range(max_steps):
         if t >= t_end:
             return Integration(ts, ys, fs, False, nfev, "reached the end of the interval")
@@ -203,7 +205,8 @@ def dopri45(
             )
             if en <= 1.0:
                 break
-            h *= max(0.2, 0.9 * en**-0.2)
+            h *= max(0.2, 0.9 * en**-_EXPO)
+            rejected = True
             if h < 1e-14 * max(1.0, abs(t)):
                 return Integration(ts, ys, fs, False, nfev, "step size fell below 1e-14")
         t_new = t + h
@@ -221,9 +224,27 @@ def dopri45(
         ts.append(t)
         ys.append(y)
         fs.append(f)
-        fac = 5.0 if en == 0.0 else min(5.0, max(0.2, 0.9 * en**-0.2))
+        fac = _next_factor(en, err_old, rejected)
+        err_old = max(en, 1e-4)
+        rejected = False
         h = min(h * fac, max_step)
     return Integration(ts, ys, fs, False, nfev, f"gave up after {max_steps} steps")
+
+
+_BETA = 0.04
+"""PI step-size control (Hairer, Nørsett & Wanner II.4; DOPRI5's default): the next step is
+``h · 0.9 · err^-(0.2 - 0.75 β) · err_old^β``, at most 5× and at least 0.2× the last one, and
+never larger than the last one right after a rejected step."""
+_EXPO = 0.2 - 0.75 * _BETA
+
+
+def _next_factor(en, err_old, rejected):
+    """Growth factor of the step after an accepted one (error norm ``en``)."""
+    if en == 0.0:
+        fac = 5.0
+    else:
+        fac = min(5.0, max(0.2, 0.9 * en**-_EXPO * err_old**_BETA))
+    return min(fac, 1.0) if rejected else fac
 
 
 def _locate(fun, event, t0, y0, f0, t1, y1, f1, g0, g1):

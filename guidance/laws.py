@@ -119,6 +119,10 @@ class PlannedLaw:
         ders = tf * np.stack([V * np.cos(gam), V * np.sin(gam), -g * np.sin(gam), gdot, gddot])
         self._nodes = plan.tau.size
         self._h = float(plan.tau[1] - plan.tau[0])
+        # just past the arrival the last cubic segment is extrapolated (the command stays
+        # smooth through tau = 1, where the ground contact is); beyond two node spacings the
+        # path goes on straight along γ_f
+        self._tau_ext = 1.0 + 2.0 * self._h
         self._vals = vals.T.tolist()
         self._ders = (self._h * ders).T.tolist()
         self._end = (
@@ -142,10 +146,12 @@ class PlannedLaw:
     def planned(self, tau):
         """Planned ``x, z`` (m), ``V`` (m/s), ``γ`` (rad), ``γ̇`` (rad/s) at normalised time.
 
-        Cubic Hermite interpolation of the plan's nodes; beyond ``tau = 1`` the plan is
-        extended straight along ``γ_f`` at the arrival speed.
+        Cubic Hermite interpolation of the plan's nodes. Just past ``tau = 1`` (up to two
+        node spacings) the last segment's cubic is extrapolated, so the command has no jump at
+        the arrival, where the ground contact is; beyond that the plan is extended straight
+        along ``γ_f`` at the arrival speed.
         """
-        if tau >= 1.0:
+        if tau >= self._tau_ext:
             x1, z1, V1, c1, s1, g1 = self._end
             s = (tau - 1.0) * self._tf * V1
             return x1 + s * c1, z1 + s * s1, V1, g1, 0.0
