@@ -389,9 +389,11 @@ def _newton(tr, x0, bounds, maxiter=30):
     not), an L1-merit backtracking line search, and the box ``bounds`` kept by shortening the
     step. The speed floor and thruster limit are *not* imposed: the caller accepts the result
     only when they hold with room to spare (then they are inactive and this is the optimum of
-    the full problem), and otherwise falls back to SLSQP. Convergence is quadratic; it stops
-    after a full step shorter than 1e-7 (the error left is then ~1e-14), and gives up when
-    the box or the line search stalls the step (the stalling arcs of a binding speed floor).
+    the full problem), and otherwise falls back to SLSQP. Convergence is quadratic
+    (``|step_{k+1}| <= C |step_k|²`` with ``C`` of order 1-20 here); it stops after a full
+    step shorter than 1e-6, or when the error such a step leaves, estimated from the last two
+    steps, is below 1e-10; it gives up when the box or the line search stalls the step (the
+    stalling arcs of a binding speed floor).
 
     Returns ``(p, iterations)``, or ``(None, iterations)`` when it did not converge.
     """
@@ -401,6 +403,7 @@ def _newton(tr, x0, bounds, maxiter=30):
     hi = np.array([b[1] for b in bounds])
     p = np.array(x0, dtype=float)
     gEt = np.empty((n, 2))
+    prev = None  # length of the last full Newton step
     lam = None
     kkt = np.zeros((n + 2, n + 2))
     rhs = np.empty(n + 2)
@@ -445,9 +448,13 @@ def _newton(tr, x0, bounds, maxiter=30):
             s = 0.99 * float(np.min(room))
             if not s > 1e-2:  # pressed against the box: not Newton's kind of problem
                 return None, it
-        done = s == 1.0 and step < 1e-7 and e_inf < 1e-8
-        if done:  # inside the region of quadratic convergence: take the full step
-            return out, it
+        # inside the region of quadratic convergence, the error left after a full step is about
+        # C step² (C from the last two full steps): take it and stop once that is below 1e-10
+        if s == 1.0 and e_inf < 1e-6:
+            c_est = max(1.0, step / prev**2) if prev is not None else math.inf
+            if step < 1e-6 or (step < 1e-4 and c_est * step * step < 1e-10):
+                return out, it
+        prev = step if s == 1.0 else None
         # L1 merit J + mu |E|_1 with mu above the multipliers; Armijo backtracking
         mu = 2.0 * max(abs(float(lam_new[0])), abs(float(lam_new[1]))) + 1e-3
         e1 = abs(float(E[0])) + abs(float(E[1]))
@@ -486,18 +493,30 @@ def _initial_guess(tr, K, bounds, warm, gamma_f):
     x0[K] = tr.tb
     if warm is None:
         return x0
-    plans = [warm] if isinstance(warm, HopPlan) else [w for w in warm if w is not None][:2]
+    plans = [warm] if isinstance(warm, HopPlan) else [w for w in warm if w is not None][:3]
     shapes = [(w.gamma_f, _shape_of(w, K)) for w in plans]
     shapes = [(g, p) for g, p in shapes if p is not None]
     if not shapes:
         return x0
-    g1, p1 = shapes[0]
-    guess = p1
-    if len(shapes) == 2:
-        g0, p0 = shapes[1]
-        span = g1 - g0
-        if abs(span) > 1e-12 and abs(gamma_f - g1) <= 2.0 * abs(span):
-            guess = p1 + (p1 - p0) * ((gamma_f - g1) / span)
+    guess = shapes[0][1]
+    # Lagrange polynomial through the shapes (nearest first), while the angles are distinct and
+    # the target is not far outside them
+    for m in (3, 2):
+        if len(shapes) < m:
+            continue
+        gs = [g for g, _ in shapes[:m]]
+        spread = max(gs) - min(gs)
+        gaps = [abs(a - b) for i, a in enumerate(gs) for b in gs[i + 1:]]
+        if min(gaps) <= 1e-9 or abs(gamma_f - gs[0]) > 2.0 * spread:
+            continue
+        guess = np.zeros(K + 1)
+        for i, (gi, pi) in enumerate(shapes[:m]):
+            li = 1.0
+            for j, gj in enumerate(gs):
+                if j != i:
+                    li *= (gamma_f - gj) / (gi - gj)
+            guess = guess + li * pi
+        break
     lo = np.array([b[0] for b in bounds])
     hi = np.array([b[1] for b in bounds])
     return np.clip(guess, lo, hi)
@@ -546,8 +565,8 @@ def plan_hop(
     warm : HopPlan or sequence of HopPlan, optional
         Solved plans to start the optimiser from (a warm start), typically the same hop at
         nearby ``γ_f``: the shape coefficients and flight time (in the units of each plan's own
-        hop) of ``warm``, or the linear extrapolation in ``γ_f`` of those of its first two
-        plans (the nearest first), are the initial guess instead of the unguided arc. Only the
+        hop) of ``warm``, or their polynomial extrapolation in ``γ_f`` through its first two or
+        three plans (the nearest first), are the initial guess instead of the unguided arc. Only the
         starting point changes, so the optimum is the same to the optimiser's tolerance;
         solving a sweep of ``γ_f`` in order, each from its neighbours, takes 2-4 iterations.
     method : {"auto", "slsqp"}, optional

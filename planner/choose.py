@@ -232,18 +232,15 @@ class _Hop:
         return self._plans[key]
 
     def _warm(self, gamma_f):
-        """The two solved plans nearest to ``gamma_f`` (at this aim first), for a warm start
-        from their linear extrapolation; None when nothing is solved yet."""
+        """The (up to) three solved plans nearest to ``gamma_f`` (at this aim if any), for a
+        warm start from their extrapolation; None when nothing is solved yet."""
         ranked = sorted(
             ((tuple(aim_key) != self._aim_key, abs(g - gamma_f)), i, plan)
             for i, ((*aim_key, g), plan) in enumerate(self._solved.items())
         )
         if not ranked:
             return None
-        near = [ranked[0][2]]
-        if len(ranked) > 1 and ranked[1][0][0] == ranked[0][0][0]:
-            near.append(ranked[1][2])
-        return near
+        return [plan for rank, _, plan in ranked[:3] if rank[0] == ranked[0][0][0]]
 
     def plan_effort(self, gamma_f):
         """Planned effort, or nan when no plan exists or its arc meets the ground."""
