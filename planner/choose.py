@@ -11,18 +11,19 @@ range, its two ends and the unguided arc's own impact angle (zero thrust effort)
 refines locally, in three nested levels: the 0.25° lattice points within ±0.75° of the three
 least-drift angles so far, then the 0.05° points within ±0.2° of the (new) three best, then the
 0.01° points within ±0.04° of the three best -- around each best angle the drift is then known
-at 0.01° spacing, about 90-120 chain predictions in all instead of an exhaustive fine grid. It
-takes the angle with the least predicted horizontal drift; drifts within 1 mm of the least
-count as equal and are broken by the lower predicted control effort. Since every whole degree
-is scanned, the chosen angle never drifts more than a fixed whole-degree ``γ_f`` in the range,
-except inside that 1 mm tie band (and then at lower effort). Candidates that graze the ground at
-the aim, whose chain leaves the terrain, or whose planned arc cannot be flown are dropped. The
-effort of ``K = planner.candidates`` evenly spaced angles is computed with the pre-launch planner
-(:func:`guidance.plan_hop`, each plan warm-started from the nearest one already solved) and
-kept, with the drift scan, as the candidate curve for the recording; it is planned once, at the
-final aim (and before, only to centre a tie on when there is no unguided arc). With a fixed
-``γ_f`` the drift scan kept for the recording is the whole-degree one. Predicted drifts are
-memoised per aim and angle, and computed without building the chain's record.
+at 0.01° spacing, with 50-120 chain predictions in all (an exhaustive 0.25° grid with 0.01°
+sweeps of the three best brackets took 200-400). It takes the angle with the least predicted
+horizontal drift; drifts within 1 mm of the least count as equal and are broken by the lower
+predicted control effort. Since every whole degree is scanned, the chosen angle never drifts
+more than a fixed whole-degree ``γ_f`` in the range, except inside that 1 mm tie band (and then
+at lower effort). Candidates that graze the ground at the aim, whose chain leaves the terrain,
+or whose planned arc cannot be flown are dropped. The effort of ``K = planner.candidates``
+evenly spaced angles is computed with the pre-launch planner (:func:`guidance.plan_hop`, each
+plan warm-started from the nearest ones already solved) and kept, with the drift scan, as the
+candidate curve for the recording; it is planned once, at the final aim (and before, only to
+centre a tie on when there is no unguided arc). With a fixed ``γ_f`` the drift scan kept for the
+recording is the whole-degree one. Predicted drifts are memoised per aim and angle, and
+computed without building the chain's record.
 
 ``aim: compensate`` then moves the aim so that the predicted settle point falls on the
 waypoint: it solves ``a + D(a) = W`` for the horizontal aim ``a`` (``D`` the predicted drift
