@@ -27,10 +27,14 @@ where ``γ_b`` is the unguided (ballistic) arc from the launch velocity, so the 
 ``γ`` hold by construction and the ballistic arc itself (``c = 0``) is in the family. Given
 ``γ(τ)``, eq. (1) integrates by quadrature alone: ``V = V₀ - g ∫ sin γ dt``,
 ``x = ∫ V cos γ dt``, ``z = ∫ V sin γ dt`` and ``a = V γ̇ + g cos γ``. The ``K + 1`` unknowns
-``(c, t_f)`` are found by SLSQP with the two end-point constraints, a floor on the speed (the
+``(c, t_f)`` are subject to the two end-point constraints, a floor on the speed (the
 unconstrained optimum of some hops nearly stalls at the apex) and, optionally, the thruster limit
-``|a| <= a_max``. The problem is solved in units of the hop (length ``ℓ = |(d, Δz)|``, time
-``sqrt(ℓ/g)``) so that one set of tolerances serves every planet and hop size.
+``|a| <= a_max``. They are found by Newton's method on the optimality conditions of the
+end-point-constrained problem, with the exact gradients and the exact Hessian of the Lagrangian
+(a handful of iterations, 2-3 from a warm start), and the answer is kept when the speed floor and
+thruster limit are then inactive; otherwise (they bind) SLSQP solves the full problem. The
+problem is solved in units of the hop (length ``ℓ = |(d, Δz)|``, time ``sqrt(ℓ/g)``) so that one
+set of tolerances serves every planet and hop size.
 
 The result, :class:`HopPlan`, is the *shape* the in-flight command follows
 (:class:`guidance.laws.PlannedLaw`): the remaining planned time is its time to go, and the
