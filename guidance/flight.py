@@ -396,7 +396,7 @@ def check_ground(law, ground, start, gamma_i):
         check_clearance(plan, ground)
 
 
-def check_clearance(plan, ground):
+def check_clearance(plan, ground, height=None):
     """Refuse a planned hop whose path passes below the ground or leaves it.
 
     Parameters
@@ -405,6 +405,9 @@ def check_clearance(plan, ground):
         The planned hop.
     ground : callable
         ``ground(x, y) -> height`` (m), ``nan`` outside the terrain.
+    height : callable, optional
+        The same on arrays (one call for all the plan's nodes); used instead of ``ground``
+        when given.
 
     Raises
     ------
@@ -412,7 +415,10 @@ def check_clearance(plan, ground):
         Naming where and when the planned path meets the ground, or leaves the terrain.
     """
     P = plan.positions[1:-1]
-    h = np.array([ground(x, y) for x, y in P[:, :2].tolist()])
+    if height is not None:
+        h = np.asarray(height(P[:, 0], P[:, 1]), dtype=float)
+    else:
+        h = np.array([ground(x, y) for x, y in P[:, :2].tolist()])
     if not np.all(np.isfinite(h)):
         k = int(np.flatnonzero(~np.isfinite(h))[0])
         raise InfeasibleHop(

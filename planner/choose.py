@@ -226,7 +226,7 @@ class _Hop:
                 plan = plan_hop(self.start, self.aim, m.robot.launch_angle, self.speed, gamma_f,
                                 self.g, max_lateral_accel=a_plan, warm=warm)
                 self._solved[key] = plan
-                check_clearance(plan, self.ground)
+                check_clearance(plan, self.ground, self.terrain.height)
             except InfeasibleHop:
                 plan = None
             self._plans[key] = plan
@@ -299,7 +299,7 @@ def _refine(hop, gam, drift, lo, hi, label):
     half-width), the lattice points within the half-width of the three least-drift angles so
     far. The levels nest (each half-width reaches the previous level's neighbours), so around
     a best angle the drift is known on a 0.25°, then 0.05°, then 0.01° lattice."""
-    known = dict(zip(gam.tolist(), drift.tolist()))
+    known = dict(zip(gam.tolist(), drift.tolist(), strict=True))
     for step, half in _LEVELS:
         finite = [(d, g) for g, d in known.items() if math.isfinite(d)]
         if not finite:
