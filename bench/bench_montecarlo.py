@@ -53,20 +53,25 @@ def _kit(name):
     return m, nominal, kit
 
 
-def _scalar_runs(kit, seeds):
-    """The baseline: every run alone, scalar flight + settle (same draws as the campaign)."""
+def _scalar_runs(kit, seeds, table):
+    """The baseline: every run alone, scalar flight + settle (same draws as the campaign).
+
+    Each hop is flown from the start the campaign's run had for it, so the landings compare
+    the two integrations of the same flight (a settle chain can amplify a 1e-10 m difference
+    into centimetres a few hops later: bounce sequences are sensitive to where they start).
+    Returns the landing points, ``(R, H, 3)``.
+    """
     d = kit.dispersions
     terrain = kit.terrain
     ground = terrain.ground()
     out = np.full((len(seeds), len(kit.hops), 3), np.nan)
     gi = kit.robot.launch_angle
     for j, s in enumerate(seeds):
-        z0, Z = pc._draws(s, len(kit.hops))
-        pos = kit.hops[0].start.copy()
-        if d.start_position > 0:
-            pos[:2] += d.start_position * z0
-            pos[2] = float(terrain.height(pos[0], pos[1]))
+        _, Z = pc._draws(s, len(kit.hops))
         for k, h in enumerate(kit.hops):
+            pos = table.data["start"][j, k]
+            if not np.all(np.isfinite(pos)):
+                break
             z = Z[k]
             law = kit.law(h)
             psi = math.atan2(h.aim[1] - pos[1], h.aim[0] - pos[0]) + d.launch_heading * z[1]
@@ -79,13 +84,12 @@ def _scalar_runs(kit, seeds):
             if not f.landed:
                 break
             try:
-                b = settle(pc._Surface(terrain, d.restitution * z[3]), f.landing_position,
-                           f.landing_velocity, kit.g, kit.bounce.model, kit.bounce.stop_speed,
-                           kit.bounce.max_bounces, heading=float(law.heading))
+                settle(pc._Surface(terrain, d.restitution * z[3]), f.landing_position,
+                       f.landing_velocity, kit.g, kit.bounce.model, kit.bounce.stop_speed,
+                       kit.bounce.max_bounces, heading=float(law.heading))
             except Exception:  # noqa: BLE001 - a failed run stops, as in the campaign
                 break
-            pos = b.settle.copy()
-            out[j, k] = pos
+            out[j, k] = f.landing_position
     return out
 
 
@@ -96,10 +100,12 @@ def sections(quick=False):
         f"Campaign runs flown on one core in this process, chunks of {pc.CHUNK} runs; "
         "dispersions σ: launch angle 1°, heading 0.5°, speed 0.1 m/s, restitution 0.03, "
         "start 0.1 m, thrust scale 5 % (the Mars mission's own `dispersions:`; the same values "
-        "for the others). A hop = guided flight to contact + the exact settle chain.",
+        "for the others). A hop = guided flight to contact + the exact settle chain. The "
+        "baseline flies every hop of the same runs alone with the scalar integrator of "
+        "`hopmission plan`, from the same start; the last column compares the two landings.",
         "",
         "| mission | hops/run | runs | batched: hops/s per core | µs per hop | baseline "
-        "(one run at a time): hops/s | speed-up | runs alone vs batched: max settle diff m |",
+        "(one run at a time): hops/s | speed-up | alone vs batched: max landing diff m |",
         "|---|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for name in MISSIONS:
@@ -117,10 +123,10 @@ def sections(quick=False):
         table = pc.RunTable.concat(parts)
         hops = int(np.sum(table.hops_done))
         t0 = time.perf_counter()
-        ref = _scalar_runs(kit, seeds[:base_runs])
+        ref = _scalar_runs(kit, seeds[:base_runs], table)
         db = time.perf_counter() - t0
         base_hops = int(np.sum(np.isfinite(ref[:, :, 0])))
-        diff = np.nanmax(np.abs(ref - table.data["settle"][:base_runs]))
+        diff = np.nanmax(np.abs(ref - table.data["landing"][:base_runs]))
         rate, brate = hops / dt, base_hops / db
         lines.append(f"| {name} | {H} | {runs} | {rate:,.0f} | {1e6 / rate:.0f} | "
                      f"{brate:,.0f} | {rate / brate:.1f}× | {diff:.1e} |")
