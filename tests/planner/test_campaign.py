@@ -278,3 +278,16 @@ def test_cli_montecarlo_refuses_variants(tmp_path, capsys):
     p.write_text(MISSION + "variants:\n  - {label: a}\n")
     assert main(["montecarlo", str(p), "--runs", "2", "-q", "--no-record"]) == 2
     assert "variants: a campaign flies one mission" in capsys.readouterr().err
+
+
+def test_cli_montecarlo_nominal_failure_exits_3(tmp_path, capsys):
+    p = tmp_path / "bad.yaml"
+    # a waypoint beyond the launch-speed limit, with routing off: the nominal plan cannot fly
+    p.write_text(MISSION.replace("robot: {launch_angle_deg: 55}",
+                                 "robot: {launch_angle_deg: 55, max_launch_speed: 3.0}")
+                 .replace("planner: {impact_angle_deg: -65}",
+                          "planner: {impact_angle_deg: -65, routing: 'off'}") + DISP)
+    assert main(["montecarlo", str(p), "--runs", "2", "-q", "-o", str(tmp_path / "o.rrd")]) == 3
+    err = capsys.readouterr().err
+    assert "the nominal mission cannot be flown" in err and err.count("\n") == 1
+    assert not (tmp_path / "o.rrd").exists()
