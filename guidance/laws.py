@@ -125,6 +125,14 @@ class PlannedLaw:
         self._tau_ext = 1.0 + 2.0 * self._h
         self._vals = vals.T.tolist()
         self._ders = (self._h * ders).T.tolist()
+        # per segment, its two nodes' values and scaled derivatives in one flat tuple (one
+        # unpacking per evaluation in the flight's hot loop)
+        self._segs = [
+            (*a, *b, *da, *db)
+            for a, b, da, db in zip(
+                self._vals[:-1], self._vals[1:], self._ders[:-1], self._ders[1:], strict=True
+            )
+        ]
         self._end = (
             plan.x[-1],
             plan.z[-1],
@@ -218,40 +226,106 @@ class PlannedLaw:
     def __call__(self, t, r, v):
         x, y, z = r
         vx, vy, vz = v
+        return Command(*self.evaluate(t, x, y, z, vx, vy, vz))
+
+    def evaluate(self, t, x, y, z, vx, vy, vz):
+        """:meth:`__call__` on plain floats: ``(u_v, u_h, t_go)``.
+
+        The same arithmetic as :meth:`locate` (on :meth:`planned`) and the command, inlined:
+        the flight's hot loop (:func:`guidance.flight.fly` calls this).
+        """
         ch, sh = self._ch, self._sh
         dx, dy = x - self._ox, y - self._oy
         xi = dx * ch + dy * sh  # along the hop plane
         eta = -dx * sh + dy * ch  # out of the plane (left positive)
         zeta = z - self._oz
-        guess = None
+        tf = self._tf
+        tau = self._tau
         if self._t is not None:  # predict the point from the time since the last call
-            guess = min(max(self._tau + (t - self._t) / self._tf, 0.0), 1.5)
+            tau = tau + (t - self._t) / tf
+            if tau < 0.0:
+                tau = 0.0
+            if tau > 1.5:
+                tau = 1.5
         self._t = t
-        tau, (xp, zp, vp, gam_p, gdot_p) = self.locate(xi, zeta, guess)
-        c, s = math.cos(gam_p), math.sin(gam_p)
+        # locate(xi, zeta, tau): Newton on the along-path error, planned() inlined
+        h, segs, i_max, tau_ext = self._h, self._segs, self._nodes - 2, self._tau_ext
+        cos, sin = math.cos, math.sin
+        found = False
+        for attempt in range(2):
+            for _ in range(12):
+                if tau >= tau_ext:
+                    x1, z1, V1, c1, s1, g1 = self._end
+                    sp = (tau - 1.0) * tf * V1
+                    xp, zp, vp, gam_p, gdot_p = x1 + sp * c1, z1 + sp * s1, V1, g1, 0.0
+                else:
+                    q = tau / h
+                    i = int(q)
+                    if i > i_max:
+                        i = i_max
+                    u = q - i
+                    u2 = u * u
+                    u3 = u2 * u
+                    h00 = 2 * u3 - 3 * u2 + 1
+                    h01 = 1 - h00
+                    h10 = u3 - 2 * u2 + u
+                    h11 = u3 - u2
+                    (a0, a1, a2, a3, a4, b0, b1, b2, b3, b4,
+                     d0, d1, d2, d3, d4, e0, e1, e2, e3, e4) = segs[i]  # fmt: skip
+                    xp = h00 * a0 + h01 * b0 + h10 * d0 + h11 * e0
+                    zp = h00 * a1 + h01 * b1 + h10 * d1 + h11 * e1
+                    vp = h00 * a2 + h01 * b2 + h10 * d2 + h11 * e2
+                    gam_p = h00 * a3 + h01 * b3 + h10 * d3 + h11 * e3
+                    gdot_p = h00 * a4 + h01 * b4 + h10 * d4 + h11 * e4
+                c, s = cos(gam_p), sin(gam_p)
+                ex, ez = xi - xp, zeta - zp
+                df = tf * (-vp + (ez * c - ex * s) * gdot_p)
+                if df >= -1e-9:
+                    break
+                step = (ex * c + ez * s) / df
+                if abs(step) < 1e-9:  # converged: the along-path error is < 1e-9 t_f V_p
+                    found = True
+                    break
+                tau = tau - step
+                if tau < 0.0:
+                    tau = 0.0
+            if found:
+                break
+            if attempt == 0:  # restart from the nearest node
+                p = self.plan
+                tau = float(p.tau[np.argmin((p.x - xi) ** 2 + (p.z - zeta) ** 2)])
+        self._tau = tau
+        if not found:
+            xp, zp, vp, gam_p, gdot_p = self.planned(tau)
+            c, s = cos(gam_p), sin(gam_p)
         e = -(xi - xp) * s + (zeta - zp) * c
         v_xi = vx * ch + vy * sh
         e_dot = -v_xi * s + vz * c
         eta_dot = -vx * sh + vy * ch
-        T = self._tf * (1.0 - tau)
+        T = tf * (1.0 - tau)
         V2 = vx * vx + vy * vy + vz * vz
         if self.fallback is not None:
-            i = min(int(tau * (self._nodes - 1)), self._nodes - 1)
+            n = self._nodes
+            i = int(tau * (n - 1))
+            if i > n - 1:
+                i = n - 1
             deficit = self._energy - (V2 + 2.0 * self._g * zeta)
             if (
                 deficit > 0.75 * self._vmin_ahead[i]
                 or abs(e) > self._max_offset
                 or abs(eta) > self._max_offset
             ):
-                return self.fallback(t, r, v)
+                cmd = self.fallback(t, (x, y, z), (vx, vy, vz))
+                return cmd.u_v, cmd.u_h, cmd.t_go
         Te = T if T > self.t_floor else self.t_floor
         # gravity's share along n̂_v of the hop frame (cos γ for a velocity in the plane)
         cos_g = v_xi / math.sqrt(v_xi * v_xi + vz * vz)
         feed = V2 * gdot_p / vp + self._g * cos_g
         k1, k12 = self._k1, self._k12
-        u_v = feed - (k1 * e + k12 * e_dot * Te) / (Te * Te)
-        u_h = -(k1 * eta + k12 * eta_dot * Te) / (Te * Te)
-        return Command(u_v, u_h, max(T, 0.0))
+        TT = Te * Te
+        u_v = feed - (k1 * e + k12 * e_dot * Te) / TT
+        u_h = -(k1 * eta + k12 * eta_dot * Te) / TT
+        return u_v, u_h, (0.0 if T < 0.0 else T)
 
 
 class GenexLaw:
