@@ -737,7 +737,10 @@ def _flight_of(i, hist, fun, law, status, nfev, thruster_elevation):
     t, Y = t[order], Y[order]
     ii = np.array([i])
     saved = _caches(fun, ii)
-    _reset(fun, i)  # the scalar flight re-evaluates its histories from fresh caches
+    # re-evaluated from fresh caches: the scalar flight records the command of each state's
+    # FSAL evaluation, with the warm start of the integration (the same root, to Newton's
+    # 1e-9 tolerance)
+    _reset(fun, i)
     cmds = [fun.applied(ii, t[j:j + 1], Y[j:j + 1]) for j in range(t.size)]
     _restore(fun, ii, saved)
     u_v = np.array([c[0][0] for c in cmds])

@@ -27,7 +27,6 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from .errors import InfeasibleHop
-from .frames import hop_frame_scalar
 from .integrate import dopri45
 from .launch import ballistic_launch_speed, launch_velocity, seed_launch_speed
 from .laws import GenexLaw, PlannedLaw
@@ -45,6 +44,9 @@ __all__ = [
     "surface_angle",
 ]
 
+_EVALUATE_LAWS = (PlannedLaw.__call__,)
+"""Laws whose ``evaluate`` is their ``__call__`` on floats (a subclass overriding ``__call__``
+is called as such)."""
 TIME_TO_GO_MODES = ("planned", "min_effort", "range")
 PLAN_ACCEL_MARGIN = 0.95
 """Fraction of ``max_lateral_accel`` the planned hop may use."""
@@ -226,10 +228,19 @@ def fly(
     lx, ly = -math.sin(heading), math.cos(heading)
     a_max = None if max_lateral_accel is None else float(max_lateral_accel)
 
-    def applied(t, y):
-        x, yy, z, vx, vy, vz = y
-        cmd = law(t, (x, yy, z), (vx, vy, vz))
-        u_v, u_h = cmd.u_v, cmd.u_h
+    if getattr(law, "evaluate", None) is not None and type(law).__call__ in _EVALUATE_LAWS:
+        command = law.evaluate  # (t, x, y, z, vx, vy, vz) -> (u_v, u_h, t_go), on floats
+    else:
+
+        def command(t, x, yy, z, vx, vy, vz):
+            cmd = law(t, (x, yy, z), (vx, vy, vz))
+            return cmd.u_v, cmd.u_h, cmd.t_go
+
+    last = [None]  # the applied (u_v, u_h, t_go) of the last right-hand-side call
+
+    def rhs(t, s):
+        x, yy, z, vx, vy, vz = s[0], s[1], s[2], s[3], s[4], s[5]
+        u_v, u_h, t_go = command(t, x, yy, z, vx, vy, vz)
         V = math.sqrt(vx * vx + vy * vy + vz * vz)
         if V < STALL_SPEED:  # no direction normal to a velocity at rest: fade the thrust out
             u_v, u_h = u_v * V / STALL_SPEED, u_h * V / STALL_SPEED
@@ -239,17 +250,21 @@ def fly(
                 u_v, u_h = u_v * a_max / m, u_h * a_max / m
         if thrust_scale != 1.0:
             u_v, u_h = u_v * thrust_scale, u_h * thrust_scale
-        return u_v, u_h, cmd.t_go
-
-    def rhs(t, s):
-        x, yy, z, vx, vy, vz = s[:6]
-        u_v, u_h, _ = applied(t, s[:6])
-        nvx, nvy, nvz, nhx, nhy, nhz = hop_frame_scalar(vx, vy, vz, lx, ly)
-        ax = u_v * nvx + u_h * nhx
-        ay = u_v * nvy + u_h * nhy
-        az = u_v * nvz + u_h * nhz - g
+        last[0] = (u_v, u_h, t_go)
+        # hop_frame_scalar(vx, vy, vz, lx, ly), inlined
+        nx, ny, nz = -vz * ly, vz * lx, vx * ly - vy * lx
+        m = math.sqrt(nx * nx + ny * ny + nz * nz)
+        nx, ny, nz = nx / m, ny / m, nz / m
+        tx, ty, tz = vx / V, vy / V, vz / V
+        ax = u_v * nx + u_h * (ny * tz - nz * ty)
+        ay = u_v * ny + u_h * (nz * tx - nx * tz)
+        az = u_v * nz + u_h * (nx * ty - ny * tx) - g
         uu = u_v * u_v + u_h * u_h
         return [vx, vy, vz, ax, ay, az, 0.5 * uu, math.sqrt(uu)]
+
+    def applied(t, y):
+        rhs(t, y)
+        return last[0]
 
     def contact(t, y):
         return y[2] - ground(y[0], y[1])
@@ -273,10 +288,13 @@ def fly(
             atol=atol,
             event=contact,
             max_step=max_step,
+            aux=lambda: last[0],
         )
         landed, message, nfev = res.event, res.message, res.nfev
         ts = np.array(res.t)
         Y = np.array(res.y).T
+        # the command at each recorded state is the one of its FSAL evaluation
+        cmds = np.array(res.aux)
     else:
         sol = solve_ivp(
             lambda t, y: rhs(t, y.tolist()),
@@ -297,7 +315,8 @@ def fly(
     t_end = float(ts[-1])
     y_end = Y[:, -1]
     r, v = Y[0:3].T.copy(), Y[3:6].T.copy()
-    cmds = np.array([applied(ti, yi) for ti, yi in zip(ts.tolist(), Y[:6].T.tolist(), strict=True)])
+    if method != "dp45":
+        cmds = np.array([applied(ti, yi) for ti, yi in zip(ts.tolist(), Y.T.tolist(), strict=True)])
     u_v, u_h, t_go = cmds.T
     vh = np.hypot(v[:, 0], v[:, 1])
     gamma = np.arctan2(v[:, 2], vh)

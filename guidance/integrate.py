@@ -63,6 +63,9 @@ class Integration:
         Right-hand-side evaluations.
     message : str
         How the integration ended.
+    aux : list or None
+        With ``aux=`` given to :func:`dopri45`, its value at each state, right after the
+        evaluation of ``fun`` there (the FSAL one, or the exact sub-step's at the event).
     """
 
     t: list
@@ -71,6 +74,7 @@ class Integration:
     event: bool
     nfev: int
     message: str
+    aux: list | None = None
 
 
 def _step(fun, t, y, f0, h):
@@ -139,6 +143,7 @@ def dopri45(
     max_step=math.inf,
     first_step=None,
     max_steps=100000,
+    aux=None,
 ):
     """Integrate ``y' = fun(t, y)`` from ``t0`` to ``t_end`` or a terminal event.
 
@@ -161,6 +166,12 @@ def dopri45(
         Initial step (s); default from the standard estimate.
     max_steps : int, optional
         Give up after this many steps.
+    aux : callable, optional
+        ``aux() -> object``, called right after ``fun`` has been evaluated at each recorded
+        state (at the start, at each accepted step's end -- its FSAL evaluation -- and at the
+        event); the values are returned in :attr:`Integration.aux`. A right-hand side that
+        remembers a by-product of its last call (the guidance command) can so return it for
+        the recorded states without evaluating it again.
 
     Returns
     -------
@@ -171,6 +182,7 @@ def dopri45(
     n = len(y)
     f = fun(t, y)
     nfev = 1
+    xs = None if aux is None else [aux()]
     if first_step is None:  # Hairer's estimate of the initial step
         sc = [atol + rtol * abs(v) for v in y]
         d0 = math.sqrt(sum((v / s) ** 2 for v, s in zip(y, sc, strict=True)) / n)
@@ -191,7 +203,7 @@ def dopri45(
     rejected = False
     for _ in range(max_steps):
         if t >= t_end:
-            return Integration(ts, ys, fs, False, nfev, "reached the end of the interval")
+            return Integration(ts, ys, fs, False, nfev, "reached the end of the interval", xs)
         h = min(h, t_end - t)
         while True:
             y_new, f_new, err = _step(fun, t, y, f, h)
@@ -208,27 +220,34 @@ def dopri45(
             h *= max(0.2, 0.9 * en**-_EXPO)
             rejected = True
             if h < 1e-14 * max(1.0, abs(t)):
-                return Integration(ts, ys, fs, False, nfev, "step size fell below 1e-14")
+                return Integration(ts, ys, fs, False, nfev, "step size fell below 1e-14", xs)
         t_new = t + h
         if event is not None:
             g_new = event(t_new, y_new)
             if g_prev > 0.0 and g_new <= 0.0:
-                te, ye, fe, k = _locate(fun, event, t, y, f, t_new, y_new, f_new, g_prev, g_new)
+                a_new = None if aux is None else aux()
+                te, ye, fe, k, ae = _locate(
+                    fun, event, t, y, f, t_new, y_new, f_new, g_prev, g_new, aux, xs, a_new
+                )
                 nfev += k
                 ts.append(te)
                 ys.append(ye)
                 fs.append(fe)
-                return Integration(ts, ys, fs, True, nfev, "a termination event occurred")
+                if xs is not None:
+                    xs.append(ae)
+                return Integration(ts, ys, fs, True, nfev, "a termination event occurred", xs)
             g_prev = g_new
         t, y, f = t_new, y_new, f_new
         ts.append(t)
         ys.append(y)
         fs.append(f)
+        if xs is not None:
+            xs.append(aux())
         fac = _next_factor(en, err_old, rejected)
         err_old = max(en, 1e-4)
         rejected = False
         h = min(h * fac, max_step)
-    return Integration(ts, ys, fs, False, nfev, f"gave up after {max_steps} steps")
+    return Integration(ts, ys, fs, False, nfev, f"gave up after {max_steps} steps", xs)
 
 
 _BETA = 0.04
@@ -247,15 +266,19 @@ def _next_factor(en, err_old, rejected):
     return min(fac, 1.0) if rejected else fac
 
 
-def _locate(fun, event, t0, y0, f0, t1, y1, f1, g0, g1):
-    """Root of the event inside one step, on exact Dormand–Prince sub-steps."""
+def _locate(fun, event, t0, y0, f0, t1, y1, f1, g0, g1, aux=None, xs=None, a1=None):
+    """Root of the event inside one step, on exact Dormand–Prince sub-steps.
+
+    Returns ``(t, y, f, nfev, aux)``; ``aux`` is ``aux()`` right after the evaluation of
+    ``fun`` at the returned state (``a1`` for ``y1``, ``xs[-1]`` for ``y0``).
+    """
     nfev = 0
 
     def g_interp(tt):
         return event(tt, _hermite(t0, y0, f0, t1, y1, f1, tt))
 
     if g1 == 0.0:
-        return t1, y1, f1, nfev
+        return t1, y1, f1, nfev, a1
     try:
         ga = g_interp(t0 + 1e-12 * (t1 - t0))
         tr = brentq(g_interp, t0, t1, xtol=1e-14, rtol=4 * 2.2e-16) if ga > 0.0 else t1
@@ -264,13 +287,13 @@ def _locate(fun, event, t0, y0, f0, t1, y1, f1, g0, g1):
 
     def exact(tt):
         if tt <= t0:
-            return y0, f0
+            return y0, f0, None if xs is None else xs[-1]
         ye, fe, _ = _step(fun, t0, y0, f0, tt - t0)
-        return ye, fe
+        return ye, fe, None if aux is None else aux()
 
     # secant on exact sub-steps, bracketed by [a, b]
     a, ga, b, gb = t0, g0, t1, g1
-    ye, fe = exact(tr)
+    ye, fe, ae = exact(tr)
     nfev += 6
     ge = event(tr, ye)
     scale = 1.0 + max(abs(v) for v in ye[:3])
@@ -285,7 +308,7 @@ def _locate(fun, event, t0, y0, f0, t1, y1, f1, g0, g1):
         if not a < tn < b:
             tn = 0.5 * (a + b)
         tr = tn
-        ye, fe = exact(tr)
+        ye, fe, ae = exact(tr)
         nfev += 6
         ge = event(tr, ye)
-    return tr, ye, fe, nfev
+    return tr, ye, fe, nfev, ae
