@@ -491,13 +491,13 @@ def _shape_of(plan, K):
 
 
 def _initial_guess(tr, K, bounds, warm, gamma_f):
-    """Start of the optimiser: the unguided arc, the shape of the ``warm`` plan, or the linear
-    extrapolation in ``γ_f`` of the shapes of two warm plans."""
+    """Start of the optimiser: the unguided arc, the shape of the ``warm`` plan, or the
+    polynomial extrapolation in ``γ_f`` of the shapes of two to four warm plans."""
     x0 = np.zeros(K + 1)
     x0[K] = tr.tb
     if warm is None:
         return x0
-    plans = [warm] if isinstance(warm, HopPlan) else [w for w in warm if w is not None][:3]
+    plans = [warm] if isinstance(warm, HopPlan) else [w for w in warm if w is not None][:4]
     shapes = [(w.gamma_f, _shape_of(w, K)) for w in plans]
     shapes = [(g, p) for g, p in shapes if p is not None]
     if not shapes:
@@ -505,7 +505,7 @@ def _initial_guess(tr, K, bounds, warm, gamma_f):
     guess = shapes[0][1]
     # Lagrange polynomial through the shapes (nearest first), while the angles are distinct and
     # the target is not far outside them
-    for m in (3, 2):
+    for m in (4, 3, 2):
         if len(shapes) < m:
             continue
         gs = [g for g, _ in shapes[:m]]
@@ -569,8 +569,8 @@ def plan_hop(
     warm : HopPlan or sequence of HopPlan, optional
         Solved plans to start the optimiser from (a warm start), typically the same hop at
         nearby ``γ_f``: the shape coefficients and flight time (in the units of each plan's own
-        hop) of ``warm``, or their polynomial extrapolation in ``γ_f`` through its first two or
-        three plans (the nearest first), are the initial guess instead of the unguided arc. Only the
+        hop) of ``warm``, or their polynomial extrapolation in ``γ_f`` through its first two to
+        four plans (the nearest first), are the initial guess instead of the unguided arc. Only the
         starting point changes, so the optimum is the same to the optimiser's tolerance;
         solving a sweep of ``γ_f`` in order, each from its neighbours, takes 2-4 iterations.
     method : {"auto", "slsqp"}, optional

@@ -233,7 +233,7 @@ class _Hop:
         return self._plans[key]
 
     def _warm(self, gamma_f):
-        """The (up to) three solved plans nearest to ``gamma_f`` (at this aim if any), for a
+        """The (up to) four solved plans nearest to ``gamma_f`` (at this aim if any), for a
         warm start from their extrapolation; None when nothing is solved yet."""
         ranked = sorted(
             ((tuple(aim_key) != self._aim_key, abs(g - gamma_f)), i, plan)
@@ -241,7 +241,7 @@ class _Hop:
         )
         if not ranked:
             return None
-        return [plan for rank, _, plan in ranked[:3] if rank[0] == ranked[0][0][0]]
+        return [plan for rank, _, plan in ranked[:4] if rank[0] == ranked[0][0][0]]
 
     def plan_effort(self, gamma_f):
         """Planned effort, or nan when no plan exists or its arc meets the ground."""
@@ -475,6 +475,8 @@ def _compensate(hop, target, gamma_f, chain, label, tol=1e-3, maxiter=30):
     wx, wy = W.tolist()
     land, end = tuple(chain.impacts[0].tolist()), tuple(chain.settle.tolist())
     best = (math.hypot(end[0] - wx, end[1] - wy), hop.aim.copy())
+    if best[0] < tol:  # already on the waypoint: the aim (and its memoised scan) stays
+        return chain, best[0], 0
     a = hop.aim[:2].copy()
     it = 0
     for it in range(1, maxiter + 1):
