@@ -68,8 +68,10 @@ from importlib import metadata
 from pathlib import Path
 
 import numpy as np
+import pyarrow as pa
 import rerun as rr
 import rerun.blueprint as rrb
+from rerun.components import TensorDataBatch
 
 from .inspect import APPLICATION_ID, CAMPAIGN_ENTITY, SUMMARY_ENTITY, RecordingError
 
@@ -282,6 +284,54 @@ def _bar_layout(x):
     left = np.r_[x[0] - (mid[0] - x[0]), mid]
     right = np.r_[mid, x[-1] + (x[-1] - mid[-1])]
     return x, np.maximum(right - left, 1e-3)
+
+
+def _rgba(c):
+    """A colour as the packed ``0xRRGGBBAA`` integer rerun stores (alpha 255 when omitted):
+    passing it skips rerun's per-call conversion of colour arrays."""
+    r, g, b, *a = (int(x) for x in c)
+    return (r << 24) | (g << 16) | (b << 8) | (a[0] if a else 255)
+
+
+_TENSOR_TYPE = TensorDataBatch._ARROW_DATATYPE
+_TENSOR_BUFFER_TYPE = _TENSOR_TYPE.field("buffer").type
+_F64 = [f.name for f in _TENSOR_BUFFER_TYPE].index("F64")
+_TENSOR_EMPTY_CHILDREN = [pa.array([], type=f.type) for f in _TENSOR_BUFFER_TYPE]
+_TENSOR_NO_NAMES = pa.array([None], type=_TENSOR_TYPE.field("names").type)
+_TENSOR_F64_TYPE_ID = pa.array([_TENSOR_BUFFER_TYPE.type_codes[_F64]], type=pa.int8()).buffers()[1]
+_TENSOR_OFFSET_0 = pa.array([0], type=pa.int32()).buffers()[1]
+
+
+def _tensor(values):
+    """A 1-D float64 ``TensorData`` arrow array (one tensor), built directly.
+
+    It is exactly what ``rr.components.TensorDataBatch(values)`` gives (the tests compare
+    them), in ~20 µs instead of ~0.5 ms: rerun's generic conversion goes through a dense-union
+    builder, three casts and an import per call, and bar charts (two tensors each) were most
+    of the time spent writing a recording.
+    """
+    v = np.ascontiguousarray(values, dtype=np.float64).ravel()
+    children = list(_TENSOR_EMPTY_CHILDREN)
+    children[_F64] = pa.ListArray.from_arrays(
+        pa.array([0, len(v)], type=pa.int32()), pa.array(v),
+        type=_TENSOR_BUFFER_TYPE.field(_F64).type,
+    )
+    buffer = pa.Array.from_buffers(
+        _TENSOR_BUFFER_TYPE, 1, [None, _TENSOR_F64_TYPE_ID, _TENSOR_OFFSET_0], children=children
+    )
+    shape = pa.array([[len(v)]], type=_TENSOR_TYPE.field("shape").type)
+    return pa.StructArray.from_arrays([shape, _TENSOR_NO_NAMES, buffer], fields=list(_TENSOR_TYPE))
+
+
+def _bar_chart(values, abscissa, widths, colour):
+    """``rr.BarChart`` of float values at the given abscissae, its tensors built by
+    :func:`_tensor`."""
+    return rr.BarChart(
+        _tensor(values),
+        abscissa=_tensor(abscissa),
+        widths=np.asarray(widths, dtype=np.float32),
+        color=colour if isinstance(colour, int) else _rgba(colour),
+    )
 
 
 def _curve(gamma, values):
@@ -720,37 +770,27 @@ def _log_candidates(rec, slug, h, colour):
     c = h.choice
     base = f"/candidates/{slug}/hop_{h.index}"
     g0 = math.degrees(c.gamma_f)
-    scan_x = _curve(c.scan_gamma, c.scan_drift)[0]
+    drift = _curve(c.scan_gamma, c.scan_drift)
+    scan_x = drift[0]
     for what, (gam, val), chosen in (
-        ("drift", _curve(c.scan_gamma, c.scan_drift), float(c.predicted_drift)),
+        ("drift", drift, float(c.predicted_drift)),
         ("effort", _curve(c.curve_gamma, c.curve_effort), float(c.predicted_effort)),
     ):
         if len(gam):
             x, wdt = _bar_layout(gam)
-            rec.log(
-                f"{base}/{what}",
-                rr.BarChart(val, abscissa=x, widths=wdt, color=colour),
-                static=True,
-            )
+            rec.log(f"{base}/{what}", _bar_chart(val, x, wdt, colour), static=True)
         if what == "effort" and len(scan_x) and len(gam) < 2:
             # no effort curve (γ_f fixed): invisible zero bars at the ends of the drift scan
             # keep the chosen bar from filling the chart; both charts span the same γ_f
             rec.log(
                 f"{base}/effort/range",
-                rr.BarChart(
-                    [0.0, 0.0],
-                    abscissa=[scan_x[0], scan_x[-1]],
-                    widths=[1e-3, 1e-3],
-                    color=[0, 0, 0, 0],
-                ),
+                _bar_chart([0.0, 0.0], [scan_x[0], scan_x[-1]], [1e-3, 1e-3], 0),
                 static=True,
             )
         if math.isfinite(chosen):
             width = 0.5 if len(gam) < 2 else max(0.5, float(np.median(np.diff(gam))) * 0.5)
             rec.log(
-                f"{base}/{what}/chosen",
-                rr.BarChart([chosen], abscissa=[g0], widths=[width], color=_CHOSEN),
-                static=True,
+                f"{base}/{what}/chosen", _bar_chart([chosen], [g0], [width], _CHOSEN), static=True
             )
 
 

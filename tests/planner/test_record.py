@@ -259,6 +259,13 @@ def test_recording_reads_back(recorded, stem):
 
             drift = f"/candidates/{slug}/hop_{h.index}/drift"
             assert drift in entities and f"{drift}/chosen" in entities
+            g, d = record._curve(h.choice.scan_gamma, h.choice.scan_drift)
+            (bars,) = static_column(store, drift, "BarChart:values")[0].as_py()
+            (xs,) = static_column(store, drift, "BarChart:abscissa")[0].as_py()
+            assert bars["shape"] == [len(d)] == xs["shape"]
+            assert np.array_equal(bars["buffer"], d) and np.array_equal(xs["buffer"], g)
+            (chosen,) = static_column(store, f"{drift}/chosen", "BarChart:values")[0].as_py()
+            assert chosen["buffer"] == [float(h.choice.predicted_drift)]
 
         # the robot: flight samples + bounce-arc samples + the settled sample, per hop
         expected = sum(len(h.flight.t) + sum(map(len, h.bounces.arcs)) + 1 for h in run.hops)
@@ -468,3 +475,25 @@ def test_spawn_viewer_starts_a_detached_rerun_on_the_file(recorded, monkeypatch)
     assert seen["kw"].get("start_new_session") or os.name == "nt"
     with pytest.raises(RecordingError, match="no such recording"):
         record.spawn_viewer(path.with_name("absent.rrd"))
+
+
+# ----------------------------------------------------------------------------- fast paths
+
+
+@pytest.mark.parametrize("values", [[1.5], [0.0, -2.0, 3.25], np.linspace(-90.0, -10.0, 85)])
+def test_fast_tensor_is_what_rerun_builds(values):
+    from rerun.components import TensorDataBatch
+
+    ref = TensorDataBatch(np.asarray(values, dtype=np.float64)).as_arrow_array()
+    got = record._tensor(values)
+    assert got.type == ref.type and got.equals(ref)
+
+
+def test_fast_bar_chart_is_what_rerun_builds():
+    v, x, w = [0.5, 1.0, 2.0], [-80.0, -60.0, -40.0], [20.0, 20.0, 20.0]
+    ref = rr.BarChart(v, abscissa=x, widths=w, color=[230, 20, 20])
+    got = record._bar_chart(v, x, w, [230, 20, 20])
+    a = {b.component_descriptor(): b.as_arrow_array() for b in ref.as_component_batches()}
+    b = {b.component_descriptor(): b.as_arrow_array() for b in got.as_component_batches()}
+    assert a.keys() == b.keys() and all(a[k].equals(b[k]) for k in a)
+    assert record._rgba([1, 2, 3]) == 0x010203FF and record._rgba([1, 2, 3, 4]) == 0x01020304
