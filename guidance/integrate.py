@@ -78,7 +78,10 @@ class Integration:
 
 
 def _step(fun, t, y, f0, h):
-    """One Dormand–Prince step: (y_new, f_new, error vector). Unrolled for speed."""
+    """One Dormand–Prince step: (y_new, f_new, error vector).
+
+    The readable definition; the integrator runs :func:`_stepper`'s unrolled copy of it.
+    """
     a = _A
     k1 = f0
     c = h * a[1][0]
@@ -118,6 +121,83 @@ def _step(fun, t, y, f0, h):
         for q, s, u, w, x, z in zip(k1, k3, k4, k5, k6, k7, strict=True)
     ]
     return y_new, k7, err
+
+
+_STEPPERS: dict = {}
+
+
+def _stepper(n):
+    """:func:`_step` for states of ``n`` floats, unrolled, with the error norm.
+
+    Returns ``step(fun, t, y, f0, h, atol, rtol) -> (y_new, f_new, err_norm)``: the same
+    arithmetic as :func:`_step` and the RMS norm of :func:`dopri45`, term by term in the same
+    order (bit-identical), generated once per ``n`` as straight-line code: no per-stage list
+    comprehension, zip or generator, which for a state of 8 floats cost more than the sums.
+    """
+    step = _STEPPERS.get(n)
+    if step is not None:
+        return step
+    ix = range(n)
+
+    def lst(expr):
+        return "[" + ", ".join(expr.format(i=i) for i in ix) + "]"
+
+    def unpack(name):
+        return ", ".join(f"{name}{i}" for i in ix) + ","
+
+    # p: y; q, r, s, u, w, x, z: k1 ... k7; n: y_new (the names of _step)
+    lines = [
+        "def step(fun, t, y, f0, h, atol, rtol):",
+        f"    {unpack('p')} = y",
+        f"    {unpack('q')} = f0",
+        "    c = h * A10",
+        "    r_ = fun(t + C1 * h, " + lst("p{i} + c * q{i}") + ")",
+        f"    {unpack('r')} = r_",
+        "    c1, c2 = h * A20, h * A21",
+        "    s_ = fun(t + C2 * h, " + lst("p{i} + c1 * q{i} + c2 * r{i}") + ")",
+        f"    {unpack('s')} = s_",
+        "    c1, c2, c3 = h * A30, h * A31, h * A32",
+        "    u_ = fun(t + C3 * h, " + lst("p{i} + c1 * q{i} + c2 * r{i} + c3 * s{i}") + ")",
+        f"    {unpack('u')} = u_",
+        "    c1, c2, c3, c4 = h * A40, h * A41, h * A42, h * A43",
+        "    w_ = fun(t + C4 * h, "
+        + lst("p{i} + c1 * q{i} + c2 * r{i} + c3 * s{i} + c4 * u{i}")
+        + ")",
+        f"    {unpack('w')} = w_",
+        "    c1, c2, c3, c4, c5 = h * A50, h * A51, h * A52, h * A53, h * A54",
+        "    x_ = fun(t + h, "
+        + lst("p{i} + c1 * q{i} + c2 * r{i} + c3 * s{i} + c4 * u{i} + c5 * w{i}")
+        + ")",
+        f"    {unpack('x')} = x_",
+        "    b1, b3, b4, b5, b6 = h * B0, h * B2, h * B3, h * B4, h * B5",
+        *(
+            f"    n{i} = p{i} + b1 * q{i} + b3 * s{i} + b4 * u{i} + b5 * w{i} + b6 * x{i}"
+            for i in ix
+        ),
+        "    y_new = " + lst("n{i}"),
+        "    k7 = fun(t + h, y_new)",
+        f"    {unpack('z')} = k7",
+        "    e1, e3, e4, e5, e6, e7 = h * E0, h * E2, h * E3, h * E4, h * E5, h * E6",
+        "    en = sqrt(("
+        + " + ".join(
+            f"((e1 * q{i} + e3 * s{i} + e4 * u{i} + e5 * w{i} + e6 * x{i} + e7 * z{i})"
+            f" / (atol + rtol * max(abs(p{i}), abs(n{i})))) ** 2"
+            for i in ix
+        )
+        + f") / {n})",
+        "    return y_new, k7, en",
+    ]
+    env = {"sqrt": math.sqrt, "C1": _C[1], "C2": _C[2], "C3": _C[3], "C4": _C[4]}
+    for i in range(1, 6):
+        for j, v in enumerate(_A[i]):
+            env[f"A{i}{j}"] = v
+    for j, v in enumerate(_B):
+        env[f"B{j}"] = v
+    for j, v in enumerate(_E):
+        env[f"E{j}"] = v
+    exec("\n".join(lines), env)  # noqa: S102 -- generated from the tableau above only
+    step = _STEPPERS[n] = env["step"]
+    return step
 
 
 def _hermite(t0, y0, f0, t1, y1, f1, t):
@@ -198,6 +278,7 @@ def dopri45(
         h = float(first_step)
     h = min(h, max_step, t_end - t)
     ts, ys, fs = [t], [y], [f]
+    step = _stepper(n)
     g_prev = event(t, y) if event is not None else None
     err_old = 1e-4  # the last accepted step's error norm (PI control)
     rejected = False
@@ -206,15 +287,8 @@ def dopri45(
             return Integration(ts, ys, fs, False, nfev, "reached the end of the interval", xs)
         h = min(h, t_end - t)
         while True:
-            y_new, f_new, err = _step(fun, t, y, f, h)
+            y_new, f_new, en = step(fun, t, y, f, h, atol, rtol)
             nfev += 6
-            en = math.sqrt(
-                sum(
-                    (e / (atol + rtol * max(abs(a), abs(b)))) ** 2
-                    for e, a, b in zip(err, y, y_new, strict=True)
-                )
-                / n
-            )
             if en <= 1.0:
                 break
             h *= max(0.2, 0.9 * en**-_EXPO)
@@ -273,6 +347,7 @@ def _locate(fun, event, t0, y0, f0, t1, y1, f1, g0, g1, aux=None, xs=None, a1=No
     ``fun`` at the returned state (``a1`` for ``y1``, ``xs[-1]`` for ``y0``).
     """
     nfev = 0
+    step = _stepper(len(y0))
 
     def g_interp(tt):
         return event(tt, _hermite(t0, y0, f0, t1, y1, f1, tt))
@@ -288,7 +363,7 @@ def _locate(fun, event, t0, y0, f0, t1, y1, f1, g0, g1, aux=None, xs=None, a1=No
     def exact(tt):
         if tt <= t0:
             return y0, f0, None if xs is None else xs[-1]
-        ye, fe, _ = _step(fun, t0, y0, f0, tt - t0)
+        ye, fe, _ = step(fun, t0, y0, f0, tt - t0, 1.0, 1.0)
         return ye, fe, None if aux is None else aux()
 
     # secant on exact sub-steps, bracketed by [a, b]
