@@ -36,6 +36,10 @@ thruster limit are then inactive; otherwise (they bind) SLSQP solves the full pr
 problem is solved in units of the hop (length ``ℓ = |(d, Δz)|``, time ``sqrt(ℓ/g)``) so that one
 set of tolerances serves every planet and hop size.
 
+:func:`plan_hops` solves one hop at several ``γ_f`` together (the candidate curve of
+:mod:`planner.choose`): the same Newton iterations on a batch axis, so one pass of numpy calls
+per iteration serves every angle, and an angle that leaves the easy case is solved alone.
+
 The result, :class:`HopPlan`, is the *shape* the in-flight command follows
 (:class:`guidance.laws.PlannedLaw`): the remaining planned time is its time to go, and the
 planned lateral acceleration its feed-forward.
@@ -52,7 +56,7 @@ from scipy.optimize import minimize
 from .errors import InfeasibleHop
 from .launch import hop_geometry
 
-__all__ = ["HopPlan", "plan_hop"]
+__all__ = ["HopPlan", "plan_hop", "plan_hops"]
 
 _N_NODES = 129
 
@@ -385,6 +389,128 @@ class _Transcription:
         return J, np.array([x[-1] - self.d, z[-1] - self.dz]), ineq
 
 
+class _Batch:
+    """:class:`_Transcription` of one hop at several ``γ_f`` at once (a leading batch axis):
+    the same sums as :meth:`_Transcription.evaluate` and :meth:`_Transcription.merit`, for the
+    rows ``idx`` of the batch, in one pass of numpy calls instead of one per plan."""
+
+    def __init__(self, trs):
+        t0 = trs[0]
+        self.t0 = t0
+        self.K, self.n, self.h, self.w = t0.K, t0.n, t0.h, t0.w
+        self.Phi, self.dPhi, self.PhiCat = t0.Phi, t0.dPhi, t0.PhiCat
+        self.V0, self.d, self.dz = t0.V0, t0.d, t0.dz
+        self.base = np.array([t.base for t in trs])
+        self.dbase = np.array([t.dbase for t in trs])
+
+    def cum(self, f):
+        out = np.zeros(f.shape)
+        np.cumsum((f[..., 1:] + f[..., :-1]) * (0.5 * self.h), axis=-1, out=out[..., 1:])
+        return out
+
+    def merit(self, p, idx):
+        K = self.K
+        T = p[:, K]
+        gam = self.base[idx] + p[:, :K] @ self.Phi
+        gdot = (self.dbase[idx] + p[:, :K] @ self.dPhi) / T[:, None]
+        cg, sg = np.cos(gam), np.sin(gam)
+        V = self.V0 - T[:, None] * self.cum(sg)
+        a = V * gdot + cg
+        w = self.w
+        return (0.5 * T * ((a * a) @ w), T * ((V * cg) @ w) - self.d,
+                T * ((V * sg) @ w) - self.dz)
+
+    def evaluate(self, p, idx, lam=None):
+        """``(J, gJ, E, gE, H, lam)`` of the rows ``idx`` at ``p`` (B, K + 1); without ``lam``
+        the multipliers are the least-squares fit (as ``evaluate(fit=True)``)."""
+        K, N = self.K, self.n
+        Phi, dPhi, w = self.Phi, self.dPhi, self.w
+        nb = p.shape[0]
+        T = p[:, K]
+        Tc = T[:, None]
+        gg = p[:, :K] @ self.PhiCat
+        gam = self.base[idx] + gg[:, :N]
+        gdot = (self.dbase[idx] + gg[:, N:]) / Tc
+        cg, sg = np.cos(gam), np.sin(gam)
+        F = np.empty((nb, K + 1, N))
+        F[:, 0] = sg
+        np.multiply(Phi, cg[:, None, :], out=F[:, 1:])
+        C = self.cum(F)
+        V_T = -C[:, 0]
+        V = self.V0 + Tc * V_T
+        V_c = C[:, 1:]
+        V_c *= -T[:, None, None]
+        VoT = V / Tc
+        a = V * gdot + cg
+        a_c = V_c * gdot[:, None, :]
+        a_c += VoT[:, None, :] * dPhi
+        a_c -= sg[:, None, :] * Phi
+        a_T = (V_T - VoT) * gdot
+        wa = w * a
+        wc, ws = w * cg, w * sg
+        wV = w * V
+        S = np.einsum("bn,bn->b", wa, a)
+        J = 0.5 * T * S
+        gJ = np.empty((nb, K + 1))
+        gJ[:, :K] = Tc * np.einsum("bkn,bn->bk", a_c, wa)
+        waT = np.einsum("bn,bn->b", wa, a_T)
+        gJ[:, K] = 0.5 * S + T * waT
+        R = np.empty((nb, N, 4))
+        R[:, :, 0] = wc
+        R[:, :, 1] = ws
+        np.multiply(wV, sg, out=R[:, :, 2])
+        np.multiply(wV, cg, out=R[:, :, 3])
+        VR = V_c @ R[:, :, :2]  # (B, K, 2)
+        PR = Phi @ R[:, :, 2:]
+        xe = T * R[:, :, 3].sum(-1)
+        ze = T * R[:, :, 2].sum(-1)
+        sVTc = np.einsum("bn,bn->b", V_T, wc)
+        sVTs = np.einsum("bn,bn->b", V_T, ws)
+        gE = np.empty((nb, 2, K + 1))
+        gE[:, 0, :K] = Tc * (VR[:, :, 0] - PR[:, :, 0])
+        gE[:, 1, :K] = Tc * (VR[:, :, 1] + PR[:, :, 1])
+        gE[:, 0, K] = xe / T + T * sVTc
+        gE[:, 1, K] = ze / T + T * sVTs
+        E = np.stack([xe - self.d, ze - self.dz], axis=1)
+        if lam is None:
+            a11 = np.einsum("bk,bk->b", gE[:, 0], gE[:, 0])
+            a12 = np.einsum("bk,bk->b", gE[:, 0], gE[:, 1])
+            a22 = np.einsum("bk,bk->b", gE[:, 1], gE[:, 1])
+            b1 = np.einsum("bk,bk->b", gE[:, 0], gJ)
+            b2 = np.einsum("bk,bk->b", gE[:, 1], gJ)
+            det = a11 * a22 - a12 * a12
+            with np.errstate(divide="ignore", invalid="ignore"):
+                lam = np.stack([(a12 * b2 - a22 * b1) / det, (a12 * b1 - a11 * b2) / det], 1)
+            lam[~(det > 1e-12 * a11 * a22)] = np.nan  # the caller drops these rows
+        l1, l2 = lam[:, 0:1], lam[:, 1:2]
+        H = np.empty((nb, K + 1, K + 1))
+        u = Tc * (wa * gdot + l1 * wc + l2 * ws)
+        r = np.zeros(u.shape)
+        r[:, :-1] = np.cumsum(u[:, :0:-1], axis=-1)[:, ::-1]
+        qa = self.h * (r + 0.5 * u)
+        qa[:, 0] = 0.5 * self.h * r[:, 0]
+        q = Tc * (qa * sg - (wa + l1 * wV) * cg - l2 * R[:, :, 2])
+        B = dPhi * wa[:, None, :]
+        B += Phi * (Tc * (l2 * wc - l1 * ws))[:, None, :]
+        M = V_c @ B.transpose(0, 2, 1)
+        aw = a_c * w
+        H[:, :K, :K] = (T[:, None, None] * (aw @ a_c.transpose(0, 2, 1))
+                        + (Phi * q[:, None, :]) @ Phi.T + M + M.transpose(0, 2, 1))
+        r2 = np.empty((nb, 2 * N))
+        r2[:, :N] = (Tc * V_T) * (l2 * wc - l1 * ws)
+        r2[:, N:] = wa * (V_T - VoT)
+        col = (np.einsum("bkn,bn->bk", a_c, wa + Tc * w * a_T)
+               + (l1 * VR[:, :, 0] + l2 * VR[:, :, 1])
+               + r2 @ self.PhiCat.T
+               + (l1 * gE[:, 0, :K] + l2 * gE[:, 1, :K]) / Tc)
+        H[:, :K, K] = col
+        H[:, K, :K] = col
+        a_TT = 2.0 * gdot * (VoT - V_T) / Tc
+        H[:, K, K] = (2.0 * waT + T * np.einsum("n,bn->b", w, a_T * a_T + a * a_TT)
+                      + 2.0 * (lam[:, 0] * sVTc + lam[:, 1] * sVTs))
+        return J, gJ, E, gE, H, lam
+
+
 def _newton(tr, x0, bounds, maxiter=30):
     """Equality-constrained Newton-SQP on the transcription, from ``x0``.
 
@@ -475,6 +601,114 @@ def _newton(tr, x0, bounds, maxiter=30):
         p = pn
         lam = lam + s * (lam_new - lam)
     return None, maxiter
+
+
+def _newton_batch(bt, x0, bounds, maxiter=30):
+    """:func:`_newton` on every row of ``x0`` at once (the same steps, line search and stopping
+    rule per row). Returns ``(p or None, iterations)`` per row; None where a row leaves the easy
+    case (a Hessian shift, the box, a stalled line search, no convergence): the caller solves
+    those rows one at a time."""
+    nb, n = x0.shape
+    lo = np.array([b[0] for b in bounds])
+    hi = np.array([b[1] for b in bounds])
+    p = np.array(x0, dtype=float)
+    lam = np.zeros((nb, 2))
+    prev = np.full(nb, np.nan)
+    out_p = [None] * nb
+    out_it = [maxiter] * nb
+    active = np.arange(nb)
+    for it in range(1, maxiter + 1):
+        if active.size == 0:
+            break
+        pa = p[active]
+        if it == 1:
+            J, gJ, E, gE, H, la = bt.evaluate(pa, active)
+        else:
+            J, gJ, E, gE, H, la = bt.evaluate(pa, active, lam[active])
+        lam[active] = la
+        keep = np.isfinite(la).all(1) & np.isfinite(H).all((1, 2))
+        gEt = gE.transpose(0, 2, 1)
+        rho = (1.0 + np.abs(H).max((1, 2))) / np.maximum((gEt * gEt).sum(1).min(1), 1e-300)
+        A = H + rho[:, None, None] * (gEt @ gE)
+        A[~keep] = np.eye(n)
+        try:
+            np.linalg.cholesky(A)
+        except np.linalg.LinAlgError:
+            for i in range(A.shape[0]):
+                try:
+                    np.linalg.cholesky(A[i])
+                except np.linalg.LinAlgError:
+                    keep[i] = False
+        m = active.size
+        kkt = np.zeros((m, n + 2, n + 2))
+        kkt[:, :n, :n] = H
+        kkt[:, :n, n:] = gEt
+        kkt[:, n:, :n] = gE
+        kkt[~keep] = np.eye(n + 2)
+        rhs = np.empty((m, n + 2))
+        rhs[:, :n] = -gJ
+        rhs[:, n:] = -E
+        rhs[~keep] = 0.0
+        try:
+            sol = np.linalg.solve(kkt, rhs[..., None])[..., 0]
+        except np.linalg.LinAlgError:
+            sol = np.zeros((m, n + 2))
+            for i in range(m):
+                try:
+                    sol[i] = np.linalg.solve(kkt[i], rhs[i])
+                except np.linalg.LinAlgError:
+                    keep[i] = False
+        dp, lam_new = sol[:, :n], sol[:, n:]
+        step = np.abs(dp).max(1)
+        keep &= np.isfinite(step) & np.isfinite(lam_new.sum(1))
+        e_inf = np.abs(E).max(1)
+        s = np.ones(m)
+        out = pa + dp
+        box = ~((out >= lo) & (out <= hi)).all(1) & keep
+        for i in np.flatnonzero(box):
+            with np.errstate(divide="ignore", invalid="ignore"):
+                room = np.where(dp[i] > 0, (hi - pa[i]) / dp[i],
+                                np.where(dp[i] < 0, (lo - pa[i]) / dp[i], np.inf))
+            s[i] = 0.99 * float(np.min(room))
+            if not s[i] > 1e-2:
+                keep[i] = False
+        pr = prev[active]
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            c_est = np.where(np.isfinite(pr), np.maximum(1.0, step / pr**2), np.inf)
+            done = (keep & (s == 1.0) & (e_inf < 1e-6)
+                    & ((step < 1e-6) | ((step < 1e-4) & (c_est * step * step < 1e-10))))
+        for i in np.flatnonzero(done):
+            out_p[active[i]] = out[i]
+            out_it[active[i]] = it
+        prev[active] = np.where(s == 1.0, step, np.nan)
+        go = keep & ~done
+        for i in np.flatnonzero(~keep):
+            out_it[active[i]] = it
+        # L1 merit backtracking, row by row in step, all rows at once in numpy
+        mu = 2.0 * np.abs(lam_new).max(1) + 1e-3
+        e1 = np.abs(E).sum(1)
+        phi0 = J + mu * e1
+        slope = np.minimum(np.einsum("bk,bk->b", gJ, dp) - mu * e1, 0.0)
+        pend = np.flatnonzero(go)
+        for _ in range(40):
+            if pend.size == 0:
+                break
+            pn = pa[pend] + s[pend, None] * dp[pend]
+            Jn, e_x, e_z = bt.merit(pn, active[pend])
+            ok = (Jn + mu[pend] * (np.abs(e_x) + np.abs(e_z))
+                  <= phi0[pend] + 1e-4 * s[pend] * slope[pend])
+            acc = pend[ok]
+            p[active[acc]] = pn[ok]
+            pend = pend[~ok]
+            s[pend] *= 0.5
+        go[pend] = False  # the line search stalled
+        for i in pend:
+            out_it[active[i]] = it
+        moved = np.flatnonzero(go)
+        ai = active[moved]
+        lam[ai] = lam[ai] + s[moved, None] * (lam_new[moved] - lam[ai])
+        active = ai
+    return list(zip(out_p, out_it, strict=True))
 
 
 def _shape_of(plan, K):
@@ -658,6 +892,14 @@ def plan_hop(
             f"no trajectory found that reaches the aim at γ_f = {math.degrees(gamma_f):.2f}° "
             f"(end-point error {closure * tr.ell:.3g} m; {message})"
         )
+    return _make_plan(start, aim, psi, gamma_i, gamma_f, speed, g, tr, p, prof, Jn, success,
+                      message, nit)
+
+
+def _make_plan(start, aim, psi, gamma_i, gamma_f, speed, g, tr, p, prof, Jn, success, message,
+               nit):
+    """The :class:`HopPlan` of the solved shape ``p`` of the transcription ``tr``."""
+    K = tr.K
     gam, _, V, x, z, a = tr.profiles(p) if prof is None else prof
     U = tr.ell / tr.T0
     t_f = float(p[K] * tr.T0)
@@ -683,3 +925,66 @@ def plan_hop(
         iterations=nit,
         _base=(tr.vx0 * U, tr.vz0 * U, tr.tb * tr.T0, tr.ramp, float(g)),
     )
+
+
+def plan_hops(start, aim, gamma_i, speed, gammas, g, *, terms=10, min_speed_fraction=0.1,
+              max_lateral_accel=None, n_nodes=_N_NODES, warm=None):
+    """:func:`plan_hop` of one hop at several impact angles, solved together.
+
+    Newton's iterations run on all the angles at once (one pass of numpy calls per iteration
+    for the whole batch); an angle whose solve leaves the easy case (the speed floor or the
+    thruster limit binds, the Hessian needs a shift, the box or the line search stalls the
+    step) is solved again alone by :func:`plan_hop`, with its SLSQP fallback. The optimum of
+    each angle is the one :func:`plan_hop` finds, to the same tolerances.
+
+    Parameters
+    ----------
+    start, aim, gamma_i, speed, g, terms, min_speed_fraction, max_lateral_accel, n_nodes
+        As :func:`plan_hop`.
+    gammas : sequence of float
+        Commanded impact angles (rad).
+    warm : callable, optional
+        ``warm(gamma_f)`` gives the warm start of :func:`plan_hop` for each angle.
+
+    Returns
+    -------
+    list
+        Per angle, the :class:`HopPlan`, or the :class:`InfeasibleHop` that
+        :func:`plan_hop` raises for it.
+    """
+    gammas = [float(x) for x in gammas]
+    kw = dict(terms=terms, min_speed_fraction=min_speed_fraction,
+              max_lateral_accel=max_lateral_accel, n_nodes=n_nodes)
+
+    def alone(gf):
+        try:
+            return plan_hop(start, aim, gamma_i, speed, gf, g,
+                            warm=None if warm is None else warm(gf), **kw)
+        except InfeasibleHop as e:
+            return e
+
+    start = np.asarray(start, dtype=float)
+    aim = np.asarray(aim, dtype=float)
+    d, dz, psi = hop_geometry(start, aim)
+    v_aim2 = speed * speed - 2.0 * g * dz
+    if len(gammas) < 2 or d <= 1e-9 or v_aim2 <= (min_speed_fraction * speed) ** 2:
+        return [alone(gf) for gf in gammas]  # (the errors plan_hop raises)
+    K = terms
+    trs = [_Transcription(d, dz, gamma_i, gf, speed, g, K, min_speed_fraction,
+                          max_lateral_accel, n_nodes) for gf in gammas]
+    bounds = [(-math.pi, math.pi)] * K + [(0.05 * trs[0].tb, 20.0 * trs[0].tb)]
+    x0 = np.array([_initial_guess(tr, K, bounds, None if warm is None else warm(gf), gf)
+                   for tr, gf in zip(trs, gammas, strict=True)])
+    out = []
+    solved = _newton_batch(_Batch(trs), x0, bounds)
+    for tr, gf, (p, nit) in zip(trs, gammas, solved, strict=True):
+        if p is not None:
+            prof = tr.profiles(p)
+            Jn, E, In = tr.values(prof, p)
+            if float(np.max(np.abs(E))) <= 1e-9 and float(np.min(In)) > 0.0:
+                out.append(_make_plan(start, aim, psi, gamma_i, gf, speed, g, tr, p, prof, Jn,
+                                      True, "Newton-SQP converged (inequalities inactive)",
+                                      nit))
+                continue
+        out.append(alone(gf))
+    return out

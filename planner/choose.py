@@ -18,8 +18,10 @@ predicted control effort. Since every whole degree is scanned, the chosen angle 
 more than a fixed whole-degree ``γ_f`` in the range, except inside that 1 mm tie band (and then
 at lower effort). Candidates that graze the ground at the aim, whose chain leaves the terrain,
 or whose planned arc cannot be flown are dropped. The effort of ``K = planner.candidates``
-evenly spaced angles is computed with the pre-launch planner (:func:`guidance.plan_hop`, each
-plan warm-started from the nearest ones already solved) and kept, with the drift scan, as the
+evenly spaced angles is computed with the pre-launch planner, all the angles at once
+(:func:`guidance.plan.plan_hops`: one batch of Newton iterations, each angle warm-started from a
+solved plan within 2° in ``γ_f`` or else from the unguided arc, any angle it cannot settle
+planned again alone by :func:`guidance.plan_hop`), and kept, with the drift scan, as the
 candidate curve for the recording; it is planned once, at the final aim (and before, only to
 centre a tie on when there is no unguided arc). With a fixed ``γ_f`` the drift scan kept for the
 recording is the whole-degree one. Predicted drifts are memoised per aim and angle, and
@@ -41,6 +43,7 @@ import numpy as np
 from guidance import HopPlan, InfeasibleHop, launch_speed_for, plan_hop
 from guidance.flight import MIN_SURFACE_ANGLE, PLAN_ACCEL_MARGIN, check_clearance, surface_angle
 from guidance.launch import hop_geometry
+from guidance.plan import plan_hops
 
 from .bounce import Bounces, _chain, _check_model, impact_velocity, settle
 from .terrain import Terrain
@@ -51,6 +54,8 @@ TIE_DRIFT = 1e-3
 """Predicted drifts closer than this (m) are equal; the lower effort wins."""
 _LEVELS = ((25, 3), (5, 4), (1, 4))
 """Refinement levels of the drift scan: (lattice step in 0.01°, half-width in steps)."""
+_WARM_REACH = math.radians(2.0)
+"""A batch of candidate plans starts from a solved plan this close in ``γ_f`` (else cold)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -231,6 +236,38 @@ class _Hop:
                 plan = None
             self._plans[key] = plan
         return self._plans[key]
+
+    def plan_many(self, gammas):
+        """:meth:`plan` for several angles, the ones not yet planned at this aim solved
+        together (:func:`guidance.plan.plan_hops`); each is warm-started from the solved plans
+        nearest in ``γ_f`` when one is within ``_WARM_REACH``, else from the unguided arc."""
+        todo = [g for g in dict.fromkeys(float(x) for x in gammas)
+                if (*self._aim_key, g) not in self._plans]
+        if len(todo) < 2:
+            for g in todo:
+                self.plan(g)
+            return
+        m = self.m
+        a = m.robot.max_lateral_accel
+        a_plan = None if a is None else PLAN_ACCEL_MARGIN * a
+
+        def warm(gamma_f):
+            w = self._warm(gamma_f)
+            return w if w and abs(w[0].gamma_f - gamma_f) <= _WARM_REACH else None
+
+        plans = plan_hops(self.start, self.aim, m.robot.launch_angle, self.speed, todo, self.g,
+                          max_lateral_accel=a_plan, warm=warm)
+        for g, plan in zip(todo, plans, strict=True):
+            key = (*self._aim_key, g)
+            if isinstance(plan, InfeasibleHop):
+                plan = None
+            else:
+                self._solved[key] = plan
+                try:
+                    check_clearance(plan, self.ground, self.terrain.height)
+                except InfeasibleHop:
+                    plan = None
+            self._plans[key] = plan
 
     def _warm(self, gamma_f):
         """The (up to) four solved plans nearest to ``gamma_f`` (at this aim if any), for a
@@ -462,6 +499,7 @@ def _curve(hop, pl, fixed, label, with_drift=True):
     gl = curve_g.tolist()
     curve_d = np.array([hop.drift(x, label) for x in gl]) if with_drift else None
     if fixed is None:
+        hop.plan_many(gl)
         curve_e = np.array([hop.plan_effort(x) for x in gl])
     else:
         curve_e = np.full(curve_g.size, np.nan)

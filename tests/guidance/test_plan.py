@@ -7,7 +7,7 @@ import pytest
 from conftest import START
 
 from guidance import InfeasibleHop, ballistic_launch_speed, fly_hop, plan_hop
-from guidance.plan import _Transcription
+from guidance.plan import _Batch, _Transcription, plan_hops
 from guidance.reference import min_effort_reference
 
 G = 4.9
@@ -165,3 +165,42 @@ def test_binding_thruster_limit_falls_back_to_slsqp():
     assert c.message.startswith("Newton") and c.effort == pytest.approx(free.effort, rel=1e-12)
     with pytest.raises(ValueError, match="method"):
         plan_hop(START, aim, gam_i, V, gam_f, G, method="bfgs")
+
+
+def test_batched_plans_are_the_single_plans():
+    """plan_hops: the batch's sums are the single transcription's, its optima plan_hop's; a
+    binding speed floor (the stalling arc) or thruster limit is left to plan_hop alone."""
+    gs = np.radians(np.linspace(-90, -30, 9)).tolist()
+    trs = [_Transcription(36.0, 3.0, math.radians(40), gf, 15.0, 4.9, 10, 0.1, None, 129)
+           for gf in gs]
+    rng = np.random.default_rng(3)
+    p = np.c_[0.1 * rng.standard_normal((len(gs), 10)), np.full(len(gs), trs[0].tb * 1.1)]
+    idx = np.arange(len(gs))
+    J, gJ, E, gE, H, lam = _Batch(trs).evaluate(p, idx)
+    Jm, ex, ez = _Batch(trs).merit(p, idx)
+    for i, tr in enumerate(trs):
+        one = tr.evaluate(p[i], inequalities=False, fit=True)
+        for a, b in zip((J[i], gJ[i], E[i], gE[i], H[i], lam[i]), (*one[:4], *one[6:]),
+                        strict=True):
+            np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose((Jm[i], ex[i], ez[i]), tr.merit(p[i]), rtol=1e-12,
+                                   atol=1e-12)
+    for gi, dz, a_max in ((50, 2.0, None), (70, 3.0, None), (50, 0.0, 2.0)):
+        aim, gam_i, V, _ = hop(gi, -60, dz)
+        batch = plan_hops(START, aim, gam_i, V, gs, G, max_lateral_accel=a_max)
+        for gf, b in zip(gs, batch, strict=True):
+            try:
+                one = plan_hop(START, aim, gam_i, V, gf, G, max_lateral_accel=a_max)
+            except InfeasibleHop as e:
+                assert isinstance(b, InfeasibleHop) and str(b) == str(e)
+                continue
+            assert b.effort == pytest.approx(one.effort, rel=1e-8, abs=1e-10)
+            np.testing.assert_allclose(b.positions[-1], aim, atol=1e-9)
+            assert b.gamma[-1] == pytest.approx(gf, abs=1e-12)
+    # the stalling arc of (70°, -30°, 3 m) goes to SLSQP, in the batch as alone
+    aim, gam_i, V, gam_f = hop(70, -30, 3.0)
+    b = plan_hops(START, aim, gam_i, V, [gam_f, math.radians(-60)], G)
+    assert not b[0].message.startswith("Newton") and b[1].message.startswith("Newton")
+    # errors plan_hop raises come back per angle
+    out = plan_hops(START, [40.0, 20.0, 30.0], math.radians(80), 10.0, gs[:2], 9.8)
+    assert all(isinstance(e, InfeasibleHop) and "cannot climb" in str(e) for e in out)
