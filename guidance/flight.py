@@ -239,7 +239,7 @@ def fly(
     last = [None]  # the applied (u_v, u_h, t_go) of the last right-hand-side call
 
     def rhs(t, s):
-        x, yy, z, vx, vy, vz = s[0], s[1], s[2], s[3], s[4], s[5]
+        x, yy, z, vx, vy, vz, _, _ = s
         u_v, u_h, t_go = command(t, x, yy, z, vx, vy, vz)
         V = math.sqrt(vx * vx + vy * vy + vz * vz)
         if V < STALL_SPEED:  # no direction normal to a velocity at rest: fade the thrust out

@@ -178,10 +178,13 @@ def _stepper(n):
         "    k7 = fun(t + h, y_new)",
         f"    {unpack('z')} = k7",
         "    e1, e3, e4, e5, e6, e7 = h * E0, h * E2, h * E3, h * E4, h * E5, h * E6",
+        # max(abs(p), abs(n)) without the calls: ay = |p|, an = |n|
+        *(f"    ay{i} = p{i} if p{i} >= 0.0 else -p{i}" for i in ix),
+        *(f"    an{i} = n{i} if n{i} >= 0.0 else -n{i}" for i in ix),
         "    en = sqrt(("
         + " + ".join(
             f"((e1 * q{i} + e3 * s{i} + e4 * u{i} + e5 * w{i} + e6 * x{i} + e7 * z{i})"
-            f" / (atol + rtol * max(abs(p{i}), abs(n{i})))) ** 2"
+            f" / (atol + rtol * (an{i} if an{i} > ay{i} else ay{i}))) ** 2"
             for i in ix
         )
         + f") / {n})",

@@ -53,6 +53,8 @@ from .time_to_go import effort_quartic, min_effort_root, min_effort_time_to_go
 
 __all__ = ["Command", "PlannedLaw", "GenexLaw", "default_time_floor"]
 
+_cos, _sin, _sqrt = math.cos, math.sin, math.sqrt
+
 
 class Command(NamedTuple):
     """Lateral acceleration command at one state."""
@@ -140,6 +142,22 @@ class PlannedLaw:
             math.cos(gam[-1]),
             math.sin(gam[-1]),
             float(gam[-1]),
+        )
+        # the constants of evaluate(), unpacked in one go per call
+        self._consts = (
+            self._ch,
+            self._sh,
+            self._ox,
+            self._oy,
+            self._oz,
+            self._tf,
+            self._h,
+            self._segs,
+            self._nodes - 2,
+            self._tau_ext,
+            self._g,
+            self._k1,
+            self._k12,
         )
         self.reset()
 
@@ -234,23 +252,22 @@ class PlannedLaw:
         The same arithmetic as :meth:`locate` (on :meth:`planned`) and the command, inlined:
         the flight's hot loop (:func:`guidance.flight.fly` calls this).
         """
-        ch, sh = self._ch, self._sh
-        dx, dy = x - self._ox, y - self._oy
+        ch, sh, ox, oy, oz, tf, h, segs, i_max, tau_ext, g, k1, k12 = self._consts
+        dx, dy = x - ox, y - oy
         xi = dx * ch + dy * sh  # along the hop plane
         eta = -dx * sh + dy * ch  # out of the plane (left positive)
-        zeta = z - self._oz
-        tf = self._tf
+        zeta = z - oz
         tau = self._tau
-        if self._t is not None:  # predict the point from the time since the last call
-            tau = tau + (t - self._t) / tf
+        t_last = self._t
+        if t_last is not None:  # predict the point from the time since the last call
+            tau = tau + (t - t_last) / tf
             if tau < 0.0:
                 tau = 0.0
             if tau > 1.5:
                 tau = 1.5
         self._t = t
         # locate(xi, zeta, tau): Newton on the along-path error, planned() inlined
-        h, segs, i_max, tau_ext = self._h, self._segs, self._nodes - 2, self._tau_ext
-        cos, sin = math.cos, math.sin
+        cos, sin = _cos, _sin
         found = False
         for attempt in range(2):
             for _ in range(12):
@@ -283,7 +300,7 @@ class PlannedLaw:
                 if df >= -1e-9:
                     break
                 step = (ex * c + ez * s) / df
-                if abs(step) < 1e-9:  # converged: the along-path error is < 1e-9 t_f V_p
+                if -1e-9 < step < 1e-9:  # converged: the along-path error is < 1e-9 t_f V_p
                     found = True
                     break
                 tau = tau - step
@@ -304,24 +321,23 @@ class PlannedLaw:
         eta_dot = -vx * sh + vy * ch
         T = tf * (1.0 - tau)
         V2 = vx * vx + vy * vy + vz * vz
-        if self.fallback is not None:
-            n = self._nodes
-            i = int(tau * (n - 1))
-            if i > n - 1:
-                i = n - 1
-            deficit = self._energy - (V2 + 2.0 * self._g * zeta)
-            if (
-                deficit > 0.75 * self._vmin_ahead[i]
-                or abs(e) > self._max_offset
-                or abs(eta) > self._max_offset
-            ):
-                cmd = self.fallback(t, (x, y, z), (vx, vy, vz))
+        fallback = self.fallback
+        if fallback is not None:
+            n = i_max + 1  # the last node
+            i = int(tau * n)
+            if i > n:
+                i = n
+            deficit = self._energy - (V2 + 2.0 * g * zeta)
+            m = self._max_offset
+            if deficit > 0.75 * self._vmin_ahead[i] or e > m or e < -m or eta > m or eta < -m:
+                cmd = fallback(t, (x, y, z), (vx, vy, vz))
                 return cmd.u_v, cmd.u_h, cmd.t_go
-        Te = T if T > self.t_floor else self.t_floor
+        Te = self.t_floor
+        if T > Te:
+            Te = T
         # gravity's share along n̂_v of the hop frame (cos γ for a velocity in the plane)
-        cos_g = v_xi / math.sqrt(v_xi * v_xi + vz * vz)
-        feed = V2 * gdot_p / vp + self._g * cos_g
-        k1, k12 = self._k1, self._k12
+        cos_g = v_xi / _sqrt(v_xi * v_xi + vz * vz)
+        feed = V2 * gdot_p / vp + g * cos_g
         TT = Te * Te
         u_v = feed - (k1 * e + k12 * e_dot * Te) / TT
         u_h = -(k1 * eta + k12 * eta_dot * Te) / TT
