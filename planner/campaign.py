@@ -468,8 +468,10 @@ def campaign_summary(c: Campaign, recording=None, rows=False):
     Per hop: how many runs reached and completed it, and the ``miss``, ``drift``,
     ``final_error``, ``impact_angle_error_deg``, ``control_effort`` distributions (n, mean, std,
     p50, p95, max), the 95 % ``landing_ellipse_95`` and ``settle_ellipse_95``; the mission
-    level adds the completion and success rates, the last hop's final error and the worst run
-    (with its seed, to replay it). Nothing in it depends on the number of workers.
+    level adds the completion and success rates, the last hop's final error, ``mission_stats``
+    (miss, drift and final error over every hop of every run; the control effort and the
+    mission time of each completed run) and the worst run (with its seed, to replay it).
+    Nothing in it depends on the number of workers.
     """
     t = c.table
     d = t.data
@@ -527,6 +529,15 @@ def campaign_summary(c: Campaign, recording=None, rows=False):
         "success_rate": float(np.mean(c.success)) if R else 0.0,
         "completed_rate": float(np.mean(completed)) if R else 0.0,
         "final_error": _stats(last),
+        "mission_stats": {
+            # over every hop of every run, and per completed run
+            "miss": _stats(d["miss"].ravel()),
+            "drift": _stats(d["drift"].ravel()),
+            "final_error": _stats(d["final_error"].ravel()),
+            "control_effort_per_run": _stats(
+                np.where(completed, np.nansum(d["control_effort"], axis=1), np.nan)),
+            "mission_time": _stats(d["settle_time"][:, H - 1] if H else np.zeros(0)),
+        },
         "worst_run": worst,
         "failures": _failure_counts(t.failure),
     }

@@ -167,6 +167,13 @@ def test_summary_statistics(campaign):
             assert st["p50"] <= st["p95"] <= st["max"]
         assert set(h["settle_ellipse_95"]) == {"n", "center", "semi_major", "semi_minor",
                                                "angle_deg"}
+    ms = s["mission_stats"]
+    assert ms["miss"]["n"] == np.count_nonzero(np.isfinite(d["miss"]))
+    assert ms["drift"]["max"] == pytest.approx(np.nanmax(d["drift"]))
+    done = campaign.table.hops_done == d["miss"].shape[1]
+    assert ms["control_effort_per_run"]["mean"] == pytest.approx(
+        np.mean(np.sum(d["control_effort"][done], axis=1)))
+    assert ms["mission_time"]["max"] == pytest.approx(np.nanmax(d["settle_time"][:, -1]))
     assert 0.0 <= s["success_rate"] <= s["completed_rate"] <= 1.0
     assert s["success_rate"] == pytest.approx(np.mean(campaign.success))
 
