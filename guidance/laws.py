@@ -127,14 +127,15 @@ class PlannedLaw:
         self._tau_ext = 1.0 + 2.0 * self._h
         self._vals = vals.T.tolist()
         self._ders = (self._h * ders).T.tolist()
-        # per segment, its two nodes' values and scaled derivatives in one flat tuple (one
-        # unpacking per evaluation in the flight's hot loop)
-        self._segs = [
-            (*a, *b, *da, *db)
-            for a, b, da, db in zip(
-                self._vals[:-1], self._vals[1:], self._ders[:-1], self._ders[1:], strict=True
-            )
-        ]
+        # per segment, the cubic in u = tau / h - i of each of the five columns, power basis
+        # (c0, c1, c2, c3) for Horner's rule, as guidance.batch evaluates it; one flat tuple
+        # per segment, unpacked in one go in the flight's hot loop
+        a, da = np.array(self._vals), np.array(self._ders)
+        b, db = a[1:], da[1:]
+        a, da = a[:-1], da[:-1]
+        coef = np.stack([a, da, -3 * a + 3 * b - 2 * da - db, 2 * a - 2 * b + da + db], axis=2)
+        self._segs = [tuple(row) for row in coef.reshape(len(coef), 20).tolist()]
+        self._inv_h = 1.0 / self._h
         self._end = (
             plan.x[-1],
             plan.z[-1],
@@ -151,7 +152,7 @@ class PlannedLaw:
             self._oy,
             self._oz,
             self._tf,
-            self._h,
+            self._inv_h,
             self._segs,
             self._nodes - 2,
             self._tau_ext,
@@ -181,25 +182,19 @@ class PlannedLaw:
             x1, z1, V1, c1, s1, g1 = self._end
             s = (tau - 1.0) * self._tf * V1
             return x1 + s * c1, z1 + s * s1, V1, g1, 0.0
-        h = self._h
-        i = int(tau / h)
+        q = tau * self._inv_h
+        i = int(q)
         if i > self._nodes - 2:
             i = self._nodes - 2
-        u = tau / h - i
-        u2 = u * u
-        u3 = u2 * u
-        h00 = 2 * u3 - 3 * u2 + 1
-        h01 = 1 - h00
-        h10 = u3 - 2 * u2 + u
-        h11 = u3 - u2
-        a, b = self._vals[i], self._vals[i + 1]
-        da, db = self._ders[i], self._ders[i + 1]
+        u = q - i
+        (x0, x1, x2, x3, z0, z1, z2, z3, v0, v1, v2, v3,
+         g0, g1, g2, g3, d0, d1, d2, d3) = self._segs[i]  # fmt: skip
         return (
-            h00 * a[0] + h01 * b[0] + h10 * da[0] + h11 * db[0],
-            h00 * a[1] + h01 * b[1] + h10 * da[1] + h11 * db[1],
-            h00 * a[2] + h01 * b[2] + h10 * da[2] + h11 * db[2],
-            h00 * a[3] + h01 * b[3] + h10 * da[3] + h11 * db[3],
-            h00 * a[4] + h01 * b[4] + h10 * da[4] + h11 * db[4],
+            x0 + u * (x1 + u * (x2 + u * x3)),
+            z0 + u * (z1 + u * (z2 + u * z3)),
+            v0 + u * (v1 + u * (v2 + u * v3)),
+            g0 + u * (g1 + u * (g2 + u * g3)),
+            d0 + u * (d1 + u * (d2 + u * d3)),
         )
 
     def locate(self, xi, zeta, tau=None):
@@ -252,7 +247,7 @@ class PlannedLaw:
         The same arithmetic as :meth:`locate` (on :meth:`planned`) and the command, inlined:
         the flight's hot loop (:func:`guidance.flight.fly` calls this).
         """
-        ch, sh, ox, oy, oz, tf, h, segs, i_max, tau_ext, g, k1, k12 = self._consts
+        ch, sh, ox, oy, oz, tf, inv_h, segs, i_max, tau_ext, g, k1, k12 = self._consts
         dx, dy = x - ox, y - oy
         xi = dx * ch + dy * sh  # along the hop plane
         eta = -dx * sh + dy * ch  # out of the plane (left positive)
@@ -276,24 +271,18 @@ class PlannedLaw:
                     sp = (tau - 1.0) * tf * V1
                     xp, zp, vp, gam_p, gdot_p = x1 + sp * c1, z1 + sp * s1, V1, g1, 0.0
                 else:
-                    q = tau / h
+                    q = tau * inv_h
                     i = int(q)
                     if i > i_max:
                         i = i_max
                     u = q - i
-                    u2 = u * u
-                    u3 = u2 * u
-                    h00 = 2 * u3 - 3 * u2 + 1
-                    h01 = 1 - h00
-                    h10 = u3 - 2 * u2 + u
-                    h11 = u3 - u2
-                    (a0, a1, a2, a3, a4, b0, b1, b2, b3, b4,
-                     d0, d1, d2, d3, d4, e0, e1, e2, e3, e4) = segs[i]  # fmt: skip
-                    xp = h00 * a0 + h01 * b0 + h10 * d0 + h11 * e0
-                    zp = h00 * a1 + h01 * b1 + h10 * d1 + h11 * e1
-                    vp = h00 * a2 + h01 * b2 + h10 * d2 + h11 * e2
-                    gam_p = h00 * a3 + h01 * b3 + h10 * d3 + h11 * e3
-                    gdot_p = h00 * a4 + h01 * b4 + h10 * d4 + h11 * e4
+                    (x0, x1, x2, x3, z0, z1, z2, z3, v0, v1, v2, v3,
+                     g0, g1, g2, g3, d0, d1, d2, d3) = segs[i]  # fmt: skip
+                    xp = x0 + u * (x1 + u * (x2 + u * x3))
+                    zp = z0 + u * (z1 + u * (z2 + u * z3))
+                    vp = v0 + u * (v1 + u * (v2 + u * v3))
+                    gam_p = g0 + u * (g1 + u * (g2 + u * g3))
+                    gdot_p = d0 + u * (d1 + u * (d2 + u * d3))
                 c, s = cos(gam_p), sin(gam_p)
                 ex, ez = xi - xp, zeta - zp
                 df = tf * (-vp + (ez * c - ex * s) * gdot_p)
