@@ -20,9 +20,10 @@ Entity layout (``<run>`` is the variant label made path-safe, or ``mission``)::
     /world/<run>/hop_<k>/drift              arrow landing → settle (static)
     /world/<run>/robot                      the robot over mission time
     /world/<run>/robot/velocity, thrust     its velocity and thrust vectors over mission time
-    /plots/<quantity>/<run>/hop_<k>         time series, one line per hop (quantity: gamma
-                                            (+ /target), thrust/u_v, thrust/u_h, speed, alpha,
-                                            t_go); degrees for angles
+    /plots/<quantity>/<run>/hop_<k>         time series, one entity per hop (quantity: gamma,
+                                            thrust, speed, alpha, t_go); degrees for angles.
+                                            gamma has two lines (γ, the γ_f target), thrust two
+                                            (u_v, u_h): Scalars of two columns
     /log/<run>                              event log (launch, landing, impacts, settle, choice,
                                             routing)
     /hops/<run>                             per-hop figures, one row per hop (``hop`` timeline)
@@ -42,6 +43,10 @@ Timelines: ``mission_time`` (duration, s; every variant starts at 0, so variants
 the paper's figures) and ``hop`` (sequence, the hop index within its run). Time series and the
 robot are written in bulk with :meth:`rerun.RecordingStream.send_columns`; times are rounded to
 whole nanoseconds. Everything that does not change with time is static.
+
+Writing costs per entity (each is at least one chunk, encoded, compressed and listed in the
+file's footer), far more than per sample, so lines that share a plot share an entity, and the
+bar charts' tensors are built directly as arrow arrays (:func:`_tensor`).
 
 The robot is one entity per run (not per hop): between hops it rests where it settled, and a
 per-hop entity would leave a frozen copy of the robot at the end of every earlier hop.
@@ -121,6 +126,8 @@ _VIRIDIS = np.array(
 )
 _CHOSEN = [230, 20, 20]
 _WAYPOINT = [235, 235, 235]
+_AIM = [255, 255, 255]
+_AIM = [255, 255, 255]
 _ROBOT = [255, 0, 255]
 _VELOCITY = [0, 210, 255]
 _THRUST = [255, 110, 0]
@@ -619,47 +626,48 @@ def _log_hop_geometry(rec, run, slug, h, colour, size):
     base = f"/world/{slug}/hop_{k}"
     f, b = h.flight, h.bounces
     w = 0.0025 * size
+    c, pale, red = _rgba(colour), _rgba(_lighter(colour)), _rgba(_CHOSEN)
     name = ("" if run.label is None else f"{run.label} ") + f"hop {k}"
     planned = _planned_positions(h, run.mission)
     if planned is not None:
         rec.log(
             f"{base}/planned",
-            rr.LineStrips3D([planned], colors=[_lighter(colour, 0.65)], radii=0.6 * w),
+            rr.LineStrips3D([planned], colors=_rgba(_lighter(colour, 0.65)), radii=0.6 * w),
             static=True,
         )
-    rec.log(f"{base}/flight", rr.LineStrips3D([f.r], colors=[colour], radii=w), static=True)
+    rec.log(f"{base}/flight", rr.LineStrips3D([f.r], colors=c, radii=w), static=True)
     if b.arcs:
         rec.log(
             f"{base}/bounces",
-            rr.LineStrips3D(list(b.arcs), colors=[_lighter(colour)], radii=0.7 * w),
+            rr.LineStrips3D(list(b.arcs), colors=pale, radii=0.7 * w),
             static=True,
         )
     if len(b.impacts) > 1:
         rec.log(
             f"{base}/impacts",
-            rr.Points3D(b.impacts[1:], colors=[_lighter(colour)], radii=1.2 * w),
+            rr.Points3D(b.impacts[1:], colors=pale, radii=1.2 * w),
             static=True,
         )
     rec.log(
-        f"{base}/aim", rr.Points3D([h.aim], colors=[[255, 255, 255]], radii=1.5 * w), static=True
+        f"{base}/aim", rr.Points3D([h.aim], colors=_rgba(_AIM), radii=1.5 * w), static=True
     )
     rec.log(
         f"{base}/landing",
         rr.Points3D(
             [f.landing_position],
-            colors=[colour],
+            colors=c,
             radii=2.5 * w,
             labels=[f"{name}: intermediate site"] if h.intermediate else None,
         ),
         static=True,
     )
-    rec.log(f"{base}/settle", rr.Points3D([b.settle], colors=[_CHOSEN], radii=2.5 * w), static=True)
+    rec.log(f"{base}/settle", rr.Points3D([b.settle], colors=red, radii=2.5 * w), static=True)
     rec.log(
         f"{base}/drift",
         rr.Arrows3D(
             origins=[f.landing_position],
             vectors=[b.settle - f.landing_position],
-            colors=[_CHOSEN],
+            colors=red,
             radii=0.8 * w,
         ),
         static=True,
@@ -731,7 +739,14 @@ def _log_robot(rec, run, slug, size, scales):
 
 
 def _series(rec, path, t, k, values, name, colour, width=1.5):
-    rec.log(path, rr.SeriesLines(names=name, colors=[colour], widths=width), static=True)
+    """One time-series entity: its style (static) and its samples on both timelines.
+
+    ``values`` is ``(N,)`` for one line or ``(N, m)`` for ``m`` lines on the entity, with as
+    many ``name``, ``colour`` and ``width`` (a list each).
+    """
+    multi = not isinstance(name, str)
+    colours = [_rgba(c) for c in colour] if multi else [_rgba(colour)]
+    rec.log(path, rr.SeriesLines(names=name, colors=colours, widths=width), static=True)
     rec.send_columns(
         path,
         indexes=[
@@ -748,19 +763,29 @@ def _log_hop_series(rec, run, slug, h, colour):
     t = h.launch_time + (f.t - f.t[0])
     tag = ("" if run.label is None else f"{run.label} ") + f"hop {k}"
     p = f"{slug}/hop_{k}"
-    _series(rec, f"/plots/gamma/{p}", t, k, np.degrees(f.gamma), f"γ {tag}", colour)
+    pale = _lighter(colour)
+    # two lines per entity where a plot pairs them (one chunk instead of two)
+    gamma = np.degrees(f.gamma)
     _series(
         rec,
-        f"/plots/gamma/{p}/target",
-        [t[0], t[-1]],
+        f"/plots/gamma/{p}",
+        t,
         k,
-        [math.degrees(h.choice.gamma_f)] * 2,
-        f"γ_f target {tag}",
-        _lighter(colour),
-        1.0,
+        np.column_stack([gamma, np.full(len(gamma), math.degrees(h.choice.gamma_f))]),
+        [f"γ {tag}", f"γ_f target {tag}"],
+        [colour, pale],
+        [1.5, 1.0],
     )
-    _series(rec, f"/plots/thrust/{p}/u_v", t, k, f.u_v, f"u_v {tag}", colour)
-    _series(rec, f"/plots/thrust/{p}/u_h", t, k, f.u_h, f"u_h {tag}", _lighter(colour), 1.0)
+    _series(
+        rec,
+        f"/plots/thrust/{p}",
+        t,
+        k,
+        np.column_stack([f.u_v, f.u_h]),
+        [f"u_v {tag}", f"u_h {tag}"],
+        [colour, pale],
+        [1.5, 1.0],
+    )
     _series(rec, f"/plots/speed/{p}", t, k, np.linalg.norm(f.v, axis=1), f"speed {tag}", colour)
     _series(rec, f"/plots/alpha/{p}", t, k, np.degrees(f.alpha), f"α {tag}", colour)
     _series(rec, f"/plots/t_go/{p}", t, k, f.t_go, f"t_go {tag}", colour)

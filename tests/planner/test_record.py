@@ -251,11 +251,16 @@ def test_recording_reads_back(recorded, stem):
             assert np.array_equal(tt, np.round((h.launch_time + f.t - f.t[0]) * 1e9).astype(int))
             assert np.all(kk == h.index)
             assert np.allclose([v[0] for v in vals], np.degrees(f.gamma), rtol=0, atol=1e-9)
-            for q in ("thrust/{}/u_v", "thrust/{}/u_h", "speed/{}", "alpha/{}", "t_go/{}"):
-                e = "/plots/" + q.format(f"{slug}/hop_{h.index}")
+            # the γ_f target is the entity's second line, constant over the hop
+            assert [v[1] for v in vals] == pytest.approx([math.degrees(h.choice.gamma_f)] * len(tt))
+            _, _, uu = temporal(store, f"/plots/thrust/{slug}/hop_{h.index}", "Scalars:scalars")
+            assert np.allclose(np.array(uu), np.column_stack([f.u_v, f.u_h]), rtol=0, atol=1e-12)
+            for q in ("speed", "alpha", "t_go"):
+                e = f"/plots/{q}/{slug}/hop_{h.index}"
                 assert len(temporal(store, e, "Scalars:scalars")[0]) == len(f.t), e
-            tgt = temporal(store, f"/plots/gamma/{slug}/hop_{h.index}/target", "Scalars:scalars")
-            assert [v[0] for v in tgt[2]] == pytest.approx([math.degrees(h.choice.gamma_f)] * 2)
+            names = static_column(store, f"/plots/gamma/{slug}/hop_{h.index}", "SeriesLines:names")
+            tag = ("" if run.label is None else f"{run.label} ") + f"hop {h.index}"
+            assert names.to_pylist() == [[f"γ {tag}", f"γ_f target {tag}"]]
 
             drift = f"/candidates/{slug}/hop_{h.index}/drift"
             assert drift in entities and f"{drift}/chosen" in entities
