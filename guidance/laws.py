@@ -54,6 +54,8 @@ from .time_to_go import effort_quartic, min_effort_root, min_effort_time_to_go
 __all__ = ["Command", "PlannedLaw", "GenexLaw", "default_time_floor"]
 
 _cos, _sin, _sqrt = math.cos, math.sin, math.sqrt
+_NEWTON = range(12)
+"""Newton iterations of the path projection per attempt."""
 
 
 class Command(NamedTuple):
@@ -236,6 +238,27 @@ class PlannedLaw:
         self._tau = tau
         return tau, self.planned(tau)
 
+    def _restart(self, xi, zeta):
+        """:meth:`locate`'s second attempt, from the nearest node: ``(tau, planned(tau))``."""
+        p = self.plan
+        tau = float(p.tau[np.argmin((p.x - xi) ** 2 + (p.z - zeta) ** 2)])
+        for _ in _NEWTON:
+            st = self.planned(tau)
+            x, z, vp, gam, gdot = st
+            c, s = math.cos(gam), math.sin(gam)
+            dx, dz = xi - x, zeta - z
+            f = dx * c + dz * s
+            df = self._tf * (-vp + (dz * c - dx * s) * gdot)
+            if df >= -1e-9:
+                break
+            step = f / df
+            if abs(step) < 1e-9:
+                return tau, st
+            tau = tau - step
+            if tau < 0.0:
+                tau = 0.0
+        return tau, self.planned(tau)
+
     def __call__(self, t, r, v):
         x, y, z = r
         vx, vy, vz = v
@@ -262,49 +285,44 @@ class PlannedLaw:
                 tau = 1.5
         self._t = t
         # locate(xi, zeta, tau): Newton on the along-path error, planned() inlined
-        cos, sin = _cos, _sin
-        found = False
-        for attempt in range(2):
-            for _ in range(12):
-                if tau >= tau_ext:
-                    x1, z1, V1, c1, s1, g1 = self._end
-                    sp = (tau - 1.0) * tf * V1
-                    xp, zp, vp, gam_p, gdot_p = x1 + sp * c1, z1 + sp * s1, V1, g1, 0.0
-                else:
-                    q = tau * inv_h
-                    i = int(q)
-                    if i > i_max:
-                        i = i_max
-                    u = q - i
-                    (x0, x1, x2, x3, z0, z1, z2, z3, v0, v1, v2, v3,
-                     g0, g1, g2, g3, d0, d1, d2, d3) = segs[i]  # fmt: skip
-                    xp = x0 + u * (x1 + u * (x2 + u * x3))
-                    zp = z0 + u * (z1 + u * (z2 + u * z3))
-                    vp = v0 + u * (v1 + u * (v2 + u * v3))
-                    gam_p = g0 + u * (g1 + u * (g2 + u * g3))
-                    gdot_p = d0 + u * (d1 + u * (d2 + u * d3))
-                c, s = cos(gam_p), sin(gam_p)
-                ex, ez = xi - xp, zeta - zp
-                df = tf * (-vp + (ez * c - ex * s) * gdot_p)
-                if df >= -1e-9:
-                    break
-                step = (ex * c + ez * s) / df
-                if -1e-9 < step < 1e-9:  # converged: the along-path error is < 1e-9 t_f V_p
-                    found = True
-                    break
-                tau = tau - step
-                if tau < 0.0:
-                    tau = 0.0
-            if found:
+        for _ in _NEWTON:
+            if tau >= tau_ext:
+                x1, z1, V1, c1, s1, g1 = self._end
+                sp = (tau - 1.0) * tf * V1
+                xp, zp, vp, gam_p, gdot_p = x1 + sp * c1, z1 + sp * s1, V1, g1, 0.0
+            else:
+                q = tau * inv_h
+                i = int(q)
+                if i > i_max:
+                    i = i_max
+                u = q - i
+                (x0, x1, x2, x3, z0, z1, z2, z3, v0, v1, v2, v3,
+                 g0, g1, g2, g3, d0, d1, d2, d3) = segs[i]  # fmt: skip
+                xp = x0 + u * (x1 + u * (x2 + u * x3))
+                zp = z0 + u * (z1 + u * (z2 + u * z3))
+                vp = v0 + u * (v1 + u * (v2 + u * v3))
+                gam_p = g0 + u * (g1 + u * (g2 + u * g3))
+                gdot_p = d0 + u * (d1 + u * (d2 + u * d3))
+            c, s = _cos(gam_p), _sin(gam_p)
+            ex, ez = xi - xp, zeta - zp
+            e = ez * c - ex * s  # the normal distance, = -(xi - xp) s + (zeta - zp) c
+            df = tf * (-vp + e * gdot_p)
+            if df >= -1e-9:  # Newton stalls: restart from the nearest node
+                tau, (xp, zp, vp, gam_p, gdot_p) = self._restart(xi, zeta)
+                c, s = _cos(gam_p), _sin(gam_p)
+                e = -(xi - xp) * s + (zeta - zp) * c
                 break
-            if attempt == 0:  # restart from the nearest node
-                p = self.plan
-                tau = float(p.tau[np.argmin((p.x - xi) ** 2 + (p.z - zeta) ** 2)])
+            step = (ex * c + ez * s) / df
+            if -1e-9 < step < 1e-9:  # converged: the along-path error is < 1e-9 t_f V_p
+                break
+            tau = tau - step
+            if tau < 0.0:
+                tau = 0.0
+        else:  # not converged in 12 iterations: restart from the nearest node
+            tau, (xp, zp, vp, gam_p, gdot_p) = self._restart(xi, zeta)
+            c, s = _cos(gam_p), _sin(gam_p)
+            e = -(xi - xp) * s + (zeta - zp) * c
         self._tau = tau
-        if not found:
-            xp, zp, vp, gam_p, gdot_p = self.planned(tau)
-            c, s = cos(gam_p), sin(gam_p)
-        e = -(xi - xp) * s + (zeta - zp) * c
         v_xi = vx * ch + vy * sh
         e_dot = -v_xi * s + vz * c
         eta_dot = -vx * sh + vy * ch
