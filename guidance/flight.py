@@ -237,30 +237,31 @@ def fly(
             return cmd.u_v, cmd.u_h, cmd.t_go
 
     last = [None]  # the applied (u_v, u_h, t_go) of the last right-hand-side call
+    sqrt, stall, scaled = math.sqrt, STALL_SPEED, thrust_scale != 1.0
 
     def rhs(t, s):
         x, yy, z, vx, vy, vz, _, _ = s
         u_v, u_h, t_go = command(t, x, yy, z, vx, vy, vz)
-        V = math.sqrt(vx * vx + vy * vy + vz * vz)
-        if V < STALL_SPEED:  # no direction normal to a velocity at rest: fade the thrust out
-            u_v, u_h = u_v * V / STALL_SPEED, u_h * V / STALL_SPEED
+        V = sqrt(vx * vx + vy * vy + vz * vz)
+        if V < stall:  # no direction normal to a velocity at rest: fade the thrust out
+            u_v, u_h = u_v * V / stall, u_h * V / stall
         if a_max is not None:
             m = math.hypot(u_v, u_h)
             if m > a_max:
                 u_v, u_h = u_v * a_max / m, u_h * a_max / m
-        if thrust_scale != 1.0:
+        if scaled:
             u_v, u_h = u_v * thrust_scale, u_h * thrust_scale
         last[0] = (u_v, u_h, t_go)
         # hop_frame_scalar(vx, vy, vz, lx, ly), inlined
         nx, ny, nz = -vz * ly, vz * lx, vx * ly - vy * lx
-        m = math.sqrt(nx * nx + ny * ny + nz * nz)
+        m = sqrt(nx * nx + ny * ny + nz * nz)
         nx, ny, nz = nx / m, ny / m, nz / m
         tx, ty, tz = vx / V, vy / V, vz / V
         ax = u_v * nx + u_h * (ny * tz - nz * ty)
         ay = u_v * ny + u_h * (nz * tx - nx * tz)
         az = u_v * nz + u_h * (nx * ty - ny * tx) - g
         uu = u_v * u_v + u_h * u_h
-        return [vx, vy, vz, ax, ay, az, 0.5 * uu, math.sqrt(uu)]
+        return [vx, vy, vz, ax, ay, az, 0.5 * uu, sqrt(uu)]
 
     def applied(t, y):
         rhs(t, y)

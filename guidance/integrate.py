@@ -288,7 +288,8 @@ def dopri45(
     for _ in range(max_steps):
         if t >= t_end:
             return Integration(ts, ys, fs, False, nfev, "reached the end of the interval", xs)
-        h = min(h, t_end - t)
+        if t_end - t < h:
+            h = t_end - t
         while True:
             y_new, f_new, en = step(fun, t, y, f, h, atol, rtol)
             nfev += 6
@@ -320,10 +321,22 @@ def dopri45(
         fs.append(f)
         if xs is not None:
             xs.append(aux())
-        fac = _next_factor(en, err_old, rejected)
-        err_old = max(en, 1e-4)
+        # _next_factor(en, err_old, rejected), inlined
+        if en == 0.0:
+            fac = 5.0
+        else:
+            fac = 0.9 * en**-_EXPO * err_old**_BETA
+            if fac < 0.2:
+                fac = 0.2
+            if fac > 5.0:
+                fac = 5.0
+        if rejected and fac > 1.0:
+            fac = 1.0
+        err_old = en if en > 1e-4 else 1e-4
         rejected = False
-        h = min(h * fac, max_step)
+        h = h * fac
+        if h > max_step:
+            h = max_step
     return Integration(ts, ys, fs, False, nfev, f"gave up after {max_steps} steps", xs)
 
 
