@@ -61,6 +61,7 @@ are therefore static bar charts with the γ_f values (degrees) as abscissa: each
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import os
@@ -300,6 +301,17 @@ def _rgba(c):
     return (r << 24) | (g << 16) | (b << 8) | (a[0] if a else 255)
 
 
+@functools.lru_cache(maxsize=4096)
+def _packed(*rgba):
+    return pa.array(rgba, type=pa.uint32())
+
+
+def _colours(*cs):
+    """Colours as the arrow array rerun stores (``uint32`` 0xRRGGBBAA), cached: an archetype
+    takes it as it is, without converting colour arrays on every call."""
+    return _packed(*(c if isinstance(c, int) else _rgba(c) for c in cs))
+
+
 _TENSOR_TYPE = TensorDataBatch._ARROW_DATATYPE
 _TENSOR_BUFFER_TYPE = _TENSOR_TYPE.field("buffer").type
 _F64 = [f.name for f in _TENSOR_BUFFER_TYPE].index("F64")
@@ -337,7 +349,7 @@ def _bar_chart(values, abscissa, widths, colour):
         _tensor(values),
         abscissa=_tensor(abscissa),
         widths=np.asarray(widths, dtype=np.float32),
-        color=colour if isinstance(colour, int) else _rgba(colour),
+        color=_colours(colour),
     )
 
 
@@ -626,13 +638,13 @@ def _log_hop_geometry(rec, run, slug, h, colour, size):
     base = f"/world/{slug}/hop_{k}"
     f, b = h.flight, h.bounces
     w = 0.0025 * size
-    c, pale, red = _rgba(colour), _rgba(_lighter(colour)), _rgba(_CHOSEN)
+    c, pale, red = _colours(colour), _colours(_lighter(colour)), _colours(_CHOSEN)
     name = ("" if run.label is None else f"{run.label} ") + f"hop {k}"
     planned = _planned_positions(h, run.mission)
     if planned is not None:
         rec.log(
             f"{base}/planned",
-            rr.LineStrips3D([planned], colors=_rgba(_lighter(colour, 0.65)), radii=0.6 * w),
+            rr.LineStrips3D([planned], colors=_colours(_lighter(colour, 0.65)), radii=0.6 * w),
             static=True,
         )
     rec.log(f"{base}/flight", rr.LineStrips3D([f.r], colors=c, radii=w), static=True)
@@ -649,7 +661,7 @@ def _log_hop_geometry(rec, run, slug, h, colour, size):
             static=True,
         )
     rec.log(
-        f"{base}/aim", rr.Points3D([h.aim], colors=_rgba(_AIM), radii=1.5 * w), static=True
+        f"{base}/aim", rr.Points3D([h.aim], colors=_colours(_AIM), radii=1.5 * w), static=True
     )
     rec.log(
         f"{base}/landing",
@@ -744,8 +756,7 @@ def _series(rec, path, t, k, values, name, colour, width=1.5):
     ``values`` is ``(N,)`` for one line or ``(N, m)`` for ``m`` lines on the entity, with as
     many ``name``, ``colour`` and ``width`` (a list each).
     """
-    multi = not isinstance(name, str)
-    colours = [_rgba(c) for c in colour] if multi else [_rgba(colour)]
+    colours = _colours(colour) if isinstance(name, str) else _colours(*colour)
     rec.log(path, rr.SeriesLines(names=name, colors=colours, widths=width), static=True)
     rec.send_columns(
         path,
