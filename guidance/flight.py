@@ -22,6 +22,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import cached_property
+from itertools import chain
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -293,9 +294,10 @@ def fly(
         )
         landed, message, nfev = res.event, res.message, res.nfev
         ts = np.array(res.t)
-        Y = np.array(res.y).T
+        N = len(res.t)  # np.fromiter on the flattened lists: a third of np.array's time
+        Y = np.fromiter(chain.from_iterable(res.y), float, count=8 * N).reshape(N, 8).T
         # the command at each recorded state is the one of its FSAL evaluation
-        cmds = np.array(res.aux)
+        cmds = np.fromiter(chain.from_iterable(res.aux), float, count=3 * N).reshape(N, 3)
     else:
         sol = solve_ivp(
             lambda t, y: rhs(t, y.tolist()),
