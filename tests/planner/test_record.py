@@ -232,6 +232,7 @@ def test_recording_reads_back(recorded, stem):
             base = f"/world/{slug}/hop_{h.index}"
             f, b = h.flight, h.bounces
             (strip,) = static_column(store, f"{base}/flight", "LineStrips3D:strips")[0].as_py()
+            flight_colour = static_column(store, f"{base}/flight", "LineStrips3D:colors")
             assert np.allclose(points(strip), f.r, atol=1e-3 * (1 + np.abs(f.r).max()))
             if b.bounces:
                 strips = static_column(store, f"{base}/bounces", "LineStrips3D:strips")[0].as_py()
@@ -261,6 +262,9 @@ def test_recording_reads_back(recorded, stem):
             names = static_column(store, f"/plots/gamma/{slug}/hop_{h.index}", "SeriesLines:names")
             tag = ("" if run.label is None else f"{run.label} ") + f"hop {h.index}"
             assert names.to_pylist() == [[f"γ {tag}", f"γ_f target {tag}"]]
+            cols = static_column(store, f"/plots/thrust/{slug}/hop_{h.index}", "SeriesLines:colors")
+            (uv, uh), (line,) = cols.to_pylist()[0], flight_colour.to_pylist()[0]
+            assert uv == line != uh  # u_v in the hop's colour (as its flown arc), u_h paler
 
             drift = f"/candidates/{slug}/hop_{h.index}/drift"
             assert drift in entities and f"{drift}/chosen" in entities
