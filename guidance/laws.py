@@ -127,16 +127,16 @@ class PlannedLaw:
         # smooth through tau = 1, where the ground contact is); beyond two node spacings the
         # path goes on straight along γ_f
         self._tau_ext = 1.0 + 2.0 * self._h
-        self._vals = vals.T.tolist()
-        self._ders = (self._h * ders).T.tolist()
+        self._vals = vals.T  # (nodes, 5): node values, and their h-scaled tau-derivatives
+        self._ders = self._h * ders.T
         # per segment, the cubic in u = tau / h - i of each of the five columns, power basis
-        # (c0, c1, c2, c3) for Horner's rule, as guidance.batch evaluates it; one flat tuple
+        # (c0, c1, c2, c3) for Horner's rule, as guidance.batch evaluates it; one flat list
         # per segment, unpacked in one go in the flight's hot loop
-        a, da = np.array(self._vals), np.array(self._ders)
+        a, da = self._vals, self._ders
         b, db = a[1:], da[1:]
         a, da = a[:-1], da[:-1]
         coef = np.stack([a, da, -3 * a + 3 * b - 2 * da - db, 2 * a - 2 * b + da + db], axis=2)
-        self._segs = [tuple(row) for row in coef.reshape(len(coef), 20).tolist()]
+        self._segs = coef.reshape(len(coef), 20).tolist()
         self._inv_h = 1.0 / self._h
         self._end = (
             plan.x[-1],
