@@ -71,7 +71,9 @@ class Flight:
     gamma, psi : ndarray, shape (N,)
         Flight-path angle and heading (rad).
     u_v, u_h : ndarray, shape (N,)
-        Applied lateral acceleration along ``n̂_v`` and ``n̂_h`` (m/s²).
+        Applied lateral acceleration along ``n̂_v`` and ``n̂_h`` (m/s²): with the default
+        integrator, the command of the state's own evaluation during the integration (its
+        FSAL stage), not a second evaluation of the law.
     theta_d : ndarray, shape (N,)
         Desired thruster elevation ``γ ± 90°`` (rad), section 4.1.
     alpha : ndarray, shape (N,)

@@ -15,6 +15,10 @@ exactly:
    bracket's start (integrator accuracy, not interpolation accuracy), and the secant method on
    such exact steps drives ``g`` to zero (|g| < 1e-12 (1 + |y|)).
 
+The step is generated once per state size as straight-line code (:func:`_stepper`, the same
+arithmetic as the readable :func:`_step`), and ``aux=`` returns a by-product of ``fun``'s
+evaluation at each recorded state (the guidance command) without evaluating it again.
+
 ``fun(t, y)`` takes and returns lists (``len(y)`` floats). The integrator is used by
 :func:`guidance.flight.fly` by default; any :func:`solve_ivp` method can be chosen instead, and
 the tests check both agree.
