@@ -161,6 +161,10 @@ class PlannedLaw:
             self._g,
             self._k1,
             self._k12,
+            self._energy,
+            [0.75 * v for v in self._vmin_ahead],  # the energy deficit that hands over
+            self._max_offset,
+            -self._max_offset,
         )
         self.reset()
 
@@ -270,7 +274,8 @@ class PlannedLaw:
         The same arithmetic as :meth:`locate` (on :meth:`planned`) and the command, inlined:
         the flight's hot loop (:func:`guidance.flight.fly` calls this).
         """
-        ch, sh, ox, oy, oz, tf, inv_h, segs, i_max, tau_ext, g, k1, k12 = self._consts
+        (ch, sh, ox, oy, oz, tf, inv_h, segs, i_max, tau_ext, g, k1, k12,
+         energy, deficit_max, m, m_neg) = self._consts  # fmt: skip
         dx, dy = x - ox, y - oy
         xi = dx * ch + dy * sh  # along the hop plane
         eta = -dx * sh + dy * ch  # out of the plane (left positive)
@@ -334,9 +339,8 @@ class PlannedLaw:
             i = int(tau * n)
             if i > n:
                 i = n
-            deficit = self._energy - (V2 + 2.0 * g * zeta)
-            m = self._max_offset
-            if deficit > 0.75 * self._vmin_ahead[i] or e > m or e < -m or eta > m or eta < -m:
+            deficit = energy - (V2 + 2.0 * g * zeta)
+            if deficit > deficit_max[i] or e > m or e < m_neg or eta > m or eta < m_neg:
                 cmd = fallback(t, (x, y, z), (vx, vy, vz))
                 return cmd.u_v, cmd.u_h, cmd.t_go
         Te = self.t_floor
