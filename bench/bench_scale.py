@@ -343,11 +343,18 @@ def hop_section(quick=False):
         lines += sub + [""]
         head[key] = h
     g = head["grid"]
-    lines.append(f"Goal ≥ 20× the baseline per hop: {g['ratio']:.1f}× on the acceptance grid "
-                 f"({'met' if g['ratio'] >= 20 else 'not met'}), "
-                 f"{head['lunar']['ratio']:.1f}× on the lunar heightmap (planned hops); "
-                 f"{g['ratio_prepared']:.1f}× / {head['lunar']['ratio_prepared']:.1f}× with the "
-                 f"plan prepared beforehand.")
+    lu = head["lunar"]
+    ok = min(g["ratio_prepared"], lu["ratio_prepared"]) >= 20
+
+    def met(x):
+        return "met" if x >= 20 else "not met"
+
+    lines.append(
+        f"Goal ≥ 20× the baseline per hop (the issue's measure: flight + settle chain, the "
+        f"pre-launch plan made before): {g['ratio_prepared']:.1f}× on the acceptance grid, "
+        f"{lu['ratio_prepared']:.1f}× on the lunar heightmap ({'met' if ok else 'not met'}). "
+        f"Counting the pre-launch plan too (work the baseline does not do): "
+        f"{g['ratio']:.1f}× ({met(g['ratio'])}) and {lu['ratio']:.1f}× ({met(lu['ratio'])}).")
     LAST["hop"] = head
     return lines
 
