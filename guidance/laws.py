@@ -219,33 +219,19 @@ class PlannedLaw:
         """
         if tau is None:
             tau = self._tau
-        for attempt in range(2):
-            for _ in range(12):
-                st = self.planned(tau)
-                x, z, vp, gam, gdot = st
-                c, s = math.cos(gam), math.sin(gam)
-                dx, dz = xi - x, zeta - z
-                f = dx * c + dz * s
-                df = self._tf * (-vp + (dz * c - dx * s) * gdot)
-                if df >= -1e-9:
-                    break
-                step = f / df
-                if abs(step) < 1e-9:  # converged: the along-path error is < 1e-9 t_f V_p
-                    self._tau = tau
-                    return tau, st
-                tau = tau - step
-                if tau < 0.0:
-                    tau = 0.0
-            if attempt == 0:  # restart from the nearest node
-                p = self.plan
-                tau = float(p.tau[np.argmin((p.x - xi) ** 2 + (p.z - zeta) ** 2)])
+        tau, st, converged = self._newton(xi, zeta, tau)
+        if not converged:  # restart from the nearest node
+            tau, st = self._restart(xi, zeta)
         self._tau = tau
-        return tau, self.planned(tau)
+        return tau, st
 
-    def _restart(self, xi, zeta):
-        """:meth:`locate`'s second attempt, from the nearest node: ``(tau, planned(tau))``."""
-        p = self.plan
-        tau = float(p.tau[np.argmin((p.x - xi) ** 2 + (p.z - zeta) ** 2)])
+    def _newton(self, xi, zeta, tau):
+        """Newton on the along-path error from ``tau``: ``(tau, planned(tau), converged)``.
+
+        Stops when the step is below 1e-9 (the along-path error is then < 1e-9 t_f V_p; the
+        pre-step point is returned), when the derivative no longer points to a root, or after
+        12 iterations.
+        """
         for _ in _NEWTON:
             st = self.planned(tau)
             x, z, vp, gam, gdot = st
@@ -257,11 +243,18 @@ class PlannedLaw:
                 break
             step = f / df
             if abs(step) < 1e-9:
-                return tau, st
+                return tau, st, True
             tau = tau - step
             if tau < 0.0:
                 tau = 0.0
-        return tau, self.planned(tau)
+        return tau, None, False
+
+    def _restart(self, xi, zeta):
+        """:meth:`locate`'s second attempt, from the nearest node: ``(tau, planned(tau))``."""
+        p = self.plan
+        tau = float(p.tau[np.argmin((p.x - xi) ** 2 + (p.z - zeta) ** 2)])
+        tau, st, converged = self._newton(xi, zeta, tau)
+        return (tau, st) if converged else (tau, self.planned(tau))
 
     def __call__(self, t, r, v):
         x, y, z = r
