@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 
@@ -547,10 +548,17 @@ def campaign_summary(c: Campaign, recording=None, rows=False):
 
 
 def _failure_counts(failures):
+    """Failed runs per reason: ``{"hop 3: bounce n leaves the terrain": 12, ...}``.
+
+    The reason is the failure text without its coordinates, other numbers as ``n``.
+    """
     out = {}
     for f in failures:
         if f:
-            key = f.split(":")[0] + ": " + f.split(":", 1)[1].split(" at ")[0].strip()
+            head, _, rest = f.partition(":")
+            rest = re.sub(r"\s*(at )?x=[-+\d.e]+, y=[-+\d.e]+", "", rest)
+            rest = re.sub(r"(?<![\w.])[-+]?\d+(\.\d+)?(e[-+]?\d+)?(?![\w.])", "n", rest)
+            key = f"{head}: {' '.join(rest.split())}"
             out[key] = out.get(key, 0) + 1
     return dict(sorted(out.items()))
 

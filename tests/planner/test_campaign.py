@@ -209,6 +209,9 @@ def test_failed_runs_are_counted_not_fatal(nominal):
     assert all(f.startswith("hop ") for f in off)
     assert s["completed_rate"] == pytest.approx(1 - len(off) / 12)
     assert sum(s["failures"].values()) == len(off)
+    # reasons are counted without their coordinates
+    assert "hop 0: the dispersed start is off the terrain" in s["failures"]
+    assert not any("x=" in k for k in s["failures"])
 
 
 def test_campaign_errors(mission, nominal):
