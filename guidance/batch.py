@@ -326,21 +326,20 @@ class _Rhs:
         self.lx, self.ly = -math.sin(heading), math.cos(heading)
         self.a_max = a_max
         self.scale = scale
-        self.off = None  # set per call: runs whose state left the plan
 
     def applied(self, idx, t, Y):
         x, y, z, vx, vy, vz = Y[:, 0], Y[:, 1], Y[:, 2], Y[:, 3], Y[:, 4], Y[:, 5]
         if isinstance(self.law, _Genex):
             u_v, u_h, t_go = self.law(idx, t, x, y, z, vx, vy, vz)
-            off = np.zeros(t.size, dtype=bool)
         else:
+            # off the plan (only tested when the law has its fallback), the fallback commands,
+            # evaluation by evaluation as the scalar law does
             u_v, u_h, t_go, off = self.law(idx, t, x, y, z, vx, vy, vz)
-            if self.fallback is not None and off.any():
+            if off.any():
                 k = np.flatnonzero(off)
                 fv, fh, ft = self.fallback(idx[k], t[k], x[k], y[k], z[k], vx[k], vy[k], vz[k])
                 u_v, u_h, t_go = u_v.copy(), u_h.copy(), t_go.copy()
                 u_v[k], u_h[k], t_go[k] = fv, fh, ft
-                off = np.zeros(t.size, dtype=bool)  # handled: the scalar law does the same
         V = np.sqrt(vx * vx + vy * vy + vz * vz)
         fade = np.where(V < STALL_SPEED, V / STALL_SPEED, 1.0)
         u_v, u_h = u_v * fade, u_h * fade
@@ -349,11 +348,10 @@ class _Rhs:
             k = np.where(m > self.a_max, self.a_max / np.where(m > 0.0, m, 1.0), 1.0)
             u_v, u_h = u_v * k, u_h * k
         sc = self.scale[idx]
-        return u_v * sc, u_h * sc, t_go, off
+        return u_v * sc, u_h * sc, t_go
 
     def __call__(self, idx, t, Y):
-        u_v, u_h, _, off = self.applied(idx, t, Y)
-        self.off[idx] |= off
+        u_v, u_h, _ = self.applied(idx, t, Y)
         vx, vy, vz = Y[:, 3], Y[:, 4], Y[:, 5]
         nx, ny, nz, hx, hy, hz = _frame(vx, vy, vz, self.lx, self.ly)
         uu = u_v * u_v + u_h * u_h
@@ -533,7 +531,6 @@ def fly_batch(
         else:
             blaw, fb = _Genex(law, N), None
         fun = _Rhs(blaw, g, float(law.heading), a_max, scale, fb)
-        fun.off = np.zeros(N, dtype=bool)
         idx = np.arange(N)
         t = np.full(N, float(t0))
         Y = out_y.copy()
@@ -565,7 +562,7 @@ def fly_batch(
             hist.append((idx[live], t[live].copy(), Y[live].copy()))
             _, u0v, u0h = _record_commands(fun, idx[live], t[live], Y[live])
             umax[live] = np.hypot(u0v, u0h)
-        act = idx[live & ~fun.off]
+        act = idx[live]
         stopped = np.zeros(N, dtype=bool)
         err_old = np.full(N, 1e-4)  # PI step-size control, as guidance.integrate
         rejected = np.zeros(N, dtype=bool)
@@ -577,9 +574,8 @@ def fly_batch(
             en = np.sqrt(np.sum((err / (atol + rtol * np.maximum(np.abs(Y[act]), np.abs(Yn))))
                                 ** 2, axis=1) / n)
             acc = en <= 1.0
-            off = fun.off[act]
             # rejected steps: shrink
-            rj = ~acc & ~off
+            rj = ~acc
             if rj.any():
                 hr = ha[rj] * np.maximum(0.2, 0.9 * en[rj] ** -_EXPO)
                 h[act[rj]] = hr
@@ -587,7 +583,7 @@ def fly_batch(
                 tiny = hr < 1e-14 * np.maximum(1.0, np.abs(t[act[rj]]))
                 stopped[act[rj][tiny]] = True  # status stays TIMEOUT
                 out_t[act[rj][tiny]], out_y[act[rj][tiny]] = t[act[rj][tiny]], Y[act[rj][tiny]]
-            ok = acc & ~off
+            ok = acc
             ia = act[ok]
             if ia.size:
                 tn = t[ia] + ha[ok]
@@ -625,27 +621,19 @@ def fly_batch(
                 still = ib[~done]
             else:
                 still = ia[:0]
-            keep = act[~acc & ~fun.off[act] & ~stopped[act]]
+            keep = act[~acc & ~stopped[act]]
             act = np.sort(np.concatenate([keep, still]))
-            act = act[~fun.off[act]]
         # locate the contact of every landed run
         if brackets:
             cat = [np.concatenate([b[k] for b in brackets]) for k in range(9)]
             bi = cat[0]
-            keep = ~fun.off[bi]
-            cat = [c[keep] for c in cat]
-            bi = cat[0]
-            if bi.size:
-                te, ye, fe, k = _locate(fun, height, *cat)
-                keep = ~fun.off[bi]  # the sub-steps may leave the plan too
-                out_t[bi[keep]], out_y[bi[keep]] = te[keep], ye[keep]
-                nfev[bi] += k
-                if record:
-                    hist.append((bi[keep], te[keep], ye[keep]))
-                    _, uv, uh = _record_commands(fun, bi[keep], te[keep], ye[keep])
-                    umax[bi[keep]] = np.maximum(umax[bi[keep]], np.hypot(uv, uh))
-        # runs that left the plan at any point of the flight are flown alone
-        scalar = fun.off & live
+            te, ye, fe, k = _locate(fun, height, *cat)
+            out_t[bi], out_y[bi] = te, ye
+            nfev[bi] += k
+            if record:
+                hist.append((bi, te, ye))
+                _, uv, uh = _record_commands(fun, bi, te, ye)
+                umax[bi] = np.maximum(umax[bi], np.hypot(uv, uh))
     else:
         scalar[:] = True
 
@@ -686,7 +674,7 @@ def fly_batch(
 def _record_commands(fun, idx, t, Y):
     """Delivered ``(t_go, u_v, u_h)`` at recorded states (the law's cache is kept)."""
     saved = _caches(fun, idx)
-    u_v, u_h, t_go, _ = fun.applied(idx, t, Y)
+    u_v, u_h, t_go = fun.applied(idx, t, Y)
     _restore(fun, idx, saved)
     return t_go, u_v, u_h
 
@@ -696,7 +684,7 @@ def _laws(fun):
 
 
 def _caches(fun, idx):
-    out = [fun.off[idx].copy()]
+    out = []
     for lw in _laws(fun):
         out += [lw.T[idx].copy()] if isinstance(lw, _Genex) else [
             lw.t_last[idx].copy(), lw.tau_last[idx].copy()]
@@ -704,8 +692,7 @@ def _caches(fun, idx):
 
 
 def _restore(fun, idx, saved):
-    fun.off[idx] = saved[0]
-    k = 1
+    k = 0
     for lw in _laws(fun):
         if isinstance(lw, _Genex):
             lw.T[idx] = saved[k]
