@@ -65,7 +65,7 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from bench.bench_terrain import landing_states, timed  # noqa: E402
+from bench.bench_terrain import landing_states, time_chains, timed  # noqa: E402
 from guidance import (  # noqa: E402
     InfeasibleHop,
     ballistic_launch_speed,
@@ -641,18 +641,10 @@ def terrain_section(quick=False):
                 ter.first_contact(*a, g)
             t_fc = statistics.median([timed(lambda a=a, t=ter: t.first_contact(*a, g), 1)[0]
                                       for a in arcs])
-            states = landing_states(ter, 200)
-            nb = []
-            per = []
-            for r, v in states:
-                t0 = time.perf_counter()
-                b = settle(ter, r, v, g)
-                per.append(time.perf_counter() - t0)
-                nb.append(b.bounces)
-            t_ch = statistics.median(per)
+            t_ch, mean_b = time_chains(ter, landing_states(ter, 200), g)
             rows.append((ter.n_patches, t_build, t_fc, t_ch))
             lines.append(f"| {kind} | {ter.n_patches:,} | {_fmt(t_build)} | {mem:.1f} | "
-                         f"{_fmt(t_fc)} | {_fmt(t_ch)} | {statistics.mean(nb):.1f} |")
+                         f"{_fmt(t_fc)} | {_fmt(t_ch)} | {mean_b:.1f} |")
             print(f"(terrain {kind} {ter.n_patches}: done)", file=sys.stderr)
         lp = np.log([r[0] for r in rows])
         slopes[kind] = [float(np.polyfit(lp, np.log([r[i] for r in rows]), 1)[0])

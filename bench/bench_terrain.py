@@ -47,6 +47,18 @@ def rough_grid(n, seed=0):
     return z
 
 
+def time_chains(terrain, states, g):
+    """Median wall time of one settle chain over ``states`` (s), and the mean bounce count."""
+    per = []
+    nb = []
+    for r, v in states:
+        t0 = time.perf_counter()
+        b = settle(terrain, r, v, g)
+        per.append(time.perf_counter() - t0)
+        nb.append(b.bounces)
+    return statistics.median(per), float(np.mean(nb))
+
+
 def landing_states(terrain, count, seed=1):
     rng = np.random.default_rng(seed)
     x0, x1, y0, y1 = terrain.bounds
@@ -133,18 +145,9 @@ def bench(quick=False):
     big = None  # free the memory before the chains
 
     states = landing_states(terrain, 100 if quick else 400)
-    # warm up
-    for r, v in states[:10]:
+    for r, v in states[:10]:  # warm up
         settle(terrain, r, v, G)
-    per = []
-    nb = []
-    for r, v in states:
-        t0 = time.perf_counter()
-        b = settle(terrain, r, v, G)
-        per.append(time.perf_counter() - t0)
-        nb.append(b.bounces)
-    t_chain = statistics.median(per)
-    mean_b = float(np.mean(nb))
+    t_chain, mean_b = time_chains(terrain, states, G)
 
     few = states[: (5 if quick else 10)]
     ts_step = []

@@ -15,22 +15,14 @@ from conftest import START
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
+from bench.collocation import _hop as hop  # noqa: E402
 from bench.collocation import _Problem, collocation_sequence, ramp  # noqa: E402
-from guidance import ballistic_launch_speed, fly_hop  # noqa: E402
+from guidance import fly_hop  # noqa: E402
 from guidance.reference import min_effort_reference  # noqa: E402
 
 G = 4.9
 HOPS = [(70, -30, 0.0), (30, -90, 3.0), (50, -70, 0.0)]
 
-
-def hop(gi, gf, dz):
-    aim = np.array([50.0, 50.0, dz])
-    return (
-        aim,
-        math.radians(gi),
-        ballistic_launch_speed(START, aim, math.radians(gi), G),
-        math.radians(gf),
-    )
 
 
 @pytest.mark.parametrize(("gi", "gf", "dz"), HOPS)
