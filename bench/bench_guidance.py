@@ -1,6 +1,6 @@
 """Guidance benchmark: effort against the numerical minimum, accuracy, and time per hop.
 
-    .venv/bin/python bench/bench_guidance.py            # markdown tables on stdout
+    .venv/bin/python -m bench.bench_guidance            # markdown tables on stdout
 
 The acceptance grid of issue 2 (section 5 geometry: start (30, 20, 0), aim (50, 50, 0) or
 (50, 50, 3), g = 4.9 m/s², ballistic launch; γ_i 30/50/70°, γ_f −90/−70/−50/−30°) is flown with
@@ -9,8 +9,8 @@ every time-to-go mode.
 The effort table (flown effort / numerical minimum, miss, γ_f error per mode) is
 :func:`bench.collocation.effort_table`: its reference J* is the Hermite–Simpson direct
 collocation optimum of :mod:`bench.collocation`, independent of the planner the default mode
-flies (:mod:`guidance.plan`), and checked there against the indirect solution of
-:mod:`guidance.reference`. :func:`main` prints that table and this module's timing table;
+flies (:mod:`hopmission.guidance.plan`), and checked there against the indirect solution of
+:mod:`hopmission.guidance.reference`. :func:`main` prints that table and this module's timing table;
 :func:`sections` returns the timing table only, so that a runner concatenating the bench
 modules' sections shows the effort table once (from :mod:`bench.collocation`).
 
@@ -23,16 +23,12 @@ from __future__ import annotations
 
 import math
 import statistics
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from bench.collocation import GRID, MODES, START, G, effort_table, ramp  # noqa: E402
-from guidance import ballistic_launch_speed, fly, fly_hop, launch_velocity, prepare_hop  # noqa: E402
+from bench.collocation import GRID, MODES, START, G, effort_table, ramp
+from hopmission.guidance import ballistic_launch_speed, fly, fly_hop, launch_velocity, prepare_hop
 
 __all__ = ["G", "GRID", "MODES", "START", "ramp", "timing_table", "sections", "main"]
 

@@ -1,38 +1,34 @@
 """Benchmark: dispersion campaigns (issue 7), guided hops with settle chains per second per core.
 
-    .venv/bin/python bench/bench_montecarlo.py            # markdown tables
-    .venv/bin/python bench/bench_montecarlo.py --quick    # fewer runs
+    .venv/bin/python -m bench.bench_montecarlo            # markdown tables
+    .venv/bin/python -m bench.bench_montecarlo --quick    # fewer runs
 
 For each mission, the runs of a campaign are flown hop by hop in chunks of
-``planner.campaign.CHUNK`` runs (:func:`planner.campaign.fly_runs`: the batched planned law
-plus the exact settle chain of every run), on ONE core, in this process: the figure is hops
-(flight + landing + settle chain) per second. The baseline in the same run is the same runs flown
-one at a time with the scalar flight (:func:`guidance.fly`, the integrator ``hopmission plan``
-uses) and the same settle chains, which is what a campaign would cost without batching. Then
-the whole command (nominal plan + campaign, no recording) with 1 and 2 local workers, and the
-agreement of the batched runs with the one-at-a-time runs.
+``hopmission.planner.campaign.CHUNK`` runs (:func:`hopmission.planner.campaign.fly_runs`: the
+batched planned law plus the exact settle chain of every run), on ONE core, in this process: the
+figure is hops (flight + landing + settle chain) per second. The baseline in the same run is the
+same runs flown one at a time with the scalar flight (:func:`hopmission.guidance.fly`, the
+integrator ``hopmission plan`` uses) and the same settle chains, which is what a campaign would cost
+without batching. Then the whole command (nominal plan + campaign, no recording) with 1 and 2 local
+workers, and the agreement of the batched runs with the one-at-a-time runs.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
+import hopmission.planner.campaign as pc
+from hopmission.guidance import fly
+from hopmission.planner.bounce import settle
+from hopmission.planner.mission import Dispersions, load_mission
+from hopmission.planner.run import run_mission
+
 ROOT = Path(__file__).resolve().parents[1]
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
-
-import planner.campaign as pc  # noqa: E402
-from guidance import fly  # noqa: E402
-from planner.bounce import settle  # noqa: E402
-from planner.mission import Dispersions, load_mission  # noqa: E402
-from planner.run import run_mission  # noqa: E402
-
 DISP = Dispersions(launch_angle=math.radians(1.0), launch_heading=math.radians(0.5),
                    launch_speed=0.1, restitution=0.03, start_position=0.1, thrust_scale=0.05)
 MISSIONS = ("mars-points-traverse", "lunar-heightmap-traverse", "profile-ridge-traverse")

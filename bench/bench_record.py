@@ -1,16 +1,16 @@
 """Benchmark: writing the recording (issue 5), bulk columns against a per-sample log loop.
 
-    python bench/bench_record.py                 # markdown table
-    python bench/bench_record.py --hops 200      # a smaller synthetic case
+    python -m bench.bench_record                 # markdown table
+    python -m bench.bench_record --hops 200      # a smaller synthetic case
 
-Cases: the lunar heightmap traverse (8 hops, 23,400-patch terrain) and a synthetic mission of
-1000 hops (the lunar hops tiled end to end in mission time). Each is written twice in the same
-run: by :func:`planner.record.write_recording` as shipped (every time series, the robot and
-the event log sent with ``send_columns``), and with those same entities written by the loop a
-naive logger would use, ``set_time`` x2 + ``log`` per sample. Everything else (terrain, static
-geometry, candidates, summary, blueprint, footer, rename) is the same code in both, so the
-difference is the bulk logging alone. Times are wall clock of the whole write, after one
-warm-up write (the first write in a process pays pyarrow's lazy pandas import).
+Cases: the lunar heightmap traverse (8 hops, 23,400-patch terrain) and a synthetic mission of 1000
+hops (the lunar hops tiled end to end in mission time). Each is written twice in the same run: by
+:func:`hopmission.planner.record.write_recording` as shipped (every time series, the robot and the
+event log sent with ``send_columns``), and with those same entities written by the loop a naive
+logger would use, ``set_time`` x2 + ``log`` per sample. Everything else (terrain, static geometry,
+candidates, summary, blueprint, footer, rename) is the same code in both, so the difference is the
+bulk logging alone. Times are wall clock of the whole write, after one warm-up write (the first
+write in a process pays pyarrow's lazy pandas import).
 
 The lunar case is written as shipped: its hop records carry no plan, so the planned paths are
 re-planned while recording (about 8 ms a hop). The synthetic hops carry their plan.
@@ -30,11 +30,9 @@ from pathlib import Path
 import numpy as np
 import rerun as rr
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-import planner.record as record  # noqa: E402
-from planner.mission import load_mission  # noqa: E402
-from planner.run import Event, MissionResult, VariantRun, run_mission  # noqa: E402
+import hopmission.planner.record as record
+from hopmission.planner.mission import load_mission
+from hopmission.planner.run import Event, MissionResult, VariantRun, run_mission
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -1,36 +1,36 @@
 """Speed and scale (issue 6): ours against an afternoon baseline, missions of 1-1000 hops.
 
-    .venv/bin/python bench/bench_scale.py            # all sections, markdown on stdout
-    .venv/bin/python bench/bench_scale.py --quick    # smaller sizes (about a minute)
-    .venv/bin/python bench/bench_scale.py --only hop,profile
-    .venv/bin/python bench/bench_scale.py --only mission --sizes 1,10,100
+    .venv/bin/python -m bench.bench_scale            # all sections, markdown on stdout
+    .venv/bin/python -m bench.bench_scale --quick    # smaller sizes (about a minute)
+    .venv/bin/python -m bench.bench_scale --only hop,profile
+    .venv/bin/python -m bench.bench_scale --only mission --sizes 1,10,100
 
 Sections (``--only`` names):
 
 ``hop``
-    Per-hop time (flight + settle chain) against the *afternoon baseline*, measured in the
-    same run on the same hops: GENEX (section 3.1) with gravity absorbed in the zero-effort
-    errors and ``T = |R_f - R| / |V|`` (floored at 0.05 s like :class:`guidance.GenexLaw`),
-    projected on the plane normal to the velocity (the thrust is lateral), integrated by
-    ``scipy.integrate.solve_ivp`` (RK45, rtol = atol = 1e-6) with a right-hand side on small
-    numpy arrays, a terminal ground event and ``max_step = 0.01 s``; then a bounce chain
-    stepped at 1 ms on the closed-form ballistic arc, the crossing located by linear
-    interpolation of the height gap between the two steps, reflected about the patch normal
-    (:meth:`Terrain.normal_at`) with its restitution, until the outgoing speed is below
-    ``stop_speed`` (the rule of :func:`planner.bounce.settle`). ``max_step = 0.01 s`` because
-    ``solve_ivp`` only sees a ground crossing as a sign change of the event between two
-    accepted steps: a smooth coasting arc is otherwise integrated in steps of a second or more,
-    and a step that dips below a bump and comes back out (a 2 m heightmap cell is crossed in
-    0.2 s at 10 m/s) would not be seen; 0.01 s is 10 cm of travel at 10 m/s, well below the
-    terrain features. The baseline uses the same scalar ``Terrain.ground()`` as ours for the
-    event and the steps (the fast path, so the baseline is not slowed by the array API).
+    Per-hop time (flight + settle chain) against the *afternoon baseline*, measured in the same run
+    on the same hops: GENEX (section 3.1) with gravity absorbed in the zero-effort errors and ``T =
+    |R_f - R| / |V|`` (floored at 0.05 s like :class:`hopmission.guidance.GenexLaw`), projected on
+    the plane normal to the velocity (the thrust is lateral), integrated by
+    ``scipy.integrate.solve_ivp`` (RK45, rtol = atol = 1e-6) with a right-hand side on small numpy
+    arrays, a terminal ground event and ``max_step = 0.01 s``; then a bounce chain stepped at 1 ms
+    on the closed-form ballistic arc, the crossing located by linear interpolation of the height gap
+    between the two steps, reflected about the patch normal (:meth:`Terrain.normal_at`) with its
+    restitution, until the outgoing speed is below ``stop_speed`` (the rule of
+    :func:`hopmission.planner.bounce.settle`). ``max_step = 0.01 s`` because ``solve_ivp`` only sees
+    a ground crossing as a sign change of the event between two accepted steps: a smooth coasting
+    arc is otherwise integrated in steps of a second or more, and a step that dips below a bump and
+    comes back out (a 2 m heightmap cell is crossed in 0.2 s at 10 m/s) would not be seen; 0.01 s is
+    10 cm of travel at 10 m/s, well below the terrain features. The baseline uses the same scalar
+    ``Terrain.ground()`` as ours for the event and the steps (the fast path, so the baseline is not
+    slowed by the array API).
 ``mission``
-    Whole missions of 1, 10, 100, 1000 hops generated here (a serpentine chain of 20-40 m hops
-    on a flat terrain and on a 400 m x 400 m lunar-like heightmap), each size in its own
-    subprocess: parse (:func:`planner.mission.parse_mission`), plan + fly
-    (:func:`planner.run.run_mission`), record (:func:`planner.record.write_recording`),
-    timed separately; cost per hop, growth exponent (log-log slope) and peak memory
-    (``VmHWM``, the high-water mark of the subprocess).
+    Whole missions of 1, 10, 100, 1000 hops generated here (a serpentine chain of 20-40 m hops on a
+    flat terrain and on a 400 m x 400 m lunar-like heightmap), each size in its own subprocess:
+    parse (:func:`hopmission.planner.mission.parse_mission`), plan + fly
+    (:func:`hopmission.planner.run.run_mission`), record
+    (:func:`hopmission.planner.record.write_recording`), timed separately; cost per hop, growth
+    exponent (log-log slope) and peak memory (``VmHWM``, the high-water mark of the subprocess).
 ``terrain``
     Terrain build and contact queries for about 1e3 ... 1e6 patches (heightmap and survey
     points over the same 400 m square, so finer terrains mean more patches under each arc),
@@ -61,12 +61,8 @@ from pathlib import Path
 import numpy as np
 from scipy.integrate import solve_ivp
 
-ROOT = Path(__file__).resolve().parents[1]
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
-
-from bench.bench_terrain import landing_states, time_chains, timed  # noqa: E402
-from guidance import (  # noqa: E402
+from bench.bench_terrain import landing_states, time_chains, timed
+from hopmission.guidance import (
     InfeasibleHop,
     ballistic_launch_speed,
     fly,
@@ -74,12 +70,13 @@ from guidance import (  # noqa: E402
     launch_velocity,
     prepare_hop,
 )
-from planner.bounce import settle  # noqa: E402
-from planner.mission import load_mission, parse_mission  # noqa: E402
-from planner.record import write_recording  # noqa: E402
-from planner.run import run_mission  # noqa: E402
-from planner.terrain import Terrain  # noqa: E402
+from hopmission.planner.bounce import settle
+from hopmission.planner.mission import load_mission, parse_mission
+from hopmission.planner.record import write_recording
+from hopmission.planner.run import run_mission
+from hopmission.planner.terrain import Terrain
 
+ROOT = Path(__file__).resolve().parents[1]
 SECTIONS = ("hop", "mission", "terrain", "profile")
 LAST: dict = {}
 """Headline numbers of the last :func:`sections` call (read by ``bench/run.py``)."""
@@ -737,7 +734,7 @@ def profile_section(quick=False):
     lines = ["### Profile", "",
              f"cProfile of the {len(res.hops)}-hop heightmap mission (run_mission + "
              f"write_recording, parse excluded): {wall:.1f} s under the profiler, {total:.1f} s "
-             f"of profiled time. Regenerate: `.venv/bin/python bench/bench_scale.py --only "
+             f"of profiled time. Regenerate: `.venv/bin/python -m bench.bench_scale --only "
              f"profile`.", "",
              "| stage | cumulative s | share |", "|---|---:|---:|"]
     shares = {}

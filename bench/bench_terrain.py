@@ -1,7 +1,7 @@
 """Benchmark: terrain construction, exact arc contact and settle chains (issue 3).
 
-    python bench/bench_terrain.py            # timing table (markdown), baselines in the same run
-    python bench/bench_terrain.py --paper    # the paper's cases 1, 3, 4 under both bounce models
+    python -m bench.bench_terrain            # timing table (markdown), baselines in the same run
+    python -m bench.bench_terrain --paper    # the paper's cases 1, 3, 4 under both bounce models
 
 Targets: one settle chain on a 1,000,000-patch heightmap < 1 ms median; building that terrain
 < 2 s. Baselines measured in the same run: the same chain with a time-stepped contact search
@@ -14,16 +14,12 @@ from __future__ import annotations
 import argparse
 import math
 import statistics
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from planner.bounce import _bounce_one, impact_velocity, settle  # noqa: E402
-from planner.terrain import Terrain  # noqa: E402
+from hopmission.planner.bounce import _bounce_one, impact_velocity, settle
+from hopmission.planner.terrain import Terrain
 
 G = 0.5 * 9.8
 

@@ -1,11 +1,12 @@
 """Independent numerical minimum-effort reference: Hermite–Simpson direct collocation.
 
-    .venv/bin/python bench/collocation.py               # markdown tables on stdout
+    .venv/bin/python -m bench.collocation               # markdown tables on stdout
 
-The hop's optimal-control problem (eq. (1) in the vertical plane of the hop, lateral thrust
-only, gravity) is transcribed directly, in Cartesian form and independently of both
-:mod:`guidance.plan` (sine-series shape of γ, trapezoid quadrature, speed floor) and
-:mod:`guidance.reference` (indirect, Pontryagin + ``solve_bvp``, first guesses from the planner):
+The hop's optimal-control problem (eq. (1) in the vertical plane of the hop, lateral thrust only,
+gravity) is transcribed directly, in Cartesian form and independently of both
+:mod:`hopmission.guidance.plan` (sine-series shape of γ, trapezoid quadrature, speed floor) and
+:mod:`hopmission.guidance.reference` (indirect, Pontryagin + ``solve_bvp``, first guesses from the
+planner):
 
 .. math::
 
@@ -47,10 +48,8 @@ from __future__ import annotations
 
 import math
 import statistics
-import sys
 import time
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 from scipy.interpolate import CubicHermiteSpline
@@ -58,10 +57,8 @@ from scipy.optimize import minimize
 from scipy.sparse import bmat, csr_matrix
 from scipy.sparse.linalg import splu
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from guidance import ballistic_launch_speed, fly_hop, hop_geometry  # noqa: E402
-from guidance.reference import min_effort_reference  # noqa: E402
+from hopmission.guidance import ballistic_launch_speed, fly_hop, hop_geometry
+from hopmission.guidance.reference import min_effort_reference
 
 __all__ = [
     "CollocationHop",

@@ -1,6 +1,6 @@
 """The paper's four cases (section 5) from the example missions, under both bounce models.
 
-    .venv/bin/python bench/paper_cases.py      # markdown table on stdout
+    .venv/bin/python -m bench.paper_cases      # markdown table on stdout
 
 Each case is flown end to end (guidance, landing, bounce chain) from its mission file in
 ``missions/``; the second model is the same mission with ``bounce.model`` switched.
@@ -10,17 +10,14 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import sys
 from pathlib import Path
 
 import numpy as np
 
+from hopmission.planner.mission import load_mission
+from hopmission.planner.run import run_mission
+
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-from planner.mission import load_mission  # noqa: E402
-from planner.run import run_mission  # noqa: E402
-
 
 def with_model(m, model):
     def swap(x):

@@ -1,7 +1,7 @@
 """Run every benchmark in one process and write ``bench/RESULTS.md``.
 
     .venv/bin/python -m bench                      # all sections -> bench/RESULTS.md
-    .venv/bin/python bench/run.py                  # the same
+    .venv/bin/python -m bench                  # the same
     .venv/bin/python -m bench --quick              # smaller sizes, fewer repetitions
     .venv/bin/python -m bench --only scale,paper   # those sections on stdout, nothing written
     .venv/bin/python -m bench --only scale --update   # re-run those, keep the other sections
@@ -41,8 +41,6 @@ import traceback
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
 
 RESULTS = ROOT / "bench" / "RESULTS.md"
 PY = ".venv/bin/python"
@@ -50,19 +48,19 @@ PY = ".venv/bin/python"
 # name, module, title, command, command with --quick
 SECTIONS = (
     ("collocation", "collocation", "Guidance: effort against the numerical minimum",
-     f"{PY} bench/collocation.py", None),
-    ("guidance", "bench_guidance", "Guidance: time per hop", f"{PY} bench/bench_guidance.py",
+     f"{PY} -m bench.collocation", None),
+    ("guidance", "bench_guidance", "Guidance: time per hop", f"{PY} -m bench.bench_guidance",
      None),
-    ("terrain", "bench_terrain", "Terrain and bounce chain", f"{PY} bench/bench_terrain.py",
-     f"{PY} bench/bench_terrain.py --quick"),
-    ("record", "bench_record", "Recording", f"{PY} bench/bench_record.py",
-     f"{PY} bench/bench_record.py --hops 200 --repeat 1"),
+    ("terrain", "bench_terrain", "Terrain and bounce chain", f"{PY} -m bench.bench_terrain",
+     f"{PY} -m bench.bench_terrain --quick"),
+    ("record", "bench_record", "Recording", f"{PY} -m bench.bench_record",
+     f"{PY} -m bench.bench_record --hops 200 --repeat 1"),
     ("paper", "paper_cases", "The paper's cases (section 5) under both bounce models",
-     f"{PY} bench/paper_cases.py", None),
+     f"{PY} -m bench.paper_cases", None),
     ("montecarlo", "bench_montecarlo", "Dispersion campaigns: batched runs per core",
-     f"{PY} bench/bench_montecarlo.py", f"{PY} bench/bench_montecarlo.py --quick"),
+     f"{PY} -m bench.bench_montecarlo", f"{PY} -m bench.bench_montecarlo --quick"),
     ("scale", "bench_scale", "Speed and scale: baseline, missions, terrain size, memory, profile",
-     f"{PY} bench/bench_scale.py", f"{PY} bench/bench_scale.py --quick"),
+     f"{PY} -m bench.bench_scale", f"{PY} -m bench.bench_scale --quick"),
 )
 HISTORY = "History"
 SEED_HISTORY = (

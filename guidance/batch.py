@@ -1,26 +1,26 @@
 """Many flights of one planned hop at once, vectorized over the runs.
 
-A dispersion campaign flies the same planned hop (:class:`guidance.laws.PlannedLaw`) from
+A dispersion campaign flies the same planned hop (:class:`hopmission.guidance.laws.PlannedLaw`) from
 hundreds of slightly different launch states. :func:`fly_batch` integrates them together:
 the law, the right-hand side of eq. (1) and the Dormand–Prince 5(4) steps are numpy
 operations over arrays with one element per run, so the interpreter's cost per step is shared
 by the whole batch.
 
-Every run keeps its *own* step size, step acceptance, law cache and event location; nothing
-in one run's arithmetic depends on another run, so a run's result does not depend on the
-batch it is flown in (a campaign gives the same numbers for any number of workers, and one run
-replayed alone equals its row). The method is the one of :func:`guidance.integrate.dopri45`
-(same tableau, error norm, step-size controller, terminal event located by the secant method on
-exact Dormand–Prince sub-steps), and the law is :class:`~guidance.laws.PlannedLaw` term for
-term, so a batched flight agrees with :func:`guidance.flight.fly` to the integration tolerance
-(tests: < 1e-6 m).
+Every run keeps its *own* step size, step acceptance, law cache and event location; nothing in one
+run's arithmetic depends on another run, so a run's result does not depend on the batch it is flown
+in (a campaign gives the same numbers for any number of workers, and one run replayed alone equals
+its row). The method is the one of :func:`hopmission.guidance.integrate.dopri45` (same tableau,
+error norm, step-size controller, terminal event located by the secant method on exact
+Dormand–Prince sub-steps), and the law is :class:`~hopmission.guidance.laws.PlannedLaw` term for
+term, so a batched flight agrees with :func:`hopmission.guidance.flight.fly` to the integration
+tolerance (tests: < 1e-6 m).
 
-Where a run's state leaves the plan, :class:`~guidance.laws.PlannedLaw` hands over to its GENEX
-fallback (:class:`~guidance.laws.GenexLaw`, minimum-effort time to go); the batch does the same,
-evaluation by evaluation, with a vectorized GenexLaw (warm-started Newton on the time-to-go
-quartic per run, the companion-matrix roots where it is lost). ``GenexLaw`` itself (both
+Where a run's state leaves the plan, :class:`~hopmission.guidance.laws.PlannedLaw` hands over to its
+GENEX fallback (:class:`~hopmission.guidance.laws.GenexLaw`, minimum-effort time to go); the batch
+does the same, evaluation by evaluation, with a vectorized GenexLaw (warm-started Newton on the
+time-to-go quartic per run, the companion-matrix roots where it is lost). ``GenexLaw`` itself (both
 time-to-go modes) is batched the same way. Any other law is flown run by run with
-:func:`guidance.flight.fly`.
+:func:`hopmission.guidance.flight.fly`.
 """
 
 from __future__ import annotations
@@ -64,12 +64,12 @@ class BatchFlight:
     status : ndarray of int, shape (N,)
         :data:`LANDED`, :data:`TIMEOUT`, :data:`LEFT_TERRAIN` or :data:`BELOW_GROUND`.
     scalar : ndarray of bool, shape (N,)
-        Runs flown one by one by :func:`guidance.flight.fly` (a law that is neither
+        Runs flown one by one by :func:`hopmission.guidance.flight.fly` (a law that is neither
         ``PlannedLaw`` nor ``GenexLaw``).
     nfev : ndarray of int, shape (N,)
         Right-hand-side evaluations per run.
     flights : tuple of Flight or None
-        With ``record=True``, every run's full :class:`~guidance.flight.Flight`.
+        With ``record=True``, every run's full :class:`~hopmission.guidance.flight.Flight`.
     """
 
     landing_time: np.ndarray
@@ -307,7 +307,7 @@ class _Genex:
 
 
 def _frame(vx, vy, vz, lx, ly):
-    """:func:`guidance.frames.hop_frame_scalar` on arrays: ``n̂_v`` and ``n̂_h``."""
+    """:func:`hopmission.guidance.frames.hop_frame_scalar` on arrays: ``n̂_v`` and ``n̂_h``."""
     nx, ny, nz = -vz * ly, vz * lx, vx * ly - vy * lx
     m = np.sqrt(nx * nx + ny * ny + nz * nz)
     nx, ny, nz = nx / m, ny / m, nz / m
@@ -471,23 +471,23 @@ def fly_batch(
     ----------
     law : PlannedLaw or GenexLaw
         The hop's law (the same object for every run; its caches are not used). Another
-        law is flown run by run by :func:`guidance.flight.fly`.
+        law is flown run by run by :func:`hopmission.guidance.flight.fly`.
     r0, v0 : array_like, shape (N, 3)
         Launch positions (m) and velocities (m/s).
     g : float
         Gravity (m/s²).
     height : callable
         ``height(x, y)`` on arrays (m), ``nan`` outside the terrain
-        (:meth:`planner.terrain.Terrain.height`).
+        (:meth:`hopmission.planner.terrain.Terrain.height`).
     ground : callable, optional
-        The scalar ``ground(x, y)`` for runs flown by :func:`guidance.flight.fly`; default
-        ``height`` on one point.
+        The scalar ``ground(x, y)`` for runs flown by :func:`hopmission.guidance.flight.fly`;
+        default ``height`` on one point.
     thrust_scale : array_like, shape (N,), optional
         Delivered / commanded acceleration per run, ``> 0`` (default 1).
     t0, t_max, max_lateral_accel, thruster_elevation, rtol, atol, max_step
-        As :func:`guidance.flight.fly`.
+        As :func:`hopmission.guidance.flight.fly`.
     record : bool, optional
-        Also return every run's :class:`~guidance.flight.Flight` (histories).
+        Also return every run's :class:`~hopmission.guidance.flight.Flight` (histories).
 
     Returns
     -------
@@ -564,7 +564,7 @@ def fly_batch(
             umax[live] = np.hypot(u0v, u0h)
         act = idx[live]
         stopped = np.zeros(N, dtype=bool)
-        err_old = np.full(N, 1e-4)  # PI step-size control, as guidance.integrate
+        err_old = np.full(N, 1e-4)  # PI step-size control, as hopmission.guidance.integrate
         rejected = np.zeros(N, dtype=bool)
         brackets = []
         while act.size:

@@ -5,15 +5,15 @@ The robot is a point mass under gravity and a lateral thruster (eq. (1) in Carte
 .. math:: \\dot{\\mathbf r} = \\mathbf v, \\qquad
           \\dot{\\mathbf v} = \\mathbf g + u_v\\,\\hat n_v + u_h\\,\\hat n_h,
 
-with ``n̂_v``, ``n̂_h`` the velocity-frame normals (:mod:`guidance.frames`). The thrust is normal
-to the velocity, so ``d|v|²/dt = 2 v·g`` and the speed obeys ``V² = V₀² - 2 g (z - z₀)``
-exactly; the integrator is not told this, so the relation is a check of the integration. The
-effort ``½∫|u|²dt`` and ``∫|u|dt`` are integrated as two extra states.
+with ``n̂_v``, ``n̂_h`` the velocity-frame normals (:mod:`hopmission.guidance.frames`). The thrust
+is normal to the velocity, so ``d|v|²/dt = 2 v·g`` and the speed obeys ``V² = V₀² - 2 g (z - z₀)``
+exactly; the integrator is not told this, so the relation is a check of the integration. The effort
+``½∫|u|²dt`` and ``∫|u|dt`` are integrated as two extra states.
 
 Ground contact is a terminal event ``z - ground(x, y) = 0`` crossed downward, located by
 root-finding (not by step overshoot): on exact sub-steps with the default integrator
-(:mod:`guidance.integrate`), on the dense output with :func:`scipy.integrate.solve_ivp`. The
-right-hand side has the ``fun(t, y)`` form, so any ``solve_ivp`` method can be used
+(:mod:`hopmission.guidance.integrate`), on the dense output with :func:`scipy.integrate.solve_ivp`.
+The right-hand side has the ``fun(t, y)`` form, so any ``solve_ivp`` method can be used
 (``method=``).
 """
 
@@ -180,7 +180,7 @@ def fly(
     Parameters
     ----------
     law : callable
-        ``law(t, r, v) -> Command`` (:mod:`guidance.laws`), with a ``heading`` attribute.
+        ``law(t, r, v) -> Command`` (:mod:`hopmission.guidance.laws`), with a ``heading`` attribute.
     r0, v0 : array_like, shape (3,)
         Initial position (m) and velocity (m/s): any state, not only the planned launch.
     g : float
@@ -198,8 +198,9 @@ def fly(
     thruster_elevation : tuple of float, optional
         ``(θ_min, θ_max)`` reachable thruster elevation (rad) for the attitude correction.
     method : str, optional
-        ``"dp45"`` (default): the lean Dormand–Prince 5(4) of :mod:`guidance.integrate`; or any
-        :func:`scipy.integrate.solve_ivp` method name (``"RK45"``, ``"DOP853"``, ``"LSODA"``...).
+        ``"dp45"`` (default): the lean Dormand–Prince 5(4) of :mod:`hopmission.guidance.integrate`;
+        or any :func:`scipy.integrate.solve_ivp` method name (``"RK45"``, ``"DOP853"``,
+        ``"LSODA"``...).
     rtol, atol : float, optional
         Integrator tolerances.
     max_step : float, optional
@@ -486,9 +487,10 @@ def prepare_hop(
     speed : float
         Planned launch speed (m/s).
     time_to_go : {"planned", "min_effort", "range"}, optional
-        ``"planned"`` (default): plan the minimum-effort hop (:func:`guidance.plan.plan_hop`)
-        and follow it (:class:`guidance.laws.PlannedLaw`). The others fly
-        :class:`guidance.laws.GenexLaw` with that time-to-go estimator.
+        ``"planned"`` (default): plan the minimum-effort hop
+        (:func:`hopmission.guidance.plan.plan_hop`) and follow it
+        (:class:`hopmission.guidance.laws.PlannedLaw`). The others fly
+        :class:`hopmission.guidance.laws.GenexLaw` with that time-to-go estimator.
     order : int, optional
         GENEX order ``n``.
     max_lateral_accel : float, optional

@@ -140,7 +140,7 @@ def lateral_components(u, v, heading=None):
         Velocity (m/s).
     heading : float, optional
         Heading of the hop plane (rad). When given, the components are taken in
-        :func:`hop_frame` (what :func:`guidance.flight.fly` applies); otherwise in
+        :func:`hop_frame` (what :func:`hopmission.guidance.flight.fly` applies); otherwise in
         :func:`velocity_frame`.
 
     Returns

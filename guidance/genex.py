@@ -25,7 +25,8 @@ from the correct inverse ``Q⁻¹ = (n+1)(n+2)²(n+3)/T^{2n+4} [[T^{n+1}/(n+1), 
 [-T^{n+2}/(n+2), T^{n+3}/(n+3)]]``.
 
 A hopping robot's thrust is lateral, so only the part of ``u`` normal to the velocity is applied
-(:func:`guidance.frames.lateral_components`); see :mod:`guidance.laws` for how the flight uses it.
+(:func:`hopmission.guidance.frames.lateral_components`); see :mod:`hopmission.guidance.laws` for how
+the flight uses it.
 """
 
 from __future__ import annotations

@@ -20,8 +20,8 @@ arithmetic as the readable :func:`_step`), and ``aux=`` returns a by-product of 
 evaluation at each recorded state (the guidance command) without evaluating it again.
 
 ``fun(t, y)`` takes and returns lists (``len(y)`` floats). The integrator is used by
-:func:`guidance.flight.fly` by default; any :func:`solve_ivp` method can be chosen instead, and
-the tests check both agree.
+:func:`hopmission.guidance.flight.fly` by default; any :func:`solve_ivp` method can be chosen
+instead, and the tests check both agree.
 """
 
 from __future__ import annotations

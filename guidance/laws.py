@@ -1,17 +1,17 @@
 """In-flight guidance commands: the lateral acceleration ``(u_v, u_h)`` at a state.
 
-A law is a callable ``law(t, r, v) -> Command`` with attributes ``aim`` (m), ``gamma_f`` (rad)
-and ``heading`` (rad). The components ``u_v``, ``u_h`` are along the normals of
-:func:`guidance.frames.hop_frame` (the paper's ``n̂_v``, ``n̂_h`` for a velocity in the hop's
-vertical plane, and still defined when the velocity is vertical). Every law here is closed
-form and costs O(1) per call (the paper's requirement 3); whatever needs an optimisation is
-done before launch.
+A law is a callable ``law(t, r, v) -> Command`` with attributes ``aim`` (m), ``gamma_f`` (rad) and
+``heading`` (rad). The components ``u_v``, ``u_h`` are along the normals of
+:func:`hopmission.guidance.frames.hop_frame` (the paper's ``n̂_v``, ``n̂_h`` for a velocity in the
+hop's vertical plane, and still defined when the velocity is vertical). Every law here is closed
+form and costs O(1) per call (the paper's requirement 3); whatever needs an optimisation is done
+before launch.
 
-:class:`PlannedLaw` (the default of :func:`guidance.flight.fly_hop`)
-    follows a :class:`guidance.plan.HopPlan`, the minimum-effort hop computed before launch.
-    At each call the current position is projected on the planned path (the point where the
-    along-path error vanishes, found by Newton's method from the previous call's point), the
-    time to go is the planned time remaining from that point, and the command is
+:class:`PlannedLaw` (the default of :func:`hopmission.guidance.flight.fly_hop`)
+    follows a :class:`hopmission.guidance.plan.HopPlan`, the minimum-effort hop computed before
+    launch. At each call the current position is projected on the planned path (the point where the
+    along-path error vanishes, found by Newton's method from the previous call's point), the time to
+    go is the planned time remaining from that point, and the command is
 
     .. math:: u_v = V^2\\kappa_p + g\\cos\\gamma
               - \\frac{K_1 e + (K_1 + K_2)\\dot e\\,T}{T^2},
@@ -25,12 +25,12 @@ done before launch.
     zero-effort miss is ``-(e + ė T)`` and zero-effort velocity error ``-ė``: the optimal
     correction that brings the deviation and its rate to zero at the planned arrival.
 :class:`GenexLaw`
-    the paper's GENEX toward the aim point with the desired final velocity along
-    ``(γ_f, ψ)`` of the magnitude energy conservation gives at the aim, gravity absorbed in
-    the zero-effort errors (:func:`guidance.genex.genex_command`), projected on the velocity
-    normal (:func:`guidance.frames.lateral_components`), with the time to go from
-    :func:`guidance.time_to_go.range_over_speed` or
-    :func:`guidance.time_to_go.min_effort_time_to_go`.
+    the paper's GENEX toward the aim point with the desired final velocity along ``(γ_f, ψ)`` of the
+    magnitude energy conservation gives at the aim, gravity absorbed in the zero-effort errors
+    (:func:`hopmission.guidance.genex.genex_command`), projected on the velocity normal
+    (:func:`hopmission.guidance.frames.lateral_components`), with the time to go from
+    :func:`hopmission.guidance.time_to_go.range_over_speed` or
+    :func:`hopmission.guidance.time_to_go.min_effort_time_to_go`.
 
 Terminal rule (both laws): the time to go in the gains is ``max(T, T_floor)``, so the
 ``1/T²`` and ``1/T`` factors stay bounded as ``T → 0`` and after the planned arrival time
@@ -75,7 +75,7 @@ def default_time_floor(t_f):
 
 
 class PlannedLaw:
-    """Follow a minimum-effort :class:`~guidance.plan.HopPlan` with GENEX feedback.
+    """Follow a minimum-effort :class:`~hopmission.guidance.plan.HopPlan` with GENEX feedback.
 
     Parameters
     ----------
@@ -129,8 +129,8 @@ class PlannedLaw:
         self._tau_ext = 1.0 + 2.0 * self._h
         self._vals = vals.T  # (nodes, 5): node values, and their h-scaled tau-derivatives
         self._ders = self._h * ders.T
-        # per segment, the cubic in u = tau / h - i of each of the five columns, power basis
-        # (c0, c1, c2, c3) for Horner's rule, as guidance.batch evaluates it; one flat list
+        # per segment, the cubic in u = tau / h - i of each of the five columns, power basis (c0,
+        # c1, c2, c3) for Horner's rule, as hopmission.guidance.batch evaluates it; one flat list
         # per segment, unpacked in one go in the flight's hot loop
         a, da = self._vals, self._ders
         b, db = a[1:], da[1:]
@@ -265,7 +265,7 @@ class PlannedLaw:
         """:meth:`__call__` on plain floats: ``(u_v, u_h, t_go)``.
 
         The same arithmetic as :meth:`locate` (on :meth:`planned`) and the command, inlined:
-        the flight's hot loop (:func:`guidance.flight.fly` calls this).
+        the flight's hot loop (:func:`hopmission.guidance.flight.fly` calls this).
         """
         (ch, sh, ox, oy, oz, tf, inv_h, segs, i_max, tau_ext, g, k1, k12,
          energy, deficit_max, m, m_neg) = self._consts  # fmt: skip

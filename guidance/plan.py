@@ -37,12 +37,12 @@ problem is solved in units of the hop (length ``ℓ = |(d, Δz)|``, time ``sqrt(
 set of tolerances serves every planet and hop size.
 
 :func:`plan_hops` solves one hop at several ``γ_f`` together (the candidate curve of
-:mod:`planner.choose`): the same Newton iterations on a batch axis, so one pass of numpy calls
-per iteration serves every angle, and an angle that leaves the easy case is solved alone.
+:mod:`hopmission.planner.choose`): the same Newton iterations on a batch axis, so one pass of numpy
+calls per iteration serves every angle, and an angle that leaves the easy case is solved alone.
 
 The result, :class:`HopPlan`, is the *shape* the in-flight command follows
-(:class:`guidance.laws.PlannedLaw`): the remaining planned time is its time to go, and the
-planned lateral acceleration its feed-forward.
+(:class:`hopmission.guidance.laws.PlannedLaw`): the remaining planned time is its time to go, and
+the planned lateral acceleration its feed-forward.
 """
 
 from __future__ import annotations

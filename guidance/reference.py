@@ -21,11 +21,11 @@ With ``H = ½a² + p_x V cos γ + p_z V sin γ + p_γ (a - g cos γ)/V``:
     \\dot p_\\gamma = p_x V\\sin\\gamma - p_z V\\cos\\gamma - \\frac{g\\,p_\\gamma\\sin\\gamma}{V},
 
 boundary conditions ``x, z, γ`` at both ends and ``H = 0`` (free ``t_f``). Unlike the planner
-(:mod:`guidance.plan`), this solves the continuous problem without a speed floor and without a
-finite shape basis, so the ratio of a flown hop's effort to this one measures how far from the
-true minimum the whole chain (plan + tracking) is. It is slower (tens to hundreds of ms) and
-needs a good first guess, which the planner provides; the answer does not depend on the guess
-once the conditions are met.
+(:mod:`hopmission.guidance.plan`), this solves the continuous problem without a speed floor and
+without a finite shape basis, so the ratio of a flown hop's effort to this one measures how far from
+the true minimum the whole chain (plan + tracking) is. It is slower (tens to hundreds of ms) and
+needs a good first guess, which the planner provides; the answer does not depend on the guess once
+the conditions are met.
 """
 
 from __future__ import annotations

@@ -1,16 +1,17 @@
 """Time-to-go estimators for the GENEX command.
 
 The paper's GENEX (section 3.1) needs the time to go ``T`` but does not say how to get it.
-Three estimates are provided; :mod:`guidance.laws` uses them:
+Three estimates are provided; :mod:`hopmission.guidance.laws` uses them:
 
 * :func:`range_over_speed` -- the classic ``T = |R_f - R| / |V|`` (straight line at the
   current speed). It ignores that the path is bent by gravity and by the shaping itself, so it
   underestimates the remaining time of a shaped hop and makes the command work too hard early.
-* :func:`min_effort_time_to_go` -- the ``T`` that minimises the effort the GENEX solution
-  predicts on the gravity-bent coasting arc (:func:`guidance.genex.predicted_effort`), in the
+* :func:`min_effort_time_to_go` -- the ``T`` that minimises the effort the GENEX solution predicts
+  on the gravity-bent coasting arc (:func:`hopmission.guidance.genex.predicted_effort`), in the
   spirit of Mondal & Padhi (2019). It is re-solved at every call, so it is a feedback estimate.
-* the planned time to go of :class:`guidance.plan.HopPlan` -- the remaining time of the
-  minimum-effort trajectory computed before launch (the default; see :mod:`guidance.plan`).
+* the planned time to go of :class:`hopmission.guidance.plan.HopPlan` -- the remaining time of the
+  minimum-effort trajectory computed before launch (the default; see
+  :mod:`hopmission.guidance.plan`).
 """
 
 from __future__ import annotations
@@ -46,15 +47,15 @@ def range_over_speed(r, v, r_f):
 def min_effort_time_to_go(r, v, r_f, v_f, g, n=0):
     """Time to go that minimises the predicted GENEX effort on the gravity-bent arc.
 
-    The predicted effort (:func:`guidance.genex.predicted_effort`) with the gravity-compensated
-    zero-effort errors ``z(T) = R_f - R - V T - ½ g T²`` and ``w(T) = V_f - V - g T`` is
-    ``J(T) = P(T) / T³`` with the quartic ``P(T) = A|z|² + B T z·w + C T²|w|²``. Its stationary
-    points solve ``T P'(T) - 3 P(T) = p₄T⁴ - p₂T² - 2p₁T - 3p₀ = 0``: a quartic, solved in
-    closed form (companion-matrix eigenvalues, vectorized). The positive real root that is a
-    minimum of ``J`` with the smallest ``J`` is returned; this is the optimal time to go of
-    Mondal & Padhi (2019) extended to any order ``n`` and with gravity in the prediction.
-    Without gravity ``J`` can decrease without bound in ``T`` (no finite minimum); the
-    range/speed estimate is returned then.
+    The predicted effort (:func:`hopmission.guidance.genex.predicted_effort`) with the
+    gravity-compensated zero-effort errors ``z(T) = R_f - R - V T - ½ g T²`` and ``w(T) = V_f - V -
+    g T`` is ``J(T) = P(T) / T³`` with the quartic ``P(T) = A|z|² + B T z·w + C T²|w|²``. Its
+    stationary points solve ``T P'(T) - 3 P(T) = p₄T⁴ - p₂T² - 2p₁T - 3p₀ = 0``: a quartic, solved
+    in closed form (companion-matrix eigenvalues, vectorized). The positive real root that is a
+    minimum of ``J`` with the smallest ``J`` is returned; this is the optimal time to go of Mondal &
+    Padhi (2019) extended to any order ``n`` and with gravity in the prediction. Without gravity
+    ``J`` can decrease without bound in ``T`` (no finite minimum); the range/speed estimate is
+    returned then.
 
     Parameters
     ----------

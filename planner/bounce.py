@@ -58,7 +58,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from guidance.launch import ballistic_launch_speed, hop_geometry
+from hopmission.guidance.launch import ballistic_launch_speed, hop_geometry
 
 from .errors import InfeasibleHop, MissionError, TerrainExit
 from .terrain import Terrain
@@ -259,7 +259,7 @@ def impact_velocity(start, aim, gamma_i, gamma_f, g, launch_speed=None) -> np.nd
         Gravity (m/s²).
     launch_speed : float, optional
         Launch speed ``V0`` (m/s). Default: the exact ballistic speed
-        :func:`guidance.launch.ballistic_launch_speed`.
+        :func:`hopmission.guidance.launch.ballistic_launch_speed`.
 
     Returns
     -------
@@ -387,7 +387,7 @@ def _chain(terrain, x, y, z, vx, vy, vz, g, model, stop, max_bounces, label, hea
     ``keep=True``: returns ``(points, patches, v_in, v_out, times, flights, settled)``, lists of
     tuples, ``flights`` holding ``(start, v_out, duration, end)`` of each bounce flight.
     ``keep=False``: returns ``(landing point, settle point)`` only, for the drift scans of
-    :mod:`planner.choose` (the same arithmetic, so the same numbers).
+    :mod:`hopmission.planner.choose` (the same arithmetic, so the same numbers).
     """
     speed = math.sqrt(vx * vx + vy * vy + vz * vz)
     if speed == 0.0:

@@ -1,12 +1,12 @@
 """Dispersion campaigns: Monte Carlo runs of a mission under launch and surface uncertainty.
 
-The mission is planned once, without errors (:func:`planner.run.run_mission`): for every hop
-its impact angle, aim, launch speed and pre-launch plan. Each *run* then flies that plan with
-its own errors, the way the robot would meet them: hop ``k`` launches from wherever hop
-``k - 1`` actually settled, toward the planned aim, and the in-flight guidance (the planned
-law with its GENEX feedback, :class:`guidance.PlannedLaw`) absorbs what it can. So the
-campaign judges the plan -- the landing and settle regions it leads to under random errors --
-as the hopping literature does.
+The mission is planned once, without errors (:func:`hopmission.planner.run.run_mission`): for every
+hop its impact angle, aim, launch speed and pre-launch plan. Each *run* then flies that plan with
+its own errors, the way the robot would meet them: hop ``k`` launches from wherever hop ``k - 1``
+actually settled, toward the planned aim, and the in-flight guidance (the planned law with its GENEX
+feedback, :class:`hopmission.guidance.PlannedLaw`) absorbs what it can. So the campaign judges the
+plan -- the landing and settle regions it leads to under random errors -- as the hopping literature
+does.
 
 Errors (``dispersions:`` of the mission, standard deviations; normal draws):
 
@@ -24,8 +24,8 @@ for the start, then 5 per planned hop, whichever deviations are zero), so
 run do not depend on how many runs, workers or chunks there are.
 
 Runs are flown in fixed chunks of :data:`CHUNK` runs, every hop of a chunk at once
-(:func:`guidance.batch.fly_batch`); the chunks go to a local process pool or a Dask cluster
-and come back in order, so a campaign's result is the same for any number of workers.
+(:func:`hopmission.guidance.batch.fly_batch`); the chunks go to a local process pool or a Dask
+cluster and come back in order, so a campaign's result is the same for any number of workers.
 """
 
 from __future__ import annotations
@@ -38,8 +38,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from guidance import InfeasibleHop, PlannedLaw, prepare_hop
-from guidance.batch import LANDED, LEFT_TERRAIN, TIMEOUT, fly_batch
+from hopmission.guidance import InfeasibleHop, PlannedLaw, prepare_hop
+from hopmission.guidance.batch import LANDED, LEFT_TERRAIN, TIMEOUT, fly_batch
 
 from .bounce import settle
 from .errors import MissionError, TerrainExit
@@ -202,7 +202,7 @@ class RunTable:
     data : dict of ndarray
         :data:`_FIELDS`, each of shape ``(R, H, ...)``.
     records : list or None
-        With ``record=True``: each run's hop records (``planner.run.HopRecord``).
+        With ``record=True``: each run's hop records (``hopmission.planner.run.HopRecord``).
     """
 
     runs: np.ndarray
@@ -436,7 +436,7 @@ class Campaign:
     Attributes
     ----------
     mission : Mission
-    nominal : planner.run.MissionResult
+    nominal : hopmission.planner.run.MissionResult
         The plan, flown without errors.
     seed : int
         Campaign seed.
@@ -600,7 +600,7 @@ def run_campaign(mission: Mission, runs, seed=None, workers=None, scheduler=None
         ``hopmission[cluster]``).
     progress : callable, optional
         ``progress(done_runs, total_runs)`` after every chunk.
-    nominal : planner.run.MissionResult, optional
+    nominal : hopmission.planner.run.MissionResult, optional
         The nominal run, when already flown.
 
     Returns
@@ -690,11 +690,11 @@ def replay_run(mission: Mission, seed, nominal=None):
     mission : Mission
     seed : int
         The run's seed (:func:`run_seed`, as a campaign reports it).
-    nominal : planner.run.MissionResult, optional
+    nominal : hopmission.planner.run.MissionResult, optional
 
     Returns
     -------
-    planner.run.MissionResult
+    hopmission.planner.run.MissionResult
         The run's hops (the nominal choices and plans, the dispersed flights and chains).
 
     Raises

@@ -1,30 +1,29 @@
 """Choice of the impact angle ``γ_f`` of a hop from the predicted bounce drift.
 
-For a hop from ``start`` toward ``aim`` the landing state is known before launch: the speed
-from energy conservation (the thrust is lateral, ``V² = V₀² - 2gΔz``), the direction from the
-commanded ``γ_f`` and the hop heading. The after-landing bounce chain
-(:func:`planner.bounce.settle`) from that state on the actual terrain predicts where the robot
-settles, hence the drift.
+For a hop from ``start`` toward ``aim`` the landing state is known before launch: the speed from
+energy conservation (the thrust is lateral, ``V² = V₀² - 2gΔz``), the direction from the commanded
+``γ_f`` and the hop heading. The after-landing bounce chain
+(:func:`hopmission.planner.bounce.settle`) from that state on the actual terrain predicts where the
+robot settles, hence the drift.
 
 ``auto`` scans ``γ_f`` over the mission's ``impact_angle_range_deg``: every whole degree in the
-range, its two ends and the unguided arc's own impact angle (zero thrust effort). It then
-refines locally, in three nested levels: the 0.25° lattice points within ±0.75° of the three
-least-drift angles so far, then the 0.05° points within ±0.2° of the (new) three best, then the
-0.01° points within ±0.04° of the three best -- around each best angle the drift is then known
-at 0.01° spacing, with 50-120 chain predictions in all (an exhaustive 0.25° grid with 0.01°
-sweeps of the three best brackets took 200-400). It takes the angle with the least predicted
-horizontal drift; drifts within 1 mm of the least count as equal and are broken by the lower
-predicted control effort. Since every whole degree is scanned, the chosen angle never drifts
-more than a fixed whole-degree ``γ_f`` in the range, except inside that 1 mm tie band (and then
-at lower effort). Candidates that graze the ground at the aim, whose chain leaves the terrain,
-or whose planned arc cannot be flown are dropped. The effort of ``K = planner.candidates``
-evenly spaced angles is computed with the pre-launch planner, all the angles at once
-(:func:`guidance.plan.plan_hops`: one batch of Newton iterations, each angle warm-started from a
-solved plan within 2° in ``γ_f`` or else from the unguided arc, any angle it cannot settle
-planned again alone by :func:`guidance.plan_hop`), and kept, with the drift scan, as the
-candidate curve for the recording; it is planned once, at the final aim (and before, only to
-centre a tie on when there is no unguided arc). With a fixed ``γ_f`` the drift scan kept for the
-recording is the whole-degree one. Predicted drifts are memoised per aim and angle, and
+range, its two ends and the unguided arc's own impact angle (zero thrust effort). It then refines
+locally, in three nested levels: the 0.25° lattice points within ±0.75° of the three least-drift
+angles so far, then the 0.05° points within ±0.2° of the (new) three best, then the 0.01° points
+within ±0.04° of the three best -- around each best angle the drift is then known at 0.01° spacing,
+with 50-120 chain predictions in all (an exhaustive 0.25° grid with 0.01° sweeps of the three best
+brackets took 200-400). It takes the angle with the least predicted horizontal drift; drifts within
+1 mm of the least count as equal and are broken by the lower predicted control effort. Since every
+whole degree is scanned, the chosen angle never drifts more than a fixed whole-degree ``γ_f`` in the
+range, except inside that 1 mm tie band (and then at lower effort). Candidates that graze the ground
+at the aim, whose chain leaves the terrain, or whose planned arc cannot be flown are dropped. The
+effort of ``K = planner.candidates`` evenly spaced angles is computed with the pre-launch planner,
+all the angles at once (:func:`hopmission.guidance.plan.plan_hops`: one batch of Newton iterations,
+each angle warm-started from a solved plan within 2° in ``γ_f`` or else from the unguided arc, any
+angle it cannot settle planned again alone by :func:`hopmission.guidance.plan_hop`), and kept, with
+the drift scan, as the candidate curve for the recording; it is planned once, at the final aim (and
+before, only to centre a tie on when there is no unguided arc). With a fixed ``γ_f`` the drift scan
+kept for the recording is the whole-degree one. Predicted drifts are memoised per aim and angle, and
 computed without building the chain's record.
 
 ``aim: compensate`` then moves the aim so that the predicted settle point falls on the
@@ -46,10 +45,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from guidance import HopPlan, InfeasibleHop, launch_speed_for, plan_hop
-from guidance.flight import MIN_SURFACE_ANGLE, PLAN_ACCEL_MARGIN, check_clearance, surface_angle
-from guidance.launch import hop_geometry
-from guidance.plan import plan_hops
+from hopmission.guidance import HopPlan, InfeasibleHop, launch_speed_for, plan_hop
+from hopmission.guidance.flight import (
+    MIN_SURFACE_ANGLE,
+    PLAN_ACCEL_MARGIN,
+    check_clearance,
+    surface_angle,
+)
+from hopmission.guidance.launch import hop_geometry
+from hopmission.guidance.plan import plan_hops
 
 from .bounce import Bounces, _chain, _check_model, impact_velocity, settle
 from .terrain import Terrain
@@ -247,8 +251,8 @@ class _Hop:
 
     def plan_many(self, gammas):
         """:meth:`plan` for several angles, the ones not yet planned at this aim solved
-        together (:func:`guidance.plan.plan_hops`); each is warm-started from the solved plans
-        nearest in ``γ_f`` when one is within ``_WARM_REACH``, else from the unguided arc."""
+        together (:func:`hopmission.guidance.plan.plan_hops`); each is warm-started from the solved
+        plans nearest in ``γ_f`` when one is within ``_WARM_REACH``, else from the unguided arc."""
         todo = [g for g in dict.fromkeys(float(x) for x in gammas)
                 if (*self._aim_key, g) not in self._plans]
         if len(todo) < 2:
@@ -312,7 +316,7 @@ def predict_chain(mission, start, aim, gamma_f, label="hop"):
 
     Parameters
     ----------
-    mission : planner.mission.Mission
+    mission : hopmission.planner.mission.Mission
         Gravity, terrain, robot launch rule and bounce settings.
     start, aim : array_like, shape (3,)
         Launch and landing points (m).
@@ -412,7 +416,7 @@ def choose_impact_angle(mission, start, target, fixed=None, label="hop"):
 
     Parameters
     ----------
-    mission : planner.mission.Mission
+    mission : hopmission.planner.mission.Mission
         The mission (terrain, gravity, robot, bounce, planner settings).
     start : array_like, shape (3,)
         Launch point on the terrain (m).

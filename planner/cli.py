@@ -15,6 +15,8 @@ import sys
 import time
 from pathlib import Path
 
+from hopmission import __version__
+
 __all__ = ["main", "format_table", "format_campaign"]
 
 EXAMPLES = """\
@@ -40,6 +42,7 @@ def _parser():
         epilog=EXAMPLES,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
+    p.add_argument("--version", action="version", version=f"hopmission {__version__}")
     sub = p.add_subparsers(dest="command", required=True,
                            metavar="{plan,inspect,validate,montecarlo}")
     pp = sub.add_parser("plan", help="plan and fly a mission, write its recording",
@@ -145,7 +148,7 @@ def _output(args, default_name):
 
 
 def _cmd_plan(args):
-    from guidance import InfeasibleHop
+    from hopmission.guidance import InfeasibleHop
 
     from .errors import MissionError
     from .run import run_mission
@@ -286,7 +289,7 @@ def format_campaign(summary):
 
 
 def _cmd_montecarlo(args):
-    from guidance import InfeasibleHop
+    from hopmission.guidance import InfeasibleHop
 
     from .campaign import run_campaign
     from .errors import MissionError

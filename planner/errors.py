@@ -4,13 +4,14 @@ A small family on :class:`ValueError`, so callers that only know built-ins still
 
 * :class:`MissionError` -- bad mission or terrain input; the message starts with the field,
   e.g. ``"terrain.points: collinear ..."`` or ``"terrain.stations[3]: ..."``.
-* :class:`InfeasibleHop` -- a hop that cannot be flown (re-exported from :mod:`guidance.errors`).
+* :class:`InfeasibleHop` -- a hop that cannot be flown (re-exported from
+  :mod:`hopmission.guidance.errors`).
 * :class:`TerrainExit` -- a bounce chain or arc that leaves the terrain's covered area.
 """
 
 from __future__ import annotations
 
-from guidance.errors import InfeasibleHop
+from hopmission.guidance.errors import InfeasibleHop
 
 __all__ = ["MissionError", "InfeasibleHop", "TerrainExit"]
 

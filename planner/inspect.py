@@ -1,4 +1,4 @@
-"""Read the JSON summary back from a recording written by :mod:`planner.record`.
+"""Read the JSON summary back from a recording written by :mod:`hopmission.planner.record`.
 
 Reads the recording alone (no mission file, no re-simulation): the summary is stored in the
 ``.rrd`` as a static text document at :data:`SUMMARY_ENTITY`, exactly as

@@ -3,7 +3,7 @@
 A mission file (CONTRACTS §1) names a terrain, a robot, guidance/bounce/planner settings and
 a list of waypoints. :func:`load_mission` reads one, validates every field and returns frozen
 dataclasses in SI units and radians (degrees exist only in the YAML). Anything wrong raises
-:class:`planner.errors.MissionError` with ONE line::
+:class:`hopmission.planner.errors.MissionError` with ONE line::
 
     <file>:<line>: <field>: <what is wrong, with the offending value and what is allowed>
 
@@ -118,7 +118,7 @@ class Dispersions:
 
     Each run of ``hopmission montecarlo`` draws, from its own seed, a start-position error
     for the first hop and, for every hop, independent normal errors with these standard
-    deviations (see :mod:`planner.campaign`).
+    deviations (see :mod:`hopmission.planner.campaign`).
 
     Attributes
     ----------
@@ -189,7 +189,7 @@ class GuidanceConfig:
     order : int
         Order n >= 0 of the GENEX cost (section 3), at most 6.
     time_to_go : {"planned", "min_effort", "range"}
-        Time-to-go estimator (see :mod:`guidance.time_to_go`).
+        Time-to-go estimator (see :mod:`hopmission.guidance.time_to_go`).
     """
 
     order: int = 0
@@ -308,7 +308,7 @@ class Mission:
         ``[A-Za-z0-9._-]+``, used in output file names.
     gravity : float
         Gravitational acceleration (m/s²), > 0.
-    terrain : planner.terrain.Terrain
+    terrain : hopmission.planner.terrain.Terrain
         The ground.
     terrain_spec : dict
         The validated ``terrain`` mapping with defaults filled in and file paths resolved

@@ -1,16 +1,16 @@
 """Mission files as pytest scenarios (issue 5).
 
 With this plugin active (entry point ``hopmission`` in the ``pytest11`` group, or
-``pytest -p planner.pytest_plugin``), ``pytest some/folder`` collects every ``*.yaml`` /
+``pytest -p hopmission.planner.pytest_plugin``), ``pytest some/folder`` collects every ``*.yaml`` /
 ``*.yml`` file that is a hopmission mission with an ``expect:`` block (CONTRACTS §1) and
 turns it into test items:
 
 * one item per run: the mission itself (item name = the mission's ``name``), or one item per
   variant (item name = the variant's ``label``, e.g. ``paper-case-1.yaml::gamma_f=-60``);
   a variant whose effective ``expect`` is ``null`` has nothing to check and is not collected;
-* running an item loads the file (:func:`planner.mission.load_mission`, once per file) and
-  flies the run (:func:`planner.run.run_mission`); every hop is then checked against the
-  run's thresholds (a variant's own ``expect``, deep-merged over the base one);
+* running an item loads the file (:func:`hopmission.planner.mission.load_mission`, once per file)
+  and flies the run (:func:`hopmission.planner.run.run_mission`); every hop is then checked against
+  the run's thresholds (a variant's own ``expect``, deep-merged over the base one);
 * a violated threshold fails the item with one line per violated figure and no traceback::
 
       hop[0].final_error 4.72 > 0.001
@@ -19,9 +19,9 @@ turns it into test items:
   whole numbers, never in exponent form), widened digit by digit when the rounded figure
   would not read as larger than the limit (``0.5004 > 0.5``, never ``0.5 > 0.5``). The
   limit is printed as written in the file. Non-finite figures (``nan``) always fail.
-* a mission that does not validate (:class:`~planner.errors.MissionError`) or a hop that
-  cannot be flown (:class:`~guidance.errors.InfeasibleHop`) fails the item with the error's
-  one-line message, no traceback. Any other exception is a bug and shows its traceback.
+* a mission that does not validate (:class:`~hopmission.planner.errors.MissionError`) or a hop that
+  cannot be flown (:class:`~hopmission.guidance.errors.InfeasibleHop`) fails the item with the
+  error's one-line message, no traceback. Any other exception is a bug and shows its traceback.
 
 Which YAML files are missions: a cheap pre-check parses the file (safe loader, inside a
 try/except) and requires a mapping with the keys ``name``, ``terrain``, ``waypoints`` and a
@@ -64,7 +64,8 @@ import yaml
 
 __all__ = ["MissionFile", "MissionItem", "ExpectationFailed", "check_expectations"]
 
-#: Mission files are at most this large (the loader's limit, :data:`planner.mission.MAX_BYTES`).
+#  Mission files are at most this large (the loader's limit,
+# :data:`hopmission.planner.mission.MAX_BYTES`).
 _MAX_BYTES = 1 << 20
 _REQUIRED = ("name", "terrain", "waypoints")
 
@@ -119,7 +120,7 @@ def pytest_configure(config):
     config.addinivalue_line(
         "markers",
         "mission: a hopmission mission file with an expect: block, collected by "
-        "planner.pytest_plugin",
+        "hopmission.planner.pytest_plugin",
     )
 
 
@@ -258,9 +259,9 @@ def check_expectations(expect, hops, prefix=""):
 
     Parameters
     ----------
-    expect : planner.mission.Expect or None
+    expect : hopmission.planner.mission.Expect or None
         The thresholds of the run (m, degrees, m²/s³, count).
-    hops : sequence of planner.run.HopRecord
+    hops : sequence of hopmission.planner.run.HopRecord
         The hops of the run.
     prefix : str
         Put before every line (e.g. a variant label).
@@ -311,7 +312,7 @@ class MissionFile(pytest.File):
             yield MissionItem.from_parent(self, name=item_name, label=label, expect_line=line)
 
     def load(self):
-        """The validated :class:`~planner.mission.Mission` (raises MissionError)."""
+        """The validated :class:`~hopmission.planner.mission.Mission` (raises MissionError)."""
         from .errors import MissionError
         from .mission import load_mission
 

@@ -211,7 +211,7 @@ def terrain_mesh(terrain, bounds=None, max_patches=MAX_MESH_PATCHES):
 
     Parameters
     ----------
-    terrain : planner.terrain.Terrain
+    terrain : hopmission.planner.terrain.Terrain
     bounds : tuple of float, optional
         ``(xmin, xmax, ymin, ymax)`` of the square drawn for a ``flat`` terrain (m).
     max_patches : int, optional
@@ -688,7 +688,7 @@ def _log_hop_geometry(rec, run, slug, h, colour, size):
 
 def _robot_track(run):
     """Samples of the robot over one run: times, positions, velocities, thrust vectors, hop."""
-    from guidance import hop_frame, hop_geometry
+    from hopmission.guidance import hop_frame, hop_geometry
 
     g = float(run.mission.gravity)
     ts, rs, vs, us, ks = [], [], [], [], []
@@ -915,7 +915,7 @@ def _right_column(cand_tabs, campaign):
 
 
 def _ellipse_points(e, n=65):
-    """``(n, 2)`` points of a :func:`planner.campaign.ellipse_95` ellipse."""
+    """``(n, 2)`` points of a :func:`hopmission.planner.campaign.ellipse_95` ellipse."""
     a, b = e["semi_major"], e["semi_minor"]
     cx, cy = e["center"]
     th = math.radians(e["angle_deg"])
@@ -1028,10 +1028,10 @@ def write_recording(result, path, campaign=None) -> Path:
 
     Parameters
     ----------
-    result : planner.run.MissionResult
+    result : hopmission.planner.run.MissionResult
     path : str or os.PathLike
         Output file.
-    campaign : planner.campaign.Campaign, optional
+    campaign : hopmission.planner.campaign.Campaign, optional
         A dispersion campaign of ``result`` (its nominal run): adds the settle and landing
         point clouds with their 95 % ellipses (``/world/campaign/hop_<k>``), final-error
         histograms (``/campaign/histograms``), the statistics and the campaign's JSON

@@ -1,21 +1,20 @@
 """Routing through intermediate landing sites when a hop cannot be flown directly.
 
 A hop toward a waypoint is *direct-feasible* when its aim lies on a patch no steeper than
-``planner.max_landing_slope_deg``, its launch speed is within ``robot.max_launch_speed``, and
-the impact-angle choice finds a planned arc that clears the terrain (:mod:`planner.choose`).
-Otherwise, with ``planner.routing: auto``, the hop becomes a path in a graph
-(:mod:`networkx`):
+``planner.max_landing_slope_deg``, its launch speed is within ``robot.max_launch_speed``, and the
+impact-angle choice finds a planned arc that clears the terrain (:mod:`hopmission.planner.choose`).
+Otherwise, with ``planner.routing: auto``, the hop becomes a path in a graph (:mod:`networkx`):
 
 * **nodes**: the start, the waypoint, and candidate landing sites on a regular grid over the
   corridor around them, kept where the terrain exists and its patch is acceptable for landing;
-* **edges**: hops between nodes flown on the *unguided* arc at the mission's launch angle
-  (the arc through the next site at the ballistic launch speed). For such a hop everything is
-  exact and cheap: its launch speed, whether it clears the terrain (the exact first contact of
-  the arc, :meth:`planner.terrain.Terrain.first_contact`, must be the site itself), its thrust
+* **edges**: hops between nodes flown on the *unguided* arc at the mission's launch angle (the arc
+  through the next site at the ballistic launch speed). For such a hop everything is exact and
+  cheap: its launch speed, whether it clears the terrain (the exact first contact of the arc,
+  :meth:`hopmission.planner.terrain.Terrain.first_contact`, must be the site itself), its thrust
   effort (zero) and its predicted drift (the bounce chain from the arc's landing state). Edges
-  needing more than ``max_launch_speed``, meeting the terrain early, landing at an angle
-  outside ``planner.impact_angle_range_deg`` or grazing the ground, or whose chain leaves the
-  terrain are left out;
+  needing more than ``max_launch_speed``, meeting the terrain early, landing at an angle outside
+  ``planner.impact_angle_range_deg`` or grazing the ground, or whose chain leaves the terrain are
+  left out;
 * **weights**: ``effort + DRIFT_WEIGHT × drift + HOP_WEIGHT`` (m²/s³), so the route trades
   thruster effort, predicted drift and the number of hops;
 * the **route** is the shortest weighted path (Dijkstra). Every hop of it is then flown like
@@ -31,8 +30,13 @@ from dataclasses import dataclass
 import networkx as nx
 import numpy as np
 
-from guidance import InfeasibleHop, ballistic_launch_speed, launch_speed_for, launch_velocity
-from guidance.flight import MIN_SURFACE_ANGLE, surface_angle
+from hopmission.guidance import (
+    InfeasibleHop,
+    ballistic_launch_speed,
+    launch_speed_for,
+    launch_velocity,
+)
+from hopmission.guidance.flight import MIN_SURFACE_ANGLE, surface_angle
 
 from .bounce import settle
 from .choose import choose_impact_angle
@@ -89,7 +93,7 @@ def direct_problem(m, start, target):
             f"planner.max_landing_slope_deg = {math.degrees(m.planner.max_landing_slope):.1f}°"
         )
     try:
-        # the launch rule the flight will use (planner.choose does the same)
+        # the launch rule the flight will use (hopmission.planner.choose does the same)
         speed = launch_speed_for(m.robot.launch_speed, start, target, m.robot.launch_angle,
                                  m.gravity, slope)
     except InfeasibleHop as exc:
@@ -174,7 +178,7 @@ def build_graph(m, start, target, label="hop"):
 
     Parameters
     ----------
-    m : planner.mission.Mission
+    m : hopmission.planner.mission.Mission
         The mission.
     start, target : array_like, shape (3,)
         Start (on the terrain) and waypoint (m).
@@ -223,11 +227,11 @@ def plan_route(m, start, wp, w, t, first_index):
 
     Parameters
     ----------
-    m : planner.mission.Mission
+    m : hopmission.planner.mission.Mission
         The mission.
     start : ndarray, shape (3,)
         Current position (m).
-    wp : planner.mission.Waypoint
+    wp : hopmission.planner.mission.Waypoint
         The waypoint.
     w : int
         Its index.
@@ -241,7 +245,7 @@ def plan_route(m, start, wp, w, t, first_index):
     legs : list of (ndarray, bool, ImpactChoice or None)
         Targets in order, each with ``intermediate`` and, for a direct hop, the impact-angle
         choice already made while checking it.
-    events : list of planner.run.Event
+    events : list of hopmission.planner.run.Event
     """
     from .run import Event
 

@@ -1,12 +1,12 @@
 """Sequential execution of a mission: choose → (route) → fly → land → bounce → settle → next.
 
 Hop ``k + 1`` starts at rest on the terrain where hop ``k`` settled. For every hop the planner
-chooses the impact angle and aim (:mod:`planner.choose`), makes the pre-launch plan
-(:func:`guidance.prepare_hop`), launches with the launch rule from the *actual* start (plus the
-mission's launch dispersion, drawn from the seed), flies the closed loop to ground contact on
-the terrain (:func:`guidance.fly`), and runs the bounce chain from the actual landing state
-(:func:`planner.bounce.settle`). A hop that cannot be flown directly is routed through
-intermediate landing sites (:mod:`planner.route`) when ``planner.routing: auto``.
+chooses the impact angle and aim (:mod:`hopmission.planner.choose`), makes the pre-launch plan
+(:func:`hopmission.guidance.prepare_hop`), launches with the launch rule from the *actual* start
+(plus the mission's launch dispersion, drawn from the seed), flies the closed loop to ground contact
+on the terrain (:func:`hopmission.guidance.fly`), and runs the bounce chain from the actual landing
+state (:func:`hopmission.planner.bounce.settle`). A hop that cannot be flown directly is routed
+through intermediate landing sites (:mod:`hopmission.planner.route`) when ``planner.routing: auto``.
 
 Mission time runs on: a hop launches at the instant the previous one settled.
 """
@@ -18,8 +18,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from guidance import Flight, HopPlan, InfeasibleHop, PlannedLaw, fly, launch_velocity, prepare_hop
-from guidance.flight import check_ground
+from hopmission.guidance import (
+    Flight,
+    HopPlan,
+    InfeasibleHop,
+    PlannedLaw,
+    fly,
+    launch_velocity,
+    prepare_hop,
+)
+from hopmission.guidance.flight import check_ground
 
 from .bounce import Bounces, settle
 from .choose import ImpactChoice, choose_impact_angle
@@ -416,7 +424,7 @@ def run_mission(mission: Mission, seed=None, progress=None) -> MissionResult:
     Parameters
     ----------
     mission : Mission
-        A validated mission (:func:`planner.mission.load_mission`).
+        A validated mission (:func:`hopmission.planner.mission.load_mission`).
     seed : int, optional
         Seed of the launch dispersion; default the mission's ``seed``, else 0.
     progress : callable, optional

@@ -1,12 +1,13 @@
-"""Batched flights (guidance.batch): agreement with the scalar flight, independence of runs."""
+"""Batched flights (hopmission.guidance.batch): agreement with the scalar flight, independence of
+runs."""
 
 import math
 
 import numpy as np
 import pytest
 
-from guidance import GenexLaw, ballistic_launch_speed, fly, launch_velocity, prepare_hop
-from guidance.batch import BELOW_GROUND, LANDED, LEFT_TERRAIN, fly_batch
+from hopmission.guidance import GenexLaw, ballistic_launch_speed, fly, launch_velocity, prepare_hop
+from hopmission.guidance.batch import BELOW_GROUND, LANDED, LEFT_TERRAIN, fly_batch
 
 G = 4.9
 START = np.array([30.0, 20.0, 0.0])

@@ -6,19 +6,15 @@ conditions it imposes, and the default (planned) flight's effort is bracketed by
 """
 
 import math
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 from conftest import START
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
-
-from bench.collocation import _hop as hop  # noqa: E402
-from bench.collocation import _Problem, collocation_sequence, ramp  # noqa: E402
-from guidance import fly_hop  # noqa: E402
-from guidance.reference import min_effort_reference  # noqa: E402
+from bench.collocation import _hop as hop
+from bench.collocation import _Problem, collocation_sequence, ramp
+from hopmission.guidance import fly_hop
+from hopmission.guidance.reference import min_effort_reference
 
 G = 4.9
 HOPS = [(70, -30, 0.0), (30, -90, 3.0), (50, -70, 0.0)]

@@ -9,7 +9,7 @@ from conftest import GRID, START, grid_id
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from guidance import (
+from hopmission.guidance import (
     InfeasibleHop,
     ballistic_launch_speed,
     fly,
@@ -17,7 +17,7 @@ from guidance import (
     launch_velocity,
     prepare_hop,
 )
-from guidance.flight import MIN_SURFACE_ANGLE
+from hopmission.guidance.flight import MIN_SURFACE_ANGLE
 
 MISS_TOL = 0.05  # m
 ANGLE_TOL = math.radians(0.5)

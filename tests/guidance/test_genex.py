@@ -6,7 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
-from guidance import gains, genex_command, predicted_effort, zero_effort_errors
+from hopmission.guidance import gains, genex_command, predicted_effort, zero_effort_errors
 
 
 @pytest.mark.parametrize(("n", "k1", "k2"), [(0, 6, -2), (1, 12, -6), (2, 20, -12), (3, 30, -20)])
@@ -107,7 +107,12 @@ def test_vectorized_over_states(n, T, g):
 @pytest.mark.parametrize("n", [0, 2])
 def test_scalar_genex_law_equals_the_vectorized_functions(mode, n):
     """GenexLaw's float fast path is genex_command + lateral_components at one state."""
-    from guidance import GenexLaw, lateral_components, min_effort_time_to_go, range_over_speed
+    from hopmission.guidance import (
+        GenexLaw,
+        lateral_components,
+        min_effort_time_to_go,
+        range_over_speed,
+    )
 
     g, aim = 3.71, np.array([40.0, 12.0, 2.0])
     law = GenexLaw(aim, -1.1, 0.3, g, n, mode)
@@ -129,7 +134,7 @@ def test_scalar_genex_law_equals_the_vectorized_functions(mode, n):
 
 
 def test_min_effort_time_to_go_is_the_minimum_of_the_predicted_effort():
-    from guidance import min_effort_time_to_go
+    from hopmission.guidance import min_effort_time_to_go
 
     r, v = np.zeros(3), np.array([10.0, 0.0, 8.0])
     rf, vf = np.array([36.0, 0.0, 0.0]), 13 * np.array([0.5, 0.0, -0.866])

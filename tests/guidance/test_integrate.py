@@ -2,7 +2,7 @@
 
 import math
 
-from guidance.integrate import _step, _stepper, dopri45
+from hopmission.guidance.integrate import _step, _stepper, dopri45
 
 
 def _oscillator(t, y):

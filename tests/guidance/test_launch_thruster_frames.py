@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from guidance import (
+from hopmission.guidance import (
     InfeasibleHop,
     attitude_correction,
     ballistic_launch_speed,

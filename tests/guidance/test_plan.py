@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from conftest import START
 
-from guidance import InfeasibleHop, ballistic_launch_speed, fly_hop, plan_hop
-from guidance.plan import _Batch, _Transcription, plan_hops
-from guidance.reference import min_effort_reference
+from hopmission.guidance import InfeasibleHop, ballistic_launch_speed, fly_hop, plan_hop
+from hopmission.guidance.plan import _Batch, _Transcription, plan_hops
+from hopmission.guidance.reference import min_effort_reference
 
 G = 4.9
 

@@ -9,10 +9,10 @@ import pytest
 from hypothesis import HealthCheck, assume, event, given, settings
 from hypothesis import strategies as st
 
-from guidance.launch import ballistic_launch_speed
-from planner.bounce import Bounces, _bounce_one, bounce_velocity, impact_velocity, settle
-from planner.errors import InfeasibleHop, MissionError, TerrainExit
-from planner.terrain import Terrain
+from hopmission.guidance.launch import ballistic_launch_speed
+from hopmission.planner.bounce import Bounces, _bounce_one, bounce_velocity, impact_velocity, settle
+from hopmission.planner.errors import InfeasibleHop, MissionError, TerrainExit
+from hopmission.planner.terrain import Terrain
 
 G = 0.5 * 9.8  # section 5: g = eff * g_e, eff = 0.5
 MU = 0.6

@@ -1,4 +1,4 @@
-"""Dispersion campaigns (planner.campaign, ``hopmission montecarlo``)."""
+"""Dispersion campaigns (hopmission.planner.campaign, ``hopmission montecarlo``)."""
 
 import json
 import math
@@ -6,13 +6,13 @@ import math
 import numpy as np
 import pytest
 
-import planner.campaign as pc
-from planner.campaign import ellipse_95, replay_run, run_campaign, run_seed
-from planner.cli import main
-from planner.errors import MissionError
-from planner.mission import parse_mission
-from planner.pytest_plugin import check_expectations
-from planner.run import run_mission
+import hopmission.planner.campaign as pc
+from hopmission.planner.campaign import ellipse_95, replay_run, run_campaign, run_seed
+from hopmission.planner.cli import main
+from hopmission.planner.errors import MissionError
+from hopmission.planner.mission import parse_mission
+from hopmission.planner.pytest_plugin import check_expectations
+from hopmission.planner.run import run_mission
 
 MISSION = """\
 name: mc-test

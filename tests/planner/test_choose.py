@@ -6,10 +6,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from guidance import plan_hop
-from guidance.flight import PLAN_ACCEL_MARGIN
-from planner.choose import TIE_DRIFT, _Hop, choose_impact_angle, predict_chain
-from planner.mission import load_mission
+from hopmission.guidance import plan_hop
+from hopmission.guidance.flight import PLAN_ACCEL_MARGIN
+from hopmission.planner.choose import TIE_DRIFT, _Hop, choose_impact_angle, predict_chain
+from hopmission.planner.mission import load_mission
 
 MISSIONS = Path(__file__).resolve().parents[2] / "missions"
 AUTO = ["lunar-heightmap-traverse.yaml", "mars-points-traverse.yaml",

@@ -5,7 +5,7 @@ from pathlib import Path
 
 import pytest
 
-from planner.cli import main
+from hopmission.planner.cli import main
 
 FLAT = """
 name: {name}

@@ -15,8 +15,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from planner.errors import MissionError
-from planner.mission import (
+from hopmission.planner.errors import MissionError
+from hopmission.planner.mission import (
     EARTH_GRAVITY,
     MAX_BYTES,
     Dispersion,
@@ -1000,7 +1000,7 @@ def test_data_files_are_small_and_regenerate_identically(loaded):
 
 
 def test_cli_validate_exit_2(tmp_path, capsys):
-    cli = pytest.importorskip("planner.cli")
+    cli = pytest.importorskip("hopmission.planner.cli")
     bad = tmp_path / "bad.yaml"
     bad.write_text(doc("planner:\n  impact_angle_deg: 10\n"))
     try:
@@ -1008,7 +1008,7 @@ def test_cli_validate_exit_2(tmp_path, capsys):
     except SystemExit as exc:
         code = exc.code
     except TypeError:
-        pytest.skip("planner.cli.main does not take an argument list")
+        pytest.skip("hopmission.planner.cli.main does not take an argument list")
     assert code == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "planner.impact_angle_deg" in err and ":9:" in err

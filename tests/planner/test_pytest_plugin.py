@@ -1,4 +1,5 @@
-"""Missions as pytest scenarios (issue 5): planner.pytest_plugin run through ``pytester``."""
+"""Missions as pytest scenarios (issue 5): hopmission.planner.pytest_plugin run through
+``pytester``."""
 
 import glob
 import importlib.metadata
@@ -11,9 +12,9 @@ from types import SimpleNamespace
 import numpy as np  # noqa: F401
 import pytest
 
-from planner.mission import Expect, load_mission
-from planner.pytest_plugin import _format_figure, check_expectations
-from planner.run import run_mission
+from hopmission.planner.mission import Expect, load_mission
+from hopmission.planner.pytest_plugin import _format_figure, check_expectations
+from hopmission.planner.run import run_mission
 
 pytest_plugins = ["pytester"]
 
@@ -29,7 +30,8 @@ waypoints:
 """
 
 # This module imports the plugin, so pytest cannot assert-rewrite it again (it has no asserts).
-PLUGIN = ("-p", "planner.pytest_plugin", "-W", "ignore::pytest.PytestAssertRewriteWarning")
+PLUGIN = ("-p", "hopmission.planner.pytest_plugin",
+          "-W", "ignore::pytest.PytestAssertRewriteWarning")
 
 
 @pytest.fixture(autouse=True)
@@ -259,12 +261,12 @@ def test_marker_and_location(pytester):
 
 
 def test_other_exceptions_keep_their_traceback(pytester, monkeypatch):
-    import planner.run
+    import hopmission.planner.run as planner_run
 
     def boom(*args, **kwargs):
         raise RuntimeError("planner bug")
 
-    monkeypatch.setattr(planner.run, "run_mission", boom)
+    monkeypatch.setattr(planner_run, "run_mission", boom)
     pytester.makefile(".yaml", hop=mission("hop", {"max_final_error": 50}))
     result = run(pytester)
     result.assert_outcomes(failed=1)
@@ -274,7 +276,7 @@ def test_other_exceptions_keep_their_traceback(pytester, monkeypatch):
 def test_entry_point(pytester, monkeypatch):
     """Installed with its entry point, plain ``pytest`` collects missions (no ``-p``)."""
     eps = importlib.metadata.entry_points(group="pytest11", name="hopmission")
-    if not any(ep.value == "planner.pytest_plugin" for ep in eps):
+    if not any(ep.value == "hopmission.planner.pytest_plugin" for ep in eps):
         pytest.skip("entry point pytest11:hopmission not installed (pyproject.toml, pip install)")
     monkeypatch.delenv("PYTEST_DISABLE_PLUGIN_AUTOLOAD")
     pytester.makefile(".yaml", hop=mission("hop", {"max_final_error": 50}))

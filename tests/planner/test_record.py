@@ -14,13 +14,13 @@ import pytest
 import rerun as rr
 from rerun.chunk import RrdReader
 
-import planner.record as record
-from planner import cli
-from planner.inspect import RecordingError, read_summary
-from planner.mission import load_mission
-from planner.record import run_slugs, terrain_mesh, write_recording
-from planner.run import run_mission
-from planner.terrain import Terrain
+import hopmission.planner.record as record
+from hopmission.planner import cli
+from hopmission.planner.inspect import RecordingError, read_summary
+from hopmission.planner.mission import load_mission
+from hopmission.planner.record import run_slugs, terrain_mesh, write_recording
+from hopmission.planner.run import run_mission
+from hopmission.planner.terrain import Terrain
 
 ROOT = Path(__file__).resolve().parents[2]
 MISSIONS = sorted((ROOT / "missions").glob("*.yaml")) + sorted(
@@ -135,8 +135,8 @@ def test_inspect_table_reads_the_recording_only(recorded, tmp_path, monkeypatch,
     def boom(*a, **k):
         raise AssertionError("inspect must not simulate")
 
-    monkeypatch.setattr("planner.run.run_mission", boom)
-    monkeypatch.setattr("planner.mission.load_mission", boom)
+    monkeypatch.setattr("hopmission.planner.run.run_mission", boom)
+    monkeypatch.setattr("hopmission.planner.mission.load_mission", boom)
     assert cli.main(["inspect", str(alone)]) == 0
     out = capsys.readouterr().out
     assert "route-around-ridge" in out and "* intermediate hop" in out

@@ -8,11 +8,11 @@ import networkx as nx
 import numpy as np
 import pytest
 
-from guidance import InfeasibleHop
-from planner.choose import TIE_DRIFT, choose_impact_angle, predict_chain
-from planner.mission import load_mission, parse_mission
-from planner.route import build_graph, direct_problem
-from planner.run import run_mission
+from hopmission.guidance import InfeasibleHop
+from hopmission.planner.choose import TIE_DRIFT, choose_impact_angle, predict_chain
+from hopmission.planner.mission import load_mission, parse_mission
+from hopmission.planner.route import build_graph, direct_problem
+from hopmission.planner.run import run_mission
 
 MISSIONS = Path(__file__).resolve().parents[2] / "missions"
 

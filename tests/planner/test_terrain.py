@@ -9,8 +9,8 @@ import pytest
 from hypothesis import HealthCheck, assume, event, given, settings
 from hypothesis import strategies as st
 
-from planner.errors import MissionError
-from planner.terrain import Contact, Terrain
+from hopmission.planner.errors import MissionError
+from hopmission.planner.terrain import Contact, Terrain
 
 G = 4.9
 

@@ -1,0 +1,5 @@
+"""``python -m hopmission``: the same command line as ``hopmission``."""
+
+from hopmission.planner.cli import main
+
+raise SystemExit(main())
