@@ -56,6 +56,7 @@ from hopmission.guidance.launch import hop_geometry
 from hopmission.guidance.plan import plan_hops
 
 from .bounce import Bounces, _chain, _check_model, impact_velocity, settle
+from .pinpoint import PinpointSearch, search
 from .terrain import Terrain
 
 __all__ = ["ImpactChoice", "predict_chain", "choose_impact_angle", "TIE_DRIFT"]
@@ -64,8 +65,8 @@ TIE_DRIFT = 1e-3
 """Predicted drifts closer than this (m) are equal; the lower effort wins."""
 _LEVELS = ((25, 3), (5, 4), (1, 4))
 """Refinement levels of the drift scan: (lattice step in 0.01°, half-width in steps)."""
-_SEED_STEP = 2
-"""The seed of the aim compensation scans every ``_SEED_STEP``-th whole degree (and no more)."""
+_MAX_PLANS = 200
+"""The pinpoint choice plans at most this many pairs looking for a flyable one."""
 _WARM_REACH = math.radians(2.0)
 """A batch of candidate plans starts from a solved plan this close in ``γ_f`` (else cold)."""
 
@@ -95,10 +96,14 @@ class ImpactChoice:
     launch_speed : float
         Launch speed for the chosen aim (m/s).
     compensation_residual : float
-        Horizontal distance between the predicted settle point and the waypoint after aim
-        compensation (m); ``nan`` with ``aim: waypoint``.
+        Horizontal distance between the predicted settle point and the waypoint with
+        ``aim: compensate`` (m); ``nan`` with ``aim: waypoint``.
     compensation_iterations : int
-        Fixed-point iterations spent on the aim.
+        (aim, γ_f) pairs evaluated by the pinpoint search (0 with ``aim: waypoint``).
+    predicted_final_error : float
+        Predicted horizontal distance between the settle point and the waypoint (m).
+    search : PinpointSearch or None
+        The pinpoint search with ``aim: compensate`` (its candidate map), else None.
     plan : HopPlan or None
         The pre-launch minimum-effort plan at the chosen angle and aim (what the ``planned``
         law then follows).
@@ -118,6 +123,8 @@ class ImpactChoice:
     compensation_residual: float = math.nan
     compensation_iterations: int = 0
     plan: HopPlan | None = None
+    predicted_final_error: float = math.nan
+    search: PinpointSearch | None = None
 
     @property
     def predicted_drift(self):
@@ -333,12 +340,11 @@ def predict_chain(mission, start, aim, gamma_f, label="hop"):
     return _Hop(mission, start, aim).chain(gamma_f, label)
 
 
-def _scan(hop, lo, hi, extra, label, step=1):
-    """Drift at every whole degree in [lo, hi] (every ``step``-th: the multiples of ``step``),
-    at lo and hi, and at the extra angles."""
+def _scan(hop, lo, hi, extra, label):
+    """Drift at every whole degree in [lo, hi], at lo and hi, and at the extra angles."""
     d0 = math.ceil(math.degrees(lo) - 1e-9)
     d1 = math.floor(math.degrees(hi) + 1e-9)
-    grid = [math.radians(d) for d in range(d0, d1 + 1) if d % step == 0]
+    grid = [math.radians(d) for d in range(d0, d1 + 1)]
     gam = sorted(set([lo, hi] + grid + [e for e in extra if lo <= e <= hi]))
     drift = np.array([hop.drift(x, label) for x in gam])
     return np.array(gam), drift
@@ -445,30 +451,22 @@ def choose_impact_angle(mission, start, target, fixed=None, label="hop"):
         lo, hi = min(lo, fixed), max(hi, fixed)
     target = np.asarray(target, dtype=float)
     hop = _Hop(mission, start, target)
-    # with aim compensation the angle chosen at the waypoint only seeds the first compensation
-    # (the aim moves, and γ_f is chosen again there): the whole-degree scan alone gives it
-    seed = pl.aim == "compensate" and fixed is None
-    try:
-        gamma_f, effort, scans = _choose_here(hop, fixed, lo, hi, pl, label, refine=not seed)
-    except InfeasibleHop:
-        if not seed:
-            raise
+    found = None
+    if pl.aim == "compensate":
+        found = _pinpoint(hop, target, fixed, lo, hi, label)
+    if found is None:
+        hop.set_aim(target)
         gamma_f, effort, scans = _choose_here(hop, fixed, lo, hi, pl, label)
-    chain = hop.chain(gamma_f, label)
-    residual, iterations = math.nan, 0
-    if pl.aim == "compensate" and chain is not None:
-        # compensate the aim for γ_f, re-choose γ_f at the new aim, until γ_f stays put
-        for _ in range(4):
-            chain, residual, it = _compensate(hop, target, gamma_f, chain, label)
-            iterations += it
-            again = _choose_here(hop, fixed, lo, hi, pl, label)
-            if abs(again[0] - gamma_f) < 1e-9:
-                effort, scans = again[1], again[2]
-                break
-            gamma_f, effort, scans = again
-            chain = hop.chain(gamma_f, label)
-            if chain is None:
-                break
+        chain = hop.chain(gamma_f, label)
+        iterations = 0
+    else:
+        gamma_f, effort, iterations, search = found
+        chain = hop.chain(gamma_f, label)
+        ballistic = hop.ballistic_angle()
+        scans = _scan(hop, lo, hi, [] if ballistic is None else [ballistic], label)
+    residual = math.nan
+    if chain is not None and pl.aim == "compensate":
+        residual = math.hypot(*(chain.settle[:2] - target[:2]))
     gam, drift = scans
     curve_g, curve_e, curve_d = _curve(hop, pl, fixed, label)
     mode = "auto" if fixed is None else "fixed"
@@ -493,18 +491,19 @@ def choose_impact_angle(mission, start, target, fixed=None, label="hop"):
         plan=hop.plan(gamma_f),
         compensation_residual=residual,
         compensation_iterations=iterations,
+        predicted_final_error=(math.nan if chain is None
+                               else float(math.hypot(*(chain.settle[:2] - target[:2])))),
+        search=None if found is None else found[3],
     )
 
 
-def _choose_here(hop, fixed, lo, hi, pl, label, refine=True):
-    """γ_f and its planned effort at the hop's current aim, with the drift scan for the record
-    (without ``refine``, from the whole-degree scan alone: a seed for the aim compensation)."""
+def _choose_here(hop, fixed, lo, hi, pl, label):
+    """γ_f and its planned effort at the hop's current aim, with the drift scan for the
+    record."""
     ballistic = hop.ballistic_angle()
-    gam, drift = _scan(hop, lo, hi, [] if ballistic is None else [ballistic], label,
-                       1 if refine else _SEED_STEP)
+    gam, drift = _scan(hop, lo, hi, [] if ballistic is None else [ballistic], label)
     if fixed is None:
-        if refine:
-            gam, drift = _refine(hop, gam, drift, lo, hi, label)
+        gam, drift = _refine(hop, gam, drift, lo, hi, label)
 
         def curve():
             curve_g, curve_e, _ = _curve(hop, pl, None, label, with_drift=False)
@@ -530,38 +529,71 @@ def _curve(hop, pl, fixed, label, with_drift=True):
     return curve_g, curve_e, curve_d
 
 
-def _compensate(hop, target, gamma_f, chain, label, tol=1e-3, maxiter=30):
-    """Move the aim so the predicted settle point is the waypoint (fixed-point iteration)."""
+def _pinpoint(hop, target, fixed, lo, hi, label):
+    """The (aim, γ_f) of least predicted final error (:func:`hopmission.planner.pinpoint.search`),
+    ties broken by the lower planned effort among flyable pairs: ``(γ_f, effort, evaluations,
+    search)`` with the hop's aim set to the chosen one, or None when no searched pair can be
+    flown (the caller then aims at the waypoint)."""
+    m = hop.m
     terrain = hop.terrain
-    W = target[:2]
-    wx, wy = W.tolist()
-    land, end = tuple(chain.impacts[0].tolist()), tuple(chain.settle.tolist())
-    best = (math.hypot(end[0] - wx, end[1] - wy), hop.aim.copy())
-    if best[0] < tol:  # already on the waypoint: the aim (and its memoised scan) stays
-        return chain, best[0], 0
-    a = hop.aim[:2].copy()
-    it = 0
-    for it in range(1, maxiter + 1):
-        drift = np.array([end[0] - land[0], end[1] - land[1]])
-        a_new = W - drift
-        step = a_new - a
-        a = a + step if it < 10 else a + 0.5 * step  # damp late iterations against cycling
-        z = float(terrain.height(a[0], a[1]))
-        if not math.isfinite(z):
-            break
-        try:
-            hop.set_aim(np.array([a[0], a[1], z]))
-        except InfeasibleHop:
-            break
-        ends = hop.ends(gamma_f, label)  # the chain's end points, without its record
-        if ends is None:
-            break
-        land, end = ends
-        res = math.hypot(end[0] - wx, end[1] - wy)
-        if res < best[0]:
-            best = (res, hop.aim.copy())
-        if res < tol:
-            break
-    res, aim = best
-    hop.set_aim(aim)
-    return hop.chain(gamma_f, label), res, it
+    max_slope = m.planner.max_landing_slope
+    vmax = m.robot.max_launch_speed
+    W = (float(target[0]), float(target[1]))
+    wz = float(target[2])
+
+    def at(aim):
+        """Set the hop's aim to the horizontal point ``aim``; False when it is no landing site."""
+        if hop.ok is not None and aim == (float(hop.aim[0]), float(hop.aim[1])):
+            return hop.ok
+        z = wz if aim == W else float(terrain.height(aim[0], aim[1]))
+        ok = math.isfinite(z)
+        if ok:
+            try:
+                hop.set_aim(np.array([aim[0], aim[1], z]))
+            except InfeasibleHop:
+                ok = False
+        ok = ok and hop.slope_at_aim <= max_slope and (vmax is None or hop.speed <= vmax)
+        hop.ok = ok
+        return ok
+
+    def settle_xy(aim, g):
+        if not at(aim):
+            return None
+        ends = hop.ends(g, label)
+        return None if ends is None else ends[1][:2]
+
+    def objective(aim, g):
+        s = settle_xy(aim, g)
+        return math.inf if s is None else math.hypot(s[0] - W[0], s[1] - W[1])
+
+    hop.ok = None
+    ballistic = hop.ballistic_angle() if fixed is None else None
+    d = math.hypot(W[0] - float(hop.start[0]), W[1] - float(hop.start[1]))
+    found = search(objective, settle_xy, W, lo, hi, fixed=fixed,
+                   extra_gammas=() if ballistic is None else (ballistic,), max_radius=0.75 * d)
+    # the ties, by planned effort; else the first flyable pair in order of error (the
+    # baseline's whole degrees are among them, so the choice is never predicted worse than the
+    # best flyable angle aimed at the waypoint, unless _MAX_PLANS plans all fail)
+    ties = found.ties()
+    rest = sorted((c for c in found.evaluated if math.isfinite(c.error)),
+                  key=lambda c: (c.error, c.gamma_f))
+    tried = set()
+    for group in (ties, rest):
+        flyable = []
+        for c in group:
+            if (c.aim, c.gamma_f) in tried:
+                continue
+            if len(tried) >= _MAX_PLANS:
+                break
+            tried.add((c.aim, c.gamma_f))
+            at(c.aim)
+            e = hop.plan_effort(c.gamma_f)
+            if math.isfinite(e):
+                flyable.append((e, c.error, c))
+                if group is rest:
+                    break
+        if flyable:
+            e, _, c = min(flyable, key=lambda t: (t[0], t[1]))
+            at(c.aim)
+            return c.gamma_f, e, len(found.evaluated), found
+    return None

@@ -14,6 +14,7 @@ from hopmission.planner.mission import load_mission
 MISSIONS = Path(__file__).resolve().parents[2] / "missions"
 AUTO = ["lunar-heightmap-traverse.yaml", "mars-points-traverse.yaml",
         "profile-ridge-traverse.yaml", "examples/route-around-ridge.yaml"]
+AIMED = ["profile-ridge-traverse.yaml", "examples/route-around-ridge.yaml"]  # aim: waypoint
 
 
 def first_hops(name, n=2):
@@ -43,7 +44,7 @@ def test_fast_drift_is_the_chains_drift_exactly(name):
     assert n > 5
 
 
-@pytest.mark.parametrize("name", AUTO)
+@pytest.mark.parametrize("name", AIMED)
 def test_scan_holds_every_whole_degree_and_a_fine_lattice_around_the_choice(name):
     m, hops = first_hops(name, 1)
     (start, target), = hops
@@ -78,7 +79,7 @@ def test_fixed_angle_keeps_the_whole_degree_scan_only():
     lo, hi = m.planner.impact_angle_range
     whole = {math.radians(d) for d in range(-90, -29)} | {lo, hi}
     scanned = set(c.scan_gamma.tolist())
-    ballistic = _Hop(m, start, target).ballistic_angle()
+    ballistic = _Hop(m, start, c.aim).ballistic_angle()
     assert whole <= scanned and scanned - whole <= {ballistic}
     assert np.all(np.isnan(c.curve_effort)) and c.curve_drift.shape == c.curve_gamma.shape
 

@@ -138,6 +138,15 @@ def test_auto_impact_angle_never_drifts_more_than_a_fixed_one(name, runs):
             continue
         m = r.runs[0].mission
         lo, hi = m.planner.impact_angle_range
+        if m.planner.aim == "compensate":
+            # the objective is the final error: never worse than any whole degree aimed at
+            # the waypoint (whose drift IS its final error)
+            for d in range(math.ceil(math.degrees(lo)), math.floor(math.degrees(hi)) + 1):
+                chain = predict_chain(m, h.start, h.target, math.radians(d))
+                if chain is not None:
+                    checked += 1
+                    assert c.predicted_final_error <= chain.drift_horizontal + 1e-12
+            continue
         deg = np.arange(math.ceil(math.degrees(lo)), math.floor(math.degrees(hi)) + 1)
         for gf in np.radians(deg).tolist():
             chain = predict_chain(m, h.start, c.aim, gf)

@@ -1,0 +1,237 @@
+"""Pinpoint landing: the aim and ``γ_f`` for which the robot comes to rest on its waypoint.
+
+After touchdown a hopper bounces and slides on; where it comes to rest is the settle point of
+the bounce chain (:func:`hopmission.planner.bounce.settle`) from the landing state, and the
+landing state is known before launch (the guidance lands on the aim with the commanded impact
+angle, the speed from energy conservation). So the settle point is a function of the pair
+(aim ``a``, impact angle ``γ_f``), and pinpointing is the search
+
+.. math::
+
+    \\min_{a,\\ γ_f}\\ e(a, γ_f) = \\lVert s_{xy}(a, γ_f) - W_{xy} \\rVert
+
+of the predicted horizontal final error, over aims in a neighbourhood of the waypoint ``W``
+sized by the drift predicted there and ``γ_f`` over the mission's range, subject to the landing
+constraints (aim patch no steeper than ``planner.max_landing_slope_deg``, launch speed within
+``robot.max_launch_speed``, a landing that does not graze the ground, a chain that settles on
+the terrain). ``e`` jumps wherever a bounce crosses a patch edge or a ridge, so the search is
+global rather than one fixed-point path:
+
+1. **Baseline**: aim at ``W``, every whole-degree ``γ_f`` in the range (its ends and the
+   unguided arc's angle too). The best of these is the reference the choice never does worse
+   than.
+2. **Seeds**: for every baseline angle the compensated aim ``W - D`` (``D`` the drift there)
+   and one more fixed-point step from it, plus a polar lattice of aims over the disc of radius
+   ``R`` (1.25 × the largest baseline drift + 0.25 m) at every 10th degree.
+3. **Refinement** of the best few seeds (distinct angles or aims) by a compass search on
+   ``(a_x, a_y, γ_f)`` whose first poll is the fixed-point step ``a - (s - W)``; steps halve
+   until the error is below 1 mm or the steps below 1 mm / 0.005°.
+
+Candidates whose error is within :data:`TIE_FINAL` of the least (and no worse than the
+baseline) are ties, broken by the lower planned effort (the caller plans them). The error
+function is pluggable: ``objective(aim_xy, gamma_f)`` may return the nominal error or a
+quantile over dispersed outcomes (robust mode).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+__all__ = ["TIE_FINAL", "Candidate", "PinpointSearch", "search"]
+
+TIE_FINAL = 0.01
+"""Predicted final errors within this (m) of the least are ties; the lower effort wins."""
+_HIT = 1e-3
+"""The refinement of a seed stops once its predicted final error is below this (m)."""
+_MIN_STEP_AIM = 1e-3
+_MIN_STEP_GAMMA = math.radians(0.005)
+_SEEDS = 6
+_MAX_EVALS_PER_SEED = 80
+_RINGS = 4
+_LATTICE_STEP_DEG = 10
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """One evaluated pair.
+
+    Attributes
+    ----------
+    aim : tuple of float
+        Horizontal aim ``(x, y)`` (m).
+    gamma_f : float
+        Impact angle (rad).
+    error : float
+        Objective value (m): the predicted final error, or its quantile; ``inf`` when the
+        pair is not a valid landing.
+    """
+
+    aim: tuple
+    gamma_f: float
+    error: float
+
+
+@dataclass(frozen=True, eq=False)
+class PinpointSearch:
+    """The result of :func:`search`.
+
+    Attributes
+    ----------
+    ranked : list of Candidate
+        The refined candidates and the baseline's best, least error first; the caller plans
+        the ties (:data:`TIE_FINAL`) and takes the flyable one of lowest effort.
+    baseline : Candidate
+        Aimed at the waypoint, the best whole-degree ``γ_f`` (or the fixed one).
+    radius : float
+        Radius of the aim neighbourhood searched (m).
+    evaluated : list of Candidate
+        Every pair evaluated (the candidate map of the recording).
+    """
+
+    ranked: list
+    baseline: Candidate
+    radius: float
+    evaluated: list
+
+    def ties(self):
+        """The candidates tied with the best: within :data:`TIE_FINAL` of it and no worse
+        than the baseline."""
+        finite = [c for c in self.ranked if math.isfinite(c.error)]
+        if not finite:
+            return []
+        best = finite[0].error
+        bound = min(best + TIE_FINAL, max(self.baseline.error, best))
+        return [c for c in finite if c.error <= bound]
+
+
+def _whole_degrees(lo, hi, extra=()):
+    d0 = math.ceil(math.degrees(lo) - 1e-9)
+    d1 = math.floor(math.degrees(hi) + 1e-9)
+    grid = [math.radians(d) for d in range(d0, d1 + 1)]
+    return sorted(set([lo, hi, *grid, *(e for e in extra if lo <= e <= hi)]))
+
+
+def search(
+    objective: Callable[[tuple, float], float],
+    settle_xy: Callable[[tuple, float], tuple | None],
+    waypoint,
+    lo: float,
+    hi: float,
+    *,
+    fixed: float | None = None,
+    extra_gammas=(),
+    max_radius: float = math.inf,
+) -> PinpointSearch:
+    """Search the pair (aim, ``γ_f``) of least predicted final error.
+
+    Parameters
+    ----------
+    objective : callable
+        ``objective((ax, ay), gamma_f) -> float``: the error to minimise (m), ``inf`` for an
+        invalid pair. Called once per distinct pair (memoised here).
+    settle_xy : callable
+        ``settle_xy((ax, ay), gamma_f) -> (sx, sy) or None``: the nominal predicted settle
+        point, for the fixed-point seeds and polls.
+    waypoint : array_like
+        The waypoint; its first two components are used (m).
+    lo, hi : float
+        Range of ``γ_f`` (rad), ``lo < hi < 0``.
+    fixed : float, optional
+        A fixed impact angle (rad): only the aim is searched.
+    extra_gammas : sequence of float, optional
+        More baseline angles (rad), e.g. the unguided arc's impact angle.
+    max_radius : float, optional
+        Upper bound on the aim neighbourhood's radius (m).
+
+    Returns
+    -------
+    PinpointSearch
+    """
+    W = (float(waypoint[0]), float(waypoint[1]))
+    memo = {}
+    evaluated = []
+
+    def f(aim, g):
+        key = (aim[0], aim[1], g)
+        e = memo.get(key)
+        if e is None:
+            e = float(objective(aim, g))
+            if not math.isfinite(e):
+                e = math.inf
+            memo[key] = e
+            evaluated.append(Candidate(aim, g, e))
+        return e
+
+    if fixed is not None:
+        gammas = [float(fixed)]
+        lo = hi = float(fixed)
+    else:
+        gammas = _whole_degrees(lo, hi, extra_gammas)
+    base = [Candidate(W, g, f(W, g)) for g in gammas]
+    baseline = min(base, key=lambda c: (c.error, c.gamma_f))
+    drifts = []
+    for g in gammas:
+        s = settle_xy(W, g)
+        if s is not None:
+            drifts.append((g, s[0] - W[0], s[1] - W[1]))
+    reach = max((math.hypot(dx, dy) for _, dx, dy in drifts), default=0.0)
+    radius = min(1.25 * reach + 0.25, max_radius)
+
+    # seeds: the fixed-point path's first two steps for every angle, and a polar lattice
+    for g, dx, dy in drifts:
+        a1 = (W[0] - dx, W[1] - dy)
+        if f(a1, g) < math.inf:
+            s = settle_xy(a1, g)
+            if s is not None:
+                f((a1[0] - (s[0] - W[0]), a1[1] - (s[1] - W[1])), g)
+    lattice_g = gammas if fixed is not None else sorted(
+        {g for g in gammas if round(math.degrees(g)) % _LATTICE_STEP_DEG == 0} | {baseline.gamma_f})
+    for k in range(1, _RINGS + 1):
+        r = radius * k / _RINGS
+        for j in range(8 * k):
+            t = 2.0 * math.pi * (j + 0.5 * (k % 2)) / (8 * k)
+            aim = (W[0] + r * math.cos(t), W[1] + r * math.sin(t))
+            for g in lattice_g:
+                f(aim, g)
+
+    # refinement of the best few distinct seeds
+    seeds = []
+    for c in sorted((c for c in evaluated if math.isfinite(c.error)), key=lambda c: c.error):
+        if all(abs(c.gamma_f - s.gamma_f) > math.radians(2.5)
+               or math.hypot(c.aim[0] - s.aim[0], c.aim[1] - s.aim[1]) > radius / 4 for s in seeds):
+            seeds.append(c)
+        if len(seeds) == _SEEDS:
+            break
+    refined = [_refine(f, settle_xy, W, c, radius, lo, hi, fixed is not None) for c in seeds]
+    ranked = sorted({(c.aim, c.gamma_f): c for c in [*refined, baseline]}.values(),
+                    key=lambda c: (c.error, c.gamma_f))
+    return PinpointSearch(ranked=ranked, baseline=baseline, radius=radius, evaluated=evaluated)
+
+
+def _refine(f, settle_xy, W, c, radius, lo, hi, fixed_gamma):
+    """Compass search from ``c`` on (a_x, a_y, γ_f), the fixed-point step polled first."""
+    ha = max(radius / 8.0, 4 * _MIN_STEP_AIM)
+    hg = 0.0 if fixed_gamma else math.radians(1.0)
+    best = c
+    for _ in range(_MAX_EVALS_PER_SEED):
+        if best.error < _HIT or (ha < _MIN_STEP_AIM and (fixed_gamma or hg < _MIN_STEP_GAMMA)):
+            break
+        (ax, ay), g = best.aim, best.gamma_f
+        polls = []
+        s = settle_xy(best.aim, g)
+        if s is not None:
+            polls.append(((ax - (s[0] - W[0]), ay - (s[1] - W[1])), g))
+        polls += [((ax + ha, ay), g), ((ax - ha, ay), g), ((ax, ay + ha), g), ((ax, ay - ha), g)]
+        if not fixed_gamma:
+            polls += [((ax, ay), min(hi, g + hg)), ((ax, ay), max(lo, g - hg))]
+        for aim, gg in polls:
+            e = f(aim, gg)
+            if e < best.error:
+                best = Candidate(aim, gg, e)
+                break
+        else:
+            ha *= 0.5
+            hg *= 0.5
+    return best

@@ -1,0 +1,164 @@
+"""Pinpoint landing: the (aim, γ_f) search against independent references.
+
+* the guarantee: the chosen pair is never predicted worse than aiming at the waypoint with any
+  whole-degree γ_f (hypothesis, random heightmaps and profiles);
+* a brute-force grid of aims × angles never finds a pair better than the search by more than
+  the grid's own resolution allows;
+* flown, not predicted: every hop of the shipped pinpoint missions comes to rest within 0.3 m.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, assume, event, given, settings
+from hypothesis import strategies as st
+
+from hopmission import InfeasibleHop, load_mission, run_mission
+from hopmission.planner.choose import _Hop, choose_impact_angle, predict_chain
+from hopmission.planner.mission import parse_mission
+from hopmission.planner.pinpoint import TIE_FINAL, search
+
+MISSIONS = Path(__file__).resolve().parents[2] / "missions"
+EXAMPLES = int(os.environ.get("HOP_PINPOINT_EXAMPLES", "25"))
+
+
+def _mission(tmp_path, terrain_yaml, extra=""):
+    text = f"""
+name: pinpoint-random
+gravity: 1.62
+terrain:
+{terrain_yaml}
+robot: {{launch_angle_deg: 55}}
+bounce: {{model: specular, stop_speed: 0.5, max_bounces: 50}}
+planner:
+  impact_angle_deg: auto
+  impact_angle_range_deg: [-85, -35]
+  aim: compensate
+  max_landing_slope_deg: 30
+  routing: off
+{extra}
+waypoints: [[0, 0], [25, 4]]
+"""
+    return parse_mission(text, base_dir=tmp_path)
+
+
+def random_terrain(tmp_path, kind, seed):
+    rng = np.random.default_rng(seed)
+    if kind == "heightmap":
+        n = 40
+        z = rng.normal(0.0, 1.0, (n, n))
+        # smooth by repeated box filtering: rolling ground with slopes of some degrees
+        for _ in range(3):
+            z = (z + np.roll(z, 1, 0) + np.roll(z, -1, 0) + np.roll(z, 1, 1)
+                 + np.roll(z, -1, 1)) / 5
+        z *= rng.uniform(1.0, 4.0) / max(np.ptp(z), 1e-9)
+        np.save(tmp_path / "z.npy", z)
+        mu = float(rng.uniform(0.3, 0.7))
+        return (f"  type: heightmap\n  file: z.npy\n  cell_size: 1.5\n  origin: [-15, -25]\n"
+                f"  restitution: {mu}")
+    s = np.concatenate([[-20.0], np.sort(rng.uniform(-19.0, 79.0, 10)), [80.0]])
+    z = np.cumsum(rng.normal(0.0, 0.6, 12))
+    stations = ", ".join(f"[{a:.3f}, {b:.3f}]" for a, b in zip(s, z, strict=True))
+    mu = ", ".join(f"{x:.3f}" for x in rng.uniform(0.3, 0.7, 11))
+    return (f"  type: profile\n  origin: [0, 0]\n  toward: [1, 0.16]\n  stations: [{stations}]\n"
+            f"  half_width: 40\n  restitution: [{mu}]")
+
+
+@settings(max_examples=EXAMPLES, deadline=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+@given(kind=st.sampled_from(["heightmap", "profile"]), seed=st.integers(0, 2**31))
+def test_choice_is_never_worse_than_any_whole_degree_at_the_waypoint(tmp_path, kind, seed):
+    m = _mission(tmp_path, random_terrain(tmp_path, kind, seed))
+    start, target = (w.position for w in m.waypoints)
+    assume(math.isfinite(target[2]) and math.isfinite(start[2]))
+    lo, hi = m.planner.impact_angle_range
+    # the reference, computed independently: the scalar chain at the waypoint for every
+    # whole degree whose pre-launch plan can be flown (clears the terrain)
+    ref = []
+    at_waypoint = _Hop(m, start, target)
+    for d in range(math.ceil(math.degrees(lo)), math.floor(math.degrees(hi)) + 1):
+        c = predict_chain(m, start, target, math.radians(d))
+        if c is not None and at_waypoint.plan(math.radians(d)) is not None:
+            ref.append(math.hypot(*(c.settle[:2] - target[:2])))
+    try:
+        choice = choose_impact_angle(m, start, target)
+    except InfeasibleHop:  # no flyable pair: the hop is refused (counted, not silently passed)
+        event("refused")
+        return
+    event("chosen")
+    assert choice.predicted_final_error <= min(ref, default=math.inf) + 1e-12
+    # the record is consistent: the prediction at the chosen pair is the chain's
+    again = predict_chain(m, start, choice.aim, choice.gamma_f)
+    assert math.hypot(*(again.settle[:2] - target[:2])) == pytest.approx(
+        choice.predicted_final_error, abs=1e-9)
+
+
+def test_search_beats_a_brute_force_grid_on_the_rocky_mesa():
+    """Mars, the hop onto the rocky mesa cap: the settle map is patchy (bounces on rock).
+    A brute-force grid (0.5 m in aim, 2° in γ_f, 5 m around the waypoint) is the reference."""
+    m = load_mission(MISSIONS / "mars-points-traverse.yaml")
+    W = np.array([118.0, 89.0, float(m.terrain.height(118.0, 89.0))])
+    start = np.array([107.0, 70.0, float(m.terrain.height(107.0, 70.0))])
+    choice = choose_impact_angle(m, start, W)
+    hop = _Hop(m, start, W)
+    best = math.inf
+    for dx in np.arange(-5.0, 5.01, 0.5):
+        for dy in np.arange(-5.0, 5.01, 0.5):
+            a = np.array([W[0] + dx, W[1] + dy, float(m.terrain.height(W[0] + dx, W[1] + dy))])
+            hop.set_aim(a)
+            if hop.slope_at_aim > m.planner.max_landing_slope:
+                continue
+            for gd in range(-90, -29, 2):
+                e = hop.ends(math.radians(gd), "hop")
+                if e is not None:
+                    best = min(best, math.hypot(e[1][0] - W[0], e[1][1] - W[1]))
+    assert choice.predicted_final_error <= best
+    assert choice.predicted_final_error < choice.search.baseline.error / 5
+
+
+def test_search_on_a_smooth_map_finds_the_fixed_point():
+    """A synthetic drift field s(a) = a + D with constant D: the search must land on a = W - D."""
+    W = (3.0, -2.0)
+    D = (1.7, 0.4)
+
+    def settle_xy(a, g):
+        return (a[0] + D[0] * (1 + 0.1 * g), a[1] + D[1])
+
+    def objective(a, g):
+        s = settle_xy(a, g)
+        return math.hypot(s[0] - W[0], s[1] - W[1])
+
+    found = search(objective, settle_xy, W, -1.2, -0.6)
+    best = found.ranked[0]
+    assert best.error < 1e-3
+    assert found.baseline.error > 1.0
+    assert {c.error for c in found.ties()} <= {c.error for c in found.ranked}
+    assert all(c.error <= found.ranked[0].error + TIE_FINAL for c in found.ties())
+
+
+def test_search_respects_a_fixed_angle():
+    def settle_xy(a, g):
+        return (a[0] + 2.0, a[1])
+
+    found = search(lambda a, g: math.hypot(a[0] + 2.0, a[1]), settle_xy, (0.0, 0.0), -1.5,
+                   -0.5, fixed=-1.0)
+    assert {c.gamma_f for c in found.evaluated} == {-1.0}
+    assert found.ranked[0].aim == pytest.approx((-2.0, 0.0), abs=2e-3)
+
+
+@pytest.mark.parametrize("name", ["jacksboro-dem-traverse", "mars-points-traverse"])
+def test_every_hop_comes_to_rest_on_its_waypoint(name):
+    m = load_mission(MISSIONS / f"{name}.yaml")
+    hops = run_mission(m).runs[0].hops
+    assert len(hops) >= 6
+    errors = [h.final_error for h in hops]
+    assert max(errors) <= 0.3, errors
+    # the bounces carry the robot far: the aim is not the waypoint
+    assert max(h.drift for h in hops) > 3.0
+    for h in hops:
+        assert h.final_error == pytest.approx(h.choice.predicted_final_error, abs=2e-3)
