@@ -80,9 +80,9 @@ def _scalar_runs(kit, seeds, table):
             if not f.landed:
                 break
             try:
-                settle(pc._Surface(terrain, d.restitution * z[3]), f.landing_position,
-                       f.landing_velocity, kit.g, kit.bounce.model, kit.bounce.stop_speed,
-                       kit.bounce.max_bounces, heading=float(law.heading))
+                settle(terrain, f.landing_position, f.landing_velocity, kit.g, kit.bounce,
+                       heading=float(law.heading),
+                       restitution_shift=float(d.restitution * z[3]))
             except Exception:  # noqa: BLE001 - a failed run stops, as in the campaign
                 break
             out[j, k] = f.landing_position

@@ -18,7 +18,7 @@ import time
 
 import numpy as np
 
-from hopmission.planner.bounce import _bounce_one, impact_velocity, settle
+from hopmission.planner.bounce import MODELS, BounceSettings, impact_velocity, settle, settle_many
 from hopmission.planner.terrain import Terrain
 
 G = 0.5 * 9.8
@@ -113,8 +113,8 @@ def chain_baseline(terrain, r, v, g, search, stop=1.0, max_bounces=50):
     vi = tuple(v.tolist())
     pos = r.copy()
     for _ in range(max_bounces + 1):
-        vo = _bounce_one(vi, tuple(terrain.normals[p].tolist()), float(terrain.restitution[p]),
-                         "specular", None)
+        vo = MODELS["specular"].one(vi, tuple(terrain.normals[p].tolist()),
+                                    float(terrain.restitution[p]), None)
         if math.sqrt(sum(c * c for c in vo)) < stop:
             return pos
         vo = np.array(vo)
@@ -269,7 +269,7 @@ def paper():
         for gf, _ in lands:
             v = impact_velocity(START, tgt, math.radians(gi), math.radians(gf), G)
             for model in ("seed", "specular"):
-                b = settle(ter, tgt, v, G, model)
+                b = settle(ter, tgt, v, G, BounceSettings(model))
                 vo = b.v_out[0]
                 ang = math.degrees(math.atan2(vo[2], float(vo[:2] @ E_HOP)))
                 along = float(b.drift[:2] @ E_HOP)

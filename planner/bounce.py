@@ -54,25 +54,215 @@ On level ground both models give ``v' = μ (v_x, v_y, -v_z)``.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
 from hopmission.guidance.launch import ballistic_launch_speed, hop_geometry
 
-from .errors import InfeasibleHop, MissionError, TerrainExit
+from .errors import InfeasibleHop, TerrainExit
 from .terrain import Terrain
+from .terrain.checks import SectionFieldError
 
-__all__ = ["Bounces", "MODELS", "bounce_velocity", "settle", "impact_velocity"]
+__all__ = ["BounceModel", "BounceSettings", "Bounces", "MODELS", "SettleBatch", "STATUS",
+           "bounce_velocity", "impact_velocity", "settle", "settle_ends", "settle_many"]
 
-MODELS = ("specular", "seed")
 _VERTICAL = 1e-9  # |v_xy| <= _VERTICAL |v|: a vertical impact
 _TINY = 1e-150  # below this |v_xy| (m/s) the horizontal direction is normalised after rescaling
+_EDGE_NEAR = 1e-7  # barycentric margin under which an impact point counts as on a patch edge
 
 
-def _check_model(model):
-    if model not in MODELS:
-        raise MissionError(f"bounce.model: unknown model {model!r}; expected 'specular' or 'seed'")
+# ------------------------------------------------------------------------------ bounce models
+#
+# Each formula is written once on components, in arithmetic that works on floats and on numpy
+# arrays alike; the scalar rules (the settle chain's hot path) and the array rules call it.
+
+
+def _specular(vx, vy, vz, nx, ny, nz, mu):
+    """``μ (v - 2 (v·n̂) n̂)`` on components (unit ``n̂``)."""
+    vn2 = 2.0 * (vx * nx + vy * ny + vz * nz)
+    return mu * (vx - vn2 * nx), mu * (vy - vn2 * ny), mu * (vz - vn2 * nz)
+
+
+def _seed_out(vz, vh, speed, dx, dy, nx, ny, nz, mu, atan2, cos, sin):
+    """The seed rule's bounce along the unit horizontal direction ``(dx, dy)``:
+    ``γ' = -γ + β``, speed ``μ |v|`` (module docstring)."""
+    g_out = -atan2(vz, vh) + atan2(-(nx * dx + ny * dy), nz)
+    s = mu * speed
+    c = s * cos(g_out)
+    return c * dx, c * dy, s * sin(g_out)
+
+
+def _specular_one(v, n, mu, heading):
+    return _specular(*v, *n, mu)
+
+
+def _specular_many(vx, vy, vz, nx, ny, nz, mu, heading):
+    return _specular(vx, vy, vz, nx, ny, nz, mu)
+
+
+def _seed_one(v, n, mu, heading):
+    vx, vy, vz = v
+    nx, ny, nz = n
+    if vz >= 0.0:  # struck while still climbing: outside the seed rule, reflect
+        return _specular(vx, vy, vz, nx, ny, nz, mu)
+    vh = math.hypot(vx, vy)
+    speed = math.sqrt(vh * vh + vz * vz)
+    if vh >= _TINY:
+        dx, dy = vx / vh, vy / vh
+    elif vh > 0.0:  # subnormal v_xy: rescale before normalising
+        sc = max(abs(vx), abs(vy))
+        un = math.hypot(vx / sc, vy / sc)
+        dx, dy = vx / sc / un, vy / sc / un
+    elif heading is not None:
+        dx, dy = math.cos(heading), math.sin(heading)
+    else:
+        nh = math.hypot(nx, ny)
+        dx, dy = (nx / nh, ny / nh) if nh > 1e-12 else (1.0, 0.0)
+    return _seed_out(vz, vh, speed, dx, dy, nx, ny, nz, mu, math.atan2, math.cos, math.sin)
+
+
+def _seed_many(vx, vy, vz, nx, ny, nz, mu, heading):
+    vh = np.hypot(vx, vy)
+    speed = np.sqrt(vh * vh + vz * vz)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        dx = vx / vh
+        dy = vy / vh
+        tiny = (vh > 0.0) & (vh < _TINY)
+        if np.any(tiny):  # subnormal v_xy: vx / vh is not a unit direction, rescale first
+            sc = np.maximum(np.abs(vx), np.abs(vy))
+            ux, uy = vx / sc, vy / sc
+            un = np.hypot(ux, uy)
+            dx = np.where(tiny, ux / un, dx)
+            dy = np.where(tiny, uy / un, dy)
+        vertical = vh == 0.0
+        if np.any(vertical):
+            nh = np.hypot(nx, ny)
+            flat = nh <= 1e-12
+            fx = np.where(flat, 1.0, nx / nh)
+            fy = np.where(flat, 0.0, ny / nh)
+            if heading is not None:
+                hd = np.broadcast_to(np.asarray(heading, dtype=float), np.shape(vh))
+                given = ~np.isnan(hd)
+                fx = np.where(given, np.cos(hd), fx)
+                fy = np.where(given, np.sin(hd), fy)
+            dx = np.where(vertical, fx, dx)
+            dy = np.where(vertical, fy, dy)
+    out = _seed_out(vz, vh, speed, dx, dy, nx, ny, nz, mu, np.arctan2, np.cos, np.sin)
+    rising = vz >= 0.0  # struck while still climbing: outside the rule, reflect
+    if np.any(rising):
+        spec = _specular(vx, vy, vz, nx, ny, nz, mu)
+        out = tuple(np.where(rising, s, o) for s, o in zip(spec, out, strict=True))
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class BounceModel:
+    """One impact rule of section 2.1, in its two forms (the same formulas).
+
+    Attributes
+    ----------
+    name : str
+        The name in the mission file (``bounce.model``).
+    one : callable
+        ``one(v, n, mu, heading) -> (vx, vy, vz)``: one impact on tuples of floats (unit
+        ``n``, ``heading`` in rad or None), the settle chain's hot path.
+    many : callable
+        ``many(vx, vy, vz, nx, ny, nz, mu, heading) -> (vx, vy, vz)``: component arrays
+        (broadcast; unit normal; ``heading`` an array with nan for none, or None).
+    summary : str
+        One line for listings.
+    """
+
+    name: str
+    one: Callable
+    many: Callable
+    summary: str
+
+
+#: The bounce models by name (module docstring); ``bounce.model`` of a mission is one of them.
+MODELS: dict[str, BounceModel] = {
+    m.name: m for m in (
+        BounceModel("specular", _specular_one, _specular_many,
+                    "reflection about the patch normal, speed × μ"),
+        BounceModel("seed", _seed_one, _seed_many,
+                    "the paper's rule: γ' = -γ + β in the vertical plane of the motion"),
+    )
+}
+
+
+def bounce_model(name) -> BounceModel:
+    """The registered :class:`BounceModel` called ``name``.
+
+    Raises
+    ------
+    SectionFieldError
+        ``bounce.model: unknown model ...`` for a name not in :data:`MODELS`.
+    """
+    m = MODELS.get(name) if isinstance(name, str) else None
+    if m is None:
+        raise SectionFieldError("model", f"unknown model {name!r}; expected "
+                                f"{' or '.join(repr(k) for k in MODELS)}", "bounce")
+    return m
+
+
+@dataclass(frozen=True)
+class BounceSettings:
+    """The knobs of the settle chain (sections 2.1 and 5), validated once.
+
+    Attributes
+    ----------
+    model : str
+        Bounce model, a key of :data:`MODELS`.
+    stop_speed : float
+        The robot settles at the first impact that leaves it slower than this (m/s), ``>= 0``.
+    max_bounces : int
+        At most this many flights after the landing, ``>= 0``.
+
+    Raises
+    ------
+    SectionFieldError
+        ``bounce.model``, ``bounce.stop_speed``, ``bounce.max_bounces`` out of range.
+    """
+
+    model: str = "specular"
+    stop_speed: float = 1.0
+    max_bounces: int = 50
+
+    def __post_init__(self):
+        rule = bounce_model(self.model)
+        try:
+            stop = float(self.stop_speed)
+        except (TypeError, ValueError):
+            raise SectionFieldError("stop_speed", f"expected a number, got "
+                                    f"{self.stop_speed!r}", "bounce") from None
+        if not (math.isfinite(stop) and stop >= 0.0):
+            raise SectionFieldError("stop_speed", f"must be a finite number >= 0, got {stop!r}",
+                                    "bounce")
+        mb = self.max_bounces
+        if isinstance(mb, bool) or not isinstance(mb, (int, np.integer)) or mb < 0:
+            raise SectionFieldError("max_bounces", f"must be an integer >= 0, got {mb!r}",
+                                    "bounce")
+        object.__setattr__(self, "stop_speed", stop)
+        object.__setattr__(self, "max_bounces", int(mb))
+        object.__setattr__(self, "_rule", rule)
+
+    @property
+    def rule(self) -> BounceModel:
+        """The :class:`BounceModel` named by :attr:`model`."""
+        return self._rule
+
+    @classmethod
+    def of(cls, settings) -> BounceSettings:
+        """``settings`` itself, or a :class:`BounceSettings` with the ``model``, ``stop_speed``
+        and ``max_bounces`` of any object that has them (a mission's ``bounce`` section);
+        None gives the defaults."""
+        if isinstance(settings, cls):
+            return settings
+        if settings is None:
+            return cls()
+        return cls(settings.model, settings.stop_speed, settings.max_bounces)
 
 
 @dataclass(frozen=True, eq=False)
@@ -119,7 +309,7 @@ class Bounces:
 
     @property
     def bounces(self) -> int:
-        """Number of flights after the landing (CONTRACTS §3), ``K - 1``."""
+        """Number of flights after the landing, ``K - 1``."""
         return len(self.arcs)
 
     @property
@@ -150,8 +340,8 @@ def bounce_velocity(v_in, normal, mu, model="specular", heading=None) -> np.ndar
         Upward normal of the impact patch (normalised here).
     mu : float or array_like, shape (...)
         Coefficient of restitution, in (0, 1].
-    model : {"specular", "seed"}
-        Bounce model (module docstring).
+    model : str
+        Bounce model, a key of :data:`MODELS` (module docstring).
     heading : float or array_like, optional
         Heading (rad) used by ``seed`` as the hop plane of a vertical impact; default: the
         patch's direction of steepest descent.
@@ -161,7 +351,7 @@ def bounce_velocity(v_in, normal, mu, model="specular", heading=None) -> np.ndar
     ndarray, shape (..., 3)
         Outgoing velocity (m/s); its speed is ``μ |v_in|``.
     """
-    _check_model(model)
+    rule = bounce_model(model)
     v = np.asarray(v_in, dtype=float)
     n = np.asarray(normal, dtype=float)
     mu = np.asarray(mu, dtype=float)
@@ -171,80 +361,17 @@ def bounce_velocity(v_in, normal, mu, model="specular", heading=None) -> np.ndar
         raise ValueError("mu: coefficient of restitution must lie in (0, 1]")
     n = n / np.linalg.norm(n, axis=-1, keepdims=True)
     v, n = np.broadcast_arrays(v, n)
-    mu = mu[..., None]
-    if model == "specular":
-        vn = np.sum(v * n, axis=-1, keepdims=True)
-        return mu * (v - 2.0 * vn * n)
-    vx, vy, vz = v[..., 0], v[..., 1], v[..., 2]
-    vh = np.hypot(vx, vy)
-    speed = np.sqrt(vh * vh + vz * vz)
-    vertical = vh == 0.0
-    with np.errstate(invalid="ignore", divide="ignore"):
-        dx = vx / vh
-        dy = vy / vh
-        tiny = (vh > 0.0) & (vh < _TINY)
-        if np.any(tiny):  # subnormal v_xy: vx / vh is not a unit direction, rescale first
-            sc = np.maximum(np.abs(vx), np.abs(vy))
-            ux, uy = vx / sc, vy / sc
-            un = np.hypot(ux, uy)
-            dx = np.where(tiny, ux / un, dx)
-            dy = np.where(tiny, uy / un, dy)
-    nh = np.hypot(n[..., 0], n[..., 1])
-    if heading is not None:
-        hd = np.broadcast_to(np.asarray(heading, dtype=float), vh.shape)
-        fx, fy = np.cos(hd), np.sin(hd)
-    else:
-        with np.errstate(invalid="ignore", divide="ignore"):
-            flat = nh <= 1e-12
-            fx = np.where(flat, 1.0, n[..., 0] / nh)
-            fy = np.where(flat, 0.0, n[..., 1] / nh)
-    dx = np.where(vertical, fx, dx)
-    dy = np.where(vertical, fy, dy)
-    gamma = np.arctan2(vz, vh)
-    beta = np.arctan2(-(n[..., 0] * dx + n[..., 1] * dy), n[..., 2])
-    g_out = -gamma + beta
-    out_h = np.cos(g_out)
-    res = mu * speed[..., None] * np.stack([out_h * dx, out_h * dy, np.sin(g_out)], axis=-1)
-    rising = vz >= 0.0  # struck while still climbing: outside the rule, reflect
-    if np.any(rising):
-        vn = np.sum(v * n, axis=-1, keepdims=True)
-        res = np.where(rising[..., None], mu * (v - 2.0 * vn * n), res)
-    return res
-
-
-def _bounce_one(v, n, mu, model, heading):
-    """Scalar fast path of :func:`bounce_velocity` (tuples of floats, unit ``n``)."""
-    vx, vy, vz = v
-    nx, ny, nz = n
-    if model == "specular":
-        vn2 = 2.0 * (vx * nx + vy * ny + vz * nz)
-        return (mu * (vx - vn2 * nx), mu * (vy - vn2 * ny), mu * (vz - vn2 * nz))
-    if vz >= 0.0:  # struck while still climbing: outside the seed rule, reflect
-        return _bounce_one(v, n, mu, "specular", heading)
-    vh = math.hypot(vx, vy)
-    speed = math.sqrt(vh * vh + vz * vz)
-    if vh >= _TINY:
-        dx, dy = vx / vh, vy / vh
-    elif vh > 0.0:  # subnormal v_xy: rescale before normalising
-        sc = max(abs(vx), abs(vy))
-        un = math.hypot(vx / sc, vy / sc)
-        dx, dy = vx / sc / un, vy / sc / un
-    elif heading is not None:
-        dx, dy = math.cos(heading), math.sin(heading)
-    else:
-        nh = math.hypot(nx, ny)
-        dx, dy = (nx / nh, ny / nh) if nh > 1e-12 else (1.0, 0.0)
-    g_out = -math.atan2(vz, vh) + math.atan2(-(nx * dx + ny * dy), nz)
-    s = mu * speed
-    c = s * math.cos(g_out)
-    return (c * dx, c * dy, s * math.sin(g_out))
+    mu = np.broadcast_to(mu, v.shape[:-1])
+    out = rule.many(v[..., 0], v[..., 1], v[..., 2], n[..., 0], n[..., 1], n[..., 2], mu,
+                    heading)
+    return np.stack(np.broadcast_arrays(*out), axis=-1)
 
 
 def impact_velocity(start, aim, gamma_i, gamma_f, g, launch_speed=None) -> np.ndarray:
     """Landing velocity of a hop from energy: speed ``√(V0² - 2gΔz)``, angle ``γ_f``.
 
-    Thrust is lateral (ARCHITECTURE, physics conventions), so the speed at the aim depends only
-    on the height gained; the guidance sets the direction: flight-path angle ``γ_f`` (negative),
+    Thrust is lateral (no work along the velocity), so the speed at the aim depends only on the
+    height gained; the guidance sets the direction: flight-path angle ``γ_f`` (negative),
     heading from ``start`` toward ``aim``.
 
     Parameters
@@ -281,14 +408,29 @@ def impact_velocity(start, aim, gamma_i, gamma_f, g, launch_speed=None) -> np.nd
     return v * np.array([c * math.cos(psi), c * math.sin(psi), math.sin(gamma_f)])
 
 
-def settle(terrain: Terrain, r_land, v_land, g, model="specular", stop_speed=1.0,
-           max_bounces=50, label="hop", heading=None, samples=24) -> Bounces:
+# ------------------------------------------------------------------------------ the settle chain
+
+
+def _check_g(g):
+    g = float(g)
+    if not (math.isfinite(g) and g > 0.0):
+        raise ValueError(f"g: must be a finite number > 0, got {g!r}")
+    return g
+
+
+def _shifted(mu, shift):
+    """Restitution ``μ + shift`` clipped to [0, 1] (a dispersed run's), ``μ`` when 0."""
+    return mu if shift == 0.0 else min(max(mu + shift, 0.0), 1.0)
+
+
+def settle(terrain: Terrain, r_land, v_land, g, settings=None, *, label="hop", heading=None,
+           samples=24, restitution_shift=0.0) -> Bounces:
     """Bounce chain from the landing state until the robot settles (sections 2.1 and 5).
 
-    At every impact the bounce rule (:func:`bounce_velocity`) gives the outgoing velocity on the
+    At every impact the bounce rule (:data:`MODELS`) gives the outgoing velocity on the
     impact patch, with that patch's restitution. If its speed is below ``stop_speed`` the robot
     stays at the impact point; otherwise it flies the ballistic arc (eq. (1), ``u_v = 0``) to
-    the exact next contact (:meth:`Terrain.first_contact`).
+    the exact next contact (:meth:`Terrain.hit_arc`).
 
     A bounce that starts on a shared edge or vertex and heads into a neighbouring patch that
     rises above its path (a concave corner) strikes that patch at once: this is recorded as a
@@ -304,18 +446,17 @@ def settle(terrain: Terrain, r_land, v_land, g, model="specular", stop_speed=1.0
         Incoming velocity at landing (m/s), pointing into the terrain.
     g : float
         Gravity (m/s²), > 0.
-    model : {"specular", "seed"}, optional
-        Bounce model.
-    stop_speed : float, optional
-        The robot settles at the first impact that leaves it slower than this (m/s), ``>= 0``.
-    max_bounces : int, optional
-        At most this many flights after the landing, ``>= 0``.
+    settings : BounceSettings, optional
+        Model, stop speed and bounce cap (or any object with those three attributes, e.g. a
+        mission's ``bounce``); default ``BounceSettings()``.
     label : str, optional
         Names the hop in error messages.
     heading : float, optional
         Hop heading (rad) for a vertical landing under ``seed`` (see :func:`bounce_velocity`).
     samples : int, optional
         Points per drawn arc, ``>= 2``.
+    restitution_shift : float, optional
+        Added to every patch's μ, the sum clipped to [0, 1] (a dispersed Monte Carlo run).
 
     Returns
     -------
@@ -327,25 +468,14 @@ def settle(terrain: Terrain, r_land, v_land, g, model="specular", stop_speed=1.0
         ``"{label}: bounce {k} leaves the terrain at x=..., y=..."`` when the ``k``-th flight
         (k = 1 is the first bounce) leaves the terrain's horizontal extent, or the landing
         point is outside it.
-    MissionError
+    SectionFieldError
         ``bounce.model``, ``bounce.stop_speed``, ``bounce.max_bounces`` out of range.
     ValueError
         Non-finite inputs, a landing point off the surface, a landing velocity not pointing
         into the terrain.
     """
-    _check_model(model)
-    try:
-        stop = float(stop_speed)
-    except (TypeError, ValueError):
-        raise MissionError(f"bounce.stop_speed: expected a number, got {stop_speed!r}") from None
-    if not (math.isfinite(stop) and stop >= 0.0):
-        raise MissionError(f"bounce.stop_speed: must be a finite number >= 0, got {stop!r}")
-    if isinstance(max_bounces, bool) or not isinstance(max_bounces, (int, np.integer)) \
-            or max_bounces < 0:
-        raise MissionError(f"bounce.max_bounces: must be an integer >= 0, got {max_bounces!r}")
-    g = float(g)
-    if not (math.isfinite(g) and g > 0.0):
-        raise ValueError(f"g: must be a finite number > 0, got {g!r}")
+    s = BounceSettings.of(settings)
+    g = _check_g(g)
     r = np.asarray(r_land, dtype=float)
     v = np.asarray(v_land, dtype=float)
     if r.shape != (3,) or not np.all(np.isfinite(r)):
@@ -358,7 +488,7 @@ def settle(terrain: Terrain, r_land, v_land, g, model="specular", stop_speed=1.0
     x, y, z = r.tolist()
     vx, vy, vz = v.tolist()
     pts, pids, vins, vouts, times, flights, settled = _chain(
-        terrain, x, y, z, vx, vy, vz, g, model, stop, max_bounces, label, heading, True
+        terrain, x, y, z, vx, vy, vz, g, s, label, heading, float(restitution_shift), True
     )
     ts_unit = np.linspace(0.0, 1.0, samples)
     arcs = []
@@ -377,33 +507,62 @@ def settle(terrain: Terrain, r_land, v_land, g, model="specular", stop_speed=1.0
         a.setflags(write=False)
     return Bounces(
         impacts=arrays[0], patches=arrays[1], v_in=arrays[2], v_out=arrays[3], times=arrays[4],
-        arcs=tuple(arcs), settle=arrays[5], settled=settled, model=model,
+        arcs=tuple(arcs), settle=arrays[5], settled=settled, model=s.model,
     )
 
 
-def _chain(terrain, x, y, z, vx, vy, vz, g, model, stop, max_bounces, label, heading, keep):
+def settle_ends(terrain: Terrain, r_land, v_land, g, settings: BounceSettings, *, label="hop",
+                heading=None, restitution_shift=0.0):
+    """``(landing point, settle point)`` of :func:`settle` as tuples of floats, without the
+    record: the same arithmetic, so the same numbers, for scans over many landings.
+
+    Arguments as :func:`settle` (``r_land``, ``v_land`` sequences of 3 finite floats, ``g > 0``
+    and ``settings`` a :class:`BounceSettings`, not checked again). Raises as :func:`settle`.
+    """
+    x, y, z = r_land
+    vx, vy, vz = v_land
+    return _chain(terrain, x, y, z, vx, vy, vz, g, settings, label, heading,
+                  restitution_shift, False)
+
+
+def _landing_patch(terrain, x, y, vx, vy, vh, speed):
+    """Impact patch of a landing: the one the arc is over just before touching down (the
+    approach side of a shared edge); -1 outside the terrain."""
+    p = terrain.patch_id(x, y)
+    if p >= 0 and vh > _VERTICAL * speed and terrain.edge_margin(p, x, y) < _EDGE_NEAR:
+        step = 1e-7 * terrain.feature_size / vh
+        q = terrain.patch_id(x - vx * step, y - vy * step)
+        if q >= 0:
+            p = q
+    return p
+
+
+def _exit_message(label, k, reason, ox, oy, vox, voy, t_end):
+    if reason == "exit":
+        return (f"{label}: bounce {k} leaves the terrain at x={ox + vox * t_end:.3f}, "
+                f"y={oy + voy * t_end:.3f}")
+    return f"{label}: bounce {k} from x={ox:.3f}, y={oy:.3f} finds no contact with the terrain"
+
+
+def _chain(terrain, x, y, z, vx, vy, vz, g, s, label, heading, shift, keep):
     """The settle chain of :func:`settle` on plain floats (arguments already validated).
 
     ``keep=True``: returns ``(points, patches, v_in, v_out, times, flights, settled)``, lists of
     tuples, ``flights`` holding ``(start, v_out, duration, end)`` of each bounce flight.
-    ``keep=False``: returns ``(landing point, settle point)`` only, for the drift scans of
-    :mod:`hopmission.planner.choose` (the same arithmetic, so the same numbers).
+    ``keep=False``: returns ``(landing point, settle point)`` only (:func:`settle_ends`).
     """
     speed = math.sqrt(vx * vx + vy * vy + vz * vz)
     if speed == 0.0:
         raise ValueError(f"{label}: v_land is zero")
-    size = terrain._feature_size()
-    # impact patch: the one the arc is over just before touching down (the approach side)
+    stop = s.stop_speed
+    max_bounces = s.max_bounces
+    bounce = s.rule.one
+    size = terrain.feature_size
     vh = math.hypot(vx, vy)
-    p = terrain._patch_xy(x, y)
+    p = _landing_patch(terrain, x, y, vx, vy, vh, speed)
     if p < 0:
         raise TerrainExit(f"{label}: the landing point x={x:.3f}, y={y:.3f} is outside the terrain")
-    if vh > _VERTICAL * speed and terrain._edge_margin(p, x, y) < 1e-7:
-        step = 1e-7 * size / vh
-        q = terrain._patch_xy(x - vx * step, y - vy * step)
-        if q >= 0:
-            p = q
-    zt = terrain._plane_z1(p, x, y)
+    zt = terrain.plane_height(p, x, y)
     if abs(z - zt) > 1e-6 * (1.0 + abs(zt)):
         raise ValueError(f"{label}: r_land is {z - zt:+.3g} m from the terrain surface "
                          f"(z = {zt:.6f} at x={x:.3f}, y={y:.3f})")
@@ -426,9 +585,9 @@ def _chain(terrain, x, y, z, vx, vy, vz, g, model, stop, max_bounces, label, hea
     t_now = 0.0
     settled = False
     n_flights = 0
-    contact_arc = terrain._hit_arc
+    contact_arc = terrain.hit_arc
     while True:
-        vo = _bounce_one(v_in, n, float(mus[p]), model, hd)
+        vo = bounce(v_in, n, _shifted(float(mus[p]), shift), hd)
         if keep:
             vouts.append(vo)
         so = math.sqrt(vo[0] * vo[0] + vo[1] * vo[1] + vo[2] * vo[2])
@@ -442,10 +601,10 @@ def _chain(terrain, x, y, z, vx, vy, vz, g, model, stop, max_bounces, label, hea
         if oh > 0.0:
             hd = math.atan2(vo[1], vo[0])
         corner = -1
-        if oh > _VERTICAL * so and terrain._edge_margin(p, ox, oy) < 1e-7:
+        if oh > _VERTICAL * so and terrain.edge_margin(p, ox, oy) < _EDGE_NEAR:
             # concave corner: does the departure head under a neighbouring patch?
             step = 1e-6 * size / oh
-            q = terrain._patch_xy(ox + vo[0] * step, oy + vo[1] * step)
+            q = terrain.patch_id(ox + vo[0] * step, oy + vo[1] * step)
             if q >= 0 and q != p:
                 nq = normals[q]
                 if vo[0] * nq[0] + vo[1] * nq[1] + vo[2] * nq[2] < 0.0:
@@ -456,13 +615,8 @@ def _chain(terrain, x, y, z, vx, vy, vz, g, model, stop, max_bounces, label, hea
         else:
             hit, t_end, reason = contact_arc((ox, oy, oz, *vo, g), 0.0, None, p)
             if hit is None:
-                k = n_flights + 1
-                if reason == "exit":
-                    ex, ey = ox + vo[0] * t_end, oy + vo[1] * t_end
-                    raise TerrainExit(f"{label}: bounce {k} leaves the terrain at "
-                                      f"x={ex:.3f}, y={ey:.3f}")
-                raise TerrainExit(f"{label}: bounce {k} from x={ox:.3f}, y={oy:.3f} finds no "
-                                  f"contact with the terrain")  # pragma: no cover
+                raise TerrainExit(_exit_message(label, n_flights + 1, reason, ox, oy, vo[0],
+                                                vo[1], t_end))
             t, p = hit
             here = (ox + vo[0] * t, oy + vo[1] * t, oz + vo[2] * t - 0.5 * g * t * t)
             v_in = (vo[0], vo[1], vo[2] - g * t)
@@ -478,3 +632,257 @@ def _chain(terrain, x, y, z, vx, vy, vz, g, model, stop, max_bounces, label, hea
     if keep:
         return pts, pids, vins, vouts, times, flights, settled
     return (x, y, z), here
+
+
+# ------------------------------------------------------------------------------ many at once
+
+#: Outcome of one run of :func:`settle_many`, as coded in :attr:`SettleBatch.status`: the
+#: chain settled, stopped at ``max_bounces``, or failed where :func:`settle` raises
+#: :class:`TerrainExit` (left the terrain) or :class:`ValueError` (bad landing state).
+STATUS = ("settled", "max_bounces", "left_terrain", "invalid")
+SETTLED, CAPPED, LEFT, INVALID = range(4)
+
+
+@dataclass(frozen=True, eq=False)
+class SettleBatch:
+    """Settle chains of many landing states (:func:`settle_many`), run ``i`` in row ``i``.
+
+    Attributes
+    ----------
+    landing : ndarray, shape (N, 3)
+        Landing points snapped to the surface (m), ``Bounces.impacts[0]``.
+    settle : ndarray, shape (N, 3)
+        Settle points (m), ``Bounces.settle``; nan for a failed run.
+    bounces : ndarray of int, shape (N,)
+        Flights after the landing, ``Bounces.bounces`` (for a failed run: the flights flown
+        before the failing one).
+    duration : ndarray, shape (N,)
+        Time from landing to the last impact (s), ``Bounces.duration``; nan for a failed run.
+    status : ndarray of int8, shape (N,)
+        Index into :data:`STATUS`.
+    reason : tuple of (str or None)
+        For a failed run, the message :func:`settle` raises with; None otherwise.
+    """
+
+    landing: np.ndarray
+    settle: np.ndarray
+    bounces: np.ndarray
+    duration: np.ndarray
+    status: np.ndarray
+    reason: tuple
+
+    @property
+    def ok(self) -> np.ndarray:
+        """True for the runs that came to rest or reached ``max_bounces`` (no failure)."""
+        return self.status <= CAPPED
+
+    @property
+    def settled(self) -> np.ndarray:
+        """True where the robot came to rest (``Bounces.settled``)."""
+        return self.status == SETTLED
+
+    @property
+    def drift_horizontal(self) -> np.ndarray:
+        """Horizontal landing-to-settle distance (m), ``Bounces.drift_horizontal``."""
+        d = self.settle - self.landing
+        return np.hypot(d[:, 0], d[:, 1])
+
+    def error(self, i) -> Exception | None:
+        """The exception :func:`settle` raises for run ``i`` (:class:`TerrainExit` or
+        :class:`ValueError`), or None."""
+        st = int(self.status[i])
+        if st == LEFT:
+            return TerrainExit(self.reason[i])
+        if st == INVALID:
+            return ValueError(self.reason[i])
+        return None
+
+
+def settle_many(terrain: Terrain, r_land, v_land, g, settings=None, *, label="hop",
+                heading=None, restitution_shift=None) -> SettleBatch:
+    """:func:`settle` for ``N`` landing states at once, with numpy over the runs.
+
+    The chains advance together, one impact of every unfinished run per step (a loop over the
+    bounce index, not over the runs): the same bounce rule (:data:`MODELS`, the array form),
+    the same landing-patch, concave-corner and stop tests, and the batched exact contact search
+    :meth:`Terrain.hit_arcs`; settle points agree with :func:`settle` to rounding.
+
+    Parameters
+    ----------
+    terrain : Terrain
+        The surface.
+    r_land, v_land : array_like, shape (N, 3)
+        Landing points (m) and velocities (m/s), as in :func:`settle`.
+    g : float
+        Gravity (m/s²), > 0.
+    settings : BounceSettings, optional
+        As in :func:`settle`.
+    label : str, optional
+        Names the hop in the failure messages.
+    heading : float or array_like, shape (N,), optional
+        Hop heading (rad) of a vertical landing under ``seed``.
+    restitution_shift : float or array_like, shape (N,), optional
+        Per-run shift of every patch's μ, clipped to [0, 1], as in :func:`settle`.
+
+    Returns
+    -------
+    SettleBatch
+        A run that :func:`settle` would fail on has status ``left_terrain`` / ``invalid`` and
+        the same message in ``reason``; the other runs are unaffected.
+
+    Raises
+    ------
+    SectionFieldError
+        Bad ``settings``.
+    ValueError
+        ``g``, or arrays not of shape (N, 3).
+    """
+    s = BounceSettings.of(settings)
+    g = _check_g(g)
+    r = np.array(r_land, dtype=float)
+    v = np.array(v_land, dtype=float)
+    if r.ndim != 2 or r.shape[1:] != (3,) or v.shape != r.shape:
+        raise ValueError(f"r_land, v_land: expected two arrays of shape (N, 3), got {r.shape} "
+                         f"and {v.shape}")
+    n = len(r)
+    shift = np.zeros(n) if restitution_shift is None else \
+        np.broadcast_to(np.asarray(restitution_shift, dtype=float), (n,))
+    hd0 = np.full(n, np.nan) if heading is None else \
+        np.broadcast_to(np.asarray(heading, dtype=float), (n,)).copy()
+    status = np.full(n, SETTLED, dtype=np.int8)
+    reason: list = [None] * n
+    bounces = np.zeros(n, dtype=np.int64)
+    out = np.full((n, 3), np.nan)
+    duration = np.full(n, np.nan)
+    landing = r.copy()
+
+    def fail(rows, code, messages):
+        for i, msg in zip(rows.tolist(), messages, strict=True):
+            status[i] = code
+            reason[i] = msg
+
+    fin_r = np.isfinite(r).all(axis=1)
+    fin_v = np.isfinite(v).all(axis=1)
+    bad = np.flatnonzero(~fin_r)
+    fail(bad, INVALID, [f"{label}: r_land must be 3 finite numbers, got {r[i].tolist()}"
+                        for i in bad])
+    bad = np.flatnonzero(fin_r & ~fin_v)
+    fail(bad, INVALID, [f"{label}: v_land must be 3 finite numbers, got {v[i].tolist()}"
+                        for i in bad])
+    idx = np.flatnonzero(fin_r & fin_v)
+    x, y, z = (r[idx, q] for q in range(3))
+    vx, vy, vz = (v[idx, q] for q in range(3))
+    speed = np.sqrt(vx * vx + vy * vy + vz * vz)
+    zero = speed == 0.0
+    fail(idx[zero], INVALID, [f"{label}: v_land is zero"] * int(zero.sum()))
+    keep = ~zero
+    idx, x, y, z, vx, vy, vz, speed = (a[keep] for a in (idx, x, y, z, vx, vy, vz, speed))
+    size = terrain.feature_size
+    normals = terrain.normals
+    mus = terrain.restitution
+    # impact patch: the one the arc is over just before touching down (the approach side)
+    vh = np.hypot(vx, vy)
+    p = terrain.patch_at(x, y)
+    outside = p < 0
+    fail(idx[outside], LEFT, [f"{label}: the landing point x={a:.3f}, y={b:.3f} is outside the "
+                              f"terrain" for a, b in zip(x[outside], y[outside], strict=True)])
+    keep = ~outside
+    idx, x, y, z, vx, vy, vz, speed, vh, p = (a[keep] for a in
+                                              (idx, x, y, z, vx, vy, vz, speed, vh, p))
+    edge = vh > _VERTICAL * speed
+    if edge.any():
+        e = np.flatnonzero(edge)
+        e = e[terrain.edge_margins(p[e], x[e], y[e]) < _EDGE_NEAR]
+        if e.size:
+            step = 1e-7 * size / vh[e]
+            q = terrain.patch_at(x[e] - vx[e] * step, y[e] - vy[e] * step)
+            p[e] = np.where(q >= 0, q, p[e])
+    zt = terrain.plane_heights(p, x, y)
+    off = np.abs(z - zt) > 1e-6 * (1.0 + np.abs(zt))
+    fail(idx[off], INVALID, [f"{label}: r_land is {a - b:+.3g} m from the terrain surface "
+                             f"(z = {b:.6f} at x={c:.3f}, y={d:.3f})"
+                             for a, b, c, d in zip(z[off], zt[off], x[off], y[off], strict=True)])
+    nrm = normals[p]
+    into = vx * nrm[:, 0] + vy * nrm[:, 1] + vz * nrm[:, 2] < 0.0
+    away = ~off & ~into
+    fail(idx[away], INVALID, [f"{label}: v_land does not point into the terrain at the landing "
+                              f"point"] * int(away.sum()))
+    keep = ~off & into
+    idx, x, y, vx, vy, vz, vh, p, nrm = (a[keep] for a in (idx, x, y, vx, vy, vz, vh, p, nrm))
+    z = zt[keep]
+    landing[idx, 2] = z
+    hd = np.where(vh > 0.0, np.arctan2(vy, vx), hd0[idx])
+    sh = shift[idx]
+    t_now = np.zeros(idx.size)
+    stop = s.stop_speed
+    many = s.rule.many
+    for k in range(s.max_bounces + 1):
+        if idx.size == 0:
+            break
+        mu = mus[p]
+        mu = np.where(sh == 0.0, mu, np.clip(mu + sh, 0.0, 1.0))
+        ox_, oy_, oz_ = many(vx, vy, vz, nrm[:, 0], nrm[:, 1], nrm[:, 2], mu, hd)
+        so = np.sqrt(ox_ * ox_ + oy_ * oy_ + oz_ * oz_)
+        done = so < stop
+        if k == s.max_bounces:
+            status[idx[~done]] = CAPPED
+            done[:] = True
+        if done.any():
+            d = idx[done]
+            out[d, 0], out[d, 1], out[d, 2] = x[done], y[done], z[done]
+            bounces[d] = k
+            duration[d] = t_now[done]
+            go = ~done
+            idx, x, y, z, p, hd, sh, t_now = (a[go] for a in (idx, x, y, z, p, hd, sh, t_now))
+            ox_, oy_, oz_, so = ox_[go], oy_[go], oz_[go], so[go]
+            if idx.size == 0:
+                break
+        oh = np.hypot(ox_, oy_)
+        hd = np.where(oh > 0.0, np.arctan2(oy_, ox_), hd)
+        corner = np.full(idx.size, -1, dtype=np.int64)
+        cand = np.flatnonzero(oh > _VERTICAL * so)
+        if cand.size:
+            cand = cand[terrain.edge_margins(p[cand], x[cand], y[cand]) < _EDGE_NEAR]
+        if cand.size:
+            # concave corner: does the departure head under a neighbouring patch?
+            step = 1e-6 * size / oh[cand]
+            q = terrain.patch_at(x[cand] + ox_[cand] * step, y[cand] + oy_[cand] * step)
+            nq = normals[np.maximum(q, 0)]
+            strike = (q >= 0) & (q != p[cand]) & (
+                ox_[cand] * nq[:, 0] + oy_[cand] * nq[:, 1] + oz_[cand] * nq[:, 2] < 0.0)
+            corner[cand[strike]] = q[strike]
+        fly = corner < 0
+        t = np.zeros(idx.size)
+        f = np.flatnonzero(fly)
+        vx, vy, vz = ox_, oy_, oz_.copy()
+        if f.size:
+            h = terrain.hit_arcs(x[f], y[f], z[f], ox_[f], oy_[f], oz_[f], g, p[f])
+            miss = h.patch < 0
+            if miss.any():
+                m = f[miss]
+                fail(idx[m], LEFT, [
+                    _exit_message(label, k + 1, "exit" if rr == 1 else "bottom", a, b, c, d, te)
+                    for a, b, c, d, te, rr in zip(x[m], y[m], ox_[m], oy_[m], h.t_end[miss],
+                                                  h.reason[miss], strict=True)])
+                bounces[idx[m]] = k
+            th = np.where(miss, 0.0, h.t)
+            t[f] = th
+            x[f] = x[f] + ox_[f] * th
+            y[f] = y[f] + oy_[f] * th
+            z[f] = z[f] + oz_[f] * th - 0.5 * g * th * th
+            vz[f] = oz_[f] - g * th
+            p[f] = np.where(miss, p[f], h.patch)
+            alive = np.ones(idx.size, dtype=bool)
+            alive[f[miss]] = False
+        else:
+            alive = np.ones(idx.size, dtype=bool)
+        p = np.where(fly, p, corner)
+        t_now = t_now + t
+        if not alive.all():
+            idx, x, y, z, vx, vy, vz, p, hd, sh, t_now = (
+                a[alive] for a in (idx, x, y, z, vx, vy, vz, p, hd, sh, t_now))
+        nrm = normals[p]
+    for a in (landing, out, bounces, duration, status):
+        a.setflags(write=False)
+    return SettleBatch(landing=landing, settle=out, bounces=bounces, duration=duration,
+                       status=status, reason=tuple(reason))

@@ -139,30 +139,6 @@ def _kit(mission: Mission, nominal):
 # ------------------------------------------------------------------------------ flying runs
 
 
-class _Mu:
-    """Restitution of every patch shifted by ``delta``, clipped to [0, 1] (lazy)."""
-
-    __slots__ = ("base", "delta")
-
-    def __init__(self, base, delta):
-        self.base, self.delta = base, float(delta)
-
-    def __getitem__(self, p):
-        return min(max(float(self.base[p]) + self.delta, 0.0), 1.0)
-
-
-class _Surface:
-    """The terrain with its restitution shifted (what :func:`settle` reads), else the same."""
-
-    def __init__(self, terrain, delta):
-        self._terrain = terrain
-        self.restitution = _Mu(terrain.restitution, delta) if delta != 0.0 else \
-            terrain.restitution
-
-    def __getattr__(self, name):
-        return getattr(self._terrain, name)
-
-
 #: Per (run, hop) figures of a :class:`RunTable`: name → trailing shape.
 _FIELDS = {
     "start": (3,),
@@ -304,10 +280,10 @@ def fly_runs(kit: _Kit, runs, seeds, record=False):
                 alive[j] = False
                 continue
             rl, vl = bf.landing_position[jj], bf.landing_velocity[jj]
-            surface = _Surface(terrain, d.restitution * z[jj, 3])
             try:
-                ch = settle(surface, rl, vl, kit.g, b.model, b.stop_speed, b.max_bounces,
-                            label=f"hop {k}", heading=float(law.heading))
+                ch = settle(terrain, rl, vl, kit.g, b, label=f"hop {k}",
+                            heading=float(law.heading),
+                            restitution_shift=float(d.restitution * z[jj, 3]))
             except (TerrainExit, ValueError, MissionError) as exc:
                 failure[j] = f"hop {k}: {exc}".replace(f"hop {k}: hop {k}: ", f"hop {k}: ")
                 alive[j] = False

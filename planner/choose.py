@@ -55,7 +55,7 @@ from hopmission.guidance.flight import (
 from hopmission.guidance.launch import hop_geometry
 from hopmission.guidance.plan import plan_hops
 
-from .bounce import Bounces, _chain, _check_model, impact_velocity, settle
+from .bounce import Bounces, BounceSettings, impact_velocity, settle, settle_ends
 from .terrain import Terrain
 
 __all__ = ["ImpactChoice", "predict_chain", "choose_impact_angle", "TIE_DRIFT"]
@@ -136,19 +136,7 @@ class _Hop:
         self._plans = {}
         self._solved = {}  # every solved plan, flyable or not: the warm starts
         self._drifts = {}
-        b = mission.bounce
-        _check_model(b.model)
-        # the checks settle() makes on every call, once: the scans call the chain directly
-        try:
-            self._stop = float(b.stop_speed)
-        except (TypeError, ValueError):
-            self._stop = None
-        if self._stop is not None and not (math.isfinite(self._stop) and self._stop >= 0.0):
-            self._stop = None
-        mb = b.max_bounces
-        self._fast = (self._stop is not None and not isinstance(mb, bool)
-                      and isinstance(mb, (int, np.integer)) and mb >= 0
-                      and math.isfinite(self.g) and self.g > 0.0)
+        self.settings = BounceSettings.of(mission.bounce)
         self.start = np.asarray(start, dtype=float)
         self.set_aim(aim)
 
@@ -173,7 +161,6 @@ class _Hop:
         """Predicted settle chain for ``gamma_f``, or None when it is not a valid landing."""
         if self.surface - gamma_f < MIN_SURFACE_ANGLE:
             return None
-        b = self.m.bounce
         try:
             v = impact_velocity(
                 self.start, self.aim, self.m.robot.launch_angle, gamma_f, self.g, self.speed
@@ -183,9 +170,7 @@ class _Hop:
                 self.aim,
                 v,
                 self.g,
-                b.model,
-                b.stop_speed,
-                b.max_bounces,
+                self.settings,
                 label=label,
                 heading=self.heading,
             )
@@ -210,20 +195,16 @@ class _Hop:
     def ends(self, gamma_f, label):
         """``(landing point, settle point)`` of the predicted chain, or None when it is not a
         valid landing: ``chain()``'s ``impacts[0]`` and ``settle`` without the record."""
-        if not self._fast:
-            c = self.chain(gamma_f, label)
-            return None if c is None else (tuple(c.impacts[0].tolist()), tuple(c.settle.tolist()))
         if self.surface - gamma_f < MIN_SURFACE_ANGLE or self._v_land is None:
             return None
         v = self._v_land
         c = math.cos(gamma_f)
         psi = self.heading
-        x, y, z = self._aim_xyz
-        b = self.m.bounce
         try:
-            return _chain(self.terrain, x, y, z, v * (c * math.cos(psi)),
-                          v * (c * math.sin(psi)), v * math.sin(gamma_f), float(self.g),
-                          b.model, self._stop, b.max_bounces, label, self.heading, False)
+            return settle_ends(self.terrain, self._aim_xyz,
+                               (v * (c * math.cos(psi)), v * (c * math.sin(psi)),
+                                v * math.sin(gamma_f)), float(self.g), self.settings,
+                               label=label, heading=self.heading)
         except InfeasibleHop:
             return None
 

@@ -52,7 +52,8 @@ import yaml
 from yaml.constructor import SafeConstructor
 from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
 
-from .errors import MissionError
+from .bounce import MODELS as BOUNCE_MODELS
+from .errors import FieldError, MissionError
 from .terrain import Terrain
 
 __all__ = [
@@ -1002,7 +1003,7 @@ def _bounce(ctx: _Ctx, node: Node | None) -> BounceConfig:
     m = _mapping(ctx, node, "bounce", ("model", "stop_speed", "max_bounces"))
     kw: dict[str, Any] = {}
     if (v := _value(m, "model")) is not None:
-        kw["model"] = _choice(ctx, v, "bounce.model", ("specular", "seed"))
+        kw["model"] = _choice(ctx, v, "bounce.model", tuple(BOUNCE_MODELS))
     if (v := _value(m, "stop_speed")) is not None:
         kw["stop_speed"] = _number(ctx, v, "bounce.stop_speed", lo=0, lo_open=True)
     if (v := _value(m, "max_bounces")) is not None:
@@ -1106,7 +1107,6 @@ _TERRAIN_KEYS = {
     "heightmap": ("type", "file", "key", "cell_size", "origin", "z_scale", "restitution"),
 }
 _DEFAULT_RESTITUTION = 0.6
-_FIELD_RE = re.compile(r"(terrain(?:\.[A-Za-z_]\w*|\[\d+\])*)\s*:\s*(.*)", re.S)
 
 
 def _restitution(ctx, node, path) -> float:
@@ -1152,11 +1152,8 @@ def _load_grid(ctx: _Ctx, node: Node, path: str, key: str | None) -> tuple[np.nd
     file = _resolve(ctx, node, path)
     try:
         grid = Terrain.load_grid(file, key=key, field=path)
-    except ValueError as exc:  # MissionError is a ValueError
-        msg = _one_line(str(exc))
-        if msg.startswith(f"{path}:"):
-            msg = msg[len(path) + 1 :].strip()
-        ctx.fail(path, _line(node), msg)
+    except FieldError as exc:
+        ctx.fail(path, _line(node), _one_line(exc.reason))
     return np.asarray(grid, dtype=float), file
 
 
@@ -1183,12 +1180,11 @@ def _terrain(ctx: _Ctx, node: Node) -> tuple[Terrain, dict]:
     def build(factory, *args, **kwargs) -> Terrain:
         try:
             return factory(*args, **kwargs)
+        except FieldError as exc:
+            field = f"{p}.{exc.field}"
+            ctx.fail(field, _lookup_line(ctx.line_of, field, line), _one_line(exc.reason))
         except ValueError as exc:  # MissionError is a ValueError
-            msg = _one_line(str(exc))
-            fm = _FIELD_RE.fullmatch(msg)
-            if fm:
-                ctx.fail(fm.group(1), _lookup_line(ctx.line_of, fm.group(1), line), fm.group(2))
-            ctx.fail(p, line, msg)
+            ctx.fail(p, line, _one_line(str(exc)))
 
     if kind == "flat":
         z = _number(ctx, v, f"{p}.z") if (v := _value(m, "z")) is not None else 0.0

@@ -163,9 +163,7 @@ def _edge(m, a, b, label):
             c.point,
             c.velocity,
             m.gravity,
-            bc.model,
-            bc.stop_speed,
-            bc.max_bounces,
+            bc,
             label=label,
         )
     except (InfeasibleHop, ValueError):

@@ -298,9 +298,7 @@ def fly_leg(
         f.landing_position,
         f.landing_velocity,
         m.gravity,
-        m.bounce.model,
-        m.bounce.stop_speed,
-        m.bounce.max_bounces,
+        m.bounce,
         label=label,
         heading=law.heading,
     )

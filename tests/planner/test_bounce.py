@@ -10,7 +10,14 @@ from hypothesis import HealthCheck, assume, event, given, settings
 from hypothesis import strategies as st
 
 from hopmission.guidance.launch import ballistic_launch_speed
-from hopmission.planner.bounce import Bounces, _bounce_one, bounce_velocity, impact_velocity, settle
+from hopmission.planner.bounce import (
+    MODELS,
+    Bounces,
+    BounceSettings,
+    bounce_velocity,
+    impact_velocity,
+    settle,
+)
 from hopmission.planner.errors import InfeasibleHop, MissionError, TerrainExit
 from hopmission.planner.terrain import Terrain
 
@@ -66,7 +73,7 @@ def check_chain(terrain, b: Bounces, g, stop=1.0):
     # impact points on the terrain within 1e-9 m, on their patch's plane
     h = terrain.height(b.impacts[:, 0], b.impacts[:, 1])
     assert np.max(np.abs(h - b.impacts[:, 2])) < 1e-9
-    pz = terrain._plane_z(b.patches, b.impacts[:, 0], b.impacts[:, 1])
+    pz = terrain.plane_heights(b.patches, b.impacts[:, 0], b.impacts[:, 1])
     assert np.max(np.abs(pz - b.impacts[:, 2])) < 1e-9
     # each arc conserves energy to 1e-9 relative; its ends are the impacts
     for k, arc in enumerate(b.arcs):
@@ -112,7 +119,7 @@ def test_bounce_speed_is_mu_times_incoming_and_leaves_the_patch(v, n, mu, model)
     if model == "specular" or v[2] >= 0:
         np.testing.assert_allclose(out, specular, atol=1e-12 * np.linalg.norm(v))
     # the scalar fast path used by settle() agrees with the vectorized rule
-    fast = _bounce_one(tuple(v.tolist()), tuple(n_hat.tolist()), mu, model, None)
+    fast = MODELS[model].one(tuple(v.tolist()), tuple(n_hat.tolist()), mu, None)
     np.testing.assert_allclose(fast, out, atol=1e-12 * np.linalg.norm(v))
 
 
@@ -213,8 +220,8 @@ def test_bounce_velocity_is_vectorized():
 def test_flat_chain_closed_form_and_models_agree():
     t = Terrain.flat(restitution=MU)
     r, v = landing(TARGET_FLAT, 50.0, -60.0)
-    a = settle(t, r, v, G, "specular")
-    b = settle(t, r, v, G, "seed")
+    a = settle(t, r, v, G, BounceSettings("specular"))
+    b = settle(t, r, v, G, BounceSettings("seed"))
     check_chain(t, a, G)
     np.testing.assert_allclose(a.impacts, b.impacts, atol=1e-12)
     np.testing.assert_allclose(a.times, b.times, atol=1e-12)
@@ -234,8 +241,8 @@ def test_models_agree_on_a_level_heightmap():
     t = Terrain.heightmap(np.full((40, 50), 2.0), cell_size=2.0, origin=(20.0, 10.0))
     r = np.array([50.0, 50.0, 2.0])
     v = impact_velocity(START, [50, 50, 0], math.radians(50), math.radians(-40), G)
-    a = settle(t, r, v, G, "specular")
-    b = settle(t, r, v, G, "seed")
+    a = settle(t, r, v, G, BounceSettings("specular"))
+    b = settle(t, r, v, G, BounceSettings("seed"))
     check_chain(t, a, G)
     np.testing.assert_allclose(a.impacts, b.impacts, atol=1e-10)
     np.testing.assert_allclose(a.v_out, b.v_out, atol=1e-10)
@@ -244,17 +251,17 @@ def test_models_agree_on_a_level_heightmap():
 def test_stop_speed_and_max_bounces():
     t = Terrain.flat(restitution=0.5)
     v = np.array([3.0, 0.0, -9.0])
-    b = settle(t, [0, 0, 0], v, G, stop_speed=0.0, max_bounces=7)
+    b = settle(t, [0, 0, 0], v, G, BounceSettings(stop_speed=0.0, max_bounces=7))
     assert b.bounces == 7 and not b.settled and len(b.impacts) == 8
     check_chain(t, b, G, stop=0.0)
-    s = settle(t, [0, 0, 0], v, G, stop_speed=100.0)
+    s = settle(t, [0, 0, 0], v, G, BounceSettings(stop_speed=100.0))
     assert s.bounces == 0 and s.settled and s.drift_horizontal == 0.0
     np.testing.assert_allclose(s.v_out[0], 0.5 * v * [1, 1, -1])
-    z = settle(t, [0, 0, 0], v, G, max_bounces=0)
+    z = settle(t, [0, 0, 0], v, G, BounceSettings(max_bounces=0))
     assert z.bounces == 0 and not z.settled
     # threshold: an impact leaving exactly stop_speed still flies
     speed = np.linalg.norm(v)
-    e = settle(t, [0, 0, 0], v, G, stop_speed=0.5 * speed)
+    e = settle(t, [0, 0, 0], v, G, BounceSettings(stop_speed=0.5 * speed))
     assert e.bounces == 1 and e.settled
 
 
@@ -274,13 +281,13 @@ def test_chain_that_leaves_the_terrain_names_the_hop():
 def test_settle_rejects_bad_input():
     t = Terrain.flat()
     with pytest.raises(MissionError, match=r"^bounce\.model"):
-        settle(t, [0, 0, 0], [1, 0, -1], G, model="plastic")
+        settle(t, [0, 0, 0], [1, 0, -1], G, BounceSettings("plastic"))
     with pytest.raises(MissionError, match=r"^bounce\.stop_speed"):
-        settle(t, [0, 0, 0], [1, 0, -1], G, stop_speed=-1)
+        settle(t, [0, 0, 0], [1, 0, -1], G, BounceSettings(stop_speed=-1))
     with pytest.raises(MissionError, match=r"^bounce\.max_bounces"):
-        settle(t, [0, 0, 0], [1, 0, -1], G, max_bounces=-2)
+        settle(t, [0, 0, 0], [1, 0, -1], G, BounceSettings(max_bounces=-2))
     with pytest.raises(MissionError, match=r"^bounce\.max_bounces"):
-        settle(t, [0, 0, 0], [1, 0, -1], G, max_bounces=2.5)
+        settle(t, [0, 0, 0], [1, 0, -1], G, BounceSettings(max_bounces=2.5))
     with pytest.raises(ValueError, match=r"^hop: r_land is \+0\.5 m from the terrain"):
         settle(t, [0, 0, 0.5], [1, 0, -1], G)
     with pytest.raises(ValueError, match=r"^hop: v_land does not point into the terrain"):
@@ -295,7 +302,7 @@ def test_concave_corner_strikes_the_neighbour_patch():
     x = np.array([-10.0, 0.0, 10.0])
     z = np.tile(np.abs(x) * math.tan(math.radians(40.0)), (5, 1))
     t = Terrain.heightmap(z, cell_size=(10.0, 5.0), origin=(-10.0, -10.0))
-    b = settle(t, [0.0, 0.0, 0.0], [0.0, 0.0, -9.0], G, stop_speed=2.0)
+    b = settle(t, [0.0, 0.0, 0.0], [0.0, 0.0, -9.0], G, BounceSettings(stop_speed=2.0))
     check_chain(t, b, G, stop=2.0)
     assert b.times[1] == 0.0 and b.patches[0] != b.patches[1]
     n0, n1 = t.normals[b.patches[0]], t.normals[b.patches[1]]
@@ -327,7 +334,7 @@ def test_chain_invariants_on_random_terrain(seed, model, kind, gamma_f, psi, spe
     n = t.normal_at(r[0], r[1])
     assume(v @ n < 0)
     try:
-        b = settle(t, r, v, G, model=model)
+        b = settle(t, r, v, G, BounceSettings(model))
     except TerrainExit:
         event("left the terrain")
         return
@@ -355,7 +362,7 @@ def test_case1_flat_vertical_landing_settles_in_place_and_complementary_angles_d
     out = {}
     for gf in (-90.0, -60.0, -30.0):
         r, v = landing(TARGET_FLAT, 50.0, gf)
-        b = settle(t, r, v, G, model)
+        b = settle(t, r, v, G, BounceSettings(model))
         check_chain(t, b, G)
         out[gf] = b
     assert out[-90.0].drift_horizontal < 1e-12  # the paper: "settled almost at the landing point"
@@ -380,7 +387,7 @@ def test_case3_slopes(model, beta):
     t = slope_terrain(beta)
     r, v = landing(TARGET_SLOPE, 70.0, -60.0)
     assert int(t.patch_at(r[0], r[1])) in (2, 3)  # on the incline
-    b = settle(t, r, v, G, model)
+    b = settle(t, r, v, G, BounceSettings(model))
     check_chain(t, b, G)
     n_b, drift, sign = CASE3[model][beta]
     assert b.bounces == n_b
@@ -403,7 +410,7 @@ CASE4 = {  # γ_f (deg): (bounces, horizontal drift (m), direction, first bounce
 def test_case4_one_slope_different_impact_angles(model, gamma_f):
     t = slope_terrain(15)
     r, v = landing(TARGET_SLOPE, 70.0, gamma_f)
-    b = settle(t, r, v, G, model)
+    b = settle(t, r, v, G, BounceSettings(model))
     check_chain(t, b, G)
     n_b, drift, sign, first = CASE4[model][gamma_f]
     assert angle_in_hop_plane(b.v_out[0]) == pytest.approx(first, abs=1e-6)
@@ -421,7 +428,7 @@ def test_case4_seed_reading_matches_the_paper_text():
     drift = {}
     for gf in (-90, -70, -50, -30):
         r, v = landing(TARGET_SLOPE, 70.0, gf)
-        b = settle(t, r, v, G, "seed")
+        b = settle(t, r, v, G, BounceSettings("seed"))
         drift[gf] = along(b.drift)
     assert drift[-90] < 0 and drift[-50] > 0 and drift[-30] > 0
     assert abs(drift[-70]) == min(abs(d) for d in drift.values())
@@ -434,5 +441,5 @@ def test_subnormal_horizontal_velocity_still_gives_a_unit_direction(model):
     n = np.array([0.0, 1.0, 1.0]) / math.sqrt(2.0)
     out = bounce_velocity(v, n, 1.0, model)
     assert np.linalg.norm(out) == pytest.approx(1.0, rel=1e-13)
-    fast = _bounce_one(tuple(v.tolist()), tuple(n.tolist()), 1.0, model, None)
+    fast = MODELS[model].one(tuple(v.tolist()), tuple(n.tolist()), 1.0, None)
     np.testing.assert_allclose(fast, out, atol=1e-12)

@@ -268,7 +268,7 @@ def check_contact(t, r0, v0, g, c):
     assert t.n_patches > c.patch >= 0
     # the patch holds the point, its plane passes through it
     k = np.array([c.patch])
-    assert abs(float(t._plane_z(k, c.point[:1], c.point[1:2])[0]) - c.point[2]) < 1e-9
+    assert abs(float(t.plane_heights(k, c.point[:1], c.point[1:2])[0]) - c.point[2]) < 1e-9
     # energy per unit mass; relative to its scale (kinetic + |potential| + g * 1 m)
     e0 = 0.5 * v0 @ v0 + g * r0[2]
     e1 = 0.5 * c.velocity @ c.velocity + g * c.point[2]
@@ -352,8 +352,8 @@ def test_grid_walk_scalar_and_vectorized_paths_agree():
             if math.isnan(h):
                 continue
             arc = (x[0], y[0], h + rng.uniform(0, 3), *rng.normal(0, 4, 3), G)
-            a, ta, ra = t._contact_arc(arc, 0.0, None, None, walk="python")
-            b, tb, rb = t._contact_arc(arc, 0.0, None, None, walk="vector")
+            a, ta, ra = t.contact_arc(arc, 0.0, None, None, walk="python")
+            b, tb, rb = t.contact_arc(arc, 0.0, None, None, walk="vector")
             assert (a is None) == (b is None)
             if a is None:
                 assert (ta, ra) == (tb, rb)
@@ -380,8 +380,8 @@ def test_profile_walk_scalar_and_vectorized_paths_agree_exactly():
             lift = rng.uniform(0, 3) if rng.uniform() < 0.6 else 0.0
             start = None if lift > 0 else k
             arc = (x[0], y[0], h + lift, *rng.normal(0, 4, 3), G)
-            a, ta, ra = t._contact_arc(arc, 0.0, None, start)
-            b, tb, rb = t._contact_arc(arc, 0.0, None, start, walk="vector")
+            a, ta, ra = t.contact_arc(arc, 0.0, None, start)
+            b, tb, rb = t.contact_arc(arc, 0.0, None, start, walk="vector")
             assert (a is None) == (b is None)
             if a is None:
                 assert (ta, ra) == (tb, rb)
@@ -410,11 +410,11 @@ def test_scalar_point_queries_match_the_vectorized_ones(kind):
             # one point at a time: Delaunay.find_simplex walks from the previous point's
             # simplex, so on a shared edge a batch may name the other patch
             ki = int(t.patch_at(xi, yi))
-            assert t._patch_xy(xi, yi) == ki
+            assert t.patch_id(xi, yi) == ki
             if ki >= 0:
-                z = float(t._plane_z(np.array([ki]), np.array([xi]), np.array([yi]))[0])
-                assert t._plane_z1(ki, xi, yi) == z
-    assert Terrain.flat()._patch_xy(math.nan, 0.0) == -1
+                z = float(t.plane_heights(np.array([ki]), np.array([xi]), np.array([yi]))[0])
+                assert t.plane_height(ki, xi, yi) == z
+    assert Terrain.flat().patch_id(math.nan, 0.0) == -1
 
 
 def test_hull_window_of_survey_points_is_the_half_plane_clip():
@@ -427,7 +427,7 @@ def test_hull_window_of_survey_points_is_the_half_plane_clip():
         for _ in range(30):
             x0, y0 = rng.uniform(-15, 15, 2)
             vx, vy = rng.normal(0, 3, 2) if rng.uniform() < 0.9 else (0.0, rng.normal())
-            lo, hi = t._extent_window(x0, y0, vx, vy)
+            lo, hi = t.extent_window(x0, y0, vx, vy)
             md = mx * vx + my * vy
             rem = (h + tol) - (mx * x0 + my * y0)
             if np.any((md == 0) & (rem < 0)):

@@ -1,0 +1,437 @@
+"""Heightmap terrain: a regular grid of heights, every cell cut into two triangles.
+
+Cell ``(i, j)`` is cut along its south-west to north-east diagonal; the contact search walks the
+cells under the arc's horizontal line in crossing order (a DDA grid walk), for one arc in plain
+floats and for a batch of arcs with numpy (one step of every walk at a time).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .base import Terrain, register_kind
+from .checks import SectionFieldError, check_restitution, finite_positive, finite_vector
+from .patches import EDGE, IN_TOL, SLAB, descend_time, descend_times, readonly, slab, slabs
+
+__all__ = ["GridTerrain"]
+
+_INF = math.inf
+
+
+@register_kind
+class GridTerrain(Terrain):
+    """A heightmap: a regular grid of heights (:meth:`build`)."""
+
+    kind = "heightmap"
+
+    @classmethod
+    def build(cls, z, cell_size=1.0, origin=(0.0, 0.0), z_scale=1.0,
+              restitution=0.6) -> GridTerrain:
+        """A regular grid of heights, each cell split into two triangles.
+
+        Element ``z[j, i]`` is the height at ``x = ox + i dx``, ``y = oy + j dy`` (rows run
+        along +y, columns along +x). Cell ``(i, j)`` (``0 <= i < nx-1``, ``0 <= j < ny-1``,
+        ``c = j (nx-1) + i``) is cut along its south-west to north-east diagonal into patch
+        ``2c`` (south-east triangle, vertices ``(i,j), (i+1,j), (i+1,j+1)``) and patch ``2c+1``
+        (north-west triangle, ``(i,j), (i+1,j+1), (i,j+1)``); points on the diagonal belong to
+        ``2c``. Vertex ``(i, j)`` has index ``j nx + i``.
+
+        Parameters
+        ----------
+        z : array_like, shape (ny, nx)
+            Heights (m before ``z_scale``), finite, at least 2 x 2.
+        cell_size : float or (float, float), optional
+            Grid spacing ``dx`` or ``(dx, dy)`` (m), > 0.
+        origin : (float, float), optional
+            ``(ox, oy)``, position of element ``[0, 0]`` (m).
+        z_scale : float, optional
+            Factor applied to ``z``, > 0.
+        restitution : float or array_like, shape (ny, nx), optional
+            μ in (0, 1], one value or one per grid point; a patch's μ is the mean of its three
+            vertices' values (section 2).
+
+        Returns
+        -------
+        GridTerrain
+
+        Raises
+        ------
+        SectionFieldError
+            ``z`` (not 2-D, smaller than 2 x 2, non-finite), ``cell_size``, ``origin``,
+            ``z_scale``, ``restitution``.
+        """
+        try:
+            zz = np.asarray(z, dtype=float)
+        except (TypeError, ValueError):
+            raise SectionFieldError("z", "expected a 2-D array of heights") from None
+        if zz.ndim != 2:
+            raise SectionFieldError("z", f"expected a 2-D grid of heights, got shape {zz.shape}")
+        ny, nx = zz.shape
+        if ny < 2 or nx < 2:
+            raise SectionFieldError("z", f"the grid must be at least 2 x 2, got {ny} x {nx}")
+        fin = np.isfinite(zz)
+        if not fin.all():
+            j, i = np.argwhere(~fin)[0]
+            raise SectionFieldError("z", f"non-finite height {float(zz[j, i])!r} at row {j}, "
+                                         f"column {i}")
+        cs = np.atleast_1d(np.asarray(cell_size, dtype=object))
+        if cs.shape == (1,):
+            cs = np.array([cs[0], cs[0]], dtype=object)
+        if cs.shape != (2,):
+            raise SectionFieldError("cell_size", f"expected a number or [dx, dy], got "
+                                                 f"{cell_size!r}")
+        dx = finite_positive(cs[0], "cell_size")
+        dy = finite_positive(cs[1], "cell_size")
+        o = finite_vector(origin, 2, "origin")
+        zs = finite_positive(z_scale, "z_scale")
+        mu_pt = check_restitution(restitution, (ny, nx))
+        zg = zz * zs if zs != 1.0 else zz.copy()
+        ox, oy = float(o[0]), float(o[1])
+        verts = np.empty((ny, nx, 3))
+        verts[:, :, 0] = ox + dx * np.arange(nx)[None, :]
+        verts[:, :, 1] = oy + dy * np.arange(ny)[:, None]
+        verts[:, :, 2] = zg
+        verts = verts.reshape(-1, 3)
+        vid = np.arange(ny * nx, dtype=np.int64).reshape(ny, nx)
+        v00 = vid[:-1, :-1].ravel()
+        v10 = vid[:-1, 1:].ravel()
+        v11 = vid[1:, 1:].ravel()
+        v01 = vid[1:, :-1].ravel()
+        nc = v00.size
+        tris = np.empty((2 * nc, 3), dtype=np.int64)
+        tris[0::2, 0] = v00
+        tris[0::2, 1] = v10
+        tris[0::2, 2] = v11
+        tris[1::2, 0] = v00
+        tris[1::2, 1] = v11
+        tris[1::2, 2] = v01
+        z00 = zg[:-1, :-1].ravel()
+        z10 = zg[:-1, 1:].ravel()
+        z11 = zg[1:, 1:].ravel()
+        z01 = zg[1:, :-1].ravel()
+        grad = np.empty((2 * nc, 2))
+        grad[0::2, 0] = (z10 - z00) / dx
+        grad[0::2, 1] = (z11 - z10) / dy
+        grad[1::2, 0] = (z11 - z01) / dx
+        grad[1::2, 1] = (z01 - z00) / dy
+        if np.ptp(mu_pt) == 0.0:
+            mu = np.full(2 * nc, float(mu_pt.flat[0]))
+        else:
+            m00 = mu_pt[:-1, :-1].ravel()
+            m11 = mu_pt[1:, 1:].ravel()
+            mu = np.empty(2 * nc)
+            mu[0::2] = (m00 + mu_pt[:-1, 1:].ravel() + m11) / 3.0
+            mu[1::2] = (m00 + m11 + mu_pt[1:, :-1].ravel()) / 3.0
+        zg = readonly(zg)
+        impl = {"ox": ox, "oy": oy, "dx": dx, "dy": dy, "nx": nx, "ny": ny, "z": zg,
+                "zflat": readonly(zg.ravel())}
+        return cls(vertices=verts, triangles=tris, grad=grad, restitution=mu,
+                   bounds=(ox, ox + (nx - 1) * dx, oy, oy + (ny - 1) * dy), impl=impl)
+
+    # ------------------------------------------------------------------ point queries
+
+    def patch_at(self, x, y):
+        x, y = self._xy(x, y)
+        fin = np.isfinite(x) & np.isfinite(y)
+        P = self._impl
+        gx = (x - P["ox"]) / P["dx"]
+        gy = (y - P["oy"]) / P["dy"]
+        nx, ny = P["nx"], P["ny"]
+        with np.errstate(invalid="ignore"):
+            inside = (fin & (gx >= -EDGE) & (gx <= nx - 1 + EDGE) & (gy >= -EDGE)
+                      & (gy <= ny - 1 + EDGE))
+        gx = np.where(inside, np.maximum(gx, 0.0), 0.0)
+        gy = np.where(inside, np.maximum(gy, 0.0), 0.0)
+        i = np.minimum(np.floor(gx).astype(np.int64), nx - 2)
+        j = np.minimum(np.floor(gy).astype(np.int64), ny - 2)
+        upper = (gy - j) > (gx - i)
+        k = 2 * (j * (nx - 1) + i) + upper
+        return np.where(inside, k, -1)
+
+    def patch_id(self, x, y):
+        if not (math.isfinite(x) and math.isfinite(y)):
+            return -1
+        P = self._impl
+        nx, ny = P["nx"], P["ny"]
+        gx = (x - P["ox"]) / P["dx"]
+        gy = (y - P["oy"]) / P["dy"]
+        if not (gx >= -EDGE and gx <= nx - 1 + EDGE and gy >= -EDGE and gy <= ny - 1 + EDGE):
+            return -1
+        gx = max(gx, 0.0)
+        gy = max(gy, 0.0)
+        i = min(math.floor(gx), nx - 2)
+        j = min(math.floor(gy), ny - 2)
+        return 2 * (j * (nx - 1) + i) + ((gy - j) > (gx - i))
+
+    def _uv(self, k, x, y):
+        """Cell fractions ``(u, v)`` of ``(x, y)`` in the cell of patch ``k``."""
+        P = self._impl
+        nx = P["nx"]
+        c = k // 2
+        return (x - P["ox"]) / P["dx"] - c % (nx - 1), (y - P["oy"]) / P["dy"] - c // (nx - 1)
+
+    def edge_margin(self, k, x, y):
+        u, v = self._uv(k, x, y)
+        if k % 2:
+            return min(1.0 - v, u, v - u)
+        return min(1.0 - u, u - v, v)
+
+    def edge_margins(self, k, x, y):
+        u, v = self._uv(k, x, y)
+        upper = (k % 2) == 1
+        return np.where(upper, np.minimum(np.minimum(1.0 - v, u), v - u),
+                        np.minimum(np.minimum(1.0 - u, u - v), v))
+
+    @property
+    def feature_size(self):
+        return min(self._impl["dx"], self._impl["dy"])
+
+    def _inside(self, k, x, y):
+        tol = IN_TOL
+        u, v = self._uv(k, x, y)
+        upper = (k % 2) == 1
+        return np.where(upper,
+                        (v >= u - tol) & (v <= 1 + tol) & (u >= -tol),
+                        (u >= v - tol) & (u <= 1 + tol) & (v >= -tol))
+
+    def ground(self):
+        P = self._impl
+        nan = math.nan
+        ox, oy, dx, dy, nx, ny = P["ox"], P["oy"], P["dx"], P["dy"], P["nx"], P["ny"]
+        item = P["z"].item
+        imax, jmax = nx - 2, ny - 2
+        gxmax, gymax = nx - 1 + EDGE, ny - 1 + EDGE
+
+        def ground(x, y):
+            gx = (x - ox) / dx
+            gy = (y - oy) / dy
+            if not (-EDGE <= gx <= gxmax and -EDGE <= gy <= gymax):
+                return nan
+            i = int(gx) if gx > 0.0 else 0
+            j = int(gy) if gy > 0.0 else 0
+            if i > imax:
+                i = imax
+            if j > jmax:
+                j = jmax
+            u = gx - i
+            v = gy - j
+            z00 = item(j, i)
+            z11 = item(j + 1, i + 1)
+            if v > u:
+                z01 = item(j + 1, i)
+                return z00 + v * (z01 - z00) + u * (z11 - z01)
+            z10 = item(j, i + 1)
+            return z00 + u * (z10 - z00) + v * (z11 - z10)
+
+        return ground
+
+    # ------------------------------------------------------------------ contact search
+
+    def extent_window(self, x0, y0, vx, vy):
+        P = self._impl
+        b = self.bounds
+        tx = SLAB * P["dx"]
+        ty = SLAB * P["dy"]
+        lo, hi = slab(x0, vx, b[0] - tx, b[1] + tx, -_INF, _INF)
+        return slab(y0, vy, b[2] - ty, b[3] + ty, lo, hi)
+
+    def extent_windows(self, x0, y0, vx, vy):
+        P = self._impl
+        b = self.bounds
+        tx = SLAB * P["dx"]
+        ty = SLAB * P["dy"]
+        inf = np.full(len(x0), _INF)
+        lo, hi = slabs(x0, vx, b[0] - tx, b[1] + tx, -inf, inf)
+        return slabs(y0, vy, b[2] - ty, b[3] + ty, lo, hi)
+
+    def _walk(self, arc, t_min, t_lo, t_hi, start_patch, walk):
+        x0, y0, z0, vx, vy, vz, g = arc
+        P = self._impl
+        n_cells = (abs(vx) / P["dx"] + abs(vy) / P["dy"]) * (t_hi - t_lo)
+        if walk == "python" or (walk == "auto" and n_cells < 40.0):
+            return self._walk_grid(arc, t_min, t_lo, t_hi, start_patch), None
+        k, _ = self._cells_grid(arc, t_lo, t_hi)
+        return self._best_root(k, arc, t_min, t_hi, start_patch), None
+
+    def _cells_grid(self, arc, t_lo, t_hi):
+        """Patches of the grid cells crossed by the horizontal line in ``[t_lo, t_hi]``."""
+        x0, y0, z0, vx, vy, vz, g = arc
+        P = self._impl
+        nx, ny = P["nx"], P["ny"]
+        gx0 = (x0 - P["ox"]) / P["dx"]
+        gy0 = (y0 - P["oy"]) / P["dy"]
+        gvx = vx / P["dx"]
+        gvy = vy / P["dy"]
+        parts = [np.array([t_lo, t_hi])]
+        for p0, pv in ((gx0, gvx), (gy0, gvy)):
+            if pv != 0.0:
+                a = p0 + pv * t_lo
+                b = p0 + pv * t_hi
+                lo, hi = (a, b) if a <= b else (b, a)
+                ks = np.arange(math.floor(lo) + 1, math.ceil(hi), dtype=float)
+                if ks.size:
+                    parts.append((ks - p0) / pv)
+        ts = np.sort(np.concatenate(parts)) if len(parts) > 1 else parts[0]
+        tm = 0.5 * (ts[:-1] + ts[1:])
+        i = np.clip(np.floor(gx0 + gvx * tm).astype(np.int64), 0, nx - 2)
+        j = np.clip(np.floor(gy0 + gvy * tm).astype(np.int64), 0, ny - 2)
+        cell = j * (nx - 1) + i
+        k = np.empty(2 * cell.size, dtype=np.int64)
+        k[0::2] = 2 * cell
+        k[1::2] = 2 * cell + 1
+        return k, ts
+
+    def _walk_grid(self, arc, t_min, t_lo, t_hi, start_patch):
+        """Scalar grid walk (DDA) for short arcs: cell by cell in crossing order.
+
+        Same planes, roots and inside tests as the vectorized :meth:`_cells_grid` +
+        :meth:`_best_root`; without numpy's per-call overhead it is faster for the few cells
+        a bounce crosses.
+        """
+        x0, y0, z0, vx, vy, vz, g = arc
+        P = self._impl
+        ox, oy, dx, dy, nx, ny = P["ox"], P["oy"], P["dx"], P["dy"], P["nx"], P["ny"]
+        item = P["z"].item
+        snap = self._snap
+        tol = IN_TOL
+        tlim = t_hi * (1 + 1e-12) + 1e-300
+        gx0 = (x0 - ox) / dx
+        gy0 = (y0 - oy) / dy
+        gvx = vx / dx
+        gvy = vy / dy
+        i = min(max(math.floor(gx0 + gvx * t_lo), 0), nx - 2)
+        j = min(max(math.floor(gy0 + gvy * t_lo), 0), ny - 2)
+        si = 1 if gvx > 0 else -1
+        sj = 1 if gvy > 0 else -1
+        for _ in range(2 * (nx + ny) + 8):
+            xi = ox + dx * i
+            yj = oy + dy * j
+            z00 = item(j, i)
+            z10 = item(j, i + 1)
+            z01 = item(j + 1, i)
+            z11 = item(j + 1, i + 1)
+            cell2 = 2 * (j * (nx - 1) + i)
+            best_t = _INF
+            best_k = -1
+            for upper in (0, 1):
+                if upper:
+                    a = (z11 - z01) / dx
+                    b_ = (z01 - z00) / dy
+                else:
+                    a = (z10 - z00) / dx
+                    b_ = (z11 - z10) / dy
+                c = (z0 - z00) - a * (x0 - xi) - b_ * (y0 - yj)
+                if abs(c) <= snap:
+                    c = 0.0
+                t = descend_time(c, vz - a * vx - b_ * vy, g)
+                k = cell2 + upper
+                if k == start_patch and t <= 0.0:
+                    continue
+                if not (t > t_min and t <= tlim and t < best_t):
+                    continue
+                u = (x0 + vx * t - ox) / dx - i
+                v = (y0 + vy * t - oy) / dy - j
+                if upper:
+                    ok = v >= u - tol and v <= 1 + tol and u >= -tol
+                else:
+                    ok = u >= v - tol and u <= 1 + tol and v >= -tol
+                if ok:
+                    best_t = t
+                    best_k = k
+            if best_k >= 0:
+                return best_t, best_k
+            # next grid line crossed; a step off the grid ends that axis (a line on the outer
+            # edge, within the extent tolerance, stays in the boundary cells)
+            tx = ((i + (si > 0)) - gx0) / gvx if gvx != 0.0 and 0 <= i + si <= nx - 2 else _INF
+            ty = ((j + (sj > 0)) - gy0) / gvy if gvy != 0.0 and 0 <= j + sj <= ny - 2 else _INF
+            t_next = tx if tx < ty else ty
+            if t_next >= t_hi:
+                return None
+            if tx <= ty:
+                i += si
+            if ty <= tx:
+                j += sj
+        return self._contact_brute(arc, t_min, t_hi)  # pragma: no cover - walk guard
+
+    def _walk_many(self, arcs, t_min, t_lo, t_hi, start_patch):
+        """:meth:`_walk_grid` over a batch: one cell step of every unfinished walk at a time."""
+        x0, y0, z0, vx, vy, vz, g = arcs
+        P = self._impl
+        ox, oy, dx, dy, nx, ny = P["ox"], P["oy"], P["dx"], P["dy"], P["nx"], P["ny"]
+        zf = P["zflat"]
+        snap = self._snap
+        tol = IN_TOL
+        n = len(x0)
+        tlim = t_hi * (1 + 1e-12) + 1e-300
+        gx0 = (x0 - ox) / dx
+        gy0 = (y0 - oy) / dy
+        gvx = vx / dx
+        gvy = vy / dy
+        i = np.clip(np.floor(gx0 + gvx * t_lo), 0, nx - 2).astype(np.int64)
+        j = np.clip(np.floor(gy0 + gvy * t_lo), 0, ny - 2).astype(np.int64)
+        si = np.where(gvx > 0, 1, -1)
+        sj = np.where(gvy > 0, 1, -1)
+        t_out = np.full(n, np.nan)
+        k_out = np.full(n, -1, dtype=np.int64)
+        act = np.arange(n)
+        for _ in range(2 * (nx + ny) + 8):
+            if act.size == 0:
+                break
+            ia, ja = i[act], j[act]
+            xa, ya, za = x0[act], y0[act], z0[act]
+            vxa, vya, vza = vx[act], vy[act], vz[act]
+            xi = ox + dx * ia
+            yj = oy + dy * ja
+            v00 = ja * nx + ia
+            z00 = zf[v00]
+            z10 = zf[v00 + 1]
+            z01 = zf[v00 + nx]
+            z11 = zf[v00 + nx + 1]
+            cell2 = 2 * (ja * (nx - 1) + ia)
+            best_t = np.full(act.size, _INF)
+            best_k = np.full(act.size, -1, dtype=np.int64)
+            for upper in (0, 1):
+                if upper:
+                    a = (z11 - z01) / dx
+                    b_ = (z01 - z00) / dy
+                else:
+                    a = (z10 - z00) / dx
+                    b_ = (z11 - z10) / dy
+                c = (za - z00) - a * (xa - xi) - b_ * (ya - yj)
+                c = np.where(np.abs(c) <= snap, 0.0, c)
+                t = descend_times(c, vza - a * vxa - b_ * vya, g)
+                k = cell2 + upper
+                with np.errstate(invalid="ignore"):
+                    ok = ~((k == start_patch[act]) & (t <= 0.0))
+                    ok &= (t > t_min) & (t <= tlim[act]) & (t < best_t)
+                    u = (xa + vxa * t - ox) / dx - ia
+                    v = (ya + vya * t - oy) / dy - ja
+                    if upper:
+                        ok &= (v >= u - tol) & (v <= 1 + tol) & (u >= -tol)
+                    else:
+                        ok &= (u >= v - tol) & (u <= 1 + tol) & (v >= -tol)
+                best_t = np.where(ok, t, best_t)
+                best_k = np.where(ok, k, best_k)
+            hit = best_k >= 0
+            t_out[act[hit]] = best_t[hit]
+            k_out[act[hit]] = best_k[hit]
+            sia, sja = si[act], sj[act]
+            gvxa, gvya = gvx[act], gvy[act]
+            with np.errstate(invalid="ignore", divide="ignore"):
+                tx = np.where((gvxa != 0.0) & (ia + sia >= 0) & (ia + sia <= nx - 2),
+                              ((ia + (sia > 0)) - gx0[act]) / gvxa, _INF)
+                ty = np.where((gvya != 0.0) & (ja + sja >= 0) & (ja + sja <= ny - 2),
+                              ((ja + (sja > 0)) - gy0[act]) / gvya, _INF)
+            t_next = np.where(tx < ty, tx, ty)
+            go = ~hit & (t_next < t_hi[act])
+            i[act] = np.where(tx <= ty, ia + sia, ia)
+            j[act] = np.where(ty <= tx, ja + sja, ja)
+            act = act[go]
+        for r in act.tolist():  # pragma: no cover - walk guard, as in _walk_grid
+            arc = tuple(float(a[r]) for a in arcs[:6]) + (float(g),)
+            h = self._contact_brute(arc, t_min, float(t_hi[r]))
+            if h is not None:
+                t_out[r], k_out[r] = h
+        return t_out, k_out, np.full(n, np.nan)
