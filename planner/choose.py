@@ -55,7 +55,7 @@ from hopmission.guidance.flight import (
 from hopmission.guidance.launch import hop_geometry
 from hopmission.guidance.plan import plan_hops
 
-from .bounce import Bounces, BounceSettings, impact_velocity, settle, settle_ends
+from .bounce import Bounces, BounceSettings, impact_velocity, settle, settle_ends, settle_many
 from .pinpoint import PinpointSearch, search
 from .terrain import Terrain
 
@@ -65,6 +65,8 @@ TIE_DRIFT = 1e-3
 """Predicted drifts closer than this (m) are equal; the lower effort wins."""
 _LEVELS = ((25, 3), (5, 4), (1, 4))
 """Refinement levels of the drift scan: (lattice step in 0.01°, half-width in steps)."""
+_SCALAR_BELOW = 24
+"""Batches of fewer landing states than this take the scalar chain (less overhead)."""
 _MAX_PLANS = 200
 """The pinpoint choice plans at most this many pairs looking for a flyable one."""
 _WARM_REACH = math.radians(2.0)
@@ -537,20 +539,39 @@ def _pinpoint(hop, target, fixed, lo, hi, label):
         hop.ok = ok
         return ok
 
-    def settle_xy(aim, g):
-        if not at(aim):
-            return None
-        ends = hop.ends(g, label)
-        return None if ends is None else ends[1][:2]
-
-    def objective(aim, g):
-        s = settle_xy(aim, g)
-        return math.inf if s is None else math.hypot(s[0] - W[0], s[1] - W[1])
+    def objective_many(pairs):
+        """``(final error, settle point)`` of many pairs: one vectorised settle chain
+        (:func:`~hopmission.planner.bounce.settle_many`) for the valid ones."""
+        rows, r, v, heading = [], [], [], []
+        for i, (aim, g) in enumerate(pairs):
+            if not at(aim) or hop.surface - g < MIN_SURFACE_ANGLE or hop._v_land is None:
+                continue
+            c, vl, psi = math.cos(g), hop._v_land, hop.heading
+            rows.append(i)
+            r.append(hop._aim_xyz)
+            v.append((vl * c * math.cos(psi), vl * c * math.sin(psi), vl * math.sin(g)))
+            heading.append(psi)
+        out = [(math.inf, None)] * len(pairs)
+        if 0 < len(rows) < _SCALAR_BELOW:  # a few pairs: the scalar chain is cheaper
+            for i, ri, vi, psi in zip(rows, r, v, heading, strict=True):
+                try:
+                    end = settle_ends(terrain, ri, vi, hop.g, hop.settings, label=label,
+                                      heading=psi)[1]
+                except InfeasibleHop:
+                    continue
+                out[i] = (math.hypot(end[0] - W[0], end[1] - W[1]), end[:2])
+        elif rows:
+            b = settle_many(terrain, r, v, hop.g, hop.settings, label=label, heading=heading)
+            sx, sy = b.settle[:, 0].tolist(), b.settle[:, 1].tolist()
+            for k, (i, ok) in enumerate(zip(rows, b.ok.tolist(), strict=True)):
+                if ok:
+                    out[i] = (math.hypot(sx[k] - W[0], sy[k] - W[1]), (sx[k], sy[k]))
+        return out
 
     hop.ok = None
     ballistic = hop.ballistic_angle() if fixed is None else None
     d = math.hypot(W[0] - float(hop.start[0]), W[1] - float(hop.start[1]))
-    found = search(objective, settle_xy, W, lo, hi, fixed=fixed,
+    found = search(objective_many, W, lo, hi, fixed=fixed,
                    extra_gammas=() if ballistic is None else (ballistic,), max_radius=0.75 * d)
     # the ties, by planned effort; else the first flyable pair in order of error (the
     # baseline's whole degrees are among them, so the choice is never predicted worse than the

@@ -48,7 +48,7 @@ _HIT = 1e-3
 _MIN_STEP_AIM = 1e-3
 _MIN_STEP_GAMMA = math.radians(0.005)
 _SEEDS = 6
-_MAX_EVALS_PER_SEED = 80
+_MAX_ROUNDS_PER_SEED = 60
 _RINGS = 4
 _LATTICE_STEP_DEG = 10
 
@@ -114,8 +114,7 @@ def _whole_degrees(lo, hi, extra=()):
 
 
 def search(
-    objective: Callable[[tuple, float], float],
-    settle_xy: Callable[[tuple, float], tuple | None],
+    objective_many: Callable[[list], list],
     waypoint,
     lo: float,
     hi: float,
@@ -128,12 +127,11 @@ def search(
 
     Parameters
     ----------
-    objective : callable
-        ``objective((ax, ay), gamma_f) -> float``: the error to minimise (m), ``inf`` for an
-        invalid pair. Called once per distinct pair (memoised here).
-    settle_xy : callable
-        ``settle_xy((ax, ay), gamma_f) -> (sx, sy) or None``: the nominal predicted settle
-        point, for the fixed-point seeds and polls.
+    objective_many : callable
+        ``objective_many([((ax, ay), gamma_f), ...]) -> [(error, settle_xy), ...]``: for each
+        pair the error to minimise (m; ``inf`` for an invalid pair) and the nominal predicted
+        settle point ``(sx, sy)`` (None for an invalid pair), which the fixed-point seeds and
+        polls step from. Called with batches of pairs, once per distinct pair (memoised here).
     waypoint : array_like
         The waypoint; its first two components are used (m).
     lo, hi : float
@@ -153,23 +151,31 @@ def search(
     memo = {}
     evaluated = []
 
-    def f(aim, g):
-        key = (aim[0], aim[1], g)
-        e = memo.get(key)
-        if e is None:
-            e = float(objective(aim, g))
-            if not math.isfinite(e):
-                e = math.inf
-            memo[key] = e
-            evaluated.append(Candidate(aim, g, e))
-        return e
+    settles = {}
+
+    def f_many(pairs):
+        """Objective values of ``pairs`` (memoised), the new ones in one batch."""
+        new = list(dict.fromkeys(p for p in pairs if (p[0][0], p[0][1], p[1]) not in memo))
+        if new:
+            for (aim, g), (e, s) in zip(new, objective_many(new), strict=True):
+                e = float(e)
+                e = e if math.isfinite(e) else math.inf
+                memo[(aim[0], aim[1], g)] = e
+                settles[(aim[0], aim[1], g)] = s
+                evaluated.append(Candidate(aim, g, e))
+        return [memo[(a[0], a[1], g)] for a, g in pairs]
+
+    def settle_xy(aim, g):
+        f_many([(aim, g)])
+        return settles[(aim[0], aim[1], g)]
 
     if fixed is not None:
         gammas = [float(fixed)]
         lo = hi = float(fixed)
     else:
         gammas = _whole_degrees(lo, hi, extra_gammas)
-    base = [Candidate(W, g, f(W, g)) for g in gammas]
+    base = [Candidate(W, g, e) for g, e in zip(gammas, f_many([(W, g) for g in gammas]),
+                                               strict=True)]
     baseline = min(base, key=lambda c: (c.error, c.gamma_f))
     drifts = []
     for g in gammas:
@@ -180,21 +186,23 @@ def search(
     radius = min(1.25 * reach + 0.25, max_radius)
 
     # seeds: the fixed-point path's first two steps for every angle, and a polar lattice
-    for g, dx, dy in drifts:
-        a1 = (W[0] - dx, W[1] - dy)
-        if f(a1, g) < math.inf:
-            s = settle_xy(a1, g)
-            if s is not None:
-                f((a1[0] - (s[0] - W[0]), a1[1] - (s[1] - W[1])), g)
+    first = [((W[0] - dx, W[1] - dy), g) for g, dx, dy in drifts]
+    second = []
+    for (a1, g), e in zip(first, f_many(first), strict=True):
+        s = settle_xy(a1, g) if e < math.inf else None
+        if s is not None:
+            second.append(((a1[0] - (s[0] - W[0]), a1[1] - (s[1] - W[1])), g))
+    f_many(second)
     lattice_g = gammas if fixed is not None else sorted(
         {g for g in gammas if round(math.degrees(g)) % _LATTICE_STEP_DEG == 0} | {baseline.gamma_f})
+    lattice = []
     for k in range(1, _RINGS + 1):
         r = radius * k / _RINGS
         for j in range(8 * k):
             t = 2.0 * math.pi * (j + 0.5 * (k % 2)) / (8 * k)
             aim = (W[0] + r * math.cos(t), W[1] + r * math.sin(t))
-            for g in lattice_g:
-                f(aim, g)
+            lattice += [(aim, g) for g in lattice_g]
+    f_many(lattice)
 
     # refinement of the best few distinct seeds
     seeds = []
@@ -204,18 +212,21 @@ def search(
             seeds.append(c)
         if len(seeds) == _SEEDS:
             break
-    refined = [_refine(f, settle_xy, W, c, radius, lo, hi, fixed is not None) for c in seeds]
+    refined = [_refine(f_many, settle_xy, W, c, radius, lo, hi, fixed is not None)
+               for c in seeds]
     ranked = sorted({(c.aim, c.gamma_f): c for c in [*refined, baseline]}.values(),
                     key=lambda c: (c.error, c.gamma_f))
     return PinpointSearch(ranked=ranked, baseline=baseline, radius=radius, evaluated=evaluated)
 
 
-def _refine(f, settle_xy, W, c, radius, lo, hi, fixed_gamma):
-    """Compass search from ``c`` on (a_x, a_y, γ_f), the fixed-point step polled first."""
+def _refine(f_many, settle_xy, W, c, radius, lo, hi, fixed_gamma):
+    """Compass search from ``c`` on (a_x, a_y, γ_f): every round polls the fixed-point step
+    ``a - (s - W)`` and the compass points in one batch and moves to the best improvement, or
+    halves the steps."""
     ha = max(radius / 8.0, 4 * _MIN_STEP_AIM)
     hg = 0.0 if fixed_gamma else math.radians(1.0)
     best = c
-    for _ in range(_MAX_EVALS_PER_SEED):
+    for _ in range(_MAX_ROUNDS_PER_SEED):
         if best.error < _HIT or (ha < _MIN_STEP_AIM and (fixed_gamma or hg < _MIN_STEP_GAMMA)):
             break
         (ax, ay), g = best.aim, best.gamma_f
@@ -226,11 +237,9 @@ def _refine(f, settle_xy, W, c, radius, lo, hi, fixed_gamma):
         polls += [((ax + ha, ay), g), ((ax - ha, ay), g), ((ax, ay + ha), g), ((ax, ay - ha), g)]
         if not fixed_gamma:
             polls += [((ax, ay), min(hi, g + hg)), ((ax, ay), max(lo, g - hg))]
-        for aim, gg in polls:
-            e = f(aim, gg)
-            if e < best.error:
-                best = Candidate(aim, gg, e)
-                break
+        e, i = min((e, i) for i, e in enumerate(f_many(polls)))
+        if e < best.error:
+            best = Candidate(polls[i][0], polls[i][1], e)
         else:
             ha *= 0.5
             hg *= 0.5

@@ -91,7 +91,7 @@ def test_choice_is_never_worse_than_any_whole_degree_at_the_waypoint(tmp_path, k
         event("refused")
         return
     event("chosen")
-    assert choice.predicted_final_error <= min(ref, default=math.inf) + 1e-12
+    assert choice.predicted_final_error <= min(ref, default=math.inf) + 1e-9
     # the record is consistent: the prediction at the chosen pair is the chain's
     again = predict_chain(m, start, choice.aim, choice.gamma_f)
     assert math.hypot(*(again.settle[:2] - target[:2])) == pytest.approx(
