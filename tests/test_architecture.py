@@ -1,0 +1,154 @@
+"""The package's layering, read from the source of every installed module.
+
+The AST of each module of ``hopmission``, ``hopmission.guidance`` and ``hopmission.planner``
+(found through the packages' ``__path__``) gives its imports, at module level and inside
+functions alike; from them the import graph, and the rules:
+
+* no cycle among hopmission modules (``networkx.simple_cycles``);
+* no name starting with ``_`` imported from another hopmission module;
+* ``hopmission.guidance`` (pure numerics) never imports ``hopmission.planner``;
+* Rerun is imported only where recordings are written and read.
+"""
+
+from __future__ import annotations
+
+import ast
+import importlib
+import pkgutil
+from pathlib import Path
+
+import networkx as nx
+import pytest
+
+PACKAGES = ("hopmission", "hopmission.guidance", "hopmission.planner")
+
+#: The only modules that may import rerun: writing and reading recordings.
+RERUN_MODULES = {"hopmission.planner.record", "hopmission.planner.inspect"}
+
+#: Private names imported across modules that are known and tolerated for now:
+#: (importing module, imported module, name).
+KNOWN_PRIVATE_IMPORTS = {
+    # the impact-angle choice reuses the bounce chain's internals; bounce.py is being given
+    # public names for them -- remove these entries once it has
+    ("hopmission.planner.choose", "hopmission.planner.bounce", "_chain"),
+    ("hopmission.planner.choose", "hopmission.planner.bounce", "_check_model"),
+    # the batched integrator shares the Dormand-Prince tableau and step control of
+    # hopmission.guidance.integrate (guidance is outside this layering work)
+    *(("hopmission.guidance.batch", "hopmission.guidance.integrate", n)
+      for n in ("_A", "_B", "_BETA", "_C", "_E", "_EXPO")),
+}
+
+
+def _modules():
+    """``{module name: source path}`` of every module of the installed packages."""
+    out = {}
+    for pkg_name in PACKAGES:
+        pkg = importlib.import_module(pkg_name)
+        out[pkg_name] = Path(pkg.__file__)
+        for info in pkgutil.iter_modules(pkg.__path__):
+            if info.ispkg:
+                continue  # subpackages are in PACKAGES
+            name = f"{pkg_name}.{info.name}"
+            out[name] = Path(info.module_finder.path) / f"{info.name}.py"
+    return out
+
+
+MODULES = _modules()
+
+
+def _resolve(module, node):
+    """Absolute module named by an ``ImportFrom`` node inside ``module``."""
+    if node.level == 0:
+        return node.module
+    pkg = module if MODULES[module].name == "__init__.py" else module.rpartition(".")[0]
+    for _ in range(node.level - 1):
+        pkg = pkg.rpartition(".")[0]
+    return f"{pkg}.{node.module}" if node.module else pkg
+
+
+def _imports(module):
+    """``[(imported module, imported name or None, line)]`` of every import in ``module``."""
+    tree = ast.parse(MODULES[module].read_text(encoding="utf-8"), filename=str(MODULES[module]))
+    out = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            out += [(a.name, None, node.lineno) for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            base = _resolve(module, node)
+            for a in node.names:
+                sub = f"{base}.{a.name}"
+                if sub in MODULES:  # `from pkg import submodule`
+                    out.append((sub, None, node.lineno))
+                else:
+                    out.append((base, a.name, node.lineno))
+    return out
+
+
+IMPORTS = {m: _imports(m) for m in MODULES}
+
+
+def _ours(name):
+    return name in MODULES
+
+
+def _private(name):
+    return name is not None and name.startswith("_") and not name.endswith("__")
+
+
+def test_every_module_is_found():
+    # the walk sees the planner, guidance and the public face (not an empty package list)
+    assert {"hopmission.planner.run", "hopmission.planner.mission", "hopmission.guidance.flight",
+            "hopmission.planner.cli"} <= set(MODULES)
+    assert all(p.is_file() for p in MODULES.values())
+    # function-level imports are seen: the CLI imports the planner inside its commands
+    cli = {target for target, _, _ in IMPORTS["hopmission.planner.cli"]}
+    assert "hopmission.planner.run" in cli
+
+
+def import_graph():
+    g = nx.DiGraph()
+    g.add_nodes_from(MODULES)
+    for m, imports in IMPORTS.items():
+        for target, _, _ in imports:
+            if _ours(target) and target != m:
+                g.add_edge(m, target)
+    return g
+
+
+def test_no_import_cycles():
+    cycles = sorted(" -> ".join(c + [c[0]]) for c in nx.simple_cycles(import_graph()))
+    assert cycles == []
+
+
+def test_no_private_names_across_modules():
+    bad = sorted(
+        (m, target, name, line)
+        for m, imports in IMPORTS.items()
+        for target, name, line in imports
+        if _ours(target) and target != m and _private(name)
+        and (m, target, name) not in KNOWN_PRIVATE_IMPORTS
+    )
+    assert bad == []
+
+
+def test_known_private_imports_still_exist():
+    # an entry that no longer matches anything is stale: drop it from the list
+    seen = {(m, t, n) for m, imports in IMPORTS.items() for t, n, _ in imports}
+    assert KNOWN_PRIVATE_IMPORTS <= seen
+
+
+def test_guidance_never_imports_the_planner():
+    bad = sorted(
+        (m, target)
+        for m, imports in IMPORTS.items()
+        if m.startswith("hopmission.guidance")
+        for target, _, _ in imports
+        if target.startswith("hopmission.planner") or target == "hopmission"
+    )
+    assert bad == []
+
+
+@pytest.mark.parametrize("module", sorted(MODULES))
+def test_rerun_only_where_recordings_are_written_and_read(module):
+    uses = any(t == "rerun" or t.startswith("rerun.") for t, _, _ in IMPORTS[module])
+    assert uses == (module in RERUN_MODULES), module
