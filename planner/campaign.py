@@ -23,6 +23,9 @@ for the start, then 5 per planned hop, whichever deviations are zero), so
 ``hopmission plan MISSION.yaml --seed <run seed>`` replays that run alone, and the draws of a
 run do not depend on how many runs, workers or chunks there are.
 
+The result types (:class:`Campaign`, :class:`RunTable`) and the statistics
+(:func:`campaign_summary`) live in :mod:`hopmission.planner.results` and are importable from here.
+
 Runs are flown in fixed chunks of :data:`CHUNK` runs, every hop of a chunk at once
 (:func:`hopmission.guidance.batch.fly_batch`); the chunks go to a local process pool or a Dask
 cluster and come back in order, so a campaign's result is the same for any number of workers.
@@ -30,11 +33,9 @@ cluster and come back in order, so a campaign's result is the same for any numbe
 
 from __future__ import annotations
 
-import math
 import os
-import re
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -44,6 +45,20 @@ from hopmission.guidance.batch import LANDED, LEFT_TERRAIN, TIMEOUT, fly_batch
 from .bounce import settle
 from .errors import MissionError, TerrainExit
 from .mission import Dispersions, Mission
+from .results import (
+    CHI2_95_2D,
+    Campaign,
+    HopRecord,
+    MissionResult,
+    RunTable,
+    VariantRun,
+    campaign_summary,
+    ellipse_95,
+    hop_events,
+    hop_figures,
+    run_success,
+)
+from .run import run_mission
 
 __all__ = [
     "CHUNK",
@@ -54,14 +69,16 @@ __all__ = [
     "replay_run",
     "campaign_summary",
     "DRAWS_PER_HOP",
+    # result types and statistics, defined in hopmission.planner.results
+    "CHI2_95_2D",
+    "ellipse_95",
+    "run_success",
 ]
 
 CHUNK = 512
 """Runs per task: flown together hop by hop; fixed, so results do not depend on workers."""
 DRAWS_PER_HOP = 5
 """Normal draws per hop of a run: elevation, heading, speed, restitution, thrust scale."""
-CHI2_95_2D = -2.0 * math.log(0.05)
-"""χ²(2) quantile of 0.95: the 95 % ellipse of a 2-D normal is ``dᵀΣ⁻¹d = 5.991``."""
 
 
 def run_seed(seed, index):
@@ -163,82 +180,6 @@ class _Surface:
         return getattr(self._terrain, name)
 
 
-#: Per (run, hop) figures of a :class:`RunTable`: name → trailing shape.
-_FIELDS = {
-    "start": (3,),
-    "launch_velocity": (3,),
-    "landing": (3,),
-    "landing_velocity": (3,),
-    "settle": (3,),
-    "miss": (),
-    "impact_angle_deg": (),
-    "impact_angle_error_deg": (),
-    "drift": (),
-    "final_error": (),
-    "bounces": (),
-    "control_effort": (),
-    "delta_v": (),
-    "max_lateral_accel": (),
-    "flight_time": (),
-    "launch_time": (),
-    "settle_time": (),
-}
-
-
-@dataclass(eq=False)
-class RunTable:
-    """Per-run, per-hop figures of some runs (``nan`` where a run did not get that far).
-
-    Attributes
-    ----------
-    runs : ndarray of int, shape (R,)
-        Run indices.
-    seeds : ndarray of int (object), shape (R,)
-        Run seeds.
-    hops_done : ndarray of int, shape (R,)
-        Hops completed (flown, landed and settled).
-    failure : list of str
-        Why a run stopped early ("" for runs that completed every hop).
-    data : dict of ndarray
-        :data:`_FIELDS`, each of shape ``(R, H, ...)``.
-    records : list or None
-        With ``record=True``: each run's hop records (``hopmission.planner.run.HopRecord``).
-    """
-
-    runs: np.ndarray
-    seeds: np.ndarray
-    hops_done: np.ndarray
-    failure: list
-    data: dict
-    records: list | None = None
-
-    @classmethod
-    def concat(cls, parts):
-        parts = list(parts)
-        return cls(
-            runs=np.concatenate([p.runs for p in parts]),
-            seeds=np.concatenate([p.seeds for p in parts]),
-            hops_done=np.concatenate([p.hops_done for p in parts]),
-            failure=[f for p in parts for f in p.failure],
-            data={k: np.concatenate([p.data[k] for p in parts]) for k in _FIELDS},
-        )
-
-    def row(self, i):
-        """Run ``i`` of the table as a JSON-able mapping (SI, degrees)."""
-        H = int(self.hops_done[i])
-        hops = []
-        for k in range(H):
-            rec = {"index": k}
-            for name, shape in _FIELDS.items():
-                v = self.data[name][i, k]
-                rec[name] = [float(x) for x in v] if shape else (
-                    int(v) if name == "bounces" else float(v))
-            hops.append(rec)
-        return {"run": int(self.runs[i]), "seed": int(self.seeds[i]),
-                "completed": H == self.data["miss"].shape[1], "failure": self.failure[i] or None,
-                "hops": hops}
-
-
 def fly_runs(kit: _Kit, runs, seeds, record=False):
     """Fly runs (indices ``runs`` with seeds ``seeds``) of the campaign, hop by hop, batched.
 
@@ -253,17 +194,15 @@ def fly_runs(kit: _Kit, runs, seeds, record=False):
     terrain = kit.terrain
     height = terrain.height
     ground = terrain.ground()
-    data = {k: np.full((R, H) + s, np.nan) for k, s in _FIELDS.items()}
+    table = RunTable.empty(runs, seeds, H, record=record)
+    failure, records = table.failure, table.records
     Z0 = np.empty((R, 2))
     Z = np.empty((R, H, DRAWS_PER_HOP))
     for j, s in enumerate(seeds.tolist()):
         Z0[j], Z[j] = _draws(s, H)
-    hops_done = np.zeros(R, dtype=np.int64)
-    failure = [""] * R
-    records = [[] for _ in range(R)] if record else None
     alive = np.ones(R, dtype=bool)
     if H == 0:
-        return RunTable(runs, seeds, hops_done, failure, data, records)
+        return table
     # the first start, dispersed horizontally and put back on the terrain
     pos = np.tile(kit.hops[0].start, (R, 1))
     if d.start_position > 0.0:
@@ -312,33 +251,17 @@ def fly_runs(kit: _Kit, runs, seeds, record=False):
                 failure[j] = f"hop {k}: {exc}".replace(f"hop {k}: hop {k}: ", f"hop {k}: ")
                 alive[j] = False
                 continue
-            st = ch.settle
-            gamma = math.atan2(vl[2], math.hypot(vl[0], vl[1]))
-            ft = float(bf.landing_time[jj])
-            row = data
-            row["start"][j, k] = start[jj]
-            row["launch_velocity"][j, k] = v0[jj]
-            row["landing"][j, k] = rl
-            row["landing_velocity"][j, k] = vl
-            row["settle"][j, k] = st
-            row["miss"][j, k] = float(np.linalg.norm(rl - h.aim))
-            row["impact_angle_deg"][j, k] = math.degrees(gamma)
-            row["impact_angle_error_deg"][j, k] = math.degrees(gamma - h.gamma_f)
-            row["drift"][j, k] = math.hypot(st[0] - rl[0], st[1] - rl[1])
-            row["final_error"][j, k] = math.hypot(st[0] - h.target[0], st[1] - h.target[1])
-            row["bounces"][j, k] = ch.bounces
-            row["control_effort"][j, k] = bf.control_effort[jj]
-            row["delta_v"][j, k] = bf.delta_v[jj]
-            row["max_lateral_accel"][j, k] = bf.max_lateral_accel[jj]
-            row["flight_time"][j, k] = ft
-            row["launch_time"][j, k] = t_mission[j]
-            row["settle_time"][j, k] = t_mission[j] + ft + float(ch.times[-1])
+            fig = hop_figures(start=start[jj], launch_velocity=v0[jj], aim=h.aim, target=h.target,
+                              gamma_f=h.gamma_f, launch_time=t_mission[j], landing=rl,
+                              landing_velocity=vl, flight_time=bf.landing_time[jj],
+                              control_effort=bf.control_effort[jj], delta_v=bf.delta_v[jj],
+                              max_lateral_accel=bf.max_lateral_accel[jj], chain=ch)
+            table.put(j, k, fig)
             if record:
                 records[j].append((h, v0[jj].copy(), t_mission[j], bf.flights[jj], ch))
-            t_mission[j] += ft + float(ch.times[-1])
-            pos[j] = st
-            hops_done[j] = k + 1
-    return RunTable(runs, seeds, hops_done, failure, data, records)
+            t_mission[j] += fig["flight_time"] + float(ch.times[-1])
+            pos[j] = ch.settle
+    return table
 
 
 def _fly_chunk(kit, runs, seeds):
@@ -357,218 +280,10 @@ def _fly_chunk_pooled(runs, seeds):
     return fly_runs(_WORKER_KIT, runs, seeds)
 
 
-# ------------------------------------------------------------------------------ statistics
-
-
-def _stats(x):
-    x = np.asarray(x, dtype=float)
-    x = x[np.isfinite(x)]
-    if x.size == 0:
-        return {"n": 0, "mean": None, "std": None, "p50": None, "p95": None, "max": None}
-    return {"n": int(x.size), "mean": float(np.mean(x)), "std": float(np.std(x)),
-            "p50": float(np.percentile(x, 50)), "p95": float(np.percentile(x, 95)),
-            "max": float(np.max(x))}
-
-
-def ellipse_95(points):
-    """The 95 % ellipse of a 2-D normal fitted to ``points`` (N, 2).
-
-    Returns
-    -------
-    dict
-        ``center`` [x, y] (m), ``semi_major``, ``semi_minor`` (m), ``angle_deg`` (of the major
-        axis from +x, in (-90, 90]), ``n``; the axes are ``sqrt(5.991 λ)`` for the eigenvalues
-        ``λ`` of the sample covariance (``ddof = 1``). ``None`` values for fewer than 2 points.
-    """
-    P = np.asarray(points, dtype=float)
-    P = P[np.all(np.isfinite(P), axis=1)]
-    n = int(P.shape[0])
-    if n < 2:
-        return {"n": n, "center": None if n == 0 else [float(v) for v in P[0]],
-                "semi_major": None, "semi_minor": None, "angle_deg": None}
-    c = P.mean(axis=0)
-    C = np.cov(P.T, ddof=1)
-    lam, vec = np.linalg.eigh(C)
-    lam = np.maximum(lam, 0.0)
-    major = vec[:, 1]
-    ang = math.degrees(math.atan2(major[1], major[0]))
-    if ang <= -90.0:
-        ang += 180.0
-    elif ang > 90.0:
-        ang -= 180.0
-    return {"n": n, "center": [float(c[0]), float(c[1])],
-            "semi_major": float(math.sqrt(CHI2_95_2D * lam[1])),
-            "semi_minor": float(math.sqrt(CHI2_95_2D * lam[0])), "angle_deg": float(ang)}
-
-
-#: expect key → RunTable field (absolute value for the angle error); the pytest plugin's.
-_EXPECT = (
-    ("max_final_error", "final_error"),
-    ("max_miss", "miss"),
-    ("max_drift", "drift"),
-    ("max_impact_angle_error", "impact_angle_error_deg"),
-    ("max_control_effort", "control_effort"),
-    ("max_bounces", "bounces"),
-)
-
-
-def run_success(kit_or_expect, table: RunTable):
-    """Runs that completed every hop and met every ``expect:`` threshold (bool array)."""
-    expect = getattr(kit_or_expect, "expect", kit_or_expect)
-    H = table.data["miss"].shape[1]
-    ok = table.hops_done == H
-    if expect is not None:
-        for key, name in _EXPECT:
-            limit = getattr(expect, key)
-            if limit is None:
-                continue
-            v = table.data[name]
-            if name == "impact_angle_error_deg":
-                v = np.abs(v)
-            ok &= np.all(np.where(np.isnan(v), True, v <= limit), axis=1)
-    return ok
-
-
-@dataclass(eq=False)
-class Campaign:
-    """A finished campaign.
-
-    Attributes
-    ----------
-    mission : Mission
-    nominal : hopmission.planner.run.MissionResult
-        The plan, flown without errors.
-    seed : int
-        Campaign seed.
-    table : RunTable
-        Every run, in run order.
-    success : ndarray of bool
-        Per run: completed and met the mission's ``expect:``.
-    """
-
-    mission: Mission
-    nominal: object
-    seed: int
-    table: RunTable
-    success: np.ndarray
-    meta: dict = field(default_factory=dict)
-
-    @property
-    def runs(self):
-        """Number of runs."""
-        return int(self.table.runs.size)
-
-    def summary(self, recording=None, rows=False):
-        """The campaign's JSON summary (see :func:`campaign_summary`)."""
-        return campaign_summary(self, recording=recording, rows=rows)
-
-
-def campaign_summary(c: Campaign, recording=None, rows=False):
-    """``{"mission", "runs", "seed", "hops": [...], "success_rate", ...}`` of a campaign.
-
-    Per hop: how many runs reached and completed it, and the ``miss``, ``drift``,
-    ``final_error``, ``impact_angle_error_deg``, ``control_effort`` distributions (n, mean, std,
-    p50, p95, max), the 95 % ``landing_ellipse_95`` and ``settle_ellipse_95``; the mission
-    level adds the completion and success rates, the last hop's final error, ``mission_stats``
-    (miss, drift and final error over every hop of every run; the control effort and the
-    mission time of each completed run) and the worst run (with its seed, to replay it).
-    Nothing in it depends on the number of workers.
-    """
-    t = c.table
-    d = t.data
-    R = t.runs.size
-    hops = []
-    for k, h in enumerate(c.nominal.hops):
-        done = t.hops_done > k
-        reached = t.hops_done >= k  # at the start of hop k
-        hops.append({
-            "index": k,
-            "waypoint": int(h.waypoint),
-            "intermediate": bool(h.intermediate),
-            "target": [float(v) for v in h.target],
-            "aim": [float(v) for v in h.aim],
-            "impact_angle_cmd_deg": math.degrees(h.choice.gamma_f),
-            "reached": int(np.count_nonzero(reached)),
-            "completed": int(np.count_nonzero(done)),
-            "miss": _stats(d["miss"][:, k]),
-            "drift": _stats(d["drift"][:, k]),
-            "final_error": _stats(d["final_error"][:, k]),
-            "impact_angle_error_deg": _stats(np.abs(d["impact_angle_error_deg"][:, k])),
-            "control_effort": _stats(d["control_effort"][:, k]),
-            "landing_ellipse_95": ellipse_95(d["landing"][:, k, :2]),
-            "settle_ellipse_95": ellipse_95(d["settle"][:, k, :2]),
-            "nominal": {"miss": float(h.flight.miss), "drift": float(h.drift),
-                        "final_error": float(h.final_error),
-                        "settle": [float(v) for v in h.settle]},
-        })
-    H = len(c.nominal.hops)
-    completed = t.hops_done == H
-    last = d["final_error"][:, H - 1] if H else np.zeros(0)
-    worst = None
-    if R and H:
-        score = np.where(completed, last, np.inf)
-        j = int(np.argmax(score))
-        worst = {"run": int(t.runs[j]), "seed": int(t.seeds[j]),
-                 "completed": bool(completed[j]),
-                 "final_error": None if not completed[j] else float(last[j]),
-                 "failure": t.failure[j] or None}
-    disp = c.mission.dispersions or Dispersions()
-    out = {
-        "mission": c.mission.name,
-        "runs": int(R),
-        "seed": int(c.seed),
-        "recording": None if recording is None else str(recording),
-        "dispersions": {
-            "launch_angle_deg": math.degrees(disp.launch_angle),
-            "launch_heading_deg": math.degrees(disp.launch_heading),
-            "launch_speed": disp.launch_speed,
-            "restitution": disp.restitution,
-            "start_position": disp.start_position,
-            "thrust_scale": disp.thrust_scale,
-        },
-        "hops": hops,
-        "success_rate": float(np.mean(c.success)) if R else 0.0,
-        "completed_rate": float(np.mean(completed)) if R else 0.0,
-        "final_error": _stats(last),
-        "mission_stats": {
-            # over every hop of every run, and per completed run
-            "miss": _stats(d["miss"].ravel()),
-            "drift": _stats(d["drift"].ravel()),
-            "final_error": _stats(d["final_error"].ravel()),
-            "control_effort_per_run": _stats(
-                np.where(completed, np.nansum(d["control_effort"], axis=1), np.nan)),
-            "mission_time": _stats(d["settle_time"][:, H - 1] if H else np.zeros(0)),
-        },
-        "worst_run": worst,
-        "failures": _failure_counts(t.failure),
-    }
-    if rows:
-        out["rows"] = [t.row(i) for i in range(R)]
-    return out
-
-
-def _failure_counts(failures):
-    """Failed runs per reason: ``{"hop 3: bounce n leaves the terrain": 12, ...}``.
-
-    The reason is the failure text without its coordinates, other numbers as ``n``.
-    """
-    out = {}
-    for f in failures:
-        if f:
-            head, _, rest = f.partition(":")
-            rest = re.sub(r"\s*(at )?x=[-+\d.e]+, y=[-+\d.e]+", "", rest)
-            rest = re.sub(r"(?<![\w.])[-+]?\d+(\.\d+)?(e[-+]?\d+)?(?![\w.])", "n", rest)
-            key = f"{head}: {' '.join(rest.split())}"
-            out[key] = out.get(key, 0) + 1
-    return dict(sorted(out.items()))
-
-
 # ------------------------------------------------------------------------------ running
 
 
 def _nominal(mission):
-    from .run import run_mission
-
     if mission.variants:
         raise MissionError(
             f"{mission.where('variants')}: a campaign flies one mission; this one has "
@@ -703,8 +418,6 @@ def replay_run(mission: Mission, seed, nominal=None):
         The nominal mission cannot be flown, or the run fails (a flight that does not land,
         a chain that leaves the terrain), naming the hop.
     """
-    from .run import HopRecord, MissionResult, VariantRun, _events
-
     if nominal is None:
         nominal = _nominal(mission)
     kit = _kit(mission, nominal)
@@ -719,7 +432,7 @@ def replay_run(mission: Mission, seed, nominal=None):
             launch_angle=nh.launch_angle, launch_speed=nh.launch_speed, launch_velocity=v0,
             launch_time=float(t_launch), choice=nh.choice, flight=f, bounces=ch, plan=nh.plan)
         hops.append(rec)
-        events.extend(_events(rec))
+        events.extend(hop_events(rec))
     run = VariantRun(label=None, mission=mission, hops=tuple(hops), events=tuple(events))
     return MissionResult(mission=mission, runs=(run,), seed=int(seed),
                          meta={"replay": True})

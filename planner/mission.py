@@ -41,8 +41,8 @@ from __future__ import annotations
 import hashlib
 import math
 import re
-from collections.abc import Mapping
-from dataclasses import dataclass, field
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field, make_dataclass
 from pathlib import Path
 from types import MappingProxyType
 from typing import Any, NoReturn
@@ -52,7 +52,11 @@ import yaml
 from yaml.constructor import SafeConstructor
 from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
 
+from hopmission.guidance.flight import TIME_TO_GO_MODES
+
+from .bounce import MODELS as BOUNCE_MODELS
 from .errors import MissionError
+from .expect import THRESHOLDS
 from .terrain import Terrain
 
 __all__ = [
@@ -266,28 +270,24 @@ class Waypoint:
     line: int = 0
 
 
-@dataclass(frozen=True)
-class Expect:
-    """Report thresholds checked on a planned mission (all optional, >= 0).
+Expect = make_dataclass(
+    "Expect",
+    [(t.key, (int if t.integer else float) | None, field(default=None)) for t in THRESHOLDS],
+    frozen=True,
+)
+Expect.__module__ = __name__
+Expect.__doc__ = """Report thresholds checked on a planned mission (all optional, >= 0).
 
-    Attributes
-    ----------
-    max_final_error, max_miss, max_drift : float or None
-        Metres, every hop.
-    max_impact_angle_error : float or None
-        DEGREES (a report threshold, kept in the file's unit).
-    max_control_effort : float or None
-        ½∫|u|²dt (m²/s³), every hop.
-    max_bounces : int or None
-        Every hop.
-    """
+One field per row of :data:`hopmission.planner.expect.THRESHOLDS`, each ``None`` when not
+given; every hop is checked.
 
-    max_final_error: float | None = None
-    max_miss: float | None = None
-    max_drift: float | None = None
-    max_impact_angle_error: float | None = None
-    max_control_effort: float | None = None
-    max_bounces: int | None = None
+Attributes
+----------
+""" + "".join(
+    f"{t.key} : {'int' if t.integer else 'float'} or None\n"
+    f"    Largest {'|' + t.column + '|' if t.absolute else t.column} ({t.unit}).\n"
+    for t in THRESHOLDS
+)
 
 
 @dataclass(frozen=True)
@@ -932,169 +932,160 @@ def _gravity(ctx: _Ctx, node: Node) -> float:
     return _number(ctx, node, "gravity", lo=0, lo_open=True, alt="{earth_fraction: f} or ")
 
 
-def _robot(ctx: _Ctx, node: Node | None) -> RobotConfig:
-    if node is None:
-        return RobotConfig()
-    p = "robot"
-    m = _mapping(
-        ctx,
-        node,
-        p,
-        (
-            "launch_angle_deg",
-            "launch_speed",
-            "max_lateral_accel",
-            "thruster_elevation_deg",
-            "max_launch_speed",
-            "launch_dispersion",
-        ),
-    )
-    kw: dict[str, Any] = {}
-    if (v := _value(m, "launch_angle_deg")) is not None:
-        kw["launch_angle"] = _angle_deg(
-            ctx, v, f"{p}.launch_angle_deg", lo=0, hi=90, lo_open=True, hi_open=True
-        )
-    if (v := _value(m, "launch_speed")) is not None:
-        kw["launch_speed"] = _choice_or_number(
-            ctx, v, f"{p}.launch_speed", ("ballistic", "seed"), lo=0, lo_open=True
-        )
-    if (v := _value(m, "max_lateral_accel")) is not None:
-        kw["max_lateral_accel"] = _number(ctx, v, f"{p}.max_lateral_accel", lo=0, lo_open=True)
-    if (v := _value(m, "max_launch_speed")) is not None:
-        kw["max_launch_speed"] = _number(ctx, v, f"{p}.max_launch_speed", lo=0, lo_open=True)
-    if (v := _value(m, "thruster_elevation_deg")) is not None:
-        sub = f"{p}.thruster_elevation_deg"
-        lo, hi = _vector(ctx, v, sub, (2,), "a list [θ_min, θ_max] of degrees", lo=-180, hi=180)
+# A section (robot:, guidance:, ...) is a table of its keys: YAML key → reader → field of the
+# section's dataclass. A reader is ``read(ctx, value_node, field_path) -> value``; the keys are
+# read in the table's order (the first bad one is reported) and listed in that order in the
+# "unknown key" message. Adding a key is one row.
+
+Reader = Callable[[_Ctx, Node, str], Any]
+
+#: Choices of ``guidance.time_to_go`` (the time-to-go estimators of the guidance laws).
+TIME_TO_GO_CHOICES = TIME_TO_GO_MODES
+#: Choices of ``bounce.model`` (the impact rules of the bounce chain).
+BOUNCE_MODEL_CHOICES = BOUNCE_MODELS
+
+
+@dataclass(frozen=True)
+class _Key:
+    """One key of a section: the YAML key, its reader and the dataclass field (default: key)."""
+
+    key: str
+    read: Reader
+    attr: str = ""
+
+
+@dataclass(frozen=True)
+class _Section:
+    """A mapping section: the dataclass it builds and its keys, in reading order."""
+
+    cls: type
+    keys: tuple[_Key, ...]
+
+    @property
+    def allowed(self) -> tuple[str, ...]:
+        return tuple(k.key for k in self.keys)
+
+    def read(self, ctx: _Ctx, node: Node, path: str):
+        """Check the mapping at ``path`` and build the dataclass (absent/null keys: defaults)."""
+        m = _mapping(ctx, node, path, self.allowed)
+        kw: dict[str, Any] = {}
+        for k in self.keys:
+            if (v := _value(m, k.key)) is not None:
+                kw[k.attr or k.key] = k.read(ctx, v, f"{path}.{k.key}")
+        return self.cls(**kw)
+
+
+def _num(**rng) -> Reader:
+    """A number in the range ``rng`` (see :func:`_number`)."""
+    return lambda ctx, v, p: _number(ctx, v, p, **rng)
+
+
+def _deg(**rng) -> Reader:
+    """An angle in degrees within ``rng``, read as radians."""
+    return lambda ctx, v, p: _angle_deg(ctx, v, p, **rng)
+
+
+def _int(**rng) -> Reader:
+    """An integer in the range ``rng``."""
+    return lambda ctx, v, p: _integer(ctx, v, p, **rng)
+
+
+def _one_of(choices) -> Reader:
+    """One of the words ``choices``."""
+    return lambda ctx, v, p: _choice(ctx, v, p, choices)
+
+
+def _word_or_num(choices, **rng) -> Reader:
+    """One of the words ``choices`` or a number in ``rng``."""
+    return lambda ctx, v, p: _choice_or_number(ctx, v, p, choices, **rng)
+
+
+def _word_or_deg(choices, **rng) -> Reader:
+    """One of the words ``choices`` or an angle in degrees within ``rng``, read as radians."""
+
+    def read(ctx, v, p):
+        a = _choice_or_number(ctx, v, p, choices, **rng)
+        return a if a in choices else a * _DEG
+
+    return read
+
+
+def _deg_pair(what, names, **rng) -> Reader:
+    """A list ``[lo, hi]`` of degrees within ``rng``, ``lo < hi``; read as radians."""
+
+    def read(ctx, v, p):
+        lo, hi = _vector(ctx, v, p, (2,), what, **rng)
         if not lo < hi:
-            ctx.fail(sub, _line(v), f"θ_min must be less than θ_max, got [{_fmt(lo)}, {_fmt(hi)}]")
-        kw["thruster_elevation"] = (lo * _DEG, hi * _DEG)
-    if (v := _value(m, "launch_dispersion")) is not None:
-        sub = f"{p}.launch_dispersion"
-        d = _mapping(ctx, v, sub, ("angle_deg", "heading_deg", "speed_fraction"))
-        dk: dict[str, float] = {}
-        if (w := _value(d, "angle_deg")) is not None:
-            dk["angle"] = _angle_deg(ctx, w, f"{sub}.angle_deg", lo=0)
-        if (w := _value(d, "heading_deg")) is not None:
-            dk["heading"] = _angle_deg(ctx, w, f"{sub}.heading_deg", lo=0)
-        if (w := _value(d, "speed_fraction")) is not None:
-            dk["speed"] = _number(ctx, w, f"{sub}.speed_fraction", lo=0, hi=0.5, hi_open=True)
-        kw["launch_dispersion"] = Dispersion(**dk)
-    return RobotConfig(**kw)
+            ctx.fail(p, _line(v), f"{names[0]} must be less than {names[1]}, got "
+                     f"[{_fmt(lo)}, {_fmt(hi)}]")
+        return (lo * _DEG, hi * _DEG)
+
+    return read
 
 
-def _guidance(ctx: _Ctx, node: Node | None) -> GuidanceConfig:
-    if node is None:
-        return GuidanceConfig()
-    m = _mapping(ctx, node, "guidance", ("order", "time_to_go"))
-    kw: dict[str, Any] = {}
-    if (v := _value(m, "order")) is not None:
-        kw["order"] = _integer(ctx, v, "guidance.order", lo=0, hi=6)
-    if (v := _value(m, "time_to_go")) is not None:
-        kw["time_to_go"] = _choice(
-            ctx, v, "guidance.time_to_go", ("planned", "min_effort", "range")
-        )
-    return GuidanceConfig(**kw)
+def _sub(section: _Section) -> Reader:
+    """A nested section."""
+    return section.read
 
 
-def _bounce(ctx: _Ctx, node: Node | None) -> BounceConfig:
-    if node is None:
-        return BounceConfig()
-    m = _mapping(ctx, node, "bounce", ("model", "stop_speed", "max_bounces"))
-    kw: dict[str, Any] = {}
-    if (v := _value(m, "model")) is not None:
-        kw["model"] = _choice(ctx, v, "bounce.model", ("specular", "seed"))
-    if (v := _value(m, "stop_speed")) is not None:
-        kw["stop_speed"] = _number(ctx, v, "bounce.stop_speed", lo=0, lo_open=True)
-    if (v := _value(m, "max_bounces")) is not None:
-        kw["max_bounces"] = _integer(ctx, v, "bounce.max_bounces", lo=0)
-    return BounceConfig(**kw)
+_LAUNCH_DISPERSION = _Section(Dispersion, (
+    _Key("angle_deg", _deg(lo=0), "angle"),
+    _Key("heading_deg", _deg(lo=0), "heading"),
+    _Key("speed_fraction", _num(lo=0, hi=0.5, hi_open=True), "speed"),
+))
+
+SECTIONS: dict[str, _Section] = {
+    "robot": _Section(RobotConfig, (
+        _Key("launch_angle_deg", _deg(lo=0, hi=90, lo_open=True, hi_open=True), "launch_angle"),
+        _Key("launch_speed", _word_or_num(("ballistic", "seed"), lo=0, lo_open=True)),
+        _Key("max_lateral_accel", _num(lo=0, lo_open=True)),
+        _Key("thruster_elevation_deg",
+             _deg_pair("a list [θ_min, θ_max] of degrees", ("θ_min", "θ_max"), lo=-180, hi=180),
+             "thruster_elevation"),
+        _Key("max_launch_speed", _num(lo=0, lo_open=True)),
+        _Key("launch_dispersion", _sub(_LAUNCH_DISPERSION)),
+    )),
+    "guidance": _Section(GuidanceConfig, (
+        _Key("order", _int(lo=0, hi=6)),
+        _Key("time_to_go", _one_of(TIME_TO_GO_CHOICES)),
+    )),
+    "bounce": _Section(BounceConfig, (
+        _Key("model", _one_of(BOUNCE_MODEL_CHOICES)),
+        _Key("stop_speed", _num(lo=0, lo_open=True)),
+        _Key("max_bounces", _int(lo=0)),
+    )),
+    "planner": _Section(PlannerConfig, (
+        _Key("impact_angle_deg", _word_or_deg(("auto",), lo=-90, hi=0, hi_open=True),
+             "impact_angle"),
+        _Key("impact_angle_range_deg",
+             _deg_pair("a list [lo, hi] of degrees in [-90, 0)", ("lo", "hi"), lo=-90, hi=0,
+                       hi_open=True),
+             "impact_angle_range"),
+        _Key("candidates", _int(lo=2, hi=1000)),
+        _Key("aim", _one_of(("waypoint", "compensate"))),
+        _Key("max_landing_slope_deg", _deg(lo=0, hi=90, lo_open=True, hi_open=True),
+             "max_landing_slope"),
+        _Key("routing", _one_of(("auto", "off"))),
+    )),
+    "expect": _Section(Expect, tuple(
+        _Key(t.key, _int(lo=0) if t.integer else _num(lo=0)) for t in THRESHOLDS
+    )),
+    "dispersions": _Section(Dispersions, (
+        _Key("launch_angle_deg", _deg(lo=0, hi=30), "launch_angle"),
+        _Key("launch_heading_deg", _deg(lo=0, hi=30), "launch_heading"),
+        _Key("launch_speed", _num(lo=0)),
+        _Key("restitution", _num(lo=0, hi=0.5)),
+        _Key("start_position", _num(lo=0)),
+        _Key("thrust_scale", _num(lo=0, hi=0.25)),
+    )),
+}
+"""The mapping sections of a mission file: name → keys → reader → dataclass field."""
 
 
-def _planner(ctx: _Ctx, node: Node | None) -> PlannerConfig:
-    if node is None:
-        return PlannerConfig()
-    p = "planner"
-    m = _mapping(
-        ctx,
-        node,
-        p,
-        (
-            "impact_angle_deg",
-            "impact_angle_range_deg",
-            "candidates",
-            "aim",
-            "max_landing_slope_deg",
-            "routing",
-        ),
-    )
-    kw: dict[str, Any] = {}
-    if (v := _value(m, "impact_angle_deg")) is not None:
-        a = _choice_or_number(
-            ctx, v, f"{p}.impact_angle_deg", ("auto",), lo=-90, hi=0, hi_open=True
-        )
-        kw["impact_angle"] = a if a == "auto" else a * _DEG
-    if (v := _value(m, "impact_angle_range_deg")) is not None:
-        sub = f"{p}.impact_angle_range_deg"
-        lo, hi = _vector(
-            ctx, v, sub, (2,), "a list [lo, hi] of degrees in [-90, 0)", lo=-90, hi=0, hi_open=True
-        )
-        if not lo < hi:
-            ctx.fail(sub, _line(v), f"lo must be less than hi, got [{_fmt(lo)}, {_fmt(hi)}]")
-        kw["impact_angle_range"] = (lo * _DEG, hi * _DEG)
-    if (v := _value(m, "candidates")) is not None:
-        kw["candidates"] = _integer(ctx, v, f"{p}.candidates", lo=2, hi=1000)
-    if (v := _value(m, "aim")) is not None:
-        kw["aim"] = _choice(ctx, v, f"{p}.aim", ("waypoint", "compensate"))
-    if (v := _value(m, "max_landing_slope_deg")) is not None:
-        kw["max_landing_slope"] = _angle_deg(
-            ctx, v, f"{p}.max_landing_slope_deg", lo=0, hi=90, lo_open=True, hi_open=True
-        )
-    if (v := _value(m, "routing")) is not None:
-        kw["routing"] = _choice(ctx, v, f"{p}.routing", ("auto", "off"))
-    return PlannerConfig(**kw)
-
-
-def _expect(ctx: _Ctx, node: Node | None) -> Expect | None:
-    if node is None:
-        return None
-    keys = (
-        "max_final_error",
-        "max_miss",
-        "max_drift",
-        "max_impact_angle_error",
-        "max_control_effort",
-        "max_bounces",
-    )
-    m = _mapping(ctx, node, "expect", keys)
-    kw: dict[str, Any] = {}
-    for key in keys:
-        if (v := _value(m, key)) is not None:
-            if key == "max_bounces":
-                kw[key] = _integer(ctx, v, f"expect.{key}", lo=0)
-            else:
-                kw[key] = _number(ctx, v, f"expect.{key}", lo=0)
-    return Expect(**kw)
-
-
-_DISPERSION_KEYS = (
-    # key, field, range, is an angle
-    ("launch_angle_deg", "launch_angle", {"lo": 0, "hi": 30}, True),
-    ("launch_heading_deg", "launch_heading", {"lo": 0, "hi": 30}, True),
-    ("launch_speed", "launch_speed", {"lo": 0}, False),
-    ("restitution", "restitution", {"lo": 0, "hi": 0.5}, False),
-    ("start_position", "start_position", {"lo": 0}, False),
-    ("thrust_scale", "thrust_scale", {"lo": 0, "hi": 0.25}, False),
-)
-
-
-def _dispersions(ctx: _Ctx, node: Node) -> Dispersions:
-    m = _mapping(ctx, node, "dispersions", tuple(k for k, *_ in _DISPERSION_KEYS))
-    kw: dict[str, float] = {}
-    for key, name, rng, angle in _DISPERSION_KEYS:
-        if (v := _value(m, key)) is not None:
-            fn = _angle_deg if angle else _number
-            kw[name] = fn(ctx, v, f"dispersions.{key}", **rng)
-    return Dispersions(**kw)
+def _section(ctx: _Ctx, m: dict, name: str, default=None):
+    """The dataclass of section ``name`` of the top-level mapping ``m``, or ``default``."""
+    node = _value(m, name)
+    return default if node is None else SECTIONS[name].read(ctx, node, name)
 
 
 # ---- terrain -------------------------------------------------------------------------------
@@ -1559,15 +1550,15 @@ def _mission(ctx: _Ctx, root: MappingNode, terrain_cache: dict) -> dict:
         before = set(ctx.line_of)
         terrain, spec = _terrain(ctx, tnode)
         sub_lines = {k: v for k, v in ctx.line_of.items() if k not in before}
-    robot = _robot(ctx, _value(m, "robot"))
-    guidance = _guidance(ctx, _value(m, "guidance"))
-    bounce = _bounce(ctx, _value(m, "bounce"))
-    planner = _planner(ctx, _value(m, "planner"))
+    robot = _section(ctx, m, "robot", RobotConfig())
+    guidance = _section(ctx, m, "guidance", GuidanceConfig())
+    bounce = _section(ctx, m, "bounce", BounceConfig())
+    planner = _section(ctx, m, "planner", PlannerConfig())
     waypoints = _waypoints(ctx, m["waypoints"][1], terrain, spec)
-    expect = _expect(ctx, _value(m, "expect"))
+    expect = _section(ctx, m, "expect")
     dispersions = None
-    if not ctx.prefix and (v := _value(m, "dispersions")) is not None:
-        dispersions = _dispersions(ctx, v)
+    if not ctx.prefix and _value(m, "dispersions") is not None:
+        dispersions = _section(ctx, m, "dispersions")
         if robot.launch_dispersion is not None:
             ctx.fail("dispersions", _line(m["dispersions"][0]),
                      "cannot be combined with robot.launch_dispersion (one plan's launch "

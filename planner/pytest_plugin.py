@@ -30,7 +30,8 @@ CI configurations, broken YAML, several documents, non-UTF-8 bytes -- is silentl
 never a collection error. Files larger than the mission size limit (1 MiB) are collected only
 when their first MiB shows those top-level keys (and then fail with the loader's size error).
 
-Checked figures (``expect`` key → hop record field of CONTRACTS §3):
+Checked figures (:data:`hopmission.planner.expect.THRESHOLDS`; ``expect`` key → hop record
+field of CONTRACTS §3):
 
 ==========================  ==============================================  =========
 ``max_final_error``         ``final_error``                                 m
@@ -59,6 +60,8 @@ from pathlib import Path
 import pytest
 import yaml
 
+from .expect import THRESHOLDS
+
 # The planner (numpy, scipy) is imported only when a mission item runs: with the entry point
 # installed this module is loaded by every pytest run in the environment.
 
@@ -68,21 +71,6 @@ __all__ = ["MissionFile", "MissionItem", "ExpectationFailed", "check_expectation
 # :data:`hopmission.planner.mission.MAX_BYTES`).
 _MAX_BYTES = 1 << 20
 _REQUIRED = ("name", "terrain", "waypoints")
-
-#: (expect key, figure name in failure lines, hop summary → value).
-_FIGURES = (
-    ("max_final_error", "final_error", lambda s: s["final_error"]),
-    ("max_miss", "miss", lambda s: s["miss"]),
-    ("max_drift", "drift", lambda s: s["drift"]),
-    (
-        "max_impact_angle_error",
-        "impact_angle_error",
-        lambda s: abs(s["impact_angle_deg"] - s["impact_angle_cmd_deg"]),
-    ),
-    ("max_control_effort", "control_effort", lambda s: s["control_effort"]),
-    ("max_bounces", "bounces", lambda s: s["bounces"]),
-)
-
 
 class ExpectationFailed(AssertionError):
     """One or more ``expect:`` thresholds violated; the message has one line per figure."""
@@ -277,18 +265,20 @@ def check_expectations(expect, hops, prefix=""):
     if expect is None:
         return lines, figures
     for hop in hops:
+        # the figures as the JSON summary reports them (CONTRACTS §3)
         summary = hop.summary()
         index = summary["index"]
-        for key, figure, get in _FIGURES:
-            limit = getattr(expect, key)
+        summary["impact_angle_error_deg"] = (
+            summary["impact_angle_deg"] - summary["impact_angle_cmd_deg"])
+        for t in THRESHOLDS:
+            limit = getattr(expect, t.key)
             if limit is None:
                 continue
-            value = get(summary)
-            value = int(value) if figure == "bounces" else float(value)
-            figures.append((f"{prefix}hop[{index}].{figure}", value))
+            value = t.measure(summary)
+            figures.append((f"{prefix}hop[{index}].{t.figure}", value))
             if not value <= limit:  # NaN fails too
                 lines.append(
-                    f"{prefix}hop[{index}].{figure} "
+                    f"{prefix}hop[{index}].{t.figure} "
                     f"{_format_figure(value, limit)} > {_format_limit(limit)}"
                 )
     return lines, figures

@@ -40,6 +40,7 @@ from hopmission.guidance.flight import MIN_SURFACE_ANGLE, surface_angle
 
 from .bounce import settle
 from .choose import choose_impact_angle
+from .results import Event
 
 __all__ = [
     "RouteGraph",
@@ -245,10 +246,8 @@ def plan_route(m, start, wp, w, t, first_index):
     legs : list of (ndarray, bool, ImpactChoice or None)
         Targets in order, each with ``intermediate`` and, for a direct hop, the impact-angle
         choice already made while checking it.
-    events : list of hopmission.planner.run.Event
+    events : list of hopmission.planner.results.Event
     """
-    from .run import Event
-
     target = np.asarray(wp.position, float)
     problem = direct_problem(m, start, target)
     choice = None

@@ -9,18 +9,16 @@ state (:func:`hopmission.planner.bounce.settle`). A hop that cannot be flown dir
 through intermediate landing sites (:mod:`hopmission.planner.route`) when ``planner.routing: auto``.
 
 Mission time runs on: a hop launches at the instant the previous one settled.
+
+The result types (:class:`HopRecord`, :class:`Event`, :class:`VariantRun`,
+:class:`MissionResult`) live in :mod:`hopmission.planner.results` and are importable from here.
 """
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass, field
-
 import numpy as np
 
 from hopmission.guidance import (
-    Flight,
-    HopPlan,
     InfeasibleHop,
     PlannedLaw,
     fly,
@@ -29,199 +27,13 @@ from hopmission.guidance import (
 )
 from hopmission.guidance.flight import check_ground
 
-from .bounce import Bounces, settle
-from .choose import ImpactChoice, choose_impact_angle
+from .bounce import settle
+from .choose import choose_impact_angle
 from .mission import Mission
+from .results import Event, HopRecord, MissionResult, VariantRun, hop_events
+from .route import plan_route
 
 __all__ = ["HopRecord", "Event", "VariantRun", "MissionResult", "run_mission", "fly_leg"]
-
-
-@dataclass(frozen=True, eq=False)
-class Event:
-    """Something that happened during the run, for the recording's log.
-
-    Attributes
-    ----------
-    time : float
-        Mission time (s).
-    hop : int
-        Hop index within its run (-1 for run-level events).
-    kind : str
-        ``"launch"``, ``"landing"``, ``"impact"``, ``"settle"``, ``"route"``, ``"choice"``.
-    text : str
-        One line for the log.
-    level : str
-        ``"INFO"`` or ``"WARN"``.
-    """
-
-    time: float
-    hop: int
-    kind: str
-    text: str
-    level: str = "INFO"
-
-
-@dataclass(frozen=True, eq=False)
-class HopRecord:
-    """One flown hop: the choice, the flight and the bounce chain.
-
-    Attributes
-    ----------
-    index : int
-        Hop index within its run.
-    variant : str or None
-        Variant label, ``None`` for a mission without variants.
-    waypoint : int
-        Index of the waypoint the hop (or the routed leg it belongs to) heads for.
-    intermediate : bool
-        Inserted by routing.
-    start, target : ndarray, shape (3,)
-        Launch point (the previous settle point) and the hop's target (m).
-    launch_angle : float
-        Planned launch angle (rad).
-    launch_speed : float
-        Planned launch speed (m/s).
-    launch_velocity : ndarray, shape (3,)
-        Actual launch velocity, dispersion included (m/s).
-    launch_time : float
-        Mission time of the launch (s).
-    choice : ImpactChoice
-        Impact angle, aim point and candidate curves.
-    flight : Flight
-        The guided flight.
-    bounces : Bounces
-        The after-landing chain.
-    plan : HopPlan or None
-        The pre-launch minimum-effort plan the flight followed (``None`` for the GENEX laws).
-    """
-
-    index: int
-    variant: str | None
-    waypoint: int
-    intermediate: bool
-    start: np.ndarray
-    target: np.ndarray
-    launch_angle: float
-    launch_speed: float
-    launch_velocity: np.ndarray
-    launch_time: float
-    choice: ImpactChoice
-    flight: Flight
-    bounces: Bounces
-    plan: HopPlan | None = None
-
-    @property
-    def aim(self):
-        """Aim point (m)."""
-        return self.choice.aim
-
-    @property
-    def landing_time(self):
-        """Mission time of the ground contact (s)."""
-        return self.launch_time + self.flight.flight_time
-
-    @property
-    def settle_time(self):
-        """Mission time at which the robot settles (s)."""
-        return self.landing_time + float(self.bounces.times[-1])
-
-    @property
-    def settle(self):
-        """Settle point (m)."""
-        return self.bounces.settle
-
-    @property
-    def drift(self):
-        """Horizontal ``|settle - landing|`` (m)."""
-        return float(np.hypot(*(self.bounces.settle[:2] - self.flight.landing_position[:2])))
-
-    @property
-    def final_error(self):
-        """Horizontal ``|settle - target|`` (m)."""
-        return float(np.hypot(*(self.bounces.settle[:2] - self.target[:2])))
-
-    def summary(self):
-        """The hop record of the JSON summary (CONTRACTS §3), degrees and SI."""
-        f, b, c = self.flight, self.bounces, self.choice
-        return {
-            "index": self.index,
-            "variant": self.variant,
-            "waypoint": self.waypoint,
-            "intermediate": self.intermediate,
-            "start": _list(self.start),
-            "target": _list(self.target),
-            "aim": _list(c.aim),
-            "launch_angle_deg": math.degrees(self.launch_angle),
-            "launch_speed": float(self.launch_speed),
-            "impact_angle_cmd_deg": math.degrees(c.gamma_f),
-            "impact_angle_deg": math.degrees(f.impact_angle),
-            "impact_angle_mode": c.mode,
-            "landing": _list(f.landing_position),
-            "landing_velocity": _list(f.landing_velocity),
-            "miss": f.miss,
-            "bounces": int(b.bounces),
-            "settled": bool(b.settled),
-            "settle": _list(b.settle),
-            "drift": self.drift,
-            "predicted_drift": float(c.predicted_drift),
-            "final_error": self.final_error,
-            "launch_time": float(self.launch_time),
-            "flight_time": f.flight_time,
-            "control_effort": f.control_effort,
-            "predicted_effort": float(c.predicted_effort),
-            "delta_v": f.delta_v,
-            "max_lateral_accel": f.max_lateral_accel,
-        }
-
-
-def _list(a):
-    return [float(x) for x in np.asarray(a, dtype=float).tolist()]
-
-
-@dataclass(frozen=True, eq=False)
-class VariantRun:
-    """The hops of one run: the mission itself, or one of its variants."""
-
-    label: str | None
-    mission: Mission
-    hops: tuple
-    events: tuple
-
-
-@dataclass(frozen=True, eq=False)
-class MissionResult:
-    """Everything a mission run produced.
-
-    Attributes
-    ----------
-    mission : Mission
-        The mission as loaded.
-    runs : tuple of VariantRun
-        One run per variant (a single run labelled ``None`` without variants).
-    seed : int
-        Seed of the launch dispersion.
-    """
-
-    mission: Mission
-    runs: tuple
-    seed: int = 0
-    meta: dict = field(default_factory=dict)
-
-    @property
-    def hops(self):
-        """All hop records, run after run."""
-        return tuple(h for r in self.runs for h in r.hops)
-
-    def summary(self, recording=None):
-        """The JSON summary of CONTRACTS §3 (plus ``variants`` and ``seed``)."""
-        return {
-            "mission": self.mission.name,
-            "gravity": float(self.mission.gravity),
-            "recording": None if recording is None else str(recording),
-            "seed": int(self.seed),
-            "variants": [r.label for r in self.runs if r.label is not None],
-            "hops": [h.summary() for h in self.hops],
-        }
 
 
 def _dispersed_velocity(m, start, aim, speed, rng):
@@ -322,61 +134,7 @@ def fly_leg(
     )
 
 
-def _events(h: HopRecord):
-    k = h.index
-    c = h.choice
-    ev = [
-        Event(
-            h.launch_time,
-            k,
-            "choice",
-            f"hop {k}: γ_f {math.degrees(c.gamma_f):.2f}° ({c.mode}), predicted drift "
-            f"{c.predicted_drift:.3f} m, predicted effort {c.predicted_effort:.3f} m²/s³",
-        ),
-        Event(
-            h.launch_time,
-            k,
-            "launch",
-            f"hop {k}: launch at {math.degrees(h.launch_angle):.1f}°, "
-            f"{float(np.linalg.norm(h.launch_velocity)):.3f} m/s toward "
-            f"({h.aim[0]:.2f}, {h.aim[1]:.2f}, {h.aim[2]:.2f})"
-            + (" [intermediate]" if h.intermediate else ""),
-        ),
-        Event(
-            h.landing_time,
-            k,
-            "landing",
-            f"hop {k}: landing {h.flight.miss:.4f} m from the aim at "
-            f"{math.degrees(h.flight.impact_angle):.2f}°",
-        ),
-    ]
-    b = h.bounces
-    for i in range(1, len(b.times)):
-        ev.append(
-            Event(
-                h.landing_time + float(b.times[i]),
-                k,
-                "impact",
-                f"hop {k}: bounce impact {i} at ({b.impacts[i, 0]:.2f}, "
-                f"{b.impacts[i, 1]:.2f}), patch {int(b.patches[i])}",
-            )
-        )
-    ev.append(
-        Event(
-            h.settle_time,
-            k,
-            "settle",
-            f"hop {k}: settled after {b.bounces} bounces, drift {h.drift:.3f} m, "
-            f"final error {h.final_error:.3f} m",
-            "INFO" if b.settled else "WARN",
-        )
-    )
-    return ev
-
-
 def _run_one(m: Mission, label, rng, progress):
-    from .route import plan_route  # local import: route uses choose/run helpers
-
     hops = []
     events = []
     pos = np.asarray(m.waypoints[0].position, dtype=float)
@@ -412,7 +170,7 @@ def _run_one(m: Mission, label, rng, progress):
                 reason = str(exc).removeprefix(f"hop {k}: ")
                 raise InfeasibleHop(f"{where}: hop {k} cannot be flown: {reason}") from exc
             hops.append(h)
-            events.extend(_events(h))
+            events.extend(hop_events(h))
             pos = h.settle
             t = h.settle_time
     return VariantRun(label=label, mission=m, hops=tuple(hops), events=tuple(events))

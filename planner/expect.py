@@ -1,0 +1,66 @@
+"""The ``expect:`` thresholds of a mission: each key, the per-hop figure it bounds, its unit.
+
+:data:`THRESHOLDS` is the one list of them: the mission schema reads its keys
+(:mod:`hopmission.planner.mission`), a campaign counts the runs meeting them
+(:mod:`hopmission.planner.campaign`) and the pytest plugin checks the hops of a planned mission
+against them (:mod:`hopmission.planner.pytest_plugin`). Adding a threshold is one row.
+
+Pure Python (no numpy): the pytest plugin imports it in every pytest run of the environment.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+__all__ = ["Threshold", "THRESHOLDS", "EXPECT_KEYS"]
+
+
+@dataclass(frozen=True)
+class Threshold:
+    """One ``expect:`` key: ``figure <= limit`` on every hop.
+
+    Attributes
+    ----------
+    key : str
+        The ``expect:`` key, e.g. ``"max_final_error"``.
+    figure : str
+        Name of the figure in failure lines (``hop[2].final_error 0.84 > 0.5``).
+    column : str
+        The per-hop figure it bounds (:data:`hopmission.planner.results.HOP_FIGURES`).
+    unit : str
+        Unit of the limit, as written in the mission file.
+    absolute : bool
+        Bound ``|column|`` (a signed error).
+    integer : bool
+        The limit and the figure are counts.
+    """
+
+    key: str
+    figure: str
+    column: str
+    unit: str
+    absolute: bool = False
+    integer: bool = False
+
+    def measure(self, figures):
+        """The bounded value of a hop, from its per-hop figures (a mapping by column)."""
+        v = figures[self.column]
+        if self.integer:
+            return int(v)
+        v = float(v)
+        return abs(v) if self.absolute else v
+
+
+THRESHOLDS = (
+    Threshold("max_final_error", "final_error", "final_error", "m"),
+    Threshold("max_miss", "miss", "miss", "m"),
+    Threshold("max_drift", "drift", "drift", "m"),
+    Threshold("max_impact_angle_error", "impact_angle_error", "impact_angle_error_deg",
+              "degrees", absolute=True),
+    Threshold("max_control_effort", "control_effort", "control_effort", "m²/s³"),
+    Threshold("max_bounces", "bounces", "bounces", "count", integer=True),
+)
+"""Every ``expect:`` threshold, in the order of the mission file's documentation."""
+
+EXPECT_KEYS = tuple(t.key for t in THRESHOLDS)
+"""The keys allowed under ``expect:``."""
