@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import sys
 import time
@@ -88,35 +87,17 @@ def _parser():
     return p
 
 
-def _fmt(v, nd=3):
-    return "-" if v is None or (isinstance(v, float) and not math.isfinite(v)) else f"{v:.{nd}f}"
-
-
 def format_table(summary):
     """The human-readable hop table of a JSON summary (CONTRACTS §3)."""
+    from .tables import hop_table
+
     hops = summary["hops"]
-    has_variants = any(h.get("variant") for h in hops)
-    head = (["variant"] if has_variants else []) + [
-        "hop", "target", "γ_f cmd", "γ_f", "miss m", "bounces", "drift m", "final m",
-        "effort", "Δv m/s", "t s",
-    ]
-    rows = []
-    for h in hops:
-        tgt = "(" + ", ".join(f"{c:.1f}" for c in h["target"]) + ")"
-        idx = f"{h['index']}" + ("*" if h.get("intermediate") else "")
-        rows.append(([h.get("variant") or ""] if has_variants else []) + [
-            idx, tgt, _fmt(h["impact_angle_cmd_deg"], 2), _fmt(h["impact_angle_deg"], 2),
-            _fmt(h["miss"], 4), str(h["bounces"]), _fmt(h["drift"]), _fmt(h["final_error"]),
-            _fmt(h["control_effort"], 2), _fmt(h["delta_v"], 2), _fmt(h["flight_time"], 2),
-        ])
-    widths = [max(len(r[i]) for r in [head] + rows) for i in range(len(head))]
     lines = [
         f"mission {summary['mission']}  g = {summary['gravity']:g} m/s²  "
         f"{len(hops)} hop(s)"
         + (f"  recording {summary['recording']}" if summary.get("recording") else ""),
-        "  ".join(c.rjust(w) for c, w in zip(head, widths, strict=True)),
+        *hop_table(summary),
     ]
-    lines += ["  ".join(c.rjust(w) for c, w in zip(r, widths, strict=True)) for r in rows]
     if any(h.get("intermediate") for h in hops):
         lines.append("* intermediate hop inserted by routing")
     return "\n".join(lines)
@@ -251,30 +232,11 @@ def _progress_bar(quiet):
 
 def format_campaign(summary):
     """The human-readable statistics of a campaign summary."""
-    def q(st, key, nd=3):
-        v = st.get(key)
-        return "-" if v is None else f"{v:.{nd}f}"
+    from .tables import campaign_table
 
-    head = ["hop", "done", "miss p50/p95/max m", "drift p50/p95/max m", "final p50/p95/max m",
-            "settle 95% ellipse m"]
-    rows = []
-    for h in summary["hops"]:
-        e = h["settle_ellipse_95"]
-        ell = "-" if e["semi_major"] is None else (
-            f"{e['semi_major']:.2f} x {e['semi_minor']:.2f} @ {e['angle_deg']:.0f}°")
-        rows.append([
-            str(h["index"]) + ("*" if h.get("intermediate") else ""),
-            f"{h['completed']}/{h['reached']}",
-            "/".join(q(h["miss"], k, 4) for k in ("p50", "p95", "max")),
-            "/".join(q(h["drift"], k) for k in ("p50", "p95", "max")),
-            "/".join(q(h["final_error"], k) for k in ("p50", "p95", "max")),
-            ell,
-        ])
-    widths = [max(len(r[i]) for r in [head] + rows) for i in range(len(head))]
     lines = [f"campaign {summary['mission']}: {summary['runs']} runs, seed {summary['seed']}"
-             + (f"  recording {summary['recording']}" if summary.get("recording") else "")]
-    lines.append("  ".join(c.rjust(w) for c, w in zip(head, widths, strict=True)))
-    lines += ["  ".join(c.rjust(w) for c, w in zip(r, widths, strict=True)) for r in rows]
+             + (f"  recording {summary['recording']}" if summary.get("recording") else ""),
+             *campaign_table(summary)]
     lines.append(f"success {100 * summary['success_rate']:.1f} % (completed every hop and met "
                  f"expect:), completed {100 * summary['completed_rate']:.1f} %")
     for why, n in summary["failures"].items():

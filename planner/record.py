@@ -80,6 +80,7 @@ import rerun.blueprint as rrb
 from rerun.components import TensorDataBatch
 
 from .inspect import APPLICATION_ID, CAMPAIGN_ENTITY, SUMMARY_ENTITY, RecordingError
+from .tables import campaign_table, hop_table
 
 __all__ = [
     "write_recording",
@@ -367,10 +368,6 @@ def _curve(gamma, values):
     return g[keep], v[keep]
 
 
-def _fmt(v, nd=3):
-    return "–" if v is None or (isinstance(v, float) and not math.isfinite(v)) else f"{v:.{nd}f}"
-
-
 def _nice(x):
     """The largest of 1, 2, 5 × 10^k not above ``x`` (> 0)."""
     if not (x > 0.0 and math.isfinite(x)):
@@ -401,21 +398,8 @@ def _hop_table_markdown(result, summary, mu_range, decimation, scales):
         f"g = {m.gravity:g} m/s², seed {result.seed}, {len(summary['hops'])} hop(s), "
         f"{m.terrain.kind} terrain ({m.terrain.n_patches} patches).",
         "",
-        "| run | hop | target (m) | γ_f cmd ° | γ_f ° | miss m | bounces | drift m | "
-        "predicted drift m | final error m | effort m²/s³ | Δv m/s | flight s |",
-        "|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+        *hop_table(summary, markdown=True),
     ]
-    for h in summary["hops"]:
-        tgt = "(" + ", ".join(f"{c:.1f}" for c in h["target"]) + ")"
-        idx = f"{h['index']}" + (" (intermediate)" if h.get("intermediate") else "")
-        lines.append(
-            f"| {h.get('variant') or 'mission'} | {idx} | {tgt} | "
-            f"{_fmt(h['impact_angle_cmd_deg'], 2)} | {_fmt(h['impact_angle_deg'], 2)} | "
-            f"{_fmt(h['miss'], 4)} | {h['bounces']} | {_fmt(h['drift'])} | "
-            f"{_fmt(h['predicted_drift'])} | {_fmt(h['final_error'])} | "
-            f"{_fmt(h['control_effort'], 2)} | {_fmt(h['delta_v'], 2)} | "
-            f"{_fmt(h['flight_time'], 2)} |"
-        )
     lo, hi = mu_range
     scale = (
         f"μ = {lo:.3g} everywhere"
@@ -926,11 +910,7 @@ def _ellipse_points(e, n=65):
 
 
 def _campaign_markdown(summary):
-    """The campaign's statistics as markdown (a table per figure keeps the columns narrow)."""
-    def q(st, key, nd):
-        v = st.get(key)
-        return "-" if v is None else f"{v:.{nd}f}"
-
+    """The campaign's statistics as markdown: rates, worst run, failures, the per-hop table."""
     s = summary
     out = [f"## {s['mission']}: {s['runs']} runs, seed {s['seed']}", "",
            f"**success {100 * s['success_rate']:.1f} %** (completed every hop and met "
@@ -943,22 +923,7 @@ def _campaign_markdown(summary):
                 f"    hopmission plan <mission> --seed {w['seed']}", ""]
     for why, n in s["failures"].items():
         out.append(f"* {n} run(s) failed: {why}")
-    out += ["", "| hop | done | final p50 | p95 | max m | drift p95 m | miss p95 m |",
-            "|---:|---:|---:|---:|---:|---:|---:|"]
-    for h in s["hops"]:
-        f = h["final_error"]
-        out.append(f"| {h['index']} | {h['completed']}/{h['reached']} | {q(f, 'p50', 3)} | "
-                   f"{q(f, 'p95', 3)} | {q(f, 'max', 3)} | {q(h['drift'], 'p95', 3)} | "
-                   f"{q(h['miss'], 'p95', 4)} |")
-    out += ["", "| hop | settle 95 % ellipse: a × b m | angle ° | landing 95 % a × b m |",
-            "|---:|---:|---:|---:|"]
-    for h in s["hops"]:
-        e, e2 = h["settle_ellipse_95"], h["landing_ellipse_95"]
-        ab = "-" if e["semi_major"] is None else f"{e['semi_major']:.2f} × {e['semi_minor']:.2f}"
-        an = "-" if e["angle_deg"] is None else f"{e['angle_deg']:.0f}"
-        ab2 = "-" if e2["semi_major"] is None else (
-            f"{e2['semi_major']:.4f} × {e2['semi_minor']:.4f}")
-        out.append(f"| {h['index']} | {ab} | {an} | {ab2} |")
+    out += ["", *campaign_table(summary, markdown=True)]
     return "\n".join(out)
 
 
