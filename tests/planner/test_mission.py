@@ -16,10 +16,13 @@ import numpy as np
 import pytest
 
 from hopmission.planner.errors import MissionError
+from hopmission.planner.expect import EXPECT_KEYS, THRESHOLDS
 from hopmission.planner.mission import (
     EARTH_GRAVITY,
     MAX_BYTES,
+    SECTIONS,
     Dispersion,
+    Expect,
     Mission,
     load_mission,
     parse_mission,
@@ -1027,3 +1030,52 @@ def test_dispersions_parsed_in_si():
     assert not d.zero
     assert parse_mission(doc("dispersions: {}\n")).dispersions.zero
     assert parse_mission(doc()).dispersions is None
+
+
+# --------------------------------------------------------------------------------------------
+# The section tables
+# --------------------------------------------------------------------------------------------
+
+SECTION_KEYS = [(name, k) for name, sec in SECTIONS.items() for k in sec.keys]
+
+
+def test_every_field_of_a_section_is_set_by_one_key():
+    for name, sec in SECTIONS.items():
+        attrs = [k.attr or k.key for k in sec.keys]
+        assert sorted(attrs) == sorted(f.name for f in dataclasses.fields(sec.cls)), name
+        assert len(set(sec.allowed)) == len(sec.allowed), name
+
+
+def test_expect_has_one_field_per_threshold():
+    assert tuple(f.name for f in dataclasses.fields(Expect)) == EXPECT_KEYS
+    assert SECTIONS["expect"].allowed == EXPECT_KEYS
+    assert {t.integer for t in THRESHOLDS} == {True, False}
+    for t in THRESHOLDS:  # a limit below zero is refused for every key; a count must be whole
+        check(doc(f"expect:\n  {t.key}: -1 #<\n"), f"expect.{t.key}",
+              "must be an integer >= 0" if t.integer else "must be a number >= 0")
+    m = parse_mission(doc("expect:\n" + "".join(f"  {k}: 2\n" for k in EXPECT_KEYS)))
+    assert dataclasses.astuple(m.expect) == (2,) * len(EXPECT_KEYS)
+    assert isinstance(m.expect.max_bounces, int) and isinstance(m.expect.max_miss, float)
+
+
+@pytest.mark.parametrize(("section", "key"), SECTION_KEYS,
+                         ids=[f"{s}.{k.key}" for s, k in SECTION_KEYS])
+def test_every_key_of_every_section_is_validated_at_its_line(section, key):
+    # a list of five is no valid value for any key: the error names the key's path and line
+    text = doc(f"{section}:\n  {key.key}: [1, 2, 3, 4, 5] #<\n")
+    msg = check(text, f"{section}.{key.key}", "must be")
+    assert "a list of 5 items" in msg
+
+
+@pytest.mark.parametrize("section", sorted(SECTIONS))
+def test_an_unknown_key_lists_the_table_in_order(section):
+    allowed = ", ".join(SECTIONS[section].allowed)
+    check(doc(f"{section}:\n  no_such_key: 1 #<\n"), f"{section}.no_such_key",
+          re.escape(f"unknown key 'no_such_key'; allowed: {allowed}"))
+
+
+def test_an_absent_or_null_section_gives_the_defaults():
+    m = parse_mission(doc("robot: null\nguidance: {order: null}\n"))
+    for name in ("robot", "guidance", "bounce", "planner"):
+        assert getattr(m, name) == SECTIONS[name].cls()
+    assert m.expect is None and m.dispersions is None
