@@ -10,9 +10,12 @@ import hopmission.planner.campaign as pc
 from hopmission.planner.campaign import ellipse_95, replay_run, run_campaign, run_seed
 from hopmission.planner.cli import main
 from hopmission.planner.errors import MissionError
-from hopmission.planner.mission import parse_mission
+from hopmission.planner.expect import THRESHOLDS
+from hopmission.planner.mission import Expect, parse_mission
 from hopmission.planner.pytest_plugin import check_expectations
+from hopmission.planner.results import HOP_FIGURES, run_success
 from hopmission.planner.run import run_mission
+from hopmission.planner.tables import campaign_table
 
 MISSION = """\
 name: mc-test
@@ -301,3 +304,43 @@ def test_cli_montecarlo_nominal_failure_exits_3(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "the nominal mission cannot be flown" in err and err.count("\n") == 1
     assert not (tmp_path / "o.rrd").exists()
+
+
+def test_replayed_run_has_the_campaign_figures_exactly(mission, nominal, campaign):
+    # replay and campaign share hop_figures: the same flight gives the same figures, bit for bit
+    t = campaign.table
+    for i in (0, 7, 13):
+        rep = replay_run(mission, int(t.seeds[i]), nominal=nominal)
+        assert len(rep.hops) == t.hops_done[i]
+        for k, h in enumerate(rep.hops):
+            assert set(h.figures) == set(HOP_FIGURES)
+            # max_lateral_accel: fly_batch samples |u| only when it records the histories
+            for name in set(HOP_FIGURES) - {"max_lateral_accel"}:
+                np.testing.assert_array_equal(h.figures[name], t.data[name][i, k], err_msg=name)
+
+
+def test_success_counts_the_thresholds_of_the_expect_table(mission, nominal, campaign):
+    # each threshold alone, against a brute-force check of the table's figures
+    t = campaign.table
+    for th in THRESHOLDS:
+        v = np.abs(t.data[th.column]) if th.absolute else t.data[th.column]
+        limit = float(np.nanmedian(v))
+        expect = Expect(**{th.key: int(limit) if th.integer else limit})
+        brute = [all(np.isnan(x) or x <= getattr(expect, th.key) for x in v[i])
+                 and t.hops_done[i] == len(nominal.hops) for i in range(t.runs.size)]
+        np.testing.assert_array_equal(run_success(expect, t), brute, err_msg=th.key)
+
+
+def test_campaign_table_text_and_markdown_show_the_same_figures(campaign):
+    s = campaign.summary()
+    text = campaign_table(s)
+    md = campaign_table(s, markdown=True)
+    assert len(text) == 1 + len(s["hops"]) and len(md) == 2 + len(s["hops"])
+    for k, (line, mline) in enumerate(zip(text[1:], md[2:], strict=True)):
+        cells = line.split()
+        m = [c.strip() for c in mline.strip("|").split("|")]
+        assert m[:5] == cells[:5]  # hop, done, miss, drift and final p50/p95/max
+        h = s["hops"][k]
+        assert cells[4] == "/".join(f"{h['final_error'][q]:.3f}" for q in ("p50", "p95", "max"))
+        assert m[5].replace("×", "x") == " ".join(cells[5:])  # the settle ellipse
+        assert m[6].startswith(f"{h['landing_ellipse_95']['semi_major']:.4f} × ")

@@ -11,8 +11,10 @@ import pytest
 from hopmission.guidance import InfeasibleHop
 from hopmission.planner.choose import TIE_DRIFT, choose_impact_angle, predict_chain
 from hopmission.planner.mission import load_mission, parse_mission
+from hopmission.planner.results import HOP_FIGURES
 from hopmission.planner.route import build_graph, direct_problem
 from hopmission.planner.run import run_mission
+from hopmission.planner.tables import HOP_COLUMNS, hop_table
 
 MISSIONS = Path(__file__).resolve().parents[2] / "missions"
 
@@ -259,3 +261,67 @@ def test_summary_has_the_contract_keys(runs):
         v = h["landing_velocity"]
         assert h["impact_angle_deg"] == pytest.approx(
             math.degrees(math.atan2(v[2], math.hypot(v[0], v[1]))), abs=1e-12)
+
+
+def test_hop_figures_agree_with_the_flight_and_the_chain(runs):
+    # hop_figures against the Flight's own properties and plain numpy distances
+    r = runs("mars-points-traverse.yaml")
+    for h in r.hops:
+        f, x = h.flight, h.figures
+        assert set(x) == set(HOP_FIGURES)
+        assert x["miss"] == pytest.approx(f.miss, abs=1e-12)
+        assert x["impact_angle_deg"] == pytest.approx(math.degrees(f.impact_angle), abs=1e-12)
+        assert x["impact_angle_error_deg"] == pytest.approx(
+            math.degrees(f.impact_angle_error), abs=1e-9)
+        assert x["drift"] == pytest.approx(
+            np.linalg.norm(h.settle[:2] - f.landing_position[:2]), abs=1e-12)
+        assert x["final_error"] == pytest.approx(
+            np.linalg.norm(h.settle[:2] - h.target[:2]), abs=1e-12)
+        assert x["settle_time"] == pytest.approx(
+            h.launch_time + f.flight_time + h.bounces.times[-1], abs=1e-12)
+        assert x["bounces"] == h.bounces.bounces
+        s = h.summary()
+        for key in ("miss", "drift", "final_error", "impact_angle_deg", "bounces",
+                    "control_effort", "flight_time"):
+            assert s[key] == x[key]
+
+
+def test_result_types_are_importable_where_they_were():
+    import hopmission.planner.campaign as campaign
+    import hopmission.planner.results as results
+    import hopmission.planner.run as run
+
+    for name in ("Event", "HopRecord", "VariantRun", "MissionResult"):
+        assert getattr(run, name) is getattr(results, name)
+    for name in ("Campaign", "RunTable", "campaign_summary", "ellipse_95", "run_success"):
+        assert getattr(campaign, name) is getattr(results, name)
+
+
+def _plain(cell):
+    return cell.replace("–", "-").replace(" (intermediate)", "*")
+
+
+@pytest.mark.parametrize("name", ["examples/route-around-ridge.yaml", "paper-case-2.yaml"])
+def test_hop_table_text_and_markdown_show_the_same_cells(name, runs):
+    # one column list, two renderings: every column both show has the same cells
+    s = runs(name).summary()
+    text = hop_table(s)
+    md = hop_table(s, markdown=True)
+    assert len(text) == 1 + len(s["hops"]) and len(md) == 2 + len(s["hops"])
+    md_rows = [[c.strip() for c in line.strip("|").split("|")] for line in md]
+    md_head = md_rows[0]
+    text_head = [c.text for c in HOP_COLUMNS if c.text is not None]
+    has_variants = bool(s["variants"])
+    if not has_variants:
+        text_head = text_head[1:]  # the variant column is left out
+    assert len(text.pop(0).split()) >= len(text_head)
+    for k, line in enumerate(text):
+        cells = line.split()
+        md_cells = dict(zip(md_head, md_rows[2 + k], strict=True))
+        assert cells[-1] == md_cells["flight s"] and cells[-2] == md_cells["Δv m/s"]
+        assert _plain(md_cells["hop"]) == cells[1 if has_variants else 0]
+        assert md_cells["miss m"] in cells and md_cells["final error m"] in cells
+        h = s["hops"][k]
+        assert md_cells["run"] == (h["variant"] or "mission")
+        assert float(md_cells["predicted drift m"]) == pytest.approx(h["predicted_drift"],
+                                                                     abs=5e-4)
