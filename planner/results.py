@@ -74,15 +74,15 @@ def hop_figures(*, start, launch_velocity, aim, target, gamma_f, launch_time, la
 
     Parameters
     ----------
-    start, launch_velocity : array_like, shape (3,)
+    start, launch_velocity : ndarray, shape (3,)
         Launch point (m) and actual launch velocity (m/s).
-    aim, target : array_like, shape (3,)
+    aim, target : ndarray, shape (3,)
         The hop's aim point and target (m).
     gamma_f : float
         Commanded impact angle (rad).
     launch_time : float
         Mission time of the launch (s).
-    landing, landing_velocity : array_like, shape (3,)
+    landing, landing_velocity : ndarray, shape (3,)
         Ground contact (m) and velocity there (m/s).
     flight_time : float
         Launch to contact (s).
@@ -99,14 +99,12 @@ def hop_figures(*, start, launch_velocity, aim, target, gamma_f, launch_time, la
         ``final_error``, the horizontal distances of the settle point to the landing and to the
         target (m); ``settle_time = launch_time + flight_time + chain duration`` (s).
     """
-    rl = np.asarray(landing, dtype=float)
-    vl = np.asarray(landing_velocity, dtype=float)
-    st = chain.settle
+    rl, vl, st = landing, landing_velocity, chain.settle
     gamma = math.atan2(vl[2], math.hypot(vl[0], vl[1]))
-    ft = float(flight_time)
+    t0, ft = float(launch_time), float(flight_time)
     return {
-        "start": np.asarray(start, dtype=float),
-        "launch_velocity": np.asarray(launch_velocity, dtype=float),
+        "start": start,
+        "launch_velocity": launch_velocity,
         "landing": rl,
         "landing_velocity": vl,
         "settle": st,
@@ -120,8 +118,8 @@ def hop_figures(*, start, launch_velocity, aim, target, gamma_f, launch_time, la
         "delta_v": float(delta_v),
         "max_lateral_accel": float(max_lateral_accel),
         "flight_time": ft,
-        "launch_time": float(launch_time),
-        "settle_time": float(launch_time) + ft + float(chain.times[-1]),
+        "launch_time": t0,
+        "settle_time": t0 + ft + float(chain.times[-1]),
     }
 
 
