@@ -7,7 +7,9 @@ functions alike; from them the import graph, and the rules:
 * no cycle among hopmission modules (``networkx.simple_cycles``);
 * no name starting with ``_`` imported from another hopmission module;
 * ``hopmission.guidance`` (pure numerics) never imports ``hopmission.planner``;
-* Rerun is imported only where recordings are written and read.
+* Rerun is imported only where recordings are written and read;
+* the entry points (the CLI, the pytest plugin) are imported by no module, and the plugin
+  loads no numerics until a mission item runs.
 """
 
 from __future__ import annotations
@@ -15,6 +17,8 @@ from __future__ import annotations
 import ast
 import importlib
 import pkgutil
+import subprocess
+import sys
 from pathlib import Path
 
 import networkx as nx
@@ -152,3 +156,19 @@ def test_guidance_never_imports_the_planner():
 def test_rerun_only_where_recordings_are_written_and_read(module):
     uses = any(t == "rerun" or t.startswith("rerun.") for t, _, _ in IMPORTS[module])
     assert uses == (module in RERUN_MODULES), module
+
+
+def test_entry_points_are_imported_by_no_module():
+    # the CLI and the pytest plugin sit on top: only `python -m hopmission` imports the CLI
+    g = import_graph()
+    assert sorted(g.predecessors("hopmission.planner.cli")) == ["hopmission.__main__"]
+    assert sorted(g.predecessors("hopmission.planner.pytest_plugin")) == []
+
+
+def test_the_pytest_plugin_loads_no_numerics():
+    # pytest loads the plugin in every run of the environment: numpy only once a mission runs
+    code = ("import sys, hopmission.planner.pytest_plugin; "
+            "print(sorted(m for m in ('numpy', 'scipy', 'rerun', 'hopmission.guidance') "
+            "if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
