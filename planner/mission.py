@@ -25,6 +25,9 @@ How the file is read
   reads as a string) are accepted as numbers. Duplicate keys are errors.
 * Relative file paths (heightmaps, restitution grids) resolve against the mission file's
   folder.
+* The mapping sections (``robot``, ``guidance``, ``bounce``, ``planner``, ``expect``,
+  ``dispersions``) are tables, :data:`SECTIONS`: each key with its reader (type, range,
+  choices) and the dataclass field it sets.
 
 Variants
 --------
@@ -60,6 +63,7 @@ from .expect import THRESHOLDS
 from .terrain import Terrain
 
 __all__ = [
+    "BOUNCE_MODEL_CHOICES",
     "BounceConfig",
     "Dispersion",
     "Dispersions",
@@ -72,6 +76,8 @@ __all__ = [
     "Mission",
     "PlannerConfig",
     "RobotConfig",
+    "SECTIONS",
+    "TIME_TO_GO_CHOICES",
     "Variant",
     "Waypoint",
     "load_mission",
@@ -895,32 +901,24 @@ def _angle_deg(ctx, node, path, **rng) -> float:
 # Sections
 # --------------------------------------------------------------------------------------------
 
-_TOP_KEYS = (
-    "name",
-    "description",
-    "seed",
-    "gravity",
-    "terrain",
-    "robot",
-    "guidance",
-    "bounce",
-    "planner",
-    "waypoints",
-    "expect",
-    "dispersions",
-    "variants",
+#: Top-level keys, in reading order, each with whether a variant may override it.
+_TOP_LEVEL = (
+    ("name", False),
+    ("description", False),
+    ("seed", False),
+    ("gravity", True),
+    ("terrain", True),
+    ("robot", True),
+    ("guidance", True),
+    ("bounce", True),
+    ("planner", True),
+    ("waypoints", True),
+    ("expect", True),
+    ("dispersions", False),
+    ("variants", False),
 )
-_VARIANT_KEYS = (
-    "label",
-    "gravity",
-    "terrain",
-    "robot",
-    "guidance",
-    "bounce",
-    "planner",
-    "waypoints",
-    "expect",
-)
+_TOP_KEYS = tuple(k for k, _ in _TOP_LEVEL)
+_VARIANT_KEYS = ("label",) + tuple(k for k, in_variant in _TOP_LEVEL if in_variant)
 _NAME_RE = r"[A-Za-z0-9._-]{1,100}"
 
 
