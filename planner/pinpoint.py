@@ -22,7 +22,8 @@ global rather than one fixed-point path:
    than.
 2. **Seeds**: for every baseline angle the compensated aim ``W - D`` (``D`` the drift there)
    and one more fixed-point step from it, plus a polar lattice of aims over the disc of radius
-   ``R`` (1.25 × the largest baseline drift + 0.25 m) at every 10th degree.
+   ``R`` (1.25 × the largest baseline drift + 0.25 m; 5 m when the waypoint itself is no
+   landing site) at every 10th degree.
 3. **Refinement** of the best few seeds (distinct angles or aims) by a compass search on
    ``(a_x, a_y, γ_f)`` whose first poll is the fixed-point step ``a - (s - W)``; steps halve
    until the error is below 1 mm or the steps below 1 mm / 0.005°.
@@ -49,6 +50,8 @@ _MIN_STEP_AIM = 1e-3
 _MIN_STEP_GAMMA = math.radians(0.005)
 _SEEDS = 6
 _MAX_ROUNDS_PER_SEED = 60
+_NO_DRIFT_RADIUS = 5.0
+"""Radius searched (m) when no landing at the waypoint itself predicts a drift."""
 _RINGS = 4
 _LATTICE_STEP_DEG = 10
 
@@ -182,8 +185,10 @@ def search(
         s = settle_xy(W, g)
         if s is not None:
             drifts.append((g, s[0] - W[0], s[1] - W[1]))
-    reach = max((math.hypot(dx, dy) for _, dx, dy in drifts), default=0.0)
-    radius = min(1.25 * reach + 0.25, max_radius)
+    if drifts:
+        radius = min(1.25 * max(math.hypot(dx, dy) for _, dx, dy in drifts) + 0.25, max_radius)
+    else:  # the waypoint itself is no landing site (too steep, say): look around it
+        radius = min(_NO_DRIFT_RADIUS, max_radius)
 
     # seeds: the fixed-point path's first two steps for every angle, and a polar lattice
     first = [((W[0] - dx, W[1] - dy), g) for g, dx, dy in drifts]

@@ -61,9 +61,10 @@ def random_terrain(tmp_path, kind, seed):
         mu = float(rng.uniform(0.3, 0.7))
         return (f"  type: heightmap\n  file: z.npy\n  cell_size: 1.5\n  origin: [-15, -25]\n"
                 f"  restitution: {mu}")
-    s = np.concatenate([[-20.0], np.sort(rng.uniform(-19.0, 79.0, 10)), [80.0]])
+    s = np.linspace(-20.0, 80.0, 12)
+    s[1:-1] += rng.uniform(-3.5, 3.5, 10)  # stations at least 2 m apart
     z = np.cumsum(rng.normal(0.0, 0.6, 12))
-    stations = ", ".join(f"[{a:.3f}, {b:.3f}]" for a, b in zip(s, z, strict=True))
+    stations = ", ".join(f"[{a:.6f}, {b:.6f}]" for a, b in zip(s, z, strict=True))
     mu = ", ".join(f"{x:.3f}" for x in rng.uniform(0.3, 0.7, 11))
     return (f"  type: profile\n  origin: [0, 0]\n  toward: [1, 0.16]\n  stations: [{stations}]\n"
             f"  half_width: 40\n  restitution: [{mu}]")
@@ -81,7 +82,10 @@ def test_choice_is_never_worse_than_any_whole_degree_at_the_waypoint(tmp_path, k
     # whole degree whose pre-launch plan can be flown (clears the terrain)
     ref = []
     at_waypoint = _Hop(m, start, target)
-    for d in range(math.ceil(math.degrees(lo)), math.floor(math.degrees(hi)) + 1):
+    if at_waypoint.slope_at_aim > m.planner.max_landing_slope:
+        event("waypoint steeper than max_landing_slope: no whole degree is a valid landing")
+        ref = [math.inf]
+    for d in [] if ref else range(math.ceil(math.degrees(lo)), math.floor(math.degrees(hi)) + 1):
         c = predict_chain(m, start, target, math.radians(d))
         if c is not None and at_waypoint.plan(math.radians(d)) is not None:
             ref.append(math.hypot(*(c.settle[:2] - target[:2])))
@@ -121,31 +125,43 @@ def test_search_beats_a_brute_force_grid_on_the_rocky_mesa():
     assert choice.predicted_final_error < choice.search.baseline.error / 5
 
 
+def _field(W, settle):
+    """``objective_many`` of a synthetic settle map ``settle(aim, gamma) -> (sx, sy)``."""
+    def many(pairs):
+        out = []
+        for a, g in pairs:
+            s = settle(a, g)
+            out.append((math.hypot(s[0] - W[0], s[1] - W[1]), s))
+        return out
+    return many
+
+
 def test_search_on_a_smooth_map_finds_the_fixed_point():
-    """A synthetic drift field s(a) = a + D with constant D: the search must land on a = W - D."""
+    """A synthetic drift field s(a) = a + D(γ): the search must land on a = W - D."""
     W = (3.0, -2.0)
-    D = (1.7, 0.4)
-
-    def settle_xy(a, g):
-        return (a[0] + D[0] * (1 + 0.1 * g), a[1] + D[1])
-
-    def objective(a, g):
-        s = settle_xy(a, g)
-        return math.hypot(s[0] - W[0], s[1] - W[1])
-
-    found = search(objective, settle_xy, W, -1.2, -0.6)
-    best = found.ranked[0]
-    assert best.error < 1e-3
+    found = search(_field(W, lambda a, g: (a[0] + 1.7 * (1 + 0.1 * g), a[1] + 0.4)),
+                   W, -1.2, -0.6)
+    assert found.ranked[0].error < 1e-3
     assert found.baseline.error > 1.0
-    assert {c.error for c in found.ties()} <= {c.error for c in found.ranked}
-    assert all(c.error <= found.ranked[0].error + TIE_FINAL for c in found.ties())
+    ties = found.ties()
+    assert ties and all(c.error <= found.ranked[0].error + TIE_FINAL for c in ties)
+
+
+def test_search_on_a_jumpy_map_beats_the_fixed_point_path():
+    """A settle map with a jump: aims west of x = 0 slide 3 m further east. The fixed-point
+    path from the waypoint oscillates across the jump; the global search still settles on W."""
+    W = (0.2, 0.0)
+
+    def settle(a, g):
+        return (a[0] + (4.0 if a[0] < 0.0 else 1.0) + 0.3 * (g + 1.0), a[1])
+
+    found = search(_field(W, settle), W, -1.2, -0.6)
+    assert found.ranked[0].error < 1e-3
+    assert found.ranked[0].aim[0] < 0.0  # only aims west of the jump can settle on W
 
 
 def test_search_respects_a_fixed_angle():
-    def settle_xy(a, g):
-        return (a[0] + 2.0, a[1])
-
-    found = search(lambda a, g: math.hypot(a[0] + 2.0, a[1]), settle_xy, (0.0, 0.0), -1.5,
+    found = search(_field((0.0, 0.0), lambda a, g: (a[0] + 2.0, a[1])), (0.0, 0.0), -1.5,
                    -0.5, fixed=-1.0)
     assert {c.gamma_f for c in found.evaluated} == {-1.0}
     assert found.ranked[0].aim == pytest.approx((-2.0, 0.0), abs=2e-3)
