@@ -56,7 +56,9 @@ from hopmission.guidance.launch import hop_geometry
 from hopmission.guidance.plan import plan_hops
 
 from .bounce import Bounces, BounceSettings, impact_velocity, settle, settle_ends, settle_many
+from .mission import Dispersions
 from .pinpoint import PinpointSearch, search
+from .robust import REPORT_SAMPLES, SEARCH_SAMPLES, RobustModel, quantile
 from .terrain import Terrain
 
 __all__ = ["ImpactChoice", "predict_chain", "choose_impact_angle", "TIE_DRIFT"]
@@ -65,6 +67,8 @@ TIE_DRIFT = 1e-3
 """Predicted drifts closer than this (m) are equal; the lower effort wins."""
 _LEVELS = ((25, 3), (5, 4), (1, 4))
 """Refinement levels of the drift scan: (lattice step in 0.01°, half-width in steps)."""
+ROBUST_NOMINAL = 0.25
+"""Robust mode only considers pairs whose nominal predicted final error is at most this (m)."""
 _SCALAR_BELOW = 24
 """Batches of fewer landing states than this take the scalar chain (less overhead)."""
 _MAX_PLANS = 200
@@ -105,7 +109,18 @@ class ImpactChoice:
     predicted_final_error : float
         Predicted horizontal distance between the settle point and the waypoint (m).
     search : PinpointSearch or None
-        The pinpoint search with ``aim: compensate`` (its candidate map), else None.
+        The pinpoint search with ``aim: compensate`` (its candidate map; in robust mode the
+        robust re-ranking, whose errors are quantiles), else None.
+    objective : {"nominal", "robust"}
+        What the search minimised.
+    predicted_final_error_q : float
+        Robust mode: the predicted ``planner.risk_quantile`` of the final error (m) over
+        :data:`~hopmission.planner.robust.REPORT_SAMPLES` dispersed outcomes; nan otherwise.
+    settle_samples : ndarray, shape (REPORT_SAMPLES, 3) or None
+        Robust mode: the predicted settle points of those outcomes (m), where the next hop's
+        dispersed runs start.
+    risk_quantile : float
+        Robust mode: the quantile level of ``predicted_final_error_q``; nan otherwise.
     plan : HopPlan or None
         The pre-launch minimum-effort plan at the chosen angle and aim (what the ``planned``
         law then follows).
@@ -127,6 +142,10 @@ class ImpactChoice:
     plan: HopPlan | None = None
     predicted_final_error: float = math.nan
     search: PinpointSearch | None = None
+    objective: str = "nominal"
+    predicted_final_error_q: float = math.nan
+    settle_samples: np.ndarray | None = None
+    risk_quantile: float = math.nan
 
     @property
     def predicted_drift(self):
@@ -400,7 +419,8 @@ def _pick(hop, gam, drift, curve, ballistic):
     )
 
 
-def choose_impact_angle(mission, start, target, fixed=None, label="hop"):
+def choose_impact_angle(mission, start, target, fixed=None, label="hop", *, start_samples=None,
+                        hop_index=0):
     """Choose ``γ_f`` (and the aim) for the hop from ``start`` to the waypoint ``target``.
 
     Parameters
@@ -416,6 +436,11 @@ def choose_impact_angle(mission, start, target, fixed=None, label="hop"):
         mission's ``planner.impact_angle`` (``"auto"`` or a number).
     label : str, optional
         Names the hop in messages.
+    start_samples : array_like, shape (REPORT_SAMPLES, 3), optional
+        Robust mode: where the dispersed runs start this hop (m), e.g. the previous hop's
+        ``settle_samples``; default the start dispersed by ``dispersions.start_position``.
+    hop_index : int, optional
+        Index of the hop in its run (robust mode: selects the hop's draws).
 
     Returns
     -------
@@ -435,15 +460,18 @@ def choose_impact_angle(mission, start, target, fixed=None, label="hop"):
     target = np.asarray(target, dtype=float)
     hop = _Hop(mission, start, target)
     found = None
+    robust = None
+    if pl.aim == "compensate" and objective(mission) == "robust":
+        robust = _robust_model(mission, start, start_samples, hop_index)
     if pl.aim == "compensate":
-        found = _pinpoint(hop, target, fixed, lo, hi, label)
+        found = _pinpoint(hop, target, fixed, lo, hi, label, robust)
     if found is None:
         hop.set_aim(target)
         gamma_f, effort, scans = _choose_here(hop, fixed, lo, hi, pl, label)
         chain = hop.chain(gamma_f, label)
         iterations = 0
     else:
-        gamma_f, effort, iterations, search = found
+        gamma_f, effort, iterations, search = found[:4]
         chain = hop.chain(gamma_f, label)
         ballistic = hop.ballistic_angle()
         scans = _scan(hop, lo, hi, [] if ballistic is None else [ballistic], label)
@@ -477,6 +505,10 @@ def choose_impact_angle(mission, start, target, fixed=None, label="hop"):
         predicted_final_error=(math.nan if chain is None
                                else float(math.hypot(*(chain.settle[:2] - target[:2])))),
         search=None if found is None else found[3],
+        objective="nominal" if robust is None or found is None else "robust",
+        predicted_final_error_q=math.nan if found is None else found[4],
+        settle_samples=None if found is None else found[5],
+        risk_quantile=math.nan if robust is None or found is None else robust.q,
     )
 
 
@@ -512,11 +544,39 @@ def _curve(hop, pl, fixed, label, with_drift=True):
     return curve_g, curve_e, curve_d
 
 
-def _pinpoint(hop, target, fixed, lo, hi, label):
-    """The (aim, γ_f) of least predicted final error (:func:`hopmission.planner.pinpoint.search`),
-    ties broken by the lower planned effort among flyable pairs: ``(γ_f, effort, evaluations,
-    search)`` with the hop's aim set to the chosen one, or None when no searched pair can be
-    flown (the caller then aims at the waypoint)."""
+def objective(mission):
+    """The pinpoint objective in force: ``planner.objective``, else ``"robust"`` when the
+    mission has non-zero ``dispersions``, else ``"nominal"``."""
+    if mission.planner.objective is not None:
+        return mission.planner.objective
+    d = mission.dispersions
+    return "robust" if d is not None and not d.zero else "nominal"
+
+
+def _robust_model(mission, start, start_samples, hop_index):
+    """The dispersed outcomes of this hop (:class:`~hopmission.planner.robust.RobustModel`)."""
+    d = mission.dispersions if mission.dispersions is not None else Dispersions()
+    seed = mission.seed if mission.seed is not None else 0
+    if start_samples is None:
+        rng = np.random.default_rng(np.random.SeedSequence([int(seed), 7919, 1 << 20]))
+        xy = np.asarray(start, float)[:2] + d.start_position * rng.standard_normal(
+            (REPORT_SAMPLES, 2))
+        z = np.asarray(mission.terrain.height(xy[:, 0], xy[:, 1]), float)
+        z = np.where(np.isfinite(z), z, float(start[2]))
+    else:
+        z = np.asarray(start_samples, float)[:, 2]
+        z = np.where(np.isfinite(z), z, float(start[2]))
+    return RobustModel.for_hop(d, mission.planner.risk_quantile, seed, hop_index, z)
+
+
+def _pinpoint(hop, target, fixed, lo, hi, label, robust=None):
+    """The (aim, γ_f) of least predicted final error (:func:`hopmission.planner.pinpoint.search`)
+    -- with a :class:`~hopmission.planner.robust.RobustModel`, of least final-error quantile
+    among the pairs whose nominal final error is at most :data:`ROBUST_NOMINAL`
+    (:func:`hopmission.planner.pinpoint.refine` from the nominal search's pairs) --, ties
+    broken by the lower planned effort among flyable pairs: ``(γ_f, effort, evaluations,
+    search, quantile, settle samples)`` with the hop's aim set to the chosen one, or None when
+    no searched pair can be flown (the caller then aims at the waypoint)."""
     m = hop.m
     terrain = hop.terrain
     max_slope = m.planner.max_landing_slope
@@ -568,11 +628,63 @@ def _pinpoint(hop, target, fixed, lo, hi, label):
                     out[i] = (math.hypot(sx[k] - W[0], sy[k] - W[1]), (sx[k], sy[k]))
         return out
 
+    def outcomes(aim, g, n):
+        """``(nominal settle (3,), settle points (n, 3) or None)`` of the first ``n``
+        dispersed outcomes of a pair (None: not a valid landing)."""
+        speeds = robust.landing_speeds(hop.speed, hop._aim_xyz[2], hop.g, n)
+        c, psi = math.cos(g), hop.heading
+        u = np.array([c * math.cos(psi), c * math.sin(psi), math.sin(g)])
+        v = np.vstack([hop._v_land * u, speeds[:, None] * u])
+        shift = np.concatenate([[0.0], robust.mu_shift[:n]])
+        b = settle_many(terrain, np.tile(hop._aim_xyz, (n + 1, 1)), v, hop.g, hop.settings,
+                        label=label, heading=psi, restitution_shift=shift)
+        ok = b.ok & np.isfinite(v[:, 0])
+        if not ok[0]:
+            return None, None
+        return b.settle[0], np.where(ok[1:, None], b.settle[1:], np.nan)
+
+    def robust_many(pairs):
+        """``(quantile of the final error, nominal settle point)`` of many pairs: one
+        vectorised settle chain over every pair's outcomes."""
+        n = SEARCH_SAMPLES
+        rows, r, v, shift, heading = [], [], [], [], []
+        for i, (aim, g) in enumerate(pairs):
+            if not at(aim) or hop.surface - g < MIN_SURFACE_ANGLE or hop._v_land is None:
+                continue
+            speeds = robust.landing_speeds(hop.speed, hop._aim_xyz[2], hop.g, n)
+            c, psi = math.cos(g), hop.heading
+            u = (c * math.cos(psi), c * math.sin(psi), math.sin(g))
+            rows.append(i)
+            r.append(np.tile(hop._aim_xyz, (n + 1, 1)))
+            v.append(np.outer(np.concatenate([[hop._v_land], speeds]), u))
+            shift.append(np.concatenate([[0.0], robust.mu_shift[:n]]))
+            heading.append(np.full(n + 1, psi))
+        out = [(math.inf, None)] * len(pairs)
+        if not rows:
+            return out
+        vv = np.vstack(v)
+        b = settle_many(terrain, np.vstack(r), vv, hop.g, hop.settings, label=label,
+                        heading=np.concatenate(heading), restitution_shift=np.concatenate(shift))
+        err = np.hypot(b.settle[:, 0] - W[0], b.settle[:, 1] - W[1])
+        err = np.where(b.ok & np.isfinite(vv[:, 0]), err, np.inf).reshape(len(rows), n + 1)
+        qs = quantile(err[:, 1:], robust.q)
+        nom = b.settle[:: n + 1]
+        for k, i in enumerate(rows):
+            if err[k, 0] <= ROBUST_NOMINAL:
+                out[i] = (float(qs[k]), (float(nom[k, 0]), float(nom[k, 1])))
+        return out
+
     hop.ok = None
     ballistic = hop.ballistic_angle() if fixed is None else None
     d = math.hypot(W[0] - float(hop.start[0]), W[1] - float(hop.start[1]))
     found = search(objective_many, W, lo, hi, fixed=fixed,
                    extra_gammas=() if ballistic is None else (ballistic,), max_radius=0.75 * d)
+    if robust is not None:
+        # the same global search on the robust objective, seeded also by the nominal
+        # search's best pairs
+        found = search(robust_many, W, lo, hi, fixed=fixed, radius=found.radius,
+                       extra_gammas=() if ballistic is None else (ballistic,),
+                       extra_pairs=[(c.aim, c.gamma_f) for c in found.ranked])
     # the ties, by planned effort; else the first flyable pair in order of error (the
     # baseline's whole degrees are among them, so the choice is never predicted worse than the
     # best flyable angle aimed at the waypoint, unless _MAX_PLANS plans all fail)
@@ -597,5 +709,11 @@ def _pinpoint(hop, target, fixed, lo, hi, label):
         if flyable:
             e, _, c = min(flyable, key=lambda t: (t[0], t[1]))
             at(c.aim)
-            return c.gamma_f, e, len(found.evaluated), found
+            q, samples = math.nan, None
+            if robust is not None:
+                _, samples = outcomes(c.aim, c.gamma_f, REPORT_SAMPLES)
+                if samples is not None:
+                    errs = np.hypot(samples[:, 0] - W[0], samples[:, 1] - W[1])
+                    q = float(quantile(np.where(np.isfinite(errs), errs, np.inf), robust.q))
+            return c.gamma_f, e, len(found.evaluated), found, q, samples
     return None

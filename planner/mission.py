@@ -244,6 +244,12 @@ class PlannerConfig:
         Patches steeper than this are not landing sites (rad), in (0, 90°).
     routing : {"auto", "off"}
         Route around hops that cannot be flown directly, or not.
+    objective : {"nominal", "robust"} or None
+        What the pinpoint search (``aim: compensate``) minimises: the nominal predicted final
+        error, or its ``risk_quantile`` over the mission's ``dispersions``. None (the file
+        does not say): ``robust`` when the mission has dispersions, else ``nominal``.
+    risk_quantile : float
+        The quantile robust mode minimises, in (0, 1).
     """
 
     impact_angle: str | float = "auto"
@@ -252,6 +258,8 @@ class PlannerConfig:
     aim: str = "waypoint"
     max_landing_slope: float = 35.0 * _DEG
     routing: str = "auto"
+    objective: str | None = None
+    risk_quantile: float = 0.95
 
 
 @dataclass(frozen=True, eq=False)
@@ -1064,6 +1072,8 @@ SECTIONS: dict[str, _Section] = {
         _Key("max_landing_slope_deg", _deg(lo=0, hi=90, lo_open=True, hi_open=True),
              "max_landing_slope"),
         _Key("routing", _one_of(("auto", "off"))),
+        _Key("objective", _one_of(("nominal", "robust"))),
+        _Key("risk_quantile", _num(lo=0, hi=1, lo_open=True, hi_open=True)),
     )),
     "expect": _Section(Expect, tuple(
         _Key(t.key, _int(lo=0) if t.integer else _num(lo=0)) for t in THRESHOLDS

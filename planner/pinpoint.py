@@ -40,7 +40,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
-__all__ = ["TIE_FINAL", "Candidate", "PinpointSearch", "search"]
+__all__ = ["TIE_FINAL", "Candidate", "PinpointSearch", "search", "refine"]
 
 TIE_FINAL = 0.01
 """Predicted final errors within this (m) of the least are ties; the lower effort wins."""
@@ -109,6 +109,91 @@ class PinpointSearch:
         return [c for c in finite if c.error <= bound]
 
 
+class _Evaluator:
+    """Memoised objective of pairs: ``many(pairs)`` evaluates the new ones in one batch."""
+
+    def __init__(self, objective_many):
+        self.objective_many = objective_many
+        self.memo = {}
+        self.settles = {}
+        self.evaluated = []
+
+    def many(self, pairs):
+        memo = self.memo
+        new = list(dict.fromkeys(p for p in pairs if (p[0][0], p[0][1], p[1]) not in memo))
+        if new:
+            for (aim, g), (e, s) in zip(new, self.objective_many(new), strict=True):
+                e = float(e)
+                e = e if math.isfinite(e) else math.inf
+                memo[(aim[0], aim[1], g)] = e
+                self.settles[(aim[0], aim[1], g)] = s
+                self.evaluated.append(Candidate(aim, g, e))
+        return [memo[(a[0], a[1], g)] for a, g in pairs]
+
+    def settle_xy(self, aim, g):
+        self.many([(aim, g)])
+        return self.settles[(aim[0], aim[1], g)]
+
+
+def refine(objective_many, waypoint, starts, radius, lo, hi, *, fixed=False, rounds=None,
+           seeds=_SEEDS):
+    """Re-rank ``starts`` under another objective and refine the best of them.
+
+    Every pair of ``starts`` is evaluated (in one batch), then the :data:`_SEEDS` best distinct
+    ones are refined by the same compass search as :func:`search`. This is how a robust
+    objective (a quantile of the final error) is searched from the nominal search's pairs.
+
+    Parameters
+    ----------
+    objective_many : callable
+        As in :func:`search`.
+    waypoint : array_like
+        The waypoint (m).
+    starts : sequence of Candidate
+        The pairs to start from (their ``error`` is ignored).
+    radius : float
+        The aim neighbourhood's radius (m): the refinement's first aim step is radius / 8.
+    lo, hi : float
+        Range of ``γ_f`` (rad).
+    fixed : bool, optional
+        Only the aim varies.
+    rounds : int, optional
+        Compass rounds per refined pair (default as :func:`search`).
+    seeds : int, optional
+        How many of the best distinct pairs are refined.
+
+    Returns
+    -------
+    PinpointSearch
+        ``baseline`` is the best of ``starts`` under the new objective.
+    """
+    W = (float(waypoint[0]), float(waypoint[1]))
+    ev = _Evaluator(objective_many)
+    pairs = [(c.aim, c.gamma_f) for c in starts]
+    scored = [Candidate(a, g, e) for (a, g), e in zip(pairs, ev.many(pairs), strict=True)]
+    refined = _refine(ev, W, _distinct(scored, radius, seeds), radius, lo, hi, fixed, rounds)
+    ranked = sorted({(c.aim, c.gamma_f): c for c in [*refined, *scored]}.values(),
+                    key=lambda c: (c.error, c.gamma_f))
+    best_start = min(scored, key=lambda c: (c.error, c.gamma_f))
+    return PinpointSearch(ranked=ranked, baseline=best_start, radius=radius,
+                          evaluated=ev.evaluated)
+
+
+def _distinct(cands, radius, n=None):
+    """The ``n`` (default :data:`_SEEDS`) best finite candidates, pairwise apart in angle
+    (2.5°) or aim (radius / 4)."""
+    n = _SEEDS if n is None else n
+    seeds = []
+    for c in sorted((c for c in cands if math.isfinite(c.error)), key=lambda c: c.error):
+        if all(abs(c.gamma_f - s.gamma_f) > math.radians(2.5)
+               or math.hypot(c.aim[0] - s.aim[0], c.aim[1] - s.aim[1]) > radius / 4
+               for s in seeds):
+            seeds.append(c)
+        if len(seeds) == n:
+            break
+    return seeds
+
+
 def _whole_degrees(lo, hi, extra=()):
     d0 = math.ceil(math.degrees(lo) - 1e-9)
     d1 = math.floor(math.degrees(hi) + 1e-9)
@@ -125,6 +210,8 @@ def search(
     fixed: float | None = None,
     extra_gammas=(),
     max_radius: float = math.inf,
+    radius: float | None = None,
+    extra_pairs=(),
 ) -> PinpointSearch:
     """Search the pair (aim, ``γ_f``) of least predicted final error.
 
@@ -145,32 +232,18 @@ def search(
         More baseline angles (rad), e.g. the unguided arc's impact angle.
     max_radius : float, optional
         Upper bound on the aim neighbourhood's radius (m).
+    radius : float, optional
+        The neighbourhood's radius (m), instead of sizing it by the drift at the waypoint.
+    extra_pairs : sequence of (aim, gamma_f), optional
+        More seeds, e.g. the best pairs of a nominal search when this one is robust.
 
     Returns
     -------
     PinpointSearch
     """
     W = (float(waypoint[0]), float(waypoint[1]))
-    memo = {}
-    evaluated = []
-
-    settles = {}
-
-    def f_many(pairs):
-        """Objective values of ``pairs`` (memoised), the new ones in one batch."""
-        new = list(dict.fromkeys(p for p in pairs if (p[0][0], p[0][1], p[1]) not in memo))
-        if new:
-            for (aim, g), (e, s) in zip(new, objective_many(new), strict=True):
-                e = float(e)
-                e = e if math.isfinite(e) else math.inf
-                memo[(aim[0], aim[1], g)] = e
-                settles[(aim[0], aim[1], g)] = s
-                evaluated.append(Candidate(aim, g, e))
-        return [memo[(a[0], a[1], g)] for a, g in pairs]
-
-    def settle_xy(aim, g):
-        f_many([(aim, g)])
-        return settles[(aim[0], aim[1], g)]
+    ev = _Evaluator(objective_many)
+    f_many, settle_xy, evaluated = ev.many, ev.settle_xy, ev.evaluated
 
     if fixed is not None:
         gammas = [float(fixed)]
@@ -185,10 +258,13 @@ def search(
         s = settle_xy(W, g)
         if s is not None:
             drifts.append((g, s[0] - W[0], s[1] - W[1]))
-    if drifts:
+    if radius is not None:
+        pass
+    elif drifts:
         radius = min(1.25 * max(math.hypot(dx, dy) for _, dx, dy in drifts) + 0.25, max_radius)
     else:  # the waypoint itself is no landing site (too steep, say): look around it
         radius = min(_NO_DRIFT_RADIUS, max_radius)
+    f_many(list(extra_pairs))
 
     # seeds: the fixed-point path's first two steps for every angle, and a polar lattice
     first = [((W[0] - dx, W[1] - dy), g) for g, dx, dy in drifts]
@@ -210,42 +286,44 @@ def search(
     f_many(lattice)
 
     # refinement of the best few distinct seeds
-    seeds = []
-    for c in sorted((c for c in evaluated if math.isfinite(c.error)), key=lambda c: c.error):
-        if all(abs(c.gamma_f - s.gamma_f) > math.radians(2.5)
-               or math.hypot(c.aim[0] - s.aim[0], c.aim[1] - s.aim[1]) > radius / 4 for s in seeds):
-            seeds.append(c)
-        if len(seeds) == _SEEDS:
-            break
-    refined = [_refine(f_many, settle_xy, W, c, radius, lo, hi, fixed is not None)
-               for c in seeds]
+    seeds = _distinct(evaluated, radius)
+    refined = _refine(ev, W, seeds, radius, lo, hi, fixed is not None)
     ranked = sorted({(c.aim, c.gamma_f): c for c in [*refined, baseline]}.values(),
                     key=lambda c: (c.error, c.gamma_f))
     return PinpointSearch(ranked=ranked, baseline=baseline, radius=radius, evaluated=evaluated)
 
 
-def _refine(f_many, settle_xy, W, c, radius, lo, hi, fixed_gamma):
-    """Compass search from ``c`` on (a_x, a_y, γ_f): every round polls the fixed-point step
-    ``a - (s - W)`` and the compass points in one batch and moves to the best improvement, or
-    halves the steps."""
-    ha = max(radius / 8.0, 4 * _MIN_STEP_AIM)
-    hg = 0.0 if fixed_gamma else math.radians(1.0)
-    best = c
-    for _ in range(_MAX_ROUNDS_PER_SEED):
-        if best.error < _HIT or (ha < _MIN_STEP_AIM and (fixed_gamma or hg < _MIN_STEP_GAMMA)):
+def _refine(ev, W, seeds, radius, lo, hi, fixed_gamma, rounds=None):
+    """Compass searches from every seed on (a_x, a_y, γ_f), in lockstep: every round polls,
+    for each unfinished seed, the fixed-point step ``a - (s - W)`` and the compass points --
+    all the seeds' polls in one batch -- and moves each to its best improvement, or halves
+    its steps."""
+    state = [[c, max(radius / 8.0, 4 * _MIN_STEP_AIM), 0.0 if fixed_gamma else
+              math.radians(1.0)] for c in seeds]
+    for _ in range(_MAX_ROUNDS_PER_SEED if rounds is None else rounds):
+        active = [st for st in state if not (
+            st[0].error < _HIT
+            or (st[1] < _MIN_STEP_AIM and (fixed_gamma or st[2] < _MIN_STEP_GAMMA)))]
+        if not active:
             break
-        (ax, ay), g = best.aim, best.gamma_f
-        polls = []
-        s = settle_xy(best.aim, g)
-        if s is not None:
-            polls.append(((ax - (s[0] - W[0]), ay - (s[1] - W[1])), g))
-        polls += [((ax + ha, ay), g), ((ax - ha, ay), g), ((ax, ay + ha), g), ((ax, ay - ha), g)]
-        if not fixed_gamma:
-            polls += [((ax, ay), min(hi, g + hg)), ((ax, ay), max(lo, g - hg))]
-        e, i = min((e, i) for i, e in enumerate(f_many(polls)))
-        if e < best.error:
-            best = Candidate(polls[i][0], polls[i][1], e)
-        else:
-            ha *= 0.5
-            hg *= 0.5
-    return best
+        polls, spans = [], []
+        for best, ha, hg in active:
+            (ax, ay), g = best.aim, best.gamma_f
+            first = len(polls)
+            s = ev.settles.get((ax, ay, g))
+            if s is not None:
+                polls.append(((ax - (s[0] - W[0]), ay - (s[1] - W[1])), g))
+            polls += [((ax + ha, ay), g), ((ax - ha, ay), g), ((ax, ay + ha), g),
+                      ((ax, ay - ha), g)]
+            if not fixed_gamma:
+                polls += [((ax, ay), min(hi, g + hg)), ((ax, ay), max(lo, g - hg))]
+            spans.append((first, len(polls)))
+        errors = ev.many(polls)
+        for st, (i0, i1) in zip(active, spans, strict=True):
+            e, i = min((errors[i], i) for i in range(i0, i1))
+            if e < st[0].error:
+                st[0] = Candidate(polls[i][0], polls[i][1], e)
+            else:
+                st[1] *= 0.5
+                st[2] *= 0.5
+    return [st[0] for st in state]

@@ -266,6 +266,10 @@ class HopRecord:
             "drift": x["drift"],
             "predicted_drift": float(c.predicted_drift),
             "final_error": x["final_error"],
+            "predicted_final_error": float(c.predicted_final_error),
+            "predicted_final_error_q": (None if math.isnan(c.predicted_final_error_q)
+                                        else float(c.predicted_final_error_q)),
+            "objective": c.objective,
             "launch_time": x["launch_time"],
             "flight_time": x["flight_time"],
             "control_effort": x["control_effort"],
@@ -289,7 +293,10 @@ def hop_events(h: HopRecord):
             k,
             "choice",
             f"hop {k}: γ_f {math.degrees(c.gamma_f):.2f}° ({c.mode}), predicted drift "
-            f"{c.predicted_drift:.3f} m, predicted effort {c.predicted_effort:.3f} m²/s³",
+            f"{c.predicted_drift:.3f} m, final error {c.predicted_final_error:.3f} m"
+            + ("" if math.isnan(c.predicted_final_error_q) else
+               f" (p{100 * c.risk_quantile:g} {c.predicted_final_error_q:.3f} m)")
+            + f", predicted effort {c.predicted_effort:.3f} m²/s³",
         ),
         Event(
             h.launch_time,
@@ -546,7 +553,9 @@ def campaign_summary(c: Campaign, recording=None, rows=False):
 
     Per hop: how many runs reached and completed it, and the ``miss``, ``drift``,
     ``final_error``, ``impact_angle_error_deg``, ``control_effort`` distributions (n, mean, std,
-    p50, p95, max), the 95 % ``landing_ellipse_95`` and ``settle_ellipse_95``; the mission
+    p50, p95, max), the 95 % ``landing_ellipse_95`` and ``settle_ellipse_95``, the measured
+    ``final_error_q`` at ``planner.risk_quantile`` beside the plan's ``predicted_final_error_q``
+    (robust mode; null otherwise); the mission
     level adds the completion and success rates, the last hop's final error, ``mission_stats``
     (miss, drift and final error over every hop of every run; the control effort and the
     mission time of each completed run) and the worst run (with its seed, to replay it).
@@ -556,8 +565,12 @@ def campaign_summary(c: Campaign, recording=None, rows=False):
     d = t.data
     R = t.runs.size
     hops = []
+    q = float(c.mission.planner.risk_quantile)
     for k, h in enumerate(c.nominal.hops):
         done = t.hops_done > k
+        fe = d["final_error"][:, k]
+        fe = fe[np.isfinite(fe)]
+        pq = h.choice.predicted_final_error_q
         reached = t.hops_done >= k  # at the start of hop k
         hops.append({
             "index": k,
@@ -578,6 +591,11 @@ def campaign_summary(c: Campaign, recording=None, rows=False):
             "nominal": {"miss": float(h.figures["miss"]), "drift": float(h.drift),
                         "final_error": float(h.final_error),
                         "settle": [float(v) for v in h.settle]},
+            "objective": h.choice.objective,
+            "risk_quantile": q,
+            "final_error_q": float(np.percentile(fe, 100.0 * q)) if fe.size else None,
+            "predicted_final_error": float(h.choice.predicted_final_error),
+            "predicted_final_error_q": None if math.isnan(pq) else float(pq),
         })
     H = len(c.nominal.hops)
     completed = t.hops_done == H

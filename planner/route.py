@@ -221,7 +221,7 @@ def build_graph(m, start, target, label="hop"):
     return RouteGraph(graph=G, start=0, target=1)
 
 
-def plan_route(m, start, wp, w, t, first_index):
+def plan_route(m, start, wp, w, t, first_index, start_samples=None):
     """Legs toward waypoint ``w``: direct when possible, else routed.
 
     Parameters
@@ -238,6 +238,9 @@ def plan_route(m, start, wp, w, t, first_index):
         Mission time (s), for the events.
     first_index : int
         Index the first hop of the leg will get.
+    start_samples : ndarray, optional
+        Robust mode: where the dispersed runs start (see
+        :func:`~hopmission.planner.choose.choose_impact_angle`).
 
     Returns
     -------
@@ -252,7 +255,8 @@ def plan_route(m, start, wp, w, t, first_index):
     if problem is None:
         try:
             choice = choose_impact_angle(
-                m, start, target, fixed=wp.impact_angle, label=f"hop {first_index}"
+                m, start, target, fixed=wp.impact_angle, label=f"hop {first_index}",
+                start_samples=start_samples, hop_index=first_index,
             )
         except InfeasibleHop as exc:
             problem = str(exc)

@@ -58,8 +58,12 @@ def fly_leg(
     rng,
     variant,
     choice=None,
+    start_samples=None,
 ):
     """Choose, plan, launch, fly and settle one hop; returns its :class:`HopRecord`.
+
+    ``start_samples`` (robust mode) are where the dispersed runs start the hop, passed to
+    :func:`~hopmission.planner.choose.choose_impact_angle`.
 
     Raises
     ------
@@ -68,7 +72,8 @@ def fly_leg(
     """
     label = f"hop {index}"
     if choice is None:
-        choice = choose_impact_angle(m, start, target, fixed=fixed_angle, label=label)
+        choice = choose_impact_angle(m, start, target, fixed=fixed_angle, label=label,
+                                     start_samples=start_samples, hop_index=index)
     gi = m.robot.launch_angle
     speed = choice.launch_speed
     if m.robot.max_launch_speed is not None and speed > m.robot.max_launch_speed:
@@ -137,10 +142,11 @@ def _run_one(m: Mission, label, rng, progress):
     events = []
     pos = np.asarray(m.waypoints[0].position, dtype=float)
     t = 0.0
+    samples = None  # robust mode: where the dispersed runs start the next hop
     for w in range(1, len(m.waypoints)):
         wp = m.waypoints[w]
         where = m.where(f"waypoints[{w}]")
-        legs, route_events = plan_route(m, pos, wp, w, t, len(hops))
+        legs, route_events = plan_route(m, pos, wp, w, t, len(hops), samples)
         events.extend(route_events)
         for j, (target, intermediate, choice) in enumerate(legs):
             k = len(hops)
@@ -163,12 +169,16 @@ def _run_one(m: Mission, label, rng, progress):
                     rng=rng,
                     variant=label,
                     choice=choice,
+                    start_samples=samples,
                 )
             except InfeasibleHop as exc:
                 reason = str(exc).removeprefix(f"hop {k}: ")
                 raise InfeasibleHop(f"{where}: hop {k} cannot be flown: {reason}") from exc
             hops.append(h)
             events.extend(hop_events(h))
+            samples = h.choice.settle_samples
+            if samples is not None:  # centred on where this run actually settled
+                samples = samples + (h.settle - h.choice.predicted.settle)
             pos = h.settle
             t = h.settle_time
     return VariantRun(label=label, mission=m, hops=tuple(hops), events=tuple(events))

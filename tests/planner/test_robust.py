@@ -1,0 +1,113 @@
+"""Robust pinpointing: the quantile, the dispersed outcomes, and calibration against campaigns."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hopmission import load_mission, run_campaign, run_mission
+from hopmission.planner.choose import objective
+from hopmission.planner.mission import Dispersions, parse_mission
+from hopmission.planner.robust import REPORT_SAMPLES, RobustModel, quantile
+
+MISSIONS = Path(__file__).resolve().parents[2] / "missions"
+
+
+def test_quantile_is_numpys_for_finite_errors_and_inf_among_failures():
+    rng = np.random.default_rng(1)
+    e = rng.exponential(1.0, (5, 64))
+    np.testing.assert_allclose(quantile(e, 0.95), np.quantile(e, 0.95, axis=-1), rtol=1e-12)
+    e[0, :2] = np.inf  # 2 of 64 failures: the 0.95 quantile is still finite
+    assert np.isfinite(quantile(e, 0.95)[0])
+    e[1, :5] = np.inf  # 5 of 64 (7.8 %): it is among the failures
+    assert quantile(e, 0.95)[1] == np.inf
+
+
+def test_landing_speeds_follow_energy_from_each_start():
+    d = Dispersions(launch_speed=0.2, restitution=0.05)
+    start_z = np.linspace(-1.0, 1.0, REPORT_SAMPLES)
+    rm = RobustModel.for_hop(d, 0.9, seed=3, hop_index=2, start_z=start_z)
+    v = rm.landing_speeds(6.0, 0.5, 1.62, REPORT_SAMPLES)
+    v0 = np.maximum(6.0 + 0.2 * rm.z[:, 0], 0.06)
+    np.testing.assert_allclose(v * v, v0 * v0 - 2 * 1.62 * (0.5 - start_z), rtol=1e-12)
+    np.testing.assert_array_equal(rm.mu_shift, 0.05 * rm.z[:, 1])
+    # the same (seed, hop) gives the same draws: common random numbers, reproducible plans
+    again = RobustModel.for_hop(d, 0.9, seed=3, hop_index=2, start_z=start_z)
+    np.testing.assert_array_equal(again.z, rm.z)
+    other = RobustModel.for_hop(d, 0.9, seed=3, hop_index=3, start_z=start_z)
+    assert not np.array_equal(other.z, rm.z)
+
+
+def test_objective_defaults_to_robust_only_with_dispersions():
+    base = """
+name: o
+gravity: 1.62
+terrain: {type: flat}
+waypoints: [[0, 0], [20, 0]]
+"""
+    assert objective(parse_mission(base)) == "nominal"
+    with_d = parse_mission(base + "dispersions: {restitution: 0.02}\n")
+    assert objective(with_d) == "robust"
+    forced = parse_mission(base + "dispersions: {restitution: 0.02}\n"
+                           "planner: {objective: nominal, risk_quantile: 0.9}\n")
+    assert objective(forced) == "nominal" and forced.planner.risk_quantile == 0.9
+
+
+@pytest.mark.parametrize("q, msg", [(1.0, r"\(0, 1\)"), (0, r"\(0, 1\)"), ("high", "number")])
+def test_risk_quantile_is_validated(q, msg):
+    with pytest.raises(ValueError, match=r"planner\.risk_quantile: .*" + msg):
+        parse_mission(f"""
+name: o
+gravity: 1.62
+terrain: {{type: flat}}
+planner: {{risk_quantile: {q}}}
+waypoints: [[0, 0], [20, 0]]
+""")
+
+
+@pytest.fixture(scope="module")
+def mars4():
+    """The Mars traverse's first four hops (robust mode: it has dispersions)."""
+    m = load_mission(MISSIONS / "mars-points-traverse.yaml")
+    return dataclasses.replace(m, waypoints=m.waypoints[:5])
+
+
+def test_predicted_quantile_is_calibrated_against_a_campaign(mars4):
+    nominal = run_mission(mars4)
+    c = run_campaign(mars4, 300, seed=5, workers=1, nominal=nominal)
+    s = c.summary()
+    for h, hs in zip(nominal.runs[0].hops, s["hops"], strict=True):
+        pred = h.choice.predicted_final_error_q
+        meas = hs["final_error_q"]
+        assert hs["predicted_final_error_q"] == pred
+        assert abs(meas - pred) <= 0.3 * pred, (h.index, meas, pred)
+
+
+def test_free_angle_is_at_least_as_robust_as_the_nominal_modes_angle(mars4):
+    """Robust mode with γ_f free is (up to sampling noise) no worse than robust mode held at
+    the angle nominal mode chose, scored on the same dispersed outcomes."""
+    robust = run_mission(mars4).runs[0].hops
+    nominal_m = dataclasses.replace(
+        mars4, planner=dataclasses.replace(mars4.planner, objective="nominal"))
+    nominal = run_mission(nominal_m).runs[0].hops
+    q_robust = [h.choice.predicted_final_error_q for h in robust]
+    assert all(math.isnan(h.choice.predicted_final_error_q) for h in nominal)
+    # robust mode at each hop's nominal-mode angle, from the same start samples
+    from hopmission.planner.choose import choose_impact_angle
+
+    samples = None
+    for h_nom, q_r in zip(nominal, q_robust, strict=True):
+        m_fixed = dataclasses.replace(mars4, planner=dataclasses.replace(
+            mars4.planner, objective="robust", aim="compensate"))
+        c = choose_impact_angle(m_fixed, h_nom.start, h_nom.target,
+                                fixed=h_nom.choice.gamma_f, start_samples=samples,
+                                hop_index=h_nom.index)
+        samples = c.settle_samples
+        assert q_r <= 1.1 * c.predicted_final_error_q + 0.05, (h_nom.index, q_r,
+                                                                c.predicted_final_error_q)
+    # and it still comes to rest close to the waypoint when nothing is dispersed
+    assert max(h.final_error for h in robust) <= 0.3
