@@ -56,6 +56,8 @@ def _parser():
                     "for a mission with dispersions:, the seed of one campaign run to replay "
                     "(without it, the nominal mission is flown)")
     pp.add_argument("--spawn", action="store_true", help="open the recording in the viewer")
+    pp.add_argument("--vertical-exaggeration", type=float, default=1.0, metavar="K",
+                    help="draw the heights ×K in the recording's 3-D view (default 1)")
     pp.add_argument("--no-record", action="store_true", help="write no recording")
     pp.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
     pi = sub.add_parser("inspect", help="print the hop table stored in a recording")
@@ -81,6 +83,8 @@ def _parser():
     pm.add_argument("-o", "--output", metavar="OUT.rrd",
                     help="recording to write (default: <mission file stem>-montecarlo.rrd here)")
     pm.add_argument("--no-record", action="store_true", help="write no recording")
+    pm.add_argument("--vertical-exaggeration", type=float, default=1.0, metavar="K",
+                    help="draw the heights ×K in the recording's 3-D view (default 1)")
     pm.add_argument("--json", action="store_true", help="print the JSON summary only")
     pm.add_argument("--rows", action="store_true",
                     help="with --json: also every run's per-hop figures and seed")
@@ -147,6 +151,12 @@ def _output(args, default_name):
     return out
 
 
+def _check_exaggeration(args):
+    k = args.vertical_exaggeration
+    if not (math.isfinite(k) and k > 0.0):
+        raise _Fail(2, f"--vertical-exaggeration: must be a number > 0, got {k:g}")
+
+
 def _cmd_plan(args):
     from hopmission.guidance import InfeasibleHop
 
@@ -154,6 +164,7 @@ def _cmd_plan(args):
     from .run import run_mission
 
     mission = _load(args.mission)
+    _check_exaggeration(args)
     if not args.no_record:
         _output(args, f"{Path(args.mission).stem}.rrd")  # check before flying
     progress = None
@@ -182,7 +193,7 @@ def _cmd_plan(args):
 
         out = _output(args, f"{Path(args.mission).stem}.rrd")
         try:
-            write_recording(result, out)
+            write_recording(result, out, vertical_exaggeration=args.vertical_exaggeration)
         except OSError as exc:
             raise _Fail(2, f"--output: cannot write {out}: {exc.strerror or exc}") from None
     summary = result.summary(recording=None if out is None else str(out))
@@ -303,6 +314,7 @@ def _cmd_montecarlo(args):
         raise _Fail(2, f"--seed: must be an integer >= 0, got {args.seed}")
     if args.rows and not args.json:
         raise _Fail(2, "--rows: only with --json")
+    _check_exaggeration(args)
     out = None if args.no_record else _output(args, f"{Path(args.mission).stem}-montecarlo.rrd")
     try:
         c = run_campaign(mission, args.runs, seed=args.seed, workers=args.workers,
@@ -315,7 +327,8 @@ def _cmd_montecarlo(args):
         from .record import write_recording
 
         try:
-            write_recording(c.nominal, out, campaign=c)
+            write_recording(c.nominal, out, campaign=c,
+                            vertical_exaggeration=args.vertical_exaggeration)
         except OSError as exc:
             raise _Fail(2, f"--output: cannot write {out}: {exc.strerror or exc}") from None
     summary = c.summary(recording=None if out is None else str(out), rows=args.rows)

@@ -105,6 +105,18 @@ every hop are in the recording (``/candidates/<run>/hop_<k>``) whatever the layo
 ARROW_FRACTION = 0.08
 """The largest velocity (thrust) arrow is about this fraction of the scene's size; the scale
 is rounded to 1, 2 or 5 × 10^k (s for velocity, s² for thrust) and written in the hop table."""
+CAMERA_FOV_Y_DEG = 55.0
+"""The viewer's vertical field of view (°) assumed when the initial 3-D camera is placed."""
+CAMERA_FILL = 0.85
+"""The initial camera is placed so that the traverse spans this fraction of the 3-D view
+(of its width or of its height, whichever binds), for a view of :data:`CAMERA_ASPECT`."""
+CAMERA_ASPECT = 1.45
+"""Width / height of the 3-D view in the default layout (at a 16:10 window)."""
+LIGHT = np.array([-1.0, 1.0, math.sqrt(2.0)]) / 2.0
+"""Unit vector towards the light of the terrain's shaded relief: from the north-west, 45° up."""
+SHADE_RANGE = (0.35, 1.3)
+"""Lambertian shading factor of a patch, ``n·L / L_z`` clipped to this range: a level patch
+keeps its μ colour (factor 1), so the colour bar reads true on level ground."""
 
 _PALETTE = np.array(
     [
@@ -127,7 +139,6 @@ _VIRIDIS = np.array(
 )
 _CHOSEN = [230, 20, 20]
 _WAYPOINT = [235, 235, 235]
-_AIM = [255, 255, 255]
 _AIM = [255, 255, 255]
 _ROBOT = [255, 0, 255]
 _VELOCITY = [0, 210, 255]
@@ -199,8 +210,23 @@ def _mission_extent(result):
     return (c[0] - half, c[0] + half, c[1] - half, c[1] + half)
 
 
-def terrain_mesh(terrain, bounds=None, max_patches=MAX_MESH_PATCHES):
-    """What is drawn of the terrain: one colour per patch, from its restitution.
+def _shade(colours, normals, vertical_exaggeration=1.0):
+    """Shaded relief: ``colours`` (uint8 RGB rows) times the Lambertian factor of ``normals``
+    (unit rows, same length) under :data:`LIGHT`, the normals taken with the heights
+    stretched by ``vertical_exaggeration``; see :data:`SHADE_RANGE`."""
+    n = np.asarray(normals, dtype=float)
+    n = n * np.where(n[:, 2:3] < 0.0, -1.0, 1.0)  # the upward side is lit, whatever the winding
+    if vertical_exaggeration != 1.0:
+        # a normal (nx, ny, nz) of a surface stretched by k along z becomes (k nx, k ny, nz)
+        n = n * [vertical_exaggeration, vertical_exaggeration, 1.0]
+        n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+    f = np.clip(n @ LIGHT / LIGHT[2], *SHADE_RANGE)
+    return np.clip(np.round(np.asarray(colours, float) * f[:, None]), 0, 255).astype(np.uint8)
+
+
+def terrain_mesh(terrain, bounds=None, max_patches=MAX_MESH_PATCHES, *, shade=True,
+                 vertical_exaggeration=1.0):
+    """What is drawn of the terrain: one colour per patch, from its restitution, shaded.
 
     Every drawn triangle gets its own three vertices (so a patch has one flat colour and
     its own flat-shading normal). A ``flat`` terrain is the square ``bounds``. A ``heightmap``
@@ -216,6 +242,11 @@ def terrain_mesh(terrain, bounds=None, max_patches=MAX_MESH_PATCHES):
         ``(xmin, xmax, ymin, ymax)`` of the square drawn for a ``flat`` terrain (m).
     max_patches : int, optional
         Decimation threshold.
+    shade : bool, optional
+        Multiply the colours by the Lambertian shading of each patch (:func:`_shade`), so the
+        relief reads without moving the camera.
+    vertical_exaggeration : float, optional
+        The heights' stretch in the view: the shading is that of the stretched surface.
 
     Returns
     -------
@@ -251,10 +282,18 @@ def terrain_mesh(terrain, bounds=None, max_patches=MAX_MESH_PATCHES):
         acc = np.bincount(T.ravel(), weights=np.repeat(mu_p, 3), minlength=len(V))
         cnt = np.bincount(T.ravel(), minlength=len(V))
         vmu = acc / np.maximum(cnt, 1)
+        colours = _restitution_colours(vmu, lo, hi)
+        if shade:
+            P = V[T]
+            fn = np.cross(P[:, 1] - P[:, 0], P[:, 2] - P[:, 0])  # area-weighted face normals
+            vn = np.stack([np.bincount(T.ravel(), weights=np.repeat(fn[:, i], 3),
+                                       minlength=len(V)) for i in range(3)], axis=1)
+            vn /= np.maximum(np.linalg.norm(vn, axis=1, keepdims=True), 1e-300)
+            colours = _shade(colours, vn, vertical_exaggeration)
         return {
             "vertex_positions": V.astype(np.float32),
             "triangle_indices": T.astype(np.uint32),
-            "vertex_colors": _restitution_colours(vmu, lo, hi),
+            "vertex_colors": colours,
             "vertex_normals": None,
             "decimation": 1,
             "mu_range": (lo, hi),
@@ -264,10 +303,13 @@ def terrain_mesh(terrain, bounds=None, max_patches=MAX_MESH_PATCHES):
     P = V[T]  # (M, 3, 3)
     n = np.cross(P[:, 1] - P[:, 0], P[:, 2] - P[:, 0])
     n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+    colours = _restitution_colours(mu, lo, hi)
+    if shade:
+        colours = _shade(colours, n, vertical_exaggeration)
     return {
         "vertex_positions": P.reshape(-1, 3).astype(np.float32),
         "triangle_indices": None,
-        "vertex_colors": np.repeat(_restitution_colours(mu, lo, hi), 3, axis=0),
+        "vertex_colors": np.repeat(colours, 3, axis=0),
         "vertex_normals": np.repeat(n, 3, axis=0).astype(np.float32),
         "decimation": stride,
         "mu_range": (lo, hi),
@@ -281,17 +323,6 @@ def _planned_positions(h, mission):
         return None
     pos = np.asarray(plan.positions, dtype=float)
     return pos if pos.ndim == 2 and len(pos) >= 2 and np.all(np.isfinite(pos)) else None
-
-
-def _bar_layout(x):
-    """Sorted unique abscissae and, for each, the width of the interval nearest to it."""
-    x = np.asarray(x, dtype=float)
-    if len(x) == 1:
-        return x, np.array([1.0])
-    mid = 0.5 * (x[1:] + x[:-1])
-    left = np.r_[x[0] - (mid[0] - x[0]), mid]
-    right = np.r_[mid, x[-1] + (x[-1] - mid[-1])]
-    return x, np.maximum(right - left, 1e-3)
 
 
 def _rgba(c):
@@ -434,17 +465,147 @@ def _hop_table_markdown(result, summary, mu_range, decimation, scales):
     return "\n".join(lines)
 
 
+# ------------------------------------------------------------------------------ 2-D charts
+
+LEGEND_ENTITY = "/legend"
+"""The legend (2-D view): the μ colour bar, the hop colours, the markers, the waypoints."""
+_PLOT_W, _PLOT_H = 1.6, 1.0  # a chart's plotting box in scene units (x right, y up)
+_PLOT_BOUNDS = rrb.VisualBounds2D(x_range=[-0.42, 1.72], y_range=[-1.2, 0.3])
+_PLOT_BACKGROUND = [18, 18, 18]
+_AXIS = [150, 150, 150]
+_TEXT = [210, 210, 210]
+
+
+def _ticks(lo, hi, n=4):
+    """Round tick values (1, 2, 5 × 10^k apart) covering ``[lo, hi]``, about ``n`` of them."""
+    step = _nice(max(hi - lo, 1e-12) / n)
+    return np.arange(math.ceil(lo / step - 1e-9), math.floor(hi / step + 1e-9) + 1) * step
+
+
+def _tick_text(v, step):
+    nd = max(0, -math.floor(math.log10(step) + 1e-9))
+    return f"{v:.{nd}f}".replace("-", "−")
+
+
+def _chart(rec, path, xlabel, ylabel, x, y, colour, chosen, xlim=None, dots=False):
+    """A line chart in a 2-D view (a bar chart view has no abscissa tick labels).
+
+    ``path`` gets the lines (frame, ticks, the curve split at gaps, the chosen γ_f as a red
+    vertical line: one ``LineStrips2D``) and ``path/marks`` the labelled points (tick labels,
+    axis titles, the chosen point named with its values: one ``Points2D``). Data are mapped
+    into a :data:`_PLOT_W` × :data:`_PLOT_H` box, y up (2-D views have y down, hence the
+    sign), so units need not match.
+
+    ``chosen`` is ``(x, y, label)`` or None; ``xlim`` the abscissa range (default: the
+    data's).
+    """
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    xs = [v for v in (x, [chosen[0]] if chosen else []) if len(v)]
+    ys = [v for v in (y, [chosen[1]] if chosen else []) if len(v)]
+    x0, x1 = xlim if xlim is not None else (min(map(np.min, xs)), max(map(np.max, xs)))
+    if x1 - x0 < 1e-9:
+        x0, x1 = x0 - 5.0, x1 + 5.0
+    y1 = max(map(np.max, ys)) if ys else 1.0
+    y0 = min(0.0, min(map(np.min, ys))) if ys else 0.0
+    y1 = y1 + 0.1 * max(y1 - y0, 1e-12) if y1 > y0 else y0 + 1.0
+
+    def px(v):
+        return (np.asarray(v, float) - x0) / (x1 - x0) * _PLOT_W
+
+    def py(v):
+        return -(np.asarray(v, float) - y0) / (y1 - y0) * _PLOT_H
+
+    strips, s_col, s_rad = [], [], []
+
+    def strip(p, c, r):
+        strips.append(np.asarray(p, dtype=np.float32))
+        s_col.append(c)
+        s_rad.append(r)
+
+    strip([[0.0, -_PLOT_H], [0.0, 0.0], [_PLOT_W, 0.0]], _AXIS, 0.004)
+    pts, labels, p_col, p_rad = [], [], [], []
+    xt, yt = _ticks(x0, x1), _ticks(y0, y1 - 0.05 * (y1 - y0), 3)
+    xstep = float(xt[1] - xt[0]) if len(xt) > 1 else 1.0
+    ystep = float(yt[1] - yt[0]) if len(yt) > 1 else 1.0
+    for v in xt:
+        strip([[px(v), 0.0], [px(v), 0.03]], _AXIS, 0.004)
+        pts.append([px(v), 0.04])
+        labels.append(_tick_text(v, xstep))
+    for v in yt:
+        strip([[-0.03, py(v)], [0.0, py(v)]], _AXIS, 0.004)
+        pts.append([-0.18, py(v) - 0.035])
+        labels.append(_tick_text(v, ystep))
+    pts += [[0.5 * _PLOT_W, 0.15], [0.0, -_PLOT_H - 0.14]]
+    labels += [xlabel, ylabel]
+    p_col += [_TEXT] * len(labels)
+    p_rad += [0.0] * len(labels)
+    if len(x):
+        gap = 2.5 * float(np.median(np.diff(x))) if len(x) > 2 else math.inf
+        for seg in np.split(np.arange(len(x)), np.flatnonzero(np.diff(x) > gap) + 1):
+            strip(np.column_stack([px(x[seg]), py(y[seg])]), colour, 0.008)
+        if dots:  # a very short segment draws as a round dot
+            for a, b in zip(px(x), py(y), strict=True):
+                strip([[a, b], [a + 1e-3, b]], colour, 0.018)
+    if chosen is not None:
+        cx, cy, text = chosen
+        strip([[px(cx), 0.0], [px(cx), py(cy)]], _CHOSEN, 0.006)
+        pts.append([float(px(cx)), float(py(cy))])
+        labels.append(text)
+        p_col.append(_CHOSEN)
+        p_rad.append(0.03)
+    rec.log(path, rr.LineStrips2D(strips, colors=_colours(*s_col), radii=s_rad), static=True)
+    rec.log(f"{path}/marks", rr.Points2D(pts, labels=labels, colors=_colours(*p_col),
+                                         radii=p_rad), static=True)
+
+
 # ------------------------------------------------------------------------------ blueprint
 
 
-def _eye(result):
-    """Camera: from the side of the overall direction of travel, above, looking at the middle
-    of what was flown (so the arcs are seen across, not end on)."""
-    x0, x1, y0, y1 = _mission_extent(result)
-    size = _scene_size((x0, x1, y0, y1))
-    zs = [h.flight.r[:, 2] for h in result.hops] or [np.zeros(1)]
-    z = float(np.median(np.concatenate(zs)))
-    c = np.array([0.5 * (x0 + x1), 0.5 * (y0 + y1), z])
+def _traverse_points(result, step=4):
+    """``(N, 3)`` points of everything flown (every ``step``-th flight and bounce sample, each
+    arc's ends kept), the waypoints and the aims: what the initial camera frames."""
+    pts = [np.asarray(w.position, float)[None, :] for w in result.mission.waypoints]
+    for run in result.runs:
+        pts += [np.asarray(w.position, float)[None, :] for w in run.mission.waypoints]
+        for h in run.hops:
+            for arc in (h.flight.r, *h.bounces.arcs):
+                a = np.asarray(arc, float)
+                pts += [a[::step], a[-1:]]
+            pts.append(np.asarray(h.aim, float)[None, :])
+    return np.concatenate(pts)
+
+
+def _camera_frame(position, target):
+    """(forward, right, up) unit vectors of a camera at ``position`` looking at ``target``
+    with z up."""
+    f = np.asarray(target, float) - np.asarray(position, float)
+    f /= np.linalg.norm(f)
+    r = np.cross(f, [0.0, 0.0, 1.0])
+    r /= np.linalg.norm(r)
+    return f, r, np.cross(r, f)
+
+
+def _view_fill(position, target, points):
+    """How much of a :data:`CAMERA_FOV_Y_DEG`, :data:`CAMERA_ASPECT` view the ``points`` span:
+    the largest ``|x| / (z tan_h)`` or ``|y| / (z tan_v)`` in camera coordinates (1 = at the
+    view's edge; inf when a point is behind the camera)."""
+    f, r, u = _camera_frame(position, target)
+    q = np.asarray(points, float) - np.asarray(position, float)
+    z = q @ f
+    if np.any(z <= 0.0):
+        return math.inf
+    tv = math.tan(math.radians(CAMERA_FOV_Y_DEG) / 2.0)
+    x = np.abs(q @ r) / (z * tv * CAMERA_ASPECT)
+    return float(max(np.max(x), np.max(np.abs(q @ u) / (z * tv))))
+
+
+def _eye(result, vertical_exaggeration=1.0):
+    """Camera: from the side of the overall direction of travel, 35° above, looking at the
+    middle of what was flown (so the arcs are seen across, not end on), as close as lets the
+    whole traverse span :data:`CAMERA_FILL` of the view."""
+    P = _traverse_points(result) * [1.0, 1.0, vertical_exaggeration]
+    lo, hi = P.min(axis=0), P.max(axis=0)
+    c = 0.5 * (lo + hi)
     d = np.array([1.0, 0.0])
     if result.hops:
         travel = np.asarray(result.hops[-1].settle[:2], float) - result.hops[0].start[:2]
@@ -453,23 +614,44 @@ def _eye(result):
     side = np.array([d[1], -d[0]])
     if side[1] > 0 or (side[1] == 0 and side[0] > 0):
         side = -side  # look from the south (or west) side
-    offset = 0.8 * side - 0.25 * d
-    position = c + size * np.array([offset[0], offset[1], 0.65])
-    return rrb.EyeControls3D(position=position, look_target=c, eye_up=[0.0, 0.0, 1.0])
+    off = 0.8 * side - 0.25 * d
+    off /= np.hypot(*off)
+    el = math.radians(35.0)
+    e = np.array([off[0] * math.cos(el), off[1] * math.cos(el), math.sin(el)])
+    near, far = 1e-3, 10.0 * float(np.max(hi - lo)) + 10.0
+    for _ in range(60):  # the fill falls as the camera backs off: bisect on the distance
+        mid = 0.5 * (near + far)
+        if _view_fill(c + mid * e, c, P) > CAMERA_FILL:
+            near = mid
+        else:
+            far = mid
+    return rrb.EyeControls3D(position=c + far * e, look_target=c, eye_up=[0.0, 0.0, 1.0])
 
 
-def blueprint(result, campaign=None):
+def _has_alpha(result):
+    """Whether the attitude correction α is non-zero anywhere (a thruster elevation limit
+    bit); identically zero, it carries no information and is neither logged nor plotted."""
+    return any(np.any(np.asarray(h.flight.alpha) != 0.0) for h in result.hops)
+
+
+def _run_tag(run, k):
+    return ("" if run.label is None else f"{run.label} ") + f"hop {k}"
+
+
+def blueprint(result, campaign=None, *, vertical_exaggeration=1.0):
     """The default layout of a recording of ``result``.
 
-    Left: the 3-D scene over the event log, hop table, per-hop figures and JSON summary (tabs).
-    Middle: γ with its γ_f target, u_v and u_h, speed, attitude correction α, time to go, all
-    against mission time. Right: the γ_f candidate curves (drift and effort), one tab per hop
-    (the first :data:`MAX_CANDIDATE_TABS`). The time panel opens on ``mission_time``.
+    Left: the 3-D scene over the legend (μ colour bar, hop colours, markers, waypoint names)
+    and the event log, hop table, per-hop figures and JSON summary (tabs). Middle: γ with its
+    γ_f target, u_v and u_h, speed, the attitude correction α (only when it is non-zero
+    somewhere), time to go, all against mission time, each with its legend. Right: the γ_f
+    candidate curves (drift and effort), one tab per hop (the first
+    :data:`MAX_CANDIDATE_TABS`); for a campaign, the clouds' map first. The time panel opens
+    on ``mission_time``.
     """
     slugs = run_slugs(result)
     multi = len(result.runs) > 1
     cand_tabs = []
-    no_legend = rrb.PlotLegend(visible=False)
     for run, s in zip(result.runs, slugs, strict=True):
         for h in run.hops:
             if len(cand_tabs) >= MAX_CANDIDATE_TABS:
@@ -477,76 +659,84 @@ def blueprint(result, campaign=None):
             k = h.index
             title = (f"{run.label} · " if multi else "") + f"hop {k}"
             base = f"/candidates/{s}/hop_{k}"
-            cand_tabs.append(
-                rrb.Vertical(
-                    rrb.BarChartView(
-                        name=f"{title}: predicted drift (m) vs γ_f (°), chosen red",
-                        origin=f"{base}/drift",
-                        plot_legend=no_legend,
-                    ),
-                    rrb.BarChartView(
-                        name=f"{title}: predicted effort (m²/s³) vs γ_f (°)",
-                        origin=f"{base}/effort",
-                        plot_legend=no_legend,
-                    ),
-                    name=title,
-                )
-            )
+            views = [
+                rrb.Spatial2DView(
+                    name=f"{title}: predicted drift (m) vs γ_f (°)",
+                    origin=f"{base}/drift",
+                    visual_bounds=_PLOT_BOUNDS,
+                    background=_PLOT_BACKGROUND,
+                ),
+                rrb.Spatial2DView(
+                    name=f"{title}: predicted effort (m²/s³) vs γ_f (°)",
+                    origin=f"{base}/effort",
+                    visual_bounds=_PLOT_BOUNDS,
+                    background=_PLOT_BACKGROUND,
+                ),
+            ]
+            cand_tabs.append(rrb.Vertical(*views, name=title))
     if not cand_tabs:  # a run without hops cannot happen, but keep the layout valid
-        cand_tabs.append(rrb.BarChartView(name="γ_f candidates", origin="/candidates"))
+        cand_tabs.append(rrb.Spatial2DView(name="γ_f candidates", origin="/candidates"))
 
-    # a legend helps tell a few overlaid runs apart; with many hops it hides the plot (the
-    # colours are the hops' colours in the 3-D view)
-    legend = rrb.PlotLegend(corner="RightTop", visible=sum(len(r.hops) for r in result.runs) <= 4)
     t_end = max([h.settle_time for h in result.hops] or [1.0])
     whole = rrb.TimeRange(
         start=rrb.TimeRangeBoundary.absolute(seconds=0.0),
         end=rrb.TimeRangeBoundary.absolute(seconds=t_end),
     )
 
-    def ts(name, origin):
+    def ts(name, origin, corner="RightTop"):
         return rrb.TimeSeriesView(
             name=name,
             origin=origin,
-            plot_legend=legend,
+            plot_legend=rrb.PlotLegend(corner=corner, visible=True),
             axis_x=rrb.TimeAxis(view_range=whole),
         )
 
+    series = [
+        ts("γ (°), thin: γ_f target", "/plots/gamma", "LeftBottom"),
+        ts("lateral thrust (m/s²): u_v, pale: u_h", "/plots/thrust"),
+        ts("speed (m/s)", "/plots/speed", "LeftTop"),
+        *([ts("attitude correction α (°)", "/plots/alpha")] if _has_alpha(result) else []),
+        ts("time to go (s)", "/plots/t_go"),
+    ]
+    zx = "" if vertical_exaggeration == 1.0 else f", heights ×{vertical_exaggeration:g}"
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Vertical(
                 rrb.Spatial3DView(
-                    name=f"{result.mission.name}: terrain (μ), hops, robot",
+                    name=f"{result.mission.name}: terrain shaded, coloured by μ; hops{zx}",
                     origin="/world",
-                    eye_controls=_eye(result),
+                    eye_controls=_eye(result, vertical_exaggeration),
                 ),
-                rrb.Tabs(
-                    rrb.TextLogView(name="Events", origin="/log"),
-                    rrb.TextDocumentView(name="Hop table", origin="/hop_table"),
-                    rrb.DataframeView(
-                        name="Hop figures",
-                        origin="/hops",
-                        query=rrb.archetypes.DataframeQuery(timeline=HOP_TIMELINE),
+                rrb.Horizontal(
+                    rrb.Spatial2DView(
+                        name="Legend",
+                        origin=LEGEND_ENTITY,
+                        visual_bounds=_legend_bounds(result),
+                        background=_PLOT_BACKGROUND,
                     ),
-                    rrb.TextDocumentView(name="Summary (JSON)", origin=SUMMARY_ENTITY),
-                    *([] if campaign is None else [
-                        rrb.TextDocumentView(name="Campaign (JSON)", origin=CAMPAIGN_ENTITY)]),
-                    name="Log and summary",
+                    rrb.Tabs(
+                        rrb.TextLogView(name="Events", origin="/log"),
+                        rrb.TextDocumentView(name="Hop table", origin="/hop_table"),
+                        rrb.DataframeView(
+                            name="Hop figures",
+                            origin="/hops",
+                            query=rrb.archetypes.DataframeQuery(timeline=HOP_TIMELINE),
+                        ),
+                        rrb.TextDocumentView(name="Summary (JSON)", origin=SUMMARY_ENTITY),
+                        *([] if campaign is None else [
+                            rrb.TextDocumentView(name="Campaign (JSON)", origin=CAMPAIGN_ENTITY)]),
+                        name="Log and summary",
+                    ),
+                    column_shares=[2, 3],
                 ),
                 row_shares=[3, 2],
             ),
-            rrb.Vertical(
-                ts("γ and γ_f target (°)", "/plots/gamma"),
-                ts("lateral thrust u_v, u_h (m/s²)", "/plots/thrust"),
-                ts("speed (m/s)", "/plots/speed"),
-                ts("attitude correction α (°)", "/plots/alpha"),
-                ts("time to go (s)", "/plots/t_go"),
-                name="Time series",
-            ),
-            *_right_column(cand_tabs, campaign),
+            rrb.Vertical(*series, name="Time series"),
+            *_right_column(cand_tabs, campaign, result),
             column_shares=[5, 3, 2] if campaign is None else [5, 3, 3],
         ),
         rrb.TimePanel(timeline=TIMELINE, state="collapsed"),
+        rrb.TopPanel(state="hidden"),
         rrb.BlueprintPanel(state="collapsed"),
         rrb.SelectionPanel(state="collapsed"),
         collapse_panels=False,
@@ -556,7 +746,7 @@ def blueprint(result, campaign=None):
 # ------------------------------------------------------------------------------ logging
 
 
-def _log_static(rec, result, slugs, summary_text, extent, scales):
+def _log_static(rec, result, slugs, summary_text, extent, scales, vertical_exaggeration=1.0):
     m = result.mission
     size = _scene_size(extent)
     rec.send_recording_name(m.name)
@@ -584,7 +774,7 @@ def _log_static(rec, result, slugs, summary_text, extent, scales):
     # terrain
     t = m.terrain
     bounds = extent if t.kind == "flat" else None
-    mesh = terrain_mesh(t, bounds)
+    mesh = terrain_mesh(t, bounds, vertical_exaggeration=vertical_exaggeration)
     kw = {}
     if mesh["triangle_indices"] is not None:
         kw["triangle_indices"] = mesh["triangle_indices"]
@@ -601,7 +791,7 @@ def _log_static(rec, result, slugs, summary_text, extent, scales):
     # waypoints (the base mission's; a variant with other waypoints gets its own)
     def log_waypoints(path, wps):
         P = np.array([np.asarray(w.position, float) for w in wps])
-        labels = [f"{i}: {w.label}" if w.label else f"waypoint {i}" for i, w in enumerate(wps)]
+        labels = [_waypoint_label(i) for i in range(len(wps))]
         rec.log(
             path, rr.Points3D(P, labels=labels, colors=_WAYPOINT, radii=0.012 * size), static=True
         )
@@ -612,6 +802,13 @@ def _log_static(rec, result, slugs, summary_text, extent, scales):
         wp = np.array([np.asarray(w.position, float) for w in run.mission.waypoints])
         if wp.shape != base_wp.shape or not np.array_equal(wp, base_wp):
             log_waypoints(f"/world/{s}/waypoints", run.mission.waypoints)
+    _log_scale_bar(rec, result, vertical_exaggeration)
+    _log_legend(rec, result, mesh["mu_range"])
+    if vertical_exaggeration != 1.0:
+        # the view stretches heights; the data stay in metres
+        stretch = rr.Transform3D(scale=[1.0, 1.0, float(vertical_exaggeration)])
+        for child in ("terrain", "waypoints", "scale", *slugs):
+            rec.log(f"/world/{child}", stretch, static=True)
 
     rec.log(
         SUMMARY_ENTITY, rr.TextDocument(summary_text, media_type=rr.MediaType.TEXT), static=True
@@ -768,11 +965,14 @@ def _series(rec, path, t, k, values, name, colour, width=1.5):
     )
 
 
-def _log_hop_series(rec, run, slug, h, colour):
+def _log_hop_series(rec, run, slug, h, colour, alpha=True):
+    """The hop's time series. Each line is named after its hop (the legend shows the hop
+    colours); the second lines of a plot (γ_f target, u_h) share one name, so the legend
+    lists them once."""
     f = h.flight
     k = h.index
     t = h.launch_time + (f.t - f.t[0])
-    tag = ("" if run.label is None else f"{run.label} ") + f"hop {k}"
+    tag = _run_tag(run, k)
     p = f"{slug}/hop_{k}"
     pale = _lighter(colour)
     # two lines per entity where a plot pairs them (one chunk instead of two)
@@ -783,7 +983,7 @@ def _log_hop_series(rec, run, slug, h, colour):
         t,
         k,
         np.column_stack([gamma, np.full(len(gamma), math.degrees(h.choice.gamma_f))]),
-        [f"γ {tag}", f"γ_f target {tag}"],
+        [tag, "γ_f target (thin)"],
         [colour, pale],
         [1.5, 1.0],
     )
@@ -793,41 +993,128 @@ def _log_hop_series(rec, run, slug, h, colour):
         t,
         k,
         np.column_stack([f.u_v, f.u_h]),
-        [f"u_v {tag}", f"u_h {tag}"],
+        [tag, "u_h (pale)"],
         [colour, pale],
         [1.5, 1.0],
     )
-    _series(rec, f"/plots/speed/{p}", t, k, np.linalg.norm(f.v, axis=1), f"speed {tag}", colour)
-    _series(rec, f"/plots/alpha/{p}", t, k, np.degrees(f.alpha), f"α {tag}", colour)
-    _series(rec, f"/plots/t_go/{p}", t, k, f.t_go, f"t_go {tag}", colour)
+    _series(rec, f"/plots/speed/{p}", t, k, np.linalg.norm(f.v, axis=1), tag, colour)
+    if alpha:
+        _series(rec, f"/plots/alpha/{p}", t, k, np.degrees(f.alpha), tag, colour)
+    _series(rec, f"/plots/t_go/{p}", t, k, f.t_go, tag, colour)
 
 
 def _log_candidates(rec, slug, h, colour):
+    """The γ_f candidate charts of a hop: predicted drift (the dense scan) and predicted
+    effort (the candidate angles, dotted) against γ_f, the chosen γ_f red and named; with a
+    fixed γ_f the effort chart shows the one flown, on the drift scan's γ_f range."""
     c = h.choice
     base = f"/candidates/{slug}/hop_{h.index}"
     g0 = math.degrees(c.gamma_f)
-    drift = _curve(c.scan_gamma, c.scan_drift)
-    scan_x = drift[0]
-    for what, (gam, val), chosen in (
-        ("drift", drift, float(c.predicted_drift)),
-        ("effort", _curve(c.curve_gamma, c.curve_effort), float(c.predicted_effort)),
-    ):
-        if len(gam):
-            x, wdt = _bar_layout(gam)
-            rec.log(f"{base}/{what}", _bar_chart(val, x, wdt, colour), static=True)
-        if what == "effort" and len(scan_x) and len(gam) < 2:
-            # no effort curve (γ_f fixed): invisible zero bars at the ends of the drift scan
-            # keep the chosen bar from filling the chart; both charts span the same γ_f
-            rec.log(
-                f"{base}/effort/range",
-                _bar_chart([0.0, 0.0], [scan_x[0], scan_x[-1]], [1e-3, 1e-3], 0),
-                static=True,
-            )
-        if math.isfinite(chosen):
-            width = 0.5 if len(gam) < 2 else max(0.5, float(np.median(np.diff(gam))) * 0.5)
-            rec.log(
-                f"{base}/{what}/chosen", _bar_chart([chosen], [g0], [width], _CHOSEN), static=True
-            )
+    dg, dv = _curve(c.scan_gamma, c.scan_drift)
+    eg, ev = _curve(c.curve_gamma, c.curve_effort)
+    xlim = None
+    if len(dg) or len(eg):
+        allg = np.concatenate([dg, eg, [g0]])
+        xlim = (float(allg.min()), float(allg.max()))
+    pd, pe = float(c.predicted_drift), float(c.predicted_effort)
+    _chart(rec, f"{base}/drift", "γ_f (°)", "predicted drift (m)", dg, dv, colour,
+           (g0, pd, f"chosen γ_f {g0:.1f}°: {pd:.3g} m") if math.isfinite(pd) else None,
+           xlim=xlim)
+    fixed = len(eg) < 2
+    label = ("γ_f fixed by the mission" if fixed else "chosen γ_f") + f" {g0:.1f}°: {pe:.3g} m²/s³"
+    _chart(rec, f"{base}/effort", "γ_f (°)", "predicted effort (m²/s³)",
+           [] if fixed else eg, [] if fixed else ev, colour,
+           (g0, pe, label) if math.isfinite(pe) else None, xlim=xlim, dots=True)
+
+
+def _label_point(pts, labels, cols, rads, xy, text, colour=_TEXT, radius=0.0):
+    pts.append(xy)
+    labels.append(text)
+    cols.append(colour)
+    rads.append(radius)
+
+
+def _legend_rows(result):
+    """Rows of the legend: how many hop swatches, waypoint names (for the view's bounds)."""
+    n_hops = sum(len(r.hops) for r in result.runs)
+    named = sum(1 for w in result.mission.waypoints if w.label)
+    return 7.2 + 1.3 * math.ceil(n_hops / _LEGEND_PER_ROW) + 0.8 * named
+
+
+_LEGEND_PER_ROW = 5
+_LEGEND_W = 10.0
+
+
+def _legend_bounds(result):
+    return rrb.VisualBounds2D(x_range=[-1.2, _LEGEND_W + 1.2],
+                              y_range=[-0.8, _legend_rows(result) + 0.2])
+
+
+def _waypoint_label(i):
+    """The short label of waypoint ``i`` in the views (its name, if any, is in the legend)."""
+    return f"W{i}"
+
+
+def _log_legend(rec, result, mu_range):
+    """The legend (2-D, y down, ~1 unit a row): the terrain's μ colour bar with its ends, one
+    swatch per hop (per variant and hop), the markers, and the waypoints' names."""
+    lo, hi = mu_range
+    pts, labels, cols, rads = [], [], [], []
+    _label_point(pts, labels, cols, rads, [0.5 * _LEGEND_W, -0.6],
+                 "terrain colour: restitution μ (shaded, lit from the NW)")
+    n = 48
+    s = np.linspace(0.0, 1.0, n + 1)
+    mu = lo + s * (hi - lo)
+    bar = _restitution_colours(0.5 * (mu[1:] + mu[:-1]), lo, hi)
+    x = s * _LEGEND_W
+    strips = [np.array([[x[i], 0.5], [x[i + 1], 0.5]], dtype=np.float32) for i in range(n)]
+    rec.log(f"{LEGEND_ENTITY}/restitution", rr.LineStrips2D(
+        strips, colors=_colours(*bar), radii=0.3), static=True)
+    if hi - lo <= 1e-12:
+        _label_point(pts, labels, cols, rads, [0.5 * _LEGEND_W, 1.0], f"μ = {lo:.3g} everywhere")
+    else:
+        for f in (0.0, 0.5, 1.0):
+            _label_point(pts, labels, cols, rads, [f * _LEGEND_W, 1.0], f"{lo + f * (hi - lo):.3g}")
+    y = 2.3
+    _label_point(pts, labels, cols, rads, [0.5 * _LEGEND_W, y],
+                 "hop colours (3-D arcs and every plot)")
+    y += 1.0
+    multi = len(result.runs) > 1
+    i = 0
+    dx = _LEGEND_W / (_LEGEND_PER_ROW - 1)
+    for run in result.runs:
+        for h in run.hops:
+            r, col = divmod(i, _LEGEND_PER_ROW)
+            tag = (f"{run.label} " if multi else "") + f"hop {h.index}"
+            _label_point(pts, labels, cols, rads, [col * dx, y + 1.3 * r], tag, _colour(i), 0.28)
+            i += 1
+    y += 1.3 * math.ceil(i / _LEGEND_PER_ROW) + 0.2
+    for j, (text, c) in enumerate((("aim", _AIM), ("settle, drift", _CHOSEN),
+                                  ("robot", _ROBOT), ("velocity", _VELOCITY),
+                                  ("thrust", _THRUST))):
+        _label_point(pts, labels, cols, rads, [j * dx, y], text, c, 0.2)
+    y += 1.5
+    for k, w in enumerate(result.mission.waypoints):
+        if w.label:
+            _label_point(pts, labels, cols, rads, [0.5 * _LEGEND_W, y],
+                         f"{_waypoint_label(k)}: {w.label}", _WAYPOINT)
+            y += 0.8
+    rec.log(f"{LEGEND_ENTITY}/entries", rr.Points2D(
+        pts, labels=labels, colors=_colours(*cols), radii=rads), static=True)
+
+
+def _log_scale_bar(rec, result, vertical_exaggeration):
+    """Three labelled arrows (east, north, up) of one round length at the traverse's
+    south-west corner: the scene's axes and scale."""
+    P = _traverse_points(result)
+    lo, hi = P.min(axis=0), P.max(axis=0)
+    L = _nice(0.2 * float(max(hi[0] - lo[0], hi[1] - lo[1], 1.0)))
+    o = np.array([lo[0], lo[1], lo[2]])
+    up = f"{L:g} m up" + ("" if vertical_exaggeration == 1.0 else f" (×{vertical_exaggeration:g})")
+    rec.log("/world/scale", rr.Arrows3D(
+        origins=[o, o, o], vectors=[[L, 0, 0], [0, L, 0], [0, 0, L]],
+        colors=_colours([230, 80, 80], [80, 200, 80], [90, 140, 255]),
+        labels=[f"{L:g} m east", f"{L:g} m north", up], radii=0.012 * L), static=True)
 
 
 def _log_events(rec, run, slug):
@@ -888,8 +1175,26 @@ def _log_hop_figures(rec, result, slugs, hop_summaries):
 # ------------------------------------------------------------------------------ public API
 
 
-def _right_column(cand_tabs, campaign):
-    """The γ_f candidates; for a campaign, its statistics and per-hop scatter come first."""
+MAP_ENTITY = "/campaign/map"
+"""A campaign's clouds on the map (2-D, x east, y north, m): every hop's settle and landing
+points with their 95 % ellipses, the waypoints and the nominal flights."""
+
+
+def _map_bounds(campaign):
+    """The campaign map's view: framed on the settle and landing clouds and the waypoints."""
+    d = campaign.table.data
+    P = np.concatenate([d["settle"].reshape(-1, 3)[:, :2], d["landing"].reshape(-1, 3)[:, :2],
+                        [np.asarray(w.position, float)[:2] for w in campaign.mission.waypoints]])
+    P = P[np.all(np.isfinite(P), axis=1)]
+    lo, hi = P.min(axis=0), P.max(axis=0)
+    pad = 0.06 * float(max(hi - lo)) + 1.0
+    return rrb.VisualBounds2D(x_range=[lo[0] - pad, hi[0] + pad],
+                              y_range=[-hi[1] - pad, -lo[1] + pad])
+
+
+def _right_column(cand_tabs, campaign, result=None):
+    """The γ_f candidates; for a campaign, its map of the clouds, statistics and per-hop
+    scatter come first."""
     cands = rrb.Tabs(*cand_tabs, name="γ_f candidates")
     if campaign is None:
         return [cands]
@@ -907,7 +1212,18 @@ def _right_column(cand_tabs, campaign):
         for h in campaign.nominal.hops[:MAX_CANDIDATE_TABS]
     ]
     return [rrb.Tabs(
-        rrb.TextDocumentView(name="Campaign", origin="/campaign/statistics"),
+        rrb.Vertical(
+            rrb.Spatial2DView(
+                name=f"{campaign.runs} runs: settle points (hop colour) and landings (light), 95 % "
+                "ellipses; m, x east, y north",
+                origin=MAP_ENTITY,
+                visual_bounds=_map_bounds(campaign),
+                background=_PLOT_BACKGROUND,
+            ),
+            rrb.TextDocumentView(name="Campaign statistics", origin="/campaign/statistics"),
+            row_shares=[3, 2],
+            name="Campaign",
+        ),
         *per_hop,
         cands,
         name="Campaign",
@@ -986,7 +1302,7 @@ def _log_campaign(rec, campaign, summary, size):
             if P.size == 0:
                 continue
             # points small against the spread (else the cloud is one blob), visible in the scene
-            r3 = float(np.clip(0.03 * spread, 0.0005 * size, 0.003 * size))
+            r3 = float(np.clip(0.03 * spread, 0.002 * size, 0.004 * size))
             rec.log(f"{base}/{name}", rr.Points3D(P + [0.0, 0.0, lift], colors=col, radii=r3),
                     static=True)
             rel = (P[:, :2] - target[:2]) * [1.0, -1.0]  # 2-D views have y down: show north up
@@ -1006,19 +1322,52 @@ def _log_campaign(rec, campaign, summary, size):
                                     radii=0.004 * spread), static=True)
         rec.log(f"{scat}/waypoint", rr.Points2D([[0.0, 0.0]], colors=_WAYPOINT,
                                                 radii=0.02 * spread,
-                                                labels=[f"waypoint {hs['waypoint']}"]),
+                                                labels=[_waypoint_label(hs["waypoint"])]),
                 static=True)
         fe = d["final_error"][:, k]
         fe = fe[np.isfinite(fe)]
         if fe.size:
             counts, edges = np.histogram(fe, bins=min(40, max(5, int(math.sqrt(fe.size)))))
             rec.log(f"/campaign/histograms/hop_{k}/final_error",
-                    rr.BarChart(counts.astype(np.float64),
-                                abscissa=0.5 * (edges[:-1] + edges[1:]),
-                                widths=0.9 * np.diff(edges), color=colour), static=True)
+                    _bar_chart(counts, 0.5 * (edges[:-1] + edges[1:]), 0.9 * np.diff(edges),
+                               colour), static=True)
+    _log_campaign_map(rec, campaign, summary)
 
 
-def write_recording(result, path, campaign=None) -> Path:
+def _log_campaign_map(rec, campaign, summary):
+    """:data:`MAP_ENTITY`: the clouds of every hop on one map (y flipped: north up)."""
+    d = campaign.table.data
+    flip = np.array([1.0, -1.0])
+    P = d["settle"].reshape(-1, 3)[:, :2]
+    P = P[np.all(np.isfinite(P), axis=1)]
+    span = float(np.max(np.ptp(P, axis=0))) if len(P) else 1.0
+    r = max(0.0025 * span, 0.01)
+    flights = [h.flight.r[:, :2] * flip for h in campaign.nominal.hops]
+    rec.log(f"{MAP_ENTITY}/nominal", rr.LineStrips2D(
+        flights, colors=_colours([90, 90, 90]), radii=0.5 * r), static=True)
+    W = np.array([np.asarray(w.position, float)[:2] for w in campaign.mission.waypoints])
+    rec.log(f"{MAP_ENTITY}/waypoints", rr.Points2D(
+        W * flip, colors=_WAYPOINT, radii=1.2 * r,
+        labels=[_waypoint_label(i) for i in range(len(W))]), static=True)
+    for k, hs in enumerate(summary["hops"]):
+        colour = _colour(k)
+        for name, key, ell, col in (
+            ("landing", "landing", "landing_ellipse_95", _lighter(colour, 0.6)),
+            ("settle", "settle", "settle_ellipse_95", colour),
+        ):
+            Q = d[key][:, k, :2]
+            Q = Q[np.all(np.isfinite(Q), axis=1)]
+            if not len(Q):
+                continue
+            rec.log(f"{MAP_ENTITY}/hop_{k}/{name}", rr.Points2D(
+                Q * flip, colors=col, radii=r), static=True)
+            e = hs[ell]
+            if e["semi_major"] is not None:
+                rec.log(f"{MAP_ENTITY}/hop_{k}/{name}_ellipse_95", rr.LineStrips2D(
+                    [_ellipse_points(e) * flip], colors=col, radii=0.4 * r), static=True)
+
+
+def write_recording(result, path, campaign=None, *, vertical_exaggeration=1.0) -> Path:
     """Write the recording of a mission run to ``path`` (.rrd), atomically.
 
     The data go to a temporary file in the same folder, the stream is disconnected (which
@@ -1035,7 +1384,10 @@ def write_recording(result, path, campaign=None) -> Path:
         A dispersion campaign of ``result`` (its nominal run): adds the settle and landing
         point clouds with their 95 % ellipses (``/world/campaign/hop_<k>``), final-error
         histograms (``/campaign/histograms``), the statistics and the campaign's JSON
-        summary (:data:`CAMPAIGN_ENTITY`).
+        summary (:data:`CAMPAIGN_ENTITY`), and a map of the clouds (:data:`MAP_ENTITY`).
+    vertical_exaggeration : float, optional
+        Heights are drawn stretched by this factor (a ``Transform3D`` scale on the scene's
+        entities, which stay in metres; the shading follows it). 1: true scale.
 
     Returns
     -------
@@ -1043,10 +1395,14 @@ def write_recording(result, path, campaign=None) -> Path:
         ``path``.
     """
     path = Path(path)
+    vertical_exaggeration = float(vertical_exaggeration)
+    if not (math.isfinite(vertical_exaggeration) and vertical_exaggeration > 0.0):
+        raise ValueError(f"vertical_exaggeration must be a positive number, not "
+                         f"{vertical_exaggeration!r}")
     tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex}.tmp")
     summary = result.summary(recording=str(path))
     summary_text = json.dumps(summary, indent=2)
-    bp = blueprint(result, campaign)
+    bp = blueprint(result, campaign, vertical_exaggeration=vertical_exaggeration)
     rec = rr.RecordingStream(APPLICATION_ID, recording_id=uuid.uuid4())
     try:
         rec.save(tmp, default_blueprint=bp)
@@ -1054,14 +1410,15 @@ def write_recording(result, path, campaign=None) -> Path:
         extent = _mission_extent(result)
         size = _scene_size(extent)
         scales = _arrow_scales(result, size)
-        _log_static(rec, result, slugs, summary_text, extent, scales)
+        _log_static(rec, result, slugs, summary_text, extent, scales, vertical_exaggeration)
+        alpha = _has_alpha(result)
         i = 0
         for run, s in zip(result.runs, slugs, strict=True):
             for h in run.hops:
                 colour = _colour(i)
                 i += 1
                 _log_hop_geometry(rec, run, s, h, colour, size)
-                _log_hop_series(rec, run, s, h, colour)
+                _log_hop_series(rec, run, s, h, colour, alpha)
                 _log_candidates(rec, s, h, colour)
             if run.hops:
                 _log_robot(rec, run, s, size, scales)
