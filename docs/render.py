@@ -155,7 +155,9 @@ def shrink(png, limit=MAX_BYTES):
             im = im.resize(WINDOW, Image.Resampling.LANCZOS)
         im.save(png, optimize=True)
         if png.stat().st_size > limit:
-            im.quantize(colors=256, method=Image.Quantize.MEDIANCUT).save(png, optimize=True)
+            # octree keeps the few saturated plot colours; dithering would dash thin lines
+            im.quantize(colors=256, method=Image.Quantize.FASTOCTREE,
+                        dither=Image.Dither.NONE).save(png, optimize=True)
 
 
 def main(argv=None):

@@ -373,6 +373,26 @@ def _tensor(values):
     return pa.StructArray.from_arrays([shape, _TENSOR_NO_NAMES, buffer], fields=list(_TENSOR_TYPE))
 
 
+def _distance_to_polyline(P, Q):
+    """Distance (m) of each point of ``P`` (n, 3) to the polyline ``Q`` (m, 3)."""
+    a, ab = Q[:-1], np.diff(Q, axis=0)  # (m-1, 3) segments
+    if len(ab) == 0:
+        return np.linalg.norm(P - Q[0], axis=1)
+    ap = P[:, None, :] - a[None, :, :]
+    t = np.clip(np.einsum("nmk,mk->nm", ap, ab) / np.maximum(np.einsum("mk,mk->m", ab, ab),
+                                                              1e-300), 0.0, 1.0)
+    return np.min(np.linalg.norm(ap - t[..., None] * ab, axis=2), axis=1)
+
+
+def _apart(P, Q, tol):
+    """The pieces of polyline ``P`` farther than ``tol`` from polyline ``Q`` (each piece keeps
+    one point either side, so it meets ``Q``): where the two lines can be told apart."""
+    far = _distance_to_polyline(P, Q) > tol
+    keep = far | np.r_[far[1:], False] | np.r_[False, far[:-1]]
+    idx = np.flatnonzero(keep)
+    return [P[g] for g in np.split(idx, np.flatnonzero(np.diff(idx) > 1) + 1) if len(g) >= 2]
+
+
 def _bar_chart(values, abscissa, widths, colour):
     """``rr.BarChart`` of float values at the given abscissae, its tensors built by
     :func:`_tensor`."""
@@ -470,10 +490,11 @@ def _hop_table_markdown(result, summary, mu_range, decimation, scales):
 LEGEND_ENTITY = "/legend"
 """The legend (2-D view): the μ colour bar, the hop colours, the markers, the waypoints."""
 _PLOT_W, _PLOT_H = 1.6, 1.0  # a chart's plotting box in scene units (x right, y up)
-_PLOT_BOUNDS = rrb.VisualBounds2D(x_range=[-0.42, 1.72], y_range=[-1.2, 0.3])
+_PLOT_BOUNDS = rrb.VisualBounds2D(x_range=[-0.3, 1.72], y_range=[-1.3, 0.3])
 _PLOT_BACKGROUND = [18, 18, 18]
 _AXIS = [150, 150, 150]
 _TEXT = [210, 210, 210]
+_DOT = 1e-3  # a strip this long (scene units) draws as a round dot
 
 
 def _ticks(lo, hi, n=4):
@@ -535,24 +556,28 @@ def _chart(rec, path, xlabel, ylabel, x, y, colour, chosen, xlim=None, dots=Fals
         strip([[-0.03, py(v)], [0.0, py(v)]], _AXIS, 0.004)
         pts.append([-0.18, py(v) - 0.035])
         labels.append(_tick_text(v, ystep))
-    pts += [[0.5 * _PLOT_W, 0.15], [0.0, -_PLOT_H - 0.14]]
+    pts += [[0.5 * _PLOT_W, 0.15], [0.5 * _PLOT_W, -_PLOT_H - 0.2]]
     labels += [xlabel, ylabel]
     p_col += [_TEXT] * len(labels)
     p_rad += [0.0] * len(labels)
     if len(x):
         gap = 2.5 * float(np.median(np.diff(x))) if len(x) > 2 else math.inf
         for seg in np.split(np.arange(len(x)), np.flatnonzero(np.diff(x) > gap) + 1):
-            strip(np.column_stack([px(x[seg]), py(y[seg])]), colour, 0.008)
+            if len(seg) > 1:
+                strip(np.column_stack([px(x[seg]), py(y[seg])]), colour, 0.008)
+            elif not dots:  # a lone sample between gaps: a dot
+                strip([[px(x[seg[0]]), py(y[seg[0]])], [px(x[seg[0]]) + _DOT, py(y[seg[0]])]],
+                      colour, 0.012)
         if dots:  # a very short segment draws as a round dot
             for a, b in zip(px(x), py(y), strict=True):
-                strip([[a, b], [a + 1e-3, b]], colour, 0.018)
+                strip([[a, b], [a + _DOT, b]], colour, 0.018)
     if chosen is not None:
         cx, cy, text = chosen
         strip([[px(cx), 0.0], [px(cx), py(cy)]], _CHOSEN, 0.006)
-        pts.append([float(px(cx)), float(py(cy))])
-        labels.append(text)
-        p_col.append(_CHOSEN)
-        p_rad.append(0.03)
+        pts += [[float(px(cx)), float(py(cy))], [0.5 * _PLOT_W, -_PLOT_H - 0.08]]
+        labels += ["chosen", text]
+        p_col += [_CHOSEN, _CHOSEN]
+        p_rad += [0.03, 0.0]
     rec.log(path, rr.LineStrips2D(strips, colors=_colours(*s_col), radii=s_rad), static=True)
     rec.log(f"{path}/marks", rr.Points2D(pts, labels=labels, colors=_colours(*p_col),
                                          radii=p_rad), static=True)
@@ -599,13 +624,9 @@ def _view_fill(position, target, points):
     return float(max(np.max(x), np.max(np.abs(q @ u) / (z * tv))))
 
 
-def _eye(result, vertical_exaggeration=1.0):
-    """Camera: from the side of the overall direction of travel, 35° above, looking at the
-    middle of what was flown (so the arcs are seen across, not end on), as close as lets the
-    whole traverse span :data:`CAMERA_FILL` of the view."""
-    P = _traverse_points(result) * [1.0, 1.0, vertical_exaggeration]
-    lo, hi = P.min(axis=0), P.max(axis=0)
-    c = 0.5 * (lo + hi)
+def _viewing_side(result):
+    """Horizontal unit vector from the traverse towards the initial camera: across the overall
+    direction of travel (from its south or west side), a little behind the start."""
     d = np.array([1.0, 0.0])
     if result.hops:
         travel = np.asarray(result.hops[-1].settle[:2], float) - result.hops[0].start[:2]
@@ -615,7 +636,23 @@ def _eye(result, vertical_exaggeration=1.0):
     if side[1] > 0 or (side[1] == 0 and side[0] > 0):
         side = -side  # look from the south (or west) side
     off = 0.8 * side - 0.25 * d
-    off /= np.hypot(*off)
+    return off / np.hypot(*off)
+
+
+def _eye(result, vertical_exaggeration=1.0):
+    """Camera: from the side of the overall direction of travel, 35° above, looking at the
+    middle of what was flown (so the arcs are seen across, not end on), as close as lets the
+    whole traverse span :data:`CAMERA_FILL` of the view."""
+    position, target = _eye_position(result, vertical_exaggeration)
+    return rrb.EyeControls3D(position=position, look_target=target, eye_up=[0.0, 0.0, 1.0])
+
+
+def _eye_position(result, vertical_exaggeration=1.0):
+    """``(position, look target)`` of :func:`_eye` (view coordinates: heights stretched)."""
+    P = _traverse_points(result) * [1.0, 1.0, vertical_exaggeration]
+    lo, hi = P.min(axis=0), P.max(axis=0)
+    c = 0.5 * (lo + hi)
+    off = _viewing_side(result)
     el = math.radians(35.0)
     e = np.array([off[0] * math.cos(el), off[1] * math.cos(el), math.sin(el)])
     near, far = 1e-3, 10.0 * float(np.max(hi - lo)) + 10.0
@@ -625,7 +662,7 @@ def _eye(result, vertical_exaggeration=1.0):
             near = mid
         else:
             far = mid
-    return rrb.EyeControls3D(position=c + far * e, look_target=c, eye_up=[0.0, 0.0, 1.0])
+    return c + far * e, c
 
 
 def _has_alpha(result):
@@ -683,20 +720,27 @@ def blueprint(result, campaign=None, *, vertical_exaggeration=1.0):
         end=rrb.TimeRangeBoundary.absolute(seconds=t_end),
     )
 
-    def ts(name, origin, corner="RightTop"):
+    def ts(name, origin, corner="RightTop", y_range=None):
         return rrb.TimeSeriesView(
             name=name,
             origin=origin,
             plot_legend=rrb.PlotLegend(corner=corner, visible=True),
             axis_x=rrb.TimeAxis(view_range=whole),
+            axis_y=None if y_range is None else rrb.ScalarAxis(range=y_range),
         )
 
+    # three plots high (a taller plot's legend lists more hops); the last is a tab group
     series = [
-        ts("γ (°), thin: γ_f target", "/plots/gamma", "LeftBottom"),
+        # |γ| ≤ 90°: a fixed range whose ±100 grid lines are labelled (fitted to the data,
+        # the plot labels only its 0 tick)
+        ts("γ (°), thin: γ_f target", "/plots/gamma", "LeftBottom", (-105.0, 105.0)),
         ts("lateral thrust (m/s²): u_v, pale: u_h", "/plots/thrust"),
-        ts("speed (m/s)", "/plots/speed", "LeftTop"),
-        *([ts("attitude correction α (°)", "/plots/alpha")] if _has_alpha(result) else []),
-        ts("time to go (s)", "/plots/t_go"),
+        rrb.Tabs(
+            ts("speed (m/s)", "/plots/speed", "LeftTop"),
+            ts("time to go (s)", "/plots/t_go"),
+            *([ts("attitude correction α (°)", "/plots/alpha")] if _has_alpha(result) else []),
+            name="speed, time to go",
+        ),
     ]
     zx = "" if vertical_exaggeration == 1.0 else f", heights ×{vertical_exaggeration:g}"
     return rrb.Blueprint(
@@ -838,10 +882,13 @@ def _log_hop_geometry(rec, run, slug, h, colour, size):
     c, pale, red = _colours(colour), _colours(_lighter(colour)), _colours(_CHOSEN)
     name = ("" if run.label is None else f"{run.label} ") + f"hop {k}"
     planned = _planned_positions(h, run.mission)
-    if planned is not None:
+    # the plan where it leaves the flown arc by more than the arc's width (where the two
+    # coincide, two lines would only flicker through each other)
+    pieces = [] if planned is None else _apart(planned, np.asarray(f.r, float), 2.0 * w)
+    if pieces:
         rec.log(
             f"{base}/planned",
-            rr.LineStrips3D([planned], colors=_colours(_lighter(colour, 0.65)), radii=0.6 * w),
+            rr.LineStrips3D(pieces, colors=_colours(_lighter(colour, 0.65)), radii=0.5 * w),
             static=True,
         )
     rec.log(f"{base}/flight", rr.LineStrips3D([f.r], colors=c, radii=w), static=True)
@@ -1034,14 +1081,27 @@ def _label_point(pts, labels, cols, rads, xy, text, colour=_TEXT, radius=0.0):
     rads.append(radius)
 
 
+def _hop_names(result):
+    """The legend's name of each hop, in recording order (the variant's label alone when
+    every variant has one hop)."""
+    multi = len(result.runs) > 1
+    one = all(len(r.hops) == 1 for r in result.runs)
+    return [(str(run.label) if multi and one else _run_tag(run, h.index) if multi
+             else f"hop {h.index}") for run in result.runs for h in run.hops]
+
+
+def _legend_per_row(names):
+    """Swatches in a legend row: fewer for longer names, so the labels do not overlap."""
+    return int(np.clip(34 // (max(map(len, names), default=5) + 3), 1, 5))
+
+
 def _legend_rows(result):
     """Rows of the legend: how many hop swatches, waypoint names (for the view's bounds)."""
-    n_hops = sum(len(r.hops) for r in result.runs)
+    names = _hop_names(result)
     named = sum(1 for w in result.mission.waypoints if w.label)
-    return 7.2 + 1.3 * math.ceil(n_hops / _LEGEND_PER_ROW) + 0.8 * named
+    return 8.5 + 1.3 * math.ceil(len(names) / _legend_per_row(names)) + 0.8 * named
 
 
-_LEGEND_PER_ROW = 5
 _LEGEND_W = 10.0
 
 
@@ -1061,7 +1121,7 @@ def _log_legend(rec, result, mu_range):
     lo, hi = mu_range
     pts, labels, cols, rads = [], [], [], []
     _label_point(pts, labels, cols, rads, [0.5 * _LEGEND_W, -0.6],
-                 "terrain colour: restitution μ (shaded, lit from the NW)")
+                 "terrain: restitution μ, shaded (light from NW)")
     n = 48
     s = np.linspace(0.0, 1.0, n + 1)
     mu = lo + s * (hi - lo)
@@ -1079,21 +1139,21 @@ def _log_legend(rec, result, mu_range):
     _label_point(pts, labels, cols, rads, [0.5 * _LEGEND_W, y],
                  "hop colours (3-D arcs and every plot)")
     y += 1.0
-    multi = len(result.runs) > 1
-    i = 0
-    dx = _LEGEND_W / (_LEGEND_PER_ROW - 1)
-    for run in result.runs:
-        for h in run.hops:
-            r, col = divmod(i, _LEGEND_PER_ROW)
-            tag = (f"{run.label} " if multi else "") + f"hop {h.index}"
-            _label_point(pts, labels, cols, rads, [col * dx, y + 1.3 * r], tag, _colour(i), 0.28)
-            i += 1
-    y += 1.3 * math.ceil(i / _LEGEND_PER_ROW) + 0.2
-    for j, (text, c) in enumerate((("aim", _AIM), ("settle, drift", _CHOSEN),
-                                  ("robot", _ROBOT), ("velocity", _VELOCITY),
-                                  ("thrust", _THRUST))):
-        _label_point(pts, labels, cols, rads, [j * dx, y], text, c, 0.2)
-    y += 1.5
+    names = _hop_names(result)
+    per_row = _legend_per_row(names)
+    for i, tag in enumerate(names):
+        r, col = divmod(i, per_row)
+        x = (col + 0.5) * _LEGEND_W / per_row
+        _label_point(pts, labels, cols, rads, [x, y + 1.3 * r], tag, _colour(i), 0.28)
+    y += 1.3 * math.ceil(len(names) / per_row) + 0.2
+    marks = (("aim", _AIM), ("settle", _CHOSEN), ("robot", _ROBOT), ("velocity", _VELOCITY),
+             ("thrust", _THRUST))
+    per_row = _legend_per_row([t for t, _ in marks])
+    for j, (text, c) in enumerate(marks):
+        r, col = divmod(j, per_row)
+        _label_point(pts, labels, cols, rads, [(col + 0.5) * _LEGEND_W / per_row, y + 1.3 * r],
+                     text, c, 0.2)
+    y += 1.3 * math.ceil(len(marks) / per_row) + 0.2
     for k, w in enumerate(result.mission.waypoints):
         if w.label:
             _label_point(pts, labels, cols, rads, [0.5 * _LEGEND_W, y],
@@ -1109,12 +1169,25 @@ def _log_scale_bar(rec, result, vertical_exaggeration):
     P = _traverse_points(result)
     lo, hi = P.min(axis=0), P.max(axis=0)
     L = _nice(0.2 * float(max(hi[0] - lo[0], hi[1] - lo[1], 1.0)))
-    o = np.array([lo[0], lo[1], lo[2]])
+    # at the corner of the traverse's box farthest from everything flown (clear of the
+    # labels) of those the initial camera sees, on the ground; the arrows point into the box
+    k = vertical_exaggeration
+    position, target = _eye_position(result, k)
+    z = result.mission.terrain.height(np.array([lo[0], lo[0], hi[0], hi[0]]),
+                                      np.array([lo[1], hi[1], lo[1], hi[1]]))
+    z = np.where(np.isfinite(z), z, lo[2])
+    corners = np.array([[lo[0], lo[1]], [lo[0], hi[1]], [hi[0], lo[1]], [hi[0], hi[1]]])
+    corners = np.column_stack([corners, z])
+    seen = [c for c in corners if _view_fill(position, target, [c * [1, 1, k]]) < 0.95]
+    o = max(seen or list(corners),
+            key=lambda c: np.min(np.hypot(P[:, 0] - c[0], P[:, 1] - c[1])))
+    sx, sy = (1.0 if o[0] == lo[0] else -1.0), (1.0 if o[1] == lo[1] else -1.0)
     up = f"{L:g} m up" + ("" if vertical_exaggeration == 1.0 else f" (×{vertical_exaggeration:g})")
     rec.log("/world/scale", rr.Arrows3D(
-        origins=[o, o, o], vectors=[[L, 0, 0], [0, L, 0], [0, 0, L]],
+        origins=[o, o, o], vectors=[[sx * L, 0, 0], [0, sy * L, 0], [0, 0, L]],
         colors=_colours([230, 80, 80], [80, 200, 80], [90, 140, 255]),
-        labels=[f"{L:g} m east", f"{L:g} m north", up], radii=0.012 * L), static=True)
+        labels=[f"{L:g} m {'east' if sx > 0 else 'west'}",
+                f"{L:g} m {'north' if sy > 0 else 'south'}", up], radii=0.012 * L), static=True)
 
 
 def _log_events(rec, run, slug):
@@ -1175,21 +1248,17 @@ def _log_hop_figures(rec, result, slugs, hop_summaries):
 # ------------------------------------------------------------------------------ public API
 
 
-MAP_ENTITY = "/campaign/map"
-"""A campaign's clouds on the map (2-D, x east, y north, m): every hop's settle and landing
-points with their 95 % ellipses, the waypoints and the nominal flights."""
-
-
-def _map_bounds(campaign):
-    """The campaign map's view: framed on the settle and landing clouds and the waypoints."""
+def _scatter_bounds(campaign, k):
+    """Hop ``k``'s scatter view: framed on its settle and landing clouds and its waypoint
+    (relative to the waypoint, y flipped as in :func:`_log_campaign`)."""
     d = campaign.table.data
-    P = np.concatenate([d["settle"].reshape(-1, 3)[:, :2], d["landing"].reshape(-1, 3)[:, :2],
-                        [np.asarray(w.position, float)[:2] for w in campaign.mission.waypoints]])
-    P = P[np.all(np.isfinite(P), axis=1)]
+    target = np.asarray(campaign.nominal.hops[k].target, float)[:2]
+    P = np.concatenate([d["settle"][:, k, :2], d["landing"][:, k, :2], target[None, :]])
+    P = (P[np.all(np.isfinite(P), axis=1)] - target) * [1.0, -1.0]
     lo, hi = P.min(axis=0), P.max(axis=0)
-    pad = 0.06 * float(max(hi - lo)) + 1.0
-    return rrb.VisualBounds2D(x_range=[lo[0] - pad, hi[0] + pad],
-                              y_range=[-hi[1] - pad, -lo[1] + pad])
+    c, half = 0.5 * (lo + hi), 0.5 * float(max(hi - lo)) * 1.15 + 0.05
+    return rrb.VisualBounds2D(x_range=[c[0] - half, c[0] + half],
+                              y_range=[c[1] - half, c[1] + half])
 
 
 def _right_column(cand_tabs, campaign, result=None):
@@ -1211,15 +1280,19 @@ def _right_column(cand_tabs, campaign, result=None):
         )
         for h in campaign.nominal.hops[:MAX_CANDIDATE_TABS]
     ]
+    clouds = [
+        rrb.Spatial2DView(
+            name=f"hop {h.index}",
+            origin=f"/campaign/scatter/hop_{h.index}",
+            visual_bounds=_scatter_bounds(campaign, h.index),
+            background=_PLOT_BACKGROUND,
+        )
+        for h in campaign.nominal.hops[:MAX_CANDIDATE_TABS]
+    ]
     return [rrb.Tabs(
         rrb.Vertical(
-            rrb.Spatial2DView(
-                name=f"{campaign.runs} runs: settle points (hop colour) and landings (light), 95 % "
-                "ellipses; m, x east, y north",
-                origin=MAP_ENTITY,
-                visual_bounds=_map_bounds(campaign),
-                background=_PLOT_BACKGROUND,
-            ),
+            rrb.Grid(*clouds, name=f"{campaign.runs} runs: settle (dark) and landing (light) "
+                     "points − waypoint, m, north up, 95 % ellipses"),
             rrb.TextDocumentView(name="Campaign statistics", origin="/campaign/statistics"),
             row_shares=[3, 2],
             name="Campaign",
@@ -1306,7 +1379,7 @@ def _log_campaign(rec, campaign, summary, size):
             rec.log(f"{base}/{name}", rr.Points3D(P + [0.0, 0.0, lift], colors=col, radii=r3),
                     static=True)
             rel = (P[:, :2] - target[:2]) * [1.0, -1.0]  # 2-D views have y down: show north up
-            rec.log(f"{scat}/{name}", rr.Points2D(rel, colors=col, radii=0.01 * spread),
+            rec.log(f"{scat}/{name}", rr.Points2D(rel, colors=col, radii=0.05 * spread),
                     static=True)
             e = hs[ell]
             if e["semi_major"] is None:
@@ -1319,7 +1392,7 @@ def _log_campaign(rec, campaign, summary, size):
                                     radii=max(0.0015 * size, 0.02 * spread)), static=True)
             rec.log(f"{scat}/{name}_ellipse_95",
                     rr.LineStrips2D([(E - target[:2]) * [1.0, -1.0]], colors=col,
-                                    radii=0.004 * spread), static=True)
+                                    radii=0.008 * spread), static=True)
         rec.log(f"{scat}/waypoint", rr.Points2D([[0.0, 0.0]], colors=_WAYPOINT,
                                                 radii=0.02 * spread,
                                                 labels=[_waypoint_label(hs["waypoint"])]),
@@ -1331,40 +1404,6 @@ def _log_campaign(rec, campaign, summary, size):
             rec.log(f"/campaign/histograms/hop_{k}/final_error",
                     _bar_chart(counts, 0.5 * (edges[:-1] + edges[1:]), 0.9 * np.diff(edges),
                                colour), static=True)
-    _log_campaign_map(rec, campaign, summary)
-
-
-def _log_campaign_map(rec, campaign, summary):
-    """:data:`MAP_ENTITY`: the clouds of every hop on one map (y flipped: north up)."""
-    d = campaign.table.data
-    flip = np.array([1.0, -1.0])
-    P = d["settle"].reshape(-1, 3)[:, :2]
-    P = P[np.all(np.isfinite(P), axis=1)]
-    span = float(np.max(np.ptp(P, axis=0))) if len(P) else 1.0
-    r = max(0.0025 * span, 0.01)
-    flights = [h.flight.r[:, :2] * flip for h in campaign.nominal.hops]
-    rec.log(f"{MAP_ENTITY}/nominal", rr.LineStrips2D(
-        flights, colors=_colours([90, 90, 90]), radii=0.5 * r), static=True)
-    W = np.array([np.asarray(w.position, float)[:2] for w in campaign.mission.waypoints])
-    rec.log(f"{MAP_ENTITY}/waypoints", rr.Points2D(
-        W * flip, colors=_WAYPOINT, radii=1.2 * r,
-        labels=[_waypoint_label(i) for i in range(len(W))]), static=True)
-    for k, hs in enumerate(summary["hops"]):
-        colour = _colour(k)
-        for name, key, ell, col in (
-            ("landing", "landing", "landing_ellipse_95", _lighter(colour, 0.6)),
-            ("settle", "settle", "settle_ellipse_95", colour),
-        ):
-            Q = d[key][:, k, :2]
-            Q = Q[np.all(np.isfinite(Q), axis=1)]
-            if not len(Q):
-                continue
-            rec.log(f"{MAP_ENTITY}/hop_{k}/{name}", rr.Points2D(
-                Q * flip, colors=col, radii=r), static=True)
-            e = hs[ell]
-            if e["semi_major"] is not None:
-                rec.log(f"{MAP_ENTITY}/hop_{k}/{name}_ellipse_95", rr.LineStrips2D(
-                    [_ellipse_points(e) * flip], colors=col, radii=0.4 * r), static=True)
 
 
 def write_recording(result, path, campaign=None, *, vertical_exaggeration=1.0) -> Path:
@@ -1384,7 +1423,7 @@ def write_recording(result, path, campaign=None, *, vertical_exaggeration=1.0) -
         A dispersion campaign of ``result`` (its nominal run): adds the settle and landing
         point clouds with their 95 % ellipses (``/world/campaign/hop_<k>``), final-error
         histograms (``/campaign/histograms``), the statistics and the campaign's JSON
-        summary (:data:`CAMPAIGN_ENTITY`), and a map of the clouds (:data:`MAP_ENTITY`).
+        summary (:data:`CAMPAIGN_ENTITY`).
     vertical_exaggeration : float, optional
         Heights are drawn stretched by this factor (a ``Transform3D`` scale on the scene's
         entities, which stay in metres; the shading follows it). 1: true scale.

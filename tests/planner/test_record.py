@@ -168,6 +168,46 @@ def temporal(store, entity, component):
     return t[o], k[o], [v[i] for i in o]
 
 
+def blueprint_views(path):
+    """The layout's views: {view entity: {class, name, origin, and the blueprint
+    components logged under it (eye, bounds, ...)}}."""
+    reader = RrdReader(path)
+    (bp,) = reader.blueprints()
+    views = {}
+    for ch in reader.stream(store=bp).to_chunks():
+        rb = ch.to_record_batch()
+        e = ch.entity_path
+        if not e.startswith("/view/"):
+            continue
+        key = "/".join(e.split("/")[:3])
+        v = views.setdefault(key, {})
+        for col in rb.schema.names:
+            if ":" in col:
+                v[col] = rb.column(col).to_pylist()[-1]
+        if "ViewBlueprint:class_identifier" in rb.schema.names:
+            (v["class"],) = v["ViewBlueprint:class_identifier"]
+            (v["name"],) = v["ViewBlueprint:display_name"]
+            (v["origin"],) = v["ViewBlueprint:space_origin"]
+    return views
+
+
+def chart_samples(store, entity):
+    """The samples drawn by a 2-D candidate chart, (n, 2) sorted by x: the vertices of its
+    strips in the hop's colour (not the frame, ticks or chosen line), a dot counting once."""
+    strips = static_column(store, entity, "LineStrips2D:strips")[0].as_py()
+    colours = static_column(store, entity, "LineStrips2D:colors")[0].as_py()
+    frame = {record._rgba(record._AXIS), record._rgba(record._CHOSEN)}
+    out = []
+    for s, c in zip(strips, colours, strict=True):
+        s = np.asarray(s, float)
+        if c in frame:
+            continue
+        dot = len(s) == 2 and np.linalg.norm(s[1] - s[0]) < 1.01 * record._DOT
+        out.append(s[:1] if dot else s)
+    P = np.concatenate(out) if out else np.zeros((0, 2))
+    return P[np.argsort(P[:, 0], kind="stable")]
+
+
 def points(cell):
     """(N, 3) floats from a list of xyz: a Python list or an arrow fixed-size-list array."""
     if hasattr(cell, "flatten"):
@@ -189,18 +229,14 @@ def test_recording_reads_back(recorded, stem):
     entities = set(store.schema().entity_paths())
 
     # blueprint: every view of the layout is in the file
-    views = {}
-    for ch in reader.stream(store=bp).to_chunks():
-        rb = ch.to_record_batch()
-        if "ViewBlueprint:class_identifier" in rb.schema.names:
-            (cls,) = rb.column("ViewBlueprint:class_identifier").to_pylist()[0]
-            (name,) = rb.column("ViewBlueprint:display_name").to_pylist()[0]
-            views[name] = cls
+    views = {v["name"]: v["class"] for v in blueprint_views(path).values()}
     kinds = sorted(views.values())
-    assert kinds.count("3D") == 1 and kinds.count("TimeSeries") == 5
+    alpha = record._has_alpha(r)
+    assert kinds.count("3D") == 1 and kinds.count("TimeSeries") == 4 + alpha
     assert kinds.count("TextLog") == 1 and kinds.count("Dataframe") == 1
-    assert kinds.count("BarChart") == 2 * len(r.hops)
-    assert "γ and γ_f target (°)" in views
+    assert kinds.count("BarChart") == 0
+    assert kinds.count("2D") == 2 * len(r.hops) + 1  # two candidate charts a hop, the legend
+    assert "γ (°), thin: γ_f target" in views and "Legend" in views
 
     # properties
     props = static_column(store, "/__properties/mission", "source_sha256")
@@ -224,7 +260,7 @@ def test_recording_reads_back(recorded, stem):
     wp = points(static_column(store, "/world/waypoints", "Points3D:positions")[0].values)
     assert np.allclose(wp, [w.position for w in r.mission.waypoints], atol=1e-4)
     labels = static_column(store, "/world/waypoints", "Points3D:labels")[0].as_py()
-    assert len(labels) == len(r.mission.waypoints)
+    assert labels == [f"W{i}" for i in range(len(r.mission.waypoints))]
 
     n_events = 0
     for run, slug in zip(r.runs, run_slugs(r), strict=True):
@@ -258,23 +294,29 @@ def test_recording_reads_back(recorded, stem):
             assert np.allclose(np.array(uu), np.column_stack([f.u_v, f.u_h]), rtol=0, atol=1e-12)
             for q in ("speed", "alpha", "t_go"):
                 e = f"/plots/{q}/{slug}/hop_{h.index}"
+                if q == "alpha" and not alpha:
+                    assert e not in entities
+                    continue
                 assert len(temporal(store, e, "Scalars:scalars")[0]) == len(f.t), e
             names = static_column(store, f"/plots/gamma/{slug}/hop_{h.index}", "SeriesLines:names")
             tag = ("" if run.label is None else f"{run.label} ") + f"hop {h.index}"
-            assert names.to_pylist() == [[f"γ {tag}", f"γ_f target {tag}"]]
+            assert names.to_pylist() == [[tag, "γ_f target (thin)"]]
             cols = static_column(store, f"/plots/thrust/{slug}/hop_{h.index}", "SeriesLines:colors")
             (uv, uh), (line,) = cols.to_pylist()[0], flight_colour.to_pylist()[0]
             assert uv == line != uh  # u_v in the hop's colour (as its flown arc), u_h paler
 
             drift = f"/candidates/{slug}/hop_{h.index}/drift"
-            assert drift in entities and f"{drift}/chosen" in entities
+            assert drift in entities and f"{drift}/marks" in entities
             g, d = record._curve(h.choice.scan_gamma, h.choice.scan_drift)
-            (bars,) = static_column(store, drift, "BarChart:values")[0].as_py()
-            (xs,) = static_column(store, drift, "BarChart:abscissa")[0].as_py()
-            assert bars["shape"] == [len(d)] == xs["shape"]
-            assert np.array_equal(bars["buffer"], d) and np.array_equal(xs["buffer"], g)
-            (chosen,) = static_column(store, f"{drift}/chosen", "BarChart:values")[0].as_py()
-            assert chosen["buffer"] == [float(h.choice.predicted_drift)]
+            chart = chart_samples(store, drift)
+            # the drawn curve is the scan, mapped affinely into the chart's box
+            assert len(chart) == len(d)
+            assert np.allclose(np.polyval(np.polyfit(g, chart[:, 0], 1), g), chart[:, 0])
+            assert np.allclose(np.polyval(np.polyfit(d, -chart[:, 1], 1), d), -chart[:, 1])
+            marks = static_column(store, f"{drift}/marks", "Points2D:labels")[0].as_py()
+            g0 = math.degrees(h.choice.gamma_f)
+            assert "chosen" in marks and "γ_f (°)" in marks
+            assert f"chosen γ_f {g0:.1f}°: {h.choice.predicted_drift:.3g} m" in marks
 
         # the robot: flight samples + bounce-arc samples + the settled sample, per hop
         expected = sum(len(h.flight.t) + sum(map(len, h.bounces.arcs)) + 1 for h in run.hops)
