@@ -1271,7 +1271,9 @@ def _right_column(cand_tabs, campaign, result=None):
         rrb.Vertical(
             rrb.Spatial2DView(name=f"hop {h.index}: settle (dark) and landing (light) − "
                               "waypoint, m; x east, y north; 95 % ellipses",
-                              origin=f"/campaign/scatter/hop_{h.index}"),
+                              origin=f"/campaign/scatter/hop_{h.index}",
+                              visual_bounds=_scatter_bounds(campaign, h.index),
+                              background=_PLOT_BACKGROUND),
             rrb.BarChartView(name=f"hop {h.index}: final error (m), runs per bin",
                              origin=f"/campaign/histograms/hop_{h.index}/final_error",
                              plot_legend=rrb.PlotLegend(visible=False)),

@@ -3,6 +3,7 @@ writes, CLI error paths."""
 
 import json
 import math
+import re
 import os
 import subprocess
 import sys
@@ -548,3 +549,225 @@ def test_fast_bar_chart_is_what_rerun_builds():
     b = {b.component_descriptor(): b.as_arrow_array() for b in got.as_component_batches()}
     assert a.keys() == b.keys() and all(a[k].equals(b[k]) for k in a)
     assert record._rgba([1, 2, 3]) == 0x010203FF and record._rgba([1, 2, 3, 4]) == 0x01020304
+
+
+# ----------------------------------------------------------------------------- (6) readability
+
+
+def labels_of(store, entity, archetype="Points2D"):
+    return static_column(store, entity, f"{archetype}:labels")[0].as_py()
+
+
+@pytest.mark.parametrize("stem", ["lunar-heightmap-traverse", "paper-case-4"])
+def test_legend_names_the_colour_scale_the_hops_and_the_waypoints(recorded, stem):
+    r, path = recorded[stem]
+    store = RrdReader(path).store()
+    mu = np.asarray(r.mission.terrain.restitution, float)
+    lo, hi = float(mu.min()), float(mu.max())
+    labels = labels_of(store, "/legend/entries")
+    if hi > lo:
+        assert {f"{lo:.3g}", f"{hi:.3g}"} <= set(labels)
+        # the bar runs from the low-μ colour to the high-μ colour
+        bar = static_column(store, "/legend/restitution", "LineStrips2D:colors")[0].as_py()
+        ends = record._restitution_colours([lo, hi], lo, hi)
+        unpack = [[(c >> s) & 255 for s in (24, 16, 8)] for c in (bar[0], bar[-1])]
+        assert np.abs(np.array(unpack) - ends).max() <= 30
+    else:
+        assert f"μ = {lo:.3g} everywhere" in labels
+    names = record._hop_names(r)
+    assert len(names) == sum(len(run.hops) for run in r.runs) == len(set(names))
+    assert set(names) <= set(labels)
+    for k, w in enumerate(r.mission.waypoints):
+        assert (f"W{k}: {w.label}" in labels) == bool(w.label)
+    # every hop's flown arc has the colour its legend swatch has
+    colours = static_column(store, "/legend/entries", "Points2D:colors")[0].as_py()
+    swatch = dict(zip(labels, colours, strict=True))
+    i = 0
+    for run, slug in zip(r.runs, run_slugs(r), strict=True):
+        for h in run.hops:
+            arc = static_column(store, f"/world/{slug}/hop_{h.index}/flight", "LineStrips3D:colors")
+            assert arc.to_pylist()[0] == [swatch[names[i]]]
+            i += 1
+
+
+def test_waypoint_labels_are_short_unique_and_one_scheme(recorded):
+    for r, path in recorded.values():
+        store = RrdReader(path).store()
+        labels = labels_of(store, "/world/waypoints", "Points3D")
+        assert labels == [f"W{i}" for i in range(len(r.mission.waypoints))]
+        assert len(set(labels)) == len(labels)
+
+
+def test_shading_darkens_and_lightens_slopes_as_lambert_says():
+    # a plane z = a x: its normal (-a, 0, 1)/√(1+a²) faces west for a > 0, towards the light
+    # from the north-west; a level patch keeps its colour
+    a = 0.5
+    xs = np.arange(8.0)
+    for slope, k in ((a, 1.0), (-a, 1.0), (a, 3.0), (0.0, 1.0)):
+        z = slope * xs[None, :] * np.ones((6, 1))
+        mu = np.linspace(0.2, 0.9, 8)[None, :] * np.ones((6, 1))
+        t = Terrain.heightmap(z, cell_size=1.0, restitution=mu)
+        flat = terrain_mesh(t, shade=False)["vertex_colors"].astype(float)
+        lit = terrain_mesh(t, vertical_exaggeration=k)["vertex_colors"].astype(float)
+        s = k * slope
+        factor = (s + math.sqrt(2.0)) / (2.0 * math.sqrt(1.0 + s * s)) / (math.sqrt(2.0) / 2.0)
+        want = np.clip(np.round(flat * np.clip(factor, *record.SHADE_RANGE)), 0, 255)
+        assert np.abs(lit - want).max() <= 1.0, (slope, k)
+        if slope == 0.0:
+            assert np.array_equal(lit, flat)
+        else:
+            assert (lit.mean() > flat.mean()) == (slope > 0)
+
+
+def test_shaded_recording_differs_from_unshaded_where_the_slope_varies(recorded):
+    r, path = recorded["lunar-heightmap-traverse"]
+    store = RrdReader(path).store()
+    got = np.array(static_column(store, "/world/terrain", "Mesh3D:vertex_colors")[0].as_py())
+    flat = terrain_mesh(r.mission.terrain, shade=False)
+    want = np.array([record._rgba(c) for c in flat["vertex_colors"]])
+    V = flat["vertex_positions"].reshape(-1, 3, 3).astype(float)
+    n = np.cross(V[:, 1] - V[:, 0], V[:, 2] - V[:, 0])
+    level = np.abs(n[:, 2]) / np.linalg.norm(n, axis=1) > 1 - 1e-9
+    same = (got == want).reshape(-1, 3).all(axis=1)
+    assert same[level].all()  # level patches show the μ colour of the colour bar
+    assert (~same[~level]).mean() > 0.5  # most sloped patches are shaded
+
+
+def project(position, target, points, fov_y_deg=55.0, aspect=1.45):
+    """Normalised image coordinates (x, y in [-1, 1] on screen) of points seen by a
+    pin-hole camera at ``position`` looking at ``target``, z up."""
+    f = np.subtract(target, position)
+    f /= np.linalg.norm(f)
+    right = np.cross(f, [0, 0, 1.0])
+    right /= np.linalg.norm(right)
+    up = np.cross(right, f)
+    q = np.asarray(points, float) - position
+    z = q @ f
+    assert np.all(z > 0), "a point behind the camera"
+    t = math.tan(math.radians(fov_y_deg) / 2)
+    return np.column_stack([q @ right / (z * t * aspect), q @ up / (z * t)])
+
+
+@pytest.mark.parametrize("stem", ["lunar-heightmap-traverse", "paper-case-4", "route-around-ridge",
+                                  "mars-points-traverse"])
+@pytest.mark.parametrize("k", [1.0, 3.0])
+def test_the_camera_frames_every_hop_and_the_traverse_fills_the_view(recorded, stem, k,
+                                                                      tmp_path):
+    r, path = recorded[stem]
+    if k != 1.0:
+        path = write_recording(r, tmp_path / "x.rrd", vertical_exaggeration=k)
+    (view,) = [v for v in blueprint_views(path).values() if v.get("class") == "3D"]
+    position = np.array(view["EyeControls3D:position"][0])
+    target = np.array(view["EyeControls3D:look_target"][0])
+    arcs = [np.concatenate([h.flight.r, *h.bounces.arcs]) for run in r.runs for h in run.hops]
+    uv = project(position, target, np.concatenate(arcs) * [1, 1, k])
+    assert np.abs(uv).max() <= 1.0  # every hop's arc is in the view
+    span = uv.max(axis=0) - uv.min(axis=0)
+    assert span.max() >= 2 * 0.6  # and the arcs fill ≥ 60 % of its width or height
+
+
+def test_vertical_exaggeration_stretches_the_scene_not_the_data(recorded, tmp_path):
+    r, _ = recorded["lunar-heightmap-traverse"]
+    path = write_recording(r, tmp_path / "x.rrd", vertical_exaggeration=3.0)
+    store = RrdReader(path).store()
+    for child in ("terrain", "waypoints", "scale", "mission"):
+        scale = static_column(store, f"/world/{child}", "Transform3D:scale").to_pylist()
+        assert scale == [[[1.0, 1.0, 3.0]]]
+    (strip,) = static_column(store, "/world/mission/hop_0/flight", "LineStrips3D:strips")[0].as_py()
+    assert np.allclose(points(strip), r.hops[0].flight.r, atol=1e-3)  # metres, unscaled
+    with pytest.raises(ValueError, match="vertical_exaggeration must be a positive number"):
+        write_recording(r, tmp_path / "y.rrd", vertical_exaggeration=0.0)
+    assert not (tmp_path / "y.rrd").exists()
+
+
+@pytest.mark.parametrize("value", ["0", "-2", "nan"])
+def test_cli_rejects_a_bad_vertical_exaggeration(value, tmp_path, capsys):
+    out = tmp_path / "o.rrd"
+    mission = str(ROOT / "missions" / "paper-case-1.yaml")
+    assert cli.main(["plan", mission, "-o", str(out), "--vertical-exaggeration", value]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].endswith(f"--vertical-exaggeration: must be a number > 0, "
+                                             f"got {float(value):g}")
+    assert not out.exists()
+
+
+def test_every_plot_line_is_named_and_every_legend_shown(recorded):
+    for r, path in recorded.values():
+        store = RrdReader(path).store()
+        for e in store.schema().entity_paths():
+            if not e.startswith("/plots/"):
+                continue
+            names = static_column(store, e, "SeriesLines:names")[0].as_py()
+            _, _, vals = temporal(store, e, "Scalars:scalars")
+            assert len(names) == len(vals[0]) and all(names), e
+        ts = [v for v in blueprint_views(path).values() if v.get("class") == "TimeSeries"]
+        for v in ts:
+            assert v["PlotLegend:visible"] == [True], v["name"]
+
+
+def test_alpha_is_recorded_only_when_it_is_not_identically_zero(recorded):
+    seen = set()
+    for stem, (r, path) in recorded.items():
+        store = RrdReader(path).store()
+        logged = any(e.startswith("/plots/alpha/") for e in store.schema().entity_paths())
+        nonzero = any(np.any(h.flight.alpha != 0) for h in r.hops)
+        assert logged == nonzero, stem
+        names = [v["name"] for v in blueprint_views(path).values() if v.get("class")]
+        assert ("attitude correction α (°)" in names) == nonzero
+        seen.add(nonzero)
+    assert seen == {True, False}  # profile-ridge-traverse limits the thruster's elevation
+
+
+def test_fixed_gamma_f_effort_chart_names_the_one_flown(recorded):
+    r, path = recorded["paper-case-4"]
+    store = RrdReader(path).store()
+    for run, slug in zip(r.runs, run_slugs(r), strict=True):
+        (h,) = run.hops
+        base = f"/candidates/{slug}/hop_0/effort"
+        g0 = math.degrees(h.choice.gamma_f)
+        marks = labels_of(store, f"{base}/marks")
+        assert f"γ_f fixed by the mission {g0:.1f}°: {h.choice.predicted_effort:.3g} m²/s³" in marks
+        assert len(chart_samples(store, base)) == 0  # no curve to draw, not an empty bar chart
+        # the abscissa is the drift scan's γ_f range, labelled
+        ticks = [m for m in marks if re.fullmatch(r"−?\d+", m)]
+        assert len(ticks) >= 3
+
+
+@pytest.fixture(scope="module")
+def campaign_recording(tmp_path_factory):
+    from hopmission.planner.campaign import run_campaign
+
+    c = run_campaign(load_mission(ROOT / "missions" / "mars-points-traverse.yaml"), 24, seed=1,
+                     workers=1)
+    path = tmp_path_factory.mktemp("mc") / "mc.rrd"
+    return c, write_recording(c.nominal, path, campaign=c)
+
+
+def test_campaign_views_are_framed_on_each_hops_clouds(campaign_recording):
+    c, path = campaign_recording
+    views = [v for v in blueprint_views(path).values() if v.get("class") == "2D"]
+    store = RrdReader(path).store()
+    for h in c.nominal.hops:
+        # the hop's view in the grid and the one in its own tab
+        mine = [v for v in views if v["origin"] == f"/campaign/scatter/hop_{h.index}"]
+        assert len(mine) == 2
+        (b,) = mine[0]["VisualBounds2D:range"]
+        assert all(v["VisualBounds2D:range"] == [b] for v in mine)
+        cloud = np.concatenate([
+            points2(static_column(store, f"/campaign/scatter/hop_{h.index}/{w}",
+                                  "Points2D:positions")[0].values) for w in ("settle", "landing")])
+        lo, hi = cloud.min(axis=0), cloud.max(axis=0)
+        assert b["x_range"][0] <= lo[0] and hi[0] <= b["x_range"][1]
+        assert b["y_range"][0] <= lo[1] and hi[1] <= b["y_range"][1]
+        width = max(b["x_range"][1] - b["x_range"][0], b["y_range"][1] - b["y_range"][0])
+        assert max(hi - lo) >= 0.5 * width  # the cloud fills the view, not a dot in it
+        radius = static_column(store, f"/campaign/scatter/hop_{h.index}/settle",
+                               "Points2D:radii")[0].as_py()[0]
+        assert radius >= 0.005 * width  # ~1 px of a 200-px view at least
+    # one small view per hop in the grid (named "hop k"), beside the per-hop tabs
+    names = [v["name"] for v in blueprint_views(path).values() if v.get("class")]
+    assert sum(n.startswith("hop ") and len(n) <= 6 for n in names) == len(c.nominal.hops)
+
+
+def points2(cell):
+    return np.asarray(cell.flatten().to_numpy(zero_copy_only=False), float).reshape(-1, 2)
