@@ -3,8 +3,8 @@ writes, CLI error paths."""
 
 import json
 import math
-import re
 import os
+import re
 import subprocess
 import sys
 import uuid
@@ -692,7 +692,7 @@ def test_cli_rejects_a_bad_vertical_exaggeration(value, tmp_path, capsys):
 
 
 def test_every_plot_line_is_named_and_every_legend_shown(recorded):
-    for r, path in recorded.values():
+    for _r, path in recorded.values():
         store = RrdReader(path).store()
         for e in store.schema().entity_paths():
             if not e.startswith("/plots/"):
