@@ -387,10 +387,31 @@ def _distance_to_polyline(P, Q):
 def _apart(P, Q, tol):
     """The pieces of polyline ``P`` farther than ``tol`` from polyline ``Q`` (each piece keeps
     one point either side, so it meets ``Q``): where the two lines can be told apart."""
+    # the nearest vertex bounds the distance from above (one matrix product): most plans
+    # are settled by it without the exact distance to every segment
+    P, Q = np.asarray(P, float), np.asarray(Q, float)
+    d2 = (P * P).sum(axis=1)[:, None] + (Q * Q).sum(axis=1)[None, :] - 2.0 * P @ Q.T
+    if np.max(np.min(d2, axis=1)) <= tol * tol:
+        return []
     far = _distance_to_polyline(P, Q) > tol
     keep = far | np.r_[far[1:], False] | np.r_[False, far[:-1]]
     idx = np.flatnonzero(keep)
     return [P[g] for g in np.split(idx, np.flatnonzero(np.diff(idx) > 1) + 1) if len(g) >= 2]
+
+
+_STRIP2D_TYPE = rr.components.LineStrip2DBatch._ARROW_DATATYPE
+
+
+def _strips2d(strips):
+    """2-D line strips as the arrow array rerun stores (``list<fixed_size_list<f32, 2>>``),
+    built at once: rerun's own conversion goes strip by strip, and a chart has dozens (the
+    tests compare the two)."""
+    lens = [len(p) for p in strips]
+    flat = pa.array(np.concatenate([np.asarray(p, np.float32).reshape(-1, 2) for p in strips])
+                    .ravel() if strips else np.zeros(0, np.float32), type=pa.float32())
+    inner = pa.FixedSizeListArray.from_arrays(flat, type=_STRIP2D_TYPE.value_type)
+    return pa.ListArray.from_arrays(pa.array(np.r_[0, np.cumsum(lens)].astype(np.int32)), inner,
+                                    type=_STRIP2D_TYPE)
 
 
 def _bar_chart(values, abscissa, widths, colour):
@@ -578,7 +599,8 @@ def _chart(rec, path, xlabel, ylabel, x, y, colour, chosen, xlim=None, dots=Fals
         labels += ["chosen", text]
         p_col += [_CHOSEN, _CHOSEN]
         p_rad += [0.03, 0.0]
-    rec.log(path, rr.LineStrips2D(strips, colors=_colours(*s_col), radii=s_rad), static=True)
+    rec.log(path, rr.LineStrips2D(_strips2d(strips), colors=_colours(*s_col), radii=s_rad),
+            static=True)
     rec.log(f"{path}/marks", rr.Points2D(pts, labels=labels, colors=_colours(*p_col),
                                          radii=p_rad), static=True)
 

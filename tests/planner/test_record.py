@@ -771,3 +771,22 @@ def test_campaign_views_are_framed_on_each_hops_clouds(campaign_recording):
 
 def points2(cell):
     return np.asarray(cell.flatten().to_numpy(zero_copy_only=False), float).reshape(-1, 2)
+
+
+def test_fast_strips2d_is_what_rerun_builds():
+    strips = [np.array([[0.0, 1.0], [2.0, -3.5]]), np.array([[1.0, 1.0], [2.0, 2.0], [4.0, 0.5]])]
+    ref = rr.components.LineStrip2DBatch(strips).as_arrow_array()
+    assert record._strips2d(strips).equals(ref)
+
+
+def test_apart_keeps_the_pieces_of_a_path_away_from_another():
+    x = np.linspace(0.0, 10.0, 101)
+    Q = np.column_stack([x[::10], np.zeros(11), np.zeros(11)])  # sparse vertices, a line
+    bump = np.where((x > 4.0) & (x < 6.0), 1.0, 0.02)  # 2 cm off, except 1 m off in (4, 6)
+    P = np.column_stack([x, bump, np.zeros_like(x)])
+    (piece,) = record._apart(P, Q, 0.5)
+    assert piece[0, 0] == pytest.approx(4.0) and piece[-1, 0] == pytest.approx(6.0)
+    assert record._apart(P, Q, 2.0) == []
+    # the exact distance to the polyline, not to its vertices: (5, 0.3) is 0.3 m from it
+    d = record._distance_to_polyline(np.array([[5.0, 0.3, 0.0], [-1.0, 0.0, 0.0]]), Q)
+    assert d == pytest.approx([0.3, 1.0])
