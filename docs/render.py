@@ -1,6 +1,7 @@
 """Write the example recordings and render each in the real Rerun viewer to ``docs/img``.
 
-    python docs/render.py                     # every example mission + a Monte Carlo campaign
+    python docs/render.py                     # every example mission, the lunar traverse with
+                                              # heights ×4, a Monte Carlo campaign
     python docs/render.py lunar paper-case-4  # only the recordings whose name contains a word
     python docs/render.py --keep DIR          # also keep the .rrd files in DIR
 
@@ -37,11 +38,21 @@ SCREENSHOT_TIMEOUT = 120.0
 
 
 def jobs():
-    """``(name, hopmission command-line arguments after the output is known)`` per image."""
+    """``(name, hopmission command-line arguments after the output is known)`` per image;
+    the image is ``docs/img/recording-<name>.png``."""
     missions = sorted((ROOT / "missions").glob("*.yaml")) + sorted(
         (ROOT / "missions" / "examples").glob("*.yaml")
     )
-    out = [(p.stem, lambda o, p=p: ["plan", str(p), "-q", "-o", o]) for p in missions]
+    short = {"lunar-heightmap-traverse": "lunar"}
+    out = [(short.get(p.stem, p.stem), lambda o, p=p: ["plan", str(p), "-q", "-o", o])
+           for p in missions]
+    lunar = ROOT / "missions" / "lunar-heightmap-traverse.yaml"
+    out.append(
+        (
+            "lunar-x4",
+            lambda o: ["plan", str(lunar), "-q", "--vertical-exaggeration", "4", "-o", o],
+        )
+    )
     mars = ROOT / "missions" / "mars-points-traverse.yaml"
     out.append(
         (
@@ -160,7 +171,12 @@ def shrink(png, limit=MAX_BYTES):
                         dither=Image.Dither.NONE).save(png, optimize=True)
 
 
+def _exit_on_sigterm(signum, frame):
+    raise SystemExit(128 + signum)  # unwinds the with-blocks: the viewer and Xvfb are stopped
+
+
 def main(argv=None):
+    signal.signal(signal.SIGTERM, _exit_on_sigterm)
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("only", nargs="*", help="render only the names containing one of these")
     ap.add_argument("--keep", metavar="DIR", help="keep the recordings in DIR")
@@ -196,7 +212,7 @@ def main(argv=None):
                 continue
             shrink(png)
             print(f"{png.relative_to(ROOT) if png.is_relative_to(ROOT) else png}: "
-                  f"{png.stat().st_size / 1e3:.0f} KB, {time.monotonic() - t0:.1f} s")
+                  f"{png.stat().st_size / 1e3:.0f} KB, {time.monotonic() - t0:.1f} s", flush=True)
     if failed:
         print(f"failed: {', '.join(failed)}", file=sys.stderr)
         return 1

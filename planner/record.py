@@ -7,10 +7,15 @@ nothing else. See ``docs/recording.md`` for how to read it.
 Entity layout (``<run>`` is the variant label made path-safe, or ``mission``)::
 
     /world                                  RIGHT_HAND_Z_UP, metres
-    /world/terrain                          Mesh3D coloured by restitution μ (static)
-    /world/waypoints                        Points3D with labels (static); /world/<run>/waypoints
-                                            for a variant whose waypoints differ
-    /world/<run>/hop_<k>/planned            pre-launch minimum-effort path (static)
+    /world/terrain                          Mesh3D coloured by restitution μ, shaded (static)
+    /world/waypoints                        Points3D labelled W0, W1, ... (static);
+                                            /world/<run>/waypoints for a variant whose
+                                            waypoints differ
+    /world/scale                            east, north, up arrows of one round length
+    /legend/restitution, /legend/entries    the legend (2-D): μ colour bar, hop colours,
+                                            markers, waypoint names
+    /world/<run>/hop_<k>/planned            pre-launch minimum-effort path, where it leaves
+                                            the flown arc (static)
     /world/<run>/hop_<k>/flight             flown arc (static)
     /world/<run>/hop_<k>/bounces            the bounce arcs, one strip each (static)
     /world/<run>/hop_<k>/impacts            bounce impact points (static)
@@ -21,7 +26,8 @@ Entity layout (``<run>`` is the variant label made path-safe, or ``mission``)::
     /world/<run>/robot                      the robot over mission time
     /world/<run>/robot/velocity, thrust     its velocity and thrust vectors over mission time
     /plots/<quantity>/<run>/hop_<k>         time series, one entity per hop (quantity: gamma,
-                                            thrust, speed, alpha, t_go); degrees for angles.
+                                            thrust, speed, alpha, t_go); degrees for angles;
+                                            alpha only when α is non-zero somewhere.
                                             gamma has two lines (γ, the γ_f target), thrust two
                                             (u_v, u_h): Scalars of two columns
     /log/<run>                              event log (launch, landing, impacts, settle, choice,
@@ -35,9 +41,10 @@ Entity layout (``<run>`` is the variant label made path-safe, or ``mission``)::
     /world/campaign/hop_<k>/settle, landing the campaign's settle and landing points, with
                                             ``settle_ellipse_95``, ``landing_ellipse_95``
     /campaign/scatter/hop_<k>/...           the same relative to the waypoint (2-D, north up)
-    /candidates/<run>/hop_<k>/drift[/chosen]   predicted drift against γ_f (bar chart)
-    /candidates/<run>/hop_<k>/effort[/chosen]  predicted effort against γ_f (bar chart; with a
-                                            fixed γ_f only /chosen, plus invisible /range bars)
+    /candidates/<run>/hop_<k>/drift[/marks]    predicted drift against γ_f (a line chart in
+                                            a 2-D view: LineStrips2D, and labelled Points2D)
+    /candidates/<run>/hop_<k>/effort[/marks]   predicted effort against γ_f (with a fixed γ_f:
+                                            the one flown, named)
 
 Timelines: ``mission_time`` (duration, s; every variant starts at 0, so variants overlay as in
 the paper's figures) and ``hop`` (sequence, the hop index within its run). Time series and the
@@ -53,10 +60,14 @@ per-hop entity would leave a frozen copy of the robot at the end of every earlie
 
 The candidate curves have no time axis. A time-series view always plots against the time
 panel's active timeline, so curves logged on a ``gamma_f`` timeline would vanish from view
-whenever ``mission_time`` is selected (and the other plots would vanish when it is not). They
-are therefore static bar charts with the γ_f values (degrees) as abscissa: each bar spans the
-γ_f interval nearest its sample, so the dense drift scan reads as a step curve, and the chosen
-γ_f is a separate, red bar. One tab per hop (the first :data:`MAX_CANDIDATE_TABS`).
+whenever ``mission_time`` is selected (and the other plots would vanish when it is not); a bar
+chart view draws no abscissa labels. They are therefore drawn as line charts in 2-D views
+(:func:`_chart`): frame, γ_f ticks and labels, the curve, the chosen γ_f red and named. One
+tab per hop (the first :data:`MAX_CANDIDATE_TABS`).
+
+Readability is judged on screenshots of the real viewer (``docs/render.py``): Rerun has no
+colour bar, so the legend is a 2-D view; the relief is shaded into the vertex colours
+(:func:`_shade`); the initial camera is placed by projecting the traverse (:func:`_eye`).
 """
 
 from __future__ import annotations
@@ -594,11 +605,14 @@ def _chart(rec, path, xlabel, ylabel, x, y, colour, chosen, xlim=None, dots=Fals
                 strip([[a, b], [a + _DOT, b]], colour, 0.018)
     if chosen is not None:
         cx, cy, text = chosen
-        strip([[px(cx), 0.0], [px(cx), py(cy)]], _CHOSEN, 0.006)
-        pts += [[float(px(cx)), float(py(cy))], [0.5 * _PLOT_W, -_PLOT_H - 0.08]]
+        ux, uy = float(px(cx)), float(py(cy))
+        strip([[ux, 0.0], [ux, uy]], _CHOSEN, 0.006)
+        strip([[ux, uy], [ux + _DOT, uy]], _CHOSEN, 0.03)  # the chosen point
+        # its label kept inside the chart (a label is centred on its point)
+        pts += [[min(max(ux, 0.15), _PLOT_W - 0.15), uy + 0.03], [0.5 * _PLOT_W, -_PLOT_H - 0.08]]
         labels += ["chosen", text]
         p_col += [_CHOSEN, _CHOSEN]
-        p_rad += [0.03, 0.0]
+        p_rad += [0.0, 0.0]
     rec.log(path, rr.LineStrips2D(_strips2d(strips), colors=_colours(*s_col), radii=s_rad),
             static=True)
     rec.log(f"{path}/marks", rr.Points2D(pts, labels=labels, colors=_colours(*p_col),
@@ -798,7 +812,7 @@ def blueprint(result, campaign=None, *, vertical_exaggeration=1.0):
                 row_shares=[3, 2],
             ),
             rrb.Vertical(*series, name="Time series"),
-            *_right_column(cand_tabs, campaign, result),
+            *_right_column(cand_tabs, campaign),
             column_shares=[5, 3, 2] if campaign is None else [5, 3, 3],
         ),
         rrb.TimePanel(timeline=TIMELINE, state="collapsed"),
@@ -1283,7 +1297,7 @@ def _scatter_bounds(campaign, k):
                               y_range=[c[1] - half, c[1] + half])
 
 
-def _right_column(cand_tabs, campaign, result=None):
+def _right_column(cand_tabs, campaign):
     """The γ_f candidates; for a campaign, its map of the clouds, statistics and per-hop
     scatter come first."""
     cands = rrb.Tabs(*cand_tabs, name="γ_f candidates")
