@@ -1218,12 +1218,12 @@ def _log_scale_bar(rec, result, vertical_exaggeration):
     o = max(seen or list(corners),
             key=lambda c: np.min(np.hypot(P[:, 0] - c[0], P[:, 1] - c[1])))
     sx, sy = (1.0 if o[0] == lo[0] else -1.0), (1.0 if o[1] == lo[1] else -1.0)
-    up = f"{L:g} m up" + ("" if vertical_exaggeration == 1.0 else f" (×{vertical_exaggeration:g})")
+    up = f"{L:g} m up" + ("" if vertical_exaggeration == 1.0 else f" ×{vertical_exaggeration:g}")
     rec.log("/world/scale", rr.Arrows3D(
         origins=[o, o, o], vectors=[[sx * L, 0, 0], [0, sy * L, 0], [0, 0, L]],
         colors=_colours([230, 80, 80], [80, 200, 80], [90, 140, 255]),
-        labels=[f"{L:g} m {'east' if sx > 0 else 'west'}",
-                f"{L:g} m {'north' if sy > 0 else 'south'}", up], radii=0.012 * L), static=True)
+        labels=[f"{L:g} m {'E' if sx > 0 else 'W'}", f"{L:g} m {'N' if sy > 0 else 'S'}", up],
+        radii=0.012 * L), static=True)
 
 
 def _log_events(rec, run, slug):
