@@ -608,8 +608,8 @@ def _chart(rec, path, xlabel, ylabel, x, y, colour, chosen, xlim=None, dots=Fals
         ux, uy = float(px(cx)), float(py(cy))
         strip([[ux, 0.0], [ux, uy]], _CHOSEN, 0.006)
         strip([[ux, uy], [ux + _DOT, uy]], _CHOSEN, 0.03)  # the chosen point
-        # its label kept inside the chart (a label is centred on its point)
-        pts += [[min(max(ux, 0.15), _PLOT_W - 0.15), uy + 0.03], [0.5 * _PLOT_W, -_PLOT_H - 0.08]]
+        # its label above it (a label hangs centred below its point), kept inside the chart
+        pts += [[min(max(ux, 0.15), _PLOT_W - 0.15), uy - 0.1], [0.5 * _PLOT_W, -_PLOT_H - 0.08]]
         labels += ["chosen", text]
         p_col += [_CHOSEN, _CHOSEN]
         p_rad += [0.0, 0.0]
