@@ -691,14 +691,13 @@ def _eye_position(result, vertical_exaggeration=1.0):
     off = _viewing_side(result)
     el = math.radians(35.0)
     e = np.array([off[0] * math.cos(el), off[1] * math.cos(el), math.sin(el)])
-    near, far = 1e-3, 10.0 * float(np.max(hi - lo)) + 10.0
-    for _ in range(60):  # the fill falls as the camera backs off: bisect on the distance
-        mid = 0.5 * (near + far)
-        if _view_fill(c + mid * e, c, P) > CAMERA_FILL:
-            near = mid
-        else:
-            far = mid
-    return c + far * e, c
+    # at distance D along e the camera frame is fixed (forward -e): a point at depth
+    # z0 + D, offsets x, y, is inside the fill when z0 + D ≥ |x| / (F tan_h), |y| / (F tan_v)
+    f, r, u = _camera_frame(c + e, c)
+    q = P - c
+    tv = math.tan(math.radians(CAMERA_FOV_Y_DEG) / 2.0) * CAMERA_FILL
+    need = np.maximum(np.abs(q @ r) / (tv * CAMERA_ASPECT), np.abs(q @ u) / tv) - q @ f
+    return c + max(float(np.max(need)), 1e-3) * e, c
 
 
 def _has_alpha(result):

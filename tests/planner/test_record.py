@@ -790,3 +790,12 @@ def test_apart_keeps_the_pieces_of_a_path_away_from_another():
     # the exact distance to the polyline, not to its vertices: (5, 0.3) is 0.3 m from it
     d = record._distance_to_polyline(np.array([[5.0, 0.3, 0.0], [-1.0, 0.0, 0.0]]), Q)
     assert d == pytest.approx([0.3, 1.0])
+
+
+def test_the_camera_distance_is_the_closest_that_keeps_the_fill(recorded):
+    r, _ = recorded["mars-points-traverse"]
+    position, target = record._eye_position(r)
+    P = record._traverse_points(r)
+    assert record._view_fill(position, target, P) == pytest.approx(record.CAMERA_FILL, rel=1e-9)
+    closer = target + 0.98 * (position - target)
+    assert record._view_fill(closer, target, P) > record.CAMERA_FILL
