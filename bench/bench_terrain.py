@@ -193,6 +193,8 @@ def bench(quick=False):
     rows.append((f"first_contact, heightmap, long arc ({math.hypot(*(c.point - r0)[:2]):.0f} m "
                  f"horizontal)", t_long, None))
 
+    rows += many_rows(terrain, pter, 1000)
+
     # scalar ground callables (the guided flight's event function)
     prof = Terrain.profile((0, 0), np.c_[np.linspace(0, 500, 200), rng.normal(0, 1, 200)],
                            heading=0.4)
@@ -208,6 +210,42 @@ def bench(quick=False):
 
         t_g, _ = timed(run, 5)
         rows.append((f"ground() per call, {name} (along a path)", t_g / len(seq), None))
+    return rows
+
+
+def many_rows(grid, pts, n):
+    """Per landing state: :func:`settle_many` on ``n`` landings at once vs :func:`settle` in a
+    loop, on every terrain kind; checks the two agree (1e-9 m, same bounce counts)."""
+    rng = np.random.default_rng(7)
+    prof = Terrain.profile((0, 0), np.c_[np.linspace(0, 600, 300), rng.normal(0, 0.4, 300)],
+                           half_width=300.0, heading=0.4)
+    flat = Terrain.flat(restitution=0.6)
+    rows = []
+    for name, ter in (("flat", flat), ("profile", prof), ("heightmap", grid), ("points", pts)):
+        states = landing_states(ter if name != "flat" else grid, n, seed=11)
+        if name == "flat":
+            states = [(np.array([r[0], r[1], 0.0]), v) for r, v in states]
+        R = np.array([r for r, _ in states])
+        V = np.array([v for _, v in states])
+        scalar = []
+        t0 = time.perf_counter()
+        for r, v in states:
+            try:
+                scalar.append(settle(ter, r, v, G))
+            except ValueError:  # TerrainExit is a ValueError
+                scalar.append(None)
+        t_loop = (time.perf_counter() - t0) / n
+        t_many, b = timed(lambda ter=ter, R=R, V=V: settle_many(ter, R, V, G), 3)
+        ok = [i for i, c in enumerate(scalar) if c is not None]
+        assert all(not b.ok[i] for i, c in enumerate(scalar) if c is None)
+        dev = max(float(np.abs(b.settle[i] - scalar[i].settle).max()) for i in ok)
+        assert dev < 1e-9 and all(b.bounces[i] == scalar[i].bounces for i in ok)
+        mean_b = float(np.mean(b.bounces[b.ok]))
+        per = t_many / n
+        rows.append((f"settle_many, {name} ({n} landings at once, mean {mean_b:.1f} bounces, "
+                     f"max |Δ| vs settle {dev:.0e} m), per landing", per, None))
+        rows.append((f"settle chain, {name}, scalar settle() in a loop, per landing "
+                     f"({t_loop / per:.0f}× the batch)", t_loop, per))
     return rows
 
 

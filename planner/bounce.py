@@ -77,6 +77,22 @@ _EDGE_NEAR = 1e-7  # barycentric margin under which an impact point counts as on
 #
 # Each formula is written once on components, in arithmetic that works on floats and on numpy
 # arrays alike; the scalar rules (the settle chain's hot path) and the array rules call it.
+# numpy's hypot and arctan2 may differ from the math module's in the last bit, which a long
+# chain can amplify: the array rules use the math functions element-wise, so that both forms
+# give the same numbers.
+
+
+def _elementwise(f):
+    u = np.frompyfunc(f, 2, 1)
+
+    def g(a, b):
+        return np.asarray(u(a, b), dtype=float)
+
+    return g
+
+
+_hypot = _elementwise(math.hypot)
+_atan2 = _elementwise(math.atan2)
 
 
 def _specular(vx, vy, vz, nx, ny, nz, mu):
@@ -124,21 +140,21 @@ def _seed_one(v, n, mu, heading):
 
 
 def _seed_many(vx, vy, vz, nx, ny, nz, mu, heading):
-    vh = np.hypot(vx, vy)
+    vh = _hypot(vx, vy)
     speed = np.sqrt(vh * vh + vz * vz)
     with np.errstate(invalid="ignore", divide="ignore"):
         dx = vx / vh
         dy = vy / vh
         tiny = (vh > 0.0) & (vh < _TINY)
         if np.any(tiny):  # subnormal v_xy: vx / vh is not a unit direction, rescale first
-            sc = np.maximum(np.abs(vx), np.abs(vy))
+            sc = np.where(tiny, np.maximum(np.abs(vx), np.abs(vy)), 1.0)
             ux, uy = vx / sc, vy / sc
-            un = np.hypot(ux, uy)
+            un = _hypot(ux, uy)
             dx = np.where(tiny, ux / un, dx)
             dy = np.where(tiny, uy / un, dy)
         vertical = vh == 0.0
         if np.any(vertical):
-            nh = np.hypot(nx, ny)
+            nh = _hypot(nx, ny)
             flat = nh <= 1e-12
             fx = np.where(flat, 1.0, nx / nh)
             fy = np.where(flat, 0.0, ny / nh)
@@ -149,7 +165,7 @@ def _seed_many(vx, vy, vz, nx, ny, nz, mu, heading):
                 fy = np.where(given, np.sin(hd), fy)
             dx = np.where(vertical, fx, dx)
             dy = np.where(vertical, fy, dy)
-    out = _seed_out(vz, vh, speed, dx, dy, nx, ny, nz, mu, np.arctan2, np.cos, np.sin)
+    out = _seed_out(vz, vh, speed, dx, dy, nx, ny, nz, mu, _atan2, np.cos, np.sin)
     rising = vz >= 0.0  # struck while still climbing: outside the rule, reflect
     if np.any(rising):
         spec = _specular(vx, vy, vz, nx, ny, nz, mu)
@@ -781,7 +797,7 @@ def settle_many(terrain: Terrain, r_land, v_land, g, settings=None, *, label="ho
     normals = terrain.normals
     mus = terrain.restitution
     # impact patch: the one the arc is over just before touching down (the approach side)
-    vh = np.hypot(vx, vy)
+    vh = _hypot(vx, vy)
     p = terrain.patch_at(x, y)
     outside = p < 0
     fail(idx[outside], LEFT, [f"{label}: the landing point x={a:.3f}, y={b:.3f} is outside the "
@@ -811,7 +827,7 @@ def settle_many(terrain: Terrain, r_land, v_land, g, settings=None, *, label="ho
     idx, x, y, vx, vy, vz, vh, p, nrm = (a[keep] for a in (idx, x, y, vx, vy, vz, vh, p, nrm))
     z = zt[keep]
     landing[idx, 2] = z
-    hd = np.where(vh > 0.0, np.arctan2(vy, vx), hd0[idx])
+    hd = np.where(vh > 0.0, _atan2(vy, vx), hd0[idx])
     sh = shift[idx]
     t_now = np.zeros(idx.size)
     stop = s.stop_speed
@@ -837,8 +853,8 @@ def settle_many(terrain: Terrain, r_land, v_land, g, settings=None, *, label="ho
             ox_, oy_, oz_, so = ox_[go], oy_[go], oz_[go], so[go]
             if idx.size == 0:
                 break
-        oh = np.hypot(ox_, oy_)
-        hd = np.where(oh > 0.0, np.arctan2(oy_, ox_), hd)
+        oh = _hypot(ox_, oy_)
+        hd = np.where(oh > 0.0, _atan2(oy_, ox_), hd)
         corner = np.full(idx.size, -1, dtype=np.int64)
         cand = np.flatnonzero(oh > _VERTICAL * so)
         if cand.size:

@@ -29,8 +29,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .patches import (IN_TOL, TIE, descend_time, descend_times, inside_triangles, plane_normals,
-                      readonly)
+from .patches import (
+    IN_TOL,
+    TIE,
+    descend_time,
+    descend_times,
+    inside_triangles,
+    plane_normals,
+    readonly,
+)
 
 __all__ = ["ArcHits", "Contact", "Terrain", "KINDS", "register_kind", "REASONS"]
 

@@ -13,7 +13,7 @@ import numpy as np
 
 from .base import Terrain, register_kind
 from .checks import SectionFieldError, check_restitution, finite_positive, finite_vector
-from .patches import EDGE, IN_TOL, SLAB, descend_time, descend_times, readonly, slab, slabs
+from .patches import EDGE, IN_TOL, SLAB, TIE, descend_time, descend_times, readonly, slab, slabs
 
 __all__ = ["GridTerrain"]
 
@@ -356,82 +356,96 @@ class GridTerrain(Terrain):
         return self._contact_brute(arc, t_min, t_hi)  # pragma: no cover - walk guard
 
     def _walk_many(self, arcs, t_min, t_lo, t_hi, start_patch):
-        """:meth:`_walk_grid` over a batch: one cell step of every unfinished walk at a time."""
+        """:meth:`_cells_grid` + :meth:`_best_root` over a batch: the cells every arc crosses,
+        all arcs in one flat candidate list (grouped by arc, each group in crossing order)."""
         x0, y0, z0, vx, vy, vz, g = arcs
         P = self._impl
         ox, oy, dx, dy, nx, ny = P["ox"], P["oy"], P["dx"], P["dy"], P["nx"], P["ny"]
-        zf = P["zflat"]
-        snap = self._snap
-        tol = IN_TOL
         n = len(x0)
-        tlim = t_hi * (1 + 1e-12) + 1e-300
         gx0 = (x0 - ox) / dx
         gy0 = (y0 - oy) / dy
         gvx = vx / dx
         gvy = vy / dy
-        i = np.clip(np.floor(gx0 + gvx * t_lo), 0, nx - 2).astype(np.int64)
-        j = np.clip(np.floor(gy0 + gvy * t_lo), 0, ny - 2).astype(np.int64)
-        si = np.where(gvx > 0, 1, -1)
-        sj = np.where(gvy > 0, 1, -1)
+        # no contact while the arc is above the highest point: walk the cells before and after
+        # (windows 0 and 1 of each arc; the crossing order is kept)
+        top = self.z_range[1] + 1e-6 * (1.0 + abs(self.z_range[1]))
+        c_top = z0 - top
+        d = vz * vz + 2.0 * g * c_top
+        with np.errstate(invalid="ignore"):
+            sq = np.sqrt(d)
+            t_up = (vz - sq) / g
+            t_dn = (vz + sq) / g
+            split = (c_top < 0.0) & (d > 0.0) & (t_up > t_lo) & (t_dn < t_hi)
+        two = np.flatnonzero(split)
+        rid = np.concatenate([np.arange(n), two])
+        win = np.concatenate([np.zeros(n, dtype=np.int64), np.ones(two.size, dtype=np.int64)])
+        w_lo = np.concatenate([t_lo, t_dn[two]])
+        w_hi = np.concatenate([np.where(split, t_up, t_hi), t_hi[two]])
+        # grid lines crossed strictly inside each window, per axis: k0, k0 + 1, ...
+        axes = []
+        for p0, pv in ((gx0[rid], gvx[rid]), (gy0[rid], gvy[rid])):
+            a = p0 + pv * w_lo
+            b = p0 + pv * w_hi
+            k0 = np.floor(np.minimum(a, b)) + 1.0
+            cnt = np.where(pv != 0.0, np.maximum(np.ceil(np.maximum(a, b)) - k0, 0.0), 0.0)
+            axes.append((p0, pv, k0, cnt.astype(np.int64)))
+        (px, vxg, kx, cx), (py, vyg, ky, cy) = axes
+        count = 2 + cx + cy
+        w = np.repeat(np.arange(rid.size), count)
+        start = np.cumsum(count) - count
+        j = np.arange(w.size) - start[w]
+        jx = j - 2
+        jy = jx - cx[w]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            ts = np.where(j == 0, w_lo[w], np.where(
+                j == 1, w_hi[w], np.where(jy < 0, (kx[w] + jx - px[w]) / vxg[w],
+                                          (ky[w] + jy - py[w]) / vyg[w])))
+        order = np.lexsort((ts, win[w], rid[w]))
+        ts = ts[order]
+        w = w[order]
+        pair = np.flatnonzero(w[:-1] == w[1:])  # consecutive times of one window: a cell
+        rp = rid[w[pair]]
+        tm = 0.5 * (ts[pair] + ts[pair + 1])
+        ci = np.clip(np.floor(gx0[rp] + gvx[rp] * tm).astype(np.int64), 0, nx - 2)
+        cj = np.clip(np.floor(gy0[rp] + gvy[rp] * tm).astype(np.int64), 0, ny - 2)
+        # both triangles of each cell: planes from the cell's corner heights (as in build)
+        zf = P["zflat"]
+        v00 = cj * nx + ci
+        z00 = zf[v00]
+        z10 = zf[v00 + 1]
+        z01 = zf[v00 + nx]
+        z11 = zf[v00 + nx + 1]
+        a = np.empty(2 * rp.size)
+        b_ = np.empty(2 * rp.size)
+        a[0::2] = (z10 - z00) / dx
+        b_[0::2] = (z11 - z10) / dy
+        a[1::2] = (z11 - z01) / dx
+        b_[1::2] = (z01 - z00) / dy
+        k = np.empty(2 * rp.size, dtype=np.int64)
+        k[0::2] = 2 * (cj * (nx - 1) + ci)
+        k[1::2] = k[0::2] + 1
+        rk = np.repeat(rp, 2)
+        X, Y, VX, VY, VZ = x0[rk], y0[rk], vx[rk], vy[rk], vz[rk]
+        c = ((z0[rk] - np.repeat(z00, 2)) - a * (X - np.repeat(ox + dx * ci, 2))
+             - b_ * (Y - np.repeat(oy + dy * cj, 2)))
+        c[np.abs(c) <= self._snap] = 0.0
+        t = descend_times(c, VZ - a * VX - b_ * VY, g)
+        with np.errstate(invalid="ignore"):
+            t[(k == start_patch[rk]) & (t <= 0.0)] = np.nan
+            ok = (t > t_min) & (t <= t_hi[rk] * (1 + 1e-12) + 1e-300)
+        c = np.flatnonzero(ok)
+        c = c[self._inside(k[c], X[c] + VX[c] * t[c], Y[c] + VY[c] * t[c])]
         t_out = np.full(n, np.nan)
         k_out = np.full(n, -1, dtype=np.int64)
-        act = np.arange(n)
-        for _ in range(2 * (nx + ny) + 8):
-            if act.size == 0:
-                break
-            ia, ja = i[act], j[act]
-            xa, ya, za = x0[act], y0[act], z0[act]
-            vxa, vya, vza = vx[act], vy[act], vz[act]
-            xi = ox + dx * ia
-            yj = oy + dy * ja
-            v00 = ja * nx + ia
-            z00 = zf[v00]
-            z10 = zf[v00 + 1]
-            z01 = zf[v00 + nx]
-            z11 = zf[v00 + nx + 1]
-            cell2 = 2 * (ja * (nx - 1) + ia)
-            best_t = np.full(act.size, _INF)
-            best_k = np.full(act.size, -1, dtype=np.int64)
-            for upper in (0, 1):
-                if upper:
-                    a = (z11 - z01) / dx
-                    b_ = (z01 - z00) / dy
-                else:
-                    a = (z10 - z00) / dx
-                    b_ = (z11 - z10) / dy
-                c = (za - z00) - a * (xa - xi) - b_ * (ya - yj)
-                c = np.where(np.abs(c) <= snap, 0.0, c)
-                t = descend_times(c, vza - a * vxa - b_ * vya, g)
-                k = cell2 + upper
-                with np.errstate(invalid="ignore"):
-                    ok = ~((k == start_patch[act]) & (t <= 0.0))
-                    ok &= (t > t_min) & (t <= tlim[act]) & (t < best_t)
-                    u = (xa + vxa * t - ox) / dx - ia
-                    v = (ya + vya * t - oy) / dy - ja
-                    if upper:
-                        ok &= (v >= u - tol) & (v <= 1 + tol) & (u >= -tol)
-                    else:
-                        ok &= (u >= v - tol) & (u <= 1 + tol) & (v >= -tol)
-                best_t = np.where(ok, t, best_t)
-                best_k = np.where(ok, k, best_k)
-            hit = best_k >= 0
-            t_out[act[hit]] = best_t[hit]
-            k_out[act[hit]] = best_k[hit]
-            sia, sja = si[act], sj[act]
-            gvxa, gvya = gvx[act], gvy[act]
-            with np.errstate(invalid="ignore", divide="ignore"):
-                tx = np.where((gvxa != 0.0) & (ia + sia >= 0) & (ia + sia <= nx - 2),
-                              ((ia + (sia > 0)) - gx0[act]) / gvxa, _INF)
-                ty = np.where((gvya != 0.0) & (ja + sja >= 0) & (ja + sja <= ny - 2),
-                              ((ja + (sja > 0)) - gy0[act]) / gvya, _INF)
-            t_next = np.where(tx < ty, tx, ty)
-            go = ~hit & (t_next < t_hi[act])
-            i[act] = np.where(tx <= ty, ia + sia, ia)
-            j[act] = np.where(ty <= tx, ja + sja, ja)
-            act = act[go]
-        for r in act.tolist():  # pragma: no cover - walk guard, as in _walk_grid
-            arc = tuple(float(a[r]) for a in arcs[:6]) + (float(g),)
-            h = self._contact_brute(arc, t_min, float(t_hi[r]))
-            if h is not None:
-                t_out[r], k_out[r] = h
+        if c.size:
+            rc = rk[c]
+            tc = t[c]
+            first = np.flatnonzero(np.r_[True, rc[1:] != rc[:-1]])
+            tbest = np.minimum.reduceat(tc, first)
+            runs = rc[first]
+            tie = tc <= np.repeat(tbest + TIE * (1.0 + tbest), np.diff(np.r_[first, c.size]))
+            pos = np.where(tie, np.arange(c.size), c.size)
+            m = np.minimum.reduceat(pos, first)  # first in crossing order among ties
+            t_out[runs] = tc[m]
+            k_out[runs] = k[c[m]]
         return t_out, k_out, np.full(n, np.nan)

@@ -13,8 +13,16 @@ import numpy as np
 
 from .base import Terrain, register_kind
 from .checks import SectionFieldError, check_restitution, finite_rows
-from .patches import (IN_TOL, SLAB, descend_time, descend_times, hull_halfplanes,
-                      patch_restitution, plane_and_edges, readonly)
+from .patches import (
+    IN_TOL,
+    SLAB,
+    descend_time,
+    descend_times,
+    hull_halfplanes,
+    patch_restitution,
+    plane_and_edges,
+    readonly,
+)
 
 __all__ = ["PointsTerrain"]
 

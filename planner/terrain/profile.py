@@ -13,8 +13,14 @@ import math
 import numpy as np
 
 from .base import Terrain, register_kind
-from .checks import (SectionFieldError, check_restitution, finite_number, finite_positive,
-                     finite_rows, finite_vector)
+from .checks import (
+    SectionFieldError,
+    check_restitution,
+    finite_number,
+    finite_positive,
+    finite_rows,
+    finite_vector,
+)
 from .patches import EDGE, IN_TOL, SLAB, descend_times, first_tie, readonly, slab, slabs
 
 __all__ = ["ProfileTerrain"]

@@ -17,6 +17,7 @@ from hopmission.planner.bounce import (
     bounce_velocity,
     impact_velocity,
     settle,
+    settle_many,
 )
 from hopmission.planner.errors import InfeasibleHop, MissionError, TerrainExit
 from hopmission.planner.terrain import Terrain
@@ -443,3 +444,113 @@ def test_subnormal_horizontal_velocity_still_gives_a_unit_direction(model):
     assert np.linalg.norm(out) == pytest.approx(1.0, rel=1e-13)
     fast = MODELS[model].one(tuple(v.tolist()), tuple(n.tolist()), 1.0, None)
     np.testing.assert_allclose(fast, out, atol=1e-12)
+
+
+# ----------------------------------------------------------------------------- many at once
+
+
+def random_terrain(kind, rng):
+    """A random terrain of ``kind`` (about 20 m across, rough enough for several bounces)."""
+    if kind == "flat":
+        return Terrain.flat(z=float(rng.normal()), restitution=float(rng.uniform(0.3, 0.9)))
+    if kind == "heightmap":
+        nx, ny = rng.integers(2, 25, 2)
+        return Terrain.heightmap(rng.normal(0.0, 0.5, (ny, nx)), cell_size=rng.uniform(0.5, 2, 2),
+                                 origin=tuple(rng.uniform(-20, 0, 2)),
+                                 restitution=rng.uniform(0.3, 0.9, (ny, nx)))
+    if kind == "points":
+        n = int(rng.integers(4, 200))
+        xy = rng.uniform(-15, 15, (n, 2))
+        return Terrain.points(np.c_[xy, rng.normal(0.0, 0.5, n)],
+                              restitution=rng.uniform(0.3, 0.9, n))
+    n = int(rng.integers(2, 30))
+    s = np.cumsum(rng.uniform(0.3, 3.0, n)) - 20.0
+    return Terrain.profile(tuple(rng.uniform(-3, 3, 2)), np.c_[s, rng.normal(0.0, 1.0, n)],
+                           half_width=float(rng.uniform(2.0, 15.0)),
+                           heading=float(rng.uniform(-math.pi, math.pi)),
+                           restitution=rng.uniform(0.3, 0.9, n - 1))
+
+
+def random_landings(t, rng, n):
+    """Landing states on and around ``t``: mostly valid, some outside, off the surface, or
+    not pointing into the terrain (the failure paths)."""
+    x0, x1, y0, y1 = t.bounds if math.isfinite(t.bounds[0]) else (-10, 10, -10, 10)
+    pad = 0.1 * (x1 - x0)
+    x = rng.uniform(x0 - pad, x1 + pad, n)
+    y = rng.uniform(y0 - pad, y1 + pad, n)
+    z = np.nan_to_num(t.height(x, y)) + np.where(rng.uniform(size=n) < 0.05, 0.3, 0.0)
+    gf = rng.uniform(-math.pi / 2, 0.2, n)
+    psi = rng.uniform(-math.pi, math.pi, n)
+    sp = rng.uniform(0.5, 12.0, n)
+    v = sp[:, None] * np.c_[np.cos(gf) * np.cos(psi), np.cos(gf) * np.sin(psi), np.sin(gf)]
+    v[rng.uniform(size=n) < 0.05, :2] = 0.0  # vertical landings
+    return np.c_[x, y, z], v
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 2**31), kind=st.sampled_from(["flat", "heightmap", "points",
+                                                          "profile"]),
+       model=st.sampled_from(sorted(MODELS)), stop=st.floats(0.0, 3.0),
+       cap=st.integers(0, 60), shifted=st.booleans())
+def test_settle_many_equals_the_scalar_chain_on_every_kind(seed, kind, model, stop, cap,
+                                                           shifted):
+    rng = np.random.default_rng(seed)
+    t = random_terrain(kind, rng)
+    r, v = random_landings(t, rng, 40)
+    s = BounceSettings(model, stop, cap)
+    shift = rng.uniform(-0.3, 0.3, len(r)) * (rng.uniform(size=len(r)) < 0.7) if shifted \
+        else None
+    heading = rng.uniform(-math.pi, math.pi, len(r))
+    batch = settle_many(t, r, v, G, s, label="hop 2", heading=heading, restitution_shift=shift)
+    assert batch.settle.shape == (len(r), 3) and batch.bounces.shape == (len(r),)
+    for i in range(len(r)):
+        try:
+            b = settle(t, r[i], v[i], G, s, label="hop 2", heading=float(heading[i]),
+                       restitution_shift=0.0 if shift is None else float(shift[i]))
+        except (TerrainExit, ValueError) as exc:
+            event(f"fails: {type(exc).__name__}")
+            err = batch.error(i)
+            assert type(err) is type(exc) and str(err) == str(exc) == batch.reason[i]
+            assert not batch.ok[i] and np.isnan(batch.settle[i]).all()
+            continue
+        assert batch.ok[i] and batch.reason[i] is None and batch.error(i) is None
+        assert batch.bounces[i] == b.bounces
+        assert bool(batch.settled[i]) == b.settled
+        assert np.max(np.abs(batch.settle[i] - b.settle)) <= 1e-9
+        assert np.max(np.abs(batch.landing[i] - b.impacts[0])) <= 1e-9
+        assert abs(batch.duration[i] - b.duration) <= 1e-9
+        assert batch.drift_horizontal[i] == pytest.approx(b.drift_horizontal, abs=1e-9)
+    event(f"{int(batch.ok.sum())} of {len(r)} ok")
+    event(f"up to {min(int(batch.bounces[batch.ok].max(initial=0)), 5)}+ bounces")
+
+
+def test_settle_many_rejects_bad_shapes_and_settings():
+    t = Terrain.flat()
+    with pytest.raises(ValueError, match=r"^r_land, v_land: expected two arrays of shape"):
+        settle_many(t, np.zeros((3, 3)), np.zeros((2, 3)), G)
+    with pytest.raises(MissionError, match=r"^bounce\.model: unknown model 'elastic'"):
+        settle_many(t, np.zeros((1, 3)), [[1.0, 0.0, -1.0]], G, BounceSettings("elastic"))
+    with pytest.raises(ValueError, match=r"^g:"):
+        settle_many(t, np.zeros((1, 3)), [[1.0, 0.0, -1.0]], 0.0)
+    b = settle_many(t, [[0, 0, 0], [np.nan, 0, 0], [0, 0, 0]], [[1, 0, -1], [1, 0, -1],
+                                                               [0, 0, 0]], G, label="h")
+    assert b.status.tolist() == [0, 3, 3]
+    assert b.reason[1].startswith("h: r_land must be 3 finite numbers")
+    assert b.reason[2] == "h: v_land is zero"
+
+
+def test_bounce_settings_validate_once_and_accept_a_mission_section():
+    s = BounceSettings("seed", 2, 7)
+    assert (s.stop_speed, s.max_bounces, s.rule.name) == (2.0, 7, "seed")
+    assert BounceSettings.of(s) is s and BounceSettings.of(None) == BounceSettings()
+
+    class Section:
+        model, stop_speed, max_bounces = "specular", 0.5, 3
+
+    assert BounceSettings.of(Section()) == BounceSettings("specular", 0.5, 3)
+    with pytest.raises(MissionError, match=r"^bounce\.stop_speed: expected a number"):
+        BounceSettings(stop_speed="fast")
+    with pytest.raises(MissionError, match=r"^bounce\.max_bounces: must be an integer") as exc:
+        BounceSettings(max_bounces=-1)
+    # the field as data, for the mission layer
+    assert (exc.value.field, exc.value.reason) == ("max_bounces", "must be an integer >= 0, got -1")
