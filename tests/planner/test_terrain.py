@@ -628,3 +628,58 @@ def test_large_heightmap_builds_vectorized():
     k = 2 * (150 * 299 + 77) + 1
     np.testing.assert_array_equal(t.triangles[k], [150 * 300 + 77, 151 * 300 + 78,
                                                    151 * 300 + 77])
+
+
+# ----------------------------------------------------------------------------- interface
+
+
+def test_every_kind_is_a_registered_terrain():
+    from hopmission.planner.terrain import KINDS, FlatTerrain, GridTerrain, PointsTerrain, \
+        ProfileTerrain
+
+    assert KINDS == {"flat": FlatTerrain, "profile": ProfileTerrain, "points": PointsTerrain,
+                     "heightmap": GridTerrain}
+    for kind, build in {"flat": lambda s: Terrain.flat(), **BUILDERS}.items():
+        t = build(3)
+        assert isinstance(t, Terrain) and isinstance(t, KINDS[kind]) and t.kind == kind
+    with pytest.raises(TypeError, match="abstract"):
+        Terrain(vertices=np.zeros((3, 3)), triangles=[[0, 1, 2]], grad=np.zeros((1, 2)),
+                restitution=[0.5], bounds=(0, 1, 0, 1), impl={})
+
+
+def test_terrain_errors_carry_the_field_as_data():
+    with pytest.raises(MissionError, match=r"^terrain\.points\[2\]: must be finite") as exc:
+        Terrain.points([[0, 0, 0], [1, 0, 0], [0, 1, np.nan]])
+    assert (exc.value.field, exc.value.reason) == ("points[2]", "must be finite, got [0.0, 1.0, nan]")
+    with pytest.raises(MissionError, match=r"^terrain\.restitution\[1, 1\]") as exc:
+        Terrain.heightmap(np.zeros((2, 3)), restitution=[[0.5] * 3, [0.5, 1.5, 0.5]])
+    assert exc.value.field == "restitution[1, 1]"
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 2**31), kind=st.sampled_from(["flat", *BUILDERS]))
+def test_hit_arcs_equals_hit_arc_per_arc(seed, kind):
+    rng = np.random.default_rng(seed)
+    t = Terrain.flat(z=0.3) if kind == "flat" else BUILDERS[kind](seed)
+    n = 60
+    x0, x1, y0, y1 = t.bounds if kind != "flat" else (-5, 5, -5, 5)
+    x = rng.uniform(x0 - 2, x1 + 2, n)
+    y = rng.uniform(y0 - 2, y1 + 2, n)
+    on = rng.uniform(size=n) < 0.5  # half start on the surface (a bounce), from its patch
+    z = np.where(on & t.contains(x, y), np.nan_to_num(t.height(x, y)),
+                 rng.uniform(t.z_range[0] - 1, t.z_range[1] + 5, n))
+    start = np.where(on, t.patch_at(x, y), -1)
+    v = rng.normal(0.0, 4.0, (n, 3))
+    h = t.hit_arcs(x, y, z, v[:, 0], v[:, 1], v[:, 2], G, start)
+    from hopmission.planner.terrain import REASONS
+
+    for i in range(n):
+        arc = (x[i], y[i], z[i], *v[i].tolist(), G)
+        hit, t_end, reason = t.hit_arc(arc, 0.0, None, int(start[i]) if start[i] >= 0 else None)
+        if hit is None:
+            assert h.patch[i] == -1 and REASONS[h.reason[i]] == reason
+            assert h.t_end[i] == pytest.approx(t_end, rel=1e-12, abs=1e-12)
+        else:
+            event("hit")
+            assert (h.t[i], h.patch[i], h.reason[i]) == pytest.approx((hit[0], hit[1], 0),
+                                                                      rel=1e-12, abs=1e-12)
