@@ -71,6 +71,7 @@ __all__ = ["BounceModel", "BounceSettings", "Bounces", "MODELS", "SettleBatch", 
 _VERTICAL = 1e-9  # |v_xy| <= _VERTICAL |v|: a vertical impact
 _TINY = 1e-150  # below this |v_xy| (m/s) the horizontal direction is normalised after rescaling
 _EDGE_NEAR = 1e-7  # barycentric margin under which an impact point counts as on a patch edge
+_TAIL = 8  # settle_many finishes its last few unfinished chains with the scalar chain
 
 
 # ------------------------------------------------------------------------------ bounce models
@@ -670,8 +671,7 @@ class SettleBatch:
     settle : ndarray, shape (N, 3)
         Settle points (m), ``Bounces.settle``; nan for a failed run.
     bounces : ndarray of int, shape (N,)
-        Flights after the landing, ``Bounces.bounces`` (for a failed run: the flights flown
-        before the failing one).
+        Flights after the landing, ``Bounces.bounces``; 0 for a failed run.
     duration : ndarray, shape (N,)
         Time from landing to the last impact (s), ``Bounces.duration``; nan for a failed run.
     status : ndarray of int8, shape (N,)
@@ -833,7 +833,7 @@ def settle_many(terrain: Terrain, r_land, v_land, g, settings=None, *, label="ho
     stop = s.stop_speed
     many = s.rule.many
     for k in range(s.max_bounces + 1):
-        if idx.size == 0:
+        if idx.size <= _TAIL:
             break
         mu = mus[p]
         mu = np.where(sh == 0.0, mu, np.clip(mu + sh, 0.0, 1.0))
@@ -880,7 +880,6 @@ def settle_many(terrain: Terrain, r_land, v_land, g, settings=None, *, label="ho
                     _exit_message(label, k + 1, "exit" if rr == 1 else "bottom", a, b, c, d, te)
                     for a, b, c, d, te, rr in zip(x[m], y[m], ox_[m], oy_[m], h.t_end[miss],
                                                   h.reason[miss], strict=True)])
-                bounces[idx[m]] = k
             th = np.where(miss, 0.0, h.t)
             t[f] = th
             x[f] = x[f] + ox_[f] * th
@@ -898,6 +897,20 @@ def settle_many(terrain: Terrain, r_land, v_land, g, settings=None, *, label="ho
             idx, x, y, z, vx, vy, vz, p, hd, sh, t_now = (
                 a[alive] for a in (idx, x, y, z, vx, vy, vz, p, hd, sh, t_now))
         nrm = normals[p]
+    for i in idx.tolist():  # the last few chains: the scalar chain (the same numbers), from the
+        # landing, is cheaper than numpy steps over a handful of runs
+        hd_i = None if math.isnan(hd0[i]) else float(hd0[i])
+        try:
+            c = _chain(terrain, *r[i].tolist(), *v[i].tolist(), g, s, label, hd_i,
+                       float(shift[i]), True)
+        except TerrainExit as exc:
+            fail(np.array([i]), LEFT, [str(exc)])
+            continue
+        pts, _, _, _, times, flights, settled = c
+        out[i] = pts[-1]
+        bounces[i] = len(flights)
+        duration[i] = times[-1]
+        status[i] = SETTLED if settled else CAPPED
     for a in (landing, out, bounces, duration, status):
         a.setflags(write=False)
     return SettleBatch(landing=landing, settle=out, bounces=bounces, duration=duration,

@@ -157,6 +157,8 @@ class Terrain(abc.ABC):
         coord = max([abs(self.z_range[0]), abs(self.z_range[1])] + finite)
         # vertical distance under which a start point counts as on a patch plane (m)
         set_(self, "_snap", 1e-13 * (1.0 + coord))
+        # a level safely above the highest point (m): arcs above it cannot touch the terrain
+        set_(self, "_top", self.z_range[1] + 1e-6 * (1.0 + abs(self.z_range[1])))
         set_(self, "_frozen", True)
 
     def __setattr__(self, name, value):

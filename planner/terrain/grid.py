@@ -13,7 +13,18 @@ import numpy as np
 
 from .base import Terrain, register_kind
 from .checks import SectionFieldError, check_restitution, finite_positive, finite_vector
-from .patches import EDGE, IN_TOL, SLAB, TIE, descend_time, descend_times, readonly, slab, slabs
+from .patches import (
+    EDGE,
+    IN_TOL,
+    SLAB,
+    TIE,
+    clear_interval,
+    descend_time,
+    descend_times,
+    readonly,
+    slab,
+    slabs,
+)
 
 __all__ = ["GridTerrain"]
 
@@ -368,14 +379,7 @@ class GridTerrain(Terrain):
         gvy = vy / dy
         # no contact while the arc is above the highest point: walk the cells before and after
         # (windows 0 and 1 of each arc; the crossing order is kept)
-        top = self.z_range[1] + 1e-6 * (1.0 + abs(self.z_range[1]))
-        c_top = z0 - top
-        d = vz * vz + 2.0 * g * c_top
-        with np.errstate(invalid="ignore"):
-            sq = np.sqrt(d)
-            t_up = (vz - sq) / g
-            t_dn = (vz + sq) / g
-            split = (c_top < 0.0) & (d > 0.0) & (t_up > t_lo) & (t_dn < t_hi)
+        t_up, t_dn, split = clear_interval(z0, vz, g, self._top, t_lo, t_hi)
         two = np.flatnonzero(split)
         rid = np.concatenate([np.arange(n), two])
         win = np.concatenate([np.zeros(n, dtype=np.int64), np.ones(two.size, dtype=np.int64)])

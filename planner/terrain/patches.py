@@ -19,7 +19,7 @@ import numpy as np
 
 __all__ = ["IN_TOL", "EDGE", "SLAB", "readonly", "plane_normals", "patch_restitution",
            "descend_time", "descend_times", "slab", "slabs", "plane_and_edges",
-           "inside_triangles", "hull_halfplanes", "first_tie"]
+           "inside_triangles", "hull_halfplanes", "first_tie", "clear_interval"]
 
 INF = math.inf
 #: barycentric / cell-fraction tolerance of the inside tests (dimensionless)
@@ -176,3 +176,20 @@ def first_tie(t):
     tbest = t.min(axis=1)
     m = np.argmax(t <= (tbest + TIE * (1.0 + tbest))[:, None], axis=1)
     return m, t[np.arange(len(t)), m]
+
+
+def clear_interval(z0, vz, g, top, t_lo, t_hi):
+    """When arcs starting below ``top`` rise above it: ``(t_up, t_down, split)``.
+
+    Between ``t_up`` and ``t_down`` the arc ``z0 + vz t - g t²/2`` is above ``top`` (m), so it
+    cannot touch a terrain whose highest point is below ``top``; ``split`` marks the arcs for
+    which that interval lies inside their search window ``[t_lo, t_hi]``.
+    """
+    c = z0 - top
+    d = vz * vz + 2.0 * g * c
+    with np.errstate(invalid="ignore"):
+        sq = np.sqrt(d)
+        t_up = (vz - sq) / g
+        t_dn = (vz + sq) / g
+        split = (c < 0.0) & (d > 0.0) & (t_up > t_lo) & (t_dn < t_hi)
+    return t_up, t_dn, split

@@ -16,6 +16,7 @@ from .checks import SectionFieldError, check_restitution, finite_rows
 from .patches import (
     IN_TOL,
     SLAB,
+    clear_interval,
     descend_time,
     descend_times,
     hull_halfplanes,
@@ -27,6 +28,9 @@ from .patches import (
 __all__ = ["PointsTerrain"]
 
 _INF = math.inf
+# the batched walk hands its last few unfinished walks to the scalar walk (cheaper than a numpy
+# step over a handful of arcs)
+_TAIL = 8
 
 
 @register_kind
@@ -287,7 +291,34 @@ class PointsTerrain(Terrain):
         return self._contact_brute(arc, t_min, t_hi), None
 
     def _walk_many(self, arcs, t_min, t_lo, t_hi, start_patch):
-        """:meth:`_walk` over a batch: one triangle step of every unfinished walk at a time."""
+        """:meth:`_walk` over a batch: one triangle step of every unfinished walk at a time.
+
+        The time an arc spends above the terrain's highest point is skipped: the walk covers the
+        window before it, then starts again (located afresh) in the window after it; an arc that
+        is off the hull by then is walked over its whole window instead, to find where it left.
+        """
+        x0, y0, z0, vx, vy, vz, g = arcs
+        t_up, t_dn, split = clear_interval(z0, vz, g, self._top, t_lo, t_hi)
+        t, k, ts = self._walk_window(arcs, t_min, t_lo, np.where(split, t_up, t_hi),
+                                     start_patch)
+        again = np.flatnonzero(split & (k < 0) & np.isnan(ts))
+        if again.size:
+            sub = tuple(a[again] for a in arcs[:6]) + (g,)
+            kb = self._find(sub[0] + sub[3] * t_dn[again], sub[1] + sub[4] * t_dn[again])
+            inside = kb >= 0
+            j = again[inside]
+            if j.size:  # (no root at t <= 0 in this window: the start patch only starts it)
+                t[j], k[j], ts[j] = self._walk_window(
+                    tuple(a[j] for a in arcs[:6]) + (g,), t_min, t_dn[j], t_hi[j], kb[inside])
+            j = again[~inside]
+            if j.size:
+                t[j], k[j], ts[j] = self._walk_window(
+                    tuple(a[j] for a in arcs[:6]) + (g,), t_min, t_lo[j], t_hi[j],
+                    start_patch[j])
+        return t, k, ts
+
+    def _walk_window(self, arcs, t_min, t_lo, t_hi, start_patch):
+        """The batched neighbour walk over ``[t_lo, t_hi]``: ``(t, patch, t_stop)`` arrays."""
         x0, y0, z0, vx, vy, vz, g = arcs
         P = self._impl
         edge = P["edge"]
@@ -321,7 +352,7 @@ class PointsTerrain(Terrain):
         tc = t_lo.copy()
         tlim = t_hi * (1 + 1e-12) + 1e-300
         for _ in range(self.n_patches + 16):
-            if act.size == 0:
+            if act.size <= _TAIL:
                 break
             ka = k[act]
             e = edge[ka]
@@ -358,9 +389,13 @@ class PointsTerrain(Terrain):
             k[act[go]] = nb[go]
             tc[act[go]] = np.maximum(tc[act[go]], t_ex[go])
             act = act[go]
-        for r in act.tolist():  # pragma: no cover - walk guard, as in _walk
+        for r in act.tolist():  # the last few walks: the scalar walk, from the start
             arc = tuple(float(q[r]) for q in arcs[:6]) + (float(g),)
-            h = self._contact_brute(arc, t_min, float(t_hi[r]))
+            s0 = int(sp[r])
+            h, ts = self._walk(arc, t_min, float(t_lo[r]), float(t_hi[r]),
+                               s0 if s0 >= 0 else None, "auto")
             if h is not None:
                 t_out_[r], k_out[r] = h
+            elif ts is not None:
+                t_stop[r] = ts
         return t_out_, k_out, t_stop

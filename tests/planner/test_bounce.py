@@ -511,7 +511,7 @@ def test_settle_many_equals_the_scalar_chain_on_every_kind(seed, kind, model, st
             event(f"fails: {type(exc).__name__}")
             err = batch.error(i)
             assert type(err) is type(exc) and str(err) == str(exc) == batch.reason[i]
-            assert not batch.ok[i] and np.isnan(batch.settle[i]).all()
+            assert not batch.ok[i] and np.isnan(batch.settle[i]).all() and batch.bounces[i] == 0
             continue
         assert batch.ok[i] and batch.reason[i] is None and batch.error(i) is None
         assert batch.bounces[i] == b.bounces

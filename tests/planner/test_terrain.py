@@ -634,8 +634,13 @@ def test_large_heightmap_builds_vectorized():
 
 
 def test_every_kind_is_a_registered_terrain():
-    from hopmission.planner.terrain import KINDS, FlatTerrain, GridTerrain, PointsTerrain, \
-        ProfileTerrain
+    from hopmission.planner.terrain import (
+        KINDS,
+        FlatTerrain,
+        GridTerrain,
+        PointsTerrain,
+        ProfileTerrain,
+    )
 
     assert KINDS == {"flat": FlatTerrain, "profile": ProfileTerrain, "points": PointsTerrain,
                      "heightmap": GridTerrain}
@@ -650,7 +655,8 @@ def test_every_kind_is_a_registered_terrain():
 def test_terrain_errors_carry_the_field_as_data():
     with pytest.raises(MissionError, match=r"^terrain\.points\[2\]: must be finite") as exc:
         Terrain.points([[0, 0, 0], [1, 0, 0], [0, 1, np.nan]])
-    assert (exc.value.field, exc.value.reason) == ("points[2]", "must be finite, got [0.0, 1.0, nan]")
+    assert (exc.value.field, exc.value.reason) == ("points[2]",
+                                                   "must be finite, got [0.0, 1.0, nan]")
     with pytest.raises(MissionError, match=r"^terrain\.restitution\[1, 1\]") as exc:
         Terrain.heightmap(np.zeros((2, 3)), restitution=[[0.5] * 3, [0.5, 1.5, 0.5]])
     assert exc.value.field == "restitution[1, 1]"
