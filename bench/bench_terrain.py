@@ -1,4 +1,4 @@
-"""Benchmark: terrain construction, exact arc contact and settle chains (issue 3).
+"""Benchmark: terrain construction, exact arc contact and settle chains.
 
     python -m bench.bench_terrain            # timing table (markdown), baselines in the same run
     python -m bench.bench_terrain --paper    # the paper's cases 1, 3, 4 under both bounce models
@@ -6,7 +6,8 @@
 Targets: one settle chain on a 1,000,000-patch heightmap < 1 ms median; building that terrain
 < 2 s. Baselines measured in the same run: the same chain with a time-stepped contact search
 (1 ms steps, vectorized height lookups, then bisection) and with the naive exact search that
-solves the quadratic on every patch.
+solves the quadratic on every patch. The batched chain (``settle_many``, 1000 landing states at
+once) is timed per landing against the scalar chain in a loop, on every terrain kind.
 """
 
 from __future__ import annotations
@@ -18,7 +19,14 @@ import time
 
 import numpy as np
 
-from hopmission.planner.bounce import MODELS, BounceSettings, impact_velocity, settle, settle_many
+from hopmission.planner.bounce import (
+    MODELS,
+    BounceSettings,
+    impact_velocity,
+    settle,
+    settle_ends,
+    settle_many,
+)
 from hopmission.planner.terrain import Terrain
 
 G = 0.5 * 9.8
@@ -235,6 +243,14 @@ def many_rows(grid, pts, n):
             except ValueError:  # TerrainExit is a ValueError
                 scalar.append(None)
         t_loop = (time.perf_counter() - t0) / n
+        settings = BounceSettings()
+        t0 = time.perf_counter()
+        for r, v in states:
+            try:
+                settle_ends(ter, r.tolist(), v.tolist(), G, settings)
+            except ValueError:
+                pass
+        t_ends = (time.perf_counter() - t0) / n
         t_many, b = timed(lambda ter=ter, R=R, V=V: settle_many(ter, R, V, G), 3)
         ok = [i for i, c in enumerate(scalar) if c is not None]
         assert all(not b.ok[i] for i, c in enumerate(scalar) if c is None)
@@ -246,6 +262,8 @@ def many_rows(grid, pts, n):
                      f"max |Δ| vs settle {dev:.0e} m), per landing", per, None))
         rows.append((f"settle chain, {name}, scalar settle() in a loop, per landing "
                      f"({t_loop / per:.0f}× the batch)", t_loop, per))
+        rows.append((f"settle chain, {name}, scalar settle_ends() (no record) in a loop, per "
+                     f"landing ({t_ends / per:.0f}× the batch)", t_ends, per))
     return rows
 
 

@@ -827,8 +827,12 @@ def settle_many(terrain: Terrain, r_land, v_land, g, settings=None, *, label="ho
     idx, x, y, vx, vy, vz, vh, p, nrm = (a[keep] for a in (idx, x, y, vx, vy, vz, vh, p, nrm))
     z = zt[keep]
     landing[idx, 2] = z
-    hd = np.where(vh > 0.0, _atan2(vy, vx), hd0[idx])
+    # the horizontal velocity of the last flight that had one: its direction is the heading
+    # of a vertical impact (seed); nan until there is one (then the ``heading`` given)
+    hx = np.where(vh > 0.0, vx, np.nan)
+    hy = np.where(vh > 0.0, vy, np.nan)
     sh = shift[idx]
+    shifted = bool(np.any(sh != 0.0))
     t_now = np.zeros(idx.size)
     stop = s.stop_speed
     many = s.rule.many
@@ -836,7 +840,17 @@ def settle_many(terrain: Terrain, r_land, v_land, g, settings=None, *, label="ho
         if idx.size <= _TAIL:
             break
         mu = mus[p]
-        mu = np.where(sh == 0.0, mu, np.clip(mu + sh, 0.0, 1.0))
+        if shifted:
+            mu = np.where(sh == 0.0, mu, np.clip(mu + sh, 0.0, 1.0))
+        hd = None
+        vert = np.flatnonzero((vx == 0.0) & (vy == 0.0))
+        if vert.size:
+            hd = np.full(idx.size, np.nan)
+            known = ~np.isnan(hx[vert])
+            w = vert[known]
+            hd[w] = _atan2(hy[w], hx[w])
+            w = vert[~known]
+            hd[w] = hd0[idx[w]]
         ox_, oy_, oz_ = many(vx, vy, vz, nrm[:, 0], nrm[:, 1], nrm[:, 2], mu, hd)
         so = np.sqrt(ox_ * ox_ + oy_ * oy_ + oz_ * oz_)
         done = so < stop
@@ -849,19 +863,23 @@ def settle_many(terrain: Terrain, r_land, v_land, g, settings=None, *, label="ho
             bounces[d] = k
             duration[d] = t_now[done]
             go = ~done
-            idx, x, y, z, p, hd, sh, t_now = (a[go] for a in (idx, x, y, z, p, hd, sh, t_now))
+            idx, x, y, z, p, hx, hy, sh, t_now = (a[go] for a in
+                                                  (idx, x, y, z, p, hx, hy, sh, t_now))
             ox_, oy_, oz_, so = ox_[go], oy_[go], oz_[go], so[go]
             if idx.size == 0:
                 break
-        oh = _hypot(ox_, oy_)
-        hd = np.where(oh > 0.0, _atan2(oy_, ox_), hd)
+        moving = (ox_ != 0.0) | (oy_ != 0.0)
+        hx = np.where(moving, ox_, hx)
+        hy = np.where(moving, oy_, hy)
         corner = np.full(idx.size, -1, dtype=np.int64)
-        cand = np.flatnonzero(oh > _VERTICAL * so)
+        cand = np.flatnonzero(terrain.edge_margins(p, x, y) < _EDGE_NEAR)
         if cand.size:
-            cand = cand[terrain.edge_margins(p[cand], x[cand], y[cand]) < _EDGE_NEAR]
+            oh = _hypot(ox_[cand], oy_[cand])
+            up = oh > _VERTICAL * so[cand]
+            cand, oh = cand[up], oh[up]
         if cand.size:
             # concave corner: does the departure head under a neighbouring patch?
-            step = 1e-6 * size / oh[cand]
+            step = 1e-6 * size / oh
             q = terrain.patch_at(x[cand] + ox_[cand] * step, y[cand] + oy_[cand] * step)
             nq = normals[np.maximum(q, 0)]
             strike = (q >= 0) & (q != p[cand]) & (
@@ -894,8 +912,8 @@ def settle_many(terrain: Terrain, r_land, v_land, g, settings=None, *, label="ho
         p = np.where(fly, p, corner)
         t_now = t_now + t
         if not alive.all():
-            idx, x, y, z, vx, vy, vz, p, hd, sh, t_now = (
-                a[alive] for a in (idx, x, y, z, vx, vy, vz, p, hd, sh, t_now))
+            idx, x, y, z, vx, vy, vz, p, hx, hy, sh, t_now = (
+                a[alive] for a in (idx, x, y, z, vx, vy, vz, p, hx, hy, sh, t_now))
         nrm = normals[p]
     for i in idx.tolist():  # the last few chains: the scalar chain (the same numbers), from the
         # landing, is cheaper than numpy steps over a handful of runs

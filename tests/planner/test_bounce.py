@@ -61,7 +61,7 @@ def angle_in_hop_plane(v):
 
 
 def check_chain(terrain, b: Bounces, g, stop=1.0):
-    """Invariants every chain must satisfy (the issue's exactness criteria)."""
+    """Invariants every chain must satisfy (the exactness criteria)."""
     K = len(b.impacts)
     assert b.patches.shape == (K,) and b.v_in.shape == b.v_out.shape == (K, 3)
     assert len(b.arcs) == b.bounces == K - 1 and b.times[0] == 0.0

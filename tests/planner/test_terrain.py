@@ -1,4 +1,4 @@
-"""Terrain: construction, queries, exact ballistic contact, input errors (issue 3)."""
+"""Terrain: construction, queries, exact ballistic contact, input errors."""
 
 from __future__ import annotations
 
