@@ -526,6 +526,8 @@ class Terrain(abc.ABC):
         reason = np.full(n, _BOTTOM, dtype=np.int8)
         ok = np.flatnonzero(~below)
         if ok.size:
+            if ok.size == n:
+                ok = slice(None)  # views when every arc is searched
             arcs = (x0[ok], y0[ok], z0[ok], vx[ok], vy[ok], vz[ok], g)
             tt, kk, te, rr = self._hit_windows(arcs, ta[ok], tb[ok], sp[ok])
             t[ok], patch[ok], t_end[ok], reason[ok] = tt, kk, te, rr
@@ -546,13 +548,14 @@ class Terrain(abc.ABC):
         n = len(x0)
         t = np.full(n, np.nan)
         patch = np.full(n, -1, dtype=np.int64)
-        go = np.flatnonzero(~empty)
-        if go.size:
+        idx = np.flatnonzero(~empty)
+        if idx.size:
+            go = slice(None) if idx.size == n else idx  # (a view when every arc is walked)
             sub = tuple(a[go] for a in arcs[:6]) + (g,)
             tt, kk, ts = self._walk_many(sub, 0.0, t_lo[go], t_hi[go], start_patch[go])
             t[go], patch[go] = tt, kk
             stop = (kk < 0) & (ts < t_end[go])  # nan compares False
-            gs = go[stop]
+            gs = idx[stop]
             t_end[gs] = ts[stop]
             reason[gs] = _EXIT
         hit = patch >= 0

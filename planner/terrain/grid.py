@@ -404,7 +404,16 @@ class GridTerrain(Terrain):
             ts = np.where(j == 0, w_lo[w], np.where(
                 j == 1, w_hi[w], np.where(jy < 0, (kx[w] + jx - px[w]) / vxg[w],
                                           (ky[w] + jy - py[w]) / vyg[w])))
-        order = np.lexsort((ts, win[w], rid[w]))
+        # crossing order: by arc, window, then time; one float sort key (windows ranked, times
+        # as fractions of their window: crossings closer than ~1e-12 of it may swap, which only
+        # reorders zero-length cells)
+        rank = np.empty(rid.size)
+        rank[np.lexsort((win, rid))] = 2.0 * np.arange(rid.size)
+        span = w_hi - w_lo
+        with np.errstate(invalid="ignore", divide="ignore"):
+            u = np.clip(np.where(span[w] > 0.0, (ts - w_lo[w]) / span[w], np.minimum(j, 1)),
+                        0.0, 1.0)
+        order = np.argsort(rank[w] + u)
         ts = ts[order]
         w = w[order]
         pair = np.flatnonzero(w[:-1] == w[1:])  # consecutive times of one window: a cell
