@@ -114,9 +114,22 @@ class PointsTerrain(Terrain):
     # ------------------------------------------------------------------ point queries
 
     def _find(self, x, y):
-        """Delaunay triangle of each finite point (int64 array), -1 outside."""
+        """Delaunay triangle of each finite point (int64 array), -1 outside.
+
+        :meth:`scipy.spatial.Delaunay.find_simplex` walks from the previous point's triangle,
+        so many points are located in a row-by-row order (near one another), then put back.
+        """
         pts = np.stack([x, y], axis=-1).reshape(-1, 2)
-        k = self._impl["tri"].find_simplex(pts, tol=IN_TOL)
+        tri = self._impl["tri"]
+        if len(pts) < 64:
+            k = tri.find_simplex(pts, tol=IN_TOL)
+        else:
+            b = self.bounds
+            row = np.floor((pts[:, 1] - b[2]) / (4.0 * self._impl["scale"]))
+            snake = np.where(row % 2 == 0, pts[:, 0], -pts[:, 0])
+            order = np.lexsort((snake, row))
+            k = np.empty(len(pts), dtype=np.int64)
+            k[order] = tri.find_simplex(pts[order], tol=IN_TOL)
         return k.reshape(np.shape(x)).astype(np.int64)
 
     def patch_at(self, x, y):
