@@ -62,8 +62,7 @@ import numpy as np
 from hopmission.guidance.launch import ballistic_launch_speed, hop_geometry
 
 from .errors import InfeasibleHop, TerrainExit
-from .terrain import Terrain
-from .terrain.checks import SectionFieldError
+from .terrain import SectionFieldError, Terrain
 
 __all__ = ["BounceModel", "BounceSettings", "Bounces", "MODELS", "SettleBatch", "STATUS",
            "bounce_velocity", "impact_velocity", "settle", "settle_ends", "settle_many"]

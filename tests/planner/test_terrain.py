@@ -10,7 +10,16 @@ from hypothesis import HealthCheck, assume, event, given, settings
 from hypothesis import strategies as st
 
 from hopmission.planner.errors import MissionError
-from hopmission.planner.terrain import Contact, Terrain
+from hopmission.planner.terrain import (
+    KINDS,
+    REASONS,
+    Contact,
+    FlatTerrain,
+    GridTerrain,
+    PointsTerrain,
+    ProfileTerrain,
+    Terrain,
+)
 
 G = 4.9
 
@@ -634,14 +643,6 @@ def test_large_heightmap_builds_vectorized():
 
 
 def test_every_kind_is_a_registered_terrain():
-    from hopmission.planner.terrain import (
-        KINDS,
-        FlatTerrain,
-        GridTerrain,
-        PointsTerrain,
-        ProfileTerrain,
-    )
-
     assert KINDS == {"flat": FlatTerrain, "profile": ProfileTerrain, "points": PointsTerrain,
                      "heightmap": GridTerrain}
     for kind, build in {"flat": lambda s: Terrain.flat(), **BUILDERS}.items():
@@ -677,8 +678,6 @@ def test_hit_arcs_equals_hit_arc_per_arc(seed, kind):
     start = np.where(on, t.patch_at(x, y), -1)
     v = rng.normal(0.0, 4.0, (n, 3))
     h = t.hit_arcs(x, y, z, v[:, 0], v[:, 1], v[:, 2], G, start)
-    from hopmission.planner.terrain import REASONS
-
     for i in range(n):
         arc = (x[i], y[i], z[i], *v[i].tolist(), G)
         hit, t_end, reason = t.hit_arc(arc, 0.0, None, int(start[i]) if start[i] >= 0 else None)
