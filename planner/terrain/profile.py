@@ -21,7 +21,17 @@ from .checks import (
     finite_rows,
     finite_vector,
 )
-from .patches import EDGE, IN_TOL, SLAB, descend_times, first_tie, readonly, slab, slabs
+from .patches import (
+    EDGE,
+    IN_TOL,
+    SLAB,
+    clear_interval,
+    descend_times,
+    first_tie,
+    readonly,
+    slab,
+    slabs,
+)
 
 __all__ = ["ProfileTerrain"]
 
@@ -346,9 +356,22 @@ class ProfileTerrain(Terrain):
                 return t, k
         return None  # pragma: no cover
 
+    def _segments(self, s0, vs, t_a, t_b):
+        """Segments crossed between ``t_a`` and ``t_b`` as padded rows ``(seg, valid)``, in
+        crossing order."""
+        st = self._impl["s"]
+        nseg = len(st) - 1
+        ka = np.clip(np.searchsorted(st, s0 + vs * t_a, side="right") - 1, 0, nseg - 1)
+        kb = np.clip(np.searchsorted(st, s0 + vs * t_b, side="right") - 1, 0, nseg - 1)
+        step = np.where(ka <= kb, 1, -1)
+        cols = np.arange(int(np.abs(kb - ka).max()) + 1)
+        valid = cols[None, :] <= np.abs(kb - ka)[:, None]
+        return np.where(valid, ka[:, None] + step[:, None] * cols[None, :], 0), valid
+
     def _walk_many(self, arcs, t_min, t_lo, t_hi, start_patch):
         """:meth:`_walk_profile` over a batch: the crossed segments of every arc as the columns
-        of one padded array, in crossing order."""
+        of one padded array, in crossing order (those crossed while the arc is above the
+        highest station left out: no contact there)."""
         x0, y0, z0, vx, vy, vz, g = arcs
         P = self._impl
         st = P["s"]
@@ -357,15 +380,14 @@ class ProfileTerrain(Terrain):
         hw = P["hw"]
         pl = P["seg_plane_arr"]
         n = len(x0)
-        nseg = len(st) - 1
         s0 = (x0 - ox) * ex + (y0 - oy) * ey
         vs = vx * ex + vy * ey
-        ka = np.clip(np.searchsorted(st, s0 + vs * t_lo, side="right") - 1, 0, nseg - 1)
-        kb = np.clip(np.searchsorted(st, s0 + vs * t_hi, side="right") - 1, 0, nseg - 1)
-        step = np.where(ka <= kb, 1, -1)
-        cols = np.arange(int(np.abs(kb - ka).max()) + 1)
-        valid = cols[None, :] <= np.abs(kb - ka)[:, None]
-        seg = np.where(valid, ka[:, None] + step[:, None] * cols[None, :], 0)
+        t_up, t_dn, split = clear_interval(z0, vz, g, self._top, t_lo, t_hi)
+        seg, valid = self._segments(s0, vs, t_lo, np.where(split, t_up, t_hi))
+        if split.any():
+            seg_b, valid_b = self._segments(s0, vs, np.where(split, t_dn, t_hi), t_hi)
+            seg = np.concatenate([seg, seg_b], axis=1)
+            valid = np.concatenate([valid, valid_b & split[:, None]], axis=1)
         rx, ry, rz, a, b_ = (pl[seg, q] for q in range(5))
         X0, Y0, Z0 = x0[:, None], y0[:, None], z0[:, None]
         VX, VY, VZ = vx[:, None], vy[:, None], vz[:, None]
@@ -386,10 +408,10 @@ class ProfileTerrain(Terrain):
             lower &= (wf <= sf + tol) & (sf <= 1 + tol) & (wf >= -tol)
             upper = win & ~((2 * seg + 1 == sp) & (t <= 0.0))
             upper &= (wf >= sf - tol) & (wf <= 1 + tol) & (sf >= -tol)
-        tt = np.empty((n, 2 * cols.size))
+        tt = np.empty((n, 2 * seg.shape[1]))
         tt[:, 0::2] = np.where(lower, t, _INF)
         tt[:, 1::2] = np.where(upper, t, _INF)
-        kk = np.empty((n, 2 * cols.size), dtype=np.int64)
+        kk = np.empty((n, 2 * seg.shape[1]), dtype=np.int64)
         kk[:, 0::2] = 2 * seg
         kk[:, 1::2] = 2 * seg + 1
         m, tm = first_tie(tt)
