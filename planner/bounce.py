@@ -62,7 +62,7 @@ import numpy as np
 from hopmission.guidance.launch import ballistic_launch_speed, hop_geometry
 
 from .errors import InfeasibleHop, TerrainExit
-from .terrain import SectionFieldError, Terrain
+from .terrain import REASONS, SectionFieldError, Terrain
 
 __all__ = ["BounceModel", "BounceSettings", "Bounces", "MODELS", "SettleBatch", "STATUS",
            "bounce_velocity", "impact_velocity", "settle", "settle_ends", "settle_many"]
@@ -894,7 +894,7 @@ def settle_many(terrain: Terrain, r_land, v_land, g, settings=None, *, label="ho
             if miss.any():
                 m = f[miss]
                 fail(idx[m], LEFT, [
-                    _exit_message(label, k + 1, "exit" if rr == 1 else "bottom", a, b, c, d, te)
+                    _exit_message(label, k + 1, REASONS[rr], a, b, c, d, te)
                     for a, b, c, d, te, rr in zip(x[m], y[m], ox_[m], oy_[m], h.t_end[miss],
                                                   h.reason[miss], strict=True)])
             th = np.where(miss, 0.0, h.t)
