@@ -62,8 +62,7 @@ import numpy as np
 from hopmission.guidance.launch import ballistic_launch_speed, hop_geometry
 
 from .errors import InfeasibleHop, TerrainExit
-from .terrain import Terrain
-from .terrain.checks import SectionFieldError
+from .terrain import REASONS, SectionFieldError, Terrain
 
 __all__ = ["BounceModel", "BounceSettings", "Bounces", "MODELS", "SettleBatch", "STATUS",
            "bounce_velocity", "impact_velocity", "settle", "settle_ends", "settle_many"]
@@ -71,12 +70,29 @@ __all__ = ["BounceModel", "BounceSettings", "Bounces", "MODELS", "SettleBatch", 
 _VERTICAL = 1e-9  # |v_xy| <= _VERTICAL |v|: a vertical impact
 _TINY = 1e-150  # below this |v_xy| (m/s) the horizontal direction is normalised after rescaling
 _EDGE_NEAR = 1e-7  # barycentric margin under which an impact point counts as on a patch edge
+_TAIL = 8  # settle_many finishes its last few unfinished chains with the scalar chain
 
 
 # ------------------------------------------------------------------------------ bounce models
 #
 # Each formula is written once on components, in arithmetic that works on floats and on numpy
 # arrays alike; the scalar rules (the settle chain's hot path) and the array rules call it.
+# numpy's hypot and arctan2 may differ from the math module's in the last bit, which a long
+# chain can amplify: the array rules use the math functions element-wise, so that both forms
+# give the same numbers.
+
+
+def _elementwise(f):
+    u = np.frompyfunc(f, 2, 1)
+
+    def g(a, b):
+        return np.asarray(u(a, b), dtype=float)
+
+    return g
+
+
+_hypot = _elementwise(math.hypot)
+_atan2 = _elementwise(math.atan2)
 
 
 def _specular(vx, vy, vz, nx, ny, nz, mu):
@@ -124,21 +140,21 @@ def _seed_one(v, n, mu, heading):
 
 
 def _seed_many(vx, vy, vz, nx, ny, nz, mu, heading):
-    vh = np.hypot(vx, vy)
+    vh = _hypot(vx, vy)
     speed = np.sqrt(vh * vh + vz * vz)
     with np.errstate(invalid="ignore", divide="ignore"):
         dx = vx / vh
         dy = vy / vh
         tiny = (vh > 0.0) & (vh < _TINY)
         if np.any(tiny):  # subnormal v_xy: vx / vh is not a unit direction, rescale first
-            sc = np.maximum(np.abs(vx), np.abs(vy))
+            sc = np.where(tiny, np.maximum(np.abs(vx), np.abs(vy)), 1.0)
             ux, uy = vx / sc, vy / sc
-            un = np.hypot(ux, uy)
+            un = _hypot(ux, uy)
             dx = np.where(tiny, ux / un, dx)
             dy = np.where(tiny, uy / un, dy)
         vertical = vh == 0.0
         if np.any(vertical):
-            nh = np.hypot(nx, ny)
+            nh = _hypot(nx, ny)
             flat = nh <= 1e-12
             fx = np.where(flat, 1.0, nx / nh)
             fy = np.where(flat, 0.0, ny / nh)
@@ -149,7 +165,7 @@ def _seed_many(vx, vy, vz, nx, ny, nz, mu, heading):
                 fy = np.where(given, np.sin(hd), fy)
             dx = np.where(vertical, fx, dx)
             dy = np.where(vertical, fy, dy)
-    out = _seed_out(vz, vh, speed, dx, dy, nx, ny, nz, mu, np.arctan2, np.cos, np.sin)
+    out = _seed_out(vz, vh, speed, dx, dy, nx, ny, nz, mu, _atan2, np.cos, np.sin)
     rising = vz >= 0.0  # struck while still climbing: outside the rule, reflect
     if np.any(rising):
         spec = _specular(vx, vy, vz, nx, ny, nz, mu)
@@ -654,8 +670,7 @@ class SettleBatch:
     settle : ndarray, shape (N, 3)
         Settle points (m), ``Bounces.settle``; nan for a failed run.
     bounces : ndarray of int, shape (N,)
-        Flights after the landing, ``Bounces.bounces`` (for a failed run: the flights flown
-        before the failing one).
+        Flights after the landing, ``Bounces.bounces``; 0 for a failed run.
     duration : ndarray, shape (N,)
         Time from landing to the last impact (s), ``Bounces.duration``; nan for a failed run.
     status : ndarray of int8, shape (N,)
@@ -781,7 +796,7 @@ def settle_many(terrain: Terrain, r_land, v_land, g, settings=None, *, label="ho
     normals = terrain.normals
     mus = terrain.restitution
     # impact patch: the one the arc is over just before touching down (the approach side)
-    vh = np.hypot(vx, vy)
+    vh = _hypot(vx, vy)
     p = terrain.patch_at(x, y)
     outside = p < 0
     fail(idx[outside], LEFT, [f"{label}: the landing point x={a:.3f}, y={b:.3f} is outside the "
@@ -811,16 +826,30 @@ def settle_many(terrain: Terrain, r_land, v_land, g, settings=None, *, label="ho
     idx, x, y, vx, vy, vz, vh, p, nrm = (a[keep] for a in (idx, x, y, vx, vy, vz, vh, p, nrm))
     z = zt[keep]
     landing[idx, 2] = z
-    hd = np.where(vh > 0.0, np.arctan2(vy, vx), hd0[idx])
+    # the horizontal velocity of the last flight that had one: its direction is the heading
+    # of a vertical impact (seed); nan until there is one (then the ``heading`` given)
+    hx = np.where(vh > 0.0, vx, np.nan)
+    hy = np.where(vh > 0.0, vy, np.nan)
     sh = shift[idx]
+    shifted = bool(np.any(sh != 0.0))
     t_now = np.zeros(idx.size)
     stop = s.stop_speed
     many = s.rule.many
     for k in range(s.max_bounces + 1):
-        if idx.size == 0:
+        if idx.size <= _TAIL:
             break
         mu = mus[p]
-        mu = np.where(sh == 0.0, mu, np.clip(mu + sh, 0.0, 1.0))
+        if shifted:
+            mu = np.where(sh == 0.0, mu, np.clip(mu + sh, 0.0, 1.0))
+        hd = None
+        vert = np.flatnonzero((vx == 0.0) & (vy == 0.0))
+        if vert.size:
+            hd = np.full(idx.size, np.nan)
+            known = ~np.isnan(hx[vert])
+            w = vert[known]
+            hd[w] = _atan2(hy[w], hx[w])
+            w = vert[~known]
+            hd[w] = hd0[idx[w]]
         ox_, oy_, oz_ = many(vx, vy, vz, nrm[:, 0], nrm[:, 1], nrm[:, 2], mu, hd)
         so = np.sqrt(ox_ * ox_ + oy_ * oy_ + oz_ * oz_)
         done = so < stop
@@ -833,19 +862,23 @@ def settle_many(terrain: Terrain, r_land, v_land, g, settings=None, *, label="ho
             bounces[d] = k
             duration[d] = t_now[done]
             go = ~done
-            idx, x, y, z, p, hd, sh, t_now = (a[go] for a in (idx, x, y, z, p, hd, sh, t_now))
+            idx, x, y, z, p, hx, hy, sh, t_now = (a[go] for a in
+                                                  (idx, x, y, z, p, hx, hy, sh, t_now))
             ox_, oy_, oz_, so = ox_[go], oy_[go], oz_[go], so[go]
             if idx.size == 0:
                 break
-        oh = np.hypot(ox_, oy_)
-        hd = np.where(oh > 0.0, np.arctan2(oy_, ox_), hd)
+        moving = (ox_ != 0.0) | (oy_ != 0.0)
+        hx = np.where(moving, ox_, hx)
+        hy = np.where(moving, oy_, hy)
         corner = np.full(idx.size, -1, dtype=np.int64)
-        cand = np.flatnonzero(oh > _VERTICAL * so)
+        cand = np.flatnonzero(terrain.edge_margins(p, x, y) < _EDGE_NEAR)
         if cand.size:
-            cand = cand[terrain.edge_margins(p[cand], x[cand], y[cand]) < _EDGE_NEAR]
+            oh = _hypot(ox_[cand], oy_[cand])
+            up = oh > _VERTICAL * so[cand]
+            cand, oh = cand[up], oh[up]
         if cand.size:
             # concave corner: does the departure head under a neighbouring patch?
-            step = 1e-6 * size / oh[cand]
+            step = 1e-6 * size / oh
             q = terrain.patch_at(x[cand] + ox_[cand] * step, y[cand] + oy_[cand] * step)
             nq = normals[np.maximum(q, 0)]
             strike = (q >= 0) & (q != p[cand]) & (
@@ -861,10 +894,9 @@ def settle_many(terrain: Terrain, r_land, v_land, g, settings=None, *, label="ho
             if miss.any():
                 m = f[miss]
                 fail(idx[m], LEFT, [
-                    _exit_message(label, k + 1, "exit" if rr == 1 else "bottom", a, b, c, d, te)
+                    _exit_message(label, k + 1, REASONS[rr], a, b, c, d, te)
                     for a, b, c, d, te, rr in zip(x[m], y[m], ox_[m], oy_[m], h.t_end[miss],
                                                   h.reason[miss], strict=True)])
-                bounces[idx[m]] = k
             th = np.where(miss, 0.0, h.t)
             t[f] = th
             x[f] = x[f] + ox_[f] * th
@@ -879,9 +911,23 @@ def settle_many(terrain: Terrain, r_land, v_land, g, settings=None, *, label="ho
         p = np.where(fly, p, corner)
         t_now = t_now + t
         if not alive.all():
-            idx, x, y, z, vx, vy, vz, p, hd, sh, t_now = (
-                a[alive] for a in (idx, x, y, z, vx, vy, vz, p, hd, sh, t_now))
+            idx, x, y, z, vx, vy, vz, p, hx, hy, sh, t_now = (
+                a[alive] for a in (idx, x, y, z, vx, vy, vz, p, hx, hy, sh, t_now))
         nrm = normals[p]
+    for i in idx.tolist():  # the last few chains: the scalar chain (the same numbers), from the
+        # landing, is cheaper than numpy steps over a handful of runs
+        hd_i = None if math.isnan(hd0[i]) else float(hd0[i])
+        try:
+            c = _chain(terrain, *r[i].tolist(), *v[i].tolist(), g, s, label, hd_i,
+                       float(shift[i]), True)
+        except TerrainExit as exc:
+            fail(np.array([i]), LEFT, [str(exc)])
+            continue
+        pts, _, _, _, times, flights, settled = c
+        out[i] = pts[-1]
+        bounces[i] = len(flights)
+        duration[i] = times[-1]
+        status[i] = SETTLED if settled else CAPPED
     for a in (landing, out, bounces, duration, status):
         a.setflags(write=False)
     return SettleBatch(landing=landing, settle=out, bounces=bounces, duration=duration,
