@@ -14,7 +14,9 @@ Ground contact is a terminal event ``z - ground(x, y) = 0`` crossed downward, lo
 root-finding (not by step overshoot): on exact sub-steps with the default integrator
 (:mod:`hopmission.guidance.integrate`), on the dense output with :func:`scipy.integrate.solve_ivp`.
 The right-hand side has the ``fun(t, y)`` form, so any ``solve_ivp`` method can be used
-(``method=``).
+(``method=``). The law is any :mod:`hopmission.guidance.laws` law (its ``evaluate`` on floats is
+called), or any callable ``law(t, r, v) -> Command`` with the attributes ``aim``, ``gamma_f`` and
+``heading``.
 """
 
 from __future__ import annotations
@@ -25,13 +27,12 @@ from functools import cached_property
 from itertools import chain
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from .errors import InfeasibleHop
+from .frames import hop_frame_scalar
 from .integrate import dopri45
 from .launch import ballistic_launch_speed, launch_velocity, seed_launch_speed
-from .laws import GenexLaw, PlannedLaw
-from .plan import plan_hop
+from .laws import PLAN_ACCEL_MARGIN, REGISTRY
 from .thruster import attitude_correction, thruster_direction
 
 __all__ = [
@@ -43,14 +44,12 @@ __all__ = [
     "check_ground",
     "check_clearance",
     "surface_angle",
+    "PLAN_ACCEL_MARGIN",
+    "TIME_TO_GO_MODES",
 ]
 
-_EVALUATE_LAWS = (PlannedLaw.__call__,)
-"""Laws whose ``evaluate`` is their ``__call__`` on floats (a subclass overriding ``__call__``
-is called as such)."""
-TIME_TO_GO_MODES = ("planned", "min_effort", "range")
-PLAN_ACCEL_MARGIN = 0.95
-"""Fraction of ``max_lateral_accel`` the planned hop may use."""
+TIME_TO_GO_MODES = tuple(REGISTRY)
+"""The names of the guidance laws (:data:`hopmission.guidance.laws.REGISTRY`)."""
 STALL_SPEED = 0.1
 """Below this speed (m/s) the lateral thrust is faded out linearly to zero at rest."""
 
@@ -121,6 +120,59 @@ class Flight:
     message: str
     nfev: int
 
+    @classmethod
+    def from_history(cls, law, t, Y, u_v, u_h, t_go, *, landed, message, nfev,
+                     thruster_elevation=None):
+        """The flight of ``law`` from its recorded states.
+
+        Parameters
+        ----------
+        law
+            The law flown (its ``aim``, ``gamma_f`` and ``heading``).
+        t : ndarray, shape (N,)
+            Times (s).
+        Y : ndarray, shape (N, 8)
+            States: position (m), velocity (m/s), effort ``½∫|u|²dt`` and ``∫|u|dt``; the last
+            one is the contact (or where the flight ended).
+        u_v, u_h, t_go : ndarray, shape (N,)
+            The applied command and the law's time to go at the states.
+        landed : bool
+        message : str
+        nfev : int
+        thruster_elevation : tuple of float, optional
+            ``(θ_min, θ_max)`` for the attitude correction (rad).
+        """
+        r, v = Y[:, 0:3].copy(), Y[:, 3:6].copy()
+        vh = np.hypot(v[:, 0], v[:, 1])
+        gamma = np.arctan2(v[:, 2], vh)
+        psi = np.where(vh > 1e-9 * np.abs(v[:, 2]), np.arctan2(v[:, 1], v[:, 0]),
+                       float(law.heading))
+        theta_d = thruster_direction(gamma, u_v)
+        lo, hi = thruster_elevation if thruster_elevation is not None else (None, None)
+        y_end = Y[-1]
+        return cls(
+            t=t,
+            r=r,
+            v=v,
+            gamma=gamma,
+            psi=psi,
+            u_v=u_v,
+            u_h=u_h,
+            theta_d=theta_d,
+            alpha=attitude_correction(theta_d, lo, hi),
+            t_go=t_go,
+            aim=np.asarray(law.aim, dtype=float),
+            gamma_f_cmd=float(law.gamma_f),
+            landing_time=float(t[-1]),
+            landing_position=y_end[0:3].copy(),
+            landing_velocity=y_end[3:6].copy(),
+            control_effort=max(float(y_end[6]), 0.0),
+            delta_v=float(y_end[7]),
+            landed=bool(landed),
+            message=str(message),
+            nfev=int(nfev),
+        )
+
     @property
     def flight_time(self):
         """Launch to contact (s)."""
@@ -179,8 +231,9 @@ def fly(
 
     Parameters
     ----------
-    law : callable
-        ``law(t, r, v) -> Command`` (:mod:`hopmission.guidance.laws`), with a ``heading`` attribute.
+    law : Law or callable
+        A :mod:`hopmission.guidance.laws` law, or a callable ``law(t, r, v) -> Command`` with
+        the attributes ``aim``, ``gamma_f`` and ``heading``.
     r0, v0 : array_like, shape (3,)
         Initial position (m) and velocity (m/s): any state, not only the planned launch.
     g : float
@@ -232,16 +285,15 @@ def fly(
     lx, ly = -math.sin(heading), math.cos(heading)
     a_max = None if max_lateral_accel is None else float(max_lateral_accel)
 
-    if getattr(law, "evaluate", None) is not None and type(law).__call__ in _EVALUATE_LAWS:
-        command = law.evaluate  # (t, x, y, z, vx, vy, vz) -> (u_v, u_h, t_go), on floats
-    else:
+    command = getattr(law, "evaluate", None)  # (t, x, y, z, vx, vy, vz) -> (u_v, u_h, t_go)
+    if command is None:
 
         def command(t, x, yy, z, vx, vy, vz):
             cmd = law(t, (x, yy, z), (vx, vy, vz))
             return cmd.u_v, cmd.u_h, cmd.t_go
 
     last = [None]  # the applied (u_v, u_h, t_go) of the last right-hand-side call
-    sqrt, stall, scaled = math.sqrt, STALL_SPEED, thrust_scale != 1.0
+    sqrt, stall, scaled, frame = math.sqrt, STALL_SPEED, thrust_scale != 1.0, hop_frame_scalar
 
     def rhs(t, s):
         x, yy, z, vx, vy, vz, _, _ = s
@@ -256,14 +308,10 @@ def fly(
         if scaled:
             u_v, u_h = u_v * thrust_scale, u_h * thrust_scale
         last[0] = (u_v, u_h, t_go)
-        # hop_frame_scalar(vx, vy, vz, lx, ly), inlined
-        nx, ny, nz = -vz * ly, vz * lx, vx * ly - vy * lx
-        m = sqrt(nx * nx + ny * ny + nz * nz)
-        nx, ny, nz = nx / m, ny / m, nz / m
-        tx, ty, tz = vx / V, vy / V, vz / V
-        ax = u_v * nx + u_h * (ny * tz - nz * ty)
-        ay = u_v * ny + u_h * (nz * tx - nx * tz)
-        az = u_v * nz + u_h * (nx * ty - ny * tx) - g
+        nx, ny, nz, hx, hy, hz = frame(vx, vy, vz, lx, ly)
+        ax = u_v * nx + u_h * hx
+        ay = u_v * ny + u_h * hy
+        az = u_v * nz + u_h * hz - g
         uu = u_v * u_v + u_h * u_h
         return [vx, vy, vz, ax, ay, az, 0.5 * uu, sqrt(uu)]
 
@@ -302,6 +350,8 @@ def fly(
         # the command at each recorded state is the one of its FSAL evaluation
         cmds = np.fromiter(chain.from_iterable(res.aux), float, count=3 * N).reshape(N, 3)
     else:
+        from scipy.integrate import solve_ivp  # imported here: slow to import, off by default
+
         sol = solve_ivp(
             lambda t, y: rhs(t, y.tolist()),
             (t0, t0 + t_max),
@@ -318,40 +368,11 @@ def fly(
         if landed:
             ts = np.append(ts[:-1], sol.t_events[0][0])
             Y = np.column_stack([Y[:, :-1], sol.y_events[0][0]])
-    t_end = float(ts[-1])
-    y_end = Y[:, -1]
-    r, v = Y[0:3].T.copy(), Y[3:6].T.copy()
     if method != "dp45":
         cmds = np.array([applied(ti, yi) for ti, yi in zip(ts.tolist(), Y.T.tolist(), strict=True)])
     u_v, u_h, t_go = cmds.T
-    vh = np.hypot(v[:, 0], v[:, 1])
-    gamma = np.arctan2(v[:, 2], vh)
-    psi = np.where(vh > 1e-9 * np.abs(v[:, 2]), np.arctan2(v[:, 1], v[:, 0]), heading)
-    theta_d = thruster_direction(gamma, u_v)
-    lo, hi = thruster_elevation if thruster_elevation is not None else (None, None)
-    alpha = attitude_correction(theta_d, lo, hi)
-    return Flight(
-        t=ts,
-        r=r,
-        v=v,
-        gamma=gamma,
-        psi=psi,
-        u_v=u_v,
-        u_h=u_h,
-        theta_d=theta_d,
-        alpha=alpha,
-        t_go=t_go,
-        aim=np.asarray(law.aim, dtype=float),
-        gamma_f_cmd=float(law.gamma_f),
-        landing_time=t_end,
-        landing_position=y_end[0:3].copy(),
-        landing_velocity=y_end[3:6].copy(),
-        control_effort=max(float(y_end[6]), 0.0),
-        delta_v=float(y_end[7]),
-        landed=bool(landed),
-        message=str(message),
-        nfev=int(nfev),
-    )
+    return Flight.from_history(law, ts, Y.T, u_v, u_h, t_go, landed=landed, message=message,
+                               nfev=nfev, thruster_elevation=thruster_elevation)
 
 
 def launch_speed_for(rule, start, aim, gamma_i, g, slope=0.0):
@@ -393,8 +414,8 @@ def check_ground(law, ground, start, gamma_i):
 
     Parameters
     ----------
-    law : PlannedLaw or GenexLaw
-        The prepared hop.
+    law : Law
+        The prepared hop (its ``heading``, ``aim``, ``gamma_f`` and ``plan``).
     ground : callable
         ``ground(x, y) -> height`` (m).
     start : array_like, shape (3,)
@@ -473,6 +494,7 @@ def prepare_hop(
     max_lateral_accel=None,
     t_floor=None,
     gravity_compensation=True,
+    plan=None,
 ):
     """Everything done before launch: the in-flight law for the hop.
 
@@ -487,9 +509,9 @@ def prepare_hop(
     speed : float
         Planned launch speed (m/s).
     time_to_go : {"planned", "min_effort", "range"}, optional
-        ``"planned"`` (default): plan the minimum-effort hop
-        (:func:`hopmission.guidance.plan.plan_hop`) and follow it
-        (:class:`hopmission.guidance.laws.PlannedLaw`). The others fly
+        The law, by its name in :data:`hopmission.guidance.laws.REGISTRY`. ``"planned"``
+        (default): plan the minimum-effort hop (:func:`hopmission.guidance.plan.plan_hop`) and
+        follow it (:class:`hopmission.guidance.laws.PlannedLaw`). The others fly
         :class:`hopmission.guidance.laws.GenexLaw` with that time-to-go estimator.
     order : int, optional
         GENEX order ``n``.
@@ -499,21 +521,22 @@ def prepare_hop(
         Terminal floor on the time to go (s).
     gravity_compensation : bool, optional
         For the GENEX laws: absorb gravity in the zero-effort errors.
+    plan : HopPlan, optional
+        A plan of this hop made beforehand (while choosing ``γ_f``), for the laws that follow
+        one (``"planned"``, which then does not plan again); the others ignore it.
 
     Returns
     -------
-    PlannedLaw or GenexLaw
+    Law
+        :class:`~hopmission.guidance.laws.PlannedLaw` or
+        :class:`~hopmission.guidance.laws.GenexLaw` for the names above.
     """
-    if time_to_go == "planned":
-        # plan within 95 % of the thruster limit, leaving the feedback room to correct
-        a_plan = None if max_lateral_accel is None else PLAN_ACCEL_MARGIN * max_lateral_accel
-        plan = plan_hop(start, aim, gamma_i, speed, gamma_f, g, max_lateral_accel=a_plan)
-        return PlannedLaw(plan, order, t_floor)
-    if time_to_go in ("min_effort", "range"):
-        psi = math.atan2(aim[1] - start[1], aim[0] - start[0])
-        kw = {} if t_floor is None else {"t_floor": t_floor}
-        return GenexLaw(aim, gamma_f, psi, g, order, time_to_go, gravity_compensation, **kw)
-    raise ValueError(f"time_to_go must be one of {TIME_TO_GO_MODES}, got {time_to_go!r}")
+    prepare = REGISTRY.get(time_to_go) if isinstance(time_to_go, str) else None
+    if prepare is None:
+        raise ValueError(f"time_to_go must be one of {TIME_TO_GO_MODES}, got {time_to_go!r}")
+    return prepare(start, aim, gamma_i, gamma_f, g, speed=speed, order=order,
+                   max_lateral_accel=max_lateral_accel, t_floor=t_floor,
+                   gravity_compensation=gravity_compensation, plan=plan)
 
 
 def fly_hop(

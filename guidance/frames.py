@@ -100,27 +100,28 @@ def hop_frame(v, heading):
     t, n_v, n_h : ndarray, shape (..., 3)
     """
     v = np.asarray(v, dtype=float)
-    e_l = np.array([-np.sin(heading), np.cos(heading), 0.0])
+    vx, vy, vz = np.moveaxis(v, -1, 0)
+    n = hop_frame_scalar(vx, vy, vz, -math.sin(heading), math.cos(heading), np.sqrt)
     t = v / np.linalg.norm(v, axis=-1, keepdims=True)
-    n_v = np.cross(t, e_l)
-    n_v = n_v / np.linalg.norm(n_v, axis=-1, keepdims=True)
-    return t, n_v, np.cross(n_v, t)
+    return t, np.stack(n[:3], axis=-1), np.stack(n[3:], axis=-1)
 
 
-def hop_frame_scalar(vx, vy, vz, lx, ly):
-    """:func:`hop_frame` for one velocity, on floats: ``n̂_v`` and ``n̂_h`` components.
+def hop_frame_scalar(vx, vy, vz, lx, ly, sqrt=math.sqrt):
+    """The normals of :func:`hop_frame` component by component: ``n̂_v`` and ``n̂_h``.
 
-    ``(lx, ly)`` is the horizontal unit vector ``ê_l`` to the left of the hop heading.
+    The one copy of the hop frame: on floats (one velocity, the default ``sqrt``) or on arrays
+    of components (``sqrt=np.sqrt``). ``(lx, ly)`` is the horizontal unit vector ``ê_l`` to the
+    left of the hop heading.
 
     Returns
     -------
-    tuple of float
+    tuple of float or ndarray
         ``(n_vx, n_vy, n_vz, n_hx, n_hy, n_hz)``.
     """
     nx, ny, nz = -vz * ly, vz * lx, vx * ly - vy * lx
-    m = math.sqrt(nx * nx + ny * ny + nz * nz)
+    m = sqrt(nx * nx + ny * ny + nz * nz)
     nx, ny, nz = nx / m, ny / m, nz / m
-    V = math.sqrt(vx * vx + vy * vy + vz * vz)
+    V = sqrt(vx * vx + vy * vy + vz * vz)
     tx, ty, tz = vx / V, vy / V, vz / V
     return nx, ny, nz, ny * tz - nz * ty, nz * tx - nx * tz, nx * ty - ny * tx
 

@@ -40,6 +40,7 @@ __all__ = [
     "gains",
     "zero_effort_errors",
     "genex_command",
+    "genex_components",
     "effort_coefficients",
     "predicted_effort",
 ]
@@ -129,9 +130,45 @@ def genex_command(r, v, r_f, v_f, t_go, n=0, g=0.0):
         *in addition to* gravity.
     """
     k = gains(n)
-    zem, zev = zero_effort_errors(r, v, r_f, v_f, t_go, g)
-    T = np.asarray(t_go, dtype=float)[..., None]
-    return (k.k1 * zem + k.k2 * zev * T) / (T * T)
+    r, v, r_f, v_f = (np.asarray(a, dtype=float) for a in (r, v, r_f, v_f))
+    dr, w = r_f - r, v_f - v
+    u = genex_components(*np.moveaxis(dr, -1, 0), *np.moveaxis(v, -1, 0),
+                         *np.moveaxis(w, -1, 0), np.asarray(t_go, dtype=float), k.k1, k.k2, g)
+    return np.stack(np.broadcast_arrays(*u), axis=-1)
+
+
+def genex_components(dx, dy, dz, vx, vy, vz, wx, wy, wz, T, k1, k2, g=0.0):
+    """:func:`genex_command` component by component, on floats or arrays alike.
+
+    The one copy of the command: the laws call it on floats (one state) and on arrays (one
+    state per run).
+
+    Parameters
+    ----------
+    dx, dy, dz : float or ndarray
+        ``R_f - R`` (m).
+    vx, vy, vz : float or ndarray
+        ``V`` (m/s).
+    wx, wy, wz : float or ndarray
+        ``V_f - V`` (m/s).
+    T : float or ndarray
+        Time to go (s), > 0.
+    k1, k2 : float
+        GENEX gains (:func:`gains`).
+    g : float, optional
+        Gravity (m/s², along -z) absorbed into the zero-effort errors.
+
+    Returns
+    -------
+    ux, uy, uz
+        ``K1 z / T² + K2 w / T`` (m/s²), ``z = R_f - R - V T - ½ g T²``, ``w = V_f - V - g T``.
+    """
+    c1, c2 = k1 / (T * T), k2 / T
+    return (
+        c1 * (dx - vx * T) + c2 * wx,
+        c1 * (dy - vy * T) + c2 * wy,
+        c1 * (dz - vz * T + 0.5 * g * T * T) + c2 * (wz + g * T),
+    )
 
 
 def effort_coefficients(n=0):

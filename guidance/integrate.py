@@ -1,27 +1,40 @@
-"""A lean Dormand–Prince 5(4) integrator with a terminal event, on Python floats.
+"""Dormand–Prince 5(4) with a terminal event: a scalar driver and a batched driver.
 
 :func:`scipy.integrate.solve_ivp` spends most of a hop's time in its own per-step bookkeeping
 (array allocation, validation, dense-output objects) rather than in the right-hand side, which
-for a hop is a few microseconds of scalar arithmetic. This integrator runs the same method --
-the Dormand–Prince 5(4) pair with FSAL and DOPRI5's PI step-size controller (Hairer, Nørsett &
-Wanner, *Solving ODEs I*, II.4) -- on plain lists of floats, and locates a terminal event
-exactly:
+for a hop is a few microseconds of scalar arithmetic. This module runs the same method -- the
+Dormand–Prince 5(4) pair with FSAL and DOPRI5's PI step-size controller (Hairer, Nørsett &
+Wanner, *Solving ODEs I*, II.4) -- twice over:
 
-1. the event ``g(t, y)`` is evaluated at every accepted step; a sign change from positive to
-   non-positive brackets the root;
-2. Brent's method on the cubic Hermite interpolant of the step (its end values and slopes)
-   gives a first estimate ``t*``;
+:func:`dopri45`
+    one state, on plain lists of floats (the flight of one hop);
+:func:`dopri45_batch`
+    many independent states, one row each, on numpy arrays (a dispersion campaign): every row
+    keeps its own step size, acceptance, controller memory and event location, so a row's
+    result does not depend on the rows it is integrated with.
+
+Both read the one tableau below, the one step-size controller (:func:`_controller`, :func:`_shrink`)
+and the one initial-step rule (:func:`_initial_step`), written once over an ``ops`` namespace
+(:data:`_FLOAT_OPS` for floats, :data:`_ARRAY_OPS` for rows of arrays). The scalar step is
+generated once per state size as straight-line code from the tableau (:func:`_stepper`: no
+per-stage list comprehension, which for 8 floats costs more than the sums); the batched step
+(:func:`_batch_step`) is the same tableau as numpy row operations.
+
+A terminal event ``g(t, y)`` crossing from positive to non-positive is located exactly, by both
+drivers alike (:func:`_locate` and its row-wise twin :func:`_locate_rows`):
+
+1. the sign change is detected at an accepted step;
+2. a root of the event on the cubic Hermite interpolant of the step (its end values and
+   slopes) gives a first estimate ``t*`` (Brent's method on one state, Illinois regula falsi
+   row by row);
 3. the state at ``t*`` is recomputed by a Dormand–Prince step of exactly ``t* - t_n`` from the
    bracket's start (integrator accuracy, not interpolation accuracy), and the secant method on
-   such exact steps drives ``g`` to zero (|g| < 1e-12 (1 + |y|)).
+   such exact steps, bracketed, drives ``g`` to zero (|g| < 1e-12 (1 + |r|), ``r`` the first
+   three components).
 
-The step is generated once per state size as straight-line code (:func:`_stepper`, the same
-arithmetic as the readable :func:`_step`), and ``aux=`` returns a by-product of ``fun``'s
-evaluation at each recorded state (the guidance command) without evaluating it again.
-
-``fun(t, y)`` takes and returns lists (``len(y)`` floats). The integrator is used by
-:func:`hopmission.guidance.flight.fly` by default; any :func:`solve_ivp` method can be chosen
-instead, and the tests check both agree.
+The integrators are used by :func:`hopmission.guidance.flight.fly` (by default) and
+:func:`hopmission.guidance.batch.fly_batch`; any :func:`solve_ivp` method can be chosen for the
+former instead, and the tests check they agree.
 """
 
 from __future__ import annotations
@@ -29,9 +42,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
 from scipy.optimize import brentq
 
-__all__ = ["Integration", "dopri45"]
+__all__ = ["Integration", "BatchIntegration", "dopri45", "dopri45_batch", "EVENT", "END",
+           "UNDEFINED", "STALLED"]
 
 # Dormand–Prince 5(4) tableau
 _C = (0.0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1.0, 1.0)
@@ -81,62 +96,101 @@ class Integration:
     aux: list | None = None
 
 
-def _step(fun, t, y, f0, h):
-    """One Dormand–Prince step: (y_new, f_new, error vector).
+class _FLOAT_OPS:  # noqa: N801 -- a namespace, as numpy is for arrays
+    """The element-wise operations of :func:`_controller` and :func:`_initial_step` on floats."""
 
-    The readable definition; the integrator runs :func:`_stepper`'s unrolled copy of it.
+    where = staticmethod(lambda c, a, b: a if c else b)
+    minimum = staticmethod(min)
+    maximum = staticmethod(max)
+
+    @staticmethod
+    def rms(v, sc):
+        """RMS of ``v / sc`` over the state (lists)."""
+        return math.sqrt(sum((a / s) ** 2 for a, s in zip(v, sc, strict=True)) / len(v))
+
+    @staticmethod
+    def scale(y, atol, rtol):
+        return [atol + rtol * abs(v) for v in y]
+
+    @staticmethod
+    def axpy(y, h, f):
+        return [a + h * b for a, b in zip(y, f, strict=True)]
+
+    @staticmethod
+    def sub(a, b):
+        return [p - q for p, q in zip(a, b, strict=True)]
+
+
+class _ARRAY_OPS:  # noqa: N801
+    """The same on arrays with one state per row (``h`` and the norms: one value per row)."""
+
+    where = staticmethod(np.where)
+    minimum = staticmethod(np.minimum)
+    maximum = staticmethod(np.maximum)
+
+    @staticmethod
+    def rms(v, sc):
+        return np.sqrt(np.sum((v / sc) ** 2, axis=1) / v.shape[1])
+
+    @staticmethod
+    def scale(y, atol, rtol):
+        return atol + rtol * np.abs(y)
+
+    @staticmethod
+    def axpy(y, h, f):
+        return y + h[:, None] * f
+
+    @staticmethod
+    def sub(a, b):
+        return a - b
+
+
+_BETA = 0.04
+"""PI step-size control (Hairer, Nørsett & Wanner II.4; DOPRI5's default): the next step is
+``h · 0.9 · err^-(0.2 - 0.75 β) · err_old^β``, at most 5× and at least 0.2× the last one, and
+never larger than the last one right after a rejected step."""
+_EXPO = 0.2 - 0.75 * _BETA
+
+
+def _controller(en, err_old, rejected, ops):
+    """Growth factor of the step after an accepted one, and the new ``err_old``.
+
+    ``en`` is the accepted step's error norm (<= 1), ``err_old`` the last accepted one's
+    (at least 1e-4; 1e-4 at the start), ``rejected`` whether this step followed a rejection.
     """
-    a = _A
-    k1 = f0
-    c = h * a[1][0]
-    k2 = fun(t + _C[1] * h, [p + c * q for p, q in zip(y, k1, strict=True)])
-    c1, c2 = h * a[2][0], h * a[2][1]
-    k3 = fun(t + _C[2] * h, [p + c1 * q + c2 * r for p, q, r in zip(y, k1, k2, strict=True)])
-    c1, c2, c3 = (h * v for v in a[3])
-    k4 = fun(
-        t + _C[3] * h,
-        [p + c1 * q + c2 * r + c3 * s for p, q, r, s in zip(y, k1, k2, k3, strict=True)],
-    )
-    c1, c2, c3, c4 = (h * v for v in a[4])
-    k5 = fun(
-        t + _C[4] * h,
-        [
-            p + c1 * q + c2 * r + c3 * s + c4 * u
-            for p, q, r, s, u in zip(y, k1, k2, k3, k4, strict=True)
-        ],
-    )
-    c1, c2, c3, c4, c5 = (h * v for v in a[5])
-    k6 = fun(
-        t + h,
-        [
-            p + c1 * q + c2 * r + c3 * s + c4 * u + c5 * w
-            for p, q, r, s, u, w in zip(y, k1, k2, k3, k4, k5, strict=True)
-        ],
-    )
-    b1, _, b3, b4, b5, b6 = (h * v for v in _B)
-    y_new = [
-        p + b1 * q + b3 * s + b4 * u + b5 * w + b6 * x
-        for p, q, s, u, w, x in zip(y, k1, k3, k4, k5, k6, strict=True)
-    ]
-    k7 = fun(t + h, y_new)
-    e1, _, e3, e4, e5, e6, e7 = (h * v for v in _E)
-    err = [
-        e1 * q + e3 * s + e4 * u + e5 * w + e6 * x + e7 * z
-        for q, s, u, w, x, z in zip(k1, k3, k4, k5, k6, k7, strict=True)
-    ]
-    return y_new, k7, err
+    fac = ops.where(en == 0.0, 5.0, ops.minimum(5.0, ops.maximum(
+        0.2, 0.9 * ops.where(en > 0.0, en, 1.0) ** -_EXPO * err_old**_BETA)))
+    return ops.where(rejected, ops.minimum(fac, 1.0), fac), ops.maximum(en, 1e-4)
+
+
+def _shrink(en, ops):
+    """Factor of a rejected step (error norm ``en`` > 1): ``max(0.2, 0.9 en^-(0.2 - 0.75 β))``."""
+    return ops.maximum(0.2, 0.9 * en**-_EXPO)
+
+
+def _initial_step(fun, t, y, f, atol, rtol, ops):
+    """Hairer's estimate of the first step (*Solving ODEs I*, II.4): ``(h, evaluations)``."""
+    sc = ops.scale(y, atol, rtol)
+    d0, d1 = ops.rms(y, sc), ops.rms(f, sc)
+    h0 = ops.where((d0 < 1e-5) | (d1 < 1e-5), 1e-6, 0.01 * d0 / ops.where(d1 > 0, d1, 1.0))
+    f1 = fun(t + h0, ops.axpy(y, h0, f))
+    d2 = ops.rms(ops.sub(f1, f), sc) / h0
+    dm = ops.maximum(d1, d2)
+    h1 = ops.where(dm <= 1e-15, ops.maximum(1e-6, h0 * 1e-3),
+                   (0.01 / ops.where(dm > 0, dm, 1.0)) ** 0.2)
+    return ops.minimum(100 * h0, h1), 1
 
 
 _STEPPERS: dict = {}
 
 
 def _stepper(n):
-    """:func:`_step` for states of ``n`` floats, unrolled, with the error norm.
+    """One Dormand–Prince step for states of ``n`` floats, unrolled, with the error norm.
 
-    Returns ``step(fun, t, y, f0, h, atol, rtol) -> (y_new, f_new, err_norm)``: the same
-    arithmetic as :func:`_step` and the RMS norm of :func:`dopri45`, term by term in the same
-    order (bit-identical), generated once per ``n`` as straight-line code: no per-stage list
-    comprehension, zip or generator, which for a state of 8 floats cost more than the sums.
+    Returns ``step(fun, t, y, f0, h, atol, rtol) -> (y_new, f_new, err_norm)``, generated once
+    per ``n`` as straight-line code from the tableau: stage ``j`` evaluates ``fun`` at
+    ``y + Σ (h a_jk) k_k``, the new state is ``y + Σ (h b_k) k_k``, the error estimate
+    ``Σ (h e_k) k_k`` and its norm the RMS of ``err / (atol + rtol max(|y|, |y_new|))``.
     """
     step = _STEPPERS.get(n)
     if step is not None:
@@ -149,7 +203,7 @@ def _stepper(n):
     def unpack(name):
         return ", ".join(f"{name}{i}" for i in ix) + ","
 
-    # p: y; q, r, s, u, w, x, z: k1 ... k7; n: y_new (the names of _step)
+    # p: y; q, r, s, u, w, x, z: k1 ... k7; n: y_new
     lines = [
         "def step(fun, t, y, f0, h, atol, rtol):",
         f"    {unpack('p')} = y",
@@ -270,17 +324,9 @@ def dopri45(
     f = fun(t, y)
     nfev = 1
     xs = None if aux is None else [aux()]
-    if first_step is None:  # Hairer's estimate of the initial step
-        sc = [atol + rtol * abs(v) for v in y]
-        d0 = math.sqrt(sum((v / s) ** 2 for v, s in zip(y, sc, strict=True)) / n)
-        d1 = math.sqrt(sum((v / s) ** 2 for v, s in zip(f, sc, strict=True)) / n)
-        h0 = 1e-6 if d0 < 1e-5 or d1 < 1e-5 else 0.01 * d0 / d1
-        y1 = [a + h0 * b for a, b in zip(y, f, strict=True)]
-        f1 = fun(t + h0, y1)
-        nfev += 1
-        d2 = math.sqrt(sum(((b - a) / s) ** 2 for a, b, s in zip(f, f1, sc, strict=True)) / n) / h0
-        h1 = max(1e-6, h0 * 1e-3) if max(d1, d2) <= 1e-15 else (0.01 / max(d1, d2)) ** 0.2
-        h = min(100 * h0, h1)
+    if first_step is None:
+        h, k = _initial_step(fun, t, y, f, atol, rtol, _FLOAT_OPS)
+        nfev += k
     else:
         h = float(first_step)
     h = min(h, max_step, t_end - t)
@@ -299,7 +345,7 @@ def dopri45(
             nfev += 6
             if en <= 1.0:
                 break
-            h *= max(0.2, 0.9 * en**-_EXPO)
+            h *= _shrink(en, _FLOAT_OPS)
             rejected = True
             if h < 1e-14 * max(1.0, abs(t)):
                 return Integration(ts, ys, fs, False, nfev, "step size fell below 1e-14", xs)
@@ -325,39 +371,12 @@ def dopri45(
         fs.append(f)
         if xs is not None:
             xs.append(aux())
-        # _next_factor(en, err_old, rejected), inlined
-        if en == 0.0:
-            fac = 5.0
-        else:
-            fac = 0.9 * en**-_EXPO * err_old**_BETA
-            if fac < 0.2:
-                fac = 0.2
-            if fac > 5.0:
-                fac = 5.0
-        if rejected and fac > 1.0:
-            fac = 1.0
-        err_old = en if en > 1e-4 else 1e-4
+        fac, err_old = _controller(en, err_old, rejected, _FLOAT_OPS)
         rejected = False
         h = h * fac
         if h > max_step:
             h = max_step
     return Integration(ts, ys, fs, False, nfev, f"gave up after {max_steps} steps", xs)
-
-
-_BETA = 0.04
-"""PI step-size control (Hairer, Nørsett & Wanner II.4; DOPRI5's default): the next step is
-``h · 0.9 · err^-(0.2 - 0.75 β) · err_old^β``, at most 5× and at least 0.2× the last one, and
-never larger than the last one right after a rejected step."""
-_EXPO = 0.2 - 0.75 * _BETA
-
-
-def _next_factor(en, err_old, rejected):
-    """Growth factor of the step after an accepted one (error norm ``en``)."""
-    if en == 0.0:
-        fac = 5.0
-    else:
-        fac = min(5.0, max(0.2, 0.9 * en**-_EXPO * err_old**_BETA))
-    return min(fac, 1.0) if rejected else fac
 
 
 def _locate(fun, event, t0, y0, f0, t1, y1, f1, g0, g1, aux=None, xs=None, a1=None):
@@ -407,3 +426,236 @@ def _locate(fun, event, t0, y0, f0, t1, y1, f1, g0, g1, aux=None, xs=None, a1=No
         nfev += 6
         ge = event(tr, ye)
     return tr, ye, fe, nfev, ae
+
+
+EVENT, END, UNDEFINED, STALLED = 0, 1, 2, 3
+"""How a row of :func:`dopri45_batch` ended: the terminal event, the end of the interval, an
+undefined event (``nan``: the state left the event's domain), the step size below 1e-14."""
+
+
+@dataclass(frozen=True, eq=False)
+class BatchIntegration:
+    """Result of :func:`dopri45_batch`, one element (row) per state.
+
+    Attributes
+    ----------
+    t : ndarray, shape (N,)
+        Where each row ended (s): its event time, ``t_end``, or its last accepted step.
+    y : ndarray, shape (N, n)
+        The states there.
+    status : ndarray of int, shape (N,)
+        :data:`EVENT`, :data:`END`, :data:`UNDEFINED` or :data:`STALLED`.
+    nfev : ndarray of int, shape (N,)
+        Right-hand-side evaluations per row.
+    """
+
+    t: np.ndarray
+    y: np.ndarray
+    status: np.ndarray
+    nfev: np.ndarray
+
+
+def _batch_step(fun, idx, t, Y, F, h):
+    """:func:`_stepper` on rows, each with its own ``h``: ``(Y_new, F_new, err)``."""
+    hc = h[:, None]
+    k1 = F
+    k2 = fun(idx, t + _C[1] * h, Y + hc * (_A[1][0] * k1))
+    a = _A[2]
+    k3 = fun(idx, t + _C[2] * h, Y + hc * (a[0] * k1 + a[1] * k2))
+    a = _A[3]
+    k4 = fun(idx, t + _C[3] * h, Y + hc * (a[0] * k1 + a[1] * k2 + a[2] * k3))
+    a = _A[4]
+    k5 = fun(idx, t + _C[4] * h, Y + hc * (a[0] * k1 + a[1] * k2 + a[2] * k3 + a[3] * k4))
+    a = _A[5]
+    k6 = fun(idx, t + h, Y + hc * (a[0] * k1 + a[1] * k2 + a[2] * k3 + a[3] * k4 + a[4] * k5))
+    b = _B
+    Yn = Y + hc * (b[0] * k1 + b[2] * k3 + b[3] * k4 + b[4] * k5 + b[5] * k6)
+    k7 = fun(idx, t + h, Yn)
+    e = _E
+    err = hc * (e[0] * k1 + e[2] * k3 + e[3] * k4 + e[4] * k5 + e[5] * k6 + e[6] * k7)
+    return Yn, k7, err
+
+
+def _hermite_rows(t0, y0, f0, t1, y1, f1, t):
+    """:func:`_hermite` on rows."""
+    h = (t1 - t0)[:, None]
+    s = ((t - t0) / (t1 - t0))[:, None]
+    s2, s3 = s * s, s * s * s
+    return ((2 * s3 - 3 * s2 + 1) * y0 + (s3 - 2 * s2 + s) * h * f0
+            + (3 * s2 - 2 * s3) * y1 + (s3 - s2) * h * f1)
+
+
+def _locate_rows(fun, event, idx, t0, y0, f0, t1, y1, f1, g0, g1):
+    """:func:`_locate` on rows, each on its own: ``(t, y, f, nfev)`` of the event."""
+    # 1. regula falsi (Illinois) on the cubic Hermite interpolant for a first estimate; every
+    # row stops on its own test, so a row's result does not depend on the others
+    a, b, ga, gb = t0.copy(), t1.copy(), g0.copy(), g1.copy()
+    tr = a + (b - a) * ga / (ga - gb)
+    act = np.flatnonzero(g1 != 0.0)
+    for _ in range(40):
+        if act.size == 0:
+            break
+        t_a = tr[act]
+        gr = event(_hermite_rows(t0[act], y0[act], f0[act], t1[act], y1[act], f1[act], t_a))
+        gr = np.where(np.isfinite(gr), gr, 0.0)
+        left = gr > 0.0
+        aa, bb, gaa, gbb = a[act], b[act], ga[act], gb[act]
+        aa, gaa, gbb = np.where(left, t_a, aa), np.where(left, gr, gaa), np.where(
+            left, 0.5 * gbb, gbb)
+        bb, gbb, gaa = np.where(left, bb, t_a), np.where(left, gbb, gr), np.where(
+            left, gaa, 0.5 * gaa)
+        a[act], b[act], ga[act], gb[act] = aa, bb, gaa, gbb
+        stop = (bb - aa <= 1e-14 * np.maximum(1.0, np.abs(bb))) | (gr == 0.0)
+        tn = aa + (bb - aa) * gaa / (gaa - gbb)
+        tr[act] = np.where(stop, t_a, np.where((aa < tn) & (tn < bb), tn, 0.5 * (aa + bb)))
+        act = act[~stop]
+    tr = np.where(g1 == 0.0, t1, tr)
+    # 2. secant on exact Dormand–Prince sub-steps from the step start, bracketed by [a, b]
+    a, ga, b, gb = t0.copy(), g0.copy(), t1.copy(), g1.copy()
+    ye, fe = y1.copy(), f1.copy()
+    ge = np.zeros(t0.size)
+    todo = np.flatnonzero(g1 != 0.0)
+    nfev = np.zeros(t0.size, dtype=np.int64)
+    for it in range(31):
+        if todo.size == 0:
+            break
+        if it > 0:
+            gt = ge[todo]
+            pos = gt > 0.0
+            a[todo] = np.where(pos, tr[todo], a[todo])
+            ga[todo] = np.where(pos, gt, ga[todo])
+            b[todo] = np.where(pos, b[todo], tr[todo])
+            gb[todo] = np.where(pos, gb[todo], gt)
+            aa, bb, gaa, gbb = a[todo], b[todo], ga[todo], gb[todo]
+            tn = aa + (bb - aa) * gaa / (gaa - gbb)
+            tr[todo] = np.where((aa < tn) & (tn < bb), tn, 0.5 * (aa + bb))
+        hh = tr[todo] - t0[todo]
+        yy, ff, _ = _batch_step(fun, idx[todo], t0[todo], y0[todo], f0[todo], hh)
+        ye[todo], fe[todo] = yy, ff
+        nfev[todo] += 6
+        ge[todo] = event(yy)
+        scale = 1.0 + np.max(np.abs(yy[:, :3]), axis=1)
+        fin = (np.abs(ge[todo]) <= 1e-12 * scale) | (
+            b[todo] - a[todo] <= 1e-15 * np.maximum(1.0, np.abs(b[todo])))
+        todo = todo[~fin]
+    return tr, ye, fe, nfev
+
+
+def dopri45_batch(fun, idx, t0, y0, t_end, *, rtol=1e-7, atol=1e-7, event=None,
+                  max_step=math.inf, record=None):
+    """Integrate ``N`` independent states ``y' = fun(t, y)``, one per row, each on its own.
+
+    The method of :func:`dopri45` (the same tableau, error norm, controller, initial step and
+    exact event location) with every row's step size, acceptance and controller memory its
+    own: a row's result does not depend on the other rows.
+
+    Parameters
+    ----------
+    fun : callable
+        ``fun(idx, t, Y) -> F``: the right-hand side of the rows ``idx`` (their ids, a subset of
+        ``idx`` below), at their times ``t`` (shape ``(m,)``) and states ``Y`` (``(m, n)``).
+    idx : ndarray of int, shape (N,)
+        Ids of the rows, passed on to ``fun`` and ``record`` (a caller's own numbering).
+    t0 : float or ndarray, shape (N,)
+        Start times (s).
+    y0 : ndarray, shape (N, n)
+        Initial states.
+    t_end : float or ndarray, shape (N,)
+        End of the interval (s).
+    rtol, atol, max_step
+        As :func:`dopri45`.
+    event : callable, optional
+        ``event(Y) -> g`` per row; a row stops where ``g`` crosses from positive to
+        non-positive (located exactly), or where it is ``nan`` (:data:`UNDEFINED`).
+    record : callable, optional
+        ``record(idx, t, Y)``, called with every recorded state: the start, each accepted step
+        and the event.
+
+    Returns
+    -------
+    BatchIntegration
+    """
+    y0 = np.asarray(y0, dtype=float)
+    N = y0.shape[0]
+    t = np.broadcast_to(np.asarray(t0, dtype=float), (N,)).copy()
+    t_end = np.broadcast_to(np.asarray(t_end, dtype=float), (N,))
+    Y = y0.copy()
+    out_t, out_y = t.copy(), Y.copy()
+    status = np.full(N, END, dtype=np.int64)
+    rows = np.arange(N)
+    F = fun(idx, t, Y)
+    nfev = np.ones(N, dtype=np.int64)
+
+    def rhs(k, tt, yy):  # fun on rows k (positions in 0..N-1)
+        return fun(idx[k], tt, yy)
+
+    h, k = _initial_step(lambda tt, yy: rhs(rows, tt, yy), t, Y, F, atol, rtol, _ARRAY_OPS)
+    nfev += k
+    h = np.minimum(np.minimum(h, max_step), t_end - t)
+    g_prev = event(Y) if event is not None else np.ones(N)
+    if record is not None:
+        record(idx, t.copy(), Y.copy())
+    act = rows
+    err_old = np.full(N, 1e-4)
+    rejected = np.zeros(N, dtype=bool)
+    stopped = np.zeros(N, dtype=bool)
+    brackets = []
+    while act.size:
+        ha = np.minimum(h[act], t_end[act] - t[act])
+        Yn, Fn, err = _batch_step(rhs, act, t[act], Y[act], F[act], ha)
+        nfev[act] += 6
+        en = _ARRAY_OPS.rms(err, atol + rtol * np.maximum(np.abs(Y[act]), np.abs(Yn)))
+        acc = en <= 1.0
+        rj = ~acc
+        if rj.any():  # rejected steps: shrink
+            hr = ha[rj] * _shrink(en[rj], _ARRAY_OPS)
+            r = act[rj]
+            h[r] = hr
+            rejected[r] = True
+            tiny = r[hr < 1e-14 * np.maximum(1.0, np.abs(t[r]))]
+            stopped[tiny] = True
+            status[tiny] = STALLED
+            out_t[tiny], out_y[tiny] = t[tiny], Y[tiny]
+        ia = act[acc]
+        if ia.size:
+            tn = t[ia] + ha[acc]
+            Ya, Fa = Yn[acc], Fn[acc]
+            gn = event(Ya) if event is not None else np.ones(ia.size)
+            cross = (g_prev[ia] > 0.0) & (gn <= 0.0)
+            gone = np.isnan(gn)
+            if cross.any():
+                c = np.flatnonzero(cross)
+                brackets.append((ia[c], t[ia[c]], Y[ia[c]], F[ia[c]], tn[c], Ya[c], Fa[c],
+                                 g_prev[ia[c]], gn[c]))
+                status[ia[c]] = EVENT
+            if gone.any():
+                k = np.flatnonzero(gone)
+                status[ia[k]] = UNDEFINED
+                out_t[ia[k]], out_y[ia[k]] = tn[k], Ya[k]
+            adv = ~cross & ~gone
+            ib = ia[adv]
+            t[ib], Y[ib], F[ib], g_prev[ib] = tn[adv], Ya[adv], Fa[adv], gn[adv]
+            fac, err_old[ib] = _controller(en[acc][adv], err_old[ib], rejected[ib], _ARRAY_OPS)
+            rejected[ib] = False
+            h[ib] = np.minimum(ha[acc][adv] * fac, max_step)
+            if record is not None and ib.size:
+                record(idx[ib], tn[adv].copy(), Ya[adv].copy())
+            done = t[ib] >= t_end[ib]
+            if done.any():
+                d = ib[done]
+                status[d] = END
+                out_t[d], out_y[d] = t[d], Y[d]
+            still = ib[~done]
+        else:
+            still = ia
+        keep = act[~acc & ~stopped[act]]
+        act = np.sort(np.concatenate([keep, still]))
+    if brackets:  # locate the event of every row that met it
+        cat = [np.concatenate([b[k] for b in brackets]) for k in range(9)]
+        bi = cat[0]
+        te, ye, _, k = _locate_rows(rhs, event, *cat)
+        out_t[bi], out_y[bi] = te, ye
+        nfev[bi] += k
+        if record is not None:
+            record(idx[bi], te, ye)
+    return BatchIntegration(t=out_t, y=out_y, status=status, nfev=nfev)

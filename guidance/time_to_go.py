@@ -20,7 +20,13 @@ import numpy as np
 
 from .genex import effort_coefficients
 
-__all__ = ["range_over_speed", "min_effort_time_to_go", "effort_quartic", "min_effort_root"]
+__all__ = [
+    "range_over_speed",
+    "min_effort_time_to_go",
+    "effort_quartic",
+    "min_effort_root",
+    "min_effort_root_batch",
+]
 
 
 def range_over_speed(r, v, r_f):
@@ -178,3 +184,31 @@ def min_effort_root(p, T0, iterations=8):
         if abs(step) <= 1e-12 * T:
             return T
     return None
+
+
+def min_effort_root_batch(p, T0, iterations=8):
+    """:func:`min_effort_root` on arrays, each element on its own (``nan`` where it fails).
+
+    ``p`` are arrays of the coefficients (:func:`effort_quartic`), ``T0`` the starting points;
+    a ``nan`` start is not tracked (the caller solves the quartic outright there).
+    """
+    p0, p1, p2, _, p4 = p
+    T = np.array(T0, dtype=float)
+    act = np.flatnonzero(np.isfinite(T))
+    res = np.full(T.size, np.nan)
+    for _ in range(iterations):
+        if act.size == 0:
+            break
+        Ta = T[act]
+        a0, a1, a2, a4 = p0[act], p1[act], p2[act], p4[act]
+        q = ((a4 * Ta * Ta - a2) * Ta - 2 * a1) * Ta - 3 * a0
+        dq = (4 * a4 * Ta * Ta - 2 * a2) * Ta - 2 * a1
+        good = dq > 0.0
+        step = np.where(good, q / np.where(good, dq, 1.0), 0.0)
+        Tn = Ta - step
+        good &= Tn > 0.0
+        T[act] = Tn
+        conv = good & (np.abs(step) <= 1e-12 * Tn)
+        res[act[conv]] = Tn[conv]
+        act = act[good & ~conv]
+    return res

@@ -38,7 +38,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hopmission.guidance import InfeasibleHop, PlannedLaw, prepare_hop
+from hopmission.guidance import InfeasibleHop, prepare_hop
 from hopmission.guidance.batch import LANDED, LEFT_TERRAIN, TIMEOUT, fly_batch
 
 from .bounce import settle
@@ -114,12 +114,10 @@ class _Kit:
     hops: tuple
 
     def law(self, h: _Hop):
-        if h.plan is not None:
-            return PlannedLaw(h.plan, self.guidance.order)
         return prepare_hop(h.start, h.aim, self.robot.launch_angle, h.gamma_f, self.g,
                            speed=h.speed, time_to_go=self.guidance.time_to_go,
                            order=self.guidance.order,
-                           max_lateral_accel=self.robot.max_lateral_accel)
+                           max_lateral_accel=self.robot.max_lateral_accel, plan=h.plan)
 
 
 def _kit(mission: Mission, nominal):

@@ -22,7 +22,6 @@ from hopmission.guidance import (
     Flight,
     HopPlan,
     InfeasibleHop,
-    PlannedLaw,
     fly,
     launch_velocity,
     prepare_hop,
@@ -264,20 +263,18 @@ def fly_leg(
             f"needs a launch speed of {speed:.3f} m/s, more than robot.max_launch_speed "
             f"= {m.robot.max_launch_speed:.3f} m/s"
         )
-    if m.guidance.time_to_go == "planned" and choice.plan is not None:
-        law = PlannedLaw(choice.plan, m.guidance.order)  # planned while choosing γ_f
-    else:
-        law = prepare_hop(
-            start,
-            choice.aim,
-            gi,
-            choice.gamma_f,
-            m.gravity,
-            speed=speed,
-            time_to_go=m.guidance.time_to_go,
-            order=m.guidance.order,
-            max_lateral_accel=m.robot.max_lateral_accel,
-        )
+    law = prepare_hop(
+        start,
+        choice.aim,
+        gi,
+        choice.gamma_f,
+        m.gravity,
+        speed=speed,
+        time_to_go=m.guidance.time_to_go,
+        order=m.guidance.order,
+        max_lateral_accel=m.robot.max_lateral_accel,
+        plan=choice.plan,  # planned while choosing γ_f
+    )
     ground = m.terrain.ground()
     check_ground(law, ground, start, gi)
     v0 = _dispersed_velocity(m, start, choice.aim, speed, rng)

@@ -1,27 +1,148 @@
-"""The lean Dormand–Prince integrator: the unrolled stepper and the ``aux`` hook."""
+"""The Dormand–Prince integrators: the scalar and batched drivers against exact solutions and
+each other, the generated step, the shared controller and initial-step rule, the ``aux`` hook."""
 
 import math
 
-from hopmission.guidance.integrate import _step, _stepper, dopri45
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from hopmission.guidance.integrate import (
+    _ARRAY_OPS,
+    _FLOAT_OPS,
+    END,
+    EVENT,
+    UNDEFINED,
+    _batch_step,
+    _controller,
+    _initial_step,
+    _stepper,
+    dopri45,
+    dopri45_batch,
+)
+
+
+def _stability(z):
+    """Dormand–Prince 5(4)'s stability polynomial (the 5th-order solution on y' = λy)."""
+    return 1 + z + z**2 / 2 + z**3 / 6 + z**4 / 24 + z**5 / 120 + z**6 / 600
+
+
+LAMBDAS = [-1.3, 0.4, -7.0]
+
+
+def _linear(t, y):
+    return [lam * v for lam, v in zip(LAMBDAS, y, strict=True)]
+
+
+def _linear_rows(idx, t, Y):
+    return Y * np.array(LAMBDAS)
+
+
+@pytest.mark.parametrize("h", [0.01, 0.1, 0.3])
+def test_one_step_is_the_stability_polynomial(h):
+    y = [1.0, -2.0, 0.5]
+    y_new, _, _ = _stepper(3)(_linear, 0.0, y, _linear(0.0, y), h, 1e-6, 1e-6)
+    expect = [_stability(h * lam) * v for lam, v in zip(LAMBDAS, y, strict=True)]
+    np.testing.assert_allclose(y_new, expect, rtol=1e-14)
+    Y = np.array([y, [3.0, 1.0, -1.0]])
+    Yn, _, _ = _batch_step(_linear_rows, np.arange(2), np.zeros(2), Y,
+                           _linear_rows(None, 0.0, Y), np.array([h, h]))
+    np.testing.assert_allclose(Yn, Y * _stability(h * np.array(LAMBDAS)), rtol=1e-14)
 
 
 def _oscillator(t, y):
     return [y[1], -y[0] + 0.1 * math.sin(3.0 * t), y[0] * y[0]]
 
 
-def test_unrolled_step_is_the_readable_step_bit_for_bit():
-    y, h, atol, rtol = [0.3, -1.2, 0.0], 0.137, 1e-6, 1e-6
+def _oscillator_rows(idx, t, Y):
+    return np.stack([Y[:, 1], -Y[:, 0] + 0.1 * np.sin(3.0 * t), Y[:, 0] * Y[:, 0]], axis=1)
+
+
+def test_error_estimate_is_fifth_order_and_both_steps_agree():
+    y, atol, rtol = [0.3, -1.2, 0.0], 1e-6, 1e-6
     f = _oscillator(0.4, y)
-    y_ref, f_ref, err = _step(_oscillator, 0.4, y, f, h)
-    en_ref = math.sqrt(
-        sum(
-            (e / (atol + rtol * max(abs(a), abs(b)))) ** 2
-            for e, a, b in zip(err, y, y_ref, strict=True)
-        )
-        / len(y)
-    )
-    y_new, f_new, en = _stepper(3)(_oscillator, 0.4, y, f, h, atol, rtol)
-    assert y_new == y_ref and f_new == f_ref and en == en_ref
+    step = _stepper(3)
+    ens = [step(_oscillator, 0.4, y, f, h, atol, rtol)[2] for h in (0.2, 0.1)]
+    assert 24.0 < ens[0] / ens[1] < 40.0  # local error estimate ~ h⁵
+    y1, f1, en = step(_oscillator, 0.4, y, f, 0.137, atol, rtol)
+    Y = np.array([y])
+    Yn, Fn, err = _batch_step(_oscillator_rows, np.arange(1), np.array([0.4]), Y,
+                              np.array([f]), np.array([0.137]))
+    np.testing.assert_allclose(Yn[0], y1, rtol=1e-14, atol=1e-16)
+    np.testing.assert_allclose(Fn[0], f1, rtol=1e-14, atol=1e-16)
+    en_rows = _ARRAY_OPS.rms(err, atol + rtol * np.maximum(np.abs(Y), np.abs(Yn)))
+    assert en_rows[0] == pytest.approx(en, rel=1e-10)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.floats(0.0, 1.0), st.floats(1e-4, 0.5), st.booleans())
+def test_controller_is_one_rule_on_floats_and_arrays(en, err_old, rejected):
+    fac, err_new = _controller(en, err_old, rejected, _FLOAT_OPS)
+    fa, ea = _controller(np.array([en]), np.array([err_old]), np.array([rejected]), _ARRAY_OPS)
+    # (numpy's power may differ from the C library's in the last bit)
+    assert fac == pytest.approx(fa[0], rel=1e-15) and err_new == ea[0]
+    assert 0.2 <= fac <= (1.0 if rejected else 5.0) and err_new == max(en, 1e-4)
+    if en > 0.0 and not rejected:
+        assert fac == pytest.approx(min(5.0, max(0.2, 0.9 * en**-0.17 * err_old**0.04)))
+
+
+def test_initial_step_is_one_rule_on_floats_and_arrays():
+    y = [0.3, -1.2, 0.0]
+    h, k = _initial_step(_oscillator, 0.0, y, _oscillator(0.0, y), 1e-6, 1e-6, _FLOAT_OPS)
+    Y = np.array([y, [1.0, 0.0, 2.0]])
+    hb, kb = _initial_step(lambda t, yy: _oscillator_rows(None, t, yy), np.zeros(2), Y,
+                           _oscillator_rows(None, 0.0, Y), 1e-6, 1e-6, _ARRAY_OPS)
+    assert k == kb == 1 and hb[0] == pytest.approx(h, rel=1e-14)
+    assert 1e-6 < h < 1.0
+
+
+G = 9.81
+
+
+def _projectile(t, y):
+    return [y[2], y[3], 0.0, -G]
+
+
+def _projectile_rows(idx, t, Y):
+    return np.stack([Y[:, 2], Y[:, 3], np.zeros(len(Y)), np.full(len(Y), -G)], axis=1)
+
+
+def _landing_time(z0, vz0):
+    return (vz0 + math.sqrt(vz0 * vz0 + 2 * G * z0)) / G
+
+
+def test_both_drivers_locate_the_event_exactly_and_agree():
+    starts = [[0.0, 1.0, 3.0, 4.0], [0.0, 0.2, 1.0, 9.0], [2.0, 5.0, -1.0, 0.5]]
+    rows = dopri45_batch(_projectile_rows, np.arange(3), 0.0, np.array(starts), 20.0,
+                         rtol=1e-6, atol=1e-6, event=lambda Y: Y[:, 1], max_step=0.2)
+    assert np.all(rows.status == EVENT)
+    for i, y0 in enumerate(starts):
+        res = dopri45(_projectile, 0.0, y0, 20.0, rtol=1e-6, atol=1e-6,
+                      event=lambda t, y: y[1], max_step=0.2)
+        te = _landing_time(y0[1], y0[3])
+        assert res.event and res.t[-1] == pytest.approx(te, abs=1e-10)
+        assert abs(res.y[-1][1]) < 1e-12 and abs(rows.y[i, 1]) < 1e-12
+        assert rows.t[i] == pytest.approx(te, abs=1e-10)
+        np.testing.assert_allclose(rows.y[i], res.y[-1], atol=1e-9)
+    # a row's result does not depend on the rows it is integrated with
+    alone = dopri45_batch(_projectile_rows, np.arange(1), 0.0, np.array(starts[1:2]), 20.0,
+                          rtol=1e-6, atol=1e-6, event=lambda Y: Y[:, 1], max_step=0.2)
+    assert np.array_equal(alone.y[0], rows.y[1]) and alone.t[0] == rows.t[1]
+
+
+def test_batched_rows_end_at_the_interval_or_where_the_event_is_undefined():
+    def event(Y):  # undefined beyond x = 3
+        return np.where(Y[:, 0] < 3.0, Y[:, 1], np.nan)
+
+    Y0 = np.array([[0.0, 100.0, 2.5, 0.0], [0.0, 100.0, 0.1, 0.0]])
+    seen = []
+    res = dopri45_batch(_projectile_rows, np.array([7, 9]), 0.0, Y0, 2.0, event=event,
+                        max_step=0.25, record=lambda idx, t, Y: seen.append(idx.copy()))
+    assert res.status.tolist() == [UNDEFINED, END]
+    assert res.y[0, 0] >= 3.0 and res.t[1] == 2.0
+    assert res.y[1, 1] == pytest.approx(100.0 - 0.5 * G * 4.0, abs=1e-9)
+    assert set(np.concatenate(seen).tolist()) == {7, 9}
 
 
 def test_aux_is_the_last_evaluation_at_each_recorded_state():

@@ -1,0 +1,209 @@
+"""The GENEX laws: the paper's command toward the aim with a time-to-go estimator.
+
+:class:`GenexLaw` flies the GENEX command of section 3.1 toward the aim point with the desired
+final velocity along ``(γ_f, ψ)`` of the magnitude energy conservation gives at the aim, gravity
+absorbed in the zero-effort errors (:func:`hopmission.guidance.genex.genex_components`), projected
+on the velocity normals of :func:`hopmission.guidance.frames.hop_frame`, with the time to go from
+:func:`hopmission.guidance.time_to_go.range_over_speed` (``guidance.time_to_go: range``) or
+:func:`hopmission.guidance.time_to_go.min_effort_time_to_go` (``min_effort``, tracked by
+Newton's method from the last call's root). It is also the planned law's fallback.
+
+Terminal rule: the time to go in the gains is ``max(T, T_floor)`` (default 0.05 s).
+
+The scalar form (:meth:`GenexLaw.evaluate`) and the batched form (:class:`BatchedGenexLaw`, one
+element per run) are the same arithmetic, side by side.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..frames import direction, hop_frame_scalar
+from ..genex import gains, genex_components
+from ..time_to_go import (
+    effort_quartic,
+    min_effort_root,
+    min_effort_root_batch,
+    min_effort_time_to_go,
+)
+from .base import BatchedLaw, Law
+
+__all__ = ["GenexLaw", "BatchedGenexLaw", "prepare_min_effort", "prepare_range"]
+
+
+def _prepare(time_to_go):
+    def prepare(start, aim, gamma_i, gamma_f, g, *, speed=None, order=0,
+                max_lateral_accel=None, t_floor=None, gravity_compensation=True, plan=None):
+        psi = math.atan2(aim[1] - start[1], aim[0] - start[0])
+        kw = {} if t_floor is None else {"t_floor": t_floor}
+        return GenexLaw(aim, gamma_f, psi, g, order, time_to_go, gravity_compensation, **kw)
+
+    prepare.__doc__ = (f"GENEX toward the aim, heading start → aim, {time_to_go} time to go "
+                       "(no pre-launch plan: ``speed``, ``max_lateral_accel`` and ``plan`` are "
+                       "not used).")
+    return prepare
+
+
+prepare_min_effort = _prepare("min_effort")
+prepare_range = _prepare("range")
+
+
+class GenexLaw(Law):
+    """GENEX toward the aim with a time-to-go estimator (section 3.1, projected laterally).
+
+    Parameters
+    ----------
+    aim : array_like, shape (3,)
+        Aim point (m).
+    gamma_f : float
+        Commanded impact flight-path angle (rad).
+    heading : float
+        Heading of the desired final velocity (rad).
+    g : float
+        Gravity (m/s²).
+    n : int, optional
+        GENEX order.
+    time_to_go : {"min_effort", "range"}, optional
+        Estimator of the time to go.
+    gravity_compensation : bool, optional
+        Absorb gravity in the zero-effort errors (default). ``False`` is the paper's
+        gravity-free form.
+    t_floor : float, optional
+        Terminal floor on the time to go (s); default 0.05 s.
+    """
+
+    def __init__(
+        self,
+        aim,
+        gamma_f,
+        heading,
+        g,
+        n=0,
+        time_to_go="min_effort",
+        gravity_compensation=True,
+        t_floor=0.05,
+    ):
+        if time_to_go not in ("min_effort", "range"):
+            raise ValueError(f"time_to_go must be 'min_effort' or 'range', got {time_to_go!r}")
+        self.aim = np.asarray(aim, dtype=float)
+        self.gamma_f = float(gamma_f)
+        self.heading = float(heading)
+        self.g = float(g)
+        self.n = int(n)
+        self.time_to_go = time_to_go
+        self.gravity_compensation = bool(gravity_compensation)
+        self.t_floor = float(t_floor)
+        self._dir_f = direction(self.gamma_f, self.heading)
+        self._dir = tuple(self._dir_f.tolist())
+        self._aim = tuple(self.aim.tolist())
+        k = gains(n)
+        self._k1, self._k2 = k.k1, k.k2
+        self._gc = self.g if self.gravity_compensation else 0.0
+        self._lx, self._ly = -math.sin(self.heading), math.cos(self.heading)
+        self.reset()
+
+    def reset(self):
+        """Forget the warm start of the time to go (called at the start of a flight)."""
+        self._T = None
+
+    def batched(self, n):
+        """This law over ``n`` runs (:class:`BatchedGenexLaw`)."""
+        return BatchedGenexLaw(self, n)
+
+    def final_velocity(self, r, v):
+        """Desired final velocity: along ``(γ_f, ψ)``, speed from energy at the aim (m/s)."""
+        r, v = np.asarray(r, float), np.asarray(v, float)
+        V2 = np.einsum("...i,...i->...", v, v) - 2.0 * self.g * (self.aim[2] - r[..., 2])
+        return np.sqrt(np.maximum(V2, 0.0))[..., None] * self._dir_f
+
+    def time_to_go_at(self, r, v):
+        """The estimator's time to go at one state (s); scalar, warm-started."""
+        (x, y, z), (vx, vy, vz) = r, v
+        return self._time_to_go(x, y, z, vx, vy, vz)
+
+    def _time_to_go(self, x, y, z, vx, vy, vz):
+        ax, ay, az = self._aim
+        dx, dy, dz = ax - x, ay - y, az - z
+        V2 = vx * vx + vy * vy + vz * vz
+        if self.time_to_go == "range":
+            return math.sqrt((dx * dx + dy * dy + dz * dz) / V2)
+        Vf = math.sqrt(max(V2 - 2.0 * self.g * dz, 0.0))
+        fx, fy, fz = self._dir
+        g = self._gc
+        p = effort_quartic(
+            (dx, dy, dz), (vx, vy, vz), (Vf * fx - vx, Vf * fy - vy, Vf * fz - vz), g, self.n
+        )
+        T = None if self._T is None else min_effort_root(p, self._T)
+        if T is None:  # first call, or lost the root: solve the quartic outright
+            T = float(min_effort_time_to_go((x, y, z), (vx, vy, vz), self._aim,
+                                            (Vf * fx, Vf * fy, Vf * fz), g, self.n))
+        self._T = T
+        return T
+
+    def evaluate(self, t, x, y, z, vx, vy, vz):
+        """The command on plain floats: ``(u_v, u_h, t_go)`` (m/s², m/s², s)."""
+        ax, ay, az = self._aim
+        T = self._time_to_go(x, y, z, vx, vy, vz)
+        Te = T if T > self.t_floor else self.t_floor
+        V2 = vx * vx + vy * vy + vz * vz
+        Vf = math.sqrt(max(V2 - 2.0 * self.g * (az - z), 0.0))
+        fx, fy, fz = self._dir
+        ux, uy, uz = genex_components(ax - x, ay - y, az - z, vx, vy, vz, Vf * fx - vx,
+                                      Vf * fy - vy, Vf * fz - vz, Te, self._k1, self._k2,
+                                      self._gc)
+        nvx, nvy, nvz, nhx, nhy, nhz = hop_frame_scalar(vx, vy, vz, self._lx, self._ly)
+        return ux * nvx + uy * nvy + uz * nvz, ux * nhx + uy * nhy + uz * nhz, T
+
+
+class BatchedGenexLaw(BatchedLaw):
+    """:class:`GenexLaw` over ``n`` runs: the same terms on arrays, a warm start per run."""
+
+    def __init__(self, law: GenexLaw, n):
+        self.law = law
+        self.T = np.full(n, np.nan)  # the warm start of the time to go, one per run
+
+    def cache(self, idx):
+        return self.T[idx].copy()
+
+    def restore(self, idx, saved):
+        self.T[idx] = saved
+
+    def forget(self, idx):
+        self.T[idx] = np.nan
+
+    def time_to_go(self, idx, x, y, z, vx, vy, vz):
+        """:meth:`GenexLaw.time_to_go_at` per run (warm-started from each run's last root)."""
+        law = self.law
+        ax, ay, az = law._aim
+        dx, dy, dz = ax - x, ay - y, az - z
+        V2 = vx * vx + vy * vy + vz * vz
+        if law.time_to_go == "range":
+            return np.sqrt((dx * dx + dy * dy + dz * dz) / V2)
+        Vf = np.sqrt(np.maximum(V2 - 2.0 * law.g * dz, 0.0))
+        fx, fy, fz = law._dir
+        wx, wy, wz = Vf * fx - vx, Vf * fy - vy, Vf * fz - vz
+        p = effort_quartic((dx, dy, dz), (vx, vy, vz), (wx, wy, wz), law._gc, law.n)
+        res = min_effort_root_batch(p, self.T[idx])
+        lost = np.flatnonzero(np.isnan(res))
+        if lost.size:  # first call, or lost the root: solve the quartic outright
+            r = np.stack([x[lost], y[lost], z[lost]], axis=1)
+            v = np.stack([vx[lost], vy[lost], vz[lost]], axis=1)
+            vf = Vf[lost, None] * np.array(law._dir)
+            res[lost] = min_effort_time_to_go(r, v, np.array(law._aim), vf, law._gc, law.n)
+        self.T[idx] = res
+        return res
+
+    def __call__(self, idx, t, x, y, z, vx, vy, vz):
+        law = self.law
+        ax, ay, az = law._aim
+        T = self.time_to_go(idx, x, y, z, vx, vy, vz)
+        Te = np.where(T > law.t_floor, T, law.t_floor)
+        V2 = vx * vx + vy * vy + vz * vz
+        Vf = np.sqrt(np.maximum(V2 - 2.0 * law.g * (az - z), 0.0))
+        fx, fy, fz = law._dir
+        ux, uy, uz = genex_components(ax - x, ay - y, az - z, vx, vy, vz, Vf * fx - vx,
+                                      Vf * fy - vy, Vf * fz - vz, Te, law._k1, law._k2, law._gc)
+        nx, ny, nz, hx, hy, hz = hop_frame_scalar(vx, vy, vz, law._lx, law._ly, np.sqrt)
+        return ux * nx + uy * ny + uz * nz, ux * hx + uy * hy + uz * hz, T
