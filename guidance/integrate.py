@@ -21,16 +21,14 @@ per-stage list comprehension, which for 8 floats costs more than the sums); the 
 (:func:`_batch_step`) is the same tableau as numpy row operations.
 
 A terminal event ``g(t, y)`` crossing from positive to non-positive is located exactly, by both
-drivers alike (:func:`_locate` and its row-wise twin :func:`_locate_rows`):
+drivers alike (:func:`_locate`, and :func:`_locate_rows` on rows): the sign change is detected at
+an accepted step; from the secant of the step's end values, the secant method, bracketed, runs
+on exact Dormand–Prince sub-steps of ``t* - t_n`` from the step's start (integrator accuracy,
+not interpolation accuracy) until ``|g| < 1e-12 (1 + |r|)`` (``r`` the first three components).
 
-1. the sign change is detected at an accepted step;
-2. a root of the event on the cubic Hermite interpolant of the step (its end values and
-   slopes) gives a first estimate ``t*`` (Brent's method on one state, Illinois regula falsi
-   row by row);
-3. the state at ``t*`` is recomputed by a Dormand–Prince step of exactly ``t* - t_n`` from the
-   bracket's start (integrator accuracy, not interpolation accuracy), and the secant method on
-   such exact steps, bracketed, drives ``g`` to zero (|g| < 1e-12 (1 + |r|), ``r`` the first
-   three components).
+The float and row forms of the step and of the locator are twins side by side: the row form on
+one state costs several times the float form (numpy's per-call overhead), and the float form
+run row by row several times the row form.
 
 The integrators are used by :func:`hopmission.guidance.flight.fly` (by default) and
 :func:`hopmission.guidance.batch.fly_batch`; any :func:`solve_ivp` method can be chosen for the
@@ -43,7 +41,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import brentq
 
 __all__ = ["Integration", "BatchIntegration", "dopri45", "dopri45_batch", "EVENT", "END",
            "UNDEFINED", "STALLED"]
@@ -261,17 +258,6 @@ def _stepper(n):
     return step
 
 
-def _hermite(t0, y0, f0, t1, y1, f1, t):
-    h = t1 - t0
-    s = (t - t0) / h
-    s2, s3 = s * s, s * s * s
-    h00, h10, h01, h11 = 2 * s3 - 3 * s2 + 1, s3 - 2 * s2 + s, 3 * s2 - 2 * s3, s3 - s2
-    return [
-        h00 * a + h10 * h * da + h01 * b + h11 * h * db
-        for a, da, b, db in zip(y0, f0, y1, f1, strict=True)
-    ]
-
-
 def dopri45(
     fun,
     t0,
@@ -380,24 +366,20 @@ def dopri45(
 
 
 def _locate(fun, event, t0, y0, f0, t1, y1, f1, g0, g1, aux=None, xs=None, a1=None):
-    """Root of the event inside one step, on exact Dormand–Prince sub-steps.
+    """Root of the event inside one step: the secant method on exact Dormand–Prince sub-steps.
+
+    From the secant of the step's end values, every iterate's state is a step of exactly
+    ``t - t0`` from the bracket's start; the bracket ``[a, b]`` keeps the sign change and an
+    iterate outside it is replaced by the midpoint. Stops when ``|g| <= 1e-12 (1 + |r|)`` (``r``
+    the first three components of the first iterate) or the bracket is below 1e-15 (1 + |b|),
+    after at most 31 sub-steps. :func:`_locate_rows` is the same on rows.
 
     Returns ``(t, y, f, nfev, aux)``; ``aux`` is ``aux()`` right after the evaluation of
     ``fun`` at the returned state (``a1`` for ``y1``, ``xs[-1]`` for ``y0``).
     """
-    nfev = 0
-    step = _stepper(len(y0))
-
-    def g_interp(tt):
-        return event(tt, _hermite(t0, y0, f0, t1, y1, f1, tt))
-
     if g1 == 0.0:
-        return t1, y1, f1, nfev, a1
-    try:
-        ga = g_interp(t0 + 1e-12 * (t1 - t0))
-        tr = brentq(g_interp, t0, t1, xtol=1e-14, rtol=4 * 2.2e-16) if ga > 0.0 else t1
-    except ValueError:  # the interpolant does not change sign: start from the secant
-        tr = t0 + (t1 - t0) * g0 / (g0 - g1)
+        return t1, y1, f1, 0, a1
+    step = _stepper(len(y0))
 
     def exact(tt):
         if tt <= t0:
@@ -405,10 +387,10 @@ def _locate(fun, event, t0, y0, f0, t1, y1, f1, g0, g1, aux=None, xs=None, a1=No
         ye, fe, _ = step(fun, t0, y0, f0, tt - t0, 1.0, 1.0)
         return ye, fe, None if aux is None else aux()
 
-    # secant on exact sub-steps, bracketed by [a, b]
     a, ga, b, gb = t0, g0, t1, g1
+    tr = t0 + (t1 - t0) * g0 / (g0 - g1)
     ye, fe, ae = exact(tr)
-    nfev += 6
+    nfev = 6
     ge = event(tr, ye)
     scale = 1.0 + max(abs(v) for v in ye[:3])
     for _ in range(30):
@@ -476,44 +458,17 @@ def _batch_step(fun, idx, t, Y, F, h):
     return Yn, k7, err
 
 
-def _hermite_rows(t0, y0, f0, t1, y1, f1, t):
-    """:func:`_hermite` on rows."""
-    h = (t1 - t0)[:, None]
-    s = ((t - t0) / (t1 - t0))[:, None]
-    s2, s3 = s * s, s * s * s
-    return ((2 * s3 - 3 * s2 + 1) * y0 + (s3 - 2 * s2 + s) * h * f0
-            + (3 * s2 - 2 * s3) * y1 + (s3 - s2) * h * f1)
-
-
 def _locate_rows(fun, event, idx, t0, y0, f0, t1, y1, f1, g0, g1):
-    """:func:`_locate` on rows, each on its own: ``(t, y, f, nfev)`` of the event."""
-    # 1. regula falsi (Illinois) on the cubic Hermite interpolant for a first estimate; every
-    # row stops on its own test, so a row's result does not depend on the others
-    a, b, ga, gb = t0.copy(), t1.copy(), g0.copy(), g1.copy()
-    tr = a + (b - a) * ga / (ga - gb)
-    act = np.flatnonzero(g1 != 0.0)
-    for _ in range(40):
-        if act.size == 0:
-            break
-        t_a = tr[act]
-        gr = event(_hermite_rows(t0[act], y0[act], f0[act], t1[act], y1[act], f1[act], t_a))
-        gr = np.where(np.isfinite(gr), gr, 0.0)
-        left = gr > 0.0
-        aa, bb, gaa, gbb = a[act], b[act], ga[act], gb[act]
-        aa, gaa, gbb = np.where(left, t_a, aa), np.where(left, gr, gaa), np.where(
-            left, 0.5 * gbb, gbb)
-        bb, gbb, gaa = np.where(left, bb, t_a), np.where(left, gbb, gr), np.where(
-            left, gaa, 0.5 * gaa)
-        a[act], b[act], ga[act], gb[act] = aa, bb, gaa, gbb
-        stop = (bb - aa <= 1e-14 * np.maximum(1.0, np.abs(bb))) | (gr == 0.0)
-        tn = aa + (bb - aa) * gaa / (gaa - gbb)
-        tr[act] = np.where(stop, t_a, np.where((aa < tn) & (tn < bb), tn, 0.5 * (aa + bb)))
-        act = act[~stop]
-    tr = np.where(g1 == 0.0, t1, tr)
-    # 2. secant on exact Dormand–Prince sub-steps from the step start, bracketed by [a, b]
+    """:func:`_locate` on rows, each on its own: ``(t, y, f, nfev)`` of the event.
+
+    The working set shrinks as rows converge; every row follows its own iterates.
+    """
     a, ga, b, gb = t0.copy(), g0.copy(), t1.copy(), g1.copy()
+    with np.errstate(invalid="ignore", divide="ignore"):
+        tr = np.where(g1 == 0.0, t1, t0 + (t1 - t0) * g0 / (g0 - g1))
     ye, fe = y1.copy(), f1.copy()
     ge = np.zeros(t0.size)
+    scale = np.ones(t0.size)
     todo = np.flatnonzero(g1 != 0.0)
     nfev = np.zeros(t0.size, dtype=np.int64)
     for it in range(31):
@@ -531,11 +486,15 @@ def _locate_rows(fun, event, idx, t0, y0, f0, t1, y1, f1, g0, g1):
             tr[todo] = np.where((aa < tn) & (tn < bb), tn, 0.5 * (aa + bb))
         hh = tr[todo] - t0[todo]
         yy, ff, _ = _batch_step(fun, idx[todo], t0[todo], y0[todo], f0[todo], hh)
+        before = hh <= 0.0  # not past the bracket's start: its own state
+        if before.any():
+            yy[before], ff[before] = y0[todo[before]], f0[todo[before]]
         ye[todo], fe[todo] = yy, ff
         nfev[todo] += 6
         ge[todo] = event(yy)
-        scale = 1.0 + np.max(np.abs(yy[:, :3]), axis=1)
-        fin = (np.abs(ge[todo]) <= 1e-12 * scale) | (
+        if it == 0:
+            scale[todo] = 1.0 + np.max(np.abs(yy[:, :3]), axis=1)
+        fin = (np.abs(ge[todo]) <= 1e-12 * scale[todo]) | (
             b[todo] - a[todo] <= 1e-15 * np.maximum(1.0, np.abs(b[todo])))
         todo = todo[~fin]
     return tr, ye, fe, nfev
