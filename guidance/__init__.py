@@ -11,6 +11,9 @@ prepare_hop, fly
     from any state.
 plan_hop
     The minimum-effort hop (:class:`HopPlan`) the default law follows.
+PlannedLaw, GenexLaw
+    The in-flight laws (:mod:`hopmission.guidance.laws`: what a law provides, and the registry
+    ``laws.REGISTRY`` of the names ``guidance.time_to_go`` takes).
 genex_command, gains, predicted_effort
     The GENEX command of Mondal & Upadhyay (2024), section 3.1, vectorized.
 """
