@@ -52,8 +52,6 @@ import yaml
 from yaml.constructor import SafeConstructor
 from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
 
-from hopmission.guidance.laws import REGISTRY as GUIDANCE_LAWS
-
 from .errors import MissionError
 from .terrain import Terrain
 
@@ -993,7 +991,7 @@ def _guidance(ctx: _Ctx, node: Node | None) -> GuidanceConfig:
         kw["order"] = _integer(ctx, v, "guidance.order", lo=0, hi=6)
     if (v := _value(m, "time_to_go")) is not None:
         kw["time_to_go"] = _choice(
-            ctx, v, "guidance.time_to_go", tuple(GUIDANCE_LAWS)
+            ctx, v, "guidance.time_to_go", ("planned", "min_effort", "range")
         )
     return GuidanceConfig(**kw)
 

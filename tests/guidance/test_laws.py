@@ -96,7 +96,7 @@ def test_a_registered_law_is_flown_alone_and_batched(monkeypatch):
     np.testing.assert_allclose(bs.landing_position, bf.landing_position, atol=1e-9)
 
 
-def test_the_mission_schema_reads_the_registry(monkeypatch):
+def test_the_mission_schema_takes_the_names_of_the_registry():
     from hopmission.planner.errors import MissionError
     from hopmission.planner.mission import parse_mission
 
@@ -107,10 +107,10 @@ terrain: {type: flat}
 guidance: {time_to_go: %s}
 waypoints: [[30, 20], [50, 50]]
 """
+    for name in REGISTRY:
+        assert parse_mission(text % name).guidance.time_to_go == name
     with pytest.raises(MissionError, match="guidance.time_to_go.*min_effort"):
         parse_mission(text % "coast")
-    monkeypatch.setitem(REGISTRY, "coast", _prepare_coast)
-    assert parse_mission(text % "coast").guidance.time_to_go == "coast"
 
 
 def test_planned_path_and_projection_on_one_point():
