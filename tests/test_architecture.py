@@ -25,30 +25,25 @@ import networkx as nx
 import pytest
 
 PACKAGES = ("hopmission", "hopmission.guidance", "hopmission.planner")
+"""The installed packages; their subpackages are walked too."""
 
 #: The only modules that may import rerun: writing and reading recordings.
 RERUN_MODULES = {"hopmission.planner.record", "hopmission.planner.inspect"}
 
-#: Private names imported across modules that are known and tolerated for now:
-#: (importing module, imported module, name).
-KNOWN_PRIVATE_IMPORTS = {
-    # the batched integrator shares the Dormand-Prince tableau and step control of
-    # hopmission.guidance.integrate (guidance is outside this layering work)
-    *(("hopmission.guidance.batch", "hopmission.guidance.integrate", n)
-      for n in ("_A", "_B", "_BETA", "_C", "_E", "_EXPO")),
-}
-
-
 def _modules():
     """``{module name: source path}`` of every module of the installed packages."""
     out = {}
-    for pkg_name in PACKAGES:
+    todo = list(PACKAGES)
+    while todo:
+        pkg_name = todo.pop()
         pkg = importlib.import_module(pkg_name)
         out[pkg_name] = Path(pkg.__file__)
         for info in pkgutil.iter_modules(pkg.__path__):
-            if info.ispkg:
-                continue  # subpackages are in PACKAGES
             name = f"{pkg_name}.{info.name}"
+            if info.ispkg:
+                if name not in PACKAGES:
+                    todo.append(name)
+                continue
             out[name] = Path(info.module_finder.path) / f"{info.name}.py"
     return out
 
@@ -126,15 +121,8 @@ def test_no_private_names_across_modules():
         for m, imports in IMPORTS.items()
         for target, name, line in imports
         if _ours(target) and target != m and _private(name)
-        and (m, target, name) not in KNOWN_PRIVATE_IMPORTS
     )
     assert bad == []
-
-
-def test_known_private_imports_still_exist():
-    # an entry that no longer matches anything is stale: drop it from the list
-    seen = {(m, t, n) for m, imports in IMPORTS.items() for t, n, _ in imports}
-    assert KNOWN_PRIVATE_IMPORTS <= seen
 
 
 def test_guidance_never_imports_the_planner():

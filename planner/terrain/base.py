@@ -48,7 +48,8 @@ KINDS: dict[str, type] = {}
 
 #: Why a contact search ended without contact, as coded in :attr:`ArcHits.reason`.
 REASONS = ("hit", "exit", "bottom", "t_max")
-_HIT, _EXIT, _BOTTOM, _TMAX = range(4)
+HIT, EXIT, BOTTOM, TMAX = range(4)
+"""The codes of :data:`REASONS`."""
 
 
 def register_kind(cls):
@@ -523,7 +524,7 @@ class Terrain(abc.ABC):
         t = np.full(n, np.nan)
         patch = np.full(n, -1, dtype=np.int64)
         t_end = np.where(below, 0.0, tb)
-        reason = np.full(n, _BOTTOM, dtype=np.int8)
+        reason = np.full(n, BOTTOM, dtype=np.int8)
         ok = np.flatnonzero(~below)
         if ok.size:
             if ok.size == n:
@@ -541,7 +542,7 @@ class Terrain(abc.ABC):
         t_lo = np.maximum(ta, te_in)
         t_hi = np.minimum(tb, te_out)
         ex = te_out <= tb
-        reason = np.where(ex, _EXIT, _BOTTOM).astype(np.int8)
+        reason = np.where(ex, EXIT, BOTTOM).astype(np.int8)
         t_end = np.where(ex, te_out, tb)
         empty = t_lo > t_hi
         t_end = np.where(empty & ex, np.maximum(0.0, te_out), t_end)
@@ -557,9 +558,9 @@ class Terrain(abc.ABC):
             stop = (kk < 0) & (ts < t_end[go])  # nan compares False
             gs = idx[stop]
             t_end[gs] = ts[stop]
-            reason[gs] = _EXIT
+            reason[gs] = EXIT
         hit = patch >= 0
-        reason[hit] = _HIT
+        reason[hit] = HIT
         t_end[hit] = np.nan
         return t, patch, t_end, reason
 

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from .base import _BOTTOM, _HIT, Terrain, register_kind
+from .base import BOTTOM, HIT, Terrain, register_kind
 from .checks import check_restitution, finite_number
 from .patches import descend_time, descend_times
 
@@ -119,7 +119,7 @@ class FlatTerrain(Terrain):
         t = descend_times(c, vz, g)
         hit = (t > 0.0) & (t <= tb)
         return (np.where(hit, t, np.nan), np.where(hit, 0, -1).astype(np.int64),
-                np.where(hit, np.nan, tb), np.where(hit, _HIT, _BOTTOM).astype(np.int8))
+                np.where(hit, np.nan, tb), np.where(hit, HIT, BOTTOM).astype(np.int8))
 
     def first_contact_bruteforce(self, r0, v0, g, t_min=0.0, t_max=None):
         return self.first_contact(r0, v0, g, t_min, t_max)

@@ -313,7 +313,11 @@ def test_first_contact_matches_fine_sampled_search(kind, seed, fk, fa, fb, lift,
         assert what != "hit", f"sampled search hit at t={ts}"
         return
     check_contact(t, r0, v0, G, c)
-    assert ref is not None and abs(ref.t - c.t) <= 1e-9
+    assert ref is not None
+    # the same contact; on an edge shared by two patches either may be named, their planes
+    # agreeing there to the rounding of the plane equations (a few nm)
+    assert abs(ref.t - c.t) <= 1e-9 or (
+        ref.patch != c.patch and np.max(np.abs(ref.point - c.point)) <= 1e-8)
     if what == "hit" and abs(ts - c.t) <= 1e-8:
         return
     # The sampled search disagrees: that is only allowed when the exact contact comes first and
