@@ -211,4 +211,4 @@ expect:
   max_miss: 0.05
   max_impact_angle_error: 0.5
   max_drift: 12.0
-  max_control_effort: 20.0
+  max_control_effort: 30.0

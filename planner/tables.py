@@ -92,8 +92,7 @@ def _stats(key, nd, which=("p50", "p95", "max")):
 def _quantiles(h, s):
     """Measured final-error quantile at the mission's risk quantile / the plan's prediction."""
     meas, pred = h.get("final_error_q"), h.get("predicted_final_error_q")
-    head = f"p{100 * h.get('risk_quantile', 0.95):g} "
-    return head + "/".join(s.missing if v is None else f"{v:.3f}" for v in (meas, pred))
+    return "/".join("-" if v is None else f"{v:.3f}" for v in (meas, pred))
 
 
 def _ellipse(key, nd, angle):
@@ -131,7 +130,8 @@ CAMPAIGN_COLUMNS = (
     Column("miss p50/p95/max m", "miss p50/p95/max m", _stats("miss", 4)),
     Column("drift p50/p95/max m", "drift p50/p95/max m", _stats("drift", 3)),
     Column("final p50/p95/max m", "final p50/p95/max m", _stats("final_error", 3)),
-    Column("final q meas/pred m", "final error quantile measured / predicted m", _quantiles),
+    Column("final q meas/pred m", "final error at the risk quantile, measured / predicted m",
+           _quantiles),
     Column("settle 95% ellipse m", "settle 95 % ellipse a × b m",
            _ellipse("settle_ellipse_95", 2, angle=True)),
     Column(None, "landing 95 % ellipse a × b m", _ellipse("landing_ellipse_95", 4, angle=False)),

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import shutil
 import subprocess
 import sys
 import venv
@@ -23,8 +24,17 @@ def _run(cmd, **kw):
 @pytest.fixture(scope="session")
 def hopmission_wheel(tmp_path_factory):
     """The wheel built from this checkout (``pip wheel --no-deps``), once per session."""
+    # from a clean copy of the tracked files: a build/ folder left in the checkout by an
+    # earlier build would otherwise lend the wheel files that no longer exist
+    src = tmp_path_factory.mktemp("src")
+    files = subprocess.run(["git", "ls-files", "-z"], cwd=ROOT, capture_output=True,
+                           check=True).stdout.decode().split("\0")
+    for f in filter(None, files):
+        if (ROOT / f).is_file():
+            (src / f).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(ROOT / f, src / f)
     out = tmp_path_factory.mktemp("wheel")
-    _run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", out, ROOT])
+    _run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", out, src])
     (wheel,) = out.glob("hopmission-*.whl")
     return wheel
 

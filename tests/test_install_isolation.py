@@ -65,3 +65,20 @@ def test_other_guidance_and_planner_packages_coexist(tmp_path, hopmission_wheel,
     gone = run([py, "-c", "import importlib.util as u; print(u.find_spec('guidance'))"],
                cwd=tmp_path).stdout.strip()
     assert gone == "None"
+
+
+def test_wheel_holds_every_module_of_the_source_tree(hopmission_wheel):
+    """Every tracked module of hopmission/, guidance/ and planner/ is in the wheel, under
+    hopmission/ (a subpackage missing from pyproject's package list would be left out)."""
+    import subprocess
+    import zipfile
+
+    files = subprocess.run(["git", "ls-files", "hopmission", "guidance", "planner"], cwd=ROOT,
+                           capture_output=True, text=True, check=True).stdout.split()
+    want = set()
+    for f in files:
+        if f.endswith(".py"):
+            top, _, rest = f.partition("/")
+            want.add(f if top == "hopmission" else f"hopmission/{top}/{rest}")
+    names = set(zipfile.ZipFile(hopmission_wheel).namelist())
+    assert want and want <= names, sorted(want - names)

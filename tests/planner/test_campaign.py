@@ -339,8 +339,11 @@ def test_campaign_table_text_and_markdown_show_the_same_figures(campaign):
     for k, (line, mline) in enumerate(zip(text[1:], md[2:], strict=True)):
         cells = line.split()
         m = [c.strip() for c in mline.strip("|").split("|")]
-        assert m[:5] == cells[:5]  # hop, done, miss, drift and final p50/p95/max
+        # hop, done, miss, drift, final p50/p95/max, final error quantile measured/predicted
+        assert m[:6] == cells[:6]
         h = s["hops"][k]
         assert cells[4] == "/".join(f"{h['final_error'][q]:.3f}" for q in ("p50", "p95", "max"))
-        assert m[5].replace("×", "x") == " ".join(cells[5:])  # the settle ellipse
-        assert m[6].startswith(f"{h['landing_ellipse_95']['semi_major']:.4f} × ")
+        pred = h["predicted_final_error_q"]
+        assert cells[5] == f"{h['final_error_q']:.3f}/" + ("-" if pred is None else f"{pred:.3f}")
+        assert m[6].replace("×", "x") == " ".join(cells[6:])  # the settle ellipse
+        assert m[7].startswith(f"{h['landing_ellipse_95']['semi_major']:.4f} × ")

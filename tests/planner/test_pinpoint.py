@@ -9,6 +9,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 from pathlib import Path
@@ -106,6 +107,7 @@ def test_search_beats_a_brute_force_grid_on_the_rocky_mesa():
     """Mars, the hop onto the rocky mesa cap: the settle map is patchy (bounces on rock).
     A brute-force grid (0.5 m in aim, 2° in γ_f, 5 m around the waypoint) is the reference."""
     m = load_mission(MISSIONS / "mars-points-traverse.yaml")
+    m = dataclasses.replace(m, planner=dataclasses.replace(m.planner, objective="nominal"))
     W = np.array([118.0, 89.0, float(m.terrain.height(118.0, 89.0))])
     start = np.array([107.0, 70.0, float(m.terrain.height(107.0, 70.0))])
     choice = choose_impact_angle(m, start, W)
