@@ -6,6 +6,7 @@
 # walls and the fresh one at (175, 35) ~45°. Regenerate both files with
 # `python missions/data/make_terrains.py`.
 # The planner aims so that the settle point (after the bounces) is the waypoint.
+hopmission: 1               # mission-format version; also marks the file for the pytest plugin
 name: lunar-heightmap-traverse
 description: "Moon, g = 1.62 m/s²: 8 hops over a heightmap with a varying restitution grid"
 seed: 7

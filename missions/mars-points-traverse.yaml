@@ -4,6 +4,7 @@
 # rocky cap, a low scarp near x = 165, and a small rocky outcrop at (127, 22) with ~65° flanks.
 # Sand is 0.35-0.45, rock 0.7. The terrain block between the markers is written by
 # `python missions/data/make_terrains.py` (fixed seed); edit the rest by hand.
+hopmission: 1               # mission-format version; also marks the file for the pytest plugin
 name: mars-points-traverse
 description: "Mars, g = 3.71 m/s²: 8 hops over survey points with per-point restitution"
 gravity: 3.71

@@ -8,13 +8,14 @@
 # Not stated, and the reading chosen (see docs/missions.md):
 #   γ_i = 50°: section 5.1 gives no launch angle. 50° is the middle of the case-2 set
 #     (30/50/70°), the default of this mission format, and the launch of the JSON example in
-#     CONTRACTS §3 (50°, 13.39 m/s, which is exactly the seed formula for this hop).
+#     the README's JSON example (50°, 13.39 m/s, which is exactly the seed formula for this hop).
 #   GENEX order n = 0 (the paper derives K1, K2 for general n and never gives the value used);
 #     time to go: the planned one (the paper does not say how T is obtained).
 #   Bounce model: specular about the patch normal, speed × μ; on flat ground this is the
 #     section-2.1 rule exactly.
 #   No thruster saturation and no cable-actuation limits (section 5 assumes the attitude is
 #     corrected, so u_v is always available); at most 50 bounces; no routing (direct hop).
+hopmission: 1               # mission-format version; also marks the file for the pytest plugin
 name: paper-case-1
 description: "Section 5.1: flat ground, γ_i = 50°, γ_f = -90/-60/-30° (Figures 4-6)"
 gravity: {earth_fraction: 0.5}

@@ -10,6 +10,7 @@
 #   Bounce model: specular (equal to the section-2.1 rule on flat ground).
 #   No thruster saturation or cable limits; at most 50 bounces; no routing.
 #   The base mission (without variants) is the γ_i = 50° curve.
+hopmission: 1               # mission-format version; also marks the file for the pytest plugin
 name: paper-case-2
 description: "Section 5.2: flat ground, γ_f = -60°, γ_i = 30/50/70° (Figures 7-9)"
 gravity: {earth_fraction: 0.5}

@@ -18,6 +18,7 @@
 #   GENEX order n = 0; time to go: planned. Bounce model: specular about the patch normal
 #   (the paper's section-2.1 rule, adding/subtracting β to the bounce angle, is
 #   bounce.model: seed). No thruster limits; at most 50 bounces; no routing.
+hopmission: 1               # mission-format version; also marks the file for the pytest plugin
 name: paper-case-3
 description: "Section 5.3: γ_i = 70°, γ_f = -60°, landing on inclines of 5/15/25° (Figures 10-12)"
 gravity: {earth_fraction: 0.5}

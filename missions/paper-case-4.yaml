@@ -19,6 +19,7 @@
 #   GENEX order n = 0; time to go: planned; bounce model specular (bounce.model: seed is the
 #   paper's rule); no thruster limits; at most 50 bounces; no routing.
 #   The base mission (without variants) is the γ_f = -70° curve.
+hopmission: 1               # mission-format version; also marks the file for the pytest plugin
 name: paper-case-4
 description: "Section 5.4: β = 15°, γ_i = 70°, γ_f = -90/-70/-50/-30° (Figures 13-15)"
 gravity: {earth_fraction: 0.5}

@@ -4,6 +4,7 @@
 # to 6 m off the section line. Slopes are mostly below 15°, with steeper flanks of 22°, 30°
 # and 27° on the ridges. Restitution changes per segment: icy ridges 0.75-0.85, frosty
 # regolith in the hollows 0.4-0.5.
+hopmission: 1               # mission-format version; also marks the file for the pytest plugin
 name: profile-ridge-traverse
 description: "Europa, g = 1.315 m/s²: 9 hops along a two-ridge profile, per-segment restitution"
 gravity: 1.315

@@ -896,6 +896,7 @@ def _angle_deg(ctx, node, path, **rng) -> float:
 # --------------------------------------------------------------------------------------------
 
 _TOP_KEYS = (
+    "hopmission",
     "name",
     "description",
     "seed",
@@ -1550,6 +1551,8 @@ def _mission(ctx: _Ctx, root: MappingNode, terrain_cache: dict) -> dict:
         _string(ctx, v, "description") if (v := _value(m, "description")) is not None else None
     )
     seed = _integer(ctx, v, "seed", lo=0) if (v := _value(m, "seed")) is not None else None
+    if (v := _value(m, "hopmission")) is not None and _integer(ctx, v, "hopmission") != 1:
+        ctx.fail("hopmission", _line(v), f"the mission-format version must be 1, got {v.value}")
     gravity = _gravity(ctx, m["gravity"][1])
     tnode = m["terrain"][1]
     if id(tnode) in terrain_cache:

@@ -1,9 +1,9 @@
-"""Mission files as pytest scenarios (issue 5).
+"""Mission files as pytest scenarios.
 
 With this plugin active (entry point ``hopmission`` in the ``pytest11`` group, or
 ``pytest -p hopmission.planner.pytest_plugin``), ``pytest some/folder`` collects every ``*.yaml`` /
-``*.yml`` file that is a hopmission mission with an ``expect:`` block (CONTRACTS §1) and
-turns it into test items:
+``*.yml`` file that opts in (a top-level ``hopmission: 1`` line) and is a hopmission mission
+with an ``expect:`` block, and turns it into test items:
 
 * one item per run: the mission itself (item name = the mission's ``name``), or one item per
   variant (item name = the variant's ``label``, e.g. ``paper-case-1.yaml::gamma_f=-60``);
@@ -23,14 +23,22 @@ turns it into test items:
   cannot be flown (:class:`~hopmission.guidance.errors.InfeasibleHop`) fails the item with the
   error's one-line message, no traceback. Any other exception is a bug and shows its traceback.
 
-Which YAML files are missions: a cheap pre-check parses the file (safe loader, inside a
-try/except) and requires a mapping with the keys ``name``, ``terrain``, ``waypoints`` and a
-non-null ``expect`` (at the top, or in one of the ``variants``). Anything else -- other YAML,
-CI configurations, broken YAML, several documents, non-UTF-8 bytes -- is silently ignored,
-never a collection error. Files larger than the mission size limit (1 MiB) are collected only
-when their first MiB shows those top-level keys (and then fail with the loader's size error).
+Which YAML files are missions. The plugin is loaded by every pytest run of the environment it
+is installed in, so deciding must cost next to nothing for YAML files that are not missions:
 
-Checked figures (``expect`` key → hop record field of CONTRACTS §3):
+1. Opt-in: only a file whose first :data:`MARKER_BYTES` bytes have a line starting with
+   ``hopmission:`` (the mission-format version key, ``hopmission: 1``) is looked at further;
+   that is a byte search, no YAML parsing. The ini option ``hopmission_missions`` widens it:
+   ``all`` looks at every YAML file, or give file-name globs (``missions/*.yaml *.mission.yml``,
+   matched against the path relative to the rootdir, and against the file name).
+2. A pre-check parses the file (the C YAML loader where available, inside a try/except) and
+   requires a mapping with the keys ``name``, ``terrain``, ``waypoints`` and a non-null
+   ``expect`` (at the top, or in one of the ``variants``). Anything else -- other YAML,
+   broken YAML, several documents, non-UTF-8 bytes -- is silently ignored, never a
+   collection error. Files larger than the mission size limit (1 MiB) are collected only when
+   their first MiB shows those top-level keys (and then fail with the loader's size error).
+
+Checked figures (``expect`` key → field of the hop's JSON summary):
 
 ==========================  ==============================================  =========
 ``max_final_error``         ``final_error``                                 m
@@ -44,23 +52,24 @@ Checked figures (``expect`` key → hop record field of CONTRACTS §3):
 
 Every hop is checked, including hops inserted by routing. The items carry the ``mission``
 marker (``pytest -m mission`` / ``-m "not mission"``) and record every checked figure in
-``user_properties`` (``--junitxml``). ``--hopmission-seed N`` overrides the seed of the
-launch dispersion (default: the mission's ``seed``, else 0, as ``hopmission plan``).
+``user_properties`` (``--junitxml``). ``--hopmission-seed N`` overrides the seed the runs are
+flown with (default: the mission's ``seed``, else 0, as ``hopmission plan``).
 """
 
 from __future__ import annotations
 
 import argparse
+import fnmatch
 import math
 import os
 import re
 from pathlib import Path
 
 import pytest
-import yaml
 
-# The planner (numpy, scipy) is imported only when a mission item runs: with the entry point
-# installed this module is loaded by every pytest run in the environment.
+# YAML is imported when a file carries the marker, the planner (numpy, scipy) only when a
+# mission item runs: with the entry point installed this module is loaded by every pytest run
+# in the environment.
 
 __all__ = ["MissionFile", "MissionItem", "ExpectationFailed", "check_expectations"]
 
@@ -68,6 +77,9 @@ __all__ = ["MissionFile", "MissionItem", "ExpectationFailed", "check_expectation
 # :data:`hopmission.planner.mission.MAX_BYTES`).
 _MAX_BYTES = 1 << 20
 _REQUIRED = ("name", "terrain", "waypoints")
+#: The opt-in marker is looked for in this many leading bytes of a YAML file.
+MARKER_BYTES = 8192
+_MARKER = re.compile(rb"^hopmission[ \t]*:", re.MULTILINE)
 
 #: (expect key, figure name in failure lines, hop summary → value).
 _FIGURES = (
@@ -104,6 +116,13 @@ def _seed(text):
 
 
 def pytest_addoption(parser):
+    parser.addini(
+        "hopmission_missions",
+        "which YAML files the hopmission plugin looks at: 'marked' (default: files with a "
+        "top-level 'hopmission: 1' line near the top), 'all', or file-name globs "
+        "(whitespace-separated) looked at as well as the marked files",
+        default="marked",
+    )
     group = parser.getgroup("hopmission", "hopmission mission scenarios")
     group.addoption(
         "--hopmission-seed",
@@ -134,10 +153,41 @@ def pytest_report_header(config):
 def pytest_collect_file(file_path, parent):
     if file_path.suffix.lower() not in (".yaml", ".yml"):
         return None
+    if not _opted_in(file_path, parent.config):
+        return None
     plan = _precheck(file_path)
     if plan is None:
         return None
     return MissionFile.from_parent(parent, path=file_path, plan=plan)
+
+
+def _opted_in(path: Path, config) -> bool:
+    """The file carries the marker, or the ``hopmission_missions`` ini option names it."""
+    words = str(config.getini("hopmission_missions")).split()
+    if "all" in words:
+        return True
+    globs = [w for w in words if w != "marked"]
+    if globs:
+        try:
+            rel = path.relative_to(config.rootpath).as_posix()
+        except ValueError:
+            rel = path.as_posix()
+        if any(fnmatch.fnmatch(rel, g) or fnmatch.fnmatch(path.name, g) for g in globs):
+            return True
+    return has_marker(path)
+
+
+def has_marker(path) -> bool:
+    """A line starting with ``hopmission:`` in the first :data:`MARKER_BYTES` bytes of ``path``.
+
+    A byte search, no YAML parsing (False for an unreadable file).
+    """
+    try:
+        with open(path, "rb") as f:
+            head = f.read(MARKER_BYTES)
+    except OSError:
+        return False
+    return _MARKER.search(head.removeprefix(b"\xef\xbb\xbf")) is not None
 
 
 # --------------------------------------------------------------------------------------------
@@ -163,8 +213,11 @@ def _precheck(path: Path):
         if keys.issuperset(_REQUIRED + ("expect",)):
             return path.stem, [(path.stem, None, 1)]
         return None
+    import yaml
+
     try:
-        loader = yaml.SafeLoader(text)
+        # The C loader (libyaml) where PyYAML was built with it: ~10x the pure-Python one.
+        loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)(text)
         try:
             root = loader.get_single_node()
             if not isinstance(root, yaml.MappingNode):
@@ -184,6 +237,8 @@ def _precheck(path: Path):
 
 def _key_lines(node):
     """Plain-string keys of a mapping node → (1-based line of the key, value node)."""
+    import yaml
+
     out = {}
     if isinstance(node, yaml.MappingNode):
         for k, v in node.value:
@@ -193,6 +248,8 @@ def _key_lines(node):
 
 
 def _plan_items(path: Path, root, doc):
+    import yaml
+
     name = doc["name"] if isinstance(doc["name"], str) and doc["name"] else path.stem
     lines = _key_lines(root)
     base_expect = doc.get("expect")

@@ -3,6 +3,7 @@
 # hop cannot be flown; the ridge ends at y = 30, and with planner.routing: auto the planner
 # goes around it through intermediate landing sites north of its end (e.g. near (40, 50)).
 # Lunar gravity; survey points on a 10 m grid (the ridge flanks are 70-77°, not landing sites).
+hopmission: 1               # mission-format version; also marks the file for the pytest plugin
 name: route-around-ridge
 description: "Routing demo: a ridge higher than the ballistic arc blocks the direct hop"
 gravity: 1.62

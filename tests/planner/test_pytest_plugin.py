@@ -1,5 +1,4 @@
-"""Missions as pytest scenarios (issue 5): hopmission.planner.pytest_plugin run through
-``pytester``."""
+"""Missions as pytest scenarios: hopmission.planner.pytest_plugin run through ``pytester``."""
 
 import glob
 import importlib.metadata
@@ -12,7 +11,9 @@ from types import SimpleNamespace
 import numpy as np  # noqa: F401
 import pytest
 
-from hopmission.planner.mission import Expect, load_mission
+import hopmission.planner.pytest_plugin as plugin
+from hopmission.planner.errors import MissionError
+from hopmission.planner.mission import Expect, load_mission, parse_mission
 from hopmission.planner.pytest_plugin import _format_figure, check_expectations
 from hopmission.planner.run import run_mission
 
@@ -20,6 +21,7 @@ pytest_plugins = ["pytester"]
 
 # A short hop on flat ground: lands on the aim, then bounces a few metres on.
 FLAT = """\
+hopmission: 1
 name: {name}
 gravity: 4.9
 terrain: {{type: flat}}
@@ -114,13 +116,17 @@ def test_every_figure_checked_one_line_each(pytester):
 
 def test_non_missions_are_ignored(pytester):
     pytester.makefile(".yaml", hop=mission("hop", {"max_final_error": 50}))
-    pytester.makefile(".yml", ci="on: push\njobs:\n  test: {runs-on: ubuntu-latest}\n")
-    pytester.makefile(".yaml", broken="name: [unclosed\nwaypoints: {\n")
-    pytester.makefile(".yaml", docs="---\nname: a\n---\nname: b\n")  # several documents
-    pytester.makefile(".yaml", scalar="just text\n")
+    # Marked (so the pre-check looks at them) but not missions with expectations:
+    pytester.makefile(".yml", ci="hopmission: 1\non: push\njobs: {test: {runs-on: x}}\n")
+    pytester.makefile(".yaml", broken="hopmission: 1\nname: [unclosed\nwaypoints: {\n")
+    pytester.makefile(".yaml", docs="hopmission: 1\n---\nname: a\n---\nname: b\n")
+    pytester.makefile(".yaml", scalar="hopmission:\n just text\n")
     pytester.makefile(".yaml", noexpect=mission("noexpect"))
     pytester.makefile(".yaml", nullexpect=mission("nullexpect") + "expect: null\n")
-    (pytester.path / "binary.yaml").write_bytes(b"name: \xff\xfe\n")
+    (pytester.path / "binary.yaml").write_bytes(b"hopmission: 1\nname: \xff\xfe\n")
+    # A mission with expect: but without the marker does not opt in:
+    pytester.makefile(".yaml", unmarked=mission("unmarked", {"max_final_error": 50})
+                      .replace("hopmission: 1\n", ""))
     result = run(pytester, "--collect-only", "-q")
     assert result.ret == 0
     result.stdout.fnmatch_lines(["hop.yaml::hop", "1 test collected*"])
@@ -216,7 +222,7 @@ def test_invalid_mission_fails_with_one_line(pytester):
     result = run(pytester)
     result.assert_outcomes(failed=1)
     result.stdout.fnmatch_lines(
-        ["*_ bad *", "bad.yaml:2: gravity: must be * > 0, got -1", "*FAILED bad.yaml::bad*"]
+        ["*_ bad *", "bad.yaml:3: gravity: must be * > 0, got -1", "*FAILED bad.yaml::bad*"]
     )
     no_traceback(result)
 
@@ -283,6 +289,98 @@ def test_entry_point(pytester, monkeypatch):
     result = pytester.runpytest("-v")
     result.assert_outcomes(passed=1)
     result.stdout.fnmatch_lines(["*hop.yaml::hop PASSED*"])
+
+
+# ---- opting in ---------------------------------------------------------------------------
+
+
+def unmarked(name, expect):
+    return mission(name, expect).replace("hopmission: 1\n", "")
+
+
+@pytest.mark.parametrize(
+    "ini, collected",
+    [
+        ("", ["marked.yaml::marked"]),
+        ("hopmission_missions = marked", ["marked.yaml::marked"]),
+        ("hopmission_missions = all", ["marked.yaml::marked", "sub/plain.yaml::plain"]),
+        ("hopmission_missions = sub/*.yaml", ["marked.yaml::marked", "sub/plain.yaml::plain"]),
+        ("hopmission_missions = plain.*", ["marked.yaml::marked", "sub/plain.yaml::plain"]),
+        ("hopmission_missions = other/*.yaml", ["marked.yaml::marked"]),
+    ],
+)
+def test_only_files_that_opt_in_are_collected(pytester, ini, collected):
+    pytester.makefile(".yaml", marked=mission("marked", {"max_final_error": 50}))
+    (pytester.path / "sub").mkdir()
+    (pytester.path / "sub" / "plain.yaml").write_text(unmarked("plain", {"max_final_error": 50}))
+    pytester.makeini(f"[pytest]\n{ini}\n")
+    result = run(pytester, "--collect-only", "-q")
+    lines = [ln for ln in result.outlines if "::" in ln]
+    assert lines == collected
+
+
+@pytest.mark.parametrize(
+    "head, marked",
+    [
+        (b"hopmission: 1\n", True),
+        (b"\xef\xbb\xbfhopmission: 1\n", True),  # UTF-8 byte-order mark
+        (b"# comment\nhopmission   : 1\n", True),
+        (b"robot:\n  hopmission: 1\n", False),  # not at the top level
+        (b"# hopmission: 1\n", False),
+        (b"hopmissions: 1\n", False),
+        (b"x" * plugin.MARKER_BYTES + b"\nhopmission: 1\n", False),  # too far down
+    ],
+)
+def test_marker_is_a_top_level_line_near_the_top(tmp_path, head, marked):
+    path = tmp_path / "m.yaml"
+    path.write_bytes(head + b"name: m\n")
+    assert plugin.has_marker(path) is marked
+
+
+def test_marker_version_must_be_1(pytester):
+    text = mission("v2", {"max_final_error": 50}).replace("hopmission: 1", "hopmission: 2")
+    pytester.makefile(".yaml", v2=text)
+    result = run(pytester)
+    result.assert_outcomes(failed=1)
+    result.stdout.fnmatch_lines(["v2.yaml:1: hopmission: the mission-format version must be 1, "
+                                 "got 2"])
+    no_traceback(result)
+    with pytest.raises(MissionError, match=r"<string>:1: hopmission: must be an integer"):
+        parse_mission(mission("s").replace("hopmission: 1", "hopmission: one"))
+    assert parse_mission(mission("ok")).name == "ok"
+    assert parse_mission(unmarked("ok", None)).name == "ok"  # the key is optional
+
+
+def test_unrelated_yaml_is_not_parsed(pytester, monkeypatch):
+    """A folder of big YAML data files and one test: nothing collected from the YAML and
+    nothing parsed (only the first bytes of each file are read)."""
+    calls = {"precheck": 0, "marker": 0}
+    precheck, has_marker = plugin._precheck, plugin.has_marker
+
+    def counting(name, fn):
+        def wrapped(*args):
+            calls[name] += 1
+            return fn(*args)
+        return wrapped
+
+    monkeypatch.setattr(plugin, "_precheck", counting("precheck", precheck))
+    monkeypatch.setattr(plugin, "has_marker", counting("marker", has_marker))
+    row = "  - {x: 1.25, y: -3.5, z: 0.125, tags: [a, b, c], name: sample}\n"
+    body = "name: data\nterrain: {}\nwaypoints: []\nexpect: {}\nrows:\n" + row * 5600
+    assert len(body) > 350_000
+    for i in range(40):
+        (pytester.path / f"data{i:02d}.yaml").write_text(body)
+    pytester.makepyfile(test_trivial="def test_one():\n    assert 1 + 1 == 2\n")
+    result = run(pytester, "-v")
+    result.assert_outcomes(passed=1)
+    result.stdout.no_fnmatch_line("*.yaml::*")
+    assert calls == {"precheck": 0, "marker": 40}
+    # With the marker the same file is parsed, and collected: the pre-check looks at the
+    # shape only (loading it would report what is wrong).
+    (pytester.path / "data00.yaml").write_text("hopmission: 1\n" + body)
+    result = run(pytester, "--collect-only", "-q")
+    assert calls["precheck"] == 1
+    result.stdout.fnmatch_lines(["data00.yaml::data"])
 
 
 # ---- formatting and checking, without pytest in the loop -----------------------------------
