@@ -15,15 +15,39 @@ genex_command, gains, predicted_effort
     The GENEX command of Mondal & Upadhyay (2024), section 3.1, vectorized.
 """
 
-from .errors import InfeasibleHop
-from .flight import Flight, fly, fly_hop, launch_speed_for, prepare_hop
-from .frames import direction, flight_path_angles, hop_frame, lateral_components, velocity_frame
-from .genex import Gains, gains, genex_command, predicted_effort, zero_effort_errors
-from .launch import ballistic_launch_speed, hop_geometry, launch_velocity, seed_launch_speed
-from .laws import Command, GenexLaw, PlannedLaw
-from .plan import HopPlan, plan_hop
-from .thruster import attitude_correction, thruster_direction
-from .time_to_go import min_effort_time_to_go, range_over_speed
+# The names are imported on first use (PEP 562), so that importing a light submodule
+# (``hopmission.guidance.errors`` for the exception) does not load the flight code and scipy.
+_SUBMODULE = {
+    "InfeasibleHop": "errors",
+    **dict.fromkeys(("Flight", "fly", "fly_hop", "launch_speed_for", "prepare_hop"), "flight"),
+    **dict.fromkeys(("direction", "flight_path_angles", "hop_frame", "lateral_components",
+                     "velocity_frame"), "frames"),
+    **dict.fromkeys(("Gains", "gains", "genex_command", "predicted_effort",
+                     "zero_effort_errors"), "genex"),
+    **dict.fromkeys(("ballistic_launch_speed", "hop_geometry", "launch_velocity",
+                     "seed_launch_speed"), "launch"),
+    **dict.fromkeys(("Command", "GenexLaw", "PlannedLaw"), "laws"),
+    **dict.fromkeys(("HopPlan", "plan_hop"), "plan"),
+    **dict.fromkeys(("attitude_correction", "thruster_direction"), "thruster"),
+    **dict.fromkeys(("min_effort_time_to_go", "range_over_speed"), "time_to_go"),
+}
+
+
+def __getattr__(name):
+    try:
+        module = _SUBMODULE[name]
+    except KeyError:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}") from None
+    import importlib
+
+    value = getattr(importlib.import_module(f"{__name__}.{module}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_SUBMODULE))
+
 
 __all__ = [
     "InfeasibleHop",

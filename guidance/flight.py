@@ -25,7 +25,6 @@ from functools import cached_property
 from itertools import chain
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from .errors import InfeasibleHop
 from .integrate import dopri45
@@ -302,6 +301,8 @@ def fly(
         # the command at each recorded state is the one of its FSAL evaluation
         cmds = np.fromiter(chain.from_iterable(res.aux), float, count=3 * N).reshape(N, 3)
     else:
+        from scipy.integrate import solve_ivp
+
         sol = solve_ivp(
             lambda t, y: rhs(t, y.tolist()),
             (t0, t0 + t_max),

@@ -51,7 +51,6 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import minimize
 
 from .errors import InfeasibleHop
 from .launch import hop_geometry
@@ -868,6 +867,8 @@ def plan_hop(
             {"type": "eq", "fun": lambda p: both(p)[2], "jac": lambda p: both(p)[3]},
             {"type": "ineq", "fun": lambda p: both(p)[4], "jac": lambda p: both(p)[5]},
         ]
+        from scipy.optimize import minimize
+
         res = minimize(
             lambda p: both(p)[0],
             x0,

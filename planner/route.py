@@ -26,8 +26,8 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
-import networkx as nx
 import numpy as np
 
 from hopmission.guidance import (
@@ -40,6 +40,9 @@ from hopmission.guidance.flight import MIN_SURFACE_ANGLE, surface_angle
 
 from .bounce import settle
 from .choose import choose_impact_angle
+
+if TYPE_CHECKING:  # networkx is imported when a hop is routed
+    import networkx as nx
 
 __all__ = [
     "RouteGraph",
@@ -198,6 +201,8 @@ def build_graph(m, start, target, label="hop"):
         np.hypot(*(sites[:, :2] - target[:2]).T) > 1e-6
     )
     P = np.vstack([start, target, sites[far]])
+    import networkx as nx
+
     G = nx.DiGraph()
     for i, p in enumerate(P):
         G.add_node(i, pos=p)
@@ -269,6 +274,8 @@ def plan_route(m, start, wp, w, t, first_index):
             f"{where}: hop {first_index} cannot be flown directly: {problem}"
             + (" (planner.routing is off)" if m.planner.routing == "off" else hint)
         )
+    import networkx as nx
+
     rg = build_graph(m, start, target, label=f"hop {first_index}")
     try:
         path = nx.dijkstra_path(rg.graph, rg.start, rg.target, weight="weight")
