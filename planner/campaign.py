@@ -23,9 +23,11 @@ for the start, then 5 per planned hop, whichever deviations are zero), so
 ``hopmission plan MISSION.yaml --seed <run seed>`` replays that run alone, and the draws of a
 run do not depend on how many runs, workers or chunks there are.
 
-Runs are flown in fixed chunks of :data:`CHUNK` runs, every hop of a chunk at once
+Runs are flown in chunks of at most :data:`CHUNK` runs (a tenth of the campaign when that is
+smaller, so that progress is reported every 10 %), every hop of a chunk at once
 (:func:`hopmission.guidance.batch.fly_batch`); the chunks go to a local process pool or a Dask
-cluster and come back in order, so a campaign's result is the same for any number of workers.
+cluster and come back in order. A run's arithmetic does not depend on the other runs of its
+chunk, so a campaign's result is the same for any number of workers and any chunking.
 """
 
 from __future__ import annotations
@@ -57,7 +59,7 @@ __all__ = [
 ]
 
 CHUNK = 512
-"""Runs per task: flown together hop by hop; fixed, so results do not depend on workers."""
+"""Most runs per task, flown together hop by hop (a run's figures do not depend on the others)."""
 DRAWS_PER_HOP = 5
 """Normal draws per hop of a run: elevation, heading, speed, restitution, thrust scale."""
 CHI2_95_2D = -2.0 * math.log(0.05)
@@ -471,7 +473,9 @@ def campaign_summary(c: Campaign, recording=None, rows=False):
     p50, p95, max), the 95 % ``landing_ellipse_95`` and ``settle_ellipse_95``; the mission
     level adds the completion and success rates, the last hop's final error, ``mission_stats``
     (miss, drift and final error over every hop of every run; the control effort and the
-    mission time of each completed run) and the worst run (with its seed, to replay it).
+    mission time of each completed run) and the worst run (with its seed, to replay it): the
+    run whose worst hop has the largest final error (``hop``, ``final_error``), or a failed
+    run if there is one.
     Nothing in it depends on the number of workers.
     """
     t = c.table
@@ -506,11 +510,13 @@ def campaign_summary(c: Campaign, recording=None, rows=False):
     last = d["final_error"][:, H - 1] if H else np.zeros(0)
     worst = None
     if R and H:
-        score = np.where(completed, last, np.inf)
-        j = int(np.argmax(score))
+        # the worst run is the one with the worst hop (a failed run is worse than any)
+        per_run = np.max(d["final_error"], axis=1, initial=-np.inf, where=completed[:, None])
+        j = int(np.argmax(np.where(completed, per_run, np.inf)))
+        k = int(np.argmax(d["final_error"][j])) if completed[j] else None
         worst = {"run": int(t.runs[j]), "seed": int(t.seeds[j]),
-                 "completed": bool(completed[j]),
-                 "final_error": None if not completed[j] else float(last[j]),
+                 "completed": bool(completed[j]), "hop": k,
+                 "final_error": None if k is None else float(d["final_error"][j, k]),
                  "failure": t.failure[j] or None}
     disp = c.mission.dispersions or Dispersions()
     out = {
@@ -630,7 +636,9 @@ def run_campaign(mission: Mission, runs, seed=None, workers=None, scheduler=None
     kit = _kit(mission, nominal)
     idx = np.arange(int(runs))
     seeds = [run_seed(seed, i) for i in idx.tolist()]
-    chunks = [(idx[a:a + CHUNK], seeds[a:a + CHUNK]) for a in range(0, int(runs), CHUNK)]
+    # about a tenth of the campaign per chunk (for the progress report), at most CHUNK runs
+    size = min(CHUNK, max(16, -(-int(runs) // 10)))
+    chunks = [(idx[a:a + size], seeds[a:a + size]) for a in range(0, int(runs), size)]
     parts = [None] * len(chunks)
     done = 0
 

@@ -1,4 +1,4 @@
-"""Command line: ``hopmission plan | inspect | validate`` (CONTRACTS §2).
+"""Command line: ``hopmission plan | inspect | validate | montecarlo | examples``.
 
 Exit codes: 0 done; 2 invalid input (mission file, command line, unreadable recording);
 3 a hop that cannot be planned or flown; 1 an internal error (set ``HOPMISSION_DEBUG=1`` for
@@ -11,6 +11,7 @@ import argparse
 import json
 import math
 import os
+import shlex
 import sys
 import time
 from pathlib import Path
@@ -19,18 +20,61 @@ from hopmission import __version__
 
 __all__ = ["main", "format_table", "format_campaign"]
 
+EXIT_CODES = "exit codes: 0 done, 2 invalid input, 3 a hop that cannot be planned or flown\n"
+
 EXAMPLES = """\
 examples:
-  hopmission plan missions/paper-case-1.yaml            # fly it, write paper-case-1.rrd
-  hopmission plan missions/lunar-heightmap-traverse.yaml -o lunar.rrd --json > lunar.json
-  hopmission plan missions/mars-points-traverse.yaml --seed 7 --spawn   # and open the viewer
-  hopmission inspect paper-case-1.rrd                    # the hop table, from the recording
+  hopmission examples --copy missions                   # the bundled example missions, here
+  hopmission plan missions/paper-case-1.yaml            # fly one, write paper-case-1.rrd
+  hopmission inspect paper-case-1.rrd                   # its hop table, from the recording
   hopmission validate missions/paper-case-3.yaml        # check a mission file only
   hopmission montecarlo missions/mars-points-traverse.yaml --runs 1000 --seed 1
-  hopmission plan missions/mars-points-traverse.yaml --seed <a run's seed>   # replay one run
 
-exit codes: 0 done, 2 invalid input, 3 a hop that cannot be planned or flown
-"""
+Each command has its own examples: hopmission COMMAND --help
+""" + "\n" + EXIT_CODES
+
+#: The examples of each subcommand's --help.
+COMMAND_EXAMPLES = {
+    "plan": """\
+  hopmission plan missions/paper-case-1.yaml                 # table; writes paper-case-1.rrd here
+  hopmission plan missions/lunar-heightmap-traverse.yaml -o lunar.rrd --spawn   # and view it
+  hopmission plan missions/mars-points-traverse.yaml --json --no-record > mars.json
+  hopmission plan missions/mars-points-traverse.yaml --seed 4879600830898846275
+      # on a mission with dispersions: replays the montecarlo run with that seed
+""",
+    "inspect": """\
+  hopmission inspect paper-case-1.rrd                   # the hop table, no re-simulation
+  hopmission inspect paper-case-1.rrd --json            # the JSON summary, as plan --json
+  hopmission inspect mars-points-traverse-montecarlo.rrd --campaign   # campaign statistics
+""",
+    "validate": """\
+  hopmission validate missions/paper-case-3.yaml
+      # ok: paper-case-3: 1 hop(s) over profile terrain (...), or one line naming the
+      # file, line and field that is wrong (exit 2)
+  for f in missions/*.yaml; do hopmission validate "$f" || break; done
+""",
+    "montecarlo": """\
+  hopmission montecarlo missions/mars-points-traverse.yaml --runs 1000 --seed 1
+  hopmission montecarlo missions/lunar-heightmap-traverse.yaml --runs 200 --workers 2 --no-record
+  hopmission montecarlo missions/mars-points-traverse.yaml --runs 200 --json --rows > runs.json
+  hopmission montecarlo MISSION.yaml --runs 100000 --scheduler tcp://host:8786   # Dask cluster
+""",
+    "examples": """\
+  hopmission examples                       # list the bundled missions
+  hopmission examples --copy missions       # write them, with their terrain data, to missions/
+  hopmission plan missions/paper-case-1.yaml
+""",
+}
+
+
+def _epilog(command):
+    return "examples:\n" + COMMAND_EXAMPLES[command] + "\n" + EXIT_CODES
+
+
+def _sub(sub, name, help_text, description=None):
+    return sub.add_parser(name, help=help_text, description=description or help_text,
+                          epilog=_epilog(name),
+                          formatter_class=argparse.RawDescriptionHelpFormatter)
 
 
 def _parser():
@@ -44,31 +88,31 @@ def _parser():
     )
     p.add_argument("--version", action="version", version=f"hopmission {__version__}")
     sub = p.add_subparsers(dest="command", required=True,
-                           metavar="{plan,inspect,validate,montecarlo}")
-    pp = sub.add_parser("plan", help="plan and fly a mission, write its recording",
-                        epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
+                           metavar="{plan,inspect,validate,montecarlo,examples}")
+    pp = _sub(sub, "plan", "plan and fly a mission, write its recording")
     pp.add_argument("mission", help="mission file (YAML)")
     pp.add_argument("-o", "--output", metavar="OUT.rrd",
                     help="recording to write (default: <mission file stem>.rrd here)")
     pp.add_argument("--json", action="store_true", help="print the JSON summary only")
     pp.add_argument("--seed", type=int, default=None, metavar="N",
-                    help="seed of the launch dispersion (default: the mission's seed, else 0); "
-                    "for a mission with dispersions:, the seed of one campaign run to replay "
-                    "(without it, the nominal mission is flown)")
-    pp.add_argument("--spawn", action="store_true", help="open the recording in the viewer")
+                    help="for a mission with dispersions:, the seed of one montecarlo run to "
+                    "replay (without it, the nominal mission is flown); otherwise the seed "
+                    "reported in the summary (default: the mission's seed, else 0)")
+    pp.add_argument("--spawn", action="store_true",
+                    help="open the recording in the Rerun viewer (a warning on stderr when no "
+                    "viewer can start: no display, or no rerun executable)")
     pp.add_argument("--no-record", action="store_true", help="write no recording")
     pp.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
-    pi = sub.add_parser("inspect", help="print the hop table stored in a recording")
+    pi = _sub(sub, "inspect", "print the hop table stored in a recording")
     pi.add_argument("recording", help="recording written by `hopmission plan` (.rrd)")
     pi.add_argument("--json", action="store_true", help="print the JSON summary only")
     pi.add_argument("--campaign", action="store_true",
                     help="a montecarlo recording: the campaign's statistics instead of the "
                     "nominal hop table")
-    pv = sub.add_parser("validate", help="check a mission file without flying it")
+    pv = _sub(sub, "validate", "check a mission file without flying it")
     pv.add_argument("mission", help="mission file (YAML)")
-    pm = sub.add_parser("montecarlo", help="dispersion campaign: fly the plan N times with "
-                        "random errors (the mission's dispersions:)",
-                        epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
+    pm = _sub(sub, "montecarlo", "dispersion campaign: fly the plan N times with random "
+              "errors (the mission's dispersions:)")
     pm.add_argument("mission", help="mission file (YAML)")
     pm.add_argument("--runs", type=int, required=True, metavar="N", help="number of runs")
     pm.add_argument("--seed", type=int, default=None, metavar="S",
@@ -85,6 +129,16 @@ def _parser():
     pm.add_argument("--rows", action="store_true",
                     help="with --json: also every run's per-hop figures and seed")
     pm.add_argument("-q", "--quiet", action="store_true", help="no progress bar on stderr")
+    pe = _sub(sub, "examples", "list the example missions that come with hopmission, or copy "
+              "them (with their terrain data) to a folder",
+              description="List the example missions that come with hopmission (name and "
+              "description), or with --copy write them, with the data/ files they read, to a "
+              "folder (created if needed). Existing files are never overwritten unless --force "
+              "is given: the copy is refused as a whole, before anything is written.")
+    pe.add_argument("--copy", metavar="DIR", default=None,
+                    help="write every example mission and its data below DIR")
+    pe.add_argument("--force", action="store_true",
+                    help="with --copy: overwrite files that exist already")
     return p
 
 
@@ -190,14 +244,37 @@ def _cmd_plan(args):
         print(json.dumps(summary, indent=2))
     else:
         print(format_table(summary))
-    if args.spawn and out is not None:
-        from .record import RecordingError, spawn_viewer
-
-        try:
-            spawn_viewer(out)
-        except RecordingError as exc:
-            raise _Fail(2, f"--spawn: {exc}") from None
+    if args.spawn:
+        _spawn(out)
     return 0
+
+
+def _warn(message):
+    print(f"hopmission plan: warning: {message}", file=sys.stderr)
+
+
+def _no_display():
+    """True where a viewer window cannot open: X11/Wayland systems without a display."""
+    if sys.platform in ("win32", "darwin"):
+        return False
+    return not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+def _spawn(out):
+    """Open ``out`` in the viewer, or say on stderr why it cannot be (the run still succeeds)."""
+    if out is None:
+        _warn("--spawn: nothing to open with --no-record")
+        return
+    if _no_display():
+        _warn(f"--spawn: no display (DISPLAY and WAYLAND_DISPLAY are unset), the viewer cannot "
+              f"start; open the recording where there is one: rerun {shlex.quote(str(out))}")
+        return
+    from .record import RecordingError, spawn_viewer
+
+    try:
+        spawn_viewer(out)
+    except RecordingError as exc:
+        _warn(f"--spawn: {exc}")
 
 
 def _cmd_inspect(args):
@@ -249,7 +326,7 @@ def _progress_bar(quiet):
     return progress
 
 
-def format_campaign(summary):
+def format_campaign(summary, mission="<mission>"):
     """The human-readable statistics of a campaign summary."""
     def q(st, key, nd=3):
         v = st.get(key)
@@ -281,10 +358,10 @@ def format_campaign(summary):
         lines.append(f"  {n} run(s) failed: {why}")
     w = summary.get("worst_run")
     if w is not None:
-        what = (f"final error {w['final_error']:.3f} m" if w["completed"]
-                else f"failed: {w['failure']}")
+        what = (f"hop {w['hop']} settled {w['final_error']:.3f} m from its waypoint, the "
+                "largest final error of any hop" if w["completed"] else f"failed: {w['failure']}")
         lines.append(f"worst run {w['run']} ({what}); replay it with: hopmission plan "
-                     f"<mission> --seed {w['seed']}")
+                     f"{mission} --seed {w['seed']}")
     return "\n".join(lines)
 
 
@@ -319,7 +396,34 @@ def _cmd_montecarlo(args):
         except OSError as exc:
             raise _Fail(2, f"--output: cannot write {out}: {exc.strerror or exc}") from None
     summary = c.summary(recording=None if out is None else str(out), rows=args.rows)
-    print(json.dumps(summary, indent=2) if args.json else format_campaign(summary))
+    print(json.dumps(summary, indent=2) if args.json
+          else format_campaign(summary, shlex.quote(args.mission)))
+    return 0
+
+
+def _cmd_examples(args):
+    from hopmission.bundled import CopyRefused, copy_examples, list_examples
+
+    if args.force and args.copy is None:
+        raise _Fail(2, "--force: only with --copy DIR")
+    if args.copy is None:
+        found = list_examples()
+        width = max(len(e.name) for e in found)
+        for e in found:
+            print(f"{e.name.ljust(width)}  {e.description}")
+        print(f"\n{len(found)} missions; write them (with their data) to a folder with: "
+              "hopmission examples --copy DIR")
+        return 0
+    try:
+        written = copy_examples(args.copy, overwrite=args.force)
+    except CopyRefused as exc:
+        raise _Fail(2, f"--copy: {exc}") from None
+    except OSError as exc:
+        raise _Fail(2, f"--copy: cannot write to {args.copy}: {exc.strerror or exc}") from None
+    n = sum(p.suffix == ".yaml" for p in written)
+    first = Path(args.copy) / "paper-case-1.yaml"
+    print(f"wrote {n} missions and {len(written) - n} data files to {args.copy}; try: "
+          f"hopmission plan {shlex.quote(str(first))}")
     return 0
 
 
@@ -328,7 +432,7 @@ def main(argv=None):
     args = _parser().parse_args(argv)
     try:
         return {"plan": _cmd_plan, "inspect": _cmd_inspect, "validate": _cmd_validate,
-                "montecarlo": _cmd_montecarlo}[args.command](args)
+                "montecarlo": _cmd_montecarlo, "examples": _cmd_examples}[args.command](args)
     except _Fail as exc:
         print(f"hopmission {args.command}: error: {exc}", file=sys.stderr)
         return exc.code
