@@ -1,0 +1,124 @@
+"""What a user of the command line sees: each subcommand's own examples, ``--spawn`` when no
+viewer can start, the campaign's worst run and replay line, and its progress without a
+terminal."""
+
+import re
+
+import numpy as np
+import pytest
+
+import hopmission.planner.record as record
+from hopmission.planner.campaign import replay_run, run_campaign
+from hopmission.planner.cli import COMMAND_EXAMPLES, _parser, main
+from hopmission.planner.mission import load_mission
+
+COMMANDS = ("plan", "inspect", "validate", "montecarlo", "examples")
+
+MISSION = """\
+name: ux
+gravity: 3.71
+terrain: {type: flat, restitution: 0.5}
+robot: {launch_angle_deg: 55}
+planner: {impact_angle_deg: -65}
+waypoints: [[0, 0], [25, 5], [45, 25]]
+dispersions: {launch_angle_deg: 2.0, launch_speed: 0.3, restitution: 0.05}
+"""
+
+
+def help_text(command, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main([command, "--help"])
+    assert exc.value.code == 0
+    return capsys.readouterr().out
+
+
+def test_every_subcommand_has_its_own_examples(capsys):
+    texts = {c: help_text(c, capsys) for c in COMMANDS}
+    for c, text in texts.items():
+        ex = text[text.index("examples:\n"):]
+        lines = [ln.strip() for ln in ex.splitlines()[1:] if ln.strip().startswith("hopmission")]
+        assert lines, c
+        # its examples use the subcommand itself (examples' own list ends with a plan line)
+        assert all(ln.startswith(f"hopmission {c}") for ln in lines[:2]), (c, lines)
+        assert "exit codes: 0 done, 2 invalid input, 3" in ex
+        for other in COMMANDS:
+            if other != c:
+                assert COMMAND_EXAMPLES[other] not in text
+    # every example parses with the real parser
+    for c in COMMANDS:
+        for ln in COMMAND_EXAMPLES[c].splitlines():
+            words = ln.split("#")[0].split(">")[0].split()
+            if words[:1] == ["hopmission"]:
+                _parser().parse_args(words[1:])
+
+
+@pytest.fixture
+def mission_file(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    path = tmp_path / "ux.yaml"
+    path.write_text(MISSION)
+    return path
+
+
+@pytest.mark.parametrize("env, exe, needle", [
+    ({}, "/usr/bin/rerun", "no display (DISPLAY and WAYLAND_DISPLAY are unset)"),
+    ({"DISPLAY": ":0"}, None, "no `rerun` executable"),
+])
+def test_spawn_warns_when_no_viewer_can_start(mission_file, monkeypatch, capsys, env, exe,
+                                             needle):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    for k, v in env.items():
+        monkeypatch.setenv(k, v)
+    started = []
+    monkeypatch.setattr(record, "_viewer_executable", lambda: exe)
+    monkeypatch.setattr(record.subprocess, "Popen", lambda *a, **k: started.append(a))
+    assert main(["plan", str(mission_file), "-q", "--spawn"]) == 0
+    out, err = capsys.readouterr()
+    assert "mission ux" in out and (mission_file.parent / "ux.rrd").is_file()
+    (line,) = err.strip().splitlines()
+    assert line.startswith("hopmission plan: warning: --spawn: ") and needle in line
+    assert started == []
+
+
+def test_spawn_starts_the_viewer_with_a_display(mission_file, monkeypatch, capsys):
+    monkeypatch.setenv("DISPLAY", ":0")
+    started = []
+    monkeypatch.setattr(record, "_viewer_executable", lambda: "/usr/bin/rerun")
+    monkeypatch.setattr(record.subprocess, "Popen", lambda *a, **k: started.append(a[0]))
+    assert main(["plan", str(mission_file), "-q", "--spawn"]) == 0
+    assert capsys.readouterr().err == ""
+    assert started and started[0][0] == "/usr/bin/rerun"
+    assert main(["plan", str(mission_file), "-q", "--spawn", "--no-record"]) == 0
+    assert "nothing to open with --no-record" in capsys.readouterr().err
+
+
+def test_worst_run_is_the_one_with_the_worst_hop_and_replays(mission_file, capsys):
+    assert main(["montecarlo", str(mission_file), "--runs", "40", "--seed", "2", "--workers",
+                 "1", "--no-record", "-q"]) == 0
+    out = capsys.readouterr().out
+    m = re.search(r"worst run (\d+) \(hop (\d) settled ([\d.]+) m from its waypoint, the "
+                  r"largest final error of any hop\); replay it with: hopmission plan "
+                  r"(\S+) --seed (\d+)", out)
+    assert m, out
+    run, hop, err, path, seed = m.groups()
+    assert path == str(mission_file)
+    mission = load_mission(path)
+    c = run_campaign(mission, 40, seed=2, workers=1)
+    fe = c.table.data["final_error"]
+    assert int(run) == int(np.argmax(fe.max(axis=1)))
+    assert (int(hop), float(err)) == (int(np.argmax(fe[int(run)])), pytest.approx(
+        fe.max(), abs=1e-3))
+    # here the worst hop is not the last one: the run with the worst last hop is another run
+    assert int(hop) != fe.shape[1] - 1 and int(np.argmax(fe[:, -1])) != int(run)
+    rep = replay_run(mission, int(seed))
+    assert rep.hops[int(hop)].final_error == pytest.approx(fe.max(), abs=1e-9)
+
+
+def test_progress_without_a_terminal_about_every_tenth(mission_file, capsys):
+    assert main(["montecarlo", str(mission_file), "--runs", "200", "--workers", "1",
+                 "--no-record"]) == 0
+    err = capsys.readouterr().err.strip().splitlines()
+    done = [int(re.match(r"montecarlo: (\d+)/200 runs", ln).group(1)) for ln in err]
+    assert done[-1] == 200 and len(done) >= 9
+    assert max(np.diff([0, *done])) <= 20
