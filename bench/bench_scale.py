@@ -405,7 +405,6 @@ robot:
   launch_angle_deg: 55
   launch_speed: ballistic
   max_lateral_accel: 2.0
-  launch_dispersion: {{angle_deg: 1.0, heading_deg: 0.5, speed_fraction: 0.02}}
 bounce: {{model: specular, stop_speed: 0.5, max_bounces: 50}}
 planner: {{impact_angle_deg: auto, impact_angle_range_deg: [-85, -35], candidates: 11,
           aim: compensate, max_landing_slope_deg: 25, routing: auto}}
@@ -415,7 +414,7 @@ MISSION_NOTES = {
     "flat": "flat ground, g = 4.9, γ_i 50°, μ 0.6, γ_f auto in [-90°, -20°], aim compensate",
     "heightmap": f"lunar-like heightmap {EXTENT:.0f} m x {EXTENT:.0f} m at 1 m "
                  f"({2 * round(EXTENT) ** 2:,} patches), g = 1.62, "
-                 "γ_i 55°, thruster limit 2 m/s², launch dispersion, μ 0.45, stop 0.5 m/s, "
+                 "γ_i 55°, thruster limit 2 m/s², μ 0.45, stop 0.5 m/s, "
                  "γ_f auto in [-85°, -35°], aim compensate (the lunar traverse's settings)",
 }
 

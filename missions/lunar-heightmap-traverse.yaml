@@ -22,7 +22,6 @@ robot:
   launch_angle_deg: 55
   launch_speed: ballistic
   max_lateral_accel: 2.0
-  launch_dispersion: {angle_deg: 1.0, heading_deg: 0.5, speed_fraction: 0.02}
 guidance:
   order: 0
 bounce:
@@ -54,3 +53,10 @@ expect:
   max_miss: 0.05
   max_impact_angle_error: 0.5
   max_control_effort: 5.0
+
+# Launch errors for `hopmission montecarlo` (standard deviations; `plan --seed <run seed>`
+# replays one run): 2 % of the ~7 m/s launch speed.
+dispersions:
+  launch_angle_deg: 1.0
+  launch_heading_deg: 0.5
+  launch_speed: 0.15

@@ -169,7 +169,10 @@ class RobotConfig:
     max_launch_speed : float or None
         Hops needing a faster launch are routed via intermediate sites (m/s), > 0.
     launch_dispersion : Dispersion or None
-        Launch errors to sample, or None for a perfect launch.
+        Launch errors that :func:`hopmission.planner.run.run_mission` samples (re-planning
+        every hop from where it settled), or None for a perfect launch. Python only: a
+        mission file gives its errors in ``dispersions:`` (the ``robot.launch_dispersion`` key
+        is refused, naming it).
     """
 
     launch_angle: float = 50.0 * _DEG
@@ -896,9 +899,9 @@ def _angle_deg(ctx, node, path, **rng) -> float:
 # --------------------------------------------------------------------------------------------
 
 _TOP_KEYS = (
-    "hopmission",
     "name",
     "description",
+    "hopmission",
     "seed",
     "gravity",
     "terrain",
@@ -969,17 +972,11 @@ def _robot(ctx: _Ctx, node: Node | None) -> RobotConfig:
         if not lo < hi:
             ctx.fail(sub, _line(v), f"θ_min must be less than θ_max, got [{_fmt(lo)}, {_fmt(hi)}]")
         kw["thruster_elevation"] = (lo * _DEG, hi * _DEG)
-    if (v := _value(m, "launch_dispersion")) is not None:
-        sub = f"{p}.launch_dispersion"
-        d = _mapping(ctx, v, sub, ("angle_deg", "heading_deg", "speed_fraction"))
-        dk: dict[str, float] = {}
-        if (w := _value(d, "angle_deg")) is not None:
-            dk["angle"] = _angle_deg(ctx, w, f"{sub}.angle_deg", lo=0)
-        if (w := _value(d, "heading_deg")) is not None:
-            dk["heading"] = _angle_deg(ctx, w, f"{sub}.heading_deg", lo=0)
-        if (w := _value(d, "speed_fraction")) is not None:
-            dk["speed"] = _number(ctx, w, f"{sub}.speed_fraction", lo=0, hi=0.5, hi_open=True)
-        kw["launch_dispersion"] = Dispersion(**dk)
+    if "launch_dispersion" in m:  # the one vocabulary of launch errors is dispersions:
+        ctx.fail(f"{p}.launch_dispersion", _line(m["launch_dispersion"][0]),
+                 "replaced by the top-level dispersions: (launch_angle_deg, launch_heading_deg, "
+                 "launch_speed in m/s); `hopmission plan --seed N` flies one dispersed run, "
+                 "`hopmission montecarlo` many")
     return RobotConfig(**kw)
 
 
@@ -1571,11 +1568,6 @@ def _mission(ctx: _Ctx, root: MappingNode, terrain_cache: dict) -> dict:
     dispersions = None
     if not ctx.prefix and (v := _value(m, "dispersions")) is not None:
         dispersions = _dispersions(ctx, v)
-        if robot.launch_dispersion is not None:
-            ctx.fail("dispersions", _line(m["dispersions"][0]),
-                     "cannot be combined with robot.launch_dispersion (one plan's launch "
-                     "errors); put the campaign's launch errors in "
-                     "dispersions.launch_angle_deg, launch_heading_deg and launch_speed")
     return dict(
         name=name,
         gravity=gravity,

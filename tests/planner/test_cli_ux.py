@@ -2,7 +2,9 @@
 viewer can start, the campaign's worst run and replay line, and its progress without a
 terminal."""
 
+import json
 import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -122,3 +124,25 @@ def test_progress_without_a_terminal_about_every_tenth(mission_file, capsys):
     done = [int(re.match(r"montecarlo: (\d+)/200 runs", ln).group(1)) for ln in err]
     assert done[-1] == 200 and len(done) >= 9
     assert max(np.diff([0, *done])) <= 20
+
+
+EXAMPLES = sorted((Path(__file__).resolve().parents[2] / "missions").rglob("*.yaml"))
+
+
+@pytest.mark.parametrize("path", EXAMPLES, ids=lambda p: p.stem)
+def test_every_example_mission_runs_a_campaign(path, tmp_path, monkeypatch, capsys):
+    """A campaign flies one mission: the examples without variants run one; those with (the
+    paper's cases, one variant per curve) say so in one line."""
+    monkeypatch.chdir(tmp_path)
+    mission = load_mission(path)
+    code = main(["montecarlo", str(path), "--runs", "3", "--workers", "1", "--no-record",
+                 "-q", "--json"])
+    out, err = capsys.readouterr()
+    if mission.variants:
+        assert code == 2
+        assert f"variants: a campaign flies one mission; this one has {len(mission.variants)}" \
+            in err
+    else:
+        assert code == 0, err
+        s = json.loads(out)
+        assert s["runs"] == 3 and len(s["hops"]) >= len(mission.waypoints) - 1

@@ -19,7 +19,6 @@ from hopmission.planner.errors import MissionError
 from hopmission.planner.mission import (
     EARTH_GRAVITY,
     MAX_BYTES,
-    Dispersion,
     Mission,
     load_mission,
     parse_mission,
@@ -201,12 +200,9 @@ BAD = [
      "robot.thruster_elevation_deg[1]", r"\[-180, 180\], got 200"),
     ("thruster length", doc("robot:\n  thruster_elevation_deg: [30] #<\n"),
      "robot.thruster_elevation_deg", "θ_min, θ_max"),
-    ("dispersion key", doc("robot:\n  launch_dispersion:\n    angle: 1 #<\n"),
-     "robot.launch_dispersion.angle", "allowed: angle_deg, heading_deg, speed_fraction"),
-    ("dispersion speed", doc("robot:\n  launch_dispersion: {speed_fraction: 0.5} #<\n"),
-     "robot.launch_dispersion.speed_fraction", r"\[0, 0.5\), got 0.5"),
-    ("dispersion angle", doc("robot:\n  launch_dispersion: {angle_deg: -1} #<\n"),
-     "robot.launch_dispersion.angle_deg", ">= 0, got -1"),
+    ("launch_dispersion replaced", doc("robot:\n  launch_dispersion: {angle_deg: 1} #<\n"),
+     "robot.launch_dispersion", r"replaced by the top-level dispersions: \(launch_angle_deg, "
+     r"launch_heading_deg, launch_speed in m/s\)"),
     # ---- dispersions (campaigns)
     ("dispersions key", doc("dispersions:\n  launch_angle: 1 #<\n"),
      "dispersions.launch_angle", "unknown key 'launch_angle'.*launch_angle_deg"),
@@ -222,9 +218,6 @@ BAD = [
      "dispersions.start_position", "number"),
     ("dispersions not mapping", doc("dispersions: 0.1 #<\n"), "dispersions",
      "must be a mapping"),
-    ("dispersions and launch_dispersion",
-     doc("robot:\n  launch_dispersion: {angle_deg: 1}\ndispersions: #<\n  launch_angle_deg: 1\n"),
-     "dispersions", "cannot be combined with robot.launch_dispersion"),
     ("robot unknown key", doc("robot:\n  launch_angle: 50 #<\n"), "robot.launch_angle",
      "unknown key 'launch_angle'.*launch_angle_deg"),
     ("robot not mapping", doc("robot: [50] #<\n"), "robot", "must be a mapping, got a list"),
@@ -556,7 +549,6 @@ def test_every_field_is_read():
         "description: all of it\nseed: 42\n"
         "robot:\n  launch_angle_deg: 60\n  launch_speed: 12.5\n  max_lateral_accel: 3\n"
         "  thruster_elevation_deg: [-45, 135]\n  max_launch_speed: 20\n"
-        "  launch_dispersion: {angle_deg: 1.0, heading_deg: 0.5, speed_fraction: 0.02}\n"
         "guidance: {order: 2, time_to_go: min_effort}\n"
         "bounce: {model: seed, stop_speed: 0.5, max_bounces: 0}\n"
         "planner:\n  impact_angle_deg: -60\n  impact_angle_range_deg: [-80, -30]\n"
@@ -572,8 +564,7 @@ def test_every_field_is_read():
     assert r.launch_angle == pytest.approx(60 * DEG) and r.launch_speed == 12.5
     assert r.max_lateral_accel == 3.0 and r.max_launch_speed == 20.0
     assert r.thruster_elevation == pytest.approx((-45 * DEG, 135 * DEG))
-    assert r.launch_dispersion == Dispersion(angle=pytest.approx(1 * DEG),
-                                             heading=pytest.approx(0.5 * DEG), speed=0.02)
+    assert r.launch_dispersion is None
     assert (m.guidance.order, m.guidance.time_to_go) == (2, "min_effort")
     assert (m.bounce.model, m.bounce.stop_speed, m.bounce.max_bounces) == ("seed", 0.5, 0)
     p = m.planner
@@ -776,11 +767,10 @@ def test_heightmap_z_scale_and_waypoint_off_grid(grid_dir):
 def test_variants_deep_merge():
     text = doc(
         "robot:\n  launch_angle_deg: 40\n  launch_speed: seed\n"
-        "  launch_dispersion: {angle_deg: 1, heading_deg: 2}\n"
         "planner: {impact_angle_deg: -60, aim: compensate}\n"
         "variants:\n"
         "  - label: steeper\n"
-        "    robot: {launch_angle_deg: 70, launch_dispersion: {heading_deg: 0}}\n"
+        "    robot: {launch_angle_deg: 70}\n"
         "  - label: flat high\n"
         "    terrain: {z: 2}\n"
         "    waypoints: [[0, 0], [20, 0], [40, 0]]\n"
@@ -793,8 +783,6 @@ def test_variants_deep_merge():
     a, b, c, d = (v.mission for v in m.variants)
     # mappings merge key by key
     assert a.robot.launch_angle == pytest.approx(70 * DEG) and a.robot.launch_speed == "seed"
-    assert a.robot.launch_dispersion.angle == pytest.approx(1 * DEG)
-    assert a.robot.launch_dispersion.heading == 0.0
     assert a.planner.impact_angle == pytest.approx(-60 * DEG) and a.planner.aim == "compensate"
     assert a.terrain is m.terrain  # an untouched terrain is built once
     # terrain without type merges; lists replace

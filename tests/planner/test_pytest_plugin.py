@@ -182,7 +182,6 @@ def test_variant_expect_without_base_expect(pytester):
 def test_variant_item_flies_the_variants_run(pytester):
     """An item flies its variant alone; that is the variant's run of the whole mission."""
     extra = """\
-    robot: {launch_dispersion: {angle_deg: 1, speed_fraction: 0.05}}
     seed: 3
     variants:
       - {label: a}
@@ -199,18 +198,25 @@ def test_variant_item_flies_the_variants_run(pytester):
             assert s1 == s2
 
 
-def test_seed_option(pytester):
-    extra = """\
-    robot: {launch_dispersion: {angle_deg: 2, heading_deg: 2, speed_fraction: 0.1}}
-    seed: 1
-    """
-    path = pytester.makefile(".yaml", disp=mission("disp", {"max_miss": 0}, extra))
+def test_seed_option(pytester, monkeypatch):
+    import hopmission.planner.run as planner_run
+
+    seeds = []
+    real = planner_run.run_mission
+
+    def spy(m, seed=None, **kw):
+        seeds.append(seed)
+        return real(m, seed=seed, **kw)
+
+    monkeypatch.setattr(planner_run, "run_mission", spy)
+    path = pytester.makefile(".yaml", s=mission("s", {"max_miss": 0}, "seed: 1\n"))
+    (hop,) = flown(path)[0]
     for args, seed in (((), 1), (("--hopmission-seed", "7"), 7)):
-        (hop,) = flown(path, seed)[0]
         result = run(pytester, *args)
         result.assert_outcomes(failed=1)
         result.stdout.fnmatch_lines([lit(f"hop[0].miss {hop['miss']:.3g} > 0")])
-    assert flown(path, 1) != flown(path, 7)
+        assert seeds[-1] == seed
+    result.stdout.fnmatch_lines(["hopmission: mission items fly with seed 7"])
     result = run(pytester, "--hopmission-seed", "-2")
     assert result.ret == pytest.ExitCode.USAGE_ERROR
     result.stderr.fnmatch_lines(["*--hopmission-seed*must be an integer >= 0*"])
