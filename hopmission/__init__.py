@@ -14,6 +14,7 @@ Examples
 [0.002]
 >>> hopmission.write_recording(result, "case-1.rrd")                     # doctest: +SKIP
 >>> hopmission.read_summary("case-1.rrd")["hops"][0]["final_error"]      # doctest: +SKIP
+>>> hopmission.copy_examples("my-missions")  # the bundled missions   # doctest: +SKIP
 
 The functions are imported on first use, so ``import hopmission`` stays cheap (no scipy,
 no rerun until a function that needs them is called).
@@ -30,6 +31,8 @@ _API = {
     "write_recording": ("hopmission.planner.record", "write_recording"),
     "read_summary": ("hopmission.planner.inspect", "read_summary"),
     "run_campaign": ("hopmission.planner.campaign", "run_campaign"),
+    "list_examples": ("hopmission.bundled", "list_examples"),
+    "copy_examples": ("hopmission.bundled", "copy_examples"),
     "MissionError": ("hopmission.planner.errors", "MissionError"),
     "InfeasibleHop": ("hopmission.guidance.errors", "InfeasibleHop"),
 }
