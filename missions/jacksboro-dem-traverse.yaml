@@ -7,6 +7,7 @@
 # steepest 34°. Lunar gravity; one restitution for the regolith.
 # The planner chooses aim and γ_f per hop so that the robot comes to rest on its waypoint,
 # and with `dispersions:` it minimises the 95th percentile of the final error over them.
+hopmission: 1               # mission-format version; also marks the file for the pytest plugin
 name: jacksboro-dem-traverse
 description: "Real DEM (USGS, Jacksboro fault) scaled to a lunar site: 7 pinpoint hops"
 seed: 3
