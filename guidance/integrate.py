@@ -29,8 +29,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from scipy.optimize import brentq
-
 __all__ = ["Integration", "dopri45"]
 
 # Dormand–Prince 5(4) tableau
@@ -366,6 +364,8 @@ def _locate(fun, event, t0, y0, f0, t1, y1, f1, g0, g1, aux=None, xs=None, a1=No
     Returns ``(t, y, f, nfev, aux)``; ``aux`` is ``aux()`` right after the evaluation of
     ``fun`` at the returned state (``a1`` for ``y1``, ``xs[-1]`` for ``y0``).
     """
+    from scipy.optimize import brentq  # here: importing the module stays free of scipy
+
     nfev = 0
     step = _stepper(len(y0))
 

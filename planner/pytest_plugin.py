@@ -38,7 +38,8 @@ is installed in, so deciding must cost next to nothing for YAML files that are n
    collection error. Files larger than the mission size limit (1 MiB) are collected only when
    their first MiB shows those top-level keys (and then fail with the loader's size error).
 
-Checked figures (``expect`` key → field of the hop's JSON summary):
+Checked figures (:data:`hopmission.planner.expect.THRESHOLDS`; ``expect`` key → field of the
+hop's JSON summary):
 
 ==========================  ==============================================  =========
 ``max_final_error``         ``final_error``                                 m
@@ -67,6 +68,8 @@ from pathlib import Path
 
 import pytest
 
+from .expect import THRESHOLDS
+
 # YAML is imported when a file carries the marker, the planner (numpy, scipy) only when a
 # mission item runs: with the entry point installed this module is loaded by every pytest run
 # in the environment.
@@ -80,21 +83,6 @@ _REQUIRED = ("name", "terrain", "waypoints")
 #: The opt-in marker is looked for in this many leading bytes of a YAML file.
 MARKER_BYTES = 8192
 _MARKER = re.compile(rb"^hopmission[ \t]*:", re.MULTILINE)
-
-#: (expect key, figure name in failure lines, hop summary → value).
-_FIGURES = (
-    ("max_final_error", "final_error", lambda s: s["final_error"]),
-    ("max_miss", "miss", lambda s: s["miss"]),
-    ("max_drift", "drift", lambda s: s["drift"]),
-    (
-        "max_impact_angle_error",
-        "impact_angle_error",
-        lambda s: abs(s["impact_angle_deg"] - s["impact_angle_cmd_deg"]),
-    ),
-    ("max_control_effort", "control_effort", lambda s: s["control_effort"]),
-    ("max_bounces", "bounces", lambda s: s["bounces"]),
-)
-
 
 class ExpectationFailed(AssertionError):
     """One or more ``expect:`` thresholds violated; the message has one line per figure."""
@@ -334,18 +322,20 @@ def check_expectations(expect, hops, prefix=""):
     if expect is None:
         return lines, figures
     for hop in hops:
+        # the figures as the JSON summary reports them (CONTRACTS §3)
         summary = hop.summary()
         index = summary["index"]
-        for key, figure, get in _FIGURES:
-            limit = getattr(expect, key)
+        summary["impact_angle_error_deg"] = (
+            summary["impact_angle_deg"] - summary["impact_angle_cmd_deg"])
+        for t in THRESHOLDS:
+            limit = getattr(expect, t.key)
             if limit is None:
                 continue
-            value = get(summary)
-            value = int(value) if figure == "bounces" else float(value)
-            figures.append((f"{prefix}hop[{index}].{figure}", value))
+            value = t.measure(summary)
+            figures.append((f"{prefix}hop[{index}].{t.figure}", value))
             if not value <= limit:  # NaN fails too
                 lines.append(
-                    f"{prefix}hop[{index}].{figure} "
+                    f"{prefix}hop[{index}].{t.figure} "
                     f"{_format_figure(value, limit)} > {_format_limit(limit)}"
                 )
     return lines, figures
