@@ -142,7 +142,7 @@ def _parser():
 
 
 def format_table(summary):
-    """The human-readable hop table of a JSON summary (CONTRACTS §3)."""
+    """The human-readable hop table of a JSON summary."""
     from .tables import hop_table
 
     hops = summary["hops"]

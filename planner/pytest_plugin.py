@@ -322,7 +322,7 @@ def check_expectations(expect, hops, prefix=""):
     if expect is None:
         return lines, figures
     for hop in hops:
-        # the figures as the JSON summary reports them (CONTRACTS §3)
+        # the figures as the JSON summary reports them
         summary = hop.summary()
         index = summary["index"]
         summary["impact_angle_error_deg"] = (
