@@ -51,6 +51,16 @@ def test_wheel_holds_only_the_hopmission_package(wheel):
     assert any(n.endswith(".dist-info/licenses/LICENSE") for n in names)
 
 
+def test_wheel_holds_every_subpackage(wheel):
+    """Every folder with an ``__init__.py`` below guidance/ and planner/ is in the wheel (the
+    packages are listed by hand in pyproject.toml, because of the folder-to-name mapping)."""
+    names = set(zipfile.ZipFile(wheel).namelist())
+    for top in ("guidance", "planner"):
+        for init in (ROOT / top).rglob("__init__.py"):
+            rel = init.relative_to(ROOT / top).as_posix()
+            assert f"hopmission/{top}/{rel}" in names, rel
+
+
 def test_installed_wheel_copies_and_flies_an_example(wheel, tmp_path):
     """A fresh venv with only the wheel (its dependencies seen through a path file), run from
     a folder that has nothing of the repository."""
