@@ -26,9 +26,11 @@ run do not depend on how many runs, workers or chunks there are.
 The result types (:class:`Campaign`, :class:`RunTable`) and the statistics
 (:func:`campaign_summary`) live in :mod:`hopmission.planner.results` and are importable from here.
 
-Runs are flown in fixed chunks of :data:`CHUNK` runs, every hop of a chunk at once
+Runs are flown in chunks of at most :data:`CHUNK` runs (a tenth of the campaign when that is
+smaller, so that progress is reported every 10 %), every hop of a chunk at once
 (:func:`hopmission.guidance.batch.fly_batch`); the chunks go to a local process pool or a Dask
-cluster and come back in order, so a campaign's result is the same for any number of workers.
+cluster and come back in order. A run's arithmetic does not depend on the other runs of its
+chunk, so a campaign's result is the same for any number of workers and any chunking.
 """
 
 from __future__ import annotations
@@ -76,7 +78,7 @@ __all__ = [
 ]
 
 CHUNK = 512
-"""Runs per task: flown together hop by hop; fixed, so results do not depend on workers."""
+"""Most runs per task, flown together hop by hop (a run's figures do not depend on the others)."""
 DRAWS_PER_HOP = 5
 """Normal draws per hop of a run: elevation, heading, speed, restitution, thrust scale."""
 
@@ -319,7 +321,9 @@ def run_campaign(mission: Mission, runs, seed=None, workers=None, scheduler=None
     kit = _kit(mission, nominal)
     idx = np.arange(int(runs))
     seeds = [run_seed(seed, i) for i in idx.tolist()]
-    chunks = [(idx[a:a + CHUNK], seeds[a:a + CHUNK]) for a in range(0, int(runs), CHUNK)]
+    # about a tenth of the campaign per chunk (for the progress report), at most CHUNK runs
+    size = min(CHUNK, max(16, -(-int(runs) // 10)))
+    chunks = [(idx[a:a + size], seeds[a:a + size]) for a in range(0, int(runs), size)]
     parts = [None] * len(chunks)
     done = 0
 

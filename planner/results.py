@@ -558,7 +558,9 @@ def campaign_summary(c: Campaign, recording=None, rows=False):
     (robust mode; null otherwise); the mission
     level adds the completion and success rates, the last hop's final error, ``mission_stats``
     (miss, drift and final error over every hop of every run; the control effort and the
-    mission time of each completed run) and the worst run (with its seed, to replay it).
+    mission time of each completed run) and the worst run (with its seed, to replay it): the
+    run whose worst hop has the largest final error (``hop``, ``final_error``), or a failed
+    run if there is one.
     Nothing in it depends on the number of workers.
     """
     t = c.table
@@ -602,11 +604,13 @@ def campaign_summary(c: Campaign, recording=None, rows=False):
     last = d["final_error"][:, H - 1] if H else np.zeros(0)
     worst = None
     if R and H:
-        score = np.where(completed, last, np.inf)
-        j = int(np.argmax(score))
+        # the worst run is the one with the worst hop (a failed run is worse than any)
+        per_run = np.max(d["final_error"], axis=1, initial=-np.inf, where=completed[:, None])
+        j = int(np.argmax(np.where(completed, per_run, np.inf)))
+        k = int(np.argmax(d["final_error"][j])) if completed[j] else None
         worst = {"run": int(t.runs[j]), "seed": int(t.seeds[j]),
-                 "completed": bool(completed[j]),
-                 "final_error": None if not completed[j] else float(last[j]),
+                 "completed": bool(completed[j]), "hop": k,
+                 "final_error": None if k is None else float(d["final_error"][j, k]),
                  "failure": t.failure[j] or None}
     disp = c.mission.dispersions or Dispersions()
     out = {

@@ -21,7 +21,6 @@ from hopmission.planner.mission import (
     EARTH_GRAVITY,
     MAX_BYTES,
     SECTIONS,
-    Dispersion,
     Expect,
     Mission,
     load_mission,
@@ -204,12 +203,10 @@ BAD = [
      "robot.thruster_elevation_deg[1]", r"\[-180, 180\], got 200"),
     ("thruster length", doc("robot:\n  thruster_elevation_deg: [30] #<\n"),
      "robot.thruster_elevation_deg", "θ_min, θ_max"),
-    ("dispersion key", doc("robot:\n  launch_dispersion:\n    angle: 1 #<\n"),
-     "robot.launch_dispersion.angle", "allowed: angle_deg, heading_deg, speed_fraction"),
-    ("dispersion speed", doc("robot:\n  launch_dispersion: {speed_fraction: 0.5} #<\n"),
-     "robot.launch_dispersion.speed_fraction", r"\[0, 0.5\), got 0.5"),
-    ("dispersion angle", doc("robot:\n  launch_dispersion: {angle_deg: -1} #<\n"),
-     "robot.launch_dispersion.angle_deg", ">= 0, got -1"),
+    ("launch_dispersion replaced", doc("robot:\n  launch_dispersion: {angle_deg: 1} #<\n"),
+     "robot.launch_dispersion", r"replaced: launch errors must be given in the top-level "
+     r"dispersions: \(launch_angle_deg, launch_heading_deg, launch_speed in m/s; .*\), got a "
+     r"mapping"),
     # ---- dispersions (campaigns)
     ("dispersions key", doc("dispersions:\n  launch_angle: 1 #<\n"),
      "dispersions.launch_angle", "unknown key 'launch_angle'.*launch_angle_deg"),
@@ -225,9 +222,6 @@ BAD = [
      "dispersions.start_position", "number"),
     ("dispersions not mapping", doc("dispersions: 0.1 #<\n"), "dispersions",
      "must be a mapping"),
-    ("dispersions and launch_dispersion",
-     doc("robot:\n  launch_dispersion: {angle_deg: 1}\ndispersions: #<\n  launch_angle_deg: 1\n"),
-     "dispersions", "cannot be combined with robot.launch_dispersion"),
     ("robot unknown key", doc("robot:\n  launch_angle: 50 #<\n"), "robot.launch_angle",
      "unknown key 'launch_angle'.*launch_angle_deg"),
     ("robot not mapping", doc("robot: [50] #<\n"), "robot", "must be a mapping, got a list"),
@@ -559,7 +553,6 @@ def test_every_field_is_read():
         "description: all of it\nseed: 42\n"
         "robot:\n  launch_angle_deg: 60\n  launch_speed: 12.5\n  max_lateral_accel: 3\n"
         "  thruster_elevation_deg: [-45, 135]\n  max_launch_speed: 20\n"
-        "  launch_dispersion: {angle_deg: 1.0, heading_deg: 0.5, speed_fraction: 0.02}\n"
         "guidance: {order: 2, time_to_go: min_effort}\n"
         "bounce: {model: seed, stop_speed: 0.5, max_bounces: 0}\n"
         "planner:\n  impact_angle_deg: -60\n  impact_angle_range_deg: [-80, -30]\n"
@@ -575,8 +568,7 @@ def test_every_field_is_read():
     assert r.launch_angle == pytest.approx(60 * DEG) and r.launch_speed == 12.5
     assert r.max_lateral_accel == 3.0 and r.max_launch_speed == 20.0
     assert r.thruster_elevation == pytest.approx((-45 * DEG, 135 * DEG))
-    assert r.launch_dispersion == Dispersion(angle=pytest.approx(1 * DEG),
-                                             heading=pytest.approx(0.5 * DEG), speed=0.02)
+    assert r.launch_dispersion is None
     assert (m.guidance.order, m.guidance.time_to_go) == (2, "min_effort")
     assert (m.bounce.model, m.bounce.stop_speed, m.bounce.max_bounces) == ("seed", 0.5, 0)
     p = m.planner
@@ -779,11 +771,10 @@ def test_heightmap_z_scale_and_waypoint_off_grid(grid_dir):
 def test_variants_deep_merge():
     text = doc(
         "robot:\n  launch_angle_deg: 40\n  launch_speed: seed\n"
-        "  launch_dispersion: {angle_deg: 1, heading_deg: 2}\n"
         "planner: {impact_angle_deg: -60, aim: compensate}\n"
         "variants:\n"
         "  - label: steeper\n"
-        "    robot: {launch_angle_deg: 70, launch_dispersion: {heading_deg: 0}}\n"
+        "    robot: {launch_angle_deg: 70}\n"
         "  - label: flat high\n"
         "    terrain: {z: 2}\n"
         "    waypoints: [[0, 0], [20, 0], [40, 0]]\n"
@@ -796,8 +787,6 @@ def test_variants_deep_merge():
     a, b, c, d = (v.mission for v in m.variants)
     # mappings merge key by key
     assert a.robot.launch_angle == pytest.approx(70 * DEG) and a.robot.launch_speed == "seed"
-    assert a.robot.launch_dispersion.angle == pytest.approx(1 * DEG)
-    assert a.robot.launch_dispersion.heading == 0.0
     assert a.planner.impact_angle == pytest.approx(-60 * DEG) and a.planner.aim == "compensate"
     assert a.terrain is m.terrain  # an untouched terrain is built once
     # terrain without type merges; lists replace
