@@ -5,6 +5,7 @@ from __future__ import annotations
 import shutil
 import subprocess
 import sys
+import sysconfig
 import venv
 from pathlib import Path
 
@@ -23,13 +24,12 @@ def _run(cmd, **kw):
 
 @pytest.fixture(scope="session")
 def hopmission_wheel(tmp_path_factory):
-    """The wheel built from this checkout (``pip wheel --no-deps``), once per session."""
-    # from a clean copy of the tracked files: a build/ folder left in the checkout by an
-    # earlier build would otherwise lend the wheel files that no longer exist
+    """The wheel built (``pip wheel --no-deps``) from a copy of the repository's files, once
+    per session: a build/ folder left in the checkout would lend it stale modules."""
     src = tmp_path_factory.mktemp("src")
-    files = subprocess.run(["git", "ls-files", "-z"], cwd=ROOT, capture_output=True,
-                           check=True).stdout.decode().split("\0")
-    for f in filter(None, files):
+    files = subprocess.run(["git", "ls-files", "-co", "--exclude-standard"], cwd=ROOT,
+                           capture_output=True, text=True, check=True).stdout.split()
+    for f in files:
         if (ROOT / f).is_file():
             (src / f).parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(ROOT / f, src / f)
@@ -40,13 +40,23 @@ def hopmission_wheel(tmp_path_factory):
 
 
 @pytest.fixture
-def make_venv(tmp_path):
-    """``make_venv(name)`` -> the python of a new, empty virtual environment under tmp_path."""
+def fresh_venv(tmp_path):
+    """``fresh_venv(*distributions)`` -> the python of a new virtual environment holding only
+    those distributions (installed with ``--no-deps``); their dependencies come from this
+    environment's site-packages through a path file, whose own .pth files (among them the
+    editable install of this repository) are not processed."""
 
-    def make(name="venv"):
+    def make(*dists, name="venv"):
         where = tmp_path / name
-        venv.EnvBuilder(with_pip=True, clear=True).create(where)
-        return where / "bin" / "python"
+        venv.EnvBuilder(with_pip=False, clear=True).create(where)
+        py = where / "bin" / "python"
+        site = Path(_run([py, "-c", "import sysconfig; print(sysconfig.get_path('purelib'))"])
+                    .stdout.strip())
+        (site / "deps.pth").write_text(sysconfig.get_path("purelib") + "\n")
+        for d in dists:
+            _run([sys.executable, "-m", "pip", "--python", py, "install", "-q", "--no-deps",
+                  "--no-index", d])
+        return py
 
     return make
 

@@ -10,6 +10,7 @@ hopmission whole.
 from __future__ import annotations
 
 import json
+import sys
 import textwrap
 from pathlib import Path
 
@@ -38,11 +39,17 @@ def _dummy(tmp_path):
     return src
 
 
-def test_other_guidance_and_planner_packages_coexist(tmp_path, hopmission_wheel, make_venv, sh):
+def test_other_guidance_and_planner_packages_coexist(tmp_path, hopmission_wheel, fresh_venv,
+                                                     sh):
     run = sh
-    py = make_venv()
-    run([py, "-m", "pip", "install", "-q", hopmission_wheel])
-    run([py, "-m", "pip", "install", "-q", _dummy(tmp_path)])
+    # hopmission first, then the other distribution: the order that used to overwrite files
+    py = fresh_venv(hopmission_wheel)
+    dummy = tmp_path / "dummy-wheel"
+    run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps",
+         "-w", dummy, _dummy(tmp_path)])
+    (dummy_wheel,) = dummy.glob("*.whl")
+    run([sys.executable, "-m", "pip", "--python", py, "install", "-q", "--no-deps",
+         "--no-index", dummy_wheel])
     check = textwrap.dedent("""
         import guidance, planner, hopmission, hopmission.guidance, hopmission.planner.run
         from hopmission.guidance import InfeasibleHop
@@ -59,7 +66,8 @@ def test_other_guidance_and_planner_packages_coexist(tmp_path, hopmission_wheel,
     assert summary["mission"] == "paper-case-1" and len(summary["hops"]) == 3
     assert max(h["miss"] for h in summary["hops"]) < 1e-3
     # removing the other distribution deletes none of hopmission's files
-    run([py, "-m", "pip", "uninstall", "-y", "-q", "dummy-guidance-planner"])
+    run([sys.executable, "-m", "pip", "--python", py, "uninstall", "-y", "-q",
+         "dummy-guidance-planner"])
     again = run([cli, "plan", mission, "--json", "--no-record"], cwd=tmp_path).stdout
     assert json.loads(again)["hops"] == summary["hops"]
     gone = run([py, "-c", "import importlib.util as u; print(u.find_spec('guidance'))"],

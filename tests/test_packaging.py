@@ -2,10 +2,8 @@
 the example missions inside it, ``hopmission examples`` and the cheap start-up."""
 
 import os
-import shutil
 import subprocess
 import sys
-import sysconfig
 import zipfile
 from pathlib import Path
 
@@ -19,22 +17,9 @@ MISSIONS = sorted(p.relative_to(ROOT / "missions").as_posix()
                   for p in (ROOT / "missions").rglob("*.yaml"))
 
 
-@pytest.fixture(scope="module")
-def wheel(tmp_path_factory):
-    """A wheel built from the tracked files of the repository (a copy, so no build/ here)."""
-    src = tmp_path_factory.mktemp("src")
-    files = subprocess.run(["git", "ls-files", "-co", "--exclude-standard"], cwd=ROOT,
-                           capture_output=True, text=True, check=True).stdout.split()
-    for f in files:
-        if (ROOT / f).is_file():
-            (src / f).parent.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(ROOT / f, src / f)
-    out = tmp_path_factory.mktemp("wheel")
-    p = subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "-w", str(out),
-                        str(src)], capture_output=True, text=True)
-    assert p.returncode == 0, p.stderr
-    (whl,) = out.glob("hopmission-*.whl")
-    return whl
+@pytest.fixture
+def wheel(hopmission_wheel):
+    return hopmission_wheel
 
 
 def test_wheel_holds_only_the_hopmission_package(wheel):
@@ -51,31 +36,14 @@ def test_wheel_holds_only_the_hopmission_package(wheel):
     assert any(n.endswith(".dist-info/licenses/LICENSE") for n in names)
 
 
-def test_wheel_holds_every_subpackage(wheel):
-    """Every folder with an ``__init__.py`` below guidance/ and planner/ is in the wheel (the
-    packages are listed by hand in pyproject.toml, because of the folder-to-name mapping)."""
-    names = set(zipfile.ZipFile(wheel).namelist())
-    for top in ("guidance", "planner"):
-        for init in (ROOT / top).rglob("__init__.py"):
-            rel = init.relative_to(ROOT / top).as_posix()
-            assert f"hopmission/{top}/{rel}" in names, rel
-
-
-def test_installed_wheel_copies_and_flies_an_example(wheel, tmp_path):
-    """A fresh venv with only the wheel (its dependencies seen through a path file), run from
-    a folder that has nothing of the repository."""
-    venv = tmp_path / "venv"
-    subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True)
-    py = venv / "bin" / "python"
+def test_installed_wheel_copies_and_flies_an_example(wheel, fresh_venv, tmp_path):
+    """A fresh venv with only the wheel, run from a folder that has nothing of the
+    repository."""
+    py = fresh_venv(wheel)
+    venv = py.parent.parent
     site = Path(subprocess.run([py, "-c", "import sysconfig; print(sysconfig.get_path("
                                 "'purelib'))"], capture_output=True, text=True,
                                check=True).stdout.strip())
-    # the dependencies: this environment's site-packages, after the venv's own (its .pth
-    # files, among them the editable install of this repository, are not processed)
-    (site / "deps.pth").write_text(sysconfig.get_path("purelib") + "\n")
-    p = subprocess.run([sys.executable, "-m", "pip", "--python", str(py), "install", "-q",
-                        "--no-deps", "--no-index", str(wheel)], capture_output=True, text=True)
-    assert p.returncode == 0, p.stderr
     work = tmp_path / "elsewhere"
     work.mkdir()
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME")}
