@@ -43,6 +43,9 @@ Entity layout (``<run>`` is the variant label made path-safe, or ``mission``)::
     /campaign/scatter/hop_<k>/...           the same relative to the waypoint (2-D, north up)
     /candidates/<run>/hop_<k>/drift[/marks]    predicted drift against γ_f (a line chart in
                                             a 2-D view: LineStrips2D, and labelled Points2D)
+    /candidates/<run>/hop_<k>/pinpoint[/marks|/map]  with aim: compensate, the pinpoint
+                                               search's candidates: aim offset along the hop
+                                               × γ_f, coloured by predicted final error
     /candidates/<run>/hop_<k>/effort[/marks]   predicted effort against γ_f (with a fixed γ_f:
                                             the one flown, named)
 
@@ -524,7 +527,7 @@ def _tick_text(v, step):
     return f"{v:.{nd}f}".replace("-", "−")
 
 
-def _chart(rec, path, xlabel, ylabel, x, y, colour, chosen, xlim=None, dots=False):
+def _chart(rec, path, xlabel, ylabel, x, y, colour, chosen, xlim=None, dots=False, ylim=None):
     """A line chart in a 2-D view (a bar chart view has no abscissa tick labels).
 
     ``path`` gets the lines (frame, ticks, the curve split at gaps, the chosen γ_f as a red
@@ -533,8 +536,8 @@ def _chart(rec, path, xlabel, ylabel, x, y, colour, chosen, xlim=None, dots=Fals
     into a :data:`_PLOT_W` × :data:`_PLOT_H` box, y up (2-D views have y down, hence the
     sign), so units need not match.
 
-    ``chosen`` is ``(x, y, label)`` or None; ``xlim`` the abscissa range (default: the
-    data's).
+    ``chosen`` is ``(x, y, label)`` or None; ``xlim``, ``ylim`` the ranges (default: the
+    data's). Returns the mapping ``(px, py)`` from data to the view's coordinates.
     """
     x, y = np.asarray(x, float), np.asarray(y, float)
     xs = [v for v in (x, [chosen[0]] if chosen else []) if len(v)]
@@ -542,9 +545,12 @@ def _chart(rec, path, xlabel, ylabel, x, y, colour, chosen, xlim=None, dots=Fals
     x0, x1 = xlim if xlim is not None else (min(map(np.min, xs)), max(map(np.max, xs)))
     if x1 - x0 < 1e-9:
         x0, x1 = x0 - 5.0, x1 + 5.0
-    y1 = max(map(np.max, ys)) if ys else 1.0
-    y0 = min(0.0, min(map(np.min, ys))) if ys else 0.0
-    y1 = y1 + 0.1 * max(y1 - y0, 1e-12) if y1 > y0 else y0 + 1.0
+    if ylim is not None:
+        y0, y1 = ylim
+    else:
+        y1 = max(map(np.max, ys)) if ys else 1.0
+        y0 = min(0.0, min(map(np.min, ys))) if ys else 0.0
+        y1 = y1 + 0.1 * max(y1 - y0, 1e-12) if y1 > y0 else y0 + 1.0
 
     def px(v):
         return (np.asarray(v, float) - x0) / (x1 - x0) * _PLOT_W
@@ -601,6 +607,58 @@ def _chart(rec, path, xlabel, ylabel, x, y, colour, chosen, xlim=None, dots=Fals
             static=True)
     rec.log(f"{path}/marks", rr.Points2D(pts, labels=labels, colors=_colours(*p_col),
                                          radii=p_rad), static=True)
+    return px, py
+
+
+def _search_map(h):
+    """``(along, γ_f °, error, chosen along)`` of a hop's pinpoint search: every finite
+    candidate's aim offset from the waypoint along the hop (m, start → waypoint), its angle and
+    predicted final error (its quantile in robust mode), and the chosen aim's offset."""
+    c = h.choice
+    ev = [e for e in c.search.evaluated if math.isfinite(e.error)]
+    w = np.asarray(h.target, float)[:2]
+    u = w - np.asarray(h.start, float)[:2]
+    u = u / max(float(np.hypot(*u)), 1e-12)
+    a = np.array([e.aim for e in ev], float).reshape(-1, 2) - w
+    g = np.degrees([e.gamma_f for e in ev])
+    err = np.array([e.error for e in ev])
+    return a @ u, g, err, float((np.asarray(c.aim, float)[:2] - w) @ u)
+
+
+def _error_colours(err, lo, hi):
+    """Colours of final errors on a log scale from ``lo`` (green) to ``hi`` (red)."""
+    t = np.clip((np.log10(np.maximum(err, lo)) - math.log10(lo))
+                / max(math.log10(hi) - math.log10(lo), 1e-9), 0.0, 1.0)
+    return np.column_stack([255 * t, 200 * (1 - t) + 40, 60 * (1 - t) + 40,
+                            np.full_like(t, 255)]).astype(np.uint8)
+
+
+def _log_search_map(rec, path, h):
+    """The pinpoint search's candidate map: every evaluated (aim, γ_f) pair as a point at (aim
+    offset along the hop, γ_f), coloured by its predicted final error (its quantile in robust
+    mode) on a log scale from green (1 cm or less) to red (the error aimed at the waypoint, or
+    more), the chosen pair marked and named."""
+    c = h.choice
+    along, g, err, cx = _search_map(h)
+    if not len(err):
+        return
+    robust = c.objective == "robust"
+    kind = f"p{100 * c.risk_quantile:g}" if robust else "final error"
+    value = c.predicted_final_error_q if robust else c.predicted_final_error
+    off = float(np.hypot(*(np.asarray(c.aim, float)[:2] - np.asarray(h.target, float)[:2])))
+    g0 = math.degrees(c.gamma_f)
+    px, py = _chart(rec, path, "aim offset along the hop (m)", "γ_f (°)", [], [], _AXIS,
+                    (cx, g0, f"chosen {g0:.1f}°, {off:.2f} m off: {kind} {value:.3g} m"),
+                    xlim=(float(min(along.min(), cx)), float(max(along.max(), cx))),
+                    ylim=(float(min(g.min(), g0)) - 2.0, float(max(g.max(), g0)) + 2.0))
+    hi = float(c.search.baseline.error)
+    if not math.isfinite(hi):
+        hi = float(np.max(err))
+    hi = max(hi, 10.0 * max(float(np.min(err)), 0.01))
+    order = np.argsort(-err)  # the best drawn last, on top
+    rec.log(f"{path}/map", rr.Points2D(np.column_stack([px(along[order]), py(g[order])]),
+                                       colors=_error_colours(err[order], 0.01, hi),
+                                       radii=0.012), static=True)
 
 
 # ------------------------------------------------------------------------------ blueprint
@@ -729,6 +787,14 @@ def blueprint(result, campaign=None, *, vertical_exaggeration=1.0):
                     background=_PLOT_BACKGROUND,
                 ),
             ]
+            if h.choice.search is not None:
+                views.append(rrb.Spatial2DView(
+                    name=f"{title}: pinpoint candidates, final error (green ≤ 1 cm … red) "
+                         "vs aim offset (m) and γ_f (°)",
+                    origin=f"{base}/pinpoint",
+                    visual_bounds=_PLOT_BOUNDS,
+                    background=_PLOT_BACKGROUND,
+                ))
             cand_tabs.append(rrb.Vertical(*views, name=title))
     if not cand_tabs:  # a run without hops cannot happen, but keep the layout valid
         cand_tabs.append(rrb.Spatial2DView(name="γ_f candidates", origin="/candidates"))
@@ -1091,6 +1157,8 @@ def _log_candidates(rec, slug, h, colour):
     _chart(rec, f"{base}/effort", "γ_f (°)", "predicted effort (m²/s³)",
            [] if fixed else eg, [] if fixed else ev, colour,
            (g0, pe, label) if math.isfinite(pe) else None, xlim=xlim, dots=True)
+    if c.search is not None:
+        _log_search_map(rec, f"{base}/pinpoint", h)
 
 
 def _label_point(pts, labels, cols, rads, xy, text, colour=_TEXT, radius=0.0):

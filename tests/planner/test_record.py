@@ -799,3 +799,33 @@ def test_the_camera_distance_is_the_closest_that_keeps_the_fill(recorded):
     assert record._view_fill(position, target, P) == pytest.approx(record.CAMERA_FILL, rel=1e-9)
     closer = target + 0.98 * (position - target)
     assert record._view_fill(closer, target, P) > record.CAMERA_FILL
+
+
+@pytest.mark.parametrize("stem", ["jacksboro-dem-traverse", "lunar-heightmap-traverse"])
+def test_pinpoint_candidate_map_has_every_candidate_coloured_and_the_choice_named(recorded,
+                                                                                  stem):
+    r, path = recorded[stem]
+    store = RrdReader(path).store()
+    (slug,) = run_slugs(r)
+    checked = 0
+    for h in r.runs[0].hops:
+        c = h.choice
+        base = f"/candidates/{slug}/hop_{h.index}/pinpoint"
+        finite = [e for e in c.search.evaluated if math.isfinite(e.error)]
+        pts = static_column(store, f"{base}/map", "Points2D:positions")[0]
+        cols = static_column(store, f"{base}/map", "Points2D:colors")[0].as_py()
+        assert len(pts) == len(cols) == len(finite) > 0
+        # green (low error) to red (high): the best candidate is the greenest point
+        reds = np.array([(v >> 24) & 0xFF for v in cols])
+        best = min(e.error for e in finite)
+        assert reds.min() == reds[-1]  # drawn last, on top, is the least error
+        if best <= 0.01:
+            assert reds[-1] == 0  # 1 cm or less: pure green
+        value = c.predicted_final_error_q if c.objective == "robust" else c.predicted_final_error
+        g0 = math.degrees(c.gamma_f)
+        assert any(m.startswith(f"chosen {g0:.1f}°") and m.endswith(f"{value:.3g} m")
+                   for m in labels_of(store, f"{base}/marks"))
+        checked += 1
+    assert checked == len(r.runs[0].hops)
+    names = [v.get("name", "") for v in blueprint_views(path).values()]
+    assert any("pinpoint candidates" in n for n in names)
