@@ -62,7 +62,7 @@ import numpy as np
 from hopmission.guidance.launch import ballistic_launch_speed, hop_geometry
 
 from .errors import InfeasibleHop, TerrainExit
-from .terrain import REASONS, SectionFieldError, Terrain
+from .terrain import REASONS, SectionFieldError, Terrain, state3
 
 __all__ = ["BounceModel", "BounceSettings", "Bounces", "MODELS", "SettleBatch", "STATUS",
            "bounce_velocity", "impact_velocity", "settle", "settle_ends", "settle_many"]
@@ -492,12 +492,7 @@ def settle(terrain: Terrain, r_land, v_land, g, settings=None, *, label="hop", h
     """
     s = BounceSettings.of(settings)
     g = _check_g(g)
-    r = np.asarray(r_land, dtype=float)
-    v = np.asarray(v_land, dtype=float)
-    if r.shape != (3,) or not np.all(np.isfinite(r)):
-        raise ValueError(f"{label}: r_land must be 3 finite numbers, got {r.tolist()}")
-    if v.shape != (3,) or not np.all(np.isfinite(v)):
-        raise ValueError(f"{label}: v_land must be 3 finite numbers, got {v.tolist()}")
+    r, v = state3(r_land, f"{label}: r_land"), state3(v_land, f"{label}: v_land")
     samples = int(samples)
     if samples < 2:
         raise ValueError(f"samples: must be >= 2, got {samples}")

@@ -33,7 +33,7 @@ Conventions: x east, y north, z up, metres, seconds; gravity ``(0, 0, -g)``.
 from __future__ import annotations
 
 from .base import KINDS, REASONS, ArcHits, Contact, Terrain, register_kind
-from .checks import SectionFieldError
+from .checks import SectionFieldError, state3
 from .flat import FlatTerrain
 from .grid import GridTerrain
 from .loaders import load_grid
@@ -41,4 +41,5 @@ from .points import PointsTerrain
 from .profile import ProfileTerrain
 
 __all__ = ["ArcHits", "Contact", "Terrain", "FlatTerrain", "ProfileTerrain", "PointsTerrain",
-           "GridTerrain", "KINDS", "REASONS", "register_kind", "load_grid", "SectionFieldError"]
+           "GridTerrain", "KINDS", "REASONS", "register_kind", "load_grid", "SectionFieldError",
+           "state3"]

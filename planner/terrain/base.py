@@ -29,6 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .checks import state3
 from .patches import (
     IN_TOL,
     TIE,
@@ -406,12 +407,7 @@ class Terrain(abc.ABC):
         Returns ``(contact, t_end, reason)``; ``reason`` is ``"exit"`` (left the horizontal
         extent at ``t_end``), ``"bottom"`` (dropped below ``z_range[0]``) or ``"t_max"``.
         """
-        r0 = np.asarray(r0, dtype=float)
-        v0 = np.asarray(v0, dtype=float)
-        if r0.shape != (3,) or not np.all(np.isfinite(r0)):
-            raise ValueError(f"r0: expected 3 finite numbers, got {r0.tolist()}")
-        if v0.shape != (3,) or not np.all(np.isfinite(v0)):
-            raise ValueError(f"v0: expected 3 finite numbers, got {v0.tolist()}")
+        r0, v0 = state3(r0, "r0:"), state3(v0, "v0:")
         g = float(g)
         if not (math.isfinite(g) and g > 0.0):
             raise ValueError(f"g: must be a finite number > 0, got {g!r}")

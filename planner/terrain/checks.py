@@ -69,6 +69,15 @@ def check_restitution(mu, shape, field="restitution"):
     return arr
 
 
+def state3(value, name):
+    """``value`` as a float array of shape (3,) (a position or velocity); ``ValueError``
+    ``"<name> must be 3 finite numbers, got [...]"`` otherwise."""
+    a = np.asarray(value, dtype=float)
+    if a.shape != (3,) or not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} must be 3 finite numbers, got {a.tolist()}")
+    return a
+
+
 def finite_vector(value, n, field):
     """``n`` finite numbers as an array."""
     try:
