@@ -33,6 +33,7 @@ from __future__ import annotations
 import math
 import os
 import re
+import sys
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 
@@ -58,6 +59,10 @@ __all__ = [
 
 CHUNK = 512
 """Runs per task: flown together hop by hop; fixed, so results do not depend on workers."""
+MAX_RUNS = 10_000_000
+"""Most runs of one campaign (its per-run table is held in memory)."""
+CONNECT_TIMEOUT = 10.0
+"""Seconds to reach a Dask scheduler, handshake included (:func:`connect_scheduler`)."""
 DRAWS_PER_HOP = 5
 """Normal draws per hop of a run: elevation, heading, speed, restitution, thrust scale."""
 CHI2_95_2D = -2.0 * math.log(0.05)
@@ -348,9 +353,72 @@ def _fly_chunk(kit, runs, seeds):
 _WORKER_KIT = None
 
 
-def _init_worker(kit):
+def _init_worker(kit, parent=None):
     global _WORKER_KIT
     _WORKER_KIT = kit
+    if parent is not None:
+        _die_with(parent)
+
+
+def _die_with(parent):
+    """Make this pool worker end with the process ``parent`` that started the pool.
+
+    Ctrl-C and SIGTERM are the parent's to handle (it stops the pool); on Linux the kernel
+    kills the worker when the parent dies (``PR_SET_PDEATHSIG``), and a thread watching the
+    parent's pid does it elsewhere, or if the parent died before that was set.
+    """
+    import signal
+    import threading
+    import time
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    ppid = os.getppid()
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(1, signal.SIGKILL, 0, 0, 0)  # PR_SET_PDEATHSIG
+        except (OSError, AttributeError):  # pragma: no cover - no prctl: the thread does it
+            pass
+
+    def gone():
+        if os.getppid() != ppid:
+            return True
+        try:
+            os.kill(parent, 0)
+        except ProcessLookupError:
+            return True
+        except OSError:
+            pass
+        return False
+
+    def watch():
+        while not gone():
+            time.sleep(0.5)
+        os._exit(1)
+
+    if gone():
+        os._exit(1)
+    threading.Thread(target=watch, name="hopmission-parent-watch", daemon=True).start()
+
+
+def _stop_pool(ex):
+    """Stop a process pool now: cancel what waits, kill the workers (a chunk cannot be
+    interrupted any other way) and do not wait for them."""
+    procs = list((getattr(ex, "_processes", None) or {}).values())
+    ex.shutdown(wait=False, cancel_futures=True)
+    for p in procs:
+        try:
+            p.kill()
+        except (OSError, ValueError, AttributeError):
+            pass
+    for p in procs:
+        try:
+            p.join(2.0)
+        except (OSError, ValueError, AssertionError):
+            pass
 
 
 def _fly_chunk_pooled(runs, seeds):
@@ -617,6 +685,8 @@ def run_campaign(mission: Mission, runs, seed=None, workers=None, scheduler=None
     """
     if isinstance(runs, bool) or not isinstance(runs, (int, np.integer)) or runs < 1:
         raise MissionError(f"--runs: must be an integer >= 1, got {runs!r}")
+    if runs > MAX_RUNS:
+        raise MissionError(f"--runs: at most {MAX_RUNS} runs, got {runs}")
     if seed is None:
         seed = mission.seed if mission.seed is not None else 0
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
@@ -625,6 +695,12 @@ def run_campaign(mission: Mission, runs, seed=None, workers=None, scheduler=None
         workers = os.cpu_count() or 1
     if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
         raise MissionError(f"--workers: must be an integer >= 1, got {workers!r}")
+    if isinstance(scheduler, str):  # reach the cluster before flying anything
+        client = connect_scheduler(scheduler)
+        try:
+            return run_campaign(mission, runs, seed, workers, client, progress, nominal)
+        finally:
+            client.close(timeout=CONNECT_TIMEOUT)
     if nominal is None:
         nominal = _nominal(mission)
     kit = _kit(mission, nominal)
@@ -647,13 +723,18 @@ def run_campaign(mission: Mission, runs, seed=None, workers=None, scheduler=None
         for i, (r, s) in enumerate(chunks):
             finished(i, fly_runs(kit, r, s))
     else:
-        with ProcessPoolExecutor(max_workers=min(workers, len(chunks)), initializer=_init_worker,
-                                 initargs=(kit,)) as ex:
-            futs = {ex.submit(_fly_chunk_pooled, r, s): i for i, (r, s) in enumerate(chunks)}
-            from concurrent.futures import as_completed
+        from concurrent.futures import as_completed
 
+        ex = ProcessPoolExecutor(max_workers=min(workers, len(chunks)), initializer=_init_worker,
+                                 initargs=(kit, os.getpid()))
+        try:
+            futs = {ex.submit(_fly_chunk_pooled, r, s): i for i, (r, s) in enumerate(chunks)}
             for f in as_completed(futs):
                 finished(futs[f], f.result())
+        except BaseException:  # Ctrl-C, SIGTERM, a failed chunk: stop at once
+            _stop_pool(ex)
+            raise
+        ex.shutdown()
     table = RunTable.concat(parts)
     return Campaign(mission=mission, nominal=nominal, seed=int(seed), table=table,
                     success=run_success(kit, table))
@@ -661,16 +742,12 @@ def run_campaign(mission: Mission, runs, seed=None, workers=None, scheduler=None
 
 def _run_dask(scheduler, kit, chunks, finished):
     try:
-        from distributed import Client, as_completed
+        from distributed import as_completed
     except ImportError:
         raise MissionError("--scheduler: Dask is not installed; install the cluster extra: "
                            "pip install 'hopmission[cluster]'") from None
     own = not hasattr(scheduler, "submit")
-    try:
-        client = Client(scheduler, timeout="10s") if own else scheduler
-    except (OSError, TimeoutError) as exc:
-        raise MissionError(f"--scheduler: cannot reach the Dask scheduler at {scheduler}: "
-                           f"{exc}") from None
+    client = connect_scheduler(scheduler) if own else scheduler
     try:
         kf = client.scatter(kit, broadcast=True)
         futs = [client.submit(_fly_chunk, kf, r, s, pure=False) for r, s in chunks]
@@ -680,6 +757,53 @@ def _run_dask(scheduler, kit, chunks, finished):
     finally:
         if own:
             client.close()
+
+
+def connect_scheduler(address, timeout=None):
+    """A ``distributed.Client`` of the Dask scheduler at ``address``, within ``timeout`` s.
+
+    Parameters
+    ----------
+    address : str
+        ``tcp://host:port`` (or ``tls://``, ...).
+    timeout : float, optional
+        Seconds for the whole connection, handshake included (:data:`CONNECT_TIMEOUT`): a
+        server that accepts the connection but never answers is given up too.
+
+    Raises
+    ------
+    MissionError
+        ``--scheduler: ...``: Dask missing, the scheduler refused, silent, or not a Dask
+        scheduler.
+    """
+    import threading
+
+    try:
+        from distributed import Client
+    except ImportError:
+        raise MissionError("--scheduler: Dask is not installed; install the cluster extra: "
+                           "pip install 'hopmission[cluster]'") from None
+    timeout = CONNECT_TIMEOUT if timeout is None else float(timeout)
+    box = {}
+
+    def go():
+        try:
+            box["client"] = Client(address, timeout=f"{timeout:g}s")
+        except BaseException as exc:  # noqa: BLE001 - handed to the calling thread
+            box["exc"] = exc
+
+    th = threading.Thread(target=go, name="hopmission-dask-connect", daemon=True)
+    th.start()
+    th.join(timeout + 2.0)
+    if th.is_alive():
+        raise MissionError(f"--scheduler: no answer from the Dask scheduler at {address} "
+                           f"within {timeout:g} s")
+    if "exc" in box:
+        exc = box["exc"]
+        why = " ".join(str(exc).split())[:200] or type(exc).__name__
+        raise MissionError(f"--scheduler: cannot reach the Dask scheduler at {address}: "
+                           f"{why}") from None
+    return box["client"]
 
 
 def replay_run(mission: Mission, seed, nominal=None):

@@ -1,8 +1,12 @@
 """Command line: ``hopmission plan | inspect | validate`` (CONTRACTS §2).
 
-Exit codes: 0 done; 2 invalid input (mission file, command line, unreadable recording);
-3 a hop that cannot be planned or flown; 1 an internal error (set ``HOPMISSION_DEBUG=1`` for
-the traceback). Errors are one line on stderr; ``--json`` prints only JSON on stdout.
+Exit codes: 0 done; 2 invalid input (mission file, command line, unreadable recording) or an
+output that cannot be written (checked before flying where it can be: a folder, a missing or
+unwritable folder, the mission file itself; a full disk after); 3 a hop that cannot be planned
+or flown; 130 interrupted (Ctrl-C), 143 terminated (SIGTERM), with no output file left
+behind; 1 an internal error (set ``HOPMISSION_DEBUG=1`` for the traceback). Errors are one
+line on stderr; ``--json`` prints only JSON on stdout. Python warnings and Rerun's own log
+(``RUST_LOG``, unless set) are silenced, so that an error stays one line.
 """
 
 from __future__ import annotations
@@ -11,8 +15,11 @@ import argparse
 import json
 import math
 import os
+import re
+import signal
 import sys
 import time
+import warnings
 from pathlib import Path
 
 from hopmission import __version__
@@ -138,13 +145,64 @@ def _load(path):
         raise _Fail(2, str(exc)) from None
 
 
-def _output(args, default_name):
+MAX_SEED = 2**63 - 1
+"""Largest ``--seed`` (seeds are stored as 64-bit signed integers in the recording)."""
+MAX_WORKERS = 256
+"""Most ``--workers`` (local processes)."""
+_SCHEDULER = re.compile(r"(?:(?:tcp|tls|ws|wss|ucx)://)?(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+)"
+                        r":(\d{1,5})")
+
+
+def _output(args, default_name, mission=None):
+    """The recording path of ``-o`` (or the default), refused unless it can be written: ends in
+    ``.rrd``, is not a folder, its folder exists and takes a new file, it is not the mission."""
+    if args.output is not None and not args.output.strip():
+        raise _Fail(2, "--output: empty file name")
     out = Path(args.output) if args.output else Path.cwd() / default_name
     if out.suffix != ".rrd":
         raise _Fail(2, f"--output: {out} must end in .rrd")
-    if not out.parent.is_dir():
-        raise _Fail(2, f"--output: folder {out.parent} does not exist")
+    folder = out.parent
+    if not folder.exists():
+        raise _Fail(2, f"--output: folder {folder} does not exist")
+    if not folder.is_dir():
+        raise _Fail(2, f"--output: {folder} is not a folder")
+    if out.is_dir():
+        raise _Fail(2, f"--output: {out} is a folder")
+    if out.exists() and not out.is_file():
+        raise _Fail(2, f"--output: {out} exists and is not a regular file")
+    if mission is not None and (out.resolve() == Path(mission).resolve() or (
+            out.exists() and os.path.samefile(out, mission))):
+        raise _Fail(2, f"--output: {out} is the mission file itself; choose another name")
+    try:
+        limit = os.pathconf(folder, "PC_NAME_MAX")
+    except (OSError, ValueError):
+        limit = 255
+    if len(os.fsencode(out.name)) > limit:
+        raise _Fail(2, f"--output: the file name is longer than {limit} bytes")
+    from .record import temp_path
+
+    probe = temp_path(out)
+    try:  # the folder must take a new file (root passes any permission test, not this)
+        os.close(os.open(probe, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600))
+        os.unlink(probe)
+    except OSError as exc:
+        raise _Fail(2, f"--output: cannot write in folder {folder}: "
+                    f"{exc.strerror or exc}") from None
     return out
+
+
+def _write(result, out, campaign=None):
+    from .record import write_recording
+
+    try:
+        write_recording(result, out, campaign=campaign)
+    except OSError as exc:
+        raise _Fail(2, f"cannot write the recording {out}: {exc.strerror or exc}") from None
+
+
+def _check_seed(seed):
+    if seed is not None and not 0 <= seed <= MAX_SEED:
+        raise _Fail(2, f"--seed: must be an integer >= 0 and < 2**63, got {seed}")
 
 
 def _cmd_plan(args):
@@ -153,9 +211,10 @@ def _cmd_plan(args):
     from .errors import MissionError
     from .run import run_mission
 
+    _check_seed(args.seed)
     mission = _load(args.mission)
     if not args.no_record:
-        _output(args, f"{Path(args.mission).stem}.rrd")  # check before flying
+        _output(args, f"{Path(args.mission).stem}.rrd", args.mission)  # check before flying
     progress = None
     if not args.quiet and sys.stderr.isatty():
         t0 = time.perf_counter()
@@ -163,8 +222,6 @@ def _cmd_plan(args):
         def progress(msg):
             print(f"[{time.perf_counter() - t0:6.1f} s] {msg}", file=sys.stderr, flush=True)
 
-    if args.seed is not None and args.seed < 0:
-        raise _Fail(2, f"--seed: must be an integer >= 0, got {args.seed}")
     try:
         if mission.dispersions is not None and args.seed is not None:
             from .campaign import replay_run
@@ -178,13 +235,8 @@ def _cmd_plan(args):
         raise _Fail(2, f"{exc}") from None
     out = None
     if not args.no_record:
-        from .record import write_recording
-
-        out = _output(args, f"{Path(args.mission).stem}.rrd")
-        try:
-            write_recording(result, out)
-        except OSError as exc:
-            raise _Fail(2, f"--output: cannot write {out}: {exc.strerror or exc}") from None
+        out = _output(args, f"{Path(args.mission).stem}.rrd", args.mission)
+        _write(result, out)
     summary = result.summary(recording=None if out is None else str(out))
     if args.json:
         print(json.dumps(summary, indent=2))
@@ -201,17 +253,19 @@ def _cmd_plan(args):
 
 
 def _cmd_inspect(args):
-    from .inspect import CAMPAIGN_ENTITY, RecordingError, read_summary
+    from .inspect import CAMPAIGN_ENTITY, SUMMARY_ENTITY, RecordingError, read_summary
 
     try:
-        if args.campaign:
-            summary = read_summary(args.recording, CAMPAIGN_ENTITY)
-            print(json.dumps(summary, indent=2) if args.json else format_campaign(summary))
-            return 0
-        summary = read_summary(args.recording)
+        summary = read_summary(args.recording, CAMPAIGN_ENTITY if args.campaign else SUMMARY_ENTITY)
     except RecordingError as exc:
         raise _Fail(2, str(exc)) from None
-    print(json.dumps(summary, indent=2) if args.json else format_table(summary))
+    try:
+        text = (json.dumps(summary, indent=2) if args.json
+                else (format_campaign if args.campaign else format_table)(summary))
+    except (KeyError, TypeError, ValueError, AttributeError, IndexError) as exc:
+        raise _Fail(2, f"{args.recording}: the summary in it is malformed "
+                    f"({type(exc).__name__})") from None
+    print(text)
     return 0
 
 
@@ -291,19 +345,26 @@ def format_campaign(summary):
 def _cmd_montecarlo(args):
     from hopmission.guidance import InfeasibleHop
 
-    from .campaign import run_campaign
+    from .campaign import MAX_RUNS, run_campaign
     from .errors import MissionError
 
-    mission = _load(args.mission)
     if args.runs < 1:
         raise _Fail(2, f"--runs: must be an integer >= 1, got {args.runs}")
+    if args.runs > MAX_RUNS:
+        raise _Fail(2, f"--runs: at most {MAX_RUNS} runs, got {args.runs}")
     if args.workers is not None and args.workers < 1:
         raise _Fail(2, f"--workers: must be an integer >= 1, got {args.workers}")
-    if args.seed is not None and args.seed < 0:
-        raise _Fail(2, f"--seed: must be an integer >= 0, got {args.seed}")
+    if args.workers is not None and args.workers > MAX_WORKERS:
+        raise _Fail(2, f"--workers: at most {MAX_WORKERS}, got {args.workers}")
+    _check_seed(args.seed)
     if args.rows and not args.json:
         raise _Fail(2, "--rows: only with --json")
-    out = None if args.no_record else _output(args, f"{Path(args.mission).stem}-montecarlo.rrd")
+    if args.scheduler is not None and not _SCHEDULER.fullmatch(args.scheduler):
+        raise _Fail(2, f"--scheduler: expected a Dask scheduler address such as "
+                    f"tcp://host:8786 (tcp, tls, ws, wss or ucx), got {args.scheduler!r}")
+    mission = _load(args.mission)
+    out = None if args.no_record else _output(
+        args, f"{Path(args.mission).stem}-montecarlo.rrd", args.mission)
     try:
         c = run_campaign(mission, args.runs, seed=args.seed, workers=args.workers,
                          scheduler=args.scheduler, progress=_progress_bar(args.quiet))
@@ -312,20 +373,48 @@ def _cmd_montecarlo(args):
     except MissionError as exc:
         raise _Fail(2, f"{exc}") from None
     if out is not None:
-        from .record import write_recording
-
-        try:
-            write_recording(c.nominal, out, campaign=c)
-        except OSError as exc:
-            raise _Fail(2, f"--output: cannot write {out}: {exc.strerror or exc}") from None
+        _write(c.nominal, _output(args, out.name, args.mission), campaign=c)
     summary = c.summary(recording=None if out is None else str(out), rows=args.rows)
     print(json.dumps(summary, indent=2) if args.json else format_campaign(summary))
     return 0
 
 
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main thread: unwinds like Ctrl-C (temporary files removed, the
+    pool stopped), then exit 143."""
+
+
+def _on_sigterm(signum, frame):
+    raise _Terminated
+
+
 def main(argv=None):
     """Entry point of the ``hopmission`` console script; returns the exit code."""
     args = _parser().parse_args(argv)
+    os.environ.setdefault("RUST_LOG", "off")  # Rerun's logger, read when rerun is imported
+    debug = bool(os.environ.get("HOPMISSION_DEBUG"))
+    handlers = {}
+    try:
+        with warnings.catch_warnings():
+            if not debug:
+                warnings.simplefilter("ignore")
+            if sys.platform != "win32" and _in_main_thread():
+                handlers[signal.SIGTERM] = signal.signal(signal.SIGTERM, _on_sigterm)
+                # a file size limit (ulimit -f) fails the write with EFBIG, not kills us
+                handlers[signal.SIGXFSZ] = signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+            return _dispatch(args)
+    finally:
+        for sig, old in handlers.items():
+            signal.signal(sig, old)
+
+
+def _in_main_thread():
+    import threading
+
+    return threading.current_thread() is threading.main_thread()
+
+
+def _dispatch(args):
     try:
         return {"plan": _cmd_plan, "inspect": _cmd_inspect, "validate": _cmd_validate,
                 "montecarlo": _cmd_montecarlo}[args.command](args)
@@ -336,6 +425,9 @@ def main(argv=None):
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return 1
+    except _Terminated:
+        print(f"hopmission {args.command}: terminated", file=sys.stderr)
+        return 143
     except KeyboardInterrupt:
         print(f"hopmission {args.command}: interrupted", file=sys.stderr)
         return 130

@@ -399,8 +399,14 @@ def load_mission(path) -> Mission:
     """
     path = Path(path)
     name = str(path)
-    try:
-        with open(path, "rb") as f:
+    import os
+    import stat
+
+    try:  # non-blocking open, so that a FIFO or device is refused instead of waited on
+        with open(os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0)), "rb") as f:
+            mode = os.fstat(f.fileno()).st_mode
+            if not stat.S_ISREG(mode):
+                raise OSError(0, "Is a directory" if stat.S_ISDIR(mode) else "not a regular file")
             data = f.read(MAX_BYTES + 1)
     except OSError as exc:
         reason = exc.strerror or type(exc).__name__
@@ -1006,7 +1012,7 @@ def _bounce(ctx: _Ctx, node: Node | None) -> BounceConfig:
     if (v := _value(m, "stop_speed")) is not None:
         kw["stop_speed"] = _number(ctx, v, "bounce.stop_speed", lo=0, lo_open=True)
     if (v := _value(m, "max_bounces")) is not None:
-        kw["max_bounces"] = _integer(ctx, v, "bounce.max_bounces", lo=0)
+        kw["max_bounces"] = _integer(ctx, v, "bounce.max_bounces", lo=0, hi=1000)
     return BounceConfig(**kw)
 
 

@@ -1018,13 +1018,108 @@ def _log_campaign(rec, campaign, summary, size):
                                 widths=0.9 * np.diff(edges), color=colour), static=True)
 
 
+WRITE_TIMEOUT = 60.0
+"""Seconds each of opening and finishing the recording file may take before the write is given
+up as failed (the Rerun file writer can stall on a full disk)."""
+
+
+def temp_path(path) -> Path:
+    """A fresh temporary name next to ``path`` (``.hm-<8 hex>.tmp``): short, so any name
+    valid for ``path`` is valid for it, and in the same folder, so the final rename is atomic."""
+    path = Path(path)
+    return path.with_name(f".hm-{uuid.uuid4().hex[:8]}.tmp")
+
+
+def _bounded(call, tmp, what, timeout=None):
+    """Run ``call()`` in a helper thread for at most ``timeout`` s (:data:`WRITE_TIMEOUT`); a
+    Rerun error or a stall becomes the :class:`OSError` of the write (:func:`_write_error`)."""
+    import threading
+
+    box = {}
+
+    def go():
+        try:
+            call()
+        except BaseException as exc:  # noqa: BLE001 - handed to the calling thread
+            box["exc"] = exc
+
+    th = threading.Thread(target=go, name=f"hopmission-{what}", daemon=True)
+    th.start()
+    timeout = WRITE_TIMEOUT if timeout is None else timeout
+    th.join(timeout)
+    if th.is_alive():  # stalled inside Rerun: don't let its exit hook wait for it too
+        rr.unregister_shutdown()
+        raise _write_error(tmp, f"the recording writer stalled for {timeout:g} s")
+    exc = box.get("exc")
+    if isinstance(exc, (RuntimeError, OSError)):  # Rerun's "Failed to encode LogMsg: ..."
+        raise _write_error(tmp, str(exc)) from None
+    if exc is not None:
+        raise exc
+
+
+def _write_error(tmp, detail) -> OSError:
+    """The :class:`OSError` of a failed write to ``tmp``.
+
+    Rerun's file writer only logs its I/O errors, so the reason is found again by writing to
+    the file (ENOSPC, EFBIG, EIO...), else taken from Rerun's ``(os error N)``, else ``detail``.
+    """
+    import errno
+    import re as _re
+
+    try:
+        with open(tmp, "ab") as fh:
+            fh.write(b"\0" * 65536)
+            fh.flush()
+            os.fsync(fh.fileno())
+    except OSError as exc:
+        if exc.errno is not None:
+            return OSError(exc.errno, os.strerror(exc.errno))
+    m = _re.search(r"\(os error (\d+)\)", detail)
+    if m:
+        return OSError(int(m.group(1)), os.strerror(int(m.group(1))))
+    return OSError(errno.EIO, " ".join(detail.split())[:200] or "write failed")
+
+
+def _check_complete(tmp):
+    """Raise the write's :class:`OSError` unless ``tmp`` is a complete recording on disk: it is
+    synced, and its RRD footer and chunk manifest read back."""
+    import warnings
+
+    from rerun.chunk import RrdReader
+
+    try:
+        with open(tmp, "rb") as fh:
+            os.fsync(fh.fileno())
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # "RRD file has no footer": the failure below
+            reader = RrdReader(tmp)
+            ours = [e for e in reader.recordings() if e.application_id == APPLICATION_ID]
+            reader.store(store=ours[0])
+    except Exception as exc:  # noqa: BLE001 - truncated or unreadable: the write failed
+        raise _write_error(tmp, f"incomplete recording ({exc})") from None
+
+
+def _discard(rec, tmp):
+    """Close ``rec`` (bounded) and remove ``tmp``, after a failure."""
+    try:
+        _bounded(rec.disconnect, tmp, "close", timeout=5.0)
+    except OSError:  # already failing; the original error matters
+        pass
+    try:
+        tmp.unlink()
+    except FileNotFoundError:
+        pass
+
+
 def write_recording(result, path, campaign=None) -> Path:
     """Write the recording of a mission run to ``path`` (.rrd), atomically.
 
-    The data go to a temporary file in the same folder, the stream is disconnected (which
-    writes the RRD footer), and the file is renamed onto ``path``: ``path`` appears only
-    complete. On any exception the temporary file is removed and an existing ``path`` is left
-    as it was.
+    The data go to a temporary file in the same folder (:func:`temp_path`), the stream is
+    disconnected (which writes the RRD footer), the file is synced and read back (its footer
+    and manifest), and renamed onto ``path``: ``path`` appears only complete. Rerun only logs
+    its I/O errors, so a short or stalled write is found by that check (each step is bounded by
+    :data:`WRITE_TIMEOUT`) and raised as :class:`OSError` (``ENOSPC``, ``EFBIG``...). On any
+    exception the temporary file is removed and an existing ``path`` is left as it was.
 
     Parameters
     ----------
@@ -1041,15 +1136,20 @@ def write_recording(result, path, campaign=None) -> Path:
     -------
     pathlib.Path
         ``path``.
+
+    Raises
+    ------
+    OSError
+        The file could not be written completely (full disk, file size limit, ...).
     """
     path = Path(path)
-    tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex}.tmp")
+    tmp = temp_path(path)
     summary = result.summary(recording=str(path))
     summary_text = json.dumps(summary, indent=2)
     bp = blueprint(result, campaign)
     rec = rr.RecordingStream(APPLICATION_ID, recording_id=uuid.uuid4())
     try:
-        rec.save(tmp, default_blueprint=bp)
+        _bounded(lambda: rec.save(tmp, default_blueprint=bp), tmp, "open")
         slugs = run_slugs(result)
         extent = _mission_extent(result)
         size = _scene_size(extent)
@@ -1069,17 +1169,11 @@ def write_recording(result, path, campaign=None) -> Path:
         _log_hop_figures(rec, result, slugs, summary["hops"])
         if campaign is not None:
             _log_campaign(rec, campaign, campaign.summary(recording=str(path)), size)
-        rec.disconnect()
+        _bounded(rec.disconnect, tmp, "finish")
+        _check_complete(tmp)
         os.replace(tmp, path)
     except BaseException:
-        try:
-            rec.disconnect()
-        except Exception:  # noqa: BLE001 - already failing; the original error matters
-            pass
-        try:
-            tmp.unlink()
-        except FileNotFoundError:
-            pass
+        _discard(rec, tmp)
         raise
     return path
 

@@ -33,6 +33,7 @@ from __future__ import annotations
 import bisect
 import math
 import os
+import re
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -603,7 +604,9 @@ class Terrain:
         except MissionError:
             raise
         except Exception as exc:  # noqa: BLE001 - any reader failure becomes one clear line
-            raise MissionError(f"{field}: cannot read {p}: {exc}") from None
+            # the reader's message, without what it quotes of the file (which may be any text)
+            why = " ".join(re.sub(r"b?'[^']*'|b?\"[^\"]*\"", "…", str(exc)).split())[:160]
+            raise MissionError(f"{field}: cannot read {p}: {why or type(exc).__name__}") from None
         try:
             arr = np.asarray(arr, dtype=float)
         except (TypeError, ValueError):

@@ -240,7 +240,7 @@ BAD = [
     ("bounce model", doc("bounce:\n  model: elastic #<\n"), "bounce.model",
      "one of specular, seed, got 'elastic'"),
     ("stop speed", doc("bounce:\n  stop_speed: 0 #<\n"), "bounce.stop_speed", "> 0, got 0"),
-    ("max bounces", doc("bounce:\n  max_bounces: -1 #<\n"), "bounce.max_bounces", ">= 0"),
+    ("max bounces", doc("bounce:\n  max_bounces: -1 #<\n"), "bounce.max_bounces", r"in \[0, 1000\]"),
     ("max bounces float", doc("bounce:\n  max_bounces: 2.5 #<\n"), "bounce.max_bounces",
      "integer"),
     ("bounce unknown", doc("bounce:\n  mu: 0.6 #<\n"), "bounce.mu", "unknown key 'mu'"),
