@@ -162,6 +162,19 @@ def _output(args, default_name, mission=None):
     if out.suffix != ".rrd":
         raise _Fail(2, f"--output: {out} must end in .rrd")
     folder = out.parent
+    try:
+        limit = os.pathconf(folder, "PC_NAME_MAX")
+    except (OSError, ValueError):
+        limit = 255
+    if len(os.fsencode(out.name)) > limit:
+        raise _Fail(2, f"--output: the file name is longer than {limit} bytes")
+    try:
+        return _check_output(out, folder, mission)
+    except OSError as exc:  # a path the checks themselves cannot stat
+        raise _Fail(2, f"--output: {out}: {exc.strerror or exc}") from None
+
+
+def _check_output(out, folder, mission):
     if not folder.exists():
         raise _Fail(2, f"--output: folder {folder} does not exist")
     if not folder.is_dir():
@@ -173,12 +186,6 @@ def _output(args, default_name, mission=None):
     if mission is not None and (out.resolve() == Path(mission).resolve() or (
             out.exists() and os.path.samefile(out, mission))):
         raise _Fail(2, f"--output: {out} is the mission file itself; choose another name")
-    try:
-        limit = os.pathconf(folder, "PC_NAME_MAX")
-    except (OSError, ValueError):
-        limit = 255
-    if len(os.fsencode(out.name)) > limit:
-        raise _Fail(2, f"--output: the file name is longer than {limit} bytes")
     from .record import temp_path
 
     probe = temp_path(out)

@@ -1018,9 +1018,11 @@ def _log_campaign(rec, campaign, summary, size):
                                 widths=0.9 * np.diff(edges), color=colour), static=True)
 
 
+OPEN_TIMEOUT = 10.0
+"""Seconds opening the recording file (writing its header and blueprint) may take before the
+write is given up as failed: the Rerun file writer can stall on a nearly full disk."""
 WRITE_TIMEOUT = 60.0
-"""Seconds each of opening and finishing the recording file may take before the write is given
-up as failed (the Rerun file writer can stall on a full disk)."""
+"""Seconds finishing the recording file (flushing it, writing its footer) may take."""
 
 
 def temp_path(path) -> Path:
@@ -1049,7 +1051,9 @@ def _bounded(call, tmp, what, timeout=None):
     th.join(timeout)
     if th.is_alive():  # stalled inside Rerun: don't let its exit hook wait for it too
         rr.unregister_shutdown()
-        raise _write_error(tmp, f"the recording writer stalled for {timeout:g} s")
+        err = _write_error(tmp, f"the recording writer stalled for {timeout:g} s")
+        err.stalled = True  # the stream is stuck: closing it would stall too
+        raise err
     exc = box.get("exc")
     if isinstance(exc, (RuntimeError, OSError)):  # Rerun's "Failed to encode LogMsg: ..."
         raise _write_error(tmp, str(exc)) from None
@@ -1099,10 +1103,12 @@ def _check_complete(tmp):
         raise _write_error(tmp, f"incomplete recording ({exc})") from None
 
 
-def _discard(rec, tmp):
-    """Close ``rec`` (bounded) and remove ``tmp``, after a failure."""
+def _discard(rec, tmp, stalled=False):
+    """Close ``rec`` (bounded, unless it ``stalled`` already) and remove ``tmp``, after a
+    failure."""
     try:
-        _bounded(rec.disconnect, tmp, "close", timeout=5.0)
+        if not stalled:
+            _bounded(rec.disconnect, tmp, "close", timeout=5.0)
     except OSError:  # already failing; the original error matters
         pass
     try:
@@ -1117,9 +1123,10 @@ def write_recording(result, path, campaign=None) -> Path:
     The data go to a temporary file in the same folder (:func:`temp_path`), the stream is
     disconnected (which writes the RRD footer), the file is synced and read back (its footer
     and manifest), and renamed onto ``path``: ``path`` appears only complete. Rerun only logs
-    its I/O errors, so a short or stalled write is found by that check (each step is bounded by
-    :data:`WRITE_TIMEOUT`) and raised as :class:`OSError` (``ENOSPC``, ``EFBIG``...). On any
-    exception the temporary file is removed and an existing ``path`` is left as it was.
+    its I/O errors, so a short write is found by that check, a stalled one by the time bounds
+    :data:`OPEN_TIMEOUT` and :data:`WRITE_TIMEOUT`, and either is raised as :class:`OSError`
+    (``ENOSPC``, ``EFBIG``...). On any exception the temporary file is removed and an existing
+    ``path`` is left as it was.
 
     Parameters
     ----------
@@ -1149,7 +1156,7 @@ def write_recording(result, path, campaign=None) -> Path:
     bp = blueprint(result, campaign)
     rec = rr.RecordingStream(APPLICATION_ID, recording_id=uuid.uuid4())
     try:
-        _bounded(lambda: rec.save(tmp, default_blueprint=bp), tmp, "open")
+        _bounded(lambda: rec.save(tmp, default_blueprint=bp), tmp, "open", OPEN_TIMEOUT)
         slugs = run_slugs(result)
         extent = _mission_extent(result)
         size = _scene_size(extent)
@@ -1172,8 +1179,8 @@ def write_recording(result, path, campaign=None) -> Path:
         _bounded(rec.disconnect, tmp, "finish")
         _check_complete(tmp)
         os.replace(tmp, path)
-    except BaseException:
-        _discard(rec, tmp)
+    except BaseException as exc:
+        _discard(rec, tmp, getattr(exc, "stalled", False))
         raise
     return path
 
