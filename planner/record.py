@@ -1071,13 +1071,18 @@ def _write_error(tmp, detail) -> OSError:
     import re as _re
 
     try:
-        with open(tmp, "ab") as fh:
-            fh.write(b"\0" * 65536)
-            fh.flush()
-            os.fsync(fh.fileno())
-    except OSError as exc:
-        if exc.errno is not None:
+        fd = os.open(tmp, os.O_WRONLY | os.O_APPEND)
+    except OSError:  # gone or not a file: no probe
+        fd = None
+    if fd is not None:
+        try:
+            for _ in range(16):  # up to 1 MiB more, removed with the file
+                os.write(fd, b"\0" * 65536)
+            os.fsync(fd)
+        except OSError as exc:
             return OSError(exc.errno, os.strerror(exc.errno))
+        finally:
+            os.close(fd)
     m = _re.search(r"\(os error (\d+)\)", detail)
     if m:
         return OSError(int(m.group(1)), os.strerror(int(m.group(1))))
