@@ -208,7 +208,7 @@ class BounceConfig:
     stop_speed : float
         The robot settles when an impact leaves it slower than this (m/s), > 0.
     max_bounces : int
-        Cap on the number of bounces, >= 0.
+        Cap on the number of bounces, 0 to 1000 in a mission file.
     """
 
     model: str = "specular"
