@@ -389,7 +389,8 @@ def run_campaign(mission: Mission, runs, seed=None, workers=None, scheduler=None
     if isinstance(scheduler, str):  # reach the cluster before flying anything
         client = connect_scheduler(scheduler)
         try:
-            return run_campaign(mission, runs, seed, workers, client, progress, nominal)
+            return run_campaign(mission, runs, seed=seed, workers=workers, scheduler=client,
+                                progress=progress, nominal=nominal)
         finally:
             client.close(timeout=CONNECT_TIMEOUT)
     if nominal is None:
