@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import re
 import signal
@@ -62,6 +63,8 @@ def _parser():
                     "for a mission with dispersions:, the seed of one campaign run to replay "
                     "(without it, the nominal mission is flown)")
     pp.add_argument("--spawn", action="store_true", help="open the recording in the viewer")
+    pp.add_argument("--vertical-exaggeration", type=float, default=1.0, metavar="K",
+                    help="draw the heights ×K in the recording's 3-D view (default 1)")
     pp.add_argument("--no-record", action="store_true", help="write no recording")
     pp.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
     pi = sub.add_parser("inspect", help="print the hop table stored in a recording")
@@ -87,6 +90,8 @@ def _parser():
     pm.add_argument("-o", "--output", metavar="OUT.rrd",
                     help="recording to write (default: <mission file stem>-montecarlo.rrd here)")
     pm.add_argument("--no-record", action="store_true", help="write no recording")
+    pm.add_argument("--vertical-exaggeration", type=float, default=1.0, metavar="K",
+                    help="draw the heights ×K in the recording's 3-D view (default 1)")
     pm.add_argument("--json", action="store_true", help="print the JSON summary only")
     pm.add_argument("--rows", action="store_true",
                     help="with --json: also every run's per-hop figures and seed")
@@ -179,11 +184,11 @@ def _check_output(out, folder, mission):
     return out
 
 
-def _write(result, out, campaign=None):
+def _write(result, out, **kw):
     from .record import write_recording
 
     try:
-        write_recording(result, out, campaign=campaign)
+        write_recording(result, out, **kw)
     except OSError as exc:
         raise _Fail(2, f"cannot write the recording {out}: {exc.strerror or exc}") from None
 
@@ -191,6 +196,12 @@ def _write(result, out, campaign=None):
 def _check_seed(seed):
     if seed is not None and not 0 <= seed <= MAX_SEED:
         raise _Fail(2, f"--seed: must be an integer >= 0 and < 2**63, got {seed}")
+
+
+def _check_exaggeration(args):
+    k = args.vertical_exaggeration
+    if not (math.isfinite(k) and k > 0.0):
+        raise _Fail(2, f"--vertical-exaggeration: must be a number > 0, got {k:g}")
 
 
 def _cmd_plan(args):
@@ -201,6 +212,7 @@ def _cmd_plan(args):
 
     _check_seed(args.seed)
     mission = _load(args.mission)
+    _check_exaggeration(args)
     if not args.no_record:
         _output(args, f"{Path(args.mission).stem}.rrd", args.mission)  # check before flying
     progress = None
@@ -224,7 +236,7 @@ def _cmd_plan(args):
     out = None
     if not args.no_record:
         out = _output(args, f"{Path(args.mission).stem}.rrd", args.mission)
-        _write(result, out)
+        _write(result, out, vertical_exaggeration=args.vertical_exaggeration)
     summary = result.summary(recording=None if out is None else str(out))
     if args.json:
         print(json.dumps(summary, indent=2))
@@ -331,6 +343,7 @@ def _cmd_montecarlo(args):
     if args.scheduler is not None and not _SCHEDULER.fullmatch(args.scheduler):
         raise _Fail(2, f"--scheduler: expected a Dask scheduler address such as "
                     f"tcp://host:8786 (tcp, tls, ws, wss or ucx), got {args.scheduler!r}")
+    _check_exaggeration(args)
     mission = _load(args.mission)
     out = None if args.no_record else _output(
         args, f"{Path(args.mission).stem}-montecarlo.rrd", args.mission)
@@ -342,7 +355,8 @@ def _cmd_montecarlo(args):
     except MissionError as exc:
         raise _Fail(2, f"{exc}") from None
     if out is not None:
-        _write(c.nominal, _output(args, out.name, args.mission), campaign=c)
+        _write(c.nominal, _output(args, out.name, args.mission), campaign=c,
+               vertical_exaggeration=args.vertical_exaggeration)
     summary = c.summary(recording=None if out is None else str(out), rows=args.rows)
     print(json.dumps(summary, indent=2) if args.json else format_campaign(summary))
     return 0
