@@ -316,6 +316,12 @@ def _stop_pool(ex):
             p.join(2.0)
         except (OSError, ValueError, AssertionError):
             pass
+    manager = getattr(ex, "_executor_manager_thread", None)
+    if manager is not None:  # let it close its wakeup pipe; the exit hook must not write to it
+        manager.join(2.0)
+        import concurrent.futures.process as cfp
+
+        getattr(cfp, "_threads_wakeups", {}).pop(manager, None)
 
 
 def _fly_chunk_pooled(runs, seeds):

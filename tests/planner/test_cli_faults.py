@@ -490,7 +490,8 @@ def test_killing_a_plan_keeps_the_previous_output(tmp_path, sig):
     time.sleep(2.0)
     p.send_signal(sig)
     p.communicate(timeout=30)
-    assert p.returncode in (130, -signal.SIGKILL)
+    # 130, or killed by the signal itself when it comes before the CLI is up (still importing)
+    assert p.returncode in (130, -signal.SIGINT, -signal.SIGKILL)
     assert (tmp_path / "out.rrd").read_bytes() == b"previous output"
     assert m.is_file()
 
