@@ -221,7 +221,7 @@ class BounceConfig:
     stop_speed : float
         The robot settles when an impact leaves it slower than this (m/s), > 0.
     max_bounces : int
-        Cap on the number of bounces, >= 0.
+        Cap on the number of bounces, 0 to 1000 in a mission file.
     """
 
     model: str = "specular"
@@ -416,8 +416,14 @@ def load_mission(path) -> Mission:
     """
     path = Path(path)
     name = str(path)
-    try:
-        with open(path, "rb") as f:
+    import os
+    import stat
+
+    try:  # non-blocking open, so that a FIFO or device is refused instead of waited on
+        with open(os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0)), "rb") as f:
+            mode = os.fstat(f.fileno()).st_mode
+            if not stat.S_ISREG(mode):
+                raise OSError(0, "Is a directory" if stat.S_ISDIR(mode) else "not a regular file")
             data = f.read(MAX_BYTES + 1)
     except OSError as exc:
         reason = exc.strerror or type(exc).__name__
@@ -1066,7 +1072,7 @@ SECTIONS: dict[str, _Section] = {
     "bounce": _Section(BounceConfig, (
         _Key("model", _one_of(BOUNCE_MODEL_CHOICES)),
         _Key("stop_speed", _num(lo=0, lo_open=True)),
-        _Key("max_bounces", _int(lo=0)),
+        _Key("max_bounces", _int(lo=0, hi=1000)),
     )),
     "planner": _Section(PlannerConfig, (
         _Key("impact_angle_deg", _word_or_deg(("auto",), lo=-90, hi=0, hi_open=True),

@@ -6,6 +6,7 @@ Rows run along +y, columns along +x (element ``[j, i]`` is at ``x = ox + i dx, y
 from __future__ import annotations
 
 import os
+import re
 
 import numpy as np
 
@@ -69,7 +70,9 @@ def load_grid(path, key=None, field="terrain.file") -> np.ndarray:
     except MissionError:
         raise
     except Exception as exc:  # noqa: BLE001 - any reader failure becomes one clear line
-        raise FieldError(field, f"cannot read {p}: {exc}") from None
+        # the reader's message, without what it quotes of the file (which may be any text)
+        why = " ".join(re.sub(r"b?'[^']*'|b?\"[^\"]*\"", "…", str(exc)).split())[:160]
+        raise FieldError(field, f"cannot read {p}: {why or type(exc).__name__}") from None
     try:
         arr = np.asarray(arr, dtype=float)
     except (TypeError, ValueError):
