@@ -476,7 +476,21 @@ def _on_sigterm(signum, frame):
 
 
 def main(argv=None):
-    """Entry point of the ``hopmission`` console script; returns the exit code."""
+    """Entry point of the ``hopmission`` console script; returns the exit code.
+
+    Called with no ``argv`` (the command line itself), an interrupted or terminated run exits
+    at once after its one line (:func:`os._exit`, 130 or 143): the outputs are already cleaned
+    up, and the interpreter's exit hooks (a stopped process pool's among them) would only add
+    noise to stderr."""
+    code = _main(argv)
+    if argv is None and code in (130, 143):
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    return code
+
+
+def _main(argv):
     args = _parser().parse_args(argv)
     os.environ.setdefault("RUST_LOG", "off")  # Rerun's logger, read when rerun is imported
     debug = bool(os.environ.get("HOPMISSION_DEBUG"))
