@@ -61,6 +61,10 @@ SECTIONS = (
      f"{PY} -m bench.bench_montecarlo", f"{PY} -m bench.bench_montecarlo --quick"),
     ("scale", "bench_scale", "Speed and scale: baseline, missions, terrain size, memory, profile",
      f"{PY} -m bench.bench_scale", f"{PY} -m bench.bench_scale --quick"),
+    ("pinpoint", "bench_pinpoint", "Pinpoint: the search against brute force, the cost of a choice",
+     f"{PY} -m bench.bench_pinpoint", f"{PY} -m bench.bench_pinpoint --quick"),
+    ("startup", "bench_startup", "Start-up: whole commands, the pytest plugin outside the project",
+     f"{PY} -m bench.bench_startup", None),
 )
 HISTORY = "History"
 SEED_HISTORY = (
