@@ -56,6 +56,7 @@ from hopmission.guidance.launch import hop_geometry
 from hopmission.guidance.plan import plan_hops
 
 from .bounce import Bounces, BounceSettings, impact_velocity, settle, settle_ends, settle_many
+from .errors import MissionError
 from .mission import Dispersions
 from .pinpoint import PinpointSearch, search
 from .robust import REPORT_SAMPLES, SEARCH_SAMPLES, RobustModel, quantile
@@ -202,7 +203,9 @@ class _Hop:
                 label=label,
                 heading=self.heading,
             )
-        except InfeasibleHop:
+        except MissionError:
+            raise
+        except ValueError:  # InfeasibleHop, or a landing that grazes or leaves the surface
             return None
 
     def drift(self, gamma_f, label):
@@ -233,7 +236,9 @@ class _Hop:
                                (v * (c * math.cos(psi)), v * (c * math.sin(psi)),
                                 v * math.sin(gamma_f)), float(self.g), self.settings,
                                label=label, heading=self.heading)
-        except InfeasibleHop:
+        except MissionError:
+            raise
+        except ValueError:  # InfeasibleHop, or a landing that grazes or leaves the surface
             return None
 
     def plan(self, gamma_f):
@@ -617,7 +622,9 @@ def _pinpoint(hop, target, fixed, lo, hi, label, robust=None):
                 try:
                     end = settle_ends(terrain, ri, vi, hop.g, hop.settings, label=label,
                                       heading=psi)[1]
-                except InfeasibleHop:
+                except MissionError:
+                    raise
+                except ValueError:  # InfeasibleHop, or not a landing (settle_many: invalid)
                     continue
                 out[i] = (math.hypot(end[0] - W[0], end[1] - W[1]), end[:2])
         elif rows:
