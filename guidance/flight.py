@@ -13,6 +13,9 @@ exactly; the integrator is not told this, so the relation is a check of the inte
 Ground contact is a terminal event ``z - ground(x, y) = 0`` crossed downward, located by
 root-finding (not by step overshoot): on exact sub-steps with the default integrator
 (:mod:`hopmission.guidance.integrate`), on the dense output with :func:`scipy.integrate.solve_ivp`.
+A landing is on the ground to :data:`CONTACT_TOL` (a root bracketed to the last bit of time but
+farther, on a ground not continuous, is moved onto it when within :data:`SNAP_LIMIT`; farther
+still, the flight has not landed and says so).
 The right-hand side has the ``fun(t, y)`` form, so any ``solve_ivp`` method can be used
 (``method=``). The law is any :mod:`hopmission.guidance.laws` law (its ``evaluate`` on floats is
 called), or any callable ``law(t, r, v) -> Command`` with the attributes ``aim``, ``gamma_f`` and
@@ -92,7 +95,8 @@ class Flight:
     delta_v : float
         ``∫ |u| dt`` (m/s).
     landed : bool
-        False if ``t_max`` passed without contact.
+        False if ``t_max`` passed without contact, or the contact could not be located on the
+        ground (``message`` says where). A landing is on the ground to :data:`CONTACT_TOL`.
     message : str
         Integrator status.
     nfev : int
@@ -343,7 +347,7 @@ def fly(
             max_step=max_step,
             aux=lambda: last[0],
         )
-        landed, message, nfev = res.event, res.message, res.nfev
+        landed, message, nfev = res.event and res.located, res.message, res.nfev
         ts = np.array(res.t)
         N = len(res.t)  # np.fromiter on the flattened lists: a third of np.array's time
         Y = np.fromiter(chain.from_iterable(res.y), float, count=8 * N).reshape(N, 8).T
@@ -370,9 +374,33 @@ def fly(
             Y = np.column_stack([Y[:, :-1], sol.y_events[0][0]])
     if method != "dp45":
         cmds = np.array([applied(ti, yi) for ti, yi in zip(ts.tolist(), Y.T.tolist(), strict=True)])
+    if landed:
+        landed, message = _on_ground(Y, contact, ts[-1], message)
     u_v, u_h, t_go = cmds.T
     return Flight.from_history(law, ts, Y.T, u_v, u_h, t_go, landed=landed, message=message,
                                nfev=nfev, thruster_elevation=thruster_elevation)
+
+
+CONTACT_TOL = 1e-9
+"""A landing is on the ground to this (m): ``|z - ground(x, y)| <= CONTACT_TOL``."""
+SNAP_LIMIT = 1e-6
+"""A located contact farther than :data:`CONTACT_TOL` from the ground, but within this (m), is
+moved onto it (the root bracketed to the last bit of time on a face too steep or a ground
+not continuous); farther is no contact."""
+
+
+def _on_ground(Y, contact, t, message):
+    """``(landed, message)`` of a located contact, its height in ``Y[:, -1]`` snapped onto the
+    ground when it is within :data:`SNAP_LIMIT` of it but not :data:`CONTACT_TOL`."""
+    y_end = Y[:, -1]
+    gap = contact(t, y_end)
+    if abs(gap) <= CONTACT_TOL:
+        return True, message
+    if abs(gap) <= SNAP_LIMIT:
+        y_end[2] -= gap
+        return True, message
+    return False, (f"the ground contact was not located: the state found is {gap:+.3g} m from "
+                   f"the ground at ({y_end[0]:.3f}, {y_end[1]:.3f})")
 
 
 def launch_speed_for(rule, start, aim, gamma_i, g, slope=0.0):

@@ -22,9 +22,12 @@ per-stage list comprehension, which for 8 floats costs more than the sums); the 
 
 A terminal event ``g(t, y)`` crossing from positive to non-positive is located exactly, by both
 drivers alike (:func:`_locate`, and :func:`_locate_rows` on rows): the sign change is detected at
-an accepted step; from the secant of the step's end values, the secant method, bracketed, runs
-on exact Dormand–Prince sub-steps of ``t* - t_n`` from the step's start (integrator accuracy,
-not interpolation accuracy) until ``|g| < 1e-12 (1 + |r|)`` (``r`` the first three components).
+an accepted step; from the secant of the step's end values, regula falsi with the Illinois rule
+(an end kept by several iterates in a row has its value halved), then bisection, runs on exact
+Dormand–Prince sub-steps of ``t* - t_n`` from the step's start (integrator accuracy, not
+interpolation accuracy) until ``|g| < 1e-12 (1 + |r|)`` (``r`` the first three components) or
+the bracket closes. The Illinois rule matters where ``g`` has a kink in the step (the ground past
+a sharp edge): plain regula falsi then keeps the far end for ever and creeps to the root.
 
 The float and row forms of the step and of the locator are twins side by side: the row form on
 one state costs several times the float form (numpy's per-call overhead), and the float form
@@ -82,6 +85,10 @@ class Integration:
     aux : list or None
         With ``aux=`` given to :func:`dopri45`, its value at each state, right after the
         evaluation of ``fun`` there (the FSAL one, or the exact sub-step's at the event).
+    located : bool
+        False when the event occurred but could not be located to tolerance (its value is not
+        finite inside the step); the last state is then the nearest found, and ``message`` says
+        so.
     """
 
     t: list
@@ -91,6 +98,7 @@ class Integration:
     nfev: int
     message: str
     aux: list | None = None
+    located: bool = True
 
 
 class _FLOAT_OPS:  # noqa: N801 -- a namespace, as numpy is for arrays
@@ -340,7 +348,7 @@ def dopri45(
             g_new = event(t_new, y_new)
             if g_prev > 0.0 and g_new <= 0.0:
                 a_new = None if aux is None else aux()
-                te, ye, fe, k, ae = _locate(
+                te, ye, fe, k, ae, located = _locate(
                     fun, event, t, y, f, t_new, y_new, f_new, g_prev, g_new, aux, xs, a_new
                 )
                 nfev += k
@@ -349,7 +357,10 @@ def dopri45(
                 fs.append(fe)
                 if xs is not None:
                     xs.append(ae)
-                return Integration(ts, ys, fs, True, nfev, "a termination event occurred", xs)
+                message = ("a termination event occurred" if located else
+                           f"the termination event was not located in [{t:.17g}, {t_new:.17g}] "
+                           f"(event = {event(te, ye):.3g} at {te:.17g})")
+                return Integration(ts, ys, fs, True, nfev, message, xs, located)
             g_prev = g_new
         t, y, f = t_new, y_new, f_new
         ts.append(t)
@@ -365,20 +376,36 @@ def dopri45(
     return Integration(ts, ys, fs, False, nfev, f"gave up after {max_steps} steps", xs)
 
 
+_ILLINOIS_STEPS = 20
+"""Sub-steps of the event locator by the Illinois rule before it falls back to bisection."""
+_KEPT = 5
+"""The event locator halves the value of a bracket end kept by this many iterates in a row."""
+_LOCATE_STEPS = 80
+"""Sub-steps of the event locator at most: the 60 bisections after :data:`_ILLINOIS_STEPS`
+close the bracket of any step up to 1000 s long below 1e-15 of the time."""
+
+
 def _locate(fun, event, t0, y0, f0, t1, y1, f1, g0, g1, aux=None, xs=None, a1=None):
-    """Root of the event inside one step: the secant method on exact Dormand–Prince sub-steps.
+    """Root of the event inside one step: the Illinois method on exact Dormand–Prince sub-steps.
 
     From the secant of the step's end values, every iterate's state is a step of exactly
-    ``t - t0`` from the bracket's start; the bracket ``[a, b]`` keeps the sign change and an
-    iterate outside it is replaced by the midpoint. Stops when ``|g| <= 1e-12 (1 + |r|)`` (``r``
+    ``t - t0`` from the bracket's start; the bracket ``[a, b]`` keeps the sign change. Each
+    iterate is the secant of the bracket's ends (regula falsi: a few iterates where ``g`` is
+    smooth over the step), the end kept by :data:`_KEPT` iterates in a row having its value
+    halved (the Illinois rule: plain regula falsi keeps one end for ever on a kinked event, the
+    ground past a sharp edge, and creeps to the root); an iterate outside the bracket, or any
+    after :data:`_ILLINOIS_STEPS`, is the midpoint. Stops when ``|g| <= 1e-12 (1 + |r|)`` (``r``
     the first three components of the first iterate) or the bracket is below 1e-15 (1 + |b|),
-    after at most 31 sub-steps. :func:`_locate_rows` is the same on rows.
+    which the bisection reaches within :data:`_LOCATE_STEPS` sub-steps. :func:`_locate_rows` is
+    the same on rows.
 
-    Returns ``(t, y, f, nfev, aux)``; ``aux`` is ``aux()`` right after the evaluation of
-    ``fun`` at the returned state (``a1`` for ``y1``, ``xs[-1]`` for ``y0``).
+    Returns ``(t, y, f, nfev, aux, located)``: of the evaluated states the one of least ``|g|``
+    (the last iterate unless the bracket closed first); ``aux`` is ``aux()`` right after the
+    evaluation of ``fun`` at it (``a1`` for ``y1``, ``xs[-1]`` for ``y0``); ``located`` is
+    False only when neither criterion was met (an event that is not finite inside the step).
     """
     if g1 == 0.0:
-        return t1, y1, f1, 0, a1
+        return t1, y1, f1, 0, a1, True
     step = _stepper(len(y0))
 
     def exact(tt):
@@ -392,22 +419,40 @@ def _locate(fun, event, t0, y0, f0, t1, y1, f1, g0, g1, aux=None, xs=None, a1=No
     ye, fe, ae = exact(tr)
     nfev = 6
     ge = event(tr, ye)
+    best = (abs(ge), tr, ye, fe, ae)
     scale = 1.0 + max(abs(v) for v in ye[:3])
-    for _ in range(30):
+    side = 0  # k > 0: the last k iterates replaced a, k < 0: b
+    located = False
+    for it in range(_LOCATE_STEPS):
         if abs(ge) <= 1e-12 * scale or b - a <= 1e-15 * max(1.0, abs(b)):
+            located = True
             break
         if ge > 0.0:
             a, ga = tr, ge
-        else:
+            side = side + 1 if side > 0 else 1
+            if side >= _KEPT:
+                gb *= 0.5
+        elif ge <= 0.0:
             b, gb = tr, ge
+            side = side - 1 if side < 0 else -1
+            if side <= -_KEPT:
+                ga *= 0.5
+        else:  # nan: the event is not defined there
+            break
         tn = a + (b - a) * ga / (ga - gb)
-        if not a < tn < b:
+        if it >= _ILLINOIS_STEPS or not a < tn < b:
             tn = 0.5 * (a + b)
         tr = tn
         ye, fe, ae = exact(tr)
         nfev += 6
         ge = event(tr, ye)
-    return tr, ye, fe, nfev, ae
+        if abs(ge) < best[0]:
+            best = (abs(ge), tr, ye, fe, ae)
+    else:
+        located = abs(ge) <= 1e-12 * scale or b - a <= 1e-15 * max(1.0, abs(b))
+    if not abs(ge) <= best[0]:  # an earlier iterate was nearer the root
+        _, tr, ye, fe, ae = best
+    return tr, ye, fe, nfev, ae, located
 
 
 EVENT, END, UNDEFINED, STALLED = 0, 1, 2, 3
@@ -461,7 +506,8 @@ def _batch_step(fun, idx, t, Y, F, h):
 def _locate_rows(fun, event, idx, t0, y0, f0, t1, y1, f1, g0, g1):
     """:func:`_locate` on rows, each on its own: ``(t, y, f, nfev)`` of the event.
 
-    The working set shrinks as rows converge; every row follows its own iterates.
+    The working set shrinks as rows converge; every row follows its own iterates (the Illinois
+    rule, then bisection) and ends at its evaluated state of least ``|g|``.
     """
     a, ga, b, gb = t0.copy(), g0.copy(), t1.copy(), g1.copy()
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -469,20 +515,29 @@ def _locate_rows(fun, event, idx, t0, y0, f0, t1, y1, f1, g0, g1):
     ye, fe = y1.copy(), f1.copy()
     ge = np.zeros(t0.size)
     scale = np.ones(t0.size)
+    side = np.zeros(t0.size, dtype=np.int64)
+    best = np.full(t0.size, np.inf)
+    bt, by, bf = tr.copy(), ye.copy(), fe.copy()
     todo = np.flatnonzero(g1 != 0.0)
     nfev = np.zeros(t0.size, dtype=np.int64)
-    for it in range(31):
+    for it in range(_LOCATE_STEPS + 1):
         if todo.size == 0:
             break
         if it > 0:
             gt = ge[todo]
             pos = gt > 0.0
+            neg = gt <= 0.0
+            st = side[todo]
+            st = np.where(pos, np.where(st > 0, st + 1, 1), np.where(st < 0, st - 1, -1))
+            side[todo] = st
             a[todo] = np.where(pos, tr[todo], a[todo])
-            ga[todo] = np.where(pos, gt, ga[todo])
-            b[todo] = np.where(pos, b[todo], tr[todo])
-            gb[todo] = np.where(pos, gb[todo], gt)
+            ga[todo] = np.where(pos, gt, np.where(st <= -_KEPT, 0.5 * ga[todo], ga[todo]))
+            b[todo] = np.where(neg, tr[todo], b[todo])
+            gb[todo] = np.where(neg, gt, np.where(st >= _KEPT, 0.5 * gb[todo], gb[todo]))
             aa, bb, gaa, gbb = a[todo], b[todo], ga[todo], gb[todo]
             tn = aa + (bb - aa) * gaa / (gaa - gbb)
+            if it > _ILLINOIS_STEPS:
+                tn = 0.5 * (aa + bb)
             tr[todo] = np.where((aa < tn) & (tn < bb), tn, 0.5 * (aa + bb))
         hh = tr[todo] - t0[todo]
         yy, ff, _ = _batch_step(fun, idx[todo], t0[todo], y0[todo], f0[todo], hh)
@@ -491,12 +546,21 @@ def _locate_rows(fun, event, idx, t0, y0, f0, t1, y1, f1, g0, g1):
             yy[before], ff[before] = y0[todo[before]], f0[todo[before]]
         ye[todo], fe[todo] = yy, ff
         nfev[todo] += 6
-        ge[todo] = event(yy)
+        gt = event(yy)
+        ge[todo] = gt
+        nearer = np.abs(gt) < best[todo]
+        if nearer.any():
+            k = todo[nearer]
+            best[k], bt[k], by[k], bf[k] = np.abs(gt[nearer]), tr[k], yy[nearer], ff[nearer]
         if it == 0:
             scale[todo] = 1.0 + np.max(np.abs(yy[:, :3]), axis=1)
-        fin = (np.abs(ge[todo]) <= 1e-12 * scale[todo]) | (
-            b[todo] - a[todo] <= 1e-15 * np.maximum(1.0, np.abs(b[todo])))
+        fin = (np.abs(gt) <= 1e-12 * scale[todo]) | (
+            b[todo] - a[todo] <= 1e-15 * np.maximum(1.0, np.abs(b[todo]))) | np.isnan(gt)
         todo = todo[~fin]
+    # every row ends at its evaluated state of least |g| (the last iterate unless the bracket
+    # closed first); the rows with g1 == 0 at the step's end
+    far = np.isfinite(best) & ~(np.abs(ge) <= best)
+    tr[far], ye[far], fe[far] = bt[far], by[far], bf[far]
     return tr, ye, fe, nfev
 
 

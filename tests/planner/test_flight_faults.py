@@ -5,10 +5,13 @@ import math
 import numpy as np
 import pytest
 
+from hopmission.guidance import InfeasibleHop
+from hopmission.guidance.launch import ballistic_launch_speed
 from hopmission.planner.bounce import settle
 from hopmission.planner.choose import _Hop, choose_impact_angle, predict_chain
 from hopmission.planner.cli import main
-from hopmission.planner.mission import load_mission
+from hopmission.planner.mission import load_mission, parse_mission
+from hopmission.planner.run import run_mission
 
 SAWTOOTH = """
 name: route
@@ -73,3 +76,89 @@ def test_a_landing_at_a_valley_vertex_shallower_than_the_slope_before_it_is_no_c
     c = choose_impact_angle(m, start, aim)
     n = m.terrain.normals[c.predicted.patches[0]]
     assert float(np.dot(c.predicted.v_in[0], n)) < 0.0
+
+
+RIM_LANDING = """
+name: rim-landing
+gravity: {g!r}
+terrain:
+  type: profile
+  origin: [0.0, 0.0]
+  toward: [1.0, 0.0]
+  stations: {stations}
+  half_width: 50.0
+  restitution: 0.5
+robot:
+  launch_angle_deg: {gi!r}
+  launch_speed: {v0!r}
+bounce:
+  max_bounces: 0
+planner:
+  impact_angle_deg: {gf!r}
+  routing: off
+waypoints:
+  - [0.0, 0.0]
+  - [{aim!r}, 0.0]
+"""
+
+
+def rim_mission(g, stations, gi, gf, v0, aim):
+    return parse_mission(RIM_LANDING.format(g=g, stations=[list(s) for s in stations], gi=gi,
+                                            gf=gf, v0=v0, aim=aim))
+
+
+def test_a_landing_5_cm_past_the_rim_of_a_pit_is_on_the_ground():
+    # the 80° far wall of a 2 m pit, the aim 5 cm past its rim: the contact location crept
+    # along the flat top from the wall side and stopped 0.23 mm below the ground
+    stations = [(-20.0, 0.0), (10.73567268232547, 0.0), (10.835672682325471, 1.3176067632306845),
+                (24.934147954748934, 1.3176067632306845), (25.434147954748934, -0.6823932367693155),
+                (25.786801916165864, 1.3176067632306845), (2025.8368019161658, 1.3176067632306845)]
+    m = rim_mission(4.9, stations, 58.04125594335841, -28.305411227719304, 10.897006136762428,
+                    25.836801916165864)
+    hop = run_mission(m).runs[0].hops[0]
+    f = hop.flight
+    x, y, z = f.landing_position.tolist()
+    assert abs(z - m.terrain.ground()(x, y)) <= 1e-9
+    assert x > stations[5][0]  # past the rim, on the flat top
+    assert f.miss < 1e-3 and abs(f.impact_angle_error) < math.radians(0.01)
+
+
+def _random_edge_hop(rng, kind):
+    """A hop from the origin to 5 cm past the far rim of a pit (2 m deep, 80° far wall) on a
+    plateau, or of a deep V valley with steep walls."""
+    g = float(rng.uniform(1.62, 9.81))
+    if kind == "pit":
+        up, top = float(rng.uniform(8.0, 12.0)), float(rng.uniform(0.3, 2.0))
+        rim = float(rng.uniform(up + 8.0, 40.0))
+        wall = 2.0 / math.tan(math.radians(80.0))
+        stations = [(-20.0, 0.0), (up, 0.0), (up + 0.1, top), (rim - wall - 0.5, top),
+                    (rim - wall, top - 2.0), (rim, top), (rim + 2000.0, top)]
+    else:
+        depth = float(rng.uniform(10.0, 30.0))
+        rim = float(rng.uniform(15.0, 50.0))
+        far = depth / math.tan(math.radians(rng.uniform(70.0, 85.0)))
+        near = depth / math.tan(math.radians(rng.uniform(55.0, 80.0)))
+        top = 0.0
+        stations = [(-20.0, 0.0), (rim - far - near, 0.0), (rim - far, -depth), (rim, 0.0),
+                    (rim + 2000.0, 0.0)]
+    aim = rim + 0.05
+    gi = float(rng.uniform(35.0, 70.0))
+    gf = float(rng.uniform(-85.0, -20.0))
+    v0 = ballistic_launch_speed(np.zeros(3), np.array([aim, 0.0, top]), math.radians(gi), g)
+    return rim_mission(g, stations, gi, gf, float(v0 * rng.uniform(0.95, 1.15)), aim)
+
+
+@pytest.mark.parametrize("kind", ["pit", "valley"])
+def test_random_hops_just_past_a_sharp_rim_land_on_the_ground_or_are_refused(kind):
+    rng = np.random.default_rng(20261215 + (kind == "valley"))
+    landed = 0
+    for _ in range(40):
+        m = _random_edge_hop(rng, kind)
+        try:
+            f = run_mission(m).runs[0].hops[0].flight
+        except InfeasibleHop:
+            continue
+        x, y, z = f.landing_position.tolist()
+        assert abs(z - m.terrain.ground()(x, y)) <= 1e-9
+        landed += 1
+    assert landed >= 20

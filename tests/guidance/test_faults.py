@@ -1,0 +1,110 @@
+"""Faults found in flight off the tested grid, each from its reproduction: the contact search
+on a kinked ground."""
+
+import math
+
+import numpy as np
+import pytest
+
+from hopmission.guidance.flight import CONTACT_TOL, fly
+from hopmission.guidance.integrate import EVENT, dopri45, dopri45_batch
+from hopmission.guidance.laws import Law
+
+G = 4.9
+RIM = 10.0  # a wall rising at 80° up to the rim at x = RIM, then flat at z = 0
+WALL = math.tan(math.radians(80.0))
+
+
+def rim_ground(x, y=0.0):
+    return min(0.0, WALL * (x - RIM))
+
+
+def _projectile(t, y):
+    return [y[2], y[3], 0.0, -G]
+
+
+def _projectile_rows(idx, t, Y):
+    return np.stack([Y[:, 2], Y[:, 3], np.zeros(len(Y)), np.full(len(Y), -G)], axis=1)
+
+
+def _over_the_rim(past):
+    """``(x0, z0, vx, vz)`` of an arc that passes over the rim and lands ``past`` m beyond it,
+    descending at 30°, with the step that straddles the landing starting over the wall."""
+    vx = 6.0
+    vz_land = -vx * math.tan(math.radians(30.0))
+    t = 1.2
+    vz0 = vz_land + G * t
+    x0 = RIM + past - vx * t
+    z0 = -(vz0 * t - 0.5 * G * t * t)
+    return [x0, z0, vx, vz0], RIM + past
+
+
+@pytest.mark.parametrize("past", [0.002, 0.01, 0.05, 0.2])
+def test_the_event_past_a_kink_is_located_to_the_tolerance_by_both_drivers(past):
+    y0, x_land = _over_the_rim(past)
+    res = dopri45(_projectile, 0.0, y0, 5.0, rtol=1e-6, atol=1e-6, max_step=0.3,
+                  event=lambda t, y: y[1] - rim_ground(y[0]))
+    assert res.event and res.located and res.message == "a termination event occurred"
+    x, z = res.y[-1][0], res.y[-1][1]
+    assert abs(z - rim_ground(x)) <= 1e-12 * (1.0 + abs(x))
+    assert x == pytest.approx(x_land, abs=1e-9)  # the projectile is exact in DP5
+    rows = dopri45_batch(_projectile_rows, np.arange(1), 0.0, np.array([y0]), 5.0,
+                         rtol=1e-6, atol=1e-6, max_step=0.3,
+                         event=lambda Y: Y[:, 1] - np.minimum(0.0, WALL * (Y[:, 0] - RIM)))
+    assert rows.status[0] == EVENT
+    np.testing.assert_allclose(rows.y[0], res.y[-1], rtol=0.0, atol=1e-12)
+    assert rows.t[0] == pytest.approx(res.t[-1], abs=1e-13)
+
+
+def test_an_event_not_defined_near_its_root_is_reported_not_landed():
+    def event(t, y):
+        return math.nan if abs(y[1]) < 0.05 else y[1]
+
+    res = dopri45(_projectile, 0.0, [0.0, 1.0, 3.0, 2.0], 5.0, max_step=0.3, event=event)
+    assert res.event and not res.located
+    assert res.message.startswith("the termination event was not located in [")
+
+
+class Coast(Law):
+    """No thrust: a ballistic arc (the flight's contact search alone)."""
+
+    heading, gamma_f = 0.0, -math.pi / 4
+
+    def __init__(self, aim):
+        self.aim = np.asarray(aim, float)
+
+    def evaluate(self, t, x, y, z, vx, vy, vz):
+        return 0.0, 0.0, 1.0
+
+
+def test_a_flight_lands_on_the_ground_past_a_kink_and_on_a_tiny_step():
+    y0, x_land = _over_the_rim(0.05)
+    r0, v0 = [y0[0], 0.0, y0[1]], [y0[2], 0.0, y0[3]]
+    f = fly(Coast([x_land, 0.0, 0.0]), r0, v0, G, rim_ground, max_step=0.3)
+    x, _, z = f.landing_position
+    assert f.landed and abs(z - rim_ground(x)) <= CONTACT_TOL
+    assert x == pytest.approx(x_land, abs=1e-9)
+
+    # a step of 0.3 µm in the ground (not continuous): the root is bracketed to the last bit
+    # of time on the step's face, and the contact is put on the ground
+    def stepped(x, y):
+        return 3e-7 if x >= x_land else 0.0
+
+    f = fly(Coast([x_land, 0.0, 0.0]), r0, v0, G, stepped, max_step=0.3)
+    x, y, z = f.landing_position
+    assert f.landed and abs(z - stepped(x, y)) <= CONTACT_TOL
+    assert f.r[-1, 2] == z
+
+
+def test_a_flight_into_a_cliff_face_is_not_a_landing():
+    # the ground jumps by 1 m 20 cm before the landing point: the arc meets the cliff face
+    # 0.12 m up, where no height of the ground is the landing's
+    y0, x_land = _over_the_rim(0.05)
+
+    def cliff(x, y):
+        return 1.0 if x >= x_land - 0.2 else 0.0
+
+    f = fly(Coast([x_land, 0.0, 0.0]), [y0[0], 0.0, y0[1]], [y0[2], 0.0, y0[3]], G, cliff,
+            max_step=0.3)
+    assert not f.landed
+    assert "the ground contact was not located" in f.message
