@@ -55,6 +55,11 @@ TIME_TO_GO_MODES = tuple(REGISTRY)
 """The names of the guidance laws (:data:`hopmission.guidance.laws.REGISTRY`)."""
 STALL_SPEED = 0.1
 """Below this speed (m/s) the lateral thrust is faded out linearly to zero at rest."""
+HOVER_STALLS = 4.0
+"""A flight below :data:`STALL_SPEED` for longer than ``max(1 s, HOVER_STALLS · STALL_SPEED / g)``
+hovers and is ended (not landed). Thrust normal to the velocity keeps ``V² = V₀² - 2 g Δz``, so
+that slow is within ``STALL_SPEED² / 2g`` of the energy ceiling; an arc passes it in at most
+``2 STALL_SPEED / g``, and only a law holding the robot up against gravity stays."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -326,6 +331,24 @@ def fly(
     def contact(t, y):
         return y[2] - ground(y[0], y[1])
 
+    hover_time = max(1.0, HOVER_STALLS * stall / g)
+    slow_since = [None]  # when the speed last fell below STALL_SPEED (None: it is above)
+
+    def hovering(t, y):
+        vx, vy, vz = y[3], y[4], y[5]
+        V2 = vx * vx + vy * vy + vz * vz
+        if V2 >= stall * stall:
+            slow_since[0] = None
+            return None
+        if slow_since[0] is None:
+            slow_since[0] = t
+            return None
+        if t - slow_since[0] <= hover_time:
+            return None
+        return (f"the robot hovers at its energy ceiling: below {stall:g} m/s for "
+                f"{t - slow_since[0]:.2f} s at ({y[0]:.2f}, {y[1]:.2f}, {y[2]:.2f}), "
+                f"held up by the lateral thrust (the law cannot bring it to the aim)")
+
     contact.terminal = True
     contact.direction = -1.0
 
@@ -346,6 +369,7 @@ def fly(
             event=contact,
             max_step=max_step,
             aux=lambda: last[0],
+            stop=hovering,
         )
         landed, message, nfev = res.event and res.located, res.message, res.nfev
         ts = np.array(res.t)

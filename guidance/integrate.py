@@ -279,6 +279,7 @@ def dopri45(
     first_step=None,
     max_steps=100000,
     aux=None,
+    stop=None,
 ):
     """Integrate ``y' = fun(t, y)`` from ``t0`` to ``t_end`` or a terminal event.
 
@@ -307,6 +308,9 @@ def dopri45(
         event); the values are returned in :attr:`Integration.aux`. A right-hand side that
         remembers a by-product of its last call (the guidance command) can so return it for
         the recorded states without evaluating it again.
+    stop : callable, optional
+        ``stop(t, y) -> str or None``, called at each accepted step's end (after the event
+        check): a string ends the integration there, with that message (no event).
 
     Returns
     -------
@@ -368,6 +372,10 @@ def dopri45(
         fs.append(f)
         if xs is not None:
             xs.append(aux())
+        if stop is not None:
+            why = stop(t, y)
+            if why:
+                return Integration(ts, ys, fs, False, nfev, why, xs)
         fac, err_old = _controller(en, err_old, rejected, _FLOAT_OPS)
         rejected = False
         h = h * fac

@@ -6,9 +6,10 @@ import math
 import numpy as np
 import pytest
 
-from hopmission.guidance.flight import CONTACT_TOL, fly
+from hopmission.guidance.flight import CONTACT_TOL, STALL_SPEED, fly
 from hopmission.guidance.integrate import EVENT, dopri45, dopri45_batch
-from hopmission.guidance.laws import Law
+from hopmission.guidance.launch import launch_velocity
+from hopmission.guidance.laws import GenexLaw, Law
 
 G = 4.9
 RIM = 10.0  # a wall rising at 80° up to the rim at x = RIM, then flat at z = 0
@@ -108,3 +109,29 @@ def test_a_flight_into_a_cliff_face_is_not_a_landing():
             max_step=0.3)
     assert not f.landed
     assert "the ground contact was not located" in f.message
+
+
+def test_an_arc_through_a_standstill_at_its_apex_is_not_a_hover():
+    # launched straight up at 5 m/s on the Moon: below STALL_SPEED for 2 · 0.1 / 1.62 = 0.12 s
+    f = fly(Coast([0.0, 0.0, 0.0]), [0.0, 0.0, 0.0], [1e-4, 0.0, 5.0], 1.62, lambda x, y: 0.0)
+    assert f.landed and f.flight_time == pytest.approx(2 * 5.0 / 1.62, rel=1e-9)
+    assert f.speed.min() < STALL_SPEED
+
+
+def test_a_min_effort_genex_flight_held_up_at_its_energy_ceiling_is_ended_as_a_hover():
+    # onto a 3.24 m step 10 m away, γ_f = -86.9°: GENEX with the min-effort time to go
+    # overshoots to x = 44 m and holds the robot up at its energy ceiling (0.075 m/s, the
+    # thrust = g) for as long as it is let
+    g, top, edge = 9.81, 3.2388499037965435, 10.031252454984239
+    aim = np.array([13.448732170032283, 0.0, top])
+
+    def step(x, y):
+        return min(top, max(0.0, (x - edge) * top / 0.1))
+
+    law = GenexLaw(aim, math.radians(-86.8723401176242), 0.0, g, time_to_go="min_effort")
+    v0 = launch_velocity(np.zeros(3), aim, math.radians(40.20478757723936), 14.693903976002979)
+    f = fly(law, np.zeros(3), v0, g, step)
+    assert not f.landed and "hovers at its energy ceiling" in f.message
+    slow = f.t[f.speed >= STALL_SPEED][-1]  # the last state above the stall speed
+    assert 1.0 < f.t[-1] - slow < 1.0 + 0.2 + 1e-9  # ended within a step of the hover time
+    assert f.speed[-1] < STALL_SPEED and f.r[-1, 0] > 40.0

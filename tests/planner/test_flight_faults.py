@@ -162,3 +162,49 @@ def test_random_hops_just_past_a_sharp_rim_land_on_the_ground_or_are_refused(kin
         assert abs(z - m.terrain.ground()(x, y)) <= 1e-9
         landed += 1
     assert landed >= 20
+
+
+MIN_EFFORT_HOVER = """
+name: min-effort-hover
+gravity: 9.81
+terrain:
+  type: profile
+  origin: [0.0, 0.0]
+  toward: [1.0, 0.0]
+  stations: [[-20.0, 0.0], [10.031252454984239, 0.0], [10.13125245498424, 3.2388499037965435],
+             [2013.4487321700324, 3.2388499037965435]]
+  half_width: 50.0
+  restitution: 0.5
+robot:
+  launch_angle_deg: 40.20478757723936
+  launch_speed: 14.693903976002979
+guidance:
+  time_to_go: min_effort
+bounce:
+  max_bounces: 0
+planner:
+  impact_angle_deg: -86.8723401176242
+  routing: off
+waypoints:
+  - [0.0, 0.0]
+  - [13.448732170032283, 0.0]
+"""
+
+
+def test_a_min_effort_flight_that_hovers_at_its_ceiling_is_refused_early(tmp_path,
+                                                                          monkeypatch, capsys):
+    # GENEX with the min-effort time to go overshoots to x = 44 m and holds itself up at the
+    # energy ceiling (0.075 m/s, thrust = g) instead of coming down: refused as a hover a
+    # second after it stalls, not flown on to t_max = 60 s
+    m = parse_mission(MIN_EFFORT_HOVER)
+    with pytest.raises(InfeasibleHop, match=r"within [0-9.]+ s \(the robot hovers at its "
+                                            r"energy ceiling"):
+        run_mission(m)
+    p = tmp_path / "hover.yaml"
+    p.write_text(MIN_EFFORT_HOVER)
+    monkeypatch.chdir(tmp_path)
+    assert main(["plan", str(p), "--no-record"]) == 3
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "hovers" in err[0]
+    t = float(err[0].split("within ")[1].split(" s")[0])
+    assert t < 10.0
