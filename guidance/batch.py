@@ -227,7 +227,7 @@ def fly_batch(
         if live.size:
             res = integrate.dopri45_batch(fun, live, float(t0), out_y[live], t_end, rtol=rtol,
                                           atol=atol, event=event, max_step=max_step,
-                                          record=keep if record else None)
+                                          record=keep if record else None, quadrature=(6,))
             out_t[live], out_y[live], nfev[live] = res.t, res.y, res.nfev
             status[live] = _FROM_INTEGRATION[res.status]
     else:

@@ -1,14 +1,15 @@
 """Faults found in flight off the tested grid, each from its reproduction: the contact search
-on a kinked ground."""
+on a kinked ground, a law hovering at its energy ceiling, the effort of small-effort hops."""
 
 import math
 
 import numpy as np
 import pytest
 
+from hopmission.guidance import InfeasibleHop, prepare_hop
 from hopmission.guidance.flight import CONTACT_TOL, STALL_SPEED, fly
 from hopmission.guidance.integrate import EVENT, dopri45, dopri45_batch
-from hopmission.guidance.launch import launch_velocity
+from hopmission.guidance.launch import ballistic_launch_speed, launch_velocity
 from hopmission.guidance.laws import GenexLaw, Law
 
 G = 4.9
@@ -135,3 +136,47 @@ def test_a_min_effort_genex_flight_held_up_at_its_energy_ceiling_is_ended_as_a_h
     slow = f.t[f.speed >= STALL_SPEED][-1]  # the last state above the stall speed
     assert 1.0 < f.t[-1] - slow < 1.0 + 0.2 + 1e-9  # ended within a step of the hover time
     assert f.speed[-1] < STALL_SPEED and f.r[-1, 0] > 40.0
+
+
+def _random_hop(rng):
+    """A hop drawn off the acceptance grid: γ_i 20-75°, γ_f -90...-20°, 5-80 m, Δz ±5 m,
+    g 1.62-9.81 m/s², launch speed 0.9-1.15× the unguided arc's."""
+    g = float(rng.uniform(1.62, 9.81))
+    d, dz = float(rng.uniform(5.0, 80.0)), float(rng.uniform(-5.0, 5.0))
+    psi = float(rng.uniform(-math.pi, math.pi))
+    aim = np.array([d * math.cos(psi), d * math.sin(psi), dz])
+    gi = math.radians(rng.uniform(20.0, 75.0))
+    gf = math.radians(rng.uniform(-90.0, -20.0))
+    return aim, gi, gf, g, float(rng.uniform(0.9, 1.15))
+
+
+def test_the_reported_effort_is_the_accurate_flights_to_1e_4():
+    # the effort integrated on the Dormand-Prince stages at rtol 1e-6 was up to 1.7 % low on
+    # small efforts (the stage states' feedback command is noisy); from the accepted states'
+    # commands it is the effort of the same flight at rtol 1e-10
+    rng = np.random.default_rng(4)
+    n = 0
+    while n < 25:
+        aim, gi, gf, g, k = _random_hop(rng)
+        v = ballistic_launch_speed(np.zeros(3), aim, gi, g)
+        try:
+            law = prepare_hop(np.zeros(3), aim, gi, gf, g, speed=v * k)
+        except InfeasibleHop:
+            continue
+        v0 = launch_velocity(np.zeros(3), aim, gi, v * k)
+        ramp = _plane(aim)
+        a = fly(law, np.zeros(3), v0, g, ramp)
+        b = fly(law, np.zeros(3), v0, g, ramp, rtol=1e-10, atol=1e-10)
+        assert a.landed and b.landed
+        assert a.control_effort == pytest.approx(b.control_effort, rel=3e-4, abs=1e-9)
+        assert a.delta_v == pytest.approx(b.delta_v, rel=1e-3, abs=1e-9)
+        n += 1
+
+
+def _plane(aim):
+    k = aim[2] / (aim[0] ** 2 + aim[1] ** 2)
+
+    def ground(x, y):
+        return k * (x * aim[0] + y * aim[1])
+
+    return ground
