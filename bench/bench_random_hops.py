@@ -28,18 +28,23 @@ J_MIN = 1e-3
 
 
 def draw(n, seed=2026):
-    """``n`` random hops ``(start, aim, γ_i, γ_f, g, launch speed)`` (SI, radians)."""
+    """``n`` random hops ``(start, aim, γ_i, γ_f, g, launch speed)`` (SI, radians); a draw
+    whose launch angle cannot reach the aim on an unguided arc is drawn again."""
     rng = np.random.default_rng(seed)
     start = np.zeros(3)
     out = []
-    for _ in range(n):
+    while len(out) < n:
         g = float(rng.uniform(1.62, 9.81))
         d, dz = float(rng.uniform(5.0, 80.0)), float(rng.uniform(-5.0, 5.0))
         aim = np.array([d, 0.0, dz])
         gi = math.radians(rng.uniform(20.0, 75.0))
         gf = math.radians(rng.uniform(-90.0, -20.0))
         k = float(rng.uniform(0.9, 1.15))
-        out.append((start, aim, gi, gf, g, k * ballistic_launch_speed(start, aim, gi, g)))
+        try:
+            v = ballistic_launch_speed(start, aim, gi, g)
+        except InfeasibleHop:
+            continue
+        out.append((start, aim, gi, gf, g, k * v))
     return out
 
 
