@@ -236,7 +236,9 @@ def test_recording_reads_back(recorded, stem):
     assert kinds.count("3D") == 1 and kinds.count("TimeSeries") == 4 + alpha
     assert kinds.count("TextLog") == 1 and kinds.count("Dataframe") == 1
     assert kinds.count("BarChart") == 0
-    assert kinds.count("2D") == 2 * len(r.hops) + 1  # two candidate charts a hop, the legend
+    # two candidate charts a hop (and the pinpoint map where the aim is searched), the legend
+    searched = sum(1 for h in r.hops if h.choice.search is not None)
+    assert kinds.count("2D") == 2 * len(r.hops) + searched + 1
     assert "γ (°), thin: γ_f target" in views and "Legend" in views
 
     # properties
