@@ -67,12 +67,18 @@ __all__ = [
     "BounceConfig",
     "Dispersion",
     "Dispersions",
+    "CELL_SIZE_RANGE",
+    "EARTH_FRACTION_RANGE",
     "EARTH_GRAVITY",
+    "GRAVITY_RANGE",
     "Expect",
     "GuidanceConfig",
+    "MAX_ACCEL",
     "MAX_BYTES",
+    "MAX_COORD",
     "MAX_DEPTH",
     "MAX_NODES",
+    "MAX_SPEED",
     "Mission",
     "PlannerConfig",
     "RobotConfig",
@@ -80,6 +86,7 @@ __all__ = [
     "TIME_TO_GO_CHOICES",
     "Variant",
     "Waypoint",
+    "Z_SCALE_RANGE",
     "load_mission",
     "parse_mission",
 ]
@@ -94,6 +101,22 @@ MAX_DEPTH = 64
 EARTH_GRAVITY = 9.8
 #: A waypoint's explicit z must match the terrain height to this (m).
 Z_TOLERANCE = 1e-3
+#: Range of ``gravity`` (m/s²): small bodies (1e-3) to super-Earths (100).
+GRAVITY_RANGE = (1e-3, 100.0)
+#: Range of ``gravity.earth_fraction`` (the same span in units of :data:`EARTH_GRAVITY`).
+EARTH_FRACTION_RANGE = (1e-4, 10.0)
+#: Largest |coordinate| of any position, station, height or width in a mission (m).
+MAX_COORD = 1e6
+#: Largest speed in a mission (m/s): launch speeds, the speed limit, the stop speed.
+MAX_SPEED = 1e3
+#: Largest lateral acceleration of the thruster (m/s²).
+MAX_ACCEL = 1e3
+#: Range of a heightmap's ``cell_size`` (m).
+CELL_SIZE_RANGE = (1e-3, 1e4)
+#: Range of a heightmap's ``z_scale``.
+Z_SCALE_RANGE = (1e-6, 1e3)
+
+_COORD = {"lo": -MAX_COORD, "hi": MAX_COORD}
 
 _DEG = math.pi / 180.0
 
@@ -475,7 +498,17 @@ class _TooDeep(Exception):
 
 
 class _Loader(yaml.SafeLoader):
-    """SafeLoader that bounds the nesting depth while composing (the composer recurses)."""
+    """SafeLoader that bounds the nesting depth while composing (the composer recurses).
+
+    Plain scalars that YAML 1.1 would read as dates (``2024-05-01``) or as the ``=`` value
+    key are text here: a date in ``description:`` is free text, elsewhere it is "not a
+    number".
+    """
+
+    yaml_implicit_resolvers = {
+        first: [(tag, rx) for tag, rx in resolvers if tag not in (_T + "timestamp", _T + "value")]
+        for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()
+    }
 
     def __init__(self, stream):
         super().__init__(stream)
@@ -827,7 +860,7 @@ def _integer(ctx, node, path, lo=None, hi=None) -> int:
 def _string(ctx, node, path, pattern=None, allowed_text="a string") -> str:
     if (
         not isinstance(node, ScalarNode)
-        or node.tag != _STR
+        or node.tag not in (_STR, _MERGE)  # a '<<' value is text
         or (node.style is None and _EXP_FLOAT.fullmatch(node.value))
     ):
         hint = "; quote it" if isinstance(node, ScalarNode) and node.tag != _NULL else ""
@@ -925,9 +958,11 @@ _NAME_RE = r"[A-Za-z0-9._-]{1,100}"
 def _gravity(ctx: _Ctx, node: Node) -> float:
     if isinstance(node, MappingNode):
         m = _mapping(ctx, node, "gravity", ("earth_fraction",), required=("earth_fraction",))
-        f = _number(ctx, m["earth_fraction"][1], "gravity.earth_fraction", lo=0, lo_open=True)
+        lo, hi = EARTH_FRACTION_RANGE
+        f = _number(ctx, m["earth_fraction"][1], "gravity.earth_fraction", lo=lo, hi=hi)
         return EARTH_GRAVITY * f
-    return _number(ctx, node, "gravity", lo=0, lo_open=True, alt="{earth_fraction: f} or ")
+    lo, hi = GRAVITY_RANGE
+    return _number(ctx, node, "gravity", lo=lo, hi=hi, alt="{earth_fraction: f} or ")
 
 
 # A section (robot:, guidance:, ...) is a table of its keys: YAML key → reader → field of the
@@ -1035,12 +1070,13 @@ _LAUNCH_DISPERSION = _Section(Dispersion, (
 SECTIONS: dict[str, _Section] = {
     "robot": _Section(RobotConfig, (
         _Key("launch_angle_deg", _deg(lo=0, hi=90, lo_open=True, hi_open=True), "launch_angle"),
-        _Key("launch_speed", _word_or_num(("ballistic", "seed"), lo=0, lo_open=True)),
-        _Key("max_lateral_accel", _num(lo=0, lo_open=True)),
+        _Key("launch_speed",
+             _word_or_num(("ballistic", "seed"), lo=0, lo_open=True, hi=MAX_SPEED)),
+        _Key("max_lateral_accel", _num(lo=0, lo_open=True, hi=MAX_ACCEL)),
         _Key("thruster_elevation_deg",
              _deg_pair("a list [θ_min, θ_max] of degrees", ("θ_min", "θ_max"), lo=-180, hi=180),
              "thruster_elevation"),
-        _Key("max_launch_speed", _num(lo=0, lo_open=True)),
+        _Key("max_launch_speed", _num(lo=0, lo_open=True, hi=MAX_SPEED)),
         _Key("launch_dispersion", _sub(_LAUNCH_DISPERSION)),
     )),
     "guidance": _Section(GuidanceConfig, (
@@ -1049,7 +1085,7 @@ SECTIONS: dict[str, _Section] = {
     )),
     "bounce": _Section(BounceConfig, (
         _Key("model", _one_of(BOUNCE_MODEL_CHOICES)),
-        _Key("stop_speed", _num(lo=0, lo_open=True)),
+        _Key("stop_speed", _num(lo=1e-3, hi=MAX_SPEED)),
         _Key("max_bounces", _int(lo=0)),
     )),
     "planner": _Section(PlannerConfig, (
@@ -1071,9 +1107,9 @@ SECTIONS: dict[str, _Section] = {
     "dispersions": _Section(Dispersions, (
         _Key("launch_angle_deg", _deg(lo=0, hi=30), "launch_angle"),
         _Key("launch_heading_deg", _deg(lo=0, hi=30), "launch_heading"),
-        _Key("launch_speed", _num(lo=0)),
+        _Key("launch_speed", _num(lo=0, hi=100)),
         _Key("restitution", _num(lo=0, hi=0.5)),
-        _Key("start_position", _num(lo=0)),
+        _Key("start_position", _num(lo=0, hi=100)),
         _Key("thrust_scale", _num(lo=0, hi=0.25)),
     )),
 }
@@ -1175,7 +1211,7 @@ def _terrain(ctx: _Ctx, node: Node) -> tuple[Terrain, dict]:
             ctx.fail(p, line, _one_line(str(exc)))
 
     if kind == "flat":
-        z = _number(ctx, v, f"{p}.z") if (v := _value(m, "z")) is not None else 0.0
+        z = _number(ctx, v, f"{p}.z", **_COORD) if (v := _value(m, "z")) is not None else 0.0
         mu = (
             _restitution(ctx, v, f"{p}.restitution")
             if (v := _value(m, "restitution")) is not None
@@ -1185,7 +1221,8 @@ def _terrain(ctx: _Ctx, node: Node) -> tuple[Terrain, dict]:
         return build(Terrain.flat, z, mu), spec
 
     if kind == "profile":
-        origin = _vector(ctx, _required(ctx, m, p, "origin"), f"{p}.origin", (2,), "[x, y]")
+        origin = _vector(ctx, _required(ctx, m, p, "origin"), f"{p}.origin", (2,), "[x, y]",
+                         **_COORD)
         has_toward, has_heading = (
             _value(m, "toward") is not None,
             _value(m, "heading_deg") is not None,
@@ -1199,7 +1236,7 @@ def _terrain(ctx: _Ctx, node: Node) -> tuple[Terrain, dict]:
             )
         toward = heading = None
         if has_toward:
-            toward = _vector(ctx, m["toward"][1], f"{p}.toward", (2,), "[x, y]")
+            toward = _vector(ctx, m["toward"][1], f"{p}.toward", (2,), "[x, y]", **_COORD)
             if math.hypot(toward[0] - origin[0], toward[1] - origin[1]) < 1e-9:
                 ctx.fail(
                     f"{p}.toward",
@@ -1220,7 +1257,8 @@ def _terrain(ctx: _Ctx, node: Node) -> tuple[Terrain, dict]:
         for i, item in enumerate(items):
             sub = f"{p}.stations[{i}]"
             ctx.note(sub, _line(item))
-            s, z = _vector(ctx, item, sub, (2,), "[s, z] (distance along the section, height)")
+            s, z = _vector(ctx, item, sub, (2,), "[s, z] (distance along the section, height)",
+                           **_COORD)
             if stations and not s > stations[-1][0]:
                 ctx.fail(
                     sub,
@@ -1230,7 +1268,7 @@ def _terrain(ctx: _Ctx, node: Node) -> tuple[Terrain, dict]:
                 )
             stations.append((s, z))
         half = (
-            _number(ctx, v, f"{p}.half_width", lo=0, lo_open=True)
+            _number(ctx, v, f"{p}.half_width", lo=0, lo_open=True, hi=MAX_COORD)
             if (v := _value(m, "half_width")) is not None
             else 50.0
         )
@@ -1261,7 +1299,7 @@ def _terrain(ctx: _Ctx, node: Node) -> tuple[Terrain, dict]:
         for i, item in enumerate(items):
             sub = f"{p}.points[{i}]"
             ctx.note(sub, _line(item))
-            pts.append(_vector(ctx, item, sub, (3,), "[x, y, z]"))
+            pts.append(_vector(ctx, item, sub, (3,), "[x, y, z]", **_COORD))
         mu = (
             _restitution_list(ctx, v, f"{p}.restitution", len(pts), "point")
             if (v := _value(m, "restitution")) is not None
@@ -1283,23 +1321,25 @@ def _terrain(ctx: _Ctx, node: Node) -> tuple[Terrain, dict]:
     if not np.all(np.isfinite(grid)):
         ctx.fail(f"{p}.file", _line(fnode), "heights must be finite (found NaN or inf)")
     cell: float | list[float] = 1.0
+    c_lo, c_hi = CELL_SIZE_RANGE
     if (v := _value(m, "cell_size")) is not None:
         if isinstance(v, SequenceNode):
-            cell = _vector(
-                ctx, v, f"{p}.cell_size", (2,), "a number > 0 or [dx, dy]", lo=0, lo_open=True
-            )
+            cell = _vector(ctx, v, f"{p}.cell_size", (2,), "a number or [dx, dy]", lo=c_lo, hi=c_hi)
         else:
-            cell = _number(ctx, v, f"{p}.cell_size", lo=0, lo_open=True, alt="[dx, dy] or ")
+            cell = _number(ctx, v, f"{p}.cell_size", lo=c_lo, hi=c_hi, alt="[dx, dy] or ")
     origin = (
-        _vector(ctx, v, f"{p}.origin", (2,), "[x, y]")
+        _vector(ctx, v, f"{p}.origin", (2,), "[x, y]", **_COORD)
         if (v := _value(m, "origin")) is not None
         else [0.0, 0.0]
     )
     z_scale = (
-        _number(ctx, v, f"{p}.z_scale", lo=0, lo_open=True)
+        _number(ctx, v, f"{p}.z_scale", lo=Z_SCALE_RANGE[0], hi=Z_SCALE_RANGE[1])
         if (v := _value(m, "z_scale")) is not None
         else 1.0
     )
+    if (top := float(np.abs(grid).max()) * z_scale) > MAX_COORD:
+        ctx.fail(f"{p}.file", _line(fnode), f"heights × z_scale reach {_fmt(top)} m; they must "
+                 f"be within ±{_fmt(MAX_COORD)} m")
     mu: float | np.ndarray = _DEFAULT_RESTITUTION
     spec_mu: float | str = _DEFAULT_RESTITUTION
     if (v := _value(m, "restitution")) is not None:
@@ -1374,7 +1414,7 @@ def _waypoints(ctx: _Ctx, node: Node, terrain: Terrain, spec: dict) -> tuple[Way
                 f"impact_angle_deg: ..., label: ...}}, got "
                 f"{_describe(item)}",
             )
-        xyz = _vector(ctx, at_node, at_path, (2, 3), "[x, y] or [x, y, z]")
+        xyz = _vector(ctx, at_node, at_path, (2, 3), "[x, y] or [x, y, z]", **_COORD)
         x, y = xyz[0], xyz[1]
         if not terrain.contains(x, y):
             ctx.fail(

@@ -72,7 +72,7 @@ BAD = [
     ("name number", doc(name="name: 12 #<\n"), "name", "got 12; quote it"),
     ("unknown top key", doc("nmae: x #<\n"), "nmae", "unknown key 'nmae'; allowed: name,"),
     ("gravity missing", "name: t #<\n" + FLAT + WP, "gravity", "is required"),
-    ("gravity zero", doc(gravity="gravity: 0 #<\n"), "gravity", r"> 0, got 0$"),
+    ("gravity zero", doc(gravity="gravity: 0 #<\n"), "gravity", r"in \[0.001, 100\], got 0$"),
     ("gravity negative", doc(gravity="gravity: -1.62 #<\n"), "gravity", "got -1.62"),
     ("gravity bool", doc(gravity="gravity: true #<\n"), "gravity", r"got true \(a boolean\)"),
     ("gravity yes", doc(gravity="gravity: yes #<\n"), "gravity", r"got yes \(a boolean\)"),
@@ -81,7 +81,7 @@ BAD = [
     ("gravity inf", doc(gravity="gravity: .inf #<\n"), "gravity", r"not finite"),
     ("gravity list", doc(gravity="gravity: [1] #<\n"), "gravity", "got a list of 1 item"),
     ("earth fraction 0", doc(gravity="gravity: {earth_fraction: 0} #<\n"),
-     "gravity.earth_fraction", "> 0, got 0"),
+     "gravity.earth_fraction", r"in \[0.0001, 10\], got 0"),
     ("earth fraction key", doc(gravity="gravity: {earth_fraction: 1, g: 2} #<\n"),
      "gravity.g", "unknown key 'g'; allowed: earth_fraction"),
     ("earth fraction missing", doc(gravity="gravity: {} #<\n"), "gravity.earth_fraction",
@@ -101,7 +101,7 @@ BAD = [
     ("flat unknown key", doc(terrain="terrain:\n  type: flat\n  stations: [] #<\n"),
      "terrain.stations", "unknown key 'stations'; allowed: type, z, restitution"),
     ("flat z string", doc(terrain="terrain:\n  type: flat\n  z: high #<\n"), "terrain.z",
-     "number, got 'high'"),
+     "number in \\[-1e\\+06, 1e\\+06\\], got 'high'"),
     ("flat restitution high", doc(terrain="terrain:\n  type: flat\n  restitution: 1.5 #<\n"),
      "terrain.restitution", r"in \(0, 1\], got 1.5"),
     ("flat restitution zero", doc(terrain="terrain:\n  type: flat\n  restitution: 0 #<\n"),
@@ -147,7 +147,7 @@ BAD = [
     ("profile half width",
      doc(terrain="terrain:\n  type: profile\n  origin: [0, 0]\n  heading_deg: 0\n"
                  "  stations: [[0, 0], [20, 0]]\n  half_width: 0 #<\n"),
-     "terrain.half_width", "> 0, got 0"),
+     "terrain.half_width", r"in \(0, 1e\+06\], got 0"),
     ("profile unknown key",
      doc(terrain="terrain:\n  type: profile\n  origin: [0, 0]\n  heading: 0 #<\n"
                  "  stations: [[0, 0], [20, 0]]\n"),
@@ -189,15 +189,15 @@ BAD = [
     ("launch angle bool", doc("robot:\n  launch_angle_deg: false #<\n"),
      "robot.launch_angle_deg", "boolean"),
     ("launch speed word", doc("robot:\n  launch_speed: fast #<\n"), "robot.launch_speed",
-     "'ballistic' or 'seed' or a number > 0, got 'fast'"),
+     "'ballistic' or 'seed' or a number in \\(0, 1000\\], got 'fast'"),
     ("launch speed zero", doc("robot:\n  launch_speed: 0 #<\n"), "robot.launch_speed",
-     "> 0, got 0"),
+     r"in \(0, 1000\], got 0"),
     ("launch speed bool", doc("robot:\n  launch_speed: true #<\n"), "robot.launch_speed",
      "boolean"),
     ("max lateral accel", doc("robot:\n  max_lateral_accel: 0 #<\n"), "robot.max_lateral_accel",
-     "> 0, got 0"),
+     r"in \(0, 1000\], got 0"),
     ("max launch speed", doc("robot:\n  max_launch_speed: -3 #<\n"), "robot.max_launch_speed",
-     "> 0, got -3"),
+     r"in \(0, 1000\], got -3"),
     ("thruster order", doc("robot:\n  thruster_elevation_deg: [30, -30] #<\n"),
      "robot.thruster_elevation_deg", "θ_min must be less than θ_max, got \\[30, -30\\]"),
     ("thruster range", doc("robot:\n  thruster_elevation_deg:\n    - -30\n    - 200 #<\n"),
@@ -214,7 +214,7 @@ BAD = [
     ("dispersions key", doc("dispersions:\n  launch_angle: 1 #<\n"),
      "dispersions.launch_angle", "unknown key 'launch_angle'.*launch_angle_deg"),
     ("dispersions negative", doc("dispersions:\n  launch_speed: -0.1 #<\n"),
-     "dispersions.launch_speed", ">= 0, got -0.1"),
+     "dispersions.launch_speed", r"in \[0, 100\], got -0.1"),
     ("dispersions angle range", doc("dispersions:\n  launch_heading_deg: 45 #<\n"),
      "dispersions.launch_heading_deg", r"\[0, 30\], got 45"),
     ("dispersions thrust", doc("dispersions: {thrust_scale: 0.3} #<\n"),
@@ -242,7 +242,8 @@ BAD = [
     # ---- bounce
     ("bounce model", doc("bounce:\n  model: elastic #<\n"), "bounce.model",
      "one of specular, seed, got 'elastic'"),
-    ("stop speed", doc("bounce:\n  stop_speed: 0 #<\n"), "bounce.stop_speed", "> 0, got 0"),
+    ("stop speed", doc("bounce:\n  stop_speed: 0 #<\n"), "bounce.stop_speed",
+     r"in \[0.001, 1000\], got 0"),
     ("max bounces", doc("bounce:\n  max_bounces: -1 #<\n"), "bounce.max_bounces", ">= 0"),
     ("max bounces float", doc("bounce:\n  max_bounces: 2.5 #<\n"), "bounce.max_bounces",
      "integer"),
@@ -285,7 +286,7 @@ BAD = [
     ("waypoint long", doc(waypoints="waypoints:\n  - [0, 0]\n  - [1, 2, 3, 4] #<\n"),
      "waypoints[1]", "got a list of 4 items"),
     ("waypoint coordinate", doc(waypoints="waypoints:\n  - [0, 0]\n  - [1, east] #<\n"),
-     "waypoints[1][1]", "number, got 'east'"),
+     "waypoints[1][1]", "number in \\[-1e\\+06, 1e\\+06\\], got 'east'"),
     ("waypoint coordinate bool", doc(waypoints="waypoints:\n  - [0, 0]\n  - [1, true] #<\n"),
      "waypoints[1][1]", "boolean"),
     ("waypoint without at",
@@ -365,7 +366,7 @@ BAD = [
                " [0, 20, 0]]\n"),
      "variants[0].waypoints[1]", "outside the terrain"),
     ("variant gravity", doc("variants:\n  - {label: a, gravity: -1} #<\n"), "variants[0].gravity",
-     "> 0, got -1"),
+     r"in \[0.001, 100\], got -1"),
 ]
 
 
@@ -755,7 +756,8 @@ def test_heightmap_unknown_key(grid_dir):
 
 @pytest.mark.parametrize(
     ("cell", "field", "fragment"),
-    [("0", "terrain.cell_size", "> 0, got 0"), ("[1, -1]", "terrain.cell_size[1]", "got -1"),
+    [("0", "terrain.cell_size", r"in \[0.001, 10000\], got 0"),
+     ("[1, -1]", "terrain.cell_size[1]", "got -1"),
      ("[1]", "terrain.cell_size", r"\[dx, dy\]"), ("true", "terrain.cell_size", "boolean")],
 )
 def test_heightmap_cell_size(grid_dir, cell, field, fragment):
@@ -765,7 +767,7 @@ def test_heightmap_cell_size(grid_dir, cell, field, fragment):
 
 def test_heightmap_z_scale_and_waypoint_off_grid(grid_dir):
     text = heightmap_doc("data/z.npy").replace("z_scale: 2", "z_scale: 0  #<")
-    check(text, "terrain.z_scale", "> 0, got 0", base_dir=grid_dir)
+    check(text, "terrain.z_scale", r"in \[1e-06, 1000\], got 0", base_dir=grid_dir)
     text = heightmap_doc("data/z.npy", waypoints="waypoints:\n  - [10, 20]\n  - [9, 20] #<\n")
     check(text, "waypoints[1]", r"\(9, 20\) is outside the terrain \(x in \[10, 18\], "
                                 r"y in \[20, 23\]\)", base_dir=grid_dir)
