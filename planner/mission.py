@@ -497,16 +497,19 @@ class _TooDeep(Exception):
         self.line = line
 
 
+_TEXT_TAGS = (_T + "timestamp", _T + "value", _MERGE)
+
+
 class _Loader(yaml.SafeLoader):
     """SafeLoader that bounds the nesting depth while composing (the composer recurses).
 
-    Plain scalars that YAML 1.1 would read as dates (``2024-05-01``) or as the ``=`` value
-    key are text here: a date in ``description:`` is free text, elsewhere it is "not a
-    number".
+    Plain scalars that YAML 1.1 would read as dates (``2024-05-01``), as the ``=`` value key
+    or as the merge key ``<<`` are text here: a date in ``description:`` is free text,
+    elsewhere it is "not a number"; a plain ``<<`` key is refused by :func:`_mapping`.
     """
 
     yaml_implicit_resolvers = {
-        first: [(tag, rx) for tag, rx in resolvers if tag not in (_T + "timestamp", _T + "value")]
+        first: [(tag, rx) for tag, rx in resolvers if tag not in _TEXT_TAGS]
         for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()
     }
 
@@ -772,7 +775,7 @@ def _mapping(ctx: _Ctx, node: Node, path: str, allowed, required=(), what="a map
             ctx.fail(path, _line(knode), f"keys must be plain names, got {_describe(knode)}")
         key = knode.value
         sub = f"{path}.{key}" if path else key
-        if knode.tag == _MERGE:
+        if knode.tag == _MERGE or (knode.style is None and key == "<<"):
             ctx.fail(
                 sub,
                 _line(knode),
@@ -860,7 +863,7 @@ def _integer(ctx, node, path, lo=None, hi=None) -> int:
 def _string(ctx, node, path, pattern=None, allowed_text="a string") -> str:
     if (
         not isinstance(node, ScalarNode)
-        or node.tag not in (_STR, _MERGE)  # a '<<' value is text
+        or node.tag != _STR
         or (node.style is None and _EXP_FLOAT.fullmatch(node.value))
     ):
         hint = "; quote it" if isinstance(node, ScalarNode) and node.tag != _NULL else ""
@@ -1338,8 +1341,10 @@ def _terrain(ctx: _Ctx, node: Node) -> tuple[Terrain, dict]:
         else 1.0
     )
     if (top := float(np.abs(grid).max()) * z_scale) > MAX_COORD:
-        ctx.fail(f"{p}.file", _line(fnode), f"heights × z_scale reach {_fmt(top)} m; they must "
-                 f"be within ±{_fmt(MAX_COORD)} m")
+        znode = _value(m, "z_scale")
+        ctx.fail(f"{p}.z_scale" if znode else f"{p}.file", _line(znode or fnode),
+                 f"heights × z_scale reach {_fmt(top)} m; they must be within "
+                 f"±{_fmt(MAX_COORD)} m")
     mu: float | np.ndarray = _DEFAULT_RESTITUTION
     spec_mu: float | str = _DEFAULT_RESTITUTION
     if (v := _value(m, "restitution")) is not None:

@@ -105,9 +105,7 @@ def _read_npy(fh, p, field, what, inside=""):
             raise ValueError(f"unknown version {version}")
     except Exception:  # noqa: BLE001 - a bad magic string or header
         raise FieldError(field, f"cannot read {p}{inside}: not {what}") from None
-    real = dtype.fields is None and dtype.subdtype is None and (
-        np.issubdtype(dtype, np.integer) or np.issubdtype(dtype, np.floating))
-    if not real:
+    if dtype.kind not in "iuf":  # not bool, complex, datetime, timedelta, object, str, void
         raise FieldError(field, f"{p}{inside} holds an array of dtype {dtype}; grids must hold "
                                 f"real numbers (an integer or float dtype)")
     if len(shape) != 2:
