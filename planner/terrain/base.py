@@ -29,8 +29,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .patches import (IN_TOL, TIE, descend_time, descend_times, inside_triangles, plane_normals,
-                      readonly)
+from .patches import (
+    IN_TOL,
+    TIE,
+    descend_time,
+    descend_times,
+    inside_triangles,
+    plane_normals,
+    readonly,
+)
 
 __all__ = ["ArcHits", "Contact", "Terrain", "KINDS", "register_kind", "REASONS"]
 
@@ -150,6 +157,8 @@ class Terrain(abc.ABC):
         coord = max([abs(self.z_range[0]), abs(self.z_range[1])] + finite)
         # vertical distance under which a start point counts as on a patch plane (m)
         set_(self, "_snap", 1e-13 * (1.0 + coord))
+        # a level safely above the highest point (m): arcs above it cannot touch the terrain
+        set_(self, "_top", self.z_range[1] + 1e-6 * (1.0 + abs(self.z_range[1])))
         set_(self, "_frozen", True)
 
     def __setattr__(self, name, value):
@@ -517,6 +526,8 @@ class Terrain(abc.ABC):
         reason = np.full(n, _BOTTOM, dtype=np.int8)
         ok = np.flatnonzero(~below)
         if ok.size:
+            if ok.size == n:
+                ok = slice(None)  # views when every arc is searched
             arcs = (x0[ok], y0[ok], z0[ok], vx[ok], vy[ok], vz[ok], g)
             tt, kk, te, rr = self._hit_windows(arcs, ta[ok], tb[ok], sp[ok])
             t[ok], patch[ok], t_end[ok], reason[ok] = tt, kk, te, rr
@@ -537,13 +548,14 @@ class Terrain(abc.ABC):
         n = len(x0)
         t = np.full(n, np.nan)
         patch = np.full(n, -1, dtype=np.int64)
-        go = np.flatnonzero(~empty)
-        if go.size:
+        idx = np.flatnonzero(~empty)
+        if idx.size:
+            go = slice(None) if idx.size == n else idx  # (a view when every arc is walked)
             sub = tuple(a[go] for a in arcs[:6]) + (g,)
             tt, kk, ts = self._walk_many(sub, 0.0, t_lo[go], t_hi[go], start_patch[go])
             t[go], patch[go] = tt, kk
             stop = (kk < 0) & (ts < t_end[go])  # nan compares False
-            gs = go[stop]
+            gs = idx[stop]
             t_end[gs] = ts[stop]
             reason[gs] = _EXIT
         hit = patch >= 0
