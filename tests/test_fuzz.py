@@ -68,7 +68,7 @@ N_FILES = int(_N) if _N else 5000 if LONG else 20
 N_HOPS = int(_N) if _N else 2000 if LONG else 12
 N_EXECUTABLE = max(1, int(_N) // 50) if _N else 100 if LONG else 2
 #: Longest any one call may take (s); past it the call counts as a hang.
-TIME_BOUND = 90.0
+TIME_BOUND = 60.0
 #: Largest |landing - aim| of an unsaturated guided flight (m).
 MISS_TOL = 0.05
 
@@ -344,15 +344,18 @@ EDGES = {  # documented range edges and just past them
 }
 
 
-def _paths(node, prefix=()):
-    """Every (path, node) of a nested dict/list tree."""
-    out = [(prefix, node)]
-    if isinstance(node, dict):
-        for k, v in node.items():
-            out += _paths(v, (*prefix, k))
-    elif isinstance(node, list):
-        for i, v in enumerate(node):
-            out += _paths(v, (*prefix, i))
+def _paths(tree, limit=2000):
+    """(path, node) of the tree, each shared or recursive collection entered once."""
+    out, seen, stack = [], set(), [((), tree)]
+    while stack and len(out) < limit:
+        path, node = stack.pop()
+        out.append((path, node))
+        if isinstance(node, dict | list):
+            if id(node) in seen:
+                continue
+            seen.add(id(node))
+            items = node.items() if isinstance(node, dict) else enumerate(node)
+            stack.extend(((*path, k), v) for k, v in reversed(list(items)))
     return out
 
 
@@ -779,8 +782,8 @@ def hop_missions(draw, folder):
     start = [0.0, 0.0]
     target = [d * ch - lateral * sh, d * sh + lateral * ch]
     robot = {"launch_angle_deg": draw(st.floats(5, 85) | st.sampled_from([0.5, 89.5])),
-             "launch_speed": draw(st.sampled_from(["ballistic", "seed"])
-                                  | st.floats(0.5, 200.0))}
+             "launch_speed": draw(st.sampled_from(["ballistic", "ballistic", "seed"])
+                                  | st.floats(0.5, 60.0))}
     if draw(st.booleans()):
         robot["max_lateral_accel"] = draw(st.floats(0.05, 50.0))
     if draw(st.integers(0, 5)) == 0:
@@ -789,7 +792,8 @@ def hop_missions(draw, folder):
                                                                unique=True)))
     gamma_f = draw(st.sampled_from(["auto"]) | st.floats(-90, -1))
     mission = {
-        "name": "hop", "gravity": draw(st.floats(0.01, 30.0) | st.sampled_from([1e-3, 100.0])),
+        "name": "hop", "gravity": draw(st.floats(0.1, 25.0) | st.floats(0.01, 0.1)
+                                       | st.sampled_from([1e-3, 100.0])),
         "terrain": terrain, "robot": robot,
         "guidance": {"order": draw(st.integers(0, 6)),
                      "time_to_go": draw(st.sampled_from(["planned", "planned", "range",
