@@ -64,9 +64,13 @@ EXAMPLES = sorted([*ROOT.glob("missions/*.yaml"), *ROOT.glob("missions/examples/
 LONG = os.environ.get("HOPMISSION_FUZZ", "") == "long"
 REPORT = os.environ.get("HOPMISSION_FUZZ_REPORT")
 _N = os.environ.get("HOPMISSION_FUZZ_EXAMPLES")  # a random run of N cases of each test
-N_FILES = int(_N) if _N else 5000 if LONG else 20
-N_HOPS = int(_N) if _N else 2000 if LONG else 12
-N_EXECUTABLE = max(1, int(_N) // 50) if _N else 100 if LONG else 2
+N_FILES = int(_N) if _N else 5000 if LONG else 16
+N_HOPS = int(_N) if _N else 2000 if LONG else 8
+N_EXECUTABLE = max(1, int(_N) // 50) if _N else 100 if LONG else 1
+#: Random runs draw hops from the whole documented input space; the fast profile from the
+#: ordinary part of it (3-120 m hops, g 0.5-15 m/s², γ_i 20-75°, γ_f -85 to -20°, no fixed
+#: launch speed, no min_effort), so that CI stays fast and deterministic.
+EXTREME = LONG or bool(_N)
 #: Longest any one call may take (s); past it the call counts as a hang.
 TIME_BOUND = 60.0
 #: Largest |landing - aim| of an unsaturated guided flight (m).
@@ -730,9 +734,10 @@ def _profile_shape(kind, d, h, w, rng_pts):
 @st.composite
 def hop_missions(draw, folder):
     """``(YAML text of a one-hop mission, label)`` over a random terrain."""
-    d = draw(st.floats(1.0, 200.0) | st.sampled_from([0.01, 0.5, 500.0]))
+    d = draw(st.floats(1.0, 200.0) | st.sampled_from([0.01, 0.5, 500.0]) if EXTREME
+             else st.floats(3.0, 120.0))
     kind = draw(st.sampled_from(["flat", "incline", "pit", "cliff", "valley", "sawtooth"]))
-    h = draw(st.floats(0.0, 40.0))
+    h = draw(st.floats(0.0, 40.0 if EXTREME else 15.0))
     w = draw(st.floats(0.5, 30.0))
     seed = draw(st.integers(0, 2**32 - 1))
     rng = np.random.default_rng(seed)
@@ -781,23 +786,26 @@ def hop_missions(draw, folder):
     lateral = draw(st.floats(-0.3, 0.3)) * (0 if form == "profile" else 1)
     start = [0.0, 0.0]
     target = [d * ch - lateral * sh, d * sh + lateral * ch]
-    robot = {"launch_angle_deg": draw(st.floats(5, 85) | st.sampled_from([0.5, 89.5])),
-             "launch_speed": draw(st.sampled_from(["ballistic", "ballistic", "seed"])
-                                  | st.floats(0.5, 60.0))}
+    speeds = st.sampled_from(["ballistic", "ballistic", "seed"])
+    robot = {"launch_angle_deg": draw(st.floats(5, 85) | st.sampled_from([0.5, 89.5])
+                                      if EXTREME else st.floats(20, 75)),
+             "launch_speed": draw(speeds | st.floats(0.5, 60.0) if EXTREME else speeds)}
     if draw(st.booleans()):
-        robot["max_lateral_accel"] = draw(st.floats(0.05, 50.0))
+        robot["max_lateral_accel"] = draw(st.floats(0.05 if EXTREME else 1.0, 50.0))
     if draw(st.integers(0, 5)) == 0:
         robot["thruster_elevation_deg"] = sorted(draw(st.lists(st.floats(-180, 180),
                                                                min_size=2, max_size=2,
                                                                unique=True)))
-    gamma_f = draw(st.sampled_from(["auto"]) | st.floats(-90, -1))
+    gamma_f = draw(st.sampled_from(["auto"]) | st.floats(-90 if EXTREME else -85,
+                                                         -1 if EXTREME else -20))
+    modes = ["planned", "planned", "range"] + ["min_effort"] * EXTREME
     mission = {
         "name": "hop", "gravity": draw(st.floats(0.1, 25.0) | st.floats(0.01, 0.1)
-                                       | st.sampled_from([1e-3, 100.0])),
+                                       | st.sampled_from([1e-3, 100.0]) if EXTREME
+                                       else st.floats(0.5, 15.0)),
         "terrain": terrain, "robot": robot,
         "guidance": {"order": draw(st.integers(0, 6)),
-                     "time_to_go": draw(st.sampled_from(["planned", "planned", "range",
-                                                         "min_effort"]))},
+                     "time_to_go": draw(st.sampled_from(modes))},
         "bounce": {"model": draw(st.sampled_from(["specular", "seed"])),
                    "stop_speed": draw(st.floats(0.05, 3.0)),
                    "max_bounces": draw(st.integers(0, 30))},
