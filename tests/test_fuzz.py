@@ -590,16 +590,18 @@ def files(tmp_path_factory):
 
 def _check_cli(tally, worker, argv, cwd, text, out_dir=None):
     """Run one CLI call in the worker and check the contract; return the exit code."""
-    (rc, out, err), dt = worker.call(("cli", argv, str(cwd)))
+    res, dt = worker.call(("cli", argv, str(cwd)))
+    rc, out, err = res if len(res) == 3 else (res[0], "", res[1])  # ("hang" | "died", code)
     tally.slowest = max(tally.slowest, dt)
     cmd = argv[0] + (" -o" if out_dir is not None else "")
     code = rc.split(":")[0] if isinstance(rc, str) else rc
     tally.counts[f"{cmd} exit {code}"] += 1
-    if rc == "hang":
-        tally.fail(f"{' '.join(argv)}: no answer within {TIME_BOUND} s", text)
-        return rc
-    if rc == "died":
-        tally.fail(f"{' '.join(argv)}: the process died (exit code {err})", text)
+    if rc in ("hang", "died"):
+        why = f"no answer within {TIME_BOUND} s" if rc == "hang" else f"died (exit code {err})"
+        tally.fail(f"{' '.join(argv)}: {why}", text)
+        for d in (out_dir, cwd):  # what a killed call left is not the next case's
+            for p in d.iterdir() if d is not None else ():
+                p.unlink() if p.is_file() else shutil.rmtree(p)
         return rc
     if rc not in (0, 2, 3):
         if isinstance(rc, int) and tally.known_fault(err):
