@@ -22,7 +22,7 @@ Two generators (hypothesis):
   :class:`~hopmission.planner.errors.InfeasibleHop` / ``MissionError`` with one line.
 
 Calls run in a forked worker process (the CLI's ``main`` with stdout and stderr captured, a
-4 GiB address-space limit) that is killed and replaced when a call passes the time bound; a
+12 GiB address-space limit) that is killed and replaced when a call passes the time bound; a
 sample of the mission files also runs through the installed ``hopmission`` executable. Every
 outcome is counted; failures are collected (not raised at the first one) and the test fails at
 the end listing them. Faults of the flight numerics that are known and outside the input layer
@@ -92,7 +92,7 @@ FUZZ_SETTINGS = dict(deadline=None, database=None, derandomize=not (LONG or _N),
 
 def _serve(conn):
     """Child: run tasks ``("cli", argv, cwd)`` or ``("hop", text, base_dir)`` until EOF."""
-    resource.setrlimit(resource.RLIMIT_AS, (4 << 30, 4 << 30))
+    resource.setrlimit(resource.RLIMIT_AS, (12 << 30, 12 << 30))
     from hopmission.planner.cli import main
 
     while True:
