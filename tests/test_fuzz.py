@@ -211,6 +211,11 @@ class Worker:
             return ("died", code), time.perf_counter() - t0
         return out, time.perf_counter() - t0
 
+    def restart(self):
+        """A fresh child: a recording leaves Rerun's threads behind in the process."""
+        self.close()
+        self._start()
+
     def close(self):
         self.proc.kill()
         self.proc.join()
@@ -630,6 +635,7 @@ def _check_cli(tally, worker, argv, cwd, text, out_dir=None):
         elif "Traceback" in err or "internal error" in err:
             tally.fail(f"{' '.join(argv)}: {lines[0]}", text)
     if out_dir is not None:
+        worker.restart()
         left = sorted(p.name for p in out_dir.iterdir())
         expect = ["out.rrd"] if rc == 0 else []
         if left != expect:

@@ -216,7 +216,8 @@ def test_invalid_mission_fails_with_one_line(pytester):
     result = run(pytester)
     result.assert_outcomes(failed=1)
     result.stdout.fnmatch_lines(
-        ["*_ bad *", "bad.yaml:2: gravity: must be * > 0, got -1", "*FAILED bad.yaml::bad*"]
+        ["*_ bad *", "bad.yaml:2: gravity: must be * in [[]0.001, 100], got -1",
+         "*FAILED bad.yaml::bad*"]
     )
     no_traceback(result)
 
