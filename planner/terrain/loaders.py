@@ -73,9 +73,7 @@ def load_grid(path, key=None, field="terrain.file") -> np.ndarray:
     except MissionError:
         raise
     except Exception as exc:  # noqa: BLE001 - any reader failure becomes one clear line
-        # the reader's message, without what it quotes of the file (which may be any text)
-        why = " ".join(re.sub(r"b?'[^']*'|b?\"[^\"]*\"", "…", str(exc)).split())[:160]
-        raise FieldError(field, f"cannot read {p}: {why or type(exc).__name__}") from None
+        raise FieldError(field, f"cannot read {p}: {_why(exc)}") from None
     try:
         arr = np.asarray(arr, dtype=float)
     except (TypeError, ValueError):
@@ -88,6 +86,12 @@ def load_grid(path, key=None, field="terrain.file") -> np.ndarray:
         raise FieldError(field, f"non-finite value {float(arr[j, i])!r} at row {j}, "
                                 f"column {i} of {p}")
     return arr
+
+
+def _why(exc):
+    """A reader's message without what it quotes of the file (which may be any text)."""
+    why = " ".join(re.sub(r"b?'[^']*'|b?\"[^\"]*\"", "…", str(exc)).split())[:160]
+    return why or type(exc).__name__
 
 
 def _check_size(shape, p, field, inside=""):
@@ -157,6 +161,6 @@ def _read_csv(p, field):
             warnings.simplefilter("ignore")  # "input contained no data": refused below
             arr = np.loadtxt(p, delimiter=delim, ndmin=2)
     except ValueError as exc:
-        raise FieldError(field, f"cannot read {p}: not a grid of numbers ({exc})") from None
+        raise FieldError(field, f"cannot read {p}: not a grid of numbers ({_why(exc)})") from None
     _check_size(arr.shape, p, field)
     return arr
