@@ -174,8 +174,14 @@ def plan_section(repeat):
                    "plan_imports_s": imports}
 
 
-def sections(repeat=5):
-    lines, head = ["## Start-up", ""], {}
+def sections(quick=False):
+    """The markdown lines of the start-up tables (for ``python -m bench``)."""
+    return measure(3 if quick else 5)[0]
+
+
+def measure(repeat=5):
+    """``(markdown lines, headline figures)`` of every start-up table."""
+    lines, head = [], {}
     for fn in (plugin_section, validate_section, plan_section):
         t0 = time.perf_counter()
         part, h = fn(repeat)
@@ -189,7 +195,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=5, help="processes per figure (median)")
     args = ap.parse_args(argv)
-    lines, _ = sections(args.repeat)
+    lines, _ = measure(args.repeat)
     print("\n".join(lines))
     return 0
 
