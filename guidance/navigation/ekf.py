@@ -1,0 +1,201 @@
+"""Extended Kalman filter of a hop's navigation, vectorised over runs.
+
+State (15): position ``r`` (m), velocity ``v`` (m/s), accelerometer bias ``b_a`` (m/s²),
+attitude knowledge error ``δ`` (rotation vector, rad) and gyro bias ``b_g`` (rad/s), all in the
+inertial frame:
+
+.. math:: \\mathbf x = (\\mathbf r, \\mathbf v, \\mathbf b_a, \\boldsymbol\\delta,
+          \\mathbf b_g) \\in \\mathbb R^{15}
+
+Propagation (one IMU sample of length ``Δt``, specific force ``f`` held over it, as the
+IMU's delta-velocity ``f Δt`` is; :mod:`hopmission.guidance.navigation.sensors`): the thrust is
+the sensed one, bias-corrected and rotated by the estimated attitude error,
+
+.. math:: \\hat{\\mathbf a} = R(\\hat{\\boldsymbol\\delta})(\\mathbf f - \\hat{\\mathbf b}_a),
+          \\quad
+          \\hat{\\mathbf r} \\leftarrow \\hat{\\mathbf r} + \\hat{\\mathbf v}\\Delta t
+          + \\tfrac12(\\hat{\\mathbf a} + \\mathbf g)\\Delta t^2, \\quad
+          \\hat{\\mathbf v} \\leftarrow \\hat{\\mathbf v} + (\\hat{\\mathbf a}
+          + \\mathbf g)\\Delta t, \\quad
+          \\hat{\\boldsymbol\\delta} \\leftarrow \\hat{\\boldsymbol\\delta}
+          - \\hat{\\mathbf b}_g\\Delta t
+
+and the covariance ``P ← Φ P Φᵀ + Q`` with the Jacobian of that step (``[a×]`` the
+cross-product matrix; a small rotation ``ε`` of the thrust adds ``ε × â = -[â×] ε``):
+
+.. math:: \\Phi = I + \\begin{pmatrix}
+          0 & I\\Delta t & -\\tfrac12 R\\Delta t^2 & -\\tfrac12[\\hat a\\times]\\Delta t^2 & 0\\\\
+          0 & 0 & -R\\Delta t & -[\\hat a\\times]\\Delta t & 0\\\\
+          0 & 0 & 0 & 0 & 0\\\\
+          0 & 0 & 0 & 0 & -I\\Delta t\\\\
+          0 & 0 & 0 & 0 & 0 \\end{pmatrix}
+
+.. math:: Q = \\operatorname{diag}\\Big(
+          \\sigma_a^2\\Delta t\\begin{pmatrix} \\tfrac14\\Delta t^2 & \\tfrac12\\Delta t\\\\
+          \\tfrac12\\Delta t & 1\\end{pmatrix}\\otimes I_3,\\;
+          \\sigma_{wa}^2\\Delta t\\,I_3,\\; \\sigma_g^2\\Delta t\\,I_3,\\;
+          \\sigma_{wg}^2\\Delta t\\,I_3\\Big)
+
+(the accelerometer's white noise enters through the sample's delta-velocity, so its position
+effect is half a sample's worth of it; the biases and the attitude error walk between samples).
+These are the truth model's own discrete equations, so the filter is consistent up to the
+linearisation of the rotations.
+
+Update with a fix ``z = h(x) + w``, ``w ~ N(0, R_m)`` (``h`` and ``H = ∂h/∂x`` from
+:mod:`~hopmission.guidance.navigation.sensors`), in Joseph form:
+
+.. math:: \\boldsymbol\\nu = \\mathbf z - h(\\hat{\\mathbf x}), \\quad
+          S = H P H^\\mathsf T + R_m, \\quad K = P H^\\mathsf T S^{-1}, \\quad
+          \\hat{\\mathbf x} \\leftarrow \\hat{\\mathbf x} + K\\boldsymbol\\nu, \\quad
+          P \\leftarrow (I - KH) P (I - KH)^\\mathsf T + K R_m K^\\mathsf T
+
+Consistency is measured by the normalised estimation error squared,
+``NEES = (x - x̂)ᵀ P⁻¹ (x - x̂)``, χ² with as many degrees of freedom as states with nonzero
+variance when the filter is consistent.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .geometry import cross_matrix, hold_step, rotation_matrix
+
+__all__ = ["N_STATE", "POS", "VEL", "ACCEL_BIAS", "ATTITUDE", "GYRO_BIAS", "process_noise",
+           "predict", "update", "nees"]
+
+N_STATE = 15
+POS, VEL, ACCEL_BIAS, ATTITUDE, GYRO_BIAS = (slice(i, i + 3) for i in range(0, 15, 3))
+
+
+def process_noise(imu, dt):
+    """Discrete process noise ``Q`` of one sample (15, 15); see the module docstring.
+
+    Parameters
+    ----------
+    imu : ImuModel
+    dt : float
+        Sample length (s).
+    """
+    Q = np.zeros((N_STATE, N_STATE))
+    qa = imu.accel_noise**2 * dt
+    eye = np.eye(3)
+    Q[POS, POS] = 0.25 * dt * dt * qa * eye
+    Q[POS, VEL] = Q[VEL, POS] = 0.5 * dt * qa * eye
+    Q[VEL, VEL] = qa * eye
+    Q[ACCEL_BIAS, ACCEL_BIAS] = imu.accel_bias_walk**2 * dt * eye
+    Q[ATTITUDE, ATTITUDE] = imu.gyro_noise**2 * dt * eye
+    Q[GYRO_BIAS, GYRO_BIAS] = imu.gyro_bias_walk**2 * dt * eye
+    return Q
+
+
+def predict(x, P, f, g, dt, Q):
+    """Propagate estimates over one IMU sample.
+
+    Parameters
+    ----------
+    x : ndarray, shape (M, 15)
+        Estimates.
+    P : ndarray, shape (M, 15, 15)
+        Covariances.
+    f : ndarray, shape (M, 3)
+        Sensed specific force over the sample (m/s²).
+    g : float
+        Gravity (m/s²), along -z.
+    dt : float
+        Sample length (s).
+    Q : ndarray, shape (15, 15)
+        :func:`process_noise` of a sample of length ``dt``.
+
+    Returns
+    -------
+    x, P : ndarray
+        The propagated estimates and covariances (new arrays).
+    a : ndarray, shape (M, 3)
+        The estimated thrust ``â`` over the sample (m/s²).
+    """
+    R = rotation_matrix(x[:, ATTITUDE])
+    a = (R @ (f - x[:, ACCEL_BIAS])[:, :, None])[:, :, 0]
+    xn = x.copy()
+    xn[:, POS], xn[:, VEL] = hold_step(x[:, POS], x[:, VEL], a, g, dt)
+    xn[:, ATTITUDE] -= x[:, GYRO_BIAS] * dt
+    F = np.broadcast_to(np.eye(N_STATE), P.shape).copy()
+    ax = cross_matrix(a)
+    h2 = 0.5 * dt * dt
+    F[:, 0:3, 3:6] += dt * np.eye(3)
+    F[:, 0:3, 6:9] = -h2 * R
+    F[:, 3:6, 6:9] = -dt * R
+    F[:, 0:3, 9:12] = -h2 * ax
+    F[:, 3:6, 9:12] = -dt * ax
+    F[:, 9:12, 12:15] = -dt * np.eye(3)
+    Pn = F @ P @ F.transpose(0, 2, 1) + Q
+    return xn, Pn, a
+
+
+def update(x, P, z, z_pred, H, Rm, mask, angles=()):
+    """Kalman update of the runs in ``mask`` with one fix each (Joseph form).
+
+    Parameters
+    ----------
+    x, P : ndarray, shapes (M, 15) and (M, 15, 15)
+        Estimates and covariances, updated in place for the runs in ``mask``.
+    z, z_pred : ndarray, shape (M, m)
+        Measured and predicted fixes.
+    H : ndarray, shape (M, m, 15)
+        Measurement Jacobians at the estimates.
+    Rm : ndarray, shape (m, m)
+        Measurement covariance.
+    mask : ndarray of bool, shape (M,)
+        Runs that take the fix.
+    angles : tuple of int, optional
+        Rows of ``z`` that are angles (their innovation is wrapped to ``[-π, π)``).
+
+    Returns
+    -------
+    nu : ndarray, shape (k, m)
+        Innovations of the updated runs.
+    S : ndarray, shape (k, m, m)
+        Their covariances.
+    """
+    idx = np.flatnonzero(mask)
+    if idx.size == 0:
+        m = z.shape[1]
+        return np.zeros((0, m)), np.zeros((0, m, m))
+    nu = z[idx] - z_pred[idx]
+    for j in angles:
+        nu[:, j] = (nu[:, j] + np.pi) % (2.0 * np.pi) - np.pi
+    Hs, Ps = H[idx], P[idx]
+    PHt = Ps @ Hs.transpose(0, 2, 1)
+    S = Hs @ PHt + Rm
+    K = np.linalg.solve(S, PHt.transpose(0, 2, 1)).transpose(0, 2, 1)
+    x[idx] += np.einsum("kij,kj->ki", K, nu)
+    A = np.eye(N_STATE) - K @ Hs
+    P[idx] = A @ Ps @ A.transpose(0, 2, 1) + K @ Rm @ K.transpose(0, 2, 1)
+    return nu, S
+
+
+def nees(err, P):
+    """Normalised estimation error squared of each run.
+
+    Parameters
+    ----------
+    err : ndarray, shape (M, 15)
+        True minus estimated state.
+    P : ndarray, shape (M, 15, 15)
+        Covariances.
+
+    Returns
+    -------
+    values : ndarray, shape (M,)
+        ``errᵀ P⁻¹ err`` over the states with nonzero variance in every run (nan if none).
+    dof : int
+        Number of those states.
+    """
+    d = np.diagonal(P, axis1=1, axis2=2)
+    keep = np.all(d > 0.0, axis=0)
+    n = int(keep.sum())
+    if n == 0:
+        return np.full(len(err), np.nan), 0
+    if n < N_STATE:
+        idx = np.flatnonzero(keep)
+        P, err = P[:, idx[:, None], idx], err[:, idx]
+    return (err * np.linalg.solve(P, err[..., None])[..., 0]).sum(axis=1), n
