@@ -50,8 +50,8 @@ Update with a fix ``z = h(x) + w``, ``w ~ N(0, R_m)`` (``h`` and ``H = ∂h/∂x
           P \\leftarrow (I - KH) P (I - KH)^\\mathsf T + K R_m K^\\mathsf T
 
 Consistency is measured by the normalised estimation error squared,
-``NEES = (x - x̂)ᵀ P⁻¹ (x - x̂)``, χ² with as many degrees of freedom as states with nonzero
-variance when the filter is consistent.
+``NEES = (x - x̂)ᵀ P⁻¹ (x - x̂)`` (:func:`nees`), χ² with ``rank P`` degrees of freedom when the
+filter is consistent.
 """
 
 from __future__ import annotations
@@ -173,8 +173,18 @@ def update(x, P, z, z_pred, H, Rm, mask, angles=()):
     return nu, S
 
 
+NEES_RANK_TOL = 1e-10
+"""Eigenvalues of ``P`` below this fraction of its largest count as zero in :func:`nees`."""
+
+
 def nees(err, P):
-    """Normalised estimation error squared of each run.
+    """Normalised estimation error squared of each run, on the range of its covariance.
+
+    A covariance can be singular (an error source without process noise drives several states
+    through the dynamics alone, and states without any uncertainty have none): the NEES is then
+    taken over the eigen-directions of ``P`` with nonzero variance,
+    ``Σ_k (u_kᵀ e)² / λ_k`` for ``λ_k > NEES_RANK_TOL · max λ``, χ² with ``rank P`` degrees of
+    freedom when the filter is consistent.
 
     Parameters
     ----------
@@ -186,16 +196,13 @@ def nees(err, P):
     Returns
     -------
     values : ndarray, shape (M,)
-        ``errᵀ P⁻¹ err`` over the states with nonzero variance in every run (nan if none).
-    dof : int
-        Number of those states.
+        The NEES (nan where ``P = 0``).
+    dof : ndarray of int, shape (M,)
+        The rank of each ``P``.
     """
-    d = np.diagonal(P, axis1=1, axis2=2)
-    keep = np.all(d > 0.0, axis=0)
-    n = int(keep.sum())
-    if n == 0:
-        return np.full(len(err), np.nan), 0
-    if n < N_STATE:
-        idx = np.flatnonzero(keep)
-        P, err = P[:, idx[:, None], idx], err[:, idx]
-    return (err * np.linalg.solve(P, err[..., None])[..., 0]).sum(axis=1), n
+    lam, U = np.linalg.eigh(P)
+    keep = lam > NEES_RANK_TOL * lam[:, -1:]
+    proj = np.einsum("mij,mi->mj", U, err)
+    vals = np.where(keep, proj * proj / np.where(keep, lam, 1.0), 0.0).sum(axis=1)
+    dof = keep.sum(axis=1)
+    return np.where(dof > 0, vals, np.nan), dof

@@ -129,8 +129,8 @@ class NavFlight:
         Square roots of the covariance's diagonal.
     nees : ndarray, shape (N,)
         Normalised estimation error squared (nan without a covariance).
-    nees_dof : int
-        Its degrees of freedom (the states with nonzero variance).
+    nees_dof : ndarray of int, shape (N,)
+        Its degrees of freedom (the rank of the covariance).
     u_cmd : ndarray, shape (N, 3)
         The law's command on the estimate, inertial (m/s²), held from each sample to the next.
     u : ndarray, shape (N, 3)
@@ -157,7 +157,7 @@ class NavFlight:
     x_est: np.ndarray
     sigma: np.ndarray
     nees: np.ndarray
-    nees_dof: int
+    nees_dof: np.ndarray
     u_cmd: np.ndarray
     u: np.ndarray
     alpha: np.ndarray
@@ -433,20 +433,13 @@ def fly_navigated_batch(law, r0, v0, g, ground, nav_settings, rng=None, *, knowl
     u_app = np.zeros((M, 3))
     t_go = np.zeros(M)
     nfev = 0
-    dof = 0
-
     def record(t):
-        nonlocal dof
         xt = np.hstack([r, v, errors.values])
         H_t.append(t)
         H_x.append(xt)
         H_xe.append(X.copy())
         H_sd.append(np.sqrt(np.maximum(np.diagonal(P, axis1=1, axis2=2), 0.0)))
-        if navigated:
-            vals, dof = nees(xt - X, P)
-        else:
-            vals = np.full(M, np.nan)
-        H_ne.append(vals)
+        H_ne.append(nees(xt - X, P) if navigated else (np.full(M, np.nan), np.zeros(M, int)))
 
     record(t0)
     for k in range(int(math.ceil(t_max / dt))):
@@ -529,8 +522,9 @@ def fly_navigated_batch(law, r0, v0, g, ground, nav_settings, rng=None, *, knowl
     T = np.array(H_t)
     for h in (H_c, H_u, H_tgo):  # the contact row repeats the last sample's command
         h.append(h[-1])
-    Xh, XEh, Sh, NEh, UC, UA, TG = (np.stack(a, axis=1)
-                                    for a in (H_x, H_xe, H_sd, H_ne, H_c, H_u, H_tgo))
+    NEh = np.stack([a for a, _ in H_ne], axis=1)
+    DOF = np.stack([d for _, d in H_ne], axis=1)
+    Xh, XEh, Sh, UC, UA, TG = (np.stack(a, axis=1) for a in (H_x, H_xe, H_sd, H_c, H_u, H_tgo))
     out = []
     for i in range(M):
         n = int(end_row[i]) + 1
@@ -538,7 +532,7 @@ def fly_navigated_batch(law, r0, v0, g, ground, nav_settings, rng=None, *, knowl
         landed = bool(np.isfinite(t_land[i]))
         if landed:
             ti[-1] = t_land[i]
-        out.append(_result(laws[i], ti, Xh[i, :n], XEh[i, :n], Sh[i, :n], NEh[i, :n], dof,
+        out.append(_result(laws[i], ti, Xh[i, :n], XEh[i, :n], Sh[i, :n], NEh[i, :n], DOF[i, :n],
                            UC[i, :n], UA[i, :n], TG[i, :n], tuple(innov[i]), P[i], landed,
                            nfev, thruster_elevation))
     return out

@@ -1,0 +1,294 @@
+"""Navigated flight: thruster realisation, sensors, the EKF and its consistency."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+from scipy.stats import chi2
+
+from hopmission.guidance import ballistic_launch_speed, fly, launch_velocity, prepare_hop
+from hopmission.guidance.navigation import (
+    BeaconModel,
+    ImuModel,
+    NavKnowledge,
+    NavSettings,
+    ThrusterModel,
+    fly_navigated,
+    fly_navigated_batch,
+    initial_knowledge,
+    settle_knowledge,
+)
+from hopmission.guidance.navigation.ekf import N_STATE, POS, update
+from hopmission.guidance.navigation.geometry import rotate, rotation_matrix
+from hopmission.guidance.navigation.sensors import altimeter, beacon
+
+G = 4.9
+START = np.array([0.0, 0.0, 0.0])
+AIM = np.array([12.0, 5.0, 0.0])
+BEACON = (-3.0, 2.0, 0.5)
+
+
+def flat(x, y):
+    return 0.0
+
+
+@pytest.fixture(scope="module")
+def hop():
+    gi = math.radians(50.0)
+    speed = ballistic_launch_speed(START, AIM, gi, G)
+    law = prepare_hop(START, AIM, gi, math.radians(-60.0), G, speed=speed)
+    return law, launch_velocity(START, AIM, gi, speed)
+
+
+def noisy(beacon_fixes=False, rate=50.0):
+    """A robot with every error source of the model switched on."""
+    return NavSettings(
+        imu=ImuModel(rate=rate, accel_noise=0.02, accel_bias=0.02, accel_bias_walk=0.002,
+                     gyro_noise=math.radians(0.1), gyro_bias=math.radians(0.05),
+                     gyro_bias_walk=math.radians(0.01)),
+        thruster=ThrusterModel(attitude_error=math.radians(2.0), slew_rate=math.radians(90.0),
+                               max_accel=5.0),
+        beacon=BeaconModel(position=BEACON, rate=5.0, range_noise=0.05,
+                           bearing_noise=math.radians(0.2)) if beacon_fixes else None,
+        position_sigma=0.05,
+        launch_velocity_sigma=0.02,
+    )
+
+
+# ------------------------------------------------------------------ a perfect robot
+
+
+def test_perfect_sensors_fly_the_truth_loop(hop):
+    law, v0 = hop
+    perfect = NavSettings(imu=ImuModel(rate=100.0),
+                          beacon=BeaconModel(position=BEACON, rate=10.0))
+    nav = fly_navigated(law, START, v0, G, flat, perfect, np.random.default_rng(3))
+    truth = fly_navigated(law, START, v0, G, flat, None)
+    assert nav.flight.landed and truth.flight.landed
+    assert nav.nav_error.max() <= 1e-9  # the estimate is the truth
+    assert len(nav.innovations) > 20  # fixes were taken and moved nothing (zero covariance)
+    assert nav.r.shape == truth.r.shape
+    assert np.abs(nav.r - truth.r).max() <= 1e-9
+    assert abs(nav.flight.landing_time - truth.flight.landing_time) <= 1e-9
+    assert np.abs(nav.alpha[:-1]).max() <= 1e-12  # lateral at every sample (then held)
+
+
+def test_sampled_loop_converges_to_the_continuous_flight(hop):
+    law, v0 = hop
+    ref = fly(law, START, v0, G, flat, rtol=1e-10, atol=1e-10)
+    err = []
+    for rate in (100.0, 400.0):
+        f = fly_navigated(law, START, v0, G, flat, NavSettings(imu=ImuModel(rate=rate)),
+                          np.random.default_rng(0)).flight
+        err.append(np.linalg.norm(f.landing_position - ref.landing_position))
+    assert err[0] < 1e-4
+    assert 2.5 < err[0] / err[1] < 6.0  # first order in the sample length
+
+
+def test_a_seed_fixes_the_flight(hop):
+    law, v0 = hop
+    a, b = (fly_navigated(law, START, v0, G, flat, noisy(True), np.random.default_rng(11))
+            for _ in range(2))
+    c = fly_navigated(law, START, v0, G, flat, noisy(True), np.random.default_rng(12))
+    assert np.array_equal(a.x_est, b.x_est) and np.array_equal(a.x, b.x)
+    assert not np.array_equal(a.x_est, c.x_est)
+
+
+# ------------------------------------------------------------------ thruster realisation
+
+
+def _knowing(delta, settings):
+    """Knowledge at START with a given true attitude error and nothing else wrong."""
+    k = initial_knowledge(START, settings, np.random.default_rng(0))
+    err = np.zeros(9)
+    err[3:6] = delta
+    return NavKnowledge(np.concatenate([START, np.zeros(12)]), k.covariance, err)
+
+
+def test_attitude_error_tilts_the_thrust(hop):
+    law, v0 = hop
+    s = NavSettings(imu=ImuModel(rate=100.0), thruster=ThrusterModel(attitude_error=0.01))
+    e_l = np.array([-AIM[1], AIM[0], 0.0]) / np.hypot(AIM[0], AIM[1])  # normal to the hop plane
+    tilt = math.radians(1.0)
+    nav = fly_navigated(law, START, v0, G, flat, s, np.random.default_rng(0),
+                        knowledge=_knowing(tilt * e_l, s))
+    u0 = np.linalg.norm(nav.u[0])
+    assert u0 > 0.1
+    # at launch the estimate is the truth: the thrust is off the velocity normal by the error
+    assert abs(abs(nav.alpha[0]) - tilt) < 1e-9
+    assert abs(abs(nav.u_t[0]) - u0 * math.sin(tilt)) < 1e-9
+    # energy E = V² + 2gz changes over a held sample by exactly 2h V u_t + h²(|u|² - g u_z):
+    # the along-track thrust breaks V² = V0² - 2gΔz, here far beyond the sampling's own share
+    f = nav.flight
+    E = np.sum(f.v * f.v, axis=1) + 2 * G * f.r[:, 2]
+    h = np.diff(f.t)
+    u = nav.u[:-1]
+    along = 2 * h * np.linalg.norm(f.v[:-1], axis=1) * nav.u_t[:-1]
+    held = h * h * (np.sum(u * u, axis=1) - G * u[:, 2])
+    assert abs(E[-1] - E[0] - np.sum(along + held)) < 1e-9 * max(1.0, E[0])
+    assert abs(np.sum(along)) > 5 * abs(np.sum(held))
+    # the IMU cannot see the attitude error: the estimate drifts from the truth
+    assert nav.nav_error_at_landing > 1e-3
+
+
+def test_slew_and_thrust_limits(hop):
+    law, v0 = hop
+    rate, slew, a_max = 100.0, math.radians(20.0), 1.0
+    s = NavSettings(imu=ImuModel(rate=rate),
+                    thruster=ThrusterModel(slew_rate=slew, max_accel=a_max))
+    nav = fly_navigated(law, START, v0, G, flat, s, np.random.default_rng(0))
+    mag = np.linalg.norm(nav.u, axis=1)
+    assert mag.max() <= a_max + 1e-12
+    on = mag[:-1] > 1e-6
+    d = nav.u[:-1][on] / mag[:-1][on, None]
+    both = on[1:] & on[:-1]
+    # consecutive thrust directions turn at most slew/rate (the launch sample is aligned)
+    cos = np.einsum("ij,ij->i", d[:-1], d[1:])[both[: len(d) - 1]]
+    assert np.arccos(np.clip(cos, -1, 1)).max() <= slew / rate + 1e-9
+
+
+def test_rotation_against_scipy():
+    rng = np.random.default_rng(1)
+    w = rng.normal(size=(20, 3)) * 0.7
+    w[3] = 0.0
+    u = rng.normal(size=(20, 3))
+    ref = Rotation.from_rotvec(w).apply(u)
+    assert np.abs(rotate(w, u) - ref).max() < 1e-14
+    assert np.array_equal(rotation_matrix(np.zeros((1, 3)))[0], np.eye(3))
+
+
+# ------------------------------------------------------------------ sensors and the filter
+
+
+def test_beacon_and_altimeter_jacobians():
+    rng = np.random.default_rng(2)
+    r = rng.normal(size=(6, 3)) * 5 + np.array([10.0, 4.0, 3.0])
+    z, H, ok = beacon(r, BEACON)
+    assert ok.all()
+    eps = 1e-6
+    for j in range(3):
+        dr = np.zeros(3)
+        dr[j] = eps
+        num = (beacon(r + dr, BEACON)[0] - beacon(r - dr, BEACON)[0]) / (2 * eps)
+        assert np.abs(num - H[:, :, j]).max() < 1e-7
+    assert np.all(H[:, :, 3:] == 0.0)
+
+    def ramp(x, y):
+        return 0.1 * x - 0.3 * y
+
+    za, Ha, oka = altimeter(r, ramp)
+    assert oka.all()
+    assert np.allclose(za[:, 0], r[:, 2] - (0.1 * r[:, 0] - 0.3 * r[:, 1]), atol=1e-12)
+    assert np.allclose(Ha[:, 0, :3], [-0.1, 0.3, 1.0], atol=1e-9)
+    assert not altimeter(r[:1], lambda x, y: math.nan)[2][0]
+
+
+def test_update_matches_the_information_form():
+    rng = np.random.default_rng(4)
+    A = rng.normal(size=(N_STATE, N_STATE))
+    P = (A @ A.T + np.eye(N_STATE))[None]
+    H = rng.normal(size=(1, 2, N_STATE))
+    Rm = np.diag([0.3, 0.7])
+    x = rng.normal(size=(1, N_STATE))
+    z = rng.normal(size=(1, 2))
+    zp = H[0] @ x[0]
+    x_ref = x[0].copy()
+    P_ref = np.linalg.inv(np.linalg.inv(P[0]) + H[0].T @ np.linalg.inv(Rm) @ H[0])
+    x_ref = x_ref + P_ref @ H[0].T @ np.linalg.inv(Rm) @ (z[0] - zp)
+    update(x, P, z, zp[None], H, Rm, np.array([True]))
+    assert np.abs(P[0] - P_ref).max() < 1e-10
+    assert np.abs(x[0] - x_ref).max() < 1e-10
+
+
+@pytest.mark.parametrize("beacon_fixes", [False, True], ids=["imu-only", "imu+beacon"])
+def test_filter_is_consistent(hop, beacon_fixes):
+    """Average NEES at launch, apex and landing inside the 95 % χ² interval of M runs."""
+    law, v0 = hop
+    M = 200
+    fs = fly_navigated_batch(law, np.tile(START, (M, 1)), np.tile(v0, (M, 1)), G, flat,
+                             noisy(beacon_fixes), np.random.default_rng(5))
+    assert all(f.flight.landed for f in fs)
+    lo, hi = chi2.ppf([0.025, 0.975], N_STATE * M) / M
+    for row in (lambda f: 0, lambda f: f.apex_index, lambda f: -1):
+        assert all(f.nees_dof[row(f)] == N_STATE for f in fs)
+        mean = np.mean([f.nees[row(f)] for f in fs])
+        assert lo < mean < hi
+    if beacon_fixes:
+        nis = np.array([i.nis for f in fs for i in f.innovations])
+        n = len(nis)
+        lo3, hi3 = chi2.ppf([0.025, 0.975], 3 * n) / n
+        assert lo3 < nis.mean() < hi3
+
+
+def _p95(settings, law, v0, M=40, seed=7):
+    """95th percentiles of (navigation error at landing, landing miss) over M runs (m)."""
+    fs = fly_navigated_batch(law, np.tile(START, (M, 1)), np.tile(v0, (M, 1)), G, flat,
+                             settings, np.random.default_rng(seed))
+    return (float(np.percentile([f.nav_error_at_landing for f in fs], 95)),
+            float(np.percentile([f.flight.miss for f in fs], 95)))
+
+
+def test_errors_act_in_the_right_direction(hop):
+    law, v0 = hop
+    imu = ImuModel(rate=50.0, accel_noise=0.002)
+    small = _p95(NavSettings(imu=imu, thruster=ThrusterModel(attitude_error=math.radians(0.2))),
+                 law, v0)
+    tilted = ThrusterModel(attitude_error=math.radians(2.0))
+    large = _p95(NavSettings(imu=imu, thruster=tilted), law, v0)
+    assert large[0] > 3 * small[0] and large[1] > 3 * small[1]
+    clean = _p95(NavSettings(imu=imu), law, v0)
+    biased = _p95(NavSettings(imu=ImuModel(rate=50.0, accel_noise=0.002, accel_bias=0.05)),
+                  law, v0)
+    assert biased[0] > 3 * clean[0] and biased[1] > 3 * clean[1]
+    fixed = _p95(NavSettings(imu=imu, thruster=tilted,
+                             beacon=BeaconModel(position=BEACON, rate=5.0, range_noise=0.02)),
+                 law, v0)
+    assert fixed[0] < 0.5 * large[0] and fixed[1] < 0.5 * large[1]
+
+
+def test_knowledge_carries_to_the_next_start(hop):
+    law, v0 = hop
+    s = noisy()
+    nav = fly_navigated(law, START, v0, G, flat, s, np.random.default_rng(8))
+    settle = nav.flight.landing_position + np.array([0.7, -0.2, 0.0])
+    k = settle_knowledge(nav, settle, s, np.random.default_rng(9))
+    err = nav.x_est[-1, POS] - nav.x[-1, POS]
+    assert np.allclose(k.position - settle, err, atol=1e-12)  # the landing's error, carried
+    assert np.all(k.estimate[3:6] == 0.0) and np.all(k.covariance[3:6] == 0.0)
+    assert np.array_equal(k.errors, nav.knowledge.errors)
+    fixes = NavSettings(imu=s.imu, thruster=s.thruster,
+                        beacon=BeaconModel(position=BEACON, range_noise=0.01, rest_fixes=20))
+    k2 = settle_knowledge(nav, settle, fixes, np.random.default_rng(9))
+    assert np.all(k2.position_sigma < 0.5 * k.position_sigma)
+    # the next hop starts from the carried estimate
+    nxt = fly_navigated(law, settle, v0, G, flat, s, np.random.default_rng(10), knowledge=k2)
+    assert np.array_equal(nxt.x_est[0, POS], k2.position)
+
+
+# ------------------------------------------------------------------ bad arguments
+
+
+@pytest.mark.parametrize("make, match", [
+    (lambda: ImuModel(rate=0.0), r"imu\.rate must be a finite number > 0"),
+    (lambda: ImuModel(accel_noise=-1.0), r"imu\.accel_noise must be a finite number >= 0"),
+    (lambda: ThrusterModel(slew_rate=0.0), r"thruster\.slew_rate"),
+    (lambda: BeaconModel(position=(1.0, 2.0)), r"beacon\.position must be three"),
+    (lambda: BeaconModel(rest_fixes=-1), r"beacon\.rest_fixes"),
+    (lambda: NavSettings(position_sigma=math.nan), r"navigation\.position_sigma"),
+])
+def test_settings_name_the_bad_field(make, match):
+    with pytest.raises(ValueError, match=match):
+        make()
+
+
+def test_driver_refuses_bad_arguments(hop):
+    law, v0 = hop
+    with pytest.raises(TypeError, match="rng must be a numpy.random.Generator"):
+        fly_navigated(law, START, v0, G, flat, NavSettings(), None)
+    with pytest.raises(TypeError, match="nav_settings must be a NavSettings"):
+        fly_navigated(law, START, v0, G, flat, {"imu": 1}, np.random.default_rng(0))
+    with pytest.raises(ValueError, match="v0 must be nonzero"):
+        fly_navigated(law, START, np.zeros(3), G, flat, None)
+    with pytest.raises(ValueError, match="below the ground"):
+        fly_navigated(law, START - [0, 0, 1], v0, G, flat, None)
