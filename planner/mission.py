@@ -26,8 +26,8 @@ How the file is read
 * Relative file paths (heightmaps, restitution grids) resolve against the mission file's
   folder.
 * The mapping sections (``robot``, ``guidance``, ``bounce``, ``planner``, ``expect``,
-  ``dispersions``) are tables, :data:`SECTIONS`: each key with its reader (type, range,
-  choices) and the dataclass field it sets.
+  ``dispersions``, ``navigation``) are tables, :data:`SECTIONS`: each key with its reader (type,
+  range, choices) and the dataclass field it sets.
 
 Variants
 --------
@@ -56,6 +56,13 @@ from yaml.constructor import SafeConstructor
 from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
 
 from hopmission.guidance.flight import TIME_TO_GO_MODES
+from hopmission.guidance.navigation import (
+    AltimeterModel,
+    BeaconModel,
+    ImuModel,
+    NavSettings,
+    ThrusterModel,
+)
 
 from .bounce import MODELS as BOUNCE_MODELS
 from .errors import FieldError, MissionError
@@ -330,6 +337,9 @@ class Mission:
         Random seed (launch dispersion; the campaign seed of ``hopmission montecarlo``), >= 0.
     dispersions : Dispersions or None
         The dispersion campaign's standard deviations (``dispersions:``), None when absent.
+    navigation : hopmission.guidance.navigation.NavSettings or None
+        Sensors, thruster realisation and prior of a navigated mission (``navigation:``);
+        None: the hops are flown on the true state.
     variants : tuple of Variant
         Empty when none. A variant's own ``variants`` is empty.
     source : pathlib.Path or None
@@ -358,6 +368,7 @@ class Mission:
     description: str | None = None
     seed: int | None = None
     dispersions: Dispersions | None = None
+    navigation: NavSettings | None = None
     variants: tuple[Variant, ...] = ()
     source: Path | None = None
     source_sha256: str = field(default="", repr=False)
@@ -915,6 +926,7 @@ _TOP_LEVEL = (
     ("waypoints", True),
     ("expect", True),
     ("dispersions", False),
+    ("navigation", True),
     ("variants", False),
 )
 _TOP_KEYS = tuple(k for k, _ in _TOP_LEVEL)
@@ -1032,6 +1044,39 @@ _LAUNCH_DISPERSION = _Section(Dispersion, (
     _Key("speed_fraction", _num(lo=0, hi=0.5, hi_open=True), "speed"),
 ))
 
+_NAV_IMU = _Section(ImuModel, (
+    _Key("rate", _num(lo=0, hi=10000, lo_open=True)),
+    _Key("accel_noise", _num(lo=0)),
+    _Key("accel_bias", _num(lo=0)),
+    _Key("accel_bias_walk", _num(lo=0)),
+    _Key("gyro_noise_deg", _deg(lo=0), "gyro_noise"),
+    _Key("gyro_bias_deg", _deg(lo=0), "gyro_bias"),
+    _Key("gyro_bias_walk_deg", _deg(lo=0), "gyro_bias_walk"),
+))
+_NAV_THRUSTER = _Section(ThrusterModel, (
+    _Key("attitude_error_deg", _deg(lo=0, hi=30), "attitude_error"),
+    _Key("slew_rate_deg", _deg(lo=0, lo_open=True), "slew_rate"),
+    _Key("max_accel", _num(lo=0, lo_open=True)),
+))
+_NAV_BEACON = _Section(BeaconModel, (
+    _Key("position", lambda ctx, v, p: tuple(_vector(ctx, v, p, (3,), "a list [x, y, z]"))),
+    _Key("rate", _num(lo=0, lo_open=True)),
+    _Key("range_noise", _num(lo=0, lo_open=True)),
+    _Key("bearing_noise_deg", _deg(lo=0, hi=90, lo_open=True), "bearing_noise"),
+    _Key("rest_fixes", _int(lo=0, hi=10000)),
+))
+_NAV_ALTIMETER = _Section(AltimeterModel, (
+    _Key("rate", _num(lo=0, lo_open=True)),
+    _Key("noise", _num(lo=0, lo_open=True)),
+))
+
+
+def _beacon(ctx, v, p):
+    """``navigation.beacon``: its position is required."""
+    _mapping(ctx, v, p, _NAV_BEACON.allowed, required=("position",))
+    return _NAV_BEACON.read(ctx, v, p)
+
+
 SECTIONS: dict[str, _Section] = {
     "robot": _Section(RobotConfig, (
         _Key("launch_angle_deg", _deg(lo=0, hi=90, lo_open=True, hi_open=True), "launch_angle"),
@@ -1075,6 +1120,14 @@ SECTIONS: dict[str, _Section] = {
         _Key("restitution", _num(lo=0, hi=0.5)),
         _Key("start_position", _num(lo=0)),
         _Key("thrust_scale", _num(lo=0, hi=0.25)),
+    )),
+    "navigation": _Section(NavSettings, (
+        _Key("imu", _sub(_NAV_IMU)),
+        _Key("thruster", _sub(_NAV_THRUSTER)),
+        _Key("beacon", _beacon),
+        _Key("altimeter", _sub(_NAV_ALTIMETER)),
+        _Key("position_sigma", _num(lo=0)),
+        _Key("launch_velocity_sigma", _num(lo=0)),
     )),
 }
 """The mapping sections of a mission file: name → keys → reader → dataclass field."""
@@ -1557,6 +1610,7 @@ def _mission(ctx: _Ctx, root: MappingNode, terrain_cache: dict) -> dict:
                      "cannot be combined with robot.launch_dispersion (one plan's launch "
                      "errors); put the campaign's launch errors in "
                      "dispersions.launch_angle_deg, launch_heading_deg and launch_speed")
+    navigation = _section(ctx, m, "navigation")
     return dict(
         name=name,
         gravity=gravity,
@@ -1571,6 +1625,7 @@ def _mission(ctx: _Ctx, root: MappingNode, terrain_cache: dict) -> dict:
         description=description,
         seed=seed,
         dispersions=dispersions,
+        navigation=navigation,
         _terrain_cache=(terrain, spec, sub_lines),
     )
 

@@ -20,6 +20,7 @@ from functools import cached_property
 import numpy as np
 
 from hopmission.guidance import Flight, HopPlan
+from hopmission.guidance.navigation import NavFlight, NavKnowledge
 
 from .bounce import Bounces
 from .choose import ImpactChoice
@@ -183,6 +184,10 @@ class HopRecord:
         The after-landing chain.
     plan : HopPlan or None
         The pre-launch minimum-effort plan the flight followed (``None`` for the GENEX laws).
+    navigation : hopmission.guidance.navigation.NavFlight or None
+        The navigated flight (truth, estimate, covariance) of a mission with ``navigation:``.
+    knowledge : hopmission.guidance.navigation.NavKnowledge or None
+        The robot's knowledge at rest after the settle: the next hop starts from it.
     """
 
     index: int
@@ -199,6 +204,8 @@ class HopRecord:
     flight: Flight
     bounces: Bounces
     plan: HopPlan | None = None
+    navigation: NavFlight | None = None
+    knowledge: NavKnowledge | None = None
 
     @cached_property
     def figures(self):
@@ -243,7 +250,7 @@ class HopRecord:
 
     def summary(self):
         """The hop record of the JSON summary (CONTRACTS §3), degrees and SI."""
-        x, b, c = self.figures, self.bounces, self.choice
+        x, b, c, nav = self.figures, self.bounces, self.choice, self.navigation
         return {
             "index": self.index,
             "variant": self.variant,
@@ -260,6 +267,8 @@ class HopRecord:
             "landing": _list(x["landing"]),
             "landing_velocity": _list(x["landing_velocity"]),
             "miss": x["miss"],
+            "nav_error_at_landing": None if nav is None else nav.nav_error_at_landing,
+            "nav_miss": None if nav is None else nav.nav_miss,
             "bounces": x["bounces"],
             "settled": bool(b.settled),
             "settle": _list(x["settle"]),

@@ -26,6 +26,7 @@ from hopmission.guidance import (
     prepare_hop,
 )
 from hopmission.guidance.flight import check_ground
+from hopmission.guidance.navigation import fly_navigated, initial_knowledge, settle_knowledge
 
 from .bounce import settle
 from .choose import choose_impact_angle
@@ -58,8 +59,14 @@ def fly_leg(
     rng,
     variant,
     choice=None,
+    knowledge=None,
 ):
     """Choose, plan, launch, fly and settle one hop; returns its :class:`HopRecord`.
+
+    With ``m.navigation`` the hop is planned and launched from ``knowledge`` (the robot's
+    estimate of ``start``, :class:`hopmission.guidance.navigation.NavKnowledge`) and flown on its
+    estimated state (:func:`hopmission.guidance.navigation.fly_navigated`); the record carries
+    the navigated flight and the knowledge at rest after the settle.
 
     Raises
     ------
@@ -67,6 +74,8 @@ def fly_leg(
         With the hop named, if the hop cannot be planned or flown.
     """
     label = f"hop {index}"
+    nav = m.navigation
+    true_start, start = start, start if nav is None else knowledge.position
     if choice is None:
         choice = choose_impact_angle(m, start, target, fixed=fixed_angle, label=label)
     gi = m.robot.launch_angle
@@ -93,16 +102,14 @@ def fly_leg(
     ground = m.terrain.ground()
     check_ground(law, ground, start, gi)
     v0 = _dispersed_velocity(m, start, choice.aim, speed, rng)
-    f = fly(
-        law,
-        start,
-        v0,
-        m.gravity,
-        ground,
-        t0=0.0,
-        max_lateral_accel=m.robot.max_lateral_accel,
-        thruster_elevation=m.robot.thruster_elevation,
-    )
+    opts = dict(t0=0.0, max_lateral_accel=m.robot.max_lateral_accel,
+                thruster_elevation=m.robot.thruster_elevation)
+    if nav is None:
+        f, navigated = fly(law, start, v0, m.gravity, ground, **opts), None
+    else:  # flown on the estimate, from the true start
+        navigated = fly_navigated(law, true_start, v0, m.gravity, ground, nav, rng,
+                                  knowledge=knowledge, reference=True, **opts)
+        f = navigated.flight
     if not f.landed:
         raise InfeasibleHop(f"did not meet the ground within {f.t[-1]:.1f} s ({f.message})")
     b = settle(
@@ -114,12 +121,13 @@ def fly_leg(
         label=label,
         heading=law.heading,
     )
+    rest = None if nav is None else settle_knowledge(navigated, b.settle, nav, rng)
     return HopRecord(
         index=index,
         variant=variant,
         waypoint=waypoint,
         intermediate=intermediate,
-        start=np.asarray(start, float).copy(),
+        start=np.asarray(true_start, float).copy(),
         target=np.asarray(target, float).copy(),
         launch_angle=gi,
         launch_speed=speed,
@@ -129,6 +137,8 @@ def fly_leg(
         flight=f,
         bounces=b,
         plan=getattr(law, "plan", None),
+        navigation=navigated,
+        knowledge=rest,
     )
 
 
@@ -136,11 +146,13 @@ def _run_one(m: Mission, label, rng, progress):
     hops = []
     events = []
     pos = np.asarray(m.waypoints[0].position, dtype=float)
+    know = None if m.navigation is None else initial_knowledge(pos, m.navigation, rng)
     t = 0.0
     for w in range(1, len(m.waypoints)):
         wp = m.waypoints[w]
         where = m.where(f"waypoints[{w}]")
-        legs, route_events = plan_route(m, pos, wp, w, t, len(hops))
+        legs, route_events = plan_route(m, pos if know is None else know.position, wp, w, t,
+                                        len(hops))
         events.extend(route_events)
         for j, (target, intermediate, choice) in enumerate(legs):
             k = len(hops)
@@ -163,13 +175,14 @@ def _run_one(m: Mission, label, rng, progress):
                     rng=rng,
                     variant=label,
                     choice=choice,
+                    knowledge=know,
                 )
             except InfeasibleHop as exc:
                 reason = str(exc).removeprefix(f"hop {k}: ")
                 raise InfeasibleHop(f"{where}: hop {k} cannot be flown: {reason}") from exc
             hops.append(h)
             events.extend(hop_events(h))
-            pos = h.settle
+            pos, know = h.settle, h.knowledge
             t = h.settle_time
     return VariantRun(label=label, mission=m, hops=tuple(hops), events=tuple(events))
 

@@ -29,13 +29,14 @@ settle point, the velocity known to be zero at rest, optional beacon fixes at re
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.optimize import brentq
 
-from ..flight import Flight
+from ..flight import Flight, fly
 from ..frames import hop_frame_scalar, lateral_components
 from ..thruster import attitude_correction, thruster_direction
 from .ekf import ATTITUDE, N_STATE, POS, VEL, nees, predict, process_noise, update
@@ -150,6 +151,8 @@ class NavFlight:
         reports it.
     knowledge : NavKnowledge
         Estimate, covariance and true sensor errors at ground contact.
+    reference : hopmission.guidance.Flight or None
+        The same hop flown on the true state (:func:`fly_navigated` with ``reference=True``).
     """
 
     t: np.ndarray
@@ -167,6 +170,7 @@ class NavFlight:
     covariance: np.ndarray
     flight: Flight
     knowledge: NavKnowledge = field(repr=False)
+    reference: Flight | None = field(default=None, repr=False)
 
     @property
     def r(self):
@@ -195,12 +199,16 @@ class NavFlight:
 
     @property
     def nav_miss(self):
-        """The part of the landing miss navigation causes: ``miss - believed_miss`` (m).
+        """The landing displacement navigation causes (m): ``|landing - reference landing|``.
 
-        Guidance drives the estimate to the aim; what separates the true landing from it is the
-        navigation error, so ``|nav_miss| <= nav_error_at_landing``.
+        The reference is the same hop from the same launch state flown on the true state
+        (:func:`hopmission.guidance.fly`); nan when the flight was flown without one
+        (``reference=False``).
         """
-        return self.flight.miss - self.believed_miss
+        if self.reference is None:
+            return math.nan
+        return float(np.linalg.norm(self.flight.landing_position
+                                    - self.reference.landing_position))
 
     @property
     def apex_index(self):
@@ -289,7 +297,8 @@ def _commands(laws):
     return out
 
 
-def fly_navigated(law, r0, v0, g, ground, nav_settings, rng=None, *, knowledge=None, **options):
+def fly_navigated(law, r0, v0, g, ground, nav_settings, rng=None, *, knowledge=None,
+                  reference=False, **options):
     """Fly one hop on its estimated state.
 
     Parameters
@@ -310,6 +319,9 @@ def fly_navigated(law, r0, v0, g, ground, nav_settings, rng=None, *, knowledge=N
     knowledge : NavKnowledge, optional
         Knowledge at launch (the previous hop's :func:`settle_knowledge`); default
         :func:`initial_knowledge` at ``r0``.
+    reference : bool, optional
+        Also fly the hop on the true state with :func:`hopmission.guidance.fly` (same launch
+        state and options), for :attr:`NavFlight.nav_miss`.
     **options
         ``t0``, ``t_max``, ``max_lateral_accel``, ``thruster_elevation``
         (see :func:`fly_navigated_batch`).
@@ -319,8 +331,11 @@ def fly_navigated(law, r0, v0, g, ground, nav_settings, rng=None, *, knowledge=N
     NavFlight
     """
     know = None if knowledge is None else [knowledge]
-    return fly_navigated_batch(law, np.asarray(r0, float)[None], np.asarray(v0, float)[None], g,
-                               ground, nav_settings, rng, knowledge=know, **options)[0]
+    nav = fly_navigated_batch(law, np.asarray(r0, float)[None], np.asarray(v0, float)[None], g,
+                              ground, nav_settings, rng, knowledge=know, **options)[0]
+    if not reference:
+        return nav
+    return dataclasses.replace(nav, reference=fly(law, r0, v0, g, ground, **options))
 
 
 def fly_navigated_batch(law, r0, v0, g, ground, nav_settings, rng=None, *, knowledge=None,
