@@ -36,7 +36,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import brentq
 
-from ..flight import Flight, fly
+from ..flight import Flight
 from ..frames import hop_frame_scalar, lateral_components
 from ..thruster import attitude_correction, thruster_direction
 from .ekf import ATTITUDE, N_STATE, POS, VEL, nees, predict, process_noise, update
@@ -152,7 +152,8 @@ class NavFlight:
     knowledge : NavKnowledge
         Estimate, covariance and true sensor errors at ground contact.
     reference : hopmission.guidance.Flight or None
-        The same hop flown on the true state (:func:`fly_navigated` with ``reference=True``).
+        The same hop flown on the true state with the same thruster (:func:`fly_navigated`
+        with ``reference=True``).
     """
 
     t: np.ndarray
@@ -201,8 +202,9 @@ class NavFlight:
     def nav_miss(self):
         """The landing displacement navigation causes (m): ``|landing - reference landing|``.
 
-        The reference is the same hop from the same launch state flown on the true state
-        (:func:`hopmission.guidance.fly`); nan when the flight was flown without one
+        The reference is the same hop from the same launch state, with the same sample rate and
+        thruster, flown on the true state (``truth=True``): the difference is what the
+        knowledge errors alone do. nan when the flight was flown without one
         (``reference=False``).
         """
         if self.reference is None:
@@ -320,7 +322,7 @@ def fly_navigated(law, r0, v0, g, ground, nav_settings, rng=None, *, knowledge=N
         Knowledge at launch (the previous hop's :func:`settle_knowledge`); default
         :func:`initial_knowledge` at ``r0``.
     reference : bool, optional
-        Also fly the hop on the true state with :func:`hopmission.guidance.fly` (same launch
+        Also fly the hop on the true state with the same sample rate and thruster (same launch
         state and options), for :attr:`NavFlight.nav_miss`.
     **options
         ``t0``, ``t_max``, ``max_lateral_accel``, ``thruster_elevation``
@@ -335,11 +337,14 @@ def fly_navigated(law, r0, v0, g, ground, nav_settings, rng=None, *, knowledge=N
                               ground, nav_settings, rng, knowledge=know, **options)[0]
     if not reference:
         return nav
-    return dataclasses.replace(nav, reference=fly(law, r0, v0, g, ground, **options))
+    ref = fly_navigated_batch(law, np.asarray(r0, float)[None], np.asarray(v0, float)[None], g,
+                              ground, nav_settings, truth=True, **options)[0]
+    return dataclasses.replace(nav, reference=ref.flight)
 
 
 def fly_navigated_batch(law, r0, v0, g, ground, nav_settings, rng=None, *, knowledge=None,
-                        t0=0.0, t_max=None, max_lateral_accel=None, thruster_elevation=None):
+                        truth=False, t0=0.0, t_max=None, max_lateral_accel=None,
+                        thruster_elevation=None):
     """Fly ``M`` runs of one hop on their estimated states, the filter vectorised over runs.
 
     Parameters
@@ -358,6 +363,10 @@ def fly_navigated_batch(law, r0, v0, g, ground, nav_settings, rng=None, *, knowl
         Required with ``nav_settings``; the runs' draws are taken together, in a fixed order.
     knowledge : sequence of NavKnowledge, optional
         Per run; default :func:`initial_knowledge` at each ``r0``.
+    truth : bool, optional
+        Fly on the true state with the settings' sample rate and thruster limits (no sensors,
+        no attitude error, no random draws): the reference of :attr:`NavFlight.nav_miss`.
+        ``nav_settings=None`` is the same with ``NavSettings()``.
     t0 : float, optional
         Launch time (s).
     t_max : float, optional
@@ -382,7 +391,7 @@ def fly_navigated_batch(law, r0, v0, g, ground, nav_settings, rng=None, *, knowl
     if nav_settings is not None and not isinstance(nav_settings, NavSettings):
         raise TypeError(f"nav_settings must be a NavSettings or None, got "
                         f"{type(nav_settings).__name__}")
-    if nav_settings is not None and not isinstance(rng, np.random.Generator):
+    if nav_settings is not None and not truth and not isinstance(rng, np.random.Generator):
         raise TypeError("rng must be a numpy.random.Generator when nav_settings is given")
     M = len(r0)
     laws = list(law) if isinstance(law, list | tuple) else \
@@ -395,8 +404,8 @@ def fly_navigated_batch(law, r0, v0, g, ground, nav_settings, rng=None, *, knowl
     if t_max is None:
         plan = getattr(laws[0], "plan", None)
         t_max = max(60.0, 20.0 * plan.t_f) if plan is not None else 60.0
-    navigated = nav_settings is not None
-    s = nav_settings if navigated else NavSettings()
+    navigated = nav_settings is not None and not truth
+    s = NavSettings() if nav_settings is None else nav_settings
     dt = 1.0 / s.imu.rate
     lx = [-math.sin(float(lw.heading)) for lw in laws]
     ly = [math.cos(float(lw.heading)) for lw in laws]

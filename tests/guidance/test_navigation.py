@@ -74,6 +74,24 @@ def test_perfect_sensors_fly_the_truth_loop(hop):
     assert np.abs(nav.alpha[:-1]).max() <= 1e-12  # lateral at every sample (then held)
 
 
+def test_nav_miss_is_zero_for_a_perfect_robot_and_grows_with_errors(hop):
+    law, v0 = hop
+    limited = ThrusterModel(slew_rate=math.radians(30.0), max_accel=1.0)
+    perfect = fly_navigated(law, START, v0, G, flat,
+                            NavSettings(imu=ImuModel(rate=50.0), thruster=limited),
+                            np.random.default_rng(1), reference=True)
+    assert perfect.nav_miss <= 1e-9  # the thruster's limits are in the reference too
+    assert perfect.flight.miss > 1e-3  # ... and they do cost accuracy
+    tilted = NavSettings(imu=ImuModel(rate=50.0),
+                         thruster=ThrusterModel(attitude_error=math.radians(2.0),
+                                                slew_rate=limited.slew_rate, max_accel=1.0))
+    nav = fly_navigated(law, START, v0, G, flat, tilted, np.random.default_rng(1),
+                        reference=True)
+    assert nav.nav_miss > 1e-2
+    assert math.isnan(fly_navigated(law, START, v0, G, flat, tilted,
+                                    np.random.default_rng(1)).nav_miss)
+
+
 def test_sampled_loop_converges_to_the_continuous_flight(hop):
     law, v0 = hop
     ref = fly(law, START, v0, G, flat, rtol=1e-10, atol=1e-10)
