@@ -1,0 +1,113 @@
+"""The navigation: section of a mission file and navigated missions end to end."""
+
+import math
+import re
+
+import numpy as np
+import pytest
+
+from hopmission.guidance.navigation import NavSettings
+from hopmission.planner.errors import MissionError
+from hopmission.planner.mission import parse_mission
+from hopmission.planner.run import run_mission
+
+BASE = """name: nav
+seed: 3
+gravity: 1.62
+terrain: {type: flat, restitution: 0.3}
+robot: {launch_angle_deg: 55}
+planner: {impact_angle_deg: -65, routing: off}
+waypoints:
+  - [0, 0]
+  - [8, 3]
+  - [16, 5]
+  - [24, 9]
+"""
+NAV = """navigation:
+  imu: {rate: 40, accel_noise: 0.003, accel_bias: 0.01, gyro_noise_deg: 0.02,
+        gyro_bias_deg: 0.005}
+  thruster: {attitude_error_deg: 1.0, slew_rate_deg: 180, max_accel: 5}
+  beacon: {position: [-2, 0, 1.5], rate: 2, range_noise: 0.05, bearing_noise_deg: 0.2,
+           rest_fixes: 20}
+  position_sigma: 0.02
+  launch_velocity_sigma: 0.01
+"""
+
+
+def test_the_section_is_read_in_si_units():
+    m = parse_mission(BASE + NAV)
+    n = m.navigation
+    assert isinstance(n, NavSettings)
+    assert n.imu.rate == 40 and n.imu.accel_bias == 0.01
+    assert n.imu.gyro_noise == pytest.approx(math.radians(0.02), rel=1e-15)
+    assert n.thruster.slew_rate == pytest.approx(math.pi, rel=1e-15)
+    assert n.beacon.position == (-2.0, 0.0, 1.5) and n.beacon.rest_fixes == 20
+    assert n.beacon.bearing_noise == pytest.approx(math.radians(0.2), rel=1e-15)
+    assert n.altimeter is None
+    assert parse_mission(BASE).navigation is None
+    assert parse_mission(BASE + "navigation: {}\n").navigation == NavSettings()
+
+
+@pytest.mark.parametrize("section, field, fragment", [
+    ("navigation:\n  imu: {rate: 0}\n", "navigation.imu.rate", "must be a number in"),
+    ("navigation:\n  beacon: {rate: 1}\n", "navigation.beacon.position", "is required"),
+    ("navigation:\n  thruster: {slew: 1}\n", "navigation.thruster.slew",
+     "allowed: attitude_error_deg, slew_rate_deg, max_accel"),
+    ("navigation:\n  beacon: {position: [1, 2]}\n", "navigation.beacon.position",
+     "a list of 2 items"),
+    ("navigation:\n  thruster: {attitude_error_deg: 45}\n",
+     "navigation.thruster.attitude_error_deg", r"\[0, 30\]"),
+    ("navigation:\n  altimeter: {noise: -1}\n", "navigation.altimeter.noise", "must be"),
+])
+def test_bad_values_name_the_field_and_line(section, field, fragment):
+    text = BASE + section
+    line = len(BASE.splitlines()) + len(section.splitlines())
+    with pytest.raises(MissionError) as info:
+        parse_mission(text, source="m.yaml")
+    msg = str(info.value)
+    assert msg.startswith(f"m.yaml:{line}: {field}: "), msg
+    assert re.search(fragment, msg), msg
+
+
+@pytest.fixture(scope="module")
+def flown():
+    return {label: run_mission(parse_mission(BASE + text))
+            for label, text in (("beacon", NAV),
+                                ("imu-only", NAV + "variants:\n  - {label: x, navigation: "
+                                                   "{beacon: null}}\n"))}
+
+
+def test_each_hop_is_planned_from_the_estimated_start(flown):
+    hops = flown["beacon"].hops
+    assert len(hops) == 3
+    for prev, h in zip(hops, hops[1:], strict=False):
+        assert np.array_equal(h.start, prev.settle)  # the truth flies from the settle point
+        est = prev.knowledge.position
+        assert np.array_equal(h.plan.start, est)  # the plan starts where the robot thinks
+        assert np.array_equal(h.navigation.x_est[0, 0:3], est)
+        assert 0.0 < np.linalg.norm(est - prev.settle) < 0.2
+
+
+def test_summary_reports_the_navigation(flown):
+    for result in flown.values():
+        for h, rec in zip(result.hops, result.summary()["hops"], strict=True):
+            assert rec["nav_error_at_landing"] == h.navigation.nav_error_at_landing > 0.0
+            assert rec["nav_miss"] == h.navigation.nav_miss > 0.0
+            assert rec["miss"] == h.flight.miss
+
+
+def test_beacon_fixes_keep_the_knowledge(flown):
+    def start_errors(result):
+        return [float(np.linalg.norm(h.knowledge.position - h.settle)) for h in result.hops]
+
+    beacon, imu = start_errors(flown["beacon"]), start_errors(flown["imu-only"])
+    assert max(beacon) < 0.5 * max(imu)
+    assert imu[-1] > imu[0]  # without fixes the knowledge degrades from hop to hop
+
+
+def test_a_navigated_mission_is_a_function_of_its_seed(flown):
+    again = run_mission(parse_mission(BASE + NAV))
+    assert again.summary() == flown["beacon"].summary()
+    other = run_mission(parse_mission(BASE + NAV), seed=4)
+    assert other.summary()["hops"][0]["nav_error_at_landing"] != \
+        flown["beacon"].summary()["hops"][0]["nav_error_at_landing"]
