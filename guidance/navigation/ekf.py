@@ -88,7 +88,7 @@ def process_noise(imu, dt):
     return Q
 
 
-def predict(x, P, f, g, dt, Q):
+def predict(x, P, f, g, dt, Q, R=None):
     """Propagate estimates over one IMU sample.
 
     Parameters
@@ -105,6 +105,8 @@ def predict(x, P, f, g, dt, Q):
         Sample length (s).
     Q : ndarray, shape (15, 15)
         :func:`process_noise` of a sample of length ``dt``.
+    R : ndarray, shape (M, 3, 3), optional
+        ``R(δ̂)`` of the estimates, when already computed.
 
     Returns
     -------
@@ -113,7 +115,8 @@ def predict(x, P, f, g, dt, Q):
     a : ndarray, shape (M, 3)
         The estimated thrust ``â`` over the sample (m/s²).
     """
-    R = rotation_matrix(x[:, ATTITUDE])
+    if R is None:
+        R = rotation_matrix(x[:, ATTITUDE])
     a = (R @ (f - x[:, ACCEL_BIAS])[:, :, None])[:, :, 0]
     xn = x.copy()
     xn[:, POS], xn[:, VEL] = hold_step(x[:, POS], x[:, VEL], a, g, dt)
@@ -184,7 +187,8 @@ def nees(err, P):
     through the dynamics alone, and states without any uncertainty have none): the NEES is then
     taken over the eigen-directions of ``P`` with nonzero variance,
     ``Σ_k (u_kᵀ e)² / λ_k`` for ``λ_k > NEES_RANK_TOL · max λ``, χ² with ``rank P`` degrees of
-    freedom when the filter is consistent.
+    freedom when the filter is consistent. A covariance whose Cholesky pivots are all above
+    that tolerance is of full rank and is solved with its Cholesky factor instead.
 
     Parameters
     ----------
@@ -200,6 +204,15 @@ def nees(err, P):
     dof : ndarray of int, shape (M,)
         The rank of each ``P``.
     """
+    try:  # positive definite (the usual case): Cholesky, ``NEES = |L⁻¹ e|²``
+        L = np.linalg.cholesky(P)
+        d = np.diagonal(L, axis1=1, axis2=2)
+        scale = np.diagonal(P, axis1=1, axis2=2).max(axis=1)
+        if np.all(d * d > NEES_RANK_TOL * scale[:, None]):  # no pivot near zero: full rank
+            w = np.linalg.solve(L, err[..., None])[..., 0]
+            return (w * w).sum(axis=1), np.full(len(err), N_STATE)
+    except np.linalg.LinAlgError:
+        pass
     lam, U = np.linalg.eigh(P)
     keep = lam > NEES_RANK_TOL * lam[:, -1:]
     proj = np.einsum("mij,mi->mj", U, err)

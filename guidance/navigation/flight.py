@@ -40,7 +40,7 @@ from ..flight import Flight
 from ..frames import hop_frame_scalar, lateral_components
 from ..thruster import attitude_correction, thruster_direction
 from .ekf import ATTITUDE, N_STATE, POS, VEL, nees, predict, process_noise, update
-from .geometry import hold_step
+from .geometry import hold_step, rotation_matrix
 from .sensors import (
     SensorErrors,
     altimeter,
@@ -52,6 +52,9 @@ from .sensors import (
 )
 from .settings import NavSettings
 from .thrust import realise_thrust, thrust_tilt
+
+NEES_BATCH = 32
+"""Rows whose NEES is computed together (bounds the memory of the pending covariances)."""
 
 __all__ = ["NavKnowledge", "Innovation", "NavFlight", "fly_navigated", "fly_navigated_batch",
            "initial_knowledge", "settle_knowledge"]
@@ -286,6 +289,21 @@ def settle_knowledge(nav, settle, settings, rng):
     return NavKnowledge(x[0], P[0], k.errors.copy())
 
 
+def _own(law):
+    """A copy of ``law`` with its own warm-start state.
+
+    A law keeps what :meth:`reset` clears in its own attributes, and its sub-laws (attributes
+    with a ``reset``) likewise; the plan and the tables are shared, read-only.
+    """
+    if not hasattr(law, "__dict__"):
+        return copy.deepcopy(law)
+    c = copy.copy(law)
+    for k, v in list(vars(c).items()):
+        if callable(getattr(v, "reset", None)):
+            setattr(c, k, _own(v))
+    return c
+
+
 def _commands(laws):
     out = []
     for law in laws:
@@ -394,8 +412,7 @@ def fly_navigated_batch(law, r0, v0, g, ground, nav_settings, rng=None, *, knowl
     if nav_settings is not None and not truth and not isinstance(rng, np.random.Generator):
         raise TypeError("rng must be a numpy.random.Generator when nav_settings is given")
     M = len(r0)
-    laws = list(law) if isinstance(law, list | tuple) else \
-        [law] + [copy.deepcopy(law) for _ in range(M - 1)]
+    laws = list(law) if isinstance(law, list | tuple) else [law] + [_own(law) for _ in range(M - 1)]
     if len(laws) != M:
         raise ValueError(f"{len(laws)} laws for {M} runs")
     for lw in laws:
@@ -457,13 +474,30 @@ def fly_navigated_batch(law, r0, v0, g, ground, nav_settings, rng=None, *, knowl
     u_app = np.zeros((M, 3))
     t_go = np.zeros(M)
     nfev = 0
+    pend_e, pend_P = [], []
+
+    def flush():
+        if not pend_e:
+            return
+        n = len(pend_e)
+        vals, dof = nees(np.concatenate(pend_e), np.concatenate(pend_P))
+        H_ne.extend(zip(vals.reshape(n, M), dof.reshape(n, M), strict=True))
+        pend_e.clear()
+        pend_P.clear()
+
     def record(t):
         xt = np.hstack([r, v, errors.values])
         H_t.append(t)
         H_x.append(xt)
         H_xe.append(X.copy())
         H_sd.append(np.sqrt(np.maximum(np.diagonal(P, axis1=1, axis2=2), 0.0)))
-        H_ne.append(nees(xt - X, P) if navigated else (np.full(M, np.nan), np.zeros(M, int)))
+        if navigated:  # the NEES of the pending rows, in batches (one eigh call per batch)
+            pend_e.append(xt - X)
+            pend_P.append(P.copy())
+            if len(pend_e) == NEES_BATCH:
+                flush()
+        else:
+            H_ne.append((np.full(M, np.nan), np.zeros(M, int)))
 
     record(t0)
     for k in range(int(math.ceil(t_max / dt))):
@@ -481,7 +515,8 @@ def fly_navigated_batch(law, r0, v0, g, ground, nav_settings, rng=None, *, knowl
             c[i] = (uv * nvx + uh * nhx, uv * nvy + uh * nhy, uv * nvz + uh * nhz)
             t_go[i] = tg
         # 2. the thruster realises it through the believed attitude
-        u_b, u, axis = realise_thrust(c, axis, X[:, ATTITUDE], errors.attitude, dt, s.thruster)
+        R_est = rotation_matrix(X[:, ATTITUDE])
+        u_b, u, axis = realise_thrust(c, axis, R_est, errors.attitude, dt, s.thruster)
         u_app[run] = u[run]
         H_c.append(c.copy())
         H_u.append(u_app.copy())
@@ -505,12 +540,12 @@ def fly_navigated_batch(law, r0, v0, g, ground, nav_settings, rng=None, *, knowl
             going[i] = False
         # 5. the filter propagates with the IMU (the last sample shortened to the contact)
         if navigated:
-            Xn, Pn, _ = predict(X, P, f, g, dt, Q)
+            Xn, Pn, _ = predict(X, P, f, g, dt, Q, R_est)
             for i, tau in landing:
                 fi = u_b[i:i + 1] + errors.accel_bias[i:i + 1] + nu[i:i + 1] * (
                     s.imu.accel_noise / math.sqrt(tau))
                 Xi, Pi, _ = predict(X[i:i + 1], P[i:i + 1], fi, g, tau,
-                                    process_noise(s.imu, tau))
+                                    process_noise(s.imu, tau), R_est[i:i + 1])
                 Xn[i], Pn[i] = Xi[0], Pi[0]
             X[run], P[run] = Xn[run], Pn[run]
         for i, tau in landing:
@@ -543,6 +578,7 @@ def fly_navigated_batch(law, r0, v0, g, ground, nav_settings, rng=None, *, knowl
             break
     for i in np.flatnonzero(active).tolist():  # t_max passed in flight
         end_row[i] = len(H_t) - 1
+    flush()
     T = np.array(H_t)
     for h in (H_c, H_u, H_tgo):  # the contact row repeats the last sample's command
         h.append(h[-1])

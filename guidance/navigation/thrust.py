@@ -66,7 +66,7 @@ def slew(axis, target, max_angle):
     return np.where(far[:, None], turned, target)
 
 
-def realise_thrust(c, axis, delta_est, delta, dt, thruster):
+def realise_thrust(c, axis, R_est, delta, dt, thruster):
     """One guidance sample's thrust: believed and applied acceleration, and the new axis.
 
     Parameters
@@ -76,8 +76,10 @@ def realise_thrust(c, axis, delta_est, delta, dt, thruster):
     axis : ndarray, shape (M, 3) or None
         Thrust axis in the believed attitude at the previous sample (unit); None at launch,
         when the robot is aligned with the first command before it leaves the ground.
-    delta_est, delta : ndarray, shape (M, 3)
-        Estimated and true attitude knowledge error (rotation vectors, rad).
+    R_est : ndarray, shape (M, 3, 3)
+        ``R(δ̂)``, the rotation of the estimated attitude knowledge error.
+    delta : ndarray, shape (M, 3)
+        The true attitude knowledge error (rotation vectors, rad).
     dt : float
         Sample interval (s).
     thruster : ThrusterModel
@@ -93,7 +95,7 @@ def realise_thrust(c, axis, delta_est, delta, dt, thruster):
     axis : ndarray, shape (M, 3)
         The thrust axis after this sample's slew (unit, believed attitude).
     """
-    d = rotate(-delta_est, c)
+    d = (c[:, None, :] @ R_est)[:, 0, :]  # R(δ̂)ᵀ c = R(-δ̂) c
     mag = np.sqrt((d * d).sum(axis=1))
     on = mag > 0.0
     d_hat = d / np.where(on, mag, 1.0)[:, None]
