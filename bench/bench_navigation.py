@@ -24,13 +24,12 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
-import statistics
-import time
 from pathlib import Path
 
 import numpy as np
 from scipy.stats import chi2
 
+from bench.bench_guidance import median_time
 from hopmission.guidance import ballistic_launch_speed, fly, launch_velocity, prepare_hop
 from hopmission.guidance.navigation import N_STATE, fly_navigated, fly_navigated_batch
 from hopmission.planner.bounce import settle
@@ -114,33 +113,24 @@ def consistency_table(runs=200):
     return lines
 
 
-def _median_time(fn, repeat):
-    ts = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        ts.append(time.perf_counter() - t0)
-    return statistics.median(ts)
-
-
 def timing_table(repeat=5, batch=100):
     """Time per hop: un-navigated, navigated alone, truth loop, navigated in a batch."""
     m, law, start, _, v0 = first_hop()
     g, ground, nav = m.gravity, m.terrain.ground(), m.navigation
     imu_only = dataclasses.replace(nav, beacon=None)
-    base = _median_time(lambda: fly(law, start, v0, g, ground), 4 * repeat)
+    base = median_time(lambda: fly(law, start, v0, g, ground), 4 * repeat)
     rows = [("un-navigated `fly` (baseline)", base, 1)]
     for label, s in (("IMU only", imu_only), ("IMU + beacon", nav)):
-        rows.append((f"navigated, alone ({label})", _median_time(
+        rows.append((f"navigated, alone ({label})", median_time(
             lambda s=s: fly_navigated(law, start, v0, g, ground, s, np.random.default_rng(1)),
             repeat), 1))
-    rows.append(("sampled loop on the true state", _median_time(
+    rows.append(("sampled loop on the true state", median_time(
         lambda: fly_navigated(law, start, v0, g, ground, None), repeat), 1))
-    rows.append(("`plan`'s navigated hop (with its reference)", _median_time(
+    rows.append(("`plan`'s navigated hop (with its reference)", median_time(
         lambda: fly_navigated(law, start, v0, g, ground, nav, np.random.default_rng(1),
                               reference=True), repeat), 1))
     for label, s in (("IMU only", imu_only), ("IMU + beacon", nav)):
-        rows.append((f"navigated, batch of {batch}, per run ({label})", _median_time(
+        rows.append((f"navigated, batch of {batch}, per run ({label})", median_time(
             lambda s=s: _fly(m, law, start, v0, s, batch), max(1, repeat // 2)) / batch, 1))
     lines = [f"First hop of the example, {nav.imu.rate:g} Hz IMU; medians of {repeat} runs.", "",
              "| flight | ms per hop | × un-navigated |", "|---|---:|---:|"]

@@ -9,6 +9,7 @@ from scipy.stats import chi2
 
 from hopmission.guidance import ballistic_launch_speed, fly, launch_velocity, prepare_hop
 from hopmission.guidance.navigation import (
+    AltimeterModel,
     BeaconModel,
     ImuModel,
     NavKnowledge,
@@ -102,6 +103,17 @@ def test_sampled_loop_converges_to_the_continuous_flight(hop):
         err.append(np.linalg.norm(f.landing_position - ref.landing_position))
     assert err[0] < 1e-4
     assert 2.5 < err[0] / err[1] < 6.0  # first order in the sample length
+
+
+def test_runs_of_a_batch_fly_their_own_law(hop):
+    law, v0 = hop
+    dv = np.array([[0.0, 0.0, 0.0], [0.05, -0.03, 0.02], [-0.04, 0.02, -0.05]])
+    batch = fly_navigated_batch(law, np.tile(START, (3, 1)), v0 + dv, G, flat, None)
+    for f, d in zip(batch, dv, strict=True):
+        alone = fly_navigated(law, START, v0 + d, G, flat, None)
+        assert f.r.shape == alone.r.shape
+        assert np.abs(f.r - alone.r).max() <= 1e-12
+        assert f.flight.landing_time == pytest.approx(alone.flight.landing_time, abs=1e-12)
 
 
 def test_a_seed_fixes_the_flight(hop):
@@ -237,6 +249,27 @@ def test_filter_is_consistent(hop, beacon_fixes):
         n = len(nis)
         lo3, hi3 = chi2.ppf([0.025, 0.975], 3 * n) / n
         assert lo3 < nis.mean() < hi3
+
+
+def test_altimeter_fixes_are_consistent_and_bound_the_height(hop):
+    law, v0 = hop
+    M = 60
+    imu = ImuModel(rate=50.0, accel_noise=0.02, accel_bias=0.03)
+    runs = {}
+    for alt in (None, AltimeterModel(rate=10.0, noise=0.01)):
+        runs[alt is None] = fly_navigated_batch(
+            law, np.tile(START, (M, 1)), np.tile(v0, (M, 1)), G, flat,
+            NavSettings(imu=imu, altimeter=alt, launch_velocity_sigma=0.02),
+            np.random.default_rng(13))
+    nis = np.array([i.nis for f in runs[False] for i in f.innovations])
+    assert all(i.kind == "altimeter" for f in runs[False] for i in f.innovations)
+    lo, hi = chi2.ppf([0.025, 0.975], len(nis)) / len(nis)
+    assert lo < nis.mean() < hi
+
+    def dz(fs):
+        return np.percentile([abs(f.x_est[-1, 2] - f.x[-1, 2]) for f in fs], 95)
+
+    assert dz(runs[False]) < 0.3 * dz(runs[True])
 
 
 def _p95(settings, law, v0, M=40, seed=7):
