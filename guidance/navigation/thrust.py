@@ -99,8 +99,8 @@ def realise_thrust(c, axis, R_est, delta, dt, thruster):
     mag = np.sqrt((d * d).sum(axis=1))
     on = mag > 0.0
     d_hat = d / np.where(on, mag, 1.0)[:, None]
-    if axis is None:
-        new_axis = d_hat
+    if axis is None:  # aligned with the first command (vertical if there is none)
+        new_axis = np.where(on[:, None], d_hat, np.array([0.0, 0.0, 1.0]))
     else:
         d_hat = np.where(on[:, None], d_hat, axis)  # no command: keep the axis
         turn = None if thruster.slew_rate is None else thruster.slew_rate * dt

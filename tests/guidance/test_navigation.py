@@ -18,6 +18,7 @@ from hopmission.guidance.navigation import (
     fly_navigated,
     fly_navigated_batch,
     initial_knowledge,
+    realise_thrust,
     settle_knowledge,
 )
 from hopmission.guidance.navigation.ekf import N_STATE, POS, update
@@ -176,6 +177,17 @@ def test_slew_and_thrust_limits(hop):
     # consecutive thrust directions turn at most slew/rate (the launch sample is aligned)
     cos = np.einsum("ij,ij->i", d[:-1], d[1:])[both[: len(d) - 1]]
     assert np.arccos(np.clip(cos, -1, 1)).max() <= slew / rate + 1e-9
+
+
+def test_realisation_of_a_zero_command_keeps_a_unit_axis():
+    th = ThrusterModel(slew_rate=1.0, max_accel=2.0)
+    eye = np.broadcast_to(np.eye(3), (2, 3, 3))
+    c = np.array([[0.0, 0.0, 0.0], [3.0, 0.0, 4.0]])
+    u_b, u, axis = realise_thrust(c, None, eye, np.zeros((2, 3)), 0.01, th)
+    assert np.allclose(np.linalg.norm(axis, axis=1), 1.0)
+    assert np.array_equal(u_b[0], np.zeros(3)) and np.allclose(u_b[1], [1.2, 0.0, 1.6])
+    u_b, _, axis2 = realise_thrust(np.zeros((2, 3)), axis, eye, np.zeros((2, 3)), 0.01, th)
+    assert np.array_equal(axis2, axis) and not u_b.any()  # no command: the axis stays
 
 
 def test_rotation_against_scipy():
