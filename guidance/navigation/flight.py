@@ -515,7 +515,7 @@ def fly_navigated_batch(law, r0, v0, g, ground, nav_settings, rng=None, *, knowl
             c[i] = (uv * nvx + uh * nhx, uv * nvy + uh * nhy, uv * nvz + uh * nhz)
             t_go[i] = tg
         # 2. the thruster realises it through the believed attitude
-        R_est = rotation_matrix(X[:, ATTITUDE])
+        R_est = rotation_matrix(X[:, ATTITUDE]) if X[:, ATTITUDE].any() else None
         u_b, u, axis = realise_thrust(c, axis, R_est, errors.attitude, dt, s.thruster)
         u_app[run] = u[run]
         H_c.append(c.copy())
@@ -545,7 +545,8 @@ def fly_navigated_batch(law, r0, v0, g, ground, nav_settings, rng=None, *, knowl
                 fi = u_b[i:i + 1] + errors.accel_bias[i:i + 1] + nu[i:i + 1] * (
                     s.imu.accel_noise / math.sqrt(tau))
                 Xi, Pi, _ = predict(X[i:i + 1], P[i:i + 1], fi, g, tau,
-                                    process_noise(s.imu, tau), R_est[i:i + 1])
+                                    process_noise(s.imu, tau),
+                                    None if R_est is None else R_est[i:i + 1])
                 Xn[i], Pn[i] = Xi[0], Pi[0]
             X[run], P[run] = Xn[run], Pn[run]
         for i, tau in landing:

@@ -49,20 +49,20 @@ def slew(axis, target, max_angle):
     if max_angle is None:
         return target.copy()
     cos = np.clip((axis * target).sum(axis=1), -1.0, 1.0)
-    ang = np.arccos(cos)
-    far = ang > max_angle
+    far = cos < np.cos(max_angle)
     if not far.any():
         return target.copy()
     perp = target - cos[:, None] * axis
-    n = np.linalg.norm(perp, axis=1)
-    # an antiparallel target: turn about any axis normal to the current one
-    ez, ex = np.broadcast_to([0.0, 0.0, 1.0], axis.shape), np.broadcast_to([1.0, 0.0, 0.0],
-                                                                           axis.shape)
-    alt = cross(axis, ez)
-    alt = np.where(np.linalg.norm(alt, axis=1)[:, None] > 1e-9, alt, cross(axis, ex))
-    perp = np.where((n > 1e-12)[:, None], perp, alt)
-    perp = perp / np.linalg.norm(perp, axis=1, keepdims=True)
-    turned = np.cos(max_angle) * axis + np.sin(max_angle) * perp
+    n = np.sqrt((perp * perp).sum(axis=1))
+    flat = n <= 1e-12
+    if flat.any():  # an antiparallel target: turn about any axis normal to the current one
+        a = axis[flat]
+        alt = cross(a, np.tile([0.0, 0.0, 1.0], (len(a), 1)))
+        weak = np.sqrt((alt * alt).sum(axis=1)) <= 1e-9
+        alt[weak] = cross(a[weak], np.tile([1.0, 0.0, 0.0], (int(weak.sum()), 1)))
+        perp[flat] = alt
+        n[flat] = np.sqrt((alt * alt).sum(axis=1))
+    turned = np.cos(max_angle) * axis + np.sin(max_angle) * (perp / n[:, None])
     return np.where(far[:, None], turned, target)
 
 
@@ -76,8 +76,8 @@ def realise_thrust(c, axis, R_est, delta, dt, thruster):
     axis : ndarray, shape (M, 3) or None
         Thrust axis in the believed attitude at the previous sample (unit); None at launch,
         when the robot is aligned with the first command before it leaves the ground.
-    R_est : ndarray, shape (M, 3, 3)
-        ``R(δ̂)``, the rotation of the estimated attitude knowledge error.
+    R_est : ndarray, shape (M, 3, 3) or None
+        ``R(δ̂)``, the rotation of the estimated attitude knowledge error; None: identity.
     delta : ndarray, shape (M, 3)
         The true attitude knowledge error (rotation vectors, rad).
     dt : float
@@ -95,7 +95,7 @@ def realise_thrust(c, axis, R_est, delta, dt, thruster):
     axis : ndarray, shape (M, 3)
         The thrust axis after this sample's slew (unit, believed attitude).
     """
-    d = (c[:, None, :] @ R_est)[:, 0, :]  # R(δ̂)ᵀ c = R(-δ̂) c
+    d = c if R_est is None else (c[:, None, :] @ R_est)[:, 0, :]  # R(δ̂)ᵀ c = R(-δ̂) c
     mag = np.sqrt((d * d).sum(axis=1))
     on = mag > 0.0
     d_hat = d / np.where(on, mag, 1.0)[:, None]

@@ -179,6 +179,18 @@ def test_slew_and_thrust_limits(hop):
     assert np.arccos(np.clip(cos, -1, 1)).max() <= slew / rate + 1e-9
 
 
+def test_slew_turns_by_the_limit_toward_any_target():
+    from hopmission.guidance.navigation.thrust import slew
+
+    axis = np.array([[1.0, 0, 0], [0, 0, 1.0], [1.0, 0, 0], [0.6, 0.8, 0]])
+    target = np.array([[-1.0, 0, 0], [0, 0, -1.0], [0, 1.0, 0], [0.6, 0.8, 0]])
+    out = slew(axis, target, 0.1)
+    assert np.allclose(np.linalg.norm(out, axis=1), 1.0)
+    turned = np.arccos(np.clip(np.sum(out * axis, axis=1), -1, 1))
+    assert np.allclose(turned[:3], 0.1) and turned[3] == 0.0  # antiparallel ones too
+    assert np.allclose(np.cross(np.cross(axis[2], out[2]), np.cross(axis[2], target[2])), 0.0)
+
+
 def test_realisation_of_a_zero_command_keeps_a_unit_axis():
     th = ThrusterModel(slew_rate=1.0, max_accel=2.0)
     eye = np.broadcast_to(np.eye(3), (2, 3, 3))
