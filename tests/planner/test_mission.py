@@ -850,10 +850,14 @@ def test_every_mission_loads(path, loaded):
         for w in mission.waypoints:
             assert bool(mission.terrain.contains(*w.position[:2]))
             assert w.position[2] == pytest.approx(float(mission.terrain.height(*w.position[:2])))
-        # every example mission is a pytest scenario with the acceptance accuracy
+        # every example mission is a pytest scenario with the acceptance accuracy (on the true
+        # state: a navigated mission's miss is its navigation error, bounded by its own expect)
         assert mission.expect is not None
-        assert mission.expect.max_miss == 0.05
-        assert mission.expect.max_impact_angle_error == 0.5
+        if mission.navigation is None:
+            assert mission.expect.max_miss == 0.05
+            assert mission.expect.max_impact_angle_error == 0.5
+        else:
+            assert mission.expect.max_miss is not None
 
 
 def paper_common(m):
