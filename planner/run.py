@@ -20,7 +20,6 @@ import numpy as np
 
 from hopmission.guidance import (
     InfeasibleHop,
-    PlannedLaw,
     fly,
     launch_velocity,
     prepare_hop,
@@ -59,9 +58,13 @@ def fly_leg(
     rng,
     variant,
     choice=None,
+    start_samples=None,
     knowledge=None,
 ):
     """Choose, plan, launch, fly and settle one hop; returns its :class:`HopRecord`.
+
+    ``start_samples`` (robust mode) are where the dispersed runs start the hop, passed to
+    :func:`~hopmission.planner.choose.choose_impact_angle`.
 
     With ``m.navigation`` the hop is planned and launched from ``knowledge`` (the robot's
     estimate of ``start``, :class:`hopmission.guidance.navigation.NavKnowledge`) and flown on its
@@ -77,7 +80,8 @@ def fly_leg(
     nav = m.navigation
     true_start, start = start, start if nav is None else knowledge.position
     if choice is None:
-        choice = choose_impact_angle(m, start, target, fixed=fixed_angle, label=label)
+        choice = choose_impact_angle(m, start, target, fixed=fixed_angle, label=label,
+                                     start_samples=start_samples, hop_index=index)
     gi = m.robot.launch_angle
     speed = choice.launch_speed
     if m.robot.max_launch_speed is not None and speed > m.robot.max_launch_speed:
@@ -85,20 +89,18 @@ def fly_leg(
             f"needs a launch speed of {speed:.3f} m/s, more than robot.max_launch_speed "
             f"= {m.robot.max_launch_speed:.3f} m/s"
         )
-    if m.guidance.time_to_go == "planned" and choice.plan is not None:
-        law = PlannedLaw(choice.plan, m.guidance.order)  # planned while choosing γ_f
-    else:
-        law = prepare_hop(
-            start,
-            choice.aim,
-            gi,
-            choice.gamma_f,
-            m.gravity,
-            speed=speed,
-            time_to_go=m.guidance.time_to_go,
-            order=m.guidance.order,
-            max_lateral_accel=m.robot.max_lateral_accel,
-        )
+    law = prepare_hop(
+        start,
+        choice.aim,
+        gi,
+        choice.gamma_f,
+        m.gravity,
+        speed=speed,
+        time_to_go=m.guidance.time_to_go,
+        order=m.guidance.order,
+        max_lateral_accel=m.robot.max_lateral_accel,
+        plan=choice.plan,  # planned while choosing γ_f
+    )
     ground = m.terrain.ground()
     check_ground(law, ground, start, gi)
     v0 = _dispersed_velocity(m, start, choice.aim, speed, rng)
@@ -148,11 +150,12 @@ def _run_one(m: Mission, label, rng, progress):
     pos = np.asarray(m.waypoints[0].position, dtype=float)
     know = None if m.navigation is None else initial_knowledge(pos, m.navigation, rng)
     t = 0.0
+    samples = None  # robust mode: where the dispersed runs start the next hop
     for w in range(1, len(m.waypoints)):
         wp = m.waypoints[w]
         where = m.where(f"waypoints[{w}]")
         legs, route_events = plan_route(m, pos if know is None else know.position, wp, w, t,
-                                        len(hops))
+                                        len(hops), samples)
         events.extend(route_events)
         for j, (target, intermediate, choice) in enumerate(legs):
             k = len(hops)
@@ -175,6 +178,7 @@ def _run_one(m: Mission, label, rng, progress):
                     rng=rng,
                     variant=label,
                     choice=choice,
+                    start_samples=samples,
                     knowledge=know,
                 )
             except InfeasibleHop as exc:
@@ -183,6 +187,10 @@ def _run_one(m: Mission, label, rng, progress):
             hops.append(h)
             events.extend(hop_events(h))
             pos, know = h.settle, h.knowledge
+            samples = h.choice.settle_samples
+            if samples is not None:  # centred on where this run settled (as far as it knows)
+                samples = samples + ((pos if know is None else know.position)
+                                     - h.choice.predicted.settle)
             t = h.settle_time
     return VariantRun(label=label, mission=m, hops=tuple(hops), events=tuple(events))
 

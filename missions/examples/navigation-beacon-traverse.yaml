@@ -57,6 +57,7 @@ waypoints:
 # Regression bounds (measured with `hopmission plan`, plus margin).
 expect:
   max_final_error: 1.6
+  max_miss: 0.45
 variants:
   - {label: beacon, expect: {max_miss: 0.2}}
-  - {label: imu-only, navigation: {beacon: null}, expect: {max_miss: 0.45}}
+  - {label: imu-only, navigation: {beacon: null}}

@@ -4,6 +4,7 @@ writes, CLI error paths."""
 import json
 import math
 import os
+import re
 import subprocess
 import sys
 import uuid
@@ -168,6 +169,46 @@ def temporal(store, entity, component):
     return t[o], k[o], [v[i] for i in o]
 
 
+def blueprint_views(path):
+    """The layout's views: {view entity: {class, name, origin, and the blueprint
+    components logged under it (eye, bounds, ...)}}."""
+    reader = RrdReader(path)
+    (bp,) = reader.blueprints()
+    views = {}
+    for ch in reader.stream(store=bp).to_chunks():
+        rb = ch.to_record_batch()
+        e = ch.entity_path
+        if not e.startswith("/view/"):
+            continue
+        key = "/".join(e.split("/")[:3])
+        v = views.setdefault(key, {})
+        for col in rb.schema.names:
+            if ":" in col:
+                v[col] = rb.column(col).to_pylist()[-1]
+        if "ViewBlueprint:class_identifier" in rb.schema.names:
+            (v["class"],) = v["ViewBlueprint:class_identifier"]
+            (v["name"],) = v["ViewBlueprint:display_name"]
+            (v["origin"],) = v["ViewBlueprint:space_origin"]
+    return views
+
+
+def chart_samples(store, entity):
+    """The samples drawn by a 2-D candidate chart, (n, 2) sorted by x: the vertices of its
+    strips in the hop's colour (not the frame, ticks or chosen line), a dot counting once."""
+    strips = static_column(store, entity, "LineStrips2D:strips")[0].as_py()
+    colours = static_column(store, entity, "LineStrips2D:colors")[0].as_py()
+    frame = {record._rgba(record._AXIS), record._rgba(record._CHOSEN)}
+    out = []
+    for s, c in zip(strips, colours, strict=True):
+        s = np.asarray(s, float)
+        if c in frame:
+            continue
+        dot = len(s) == 2 and np.linalg.norm(s[1] - s[0]) < 1.01 * record._DOT
+        out.append(s[:1] if dot else s)
+    P = np.concatenate(out) if out else np.zeros((0, 2))
+    return P[np.argsort(P[:, 0], kind="stable")]
+
+
 def points(cell):
     """(N, 3) floats from a list of xyz: a Python list or an arrow fixed-size-list array."""
     if hasattr(cell, "flatten"):
@@ -189,18 +230,14 @@ def test_recording_reads_back(recorded, stem):
     entities = set(store.schema().entity_paths())
 
     # blueprint: every view of the layout is in the file
-    views = {}
-    for ch in reader.stream(store=bp).to_chunks():
-        rb = ch.to_record_batch()
-        if "ViewBlueprint:class_identifier" in rb.schema.names:
-            (cls,) = rb.column("ViewBlueprint:class_identifier").to_pylist()[0]
-            (name,) = rb.column("ViewBlueprint:display_name").to_pylist()[0]
-            views[name] = cls
+    views = {v["name"]: v["class"] for v in blueprint_views(path).values()}
     kinds = sorted(views.values())
-    assert kinds.count("3D") == 1 and kinds.count("TimeSeries") == 5
+    alpha = record._has_alpha(r)
+    assert kinds.count("3D") == 1 and kinds.count("TimeSeries") == 4 + alpha
     assert kinds.count("TextLog") == 1 and kinds.count("Dataframe") == 1
-    assert kinds.count("BarChart") == 2 * len(r.hops)
-    assert "γ and γ_f target (°)" in views
+    assert kinds.count("BarChart") == 0
+    assert kinds.count("2D") == 2 * len(r.hops) + 1  # two candidate charts a hop, the legend
+    assert "γ (°), thin: γ_f target" in views and "Legend" in views
 
     # properties
     props = static_column(store, "/__properties/mission", "source_sha256")
@@ -224,7 +261,7 @@ def test_recording_reads_back(recorded, stem):
     wp = points(static_column(store, "/world/waypoints", "Points3D:positions")[0].values)
     assert np.allclose(wp, [w.position for w in r.mission.waypoints], atol=1e-4)
     labels = static_column(store, "/world/waypoints", "Points3D:labels")[0].as_py()
-    assert len(labels) == len(r.mission.waypoints)
+    assert labels == [f"W{i}" for i in range(len(r.mission.waypoints))]
 
     n_events = 0
     for run, slug in zip(r.runs, run_slugs(r), strict=True):
@@ -258,23 +295,29 @@ def test_recording_reads_back(recorded, stem):
             assert np.allclose(np.array(uu), np.column_stack([f.u_v, f.u_h]), rtol=0, atol=1e-12)
             for q in ("speed", "alpha", "t_go"):
                 e = f"/plots/{q}/{slug}/hop_{h.index}"
+                if q == "alpha" and not alpha:
+                    assert e not in entities
+                    continue
                 assert len(temporal(store, e, "Scalars:scalars")[0]) == len(f.t), e
             names = static_column(store, f"/plots/gamma/{slug}/hop_{h.index}", "SeriesLines:names")
             tag = ("" if run.label is None else f"{run.label} ") + f"hop {h.index}"
-            assert names.to_pylist() == [[f"γ {tag}", f"γ_f target {tag}"]]
+            assert names.to_pylist() == [[tag, "γ_f target (thin)"]]
             cols = static_column(store, f"/plots/thrust/{slug}/hop_{h.index}", "SeriesLines:colors")
             (uv, uh), (line,) = cols.to_pylist()[0], flight_colour.to_pylist()[0]
             assert uv == line != uh  # u_v in the hop's colour (as its flown arc), u_h paler
 
             drift = f"/candidates/{slug}/hop_{h.index}/drift"
-            assert drift in entities and f"{drift}/chosen" in entities
+            assert drift in entities and f"{drift}/marks" in entities
             g, d = record._curve(h.choice.scan_gamma, h.choice.scan_drift)
-            (bars,) = static_column(store, drift, "BarChart:values")[0].as_py()
-            (xs,) = static_column(store, drift, "BarChart:abscissa")[0].as_py()
-            assert bars["shape"] == [len(d)] == xs["shape"]
-            assert np.array_equal(bars["buffer"], d) and np.array_equal(xs["buffer"], g)
-            (chosen,) = static_column(store, f"{drift}/chosen", "BarChart:values")[0].as_py()
-            assert chosen["buffer"] == [float(h.choice.predicted_drift)]
+            chart = chart_samples(store, drift)
+            # the drawn curve is the scan, mapped affinely into the chart's box
+            assert len(chart) == len(d)
+            assert np.allclose(np.polyval(np.polyfit(g, chart[:, 0], 1), g), chart[:, 0])
+            assert np.allclose(np.polyval(np.polyfit(d, -chart[:, 1], 1), d), -chart[:, 1])
+            marks = static_column(store, f"{drift}/marks", "Points2D:labels")[0].as_py()
+            g0 = math.degrees(h.choice.gamma_f)
+            assert "chosen" in marks and "γ_f (°)" in marks
+            assert f"chosen γ_f {g0:.1f}°: {h.choice.predicted_drift:.3g} m" in marks
 
         # the robot: flight samples + bounce-arc samples + the settled sample, per hop
         expected = sum(len(h.flight.t) + sum(map(len, h.bounces.arcs)) + 1 for h in run.hops)
@@ -506,3 +549,253 @@ def test_fast_bar_chart_is_what_rerun_builds():
     b = {b.component_descriptor(): b.as_arrow_array() for b in got.as_component_batches()}
     assert a.keys() == b.keys() and all(a[k].equals(b[k]) for k in a)
     assert record._rgba([1, 2, 3]) == 0x010203FF and record._rgba([1, 2, 3, 4]) == 0x01020304
+
+
+# ----------------------------------------------------------------------------- (6) readability
+
+
+def labels_of(store, entity, archetype="Points2D"):
+    return static_column(store, entity, f"{archetype}:labels")[0].as_py()
+
+
+@pytest.mark.parametrize("stem", ["lunar-heightmap-traverse", "paper-case-4"])
+def test_legend_names_the_colour_scale_the_hops_and_the_waypoints(recorded, stem):
+    r, path = recorded[stem]
+    store = RrdReader(path).store()
+    mu = np.asarray(r.mission.terrain.restitution, float)
+    lo, hi = float(mu.min()), float(mu.max())
+    labels = labels_of(store, "/legend/entries")
+    if hi > lo:
+        assert {f"{lo:.3g}", f"{hi:.3g}"} <= set(labels)
+        # the bar runs from the low-μ colour to the high-μ colour
+        bar = static_column(store, "/legend/restitution", "LineStrips2D:colors")[0].as_py()
+        ends = record._restitution_colours([lo, hi], lo, hi)
+        unpack = [[(c >> s) & 255 for s in (24, 16, 8)] for c in (bar[0], bar[-1])]
+        assert np.abs(np.array(unpack) - ends).max() <= 30
+    else:
+        assert f"μ = {lo:.3g} everywhere" in labels
+    names = record._hop_names(r)
+    assert len(names) == sum(len(run.hops) for run in r.runs) == len(set(names))
+    assert set(names) <= set(labels)
+    for k, w in enumerate(r.mission.waypoints):
+        assert (f"W{k}: {w.label}" in labels) == bool(w.label)
+    # every hop's flown arc has the colour its legend swatch has
+    colours = static_column(store, "/legend/entries", "Points2D:colors")[0].as_py()
+    swatch = dict(zip(labels, colours, strict=True))
+    i = 0
+    for run, slug in zip(r.runs, run_slugs(r), strict=True):
+        for h in run.hops:
+            arc = static_column(store, f"/world/{slug}/hop_{h.index}/flight", "LineStrips3D:colors")
+            assert arc.to_pylist()[0] == [swatch[names[i]]]
+            i += 1
+
+
+def test_waypoint_labels_are_short_unique_and_one_scheme(recorded):
+    for r, path in recorded.values():
+        store = RrdReader(path).store()
+        labels = labels_of(store, "/world/waypoints", "Points3D")
+        assert labels == [f"W{i}" for i in range(len(r.mission.waypoints))]
+        assert len(set(labels)) == len(labels)
+
+
+def test_shading_darkens_and_lightens_slopes_as_lambert_says():
+    # a plane z = a x: its normal (-a, 0, 1)/√(1+a²) faces west for a > 0, towards the light
+    # from the north-west; a level patch keeps its colour
+    a = 0.5
+    xs = np.arange(8.0)
+    for slope, k in ((a, 1.0), (-a, 1.0), (a, 3.0), (0.0, 1.0)):
+        z = slope * xs[None, :] * np.ones((6, 1))
+        mu = np.linspace(0.2, 0.9, 8)[None, :] * np.ones((6, 1))
+        t = Terrain.heightmap(z, cell_size=1.0, restitution=mu)
+        flat = terrain_mesh(t, shade=False)["vertex_colors"].astype(float)
+        lit = terrain_mesh(t, vertical_exaggeration=k)["vertex_colors"].astype(float)
+        s = k * slope
+        factor = (s + math.sqrt(2.0)) / (2.0 * math.sqrt(1.0 + s * s)) / (math.sqrt(2.0) / 2.0)
+        want = np.clip(np.round(flat * np.clip(factor, *record.SHADE_RANGE)), 0, 255)
+        assert np.abs(lit - want).max() <= 1.0, (slope, k)
+        if slope == 0.0:
+            assert np.array_equal(lit, flat)
+        else:
+            assert (lit.mean() > flat.mean()) == (slope > 0)
+
+
+def test_shaded_recording_differs_from_unshaded_where_the_slope_varies(recorded):
+    r, path = recorded["lunar-heightmap-traverse"]
+    store = RrdReader(path).store()
+    got = np.array(static_column(store, "/world/terrain", "Mesh3D:vertex_colors")[0].as_py())
+    flat = terrain_mesh(r.mission.terrain, shade=False)
+    want = np.array([record._rgba(c) for c in flat["vertex_colors"]])
+    V = flat["vertex_positions"].reshape(-1, 3, 3).astype(float)
+    n = np.cross(V[:, 1] - V[:, 0], V[:, 2] - V[:, 0])
+    level = np.abs(n[:, 2]) / np.linalg.norm(n, axis=1) > 1 - 1e-9
+    same = (got == want).reshape(-1, 3).all(axis=1)
+    assert same[level].all()  # level patches show the μ colour of the colour bar
+    assert (~same[~level]).mean() > 0.5  # most sloped patches are shaded
+
+
+def project(position, target, points, fov_y_deg=55.0, aspect=1.45):
+    """Normalised image coordinates (x, y in [-1, 1] on screen) of points seen by a
+    pin-hole camera at ``position`` looking at ``target``, z up."""
+    f = np.subtract(target, position)
+    f /= np.linalg.norm(f)
+    right = np.cross(f, [0, 0, 1.0])
+    right /= np.linalg.norm(right)
+    up = np.cross(right, f)
+    q = np.asarray(points, float) - position
+    z = q @ f
+    assert np.all(z > 0), "a point behind the camera"
+    t = math.tan(math.radians(fov_y_deg) / 2)
+    return np.column_stack([q @ right / (z * t * aspect), q @ up / (z * t)])
+
+
+@pytest.mark.parametrize("stem", ["lunar-heightmap-traverse", "paper-case-4", "route-around-ridge",
+                                  "mars-points-traverse"])
+@pytest.mark.parametrize("k", [1.0, 3.0])
+def test_the_camera_frames_every_hop_and_the_traverse_fills_the_view(recorded, stem, k,
+                                                                      tmp_path):
+    r, path = recorded[stem]
+    if k != 1.0:
+        path = write_recording(r, tmp_path / "x.rrd", vertical_exaggeration=k)
+    (view,) = [v for v in blueprint_views(path).values() if v.get("class") == "3D"]
+    position = np.array(view["EyeControls3D:position"][0])
+    target = np.array(view["EyeControls3D:look_target"][0])
+    arcs = [np.concatenate([h.flight.r, *h.bounces.arcs]) for run in r.runs for h in run.hops]
+    uv = project(position, target, np.concatenate(arcs) * [1, 1, k])
+    assert np.abs(uv).max() <= 1.0  # every hop's arc is in the view
+    span = uv.max(axis=0) - uv.min(axis=0)
+    assert span.max() >= 2 * 0.6  # and the arcs fill ≥ 60 % of its width or height
+
+
+def test_vertical_exaggeration_stretches_the_scene_not_the_data(recorded, tmp_path):
+    r, _ = recorded["lunar-heightmap-traverse"]
+    path = write_recording(r, tmp_path / "x.rrd", vertical_exaggeration=3.0)
+    store = RrdReader(path).store()
+    for child in ("terrain", "waypoints", "scale", "mission"):
+        scale = static_column(store, f"/world/{child}", "Transform3D:scale").to_pylist()
+        assert scale == [[[1.0, 1.0, 3.0]]]
+    (strip,) = static_column(store, "/world/mission/hop_0/flight", "LineStrips3D:strips")[0].as_py()
+    assert np.allclose(points(strip), r.hops[0].flight.r, atol=1e-3)  # metres, unscaled
+    with pytest.raises(ValueError, match="vertical_exaggeration must be a positive number"):
+        write_recording(r, tmp_path / "y.rrd", vertical_exaggeration=0.0)
+    assert not (tmp_path / "y.rrd").exists()
+
+
+@pytest.mark.parametrize("value", ["0", "-2", "nan"])
+def test_cli_rejects_a_bad_vertical_exaggeration(value, tmp_path, capsys):
+    out = tmp_path / "o.rrd"
+    mission = str(ROOT / "missions" / "paper-case-1.yaml")
+    assert cli.main(["plan", mission, "-o", str(out), "--vertical-exaggeration", value]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].endswith(f"--vertical-exaggeration: must be a number > 0, "
+                                             f"got {float(value):g}")
+    assert not out.exists()
+
+
+def test_every_plot_line_is_named_and_every_legend_shown(recorded):
+    for _r, path in recorded.values():
+        store = RrdReader(path).store()
+        for e in store.schema().entity_paths():
+            if not e.startswith("/plots/"):
+                continue
+            names = static_column(store, e, "SeriesLines:names")[0].as_py()
+            _, _, vals = temporal(store, e, "Scalars:scalars")
+            assert len(names) == len(vals[0]) and all(names), e
+        ts = [v for v in blueprint_views(path).values() if v.get("class") == "TimeSeries"]
+        for v in ts:
+            assert v["PlotLegend:visible"] == [True], v["name"]
+
+
+def test_alpha_is_recorded_only_when_it_is_not_identically_zero(recorded):
+    seen = set()
+    for stem, (r, path) in recorded.items():
+        store = RrdReader(path).store()
+        logged = any(e.startswith("/plots/alpha/") for e in store.schema().entity_paths())
+        nonzero = any(np.any(h.flight.alpha != 0) for h in r.hops)
+        assert logged == nonzero, stem
+        names = [v["name"] for v in blueprint_views(path).values() if v.get("class")]
+        assert ("attitude correction α (°)" in names) == nonzero
+        seen.add(nonzero)
+    assert seen == {True, False}  # profile-ridge-traverse limits the thruster's elevation
+
+
+def test_fixed_gamma_f_effort_chart_names_the_one_flown(recorded):
+    r, path = recorded["paper-case-4"]
+    store = RrdReader(path).store()
+    for run, slug in zip(r.runs, run_slugs(r), strict=True):
+        (h,) = run.hops
+        base = f"/candidates/{slug}/hop_0/effort"
+        g0 = math.degrees(h.choice.gamma_f)
+        marks = labels_of(store, f"{base}/marks")
+        assert f"γ_f fixed by the mission {g0:.1f}°: {h.choice.predicted_effort:.3g} m²/s³" in marks
+        assert len(chart_samples(store, base)) == 0  # no curve to draw, not an empty bar chart
+        # the abscissa is the drift scan's γ_f range, labelled
+        ticks = [m for m in marks if re.fullmatch(r"−?\d+", m)]
+        assert len(ticks) >= 3
+
+
+@pytest.fixture(scope="module")
+def campaign_recording(tmp_path_factory):
+    from hopmission.planner.campaign import run_campaign
+
+    c = run_campaign(load_mission(ROOT / "missions" / "mars-points-traverse.yaml"), 24, seed=1,
+                     workers=1)
+    path = tmp_path_factory.mktemp("mc") / "mc.rrd"
+    return c, write_recording(c.nominal, path, campaign=c)
+
+
+def test_campaign_views_are_framed_on_each_hops_clouds(campaign_recording):
+    c, path = campaign_recording
+    views = [v for v in blueprint_views(path).values() if v.get("class") == "2D"]
+    store = RrdReader(path).store()
+    for h in c.nominal.hops:
+        # the hop's view in the grid and the one in its own tab
+        mine = [v for v in views if v["origin"] == f"/campaign/scatter/hop_{h.index}"]
+        assert len(mine) == 2
+        (b,) = mine[0]["VisualBounds2D:range"]
+        assert all(v["VisualBounds2D:range"] == [b] for v in mine)
+        cloud = np.concatenate([
+            points2(static_column(store, f"/campaign/scatter/hop_{h.index}/{w}",
+                                  "Points2D:positions")[0].values) for w in ("settle", "landing")])
+        lo, hi = cloud.min(axis=0), cloud.max(axis=0)
+        assert b["x_range"][0] <= lo[0] and hi[0] <= b["x_range"][1]
+        assert b["y_range"][0] <= lo[1] and hi[1] <= b["y_range"][1]
+        width = max(b["x_range"][1] - b["x_range"][0], b["y_range"][1] - b["y_range"][0])
+        assert max(hi - lo) >= 0.5 * width  # the cloud fills the view, not a dot in it
+        radius = static_column(store, f"/campaign/scatter/hop_{h.index}/settle",
+                               "Points2D:radii")[0].as_py()[0]
+        assert radius >= 0.005 * width  # ~1 px of a 200-px view at least
+    # one small view per hop in the grid (named "hop k"), beside the per-hop tabs
+    names = [v["name"] for v in blueprint_views(path).values() if v.get("class")]
+    assert sum(n.startswith("hop ") and len(n) <= 6 for n in names) == len(c.nominal.hops)
+
+
+def points2(cell):
+    return np.asarray(cell.flatten().to_numpy(zero_copy_only=False), float).reshape(-1, 2)
+
+
+def test_fast_strips2d_is_what_rerun_builds():
+    strips = [np.array([[0.0, 1.0], [2.0, -3.5]]), np.array([[1.0, 1.0], [2.0, 2.0], [4.0, 0.5]])]
+    ref = rr.components.LineStrip2DBatch(strips).as_arrow_array()
+    assert record._strips2d(strips).equals(ref)
+
+
+def test_apart_keeps_the_pieces_of_a_path_away_from_another():
+    x = np.linspace(0.0, 10.0, 101)
+    Q = np.column_stack([x[::10], np.zeros(11), np.zeros(11)])  # sparse vertices, a line
+    bump = np.where((x > 4.0) & (x < 6.0), 1.0, 0.02)  # 2 cm off, except 1 m off in (4, 6)
+    P = np.column_stack([x, bump, np.zeros_like(x)])
+    (piece,) = record._apart(P, Q, 0.5)
+    assert piece[0, 0] == pytest.approx(4.0) and piece[-1, 0] == pytest.approx(6.0)
+    assert record._apart(P, Q, 2.0) == []
+    # the exact distance to the polyline, not to its vertices: (5, 0.3) is 0.3 m from it
+    d = record._distance_to_polyline(np.array([[5.0, 0.3, 0.0], [-1.0, 0.0, 0.0]]), Q)
+    assert d == pytest.approx([0.3, 1.0])
+
+
+def test_the_camera_distance_is_the_closest_that_keeps_the_fill(recorded):
+    r, _ = recorded["mars-points-traverse"]
+    position, target = record._eye_position(r)
+    P = record._traverse_points(r)
+    assert record._view_fill(position, target, P) == pytest.approx(record.CAMERA_FILL, rel=1e-9)
+    closer = target + 0.98 * (position - target)
+    assert record._view_fill(closer, target, P) > record.CAMERA_FILL
