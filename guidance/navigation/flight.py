@@ -37,8 +37,7 @@ import numpy as np
 from scipy.optimize import brentq
 
 from ..flight import Flight
-from ..frames import hop_frame_scalar, lateral_components
-from ..thruster import attitude_correction, thruster_direction
+from ..frames import hop_frame, hop_frame_scalar, lateral_components
 from .ekf import ATTITUDE, N_STATE, POS, VEL, nees, predict, process_noise, update
 from .geometry import hold_step, rotation_matrix
 from .sensors import (
@@ -368,7 +367,8 @@ def fly_navigated_batch(law, r0, v0, g, ground, nav_settings, rng=None, *, knowl
     Parameters
     ----------
     law : callable or sequence of callables
-        The law (copied for each run: laws keep warm starts) or one law per run.
+        The law, or one law per run. One law is flown over the runs in its batched form
+        (``law.batched(M)``, one warm start per run) when it has one, else as a copy per run.
     r0, v0 : array_like, shape (M, 3)
         True launch points (m) and velocities (m/s).
     g : float
@@ -412,10 +412,19 @@ def fly_navigated_batch(law, r0, v0, g, ground, nav_settings, rng=None, *, knowl
     if nav_settings is not None and not truth and not isinstance(rng, np.random.Generator):
         raise TypeError("rng must be a numpy.random.Generator when nav_settings is given")
     M = len(r0)
-    laws = list(law) if isinstance(law, list | tuple) else [law] + [_own(law) for _ in range(M - 1)]
+    batched = None  # one law over the runs: its batched form when it has one
+    if not isinstance(law, list | tuple) and M > 1:
+        try:
+            batched = law.batched(M)
+        except (AttributeError, NotImplementedError):
+            batched = None
+    if isinstance(law, list | tuple):
+        laws = list(law)
+    else:
+        laws = [law] * M if batched is not None else [law] + [_own(law) for _ in range(M - 1)]
     if len(laws) != M:
         raise ValueError(f"{len(laws)} laws for {M} runs")
-    for lw in laws:
+    for lw in laws[:1] if batched is not None else laws:
         if hasattr(lw, "reset"):
             lw.reset()
     if t_max is None:
@@ -504,8 +513,20 @@ def fly_navigated_batch(law, r0, v0, g, ground, nav_settings, rng=None, *, knowl
         t = t0 + k * dt
         run = np.flatnonzero(active).tolist()
         # 1. the law on the estimate; its command in the estimated velocity's hop frame
-        est = X[:, 0:6].tolist()
-        for i in run:
+        if batched is not None:
+            idx = np.asarray(run)
+            xe = X[idx, 0:6]
+            uv, uh, tg = batched(idx, t, *xe.T)
+            nfev += len(run)
+            if a_max is not None:
+                m = np.hypot(uv, uh)
+                scale = np.where(m > a_max, a_max / np.where(m > 0.0, m, 1.0), 1.0)
+                uv, uh = uv * scale, uh * scale
+            _, n_v, n_h = hop_frame(xe[:, 3:6], float(law.heading))
+            c[idx] = uv[:, None] * n_v + uh[:, None] * n_h
+            t_go[idx] = tg
+        est = X[:, 0:6].tolist() if batched is None else ()
+        for i in run if batched is None else ():
             x, y, z, vx, vy, vz = est[i]
             uv, uh, tg = cmds[i](t, x, y, z, vx, vy, vz)
             nfev += 1
@@ -607,24 +628,17 @@ def _gap(tau, r, v, u, g, ground):
 
 def _result(law, t, x, x_est, sigma, ne, dof, u_cmd, u, t_go, innov, P, landed, nfev,
             thruster_elevation):
-    r, v = x[:, POS], x[:, VEL]
-    heading = float(law.heading)
-    vh = np.hypot(v[:, 0], v[:, 1])
-    gamma = np.arctan2(v[:, 2], vh)
-    psi = np.where(vh > 1e-9 * np.abs(v[:, 2]), np.arctan2(v[:, 1], v[:, 0]), heading)
-    u_v, u_h = lateral_components(u, v, heading)
-    theta_d = thruster_direction(gamma, u_v)
-    lo, hi = thruster_elevation if thruster_elevation is not None else (None, None)
+    v = x[:, VEL]
+    u_v, u_h = lateral_components(u, v, float(law.heading))
     dts = np.diff(t)
-    mag = np.linalg.norm(u[:-1], axis=1)
+    mag = np.linalg.norm(u[:-1], axis=1)  # held over each sample: the integrals are sums
+    effort = np.concatenate([[0.0], np.cumsum(0.5 * mag * mag * dts)])
+    dv = np.concatenate([[0.0], np.cumsum(mag * dts)])
+    flight = Flight.from_history(
+        law, t, np.column_stack([x[:, 0:6], effort, dv]), u_v, u_h, t_go, landed=landed,
+        message="landed" if landed else "t_max passed in flight", nfev=nfev,
+        thruster_elevation=thruster_elevation)
     alpha, u_t = thrust_tilt(u, v)
-    flight = Flight(
-        t=t, r=r.copy(), v=v.copy(), gamma=gamma, psi=psi, u_v=u_v, u_h=u_h, theta_d=theta_d,
-        alpha=attitude_correction(theta_d, lo, hi), t_go=t_go, aim=np.asarray(law.aim, float),
-        gamma_f_cmd=float(law.gamma_f), landing_time=float(t[-1]),
-        landing_position=r[-1].copy(), landing_velocity=v[-1].copy(),
-        control_effort=float(0.5 * np.sum(mag * mag * dts)), delta_v=float(np.sum(mag * dts)),
-        landed=landed, message="landed" if landed else "t_max passed in flight", nfev=nfev)
     know = NavKnowledge(x_est[-1].copy(), P.copy(), x[-1, 6:15].copy())
     return NavFlight(t=t, x=x, x_est=x_est, sigma=sigma, nees=ne, nees_dof=dof, u_cmd=u_cmd, u=u,
                      alpha=alpha, u_t=u_t, t_go=t_go, innovations=innov, covariance=P.copy(),
