@@ -16,6 +16,9 @@ PlannedLaw, GenexLaw
     ``laws.REGISTRY`` of the names ``guidance.time_to_go`` takes).
 genex_command, gains, predicted_effort
     The GENEX command of Mondal & Upadhyay (2024), section 3.1, vectorized.
+fly_navigated, NavSettings
+    The hop flown on its estimated state: sensors, an extended Kalman filter and the thruster's
+    realisation through the believed attitude (:mod:`hopmission.guidance.navigation`).
 """
 
 from .errors import InfeasibleHop
@@ -24,6 +27,7 @@ from .frames import direction, flight_path_angles, hop_frame, lateral_components
 from .genex import Gains, gains, genex_command, predicted_effort, zero_effort_errors
 from .launch import ballistic_launch_speed, hop_geometry, launch_velocity, seed_launch_speed
 from .laws import Command, GenexLaw, PlannedLaw
+from .navigation import NavSettings, fly_navigated
 from .plan import HopPlan, plan_hop
 from .thruster import attitude_correction, thruster_direction
 from .time_to_go import min_effort_time_to_go, range_over_speed
@@ -52,6 +56,8 @@ __all__ = [
     "Command",
     "GenexLaw",
     "PlannedLaw",
+    "NavSettings",
+    "fly_navigated",
     "HopPlan",
     "plan_hop",
     "attitude_correction",

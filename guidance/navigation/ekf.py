@@ -58,7 +58,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .geometry import cross_matrix, hold_step, rotation_matrix
+from .geometry import cross_matrix, hold_step, rotation_matrix, wrap_angle
 
 __all__ = ["N_STATE", "POS", "VEL", "ACCEL_BIAS", "ATTITUDE", "GYRO_BIAS", "process_noise",
            "predict", "update", "nees"]
@@ -165,7 +165,7 @@ def update(x, P, z, z_pred, H, Rm, mask, angles=()):
         return np.zeros((0, m)), np.zeros((0, m, m))
     nu = z[idx] - z_pred[idx]
     for j in angles:
-        nu[:, j] = (nu[:, j] + np.pi) % (2.0 * np.pi) - np.pi
+        nu[:, j] = wrap_angle(nu[:, j])
     Hs, Ps = H[idx], P[idx]
     PHt = Ps @ Hs.transpose(0, 2, 1)
     S = Hs @ PHt + Rm

@@ -4,7 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["cross", "cross_matrix", "rotation_matrix", "rotate", "hold_step"]
+__all__ = ["cross", "cross_matrix", "rotation_matrix", "rotate", "hold_step", "wrap_angle"]
+
+
+def wrap_angle(a):
+    """Angles wrapped to ``[-π, π)`` (rad)."""
+    return (a + np.pi) % (2.0 * np.pi) - np.pi
 
 
 def cross(a, b):

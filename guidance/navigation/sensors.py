@@ -29,7 +29,7 @@ import numpy as np
 from .ekf import N_STATE, POS
 
 __all__ = ["SensorErrors", "draw_errors", "imu_sample", "walk_errors", "beacon", "altimeter",
-           "beacon_noise", "wrap_angle"]
+           "beacon_noise"]
 
 
 class SensorErrors:
@@ -106,18 +106,24 @@ def imu_sample(u_b, errors, imu, dt, rng):
 
 
 def walk_errors(errors, imu, dt, rng):
-    """Advance the attitude error and the biases over one sample, in place."""
+    """Advance the attitude error and the biases over one sample, in place.
+
+    Parameters
+    ----------
+    errors : SensorErrors
+        Updated in place.
+    imu : ImuModel
+        Gyro noise and the bias random walks.
+    dt : float
+        Sample length (s).
+    rng : numpy.random.Generator
+    """
     e = errors.values
     z = rng.standard_normal((3, len(e), 3))
     sq = math.sqrt(dt)
     e[:, 3:6] -= e[:, 6:9] * dt + z[0] * (imu.gyro_noise * sq)
     e[:, 0:3] += z[1] * (imu.accel_bias_walk * sq)
     e[:, 6:9] += z[2] * (imu.gyro_bias_walk * sq)
-
-
-def wrap_angle(a):
-    """Angles wrapped to ``[-π, π)`` (rad)."""
-    return (a + np.pi) % (2.0 * np.pi) - np.pi
 
 
 def beacon(r, position):
@@ -162,7 +168,12 @@ def beacon(r, position):
 
 
 def beacon_noise(model):
-    """Measurement covariance of one beacon fix, ``diag(σ_ρ², σ_β², σ_ε²)``."""
+    """Measurement covariance of one beacon fix, ``diag(σ_ρ², σ_β², σ_ε²)``.
+
+    Parameters
+    ----------
+    model : BeaconModel
+    """
     return np.diag([model.range_noise**2, model.bearing_noise**2, model.bearing_noise**2])
 
 

@@ -178,5 +178,11 @@ class NavSettings:
         _check("navigation", "launch_velocity_sigma", self.launch_velocity_sigma)
 
     def period(self, rate):
-        """IMU samples between two samples of a sensor at ``rate`` (Hz), at least 1."""
+        """IMU samples between two samples of a sensor, at least 1.
+
+        Parameters
+        ----------
+        rate : float
+            The sensor's rate (Hz).
+        """
         return max(1, round(self.imu.rate / rate))

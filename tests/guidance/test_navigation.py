@@ -255,6 +255,17 @@ def test_update_matches_the_information_form():
     assert np.abs(x[0] - x_ref).max() < 1e-10
 
 
+def test_angle_innovations_wrap_across_pi():
+    P = np.eye(N_STATE)[None] * 0.01
+    H = np.zeros((1, 1, N_STATE))
+    H[0, 0, 1] = 1.0
+    x = np.zeros((1, N_STATE))
+    z, zp = np.array([[math.pi - 0.01]]), np.array([[-math.pi + 0.01]])
+    nu, S = update(x, P, z, zp, H, np.array([[0.01]]), np.array([True]), angles=(0,))
+    assert nu[0, 0] == pytest.approx(-0.02, abs=1e-12)  # not 2π - 0.02
+    assert x[0, 1] == pytest.approx(-0.01, abs=1e-12)  # half the innovation (equal variances)
+
+
 @pytest.mark.parametrize("beacon_fixes", [False, True], ids=["imu-only", "imu+beacon"])
 def test_filter_is_consistent(hop, beacon_fixes):
     """Average NEES at launch, apex and landing inside the 95 % χ² interval of M runs."""
