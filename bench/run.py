@@ -61,6 +61,8 @@ SECTIONS = (
      f"{PY} -m bench.bench_montecarlo", f"{PY} -m bench.bench_montecarlo --quick"),
     ("scale", "bench_scale", "Speed and scale: baseline, missions, terrain size, memory, profile",
      f"{PY} -m bench.bench_scale", f"{PY} -m bench.bench_scale --quick"),
+    ("navigation", "bench_navigation", "Navigation: knowledge errors, consistency and cost",
+     f"{PY} -m bench.bench_navigation", f"{PY} -m bench.bench_navigation --quick"),
 )
 HISTORY = "History"
 SEED_HISTORY = (
