@@ -124,8 +124,9 @@ def timing_table(repeat=5, batch=100):
         rows.append((f"navigated, alone ({label})", median_time(
             lambda s=s: fly_navigated(law, start, v0, g, ground, s, np.random.default_rng(1)),
             repeat), 1))
-    rows.append(("sampled loop on the true state", median_time(
-        lambda: fly_navigated(law, start, v0, g, ground, None), repeat), 1))
+    rows.append(("the same sampled loop on the true state", median_time(
+        lambda: fly_navigated_batch(law, start[None], v0[None], g, ground, nav, truth=True),
+        repeat), 1))
     rows.append(("`plan`'s navigated hop (with its reference)", median_time(
         lambda: fly_navigated(law, start, v0, g, ground, nav, np.random.default_rng(1),
                               reference=True), repeat), 1))
