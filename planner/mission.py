@@ -186,7 +186,10 @@ class RobotConfig:
     max_launch_speed : float or None
         Hops needing a faster launch are routed via intermediate sites (m/s), > 0.
     launch_dispersion : Dispersion or None
-        Launch errors to sample, or None for a perfect launch.
+        Launch errors that :func:`hopmission.planner.run.run_mission` samples (re-planning
+        every hop from where it settled), or None for a perfect launch. Python only: a
+        mission file gives its errors in ``dispersions:`` (the ``robot.launch_dispersion`` key
+        is refused, naming it).
     """
 
     launch_angle: float = 50.0 * _DEG
@@ -924,6 +927,7 @@ def _angle_deg(ctx, node, path, **rng) -> float:
 _TOP_LEVEL = (
     ("name", False),
     ("description", False),
+    ("hopmission", False),  # the mission-format version (1); marks the file for pytest
     ("seed", False),
     ("gravity", True),
     ("terrain", True),
@@ -1046,11 +1050,10 @@ def _sub(section: _Section) -> Reader:
     return section.read
 
 
-_LAUNCH_DISPERSION = _Section(Dispersion, (
-    _Key("angle_deg", _deg(lo=0), "angle"),
-    _Key("heading_deg", _deg(lo=0), "heading"),
-    _Key("speed_fraction", _num(lo=0, hi=0.5, hi_open=True), "speed"),
-))
+def _replaced(message) -> Reader:
+    """A key that is no longer read: its use fails with ``message`` (naming its successor)."""
+    return lambda ctx, v, p: ctx.fail(p, _line(v), f"{message}, got {_describe(v)}")
+
 
 _NAV_IMU = _Section(ImuModel, (
     _Key("rate", _num(lo=0, hi=10000, lo_open=True)),
@@ -1094,7 +1097,11 @@ SECTIONS: dict[str, _Section] = {
              _deg_pair("a list [θ_min, θ_max] of degrees", ("θ_min", "θ_max"), lo=-180, hi=180),
              "thruster_elevation"),
         _Key("max_launch_speed", _num(lo=0, lo_open=True)),
-        _Key("launch_dispersion", _sub(_LAUNCH_DISPERSION)),
+        # the one vocabulary of launch errors in a file is dispersions:
+        _Key("launch_dispersion", _replaced(
+            "replaced: launch errors must be given in the top-level dispersions: "
+            "(launch_angle_deg, launch_heading_deg, launch_speed in m/s; `hopmission plan "
+            "--seed N` flies one dispersed run, `hopmission montecarlo` many)")),
     )),
     "guidance": _Section(GuidanceConfig, (
         _Key("order", _int(lo=0, hi=6)),
@@ -1597,6 +1604,8 @@ def _mission(ctx: _Ctx, root: MappingNode, terrain_cache: dict) -> dict:
         _string(ctx, v, "description") if (v := _value(m, "description")) is not None else None
     )
     seed = _integer(ctx, v, "seed", lo=0) if (v := _value(m, "seed")) is not None else None
+    if (v := _value(m, "hopmission")) is not None and _integer(ctx, v, "hopmission") != 1:
+        ctx.fail("hopmission", _line(v), f"the mission-format version must be 1, got {v.value}")
     gravity = _gravity(ctx, m["gravity"][1])
     tnode = m["terrain"][1]
     if id(tnode) in terrain_cache:
@@ -1615,11 +1624,6 @@ def _mission(ctx: _Ctx, root: MappingNode, terrain_cache: dict) -> dict:
     dispersions = None
     if not ctx.prefix and _value(m, "dispersions") is not None:
         dispersions = _section(ctx, m, "dispersions")
-        if robot.launch_dispersion is not None:
-            ctx.fail("dispersions", _line(m["dispersions"][0]),
-                     "cannot be combined with robot.launch_dispersion (one plan's launch "
-                     "errors); put the campaign's launch errors in "
-                     "dispersions.launch_angle_deg, launch_heading_deg and launch_speed")
     navigation = _section(ctx, m, "navigation")
     return dict(
         name=name,
