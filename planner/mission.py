@@ -56,7 +56,7 @@ from yaml.constructor import SafeConstructor
 from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
 
 from hopmission.guidance.flight import TIME_TO_GO_MODES
-from hopmission.guidance.navigation import (
+from hopmission.guidance.navigation.settings import (
     AltimeterModel,
     BeaconModel,
     ImuModel,
