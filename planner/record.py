@@ -1476,13 +1476,120 @@ def _log_campaign(rec, campaign, summary, size):
                                colour), static=True)
 
 
+OPEN_TIMEOUT = 10.0
+"""Seconds opening the recording file (writing its header and blueprint) may take before the
+write is given up as failed: the Rerun file writer can stall on a nearly full disk."""
+WRITE_TIMEOUT = 60.0
+"""Seconds finishing the recording file (flushing it, writing its footer) may take."""
+
+
+def temp_path(path) -> Path:
+    """A fresh temporary name next to ``path`` (``.hm-<8 hex>.tmp``): short, so any name
+    valid for ``path`` is valid for it, and in the same folder, so the final rename is atomic."""
+    path = Path(path)
+    return path.with_name(f".hm-{uuid.uuid4().hex[:8]}.tmp")
+
+
+def _bounded(call, tmp, what, timeout=None):
+    """Run ``call()`` in a helper thread for at most ``timeout`` s (:data:`WRITE_TIMEOUT`); a
+    Rerun error or a stall becomes the :class:`OSError` of the write (:func:`_write_error`)."""
+    import threading
+
+    box = {}
+
+    def go():
+        try:
+            call()
+        except BaseException as exc:  # noqa: BLE001 - handed to the calling thread
+            box["exc"] = exc
+
+    th = threading.Thread(target=go, name=f"hopmission-{what}", daemon=True)
+    th.start()
+    timeout = WRITE_TIMEOUT if timeout is None else timeout
+    th.join(timeout)
+    if th.is_alive():  # stalled inside Rerun: don't let its exit hook wait for it too
+        rr.unregister_shutdown()
+        err = _write_error(tmp, f"the recording writer stalled for {timeout:g} s")
+        err.stalled = True  # the stream is stuck: closing it would stall too
+        raise err
+    exc = box.get("exc")
+    if isinstance(exc, (RuntimeError, OSError)):  # Rerun's "Failed to encode LogMsg: ..."
+        raise _write_error(tmp, str(exc)) from None
+    if exc is not None:
+        raise exc
+
+
+def _write_error(tmp, detail) -> OSError:
+    """The :class:`OSError` of a failed write to ``tmp``.
+
+    Rerun's file writer only logs its I/O errors, so the reason is found again by writing to
+    the file (ENOSPC, EFBIG, EIO...), else taken from Rerun's ``(os error N)``, else ``detail``.
+    """
+    import errno
+    import re as _re
+
+    try:
+        fd = os.open(tmp, os.O_WRONLY | os.O_APPEND)
+    except OSError:  # gone or not a file: no probe
+        fd = None
+    if fd is not None:
+        try:
+            for _ in range(16):  # up to 1 MiB more, removed with the file
+                os.write(fd, b"\0" * 65536)
+            os.fsync(fd)
+        except OSError as exc:
+            return OSError(exc.errno, os.strerror(exc.errno))
+        finally:
+            os.close(fd)
+    m = _re.search(r"\(os error (\d+)\)", detail)
+    if m:
+        return OSError(int(m.group(1)), os.strerror(int(m.group(1))))
+    return OSError(errno.EIO, " ".join(detail.split())[:200] or "write failed")
+
+
+def _check_complete(tmp):
+    """Raise the write's :class:`OSError` unless ``tmp`` is a complete recording on disk: it is
+    synced, and its RRD footer and chunk manifest read back."""
+    import warnings
+
+    from rerun.chunk import RrdReader
+
+    try:
+        with open(tmp, "rb") as fh:
+            os.fsync(fh.fileno())
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # "RRD file has no footer": the failure below
+            reader = RrdReader(tmp)
+            ours = [e for e in reader.recordings() if e.application_id == APPLICATION_ID]
+            reader.store(store=ours[0])
+    except Exception as exc:  # noqa: BLE001 - truncated or unreadable: the write failed
+        raise _write_error(tmp, f"incomplete recording ({exc})") from None
+
+
+def _discard(rec, tmp, stalled=False):
+    """Close ``rec`` (bounded, unless it ``stalled`` already) and remove ``tmp``, after a
+    failure."""
+    try:
+        if not stalled:
+            _bounded(rec.disconnect, tmp, "close", timeout=5.0)
+    except OSError:  # already failing; the original error matters
+        pass
+    try:
+        tmp.unlink()
+    except FileNotFoundError:
+        pass
+
+
 def write_recording(result, path, campaign=None, *, vertical_exaggeration=1.0) -> Path:
     """Write the recording of a mission run to ``path`` (.rrd), atomically.
 
-    The data go to a temporary file in the same folder, the stream is disconnected (which
-    writes the RRD footer), and the file is renamed onto ``path``: ``path`` appears only
-    complete. On any exception the temporary file is removed and an existing ``path`` is left
-    as it was.
+    The data go to a temporary file in the same folder (:func:`temp_path`), the stream is
+    disconnected (which writes the RRD footer), the file is synced and read back (its footer
+    and manifest), and renamed onto ``path``: ``path`` appears only complete. Rerun only logs
+    its I/O errors, so a short write is found by that check, a stalled one by the time bounds
+    :data:`OPEN_TIMEOUT` and :data:`WRITE_TIMEOUT`, and either is raised as :class:`OSError`
+    (``ENOSPC``, ``EFBIG``...). On any exception the temporary file is removed and an existing
+    ``path`` is left as it was.
 
     Parameters
     ----------
@@ -1502,19 +1609,24 @@ def write_recording(result, path, campaign=None, *, vertical_exaggeration=1.0) -
     -------
     pathlib.Path
         ``path``.
+
+    Raises
+    ------
+    OSError
+        The file could not be written completely (full disk, file size limit, ...).
     """
     path = Path(path)
     vertical_exaggeration = float(vertical_exaggeration)
     if not (math.isfinite(vertical_exaggeration) and vertical_exaggeration > 0.0):
         raise ValueError(f"vertical_exaggeration must be a positive number, not "
                          f"{vertical_exaggeration!r}")
-    tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex}.tmp")
+    tmp = temp_path(path)
     summary = result.summary(recording=str(path))
     summary_text = json.dumps(summary, indent=2)
     bp = blueprint(result, campaign, vertical_exaggeration=vertical_exaggeration)
     rec = rr.RecordingStream(APPLICATION_ID, recording_id=uuid.uuid4())
     try:
-        rec.save(tmp, default_blueprint=bp)
+        _bounded(lambda: rec.save(tmp, default_blueprint=bp), tmp, "open", OPEN_TIMEOUT)
         slugs = run_slugs(result)
         extent = _mission_extent(result)
         size = _scene_size(extent)
@@ -1535,17 +1647,11 @@ def write_recording(result, path, campaign=None, *, vertical_exaggeration=1.0) -
         _log_hop_figures(rec, result, slugs, summary["hops"])
         if campaign is not None:
             _log_campaign(rec, campaign, campaign.summary(recording=str(path)), size)
-        rec.disconnect()
+        _bounded(rec.disconnect, tmp, "finish")
+        _check_complete(tmp)
         os.replace(tmp, path)
-    except BaseException:
-        try:
-            rec.disconnect()
-        except Exception:  # noqa: BLE001 - already failing; the original error matters
-            pass
-        try:
-            tmp.unlink()
-        except FileNotFoundError:
-            pass
+    except BaseException as exc:
+        _discard(rec, tmp, getattr(exc, "stalled", False))
         raise
     return path
 
