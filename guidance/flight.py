@@ -8,11 +8,18 @@ The robot is a point mass under gravity and a lateral thruster (eq. (1) in Carte
 with ``n̂_v``, ``n̂_h`` the velocity-frame normals (:mod:`hopmission.guidance.frames`). The thrust
 is normal to the velocity, so ``d|v|²/dt = 2 v·g`` and the speed obeys ``V² = V₀² - 2 g (z - z₀)``
 exactly; the integrator is not told this, so the relation is a check of the integration. The effort
-``½∫|u|²dt`` and ``∫|u|dt`` are integrated as two extra states.
+``½∫|u|²dt`` and ``∫|u|dt`` are integrated as two extra states; with the default integrator the
+reported effort is the fourth-order quadrature of ``½|u|²`` at the accepted states
+(``quadrature=`` of :func:`~hopmission.guidance.integrate.dopri45`), not the stages' sum: at the
+stages the state is of lower order and the feedback command noisy, which on a small effort made
+it percents low.
 
 Ground contact is a terminal event ``z - ground(x, y) = 0`` crossed downward, located by
 root-finding (not by step overshoot): on exact sub-steps with the default integrator
 (:mod:`hopmission.guidance.integrate`), on the dense output with :func:`scipy.integrate.solve_ivp`.
+A landing is on the ground to :data:`CONTACT_TOL` (a root bracketed to the last bit of time but
+farther, on a ground not continuous, is moved onto it when within :data:`SNAP_LIMIT`; farther
+still, the flight has not landed and says so).
 The right-hand side has the ``fun(t, y)`` form, so any ``solve_ivp`` method can be used
 (``method=``). The law is any :mod:`hopmission.guidance.laws` law (its ``evaluate`` on floats is
 called), or any callable ``law(t, r, v) -> Command`` with the attributes ``aim``, ``gamma_f`` and
@@ -52,6 +59,11 @@ TIME_TO_GO_MODES = tuple(REGISTRY)
 """The names of the guidance laws (:data:`hopmission.guidance.laws.REGISTRY`)."""
 STALL_SPEED = 0.1
 """Below this speed (m/s) the lateral thrust is faded out linearly to zero at rest."""
+HOVER_STALLS = 4.0
+"""A flight below :data:`STALL_SPEED` for longer than ``max(1 s, HOVER_STALLS · STALL_SPEED / g)``
+hovers and is ended (not landed). Thrust normal to the velocity keeps ``V² = V₀² - 2 g Δz``, so
+that slow is within ``STALL_SPEED² / 2g`` of the energy ceiling; an arc passes it in at most
+``2 STALL_SPEED / g``, and only a law holding the robot up against gravity stays."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -92,7 +104,8 @@ class Flight:
     delta_v : float
         ``∫ |u| dt`` (m/s).
     landed : bool
-        False if ``t_max`` passed without contact.
+        False if ``t_max`` passed without contact, or the contact could not be located on the
+        ground (``message`` says where). A landing is on the ground to :data:`CONTACT_TOL`.
     message : str
         Integrator status.
     nfev : int
@@ -322,6 +335,24 @@ def fly(
     def contact(t, y):
         return y[2] - ground(y[0], y[1])
 
+    hover_time = max(1.0, HOVER_STALLS * stall / g)
+    slow_since = [None]  # when the speed last fell below STALL_SPEED (None: it is above)
+
+    def hovering(t, y):
+        vx, vy, vz = y[3], y[4], y[5]
+        V2 = vx * vx + vy * vy + vz * vz
+        if V2 >= stall * stall:
+            slow_since[0] = None
+            return None
+        if slow_since[0] is None:
+            slow_since[0] = t
+            return None
+        if t - slow_since[0] <= hover_time:
+            return None
+        return (f"the robot hovers at its energy ceiling: below {stall:g} m/s for "
+                f"{t - slow_since[0]:.2f} s at ({y[0]:.2f}, {y[1]:.2f}, {y[2]:.2f}), "
+                f"held up by the lateral thrust (the law cannot bring it to the aim)")
+
     contact.terminal = True
     contact.direction = -1.0
 
@@ -342,8 +373,10 @@ def fly(
             event=contact,
             max_step=max_step,
             aux=lambda: last[0],
+            stop=hovering,
+            quadrature=(6,),  # the effort from the accepted states' commands
         )
-        landed, message, nfev = res.event, res.message, res.nfev
+        landed, message, nfev = res.event and res.located, res.message, res.nfev
         ts = np.array(res.t)
         N = len(res.t)  # np.fromiter on the flattened lists: a third of np.array's time
         Y = np.fromiter(chain.from_iterable(res.y), float, count=8 * N).reshape(N, 8).T
@@ -370,9 +403,33 @@ def fly(
             Y = np.column_stack([Y[:, :-1], sol.y_events[0][0]])
     if method != "dp45":
         cmds = np.array([applied(ti, yi) for ti, yi in zip(ts.tolist(), Y.T.tolist(), strict=True)])
+    if landed:
+        landed, message = _on_ground(Y, contact, ts[-1], message)
     u_v, u_h, t_go = cmds.T
     return Flight.from_history(law, ts, Y.T, u_v, u_h, t_go, landed=landed, message=message,
                                nfev=nfev, thruster_elevation=thruster_elevation)
+
+
+CONTACT_TOL = 1e-9
+"""A landing is on the ground to this (m): ``|z - ground(x, y)| <= CONTACT_TOL``."""
+SNAP_LIMIT = 1e-6
+"""A located contact farther than :data:`CONTACT_TOL` from the ground, but within this (m), is
+moved onto it (the root bracketed to the last bit of time on a face too steep or a ground
+not continuous); farther is no contact."""
+
+
+def _on_ground(Y, contact, t, message):
+    """``(landed, message)`` of a located contact, its height in ``Y[:, -1]`` snapped onto the
+    ground when it is within :data:`SNAP_LIMIT` of it but not :data:`CONTACT_TOL`."""
+    y_end = Y[:, -1]
+    gap = contact(t, y_end)
+    if abs(gap) <= CONTACT_TOL:
+        return True, message
+    if abs(gap) <= SNAP_LIMIT:
+        y_end[2] -= gap
+        return True, message
+    return False, (f"the ground contact was not located: the state found is {gap:+.3g} m from "
+                   f"the ground at ({y_end[0]:.3f}, {y_end[1]:.3f})")
 
 
 def launch_speed_for(rule, start, aim, gamma_i, g, slope=0.0):

@@ -22,9 +22,12 @@ per-stage list comprehension, which for 8 floats costs more than the sums); the 
 
 A terminal event ``g(t, y)`` crossing from positive to non-positive is located exactly, by both
 drivers alike (:func:`_locate`, and :func:`_locate_rows` on rows): the sign change is detected at
-an accepted step; from the secant of the step's end values, the secant method, bracketed, runs
-on exact Dormand–Prince sub-steps of ``t* - t_n`` from the step's start (integrator accuracy,
-not interpolation accuracy) until ``|g| < 1e-12 (1 + |r|)`` (``r`` the first three components).
+an accepted step; from the secant of the step's end values, regula falsi with the Illinois rule
+(an end kept by several iterates in a row has its value halved), then bisection, runs on exact
+Dormand–Prince sub-steps of ``t* - t_n`` from the step's start (integrator accuracy, not
+interpolation accuracy) until ``|g| < 1e-12 (1 + |r|)`` (``r`` the first three components) or
+the bracket closes. The Illinois rule matters where ``g`` has a kink in the step (the ground past
+a sharp edge): plain regula falsi then keeps the far end for ever and creeps to the root.
 
 The float and row forms of the step and of the locator are twins side by side: the row form on
 one state costs several times the float form (numpy's per-call overhead), and the float form
@@ -82,6 +85,10 @@ class Integration:
     aux : list or None
         With ``aux=`` given to :func:`dopri45`, its value at each state, right after the
         evaluation of ``fun`` there (the FSAL one, or the exact sub-step's at the event).
+    located : bool
+        False when the event occurred but could not be located to tolerance (its value is not
+        finite inside the step); the last state is then the nearest found, and ``message`` says
+        so.
     """
 
     t: list
@@ -91,6 +98,7 @@ class Integration:
     nfev: int
     message: str
     aux: list | None = None
+    located: bool = True
 
 
 class _FLOAT_OPS:  # noqa: N801 -- a namespace, as numpy is for arrays
@@ -258,6 +266,105 @@ def _stepper(n):
     return step
 
 
+def _cubic_weights(t0, t1, t2, t3, a, b):
+    """Weights of ``f(t0..t3)`` in the integral over ``[a, b]`` of the cubic through the four
+    points (Lagrange); floats or arrays alike."""
+    s0, s1, s2, s3, H = t0 - a, t1 - a, t2 - a, t3 - a, b - a
+    H2 = H * H
+    H3, H4 = H2 * H, H2 * H2
+
+    def w(p, q, r, sj):  # ∫_0^H (s - p)(s - q)(s - r) ds / ((sj - p)(sj - q)(sj - r))
+        e1, e2, e3 = p + q + r, p * q + p * r + q * r, p * q * r
+        return (0.25 * H4 - e1 * H3 / 3.0 + 0.5 * e2 * H2 - e3 * H) / (
+            (sj - p) * (sj - q) * (sj - r))
+
+    return w(s1, s2, s3, s0), w(s0, s2, s3, s1), w(s0, s1, s3, s2), w(s0, s1, s2, s3)
+
+
+def _short_integral(ts, fs):
+    """Integral over ``[ts[0], ts[-1]]`` of the polynomial through fewer than four points
+    ``(ts[i], fs[i])`` (``fs`` rows of values): 0, the trapezoid, or the parabola."""
+    if len(ts) < 2:
+        return [0.0] * len(fs[0])
+    if len(ts) == 2:
+        h = ts[1] - ts[0]
+        return [0.5 * h * (p + q) for p, q in zip(fs[0], fs[1], strict=True)]
+    t0, t1, t2 = ts
+    H, m = t2 - t0, t1 - t0
+    # ∫_0^H of the parabola through s = 0, m, H
+    w1 = H**3 / (6.0 * m * (H - m))
+    w2 = H * (2.0 * H - 3.0 * m) / (6.0 * (H - m))
+    w0 = H - w1 - w2
+    return [w0 * p + w1 * q + w2 * r for p, q, r in zip(fs[0], fs[1], fs[2], strict=True)]
+
+
+class _Quadrature:
+    """Components ``idx`` of a state integrated from their right-hand side at the
+    accepted states alone: each step on the cubic through its two ends and the accepted states
+    either side (the first and last steps: the first or last four states), fourth order in the
+    step, the values being those at 5th-order states; not on the Dormand–Prince stages, where
+    the state is of lower order, which a feedback command turns into noise in a small
+    integrand. Fewer than four states: the trapezoid or the parabola."""
+
+    def __init__(self, t, f, idx):
+        self.idx = tuple(idx)
+        self.k = k = len(self.idx)
+        self.ts, self.fs = [t], [self._of(f)]
+        self.acc = [0.0] * k
+        self.tail = [0.0] * k
+        self.started = False
+
+    def _of(self, f):
+        return [f[i] for i in self.idx]
+
+    def add(self, t, f):
+        ts, fs = self.ts, self.fs
+        ts.append(t)
+        fs.append(self._of(f))
+        if len(ts) < 4:
+            return
+        if len(ts) > 4:
+            del ts[0], fs[0]
+        if not self.started:  # the first two steps, on the cubic through the first 4 states
+            self.started = True
+            self._span(0, 1)
+        self._span(1, 2)  # the middle step of the four states
+
+    def close(self, t, f):
+        """Add the last state (the event's): a step much shorter than the one before it is
+        not a node of the cubics (nearly coincident nodes amplify the values' noise); it is
+        integrated by the trapezoid, the error of which is of the third power of its length."""
+        ts, fs = self.ts, self.fs
+        if len(ts) >= 2 and t - ts[-1] < 0.05 * (ts[-1] - ts[-2]):
+            h = t - ts[-1]
+            self.tail = [0.5 * h * (p + q) for p, q in zip(fs[-1], self._of(f), strict=True)]
+        else:
+            self.add(t, f)
+
+    def _span(self, i, j, acc=None):
+        ts, fs = self.ts, self.fs
+        w = _cubic_weights(ts[0], ts[1], ts[2], ts[3], ts[i], ts[j])
+        acc = self.acc if acc is None else acc
+        for c in range(self.k):
+            acc[c] += w[0] * fs[0][c] + w[1] * fs[1][c] + w[2] * fs[2][c] + w[3] * fs[3][c]
+
+    def total(self):
+        if not self.started:
+            acc = _short_integral(self.ts, self.fs)
+        else:
+            acc = list(self.acc)
+            self._span(2, 3, acc)  # the last step, on the last four states
+        return [a + b for a, b in zip(acc, self.tail, strict=True)]
+
+    def finish(self, y0, ys):
+        """``ys`` with its last state's quadrature components replaced (``y0`` the start)."""
+        last = list(ys[-1])
+        for i, v in zip(self.idx, self.total(), strict=True):
+            last[i] = y0[i] + v
+        ys[-1] = last
+        return ys
+
+
 def dopri45(
     fun,
     t0,
@@ -271,6 +378,8 @@ def dopri45(
     first_step=None,
     max_steps=100000,
     aux=None,
+    stop=None,
+    quadrature=(),
 ):
     """Integrate ``y' = fun(t, y)`` from ``t0`` to ``t_end`` or a terminal event.
 
@@ -299,6 +408,16 @@ def dopri45(
         event); the values are returned in :attr:`Integration.aux`. A right-hand side that
         remembers a by-product of its last call (the guidance command) can so return it for
         the recorded states without evaluating it again.
+    stop : callable, optional
+        ``stop(t, y) -> str or None``, called at each accepted step's end (after the event
+        check): a string ends the integration there, with that message (no event).
+    quadrature : sequence of int, optional
+        Components that are integrals of their right-hand side that nothing else depends on
+        (a flight's effort), and smooth: their value in the last returned state is the
+        fourth-order quadrature of the right-hand side at the accepted states
+        (:class:`_Quadrature`), not the stages' (which still drive the step size, so the other
+        components are as without it). The earlier states keep the stages' values. (An
+        integrand with kinks, ``|u|`` through zero or at saturation, is better on the stages.)
 
     Returns
     -------
@@ -318,12 +437,18 @@ def dopri45(
     h = min(h, max_step, t_end - t)
     ts, ys, fs = [t], [y], [f]
     step = _stepper(n)
+    quad = _Quadrature(t, f, quadrature) if len(quadrature) else None
+
+    def done(event, message, located=True):
+        if quad is not None:
+            quad.finish(ys[0], ys)
+        return Integration(ts, ys, fs, event, nfev, message, xs, located)
     g_prev = event(t, y) if event is not None else None
     err_old = 1e-4  # the last accepted step's error norm (PI control)
     rejected = False
     for _ in range(max_steps):
         if t >= t_end:
-            return Integration(ts, ys, fs, False, nfev, "reached the end of the interval", xs)
+            return done(False, "reached the end of the interval")
         if t_end - t < h:
             h = t_end - t
         while True:
@@ -334,13 +459,13 @@ def dopri45(
             h *= _shrink(en, _FLOAT_OPS)
             rejected = True
             if h < 1e-14 * max(1.0, abs(t)):
-                return Integration(ts, ys, fs, False, nfev, "step size fell below 1e-14", xs)
+                return done(False, "step size fell below 1e-14")
         t_new = t + h
         if event is not None:
             g_new = event(t_new, y_new)
             if g_prev > 0.0 and g_new <= 0.0:
                 a_new = None if aux is None else aux()
-                te, ye, fe, k, ae = _locate(
+                te, ye, fe, k, ae, located = _locate(
                     fun, event, t, y, f, t_new, y_new, f_new, g_prev, g_new, aux, xs, a_new
                 )
                 nfev += k
@@ -349,36 +474,63 @@ def dopri45(
                 fs.append(fe)
                 if xs is not None:
                     xs.append(ae)
-                return Integration(ts, ys, fs, True, nfev, "a termination event occurred", xs)
+                message = ("a termination event occurred" if located else
+                           f"the termination event was not located in [{t:.17g}, {t_new:.17g}] "
+                           f"(event = {event(te, ye):.3g} at {te:.17g})")
+                if quad is not None:
+                    quad.close(te, fe)
+                return done(True, message, located)
             g_prev = g_new
         t, y, f = t_new, y_new, f_new
         ts.append(t)
         ys.append(y)
         fs.append(f)
+        if quad is not None:
+            quad.add(t, f)
         if xs is not None:
             xs.append(aux())
+        if stop is not None:
+            why = stop(t, y)
+            if why:
+                return done(False, why)
         fac, err_old = _controller(en, err_old, rejected, _FLOAT_OPS)
         rejected = False
         h = h * fac
         if h > max_step:
             h = max_step
-    return Integration(ts, ys, fs, False, nfev, f"gave up after {max_steps} steps", xs)
+    return done(False, f"gave up after {max_steps} steps")
+
+
+_ILLINOIS_STEPS = 20
+"""Sub-steps of the event locator by the Illinois rule before it falls back to bisection."""
+_KEPT = 5
+"""The event locator halves the value of a bracket end kept by this many iterates in a row."""
+_LOCATE_STEPS = 80
+"""Sub-steps of the event locator at most: the 60 bisections after :data:`_ILLINOIS_STEPS`
+close the bracket of any step up to 1000 s long below 1e-15 of the time."""
 
 
 def _locate(fun, event, t0, y0, f0, t1, y1, f1, g0, g1, aux=None, xs=None, a1=None):
-    """Root of the event inside one step: the secant method on exact Dormand–Prince sub-steps.
+    """Root of the event inside one step: the Illinois method on exact Dormand–Prince sub-steps.
 
     From the secant of the step's end values, every iterate's state is a step of exactly
-    ``t - t0`` from the bracket's start; the bracket ``[a, b]`` keeps the sign change and an
-    iterate outside it is replaced by the midpoint. Stops when ``|g| <= 1e-12 (1 + |r|)`` (``r``
+    ``t - t0`` from the bracket's start; the bracket ``[a, b]`` keeps the sign change. Each
+    iterate is the secant of the bracket's ends (regula falsi: a few iterates where ``g`` is
+    smooth over the step), the end kept by :data:`_KEPT` iterates in a row having its value
+    halved (the Illinois rule: plain regula falsi keeps one end for ever on a kinked event, the
+    ground past a sharp edge, and creeps to the root); an iterate outside the bracket, or any
+    after :data:`_ILLINOIS_STEPS`, is the midpoint. Stops when ``|g| <= 1e-12 (1 + |r|)`` (``r``
     the first three components of the first iterate) or the bracket is below 1e-15 (1 + |b|),
-    after at most 31 sub-steps. :func:`_locate_rows` is the same on rows.
+    which the bisection reaches within :data:`_LOCATE_STEPS` sub-steps. :func:`_locate_rows` is
+    the same on rows.
 
-    Returns ``(t, y, f, nfev, aux)``; ``aux`` is ``aux()`` right after the evaluation of
-    ``fun`` at the returned state (``a1`` for ``y1``, ``xs[-1]`` for ``y0``).
+    Returns ``(t, y, f, nfev, aux, located)``: of the evaluated states the one of least ``|g|``
+    (the last iterate unless the bracket closed first); ``aux`` is ``aux()`` right after the
+    evaluation of ``fun`` at it (``a1`` for ``y1``, ``xs[-1]`` for ``y0``); ``located`` is
+    False only when neither criterion was met (an event that is not finite inside the step).
     """
     if g1 == 0.0:
-        return t1, y1, f1, 0, a1
+        return t1, y1, f1, 0, a1, True
     step = _stepper(len(y0))
 
     def exact(tt):
@@ -392,22 +544,40 @@ def _locate(fun, event, t0, y0, f0, t1, y1, f1, g0, g1, aux=None, xs=None, a1=No
     ye, fe, ae = exact(tr)
     nfev = 6
     ge = event(tr, ye)
+    best = (abs(ge), tr, ye, fe, ae)
     scale = 1.0 + max(abs(v) for v in ye[:3])
-    for _ in range(30):
+    side = 0  # k > 0: the last k iterates replaced a, k < 0: b
+    located = False
+    for it in range(_LOCATE_STEPS):
         if abs(ge) <= 1e-12 * scale or b - a <= 1e-15 * max(1.0, abs(b)):
+            located = True
             break
         if ge > 0.0:
             a, ga = tr, ge
-        else:
+            side = side + 1 if side > 0 else 1
+            if side >= _KEPT:
+                gb *= 0.5
+        elif ge <= 0.0:
             b, gb = tr, ge
+            side = side - 1 if side < 0 else -1
+            if side <= -_KEPT:
+                ga *= 0.5
+        else:  # nan: the event is not defined there
+            break
         tn = a + (b - a) * ga / (ga - gb)
-        if not a < tn < b:
+        if it >= _ILLINOIS_STEPS or not a < tn < b:
             tn = 0.5 * (a + b)
         tr = tn
         ye, fe, ae = exact(tr)
         nfev += 6
         ge = event(tr, ye)
-    return tr, ye, fe, nfev, ae
+        if abs(ge) < best[0]:
+            best = (abs(ge), tr, ye, fe, ae)
+    else:
+        located = abs(ge) <= 1e-12 * scale or b - a <= 1e-15 * max(1.0, abs(b))
+    if not abs(ge) <= best[0]:  # an earlier iterate was nearer the root
+        _, tr, ye, fe, ae = best
+    return tr, ye, fe, nfev, ae, located
 
 
 EVENT, END, UNDEFINED, STALLED = 0, 1, 2, 3
@@ -461,7 +631,8 @@ def _batch_step(fun, idx, t, Y, F, h):
 def _locate_rows(fun, event, idx, t0, y0, f0, t1, y1, f1, g0, g1):
     """:func:`_locate` on rows, each on its own: ``(t, y, f, nfev)`` of the event.
 
-    The working set shrinks as rows converge; every row follows its own iterates.
+    The working set shrinks as rows converge; every row follows its own iterates (the Illinois
+    rule, then bisection) and ends at its evaluated state of least ``|g|``.
     """
     a, ga, b, gb = t0.copy(), g0.copy(), t1.copy(), g1.copy()
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -469,20 +640,29 @@ def _locate_rows(fun, event, idx, t0, y0, f0, t1, y1, f1, g0, g1):
     ye, fe = y1.copy(), f1.copy()
     ge = np.zeros(t0.size)
     scale = np.ones(t0.size)
+    side = np.zeros(t0.size, dtype=np.int64)
+    best = np.full(t0.size, np.inf)
+    bt, by, bf = tr.copy(), ye.copy(), fe.copy()
     todo = np.flatnonzero(g1 != 0.0)
     nfev = np.zeros(t0.size, dtype=np.int64)
-    for it in range(31):
+    for it in range(_LOCATE_STEPS + 1):
         if todo.size == 0:
             break
         if it > 0:
             gt = ge[todo]
             pos = gt > 0.0
+            neg = gt <= 0.0
+            st = side[todo]
+            st = np.where(pos, np.where(st > 0, st + 1, 1), np.where(st < 0, st - 1, -1))
+            side[todo] = st
             a[todo] = np.where(pos, tr[todo], a[todo])
-            ga[todo] = np.where(pos, gt, ga[todo])
-            b[todo] = np.where(pos, b[todo], tr[todo])
-            gb[todo] = np.where(pos, gb[todo], gt)
+            ga[todo] = np.where(pos, gt, np.where(st <= -_KEPT, 0.5 * ga[todo], ga[todo]))
+            b[todo] = np.where(neg, tr[todo], b[todo])
+            gb[todo] = np.where(neg, gt, np.where(st >= _KEPT, 0.5 * gb[todo], gb[todo]))
             aa, bb, gaa, gbb = a[todo], b[todo], ga[todo], gb[todo]
             tn = aa + (bb - aa) * gaa / (gaa - gbb)
+            if it > _ILLINOIS_STEPS:
+                tn = 0.5 * (aa + bb)
             tr[todo] = np.where((aa < tn) & (tn < bb), tn, 0.5 * (aa + bb))
         hh = tr[todo] - t0[todo]
         yy, ff, _ = _batch_step(fun, idx[todo], t0[todo], y0[todo], f0[todo], hh)
@@ -491,17 +671,80 @@ def _locate_rows(fun, event, idx, t0, y0, f0, t1, y1, f1, g0, g1):
             yy[before], ff[before] = y0[todo[before]], f0[todo[before]]
         ye[todo], fe[todo] = yy, ff
         nfev[todo] += 6
-        ge[todo] = event(yy)
+        gt = event(yy)
+        ge[todo] = gt
+        nearer = np.abs(gt) < best[todo]
+        if nearer.any():
+            k = todo[nearer]
+            best[k], bt[k], by[k], bf[k] = np.abs(gt[nearer]), tr[k], yy[nearer], ff[nearer]
         if it == 0:
             scale[todo] = 1.0 + np.max(np.abs(yy[:, :3]), axis=1)
-        fin = (np.abs(ge[todo]) <= 1e-12 * scale[todo]) | (
-            b[todo] - a[todo] <= 1e-15 * np.maximum(1.0, np.abs(b[todo])))
+        fin = (np.abs(gt) <= 1e-12 * scale[todo]) | (
+            b[todo] - a[todo] <= 1e-15 * np.maximum(1.0, np.abs(b[todo]))) | np.isnan(gt)
         todo = todo[~fin]
+    # every row ends at its evaluated state of least |g| (the last iterate unless the bracket
+    # closed first); the rows with g1 == 0 at the step's end
+    far = np.isfinite(best) & ~(np.abs(ge) <= best)
+    tr[far], ye[far], fe[far] = bt[far], by[far], bf[far]
     return tr, ye, fe, nfev
 
 
+class _RowQuadrature:
+    """:class:`_Quadrature` on rows, each on its own (the last four accepted states per row)."""
+
+    def __init__(self, t, F, idx):
+        self.idx = list(idx)
+        n, k = F.shape[0], len(self.idx)
+        self.qt = np.zeros((n, 4))
+        self.qf = np.zeros((n, 4, k))
+        self.cnt = np.zeros(n, dtype=np.int64)
+        self.acc = np.zeros((n, k))
+        self.tail = np.zeros((n, k))
+        self.add(np.arange(n), t, F)
+
+    def _span(self, rows, i, j, acc):
+        qt, qf = self.qt[rows], self.qf[rows]
+        w = _cubic_weights(qt[:, 0], qt[:, 1], qt[:, 2], qt[:, 3], qt[:, i], qt[:, j])
+        acc[rows] += sum(w[m][:, None] * qf[:, m, :] for m in range(4))
+
+    def add(self, rows, t, F):
+        if rows.size == 0:
+            return
+        self.qt[rows, :3] = self.qt[rows, 1:]
+        self.qf[rows, :3] = self.qf[rows, 1:]
+        self.qt[rows, 3] = t
+        self.qf[rows, 3] = F[:, self.idx]
+        self.cnt[rows] += 1
+        c = self.cnt[rows]
+        first = rows[c == 4]
+        if first.size:
+            self._span(first, 0, 1, self.acc)
+        on = rows[c >= 4]
+        if on.size:
+            self._span(on, 1, 2, self.acc)
+
+    def close(self, rows, t, F):
+        qt = self.qt[rows]
+        short = (self.cnt[rows] >= 2) & (t - qt[:, 3] < 0.05 * (qt[:, 3] - qt[:, 2]))
+        r = rows[short]
+        if r.size:
+            h = (t[short] - self.qt[r, 3])[:, None]
+            self.tail[r] = 0.5 * h * (self.qf[r, 3] + F[short][:, self.idx])
+        self.add(rows[~short], t[~short], F[~short])
+
+    def total(self):
+        out = self.acc.copy()
+        on = np.flatnonzero(self.cnt >= 4)
+        if on.size:
+            self._span(on, 2, 3, out)
+        for i in np.flatnonzero(self.cnt < 4).tolist():
+            c = int(self.cnt[i])
+            out[i] = _short_integral(self.qt[i, 4 - c:].tolist(), self.qf[i, 4 - c:].tolist())
+        return out + self.tail
+
+
 def dopri45_batch(fun, idx, t0, y0, t_end, *, rtol=1e-7, atol=1e-7, event=None,
-                  max_step=math.inf, record=None):
+                  max_step=math.inf, record=None, quadrature=()):
     """Integrate ``N`` independent states ``y' = fun(t, y)``, one per row, each on its own.
 
     The method of :func:`dopri45` (the same tableau, error norm, controller, initial step and
@@ -529,6 +772,9 @@ def dopri45_batch(fun, idx, t0, y0, t_end, *, rtol=1e-7, atol=1e-7, event=None,
     record : callable, optional
         ``record(idx, t, Y)``, called with every recorded state: the start, each accepted step
         and the event.
+    quadrature : sequence of int, optional
+        As :func:`dopri45`: those components of each row's returned state are the quadrature
+        of their right-hand side at the row's accepted states.
 
     Returns
     -------
@@ -544,6 +790,7 @@ def dopri45_batch(fun, idx, t0, y0, t_end, *, rtol=1e-7, atol=1e-7, event=None,
     rows = np.arange(N)
     F = fun(idx, t, Y)
     nfev = np.ones(N, dtype=np.int64)
+    quad = _RowQuadrature(t, F, quadrature) if len(quadrature) else None
 
     def rhs(k, tt, yy):  # fun on rows k (positions in 0..N-1)
         return fun(idx[k], tt, yy)
@@ -591,9 +838,13 @@ def dopri45_batch(fun, idx, t0, y0, t_end, *, rtol=1e-7, atol=1e-7, event=None,
                 k = np.flatnonzero(gone)
                 status[ia[k]] = UNDEFINED
                 out_t[ia[k]], out_y[ia[k]] = tn[k], Ya[k]
+                if quad is not None:
+                    quad.add(ia[k], tn[k], Fa[k])
             adv = ~cross & ~gone
             ib = ia[adv]
             t[ib], Y[ib], F[ib], g_prev[ib] = tn[adv], Ya[adv], Fa[adv], gn[adv]
+            if quad is not None:
+                quad.add(ib, tn[adv], Fa[adv])
             fac, err_old[ib] = _controller(en[acc][adv], err_old[ib], rejected[ib], _ARRAY_OPS)
             rejected[ib] = False
             h[ib] = np.minimum(ha[acc][adv] * fac, max_step)
@@ -612,9 +863,14 @@ def dopri45_batch(fun, idx, t0, y0, t_end, *, rtol=1e-7, atol=1e-7, event=None,
     if brackets:  # locate the event of every row that met it
         cat = [np.concatenate([b[k] for b in brackets]) for k in range(9)]
         bi = cat[0]
-        te, ye, _, k = _locate_rows(rhs, event, *cat)
+        te, ye, fe, k = _locate_rows(rhs, event, *cat)
         out_t[bi], out_y[bi] = te, ye
         nfev[bi] += k
-        if record is not None:
-            record(idx[bi], te, ye)
+        if quad is not None:
+            quad.close(bi, te, fe)
+    if quad is not None:
+        q = quad.idx
+        out_y[:, q] = y0[:, q] + quad.total()
+    if brackets and record is not None:
+        record(idx[bi], te, out_y[bi].copy())
     return BatchIntegration(t=out_t, y=out_y, status=status, nfev=nfev)

@@ -1,0 +1,182 @@
+"""Faults found in flight off the tested grid, each from its reproduction: the contact search
+on a kinked ground, a law hovering at its energy ceiling, the effort of small-effort hops."""
+
+import math
+
+import numpy as np
+import pytest
+
+from hopmission.guidance import InfeasibleHop, prepare_hop
+from hopmission.guidance.flight import CONTACT_TOL, STALL_SPEED, fly
+from hopmission.guidance.integrate import EVENT, dopri45, dopri45_batch
+from hopmission.guidance.launch import ballistic_launch_speed, launch_velocity
+from hopmission.guidance.laws import GenexLaw, Law
+
+G = 4.9
+RIM = 10.0  # a wall rising at 80° up to the rim at x = RIM, then flat at z = 0
+WALL = math.tan(math.radians(80.0))
+
+
+def rim_ground(x, y=0.0):
+    return min(0.0, WALL * (x - RIM))
+
+
+def _projectile(t, y):
+    return [y[2], y[3], 0.0, -G]
+
+
+def _projectile_rows(idx, t, Y):
+    return np.stack([Y[:, 2], Y[:, 3], np.zeros(len(Y)), np.full(len(Y), -G)], axis=1)
+
+
+def _over_the_rim(past):
+    """``(x0, z0, vx, vz)`` of an arc that passes over the rim and lands ``past`` m beyond it,
+    descending at 30°, with the step that straddles the landing starting over the wall."""
+    vx = 6.0
+    vz_land = -vx * math.tan(math.radians(30.0))
+    t = 1.2
+    vz0 = vz_land + G * t
+    x0 = RIM + past - vx * t
+    z0 = -(vz0 * t - 0.5 * G * t * t)
+    return [x0, z0, vx, vz0], RIM + past
+
+
+@pytest.mark.parametrize("past", [0.002, 0.01, 0.05, 0.2])
+def test_the_event_past_a_kink_is_located_to_the_tolerance_by_both_drivers(past):
+    y0, x_land = _over_the_rim(past)
+    res = dopri45(_projectile, 0.0, y0, 5.0, rtol=1e-6, atol=1e-6, max_step=0.3,
+                  event=lambda t, y: y[1] - rim_ground(y[0]))
+    assert res.event and res.located and res.message == "a termination event occurred"
+    x, z = res.y[-1][0], res.y[-1][1]
+    assert abs(z - rim_ground(x)) <= 1e-12 * (1.0 + abs(x))
+    assert x == pytest.approx(x_land, abs=1e-9)  # the projectile is exact in DP5
+    rows = dopri45_batch(_projectile_rows, np.arange(1), 0.0, np.array([y0]), 5.0,
+                         rtol=1e-6, atol=1e-6, max_step=0.3,
+                         event=lambda Y: Y[:, 1] - np.minimum(0.0, WALL * (Y[:, 0] - RIM)))
+    assert rows.status[0] == EVENT
+    np.testing.assert_allclose(rows.y[0], res.y[-1], rtol=0.0, atol=1e-12)
+    assert rows.t[0] == pytest.approx(res.t[-1], abs=1e-13)
+
+
+def test_an_event_not_defined_near_its_root_is_reported_not_landed():
+    def event(t, y):
+        return math.nan if abs(y[1]) < 0.05 else y[1]
+
+    res = dopri45(_projectile, 0.0, [0.0, 1.0, 3.0, 2.0], 5.0, max_step=0.3, event=event)
+    assert res.event and not res.located
+    assert res.message.startswith("the termination event was not located in [")
+
+
+class Coast(Law):
+    """No thrust: a ballistic arc (the flight's contact search alone)."""
+
+    heading, gamma_f = 0.0, -math.pi / 4
+
+    def __init__(self, aim):
+        self.aim = np.asarray(aim, float)
+
+    def evaluate(self, t, x, y, z, vx, vy, vz):
+        return 0.0, 0.0, 1.0
+
+
+def test_a_flight_lands_on_the_ground_past_a_kink_and_on_a_tiny_step():
+    y0, x_land = _over_the_rim(0.05)
+    r0, v0 = [y0[0], 0.0, y0[1]], [y0[2], 0.0, y0[3]]
+    f = fly(Coast([x_land, 0.0, 0.0]), r0, v0, G, rim_ground, max_step=0.3)
+    x, _, z = f.landing_position
+    assert f.landed and abs(z - rim_ground(x)) <= CONTACT_TOL
+    assert x == pytest.approx(x_land, abs=1e-9)
+
+    # a step of 0.3 µm in the ground (not continuous): the root is bracketed to the last bit
+    # of time on the step's face, and the contact is put on the ground
+    def stepped(x, y):
+        return 3e-7 if x >= x_land else 0.0
+
+    f = fly(Coast([x_land, 0.0, 0.0]), r0, v0, G, stepped, max_step=0.3)
+    x, y, z = f.landing_position
+    assert f.landed and abs(z - stepped(x, y)) <= CONTACT_TOL
+    assert f.r[-1, 2] == z
+
+
+def test_a_flight_into_a_cliff_face_is_not_a_landing():
+    # the ground jumps by 1 m 20 cm before the landing point: the arc meets the cliff face
+    # 0.12 m up, where no height of the ground is the landing's
+    y0, x_land = _over_the_rim(0.05)
+
+    def cliff(x, y):
+        return 1.0 if x >= x_land - 0.2 else 0.0
+
+    f = fly(Coast([x_land, 0.0, 0.0]), [y0[0], 0.0, y0[1]], [y0[2], 0.0, y0[3]], G, cliff,
+            max_step=0.3)
+    assert not f.landed
+    assert "the ground contact was not located" in f.message
+
+
+def test_an_arc_through_a_standstill_at_its_apex_is_not_a_hover():
+    # launched straight up at 5 m/s on the Moon: below STALL_SPEED for 2 · 0.1 / 1.62 = 0.12 s
+    f = fly(Coast([0.0, 0.0, 0.0]), [0.0, 0.0, 0.0], [1e-4, 0.0, 5.0], 1.62, lambda x, y: 0.0)
+    assert f.landed and f.flight_time == pytest.approx(2 * 5.0 / 1.62, rel=1e-9)
+    assert f.speed.min() < STALL_SPEED
+
+
+def test_a_min_effort_genex_flight_held_up_at_its_energy_ceiling_is_ended_as_a_hover():
+    # onto a 3.24 m step 10 m away, γ_f = -86.9°: GENEX with the min-effort time to go
+    # overshoots to x = 44 m and holds the robot up at its energy ceiling (0.075 m/s, the
+    # thrust = g) for as long as it is let
+    g, top, edge = 9.81, 3.2388499037965435, 10.031252454984239
+    aim = np.array([13.448732170032283, 0.0, top])
+
+    def step(x, y):
+        return min(top, max(0.0, (x - edge) * top / 0.1))
+
+    law = GenexLaw(aim, math.radians(-86.8723401176242), 0.0, g, time_to_go="min_effort")
+    v0 = launch_velocity(np.zeros(3), aim, math.radians(40.20478757723936), 14.693903976002979)
+    f = fly(law, np.zeros(3), v0, g, step)
+    assert not f.landed and "hovers at its energy ceiling" in f.message
+    slow = f.t[f.speed >= STALL_SPEED][-1]  # the last state above the stall speed
+    assert 1.0 < f.t[-1] - slow < 1.0 + 0.2 + 1e-9  # ended within a step of the hover time
+    assert f.speed[-1] < STALL_SPEED and f.r[-1, 0] > 40.0
+
+
+def _random_hop(rng):
+    """A hop drawn off the acceptance grid: γ_i 20-75°, γ_f -90...-20°, 5-80 m, Δz ±5 m,
+    g 1.62-9.81 m/s², launch speed 0.9-1.15× the unguided arc's."""
+    g = float(rng.uniform(1.62, 9.81))
+    d, dz = float(rng.uniform(5.0, 80.0)), float(rng.uniform(-5.0, 5.0))
+    psi = float(rng.uniform(-math.pi, math.pi))
+    aim = np.array([d * math.cos(psi), d * math.sin(psi), dz])
+    gi = math.radians(rng.uniform(20.0, 75.0))
+    gf = math.radians(rng.uniform(-90.0, -20.0))
+    return aim, gi, gf, g, float(rng.uniform(0.9, 1.15))
+
+
+def test_the_reported_effort_is_the_accurate_flights_to_1e_4():
+    # the effort integrated on the Dormand-Prince stages at rtol 1e-6 was up to 1.7 % low on
+    # small efforts (the stage states' feedback command is noisy); from the accepted states'
+    # commands it is the effort of the same flight at rtol 1e-10
+    rng = np.random.default_rng(4)
+    n = 0
+    while n < 25:
+        aim, gi, gf, g, k = _random_hop(rng)
+        v = ballistic_launch_speed(np.zeros(3), aim, gi, g)
+        try:
+            law = prepare_hop(np.zeros(3), aim, gi, gf, g, speed=v * k)
+        except InfeasibleHop:
+            continue
+        v0 = launch_velocity(np.zeros(3), aim, gi, v * k)
+        ramp = _plane(aim)
+        a = fly(law, np.zeros(3), v0, g, ramp)
+        b = fly(law, np.zeros(3), v0, g, ramp, rtol=1e-10, atol=1e-10)
+        assert a.landed and b.landed
+        assert a.control_effort == pytest.approx(b.control_effort, rel=3e-4, abs=1e-9)
+        assert a.delta_v == pytest.approx(b.delta_v, rel=1e-3, abs=1e-9)
+        n += 1
+
+
+def _plane(aim):
+    k = aim[2] / (aim[0] ** 2 + aim[1] ** 2)
+
+    def ground(x, y):
+        return k * (x * aim[0] + y * aim[1])
+
+    return ground
