@@ -65,6 +65,8 @@ SECTIONS = (
      f"{PY} -m bench.bench_pinpoint", f"{PY} -m bench.bench_pinpoint --quick"),
     ("startup", "bench_startup", "Start-up: whole commands, the pytest plugin outside the project",
      f"{PY} -m bench.bench_startup", None),
+    ("navigation", "bench_navigation", "Navigation: knowledge errors, consistency and cost",
+     f"{PY} -m bench.bench_navigation", f"{PY} -m bench.bench_navigation --quick"),
 )
 HISTORY = "History"
 SEED_HISTORY = (

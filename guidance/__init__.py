@@ -16,6 +16,9 @@ PlannedLaw, GenexLaw
     ``laws.REGISTRY`` of the names ``guidance.time_to_go`` takes).
 genex_command, gains, predicted_effort
     The GENEX command of Mondal & Upadhyay (2024), section 3.1, vectorized.
+fly_navigated, NavSettings
+    The hop flown on its estimated state: sensors, an extended Kalman filter and the thruster's
+    realisation through the believed attitude (:mod:`hopmission.guidance.navigation`).
 """
 
 # The names are imported on first use (PEP 562), so that importing a light submodule
@@ -30,6 +33,7 @@ _SUBMODULE = {
     **dict.fromkeys(("ballistic_launch_speed", "hop_geometry", "launch_velocity",
                      "seed_launch_speed"), "launch"),
     **dict.fromkeys(("Command", "GenexLaw", "PlannedLaw"), "laws"),
+    **dict.fromkeys(("NavSettings", "fly_navigated"), "navigation"),
     **dict.fromkeys(("HopPlan", "plan_hop"), "plan"),
     **dict.fromkeys(("attitude_correction", "thruster_direction"), "thruster"),
     **dict.fromkeys(("min_effort_time_to_go", "range_over_speed"), "time_to_go"),
@@ -76,6 +80,8 @@ __all__ = [
     "Command",
     "GenexLaw",
     "PlannedLaw",
+    "NavSettings",
+    "fly_navigated",
     "HopPlan",
     "plan_hop",
     "attitude_correction",
