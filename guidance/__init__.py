@@ -23,6 +23,8 @@ fly_navigated, NavSettings
 
 # The names are imported on first use (PEP 562), so that importing a light submodule
 # (``hopmission.guidance.errors`` for the exception) does not load the flight code and scipy.
+from .lazy import lazy_names
+
 _SUBMODULE = {
     "InfeasibleHop": "errors",
     **dict.fromkeys(("Flight", "fly", "fly_hop", "launch_speed_for", "prepare_hop"), "flight"),
@@ -40,20 +42,9 @@ _SUBMODULE = {
 }
 
 
-def __getattr__(name):
-    try:
-        module = _SUBMODULE[name]
-    except KeyError:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}") from None
-    import importlib
+__getattr__, __dir__ = lazy_names(__name__, {n: f".{m}" for n, m in _SUBMODULE.items()},
+                                   globals())
 
-    value = getattr(importlib.import_module(f"{__name__}.{module}"), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__():
-    return sorted(set(globals()) | set(_SUBMODULE))
 
 
 __all__ = [

@@ -22,35 +22,24 @@ no rerun until a function that needs them is called).
 
 from __future__ import annotations
 
+from hopmission.guidance.lazy import lazy_names
+
 __version__ = "0.2.0"
 
-#: public name -> (module, attribute); resolved lazily by :func:`__getattr__`.
+#: public name -> the module it is imported from, on first use.
 _API = {
-    "load_mission": ("hopmission.planner.mission", "load_mission"),
-    "run_mission": ("hopmission.planner.run", "run_mission"),
-    "write_recording": ("hopmission.planner.record", "write_recording"),
-    "read_summary": ("hopmission.planner.inspect", "read_summary"),
-    "run_campaign": ("hopmission.planner.campaign", "run_campaign"),
-    "list_examples": ("hopmission.bundled", "list_examples"),
-    "copy_examples": ("hopmission.bundled", "copy_examples"),
-    "MissionError": ("hopmission.planner.errors", "MissionError"),
-    "InfeasibleHop": ("hopmission.guidance.errors", "InfeasibleHop"),
+    "load_mission": "hopmission.planner.mission",
+    "run_mission": "hopmission.planner.run",
+    "write_recording": "hopmission.planner.record",
+    "read_summary": "hopmission.planner.inspect",
+    "run_campaign": "hopmission.planner.campaign",
+    "list_examples": "hopmission.bundled",
+    "copy_examples": "hopmission.bundled",
+    "MissionError": "hopmission.planner.errors",
+    "InfeasibleHop": "hopmission.guidance.errors",
 }
 
 __all__ = ["__version__", *_API]
 
 
-def __getattr__(name):
-    try:
-        module, attr = _API[name]
-    except KeyError:
-        raise AttributeError(f"module 'hopmission' has no attribute {name!r}") from None
-    import importlib
-
-    value = getattr(importlib.import_module(module), attr)
-    globals()[name] = value
-    return value
-
-
-def __dir__():
-    return sorted(set(globals()) | set(_API))
+__getattr__, __dir__ = lazy_names(__name__, _API, globals())

@@ -152,7 +152,7 @@ def test_entry_points_are_imported_by_no_module():
 def test_the_pytest_plugin_loads_no_numerics():
     # pytest loads the plugin in every run of the environment: numpy only once a mission runs
     code = ("import sys, hopmission.planner.pytest_plugin; "
-            "print(sorted(m for m in ('numpy', 'scipy', 'rerun', 'hopmission.guidance') "
+            "print(sorted(m for m in ('numpy', 'scipy', 'rerun', 'hopmission.guidance.flight') "
             "if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"

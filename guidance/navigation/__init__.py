@@ -8,6 +8,8 @@ loading the numerics).
 """
 
 # The names are imported on first use (PEP 562), as in hopmission.guidance.
+from ..lazy import lazy_names
+
 _SUBMODULE = {
     **dict.fromkeys(("N_STATE", "nees"), "ekf"),
     **dict.fromkeys(("Innovation", "NavFlight", "NavKnowledge", "fly_navigated",
@@ -37,17 +39,6 @@ __all__ = [
 ]
 
 
-def __getattr__(name):
-    try:
-        module = _SUBMODULE[name]
-    except KeyError:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}") from None
-    import importlib
+__getattr__, __dir__ = lazy_names(__name__, {n: f".{m}" for n, m in _SUBMODULE.items()},
+                                   globals())
 
-    value = getattr(importlib.import_module(f"{__name__}.{module}"), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__():
-    return sorted(set(globals()) | set(_SUBMODULE))
