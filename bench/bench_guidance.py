@@ -2,7 +2,7 @@
 
     .venv/bin/python -m bench.bench_guidance            # markdown tables on stdout
 
-The acceptance grid of issue 2 (section 5 geometry: start (30, 20, 0), aim (50, 50, 0) or
+The acceptance grid (section 5 geometry: start (30, 20, 0), aim (50, 50, 0) or
 (50, 50, 3), g = 4.9 m/s², ballistic launch; γ_i 30/50/70°, γ_f −90/−70/−50/−30°) is flown with
 every time-to-go mode.
 

@@ -1,4 +1,4 @@
-"""Benchmark: dispersion campaigns (issue 7), guided hops with settle chains per second per core.
+"""Benchmark: dispersion campaigns, guided hops with settle chains per second per core.
 
     .venv/bin/python -m bench.bench_montecarlo            # markdown tables
     .venv/bin/python -m bench.bench_montecarlo --quick    # fewer runs

@@ -1,4 +1,4 @@
-"""Benchmark: writing the recording (issue 5), bulk columns against a per-sample log loop.
+"""Benchmark: writing the recording, bulk columns against a per-sample log loop.
 
     python -m bench.bench_record                 # markdown table
     python -m bench.bench_record --hops 200      # a smaller synthetic case

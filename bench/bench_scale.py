@@ -1,4 +1,4 @@
-"""Speed and scale (issue 6): ours against an afternoon baseline, missions of 1-1000 hops.
+"""Speed and scale: ours against a scipy baseline, missions of 1-1000 hops.
 
     .venv/bin/python -m bench.bench_scale            # all sections, markdown on stdout
     .venv/bin/python -m bench.bench_scale --quick    # smaller sizes (about a minute)
@@ -8,7 +8,7 @@
 Sections (``--only`` names):
 
 ``hop``
-    Per-hop time (flight + settle chain) against the *afternoon baseline*, measured in the same run
+    Per-hop time (flight + settle chain) against the *scipy baseline*, measured in the same run
     on the same hops: GENEX (section 3.1) with gravity absorbed in the zero-effort errors and ``T =
     |R_f - R| / |V|`` (floored at 0.05 s like :class:`hopmission.guidance.GenexLaw`), projected on
     the plane normal to the velocity (the thrust is lateral), integrated by
@@ -319,7 +319,7 @@ def hop_table(name, hops, repeat):
 
 def hop_section(quick=False):
     repeat = 3 if quick else 5
-    lines = ["### Per hop: ours against the afternoon baseline", "",
+    lines = ["### Per hop: ours against the scipy baseline", "",
              f"Baseline (see the module docstring): GENEX with gravity-compensated zero-effort "
              f"errors and T = range/speed (floor {BASE_T_FLOOR} s), lateral part only, "
              f"`solve_ivp` RK45 rtol = atol = {BASE_RTOL:g}, numpy right-hand side, terminal "
@@ -347,11 +347,11 @@ def hop_section(quick=False):
         return "met" if x >= 20 else "not met"
 
     lines.append(
-        f"Goal ≥ 20× the baseline per hop (the issue's measure: flight + settle chain, the "
-        f"pre-launch plan made before): {g['ratio_prepared']:.1f}× on the acceptance grid, "
+        f"Goal ≥ 20× the baseline per hop (the measure its goal is stated in: flight + settle chain,
+        the " f"pre-launch plan made before): {g['ratio_prepared']:.1f}× on the acceptance grid, "
         f"{lu['ratio_prepared']:.1f}× on the lunar heightmap ({'met' if ok else 'not met'}). "
-        f"Counting the pre-launch plan too (work the baseline does not do): "
-        f"{g['ratio']:.1f}× ({met(g['ratio'])}) and {lu['ratio']:.1f}× ({met(lu['ratio'])}).")
+        f"Counting the pre-launch plan too (work the baseline does not do): " f"{g['ratio']:.1f}×
+        ({met(g['ratio'])}) and {lu['ratio']:.1f}× ({met(lu['ratio'])}).")
     LAST["hop"] = head
     return lines
 

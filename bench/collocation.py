@@ -37,11 +37,11 @@ table below). On the three hops of the refinement table ``J`` at ``N = 80`` is w
 (relative) of ``N = 320``, and on all 24 grid hops it agrees with the indirect solution to
 2e-7, that solver's own accuracy (``solve_bvp`` tolerance 1e-7).
 
-The tables: mesh refinement on three hard hops with the indirect solution beside it; and the
-effort of the flown hops of every time-to-go mode against this optimum on the acceptance grid
-of issue 2 (section 5 geometry: start (30, 20, 0), aim (50, 50, 0) or (50, 50, 3), g = 4.9 m/s²,
-ballistic launch, γ_i 30/50/70°, γ_f −90/−70/−50/−30°). Hops whose optimum is below 1e-3 m²/s³
-(γ_f equal to the unguided arc's own impact angle) are left out of the ratios, as in the issue.
+The tables: mesh refinement on three hard hops with the indirect solution beside it; and the effort
+of the flown hops of every time-to-go mode against this optimum on the acceptance grid (section 5
+geometry: start (30, 20, 0), aim (50, 50, 0) or (50, 50, 3), g = 4.9 m/s², ballistic launch, γ_i
+30/50/70°, γ_f −90/−70/−50/−30°). Hops whose optimum is below 1e-3 m²/s³ (γ_f equal to the unguided
+arc's own impact angle) are left out of the ratios, as in the acceptance grid.
 """
 
 from __future__ import annotations

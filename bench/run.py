@@ -70,7 +70,7 @@ SECTIONS = (
 )
 HISTORY = "History"
 SEED_HISTORY = (
-    # Measured by `python -m bench --quick` while issue 6 was being worked on, before the
+    # Measured by `python -m bench --quick` while was being worked on, before the
     # RESULTS.md that first carried this table (the "before" of the profile-guided fixes):
     # at 9276a58 the drift scan's settle chains and SLSQP plans took 89 % of a mission.
     "| 2026-12-13 | 9276a582ff+dirty | quick | 116.2 | 20.6 | 5.6× | 16.58 | 19.00 | 0.99 "
@@ -295,7 +295,7 @@ def history_section(rows):
     return [f"## {HISTORY}", "",
             "One row per full or quick run of `python -m bench` that included the scale "
             "section: the acceptance-grid hop (ours = planned fly_hop + settle) against the "
-            "afternoon baseline, the 100-hop missions (planned + flown + recorded) and the "
+            "scipy baseline, the 100-hop missions (planned + flown + recorded) and the "
             "log-log growth of mission cost from 10 hops on.", "",
             "| " + " | ".join(HISTORY_COLUMNS) + " |",
             "|" + "|".join("---" if i < 3 else "---:" for i in range(len(HISTORY_COLUMNS)))

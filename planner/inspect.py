@@ -31,7 +31,7 @@ class RecordingError(ValueError):
 
 
 def read_summary(path, entity=SUMMARY_ENTITY) -> dict:
-    """The JSON summary (CONTRACTS §3) stored in a hopmission recording.
+    """The JSON summary stored in a hopmission recording.
 
     Parameters
     ----------

@@ -1,6 +1,6 @@
 """Mission files: YAML → validated :class:`Mission`.
 
-A mission file (CONTRACTS §1) names a terrain, a robot, guidance/bounce/planner settings and
+A mission file names a terrain, a robot, guidance/bounce/planner settings and
 a list of waypoints. :func:`load_mission` reads one, validates every field and returns frozen
 dataclasses in SI units and radians (degrees exist only in the YAML). Anything wrong raises
 :class:`hopmission.planner.errors.MissionError` with ONE line::
@@ -31,7 +31,7 @@ How the file is read
 
 Variants
 --------
-``variants:`` (an extension of CONTRACTS §1) is a list of ``{label: ..., <overrides>}``.
+``variants:`` (an extension of the mission format) is a list of ``{label: ..., <overrides>}``.
 Each variant is the base mission deep-merged with its overrides -- mappings merge key by
 key, lists and scalars replace, and ``terrain`` is replaced as a whole when the override
 gives ``type`` -- and is validated like a full mission; its errors name

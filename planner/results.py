@@ -249,7 +249,7 @@ class HopRecord:
         return self.figures["final_error"]
 
     def summary(self):
-        """The hop record of the JSON summary (CONTRACTS §3), degrees and SI."""
+        """The hop record of the JSON summary, degrees and SI."""
         x, b, c, nav = self.figures, self.bounces, self.choice, self.navigation
         return {
             "index": self.index,
@@ -383,7 +383,7 @@ class MissionResult:
         return tuple(h for r in self.runs for h in r.hops)
 
     def summary(self, recording=None):
-        """The JSON summary of CONTRACTS §3 (plus ``variants`` and ``seed``)."""
+        """The JSON summary (plus ``variants`` and ``seed``)."""
         return {
             "mission": self.mission.name,
             "gravity": float(self.mission.gravity),

@@ -1,7 +1,7 @@
 """The hop table and the campaign table, defined once, rendered as plain text or markdown.
 
 The CLI prints them as plain text (``hopmission plan``, ``inspect``, ``montecarlo``) and the
-recording shows them as markdown; both are built from the JSON summaries (CONTRACTS §3 and
+recording shows them as markdown; both are built from the JSON summaries (the mission's, and
 :func:`hopmission.planner.results.campaign_summary`), so ``inspect`` can print them from a
 recording alone. Each column is one :class:`Column` row of :data:`HOP_COLUMNS` or
 :data:`CAMPAIGN_COLUMNS`: its headers in the two renderings and how a cell reads.

@@ -1,4 +1,4 @@
-"""Guided flight acceptance (issue 2): accuracy, energy, launch errors, zero-effort arc."""
+"""Guided flight acceptance: accuracy, energy, launch errors, zero-effort arc."""
 
 import math
 import os

@@ -52,7 +52,7 @@ def test_seed_formula_equals_ballistic_on_level_ground_and_paper_value():
         a = seed_launch_speed(START, aim, math.radians(gi), 4.9)
         b = ballistic_launch_speed(START, aim, math.radians(gi), 4.9)
         assert a == pytest.approx(b, rel=1e-12)
-    # CONTRACTS example: γ_i = 50°, paper case geometry -> 13.39 m/s
+    # the README example: γ_i = 50°, paper case geometry -> 13.39 m/s
     assert seed_launch_speed(START, aim, math.radians(50), 4.9) == pytest.approx(13.39, abs=5e-3)
     # with a rise the seed ignores Δz: the unguided arc falls short
     rise = np.array([50.0, 50.0, 3.0])

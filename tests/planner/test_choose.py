@@ -1,4 +1,4 @@
-"""γ_f choice internals (issue 6): the drift scan's lattice, the fast drift path, warm plans."""
+"""γ_f choice internals: the drift scan's lattice, the fast drift path, warm plans."""
 
 import math
 from pathlib import Path

@@ -1,4 +1,4 @@
-"""CLI contract (CONTRACTS §2): exit codes 0/2/3, one-line errors, nothing written on failure."""
+"""CLI contract: exit codes 0/2/3, one-line errors, nothing written on failure."""
 
 import json
 from pathlib import Path

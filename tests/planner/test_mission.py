@@ -1,4 +1,4 @@
-"""Mission files (CONTRACTS §1): validation, error messages, limits, variants, examples.
+"""Mission files: validation, error messages, limits, variants, examples.
 
 Every error is checked for the exact ``<file>:<line>: <field>: `` prefix: the expected line
 is the line of the YAML text marked with ``#<``.

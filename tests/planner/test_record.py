@@ -1,4 +1,4 @@
-"""Recordings (issue 5): `rerun rrd verify`, inspect == plan, read-back contents, atomic
+"""Recordings: `rerun rrd verify`, inspect == plan, read-back contents, atomic
 writes, CLI error paths."""
 
 import json

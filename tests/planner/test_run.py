@@ -1,4 +1,4 @@
-"""Missions end to end (issue 4): paper cases, traverses, γ_f choice, aim compensation, routing."""
+"""Missions end to end: paper cases, traverses, γ_f choice, aim compensation, routing."""
 
 import dataclasses
 import math
