@@ -347,11 +347,11 @@ def hop_section(quick=False):
         return "met" if x >= 20 else "not met"
 
     lines.append(
-        f"Goal ≥ 20× the baseline per hop (the measure its goal is stated in: flight + settle chain,
-        the " f"pre-launch plan made before): {g['ratio_prepared']:.1f}× on the acceptance grid, "
+        f"Goal ≥ 20× the baseline per hop (flight + settle chain, the "
+        f"pre-launch plan made before): {g['ratio_prepared']:.1f}× on the acceptance grid, "
         f"{lu['ratio_prepared']:.1f}× on the lunar heightmap ({'met' if ok else 'not met'}). "
-        f"Counting the pre-launch plan too (work the baseline does not do): " f"{g['ratio']:.1f}×
-        ({met(g['ratio'])}) and {lu['ratio']:.1f}× ({met(lu['ratio'])}).")
+        f"Counting the pre-launch plan too (work the baseline does not do): "
+        f"{g['ratio']:.1f}× ({met(g['ratio'])}) and {lu['ratio']:.1f}× ({met(lu['ratio'])}).")
     LAST["hop"] = head
     return lines
 
