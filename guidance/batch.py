@@ -135,6 +135,7 @@ def fly_batch(
     height,
     *,
     ground=None,
+    ground_offset=None,
     thrust_scale=None,
     t0=0.0,
     t_max=None,
@@ -163,6 +164,10 @@ def fly_batch(
     ground : callable, optional
         The scalar ``ground(x, y)`` for runs flown by :func:`hopmission.guidance.flight.fly`;
         default ``height`` on one point.
+    ground_offset : callable, optional
+        ``ground_offset(runs, x, y) -> dz`` (m): run ``runs[i]`` meets the ground
+        ``height(x, y) + dz`` instead (e.g. an error of the elevation map), ``runs`` the run
+        indices (``0 … N-1``) and ``x, y`` arrays of one size. Default none.
     thrust_scale : array_like, shape (N,), optional
         Delivered / commanded acceleration per run, ``> 0`` (default 1).
     t0, t_max, max_lateral_accel, thruster_elevation, rtol, atol, max_step
@@ -190,6 +195,15 @@ def fly_batch(
     if ground is None:
         def ground(x, y):
             return float(height(np.array([x]), np.array([y]))[0])
+
+    def ground_of(i):  # the scalar ground of run i
+        if ground_offset is None:
+            return ground
+
+        def lifted(x, y):
+            dz = ground_offset(np.array([i]), np.array([x]), np.array([y]))
+            return ground(x, y) + float(dz[0])
+        return lifted
     a_max = None if max_lateral_accel is None else float(max_lateral_accel)
     plan = getattr(law, "plan", None)
     if t_max is None:
@@ -213,21 +227,25 @@ def fly_batch(
     if blaw is not None:
         fun = _Rhs(blaw, g, float(law.heading), a_max, scale)
 
-        def event(Y):
-            return Y[:, 2] - height(Y[:, 0], Y[:, 1])
+        def event(runs, Y):
+            z = height(Y[:, 0], Y[:, 1])
+            if ground_offset is not None:
+                z = z + ground_offset(runs, Y[:, 0], Y[:, 1])
+            return Y[:, 2] - z
 
         def keep(idx, t, Y):  # every recorded state: the history, and the largest |u|
             hist.append((idx, t, Y))
             uv, uh, _ = fun.commands(idx, t, Y)
             umax[idx] = np.maximum(umax[idx], np.hypot(uv, uh))
 
-        below = ~(event(out_y) >= -1e-9)
+        below = ~(event(np.arange(N), out_y) >= -1e-9)
         status[below] = BELOW_GROUND
         live = np.flatnonzero(~below)
         if live.size:
             res = integrate.dopri45_batch(fun, live, float(t0), out_y[live], t_end, rtol=rtol,
                                           atol=atol, event=event, max_step=max_step,
-                                          record=keep if record else None, quadrature=(6,))
+                                          record=keep if record else None, quadrature=(6,),
+                                          event_rows=True)
             out_t[live], out_y[live], nfev[live] = res.t, res.y, res.nfev
             status[live] = _FROM_INTEGRATION[res.status]
     else:
@@ -235,14 +253,14 @@ def fly_batch(
 
     flights = [None] * N if record else None
     for i in np.flatnonzero(scalar).tolist():
-        f = fly(law, r0[i], v0[i], g, ground, t0=t0, t_max=t_max, max_lateral_accel=a_max,
+        f = fly(law, r0[i], v0[i], g, ground_of(i), t0=t0, t_max=t_max, max_lateral_accel=a_max,
                 thruster_elevation=thruster_elevation, rtol=rtol, atol=atol, max_step=max_step,
                 thrust_scale=float(scale[i]))
         out_t[i] = f.landing_time
         out_y[i, :3], out_y[i, 3:6] = f.landing_position, f.landing_velocity
         out_y[i, 6], out_y[i, 7] = f.control_effort, f.delta_v
         status[i] = LANDED if f.landed else (
-            LEFT_TERRAIN if not np.isfinite(ground(*f.r[-1, :2])) else TIMEOUT)
+            LEFT_TERRAIN if not np.isfinite(ground_of(i)(*f.r[-1, :2])) else TIMEOUT)
         umax[i] = f.max_lateral_accel
         nfev[i] = f.nfev
         if record:

@@ -632,7 +632,8 @@ def _locate_rows(fun, event, idx, t0, y0, f0, t1, y1, f1, g0, g1):
     """:func:`_locate` on rows, each on its own: ``(t, y, f, nfev)`` of the event.
 
     The working set shrinks as rows converge; every row follows its own iterates (the Illinois
-    rule, then bisection) and ends at its evaluated state of least ``|g|``.
+    rule, then bisection) and ends at its evaluated state of least ``|g|``. ``event(k, Y)``
+    takes the rows' positions ``k`` in ``idx`` too.
     """
     a, ga, b, gb = t0.copy(), g0.copy(), t1.copy(), g1.copy()
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -671,7 +672,7 @@ def _locate_rows(fun, event, idx, t0, y0, f0, t1, y1, f1, g0, g1):
             yy[before], ff[before] = y0[todo[before]], f0[todo[before]]
         ye[todo], fe[todo] = yy, ff
         nfev[todo] += 6
-        gt = event(yy)
+        gt = event(idx[todo], yy)
         ge[todo] = gt
         nearer = np.abs(gt) < best[todo]
         if nearer.any():
@@ -744,7 +745,7 @@ class _RowQuadrature:
 
 
 def dopri45_batch(fun, idx, t0, y0, t_end, *, rtol=1e-7, atol=1e-7, event=None,
-                  max_step=math.inf, record=None, quadrature=()):
+                  max_step=math.inf, record=None, quadrature=(), event_rows=False):
     """Integrate ``N`` independent states ``y' = fun(t, y)``, one per row, each on its own.
 
     The method of :func:`dopri45` (the same tableau, error norm, controller, initial step and
@@ -769,6 +770,9 @@ def dopri45_batch(fun, idx, t0, y0, t_end, *, rtol=1e-7, atol=1e-7, event=None,
     event : callable, optional
         ``event(Y) -> g`` per row; a row stops where ``g`` crosses from positive to
         non-positive (located exactly), or where it is ``nan`` (:data:`UNDEFINED`).
+    event_rows : bool, optional
+        Call ``event(idx_rows, Y)`` instead, with the ids of the rows (as ``fun``): an event
+        that differs from row to row.
     record : callable, optional
         ``record(idx, t, Y)``, called with every recorded state: the start, each accepted step
         and the event.
@@ -795,10 +799,13 @@ def dopri45_batch(fun, idx, t0, y0, t_end, *, rtol=1e-7, atol=1e-7, event=None,
     def rhs(k, tt, yy):  # fun on rows k (positions in 0..N-1)
         return fun(idx[k], tt, yy)
 
+    def ev(k, yy):  # the event on rows k (positions in 0..N-1)
+        return event(idx[k], yy) if event_rows else event(yy)
+
     h, k = _initial_step(lambda tt, yy: rhs(rows, tt, yy), t, Y, F, atol, rtol, _ARRAY_OPS)
     nfev += k
     h = np.minimum(np.minimum(h, max_step), t_end - t)
-    g_prev = event(Y) if event is not None else np.ones(N)
+    g_prev = ev(rows, Y) if event is not None else np.ones(N)
     if record is not None:
         record(idx, t.copy(), Y.copy())
     act = rows
@@ -826,7 +833,7 @@ def dopri45_batch(fun, idx, t0, y0, t_end, *, rtol=1e-7, atol=1e-7, event=None,
         if ia.size:
             tn = t[ia] + ha[acc]
             Ya, Fa = Yn[acc], Fn[acc]
-            gn = event(Ya) if event is not None else np.ones(ia.size)
+            gn = ev(ia, Ya) if event is not None else np.ones(ia.size)
             cross = (g_prev[ia] > 0.0) & (gn <= 0.0)
             gone = np.isnan(gn)
             if cross.any():
@@ -863,7 +870,7 @@ def dopri45_batch(fun, idx, t0, y0, t_end, *, rtol=1e-7, atol=1e-7, event=None,
     if brackets:  # locate the event of every row that met it
         cat = [np.concatenate([b[k] for b in brackets]) for k in range(9)]
         bi = cat[0]
-        te, ye, fe, k = _locate_rows(rhs, event, *cat)
+        te, ye, fe, k = _locate_rows(rhs, ev, *cat)
         out_t[bi], out_y[bi] = te, ye
         nfev[bi] += k
         if quad is not None:

@@ -53,6 +53,7 @@ On level ground both models give ``v' = μ (v_x, v_y, -v_z)``.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -343,6 +344,15 @@ class Bounces:
     def duration(self) -> float:
         """Time from landing to the last impact (s)."""
         return float(self.times[-1])
+
+    def raised(self, dz: float) -> Bounces:
+        """The same chain ``dz`` (m) higher: on a terrain raised by ``dz`` everywhere (the
+        impact patches' normals, restitutions and the bounce flights are unchanged)."""
+        if dz == 0.0:
+            return self
+        up = np.array([0.0, 0.0, float(dz)])
+        return dataclasses.replace(self, impacts=self.impacts + up,
+                                   arcs=tuple(a + up for a in self.arcs), settle=self.settle + up)
 
 
 def bounce_velocity(v_in, normal, mu, model="specular", heading=None) -> np.ndarray:

@@ -15,11 +15,17 @@ Errors (``dispersions:`` of the mission, standard deviations; normal draws):
 - per hop: ``launch_angle_deg`` (elevation), ``launch_heading_deg``, ``launch_speed`` (m/s,
   the speed kept >= 1 % of the planned one), ``thrust_scale`` (the thruster delivers
   ``1 + ε`` of the command, kept >= 0.05), ``restitution`` (added to every patch's μ in the
-  hop's bounce chain, clipped to [0, 1]).
+  hop's bounce chain, clipped to [0, 1]), ``terrain_height`` (m, the elevation map's own
+  error: the true ground around hop ``k``'s landing is the map raised by ``ε_k``; over the
+  first half of the hop, from its start toward its aim, the raise goes linearly from the
+  previous hop's ``ε_{k-1}`` (0 for the first hop) to ``ε_k``, so the ground under the start is
+  the one the robot settled on; the bounce chain runs on the map raised by the landing point's
+  raise).
 
 Every run ``i`` of a campaign with seed ``S`` has its own seed :func:`run_seed` ``(S, i)``,
 and its draws come from ``numpy.random.default_rng(run seed)`` in a fixed layout (2 normals
-for the start, then 5 per planned hop, whichever deviations are zero), so
+for the start, 5 per planned hop, then 1 per planned hop for the terrain height, whichever
+deviations are zero), so
 ``hopmission plan MISSION.yaml --seed <run seed>`` replays that run alone, and the draws of a
 run do not depend on how many runs, workers or chunks there are.
 
@@ -99,10 +105,27 @@ def run_seed(seed, index):
 
 
 def _draws(seed, n_hops):
-    """``(start (2,), per hop (n_hops, 5))`` standard normal draws of one run."""
+    """``(start (2,), per hop (n_hops, 5), terrain height per hop (n_hops,))`` standard normal
+    draws of one run."""
     rng = np.random.default_rng(int(seed))
     start = rng.standard_normal(2)
-    return start, rng.standard_normal((n_hops, DRAWS_PER_HOP))
+    per_hop = rng.standard_normal((n_hops, DRAWS_PER_HOP))
+    return start, per_hop, rng.standard_normal(n_hops)
+
+
+def _map_error(start, aim, eps_before, eps):
+    """``ground_offset(runs, x, y)`` of one hop's flight (:func:`fly_batch`): the raise of the
+    true ground over the map (m), ``eps_before`` at the start, ``eps`` from halfway to the aim
+    on, linear in between along start → aim (arrays over the hop's runs)."""
+    sx, sy = start[:, 0], start[:, 1]
+    ux, uy = aim[0] - sx, aim[1] - sy
+    n2 = np.maximum(ux * ux + uy * uy, 1e-12)
+
+    def offset(runs, x, y):
+        lam = np.clip(2.0 * ((x - sx[runs]) * ux[runs] + (y - sy[runs]) * uy[runs]) / n2[runs],
+                      0.0, 1.0)
+        return eps_before[runs] + lam * (eps[runs] - eps_before[runs])
+    return offset
 
 
 # ------------------------------------------------------------------------------ the nominal
@@ -179,8 +202,10 @@ def fly_runs(kit: _Kit, runs, seeds, record=False):
     failure, records = table.failure, table.records
     Z0 = np.empty((R, 2))
     Z = np.empty((R, H, DRAWS_PER_HOP))
+    ZT = np.empty((R, H))
     for j, s in enumerate(seeds.tolist()):
-        Z0[j], Z[j] = _draws(s, H)
+        Z0[j], Z[j], ZT[j] = _draws(s, H)
+    eps = np.zeros(R)  # the map's error under each run's start (m)
     alive = np.ones(R, dtype=bool)
     if H == 0:
         return table
@@ -212,9 +237,12 @@ def fly_runs(kit: _Kit, runs, seeds, record=False):
         c = np.cos(gam)
         v0 = V[:, None] * np.stack([c * np.cos(psi), c * np.sin(psi), np.sin(gam)], axis=1)
         scale = np.maximum(1.0 + d.thrust_scale * z[:, 4], 0.05)
-        bf = fly_batch(law, start, v0, kit.g, height, ground=ground, thrust_scale=scale,
-                       max_lateral_accel=a_max, thruster_elevation=kit.robot.thruster_elevation,
-                       record=record)
+        lift = None
+        if d.terrain_height > 0.0:
+            lift = _map_error(start, h.aim, eps[idx], d.terrain_height * ZT[idx, k])
+        bf = fly_batch(law, start, v0, kit.g, height, ground=ground, ground_offset=lift,
+                       thrust_scale=scale, max_lateral_accel=a_max,
+                       thruster_elevation=kit.robot.thruster_elevation, record=record)
         for jj, j in enumerate(idx.tolist()):
             if bf.status[jj] != LANDED:
                 why = {TIMEOUT: "did not meet the ground in time",
@@ -224,10 +252,12 @@ def fly_runs(kit: _Kit, runs, seeds, record=False):
                 alive[j] = False
                 continue
             rl, vl = bf.landing_position[jj], bf.landing_velocity[jj]
+            raise_ = 0.0 if lift is None else float(
+                lift(np.array([jj]), rl[:1], rl[1:2])[0])
             try:
-                ch = settle(terrain, rl, vl, kit.g, b, label=f"hop {k}",
+                ch = settle(terrain, rl - (0.0, 0.0, raise_), vl, kit.g, b, label=f"hop {k}",
                             heading=float(law.heading),
-                            restitution_shift=float(d.restitution * z[jj, 3]))
+                            restitution_shift=float(d.restitution * z[jj, 3])).raised(raise_)
             except (TerrainExit, ValueError, MissionError) as exc:
                 failure[j] = f"hop {k}: {exc}".replace(f"hop {k}: hop {k}: ", f"hop {k}: ")
                 alive[j] = False
@@ -242,6 +272,7 @@ def fly_runs(kit: _Kit, runs, seeds, record=False):
                 records[j].append((h, v0[jj].copy(), t_mission[j], bf.flights[jj], ch))
             t_mission[j] += fig["flight_time"] + float(ch.times[-1])
             pos[j] = ch.settle
+            eps[j] = raise_
     return table
 
 

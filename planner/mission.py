@@ -175,6 +175,9 @@ class Dispersions:
         σ of each horizontal coordinate of the first hop's start (m).
     thrust_scale : float
         σ of the thruster's delivered/commanded ratio (fraction; 0.05 = 5 %).
+    terrain_height : float
+        σ of the elevation map's error (m): the true ground around each hop's landing is the
+        map raised by one draw of it (see :mod:`hopmission.planner.campaign`).
     """
 
     launch_angle: float = 0.0
@@ -183,12 +186,14 @@ class Dispersions:
     restitution: float = 0.0
     start_position: float = 0.0
     thrust_scale: float = 0.0
+    terrain_height: float = 0.0
 
     @property
     def zero(self):
         """All standard deviations are zero."""
         return not any((self.launch_angle, self.launch_heading, self.launch_speed,
-                        self.restitution, self.start_position, self.thrust_scale))
+                        self.restitution, self.start_position, self.thrust_scale,
+                        self.terrain_height))
 
 
 @dataclass(frozen=True)
@@ -1182,6 +1187,7 @@ SECTIONS: dict[str, _Section] = {
         _Key("restitution", _num(lo=0, hi=0.5)),
         _Key("start_position", _num(lo=0, hi=100)),
         _Key("thrust_scale", _num(lo=0, hi=0.25)),
+        _Key("terrain_height", _num(lo=0, hi=100)),
     )),
     "navigation": _Section(NavSettings, (
         _Key("imu", _sub(_NAV_IMU)),

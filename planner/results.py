@@ -634,6 +634,7 @@ def campaign_summary(c: Campaign, recording=None, rows=False):
             "restitution": disp.restitution,
             "start_position": disp.start_position,
             "thrust_scale": disp.thrust_scale,
+            "terrain_height": disp.terrain_height,
         },
         "hops": hops,
         "success_rate": float(np.mean(c.success)) if R else 0.0,

@@ -63,8 +63,8 @@ def test_run_seeds_are_distinct_and_replayable():
     assert all(0 <= s < 2**63 for s in seeds)
     assert run_seed(7, 12) == seeds[12] and run_seed(8, 12) != seeds[12]
     # the draws of a run do not depend on the number of hops after them
-    a0, a = pc._draws(seeds[3], 5)
-    b0, b = pc._draws(seeds[3], 2)
+    a0, a, _ = pc._draws(seeds[3], 5)
+    b0, b, _ = pc._draws(seeds[3], 2)
     assert np.array_equal(a0, b0) and np.array_equal(a[:2], b)
 
 
@@ -121,7 +121,7 @@ def test_dispersions_act_where_they_should(mission, nominal, campaign):
 def test_restitution_dispersion_sets_the_bounce_speed(mission, nominal, campaign):
     seed = int(campaign.table.seeds[4])
     rep = replay_run(mission, seed, nominal=nominal)
-    _, Z = pc._draws(seed, len(nominal.hops))
+    _, Z, _ = pc._draws(seed, len(nominal.hops))
     for k, h in enumerate(rep.hops):
         b = h.bounces
         mu = min(max(0.5 + mission.dispersions.restitution * Z[k, 3], 0.0), 1.0)
@@ -347,3 +347,40 @@ def test_campaign_table_text_and_markdown_show_the_same_figures(campaign):
         assert cells[5] == f"{h['final_error_q']:.3f}/" + ("-" if pred is None else f"{pred:.3f}")
         assert m[6].replace("×", "x") == " ".join(cells[6:])  # the settle ellipse
         assert m[7].startswith(f"{h['landing_ellipse_95']['semi_major']:.4f} × ")
+
+
+def test_terrain_height_dispersion_raises_the_ground_under_each_landing():
+    """``dispersions.terrain_height``: each run lands on the map raised by its hop's draw, and
+    the next hop starts on that raised ground; the landing moves back along the arc by about
+    ``ε / tan|γ_f|`` (the ground met early or late)."""
+    sigma = 0.4
+    m = parse_mission(MISSION + f"dispersions: {{terrain_height: {sigma}}}\n")
+    nom = run_mission(m)
+    camp = run_campaign(m, 12, seed=9, workers=1, nominal=nom)
+    data = camp.table.data
+    gamma = math.radians(-65.0)
+    for j, s in enumerate(camp.table.seeds.tolist()):
+        _, _, zt = pc._draws(int(s), len(nom.hops))
+        eps = sigma * zt
+        for k, h in enumerate(nom.hops):
+            land, start = data["landing"][j, k], data["start"][j, k]
+            # the flat map is at z = 0: the landing is on the raised ground, the settle too
+            assert land[2] == pytest.approx(eps[k], abs=1e-7)
+            assert data["settle"][j, k, 2] == pytest.approx(eps[k], abs=1e-7)
+            assert start[2] == pytest.approx(0.0 if k == 0 else eps[k - 1], abs=1e-7)
+            # where the arc met the raised ground: behind the aim by about eps / tan|γ_f|
+            u = (h.aim[:2] - start[:2]) / np.linalg.norm(h.aim[:2] - start[:2])
+            along = float(np.dot(land[:2] - h.aim[:2], u))
+            assert along == pytest.approx(-eps[k] / math.tan(-gamma), rel=0.1, abs=0.01)
+    assert np.max(np.abs(data["landing"][:, :, 2])) > 0.3  # the draws did raise the ground
+    # without it, the same seeds fly exactly as before (the extra draws come last)
+    m0 = parse_mission(MISSION + DISP)
+    m1 = parse_mission(MISSION + DISP + "  terrain_height: 0.0\n")
+    a = run_campaign(m0, 4, seed=3, workers=1)
+    b = run_campaign(m1, 4, seed=3, workers=1)
+    assert np.array_equal(a.table.data["settle"], b.table.data["settle"])
+
+
+def test_terrain_height_dispersion_range():
+    with pytest.raises(MissionError, match=r"dispersions.terrain_height.*\[0, 100\]"):
+        parse_mission(MISSION + "dispersions: {terrain_height: -1}\n")
