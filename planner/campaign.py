@@ -67,6 +67,7 @@ from .results import (
     hop_figures,
     run_success,
 )
+from .robust import map_raise
 from .run import run_mission
 
 __all__ = [
@@ -112,20 +113,6 @@ def _draws(seed, n_hops):
     per_hop = rng.standard_normal((n_hops, DRAWS_PER_HOP))
     return start, per_hop, rng.standard_normal(n_hops)
 
-
-def _map_error(start, aim, eps_before, eps):
-    """``ground_offset(runs, x, y)`` of one hop's flight (:func:`fly_batch`): the raise of the
-    true ground over the map (m), ``eps_before`` at the start, ``eps`` from halfway to the aim
-    on, linear in between along start → aim (arrays over the hop's runs)."""
-    sx, sy = start[:, 0], start[:, 1]
-    ux, uy = aim[0] - sx, aim[1] - sy
-    n2 = np.maximum(ux * ux + uy * uy, 1e-12)
-
-    def offset(runs, x, y):
-        lam = np.clip(2.0 * ((x - sx[runs]) * ux[runs] + (y - sy[runs]) * uy[runs]) / n2[runs],
-                      0.0, 1.0)
-        return eps_before[runs] + lam * (eps[runs] - eps_before[runs])
-    return offset
 
 
 # ------------------------------------------------------------------------------ the nominal
@@ -239,7 +226,7 @@ def fly_runs(kit: _Kit, runs, seeds, record=False):
         scale = np.maximum(1.0 + d.thrust_scale * z[:, 4], 0.05)
         lift = None
         if d.terrain_height > 0.0:
-            lift = _map_error(start, h.aim, eps[idx], d.terrain_height * ZT[idx, k])
+            lift = map_raise(start, h.aim, eps[idx], d.terrain_height * ZT[idx, k])
         bf = fly_batch(law, start, v0, kit.g, height, ground=ground, ground_offset=lift,
                        thrust_scale=scale, max_lateral_accel=a_max,
                        thruster_elevation=kit.robot.thruster_elevation, record=record)

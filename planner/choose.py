@@ -45,7 +45,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hopmission.guidance import HopPlan, InfeasibleHop, launch_speed_for, plan_hop
+from hopmission.guidance import HopPlan, InfeasibleHop, launch_speed_for, plan_hop, prepare_hop
 from hopmission.guidance.flight import (
     MIN_SURFACE_ANGLE,
     PLAN_ACCEL_MARGIN,
@@ -59,7 +59,7 @@ from .bounce import Bounces, BounceSettings, impact_velocity, settle, settle_end
 from .errors import MissionError
 from .mission import Dispersions
 from .pinpoint import PinpointSearch, search
-from .robust import REPORT_SAMPLES, SEARCH_SAMPLES, RobustModel, quantile
+from .robust import REPORT_SAMPLES, SEARCH_SAMPLES, RobustModel, fly_outcomes, quantile
 from .terrain import Terrain
 
 __all__ = ["ImpactChoice", "predict_chain", "choose_impact_angle", "TIE_DRIFT"]
@@ -558,6 +558,19 @@ def objective(mission):
     return "robust" if d is not None and not d.zero else "nominal"
 
 
+def _flown_outcomes(hop, gamma_f, robust, label):
+    """The settle points of the robust model's outcomes of ``(aim, gamma_f)``, flown with the
+    hop's law over the raised map (:func:`hopmission.planner.robust.fly_outcomes`)."""
+    m = hop.m
+    law = prepare_hop(hop.start, hop.aim, m.robot.launch_angle, gamma_f, hop.g,
+                      speed=hop.speed, time_to_go=m.guidance.time_to_go, order=m.guidance.order,
+                      max_lateral_accel=m.robot.max_lateral_accel, plan=hop.plan(gamma_f))
+    return fly_outcomes(robust, law, hop.terrain, hop.g, hop.settings,
+                        launch_angle=m.robot.launch_angle, speed=hop.speed, aim=hop.aim,
+                        max_lateral_accel=m.robot.max_lateral_accel,
+                        thruster_elevation=m.robot.thruster_elevation, label=label)
+
+
 def _robust_model(mission, start, start_samples, hop_index):
     """The dispersed outcomes of this hop (:class:`~hopmission.planner.robust.RobustModel`)."""
     d = mission.dispersions if mission.dispersions is not None else Dispersions()
@@ -567,11 +580,13 @@ def _robust_model(mission, start, start_samples, hop_index):
         xy = np.asarray(start, float)[:2] + d.start_position * rng.standard_normal(
             (REPORT_SAMPLES, 2))
         z = np.asarray(mission.terrain.height(xy[:, 0], xy[:, 1]), float)
+        starts = np.column_stack([xy, z])
         z = np.where(np.isfinite(z), z, float(start[2]))
     else:
-        z = np.asarray(start_samples, float)[:, 2]
-        z = np.where(np.isfinite(z), z, float(start[2]))
-    return RobustModel.for_hop(d, mission.planner.risk_quantile, seed, hop_index, z)
+        starts = np.asarray(start_samples, float)
+        z = np.where(np.isfinite(starts[:, 2]), starts[:, 2], float(start[2]))
+    return RobustModel.for_hop(d, mission.planner.risk_quantile, seed, hop_index, z,
+                               starts=starts)
 
 
 def _pinpoint(hop, target, fixed, lo, hi, label, robust=None):
@@ -638,17 +653,19 @@ def _pinpoint(hop, target, fixed, lo, hi, label, robust=None):
     def outcomes(aim, g, n):
         """``(nominal settle (3,), settle points (n, 3) or None)`` of the first ``n``
         dispersed outcomes of a pair (None: not a valid landing)."""
-        speeds = robust.landing_speeds(hop.speed, hop._aim_xyz[2], hop.g, n)
         c, psi = math.cos(g), hop.heading
         u = np.array([c * math.cos(psi), c * math.sin(psi), math.sin(g)])
-        v = np.vstack([hop._v_land * u, speeds[:, None] * u])
+        r, v = robust.landings(terrain, hop._aim_xyz, u, hop.speed, hop._v_land, hop.g, n)
         shift = np.concatenate([[0.0], robust.mu_shift[:n]])
-        b = settle_many(terrain, np.tile(hop._aim_xyz, (n + 1, 1)), v, hop.g, hop.settings,
-                        label=label, heading=psi, restitution_shift=shift)
-        ok = b.ok & np.isfinite(v[:, 0])
+        ok = np.isfinite(v[:, 0])
+        b = settle_many(terrain, np.where(ok[:, None], r, hop._aim_xyz), v, hop.g,
+                        hop.settings, label=label, heading=psi, restitution_shift=shift)
+        ok = b.ok & ok
         if not ok[0]:
             return None, None
-        return b.settle[0], np.where(ok[1:, None], b.settle[1:], np.nan)
+        up = np.concatenate([[0.0], robust.height_shift[:n]])
+        return b.settle[0], np.where(ok[1:, None], b.settle[1:] + up[1:, None] * (0, 0, 1),
+                                     np.nan)
 
     def robust_many(pairs):
         """``(quantile of the final error, nominal settle point)`` of many pairs: one
@@ -658,12 +675,12 @@ def _pinpoint(hop, target, fixed, lo, hi, label, robust=None):
         for i, (aim, g) in enumerate(pairs):
             if not at(aim) or hop.surface - g < MIN_SURFACE_ANGLE or hop._v_land is None:
                 continue
-            speeds = robust.landing_speeds(hop.speed, hop._aim_xyz[2], hop.g, n)
             c, psi = math.cos(g), hop.heading
-            u = (c * math.cos(psi), c * math.sin(psi), math.sin(g))
+            u = np.array([c * math.cos(psi), c * math.sin(psi), math.sin(g)])
+            ri, vi = robust.landings(terrain, hop._aim_xyz, u, hop.speed, hop._v_land, hop.g, n)
             rows.append(i)
-            r.append(np.tile(hop._aim_xyz, (n + 1, 1)))
-            v.append(np.outer(np.concatenate([[hop._v_land], speeds]), u))
+            r.append(np.where(np.isfinite(vi[:, :1]), ri, hop._aim_xyz))
+            v.append(vi)
             shift.append(np.concatenate([[0.0], robust.mu_shift[:n]]))
             heading.append(np.full(n + 1, psi))
         out = [(math.inf, None)] * len(pairs)
@@ -717,10 +734,12 @@ def _pinpoint(hop, target, fixed, lo, hi, label, robust=None):
             e, _, c = min(flyable, key=lambda t: (t[0], t[1]))
             at(c.aim)
             q, samples = math.nan, None
-            if robust is not None:
+            if robust is not None and np.any(robust.height_shift != 0.0):
+                samples = _flown_outcomes(hop, c.gamma_f, robust, label)
+            elif robust is not None:
                 _, samples = outcomes(c.aim, c.gamma_f, REPORT_SAMPLES)
-                if samples is not None:
-                    errs = np.hypot(samples[:, 0] - W[0], samples[:, 1] - W[1])
-                    q = float(quantile(np.where(np.isfinite(errs), errs, np.inf), robust.q))
+            if samples is not None:
+                errs = np.hypot(samples[:, 0] - W[0], samples[:, 1] - W[1])
+                q = float(quantile(np.where(np.isfinite(errs), errs, np.inf), robust.q))
             return c.gamma_f, e, len(found.evaluated), found, q, samples
     return None

@@ -11,9 +11,16 @@ correct:
   with the start heights ``z_start,j`` those of the previous hop's predicted settle points (or of
   the first start dispersed by ``dispersions.start_position``);
 * the **restitution** of the patches the chain meets, shifted by ``σ_μ z'_j`` (clipped to
-  [0, 1]), as the campaign does.
+  [0, 1]), as the campaign does;
+* the **elevation map's error** ``ε_j = σ_h z''_j`` (``dispersions.terrain_height``): the true
+  ground around the landing is the map raised by ``ε_j``, so the robot meets it earlier or later
+  on its arc, at ``a + u s_j`` with ``s_j = n_z ε_j / (n · u)`` (``u`` the landing direction,
+  ``n`` the aim patch's normal: the arc taken straight over its last ``|s_j|`` and the patch
+  plane extended), and the chain runs on the raised ground (the next hop's starts are ``ε_j``
+  higher).
 
-The landing point is the aim and the landing direction the planned ``(γ_f, ψ)``. For a candidate
+The landing point is the aim (moved by ``s_j`` with a map error) and the landing direction the
+planned ``(γ_f, ψ)``. For a candidate
 pair the ``S`` landing states go through the vectorised settle chain
 (:func:`hopmission.planner.bounce.settle_many`) and the objective is the ``risk_quantile`` of the
 horizontal final errors (failed chains count as infinitely far). The standard normal draws are
@@ -28,12 +35,46 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["SEARCH_SAMPLES", "REPORT_SAMPLES", "RobustModel", "quantile"]
+__all__ = ["SEARCH_SAMPLES", "REPORT_SAMPLES", "RobustModel", "quantile", "map_raise",
+           "fly_outcomes"]
 
 SEARCH_SAMPLES = 64
 """Dispersed outcomes per candidate pair during the search."""
 REPORT_SAMPLES = 400
 """Dispersed outcomes of the chosen pair: its reported quantile and the next hop's starts."""
+
+
+def map_raise(start, aim, eps_before, eps):
+    """The raise of the true ground over the map along one hop, per run (a map error).
+
+    ``eps_before`` under the start, ``eps`` from halfway to the aim on, linear in between
+    along start → aim: the ground the robot launches from is the one it settled on, and the
+    ground around the landing is the map raised by the hop's own error.
+
+    Parameters
+    ----------
+    start : ndarray, shape (N, 3)
+        The runs' starts (m).
+    aim : array_like, shape (3,)
+        The hop's aim (m).
+    eps_before, eps : ndarray, shape (N,)
+        The raise under each run's start and around its landing (m).
+
+    Returns
+    -------
+    callable
+        ``offset(runs, x, y) -> dz`` (m), the ``ground_offset`` of
+        :func:`hopmission.guidance.batch.fly_batch`.
+    """
+    sx, sy = start[:, 0], start[:, 1]
+    ux, uy = aim[0] - sx, aim[1] - sy
+    n2 = np.maximum(ux * ux + uy * uy, 1e-12)
+
+    def offset(runs, x, y):
+        lam = np.clip(2.0 * ((x - sx[runs]) * ux[runs] + (y - sy[runs]) * uy[runs]) / n2[runs],
+                      0.0, 1.0)
+        return eps_before[runs] + lam * (eps[runs] - eps_before[runs])
+    return offset
 
 
 def quantile(errors, q):
@@ -81,6 +122,11 @@ class RobustModel:
         Restitution shift of each outcome (``dispersions.restitution`` × draw).
     start_z : ndarray, shape (REPORT_SAMPLES,)
         Height of each outcome's start (m).
+    height_shift : ndarray, shape (REPORT_SAMPLES,)
+        The map's error under each outcome's landing (m; ``dispersions.terrain_height`` ×
+        draw).
+    starts : ndarray, shape (REPORT_SAMPLES, 3) or None
+        Where each outcome starts the hop (m), when known.
     """
 
     q: float
@@ -88,9 +134,11 @@ class RobustModel:
     z: np.ndarray
     mu_shift: np.ndarray
     start_z: np.ndarray
+    height_shift: np.ndarray
+    starts: np.ndarray | None = None
 
     @classmethod
-    def for_hop(cls, dispersions, q, seed, hop_index, start_z):
+    def for_hop(cls, dispersions, q, seed, hop_index, start_z, starts=None):
         """The model of hop ``hop_index`` with draws from ``(seed, hop_index)``.
 
         Parameters
@@ -105,18 +153,138 @@ class RobustModel:
             Index of the hop in its run.
         start_z : array_like, shape (REPORT_SAMPLES,)
             Start height of each outcome (m).
+        starts : array_like, shape (REPORT_SAMPLES, 3), optional
+            Start point of each outcome (m).
         """
         rng = np.random.default_rng(np.random.SeedSequence([int(seed), 7919, int(hop_index)]))
         z = rng.standard_normal((REPORT_SAMPLES, 2))
+        zt = rng.standard_normal(REPORT_SAMPLES)  # after the others: they do not depend on it
         start_z = np.broadcast_to(np.asarray(start_z, dtype=float), (REPORT_SAMPLES,)).copy()
         return cls(q=float(q), speed_sigma=float(dispersions.launch_speed), z=z,
-                   mu_shift=float(dispersions.restitution) * z[:, 1], start_z=start_z)
+                   mu_shift=float(dispersions.restitution) * z[:, 1], start_z=start_z,
+                   height_shift=float(dispersions.terrain_height) * zt,
+                   starts=None if starts is None else np.asarray(starts, dtype=float))
 
     def landing_speeds(self, speed, z_aim, g, n):
         """Landing speeds (m/s) of the first ``n`` outcomes for the launch speed ``speed``
-        (m/s) toward an aim at height ``z_aim`` (m): energy conservation from each start; nan
-        where the robot cannot climb to the aim."""
+        (m/s) toward an aim at height ``z_aim`` (m, or one per outcome): energy conservation
+        from each start; nan where the robot cannot climb to the aim."""
         v0 = np.maximum(speed + self.speed_sigma * self.z[:n, 0], 0.01 * speed)
         v2 = v0 * v0 - 2.0 * g * (z_aim - self.start_z[:n])
         with np.errstate(invalid="ignore"):
             return np.where(v2 > 0.0, np.sqrt(np.maximum(v2, 0.0)), np.nan)
+
+    def landings(self, terrain, aim, u, speed, v_nominal, g, n):
+        """The nominal and the first ``n`` dispersed landing states of one pair.
+
+        Parameters
+        ----------
+        terrain : hopmission.planner.terrain.Terrain
+            The map.
+        aim : ndarray, shape (3,)
+            The aim, on the map (m).
+        u : ndarray, shape (3,)
+            Unit landing direction of the planned ``(γ_f, ψ)``.
+        speed : float
+            Planned launch speed (m/s).
+        v_nominal : float
+            Nominal landing speed (m/s).
+        g : float
+            Gravity (m/s²).
+        n : int
+            Number of dispersed outcomes.
+
+        Returns
+        -------
+        r : ndarray, shape (n + 1, 3)
+            Landing points on the map (m); row 0 the nominal one. The chains run from these on
+            the map; the true points are :attr:`height_shift` higher.
+        v : ndarray, shape (n + 1, 3)
+            Landing velocities (m/s); nan where the robot does not get there.
+        """
+        aim = np.asarray(aim, dtype=float)
+        eps = self.height_shift[:n]
+        r = np.tile(aim, (n + 1, 1))
+        z_true = aim[2]
+        if np.any(eps != 0.0):
+            nrm = terrain.normal_at(aim[0], aim[1])
+            s = nrm[2] * eps / float(np.dot(nrm, u))
+            r[1:, :2] += s[:, None] * u[:2]
+            r[1:, 2] = terrain.height(r[1:, 0], r[1:, 1])
+            z_true = r[1:, 2] + eps
+        speeds = self.landing_speeds(speed, z_true, g, n)
+        v = np.concatenate([[v_nominal], speeds])[:, None] * u
+        return r, v
+
+
+def fly_outcomes(model, law, terrain, g, settings, *, launch_angle, speed, aim, max_lateral_accel,
+                 thruster_elevation=None, label="hop"):
+    """Settle points of the :data:`REPORT_SAMPLES` outcomes of one pair, flown.
+
+    With a map error the landing state is not the aim's: the robot meets the raised ground
+    early or late on its guided arc, whose last metres the terminal guidance bends. So the
+    outcomes are flown, as a campaign flies them (:func:`hopmission.guidance.batch.fly_batch`
+    over the map raised by :func:`map_raise`, launch speeds dispersed, every run from its start
+    in :attr:`RobustModel.starts`), and settled on the raised ground with their restitution
+    shifts (:func:`hopmission.planner.bounce.settle_many`).
+
+    Parameters
+    ----------
+    model : RobustModel
+        The hop's outcomes (with ``starts``).
+    law : Law
+        The hop's guidance law (:func:`hopmission.guidance.prepare_hop`).
+    terrain : hopmission.planner.terrain.Terrain
+        The map.
+    g : float
+        Gravity (m/s²).
+    settings : hopmission.planner.bounce.BounceSettings
+        The bounce settings.
+    launch_angle, speed : float
+        Planned launch elevation (rad) and speed (m/s).
+    aim : ndarray, shape (3,)
+        The aim (m).
+    max_lateral_accel, thruster_elevation
+        As :func:`hopmission.guidance.batch.fly_batch`.
+    label : str, optional
+        Names the hop in messages.
+
+    Returns
+    -------
+    ndarray, shape (REPORT_SAMPLES, 3)
+        Settle points on the raised ground (m); nan for an outcome that does not settle.
+    """
+    from hopmission.guidance.batch import LANDED, fly_batch
+
+    from .bounce import settle_many
+
+    n = REPORT_SAMPLES
+    out = np.full((n, 3), np.nan)
+    starts = model.starts
+    ok = np.isfinite(starts).all(axis=1)
+    rows = np.flatnonzero(ok)
+    if rows.size == 0:
+        return out
+    r0 = starts[rows]
+    aim = np.asarray(aim, dtype=float)
+    psi = np.arctan2(aim[1] - r0[:, 1], aim[0] - r0[:, 0])
+    V = np.maximum(speed + model.speed_sigma * model.z[rows, 0], 0.01 * speed)
+    c = math.cos(launch_angle)
+    v0 = V[:, None] * np.stack([c * np.cos(psi), c * np.sin(psi),
+                                np.full(rows.size, math.sin(launch_angle))], axis=1)
+    before = r0[:, 2] - terrain.height(r0[:, 0], r0[:, 1])
+    lift = map_raise(r0, aim, np.where(np.isfinite(before), before, 0.0),
+                     model.height_shift[rows])
+    bf = fly_batch(law, r0, v0, g, terrain.height, ground=terrain.ground(), ground_offset=lift,
+                   max_lateral_accel=max_lateral_accel, thruster_elevation=thruster_elevation)
+    landed = np.flatnonzero(bf.status == LANDED)
+    if landed.size == 0:
+        return out
+    rl = bf.landing_position[landed]
+    up = lift(landed, rl[:, 0], rl[:, 1])
+    rl = rl - up[:, None] * (0.0, 0.0, 1.0)
+    b = settle_many(terrain, rl, bf.landing_velocity[landed], g, settings, label=label,
+                    heading=float(law.heading), restitution_shift=model.mu_shift[rows[landed]])
+    good = b.ok
+    out[rows[landed[good]]] = b.settle[good] + up[good, None] * (0.0, 0.0, 1.0)
+    return out

@@ -111,3 +111,45 @@ def test_free_angle_is_at_least_as_robust_as_the_nominal_modes_angle(mars4):
                                                                 c.predicted_final_error_q)
     # and it still comes to rest close to the waypoint when nothing is dispersed
     assert max(h.final_error for h in robust) <= 0.3
+
+
+def test_map_error_moves_the_landing_along_the_arc_onto_the_raised_plane():
+    """``dispersions.terrain_height`` in the search: on a plane the dispersed landing points
+    lie on the plane raised by each draw, on the landing line through the aim."""
+    from hopmission.planner.terrain import Terrain
+
+    t = Terrain.profile([0.0, 0.0], [[-50.0, -5.0], [100.0, 10.0]], half_width=40.0,
+                        toward=[1.0, 0.0])
+    d = Dispersions(terrain_height=0.4)
+    rm = RobustModel.for_hop(d, 0.95, seed=1, hop_index=0, start_z=np.zeros(REPORT_SAMPLES))
+    aim = np.array([20.0, 1.0, float(t.height(20.0, 1.0))])
+    g = math.radians(-70.0)
+    u = np.array([math.cos(g) * math.cos(0.1), math.cos(g) * math.sin(0.1), math.sin(g)])
+    r, v = rm.landings(t, aim, u, 9.0, 8.0, 1.62, 50)
+    eps = rm.height_shift[:50]
+    assert np.std(eps) > 0.2
+    n = t.normal_at(aim[0], aim[1])
+    true = r[1:] + eps[:, None] * (0, 0, 1)
+    np.testing.assert_allclose((true - aim) @ n, n[2] * eps, atol=1e-9)  # on the raised plane
+    off = (true - aim) - np.outer((true - aim) @ u, u)
+    np.testing.assert_allclose(off, 0.0, atol=1e-9)  # on the landing line
+    np.testing.assert_allclose(r[1:, 2], t.height(r[1:, 0], r[1:, 1]), atol=1e-12)  # on the map
+    # the speed from energy at the true landing height (no launch-speed error here)
+    np.testing.assert_allclose(np.linalg.norm(v[1:], axis=1) ** 2,
+                               9.0 ** 2 - 2 * 1.62 * true[:, 2], rtol=1e-12)
+    assert np.linalg.norm(v[0]) == pytest.approx(8.0)
+
+
+def test_predicted_quantile_with_a_map_error_is_calibrated_against_a_campaign():
+    """The real-DEM traverse's first three hops with only ``terrain_height`` dispersed: the
+    robot meets the raised ground early or late, where the terminal guidance has bent its arc;
+    the reported quantile (its outcomes flown) matches a campaign's within 30 %."""
+    m = load_mission(MISSIONS / "jacksboro-dem-traverse.yaml")
+    m = dataclasses.replace(m, waypoints=m.waypoints[:4],
+                            dispersions=Dispersions(terrain_height=0.3))
+    nominal = run_mission(m)
+    c = run_campaign(m, 300, seed=5, workers=1, nominal=nominal)
+    for h, hs in zip(nominal.runs[0].hops, c.summary()["hops"], strict=True):
+        pred, meas = h.choice.predicted_final_error_q, hs["final_error_q"]
+        assert h.choice.objective == "robust" and pred > 0.1
+        assert abs(meas - pred) <= 0.3 * pred, (h.index, meas, pred)
