@@ -425,7 +425,7 @@ def _pick(hop, gam, drift, curve, ballistic):
 
 
 def choose_impact_angle(mission, start, target, fixed=None, label="hop", *, start_samples=None,
-                        hop_index=0):
+                        hop_index=0, knowledge=None):
     """Choose ``γ_f`` (and the aim) for the hop from ``start`` to the waypoint ``target``.
 
     Parameters
@@ -446,6 +446,9 @@ def choose_impact_angle(mission, start, target, fixed=None, label="hop", *, star
         ``settle_samples``; default the start dispersed by ``dispersions.start_position``.
     hop_index : int, optional
         Index of the hop in its run (robust mode: selects the hop's draws).
+    knowledge : hopmission.guidance.navigation.NavKnowledge, optional
+        With ``navigation``: what the robot knows at the start (robust mode: each outcome's
+        knowledge is drawn from it).
 
     Returns
     -------
@@ -469,7 +472,8 @@ def choose_impact_angle(mission, start, target, fixed=None, label="hop", *, star
     if pl.aim == "compensate" and objective(mission) == "robust":
         robust = _robust_model(mission, start, start_samples, hop_index)
     if pl.aim == "compensate":
-        found = _pinpoint(hop, target, fixed, lo, hi, label, robust)
+        found = _pinpoint(hop, target, fixed, lo, hi, label, robust, knowledge=knowledge,
+                          seed=0 if mission.seed is None else mission.seed, hop_index=hop_index)
     if found is None:
         hop.set_aim(target)
         gamma_f, effort, scans = _choose_here(hop, fixed, lo, hi, pl, label)
@@ -558,17 +562,22 @@ def objective(mission):
     return "robust" if d is not None and not d.zero else "nominal"
 
 
-def _flown_outcomes(hop, gamma_f, robust, label):
-    """The settle points of the robust model's outcomes of ``(aim, gamma_f)``, flown with the
-    hop's law over the raised map (:func:`hopmission.planner.robust.fly_outcomes`)."""
+def _flown_outcomes(hop, gamma_f, robust, label, n=REPORT_SAMPLES, knowledge=None, seed=0,
+                    hop_index=0):
+    """The robust model's first ``n`` outcomes of ``(aim, gamma_f)`` flown with the hop's law,
+    over the raised map or on the estimated state
+    (:func:`hopmission.planner.robust.fly_outcomes`); the navigation draws from a planning
+    seed of their own."""
     m = hop.m
     law = prepare_hop(hop.start, hop.aim, m.robot.launch_angle, gamma_f, hop.g,
                       speed=hop.speed, time_to_go=m.guidance.time_to_go, order=m.guidance.order,
                       max_lateral_accel=m.robot.max_lateral_accel, plan=hop.plan(gamma_f))
+    rng = np.random.default_rng(np.random.SeedSequence([int(seed), 7919, int(hop_index), n]))
     return fly_outcomes(robust, law, hop.terrain, hop.g, hop.settings,
                         launch_angle=m.robot.launch_angle, speed=hop.speed, aim=hop.aim,
                         max_lateral_accel=m.robot.max_lateral_accel,
-                        thruster_elevation=m.robot.thruster_elevation, label=label)
+                        thruster_elevation=m.robot.thruster_elevation, label=label, n=n,
+                        navigation=m.navigation, knowledge=knowledge, rng=rng)
 
 
 def _robust_model(mission, start, start_samples, hop_index):
@@ -589,7 +598,8 @@ def _robust_model(mission, start, start_samples, hop_index):
                                starts=starts)
 
 
-def _pinpoint(hop, target, fixed, lo, hi, label, robust=None):
+def _pinpoint(hop, target, fixed, lo, hi, label, robust=None, knowledge=None, seed=0,
+              hop_index=0):
     """The (aim, γ_f) of least predicted final error (:func:`hopmission.planner.pinpoint.search`)
     -- with a :class:`~hopmission.planner.robust.RobustModel`, of least final-error quantile
     among the pairs whose nominal final error is at most :data:`ROBUST_NOMINAL`
@@ -703,6 +713,15 @@ def _pinpoint(hop, target, fixed, lo, hi, label, robust=None):
     d = math.hypot(W[0] - float(hop.start[0]), W[1] - float(hop.start[1]))
     found = search(objective_many, W, lo, hi, fixed=fixed,
                    extra_gammas=() if ballistic is None else (ballistic,), max_radius=0.75 * d)
+    if robust is not None and m.navigation is not None and found.ranked:
+        # flying on the estimate: what navigation adds to each outcome's landing, measured
+        # on a pilot flight of the nominal search's best pair
+        best = found.ranked[0]
+        if at(best.aim):
+            pilot = _flown_outcomes(hop, best.gamma_f, robust, label, n=SEARCH_SAMPLES,
+                                    knowledge=knowledge, seed=seed, hop_index=hop_index)
+            robust = robust.with_navigation(pilot, hop._aim_xyz, best.gamma_f, hop.heading,
+                                            hop.speed, hop.g)
     if robust is not None:
         # the same global search on the robust objective, seeded also by the nominal
         # search's best pairs
@@ -734,8 +753,10 @@ def _pinpoint(hop, target, fixed, lo, hi, label, robust=None):
             e, _, c = min(flyable, key=lambda t: (t[0], t[1]))
             at(c.aim)
             q, samples = math.nan, None
-            if robust is not None and np.any(robust.height_shift != 0.0):
-                samples = _flown_outcomes(hop, c.gamma_f, robust, label)
+            if robust is not None and (np.any(robust.height_shift != 0.0)
+                                       or m.navigation is not None):
+                samples = _flown_outcomes(hop, c.gamma_f, robust, label, knowledge=knowledge,
+                                          seed=seed, hop_index=hop_index).settle
             elif robust is not None:
                 _, samples = outcomes(c.aim, c.gamma_f, REPORT_SAMPLES)
             if samples is not None:

@@ -30,13 +30,14 @@ so plans are reproducible and candidates are compared on the same outcomes.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["SEARCH_SAMPLES", "REPORT_SAMPLES", "RobustModel", "quantile", "map_raise",
-           "fly_outcomes"]
+__all__ = ["SEARCH_SAMPLES", "REPORT_SAMPLES", "RobustModel", "FlownOutcomes", "quantile",
+           "map_raise", "fly_outcomes"]
 
 SEARCH_SAMPLES = 64
 """Dispersed outcomes per candidate pair during the search."""
@@ -127,6 +128,11 @@ class RobustModel:
         draw).
     starts : ndarray, shape (REPORT_SAMPLES, 3) or None
         Where each outcome starts the hop (m), when known.
+    nav_offsets : ndarray, shape (SEARCH_SAMPLES, 5) or None
+        With navigation: what flying on the estimated state adds to each of the first
+        :data:`SEARCH_SAMPLES` outcomes' landing, measured on a pilot flight
+        (:meth:`with_navigation`): along- and cross-track landing offset (m), impact-angle and
+        heading change (rad), landing-speed change (m/s).
     """
 
     q: float
@@ -136,6 +142,7 @@ class RobustModel:
     start_z: np.ndarray
     height_shift: np.ndarray
     starts: np.ndarray | None = None
+    nav_offsets: np.ndarray | None = None
 
     @classmethod
     def for_hop(cls, dispersions, q, seed, hop_index, start_z, starts=None):
@@ -212,20 +219,116 @@ class RobustModel:
             r[1:, :2] += s[:, None] * u[:2]
             r[1:, 2] = terrain.height(r[1:, 0], r[1:, 1])
             z_true = r[1:, 2] + eps
+        nav = None if self.nav_offsets is None else self.nav_offsets[:n]
+        if nav is not None:
+            psi = math.atan2(u[1], u[0])
+            c, s_ = math.cos(psi), math.sin(psi)
+            r[1:, 0] += c * nav[:, 0] - s_ * nav[:, 1]
+            r[1:, 1] += s_ * nav[:, 0] + c * nav[:, 1]
+            r[1:, 2] = terrain.height(r[1:, 0], r[1:, 1])
+            z_true = r[1:, 2] + eps
         speeds = self.landing_speeds(speed, z_true, g, n)
         v = np.concatenate([[v_nominal], speeds])[:, None] * u
+        if nav is not None:
+            gam = math.asin(max(-1.0, min(1.0, float(u[2])))) + nav[:, 2]
+            hd = math.atan2(u[1], u[0]) + nav[:, 3]
+            sp = np.maximum(speeds + nav[:, 4], 0.0)
+            v[1:] = sp[:, None] * np.column_stack([np.cos(gam) * np.cos(hd),
+                                                   np.cos(gam) * np.sin(hd), np.sin(gam)])
         return r, v
+
+    def with_navigation(self, flown, aim, gamma_f, heading, speed, g):
+        """This model with :attr:`nav_offsets` measured on a pilot flight of one pair.
+
+        Parameters
+        ----------
+        flown : FlownOutcomes
+            The first :data:`SEARCH_SAMPLES` outcomes of the pair flown on their estimated
+            states (:func:`fly_outcomes` with ``navigation``).
+        aim : ndarray, shape (3,)
+            The pair's aim (m).
+        gamma_f, heading : float
+            Its impact angle and the hop's heading (rad).
+        speed : float
+            Planned launch speed (m/s).
+        g : float
+            Gravity (m/s²).
+
+        Returns
+        -------
+        RobustModel
+            The offsets of an outcome whose pilot did not land are zero.
+        """
+        n = SEARCH_SAMPLES
+        r, v = flown.landing[:n], flown.landing_velocity[:n]
+        d = r[:, :2] - np.asarray(aim, dtype=float)[:2]
+        c, s = math.cos(heading), math.sin(heading)
+        vh = np.hypot(v[:, 0], v[:, 1])
+        with np.errstate(invalid="ignore"):
+            off = np.column_stack([
+                c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1],
+                np.arctan2(v[:, 2], vh) - gamma_f,
+                (np.arctan2(v[:, 1], v[:, 0]) - heading + math.pi) % (2 * math.pi) - math.pi,
+                np.linalg.norm(v, axis=1) - self.landing_speeds(speed, r[:, 2], g, n),
+            ])
+        off[~np.isfinite(off).all(axis=1)] = 0.0
+        return dataclasses.replace(self, nav_offsets=off)
+
+
+@dataclass(frozen=True, eq=False)
+class FlownOutcomes:
+    """Outcomes of one pair flown (:func:`fly_outcomes`); nan rows did not land or settle.
+
+    Attributes
+    ----------
+    landing : ndarray, shape (n, 3)
+        True landing points (m).
+    landing_velocity : ndarray, shape (n, 3)
+        Landing velocities (m/s).
+    settle : ndarray, shape (n, 3)
+        Settle points (m).
+    """
+
+    landing: np.ndarray
+    landing_velocity: np.ndarray
+    settle: np.ndarray
+
+
+def _outcome_knowledge(knowledge, starts, settings, rng):
+    """Per outcome, what the robot knows at the start: the estimate ``truth + δ`` with ``δ``
+    drawn from the hop's knowledge covariance (the position, biases and attitude error; the
+    robot is at rest), the true sensor errors the estimated ones minus ``δ``; a fresh
+    :func:`~hopmission.guidance.navigation.initial_knowledge` without one."""
+    from hopmission.guidance.navigation import NavKnowledge, initial_knowledge
+
+    if knowledge is None:
+        return [initial_knowledge(r, settings, rng) for r in starts]
+    P = 0.5 * (knowledge.covariance + knowledge.covariance.T)
+    w, V = np.linalg.eigh(P)
+    root = V * np.sqrt(np.clip(w, 0.0, None))
+    delta = rng.standard_normal((len(starts), P.shape[0])) @ root.T
+    delta[:, 3:6] = 0.0
+    out = []
+    for r, dl in zip(starts, delta, strict=True):
+        x = knowledge.estimate.copy()
+        x[:3] = r + dl[:3]
+        x[3:6] = 0.0
+        out.append(NavKnowledge(x, knowledge.covariance, x[6:15] - dl[6:15]))
+    return out
 
 
 def fly_outcomes(model, law, terrain, g, settings, *, launch_angle, speed, aim, max_lateral_accel,
-                 thruster_elevation=None, label="hop"):
-    """Settle points of the :data:`REPORT_SAMPLES` outcomes of one pair, flown.
+                 thruster_elevation=None, label="hop", n=REPORT_SAMPLES, navigation=None,
+                 knowledge=None, rng=None):
+    """The first ``n`` outcomes of one pair, flown and settled.
 
     With a map error the landing state is not the aim's: the robot meets the raised ground
-    early or late on its guided arc, whose last metres the terminal guidance bends. So the
-    outcomes are flown, as a campaign flies them (:func:`hopmission.guidance.batch.fly_batch`
-    over the map raised by :func:`map_raise`, launch speeds dispersed, every run from its start
-    in :attr:`RobustModel.starts`), and settled on the raised ground with their restitution
+    early or late on its guided arc, whose last metres the terminal guidance bends; flying on
+    an estimated state it lands where it believes the aim is. So the outcomes are flown, as a
+    campaign flies them (:func:`hopmission.guidance.batch.fly_batch` over the map raised by
+    :func:`map_raise`, or :func:`hopmission.guidance.navigation.fly_navigated_batch` with
+    ``navigation``; launch speeds dispersed, every run from its start in
+    :attr:`RobustModel.starts`), and settled on the raised ground with their restitution
     shifts (:func:`hopmission.planner.bounce.settle_many`).
 
     Parameters
@@ -248,19 +351,26 @@ def fly_outcomes(model, law, terrain, g, settings, *, launch_angle, speed, aim, 
         As :func:`hopmission.guidance.batch.fly_batch`.
     label : str, optional
         Names the hop in messages.
+    n : int, optional
+        Number of outcomes.
+    navigation : hopmission.guidance.navigation.NavSettings, optional
+        Fly on the estimated state (the map error is then not applied).
+    knowledge : hopmission.guidance.navigation.NavKnowledge, optional
+        The robot's knowledge at the hop's start (:func:`_outcome_knowledge`).
+    rng : numpy.random.Generator, optional
+        The navigation draws (required with ``navigation``).
 
     Returns
     -------
-    ndarray, shape (REPORT_SAMPLES, 3)
-        Settle points on the raised ground (m); nan for an outcome that does not settle.
+    FlownOutcomes
     """
     from hopmission.guidance.batch import LANDED, fly_batch
 
     from .bounce import settle_many
 
-    n = REPORT_SAMPLES
-    out = np.full((n, 3), np.nan)
-    starts = model.starts
+    out = FlownOutcomes(np.full((n, 3), np.nan), np.full((n, 3), np.nan),
+                        np.full((n, 3), np.nan))
+    starts = model.starts[:n]
     ok = np.isfinite(starts).all(axis=1)
     rows = np.flatnonzero(ok)
     if rows.size == 0:
@@ -272,19 +382,39 @@ def fly_outcomes(model, law, terrain, g, settings, *, launch_angle, speed, aim, 
     c = math.cos(launch_angle)
     v0 = V[:, None] * np.stack([c * np.cos(psi), c * np.sin(psi),
                                 np.full(rows.size, math.sin(launch_angle))], axis=1)
-    before = r0[:, 2] - terrain.height(r0[:, 0], r0[:, 1])
-    lift = map_raise(r0, aim, np.where(np.isfinite(before), before, 0.0),
-                     model.height_shift[rows])
-    bf = fly_batch(law, r0, v0, g, terrain.height, ground=terrain.ground(), ground_offset=lift,
-                   max_lateral_accel=max_lateral_accel, thruster_elevation=thruster_elevation)
-    landed = np.flatnonzero(bf.status == LANDED)
+    if navigation is None:
+        before = r0[:, 2] - terrain.height(r0[:, 0], r0[:, 1])
+        lift = map_raise(r0, aim, np.where(np.isfinite(before), before, 0.0),
+                         model.height_shift[rows])
+        bf = fly_batch(law, r0, v0, g, terrain.height, ground=terrain.ground(),
+                       ground_offset=lift, max_lateral_accel=max_lateral_accel,
+                       thruster_elevation=thruster_elevation)
+        landed = np.flatnonzero(bf.status == LANDED)
+        rl, vl = bf.landing_position[landed], bf.landing_velocity[landed]
+        up = lift(landed, rl[:, 0], rl[:, 1])
+    else:
+        from hopmission.guidance.navigation import fly_navigated_batch
+
+        r0 = r0.copy()
+        r0[:, 2] = terrain.height(r0[:, 0], r0[:, 1])  # at rest on the ground
+        keep = np.isfinite(r0[:, 2])
+        rows, r0, v0 = rows[keep], r0[keep], v0[keep]
+        if rows.size == 0:
+            return out
+        know = _outcome_knowledge(knowledge, r0, navigation, rng)
+        nf = fly_navigated_batch(law, r0, v0, g, terrain.ground(), navigation, rng,
+                                 knowledge=know, max_lateral_accel=max_lateral_accel,
+                                 thruster_elevation=thruster_elevation)
+        landed = np.array([i for i, f in enumerate(nf) if f.flight.landed], dtype=np.int64)
+        rl = np.array([nf[i].flight.landing_position for i in landed]).reshape(-1, 3)
+        vl = np.array([nf[i].flight.landing_velocity for i in landed]).reshape(-1, 3)
+        up = np.zeros(landed.size)
     if landed.size == 0:
         return out
-    rl = bf.landing_position[landed]
-    up = lift(landed, rl[:, 0], rl[:, 1])
-    rl = rl - up[:, None] * (0.0, 0.0, 1.0)
-    b = settle_many(terrain, rl, bf.landing_velocity[landed], g, settings, label=label,
+    lift_z = up[:, None] * (0.0, 0.0, 1.0)
+    out.landing[rows[landed]], out.landing_velocity[rows[landed]] = rl, vl
+    b = settle_many(terrain, rl - lift_z, vl, g, settings, label=label,
                     heading=float(law.heading), restitution_shift=model.mu_shift[rows[landed]])
     good = b.ok
-    out[rows[landed[good]]] = b.settle[good] + up[good, None] * (0.0, 0.0, 1.0)
+    out.settle[rows[landed[good]]] = b.settle[good] + lift_z[good]
     return out

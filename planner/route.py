@@ -226,7 +226,7 @@ def build_graph(m, start, target, label="hop"):
     return RouteGraph(graph=G, start=0, target=1)
 
 
-def plan_route(m, start, wp, w, t, first_index, start_samples=None):
+def plan_route(m, start, wp, w, t, first_index, start_samples=None, knowledge=None):
     """Legs toward waypoint ``w``: direct when possible, else routed.
 
     Parameters
@@ -246,6 +246,8 @@ def plan_route(m, start, wp, w, t, first_index, start_samples=None):
     start_samples : ndarray, optional
         Robust mode: where the dispersed runs start (see
         :func:`~hopmission.planner.choose.choose_impact_angle`).
+    knowledge : hopmission.guidance.navigation.NavKnowledge, optional
+        With navigation: what the robot knows at the start (robust mode).
 
     Returns
     -------
@@ -261,7 +263,7 @@ def plan_route(m, start, wp, w, t, first_index, start_samples=None):
         try:
             choice = choose_impact_angle(
                 m, start, target, fixed=wp.impact_angle, label=f"hop {first_index}",
-                start_samples=start_samples, hop_index=first_index,
+                start_samples=start_samples, hop_index=first_index, knowledge=knowledge,
             )
         except InfeasibleHop as exc:
             problem = str(exc)

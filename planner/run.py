@@ -81,7 +81,8 @@ def fly_leg(
     true_start, start = start, start if nav is None else knowledge.position
     if choice is None:
         choice = choose_impact_angle(m, start, target, fixed=fixed_angle, label=label,
-                                     start_samples=start_samples, hop_index=index)
+                                     start_samples=start_samples, hop_index=index,
+                                     knowledge=knowledge)
     gi = m.robot.launch_angle
     speed = choice.launch_speed
     if m.robot.max_launch_speed is not None and speed > m.robot.max_launch_speed:
@@ -155,7 +156,7 @@ def _run_one(m: Mission, label, rng, progress):
         wp = m.waypoints[w]
         where = m.where(f"waypoints[{w}]")
         legs, route_events = plan_route(m, pos if know is None else know.position, wp, w, t,
-                                        len(hops), samples)
+                                        len(hops), samples, knowledge=know)
         events.extend(route_events)
         for j, (target, intermediate, choice) in enumerate(legs):
             k = len(hops)

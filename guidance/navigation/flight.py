@@ -516,7 +516,7 @@ def fly_navigated_batch(law, r0, v0, g, ground, nav_settings, rng=None, *, knowl
         if batched is not None:
             idx = np.asarray(run)
             xe = X[idx, 0:6]
-            uv, uh, tg = batched(idx, t, *xe.T)
+            uv, uh, tg = batched(idx, np.full(idx.size, t), *xe.T)
             nfev += len(run)
             if a_max is not None:
                 m = np.hypot(uv, uh)

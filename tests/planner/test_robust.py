@@ -153,3 +153,43 @@ def test_predicted_quantile_with_a_map_error_is_calibrated_against_a_campaign():
         pred, meas = h.choice.predicted_final_error_q, hs["final_error_q"]
         assert h.choice.objective == "robust" and pred > 0.1
         assert abs(meas - pred) <= 0.3 * pred, (h.index, meas, pred)
+
+
+NAV_BASE = """
+name: nav-robust
+seed: 7
+gravity: 1.62
+terrain: {type: flat, z: 0.0, restitution: 0.3}
+robot: {launch_angle_deg: 55}
+guidance: {order: 0, time_to_go: planned}
+planner: {impact_angle_deg: -65, aim: compensate, routing: off}
+dispersions: {launch_speed: 0.05, restitution: 0.03}
+waypoints: [[2, 0], [16, 6], [30, 14]]
+"""
+
+
+def _nav(imu, attitude):
+    return (f"navigation:\n  imu: {{rate: 50, {imu}}}\n"
+            f"  thruster: {{attitude_error_deg: {attitude}, slew_rate_deg: 180, "
+            "max_accel: 5.0}\n  position_sigma: 0.0\n  launch_velocity_sigma: 0.0\n")
+
+
+def test_robust_mode_samples_navigation_errors():
+    """With ``navigation:`` the dispersed outcomes fly on their estimated states: perfect
+    sensors predict what the truth-flown outcomes do; a noisy IMU-only robot lands off its
+    aim by its navigation error, which widens the predicted quantile."""
+    truth = [h.choice for h in run_mission(parse_mission(NAV_BASE)).runs[0].hops]
+    perfect = [h.choice for h in run_mission(parse_mission(
+        NAV_BASE + _nav("accel_noise: 0, accel_bias: 0, gyro_noise_deg: 0, gyro_bias_deg: 0",
+                        0.0))).runs[0].hops]
+    noisy = [h.choice for h in run_mission(parse_mission(
+        NAV_BASE + _nav("accel_noise: 0.02, accel_bias: 0.03, gyro_noise_deg: 0.05, "
+                        "gyro_bias_deg: 0.02", 1.0))).runs[0].hops]
+    for t, p, n in zip(truth, perfect, noisy, strict=True):
+        assert t.objective == p.objective == n.objective == "robust"
+        assert p.predicted_final_error_q == pytest.approx(t.predicted_final_error_q, rel=0.05)
+        assert n.predicted_final_error_q > 1.3 * t.predicted_final_error_q
+        # the noisy robot's outcomes settle wider around the waypoint
+        def spread(c):
+            return np.linalg.norm(np.nanstd(c.settle_samples[:, :2], axis=0))
+        assert spread(n) > 1.3 * spread(t)
