@@ -154,6 +154,11 @@ class ImpactChoice:
         return self.predicted.drift_horizontal
 
 
+_AIM_STATE = ("aim", "heading", "slope_at_aim", "surface", "speed", "_v_land", "_aim_key",
+              "_aim_xyz", "_drift_here")
+"""What :meth:`_Hop.set_aim` sets."""
+
+
 class _Hop:
     """One hop's fixed data for the predictions: mission settings and the geometry."""
 
@@ -614,18 +619,30 @@ def _pinpoint(hop, target, fixed, lo, hi, label, robust=None, knowledge=None, se
     W = (float(target[0]), float(target[1]))
     wz = float(target[2])
 
+    sites = {}  # aim -> (its landing-site test, the hop's state at it), for revisits
+
     def at(aim):
         """Set the hop's aim to the horizontal point ``aim``; False when it is no landing site."""
         if hop.ok is not None and aim == (float(hop.aim[0]), float(hop.aim[1])):
             return hop.ok
+        seen = sites.get(aim)
+        if seen is not None:
+            ok, state = seen
+            if state is not None:
+                hop.__dict__.update(state)
+            hop.ok = ok
+            return ok
         z = wz if aim == W else float(terrain.height(aim[0], aim[1]))
         ok = math.isfinite(z)
+        state = None
         if ok:
             try:
                 hop.set_aim(np.array([aim[0], aim[1], z]))
+                state = {k: getattr(hop, k) for k in _AIM_STATE}
             except InfeasibleHop:
                 ok = False
         ok = ok and hop.slope_at_aim <= max_slope and (vmax is None or hop.speed <= vmax)
+        sites[aim] = (ok, state)
         hop.ok = ok
         return ok
 
@@ -681,21 +698,25 @@ def _pinpoint(hop, target, fixed, lo, hi, label, robust=None, knowledge=None, se
         """``(quantile of the final error, nominal settle point)`` of many pairs: one
         vectorised settle chain over every pair's outcomes."""
         n = SEARCH_SAMPLES
-        rows, r, v, shift, heading = [], [], [], [], []
+        rows, aims, us, speeds, vl, heading = [], [], [], [], [], []
         for i, (aim, g) in enumerate(pairs):
             if not at(aim) or hop.surface - g < MIN_SURFACE_ANGLE or hop._v_land is None:
                 continue
             c, psi = math.cos(g), hop.heading
-            u = np.array([c * math.cos(psi), c * math.sin(psi), math.sin(g)])
-            ri, vi = robust.landings(terrain, hop._aim_xyz, u, hop.speed, hop._v_land, hop.g, n)
             rows.append(i)
-            r.append(np.where(np.isfinite(vi[:, :1]), ri, hop._aim_xyz))
-            v.append(vi)
-            shift.append(np.concatenate([[0.0], robust.mu_shift[:n]]))
-            heading.append(np.full(n + 1, psi))
+            aims.append(hop._aim_xyz)
+            us.append((c * math.cos(psi), c * math.sin(psi), math.sin(g)))
+            speeds.append(hop.speed)
+            vl.append(hop._v_land)
+            heading.append(psi)
         out = [(math.inf, None)] * len(pairs)
         if not rows:
             return out
+        ra, va = robust.landings(terrain, aims, us, speeds, vl, hop.g, n)
+        ra = np.where(np.isfinite(va[:, :, :1]), ra, np.asarray(aims)[:, None, :])
+        r, v = list(ra), list(va)
+        shift = [np.concatenate([[0.0], robust.mu_shift[:n]])] * len(rows)
+        heading = [np.full(n + 1, psi) for psi in heading]
         vv = np.vstack(v)
         b = settle_many(terrain, np.vstack(r), vv, hop.g, hop.settings, label=label,
                         heading=np.concatenate(heading), restitution_shift=np.concatenate(shift))

@@ -182,20 +182,20 @@ class RobustModel:
             return np.where(v2 > 0.0, np.sqrt(np.maximum(v2, 0.0)), np.nan)
 
     def landings(self, terrain, aim, u, speed, v_nominal, g, n):
-        """The nominal and the first ``n`` dispersed landing states of one pair.
+        """The nominal and the first ``n`` dispersed landing states of ``P`` pairs.
 
         Parameters
         ----------
         terrain : hopmission.planner.terrain.Terrain
             The map.
-        aim : ndarray, shape (3,)
-            The aim, on the map (m).
-        u : ndarray, shape (3,)
-            Unit landing direction of the planned ``(γ_f, ψ)``.
-        speed : float
-            Planned launch speed (m/s).
-        v_nominal : float
-            Nominal landing speed (m/s).
+        aim : array_like, shape (P, 3) or (3,)
+            The aims, on the map (m).
+        u : array_like, shape (P, 3) or (3,)
+            Unit landing directions of the planned ``(γ_f, ψ)``.
+        speed : array_like, shape (P,) or scalar
+            Planned launch speeds (m/s).
+        v_nominal : array_like, shape (P,) or scalar
+            Nominal landing speeds (m/s).
         g : float
             Gravity (m/s²).
         n : int
@@ -203,39 +203,51 @@ class RobustModel:
 
         Returns
         -------
-        r : ndarray, shape (n + 1, 3)
-            Landing points on the map (m); row 0 the nominal one. The chains run from these on
-            the map; the true points are :attr:`height_shift` higher.
-        v : ndarray, shape (n + 1, 3)
+        r : ndarray, shape (P, n + 1, 3) or (n + 1, 3)
+            Landing points on the map (m); row 0 of each pair the nominal one. The chains run
+            from these on the map; the true points are :attr:`height_shift` higher.
+        v : ndarray, shape (P, n + 1, 3) or (n + 1, 3)
             Landing velocities (m/s); nan where the robot does not get there.
         """
-        aim = np.asarray(aim, dtype=float)
+        one = np.ndim(aim) == 1
+        aim = np.atleast_2d(np.asarray(aim, dtype=float))
+        u = np.atleast_2d(np.asarray(u, dtype=float))
+        P = aim.shape[0]
+        speed = np.broadcast_to(np.asarray(speed, dtype=float), (P,))
+        v_nominal = np.broadcast_to(np.asarray(v_nominal, dtype=float), (P,))
         eps = self.height_shift[:n]
-        r = np.tile(aim, (n + 1, 1))
-        z_true = aim[2]
-        if np.any(eps != 0.0):
-            nrm = terrain.normal_at(aim[0], aim[1])
-            s = nrm[2] * eps / float(np.dot(nrm, u))
-            r[1:, :2] += s[:, None] * u[:2]
-            r[1:, 2] = terrain.height(r[1:, 0], r[1:, 1])
-            z_true = r[1:, 2] + eps
         nav = None if self.nav_offsets is None else self.nav_offsets[:n]
+        r = np.repeat(aim[:, None, :], n + 1, axis=1)
+        z_true = np.repeat(aim[:, 2:3], n, axis=1)
+        moved = False
+        if np.any(eps != 0.0):
+            nrm = terrain.normal_at(aim[:, 0], aim[:, 1])
+            s = nrm[:, 2:3] * eps / np.einsum("ij,ij->i", nrm, u)[:, None]
+            r[:, 1:, :2] += s[:, :, None] * u[:, None, :2]
+            moved = True
         if nav is not None:
-            psi = math.atan2(u[1], u[0])
-            c, s_ = math.cos(psi), math.sin(psi)
-            r[1:, 0] += c * nav[:, 0] - s_ * nav[:, 1]
-            r[1:, 1] += s_ * nav[:, 0] + c * nav[:, 1]
-            r[1:, 2] = terrain.height(r[1:, 0], r[1:, 1])
-            z_true = r[1:, 2] + eps
-        speeds = self.landing_speeds(speed, z_true, g, n)
-        v = np.concatenate([[v_nominal], speeds])[:, None] * u
+            psi = np.arctan2(u[:, 1], u[:, 0])[:, None]
+            c, sn = np.cos(psi), np.sin(psi)
+            r[:, 1:, 0] += c * nav[:, 0] - sn * nav[:, 1]
+            r[:, 1:, 1] += sn * nav[:, 0] + c * nav[:, 1]
+            moved = True
+        if moved:
+            r[:, 1:, 2] = terrain.height(r[:, 1:, 0], r[:, 1:, 1])
+            z_true = r[:, 1:, 2] + eps
+        v0 = np.maximum(speed[:, None] + self.speed_sigma * self.z[:n, 0],
+                        0.01 * speed[:, None])
+        v2 = v0 * v0 - 2.0 * g * (z_true - self.start_z[:n])
+        with np.errstate(invalid="ignore"):
+            speeds = np.where(v2 > 0.0, np.sqrt(np.maximum(v2, 0.0)), np.nan)
+        v = np.concatenate([v_nominal[:, None], speeds], axis=1)[:, :, None] * u[:, None, :]
         if nav is not None:
-            gam = math.asin(max(-1.0, min(1.0, float(u[2])))) + nav[:, 2]
-            hd = math.atan2(u[1], u[0]) + nav[:, 3]
+            gam = np.arcsin(np.clip(u[:, 2:3], -1.0, 1.0)) + nav[:, 2]
+            hd = np.arctan2(u[:, 1], u[:, 0])[:, None] + nav[:, 3]
             sp = np.maximum(speeds + nav[:, 4], 0.0)
-            v[1:] = sp[:, None] * np.column_stack([np.cos(gam) * np.cos(hd),
-                                                   np.cos(gam) * np.sin(hd), np.sin(gam)])
-        return r, v
+            v[:, 1:] = sp[:, :, None] * np.stack([np.cos(gam) * np.cos(hd),
+                                                  np.cos(gam) * np.sin(hd), np.sin(gam)],
+                                                 axis=-1)
+        return (r[0], v[0]) if one else (r, v)
 
     def with_navigation(self, flown, aim, gamma_f, heading, speed, g):
         """This model with :attr:`nav_offsets` measured on a pilot flight of one pair.

@@ -534,7 +534,20 @@ class Terrain(abc.ABC):
         """:meth:`_hit_window` over a batch (``t_min = 0``, window end "bottom"):
         ``(t, patch, t_end, reason)`` arrays."""
         x0, y0, z0, vx, vy, vz, g = arcs
-        te_in, te_out = self.extent_windows(x0, y0, vx, vy)
+        box = self._impl.get("inner") if isinstance(self._impl, dict) else None
+        if box is None:
+            te_in, te_out = self.extent_windows(x0, y0, vx, vy)
+        else:  # a line whose [ta, tb] piece lies in a box inside the extent never leaves it
+            n = len(x0)
+            inside = np.ones(n, dtype=bool)
+            for t in (ta, tb):
+                x, y = x0 + vx * t, y0 + vy * t
+                inside &= (x > box[0]) & (x < box[1]) & (y > box[2]) & (y < box[3])
+            te_in, te_out = np.full(n, -np.inf), np.full(n, np.inf)
+            out = np.flatnonzero(~inside)
+            if out.size:
+                te_in[out], te_out[out] = self.extent_windows(x0[out], y0[out], vx[out],
+                                                              vy[out])
         t_lo = np.maximum(ta, te_in)
         t_hi = np.minimum(tb, te_out)
         ex = te_out <= tb

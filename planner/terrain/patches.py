@@ -167,6 +167,35 @@ def hull_halfplanes(xy, hull_edges):
     return (readonly(mx), readonly(my), readonly(h))
 
 
+def inner_box(hull, center, bounds):
+    """An axis-aligned box inside the convex hull ``mx x + my y <= h`` (:func:`hull_halfplanes`):
+    the bounding box ``bounds`` shrunk about ``center`` (a point inside) until its corners are
+    inside; ``(x0, x1, y0, y1)`` (m), or None when it shrinks to nothing. A point strictly in it
+    is strictly inside the hull (convexity), so a line segment with both ends in it never
+    leaves the hull."""
+    mx, my, h = (np.asarray(a, dtype=float) for a in hull)
+    cx, cy = float(center[0]), float(center[1])
+    corners = np.array([[bounds[0], bounds[2]], [bounds[0], bounds[3]], [bounds[1], bounds[2]],
+                        [bounds[1], bounds[3]]]) - (cx, cy)
+
+    def inside(s):
+        p = (cx, cy) + s * corners
+        return bool(np.all(p[:, :1] * mx + p[:, 1:] * my <= h))
+
+    lo, hi = 0.0, 1.0
+    if inside(hi):
+        lo = hi
+    else:
+        for _ in range(40):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if inside(mid) else (lo, mid)
+    if lo <= 0.0:
+        return None
+    x0, y0 = (cx, cy) + lo * corners[0]
+    x1, y1 = (cx, cy) + lo * corners[3]
+    return (float(x0), float(x1), float(y0), float(y1))
+
+
 def first_tie(t):
     """Per row of ``t`` (R, C) (roots, ``inf`` where none, columns in crossing order): the
     column of the first root within :data:`TIE` of the row's earliest, and that root.

@@ -20,6 +20,7 @@ from .patches import (
     descend_time,
     descend_times,
     hull_halfplanes,
+    inner_box,
     patch_restitution,
     plane_and_edges,
     readonly,
@@ -103,13 +104,14 @@ class PointsTerrain(Terrain):
         grad, edge = plane_and_edges(pts, simp)
         mu = patch_restitution(mu_pt, simp)
         hull = hull_halfplanes(xy, tri.convex_hull)
+        box = (xy[:, 0].min(), xy[:, 0].max(), xy[:, 1].min(), xy[:, 1].max())
         impl = {"tri": tri, "nbr": readonly(nbr), "edge": readonly(edge), "hull": hull,
                 "hull_list": list(zip(*(a.tolist() for a in hull), strict=True)),
+                "inner": inner_box(hull, xy.mean(axis=0), box),
                 "plane": readonly(np.concatenate([pts[simp[:, 0]], grad], axis=1)),
                 "scale": float(np.sqrt(np.abs(det).mean()))}
         return cls(vertices=pts, triangles=simp, grad=grad, restitution=mu,
-                   bounds=(xy[:, 0].min(), xy[:, 0].max(), xy[:, 1].min(), xy[:, 1].max()),
-                   impl=impl)
+                   bounds=box, impl=impl)
 
     # ------------------------------------------------------------------ point queries
 

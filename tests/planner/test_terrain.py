@@ -692,3 +692,39 @@ def test_hit_arcs_equals_hit_arc_per_arc(seed, kind):
             event("hit")
             assert (h.t[i], h.patch[i], h.reason[i]) == pytest.approx((hit[0], hit[1], 0),
                                                                       rel=1e-12, abs=1e-12)
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), n=st.integers(4, 60))
+def test_points_inner_box_is_inside_the_hull_and_changes_no_contact(seed, n):
+    """The box the batched contact search uses to skip the hull test lies inside the convex
+    hull, and the contacts are the same with and without it."""
+    from hopmission.planner.terrain.patches import inner_box
+
+    rng = np.random.default_rng(seed)
+    pts = np.column_stack([rng.uniform(0, 50, n), rng.uniform(0, 30, n), rng.normal(0, 1, n)])
+    try:
+        t = Terrain.points(pts)
+    except ValueError:
+        return  # a degenerate draw (collinear, duplicate points)
+    mx, my, h = t._impl["hull"]
+    box = t._impl["inner"]
+    if box is not None:
+        corners = np.array([[box[0], box[2]], [box[0], box[3]], [box[1], box[2]],
+                            [box[1], box[3]]])
+        assert np.all(corners[:, :1] * mx + corners[:, 1:] * my <= h + 1e-9)
+        assert inner_box(t._impl["hull"], pts[:, :2].mean(axis=0), t.bounds[:4]) == box
+    m = 200
+    x0, y0 = rng.uniform(-5, 55, m), rng.uniform(-5, 35, m)
+    z0 = rng.uniform(2, 6, m)
+    ang = rng.uniform(-np.pi, np.pi, m)
+    sp = rng.uniform(0.5, 20, m)
+    args = (x0, y0, z0, sp * np.cos(ang), sp * np.sin(ang), rng.uniform(-3, 6, m), 3.7)
+    with_box = t.hit_arcs(*args)
+    t._impl["inner"] = None
+    try:
+        without = t.hit_arcs(*args)
+    finally:
+        t._impl["inner"] = box
+    for f in ("t", "patch", "t_end", "reason"):
+        np.testing.assert_array_equal(getattr(with_box, f), getattr(without, f))
