@@ -36,6 +36,7 @@ dispersions:                # `hopmission montecarlo`: standard deviations of th
   restitution: 0.03
   start_position: 0.05      # m
   thrust_scale: 0.03        # 3 %
+  terrain_height: 0.1       # m: the map's own vertical error, scaled like its heights
 planner:
   impact_angle_deg: auto
   impact_angle_range_deg: [-85, -35]
