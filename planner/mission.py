@@ -1613,6 +1613,7 @@ def _parse(text: str, source: str, base_dir: Path, path: Path | None, sha: str) 
             vctx = _Ctx(source, base_dir, prefix=f"{vp}.")
             fields = _mission(vctx, merged, cache)
             fields.pop("_terrain_cache")
+            fields["dispersions"] = base["dispersions"]  # the mission's, for robust mode
             variants.append(
                 Variant(
                     label,

@@ -193,3 +193,13 @@ def test_robust_mode_samples_navigation_errors():
         def spread(c):
             return np.linalg.norm(np.nanstd(c.settle_samples[:, :2], axis=0))
         assert spread(n) > 1.3 * spread(t)
+
+
+def test_variants_plan_under_the_missions_dispersions():
+    """A variant flies under its mission's ``dispersions:`` (robust mode by default), as the
+    mission does."""
+    m = parse_mission(NAV_BASE + "variants:\n  - {label: a}\n"
+                      "  - {label: b, planner: {objective: nominal}}\n")
+    a, b = (v.mission for v in m.variants)
+    assert a.dispersions == b.dispersions == m.dispersions
+    assert objective(a) == "robust" and objective(b) == "nominal"
