@@ -58,6 +58,7 @@ from hopmission.guidance.plan import plan_hops
 from .bounce import Bounces, BounceSettings, impact_velocity, settle, settle_ends, settle_many
 from .errors import MissionError
 from .mission import Dispersions
+from .pinpoint import SEEDS as pinpoint_seeds
 from .pinpoint import PinpointSearch, search
 from .robust import REPORT_SAMPLES, SEARCH_SAMPLES, RobustModel, fly_outcomes, quantile
 from .terrain import Terrain
@@ -70,6 +71,16 @@ _LEVELS = ((25, 3), (5, 4), (1, 4))
 """Refinement levels of the drift scan: (lattice step in 0.01°, half-width in steps)."""
 ROBUST_NOMINAL = 0.25
 """Robust mode only considers pairs whose nominal predicted final error is at most this (m)."""
+ROBUST_SEEDS = 24
+"""Seeds refined in robust mode, by the nominal search (which maps the pairs within
+:data:`ROBUST_NOMINAL`) and the robust one: a quantile over dispersed outcomes has many more
+local minima than the nominal error."""
+ROBUST_RESOLUTION = 10.0
+"""The robust refinement stops at 1 cm and 0.05° steps: the quantile of 64 outcomes is not
+resolved more finely than that."""
+ROBUST_INSIDE = 200
+"""At most this many (evenly strided) of the nominal search's pairs within
+:data:`ROBUST_NOMINAL` seed the robust search."""
 _SCALAR_BELOW = 24
 """Batches of fewer landing states than this take the scalar chain (less overhead)."""
 _MAX_PLANS = 200
@@ -732,8 +743,10 @@ def _pinpoint(hop, target, fixed, lo, hi, label, robust=None, knowledge=None, se
     hop.ok = None
     ballistic = hop.ballistic_angle() if fixed is None else None
     d = math.hypot(W[0] - float(hop.start[0]), W[1] - float(hop.start[1]))
+    # robust mode: the nominal search maps the pairs within ROBUST_NOMINAL from more seeds
     found = search(objective_many, W, lo, hi, fixed=fixed,
-                   extra_gammas=() if ballistic is None else (ballistic,), max_radius=0.75 * d)
+                   extra_gammas=() if ballistic is None else (ballistic,), max_radius=0.75 * d,
+                   seeds=pinpoint_seeds if robust is None else ROBUST_SEEDS)
     if robust is not None and m.navigation is not None and found.ranked:
         # flying on the estimate: what navigation adds to each outcome's landing, measured
         # on a pilot flight of the nominal search's best pair
@@ -744,11 +757,14 @@ def _pinpoint(hop, target, fixed, lo, hi, label, robust=None, knowledge=None, se
             robust = robust.with_navigation(pilot, hop._aim_xyz, best.gamma_f, hop.heading,
                                             hop.speed, hop.g)
     if robust is not None:
-        # the same global search on the robust objective, seeded also by the nominal
-        # search's best pairs
+        # the same global search on the robust objective, seeded also by every pair the
+        # nominal search found within ROBUST_NOMINAL (most of the lattice is outside it)
+        inside = [(c.aim, c.gamma_f) for c in found.evaluated if c.error <= ROBUST_NOMINAL]
+        stride = max(1, math.ceil(len(inside) / ROBUST_INSIDE))
+        inside = [(c.aim, c.gamma_f) for c in found.ranked] + inside[::stride]
         found = search(robust_many, W, lo, hi, fixed=fixed, radius=found.radius,
                        extra_gammas=() if ballistic is None else (ballistic,),
-                       extra_pairs=[(c.aim, c.gamma_f) for c in found.ranked])
+                       extra_pairs=inside, seeds=ROBUST_SEEDS, resolution=ROBUST_RESOLUTION)
     # the ties, by planned effort; else the first flyable pair in order of error (the
     # baseline's whole degrees are among them, so the choice is never predicted worse than the
     # best flyable angle aimed at the waypoint, unless _MAX_PLANS plans all fail)

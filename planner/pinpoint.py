@@ -48,7 +48,7 @@ _HIT = 1e-3
 """The refinement of a seed stops once its predicted final error is below this (m)."""
 _MIN_STEP_AIM = 1e-3
 _MIN_STEP_GAMMA = math.radians(0.005)
-_SEEDS = 6
+SEEDS = 6
 _MAX_ROUNDS_PER_SEED = 60
 _NO_DRIFT_RADIUS = 5.0
 """Radius searched (m) when no landing at the waypoint itself predicts a drift."""
@@ -136,10 +136,10 @@ class _Evaluator:
 
 
 def refine(objective_many, waypoint, starts, radius, lo, hi, *, fixed=False, rounds=None,
-           seeds=_SEEDS):
+           seeds=SEEDS):
     """Re-rank ``starts`` under another objective and refine the best of them.
 
-    Every pair of ``starts`` is evaluated (in one batch), then the :data:`_SEEDS` best distinct
+    Every pair of ``starts`` is evaluated (in one batch), then the :data:`SEEDS` best distinct
     ones are refined by the same compass search as :func:`search`. This is how a robust
     objective (a quantile of the final error) is searched from the nominal search's pairs.
 
@@ -180,9 +180,9 @@ def refine(objective_many, waypoint, starts, radius, lo, hi, *, fixed=False, rou
 
 
 def _distinct(cands, radius, n=None):
-    """The ``n`` (default :data:`_SEEDS`) best finite candidates, pairwise apart in angle
+    """The ``n`` (default :data:`SEEDS`) best finite candidates, pairwise apart in angle
     (2.5°) or aim (radius / 4)."""
-    n = _SEEDS if n is None else n
+    n = SEEDS if n is None else n
     seeds = []
     for c in sorted((c for c in cands if math.isfinite(c.error)), key=lambda c: c.error):
         if all(abs(c.gamma_f - s.gamma_f) > math.radians(2.5)
@@ -212,6 +212,8 @@ def search(
     max_radius: float = math.inf,
     radius: float | None = None,
     extra_pairs=(),
+    seeds: int = SEEDS,
+    resolution: float = 1.0,
 ) -> PinpointSearch:
     """Search the pair (aim, ``γ_f``) of least predicted final error.
 
@@ -236,6 +238,12 @@ def search(
         The neighbourhood's radius (m), instead of sizing it by the drift at the waypoint.
     extra_pairs : sequence of (aim, gamma_f), optional
         More seeds, e.g. the best pairs of a nominal search when this one is robust.
+    seeds : int, optional
+        How many of the best distinct seeds are refined (default :data:`SEEDS`; a quantile
+        objective, rougher than the nominal error, is searched from more).
+    resolution : float, optional
+        Scales the smallest refinement steps (1 mm and 0.005° at 1): a quantile estimated
+        from a few dozen outcomes is not worth refining to a millimetre.
 
     Returns
     -------
@@ -286,24 +294,26 @@ def search(
     f_many(lattice)
 
     # refinement of the best few distinct seeds
-    seeds = _distinct(evaluated, radius)
-    refined = _refine(ev, W, seeds, radius, lo, hi, fixed is not None)
+    starts = _distinct(evaluated, radius, seeds)
+    refined = _refine(ev, W, starts, radius, lo, hi, fixed is not None,
+                      resolution=resolution)
     ranked = sorted({(c.aim, c.gamma_f): c for c in [*refined, baseline]}.values(),
                     key=lambda c: (c.error, c.gamma_f))
     return PinpointSearch(ranked=ranked, baseline=baseline, radius=radius, evaluated=evaluated)
 
 
-def _refine(ev, W, seeds, radius, lo, hi, fixed_gamma, rounds=None):
+def _refine(ev, W, seeds, radius, lo, hi, fixed_gamma, rounds=None, resolution=1.0):
     """Compass searches from every seed on (a_x, a_y, γ_f), in lockstep: every round polls,
     for each unfinished seed, the fixed-point step ``a - (s - W)`` and the compass points --
     all the seeds' polls in one batch -- and moves each to its best improvement, or halves
     its steps."""
-    state = [[c, max(radius / 8.0, 4 * _MIN_STEP_AIM), 0.0 if fixed_gamma else
+    min_aim, min_gamma = _MIN_STEP_AIM * resolution, _MIN_STEP_GAMMA * resolution
+    state = [[c, max(radius / 8.0, 4 * min_aim), 0.0 if fixed_gamma else
               math.radians(1.0)] for c in seeds]
     for _ in range(_MAX_ROUNDS_PER_SEED if rounds is None else rounds):
         active = [st for st in state if not (
             st[0].error < _HIT
-            or (st[1] < _MIN_STEP_AIM and (fixed_gamma or st[2] < _MIN_STEP_GAMMA)))]
+            or (st[1] < min_aim and (fixed_gamma or st[2] < min_gamma)))]
         if not active:
             break
         polls, spans = [], []
