@@ -61,34 +61,88 @@ import numpy as np
 from .geometry import cross_matrix, hold_step, rotation_matrix, wrap_angle
 
 __all__ = ["N_STATE", "POS", "VEL", "ACCEL_BIAS", "ATTITUDE", "GYRO_BIAS", "process_noise",
-           "predict", "update", "nees"]
+           "PredictWork", "predict", "update", "nees"]
 
 N_STATE = 15
 POS, VEL, ACCEL_BIAS, ATTITUDE, GYRO_BIAS = (slice(i, i + 3) for i in range(0, 15, 3))
 
 
 def process_noise(imu, dt):
-    """Discrete process noise ``Q`` of one sample (15, 15); see the module docstring.
+    """Discrete process noise ``Q`` of one sample; see the module docstring.
 
     Parameters
     ----------
     imu : ImuModel
-    dt : float
-        Sample length (s).
+    dt : float or ndarray, shape (M,)
+        Sample length (s), or one per run.
+
+    Returns
+    -------
+    ndarray, shape (15, 15), or (M, 15, 15) for an array ``dt``
     """
-    Q = np.zeros((N_STATE, N_STATE))
-    qa = imu.accel_noise**2 * dt
+    d = np.asarray(dt, dtype=float)[..., None, None]
+    Q = np.zeros(d.shape[:-2] + (N_STATE, N_STATE))
+    qa = imu.accel_noise**2 * d
     eye = np.eye(3)
-    Q[POS, POS] = 0.25 * dt * dt * qa * eye
-    Q[POS, VEL] = Q[VEL, POS] = 0.5 * dt * qa * eye
-    Q[VEL, VEL] = qa * eye
-    Q[ACCEL_BIAS, ACCEL_BIAS] = imu.accel_bias_walk**2 * dt * eye
-    Q[ATTITUDE, ATTITUDE] = imu.gyro_noise**2 * dt * eye
-    Q[GYRO_BIAS, GYRO_BIAS] = imu.gyro_bias_walk**2 * dt * eye
+    Q[..., POS, POS] = 0.25 * d * d * qa * eye
+    Q[..., POS, VEL] = Q[..., VEL, POS] = 0.5 * d * qa * eye
+    Q[..., VEL, VEL] = qa * eye
+    Q[..., ACCEL_BIAS, ACCEL_BIAS] = imu.accel_bias_walk**2 * d * eye
+    Q[..., ATTITUDE, ATTITUDE] = imu.gyro_noise**2 * d * eye
+    Q[..., GYRO_BIAS, GYRO_BIAS] = imu.gyro_bias_walk**2 * d * eye
     return Q
 
 
-def predict(x, P, f, g, dt, Q, R=None):
+class PredictWork:
+    """Work arrays of :func:`predict` for ``M`` runs and a fixed sample length.
+
+    The covariance product ``Φ P Φᵀ`` of small matrices is bound by memory traffic: keeping
+    ``Φ``, ``Φᵀ`` (contiguous) and the products in preallocated arrays, and writing only the
+    blocks that change from sample to sample, makes it several times cheaper than allocating
+    them at every sample.
+
+    Parameters
+    ----------
+    M : int
+        Runs.
+    dt : float
+        Sample length (s).
+    """
+
+    def __init__(self, M, dt):
+        self.dt = float(dt)
+        d, eye = self.dt, np.eye(3)
+        self.F = np.broadcast_to(np.eye(N_STATE), (M, N_STATE, N_STATE)).copy()
+        self.F[:, 0:3, 3:6] = d * eye
+        self.F[:, 9:12, 12:15] = -d * eye
+        self.Ft = self.F.transpose(0, 2, 1).copy()
+        self.FP = np.empty_like(self.F)
+        self.out = (np.empty_like(self.F), np.empty_like(self.F))
+
+    def transition(self, R, ax):
+        """``Φ`` and ``Φᵀ`` with the rotation ``R`` (or the identity, None) and ``[â×]``."""
+        d = self.dt
+        h2 = 0.5 * d * d
+        F, Ft = self.F, self.Ft
+        G = np.eye(3) if R is None else R
+        F[:, 0:3, 6:9] = -h2 * G
+        F[:, 3:6, 6:9] = -d * G
+        F[:, 0:3, 9:12] = -h2 * ax
+        F[:, 3:6, 9:12] = -d * ax
+        Gt = G.T if R is None else R.transpose(0, 2, 1)
+        Ft[:, 6:9, 0:3] = -h2 * Gt
+        Ft[:, 6:9, 3:6] = -d * Gt
+        axt = ax.transpose(0, 2, 1)
+        Ft[:, 9:12, 0:3] = -h2 * axt
+        Ft[:, 9:12, 3:6] = -d * axt
+        return F, Ft
+
+    def output(self, P):
+        """A product array that is not ``P``."""
+        return self.out[1] if self.out[0] is P else self.out[0]
+
+
+def predict(x, P, f, g, dt, Q, R=None, work=None):
     """Propagate estimates over one IMU sample.
 
     Parameters
@@ -101,36 +155,53 @@ def predict(x, P, f, g, dt, Q, R=None):
         Sensed specific force over the sample (m/s²).
     g : float
         Gravity (m/s²), along -z.
-    dt : float
-        Sample length (s).
-    Q : ndarray, shape (15, 15)
-        :func:`process_noise` of a sample of length ``dt``.
+    dt : float or ndarray, shape (M,)
+        Sample length (s), or one per run.
+    Q : ndarray, shape (15, 15) or (M, 15, 15)
+        :func:`process_noise` of that ``dt``.
     R : ndarray, shape (M, 3, 3), optional
-        ``R(δ̂)`` of the estimates, when already computed.
+        ``R(δ̂)`` of the estimates, when already computed; None: computed here, or the
+        identity when every ``δ̂`` is zero.
+    work : PredictWork, optional
+        Work arrays of this ``M`` and ``dt`` (a scalar ``dt`` only); the covariances returned
+        are then one of its arrays, overwritten by the next call but one.
 
     Returns
     -------
     x, P : ndarray
-        The propagated estimates and covariances (new arrays).
+        The propagated estimates and covariances (new arrays, or ``work``'s).
     a : ndarray, shape (M, 3)
         The estimated thrust ``â`` over the sample (m/s²).
     """
-    if R is None:
+    if R is None and x[:, ATTITUDE].any():
         R = rotation_matrix(x[:, ATTITUDE])
-    a = (R @ (f - x[:, ACCEL_BIAS])[:, :, None])[:, :, 0]
+    fb = f - x[:, ACCEL_BIAS]
+    a = fb if R is None else np.einsum("mij,mj->mi", R, fb)
+    d = np.asarray(dt, dtype=float)
+    d1 = d if d.ndim == 0 else d[:, None]
     xn = x.copy()
-    xn[:, POS], xn[:, VEL] = hold_step(x[:, POS], x[:, VEL], a, g, dt)
-    xn[:, ATTITUDE] -= x[:, GYRO_BIAS] * dt
-    F = np.broadcast_to(np.eye(N_STATE), P.shape).copy()
+    xn[:, POS], xn[:, VEL] = hold_step(x[:, POS], x[:, VEL], a, g, d1)
+    xn[:, ATTITUDE] -= x[:, GYRO_BIAS] * d1
     ax = cross_matrix(a)
-    h2 = 0.5 * dt * dt
-    F[:, 0:3, 3:6] += dt * np.eye(3)
-    F[:, 0:3, 6:9] = -h2 * R
-    F[:, 3:6, 6:9] = -dt * R
-    F[:, 0:3, 9:12] = -h2 * ax
-    F[:, 3:6, 9:12] = -dt * ax
-    F[:, 9:12, 12:15] = -dt * np.eye(3)
-    Pn = F @ P @ F.transpose(0, 2, 1) + Q
+    if d.ndim:  # one sample length per run (the samples cut short by a contact)
+        d2, eye = d[:, None, None], np.eye(3)
+        h2 = 0.5 * d2 * d2
+        G = eye if R is None else R
+        F = np.broadcast_to(np.eye(N_STATE), P.shape).copy()
+        F[:, 0:3, 3:6] = d2 * eye
+        F[:, 9:12, 12:15] = -d2 * eye
+        F[:, 0:3, 6:9] = -h2 * G
+        F[:, 3:6, 6:9] = -d2 * G
+        F[:, 0:3, 9:12] = -h2 * ax
+        F[:, 3:6, 9:12] = -d2 * ax
+        return xn, F @ P @ F.transpose(0, 2, 1) + Q, a
+    if work is None:
+        work = PredictWork(len(x), float(d))
+    F, Ft = work.transition(R, ax)
+    np.matmul(F, P, out=work.FP)
+    Pn = work.output(P)
+    np.matmul(work.FP, Ft, out=Pn)
+    Pn += Q
     return xn, Pn, a
 
 

@@ -34,19 +34,30 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import brentq
 
+from ..batch import LANDED, LEFT_TERRAIN, TIMEOUT
 from ..flight import Flight
 from ..frames import hop_frame, hop_frame_scalar, lateral_components
-from .ekf import ATTITUDE, N_STATE, POS, VEL, nees, predict, process_noise, update
+from .ekf import (
+    ATTITUDE,
+    N_STATE,
+    POS,
+    VEL,
+    PredictWork,
+    nees,
+    predict,
+    process_noise,
+    update,
+)
 from .geometry import hold_step, rotation_matrix
 from .sensors import (
+    NoiseStreams,
     SensorErrors,
     altimeter,
     beacon,
     beacon_noise,
-    draw_errors,
     imu_sample,
+    scale_errors,
     walk_errors,
 )
 from .settings import NavSettings
@@ -55,8 +66,9 @@ from .thrust import realise_thrust, thrust_tilt
 NEES_BATCH = 32
 """Rows whose NEES is computed together (bounds the memory of the pending covariances)."""
 
-__all__ = ["NavKnowledge", "Innovation", "NavFlight", "fly_navigated", "fly_navigated_batch",
-           "initial_knowledge", "settle_knowledge"]
+__all__ = ["NavKnowledge", "Innovation", "NavFlight", "NavBatch", "generators", "fly_navigated",
+           "fly_navigated_batch", "fly_navigated_runs", "initial_knowledge",
+           "initial_knowledge_batch", "settle_knowledge", "settle_knowledge_batch"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -221,6 +233,101 @@ class NavFlight:
         return int(down[0]) if down.size else len(self.t) - 1
 
 
+@dataclass(frozen=True, eq=False)
+class NavBatch:
+    """``M`` navigated flights of one hop, without their histories (a campaign's view).
+
+    Attributes
+    ----------
+    landing_time : ndarray, shape (M,)
+        Time of ground contact (s); the last time reached for runs that did not land.
+    landing_position, landing_velocity : ndarray, shape (M, 3)
+        True state at contact (m, m/s).
+    control_effort, delta_v : ndarray, shape (M,)
+        ``½∫|u|²dt`` (m²/s³) and ``∫|u|dt`` (m/s) of the applied thrust.
+    max_lateral_accel : ndarray, shape (M,)
+        Largest part of the applied thrust normal to the true velocity at a sample (m/s²).
+    status : ndarray of int, shape (M,)
+        :data:`hopmission.guidance.batch.LANDED`, ``TIMEOUT`` or ``LEFT_TERRAIN``.
+    estimate : ndarray, shape (M, 15)
+        Filter state at contact.
+    covariance : ndarray, shape (M, 15, 15)
+        Its covariance.
+    errors : ndarray, shape (M, 9)
+        True sensor errors at contact (accelerometer bias, attitude error, gyro bias).
+    truth : ndarray, shape (M, 15)
+        True state at contact (:mod:`~hopmission.guidance.navigation.ekf` layout).
+    nees, nees_dof : ndarray, shape (M, 3)
+        NEES and its degrees of freedom at launch, apex and contact (nan without a
+        covariance); the apex is the first sample where the true vertical velocity is <= 0.
+    nfev : int
+        Law evaluations.
+    reference_landing : ndarray, shape (M, 3) or None
+        Landing of the same launch flown on the true state (nan where it did not land), with
+        ``reference=True``.
+    """
+
+    landing_time: np.ndarray
+    landing_position: np.ndarray
+    landing_velocity: np.ndarray
+    control_effort: np.ndarray
+    delta_v: np.ndarray
+    max_lateral_accel: np.ndarray
+    status: np.ndarray
+    estimate: np.ndarray
+    covariance: np.ndarray
+    errors: np.ndarray
+    truth: np.ndarray
+    nees: np.ndarray
+    nees_dof: np.ndarray
+    nfev: int
+    reference_landing: np.ndarray | None = None
+
+    @property
+    def nav_miss(self):
+        """``|landing - reference landing|`` per run (m); nan without a reference."""
+        if self.reference_landing is None:
+            return np.full(len(self.status), np.nan)
+        return np.linalg.norm(self.landing_position - self.reference_landing, axis=1)
+
+    @property
+    def landed(self):
+        """Runs that met the ground (bool array)."""
+        return self.status == LANDED
+
+    @property
+    def nav_error_at_landing(self):
+        """``|r̂ - r|`` at contact per run (m)."""
+        return np.linalg.norm(self.estimate[:, POS] - self.truth[:, POS], axis=1)
+
+    def knowledge(self, i):
+        """Run ``i``'s :class:`NavKnowledge` at contact."""
+        return NavKnowledge(self.estimate[i].copy(), self.covariance[i].copy(),
+                            self.errors[i].copy())
+
+
+def generators(rng, M):
+    """One ``numpy.random.Generator`` per run.
+
+    Parameters
+    ----------
+    rng : numpy.random.Generator or sequence of Generator
+        One generator: used as it is for one run, else split into ``M`` independent child
+        streams (:meth:`numpy.random.Generator.spawn`); a sequence: one per run, as given.
+    M : int
+        Runs.
+    """
+    if isinstance(rng, np.random.Generator):
+        return [rng] if M == 1 else list(rng.spawn(M))
+    gens = list(rng) if isinstance(rng, list | tuple) else None
+    if gens is None or not all(isinstance(g, np.random.Generator) for g in gens):
+        raise TypeError("rng must be a numpy.random.Generator (or one per run) when "
+                        "nav_settings is given")
+    if len(gens) != M:
+        raise ValueError(f"{len(gens)} generators for {M} runs")
+    return gens
+
+
 def initial_knowledge(r0, settings, rng):
     """The robot's knowledge before its first hop, with power-on sensor errors drawn.
 
@@ -235,16 +342,41 @@ def initial_knowledge(r0, settings, rng):
     -------
     NavKnowledge
         Position estimate ``r0 + N(0, σ_p² I)``, zero biases and attitude error estimated with
-        the settings' standard deviations, the true errors drawn from them.
+        the settings' standard deviations, the true errors drawn from them (9 normals, then 3
+        for the position, from ``rng``).
+    """
+    X, P, E = initial_knowledge_batch(np.asarray(r0, dtype=float)[None], settings, [rng])
+    return NavKnowledge(X[0], P[0], E[0])
+
+
+def initial_knowledge_batch(r0, settings, rngs):
+    """:func:`initial_knowledge` of ``M`` runs, each from its own generator.
+
+    Parameters
+    ----------
+    r0 : ndarray, shape (M, 3)
+        True starts (m).
+    settings : NavSettings
+    rngs : sequence of numpy.random.Generator
+        One per run.
+
+    Returns
+    -------
+    X : ndarray, shape (M, 15)
+    P : ndarray, shape (M, 15, 15)
+    E : ndarray, shape (M, 9)
+        Estimates, covariances and true sensor errors.
     """
     r0 = np.asarray(r0, dtype=float)
-    err = draw_errors(settings, 1, rng).values[0]
+    M = len(r0)
+    Z = np.stack([g.standard_normal(12) for g in rngs]) if M else np.zeros((0, 12))
+    E = scale_errors(settings, Z[:, :9]).values
     sp = settings.position_sigma
-    x = np.zeros(N_STATE)
-    x[POS] = r0 + sp * rng.standard_normal(3)
+    X = np.zeros((M, N_STATE))
+    X[:, POS] = r0 + sp * Z[:, 9:12]
     imu, th = settings.imu, settings.thruster
     var = np.repeat([sp**2, 0.0, imu.accel_bias**2, th.attitude_error**2, imu.gyro_bias**2], 3)
-    return NavKnowledge(x, np.diag(var), err)
+    return X, np.broadcast_to(np.diag(var), (M, N_STATE, N_STATE)).copy(), E
 
 
 def settle_knowledge(nav, settle, settings, rng):
@@ -270,22 +402,48 @@ def settle_knowledge(nav, settle, settings, rng):
     NavKnowledge
     """
     k = nav.knowledge
-    x = k.estimate.copy()[None]
-    P = k.covariance.copy()[None]
+    X, P = settle_knowledge_batch(k.estimate[None], k.covariance[None], nav.x[-1:, POS],
+                                  np.asarray(settle, dtype=float)[None], settings, [rng])
+    return NavKnowledge(X[0], P[0], k.errors.copy())
+
+
+def settle_knowledge_batch(X, P, r_contact, settle, settings, rngs):
+    """:func:`settle_knowledge` of ``M`` runs, each with its own generator.
+
+    Parameters
+    ----------
+    X : ndarray, shape (M, 15)
+        Estimates at contact.
+    P : ndarray, shape (M, 15, 15)
+        Their covariances.
+    r_contact : ndarray, shape (M, 3)
+        True contact points (m).
+    settle : ndarray, shape (M, 3)
+        True settle points (m).
+    settings : NavSettings
+    rngs : sequence of numpy.random.Generator
+        One per run: ``3 · rest_fixes`` normals each.
+
+    Returns
+    -------
+    X, P : ndarray
+        The knowledge at rest (new arrays).
+    """
+    X, P = X.copy(), P.copy()
     truth = np.asarray(settle, dtype=float)
-    x[0, POS] = truth + (nav.x_est[-1, POS] - nav.x[-1, POS])
-    x[0, VEL] = 0.0
-    P[0, VEL, :] = 0.0
-    P[0, :, VEL] = 0.0
+    X[:, POS] = truth + (X[:, POS] - r_contact)
+    X[:, VEL] = 0.0
+    P[:, VEL, :] = 0.0
+    P[:, :, VEL] = 0.0
     b = settings.beacon
-    if b is not None and b.rest_fixes:
+    if b is not None and b.rest_fixes and len(X):
         Rm = beacon_noise(b)
-        z_true, _, ok = beacon(truth[None], b.position)
-        for _ in range(b.rest_fixes):
-            z = z_true + rng.standard_normal((1, 3)) @ np.sqrt(Rm)
-            z_pred, H, valid = beacon(x[:, POS], b.position)
-            update(x, P, z, z_pred, H, Rm, valid & ok, angles=(1, 2))
-    return NavKnowledge(x[0], P[0], k.errors.copy())
+        z_true, _, ok = beacon(truth, b.position)
+        W = np.stack([g.standard_normal((b.rest_fixes, 3)) for g in rngs]) @ np.sqrt(Rm)
+        for j in range(b.rest_fixes):
+            z_pred, H, valid = beacon(X[:, POS], b.position)
+            update(X, P, z_true + W[:, j], z_pred, H, Rm, valid & ok, angles=(1, 2))
+    return X, P
 
 
 def _own(law):
@@ -334,7 +492,9 @@ def fly_navigated(law, r0, v0, g, ground, nav_settings, rng=None, *, knowledge=N
     nav_settings : NavSettings or None
         Sensors, thruster and prior. None: the same sampled loop flown on the true state.
     rng : numpy.random.Generator, optional
-        Source of every random draw (required with ``nav_settings``).
+        Source of every random draw (required with ``nav_settings``), used in order: the
+        launch velocity's measurement, then the flight's noise in blocks of
+        :data:`~hopmission.guidance.navigation.sensors.BLOCK` samples.
     knowledge : NavKnowledge, optional
         Knowledge at launch (the previous hop's :func:`settle_knowledge`); default
         :func:`initial_knowledge` at ``r0``.
@@ -342,27 +502,27 @@ def fly_navigated(law, r0, v0, g, ground, nav_settings, rng=None, *, knowledge=N
         Also fly the hop on the true state with the same sample rate and thruster (same launch
         state and options), for :attr:`NavFlight.nav_miss`.
     **options
-        ``t0``, ``t_max``, ``max_lateral_accel``, ``thruster_elevation``
-        (see :func:`fly_navigated_batch`).
+        ``t0``, ``t_max``, ``max_lateral_accel``, ``thruster_elevation``, ``height``,
+        ``thrust_scale`` (see :func:`fly_navigated_batch`).
 
     Returns
     -------
     NavFlight
     """
     know = None if knowledge is None else [knowledge]
-    nav = fly_navigated_batch(law, np.asarray(r0, float)[None], np.asarray(v0, float)[None], g,
-                              ground, nav_settings, rng, knowledge=know, **options)[0]
-    if not reference:
-        return nav
-    ref = fly_navigated_batch(law, np.asarray(r0, float)[None], np.asarray(v0, float)[None], g,
-                              ground, nav_settings, truth=True, **options)[0]
-    return dataclasses.replace(nav, reference=ref.flight)
+    r0, v0 = np.asarray(r0, float)[None], np.asarray(v0, float)[None]
+    nav = fly_navigated_batch(law, r0, v0, g, ground, nav_settings, rng, knowledge=know,
+                              reference=reference and nav_settings is not None, **options)[0]
+    if reference and nav.reference is None:  # un-navigated: the flight is its own reference
+        nav = dataclasses.replace(nav, reference=nav.flight)
+    return nav
 
 
 def fly_navigated_batch(law, r0, v0, g, ground, nav_settings, rng=None, *, knowledge=None,
                         truth=False, t0=0.0, t_max=None, max_lateral_accel=None,
-                        thruster_elevation=None):
-    """Fly ``M`` runs of one hop on their estimated states, the filter vectorised over runs.
+                        thruster_elevation=None, height=None, thrust_scale=None,
+                        reference=False):
+    """Fly ``M`` runs of one hop on their estimated states, with their full histories.
 
     Parameters
     ----------
@@ -377,8 +537,9 @@ def fly_navigated_batch(law, r0, v0, g, ground, nav_settings, rng=None, *, knowl
         ``ground(x, y) -> float`` (m).
     nav_settings : NavSettings or None
         See :func:`fly_navigated`.
-    rng : numpy.random.Generator, optional
-        Required with ``nav_settings``; the runs' draws are taken together, in a fixed order.
+    rng : numpy.random.Generator or sequence of Generator, optional
+        Required with ``nav_settings``: each run draws from its own stream (:func:`generators`),
+        so a run's flight does not depend on the others of its batch.
     knowledge : sequence of NavKnowledge, optional
         Per run; default :func:`initial_knowledge` at each ``r0``.
     truth : bool, optional
@@ -393,10 +554,96 @@ def fly_navigated_batch(law, r0, v0, g, ground, nav_settings, rng=None, *, knowl
         Saturation of the law's lateral command (m/s²), as in :func:`hopmission.guidance.fly`.
     thruster_elevation : tuple of float, optional
         ``(θ_min, θ_max)`` for the flight's attitude correction history (rad).
+    height : callable, optional
+        ``height(x, y)`` on arrays (m), nan off the terrain: the contact test of every run at
+        once; default ``ground`` point by point.
+    thrust_scale : array_like, shape (M,), optional
+        Delivered / commanded thrust per run (default 1): the IMU senses what is delivered.
+    reference : bool, optional
+        Also fly every launch on the true state with the same sample rate and thruster (extra
+        rows of the same loop), for :attr:`NavFlight.nav_miss`.
 
     Returns
     -------
     list of NavFlight
+    """
+    core = _fly(law, r0, v0, g, ground, nav_settings, rng, knowledge=knowledge, truth=truth,
+                t0=t0, t_max=t_max, max_lateral_accel=max_lateral_accel, height=height,
+                thrust_scale=thrust_scale, history=True, reference=reference)
+    h = core.history
+    M0 = h["M0"]
+
+    def one(i):
+        n = int(h["end_row"][i]) + 1
+        ti = h["t"][:n].copy()
+        if h["status"][i] == LANDED:
+            ti[-1] = h["t_end"][i]
+        return _result(h["laws"][i], ti, *(h[k][i, :n] for k in (
+            "x", "x_est", "sigma", "nees", "dof", "u_cmd", "u", "t_go")),
+            tuple(h["innov"][i]), h["P"][i] if i < len(h["P"]) else np.zeros((N_STATE,) * 2),
+            int(h["status"][i]), core.batch.nfev, thruster_elevation)
+
+    out = [one(i) for i in range(M0)]
+    if len(h["laws"]) > M0:  # the reference rows
+        out = [dataclasses.replace(f, reference=one(M0 + i).flight) for i, f in enumerate(out)]
+    return out
+
+
+def fly_navigated_runs(law, r0, v0, g, ground, nav_settings, rng=None, *, knowledge=None,
+                       truth=False, t0=0.0, t_max=None, max_lateral_accel=None, height=None,
+                       thrust_scale=None, reference=False):
+    """Fly ``M`` runs of one hop on their estimated states, keeping what a campaign needs.
+
+    The same flight as :func:`fly_navigated_batch` (one loop), without the histories: the
+    landing state, the figures of the flight, the knowledge at contact and the NEES at launch,
+    apex and contact.
+
+    Parameters
+    ----------
+    law, r0, v0, g, ground, nav_settings, rng, truth, t0, t_max, max_lateral_accel, height,
+    thrust_scale, reference
+        As :func:`fly_navigated_batch` (with ``reference``, the result's
+        ``reference_landing``).
+    knowledge : tuple of ndarray, optional
+        ``(X (M, 15), P (M, 15, 15), E (M, 9))``: estimates, covariances and true sensor
+        errors at launch (:func:`initial_knowledge_batch`); default drawn at ``r0``.
+
+    Returns
+    -------
+    NavBatch
+    """
+    return _fly(law, r0, v0, g, ground, nav_settings, rng, knowledge=knowledge, truth=truth,
+                t0=t0, t_max=t_max, max_lateral_accel=max_lateral_accel, height=height,
+                thrust_scale=thrust_scale, history=False, reference=reference).batch
+
+
+@dataclass(frozen=True, eq=False)
+class _Core:
+    batch: NavBatch
+    history: dict | None
+
+
+def _vectorised(ground):
+    def height(x, y):
+        return np.array([ground(a, b) for a, b in zip(x.tolist(), y.tolist(), strict=True)])
+    return height
+
+
+def _lateral(u, v):
+    """``|u - (u·v̂)v̂|``: the part of ``u`` normal to ``v`` (row-wise)."""
+    uu = (u * u).sum(axis=1)
+    uv = (u * v).sum(axis=1)
+    vv = (v * v).sum(axis=1)
+    return np.sqrt(np.maximum(uu - uv * uv / np.where(vv > 0.0, vv, 1.0), 0.0))
+
+
+def _fly(law, r0, v0, g, ground, nav_settings, rng, *, knowledge, truth, t0, t_max,
+         max_lateral_accel, height, thrust_scale, history, reference=False):
+    """The navigated loop of :func:`fly_navigated_batch` and :func:`fly_navigated_runs`.
+
+    With ``reference`` the same launches are also flown on the true state, as extra rows of
+    the same loop (rows ``M..2M-1``): they share the law's batched evaluation, the thruster
+    and the truth's arithmetic, and take no part in the filter.
     """
     r0 = np.atleast_2d(np.asarray(r0, dtype=float))
     v0 = np.atleast_2d(np.asarray(v0, dtype=float))
@@ -409,9 +656,23 @@ def fly_navigated_batch(law, r0, v0, g, ground, nav_settings, rng=None, *, knowl
     if nav_settings is not None and not isinstance(nav_settings, NavSettings):
         raise TypeError(f"nav_settings must be a NavSettings or None, got "
                         f"{type(nav_settings).__name__}")
-    if nav_settings is not None and not truth and not isinstance(rng, np.random.Generator):
-        raise TypeError("rng must be a numpy.random.Generator when nav_settings is given")
+    M0 = len(r0)
+    navigated = nav_settings is not None and not truth
+    gens = generators(rng, M0) if navigated else None
+    scale = None if thrust_scale is None else np.broadcast_to(
+        np.asarray(thrust_scale, dtype=float), (M0,)).copy()
+    if scale is not None and not np.all(np.isfinite(scale) & (scale > 0.0)):
+        raise ValueError("thrust_scale must be finite and > 0")
+    if isinstance(law, list | tuple) and len(law) != M0:
+        raise ValueError(f"{len(law)} laws for {M0} runs")
+    reference = bool(reference) and navigated
+    if reference:  # the truth rows after the navigated ones
+        r0, v0 = np.vstack([r0, r0]), np.vstack([v0, v0])
+        scale = None if scale is None else np.concatenate([scale, scale])
+        if isinstance(law, list | tuple):
+            law = list(law) + [_own(lw) for lw in law]
     M = len(r0)
+    nv = M0 if navigated else 0  # rows 0..nv-1 are navigated, the others fly on the truth
     batched = None  # one law over the runs: its batched form when it has one
     if not isinstance(law, list | tuple) and M > 1:
         try:
@@ -422,211 +683,296 @@ def fly_navigated_batch(law, r0, v0, g, ground, nav_settings, rng=None, *, knowl
         laws = list(law)
     else:
         laws = [law] * M if batched is not None else [law] + [_own(law) for _ in range(M - 1)]
-    if len(laws) != M:
-        raise ValueError(f"{len(laws)} laws for {M} runs")
     for lw in laws[:1] if batched is not None else laws:
         if hasattr(lw, "reset"):
             lw.reset()
     if t_max is None:
         plan = getattr(laws[0], "plan", None)
         t_max = max(60.0, 20.0 * plan.t_f) if plan is not None else 60.0
-    navigated = nav_settings is not None and not truth
+    if height is None:
+        height = _vectorised(ground)
     s = NavSettings() if nav_settings is None else nav_settings
     dt = 1.0 / s.imu.rate
     lx = [-math.sin(float(lw.heading)) for lw in laws]
     ly = [math.cos(float(lw.heading)) for lw in laws]
-    cmds = _commands(laws)
+    cmds = _commands(laws) if batched is None else None
     a_max = None if max_lateral_accel is None else float(max_lateral_accel)
 
     # truth, sensor errors, estimate at launch
     r, v = r0.copy(), v0.copy()
+    X = np.zeros((M, N_STATE))
+    X[:, POS], X[:, VEL] = r, v
+    E = np.zeros((M, 9))
+    P = np.zeros((nv, N_STATE, N_STATE))
+    fixes = []  # (kind, period, model function, covariance, angle rows, noise columns)
     if navigated:
         if knowledge is None:
-            knowledge = [initial_knowledge(r0[i], s, rng) for i in range(M)]
-        if len(knowledge) != M:
-            raise ValueError(f"{len(knowledge)} knowledge records for {M} runs")
-        X = np.stack([k.estimate for k in knowledge])
-        P = np.stack([k.covariance for k in knowledge])
-        errors = SensorErrors(np.stack([k.errors for k in knowledge]))
+            Xk, Pk, Ek = initial_knowledge_batch(r0[:nv], s, gens)
+        elif isinstance(knowledge, tuple) and len(knowledge) == 3 and \
+                isinstance(knowledge[0], np.ndarray):
+            Xk, Pk, Ek = (np.array(a, dtype=float) for a in knowledge)
+        else:
+            if len(knowledge) != nv:
+                raise ValueError(f"{len(knowledge)} knowledge records for {nv} runs")
+            Xk = np.stack([k.estimate for k in knowledge])
+            Pk = np.stack([k.covariance for k in knowledge])
+            Ek = np.stack([k.errors for k in knowledge])
+        if Xk.shape != (nv, N_STATE) or Pk.shape != (nv, N_STATE, N_STATE) or \
+                Ek.shape != (nv, 9):
+            raise ValueError(f"knowledge of {nv} runs must have shapes ({nv}, 15), "
+                             f"({nv}, 15, 15), ({nv}, 9)")
+        X[:nv], P[:], E[:nv] = Xk, Pk, Ek
         sv = s.launch_velocity_sigma
-        X[:, VEL] = v0 + sv * rng.standard_normal((M, 3))
+        X[:nv, VEL] = v0[:nv] + sv * np.stack([gn.standard_normal(3) for gn in gens])
         P[:, VEL, :] = 0.0
         P[:, :, VEL] = 0.0
         P[:, VEL, VEL] = sv * sv * np.eye(3)
         Q = process_noise(s.imu, dt)
-        fixes = []  # (kind, period, model function, covariance, angle rows)
+        work = PredictWork(nv, dt)
+        width = 12
         if s.beacon is not None:
             pos = s.beacon.position
             fixes.append(("beacon", s.period(s.beacon.rate), lambda rr: beacon(rr, pos),
-                          beacon_noise(s.beacon), (1, 2)))
+                          beacon_noise(s.beacon), (1, 2), slice(width, width + 3)))
+            width += 3
         if s.altimeter is not None:
             fixes.append(("altimeter", s.period(s.altimeter.rate),
-                          lambda rr: altimeter(rr, ground),
-                          np.array([[s.altimeter.noise**2]]), ()))
-    else:
-        errors = SensorErrors(np.zeros((M, 9)))
-        X = np.zeros((M, N_STATE))
-        X[:, POS], X[:, VEL] = r, v
-        P = np.zeros((M, N_STATE, N_STATE))
+                          lambda rr: altimeter(rr, height),
+                          np.array([[s.altimeter.noise**2]]), (), slice(width, width + 1)))
+            width += 1
+        noise = NoiseStreams(gens, width)
+    errors = SensorErrors(E)
+    Xn_, En_ = X[:nv], errors.values[:nv]  # views of the navigated rows
 
+    phi = r[:, 2] - height(r[:, 0], r[:, 1])
+    for i in np.flatnonzero(phi < -1e-9).tolist():
+        raise ValueError(f"run {i % M0} starts {-phi[i]:.3g} m below the ground")
     active = np.ones(M, dtype=bool)
-    end_row = np.zeros(M, dtype=np.int64)
-    t_land = np.full(M, np.nan)
-    innov = [[] for _ in range(M)]
-    phi = [r[i, 2] - ground(r[i, 0], r[i, 1]) for i in range(M)]
-    for i in range(M):
-        if phi[i] < -1e-9:
-            raise ValueError(f"run {i} starts {-phi[i]:.3g} m below the ground")
-    H_t, H_x, H_xe, H_sd, H_ne, H_c, H_u, H_tgo = ([] for _ in range(8))
+    status = np.full(M, TIMEOUT, dtype=np.int64)
+    t_end = np.full(M, float(t0))
+    effort, dvel, umax = np.zeros(M), np.zeros(M), np.zeros(M)
+    ne, ndof = np.full((M, 3), np.nan), np.zeros((M, 3), dtype=np.int64)
+    apex_seen = np.zeros(M, dtype=bool)
     axis = None
     c = np.zeros((M, 3))
-    u_app = np.zeros((M, 3))
+    u = np.zeros((M, 3))
     t_go = np.zeros(M)
     nfev = 0
-    pend_e, pend_P = [], []
+    every = np.arange(M)
 
-    def flush():
-        if not pend_e:
-            return
-        n = len(pend_e)
-        vals, dof = nees(np.concatenate(pend_e), np.concatenate(pend_P))
-        H_ne.extend(zip(vals.reshape(n, M), dof.reshape(n, M), strict=True))
-        pend_e.clear()
-        pend_P.clear()
+    def consistency(col, rows, xt):
+        rows = rows[rows < nv]
+        if rows.size:
+            ne[rows, col], ndof[rows, col] = nees(xt[rows] - X[rows], P[rows])
 
-    def record(t):
-        xt = np.hstack([r, v, errors.values])
-        H_t.append(t)
-        H_x.append(xt)
-        H_xe.append(X.copy())
-        H_sd.append(np.sqrt(np.maximum(np.diagonal(P, axis1=1, axis2=2), 0.0)))
-        if navigated:  # the NEES of the pending rows, in batches (one eigh call per batch)
-            pend_e.append(xt - X)
-            pend_P.append(P.copy())
-            if len(pend_e) == NEES_BATCH:
-                flush()
-        else:
-            H_ne.append((np.full(M, np.nan), np.zeros(M, int)))
+    H = None
+    if history:
+        H = {k: [] for k in ("t", "x", "x_est", "sigma", "nees", "dof", "u_cmd", "u", "t_go")}
+        H["innov"] = [[] for _ in range(M)]
+        end_row = np.zeros(M, dtype=np.int64)
+        pend = []  # (errors, covariances) whose NEES is computed NEES_BATCH rows at a time
+        blank = np.full(M - nv, np.nan), np.zeros(M - nv, dtype=np.int64)
 
-    record(t0)
+        def flush():
+            if pend:
+                vals, dof = nees(np.concatenate([e for e, _ in pend]),
+                                 np.concatenate([p for _, p in pend]))
+                for vv, dd in zip(vals.reshape(len(pend), nv), dof.reshape(len(pend), nv),
+                                  strict=True):
+                    H["nees"].append(np.concatenate([vv, blank[0]]))
+                    H["dof"].append(np.concatenate([dd, blank[1]]))
+                pend.clear()
+
+        def record(t, xt):
+            H["t"].append(t)
+            H["x"].append(xt)
+            H["x_est"].append(X.copy())
+            sd = np.zeros((M, N_STATE))
+            sd[:nv] = np.sqrt(np.maximum(np.diagonal(P, axis1=1, axis2=2), 0.0))
+            H["sigma"].append(sd)
+            if nv:
+                pend.append((xt[:nv] - X[:nv], P.copy()))
+                if len(pend) == NEES_BATCH:
+                    flush()
+            else:
+                H["nees"].append(np.full(M, np.nan))
+                H["dof"].append(np.zeros(M, int))
+
+    xt = np.hstack([r, v, errors.values])
+    consistency(0, every, xt)
+    first_down = np.flatnonzero(v[:, 2] <= 0.0)
+    ne[first_down, 1], ndof[first_down, 1] = ne[first_down, 0], ndof[first_down, 0]
+    apex_seen[first_down] = True
+    if history:
+        record(t0, xt)
     for k in range(int(math.ceil(t_max / dt))):
         t = t0 + k * dt
-        run = np.flatnonzero(active).tolist()
+        idx = np.flatnonzero(active)
+        sel = slice(None) if idx.size == M else idx  # every run in flight: no gathering
         # 1. the law on the estimate; its command in the estimated velocity's hop frame
         if batched is not None:
-            idx = np.asarray(run)
-            xe = X[idx, 0:6]
-            uv, uh, tg = batched(idx, t, *xe.T)
-            nfev += len(run)
+            xe = X[sel, 0:6]
+            uv, uh, tg = batched(every[sel], t, *xe.T)
+            nfev += idx.size
             if a_max is not None:
                 m = np.hypot(uv, uh)
-                scale = np.where(m > a_max, a_max / np.where(m > 0.0, m, 1.0), 1.0)
-                uv, uh = uv * scale, uh * scale
+                sc = np.where(m > a_max, a_max / np.where(m > 0.0, m, 1.0), 1.0)
+                uv, uh = uv * sc, uh * sc
             _, n_v, n_h = hop_frame(xe[:, 3:6], float(law.heading))
-            c[idx] = uv[:, None] * n_v + uh[:, None] * n_h
-            t_go[idx] = tg
-        est = X[:, 0:6].tolist() if batched is None else ()
-        for i in run if batched is None else ():
-            x, y, z, vx, vy, vz = est[i]
-            uv, uh, tg = cmds[i](t, x, y, z, vx, vy, vz)
-            nfev += 1
-            if a_max is not None and (m := math.hypot(uv, uh)) > a_max:
-                uv, uh = uv * a_max / m, uh * a_max / m
-            nvx, nvy, nvz, nhx, nhy, nhz = hop_frame_scalar(vx, vy, vz, lx[i], ly[i])
-            c[i] = (uv * nvx + uh * nhx, uv * nvy + uh * nhy, uv * nvz + uh * nhz)
-            t_go[i] = tg
+            c[sel] = uv[:, None] * n_v + uh[:, None] * n_h
+            t_go[sel] = tg
+        else:
+            est = X[:, 0:6].tolist()
+            for i in idx.tolist():
+                x, y, z, vx, vy, vz = est[i]
+                uv, uh, tg = cmds[i](t, x, y, z, vx, vy, vz)
+                nfev += 1
+                if a_max is not None and (m := math.hypot(uv, uh)) > a_max:
+                    uv, uh = uv * a_max / m, uh * a_max / m
+                nvx, nvy, nvz, nhx, nhy, nhz = hop_frame_scalar(vx, vy, vz, lx[i], ly[i])
+                c[i] = (uv * nvx + uh * nhx, uv * nvy + uh * nhy, uv * nvz + uh * nhz)
+                t_go[i] = tg
         # 2. the thruster realises it through the believed attitude
-        R_est = rotation_matrix(X[:, ATTITUDE]) if X[:, ATTITUDE].any() else None
-        u_b, u, axis = realise_thrust(c, axis, R_est, errors.attitude, dt, s.thruster)
-        u_app[run] = u[run]
-        H_c.append(c.copy())
-        H_u.append(u_app.copy())
-        H_tgo.append(t_go.copy())
-        # 3. the truth over the sample (exact for the held thrust), the IMU's view of it
+        Rn = rotation_matrix(Xn_[:, ATTITUDE]) if Xn_[:, ATTITUDE].any() else None
+        R_est = Rn
+        if Rn is not None and nv < M:  # the truth rows point with the identity
+            R_est = np.empty((M, 3, 3))
+            R_est[:nv], R_est[nv:] = Rn, np.eye(3)
+        u_b, u_new, axis = realise_thrust(c, axis, R_est, errors.attitude, dt, s.thruster)
+        if scale is not None:
+            u_b, u_new = u_b * scale[:, None], u_new * scale[:, None]
+        u[sel] = u_new[sel]
+        umax[sel] = np.maximum(umax[sel], _lateral(u[sel], v[sel]))
+        if history:
+            H["u_cmd"].append(c.copy())
+            H["u"].append(u.copy())
+            H["t_go"].append(t_go.copy())
+        # 3. the truth over the sample (exact for the held thrust)
         r1, v1 = hold_step(r, v, u, g, dt)
-        if navigated:
-            f, nu = imu_sample(u_b, errors, s.imu, dt, rng)
-        # 4. ground contact inside the sample: Brent's method on the exact arc
-        landing = []
-        for i in run:
-            p1 = r1[i, 2] - ground(r1[i, 0], r1[i, 1])
-            if p1 <= 0.0 and phi[i] > 0.0:
-                tau = dt if p1 == 0.0 else brentq(
-                    _gap, 0.0, dt, args=(r[i:i + 1], v[i:i + 1], u[i:i + 1], g, ground),
-                    xtol=1e-13, rtol=4 * np.finfo(float).eps)
-                landing.append((i, tau))
-            phi[i] = p1
-        going = active.copy()
-        for i, _ in landing:
-            going[i] = False
-        # 5. the filter propagates with the IMU (the last sample shortened to the contact)
-        if navigated:
-            Xn, Pn, _ = predict(X, P, f, g, dt, Q, R_est)
-            for i, tau in landing:
-                fi = u_b[i:i + 1] + errors.accel_bias[i:i + 1] + nu[i:i + 1] * (
-                    s.imu.accel_noise / math.sqrt(tau))
-                Xi, Pi, _ = predict(X[i:i + 1], P[i:i + 1], fi, g, tau,
-                                    process_noise(s.imu, tau),
-                                    None if R_est is None else R_est[i:i + 1])
-                Xn[i], Pn[i] = Xi[0], Pi[0]
-            X[run], P[run] = Xn[run], Pn[run]
-        for i, tau in landing:
-            ri, vi = hold_step(r[i:i + 1], v[i:i + 1], u[i:i + 1], g, tau)
-            r1[i], v1[i] = ri[0], vi[0]
-            t_land[i] = t + tau
-        r[run], v[run] = r1[run], v1[run]
-        if not navigated:
-            X[:, POS], X[:, VEL] = r, v
+        # 4. ground contact inside the sample, on the exact arc
+        p1 = np.full(M, np.nan)
+        p1[sel] = r1[sel, 2] - height(r1[sel, 0], r1[sel, 1])
+        off = active & np.isnan(p1)
+        land = active & (p1 <= 0.0) & (phi > 0.0)
+        li = np.flatnonzero(land)
+        tau = np.full(M, dt)
+        if li.size:
+            tau[li] = _contact(r[li], v[li], u[li], g, height, dt, phi[li], p1[li])
+        going = active & ~land & ~off
+        phi = np.where(active, p1, phi)
+        # 5. the IMU's view of the sample; the filter propagates with it (the last sample
+        #    shortened to the contact)
+        if nv:
+            an = idx[idx < nv]
+            Z = noise.take(an)
+            ub = u_b[:nv]
+            f = imu_sample(ub, En_[:, 0:3], s.imu, dt, Z[:, 0:3])
+            Xn, Pn, _ = predict(Xn_, P, f, g, dt, Q, Rn, work)
+            ln = li[li < nv]
+            if ln.size:
+                tl = tau[ln]
+                fl = imu_sample(ub[ln], En_[ln, 0:3], s.imu, tl, Z[ln, 0:3])
+                Xn[ln], Pn[ln], _ = predict(Xn_[ln], P[ln], fl, g, tl, process_noise(s.imu, tl),
+                                            None if Rn is None else Rn[ln])
+            if an.size == nv:
+                Xn_[:], P = Xn, Pn
+            else:
+                Xn_[an], P[an] = Xn[an], Pn[an]
+        if li.size:
+            r1[li], v1[li] = hold_step(r[li], v[li], u[li], g, tau[li, None])
+            status[li] = LANDED
+        step = tau[sel]
+        mag2 = (u[sel] * u[sel]).sum(axis=1)
+        effort[sel] += 0.5 * mag2 * step
+        dvel[sel] += np.sqrt(mag2) * step
+        status[off] = LEFT_TERRAIN
+        t_end[sel] = t + step
+        r[sel], v[sel] = r1[sel], v1[sel]
+        X[nv:, POS], X[nv:, VEL] = r[nv:], v[nv:]
         # 6. the sensor errors walk (those of a landed run stay as at contact); fixes
-        if navigated:
-            held = errors.values[[i for i, _ in landing]]
-            walk_errors(errors, s.imu, dt, rng)
-            errors.values[[i for i, _ in landing]] = held
-            for kind, period, model, Rm, angles in fixes:
-                if (k + 1) % period:
+        if nv:
+            gn = going[:nv]
+            walk_errors(errors, s.imu, dt, Z[:, 3:12], np.flatnonzero(gn))
+            for kind, period, model, Rm, angles, cols in fixes:
+                if (k + 1) % period or not gn.any():
                     continue
-                zt, _, ok = model(r)
-                z = zt + rng.standard_normal(zt.shape) * np.sqrt(np.diag(Rm))
-                zp, Hm, valid = model(X[:, POS])
-                mask = going & ok & valid
-                nus, Ss = update(X, P, z, zp, Hm, Rm, mask, angles=angles)
-                for j, i in enumerate(np.flatnonzero(mask).tolist()):
-                    innov[i].append(Innovation(t + dt, kind, nus[j], Ss[j]))
-        record(t + dt)
-        for i, _ in landing:
-            end_row[i] = len(H_t) - 1
+                zt, _, ok = model(r[:nv])
+                zm = zt + Z[:, cols] * np.sqrt(np.diag(Rm))
+                zp, Hm, valid = model(Xn_[:, POS])
+                mask = gn & ok & valid
+                nus, Ss = update(Xn_, P, zm, zp, Hm, Rm, mask, angles=angles)
+                if history:
+                    for j, i in enumerate(np.flatnonzero(mask).tolist()):
+                        H["innov"][i].append(Innovation(t + dt, kind, nus[j], Ss[j]))
+        xt = np.hstack([r, v, errors.values])
+        down = np.flatnonzero(active & ~apex_seen & (v[:, 2] <= 0.0))
+        consistency(1, down, xt)
+        apex_seen[down] = True
+        ended = np.flatnonzero(active & ~going)
+        consistency(2, ended, xt)
+        umax[ended] = np.maximum(umax[ended], _lateral(u[ended], v[ended]))
+        if history:
+            record(t + dt, xt)
+            end_row[ended] = len(H["t"]) - 1
         active = going
         if not active.any():
             break
-    for i in np.flatnonzero(active).tolist():  # t_max passed in flight
-        end_row[i] = len(H_t) - 1
+    last = np.flatnonzero(active)  # t_max passed in flight
+    consistency(2, last, xt)
+    nope = np.flatnonzero(~apex_seen)
+    ne[nope, 1], ndof[nope, 1] = ne[nope, 2], ndof[nope, 2]
+    rows = slice(0, M0)
+    ref = slice(M0, M) if reference else None
+    batch = NavBatch(
+        landing_time=t_end[rows], landing_position=r[rows].copy(),
+        landing_velocity=v[rows].copy(), control_effort=effort[rows], delta_v=dvel[rows],
+        max_lateral_accel=umax[rows], status=status[rows], estimate=X[rows].copy(),
+        covariance=P.copy() if nv else np.zeros((M0, N_STATE, N_STATE)),
+        errors=errors.values[rows].copy(), truth=xt[rows].copy(), nees=ne[rows],
+        nees_dof=ndof[rows], nfev=nfev,
+        reference_landing=None if ref is None else np.where(
+            (status[ref] == LANDED)[:, None], r[ref], np.nan))
+    if not history:
+        return _Core(batch, None)
+    end_row[last] = len(H["t"]) - 1
     flush()
-    T = np.array(H_t)
-    for h in (H_c, H_u, H_tgo):  # the contact row repeats the last sample's command
-        h.append(h[-1])
-    NEh = np.stack([a for a, _ in H_ne], axis=1)
-    DOF = np.stack([d for _, d in H_ne], axis=1)
-    Xh, XEh, Sh, UC, UA, TG = (np.stack(a, axis=1) for a in (H_x, H_xe, H_sd, H_c, H_u, H_tgo))
-    out = []
-    for i in range(M):
-        n = int(end_row[i]) + 1
-        ti = T[:n].copy()
-        landed = bool(np.isfinite(t_land[i]))
-        if landed:
-            ti[-1] = t_land[i]
-        out.append(_result(laws[i], ti, Xh[i, :n], XEh[i, :n], Sh[i, :n], NEh[i, :n], DOF[i, :n],
-                           UC[i, :n], UA[i, :n], TG[i, :n], tuple(innov[i]), P[i], landed,
-                           nfev, thruster_elevation))
-    return out
+    for key in ("u_cmd", "u", "t_go"):  # the contact row repeats the last sample's command
+        H[key].append(H[key][-1])
+    hist = {k: np.stack(H[k], axis=1) for k in ("x", "x_est", "sigma", "nees", "dof", "u_cmd",
+                                                 "u", "t_go")}
+    hist.update(t=np.array(H["t"]), innov=H["innov"], end_row=end_row, laws=laws,
+                status=status, t_end=t_end, P=P, M0=M0)
+    return _Core(batch, hist)
 
 
-def _gap(tau, r, v, u, g, ground):
-    """Height above the ground after ``tau`` seconds on the held arc (m)."""
-    rr, _ = hold_step(r, v, u, g, tau)
-    return rr[0, 2] - ground(rr[0, 0], rr[0, 1])
+def _contact(r, v, u, g, height, dt, f0, f1, xtol=1e-13):
+    """The time of ground contact inside a sample on each run's held arc (s).
+
+    The Illinois method on ``gap(τ) = z(τ) - ground(x(τ), y(τ))`` over ``[0, dt]``, where
+    ``gap(0) = f0 > 0 >= gap(dt) = f1``, every run at once, to a bracket of ``xtol``.
+    """
+    a, fa = np.zeros(len(r)), np.array(f0, dtype=float)
+    b, fb = np.full(len(r), dt), np.array(f1, dtype=float)
+    live = fb < 0.0  # gap(dt) = 0: the contact is the sample's end
+    for _ in range(200):
+        if not live.any():
+            break
+        j = np.flatnonzero(live)
+        cj = b[j] - fb[j] * (b[j] - a[j]) / (fb[j] - fa[j])
+        lo, hi = np.minimum(a[j], b[j]), np.maximum(a[j], b[j])
+        cj = np.clip(cj, lo, hi)
+        rr, _ = hold_step(r[j], v[j], u[j], g, cj[:, None])
+        fc = rr[:, 2] - height(rr[:, 0], rr[:, 1])
+        swap = fc * fb[j] < 0.0  # the root lies between c and b: b becomes the other end
+        keep = ~swap
+        a[j[swap]], fa[j[swap]] = b[j[swap]], fb[j[swap]]
+        fa[j[keep]] *= 0.5  # Illinois: halve the stale end's value
+        b[j], fb[j] = cj, fc
+        live[j] = (fc != 0.0) & (np.abs(b[j] - a[j]) > xtol) & np.isfinite(fc)
+    return b
 
 
-def _result(law, t, x, x_est, sigma, ne, dof, u_cmd, u, t_go, innov, P, landed, nfev,
+def _result(law, t, x, x_est, sigma, ne, dof, u_cmd, u, t_go, innov, P, status, nfev,
             thruster_elevation):
     v = x[:, VEL]
     u_v, u_h = lateral_components(u, v, float(law.heading))
@@ -634,10 +980,12 @@ def _result(law, t, x, x_est, sigma, ne, dof, u_cmd, u, t_go, innov, P, landed, 
     mag = np.linalg.norm(u[:-1], axis=1)  # held over each sample: the integrals are sums
     effort = np.concatenate([[0.0], np.cumsum(0.5 * mag * mag * dts)])
     dv = np.concatenate([[0.0], np.cumsum(mag * dts)])
+    landed = status == LANDED
     flight = Flight.from_history(
         law, t, np.column_stack([x[:, 0:6], effort, dv]), u_v, u_h, t_go, landed=landed,
-        message="landed" if landed else "t_max passed in flight", nfev=nfev,
-        thruster_elevation=thruster_elevation)
+        message="landed" if landed else ("left the terrain" if status == LEFT_TERRAIN
+                                         else "t_max passed in flight"),
+        nfev=nfev, thruster_elevation=thruster_elevation)
     alpha, u_t = thrust_tilt(u, v)
     know = NavKnowledge(x_est[-1].copy(), P.copy(), x[-1, 6:15].copy())
     return NavFlight(t=t, x=x, x_est=x_est, sigma=sigma, nees=ne, nees_dof=dof, u_cmd=u_cmd, u=u,

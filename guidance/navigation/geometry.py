@@ -46,11 +46,15 @@ def rotation_matrix(w):
 def rotate(w, u):
     """``R(w) u`` for rotation vectors ``w`` and vectors ``u``, both (M, 3).
 
-    Exactly ``u`` where ``w = 0`` (:func:`rotation_matrix` is then the identity).
+    Rodrigues' formula on the vectors, ``u cosθ + (k̂ × u) sinθ + k̂ (k̂·u)(1 - cosθ)``,
+    without forming :func:`rotation_matrix`; exactly ``u`` where ``w = 0``.
     """
     if not w.any():
         return u.copy()
-    return (rotation_matrix(w) @ u[:, :, None])[:, :, 0]
+    th = np.sqrt((w * w).sum(axis=1))
+    k = w / np.where(th == 0.0, 1.0, th)[:, None]
+    c, s = np.cos(th)[:, None], np.sin(th)[:, None]
+    return u * c + cross(k, u) * s + k * ((k * u).sum(axis=1)[:, None] * (1.0 - c))
 
 
 def hold_step(r, v, a, g, dt):
@@ -68,8 +72,8 @@ def hold_step(r, v, a, g, dt):
         Position (m), velocity (m/s), held acceleration (m/s²).
     g : float
         Gravity (m/s²), along -z.
-    dt : float
-        Interval (s).
+    dt : float or ndarray, shape (M, 1)
+        Interval (s), or one per run.
 
     Returns
     -------

@@ -11,8 +11,9 @@ not simulated, only its knowledge error, which is all a point-mass hop needs):
   ``δ ← δ - b_g Δt - η``, ``η ~ N(0, σ_g² Δt)`` (angle random walk);
 * biases: ``b ← b + N(0, σ_w² Δt)`` after each sample (random walks).
 
-Every draw comes from the ``numpy.random.Generator`` passed in, in a fixed order, so a flight is
-a function of its seed.
+Every draw of a run comes from that run's own ``numpy.random.Generator``, in a fixed order
+(:class:`NoiseStreams`), so a flight is a function of its seed and does not depend on the other
+runs flown with it.
 
 Fixes: :func:`beacon` (range, azimuth and elevation to a known point) and :func:`altimeter`
 (``z - ground(x, y)``) return the predicted measurement *and* its Jacobian with respect to the
@@ -28,8 +29,8 @@ import numpy as np
 
 from .ekf import N_STATE, POS
 
-__all__ = ["SensorErrors", "draw_errors", "imu_sample", "walk_errors", "beacon", "altimeter",
-           "beacon_noise"]
+__all__ = ["SensorErrors", "scale_errors", "BLOCK", "NoiseStreams", "imu_sample", "walk_errors",
+           "beacon", "altimeter", "beacon_noise"]
 
 
 class SensorErrors:
@@ -61,52 +62,94 @@ class SensorErrors:
         return self.values[:, 6:9]
 
 
-def draw_errors(settings, M, rng):
-    """Power-on sensor errors of ``M`` runs from the settings' standard deviations.
+def scale_errors(settings, z):
+    """Power-on sensor errors of ``M`` runs from standard-normal draws.
 
     Parameters
     ----------
     settings : NavSettings
-    M : int
-        Runs.
-    rng : numpy.random.Generator
+    z : ndarray, shape (M, 9)
+        Standard normals: accelerometer bias, attitude error, gyro bias (3 each).
 
     Returns
     -------
     SensorErrors
+        ``z`` times the settings' standard deviations.
     """
     imu, th = settings.imu, settings.thruster
-    z = rng.standard_normal((3, M, 3))
-    return SensorErrors(np.hstack([z[0] * imu.accel_bias, z[1] * th.attitude_error,
-                                   z[2] * imu.gyro_bias]))
+    sd = np.repeat([imu.accel_bias, th.attitude_error, imu.gyro_bias], 3)
+    return SensorErrors(np.asarray(z, dtype=float) * sd)
 
 
-def imu_sample(u_b, errors, imu, dt, rng):
+BLOCK = 64
+"""IMU samples of noise a run draws from its generator at a time (:class:`NoiseStreams`)."""
+
+
+class NoiseStreams:
+    """The flight noise of ``M`` runs, each drawn from its own generator.
+
+    Every sample of a run takes ``width`` standard normals (the IMU's, the random walks', one
+    set per fix model whether a fix is due or not); a run draws them ``BLOCK`` samples at a
+    time from its generator, and only while it flies. So a run's draws depend on its own
+    flight alone, not on the other runs of its batch, and a flight is a function of its
+    generators' seeds.
+
+    Parameters
+    ----------
+    rngs : sequence of numpy.random.Generator
+        One per run.
+    width : int
+        Normals per sample.
+    block : int, optional
+        Samples per draw.
+    """
+
+    def __init__(self, rngs, width, block=BLOCK):
+        self.rngs = list(rngs)
+        self.width, self.block = int(width), int(block)
+        self.buf = np.zeros((len(self.rngs), self.block, self.width))
+        self.pos = self.block  # runs in flight have all taken the same number of samples
+
+    def take(self, rows):
+        """One sample's normals (M, width): those of the runs ``rows`` (the runs in flight).
+
+        The other rows hold stale values, not to be used.
+        """
+        if self.pos == self.block:
+            for i in rows.tolist():
+                self.buf[i] = self.rngs[i].standard_normal((self.block, self.width))
+            self.pos = 0
+        self.pos += 1
+        return self.buf[:, self.pos - 1]
+
+
+def imu_sample(u_b, accel_bias, imu, dt, nu):
     """The accelerometer's specific force over one sample (resolved, m/s²).
 
     Parameters
     ----------
     u_b : ndarray, shape (M, 3)
         Thrust in the believed attitude (m/s²).
-    errors : SensorErrors
+    accel_bias : ndarray, shape (M, 3)
+        True accelerometer bias (m/s²).
     imu : ImuModel
-    dt : float
-        Sample length (s).
-    rng : numpy.random.Generator
+    dt : float or ndarray, shape (M,)
+        Sample length (s), or one per run.
+    nu : ndarray, shape (M, 3)
+        Standard normals of the sample's noise.
 
     Returns
     -------
-    f : ndarray, shape (M, 3)
-        Sensed delta-velocity divided by ``dt``: ``u_b + b_a + ν/Δt``.
-    nu : ndarray, shape (M, 3)
-        The standard-normal draw of the sample's noise (for a shortened last sample).
+    ndarray, shape (M, 3)
+        Sensed delta-velocity divided by ``dt``: ``u_b + b_a + σ_a ν/√Δt``.
     """
-    nu = rng.standard_normal(u_b.shape)
-    return u_b + errors.accel_bias + nu * (imu.accel_noise / math.sqrt(dt)), nu
+    d = np.asarray(dt, dtype=float)
+    w = imu.accel_noise / np.sqrt(d if d.ndim == 0 else d[:, None])
+    return u_b + accel_bias + nu * w
 
 
-def walk_errors(errors, imu, dt, rng):
-    """Advance the attitude error and the biases over one sample, in place.
+def walk_errors(errors, imu, dt, z, rows):
+    """Advance the attitude error and the biases of the runs ``rows`` over one sample.
 
     Parameters
     ----------
@@ -116,14 +159,17 @@ def walk_errors(errors, imu, dt, rng):
         Gyro noise and the bias random walks.
     dt : float
         Sample length (s).
-    rng : numpy.random.Generator
+    z : ndarray, shape (M, 9)
+        Standard normals: angle random walk, accelerometer bias walk, gyro bias walk.
+    rows : ndarray of int
+        The runs that walk (those still in flight).
     """
     e = errors.values
-    z = rng.standard_normal((3, len(e), 3))
+    zr = z[rows]
     sq = math.sqrt(dt)
-    e[:, 3:6] -= e[:, 6:9] * dt + z[0] * (imu.gyro_noise * sq)
-    e[:, 0:3] += z[1] * (imu.accel_bias_walk * sq)
-    e[:, 6:9] += z[2] * (imu.gyro_bias_walk * sq)
+    e[rows, 3:6] -= e[rows, 6:9] * dt + zr[:, 0:3] * (imu.gyro_noise * sq)
+    e[rows, 0:3] += zr[:, 3:6] * (imu.accel_bias_walk * sq)
+    e[rows, 6:9] += zr[:, 6:9] * (imu.gyro_bias_walk * sq)
 
 
 def beacon(r, position):
@@ -177,7 +223,7 @@ def beacon_noise(model):
     return np.diag([model.range_noise**2, model.bearing_noise**2, model.bearing_noise**2])
 
 
-def altimeter(r, ground, step=1e-3):
+def altimeter(r, height, step=1e-3):
     """Height above the ground below, with its Jacobian.
 
     .. math:: h = z - G(x, y), \\qquad
@@ -189,8 +235,8 @@ def altimeter(r, ground, step=1e-3):
     ----------
     r : ndarray, shape (M, 3)
         Positions (m).
-    ground : callable
-        ``ground(x, y) -> float`` (m), nan off the terrain.
+    height : callable
+        ``height(x, y)`` on arrays (m), nan off the terrain.
     step : float, optional
         Difference step (m).
 
@@ -202,12 +248,11 @@ def altimeter(r, ground, step=1e-3):
         False where the ground below is unknown.
     """
     M = len(r)
-    z = np.empty((M, 1))
+    x, y = r[:, 0], r[:, 1]
+    gx = (height(x + step, y) - height(x - step, y)) / (2.0 * step)
+    gy = (height(x, y + step) - height(x, y - step)) / (2.0 * step)
+    z = (r[:, 2] - height(x, y))[:, None]
     H = np.zeros((M, 1, N_STATE))
-    for i, (x, y, zz) in enumerate(r.tolist()):
-        gx = (ground(x + step, y) - ground(x - step, y)) / (2.0 * step)
-        gy = (ground(x, y + step) - ground(x, y - step)) / (2.0 * step)
-        z[i, 0] = zz - ground(x, y)
-        H[i, 0, 0:3] = (-gx, -gy, 1.0)
+    H[:, 0, 0], H[:, 0, 1], H[:, 0, 2] = -gx, -gy, 1.0
     valid = np.isfinite(z[:, 0]) & np.isfinite(H[:, 0, :3]).all(axis=1)
     return z, H, valid
