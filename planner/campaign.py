@@ -35,6 +35,7 @@ chunk, so a campaign's result is the same for any number of workers and any chun
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import sys
 from concurrent.futures import ProcessPoolExecutor
@@ -44,6 +45,12 @@ import numpy as np
 
 from hopmission.guidance import InfeasibleHop, prepare_hop
 from hopmission.guidance.batch import LANDED, LEFT_TERRAIN, TIMEOUT, fly_batch
+from hopmission.guidance.navigation.flight import (
+    NavKnowledge,
+    fly_navigated_runs,
+    initial_knowledge_batch,
+    settle_knowledge_batch,
+)
 
 from .bounce import settle
 from .errors import MissionError, TerrainExit
@@ -98,6 +105,30 @@ def run_seed(seed, index):
     return int((int(a) << 31) ^ int(b))
 
 
+NAV_STREAM = 0x6E6176
+"""Second key of a run's navigation stream (:func:`nav_rng`)."""
+NAV_FIGURES = ("nav_error_at_landing", "nav_miss", "nees_launch", "nees_apex", "nees_landing")
+"""Per-hop figures of a navigated campaign run, beside :data:`HOP_FIGURES`."""
+
+
+def nav_rng(seed):
+    """The generator of run ``seed``'s sensor errors and noise (a mission with navigation).
+
+    ``numpy.random.SeedSequence([seed, NAV_STREAM])``: a stream of its own beside the
+    dispersion draws (:func:`_draws`), whose layout it leaves as it is. In order: the power-on
+    errors and the first start's position (12 normals), then per hop the launch velocity's
+    measurement (3), the flight's noise in blocks of samples and the fixes at rest.
+    """
+    return np.random.default_rng(np.random.SeedSequence([int(seed), NAV_STREAM]))
+
+
+def nav_figures(nb, i):
+    """The navigation figures (:data:`NAV_FIGURES`) of run ``i`` of a navigated batch."""
+    return {"nav_error_at_landing": float(nb.nav_error_at_landing[i]),
+            "nav_miss": float(nb.nav_miss[i]), "nees_launch": float(nb.nees[i, 0]),
+            "nees_apex": float(nb.nees[i, 1]), "nees_landing": float(nb.nees[i, 2])}
+
+
 def _draws(seed, n_hops):
     """``(start (2,), per hop (n_hops, 5))`` standard normal draws of one run."""
     rng = np.random.default_rng(int(seed))
@@ -136,6 +167,7 @@ class _Kit:
     expect: object
     dispersions: Dispersions
     hops: tuple
+    navigation: object = None  # NavSettings or None
 
     def law(self, h: _Hop):
         return prepare_hop(h.start, h.aim, self.robot.launch_angle, h.gamma_f, self.g,
@@ -155,7 +187,7 @@ def _kit(mission: Mission, nominal):
     return _Kit(name=mission.name, g=float(mission.gravity), terrain=mission.terrain,
                 robot=mission.robot, guidance=mission.guidance, bounce=mission.bounce,
                 expect=mission.expect, dispersions=mission.dispersions or Dispersions(),
-                hops=hops)
+                hops=hops, navigation=mission.navigation)
 
 
 # ------------------------------------------------------------------------------ flying runs
@@ -175,7 +207,8 @@ def fly_runs(kit: _Kit, runs, seeds, record=False):
     terrain = kit.terrain
     height = terrain.height
     ground = terrain.ground()
-    table = RunTable.empty(runs, seeds, H, record=record)
+    table = RunTable.empty(runs, seeds, H, record=record,
+                           extra=() if kit.navigation is None else NAV_FIGURES)
     failure, records = table.failure, table.records
     Z0 = np.empty((R, 2))
     Z = np.empty((R, H, DRAWS_PER_HOP))
@@ -198,6 +231,10 @@ def fly_runs(kit: _Kit, runs, seeds, record=False):
     gi = kit.robot.launch_angle
     a_max = kit.robot.max_lateral_accel
     b = kit.bounce
+    nav = kit.navigation
+    if nav is not None:  # power-on errors and the first start's knowledge, per run
+        gens = [nav_rng(s) for s in seeds.tolist()]
+        know = list(initial_knowledge_batch(pos, nav, gens))
     for k, h in enumerate(kit.hops):
         idx = np.flatnonzero(alive)
         if idx.size == 0:
@@ -205,16 +242,26 @@ def fly_runs(kit: _Kit, runs, seeds, record=False):
         law = kit.law(h)
         z = Z[idx, k]
         start = pos[idx]
-        psi = np.arctan2(h.aim[1] - start[:, 1], h.aim[0] - start[:, 0])
+        believed = start if nav is None else know[0][idx, 0:3]  # launched toward the aim
+        psi = np.arctan2(h.aim[1] - believed[:, 1], h.aim[0] - believed[:, 0])
         psi = psi + d.launch_heading * z[:, 1]
         gam = gi + d.launch_angle * z[:, 0]
         V = np.maximum(h.speed + d.launch_speed * z[:, 2], 0.01 * h.speed)
         c = np.cos(gam)
         v0 = V[:, None] * np.stack([c * np.cos(psi), c * np.sin(psi), np.sin(gam)], axis=1)
         scale = np.maximum(1.0 + d.thrust_scale * z[:, 4], 0.05)
-        bf = fly_batch(law, start, v0, kit.g, height, ground=ground, thrust_scale=scale,
-                       max_lateral_accel=a_max, thruster_elevation=kit.robot.thruster_elevation,
-                       record=record)
+        if nav is None:
+            bf = fly_batch(law, start, v0, kit.g, height, ground=ground, thrust_scale=scale,
+                           max_lateral_accel=a_max,
+                           thruster_elevation=kit.robot.thruster_elevation, record=record)
+        else:  # flown on the estimate, from the true start; the reference on the truth
+            bf = fly_navigated_runs(
+                law, start, v0, kit.g, ground, nav, [gens[j] for j in idx.tolist()],
+                knowledge=tuple(a[idx] for a in know), height=height, thrust_scale=scale,
+                max_lateral_accel=a_max, thruster_elevation=kit.robot.thruster_elevation,
+                reference=True, record=record)
+            settled = np.zeros(idx.size, dtype=bool)
+            rest = np.zeros((idx.size, 3))
         for jj, j in enumerate(idx.tolist()):
             if bf.status[jj] != LANDED:
                 why = {TIMEOUT: "did not meet the ground in time",
@@ -237,11 +284,24 @@ def fly_runs(kit: _Kit, runs, seeds, record=False):
                               landing_velocity=vl, flight_time=bf.landing_time[jj],
                               control_effort=bf.control_effort[jj], delta_v=bf.delta_v[jj],
                               max_lateral_accel=bf.max_lateral_accel[jj], chain=ch)
+            if nav is not None:
+                fig.update(nav_figures(bf, jj))
+                settled[jj], rest[jj] = True, ch.settle
             table.put(j, k, fig)
             if record:
                 records[j].append((h, v0[jj].copy(), t_mission[j], bf.flights[jj], ch))
             t_mission[j] += fig["flight_time"] + float(ch.times[-1])
             pos[j] = ch.settle
+        if nav is not None:  # the knowledge at rest of the runs that settled
+            ok = np.flatnonzero(settled)
+            rows = idx[ok]
+            Xs, Ps = settle_knowledge_batch(bf.estimate[ok], bf.covariance[ok],
+                                            bf.landing_position[ok], rest[ok], nav,
+                                            [gens[j] for j in rows.tolist()])
+            know[0][rows], know[1][rows], know[2][rows] = Xs, Ps, bf.errors[ok]
+            if record:  # each record ends with the knowledge at rest
+                for n, (jj, j) in enumerate(zip(ok.tolist(), rows.tolist(), strict=True)):
+                    records[j][-1] += (NavKnowledge(Xs[n], Ps[n], bf.errors[jj].copy()),)
     return table
 
 
@@ -342,6 +402,8 @@ def _nominal(mission):
         raise MissionError(
             f"{mission.where('robot.launch_dispersion')}: a campaign draws its errors from "
             "dispersions:; remove robot.launch_dispersion (or move it to dispersions:)")
+    if mission.navigation is not None:  # the plan is made without errors, on the truth
+        return run_mission(dataclasses.replace(mission, navigation=None), seed=0)
     return run_mission(mission, seed=0)
 
 
@@ -534,12 +596,14 @@ def replay_run(mission: Mission, seed, nominal=None):
     if table.failure[0]:
         raise InfeasibleHop(f"run with seed {seed}: {table.failure[0]}")
     hops, events = [], []
-    for (_, v0, t_launch, f, ch), nh in zip(table.records[0], nominal.hops, strict=True):
+    for (_, v0, t_launch, f, ch, *rest), nh in zip(table.records[0], nominal.hops, strict=True):
+        nav = f if rest else None  # a navigated hop: its NavFlight and the knowledge at rest
         rec = HopRecord(
             index=nh.index, variant=None, waypoint=nh.waypoint, intermediate=nh.intermediate,
             start=table.data["start"][0, nh.index].copy(), target=nh.target.copy(),
             launch_angle=nh.launch_angle, launch_speed=nh.launch_speed, launch_velocity=v0,
-            launch_time=float(t_launch), choice=nh.choice, flight=f, bounces=ch, plan=nh.plan)
+            launch_time=float(t_launch), choice=nh.choice, flight=f if nav is None else nav.flight,
+            bounces=ch, plan=nh.plan, navigation=nav, knowledge=rest[0] if rest else None)
         hops.append(rec)
         events.extend(hop_events(rec))
     run = VariantRun(label=None, mission=mission, hops=tuple(hops), events=tuple(events))

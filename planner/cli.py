@@ -277,7 +277,8 @@ def _cmd_plan(args):
             print(f"[{time.perf_counter() - t0:6.1f} s] {msg}", file=sys.stderr, flush=True)
 
     try:
-        if mission.dispersions is not None and args.seed is not None:
+        if args.seed is not None and (mission.dispersions is not None or (
+                mission.navigation is not None and not mission.variants)):
             from .campaign import replay_run
 
             result = replay_run(mission, args.seed)

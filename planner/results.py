@@ -425,11 +425,16 @@ class RunTable:
     records: list | None = None
 
     @classmethod
-    def empty(cls, runs, seeds, n_hops, record=False):
-        """A table of ``runs`` that have not flown any of their ``n_hops`` hops yet."""
+    def empty(cls, runs, seeds, n_hops, record=False, extra=()):
+        """A table of ``runs`` that have not flown any of their ``n_hops`` hops yet.
+
+        ``extra`` names scalar per-hop figures beside :data:`HOP_FIGURES` (a navigated
+        campaign's).
+        """
         R = len(runs)
+        shapes = {**HOP_FIGURES, **dict.fromkeys(extra, ())}
         return cls(runs, seeds, np.zeros(R, dtype=np.int64), [""] * R,
-                   {k: np.full((R, n_hops) + s, np.nan) for k, s in HOP_FIGURES.items()},
+                   {k: np.full((R, n_hops) + s, np.nan) for k, s in shapes.items()},
                    [[] for _ in range(R)] if record else None)
 
     def put(self, j, k, figures):
@@ -446,7 +451,7 @@ class RunTable:
             seeds=np.concatenate([p.seeds for p in parts]),
             hops_done=np.concatenate([p.hops_done for p in parts]),
             failure=[f for p in parts for f in p.failure],
-            data={k: np.concatenate([p.data[k] for p in parts]) for k in HOP_FIGURES},
+            data={k: np.concatenate([p.data[k] for p in parts]) for k in parts[0].data},
         )
 
     def row(self, i):
@@ -459,6 +464,9 @@ class RunTable:
                 v = self.data[name][i, k]
                 rec[name] = [float(x) for x in v] if shape else (
                     int(v) if name == "bounces" else float(v))
+            for name in [n for n in self.data if n not in HOP_FIGURES]:  # navigation: nan = null
+                v = float(self.data[name][i, k])
+                rec[name] = v if math.isfinite(v) else None
             hops.append(rec)
         return {"run": int(self.runs[i]), "seed": int(self.seeds[i]),
                 "completed": H == self.data["miss"].shape[1], "failure": self.failure[i] or None,
@@ -564,7 +572,9 @@ def campaign_summary(c: Campaign, recording=None, rows=False):
     ``final_error``, ``impact_angle_error_deg``, ``control_effort`` distributions (n, mean, std,
     p50, p95, max), the 95 % ``landing_ellipse_95`` and ``settle_ellipse_95``, the measured
     ``final_error_q`` at ``planner.risk_quantile`` beside the plan's ``predicted_final_error_q``
-    (robust mode; null otherwise); the mission
+    (robust mode; null otherwise), and for a mission with ``navigation:`` the
+    ``nav_error_at_landing`` and ``nav_miss`` distributions and ``nees_mean`` (the filter's
+    average NEES at launch, apex and landing, 15 degrees of freedom); the mission
     level adds the completion and success rates, the last hop's final error, ``mission_stats``
     (miss, drift and final error over every hop of every run; the control effort and the
     mission time of each completed run) and the worst run (with its seed, to replay it): the
@@ -608,6 +618,8 @@ def campaign_summary(c: Campaign, recording=None, rows=False):
             "predicted_final_error": float(h.choice.predicted_final_error),
             "predicted_final_error_q": None if math.isnan(pq) else float(pq),
         })
+        if "nav_miss" in d:  # a navigated campaign
+            hops[-1].update(_nav_stats(d, k))
     H = len(c.nominal.hops)
     completed = t.hops_done == H
     last = d["final_error"][:, H - 1] if H else np.zeros(0)
@@ -654,6 +666,21 @@ def campaign_summary(c: Campaign, recording=None, rows=False):
     if rows:
         out["rows"] = [t.row(i) for i in range(R)]
     return out
+
+
+def _nav_stats(d, k):
+    """Hop ``k``'s navigation statistics of a navigated campaign's table data."""
+    return {
+        "nav_error_at_landing": _stats(d["nav_error_at_landing"][:, k]),
+        "nav_miss": _stats(d["nav_miss"][:, k]),
+        "nees_mean": {w: _mean(d[f"nees_{w}"][:, k]) for w in ("launch", "apex", "landing")},
+    }
+
+
+def _mean(x):
+    x = np.asarray(x, dtype=float)
+    x = x[np.isfinite(x)]
+    return float(np.mean(x)) if x.size else None
 
 
 def _failure_counts(failures):

@@ -85,8 +85,12 @@ def _target(h, s):
     return "(" + ", ".join(f"{c:.1f}" for c in h["target"]) + ")"
 
 
-def _stats(key, nd, which=("p50", "p95", "max")):
-    return lambda h, s: "/".join(_fmt(h[key].get(q), nd, s) for q in which)
+def _stats(key, nd, which=("p50", "p95", "max"), optional=False):
+    def cell(h, s):
+        if optional and key not in h:  # a figure only some campaigns have: an empty cell
+            return ""
+        return "/".join(_fmt(h[key].get(q), nd, s) for q in which)
+    return cell
 
 
 def _quantiles(h, s):
@@ -135,6 +139,10 @@ CAMPAIGN_COLUMNS = (
     Column("settle 95% ellipse m", "settle 95 % ellipse a × b m",
            _ellipse("settle_ellipse_95", 2, angle=True)),
     Column(None, "landing 95 % ellipse a × b m", _ellipse("landing_ellipse_95", 4, angle=False)),
+    Column("nav err p50/p95/max m", "navigation error at landing p50/p95/max m",
+           _stats("nav_error_at_landing", 3, optional=True), optional=True),
+    Column("nav miss p50/p95/max m", "landing miss due to navigation p50/p95/max m",
+           _stats("nav_miss", 3, optional=True), optional=True),
 )
 """The campaign table: one row per hop of a campaign summary."""
 

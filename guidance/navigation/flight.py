@@ -265,6 +265,8 @@ class NavBatch:
     reference_landing : ndarray, shape (M, 3) or None
         Landing of the same launch flown on the true state (nan where it did not land), with
         ``reference=True``.
+    flights : tuple of NavFlight or None
+        With ``record=True``, every run's :class:`NavFlight` (histories).
     """
 
     landing_time: np.ndarray
@@ -282,6 +284,12 @@ class NavBatch:
     nees_dof: np.ndarray
     nfev: int
     reference_landing: np.ndarray | None = None
+    flights: tuple | None = None
+
+    def message(self, i):
+        """One line on how run ``i`` ended."""
+        return {LANDED: "landed", LEFT_TERRAIN: "left the terrain"}.get(
+            int(self.status[i]), "t_max passed in flight")
 
     @property
     def nav_miss(self):
@@ -570,6 +578,11 @@ def fly_navigated_batch(law, r0, v0, g, ground, nav_settings, rng=None, *, knowl
     core = _fly(law, r0, v0, g, ground, nav_settings, rng, knowledge=knowledge, truth=truth,
                 t0=t0, t_max=t_max, max_lateral_accel=max_lateral_accel, height=height,
                 thrust_scale=thrust_scale, history=True, reference=reference)
+    return _flights(core, thruster_elevation)
+
+
+def _flights(core, thruster_elevation):
+    """The :class:`NavFlight` of every run of a loop flown with its histories."""
     h = core.history
     M0 = h["M0"]
 
@@ -591,7 +604,8 @@ def fly_navigated_batch(law, r0, v0, g, ground, nav_settings, rng=None, *, knowl
 
 def fly_navigated_runs(law, r0, v0, g, ground, nav_settings, rng=None, *, knowledge=None,
                        truth=False, t0=0.0, t_max=None, max_lateral_accel=None, height=None,
-                       thrust_scale=None, reference=False):
+                       thrust_scale=None, reference=False, thruster_elevation=None,
+                       record=False):
     """Fly ``M`` runs of one hop on their estimated states, keeping what a campaign needs.
 
     The same flight as :func:`fly_navigated_batch` (one loop), without the histories: the
@@ -604,6 +618,11 @@ def fly_navigated_runs(law, r0, v0, g, ground, nav_settings, rng=None, *, knowle
     thrust_scale, reference
         As :func:`fly_navigated_batch` (with ``reference``, the result's
         ``reference_landing``).
+    thruster_elevation : tuple of float, optional
+        For the recorded flights, as :func:`fly_navigated_batch`.
+    record : bool, optional
+        Also keep the histories: the result's ``flights``, as :func:`fly_navigated_batch`
+        returns them (the same loop, the same numbers).
     knowledge : tuple of ndarray, optional
         ``(X (M, 15), P (M, 15, 15), E (M, 9))``: estimates, covariances and true sensor
         errors at launch (:func:`initial_knowledge_batch`); default drawn at ``r0``.
@@ -612,9 +631,12 @@ def fly_navigated_runs(law, r0, v0, g, ground, nav_settings, rng=None, *, knowle
     -------
     NavBatch
     """
-    return _fly(law, r0, v0, g, ground, nav_settings, rng, knowledge=knowledge, truth=truth,
+    core = _fly(law, r0, v0, g, ground, nav_settings, rng, knowledge=knowledge, truth=truth,
                 t0=t0, t_max=t_max, max_lateral_accel=max_lateral_accel, height=height,
-                thrust_scale=thrust_scale, history=False, reference=reference).batch
+                thrust_scale=thrust_scale, history=record, reference=reference)
+    if not record:
+        return core.batch
+    return dataclasses.replace(core.batch, flights=tuple(_flights(core, thruster_elevation)))
 
 
 @dataclass(frozen=True, eq=False)
