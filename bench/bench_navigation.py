@@ -5,7 +5,7 @@
 
 The first hop of ``missions/examples/navigation-beacon-traverse.yaml`` (lunar gravity, 20 m, γ_i
 55°, γ_f −65°, soft flat ground) is flown on its estimated state
-(:func:`hopmission.guidance.navigation.fly_navigated_batch`) from the mission's own navigation
+(:func:`hopmission.guidance.navigation.fly_navigated_runs`) from the mission's own navigation
 settings, with the attitude knowledge error (1σ per axis) and the accelerometer bias (1σ) swept,
 without and with the lander beacon. Each cell is the 95th percentile over the runs of the
 landing miss ``|landing - aim|``, of the navigation error at touchdown ``|r̂ - r|`` and of the
@@ -13,10 +13,13 @@ final error ``|settle - target|`` (horizontal, after the mission's bounce chain)
 consistency table gives the filter's average NEES at launch, apex and landing against the
 two-sided 95 % χ² interval of that many runs.
 
-The timing table flies the same hop un-navigated (:func:`hopmission.guidance.fly`), navigated
-alone (a batch of one, as ``hopmission plan`` does), on the true state in the same sampled loop,
-and navigated in a batch (time per run); the ratios are to the un-navigated hop measured in
-the same run (medians of repeated runs).
+The timing table flies the same hop un-navigated, alone (:func:`hopmission.guidance.fly`, as
+``hopmission plan`` does) and in a batch (:func:`hopmission.guidance.batch.fly_batch`, as a
+campaign does), and navigated alone (``plan``'s hop, with its reference flight) and in a batch
+(time per run, with the reference flight a campaign needs for the navigation miss); the ratios
+are to the un-navigated hops measured in the same run (medians of repeated runs, interleaved).
+The campaign table flies whole campaigns of the example's beacon variant (four hops, settle
+chains and knowledge at rest included) on one core, with and without its ``navigation:``.
 """
 
 from __future__ import annotations
@@ -24,24 +27,34 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
+import time
 from pathlib import Path
 
 import numpy as np
 from scipy.stats import chi2
 
-from bench.bench_guidance import median_time
+import hopmission.planner.campaign as pc
 from hopmission.guidance import ballistic_launch_speed, fly, launch_velocity, prepare_hop
-from hopmission.guidance.navigation import N_STATE, fly_navigated, fly_navigated_batch
+from hopmission.guidance.batch import fly_batch
+from hopmission.guidance.navigation import (
+    N_STATE,
+    fly_navigated,
+    fly_navigated_batch,
+    fly_navigated_runs,
+)
 from hopmission.planner.bounce import settle
-from hopmission.planner.mission import load_mission
+from hopmission.planner.mission import Dispersions, load_mission
 
 __all__ = ["EXAMPLE", "first_hop", "study_table", "consistency_table", "timing_table",
-           "sections", "main"]
+           "campaign_table", "sections", "main"]
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "missions" / "examples" / \
     "navigation-beacon-traverse.yaml"
 ATTITUDE_DEG = (0.0, 0.5, 1.0, 2.0)
-ACCEL_BIAS = (0.0, 0.01, 0.03)
+ACCEL_BIAS = (0.0, 0.003, 0.01, 0.03)
+DISP = Dispersions(launch_angle=math.radians(0.5), launch_heading=math.radians(0.25),
+                   launch_speed=0.02, restitution=0.02, thrust_scale=0.02)
+"""Dispersions of the campaign table (the example mission has none of its own)."""
 
 
 def first_hop():
@@ -54,10 +67,10 @@ def first_hop():
     return m, law, start, target, launch_velocity(start, target, gi, speed)
 
 
-def _fly(m, law, start, v0, settings, runs, seed=1):
-    return fly_navigated_batch(law, np.tile(start, (runs, 1)), np.tile(v0, (runs, 1)),
-                               m.gravity, m.terrain.ground(), settings,
-                               np.random.default_rng(seed))
+def _runs(m, law, start, v0, settings, runs, seed=1, **kw):
+    return fly_navigated_runs(law, np.tile(start, (runs, 1)), np.tile(v0, (runs, 1)),
+                              m.gravity, m.terrain.ground(), settings,
+                              np.random.default_rng(seed), height=m.terrain.height, **kw)
 
 
 def _p95(values):
@@ -81,14 +94,13 @@ def study_table(runs=200):
                     nav, beacon=beacon, imu=dataclasses.replace(nav.imu, accel_bias=bias),
                     thruster=dataclasses.replace(nav.thruster,
                                                  attitude_error=math.radians(att)))
-                fs = _fly(m, law, start, v0, s, runs)
+                nb = _runs(m, law, start, v0, s, runs)
                 final = []
-                for f in fs:
-                    b = settle(m.terrain, f.flight.landing_position, f.flight.landing_velocity,
-                               m.gravity, m.bounce, heading=law.heading)
+                for rl, vl in zip(nb.landing_position, nb.landing_velocity, strict=True):
+                    b = settle(m.terrain, rl, vl, m.gravity, m.bounce, heading=law.heading)
                     final.append(math.hypot(b.settle[0] - target[0], b.settle[1] - target[1]))
-                cells.append(f"{_p95([f.flight.miss for f in fs]):.3f} / "
-                             f"{_p95([f.nav_error_at_landing for f in fs]):.3f} / "
+                miss = np.linalg.norm(nb.landing_position - law.aim, axis=1)
+                cells.append(f"{_p95(miss):.3f} / {_p95(nb.nav_error_at_landing):.3f} / "
                              f"{_p95(final):.3f}")
             lines.append(f"| {label} | {att:g}° | " + " | ".join(cells) + " |")
     return lines
@@ -103,40 +115,109 @@ def consistency_table(runs=200):
              "| sensors | launch | apex | landing | average NIS (dof 3) |",
              "|---|---:|---:|---:|---:|"]
     for label, beacon in (("IMU only", None), ("IMU + beacon", m.navigation.beacon)):
-        fs = _fly(m, law, start, v0, dataclasses.replace(m.navigation, beacon=beacon), runs)
+        s = dataclasses.replace(m.navigation, beacon=beacon)
+        fs = fly_navigated_batch(law, np.tile(start, (runs, 1)), np.tile(v0, (runs, 1)),
+                                 m.gravity, m.terrain.ground(), s, np.random.default_rng(1),
+                                 height=m.terrain.height)
         rows = [np.mean([f.nees[k(f)] for f in fs])
                 for k in (lambda f: 0, lambda f: f.apex_index, lambda f: -1)]
         nis = [i.nis for f in fs for i in f.innovations]
-        lines.append(f"| {label} | " + " | ".join(f"{x:.2f}" for x in rows)
-                     + f" | {np.mean(nis):.2f} |" if nis else
-                     f"| {label} | " + " | ".join(f"{x:.2f}" for x in rows) + " | – |")
+        head = f"| {label} | " + " | ".join(f"{x:.2f}" for x in rows)
+        lines.append(head + (f" | {np.mean(nis):.2f} |" if nis else " | – |"))
     return lines
 
 
-def timing_table(repeat=5, batch=100):
-    """Time per hop: un-navigated, navigated alone, truth loop, navigated in a batch."""
+def _interleaved(fns, repeat):
+    """Median time of each of ``fns`` (s), run in turn ``repeat`` times (a shared machine)."""
+    ts = [[] for _ in fns]
+    for _ in range(repeat):
+        for j, fn in enumerate(fns):
+            t0 = time.perf_counter()
+            fn()
+            ts[j].append(time.perf_counter() - t0)
+    return [float(np.median(t)) for t in ts]
+
+
+def timing_table(repeat=5, batch=512):
+    """Time per hop: un-navigated and navigated, alone and in a batch."""
     m, law, start, _, v0 = first_hop()
-    g, ground, nav = m.gravity, m.terrain.ground(), m.navigation
+    g, ground, height, nav = m.gravity, m.terrain.ground(), m.terrain.height, m.navigation
     imu_only = dataclasses.replace(nav, beacon=None)
-    base = median_time(lambda: fly(law, start, v0, g, ground), 4 * repeat)
-    rows = [("un-navigated `fly` (baseline)", base, 1)]
+    R, V = np.tile(start, (batch, 1)), np.tile(v0, (batch, 1))
+    rows = [
+        ("un-navigated `fly`, alone (`plan`'s hop)", 1,
+         lambda: fly(law, start, v0, g, ground)),
+        (f"un-navigated `fly_batch`, batch of {batch} (a campaign's hop)", batch,
+         lambda: fly_batch(law, R, V, g, height)),
+        ("navigated alone, with its reference (`plan`'s hop, IMU + beacon)", 1,
+         lambda: fly_navigated(law, start, v0, g, ground, nav, np.random.default_rng(1),
+                               reference=True)),
+    ]
     for label, s in (("IMU only", imu_only), ("IMU + beacon", nav)):
-        rows.append((f"navigated, alone ({label})", median_time(
-            lambda s=s: fly_navigated(law, start, v0, g, ground, s, np.random.default_rng(1)),
-            repeat), 1))
-    rows.append(("the same sampled loop on the true state", median_time(
-        lambda: fly_navigated_batch(law, start[None], v0[None], g, ground, nav, truth=True),
-        repeat), 1))
-    rows.append(("`plan`'s navigated hop (with its reference)", median_time(
-        lambda: fly_navigated(law, start, v0, g, ground, nav, np.random.default_rng(1),
-                              reference=True), repeat), 1))
-    for label, s in (("IMU only", imu_only), ("IMU + beacon", nav)):
-        rows.append((f"navigated, batch of {batch}, per run ({label})", median_time(
-            lambda s=s: _fly(m, law, start, v0, s, batch), max(1, repeat // 2)) / batch, 1))
-    lines = [f"First hop of the example, {nav.imu.rate:g} Hz IMU; medians of {repeat} runs.", "",
-             "| flight | ms per hop | × un-navigated |", "|---|---:|---:|"]
-    for label, t, _ in rows:
-        lines.append(f"| {label} | {1e3 * t:.2f} | {t / base:.1f}× |")
+        rows.append((f"navigated, batch of {batch}, with the reference ({label})", batch,
+                     lambda s=s: _runs(m, law, start, v0, s, batch, reference=True)))
+    rows.append((f"navigated, batch of {batch}, no reference (IMU + beacon)", batch,
+                 lambda: _runs(m, law, start, v0, nav, batch)))
+    rows.append((f"navigated, batch of {batch}, full histories (IMU + beacon)", batch,
+                 lambda: fly_navigated_batch(law, R, V, g, ground, nav,
+                                             np.random.default_rng(1), height=height)))
+    ts = _interleaved([fn for _, _, fn in rows], repeat)
+    per = [t / n for t, (_, n, _) in zip(ts, rows, strict=True)]
+    lines = [f"First hop of the example, {nav.imu.rate:g} Hz IMU "
+             f"({int(math.ceil(law.plan.t_f * nav.imu.rate))} samples); medians of {repeat} "
+             "interleaved runs.", "",
+             "| flight | ms per hop | × `fly` alone | × `fly_batch` per run |",
+             "|---|---:|---:|---:|"]
+    for (label, _, _), t in zip(rows, per, strict=True):
+        lines.append(f"| {label} | {1e3 * t:.3f} | {t / per[0]:.2f}× | {t / per[1]:.2f}× |")
+    return lines
+
+
+def _campaign_kits():
+    m = load_mission(EXAMPLE)
+    beacon = next(v.mission for v in m.variants if v.label == "beacon")
+    beacon = dataclasses.replace(beacon, dispersions=DISP)
+    nominal = pc._nominal(beacon)
+    nav_kit = pc._kit(beacon, nominal)
+    return beacon, nav_kit, dataclasses.replace(nav_kit, navigation=None)
+
+
+def campaign_table(runs=512, repeat=3):
+    """Hops per second per core of a whole campaign chunk, with and without navigation."""
+    m, nav_kit, plain_kit = _campaign_kits()
+    seeds = [pc.run_seed(1, i) for i in range(runs)]
+    idx = np.arange(runs)
+    H = len(nav_kit.hops)
+    out = {}
+
+    def one(kit, key):
+        def go():
+            out[key] = pc.fly_runs(kit, idx, seeds)
+        return go
+
+    ts = _interleaved([one(plain_kit, "plain"), one(nav_kit, "nav")], repeat)
+    done = {k: int(t.hops_done.sum()) for k, t in out.items()}
+    lines = [f"`{m.name}` (beacon variant, {H} hops, dispersions: launch angle 0.5°, heading "
+             "0.25°, speed 0.02 m/s, restitution 0.02, thrust scale 2 %), one chunk of "
+             f"{runs} runs on one core (`fly_runs`, flights + settle chains + knowledge at "
+             f"rest); medians of {repeat} interleaved runs.", "",
+             "| campaign | hops flown | s | hops/s per core | µs per hop | × un-navigated |",
+             "|---|---:|---:|---:|---:|---:|"]
+    base = ts[0] / max(done["plain"], 1)
+    for label, key, t in (("un-navigated (no `navigation:`)", "plain", ts[0]),
+                          ("navigated (IMU + beacon, EKF, reference flight)", "nav", ts[1])):
+        per = t / max(done[key], 1)
+        lines.append(f"| {label} | {done[key]} | {t:.2f} | {1 / per:,.0f} | {1e6 * per:.0f} | "
+                     f"{per / base:.2f}× |")
+    d = out["nav"].data
+    lines += ["", "Navigation figures of that campaign, per hop (p50 / p95 / max, m):", "",
+              "| hop | navigation error at landing | landing miss due to navigation |",
+              "|---:|---:|---:|"]
+    for k in range(H):
+        def q(x):
+            x = x[np.isfinite(x)]
+            return " / ".join(f"{v:.3f}" for v in (*np.percentile(x, [50, 95]), x.max()))
+        lines.append(f"| {k} | {q(d['nav_error_at_landing'][:, k])} | {q(d['nav_miss'][:, k])} |")
     return lines
 
 
@@ -145,7 +226,10 @@ def sections(quick=False):
     runs = 60 if quick else 200
     return (["### Knowledge errors against landing accuracy", ""] + study_table(runs)
             + ["", "### Filter consistency", ""] + consistency_table(runs)
-            + ["", "### Cost of a navigated hop", ""] + timing_table(3 if quick else 7))
+            + ["", "### Cost of a navigated hop", ""]
+            + timing_table(3 if quick else 7, 128 if quick else 512)
+            + ["", "### Campaign throughput with navigation", ""]
+            + campaign_table(128 if quick else 512, 1 if quick else 3))
 
 
 def main(argv=None):

@@ -102,8 +102,9 @@ def _parser():
                     help="recording to write (default: <mission file stem>.rrd here)")
     pp.add_argument("--json", action="store_true", help="print the JSON summary only")
     pp.add_argument("--seed", type=int, default=None, metavar="N",
-                    help="for a mission with dispersions:, the seed of one montecarlo run to "
-                    "replay (without it, the nominal mission is flown); otherwise the seed "
+                    help="for a mission with dispersions: (or navigation: and no variants), "
+                    "the seed of one montecarlo run to replay (without it, the nominal "
+                    "mission is flown); otherwise the seed "
                     "reported in the summary (default: the mission's seed, else 0)")
     pp.add_argument("--spawn", action="store_true",
                     help="open the recording in the Rerun viewer (a warning on stderr when no "

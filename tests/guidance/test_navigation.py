@@ -17,6 +17,7 @@ from hopmission.guidance.navigation import (
     ThrusterModel,
     fly_navigated,
     fly_navigated_batch,
+    fly_navigated_runs,
     initial_knowledge,
     realise_thrust,
     settle_knowledge,
@@ -378,3 +379,174 @@ def test_driver_refuses_bad_arguments(hop):
         fly_navigated(law, START, np.zeros(3), G, flat, None)
     with pytest.raises(ValueError, match="below the ground"):
         fly_navigated(law, START - [0, 0, 1], v0, G, flat, None)
+
+
+# ------------------------------------------------------------------ the batched form
+
+
+def _gens(*seeds):
+    return [np.random.default_rng(s) for s in seeds]
+
+
+def test_the_lean_batch_is_the_flight_with_histories(hop):
+    law, v0 = hop
+    M = 6
+    dv = np.random.default_rng(0).normal(0.0, 0.03, (M, 3))
+    R, V = np.tile(START, (M, 1)), v0 + dv
+    nb = fly_navigated_runs(law, R, V, G, flat, noisy(True), _gens(*range(M)), reference=True)
+    fs = fly_navigated_batch(law, R, V, G, flat, noisy(True), _gens(*range(M)),
+                             reference=True)
+    for i, f in enumerate(fs):
+        assert np.array_equal(nb.landing_position[i], f.flight.landing_position)
+        assert nb.landing_time[i] == f.flight.landing_time
+        assert np.array_equal(nb.estimate[i], f.x_est[-1])
+        assert np.array_equal(nb.covariance[i], f.covariance)
+        assert nb.nav_error_at_landing[i] == pytest.approx(f.nav_error_at_landing, rel=1e-14)
+        assert nb.nav_miss[i] == pytest.approx(f.nav_miss, rel=1e-14)
+        assert f.nav_miss > 0.0
+        rows = (0, f.apex_index, -1)
+        np.testing.assert_allclose(nb.nees[i], f.nees[list(rows)], rtol=1e-12)
+        assert nb.control_effort[i] == pytest.approx(f.flight.control_effort, rel=1e-12)
+        assert nb.delta_v[i] == pytest.approx(f.flight.delta_v, rel=1e-12)
+        assert nb.max_lateral_accel[i] == pytest.approx(f.flight.max_lateral_accel, rel=1e-12)
+
+
+def test_a_run_does_not_depend_on_the_others_of_its_batch(hop):
+    law, v0 = hop
+    dv = np.random.default_rng(1).normal(0.0, 0.03, (5, 3))
+    all5 = fly_navigated_runs(law, np.tile(START, (5, 1)), v0 + dv, G, flat, noisy(True),
+                              _gens(10, 11, 12, 13, 14), reference=True)
+    two = fly_navigated_runs(law, np.tile(START, (2, 1)), v0 + dv[[1, 3]], G, flat,
+                             noisy(True), _gens(11, 13), reference=True)
+    for a, b in ((1, 0), (3, 1)):
+        assert np.array_equal(all5.landing_position[a], two.landing_position[b])
+        assert np.array_equal(all5.reference_landing[a], two.reference_landing[b])
+        assert np.array_equal(all5.covariance[a], two.covariance[b])
+
+
+def test_batched_perfect_sensors_fly_the_truth_and_the_reference_is_the_truth_loop(hop):
+    law, v0 = hop
+    M = 4
+    V = v0 + np.random.default_rng(2).normal(0.0, 0.05, (M, 3))
+    R = np.tile(START, (M, 1))
+    perfect = NavSettings(imu=ImuModel(rate=100.0), beacon=BeaconModel(position=BEACON,
+                                                                       rate=10.0))
+    nb = fly_navigated_runs(law, R, V, G, flat, perfect, _gens(*range(M)), reference=True)
+    truth = fly_navigated_runs(law, R, V, G, flat, perfect, truth=True)
+    assert nb.landed.all() and truth.landed.all()
+    assert np.abs(nb.landing_position - truth.landing_position).max() <= 1e-9
+    assert np.abs(nb.landing_time - truth.landing_time).max() <= 1e-9
+    assert nb.nav_error_at_landing.max() <= 1e-9
+    assert np.array_equal(nb.reference_landing, truth.landing_position)
+    # with errors the reference rows are still the truth loop, bit for bit
+    noisy_nb = fly_navigated_runs(law, R, V, G, flat, noisy(True), _gens(*range(M)),
+                                  reference=True)
+    ref = fly_navigated_runs(law, R, V, G, flat, noisy(True), truth=True)
+    assert np.array_equal(noisy_nb.reference_landing, ref.landing_position)
+    assert noisy_nb.nav_miss.min() > 1e-3
+
+
+def test_contact_inside_a_sample_matches_brent():
+    from scipy.optimize import brentq
+
+    from hopmission.guidance.navigation.flight import _contact
+    from hopmission.guidance.navigation.geometry import hold_step
+
+    rng = np.random.default_rng(4)
+    n, dt = 50, 0.02
+
+    def height(x, y):
+        return 0.3 * np.sin(0.7 * x) * np.cos(0.4 * y)
+
+    xy = rng.uniform(-5, 5, (n, 2))
+    r = np.column_stack([xy, height(xy[:, 0], xy[:, 1]) + rng.uniform(0.001, 0.05, n)])
+    v = np.column_stack([rng.uniform(-3, 3, (n, 2)), rng.uniform(-6.0, -3.0, n)])
+    u = rng.normal(0.0, 1.0, (n, 3))
+
+    def gap(tau, i):
+        rr, _ = hold_step(r[i:i + 1], v[i:i + 1], u[i:i + 1], G, tau)
+        return rr[0, 2] - height(rr[:, 0], rr[:, 1])[0]
+
+    f0 = np.array([gap(0.0, i) for i in range(n)])
+    f1 = np.array([gap(dt, i) for i in range(n)])
+    ok = (f0 > 0) & (f1 < 0)
+    assert ok.sum() > 20
+    tau = _contact(r[ok], v[ok], u[ok], G, height, dt, f0[ok], f1[ok])
+    ref = [brentq(gap, 0.0, dt, args=(i,), xtol=1e-15) for i in np.flatnonzero(ok)]
+    np.testing.assert_allclose(tau, ref, rtol=0, atol=2e-13)
+
+
+def test_the_preallocated_prediction_is_the_plain_product():
+    from hopmission.guidance.navigation.ekf import PredictWork, predict, process_noise
+    from hopmission.guidance.navigation.geometry import rotation_matrix
+
+    rng = np.random.default_rng(6)
+    M, dt = 7, 0.02
+    x = rng.normal(0.0, 0.1, (M, N_STATE))
+    A = rng.normal(size=(M, N_STATE, N_STATE))
+    P = A @ A.transpose(0, 2, 1)
+    f = rng.normal(size=(M, 3))
+    imu = noisy().imu
+    Q = process_noise(imu, dt)
+    work = PredictWork(M, dt)
+    xa, Pa, a = predict(x, P, f, G, dt, Q, work=work)
+    xb, Pb, b = predict(x, P, f, G, np.full(M, dt), process_noise(imu, np.full(M, dt)))
+    np.testing.assert_allclose(xa, xb, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(Pa, Pb, rtol=1e-13, atol=1e-15)
+    # an independent Jacobian: finite differences of the mean step
+    R = rotation_matrix(x[:, 9:12])
+    assert np.allclose(a, np.einsum("mij,mj->mi", R, f - x[:, 6:9]), atol=1e-15)
+    def jacobian(x0):
+        J = np.empty((N_STATE, N_STATE))
+        h = 1e-6
+        for j in range(N_STATE):
+            e = np.zeros(N_STATE)
+            e[j] = h
+            xp, _, _ = predict(x0 + e, P[:1], f[:1], G, dt, Q)
+            xm, _, _ = predict(x0 - e, P[:1], f[:1], G, dt, Q)
+            J[:, j] = (xp[0] - xm[0]) / (2 * h)
+        return J
+
+    # the Jacobian of the mean step by finite differences (the attitude columns are the
+    # small-rotation ones, exact where the estimated attitude error is zero)
+    other = np.r_[0:9, 12:15]
+    np.testing.assert_allclose(work.F[0][:, other], jacobian(x[:1])[:, other], rtol=0,
+                               atol=1e-8)
+    x0 = x[:1].copy()
+    x0[:, 9:12] = 0.0
+    w0 = PredictWork(1, dt)
+    predict(x0, P[:1], f[:1], G, dt, Q, work=w0)
+    np.testing.assert_allclose(w0.F[0], jacobian(x0), rtol=0, atol=1e-8)
+    # a second call writes the other array: the first result survives
+    Pa0 = Pa.copy()
+    predict(xa, Pa, f, G, dt, Q, work=work)
+    assert np.array_equal(Pa, Pa0)
+
+
+@pytest.mark.parametrize("beacon_fixes", [False, True], ids=["imu-only", "imu+beacon"])
+def test_a_500_run_campaign_is_consistent(beacon_fixes):
+    """Average NEES at launch, apex and landing inside the 95 % χ² interval of 500 runs,
+    over a whole campaign (dispersed launches, a thrust scale error, the reference rows)."""
+    from hopmission.planner.campaign import run_campaign
+    from hopmission.planner.mission import parse_mission
+
+    beacon = ("  beacon: {position: [-3, 2, 0.5], rate: 5, range_noise: 0.05, "
+              "bearing_noise_deg: 0.2}\n") if beacon_fixes else ""
+    m = parse_mission(
+        "name: consistency\ngravity: 4.9\nterrain: {type: flat, restitution: 0.3}\n"
+        "robot: {launch_angle_deg: 50}\nplanner: {impact_angle_deg: -60, routing: off}\n"
+        "dispersions: {launch_angle_deg: 0.5, launch_speed: 0.05, thrust_scale: 0.03}\n"
+        "waypoints: [[0, 0], [12, 5]]\nnavigation:\n"
+        "  imu: {rate: 50, accel_noise: 0.02, accel_bias: 0.02, accel_bias_walk: 0.002,\n"
+        "        gyro_noise_deg: 0.1, gyro_bias_deg: 0.05, gyro_bias_walk_deg: 0.01}\n"
+        "  thruster: {attitude_error_deg: 2, slew_rate_deg: 90, max_accel: 5}\n" + beacon
+        + "  position_sigma: 0.05\n  launch_velocity_sigma: 0.02\n")
+    runs = 500
+    c = run_campaign(m, runs, seed=11, workers=1)
+    assert c.table.hops_done.min() == 1
+    lo, hi = chi2.ppf([0.025, 0.975], N_STATE * runs) / runs
+    mean = c.summary()["hops"][0]["nees_mean"]
+    d = c.table.data
+    for where in ("launch", "apex", "landing"):
+        assert mean[where] == pytest.approx(d[f"nees_{where}"][:, 0].mean(), rel=1e-12)
+        assert lo < mean[where] < hi, (where, mean[where], lo, hi)

@@ -111,3 +111,95 @@ def test_a_navigated_mission_is_a_function_of_its_seed(flown):
     other = run_mission(parse_mission(BASE + NAV), seed=4)
     assert other.summary()["hops"][0]["nav_error_at_landing"] != \
         flown["beacon"].summary()["hops"][0]["nav_error_at_landing"]
+
+
+# ------------------------------------------------------------------ navigated campaigns
+
+DISP = "dispersions: {launch_angle_deg: 0.5, thrust_scale: 0.02, restitution: 0.02}\n"
+
+
+@pytest.fixture(scope="module")
+def nav_campaign():
+    from hopmission.planner.campaign import run_campaign
+
+    m = parse_mission(BASE + NAV + DISP)
+    return m, run_campaign(m, 24, seed=5, workers=1)
+
+
+def test_a_campaign_flies_the_navigation(nav_campaign):
+    from hopmission.planner.campaign import run_campaign
+    from hopmission.planner.tables import campaign_table
+
+    m, c = nav_campaign
+    s = c.summary()
+    assert s["completed_rate"] == 1.0
+    d = c.table.data
+    for k, h in enumerate(s["hops"]):
+        for key in ("nav_error_at_landing", "nav_miss"):
+            x = d[key][:, k]
+            assert h[key]["n"] == 24
+            assert h[key]["p50"] == pytest.approx(np.percentile(x, 50), rel=1e-12)
+            assert h[key]["p95"] == pytest.approx(np.percentile(x, 95), rel=1e-12)
+            assert h[key]["max"] == x.max() > h[key]["p50"] > 0.0
+        assert set(h["nees_mean"]) == {"launch", "apex", "landing"}
+    # without the section the same mission flies on the truth: no navigation figures, and
+    # every landing differs (the estimate steers the navigated flights)
+    plain = run_campaign(parse_mission(BASE + DISP), 24, seed=5, workers=1)
+    ps = plain.summary()
+    assert "nav_miss" not in ps["hops"][0] and "nav_miss" not in plain.table.data
+    assert not np.any(plain.table.data["landing"] == d["landing"])
+    head = campaign_table(s)[0]
+    assert "nav err p50/p95/max m" in head and "nav miss p50/p95/max m" in head
+    assert "nav" not in campaign_table(ps)[0]
+
+
+def test_a_navigated_run_replays_by_seed_and_does_not_depend_on_its_chunk(nav_campaign):
+    from hopmission.planner.campaign import replay_run, run_campaign
+
+    m, c = nav_campaign
+    bigger = run_campaign(m, 40, seed=5, workers=1, nominal=c.nominal)  # other chunks
+    for i in (0, 17):
+        row = c.table.row(i)
+        assert bigger.table.row(i) == row
+        rep = replay_run(m, row["seed"], nominal=c.nominal).summary()["hops"]
+        for a, b in zip(rep, row["hops"], strict=True):
+            np.testing.assert_allclose(a["landing"], b["landing"], rtol=0, atol=1e-12)
+            np.testing.assert_allclose(a["settle"], b["settle"], rtol=0, atol=1e-12)
+            for key in ("nav_error_at_landing", "nav_miss", "control_effort", "miss"):
+                assert a[key] == pytest.approx(b[key], abs=1e-12)
+
+
+def test_a_navigated_campaign_is_the_same_on_a_process_pool_and_dask(nav_campaign):
+    import json
+
+    import distributed
+
+    from hopmission.planner.campaign import run_campaign
+
+    m, c = nav_campaign
+    text = json.dumps(c.summary(rows=True), sort_keys=True)
+    pooled = run_campaign(m, 24, seed=5, workers=2, nominal=c.nominal)
+    assert json.dumps(pooled.summary(rows=True), sort_keys=True) == text
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        dask = run_campaign(m, 24, seed=5, scheduler=cluster.scheduler_address,
+                            nominal=c.nominal)
+    assert json.dumps(dask.summary(rows=True), sort_keys=True) == text
+
+
+def test_plan_seed_replays_a_navigated_campaign_run(nav_campaign, tmp_path, capsys):
+    import json
+
+    from hopmission.planner.cli import main
+
+    m, c = nav_campaign
+    path = tmp_path / "nav.yaml"
+    path.write_text(BASE + NAV)  # no dispersions: the seed still names a campaign run
+    from hopmission.planner.campaign import run_campaign
+
+    camp = run_campaign(parse_mission(BASE + NAV), 16, seed=2, workers=1)
+    row = camp.table.row(3)
+    assert main(["plan", str(path), "--json", "--no-record", "--seed", str(row["seed"])]) == 0
+    hops = json.loads(capsys.readouterr().out)["hops"]
+    assert [h["nav_miss"] for h in hops] == pytest.approx(
+        [h["nav_miss"] for h in row["hops"]], abs=1e-12)
