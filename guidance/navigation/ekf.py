@@ -42,7 +42,9 @@ These are the truth model's own discrete equations, so the filter is consistent 
 linearisation of the rotations.
 
 Update with a fix ``z = h(x) + w``, ``w ~ N(0, R_m)`` (``h`` and ``H = ∂h/∂x`` from
-:mod:`~hopmission.guidance.navigation.sensors`), in Joseph form:
+:mod:`~hopmission.guidance.navigation.sensors`), in Joseph form (evaluated expanded,
+``P - KHP - (KHP)ᵀ + KSKᵀ``, products of rank ``m`` only; the same expression, first-order
+insensitive to errors in ``K`` as the factored one is):
 
 .. math:: \\boldsymbol\\nu = \\mathbf z - h(\\hat{\\mathbf x}), \\quad
           S = H P H^\\mathsf T + R_m, \\quad K = P H^\\mathsf T S^{-1}, \\quad
@@ -123,19 +125,15 @@ class PredictWork:
         """``Φ`` and ``Φᵀ`` with the rotation ``R`` (or the identity, None) and ``[â×]``."""
         d = self.dt
         h2 = 0.5 * d * d
-        F, Ft = self.F, self.Ft
-        G = np.eye(3) if R is None else R
-        F[:, 0:3, 6:9] = -h2 * G
-        F[:, 3:6, 6:9] = -d * G
-        F[:, 0:3, 9:12] = -h2 * ax
-        F[:, 3:6, 9:12] = -d * ax
-        Gt = G.T if R is None else R.transpose(0, 2, 1)
-        Ft[:, 6:9, 0:3] = -h2 * Gt
-        Ft[:, 6:9, 3:6] = -d * Gt
-        axt = ax.transpose(0, 2, 1)
-        Ft[:, 9:12, 0:3] = -h2 * axt
-        Ft[:, 9:12, 3:6] = -d * axt
-        return F, Ft
+        B = np.empty((len(ax), 3, 6))  # ∂(â)/∂(b_a, δ) = (-R, -[â×]), both rows of Φ
+        B[:, :, 0:3] = np.eye(3) if R is None else R
+        B[:, :, 3:6] = ax
+        Bt = B.transpose(0, 2, 1)
+        self.F[:, 0:3, 6:12] = -h2 * B
+        self.F[:, 3:6, 6:12] = -d * B
+        self.Ft[:, 6:12, 0:3] = -h2 * Bt
+        self.Ft[:, 6:12, 3:6] = -d * Bt
+        return self.F, self.Ft
 
     def output(self, P):
         """A product array that is not ``P``."""
@@ -234,6 +232,8 @@ def update(x, P, z, z_pred, H, Rm, mask, angles=()):
     if idx.size == 0:
         m = z.shape[1]
         return np.zeros((0, m)), np.zeros((0, m, m))
+    if idx.size == len(mask):  # every run: no gathering
+        idx = slice(None)
     nu = z[idx] - z_pred[idx]
     for j in angles:
         nu[:, j] = wrap_angle(nu[:, j])
@@ -242,8 +242,9 @@ def update(x, P, z, z_pred, H, Rm, mask, angles=()):
     S = Hs @ PHt + Rm
     K = np.linalg.solve(S, PHt.transpose(0, 2, 1)).transpose(0, 2, 1)
     x[idx] += np.einsum("kij,kj->ki", K, nu)
-    A = np.eye(N_STATE) - K @ Hs
-    P[idx] = A @ Ps @ A.transpose(0, 2, 1) + K @ Rm @ K.transpose(0, 2, 1)
+    # the Joseph form (I - KH) P (I - KH)ᵀ + K R Kᵀ, expanded into rank-m products
+    B = K @ PHt.transpose(0, 2, 1)
+    P[idx] = Ps - B - B.transpose(0, 2, 1) + (K @ S) @ K.transpose(0, 2, 1)
     return nu, S
 
 

@@ -32,6 +32,7 @@ import copy
 import dataclasses
 import math
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -291,7 +292,7 @@ class NavBatch:
         return {LANDED: "landed", LEFT_TERRAIN: "left the terrain"}.get(
             int(self.status[i]), "t_max passed in flight")
 
-    @property
+    @cached_property
     def nav_miss(self):
         """``|landing - reference landing|`` per run (m); nan without a reference."""
         if self.reference_landing is None:
@@ -303,7 +304,7 @@ class NavBatch:
         """Runs that met the ground (bool array)."""
         return self.status == LANDED
 
-    @property
+    @cached_property
     def nav_error_at_landing(self):
         """``|r̂ - r|`` at contact per run (m)."""
         return np.linalg.norm(self.estimate[:, POS] - self.truth[:, POS], axis=1)
@@ -926,11 +927,12 @@ def _fly(law, r0, v0, g, ground, nav_settings, rng, *, knowledge, truth, t0, t_m
                 if history:
                     for j, i in enumerate(np.flatnonzero(mask).tolist()):
                         H["innov"][i].append(Innovation(t + dt, kind, nus[j], Ss[j]))
-        xt = np.hstack([r, v, errors.values])
         down = np.flatnonzero(active & ~apex_seen & (v[:, 2] <= 0.0))
+        ended = np.flatnonzero(active & ~going)
+        if history or down.size or ended.size:
+            xt = np.hstack([r, v, errors.values])
         consistency(1, down, xt)
         apex_seen[down] = True
-        ended = np.flatnonzero(active & ~going)
         consistency(2, ended, xt)
         umax[ended] = np.maximum(umax[ended], _lateral(u[ended], v[ended]))
         if history:
@@ -940,6 +942,7 @@ def _fly(law, r0, v0, g, ground, nav_settings, rng, *, knowledge, truth, t0, t_m
         if not active.any():
             break
     last = np.flatnonzero(active)  # t_max passed in flight
+    xt = np.hstack([r, v, errors.values])
     consistency(2, last, xt)
     nope = np.flatnonzero(~apex_seen)
     ne[nope, 1], ndof[nope, 1] = ne[nope, 2], ndof[nope, 2]
