@@ -23,6 +23,16 @@ for the start, then 5 per planned hop, whichever deviations are zero), so
 ``hopmission plan MISSION.yaml --seed <run seed>`` replays that run alone, and the draws of a
 run do not depend on how many runs, workers or chunks there are.
 
+A mission with ``navigation:`` is planned on the truth the same way, and every run then flies
+on its estimated state (:func:`hopmission.guidance.navigation.fly_navigated_runs`): its sensor
+errors (power-on biases, attitude error, noise, fixes) are drawn from the navigation settings
+from a stream of its own, :func:`nav_rng` of the run seed, beside the dispersion draws (whose
+layout is unchanged); each hop launches toward the aim as seen from the *estimated* start, and
+the robot's knowledge is carried from hop to hop. Each run's table gains
+:data:`NAV_FIGURES` per hop (the navigation error at landing, the landing miss due to
+navigation against the same launch flown on the true state, the NEES at launch, apex and
+landing), and the summary their statistics.
+
 The result types (:class:`Campaign`, :class:`RunTable`) and the statistics
 (:func:`campaign_summary`) live in :mod:`hopmission.planner.results` and are importable from here.
 

@@ -13,17 +13,27 @@ Why a fixed step at the IMU rate: the flight software runs at that rate -- the c
 computed once per IMU sample and the thruster holds it until the next -- so the sample is the
 natural step of the simulation. The thrust is constant in the inertial frame over a sample, so
 the truth between samples is the exact solution of ``r̈ = g + u``
-(:func:`~hopmission.guidance.navigation.thrust.hold_step`, no integration error), and the ground
-contact is located inside the last sample by Brent's method on that exact arc. With a perfect
-robot (``NavSettings()``) the estimate equals the truth and the flight equals the same
-sampled loop flown on the truth (``settings=None``), which converges to
-:func:`~hopmission.guidance.fly` as the rate grows (first order in the sample length).
+(:func:`~hopmission.guidance.navigation.geometry.hold_step`, no integration error), and the
+ground contact is located inside the last sample on that exact arc (the Illinois method, every
+landing run at once, to 1e-13 s). With a perfect robot (``NavSettings()``) the estimate equals
+the truth and the flight equals the same sampled loop flown on the truth (``settings=None``),
+which converges to :func:`~hopmission.guidance.fly` as the rate grows (first order in the
+sample length).
 
-:func:`fly_navigated_batch` flies ``M`` runs at once (the filter's algebra vectorised over
-them); :func:`fly_navigated` is a batch of one. The knowledge of the robot carries from hop to
-hop in a :class:`NavKnowledge`: :func:`initial_knowledge` before the first hop,
-:func:`settle_knowledge` after each settle (the landing's position error carried to the
-settle point, the velocity known to be zero at rest, optional beacon fixes at rest).
+One loop flies ``M`` runs at once, every sample a few dozen numpy operations over arrays with
+one row per run (the filter's ``(M, 15, 15)`` covariances among them), so the interpreter's
+cost of a sample is shared by the batch. :func:`fly_navigated_runs` keeps what a campaign
+needs (:class:`NavBatch`: landing, figures, knowledge at contact, NEES at launch, apex and
+contact); :func:`fly_navigated_batch` the full histories (:class:`NavFlight`);
+:func:`fly_navigated` is a batch of one. The reference of :attr:`NavFlight.nav_miss` (the same
+launch flown on the true state) is flown as extra rows of the same loop. Every run draws from
+its own generator (:class:`~hopmission.guidance.navigation.sensors.NoiseStreams`), so a run
+does not depend on the batch it is flown in.
+
+The knowledge of the robot carries from hop to hop in a :class:`NavKnowledge`:
+:func:`initial_knowledge` before the first hop, :func:`settle_knowledge` after each settle (the
+landing's position error carried to the settle point, the velocity known to be zero at rest,
+optional beacon fixes at rest); their ``_batch`` forms do the same for many runs.
 """
 
 from __future__ import annotations
