@@ -540,7 +540,7 @@ def fly_navigated(law, r0, v0, g, ground, nav_settings, rng=None, *, knowledge=N
 def fly_navigated_batch(law, r0, v0, g, ground, nav_settings, rng=None, *, knowledge=None,
                         truth=False, t0=0.0, t_max=None, max_lateral_accel=None,
                         thruster_elevation=None, height=None, thrust_scale=None,
-                        reference=False):
+                        reference=False, ground_offset=None):
     """Fly ``M`` runs of one hop on their estimated states, with their full histories.
 
     Parameters
@@ -581,6 +581,9 @@ def fly_navigated_batch(law, r0, v0, g, ground, nav_settings, rng=None, *, knowl
     reference : bool, optional
         Also fly every launch on the true state with the same sample rate and thruster (extra
         rows of the same loop), for :attr:`NavFlight.nav_miss`.
+    ground_offset : callable, optional
+        ``ground_offset(rows, x, y)``: the true ground of runs ``rows`` is ``height`` raised by
+        this (m), as in :func:`hopmission.guidance.batch.fly_batch` (a map error).
 
     Returns
     -------
@@ -588,7 +591,8 @@ def fly_navigated_batch(law, r0, v0, g, ground, nav_settings, rng=None, *, knowl
     """
     core = _fly(law, r0, v0, g, ground, nav_settings, rng, knowledge=knowledge, truth=truth,
                 t0=t0, t_max=t_max, max_lateral_accel=max_lateral_accel, height=height,
-                thrust_scale=thrust_scale, history=True, reference=reference)
+                thrust_scale=thrust_scale, history=True, reference=reference,
+                ground_offset=ground_offset)
     return _flights(core, thruster_elevation)
 
 
@@ -616,7 +620,7 @@ def _flights(core, thruster_elevation):
 def fly_navigated_runs(law, r0, v0, g, ground, nav_settings, rng=None, *, knowledge=None,
                        truth=False, t0=0.0, t_max=None, max_lateral_accel=None, height=None,
                        thrust_scale=None, reference=False, thruster_elevation=None,
-                       record=False):
+                       record=False, ground_offset=None):
     """Fly ``M`` runs of one hop on their estimated states, keeping what a campaign needs.
 
     The same flight as :func:`fly_navigated_batch` (one loop), without the histories: the
@@ -626,7 +630,7 @@ def fly_navigated_runs(law, r0, v0, g, ground, nav_settings, rng=None, *, knowle
     Parameters
     ----------
     law, r0, v0, g, ground, nav_settings, rng, truth, t0, t_max, max_lateral_accel, height,
-    thrust_scale, reference
+    thrust_scale, reference, ground_offset
         As :func:`fly_navigated_batch` (with ``reference``, the result's
         ``reference_landing``).
     thruster_elevation : tuple of float, optional
@@ -644,7 +648,8 @@ def fly_navigated_runs(law, r0, v0, g, ground, nav_settings, rng=None, *, knowle
     """
     core = _fly(law, r0, v0, g, ground, nav_settings, rng, knowledge=knowledge, truth=truth,
                 t0=t0, t_max=t_max, max_lateral_accel=max_lateral_accel, height=height,
-                thrust_scale=thrust_scale, history=record, reference=reference)
+                thrust_scale=thrust_scale, history=record, reference=reference,
+                ground_offset=ground_offset)
     if not record:
         return core.batch
     return dataclasses.replace(core.batch, flights=tuple(_flights(core, thruster_elevation)))
@@ -671,7 +676,8 @@ def _lateral(u, v):
 
 
 def _fly(law, r0, v0, g, ground, nav_settings, rng, *, knowledge, truth, t0, t_max,
-         max_lateral_accel, height, thrust_scale, history, reference=False):
+         max_lateral_accel, height, thrust_scale, history, reference=False,
+         ground_offset=None):
     """The navigated loop of :func:`fly_navigated_batch` and :func:`fly_navigated_runs`.
 
     With ``reference`` the same launches are also flown on the true state, as extra rows of
@@ -724,6 +730,12 @@ def _fly(law, r0, v0, g, ground, nav_settings, rng, *, knowledge, truth, t0, t_m
         t_max = max(60.0, 20.0 * plan.t_f) if plan is not None else 60.0
     if height is None:
         height = _vectorised(ground)
+    if ground_offset is None:
+        def hgt(rows, x, y):  # the true ground under runs ``rows``
+            return height(x, y)
+    else:
+        def hgt(rows, x, y):
+            return height(x, y) + ground_offset(rows % M0, x, y)
     s = NavSettings() if nav_settings is None else nav_settings
     dt = 1.0 / s.imu.rate
     lx = [-math.sin(float(lw.heading)) for lw in laws]
@@ -732,6 +744,7 @@ def _fly(law, r0, v0, g, ground, nav_settings, rng, *, knowledge, truth, t0, t_m
     a_max = None if max_lateral_accel is None else float(max_lateral_accel)
 
     # truth, sensor errors, estimate at launch
+    every = np.arange(M)
     r, v = r0.copy(), v0.copy()
     X = np.zeros((M, N_STATE))
     X[:, POS], X[:, VEL] = r, v
@@ -770,14 +783,14 @@ def _fly(law, r0, v0, g, ground, nav_settings, rng, *, knowledge, truth, t0, t_m
             width += 3
         if s.altimeter is not None:
             fixes.append(("altimeter", s.period(s.altimeter.rate),
-                          lambda rr: altimeter(rr, height),
+                          lambda rr: altimeter(rr, lambda x, y: hgt(every[:nv], x, y)),
                           np.array([[s.altimeter.noise**2]]), (), slice(width, width + 1)))
             width += 1
         noise = NoiseStreams(gens, width)
     errors = SensorErrors(E)
     Xn_, En_ = X[:nv], errors.values[:nv]  # views of the navigated rows
 
-    phi = r[:, 2] - height(r[:, 0], r[:, 1])
+    phi = r[:, 2] - hgt(every, r[:, 0], r[:, 1])
     for i in np.flatnonzero(phi < -1e-9).tolist():
         raise ValueError(f"run {i % M0} starts {-phi[i]:.3g} m below the ground")
     active = np.ones(M, dtype=bool)
@@ -791,7 +804,6 @@ def _fly(law, r0, v0, g, ground, nav_settings, rng, *, knowledge, truth, t0, t_m
     u = np.zeros((M, 3))
     t_go = np.zeros(M)
     nfev = 0
-    every = np.arange(M)
 
     def consistency(col, rows, xt):
         rows = rows[rows < nv]
@@ -884,13 +896,14 @@ def _fly(law, r0, v0, g, ground, nav_settings, rng, *, knowledge, truth, t0, t_m
         r1, v1 = hold_step(r, v, u, g, dt)
         # 4. ground contact inside the sample, on the exact arc
         p1 = np.full(M, np.nan)
-        p1[sel] = r1[sel, 2] - height(r1[sel, 0], r1[sel, 1])
+        p1[sel] = r1[sel, 2] - hgt(every[sel], r1[sel, 0], r1[sel, 1])
         off = active & np.isnan(p1)
         land = active & (p1 <= 0.0) & (phi > 0.0)
         li = np.flatnonzero(land)
         tau = np.full(M, dt)
         if li.size:
-            tau[li] = _contact(r[li], v[li], u[li], g, height, dt, phi[li], p1[li])
+            tau[li] = _contact(r[li], v[li], u[li], g, lambda j, x, y, li=li: hgt(li[j], x, y),
+                               dt, phi[li], p1[li])
         going = active & ~land & ~off
         phi = np.where(active, p1, phi)
         # 5. the IMU's view of the sample; the filter propagates with it (the last sample
@@ -984,7 +997,8 @@ def _contact(r, v, u, g, height, dt, f0, f1, xtol=1e-13):
     """The time of ground contact inside a sample on each run's held arc (s).
 
     The Illinois method on ``gap(τ) = z(τ) - ground(x(τ), y(τ))`` over ``[0, dt]``, where
-    ``gap(0) = f0 > 0 >= gap(dt) = f1``, every run at once, to a bracket of ``xtol``.
+    ``gap(0) = f0 > 0 >= gap(dt) = f1``, every run at once, to a bracket of ``xtol``;
+    ``height(j, x, y)`` is the ground under the runs ``j`` (indices into the arrays given).
     """
     a, fa = np.zeros(len(r)), np.array(f0, dtype=float)
     b, fb = np.full(len(r), dt), np.array(f1, dtype=float)
@@ -997,7 +1011,7 @@ def _contact(r, v, u, g, height, dt, f0, f1, xtol=1e-13):
         lo, hi = np.minimum(a[j], b[j]), np.maximum(a[j], b[j])
         cj = np.clip(cj, lo, hi)
         rr, _ = hold_step(r[j], v[j], u[j], g, cj[:, None])
-        fc = rr[:, 2] - height(rr[:, 0], rr[:, 1])
+        fc = rr[:, 2] - height(j, rr[:, 0], rr[:, 1])
         swap = fc * fb[j] < 0.0  # the root lies between c and b: b becomes the other end
         keep = ~swap
         a[j[swap]], fa[j[swap]] = b[j[swap]], fb[j[swap]]

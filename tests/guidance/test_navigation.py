@@ -471,7 +471,7 @@ def test_contact_inside_a_sample_matches_brent():
     f1 = np.array([gap(dt, i) for i in range(n)])
     ok = (f0 > 0) & (f1 < 0)
     assert ok.sum() > 20
-    tau = _contact(r[ok], v[ok], u[ok], G, height, dt, f0[ok], f1[ok])
+    tau = _contact(r[ok], v[ok], u[ok], G, lambda j, x, y: height(x, y), dt, f0[ok], f1[ok])
     ref = [brentq(gap, 0.0, dt, args=(i,), xtol=1e-15) for i in np.flatnonzero(ok)]
     np.testing.assert_allclose(tau, ref, rtol=0, atol=2e-13)
 

@@ -203,3 +203,20 @@ def test_plan_seed_replays_a_navigated_campaign_run(nav_campaign, tmp_path, caps
     hops = json.loads(capsys.readouterr().out)["hops"]
     assert [h["nav_miss"] for h in hops] == pytest.approx(
         [h["nav_miss"] for h in row["hops"]], abs=1e-12)
+
+
+def test_a_navigated_campaign_lands_on_the_raised_map():
+    from hopmission.planner import campaign as pc
+
+    m = parse_mission(BASE + NAV + "dispersions: {terrain_height: 0.05}\n")
+    c = pc.run_campaign(m, 8, seed=2, workers=1)
+    assert c.table.hops_done.min() == 3
+    z = c.table.data["landing"][:, :, 2]  # flat ground at 0: the landing is on the raise
+    for j, seed in enumerate(c.table.seeds.tolist()):
+        _, _, zt = pc._draws(seed, 3)
+        np.testing.assert_allclose(z[j], 0.05 * zt, rtol=0, atol=1e-9)
+    row = c.table.row(5)
+    rep = pc.replay_run(m, row["seed"], nominal=c.nominal).summary()["hops"]
+    for a, b in zip(rep, row["hops"], strict=True):
+        np.testing.assert_allclose(a["landing"], b["landing"], rtol=0, atol=1e-12)
+        assert a["nav_miss"] == pytest.approx(b["nav_miss"], abs=1e-12)
