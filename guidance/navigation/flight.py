@@ -248,18 +248,18 @@ class NavFlight:
 class NavBatch:
     """``M`` navigated flights of one hop, without their histories (a campaign's view).
 
+    The landing fields have the names and meaning of
+    :class:`hopmission.guidance.batch.BatchFlight`'s (the true state at contact, the effort
+    and Δv of the applied thrust), so a campaign reads both alike.
+
     Attributes
     ----------
-    landing_time : ndarray, shape (M,)
-        Time of ground contact (s); the last time reached for runs that did not land.
-    landing_position, landing_velocity : ndarray, shape (M, 3)
-        True state at contact (m, m/s).
-    control_effort, delta_v : ndarray, shape (M,)
-        ``½∫|u|²dt`` (m²/s³) and ``∫|u|dt`` (m/s) of the applied thrust.
+    landing_time, landing_position, landing_velocity, control_effort, delta_v : ndarray
+        As :class:`~hopmission.guidance.batch.BatchFlight` (s, m, m/s, m²/s³, m/s).
     max_lateral_accel : ndarray, shape (M,)
         Largest part of the applied thrust normal to the true velocity at a sample (m/s²).
     status : ndarray of int, shape (M,)
-        :data:`hopmission.guidance.batch.LANDED`, ``TIMEOUT`` or ``LEFT_TERRAIN``.
+        :data:`~hopmission.guidance.batch.LANDED`, ``TIMEOUT`` or ``LEFT_TERRAIN``.
     estimate : ndarray, shape (M, 15)
         Filter state at contact.
     covariance : ndarray, shape (M, 15, 15)

@@ -165,8 +165,8 @@ def walk_errors(errors, imu, dt, z, rows):
         The runs that walk (those still in flight).
     """
     e = errors.values
-    if len(rows) == len(e):  # every run: no gathering
-        rows = slice(None)
+    if len(rows) and rows[-1] - rows[0] + 1 == len(rows):  # a range of runs: no gathering
+        rows = slice(int(rows[0]), int(rows[-1]) + 1)
     zr = z[rows]
     sq = math.sqrt(dt)
     e[rows, 3:6] -= e[rows, 6:9] * dt + zr[:, 0:3] * (imu.gyro_noise * sq)
