@@ -154,6 +154,11 @@ class ImpactChoice:
         return self.predicted.drift_horizontal
 
 
+_AIM_STATE = ("aim", "heading", "slope_at_aim", "surface", "speed", "_v_land", "_aim_key",
+              "_aim_xyz", "_drift_here")
+"""What :meth:`_Hop.set_aim` sets."""
+
+
 class _Hop:
     """One hop's fixed data for the predictions: mission settings and the geometry."""
 
@@ -425,7 +430,7 @@ def _pick(hop, gam, drift, curve, ballistic):
 
 
 def choose_impact_angle(mission, start, target, fixed=None, label="hop", *, start_samples=None,
-                        hop_index=0):
+                        hop_index=0, knowledge=None):
     """Choose ``γ_f`` (and the aim) for the hop from ``start`` to the waypoint ``target``.
 
     Parameters
@@ -446,6 +451,9 @@ def choose_impact_angle(mission, start, target, fixed=None, label="hop", *, star
         ``settle_samples``; default the start dispersed by ``dispersions.start_position``.
     hop_index : int, optional
         Index of the hop in its run (robust mode: selects the hop's draws).
+    knowledge : hopmission.guidance.navigation.NavKnowledge, optional
+        With ``navigation``: what the robot knows at the start (robust mode: each outcome's
+        knowledge is drawn from it).
 
     Returns
     -------
@@ -469,7 +477,8 @@ def choose_impact_angle(mission, start, target, fixed=None, label="hop", *, star
     if pl.aim == "compensate" and objective(mission) == "robust":
         robust = _robust_model(mission, start, start_samples, hop_index)
     if pl.aim == "compensate":
-        found = _pinpoint(hop, target, fixed, lo, hi, label, robust)
+        found = _pinpoint(hop, target, fixed, lo, hi, label, robust, knowledge=knowledge,
+                          seed=0 if mission.seed is None else mission.seed, hop_index=hop_index)
     if found is None:
         hop.set_aim(target)
         gamma_f, effort, scans = _choose_here(hop, fixed, lo, hi, pl, label)
@@ -558,17 +567,22 @@ def objective(mission):
     return "robust" if d is not None and not d.zero else "nominal"
 
 
-def _flown_outcomes(hop, gamma_f, robust, label):
-    """The settle points of the robust model's outcomes of ``(aim, gamma_f)``, flown with the
-    hop's law over the raised map (:func:`hopmission.planner.robust.fly_outcomes`)."""
+def _flown_outcomes(hop, gamma_f, robust, label, n=REPORT_SAMPLES, knowledge=None, seed=0,
+                    hop_index=0):
+    """The robust model's first ``n`` outcomes of ``(aim, gamma_f)`` flown with the hop's law,
+    over the raised map or on the estimated state
+    (:func:`hopmission.planner.robust.fly_outcomes`); the navigation draws from a planning
+    seed of their own."""
     m = hop.m
     law = prepare_hop(hop.start, hop.aim, m.robot.launch_angle, gamma_f, hop.g,
                       speed=hop.speed, time_to_go=m.guidance.time_to_go, order=m.guidance.order,
                       max_lateral_accel=m.robot.max_lateral_accel, plan=hop.plan(gamma_f))
+    rng = np.random.default_rng(np.random.SeedSequence([int(seed), 7919, int(hop_index), n]))
     return fly_outcomes(robust, law, hop.terrain, hop.g, hop.settings,
                         launch_angle=m.robot.launch_angle, speed=hop.speed, aim=hop.aim,
                         max_lateral_accel=m.robot.max_lateral_accel,
-                        thruster_elevation=m.robot.thruster_elevation, label=label)
+                        thruster_elevation=m.robot.thruster_elevation, label=label, n=n,
+                        navigation=m.navigation, knowledge=knowledge, rng=rng)
 
 
 def _robust_model(mission, start, start_samples, hop_index):
@@ -589,7 +603,8 @@ def _robust_model(mission, start, start_samples, hop_index):
                                starts=starts)
 
 
-def _pinpoint(hop, target, fixed, lo, hi, label, robust=None):
+def _pinpoint(hop, target, fixed, lo, hi, label, robust=None, knowledge=None, seed=0,
+              hop_index=0):
     """The (aim, γ_f) of least predicted final error (:func:`hopmission.planner.pinpoint.search`)
     -- with a :class:`~hopmission.planner.robust.RobustModel`, of least final-error quantile
     among the pairs whose nominal final error is at most :data:`ROBUST_NOMINAL`
@@ -604,18 +619,30 @@ def _pinpoint(hop, target, fixed, lo, hi, label, robust=None):
     W = (float(target[0]), float(target[1]))
     wz = float(target[2])
 
+    sites = {}  # aim -> (its landing-site test, the hop's state at it), for revisits
+
     def at(aim):
         """Set the hop's aim to the horizontal point ``aim``; False when it is no landing site."""
         if hop.ok is not None and aim == (float(hop.aim[0]), float(hop.aim[1])):
             return hop.ok
+        seen = sites.get(aim)
+        if seen is not None:
+            ok, state = seen
+            if state is not None:
+                hop.__dict__.update(state)
+            hop.ok = ok
+            return ok
         z = wz if aim == W else float(terrain.height(aim[0], aim[1]))
         ok = math.isfinite(z)
+        state = None
         if ok:
             try:
                 hop.set_aim(np.array([aim[0], aim[1], z]))
+                state = {k: getattr(hop, k) for k in _AIM_STATE}
             except InfeasibleHop:
                 ok = False
         ok = ok and hop.slope_at_aim <= max_slope and (vmax is None or hop.speed <= vmax)
+        sites[aim] = (ok, state)
         hop.ok = ok
         return ok
 
@@ -671,21 +698,25 @@ def _pinpoint(hop, target, fixed, lo, hi, label, robust=None):
         """``(quantile of the final error, nominal settle point)`` of many pairs: one
         vectorised settle chain over every pair's outcomes."""
         n = SEARCH_SAMPLES
-        rows, r, v, shift, heading = [], [], [], [], []
+        rows, aims, us, speeds, vl, heading = [], [], [], [], [], []
         for i, (aim, g) in enumerate(pairs):
             if not at(aim) or hop.surface - g < MIN_SURFACE_ANGLE or hop._v_land is None:
                 continue
             c, psi = math.cos(g), hop.heading
-            u = np.array([c * math.cos(psi), c * math.sin(psi), math.sin(g)])
-            ri, vi = robust.landings(terrain, hop._aim_xyz, u, hop.speed, hop._v_land, hop.g, n)
             rows.append(i)
-            r.append(np.where(np.isfinite(vi[:, :1]), ri, hop._aim_xyz))
-            v.append(vi)
-            shift.append(np.concatenate([[0.0], robust.mu_shift[:n]]))
-            heading.append(np.full(n + 1, psi))
+            aims.append(hop._aim_xyz)
+            us.append((c * math.cos(psi), c * math.sin(psi), math.sin(g)))
+            speeds.append(hop.speed)
+            vl.append(hop._v_land)
+            heading.append(psi)
         out = [(math.inf, None)] * len(pairs)
         if not rows:
             return out
+        ra, va = robust.landings(terrain, aims, us, speeds, vl, hop.g, n)
+        ra = np.where(np.isfinite(va[:, :, :1]), ra, np.asarray(aims)[:, None, :])
+        r, v = list(ra), list(va)
+        shift = [np.concatenate([[0.0], robust.mu_shift[:n]])] * len(rows)
+        heading = [np.full(n + 1, psi) for psi in heading]
         vv = np.vstack(v)
         b = settle_many(terrain, np.vstack(r), vv, hop.g, hop.settings, label=label,
                         heading=np.concatenate(heading), restitution_shift=np.concatenate(shift))
@@ -703,6 +734,15 @@ def _pinpoint(hop, target, fixed, lo, hi, label, robust=None):
     d = math.hypot(W[0] - float(hop.start[0]), W[1] - float(hop.start[1]))
     found = search(objective_many, W, lo, hi, fixed=fixed,
                    extra_gammas=() if ballistic is None else (ballistic,), max_radius=0.75 * d)
+    if robust is not None and m.navigation is not None and found.ranked:
+        # flying on the estimate: what navigation adds to each outcome's landing, measured
+        # on a pilot flight of the nominal search's best pair
+        best = found.ranked[0]
+        if at(best.aim):
+            pilot = _flown_outcomes(hop, best.gamma_f, robust, label, n=SEARCH_SAMPLES,
+                                    knowledge=knowledge, seed=seed, hop_index=hop_index)
+            robust = robust.with_navigation(pilot, hop._aim_xyz, best.gamma_f, hop.heading,
+                                            hop.speed, hop.g)
     if robust is not None:
         # the same global search on the robust objective, seeded also by the nominal
         # search's best pairs
@@ -734,8 +774,10 @@ def _pinpoint(hop, target, fixed, lo, hi, label, robust=None):
             e, _, c = min(flyable, key=lambda t: (t[0], t[1]))
             at(c.aim)
             q, samples = math.nan, None
-            if robust is not None and np.any(robust.height_shift != 0.0):
-                samples = _flown_outcomes(hop, c.gamma_f, robust, label)
+            if robust is not None and (np.any(robust.height_shift != 0.0)
+                                       or m.navigation is not None):
+                samples = _flown_outcomes(hop, c.gamma_f, robust, label, knowledge=knowledge,
+                                          seed=seed, hop_index=hop_index).settle
             elif robust is not None:
                 _, samples = outcomes(c.aim, c.gamma_f, REPORT_SAMPLES)
             if samples is not None:

@@ -857,7 +857,7 @@ def _fly(law, r0, v0, g, ground, nav_settings, rng, *, knowledge, truth, t0, t_m
         # 1. the law on the estimate; its command in the estimated velocity's hop frame
         if batched is not None:
             xe = X[sel, 0:6]
-            uv, uh, tg = batched(every[sel], t, *xe.T)
+            uv, uh, tg = batched(every[sel], np.full(idx.size, t), *xe.T)
             nfev += idx.size
             if a_max is not None:
                 m = np.hypot(uv, uh)
