@@ -431,7 +431,9 @@ def _nominal(mission):
             f"{mission.where('robot.launch_dispersion')}: a campaign draws its errors from "
             "dispersions:; remove robot.launch_dispersion (or move it to dispersions:)")
     if mission.navigation is not None:  # the plan is made without errors, on the truth
-        return run_mission(dataclasses.replace(mission, navigation=None), seed=0)
+        # (robust mode still weighs the navigation errors the runs will fly with)
+        return run_mission(dataclasses.replace(mission, navigation=None), seed=0,
+                           plan_navigation=mission.navigation)
     return run_mission(mission, seed=0)
 
 

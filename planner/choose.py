@@ -133,6 +133,10 @@ class ImpactChoice:
         dispersed runs start.
     risk_quantile : float
         Robust mode: the quantile level of ``predicted_final_error_q``; nan otherwise.
+    knowledge_samples : tuple of ndarray or None
+        Robust mode with navigation: each outcome's knowledge at rest
+        (:attr:`hopmission.planner.robust.FlownOutcomes.knowledge`), which the next hop's
+        outcomes start with.
     plan : HopPlan or None
         The pre-launch minimum-effort plan at the chosen angle and aim (what the ``planned``
         law then follows).
@@ -158,6 +162,7 @@ class ImpactChoice:
     predicted_final_error_q: float = math.nan
     settle_samples: np.ndarray | None = None
     risk_quantile: float = math.nan
+    knowledge_samples: tuple | None = None
 
     @property
     def predicted_drift(self):
@@ -441,7 +446,7 @@ def _pick(hop, gam, drift, curve, ballistic):
 
 
 def choose_impact_angle(mission, start, target, fixed=None, label="hop", *, start_samples=None,
-                        hop_index=0, knowledge=None):
+                        hop_index=0, knowledge=None, navigation=None, start_knowledge=None):
     """Choose ``γ_f`` (and the aim) for the hop from ``start`` to the waypoint ``target``.
 
     Parameters
@@ -465,6 +470,12 @@ def choose_impact_angle(mission, start, target, fixed=None, label="hop", *, star
     knowledge : hopmission.guidance.navigation.NavKnowledge, optional
         With ``navigation``: what the robot knows at the start (robust mode: each outcome's
         knowledge is drawn from it).
+    navigation : hopmission.guidance.navigation.NavSettings, optional
+        Robust mode: the outcomes fly on their estimated states with these settings; default
+        the mission's ``navigation``.
+    start_knowledge : tuple of ndarray, optional
+        Robust mode with navigation: each outcome's knowledge from the previous hop (its
+        ``knowledge_samples``, aligned with ``start_samples``).
 
     Returns
     -------
@@ -489,7 +500,9 @@ def choose_impact_angle(mission, start, target, fixed=None, label="hop", *, star
         robust = _robust_model(mission, start, start_samples, hop_index)
     if pl.aim == "compensate":
         found = _pinpoint(hop, target, fixed, lo, hi, label, robust, knowledge=knowledge,
-                          seed=0 if mission.seed is None else mission.seed, hop_index=hop_index)
+                          seed=0 if mission.seed is None else mission.seed, hop_index=hop_index,
+                          navigation=mission.navigation if navigation is None else navigation,
+                          carried=start_knowledge)
     if found is None:
         hop.set_aim(target)
         gamma_f, effort, scans = _choose_here(hop, fixed, lo, hi, pl, label)
@@ -533,6 +546,7 @@ def choose_impact_angle(mission, start, target, fixed=None, label="hop", *, star
         objective="nominal" if robust is None or found is None else "robust",
         predicted_final_error_q=math.nan if found is None else found[4],
         settle_samples=None if found is None else found[5],
+        knowledge_samples=None if found is None else found[6],
         risk_quantile=math.nan if robust is None or found is None else robust.q,
     )
 
@@ -579,7 +593,7 @@ def objective(mission):
 
 
 def _flown_outcomes(hop, gamma_f, robust, label, n=REPORT_SAMPLES, knowledge=None, seed=0,
-                    hop_index=0):
+                    hop_index=0, navigation=None, carried=None):
     """The robust model's first ``n`` outcomes of ``(aim, gamma_f)`` flown with the hop's law,
     over the raised map or on the estimated state
     (:func:`hopmission.planner.robust.fly_outcomes`); the navigation draws from a planning
@@ -593,7 +607,7 @@ def _flown_outcomes(hop, gamma_f, robust, label, n=REPORT_SAMPLES, knowledge=Non
                         launch_angle=m.robot.launch_angle, speed=hop.speed, aim=hop.aim,
                         max_lateral_accel=m.robot.max_lateral_accel,
                         thruster_elevation=m.robot.thruster_elevation, label=label, n=n,
-                        navigation=m.navigation, knowledge=knowledge, rng=rng)
+                        navigation=navigation, knowledge=knowledge, rng=rng, carried=carried)
 
 
 def _robust_model(mission, start, start_samples, hop_index):
@@ -615,14 +629,15 @@ def _robust_model(mission, start, start_samples, hop_index):
 
 
 def _pinpoint(hop, target, fixed, lo, hi, label, robust=None, knowledge=None, seed=0,
-              hop_index=0):
+              hop_index=0, navigation=None, carried=None):
     """The (aim, γ_f) of least predicted final error (:func:`hopmission.planner.pinpoint.search`)
     -- with a :class:`~hopmission.planner.robust.RobustModel`, of least final-error quantile
     among the pairs whose nominal final error is at most :data:`ROBUST_NOMINAL`
     (:func:`hopmission.planner.pinpoint.refine` from the nominal search's pairs) --, ties
     broken by the lower planned effort among flyable pairs: ``(γ_f, effort, evaluations,
-    search, quantile, settle samples)`` with the hop's aim set to the chosen one, or None when
-    no searched pair can be flown (the caller then aims at the waypoint)."""
+    search, quantile, settle samples, knowledge samples)`` with the hop's aim set to the
+    chosen one, or None when no searched pair can be flown (the caller then aims at the
+    waypoint)."""
     m = hop.m
     terrain = hop.terrain
     max_slope = m.planner.max_landing_slope
@@ -747,13 +762,14 @@ def _pinpoint(hop, target, fixed, lo, hi, label, robust=None, knowledge=None, se
     found = search(objective_many, W, lo, hi, fixed=fixed,
                    extra_gammas=() if ballistic is None else (ballistic,), max_radius=0.75 * d,
                    seeds=pinpoint_seeds if robust is None else ROBUST_SEEDS)
-    if robust is not None and m.navigation is not None and found.ranked:
+    if robust is not None and navigation is not None and found.ranked:
         # flying on the estimate: what navigation adds to each outcome's landing, measured
         # on a pilot flight of the nominal search's best pair
         best = found.ranked[0]
         if at(best.aim):
             pilot = _flown_outcomes(hop, best.gamma_f, robust, label, n=SEARCH_SAMPLES,
-                                    knowledge=knowledge, seed=seed, hop_index=hop_index)
+                                    knowledge=knowledge, seed=seed, hop_index=hop_index,
+                                    navigation=navigation, carried=carried)
             robust = robust.with_navigation(pilot, hop._aim_xyz, best.gamma_f, hop.heading,
                                             hop.speed, hop.g)
     if robust is not None:
@@ -789,15 +805,17 @@ def _pinpoint(hop, target, fixed, lo, hi, label, robust=None, knowledge=None, se
         if flyable:
             e, _, c = min(flyable, key=lambda t: (t[0], t[1]))
             at(c.aim)
-            q, samples = math.nan, None
+            q, samples, known = math.nan, None, None
             if robust is not None and (np.any(robust.height_shift != 0.0)
-                                       or m.navigation is not None):
-                samples = _flown_outcomes(hop, c.gamma_f, robust, label, knowledge=knowledge,
-                                          seed=seed, hop_index=hop_index).settle
+                                       or navigation is not None):
+                flown = _flown_outcomes(hop, c.gamma_f, robust, label, knowledge=knowledge,
+                                        seed=seed, hop_index=hop_index, navigation=navigation,
+                                        carried=carried)
+                samples, known = flown.settle, flown.knowledge
             elif robust is not None:
                 _, samples = outcomes(c.aim, c.gamma_f, REPORT_SAMPLES)
             if samples is not None:
                 errs = np.hypot(samples[:, 0] - W[0], samples[:, 1] - W[1])
                 q = float(quantile(np.where(np.isfinite(errs), errs, np.inf), robust.q))
-            return c.gamma_f, e, len(found.evaluated), found, q, samples
+            return c.gamma_f, e, len(found.evaluated), found, q, samples, known
     return None

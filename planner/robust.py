@@ -299,39 +299,58 @@ class FlownOutcomes:
         Landing velocities (m/s).
     settle : ndarray, shape (n, 3)
         Settle points (m).
+    knowledge : tuple of ndarray or None
+        Flown on the estimated state: the knowledge at rest of each settled outcome, ``(X
+        (n, 15), P (n, 15, 15), E (n, 9))`` (nan rows elsewhere), the position part of ``X``
+        the estimate's *error* (estimate − true settle point, m), so that it carries to the
+        next hop's outcomes wherever they start.
     """
 
     landing: np.ndarray
     landing_velocity: np.ndarray
     settle: np.ndarray
+    knowledge: tuple | None = None
 
 
-def _outcome_knowledge(knowledge, starts, settings, rng):
-    """Per outcome, what the robot knows at the start: the estimate ``truth + δ`` with ``δ``
-    drawn from the hop's knowledge covariance (the position, biases and attitude error; the
-    robot is at rest), the true sensor errors the estimated ones minus ``δ``; a fresh
-    :func:`~hopmission.guidance.navigation.initial_knowledge` without one."""
-    from hopmission.guidance.navigation import NavKnowledge, initial_knowledge
+def _outcome_knowledge(knowledge, starts, settings, rng, carried=None):
+    """Per outcome, what the robot knows at the start, as arrays ``(X, P, E)``
+    (:func:`hopmission.guidance.navigation.fly_navigated_runs`): the knowledge the outcome
+    carries from the previous hop (``carried``, :attr:`FlownOutcomes.knowledge` rows, where
+    finite); else the estimate ``truth + δ`` with ``δ`` drawn from the robot's own knowledge
+    covariance (position, biases and attitude error; the robot is at rest), the true sensor
+    errors the estimated ones minus ``δ``; without knowledge,
+    :func:`~hopmission.guidance.navigation.initial_knowledge_batch`."""
+    from hopmission.guidance.navigation import generators, initial_knowledge_batch
 
+    M = len(starts)
     if knowledge is None:
-        return [initial_knowledge(r, settings, rng) for r in starts]
+        X, P, E = initial_knowledge_batch(starts, settings, generators(rng, M))
+    else:
+        X, P, E = _drawn_knowledge(knowledge, starts, rng)
+    if carried is not None:
+        cX, cP, cE = carried
+        ok = np.isfinite(cX).all(axis=1)
+        X[ok], P[ok], E[ok] = cX[ok], cP[ok], cE[ok]
+        X[ok, :3] += starts[ok]
+    return X, P, E
+
+
+def _drawn_knowledge(knowledge, starts, rng):
+    """``(X, P, E)`` of :func:`_outcome_knowledge` drawn from one robot's knowledge."""
+    M = len(starts)
     P = 0.5 * (knowledge.covariance + knowledge.covariance.T)
     w, V = np.linalg.eigh(P)
-    root = V * np.sqrt(np.clip(w, 0.0, None))
-    delta = rng.standard_normal((len(starts), P.shape[0])) @ root.T
+    delta = rng.standard_normal((M, P.shape[0])) @ (V * np.sqrt(np.clip(w, 0.0, None))).T
     delta[:, 3:6] = 0.0
-    out = []
-    for r, dl in zip(starts, delta, strict=True):
-        x = knowledge.estimate.copy()
-        x[:3] = r + dl[:3]
-        x[3:6] = 0.0
-        out.append(NavKnowledge(x, knowledge.covariance, x[6:15] - dl[6:15]))
-    return out
+    X = np.tile(knowledge.estimate, (M, 1))
+    X[:, :3] = starts + delta[:, :3]
+    X[:, 3:6] = 0.0
+    return X, np.tile(knowledge.covariance, (M, 1, 1)), X[:, 6:15] - delta[:, 6:15]
 
 
 def fly_outcomes(model, law, terrain, g, settings, *, launch_angle, speed, aim, max_lateral_accel,
                  thruster_elevation=None, label="hop", n=REPORT_SAMPLES, navigation=None,
-                 knowledge=None, rng=None):
+                 knowledge=None, rng=None, carried=None):
     """The first ``n`` outcomes of one pair, flown and settled.
 
     With a map error the landing state is not the aim's: the robot meets the raised ground
@@ -366,9 +385,12 @@ def fly_outcomes(model, law, terrain, g, settings, *, launch_angle, speed, aim, 
     n : int, optional
         Number of outcomes.
     navigation : hopmission.guidance.navigation.NavSettings, optional
-        Fly on the estimated state (the map error is then not applied).
+        Fly on the estimated state.
     knowledge : hopmission.guidance.navigation.NavKnowledge, optional
         The robot's knowledge at the hop's start (:func:`_outcome_knowledge`).
+    carried : tuple of ndarray, optional
+        Each outcome's own knowledge from the previous hop (:attr:`FlownOutcomes.knowledge`,
+        aligned with :attr:`RobustModel.starts`).
     rng : numpy.random.Generator, optional
         The navigation draws (required with ``navigation``).
 
@@ -394,33 +416,31 @@ def fly_outcomes(model, law, terrain, g, settings, *, launch_angle, speed, aim, 
     c = math.cos(launch_angle)
     v0 = V[:, None] * np.stack([c * np.cos(psi), c * np.sin(psi),
                                 np.full(rows.size, math.sin(launch_angle))], axis=1)
-    if navigation is None:
-        before = r0[:, 2] - terrain.height(r0[:, 0], r0[:, 1])
-        lift = map_raise(r0, aim, np.where(np.isfinite(before), before, 0.0),
-                         model.height_shift[rows])
-        bf = fly_batch(law, r0, v0, g, terrain.height, ground=terrain.ground(),
-                       ground_offset=lift, max_lateral_accel=max_lateral_accel,
-                       thruster_elevation=thruster_elevation)
-        landed = np.flatnonzero(bf.status == LANDED)
-        rl, vl = bf.landing_position[landed], bf.landing_velocity[landed]
-        up = lift(landed, rl[:, 0], rl[:, 1])
-    else:
-        from hopmission.guidance.navigation import fly_navigated_batch
-
+    if navigation is not None:
         r0 = r0.copy()
         r0[:, 2] = terrain.height(r0[:, 0], r0[:, 1])  # at rest on the ground
         keep = np.isfinite(r0[:, 2])
         rows, r0, v0 = rows[keep], r0[keep], v0[keep]
         if rows.size == 0:
             return out
-        know = _outcome_knowledge(knowledge, r0, navigation, rng)
-        nf = fly_navigated_batch(law, r0, v0, g, terrain.ground(), navigation, rng,
-                                 knowledge=know, max_lateral_accel=max_lateral_accel,
-                                 thruster_elevation=thruster_elevation)
-        landed = np.array([i for i, f in enumerate(nf) if f.flight.landed], dtype=np.int64)
-        rl = np.array([nf[i].flight.landing_position for i in landed]).reshape(-1, 3)
-        vl = np.array([nf[i].flight.landing_velocity for i in landed]).reshape(-1, 3)
-        up = np.zeros(landed.size)
+    before = r0[:, 2] - terrain.height(r0[:, 0], r0[:, 1])
+    lift = map_raise(r0, aim, np.where(np.isfinite(before), before, 0.0),
+                     model.height_shift[rows])
+    if navigation is None:
+        bf = fly_batch(law, r0, v0, g, terrain.height, ground=terrain.ground(),
+                       ground_offset=lift, max_lateral_accel=max_lateral_accel,
+                       thruster_elevation=thruster_elevation)
+    else:
+        from hopmission.guidance.navigation import fly_navigated_runs
+
+        know = _outcome_knowledge(knowledge, r0, navigation, rng,
+                                  None if carried is None else tuple(a[rows] for a in carried))
+        bf = fly_navigated_runs(law, r0, v0, g, terrain.ground(), navigation, rng,
+                                knowledge=know, max_lateral_accel=max_lateral_accel,
+                                height=terrain.height, ground_offset=lift)
+    landed = np.flatnonzero(bf.status == LANDED)
+    rl, vl = bf.landing_position[landed], bf.landing_velocity[landed]
+    up = lift(landed, rl[:, 0], rl[:, 1])
     if landed.size == 0:
         return out
     lift_z = up[:, None] * (0.0, 0.0, 1.0)
@@ -428,5 +448,16 @@ def fly_outcomes(model, law, terrain, g, settings, *, launch_angle, speed, aim, 
     b = settle_many(terrain, rl - lift_z, vl, g, settings, label=label,
                     heading=float(law.heading), restitution_shift=model.mu_shift[rows[landed]])
     good = b.ok
-    out.settle[rows[landed[good]]] = b.settle[good] + lift_z[good]
-    return out
+    done = rows[landed[good]]
+    out.settle[done] = b.settle[good] + lift_z[good]
+    if navigation is None:
+        return out
+    from hopmission.guidance.navigation import generators, settle_knowledge_batch
+
+    k = landed[good]
+    X, P = settle_knowledge_batch(bf.estimate[k], bf.covariance[k], rl[good], out.settle[done],
+                                  navigation, generators(rng, k.size))
+    X[:, :3] -= out.settle[done]
+    KX, KP, KE = np.full((n, 15), np.nan), np.full((n, 15, 15), np.nan), np.full((n, 9), np.nan)
+    KX[done], KP[done], KE[done] = X, P, bf.errors[k]
+    return dataclasses.replace(out, knowledge=(KX, KP, KE))

@@ -226,7 +226,8 @@ def build_graph(m, start, target, label="hop"):
     return RouteGraph(graph=G, start=0, target=1)
 
 
-def plan_route(m, start, wp, w, t, first_index, start_samples=None, knowledge=None):
+def plan_route(m, start, wp, w, t, first_index, start_samples=None, knowledge=None,
+               navigation=None, start_knowledge=None):
     """Legs toward waypoint ``w``: direct when possible, else routed.
 
     Parameters
@@ -248,6 +249,8 @@ def plan_route(m, start, wp, w, t, first_index, start_samples=None, knowledge=No
         :func:`~hopmission.planner.choose.choose_impact_angle`).
     knowledge : hopmission.guidance.navigation.NavKnowledge, optional
         With navigation: what the robot knows at the start (robust mode).
+    navigation, start_knowledge : optional
+        As :func:`~hopmission.planner.choose.choose_impact_angle`.
 
     Returns
     -------
@@ -264,6 +267,7 @@ def plan_route(m, start, wp, w, t, first_index, start_samples=None, knowledge=No
             choice = choose_impact_angle(
                 m, start, target, fixed=wp.impact_angle, label=f"hop {first_index}",
                 start_samples=start_samples, hop_index=first_index, knowledge=knowledge,
+                navigation=navigation, start_knowledge=start_knowledge,
             )
         except InfeasibleHop as exc:
             problem = str(exc)

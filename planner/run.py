@@ -60,6 +60,8 @@ def fly_leg(
     choice=None,
     start_samples=None,
     knowledge=None,
+    plan_navigation=None,
+    start_knowledge=None,
 ):
     """Choose, plan, launch, fly and settle one hop; returns its :class:`HopRecord`.
 
@@ -82,7 +84,8 @@ def fly_leg(
     if choice is None:
         choice = choose_impact_angle(m, start, target, fixed=fixed_angle, label=label,
                                      start_samples=start_samples, hop_index=index,
-                                     knowledge=knowledge)
+                                     knowledge=knowledge, navigation=plan_navigation,
+                                     start_knowledge=start_knowledge)
     gi = m.robot.launch_angle
     speed = choice.launch_speed
     if m.robot.max_launch_speed is not None and speed > m.robot.max_launch_speed:
@@ -145,18 +148,20 @@ def fly_leg(
     )
 
 
-def _run_one(m: Mission, label, rng, progress):
+def _run_one(m: Mission, label, rng, progress, plan_navigation=None):
     hops = []
     events = []
     pos = np.asarray(m.waypoints[0].position, dtype=float)
     know = None if m.navigation is None else initial_knowledge(pos, m.navigation, rng)
     t = 0.0
     samples = None  # robust mode: where the dispersed runs start the next hop
+    known = None  # robust mode with navigation: what each of them knows there
     for w in range(1, len(m.waypoints)):
         wp = m.waypoints[w]
         where = m.where(f"waypoints[{w}]")
         legs, route_events = plan_route(m, pos if know is None else know.position, wp, w, t,
-                                        len(hops), samples, knowledge=know)
+                                        len(hops), samples, knowledge=know,
+                                        navigation=plan_navigation, start_knowledge=known)
         events.extend(route_events)
         for j, (target, intermediate, choice) in enumerate(legs):
             k = len(hops)
@@ -181,6 +186,8 @@ def _run_one(m: Mission, label, rng, progress):
                     choice=choice,
                     start_samples=samples,
                     knowledge=know,
+                    plan_navigation=plan_navigation,
+                    start_knowledge=known,
                 )
             except InfeasibleHop as exc:
                 reason = str(exc).removeprefix(f"hop {k}: ")
@@ -188,7 +195,7 @@ def _run_one(m: Mission, label, rng, progress):
             hops.append(h)
             events.extend(hop_events(h))
             pos, know = h.settle, h.knowledge
-            samples = h.choice.settle_samples
+            samples, known = h.choice.settle_samples, h.choice.knowledge_samples
             if samples is not None:  # centred on where this run settled (as far as it knows)
                 samples = samples + ((pos if know is None else know.position)
                                      - h.choice.predicted.settle)
@@ -196,7 +203,8 @@ def _run_one(m: Mission, label, rng, progress):
     return VariantRun(label=label, mission=m, hops=tuple(hops), events=tuple(events))
 
 
-def run_mission(mission: Mission, seed=None, progress=None) -> MissionResult:
+def run_mission(mission: Mission, seed=None, progress=None, *,
+                plan_navigation=None) -> MissionResult:
     """Fly every hop of a mission (each variant in turn) and return the result.
 
     Parameters
@@ -207,6 +215,9 @@ def run_mission(mission: Mission, seed=None, progress=None) -> MissionResult:
         Seed of the launch dispersion; default the mission's ``seed``, else 0.
     progress : callable, optional
         Called with a one-line status before each hop.
+    plan_navigation : hopmission.guidance.navigation.NavSettings, optional
+        For a mission flown on the truth (a campaign's nominal plan): the navigation its
+        robust-mode outcomes fly with (:func:`~hopmission.planner.choose.choose_impact_angle`).
 
     Returns
     -------
@@ -226,5 +237,6 @@ def run_mission(mission: Mission, seed=None, progress=None) -> MissionResult:
         for v in variants:
             runs.append(_run_one(v.mission, v.label, np.random.default_rng(seed), progress))
     else:
-        runs.append(_run_one(mission, None, np.random.default_rng(seed), progress))
+        runs.append(_run_one(mission, None, np.random.default_rng(seed), progress,
+                             plan_navigation))
     return MissionResult(mission=mission, runs=tuple(runs), seed=int(seed))

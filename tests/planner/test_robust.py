@@ -203,3 +203,17 @@ def test_variants_plan_under_the_missions_dispersions():
     a, b = (v.mission for v in m.variants)
     assert a.dispersions == b.dispersions == m.dispersions
     assert objective(a) == "robust" and objective(b) == "nominal"
+
+
+def test_robust_quantile_with_navigation_is_calibrated_against_a_navigated_campaign():
+    """The navigated outcomes carry their knowledge from hop to hop (IMU only: the estimate's
+    error grows), as the campaign's runs do: the reported quantile matches the measured p95
+    of a 300-run navigated campaign within 30 % on every hop."""
+    m = parse_mission(NAV_BASE + _nav("accel_noise: 0.02, accel_bias: 0.03, gyro_noise_deg: 0.05, "
+                                      "gyro_bias_deg: 0.02", 1.0))
+    c = run_campaign(m, 300, seed=5, workers=1)
+    hops = c.summary()["hops"]
+    assert hops[1]["predicted_final_error_q"] > 1.5 * hops[0]["predicted_final_error_q"]
+    for h in hops:
+        pred, meas = h["predicted_final_error_q"], h["final_error_q"]
+        assert abs(meas - pred) <= 0.3 * pred, (h["index"], meas, pred)
