@@ -1196,6 +1196,7 @@ SECTIONS: dict[str, _Section] = {
         _Key("altimeter", _sub(_NAV_ALTIMETER)),
         _Key("position_sigma", _num(lo=0)),
         _Key("launch_velocity_sigma", _num(lo=0)),
+        _Key("guidance_rate", _num(lo=0, hi=10000, lo_open=True)),
     )),
 }
 """The mapping sections of a mission file: name → keys → reader → dataclass field."""

@@ -850,12 +850,16 @@ def _fly(law, r0, v0, g, ground, nav_settings, rng, *, knowledge, truth, t0, t_m
     apex_seen[first_down] = True
     if history:
         record(t0, xt)
+    law_every = s.guidance_period
     for k in range(int(math.ceil(t_max / dt))):
         t = t0 + k * dt
         idx = np.flatnonzero(active)
         sel = slice(None) if idx.size == M else idx  # every run in flight: no gathering
-        # 1. the law on the estimate; its command in the estimated velocity's hop frame
-        if batched is not None:
+        # 1. the law on the estimate; its command in the estimated velocity's hop frame (held
+        # between the guidance samples)
+        if k % law_every:
+            pass
+        elif batched is not None:
             xe = X[sel, 0:6]
             uv, uh, tg = batched(every[sel], np.full(idx.size, t), *xe.T)
             nfev += idx.size

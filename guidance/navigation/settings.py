@@ -164,6 +164,10 @@ class NavSettings:
         1σ per axis of the first start's position knowledge (m).
     launch_velocity_sigma : float
         1σ per axis of the launch velocity as measured on board (m/s).
+    guidance_rate : float or None
+        Rate of the guidance law (Hz): its command is evaluated every :meth:`period` IMU
+        samples on the estimate and held in between (the filter and the thruster run at the
+        IMU rate). None: at every IMU sample.
     """
 
     imu: ImuModel = field(default_factory=ImuModel)
@@ -172,10 +176,17 @@ class NavSettings:
     altimeter: AltimeterModel | None = None
     position_sigma: float = 0.0
     launch_velocity_sigma: float = 0.0
+    guidance_rate: float | None = None
 
     def __post_init__(self):
         _check("navigation", "position_sigma", self.position_sigma)
         _check("navigation", "launch_velocity_sigma", self.launch_velocity_sigma)
+        _check("navigation", "guidance_rate", self.guidance_rate, positive=True, optional=True)
+
+    @property
+    def guidance_period(self):
+        """IMU samples between two evaluations of the guidance law, at least 1."""
+        return 1 if self.guidance_rate is None else self.period(self.guidance_rate)
 
     def period(self, rate):
         """IMU samples between two samples of a sensor, at least 1.

@@ -550,3 +550,26 @@ def test_a_500_run_campaign_is_consistent(beacon_fixes):
     for where in ("launch", "apex", "landing"):
         assert mean[where] == pytest.approx(d[f"nees_{where}"][:, 0].mean(), rel=1e-12)
         assert lo < mean[where] < hi, (where, mean[where], lo, hi)
+
+
+def test_guidance_rate_holds_the_command_between_its_samples(hop):
+    """``guidance_rate``: the law is evaluated every ``period`` IMU samples and its command
+    held; at the IMU rate it is the flight of ``None`` exactly; a slower loop still lands
+    near the aim."""
+    import dataclasses
+
+    law, v0 = hop
+    s = noisy(beacon_fixes=True)
+    base = fly_navigated(law, START, v0, G, flat, s, np.random.default_rng(4))
+    same = fly_navigated(law, START, v0, G, flat, dataclasses.replace(s, guidance_rate=50.0),
+                         np.random.default_rng(4))
+    np.testing.assert_array_equal(same.r, base.r)
+    slow = dataclasses.replace(s, guidance_rate=10.0)
+    assert slow.guidance_period == 5
+    f = fly_navigated(law, START, v0, G, flat, slow, np.random.default_rng(4))
+    u = f.u_cmd[: 5 * ((len(f.u_cmd) - 1) // 5)].reshape(-1, 5, 3)
+    np.testing.assert_array_equal(u, np.repeat(u[:, :1], 5, axis=1))  # held over 5 samples
+    assert not np.array_equal(u[:, 0], np.roll(u[:, 0], 1, axis=0))  # and re-evaluated
+    assert np.linalg.norm(f.flight.landing_position[:2] - AIM[:2]) < 0.3
+    with pytest.raises(ValueError, match=r"navigation\.guidance_rate must be a finite number > 0"):
+        NavSettings(guidance_rate=0.0)
