@@ -63,7 +63,7 @@ def _scalar_runs(kit, seeds, table):
     out = np.full((len(seeds), len(kit.hops), 3), np.nan)
     gi = kit.robot.launch_angle
     for j, s in enumerate(seeds):
-        _, Z = pc._draws(s, len(kit.hops))
+        _, Z, _ = pc._draws(s, len(kit.hops))
         for k, h in enumerate(kit.hops):
             pos = table.data["start"][j, k]
             if not np.all(np.isfinite(pos)):
