@@ -174,8 +174,9 @@ class RobustModel:
 
     def landing_speeds(self, speed, z_aim, g, n):
         """Landing speeds (m/s) of the first ``n`` outcomes for the launch speed ``speed``
-        (m/s) toward an aim at height ``z_aim`` (m, or one per outcome): energy conservation
-        from each start; nan where the robot cannot climb to the aim."""
+        (m/s) toward an aim at height ``z_aim`` (m, or one per outcome; both broadcast against
+        the outcomes, e.g. ``(P, 1)`` and ``(P, n)`` for ``P`` pairs): energy conservation from
+        each start; nan where the robot cannot climb to the aim."""
         v0 = np.maximum(speed + self.speed_sigma * self.z[:n, 0], 0.01 * speed)
         v2 = v0 * v0 - 2.0 * g * (z_aim - self.start_z[:n])
         with np.errstate(invalid="ignore"):
@@ -234,11 +235,7 @@ class RobustModel:
         if moved:
             r[:, 1:, 2] = terrain.height(r[:, 1:, 0], r[:, 1:, 1])
             z_true = r[:, 1:, 2] + eps
-        v0 = np.maximum(speed[:, None] + self.speed_sigma * self.z[:n, 0],
-                        0.01 * speed[:, None])
-        v2 = v0 * v0 - 2.0 * g * (z_true - self.start_z[:n])
-        with np.errstate(invalid="ignore"):
-            speeds = np.where(v2 > 0.0, np.sqrt(np.maximum(v2, 0.0)), np.nan)
+        speeds = self.landing_speeds(speed[:, None], z_true, g, n)
         v = np.concatenate([v_nominal[:, None], speeds], axis=1)[:, :, None] * u[:, None, :]
         if nav is not None:
             gam = np.arcsin(np.clip(u[:, 2:3], -1.0, 1.0)) + nav[:, 2]
