@@ -48,7 +48,7 @@ the planned lateral acceleration its feed-forward.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -759,6 +759,180 @@ def _initial_guess(tr, K, bounds, warm, gamma_f):
     return np.clip(guess, lo, hi)
 
 
+T_STARTS = (0.6, 1.5)
+"""Flight times (multiples of the unguided arc's) of the extra starts of the optimiser: the
+effort can have two local minima in ``t_f`` (a fast low arc and a slow high one), and the
+start from the unguided arc alone can settle in the worse."""
+
+
+@dataclass(frozen=True, eq=False)
+class _Solved:
+    """One solve of a transcription: the shape ``p`` and how well it meets the problem."""
+
+    tr: _Transcription
+    p: np.ndarray
+    prof: tuple | None
+    J: float
+    closure: float
+    slack: float
+    success: bool
+    message: str
+    iterations: int
+
+    @property
+    def feasible(self):
+        """End points met and inequalities held, to the planner's tolerance."""
+        return self.closure <= 1e-6 and self.slack >= -1e-6
+
+    @property
+    def free(self):
+        """Newton's answer with the speed floor and thruster limit inactive."""
+        return self.closure <= 1e-9 and self.slack > 0.0
+
+
+def _bounds(tr):
+    """Box of ``(c, T)``: ``|c_k| <= π`` and ``T`` within 0.05-20 times the unguided arc's."""
+    return [(-math.pi, math.pi)] * tr.K + [(0.05 * tr.tb, 20.0 * tr.tb)]
+
+
+def _nodes_for(K, terms, n_nodes):
+    """Quadrature nodes for ``K`` sine terms: ``n_nodes`` for ``terms``, as many per term."""
+    return int(round((n_nodes - 1) * K / terms)) + 1
+
+
+def _accept(tr, p, nit):
+    """Newton's shape ``p`` as a :class:`_Solved` when the inequalities are inactive there
+    (then it is the optimum of the full problem), else None."""
+    if p is None:
+        return None
+    prof = tr.profiles(p)
+    J, E, ineq = tr.values(prof, p)
+    closure, slack = float(np.max(np.abs(E))), float(np.min(ineq))
+    if closure > 1e-9 or slack <= 0.0:
+        return None  # an inequality binds: SLSQP handles the active set
+    return _Solved(tr, p, prof, float(J), closure, slack, True,
+                   "Newton-SQP converged (inequalities inactive)", nit)
+
+
+def _solve(tr, x0, method, maxiter):
+    """Solve the transcription ``tr`` from ``x0``: Newton (``method="auto"``), accepted when
+    the inequalities are inactive, else SLSQP with the speed floor and thruster limit."""
+    bounds = _bounds(tr)
+    if method == "auto":
+        sol = _accept(tr, *_newton(tr, x0, bounds))
+        if sol is not None:
+            return sol
+    memo = {}
+
+    def both(p):
+        key = p.tobytes()
+        if key not in memo:
+            memo.clear()
+            memo[key] = tr.evaluate(p)
+        return memo[key]
+
+    cons = [
+        {"type": "eq", "fun": lambda p: both(p)[2], "jac": lambda p: both(p)[3]},
+        {"type": "ineq", "fun": lambda p: both(p)[4], "jac": lambda p: both(p)[5]},
+    ]
+    from scipy.optimize import minimize
+
+    res = minimize(
+        lambda p: both(p)[0],
+        np.clip(x0, [b[0] for b in bounds], [b[1] for b in bounds]),
+        jac=lambda p: both(p)[1],
+        method="SLSQP",
+        bounds=bounds,
+        constraints=cons,
+        options={"maxiter": maxiter, "ftol": 1e-10},
+    )
+    p = res.x
+    J, _, E, _, ineq, _ = tr.evaluate(p)
+    return _Solved(tr, p, None, float(J), float(np.max(np.abs(E))), float(np.min(ineq)),
+                   bool(res.success), str(res.message), int(res.nit))
+
+
+def _better(a, b):
+    """The better of two solves of one hop: feasible first, then the lower effort."""
+    if b is None:
+        return a
+    if a.feasible != b.feasible:
+        return a if a.feasible else b
+    if not a.feasible:
+        return a if a.closure <= b.closure else b
+    return a if a.J <= b.J * (1.0 + 1e-12) else b
+
+
+def _other_starts(sol, method, maxiter):
+    """``sol`` or a better local optimum from the starts :data:`T_STARTS` (unguided shape,
+    other flight times); with ``method="auto"`` their Newton iterations run as one batch."""
+    tr = sol.tr
+    x0 = np.zeros((len(T_STARTS), tr.K + 1))
+    x0[:, tr.K] = np.array(T_STARTS) * tr.tb
+    if method == "auto":
+        rows = _newton_batch(_Batch([tr] * len(T_STARTS)), x0, _bounds(tr))
+    else:
+        rows = [(None, 0)] * len(T_STARTS)
+    best = sol
+    for start, (p, nit) in zip(x0, rows, strict=True):
+        alt = _accept(tr, p, nit)
+        if alt is None and method == "auto":
+            # Newton stalled (the box, the line search), or its optimum violates the speed
+            # floor or thruster limit: only a violated optimum below the best so far can
+            # lead to a better feasible one, which SLSQP then finds from there
+            if p is None or not tr.merit(p)[0] < best.J:
+                continue
+            start = p
+        if alt is None:
+            alt = _solve(tr, start, "slsqp", maxiter)
+        best = _better(best, alt)
+    return best
+
+
+def _gain_bound(tr, p):
+    """Decrease of the effort one Newton step from ``p`` predicts (nondimensional; ``inf`` when
+    the reduced Hessian is not positive definite there, so no step is predicted)."""
+    J, gJ, E, gE, _, _, H, _ = tr.evaluate(p, inequalities=False, fit=True)
+    n = tr.K + 1
+    Z = np.linalg.qr(gE.T, mode="complete")[0][:, 2:]
+    if not np.linalg.eigvalsh(Z.T @ H @ Z)[0] > 0.0:
+        return math.inf
+    kkt = np.zeros((n + 2, n + 2))
+    kkt[:n, :n], kkt[:n, n:], kkt[n:, :n] = H, gE.T, gE
+    dp = np.linalg.solve(kkt, np.concatenate([-gJ, -E]))[:n]
+    return max(-(float(gJ @ dp) + 0.5 * float(dp @ H @ dp)), 0.0)
+
+
+def _finish(sol, make, method, maxiter, max_terms, rtol):
+    """The best of the starts (:func:`_other_starts`), with the sine basis grown until the
+    effort settles.
+
+    From ``K`` terms to ``min(2K, max_terms)`` (the new terms zero at first, the quadrature
+    nodes in proportion): where the inequalities are inactive, one Newton step on the larger
+    basis predicts the effort it saves, and a prediction below ``rtol`` of the effort keeps
+    the plan; otherwise (and where the speed floor or thruster limit binds, as near a stall,
+    where the shape is sharpest) the larger basis is solved from the smaller's shape and kept,
+    and it grows again until the effort changes by less than ``rtol``.
+    """
+    sol = _other_starts(sol, method, maxiter)
+    while sol.feasible and sol.tr.K < max_terms:
+        K2 = min(2 * sol.tr.K, max_terms)
+        tr2 = make(K2)
+        p0 = np.zeros(K2 + 1)
+        p0[: sol.tr.K] = sol.p[: sol.tr.K]
+        p0[K2] = sol.p[sol.tr.K]
+        if sol.free and _gain_bound(tr2, p0) <= rtol * sol.J:
+            break
+        nxt = _solve(tr2, p0, method, maxiter)
+        if not nxt.feasible:
+            break
+        settled = abs(nxt.J - sol.J) <= rtol * sol.J
+        sol = _better(replace(nxt, message=f"{nxt.message} ({K2} sine terms)"), sol)
+        if settled:
+            break
+    return sol
+
+
 def plan_hop(
     start,
     aim,
@@ -774,6 +948,8 @@ def plan_hop(
     maxiter=200,
     warm=None,
     method="auto",
+    max_terms=40,
+    effort_rtol=1e-4,
 ):
     """Plan the minimum-effort hop from ``start`` to ``aim`` arriving at ``gamma_f``.
 
@@ -839,69 +1015,36 @@ def plan_hop(
         d, dz, gamma_i, gamma_f, speed, g, terms, min_speed_fraction, max_lateral_accel, n_nodes
     )
     K = terms
-    bounds = [(-math.pi, math.pi)] * K + [(0.05 * tr.tb, 20.0 * tr.tb)]
-    x0 = _initial_guess(tr, K, bounds, warm, float(gamma_f))
-    p = prof = None
-    if method == "auto":
-        p, nit = _newton(tr, x0, bounds)
-        if p is not None:
-            prof = tr.profiles(p)
-            Jn, E, In = tr.values(prof, p)
-            if float(np.max(np.abs(E))) > 1e-9 or float(np.min(In)) <= 0.0:
-                p = None  # an inequality binds: SLSQP handles the active set
-            else:
-                success, message = True, "Newton-SQP converged (inequalities inactive)"
-    elif method != "slsqp":
+
+    def make(k):
+        return _Transcription(d, dz, gamma_i, gamma_f, speed, g, k, min_speed_fraction,
+                              max_lateral_accel, _nodes_for(k, terms, n_nodes))
+
+    if method not in ("auto", "slsqp"):
         raise ValueError(f"method: expected 'auto' or 'slsqp', got {method!r}")
-    if p is None:
-        memo = {}
-
-        def both(p):
-            key = p.tobytes()
-            if key not in memo:
-                memo.clear()
-                memo[key] = tr.evaluate(p)
-            return memo[key]
-
-        cons = [
-            {"type": "eq", "fun": lambda p: both(p)[2], "jac": lambda p: both(p)[3]},
-            {"type": "ineq", "fun": lambda p: both(p)[4], "jac": lambda p: both(p)[5]},
-        ]
-        from scipy.optimize import minimize
-
-        res = minimize(
-            lambda p: both(p)[0],
-            x0,
-            jac=lambda p: both(p)[1],
-            method="SLSQP",
-            bounds=bounds,
-            constraints=cons,
-            options={"maxiter": maxiter, "ftol": 1e-10},
-        )
-        p = res.x
-        success, message, nit = bool(res.success), str(res.message), int(res.nit)
-        Jn, _, E, _, In, _ = tr.evaluate(p)
-        prof = None
-    closure = float(np.max(np.abs(E)))
-    if closure > 1e-6 or float(np.min(In)) < -1e-6:
+    x0 = _initial_guess(tr, K, _bounds(tr), warm, float(gamma_f))
+    sol = _finish(_solve(tr, x0, method, maxiter), make, method, maxiter, max_terms,
+                  effort_rtol)
+    if not sol.feasible:
         if max_lateral_accel is not None:
             raise InfeasibleHop(
                 f"no hop within the thruster limit {max_lateral_accel:.3f} m/s² reaches the aim "
-                f"at γ_f = {math.degrees(gamma_f):.2f}° ({message})"
+                f"at γ_f = {math.degrees(gamma_f):.2f}° ({sol.message})"
             )
         raise InfeasibleHop(
             f"no trajectory found that reaches the aim at γ_f = {math.degrees(gamma_f):.2f}° "
-            f"(end-point error {closure * tr.ell:.3g} m; {message})"
+            f"(end-point error {sol.closure * tr.ell:.3g} m; {sol.message})"
         )
-    return _make_plan(start, aim, psi, gamma_i, gamma_f, speed, g, tr, p, prof, Jn, success,
-                      message, nit)
+    return _make_plan(start, aim, psi, gamma_i, gamma_f, speed, g, sol)
 
 
-def _make_plan(start, aim, psi, gamma_i, gamma_f, speed, g, tr, p, prof, Jn, success, message,
-               nit):
-    """The :class:`HopPlan` of the solved shape ``p`` of the transcription ``tr``."""
+def _make_plan(start, aim, psi, gamma_i, gamma_f, speed, g, sol):
+    """The :class:`HopPlan` of a solve (:class:`_Solved`)."""
+    tr, p, Jn = sol.tr, sol.p, sol.J
+    success, nit = sol.success, sol.iterations
+    message = sol.message
     K = tr.K
-    gam, _, V, x, z, a = tr.profiles(p) if prof is None else prof
+    gam, _, V, x, z, a = tr.profiles(p) if sol.prof is None else sol.prof
     U = tr.ell / tr.T0
     t_f = float(p[K] * tr.T0)
     return HopPlan(
@@ -929,7 +1072,8 @@ def _make_plan(start, aim, psi, gamma_i, gamma_f, speed, g, tr, p, prof, Jn, suc
 
 
 def plan_hops(start, aim, gamma_i, speed, gammas, g, *, terms=10, min_speed_fraction=0.1,
-              max_lateral_accel=None, n_nodes=_N_NODES, warm=None):
+              max_lateral_accel=None, n_nodes=_N_NODES, warm=None, max_terms=40,
+              effort_rtol=1e-4):
     """:func:`plan_hop` of one hop at several impact angles, solved together.
 
     Newton's iterations run on all the angles at once (one pass of numpy calls per iteration
@@ -940,7 +1084,8 @@ def plan_hops(start, aim, gamma_i, speed, gammas, g, *, terms=10, min_speed_frac
 
     Parameters
     ----------
-    start, aim, gamma_i, speed, g, terms, min_speed_fraction, max_lateral_accel, n_nodes
+    start, aim, gamma_i, speed, g, terms, min_speed_fraction, max_lateral_accel, n_nodes, \
+    max_terms, effort_rtol
         As :func:`plan_hop`.
     gammas : sequence of float
         Commanded impact angles (rad).
@@ -955,7 +1100,8 @@ def plan_hops(start, aim, gamma_i, speed, gammas, g, *, terms=10, min_speed_frac
     """
     gammas = [float(x) for x in gammas]
     kw = dict(terms=terms, min_speed_fraction=min_speed_fraction,
-              max_lateral_accel=max_lateral_accel, n_nodes=n_nodes)
+              max_lateral_accel=max_lateral_accel, n_nodes=n_nodes, max_terms=max_terms,
+              effort_rtol=effort_rtol)
 
     def alone(gf):
         try:
@@ -971,21 +1117,25 @@ def plan_hops(start, aim, gamma_i, speed, gammas, g, *, terms=10, min_speed_frac
     if len(gammas) < 2 or d <= 1e-9 or v_aim2 <= (min_speed_fraction * speed) ** 2:
         return [alone(gf) for gf in gammas]  # (the errors plan_hop raises)
     K = terms
-    trs = [_Transcription(d, dz, gamma_i, gf, speed, g, K, min_speed_fraction,
-                          max_lateral_accel, n_nodes) for gf in gammas]
-    bounds = [(-math.pi, math.pi)] * K + [(0.05 * trs[0].tb, 20.0 * trs[0].tb)]
+
+    def maker(gf):
+        return lambda k: _Transcription(d, dz, gamma_i, gf, speed, g, k, min_speed_fraction,
+                                        max_lateral_accel, _nodes_for(k, terms, n_nodes))
+
+    trs = [maker(gf)(K) for gf in gammas]
+    bounds = _bounds(trs[0])
     x0 = np.array([_initial_guess(tr, K, bounds, None if warm is None else warm(gf), gf)
                    for tr, gf in zip(trs, gammas, strict=True)])
     out = []
     solved = _newton_batch(_Batch(trs), x0, bounds)
     for tr, gf, (p, nit) in zip(trs, gammas, solved, strict=True):
-        if p is not None:
-            prof = tr.profiles(p)
-            Jn, E, In = tr.values(prof, p)
-            if float(np.max(np.abs(E))) <= 1e-9 and float(np.min(In)) > 0.0:
-                out.append(_make_plan(start, aim, psi, gamma_i, gf, speed, g, tr, p, prof, Jn,
-                                      True, "Newton-SQP converged (inequalities inactive)",
-                                      nit))
-                continue
-        out.append(alone(gf))
+        sol = _accept(tr, p, nit)
+        if sol is None:
+            out.append(alone(gf))
+            continue
+        sol = _finish(sol, maker(gf), "auto", 200, max_terms, effort_rtol)
+        if sol.feasible:
+            out.append(_make_plan(start, aim, psi, gamma_i, gf, speed, g, sol))
+        else:
+            out.append(alone(gf))
     return out

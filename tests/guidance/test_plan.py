@@ -123,11 +123,13 @@ def test_newton_and_slsqp_find_the_same_optimum(gi, gf, dz):
 
 def test_stalling_optimum_under_the_speed_floor_is_left_to_slsqp():
     # (70°, -30°, 3 m rise): the unconstrained optimum nearly stalls at the apex (HARD above)
+    # on 10 sine terms (its sharper shapes on more terms clear the floor)
     aim, gam_i, V, gam_f = hop(70, -30, 3.0)
-    a = plan_hop(START, aim, gam_i, V, gam_f, G)
-    b = plan_hop(START, aim, gam_i, V, gam_f, G, method="slsqp")
+    a = plan_hop(START, aim, gam_i, V, gam_f, G, max_terms=10)
+    b = plan_hop(START, aim, gam_i, V, gam_f, G, max_terms=10, method="slsqp")
     assert not a.message.startswith("Newton")
-    assert a.effort == pytest.approx(b.effort, rel=1e-12)
+    assert a.effort == pytest.approx(b.effort, rel=1e-9)
+    assert np.min(a.speed_profile) >= 0.1 * V * (1 - 1e-9)  # the floor at every node
 
 
 def test_warm_started_sweep_gives_the_cold_optimum_in_fewer_iterations():
@@ -197,9 +199,9 @@ def test_batched_plans_are_the_single_plans():
             assert b.effort == pytest.approx(one.effort, rel=1e-8, abs=1e-10)
             np.testing.assert_allclose(b.positions[-1], aim, atol=1e-9)
             assert b.gamma[-1] == pytest.approx(gf, abs=1e-12)
-    # the stalling arc of (70°, -30°, 3 m) goes to SLSQP, in the batch as alone
+    # the stalling arc of (70°, -30°, 3 m) on 10 terms goes to SLSQP, in the batch as alone
     aim, gam_i, V, gam_f = hop(70, -30, 3.0)
-    b = plan_hops(START, aim, gam_i, V, [gam_f, math.radians(-60)], G)
+    b = plan_hops(START, aim, gam_i, V, [gam_f, math.radians(-60)], G, max_terms=10)
     assert not b[0].message.startswith("Newton") and b[1].message.startswith("Newton")
     # errors plan_hop raises come back per angle
     out = plan_hops(START, [40.0, 20.0, 30.0], math.radians(80), 10.0, gs[:2], 9.8)
