@@ -1,13 +1,17 @@
 """Planned-law optimality off the acceptance grid: random hops against the collocation optimum.
 
-    .venv/bin/python -m bench.bench_random_hops            # markdown table on stdout
+    .venv/bin/python -m bench.bench_random_hops            # markdown tables on stdout
+    .venv/bin/python -m bench.bench_random_hops --grid     # and the acceptance grid's
 
-A seeded random set of hops (γ_i 20-75°, γ_f −90…−20°, range 5-80 m, rise ±5 m, g 1.62-9.81
+Two seeded random sets of hops (γ_i 20-75°, γ_f −90…−20°, range 5-80 m, rise ±5 m, g 1.62-9.81
 m/s², launch speed 0.9-1.15× the unguided arc's, the ground the plane through start and aim)
-is flown with the default ``planned`` law and compared with the Hermite–Simpson collocation
-optimum of :mod:`bench.collocation` (independent of :mod:`hopmission.guidance.plan`): flown
-effort / J*, miss and impact-angle error, beside the acceptance grid's summary
-(:func:`bench.collocation.effort_table`, with ``--grid``).
+are flown with the default ``planned`` law and compared with the Hermite–Simpson collocation
+optimum of :mod:`bench.collocation` (independent of :mod:`hopmission.guidance.plan`) under the
+same speed floor as the plan (so the comparison is of one problem), the better of its starts from
+the ballistic arc and from the plan (the effort can have two local minima in the flight time):
+flown effort / J*, miss, impact-angle error, the reported effort against a tight re-integration,
+and the floor's cost, beside the acceptance grid's summary (:func:`bench.collocation.effort_table`,
+with ``--grid``).
 """
 
 from __future__ import annotations
@@ -18,13 +22,16 @@ import time
 
 import numpy as np
 
-from bench.collocation import collocation_reference, effort_table
-from hopmission.guidance import InfeasibleHop, ballistic_launch_speed, fly_hop
+from bench.collocation import ACCURATE, collocation_reference, effort_table
+from hopmission.guidance import InfeasibleHop, ballistic_launch_speed, fly_hop, plan_hop
 
 __all__ = ["draw", "random_table", "main"]
 
 J_MIN = 1e-3
 """Hops whose optimum is below this (m²/s³, near the unguided arc) are not ratioed."""
+PLAN_FLOOR = 0.1
+"""The speed floor of the default plan (``min_speed_fraction`` of
+:func:`hopmission.guidance.plan_hop`), imposed on the reference too."""
 
 
 def draw(n, seed=2026):
@@ -53,43 +60,72 @@ def _plane(aim):
     return lambda x, y: k * x
 
 
-def random_table(n=24, seed=2026):
-    """Markdown lines: the planned law's effort / J* over ``n`` random hops, and a summary."""
+def _reference(start, aim, gi, V, gf, g, plan):
+    """The collocation optimum under the plan's speed floor (the better of the starts from the
+    ballistic arc and from the plan), and the optimum without a floor."""
+    floor = PLAN_FLOOR
+    refs = [collocation_reference(start, aim, gi, V, gf, g, min_speed_fraction=floor, guess=q)
+            for q in (None, plan)]
+    refs = [r for r in refs if r.success]
+    free = collocation_reference(start, aim, gi, V, gf, g)
+    return (min(refs, key=lambda r: r.effort) if refs else None), free
+
+
+def random_table(n=60, seed=7):
+    """Markdown lines: the planned law's effort / J* over ``n`` random hops, and a summary.
+
+    J* is the collocation optimum under the same speed floor as the plan
+    (:data:`PLAN_FLOOR` of the launch speed at every node); its cost against the optimum
+    without a floor is reported beside. The reported effort is checked against the same
+    flight integrated with DOP853 at rtol 1e-11 (:data:`bench.collocation.ACCURATE`).
+    """
     t0 = time.perf_counter()
-    ratios, misses, errs, skipped = [], [], [], []
+    ratios, misses, errs, skipped, acc, cost = [], [], [], [], [], []
     for start, aim, gi, gf, g, V in draw(n, seed):
         label = (f"γ_i {math.degrees(gi):.1f}° γ_f {math.degrees(gf):.1f}° d {aim[0]:.1f} m "
-                 f"Δz {aim[2]:+.2f} m g {g:.2f}")
+                 f"Δz {aim[2]:+.2f} m g {g:.2f} V₀ {V:.2f} m/s")
+        kw = dict(ground=_plane(aim), launch_speed=V)
         try:
-            f = fly_hop(start, aim, gi, gf, g, ground=_plane(aim), launch_speed=V)
+            f = fly_hop(start, aim, gi, gf, g, **kw)
+            plan = plan_hop(start, aim, gi, V, gf, g)
         except InfeasibleHop as e:
             skipped.append(f"{label}: refused ({e})")
             continue
-        ref = collocation_reference(start, aim, gi, V, gf, g)
+        fine = fly_hop(start, aim, gi, gf, g, **ACCURATE, **kw)
+        ref, free = _reference(start, aim, gi, V, gf, g, plan)
         misses.append(f.miss)
         errs.append(abs(math.degrees(f.impact_angle_error)))
-        if not ref.success:
+        if ref is None:
             skipped.append(f"{label}: collocation did not converge")
         elif ref.effort >= J_MIN:
             ratios.append((f.control_effort / ref.effort, label))
+            acc.append(abs(f.control_effort / fine.control_effort - 1.0))
+            if free.success:
+                cost.append(ref.effort / free.effort)
     r = np.array([x for x, _ in ratios])
     worst = max(ratios)
+    floor = f"{PLAN_FLOOR:g}"
     return [
         f"### Planned law on {n} random hops (seed {seed}) against the collocation optimum",
         "",
-        "| hops ratioed | median ratio | max ratio | worst miss m | worst γ_f error ° |",
-        "|---:|---:|---:|---:|---:|",
-        f"| {r.size} | {np.median(r):.4f} | {r.max():.4f} | {max(misses):.2e} | "
-        f"{max(errs):.4f} |",
+        f"J* under the plan's speed floor ({floor} V₀ at every node); the floor's own cost is "
+        "J*/J*_free, the optimum without it; effort error: reported against DOP853 at rtol 1e-11.",
         "",
-        f"Worst ratio: {worst[1]}. Not ratioed: {len(skipped)} "
+        "| hops ratioed | median ratio | max ratio | worst miss m | worst γ_f error ° | "
+        "max effort error | max J*/J*_free |",
+        "|---:|---:|---:|---:|---:|---:|---:|",
+        f"| {r.size} | {np.median(r):.4f} | {r.max():.4f} | {max(misses):.2e} | "
+        f"{max(errs):.4f} | {max(acc):.1e} | {max(cost):.4f} |",
+        "",
+        f"Worst ratio {worst[0]:.4f}: {worst[1]}. Ratios above 1.01: "
+        f"{int(np.sum(r > 1.01))}. Not ratioed: {len(skipped)} "
         f"({'; '.join(skipped) if skipped else 'none'}). {time.perf_counter() - t0:.1f} s.",
     ]
 
 
 def main(argv=None):
     argv = sys.argv[1:] if argv is None else argv
-    lines = random_table()
+    lines = random_table(60, 7) + [""] + random_table(60, 2026)
     if "--grid" in argv:
         lines += ["", *effort_table()]
     print("\n".join(lines))

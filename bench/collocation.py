@@ -184,8 +184,10 @@ class _Problem:
     equality; one inequality for the sense of the impact direction.
     """
 
-    def __init__(self, N, y0, D, DZ, gamma_f):
+    def __init__(self, N, y0, D, DZ, gamma_f, ceiling=math.inf, active=()):
         self.N = N
+        self.ceiling = float(ceiling)
+        self.active = np.array(sorted(set(int(k) for k in active)), dtype=int)
         self.h = 1.0 / N
         self.y0 = np.asarray(y0, dtype=float)
         self.D, self.DZ = D, DZ
@@ -195,7 +197,7 @@ class _Problem:
         self.ium = self.nY + N + 1  # midpoint controls
         self.iT = self.nY + 2 * N + 1
         self.n = self.iT + 1
-        self.m = 4 * N + 3
+        self.m = 4 * N + 3 + self.active.size
         self._pattern()
 
     # --- packing -------------------------------------------------------------------------
@@ -242,6 +244,7 @@ class _Problem:
             [
                 Def.ravel(),
                 [yN[0] - self.D, yN[1] - self.DZ, yN[3] * self.cf - yN[2] * self.sf],
+                Y[self.active, 1] - self.ceiling,
             ]
         )
         if not jac:
@@ -268,6 +271,7 @@ class _Problem:
                 dum.ravel(),
                 dT.ravel(),
                 [1.0, 1.0, -self.sf, self.cf],
+                np.ones(self.active.size),
             ]
         )
         return c, vals
@@ -288,6 +292,8 @@ class _Problem:
         iN = 4 * N
         rows.append(np.array([m0, m0 + 1, m0 + 2, m0 + 2]))
         cols.append(np.array([iN, iN + 1, iN + 2, iN + 3]))
+        rows.append(m0 + 3 + np.arange(self.active.size))  # z_k = ceiling at the active nodes
+        cols.append(4 * self.active + 1)
         self.rows = np.concatenate(rows)
         self.cols = np.concatenate(cols)
         # the free columns (launch state fixed), and a fixed CSR layout filled from ``vals``
@@ -316,6 +322,10 @@ class _Problem:
     def ineq(self, wf):
         yN = self.split(wf)[0][-1]
         return yN[2] * self.cf + yN[3] * self.sf
+
+    def headroom(self, wf):
+        """``ceiling - z`` at the nodes (the speed floor: ``V² = V₀² - 2 z`` in hop units)."""
+        return self.ceiling - self.split(wf)[0][:, 1]
 
     # --- Newton on the KKT conditions -------------------------------------------------------
     def lagrangian_gradient(self, w, lam):
@@ -506,7 +516,50 @@ def _solve_level(prob, w0, warm, tol):
     return w, feas, stat, f"SLSQP ({res.message}) + {steps} Newton steps", int(res.nit) + steps
 
 
-def collocation_sequence(start, aim, gamma_i, speed, gamma_f, g, meshes=MESHES, tol=1e-8):
+def _under_ceiling(make, w0, warm, tol, rounds=12):
+    """One mesh with the height ceiling of the speed floor: an active set of nodes held at the
+    ceiling as equalities, grown by the node most above it and shrunk by the nodes whose
+    multiplier has the wrong sign, until neither is left. ``make(active)`` builds the
+    problem; returns ``(prob, w, feas, stat, message, iterations)``."""
+    active, total = set(), 0
+    if warm:  # the coarser mesh's contact nodes, carried over
+        prob = make(())
+        room = prob.headroom(prob.full(w0))
+        active = {int(k) for k in np.flatnonzero(room < 1e-6 * max(1.0, prob.ceiling))}
+    for _ in range(rounds):
+        prob = make(active)
+        w, feas, stat, msg, nit = _solve_level(prob, w0, warm, tol)
+        total += nit
+        room = prob.headroom(prob.full(w))
+        lam = _multipliers(prob, w)[4 * prob.N + 3:]
+        wrong = {int(k) for k, m in zip(prob.active, lam, strict=True) if m < -1e-9}
+        worst = int(np.argmin(room))
+        if room[worst] >= -1e-10 and not wrong:
+            break
+        active = active - wrong
+        if room[worst] < -1e-10:
+            active.add(worst)
+        w0, warm = w, True
+    return prob, w, feas, stat, f"{msg}; {prob.active.size} nodes at the speed floor", total
+
+
+def _from_path(prob, path, ell, T0, U, g):
+    """A first guess on ``prob``'s mesh from a flown or planned path (a :class:`HopPlan`:
+    ``t``, ``x``, ``z``, ``speed_profile``, ``gamma``, ``lateral_accel``)."""
+    t = np.asarray(path.t, dtype=float)
+    T = float(t[-1]) / T0
+    tn = np.linspace(0.0, t[-1], 2 * prob.N + 1)
+    V = np.interp(tn, t, path.speed_profile) / U
+    gam = np.interp(tn, t, path.gamma)
+    Y = np.column_stack([np.interp(tn, t, path.x) / ell, np.interp(tn, t, path.z) / ell,
+                         V * np.cos(gam), V * np.sin(gam)])[::2]
+    Y[0] = prob.y0
+    u = np.interp(tn, t, path.lateral_accel) / g
+    return prob.pack(Y, u[::2], u[1::2], T)
+
+
+def collocation_sequence(start, aim, gamma_i, speed, gamma_f, g, meshes=MESHES, tol=1e-8,
+                         min_speed_fraction=0.0, guess=None):
     """Minimum-effort hop on each mesh of ``meshes`` by continuation.
 
     Parameters
@@ -526,6 +579,13 @@ def collocation_sequence(start, aim, gamma_i, speed, gamma_f, g, meshes=MESHES, 
         from the previous solution.
     tol : float, optional
         KKT residual (nondimensional) for ``success``.
+    min_speed_fraction : float, optional
+        Floor on the speed at the nodes, as a fraction of the launch speed: by the energy
+        relation ``V² = V₀² - 2 g z`` a ceiling on the height, held by an active set of nodes
+        (default 0: no floor).
+    guess : HopPlan, optional
+        First guess of the coarsest mesh instead of the ballistic arc (any path with
+        ``t``, ``x``, ``z``, ``speed_profile``, ``gamma`` and ``lateral_accel``).
 
     Returns
     -------
@@ -536,10 +596,23 @@ def collocation_sequence(start, aim, gamma_i, speed, gamma_f, g, meshes=MESHES, 
     y0 = [0.0, 0.0, V0 * math.cos(gamma_i), V0 * math.sin(gamma_i)]
     out = []
     prob_old = w = None
+    ceiling = 0.5 * V0 * V0 * (1.0 - min_speed_fraction**2) if min_speed_fraction else math.inf
     for N in meshes:
-        prob = _Problem(N, y0, d / ell, dz / ell, gamma_f)
-        w0 = _ballistic_guess(prob, V0, gamma_i) if w is None else _interpolate(prob_old, w, prob)
-        w, feas, stat, msg, nit = _solve_level(prob, w0, warm=w is not None, tol=tol)
+        def make(active, N=N):
+            return _Problem(N, y0, d / ell, dz / ell, gamma_f, ceiling, active)
+
+        prob = make(())
+        if w is not None:
+            w0 = _interpolate(prob_old, w, prob)
+        elif guess is not None:
+            w0 = _from_path(prob, guess, ell, T0, U, g)
+        else:
+            w0 = _ballistic_guess(prob, V0, gamma_i)
+        warm = w is not None or guess is not None
+        if math.isfinite(ceiling):
+            prob, w, feas, stat, msg, nit = _under_ceiling(make, w0, warm, tol)
+        else:
+            w, feas, stat, msg, nit = _solve_level(prob, w0, warm=warm, tol=tol)
         wf = prob.full(w)
         J = prob.cost(wf)[0]
         Y, un, um, T = prob.split(wf)
@@ -553,7 +626,8 @@ def collocation_sequence(start, aim, gamma_i, speed, gamma_f, g, meshes=MESHES, 
                 effort=float(J) * g * g * T0,
                 t_f=float(T) * T0,
                 segments=N,
-                success=bool(max(feas, stat) < tol and prob.ineq(wf) >= 0.0),
+                success=bool(max(feas, stat) < tol and prob.ineq(wf) >= 0.0
+                             and float(np.min(prob.headroom(wf))) >= -1e-10),
                 message=msg,
                 iterations=nit,
                 defect=feas,
@@ -570,7 +644,8 @@ def collocation_sequence(start, aim, gamma_i, speed, gamma_f, g, meshes=MESHES, 
     return out
 
 
-def collocation_reference(start, aim, gamma_i, speed, gamma_f, g, segments=80, tol=1e-8):
+def collocation_reference(start, aim, gamma_i, speed, gamma_f, g, segments=80, tol=1e-8,
+                          min_speed_fraction=0.0, guess=None):
     """Minimum-effort hop by Hermite–Simpson collocation on ``segments`` segments.
 
     Solved on 10 segments from the ballistic arc, then on doubled meshes up to ``segments``
@@ -586,7 +661,8 @@ def collocation_reference(start, aim, gamma_i, speed, gamma_f, g, segments=80, t
         meshes.append(N)
         N = (N + 1) // 2
     meshes.append(max(N, 2))
-    return collocation_sequence(start, aim, gamma_i, speed, gamma_f, g, meshes[::-1], tol)[-1]
+    return collocation_sequence(start, aim, gamma_i, speed, gamma_f, g, meshes[::-1], tol,
+                                min_speed_fraction, guess)[-1]
 
 
 # --- benchmark tables ---------------------------------------------------------------------
