@@ -224,7 +224,7 @@ class _Transcription:
         self.dbase = -self.tb * self.vx0 / (self.vx0**2 + w * w) + self.ramp
         self.vmin = vmin_frac * self.V0
         self.a_max = None if a_max is None else a_max / g
-        self.sub = slice(None, None, 8)
+        self.sub = slice(None)  # the speed floor and thruster limit hold at every node
 
     def cum(self, f):
         """Cumulative trapezoid along the last axis (zero at tau = 0)."""
@@ -914,23 +914,25 @@ def _finish(sol, make, method, maxiter, max_terms, rtol):
     where the shape is sharpest) the larger basis is solved from the smaller's shape and kept,
     and it grows again until the effort changes by less than ``rtol``.
     """
-    sol = _other_starts(sol, method, maxiter)
-    while sol.feasible and sol.tr.K < max_terms:
-        K2 = min(2 * sol.tr.K, max_terms)
+    best = cur = _other_starts(sol, method, maxiter)
+    K = cur.tr.K
+    while cur.feasible and K < max_terms:
+        K2 = min(2 * K, max_terms)
         tr2 = make(K2)
         p0 = np.zeros(K2 + 1)
-        p0[: sol.tr.K] = sol.p[: sol.tr.K]
-        p0[K2] = sol.p[sol.tr.K]
-        if sol.free and _gain_bound(tr2, p0) <= rtol * sol.J:
+        p0[:K] = cur.p[:K]
+        p0[K2] = cur.p[K]
+        if cur.free and _gain_bound(tr2, p0) <= rtol * cur.J:
             break
         nxt = _solve(tr2, p0, method, maxiter)
         if not nxt.feasible:
             break
-        settled = abs(nxt.J - sol.J) <= rtol * sol.J
-        sol = _better(replace(nxt, message=f"{nxt.message} ({K2} sine terms)"), sol)
+        settled = abs(nxt.J - cur.J) <= rtol * cur.J
+        best = _better(replace(nxt, message=f"{nxt.message} ({K2} sine terms)"), best)
+        cur, K = nxt, K2
         if settled:
             break
-    return sol
+    return best
 
 
 def plan_hop(
