@@ -863,10 +863,14 @@ def _better(a, b):
     return a if a.J <= b.J * (1.0 + 1e-12) else b
 
 
-def _other_starts(sol, method, maxiter):
+def _other_starts(sol, method, maxiter, cold):
     """``sol`` or a better local optimum from the starts :data:`T_STARTS` (unguided shape,
-    other flight times); with ``method="auto"`` their Newton iterations run as one batch."""
+    other flight times; with ``method="auto"`` their Newton iterations run as one batch), and,
+    unless ``sol`` is from it (``cold``), from the unguided arc itself (as without a warm
+    start, SLSQP included)."""
     tr = sol.tr
+    if not cold:
+        sol = _better(sol, _solve(tr, np.r_[np.zeros(tr.K), tr.tb], method, maxiter))
     x0 = np.zeros((len(T_STARTS), tr.K + 1))
     x0[:, tr.K] = np.array(T_STARTS) * tr.tb
     if method == "auto":
@@ -903,7 +907,7 @@ def _gain_bound(tr, p):
     return max(-(float(gJ @ dp) + 0.5 * float(dp @ H @ dp)), 0.0)
 
 
-def _finish(sol, make, method, maxiter, max_terms, rtol):
+def _finish(sol, make, method, maxiter, max_terms, rtol, cold=True):
     """The best of the starts (:func:`_other_starts`), with the sine basis grown until the
     effort settles.
 
@@ -914,7 +918,7 @@ def _finish(sol, make, method, maxiter, max_terms, rtol):
     where the shape is sharpest) the larger basis is solved from the smaller's shape and kept,
     and it grows again until the effort changes by less than ``rtol``.
     """
-    best = cur = _other_starts(sol, method, maxiter)
+    best = cur = _other_starts(sol, method, maxiter, cold)
     K = cur.tr.K
     while cur.feasible and K < max_terms:
         K2 = min(2 * K, max_terms)
@@ -1026,7 +1030,7 @@ def plan_hop(
         raise ValueError(f"method: expected 'auto' or 'slsqp', got {method!r}")
     x0 = _initial_guess(tr, K, _bounds(tr), warm, float(gamma_f))
     sol = _finish(_solve(tr, x0, method, maxiter), make, method, maxiter, max_terms,
-                  effort_rtol)
+                  effort_rtol, cold=warm is None)
     if not sol.feasible:
         if max_lateral_accel is not None:
             raise InfeasibleHop(
@@ -1135,7 +1139,8 @@ def plan_hops(start, aim, gamma_i, speed, gammas, g, *, terms=10, min_speed_frac
         if sol is None:
             out.append(alone(gf))
             continue
-        sol = _finish(sol, maker(gf), "auto", 200, max_terms, effort_rtol)
+        sol = _finish(sol, maker(gf), "auto", 200, max_terms, effort_rtol,
+                      cold=warm is None or warm(gf) is None)
         if sol.feasible:
             out.append(_make_plan(start, aim, psi, gamma_i, gf, speed, g, sol))
         else:

@@ -1,0 +1,88 @@
+"""The plan off the acceptance grid: speed floor at every node, the better of two local optima in
+the flight time, the sine basis grown near a stall, against the collocation optimum."""
+
+import math
+
+import numpy as np
+import pytest
+
+from bench.collocation import collocation_reference
+from hopmission.guidance import fly_hop, plan_hop
+from hopmission.guidance.launch import hop_geometry
+from hopmission.guidance.plan import _solve, _Transcription
+
+START = np.zeros(3)
+# random hops (range m, rise m, γ_i °, γ_f °, g m/s², launch speed m/s) of the benchmark's
+# distribution (bench/bench_random_hops.py)
+SLOW_APEX = (54.666, -3.684, 66.48, -23.85, 8.779, 28.419)
+"""The speed floor binds; a fast low arc is a second, worse, local optimum."""
+NEAR_STALL = (43.617, -0.338, 70.44, -45.95, 1.912, 11.81)
+"""The optimum slows to a fifth of the launch speed: 10 sine terms are 0.7 % short."""
+
+
+def hop(d, dz, gi, gf, g, V):
+    return np.array([d, 0.0, dz]), math.radians(gi), math.radians(gf), g, V
+
+
+def ground(aim):
+    k = float(aim[2]) / float(aim[0])
+    return lambda x, y: k * x
+
+
+def test_binding_speed_floor_holds_at_every_node():
+    aim, gi, gf, g, V = hop(*SLOW_APEX)
+    p = plan_hop(START, aim, gi, V, gf, g)
+    v = p.speed_profile / V
+    assert v.min() >= 0.1 * (1.0 - 1e-9)
+    assert v.min() <= 0.1 * (1.0 + 1e-6)  # it binds
+    assert not p.message.startswith("Newton")
+    # the energy relation V² = V0² - 2 g z holds at the nodes, so the height ceiling is met too
+    ceiling = (V * V * (1.0 - 0.1**2)) / (2.0 * g)
+    assert p.z.max() <= ceiling * (1.0 + 1e-4)
+
+
+def test_of_two_local_optima_in_the_flight_time_the_better_is_kept():
+    aim, gi, gf, g, V = hop(*SLOW_APEX)
+    d, dz, _ = hop_geometry(START, aim)
+    tr = _Transcription(d, dz, gi, gf, V, g, 10, 0.1, None, 129)
+    scale = g * g * tr.T0
+    fast = _solve(tr, np.r_[np.zeros(10), 0.4 * tr.tb], "auto", 200)
+    slow = _solve(tr, np.r_[np.zeros(10), tr.tb], "auto", 200)
+    assert fast.feasible and slow.feasible
+    assert fast.p[-1] < 0.5 * slow.p[-1]  # two distinct optima in t_f
+    assert fast.J > 1.3 * slow.J
+    p = plan_hop(START, aim, gi, V, gf, g)
+    assert p.effort <= slow.J * scale * (1.0 + 1e-9)
+    # started in the worse basin (a warm start there), the plan still ends in the better one
+    worse = plan_hop(START, aim, gi, V, gf, g, terms=40, max_terms=40)
+    assert worse.effort > 1.3 * p.effort and worse.t_f < 0.5 * p.t_f
+    assert plan_hop(START, aim, gi, V, gf, g, warm=worse).effort <= p.effort * (1.0 + 1e-6)
+
+
+def test_sine_basis_grows_near_a_stall_to_the_collocation_optimum():
+    aim, gi, gf, g, V = hop(*NEAR_STALL)
+    ref = collocation_reference(START, aim, gi, V, gf, g, min_speed_fraction=0.1)
+    assert ref.success
+    p10 = plan_hop(START, aim, gi, V, gf, g, max_terms=10)
+    p = plan_hop(START, aim, gi, V, gf, g)
+    assert p10.effort > 1.005 * ref.effort  # 10 terms are short of the optimum
+    assert p.coefficients.size > 10
+    assert p.effort == pytest.approx(ref.effort, rel=5e-4)
+    f = fly_hop(START, aim, gi, gf, g, ground=ground(aim), launch_speed=V)
+    assert 0.999 < f.control_effort / ref.effort < 1.001
+
+
+@pytest.mark.parametrize("h", [(30.0, 1.5, 40.0, -70.0, 3.71, 17.0),
+                               (12.0, -2.0, 60.0, -85.0, 9.81, 11.5)])
+def test_easy_hops_keep_ten_terms_and_the_optimum(h):
+    """Where 10 terms suffice the larger basis's predicted gain is below 1e-4: the plan keeps
+    them, and the flown effort is the floor-constrained collocation optimum's."""
+    aim, gi, gf, g, V = hop(*h)
+    p = plan_hop(START, aim, gi, V, gf, g)
+    ref = collocation_reference(START, aim, gi, V, gf, g, min_speed_fraction=0.1)
+    assert ref.success
+    assert p.coefficients.size == 10 and p.message.startswith("Newton")
+    hi = plan_hop(START, aim, gi, V, gf, g, terms=40, max_terms=40)
+    assert p.effort == pytest.approx(hi.effort, rel=5e-4)
+    f = fly_hop(START, aim, gi, gf, g, ground=ground(aim), launch_speed=V)
+    assert 0.999 < f.control_effort / ref.effort < 1.01
