@@ -913,25 +913,28 @@ def _finish(sol, make, method, maxiter, max_terms, rtol, cold=True):
 
     From ``K`` terms to ``min(2K, max_terms)`` (the new terms zero at first, the quadrature
     nodes in proportion): where the inequalities are inactive, one Newton step on the larger
-    basis predicts the effort it saves, and a prediction below ``rtol`` of the effort keeps
-    the plan; otherwise (and where the speed floor or thruster limit binds, as near a stall,
-    where the shape is sharpest) the larger basis is solved from the smaller's shape and kept,
-    and it grows again until the effort changes by less than ``rtol``.
+    basis (on the same nodes, so that only the basis differs) predicts the effort it saves,
+    and a prediction below ``rtol`` of the effort keeps the plan; otherwise (and where the
+    speed floor or thruster limit binds, as near a stall, where the shape is sharpest) the
+    larger basis is solved from the smaller's shape and kept, and it grows again until that
+    saves less than ``rtol``.
     """
     best = cur = _other_starts(sol, method, maxiter, cold)
     K = cur.tr.K
     while cur.feasible and K < max_terms:
         K2 = min(2 * K, max_terms)
-        tr2 = make(K2)
         p0 = np.zeros(K2 + 1)
         p0[:K] = cur.p[:K]
         p0[K2] = cur.p[K]
-        if cur.free and _gain_bound(tr2, p0) <= rtol * cur.J:
+        # the gain of the larger basis alone: on the present quadrature nodes
+        if cur.free and _gain_bound(make(K2, cur.tr.n), p0) <= rtol * cur.J:
             break
+        tr2 = make(K2)
         nxt = _solve(tr2, p0, method, maxiter)
         if not nxt.feasible:
             break
-        settled = abs(nxt.J - cur.J) <= rtol * cur.J
+        J0 = float(tr2.merit(p0)[0])  # the smaller basis's shape on the new nodes
+        settled = J0 - nxt.J <= rtol * J0
         best = _better(replace(nxt, message=f"{nxt.message} ({K2} sine terms)"), best)
         cur, K = nxt, K2
         if settled:
@@ -1022,9 +1025,9 @@ def plan_hop(
     )
     K = terms
 
-    def make(k):
+    def make(k, n=None):
         return _Transcription(d, dz, gamma_i, gamma_f, speed, g, k, min_speed_fraction,
-                              max_lateral_accel, _nodes_for(k, terms, n_nodes))
+                              max_lateral_accel, n or _nodes_for(k, terms, n_nodes))
 
     if method not in ("auto", "slsqp"):
         raise ValueError(f"method: expected 'auto' or 'slsqp', got {method!r}")
@@ -1125,8 +1128,9 @@ def plan_hops(start, aim, gamma_i, speed, gammas, g, *, terms=10, min_speed_frac
     K = terms
 
     def maker(gf):
-        return lambda k: _Transcription(d, dz, gamma_i, gf, speed, g, k, min_speed_fraction,
-                                        max_lateral_accel, _nodes_for(k, terms, n_nodes))
+        return lambda k, n=None: _Transcription(d, dz, gamma_i, gf, speed, g, k,
+                                                min_speed_fraction, max_lateral_accel,
+                                                n or _nodes_for(k, terms, n_nodes))
 
     trs = [maker(gf)(K) for gf in gammas]
     bounds = _bounds(trs[0])
