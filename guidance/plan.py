@@ -759,6 +759,8 @@ def _initial_guess(tr, K, bounds, warm, gamma_f):
     return np.clip(guess, lo, hi)
 
 
+_J_NIL = 1e-9
+"""Effort (units of the hop, ``g² sqrt(ℓ/g)``) below which a change is nil: the unguided arc's."""
 T_STARTS = (0.6, 1.5)
 """Flight times (multiples of the unguided arc's) of the extra starts of the optimiser: the
 effort can have two local minima in ``t_f`` (a fast low arc and a slow high one), and the
@@ -927,14 +929,14 @@ def _finish(sol, make, method, maxiter, max_terms, rtol, cold=True):
         p0[:K] = cur.p[:K]
         p0[K2] = cur.p[K]
         # the gain of the larger basis alone: on the present quadrature nodes
-        if cur.free and _gain_bound(make(K2, cur.tr.n), p0) <= rtol * cur.J:
+        if cur.slack > 0.0 and _gain_bound(make(K2, cur.tr.n), p0) <= rtol * cur.J + _J_NIL:
             break
         tr2 = make(K2)
         nxt = _solve(tr2, p0, method, maxiter)
         if not nxt.feasible:
             break
         J0 = float(tr2.merit(p0)[0])  # the smaller basis's shape on the new nodes
-        settled = J0 - nxt.J <= rtol * J0
+        settled = J0 - nxt.J <= rtol * J0 + _J_NIL
         best = _better(replace(nxt, message=f"{nxt.message} ({K2} sine terms)"), best)
         cur, K = nxt, K2
         if settled:
