@@ -865,30 +865,39 @@ def _better(a, b):
     return a if a.J <= b.J * (1.0 + 1e-12) else b
 
 
-def _other_starts(sol, method, maxiter, cold):
-    """``sol`` or a better local optimum from the starts :data:`T_STARTS` (unguided shape,
-    other flight times; with ``method="auto"`` their Newton iterations run as one batch), and,
-    unless ``sol`` is from it (``cold``), from the unguided arc itself (as without a warm
-    start, SLSQP included)."""
+def _start_points(tr, cold):
+    """The extra starts of :func:`_other_starts`, rows of ``(c, T)``: the unguided arc (unless
+    the solve was from it, ``cold``), then the unguided shape at the times :data:`T_STARTS`."""
+    scales = ((1.0,) if not cold else ()) + T_STARTS
+    x0 = np.zeros((len(scales), tr.K + 1))
+    x0[:, tr.K] = np.array(scales) * tr.tb
+    return x0
+
+
+def _other_starts(sol, method, maxiter, cold, newton=None):
+    """``sol`` or a better local optimum from the starts of :func:`_start_points`.
+
+    With ``method="auto"`` their Newton iterations run as one batch (or are given, ``newton``:
+    ``(p or None, iterations)`` per start, from a larger batch); the unguided arc's start then
+    goes on as :func:`_solve` (SLSQP where Newton's answer does not do), the others only where
+    Newton's optimum violates the speed floor or thruster limit with less effort than the best
+    so far (a better feasible optimum may then lie near it), from there.
+    """
     tr = sol.tr
-    if not cold:
-        sol = _better(sol, _solve(tr, np.r_[np.zeros(tr.K), tr.tb], method, maxiter))
-    x0 = np.zeros((len(T_STARTS), tr.K + 1))
-    x0[:, tr.K] = np.array(T_STARTS) * tr.tb
-    if method == "auto":
-        rows = _newton_batch(_Batch([tr] * len(T_STARTS)), x0, _bounds(tr))
-    else:
-        rows = [(None, 0)] * len(T_STARTS)
+    x0 = _start_points(tr, cold)
+    if newton is None:
+        newton = (_newton_batch(_Batch([tr] * len(x0)), x0, _bounds(tr)) if method == "auto"
+                  else [(None, 0)] * len(x0))
     best = sol
-    for start, (p, nit) in zip(x0, rows, strict=True):
+    for i, (start, (p, nit)) in enumerate(zip(x0, newton, strict=True)):
         alt = _accept(tr, p, nit)
         if alt is None and method == "auto":
-            # Newton stalled (the box, the line search), or its optimum violates the speed
-            # floor or thruster limit: only a violated optimum below the best so far can
-            # lead to a better feasible one, which SLSQP then finds from there
-            if p is None or not tr.merit(p)[0] < best.J:
+            if i == 0 and not cold:
+                alt = _solve(tr, start, method, maxiter)
+            elif p is None or not tr.merit(p)[0] < best.J:
                 continue
-            start = p
+            else:
+                start = p
         if alt is None:
             alt = _solve(tr, start, "slsqp", maxiter)
         best = _better(best, alt)
@@ -909,7 +918,7 @@ def _gain_bound(tr, p):
     return max(-(float(gJ @ dp) + 0.5 * float(dp @ H @ dp)), 0.0)
 
 
-def _finish(sol, make, method, maxiter, max_terms, rtol, cold=True):
+def _finish(sol, make, method, maxiter, max_terms, rtol, cold=True, newton=None):
     """The best of the starts (:func:`_other_starts`), with the sine basis grown until the
     effort settles.
 
@@ -921,7 +930,7 @@ def _finish(sol, make, method, maxiter, max_terms, rtol, cold=True):
     larger basis is solved from the smaller's shape and kept, and it grows again until that
     saves less than ``rtol``.
     """
-    best = cur = _other_starts(sol, method, maxiter, cold)
+    best = cur = _other_starts(sol, method, maxiter, cold, newton)
     K = cur.tr.K
     while cur.feasible and K < max_terms:
         K2 = min(2 * K, max_terms)
@@ -1088,7 +1097,8 @@ def plan_hops(start, aim, gamma_i, speed, gammas, g, *, terms=10, min_speed_frac
     """:func:`plan_hop` of one hop at several impact angles, solved together.
 
     Newton's iterations run on all the angles at once (one pass of numpy calls per iteration
-    for the whole batch); an angle whose solve leaves the easy case (the speed floor or the
+    for the whole batch), and so do those of every angle's extra starts (the other local
+    optima in ``t_f``); an angle whose solve leaves the easy case (the speed floor or the
     thruster limit binds, the Hessian needs a shift, the box or the line search stalls the
     step) is solved again alone by :func:`plan_hop`, with its SLSQP fallback. The optimum of
     each angle is the one :func:`plan_hop` finds, to the same tolerances.
@@ -1136,18 +1146,27 @@ def plan_hops(start, aim, gamma_i, speed, gammas, g, *, terms=10, min_speed_frac
 
     trs = [maker(gf)(K) for gf in gammas]
     bounds = _bounds(trs[0])
-    x0 = np.array([_initial_guess(tr, K, bounds, None if warm is None else warm(gf), gf)
-                   for tr, gf in zip(trs, gammas, strict=True)])
-    out = []
+    warms = [None if warm is None else warm(gf) for gf in gammas]
+    x0 = np.array([_initial_guess(tr, K, bounds, w, gf)
+                   for tr, w, gf in zip(trs, warms, gammas, strict=True)])
     solved = _newton_batch(_Batch(trs), x0, bounds)
-    for tr, gf, (p, nit) in zip(trs, gammas, solved, strict=True):
-        sol = _accept(tr, p, nit)
-        if sol is None:
-            out.append(alone(gf))
-            continue
-        sol = _finish(sol, maker(gf), "auto", 200, max_terms, effort_rtol,
-                      cold=warm is None or warm(gf) is None)
-        if sol.feasible:
+    sols = [_accept(tr, p, nit) for tr, (p, nit) in zip(trs, solved, strict=True)]
+    colds = [w is None for w in warms]
+    # the extra starts of every angle solved so far, in one batch
+    extra = [(i, _start_points(trs[i], colds[i])) for i, sol in enumerate(sols) if sol is not None]
+    rows = []
+    if extra:
+        rows = _newton_batch(_Batch([trs[i] for i, x in extra for _ in x]),
+                             np.concatenate([x for _, x in extra]), bounds)
+    newton, at = {}, 0
+    for i, x in extra:
+        newton[i], at = rows[at:at + len(x)], at + len(x)
+    out = []
+    for i, (gf, sol) in enumerate(zip(gammas, sols, strict=True)):
+        if sol is not None:
+            sol = _finish(sol, maker(gf), "auto", 200, max_terms, effort_rtol, colds[i],
+                          newton[i])
+        if sol is not None and sol.feasible:
             out.append(_make_plan(start, aim, psi, gamma_i, gf, speed, g, sol))
         else:
             out.append(alone(gf))
