@@ -968,7 +968,7 @@ def plan_hop(
     maxiter=200,
     warm=None,
     method="auto",
-    max_terms=40,
+    max_terms=20,
     effort_rtol=1e-4,
 ):
     """Plan the minimum-effort hop from ``start`` to ``aim`` arriving at ``gamma_f``.
@@ -1007,6 +1007,19 @@ def plan_hop(
         problem (exact Hessian, a handful of iterations), accepted when the speed floor and the
         thruster limit are then inactive, with SLSQP otherwise (or if Newton does not
         converge). ``"slsqp"``: SLSQP only.
+    max_terms : int, optional
+        Largest sine basis: the basis doubles from ``terms`` (up to this) while that saves
+        more than ``effort_rtol`` of the effort (where the inequalities are inactive, as one
+        Newton step on the larger basis predicts; where the speed floor or thruster limit
+        binds, as solved). 20 terms take the plans of the random benchmark to within 1e-3 of
+        the collocation optimum off the stall; more make sharper, slower apexes, which a launch
+        error of a few degrees can then no longer follow.
+    effort_rtol : float, optional
+        Relative saving of the effort that grows the basis.
+
+    Every solve is also started from the unguided shape at the flight times
+    :data:`T_STARTS` (and from the unguided arc when ``warm`` is given): the effort can have
+    two local minima in ``t_f``, and the better is kept.
 
     Returns
     -------
@@ -1092,7 +1105,7 @@ def _make_plan(start, aim, psi, gamma_i, gamma_f, speed, g, sol):
 
 
 def plan_hops(start, aim, gamma_i, speed, gammas, g, *, terms=10, min_speed_fraction=0.1,
-              max_lateral_accel=None, n_nodes=_N_NODES, warm=None, max_terms=40,
+              max_lateral_accel=None, n_nodes=_N_NODES, warm=None, max_terms=20,
               effort_rtol=1e-4):
     """:func:`plan_hop` of one hop at several impact angles, solved together.
 
