@@ -1011,9 +1011,10 @@ def plan_hop(
         Largest sine basis: the basis doubles from ``terms`` (up to this) while that saves
         more than ``effort_rtol`` of the effort (where the inequalities are inactive, as one
         Newton step on the larger basis predicts; where the speed floor or thruster limit
-        binds, as solved). 20 terms take the plans of the random benchmark to within 1e-3 of
-        the collocation optimum off the stall; more make sharper, slower apexes, which a launch
-        error of a few degrees can then no longer follow.
+        binds, as solved). With 20 terms the flown effort of the benchmark's random hops is
+        within 0.2 % of the collocation optimum (under the same floor) but where the floor
+        binds at a sharp apex; more terms make sharper, slower apexes, which a launch error of
+        a few degrees can then no longer follow.
     effort_rtol : float, optional
         Relative saving of the effort that grows the basis.
 
