@@ -877,7 +877,7 @@ def _start_points(tr, cold):
 def _other_starts(sol, method, maxiter, cold, newton=None):
     """``sol`` or a better local optimum from the starts of :func:`_start_points`.
 
-    With ``method="auto"`` their Newton iterations run as one batch (or are given, ``newton``:
+    With ``method="auto"`` Newton runs from each (or its answers are given, ``newton``:
     ``(p or None, iterations)`` per start, from a larger batch); the unguided arc's start then
     goes on as :func:`_solve` (SLSQP where Newton's answer does not do), the others only where
     Newton's optimum violates the speed floor or thruster limit with less effort than the best
@@ -885,11 +885,15 @@ def _other_starts(sol, method, maxiter, cold, newton=None):
     """
     tr = sol.tr
     x0 = _start_points(tr, cold)
-    if newton is None:
-        newton = (_newton_batch(_Batch([tr] * len(x0)), x0, _bounds(tr)) if method == "auto"
+    given = newton is not None
+    if not given:  # (a batch of two or three rows costs more than its rows alone)
+        bounds = _bounds(tr)
+        newton = ([_newton(tr, x, bounds) for x in x0] if method == "auto"
                   else [(None, 0)] * len(x0))
     best = sol
     for i, (start, (p, nit)) in enumerate(zip(x0, newton, strict=True)):
+        if p is None and method == "auto" and given:  # the batch left the easy case here
+            p, nit = _newton(tr, start, _bounds(tr))
         alt = _accept(tr, p, nit)
         if alt is None and method == "auto":
             if i == 0 and not cold:
