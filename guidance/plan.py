@@ -36,6 +36,14 @@ thruster limit are then inactive; otherwise (they bind) SLSQP solves the full pr
 problem is solved in units of the hop (length ``ℓ = |(d, Δz)|``, time ``sqrt(ℓ/g)``) so that one
 set of tolerances serves every planet and hop size.
 
+The speed floor and the thruster limit hold at every node. The effort can have two local minima
+in ``t_f`` (a fast low arc and a slow high one over a floor-bound apex), so every solve is also
+started at other flight times and the better optimum kept. Near a stall the shape sharpens and
+ten sine terms fall short (by 0.7 % on a hop slowing to a fifth of its launch speed): the basis
+doubles, up to ``max_terms``, while that saves more than ``effort_rtol`` of the effort (predicted
+by one Newton step on the larger basis where the inequalities are inactive, so the common case
+keeps ten terms).
+
 :func:`plan_hops` solves one hop at several ``γ_f`` together (the candidate curve of
 :mod:`hopmission.planner.choose`): the same Newton iterations on a batch axis, so one pass of numpy
 calls per iteration serves every angle, and an angle that leaves the easy case is solved alone.
@@ -785,11 +793,6 @@ class _Solved:
     def feasible(self):
         """End points met and inequalities held, to the planner's tolerance."""
         return self.closure <= 1e-6 and self.slack >= -1e-6
-
-    @property
-    def free(self):
-        """Newton's answer with the speed floor and thruster limit inactive."""
-        return self.closure <= 1e-9 and self.slack > 0.0
 
 
 def _bounds(tr):
