@@ -36,6 +36,14 @@ thruster limit are then inactive; otherwise (they bind) SLSQP solves the full pr
 problem is solved in units of the hop (length ``ℓ = |(d, Δz)|``, time ``sqrt(ℓ/g)``) so that one
 set of tolerances serves every planet and hop size.
 
+The speed floor and the thruster limit hold at every node. The effort can have two local minima
+in ``t_f`` (a fast low arc and a slow high one over a floor-bound apex), so every solve is also
+started at other flight times and the better optimum kept. Near a stall the shape sharpens and
+ten sine terms fall short (by 0.7 % on a hop slowing to a fifth of its launch speed): the basis
+doubles, up to ``max_terms``, while that saves more than ``effort_rtol`` of the effort (predicted
+by one Newton step on the larger basis where the inequalities are inactive, so the common case
+keeps ten terms).
+
 :func:`plan_hops` solves one hop at several ``γ_f`` together (the candidate curve of
 :mod:`hopmission.planner.choose`): the same Newton iterations on a batch axis, so one pass of numpy
 calls per iteration serves every angle, and an angle that leaves the easy case is solved alone.
@@ -48,7 +56,7 @@ the planned lateral acceleration its feed-forward.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -224,7 +232,7 @@ class _Transcription:
         self.dbase = -self.tb * self.vx0 / (self.vx0**2 + w * w) + self.ramp
         self.vmin = vmin_frac * self.V0
         self.a_max = None if a_max is None else a_max / g
-        self.sub = slice(None, None, 8)
+        self.sub = slice(None)  # the speed floor and thruster limit hold at every node
 
     def cum(self, f):
         """Cumulative trapezoid along the last axis (zero at tau = 0)."""
@@ -759,6 +767,199 @@ def _initial_guess(tr, K, bounds, warm, gamma_f):
     return np.clip(guess, lo, hi)
 
 
+_J_NIL = 1e-9
+"""Effort (units of the hop, ``g² sqrt(ℓ/g)``) below which a change is nil: the unguided arc's."""
+T_STARTS = (0.6, 1.5)
+"""Flight times (multiples of the unguided arc's) of the extra starts of the optimiser: the
+effort can have two local minima in ``t_f`` (a fast low arc and a slow high one), and the
+start from the unguided arc alone can settle in the worse."""
+
+
+@dataclass(frozen=True, eq=False)
+class _Solved:
+    """One solve of a transcription: the shape ``p`` and how well it meets the problem."""
+
+    tr: _Transcription
+    p: np.ndarray
+    prof: tuple | None
+    J: float
+    closure: float
+    slack: float
+    success: bool
+    message: str
+    iterations: int
+
+    @property
+    def feasible(self):
+        """End points met and inequalities held, to the planner's tolerance."""
+        return self.closure <= 1e-6 and self.slack >= -1e-6
+
+
+def _bounds(tr):
+    """Box of ``(c, T)``: ``|c_k| <= π`` and ``T`` within 0.05-20 times the unguided arc's."""
+    return [(-math.pi, math.pi)] * tr.K + [(0.05 * tr.tb, 20.0 * tr.tb)]
+
+
+def _nodes_for(K, terms, n_nodes):
+    """Quadrature nodes for ``K`` sine terms: ``n_nodes`` for ``terms``, as many per term."""
+    return int(round((n_nodes - 1) * K / terms)) + 1
+
+
+def _accept(tr, p, nit):
+    """Newton's shape ``p`` as a :class:`_Solved` when the inequalities are inactive there
+    (then it is the optimum of the full problem), else None."""
+    if p is None:
+        return None
+    prof = tr.profiles(p)
+    J, E, ineq = tr.values(prof, p)
+    closure, slack = float(np.max(np.abs(E))), float(np.min(ineq))
+    if closure > 1e-9 or slack <= 0.0:
+        return None  # an inequality binds: SLSQP handles the active set
+    return _Solved(tr, p, prof, float(J), closure, slack, True,
+                   "Newton-SQP converged (inequalities inactive)", nit)
+
+
+def _solve(tr, x0, method, maxiter):
+    """Solve the transcription ``tr`` from ``x0``: Newton (``method="auto"``), accepted when
+    the inequalities are inactive, else SLSQP with the speed floor and thruster limit."""
+    bounds = _bounds(tr)
+    if method == "auto":
+        sol = _accept(tr, *_newton(tr, x0, bounds))
+        if sol is not None:
+            return sol
+    memo = {}
+
+    def both(p):
+        key = p.tobytes()
+        if key not in memo:
+            memo.clear()
+            memo[key] = tr.evaluate(p)
+        return memo[key]
+
+    cons = [
+        {"type": "eq", "fun": lambda p: both(p)[2], "jac": lambda p: both(p)[3]},
+        {"type": "ineq", "fun": lambda p: both(p)[4], "jac": lambda p: both(p)[5]},
+    ]
+    from scipy.optimize import minimize
+
+    res = minimize(
+        lambda p: both(p)[0],
+        np.clip(x0, [b[0] for b in bounds], [b[1] for b in bounds]),
+        jac=lambda p: both(p)[1],
+        method="SLSQP",
+        bounds=bounds,
+        constraints=cons,
+        options={"maxiter": maxiter, "ftol": 1e-10},
+    )
+    p = res.x
+    J, _, E, _, ineq, _ = tr.evaluate(p)
+    return _Solved(tr, p, None, float(J), float(np.max(np.abs(E))), float(np.min(ineq)),
+                   bool(res.success), str(res.message), int(res.nit))
+
+
+def _better(a, b):
+    """The better of two solves of one hop: feasible first, then the lower effort."""
+    if b is None:
+        return a
+    if a.feasible != b.feasible:
+        return a if a.feasible else b
+    if not a.feasible:
+        return a if a.closure <= b.closure else b
+    return a if a.J <= b.J * (1.0 + 1e-12) else b
+
+
+def _start_points(tr, cold):
+    """The extra starts of :func:`_other_starts`, rows of ``(c, T)``: the unguided arc (unless
+    the solve was from it, ``cold``), then the unguided shape at the times :data:`T_STARTS`."""
+    scales = ((1.0,) if not cold else ()) + T_STARTS
+    x0 = np.zeros((len(scales), tr.K + 1))
+    x0[:, tr.K] = np.array(scales) * tr.tb
+    return x0
+
+
+def _other_starts(sol, method, maxiter, cold, newton=None):
+    """``sol`` or a better local optimum from the starts of :func:`_start_points`.
+
+    With ``method="auto"`` Newton runs from each (or its answers are given, ``newton``:
+    ``(p or None, iterations)`` per start, from a larger batch); the unguided arc's start then
+    goes on as :func:`_solve` (SLSQP where Newton's answer does not do), the others only where
+    Newton's optimum violates the speed floor or thruster limit with less effort than the best
+    so far (a better feasible optimum may then lie near it), from there.
+    """
+    tr = sol.tr
+    x0 = _start_points(tr, cold)
+    given = newton is not None
+    if not given:  # (a batch of two or three rows costs more than its rows alone)
+        bounds = _bounds(tr)
+        newton = ([_newton(tr, x, bounds) for x in x0] if method == "auto"
+                  else [(None, 0)] * len(x0))
+    best = sol
+    for i, (start, (p, nit)) in enumerate(zip(x0, newton, strict=True)):
+        if p is None and method == "auto" and given:  # the batch left the easy case here
+            p, nit = _newton(tr, start, _bounds(tr))
+        alt = _accept(tr, p, nit)
+        if alt is None and method == "auto":
+            if i == 0 and not cold:
+                alt = _solve(tr, start, method, maxiter)
+            elif p is None or not tr.merit(p)[0] < best.J:
+                continue
+            else:
+                start = p
+        if alt is None:
+            alt = _solve(tr, start, "slsqp", maxiter)
+        best = _better(best, alt)
+    return best
+
+
+def _gain_bound(tr, p):
+    """Decrease of the effort one Newton step from ``p`` predicts (nondimensional; ``inf`` when
+    the reduced Hessian is not positive definite there, so no step is predicted)."""
+    J, gJ, E, gE, _, _, H, _ = tr.evaluate(p, inequalities=False, fit=True)
+    n = tr.K + 1
+    Z = np.linalg.qr(gE.T, mode="complete")[0][:, 2:]
+    if not np.linalg.eigvalsh(Z.T @ H @ Z)[0] > 0.0:
+        return math.inf
+    kkt = np.zeros((n + 2, n + 2))
+    kkt[:n, :n], kkt[:n, n:], kkt[n:, :n] = H, gE.T, gE
+    dp = np.linalg.solve(kkt, np.concatenate([-gJ, -E]))[:n]
+    return max(-(float(gJ @ dp) + 0.5 * float(dp @ H @ dp)), 0.0)
+
+
+def _finish(sol, make, method, maxiter, max_terms, rtol, cold=True, newton=None):
+    """The best of the starts (:func:`_other_starts`), with the sine basis grown until the
+    effort settles.
+
+    From ``K`` terms to ``min(2K, max_terms)`` (the new terms zero at first, the quadrature
+    nodes in proportion): where the inequalities are inactive, one Newton step on the larger
+    basis (on the same nodes, so that only the basis differs) predicts the effort it saves,
+    and a prediction below ``rtol`` of the effort keeps the plan; otherwise (and where the
+    speed floor or thruster limit binds, as near a stall, where the shape is sharpest) the
+    larger basis is solved from the smaller's shape and kept, and it grows again until that
+    saves less than ``rtol``.
+    """
+    best = cur = _other_starts(sol, method, maxiter, cold, newton)
+    K = cur.tr.K
+    while cur.feasible and K < max_terms:
+        K2 = min(2 * K, max_terms)
+        p0 = np.zeros(K2 + 1)
+        p0[:K] = cur.p[:K]
+        p0[K2] = cur.p[K]
+        # the gain of the larger basis alone: on the present quadrature nodes
+        if cur.slack > 0.0 and _gain_bound(make(K2, cur.tr.n), p0) <= rtol * cur.J + _J_NIL:
+            break
+        tr2 = make(K2)
+        nxt = _solve(tr2, p0, method, maxiter)
+        if not nxt.feasible:
+            break
+        J0 = float(tr2.merit(p0)[0])  # the smaller basis's shape on the new nodes
+        settled = J0 - nxt.J <= rtol * J0 + _J_NIL
+        best = _better(replace(nxt, message=f"{nxt.message} ({K2} sine terms)"), best)
+        cur, K = nxt, K2
+        if settled:
+            break
+    return best
+
+
 def plan_hop(
     start,
     aim,
@@ -774,6 +975,8 @@ def plan_hop(
     maxiter=200,
     warm=None,
     method="auto",
+    max_terms=20,
+    effort_rtol=1e-4,
 ):
     """Plan the minimum-effort hop from ``start`` to ``aim`` arriving at ``gamma_f``.
 
@@ -811,6 +1014,20 @@ def plan_hop(
         problem (exact Hessian, a handful of iterations), accepted when the speed floor and the
         thruster limit are then inactive, with SLSQP otherwise (or if Newton does not
         converge). ``"slsqp"``: SLSQP only.
+    max_terms : int, optional
+        Largest sine basis: the basis doubles from ``terms`` (up to this) while that saves
+        more than ``effort_rtol`` of the effort (where the inequalities are inactive, as one
+        Newton step on the larger basis predicts; where the speed floor or thruster limit
+        binds, as solved). With 20 terms the flown effort of the benchmark's random hops is
+        within 0.2 % of the collocation optimum (under the same floor) but where the floor
+        binds at a sharp apex; more terms make sharper, slower apexes, which a launch error of
+        a few degrees can then no longer follow.
+    effort_rtol : float, optional
+        Relative saving of the effort that grows the basis.
+
+    Every solve is also started from the unguided shape at the flight times
+    :data:`T_STARTS` (and from the unguided arc when ``warm`` is given): the effort can have
+    two local minima in ``t_f``, and the better is kept.
 
     Returns
     -------
@@ -839,69 +1056,36 @@ def plan_hop(
         d, dz, gamma_i, gamma_f, speed, g, terms, min_speed_fraction, max_lateral_accel, n_nodes
     )
     K = terms
-    bounds = [(-math.pi, math.pi)] * K + [(0.05 * tr.tb, 20.0 * tr.tb)]
-    x0 = _initial_guess(tr, K, bounds, warm, float(gamma_f))
-    p = prof = None
-    if method == "auto":
-        p, nit = _newton(tr, x0, bounds)
-        if p is not None:
-            prof = tr.profiles(p)
-            Jn, E, In = tr.values(prof, p)
-            if float(np.max(np.abs(E))) > 1e-9 or float(np.min(In)) <= 0.0:
-                p = None  # an inequality binds: SLSQP handles the active set
-            else:
-                success, message = True, "Newton-SQP converged (inequalities inactive)"
-    elif method != "slsqp":
+
+    def make(k, n=None):
+        return _Transcription(d, dz, gamma_i, gamma_f, speed, g, k, min_speed_fraction,
+                              max_lateral_accel, n or _nodes_for(k, terms, n_nodes))
+
+    if method not in ("auto", "slsqp"):
         raise ValueError(f"method: expected 'auto' or 'slsqp', got {method!r}")
-    if p is None:
-        memo = {}
-
-        def both(p):
-            key = p.tobytes()
-            if key not in memo:
-                memo.clear()
-                memo[key] = tr.evaluate(p)
-            return memo[key]
-
-        cons = [
-            {"type": "eq", "fun": lambda p: both(p)[2], "jac": lambda p: both(p)[3]},
-            {"type": "ineq", "fun": lambda p: both(p)[4], "jac": lambda p: both(p)[5]},
-        ]
-        from scipy.optimize import minimize
-
-        res = minimize(
-            lambda p: both(p)[0],
-            x0,
-            jac=lambda p: both(p)[1],
-            method="SLSQP",
-            bounds=bounds,
-            constraints=cons,
-            options={"maxiter": maxiter, "ftol": 1e-10},
-        )
-        p = res.x
-        success, message, nit = bool(res.success), str(res.message), int(res.nit)
-        Jn, _, E, _, In, _ = tr.evaluate(p)
-        prof = None
-    closure = float(np.max(np.abs(E)))
-    if closure > 1e-6 or float(np.min(In)) < -1e-6:
+    x0 = _initial_guess(tr, K, _bounds(tr), warm, float(gamma_f))
+    sol = _finish(_solve(tr, x0, method, maxiter), make, method, maxiter, max_terms,
+                  effort_rtol, cold=warm is None)
+    if not sol.feasible:
         if max_lateral_accel is not None:
             raise InfeasibleHop(
                 f"no hop within the thruster limit {max_lateral_accel:.3f} m/s² reaches the aim "
-                f"at γ_f = {math.degrees(gamma_f):.2f}° ({message})"
+                f"at γ_f = {math.degrees(gamma_f):.2f}° ({sol.message})"
             )
         raise InfeasibleHop(
             f"no trajectory found that reaches the aim at γ_f = {math.degrees(gamma_f):.2f}° "
-            f"(end-point error {closure * tr.ell:.3g} m; {message})"
+            f"(end-point error {sol.closure * tr.ell:.3g} m; {sol.message})"
         )
-    return _make_plan(start, aim, psi, gamma_i, gamma_f, speed, g, tr, p, prof, Jn, success,
-                      message, nit)
+    return _make_plan(start, aim, psi, gamma_i, gamma_f, speed, g, sol)
 
 
-def _make_plan(start, aim, psi, gamma_i, gamma_f, speed, g, tr, p, prof, Jn, success, message,
-               nit):
-    """The :class:`HopPlan` of the solved shape ``p`` of the transcription ``tr``."""
+def _make_plan(start, aim, psi, gamma_i, gamma_f, speed, g, sol):
+    """The :class:`HopPlan` of a solve (:class:`_Solved`)."""
+    tr, p, Jn = sol.tr, sol.p, sol.J
+    success, nit = sol.success, sol.iterations
+    message = sol.message
     K = tr.K
-    gam, _, V, x, z, a = tr.profiles(p) if prof is None else prof
+    gam, _, V, x, z, a = tr.profiles(p) if sol.prof is None else sol.prof
     U = tr.ell / tr.T0
     t_f = float(p[K] * tr.T0)
     return HopPlan(
@@ -929,18 +1113,21 @@ def _make_plan(start, aim, psi, gamma_i, gamma_f, speed, g, tr, p, prof, Jn, suc
 
 
 def plan_hops(start, aim, gamma_i, speed, gammas, g, *, terms=10, min_speed_fraction=0.1,
-              max_lateral_accel=None, n_nodes=_N_NODES, warm=None):
+              max_lateral_accel=None, n_nodes=_N_NODES, warm=None, max_terms=20,
+              effort_rtol=1e-4):
     """:func:`plan_hop` of one hop at several impact angles, solved together.
 
     Newton's iterations run on all the angles at once (one pass of numpy calls per iteration
-    for the whole batch); an angle whose solve leaves the easy case (the speed floor or the
+    for the whole batch), and so do those of every angle's extra starts (the other local
+    optima in ``t_f``); an angle whose solve leaves the easy case (the speed floor or the
     thruster limit binds, the Hessian needs a shift, the box or the line search stalls the
     step) is solved again alone by :func:`plan_hop`, with its SLSQP fallback. The optimum of
     each angle is the one :func:`plan_hop` finds, to the same tolerances.
 
     Parameters
     ----------
-    start, aim, gamma_i, speed, g, terms, min_speed_fraction, max_lateral_accel, n_nodes
+    start, aim, gamma_i, speed, g, terms, min_speed_fraction, max_lateral_accel, n_nodes, \
+    max_terms, effort_rtol
         As :func:`plan_hop`.
     gammas : sequence of float
         Commanded impact angles (rad).
@@ -955,7 +1142,8 @@ def plan_hops(start, aim, gamma_i, speed, gammas, g, *, terms=10, min_speed_frac
     """
     gammas = [float(x) for x in gammas]
     kw = dict(terms=terms, min_speed_fraction=min_speed_fraction,
-              max_lateral_accel=max_lateral_accel, n_nodes=n_nodes)
+              max_lateral_accel=max_lateral_accel, n_nodes=n_nodes, max_terms=max_terms,
+              effort_rtol=effort_rtol)
 
     def alone(gf):
         try:
@@ -971,21 +1159,36 @@ def plan_hops(start, aim, gamma_i, speed, gammas, g, *, terms=10, min_speed_frac
     if len(gammas) < 2 or d <= 1e-9 or v_aim2 <= (min_speed_fraction * speed) ** 2:
         return [alone(gf) for gf in gammas]  # (the errors plan_hop raises)
     K = terms
-    trs = [_Transcription(d, dz, gamma_i, gf, speed, g, K, min_speed_fraction,
-                          max_lateral_accel, n_nodes) for gf in gammas]
-    bounds = [(-math.pi, math.pi)] * K + [(0.05 * trs[0].tb, 20.0 * trs[0].tb)]
-    x0 = np.array([_initial_guess(tr, K, bounds, None if warm is None else warm(gf), gf)
-                   for tr, gf in zip(trs, gammas, strict=True)])
-    out = []
+
+    def maker(gf):
+        return lambda k, n=None: _Transcription(d, dz, gamma_i, gf, speed, g, k,
+                                                min_speed_fraction, max_lateral_accel,
+                                                n or _nodes_for(k, terms, n_nodes))
+
+    trs = [maker(gf)(K) for gf in gammas]
+    bounds = _bounds(trs[0])
+    warms = [None if warm is None else warm(gf) for gf in gammas]
+    x0 = np.array([_initial_guess(tr, K, bounds, w, gf)
+                   for tr, w, gf in zip(trs, warms, gammas, strict=True)])
     solved = _newton_batch(_Batch(trs), x0, bounds)
-    for tr, gf, (p, nit) in zip(trs, gammas, solved, strict=True):
-        if p is not None:
-            prof = tr.profiles(p)
-            Jn, E, In = tr.values(prof, p)
-            if float(np.max(np.abs(E))) <= 1e-9 and float(np.min(In)) > 0.0:
-                out.append(_make_plan(start, aim, psi, gamma_i, gf, speed, g, tr, p, prof, Jn,
-                                      True, "Newton-SQP converged (inequalities inactive)",
-                                      nit))
-                continue
-        out.append(alone(gf))
+    sols = [_accept(tr, p, nit) for tr, (p, nit) in zip(trs, solved, strict=True)]
+    colds = [w is None for w in warms]
+    # the extra starts of every angle solved so far, in one batch
+    extra = [(i, _start_points(trs[i], colds[i])) for i, sol in enumerate(sols) if sol is not None]
+    rows = []
+    if extra:
+        rows = _newton_batch(_Batch([trs[i] for i, x in extra for _ in x]),
+                             np.concatenate([x for _, x in extra]), bounds)
+    newton, at = {}, 0
+    for i, x in extra:
+        newton[i], at = rows[at:at + len(x)], at + len(x)
+    out = []
+    for i, (gf, sol) in enumerate(zip(gammas, sols, strict=True)):
+        if sol is not None:
+            sol = _finish(sol, maker(gf), "auto", 200, max_terms, effort_rtol, colds[i],
+                          newton[i])
+        if sol is not None and sol.feasible:
+            out.append(_make_plan(start, aim, psi, gamma_i, gf, speed, g, sol))
+        else:
+            out.append(alone(gf))
     return out
