@@ -50,6 +50,8 @@ __all__ = [
     "launch_speed_for",
     "check_ground",
     "check_clearance",
+    "check_arrival",
+    "flight_bounds",
     "surface_angle",
     "PLAN_ACCEL_MARGIN",
     "TIME_TO_GO_MODES",
@@ -535,6 +537,76 @@ def check_clearance(plan, ground, height=None):
         raise InfeasibleHop(
             f"the planned arc passes {-gap[k]:.3f} m below the ground at "
             f"({P[k, 0]:.2f}, {P[k, 1]:.2f}), {plan.t[k + 1]:.2f} s after launch"
+        )
+
+
+ARRIVAL_TOL = 0.05
+"""An unsaturated flight of a law must land this close to its aim (m), else the hop is refused
+(:func:`check_arrival`)."""
+T_MAX_FACTOR = 20.0
+"""A flight is given at most this many times the hop's expected flight time (and 60 s at
+least) to meet the ground (:func:`flight_bounds`)."""
+STEPS_PER_FLIGHT = 500
+"""The longest integration step is the expected flight time over this (and 0.2 s at least), so
+a flight takes at most ``T_MAX_FACTOR · STEPS_PER_FLIGHT`` steps of that length
+(:func:`flight_bounds`)."""
+
+
+def flight_bounds(law, r0, v0):
+    """``(t_max, max_step)`` for :func:`fly` (s): the work of a flight, bounded by the hop.
+
+    The expected flight time ``t_e`` is the plan's ``t_f`` for a law that follows one, else the
+    law's time to go at launch (``law.time_to_go_at``); ``t_max = max(60 s, T_MAX_FACTOR t_e)``
+    and ``max_step = max(0.2 s, t_e / STEPS_PER_FLIGHT)``: a slow hop on a small body (flight
+    times of hours) is given its time, in a bounded number of steps, and a hop of a few
+    seconds keeps the 0.2 s step and 60 s limit of :func:`fly`.
+    """
+    plan = getattr(law, "plan", None)
+    t_e = None
+    if plan is not None:
+        t_e = float(plan.t_f)
+    elif hasattr(law, "time_to_go_at"):
+        t_e = float(law.time_to_go_at(np.asarray(r0, float), np.asarray(v0, float)))
+        if hasattr(law, "reset"):
+            law.reset()
+    if t_e is None or not math.isfinite(t_e) or t_e <= 0.0:
+        return 60.0, 0.2
+    return max(60.0, T_MAX_FACTOR * t_e), max(0.2, t_e / STEPS_PER_FLIGHT)
+
+
+def check_arrival(flight, max_lateral_accel=None, name="the law", tol=ARRIVAL_TOL):
+    """Refuse a hop whose flight, with the thruster unsaturated, does not land at the aim.
+
+    An unsaturated guided flight that lands farther than ``tol`` from its aim shows that the
+    law cannot fly the hop (its time to go is inconsistent with the path the lateral thrust
+    can bend, or the ground is met before the aim): the landing the planner predicted the
+    bounces from is not where the robot arrives.
+
+    Parameters
+    ----------
+    flight : Flight
+        A landed flight of the nominal launch.
+    max_lateral_accel : float, optional
+        Thruster limit (m/s²); a flight that reached it is not checked (its miss is the
+        thruster's).
+    name : str, optional
+        Names the law in the message.
+    tol : float, optional
+        Largest miss (m).
+
+    Raises
+    ------
+    InfeasibleHop
+    """
+    if max_lateral_accel is not None and flight.max_lateral_accel >= max_lateral_accel * (
+            1.0 - 1e-9):
+        return
+    if not flight.miss <= tol:
+        x, y, _ = flight.landing_position.tolist()
+        raise InfeasibleHop(
+            f"{name} does not bring the robot to the aim: its flight lands {flight.miss:.3g} m "
+            f"from it, at ({x:.2f}, {y:.2f}) after {flight.flight_time:.3g} s, with the "
+            f"thruster unsaturated"
         )
 
 

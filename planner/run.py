@@ -16,6 +16,8 @@ The result types (:class:`HopRecord`, :class:`Event`, :class:`VariantRun`,
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from hopmission.guidance import (
@@ -24,7 +26,8 @@ from hopmission.guidance import (
     launch_velocity,
     prepare_hop,
 )
-from hopmission.guidance.flight import check_ground
+from hopmission.guidance.flight import check_arrival, check_ground, flight_bounds
+from hopmission.guidance.genex import predicted_effort
 from hopmission.guidance.navigation import fly_navigated, initial_knowledge, settle_knowledge
 
 from .bounce import settle
@@ -43,6 +46,18 @@ def _dispersed_velocity(m, start, aim, speed, rng):
         return launch_velocity(start, aim, gi, speed)
     dg, dpsi, dv = rng.normal(0.0, 1.0, 3) * np.array([d.angle, d.heading, d.speed])
     return launch_velocity(start, aim, gi + dg, speed * (1.0 + dv), dpsi)
+
+
+def _law_effort(law, start, v0, m):
+    """Predicted effort of a hop without a finite planned one (m²/s³): the plan's, else the
+    open-loop GENEX solution's from the launch over the law's time to go there."""
+    plan = getattr(law, "plan", None)
+    if plan is not None:
+        return float(plan.effort)
+    T = float(law.time_to_go_at(start, v0))
+    law.reset()
+    return float(predicted_effort(start, v0, law.aim, law.final_velocity(start, v0), T,
+                                  m.guidance.order, m.gravity))
 
 
 def fly_leg(
@@ -103,9 +118,11 @@ def fly_leg(
     )
     ground = m.terrain.ground()
     check_ground(law, ground, start, gi)
+    v_nominal = launch_velocity(start, choice.aim, gi, speed)
     v0 = _dispersed_velocity(m, start, choice.aim, speed, rng)
+    t_max, max_step = flight_bounds(law, start, v_nominal)
     opts = dict(t0=0.0, max_lateral_accel=m.robot.max_lateral_accel,
-                thruster_elevation=m.robot.thruster_elevation)
+                thruster_elevation=m.robot.thruster_elevation, t_max=t_max, max_step=max_step)
     if nav is None:
         f, navigated = fly(law, start, v0, m.gravity, ground, **opts), None
     else:  # flown on the estimate, from the true start
@@ -114,6 +131,14 @@ def fly_leg(
         f = navigated.flight
     if not f.landed:
         raise InfeasibleHop(f"did not meet the ground within {f.t[-1]:.1f} s ({f.message})")
+    if nav is None:  # the nominal launch must arrive: the chain was predicted from the aim
+        nominal = f if m.robot.launch_dispersion is None else fly(
+            law, start, v_nominal, m.gravity, ground, **opts)
+        if nominal.landed:
+            check_arrival(nominal, m.robot.max_lateral_accel,
+                          f"the {m.guidance.time_to_go} law")
+    if not np.isfinite(choice.predicted_effort):  # no plan: the law's own prediction
+        choice = replace(choice, predicted_effort=_law_effort(law, start, v_nominal, m))
     b = settle(
         m.terrain,
         f.landing_position,

@@ -827,6 +827,20 @@ def hop_missions(draw, folder):
     return yaml.safe_dump(mission, sort_keys=False, width=100), label
 
 
+def _keep_grids(text, folder):
+    """The case's text, its heightmap copied to the report folder (the case's grids are
+    removed after it) and the path in the text pointing there."""
+    if not REPORT:
+        return text
+    out = Path(REPORT)
+    out.mkdir(parents=True, exist_ok=True)
+    for p in folder.glob("hm-*.npy"):
+        if str(p) in text:
+            shutil.copy(p, out / p.name)
+            text = text.replace(str(p), str(out / p.name))
+    return text
+
+
 def test_random_hops_complete_or_refuse_in_one_line(worker, tmp_path):
     tally = Tally("fuzz-hops", tmp_path)
     folder = tmp_path / "grids"
@@ -843,11 +857,12 @@ def test_random_hops_complete_or_refuse_in_one_line(worker, tmp_path):
         if outcome == "ok":
             tally.counts["landings checked"] += len(detail)
         elif outcome == "hang":
-            tally.fail(f"{label}: no answer within {TIME_BOUND} s", text)
+            tally.fail(f"{label}: no answer within {TIME_BOUND} s", _keep_grids(text, folder))
         elif outcome == "died":
-            tally.fail(f"{label}: the worker died (exit code {detail})", text)
+            tally.fail(f"{label}: the worker died (exit code {detail})",
+                       _keep_grids(text, folder))
         elif outcome == "error" and not tally.known_fault(detail):
-            tally.fail(f"{label}: {detail}", text)
+            tally.fail(f"{label}: {detail}", _keep_grids(text, folder))
         for p in folder.glob("hm-*.npy"):
             p.unlink()
 

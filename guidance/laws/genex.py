@@ -8,7 +8,10 @@ on the velocity normals of :func:`hopmission.guidance.frames.hop_frame`, with th
 :func:`hopmission.guidance.time_to_go.min_effort_time_to_go` (``min_effort``, tracked by
 Newton's method from the last call's root). It is also the planned law's fallback.
 
-Terminal rule: the time to go in the gains is ``max(T, T_floor)`` (default 0.05 s).
+Terminal rule: the time to go in the gains ``K₁/T²``, ``K₂/T`` is ``max(T, T_floor)`` (default
+0.05 s), while the zero-effort errors are still predicted over ``T`` itself. (Predicting them over
+the floor asks the robot to arrive ``T_floor - T`` later than it will: at tens of m/s a
+metre past the aim, which the lateral thrust can only answer by turning the robot round.)
 
 The scalar form (:meth:`GenexLaw.evaluate`) and the batched form (:class:`BatchedGenexLaw`, one
 element per run) are the same arithmetic, side by side.
@@ -31,6 +34,9 @@ from ..time_to_go import (
 from .base import BatchedLaw, Law
 
 __all__ = ["GenexLaw", "BatchedGenexLaw", "prepare_min_effort", "prepare_range"]
+
+_T_MIN = 1e-9
+"""Smallest time to go in the zero-effort errors (s): the range estimate is 0 at the aim."""
 
 
 def _prepare(time_to_go):
@@ -146,13 +152,17 @@ class GenexLaw(Law):
         """The command on plain floats: ``(u_v, u_h, t_go)`` (m/s², m/s², s)."""
         ax, ay, az = self._aim
         T = self._time_to_go(x, y, z, vx, vy, vz)
-        Te = T if T > self.t_floor else self.t_floor
+        k1, k2 = self._k1, self._k2
+        if T < self.t_floor:  # the gains at the floor, the zero-effort errors at T itself
+            Tp = T if T > _T_MIN else _T_MIN
+            k1, k2 = k1 * (Tp / self.t_floor) ** 2, k2 * (Tp / self.t_floor)
+        else:
+            Tp = T
         V2 = vx * vx + vy * vy + vz * vz
         Vf = math.sqrt(max(V2 - 2.0 * self.g * (az - z), 0.0))
         fx, fy, fz = self._dir
         ux, uy, uz = genex_components(ax - x, ay - y, az - z, vx, vy, vz, Vf * fx - vx,
-                                      Vf * fy - vy, Vf * fz - vz, Te, self._k1, self._k2,
-                                      self._gc)
+                                      Vf * fy - vy, Vf * fz - vz, Tp, k1, k2, self._gc)
         nvx, nvy, nvz, nhx, nhy, nhz = hop_frame_scalar(vx, vy, vz, self._lx, self._ly)
         return ux * nvx + uy * nvy + uz * nvz, ux * nhx + uy * nhy + uz * nhz, T
 
@@ -199,11 +209,13 @@ class BatchedGenexLaw(BatchedLaw):
         law = self.law
         ax, ay, az = law._aim
         T = self.time_to_go(idx, x, y, z, vx, vy, vz)
-        Te = np.where(T > law.t_floor, T, law.t_floor)
+        Tp = np.maximum(T, _T_MIN)
+        r = np.where(T < law.t_floor, Tp / law.t_floor, 1.0)  # the gains at the floor
         V2 = vx * vx + vy * vy + vz * vz
         Vf = np.sqrt(np.maximum(V2 - 2.0 * law.g * (az - z), 0.0))
         fx, fy, fz = law._dir
         ux, uy, uz = genex_components(ax - x, ay - y, az - z, vx, vy, vz, Vf * fx - vx,
-                                      Vf * fy - vy, Vf * fz - vz, Te, law._k1, law._k2, law._gc)
+                                      Vf * fy - vy, Vf * fz - vz, Tp, law._k1 * r * r,
+                                      law._k2 * r, law._gc)
         nx, ny, nz, hx, hy, hz = hop_frame_scalar(vx, vy, vz, law._lx, law._ly, np.sqrt)
         return ux * nx + uy * ny + uz * nz, ux * hx + uy * hy + uz * hz, T
