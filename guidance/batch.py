@@ -25,20 +25,22 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import integrate
-from .flight import STALL_SPEED, Flight, fly
+from .flight import STALL_SPEED, Flight, fly, hover_time
 from .frames import hop_frame_scalar
 
-__all__ = ["BatchFlight", "fly_batch", "LANDED", "TIMEOUT", "LEFT_TERRAIN", "BELOW_GROUND"]
+__all__ = ["BatchFlight", "fly_batch", "LANDED", "TIMEOUT", "LEFT_TERRAIN", "BELOW_GROUND",
+           "HOVERING"]
 
-LANDED, TIMEOUT, LEFT_TERRAIN, BELOW_GROUND = 0, 1, 2, 3
-_FROM_INTEGRATION = np.empty(4, dtype=np.int64)  # integrate's row status -> a flight's
-_FROM_INTEGRATION[[integrate.EVENT, integrate.END, integrate.UNDEFINED, integrate.STALLED]] = (
-    LANDED, TIMEOUT, LEFT_TERRAIN, TIMEOUT)
+LANDED, TIMEOUT, LEFT_TERRAIN, BELOW_GROUND, HOVERING = 0, 1, 2, 3, 4
+_FROM_INTEGRATION = np.empty(5, dtype=np.int64)  # integrate's row status -> a flight's
+_FROM_INTEGRATION[[integrate.EVENT, integrate.END, integrate.UNDEFINED, integrate.STALLED,
+                   integrate.STOPPED]] = (LANDED, TIMEOUT, LEFT_TERRAIN, TIMEOUT, HOVERING)
 _STATUS_TEXT = {
     LANDED: "a termination event occurred",
     TIMEOUT: "no ground contact before t_max",
     LEFT_TERRAIN: "the flight left the terrain",
     BELOW_GROUND: "the hop starts below the ground",
+    HOVERING: "the robot hovers at its energy ceiling, held up by the lateral thrust",
 }
 
 
@@ -57,7 +59,9 @@ class BatchFlight:
     max_lateral_accel : ndarray, shape (N,)
         Largest ``|u|`` at the accepted steps (m/s²).
     status : ndarray of int, shape (N,)
-        :data:`LANDED`, :data:`TIMEOUT`, :data:`LEFT_TERRAIN` or :data:`BELOW_GROUND`.
+        :data:`LANDED`, :data:`TIMEOUT`, :data:`LEFT_TERRAIN`, :data:`BELOW_GROUND` or
+        :data:`HOVERING` (ended as :func:`hopmission.guidance.flight.fly` ends a hover: below
+        its ``STALL_SPEED`` for longer than its hover time).
     scalar : ndarray of bool, shape (N,)
         Runs flown one by one by :func:`hopmission.guidance.flight.fly` (a law without a
         batched form).
@@ -221,13 +225,25 @@ def fly_batch(
             uv, uh, _ = fun.commands(idx, t, Y)
             umax[idx] = np.maximum(umax[idx], np.hypot(uv, uh))
 
+        slow_since = np.full(N, np.nan)  # when each run last fell below STALL_SPEED
+        t_hover = hover_time(g)
+
+        def hovering(idx, t, Y):  # the scalar flight's hover check, per run
+            V2 = np.einsum("ij,ij->i", Y[:, 3:6], Y[:, 3:6])
+            slow = V2 < STALL_SPEED * STALL_SPEED
+            since = np.where(slow, np.where(np.isnan(slow_since[idx]), t, slow_since[idx]),
+                             np.nan)
+            slow_since[idx] = since
+            return slow & (t - since > t_hover)
+
         below = ~(event(out_y) >= -1e-9)
         status[below] = BELOW_GROUND
         live = np.flatnonzero(~below)
         if live.size:
             res = integrate.dopri45_batch(fun, live, float(t0), out_y[live], t_end, rtol=rtol,
                                           atol=atol, event=event, max_step=max_step,
-                                          record=keep if record else None, quadrature=(6,))
+                                          record=keep if record else None, quadrature=(6,),
+                                          stop=hovering)
             out_t[live], out_y[live], nfev[live] = res.t, res.y, res.nfev
             status[live] = _FROM_INTEGRATION[res.status]
     else:

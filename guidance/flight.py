@@ -68,6 +68,12 @@ that slow is within ``STALL_SPEED² / 2g`` of the energy ceiling; an arc passes 
 ``2 STALL_SPEED / g``, and only a law holding the robot up against gravity stays."""
 
 
+def hover_time(g):
+    """How long a flight may stay below :data:`STALL_SPEED` before it counts as hovering (s):
+    ``max(1 s, HOVER_STALLS · STALL_SPEED / g)``."""
+    return max(1.0, HOVER_STALLS * STALL_SPEED / g)
+
+
 @dataclass(frozen=True, eq=False)
 class Flight:
     """One guided hop from launch to ground contact.
@@ -337,7 +343,7 @@ def fly(
     def contact(t, y):
         return y[2] - ground(y[0], y[1])
 
-    hover_time = max(1.0, HOVER_STALLS * stall / g)
+    t_hover = hover_time(g)
     slow_since = [None]  # when the speed last fell below STALL_SPEED (None: it is above)
 
     def hovering(t, y):
@@ -349,7 +355,7 @@ def fly(
         if slow_since[0] is None:
             slow_since[0] = t
             return None
-        if t - slow_since[0] <= hover_time:
+        if t - slow_since[0] <= t_hover:
             return None
         return (f"the robot hovers at its energy ceiling: below {stall:g} m/s for "
                 f"{t - slow_since[0]:.2f} s at ({y[0]:.2f}, {y[1]:.2f}, {y[2]:.2f}), "

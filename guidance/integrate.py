@@ -46,7 +46,7 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = ["Integration", "BatchIntegration", "dopri45", "dopri45_batch", "EVENT", "END",
-           "UNDEFINED", "STALLED"]
+           "UNDEFINED", "STALLED", "STOPPED"]
 
 # Dormand–Prince 5(4) tableau
 _C = (0.0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1.0, 1.0)
@@ -580,9 +580,10 @@ def _locate(fun, event, t0, y0, f0, t1, y1, f1, g0, g1, aux=None, xs=None, a1=No
     return tr, ye, fe, nfev, ae, located
 
 
-EVENT, END, UNDEFINED, STALLED = 0, 1, 2, 3
+EVENT, END, UNDEFINED, STALLED, STOPPED = 0, 1, 2, 3, 4
 """How a row of :func:`dopri45_batch` ended: the terminal event, the end of the interval, an
-undefined event (``nan``: the state left the event's domain), the step size below 1e-14."""
+undefined event (``nan``: the state left the event's domain), the step size below 1e-14, or
+ended by ``stop``."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -596,7 +597,7 @@ class BatchIntegration:
     y : ndarray, shape (N, n)
         The states there.
     status : ndarray of int, shape (N,)
-        :data:`EVENT`, :data:`END`, :data:`UNDEFINED` or :data:`STALLED`.
+        :data:`EVENT`, :data:`END`, :data:`UNDEFINED`, :data:`STALLED` or :data:`STOPPED`.
     nfev : ndarray of int, shape (N,)
         Right-hand-side evaluations per row.
     """
@@ -744,7 +745,7 @@ class _RowQuadrature:
 
 
 def dopri45_batch(fun, idx, t0, y0, t_end, *, rtol=1e-7, atol=1e-7, event=None,
-                  max_step=math.inf, record=None, quadrature=()):
+                  max_step=math.inf, record=None, quadrature=(), stop=None):
     """Integrate ``N`` independent states ``y' = fun(t, y)``, one per row, each on its own.
 
     The method of :func:`dopri45` (the same tableau, error norm, controller, initial step and
@@ -775,6 +776,10 @@ def dopri45_batch(fun, idx, t0, y0, t_end, *, rtol=1e-7, atol=1e-7, event=None,
     quadrature : sequence of int, optional
         As :func:`dopri45`: those components of each row's returned state are the quadrature
         of their right-hand side at the row's accepted states.
+    stop : callable, optional
+        ``stop(idx, t, Y) -> bool array``, called at the accepted steps' ends of the rows that
+        go on (after the event check), as ``stop`` of :func:`dopri45`: a row where it is true
+        ends there (:data:`STOPPED`).
 
     Returns
     -------
@@ -851,8 +856,15 @@ def dopri45_batch(fun, idx, t0, y0, t_end, *, rtol=1e-7, atol=1e-7, event=None,
             if record is not None and ib.size:
                 record(idx[ib], tn[adv].copy(), Ya[adv].copy())
             done = t[ib] >= t_end[ib]
+            if stop is not None and ib.size:
+                halt = np.asarray(stop(idx[ib], t[ib], Y[ib]), dtype=bool) & ~done
+                if halt.any():
+                    h_ = ib[halt]
+                    status[h_] = STOPPED
+                    out_t[h_], out_y[h_] = t[h_], Y[h_]
+                    done = done | halt
             if done.any():
-                d = ib[done]
+                d = ib[done & (status[ib] != STOPPED)]
                 status[d] = END
                 out_t[d], out_y[d] = t[d], Y[d]
             still = ib[~done]

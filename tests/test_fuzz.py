@@ -77,12 +77,10 @@ TIME_BOUND = 60.0
 MISS_TOL = 0.05
 
 #: Faults of the flight and planning numerics (not of the input layer), counted and reported,
-#: not failed: (pattern of the outcome, what it is).
-KNOWN = [
-    (r"v_land does not point into the terrain", "routing's drift scan on a sawtooth"),
-    (r"r_land is -?[\d.e-]+ m from the terrain surface", "landing just past a sharp edge"),
-    (r"did not meet the ground within", "min_effort time to go hovering"),
-]
+#: not failed: (pattern of the outcome, what it is). None is known: the drift scan on a
+#: sawtooth, the landing just past a sharp edge and the min_effort hover were fixed at their
+#: cause and fail again if they recur.
+KNOWN: list[tuple[str, str]] = []
 
 FUZZ_SETTINGS = dict(deadline=None, database=None, derandomize=not (LONG or _N),
                      suppress_health_check=list(HealthCheck))

@@ -180,3 +180,28 @@ def _plane(aim):
         return k * (x * aim[0] + y * aim[1])
 
     return ground
+
+
+def test_a_batched_flight_held_up_at_its_energy_ceiling_is_ended_as_the_scalar_one():
+    # the hover above, flown by fly_batch with two ordinary launches beside it: the hovering
+    # run ends as a hover at the scalar flight's state, the others land; before, the batch
+    # integrated the hover on to t_max = 60 s
+    from hopmission.guidance.batch import HOVERING, LANDED, fly_batch
+
+    g, top, edge = 9.81, 3.2388499037965435, 10.031252454984239
+    aim = np.array([13.448732170032283, 0.0, top])
+
+    def height(x, y):
+        return np.minimum(top, np.maximum(0.0, (np.asarray(x) - edge) * top / 0.1))
+
+    law = GenexLaw(aim, math.radians(-86.8723401176242), 0.0, g, time_to_go="min_effort")
+    v0 = launch_velocity(np.zeros(3), aim, math.radians(40.20478757723936), 14.693903976002979)
+    scalar = fly(law, np.zeros(3), v0, g, lambda x, y: float(height(x, y)))
+    assert not scalar.landed and "hovers" in scalar.message
+    ok = launch_velocity(np.zeros(3), aim, math.radians(60.0),
+                         ballistic_launch_speed(np.zeros(3), aim, math.radians(60.0), g))
+    b = fly_batch(law, np.zeros((3, 3)), np.stack([ok, v0, ok]), g, height)
+    assert b.status.tolist() == [LANDED, HOVERING, LANDED]
+    assert "hovers" in b.message(1)
+    assert b.landing_time[1] == pytest.approx(scalar.landing_time, abs=1e-6)
+    assert np.allclose(b.landing_position[1], scalar.landing_position, atol=1e-6)
