@@ -58,6 +58,9 @@ from .launch import hop_geometry
 __all__ = ["HopPlan", "plan_hop", "plan_hops"]
 
 _N_NODES = 129
+_MAX_EVALS = 200
+"""The SLSQP fallback gives up after this many evaluations of the transcription (a converging
+solve takes tens; a line search that cannot descend took thousands, half a second a plan)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -855,10 +858,17 @@ def plan_hop(
         raise ValueError(f"method: expected 'auto' or 'slsqp', got {method!r}")
     if p is None:
         memo = {}
+        evals = [0]
 
         def both(p):
             key = p.tobytes()
             if key not in memo:
+                evals[0] += 1
+                if evals[0] > _MAX_EVALS:
+                    raise InfeasibleHop(
+                        f"no trajectory found that reaches the aim at γ_f = "
+                        f"{math.degrees(gamma_f):.2f}° (the optimiser did not converge in "
+                        f"{_MAX_EVALS} evaluations)")
                 memo.clear()
                 memo[key] = tr.evaluate(p)
             return memo[key]

@@ -122,8 +122,9 @@ def fly_leg(
     v0 = _dispersed_velocity(m, start, choice.aim, speed, rng)
     t_max, max_step = flight_bounds(law, start, v_nominal)
     opts = dict(t0=0.0, max_lateral_accel=m.robot.max_lateral_accel,
-                thruster_elevation=m.robot.thruster_elevation, t_max=t_max, max_step=max_step)
+                thruster_elevation=m.robot.thruster_elevation, t_max=t_max)
     if nav is None:
+        opts["max_step"] = max_step
         f, navigated = fly(law, start, v0, m.gravity, ground, **opts), None
     else:  # flown on the estimate, from the true start
         navigated = fly_navigated(law, true_start, v0, m.gravity, ground, nav, rng,

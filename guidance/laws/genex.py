@@ -8,10 +8,19 @@ on the velocity normals of :func:`hopmission.guidance.frames.hop_frame`, with th
 :func:`hopmission.guidance.time_to_go.min_effort_time_to_go` (``min_effort``, tracked by
 Newton's method from the last call's root). It is also the planned law's fallback.
 
-Terminal rule: the time to go in the gains ``K₁/T²``, ``K₂/T`` is ``max(T, T_floor)`` (default
-0.05 s), while the zero-effort errors are still predicted over ``T`` itself. (Predicting them over
-the floor asks the robot to arrive ``T_floor - T`` later than it will: at tens of m/s a
-metre past the aim, which the lateral thrust can only answer by turning the robot round.)
+Terminal rules (``T_floor``, default 0.05 s):
+
+* the time to go in the gains ``K₁/T²``, ``K₂/T`` is ``max(T, T_floor)``, while the zero-effort
+  errors are still predicted over ``T`` itself (predicting them over the floor asks the robot to
+  arrive ``T_floor - T`` later than it will: at tens of m/s a metre past the aim, which the
+  lateral thrust can only answer by turning the robot round);
+* once the aim is within ``|V| T_floor`` of the robot (less than ``T_floor`` away in a straight
+  line at its speed) the law coasts (commands zero). By then the command has converged to
+  millimetres of zero-effort miss, and what is left is the impact-angle error, which the gains
+  ``K₂/T`` would turn into a turn of thousands of m/s² in the last milliseconds; and the
+  minimum-effort root can vanish there (it merges with a maximum of the predicted effort as
+  the robot passes the aim), leaving only a far root of seconds that would send the robot
+  round again.
 
 The scalar form (:meth:`GenexLaw.evaluate`) and the batched form (:class:`BatchedGenexLaw`, one
 element per run) are the same arithmetic, side by side.
@@ -163,6 +172,10 @@ class GenexLaw(Law):
         fx, fy, fz = self._dir
         ux, uy, uz = genex_components(ax - x, ay - y, az - z, vx, vy, vz, Vf * fx - vx,
                                       Vf * fy - vy, Vf * fz - vz, Tp, k1, k2, self._gc)
+        dx, dy, dz = ax - x, ay - y, az - z
+        reach = V2 * self.t_floor * self.t_floor
+        if dx * dx + dy * dy + dz * dz < reach:  # the aim within T_floor at this speed: coast
+            return 0.0, 0.0, T
         nvx, nvy, nvz, nhx, nhy, nhz = hop_frame_scalar(vx, vy, vz, self._lx, self._ly)
         return ux * nvx + uy * nvy + uz * nvz, ux * nhx + uy * nhy + uz * nhz, T
 
@@ -218,4 +231,7 @@ class BatchedGenexLaw(BatchedLaw):
                                       Vf * fy - vy, Vf * fz - vz, Tp, law._k1 * r * r,
                                       law._k2 * r, law._gc)
         nx, ny, nz, hx, hy, hz = hop_frame_scalar(vx, vy, vz, law._lx, law._ly, np.sqrt)
-        return ux * nx + uy * ny + uz * nz, ux * hx + uy * hy + uz * hz, T
+        dx, dy, dz = ax - x, ay - y, az - z
+        on = dx * dx + dy * dy + dz * dz >= V2 * (law.t_floor * law.t_floor)  # else: coast
+        return (np.where(on, ux * nx + uy * ny + uz * nz, 0.0),
+                np.where(on, ux * hx + uy * hy + uz * hz, 0.0), T)
