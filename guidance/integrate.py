@@ -465,10 +465,17 @@ def dopri45(
             g_new = event(t_new, y_new)
             if g_prev > 0.0 and g_new <= 0.0:
                 a_new = None if aux is None else aux()
-                te, ye, fe, k, ae, located = _locate(
-                    fun, event, t, y, f, t_new, y_new, f_new, g_prev, g_new, aux, xs, a_new
+                te, ye, fe, k, ae, located, ee = _locate(
+                    fun, event, t, y, f, t_new, y_new, f_new, g_prev, g_new, aux, xs, a_new,
+                    atol, rtol
                 )
                 nfev += k
+                if ee > 1.0:  # the sub-step to the event fails the error test: shorter steps
+                    h = (te - t) * _shrink(ee, _FLOAT_OPS)
+                    rejected = True
+                    if h < 1e-14 * max(1.0, abs(t)):
+                        return done(False, "step size fell below 1e-14")
+                    continue
                 ts.append(te)
                 ys.append(ye)
                 fs.append(fe)
@@ -510,7 +517,8 @@ _LOCATE_STEPS = 80
 close the bracket of any step up to 1000 s long below 1e-15 of the time."""
 
 
-def _locate(fun, event, t0, y0, f0, t1, y1, f1, g0, g1, aux=None, xs=None, a1=None):
+def _locate(fun, event, t0, y0, f0, t1, y1, f1, g0, g1, aux=None, xs=None, a1=None, atol=1.0,
+            rtol=1.0):
     """Root of the event inside one step: the Illinois method on exact Dormand–Prince sub-steps.
 
     From the secant of the step's end values, every iterate's state is a step of exactly
@@ -524,27 +532,30 @@ def _locate(fun, event, t0, y0, f0, t1, y1, f1, g0, g1, aux=None, xs=None, a1=No
     which the bisection reaches within :data:`_LOCATE_STEPS` sub-steps. :func:`_locate_rows` is
     the same on rows.
 
-    Returns ``(t, y, f, nfev, aux, located)``: of the evaluated states the one of least ``|g|``
-    (the last iterate unless the bracket closed first); ``aux`` is ``aux()`` right after the
-    evaluation of ``fun`` at it (``a1`` for ``y1``, ``xs[-1]`` for ``y0``); ``located`` is
-    False only when neither criterion was met (an event that is not finite inside the step).
+    Returns ``(t, y, f, nfev, aux, located, err)``: of the evaluated states the one of least
+    ``|g|`` (the last iterate unless the bracket closed first); ``aux`` is ``aux()`` right after
+    the evaluation of ``fun`` at it (``a1`` for ``y1``, ``xs[-1]`` for ``y0``); ``located`` is
+    False only when neither criterion was met (an event that is not finite inside the step);
+    ``err`` the error norm of its sub-step at the tolerances ``atol``, ``rtol`` (the caller
+    takes a shorter step where it is above 1: a right-hand side with a kink in the step can
+    pass the error test over the whole step and fail it over the part up to the event).
     """
     if g1 == 0.0:
-        return t1, y1, f1, 0, a1, True
+        return t1, y1, f1, 0, a1, True, 0.0
     step = _stepper(len(y0))
 
     def exact(tt):
         if tt <= t0:
-            return y0, f0, None if xs is None else xs[-1]
-        ye, fe, _ = step(fun, t0, y0, f0, tt - t0, 1.0, 1.0)
-        return ye, fe, None if aux is None else aux()
+            return y0, f0, None if xs is None else xs[-1], 0.0
+        ye, fe, en = step(fun, t0, y0, f0, tt - t0, atol, rtol)
+        return ye, fe, None if aux is None else aux(), en
 
     a, ga, b, gb = t0, g0, t1, g1
     tr = t0 + (t1 - t0) * g0 / (g0 - g1)
-    ye, fe, ae = exact(tr)
+    ye, fe, ae, ee = exact(tr)
     nfev = 6
     ge = event(tr, ye)
-    best = (abs(ge), tr, ye, fe, ae)
+    best = (abs(ge), tr, ye, fe, ae, ee)
     scale = 1.0 + max(abs(v) for v in ye[:3])
     side = 0  # k > 0: the last k iterates replaced a, k < 0: b
     located = False
@@ -568,16 +579,16 @@ def _locate(fun, event, t0, y0, f0, t1, y1, f1, g0, g1, aux=None, xs=None, a1=No
         if it >= _ILLINOIS_STEPS or not a < tn < b:
             tn = 0.5 * (a + b)
         tr = tn
-        ye, fe, ae = exact(tr)
+        ye, fe, ae, ee = exact(tr)
         nfev += 6
         ge = event(tr, ye)
         if abs(ge) < best[0]:
-            best = (abs(ge), tr, ye, fe, ae)
+            best = (abs(ge), tr, ye, fe, ae, ee)
     else:
         located = abs(ge) <= 1e-12 * scale or b - a <= 1e-15 * max(1.0, abs(b))
     if not abs(ge) <= best[0]:  # an earlier iterate was nearer the root
-        _, tr, ye, fe, ae = best
-    return tr, ye, fe, nfev, ae, located
+        _, tr, ye, fe, ae, ee = best
+    return tr, ye, fe, nfev, ae, located, ee
 
 
 EVENT, END, UNDEFINED, STALLED, STOPPED = 0, 1, 2, 3, 4
@@ -629,8 +640,8 @@ def _batch_step(fun, idx, t, Y, F, h):
     return Yn, k7, err
 
 
-def _locate_rows(fun, event, idx, t0, y0, f0, t1, y1, f1, g0, g1):
-    """:func:`_locate` on rows, each on its own: ``(t, y, f, nfev)`` of the event.
+def _locate_rows(fun, event, idx, t0, y0, f0, t1, y1, f1, g0, g1, atol=1.0, rtol=1.0):
+    """:func:`_locate` on rows, each on its own: ``(t, y, f, nfev, err)`` of the event.
 
     The working set shrinks as rows converge; every row follows its own iterates (the Illinois
     rule, then bisection) and ends at its evaluated state of least ``|g|``.
@@ -643,7 +654,8 @@ def _locate_rows(fun, event, idx, t0, y0, f0, t1, y1, f1, g0, g1):
     scale = np.ones(t0.size)
     side = np.zeros(t0.size, dtype=np.int64)
     best = np.full(t0.size, np.inf)
-    bt, by, bf = tr.copy(), ye.copy(), fe.copy()
+    ee = np.zeros(t0.size)
+    bt, by, bf, be = tr.copy(), ye.copy(), fe.copy(), ee.copy()
     todo = np.flatnonzero(g1 != 0.0)
     nfev = np.zeros(t0.size, dtype=np.int64)
     for it in range(_LOCATE_STEPS + 1):
@@ -666,11 +678,12 @@ def _locate_rows(fun, event, idx, t0, y0, f0, t1, y1, f1, g0, g1):
                 tn = 0.5 * (aa + bb)
             tr[todo] = np.where((aa < tn) & (tn < bb), tn, 0.5 * (aa + bb))
         hh = tr[todo] - t0[todo]
-        yy, ff, _ = _batch_step(fun, idx[todo], t0[todo], y0[todo], f0[todo], hh)
+        yy, ff, err = _batch_step(fun, idx[todo], t0[todo], y0[todo], f0[todo], hh)
+        en = _ARRAY_OPS.rms(err, atol + rtol * np.maximum(np.abs(y0[todo]), np.abs(yy)))
         before = hh <= 0.0  # not past the bracket's start: its own state
         if before.any():
-            yy[before], ff[before] = y0[todo[before]], f0[todo[before]]
-        ye[todo], fe[todo] = yy, ff
+            yy[before], ff[before], en[before] = y0[todo[before]], f0[todo[before]], 0.0
+        ye[todo], fe[todo], ee[todo] = yy, ff, en
         nfev[todo] += 6
         gt = event(yy)
         ge[todo] = gt
@@ -678,6 +691,7 @@ def _locate_rows(fun, event, idx, t0, y0, f0, t1, y1, f1, g0, g1):
         if nearer.any():
             k = todo[nearer]
             best[k], bt[k], by[k], bf[k] = np.abs(gt[nearer]), tr[k], yy[nearer], ff[nearer]
+            be[k] = en[nearer]
         if it == 0:
             scale[todo] = 1.0 + np.max(np.abs(yy[:, :3]), axis=1)
         fin = (np.abs(gt) <= 1e-12 * scale[todo]) | (
@@ -686,8 +700,8 @@ def _locate_rows(fun, event, idx, t0, y0, f0, t1, y1, f1, g0, g1):
     # every row ends at its evaluated state of least |g| (the last iterate unless the bracket
     # closed first); the rows with g1 == 0 at the step's end
     far = np.isfinite(best) & ~(np.abs(ge) <= best)
-    tr[far], ye[far], fe[far] = bt[far], by[far], bf[far]
-    return tr, ye, fe, nfev
+    tr[far], ye[far], fe[far], ee[far] = bt[far], by[far], bf[far], be[far]
+    return tr, ye, fe, nfev, ee
 
 
 class _RowQuadrature:
@@ -834,18 +848,34 @@ def dopri45_batch(fun, idx, t0, y0, t_end, *, rtol=1e-7, atol=1e-7, event=None,
             gn = event(Ya) if event is not None else np.ones(ia.size)
             cross = (g_prev[ia] > 0.0) & (gn <= 0.0)
             gone = np.isnan(gn)
-            if cross.any():
+            retry = np.zeros(ia.size, dtype=bool)
+            if cross.any():  # located now; a sub-step failing the error test: shorter steps
                 c = np.flatnonzero(cross)
-                brackets.append((ia[c], t[ia[c]], Y[ia[c]], F[ia[c]], tn[c], Ya[c], Fa[c],
-                                 g_prev[ia[c]], gn[c]))
-                status[ia[c]] = EVENT
+                rc = ia[c]
+                te, ye, fe, k, ee = _locate_rows(rhs, event, rc, t[rc], Y[rc], F[rc], tn[c],
+                                                 Ya[c], Fa[c], g_prev[rc], gn[c], atol, rtol)
+                nfev[rc] += k
+                again = ee > 1.0
+                if again.any():
+                    r = rc[again]
+                    h[r] = (te[again] - t[r]) * _shrink(ee[again], _ARRAY_OPS)
+                    rejected[r] = True
+                    tiny = r[h[r] < 1e-14 * np.maximum(1.0, np.abs(t[r]))]
+                    stopped[tiny] = True
+                    status[tiny] = STALLED
+                    out_t[tiny], out_y[tiny] = t[tiny], Y[tiny]
+                    retry[c[again]] = True
+                    cross[c[again]] = False
+                ok = ~again
+                brackets.append((rc[ok], te[ok], ye[ok], fe[ok]))
+                status[rc[ok]] = EVENT
             if gone.any():
                 k = np.flatnonzero(gone)
                 status[ia[k]] = UNDEFINED
                 out_t[ia[k]], out_y[ia[k]] = tn[k], Ya[k]
                 if quad is not None:
                     quad.add(ia[k], tn[k], Fa[k])
-            adv = ~cross & ~gone
+            adv = ~cross & ~gone & ~retry
             ib = ia[adv]
             t[ib], Y[ib], F[ib], g_prev[ib] = tn[adv], Ya[adv], Fa[adv], gn[adv]
             if quad is not None:
@@ -868,16 +898,16 @@ def dopri45_batch(fun, idx, t0, y0, t_end, *, rtol=1e-7, atol=1e-7, event=None,
                 status[d] = END
                 out_t[d], out_y[d] = t[d], Y[d]
             still = ib[~done]
+            if retry.any():
+                r = ia[retry]
+                still = np.concatenate([still, r[~stopped[r]]])
         else:
             still = ia
         keep = act[~acc & ~stopped[act]]
         act = np.sort(np.concatenate([keep, still]))
-    if brackets:  # locate the event of every row that met it
-        cat = [np.concatenate([b[k] for b in brackets]) for k in range(9)]
-        bi = cat[0]
-        te, ye, fe, k = _locate_rows(rhs, event, *cat)
+    if brackets:  # the located events
+        bi, te, ye, fe = (np.concatenate([b[k] for b in brackets]) for k in range(4))
         out_t[bi], out_y[bi] = te, ye
-        nfev[bi] += k
         if quad is not None:
             quad.close(bi, te, fe)
     if quad is not None:

@@ -205,3 +205,29 @@ def test_a_batched_flight_held_up_at_its_energy_ceiling_is_ended_as_the_scalar_o
     assert "hovers" in b.message(1)
     assert b.landing_time[1] == pytest.approx(scalar.landing_time, abs=1e-6)
     assert np.allclose(b.landing_position[1], scalar.landing_position, atol=1e-6)
+
+
+def test_a_contact_past_a_kink_of_the_command_keeps_the_energy_relation():
+    # a saturated range-law hop onto a step 109 m away whose command is cut (the terminal
+    # coast) inside the step that meets the ground: the step passed the error test, its part
+    # up to the contact did not (error norm 650) and the located landing broke
+    # V² = V₀² + 2 g (z₀ - z) by up to 3e-3; the sub-step's error now shortens the steps
+    from hopmission.guidance.batch import fly_batch
+
+    g, a_max = 5.050366990171906, 12.760109697280551
+    start = np.array([0.0, 0.0, -0.72701161])
+    aim = np.array([108.604325, -0.0726027028, 10.0333292])
+    law = GenexLaw(aim, math.radians(-60.79), math.atan2(aim[1], aim[0]), g, 0, "range")
+    v0 = launch_velocity(start, aim, math.radians(5.0), 25.64258800485387)
+    for top in np.linspace(9.0, 10.5, 11).tolist():
+        f = fly(law, start, v0, g, lambda x, y, top=top: top if x > 50.0 else -1.0,
+                max_lateral_accel=a_max)
+        b = fly_batch(law, start[None], v0[None], g,
+                      lambda x, y, top=top: np.where(x > 50.0, top, -1.0),
+                      max_lateral_accel=a_max)
+        for r, v in ((f.landing_position, f.landing_velocity),
+                     (b.landing_position[0], b.landing_velocity[0])):
+            e0 = v0 @ v0 + 2 * g * (start[2] - r[2])
+            assert abs(v @ v - e0) <= 1e-5 * e0
+        assert f.max_lateral_accel == pytest.approx(a_max)
+        assert np.allclose(b.landing_position[0], f.landing_position, atol=1e-6)
