@@ -547,8 +547,11 @@ def check_clearance(plan, ground, height=None):
 
 
 ARRIVAL_TOL = 0.05
-"""An unsaturated flight of a law must land this close to its aim (m), else the hop is refused
+"""An unsaturated flight of a law must land this close to its aim (m), or within
+:data:`ARRIVAL_REL` of the hop's length if that is more, else the hop is refused
 (:func:`check_arrival`)."""
+ARRIVAL_REL = 1e-5
+"""The arrival tolerance relative to the hop's length (a 2 000 km hop lands metres off)."""
 T_MAX_FACTOR = 20.0
 """A flight is given at most this many times the hop's expected flight time (and 60 s at
 least) to meet the ground (:func:`flight_bounds`)."""
@@ -580,7 +583,7 @@ def flight_bounds(law, r0, v0):
     return max(60.0, T_MAX_FACTOR * t_e), max(0.2, t_e / STEPS_PER_FLIGHT)
 
 
-def check_arrival(flight, max_lateral_accel=None, name="the law", tol=ARRIVAL_TOL):
+def check_arrival(flight, max_lateral_accel=None, name="the law", tol=None):
     """Refuse a hop whose flight, with the thruster unsaturated, does not land at the aim.
 
     An unsaturated guided flight that lands farther than ``tol`` from its aim shows that the
@@ -598,7 +601,8 @@ def check_arrival(flight, max_lateral_accel=None, name="the law", tol=ARRIVAL_TO
     name : str, optional
         Names the law in the message.
     tol : float, optional
-        Largest miss (m).
+        Largest miss (m); default the larger of :data:`ARRIVAL_TOL` and :data:`ARRIVAL_REL`
+        times the distance from the flight's start to its aim.
 
     Raises
     ------
@@ -607,6 +611,8 @@ def check_arrival(flight, max_lateral_accel=None, name="the law", tol=ARRIVAL_TO
     if max_lateral_accel is not None and flight.max_lateral_accel >= max_lateral_accel * (
             1.0 - 1e-9):
         return
+    if tol is None:
+        tol = max(ARRIVAL_TOL, ARRIVAL_REL * float(np.linalg.norm(flight.aim - flight.r[0])))
     if not flight.miss <= tol:
         x, y, _ = flight.landing_position.tolist()
         raise InfeasibleHop(
