@@ -52,6 +52,7 @@ __all__ = [
     "check_clearance",
     "check_arrival",
     "flight_bounds",
+    "MAX_FLIGHT_STEPS",
     "surface_angle",
     "PLAN_ACCEL_MARGIN",
     "TIME_TO_GO_MODES",
@@ -247,6 +248,7 @@ def fly(
     atol=1e-6,
     max_step=0.2,
     thrust_scale=1.0,
+    max_steps=100000,
 ):
     """Fly a hop in closed loop from ``(r0, v0)`` until it meets the ground.
 
@@ -283,6 +285,8 @@ def fly(
         The thruster delivers this multiple of the (saturated) command, ``> 0``: an actuator
         gain error the law does not know of (default 1). The histories and the effort are of
         the delivered acceleration.
+    max_steps : int, optional
+        With the default integrator, give up (not landed) after this many steps.
 
     Returns
     -------
@@ -383,6 +387,7 @@ def fly(
             aux=lambda: last[0],
             stop=hovering,
             quadrature=(6,),  # the effort from the accepted states' commands
+            max_steps=max_steps,
         )
         landed, message, nfev = res.event and res.located, res.message, res.nfev
         ts = np.array(res.t)
@@ -559,6 +564,12 @@ STEPS_PER_FLIGHT = 500
 """The longest integration step is the expected flight time over this (and 0.2 s at least), so
 a flight takes at most ``T_MAX_FACTOR · STEPS_PER_FLIGHT`` steps of that length
 (:func:`flight_bounds`)."""
+MAX_FLIGHT_STEPS = 10 * STEPS_PER_FLIGHT
+"""A mission's flight gives up after this many steps (not landed): ten times as many as a
+flight at its longest step takes to its expected flight time (a flight that lands at its aim
+takes a few hundred, at most 800 over random hops of every law), so more means the law has
+driven the step down (a command of thousands of m/s² that does not bring the robot down:
+minutes of integration)."""
 
 
 def flight_bounds(law, r0, v0):

@@ -26,7 +26,12 @@ from hopmission.guidance import (
     launch_velocity,
     prepare_hop,
 )
-from hopmission.guidance.flight import check_arrival, check_ground, flight_bounds
+from hopmission.guidance.flight import (
+    MAX_FLIGHT_STEPS,
+    check_arrival,
+    check_ground,
+    flight_bounds,
+)
 from hopmission.guidance.genex import predicted_effort
 from hopmission.guidance.navigation import fly_navigated, initial_knowledge, settle_knowledge
 
@@ -124,7 +129,7 @@ def fly_leg(
     opts = dict(t0=0.0, max_lateral_accel=m.robot.max_lateral_accel,
                 thruster_elevation=m.robot.thruster_elevation, t_max=t_max)
     if nav is None:
-        opts["max_step"] = max_step
+        opts["max_step"], opts["max_steps"] = max_step, MAX_FLIGHT_STEPS
         f, navigated = fly(law, start, v0, m.gravity, ground, **opts), None
     else:  # flown on the estimate, from the true start
         navigated = fly_navigated(law, true_start, v0, m.gravity, ground, nav, rng,

@@ -162,3 +162,27 @@ def test_a_plan_whose_optimiser_cannot_descend_is_refused_within_its_evaluations
                  0.3483861838859886, 1.1, -0.7815685221272937, 21.841607957781218,
                  max_lateral_accel=14.751853725509738)
     assert len(calls) <= 210  # the 200 of SLSQP and the Newton attempt before it
+
+
+STRUGGLE = """
+name: struggle
+gravity: 0.001
+terrain: {type: flat, z: 6.1563442656274106, restitution: 0.3}
+robot: {launch_angle_deg: 14.881591730580263, launch_speed: 58.2641352038152}
+guidance: {order: 6, time_to_go: min_effort}
+bounce: {model: specular, max_bounces: 0}
+planner: {impact_angle_deg: -59.29866309578272, aim: waypoint, routing: off}
+waypoints: [[0.0, 0.0], [500.0, 0.13379270449486547]]
+"""
+
+
+def test_a_flight_whose_law_drives_the_step_down_gives_up_within_its_step_budget():
+    # 58 m/s toward an aim 500 m away under 1e-3 m/s² (the unguided arc goes 1 700 km): the
+    # order-6 min-effort command turns the robot at thousands of m/s², the steps fall to
+    # 0.3 ms and the flight integrated 37 000 steps (over a minute) before it was stopped
+    from hopmission.guidance.flight import MAX_FLIGHT_STEPS
+
+    with pytest.raises(InfeasibleHop, match=rf"waypoints\[1\]: hop 0 cannot be flown: did not "
+                                            rf"meet the ground within [0-9.]+ s \(gave up after "
+                                            rf"{MAX_FLIGHT_STEPS} steps\)"):
+        run_mission(parse_mission(STRUGGLE))
