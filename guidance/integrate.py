@@ -644,7 +644,8 @@ def _locate_rows(fun, event, idx, t0, y0, f0, t1, y1, f1, g0, g1, atol=1.0, rtol
     """:func:`_locate` on rows, each on its own: ``(t, y, f, nfev, err)`` of the event.
 
     The working set shrinks as rows converge; every row follows its own iterates (the Illinois
-    rule, then bisection) and ends at its evaluated state of least ``|g|``.
+    rule, then bisection) and ends at its evaluated state of least ``|g|``. ``event(k, Y)``
+    takes the rows' positions ``k`` in ``idx`` too.
     """
     a, ga, b, gb = t0.copy(), g0.copy(), t1.copy(), g1.copy()
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -685,7 +686,7 @@ def _locate_rows(fun, event, idx, t0, y0, f0, t1, y1, f1, g0, g1, atol=1.0, rtol
             yy[before], ff[before], en[before] = y0[todo[before]], f0[todo[before]], 0.0
         ye[todo], fe[todo], ee[todo] = yy, ff, en
         nfev[todo] += 6
-        gt = event(yy)
+        gt = event(idx[todo], yy)
         ge[todo] = gt
         nearer = np.abs(gt) < best[todo]
         if nearer.any():
@@ -759,7 +760,8 @@ class _RowQuadrature:
 
 
 def dopri45_batch(fun, idx, t0, y0, t_end, *, rtol=1e-7, atol=1e-7, event=None,
-                  max_step=math.inf, record=None, quadrature=(), stop=None):
+                  max_step=math.inf, record=None, quadrature=(), event_rows=False,
+                  stop=None):
     """Integrate ``N`` independent states ``y' = fun(t, y)``, one per row, each on its own.
 
     The method of :func:`dopri45` (the same tableau, error norm, controller, initial step and
@@ -784,6 +786,9 @@ def dopri45_batch(fun, idx, t0, y0, t_end, *, rtol=1e-7, atol=1e-7, event=None,
     event : callable, optional
         ``event(Y) -> g`` per row; a row stops where ``g`` crosses from positive to
         non-positive (located exactly), or where it is ``nan`` (:data:`UNDEFINED`).
+    event_rows : bool, optional
+        Call ``event(idx_rows, Y)`` instead, with the ids of the rows (as ``fun``): an event
+        that differs from row to row.
     record : callable, optional
         ``record(idx, t, Y)``, called with every recorded state: the start, each accepted step
         and the event.
@@ -814,10 +819,13 @@ def dopri45_batch(fun, idx, t0, y0, t_end, *, rtol=1e-7, atol=1e-7, event=None,
     def rhs(k, tt, yy):  # fun on rows k (positions in 0..N-1)
         return fun(idx[k], tt, yy)
 
+    def ev(k, yy):  # the event on rows k (positions in 0..N-1)
+        return event(idx[k], yy) if event_rows else event(yy)
+
     h, k = _initial_step(lambda tt, yy: rhs(rows, tt, yy), t, Y, F, atol, rtol, _ARRAY_OPS)
     nfev += k
     h = np.minimum(np.minimum(h, max_step), t_end - t)
-    g_prev = event(Y) if event is not None else np.ones(N)
+    g_prev = ev(rows, Y) if event is not None else np.ones(N)
     if record is not None:
         record(idx, t.copy(), Y.copy())
     act = rows
@@ -845,14 +853,14 @@ def dopri45_batch(fun, idx, t0, y0, t_end, *, rtol=1e-7, atol=1e-7, event=None,
         if ia.size:
             tn = t[ia] + ha[acc]
             Ya, Fa = Yn[acc], Fn[acc]
-            gn = event(Ya) if event is not None else np.ones(ia.size)
+            gn = ev(ia, Ya) if event is not None else np.ones(ia.size)
             cross = (g_prev[ia] > 0.0) & (gn <= 0.0)
             gone = np.isnan(gn)
             retry = np.zeros(ia.size, dtype=bool)
             if cross.any():  # located now; a sub-step failing the error test: shorter steps
                 c = np.flatnonzero(cross)
                 rc = ia[c]
-                te, ye, fe, k, ee = _locate_rows(rhs, event, rc, t[rc], Y[rc], F[rc], tn[c],
+                te, ye, fe, k, ee = _locate_rows(rhs, ev, rc, t[rc], Y[rc], F[rc], tn[c],
                                                  Ya[c], Fa[c], g_prev[rc], gn[c], atol, rtol)
                 nfev[rc] += k
                 again = ee > 1.0

@@ -15,13 +15,29 @@ Errors (``dispersions:`` of the mission, standard deviations; normal draws):
 - per hop: ``launch_angle_deg`` (elevation), ``launch_heading_deg``, ``launch_speed`` (m/s,
   the speed kept >= 1 % of the planned one), ``thrust_scale`` (the thruster delivers
   ``1 + ε`` of the command, kept >= 0.05), ``restitution`` (added to every patch's μ in the
-  hop's bounce chain, clipped to [0, 1]).
+  hop's bounce chain, clipped to [0, 1]), ``terrain_height`` (m, the elevation map's own
+  error: the true ground around hop ``k``'s landing is the map raised by ``ε_k``; over the
+  first half of the hop, from its start toward its aim, the raise goes linearly from the
+  previous hop's ``ε_{k-1}`` (0 for the first hop) to ``ε_k``, so the ground under the start is
+  the one the robot settled on; the bounce chain runs on the map raised by the landing point's
+  raise).
 
 Every run ``i`` of a campaign with seed ``S`` has its own seed :func:`run_seed` ``(S, i)``,
 and its draws come from ``numpy.random.default_rng(run seed)`` in a fixed layout (2 normals
-for the start, then 5 per planned hop, whichever deviations are zero), so
+for the start, 5 per planned hop, then 1 per planned hop for the terrain height, whichever
+deviations are zero), so
 ``hopmission plan MISSION.yaml --seed <run seed>`` replays that run alone, and the draws of a
 run do not depend on how many runs, workers or chunks there are.
+
+A mission with ``navigation:`` is planned on the truth the same way, and every run then flies
+on its estimated state (:func:`hopmission.guidance.navigation.fly_navigated_runs`): its sensor
+errors (power-on biases, attitude error, noise, fixes) are drawn from the navigation settings
+from a stream of its own, :func:`nav_rng` of the run seed, beside the dispersion draws (whose
+layout is unchanged); each hop launches toward the aim as seen from the *estimated* start, and
+the robot's knowledge is carried from hop to hop. Each run's table gains
+:data:`NAV_FIGURES` per hop (the navigation error at landing, the landing miss due to
+navigation against the same launch flown on the true state, the NEES at launch, apex and
+landing), and the summary their statistics.
 
 The result types (:class:`Campaign`, :class:`RunTable`) and the statistics
 (:func:`campaign_summary`) live in :mod:`hopmission.planner.results` and are importable from here.
@@ -35,6 +51,7 @@ chunk, so a campaign's result is the same for any number of workers and any chun
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import sys
 from concurrent.futures import ProcessPoolExecutor
@@ -44,6 +61,12 @@ import numpy as np
 
 from hopmission.guidance import InfeasibleHop, prepare_hop
 from hopmission.guidance.batch import LANDED, LEFT_TERRAIN, TIMEOUT, fly_batch
+from hopmission.guidance.navigation.flight import (
+    NavKnowledge,
+    fly_navigated_runs,
+    initial_knowledge_batch,
+    settle_knowledge_batch,
+)
 
 from .bounce import settle
 from .errors import MissionError, TerrainExit
@@ -61,6 +84,7 @@ from .results import (
     hop_figures,
     run_success,
 )
+from .robust import map_raise
 from .run import run_mission
 
 __all__ = [
@@ -98,11 +122,38 @@ def run_seed(seed, index):
     return int((int(a) << 31) ^ int(b))
 
 
+NAV_STREAM = 0x6E6176
+"""Second key of a run's navigation stream (:func:`nav_rng`)."""
+NAV_FIGURES = ("nav_error_at_landing", "nav_miss", "nees_launch", "nees_apex", "nees_landing")
+"""Per-hop figures of a navigated campaign run, beside :data:`HOP_FIGURES`."""
+
+
+def nav_rng(seed):
+    """The generator of run ``seed``'s sensor errors and noise (a mission with navigation).
+
+    ``numpy.random.SeedSequence([seed, NAV_STREAM])``: a stream of its own beside the
+    dispersion draws (:func:`_draws`), whose layout it leaves as it is. In order: the power-on
+    errors and the first start's position (12 normals), then per hop the launch velocity's
+    measurement (3), the flight's noise in blocks of samples and the fixes at rest.
+    """
+    return np.random.default_rng(np.random.SeedSequence([int(seed), NAV_STREAM]))
+
+
+def nav_figures(nb, i):
+    """The navigation figures (:data:`NAV_FIGURES`) of run ``i`` of a navigated batch."""
+    return {"nav_error_at_landing": float(nb.nav_error_at_landing[i]),
+            "nav_miss": float(nb.nav_miss[i]), "nees_launch": float(nb.nees[i, 0]),
+            "nees_apex": float(nb.nees[i, 1]), "nees_landing": float(nb.nees[i, 2])}
+
+
 def _draws(seed, n_hops):
-    """``(start (2,), per hop (n_hops, 5))`` standard normal draws of one run."""
+    """``(start (2,), per hop (n_hops, 5), terrain height per hop (n_hops,))`` standard normal
+    draws of one run."""
     rng = np.random.default_rng(int(seed))
     start = rng.standard_normal(2)
-    return start, rng.standard_normal((n_hops, DRAWS_PER_HOP))
+    per_hop = rng.standard_normal((n_hops, DRAWS_PER_HOP))
+    return start, per_hop, rng.standard_normal(n_hops)
+
 
 
 # ------------------------------------------------------------------------------ the nominal
@@ -136,6 +187,7 @@ class _Kit:
     expect: object
     dispersions: Dispersions
     hops: tuple
+    navigation: object = None  # NavSettings or None
 
     def law(self, h: _Hop):
         return prepare_hop(h.start, h.aim, self.robot.launch_angle, h.gamma_f, self.g,
@@ -155,7 +207,7 @@ def _kit(mission: Mission, nominal):
     return _Kit(name=mission.name, g=float(mission.gravity), terrain=mission.terrain,
                 robot=mission.robot, guidance=mission.guidance, bounce=mission.bounce,
                 expect=mission.expect, dispersions=mission.dispersions or Dispersions(),
-                hops=hops)
+                hops=hops, navigation=mission.navigation)
 
 
 # ------------------------------------------------------------------------------ flying runs
@@ -175,12 +227,15 @@ def fly_runs(kit: _Kit, runs, seeds, record=False):
     terrain = kit.terrain
     height = terrain.height
     ground = terrain.ground()
-    table = RunTable.empty(runs, seeds, H, record=record)
+    table = RunTable.empty(runs, seeds, H, record=record,
+                           extra=() if kit.navigation is None else NAV_FIGURES)
     failure, records = table.failure, table.records
     Z0 = np.empty((R, 2))
     Z = np.empty((R, H, DRAWS_PER_HOP))
+    ZT = np.empty((R, H))
     for j, s in enumerate(seeds.tolist()):
-        Z0[j], Z[j] = _draws(s, H)
+        Z0[j], Z[j], ZT[j] = _draws(s, H)
+    eps = np.zeros(R)  # the map's error under each run's start (m)
     alive = np.ones(R, dtype=bool)
     if H == 0:
         return table
@@ -198,6 +253,10 @@ def fly_runs(kit: _Kit, runs, seeds, record=False):
     gi = kit.robot.launch_angle
     a_max = kit.robot.max_lateral_accel
     b = kit.bounce
+    nav = kit.navigation
+    if nav is not None:  # power-on errors and the first start's knowledge, per run
+        gens = [nav_rng(s) for s in seeds.tolist()]
+        know = list(initial_knowledge_batch(pos, nav, gens))
     for k, h in enumerate(kit.hops):
         idx = np.flatnonzero(alive)
         if idx.size == 0:
@@ -205,16 +264,29 @@ def fly_runs(kit: _Kit, runs, seeds, record=False):
         law = kit.law(h)
         z = Z[idx, k]
         start = pos[idx]
-        psi = np.arctan2(h.aim[1] - start[:, 1], h.aim[0] - start[:, 0])
+        believed = start if nav is None else know[0][idx, 0:3]  # launched toward the aim
+        psi = np.arctan2(h.aim[1] - believed[:, 1], h.aim[0] - believed[:, 0])
         psi = psi + d.launch_heading * z[:, 1]
         gam = gi + d.launch_angle * z[:, 0]
         V = np.maximum(h.speed + d.launch_speed * z[:, 2], 0.01 * h.speed)
         c = np.cos(gam)
         v0 = V[:, None] * np.stack([c * np.cos(psi), c * np.sin(psi), np.sin(gam)], axis=1)
         scale = np.maximum(1.0 + d.thrust_scale * z[:, 4], 0.05)
-        bf = fly_batch(law, start, v0, kit.g, height, ground=ground, thrust_scale=scale,
-                       max_lateral_accel=a_max, thruster_elevation=kit.robot.thruster_elevation,
-                       record=record)
+        lift = None
+        if d.terrain_height > 0.0:
+            lift = map_raise(start, h.aim, eps[idx], d.terrain_height * ZT[idx, k])
+        if nav is None:
+            bf = fly_batch(law, start, v0, kit.g, height, ground=ground, ground_offset=lift,
+                           thrust_scale=scale, max_lateral_accel=a_max,
+                           thruster_elevation=kit.robot.thruster_elevation, record=record)
+        else:  # flown on the estimate, from the true start; the reference on the truth
+            bf = fly_navigated_runs(
+                law, start, v0, kit.g, ground, nav, [gens[j] for j in idx.tolist()],
+                knowledge=tuple(a[idx] for a in know), height=height, ground_offset=lift,
+                thrust_scale=scale, max_lateral_accel=a_max,
+                thruster_elevation=kit.robot.thruster_elevation, reference=True, record=record)
+            settled = np.zeros(idx.size, dtype=bool)
+            rest = np.zeros((idx.size, 3))
         for jj, j in enumerate(idx.tolist()):
             if bf.status[jj] != LANDED:
                 why = {TIMEOUT: "did not meet the ground in time",
@@ -224,10 +296,12 @@ def fly_runs(kit: _Kit, runs, seeds, record=False):
                 alive[j] = False
                 continue
             rl, vl = bf.landing_position[jj], bf.landing_velocity[jj]
+            raise_ = 0.0 if lift is None else float(
+                lift(np.array([jj]), rl[:1], rl[1:2])[0])
             try:
-                ch = settle(terrain, rl, vl, kit.g, b, label=f"hop {k}",
+                ch = settle(terrain, rl - (0.0, 0.0, raise_), vl, kit.g, b, label=f"hop {k}",
                             heading=float(law.heading),
-                            restitution_shift=float(d.restitution * z[jj, 3]))
+                            restitution_shift=float(d.restitution * z[jj, 3])).raised(raise_)
             except (TerrainExit, ValueError, MissionError) as exc:
                 failure[j] = f"hop {k}: {exc}".replace(f"hop {k}: hop {k}: ", f"hop {k}: ")
                 alive[j] = False
@@ -237,11 +311,25 @@ def fly_runs(kit: _Kit, runs, seeds, record=False):
                               landing_velocity=vl, flight_time=bf.landing_time[jj],
                               control_effort=bf.control_effort[jj], delta_v=bf.delta_v[jj],
                               max_lateral_accel=bf.max_lateral_accel[jj], chain=ch)
+            if nav is not None:
+                fig.update(nav_figures(bf, jj))
+                settled[jj], rest[jj] = True, ch.settle
             table.put(j, k, fig)
             if record:
                 records[j].append((h, v0[jj].copy(), t_mission[j], bf.flights[jj], ch))
             t_mission[j] += fig["flight_time"] + float(ch.times[-1])
             pos[j] = ch.settle
+            eps[j] = raise_
+        if nav is not None:  # the knowledge at rest of the runs that settled
+            ok = np.flatnonzero(settled)
+            rows = idx[ok]
+            Xs, Ps = settle_knowledge_batch(bf.estimate[ok], bf.covariance[ok],
+                                            bf.landing_position[ok], rest[ok], nav,
+                                            [gens[j] for j in rows.tolist()])
+            know[0][rows], know[1][rows], know[2][rows] = Xs, Ps, bf.errors[ok]
+            if record:  # each record ends with the knowledge at rest
+                for n, (jj, j) in enumerate(zip(ok.tolist(), rows.tolist(), strict=True)):
+                    records[j][-1] += (NavKnowledge(Xs[n], Ps[n], bf.errors[jj].copy()),)
     return table
 
 
@@ -342,6 +430,10 @@ def _nominal(mission):
         raise MissionError(
             f"{mission.where('robot.launch_dispersion')}: a campaign draws its errors from "
             "dispersions:; remove robot.launch_dispersion (or move it to dispersions:)")
+    if mission.navigation is not None:  # the plan is made without errors, on the truth
+        # (robust mode still weighs the navigation errors the runs will fly with)
+        return run_mission(dataclasses.replace(mission, navigation=None), seed=0,
+                           plan_navigation=mission.navigation)
     return run_mission(mission, seed=0)
 
 
@@ -534,12 +626,14 @@ def replay_run(mission: Mission, seed, nominal=None):
     if table.failure[0]:
         raise InfeasibleHop(f"run with seed {seed}: {table.failure[0]}")
     hops, events = [], []
-    for (_, v0, t_launch, f, ch), nh in zip(table.records[0], nominal.hops, strict=True):
+    for (_, v0, t_launch, f, ch, *rest), nh in zip(table.records[0], nominal.hops, strict=True):
+        nav = f if rest else None  # a navigated hop: its NavFlight and the knowledge at rest
         rec = HopRecord(
             index=nh.index, variant=None, waypoint=nh.waypoint, intermediate=nh.intermediate,
             start=table.data["start"][0, nh.index].copy(), target=nh.target.copy(),
             launch_angle=nh.launch_angle, launch_speed=nh.launch_speed, launch_velocity=v0,
-            launch_time=float(t_launch), choice=nh.choice, flight=f, bounces=ch, plan=nh.plan)
+            launch_time=float(t_launch), choice=nh.choice, flight=f if nav is None else nav.flight,
+            bounces=ch, plan=nh.plan, navigation=nav, knowledge=rest[0] if rest else None)
         hops.append(rec)
         events.extend(hop_events(rec))
     run = VariantRun(label=None, mission=mission, hops=tuple(hops), events=tuple(events))

@@ -45,7 +45,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hopmission.guidance import HopPlan, InfeasibleHop, launch_speed_for, plan_hop
+from hopmission.guidance import HopPlan, InfeasibleHop, launch_speed_for, plan_hop, prepare_hop
 from hopmission.guidance.flight import (
     MIN_SURFACE_ANGLE,
     PLAN_ACCEL_MARGIN,
@@ -58,8 +58,9 @@ from hopmission.guidance.plan import plan_hops
 from .bounce import Bounces, BounceSettings, impact_velocity, settle, settle_ends, settle_many
 from .errors import MissionError
 from .mission import Dispersions
+from .pinpoint import SEEDS as pinpoint_seeds
 from .pinpoint import PinpointSearch, search
-from .robust import REPORT_SAMPLES, SEARCH_SAMPLES, RobustModel, quantile
+from .robust import REPORT_SAMPLES, SEARCH_SAMPLES, RobustModel, fly_outcomes, quantile
 from .terrain import Terrain
 
 __all__ = ["ImpactChoice", "predict_chain", "choose_impact_angle", "TIE_DRIFT"]
@@ -70,6 +71,16 @@ _LEVELS = ((25, 3), (5, 4), (1, 4))
 """Refinement levels of the drift scan: (lattice step in 0.01°, half-width in steps)."""
 ROBUST_NOMINAL = 0.25
 """Robust mode only considers pairs whose nominal predicted final error is at most this (m)."""
+ROBUST_SEEDS = 24
+"""Seeds refined in robust mode, by the nominal search (which maps the pairs within
+:data:`ROBUST_NOMINAL`) and the robust one: a quantile over dispersed outcomes has many more
+local minima than the nominal error."""
+ROBUST_RESOLUTION = 10.0
+"""The robust refinement stops at 1 cm and 0.05° steps: the quantile of 64 outcomes is not
+resolved more finely than that."""
+ROBUST_INSIDE = 200
+"""At most this many (evenly strided) of the nominal search's pairs within
+:data:`ROBUST_NOMINAL` seed the robust search."""
 _SCALAR_BELOW = 24
 """Batches of fewer landing states than this take the scalar chain (less overhead)."""
 _MAX_PLANS = 200
@@ -122,6 +133,10 @@ class ImpactChoice:
         dispersed runs start.
     risk_quantile : float
         Robust mode: the quantile level of ``predicted_final_error_q``; nan otherwise.
+    knowledge_samples : tuple of ndarray or None
+        Robust mode with navigation: each outcome's knowledge at rest
+        (:attr:`hopmission.planner.robust.FlownOutcomes.knowledge`), which the next hop's
+        outcomes start with.
     plan : HopPlan or None
         The pre-launch minimum-effort plan at the chosen angle and aim (what the ``planned``
         law then follows).
@@ -147,11 +162,17 @@ class ImpactChoice:
     predicted_final_error_q: float = math.nan
     settle_samples: np.ndarray | None = None
     risk_quantile: float = math.nan
+    knowledge_samples: tuple | None = None
 
     @property
     def predicted_drift(self):
         """Predicted horizontal drift at the chosen angle (m)."""
         return self.predicted.drift_horizontal
+
+
+_AIM_STATE = ("aim", "heading", "slope_at_aim", "surface", "speed", "_v_land", "_aim_key",
+              "_aim_xyz", "_drift_here")
+"""What :meth:`_Hop.set_aim` sets."""
 
 
 class _Hop:
@@ -425,7 +446,7 @@ def _pick(hop, gam, drift, curve, ballistic):
 
 
 def choose_impact_angle(mission, start, target, fixed=None, label="hop", *, start_samples=None,
-                        hop_index=0):
+                        hop_index=0, knowledge=None, navigation=None, start_knowledge=None):
     """Choose ``γ_f`` (and the aim) for the hop from ``start`` to the waypoint ``target``.
 
     Parameters
@@ -446,6 +467,15 @@ def choose_impact_angle(mission, start, target, fixed=None, label="hop", *, star
         ``settle_samples``; default the start dispersed by ``dispersions.start_position``.
     hop_index : int, optional
         Index of the hop in its run (robust mode: selects the hop's draws).
+    knowledge : hopmission.guidance.navigation.NavKnowledge, optional
+        With ``navigation``: what the robot knows at the start (robust mode: each outcome's
+        knowledge is drawn from it).
+    navigation : hopmission.guidance.navigation.NavSettings, optional
+        Robust mode: the outcomes fly on their estimated states with these settings; default
+        the mission's ``navigation``.
+    start_knowledge : tuple of ndarray, optional
+        Robust mode with navigation: each outcome's knowledge from the previous hop (its
+        ``knowledge_samples``, aligned with ``start_samples``).
 
     Returns
     -------
@@ -469,7 +499,10 @@ def choose_impact_angle(mission, start, target, fixed=None, label="hop", *, star
     if pl.aim == "compensate" and objective(mission) == "robust":
         robust = _robust_model(mission, start, start_samples, hop_index)
     if pl.aim == "compensate":
-        found = _pinpoint(hop, target, fixed, lo, hi, label, robust)
+        found = _pinpoint(hop, target, fixed, lo, hi, label, robust, knowledge=knowledge,
+                          seed=0 if mission.seed is None else mission.seed, hop_index=hop_index,
+                          navigation=mission.navigation if navigation is None else navigation,
+                          carried=start_knowledge)
     if found is None:
         hop.set_aim(target)
         gamma_f, effort, scans = _choose_here(hop, fixed, lo, hi, pl, label)
@@ -513,6 +546,7 @@ def choose_impact_angle(mission, start, target, fixed=None, label="hop", *, star
         objective="nominal" if robust is None or found is None else "robust",
         predicted_final_error_q=math.nan if found is None else found[4],
         settle_samples=None if found is None else found[5],
+        knowledge_samples=None if found is None else found[6],
         risk_quantile=math.nan if robust is None or found is None else robust.q,
     )
 
@@ -558,6 +592,24 @@ def objective(mission):
     return "robust" if d is not None and not d.zero else "nominal"
 
 
+def _flown_outcomes(hop, gamma_f, robust, label, n=REPORT_SAMPLES, knowledge=None, seed=0,
+                    hop_index=0, navigation=None, carried=None):
+    """The robust model's first ``n`` outcomes of ``(aim, gamma_f)`` flown with the hop's law,
+    over the raised map or on the estimated state
+    (:func:`hopmission.planner.robust.fly_outcomes`); the navigation draws from a planning
+    seed of their own."""
+    m = hop.m
+    law = prepare_hop(hop.start, hop.aim, m.robot.launch_angle, gamma_f, hop.g,
+                      speed=hop.speed, time_to_go=m.guidance.time_to_go, order=m.guidance.order,
+                      max_lateral_accel=m.robot.max_lateral_accel, plan=hop.plan(gamma_f))
+    rng = np.random.default_rng(np.random.SeedSequence([int(seed), 7919, int(hop_index), n]))
+    return fly_outcomes(robust, law, hop.terrain, hop.g, hop.settings,
+                        launch_angle=m.robot.launch_angle, speed=hop.speed, aim=hop.aim,
+                        max_lateral_accel=m.robot.max_lateral_accel,
+                        thruster_elevation=m.robot.thruster_elevation, label=label, n=n,
+                        navigation=navigation, knowledge=knowledge, rng=rng, carried=carried)
+
+
 def _robust_model(mission, start, start_samples, hop_index):
     """The dispersed outcomes of this hop (:class:`~hopmission.planner.robust.RobustModel`)."""
     d = mission.dispersions if mission.dispersions is not None else Dispersions()
@@ -567,21 +619,25 @@ def _robust_model(mission, start, start_samples, hop_index):
         xy = np.asarray(start, float)[:2] + d.start_position * rng.standard_normal(
             (REPORT_SAMPLES, 2))
         z = np.asarray(mission.terrain.height(xy[:, 0], xy[:, 1]), float)
+        starts = np.column_stack([xy, z])
         z = np.where(np.isfinite(z), z, float(start[2]))
     else:
-        z = np.asarray(start_samples, float)[:, 2]
-        z = np.where(np.isfinite(z), z, float(start[2]))
-    return RobustModel.for_hop(d, mission.planner.risk_quantile, seed, hop_index, z)
+        starts = np.asarray(start_samples, float)
+        z = np.where(np.isfinite(starts[:, 2]), starts[:, 2], float(start[2]))
+    return RobustModel.for_hop(d, mission.planner.risk_quantile, seed, hop_index, z,
+                               starts=starts)
 
 
-def _pinpoint(hop, target, fixed, lo, hi, label, robust=None):
+def _pinpoint(hop, target, fixed, lo, hi, label, robust=None, knowledge=None, seed=0,
+              hop_index=0, navigation=None, carried=None):
     """The (aim, γ_f) of least predicted final error (:func:`hopmission.planner.pinpoint.search`)
     -- with a :class:`~hopmission.planner.robust.RobustModel`, of least final-error quantile
     among the pairs whose nominal final error is at most :data:`ROBUST_NOMINAL`
     (:func:`hopmission.planner.pinpoint.refine` from the nominal search's pairs) --, ties
     broken by the lower planned effort among flyable pairs: ``(γ_f, effort, evaluations,
-    search, quantile, settle samples)`` with the hop's aim set to the chosen one, or None when
-    no searched pair can be flown (the caller then aims at the waypoint)."""
+    search, quantile, settle samples, knowledge samples)`` with the hop's aim set to the
+    chosen one, or None when no searched pair can be flown (the caller then aims at the
+    waypoint)."""
     m = hop.m
     terrain = hop.terrain
     max_slope = m.planner.max_landing_slope
@@ -589,18 +645,30 @@ def _pinpoint(hop, target, fixed, lo, hi, label, robust=None):
     W = (float(target[0]), float(target[1]))
     wz = float(target[2])
 
+    sites = {}  # aim -> (its landing-site test, the hop's state at it), for revisits
+
     def at(aim):
         """Set the hop's aim to the horizontal point ``aim``; False when it is no landing site."""
         if hop.ok is not None and aim == (float(hop.aim[0]), float(hop.aim[1])):
             return hop.ok
+        seen = sites.get(aim)
+        if seen is not None:
+            ok, state = seen
+            if state is not None:
+                hop.__dict__.update(state)
+            hop.ok = ok
+            return ok
         z = wz if aim == W else float(terrain.height(aim[0], aim[1]))
         ok = math.isfinite(z)
+        state = None
         if ok:
             try:
                 hop.set_aim(np.array([aim[0], aim[1], z]))
+                state = {k: getattr(hop, k) for k in _AIM_STATE}
             except InfeasibleHop:
                 ok = False
         ok = ok and hop.slope_at_aim <= max_slope and (vmax is None or hop.speed <= vmax)
+        sites[aim] = (ok, state)
         hop.ok = ok
         return ok
 
@@ -638,37 +706,43 @@ def _pinpoint(hop, target, fixed, lo, hi, label, robust=None):
     def outcomes(aim, g, n):
         """``(nominal settle (3,), settle points (n, 3) or None)`` of the first ``n``
         dispersed outcomes of a pair (None: not a valid landing)."""
-        speeds = robust.landing_speeds(hop.speed, hop._aim_xyz[2], hop.g, n)
         c, psi = math.cos(g), hop.heading
         u = np.array([c * math.cos(psi), c * math.sin(psi), math.sin(g)])
-        v = np.vstack([hop._v_land * u, speeds[:, None] * u])
+        r, v = robust.landings(terrain, hop._aim_xyz, u, hop.speed, hop._v_land, hop.g, n)
         shift = np.concatenate([[0.0], robust.mu_shift[:n]])
-        b = settle_many(terrain, np.tile(hop._aim_xyz, (n + 1, 1)), v, hop.g, hop.settings,
-                        label=label, heading=psi, restitution_shift=shift)
-        ok = b.ok & np.isfinite(v[:, 0])
+        ok = np.isfinite(v[:, 0])
+        b = settle_many(terrain, np.where(ok[:, None], r, hop._aim_xyz), v, hop.g,
+                        hop.settings, label=label, heading=psi, restitution_shift=shift)
+        ok = b.ok & ok
         if not ok[0]:
             return None, None
-        return b.settle[0], np.where(ok[1:, None], b.settle[1:], np.nan)
+        up = np.concatenate([[0.0], robust.height_shift[:n]])
+        return b.settle[0], np.where(ok[1:, None], b.settle[1:] + up[1:, None] * (0, 0, 1),
+                                     np.nan)
 
     def robust_many(pairs):
         """``(quantile of the final error, nominal settle point)`` of many pairs: one
         vectorised settle chain over every pair's outcomes."""
         n = SEARCH_SAMPLES
-        rows, r, v, shift, heading = [], [], [], [], []
+        rows, aims, us, speeds, vl, heading = [], [], [], [], [], []
         for i, (aim, g) in enumerate(pairs):
             if not at(aim) or hop.surface - g < MIN_SURFACE_ANGLE or hop._v_land is None:
                 continue
-            speeds = robust.landing_speeds(hop.speed, hop._aim_xyz[2], hop.g, n)
             c, psi = math.cos(g), hop.heading
-            u = (c * math.cos(psi), c * math.sin(psi), math.sin(g))
             rows.append(i)
-            r.append(np.tile(hop._aim_xyz, (n + 1, 1)))
-            v.append(np.outer(np.concatenate([[hop._v_land], speeds]), u))
-            shift.append(np.concatenate([[0.0], robust.mu_shift[:n]]))
-            heading.append(np.full(n + 1, psi))
+            aims.append(hop._aim_xyz)
+            us.append((c * math.cos(psi), c * math.sin(psi), math.sin(g)))
+            speeds.append(hop.speed)
+            vl.append(hop._v_land)
+            heading.append(psi)
         out = [(math.inf, None)] * len(pairs)
         if not rows:
             return out
+        ra, va = robust.landings(terrain, aims, us, speeds, vl, hop.g, n)
+        ra = np.where(np.isfinite(va[:, :, :1]), ra, np.asarray(aims)[:, None, :])
+        r, v = list(ra), list(va)
+        shift = [np.concatenate([[0.0], robust.mu_shift[:n]])] * len(rows)
+        heading = [np.full(n + 1, psi) for psi in heading]
         vv = np.vstack(v)
         b = settle_many(terrain, np.vstack(r), vv, hop.g, hop.settings, label=label,
                         heading=np.concatenate(heading), restitution_shift=np.concatenate(shift))
@@ -684,14 +758,29 @@ def _pinpoint(hop, target, fixed, lo, hi, label, robust=None):
     hop.ok = None
     ballistic = hop.ballistic_angle() if fixed is None else None
     d = math.hypot(W[0] - float(hop.start[0]), W[1] - float(hop.start[1]))
+    # robust mode: the nominal search maps the pairs within ROBUST_NOMINAL from more seeds
     found = search(objective_many, W, lo, hi, fixed=fixed,
-                   extra_gammas=() if ballistic is None else (ballistic,), max_radius=0.75 * d)
+                   extra_gammas=() if ballistic is None else (ballistic,), max_radius=0.75 * d,
+                   seeds=pinpoint_seeds if robust is None else ROBUST_SEEDS)
+    if robust is not None and navigation is not None and found.ranked:
+        # flying on the estimate: what navigation adds to each outcome's landing, measured
+        # on a pilot flight of the nominal search's best pair
+        best = found.ranked[0]
+        if at(best.aim):
+            pilot = _flown_outcomes(hop, best.gamma_f, robust, label, n=SEARCH_SAMPLES,
+                                    knowledge=knowledge, seed=seed, hop_index=hop_index,
+                                    navigation=navigation, carried=carried)
+            robust = robust.with_navigation(pilot, hop._aim_xyz, best.gamma_f, hop.heading,
+                                            hop.speed, hop.g)
     if robust is not None:
-        # the same global search on the robust objective, seeded also by the nominal
-        # search's best pairs
+        # the same global search on the robust objective, seeded also by every pair the
+        # nominal search found within ROBUST_NOMINAL (most of the lattice is outside it)
+        inside = [(c.aim, c.gamma_f) for c in found.evaluated if c.error <= ROBUST_NOMINAL]
+        stride = max(1, math.ceil(len(inside) / ROBUST_INSIDE))
+        inside = [(c.aim, c.gamma_f) for c in found.ranked] + inside[::stride]
         found = search(robust_many, W, lo, hi, fixed=fixed, radius=found.radius,
                        extra_gammas=() if ballistic is None else (ballistic,),
-                       extra_pairs=[(c.aim, c.gamma_f) for c in found.ranked])
+                       extra_pairs=inside, seeds=ROBUST_SEEDS, resolution=ROBUST_RESOLUTION)
     # the ties, by planned effort; else the first flyable pair in order of error (the
     # baseline's whole degrees are among them, so the choice is never predicted worse than the
     # best flyable angle aimed at the waypoint, unless _MAX_PLANS plans all fail)
@@ -716,11 +805,17 @@ def _pinpoint(hop, target, fixed, lo, hi, label, robust=None):
         if flyable:
             e, _, c = min(flyable, key=lambda t: (t[0], t[1]))
             at(c.aim)
-            q, samples = math.nan, None
-            if robust is not None:
+            q, samples, known = math.nan, None, None
+            if robust is not None and (np.any(robust.height_shift != 0.0)
+                                       or navigation is not None):
+                flown = _flown_outcomes(hop, c.gamma_f, robust, label, knowledge=knowledge,
+                                        seed=seed, hop_index=hop_index, navigation=navigation,
+                                        carried=carried)
+                samples, known = flown.settle, flown.knowledge
+            elif robust is not None:
                 _, samples = outcomes(c.aim, c.gamma_f, REPORT_SAMPLES)
-                if samples is not None:
-                    errs = np.hypot(samples[:, 0] - W[0], samples[:, 1] - W[1])
-                    q = float(quantile(np.where(np.isfinite(errs), errs, np.inf), robust.q))
-            return c.gamma_f, e, len(found.evaluated), found, q, samples
+            if samples is not None:
+                errs = np.hypot(samples[:, 0] - W[0], samples[:, 1] - W[1])
+                q = float(quantile(np.where(np.isfinite(errs), errs, np.inf), robust.q))
+            return c.gamma_f, e, len(found.evaluated), found, q, samples, known
     return None

@@ -102,8 +102,9 @@ def _parser():
                     help="recording to write (default: <mission file stem>.rrd here)")
     pp.add_argument("--json", action="store_true", help="print the JSON summary only")
     pp.add_argument("--seed", type=int, default=None, metavar="N",
-                    help="for a mission with dispersions:, the seed of one montecarlo run to "
-                    "replay (without it, the nominal mission is flown); otherwise the seed "
+                    help="for a mission with dispersions: (or navigation: and no variants), "
+                    "the seed of one montecarlo run to replay (without it, the nominal "
+                    "mission is flown); otherwise the seed "
                     "reported in the summary (default: the mission's seed, else 0)")
     pp.add_argument("--spawn", action="store_true",
                     help="open the recording in the Rerun viewer (a warning on stderr when no "
@@ -277,7 +278,8 @@ def _cmd_plan(args):
             print(f"[{time.perf_counter() - t0:6.1f} s] {msg}", file=sys.stderr, flush=True)
 
     try:
-        if mission.dispersions is not None and args.seed is not None:
+        if args.seed is not None and (mission.dispersions is not None or (
+                mission.navigation is not None and not mission.variants)):
             from .campaign import replay_run
 
             result = replay_run(mission, args.seed)
