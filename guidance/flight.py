@@ -50,6 +50,9 @@ __all__ = [
     "launch_speed_for",
     "check_ground",
     "check_clearance",
+    "check_arrival",
+    "flight_bounds",
+    "MAX_FLIGHT_STEPS",
     "surface_angle",
     "PLAN_ACCEL_MARGIN",
     "TIME_TO_GO_MODES",
@@ -64,6 +67,12 @@ HOVER_STALLS = 4.0
 hovers and is ended (not landed). Thrust normal to the velocity keeps ``V² = V₀² - 2 g Δz``, so
 that slow is within ``STALL_SPEED² / 2g`` of the energy ceiling; an arc passes it in at most
 ``2 STALL_SPEED / g``, and only a law holding the robot up against gravity stays."""
+
+
+def hover_time(g):
+    """How long a flight may stay below :data:`STALL_SPEED` before it counts as hovering (s):
+    ``max(1 s, HOVER_STALLS · STALL_SPEED / g)``."""
+    return max(1.0, HOVER_STALLS * STALL_SPEED / g)
 
 
 @dataclass(frozen=True, eq=False)
@@ -239,6 +248,7 @@ def fly(
     atol=1e-6,
     max_step=0.2,
     thrust_scale=1.0,
+    max_steps=100000,
 ):
     """Fly a hop in closed loop from ``(r0, v0)`` until it meets the ground.
 
@@ -275,6 +285,8 @@ def fly(
         The thruster delivers this multiple of the (saturated) command, ``> 0``: an actuator
         gain error the law does not know of (default 1). The histories and the effort are of
         the delivered acceleration.
+    max_steps : int, optional
+        With the default integrator, give up (not landed) after this many steps.
 
     Returns
     -------
@@ -335,7 +347,7 @@ def fly(
     def contact(t, y):
         return y[2] - ground(y[0], y[1])
 
-    hover_time = max(1.0, HOVER_STALLS * stall / g)
+    t_hover = hover_time(g)
     slow_since = [None]  # when the speed last fell below STALL_SPEED (None: it is above)
 
     def hovering(t, y):
@@ -347,7 +359,7 @@ def fly(
         if slow_since[0] is None:
             slow_since[0] = t
             return None
-        if t - slow_since[0] <= hover_time:
+        if t - slow_since[0] <= t_hover:
             return None
         return (f"the robot hovers at its energy ceiling: below {stall:g} m/s for "
                 f"{t - slow_since[0]:.2f} s at ({y[0]:.2f}, {y[1]:.2f}, {y[2]:.2f}), "
@@ -375,6 +387,7 @@ def fly(
             aux=lambda: last[0],
             stop=hovering,
             quadrature=(6,),  # the effort from the accepted states' commands
+            max_steps=max_steps,
         )
         landed, message, nfev = res.event and res.located, res.message, res.nfev
         ts = np.array(res.t)
@@ -535,6 +548,88 @@ def check_clearance(plan, ground, height=None):
         raise InfeasibleHop(
             f"the planned arc passes {-gap[k]:.3f} m below the ground at "
             f"({P[k, 0]:.2f}, {P[k, 1]:.2f}), {plan.t[k + 1]:.2f} s after launch"
+        )
+
+
+ARRIVAL_TOL = 0.05
+"""An unsaturated flight of a law must land this close to its aim (m), or within
+:data:`ARRIVAL_REL` of the hop's length if that is more, else the hop is refused
+(:func:`check_arrival`)."""
+ARRIVAL_REL = 1e-5
+"""The arrival tolerance relative to the hop's length (a 2 000 km hop lands metres off)."""
+T_MAX_FACTOR = 20.0
+"""A flight is given at most this many times the hop's expected flight time (and 60 s at
+least) to meet the ground (:func:`flight_bounds`)."""
+STEPS_PER_FLIGHT = 500
+"""The longest integration step is the expected flight time over this (and 0.2 s at least), so
+a flight takes at most ``T_MAX_FACTOR · STEPS_PER_FLIGHT`` steps of that length
+(:func:`flight_bounds`)."""
+MAX_FLIGHT_STEPS = 10 * STEPS_PER_FLIGHT
+"""A mission's flight gives up after this many steps (not landed): ten times as many as a
+flight at its longest step takes to its expected flight time (a flight that lands at its aim
+takes a few hundred, at most 800 over random hops of every law), so more means the law has
+driven the step down (a command of thousands of m/s² that does not bring the robot down:
+minutes of integration)."""
+
+
+def flight_bounds(law, r0, v0):
+    """``(t_max, max_step)`` for :func:`fly` (s): the work of a flight, bounded by the hop.
+
+    The expected flight time ``t_e`` is the plan's ``t_f`` for a law that follows one, else the
+    law's time to go at launch (``law.time_to_go_at``); ``t_max = max(60 s, T_MAX_FACTOR t_e)``
+    and ``max_step = max(0.2 s, t_e / STEPS_PER_FLIGHT)``: a slow hop on a small body (flight
+    times of hours) is given its time, in a bounded number of steps, and a hop of a few
+    seconds keeps the 0.2 s step and 60 s limit of :func:`fly`.
+    """
+    plan = getattr(law, "plan", None)
+    t_e = None
+    if plan is not None:
+        t_e = float(plan.t_f)
+    elif hasattr(law, "time_to_go_at"):
+        t_e = float(law.time_to_go_at(np.asarray(r0, float), np.asarray(v0, float)))
+        if hasattr(law, "reset"):
+            law.reset()
+    if t_e is None or not math.isfinite(t_e) or t_e <= 0.0:
+        return 60.0, 0.2
+    return max(60.0, T_MAX_FACTOR * t_e), max(0.2, t_e / STEPS_PER_FLIGHT)
+
+
+def check_arrival(flight, max_lateral_accel=None, name="the law", tol=None):
+    """Refuse a hop whose flight, with the thruster unsaturated, does not land at the aim.
+
+    An unsaturated guided flight that lands farther than ``tol`` from its aim shows that the
+    law cannot fly the hop (its time to go is inconsistent with the path the lateral thrust
+    can bend, or the ground is met before the aim): the landing the planner predicted the
+    bounces from is not where the robot arrives.
+
+    Parameters
+    ----------
+    flight : Flight
+        A landed flight of the nominal launch.
+    max_lateral_accel : float, optional
+        Thruster limit (m/s²); a flight that reached it is not checked (its miss is the
+        thruster's).
+    name : str, optional
+        Names the law in the message.
+    tol : float, optional
+        Largest miss (m); default the larger of :data:`ARRIVAL_TOL` and :data:`ARRIVAL_REL`
+        times the distance from the flight's start to its aim.
+
+    Raises
+    ------
+    InfeasibleHop
+    """
+    if max_lateral_accel is not None and flight.max_lateral_accel >= max_lateral_accel * (
+            1.0 - 1e-9):
+        return
+    if tol is None:
+        tol = max(ARRIVAL_TOL, ARRIVAL_REL * float(np.linalg.norm(flight.aim - flight.r[0])))
+    if not flight.miss <= tol:
+        x, y, _ = flight.landing_position.tolist()
+        raise InfeasibleHop(
+            f"{name} does not bring the robot to the aim: its flight lands {flight.miss:.3g} m "
+            f"from it, at ({x:.2f}, {y:.2f}) after {flight.flight_time:.3g} s, with the "
+            f"thruster unsaturated"
         )
 
 

@@ -66,6 +66,10 @@ from .launch import hop_geometry
 __all__ = ["HopPlan", "plan_hop", "plan_hops"]
 
 _N_NODES = 129
+_MAX_EVALS = 500
+"""The SLSQP fallback gives up after this many evaluations of the transcription (a converging
+solve takes tens to a few hundred, on 40 sine terms; a line search that cannot descend took
+thousands, half a second a plan)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -819,6 +823,10 @@ def _accept(tr, p, nit):
                    "Newton-SQP converged (inequalities inactive)", nit)
 
 
+class _OutOfEvaluations(Exception):
+    """The SLSQP fallback used up :data:`_MAX_EVALS`."""
+
+
 def _solve(tr, x0, method, maxiter):
     """Solve the transcription ``tr`` from ``x0``: Newton (``method="auto"``), accepted when
     the inequalities are inactive, else SLSQP with the speed floor and thruster limit."""
@@ -828,10 +836,14 @@ def _solve(tr, x0, method, maxiter):
         if sol is not None:
             return sol
     memo = {}
+    evals = [0]
 
     def both(p):
         key = p.tobytes()
         if key not in memo:
+            evals[0] += 1
+            if evals[0] > _MAX_EVALS:
+                raise _OutOfEvaluations
             memo.clear()
             memo[key] = tr.evaluate(p)
         return memo[key]
@@ -842,15 +854,19 @@ def _solve(tr, x0, method, maxiter):
     ]
     from scipy.optimize import minimize
 
-    res = minimize(
-        lambda p: both(p)[0],
-        np.clip(x0, [b[0] for b in bounds], [b[1] for b in bounds]),
-        jac=lambda p: both(p)[1],
-        method="SLSQP",
-        bounds=bounds,
-        constraints=cons,
-        options={"maxiter": maxiter, "ftol": 1e-10},
-    )
+    try:
+        res = minimize(
+            lambda p: both(p)[0],
+            np.clip(x0, [b[0] for b in bounds], [b[1] for b in bounds]),
+            jac=lambda p: both(p)[1],
+            method="SLSQP",
+            bounds=bounds,
+            constraints=cons,
+            options={"maxiter": maxiter, "ftol": 1e-10},
+        )
+    except _OutOfEvaluations:
+        return _Solved(tr, np.asarray(x0, dtype=float), None, math.inf, math.inf, -math.inf,
+                       False, f"the optimiser did not converge in {_MAX_EVALS} evaluations", 0)
     p = res.x
     J, _, E, _, ineq, _ = tr.evaluate(p)
     return _Solved(tr, p, None, float(J), float(np.max(np.abs(E))), float(np.min(ineq)),
