@@ -67,6 +67,8 @@ SECTIONS = (
      f"{PY} -m bench.bench_startup", None),
     ("navigation", "bench_navigation", "Navigation: knowledge errors, consistency and cost",
      f"{PY} -m bench.bench_navigation", f"{PY} -m bench.bench_navigation --quick"),
+    ("robust", "bench_robust", "Pinpoint under dispersions: robust against nominal, campaigns",
+     f"{PY} -m bench.bench_robust", f"{PY} -m bench.bench_robust --quick"),
 )
 HISTORY = "History"
 SEED_HISTORY = (

@@ -1,0 +1,70 @@
+"""Robust against nominal pinpointing, measured: 1,000-run campaigns of the pinpoint missions.
+
+    .venv/bin/python -m bench.bench_robust              # markdown table on stdout
+    .venv/bin/python -m bench.bench_robust --quick      # 200 runs
+
+Every shipped mission with ``aim: compensate`` and ``dispersions:`` (the Mars points, real-DEM
+and lunar heightmap traverses) is planned in both modes (``planner.objective`` ``robust``, its
+default, and ``nominal``) and flown as a campaign of the same seed
+(:func:`hopmission.run_campaign`, one worker). Per hop: the measured p95 of the final error in
+both modes, their ratio, robust mode's predicted p95 (``predicted_final_error_q``) and its
+error against the measured one, and the share of runs that end the hop within 1 m; per
+mission, the share of runs with every hop within 1 m.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import time
+from pathlib import Path
+
+import numpy as np
+
+from hopmission import load_mission, run_campaign
+
+ROOT = Path(__file__).resolve().parents[1]
+MISSIONS = ("mars-points-traverse", "jacksboro-dem-traverse", "lunar-heightmap-traverse")
+SEED = 11
+
+
+def campaign(name, objective, runs):
+    """``(summary, final errors (runs, hops), wall s)`` of one mission in one mode."""
+    m = load_mission(ROOT / "missions" / f"{name}.yaml")
+    m = dataclasses.replace(m, planner=dataclasses.replace(m.planner, objective=objective))
+    t0 = time.perf_counter()
+    c = run_campaign(m, runs, seed=SEED, workers=1)
+    return c.summary(), c.table.data["final_error"], time.perf_counter() - t0
+
+
+def sections(quick=False):
+    runs = 200 if quick else 1000
+    out = [f"Campaigns of {runs} runs, seed {SEED}, one worker; final error = horizontal "
+           "distance from the settle point to the waypoint (m).", ""]
+    for name in MISSIONS:
+        rob, fe_r, t_r = campaign(name, "robust", runs)
+        nom, fe_n, t_n = campaign(name, "nominal", runs)
+        out += [f"**{name}**: runs with every hop within 1 m — nominal "
+                f"{np.mean(np.all(fe_n <= 1.0, axis=1)):.1%}, robust "
+                f"{np.mean(np.all(fe_r <= 1.0, axis=1)):.1%}; success against `expect:` nominal "
+                f"{nom['success_rate']:.1%}, robust {rob['success_rate']:.1%} (wall {t_n:.0f} / "
+                f"{t_r:.0f} s, plan included).", "",
+                "| hop | nominal p95 | robust p95 | robust / nominal | predicted p95 | "
+                "measured vs predicted | robust runs within 1 m |",
+                "|---:|---:|---:|---:|---:|---:|---:|"]
+        for k, (hn, hr) in enumerate(zip(nom["hops"], rob["hops"], strict=True)):
+            a, b, p = hn["final_error_q"], hr["final_error_q"], hr["predicted_final_error_q"]
+            out.append(f"| {k} | {a:.3f} | {b:.3f} | {b / a:.2f} | {p:.3f} | {(b - p) / p:+.0%} "
+                       f"| {np.mean(fe_r[:, k] <= 1.0):.1%} |")
+        out.append("")
+    return out
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true")
+    print("\n".join(sections(ap.parse_args().quick)))
+
+
+if __name__ == "__main__":
+    main()
