@@ -395,7 +395,10 @@ def dopri45(
         Tolerances of the local error (RMS norm, as in ``solve_ivp``).
     event : callable, optional
         ``event(t, y) -> float``; the integration stops where it crosses from positive to
-        non-positive (a terminal event of direction -1).
+        non-positive (a terminal event of direction -1). From a start on the surface
+        (``g <= 0``) the first step is shortened until it ends above it
+        (:data:`_OFF_SURFACE_SHRINK`); a state that does not leave the surface ends the
+        integration without an event.
     max_step : float, optional
         Largest step (s).
     first_step : float, optional
@@ -463,6 +466,13 @@ def dopri45(
         t_new = t + h
         if event is not None:
             g_new = event(t_new, y_new)
+            if g_prev <= 0.0 and g_new <= 0.0:  # from the surface and not above it: shorter
+                h *= _OFF_SURFACE_SHRINK
+                rejected = True
+                if h < 1e-14 * max(1.0, abs(t)):
+                    return done(False, f"the state does not leave the event's surface at "
+                                       f"t = {t:.17g} (event = {g_prev:.3g})")
+                continue
             if g_prev > 0.0 and g_new <= 0.0:
                 a_new = None if aux is None else aux()
                 te, ye, fe, k, ae, located, ee = _locate(
@@ -507,6 +517,12 @@ def dopri45(
             h = max_step
     return done(False, f"gave up after {max_steps} steps")
 
+
+_OFF_SURFACE_SHRINK = 0.125
+"""Factor of the step from a state on the event's surface (``g <= 0``, a launch from the
+ground) that ends on or below it: the step is taken shorter until its end is above (``g > 0``),
+so an arc that leaves the surface and meets it again within one step (a short hop into a
+valley) is located, not flown through."""
 
 _ILLINOIS_STEPS = 20
 """Sub-steps of the event locator by the Illinois rule before it falls back to bisection."""
@@ -785,7 +801,9 @@ def dopri45_batch(fun, idx, t0, y0, t_end, *, rtol=1e-7, atol=1e-7, event=None,
         As :func:`dopri45`.
     event : callable, optional
         ``event(Y) -> g`` per row; a row stops where ``g`` crosses from positive to
-        non-positive (located exactly), or where it is ``nan`` (:data:`UNDEFINED`).
+        non-positive (located exactly), or where it is ``nan`` (:data:`UNDEFINED`). A row
+        starting on the surface (``g <= 0``) shortens its first step until it ends above it,
+        as :func:`dopri45`; one that does not leave the surface is :data:`STALLED`.
     event_rows : bool, optional
         Call ``event(idx_rows, Y)`` instead, with the ids of the rows (as ``fun``): an event
         that differs from row to row.
@@ -856,7 +874,15 @@ def dopri45_batch(fun, idx, t0, y0, t_end, *, rtol=1e-7, atol=1e-7, event=None,
             gn = ev(ia, Ya) if event is not None else np.ones(ia.size)
             cross = (g_prev[ia] > 0.0) & (gn <= 0.0)
             gone = np.isnan(gn)
-            retry = np.zeros(ia.size, dtype=bool)
+            retry = (g_prev[ia] <= 0.0) & (gn <= 0.0)  # from the surface, not above it
+            if retry.any():
+                r = ia[retry]
+                h[r] = ha[acc][retry] * _OFF_SURFACE_SHRINK
+                rejected[r] = True
+                tiny = r[h[r] < 1e-14 * np.maximum(1.0, np.abs(t[r]))]
+                stopped[tiny] = True
+                status[tiny] = STALLED
+                out_t[tiny], out_y[tiny] = t[tiny], Y[tiny]
             if cross.any():  # located now; a sub-step failing the error test: shorter steps
                 c = np.flatnonzero(cross)
                 rc = ia[c]

@@ -866,3 +866,31 @@ def test_random_hops_complete_or_refuse_in_one_line(worker, tmp_path):
 
     run()
     tally.finish()
+
+
+VALLEY_HOP = """
+name: hop
+gravity: 100.0
+terrain:
+  type: profile
+  origin: [0, 0]
+  heading_deg: 0
+  stations: [[-40.0, 23.444207216935617], [0.005, 0.0], [60.01, 23.444207216935617]]
+  half_width: 80
+  restitution: 0.1304747003073211
+robot: {launch_angle_deg: %s, launch_speed: ballistic}
+guidance: {order: 0, time_to_go: range}
+bounce: {model: seed, stop_speed: 2.715328336353141, max_bounces: 26}
+planner: {impact_angle_deg: auto, aim: waypoint, routing: 'off'}
+waypoints: [[0.0, 0.0], [0.01, 0.0]]
+"""
+
+
+@pytest.mark.parametrize("launch_deg", [5.517426201284934, 0.5])
+def test_a_found_one_centimetre_hop_into_a_valley_lands_on_the_far_slope(launch_deg, tmp_path):
+    # found by the long profile: launched from the surface, the arc meets the far slope within
+    # the first integrator step; that step used to end below the ground unnoticed, and the
+    # robot flew under the valley for 7-13 s (the energy check caught it)
+    outcome, detail = _fly(VALLEY_HOP % launch_deg, str(tmp_path))
+    assert outcome == "ok", detail
+    assert len(detail) == 1 and detail[0] < 1e-6  # the miss (m)

@@ -13,6 +13,7 @@ from hopmission.guidance.integrate import (
     _FLOAT_OPS,
     END,
     EVENT,
+    STALLED,
     UNDEFINED,
     _batch_step,
     _controller,
@@ -129,6 +130,40 @@ def test_both_drivers_locate_the_event_exactly_and_agree():
     alone = dopri45_batch(_projectile_rows, np.arange(1), 0.0, np.array(starts[1:2]), 20.0,
                           rtol=1e-6, atol=1e-6, event=lambda Y: Y[:, 1], max_step=0.2)
     assert np.array_equal(alone.y[0], rows.y[1]) and alone.t[0] == rows.t[1]
+
+
+SLOPE = 0.4  # the event's surface z = SLOPE x: a hop from its foot meets it again at once
+
+
+def _slope_time(vx, vz):
+    return 2.0 * (vz - SLOPE * vx) / G
+
+
+def test_a_hop_that_leaves_the_surface_and_meets_it_within_the_first_step_is_located():
+    # from the surface (g = 0) the 0.5 s first step ends below it again: the arc is above it
+    # in between and meets it at 0.0204 s; flying on would pass under the surface
+    y0 = [0.0, 0.0, 1.0, 0.5]
+    res = dopri45(_projectile, 0.0, y0, 5.0, rtol=1e-6, atol=1e-6, first_step=0.5,
+                  event=lambda t, y: y[1] - SLOPE * y[0])
+    assert res.event and res.located
+    assert res.t[-1] == pytest.approx(_slope_time(1.0, 0.5), abs=1e-10)
+    starts = np.array([y0, [0.0, 0.0, 2.0, 0.81], [0.0, 0.0, 1.0, 3.0]])
+    rows = dopri45_batch(_projectile_rows, np.arange(3), 0.0, starts, 5.0, rtol=1e-6,
+                         atol=1e-6, event=lambda Y: Y[:, 1] - SLOPE * Y[:, 0])
+    assert rows.status.tolist() == [EVENT] * 3
+    np.testing.assert_allclose(rows.t, [_slope_time(*v) for v in starts[:, 2:]], atol=1e-10)
+    np.testing.assert_allclose(rows.y[:, 1], SLOPE * rows.y[:, 0], atol=1e-13)
+
+
+def test_a_state_that_does_not_leave_the_surface_ends_without_an_event():
+    into = [0.0, 0.0, 1.0, 0.2]  # launched into the surface
+    res = dopri45(_projectile, 0.0, into, 5.0, event=lambda t, y: y[1] - SLOPE * y[0])
+    assert not res.event and "does not leave the event's surface" in res.message
+    assert res.t[-1] == 0.0
+    starts = np.array([into, [0.0, 0.0, 1.0, 0.5]])
+    rows = dopri45_batch(_projectile_rows, np.arange(2), 0.0, starts, 5.0,
+                         event=lambda Y: Y[:, 1] - SLOPE * Y[:, 0])
+    assert rows.status.tolist() == [STALLED, EVENT] and rows.t[0] == 0.0
 
 
 def test_batched_rows_end_at_the_interval_or_where_the_event_is_undefined():
