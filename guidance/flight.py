@@ -9,10 +9,11 @@ with ``n̂_v``, ``n̂_h`` the velocity-frame normals (:mod:`hopmission.guidance.
 is normal to the velocity, so ``d|v|²/dt = 2 v·g`` and the speed obeys ``V² = V₀² - 2 g (z - z₀)``
 exactly; the integrator is not told this, so the relation is a check of the integration. The effort
 ``½∫|u|²dt`` and ``∫|u|dt`` are integrated as two extra states; with the default integrator the
-reported effort is the fourth-order quadrature of ``½|u|²`` at the accepted states
-(``quadrature=`` of :func:`~hopmission.guidance.integrate.dopri45`), not the stages' sum: at the
-stages the state is of lower order and the feedback command noisy, which on a small effort made
-it percents low.
+reported effort is Simpson's rule on ``½|u|²`` over each accepted step, its midpoint on the
+step's Hermite interpolant (``quadrature=`` of :func:`~hopmission.guidance.integrate.dopri45`),
+not the stages' sum: at the stages the state is of lower order and the feedback command noisy,
+which on a small effort made it percents low. On random hops at the default tolerances it is
+within 3e-5 of the effort at rtol 1e-11 (``tests/guidance/test_faults.py``).
 
 Ground contact is a terminal event ``z - ground(x, y) = 0`` crossed downward, located by
 root-finding (not by step overshoot): on exact sub-steps with the default integrator
@@ -386,7 +387,7 @@ def fly(
             max_step=max_step,
             aux=lambda: last[0],
             stop=hovering,
-            quadrature=(6,),  # the effort from the accepted states' commands
+            quadrature=(6,),  # the effort by Simpson's rule on the accepted steps
             max_steps=max_steps,
         )
         landed, message, nfev = res.event and res.located, res.message, res.nfev

@@ -266,100 +266,36 @@ def _stepper(n):
     return step
 
 
-def _cubic_weights(t0, t1, t2, t3, a, b):
-    """Weights of ``f(t0..t3)`` in the integral over ``[a, b]`` of the cubic through the four
-    points (Lagrange); floats or arrays alike."""
-    s0, s1, s2, s3, H = t0 - a, t1 - a, t2 - a, t3 - a, b - a
-    H2 = H * H
-    H3, H4 = H2 * H, H2 * H2
+class _Simpson:
+    """Components ``idx`` of a state integrated by Simpson's rule on each accepted step, the
+    midpoint's value from ``fun`` at the step's cubic Hermite midpoint
+    ``(y0 + y1)/2 + h (f0 - f1)/8`` (its two ends' states and derivatives): one evaluation per
+    step, fifth order in the step locally. Not on the Dormand–Prince stages, where the state is
+    of lower order, which a feedback command turns into noise in a small integrand; nor on the
+    accepted states alone, which are too far apart for an integrand that changes within a step
+    (a command through its terminal floor): there the error was 3e-4 of the effort at rtol 1e-6,
+    with the midpoint 2e-5. :class:`_RowSimpson` is the same on rows."""
 
-    def w(p, q, r, sj):  # ∫_0^H (s - p)(s - q)(s - r) ds / ((sj - p)(sj - q)(sj - r))
-        e1, e2, e3 = p + q + r, p * q + p * r + q * r, p * q * r
-        return (0.25 * H4 - e1 * H3 / 3.0 + 0.5 * e2 * H2 - e3 * H) / (
-            (sj - p) * (sj - q) * (sj - r))
-
-    return w(s1, s2, s3, s0), w(s0, s2, s3, s1), w(s0, s1, s3, s2), w(s0, s1, s2, s3)
-
-
-def _short_integral(ts, fs):
-    """Integral over ``[ts[0], ts[-1]]`` of the polynomial through fewer than four points
-    ``(ts[i], fs[i])`` (``fs`` rows of values): 0, the trapezoid, or the parabola."""
-    if len(ts) < 2:
-        return [0.0] * len(fs[0])
-    if len(ts) == 2:
-        h = ts[1] - ts[0]
-        return [0.5 * h * (p + q) for p, q in zip(fs[0], fs[1], strict=True)]
-    t0, t1, t2 = ts
-    H, m = t2 - t0, t1 - t0
-    # ∫_0^H of the parabola through s = 0, m, H
-    w1 = H**3 / (6.0 * m * (H - m))
-    w2 = H * (2.0 * H - 3.0 * m) / (6.0 * (H - m))
-    w0 = H - w1 - w2
-    return [w0 * p + w1 * q + w2 * r for p, q, r in zip(fs[0], fs[1], fs[2], strict=True)]
-
-
-class _Quadrature:
-    """Components ``idx`` of a state integrated from their right-hand side at the
-    accepted states alone: each step on the cubic through its two ends and the accepted states
-    either side (the first and last steps: the first or last four states), fourth order in the
-    step, the values being those at 5th-order states; not on the Dormand–Prince stages, where
-    the state is of lower order, which a feedback command turns into noise in a small
-    integrand. Fewer than four states: the trapezoid or the parabola."""
-
-    def __init__(self, t, f, idx):
+    def __init__(self, fun, idx):
+        self.fun = fun
         self.idx = tuple(idx)
-        self.k = k = len(self.idx)
-        self.ts, self.fs = [t], [self._of(f)]
-        self.acc = [0.0] * k
-        self.tail = [0.0] * k
-        self.started = False
+        self.acc = [0.0] * len(self.idx)
 
-    def _of(self, f):
-        return [f[i] for i in self.idx]
-
-    def add(self, t, f):
-        ts, fs = self.ts, self.fs
-        ts.append(t)
-        fs.append(self._of(f))
-        if len(ts) < 4:
-            return
-        if len(ts) > 4:
-            del ts[0], fs[0]
-        if not self.started:  # the first two steps, on the cubic through the first 4 states
-            self.started = True
-            self._span(0, 1)
-        self._span(1, 2)  # the middle step of the four states
-
-    def close(self, t, f):
-        """Add the last state (the event's): a step much shorter than the one before it is
-        not a node of the cubics (nearly coincident nodes amplify the values' noise); it is
-        integrated by the trapezoid, the error of which is of the third power of its length."""
-        ts, fs = self.ts, self.fs
-        if len(ts) >= 2 and t - ts[-1] < 0.05 * (ts[-1] - ts[-2]):
-            h = t - ts[-1]
-            self.tail = [0.5 * h * (p + q) for p, q in zip(fs[-1], self._of(f), strict=True)]
-        else:
-            self.add(t, f)
-
-    def _span(self, i, j, acc=None):
-        ts, fs = self.ts, self.fs
-        w = _cubic_weights(ts[0], ts[1], ts[2], ts[3], ts[i], ts[j])
-        acc = self.acc if acc is None else acc
-        for c in range(self.k):
-            acc[c] += w[0] * fs[0][c] + w[1] * fs[1][c] + w[2] * fs[2][c] + w[3] * fs[3][c]
-
-    def total(self):
-        if not self.started:
-            acc = _short_integral(self.ts, self.fs)
-        else:
-            acc = list(self.acc)
-            self._span(2, 3, acc)  # the last step, on the last four states
-        return [a + b for a, b in zip(acc, self.tail, strict=True)]
+    def step(self, t0, y0, f0, t1, y1, f1):
+        """Add the step from ``(t0, y0, f0)`` to ``(t1, y1, f1)``; evaluates ``fun`` once."""
+        h = t1 - t0
+        q = 0.125 * h
+        ym = [0.5 * (a + b) + q * (c - d) for a, b, c, d in zip(y0, y1, f0, f1, strict=True)]
+        fm = self.fun(t0 + 0.5 * h, ym)
+        w = h / 6.0
+        acc = self.acc
+        for k, i in enumerate(self.idx):
+            acc[k] += w * (f0[i] + 4.0 * fm[i] + f1[i])
 
     def finish(self, y0, ys):
         """``ys`` with its last state's quadrature components replaced (``y0`` the start)."""
         last = list(ys[-1])
-        for i, v in zip(self.idx, self.total(), strict=True):
+        for i, v in zip(self.idx, self.acc, strict=True):
             last[i] = y0[i] + v
         ys[-1] = last
         return ys
@@ -416,11 +352,12 @@ def dopri45(
         check): a string ends the integration there, with that message (no event).
     quadrature : sequence of int, optional
         Components that are integrals of their right-hand side that nothing else depends on
-        (a flight's effort), and smooth: their value in the last returned state is the
-        fourth-order quadrature of the right-hand side at the accepted states
-        (:class:`_Quadrature`), not the stages' (which still drive the step size, so the other
-        components are as without it). The earlier states keep the stages' values. (An
-        integrand with kinks, ``|u|`` through zero or at saturation, is better on the stages.)
+        (a flight's effort), and smooth: their value in the last returned state is Simpson's
+        rule on each accepted step (:class:`_Simpson`: one more evaluation of ``fun`` per
+        step, at the step's Hermite midpoint, after ``aux`` has been read), not the stages'
+        (which still drive the step size, so the other components are as without it). The
+        earlier states keep the stages' values. (An integrand with kinks, ``|u|`` through zero
+        or at saturation, is better on the stages.)
 
     Returns
     -------
@@ -440,7 +377,7 @@ def dopri45(
     h = min(h, max_step, t_end - t)
     ts, ys, fs = [t], [y], [f]
     step = _stepper(n)
-    quad = _Quadrature(t, f, quadrature) if len(quadrature) else None
+    quad = _Simpson(fun, quadrature) if len(quadrature) else None
 
     def done(event, message, located=True):
         if quad is not None:
@@ -495,17 +432,20 @@ def dopri45(
                            f"the termination event was not located in [{t:.17g}, {t_new:.17g}] "
                            f"(event = {event(te, ye):.3g} at {te:.17g})")
                 if quad is not None:
-                    quad.close(te, fe)
+                    quad.step(t, y, f, te, ye, fe)
+                    nfev += 1
                 return done(True, message, located)
             g_prev = g_new
+        t0_, y0_, f0_ = t, y, f
         t, y, f = t_new, y_new, f_new
         ts.append(t)
         ys.append(y)
         fs.append(f)
-        if quad is not None:
-            quad.add(t, f)
         if xs is not None:
             xs.append(aux())
+        if quad is not None:  # after aux: it evaluates fun at the step's midpoint
+            quad.step(t0_, y0_, f0_, t, y, f)
+            nfev += 1
         if stop is not None:
             why = stop(t, y)
             if why:
@@ -721,58 +661,22 @@ def _locate_rows(fun, event, idx, t0, y0, f0, t1, y1, f1, g0, g1, atol=1.0, rtol
     return tr, ye, fe, nfev, ee
 
 
-class _RowQuadrature:
-    """:class:`_Quadrature` on rows, each on its own (the last four accepted states per row)."""
+class _RowSimpson:
+    """:class:`_Simpson` on rows, each on its own: ``rhs(rows, t, Y)`` at the midpoints."""
 
-    def __init__(self, t, F, idx):
+    def __init__(self, rhs, n, idx):
+        self.rhs = rhs
         self.idx = list(idx)
-        n, k = F.shape[0], len(self.idx)
-        self.qt = np.zeros((n, 4))
-        self.qf = np.zeros((n, 4, k))
-        self.cnt = np.zeros(n, dtype=np.int64)
-        self.acc = np.zeros((n, k))
-        self.tail = np.zeros((n, k))
-        self.add(np.arange(n), t, F)
+        self.acc = np.zeros((n, len(self.idx)))
 
-    def _span(self, rows, i, j, acc):
-        qt, qf = self.qt[rows], self.qf[rows]
-        w = _cubic_weights(qt[:, 0], qt[:, 1], qt[:, 2], qt[:, 3], qt[:, i], qt[:, j])
-        acc[rows] += sum(w[m][:, None] * qf[:, m, :] for m in range(4))
-
-    def add(self, rows, t, F):
+    def step(self, rows, t0, Y0, F0, t1, Y1, F1):
+        """Add each row's step from ``(t0, Y0, F0)`` to ``(t1, Y1, F1)`` (positions ``rows``)."""
         if rows.size == 0:
             return
-        self.qt[rows, :3] = self.qt[rows, 1:]
-        self.qf[rows, :3] = self.qf[rows, 1:]
-        self.qt[rows, 3] = t
-        self.qf[rows, 3] = F[:, self.idx]
-        self.cnt[rows] += 1
-        c = self.cnt[rows]
-        first = rows[c == 4]
-        if first.size:
-            self._span(first, 0, 1, self.acc)
-        on = rows[c >= 4]
-        if on.size:
-            self._span(on, 1, 2, self.acc)
-
-    def close(self, rows, t, F):
-        qt = self.qt[rows]
-        short = (self.cnt[rows] >= 2) & (t - qt[:, 3] < 0.05 * (qt[:, 3] - qt[:, 2]))
-        r = rows[short]
-        if r.size:
-            h = (t[short] - self.qt[r, 3])[:, None]
-            self.tail[r] = 0.5 * h * (self.qf[r, 3] + F[short][:, self.idx])
-        self.add(rows[~short], t[~short], F[~short])
-
-    def total(self):
-        out = self.acc.copy()
-        on = np.flatnonzero(self.cnt >= 4)
-        if on.size:
-            self._span(on, 2, 3, out)
-        for i in np.flatnonzero(self.cnt < 4).tolist():
-            c = int(self.cnt[i])
-            out[i] = _short_integral(self.qt[i, 4 - c:].tolist(), self.qf[i, 4 - c:].tolist())
-        return out + self.tail
+        h = (t1 - t0)[:, None]
+        Fm = self.rhs(rows, t0 + 0.5 * h[:, 0], 0.5 * (Y0 + Y1) + 0.125 * h * (F0 - F1))
+        q = self.idx
+        self.acc[rows] += h / 6.0 * (F0[:, q] + 4.0 * Fm[:, q] + F1[:, q])
 
 
 def dopri45_batch(fun, idx, t0, y0, t_end, *, rtol=1e-7, atol=1e-7, event=None,
@@ -832,10 +736,11 @@ def dopri45_batch(fun, idx, t0, y0, t_end, *, rtol=1e-7, atol=1e-7, event=None,
     rows = np.arange(N)
     F = fun(idx, t, Y)
     nfev = np.ones(N, dtype=np.int64)
-    quad = _RowQuadrature(t, F, quadrature) if len(quadrature) else None
 
     def rhs(k, tt, yy):  # fun on rows k (positions in 0..N-1)
         return fun(idx[k], tt, yy)
+
+    quad = _RowSimpson(rhs, N, quadrature) if len(quadrature) else None
 
     def ev(k, yy):  # the event on rows k (positions in 0..N-1)
         return event(idx[k], yy) if event_rows else event(yy)
@@ -908,12 +813,15 @@ def dopri45_batch(fun, idx, t0, y0, t_end, *, rtol=1e-7, atol=1e-7, event=None,
                 status[ia[k]] = UNDEFINED
                 out_t[ia[k]], out_y[ia[k]] = tn[k], Ya[k]
                 if quad is not None:
-                    quad.add(ia[k], tn[k], Fa[k])
+                    r = ia[k]
+                    quad.step(r, t[r], Y[r], F[r], tn[k], Ya[k], Fa[k])
+                    nfev[r] += 1
             adv = ~cross & ~gone & ~retry
             ib = ia[adv]
-            t[ib], Y[ib], F[ib], g_prev[ib] = tn[adv], Ya[adv], Fa[adv], gn[adv]
             if quad is not None:
-                quad.add(ib, tn[adv], Fa[adv])
+                quad.step(ib, t[ib], Y[ib], F[ib], tn[adv], Ya[adv], Fa[adv])
+                nfev[ib] += 1
+            t[ib], Y[ib], F[ib], g_prev[ib] = tn[adv], Ya[adv], Fa[adv], gn[adv]
             fac, err_old[ib] = _controller(en[acc][adv], err_old[ib], rejected[ib], _ARRAY_OPS)
             rejected[ib] = False
             h[ib] = np.minimum(ha[acc][adv] * fac, max_step)
@@ -942,11 +850,12 @@ def dopri45_batch(fun, idx, t0, y0, t_end, *, rtol=1e-7, atol=1e-7, event=None,
     if brackets:  # the located events
         bi, te, ye, fe = (np.concatenate([b[k] for b in brackets]) for k in range(4))
         out_t[bi], out_y[bi] = te, ye
-        if quad is not None:
-            quad.close(bi, te, fe)
+        if quad is not None:  # each row's last step: from its last accepted state
+            quad.step(bi, t[bi], Y[bi], F[bi], te, ye, fe)
+            nfev[bi] += 1
     if quad is not None:
         q = quad.idx
-        out_y[:, q] = y0[:, q] + quad.total()
+        out_y[:, q] = y0[:, q] + quad.acc
     if brackets and record is not None:
         record(idx[bi], te, out_y[bi].copy())
     return BatchIntegration(t=out_t, y=out_y, status=status, nfev=nfev)

@@ -152,25 +152,28 @@ def _random_hop(rng):
 
 def test_the_reported_effort_is_the_accurate_flights_to_1e_4():
     # the effort integrated on the Dormand-Prince stages at rtol 1e-6 was up to 1.7 % low on
-    # small efforts (the stage states' feedback command is noisy); from the accepted states'
-    # commands it is the effort of the same flight at rtol 1e-10
-    rng = np.random.default_rng(4)
-    n = 0
-    while n < 25:
-        aim, gi, gf, g, k = _random_hop(rng)
-        v = ballistic_launch_speed(np.zeros(3), aim, gi, g)
-        try:
-            law = prepare_hop(np.zeros(3), aim, gi, gf, g, speed=v * k)
-        except InfeasibleHop:
-            continue
-        v0 = launch_velocity(np.zeros(3), aim, gi, v * k)
-        ramp = _plane(aim)
-        a = fly(law, np.zeros(3), v0, g, ramp)
-        b = fly(law, np.zeros(3), v0, g, ramp, rtol=1e-10, atol=1e-10)
-        assert a.landed and b.landed
-        assert a.control_effort == pytest.approx(b.control_effort, rel=3e-4, abs=1e-9)
-        assert a.delta_v == pytest.approx(b.delta_v, rel=1e-3, abs=1e-9)
-        n += 1
+    # small efforts (the stage states' feedback command is noisy), and from the accepted states'
+    # commands alone 3e-4 low (the command changes within a step); by Simpson's rule on each
+    # step it is the effort of the same flight at rtol 1e-11 to 1e-4
+    worst = 0.0
+    for seed in (4, 12):  # 30 hops of each
+        rng, n = np.random.default_rng(seed), 0
+        while n < 30:
+            aim, gi, gf, g, k = _random_hop(rng)
+            try:
+                v = ballistic_launch_speed(np.zeros(3), aim, gi, g)
+                law = prepare_hop(np.zeros(3), aim, gi, gf, g, speed=v * k)
+            except InfeasibleHop:
+                continue
+            v0 = launch_velocity(np.zeros(3), aim, gi, v * k)
+            ramp = _plane(aim)
+            a = fly(law, np.zeros(3), v0, g, ramp)
+            b = fly(law, np.zeros(3), v0, g, ramp, rtol=1e-11, atol=1e-11)
+            assert a.landed and b.landed
+            worst = max(worst, abs(a.control_effort / b.control_effort - 1.0))
+            assert a.delta_v == pytest.approx(b.delta_v, rel=1e-3, abs=1e-9)
+            n += 1
+    assert worst <= 1e-4
 
 
 def _plane(aim):
