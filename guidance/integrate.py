@@ -707,7 +707,11 @@ def dopri45_batch(fun, idx, t0, y0, t_end, *, rtol=1e-7, atol=1e-7, event=None,
         ``event(Y) -> g`` per row; a row stops where ``g`` crosses from positive to
         non-positive (located exactly), or where it is ``nan`` (:data:`UNDEFINED`). A row
         starting on the surface (``g <= 0``) shortens its first step until it ends above it,
-        as :func:`dopri45`; one that does not leave the surface is :data:`STALLED`.
+        as :func:`dopri45`; one that does not leave the surface is :data:`STALLED`. The steps
+        across the event are located together, once every other row has ended or crossed:
+        the locator's numpy calls are per pass, not per row, and rows cross at different
+        steps (a campaign's landings spread over tens of steps). A row's result is the same
+        as located at once (rows are independent).
     event_rows : bool, optional
         Call ``event(idx_rows, Y)`` instead, with the ids of the rows (as ``fun``): an event
         that differs from row to row.
@@ -756,7 +760,27 @@ def dopri45_batch(fun, idx, t0, y0, t_end, *, rtol=1e-7, atol=1e-7, event=None,
     rejected = np.zeros(N, dtype=bool)
     stopped = np.zeros(N, dtype=bool)
     brackets = []
-    while act.size:
+    pending = []  # steps across the event not yet located: (rows, t1, y1, f1, g1)
+    while act.size or pending:
+        if not act.size:  # every other row has ended or crossed: locate the crossings at once
+            rc, t1, y1, f1, g1 = (np.concatenate([p[k] for p in pending]) for k in range(5))
+            pending = []
+            te, ye, fe, k, ee = _locate_rows(rhs, ev, rc, t[rc], Y[rc], F[rc], t1, y1, f1,
+                                             g_prev[rc], g1, atol, rtol)
+            nfev[rc] += k
+            again = ee > 1.0  # the sub-step to the event fails the error test: shorter steps
+            r = rc[again]
+            h[r] = (te[again] - t[r]) * _shrink(ee[again], _ARRAY_OPS)
+            rejected[r] = True
+            tiny = r[h[r] < 1e-14 * np.maximum(1.0, np.abs(t[r]))]
+            stopped[tiny] = True
+            status[tiny] = STALLED
+            out_t[tiny], out_y[tiny] = t[tiny], Y[tiny]
+            ok = ~again
+            brackets.append((rc[ok], te[ok], ye[ok], fe[ok]))
+            status[rc[ok]] = EVENT
+            act = np.sort(r[~stopped[r]])
+            continue
         ha = np.minimum(h[act], t_end[act] - t[act])
         Yn, Fn, err = _batch_step(rhs, act, t[act], Y[act], F[act], ha)
         nfev[act] += 6
@@ -788,26 +812,9 @@ def dopri45_batch(fun, idx, t0, y0, t_end, *, rtol=1e-7, atol=1e-7, event=None,
                 stopped[tiny] = True
                 status[tiny] = STALLED
                 out_t[tiny], out_y[tiny] = t[tiny], Y[tiny]
-            if cross.any():  # located now; a sub-step failing the error test: shorter steps
+            if cross.any():  # located later, with the other rows' crossings
                 c = np.flatnonzero(cross)
-                rc = ia[c]
-                te, ye, fe, k, ee = _locate_rows(rhs, ev, rc, t[rc], Y[rc], F[rc], tn[c],
-                                                 Ya[c], Fa[c], g_prev[rc], gn[c], atol, rtol)
-                nfev[rc] += k
-                again = ee > 1.0
-                if again.any():
-                    r = rc[again]
-                    h[r] = (te[again] - t[r]) * _shrink(ee[again], _ARRAY_OPS)
-                    rejected[r] = True
-                    tiny = r[h[r] < 1e-14 * np.maximum(1.0, np.abs(t[r]))]
-                    stopped[tiny] = True
-                    status[tiny] = STALLED
-                    out_t[tiny], out_y[tiny] = t[tiny], Y[tiny]
-                    retry[c[again]] = True
-                    cross[c[again]] = False
-                ok = ~again
-                brackets.append((rc[ok], te[ok], ye[ok], fe[ok]))
-                status[rc[ok]] = EVENT
+                pending.append((ia[c], tn[c], Ya[c], Fa[c], gn[c]))
             if gone.any():
                 k = np.flatnonzero(gone)
                 status[ia[k]] = UNDEFINED
