@@ -194,21 +194,22 @@ def min_effort_root_batch(p, T0, iterations=8):
     """
     p0, p1, p2, _, p4 = p
     T = np.array(T0, dtype=float)
-    act = np.flatnonzero(np.isfinite(T))
     res = np.full(T.size, np.nan)
-    for _ in range(iterations):
-        if act.size == 0:
-            break
-        Ta = T[act]
-        a0, a1, a2, a4 = p0[act], p1[act], p2[act], p4[act]
-        q = ((a4 * Ta * Ta - a2) * Ta - 2 * a1) * Ta - 3 * a0
-        dq = (4 * a4 * Ta * Ta - 2 * a2) * Ta - 2 * a1
-        good = dq > 0.0
-        step = np.where(good, q / np.where(good, dq, 1.0), 0.0)
-        Tn = Ta - step
-        good &= Tn > 0.0
-        T[act] = Tn
-        conv = good & (np.abs(step) <= 1e-12 * Tn)
-        res[act[conv]] = Tn[conv]
-        act = act[good & ~conv]
+    live = np.isfinite(T)
+    if not live.any():
+        return res
+    a0, a1, a2, a4, a4x4, a2x2 = 3 * p0, 2 * p1, p2, p4, 4 * p4, 2 * p2
+    with np.errstate(over="ignore", invalid="ignore"):  # the elements already out are dropped
+        for _ in range(iterations):  # on whole arrays (a gather per iteration costs more)
+            q = ((a4 * T * T - a2) * T - a1) * T - a0
+            dq = (a4x4 * T * T - a2x2) * T - a1
+            good = live & (dq > 0.0)
+            step = np.where(good, q / np.where(good, dq, 1.0), 0.0)
+            T = T - step
+            good &= T > 0.0
+            conv = good & (np.abs(step) <= 1e-12 * T)
+            res = np.where(conv, T, res)
+            live = good & ~conv
+            if not live.any():
+                break
     return res

@@ -68,7 +68,7 @@ from hopmission.guidance.navigation.flight import (
     settle_knowledge_batch,
 )
 
-from .bounce import settle
+from .bounce import settle, settle_many
 from .errors import MissionError, TerrainExit
 from .mission import Dispersions, Mission
 from .results import (
@@ -287,6 +287,10 @@ def fly_runs(kit: _Kit, runs, seeds, record=False):
                 thruster_elevation=kit.robot.thruster_elevation, reference=True, record=record)
             settled = np.zeros(idx.size, dtype=bool)
             rest = np.zeros((idx.size, 3))
+        chains = None
+        if not record:  # every landed run's chain at once (the same settle points as settle())
+            chains = _settle_landed(terrain, bf, lift, kit.g, b, k, float(law.heading),
+                                    d.restitution * z[:, 3])
         for jj, j in enumerate(idx.tolist()):
             if bf.status[jj] != LANDED:
                 why = {TIMEOUT: "did not meet the ground in time",
@@ -296,16 +300,24 @@ def fly_runs(kit: _Kit, runs, seeds, record=False):
                 alive[j] = False
                 continue
             rl, vl = bf.landing_position[jj], bf.landing_velocity[jj]
-            raise_ = 0.0 if lift is None else float(
-                lift(np.array([jj]), rl[:1], rl[1:2])[0])
-            try:
-                ch = settle(terrain, rl - (0.0, 0.0, raise_), vl, kit.g, b, label=f"hop {k}",
-                            heading=float(law.heading),
-                            restitution_shift=float(d.restitution * z[jj, 3])).raised(raise_)
-            except (TerrainExit, ValueError, MissionError) as exc:
-                failure[j] = f"hop {k}: {exc}".replace(f"hop {k}: hop {k}: ", f"hop {k}: ")
-                alive[j] = False
-                continue
+            if chains is not None:
+                ch, raise_ = chains[jj]
+                if isinstance(ch, str):
+                    failure[j] = ch
+                    alive[j] = False
+                    continue
+            else:
+                raise_ = 0.0 if lift is None else float(
+                    lift(np.array([jj]), rl[:1], rl[1:2])[0])
+                try:
+                    ch = settle(terrain, rl - (0.0, 0.0, raise_), vl, kit.g, b,
+                                label=f"hop {k}", heading=float(law.heading),
+                                restitution_shift=float(d.restitution * z[jj, 3])
+                                ).raised(raise_)
+                except (TerrainExit, ValueError, MissionError) as exc:
+                    failure[j] = _chain_failure(k, exc)
+                    alive[j] = False
+                    continue
             fig = hop_figures(start=start[jj], launch_velocity=v0[jj], aim=h.aim, target=h.target,
                               gamma_f=h.gamma_f, launch_time=t_mission[j], landing=rl,
                               landing_velocity=vl, flight_time=bf.landing_time[jj],
@@ -317,7 +329,7 @@ def fly_runs(kit: _Kit, runs, seeds, record=False):
             table.put(j, k, fig)
             if record:
                 records[j].append((h, v0[jj].copy(), t_mission[j], bf.flights[jj], ch))
-            t_mission[j] += fig["flight_time"] + float(ch.times[-1])
+            t_mission[j] += fig["flight_time"] + float(ch.duration)
             pos[j] = ch.settle
             eps[j] = raise_
         if nav is not None:  # the knowledge at rest of the runs that settled
@@ -331,6 +343,47 @@ def fly_runs(kit: _Kit, runs, seeds, record=False):
                 for n, (jj, j) in enumerate(zip(ok.tolist(), rows.tolist(), strict=True)):
                     records[j][-1] += (NavKnowledge(Xs[n], Ps[n], bf.errors[jj].copy()),)
     return table
+
+
+@dataclass(frozen=True)
+class _Rest:
+    """One run's settle chain as the campaign keeps it: where and when it came to rest."""
+
+    settle: np.ndarray
+    bounces: int
+    duration: float
+
+
+def _chain_failure(k, exc):
+    """The run's failure line for a settle chain that failed on hop ``k``."""
+    return f"hop {k}: {exc}".replace(f"hop {k}: hop {k}: ", f"hop {k}: ")
+
+
+def _settle_landed(terrain, bf, lift, g, bounce, k, heading, shift):
+    """The settle chains of the landed runs of ``bf`` at once (:func:`settle_many`): per run,
+    ``(_Rest, raise)`` or ``(failure line, raise)``; ``None`` for the runs that did not land.
+    ``lift`` raises the ground under each run (the map error), as :func:`settle` on the
+    lowered landing, raised back."""
+    n = bf.status.size
+    out = [None] * n
+    rows = np.flatnonzero(bf.status == LANDED)
+    if rows.size == 0:
+        return out
+    rl, vl = bf.landing_position[rows], bf.landing_velocity[rows]
+    raise_ = np.zeros(rows.size) if lift is None else np.asarray(
+        lift(rows, rl[:, 0], rl[:, 1]), dtype=float)
+    low = rl - np.stack([np.zeros(rows.size), np.zeros(rows.size), raise_], axis=1)
+    sb = settle_many(terrain, low, vl, g, bounce, label=f"hop {k}", heading=heading,
+                     restitution_shift=shift[rows])
+    ok = sb.ok
+    for m, jj in enumerate(rows.tolist()):
+        dz = float(raise_[m])
+        if not ok[m]:
+            out[jj] = (_chain_failure(k, sb.reason[m]), dz)
+            continue
+        st = sb.settle[m] + (0.0, 0.0, dz) if dz != 0.0 else sb.settle[m]
+        out[jj] = (_Rest(st, int(sb.bounces[m]), float(sb.duration[m])), dz)
+    return out
 
 
 def _fly_chunk(kit, runs, seeds):

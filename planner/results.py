@@ -90,7 +90,8 @@ def hop_figures(*, start, launch_velocity, aim, target, gamma_f, launch_time, la
     control_effort, delta_v, max_lateral_accel : float
         ½∫|u|²dt (m²/s³), ∫|u|dt (m/s) and the largest |u| (m/s²) of the flight.
     chain : hopmission.planner.bounce.Bounces
-        The after-landing chain.
+        The after-landing chain (or any object with its ``settle``, ``bounces`` and
+        ``duration``: a campaign's row of :class:`hopmission.planner.bounce.SettleBatch`).
 
     Returns
     -------
@@ -120,7 +121,7 @@ def hop_figures(*, start, launch_velocity, aim, target, gamma_f, launch_time, la
         "max_lateral_accel": float(max_lateral_accel),
         "flight_time": ft,
         "launch_time": t0,
-        "settle_time": t0 + ft + float(chain.times[-1]),
+        "settle_time": t0 + ft + float(chain.duration),
     }
 
 
