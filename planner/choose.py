@@ -740,19 +740,24 @@ def _pinpoint(hop, target, fixed, lo, hi, label, robust=None, knowledge=None, se
             return out
         ra, va = robust.landings(terrain, aims, us, speeds, vl, hop.g, n)
         ra = np.where(np.isfinite(va[:, :, :1]), ra, np.asarray(aims)[:, None, :])
-        r, v = list(ra), list(va)
-        shift = [np.concatenate([[0.0], robust.mu_shift[:n]])] * len(rows)
-        heading = [np.full(n + 1, psi) for psi in heading]
-        vv = np.vstack(v)
-        b = settle_many(terrain, np.vstack(r), vv, hop.g, hop.settings, label=label,
-                        heading=np.concatenate(heading), restitution_shift=np.concatenate(shift))
+        heading = np.asarray(heading)
+        # the nominal outcomes first: only the pairs within ROBUST_NOMINAL are scored on their
+        # dispersed outcomes (about half of the pairs a search visits are not)
+        b0 = settle_many(terrain, ra[:, 0], va[:, 0], hop.g, hop.settings, label=label,
+                         heading=heading, restitution_shift=0.0)
+        e0 = np.hypot(b0.settle[:, 0] - W[0], b0.settle[:, 1] - W[1])
+        keep = np.flatnonzero(b0.ok & np.isfinite(va[:, 0, 0]) & (e0 <= ROBUST_NOMINAL))
+        if keep.size == 0:
+            return out
+        vv = va[keep, 1:].reshape(-1, 3)
+        b = settle_many(terrain, ra[keep, 1:].reshape(-1, 3), vv, hop.g, hop.settings,
+                        label=label, heading=np.repeat(heading[keep], n),
+                        restitution_shift=np.tile(robust.mu_shift[:n], keep.size))
         err = np.hypot(b.settle[:, 0] - W[0], b.settle[:, 1] - W[1])
-        err = np.where(b.ok & np.isfinite(vv[:, 0]), err, np.inf).reshape(len(rows), n + 1)
-        qs = quantile(err[:, 1:], robust.q)
-        nom = b.settle[:: n + 1]
-        for k, i in enumerate(rows):
-            if err[k, 0] <= ROBUST_NOMINAL:
-                out[i] = (float(qs[k]), (float(nom[k, 0]), float(nom[k, 1])))
+        err = np.where(b.ok & np.isfinite(vv[:, 0]), err, np.inf).reshape(keep.size, n)
+        qs = quantile(err, robust.q)
+        for k, q in zip(keep.tolist(), qs.tolist(), strict=True):
+            out[rows[k]] = (float(q), (float(b0.settle[k, 0]), float(b0.settle[k, 1])))
         return out
 
     hop.ok = None
