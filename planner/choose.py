@@ -190,12 +190,14 @@ class _Hop:
         self.start = np.asarray(start, dtype=float)
         self.set_aim(aim)
 
-    def set_aim(self, aim):
+    def set_aim(self, aim, slope=None):
+        """Aim at ``aim`` (m); ``slope`` (rad), the terrain's there, when already known."""
         aim = np.asarray(aim, dtype=float)
         self.aim = aim
         m = self.m
         _, dz, self.heading = hop_geometry(self.start, aim)
-        self.slope_at_aim = float(self.terrain.slope_at(aim[0], aim[1]))
+        self.slope_at_aim = float(self.terrain.slope_at(aim[0], aim[1]) if slope is None
+                                  else slope)
         self.surface = surface_angle(self.ground, aim, self.heading)
         self.speed = launch_speed_for(
             m.robot.launch_speed, self.start, aim, m.robot.launch_angle, self.g, self.slope_at_aim
@@ -646,6 +648,16 @@ def _pinpoint(hop, target, fixed, lo, hi, label, robust=None, knowledge=None, se
     wz = float(target[2])
 
     sites = {}  # aim -> (its landing-site test, the hop's state at it), for revisits
+    heights = {}  # aim -> the terrain's (height, slope) there, looked up for many at once
+
+    def look_up(pairs):
+        """The heights and slopes at the aims of ``pairs`` not yet seen, in one call."""
+        new = list({a for a, _ in pairs if a not in sites and a not in heights})
+        if new:
+            xy = np.array(new)
+            z = terrain.height(xy[:, 0], xy[:, 1]).tolist()
+            sl = terrain.slope_at(xy[:, 0], xy[:, 1]).tolist()
+            heights.update(zip(new, zip(z, sl, strict=True), strict=True))
 
     def at(aim):
         """Set the hop's aim to the horizontal point ``aim``; False when it is no landing site."""
@@ -658,12 +670,16 @@ def _pinpoint(hop, target, fixed, lo, hi, label, robust=None, knowledge=None, se
                 hop.__dict__.update(state)
             hop.ok = ok
             return ok
-        z = wz if aim == W else float(terrain.height(aim[0], aim[1]))
+        z, slope = heights.pop(aim, (None, None))
+        if aim == W:
+            z = wz
+        elif z is None:
+            z = float(terrain.height(aim[0], aim[1]))
         ok = math.isfinite(z)
         state = None
         if ok:
             try:
-                hop.set_aim(np.array([aim[0], aim[1], z]))
+                hop.set_aim(np.array([aim[0], aim[1], z]), slope)
                 state = {k: getattr(hop, k) for k in _AIM_STATE}
             except InfeasibleHop:
                 ok = False
@@ -676,6 +692,7 @@ def _pinpoint(hop, target, fixed, lo, hi, label, robust=None, knowledge=None, se
         """``(final error, settle point)`` of many pairs: one vectorised settle chain
         (:func:`~hopmission.planner.bounce.settle_many`) for the valid ones."""
         rows, r, v, heading = [], [], [], []
+        look_up(pairs)
         for i, (aim, g) in enumerate(pairs):
             if not at(aim) or hop.surface - g < MIN_SURFACE_ANGLE or hop._v_land is None:
                 continue
@@ -725,6 +742,7 @@ def _pinpoint(hop, target, fixed, lo, hi, label, robust=None, knowledge=None, se
         vectorised settle chain over every pair's outcomes."""
         n = SEARCH_SAMPLES
         rows, aims, us, speeds, vl, heading = [], [], [], [], [], []
+        look_up(pairs)
         for i, (aim, g) in enumerate(pairs):
             if not at(aim) or hop.surface - g < MIN_SURFACE_ANGLE or hop._v_land is None:
                 continue
