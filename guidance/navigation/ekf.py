@@ -62,21 +62,39 @@ import numpy as np
 
 from .geometry import cross_matrix, hold_step, rotation_matrix, wrap_angle
 
-__all__ = ["N_STATE", "POS", "VEL", "ACCEL_BIAS", "ATTITUDE", "GYRO_BIAS", "process_noise",
-           "PredictWork", "predict", "update", "nees"]
+__all__ = ["N_STATE", "POS", "VEL", "ACCEL_BIAS", "ATTITUDE", "GYRO_BIAS", "COVARIANCE_RATE",
+           "covariance_period", "process_noise", "transition", "propagate_mean", "PredictWork",
+           "predict", "CovarianceWindow", "update", "nees"]
 
 N_STATE = 15
 POS, VEL, ACCEL_BIAS, ATTITUDE, GYRO_BIAS = (slice(i, i + 3) for i in range(0, 15, 3))
 
+COVARIANCE_RATE = 10.0
+"""Rate (Hz) of the covariance steps of a navigated flight (:class:`CovarianceWindow`): every
+``max(1, round(imu_rate / COVARIANCE_RATE))`` IMU samples, and before every use of ``P``."""
 
-def process_noise(imu, dt):
-    """Discrete process noise ``Q`` of one sample; see the module docstring.
+
+def covariance_period(imu_rate):
+    """IMU samples per covariance step at the rate ``imu_rate`` (Hz), at least 1."""
+    return max(1, round(imu_rate / COVARIANCE_RATE))
+
+
+def process_noise(imu, dt, n=1):
+    """Discrete process noise ``Q_n`` of ``n`` samples; see the module docstring.
+
+    The white noise of the accelerometer carried by the constant position-velocity dynamics
+    and the walks of the error states carried by theirs (``δ ← δ - b_g Δt``), summed over the
+    samples: for ``n = 1`` the ``Q`` of one sample. The part of the error states' walks that
+    reaches the position and velocity *within* the ``n`` samples (through ``R`` and ``[â×]``)
+    is left out: it is of relative order ``(|â| n Δt)² σ_g² / σ_a²`` against what is kept.
 
     Parameters
     ----------
     imu : ImuModel
     dt : float or ndarray, shape (M,)
         Sample length (s), or one per run.
+    n : int, optional
+        Samples.
 
     Returns
     -------
@@ -86,22 +104,118 @@ def process_noise(imu, dt):
     Q = np.zeros(d.shape[:-2] + (N_STATE, N_STATE))
     qa = imu.accel_noise**2 * d
     eye = np.eye(3)
-    Q[..., POS, POS] = 0.25 * d * d * qa * eye
-    Q[..., POS, VEL] = Q[..., VEL, POS] = 0.5 * d * qa * eye
-    Q[..., VEL, VEL] = qa * eye
-    Q[..., ACCEL_BIAS, ACCEL_BIAS] = imu.accel_bias_walk**2 * d * eye
-    Q[..., ATTITUDE, ATTITUDE] = imu.gyro_noise**2 * d * eye
-    Q[..., GYRO_BIAS, GYRO_BIAS] = imu.gyro_bias_walk**2 * d * eye
+    s1 = n * (n - 1) / 2.0  # Σ k and Σ k² over k = 0 … n-1
+    s2 = (n - 1) * n * (2 * n - 1) / 6.0
+    wg = imu.gyro_bias_walk**2 * d
+    Q[..., POS, POS] = (0.25 * n + s1 + s2) * d * d * qa * eye
+    Q[..., POS, VEL] = Q[..., VEL, POS] = 0.5 * n * n * d * qa * eye
+    Q[..., VEL, VEL] = n * qa * eye
+    Q[..., ACCEL_BIAS, ACCEL_BIAS] = n * imu.accel_bias_walk**2 * d * eye
+    Q[..., ATTITUDE, ATTITUDE] = (n * imu.gyro_noise**2 * d + s2 * d * d * wg) * eye
+    Q[..., ATTITUDE, GYRO_BIAS] = Q[..., GYRO_BIAS, ATTITUDE] = -s1 * d * wg * eye
+    Q[..., GYRO_BIAS, GYRO_BIAS] = n * wg * eye
     return Q
+
+
+def transition(dt, n, SR, Sa, DR=None, Da=None, Ea=None, out=None):
+    """The transition ``Φ_n ⋯ Φ_1`` of ``n`` samples from sums over them; see the module docstring.
+
+    The samples ``j = 1 … n`` enter only through ``R_j`` (the rotation of the estimated attitude
+    error at the start of sample ``j``) and ``â_j`` (its estimated thrust), in the sums below;
+    the product is then exact (the dynamics of the other blocks are constant):
+
+    .. math:: \\Phi_{r,b_a} = -(\\tfrac12\\Delta t^2 S_R + \\Delta t^2 D_R), \\quad
+              \\Phi_{v,b_a} = -\\Delta t\\, S_R, \\quad
+              \\Phi_{r,\\delta} = -[(\\tfrac12\\Delta t^2 S_a + \\Delta t^2 D_a)\\times],
+              \\quad \\Phi_{v,\\delta} = -\\Delta t\\,[S_a\\times],
+
+    .. math:: \\Phi_{r,b_g} = \\Delta t\\,[(\\tfrac12\\Delta t^2 c_1
+              + \\Delta t^2 c_2)\\times], \\quad
+              \\Phi_{v,b_g} = \\Delta t^2 [c_1\\times], \\quad
+              \\Phi_{r,v} = n\\Delta t\\, I, \\quad \\Phi_{\\delta,b_g} = -n\\Delta t\\, I
+
+    with ``c₁ = Σ (j-1) â_j = (n-1) S_a - D_a`` and ``c₂ = Σ (n-j)(j-1) â_j = (n-2) D_a - 2E_a``.
+    For ``n = 1`` (``S_R = R``, ``S_a = â``, the others zero) it is the ``Φ`` of one sample.
+
+    Parameters
+    ----------
+    dt : float or ndarray, shape (M,)
+        Sample length (s), or one per run.
+    n : int
+        Samples.
+    SR, Sa : ndarray, shapes (M, 3, 3) and (M, 3)
+        ``S_R = Σ_j R_j`` and ``S_a = Σ_j â_j`` (m/s²).
+    DR, Da, Ea : ndarray, shapes (M, 3, 3), (M, 3), (M, 3), optional
+        ``D_R = Σ_j (n-j) R_j``, ``D_a = Σ_j (n-j) â_j`` and
+        ``E_a = Σ_j (n-j)(n-j-1)/2 â_j``; None: zero (one sample).
+    out : ndarray, shape (M, 15, 15), optional
+        Written in place (its other entries must be those of the identity).
+
+    Returns
+    -------
+    ndarray, shape (M, 15, 15)
+    """
+    m = len(SR)
+    d = np.asarray(dt, dtype=float)
+    d2, d1 = (d, d) if d.ndim == 0 else (d[:, None, None], d[:, None])
+    F = np.broadcast_to(np.eye(N_STATE), (m, N_STATE, N_STATE)).copy() if out is None else out
+    eye = np.eye(3)
+    F[:, 0:3, 3:6] = (n * d2) * eye
+    F[:, 9:12, 12:15] = (-n * d2) * eye
+    h2 = 0.5 * d2 * d2
+    F[:, 0:3, 6:9] = -h2 * SR if DR is None else -(h2 * SR + (d2 * d2) * DR)
+    F[:, 3:6, 6:9] = -d2 * SR
+    W = np.zeros((m, 2, 2, 3))  # the vectors of the cross-matrix blocks (r, v) × (δ, b_g)
+    h1 = 0.5 * d1 * d1
+    W[:, 0, 0] = -h1 * Sa if Da is None else -(h1 * Sa + (d1 * d1) * Da)
+    W[:, 1, 0] = -d1 * Sa
+    if Da is not None:
+        c1 = (n - 1) * Sa - Da
+        c2 = (n - 2) * Da - 2.0 * Ea
+        W[:, 0, 1] = d1 * (h1 * c1 + (d1 * d1) * c2)
+        W[:, 1, 1] = (d1 * d1) * c1
+    X = cross_matrix(W)  # (m, 2, 2, 3, 3)
+    for i in range(2):
+        for j in range(2):
+            F[:, 3 * i:3 * i + 3, 9 + 3 * j:12 + 3 * j] = X[:, i, j]
+    return F
+
+
+def propagate_mean(x, f, g, dt, R=None):
+    """The estimates over one IMU sample (the mean step of :func:`predict`).
+
+    Parameters
+    ----------
+    x, f, g, dt, R
+        As :func:`predict`.
+
+    Returns
+    -------
+    x : ndarray, shape (M, 15)
+        The propagated estimates (a new array).
+    a : ndarray, shape (M, 3)
+        The estimated thrust ``â`` over the sample (m/s²).
+    R : ndarray, shape (M, 3, 3) or None
+        ``R(δ̂)`` used (None: the identity).
+    """
+    if R is None and x[:, ATTITUDE].any():
+        R = rotation_matrix(x[:, ATTITUDE])
+    fb = f - x[:, ACCEL_BIAS]
+    a = fb if R is None else np.einsum("mij,mj->mi", R, fb)
+    d = np.asarray(dt, dtype=float)
+    d1 = d if d.ndim == 0 else d[:, None]
+    xn = x.copy()
+    xn[:, POS], xn[:, VEL] = hold_step(x[:, POS], x[:, VEL], a, g, d1)
+    xn[:, ATTITUDE] -= x[:, GYRO_BIAS] * d1
+    return xn, a, R
 
 
 class PredictWork:
     """Work arrays of :func:`predict` for ``M`` runs and a fixed sample length.
 
     The covariance product ``Φ P Φᵀ`` of small matrices is bound by memory traffic: keeping
-    ``Φ``, ``Φᵀ`` (contiguous) and the products in preallocated arrays, and writing only the
-    blocks that change from sample to sample, makes it several times cheaper than allocating
-    them at every sample.
+    ``Φ`` and the products in preallocated arrays makes it cheaper than allocating them at
+    every sample.
 
     Parameters
     ----------
@@ -113,35 +227,33 @@ class PredictWork:
 
     def __init__(self, M, dt):
         self.dt = float(dt)
-        d, eye = self.dt, np.eye(3)
         self.F = np.broadcast_to(np.eye(N_STATE), (M, N_STATE, N_STATE)).copy()
-        self.F[:, 0:3, 3:6] = d * eye
-        self.F[:, 9:12, 12:15] = -d * eye
-        self.Ft = self.F.transpose(0, 2, 1).copy()
+        self.Ft = np.empty_like(self.F)
         self.FP = np.empty_like(self.F)
         self.out = (np.empty_like(self.F), np.empty_like(self.F))
-
-    def transition(self, R, ax):
-        """``Φ`` and ``Φᵀ`` with the rotation ``R`` (or the identity, None) and ``[â×]``."""
-        d = self.dt
-        h2 = 0.5 * d * d
-        B = np.empty((len(ax), 3, 6))  # ∂(â)/∂(b_a, δ) = (-R, -[â×]), both rows of Φ
-        B[:, :, 0:3] = np.eye(3) if R is None else R
-        B[:, :, 3:6] = ax
-        Bt = B.transpose(0, 2, 1)
-        self.F[:, 0:3, 6:12] = -h2 * B
-        self.F[:, 3:6, 6:12] = -d * B
-        self.Ft[:, 6:12, 0:3] = -h2 * Bt
-        self.Ft[:, 6:12, 3:6] = -d * Bt
-        return self.F, self.Ft
 
     def output(self, P):
         """A product array that is not ``P``."""
         return self.out[1] if self.out[0] is P else self.out[0]
 
+    def propagate(self, P, F, Q):
+        """``F P Fᵀ + Q`` into one of the work arrays (``F`` of this ``M``; ``Q`` (15, 15)).
+
+        ``Fᵀ`` is copied contiguous (a transposed operand halves the speed of the batched
+        product) and only the nonzero entries of ``Q`` are added.
+        """
+        np.matmul(F, P, out=self.FP)
+        np.copyto(self.Ft, F.transpose(0, 2, 1))
+        Pn = self.output(P)
+        np.matmul(self.FP, self.Ft, out=Pn)
+        at = np.flatnonzero(Q)
+        flat = Pn.reshape(len(Pn), N_STATE * N_STATE)
+        flat[:, at] += Q.reshape(-1)[at]
+        return Pn
+
 
 def predict(x, P, f, g, dt, Q, R=None, work=None):
-    """Propagate estimates over one IMU sample.
+    """Propagate estimates and covariances over one IMU sample.
 
     Parameters
     ----------
@@ -171,36 +283,92 @@ def predict(x, P, f, g, dt, Q, R=None, work=None):
     a : ndarray, shape (M, 3)
         The estimated thrust ``â`` over the sample (m/s²).
     """
-    if R is None and x[:, ATTITUDE].any():
-        R = rotation_matrix(x[:, ATTITUDE])
-    fb = f - x[:, ACCEL_BIAS]
-    a = fb if R is None else np.einsum("mij,mj->mi", R, fb)
-    d = np.asarray(dt, dtype=float)
-    d1 = d if d.ndim == 0 else d[:, None]
-    xn = x.copy()
-    xn[:, POS], xn[:, VEL] = hold_step(x[:, POS], x[:, VEL], a, g, d1)
-    xn[:, ATTITUDE] -= x[:, GYRO_BIAS] * d1
-    ax = cross_matrix(a)
-    if d.ndim:  # one sample length per run (the samples cut short by a contact)
-        d2, eye = d[:, None, None], np.eye(3)
-        h2 = 0.5 * d2 * d2
-        G = eye if R is None else R
-        F = np.broadcast_to(np.eye(N_STATE), P.shape).copy()
-        F[:, 0:3, 3:6] = d2 * eye
-        F[:, 9:12, 12:15] = -d2 * eye
-        F[:, 0:3, 6:9] = -h2 * G
-        F[:, 3:6, 6:9] = -d2 * G
-        F[:, 0:3, 9:12] = -h2 * ax
-        F[:, 3:6, 9:12] = -d2 * ax
+    xn, a, R = propagate_mean(x, f, g, dt, R)
+    G = np.broadcast_to(np.eye(3), (len(x), 3, 3)) if R is None else R
+    if work is None or np.ndim(dt) or np.ndim(Q) == 3:
+        F = transition(dt, 1, G, a)
         return xn, F @ P @ F.transpose(0, 2, 1) + Q, a
-    if work is None:
-        work = PredictWork(len(x), float(d))
-    F, Ft = work.transition(R, ax)
-    np.matmul(F, P, out=work.FP)
-    Pn = work.output(P)
-    np.matmul(work.FP, Ft, out=Pn)
-    Pn += Q
-    return xn, Pn, a
+    return xn, work.propagate(P, transition(dt, 1, G, a, out=work.F), Q), a
+
+
+class CovarianceWindow:
+    """The covariance steps of ``M`` runs over windows of IMU samples.
+
+    The estimates are propagated at every sample (:func:`propagate_mean`); the covariances
+    only when they are used (a fix, a NEES, the end of a flight) or every ``period`` samples,
+    with the exact transition of the samples since the last step (:func:`transition`, from
+    sums :meth:`add` keeps) and their process noise (:func:`process_noise` of ``n``
+    samples). One step of ``n`` samples costs about one sample's ``Φ P Φᵀ``, which at the
+    IMU rate is the largest cost of a navigated flight.
+
+    Parameters
+    ----------
+    M : int
+        Runs.
+    dt : float
+        Sample length (s).
+    imu : ImuModel
+        The process noise.
+    """
+
+    def __init__(self, M, dt, imu):
+        self.dt, self.imu = float(dt), imu
+        self.SR = np.zeros((2, M, 3, 3))  # S_R, D_R
+        self.Sa = np.zeros((3, M, 3))  # S_a, D_a, E_a
+        self.n = 0
+        self.work = PredictWork(M, dt)
+        self._noise = {}
+
+    def add(self, R, a):
+        """One more sample: ``R(δ̂)`` at its start (None: the identity) and its ``â``.
+
+        The weighted sums of :func:`transition` as running sums of running sums:
+        ``D ← D + S`` before ``S ← S + x`` adds ``(n - j)`` times each earlier ``x_j``.
+        """
+        self.n += 1
+        SR, Sa = self.SR, self.Sa
+        SR[1] += SR[0]
+        SR[0] += np.eye(3) if R is None else R
+        Sa[2] += Sa[1]
+        Sa[1] += Sa[0]
+        Sa[0] += a
+
+    def noise(self):
+        """:func:`process_noise` of the samples of the window."""
+        if self.n not in self._noise:
+            self._noise[self.n] = process_noise(self.imu, self.dt, self.n)
+        return self._noise[self.n]
+
+    def covariance(self, P, rows=None):
+        """The covariances of runs ``rows`` (all: None) at the end of the window's samples.
+
+        Parameters
+        ----------
+        P : ndarray, shape (M, 15, 15)
+            Covariances at the start of the window.
+        rows : ndarray of int, optional
+
+        Returns
+        -------
+        ndarray, shape (k, 15, 15)
+            A new array (or, for every run, a work array overwritten by the next call but one).
+        """
+        if self.n == 0:
+            return P.copy() if rows is None else P[rows]
+        if rows is None:
+            SR, Sa, Pr, out = self.SR, self.Sa, P, self.work.F
+        else:
+            SR, Sa, Pr, out = self.SR[:, rows], self.Sa[:, rows], P[rows], None
+        F = transition(self.dt, self.n, SR[0], Sa[0], SR[1], Sa[1], Sa[2], out)
+        if rows is None:
+            return self.work.propagate(Pr, F, self.noise())
+        return F @ Pr @ F.transpose(0, 2, 1) + self.noise()
+
+    def reset(self):
+        """Start a new window (after the covariances were stepped to its end)."""
+        self.n = 0
+        self.SR[...] = 0.0
+        self.Sa[...] = 0.0
 
 
 def update(x, P, z, z_pred, H, Rm, mask, angles=()):

@@ -48,19 +48,21 @@ import numpy as np
 
 from ..batch import LANDED, LEFT_TERRAIN, TIMEOUT
 from ..flight import Flight
-from ..frames import hop_frame, hop_frame_scalar, lateral_components
+from ..frames import hop_frame_scalar, lateral_components
 from .ekf import (
     ATTITUDE,
     N_STATE,
     POS,
     VEL,
-    PredictWork,
+    CovarianceWindow,
+    covariance_period,
     nees,
     predict,
     process_noise,
+    propagate_mean,
     update,
 )
-from .geometry import hold_step, rotation_matrix
+from .geometry import dot, hold_step, rotation_matrix
 from .sensors import (
     NoiseStreams,
     SensorErrors,
@@ -669,9 +671,7 @@ def _vectorised(ground):
 
 def _lateral(u, v):
     """``|u - (u·v̂)v̂|``: the part of ``u`` normal to ``v`` (row-wise)."""
-    uu = (u * u).sum(axis=1)
-    uv = (u * v).sum(axis=1)
-    vv = (v * v).sum(axis=1)
+    uu, uv, vv = dot(u, u), dot(u, v), dot(v, v)
     return np.sqrt(np.maximum(uu - uv * uv / np.where(vv > 0.0, vv, 1.0), 0.0))
 
 
@@ -773,8 +773,7 @@ def _fly(law, r0, v0, g, ground, nav_settings, rng, *, knowledge, truth, t0, t_m
         P[:, VEL, :] = 0.0
         P[:, :, VEL] = 0.0
         P[:, VEL, VEL] = sv * sv * np.eye(3)
-        Q = process_noise(s.imu, dt)
-        work = PredictWork(nv, dt)
+        window = CovarianceWindow(nv, dt, s.imu)
         width = 12
         if s.beacon is not None:
             pos = s.beacon.position
@@ -787,6 +786,8 @@ def _fly(law, r0, v0, g, ground, nav_settings, rng, *, knowledge, truth, t0, t_m
                           np.array([[s.altimeter.noise**2]]), (), slice(width, width + 1)))
             width += 1
         noise = NoiseStreams(gens, width)
+        steps = {covariance_period(s.imu.rate)} | {fix[1] for fix in fixes}
+    open_ = np.ones(nv, dtype=bool)  # rows whose covariance the window carries (in flight)
     errors = SensorErrors(E)
     Xn_, En_ = X[:nv], errors.values[:nv]  # views of the navigated rows
 
@@ -805,10 +806,30 @@ def _fly(law, r0, v0, g, ground, nav_settings, rng, *, knowledge, truth, t0, t_m
     t_go = np.zeros(M)
     nfev = 0
 
+    def current(rows=None):
+        """The covariances of navigated rows ``rows`` (all: None) at this sample."""
+        if window.n == 0:
+            return P if rows is None else P[rows]
+        if rows is None:
+            rows = np.arange(nv)
+        o = open_[rows]
+        if o.all():
+            return window.covariance(P, rows)
+        Pr = P[rows]
+        if o.any():
+            Pr[o] = window.covariance(P, rows[o])
+        return Pr
+
+    def close(rows):
+        """The navigated rows ``rows`` end their flight: their covariances are final."""
+        if rows.size:
+            P[rows] = current(rows)
+            open_[rows] = False
+
     def consistency(col, rows, xt):
         rows = rows[rows < nv]
         if rows.size:
-            ne[rows, col], ndof[rows, col] = nees(xt[rows] - X[rows], P[rows])
+            ne[rows, col], ndof[rows, col] = nees(xt[rows] - X[rows], current(rows))
 
     H = None
     if history:
@@ -833,10 +854,11 @@ def _fly(law, r0, v0, g, ground, nav_settings, rng, *, knowledge, truth, t0, t_m
             H["x"].append(xt)
             H["x_est"].append(X.copy())
             sd = np.zeros((M, N_STATE))
-            sd[:nv] = np.sqrt(np.maximum(np.diagonal(P, axis1=1, axis2=2), 0.0))
+            Pc = current() if nv else P
+            sd[:nv] = np.sqrt(np.maximum(np.diagonal(Pc, axis1=1, axis2=2), 0.0))
             H["sigma"].append(sd)
             if nv:
-                pend.append((xt[:nv] - X[:nv], P.copy()))
+                pend.append((xt[:nv] - X[:nv], Pc.copy()))
                 if len(pend) == NEES_BATCH:
                     flush()
             else:
@@ -867,8 +889,9 @@ def _fly(law, r0, v0, g, ground, nav_settings, rng, *, knowledge, truth, t0, t_m
                 m = np.hypot(uv, uh)
                 sc = np.where(m > a_max, a_max / np.where(m > 0.0, m, 1.0), 1.0)
                 uv, uh = uv * sc, uh * sc
-            _, n_v, n_h = hop_frame(xe[:, 3:6], float(law.heading))
-            c[sel] = uv[:, None] * n_v + uh[:, None] * n_h
+            nvx, nvy, nvz, nhx, nhy, nhz = hop_frame_scalar(*xe[:, 3:6].T, lx[0], ly[0], np.sqrt)
+            c[sel] = np.column_stack([uv * nvx + uh * nhx, uv * nvy + uh * nhy,
+                                      uv * nvz + uh * nhz])
             t_go[sel] = tg
         else:
             est = X[:, 0:6].tolist()
@@ -883,11 +906,8 @@ def _fly(law, r0, v0, g, ground, nav_settings, rng, *, knowledge, truth, t0, t_m
                 t_go[i] = tg
         # 2. the thruster realises it through the believed attitude
         Rn = rotation_matrix(Xn_[:, ATTITUDE]) if Xn_[:, ATTITUDE].any() else None
-        R_est = Rn
-        if Rn is not None and nv < M:  # the truth rows point with the identity
-            R_est = np.empty((M, 3, 3))
-            R_est[:nv], R_est[nv:] = Rn, np.eye(3)
-        u_b, u_new, axis = realise_thrust(c, axis, R_est, errors.attitude, dt, s.thruster)
+        # (the truth rows point with the identity and have no attitude error)
+        u_b, u_new, axis = realise_thrust(c, axis, Rn, errors.attitude[:nv], dt, s.thruster)
         if scale is not None:
             u_b, u_new = u_b * scale[:, None], u_new * scale[:, None]
         u[sel] = u_new[sel]
@@ -911,28 +931,41 @@ def _fly(law, r0, v0, g, ground, nav_settings, rng, *, knowledge, truth, t0, t_m
         going = active & ~land & ~off
         phi = np.where(active, p1, phi)
         # 5. the IMU's view of the sample; the filter propagates with it (the last sample
-        #    shortened to the contact)
+        #    shortened to the contact); the covariances step every few samples and before
+        #    they are used (:class:`~hopmission.guidance.navigation.ekf.CovarianceWindow`)
         if nv:
             an = idx[idx < nv]
             Z = noise.take(an)
             ub = u_b[:nv]
             f = imu_sample(ub, En_[:, 0:3], s.imu, dt, Z[:, 0:3])
-            Xn, Pn, _ = predict(Xn_, P, f, g, dt, Q, Rn, work)
+            Xn, a_est, _ = propagate_mean(Xn_, f, g, dt, Rn)
             ln = li[li < nv]
             if ln.size:
                 tl = tau[ln]
                 fl = imu_sample(ub[ln], En_[ln, 0:3], s.imu, tl, Z[ln, 0:3])
-                Xn[ln], Pn[ln], _ = predict(Xn_[ln], P[ln], fl, g, tl, process_noise(s.imu, tl),
-                                            None if Rn is None else Rn[ln])
+                Xn[ln], P[ln], _ = predict(Xn_[ln], current(ln), fl, g, tl,
+                                           process_noise(s.imu, tl),
+                                           None if Rn is None else Rn[ln])
+                open_[ln] = False
+            window.add(Rn, a_est)
             if an.size == nv:
-                Xn_[:], P = Xn, Pn
+                Xn_[:] = Xn
             else:
-                Xn_[an], P[an] = Xn[an], Pn[an]
+                Xn_[an] = Xn[an]
+            close(np.flatnonzero(off[:nv]))
+            if any((k + 1) % n == 0 for n in steps):
+                if open_.all():
+                    P = window.covariance(P)
+                elif open_.any():
+                    rows_open = np.flatnonzero(open_)
+                    P[rows_open] = window.covariance(P, rows_open)
+                window.reset()
         if li.size:
             r1[li], v1[li] = hold_step(r[li], v[li], u[li], g, tau[li, None])
             status[li] = LANDED
         step = tau[sel]
-        mag2 = (u[sel] * u[sel]).sum(axis=1)
+        us = u[sel]
+        mag2 = dot(us, us)
         effort[sel] += 0.5 * mag2 * step
         dvel[sel] += np.sqrt(mag2) * step
         status[off] = LEFT_TERRAIN
@@ -969,6 +1002,8 @@ def _fly(law, r0, v0, g, ground, nav_settings, rng, *, knowledge, truth, t0, t_m
         if not active.any():
             break
     last = np.flatnonzero(active)  # t_max passed in flight
+    if nv:
+        close(last[last < nv])
     xt = np.hstack([r, v, errors.values])
     consistency(2, last, xt)
     nope = np.flatnonzero(~apex_seen)

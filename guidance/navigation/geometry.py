@@ -4,12 +4,17 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["cross", "cross_matrix", "rotation_matrix", "rotate", "hold_step", "wrap_angle"]
+__all__ = ["dot", "cross", "cross_matrix", "rotation_matrix", "rotate", "hold_step", "wrap_angle"]
 
 
 def wrap_angle(a):
     """Angles wrapped to ``[-π, π)`` (rad)."""
     return (a + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def dot(a, b):
+    """Row-wise dot products of (M, 3) arrays (a few times faster than ``(a * b).sum(axis=1)``)."""
+    return np.einsum("ij,ij->i", a, b)
 
 
 def cross(a, b):
@@ -37,10 +42,13 @@ def rotation_matrix(w):
 
     Exactly the identity where ``w = 0``.
     """
-    th = np.sqrt((w * w).sum(axis=1))
+    th = np.sqrt(dot(w, w))
     k = w / np.where(th == 0.0, 1.0, th)[:, None]
-    c, s = np.cos(th)[:, None, None], np.sin(th)[:, None, None]
-    return c * np.eye(3) + s * cross_matrix(k) + (1.0 - c) * (k[:, :, None] * k[:, None, :])
+    c, s = np.cos(th), np.sin(th)
+    R = ((1.0 - c)[:, None] * k)[:, :, None] * k[:, None, :]
+    R += s[:, None, None] * cross_matrix(k)
+    R.reshape(len(w), 9)[:, ::4] += c[:, None]
+    return R
 
 
 def rotate(w, u):
@@ -51,10 +59,10 @@ def rotate(w, u):
     """
     if not w.any():
         return u.copy()
-    th = np.sqrt((w * w).sum(axis=1))
+    th = np.sqrt(dot(w, w))
     k = w / np.where(th == 0.0, 1.0, th)[:, None]
     c, s = np.cos(th)[:, None], np.sin(th)[:, None]
-    return u * c + cross(k, u) * s + k * ((k * u).sum(axis=1)[:, None] * (1.0 - c))
+    return u * c + cross(k, u) * s + k * (dot(k, u)[:, None] * (1.0 - c))
 
 
 def hold_step(r, v, a, g, dt):

@@ -117,7 +117,7 @@ class NoiseStreams:
         """
         if self.pos == self.block:
             for i in rows.tolist():
-                self.buf[i] = self.rngs[i].standard_normal((self.block, self.width))
+                self.rngs[i].standard_normal(out=self.buf[i])
             self.pos = 0
         self.pos += 1
         return self.buf[:, self.pos - 1]

@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .geometry import cross, rotate
+from .geometry import cross, dot, rotate
 
 __all__ = ["slew", "realise_thrust", "thrust_tilt"]
 
@@ -48,12 +48,12 @@ def slew(axis, target, max_angle):
     """
     if max_angle is None:
         return target.copy()
-    cos = np.clip((axis * target).sum(axis=1), -1.0, 1.0)
+    cos = np.clip(dot(axis, target), -1.0, 1.0)
     far = cos < np.cos(max_angle)
     if not far.any():
         return target.copy()
     perp = target - cos[:, None] * axis
-    n = np.sqrt((perp * perp).sum(axis=1))
+    n = np.sqrt(dot(perp, perp))
     flat = n <= 1e-12
     if flat.any():  # an antiparallel target: turn about any axis normal to the current one
         a = axis[flat]
@@ -76,10 +76,12 @@ def realise_thrust(c, axis, R_est, delta, dt, thruster):
     axis : ndarray, shape (M, 3) or None
         Thrust axis in the believed attitude at the previous sample (unit); None at launch,
         when the robot is aligned with the first command before it leaves the ground.
-    R_est : ndarray, shape (M, 3, 3) or None
-        ``R(δ̂)``, the rotation of the estimated attitude knowledge error; None: identity.
-    delta : ndarray, shape (M, 3)
-        The true attitude knowledge error (rotation vectors, rad).
+    R_est : ndarray, shape (k, 3, 3) or None
+        ``R(δ̂)``, the rotation of the estimated attitude knowledge error of the first ``k <= M``
+        runs; None: identity. The other runs point with the identity.
+    delta : ndarray, shape (k, 3)
+        The true attitude knowledge error of the first ``k`` runs (rotation vectors, rad); the
+        other runs have none (the runs flown on the true state).
     dt : float
         Sample interval (s).
     thruster : ThrusterModel
@@ -95,8 +97,12 @@ def realise_thrust(c, axis, R_est, delta, dt, thruster):
     axis : ndarray, shape (M, 3)
         The thrust axis after this sample's slew (unit, believed attitude).
     """
-    d = c if R_est is None else (c[:, None, :] @ R_est)[:, 0, :]  # R(δ̂)ᵀ c = R(-δ̂) c
-    mag = np.sqrt((d * d).sum(axis=1))
+    d = c
+    if R_est is not None:  # R(δ̂)ᵀ c = R(-δ̂) c
+        k = len(R_est)
+        d = c.copy()
+        d[:k] = np.einsum("mi,mij->mj", c[:k], R_est)
+    mag = np.sqrt(dot(d, d))
     on = mag > 0.0
     d_hat = d / np.where(on, mag, 1.0)[:, None]
     if axis is None:  # aligned with the first command (vertical if there is none)
@@ -106,11 +112,16 @@ def realise_thrust(c, axis, R_est, delta, dt, thruster):
         turn = None if thruster.slew_rate is None else thruster.slew_rate * dt
         new_axis = slew(axis, d_hat, turn)
         if turn is not None:
-            mag = mag * np.maximum((new_axis * d_hat).sum(axis=1), 0.0)
+            mag = mag * np.maximum(dot(new_axis, d_hat), 0.0)
     if thruster.max_accel is not None:
         mag = np.minimum(mag, thruster.max_accel)
     u_b = mag[:, None] * new_axis
-    return u_b, rotate(delta, u_b), new_axis
+    k = len(delta)
+    if k == len(u_b):
+        return u_b, rotate(delta, u_b), new_axis
+    u = u_b.copy()
+    u[:k] = rotate(delta, u_b[:k])
+    return u_b, u, new_axis
 
 
 def thrust_tilt(u, v):
