@@ -117,7 +117,7 @@ def process_noise(imu, dt, n=1):
     return Q
 
 
-def transition(dt, n, SR, Sa, DR=None, Da=None, Ea=None, out=None):
+def transition(dt, n, SR, Sa, DR=None, Da=None, Ea=None, out=None, out_t=None):
     """The transition ``Φ_n ⋯ Φ_1`` of ``n`` samples from sums over them; see the module docstring.
 
     The samples ``j = 1 … n`` enter only through ``R_j`` (the rotation of the estimated attitude
@@ -148,23 +148,30 @@ def transition(dt, n, SR, Sa, DR=None, Da=None, Ea=None, out=None):
     DR, Da, Ea : ndarray, shapes (M, 3, 3), (M, 3), (M, 3), optional
         ``D_R = Σ_j (n-j) R_j``, ``D_a = Σ_j (n-j) â_j`` and
         ``E_a = Σ_j (n-j)(n-j-1)/2 â_j``; None: zero (one sample).
-    out : ndarray, shape (M, 15, 15), optional
-        Written in place (its other entries must be those of the identity).
+    out, out_t : ndarray, shape (M, 15, 15), optional
+        ``Φ`` and ``Φᵀ`` written in place (their other entries must be those of the identity).
 
     Returns
     -------
     ndarray, shape (M, 15, 15)
+        ``Φ``.
     """
     m = len(SR)
     d = np.asarray(dt, dtype=float)
     d2, d1 = (d, d) if d.ndim == 0 else (d[:, None, None], d[:, None])
     F = np.broadcast_to(np.eye(N_STATE), (m, N_STATE, N_STATE)).copy() if out is None else out
+
+    def put(r, c, B):
+        F[:, r:r + 3, c:c + 3] = B
+        if out_t is not None:
+            out_t[:, c:c + 3, r:r + 3] = np.swapaxes(B, -1, -2)
+
     eye = np.eye(3)
-    F[:, 0:3, 3:6] = (n * d2) * eye
-    F[:, 9:12, 12:15] = (-n * d2) * eye
+    put(0, 3, (n * d2) * eye)
+    put(9, 12, (-n * d2) * eye)
     h2 = 0.5 * d2 * d2
-    F[:, 0:3, 6:9] = -h2 * SR if DR is None else -(h2 * SR + (d2 * d2) * DR)
-    F[:, 3:6, 6:9] = -d2 * SR
+    put(0, 6, -h2 * SR if DR is None else -(h2 * SR + (d2 * d2) * DR))
+    put(3, 6, -d2 * SR)
     W = np.zeros((m, 2, 2, 3))  # the vectors of the cross-matrix blocks (r, v) × (δ, b_g)
     h1 = 0.5 * d1 * d1
     W[:, 0, 0] = -h1 * Sa if Da is None else -(h1 * Sa + (d1 * d1) * Da)
@@ -177,7 +184,7 @@ def transition(dt, n, SR, Sa, DR=None, Da=None, Ea=None, out=None):
     X = cross_matrix(W)  # (m, 2, 2, 3, 3)
     for i in range(2):
         for j in range(2):
-            F[:, 3 * i:3 * i + 3, 9 + 3 * j:12 + 3 * j] = X[:, i, j]
+            put(3 * i, 9 + 3 * j, X[:, i, j])
     return F
 
 
@@ -228,7 +235,7 @@ class PredictWork:
     def __init__(self, M, dt):
         self.dt = float(dt)
         self.F = np.broadcast_to(np.eye(N_STATE), (M, N_STATE, N_STATE)).copy()
-        self.Ft = np.empty_like(self.F)
+        self.Ft = self.F.copy()
         self.FP = np.empty_like(self.F)
         self.out = (np.empty_like(self.F), np.empty_like(self.F))
 
@@ -236,14 +243,15 @@ class PredictWork:
         """A product array that is not ``P``."""
         return self.out[1] if self.out[0] is P else self.out[0]
 
-    def propagate(self, P, F, Q):
-        """``F P Fᵀ + Q`` into one of the work arrays (``F`` of this ``M``; ``Q`` (15, 15)).
+    def transition(self, *sums):
+        """:func:`transition` into ``F`` and ``Ft`` (a contiguous ``Φᵀ``: a transposed operand
+        halves the speed of the batched product)."""
+        return transition(self.dt, *sums, out=self.F, out_t=self.Ft)
 
-        ``Fᵀ`` is copied contiguous (a transposed operand halves the speed of the batched
-        product) and only the nonzero entries of ``Q`` are added.
-        """
-        np.matmul(F, P, out=self.FP)
-        np.copyto(self.Ft, F.transpose(0, 2, 1))
+    def propagate(self, P, Q):
+        """``F P Fᵀ + Q`` into one of the work arrays (``Q`` (15, 15): only its nonzero entries
+        are added)."""
+        np.matmul(self.F, P, out=self.FP)
         Pn = self.output(P)
         np.matmul(self.FP, self.Ft, out=Pn)
         at = np.flatnonzero(Q)
@@ -288,7 +296,8 @@ def predict(x, P, f, g, dt, Q, R=None, work=None):
     if work is None or np.ndim(dt) or np.ndim(Q) == 3:
         F = transition(dt, 1, G, a)
         return xn, F @ P @ F.transpose(0, 2, 1) + Q, a
-    return xn, work.propagate(P, transition(dt, 1, G, a, out=work.F), Q), a
+    work.transition(1, G, a)
+    return xn, work.propagate(P, Q), a
 
 
 class CovarianceWindow:
@@ -355,20 +364,38 @@ class CovarianceWindow:
         """
         if self.n == 0:
             return P.copy() if rows is None else P[rows]
+        SR, Sa = self.SR, self.Sa
+        sums = self.n, SR[0], Sa[0], SR[1], Sa[1], Sa[2]
         if rows is None:
-            SR, Sa, Pr, out = self.SR, self.Sa, P, self.work.F
-        else:
-            SR, Sa, Pr, out = self.SR[:, rows], self.Sa[:, rows], P[rows], None
-        F = transition(self.dt, self.n, SR[0], Sa[0], SR[1], Sa[1], Sa[2], out)
-        if rows is None:
-            return self.work.propagate(Pr, F, self.noise())
-        return F @ Pr @ F.transpose(0, 2, 1) + self.noise()
+            self.work.transition(*sums)
+            return self.work.propagate(P, self.noise())
+        F = transition(self.dt, *(x[rows] if i else x for i, x in enumerate(sums)))
+        return F @ P[rows] @ F.transpose(0, 2, 1) + self.noise()
 
     def reset(self):
         """Start a new window (after the covariances were stepped to its end)."""
         self.n = 0
         self.SR[...] = 0.0
         self.Sa[...] = 0.0
+
+
+def _inverse_sym(S):
+    """Inverses of symmetric positive definite matrices ``S`` (k, m, m).
+
+    For ``m <= 3`` in closed form (the adjugate over the determinant, from the upper
+    triangle), several times faster than a batched LAPACK solve of such small systems.
+    """
+    m = S.shape[-1]
+    if m == 1:
+        return 1.0 / S
+    if m != 3:
+        return np.linalg.inv(S)
+    a, b, c = S[:, 0, 0], S[:, 0, 1], S[:, 0, 2]
+    d, e, f = S[:, 1, 1], S[:, 1, 2], S[:, 2, 2]
+    A, B, C = d * f - e * e, c * e - b * f, b * e - c * d
+    D, E, F = a * f - c * c, b * c - a * e, a * d - b * b
+    det = a * A + b * B + c * C
+    return np.stack([A, B, C, B, D, E, C, E, F], axis=1).reshape(-1, 3, 3) / det[:, None, None]
 
 
 def update(x, P, z, z_pred, H, Rm, mask, angles=()):
@@ -406,13 +433,20 @@ def update(x, P, z, z_pred, H, Rm, mask, angles=()):
     for j in angles:
         nu[:, j] = wrap_angle(nu[:, j])
     Hs, Ps = H[idx], P[idx]
-    PHt = Ps @ Hs.transpose(0, 2, 1)
-    S = Hs @ PHt + Rm
-    K = np.linalg.solve(S, PHt.transpose(0, 2, 1)).transpose(0, 2, 1)
-    x[idx] += np.einsum("kij,kj->ki", K, nu)
+    HP = Hs @ Ps  # (P Hᵀ)ᵀ, contiguous
+    S = HP @ Hs.transpose(0, 2, 1) + Rm
+    Kt = _inverse_sym(S) @ HP  # Kᵀ = S⁻¹ H P
+    K = Kt.transpose(0, 2, 1)
+    x[idx] += np.einsum("kji,kj->ki", Kt, nu)
     # the Joseph form (I - KH) P (I - KH)ᵀ + K R Kᵀ, expanded into rank-m products
-    B = K @ PHt.transpose(0, 2, 1)
-    P[idx] = Ps - B - B.transpose(0, 2, 1) + (K @ S) @ K.transpose(0, 2, 1)
+    B = K @ HP
+    C = K @ (S @ Kt)
+    C -= B
+    C -= B.transpose(0, 2, 1)
+    if isinstance(idx, slice):
+        P += C
+    else:
+        P[idx] = Ps + C
     return nu, S
 
 
