@@ -41,6 +41,23 @@ effect is half a sample's worth of it; the biases and the attitude error walk be
 These are the truth model's own discrete equations, so the filter is consistent up to the
 linearisation of the rotations.
 
+Covariance steps (:class:`CovarianceWindow`): a navigated flight propagates the estimates at
+every sample but the covariance only every :func:`covariance_period` samples
+(:data:`COVARIANCE_RATE`) and whenever it is used (a fix, a NEES, the end of a flight), over
+the ``n`` samples since the last step:
+
+.. math:: P \\leftarrow \\Phi_n\\cdots\\Phi_1\\, P\\, (\\Phi_n\\cdots\\Phi_1)^\\mathsf T + Q_n
+
+The product is exact and cheap to form (:func:`transition`): the samples enter only through
+``R`` and ``[â×]`` in the two rows of the position and velocity, so it is a weighted sum of them,
+kept as running sums. ``Q_n`` (:func:`process_noise` of ``n`` samples) carries each noise
+through the constant part of the dynamics; what the error states' walks add to the position
+and velocity through the thrust *within* the window is left out (of relative order
+``(|â| n Δt)² σ_g² / σ_a²`` against the window's noise; it enters from the next window on).
+Why: the ``15 × 15`` product of every IMU sample is the largest cost of a navigated flight;
+at 5 Hz it is taken a tenth as often as at a 50 Hz IMU, and the flight, its covariances and its NEES
+move by a small fraction of their spread.
+
 Update with a fix ``z = h(x) + w``, ``w ~ N(0, R_m)`` (``h`` and ``H = ∂h/∂x`` from
 :mod:`~hopmission.guidance.navigation.sensors`), in Joseph form (evaluated expanded,
 ``P - KHP - (KHP)ᵀ + KSKᵀ``, products of rank ``m`` only; the same expression, first-order
@@ -69,9 +86,10 @@ __all__ = ["N_STATE", "POS", "VEL", "ACCEL_BIAS", "ATTITUDE", "GYRO_BIAS", "COVA
 N_STATE = 15
 POS, VEL, ACCEL_BIAS, ATTITUDE, GYRO_BIAS = (slice(i, i + 3) for i in range(0, 15, 3))
 
-COVARIANCE_RATE = 10.0
+COVARIANCE_RATE = 5.0
 """Rate (Hz) of the covariance steps of a navigated flight (:class:`CovarianceWindow`): every
-``max(1, round(imu_rate / COVARIANCE_RATE))`` IMU samples, and before every use of ``P``."""
+``max(1, round(imu_rate / COVARIANCE_RATE))`` IMU samples, and before every use of ``P``; at
+the IMU rate or above, a step at every sample."""
 
 
 def covariance_period(imu_rate):

@@ -7,7 +7,9 @@ extended Kalman filter (:mod:`~hopmission.guidance.navigation.ekf`), the command
 the thruster through the believed attitude
 (:func:`~hopmission.guidance.navigation.thrust.realise_thrust`), the truth moves under the
 applied thrust, the IMU senses it (:mod:`~hopmission.guidance.navigation.sensors`), and the
-filter propagates with the IMU and updates with the fixes that are due.
+filter propagates with the IMU and updates with the fixes that are due (its covariance in
+steps of a few samples, with their exact transition:
+:class:`~hopmission.guidance.navigation.ekf.CovarianceWindow`).
 
 Why a fixed step at the IMU rate: the flight software runs at that rate -- the command is
 computed once per IMU sample and the thruster holds it until the next -- so the sample is the
@@ -21,10 +23,10 @@ which converges to :func:`~hopmission.guidance.fly` as the rate grows (first ord
 sample length).
 
 One loop flies ``M`` runs at once, every sample a few dozen numpy operations over arrays with
-one row per run (the filter's ``(M, 15, 15)`` covariances among them), so the interpreter's
-cost of a sample is shared by the batch. :func:`fly_navigated_runs` keeps what a campaign
-needs (:class:`NavBatch`: landing, figures, knowledge at contact, NEES at launch, apex and
-contact); :func:`fly_navigated_batch` the full histories (:class:`NavFlight`);
+one row per run (the filter's ``(M, 15, 15)`` covariances among them, every few samples), so
+the interpreter's cost of a sample is shared by the batch. :func:`fly_navigated_runs` keeps
+what a campaign needs (:class:`NavBatch`: landing, figures, knowledge at contact, NEES at
+launch, apex and contact); :func:`fly_navigated_batch` the full histories (:class:`NavFlight`);
 :func:`fly_navigated` is a batch of one. The reference of :attr:`NavFlight.nav_miss` (the same
 launch flown on the true state) is flown as extra rows of the same loop. Every run draws from
 its own generator (:class:`~hopmission.guidance.navigation.sensors.NoiseStreams`), so a run
@@ -811,6 +813,8 @@ def _fly(law, r0, v0, g, ground, nav_settings, rng, *, knowledge, truth, t0, t_m
         if window.n == 0:
             return P if rows is None else P[rows]
         if rows is None:
+            if open_.all():
+                return window.covariance(P)
             rows = np.arange(nv)
         o = open_[rows]
         if o.all():

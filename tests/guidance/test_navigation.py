@@ -573,3 +573,90 @@ def test_guidance_rate_holds_the_command_between_its_samples(hop):
     assert np.linalg.norm(f.flight.landing_position[:2] - AIM[:2]) < 0.3
     with pytest.raises(ValueError, match=r"navigation\.guidance_rate must be a finite number > 0"):
         NavSettings(guidance_rate=0.0)
+
+
+def test_the_covariance_window_is_the_product_of_its_samples():
+    """A window of n samples against n one-sample predictions: the same covariance (to
+    rounding) without the error states' walks; with them, within a small part of the
+    window's own process noise (their in-window coupling through the thrust, left out, of
+    relative order ``(|â| n Δt)² σ_g² / σ_a²``); a subset of rows is the same as all."""
+    from hopmission.guidance.navigation.ekf import (
+        CovarianceWindow,
+        predict,
+        process_noise,
+        propagate_mean,
+    )
+
+    rng = np.random.default_rng(8)
+    M, dt, n = 5, 0.02, 9
+    walks = noisy().imu
+    for imu in (ImuModel(rate=50.0, accel_noise=0.02), walks):
+        x = rng.normal(0.0, 0.05, (M, N_STATE))
+        A = rng.normal(size=(M, N_STATE, N_STATE))
+        P0 = A @ A.transpose(0, 2, 1) * 1e-3
+        window, xs, Ps = CovarianceWindow(M, dt, imu), x.copy(), P0.copy()
+        for _ in range(n):
+            f = rng.normal(0.0, 3.0, (M, 3))
+            xn, a, R = propagate_mean(xs, f, G, dt)
+            window.add(R, a)
+            xp, Ps, _ = predict(xs, Ps, f, G, dt, process_noise(imu, dt))
+            assert np.array_equal(xp, xn)
+            xs = xn
+        Pw = window.covariance(P0)
+        scale = np.abs(Ps).max()
+        err = np.abs(Pw - Ps).max()
+        if imu is walks:
+            noise = np.abs(process_noise(imu, dt, n)).max()
+            bound = n * n * dt * dt * 25.0 * imu.gyro_noise**2 / imu.accel_noise**2
+            assert 1e-13 * scale < err < bound * noise  # left out, and small
+        else:
+            assert err < 1e-13 * scale
+        np.testing.assert_allclose(window.covariance(P0, np.array([3, 1])), Pw[[3, 1]],
+                                   rtol=0, atol=1e-14 * scale)
+        window.reset()
+        assert np.array_equal(window.covariance(Ps), Ps)
+
+
+def test_the_process_noise_of_n_samples_sums_the_carried_noise():
+    """``process_noise(imu, dt, n)`` against the brute-force sum ``Σ Φ₀ᵐ Q Φ₀ᵐᵀ`` of the
+    transition without the thrust and attitude terms."""
+    from hopmission.guidance.navigation.ekf import process_noise, transition
+
+    imu, dt = noisy().imu, 0.02
+    Q = process_noise(imu, dt)
+    F0 = transition(dt, 1, np.zeros((1, 3, 3)), np.zeros((1, 3)))[0]
+    for n in (1, 2, 7):
+        ref, Fm = np.zeros_like(Q), np.eye(N_STATE)
+        for _ in range(n):
+            ref += Fm @ Q @ Fm.T
+            Fm = F0 @ Fm
+        np.testing.assert_allclose(process_noise(imu, dt, n), ref, rtol=1e-12, atol=1e-22)
+        np.testing.assert_allclose(process_noise(imu, np.full(2, dt), n)[1], ref, rtol=1e-12,
+                                   atol=1e-22)
+
+
+def test_the_covariance_steps_leave_the_filter_as_at_every_sample(hop, monkeypatch):
+    """The flight with the covariance stepped every few samples against the filter stepped
+    at every IMU sample (``COVARIANCE_RATE`` at the IMU rate): the same flights and NEES to
+    far below their spread, and both consistent."""
+    from hopmission.guidance.navigation import ekf
+
+    law, v0 = hop
+    M = 100
+    R, V = np.tile(START, (M, 1)), np.tile(v0, (M, 1))
+    s = noisy(beacon_fixes=True)
+    assert ekf.covariance_period(s.imu.rate) > 5
+    runs = {}
+    for key, rate in (("window", ekf.COVARIANCE_RATE), ("every", s.imu.rate)):
+        monkeypatch.setattr(ekf, "COVARIANCE_RATE", rate)
+        runs[key] = fly_navigated_runs(law, R, V, G, flat, s, _gens(*range(M)))
+    a, b = runs["window"], runs["every"]
+    assert ekf.covariance_period(s.imu.rate) == 1
+    moved = np.abs(a.landing_position - b.landing_position).max()
+    assert 0.0 < moved < 0.01 * np.median(b.nav_error_at_landing)
+    assert np.abs(a.covariance - b.covariance).max() < 2e-3 * np.abs(b.covariance).max()
+    np.testing.assert_allclose(a.nees, b.nees, rtol=1e-2)
+    lo, hi = chi2.ppf([0.025, 0.975], N_STATE * M) / M
+    assert np.abs(a.nees.mean(axis=0) - b.nees.mean(axis=0)).max() < 0.05 * (hi - lo)
+    for nb in (a, b):
+        assert np.all((lo < nb.nees.mean(axis=0)) & (nb.nees.mean(axis=0) < hi))
