@@ -159,8 +159,8 @@ def transition(dt, n, SR, Sa, DR=None, Da=None, Ea=None, out=None, out_t=None):
     ----------
     dt : float or ndarray, shape (M,)
         Sample length (s), or one per run.
-    n : int
-        Samples.
+    n : int or ndarray of int, shape (M,)
+        Samples, or one count per run.
     SR, Sa : ndarray, shapes (M, 3, 3) and (M, 3)
         ``S_R = Σ_j R_j`` and ``S_a = Σ_j â_j`` (m/s²).
     DR, Da, Ea : ndarray, shapes (M, 3, 3), (M, 3), (M, 3), optional
@@ -177,6 +177,8 @@ def transition(dt, n, SR, Sa, DR=None, Da=None, Ea=None, out=None, out_t=None):
     m = len(SR)
     d = np.asarray(dt, dtype=float)
     d2, d1 = (d, d) if d.ndim == 0 else (d[:, None, None], d[:, None])
+    n = np.asarray(n)
+    n2, n1 = (n, n) if n.ndim == 0 else (n[:, None, None], n[:, None])
     F = np.broadcast_to(np.eye(N_STATE), (m, N_STATE, N_STATE)).copy() if out is None else out
 
     def put(r, c, B):
@@ -185,8 +187,8 @@ def transition(dt, n, SR, Sa, DR=None, Da=None, Ea=None, out=None, out_t=None):
             out_t[:, c:c + 3, r:r + 3] = np.swapaxes(B, -1, -2)
 
     eye = np.eye(3)
-    put(0, 3, (n * d2) * eye)
-    put(9, 12, (-n * d2) * eye)
+    put(0, 3, (n2 * d2) * eye)
+    put(9, 12, (-n2 * d2) * eye)
     h2 = 0.5 * d2 * d2
     put(0, 6, -h2 * SR if DR is None else -(h2 * SR + (d2 * d2) * DR))
     put(3, 6, -d2 * SR)
@@ -195,8 +197,8 @@ def transition(dt, n, SR, Sa, DR=None, Da=None, Ea=None, out=None, out_t=None):
     W[:, 0, 0] = -h1 * Sa if Da is None else -(h1 * Sa + (d1 * d1) * Da)
     W[:, 1, 0] = -d1 * Sa
     if Da is not None:
-        c1 = (n - 1) * Sa - Da
-        c2 = (n - 2) * Da - 2.0 * Ea
+        c1 = (n1 - 1) * Sa - Da
+        c2 = (n1 - 2) * Da - 2.0 * Ea
         W[:, 0, 1] = d1 * (h1 * c1 + (d1 * d1) * c2)
         W[:, 1, 1] = (d1 * d1) * c1
     X = cross_matrix(W)  # (m, 2, 2, 3, 3)
@@ -360,11 +362,45 @@ class CovarianceWindow:
         Sa[1] += Sa[0]
         Sa[0] += a
 
-    def noise(self):
-        """:func:`process_noise` of the samples of the window."""
-        if self.n not in self._noise:
-            self._noise[self.n] = process_noise(self.imu, self.dt, self.n)
-        return self._noise[self.n]
+    def noise(self, n=None):
+        """:func:`process_noise` of ``n`` samples (default: those of the window)."""
+        n = self.n if n is None else int(n)
+        if n not in self._noise:
+            self._noise[n] = process_noise(self.imu, self.dt, n)
+        return self._noise[n]
+
+    def state(self, live):
+        """A copy of the window's sums, for :meth:`steps` later: ``(n, S_R's, S_a's)`` per run,
+        with no samples for the runs not ``live`` (their covariances stay as they are)."""
+        n = np.where(live, self.n, 0)
+        SR, Sa = self.SR * live[:, None, None], self.Sa * live[:, None]
+        return n, SR, Sa
+
+    def steps(self, P, n, SR, Sa):
+        """``Φ P Φᵀ + Q_n`` of runs with their own sums (:meth:`state`, concatenated).
+
+        Parameters
+        ----------
+        P : ndarray, shape (k, 15, 15)
+            Covariances at the start of their windows.
+        n : ndarray of int, shape (k,)
+        SR, Sa : ndarray, shapes (2, k, 3, 3) and (3, k, 3)
+
+        Returns
+        -------
+        ndarray, shape (k, 15, 15)
+            A new array: the same numbers as :meth:`covariance` of each run.
+        """
+        k = len(P)
+        F = np.broadcast_to(np.eye(N_STATE), (k, N_STATE, N_STATE)).copy()
+        Ft = F.copy()
+        transition(self.dt, n, SR[0], Sa[0], SR[1], Sa[1], Sa[2], out=F, out_t=Ft)
+        Pn = F @ P @ Ft
+        Q = np.stack([self.noise(i) for i in range(int(n.max(initial=0)) + 1)])
+        Q = Q.reshape(len(Q), N_STATE * N_STATE)
+        at = np.flatnonzero(Q.any(axis=0))
+        Pn.reshape(k, N_STATE * N_STATE)[:, at] += Q[n][:, at]
+        return Pn
 
     def covariance(self, P, rows=None):
         """The covariances of runs ``rows`` (all: None) at the end of the window's samples.

@@ -840,32 +840,42 @@ def _fly(law, r0, v0, g, ground, nav_settings, rng, *, knowledge, truth, t0, t_m
         H = {k: [] for k in ("t", "x", "x_est", "sigma", "nees", "dof", "u_cmd", "u", "t_go")}
         H["innov"] = [[] for _ in range(M)]
         end_row = np.zeros(M, dtype=np.int64)
-        pend = []  # (errors, covariances) whose NEES is computed NEES_BATCH rows at a time
+        # the errors and covariances of the samples whose σ and NEES are computed NEES_BATCH
+        # samples at a time; with few runs, the covariances too, from the window's sums then
+        # (the interpreter's cost of a step is shared by the samples; the same numbers as
+        # :func:`current`)
+        pend = []
         blank = np.full(M - nv, np.nan), np.zeros(M - nv, dtype=np.int64)
+        deferred = nv <= NEES_BATCH
 
         def flush():
             if pend:
-                vals, dof = nees(np.concatenate([e for e, _ in pend]),
-                                 np.concatenate([p for _, p in pend]))
-                for vv, dd in zip(vals.reshape(len(pend), nv), dof.reshape(len(pend), nv),
-                                  strict=True):
+                e = np.concatenate([p[0] for p in pend])
+                Pc = np.concatenate([p[1] for p in pend])
+                if deferred:
+                    n, SR, Sa = (np.concatenate([p[2][i] for p in pend], axis=min(i, 1))
+                                 for i in range(3))
+                    Pc = window.steps(Pc, n, SR, Sa)
+                vals, dof = nees(e, Pc)
+                sd = np.sqrt(np.maximum(np.diagonal(Pc, axis1=1, axis2=2), 0.0))
+                for vv, dd, ss in zip(vals.reshape(len(pend), nv), dof.reshape(len(pend), nv),
+                                      sd.reshape(len(pend), nv, N_STATE), strict=True):
                     H["nees"].append(np.concatenate([vv, blank[0]]))
                     H["dof"].append(np.concatenate([dd, blank[1]]))
+                    H["sigma"].append(np.concatenate([ss, np.zeros((M - nv, N_STATE))]))
                 pend.clear()
 
         def record(t, xt):
             H["t"].append(t)
             H["x"].append(xt)
             H["x_est"].append(X.copy())
-            sd = np.zeros((M, N_STATE))
-            Pc = current() if nv else P
-            sd[:nv] = np.sqrt(np.maximum(np.diagonal(Pc, axis1=1, axis2=2), 0.0))
-            H["sigma"].append(sd)
             if nv:
-                pend.append((xt[:nv] - X[:nv], Pc.copy()))
+                pend.append((xt[:nv] - X[:nv], P.copy(), window.state(open_)) if deferred
+                            else (xt[:nv] - X[:nv], current().copy()))
                 if len(pend) == NEES_BATCH:
                     flush()
             else:
+                H["sigma"].append(np.zeros((M, N_STATE)))
                 H["nees"].append(np.full(M, np.nan))
                 H["dof"].append(np.zeros(M, int))
 
