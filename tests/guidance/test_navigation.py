@@ -660,3 +660,22 @@ def test_the_covariance_steps_leave_the_filter_as_at_every_sample(hop, monkeypat
     assert np.abs(a.nees.mean(axis=0) - b.nees.mean(axis=0)).max() < 0.05 * (hi - lo)
     for nb in (a, b):
         assert np.all((lo < nb.nees.mean(axis=0)) & (nb.nees.mean(axis=0) < hi))
+
+
+def test_recorded_covariances_do_not_depend_on_the_batch(hop):
+    """The σ and NEES histories of a run flown among many (stepped at each sample) and among
+    few (stepped from the window's sums, many samples at once) are the same."""
+    from hopmission.guidance.navigation.flight import NEES_BATCH
+
+    law, v0 = hop
+    M = NEES_BATCH + 4
+    dv = np.random.default_rng(3).normal(0.0, 0.03, (M, 3))
+    many = fly_navigated_batch(law, np.tile(START, (M, 1)), v0 + dv, G, flat, noisy(True),
+                               _gens(*range(M)))
+    few = fly_navigated_batch(law, np.tile(START, (2, 1)), v0 + dv[[5, M - 1]], G, flat,
+                              noisy(True), _gens(5, M - 1))
+    for a, b in ((many[5], few[0]), (many[M - 1], few[1])):
+        assert np.array_equal(a.r, b.r)
+        np.testing.assert_allclose(a.sigma, b.sigma, rtol=1e-12, atol=1e-18)
+        np.testing.assert_allclose(a.nees, b.nees, rtol=1e-10)
+        assert np.array_equal(a.covariance, b.covariance)
