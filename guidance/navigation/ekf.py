@@ -324,11 +324,11 @@ class CovarianceWindow:
     """The covariance steps of ``M`` runs over windows of IMU samples.
 
     The estimates are propagated at every sample (:func:`propagate_mean`); the covariances
-    only when they are used (a fix, a NEES, the end of a flight) or every ``period`` samples,
-    with the exact transition of the samples since the last step (:func:`transition`, from
-    sums :meth:`add` keeps) and their process noise (:func:`process_noise` of ``n``
-    samples). One step of ``n`` samples costs about one sample's ``Φ P Φᵀ``, which at the
-    IMU rate is the largest cost of a navigated flight.
+    only when they are used (a fix, a NEES, the end of a flight) and every
+    :func:`covariance_period` samples, with the exact transition of the samples since the last
+    step (:func:`transition`, from sums :meth:`add` keeps) and their process noise
+    (:func:`process_noise` of ``n`` samples). One step of ``n`` samples costs about one
+    sample's ``Φ P Φᵀ``, which at the IMU rate is the largest cost of a navigated flight.
 
     Parameters
     ----------
