@@ -679,3 +679,31 @@ def test_recorded_covariances_do_not_depend_on_the_batch(hop):
         np.testing.assert_allclose(a.sigma, b.sigma, rtol=1e-12, atol=1e-18)
         np.testing.assert_allclose(a.nees, b.nees, rtol=1e-10)
         assert np.array_equal(a.covariance, b.covariance)
+
+
+@pytest.mark.parametrize("m", [1, 2, 3])
+def test_update_matches_the_information_form_for_every_fix_size(m):
+    """Fixes of 1, 2 and 3 values (the 1 and 3 of the altimeter and the beacon take the gain
+    from a closed-form inverse) on some runs of a batch, against the information form; the
+    runs outside the mask are untouched."""
+    rng = np.random.default_rng(10 + m)
+    M = 5
+    A = rng.normal(size=(M, N_STATE, N_STATE))
+    P = A @ A.transpose(0, 2, 1) + np.eye(N_STATE)
+    H = rng.normal(size=(M, m, N_STATE))
+    Rm = np.diag(rng.uniform(0.01, 1.0, m))
+    x = rng.normal(size=(M, N_STATE))
+    z = rng.normal(size=(M, m))
+    zp = np.einsum("kij,kj->ki", H, x)
+    mask = np.array([True, False, True, True, False])
+    x0, P0 = x.copy(), P.copy()
+    update(x, P, z, zp, H, Rm, mask)
+    for i in range(M):
+        if not mask[i]:
+            assert np.array_equal(x[i], x0[i]) and np.array_equal(P[i], P0[i])
+            continue
+        Ri = np.linalg.inv(Rm)
+        P_ref = np.linalg.inv(np.linalg.inv(P0[i]) + H[i].T @ Ri @ H[i])
+        x_ref = x0[i] + P_ref @ H[i].T @ Ri @ (z[i] - zp[i])
+        np.testing.assert_allclose(P[i], P_ref, rtol=0, atol=1e-10 * np.abs(P_ref).max())
+        np.testing.assert_allclose(x[i], x_ref, rtol=0, atol=1e-10 * np.abs(x_ref).max())
