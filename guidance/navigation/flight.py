@@ -7,7 +7,9 @@ extended Kalman filter (:mod:`~hopmission.guidance.navigation.ekf`), the command
 the thruster through the believed attitude
 (:func:`~hopmission.guidance.navigation.thrust.realise_thrust`), the truth moves under the
 applied thrust, the IMU senses it (:mod:`~hopmission.guidance.navigation.sensors`), and the
-filter propagates with the IMU and updates with the fixes that are due.
+filter propagates with the IMU and updates with the fixes that are due (its covariance in
+steps of a few samples, with their exact transition:
+:class:`~hopmission.guidance.navigation.ekf.CovarianceWindow`).
 
 Why a fixed step at the IMU rate: the flight software runs at that rate -- the command is
 computed once per IMU sample and the thruster holds it until the next -- so the sample is the
@@ -21,10 +23,10 @@ which converges to :func:`~hopmission.guidance.fly` as the rate grows (first ord
 sample length).
 
 One loop flies ``M`` runs at once, every sample a few dozen numpy operations over arrays with
-one row per run (the filter's ``(M, 15, 15)`` covariances among them), so the interpreter's
-cost of a sample is shared by the batch. :func:`fly_navigated_runs` keeps what a campaign
-needs (:class:`NavBatch`: landing, figures, knowledge at contact, NEES at launch, apex and
-contact); :func:`fly_navigated_batch` the full histories (:class:`NavFlight`);
+one row per run (the filter's ``(M, 15, 15)`` covariances among them, every few samples), so
+the interpreter's cost of a sample is shared by the batch. :func:`fly_navigated_runs` keeps
+what a campaign needs (:class:`NavBatch`: landing, figures, knowledge at contact, NEES at
+launch, apex and contact); :func:`fly_navigated_batch` the full histories (:class:`NavFlight`);
 :func:`fly_navigated` is a batch of one. The reference of :attr:`NavFlight.nav_miss` (the same
 launch flown on the true state) is flown as extra rows of the same loop. Every run draws from
 its own generator (:class:`~hopmission.guidance.navigation.sensors.NoiseStreams`), so a run
@@ -48,19 +50,21 @@ import numpy as np
 
 from ..batch import LANDED, LEFT_TERRAIN, TIMEOUT
 from ..flight import Flight
-from ..frames import hop_frame, hop_frame_scalar, lateral_components
+from ..frames import hop_frame_scalar, lateral_components
 from .ekf import (
     ATTITUDE,
     N_STATE,
     POS,
     VEL,
-    PredictWork,
+    CovarianceWindow,
+    covariance_period,
     nees,
     predict,
     process_noise,
+    propagate_mean,
     update,
 )
-from .geometry import hold_step, rotation_matrix
+from .geometry import dot, hold_step, rotation_matrix
 from .sensors import (
     NoiseStreams,
     SensorErrors,
@@ -669,9 +673,7 @@ def _vectorised(ground):
 
 def _lateral(u, v):
     """``|u - (u·v̂)v̂|``: the part of ``u`` normal to ``v`` (row-wise)."""
-    uu = (u * u).sum(axis=1)
-    uv = (u * v).sum(axis=1)
-    vv = (v * v).sum(axis=1)
+    uu, uv, vv = dot(u, u), dot(u, v), dot(v, v)
     return np.sqrt(np.maximum(uu - uv * uv / np.where(vv > 0.0, vv, 1.0), 0.0))
 
 
@@ -773,8 +775,7 @@ def _fly(law, r0, v0, g, ground, nav_settings, rng, *, knowledge, truth, t0, t_m
         P[:, VEL, :] = 0.0
         P[:, :, VEL] = 0.0
         P[:, VEL, VEL] = sv * sv * np.eye(3)
-        Q = process_noise(s.imu, dt)
-        work = PredictWork(nv, dt)
+        window = CovarianceWindow(nv, dt, s.imu)
         width = 12
         if s.beacon is not None:
             pos = s.beacon.position
@@ -787,6 +788,8 @@ def _fly(law, r0, v0, g, ground, nav_settings, rng, *, knowledge, truth, t0, t_m
                           np.array([[s.altimeter.noise**2]]), (), slice(width, width + 1)))
             width += 1
         noise = NoiseStreams(gens, width)
+        steps = {covariance_period(s.imu.rate)} | {fix[1] for fix in fixes}
+    open_ = np.ones(nv, dtype=bool)  # rows whose covariance the window carries (in flight)
     errors = SensorErrors(E)
     Xn_, En_ = X[:nv], errors.values[:nv]  # views of the navigated rows
 
@@ -805,41 +808,74 @@ def _fly(law, r0, v0, g, ground, nav_settings, rng, *, knowledge, truth, t0, t_m
     t_go = np.zeros(M)
     nfev = 0
 
+    def current(rows=None):
+        """The covariances of navigated rows ``rows`` (all: None) at this sample."""
+        if window.n == 0:
+            return P if rows is None else P[rows]
+        if rows is None:
+            if open_.all():
+                return window.covariance(P)
+            rows = np.arange(nv)
+        o = open_[rows]
+        if o.all():
+            return window.covariance(P, rows)
+        Pr = P[rows]
+        if o.any():
+            Pr[o] = window.covariance(P, rows[o])
+        return Pr
+
+    def close(rows):
+        """The navigated rows ``rows`` end their flight: their covariances are final."""
+        if rows.size:
+            P[rows] = current(rows)
+            open_[rows] = False
+
     def consistency(col, rows, xt):
         rows = rows[rows < nv]
         if rows.size:
-            ne[rows, col], ndof[rows, col] = nees(xt[rows] - X[rows], P[rows])
+            ne[rows, col], ndof[rows, col] = nees(xt[rows] - X[rows], current(rows))
 
     H = None
     if history:
         H = {k: [] for k in ("t", "x", "x_est", "sigma", "nees", "dof", "u_cmd", "u", "t_go")}
         H["innov"] = [[] for _ in range(M)]
         end_row = np.zeros(M, dtype=np.int64)
-        pend = []  # (errors, covariances) whose NEES is computed NEES_BATCH rows at a time
+        # the errors and covariances of the samples whose σ and NEES are computed NEES_BATCH
+        # samples at a time; with few runs, the covariances too, from the window's sums then
+        # (the interpreter's cost of a step is shared by the samples; the same numbers as
+        # :func:`current`)
+        pend = []
         blank = np.full(M - nv, np.nan), np.zeros(M - nv, dtype=np.int64)
+        deferred = nv <= NEES_BATCH
 
         def flush():
             if pend:
-                vals, dof = nees(np.concatenate([e for e, _ in pend]),
-                                 np.concatenate([p for _, p in pend]))
-                for vv, dd in zip(vals.reshape(len(pend), nv), dof.reshape(len(pend), nv),
-                                  strict=True):
+                e = np.concatenate([p[0] for p in pend])
+                Pc = np.concatenate([p[1] for p in pend])
+                if deferred:
+                    n, SR, Sa = (np.concatenate([p[2][i] for p in pend], axis=min(i, 1))
+                                 for i in range(3))
+                    Pc = window.steps(Pc, n, SR, Sa)
+                vals, dof = nees(e, Pc)
+                sd = np.sqrt(np.maximum(np.diagonal(Pc, axis1=1, axis2=2), 0.0))
+                for vv, dd, ss in zip(vals.reshape(len(pend), nv), dof.reshape(len(pend), nv),
+                                      sd.reshape(len(pend), nv, N_STATE), strict=True):
                     H["nees"].append(np.concatenate([vv, blank[0]]))
                     H["dof"].append(np.concatenate([dd, blank[1]]))
+                    H["sigma"].append(np.concatenate([ss, np.zeros((M - nv, N_STATE))]))
                 pend.clear()
 
         def record(t, xt):
             H["t"].append(t)
             H["x"].append(xt)
             H["x_est"].append(X.copy())
-            sd = np.zeros((M, N_STATE))
-            sd[:nv] = np.sqrt(np.maximum(np.diagonal(P, axis1=1, axis2=2), 0.0))
-            H["sigma"].append(sd)
             if nv:
-                pend.append((xt[:nv] - X[:nv], P.copy()))
+                pend.append((xt[:nv] - X[:nv], P.copy(), window.state(open_)) if deferred
+                            else (xt[:nv] - X[:nv], current().copy()))
                 if len(pend) == NEES_BATCH:
                     flush()
             else:
+                H["sigma"].append(np.zeros((M, N_STATE)))
                 H["nees"].append(np.full(M, np.nan))
                 H["dof"].append(np.zeros(M, int))
 
@@ -867,8 +903,9 @@ def _fly(law, r0, v0, g, ground, nav_settings, rng, *, knowledge, truth, t0, t_m
                 m = np.hypot(uv, uh)
                 sc = np.where(m > a_max, a_max / np.where(m > 0.0, m, 1.0), 1.0)
                 uv, uh = uv * sc, uh * sc
-            _, n_v, n_h = hop_frame(xe[:, 3:6], float(law.heading))
-            c[sel] = uv[:, None] * n_v + uh[:, None] * n_h
+            nvx, nvy, nvz, nhx, nhy, nhz = hop_frame_scalar(*xe[:, 3:6].T, lx[0], ly[0], np.sqrt)
+            c[sel] = np.column_stack([uv * nvx + uh * nhx, uv * nvy + uh * nhy,
+                                      uv * nvz + uh * nhz])
             t_go[sel] = tg
         else:
             est = X[:, 0:6].tolist()
@@ -883,11 +920,8 @@ def _fly(law, r0, v0, g, ground, nav_settings, rng, *, knowledge, truth, t0, t_m
                 t_go[i] = tg
         # 2. the thruster realises it through the believed attitude
         Rn = rotation_matrix(Xn_[:, ATTITUDE]) if Xn_[:, ATTITUDE].any() else None
-        R_est = Rn
-        if Rn is not None and nv < M:  # the truth rows point with the identity
-            R_est = np.empty((M, 3, 3))
-            R_est[:nv], R_est[nv:] = Rn, np.eye(3)
-        u_b, u_new, axis = realise_thrust(c, axis, R_est, errors.attitude, dt, s.thruster)
+        # (the truth rows point with the identity and have no attitude error)
+        u_b, u_new, axis = realise_thrust(c, axis, Rn, errors.attitude[:nv], dt, s.thruster)
         if scale is not None:
             u_b, u_new = u_b * scale[:, None], u_new * scale[:, None]
         u[sel] = u_new[sel]
@@ -911,28 +945,41 @@ def _fly(law, r0, v0, g, ground, nav_settings, rng, *, knowledge, truth, t0, t_m
         going = active & ~land & ~off
         phi = np.where(active, p1, phi)
         # 5. the IMU's view of the sample; the filter propagates with it (the last sample
-        #    shortened to the contact)
+        #    shortened to the contact); the covariances step every few samples and before
+        #    they are used (:class:`~hopmission.guidance.navigation.ekf.CovarianceWindow`)
         if nv:
             an = idx[idx < nv]
             Z = noise.take(an)
             ub = u_b[:nv]
             f = imu_sample(ub, En_[:, 0:3], s.imu, dt, Z[:, 0:3])
-            Xn, Pn, _ = predict(Xn_, P, f, g, dt, Q, Rn, work)
+            Xn, a_est, _ = propagate_mean(Xn_, f, g, dt, Rn)
             ln = li[li < nv]
             if ln.size:
                 tl = tau[ln]
                 fl = imu_sample(ub[ln], En_[ln, 0:3], s.imu, tl, Z[ln, 0:3])
-                Xn[ln], Pn[ln], _ = predict(Xn_[ln], P[ln], fl, g, tl, process_noise(s.imu, tl),
-                                            None if Rn is None else Rn[ln])
+                Xn[ln], P[ln], _ = predict(Xn_[ln], current(ln), fl, g, tl,
+                                           process_noise(s.imu, tl),
+                                           None if Rn is None else Rn[ln])
+                open_[ln] = False
+            window.add(Rn, a_est)
             if an.size == nv:
-                Xn_[:], P = Xn, Pn
+                Xn_[:] = Xn
             else:
-                Xn_[an], P[an] = Xn[an], Pn[an]
+                Xn_[an] = Xn[an]
+            close(np.flatnonzero(off[:nv]))
+            if any((k + 1) % n == 0 for n in steps):
+                if open_.all():
+                    P = window.covariance(P)
+                elif open_.any():
+                    rows_open = np.flatnonzero(open_)
+                    P[rows_open] = window.covariance(P, rows_open)
+                window.reset()
         if li.size:
             r1[li], v1[li] = hold_step(r[li], v[li], u[li], g, tau[li, None])
             status[li] = LANDED
         step = tau[sel]
-        mag2 = (u[sel] * u[sel]).sum(axis=1)
+        us = u[sel]
+        mag2 = dot(us, us)
         effort[sel] += 0.5 * mag2 * step
         dvel[sel] += np.sqrt(mag2) * step
         status[off] = LEFT_TERRAIN
@@ -969,6 +1016,8 @@ def _fly(law, r0, v0, g, ground, nav_settings, rng, *, knowledge, truth, t0, t_m
         if not active.any():
             break
     last = np.flatnonzero(active)  # t_max passed in flight
+    if nv:
+        close(last[last < nv])
     xt = np.hstack([r, v, errors.values])
     consistency(2, last, xt)
     nope = np.flatnonzero(~apex_seen)
