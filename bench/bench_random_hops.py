@@ -2,6 +2,7 @@
 
     .venv/bin/python -m bench.bench_random_hops            # markdown tables on stdout
     .venv/bin/python -m bench.bench_random_hops --grid     # and the acceptance grid's
+    .venv/bin/python -m bench.bench_random_hops --seed 11  # and a third set, of that seed
 
 Two seeded random sets of hops (γ_i 20-75°, γ_f −90…−20°, range 5-80 m, rise ±5 m, g 1.62-9.81
 m/s², launch speed 0.9-1.15× the unguided arc's, the ground the plane through start and aim)
@@ -10,8 +11,9 @@ optimum of :mod:`bench.collocation` (independent of :mod:`hopmission.guidance.pl
 same speed floor as the plan (so the comparison is of one problem), the better of its starts from
 the ballistic arc and from the plan (the effort can have two local minima in the flight time):
 flown effort / J*, miss, impact-angle error, the reported effort against a tight re-integration,
-and the floor's cost, beside the acceptance grid's summary (:func:`bench.collocation.effort_table`,
-with ``--grid``).
+the floor's cost and the time :func:`~hopmission.guidance.plan_hop` takes per hop (median and
+slowest: the hops where the speed floor binds are the slow ones), beside the acceptance grid's
+summary (:func:`bench.collocation.effort_table`, with ``--grid``).
 """
 
 from __future__ import annotations
@@ -80,14 +82,16 @@ def random_table(n=60, seed=7):
     flight integrated with DOP853 at rtol 1e-11 (:data:`bench.collocation.ACCURATE`).
     """
     t0 = time.perf_counter()
-    ratios, misses, errs, skipped, acc, cost = [], [], [], [], [], []
+    ratios, misses, errs, skipped, acc, cost, times = [], [], [], [], [], [], []
     for start, aim, gi, gf, g, V in draw(n, seed):
         label = (f"γ_i {math.degrees(gi):.1f}° γ_f {math.degrees(gf):.1f}° d {aim[0]:.1f} m "
                  f"Δz {aim[2]:+.2f} m g {g:.2f} V₀ {V:.2f} m/s")
         kw = dict(ground=_plane(aim), launch_speed=V)
         try:
             f = fly_hop(start, aim, gi, gf, g, **kw)
+            tp = time.perf_counter()
             plan = plan_hop(start, aim, gi, V, gf, g)
+            times.append(time.perf_counter() - tp)
         except InfeasibleHop as e:
             skipped.append(f"{label}: refused ({e})")
             continue
@@ -112,10 +116,11 @@ def random_table(n=60, seed=7):
         "J*/J*_free, the optimum without it; effort error: reported against DOP853 at rtol 1e-11.",
         "",
         "| hops ratioed | median ratio | max ratio | worst miss m | worst γ_f error ° | "
-        "max effort error | max J*/J*_free |",
-        "|---:|---:|---:|---:|---:|---:|---:|",
+        "max effort error | max J*/J*_free | plan ms/hop median | plan ms max |",
+        "|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
         f"| {r.size} | {np.median(r):.4f} | {r.max():.4f} | {max(misses):.2e} | "
-        f"{max(errs):.4f} | {max(acc):.1e} | {max(cost):.4f} |",
+        f"{max(errs):.4f} | {max(acc):.1e} | {max(cost):.4f} | {1e3 * np.median(times):.1f} | "
+        f"{1e3 * max(times):.0f} |",
         "",
         f"Worst ratio {worst[0]:.4f}: {worst[1]}. Ratios above 1.01: "
         f"{int(np.sum(r > 1.01))}. Not ratioed: {len(skipped)} "
@@ -126,6 +131,8 @@ def random_table(n=60, seed=7):
 def main(argv=None):
     argv = sys.argv[1:] if argv is None else argv
     lines = random_table(60, 7) + [""] + random_table(60, 2026)
+    if "--seed" in argv:
+        lines += ["", *random_table(60, int(argv[argv.index("--seed") + 1]))]
     if "--grid" in argv:
         lines += ["", *effort_table()]
     print("\n".join(lines))

@@ -139,6 +139,12 @@ class HopPlan:
         return self.tau * self.t_f
 
     @property
+    def turns(self):
+        """Whole turns of the velocity on top of the direct turn from ``γ_i`` to ``γ_f``: 0,
+        or 1 for a hop that loops back over the top (``γ`` passes π and ends at ``γ_f + 2π``)."""
+        return int(round((float(self.gamma[-1]) - self.gamma_f) / (2.0 * math.pi)))
+
+    @property
     def max_lateral_accel(self):
         """Largest planned ``|a|`` (m/s²)."""
         return float(np.max(np.abs(self.lateral_accel)))
@@ -217,7 +223,10 @@ _BASES = {}
 class _Transcription:
     """Batched evaluation of cost and constraints on the nondimensional problem."""
 
-    def __init__(self, d, dz, gamma_i, gamma_f, speed, g, K, vmin_frac, a_max, n_nodes):
+    def __init__(self, d, dz, gamma_i, gamma_f, speed, g, K, vmin_frac, a_max, n_nodes,
+                 turns=0):
+        self.turns = turns  # the velocity's whole turns on top of the direct γ_i -> γ_f
+        gamma_f = gamma_f + 2.0 * math.pi * turns
         self.ell = math.hypot(d, dz)
         self.T0 = math.sqrt(self.ell / g)  # time unit
         U = self.ell / self.T0  # speed unit
@@ -737,12 +746,14 @@ def _shape_of(plan, K):
 
 def _initial_guess(tr, K, bounds, warm, gamma_f):
     """Start of the optimiser: the unguided arc, the shape of the ``warm`` plan, or the
-    polynomial extrapolation in ``γ_f`` of the shapes of two to four warm plans."""
+    polynomial extrapolation in ``γ_f`` of the shapes of two to four warm plans (of those with
+    the transcription's number of turns, :attr:`HopPlan.turns`)."""
     x0 = np.zeros(K + 1)
     x0[K] = tr.tb
     if warm is None:
         return x0
-    plans = [warm] if isinstance(warm, HopPlan) else [w for w in warm if w is not None][:4]
+    plans = [warm] if isinstance(warm, HopPlan) else [w for w in warm if w is not None]
+    plans = [w for w in plans if w.turns == tr.turns][:4]  # shapes of the same family only
     shapes = [(w.gamma_f, _shape_of(w, K)) for w in plans]
     shapes = [(g, p) for g, p in shapes if p is not None]
     if not shapes:
@@ -976,6 +987,31 @@ def _finish(sol, make, method, maxiter, max_terms, rtol, cold=True, newton=None)
     return best
 
 
+def _looped(sol, make, terms, method, maxiter, max_terms, rtol, warm, gamma_f):
+    """``sol``, or the optimum that loops back over the top where that is better.
+
+    The shape family keeps the number of whole turns of the velocity fixed (``γ`` runs from
+    ``γ_i`` to ``γ_f + 2π m``), and the direct turn (``m = 0``, the family's own, ``sol``) is
+    not always the cheaper: a steep launch to a shallow arrival can turn the velocity back
+    over the top instead (``m = 1``: up, backward through ``γ = π`` at the speed floor, down,
+    and forward to ``γ_f``), for less effort than it takes to bend the fall forward. Where
+    ``sol`` is not Newton's (an inequality binds, as on such hops, or Newton failed) the loop
+    is solved as ``sol`` was (:func:`_finish`, from the unguided shape with the extra turn or
+    from ``warm`` plans that loop) and the better of the two kept; Newton's answers, the common
+    case, are kept as they are.
+    """
+    if not sol.feasible or sol.message.startswith("Newton"):
+        return sol
+    tr = make(terms, turns=1)
+    x0 = _initial_guess(tr, terms, _bounds(tr), warm, gamma_f)
+    cold = not x0[:terms].any() and x0[terms] == tr.tb  # no looping warm plan: the unguided
+    loop = _finish(_solve(tr, x0, method, maxiter), lambda k, n=None: make(k, n, turns=1),
+                   method, maxiter, max_terms, rtol, cold)
+    if not (loop.feasible and loop.J < sol.J):
+        return sol
+    return replace(loop, message=f"{loop.message} (looping over the top)")
+
+
 def plan_hop(
     start,
     aim,
@@ -1073,15 +1109,17 @@ def plan_hop(
     )
     K = terms
 
-    def make(k, n=None):
+    def make(k, n=None, turns=0):
         return _Transcription(d, dz, gamma_i, gamma_f, speed, g, k, min_speed_fraction,
-                              max_lateral_accel, n or _nodes_for(k, terms, n_nodes))
+                              max_lateral_accel, n or _nodes_for(k, terms, n_nodes), turns)
 
     if method not in ("auto", "slsqp"):
         raise ValueError(f"method: expected 'auto' or 'slsqp', got {method!r}")
     x0 = _initial_guess(tr, K, _bounds(tr), warm, float(gamma_f))
     sol = _finish(_solve(tr, x0, method, maxiter), make, method, maxiter, max_terms,
                   effort_rtol, cold=warm is None)
+    sol = _looped(sol, make, terms, method, maxiter, max_terms, effort_rtol, warm,
+                  float(gamma_f))
     if not sol.feasible:
         if max_lateral_accel is not None:
             raise InfeasibleHop(
@@ -1177,9 +1215,9 @@ def plan_hops(start, aim, gamma_i, speed, gammas, g, *, terms=10, min_speed_frac
     K = terms
 
     def maker(gf):
-        return lambda k, n=None: _Transcription(d, dz, gamma_i, gf, speed, g, k,
-                                                min_speed_fraction, max_lateral_accel,
-                                                n or _nodes_for(k, terms, n_nodes))
+        return lambda k, n=None, turns=0: _Transcription(
+            d, dz, gamma_i, gf, speed, g, k, min_speed_fraction, max_lateral_accel,
+            n or _nodes_for(k, terms, n_nodes), turns)
 
     trs = [maker(gf)(K) for gf in gammas]
     bounds = _bounds(trs[0])
@@ -1203,6 +1241,7 @@ def plan_hops(start, aim, gamma_i, speed, gammas, g, *, terms=10, min_speed_frac
         if sol is not None:
             sol = _finish(sol, maker(gf), "auto", 200, max_terms, effort_rtol, colds[i],
                           newton[i])
+            sol = _looped(sol, maker(gf), K, "auto", 200, max_terms, effort_rtol, warms[i], gf)
         if sol is not None and sol.feasible:
             out.append(_make_plan(start, aim, psi, gamma_i, gf, speed, g, sol))
         else:

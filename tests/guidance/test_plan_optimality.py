@@ -9,7 +9,7 @@ import pytest
 from bench.collocation import collocation_reference
 from hopmission.guidance import fly_hop, plan_hop
 from hopmission.guidance.launch import hop_geometry
-from hopmission.guidance.plan import _solve, _Transcription
+from hopmission.guidance.plan import _make_plan, _solve, _Transcription
 
 START = np.zeros(3)
 # random hops (range m, rise m, γ_i °, γ_f °, g m/s², launch speed m/s) of the benchmark's
@@ -54,9 +54,17 @@ def test_of_two_local_optima_in_the_flight_time_the_better_is_kept():
     p = plan_hop(START, aim, gi, V, gf, g)
     assert p.effort <= slow.J * scale * (1.0 + 1e-9)
     # started in the worse basin (a warm start there), the plan still ends in the better one
-    worse = plan_hop(START, aim, gi, V, gf, g, terms=40, max_terms=40)
+    tr40 = _Transcription(d, dz, gi, gf, V, g, 40, 0.1, None, 513)
+    worse = _make_plan(START, aim, 0.0, gi, gf, V, g,
+                       _solve(tr40, np.r_[np.zeros(40), 0.4 * tr40.tb], "auto", 200))
     assert worse.effort > 1.3 * p.effort and worse.t_f < 0.5 * p.t_f
     assert plan_hop(START, aim, gi, V, gf, g, warm=worse).effort <= p.effort * (1.0 + 1e-6)
+    # the floor binds, so the loop over the top is solved too: here it costs more, and the
+    # direct turn is kept
+    loop = _solve(_Transcription(d, dz, gi, gf, V, g, 20, 0.1, None, 257, turns=1),
+                  np.r_[np.zeros(20), tr.tb], "auto", 200)
+    assert loop.feasible and p.effort < loop.J * scale < 1.05 * p.effort
+    assert p.turns == 0 and worse.turns == 0
 
 
 def test_sine_basis_grows_near_a_stall_to_the_collocation_optimum():
