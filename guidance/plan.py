@@ -44,6 +44,18 @@ doubles, up to ``max_terms``, while that saves more than ``effort_rtol`` of the 
 by one Newton step on the larger basis where the inequalities are inactive, so the common case
 keeps ten terms).
 
+The family fixes how far the velocity turns: ``γ`` runs from ``γ_i`` to ``γ_f`` and no further,
+so a hop that turns its velocity back over the top is outside it. That is the optimum of some
+steep launches to shallow arrivals (γ_i 75°, γ_f −28°: up, backward through ``γ = π`` at the
+speed floor, down, and forward to ``γ_f``; bending the fall forward instead costs 13 % more,
+and more sine terms do not recover it): the same family with one whole turn more, ``γ_f + 2π`` at
+``τ = 1`` (:attr:`HopPlan.turns` = 1), holds it (its floor-bound apex grows the basis as any
+other). The loop is solved, and kept where it costs less, whenever the direct turn's
+answer is not Newton's (the floor or thruster limit binds, as on those hops, or Newton failed);
+Newton's answers, the common case, are not re-examined, so their plans and their cost are those
+of the direct turn alone. (On some hops whose direct optimum is far from the floor a loop
+costs less too; it is not sought there, so that the common case keeps its plans and its cost.)
+
 :func:`plan_hops` solves one hop at several ``γ_f`` together (the candidate curve of
 :mod:`hopmission.planner.choose`): the same Newton iterations on a batch axis, so one pass of numpy
 calls per iteration serves every angle, and an angle that leaves the easy case is solved alone.
@@ -1071,15 +1083,18 @@ def plan_hop(
         more than ``effort_rtol`` of the effort (where the inequalities are inactive, as one
         Newton step on the larger basis predicts; where the speed floor or thruster limit
         binds, as solved). With 20 terms the flown effort of the benchmark's random hops is
-        within 0.2 % of the collocation optimum (under the same floor) but where the floor
-        binds at a sharp apex; more terms make sharper, slower apexes, which a launch error of
-        a few degrees can then no longer follow.
+        within 0.2 % of the collocation optimum (under the same floor); more terms make
+        sharper, slower apexes, which a launch error of a few degrees can then no longer
+        follow.
     effort_rtol : float, optional
         Relative saving of the effort that grows the basis.
 
     Every solve is also started from the unguided shape at the flight times
     :data:`T_STARTS` (and from the unguided arc when ``warm`` is given): the effort can have
-    two local minima in ``t_f``, and the better is kept.
+    two local minima in ``t_f``, and the better is kept. Where the answer is not Newton's
+    (the speed floor or thruster limit binds), the hop that loops back over the top
+    (:attr:`HopPlan.turns` = 1) is solved as well, from the unguided shape with the extra turn
+    or from the ``warm`` plans that loop, and kept if it costs less.
 
     Returns
     -------

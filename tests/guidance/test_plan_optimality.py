@@ -9,7 +9,7 @@ import pytest
 from bench.collocation import collocation_reference
 from hopmission.guidance import fly_hop, plan_hop
 from hopmission.guidance.launch import hop_geometry
-from hopmission.guidance.plan import _make_plan, _solve, _Transcription
+from hopmission.guidance.plan import _make_plan, _solve, _Transcription, plan_hops
 
 START = np.zeros(3)
 # random hops (range m, rise m, γ_i °, γ_f °, g m/s², launch speed m/s) of the benchmark's
@@ -18,6 +18,10 @@ SLOW_APEX = (54.666, -3.684, 66.48, -23.85, 8.779, 28.419)
 """The speed floor binds; a fast low arc is a second, worse, local optimum."""
 NEAR_STALL = (43.617, -0.338, 70.44, -45.95, 1.912, 11.81)
 """The optimum slows to a fifth of the launch speed: 10 sine terms are 0.7 % short."""
+
+LOOP_OVER_TOP = (39.12631, -4.43226, 74.74489, -27.79105, 7.51474, 26.76142)
+"""A steep launch to a shallow arrival: the optimum turns the velocity back over the top
+(γ through 180° at the speed floor) and ends at γ_f + 2π; the direct turn costs 13 % more."""
 
 
 def hop(d, dz, gi, gf, g, V):
@@ -94,3 +98,50 @@ def test_easy_hops_keep_ten_terms_and_the_optimum(h):
     assert p.effort == pytest.approx(hi.effort, rel=5e-4)
     f = fly_hop(START, aim, gi, gf, g, ground=ground(aim), launch_speed=V)
     assert 0.999 < f.control_effort / ref.effort < 1.01
+
+
+def test_a_loop_over_the_top_reaches_the_collocation_optimum():
+    aim, gi, gf, g, V = hop(*LOOP_OVER_TOP)
+    ref = collocation_reference(START, aim, gi, V, gf, g, min_speed_fraction=0.1)
+    assert ref.success
+    p = plan_hop(START, aim, gi, V, gf, g)
+    # it loops: backward through γ = π, one turn more than the direct γ_i -> γ_f
+    assert p.turns == 1 and p.gamma.max() > math.pi and "looping" in p.message
+    assert p.gamma[-1] == pytest.approx(gf + 2 * math.pi, abs=1e-12)
+    assert p.gamma[0] == pytest.approx(gi, abs=1e-12)
+    # the floor holds at every node and binds at the apex
+    v = p.speed_profile / V
+    assert v.min() >= 0.1 * (1.0 - 1e-9) and v.min() <= 0.1 * (1.0 + 1e-6)
+    assert p.effort <= 1.05 * ref.effort
+    assert p.effort == pytest.approx(ref.effort, rel=2e-3)
+    f = fly_hop(START, aim, gi, gf, g, ground=ground(aim), launch_speed=V)
+    assert f.control_effort <= 1.05 * ref.effort
+    assert f.miss < 1e-3 and abs(f.impact_angle_error) < 1e-3
+    # the direct turn, even on 20 sine terms, stays 13 % above the optimum
+    d, dz, _ = hop_geometry(START, aim)
+    tr = _Transcription(d, dz, gi, gf, V, g, 20, 0.1, None, 257)
+    direct = _solve(tr, np.r_[np.zeros(20), tr.tb], "auto", 200)
+    assert direct.feasible and direct.J * g * g * tr.T0 > 1.1 * ref.effort
+    # the batched sweep finds the same loop, and a loop's plan warm-starts the loop
+    swept = plan_hops(START, aim, gi, V, [gf - 0.02, gf, gf + 0.02], g)
+    assert swept[1].turns == 1
+    assert swept[1].effort == pytest.approx(p.effort, rel=1e-6)
+    warm = plan_hop(START, aim, gi, V, gf, g, warm=[swept[0], swept[2]])
+    assert warm.effort == pytest.approx(p.effort, rel=1e-6) and warm.turns == 1
+
+
+@pytest.mark.parametrize("h", [(57.30979, 3.88032, 68.3817, -38.06587, 2.5709, 17.0356),
+                               (28.57397, 2.46509, 22.20072, -85.27927, 5.19085, 16.41202)])
+def test_worst_random_hops_reach_the_collocation_optimum(h):
+    """The worst ratios of the benchmark's seeds 2026 and 11: the floor binds on the direct
+    turn, whose loop over the top costs more, so the direct turn is kept, within 1.05 (here
+    0.2 %) of the floor-constrained collocation optimum."""
+    aim, gi, gf, g, V = hop(*h)
+    ref = collocation_reference(START, aim, gi, V, gf, g, min_speed_fraction=0.1)
+    assert ref.success
+    p = plan_hop(START, aim, gi, V, gf, g)
+    assert p.turns == 0 and not p.message.startswith("Newton")
+    assert p.speed_profile.min() >= 0.1 * V * (1.0 - 1e-9)
+    assert p.effort == pytest.approx(ref.effort, rel=5e-3)
+    f = fly_hop(START, aim, gi, gf, g, ground=ground(aim), launch_speed=V)
+    assert f.control_effort <= 1.05 * ref.effort
