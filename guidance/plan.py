@@ -50,10 +50,10 @@ steep launches to shallow arrivals (γ_i 75°, γ_f −28°: up, backward throug
 speed floor, down, and forward to ``γ_f``; bending the fall forward instead costs 13 % more,
 and more sine terms do not recover it): the same family with one whole turn more, ``γ_f + 2π`` at
 ``τ = 1`` (:attr:`HopPlan.turns` = 1), holds it (its floor-bound apex grows the basis as any
-other). The loop is solved, and kept where it costs less, whenever the direct turn's
-answer is not Newton's (the floor or thruster limit binds, as on those hops, or Newton failed);
-Newton's answers, the common case, are not re-examined, so their plans and their cost are those
-of the direct turn alone. (On some hops whose direct optimum is far from the floor a loop
+other). The loop is solved, and kept where it costs less, whenever the speed floor binds on
+the direct turn's optimum (its apex would stall, as on those hops); Newton's answers, the
+common case, are not re-examined, so their plans and their cost are those of the direct turn
+alone. (On some hops whose direct optimum is far from the floor a loop
 costs less too; it is not sought there, so that the common case keeps its plans and its cost.)
 
 :func:`plan_hops` solves one hop at several ``γ_f`` together (the candidate curve of
@@ -796,6 +796,9 @@ def _initial_guess(tr, K, bounds, warm, gamma_f):
 
 _J_NIL = 1e-9
 """Effort (units of the hop, ``g² sqrt(ℓ/g)``) below which a change is nil: the unguided arc's."""
+_FLOOR_BINDS = 1e-6
+"""Slack of the speed floor (units of the hop, ``sqrt(g ℓ)``) up to which it binds: the
+feasibility tolerance of :class:`_Solved`."""
 T_STARTS = (0.6, 1.5)
 """Flight times (multiples of the unguided arc's) of the extra starts of the optimiser: the
 effort can have two local minima in ``t_f`` (a fast low arc and a slow high one), and the
@@ -1007,12 +1010,16 @@ def _looped(sol, make, terms, method, maxiter, max_terms, rtol, warm, gamma_f):
     not always the cheaper: a steep launch to a shallow arrival can turn the velocity back
     over the top instead (``m = 1``: up, backward through ``γ = π`` at the speed floor, down,
     and forward to ``γ_f``), for less effort than it takes to bend the fall forward. Where
-    ``sol`` is not Newton's (an inequality binds, as on such hops, or Newton failed) the loop
-    is solved as ``sol`` was (:func:`_finish`, from the unguided shape with the extra turn or
-    from ``warm`` plans that loop) and the better of the two kept; Newton's answers, the common
-    case, are kept as they are.
+    the speed floor binds on ``sol`` (its apex would stall, as on such hops) the loop is
+    solved as ``sol`` was (:func:`_finish`, from the unguided shape with the extra turn or
+    from ``warm`` plans that loop) and the better of the two kept; elsewhere (Newton's
+    answers, the common case, and those where only the thruster limit binds) ``sol`` is kept
+    as it is.
     """
     if not sol.feasible or sol.message.startswith("Newton"):
+        return sol
+    V = (sol.tr.profiles(sol.p) if sol.prof is None else sol.prof)[2]
+    if float(V.min()) - sol.tr.vmin > _FLOOR_BINDS:
         return sol
     tr = make(terms, turns=1)
     x0 = _initial_guess(tr, terms, _bounds(tr), warm, gamma_f)
@@ -1091,8 +1098,8 @@ def plan_hop(
 
     Every solve is also started from the unguided shape at the flight times
     :data:`T_STARTS` (and from the unguided arc when ``warm`` is given): the effort can have
-    two local minima in ``t_f``, and the better is kept. Where the answer is not Newton's
-    (the speed floor or thruster limit binds), the hop that loops back over the top
+    two local minima in ``t_f``, and the better is kept. Where the speed floor binds on the
+    answer, the hop that loops back over the top
     (:attr:`HopPlan.turns` = 1) is solved as well, from the unguided shape with the extra turn
     or from the ``warm`` plans that loop, and kept if it costs less.
 

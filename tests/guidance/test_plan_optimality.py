@@ -145,3 +145,16 @@ def test_worst_random_hops_reach_the_collocation_optimum(h):
     assert p.effort == pytest.approx(ref.effort, rel=5e-3)
     f = fly_hop(START, aim, gi, gf, g, ground=ground(aim), launch_speed=V)
     assert f.control_effort <= 1.05 * ref.effort
+
+
+def test_a_loop_is_not_sought_where_newton_answers():
+    """A short steep hop whose direct optimum is far from the floor: a loop over the top costs
+    less, but the common case keeps Newton's direct turn (its plan and its cost unchanged)."""
+    aim, gi, gf, g, V = hop(11.09467, 4.06392, 34.80844, -68.55126, 2.6903, 9.09125)
+    p = plan_hop(START, aim, gi, V, gf, g)
+    assert p.message.startswith("Newton") and p.turns == 0
+    assert p.speed_profile.min() > 0.5 * V  # far from the floor
+    d, dz, _ = hop_geometry(START, aim)
+    tr = _Transcription(d, dz, gi, gf, V, g, 10, 0.1, None, 129, turns=1)
+    loop = _solve(tr, np.r_[np.zeros(10), tr.tb], "auto", 200)
+    assert loop.feasible and loop.J * g * g * tr.T0 < 0.5 * p.effort
