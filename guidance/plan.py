@@ -799,6 +799,9 @@ _J_NIL = 1e-9
 _FLOOR_BINDS = 1e-6
 """Slack of the speed floor (units of the hop, ``sqrt(g ℓ)``) up to which it binds: the
 feasibility tolerance of :class:`_Solved`."""
+_LOOP_SCREEN = 1.05
+"""A loop over the top whose optimum on the first sine basis costs more than this times the
+direct turn's is not grown: the larger basis saves a loop 1-2 % of its effort."""
 T_STARTS = (0.6, 1.5)
 """Flight times (multiples of the unguided arc's) of the extra starts of the optimiser: the
 effort can have two local minima in ``t_f`` (a fast low arc and a slow high one), and the
@@ -967,9 +970,9 @@ def _gain_bound(tr, p):
     return max(-(float(gJ @ dp) + 0.5 * float(dp @ H @ dp)), 0.0)
 
 
-def _finish(sol, make, method, maxiter, max_terms, rtol, cold=True, newton=None):
-    """The best of the starts (:func:`_other_starts`), with the sine basis grown until the
-    effort settles.
+def _finish(sol, make, method, maxiter, max_terms, rtol, cold=True, newton=None, starts=True):
+    """The best of the starts (:func:`_other_starts`; ``sol`` alone without ``starts``), with
+    the sine basis grown until the effort settles.
 
     From ``K`` terms to ``min(2K, max_terms)`` (the new terms zero at first, the quadrature
     nodes in proportion): where the inequalities are inactive, one Newton step on the larger
@@ -979,7 +982,7 @@ def _finish(sol, make, method, maxiter, max_terms, rtol, cold=True, newton=None)
     larger basis is solved from the smaller's shape and kept, and it grows again until that
     saves less than ``rtol``.
     """
-    best = cur = _other_starts(sol, method, maxiter, cold, newton)
+    best = cur = _other_starts(sol, method, maxiter, cold, newton) if starts else sol
     K = cur.tr.K
     while cur.feasible and K < max_terms:
         K2 = min(2 * K, max_terms)
@@ -1011,10 +1014,11 @@ def _looped(sol, make, terms, method, maxiter, max_terms, rtol, warm, gamma_f):
     over the top instead (``m = 1``: up, backward through ``γ = π`` at the speed floor, down,
     and forward to ``γ_f``), for less effort than it takes to bend the fall forward. Where
     the speed floor binds on ``sol`` (its apex would stall, as on such hops) the loop is
-    solved as ``sol`` was (:func:`_finish`, from the unguided shape with the extra turn or
-    from ``warm`` plans that loop) and the better of the two kept; elsewhere (Newton's
-    answers, the common case, and those where only the thruster limit binds) ``sol`` is kept
-    as it is.
+    solved on ``terms`` sine terms, from the unguided shape with the extra turn or from the
+    ``warm`` plans that loop; where that costs less than :data:`_LOOP_SCREEN` times ``sol``
+    its basis is grown (:func:`_finish`, without the extra flight times: a loop is a slow
+    high arc), and the better of the two is kept. Elsewhere (Newton's answers, the common
+    case, and those where only the thruster limit binds) ``sol`` is kept as it is.
     """
     if not sol.feasible or sol.message.startswith("Newton"):
         return sol
@@ -1022,10 +1026,11 @@ def _looped(sol, make, terms, method, maxiter, max_terms, rtol, warm, gamma_f):
     if float(V.min()) - sol.tr.vmin > _FLOOR_BINDS:
         return sol
     tr = make(terms, turns=1)
-    x0 = _initial_guess(tr, terms, _bounds(tr), warm, gamma_f)
-    cold = not x0[:terms].any() and x0[terms] == tr.tb  # no looping warm plan: the unguided
-    loop = _finish(_solve(tr, x0, method, maxiter), lambda k, n=None: make(k, n, turns=1),
-                   method, maxiter, max_terms, rtol, cold)
+    first = _solve(tr, _initial_guess(tr, terms, _bounds(tr), warm, gamma_f), method, maxiter)
+    if not (first.feasible and first.J < _LOOP_SCREEN * sol.J):
+        return sol
+    loop = _finish(first, lambda k, n=None: make(k, n, turns=1), method, maxiter, max_terms,
+                   rtol, starts=False)
     if not (loop.feasible and loop.J < sol.J):
         return sol
     return replace(loop, message=f"{loop.message} (looping over the top)")
