@@ -122,7 +122,9 @@ def min_effort_reference(start, aim, gamma_i, speed, gamma_f, g, *, tol=1e-7, ma
         _, _, gm, px, pz, pg = ya
         a = -pg / V0
         H = 0.5 * a * a + px * V0 * np.cos(gm) + pz * V0 * np.sin(gm) + pg * (a - np.cos(gm)) / V0
-        return np.array([ya[0], ya[1], ya[2] - gamma_i, yb[0] - D, yb[1] - DZ, yb[2] - gamma_f, H])
+        return np.array([ya[0], ya[1], ya[2] - gamma_i, yb[0] - D, yb[1] - DZ, yb[2] - end[0], H])
+
+    end = [gamma_f]  # γ at the arrival: γ_f, plus the whole turns of a guess that loops
 
     best = None
     # first guesses from direct solutions (the answer does not depend on them once the
@@ -134,6 +136,7 @@ def min_effort_reference(start, aim, gamma_i, speed, gamma_f, g, *, tol=1e-7, ma
             )
         except Exception:  # noqa: BLE001 - try the next guess
             continue
+        end[0] = gamma_f + 2.0 * np.pi * guess.turns
         tau = guess.tau
         Vg = guess.speed_profile / U
         p_gamma = -(guess.lateral_accel / g) * Vg

@@ -10,6 +10,7 @@ from bench.collocation import collocation_reference
 from hopmission.guidance import fly_hop, plan_hop
 from hopmission.guidance.launch import hop_geometry
 from hopmission.guidance.plan import _make_plan, _solve, _Transcription, plan_hops
+from hopmission.guidance.reference import min_effort_reference
 
 START = np.zeros(3)
 # random hops (range m, rise m, γ_i °, γ_f °, g m/s², launch speed m/s) of the benchmark's
@@ -117,6 +118,9 @@ def test_a_loop_over_the_top_reaches_the_collocation_optimum():
     f = fly_hop(START, aim, gi, gf, g, ground=ground(aim), launch_speed=V)
     assert f.control_effort <= 1.05 * ref.effort
     assert f.miss < 1e-3 and abs(f.impact_angle_error) < 1e-3
+    # the indirect solution (no floor) from the looping guess: a loop too, a little cheaper
+    ind = min_effort_reference(START, aim, gi, V, gf, g)
+    assert ind.success and 0.98 * ref.effort < ind.effort <= ref.effort
     # the direct turn, even on 20 sine terms, stays 13 % above the optimum
     d, dz, _ = hop_geometry(START, aim)
     tr = _Transcription(d, dz, gi, gf, V, g, 20, 0.1, None, 257)
