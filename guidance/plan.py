@@ -53,8 +53,8 @@ and more sine terms do not recover it): the same family with one whole turn more
 other). The loop is solved, and kept where it costs less, whenever the speed floor binds on
 the direct turn's optimum (its apex would stall, as on those hops); Newton's answers, the
 common case, are not re-examined, so their plans and their cost are those of the direct turn
-alone. (On some hops whose direct optimum is far from the floor a loop
-costs less too; it is not sought there, so that the common case keeps its plans and its cost.)
+alone. (On some hops whose direct optimum is far from the floor a loop costs less too; it is
+not sought there, so that the common case keeps its plans and its cost.)
 
 :func:`plan_hops` solves one hop at several ``γ_f`` together (the candidate curve of
 :mod:`hopmission.planner.choose`): the same Newton iterations on a batch axis, so one pass of numpy
@@ -111,7 +111,8 @@ class HopPlan:
     speed_profile : ndarray, shape (N,)
         Speed along the plan (m/s).
     gamma : ndarray, shape (N,)
-        Flight-path angle (rad).
+        Flight-path angle (rad), continuous along the hop: it ends at ``γ_f + 2π`` (and passes
+        π) on a hop that loops back over the top (:attr:`turns`).
     lateral_accel : ndarray, shape (N,)
         Planned lateral acceleration ``a = V γ̇ + g cos γ`` (m/s²).
     effort : float
