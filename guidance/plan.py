@@ -44,6 +44,18 @@ doubles, up to ``max_terms``, while that saves more than ``effort_rtol`` of the 
 by one Newton step on the larger basis where the inequalities are inactive, so the common case
 keeps ten terms).
 
+The family fixes how far the velocity turns: ``γ`` runs from ``γ_i`` to ``γ_f`` and no further,
+so a hop that turns its velocity back over the top is outside it. That is the optimum of some
+steep launches to shallow arrivals (γ_i 75°, γ_f −28°: up, backward through ``γ = π`` at the
+speed floor, down, and forward to ``γ_f``; bending the fall forward instead costs 13 % more,
+and more sine terms do not recover it): the same family with one whole turn more, ``γ_f + 2π`` at
+``τ = 1`` (:attr:`HopPlan.turns` = 1), holds it (its floor-bound apex grows the basis as any
+other). The loop is solved, and kept where it costs less, whenever the speed floor binds on
+the direct turn's optimum (its apex would stall, as on those hops); Newton's answers, the
+common case, are not re-examined, so their plans and their cost are those of the direct turn
+alone. (On some hops whose direct optimum is far from the floor a loop costs less too; it is
+not sought there, so that the common case keeps its plans and its cost.)
+
 :func:`plan_hops` solves one hop at several ``γ_f`` together (the candidate curve of
 :mod:`hopmission.planner.choose`): the same Newton iterations on a batch axis, so one pass of numpy
 calls per iteration serves every angle, and an angle that leaves the easy case is solved alone.
@@ -99,7 +111,8 @@ class HopPlan:
     speed_profile : ndarray, shape (N,)
         Speed along the plan (m/s).
     gamma : ndarray, shape (N,)
-        Flight-path angle (rad).
+        Flight-path angle (rad), continuous along the hop: it ends at ``γ_f + 2π`` (and passes
+        π) on a hop that loops back over the top (:attr:`turns`).
     lateral_accel : ndarray, shape (N,)
         Planned lateral acceleration ``a = V γ̇ + g cos γ`` (m/s²).
     effort : float
@@ -137,6 +150,12 @@ class HopPlan:
     def t(self):
         """Planned times of the nodes (s)."""
         return self.tau * self.t_f
+
+    @property
+    def turns(self):
+        """Whole turns of the velocity on top of the direct turn from ``γ_i`` to ``γ_f``: 0,
+        or 1 for a hop that loops back over the top (``γ`` passes π and ends at ``γ_f + 2π``)."""
+        return int(round((float(self.gamma[-1]) - self.gamma_f) / (2.0 * math.pi)))
 
     @property
     def max_lateral_accel(self):
@@ -217,7 +236,10 @@ _BASES = {}
 class _Transcription:
     """Batched evaluation of cost and constraints on the nondimensional problem."""
 
-    def __init__(self, d, dz, gamma_i, gamma_f, speed, g, K, vmin_frac, a_max, n_nodes):
+    def __init__(self, d, dz, gamma_i, gamma_f, speed, g, K, vmin_frac, a_max, n_nodes,
+                 turns=0):
+        self.turns = turns  # the velocity's whole turns on top of the direct γ_i -> γ_f
+        gamma_f = gamma_f + 2.0 * math.pi * turns
         self.ell = math.hypot(d, dz)
         self.T0 = math.sqrt(self.ell / g)  # time unit
         U = self.ell / self.T0  # speed unit
@@ -737,12 +759,14 @@ def _shape_of(plan, K):
 
 def _initial_guess(tr, K, bounds, warm, gamma_f):
     """Start of the optimiser: the unguided arc, the shape of the ``warm`` plan, or the
-    polynomial extrapolation in ``γ_f`` of the shapes of two to four warm plans."""
+    polynomial extrapolation in ``γ_f`` of the shapes of two to four warm plans (of those with
+    the transcription's number of turns, :attr:`HopPlan.turns`)."""
     x0 = np.zeros(K + 1)
     x0[K] = tr.tb
     if warm is None:
         return x0
-    plans = [warm] if isinstance(warm, HopPlan) else [w for w in warm if w is not None][:4]
+    plans = [warm] if isinstance(warm, HopPlan) else [w for w in warm if w is not None]
+    plans = [w for w in plans if w.turns == tr.turns][:4]  # shapes of the same family only
     shapes = [(w.gamma_f, _shape_of(w, K)) for w in plans]
     shapes = [(g, p) for g, p in shapes if p is not None]
     if not shapes:
@@ -773,6 +797,12 @@ def _initial_guess(tr, K, bounds, warm, gamma_f):
 
 _J_NIL = 1e-9
 """Effort (units of the hop, ``g² sqrt(ℓ/g)``) below which a change is nil: the unguided arc's."""
+_FLOOR_BINDS = 1e-6
+"""Slack of the speed floor (units of the hop, ``sqrt(g ℓ)``) up to which it binds: the
+feasibility tolerance of :class:`_Solved`."""
+_LOOP_SCREEN = 1.05
+"""A loop over the top whose optimum on the first sine basis costs more than this times the
+direct turn's is not grown: the larger basis saves a loop 1-2 % of its effort."""
 T_STARTS = (0.6, 1.5)
 """Flight times (multiples of the unguided arc's) of the extra starts of the optimiser: the
 effort can have two local minima in ``t_f`` (a fast low arc and a slow high one), and the
@@ -941,9 +971,9 @@ def _gain_bound(tr, p):
     return max(-(float(gJ @ dp) + 0.5 * float(dp @ H @ dp)), 0.0)
 
 
-def _finish(sol, make, method, maxiter, max_terms, rtol, cold=True, newton=None):
-    """The best of the starts (:func:`_other_starts`), with the sine basis grown until the
-    effort settles.
+def _finish(sol, make, method, maxiter, max_terms, rtol, cold=True, newton=None, starts=True):
+    """The best of the starts (:func:`_other_starts`; ``sol`` alone without ``starts``), with
+    the sine basis grown until the effort settles.
 
     From ``K`` terms to ``min(2K, max_terms)`` (the new terms zero at first, the quadrature
     nodes in proportion): where the inequalities are inactive, one Newton step on the larger
@@ -953,7 +983,7 @@ def _finish(sol, make, method, maxiter, max_terms, rtol, cold=True, newton=None)
     larger basis is solved from the smaller's shape and kept, and it grows again until that
     saves less than ``rtol``.
     """
-    best = cur = _other_starts(sol, method, maxiter, cold, newton)
+    best = cur = _other_starts(sol, method, maxiter, cold, newton) if starts else sol
     K = cur.tr.K
     while cur.feasible and K < max_terms:
         K2 = min(2 * K, max_terms)
@@ -974,6 +1004,37 @@ def _finish(sol, make, method, maxiter, max_terms, rtol, cold=True, newton=None)
         if settled:
             break
     return best
+
+
+def _looped(sol, make, terms, method, maxiter, max_terms, rtol, warm, gamma_f):
+    """``sol``, or the optimum that loops back over the top where that is better.
+
+    The shape family keeps the number of whole turns of the velocity fixed (``γ`` runs from
+    ``γ_i`` to ``γ_f + 2π m``), and the direct turn (``m = 0``, the family's own, ``sol``) is
+    not always the cheaper: a steep launch to a shallow arrival can turn the velocity back
+    over the top instead (``m = 1``: up, backward through ``γ = π`` at the speed floor, down,
+    and forward to ``γ_f``), for less effort than it takes to bend the fall forward. Where
+    the speed floor binds on ``sol`` (its apex would stall, as on such hops) the loop is
+    solved on ``terms`` sine terms, from the unguided shape with the extra turn or from the
+    ``warm`` plans that loop; where that costs less than :data:`_LOOP_SCREEN` times ``sol``
+    its basis is grown (:func:`_finish`, without the extra flight times: a loop is a slow
+    high arc), and the better of the two is kept. Elsewhere (Newton's answers, the common
+    case, and those where only the thruster limit binds) ``sol`` is kept as it is.
+    """
+    if not sol.feasible or sol.message.startswith("Newton"):
+        return sol
+    V = (sol.tr.profiles(sol.p) if sol.prof is None else sol.prof)[2]
+    if float(V.min()) - sol.tr.vmin > _FLOOR_BINDS:
+        return sol
+    tr = make(terms, turns=1)
+    first = _solve(tr, _initial_guess(tr, terms, _bounds(tr), warm, gamma_f), method, maxiter)
+    if not (first.feasible and first.J < _LOOP_SCREEN * sol.J):
+        return sol
+    loop = _finish(first, lambda k, n=None: make(k, n, turns=1), method, maxiter, max_terms,
+                   rtol, starts=False)
+    if not (loop.feasible and loop.J < sol.J):
+        return sol
+    return replace(loop, message=f"{loop.message} (looping over the top)")
 
 
 def plan_hop(
@@ -1035,15 +1096,18 @@ def plan_hop(
         more than ``effort_rtol`` of the effort (where the inequalities are inactive, as one
         Newton step on the larger basis predicts; where the speed floor or thruster limit
         binds, as solved). With 20 terms the flown effort of the benchmark's random hops is
-        within 0.2 % of the collocation optimum (under the same floor) but where the floor
-        binds at a sharp apex; more terms make sharper, slower apexes, which a launch error of
-        a few degrees can then no longer follow.
+        within 0.2 % of the collocation optimum (under the same floor); more terms make
+        sharper, slower apexes, which a launch error of a few degrees can then no longer
+        follow.
     effort_rtol : float, optional
         Relative saving of the effort that grows the basis.
 
     Every solve is also started from the unguided shape at the flight times
     :data:`T_STARTS` (and from the unguided arc when ``warm`` is given): the effort can have
-    two local minima in ``t_f``, and the better is kept.
+    two local minima in ``t_f``, and the better is kept. Where the speed floor binds on the
+    answer, the hop that loops back over the top
+    (:attr:`HopPlan.turns` = 1) is solved as well, from the unguided shape with the extra turn
+    or from the ``warm`` plans that loop, and kept if it costs less.
 
     Returns
     -------
@@ -1073,15 +1137,17 @@ def plan_hop(
     )
     K = terms
 
-    def make(k, n=None):
+    def make(k, n=None, turns=0):
         return _Transcription(d, dz, gamma_i, gamma_f, speed, g, k, min_speed_fraction,
-                              max_lateral_accel, n or _nodes_for(k, terms, n_nodes))
+                              max_lateral_accel, n or _nodes_for(k, terms, n_nodes), turns)
 
     if method not in ("auto", "slsqp"):
         raise ValueError(f"method: expected 'auto' or 'slsqp', got {method!r}")
     x0 = _initial_guess(tr, K, _bounds(tr), warm, float(gamma_f))
     sol = _finish(_solve(tr, x0, method, maxiter), make, method, maxiter, max_terms,
                   effort_rtol, cold=warm is None)
+    sol = _looped(sol, make, terms, method, maxiter, max_terms, effort_rtol, warm,
+                  float(gamma_f))
     if not sol.feasible:
         if max_lateral_accel is not None:
             raise InfeasibleHop(
@@ -1177,9 +1243,9 @@ def plan_hops(start, aim, gamma_i, speed, gammas, g, *, terms=10, min_speed_frac
     K = terms
 
     def maker(gf):
-        return lambda k, n=None: _Transcription(d, dz, gamma_i, gf, speed, g, k,
-                                                min_speed_fraction, max_lateral_accel,
-                                                n or _nodes_for(k, terms, n_nodes))
+        return lambda k, n=None, turns=0: _Transcription(
+            d, dz, gamma_i, gf, speed, g, k, min_speed_fraction, max_lateral_accel,
+            n or _nodes_for(k, terms, n_nodes), turns)
 
     trs = [maker(gf)(K) for gf in gammas]
     bounds = _bounds(trs[0])
@@ -1203,6 +1269,7 @@ def plan_hops(start, aim, gamma_i, speed, gammas, g, *, terms=10, min_speed_frac
         if sol is not None:
             sol = _finish(sol, maker(gf), "auto", 200, max_terms, effort_rtol, colds[i],
                           newton[i])
+            sol = _looped(sol, maker(gf), K, "auto", 200, max_terms, effort_rtol, warms[i], gf)
         if sol is not None and sol.feasible:
             out.append(_make_plan(start, aim, psi, gamma_i, gf, speed, g, sol))
         else:
