@@ -50,6 +50,7 @@ __all__ = [
     "prepare_hop",
     "launch_speed_for",
     "check_ground",
+    "launch_blocked",
     "check_clearance",
     "check_arrival",
     "flight_bounds",
@@ -475,6 +476,16 @@ def surface_angle(ground, point, heading, step=1e-3):
     return math.atan2(rise, 2.0 * step)
 
 
+def launch_blocked(ground, start, heading, gamma_i):
+    """Why a launch at ``gamma_i`` (rad) along ``heading`` (rad) from ``start`` does not clear
+    the ground (by :data:`MIN_SURFACE_ANGLE`), or None when it does."""
+    up = surface_angle(ground, start, heading)
+    if gamma_i - up >= MIN_SURFACE_ANGLE:
+        return None
+    return (f"launch at {math.degrees(gamma_i):.2f}° does not clear the ground, which rises at "
+            f"{math.degrees(up):.2f}° along the hop at the start")
+
+
 def check_ground(law, ground, start, gamma_i):
     """Refuse hops the ground makes impossible, before launch.
 
@@ -495,12 +506,9 @@ def check_ground(law, ground, start, gamma_i):
         Launch flight-path angle (rad).
     """
     heading, aim = law.heading, law.aim
-    up = surface_angle(ground, start, heading)
-    if gamma_i - up < MIN_SURFACE_ANGLE:
-        raise InfeasibleHop(
-            f"launch at {math.degrees(gamma_i):.2f}° does not clear the ground, which rises at "
-            f"{math.degrees(up):.2f}° along the hop at the start"
-        )
+    blocked = launch_blocked(ground, start, heading, gamma_i)
+    if blocked:
+        raise InfeasibleHop(blocked)
     down = surface_angle(ground, aim, heading)
     if down - law.gamma_f < MIN_SURFACE_ANGLE:
         raise InfeasibleHop(

@@ -857,9 +857,38 @@ class _OutOfEvaluations(Exception):
     """The SLSQP fallback used up :data:`_MAX_EVALS`."""
 
 
+_SCREEN = 24
+"""Inequalities SLSQP is given at first: those of least slack at its start (plus every one
+within :data:`_SCREEN_SLACK` of binding); the rest are checked at its answer and the violated
+ones, with their neighbours, added for another round. SLSQP's subproblem costs grow with the
+number of constraints (129-257 nodes, twice with a thruster limit), and an optimum that meets
+the floor does so over a few nodes near the apex."""
+_SCREEN_SLACK = 0.05
+"""Slack (hop units) within which an inequality at SLSQP's start is always given to it."""
+_SCREEN_ROUNDS = 6
+"""Rounds of SLSQP with a grown constraint set at most (the last one has every inequality)."""
+
+
+def _screened(ineq, extra=None):
+    """Indices of the inequalities to give SLSQP: the :data:`_SCREEN` of least slack, those
+    within :data:`_SCREEN_SLACK`, and ``extra``, with their neighbours."""
+    n = ineq.size
+    k = min(_SCREEN, n)
+    keep = np.zeros(n, dtype=bool)
+    keep[np.argpartition(ineq, k - 1)[:k]] = True
+    keep |= ineq <= _SCREEN_SLACK
+    if extra is not None:
+        keep[extra] = True
+    near = keep.copy()
+    near[1:] |= keep[:-1]
+    near[:-1] |= keep[1:]
+    return np.flatnonzero(near)
+
+
 def _solve(tr, x0, method, maxiter):
     """Solve the transcription ``tr`` from ``x0``: Newton (``method="auto"``), accepted when
-    the inequalities are inactive, else SLSQP with the speed floor and thruster limit."""
+    the inequalities are inactive, else SLSQP with the speed floor and thruster limit, on a
+    screened set of them that grows until its answer holds them all (:data:`_SCREEN`)."""
     bounds = _bounds(tr)
     if method == "auto":
         sol = _accept(tr, *_newton(tr, x0, bounds))
@@ -878,22 +907,35 @@ def _solve(tr, x0, method, maxiter):
             memo[key] = tr.evaluate(p)
         return memo[key]
 
-    cons = [
-        {"type": "eq", "fun": lambda p: both(p)[2], "jac": lambda p: both(p)[3]},
-        {"type": "ineq", "fun": lambda p: both(p)[4], "jac": lambda p: both(p)[5]},
-    ]
     from scipy.optimize import minimize
 
+    x = np.clip(x0, [b[0] for b in bounds], [b[1] for b in bounds])
     try:
-        res = minimize(
-            lambda p: both(p)[0],
-            np.clip(x0, [b[0] for b in bounds], [b[1] for b in bounds]),
-            jac=lambda p: both(p)[1],
-            method="SLSQP",
-            bounds=bounds,
-            constraints=cons,
-            options={"maxiter": maxiter, "ftol": 1e-10},
-        )
+        sel = _screened(both(x)[4])
+        for r in range(_SCREEN_ROUNDS):
+            if r == _SCREEN_ROUNDS - 1:
+                sel = np.arange(both(x)[4].size)
+            idx = sel
+            cons = [
+                {"type": "eq", "fun": lambda p: both(p)[2], "jac": lambda p: both(p)[3]},
+                {"type": "ineq", "fun": lambda p, i=idx: both(p)[4][i],
+                 "jac": lambda p, i=idx: both(p)[5][i]},
+            ]
+            res = minimize(
+                lambda p: both(p)[0],
+                x,
+                jac=lambda p: both(p)[1],
+                method="SLSQP",
+                bounds=bounds,
+                constraints=cons,
+                options={"maxiter": maxiter, "ftol": 1e-10},
+            )
+            x = res.x
+            ineq = both(x)[4]
+            out = np.setdiff1d(np.flatnonzero(ineq < -1e-9), sel, assume_unique=True)
+            if out.size == 0:
+                break
+            sel = _screened(ineq, np.union1d(sel, out))
     except _OutOfEvaluations:
         return _Solved(tr, np.asarray(x0, dtype=float), None, math.inf, math.inf, -math.inf,
                        False, f"the optimiser did not converge in {_MAX_EVALS} evaluations", 0)
