@@ -45,8 +45,8 @@ from hopmission.guidance.navigation import (
 from hopmission.planner.bounce import settle
 from hopmission.planner.mission import Dispersions, load_mission
 
-__all__ = ["EXAMPLE", "first_hop", "study_table", "consistency_table", "timing_table",
-           "campaign_table", "sections", "main"]
+__all__ = ["EXAMPLE", "FIGURE", "first_hop", "study", "study_figure", "study_table",
+           "consistency_table", "timing_table", "campaign_table", "sections", "main"]
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "missions" / "examples" / \
     "navigation-beacon-traverse.yaml"
@@ -77,18 +77,18 @@ def _p95(values):
     return float(np.percentile(values, 95))
 
 
-def study_table(runs=200):
-    """Miss, navigation error and final error p95 against attitude error and accelerometer bias."""
+FIGURE = Path(__file__).resolve().parents[1] / "docs" / "img" / "navigation-study.svg"
+"""The study's figure (landing miss and final error p95 against the attitude error)."""
+
+
+def study(runs=200):
+    """p95 of ``(landing miss, navigation error at touchdown, final error)`` (m) per
+    ``(sensors, attitude error °, accelerometer bias m/s²)``."""
     m, law, start, target, v0 = first_hop()
     nav = m.navigation
-    lines = [f"{runs} runs per cell; p95 of landing miss / navigation error at touchdown / "
-             "final error (m).", "",
-             "| sensors | attitude error 1σ | " + " | ".join(
-                 f"accel bias {b:g} m/s²" for b in ACCEL_BIAS) + " |",
-             "|---|---:|" + "---:|" * len(ACCEL_BIAS)]
+    out = {}
     for label, beacon in (("IMU only", None), ("IMU + beacon", nav.beacon)):
         for att in ATTITUDE_DEG:
-            cells = []
             for bias in ACCEL_BIAS:
                 s = dataclasses.replace(
                     nav, beacon=beacon, imu=dataclasses.replace(nav.imu, accel_bias=bias),
@@ -100,9 +100,45 @@ def study_table(runs=200):
                     b = settle(m.terrain, rl, vl, m.gravity, m.bounce, heading=law.heading)
                     final.append(math.hypot(b.settle[0] - target[0], b.settle[1] - target[1]))
                 miss = np.linalg.norm(nb.landing_position - law.aim, axis=1)
-                cells.append(f"{_p95(miss):.3f} / {_p95(nb.nav_error_at_landing):.3f} / "
-                             f"{_p95(final):.3f}")
-            lines.append(f"| {label} | {att:g}° | " + " | ".join(cells) + " |")
+                out[label, att, bias] = (_p95(miss), _p95(nb.nav_error_at_landing),
+                                         _p95(final))
+    return out
+
+
+def study_figure(cells, path=FIGURE, runs=200):
+    """The study as two panels (landing miss, final error) against the attitude error, one
+    line per sensor set and accelerometer bias; written to ``path`` (SVG)."""
+    from .svgplot import Panel, Series, line_panels
+
+    def series(k):
+        return tuple(Series(f"{label}, bias {bias:g} m/s²", ATTITUDE_DEG,
+                            tuple(cells[label, a, bias][k] for a in ATTITUDE_DEG),
+                            colour=j, dashed=label != "IMU only")
+                     for label in ("IMU only", "IMU + beacon")
+                     for j, bias in enumerate(ACCEL_BIAS))
+
+    return line_panels(
+        [Panel("landing miss, p95", "m (log scale)", series(0), refs=((0.1, "0.1 m"),),
+               log=True),
+         Panel("final error after the bounces, p95", "m", series(2))],
+        "attitude knowledge error, 1σ per axis (°)", path,
+        title=f"First hop of navigation-beacon-traverse, {runs} runs per point: "
+              "accelerometer bias (colour), IMU only (solid) or IMU + lander beacon (dashed)")
+
+
+def study_table(runs=200, cells=None):
+    """Miss, navigation error and final error p95 against attitude error and accelerometer bias."""
+    cells = study(runs) if cells is None else cells
+    lines = [f"{runs} runs per cell; p95 of landing miss / navigation error at touchdown / "
+             "final error (m).", "",
+             "| sensors | attitude error 1σ | " + " | ".join(
+                 f"accel bias {b:g} m/s²" for b in ACCEL_BIAS) + " |",
+             "|---|---:|" + "---:|" * len(ACCEL_BIAS)]
+    for label in ("IMU only", "IMU + beacon"):
+        for att in ATTITUDE_DEG:
+            row = [cells[label, att, bias] for bias in ACCEL_BIAS]
+            lines.append(f"| {label} | {att:g}° | " + " | ".join(
+                f"{a:.3f} / {b:.3f} / {c:.3f}" for a, b, c in row) + " |")
     return lines
 
 
@@ -224,7 +260,13 @@ def campaign_table(runs=512, repeat=3):
 def sections(quick=False):
     """The markdown lines of this benchmark."""
     runs = 60 if quick else 200
-    return (["### Knowledge errors against landing accuracy", ""] + study_table(runs)
+    cells = study(runs)
+    figure = []
+    if not quick:  # the figure of the full study, beside the recordings' images
+        study_figure(cells, runs=runs)
+        figure = ["", f"![the study as a figure](../docs/img/{FIGURE.name})"]
+    return (["### Knowledge errors against landing accuracy", ""]
+            + study_table(runs, cells) + figure
             + ["", "### Filter consistency", ""] + consistency_table(runs)
             + ["", "### Cost of a navigated hop", ""]
             + timing_table(3 if quick else 7, 128 if quick else 512)
