@@ -67,7 +67,9 @@ the planned lateral acceleration its feed-forward.
 
 from __future__ import annotations
 
+import contextvars
 import math
+from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -75,7 +77,7 @@ import numpy as np
 from .errors import InfeasibleHop
 from .launch import hop_geometry
 
-__all__ = ["HopPlan", "plan_hop", "plan_hops"]
+__all__ = ["HopPlan", "plan_hop", "plan_hops", "evaluation_budget"]
 
 _N_NODES = 129
 _MAX_EVALS = 500
@@ -854,7 +856,30 @@ def _accept(tr, p, nit):
 
 
 class _OutOfEvaluations(Exception):
-    """The SLSQP fallback used up :data:`_MAX_EVALS`."""
+    """The SLSQP fallback used up :data:`_MAX_EVALS`, or the budget shared by the plans of an
+    :func:`evaluation_budget`."""
+
+
+_BUDGET = contextvars.ContextVar("hopmission_plan_budget", default=None)
+"""The evaluations left to the SLSQP fallbacks of the plans made inside an
+:func:`evaluation_budget` (a one-element list), or None."""
+
+
+@contextmanager
+def evaluation_budget(n):
+    """Share at most ``n`` evaluations of the SLSQP fallback among the plans made inside.
+
+    Newton's answers (the common case) cost nothing from it. A planner that tries many plans
+    for one hop (candidate angles and aims, ties broken by effort) so bounds its work on a hop
+    whose plans all need SLSQP, and a hop no plan can reach ends in bounded time: once the
+    budget is spent, every further solve that needs SLSQP fails as not converged. The count
+    is of evaluations, not time, so a plan does not depend on the machine.
+    """
+    token = _BUDGET.set([int(n)])
+    try:
+        yield
+    finally:
+        _BUDGET.reset(token)
 
 
 _SCREEN = 24
@@ -896,6 +921,7 @@ def _solve(tr, x0, method, maxiter):
             return sol
     memo = {}
     evals = [0]
+    budget = _BUDGET.get()
 
     def both(p):
         key = p.tobytes()
@@ -903,6 +929,10 @@ def _solve(tr, x0, method, maxiter):
             evals[0] += 1
             if evals[0] > _MAX_EVALS:
                 raise _OutOfEvaluations
+            if budget is not None:
+                budget[0] -= 1
+                if budget[0] < 0:
+                    raise _OutOfEvaluations
             memo.clear()
             memo[key] = tr.evaluate(p)
         return memo[key]
@@ -937,8 +967,11 @@ def _solve(tr, x0, method, maxiter):
                 break
             sel = _screened(ineq, np.union1d(sel, out))
     except _OutOfEvaluations:
+        why = (f"the optimiser did not converge in {_MAX_EVALS} evaluations"
+               if budget is None or budget[0] >= 0 else
+               "the planning budget of this hop's optimiser evaluations is spent")
         return _Solved(tr, np.asarray(x0, dtype=float), None, math.inf, math.inf, -math.inf,
-                       False, f"the optimiser did not converge in {_MAX_EVALS} evaluations", 0)
+                       False, why, 0)
     p = res.x
     J, _, E, _, ineq, _ = tr.evaluate(p)
     return _Solved(tr, p, None, float(J), float(np.max(np.abs(E))), float(np.min(ineq)),

@@ -54,7 +54,7 @@ from hopmission.guidance.flight import (
     surface_angle,
 )
 from hopmission.guidance.launch import hop_geometry
-from hopmission.guidance.plan import plan_hops
+from hopmission.guidance.plan import evaluation_budget, plan_hops
 
 from .bounce import Bounces, BounceSettings, impact_velocity, settle, settle_ends, settle_many
 from .errors import MissionError
@@ -86,6 +86,11 @@ _SCALAR_BELOW = 24
 """Batches of fewer landing states than this take the scalar chain (less overhead)."""
 _MAX_PLANS = 200
 """The pinpoint choice plans at most this many pairs looking for a flyable one."""
+PLAN_BUDGET = 10000
+"""Evaluations of the plans' SLSQP fallback one choice may spend in all
+(:func:`hopmission.guidance.plan.evaluation_budget`): about 5-15 s where every candidate plan
+needs it, nothing where Newton answers (the common case). Past it the remaining candidates'
+plans fail, and the choice is made among those planned."""
 _WARM_REACH = math.radians(2.0)
 """A batch of candidate plans starts from a solved plan this close in ``γ_f`` (else cold)."""
 
@@ -498,6 +503,14 @@ def choose_impact_angle(mission, start, target, fixed=None, label="hop", *, star
     InfeasibleHop
         If no angle in the range gives a valid landing.
     """
+    with evaluation_budget(PLAN_BUDGET):
+        return _choose(mission, start, target, fixed, label, start_samples, hop_index,
+                       knowledge, navigation, start_knowledge)
+
+
+def _choose(mission, start, target, fixed, label, start_samples, hop_index, knowledge,
+            navigation, start_knowledge):
+    """:func:`choose_impact_angle` inside its planning budget."""
     pl = mission.planner
     if fixed is None and pl.impact_angle != "auto":
         fixed = float(pl.impact_angle)

@@ -477,6 +477,22 @@ def _on_sigterm(signum, frame):
     raise _Terminated
 
 
+BLAS_THREADS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+"""The thread counts of numpy's BLAS the command line sets to 1 where they are not set."""
+
+
+def single_threaded_blas():
+    """Run numpy's BLAS on one thread unless the environment says otherwise (only before numpy
+    is imported: it reads them then). The planner's linear algebra is on small matrices (the
+    optimiser's subproblems, 3×3 and 15×15 filters), where BLAS threads only wait on each
+    other -- a floor-bound plan took twice as long with them on a busy machine -- and a
+    campaign already runs one process per core (its workers inherit this)."""
+    if "numpy" in sys.modules:
+        return
+    for k in BLAS_THREADS:
+        os.environ.setdefault(k, "1")
+
+
 def main(argv=None):
     """Entry point of the ``hopmission`` console script; returns the exit code.
 
@@ -484,6 +500,8 @@ def main(argv=None):
     at once after its one line (:func:`os._exit`, 130 or 143): the outputs are already cleaned
     up, and the interpreter's exit hooks (a stopped process pool's among them) would only add
     noise to stderr."""
+    if argv is None:
+        single_threaded_blas()
     code = _main(argv)
     if argv is None and code in (130, 143):
         sys.stdout.flush()

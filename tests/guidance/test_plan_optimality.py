@@ -162,3 +162,21 @@ def test_a_loop_is_not_sought_where_newton_answers():
     tr = _Transcription(d, dz, gi, gf, V, g, 10, 0.1, None, 129, turns=1)
     loop = _solve(tr, np.r_[np.zeros(10), tr.tb], "auto", 200)
     assert loop.feasible and loop.J * g * g * tr.T0 < 0.5 * p.effort
+
+
+def test_an_evaluation_budget_bounds_the_slsqp_work_of_the_plans_inside_it():
+    from hopmission.guidance.errors import InfeasibleHop
+    from hopmission.guidance.plan import _BUDGET, evaluation_budget
+
+    aim, gi, gf, g, V = hop(*SLOW_APEX)  # the floor binds: SLSQP is needed
+    free = plan_hop(START, aim, gi, V, gf, g)
+    with evaluation_budget(100000):
+        same = plan_hop(START, aim, gi, V, gf, g)
+        spent = 100000 - _BUDGET.get()[0]
+    assert same.effort == free.effort and 0 < spent < 100000
+    with evaluation_budget(0), pytest.raises(InfeasibleHop, match="budget"):
+        plan_hop(START, aim, gi, V, gf, g)
+    easy = hop(*NEAR_STALL)  # Newton answers: nothing is spent
+    with evaluation_budget(0):
+        assert math.isfinite(plan_hop(START, easy[0], easy[1], easy[4], easy[2], easy[3]).effort)
+    assert _BUDGET.get() is None  # the budget ends with its block

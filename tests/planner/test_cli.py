@@ -1,10 +1,14 @@
 """CLI contract: exit codes 0/2/3, one-line errors, nothing written on failure."""
 
 import json
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
 
+from hopmission.planner import cli
 from hopmission.planner.cli import main
 
 FLAT = """
@@ -167,3 +171,15 @@ def test_validate_ok(tmp_path, capsys):
                        capsys)
     assert code == 0
     assert out.startswith("ok: paper-case-3: 1 hop(s) over profile terrain")
+
+
+@pytest.mark.parametrize("preset", [None, "3"])
+def test_the_command_line_runs_blas_on_one_thread_unless_told(preset):
+    env = {k: v for k, v in os.environ.items() if k not in cli.BLAS_THREADS}
+    if preset:
+        env["OPENBLAS_NUM_THREADS"] = preset
+    code = ("import sys; from hopmission.planner import cli; cli.single_threaded_blas(); "
+            "import numpy, os; print([os.environ.get(k) for k in cli.BLAS_THREADS])")
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                         check=True).stdout
+    assert out.strip() == str([preset or "1", "1", "1"])
