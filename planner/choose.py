@@ -133,7 +133,8 @@ class ImpactChoice:
         What the search minimised.
     predicted_final_error_q : float
         Robust mode: the predicted ``planner.risk_quantile`` of the final error (m) over
-        :data:`~hopmission.planner.robust.REPORT_SAMPLES` dispersed outcomes; nan otherwise.
+        :data:`~hopmission.planner.robust.REPORT_SAMPLES` dispersed outcomes (``inf`` where
+        more than ``1 - risk_quantile`` of them find no valid landing); nan otherwise.
     settle_samples : ndarray, shape (REPORT_SAMPLES, 3) or None
         Robust mode: the predicted settle points of those outcomes (m), where the next hop's
         dispersed runs start.

@@ -68,6 +68,12 @@ HOP_FIGURES = {
 }
 
 
+def _finite_or_none(v):
+    """A figure for the JSON summary: the float, or None where it is nan or infinite."""
+    v = float(v)
+    return v if math.isfinite(v) else None
+
+
 def hop_figures(*, start, launch_velocity, aim, target, gamma_f, launch_time, landing,
                 landing_velocity, flight_time, control_effort, delta_v, max_lateral_accel,
                 chain: Bounces):
@@ -276,9 +282,9 @@ class HopRecord:
             "drift": x["drift"],
             "predicted_drift": float(c.predicted_drift),
             "final_error": x["final_error"],
-            "predicted_final_error": float(c.predicted_final_error),
-            "predicted_final_error_q": (None if math.isnan(c.predicted_final_error_q)
-                                        else float(c.predicted_final_error_q)),
+            "predicted_final_error": _finite_or_none(c.predicted_final_error),
+            # unbounded where more than 1 - q of the dispersed outcomes find no valid landing
+            "predicted_final_error_q": _finite_or_none(c.predicted_final_error_q),
             "objective": c.objective,
             "launch_time": x["launch_time"],
             "flight_time": x["flight_time"],
@@ -616,8 +622,8 @@ def campaign_summary(c: Campaign, recording=None, rows=False):
             "objective": h.choice.objective,
             "risk_quantile": q,
             "final_error_q": float(np.percentile(fe, 100.0 * q)) if fe.size else None,
-            "predicted_final_error": float(h.choice.predicted_final_error),
-            "predicted_final_error_q": None if math.isnan(pq) else float(pq),
+            "predicted_final_error": _finite_or_none(h.choice.predicted_final_error),
+            "predicted_final_error_q": _finite_or_none(pq),
         })
         if "nav_miss" in d:  # a navigated campaign
             hops[-1].update(_nav_stats(d, k))

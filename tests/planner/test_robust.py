@@ -217,3 +217,32 @@ def test_robust_quantile_with_navigation_is_calibrated_against_a_navigated_campa
     for h in hops:
         pred, meas = h["predicted_final_error_q"], h["final_error_q"]
         assert abs(meas - pred) <= 0.3 * pred, (h["index"], meas, pred)
+
+
+
+def test_an_unbounded_predicted_quantile_is_null_in_the_summary_not_infinity(tmp_path):
+    # found by the long fuzz profile: dispersed starts 100 m off a 160 x 200 m DEM site (the
+    # first hop's) leave more than 5 % of the outcomes without a valid landing, the quantile is
+    # unbounded, and the JSON summary must stay finite
+    import contextlib
+    import io
+    import json
+
+    from hopmission.planner.cli import main
+
+    root = Path(__file__).resolve().parents[2] / "missions"
+    text = (root / "jacksboro-dem-traverse.yaml").read_text()
+    text = text.replace("start_position: 0.05", "start_position: 100")
+    text = text.replace("  - [94, 124]\n", "").split("  - {at: [105, 95]")[0]  # two hops
+    p = tmp_path / "edge.yaml"
+    p.write_text(text.replace("file: data/", f"file: {root}/data/"))
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        assert main(["plan", str(p), "--json", "--no-record"]) == 0
+
+    def refuse(name):
+        raise ValueError(f"{name} in the JSON")
+
+    hops = json.loads(buf.getvalue(), parse_constant=refuse)["hops"]
+    assert hops[0]["objective"] == "robust" and hops[0]["predicted_final_error_q"] is None
+    assert hops[0]["predicted_final_error"] is not None
