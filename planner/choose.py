@@ -177,7 +177,7 @@ class ImpactChoice:
         return self.predicted.drift_horizontal
 
 
-_AIM_STATE = ("aim", "heading", "slope_at_aim", "surface", "_launch_ok", "speed", "_v_land",
+_AIM_STATE = ("aim", "heading", "slope_at_aim", "surface", "launch_blocked", "speed", "_v_land",
               "_aim_key", "_aim_xyz", "_drift_here")
 """What :meth:`_Hop.set_aim` sets."""
 
@@ -206,9 +206,9 @@ class _Hop:
         self.slope_at_aim = float(self.terrain.slope_at(aim[0], aim[1]) if slope is None
                                   else slope)
         self.surface = surface_angle(self.ground, aim, self.heading)
-        # the launch clears the ground along this heading (check_ground's first test): else no
-        # angle can be flown to this aim, and nothing is planned for it
-        self._launch_ok = not launch_blocked(self.ground, self.start, self.heading,
+        # why the launch does not clear the ground along this heading (check_ground's first
+        # test), or None: then no angle can be flown to this aim, and nothing is planned for it
+        self.launch_blocked = launch_blocked(self.ground, self.start, self.heading,
                                              m.robot.launch_angle)
         self.speed = launch_speed_for(
             m.robot.launch_speed, self.start, aim, m.robot.launch_angle, self.g, self.slope_at_aim
@@ -282,7 +282,7 @@ class _Hop:
         (the same optimum, in a few Newton iterations)."""
         gamma_f = float(gamma_f)
         key = (*self._aim_key, gamma_f)
-        if key not in self._plans and not self._launch_ok:
+        if key not in self._plans and self.launch_blocked:
             self._plans[key] = None
         if key not in self._plans:
             m = self.m
@@ -305,7 +305,7 @@ class _Hop:
         plans nearest in ``γ_f`` when one is within ``_WARM_REACH``, else from the unguided arc."""
         todo = [g for g in dict.fromkeys(float(x) for x in gammas)
                 if (*self._aim_key, g) not in self._plans]
-        if len(todo) < 2 or not self._launch_ok:
+        if len(todo) < 2 or self.launch_blocked:
             for g in todo:
                 self.plan(g)
             return
@@ -453,9 +453,8 @@ def _pick(hop, gam, drift, curve, ballistic):
             e, i = min(good)
             return float(gam[i]), e
         drift[picks] = math.inf
-    blocked = launch_blocked(hop.ground, hop.start, hop.heading, hop.m.robot.launch_angle)
-    if blocked:
-        raise InfeasibleHop(blocked)
+    if hop.launch_blocked:
+        raise InfeasibleHop(hop.launch_blocked)
     raise InfeasibleHop(
         "no impact angle in planner.impact_angle_range_deg can be flown to a valid landing "
         "(the ground is too close to the arc, the angle grazes the ground at the aim, or the "
