@@ -6,8 +6,11 @@
 Targets: one settle chain on a 1,000,000-patch heightmap < 1 ms median; building that terrain
 < 2 s. Baselines measured in the same run: the same chain with a time-stepped contact search
 (1 ms steps, vectorized height lookups, then bisection) and with the naive exact search that
-solves the quadratic on every patch. The batched chain (``settle_many``, 1000 landing states at
-once) is timed per landing against the scalar chain in a loop, on every terrain kind.
+solves the quadratic on every patch. The batched chain (``settle_many``) is timed per landing
+against the scalar chain in a loop, on every terrain kind, in batches of 1,000 (a campaign of
+1,000 runs settles its landings in one call) and 4,096 (64 pairs of 64 dispersed outcomes: the
+size of a robust search's calls, whose state-weighted median is 2,600-3,800 on the DEM and Mars
+traverses).
 """
 
 from __future__ import annotations
@@ -201,7 +204,8 @@ def bench(quick=False):
     rows.append((f"first_contact, heightmap, long arc ({math.hypot(*(c.point - r0)[:2]):.0f} m "
                  f"horizontal)", t_long, None))
 
-    rows += many_rows(terrain, pter, 1000)
+    for n_batch in (1000, 4096):
+        rows += many_rows(terrain, pter, n_batch)
 
     # scalar ground callables (the guided flight's event function)
     prof = Terrain.profile((0, 0), np.c_[np.linspace(0, 500, 200), rng.normal(0, 1, 200)],
@@ -261,9 +265,9 @@ def many_rows(grid, pts, n):
         rows.append((f"settle_many, {name} ({n} landings at once, mean {mean_b:.1f} bounces, "
                      f"max |Δ| vs settle {dev:.0e} m), per landing", per, None))
         rows.append((f"settle chain, {name}, scalar settle() in a loop, per landing "
-                     f"({t_loop / per:.0f}× the batch)", t_loop, per))
+                     f"({t_loop / per:.0f}× the batch of {n})", t_loop, per))
         rows.append((f"settle chain, {name}, scalar settle_ends() (no record) in a loop, per "
-                     f"landing ({t_ends / per:.0f}× the batch)", t_ends, per))
+                     f"landing ({t_ends / per:.0f}× the batch of {n})", t_ends, per))
     return rows
 
 
