@@ -16,7 +16,9 @@ each, the predicted final error of
 with the median and the worst case over the hops.
 
 Cost: one choice per hop of the shipped pinpoint missions, nominal and robust (the robust one
-scores every candidate pair on 64 dispersed outcomes), timed in the same run.
+scores every candidate pair on 64 dispersed outcomes), timed in the same run; and the whole
+robust plan of the missions with ``planner.approach: auto``, against the same plan flown direct
+(each approached waypoint plans its candidate via sites as two hops each).
 """
 
 from __future__ import annotations
@@ -137,6 +139,26 @@ def costs():
     return rows
 
 
+def approach_costs():
+    """``(mission, plan s direct, plan s with approach, via sites, waypoints)`` of the
+    missions with ``planner.approach: auto`` (robust mode)."""
+    rows = []
+    for name in MISSIONS:
+        m = load_mission(ROOT / "missions" / f"{name}.yaml")
+        if m.planner.approach != "auto":
+            continue
+        walls = {}
+        for approach in ("direct", "auto"):
+            mm = dataclasses.replace(m, planner=dataclasses.replace(m.planner,
+                                                                    approach=approach))
+            t0 = time.perf_counter()
+            hops = run_mission(mm).runs[0].hops
+            walls[approach] = time.perf_counter() - t0
+            via = sum(h.intermediate for h in hops)
+        rows.append((name, walls["direct"], walls["auto"], via, len(m.waypoints) - 1))
+    return rows
+
+
 def sections(quick=False):
     """Markdown lines of both tables."""
     q = quality(8 if quick else 30)
@@ -157,6 +179,11 @@ def sections(quick=False):
            "|---|---|---:|---:|---:|"]
     for name, objective, n, med, mx in costs():
         out.append(f"| {name} | {objective} | {n} | {med:.3f} | {mx:.3f} |")
+    out += ["", "| mission (robust) | plan s, direct | plan s, approach: auto | via sites | "
+                "extra s per via site |", "|---|---:|---:|---:|---:|"]
+    for name, t_d, t_a, via, n in approach_costs():
+        per = (t_a - t_d) / via if via else math.nan
+        out.append(f"| {name} | {t_d:.1f} | {t_a:.1f} | {via} of {n} waypoints | {per:.1f} |")
     return out
 
 

@@ -6,10 +6,12 @@
 Every shipped mission with ``aim: compensate`` and ``dispersions:`` (the Mars points, real-DEM
 and lunar heightmap traverses) is planned in both modes (``planner.objective`` ``robust``, its
 default, and ``nominal``) and flown as a campaign of the same seed
-(:func:`hopmission.run_campaign`, one worker). Per hop: the measured p95 of the final error in
-both modes, their ratio, robust mode's predicted p95 (``predicted_final_error_q``) and its
-error against the measured one, and the share of runs that end the hop within 1 m; per
-mission, the share of runs with every hop within 1 m.
+(:func:`hopmission.run_campaign`, one worker). The Mars and DEM traverses have
+``planner.approach: auto``, so in robust mode some waypoints are reached through a via site;
+the figures are per waypoint, of the hop that lands on it. Per waypoint: the measured p95 of
+the final error in both modes, their ratio, robust mode's predicted p95
+(``predicted_final_error_q``) and its error against the measured one, and the share of runs
+that end within 1 m of it; per mission, the share of runs with every waypoint within 1 m.
 """
 
 from __future__ import annotations
@@ -29,12 +31,15 @@ SEED = 11
 
 
 def campaign(name, objective, runs):
-    """``(summary, final errors (runs, hops), wall s)`` of one mission in one mode."""
+    """``(summary, its hops landing on a waypoint, their final errors (runs, waypoints),
+    wall s)`` of one mission in one mode."""
     m = load_mission(ROOT / "missions" / f"{name}.yaml")
     m = dataclasses.replace(m, planner=dataclasses.replace(m.planner, objective=objective))
     t0 = time.perf_counter()
     c = run_campaign(m, runs, seed=SEED, workers=1)
-    return c.summary(), c.table.data["final_error"], time.perf_counter() - t0
+    s = c.summary()
+    last = [k for k, h in enumerate(s["hops"]) if not h["intermediate"]]
+    return s, last, c.table.data["final_error"][:, last], time.perf_counter() - t0
 
 
 def sections(quick=False):
@@ -42,20 +47,28 @@ def sections(quick=False):
     out = [f"Campaigns of {runs} runs, seed {SEED}, one worker; final error = horizontal "
            "distance from the settle point to the waypoint (m).", ""]
     for name in MISSIONS:
-        rob, fe_r, t_r = campaign(name, "robust", runs)
-        nom, fe_n, t_n = campaign(name, "nominal", runs)
-        out += [f"**{name}**: runs with every hop within 1 m — nominal "
+        rob, last_r, fe_r, t_r = campaign(name, "robust", runs)
+        nom, last_n, fe_n, t_n = campaign(name, "nominal", runs)
+        via = len(rob["hops"]) - len(last_r)
+        out += [f"**{name}**: runs with every waypoint within 1 m — nominal "
                 f"{np.mean(np.all(fe_n <= 1.0, axis=1)):.1%}, robust "
-                f"{np.mean(np.all(fe_r <= 1.0, axis=1)):.1%}; success against `expect:` nominal "
-                f"{nom['success_rate']:.1%}, robust {rob['success_rate']:.1%} (wall {t_n:.0f} / "
-                f"{t_r:.0f} s, plan included).", "",
-                "| hop | nominal p95 | robust p95 | robust / nominal | predicted p95 | "
-                "measured vs predicted | robust runs within 1 m |",
-                "|---:|---:|---:|---:|---:|---:|---:|"]
-        for k, (hn, hr) in enumerate(zip(nom["hops"], rob["hops"], strict=True)):
+                f"{np.mean(np.all(fe_r <= 1.0, axis=1)):.1%}; robust mode flies {via} via "
+                f"site(s) ({len(rob['hops'])} hops against {len(nom['hops'])}); success against "
+                f"`expect:` nominal {nom['success_rate']:.1%}, robust {rob['success_rate']:.1%} "
+                f"(wall {t_n:.0f} / {t_r:.0f} s, plan included).", "",
+                "| waypoint | hop (nominal / robust) | nominal p95 | robust p95 | "
+                "robust / nominal | predicted p95 | measured vs predicted | "
+                "robust runs within 1 m |",
+                "|---:|---:|---:|---:|---:|---:|---:|---:|"]
+        for j, (kn, kr) in enumerate(zip(last_n, last_r, strict=True)):
+            hn, hr = nom["hops"][kn], rob["hops"][kr]
             a, b, p = hn["final_error_q"], hr["final_error_q"], hr["predicted_final_error_q"]
-            out.append(f"| {k} | {a:.3f} | {b:.3f} | {b / a:.2f} | {p:.3f} | {(b - p) / p:+.0%} "
-                       f"| {np.mean(fe_r[:, k] <= 1.0):.1%} |")
+            prev = rob["hops"][kr - 1] if kr else None
+            through = prev is not None and prev["intermediate"] and \
+                prev["waypoint"] == hr["waypoint"]
+            out.append(f"| {hr['waypoint']} | {kn} / {kr}{' (via)' if through else ''} | "
+                       f"{a:.3f} | {b:.3f} | {b / a:.2f} | {p:.3f} | {(b - p) / p:+.0%} | "
+                       f"{np.mean(fe_r[:, j] <= 1.0):.1%} |")
         out.append("")
     return out
 

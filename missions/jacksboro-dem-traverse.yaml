@@ -43,6 +43,7 @@ planner:
   aim: compensate
   max_landing_slope_deg: 25
   routing: auto
+  approach: auto            # a short last hop, climbing, where a waypoint would settle widely
 waypoints:
   - {at: [65, 121], label: lander}
   - [75, 136]

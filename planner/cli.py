@@ -166,7 +166,7 @@ def format_table(summary):
         *hop_table(summary),
     ]
     if any(h.get("intermediate") for h in hops):
-        lines.append("* intermediate hop inserted by routing")
+        lines.append("* intermediate hop: inserted by routing, or a via site on the approach")
     return "\n".join(lines)
 
 

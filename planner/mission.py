@@ -288,6 +288,10 @@ class PlannerConfig:
         does not say): ``robust`` when the mission has dispersions, else ``nominal``.
     risk_quantile : float
         The quantile robust mode minimises, in (0, 1).
+    approach : {"direct", "auto"}
+        Fly straight to every waypoint, or (robust mode) reach a waypoint whose direct hop
+        would settle widely through a via site a short hop away, on the side its patch falls
+        toward (:mod:`hopmission.planner.approach`).
     """
 
     impact_angle: str | float = "auto"
@@ -298,6 +302,7 @@ class PlannerConfig:
     routing: str = "auto"
     objective: str | None = None
     risk_quantile: float = 0.95
+    approach: str = "direct"
 
 
 @dataclass(frozen=True, eq=False)
@@ -1176,6 +1181,7 @@ SECTIONS: dict[str, _Section] = {
         _Key("routing", _one_of(("auto", "off"))),
         _Key("objective", _one_of(("nominal", "robust"))),
         _Key("risk_quantile", _num(lo=0, hi=1, lo_open=True, hi_open=True)),
+        _Key("approach", _one_of(("direct", "auto"))),
     )),
     "expect": _Section(Expect, tuple(
         _Key(t.key, _int(lo=0) if t.integer else _num(lo=0)) for t in THRESHOLDS
@@ -1684,6 +1690,18 @@ def _mission(ctx: _Ctx, root: MappingNode, terrain_cache: dict) -> dict:
     if not ctx.prefix and _value(m, "dispersions") is not None:
         dispersions = _section(ctx, m, "dispersions")
     navigation = _section(ctx, m, "navigation")
+    if planner.approach == "auto":
+        why = None
+        if planner.aim != "compensate":
+            why = "needs planner.aim: compensate"
+        elif planner.objective == "nominal":
+            why = "needs the robust objective (planner.objective: nominal has no quantile)"
+        elif planner.objective is None and not ctx.prefix and (
+                dispersions is None or dispersions.zero):
+            why = "needs the robust objective, which needs non-zero dispersions:"
+        if why is not None:
+            ctx.fail("planner.approach", ctx.line_of.get("planner.approach", _line(root)),
+                     f"auto {why}")
     return dict(
         name=name,
         gravity=gravity,

@@ -51,8 +51,8 @@ hop's JSON summary):
 ``max_bounces``             ``bounces``                                     count
 ==========================  ==============================================  =========
 
-Every hop is checked, including hops inserted by routing. The items carry the ``mission``
-marker (``pytest -m mission`` / ``-m "not mission"``) and record every checked figure in
+Every hop is checked, including hops inserted by routing or an approach. The items carry the
+``mission`` marker (``pytest -m mission`` / ``-m "not mission"``) and record every checked figure in
 ``user_properties`` (``--junitxml``). ``--hopmission-seed N`` overrides the seed the runs are
 flown with (default: the mission's ``seed``, else 0, as ``hopmission plan``).
 """

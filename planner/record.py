@@ -1343,7 +1343,8 @@ def _scatter_bounds(campaign, k):
     P = np.concatenate([d["settle"][:, k, :2], d["landing"][:, k, :2], target[None, :]])
     P = (P[np.all(np.isfinite(P), axis=1)] - target) * [1.0, -1.0]
     lo, hi = P.min(axis=0), P.max(axis=0)
-    c, half = 0.5 * (lo + hi), 0.5 * float(max(hi - lo)) * 1.15 + 0.05
+    # 15 % margins; at least 2 cm across (an approached waypoint's cloud can be 1 cm wide)
+    c, half = 0.5 * (lo + hi), max(0.5 * float(max(hi - lo)) * 1.15, 0.01)
     return rrb.VisualBounds2D(x_range=[c[0] - half, c[0] + half],
                               y_range=[c[1] - half, c[1] + half])
 

@@ -145,7 +145,8 @@ class Event:
     hop : int
         Hop index within its run (-1 for run-level events).
     kind : str
-        ``"launch"``, ``"landing"``, ``"impact"``, ``"settle"``, ``"route"``, ``"choice"``.
+        ``"launch"``, ``"landing"``, ``"impact"``, ``"settle"``, ``"route"``, ``"approach"``,
+        ``"choice"``.
     text : str
         One line for the log.
     level : str

@@ -38,6 +38,7 @@ from hopmission.guidance import (
 )
 from hopmission.guidance.flight import MIN_SURFACE_ANGLE, surface_angle
 
+from .approach import plan_approach
 from .bounce import settle
 from .choose import choose_impact_angle
 from .results import Event
@@ -228,7 +229,8 @@ def build_graph(m, start, target, label="hop"):
 
 def plan_route(m, start, wp, w, t, first_index, start_samples=None, knowledge=None,
                navigation=None, start_knowledge=None):
-    """Legs toward waypoint ``w``: direct when possible, else routed.
+    """Legs toward waypoint ``w``: direct when possible (through a via site with
+    ``planner.approach: auto``, :mod:`hopmission.planner.approach`), else routed.
 
     Parameters
     ----------
@@ -272,6 +274,22 @@ def plan_route(m, start, wp, w, t, first_index, start_samples=None, knowledge=No
         except InfeasibleHop as exc:
             problem = str(exc)
     if problem is None:
+        if m.planner.approach == "auto" and choice is not None:
+            a = plan_approach(m, start, target, choice, fixed=wp.impact_angle,
+                              hop_index=first_index, start_samples=start_samples,
+                              knowledge=knowledge, navigation=navigation,
+                              start_knowledge=start_knowledge)
+            if a is not None:
+                p = a.site
+                text = (f"hop {first_index}: approach to waypoints[{w}] through the via site "
+                        f"({p[0]:.1f}, {p[1]:.1f}): predicted p{100 * choice.risk_quantile:g} "
+                        f"final error {a.q:.2f} m against {a.direct_q:.2f} m direct "
+                        f"({len(a.candidates)} sites tried)")
+                # the last hop as planned from the via hop's predicted settle point; with
+                # navigation it is chosen again from what the robot knows there
+                last = a.last if m.navigation is None and navigation is None else None
+                return [(a.site.copy(), True, a.via), (target, False, last)], [
+                    Event(t, first_index, "approach", text)]
         return [(target, False, choice)], []
     where = m.where(f"waypoints[{w}]")
     slope = float(m.terrain.slope_at(target[0], target[1]))

@@ -26,7 +26,7 @@ class Style:
     missing : str
         A value that is absent or not finite.
     intermediate : str
-        Appended to the index of a hop inserted by routing.
+        Appended to the index of a hop inserted by routing or an approach.
     no_variant : str
         The run label of a mission without variants.
     times : str

@@ -71,9 +71,11 @@ waypoints: [[0, 0], [20, 0]]
 
 @pytest.fixture(scope="module")
 def mars4():
-    """The Mars traverse's first four hops (robust mode: it has dispersions)."""
+    """The Mars traverse's first four hops (robust mode: it has dispersions), flown direct (no
+    via sites: the hops of both modes pair up)."""
     m = load_mission(MISSIONS / "mars-points-traverse.yaml")
-    return dataclasses.replace(m, waypoints=m.waypoints[:5])
+    return dataclasses.replace(m, waypoints=m.waypoints[:5],
+                               planner=dataclasses.replace(m.planner, approach="direct"))
 
 
 def test_predicted_quantile_is_calibrated_against_a_campaign(mars4):

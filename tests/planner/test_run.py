@@ -9,7 +9,12 @@ import numpy as np
 import pytest
 
 from hopmission.guidance import InfeasibleHop
-from hopmission.planner.choose import TIE_DRIFT, choose_impact_angle, predict_chain
+from hopmission.planner.choose import (
+    ROBUST_NOMINAL,
+    TIE_DRIFT,
+    choose_impact_angle,
+    predict_chain,
+)
 from hopmission.planner.mission import load_mission, parse_mission
 from hopmission.planner.results import HOP_FIGURES
 from hopmission.planner.route import build_graph, direct_problem
@@ -140,6 +145,11 @@ def test_auto_impact_angle_never_drifts_more_than_a_fixed_one(name, runs):
             continue
         m = r.runs[0].mission
         lo, hi = m.planner.impact_angle_range
+        if m.planner.aim == "compensate" and c.objective == "robust":
+            # the objective is a quantile, among the pairs within ROBUST_NOMINAL of it
+            checked += 1
+            assert c.predicted_final_error <= ROBUST_NOMINAL + 1e-12
+            continue
         if m.planner.aim == "compensate":
             # the objective is the final error: never worse than any whole degree aimed at
             # the waypoint (whose drift IS its final error)
@@ -264,9 +274,14 @@ def test_summary_has_the_contract_keys(runs):
             "impact_angle_cmd_deg", "impact_angle_deg", "landing", "landing_velocity", "miss",
             "bounces", "settle", "drift", "final_error", "flight_time", "control_effort",
             "delta_v", "max_lateral_accel", "intermediate"}
+    # the via sites of its approaches are its only intermediate hops
+    approaches = [e for e in runs("mars-points-traverse.yaml").runs[0].events
+                  if e.kind == "approach"]
+    assert len(approaches) >= 1
+    assert sum(h["intermediate"] for h in s["hops"]) == len(approaches)
     for h in s["hops"]:
         assert keys <= h.keys()
-        assert h["intermediate"] is False
+        assert isinstance(h["intermediate"], bool)
         v = h["landing_velocity"]
         assert h["impact_angle_deg"] == pytest.approx(
             math.degrees(math.atan2(v[2], math.hypot(v[0], v[1]))), abs=1e-12)

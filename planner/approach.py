@@ -1,0 +1,176 @@
+"""Approach hops: a short last hop onto a waypoint whose direct hop would settle widely.
+
+Under the mission's ``dispersions:`` the settle points of a hop spread mostly through its
+bounces: a rebound carries the robot about ``(μ v)² / g`` with ``v`` the landing speed, and a
+restitution error ``σ_μ`` stretches every rebound by ``2 σ_μ / μ`` of itself. The planar guidance
+chooses the impact angle but not the heading, which is the bearing from the start to the aim.
+Where the landing patch falls away along or across that bearing, no impact angle makes the
+first rebound vertical, every rebound leans downhill, and the robust choice of
+(aim, ``γ_f``) cannot take the spread out: it stays metres wide whatever the pair.
+
+Two things take it out: a shorter last hop (for a ballistic launch ``v² ∝`` the hop's length,
+so the rebounds shrink with it) that arrives *climbing* the patch, from the side it falls
+toward, where an impact angle near ``-(90° - 2β)`` on a slope ``β`` sends the first rebound
+straight up. With ``planner.approach: auto`` (robust mode), a waypoint whose direct hop's
+predicted quantile exceeds :data:`APPROACH_ABOVE` is tried through via sites
+:data:`APPROACH_SHARE` of the direct hop's length from it, at the bearings
+:data:`APPROACH_BEARINGS` around the downhill direction of its patch, in that order; each
+candidate is planned as the two hops it would be (the via hop with its own robust choice, whose
+dispersed settle points start the last hop's). The first candidate whose last hop predicts at
+most :data:`APPROACH_GOOD` of the direct hop's quantile is taken at once; else the best one, when
+it predicts at most :data:`APPROACH_GAIN` of it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from hopmission.guidance import InfeasibleHop
+
+from .choose import ImpactChoice, choose_impact_angle
+
+__all__ = [
+    "Approach",
+    "plan_approach",
+    "APPROACH_ABOVE",
+    "APPROACH_GAIN",
+    "APPROACH_GOOD",
+    "APPROACH_SHARE",
+    "APPROACH_MIN",
+    "APPROACH_BEARINGS",
+]
+
+APPROACH_ABOVE = 0.5
+"""A waypoint is tried through a via site when its direct hop's predicted quantile of the
+final error exceeds this (m)."""
+APPROACH_GAIN = 0.5
+"""The via site is kept when the last hop's predicted quantile is at most this share of the
+direct hop's."""
+APPROACH_GOOD = 0.25
+"""A candidate predicting at most this share of the direct hop's quantile is taken without
+trying the others."""
+APPROACH_SHARE = 0.25
+"""Distance of the via sites from the waypoint, as a share of the direct hop's length."""
+APPROACH_MIN = 2.0
+"""The via sites are at least this far (m) from the waypoint."""
+APPROACH_BEARINGS = (0.0, -30.0, 30.0)
+"""Bearings of the via sites from the waypoint (degrees), about the direction its patch falls
+toward (the last hop then climbs the patch); about the bearing back to the start on a level
+patch."""
+
+
+@dataclass(frozen=True, eq=False)
+class Approach:
+    """The via site chosen for a waypoint, with the evidence.
+
+    Attributes
+    ----------
+    site : ndarray, shape (3,)
+        The via site (m), on the terrain.
+    via : ImpactChoice
+        The via hop's choice (from the start to :attr:`site`).
+    last : ImpactChoice
+        The last hop's choice, planned from the via hop's predicted settle point with its
+        dispersed settle points as the starts.
+    direct_q : float
+        The direct hop's predicted quantile of the final error (m).
+    candidates : tuple of (ndarray, float)
+        The via sites tried, in order, with their last hop's predicted quantile (m; ``inf``
+        where a hop of it cannot be flown).
+    """
+
+    site: np.ndarray
+    via: ImpactChoice
+    last: ImpactChoice
+    direct_q: float
+    candidates: tuple
+
+    @property
+    def q(self) -> float:
+        """The last hop's predicted quantile of the final error (m)."""
+        return float(self.last.predicted_final_error_q)
+
+
+def _sites(m, start, target):
+    """The candidate via sites: ``(K, 3)``, on the terrain, acceptable for landing."""
+    terrain = m.terrain
+    W = np.asarray(target, float)
+    d = math.hypot(W[0] - start[0], W[1] - start[1])
+    r = max(APPROACH_SHARE * d, APPROACH_MIN)
+    if r >= 0.8 * d:  # the hop is already short: nothing to shorten
+        return np.zeros((0, 3))
+    n = np.asarray(terrain.normal_at(W[0], W[1]), float)
+    if math.hypot(n[0], n[1]) > 1e-9:
+        b0 = math.atan2(n[1], n[0])
+    else:
+        b0 = math.atan2(start[1] - W[1], start[0] - W[0])
+    b = b0 + np.radians(APPROACH_BEARINGS)
+    x, y = W[0] + r * np.cos(b), W[1] + r * np.sin(b)
+    z = np.asarray(terrain.height(x, y), float)
+    ok = np.isfinite(z)
+    ok[ok] = terrain.slope_at(x[ok], y[ok]) <= m.planner.max_landing_slope
+    return np.column_stack([x, y, z])[ok]
+
+
+def plan_approach(m, start, target, direct, *, fixed=None, hop_index=0, start_samples=None,
+                  knowledge=None, navigation=None, start_knowledge=None):
+    """The via site for the waypoint ``target``, or None when the direct hop is kept.
+
+    Parameters
+    ----------
+    m : hopmission.planner.mission.Mission
+        The mission (``planner.approach: auto``).
+    start, target : array_like, shape (3,)
+        Where the hop starts and the waypoint (m).
+    direct : ImpactChoice
+        The direct hop's robust choice.
+    fixed : float, optional
+        The waypoint's own impact angle (rad), for the last hop.
+    hop_index : int, optional
+        Index the via hop would get (the last hop is the next).
+    start_samples, knowledge, navigation, start_knowledge : optional
+        As :func:`~hopmission.planner.choose.choose_impact_angle`, for the via hop.
+
+    Returns
+    -------
+    Approach or None
+        None when the direct hop's quantile is within :data:`APPROACH_ABOVE`, not robust, or
+        no via site predicts at most :data:`APPROACH_GAIN` of it. Its :attr:`Approach.last` is
+        planned from the via hop's predicted settle point; the flown via hop settles there to
+        about a millimetre.
+    """
+    q0 = float(direct.predicted_final_error_q)
+    if direct.objective != "robust" or not q0 > APPROACH_ABOVE:
+        return None
+    start = np.asarray(start, float)
+    tried = []
+    best = None
+    for site in _sites(m, start, target):
+        try:
+            via = choose_impact_angle(m, start, site, label=f"hop {hop_index}",
+                                      start_samples=start_samples, hop_index=hop_index,
+                                      knowledge=knowledge, navigation=navigation,
+                                      start_knowledge=start_knowledge)
+            last = choose_impact_angle(m, via.predicted.settle, target, fixed=fixed,
+                                       label=f"hop {hop_index + 1}",
+                                       start_samples=via.settle_samples,
+                                       hop_index=hop_index + 1, knowledge=knowledge,
+                                       navigation=navigation,
+                                       start_knowledge=via.knowledge_samples)
+        except InfeasibleHop:
+            tried.append((site, math.inf))
+            continue
+        q = float(last.predicted_final_error_q)
+        q = q if math.isfinite(q) else math.inf
+        tried.append((site, q))
+        if best is None or q < best[0]:
+            best = (q, site, via, last)
+        if q <= APPROACH_GOOD * q0:
+            break
+    if best is None or not best[0] <= APPROACH_GAIN * q0:
+        return None
+    q, site, via, last = best
+    return Approach(site=site, via=via, last=last, direct_q=q0, candidates=tuple(tried))

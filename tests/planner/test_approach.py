@@ -1,0 +1,159 @@
+"""Approach hops (``planner.approach: auto``): a short last hop, climbing, onto a waypoint whose
+direct hop would settle widely under the mission's dispersions."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hopmission import run_campaign, run_mission
+from hopmission.planner.approach import (
+    APPROACH_ABOVE,
+    APPROACH_BEARINGS,
+    APPROACH_GAIN,
+    APPROACH_SHARE,
+    _sites,
+)
+from hopmission.planner.mission import MissionError, parse_mission
+
+# a 12° ramp falling along +x: the direct hop lands going downhill, so every rebound leans
+# forward and the settle points spread with the restitution error
+RAMP = """
+name: ramp
+gravity: 1.62
+seed: 4
+terrain:
+  type: profile
+  origin: [0, 0]
+  toward: [1, 0]
+  stations: [[0, 10], [100, -11]]
+  half_width: 60
+  restitution: 0.5
+robot: {launch_angle_deg: 55, launch_speed: ballistic}
+bounce: {model: specular, stop_speed: 0.5, max_bounces: 50}
+dispersions: {launch_speed: 0.05, restitution: 0.03, start_position: 0.05}
+planner:
+  impact_angle_deg: auto
+  impact_angle_range_deg: [-85, -35]
+  aim: compensate
+  approach: APPROACH
+waypoints: [[10, 0], [45, 0]]
+"""
+
+
+def ramp(approach="auto", **replace):
+    text = RAMP.replace("APPROACH", approach)
+    for a, b in replace.items():
+        text = text.replace(a, b)
+    return parse_mission(text)
+
+
+@pytest.fixture(scope="module")
+def ramp_runs():
+    """The ramp mission planned and flown as 300-run campaigns, direct and with approach."""
+    out = {}
+    for ap in ("direct", "auto"):
+        m = ramp(ap)
+        out[ap] = (run_mission(m), run_campaign(m, 300, seed=5, workers=1).summary())
+    return out
+
+
+def test_a_waypoint_on_a_falling_patch_is_reached_through_a_via_site_on_its_downhill_side(
+        ramp_runs):
+    direct, _ = ramp_runs["direct"]
+    auto, _ = ramp_runs["auto"]
+    (d,) = direct.runs[0].hops
+    via, last = auto.runs[0].hops
+    assert not d.intermediate and via.intermediate and not last.intermediate
+    assert via.waypoint == last.waypoint == 1
+    np.testing.assert_allclose(last.target[:2], (45.0, 0.0))
+    # the via site is APPROACH_SHARE of the hop's length past the waypoint, downhill (+x)
+    np.testing.assert_allclose(via.target[:2], (45.0 + APPROACH_SHARE * 35.0, 0.0), atol=1e-9)
+    q_direct = d.choice.predicted_final_error_q
+    q_last = last.choice.predicted_final_error_q
+    assert q_direct > APPROACH_ABOVE
+    assert q_last <= APPROACH_GAIN * q_direct
+    # both come to rest on their targets in the nominal flight
+    assert d.final_error < 0.05 and last.final_error < 0.1
+    events = [e for e in auto.runs[0].events if e.kind == "approach"]
+    assert len(events) == 1 and "via site (53.8, 0.0)" in events[0].text
+
+
+def test_the_approach_cuts_the_measured_quantile_and_its_prediction_holds(ramp_runs):
+    _, s_direct = ramp_runs["direct"]
+    _, s_auto = ramp_runs["auto"]
+    measured_direct = s_direct["hops"][0]["final_error_q"]
+    last = s_auto["hops"][-1]
+    assert not last["intermediate"]
+    assert measured_direct > 2.0  # metres: the direct hop's rebounds lean downhill
+    assert last["final_error_q"] <= 0.1 * measured_direct
+    # calibration: the measured p95 within 30 % of the predicted one, on both hops that land
+    # on the waypoint
+    for s in (s_direct["hops"][0], last):
+        assert abs(s["final_error_q"] - s["predicted_final_error_q"]) <= \
+            0.3 * s["predicted_final_error_q"]
+
+
+def test_no_approach_where_the_direct_hop_already_settles_tightly():
+    # the same hop over level ground, free to land vertically: the rebounds stand up
+    m = ramp("auto", **{"[[0, 10], [100, -11]]": "[[0, 0], [100, 0]]",
+                        "[-85, -35]": "[-90, -35]"})
+    r = run_mission(m)
+    (h,) = r.runs[0].hops
+    assert h.choice.predicted_final_error_q <= APPROACH_ABOVE
+    assert not h.intermediate
+    assert not [e for e in r.runs[0].events if e.kind == "approach"]
+
+
+def test_candidate_sites_sit_around_the_direction_the_patch_falls_toward():
+    m = ramp("auto")
+    W = np.array([45.0, 0.0, float(m.terrain.height(45.0, 0.0))])
+    start = np.array([10.0, 0.0, float(m.terrain.height(10.0, 0.0))])
+    sites = _sites(m, start, W)
+    assert len(sites) == len(APPROACH_BEARINGS)
+    r = np.hypot(sites[:, 0] - W[0], sites[:, 1] - W[1])
+    np.testing.assert_allclose(r, APPROACH_SHARE * 35.0, rtol=1e-12)
+    bearing = np.degrees(np.arctan2(sites[:, 1] - W[1], sites[:, 0] - W[0]))
+    np.testing.assert_allclose(bearing, APPROACH_BEARINGS, atol=1e-9)  # downhill is +x
+    assert np.all(sites[:, 2] < W[2])  # all below the waypoint: the last hop climbs
+    # a hop already this short has nothing to shorten
+    near = np.array([W[0] - 2.2, 0.0, float(m.terrain.height(W[0] - 2.2, 0.0))])
+    assert _sites(m, near, W).shape == (0, 3)
+
+
+def test_on_level_ground_the_sites_face_back_toward_the_start():
+    m = ramp("auto", **{"[[0, 10], [100, -11]]": "[[0, 0], [100, 0]]"})
+    W = np.array([45.0, 0.0, 0.0])
+    sites = _sites(m, np.array([10.0, 0.0, 0.0]), W)
+    bearing = np.degrees(np.arctan2(sites[:, 1], sites[:, 0] - W[0]))
+    np.testing.assert_allclose(np.abs(bearing), [180.0, 150.0, 150.0], atol=1e-9)
+
+
+@pytest.mark.parametrize("extra, msg", [
+    ("  objective: nominal\n", r"planner\.approach: auto needs the robust objective"),
+    ("", None),
+])
+def test_approach_needs_the_robust_objective(extra, msg):
+    text = RAMP.replace("APPROACH", "auto").replace("  approach: auto\n",
+                                                    "  approach: auto\n" + extra)
+    if msg is None:
+        assert parse_mission(text).planner.approach == "auto"
+    else:
+        with pytest.raises(MissionError, match=msg):
+            parse_mission(text)
+
+
+def test_approach_errors_name_the_field_and_its_line():
+    no_disp = RAMP.replace("APPROACH", "auto").replace(
+        "dispersions: {launch_speed: 0.05, restitution: 0.03, start_position: 0.05}\n", "")
+    with pytest.raises(MissionError, match=r":18: planner\.approach: auto needs the robust "
+                                           r"objective, which needs non-zero dispersions"):
+        parse_mission(no_disp)
+    with pytest.raises(MissionError, match=r"planner\.approach: auto needs planner\.aim: "
+                                           r"compensate"):
+        parse_mission(RAMP.replace("APPROACH", "auto").replace("aim: compensate",
+                                                                "aim: waypoint"))
+    with pytest.raises(MissionError,
+                       match=r"planner\.approach: must be one of direct, auto, got 'sideways'"):
+        parse_mission(RAMP.replace("APPROACH", "sideways"))
+
