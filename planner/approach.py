@@ -12,13 +12,17 @@ Two things take it out: a shorter last hop (for a ballistic launch ``v² ∝`` t
 so the rebounds shrink with it) that arrives *climbing* the patch, from the side it falls
 toward, where an impact angle near ``-(90° - 2β)`` on a slope ``β`` sends the first rebound
 straight up. With ``planner.approach: auto`` (robust mode), a waypoint whose direct hop's
-predicted quantile exceeds :data:`APPROACH_ABOVE` is tried through via sites
-:data:`APPROACH_SHARE` of the direct hop's length from it, at the bearings
-:data:`APPROACH_BEARINGS` around the downhill direction of its patch, in that order; each
-candidate is planned as the two hops it would be (the via hop with its own robust choice, whose
-dispersed settle points start the last hop's). The first candidate whose last hop predicts at
-most :data:`APPROACH_GOOD` of the direct hop's quantile is taken at once; else the best one, when
-it predicts at most :data:`APPROACH_GAIN` of it.
+predicted quantile exceeds :data:`APPROACH_ABOVE` is tried through via sites at
+:data:`APPROACH_SHARES` of the direct hop's length from it, each at the bearings
+:data:`APPROACH_BEARINGS` around the downhill direction of its patch, in that order. Each
+candidate is planned as the two hops it would be: the via hop with its own robust choice, whose
+dispersed settle points start the last hop's, and the last hop's outcomes *flown* from them with
+its law -- the via hop's spread makes some of those starts metres off, and the last hop is
+launched at its planned speed, so a start too far for it leaves the robot held up by its thrust
+instead of landing. A candidate is acceptable when at most :data:`APPROACH_FAIL` of those
+outcomes fail to land and its last hop predicts at most :data:`APPROACH_GAIN` of the direct
+hop's quantile; the first one predicting at most :data:`APPROACH_GOOD` of it is taken at once,
+else the best acceptable one.
 """
 
 from __future__ import annotations
@@ -38,7 +42,8 @@ __all__ = [
     "APPROACH_ABOVE",
     "APPROACH_GAIN",
     "APPROACH_GOOD",
-    "APPROACH_SHARE",
+    "APPROACH_SHARES",
+    "APPROACH_FAIL",
     "APPROACH_MIN",
     "APPROACH_BEARINGS",
 ]
@@ -52,8 +57,11 @@ direct hop's."""
 APPROACH_GOOD = 0.25
 """A candidate predicting at most this share of the direct hop's quantile is taken without
 trying the others."""
-APPROACH_SHARE = 0.25
-"""Distance of the via sites from the waypoint, as a share of the direct hop's length."""
+APPROACH_SHARES = (0.25, 0.4)
+"""Distances of the via sites from the waypoint, as shares of the direct hop's length."""
+APPROACH_FAIL = 0.0
+"""A candidate is refused when more than this share of its last hop's flown outcomes do not
+land: none of its 400 may fail."""
 APPROACH_MIN = 2.0
 """The via sites are at least this far (m) from the waypoint."""
 APPROACH_BEARINGS = (0.0, -30.0, 30.0)
@@ -79,7 +87,8 @@ class Approach:
         The direct hop's predicted quantile of the final error (m).
     candidates : tuple of (ndarray, float)
         The via sites tried, in order, with their last hop's predicted quantile (m; ``inf``
-        where a hop of it cannot be flown).
+        where a hop of it cannot be flown or more than :data:`APPROACH_FAIL` of its last
+        hop's outcomes do not land).
     """
 
     site: np.ndarray
@@ -95,19 +104,20 @@ class Approach:
 
 
 def _sites(m, start, target):
-    """The candidate via sites: ``(K, 3)``, on the terrain, acceptable for landing."""
+    """The candidate via sites in the order tried: ``(K, 3)``, on the terrain, acceptable for
+    landing."""
     terrain = m.terrain
     W = np.asarray(target, float)
     d = math.hypot(W[0] - start[0], W[1] - start[1])
-    r = max(APPROACH_SHARE * d, APPROACH_MIN)
-    if r >= 0.8 * d:  # the hop is already short: nothing to shorten
-        return np.zeros((0, 3))
+    r = np.maximum(np.asarray(APPROACH_SHARES) * d, APPROACH_MIN)
+    r = r[r < 0.8 * d]  # a hop already this short has nothing to shorten
     n = np.asarray(terrain.normal_at(W[0], W[1]), float)
     if math.hypot(n[0], n[1]) > 1e-9:
         b0 = math.atan2(n[1], n[0])
     else:
         b0 = math.atan2(start[1] - W[1], start[0] - W[0])
     b = b0 + np.radians(APPROACH_BEARINGS)
+    r, b = np.repeat(r, b.size), np.tile(b, r.size)
     x, y = W[0] + r * np.cos(b), W[1] + r * np.sin(b)
     z = np.asarray(terrain.height(x, y), float)
     ok = np.isfinite(z)
@@ -159,12 +169,14 @@ def plan_approach(m, start, target, direct, *, fixed=None, hop_index=0, start_sa
                                        start_samples=via.settle_samples,
                                        hop_index=hop_index + 1, knowledge=knowledge,
                                        navigation=navigation,
-                                       start_knowledge=via.knowledge_samples)
+                                       start_knowledge=via.knowledge_samples,
+                                       fly_outcomes=True)
         except InfeasibleHop:
             tried.append((site, math.inf))
             continue
         q = float(last.predicted_final_error_q)
-        q = q if math.isfinite(q) else math.inf
+        failed = float(np.mean(~np.isfinite(last.settle_samples[:, 0])))
+        q = q if math.isfinite(q) and failed <= APPROACH_FAIL else math.inf
         tried.append((site, q))
         if best is None or q < best[0]:
             best = (q, site, via, last)

@@ -463,7 +463,8 @@ def _pick(hop, gam, drift, curve, ballistic):
 
 
 def choose_impact_angle(mission, start, target, fixed=None, label="hop", *, start_samples=None,
-                        hop_index=0, knowledge=None, navigation=None, start_knowledge=None):
+                        hop_index=0, knowledge=None, navigation=None, start_knowledge=None,
+                        fly_outcomes=False):
     """Choose ``γ_f`` (and the aim) for the hop from ``start`` to the waypoint ``target``.
 
     Parameters
@@ -493,6 +494,11 @@ def choose_impact_angle(mission, start, target, fixed=None, label="hop", *, star
     start_knowledge : tuple of ndarray, optional
         Robust mode with navigation: each outcome's knowledge from the previous hop (its
         ``knowledge_samples``, aligned with ``start_samples``).
+    fly_outcomes : bool, optional
+        Robust mode: fly the chosen pair's reported outcomes from their starts with the hop's
+        law (as a map error or navigation does anyway), so that ``settle_samples`` has a nan
+        row for every outcome that does not land -- e.g. one that starts too far for the
+        planned launch speed. Default: the landings from energy, through the chain only.
 
     Returns
     -------
@@ -505,11 +511,11 @@ def choose_impact_angle(mission, start, target, fixed=None, label="hop", *, star
     """
     with evaluation_budget(PLAN_BUDGET):
         return _choose(mission, start, target, fixed, label, start_samples, hop_index,
-                       knowledge, navigation, start_knowledge)
+                       knowledge, navigation, start_knowledge, fly_outcomes)
 
 
 def _choose(mission, start, target, fixed, label, start_samples, hop_index, knowledge,
-            navigation, start_knowledge):
+            navigation, start_knowledge, fly_outcomes=False):
     """:func:`choose_impact_angle` inside its planning budget."""
     pl = mission.planner
     if fixed is None and pl.impact_angle != "auto":
@@ -527,7 +533,7 @@ def _choose(mission, start, target, fixed, label, start_samples, hop_index, know
         found = _pinpoint(hop, target, fixed, lo, hi, label, robust, knowledge=knowledge,
                           seed=0 if mission.seed is None else mission.seed, hop_index=hop_index,
                           navigation=mission.navigation if navigation is None else navigation,
-                          carried=start_knowledge)
+                          carried=start_knowledge, fly=fly_outcomes)
     if found is None:
         hop.set_aim(target)
         gamma_f, effort, scans = _choose_here(hop, fixed, lo, hi, pl, label)
@@ -654,7 +660,7 @@ def _robust_model(mission, start, start_samples, hop_index):
 
 
 def _pinpoint(hop, target, fixed, lo, hi, label, robust=None, knowledge=None, seed=0,
-              hop_index=0, navigation=None, carried=None):
+              hop_index=0, navigation=None, carried=None, fly=False):
     """The (aim, γ_f) of least predicted final error (:func:`hopmission.planner.pinpoint.search`)
     -- with a :class:`~hopmission.planner.robust.RobustModel`, of least final-error quantile
     among the pairs whose nominal final error is at most :data:`ROBUST_NOMINAL`
@@ -852,7 +858,7 @@ def _pinpoint(hop, target, fixed, lo, hi, label, robust=None, knowledge=None, se
             e, _, c = min(flyable, key=lambda t: (t[0], t[1]))
             at(c.aim)
             q, samples, known = math.nan, None, None
-            if robust is not None and (np.any(robust.height_shift != 0.0)
+            if robust is not None and (fly or np.any(robust.height_shift != 0.0)
                                        or navigation is not None):
                 flown = _flown_outcomes(hop, c.gamma_f, robust, label, knowledge=knowledge,
                                         seed=seed, hop_index=hop_index, navigation=navigation,

@@ -11,7 +11,7 @@ from hopmission.planner.approach import (
     APPROACH_ABOVE,
     APPROACH_BEARINGS,
     APPROACH_GAIN,
-    APPROACH_SHARE,
+    APPROACH_SHARES,
     _sites,
 )
 from hopmission.planner.mission import MissionError, parse_mission
@@ -67,8 +67,9 @@ def test_a_waypoint_on_a_falling_patch_is_reached_through_a_via_site_on_its_down
     assert not d.intermediate and via.intermediate and not last.intermediate
     assert via.waypoint == last.waypoint == 1
     np.testing.assert_allclose(last.target[:2], (45.0, 0.0))
-    # the via site is APPROACH_SHARE of the hop's length past the waypoint, downhill (+x)
-    np.testing.assert_allclose(via.target[:2], (45.0 + APPROACH_SHARE * 35.0, 0.0), atol=1e-9)
+    # the first via site tried: a quarter of the hop's length past the waypoint, downhill (+x)
+    np.testing.assert_allclose(via.target[:2], (45.0 + APPROACH_SHARES[0] * 35.0, 0.0),
+                               atol=1e-9)
     q_direct = d.choice.predicted_final_error_q
     q_last = last.choice.predicted_final_error_q
     assert q_direct > APPROACH_ABOVE
@@ -110,11 +111,13 @@ def test_candidate_sites_sit_around_the_direction_the_patch_falls_toward():
     W = np.array([45.0, 0.0, float(m.terrain.height(45.0, 0.0))])
     start = np.array([10.0, 0.0, float(m.terrain.height(10.0, 0.0))])
     sites = _sites(m, start, W)
-    assert len(sites) == len(APPROACH_BEARINGS)
+    nb = len(APPROACH_BEARINGS)
+    assert len(sites) == len(APPROACH_SHARES) * nb
     r = np.hypot(sites[:, 0] - W[0], sites[:, 1] - W[1])
-    np.testing.assert_allclose(r, APPROACH_SHARE * 35.0, rtol=1e-12)
+    np.testing.assert_allclose(r, np.repeat(APPROACH_SHARES, nb) * 35.0, rtol=1e-12)
     bearing = np.degrees(np.arctan2(sites[:, 1] - W[1], sites[:, 0] - W[0]))
-    np.testing.assert_allclose(bearing, APPROACH_BEARINGS, atol=1e-9)  # downhill is +x
+    np.testing.assert_allclose(bearing, np.tile(APPROACH_BEARINGS, len(APPROACH_SHARES)),
+                               atol=1e-9)  # downhill is +x
     assert np.all(sites[:, 2] < W[2])  # all below the waypoint: the last hop climbs
     # a hop already this short has nothing to shorten
     near = np.array([W[0] - 2.2, 0.0, float(m.terrain.height(W[0] - 2.2, 0.0))])
@@ -126,7 +129,7 @@ def test_on_level_ground_the_sites_face_back_toward_the_start():
     W = np.array([45.0, 0.0, 0.0])
     sites = _sites(m, np.array([10.0, 0.0, 0.0]), W)
     bearing = np.degrees(np.arctan2(sites[:, 1], sites[:, 0] - W[0]))
-    np.testing.assert_allclose(np.abs(bearing), [180.0, 150.0, 150.0], atol=1e-9)
+    np.testing.assert_allclose(np.abs(bearing), [180.0, 150.0, 150.0] * 2, atol=1e-9)
 
 
 @pytest.mark.parametrize("extra, msg", [

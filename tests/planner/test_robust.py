@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 from pathlib import Path
 
 import numpy as np
@@ -248,3 +249,33 @@ def test_an_unbounded_predicted_quantile_is_null_in_the_summary_not_infinity(tmp
     hops = json.loads(buf.getvalue(), parse_constant=refuse)["hops"]
     assert hops[0]["objective"] == "robust" and hops[0]["predicted_final_error_q"] is None
     assert hops[0]["predicted_final_error"] is not None
+
+
+def _by_waypoint(summary):
+    """The hops of a campaign summary that land on a waypoint (not on a via site)."""
+    return [h for h in summary["hops"] if not h["intermediate"]]
+
+
+@pytest.mark.parametrize("name", ["mars-points-traverse", "jacksboro-dem-traverse"])
+def test_robust_mode_narrows_every_wide_waypoint_and_predicts_its_quantile(name):
+    """Campaigns of the same seed in both modes: every waypoint whose nominal-mode p95 final
+    error exceeds 1 m is reached with at most 0.6 of it in robust mode (through a via site
+    where the mission's ``planner.approach: auto`` finds one), and robust mode's predicted p95
+    is within 30 % of the measured one on every hop, via hops included."""
+    runs = int(os.environ.get("HOPMISSION_ROBUST_RUNS", "1000"))
+    m = load_mission(MISSIONS / f"{name}.yaml")
+    assert m.planner.approach == "auto"
+    nominal = dataclasses.replace(m, planner=dataclasses.replace(m.planner,
+                                                                 objective="nominal"))
+    s_nom = run_campaign(nominal, runs, seed=11, workers=1).summary()
+    s_rob = run_campaign(m, runs, seed=11, workers=1).summary()
+    wide = 0
+    for hn, hr in zip(_by_waypoint(s_nom), _by_waypoint(s_rob), strict=True):
+        assert hn["waypoint"] == hr["waypoint"]
+        if hn["final_error_q"] > 1.0:
+            wide += 1
+            assert hr["final_error_q"] <= 0.6 * hn["final_error_q"], (hr["waypoint"], hn, hr)
+    assert wide >= 3  # the criterion is exercised, not vacuous
+    for hr in s_rob["hops"]:
+        pred, meas = hr["predicted_final_error_q"], hr["final_error_q"]
+        assert abs(meas - pred) <= 0.3 * pred, (hr["index"], meas, pred)
