@@ -39,7 +39,8 @@ def campaign(name, objective, runs):
     c = run_campaign(m, runs, seed=SEED, workers=1)
     s = c.summary()
     last = [k for k, h in enumerate(s["hops"]) if not h["intermediate"]]
-    return s, last, c.table.data["final_error"][:, last], time.perf_counter() - t0
+    fe = c.table.data["final_error"]
+    return s, last, fe, time.perf_counter() - t0
 
 
 def sections(quick=False):
@@ -47,8 +48,9 @@ def sections(quick=False):
     out = [f"Campaigns of {runs} runs, seed {SEED}, one worker; final error = horizontal "
            "distance from the settle point to the waypoint (m).", ""]
     for name in MISSIONS:
-        rob, last_r, fe_r, t_r = campaign(name, "robust", runs)
+        rob, last_r, fe_all, t_r = campaign(name, "robust", runs)
         nom, last_n, fe_n, t_n = campaign(name, "nominal", runs)
+        fe_r, fe_n = fe_all[:, last_r], fe_n[:, last_n]
         via = len(rob["hops"]) - len(last_r)
         out += [f"**{name}**: runs with every waypoint within 1 m — nominal "
                 f"{np.mean(np.all(fe_n <= 1.0, axis=1)):.1%}, robust "
@@ -69,6 +71,21 @@ def sections(quick=False):
             out.append(f"| {hr['waypoint']} | {kn} / {kr}{' (via)' if through else ''} | "
                        f"{a:.3f} | {b:.3f} | {b / a:.2f} | {p:.3f} | {(b - p) / p:+.0%} | "
                        f"{np.mean(fe_r[:, j] <= 1.0):.1%} |")
+        vias = [k for k, h in enumerate(rob["hops"]) if h["intermediate"]]
+        if vias:
+            out += ["", f"Via hops of {name} (final error to the via site): a via hop's settle "
+                    "points often have a far mode of a few per cent, so its p95 can fall in the "
+                    "gap between the modes; the share of runs beyond the predicted p95 "
+                    "(5 % for a calibrated prediction) says how well it is predicted there.", "",
+                    "| hop | for waypoint | measured p95 | predicted p95 | measured vs "
+                    "predicted | runs beyond the predicted p95 |",
+                    "|---:|---:|---:|---:|---:|---:|"]
+            for k in vias:
+                h = rob["hops"][k]
+                b, p = h["final_error_q"], h["predicted_final_error_q"]
+                beyond = np.mean(~(fe_all[:, k] <= p))
+                out.append(f"| {k} | {h['waypoint']} | {b:.3f} | {p:.3f} | {(b - p) / p:+.0%} | "
+                           f"{beyond:.1%} |")
         out.append("")
     return out
 

@@ -2,11 +2,11 @@
 
 Under the mission's ``dispersions:`` the settle points of a hop spread mostly through its
 bounces: a rebound carries the robot about ``(μ v)² / g`` with ``v`` the landing speed, and a
-restitution error ``σ_μ`` stretches every rebound by ``2 σ_μ / μ`` of itself. The planar guidance
-chooses the impact angle but not the heading, which is the bearing from the start to the aim.
-Where the landing patch falls away along or across that bearing, no impact angle makes the
-first rebound vertical, every rebound leans downhill, and the robust choice of
-(aim, ``γ_f``) cannot take the spread out: it stays metres wide whatever the pair.
+restitution error ``σ_μ`` stretches every rebound by ``2 σ_μ / μ`` of itself. The planar
+guidance chooses the impact angle but not the heading, which is the bearing from the start to
+the aim. Where the landing patch falls away along or across that bearing, no impact angle makes
+the first rebound vertical, every rebound leans downhill, and the robust choice of (aim,
+``γ_f``) cannot take the spread out: it stays metres wide whatever the pair.
 
 Two things take it out: a shorter last hop (for a ballistic launch ``v² ∝`` the hop's length,
 so the rebounds shrink with it) that arrives *climbing* the patch, from the side it falls
@@ -16,13 +16,13 @@ predicted quantile exceeds :data:`APPROACH_ABOVE` is tried through via sites at
 :data:`APPROACH_SHARES` of the direct hop's length from it, each at the bearings
 :data:`APPROACH_BEARINGS` around the downhill direction of its patch, in that order. Each
 candidate is planned as the two hops it would be: the via hop with its own robust choice, whose
-dispersed settle points start the last hop's, and the last hop's outcomes *flown* from them with
-its law -- the via hop's spread makes some of those starts metres off, and the last hop is
-launched at its planned speed, so a start too far for it leaves the robot held up by its thrust
-instead of landing. A candidate is acceptable when at most :data:`APPROACH_FAIL` of those
-outcomes fail to land and its last hop predicts at most :data:`APPROACH_GAIN` of the direct
-hop's quantile; the first one predicting at most :data:`APPROACH_GOOD` of it is taken at once,
-else the best acceptable one.
+dispersed settle points (flown, with every launch error) start the last hop's, and the last
+hop's outcomes *flown* from them with its law -- the via hop's spread makes some of those
+starts metres off, and the last hop is launched at its planned speed, so a start too far for it
+leaves the robot held up by its thrust instead of landing. A candidate is acceptable when at
+most :data:`APPROACH_FAIL` of those outcomes fail to land and its last hop predicts at most
+:data:`APPROACH_GAIN` of the direct hop's quantile; the first one predicting at most
+:data:`APPROACH_GOOD` of it is taken at once, else the best acceptable one.
 """
 
 from __future__ import annotations
@@ -87,8 +87,7 @@ class Approach:
         The direct hop's predicted quantile of the final error (m).
     candidates : tuple of (ndarray, float)
         The via sites tried, in order, with their last hop's predicted quantile (m; ``inf``
-        where a hop of it cannot be flown or more than :data:`APPROACH_FAIL` of its last
-        hop's outcomes do not land).
+        where a hop of it cannot be flown or the candidate is refused).
     """
 
     site: np.ndarray
@@ -170,7 +169,7 @@ def plan_approach(m, start, target, direct, *, fixed=None, hop_index=0, start_sa
                                        hop_index=hop_index + 1, knowledge=knowledge,
                                        navigation=navigation,
                                        start_knowledge=via.knowledge_samples,
-                                       fly_outcomes=True)
+                                       flown=True)
         except InfeasibleHop:
             tried.append((site, math.inf))
             continue

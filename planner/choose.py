@@ -464,7 +464,7 @@ def _pick(hop, gam, drift, curve, ballistic):
 
 def choose_impact_angle(mission, start, target, fixed=None, label="hop", *, start_samples=None,
                         hop_index=0, knowledge=None, navigation=None, start_knowledge=None,
-                        fly_outcomes=False):
+                        flown=False):
     """Choose ``γ_f`` (and the aim) for the hop from ``start`` to the waypoint ``target``.
 
     Parameters
@@ -494,7 +494,7 @@ def choose_impact_angle(mission, start, target, fixed=None, label="hop", *, star
     start_knowledge : tuple of ndarray, optional
         Robust mode with navigation: each outcome's knowledge from the previous hop (its
         ``knowledge_samples``, aligned with ``start_samples``).
-    fly_outcomes : bool, optional
+    flown : bool, optional
         Robust mode: fly the chosen pair's reported outcomes from their starts with the hop's
         law (as a map error or navigation does anyway), so that ``settle_samples`` has a nan
         row for every outcome that does not land -- e.g. one that starts too far for the
@@ -511,11 +511,11 @@ def choose_impact_angle(mission, start, target, fixed=None, label="hop", *, star
     """
     with evaluation_budget(PLAN_BUDGET):
         return _choose(mission, start, target, fixed, label, start_samples, hop_index,
-                       knowledge, navigation, start_knowledge, fly_outcomes)
+                       knowledge, navigation, start_knowledge, flown)
 
 
 def _choose(mission, start, target, fixed, label, start_samples, hop_index, knowledge,
-            navigation, start_knowledge, fly_outcomes=False):
+            navigation, start_knowledge, flown=False):
     """:func:`choose_impact_angle` inside its planning budget."""
     pl = mission.planner
     if fixed is None and pl.impact_angle != "auto":
@@ -533,7 +533,7 @@ def _choose(mission, start, target, fixed, label, start_samples, hop_index, know
         found = _pinpoint(hop, target, fixed, lo, hi, label, robust, knowledge=knowledge,
                           seed=0 if mission.seed is None else mission.seed, hop_index=hop_index,
                           navigation=mission.navigation if navigation is None else navigation,
-                          carried=start_knowledge, fly=fly_outcomes)
+                          carried=start_knowledge, fly=flown)
     if found is None:
         hop.set_aim(target)
         gamma_f, effort, scans = _choose_here(hop, fixed, lo, hi, pl, label)

@@ -133,6 +133,12 @@ class RobustModel:
         :data:`SEARCH_SAMPLES` outcomes' landing, measured on a pilot flight
         (:meth:`with_navigation`): along- and cross-track landing offset (m), impact-angle and
         heading change (rad), landing-speed change (m/s).
+    launch_errors : ndarray, shape (REPORT_SAMPLES, 3) or None
+        Each outcome's launch elevation and heading errors (rad, ``dispersions.launch_angle``
+        and ``launch_heading`` × draw) and thrust scale (``1 + dispersions.thrust_scale`` ×
+        draw, kept >= 0.05), as a campaign draws them: the guidance takes them out of the
+        landing point, not quite out of the landing state, so the flown outcomes
+        (:func:`fly_outcomes`) have them.
     """
 
     q: float
@@ -143,6 +149,7 @@ class RobustModel:
     height_shift: np.ndarray
     starts: np.ndarray | None = None
     nav_offsets: np.ndarray | None = None
+    launch_errors: np.ndarray | None = None
 
     @classmethod
     def for_hop(cls, dispersions, q, seed, hop_index, start_z, starts=None):
@@ -166,11 +173,17 @@ class RobustModel:
         rng = np.random.default_rng(np.random.SeedSequence([int(seed), 7919, int(hop_index)]))
         z = rng.standard_normal((REPORT_SAMPLES, 2))
         zt = rng.standard_normal(REPORT_SAMPLES)  # after the others: they do not depend on it
+        zl = rng.standard_normal((REPORT_SAMPLES, 3))  # likewise
+        launch = np.column_stack([
+            float(dispersions.launch_angle) * zl[:, 0],
+            float(dispersions.launch_heading) * zl[:, 1],
+            np.maximum(1.0 + float(dispersions.thrust_scale) * zl[:, 2], 0.05)])
         start_z = np.broadcast_to(np.asarray(start_z, dtype=float), (REPORT_SAMPLES,)).copy()
         return cls(q=float(q), speed_sigma=float(dispersions.launch_speed), z=z,
                    mu_shift=float(dispersions.restitution) * z[:, 1], start_z=start_z,
                    height_shift=float(dispersions.terrain_height) * zt,
-                   starts=None if starts is None else np.asarray(starts, dtype=float))
+                   starts=None if starts is None else np.asarray(starts, dtype=float),
+                   launch_errors=launch)
 
     def landing_speeds(self, speed, z_aim, g, n):
         """Landing speeds (m/s) of the first ``n`` outcomes for the launch speed ``speed``
@@ -355,9 +368,9 @@ def fly_outcomes(model, law, terrain, g, settings, *, launch_angle, speed, aim, 
     an estimated state it lands where it believes the aim is. So the outcomes are flown, as a
     campaign flies them (:func:`hopmission.guidance.batch.fly_batch` over the map raised by
     :func:`map_raise`, or :func:`hopmission.guidance.navigation.fly_navigated_batch` with
-    ``navigation``; launch speeds dispersed, every run from its start in
-    :attr:`RobustModel.starts`), and settled on the raised ground with their restitution
-    shifts (:func:`hopmission.planner.bounce.settle_many`).
+    ``navigation``; launch speed, elevation, heading and thrust scale dispersed, every run from
+    its start in :attr:`RobustModel.starts`), and settled on the raised ground with their
+    restitution shifts (:func:`hopmission.planner.bounce.settle_many`).
 
     Parameters
     ----------
@@ -410,14 +423,19 @@ def fly_outcomes(model, law, terrain, g, settings, *, launch_angle, speed, aim, 
     aim = np.asarray(aim, dtype=float)
     psi = np.arctan2(aim[1] - r0[:, 1], aim[0] - r0[:, 0])
     V = np.maximum(speed + model.speed_sigma * model.z[rows, 0], 0.01 * speed)
-    c = math.cos(launch_angle)
-    v0 = V[:, None] * np.stack([c * np.cos(psi), c * np.sin(psi),
-                                np.full(rows.size, math.sin(launch_angle))], axis=1)
+    gam = np.full(rows.size, float(launch_angle))
+    scale = None
+    if model.launch_errors is not None:
+        le = model.launch_errors[rows]
+        gam, psi, scale = gam + le[:, 0], psi + le[:, 1], le[:, 2]
+    c = np.cos(gam)
+    v0 = V[:, None] * np.stack([c * np.cos(psi), c * np.sin(psi), np.sin(gam)], axis=1)
     if navigation is not None:
         r0 = r0.copy()
         r0[:, 2] = terrain.height(r0[:, 0], r0[:, 1])  # at rest on the ground
         keep = np.isfinite(r0[:, 2])
         rows, r0, v0 = rows[keep], r0[keep], v0[keep]
+        scale = None if scale is None else scale[keep]
         if rows.size == 0:
             return out
     before = r0[:, 2] - terrain.height(r0[:, 0], r0[:, 1])
@@ -425,7 +443,8 @@ def fly_outcomes(model, law, terrain, g, settings, *, launch_angle, speed, aim, 
                      model.height_shift[rows])
     if navigation is None:
         bf = fly_batch(law, r0, v0, g, terrain.height, ground=terrain.ground(),
-                       ground_offset=lift, max_lateral_accel=max_lateral_accel,
+                       ground_offset=lift, thrust_scale=scale,
+                       max_lateral_accel=max_lateral_accel,
                        thruster_elevation=thruster_elevation)
     else:
         from hopmission.guidance.navigation import fly_navigated_runs
@@ -434,7 +453,8 @@ def fly_outcomes(model, law, terrain, g, settings, *, launch_angle, speed, aim, 
                                   None if carried is None else tuple(a[rows] for a in carried))
         bf = fly_navigated_runs(law, r0, v0, g, terrain.ground(), navigation, rng,
                                 knowledge=know, max_lateral_accel=max_lateral_accel,
-                                height=terrain.height, ground_offset=lift)
+                                height=terrain.height, ground_offset=lift,
+                                thrust_scale=scale)
     landed = np.flatnonzero(bf.status == LANDED)
     rl, vl = bf.landing_position[landed], bf.landing_velocity[landed]
     up = lift(landed, rl[:, 0], rl[:, 1])

@@ -260,22 +260,31 @@ def _by_waypoint(summary):
 def test_robust_mode_narrows_every_wide_waypoint_and_predicts_its_quantile(name):
     """Campaigns of the same seed in both modes: every waypoint whose nominal-mode p95 final
     error exceeds 1 m is reached with at most 0.6 of it in robust mode (through a via site
-    where the mission's ``planner.approach: auto`` finds one), and robust mode's predicted p95
-    is within 30 % of the measured one on every hop, via hops included."""
+    where the mission's ``planner.approach: auto`` finds one); robust mode's predicted p95 is
+    within 30 % of the measured one on every hop that lands on a waypoint, and on a via hop
+    (whose settle points can have a far mode of a few per cent, putting the p95 in the gap
+    between the modes) the share of runs beyond the predicted p95 is within 1-10 %."""
     runs = int(os.environ.get("HOPMISSION_ROBUST_RUNS", "1000"))
     m = load_mission(MISSIONS / f"{name}.yaml")
     assert m.planner.approach == "auto"
     nominal = dataclasses.replace(m, planner=dataclasses.replace(m.planner,
                                                                  objective="nominal"))
     s_nom = run_campaign(nominal, runs, seed=11, workers=1).summary()
-    s_rob = run_campaign(m, runs, seed=11, workers=1).summary()
+    c = run_campaign(m, runs, seed=11, workers=1)
+    s_rob = c.summary()
     wide = 0
     for hn, hr in zip(_by_waypoint(s_nom), _by_waypoint(s_rob), strict=True):
         assert hn["waypoint"] == hr["waypoint"]
         if hn["final_error_q"] > 1.0:
             wide += 1
             assert hr["final_error_q"] <= 0.6 * hn["final_error_q"], (hr["waypoint"], hn, hr)
-    assert wide >= 3  # the criterion is exercised, not vacuous
-    for hr in s_rob["hops"]:
         pred, meas = hr["predicted_final_error_q"], hr["final_error_q"]
         assert abs(meas - pred) <= 0.3 * pred, (hr["index"], meas, pred)
+    assert wide >= 3  # the criterion is exercised, not vacuous
+    assert s_rob["completed_rate"] == 1.0  # no approach leaves a run short of its waypoint
+    vias = [h for h in s_rob["hops"] if h["intermediate"]]
+    assert vias
+    for h in vias:
+        beyond = np.mean(~(c.table.data["final_error"][:, h["index"]]
+                           <= h["predicted_final_error_q"]))
+        assert 0.01 <= beyond <= 0.10, (h["index"], beyond)
