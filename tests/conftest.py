@@ -1,4 +1,5 @@
-"""Fixtures shared across the suite: the project's wheel and throwaway virtual environments."""
+"""Fixtures shared across the suite: the project's wheel, throwaway virtual environments, and
+the shipped missions planned and flown once."""
 
 from __future__ import annotations
 
@@ -65,3 +66,22 @@ def fresh_venv(tmp_path):
 def sh():
     """``sh(cmd, cwd=...)``: run a command (a list), fail the test with its output if it fails."""
     return _run
+
+
+_PLANNED: dict = {}
+
+
+@pytest.fixture(scope="session")
+def planned():
+    """``planned(path)``: the mission file at ``path`` planned and flown
+    (:func:`hopmission.run_mission`), once per test session -- several tests read the same
+    example's result, and a pinpoint example takes 10-17 s to plan."""
+    from hopmission import load_mission, run_mission
+
+    def get(path):
+        key = str(Path(path).resolve())
+        if key not in _PLANNED:
+            _PLANNED[key] = run_mission(load_mission(path))
+        return _PLANNED[key]
+
+    return get

@@ -16,8 +16,6 @@ from pathlib import Path
 
 import pytest
 
-from hopmission import load_mission, run_mission
-
 ROOT = Path(__file__).resolve().parents[1]
 GOLDEN = ROOT / "tests" / "data" / "golden"
 MISSIONS = sorted([*ROOT.glob("missions/*.yaml"), *ROOT.glob("missions/examples/*.yaml")])
@@ -51,8 +49,8 @@ def test_golden_covers_every_example():
 
 
 @pytest.mark.parametrize("path", MISSIONS, ids=lambda p: p.stem)
-def test_summary_matches_saved(path):
-    summary = run_mission(load_mission(path)).summary(recording=None)
+def test_summary_matches_saved(path, planned):
+    summary = planned(path).summary(recording=None)
     summary = json.loads(json.dumps(summary))  # the JSON the CLI prints
     saved = GOLDEN / f"{path.stem}.json"
     if os.environ.get("HOPMISSION_REGEN_GOLDEN"):

@@ -19,7 +19,7 @@ import pytest
 from hypothesis import HealthCheck, assume, event, given, settings
 from hypothesis import strategies as st
 
-from hopmission import InfeasibleHop, load_mission, run_mission
+from hopmission import InfeasibleHop, load_mission
 from hopmission.planner.choose import _Hop, choose_impact_angle, predict_chain
 from hopmission.planner.mission import parse_mission
 from hopmission.planner.pinpoint import TIE_FINAL, search
@@ -170,9 +170,8 @@ def test_search_respects_a_fixed_angle():
 
 
 @pytest.mark.parametrize("name", ["jacksboro-dem-traverse", "mars-points-traverse"])
-def test_every_hop_comes_to_rest_on_its_waypoint(name):
-    m = load_mission(MISSIONS / f"{name}.yaml")
-    hops = run_mission(m).runs[0].hops
+def test_every_hop_comes_to_rest_on_its_waypoint(name, planned):
+    hops = planned(MISSIONS / f"{name}.yaml").runs[0].hops
     assert len(hops) >= 6
     errors = [h.final_error for h in hops]
     assert max(errors) <= 0.3, errors

@@ -264,7 +264,7 @@ def test_robust_mode_narrows_every_wide_waypoint_and_predicts_its_quantile(name)
     within 30 % of the measured one on every hop that lands on a waypoint, and on a via hop
     (whose settle points can have a far mode of a few per cent, putting the p95 in the gap
     between the modes) the share of runs beyond the predicted p95 is within 1-10 %."""
-    runs = int(os.environ.get("HOPMISSION_ROBUST_RUNS", "1000"))
+    runs = int(os.environ.get("HOPMISSION_ROBUST_RUNS", "600"))  # bench_robust: 1,000
     m = load_mission(MISSIONS / f"{name}.yaml")
     assert m.planner.approach == "auto"
     nominal = dataclasses.replace(m, planner=dataclasses.replace(m.planner,

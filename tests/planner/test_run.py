@@ -25,16 +25,9 @@ MISSIONS = Path(__file__).resolve().parents[2] / "missions"
 
 
 @pytest.fixture(scope="module")
-def runs():
-    """Each example mission run once (module scope: shared by the tests below)."""
-    cache = {}
-
-    def get(name):
-        if name not in cache:
-            cache[name] = run_mission(load_mission(MISSIONS / name))
-        return cache[name]
-
-    return get
+def runs(planned):
+    """Each example mission run once (shared by the tests below and the rest of the suite)."""
+    return lambda name: planned(MISSIONS / name)
 
 
 def flat_drift(V, gamma, mu, g, stop):
