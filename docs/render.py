@@ -132,7 +132,10 @@ def screenshot(rrd, png, display, rerun):
     png.unlink(missing_ok=True)
     with tempfile.TemporaryDirectory() as runtime:
         os.chmod(runtime, 0o700)
-        env = dict(os.environ, DISPLAY=f":{display}", XDG_RUNTIME_DIR=runtime, LANG="C.UTF-8")
+        # RUST_LOG=error: the viewer shows its warnings (running in a container, software
+        # rendering) as notifications over the views
+        env = dict(os.environ, DISPLAY=f":{display}", XDG_RUNTIME_DIR=runtime, LANG="C.UTF-8",
+                   RUST_LOG="error")
         log_path = Path(runtime) / "viewer.log"
         with open(log_path, "w") as log:
             proc = subprocess.Popen(

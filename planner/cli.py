@@ -396,7 +396,8 @@ def format_campaign(summary, mission="<mission>"):
     w = summary.get("worst_run")
     if w is not None:
         what = (f"hop {w['hop']} settled {w['final_error']:.3f} m from its waypoint, the "
-                "largest final error of any hop" if w["completed"] else f"failed: {w['failure']}")
+                "largest final error of any hop onto a waypoint" if w["completed"]
+                else f"failed: {w['failure']}")
         lines.append(f"worst run {w['run']} ({what}); replay it with: hopmission plan "
                      f"{mission} --seed {w['seed']}")
     return "\n".join(lines)

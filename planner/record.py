@@ -998,7 +998,7 @@ def _log_hop_geometry(rec, run, slug, h, colour, size):
             [f.landing_position],
             colors=c,
             radii=2.5 * w,
-            labels=[f"{name}: intermediate site"] if h.intermediate else None,
+            labels=[f"{name}: via site"] if h.intermediate else None,
         ),
         static=True,
     )

@@ -586,8 +586,8 @@ def campaign_summary(c: Campaign, recording=None, rows=False):
     level adds the completion and success rates, the last hop's final error, ``mission_stats``
     (miss, drift and final error over every hop of every run; the control effort and the
     mission time of each completed run) and the worst run (with its seed, to replay it): the
-    run whose worst hop has the largest final error (``hop``, ``final_error``), or a failed
-    run if there is one.
+    run whose worst hop onto a waypoint (not a via site) has the largest final error (``hop``,
+    ``final_error``), or a failed run if there is one.
     Nothing in it depends on the number of workers.
     """
     t = c.table
@@ -633,10 +633,13 @@ def campaign_summary(c: Campaign, recording=None, rows=False):
     last = d["final_error"][:, H - 1] if H else np.zeros(0)
     worst = None
     if R and H:
-        # the worst run is the one with the worst hop (a failed run is worse than any)
-        per_run = np.max(d["final_error"], axis=1, initial=-np.inf, where=completed[:, None])
+        # the worst run is the one with the worst hop onto a waypoint (a via site's final error
+        # is not the mission's; a failed run is worse than any)
+        onto = np.array([not h.intermediate for h in c.nominal.hops])
+        fe = np.where(onto, d["final_error"], -np.inf)
+        per_run = np.max(fe, axis=1, initial=-np.inf, where=completed[:, None])
         j = int(np.argmax(np.where(completed, per_run, np.inf)))
-        k = int(np.argmax(d["final_error"][j])) if completed[j] else None
+        k = int(np.argmax(fe[j])) if completed[j] else None
         worst = {"run": int(t.runs[j]), "seed": int(t.seeds[j]),
                  "completed": bool(completed[j]), "hop": k,
                  "final_error": None if k is None else float(d["final_error"][j, k]),

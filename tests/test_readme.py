@@ -27,7 +27,7 @@ def test_python_api_example_runs(tmp_path, monkeypatch, capsys):
     assert [ln.split(":")[0] for ln in out[:3]] == ["gamma_f=-90", "gamma_f=-60", "gamma_f=-30"]
     drift = float(re.search(r"drift ([\d.]+) m", out[1]).group(1))
     assert abs(drift - 17.727) < 1e-3  # the 60° landing drifts as far as the 30° one
-    assert re.fullmatch(r"success \d+%; worst run \d+: hop \d \d+\.\d\d m off; replay: "
+    assert re.fullmatch(r"success \d+%; worst run \d+: hop \d+ \d+\.\d\d m off; replay: "
                         r"hopmission plan \.\.\. --seed \d+", out[3]), out[3]
 
 

@@ -100,7 +100,8 @@ def test_worst_run_is_the_one_with_the_worst_hop_and_replays(mission_file, capsy
                  "1", "--no-record", "-q"]) == 0
     out = capsys.readouterr().out
     m = re.search(r"worst run (\d+) \(hop (\d) settled ([\d.]+) m from its waypoint, the "
-                  r"largest final error of any hop\); replay it with: hopmission plan "
+                  r"largest final error of any hop onto a waypoint\); replay it with: "
+                  r"hopmission plan "
                   r"(\S+) --seed (\d+)", out)
     assert m, out
     run, hop, err, path, seed = m.groups()
