@@ -20,7 +20,8 @@ dispersed settle points (flown, with every launch error) start the last hop's, a
 hop's outcomes *flown* from them with its law -- the via hop's spread makes some of those
 starts metres off, and the last hop is launched at its planned speed, so a start too far for it
 leaves the robot held up by its thrust instead of landing. A candidate is acceptable when at
-most :data:`APPROACH_FAIL` of those outcomes fail to land and its last hop predicts at most
+most :data:`APPROACH_FAIL` of those outcomes fail to land, the via hop's outcomes do not put
+their quantile on a cliff (:data:`APPROACH_CLIFF`), and its last hop predicts at most
 :data:`APPROACH_GAIN` of the direct hop's quantile; the first one predicting at most
 :data:`APPROACH_GOOD` of it is taken at once, else the best acceptable one.
 """
@@ -44,6 +45,7 @@ __all__ = [
     "APPROACH_GOOD",
     "APPROACH_SHARES",
     "APPROACH_FAIL",
+    "APPROACH_CLIFF",
     "APPROACH_MIN",
     "APPROACH_BEARINGS",
 ]
@@ -59,6 +61,11 @@ APPROACH_GOOD = 0.25
 trying the others."""
 APPROACH_SHARES = (0.25, 0.4)
 """Distances of the via sites from the waypoint, as shares of the direct hop's length."""
+APPROACH_CLIFF = 2.0
+"""A candidate is refused when its via hop's settle points put the quantile on a cliff: their
+``planner.risk_quantile ± 0.02`` quantiles of the distance to the via site differ by more than
+this factor (a far mode of a few per cent just past it), so its predicted quantile would not be
+a stable prediction."""
 APPROACH_FAIL = 0.0
 """A candidate is refused when more than this share of its last hop's flown outcomes do not
 land: none of its 400 may fail."""
@@ -124,6 +131,17 @@ def _sites(m, start, target):
     return np.column_stack([x, y, z])[ok]
 
 
+def _cliff(via, site):
+    """Whether the via hop's predicted quantile sits on a cliff of its outcomes (see
+    :data:`APPROACH_CLIFF`)."""
+    e = np.hypot(via.settle_samples[:, 0] - site[0], via.settle_samples[:, 1] - site[1])
+    e = np.where(np.isfinite(e), e, np.inf)
+    q = float(via.risk_quantile)
+    with np.errstate(invalid="ignore"):  # between two outcomes that did not land: inf - inf
+        lo, hi = np.quantile(e, [max(q - 0.02, 0.0), min(q + 0.02, 1.0)])
+    return not hi <= APPROACH_CLIFF * lo
+
+
 def plan_approach(m, start, target, direct, *, fixed=None, hop_index=0, start_samples=None,
                   knowledge=None, navigation=None, start_knowledge=None):
     """The via site for the waypoint ``target``, or None when the direct hop is kept.
@@ -162,7 +180,10 @@ def plan_approach(m, start, target, direct, *, fixed=None, hop_index=0, start_sa
             via = choose_impact_angle(m, start, site, label=f"hop {hop_index}",
                                       start_samples=start_samples, hop_index=hop_index,
                                       knowledge=knowledge, navigation=navigation,
-                                      start_knowledge=start_knowledge)
+                                      start_knowledge=start_knowledge, flown=True)
+            if _cliff(via, site):  # refused before the last hop is planned
+                tried.append((site, math.inf))
+                continue
             last = choose_impact_angle(m, via.predicted.settle, target, fixed=fixed,
                                        label=f"hop {hop_index + 1}",
                                        start_samples=via.settle_samples,

@@ -160,3 +160,25 @@ def test_approach_errors_name_the_field_and_its_line():
                        match=r"planner\.approach: must be one of direct, auto, got 'sideways'"):
         parse_mission(RAMP.replace("APPROACH", "sideways"))
 
+
+
+def test_a_via_hop_whose_quantile_sits_on_a_cliff_of_its_outcomes_is_refused():
+    from types import SimpleNamespace
+
+    from hopmission.planner.approach import APPROACH_CLIFF, _cliff
+
+    rng = np.random.default_rng(3)
+    site = np.array([10.0, 5.0, 0.0])
+    near = site + np.column_stack([rng.normal(0, 0.3, (400, 2)), np.zeros(400)])
+    assert not _cliff(SimpleNamespace(settle_samples=near, risk_quantile=0.95), site)
+    # 6 % of the outcomes in a far mode 4 m off: the 93rd and 97th percentiles straddle it
+    far = near.copy()
+    far[:24, 0] += 4.0
+    e = np.hypot(*(far[:, :2] - site[:2]).T)
+    lo, hi = np.quantile(e, [0.93, 0.97])
+    assert hi > APPROACH_CLIFF * lo
+    assert _cliff(SimpleNamespace(settle_samples=far, risk_quantile=0.95), site)
+    # an outcome that does not land counts as infinitely far
+    lost = near.copy()
+    lost[:24] = np.nan
+    assert _cliff(SimpleNamespace(settle_samples=lost, risk_quantile=0.95), site)
