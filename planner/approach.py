@@ -20,8 +20,8 @@ dispersed settle points (flown, with every launch error) start the last hop's, a
 hop's outcomes *flown* from them with its law -- the via hop's spread makes some of those
 starts metres off, and the last hop is launched at its planned speed, so a start too far for it
 leaves the robot held up by its thrust instead of landing. A candidate is acceptable when at
-most :data:`APPROACH_FAIL` of those outcomes fail to land, the via hop's outcomes do not put
-their quantile on a cliff (:data:`APPROACH_CLIFF`), and its last hop predicts at most
+most :data:`APPROACH_FAIL` of those outcomes fail to land, neither hop's outcomes put their
+quantile on a cliff (:data:`APPROACH_CLIFF`), and its last hop predicts at most
 :data:`APPROACH_GAIN` of the direct hop's quantile; the first one predicting at most
 :data:`APPROACH_GOOD` of it is taken at once, else the best acceptable one.
 """
@@ -62,10 +62,10 @@ trying the others."""
 APPROACH_SHARES = (0.25, 0.4)
 """Distances of the via sites from the waypoint, as shares of the direct hop's length."""
 APPROACH_CLIFF = 2.0
-"""A candidate is refused when its via hop's settle points put the quantile on a cliff: their
-``planner.risk_quantile ± 0.02`` quantiles of the distance to the via site differ by more than
-this factor (a far mode of a few per cent just past it), so its predicted quantile would not be
-a stable prediction."""
+"""A candidate is refused when the settle points of its via hop or its last hop put the
+quantile on a cliff: their ``planner.risk_quantile ± 0.02`` quantiles of the distance to the
+hop's target differ by more than this factor (a far mode of a few per cent just past it), so the
+predicted quantile would not be a stable prediction."""
 APPROACH_FAIL = 0.0
 """A candidate is refused when more than this share of its last hop's flown outcomes do not
 land: none of its 400 may fail."""
@@ -131,12 +131,13 @@ def _sites(m, start, target):
     return np.column_stack([x, y, z])[ok]
 
 
-def _cliff(via, site):
-    """Whether the via hop's predicted quantile sits on a cliff of its outcomes (see
-    :data:`APPROACH_CLIFF`)."""
-    e = np.hypot(via.settle_samples[:, 0] - site[0], via.settle_samples[:, 1] - site[1])
+def _cliff(choice, target):
+    """Whether a hop's predicted quantile sits on a cliff of its outcomes (see
+    :data:`APPROACH_CLIFF`): ``choice`` its robust choice, ``target`` where it should settle."""
+    s = choice.settle_samples
+    e = np.hypot(s[:, 0] - target[0], s[:, 1] - target[1])
     e = np.where(np.isfinite(e), e, np.inf)
-    q = float(via.risk_quantile)
+    q = float(choice.risk_quantile)
     with np.errstate(invalid="ignore"):  # between two outcomes that did not land: inf - inf
         lo, hi = np.quantile(e, [max(q - 0.02, 0.0), min(q + 0.02, 1.0)])
     return not hi <= APPROACH_CLIFF * lo
@@ -196,7 +197,8 @@ def plan_approach(m, start, target, direct, *, fixed=None, hop_index=0, start_sa
             continue
         q = float(last.predicted_final_error_q)
         failed = float(np.mean(~np.isfinite(last.settle_samples[:, 0])))
-        q = q if math.isfinite(q) and failed <= APPROACH_FAIL else math.inf
+        ok = failed <= APPROACH_FAIL and not _cliff(last, target)
+        q = q if math.isfinite(q) and ok else math.inf
         tried.append((site, q))
         if best is None or q < best[0]:
             best = (q, site, via, last)
