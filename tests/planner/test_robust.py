@@ -257,7 +257,7 @@ def _by_waypoint(summary):
 
 
 @pytest.mark.parametrize("name", ["mars-points-traverse", "jacksboro-dem-traverse"])
-def test_robust_mode_narrows_every_wide_waypoint_and_predicts_its_quantile(name):
+def test_robust_mode_narrows_every_wide_waypoint_and_predicts_its_quantile(name, planned):
     """Campaigns of the same seed in both modes: every waypoint whose nominal-mode p95 final
     error exceeds 1 m is reached with at most 0.6 of it in robust mode (through a via site
     where the mission's ``planner.approach: auto`` finds one); robust mode's predicted p95 is
@@ -265,12 +265,13 @@ def test_robust_mode_narrows_every_wide_waypoint_and_predicts_its_quantile(name)
     (whose settle points can have a far mode of a few per cent, putting the p95 in the gap
     between the modes) the share of runs beyond the predicted p95 is within 1-10 %."""
     runs = int(os.environ.get("HOPMISSION_ROBUST_RUNS", "600"))  # bench_robust: 1,000
-    m = load_mission(MISSIONS / f"{name}.yaml")
+    path = MISSIONS / f"{name}.yaml"
+    m = load_mission(path)
     assert m.planner.approach == "auto"
     nominal = dataclasses.replace(m, planner=dataclasses.replace(m.planner,
                                                                  objective="nominal"))
     s_nom = run_campaign(nominal, runs, seed=11, workers=1).summary()
-    c = run_campaign(m, runs, seed=11, workers=1)
+    c = run_campaign(m, runs, seed=11, workers=1, nominal=planned(path))  # its robust plan
     s_rob = c.summary()
     wide = 0
     for hn, hr in zip(_by_waypoint(s_nom), _by_waypoint(s_rob), strict=True):
