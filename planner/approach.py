@@ -36,6 +36,7 @@ import numpy as np
 from hopmission.guidance import InfeasibleHop
 
 from .choose import ImpactChoice, choose_impact_angle
+from .robust import quantile
 
 __all__ = [
     "Approach",
@@ -138,9 +139,8 @@ def _cliff(choice, target):
     e = np.hypot(s[:, 0] - target[0], s[:, 1] - target[1])
     e = np.where(np.isfinite(e), e, np.inf)
     q = float(choice.risk_quantile)
-    with np.errstate(invalid="ignore"):  # between two outcomes that did not land: inf - inf
-        lo, hi = np.quantile(e, [max(q - 0.02, 0.0), min(q + 0.02, 1.0)])
-    return not hi <= APPROACH_CLIFF * lo
+    lo, hi = (float(quantile(e, p)) for p in (max(q - 0.02, 0.0), min(q + 0.02, 1.0)))
+    return not (math.isfinite(hi) and hi <= APPROACH_CLIFF * lo)
 
 
 def plan_approach(m, start, target, direct, *, fixed=None, hop_index=0, start_samples=None,

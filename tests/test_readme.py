@@ -41,6 +41,8 @@ def test_quick_start_is_two_commands_ci_runs():
 
 
 def test_readme_speaks_of_the_project_alone():
+    """The README names no planning documents, tracker items or working notes, nor a stale
+    placeholder or a retired mission key: the words below are what this check looks for."""
     text = README.read_text(encoding="utf-8")
     for word in ("CONTRACTS", "issue", "afternoon", "helper", "session", "<mission>",
                  "launch_dispersion"):
