@@ -36,6 +36,7 @@ import numpy as np
 from hopmission.guidance import InfeasibleHop
 
 from .choose import ImpactChoice, choose_impact_angle
+from .resolution import error_key, snap
 from .robust import quantile
 
 __all__ = [
@@ -125,7 +126,9 @@ def _sites(m, start, target):
         b0 = math.atan2(start[1] - W[1], start[0] - W[0])
     b = b0 + np.radians(APPROACH_BEARINGS)
     r, b = np.repeat(r, b.size), np.tile(b, r.size)
-    x, y = W[0] + r * np.cos(b), W[1] + r * np.sin(b)
+    # on the planner's lattice, so that every CPU tries the same sites
+    x = np.array([snap(v, W[0]) for v in (W[0] + r * np.cos(b)).tolist()])
+    y = np.array([snap(v, W[1]) for v in (W[1] + r * np.sin(b)).tolist()])
     z = np.asarray(terrain.height(x, y), float)
     ok = np.isfinite(z)
     ok[ok] = terrain.slope_at(x[ok], y[ok]) <= m.planner.max_landing_slope
@@ -200,7 +203,7 @@ def plan_approach(m, start, target, direct, *, fixed=None, hop_index=0, start_sa
         ok = failed <= APPROACH_FAIL and not _cliff(last, target)
         q = q if math.isfinite(q) and ok else math.inf
         tried.append((site, q))
-        if best is None or q < best[0]:
+        if best is None or error_key(q) < error_key(best[0]):
             best = (q, site, via, last)
         if q <= APPROACH_GOOD * q0:
             break

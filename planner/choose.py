@@ -60,7 +60,8 @@ from .bounce import Bounces, BounceSettings, impact_velocity, settle, settle_end
 from .errors import MissionError
 from .mission import Dispersions
 from .pinpoint import SEEDS as pinpoint_seeds
-from .pinpoint import PinpointSearch, search
+from .pinpoint import PinpointSearch, rank, search
+from .resolution import effort_key, error_key, snap_gamma
 from .robust import REPORT_SAMPLES, SEARCH_SAMPLES, RobustModel, fly_outcomes, quantile
 from .terrain import Terrain
 
@@ -388,7 +389,7 @@ def _scan(hop, lo, hi, extra, label):
     d0 = math.ceil(math.degrees(lo) - 1e-9)
     d1 = math.floor(math.degrees(hi) + 1e-9)
     grid = [math.radians(d) for d in range(d0, d1 + 1)]
-    gam = sorted(set([lo, hi] + grid + [e for e in extra if lo <= e <= hi]))
+    gam = sorted({snap_gamma(e) for e in [lo, hi, *grid, *(e for e in extra if lo <= e <= hi)]})
     drift = np.array([hop.drift(x, label) for x in gam])
     return np.array(gam), drift
 
@@ -400,7 +401,7 @@ def _refine(hop, gam, drift, lo, hi, label):
     a best angle the drift is known on a 0.25°, then 0.05°, then 0.01° lattice."""
     known = dict(zip(gam.tolist(), drift.tolist(), strict=True))
     for step, half in _LEVELS:
-        finite = [(d, g) for g, d in known.items() if math.isfinite(d)]
+        finite = [(error_key(d), g) for g, d in known.items() if math.isfinite(d)]
         if not finite:
             break
         new = set()
@@ -425,16 +426,18 @@ def _pick(hop, gam, drift, curve, ballistic):
     planned and the cheaper is taken. ``curve()`` gives the candidate curve ``(γ_f, effort)``;
     it is only planned when there is a tie to break and no unguided arc to centre on.
     """
-    drift = drift.copy()
-    centre = ballistic
-    while np.isfinite(drift).any():
-        dmin = float(np.min(drift[np.isfinite(drift)]))
-        ties = np.flatnonzero(drift <= dmin + TIE_DRIFT)
+    keys = np.array([error_key(d) for d in drift.tolist()], dtype=np.int64)
+    centre = None if ballistic is None else snap_gamma(ballistic)
+    while (keys < error_key(math.inf)).any():
+        kmin = int(keys.min())
+        ties = np.flatnonzero(keys <= kmin + error_key(TIE_DRIFT))
         if centre is None and ties.size > 1:
             curve_g, curve_e = curve()
             ok = np.isfinite(curve_e)
             if ok.any():
-                centre = float(curve_g[ok][np.argmin(curve_e[ok])])
+                cheapest = min(zip(curve_g[ok].tolist(), curve_e[ok].tolist(), strict=True),
+                               key=lambda t: (effort_key(t[1]), t[0]))
+                centre = snap_gamma(cheapest[0])
             else:
                 centre = 0.5 * (gam[0] + gam[-1])
         if centre is None:  # a single least-drift angle: nothing to break
@@ -448,11 +451,11 @@ def _pick(hop, gam, drift, curve, ballistic):
         if above.size:
             picks.append(int(above[np.argmin(gam[above])]))
         efforts = [(hop.plan_effort(float(gam[i])), i) for i in picks]
-        good = [(e, i) for e, i in efforts if math.isfinite(e)]
+        good = [(effort_key(e), i, e) for e, i in efforts if math.isfinite(e)]
         if good:
-            e, i = min(good)
+            _, i, e = min(good)
             return float(gam[i]), e
-        drift[picks] = math.inf
+        keys[picks] = error_key(math.inf)
     if hop.launch_blocked:
         raise InfeasibleHop(hop.launch_blocked)
     raise InfeasibleHop(
@@ -827,7 +830,8 @@ def _pinpoint(hop, target, fixed, lo, hi, label, robust=None, knowledge=None, se
     if robust is not None:
         # the same global search on the robust objective, seeded also by every pair the
         # nominal search found within ROBUST_NOMINAL (most of the lattice is outside it)
-        inside = [(c.aim, c.gamma_f) for c in found.evaluated if c.error <= ROBUST_NOMINAL]
+        inside = [(c.aim, c.gamma_f) for c in found.evaluated
+                  if error_key(c.error) <= error_key(ROBUST_NOMINAL)]
         stride = max(1, math.ceil(len(inside) / ROBUST_INSIDE))
         inside = [(c.aim, c.gamma_f) for c in found.ranked] + inside[::stride]
         found = search(robust_many, W, lo, hi, fixed=fixed, radius=found.radius,
@@ -837,8 +841,7 @@ def _pinpoint(hop, target, fixed, lo, hi, label, robust=None, knowledge=None, se
     # baseline's whole degrees are among them, so the choice is never predicted worse than the
     # best flyable angle aimed at the waypoint, unless _MAX_PLANS plans all fail)
     ties = found.ties()
-    rest = sorted((c for c in found.evaluated if math.isfinite(c.error)),
-                  key=lambda c: (c.error, c.gamma_f))
+    rest = sorted((c for c in found.evaluated if math.isfinite(c.error)), key=rank)
     tried = set()
     for group in (ties, rest):
         flyable = []
@@ -855,7 +858,7 @@ def _pinpoint(hop, target, fixed, lo, hi, label, robust=None, knowledge=None, se
                 if group is rest:
                     break
         if flyable:
-            e, _, c = min(flyable, key=lambda t: (t[0], t[1]))
+            e, _, c = min(flyable, key=lambda t: (effort_key(t[0]), rank(t[2])))
             at(c.aim)
             q, samples, known = math.nan, None, None
             if robust is not None and (fly or np.any(robust.height_shift != 0.0)

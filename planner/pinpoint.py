@@ -32,6 +32,12 @@ Candidates whose error is within :data:`TIE_FINAL` of the least (and no worse th
 baseline) are ties, broken by the lower planned effort (the caller plans them). The error
 function is pluggable: ``objective(aim_xy, gamma_f)`` may return the nominal error or a
 quantile over dispersed outcomes (robust mode).
+
+Every aim the search evaluates lies on the lattice of :mod:`hopmission.planner.resolution` (a
+10 µm grid anchored at the waypoint; the unguided arc's angle is put on the 1e-6° lattice of
+angles), and errors are compared by :func:`~hopmission.planner.resolution.error_key` (1 µm
+steps), ties going to the lower angle, then the lower aim: the search takes the same path on
+every CPU, whatever the last bits of its figures.
 """
 
 from __future__ import annotations
@@ -39,6 +45,8 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+
+from .resolution import error_key, snap, snap_aim, snap_gamma
 
 __all__ = ["TIE_FINAL", "Candidate", "PinpointSearch", "search", "refine"]
 
@@ -104,22 +112,40 @@ class PinpointSearch:
         finite = [c for c in self.ranked if math.isfinite(c.error)]
         if not finite:
             return []
-        best = finite[0].error
-        bound = min(best + TIE_FINAL, max(self.baseline.error, best))
-        return [c for c in finite if c.error <= bound]
+        best = error_key(finite[0].error)
+        bound = min(best + error_key(TIE_FINAL), max(error_key(self.baseline.error), best))
+        return [c for c in finite if error_key(c.error) <= bound]
+
+
+def rank(c):
+    """The order of candidates: least error (at the planner's resolution) first, then the lower
+    angle, then the lower aim."""
+    return (error_key(c.error), c.gamma_f, c.aim)
 
 
 class _Evaluator:
-    """Memoised objective of pairs: ``many(pairs)`` evaluates the new ones in one batch."""
+    """Memoised objective of pairs: ``many(pairs)`` evaluates the new ones in one batch.
 
-    def __init__(self, objective_many):
+    ``pair(aim, gamma_f)`` puts a pair on the lattice anchored at the waypoint ``W``; ``many``
+    evaluates the lattice pairs of what it is given, in that order."""
+
+    def __init__(self, objective_many, W):
         self.objective_many = objective_many
+        self.W = W
         self.memo = {}
         self.settles = {}
         self.evaluated = []
 
+    def pair(self, aim, g):
+        """``(aim, g)`` with the aim on the lattice: ``((x, y), γ_f)``. The angles need no
+        snapping here: the search makes them from lattice angles by exact arithmetic (halved
+        steps of a degree), and the one computed angle, the unguided arc's, is snapped where
+        it enters."""
+        return snap_aim(aim, self.W), float(g)
+
     def many(self, pairs):
         memo = self.memo
+        pairs = [self.pair(a, g) for a, g in pairs]
         new = list(dict.fromkeys(p for p in pairs if (p[0][0], p[0][1], p[1]) not in memo))
         if new:
             for (aim, g), (e, s) in zip(new, self.objective_many(new), strict=True):
@@ -168,13 +194,13 @@ def refine(objective_many, waypoint, starts, radius, lo, hi, *, fixed=False, rou
         ``baseline`` is the best of ``starts`` under the new objective.
     """
     W = (float(waypoint[0]), float(waypoint[1]))
-    ev = _Evaluator(objective_many)
-    pairs = [(c.aim, c.gamma_f) for c in starts]
+    ev = _Evaluator(objective_many, W)
+    radius = snap(float(radius))
+    pairs = [ev.pair(c.aim, c.gamma_f) for c in starts]
     scored = [Candidate(a, g, e) for (a, g), e in zip(pairs, ev.many(pairs), strict=True)]
     refined = _refine(ev, W, _distinct(scored, radius, seeds), radius, lo, hi, fixed, rounds)
-    ranked = sorted({(c.aim, c.gamma_f): c for c in [*refined, *scored]}.values(),
-                    key=lambda c: (c.error, c.gamma_f))
-    best_start = min(scored, key=lambda c: (c.error, c.gamma_f))
+    ranked = sorted({(c.aim, c.gamma_f): c for c in [*refined, *scored]}.values(), key=rank)
+    best_start = min(scored, key=rank)
     return PinpointSearch(ranked=ranked, baseline=best_start, radius=radius,
                           evaluated=ev.evaluated)
 
@@ -184,7 +210,7 @@ def _distinct(cands, radius, n=None):
     (2.5°) or aim (radius / 4)."""
     n = SEEDS if n is None else n
     seeds = []
-    for c in sorted((c for c in cands if math.isfinite(c.error)), key=lambda c: c.error):
+    for c in sorted((c for c in cands if math.isfinite(c.error)), key=rank):
         if all(abs(c.gamma_f - s.gamma_f) > math.radians(2.5)
                or math.hypot(c.aim[0] - s.aim[0], c.aim[1] - s.aim[1]) > radius / 4
                for s in seeds):
@@ -250,17 +276,17 @@ def search(
     PinpointSearch
     """
     W = (float(waypoint[0]), float(waypoint[1]))
-    ev = _Evaluator(objective_many)
+    ev = _Evaluator(objective_many, W)
     f_many, settle_xy, evaluated = ev.many, ev.settle_xy, ev.evaluated
 
     if fixed is not None:
         gammas = [float(fixed)]
         lo = hi = float(fixed)
     else:
-        gammas = _whole_degrees(lo, hi, extra_gammas)
+        gammas = _whole_degrees(lo, hi, [snap_gamma(g) for g in extra_gammas])
     base = [Candidate(W, g, e) for g, e in zip(gammas, f_many([(W, g) for g in gammas]),
                                                strict=True)]
-    baseline = min(base, key=lambda c: (c.error, c.gamma_f))
+    baseline = min(base, key=rank)
     drifts = []
     for g in gammas:
         s = settle_xy(W, g)
@@ -272,15 +298,16 @@ def search(
         radius = min(1.25 * max(math.hypot(dx, dy) for _, dx, dy in drifts) + 0.25, max_radius)
     else:  # the waypoint itself is no landing site (too steep, say): look around it
         radius = min(_NO_DRIFT_RADIUS, max_radius)
+    radius = snap(radius)
     f_many(list(extra_pairs))
 
     # seeds: the fixed-point path's first two steps for every angle, and a polar lattice
-    first = [((W[0] - dx, W[1] - dy), g) for g, dx, dy in drifts]
+    first = [ev.pair((W[0] - dx, W[1] - dy), g) for g, dx, dy in drifts]
     second = []
     for (a1, g), e in zip(first, f_many(first), strict=True):
         s = settle_xy(a1, g) if e < math.inf else None
         if s is not None:
-            second.append(((a1[0] - (s[0] - W[0]), a1[1] - (s[1] - W[1])), g))
+            second.append(ev.pair((a1[0] - (s[0] - W[0]), a1[1] - (s[1] - W[1])), g))
     f_many(second)
     lattice_g = gammas if fixed is not None else sorted(
         {g for g in gammas if round(math.degrees(g)) % _LATTICE_STEP_DEG == 0} | {baseline.gamma_f})
@@ -289,7 +316,7 @@ def search(
         r = radius * k / _RINGS
         for j in range(8 * k):
             t = 2.0 * math.pi * (j + 0.5 * (k % 2)) / (8 * k)
-            aim = (W[0] + r * math.cos(t), W[1] + r * math.sin(t))
+            aim = snap_aim((W[0] + r * math.cos(t), W[1] + r * math.sin(t)), W)
             lattice += [(aim, g) for g in lattice_g]
     f_many(lattice)
 
@@ -297,8 +324,7 @@ def search(
     starts = _distinct(evaluated, radius, seeds)
     refined = _refine(ev, W, starts, radius, lo, hi, fixed is not None,
                       resolution=resolution)
-    ranked = sorted({(c.aim, c.gamma_f): c for c in [*refined, baseline]}.values(),
-                    key=lambda c: (c.error, c.gamma_f))
+    ranked = sorted({(c.aim, c.gamma_f): c for c in [*refined, baseline]}.values(), key=rank)
     return PinpointSearch(ranked=ranked, baseline=baseline, radius=radius, evaluated=evaluated)
 
 
@@ -328,10 +354,12 @@ def _refine(ev, W, seeds, radius, lo, hi, fixed_gamma, rounds=None, resolution=1
             if not fixed_gamma:
                 polls += [((ax, ay), min(hi, g + hg)), ((ax, ay), max(lo, g - hg))]
             spans.append((first, len(polls)))
+        polls = [ev.pair(a, g) for a, g in polls]
         errors = ev.many(polls)
         for st, (i0, i1) in zip(active, spans, strict=True):
-            e, i = min((errors[i], i) for i in range(i0, i1))
-            if e < st[0].error:
+            e, i = min((error_key(errors[i]), i) for i in range(i0, i1))
+            e = errors[i]
+            if error_key(e) < error_key(st[0].error):
                 st[0] = Candidate(polls[i][0], polls[i][1], e)
             else:
                 st[1] *= 0.5

@@ -51,10 +51,18 @@ hop's JSON summary):
 ``max_bounces``             ``bounces``                                     count
 ==========================  ==============================================  =========
 
-Every hop is checked, including hops inserted by routing or an approach. The items carry the
-``mission`` marker (``pytest -m mission`` / ``-m "not mission"``) and record every checked figure in
-``user_properties`` (``--junitxml``). ``--hopmission-seed N`` overrides the seed the runs are
-flown with (default: the mission's ``seed``, else 0, as ``hopmission plan``).
+Every hop is checked, including hops inserted by routing or an approach.
+
+A mission file is planned once per pytest process for each content and seed: the items of
+its variants, and tests that ask for the same mission through the ``planned_mission`` fixture
+(:func:`planned_mission`: ``planned_mission(path, seed=None) -> MissionResult``), share one
+:func:`~hopmission.planner.run.run_mission` of it, keyed by the file's resolved path, a hash of
+its bytes and the seed (a terrain data file changed during the session is not noticed).
+
+The items carry the ``mission`` marker (``pytest -m mission`` / ``-m "not mission"``) and
+record every checked figure in ``user_properties`` (``--junitxml``). ``--hopmission-seed N``
+overrides the seed the runs are flown with (default: the mission's ``seed``, else 0, as
+``hopmission plan``).
 """
 
 from __future__ import annotations
@@ -74,7 +82,8 @@ from .expect import THRESHOLDS
 # mission item runs: with the entry point installed this module is loaded by every pytest run
 # in the environment.
 
-__all__ = ["MissionFile", "MissionItem", "ExpectationFailed", "check_expectations"]
+__all__ = ["MissionFile", "MissionItem", "ExpectationFailed", "check_expectations",
+           "planned_mission"]
 
 #  Mission files are at most this large (the loader's limit,
 # :data:`hopmission.planner.mission.MAX_BYTES`).
@@ -342,6 +351,56 @@ def check_expectations(expect, hops, prefix=""):
 
 
 # --------------------------------------------------------------------------------------------
+# One plan of each mission per process
+# --------------------------------------------------------------------------------------------
+
+_PLANNED: dict = {}
+
+
+def _content_key(path, seed):
+    import hashlib
+
+    path = Path(path).resolve()
+    return str(path), hashlib.sha256(path.read_bytes()).hexdigest(), seed
+
+
+def planned_mission(path, seed=None, *, mission=None):
+    """The mission file at ``path`` planned and flown, once per process for each content.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The mission file.
+    seed : int, optional
+        The seed the runs are flown with (default: the mission's ``seed``, else 0, as
+        ``hopmission plan``).
+    mission : hopmission.planner.mission.Mission, optional
+        The file already loaded (it is loaded from ``path`` otherwise).
+
+    Returns
+    -------
+    hopmission.planner.run.MissionResult
+        Shared by every caller with the same file bytes and seed: treat it as read-only.
+    """
+    from .mission import load_mission
+    from .run import run_mission
+
+    key = _content_key(path, seed)
+    if key not in _PLANNED:
+        m = load_mission(path) if mission is None else mission
+        s = seed if seed is not None else (m.seed if m.seed is not None else 0)
+        _PLANNED[key] = run_mission(m, seed=s)
+    return _PLANNED[key]
+
+
+@pytest.fixture(scope="session", name="planned_mission")
+def _planned_mission_fixture():
+    """``planned_mission(path, seed=None)``: a mission file planned and flown once per test
+    process (:func:`planned_mission`)."""
+    return planned_mission
+
+
+# --------------------------------------------------------------------------------------------
 # Collector and items
 # --------------------------------------------------------------------------------------------
 
@@ -402,10 +461,11 @@ class MissionItem(pytest.Item):
         seed = self.config.getoption("hopmission_seed", None)
         if seed is None:
             seed = base.seed if base.seed is not None else 0
+        key = _content_key(self.path, seed)
         if self.label is None:
             # The mission, or (when the variants could not be read before loading) all of
             # its variants in one item.
-            result = run_mission(base, seed=seed)
+            result = planned_mission(self.path, seed, mission=base)
             lines = []
             for run in result.runs:
                 prefix = "" if run.label is None else f"{run.label}: "
@@ -419,9 +479,13 @@ class MissionItem(pytest.Item):
             if variant.mission.expect is None:
                 pytest.skip(f"variant {self.label!r} has no expect: thresholds")
             # A variant's mission has no variants of its own: flying it alone with the base
-            # seed is the variant's run of run_mission(base) (each run starts a fresh RNG).
-            result = run_mission(variant.mission, seed=seed)
-            (run,) = result.runs
+            # seed is the variant's run of run_mission(base) (each run starts a fresh RNG),
+            # so the whole mission's run is taken where it was planned already.
+            whole = _PLANNED.get(key)
+            if whole is not None:
+                (run,) = [r for r in whole.runs if r.label == self.label]
+            else:
+                (run,) = run_mission(variant.mission, seed=seed).runs
             lines, figures = check_expectations(variant.mission.expect, run.hops)
             self.user_properties.extend(figures)
         if lines:

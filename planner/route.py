@@ -16,7 +16,9 @@ Otherwise, with ``planner.routing: auto``, the hop becomes a path in a graph (:m
   ``planner.impact_angle_range_deg`` or grazing the ground, or whose chain leaves the terrain are
   left out;
 * **weights**: ``effort + DRIFT_WEIGHT × drift + HOP_WEIGHT`` (m²/s³), so the route trades
-  thruster effort, predicted drift and the number of hops;
+  thruster effort, predicted drift and the number of hops; kept as integers in steps of
+  :data:`~hopmission.planner.resolution.ERROR_RESOLUTION`, so that the shortest path is exact
+  arithmetic and the same on every CPU;
 * the **route** is the shortest weighted path (Dijkstra). Every hop of it is then flown like
   any other, with its own impact-angle choice: that choice can only lower the drift, and the
   unguided angle the edge was judged on stays available to it.
@@ -41,6 +43,7 @@ from hopmission.guidance.flight import MIN_SURFACE_ANGLE, surface_angle
 from .approach import plan_approach
 from .bounce import settle
 from .choose import choose_impact_angle
+from .resolution import ERROR_RESOLUTION, error_key
 from .results import Event
 
 if TYPE_CHECKING:  # networkx is imported when a hop is routed
@@ -69,8 +72,9 @@ class RouteGraph:
     Attributes
     ----------
     graph : networkx.DiGraph
-        Nodes are ints with attribute ``pos`` (3,); edges carry ``weight``, ``effort``,
-        ``drift``, ``speed`` and ``gamma_f`` (the unguided arc's impact angle, rad).
+        Nodes are ints with attribute ``pos`` (3,); edges carry ``weight`` (an int, in steps of
+        :data:`~hopmission.planner.resolution.ERROR_RESOLUTION`), ``effort``, ``drift``,
+        ``speed`` and ``gamma_f`` (the unguided arc's impact angle, rad).
     start, target : int
         Node ids of the hop's start and its waypoint.
     """
@@ -80,9 +84,9 @@ class RouteGraph:
     target: int
 
     def path_cost(self, path):
-        """Total weight of a node path."""
+        """Total weight of a node path (m²/s³)."""
         edges = zip(path, path[1:], strict=False)
-        return float(sum(self.graph.edges[a, b]["weight"] for a, b in edges))
+        return ERROR_RESOLUTION * sum(self.graph.edges[a, b]["weight"] for a, b in edges)
 
 
 def direct_problem(m, start, target):
@@ -218,7 +222,9 @@ def build_graph(m, start, target, label="hop"):
         G.add_edge(
             i,
             j,
-            weight=effort + DRIFT_WEIGHT * drift + HOP_WEIGHT,
+            # in whole steps of the planner's resolution: integer path lengths, so that the
+            # shortest path does not depend on the last bits of the drifts
+            weight=error_key(effort + DRIFT_WEIGHT * drift + HOP_WEIGHT),
             effort=effort,
             drift=drift,
             speed=speed,

@@ -68,20 +68,10 @@ def sh():
     return _run
 
 
-_PLANNED: dict = {}
-
-
 @pytest.fixture(scope="session")
-def planned():
+def planned(planned_mission):
     """``planned(path)``: the mission file at ``path`` planned and flown
-    (:func:`hopmission.run_mission`), once per test session -- several tests read the same
-    example's result, and a pinpoint example takes 10-17 s to plan."""
-    from hopmission import load_mission, run_mission
-
-    def get(path):
-        key = str(Path(path).resolve())
-        if key not in _PLANNED:
-            _PLANNED[key] = run_mission(load_mission(path))
-        return _PLANNED[key]
-
-    return get
+    (:func:`hopmission.run_mission`), once per test process -- several tests read the same
+    example's result, a pinpoint example takes 10-17 s to plan, and the mission items of
+    ``missions/`` take theirs from the same plan (the plugin's ``planned_mission``)."""
+    return lambda path: planned_mission(path)

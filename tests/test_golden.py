@@ -1,10 +1,29 @@
-"""Every example mission's JSON summary against its saved copy (tests/data/golden).
+"""Every example mission's JSON summary against its saved copy (tests/data/golden), planned on
+this CPU and on an emulated other one.
 
-The saved summaries pin the numbers users see: a change to the code that moves any figure of
-any example mission by more than 1e-9 (absolute, or relative for figures above 1) fails here,
-and the failure names the mission and the JSON path of the first difference. A change that is
-meant to move them regenerates the files with ``HOPMISSION_REGEN_GOLDEN=1 python -m pytest
-tests/test_golden.py`` and says why in its commit message.
+The saved summaries pin the numbers users see, as any x86-64 CPU computes them. numpy's SIMD
+kernels differ from one CPU to another in their last bits, so the comparison is at tolerances
+that come from the solvers, and a choice is judged by what it achieves:
+
+* **exactly**: the keys, strings, booleans and the hop sequence (index, variant, waypoint,
+  ``intermediate``, target) -- a different sequence of hops is never a tie;
+* **a hop whose choice and start match the saved one** (aim and ``γ_f`` command within
+  :data:`CHOICE_TOL`: the planner puts them on a 10 µm / 1e-6° lattice, so on any CPU they are
+  equal or at least a lattice step apart; start within :data:`START_TOL`): every number to
+  :data:`RTOL` relative, at least :data:`ATOL` in its unit. ``RTOL`` is the flight
+  integrator's ``rtol`` (1e-6), the loosest solver tolerance a figure passes through (the
+  plan's Newton iterations stop at 1e-10, the contact root at 1e-12): two CPUs whose adaptive
+  steps part ways agree to it. Integer counts (``bounces``) exactly;
+* **any other hop** -- a genuinely equal candidate chosen instead, or a start moved by an
+  earlier such hop -- by what it achieves: ``final_error`` and ``predicted_final_error`` within
+  :data:`ACHIEVE_ERROR` (1 cm, the planner's own tie band ``TIE_FINAL``), the robust quantile
+  within 1 cm or 5 %, ``miss`` within 1 mm, and the effort within 10 %.
+
+A change that is meant to move the saved figures regenerates the files with
+``HOPMISSION_REGEN_GOLDEN=1 python -m pytest tests/test_golden.py`` and says why in its commit
+message. Plans being the same on every CPU, bit for bit in their choices, is what
+``bench.bench_cpu`` measures; byte-identical campaigns on one machine are tested in
+tests/planner/test_campaign.py.
 """
 
 from __future__ import annotations
@@ -12,36 +31,124 @@ from __future__ import annotations
 import json
 import math
 import os
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
 
+from bench.cpu import emulated_below_top
+
 ROOT = Path(__file__).resolve().parents[1]
 GOLDEN = ROOT / "tests" / "data" / "golden"
 MISSIONS = sorted([*ROOT.glob("missions/*.yaml"), *ROOT.glob("missions/examples/*.yaml")])
-TOL = 1e-9
+
+RTOL = 1e-6
+"""Relative tolerance of a continuous figure of a matching hop (the flight's rtol)."""
+ATOL = 1e-6
+"""Absolute floor of that tolerance, in the figure's unit (m, m/s, s, degrees, m²/s³)."""
+CHOICE_TOL = 1e-7
+"""A hop's choice matches when its aim (m) and ``γ_f`` command (degrees) are this close."""
+START_TOL = 1e-6
+"""A hop's start matches when it is this close (m)."""
+ACHIEVE_ERROR = 0.01
+"""Final errors (m) of a hop compared by what it achieves."""
+ACHIEVE_MISS = 1e-3
+ACHIEVE_EFFORT = 0.10
 
 
-def differences(a, b, path="$"):
-    """The JSON paths where ``a`` and ``b`` differ (numbers to ``TOL``), first ones first."""
+def _num(x):
+    return isinstance(x, int | float) and not isinstance(x, bool)
+
+
+def _close(a, b, rtol=RTOL, atol=ATOL):
+    if isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b):
+        return True
+    return abs(a - b) <= max(atol, rtol * max(abs(a), abs(b)))
+
+
+def differences(a, b, path="$", rtol=RTOL, atol=ATOL):
+    """The JSON paths where ``a`` and ``b`` differ (numbers to ``rtol``/``atol``, integers
+    exactly), first ones first."""
     if isinstance(a, dict) and isinstance(b, dict):
         if a.keys() != b.keys():
             return [f"{path}: keys {sorted(a.keys() ^ b.keys())} differ"]
-        return [d for k in a for d in differences(a[k], b[k], f"{path}.{k}")]
+        return [d for k in a for d in differences(a[k], b[k], f"{path}.{k}", rtol, atol)]
     if isinstance(a, list) and isinstance(b, list):
         if len(a) != len(b):
             return [f"{path}: length {len(a)} != {len(b)}"]
         return [d for i, (x, y) in enumerate(zip(a, b, strict=True))
-                for d in differences(x, y, f"{path}[{i}]")]
-    num = (int, float)
-    if isinstance(a, num) and isinstance(b, num) and not isinstance(a, bool | type(None)) \
-            and not isinstance(b, bool):
-        if math.isnan(a) and math.isnan(b):
-            return []
-        if abs(a - b) <= TOL * max(1.0, abs(a), abs(b)):
-            return []
-        return [f"{path}: {a!r} != {b!r}"]
-    return [] if a == b else [f"{path}: {a!r} != {b!r}"]
+                for d in differences(x, y, f"{path}[{i}]", rtol, atol)]
+    if _num(a) and _num(b) and (isinstance(a, float) or isinstance(b, float)):
+        return [] if _close(a, b, rtol, atol) else [f"{path}: {a!r} != {b!r}"]
+    return [] if a == b and type(a) is type(b) else [f"{path}: {a!r} != {b!r}"]
+
+
+_SEQUENCE = ("index", "variant", "waypoint", "intermediate")
+
+
+def _matches(hop, saved):
+    """The hop's choice and start are the saved hop's."""
+    return (math.dist(hop["aim"], saved["aim"]) <= CHOICE_TOL
+            and abs(hop["impact_angle_cmd_deg"] - saved["impact_angle_cmd_deg"]) <= CHOICE_TOL
+            and math.dist(hop["start"], saved["start"]) <= START_TOL)
+
+
+def _achieves(hop, saved, path):
+    """Where a hop compared by what it achieves falls short of the saved one."""
+    out = []
+
+    def err(key, tol, rel=0.0):
+        a, b = hop[key], saved[key]
+        if a is None or b is None:
+            if a is not b:
+                out.append(f"{path}.{key}: {a!r} != {b!r}")
+        elif not abs(a - b) <= max(tol, rel * abs(b)):
+            out.append(f"{path}.{key}: {a!r} != {b!r} (compared by what it achieves)")
+
+    err("final_error", ACHIEVE_ERROR)
+    err("predicted_final_error", ACHIEVE_ERROR)
+    err("predicted_final_error_q", ACHIEVE_ERROR, 0.05)
+    if not hop["miss"] <= saved["miss"] + ACHIEVE_MISS:
+        out.append(f"{path}.miss: {hop['miss']!r} > {saved['miss']!r} + {ACHIEVE_MISS}")
+    if not hop["control_effort"] <= (1 + ACHIEVE_EFFORT) * saved["control_effort"] + 1e-3:
+        out.append(f"{path}.control_effort: {hop['control_effort']!r} against "
+                   f"{saved['control_effort']!r} (more than {ACHIEVE_EFFORT:.0%} above)")
+    for key in ("target", "settled", "objective", "impact_angle_mode"):
+        out += differences(hop[key], saved[key], f"{path}.{key}")
+    return out
+
+
+def compare(summary, saved):
+    """``(differences, hops compared by what they achieve)`` between a mission's summary and
+    its saved copy, by the rules of this module."""
+    head = {k: v for k, v in summary.items() if k != "hops"}
+    diff = differences(head, {k: v for k, v in saved.items() if k != "hops"})
+    hops, ref = summary["hops"], saved["hops"]
+    seq = [tuple(h[k] for k in _SEQUENCE) for h in hops]
+    if seq != [tuple(h[k] for k in _SEQUENCE) for h in ref]:
+        return diff + [f"$.hops: sequence {seq} != {[tuple(h[k] for k in _SEQUENCE) for h in ref]}"
+                       ], []
+    achieved = []
+    for i, (h, s) in enumerate(zip(hops, ref, strict=True)):
+        path = f"$.hops[{i}]"
+        if h["target"] != s["target"] and math.dist(h["target"], s["target"]) > START_TOL:
+            diff.append(f"{path}.target: {h['target']} != {s['target']}")
+        elif _matches(h, s):
+            diff += differences(h, s, path)
+        else:
+            achieved.append(i)
+            diff += _achieves(h, s, path)
+    return diff, achieved
+
+
+def _check(stem, summary, regen=False):
+    saved = GOLDEN / f"{stem}.json"
+    if regen and os.environ.get("HOPMISSION_REGEN_GOLDEN"):
+        saved.write_text(json.dumps(summary, indent=2) + "\n")
+    diff, achieved = compare(summary, json.loads(saved.read_text()))
+    assert not diff, f"{stem}: {len(diff)} difference(s), first: {diff[:3]}"
+    return achieved
 
 
 def test_golden_covers_every_example():
@@ -50,20 +157,93 @@ def test_golden_covers_every_example():
 
 @pytest.mark.parametrize("path", MISSIONS, ids=lambda p: p.stem)
 def test_summary_matches_saved(path, planned):
-    summary = planned(path).summary(recording=None)
-    summary = json.loads(json.dumps(summary))  # the JSON the CLI prints
-    saved = GOLDEN / f"{path.stem}.json"
-    if os.environ.get("HOPMISSION_REGEN_GOLDEN"):
-        saved.write_text(json.dumps(summary, indent=2) + "\n")
-    diff = differences(summary, json.loads(saved.read_text()))
-    assert not diff, f"{path.name}: {len(diff)} difference(s), first: {diff[:3]}"
+    summary = json.loads(json.dumps(planned(path).summary(recording=None)))  # the CLI's JSON
+    _check(path.stem, summary, regen=True)
+
+
+_EMULATED = emulated_below_top()
+
+_PLAN_ALL = """
+import json, sys
+import hopmission
+out = {}
+for p in sys.argv[1:]:
+    r = hopmission.run_mission(hopmission.load_mission(p))
+    out[p] = r.summary(recording=None)
+print(json.dumps(out))
+"""
+
+
+@pytest.fixture(scope="module")
+def emulated_summaries():
+    """Every example planned in a fresh interpreter whose numpy runs the kernels of a CPU one
+    level below this one (:func:`bench.cpu.emulated_below_top`)."""
+    env = dict(os.environ, NPY_DISABLE_CPU_FEATURES=_EMULATED)
+    p = subprocess.run([sys.executable, "-c", _PLAN_ALL, *map(str, MISSIONS)], env=env,
+                       capture_output=True, text=True, timeout=900, cwd=ROOT)
+    assert p.returncode == 0, p.stderr[-3000:]
+    return {Path(k).stem: v for k, v in json.loads(p.stdout).items()}
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(_EMULATED is None, reason="this CPU has only numpy's baseline kernels")
+@pytest.mark.parametrize("path", MISSIONS, ids=lambda p: p.stem)
+def test_another_cpu_plans_the_saved_summary_and_this_cpus_choices(path, planned,
+                                                                   emulated_summaries):
+    """Planned on an emulated other CPU, every example matches its saved summary, and makes
+    this CPU's choices: the same (aim, γ_f) on every hop, bit for bit."""
+    other = emulated_summaries[path.stem]
+    _check(path.stem, other)
+    here = json.loads(json.dumps(planned(path).summary(recording=None)))
+    diff, achieved = compare(other, here)
+    assert not diff, f"{path.stem}: {diff[:3]}"
+    moved = [(h["index"], h["aim"], s["aim"], h["impact_angle_cmd_deg"],
+              s["impact_angle_cmd_deg"]) for h, s in zip(other["hops"], here["hops"], strict=True)
+             if (h["aim"], h["impact_angle_cmd_deg"]) != (s["aim"], s["impact_angle_cmd_deg"])]
+    assert not moved, f"{path.stem}: choices differ on another CPU: {moved}"
+    assert not achieved
 
 
 def test_differences_finds_a_moved_figure():
-    a = {"hops": [{"miss": 1.0, "label": "x"}]}
-    assert differences(a, {"hops": [{"miss": 1.0 + 5e-10, "label": "x"}]}) == []
-    assert differences(a, {"hops": [{"miss": 1.0 + 5e-9, "label": "x"}]}) == [
-        "$.hops[0].miss: 1.0 != 1.000000005"]
-    assert differences(a, {"hops": [{"miss": 1.0, "label": "y"}]}) == [
+    a = {"hops": [{"miss": 1.0, "label": "x", "bounces": 3}]}
+    assert differences(a, {"hops": [{"miss": 1.0 + 5e-7, "label": "x", "bounces": 3}]}) == []
+    assert differences(a, {"hops": [{"miss": 1.0 + 5e-6, "label": "x", "bounces": 3}]}) == [
+        "$.hops[0].miss: 1.0 != 1.000005"]
+    assert differences(a, {"hops": [{"miss": 1.0, "label": "y", "bounces": 3}]}) == [
         "$.hops[0].label: 'x' != 'y'"]
+    assert differences(a, {"hops": [{"miss": 1.0, "label": "x", "bounces": 4}]}) == [
+        "$.hops[0].bounces: 3 != 4"]
     assert differences(a, {"hops": []}) == ["$.hops: length 1 != 0"]
+    # small figures: the absolute floor
+    assert differences({"x": 1e-9}, {"x": 5e-7}) == []
+    assert differences({"x": 0.0}, {"x": 2e-6}) == ["$.x: 0.0 != 2e-06"]
+
+
+def _hop(**kw):
+    h = {"index": 0, "variant": None, "waypoint": 1, "intermediate": False,
+         "start": [0.0, 0.0, 0.0], "target": [10.0, 0.0, 0.0], "aim": [9.0, 0.0, 0.0],
+         "impact_angle_cmd_deg": -60.0, "final_error": 0.02, "predicted_final_error": 0.015,
+         "predicted_final_error_q": None, "miss": 1e-4, "control_effort": 2.0,
+         "settled": True, "objective": "nominal", "impact_angle_mode": "auto", "bounces": 4}
+    h.update(kw)
+    return h
+
+
+def test_a_different_choice_is_judged_by_what_it_achieves():
+    saved = {"mission": "m", "hops": [_hop(), _hop(index=1, start=[10.0, 0.0, 0.0])]}
+    # another angle and aim achieving the same: a tie, and the next hop starts elsewhere
+    tie = {"mission": "m", "hops": [
+        _hop(aim=[9.01, 0.0, 0.0], impact_angle_cmd_deg=-61.0, final_error=0.025, bounces=5),
+        _hop(index=1, start=[10.005, 0.0, 0.0], final_error=0.021)]}
+    assert compare(tie, saved) == ([], [0, 1])
+    # the same, landing 2 cm worse: not a tie
+    worse = {"mission": "m", "hops": [_hop(aim=[9.01, 0.0, 0.0], final_error=0.045),
+                                      saved["hops"][1]]}
+    diff, _ = compare(worse, saved)
+    assert len(diff) == 1 and diff[0].startswith("$.hops[0].final_error: 0.045 != 0.02")
+    # a matching choice is held to the tight tolerance
+    close = {"mission": "m", "hops": [_hop(final_error=0.0201), saved["hops"][1]]}
+    assert compare(close, saved)[0] == ["$.hops[0].final_error: 0.0201 != 0.02"]
+    # another sequence of hops is never a tie
+    via = {"mission": "m", "hops": [_hop(intermediate=True), saved["hops"][1]]}
+    assert "sequence" in compare(via, saved)[0][0]

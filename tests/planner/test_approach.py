@@ -114,10 +114,13 @@ def test_candidate_sites_sit_around_the_direction_the_patch_falls_toward():
     nb = len(APPROACH_BEARINGS)
     assert len(sites) == len(APPROACH_SHARES) * nb
     r = np.hypot(sites[:, 0] - W[0], sites[:, 1] - W[1])
-    np.testing.assert_allclose(r, np.repeat(APPROACH_SHARES, nb) * 35.0, rtol=1e-12)
+    # on the planner's 10 µm lattice of aims
+    np.testing.assert_allclose(r, np.repeat(APPROACH_SHARES, nb) * 35.0, rtol=0, atol=1e-5)
+    np.testing.assert_array_equal(sites[:, :2], np.round((sites[:, :2] - W[:2]) / 1e-5) * 1e-5
+                                  + W[:2])
     bearing = np.degrees(np.arctan2(sites[:, 1] - W[1], sites[:, 0] - W[0]))
     np.testing.assert_allclose(bearing, np.tile(APPROACH_BEARINGS, len(APPROACH_SHARES)),
-                               atol=1e-9)  # downhill is +x
+                               atol=1e-4)  # downhill is +x
     assert np.all(sites[:, 2] < W[2])  # all below the waypoint: the last hop climbs
     # a hop already this short has nothing to shorten
     near = np.array([W[0] - 2.2, 0.0, float(m.terrain.height(W[0] - 2.2, 0.0))])

@@ -10,6 +10,7 @@ from hopmission.guidance import plan_hop
 from hopmission.guidance.flight import PLAN_ACCEL_MARGIN
 from hopmission.planner.choose import TIE_DRIFT, _Hop, choose_impact_angle, predict_chain
 from hopmission.planner.mission import load_mission
+from hopmission.planner.resolution import snap_gamma
 
 MISSIONS = Path(__file__).resolve().parents[2] / "missions"
 AUTO = ["lunar-heightmap-traverse.yaml", "mars-points-traverse.yaml",
@@ -80,7 +81,9 @@ def test_fixed_angle_keeps_the_whole_degree_scan_only():
     whole = {math.radians(d) for d in range(-90, -29)} | {lo, hi}
     scanned = set(c.scan_gamma.tolist())
     ballistic = _Hop(m, start, c.aim).ballistic_angle()
-    assert whole <= scanned and scanned - whole <= {ballistic}
+    # the unguided arc's angle on the planner's lattice of angles
+    assert whole <= scanned and scanned - whole <= {snap_gamma(ballistic)}
+    assert abs(snap_gamma(ballistic) - ballistic) <= math.radians(0.5e-6)
     assert np.all(np.isnan(c.curve_effort)) and c.curve_drift.shape == c.curve_gamma.shape
 
 

@@ -16,6 +16,7 @@ from hopmission.planner.choose import (
     predict_chain,
 )
 from hopmission.planner.mission import load_mission, parse_mission
+from hopmission.planner.resolution import ERROR_RESOLUTION
 from hopmission.planner.results import HOP_FIGURES
 from hopmission.planner.route import build_graph, direct_problem
 from hopmission.planner.run import run_mission
@@ -211,7 +212,9 @@ def test_blocked_hop_is_routed_and_the_route_is_the_cheapest_in_its_graph(runs):
     G = rg.graph
     route = nx.dijkstra_path(G, rg.start, rg.target, weight="weight")
     cost = rg.path_cost(route)
-    assert cost == pytest.approx(nx.bellman_ford_path_length(G, rg.start, rg.target), rel=1e-12)
+    # integer weights in steps of the planner's resolution: exact path lengths
+    length = nx.bellman_ford_path_length(G, rg.start, rg.target)
+    assert isinstance(length, int) and cost == ERROR_RESOLUTION * length
     alternatives = list(nx.all_simple_paths(G, rg.start, rg.target, cutoff=3))
     assert alternatives
     assert all(cost <= rg.path_cost(p) + 1e-9 for p in alternatives)
