@@ -22,7 +22,52 @@ no rerun until a function that needs them is called).
 
 from __future__ import annotations
 
-from hopmission.guidance.lazy import lazy_names
+import os as _os
+import sys as _sys
+
+#: The subpackages that live in the repository's top-level folders (see pyproject.toml).
+_CHECKOUT = {"hopmission.guidance": "guidance", "hopmission.planner": "planner",
+             "hopmission.examples": "missions"}
+
+
+class _CheckoutFinder:
+    """Finds ``hopmission.guidance``, ``.planner`` and ``.examples`` in a source checkout.
+
+    An installed ``hopmission`` holds its subpackages; the repository's own ``hopmission/``
+    folder does not (they stay in the top-level ``guidance/``, ``planner/`` and ``missions/``).
+    Python started in a clone's root finds that folder before any installed copy, so it must
+    resolve them too: this finder, added only when this package is such a folder, maps each to
+    its folder, as the editable install's finder does.
+    """
+
+    def __init__(self, root):
+        self.root = root
+
+    def find_spec(self, name, path=None, target=None):
+        folder = _CHECKOUT.get(name)
+        if folder is None:
+            return None
+        import importlib.util
+
+        where = _os.path.join(self.root, folder)
+        return importlib.util.spec_from_file_location(
+            name, _os.path.join(where, "__init__.py"), submodule_search_locations=[where])
+
+
+def _install_checkout_finder():
+    here = _os.path.dirname(_os.path.abspath(__file__))
+    root = _os.path.dirname(here)
+    if _os.path.isdir(_os.path.join(here, "guidance")):
+        return  # an installed copy: its subpackages are inside it
+    if not all(_os.path.isfile(_os.path.join(root, f, "__init__.py")) for f in _CHECKOUT.values()):
+        return
+    if not any(isinstance(f, _CheckoutFinder) for f in _sys.meta_path):
+        _sys.meta_path.append(_CheckoutFinder(root))
+
+
+_install_checkout_finder()
+
+from hopmission.guidance.lazy import lazy_names  # noqa: E402 -- found by the finder above
 
 __version__ = "0.2.0"
 

@@ -70,6 +70,35 @@ def test_installed_wheel_copies_and_flies_an_example(wheel, fresh_venv, tmp_path
     assert r.returncode == 2 and "exists" in r.stderr and "nothing written" in r.stderr
 
 
+@pytest.mark.slow
+def test_a_non_editable_install_works_from_the_clones_root(wheel, fresh_venv):
+    """``pip install .`` then Python started in the clone's root: the root ``hopmission/``
+    folder comes first on ``sys.path`` and must still find ``hopmission.guidance``,
+    ``.planner`` and ``.examples`` (in the top-level folders); the README's test command
+    collects the whole suite and runs from there."""
+    py = fresh_venv(wheel)
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME")}
+
+    def run(*args):
+        return subprocess.run([py, *args], cwd=ROOT, env=env, capture_output=True, text=True,
+                              timeout=600)
+
+    r = run("-m", "hopmission", "--version")
+    assert r.returncode == 0 and r.stdout.startswith("hopmission "), r.stderr
+    r = run("-c", "import hopmission.planner.cli as c, hopmission.examples as e, hopmission;"
+            "print(c.__file__); print(e.__file__); print(hopmission.list_examples()[0].name)")
+    assert r.returncode == 0, r.stderr
+    cli, examples, first = r.stdout.split()
+    assert Path(cli) == ROOT / "planner" / "cli.py"  # the checkout's code, found from its root
+    assert Path(examples) == ROOT / "missions" / "__init__.py" and first
+    r = run("-m", "pytest", "-q", "-p", "no:cacheprovider", "--collect-only")
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
+    assert "paper-case-1.yaml::gamma_f=-60" in r.stdout and "test_golden.py" in r.stdout
+    r = run("-m", "pytest", "-q", "-p", "no:cacheprovider", "tests/test_api.py",
+            "missions/paper-case-1.yaml")
+    assert r.returncode == 0 and " passed" in r.stdout, r.stdout[-2000:] + r.stderr[-2000:]
+
+
 def test_list_examples_names_every_mission_with_its_description():
     found = list_examples()
     assert sorted(e.path for e in found) == MISSIONS
