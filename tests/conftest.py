@@ -10,9 +10,47 @@ import sysconfig
 import venv
 from pathlib import Path
 
+import profiles  # noqa: F401 -- registers the suite's Hypothesis profiles (tests/profiles.py)
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
+
+
+def pytest_addoption(parser):
+    parser.addoption("--fuzz-report", metavar="DIR", default=None,
+                     help="tests/test_fuzz.py writes its counts and failing cases to DIR")
+
+
+#: The shipped missions that take seconds to plan (pinpoint searches over a DEM and a survey).
+#: A test on one of them -- a parametrisation naming it, or its mission item -- is ``slow``,
+#: and so is a test of the ``recorded`` fixture (every example, recorded).
+EXPENSIVE = {"jacksboro-dem-traverse", "mars-points-traverse"}
+
+
+def _names_expensive(item) -> bool:
+    if item.get_closest_marker("mission") is not None:
+        return Path(str(item.path)).stem in EXPENSIVE
+    if "recorded" in getattr(item, "fixturenames", ()):
+        return True
+    params = getattr(getattr(item, "callspec", None), "params", {})
+    return any(isinstance(v, str | Path) and Path(str(v)).stem.removesuffix(".yaml") in EXPENSIVE
+               for v in params.values())
+
+
+def pytest_collection_modifyitems(config, items):
+    """Marks, and the workers of pytest-xdist.
+
+    * ``slow`` on the tests of the :data:`EXPENSIVE` missions (the fast tier, ``-m "not
+      slow"``, leaves them out with the other ``slow`` tests);
+    * under pytest-xdist (``-n auto --dist loadgroup``, the README's command) the tests that
+      read the shipped missions' plans -- the ``planned`` fixture, and the mission items of
+      ``missions/`` -- run on one worker, which plans each example once; the rest are spread.
+    """
+    for item in items:
+        if _names_expensive(item):
+            item.add_marker(pytest.mark.slow)
+        if "planned" in getattr(item, "fixturenames", ()) or item.get_closest_marker("mission"):
+            item.add_marker(pytest.mark.xdist_group("planned"))
 
 
 def _run(cmd, **kw):

@@ -28,9 +28,10 @@ outcome is counted; failures are collected (not raised at the first one) and the
 the end listing them. Faults of the flight numerics that are known and outside the input layer
 are listed in :data:`KNOWN` and counted, not failed.
 
-Profiles: the default is fast (a few dozen cases); ``HOPMISSION_FUZZ=long`` runs at least
-5 000 mission files and 2 000 hops. ``HOPMISSION_FUZZ_REPORT=DIR`` writes the counts
-(``DIR/<test>.json``) and the YAML of every failing case there.
+Profiles (tests/profiles.py): the default is fast (a few dozen cases);
+``--hypothesis-profile=long`` runs 5 000 mission files, 2 000 hops and 100 runs of the
+executable, randomly seeded. ``--fuzz-report=DIR`` writes the counts (``DIR/<test>.json``) and
+the YAML of every failing case there.
 """
 
 from __future__ import annotations
@@ -58,19 +59,19 @@ import pytest
 import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from profiles import is_long
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = sorted([*ROOT.glob("missions/*.yaml"), *ROOT.glob("missions/examples/*.yaml")])
-LONG = os.environ.get("HOPMISSION_FUZZ", "") == "long"
-REPORT = os.environ.get("HOPMISSION_FUZZ_REPORT")
-_N = os.environ.get("HOPMISSION_FUZZ_EXAMPLES")  # a random run of N cases of each test
-N_FILES = int(_N) if _N else 5000 if LONG else 16
-N_HOPS = int(_N) if _N else 2000 if LONG else 8
-N_EXECUTABLE = max(1, int(_N) // 50) if _N else 100 if LONG else 1
-#: Random runs draw hops from the whole documented input space; the fast profile from the
-#: ordinary part of it (3-120 m hops, g 0.5-15 m/s², γ_i 20-75°, γ_f -85 to -20°, no fixed
-#: launch speed, no min_effort), so that CI stays fast and deterministic.
-EXTREME = LONG or bool(_N)
+LONG = is_long()
+REPORT = None  # --fuzz-report DIR (tests/conftest.py), set by the fixture below
+N_FILES = 5000 if LONG else 16
+N_HOPS = 2000 if LONG else 8
+N_EXECUTABLE = 100 if LONG else 1
+#: The long profile draws hops from the whole documented input space; the default profile
+#: from the ordinary part of it (3-120 m hops, g 0.5-15 m/s², γ_i 20-75°, γ_f -85 to -20°, no
+#: fixed launch speed, no min_effort), so that CI stays fast and deterministic.
+EXTREME = LONG
 #: Longest any one call may take (s); past it the call counts as a hang.
 TIME_BOUND = 60.0
 #: Largest |landing - aim| of an unsaturated guided flight (m).
@@ -82,8 +83,14 @@ MISS_TOL = 0.05
 #: cause and fail again if they recur.
 KNOWN: list[tuple[str, str]] = []
 
-FUZZ_SETTINGS = dict(deadline=None, database=None, derandomize=not (LONG or _N),
+FUZZ_SETTINGS = dict(deadline=None, database=None, derandomize=not LONG,
                      suppress_health_check=list(HealthCheck))
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _report_folder(request):
+    global REPORT
+    REPORT = request.config.getoption("fuzz_report")
 
 
 # ---- the worker process --------------------------------------------------------------------

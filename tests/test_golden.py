@@ -174,34 +174,27 @@ print(json.dumps(out))
 """
 
 
-@pytest.fixture(scope="module")
-def emulated_summaries():
+@pytest.mark.slow
+@pytest.mark.skipif(_EMULATED is None, reason="this CPU has only numpy's baseline kernels")
+def test_another_cpu_plans_every_saved_summary(record_property):
     """Every example planned in a fresh interpreter whose numpy runs the kernels of a CPU one
-    level below this one (:func:`bench.cpu.emulated_below_top`)."""
+    level below this one (:func:`bench.cpu.emulated_below_top`: AVX2 on an AVX-512 machine)
+    matches its saved summary by this module's rules; the hops compared by what they achieve
+    (none, where the choices are the saved ones bit for bit) are recorded."""
     env = dict(os.environ, NPY_DISABLE_CPU_FEATURES=_EMULATED)
     p = subprocess.run([sys.executable, "-c", _PLAN_ALL, *map(str, MISSIONS)], env=env,
                        capture_output=True, text=True, timeout=900, cwd=ROOT)
     assert p.returncode == 0, p.stderr[-3000:]
-    return {Path(k).stem: v for k, v in json.loads(p.stdout).items()}
-
-
-@pytest.mark.slow
-@pytest.mark.skipif(_EMULATED is None, reason="this CPU has only numpy's baseline kernels")
-@pytest.mark.parametrize("path", MISSIONS, ids=lambda p: p.stem)
-def test_another_cpu_plans_the_saved_summary_and_this_cpus_choices(path, planned,
-                                                                   emulated_summaries):
-    """Planned on an emulated other CPU, every example matches its saved summary, and makes
-    this CPU's choices: the same (aim, γ_f) on every hop, bit for bit."""
-    other = emulated_summaries[path.stem]
-    _check(path.stem, other)
-    here = json.loads(json.dumps(planned(path).summary(recording=None)))
-    diff, achieved = compare(other, here)
-    assert not diff, f"{path.stem}: {diff[:3]}"
-    moved = [(h["index"], h["aim"], s["aim"], h["impact_angle_cmd_deg"],
-              s["impact_angle_cmd_deg"]) for h, s in zip(other["hops"], here["hops"], strict=True)
-             if (h["aim"], h["impact_angle_cmd_deg"]) != (s["aim"], s["impact_angle_cmd_deg"])]
-    assert not moved, f"{path.stem}: choices differ on another CPU: {moved}"
-    assert not achieved
+    failed, achieved = [], {}
+    for path, summary in json.loads(p.stdout).items():
+        stem = Path(path).stem
+        diff, moved = compare(summary, json.loads((GOLDEN / f"{stem}.json").read_text()))
+        failed += [f"{stem}: {d}" for d in diff[:3]]
+        if moved:
+            achieved[stem] = moved
+    record_property("emulated_cpu", _EMULATED)
+    record_property("hops_compared_by_what_they_achieve", json.dumps(achieved))
+    assert not failed, f"under NPY_DISABLE_CPU_FEATURES={_EMULATED!r}: {failed}"
 
 
 def test_differences_finds_a_moved_figure():

@@ -14,6 +14,8 @@ import sys
 import textwrap
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 
 DUMMY_PYPROJECT = """\
@@ -39,6 +41,7 @@ def _dummy(tmp_path):
     return src
 
 
+@pytest.mark.slow
 def test_other_guidance_and_planner_packages_coexist(tmp_path, hopmission_wheel, fresh_venv,
                                                      sh):
     run = sh

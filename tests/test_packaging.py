@@ -22,6 +22,7 @@ def wheel(hopmission_wheel):
     return hopmission_wheel
 
 
+@pytest.mark.slow
 def test_wheel_holds_only_the_hopmission_package(wheel):
     names = zipfile.ZipFile(wheel).namelist()
     tops = {n.split("/")[0] for n in names}
@@ -36,6 +37,7 @@ def test_wheel_holds_only_the_hopmission_package(wheel):
     assert any(n.endswith(".dist-info/licenses/LICENSE") for n in names)
 
 
+@pytest.mark.slow
 def test_installed_wheel_copies_and_flies_an_example(wheel, fresh_venv, tmp_path):
     """A fresh venv with only the wheel, run from a folder that has nothing of the
     repository."""

@@ -1,13 +1,13 @@
 """Guided flight acceptance: accuracy, energy, launch errors, zero-effort arc."""
 
 import math
-import os
 
 import numpy as np
 import pytest
 from conftest import GRID, START, grid_id
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from profiles import examples
 
 from hopmission.guidance import (
     InfeasibleHop,
@@ -167,7 +167,7 @@ hops = st.tuples(
 
 
 @settings(
-    max_examples=int(os.environ.get("HOP_EXAMPLES", "40")),
+    max_examples=examples(40),
     deadline=None,
     suppress_health_check=[HealthCheck.too_slow],
 )

@@ -58,6 +58,7 @@ def ramp_runs():
     return out
 
 
+@pytest.mark.slow
 def test_a_waypoint_on_a_falling_patch_is_reached_through_a_via_site_on_its_downhill_side(
         ramp_runs):
     direct, _ = ramp_runs["direct"]
@@ -80,6 +81,7 @@ def test_a_waypoint_on_a_falling_patch_is_reached_through_a_via_site_on_its_down
     assert len(events) == 1 and "via site (53.8, 0.0)" in events[0].text
 
 
+@pytest.mark.slow
 def test_the_approach_cuts_the_measured_quantile_and_its_prediction_holds(ramp_runs):
     _, s_direct = ramp_runs["direct"]
     _, s_auto = ramp_runs["auto"]

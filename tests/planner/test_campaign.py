@@ -136,6 +136,7 @@ def test_success_agrees_with_the_pytest_plugin(mission, nominal, campaign):
         assert campaign.success[i] == (not bad)
 
 
+@pytest.mark.slow
 def test_same_seed_same_json_for_any_workers_and_dask(mission, nominal, monkeypatch):
     base = run_campaign(mission, 20, seed=9, workers=1, nominal=nominal).summary(rows=True)
     monkeypatch.setattr(pc, "CHUNK", 6)  # 4 chunks
@@ -276,7 +277,8 @@ def test_cli_montecarlo_recording(mission_file, tmp_path, capsys):
     (["--runs", "3", "--seed", "-2"], 2, "--seed: must be an integer >= 0"),
     (["--runs", "3", "--rows"], 2, "--rows: only with --json"),
     (["--runs", "3", "-o", "x.txt"], 2, "must end in .rrd"),
-    (["--runs", "3", "--scheduler", "tcp://127.0.0.1:9"], 2, "cannot reach the Dask scheduler"),
+    pytest.param(["--runs", "3", "--scheduler", "tcp://127.0.0.1:9"], 2,
+                 "cannot reach the Dask scheduler", marks=pytest.mark.slow),  # waits ~10 s
 ])
 def test_cli_montecarlo_errors(mission_file, tmp_path, capsys, monkeypatch, argv, code, message):
     monkeypatch.chdir(tmp_path)

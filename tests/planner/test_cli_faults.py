@@ -22,7 +22,6 @@ from hopmission.planner.errors import MissionError
 from hopmission.planner.inspect import read_summary
 
 MISSIONS = Path(__file__).resolve().parents[2] / "missions"
-MARS = MISSIONS / "mars-points-traverse.yaml"  # has dispersions:; a campaign takes a while
 
 FLAT = """\
 name: {name}
@@ -82,6 +81,7 @@ def no_flying(monkeypatch):
 
 # --------------------------------------------------------------------- failed writes (fault 1)
 
+@pytest.mark.slow
 @pytest.mark.parametrize("fsize", [0, 8 * 1024, 48 * 1024])
 def test_a_write_cut_short_keeps_the_old_recording(tmp_path, fsize):
     # a full disk: the writer hits the size limit at the start (0), while writing its header and
@@ -110,6 +110,7 @@ def test_a_write_cut_short_leaves_no_file(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["hop.yaml"]
 
 
+@pytest.mark.slow
 def test_montecarlo_write_cut_short(tmp_path):
     m = mission(tmp_path)
     r = hopmission(["montecarlo", m, "--runs", "4", "--workers", "1", "-q", "-o", "mc.rrd"],
@@ -312,6 +313,7 @@ def test_a_server_that_is_not_dask_is_refused_before_flying(tmp_path, capsys, no
     one_line(err, f"--scheduler: cannot reach the Dask scheduler at tcp://127.0.0.1:{srv.port}")
 
 
+@pytest.mark.slow
 def test_a_silent_server_is_given_up():
     pytest.importorskip("distributed")
     from hopmission.planner.campaign import connect_scheduler
@@ -440,9 +442,13 @@ def _alive(pid):
 
 
 def _campaign_running(tmp_path, out="mc.rrd"):
-    """A montecarlo process whose pool workers are flying; returns (process, worker pids)."""
-    p = subprocess.Popen([sys.executable, "-m", "hopmission", "montecarlo", str(MARS), "--runs",
-                          "20000", "--workers", "2", "-q", "-o", out], cwd=tmp_path,
+    """A montecarlo process whose pool workers are flying; returns (process, worker pids).
+
+    The mission plans in a moment and its 200,000 runs take about a minute."""
+    m = mission(tmp_path, name="dispersed")
+    m.write_text(m.read_text() + "dispersions: {launch_angle_deg: 1.0, launch_speed: 0.1}\n")
+    p = subprocess.Popen([sys.executable, "-m", "hopmission", "montecarlo", str(m), "--runs",
+                          "200000", "--workers", "2", "-q", "-o", out], cwd=tmp_path,
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     t0 = time.monotonic()
     while len(_children(p.pid)) < 2:
@@ -452,6 +458,7 @@ def _campaign_running(tmp_path, out="mc.rrd"):
     return p, _children(p.pid)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sig,code,word", [(signal.SIGINT, 130, "interrupted"),
                                            (signal.SIGTERM, 143, "terminated")])
 def test_stopping_a_campaign_is_prompt_and_writes_nothing(tmp_path, sig, code, word):
@@ -469,6 +476,7 @@ def test_stopping_a_campaign_is_prompt_and_writes_nothing(tmp_path, sig, code, w
     assert not [w for w in workers if _alive(w)]
 
 
+@pytest.mark.slow
 def test_workers_die_with_a_killed_campaign(tmp_path):
     p, workers = _campaign_running(tmp_path)
     p.kill()
@@ -480,6 +488,7 @@ def test_workers_die_with_a_killed_campaign(tmp_path):
     assert not (tmp_path / "mc.rrd").exists()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGKILL])
 def test_killing_a_plan_keeps_the_previous_output(tmp_path, sig):
     m = mission(tmp_path)

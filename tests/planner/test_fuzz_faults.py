@@ -66,6 +66,7 @@ waypoints: [[0.0, 0.0], [0.5143367405996165, -0.10553406400727583]]
 """
 
 
+@pytest.mark.slow
 def test_a_hop_the_law_does_not_bring_to_the_aim_is_refused(tmp_path, monkeypatch, capsys):
     # a 0.5 m hop launched nearly straight up at 38 m/s under 100 m/s²: range/speed says
     # 0.014 s to go for a 0.2 s flight, the command loops the robot over and it lands 0.41 m
@@ -177,6 +178,7 @@ waypoints: [[0.0, 0.0], [500.0, 0.13379270449486547]]
 """
 
 
+@pytest.mark.slow
 def test_a_flight_whose_law_drives_the_step_down_gives_up_within_its_step_budget():
     # 58 m/s toward an aim 500 m away under 1e-3 m/s² (the unguided arc goes 1 700 km): the
     # order-6 min-effort command turns the robot at thousands of m/s², the steps fall to

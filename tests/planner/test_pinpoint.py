@@ -11,13 +11,13 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import os
 from pathlib import Path
 
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, assume, event, given, settings
 from hypothesis import strategies as st
+from profiles import examples
 
 from hopmission import InfeasibleHop, load_mission
 from hopmission.planner.choose import _Hop, choose_impact_angle, predict_chain
@@ -25,7 +25,7 @@ from hopmission.planner.mission import parse_mission
 from hopmission.planner.pinpoint import TIE_FINAL, search
 
 MISSIONS = Path(__file__).resolve().parents[2] / "missions"
-EXAMPLES = int(os.environ.get("HOP_PINPOINT_EXAMPLES", "25"))
+EXAMPLES = examples(25)
 
 
 def _mission(tmp_path, terrain_yaml, extra=""):
@@ -71,6 +71,7 @@ def random_terrain(tmp_path, kind, seed):
             f"  half_width: 40\n  restitution: [{mu}]")
 
 
+@pytest.mark.slow
 @settings(max_examples=EXAMPLES, deadline=None,
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
 @given(kind=st.sampled_from(["heightmap", "profile"]), seed=st.integers(0, 2**31))

@@ -20,7 +20,6 @@ from hopmission.planner import cli
 from hopmission.planner.inspect import RecordingError, read_summary
 from hopmission.planner.mission import load_mission
 from hopmission.planner.record import run_slugs, terrain_mesh, write_recording
-from hopmission.planner.run import run_mission
 from hopmission.planner.terrain import Terrain
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -31,12 +30,12 @@ RERUN = Path(sys.executable).parent / ("rerun.exe" if os.name == "nt" else "reru
 
 
 @pytest.fixture(scope="module")
-def recorded(tmp_path_factory):
+def recorded(tmp_path_factory, planned):
     """Every example mission run once and recorded: stem -> (MissionResult, path)."""
     out = tmp_path_factory.mktemp("recordings")
     got = {}
     for p in MISSIONS:
-        r = run_mission(load_mission(p))
+        r = planned(p)
         got[p.stem] = (r, write_recording(r, out / f"{p.stem}.rrd"))
     return got
 
@@ -736,15 +735,16 @@ def test_fixed_gamma_f_effort_chart_names_the_one_flown(recorded):
 
 
 @pytest.fixture(scope="module")
-def campaign_recording(tmp_path_factory):
+def campaign_recording(tmp_path_factory, planned):
     from hopmission.planner.campaign import run_campaign
 
-    c = run_campaign(load_mission(ROOT / "missions" / "mars-points-traverse.yaml"), 24, seed=1,
-                     workers=1)
+    path = ROOT / "missions" / "mars-points-traverse.yaml"
+    c = run_campaign(load_mission(path), 24, seed=1, workers=1, nominal=planned(path))
     path = tmp_path_factory.mktemp("mc") / "mc.rrd"
     return c, write_recording(c.nominal, path, campaign=c)
 
 
+@pytest.mark.slow
 def test_campaign_views_are_framed_on_each_hops_clouds(campaign_recording):
     c, path = campaign_recording
     views = [v for v in blueprint_views(path).values() if v.get("class") == "2D"]

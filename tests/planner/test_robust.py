@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import os
 from pathlib import Path
 
 import numpy as np
 import pytest
+from profiles import is_long
 
 from hopmission import load_mission, run_campaign, run_mission
 from hopmission.planner.choose import objective
@@ -79,6 +79,7 @@ def mars4():
                                planner=dataclasses.replace(m.planner, approach="direct"))
 
 
+@pytest.mark.slow
 def test_predicted_quantile_is_calibrated_against_a_campaign(mars4):
     nominal = run_mission(mars4)
     c = run_campaign(mars4, 300, seed=5, workers=1, nominal=nominal)
@@ -143,6 +144,7 @@ def test_map_error_moves_the_landing_along_the_arc_onto_the_raised_plane():
     assert np.linalg.norm(v[0]) == pytest.approx(8.0)
 
 
+@pytest.mark.slow
 def test_predicted_quantile_with_a_map_error_is_calibrated_against_a_campaign():
     """The real-DEM traverse's first three hops with only ``terrain_height`` dispersed: the
     robot meets the raised ground early or late, where the terminal guidance has bent its arc;
@@ -208,6 +210,7 @@ def test_variants_plan_under_the_missions_dispersions():
     assert objective(a) == "robust" and objective(b) == "nominal"
 
 
+@pytest.mark.slow
 def test_robust_quantile_with_navigation_is_calibrated_against_a_navigated_campaign():
     """The navigated outcomes carry their knowledge from hop to hop (IMU only: the estimate's
     error grows), as the campaign's runs do: the reported quantile matches the measured p95
@@ -223,6 +226,7 @@ def test_robust_quantile_with_navigation_is_calibrated_against_a_navigated_campa
 
 
 
+@pytest.mark.slow
 def test_an_unbounded_predicted_quantile_is_null_in_the_summary_not_infinity(tmp_path):
     # found by the long fuzz profile: dispersed starts 100 m off a 160 x 200 m DEM site (the
     # first hop's) leave more than 5 % of the outcomes without a valid landing, the quantile is
@@ -256,6 +260,7 @@ def _by_waypoint(summary):
     return [h for h in summary["hops"] if not h["intermediate"]]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["mars-points-traverse", "jacksboro-dem-traverse"])
 def test_robust_mode_narrows_every_wide_waypoint_and_predicts_its_quantile(name, planned):
     """Campaigns of the same seed in both modes: every waypoint whose nominal-mode p95 final
@@ -264,7 +269,7 @@ def test_robust_mode_narrows_every_wide_waypoint_and_predicts_its_quantile(name,
     within 30 % of the measured one on every hop that lands on a waypoint, and on a via hop
     (whose settle points can have a far mode of a few per cent, putting the p95 in the gap
     between the modes) the share of runs beyond the predicted p95 is within 1-10 %."""
-    runs = int(os.environ.get("HOPMISSION_ROBUST_RUNS", "600"))  # bench_robust: 1,000
+    runs = 1000 if is_long() else 600  # the long profile: bench_robust's count
     path = MISSIONS / f"{name}.yaml"
     m = load_mission(path)
     assert m.planner.approach == "auto"
