@@ -69,6 +69,8 @@ SECTIONS = (
      f"{PY} -m bench.bench_navigation", f"{PY} -m bench.bench_navigation --quick"),
     ("robust", "bench_robust", "Pinpoint under dispersions: robust against nominal, campaigns",
      f"{PY} -m bench.bench_robust", f"{PY} -m bench.bench_robust --quick"),
+    ("cpu", "bench_cpu", "Plans on other CPUs: the examples under emulated x86-64 levels",
+     f"{PY} -m bench.bench_cpu", None),
 )
 HISTORY = "History"
 SEED_HISTORY = (

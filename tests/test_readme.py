@@ -40,7 +40,7 @@ def test_quick_start_is_two_commands_ci_runs():
          str(README)], capture_output=True, text=True, check=True).stdout.splitlines()
     assert len(cmds) == 2
     assert "pip install -q -e '.[dev]'" in cmds[0] and "hopmission plan missions/" in cmds[0]
-    assert cmds[1] == ".venv/bin/python -m pytest -q"
+    assert cmds[1] == ".venv/bin/python -m pytest -q -n auto --dist loadgroup"
 
 
 def test_readme_speaks_of_the_project_alone():
