@@ -23,7 +23,7 @@ A change that is meant to move the saved figures regenerates the files with
 ``HOPMISSION_REGEN_GOLDEN=1 python -m pytest tests/test_golden.py`` and says why in its commit
 message. Plans being the same on every CPU, bit for bit in their choices, is what
 ``bench.bench_cpu`` measures; byte-identical campaigns on one machine are tested in
-tests/planner/test_campaign.py.
+tests/planner/test_campaign.py -- and all of these run again under an emulated CPU.
 """
 
 from __future__ import annotations
@@ -163,38 +163,39 @@ def test_summary_matches_saved(path, planned):
 
 _EMULATED = emulated_below_top()
 
-_PLAN_ALL = """
-import json, sys
-import hopmission
-out = {}
-for p in sys.argv[1:]:
-    r = hopmission.run_mission(hopmission.load_mission(p))
-    out[p] = r.summary(recording=None)
-print(json.dumps(out))
-"""
+#: Run again under the emulated CPU: the golden comparisons, and the tests that a campaign is
+#: byte-identical whatever its workers, chunks and batches.
+EMULATED_TESTS = (
+    "tests/test_golden.py::test_summary_matches_saved",
+    "tests/test_golden.py::test_golden_covers_every_example",
+    "tests/planner/test_campaign.py::test_same_seed_same_json_for_any_workers_and_dask",
+    "tests/planner/test_campaign.py::test_replayed_run_equals_its_row",
+    "tests/planner/test_navigation_mission.py::"
+    "test_a_navigated_run_replays_by_seed_and_does_not_depend_on_its_chunk",
+    "tests/planner/test_navigation_mission.py::"
+    "test_a_navigated_campaign_is_the_same_on_a_process_pool_and_dask",
+    "tests/guidance/test_batch.py::test_a_run_does_not_depend_on_its_batch",
+    "tests/planner/test_resolution.py",
+)
 
 
 @pytest.mark.slow
 @pytest.mark.skipif(_EMULATED is None, reason="this CPU has only numpy's baseline kernels")
-def test_another_cpu_plans_every_saved_summary(record_property):
-    """Every example planned in a fresh interpreter whose numpy runs the kernels of a CPU one
-    level below this one (:func:`bench.cpu.emulated_below_top`: AVX2 on an AVX-512 machine)
-    matches its saved summary by this module's rules; the hops compared by what they achieve
-    (none, where the choices are the saved ones bit for bit) are recorded."""
-    env = dict(os.environ, NPY_DISABLE_CPU_FEATURES=_EMULATED)
-    p = subprocess.run([sys.executable, "-c", _PLAN_ALL, *map(str, MISSIONS)], env=env,
-                       capture_output=True, text=True, timeout=900, cwd=ROOT)
-    assert p.returncode == 0, p.stderr[-3000:]
-    failed, achieved = [], {}
-    for path, summary in json.loads(p.stdout).items():
-        stem = Path(path).stem
-        diff, moved = compare(summary, json.loads((GOLDEN / f"{stem}.json").read_text()))
-        failed += [f"{stem}: {d}" for d in diff[:3]]
-        if moved:
-            achieved[stem] = moved
+def test_golden_and_determinism_tests_pass_on_another_cpu(record_property):
+    """The golden comparisons (every example planned again) and the determinism tests, in a
+    fresh pytest whose numpy runs the kernels of a CPU one level below this one
+    (:func:`bench.cpu.emulated_below_top`: AVX2 on an AVX-512 machine, the baseline on an AVX2
+    one); OpenBLAS's settings are left as the machine has them."""
+    env = {k: v for k, v in os.environ.items() if k != "HOPMISSION_REGEN_GOLDEN"}
+    env["NPY_DISABLE_CPU_FEATURES"] = _EMULATED
+    p = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
+                        "-p", "no:xdist", *EMULATED_TESTS], env=env, capture_output=True,
+                       text=True, timeout=1200, cwd=ROOT)
+    tail = p.stdout[-3000:] + p.stderr[-2000:]
     record_property("emulated_cpu", _EMULATED)
-    record_property("hops_compared_by_what_they_achieve", json.dumps(achieved))
-    assert not failed, f"under NPY_DISABLE_CPU_FEATURES={_EMULATED!r}: {failed}"
+    assert p.returncode == 0, f"under NPY_DISABLE_CPU_FEATURES={_EMULATED!r}:\n{tail}"
+    summary = p.stdout.strip().splitlines()[-1]
+    assert " passed" in summary and "failed" not in summary and "skipped" not in summary, tail
 
 
 def test_differences_finds_a_moved_figure():
