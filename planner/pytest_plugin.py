@@ -458,14 +458,13 @@ class MissionItem(pytest.Item):
         from .run import run_mission
 
         base = self.parent.load()
-        seed = self.config.getoption("hopmission_seed", None)
-        if seed is None:
-            seed = base.seed if base.seed is not None else 0
-        key = _content_key(self.path, seed)
+        chosen = self.config.getoption("hopmission_seed", None)  # None: the mission's own
+        seed = chosen if chosen is not None else (base.seed if base.seed is not None else 0)
+        key = _content_key(self.path, chosen)
         if self.label is None:
             # The mission, or (when the variants could not be read before loading) all of
             # its variants in one item.
-            result = planned_mission(self.path, seed, mission=base)
+            result = planned_mission(self.path, chosen, mission=base)
             lines = []
             for run in result.runs:
                 prefix = "" if run.label is None else f"{run.label}: "

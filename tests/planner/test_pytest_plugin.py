@@ -438,3 +438,45 @@ def test_check_expectations():
     assert check_expectations(Expect(), hops) == ([], [])
     assert check_expectations(None, hops) == ([], [])
     assert check_expectations(Expect(max_miss=0.01), hops)[0] == []  # equal to the limit passes
+
+
+def test_planned_mission_plans_each_content_and_seed_once(tmp_path, monkeypatch):
+    from hopmission.planner import pytest_plugin, run
+
+    monkeypatch.setattr(pytest_plugin, "_PLANNED", {})
+    flights = []
+    real = run.run_mission
+    monkeypatch.setattr(run, "run_mission", lambda m, seed=None: flights.append(seed) or real(
+        m, seed=seed))
+    path = tmp_path / "hop.yaml"
+    path.write_text(mission("hop"))
+    first = pytest_plugin.planned_mission(path)
+    assert pytest_plugin.planned_mission(str(path)) is first and flights == [0]
+    assert pytest_plugin.planned_mission(path, seed=4) is not first and flights == [0, 4]
+    path.write_text(mission("hop").replace("[10, 0]", "[12, 0]"))  # another content
+    moved = pytest_plugin.planned_mission(path)
+    assert flights == [0, 4, 0] and moved.hops[0].target[0] == 12.0
+
+
+def test_mission_items_take_the_plan_a_test_made_with_the_fixture(pytester):
+    """A test asking ``planned_mission`` for a file, then that file's mission item: one flight."""
+    pytester.makefile(".yaml", hop=mission("hop", {"max_final_error": 50}))
+    pytester.makeconftest("""
+        import hopmission.planner.run as run
+        FLIGHTS = []
+        real = run.run_mission
+        def counted(m, seed=None, **kw):
+            FLIGHTS.append(m.name)
+            return real(m, seed=seed, **kw)
+        run.run_mission = counted
+    """)
+    pytester.makepyfile(test_a="""
+        from conftest import FLIGHTS
+        def test_first(planned_mission):
+            assert planned_mission("hop.yaml").hops[0].final_error < 50
+        def test_zz_after_the_item():
+            assert FLIGHTS == ["hop"]
+    """)
+    result = run(pytester, "-v", "-p", "no:randomly", "test_a.py::test_first", "hop.yaml",
+                 "test_a.py::test_zz_after_the_item")
+    result.assert_outcomes(passed=3)
