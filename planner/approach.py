@@ -23,7 +23,9 @@ leaves the robot held up by its thrust instead of landing. A candidate is accept
 most :data:`APPROACH_FAIL` of those outcomes fail to land, neither hop's outcomes put their
 quantile on a cliff (:data:`APPROACH_CLIFF`), and its last hop predicts at most
 :data:`APPROACH_GAIN` of the direct hop's quantile; the first one predicting at most
-:data:`APPROACH_GOOD` of it is taken at once, else the best acceptable one.
+:data:`APPROACH_GOOD` of it is taken at once, else the best acceptable one. Quantiles are
+compared with these thresholds and with each other at the planner's resolution
+(:func:`~hopmission.planner.resolution.error_key`), and the sites lie on its lattice.
 """
 
 from __future__ import annotations
@@ -143,7 +145,7 @@ def _cliff(choice, target):
     e = np.where(np.isfinite(e), e, np.inf)
     q = float(choice.risk_quantile)
     lo, hi = (float(quantile(e, p)) for p in (max(q - 0.02, 0.0), min(q + 0.02, 1.0)))
-    return not (math.isfinite(hi) and hi <= APPROACH_CLIFF * lo)
+    return not (math.isfinite(hi) and error_key(hi) <= error_key(APPROACH_CLIFF * lo))
 
 
 def plan_approach(m, start, target, direct, *, fixed=None, hop_index=0, start_samples=None,
@@ -174,7 +176,7 @@ def plan_approach(m, start, target, direct, *, fixed=None, hop_index=0, start_sa
         about a millimetre.
     """
     q0 = float(direct.predicted_final_error_q)
-    if direct.objective != "robust" or not q0 > APPROACH_ABOVE:
+    if direct.objective != "robust" or not error_key(q0) > error_key(APPROACH_ABOVE):
         return None
     start = np.asarray(start, float)
     tried = []
@@ -205,9 +207,9 @@ def plan_approach(m, start, target, direct, *, fixed=None, hop_index=0, start_sa
         tried.append((site, q))
         if best is None or error_key(q) < error_key(best[0]):
             best = (q, site, via, last)
-        if q <= APPROACH_GOOD * q0:
+        if error_key(q) <= error_key(APPROACH_GOOD * q0):
             break
-    if best is None or not best[0] <= APPROACH_GAIN * q0:
+    if best is None or not error_key(best[0]) <= error_key(APPROACH_GAIN * q0):
         return None
     q, site, via, last = best
     return Approach(site=site, via=via, last=last, direct_q=q0, candidates=tuple(tried))

@@ -61,7 +61,7 @@ from .errors import MissionError
 from .mission import Dispersions
 from .pinpoint import SEEDS as pinpoint_seeds
 from .pinpoint import PinpointSearch, rank, search
-from .resolution import effort_key, error_key, snap_gamma
+from .resolution import ERROR_RESOLUTION, effort_key, error_key, snap_gamma
 from .robust import REPORT_SAMPLES, SEARCH_SAMPLES, RobustModel, fly_outcomes, quantile
 from .terrain import Terrain
 
@@ -796,7 +796,9 @@ def _pinpoint(hop, target, fixed, lo, hi, label, robust=None, knowledge=None, se
         b0 = settle_many(terrain, ra[:, 0], va[:, 0], hop.g, hop.settings, label=label,
                          heading=heading, restitution_shift=0.0)
         e0 = np.hypot(b0.settle[:, 0] - W[0], b0.settle[:, 1] - W[1])
-        keep = np.flatnonzero(b0.ok & np.isfinite(va[:, 0, 0]) & (e0 <= ROBUST_NOMINAL))
+        # at the planner's resolution, as error_key compares (inf and nan fail the test)
+        keep = np.flatnonzero(b0.ok & np.isfinite(va[:, 0, 0])
+                              & (np.round(e0 / ERROR_RESOLUTION) <= error_key(ROBUST_NOMINAL)))
         if keep.size == 0:
             return out
         vv = va[keep, 1:].reshape(-1, 3)
