@@ -71,6 +71,8 @@ SECTIONS = (
      f"{PY} -m bench.bench_robust", f"{PY} -m bench.bench_robust --quick"),
     ("cpu", "bench_cpu", "Plans on other CPUs: the examples under emulated x86-64 levels",
      f"{PY} -m bench.bench_cpu", None),
+    ("raster", "bench_raster", "Raster heightmaps: a 20,000² GeoTIFF planned in its window",
+     f"{PY} -m bench.bench_raster", f"{PY} -m bench.bench_raster --repeat 3"),
 )
 HISTORY = "History"
 SEED_HISTORY = (

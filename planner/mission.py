@@ -68,6 +68,15 @@ from .bounce import MODELS as BOUNCE_MODELS
 from .errors import FieldError, MissionError
 from .expect import THRESHOLDS
 from .terrain import Terrain
+from .terrain.loaders import MAX_GRID_ELEMENTS
+from .terrain.raster import (
+    decimated,
+    grid_span,
+    is_raster,
+    open_header,
+    read_resampled,
+    read_window,
+)
 
 __all__ = [
     "BOUNCE_MODEL_CHOICES",
@@ -1220,7 +1229,8 @@ _TERRAIN_KEYS = {
     "flat": ("type", "z", "restitution"),
     "profile": ("type", "origin", "toward", "heading_deg", "stations", "half_width", "restitution"),
     "points": ("type", "points", "restitution"),
-    "heightmap": ("type", "file", "key", "cell_size", "origin", "z_scale", "restitution"),
+    "heightmap": ("type", "file", "key", "cell_size", "origin", "z_scale", "offset",
+                  "restitution", "coordinates", "band", "window", "nodata", "decimate"),
 }
 _DEFAULT_RESTITUTION = 0.6
 
@@ -1273,7 +1283,7 @@ def _load_grid(ctx: _Ctx, node: Node, path: str, key: str | None) -> tuple[np.nd
     return np.asarray(grid, dtype=float), file
 
 
-def _terrain(ctx: _Ctx, node: Node) -> tuple[Terrain, dict]:
+def _terrain(ctx: _Ctx, node: Node, waypoints: Node | None = None) -> tuple[Terrain, dict]:
     p = "terrain"
     if not isinstance(node, MappingNode):
         ctx.fail(
@@ -1401,9 +1411,22 @@ def _terrain(ctx: _Ctx, node: Node) -> tuple[Terrain, dict]:
         return build(Terrain.points, np.array(pts, dtype=float), mu), spec
 
     # heightmap
-    key = _string(ctx, v, f"{p}.key") if (v := _value(m, "key")) is not None else None
     fnode = _required(ctx, m, p, "file")
-    grid, file = _load_grid(ctx, fnode, f"{p}.file", key)
+    file = _resolve(ctx, fnode, f"{p}.file")
+    if is_raster(file):
+        return _raster_heightmap(ctx, m, p, fnode, file, build, waypoints, spec)
+    for k in _RASTER_ONLY:
+        if (v := _value(m, k)) is not None:
+            ctx.fail(f"{p}.{k}", ctx.line_of.get(f"{p}.{k}", _line(v)),
+                     f"only for a raster file (GeoTIFF or another GDAL format); "
+                     f"{file.name} is a numpy grid")
+    if (v := _value(m, "coordinates")) is not None:
+        if _choice(ctx, v, f"{p}.coordinates", _COORDINATES) != "local":
+            ctx.fail(f"{p}.coordinates", _line(v),
+                     f"map needs a raster file with a map frame (GeoTIFF or another GDAL "
+                     f"format); {file.name} is a numpy grid, so coordinates are local")
+    key = _string(ctx, v, f"{p}.key") if (v := _value(m, "key")) is not None else None
+    grid = _read_grid(ctx, fnode, f"{p}.file", key, file)
     if grid.ndim != 2 or min(grid.shape) < 2:
         ctx.fail(
             f"{p}.file",
@@ -1424,16 +1447,7 @@ def _terrain(ctx: _Ctx, node: Node) -> tuple[Terrain, dict]:
         if (v := _value(m, "origin")) is not None
         else [0.0, 0.0]
     )
-    z_scale = (
-        _number(ctx, v, f"{p}.z_scale", lo=Z_SCALE_RANGE[0], hi=Z_SCALE_RANGE[1])
-        if (v := _value(m, "z_scale")) is not None
-        else 1.0
-    )
-    if (top := float(np.abs(grid).max()) * z_scale) > MAX_COORD:
-        znode = _value(m, "z_scale")
-        ctx.fail(f"{p}.z_scale" if znode else f"{p}.file", _line(znode or fnode),
-                 f"heights × z_scale reach {_fmt(top)} m; they must be within "
-                 f"±{_fmt(MAX_COORD)} m")
+    z_scale, offset = _z_scale_offset(ctx, m, p, grid, fnode)
     mu: float | np.ndarray = _DEFAULT_RESTITUTION
     spec_mu: float | str = _DEFAULT_RESTITUTION
     if (v := _value(m, "restitution")) is not None:
@@ -1459,9 +1473,232 @@ def _terrain(ctx: _Ctx, node: Node) -> tuple[Terrain, dict]:
                 ctx, v, f"{p}.restitution", lo=0, hi=1, lo_open=True, alt="a file path or "
             )
     spec.update(file=str(file), cell_size=cell, origin=origin, z_scale=z_scale, restitution=spec_mu)
+    if offset != 0.0:
+        spec["offset"] = offset
     if key is not None:
         spec["key"] = key
-    return build(Terrain.heightmap, grid, cell, origin, z_scale, mu), spec
+    return build(Terrain.heightmap, grid, cell, origin, z_scale, mu, offset=offset), spec
+
+
+#: Heightmap keys that only a raster file takes.
+_RASTER_ONLY = ("band", "window", "nodata", "decimate")
+#: Heightmap keys that a raster file does not take (its header gives them).
+_NUMPY_ONLY = ("key", "cell_size")
+#: How waypoints (and a window) are written: ``terrain.coordinates``.
+_COORDINATES = ("map", "local")
+#: Range of map coordinates (m): projected northings reach 1e7.
+MAX_MAP_COORD = 1e8
+#: The default window: the waypoints' box widened by this (m), and by at least
+#: :data:`WINDOW_MARGIN_CELLS` cells.
+WINDOW_MARGIN = 100.0
+#: The least margin of the default window, in cells.
+WINDOW_MARGIN_CELLS = 16
+
+
+def _read_grid(ctx, node, path, key, file):
+    try:
+        grid = Terrain.load_grid(file, key=key, field=path)
+    except FieldError as exc:
+        ctx.fail(path, _line(node), _one_line(exc.reason))
+    return np.asarray(grid, dtype=float)
+
+
+def _z_scale_offset(ctx, m, p, grid, fnode):
+    """``z_scale`` and ``offset`` of a heightmap, the scaled heights checked within ±1e6 m."""
+    z_scale = (
+        _number(ctx, v, f"{p}.z_scale", lo=Z_SCALE_RANGE[0], hi=Z_SCALE_RANGE[1])
+        if (v := _value(m, "z_scale")) is not None
+        else 1.0
+    )
+    offset = (
+        _number(ctx, v, f"{p}.offset", **_COORD) if (v := _value(m, "offset")) is not None
+        else 0.0
+    )
+    fin = grid[np.isfinite(grid)]
+    top = (max(abs(float(fin.max()) * z_scale + offset), abs(float(fin.min()) * z_scale + offset))
+           if fin.size else 0.0)
+    if top > MAX_COORD:
+        znode = _value(m, "z_scale") or _value(m, "offset")
+        what = "heights × z_scale + offset" if _value(m, "offset") else "heights × z_scale"
+        ctx.fail(f"{p}.z_scale" if _value(m, "z_scale") else (
+            f"{p}.offset" if _value(m, "offset") else f"{p}.file"), _line(znode or fnode),
+            f"{what} reach {_fmt(top)} m; they must be within ±{_fmt(MAX_COORD)} m")
+    return z_scale, offset
+
+
+def _waypoint_box(ctx, wnode):
+    """The box ``(xmin, ymin, xmax, ymax)`` of the waypoints as written (numbers that read as
+    such; the waypoints are validated later), or None."""
+    xs, ys = [], []
+    items = wnode.value if isinstance(wnode, SequenceNode) else []
+    for item in items:
+        at = item
+        if isinstance(item, MappingNode):
+            at = next((v for k, v in item.value if isinstance(k, ScalarNode) and k.value == "at"),
+                      None)
+        if not isinstance(at, SequenceNode) or len(at.value) not in (2, 3):
+            continue
+        try:
+            x, y = (float(_scalar(n)) for n in at.value[:2])
+        except (TypeError, ValueError, AttributeError, OverflowError):
+            continue
+        if math.isfinite(x) and math.isfinite(y):
+            xs.append(x)
+            ys.append(y)
+    if not xs:
+        return None
+    return min(xs), min(ys), max(xs), max(ys)
+
+
+def _raster_heightmap(ctx, m, p, fnode, file, build, wnode, spec):
+    """A heightmap read from a GDAL raster (:mod:`.terrain.raster`): header, window, data."""
+    for k in _NUMPY_ONLY:
+        if (v := _value(m, k)) is not None:
+            ctx.fail(f"{p}.{k}", ctx.line_of.get(f"{p}.{k}", _line(v)),
+                     f"not for a raster file: {file.name} gives its cell size and "
+                     f"orientation in its geotransform")
+    cnode = _value(m, "coordinates")
+    if cnode is None:
+        ctx.fail(f"{p}.coordinates", ctx.line_of.get(p, _line(fnode)),
+                 "is required with a raster file: map (waypoints and window in the raster's "
+                 "CRS) or local (metres from the grid's origin)")
+    coords = _choice(ctx, cnode, f"{p}.coordinates", _COORDINATES)
+    band = _integer(ctx, v, f"{p}.band", lo=1, hi=65535) if (v := _value(m, "band")) else 1
+    origin = (
+        _vector(ctx, v, f"{p}.origin", (2,), "[x, y]", **_COORD)
+        if (v := _value(m, "origin")) is not None
+        else [0.0, 0.0]
+    )
+    nodata = (_number(ctx, v, f"{p}.nodata") if (v := _value(m, "nodata")) is not None
+              else None)
+    try:
+        h = open_header(file, field=f"{p}.file", band=band, origin=origin, nodata=nodata)
+    except FieldError as exc:
+        ctx.fail(exc.field, _lookup_line(ctx.line_of, exc.field, _line(fnode)),
+                 _one_line(exc.reason))
+    frame = h.frame
+    wpath = f"{p}.window"
+    win = _value(m, "window")
+    margin = None
+    box = None
+    if win is None or isinstance(win, MappingNode):
+        if win is not None:
+            wm = _mapping(ctx, win, wpath, ("margin",), required=("margin",))
+            margin = _number(ctx, wm["margin"][1], f"{wpath}.margin", lo=0, hi=MAX_COORD)
+        else:
+            margin = max(WINDOW_MARGIN, WINDOW_MARGIN_CELLS * max(h.dx, h.dy))
+        wb = _waypoint_box(ctx, wnode)
+        if wb is None:
+            ctx.fail(wpath, ctx.line_of.get(wpath, ctx.line_of.get(p, _line(fnode))),
+                     "the waypoints give no area to read; give window: [x_min, y_min, "
+                     "x_max, y_max] or full")
+        box = (wb[0] - margin, wb[1] - margin, wb[2] + margin, wb[3] + margin)
+    elif _word(win) == "full":
+        box = None
+    elif isinstance(win, SequenceNode):
+        lim = MAX_MAP_COORD if coords == "map" else MAX_COORD
+        box = tuple(_vector(ctx, win, wpath, (4,), "[x_min, y_min, x_max, y_max] or full or "
+                            "{margin: m}", lo=-lim, hi=lim))
+        if not (box[0] < box[2] and box[1] < box[3]):
+            ctx.fail(wpath, _line(win), f"must have x_min < x_max and y_min < y_max, got "
+                                        f"[{', '.join(_fmt(b) for b in box)}]")
+    else:
+        ctx.fail(wpath, _line(win), f"must be [x_min, y_min, x_max, y_max], full or "
+                                    f"{{margin: m}}, got {_describe(win)}")
+    if box is None:
+        span = (0, h.width - 1, 0, h.height - 1)
+    else:
+        if coords == "map":  # the local box around the map box's corners
+            cx, cy = frame.to_local(np.array([box[0], box[2], box[2], box[0]]),
+                                    np.array([box[1], box[1], box[3], box[3]]))
+            box = (float(cx.min()), float(cy.min()), float(cx.max()), float(cy.max()))
+        span = grid_span(h, box)
+        if span is None:
+            ctx.fail(wpath if win is not None else f"{p}.file",
+                     _line(win) if win is not None else _line(fnode),
+                     f"the window misses the raster {file.name} "
+                     f"({_raster_extent_text(h, coords)})")
+    i0, i1, j0, j1 = span
+    step = 1
+    if (v := _value(m, "decimate")) is not None:
+        step = _integer(ctx, v, f"{p}.decimate", lo=1, hi=1000)
+    read = span
+    if step > 1:
+        read = decimated(h, span, step)
+        if read is None:
+            ctx.fail(f"{p}.decimate", _line(v), f"keeps fewer than 2 x 2 of the window's "
+                                                f"{j1 - j0 + 1} x {i1 - i0 + 1} grid points")
+        i0, j0, kx, ky = read
+        i1, j1 = i0 + (kx - 1) * step, j0 + (ky - 1) * step
+    nxw, nyw = (i1 - i0) // step + 1, (j1 - j0) // step + 1
+    n = nxw * nyw
+    if n > MAX_GRID_ELEMENTS:
+        ctx.fail(wpath if win is not None else f"{p}.file",
+                 _line(win) if win is not None else _line(fnode),
+                 f"the window covers {nyw} x {nxw} = {n} grid points of "
+                 f"{file.name}{f' (one in {step})' if step > 1 else ''}, more than the limit of "
+                 f"{MAX_GRID_ELEMENTS} (2048 x 2048); give a smaller window or decimate: n")
+    try:
+        grid = read_window(h, read, field=f"{p}.file", step=step)
+    except FieldError as exc:
+        ctx.fail(f"{p}.file", _line(fnode), _one_line(exc.reason))
+    ok = np.isfinite(grid)
+    if not (ok[:-1, :-1] & ok[:-1, 1:] & ok[1:, :-1] & ok[1:, 1:]).any():
+        ctx.fail(wpath if win is not None else f"{p}.file",
+                 _line(win) if win is not None else _line(fnode),
+                 f"the window read of {file.name} ({j1 - j0 + 1} x {i1 - i0 + 1} grid points) "
+                 f"holds no cell with data at its four corners (all no-data)")
+    z_scale, offset = _z_scale_offset(ctx, m, p, grid, fnode)
+    mu: float | np.ndarray = _DEFAULT_RESTITUTION
+    spec_mu: float | str = _DEFAULT_RESTITUTION
+    if (v := _value(m, "restitution")) is not None:
+        if isinstance(v, ScalarNode) and v.tag == _STR and not _EXP_FLOAT.fullmatch(v.value):
+            mpath = f"{p}.restitution"
+            mu_file = _resolve(ctx, v, mpath)
+            if not is_raster(mu_file):
+                ctx.fail(mpath, _line(v), f"{mu_file.name} is a numpy grid; with a raster "
+                                          f"heightmap the restitution map is a raster too "
+                                          f"(it is read on the heightmap's window)")
+            try:
+                grid_mu = read_resampled(mu_file, h, read, mpath, step=step)
+            except FieldError as exc:
+                ctx.fail(mpath, _line(v), _one_line(exc.reason))
+            with np.errstate(invalid="ignore"):
+                bad = np.isfinite(grid_mu) & ~((grid_mu > 0) & (grid_mu <= 1))
+            if bad.any():
+                ctx.fail(mpath, _line(v), f"values in {mu_file.name} must be in (0, 1], got "
+                                          f"{_fmt(grid_mu[bad][0])}")
+            mu, spec_mu = grid_mu, str(mu_file)
+        else:
+            mu = spec_mu = _number(ctx, v, f"{p}.restitution", lo=0, hi=1, lo_open=True,
+                                   alt="a file path or ")
+    wx0 = origin[0] + i0 * h.dx
+    wy0 = origin[1] + j0 * h.dy
+    spec.update(file=str(file), coordinates=coords, band=band, origin=origin,
+                cell_size=[h.dx * step, h.dy * step], z_scale=z_scale, restitution=spec_mu,
+                window_grid=[i0, i1, j0, j1], map=frame, crs=frame.crs,
+                vertical_units=h.units or "metre (not stated)", decimate=step)
+    if offset != 0.0:
+        spec["offset"] = offset
+    if nodata is not None:
+        spec["nodata"] = nodata
+    if margin is not None:
+        spec["window_margin"] = margin
+    return build(Terrain.heightmap, grid, [h.dx * step, h.dy * step], [wx0, wy0], z_scale, mu,
+                 offset=offset, nodata=True), spec
+
+
+def _raster_extent_text(h, coords) -> str:
+    """What a raster covers, in the coordinates of the mission's waypoints."""
+    ox, oy = h.frame.origin
+    xs = np.array([ox, ox + (h.width - 1) * h.dx])
+    ys = np.array([oy, oy + (h.height - 1) * h.dy])
+    if coords == "map":
+        gx, gy = np.meshgrid(xs, ys)
+        e, n = h.frame.to_map(gx.ravel(), gy.ravel())
+        return (f"its grid points span E in [{e.min():.2f}, {e.max():.2f}], N in "
+                f"[{n.min():.2f}, {n.max():.2f}] of {h.frame.crs}")
+    return f"x in [{_fmt(xs[0])}, {_fmt(xs[1])}], y in [{_fmt(ys[0])}, {_fmt(ys[1])}]"
 
 
 def _required(ctx: _Ctx, m: dict, path: str, key: str) -> Node:
@@ -1480,6 +1717,9 @@ def _waypoints(ctx: _Ctx, node: Node, terrain: Terrain, spec: dict) -> tuple[Way
         ctx, node, "waypoints", "a list of at least 2 waypoints (the first is the start)", min_len=2
     )
     out: list[Waypoint] = []
+    frame = spec.get("map") if spec.get("coordinates") == "map" else None
+    rng = {"lo": -MAX_MAP_COORD, "hi": MAX_MAP_COORD} if frame is not None else _COORD
+    axes = "(E, N)" if frame is not None else "(x, y)"
     for i, item in enumerate(items):
         path = f"waypoints[{i}]"
         ctx.note(path, _line(item))
@@ -1508,13 +1748,25 @@ def _waypoints(ctx: _Ctx, node: Node, terrain: Terrain, spec: dict) -> tuple[Way
                 f"impact_angle_deg: ..., label: ...}}, got "
                 f"{_describe(item)}",
             )
-        xyz = _vector(ctx, at_node, at_path, (2, 3), "[x, y] or [x, y, z]", **_COORD)
+        xyz = _vector(ctx, at_node, at_path, (2, 3), "[x, y] or [x, y, z]", **rng)
         x, y = xyz[0], xyz[1]
+        written = f"{axes} = ({_fmt(x)}, {_fmt(y)})"
+        if frame is not None:
+            x, y = (float(c) for c in frame.to_local(x, y))
+            written += f" (local ({x:.3f}, {y:.3f}))"
+            if not max(abs(x), abs(y)) <= MAX_COORD:
+                ctx.fail(path, _line(item), f"{written} is more than {_fmt(MAX_COORD)} m from "
+                                            f"the local origin")
         if not terrain.contains(x, y):
+            hole = getattr(terrain, "no_data", None)
+            b = terrain.bounds
+            if hole is not None and b[0] <= x <= b[1] and b[2] <= y <= b[3]:
+                ctx.fail(path, _line(item), f"{written} is on a no-data cell of the map (the "
+                                            f"raster has no height there): not ground")
             ctx.fail(
                 path,
                 _line(item),
-                f"(x, y) = ({_fmt(x)}, {_fmt(y)}) is outside the "
+                f"{written} is outside the "
                 f"terrain ({_extent_text(terrain, spec, x, y)})",
             )
         h = float(terrain.height(x, y))
@@ -1542,6 +1794,13 @@ def _extent_text(terrain: Terrain, spec: dict, x: float, y: float) -> str:
     """What the terrain covers, in the terms of its type, for an off-terrain message."""
     x_lo, x_hi, y_lo, y_hi = terrain.bounds
     box = f"x in [{_fmt(x_lo)}, {_fmt(x_hi)}], y in [{_fmt(y_lo)}, {_fmt(y_hi)}]"
+    if spec.get("coordinates") == "map":
+        e, n = spec["map"].to_map(np.array([x_lo, x_hi, x_hi, x_lo]),
+                                  np.array([y_lo, y_lo, y_hi, y_hi]))
+        return (f"the window read spans E in [{e.min():.2f}, {e.max():.2f}], N in "
+                f"[{n.min():.2f}, {n.max():.2f}] of {spec['crs']}; widen terrain.window")
+    if "map" in spec:
+        box += "; widen terrain.window"
     if spec["type"] == "points":
         return f"the convex hull of the survey points, within {box}"
     if spec["type"] == "profile":
@@ -1673,13 +1932,18 @@ def _mission(ctx: _Ctx, root: MappingNode, terrain_cache: dict) -> dict:
         ctx.fail("hopmission", _line(v), f"the mission-format version must be 1, got {v.value}")
     gravity = _gravity(ctx, m["gravity"][1])
     tnode = m["terrain"][1]
-    if id(tnode) in terrain_cache:
-        terrain, spec, sub_lines = terrain_cache[id(tnode)]
+    wnode = m["waypoints"][1]
+    entry = terrain_cache.get(id(tnode))
+    if entry is not None and entry[3] not in (None, id(wnode)):
+        entry = None  # a window taken from other waypoints
+    if entry is not None:
+        terrain, spec, sub_lines, wp = entry
         ctx.line_of.update(sub_lines)
     else:
         before = set(ctx.line_of)
-        terrain, spec = _terrain(ctx, tnode)
+        terrain, spec = _terrain(ctx, tnode, wnode)
         sub_lines = {k: v for k, v in ctx.line_of.items() if k not in before}
+        wp = id(wnode) if "window_margin" in spec else None
     robot = _section(ctx, m, "robot", RobotConfig())
     guidance = _section(ctx, m, "guidance", GuidanceConfig())
     bounce = _section(ctx, m, "bounce", BounceConfig())
@@ -1717,7 +1981,7 @@ def _mission(ctx: _Ctx, root: MappingNode, terrain_cache: dict) -> dict:
         seed=seed,
         dispersions=dispersions,
         navigation=navigation,
-        _terrain_cache=(terrain, spec, sub_lines),
+        _terrain_cache=(terrain, spec, sub_lines, wp),
     )
 
 

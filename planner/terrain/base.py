@@ -195,9 +195,10 @@ class Terrain(abc.ABC):
 
     @classmethod
     def heightmap(cls, z, cell_size=1.0, origin=(0.0, 0.0), z_scale=1.0,
-                  restitution=0.6) -> Terrain:
+                  restitution=0.6, offset=0.0, nodata=False) -> Terrain:
         """A regular grid of heights: :meth:`GridTerrain.build <.grid.GridTerrain.build>`."""
-        return KINDS["heightmap"].build(z, cell_size, origin, z_scale, restitution)
+        return KINDS["heightmap"].build(z, cell_size, origin, z_scale, restitution,
+                                        offset=offset, nodata=nodata)
 
     @staticmethod
     def load_grid(path, key=None, field="terrain.file") -> np.ndarray:

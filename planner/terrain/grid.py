@@ -3,6 +3,13 @@
 Cell ``(i, j)`` is cut along its south-west to north-east diagonal; the contact search walks the
 cells under the arc's horizontal line in crossing order (a DDA grid walk), for one arc in plain
 floats and for a batch of arcs with numpy (one step of every walk at a time).
+
+A grid may have no-data points (an elevation product's holes, built with ``nodata=True``). A
+cell with a no-data corner is not ground: it lies outside the map exactly as the area beyond
+the grid's edge does. Points on it are not on the terrain (``patch_at`` -1, ``height`` nan),
+the scalar ground is nan there, and an arc whose horizontal track enters such a cell before
+it meets the ground leaves the map there (the contact search ends with ``"exit"``, so a
+bounce chain raises :class:`~hopmission.planner.errors.TerrainExit` as at the edge).
 """
 
 from __future__ import annotations
@@ -12,7 +19,13 @@ import math
 import numpy as np
 
 from .base import Terrain, register_kind
-from .checks import SectionFieldError, check_restitution, finite_positive, finite_vector
+from .checks import (
+    SectionFieldError,
+    check_restitution,
+    finite_number,
+    finite_positive,
+    finite_vector,
+)
 from .patches import (
     EDGE,
     IN_TOL,
@@ -39,7 +52,7 @@ class GridTerrain(Terrain):
 
     @classmethod
     def build(cls, z, cell_size=1.0, origin=(0.0, 0.0), z_scale=1.0,
-              restitution=0.6) -> GridTerrain:
+              restitution=0.6, offset=0.0, nodata=False) -> GridTerrain:
         """A regular grid of heights, each cell split into two triangles.
 
         Element ``z[j, i]`` is the height at ``x = ox + i dx``, ``y = oy + j dy`` (rows run
@@ -61,7 +74,14 @@ class GridTerrain(Terrain):
             Factor applied to ``z``, > 0.
         restitution : float or array_like, shape (ny, nx), optional
             μ in (0, 1], one value or one per grid point; a patch's μ is the mean of its three
-            vertices' values (section 2).
+            vertices' values (section 2). With ``nodata``, a non-finite μ marks a no-data
+            point as well.
+        offset : float, optional
+            Height added after ``z_scale`` (m): the surface is ``z * z_scale + offset``.
+        nodata : bool, optional
+            False (default): every height must be finite. True: non-finite heights mark
+            no-data points; a cell with one at a corner is outside the map (see the module
+            docstring). At least one cell must be whole.
 
         Returns
         -------
@@ -83,7 +103,7 @@ class GridTerrain(Terrain):
         if ny < 2 or nx < 2:
             raise SectionFieldError("z", f"the grid must be at least 2 x 2, got {ny} x {nx}")
         fin = np.isfinite(zz)
-        if not fin.all():
+        if not nodata and not fin.all():
             j, i = np.argwhere(~fin)[0]
             raise SectionFieldError("z", f"non-finite height {float(zz[j, i])!r} at row {j}, "
                                          f"column {i}")
@@ -97,8 +117,27 @@ class GridTerrain(Terrain):
         dy = finite_positive(cs[1], "cell_size")
         o = finite_vector(origin, 2, "origin")
         zs = finite_positive(z_scale, "z_scale")
+        off = finite_number(offset, "offset")
+        hole = None
+        if nodata:
+            mu_arr = np.asarray(restitution, dtype=float)
+            if mu_arr.shape == (ny, nx):
+                fin = fin & np.isfinite(mu_arr)
+            if not fin.all():
+                bad = ~fin
+                hole_c = (bad[:-1, :-1] | bad[:-1, 1:] | bad[1:, :-1] | bad[1:, 1:]).ravel()
+                if hole_c.all():
+                    raise SectionFieldError("z", "no cell of the grid has data at its four "
+                                                 "corners")
+                fill = float(zz[fin].min())
+                zz = np.where(fin, zz, fill)
+                if mu_arr.shape == (ny, nx):
+                    restitution = np.where(fin, mu_arr, 0.5)
+                hole = readonly(hole_c)
         mu_pt = check_restitution(restitution, (ny, nx))
         zg = zz * zs if zs != 1.0 else zz.copy()
+        if off != 0.0:
+            zg = zg + off
         ox, oy = float(o[0]), float(o[1])
         verts = np.empty((ny, nx, 3))
         verts[:, :, 0] = ox + dx * np.arange(nx)[None, :]
@@ -137,7 +176,8 @@ class GridTerrain(Terrain):
             mu[1::2] = (m00 + m11 + mu_pt[1:, :-1].ravel()) / 3.0
         zg = readonly(zg)
         impl = {"ox": ox, "oy": oy, "dx": dx, "dy": dy, "nx": nx, "ny": ny, "z": zg,
-                "zflat": readonly(zg.ravel())}
+                "zflat": readonly(zg.ravel()), "hole": hole,
+                "hole2": None if hole is None else readonly(hole.reshape(ny - 1, nx - 1))}
         return cls(vertices=verts, triangles=tris, grad=grad, restitution=mu,
                    bounds=(ox, ox + (nx - 1) * dx, oy, oy + (ny - 1) * dy), impl=impl)
 
@@ -158,8 +198,10 @@ class GridTerrain(Terrain):
         i = np.minimum(np.floor(gx).astype(np.int64), nx - 2)
         j = np.minimum(np.floor(gy).astype(np.int64), ny - 2)
         upper = (gy - j) > (gx - i)
-        k = 2 * (j * (nx - 1) + i) + upper
-        return np.where(inside, k, -1)
+        c = j * (nx - 1) + i
+        if P["hole"] is not None:
+            inside = inside & ~P["hole"][c]
+        return np.where(inside, 2 * c + upper, -1)
 
     def patch_id(self, x, y):
         if not (math.isfinite(x) and math.isfinite(y)):
@@ -174,7 +216,10 @@ class GridTerrain(Terrain):
         gy = max(gy, 0.0)
         i = min(math.floor(gx), nx - 2)
         j = min(math.floor(gy), ny - 2)
-        return 2 * (j * (nx - 1) + i) + ((gy - j) > (gx - i))
+        c = j * (nx - 1) + i
+        if P["hole"] is not None and P["hole"][c]:
+            return -1
+        return 2 * c + ((gy - j) > (gx - i))
 
     def _uv(self, k, x, y):
         """Cell fractions ``(u, v)`` of ``(x, y)`` in the cell of patch ``k``."""
@@ -195,6 +240,18 @@ class GridTerrain(Terrain):
         return np.where(upper, np.minimum(np.minimum(1.0 - v, u), v - u),
                         np.minimum(np.minimum(1.0 - u, u - v), v))
 
+    def mesh(self, bounds=None):
+        hole = self._impl["hole"]
+        if hole is None:
+            return super().mesh(bounds)
+        keep = np.flatnonzero(~np.repeat(hole, 2))  # the patches of cells with data
+        return self.vertices, self.triangles[keep], keep
+
+    @property
+    def no_data(self):
+        """Cells with a no-data corner, bool (ny - 1, nx - 1) (rows along +y), or None."""
+        return self._impl["hole2"]
+
     @property
     def feature_size(self):
         return min(self._impl["dx"], self._impl["dy"])
@@ -212,6 +269,7 @@ class GridTerrain(Terrain):
         nan = math.nan
         ox, oy, dx, dy, nx, ny = P["ox"], P["oy"], P["dx"], P["dy"], P["nx"], P["ny"]
         item = P["z"].item
+        hole = None if P["hole2"] is None else P["hole2"].item
         imax, jmax = nx - 2, ny - 2
         gxmax, gymax = nx - 1 + EDGE, ny - 1 + EDGE
 
@@ -226,6 +284,8 @@ class GridTerrain(Terrain):
                 i = imax
             if j > jmax:
                 j = jmax
+            if hole is not None and hole(j, i):
+                return nan
             u = gx - i
             v = gy - j
             z00 = item(j, i)
@@ -262,9 +322,24 @@ class GridTerrain(Terrain):
         P = self._impl
         n_cells = (abs(vx) / P["dx"] + abs(vy) / P["dy"]) * (t_hi - t_lo)
         if walk == "python" or (walk == "auto" and n_cells < 40.0):
-            return self._walk_grid(arc, t_min, t_lo, t_hi, start_patch), None
-        k, _ = self._cells_grid(arc, t_lo, t_hi)
-        return self._best_root(k, arc, t_min, t_hi, start_patch), None
+            return self._walk_grid(arc, t_min, t_lo, t_hi, start_patch)
+        k, ts = self._cells_grid(arc, t_lo, t_hi)
+        if P["hole"] is None:
+            return self._best_root(k, arc, t_min, t_hi, start_patch), None
+        # no-data cells: the walk ends where the track enters the first one (below the top)
+        t_up, t_dn, split = (v.item() for v in clear_interval(
+            np.array([z0]), np.array([vz]), g, self._top, np.array([t_lo]), np.array([t_hi])))
+        hole = P["hole"][k[0::2] // 2]
+        if split:
+            hole &= ~((ts[:-1] >= t_up) & (ts[1:] <= t_dn))
+        m = np.flatnonzero(hole)
+        if m.size == 0:
+            return self._best_root(k, arc, t_min, t_hi, start_patch), None
+        te = float(ts[m[0]])
+        if split and t_up <= te < t_dn:
+            te = t_dn
+        hit = self._best_root(k[:2 * m[0]], arc, t_min, te, start_patch) if m[0] else None
+        return hit, (None if hit is not None else te)
 
     def _cells_grid(self, arc, t_lo, t_hi):
         """Patches of the grid cells crossed by the horizontal line in ``[t_lo, t_hi]``."""
@@ -316,7 +391,27 @@ class GridTerrain(Terrain):
         j = min(max(math.floor(gy0 + gvy * t_lo), 0), ny - 2)
         si = 1 if gvx > 0 else -1
         sj = 1 if gvy > 0 else -1
+        hole = None if P["hole2"] is None else P["hole2"].item
+        if hole is not None:  # when the arc is above the highest point (as in clear_interval)
+            c_top = z0 - self._top
+            d_top = vz * vz + 2.0 * g * c_top
+            t_up = t_dn = math.nan
+            if c_top < 0.0 and d_top > 0.0:
+                sq = math.sqrt(d_top)
+                t_up, t_dn = (vz - sq) / g, (vz + sq) / g
+                if not (t_up > t_lo and t_dn < t_hi):
+                    t_up = t_dn = math.nan
+        t_cell = t_lo
         for _ in range(2 * (nx + ny) + 8):
+            if hole is not None and hole(j, i):
+                tx = ((i + (si > 0)) - gx0) / gvx if gvx != 0.0 else _INF
+                ty = ((j + (sj > 0)) - gy0) / gvy if gvy != 0.0 else _INF
+                t_out = min(tx, ty, t_hi)
+                if not (t_cell >= t_up and t_out <= t_dn):  # (False for nan)
+                    return None, (t_dn if t_up <= t_cell < t_dn else t_cell)
+                skip = True  # passed over above the highest point
+            else:
+                skip = False
             xi = ox + dx * i
             yj = oy + dy * j
             z00 = item(j, i)
@@ -326,7 +421,7 @@ class GridTerrain(Terrain):
             cell2 = 2 * (j * (nx - 1) + i)
             best_t = _INF
             best_k = -1
-            for upper in (0, 1):
+            for upper in () if skip else (0, 1):
                 if upper:
                     a = (z11 - z01) / dx
                     b_ = (z01 - z00) / dy
@@ -352,19 +447,20 @@ class GridTerrain(Terrain):
                     best_t = t
                     best_k = k
             if best_k >= 0:
-                return best_t, best_k
+                return (best_t, best_k), None
             # next grid line crossed; a step off the grid ends that axis (a line on the outer
             # edge, within the extent tolerance, stays in the boundary cells)
             tx = ((i + (si > 0)) - gx0) / gvx if gvx != 0.0 and 0 <= i + si <= nx - 2 else _INF
             ty = ((j + (sj > 0)) - gy0) / gvy if gvy != 0.0 and 0 <= j + sj <= ny - 2 else _INF
             t_next = tx if tx < ty else ty
             if t_next >= t_hi:
-                return None
+                return None, None
+            t_cell = t_next
             if tx <= ty:
                 i += si
             if ty <= tx:
                 j += sj
-        return self._contact_brute(arc, t_min, t_hi)  # pragma: no cover - walk guard
+        return self._contact_brute(arc, t_min, t_hi), None  # pragma: no cover - walk guard
 
     def _walk_many(self, arcs, t_min, t_lo, t_hi, start_patch):
         """:meth:`_cells_grid` + :meth:`_best_root` over a batch: the cells every arc crosses,
@@ -446,6 +542,13 @@ class GridTerrain(Terrain):
         with np.errstate(invalid="ignore"):
             t[(k == start_patch[rk]) & (t <= 0.0)] = np.nan
             ok = (t > t_min) & (t <= t_hi[rk] * (1 + 1e-12) + 1e-300)
+        t_hole = None
+        if P["hole"] is not None:  # no-data cells: each walk ends where it enters the first
+            hp = P["hole"][k[0::2] // 2]
+            t_hole = np.full(n, _INF)
+            np.minimum.at(t_hole, rp[hp], ts[pair[hp]])
+            with np.errstate(invalid="ignore"):
+                ok &= ~np.repeat(hp, 2) & (t <= t_hole[rk])
         c = np.flatnonzero(ok)
         c = c[self._inside(k[c], X[c] + VX[c] * t[c], Y[c] + VY[c] * t[c])]
         t_out = np.full(n, np.nan)
@@ -461,4 +564,8 @@ class GridTerrain(Terrain):
             m = np.minimum.reduceat(pos, first)  # first in crossing order among ties
             t_out[runs] = tc[m]
             k_out[runs] = k[c[m]]
-        return t_out, k_out, np.full(n, np.nan)
+        t_stop = np.full(n, np.nan)
+        if t_hole is not None:
+            stop = (k_out < 0) & np.isfinite(t_hole)
+            t_stop[stop] = t_hole[stop]
+        return t_out, k_out, t_stop

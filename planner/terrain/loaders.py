@@ -69,7 +69,7 @@ def load_grid(path, key=None, field="terrain.file") -> np.ndarray:
             arr = _read_csv(p, field)
         else:
             raise FieldError(field, f"unsupported file type {ext or '(none)'!r} for {p}; "
-                                    f"use .npy, .npz or .csv")
+                                    f"use .npy, .npz, .csv or a GDAL raster (.tif, .vrt, ...)")
     except MissionError:
         raise
     except Exception as exc:  # noqa: BLE001 - any reader failure becomes one clear line
