@@ -683,6 +683,7 @@ def replay_run(mission: Mission, seed, nominal=None):
         nav = f if rest else None  # a navigated hop: its NavFlight and the knowledge at rest
         rec = HopRecord(
             index=nh.index, variant=None, waypoint=nh.waypoint, intermediate=nh.intermediate,
+            kind=nh.kind, waypoint_label=nh.waypoint_label,
             start=table.data["start"][0, nh.index].copy(), target=nh.target.copy(),
             launch_angle=nh.launch_angle, launch_speed=nh.launch_speed, launch_velocity=v0,
             launch_time=float(t_launch), choice=nh.choice, flight=f if nav is None else nav.flight,

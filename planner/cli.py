@@ -160,14 +160,27 @@ def format_table(summary):
 
     hops = summary["hops"]
     lines = [
-        f"mission {summary['mission']}  g = {summary['gravity']:g} m/s²  "
-        f"{len(hops)} hop(s)"
+        f"mission {summary['mission']}  g = {summary['gravity']:g} m/s²  {_counts(hops)}"
         + (f"  recording {summary['recording']}" if summary.get("recording") else ""),
         *hop_table(summary),
     ]
-    if any(h.get("intermediate") for h in hops):
-        lines.append("* intermediate hop: inserted by routing, or a via site on the approach")
+    kinds = {h.get("kind") for h in hops}
+    if kinds & {"via", "route"}:
+        lines.append("kind: waypoint = onto the waypoint"
+                     + (", via = onto an approach's via site" if "via" in kinds else "")
+                     + (", route = onto a site inserted by routing" if "route" in kinds else ""))
     return "\n".join(lines)
+
+
+def _counts(hops):
+    """``8 waypoints, 15 hops`` (per variant when the mission has several)."""
+    runs = {}
+    for h in hops:
+        runs.setdefault(h.get("variant"), []).append(h)
+    per = next(iter(runs.values()), [])
+    n_wp = len({h["waypoint"] for h in per})
+    text = (f"{n_wp} waypoint{'s' * (n_wp != 1)}, {len(per)} hop{'s' * (len(per) != 1)}")
+    return text + (f" in each of {len(runs)} variants" if len(runs) > 1 else "")
 
 
 class _Fail(Exception):
@@ -353,8 +366,16 @@ def _cmd_validate(args):
     t = m.terrain
     hops = len(m.waypoints) - 1
     variants = f", {len(m.variants)} variants" if m.variants else ""
+    spec = m.terrain_spec
+    raster = ""
+    if "map" in spec:  # a raster heightmap: what was read of it
+        i0, i1, j0, j1 = spec["window_grid"]
+        n = spec["decimate"]
+        raster = (f"; read {(j1 - j0) // n + 1} x {(i1 - i0) // n + 1} grid points of "
+                  f"{Path(spec['file']).name} ({spec['crs']})"
+                  + (f", one in {n} along each axis (decimate: {n})" if n > 1 else ""))
     print(f"ok: {m.name}: {hops} hop(s) over {t.kind} terrain ({t.n_patches} patches), "
-          f"g = {m.gravity:g} m/s²{variants}")
+          f"g = {m.gravity:g} m/s²{variants}{raster}")
     return 0
 
 
@@ -390,7 +411,8 @@ def format_campaign(summary, mission="<mission>"):
              + (f"  recording {summary['recording']}" if summary.get("recording") else ""),
              *campaign_table(summary)]
     lines.append(f"success {100 * summary['success_rate']:.1f} % (completed every hop and met "
-                 f"expect:), completed {100 * summary['completed_rate']:.1f} %")
+                 f"expect: on every hop onto a waypoint), completed "
+                 f"{100 * summary['completed_rate']:.1f} %")
     for why, n in summary["failures"].items():
         lines.append(f"  {n} run(s) failed: {why}")
     w = summary.get("worst_run")

@@ -126,11 +126,13 @@ def read_summary(path, entity=SUMMARY_ENTITY) -> dict:
 _NUM = (int, float)
 _NUM_OR_NONE = (int, float, type(None))
 _VEC3 = "three numbers"
-_OPTIONAL = frozenset({"variant", "intermediate", "recording", "worst_run"})
+_OPTIONAL = frozenset({"variant", "intermediate", "recording", "worst_run", "waypoint",
+                       "waypoint_label", "kind"})
 _PLAN = {
     "mission": str, "gravity": _NUM, "recording": (str, type(None)),
     "hops": [{
         "index": int, "variant": (str, type(None)), "intermediate": bool, "target": _VEC3,
+        "waypoint": int, "waypoint_label": (str, type(None)), "kind": str,
         "impact_angle_cmd_deg": _NUM_OR_NONE, "impact_angle_deg": _NUM_OR_NONE,
         "miss": _NUM_OR_NONE, "bounces": int, "drift": _NUM_OR_NONE,
         "final_error": _NUM_OR_NONE, "control_effort": _NUM_OR_NONE, "delta_v": _NUM_OR_NONE,
@@ -142,6 +144,7 @@ _CAMPAIGN = {
     "mission": str, "runs": int, "seed": int, "recording": (str, type(None)),
     "hops": [{
         "index": int, "intermediate": bool, "reached": int, "completed": int, "miss": _STATS,
+        "waypoint": int, "waypoint_label": (str, type(None)), "kind": str,
         "drift": _STATS, "final_error": _STATS,
         "settle_ellipse_95": {"semi_major": _NUM_OR_NONE, "semi_minor": _NUM_OR_NONE,
                               "angle_deg": _NUM_OR_NONE},

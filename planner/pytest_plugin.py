@@ -51,7 +51,9 @@ hop's JSON summary):
 ``max_bounces``             ``bounces``                                     count
 ==========================  ==============================================  =========
 
-Every hop is checked, including hops inserted by routing or an approach.
+Every hop onto a waypoint is checked; a hop onto a site inserted by routing or onto an
+approach's via site is not (the thresholds are the mission's, for its waypoints; such a hop
+must only be flown), as a campaign judges its runs' success.
 
 A mission file is planned once per pytest process for each content and seed: the items of
 its variants, and tests that ask for the same mission through the ``planned_mission`` fixture
@@ -316,7 +318,7 @@ def check_expectations(expect, hops, prefix=""):
     expect : hopmission.planner.mission.Expect or None
         The thresholds of the run (m, degrees, m²/s³, count).
     hops : sequence of hopmission.planner.run.HopRecord
-        The hops of the run.
+        The hops of the run; those onto an intermediate site (routing, approach) are skipped.
     prefix : str
         Put before every line (e.g. a variant label).
 
@@ -331,6 +333,8 @@ def check_expectations(expect, hops, prefix=""):
     if expect is None:
         return lines, figures
     for hop in hops:
+        if getattr(hop, "intermediate", False):  # a via or routed site: not the mission's
+            continue
         # the figures as the JSON summary reports them
         summary = hop.summary()
         index = summary["index"]

@@ -152,6 +152,8 @@ _PALETTE = np.array(
 _VIRIDIS = np.array(
     [[68, 1, 84], [59, 82, 139], [33, 145, 140], [94, 201, 98], [253, 231, 37]], dtype=float
 )
+_SITE = {"via": "via site", "route": "routed site"}
+"""Label of the landing point of a hop onto an intermediate site, by its kind."""
 _CHOSEN = [230, 20, 20]
 _WAYPOINT = [235, 235, 235]
 _AIM = [255, 255, 255]
@@ -998,7 +1000,7 @@ def _log_hop_geometry(rec, run, slug, h, colour, size):
             [f.landing_position],
             colors=c,
             radii=2.5 * w,
-            labels=[f"{name}: via site"] if h.intermediate else None,
+            labels=[f"{name}: {_SITE[h.kind]}"] if h.kind in _SITE else None,
         ),
         static=True,
     )

@@ -173,7 +173,7 @@ class HopRecord:
     waypoint : int
         Index of the waypoint the hop (or the routed leg it belongs to) heads for.
     intermediate : bool
-        Inserted by routing.
+        Inserted by routing or an approach (its target is not the waypoint).
     start, target : ndarray, shape (3,)
         Launch point (the previous settle point) and the hop's target (m).
     launch_angle : float
@@ -196,6 +196,12 @@ class HopRecord:
         The navigated flight (truth, estimate, covariance) of a mission with ``navigation:``.
     knowledge : hopmission.guidance.navigation.NavKnowledge or None
         The robot's knowledge at rest after the settle: the next hop starts from it.
+    kind : {"waypoint", "via", "route"}
+        What the hop is for: onto its waypoint, onto the via site of an approach
+        (:mod:`hopmission.planner.approach`), onto a site inserted by routing
+        (:mod:`hopmission.planner.route`).
+    waypoint_label : str or None
+        The waypoint's ``label`` in the mission file.
     """
 
     index: int
@@ -214,6 +220,8 @@ class HopRecord:
     plan: HopPlan | None = None
     navigation: NavFlight | None = None
     knowledge: NavKnowledge | None = None
+    kind: str = "waypoint"
+    waypoint_label: str | None = None
 
     @cached_property
     def figures(self):
@@ -263,7 +271,9 @@ class HopRecord:
             "index": self.index,
             "variant": self.variant,
             "waypoint": self.waypoint,
+            "waypoint_label": self.waypoint_label,
             "intermediate": self.intermediate,
+            "kind": self.kind,
             "start": _list(self.start),
             "target": _list(self.target),
             "aim": _list(c.aim),
@@ -391,8 +401,15 @@ class MissionResult:
         return tuple(h for r in self.runs for h in r.hops)
 
     def summary(self, recording=None):
-        """The JSON summary (plus ``variants`` and ``seed``)."""
-        return {
+        """The JSON summary (plus ``variants`` and ``seed``).
+
+        On a heightmap read from a raster (a map frame), the summary also holds ``map`` (the
+        frame: CRS, where the grid's origin lies in map coordinates, the local axes, and the
+        decimation the grid was read with, 1 for every point) and, per
+        hop, ``map``: ``start``, ``target``, ``aim``, ``landing``, ``settle`` as ``[E, N, z]``
+        in the raster's CRS (m). The other fields stay local.
+        """
+        out = {
             "mission": self.mission.name,
             "gravity": float(self.mission.gravity),
             "recording": None if recording is None else str(recording),
@@ -400,6 +417,21 @@ class MissionResult:
             "variants": [r.label for r in self.runs if r.label is not None],
             "hops": [h.summary() for h in self.hops],
         }
+        frame = self.mission.terrain_spec.get("map")
+        if frame is not None:
+            spec = self.mission.terrain_spec
+            out["map"] = {"coordinates": spec["coordinates"], **frame.describe(),
+                          "decimate": spec["decimate"]}
+            for hop in out["hops"]:
+                hop["map"] = {k: _to_map(frame, hop[k])
+                              for k in ("start", "target", "aim", "landing", "settle")}
+        return out
+
+
+def _to_map(frame, p):
+    """``[E, N, z]`` (m) of a local ``[x, y, z]`` in the map frame ``frame``."""
+    e, n = frame.to_map(p[0], p[1])
+    return [float(e), float(n), float(p[2])]
 
 
 # ------------------------------------------------------------------------------ a campaign
@@ -482,10 +514,19 @@ class RunTable:
 
 
 def run_success(kit_or_expect, table: RunTable):
-    """Runs that completed every hop and met every ``expect:`` threshold (bool array)."""
+    """Runs that completed every hop and met every ``expect:`` threshold on every hop onto a
+    waypoint (bool array).
+
+    The thresholds are the mission's, for its waypoints: a hop onto an approach's via site or
+    a routed site is not judged by them (it must only be flown). Given only the ``Expect``
+    (no hops to tell apart), every hop is judged.
+    """
     expect = getattr(kit_or_expect, "expect", kit_or_expect)
     H = table.data["miss"].shape[1]
     ok = table.hops_done == H
+    hops = getattr(kit_or_expect, "hops", None)
+    onto = (np.ones(H, bool) if hops is None
+            else np.array([not h.intermediate for h in hops], bool).reshape(H))
     if expect is not None:
         for t in THRESHOLDS:
             limit = getattr(expect, t.key)
@@ -494,7 +535,7 @@ def run_success(kit_or_expect, table: RunTable):
             v = table.data[t.column]
             if t.absolute:
                 v = np.abs(v)
-            ok &= np.all(np.where(np.isnan(v), True, v <= limit), axis=1)
+            ok &= np.all(np.where(np.isnan(v) | ~onto, True, v <= limit), axis=1)
     return ok
 
 
@@ -604,7 +645,9 @@ def campaign_summary(c: Campaign, recording=None, rows=False):
         hops.append({
             "index": k,
             "waypoint": int(h.waypoint),
+            "waypoint_label": h.waypoint_label,
             "intermediate": bool(h.intermediate),
+            "kind": h.kind,
             "target": [float(v) for v in h.target],
             "aim": [float(v) for v in h.aim],
             "impact_angle_cmd_deg": math.degrees(h.choice.gamma_f),

@@ -82,8 +82,13 @@ def fly_leg(
     knowledge=None,
     plan_navigation=None,
     start_knowledge=None,
+    kind=None,
+    waypoint_label=None,
 ):
     """Choose, plan, launch, fly and settle one hop; returns its :class:`HopRecord`.
+
+    ``kind`` is what the hop is for (:attr:`HopRecord.kind`; default ``"route"`` for an
+    intermediate hop, else ``"waypoint"``), ``waypoint_label`` its waypoint's label.
 
     ``start_samples`` (robust mode) are where the dispersed runs start the hop, passed to
     :func:`~hopmission.planner.choose.choose_impact_angle`.
@@ -164,6 +169,8 @@ def fly_leg(
         variant=variant,
         waypoint=waypoint,
         intermediate=intermediate,
+        kind=kind if kind is not None else ("route" if intermediate else "waypoint"),
+        waypoint_label=waypoint_label,
         start=np.asarray(true_start, float).copy(),
         target=np.asarray(target, float).copy(),
         launch_angle=gi,
@@ -194,6 +201,8 @@ def _run_one(m: Mission, label, rng, progress, plan_navigation=None):
                                         len(hops), samples, knowledge=know,
                                         navigation=plan_navigation, start_knowledge=known)
         events.extend(route_events)
+        # an intermediate leg is an approach's via site when the legs came with its event
+        via = any(e.kind == "approach" for e in route_events)
         for j, (target, intermediate, choice) in enumerate(legs):
             k = len(hops)
             fixed = wp.impact_angle if not intermediate and j == len(legs) - 1 else None
@@ -219,6 +228,8 @@ def _run_one(m: Mission, label, rng, progress, plan_navigation=None):
                     knowledge=know,
                     plan_navigation=plan_navigation,
                     start_knowledge=known,
+                    kind="waypoint" if not intermediate else ("via" if via else "route"),
+                    waypoint_label=wp.label,
                 )
             except InfeasibleHop as exc:
                 reason = str(exc).removeprefix(f"hop {k}: ")

@@ -26,7 +26,7 @@ class Style:
     missing : str
         A value that is absent or not finite.
     intermediate : str
-        Appended to the index of a hop inserted by routing or an approach.
+        The kind of an intermediate hop in a summary that does not name its kind.
     no_variant : str
         The run label of a mission without variants.
     times : str
@@ -39,9 +39,9 @@ class Style:
     times: str
 
 
-TEXT = Style(missing="-", intermediate="*", no_variant="", times="x")
+TEXT = Style(missing="-", intermediate="intermediate", no_variant="", times="x")
 """Plain text (the CLI)."""
-MARKDOWN = Style(missing="–", intermediate=" (intermediate)", no_variant="mission", times="×")
+MARKDOWN = Style(missing="–", intermediate="intermediate", no_variant="mission", times="×")
 """Markdown (the recording)."""
 
 
@@ -78,7 +78,24 @@ def _num(key, nd):
 
 
 def _index(h, s):
-    return f"{h['index']}" + (s.intermediate if h.get("intermediate") else "")
+    return f"{h['index']}"
+
+
+def _waypoint(h, s):
+    """The waypoint the hop serves: ``W3`` and its label (``W0 lander``)."""
+    if h.get("waypoint") is None:
+        return s.missing
+    label = h.get("waypoint_label")
+    return f"W{h['waypoint']}" + (f" {label}" if label else "")
+
+
+def _kind(h, s):
+    """What the hop is for (``waypoint``, ``via``, ``route``); older summaries without
+    ``kind`` tell only ``intermediate``."""
+    kind = h.get("kind")
+    if kind is None:
+        kind = s.intermediate if h.get("intermediate") else "waypoint"
+    return kind
 
 
 def _target(h, s):
@@ -114,6 +131,8 @@ HOP_COLUMNS = (
     Column("variant", "run", lambda h, s: h.get("variant") or s.no_variant, left=True,
            optional=True),
     Column("hop", "hop", _index),
+    Column("waypoint", "waypoint", _waypoint, left=True),
+    Column("kind", "kind", _kind, left=True),
     Column("target", "target (m)", _target, left=True),
     Column("γ_f cmd", "γ_f cmd °", _num("impact_angle_cmd_deg", 2)),
     Column("γ_f", "γ_f °", _num("impact_angle_deg", 2)),
@@ -130,6 +149,8 @@ HOP_COLUMNS = (
 
 CAMPAIGN_COLUMNS = (
     Column("hop", "hop", _index),
+    Column("waypoint", "waypoint", _waypoint, left=True),
+    Column("kind", "kind", _kind, left=True),
     Column("done", "done", lambda h, s: f"{h['completed']}/{h['reached']}"),
     Column("miss p50/p95/max m", "miss p50/p95/max m", _stats("miss", 4)),
     Column("drift p50/p95/max m", "drift p50/p95/max m", _stats("drift", 3)),
@@ -157,10 +178,14 @@ def _cells(columns, records, style, header):
 
 
 def render_text(columns, records):
-    """Plain-text lines: the header and one line per record, columns right-aligned."""
-    _, head, rows = _cells(columns, records, TEXT, "text")
+    """Plain-text lines: the header and one line per record; numbers right-aligned, the
+    waypoint and kind columns left-aligned."""
+    cols, head, rows = _cells(columns, records, TEXT, "text")
     widths = [max(len(r[i]) for r in [head] + rows) for i in range(len(head))]
-    return ["  ".join(c.rjust(w) for c, w in zip(r, widths, strict=True)) for r in [head] + rows]
+    left = [c.cell in (_waypoint, _kind) for c in cols]
+    return ["  ".join(c.ljust(w) if lf else c.rjust(w)
+                      for c, w, lf in zip(r, widths, left, strict=True)).rstrip()
+            for r in [head] + rows]
 
 
 def render_markdown(columns, records):

@@ -341,14 +341,16 @@ def test_campaign_table_text_and_markdown_show_the_same_figures(campaign):
     for k, (line, mline) in enumerate(zip(text[1:], md[2:], strict=True)):
         cells = line.split()
         m = [c.strip() for c in mline.strip("|").split("|")]
-        # hop, done, miss, drift, final p50/p95/max, final error quantile measured/predicted
-        assert m[:6] == cells[:6]
+        # hop, waypoint, kind, done, miss, drift, final p50/p95/max, final error quantile
+        # measured/predicted (the waypoints here have no labels: one word each)
+        assert m[:8] == cells[:8]
         h = s["hops"][k]
-        assert cells[4] == "/".join(f"{h['final_error'][q]:.3f}" for q in ("p50", "p95", "max"))
+        assert cells[1:3] == [f"W{h['waypoint']}", h["kind"]]
+        assert cells[6] == "/".join(f"{h['final_error'][q]:.3f}" for q in ("p50", "p95", "max"))
         pred = h["predicted_final_error_q"]
-        assert cells[5] == f"{h['final_error_q']:.3f}/" + ("-" if pred is None else f"{pred:.3f}")
-        assert m[6].replace("×", "x") == " ".join(cells[6:])  # the settle ellipse
-        assert m[7].startswith(f"{h['landing_ellipse_95']['semi_major']:.4f} × ")
+        assert cells[7] == f"{h['final_error_q']:.3f}/" + ("-" if pred is None else f"{pred:.3f}")
+        assert m[8].replace("×", "x") == " ".join(cells[8:])  # the settle ellipse
+        assert m[9].startswith(f"{h['landing_ellipse_95']['semi_major']:.4f} × ")
 
 
 def test_terrain_height_dispersion_raises_the_ground_under_each_landing():
@@ -386,3 +388,22 @@ def test_terrain_height_dispersion_raises_the_ground_under_each_landing():
 def test_terrain_height_dispersion_range():
     with pytest.raises(MissionError, match=r"dispersions.terrain_height.*\[0, 100\]"):
         parse_mission(MISSION + "dispersions: {terrain_height: -1}\n")
+
+
+def test_success_judges_the_expect_limits_on_hops_onto_a_waypoint_only():
+    """A via hop ending 2 m from its site does not fail a run whose waypoint hop meets
+    ``max_final_error``; judged on every hop (no hops given), it does."""
+    from types import SimpleNamespace
+
+    from hopmission.planner.results import RunTable
+
+    t = RunTable.empty(np.arange(3), np.arange(3), 2)
+    t.hops_done[:] = [2, 2, 1]
+    t.data["final_error"][:] = [[2.0, 0.1], [2.0, 0.4], [0.1, np.nan]]
+    for name in ("miss", "drift", "control_effort", "impact_angle_error_deg", "bounces"):
+        t.data[name][:] = 0.0
+    expect = Expect(max_final_error=0.3)
+    kit = SimpleNamespace(expect=expect, hops=[SimpleNamespace(intermediate=True),
+                                               SimpleNamespace(intermediate=False)])
+    np.testing.assert_array_equal(run_success(kit, t), [True, False, False])
+    np.testing.assert_array_equal(run_success(expect, t), [False, False, False])

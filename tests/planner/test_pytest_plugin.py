@@ -469,6 +469,8 @@ def test_mission_items_take_the_plan_a_test_made_with_the_fixture(pytester):
             FLIGHTS.append(m.name)
             return real(m, seed=seed, **kw)
         run.run_mission = counted
+        def pytest_unconfigure(config):  # the inner run shares this process: put it back
+            run.run_mission = real
     """)
     pytester.makepyfile(test_a="""
         from conftest import FLIGHTS
@@ -480,3 +482,12 @@ def test_mission_items_take_the_plan_a_test_made_with_the_fixture(pytester):
     result = run(pytester, "-v", "-p", "no:randomly", "test_a.py::test_first", "hop.yaml",
                  "test_a.py::test_zz_after_the_item")
     result.assert_outcomes(passed=3)
+
+
+def test_hops_onto_intermediate_sites_are_not_held_to_the_missions_thresholds():
+    via = fake_hop(0, final_error=2.0)
+    via.intermediate = True
+    hops = [via, fake_hop(1, final_error=0.6)]
+    lines, figures = check_expectations(Expect(max_final_error=0.5), hops)
+    assert lines == ["hop[1].final_error 0.6 > 0.5"]
+    assert [f for f, _ in figures] == ["hop[1].final_error"]

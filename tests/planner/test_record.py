@@ -139,7 +139,7 @@ def test_inspect_table_reads_the_recording_only(recorded, tmp_path, monkeypatch,
     monkeypatch.setattr("hopmission.planner.mission.load_mission", boom)
     assert cli.main(["inspect", str(alone)]) == 0
     out = capsys.readouterr().out
-    assert "route-around-ridge" in out and "* intermediate hop" in out
+    assert "route-around-ridge" in out and "route = onto a site inserted by routing" in out
     assert len(out.strip().splitlines()) == 2 + len(r.hops) + 1
 
 

@@ -345,3 +345,33 @@ def test_hop_table_text_and_markdown_show_the_same_cells(name, runs):
         assert md_cells["run"] == (h["variant"] or "mission")
         assert float(md_cells["predicted drift m"]) == pytest.approx(h["predicted_drift"],
                                                                      abs=5e-4)
+
+
+@pytest.mark.parametrize("name,kinds", [
+    ("route-around-ridge.yaml", {"route", "waypoint"}),
+    ("profile-ridge-traverse.yaml", {"waypoint"}),
+])
+def test_every_hop_says_what_it_is_for(runs, name, kinds):
+    """``kind`` in the summary and the table: onto a waypoint, a routed site or a via site,
+    with the waypoint it serves and its label."""
+    from hopmission.planner.cli import format_table
+
+    r = runs(f"examples/{name}" if name.startswith("route") else name)
+    s = r.summary()
+    assert {h["kind"] for h in s["hops"]} == kinds
+    for h in s["hops"]:
+        assert h["kind"] == ("waypoint" if not h["intermediate"] else "route")
+        assert h["waypoint_label"] == r.mission.waypoints[h["waypoint"]].label
+    table = format_table(s).splitlines()
+    n_wp = len(r.mission.waypoints) - 1
+    assert table[0].endswith(f"{n_wp} waypoint{'s' * (n_wp != 1)}, {len(s['hops'])} hops")
+    assert table[1].split()[:3] == ["hop", "waypoint", "kind"]
+    for line, h in zip(table[2:], s["hops"], strict=False):
+        assert line.split()[1] == f"W{h['waypoint']}" and h["kind"] in line.split()
+
+
+@pytest.mark.slow
+def test_an_approachs_via_hop_is_kind_via(planned):
+    s = planned(MISSIONS / "mars-points-traverse.yaml").summary()
+    assert [h["kind"] for h in s["hops"][:2]] == ["via", "waypoint"]
+    assert {h["kind"] for h in s["hops"] if h["intermediate"]} == {"via"}
