@@ -1187,8 +1187,26 @@ def _legend_per_row(names):
 def _legend_rows(result):
     """Rows of the legend: how many hop swatches, waypoint names (for the view's bounds)."""
     names = _hop_names(result)
-    named = sum(1 for w in result.mission.waypoints if w.label)
-    return 8.5 + 1.3 * math.ceil(len(names) / _legend_per_row(names)) + 0.8 * named
+    return 8.5 + 1.3 * math.ceil(len(names) / _legend_per_row(names)) + 0.8 * len(
+        _waypoint_entries(result))
+
+
+def _waypoint_entries(result):
+    """The legend's waypoint lines: ``W3: label`` for the named ones; on a raster heightmap
+    every waypoint, with its map coordinates (``W1: lander  748000 E  4052000 N``) and the
+    map's CRS on the first."""
+    frame = result.mission.terrain_spec.get("map")
+    out = []
+    for k, w in enumerate(result.mission.waypoints):
+        text = f"{_waypoint_label(k)}: {w.label}" if w.label else _waypoint_label(k)
+        if frame is not None:
+            e, n = frame.to_map(float(w.position[0]), float(w.position[1]))
+            text += f"  {float(e):.0f} E  {float(n):.0f} N" + (f"  ({frame.crs})" if k == 0
+                                                                else "")
+        elif not w.label:
+            continue
+        out.append(text)
+    return out
 
 
 _LEGEND_W = 10.0
@@ -1243,11 +1261,9 @@ def _log_legend(rec, result, mu_range):
         _label_point(pts, labels, cols, rads, [(col + 0.5) * _LEGEND_W / per_row, y + 1.3 * r],
                      text, c, 0.2)
     y += 1.3 * math.ceil(len(marks) / per_row) + 0.2
-    for k, w in enumerate(result.mission.waypoints):
-        if w.label:
-            _label_point(pts, labels, cols, rads, [0.5 * _LEGEND_W, y],
-                         f"{_waypoint_label(k)}: {w.label}", _WAYPOINT)
-            y += 0.8
+    for text in _waypoint_entries(result):
+        _label_point(pts, labels, cols, rads, [0.5 * _LEGEND_W, y], text, _WAYPOINT)
+        y += 0.8
     rec.log(f"{LEGEND_ENTITY}/entries", rr.Points2D(
         pts, labels=labels, colors=_colours(*cols), radii=rads), static=True)
 

@@ -7,6 +7,7 @@ import json
 import math
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -411,3 +412,14 @@ def test_a_numpy_restitution_grid_with_a_raster_heightmap_is_refused(tmp_path):
                                            r"raster too"):
         mission(tmp_path, "{type: heightmap, file: z.tif, coordinates: local, "
                           "restitution: mu.npy}")
+
+
+def test_the_recordings_legend_gives_every_waypoint_in_map_coordinates(planned):
+    from hopmission.planner.record import _waypoint_entries
+
+    r = planned(Path(__file__).resolve().parents[2] / "missions" / "examples"
+                / "jacksboro-geotiff-traverse.yaml")
+    entries = _waypoint_entries(r)
+    assert entries[0] == "W0: lander  748000 E  4052000 N  (EPSG:32616)"
+    assert entries[2] == "W2: valley floor  748700 E  4052200 N"
+    assert len(entries) == len(r.mission.waypoints)  # the unnamed ones too
