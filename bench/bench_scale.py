@@ -468,7 +468,7 @@ def worker(kind, n_hops):
 
 
 def run_worker(kind, n_hops):
-    cmd = [sys.executable, str(Path(__file__).resolve()), "--worker", kind, str(n_hops)]
+    cmd = [sys.executable, "-m", "bench.bench_scale", "--worker", kind, str(n_hops)]
     p = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
     if p.returncode != 0:
         tail = (p.stderr.strip().splitlines() or ["(no output)"])[-1]
