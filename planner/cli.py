@@ -65,6 +65,7 @@ COMMAND_EXAMPLES = {
   hopmission montecarlo missions/lunar-heightmap-traverse.yaml --runs 200 --workers 2 --no-record
   hopmission montecarlo missions/mars-points-traverse.yaml --runs 200 --json --rows > runs.json
   hopmission montecarlo MISSION.yaml --runs 100000 --scheduler tcp://host:8786   # Dask cluster
+  hopmission montecarlo MISSION.yaml --runs 200 --variant imu+beacon   # one of its variants
 """,
     "examples": """\
   hopmission examples                       # list the bundled missions
@@ -140,6 +141,9 @@ def _parser():
     pm.add_argument("--json", action="store_true", help="print the JSON summary only")
     pm.add_argument("--rows", action="store_true",
                     help="with --json: also every run's per-hop figures and seed")
+    pm.add_argument("--variant", default=None, metavar="LABEL",
+                    help="fly the variant of the mission with this label (a mission with "
+                    "variants: one campaign per variant)")
     pm.add_argument("-q", "--quiet", action="store_true", help="no progress bar on stderr")
     pe = _sub(sub, "examples", "list the example missions that come with hopmission, or copy "
               "them (with their terrain data) to a folder",
@@ -425,6 +429,38 @@ def format_campaign(summary, mission="<mission>"):
     return "\n".join(lines)
 
 
+def _slug(label):
+    """A label as a file-name part (``imu+beacon`` → ``imu-beacon``)."""
+    return re.sub(r"[^A-Za-z0-9._=-]+", "-", label).strip("-") or "variant"
+
+
+def _campaign_mission(mission, args):
+    """The mission a campaign flies: the ``--variant`` asked for; refused in one line when a
+    mission has variants and none is asked for, or when nothing in it is random (every run
+    would be the same run)."""
+    labels = ", ".join(repr(v.label) for v in mission.variants)
+    base = mission
+    if args.variant is not None:
+        if not mission.variants:
+            raise _Fail(2, f"--variant: {mission.source_name} has no variants")
+        chosen = [v for v in mission.variants if v.label == args.variant]
+        if not chosen:
+            raise _Fail(2, f"--variant: {mission.source_name} has no variant labelled "
+                        f"{args.variant!r}; its variants are {labels}")
+        mission = chosen[0].mission
+    elif mission.variants:
+        raise _Fail(2, f"{mission.where('variants')}: a campaign flies one mission; this one "
+                    f"has {len(mission.variants)} variants: pick one with --variant LABEL "
+                    f"({labels})")
+    d = mission.dispersions
+    if (d is None or d.zero) and mission.navigation is None:
+        raise _Fail(2, f"{base.where('dispersions')}: the mission has no dispersions, so "
+                    "every run of a campaign would be the same run; add a dispersions: block "
+                    "(standard deviations, e.g. dispersions: {launch_angle_deg: 1.0, "
+                    "launch_speed: 0.1}), or fly it once with hopmission plan")
+    return mission
+
+
 def _cmd_montecarlo(args):
     from hopmission.guidance import InfeasibleHop
 
@@ -446,9 +482,9 @@ def _cmd_montecarlo(args):
         raise _Fail(2, f"--scheduler: expected a Dask scheduler address such as "
                     f"tcp://host:8786 (tcp, tls, ws, wss or ucx), got {args.scheduler!r}")
     _check_exaggeration(args)
-    mission = _load(args.mission)
-    out = None if args.no_record else _output(
-        args, f"{Path(args.mission).stem}-montecarlo.rrd", args.mission)
+    mission = _campaign_mission(_load(args.mission), args)
+    stem = Path(args.mission).stem + ("" if args.variant is None else f"-{_slug(args.variant)}")
+    out = None if args.no_record else _output(args, f"{stem}-montecarlo.rrd", args.mission)
     try:
         c = run_campaign(mission, args.runs, seed=args.seed, workers=args.workers,
                          scheduler=args.scheduler, progress=_progress_bar(args.quiet))

@@ -1954,6 +1954,13 @@ def _mission(ctx: _Ctx, root: MappingNode, terrain_cache: dict) -> dict:
     if not ctx.prefix and _value(m, "dispersions") is not None:
         dispersions = _section(ctx, m, "dispersions")
     navigation = _section(ctx, m, "navigation")
+    if planner.objective == "robust" and planner.aim != "compensate":
+        # the robust objective is what the pinpoint search minimises: aimed at the waypoint
+        # there is no search, and the hop would silently be flown nominal
+        ctx.fail("planner.objective", ctx.line_of.get("planner.objective", _line(root)),
+                 "robust needs planner.aim: compensate (the robust objective is the pinpoint "
+                 "search's; with aim: waypoint only the impact angle is chosen, on the "
+                 "predicted drift)")
     if planner.approach == "auto":
         why = None
         if planner.aim != "compensate":

@@ -23,6 +23,8 @@ from hopmission.planner.inspect import read_summary
 
 MISSIONS = Path(__file__).resolve().parents[2] / "missions"
 
+DISPERSED = "dispersions: {launch_angle_deg: 1.0, launch_speed: 0.1}\n"
+
 FLAT = """\
 name: {name}
 gravity: 1.62
@@ -33,9 +35,11 @@ waypoints: [[0, 0], [30, 0], [55, 10]]
 """
 
 
-def mission(folder, name="hop", gf=-70, suffix=".yaml"):
+def mission(folder, name="hop", gf=-70, suffix=".yaml", dispersed=False):
+    """A flat 2-hop mission file; ``dispersed``: with launch errors, for a campaign (one of
+    a mission without them is refused)."""
     p = Path(folder) / f"{name}{suffix}"
-    p.write_text(FLAT.format(name=name, gf=gf))
+    p.write_text(FLAT.format(name=name, gf=gf) + (DISPERSED if dispersed else ""))
     return p
 
 
@@ -112,7 +116,7 @@ def test_a_write_cut_short_leaves_no_file(tmp_path):
 
 @pytest.mark.slow
 def test_montecarlo_write_cut_short(tmp_path):
-    m = mission(tmp_path)
+    m = mission(tmp_path, dispersed=True)
     r = hopmission(["montecarlo", m, "--runs", "4", "--workers", "1", "-q", "-o", "mc.rrd"],
                    tmp_path, fsize=32 * 1024)
     assert r.returncode == 2
@@ -165,7 +169,7 @@ def test_longest_valid_name_is_written(tmp_path, monkeypatch, capsys):
 
 def test_mission_named_rrd_is_not_overwritten(tmp_path, monkeypatch, capsys, no_flying):
     monkeypatch.chdir(tmp_path)
-    m = mission(tmp_path, suffix=".rrd")  # cp m.yaml m.rrd; hopmission plan m.rrd
+    m = mission(tmp_path, suffix=".rrd", dispersed=True)  # cp m.yaml m.rrd; plan m.rrd
     text = m.read_text()
     link = tmp_path / "link.rrd"
     link.symlink_to(m)
@@ -185,7 +189,7 @@ def test_mission_named_rrd_is_not_overwritten(tmp_path, monkeypatch, capsys, no_
 def test_unusable_outputs_are_refused_before_flying(tmp_path, monkeypatch, capsys, no_flying,
                                                     command):
     monkeypatch.chdir(tmp_path)
-    m = mission(tmp_path)
+    m = mission(tmp_path, dispersed=command == "montecarlo")
     (tmp_path / "dir.rrd").mkdir()
     fifo = tmp_path / "fifo.rrd"
     os.mkfifo(fifo)
@@ -304,7 +308,7 @@ def test_a_server_that_is_not_dask_is_refused_before_flying(tmp_path, capsys, no
     pytest.importorskip("distributed")
     srv = _Server(b"\xff" * 64 + b"HTTP/1.1 200 OK\r\n\r\nnot dask")
     try:
-        m = mission(tmp_path)
+        m = mission(tmp_path, dispersed=True)
         code, out, err = run(["montecarlo", m, "--runs", "3", "--no-record", "--scheduler",
                               f"tcp://127.0.0.1:{srv.port}"], capsys)
     finally:
@@ -445,8 +449,7 @@ def _campaign_running(tmp_path, out="mc.rrd"):
     """A montecarlo process whose pool workers are flying; returns (process, worker pids).
 
     The mission plans in a moment and its 200,000 runs take about a minute."""
-    m = mission(tmp_path, name="dispersed")
-    m.write_text(m.read_text() + "dispersions: {launch_angle_deg: 1.0, launch_speed: 0.1}\n")
+    m = mission(tmp_path, name="dispersed", dispersed=True)
     p = subprocess.Popen([sys.executable, "-m", "hopmission", "montecarlo", str(m), "--runs",
                           "200000", "--workers", "2", "-q", "-o", out], cwd=tmp_path,
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

@@ -133,7 +133,9 @@ EXAMPLES = sorted((Path(__file__).resolve().parents[2] / "missions").rglob("*.ya
 @pytest.mark.parametrize("path", EXAMPLES, ids=lambda p: p.stem)
 def test_every_example_mission_runs_a_campaign(path, tmp_path, monkeypatch, capsys, planned):
     """A campaign flies one mission: the examples without variants run one; those with (the
-    paper's cases, one variant per curve) say so in one line. The nominal mission the
+    paper's cases, one variant per curve) say so in one line, naming ``--variant`` and their
+    labels, and fly the variant asked for; a mission in which nothing is random (no
+    dispersions, no navigation) is refused in one line, naming what to add. The nominal mission the
     campaign starts from is the session's plan of the example (the same plan: an example has
     no launch dispersion, so the seed it is flown with does not change it)."""
     import hopmission.planner.campaign as campaign
@@ -151,10 +153,26 @@ def test_every_example_mission_runs_a_campaign(path, tmp_path, monkeypatch, caps
     code = main(["montecarlo", str(path), "--runs", "3", "--workers", "1", "--no-record",
                  "-q", "--json"])
     out, err = capsys.readouterr()
+    random = [m for m in (mission, *(v.mission for v in mission.variants))
+              if (m.dispersions is not None and not m.dispersions.zero)
+              or m.navigation is not None]
     if mission.variants:
         assert code == 2
-        assert f"variants: a campaign flies one mission; this one has {len(mission.variants)}" \
-            in err
+        assert (f"variants: a campaign flies one mission; this one has {len(mission.variants)} "
+                f"variants: pick one with --variant LABEL ({mission.variants[0].label!r}") in err
+        label = mission.variants[-1].label
+        code = main(["montecarlo", str(path), "--runs", "3", "--workers", "1", "--no-record",
+                     "-q", "--json", "--variant", label])
+        out, err = capsys.readouterr()
+        if random:
+            assert code == 0, err
+            assert json.loads(out)["runs"] == 3
+        else:
+            assert code == 2 and "the mission has no dispersions" in err and out == ""
+    elif not random:
+        assert code == 2 and out == ""
+        assert err.count("\n") == 1 and "dispersions: the mission has no dispersions, so " \
+            "every run of a campaign would be the same run; add a dispersions: block" in err
     else:
         assert code == 0, err
         s = json.loads(out)

@@ -12,6 +12,7 @@ from profiles import is_long
 
 from hopmission import load_mission, run_campaign, run_mission
 from hopmission.planner.choose import objective
+from hopmission.planner.errors import MissionError
 from hopmission.planner.mission import Dispersions, parse_mission
 from hopmission.planner.robust import REPORT_SAMPLES, RobustModel, quantile
 
@@ -294,3 +295,17 @@ def test_robust_mode_narrows_every_wide_waypoint_and_predicts_its_quantile(name,
         beyond = np.mean(~(c.table.data["final_error"][:, h["index"]]
                            <= h["predicted_final_error_q"]))
         assert 0.01 <= beyond <= 0.10, (h["index"], beyond)
+
+
+@pytest.mark.parametrize("aim, ok", [("waypoint", False), ("compensate", True)])
+def test_the_robust_objective_needs_the_pinpoint_search(aim, ok):
+    """``objective: robust`` with ``aim: waypoint`` would be flown nominal without a word:
+    it is refused, naming the field and its line."""
+    text = ("name: r\ngravity: 1.62\nterrain: {type: flat}\nplanner:\n  objective: robust\n"
+            f"  aim: {aim}\nwaypoints: [[0, 0], [20, 0]]\n")
+    if ok:
+        assert parse_mission(text).planner.objective == "robust"
+    else:
+        with pytest.raises(MissionError, match=r":5: planner\.objective: robust needs "
+                                               r"planner\.aim: compensate"):
+            parse_mission(text)
