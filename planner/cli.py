@@ -166,6 +166,8 @@ def format_table(summary):
     lines = [
         f"mission {summary['mission']}  g = {summary['gravity']:g} m/s²  {_counts(hops)}"
         + (f"  recording {summary['recording']}" if summary.get("recording") else ""),
+        *([f"a dispersed campaign run replayed (run seed {summary['seed']}): its launch errors, "
+           "not the nominal mission"] if summary.get("replay") else []),
         *hop_table(summary),
     ]
     kinds = {h.get("kind") for h in hops}
@@ -414,6 +416,12 @@ def format_campaign(summary, mission="<mission>"):
     lines = [f"campaign {summary['mission']}: {summary['runs']} runs, seed {summary['seed']}"
              + (f"  recording {summary['recording']}" if summary.get("recording") else ""),
              *campaign_table(summary)]
+    q = next((h.get("risk_quantile") for h in summary["hops"]), None)
+    lines.append("miss, drift, final: over the runs (final = distance from the hop's target at "
+                 "rest); final q pred: the plan's predicted "
+                 + (f"p{100 * q:g}" if q is not None else "quantile")
+                 + " of the final error (robust mode); settle 95% semi-axes: of the ellipse "
+                 "holding 95 % of the settle points, and the angle of its major axis from east")
     lines.append(f"success {100 * summary['success_rate']:.1f} % (completed every hop and met "
                  f"expect: on every hop onto a waypoint), completed "
                  f"{100 * summary['completed_rate']:.1f} %")

@@ -407,7 +407,8 @@ class MissionResult:
         frame: CRS, where the grid's origin lies in map coordinates, the local axes, and the
         decimation the grid was read with, 1 for every point) and, per
         hop, ``map``: ``start``, ``target``, ``aim``, ``landing``, ``settle`` as ``[E, N, z]``
-        in the raster's CRS (m). The other fields stay local.
+        in the raster's CRS (m). The other fields stay local. A dispersed campaign run
+        replayed (``plan --seed``) carries ``"replay": true``.
         """
         out = {
             "mission": self.mission.name,
@@ -417,6 +418,8 @@ class MissionResult:
             "variants": [r.label for r in self.runs if r.label is not None],
             "hops": [h.summary() for h in self.hops],
         }
+        if self.meta.get("replay"):
+            out["replay"] = True
         frame = self.mission.terrain_spec.get("map")
         if frame is not None:
             spec = self.mission.terrain_spec

@@ -116,12 +116,27 @@ def _quantiles(h, s):
     return "/".join("-" if v is None else f"{v:.3f}" for v in (meas, pred))
 
 
+def _predicted_q(h, s):
+    """The plan's predicted final-error quantile (robust mode), beside the measured p50/p95/max."""
+    pred = h.get("predicted_final_error_q")
+    return s.missing if pred is None else f"{pred:.3f}"
+
+
+def _sig(v):
+    """A length with 3 significant digits, never in exponent form (0.00042, 2.31, 14.2)."""
+    if v == 0.0:
+        return "0"
+    r = float(f"{v:.3g}")  # rounded first: 0.99999 reads 1.00, not 1.000
+    digits = max(0, 2 - math.floor(math.log10(abs(r))))
+    return f"{r:.{digits}f}"
+
+
 def _ellipse(key, nd, angle):
     def cell(h, s):
         e = h[key]
         if e["semi_major"] is None:
             return s.missing
-        ab = f"{e['semi_major']:.{nd}f} {s.times} {e['semi_minor']:.{nd}f}"
+        ab = f"{_sig(e['semi_major'])} {s.times} {_sig(e['semi_minor'])}"
         return f"{ab} @ {e['angle_deg']:.0f}°" if angle else ab
 
     return cell
@@ -155,11 +170,12 @@ CAMPAIGN_COLUMNS = (
     Column("miss p50/p95/max m", "miss p50/p95/max m", _stats("miss", 4)),
     Column("drift p50/p95/max m", "drift p50/p95/max m", _stats("drift", 3)),
     Column("final p50/p95/max m", "final p50/p95/max m", _stats("final_error", 3)),
-    Column("final q meas/pred m", "final error at the risk quantile, measured / predicted m",
-           _quantiles),
-    Column("settle 95% ellipse m", "settle 95 % ellipse a × b m",
+    Column("final q pred m", None, _predicted_q),
+    Column(None, "final error at the risk quantile, measured / predicted m", _quantiles),
+    Column("settle 95% semi-axes m", "settle 95 % ellipse semi-axes a × b m",
            _ellipse("settle_ellipse_95", 2, angle=True)),
-    Column(None, "landing 95 % ellipse a × b m", _ellipse("landing_ellipse_95", 4, angle=False)),
+    Column(None, "landing 95 % ellipse semi-axes a × b m",
+           _ellipse("landing_ellipse_95", 4, angle=False)),
     Column("nav err p50/p95/max m", "navigation error at landing p50/p95/max m",
            _stats("nav_error_at_landing", 3, optional=True), optional=True),
     Column("nav miss p50/p95/max m", "landing miss due to navigation p50/p95/max m",

@@ -5,6 +5,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 import hopmission.planner.campaign as pc
 from hopmission.planner.campaign import ellipse_95, replay_run, run_campaign, run_seed
@@ -15,7 +17,7 @@ from hopmission.planner.mission import Expect, parse_mission
 from hopmission.planner.pytest_plugin import check_expectations
 from hopmission.planner.results import HOP_FIGURES, run_success
 from hopmission.planner.run import run_mission
-from hopmission.planner.tables import campaign_table
+from hopmission.planner.tables import _sig, campaign_table
 
 MISSION = """\
 name: mc-test
@@ -341,16 +343,22 @@ def test_campaign_table_text_and_markdown_show_the_same_figures(campaign):
     for k, (line, mline) in enumerate(zip(text[1:], md[2:], strict=True)):
         cells = line.split()
         m = [c.strip() for c in mline.strip("|").split("|")]
-        # hop, waypoint, kind, done, miss, drift, final p50/p95/max, final error quantile
-        # measured/predicted (the waypoints here have no labels: one word each)
-        assert m[:8] == cells[:8]
+        # hop, waypoint, kind, done, miss, drift, final p50/p95/max (the waypoints here have no
+        # labels: one word each); then the predicted quantile in text, measured/predicted in
+        # markdown
+        assert m[:7] == cells[:7]
         h = s["hops"][k]
         assert cells[1:3] == [f"W{h['waypoint']}", h["kind"]]
         assert cells[6] == "/".join(f"{h['final_error'][q]:.3f}" for q in ("p50", "p95", "max"))
         pred = h["predicted_final_error_q"]
-        assert cells[7] == f"{h['final_error_q']:.3f}/" + ("-" if pred is None else f"{pred:.3f}")
-        assert m[8].replace("×", "x") == " ".join(cells[8:])  # the settle ellipse
-        assert m[9].startswith(f"{h['landing_ellipse_95']['semi_major']:.4f} × ")
+        assert cells[7] == ("-" if pred is None else f"{pred:.3f}")
+        assert m[7] == f"{h['final_error_q']:.3f}/" + ("-" if pred is None else f"{pred:.3f}")
+        # the settle ellipse's semi-axes to 3 significant digits
+        e = h["settle_ellipse_95"]
+        assert m[8].replace("×", "x") == " ".join(cells[8:])
+        assert float(cells[8]) == pytest.approx(e["semi_major"], rel=5e-3)
+        assert float(cells[10]) == pytest.approx(e["semi_minor"], rel=5e-3, abs=1e-12)
+        assert m[9].startswith(f"{_sig(h['landing_ellipse_95']['semi_major'])} × ")
 
 
 def test_terrain_height_dispersion_raises_the_ground_under_each_landing():
@@ -407,3 +415,29 @@ def test_success_judges_the_expect_limits_on_hops_onto_a_waypoint_only():
                                                SimpleNamespace(intermediate=False)])
     np.testing.assert_array_equal(run_success(kit, t), [True, False, False])
     np.testing.assert_array_equal(run_success(expect, t), [False, False, False])
+
+
+def test_a_replayed_run_says_so_and_the_nominal_plan_does_not(mission_file, tmp_path, capsys,
+                                                              monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    seed = run_seed(4, 2)
+    assert main(["plan", str(mission_file), "--seed", str(seed), "--no-record"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[1] == (f"a dispersed campaign run replayed (run seed {seed}): its launch "
+                        "errors, not the nominal mission")
+    assert main(["plan", str(mission_file), "--seed", str(seed), "--no-record", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["replay"] is True
+    assert main(["plan", str(mission_file), "--no-record", "--json"]) == 0
+    assert "replay" not in json.loads(capsys.readouterr().out)
+    assert main(["plan", str(mission_file), "--no-record"]) == 0
+    assert "replayed" not in capsys.readouterr().out
+
+
+@given(st.floats(1e-9, 1e5))
+def test_ellipse_axes_read_to_three_significant_digits(v):
+    text = _sig(v)
+    assert "e" not in text and float(text) == pytest.approx(v, rel=5e-3)
+    if v >= 100:
+        assert "." not in text  # whole metres
+    else:
+        assert len(text.replace(".", "").lstrip("0")) == 3  # e.g. 0.000671, 0.128, 2.31
