@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import integrate
-from .flight import STALL_SPEED, Flight, fly, hover_time
+from .flight import MAX_FLIGHT_STEPS, STALL_SPEED, Flight, fly, hover_time
 from .frames import hop_frame_scalar
 
 __all__ = ["BatchFlight", "fly_batch", "LANDED", "TIMEOUT", "LEFT_TERRAIN", "BELOW_GROUND",
@@ -149,6 +149,7 @@ def fly_batch(
     atol=1e-6,
     max_step=0.2,
     record=False,
+    max_steps=MAX_FLIGHT_STEPS,
 ):
     """Fly ``N`` launches of one hop to ground contact, vectorized over the runs.
 
@@ -178,6 +179,11 @@ def fly_batch(
         As :func:`hopmission.guidance.flight.fly`.
     record : bool, optional
         Also return every run's :class:`~hopmission.guidance.flight.Flight` (histories).
+    max_steps : int, optional
+        A run gives up (``TIMEOUT``, not landed) after trying this many integration steps, as
+        a mission's scalar flight does (default
+        :data:`~hopmission.guidance.flight.MAX_FLIGHT_STEPS`): a law that drives the step
+        down would otherwise take hours of 1e-8 s steps.
 
     Returns
     -------
@@ -260,7 +266,8 @@ def fly_batch(
             res = integrate.dopri45_batch(fun, live, float(t0), out_y[live], t_end, rtol=rtol,
                                           atol=atol, event=event, max_step=max_step,
                                           record=keep if record else None, quadrature=(6,),
-                                          event_rows=True, stop=hovering)
+                                          event_rows=True, stop=hovering,
+                                          max_steps=max_steps)
             out_t[live], out_y[live], nfev[live] = res.t, res.y, res.nfev
             status[live] = _FROM_INTEGRATION[res.status]
     else:
@@ -270,7 +277,7 @@ def fly_batch(
     for i in np.flatnonzero(scalar).tolist():
         f = fly(law, r0[i], v0[i], g, ground_of(i), t0=t0, t_max=t_max, max_lateral_accel=a_max,
                 thruster_elevation=thruster_elevation, rtol=rtol, atol=atol, max_step=max_step,
-                thrust_scale=float(scale[i]))
+                thrust_scale=float(scale[i]), max_steps=max_steps)
         out_t[i] = f.landing_time
         out_y[i, :3], out_y[i, 3:6] = f.landing_position, f.landing_velocity
         out_y[i, 6], out_y[i, 7] = f.control_effort, f.delta_v

@@ -549,8 +549,8 @@ def _locate(fun, event, t0, y0, f0, t1, y1, f1, g0, g1, aux=None, xs=None, a1=No
 
 EVENT, END, UNDEFINED, STALLED, STOPPED = 0, 1, 2, 3, 4
 """How a row of :func:`dopri45_batch` ended: the terminal event, the end of the interval, an
-undefined event (``nan``: the state left the event's domain), the step size below 1e-14, or
-ended by ``stop``."""
+undefined event (``nan``: the state left the event's domain), the step size below 1e-14 or
+the step budget spent (``max_steps``), or ended by ``stop``."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -681,7 +681,7 @@ class _RowSimpson:
 
 def dopri45_batch(fun, idx, t0, y0, t_end, *, rtol=1e-7, atol=1e-7, event=None,
                   max_step=math.inf, record=None, quadrature=(), event_rows=False,
-                  stop=None):
+                  stop=None, max_steps=None):
     """Integrate ``N`` independent states ``y' = fun(t, y)``, one per row, each on its own.
 
     The method of :func:`dopri45` (the same tableau, error norm, controller, initial step and
@@ -725,6 +725,9 @@ def dopri45_batch(fun, idx, t0, y0, t_end, *, rtol=1e-7, atol=1e-7, event=None,
         ``stop(idx, t, Y) -> bool array``, called at the accepted steps' ends of the rows that
         go on (after the event check), as ``stop`` of :func:`dopri45`: a row where it is true
         ends there (:data:`STOPPED`).
+    max_steps : int, optional
+        As :func:`dopri45`: a row that has tried this many steps (accepted or rejected)
+        without ending gives up where it is (:data:`STALLED`). Unbounded by default.
 
     Returns
     -------
@@ -761,7 +764,17 @@ def dopri45_batch(fun, idx, t0, y0, t_end, *, rtol=1e-7, atol=1e-7, event=None,
     stopped = np.zeros(N, dtype=bool)
     brackets = []
     pending = []  # steps across the event not yet located: (rows, t1, y1, f1, g1)
+    tried = np.zeros(N, dtype=np.int64)
     while act.size or pending:
+        if max_steps is not None and act.size:  # the step budget, per row
+            tried[act] += 1
+            over = act[tried[act] > max_steps]
+            if over.size:
+                stopped[over] = True
+                status[over] = STALLED
+                out_t[over], out_y[over] = t[over], Y[over]
+                act = act[tried[act] <= max_steps]
+                continue
         if not act.size:  # every other row has ended or crossed: locate the crossings at once
             rc, t1, y1, f1, g1 = (np.concatenate([p[k] for p in pending]) for k in range(5))
             pending = []

@@ -139,8 +139,12 @@ def _sites(m, start, target):
 
 def _cliff(choice, target):
     """Whether a hop's predicted quantile sits on a cliff of its outcomes (see
-    :data:`APPROACH_CLIFF`): ``choice`` its robust choice, ``target`` where it should settle."""
+    :data:`APPROACH_CLIFF`): ``choice`` its robust choice, ``target`` where it should settle.
+    A choice without dispersed outcomes (the search found no pair it could fly, and the hop
+    fell back to aiming at the site) counts as one: its quantile is no prediction at all."""
     s = choice.settle_samples
+    if s is None:  # no robust choice was made (no searched pair could be flown): no outcomes
+        return True
     e = np.hypot(s[:, 0] - target[0], s[:, 1] - target[1])
     e = np.where(np.isfinite(e), e, np.inf)
     q = float(choice.risk_quantile)
@@ -201,8 +205,8 @@ def plan_approach(m, start, target, direct, *, fixed=None, hop_index=0, start_sa
             tried.append((site, math.inf))
             continue
         q = float(last.predicted_final_error_q)
-        failed = float(np.mean(~np.isfinite(last.settle_samples[:, 0])))
-        ok = failed <= APPROACH_FAIL and not _cliff(last, target)
+        ok = not _cliff(last, target) and float(
+            np.mean(~np.isfinite(last.settle_samples[:, 0]))) <= APPROACH_FAIL
         q = q if math.isfinite(q) and ok else math.inf
         tried.append((site, q))
         if best is None or error_key(q) < error_key(best[0]):

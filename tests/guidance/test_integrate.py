@@ -193,3 +193,22 @@ def test_aux_is_the_last_evaluation_at_each_recorded_state():
     for t, y, (ta, ya) in zip(res.t, res.y, res.aux, strict=True):
         assert math.isclose(ta, t, rel_tol=1e-15, abs_tol=1e-15) and list(ya) == y
     assert abs(res.y[-1][0]) < 1e-12
+
+
+def test_a_batched_row_whose_steps_are_driven_down_gives_up_within_its_step_budget():
+    """A right-hand side that switches sign across y = 0 (a bang-bang command chattering)
+    keeps a row's steps near 1e-8 s: with ``max_steps`` the row gives up there (STALLED) in a
+    bounded number of steps, and the other rows are not held back."""
+    from hopmission.guidance.integrate import STALLED
+
+    def fun(idx, t, Y):
+        F = np.ones_like(Y)
+        chatter = idx == 0
+        F[chatter] = -1e9 * np.sign(Y[chatter])
+        return F
+
+    y0 = np.array([[1e-6], [0.0]])
+    res = dopri45_batch(fun, np.arange(2), 0.0, y0, 10.0, rtol=1e-6, atol=1e-6, max_steps=500)
+    assert res.status[0] == STALLED and res.t[0] < 1e-3
+    assert res.status[1] == END and res.y[1, 0] == pytest.approx(10.0, rel=1e-9)
+    assert res.nfev[0] <= 6 * 500 + 20

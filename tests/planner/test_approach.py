@@ -187,3 +187,15 @@ def test_a_via_hop_whose_quantile_sits_on_a_cliff_of_its_outcomes_is_refused():
     lost = near.copy()
     lost[:24] = np.nan
     assert _cliff(SimpleNamespace(settle_samples=lost, risk_quantile=0.95), site)
+
+
+def test_a_hop_without_dispersed_outcomes_counts_as_a_cliff():
+    """A via (or last) hop whose robust search found no pair it could fly falls back to aiming
+    at its site: no outcomes, no prediction; the site is refused instead of crashing."""
+    from types import SimpleNamespace
+
+    from hopmission.planner.approach import _cliff
+
+    assert _cliff(SimpleNamespace(settle_samples=None, risk_quantile=0.95), [0.0, 0.0])
+    tight = np.column_stack([np.linspace(0.1, 0.2, 400), np.zeros(400), np.zeros(400)])
+    assert not _cliff(SimpleNamespace(settle_samples=tight, risk_quantile=0.95), [0.0, 0.0])

@@ -189,3 +189,32 @@ def test_a_flight_whose_law_drives_the_step_down_gives_up_within_its_step_budget
                                             rf"meet the ground within [0-9.]+ s \(gave up after "
                                             rf"{MAX_FLIGHT_STEPS} steps\)"):
         run_mission(parse_mission(STRUGGLE))
+
+
+@pytest.mark.slow
+def test_a_narrow_impact_angle_range_with_approach_hops_plans_in_bounded_time(tmp_path):
+    """From the long mission-file fuzz: the Mars traverse cut to three waypoints with
+    ``impact_angle_range_deg: [-90, -89.999]`` (its γ_i 60°, GENEX order 1). An approach's flown
+    outcomes had a run whose law drove the integrator's step to 1e-8 s (the batched flight had
+    no step budget: no answer in 5 minutes), and a via hop without dispersed outcomes then
+    crashed the cliff test. It now plans, exit 0, in seconds."""
+    import re
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    src = (Path(__file__).resolve().parents[2] / "missions" / "mars-points-traverse.yaml")
+    text = re.sub(r"impact_angle_range_deg: \[[^\]]*\]", "impact_angle_range_deg: [-90, -89.999]",
+                  src.read_text())
+    head, _, rest = text.partition("waypoints:\n")
+    wps = [ln for ln in rest.splitlines() if ln.startswith("  - ")][:3]
+    tail = rest[rest.index("\nexpect:"):] if "\nexpect:" in rest else ""
+    m = tmp_path / "narrow.yaml"
+    m.write_text(head + "waypoints:\n" + "\n".join(wps) + "\n" + tail)
+    t0 = time.monotonic()
+    p = subprocess.run([sys.executable, "-m", "hopmission", "plan", str(m), "--json",
+                        "--no-record", "-q"], capture_output=True, text=True, timeout=240)
+    assert p.returncode in (0, 3), p.stderr
+    assert p.returncode == 0 or p.stderr.count("\n") == 1
+    assert time.monotonic() - t0 < 240
