@@ -28,6 +28,7 @@ from hopmission.guidance import (
 )
 from hopmission.guidance.flight import (
     MAX_FLIGHT_STEPS,
+    T_MAX_FACTOR,
     check_arrival,
     check_ground,
     flight_bounds,
@@ -63,6 +64,12 @@ def _law_effort(law, start, v0, m):
     law.reset()
     return float(predicted_effort(start, v0, law.aim, law.final_velocity(start, v0), T,
                                   m.guidance.order, m.gravity))
+
+
+MAX_NAVIGATED_SAMPLES = 25_000
+"""A hop flown on the estimated state takes at most this many IMU samples in its expected
+flight time (8 min at 50 Hz): the navigated flight steps the filter sample by sample, about
+0.5 ms each, and a longer one would hold a plan for minutes."""
 
 
 def fly_leg(
@@ -141,6 +148,13 @@ def fly_leg(
         opts["max_step"], opts["max_steps"] = max_step, MAX_FLIGHT_STEPS
         f, navigated = fly(law, start, v0, m.gravity, ground, **opts), None
     else:  # flown on the estimate, from the true start
+        t_e = t_max / T_MAX_FACTOR  # the hop's expected flight time (flight_bounds)
+        samples = t_e * nav.imu.rate
+        if samples > MAX_NAVIGATED_SAMPLES:
+            raise InfeasibleHop(
+                f"flown on the estimated state it would take {samples:,.0f} IMU samples "
+                f"({t_e:.0f} s at navigation.imu.rate {nav.imu.rate:g} Hz), more than "
+                f"{MAX_NAVIGATED_SAMPLES:,}: shorten the hop or lower the rate")
         navigated = fly_navigated(law, true_start, v0, m.gravity, ground, nav, rng,
                                   knowledge=knowledge, reference=True, **opts)
         f = navigated.flight

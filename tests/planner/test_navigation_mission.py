@@ -220,3 +220,21 @@ def test_a_navigated_campaign_lands_on_the_raised_map():
     for a, b in zip(rep, row["hops"], strict=True):
         np.testing.assert_allclose(a["landing"], b["landing"], rtol=0, atol=1e-12)
         assert a["nav_miss"] == pytest.approx(b["nav_miss"], abs=1e-12)
+
+
+def test_a_navigated_hop_too_long_to_fly_sample_by_sample_is_refused_at_once():
+    """From the long mission-file fuzz: a 1,000 km hop flown on the estimate would step the
+    filter 74,000 times (minutes); it is refused (InfeasibleHop, exit 3) before it is flown."""
+    import time
+
+    from hopmission.guidance import InfeasibleHop
+    from hopmission.planner.run import MAX_NAVIGATED_SAMPLES
+
+    text = BASE.replace("  - [0, 0]\n", "  - [-1000000, 0]\n") + NAV
+    t0 = time.monotonic()
+    with pytest.raises(InfeasibleHop, match=r"hop 0 cannot be flown: flown on the estimated "
+                                            r"state it would take [\d,]+ IMU samples \(\d+ s at "
+                                            r"navigation\.imu\.rate 40 Hz\), more than 25,000"):
+        run_mission(parse_mission(text))
+    assert time.monotonic() - t0 < 10 and MAX_NAVIGATED_SAMPLES == 25_000
+    run_mission(parse_mission(BASE + NAV))  # the short hops fly as before
