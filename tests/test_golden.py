@@ -175,7 +175,6 @@ EMULATED_TESTS = (
     "tests/planner/test_navigation_mission.py::"
     "test_a_navigated_campaign_is_the_same_on_a_process_pool_and_dask",
     "tests/guidance/test_batch.py::test_a_run_does_not_depend_on_its_batch",
-    "tests/planner/test_resolution.py",
 )
 
 
