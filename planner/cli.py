@@ -184,8 +184,12 @@ def _counts(hops):
     for h in hops:
         runs.setdefault(h.get("variant"), []).append(h)
     per = next(iter(runs.values()), [])
-    n_wp = len({h["waypoint"] for h in per})
-    text = (f"{n_wp} waypoint{'s' * (n_wp != 1)}, {len(per)} hop{'s' * (len(per) != 1)}")
+    hops = f"{len(per)} hop{'s' * (len(per) != 1)}"
+    if any(h.get("waypoint") is None for h in per):  # an older summary: hops only
+        text = hops
+    else:
+        n_wp = len({h["waypoint"] for h in per})
+        text = f"{n_wp} waypoint{'s' * (n_wp != 1)}, {hops}"
     return text + (f" in each of {len(runs)} variants" if len(runs) > 1 else "")
 
 

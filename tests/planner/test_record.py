@@ -831,3 +831,16 @@ def test_pinpoint_candidate_map_has_every_candidate_coloured_and_the_choice_name
     assert checked == len(r.runs[0].hops)
     names = [v.get("name", "") for v in blueprint_views(path).values()]
     assert any("pinpoint candidates" in n for n in names)
+
+
+def test_a_summary_without_waypoints_and_kinds_still_reads_as_a_table():
+    """A recording written before hops carried ``waypoint`` and ``kind`` prints its table."""
+    from hopmission.planner.cli import format_table
+
+    hop = {"index": 0, "variant": None, "intermediate": True, "target": [1.0, 2.0, 0.0],
+           "impact_angle_cmd_deg": -60.0, "impact_angle_deg": -60.0, "miss": 0.0,
+           "bounces": 1, "drift": 0.1, "final_error": 0.1, "control_effort": 1.0,
+           "delta_v": 1.0, "flight_time": 1.0}
+    lines = format_table({"mission": "old", "gravity": 1.0, "hops": [hop]}).splitlines()
+    assert lines[0] == "mission old  g = 1 m/s²  1 hop"
+    assert lines[2].split()[:3] == ["0", "-", "intermediate"]
