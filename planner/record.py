@@ -11,7 +11,8 @@ Entity layout (``<run>`` is the variant label made path-safe, or ``mission``)::
     /world/waypoints                        Points3D labelled W0, W1, ... (static);
                                             /world/<run>/waypoints for a variant whose
                                             waypoints differ
-    /world/scale                            east, north, up arrows of one round length
+    /world/scale[/labels]                   east, north, up arrows of one round length,
+                                            named beyond their tips
     /legend/restitution, /legend/entries    the legend (2-D): μ colour bar, hop colours,
                                             markers, waypoint names
     /world/<run>/hop_<k>/planned            pre-launch minimum-effort path, where it leaves
@@ -38,14 +39,21 @@ Entity layout (``<run>`` is the variant label made path-safe, or ``mission``)::
     /campaign/summary, /campaign/statistics a dispersion campaign's JSON summary and its
                                             statistics table (``hopmission montecarlo``)
     /campaign/histograms/hop_<k>/final_error  final-error histogram of the campaign's runs
+    /campaign/cdf/hop_<k>, /campaign/cdf/waypoints  final-error CDF (a chart) of a hop, of
+                                            every waypoint hop overlaid; tolerance marked
+    /campaign/success                       success rate as the runs accumulate (a chart)
     /world/campaign/hop_<k>/settle, landing the campaign's settle and landing points, with
                                             ``settle_ellipse_95``, ``landing_ellipse_95``
-    /campaign/scatter/hop_<k>/...           the same relative to the waypoint (2-D, north up)
+    /campaign/scatter/hop_<k>/...           the same relative to the waypoint (2-D, north up),
+                                            with ``axes`` (E, N lines and a scale bar)
     /candidates/<run>/hop_<k>/drift[/marks]    predicted drift against γ_f (a line chart in
                                             a 2-D view: LineStrips2D, and labelled Points2D)
-    /candidates/<run>/hop_<k>/pinpoint[/marks|/map]  with aim: compensate, the pinpoint
-                                               search's candidates: aim offset along the hop
-                                               × γ_f, coloured by predicted final error
+    /candidates/<run>/hop_<k>/pinpoint[/marks|/map|/scale]  with aim: compensate, the
+                                            pinpoint search's candidates: aim offset along
+                                            the hop × γ_f, coloured by predicted final error,
+                                            with the colour scale
+    /candidates/all_variants/hop_<k>/...    with variants: hop k of every variant overlaid
+                                            (drift, effort; pinpoint_<j> per variant)
     /candidates/<run>/hop_<k>/effort[/marks]   predicted effort against γ_f (with a fixed γ_f:
                                             the one flown, named)
 
@@ -193,8 +201,18 @@ def _run_name(run):
     return "mission" if run.label is None else str(run.label)
 
 
-def _colour(i):
-    return _PALETTE[i % len(_PALETTE)]
+def _colour(i, n=len(_PALETTE)):
+    """Colour of the ``i``-th of ``n`` hops: the ten-colour palette while it suffices, else
+    ``n`` distinct hues (neighbours alternate in brightness), so no two hops share one."""
+    if n <= len(_PALETTE):
+        return _PALETTE[i % len(_PALETTE)]
+    h = ((i % n) / n + 0.55) % 1.0 * 6.0  # from blue on, red (the settle points') later
+    v = 0.92 if i % 2 == 0 else 0.68
+    s = 0.72
+    c = v * s
+    x = c * (1.0 - abs(h % 2.0 - 1.0))
+    rgb = [(c, x, 0), (x, c, 0), (0, c, x), (0, x, c), (x, 0, c), (c, 0, x)][int(h) % 6]
+    return np.round((np.asarray(rgb) + (v - c)) * 255.0).astype(np.uint8)
 
 
 def _lighter(c, f=0.45):
@@ -511,9 +529,9 @@ def _hop_table_markdown(result, summary, mu_range, decimation, scales):
 LEGEND_ENTITY = "/legend"
 """The legend (2-D view): the μ colour bar, the hop colours, the markers, the waypoints."""
 _PLOT_W, _PLOT_H = 1.6, 1.0  # a chart's plotting box in scene units (x right, y up)
-_PLOT_BOUNDS = rrb.VisualBounds2D(x_range=[-0.3, 1.72], y_range=[-1.3, 0.3])
 _PLOT_BACKGROUND = [18, 18, 18]
 _AXIS = [150, 150, 150]
+_AXIS_DIM = [80, 80, 80]
 _TEXT = [210, 210, 210]
 _DOT = 1e-3  # a strip this long (scene units) draws as a round dot
 
@@ -529,21 +547,37 @@ def _tick_text(v, step):
     return f"{v:.{nd}f}".replace("-", "−")
 
 
-def _chart(rec, path, xlabel, ylabel, x, y, colour, chosen, xlim=None, dots=False, ylim=None):
+_HEADER_LINE = 0.1
+"""Height of a line of text above a chart's plotting box (scene units)."""
+
+
+def _chart_bounds(n_marks=1, *, colour_bar=False):
+    """The 2-D view's bounds of a :func:`_chart` with ``n_marks`` named points (one header
+    line each above the box) and, with ``colour_bar``, a colour scale under the x axis."""
+    top = -1.3 - _HEADER_LINE * (max(n_marks, 1) - 1)
+    return rrb.VisualBounds2D(x_range=[-0.3, 1.72], y_range=[top, 0.52 if colour_bar else 0.3])
+
+
+def _chart(rec, path, xlabel, ylabel, curves, marks=(), *, xlim=None, ylim=None, dots=False,
+           point_label="chosen"):
     """A line chart in a 2-D view (a bar chart view has no abscissa tick labels).
 
-    ``path`` gets the lines (frame, ticks, the curve split at gaps, the chosen γ_f as a red
+    ``path`` gets the lines (frame, ticks, each curve split at gaps, each named point's
     vertical line: one ``LineStrips2D``) and ``path/marks`` the labelled points (tick labels,
-    axis titles, the chosen point named with its values: one ``Points2D``). Data are mapped
-    into a :data:`_PLOT_W` × :data:`_PLOT_H` box, y up (2-D views have y down, hence the
-    sign), so units need not match.
+    axis titles, the named points and their texts: one ``Points2D``). Data are mapped into a
+    :data:`_PLOT_W` × :data:`_PLOT_H` box, y up (2-D views have y down, hence the sign), so
+    units need not match. The texts of the named points stand above the box, one line each
+    (the view's bounds: :func:`_chart_bounds`), under the y axis's title.
 
-    ``chosen`` is ``(x, y, label)`` or None; ``xlim``, ``ylim`` the ranges (default: the
-    data's). Returns the mapping ``(px, py)`` from data to the view's coordinates.
+    ``curves`` is a list of ``(x, y, colour)``; ``marks`` of ``(x, y, text, colour)`` (the
+    chosen γ_f: one, named "chosen" beside its point too; one per variant when variants are
+    overlaid); ``xlim``, ``ylim`` the ranges (default: the data's); ``dots`` draws each sample
+    as a dot; ``point_label`` is written beside a lone named point (None: nothing). Returns
+    the mapping ``(px, py)`` from data to the view's coordinates.
     """
-    x, y = np.asarray(x, float), np.asarray(y, float)
-    xs = [v for v in (x, [chosen[0]] if chosen else []) if len(v)]
-    ys = [v for v in (y, [chosen[1]] if chosen else []) if len(v)]
+    curves = [(np.asarray(x, float), np.asarray(y, float), c) for x, y, c in curves]
+    xs = [v for v in [c[0] for c in curves] + [[m[0] for m in marks]] if len(v)]
+    ys = [v for v in [c[1] for c in curves] + [[m[1] for m in marks]] if len(v)]
     x0, x1 = xlim if xlim is not None else (min(map(np.min, xs)), max(map(np.max, xs)))
     if x1 - x0 < 1e-9:
         x0, x1 = x0 - 5.0, x1 + 5.0
@@ -580,11 +614,15 @@ def _chart(rec, path, xlabel, ylabel, x, y, colour, chosen, xlim=None, dots=Fals
         strip([[-0.03, py(v)], [0.0, py(v)]], _AXIS, 0.004)
         pts.append([-0.18, py(v) - 0.035])
         labels.append(_tick_text(v, ystep))
-    pts += [[0.5 * _PLOT_W, 0.15], [0.5 * _PLOT_W, -_PLOT_H - 0.2]]
+    n_head = max(len(marks), 1)
+    pts += [[0.5 * _PLOT_W, 0.15],
+            [0.5 * _PLOT_W, -_PLOT_H - 0.2 - _HEADER_LINE * (n_head - 1)]]
     labels += [xlabel, ylabel]
     p_col += [_TEXT] * len(labels)
     p_rad += [0.0] * len(labels)
-    if len(x):
+    for x, y, colour in curves:
+        if not len(x):
+            continue
         gap = 2.5 * float(np.median(np.diff(x))) if len(x) > 2 else math.inf
         for seg in np.split(np.arange(len(x)), np.flatnonzero(np.diff(x) > gap) + 1):
             if len(seg) > 1:
@@ -595,16 +633,20 @@ def _chart(rec, path, xlabel, ylabel, x, y, colour, chosen, xlim=None, dots=Fals
         if dots:  # a very short segment draws as a round dot
             for a, b in zip(px(x), py(y), strict=True):
                 strip([[a, b], [a + _DOT, b]], colour, 0.018)
-    if chosen is not None:
-        cx, cy, text = chosen
+    for j, (cx, cy, text, colour) in enumerate(marks):
         ux, uy = float(px(cx)), float(py(cy))
-        strip([[ux, 0.0], [ux, uy]], _CHOSEN, 0.006)
-        strip([[ux, uy], [ux + _DOT, uy]], _CHOSEN, 0.03)  # the chosen point
-        # its label above it (a label hangs centred below its point), kept inside the chart
-        pts += [[min(max(ux, 0.15), _PLOT_W - 0.15), uy - 0.1], [0.5 * _PLOT_W, -_PLOT_H - 0.08]]
-        labels += ["chosen", text]
-        p_col += [_CHOSEN, _CHOSEN]
-        p_rad += [0.0, 0.0]
+        strip([[ux, 0.0], [ux, uy]], colour, 0.006)
+        strip([[ux, uy], [ux + _DOT, uy]], colour, 0.03)  # the named point
+        if len(marks) == 1 and point_label:
+            # "chosen" above its point (a label hangs centred below its point), inside
+            pts.append([min(max(ux, 0.15), _PLOT_W - 0.15), uy - 0.1])
+            labels.append(point_label)
+            p_col.append(colour)
+            p_rad.append(0.0)
+        pts.append([0.5 * _PLOT_W, -_PLOT_H - 0.08 - _HEADER_LINE * (len(marks) - 1 - j)])
+        labels.append(text)
+        p_col.append(colour)
+        p_rad.append(0.0)
     rec.log(path, rr.LineStrips2D(_strips2d(strips), colors=_colours(*s_col), radii=s_rad),
             static=True)
     rec.log(f"{path}/marks", rr.Points2D(pts, labels=labels, colors=_colours(*p_col),
@@ -649,8 +691,9 @@ def _log_search_map(rec, path, h):
     value = c.predicted_final_error_q if robust else c.predicted_final_error
     off = float(np.hypot(*(np.asarray(c.aim, float)[:2] - np.asarray(h.target, float)[:2])))
     g0 = math.degrees(c.gamma_f)
-    px, py = _chart(rec, path, "aim offset along the hop (m)", "γ_f (°)", [], [], _AXIS,
-                    (cx, g0, f"chosen {g0:.1f}°, {off:.2f} m off: {kind} {value:.3g} m"),
+    px, py = _chart(rec, path, "aim offset along the hop (m)", "γ_f (°)", [],
+                    [(cx, g0, f"chosen {g0:.1f}°, {off:.2f} m off: {kind} {value:.3g} m",
+                      _CHOSEN)],
                     xlim=(float(min(along.min(), cx)), float(max(along.max(), cx))),
                     ylim=(float(min(g.min(), g0)) - 2.0, float(max(g.max(), g0)) + 2.0))
     hi = float(c.search.baseline.error)
@@ -661,6 +704,28 @@ def _log_search_map(rec, path, h):
     rec.log(f"{path}/map", rr.Points2D(np.column_stack([px(along[order]), py(g[order])]),
                                        colors=_error_colours(err[order], 0.01, hi),
                                        radii=0.012), static=True)
+    _log_error_scale(rec, f"{path}/scale", 0.01, hi, kind)
+
+
+def _log_error_scale(rec, path, lo, hi, kind, n=24):
+    """The colour scale of :func:`_error_colours` under a chart's x axis: a bar from ``lo``
+    to ``hi`` (m, log scale) with its ends and what it measures written under it (the view's
+    bounds leave room: :func:`_chart_bounds` with ``colour_bar``)."""
+    e = np.geomspace(lo, hi, n + 1)
+    mid = np.sqrt(e[1:] * e[:-1])
+    x = 0.2 + (_PLOT_W - 0.4) * np.linspace(0.0, 1.0, n + 1)
+    strips = [np.array([[x[i], 0.3], [x[i + 1], 0.3]], np.float32) for i in range(n)]
+    rec.log(path, rr.LineStrips2D(strips, colors=_error_colours(mid, lo, hi), radii=0.025),
+            static=True)
+    rec.log(f"{path}/labels", rr.Points2D(
+        [[x[0], 0.34], [0.5 * _PLOT_W, 0.34], [x[-1], 0.34]],
+        labels=[f"≤ {_metres(lo)}", f"{kind} (log)", f"≥ {_metres(hi)}"],
+        colors=_colours(_TEXT, _TEXT, _TEXT), radii=[0.0, 0.0, 0.0]), static=True)
+
+
+def _metres(v):
+    """A length for a label: cm below 1 m, m above, 2 significant digits."""
+    return f"{100.0 * v:.2g} cm" if v < 1.0 else f"{v:.2g} m"
 
 
 # ------------------------------------------------------------------------------ blueprint
@@ -750,6 +815,19 @@ def _has_alpha(result):
     return any(np.any(np.asarray(h.flight.alpha) != 0.0) for h in result.hops)
 
 
+def _gamma_range(result):
+    """The γ plot's range (°): the flown γ and the γ_f targets, widened to whole tens with a
+    margin, so the curves fill the plot instead of a fixed ±90°."""
+    g = [np.degrees(np.asarray(h.flight.gamma, float)) for h in result.hops]
+    g += [np.array([math.degrees(h.choice.gamma_f)]) for h in result.hops]
+    g = np.concatenate(g) if g else np.zeros(1)
+    g = g[np.isfinite(g)]
+    if not g.size:
+        return (-100.0, 100.0)
+    return (10.0 * math.floor(float(g.min()) / 10.0 - 0.5),
+            10.0 * math.ceil(float(g.max()) / 10.0 + 0.5))
+
+
 def _run_tag(run, k):
     return ("" if run.label is None else f"{run.label} ") + f"hop {k}"
 
@@ -760,44 +838,32 @@ def blueprint(result, campaign=None, *, vertical_exaggeration=1.0):
     Left: the 3-D scene over the legend (μ colour bar, hop colours, markers, waypoint names)
     and the event log, hop table, per-hop figures and JSON summary (tabs). Middle: γ with its
     γ_f target, u_v and u_h, speed, the attitude correction α (only when it is non-zero
-    somewhere), time to go, all against mission time, each with its legend. Right: the γ_f
+    somewhere), time to go, all against mission time (no legend inside the plots: the
+    Legend view names every hop's colour). Right: the γ_f
     candidate curves (drift and effort), one tab per hop (the first
     :data:`MAX_CANDIDATE_TABS`); for a campaign, the clouds' map first. The time panel opens
     on ``mission_time``.
     """
-    slugs = run_slugs(result)
-    multi = len(result.runs) > 1
     cand_tabs = []
-    for run, s in zip(result.runs, slugs, strict=True):
-        for h in run.hops:
-            if len(cand_tabs) >= MAX_CANDIDATE_TABS:
-                break
-            k = h.index
-            title = (f"{run.label} · " if multi else "") + f"hop {k}"
-            base = f"/candidates/{s}/hop_{k}"
-            views = [
-                rrb.Spatial2DView(
-                    name=f"{title}: predicted drift (m) vs γ_f (°)",
-                    origin=f"{base}/drift",
-                    visual_bounds=_PLOT_BOUNDS,
-                    background=_PLOT_BACKGROUND,
-                ),
-                rrb.Spatial2DView(
-                    name=f"{title}: predicted effort (m²/s³) vs γ_f (°)",
-                    origin=f"{base}/effort",
-                    visual_bounds=_PLOT_BOUNDS,
-                    background=_PLOT_BACKGROUND,
-                ),
-            ]
-            if h.choice.search is not None:
+    for base, title, entries in _candidate_groups(result)[:MAX_CANDIDATE_TABS]:
+        n = len(entries)
+        views = [
+            rrb.Spatial2DView(name="predicted drift (m) vs γ_f" + (", variants" if n > 1 else ""),
+                              origin=f"{base}/drift", visual_bounds=_chart_bounds(n),
+                              background=_PLOT_BACKGROUND),
+            rrb.Spatial2DView(name="predicted effort vs γ_f" + (", variants" if n > 1 else ""),
+                              origin=f"{base}/effort", visual_bounds=_chart_bounds(n),
+                              background=_PLOT_BACKGROUND),
+        ]
+        for j, (name, h, _) in enumerate(entries):
+            if h.choice.search is not None and j < 2:
                 views.append(rrb.Spatial2DView(
-                    name=f"{title}: pinpoint candidates, final error (green ≤ 1 cm … red) "
-                         "vs aim offset (m) and γ_f (°)",
-                    origin=f"{base}/pinpoint",
-                    visual_bounds=_PLOT_BOUNDS,
+                    name="pinpoint candidates" + ("" if n == 1 else f": {name}"),
+                    origin=_search_path(base, entries, j),
+                    visual_bounds=_chart_bounds(1, colour_bar=True),
                     background=_PLOT_BACKGROUND,
                 ))
-            cand_tabs.append(rrb.Vertical(*views, name=title))
+        cand_tabs.append(rrb.Vertical(*views, name=title))
     if not cand_tabs:  # a run without hops cannot happen, but keep the layout valid
         cand_tabs.append(rrb.Spatial2DView(name="γ_f candidates", origin="/candidates"))
 
@@ -807,23 +873,23 @@ def blueprint(result, campaign=None, *, vertical_exaggeration=1.0):
         end=rrb.TimeRangeBoundary.absolute(seconds=t_end),
     )
 
-    def ts(name, origin, corner="RightTop", y_range=None):
+    def ts(name, origin, y_range=None):
+        # no legend in the plot: a legend covers the first hop's curve and lists eight
+        # entries at most; the Legend view names every hop's colour
         return rrb.TimeSeriesView(
             name=name,
             origin=origin,
-            plot_legend=rrb.PlotLegend(corner=corner, visible=True),
+            plot_legend=rrb.PlotLegend(visible=False),
             axis_x=rrb.TimeAxis(view_range=whole),
             axis_y=None if y_range is None else rrb.ScalarAxis(range=y_range),
         )
 
-    # three plots high (a taller plot's legend lists more hops); the last is a tab group
+    # three plots high; the last is a tab group
     series = [
-        # |γ| ≤ 90°: a fixed range whose ±100 grid lines are labelled (fitted to the data,
-        # the plot labels only its 0 tick)
-        ts("γ (°), thin: γ_f target", "/plots/gamma", "LeftBottom", (-105.0, 105.0)),
-        ts("lateral thrust (m/s²): u_v, pale: u_h", "/plots/thrust"),
+        ts("γ (°); pale: its γ_f target", "/plots/gamma", _gamma_range(result)),
+        ts("lateral thrust (m/s²): u_v; pale: u_h", "/plots/thrust"),
         rrb.Tabs(
-            ts("speed (m/s)", "/plots/speed", "LeftTop"),
+            ts("speed (m/s)", "/plots/speed"),
             ts("time to go (s)", "/plots/t_go"),
             *([ts("attitude correction α (°)", "/plots/alpha")] if _has_alpha(result) else []),
             name="speed, time to go",
@@ -961,7 +1027,36 @@ def _scene_size(extent):
     return max(x1 - x0, y1 - y0, 1.0)
 
 
-def _log_hop_geometry(rec, run, slug, h, colour, size):
+DASH_FRACTION = 0.012
+"""Dash length of a variant's arc drawn dashed (see :func:`_log_hop_geometry`), as a fraction
+of the scene's size."""
+
+
+def _dashes(P, length):
+    """Every other piece of ``length`` (m) of the polyline ``P`` (rows of points): a dashed
+    line as line strips."""
+    P = np.asarray(P, float)
+    s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(P, axis=0), axis=1))]
+    out = []
+    for a in np.arange(0.0, s[-1], 2.0 * length):
+        b = min(a + length, s[-1])
+        inside = (s > a) & (s < b)
+        piece = np.vstack([[np.interp(a, s, P[:, i]) for i in range(3)], P[inside],
+                           [np.interp(b, s, P[:, i]) for i in range(3)]])
+        out.append(piece)
+    return out
+
+
+def _overlaps(P, Q, tol):
+    """Whether most of polyline ``P`` lies within ``tol`` of polyline ``Q``."""
+    return Q is not None and float(np.median(_distance_to_polyline(np.asarray(P, float),
+                                                                   np.asarray(Q, float)))) < tol
+
+
+def _log_hop_geometry(rec, run, slug, h, colour, size, under=None):
+    """A hop's arcs and points in the 3-D scene. ``under`` is the flown arc of the same hop
+    of an earlier variant: where this hop flies along it (as variants with the same
+    choices do), its arc is drawn dashed and wider, so both stay visible."""
     k = h.index
     base = f"/world/{slug}/hop_{k}"
     f, b = h.flight, h.bounces
@@ -978,7 +1073,11 @@ def _log_hop_geometry(rec, run, slug, h, colour, size):
             rr.LineStrips3D(pieces, colors=_colours(_lighter(colour, 0.65)), radii=0.5 * w),
             static=True,
         )
-    rec.log(f"{base}/flight", rr.LineStrips3D([f.r], colors=c, radii=w), static=True)
+    if _overlaps(f.r, under, 6.0 * w):
+        rec.log(f"{base}/flight", rr.LineStrips3D(_dashes(f.r, DASH_FRACTION * size), colors=c,
+                                                  radii=1.6 * w), static=True)
+    else:
+        rec.log(f"{base}/flight", rr.LineStrips3D([f.r], colors=c, radii=w), static=True)
     if b.arcs:
         rec.log(
             f"{base}/bounces",
@@ -1000,7 +1099,8 @@ def _log_hop_geometry(rec, run, slug, h, colour, size):
             [f.landing_position],
             colors=c,
             radii=2.5 * w,
-            labels=[f"{name}: {_SITE[h.kind]}"] if h.kind in _SITE else None,
+            labels=([_SITE[h.kind] if run.label is None else f"{name}: {_SITE[h.kind]}"]
+                    if h.kind in _SITE else None),
         ),
         static=True,
     )
@@ -1100,9 +1200,9 @@ def _series(rec, path, t, k, values, name, colour, width=1.5):
 
 
 def _log_hop_series(rec, run, slug, h, colour, alpha=True):
-    """The hop's time series. Each line is named after its hop (the legend shows the hop
-    colours); the second lines of a plot (γ_f target, u_h) share one name, so the legend
-    lists them once."""
+    """The hop's time series. Each line is named after its hop (shown on hover; the Legend
+    view gives the hop colours), the second line of a plot (γ_f target, u_h) as
+    ``hop k: γ_f target``, drawn wider and pale."""
     f = h.flight
     k = h.index
     t = h.launch_time + (f.t - f.t[0])
@@ -1117,9 +1217,9 @@ def _log_hop_series(rec, run, slug, h, colour, alpha=True):
         t,
         k,
         np.column_stack([gamma, np.full(len(gamma), math.degrees(h.choice.gamma_f))]),
-        [tag, "γ_f target (thin)"],
+        [tag, f"{tag}: γ_f target"],
         [colour, pale],
-        [1.5, 1.0],
+        [1.5, 2.5],
     )
     _series(
         rec,
@@ -1127,7 +1227,7 @@ def _log_hop_series(rec, run, slug, h, colour, alpha=True):
         t,
         k,
         np.column_stack([f.u_v, f.u_h]),
-        [tag, "u_h (pale)"],
+        [tag, f"{tag}: u_h"],
         [colour, pale],
         [1.5, 1.0],
     )
@@ -1137,30 +1237,80 @@ def _log_hop_series(rec, run, slug, h, colour, alpha=True):
     _series(rec, f"/plots/t_go/{p}", t, k, f.t_go, tag, colour)
 
 
-def _log_candidates(rec, slug, h, colour):
-    """The γ_f candidate charts of a hop: predicted drift (the dense scan) and predicted
-    effort (the candidate angles, dotted) against γ_f, the chosen γ_f red and named; with a
-    fixed γ_f the effort chart shows the one flown, on the drift scan's γ_f range."""
-    c = h.choice
-    base = f"/candidates/{slug}/hop_{h.index}"
-    g0 = math.degrees(c.gamma_f)
-    dg, dv = _curve(c.scan_gamma, c.scan_drift)
-    eg, ev = _curve(c.curve_gamma, c.curve_effort)
-    xlim = None
-    if len(dg) or len(eg):
-        allg = np.concatenate([dg, eg, [g0]])
-        xlim = (float(allg.min()), float(allg.max()))
-    pd, pe = float(c.predicted_drift), float(c.predicted_effort)
-    _chart(rec, f"{base}/drift", "γ_f (°)", "predicted drift (m)", dg, dv, colour,
-           (g0, pd, f"chosen γ_f {g0:.1f}°: {pd:.3g} m") if math.isfinite(pd) else None,
-           xlim=xlim)
-    fixed = len(eg) < 2
-    label = ("γ_f fixed by the mission" if fixed else "chosen γ_f") + f" {g0:.1f}°: {pe:.3g} m²/s³"
-    _chart(rec, f"{base}/effort", "γ_f (°)", "predicted effort (m²/s³)",
-           [] if fixed else eg, [] if fixed else ev, colour,
-           (g0, pe, label) if math.isfinite(pe) else None, xlim=xlim, dots=True)
-    if c.search is not None:
-        _log_search_map(rec, f"{base}/pinpoint", h)
+def _hop_colours(result):
+    """The colour of every hop, per run: hops numbered across the runs in recording order
+    (:func:`_colour`)."""
+    n = sum(len(run.hops) for run in result.runs)
+    out, i = [], 0
+    for run in result.runs:
+        out.append([_colour(i + j, n) for j in range(len(run.hops))])
+        i += len(run.hops)
+    return out
+
+
+def _candidate_groups(result):
+    """``(entity base, tab title, [(variant name, hop, colour)])`` of the γ_f candidate charts,
+    in tab order. One run: a group per hop under ``/candidates/<run>/hop_<k>``. Several
+    variants: a group per hop index with that hop of every variant overlaid, under
+    ``/candidates/all_variants/hop_<k>`` (so the variants compare on one chart)."""
+    slugs = run_slugs(result)
+    colours = _hop_colours(result)
+    if len(result.runs) == 1:
+        run, s = result.runs[0], slugs[0]
+        return [(f"/candidates/{s}/hop_{h.index}", f"hop {h.index}", [(_run_name(run), h, c)])
+                for h, c in zip(run.hops, colours[0], strict=True)]
+    top = "all_variants"
+    while top in slugs:
+        top += "_"
+    by_index = {}
+    for run, cols in zip(result.runs, colours, strict=True):
+        for h, c in zip(run.hops, cols, strict=True):
+            by_index.setdefault(h.index, []).append((_run_name(run), h, c))
+    return [(f"/candidates/{top}/hop_{k}", f"hop {k}, variants", by_index[k])
+            for k in sorted(by_index)]
+
+
+def _search_path(base, entries, j):
+    """Entity of entry ``j``'s pinpoint map in a candidate group (one per variant)."""
+    return f"{base}/pinpoint" if len(entries) == 1 else f"{base}/pinpoint_{j}"
+
+
+def _log_candidates(rec, base, entries):
+    """The γ_f candidate charts of one group of :func:`_candidate_groups`: predicted drift
+    (each hop's dense scan) and predicted effort (its candidate angles, dotted) against γ_f,
+    the chosen γ_f named (red for one hop; in its hop's colour when variants are overlaid);
+    a γ_f fixed by the mission is named so, on the drift scan's γ_f range. With aim:
+    compensate, each hop's pinpoint search map too."""
+    one = len(entries) == 1
+    drift, effort, d_marks, e_marks, allg = [], [], [], [], []
+    for name, h, colour in entries:
+        c = h.choice
+        g0 = math.degrees(c.gamma_f)
+        dg, dv = _curve(c.scan_gamma, c.scan_drift)
+        eg, ev = _curve(c.curve_gamma, c.curve_effort)
+        fixed = len(eg) < 2
+        drift.append((dg, dv, colour))
+        if not fixed:
+            effort.append((eg, ev, colour))
+        allg += [dg, eg, [g0]]
+        mc = _CHOSEN if one else colour
+        pd, pe = float(c.predicted_drift), float(c.predicted_effort)
+        if math.isfinite(pd):
+            d_marks.append((g0, pd, f"chosen γ_f {g0:.1f}°: {pd:.3g} m" if one
+                            else f"{name}: γ_f {g0:.1f}°, {pd:.3g} m", mc))
+        if math.isfinite(pe):
+            what = "γ_f fixed by the mission" if fixed else "chosen γ_f"
+            e_marks.append((g0, pe, f"{what} {g0:.1f}°: {pe:.3g} m²/s³" if one
+                            else f"{name}: γ_f {g0:.1f}°{' (fixed)' if fixed else ''}, "
+                                 f"{pe:.3g} m²/s³", mc))
+    allg = np.concatenate([np.asarray(g, float) for g in allg])
+    xlim = (float(allg.min()), float(allg.max()))
+    _chart(rec, f"{base}/drift", "γ_f (°)", "predicted drift (m)", drift, d_marks, xlim=xlim)
+    _chart(rec, f"{base}/effort", "γ_f (°)", "predicted effort (m²/s³)", effort, e_marks,
+           xlim=xlim, dots=True)
+    for j, (_, h, _) in enumerate(entries):
+        if h.choice.search is not None:
+            _log_search_map(rec, _search_path(base, entries, j), h)
 
 
 def _label_point(pts, labels, cols, rads, xy, text, colour=_TEXT, radius=0.0):
@@ -1187,7 +1337,8 @@ def _legend_per_row(names):
 def _legend_rows(result):
     """Rows of the legend: how many hop swatches, waypoint names (for the view's bounds)."""
     names = _hop_names(result)
-    return 8.5 + 1.3 * math.ceil(len(names) / _legend_per_row(names)) + 0.8 * len(
+    return 9.4 + 0.8 * (len(result.runs) > 1) + 1.3 * math.ceil(
+        len(names) / _legend_per_row(names)) + 0.8 * len(
         _waypoint_entries(result))
 
 
@@ -1210,6 +1361,10 @@ def _waypoint_entries(result):
 
 
 _LEGEND_W = 10.0
+_PALE_NOTE = "pale: bounce arcs; paler, thin: pre-launch plan"
+"""The legend's line on the hop colours' paler shades."""
+_DASH_NOTE = "dashed: a variant flying along an earlier one's arc"
+"""The legend's line on dashed arcs (missions with variants)."""
 
 
 def _legend_bounds(result):
@@ -1251,8 +1406,14 @@ def _log_legend(rec, result, mu_range):
     for i, tag in enumerate(names):
         r, col = divmod(i, per_row)
         x = (col + 0.5) * _LEGEND_W / per_row
-        _label_point(pts, labels, cols, rads, [x, y + 1.3 * r], tag, _colour(i), 0.28)
-    y += 1.3 * math.ceil(len(names) / per_row) + 0.2
+        _label_point(pts, labels, cols, rads, [x, y + 1.3 * r], tag, _colour(i, len(names)),
+                     0.28)
+    y += 1.3 * math.ceil(len(names) / per_row) - 0.1
+    _label_point(pts, labels, cols, rads, [0.5 * _LEGEND_W, y], _PALE_NOTE)
+    y += 1.2
+    if len(result.runs) > 1:
+        _label_point(pts, labels, cols, rads, [0.5 * _LEGEND_W, y - 0.4], _DASH_NOTE)
+        y += 0.8
     marks = (("aim", _AIM), ("settle", _CHOSEN), ("robot", _ROBOT), ("velocity", _VELOCITY),
              ("thrust", _THRUST))
     per_row = _legend_per_row([t for t, _ in marks])
@@ -1288,11 +1449,16 @@ def _log_scale_bar(rec, result, vertical_exaggeration):
             key=lambda c: np.min(np.hypot(P[:, 0] - c[0], P[:, 1] - c[1])))
     sx, sy = (1.0 if o[0] == lo[0] else -1.0), (1.0 if o[1] == lo[1] else -1.0)
     up = f"{L:g} m up" + ("" if vertical_exaggeration == 1.0 else f" ×{vertical_exaggeration:g}")
-    rec.log("/world/scale", rr.Arrows3D(
-        origins=[o, o, o], vectors=[[sx * L, 0, 0], [0, sy * L, 0], [0, 0, L]],
-        colors=_colours([230, 80, 80], [80, 200, 80], [90, 140, 255]),
-        labels=[f"{L:g} m {'E' if sx > 0 else 'W'}", f"{L:g} m {'N' if sy > 0 else 'S'}", up],
-        radii=0.012 * L), static=True)
+    vectors = np.array([[sx * L, 0, 0], [0, sy * L, 0], [0, 0, L]], float)
+    colours = _colours([230, 80, 80], [80, 200, 80], [90, 140, 255])
+    rec.log("/world/scale", rr.Arrows3D(origins=[o, o, o], vectors=vectors, colors=colours,
+                                        radii=0.012 * L), static=True)
+    # the names beyond the tips, not on the arrows: seen from above at an angle, labels at
+    # the arrows' common origin overlap
+    rec.log("/world/scale/labels", rr.Points3D(
+        o + 1.25 * vectors, colors=colours, radii=0.0,
+        labels=[f"{L:g} m {'E' if sx > 0 else 'W'}", f"{L:g} m {'N' if sy > 0 else 'S'}", up]),
+        static=True)
 
 
 def _log_events(rec, run, slug):
@@ -1353,40 +1519,73 @@ def _log_hop_figures(rec, result, slugs, hop_summaries):
 # ------------------------------------------------------------------------------ public API
 
 
-def _scatter_bounds(campaign, k):
-    """Hop ``k``'s scatter view: framed on its settle and landing clouds and its waypoint
-    (relative to the waypoint, y flipped as in :func:`_log_campaign`)."""
+def _scatter_frame(campaign, k):
+    """``(centre, half width)`` of hop ``k``'s scatter view (m, relative to the waypoint, y
+    flipped as in :func:`_log_campaign`): its settle and landing clouds and its waypoint."""
     d = campaign.table.data
     target = np.asarray(campaign.nominal.hops[k].target, float)[:2]
     P = np.concatenate([d["settle"][:, k, :2], d["landing"][:, k, :2], target[None, :]])
     P = (P[np.all(np.isfinite(P), axis=1)] - target) * [1.0, -1.0]
     lo, hi = P.min(axis=0), P.max(axis=0)
     # 15 % margins; at least 2 cm across (an approached waypoint's cloud can be 1 cm wide)
-    c, half = 0.5 * (lo + hi), max(0.5 * float(max(hi - lo)) * 1.15, 0.01)
+    return 0.5 * (lo + hi), max(0.5 * float(max(hi - lo)) * 1.15, 0.01)
+
+
+def _scatter_bounds(campaign, k):
+    """Hop ``k``'s scatter view's bounds (:func:`_scatter_frame`, with room for the scale)."""
+    c, half = _scatter_frame(campaign, k)
     return rrb.VisualBounds2D(x_range=[c[0] - half, c[0] + half],
-                              y_range=[c[1] - half, c[1] + half])
+                              y_range=[c[1] - half, c[1] + 1.15 * half])
+
+
+def _log_scatter_axes(rec, path, centre, half):
+    """A scatter view's axes and scale: thin east and north lines through the waypoint, and
+    a scale bar of a round length in the top left corner, labelled under it."""
+    L = _nice(0.4 * half)
+    x0, y0 = centre[0] - 0.92 * half, centre[1] - 0.9 * half
+    rec.log(path, rr.LineStrips2D(
+        [[[centre[0] - half, 0.0], [centre[0] + half, 0.0]],
+         [[0.0, centre[1] - half], [0.0, centre[1] + half]],
+         [[x0, y0], [x0 + L, y0]]],
+        colors=_colours(_AXIS_DIM, _AXIS_DIM, _TEXT), radii=[0.004 * half, 0.004 * half,
+                                                            0.012 * half]), static=True)
+    rec.log(f"{path}/labels", rr.Points2D([[x0 + 0.5 * L, y0 + 0.03 * half]],
+                                          labels=[_metres(L)], colors=_colours(_TEXT),
+                                          radii=[0.0]), static=True)
+
+
+def _waypoint_hops(campaign):
+    """Indices of the campaign's hops onto a waypoint (those its success judges)."""
+    return [h.index for h in campaign.nominal.hops if not h.intermediate]
+
+
+def _tolerance(campaign):
+    """The mission's ``expect: max_final_error`` (m), or None."""
+    return getattr(campaign.mission.expect, "max_final_error", None)
 
 
 def _right_column(cand_tabs, campaign):
-    """The γ_f candidates; for a campaign, its map of the clouds, statistics and per-hop
-    scatter come first."""
+    """The γ_f candidates; for a campaign, its map of the clouds, the final-error
+    distributions and the success rate over the runs, the statistics and per-hop scatter
+    come first."""
     cands = rrb.Tabs(*cand_tabs, name="γ_f candidates")
     if campaign is None:
         return [cands]
+    hops = campaign.nominal.hops[:MAX_CANDIDATE_TABS]
     per_hop = [
         rrb.Vertical(
-            rrb.Spatial2DView(name=f"hop {h.index}: settle (dark) and landing (light) − "
-                              "waypoint, m; x east, y north; 95 % ellipses",
+            rrb.Spatial2DView(name=f"hop {h.index}: settle (dark), landing (light) − "
+                              "waypoint; 95 % ellipses",
                               origin=f"/campaign/scatter/hop_{h.index}",
                               visual_bounds=_scatter_bounds(campaign, h.index),
                               background=_PLOT_BACKGROUND),
-            rrb.BarChartView(name=f"hop {h.index}: final error (m), runs per bin",
-                             origin=f"/campaign/histograms/hop_{h.index}/final_error",
-                             plot_legend=rrb.PlotLegend(visible=False)),
+            rrb.Spatial2DView(name=f"hop {h.index}: final error CDF",
+                              origin=f"/campaign/cdf/hop_{h.index}",
+                              visual_bounds=_chart_bounds(1), background=_PLOT_BACKGROUND),
             row_shares=[3, 2],
             name=f"hop {h.index}",
         )
-        for h in campaign.nominal.hops[:MAX_CANDIDATE_TABS]
+        for h in hops
     ]
     clouds = [
         rrb.Spatial2DView(
@@ -1395,20 +1594,77 @@ def _right_column(cand_tabs, campaign):
             visual_bounds=_scatter_bounds(campaign, h.index),
             background=_PLOT_BACKGROUND,
         )
-        for h in campaign.nominal.hops[:MAX_CANDIDATE_TABS]
+        for h in hops
     ]
+    n_wp = len(_waypoint_hops(campaign))
     return [rrb.Tabs(
         rrb.Vertical(
             rrb.Grid(*clouds, name=f"{campaign.runs} runs: settle (dark) and landing (light) "
-                     "points − waypoint, m, north up, 95 % ellipses"),
+                     "points − waypoint, north up, 95 % ellipses"),
+            rrb.Horizontal(
+                rrb.Spatial2DView(name="final error CDF; named: worst hop",
+                                  origin="/campaign/cdf/waypoints",
+                                  visual_bounds=_chart_bounds(min(n_wp, 1) + 1),
+                                  background=_PLOT_BACKGROUND),
+                rrb.Spatial2DView(name="success (%) by runs",
+                                  origin="/campaign/success", visual_bounds=_chart_bounds(1),
+                                  background=_PLOT_BACKGROUND),
+            ),
             rrb.TextDocumentView(name="Campaign statistics", origin="/campaign/statistics"),
-            row_shares=[3, 2],
+            row_shares=[3, 2, 2],
             name="Campaign",
         ),
         *per_hop,
         cands,
         name="Campaign",
     )]
+
+
+def _cdf(values):
+    """``(sorted finite values, cumulative fraction in %)`` of a sample."""
+    v = np.sort(np.asarray(values, float)[np.isfinite(values)])
+    return v, 100.0 * np.arange(1, len(v) + 1) / max(len(v), 1)
+
+
+def _log_campaign_charts(rec, campaign, colours):
+    """The final error's distribution (CDF) of each hop, of every waypoint hop overlaid, the
+    mission's tolerance (``expect: max_final_error``) marked with the fraction of runs within
+    it; and the success rate (every waypoint hop within ``expect:``) over the runs so far."""
+    d = campaign.table.data["final_error"]
+    tol = _tolerance(campaign)
+    wp = _waypoint_hops(campaign)
+
+    def mark(v, colour, what):
+        if tol is not None:
+            within = 100.0 * float(np.mean(v <= tol)) if len(v) else 0.0
+            return (tol, within, f"{what}{within:.3g} % ≤ {_metres(tol)}", colour)
+        p = float(np.quantile(v, 0.95)) if len(v) else 0.0
+        return (p, 95.0, f"{what}p95 {_metres(p)}", colour)
+
+    for k in range(d.shape[1]):
+        v, f = _cdf(d[:, k])
+        hi = max(float(v[-1]) if len(v) else 0.0, 1.15 * (tol or 0.0), 1e-3)
+        _chart(rec, f"/campaign/cdf/hop_{k}", "final error (m)", "runs (%)",
+               [(v, f, colours[k])], [mark(v, _CHOSEN, "")], xlim=(0.0, hi),
+               ylim=(0.0, 105.0), point_label=None)
+    curves = [(*_cdf(d[:, k]), colours[k]) for k in wp]
+    worst = min(wp, key=lambda k: float(np.mean(d[:, k] <= tol)) if tol is not None
+                else -float(np.nanquantile(d[:, k], 0.95))) if wp else None
+    marks = [] if worst is None else [mark(_cdf(d[:, worst])[0], _CHOSEN,
+                                           f"hop {worst}: ")]
+    hi = max([float(c[0][-1]) for c in curves if len(c[0])] + [1.15 * (tol or 0.0), 1e-3])
+    _chart(rec, "/campaign/cdf/waypoints", "final error (m)", "runs (%)", curves, marks,
+           xlim=(0.0, hi), ylim=(0.0, 105.0), point_label=None)
+    ok = np.asarray(campaign.success, float)
+    n = np.arange(1, len(ok) + 1)
+    rate = 100.0 * np.cumsum(ok) / n
+    lo = 0.0 if len(rate) < 2 else max(0.0, 10.0 * math.floor(float(
+        np.min(rate[min(9, len(rate) - 1):])) / 10.0 - 0.5))
+    _chart(rec, "/campaign/success", "runs flown", "success (%)",
+           [(n, np.clip(rate, lo, 101.0), _TEXT)],
+           [(float(n[-1]), float(rate[-1]), f"{rate[-1]:.1f} % after {len(ok)} runs",
+             _CHOSEN)] if len(ok) else [],
+           xlim=(0.0, float(max(len(ok), 1))), ylim=(lo, 101.0), point_label=None)
 
 
 def _ellipse_points(e, n=65):
@@ -1441,7 +1697,8 @@ def _campaign_markdown(summary):
 
 
 def _log_campaign(rec, campaign, summary, size):
-    """Settle and landing clouds, 95 % ellipses, scatter plots, histograms and statistics."""
+    """Settle and landing clouds, 95 % ellipses, scatter plots with axes and scale,
+    histograms, distributions, the success rate over the runs and the statistics."""
     terrain = campaign.mission.terrain
     d = campaign.table.data
     rec.log(CAMPAIGN_ENTITY, rr.TextDocument(json.dumps(summary, indent=2),
@@ -1450,11 +1707,12 @@ def _log_campaign(rec, campaign, summary, size):
         _campaign_markdown(summary), media_type=rr.MediaType.MARKDOWN), static=True)
     lift = 0.003 * size
     for k, hs in enumerate(summary["hops"]):
-        colour = _colour(k)
+        colour = _colour(k, len(summary["hops"]))
         target = np.asarray(hs["target"], dtype=float)
         base = f"/world/campaign/hop_{k}"
         scat = f"/campaign/scatter/hop_{k}"
         spread = max([hs["settle_ellipse_95"]["semi_major"] or 0.0, 1e-3])
+        centre, half = _scatter_frame(campaign, k)
         for name, key, ell, col in (
             ("settle", "settle", "settle_ellipse_95", colour),
             ("landing", "landing", "landing_ellipse_95", _lighter(colour)),
@@ -1468,7 +1726,8 @@ def _log_campaign(rec, campaign, summary, size):
             rec.log(f"{base}/{name}", rr.Points3D(P + [0.0, 0.0, lift], colors=col, radii=r3),
                     static=True)
             rel = (P[:, :2] - target[:2]) * [1.0, -1.0]  # 2-D views have y down: show north up
-            rec.log(f"{scat}/{name}", rr.Points2D(rel, colors=col, radii=0.05 * spread),
+            # a dot a fortieth of the view across, whatever the outliers make the view
+            rec.log(f"{scat}/{name}", rr.Points2D(rel, colors=col, radii=0.025 * half),
                     static=True)
             e = hs[ell]
             if e["semi_major"] is None:
@@ -1482,10 +1741,10 @@ def _log_campaign(rec, campaign, summary, size):
             rec.log(f"{scat}/{name}_ellipse_95",
                     rr.LineStrips2D([(E - target[:2]) * [1.0, -1.0]], colors=col,
                                     radii=0.008 * spread), static=True)
+        _log_scatter_axes(rec, f"{scat}/axes", centre, half)
+        # the waypoint unlabelled (a label would cover the cloud); the view's title names it
         rec.log(f"{scat}/waypoint", rr.Points2D([[0.0, 0.0]], colors=_WAYPOINT,
-                                                radii=0.02 * spread,
-                                                labels=[_waypoint_label(hs["waypoint"])]),
-                static=True)
+                                                radii=0.03 * half), static=True)
         fe = d["final_error"][:, k]
         fe = fe[np.isfinite(fe)]
         if fe.size:
@@ -1493,6 +1752,8 @@ def _log_campaign(rec, campaign, summary, size):
             rec.log(f"/campaign/histograms/hop_{k}/final_error",
                     _bar_chart(counts, 0.5 * (edges[:-1] + edges[1:]), 0.9 * np.diff(edges),
                                colour), static=True)
+    _log_campaign_charts(rec, campaign, [_colour(k, len(summary["hops"]))
+                                         for k in range(len(summary["hops"]))])
 
 
 OPEN_TIMEOUT = 10.0
@@ -1652,17 +1913,18 @@ def write_recording(result, path, campaign=None, *, vertical_exaggeration=1.0) -
         scales = _arrow_scales(result, size)
         _log_static(rec, result, slugs, summary_text, extent, scales, vertical_exaggeration)
         alpha = _has_alpha(result)
-        i = 0
-        for run, s in zip(result.runs, slugs, strict=True):
-            for h in run.hops:
-                colour = _colour(i)
-                i += 1
-                _log_hop_geometry(rec, run, s, h, colour, size)
+        for j, (run, s, cols) in enumerate(zip(result.runs, slugs, _hop_colours(result),
+                                                strict=True)):
+            for h, colour in zip(run.hops, cols, strict=True):
+                under = next((g.flight.r for g in result.runs[0].hops if g.index == h.index),
+                             None) if j else None
+                _log_hop_geometry(rec, run, s, h, colour, size, under)
                 _log_hop_series(rec, run, s, h, colour, alpha)
-                _log_candidates(rec, s, h, colour)
             if run.hops:
                 _log_robot(rec, run, s, size, scales)
             _log_events(rec, run, s)
+        for base, _, entries in _candidate_groups(result):
+            _log_candidates(rec, base, entries)
         _log_hop_figures(rec, result, slugs, summary["hops"])
         if campaign is not None:
             _log_campaign(rec, campaign, campaign.summary(recording=str(path)), size)

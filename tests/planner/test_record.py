@@ -229,16 +229,26 @@ def test_recording_reads_back(recorded, stem):
     entities = set(store.schema().entity_paths())
 
     # blueprint: every view of the layout is in the file
-    views = {v["name"]: v["class"] for v in blueprint_views(path).values()}
-    kinds = sorted(views.values())
+    listed = [v for v in blueprint_views(path).values() if v.get("class")]
+    views = {v["name"]: v["class"] for v in listed}
+    kinds = sorted(v["class"] for v in listed)
     alpha = record._has_alpha(r)
     assert kinds.count("3D") == 1 and kinds.count("TimeSeries") == 4 + alpha
     assert kinds.count("TextLog") == 1 and kinds.count("Dataframe") == 1
     assert kinds.count("BarChart") == 0
-    # two candidate charts a hop (and the pinpoint map where the aim is searched), the legend
-    searched = sum(1 for h in r.hops if h.choice.search is not None)
-    assert kinds.count("2D") == 2 * len(r.hops) + searched + 1
-    assert "γ (°), thin: γ_f target" in views and "Legend" in views
+    # two candidate charts a hop (variants overlaid: a hop index), the pinpoint map where the
+    # aim is searched (two variants' at most), the legend
+    groups = record._candidate_groups(r)
+    searched = sum(min(2, sum(h.choice.search is not None for _, h, _ in e))
+                   for _, _, e in groups)
+    assert kinds.count("2D") == 2 * len(groups) + searched + 1
+    assert len(groups) == (len(r.hops) if len(r.runs) == 1
+                           else len({h.index for h in r.hops}))
+    assert "γ (°); pale: its γ_f target" in views and "Legend" in views
+    # every candidate view's origin is logged
+    for v in listed:
+        if v["origin"].startswith("/candidates/"):
+            assert v["origin"] in entities, v["origin"]
 
     # properties
     props = static_column(store, "/__properties/mission", "source_sha256")
@@ -269,9 +279,17 @@ def test_recording_reads_back(recorded, stem):
         for h in run.hops:
             base = f"/world/{slug}/hop_{h.index}"
             f, b = h.flight, h.bounces
-            (strip,) = static_column(store, f"{base}/flight", "LineStrips3D:strips")[0].as_py()
+            strips = static_column(store, f"{base}/flight", "LineStrips3D:strips")[0].as_py()
             flight_colour = static_column(store, f"{base}/flight", "LineStrips3D:colors")
-            assert np.allclose(points(strip), f.r, atol=1e-3 * (1 + np.abs(f.r).max()))
+            tol = 1e-3 * (1 + np.abs(f.r).max())
+            if len(strips) == 1:
+                assert np.allclose(points(strips[0]), f.r, atol=tol)
+            else:  # dashed: a variant flying along the first variant's arc
+                assert run is not r.runs[0]
+                P = np.concatenate([points(p) for p in strips])
+                assert record._distance_to_polyline(P, f.r).max() < tol
+                first = next(g for g in r.runs[0].hops if g.index == h.index)
+                assert record._overlaps(f.r, first.flight.r, 1.0)
             if b.bounces:
                 strips = static_column(store, f"{base}/bounces", "LineStrips3D:strips")[0].as_py()
                 assert len(strips) == b.bounces
@@ -302,11 +320,13 @@ def test_recording_reads_back(recorded, stem):
                 assert len(temporal(store, e, "Scalars:scalars")[0]) == len(f.t), e
             names = static_column(store, f"/plots/gamma/{slug}/hop_{h.index}", "SeriesLines:names")
             tag = ("" if run.label is None else f"{run.label} ") + f"hop {h.index}"
-            assert names.to_pylist() == [[tag, "γ_f target (thin)"]]
+            assert names.to_pylist() == [[tag, f"{tag}: γ_f target"]]
             cols = static_column(store, f"/plots/thrust/{slug}/hop_{h.index}", "SeriesLines:colors")
             (uv, uh), (line,) = cols.to_pylist()[0], flight_colour.to_pylist()[0]
             assert uv == line != uh  # u_v in the hop's colour (as its flown arc), u_h paler
 
+            if len(r.runs) > 1:
+                continue  # variants overlaid on one chart: see the variants' test
             drift = f"/candidates/{slug}/hop_{h.index}/drift"
             assert drift in entities and f"{drift}/marks" in entities
             g, d = record._curve(h.choice.scan_gamma, h.choice.scan_drift)
@@ -692,7 +712,7 @@ def test_cli_rejects_a_bad_vertical_exaggeration(value, tmp_path, capsys):
     assert not out.exists()
 
 
-def test_every_plot_line_is_named_and_every_legend_shown(recorded):
+def test_every_plot_line_is_named_and_no_plot_has_a_legend(recorded):
     for _r, path in recorded.values():
         store = RrdReader(path).store()
         for e in store.schema().entity_paths():
@@ -701,9 +721,11 @@ def test_every_plot_line_is_named_and_every_legend_shown(recorded):
             names = static_column(store, e, "SeriesLines:names")[0].as_py()
             _, _, vals = temporal(store, e, "Scalars:scalars")
             assert len(names) == len(vals[0]) and all(names), e
+        # no legend inside a plot (it would cover the first hop and list eight at most):
+        # the Legend view names every hop
         ts = [v for v in blueprint_views(path).values() if v.get("class") == "TimeSeries"]
         for v in ts:
-            assert v["PlotLegend:visible"] == [True], v["name"]
+            assert v["PlotLegend:visible"] == [False], v["name"]
 
 
 def test_alpha_is_recorded_only_when_it_is_not_identically_zero(recorded):
@@ -719,19 +741,49 @@ def test_alpha_is_recorded_only_when_it_is_not_identically_zero(recorded):
     assert seen == {True, False}  # profile-ridge-traverse limits the thruster's elevation
 
 
-def test_fixed_gamma_f_effort_chart_names_the_one_flown(recorded):
+def test_variants_overlay_on_one_chart_each_named_in_its_colour(recorded):
+    """Paper case 4: the four fixed γ_f of the variants on one drift and one effort chart."""
     r, path = recorded["paper-case-4"]
     store = RrdReader(path).store()
-    for run, slug in zip(r.runs, run_slugs(r), strict=True):
-        (h,) = run.hops
-        base = f"/candidates/{slug}/hop_0/effort"
-        g0 = math.degrees(h.choice.gamma_f)
-        marks = labels_of(store, f"{base}/marks")
-        assert f"γ_f fixed by the mission {g0:.1f}°: {h.choice.predicted_effort:.3g} m²/s³" in marks
-        assert len(chart_samples(store, base)) == 0  # no curve to draw, not an empty bar chart
+    ((base, _, entries),) = record._candidate_groups(r)
+    assert base == "/candidates/all_variants/hop_0" and len(entries) == len(r.runs) == 4
+    colours = [c for (c,) in record._hop_colours(r)]
+    for chart, what in (("effort", "predicted_effort"), ("drift", "predicted_drift")):
+        labels = labels_of(store, f"{base}/{chart}/marks")
+        cols = static_column(store, f"{base}/{chart}/marks", "Points2D:colors")[0].as_py()
+        for run, c in zip(r.runs, colours, strict=True):
+            (h,) = run.hops
+            g0 = math.degrees(h.choice.gamma_f)
+            v = getattr(h.choice, what)
+            fixed = " (fixed)" if chart == "effort" else ""
+            unit = "m²/s³" if chart == "effort" else "m"
+            text = f"{run.label}: γ_f {g0:.1f}°{fixed}, {v:.3g} {unit}"
+            assert text in labels
+            assert cols[labels.index(text)] == record._rgba(c)  # in the variant's colour
         # the abscissa is the drift scan's γ_f range, labelled
-        ticks = [m for m in marks if re.fullmatch(r"−?\d+", m)]
+        ticks = [m for m in labels if re.fullmatch(r"−?\d+", m)]
         assert len(ticks) >= 3
+    # the four γ_f are four points of the effort chart (one per variant), not one
+    strips = static_column(store, f"{base}/effort", "LineStrips2D:strips")[0].as_py()
+    dots = {round(s[0][0], 6) for s in strips if len(s) == 2
+            and np.linalg.norm(np.subtract(s[1], s[0])) < 1.01 * record._DOT}
+    assert len(dots) == 4
+
+
+def test_a_fixed_gamma_f_is_named_so_on_a_single_run(tmp_path):
+    m = load_mission(ROOT / "missions" / "paper-case-4.yaml")
+    from hopmission.planner.run import run_mission
+
+    (v,) = [v for v in m.variants if v.label == "gamma_f=-50"]
+    r = run_mission(v.mission)
+    path = write_recording(r, tmp_path / "one.rrd")
+    store = RrdReader(path).store()
+    ((base, title, _),) = record._candidate_groups(r)
+    (h,) = r.hops
+    g0 = math.degrees(h.choice.gamma_f)
+    marks = labels_of(store, f"{base}/effort/marks")
+    assert f"γ_f fixed by the mission {g0:.1f}°: {h.choice.predicted_effort:.3g} m²/s³" in marks
+    assert len(chart_samples(store, f"{base}/effort")) == 0  # no curve to draw
 
 
 @pytest.fixture(scope="module")
@@ -769,6 +821,11 @@ def test_campaign_views_are_framed_on_each_hops_clouds(campaign_recording):
     # one small view per hop in the grid (named "hop k"), beside the per-hop tabs
     names = [v["name"] for v in blueprint_views(path).values() if v.get("class")]
     assert sum(n.startswith("hop ") and len(n) <= 6 for n in names) == len(c.nominal.hops)
+    # each cloud view has its axes and a labelled scale bar; the charts of the distributions
+    for h in c.nominal.hops:
+        (scale,) = labels_of(store, f"/campaign/scatter/hop_{h.index}/axes/labels")
+        assert re.fullmatch(r"\d+(\.\d+)? c?m", scale), scale
+    assert {v["origin"] for v in views} >= {"/campaign/cdf/waypoints", "/campaign/success"}
 
 
 def points2(cell):
@@ -844,3 +901,67 @@ def test_a_summary_without_waypoints_and_kinds_still_reads_as_a_table():
     lines = format_table({"mission": "old", "gravity": 1.0, "hops": [hop]}).splitlines()
     assert lines[0] == "mission old  g = 1 m/s²  1 hop"
     assert lines[2].split()[:3] == ["0", "-", "intermediate"]
+
+
+def test_hop_colours_are_distinct_for_any_number_of_hops():
+    for n in (1, 8, 10, 11, 15, 40):
+        cols = {tuple(int(v) for v in record._colour(i, n)) for i in range(n)}
+        assert len(cols) == n, n
+    # the palette's ten while it suffices
+    assert np.array_equal(record._colour(3, 10), record._PALETTE[3])
+
+
+def test_gamma_plot_range_holds_every_flown_angle_and_target(recorded):
+    for r, _ in recorded.values():
+        lo, hi = record._gamma_range(r)
+        g = np.concatenate([np.degrees(h.flight.gamma) for h in r.hops])
+        targets = [math.degrees(h.choice.gamma_f) for h in r.hops]
+        assert lo < min(g.min(), *targets) and max(g.max(), *targets) < hi
+        assert lo % 10 == 0 and hi % 10 == 0
+        assert hi - lo <= np.ptp(np.r_[g, targets]) + 30.0  # fitted, not a fixed ±100°
+
+
+def test_scale_bar_names_stand_beyond_their_arrows_tips(recorded):
+    for r, path in recorded.values():
+        store = RrdReader(path).store()
+        o = points(static_column(store, "/world/scale", "Arrows3D:origins")[0].values)
+        v = points(static_column(store, "/world/scale", "Arrows3D:vectors")[0].values)
+        P = points(static_column(store, "/world/scale/labels", "Points3D:positions")[0].values)
+        assert np.allclose(P, o + 1.25 * v, atol=1e-3)
+        L = np.linalg.norm(v[0])
+        # any two names at least the arrows' length apart (they overlapped at the origin)
+        d = np.linalg.norm(P[:, None] - P[None], axis=2)[np.triu_indices(3, 1)]
+        assert d.min() >= L
+
+
+@pytest.mark.slow
+def test_campaign_distributions_and_success_curve_are_the_campaigns(campaign_recording):
+    c, path = campaign_recording
+    store = RrdReader(path).store()
+    tol = c.mission.expect.max_final_error
+    fe = c.table.data["final_error"]
+    for h in c.nominal.hops:
+        labels = labels_of(store, f"/campaign/cdf/hop_{h.index}/marks")
+        within = 100.0 * np.mean(fe[:, h.index] <= tol)
+        assert f"{within:.3g} % ≤ {record._metres(tol)}" in labels
+    # the success curve ends at the campaign's success rate, named
+    labels = labels_of(store, "/campaign/success/marks")
+    assert f"{100 * c.success.mean():.1f} % after {c.runs} runs" in labels
+    wp = record._waypoint_hops(c)
+    assert wp and all(not c.nominal.hops[k].intermediate for k in wp)
+    worst = min(wp, key=lambda k: np.mean(fe[:, k] <= tol))
+    assert any(m.startswith(f"hop {worst}: ") for m in labels_of(store,
+                                                                "/campaign/cdf/waypoints/marks"))
+
+
+def test_error_scale_labels_its_ends(tmp_path):
+    rec = rr.RecordingStream("t", recording_id="x")
+    out = tmp_path / "s.rrd"
+    rec.save(out)
+    record._log_error_scale(rec, "/s", 0.01, 2.5, "p95")
+    rec.disconnect()
+    store = RrdReader(out).store()
+    assert labels_of(store, "/s/labels") == ["≤ 1 cm", "p95 (log)", "≥ 2.5 m"]
+    cols = static_column(store, "/s", "LineStrips2D:colors")[0].as_py()
+    reds = [(c >> 24) & 0xFF for c in cols]
+    assert reds == sorted(reds) and reds[0] < 20 and reds[-1] > 235  # green to red
