@@ -99,6 +99,7 @@ import numpy as np
 import pyarrow as pa
 import rerun as rr
 import rerun.blueprint as rrb
+from rerun.blueprint.encodings import TextLogColumn, TextLogColumnKind
 from rerun.components import TensorDataBatch
 
 from .inspect import APPLICATION_ID, CAMPAIGN_ENTITY, SUMMARY_ENTITY, RecordingError
@@ -815,6 +816,15 @@ def _has_alpha(result):
     return any(np.any(np.asarray(h.flight.alpha) != 0.0) for h in result.hops)
 
 
+_EVENT_COLUMNS = rrb.archetypes.TextLogColumns(text_log_columns=[
+    TextLogColumn(TextLogColumnKind.EntityPath, visible=False),
+    TextLogColumn(TextLogColumnKind.LogLevel),
+    TextLogColumn(TextLogColumnKind.Body),
+])
+"""The event log's columns: no entity path (``/log/<run>``; a variant's events say its label
+in the text), so the text has the width."""
+
+
 def _gamma_range(result):
     """The γ plot's range (°): the flown γ and the γ_f targets, widened to whole tens with a
     margin, so the curves fill the plot instead of a fixed ±90°."""
@@ -912,7 +922,7 @@ def blueprint(result, campaign=None, *, vertical_exaggeration=1.0):
                         background=_PLOT_BACKGROUND,
                     ),
                     rrb.Tabs(
-                        rrb.TextLogView(name="Events", origin="/log"),
+                        rrb.TextLogView(name="Events", origin="/log", columns=_EVENT_COLUMNS),
                         rrb.TextDocumentView(name="Hop table", origin="/hop_table"),
                         rrb.DataframeView(
                             name="Hop figures",
@@ -1692,7 +1702,10 @@ def _campaign_markdown(summary):
                 f"    hopmission plan <mission> --seed {w['seed']}", ""]
     for why, n in s["failures"].items():
         out.append(f"* {n} run(s) failed: {why}")
-    out += ["", *campaign_table(summary, markdown=True)]
+    # two narrower tables rather than one wider than the view
+    out += ["", "**Where the runs ended**", "", *campaign_table(summary, True, "outcome"),
+            "", "**How they spread** (miss at landing, drift, ellipses)", "",
+            *campaign_table(summary, True, "spread")]
     return "\n".join(out)
 
 

@@ -220,7 +220,21 @@ def hop_table(summary, markdown=False):
     return render(HOP_COLUMNS, summary["hops"])
 
 
-def campaign_table(summary, markdown=False):
-    """The per-hop statistics table of a campaign summary, as a list of lines."""
+CAMPAIGN_OUTCOME = ("hop", "waypoint", "kind", "done", "final p50/p95/max m",
+                    "final error at the risk quantile, measured / predicted m")
+"""The markdown headers of the campaign table's first part (where the runs ended); the
+other columns (how they got there) make the second (see :func:`campaign_table`)."""
+
+
+def campaign_table(summary, markdown=False, part=None):
+    """The per-hop statistics table of a campaign summary, as a list of lines.
+
+    ``part`` (markdown only): ``"outcome"`` keeps the columns of :data:`CAMPAIGN_OUTCOME`,
+    ``"spread"`` the hop and the others, so that each part fits a narrow view; None: all."""
     render = render_markdown if markdown else render_text
-    return render(CAMPAIGN_COLUMNS, summary["hops"])
+    cols = CAMPAIGN_COLUMNS
+    if part is not None:
+        keep = (lambda c: c.markdown in CAMPAIGN_OUTCOME) if part == "outcome" else (
+            lambda c: c.markdown == "hop" or c.markdown not in CAMPAIGN_OUTCOME)
+        cols = tuple(c for c in cols if keep(c))
+    return render(cols, summary["hops"])

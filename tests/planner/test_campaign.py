@@ -441,3 +441,21 @@ def test_ellipse_axes_read_to_three_significant_digits(v):
         assert "." not in text  # whole metres
     else:
         assert len(text.replace(".", "").lstrip("0")) == 3  # e.g. 0.000671, 0.128, 2.31
+
+
+def test_campaign_table_parts_hold_every_column_once(campaign):
+    """The recording shows the table in two narrower parts: each cell appears in one of them
+    (the hop number in both), in the order of the whole table."""
+    s = campaign.summary()
+
+    def rows(lines):
+        return [[c.strip() for c in line.strip("|").split("|")] for line in lines[2:]]
+
+    whole, out, spread = (rows(campaign_table(s, True, p)) for p in (None, "outcome", "spread"))
+    head = [c.strip() for c in campaign_table(s, True)[0].strip("|").split("|")]
+    out_head = [c.strip() for c in campaign_table(s, True, "outcome")[0].strip("|").split("|")]
+    assert out_head[:2] == ["hop", "waypoint"] and "final p50/p95/max m" in out_head
+    assert len(out_head) < len(head)
+    for w, o, p in zip(whole, out, spread, strict=True):
+        assert o[0] == p[0] == w[0]
+        assert sorted(o + p[1:]) == sorted(w)
