@@ -12,6 +12,7 @@ line on stderr; ``--json`` prints only JSON on stdout. Python warnings and Rerun
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import os
@@ -48,6 +49,7 @@ COMMAND_EXAMPLES = {
   hopmission plan missions/mars-points-traverse.yaml --json --no-record > mars.json
   hopmission plan missions/mars-points-traverse.yaml --seed 4879600830898846275
       # on a mission with dispersions: replays the montecarlo run with that seed
+  hopmission plan MISSION.yaml --variant imu-only --seed S   # a run of that variant's campaign
 """,
     "inspect": """\
   hopmission inspect paper-case-1.rrd                   # the hop table, no re-simulation
@@ -66,6 +68,7 @@ COMMAND_EXAMPLES = {
   hopmission montecarlo missions/mars-points-traverse.yaml --runs 200 --json --rows > runs.json
   hopmission montecarlo MISSION.yaml --runs 100000 --scheduler tcp://host:8786   # Dask cluster
   hopmission montecarlo MISSION.yaml --runs 200 --variant imu+beacon   # one of its variants
+  hopmission montecarlo MISSION.yaml --runs 200 --variant all   # each variant in turn
 """,
     "examples": """\
   hopmission examples                       # list the bundled missions
@@ -113,6 +116,9 @@ def _parser():
     pp.add_argument("--vertical-exaggeration", type=float, default=1.0, metavar="K",
                     help="draw the heights ×K in the recording's 3-D view (default 1)")
     pp.add_argument("--no-record", action="store_true", help="write no recording")
+    pp.add_argument("--variant", default=None, metavar="LABEL",
+                    help="fly only the variant with this label (with --seed: replay a run of "
+                    "that variant's campaign, montecarlo --variant LABEL)")
     pp.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
     pi = _sub(sub, "inspect", "print the hop table stored in a recording")
     pi.add_argument("recording", help="recording written by `hopmission plan` (.rrd)")
@@ -143,7 +149,9 @@ def _parser():
                     help="with --json: also every run's per-hop figures and seed")
     pm.add_argument("--variant", default=None, metavar="LABEL",
                     help="fly the variant of the mission with this label (a mission with "
-                    "variants: one campaign per variant)")
+                    "variants flies one campaign per variant); 'all': each variant in turn, "
+                    "one table and one recording (<stem>-<label>-montecarlo.rrd) each; with "
+                    "--json, {\"variants\": [summary, ...]}")
     pm.add_argument("-q", "--quiet", action="store_true", help="no progress bar on stderr")
     pe = _sub(sub, "examples", "list the example missions that come with hopmission, or copy "
               "them (with their terrain data) to a folder",
@@ -166,8 +174,9 @@ def format_table(summary):
     lines = [
         f"mission {summary['mission']}  g = {summary['gravity']:g} m/s²  {_counts(hops)}"
         + (f"  recording {summary['recording']}" if summary.get("recording") else ""),
-        *([f"a dispersed campaign run replayed (run seed {summary['seed']}): its launch errors, "
-           "not the nominal mission"] if summary.get("replay") else []),
+        *([f"a dispersed campaign run replayed (run seed {summary['seed']}"
+           + (f", variant {summary['variant']}" if summary.get("variant") else "")
+           + "): its launch errors, not the nominal mission"] if summary.get("replay") else []),
         *hop_table(summary),
     ]
     kinds = {h.get("kind") for h in hops}
@@ -291,8 +300,17 @@ def _cmd_plan(args):
     _check_seed(args.seed)
     mission = _load(args.mission)
     _check_exaggeration(args)
+    label = args.variant
+    stem = Path(args.mission).stem + ("" if label is None else f"-{_slug(label)}")
+    if label is not None:
+        chosen = _variant(mission, label)
+        if args.seed is not None and (chosen.mission.dispersions is not None
+                                      or chosen.mission.navigation is not None):
+            mission = chosen.mission  # a run of that variant's campaign
+        else:
+            mission = dataclasses.replace(mission, variants=(chosen,))
     if not args.no_record:
-        _output(args, f"{Path(args.mission).stem}.rrd", args.mission)  # check before flying
+        _output(args, f"{stem}.rrd", args.mission)  # check before flying
     progress = None
     if not args.quiet and sys.stderr.isatty():
         t0 = time.perf_counter()
@@ -306,6 +324,8 @@ def _cmd_plan(args):
             from .campaign import replay_run
 
             result = replay_run(mission, args.seed)
+            if label is not None:
+                result.meta["variant"] = label
         else:
             result = run_mission(mission, seed=args.seed, progress=progress)
     except InfeasibleHop as exc:
@@ -314,7 +334,7 @@ def _cmd_plan(args):
         raise _Fail(2, f"{exc}") from None
     out = None
     if not args.no_record:
-        out = _output(args, f"{Path(args.mission).stem}.rrd", args.mission)
+        out = _output(args, f"{stem}.rrd", args.mission)
         _write(result, out, vertical_exaggeration=args.vertical_exaggeration)
     summary = result.summary(recording=None if out is None else str(out))
     if args.json:
@@ -446,20 +466,28 @@ def _slug(label):
     return re.sub(r"[^A-Za-z0-9._=-]+", "-", label).strip("-") or "variant"
 
 
-def _campaign_mission(mission, args):
-    """The mission a campaign flies: the ``--variant`` asked for; refused in one line when a
-    mission has variants and none is asked for, or when nothing in it is random (every run
-    would be the same run)."""
+def _variant(mission, label):
+    """The variant of ``mission`` labelled ``label``; refused in one line (exit 2) when the
+    mission has no variants or none with that label."""
+    if not mission.variants:
+        raise _Fail(2, f"--variant: {mission.source_name} has no variants")
+    chosen = [v for v in mission.variants if v.label == label]
+    if not chosen:
+        labels = ", ".join(repr(v.label) for v in mission.variants)
+        raise _Fail(2, f"--variant: {mission.source_name} has no variant labelled "
+                    f"{label!r}; its variants are {labels}")
+    return chosen[0]
+
+
+def _campaign_mission(mission, args, label=None):
+    """The mission a campaign flies: the variant ``label`` (default ``--variant``); refused in
+    one line when a mission has variants and none is asked for, or when nothing in it is
+    random (every run would be the same run)."""
     labels = ", ".join(repr(v.label) for v in mission.variants)
     base = mission
-    if args.variant is not None:
-        if not mission.variants:
-            raise _Fail(2, f"--variant: {mission.source_name} has no variants")
-        chosen = [v for v in mission.variants if v.label == args.variant]
-        if not chosen:
-            raise _Fail(2, f"--variant: {mission.source_name} has no variant labelled "
-                        f"{args.variant!r}; its variants are {labels}")
-        mission = chosen[0].mission
+    label = args.variant if label is None else label
+    if label is not None:
+        mission = _variant(mission, label).mission
     elif mission.variants:
         raise _Fail(2, f"{mission.where('variants')}: a campaign flies one mission; this one "
                     f"has {len(mission.variants)} variants: pick one with --variant LABEL "
@@ -474,10 +502,7 @@ def _campaign_mission(mission, args):
 
 
 def _cmd_montecarlo(args):
-    from hopmission.guidance import InfeasibleHop
-
-    from .campaign import MAX_RUNS, run_campaign
-    from .errors import MissionError
+    from .campaign import MAX_RUNS
 
     if args.runs < 1:
         raise _Fail(2, f"--runs: must be an integer >= 1, got {args.runs}")
@@ -494,8 +519,36 @@ def _cmd_montecarlo(args):
         raise _Fail(2, f"--scheduler: expected a Dask scheduler address such as "
                     f"tcp://host:8786 (tcp, tls, ws, wss or ucx), got {args.scheduler!r}")
     _check_exaggeration(args)
-    mission = _campaign_mission(_load(args.mission), args)
-    stem = Path(args.mission).stem + ("" if args.variant is None else f"-{_slug(args.variant)}")
+    loaded = _load(args.mission)
+    if args.variant == "all" and not any(v.label == "all" for v in loaded.variants):
+        if not loaded.variants:
+            raise _Fail(2, f"--variant all: {loaded.source_name} has no variants")
+        if args.output is not None:
+            raise _Fail(2, "--output: with --variant all each variant writes its own "
+                        "recording (<stem>-<label>-montecarlo.rrd); drop --output")
+        labels = [v.label for v in loaded.variants]
+        for label in labels:  # every refusal before the first campaign flies
+            _campaign_mission(loaded, args, label)
+        summaries = [_campaign(args, loaded, label) for label in labels]
+        if args.json:
+            print(json.dumps({"variants": summaries}, indent=2))
+        return 0
+    summary = _campaign(args, loaded, args.variant)
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    return 0
+
+
+def _campaign(args, loaded, label):
+    """Fly the campaign of ``loaded`` (its variant ``label``, or itself), write its
+    recording, print its table (unless ``--json``) and return its summary."""
+    from hopmission.guidance import InfeasibleHop
+
+    from .campaign import run_campaign
+    from .errors import MissionError
+
+    mission = _campaign_mission(loaded, args, label)
+    stem = Path(args.mission).stem + ("" if label is None else f"-{_slug(label)}")
     out = None if args.no_record else _output(args, f"{stem}-montecarlo.rrd", args.mission)
     try:
         c = run_campaign(mission, args.runs, seed=args.seed, workers=args.workers,
@@ -504,13 +557,17 @@ def _cmd_montecarlo(args):
         raise _Fail(3, f"the nominal mission cannot be flown: {exc}") from None
     except MissionError as exc:
         raise _Fail(2, f"{exc}") from None
+    if label is not None:
+        c.meta["variant"] = label
     if out is not None:
         _write(c.nominal, _output(args, out.name, args.mission), campaign=c,
                vertical_exaggeration=args.vertical_exaggeration)
     summary = c.summary(recording=None if out is None else str(out), rows=args.rows)
-    print(json.dumps(summary, indent=2) if args.json
-          else format_campaign(summary, shlex.quote(args.mission)))
-    return 0
+    if not args.json:
+        replay = shlex.quote(args.mission) + ("" if label is None
+                                              else f" --variant {shlex.quote(label)}")
+        print(format_campaign(summary, replay), flush=True)
+    return summary
 
 
 def _cmd_examples(args):

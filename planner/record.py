@@ -1699,7 +1699,8 @@ def _campaign_markdown(summary):
         what = (f"final error {w['final_error']:.3f} m" if w["completed"]
                 else f"failed: {w['failure']}")
         out += [f"worst run {w['run']} ({what}); replay it with", "",
-                f"    hopmission plan <mission> --seed {w['seed']}", ""]
+                f"    hopmission plan <mission> --seed {w['seed']}"
+                + (f" --variant {s['variant']}" if s.get("variant") else ""), ""]
     for why, n in s["failures"].items():
         out.append(f"* {n} run(s) failed: {why}")
     # two narrower tables rather than one wider than the view

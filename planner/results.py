@@ -408,7 +408,8 @@ class MissionResult:
         decimation the grid was read with, 1 for every point) and, per
         hop, ``map``: ``start``, ``target``, ``aim``, ``landing``, ``settle`` as ``[E, N, z]``
         in the raster's CRS (m). The other fields stay local. A dispersed campaign run
-        replayed (``plan --seed``) carries ``"replay": true``.
+        replayed (``plan --seed``) carries ``"replay": true``, and ``"variant"`` (its label)
+        when it is a run of one variant's campaign (``plan --variant L --seed S``).
         """
         out = {
             "mission": self.mission.name,
@@ -420,6 +421,8 @@ class MissionResult:
         }
         if self.meta.get("replay"):
             out["replay"] = True
+        if self.meta.get("variant") is not None:
+            out["variant"] = str(self.meta["variant"])
         frame = self.mission.terrain_spec.get("map")
         if frame is not None:
             spec = self.mission.terrain_spec
@@ -721,6 +724,8 @@ def campaign_summary(c: Campaign, recording=None, rows=False):
         "worst_run": worst,
         "failures": _failure_counts(t.failure),
     }
+    if c.meta.get("variant") is not None:
+        out["variant"] = str(c.meta["variant"])  # the variant of the mission flown
     if rows:
         out["rows"] = [t.row(i) for i in range(R)]
     return out

@@ -177,3 +177,78 @@ def test_every_example_mission_runs_a_campaign(path, tmp_path, monkeypatch, caps
         assert code == 0, err
         s = json.loads(out)
         assert s["runs"] == 3 and len(s["hops"]) >= len(mission.waypoints) - 1
+
+
+NAV = Path(__file__).resolve().parents[2] / "missions" / "examples" / "navigation-beacon-traverse.yaml"
+
+
+def test_montecarlo_variant_all_flies_each_variant_in_turn(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    labels = [v.label for v in load_mission(NAV).variants]
+    assert len(labels) == 2
+    code = main(["montecarlo", str(NAV), "--runs", "3", "--workers", "1", "-q",
+                 "--variant", "all"])
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    # one table each, in the mission's order, each replay line naming its variant
+    firsts = [ln for ln in out.splitlines() if ln.startswith("campaign ")]
+    assert len(firsts) == 2
+    for label, first in zip(labels, firsts, strict=True):
+        assert f"navigation-beacon-traverse-{label}-montecarlo.rrd" in first
+        assert (tmp_path / f"navigation-beacon-traverse-{label}-montecarlo.rrd").is_file()
+        assert f"--variant {label} --seed " in out
+    code = main(["montecarlo", str(NAV), "--runs", "3", "--workers", "1", "-q", "--json",
+                 "--no-record", "--variant", "all"])
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    s = json.loads(out)
+    assert [v["variant"] for v in s["variants"]] == labels
+    assert all(v["runs"] == 3 for v in s["variants"])
+
+
+@pytest.mark.parametrize("argv, match", [
+    (["--variant", "all", "-o", "x.rrd"], r"^hopmission montecarlo: error: --output: with --variant all"),
+    (["--variant", "nope"], r"no variant labelled 'nope'; its variants are 'beacon', 'imu-only'"),
+])
+def test_montecarlo_variant_refusals(argv, match, tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    code = main(["montecarlo", str(NAV), "--runs", "3", "-q", *argv])
+    out, err = capsys.readouterr()
+    assert code == 2 and out == "" and err.count("\n") == 1
+    assert re.search(match, err), err
+    assert not list(tmp_path.iterdir())  # nothing written
+
+
+def test_variant_all_on_a_mission_without_variants_is_refused(mission_file, capsys):
+    code = main(["montecarlo", str(mission_file), "--runs", "3", "-q", "--variant", "all"])
+    _, err = capsys.readouterr()
+    assert code == 2 and err.endswith("ux.yaml has no variants\n") and "--variant all: " in err
+
+
+def test_plan_variant_flies_one_variant_and_replays_its_campaign_runs(tmp_path, monkeypatch,
+                                                                      capsys):
+    monkeypatch.chdir(tmp_path)
+    code = main(["plan", str(NAV), "--variant", "imu-only", "--json"])
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    s = json.loads(out)
+    assert s["variants"] == ["imu-only"] and {h["variant"] for h in s["hops"]} == {"imu-only"}
+    assert s["recording"].endswith("navigation-beacon-traverse-imu-only.rrd")
+    # a campaign run of that variant, replayed: the same final errors as in the campaign
+    code = main(["montecarlo", str(NAV), "--runs", "4", "--workers", "1", "-q", "--json",
+                 "--rows", "--no-record", "--variant", "imu-only"])
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    c = json.loads(out)
+    w = c["worst_run"]
+    assert c["variant"] == "imu-only"
+    code = main(["plan", str(NAV), "--variant", "imu-only", "--seed", str(w["seed"]),
+                 "--json", "--no-record"])
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    r = json.loads(out)
+    assert r["replay"] is True and r["variant"] == "imu-only"
+    assert r["hops"][w["hop"]]["final_error"] == pytest.approx(w["final_error"], abs=1e-9)
+    code = main(["plan", str(NAV), "--variant", "nope", "--no-record"])
+    _, err = capsys.readouterr()
+    assert code == 2 and "no variant labelled 'nope'" in err
