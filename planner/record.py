@@ -1058,9 +1058,9 @@ def _dashes(P, length):
 
 
 def _overlaps(P, Q, tol):
-    """Whether most of polyline ``P`` lies within ``tol`` of polyline ``Q``."""
-    return Q is not None and float(np.median(_distance_to_polyline(np.asarray(P, float),
-                                                                   np.asarray(Q, float)))) < tol
+    """Whether nine tenths of polyline ``P`` lie within ``tol`` of polyline ``Q``."""
+    return Q is not None and float(np.quantile(_distance_to_polyline(
+        np.asarray(P, float), np.asarray(Q, float)), 0.9)) < tol
 
 
 def _log_hop_geometry(rec, run, slug, h, colour, size, under=None):
@@ -1083,7 +1083,7 @@ def _log_hop_geometry(rec, run, slug, h, colour, size, under=None):
             rr.LineStrips3D(pieces, colors=_colours(_lighter(colour, 0.65)), radii=0.5 * w),
             static=True,
         )
-    if _overlaps(f.r, under, 6.0 * w):
+    if _overlaps(f.r, under, 2.0 * w):
         rec.log(f"{base}/flight", rr.LineStrips3D(_dashes(f.r, DASH_FRACTION * size), colors=c,
                                                   radii=1.6 * w), static=True)
     else:

@@ -965,3 +965,17 @@ def test_error_scale_labels_its_ends(tmp_path):
     cols = static_column(store, "/s", "LineStrips2D:colors")[0].as_py()
     reds = [(c >> 24) & 0xFF for c in cols]
     assert reds == sorted(reds) and reds[0] < 20 and reds[-1] > 235  # green to red
+
+
+def test_only_a_variant_along_an_earlier_arc_is_dashed(recorded):
+    """The navigation example's IMU-only arcs lie on the beacon ones (dashed); the paper's
+    variants fly apart (solid)."""
+    for stem, dashed in (("navigation-beacon-traverse", True), ("paper-case-1", False)):
+        r, path = recorded[stem]
+        store = RrdReader(path).store()
+        slugs = run_slugs(r)
+        for run, slug in zip(r.runs[1:], slugs[1:], strict=True):
+            for h in run.hops:
+                strips = static_column(store, f"/world/{slug}/hop_{h.index}/flight",
+                                       "LineStrips3D:strips")[0].as_py()
+                assert (len(strips) > 1) == dashed, (stem, slug, h.index)
