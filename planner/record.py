@@ -1612,7 +1612,7 @@ def _right_column(cand_tabs, campaign):
             rrb.Grid(*clouds, name=f"{campaign.runs} runs: settle (dark) and landing (light) "
                      "points − waypoint, north up, 95 % ellipses"),
             rrb.Horizontal(
-                rrb.Spatial2DView(name="final error CDF; named: worst hop",
+                rrb.Spatial2DView(name="final errors",
                                   origin="/campaign/cdf/waypoints",
                                   visual_bounds=_chart_bounds(min(n_wp, 1) + 1),
                                   background=_PLOT_BACKGROUND),
