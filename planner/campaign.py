@@ -589,8 +589,8 @@ def _run_dask(scheduler, kit, chunks, finished):
     try:
         from distributed import as_completed
     except ImportError:
-        raise MissionError("--scheduler: Dask is not installed; install the cluster extra: "
-                           "pip install 'hopmission[cluster]'") from None
+        raise MissionError("--scheduler: Dask is not installed (the extra hopmission[cluster]): "
+                           "pip install 'dask[distributed]'") from None
     own = not hasattr(scheduler, "submit")
     client = connect_scheduler(scheduler) if own else scheduler
     try:
@@ -626,8 +626,8 @@ def connect_scheduler(address, timeout=None):
     try:
         from distributed import Client
     except ImportError:
-        raise MissionError("--scheduler: Dask is not installed; install the cluster extra: "
-                           "pip install 'hopmission[cluster]'") from None
+        raise MissionError("--scheduler: Dask is not installed (the extra hopmission[cluster]): "
+                           "pip install 'dask[distributed]'") from None
     timeout = CONNECT_TIMEOUT if timeout is None else float(timeout)
     box = {}
 

@@ -1,13 +1,29 @@
 """The README's Python example runs as written, in a folder of its own; its quick start is
-the two commands CI runs."""
+the two commands CI runs; its install section leads with commands that work from a clone."""
 
 import re
+import shlex
+import shutil
 import subprocess
+import sys
 from pathlib import Path
 
 import pytest
 
-README = Path(__file__).resolve().parents[1] / "README.md"
+ROOT = Path(__file__).resolve().parents[1]
+README = ROOT / "README.md"
+
+
+def section(title):
+    text = README.read_text(encoding="utf-8")
+    body = text[text.index(f"\n## {title}\n"):]
+    return body[:body.index("\n## ", 1)]
+
+
+def commands(block):
+    """The command lines of a ```bash block, without their comments."""
+    return [ln.split("  #")[0].strip() for ln in block.splitlines()
+            if ln.strip() and not ln.lstrip().startswith("#")]
 
 
 def python_example():
@@ -41,6 +57,49 @@ def test_quick_start_is_two_commands_ci_runs():
     assert len(cmds) == 2
     assert "pip install -q -e '.[dev]'" in cmds[0] and "hopmission plan missions/" in cmds[0]
     assert cmds[1] == ".venv/bin/python -m pytest -q -n auto --dist loadgroup"
+
+
+def test_install_leads_with_what_works_from_a_clone():
+    """The package is on no index a user has: the first install command is the clone's own
+    (``pip install .``), a wheel is built and installed from a file, and the index command is
+    named only as what will work once the package is published."""
+    blocks = re.findall(r"```bash\n(.*?)```", section("Install"), flags=re.S)
+    first, wheel = (commands(b) for b in blocks[:2])
+    assert first[0] == "pip install ."
+    assert [c for c in first[1:] if c.startswith("hopmission ")] == first[1:]
+    assert wheel[0].startswith("pip wheel . ") and "-w dist" in wheel[0]
+    assert wheel[1] == "pip install dist/hopmission-*.whl"
+    for b in blocks:
+        assert "pip install hopmission" not in b  # not a command to run yet
+    (line,) = [ln for ln in section("Install").splitlines() if "pip install hopmission" in ln]
+    assert line.startswith("Once hopmission is published")
+
+
+@pytest.mark.slow
+def test_install_wheel_commands_build_the_file_the_install_names(tmp_path, fresh_venv):
+    """The README's wheel command, run in a copy of the clone, writes one file that its
+    install command's pattern names, and that file installs a working ``hopmission``."""
+    blocks = re.findall(r"```bash\n(.*?)```", section("Install"), flags=re.S)
+    build, install = commands(blocks[1])
+    src = tmp_path / "clone"
+    files = subprocess.run(["git", "ls-files", "-co", "--exclude-standard"], cwd=ROOT,
+                           capture_output=True, text=True, check=True).stdout.split()
+    for f in files:
+        if (ROOT / f).is_file():
+            (src / f).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(ROOT / f, src / f)
+    argv = shlex.split(build)
+    assert argv[:2] == ["pip", "wheel"] and "--no-deps" in argv  # nothing fetched here
+    subprocess.run([sys.executable, "-m", "pip", *argv[1:], "-q"], cwd=src, check=True,
+                   capture_output=True)
+    pattern = shlex.split(install)[-1]
+    (wheel,) = src.glob(pattern)
+    py = fresh_venv(wheel)
+    out = subprocess.run([py.parent / "hopmission", "--version"], cwd=tmp_path,
+                         capture_output=True, text=True, check=True).stdout
+    import hopmission
+
+    assert hopmission.__version__ in out
 
 
 def test_readme_speaks_of_the_project_alone():

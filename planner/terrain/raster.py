@@ -9,9 +9,9 @@ only when the mission asks (``decimate``), with GDAL's nearest-neighbour decimat
 never the file's overviews, so the heights kept are the file's own. No-data (the file's value,
 or NaN) comes back as NaN, for the heightmap to treat as off the map.
 
-rasterio is an optional dependency (``pip install 'hopmission[geo]'``), imported only when a
-raster is read; GDAL does the format work (tiling, compression, overviews, many drivers) that
-no planner should write itself.
+rasterio is an optional dependency (the extra ``hopmission[geo]``; ``pip install rasterio``),
+imported only when a raster is read; GDAL does the format work (tiling, compression, overviews,
+many drivers) that no planner should write itself.
 
 Frames
 ------
@@ -47,7 +47,8 @@ RASTER_EXTENSIONS = (".tif", ".tiff", ".gtiff", ".vrt", ".img", ".asc", ".dem", 
                      ".dt1", ".dt2", ".hgt", ".nc", ".jp2", ".bil", ".flt", ".adf", ".grd",
                      ".xyz", ".kea", ".sdat", ".rst", ".bt", ".ter", ".envi", ".hdr", ".ntf")
 #: What to install to read rasters.
-GEO_HINT = "reading a GDAL raster needs rasterio: pip install 'hopmission[geo]'"
+GEO_HINT = ("reading a GDAL raster needs rasterio (the extra hopmission[geo]): "
+            "pip install rasterio")
 
 #: Vertical units GDAL reports, as metres per unit (lower case; empty: metres assumed).
 _UNITS = {

@@ -336,7 +336,8 @@ def test_without_rasterio_a_raster_file_says_what_to_install(tmp_path, monkeypat
         mission(tmp_path, "{type: heightmap, file: z.tif, coordinates: local}")
     msg = str(info.value)
     assert "\n" not in msg and msg.startswith(str(tmp_path / "m.yaml") + ":5: terrain.file: ")
-    assert msg.endswith("reading a GDAL raster needs rasterio: pip install 'hopmission[geo]'")
+    assert msg.endswith("reading a GDAL raster needs rasterio (the extra hopmission[geo]): "
+                        "pip install rasterio")
 
 
 @pytest.mark.parametrize(("terrain", "match"), [
