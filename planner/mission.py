@@ -284,7 +284,10 @@ class PlannerConfig:
     impact_angle_range : tuple of float
         Range (lo, hi) searched by ``auto`` (rad), -90° <= lo < hi < 0.
     candidates : int
-        Number of γ_f candidates tried by ``auto``, >= 2.
+        Number of evenly spaced γ_f over ``impact_angle_range`` whose planned effort is the
+        recording's effort curve (with ``auto``), >= 2. It does not set the angles ``auto``
+        scans; only without an unguided arc (a fixed launch speed) it centres the tie-break
+        between angles of equal drift on the cheapest of them.
     aim : {"waypoint", "compensate"}
         Aim at the waypoint, or aim so that the settle point is the waypoint.
     max_landing_slope : float

@@ -103,3 +103,24 @@ def test_warm_started_candidate_curve_has_the_cold_efforts(name):
     assert c.plan is not None and c.plan.gamma_f == c.gamma_f
     np.testing.assert_array_equal(c.plan.aim, c.aim)
     assert c.plan.effort == c.predicted_effort
+
+
+def test_candidates_sets_the_effort_curve_not_the_angles_tried():
+    """``planner.candidates`` (as docs/missions.md says) is the number of evenly spaced γ_f of
+    the recording's effort curve: with a ballistic launch the scan, and so the choice, are the
+    same for any number of candidates."""
+    import dataclasses
+
+    m, ((start, target),) = first_hops("profile-ridge-traverse.yaml", 1)
+    lo, hi = m.planner.impact_angle_range
+    out = []
+    for k in (2, 41):
+        mk = dataclasses.replace(m, planner=dataclasses.replace(m.planner, candidates=k))
+        c = choose_impact_angle(mk, start, target)
+        np.testing.assert_array_equal(c.curve_gamma, np.linspace(lo, hi, k))
+        assert np.isfinite(c.curve_effort).sum() >= k // 2
+        out.append(c)
+    a, b = out
+    assert a.gamma_f == b.gamma_f
+    np.testing.assert_array_equal(a.scan_gamma, b.scan_gamma)
+    np.testing.assert_array_equal(a.scan_drift, b.scan_drift)
