@@ -1,9 +1,10 @@
 # A traverse over REAL elevation data: 7 hops of 15-31 m across the USGS digital elevation
 # model of the Jacksboro fault region (Tennessee), shipped with matplotlib as sample data.
-# missions/data/jacksboro-dem.npy holds 160 x 200 of its 3 arc-second posts (int16 metres;
-# made once by missions/data/convert_jacksboro.py, which states the source window). Here the
-# grid is scaled to a small lunar site: 1 m cells (the posts are ~75 m x ~93 m apart) and
-# heights x 0.012, which keeps the real slopes within ~30 %: median 11°, 10 % above 23°,
+# data/jacksboro-dem.npy (paths here are relative to this file, as the loader reads them)
+# holds 160 x 200 of its 3 arc-second posts (int16 metres; made once by
+# data/convert_jacksboro.py, which states the source window). Here the grid is scaled to a
+# small lunar site: 1 m cells (the posts are ~75 m x ~93 m apart) and heights x 0.012, which
+# keeps the real slopes within ~30 %: median 11°, 10 % above 23°,
 # steepest 34°. Lunar gravity; one restitution for the regolith.
 # The planner chooses aim and γ_f per hop so that the robot comes to rest on its waypoint,
 # and with `dispersions:` it minimises the 95th percentile of the final error over them.

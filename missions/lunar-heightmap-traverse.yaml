@@ -1,10 +1,11 @@
 # A lunar traverse: 8 hops of 27-35 m across a rolling mare heightmap with two craters.
-# Terrain: missions/data/lunar-site.npy (91 x 131 heights, 2 m cells, element [0, 0] at
+# Terrain (paths here are relative to this file, as the loader reads them):
+# data/lunar-site.npy (91 x 131 heights, 2 m cells, element [0, 0] at
 # (-10, -10), so x in [-10, 250] m and y in [-10, 170] m) with a restitution grid of the same
-# shape, missions/data/lunar-restitution.npy: 0.3-0.45 on fine regolith, up to ~0.7 on the
+# shape, data/lunar-restitution.npy: 0.3-0.45 on fine regolith, up to ~0.7 on the
 # rocky rims and ejecta. Slopes are mostly below 8°; the old crater at (95, 115) has ~30°
 # walls and the fresh one at (175, 35) ~45°. Regenerate both files with
-# `python missions/data/make_terrains.py`.
+# `python data/make_terrains.py` in this file's folder.
 # The planner aims so that the settle point (after the bounces) is the waypoint.
 hopmission: 1               # mission-format version; also marks the file for the pytest plugin
 name: lunar-heightmap-traverse

@@ -146,6 +146,31 @@ def test_a_csv_outside_the_format_is_refused_naming_the_field(tmp_path, body, wh
         mission_on(tmp_path, "g.csv")
 
 
+# ---- the example missions name their data as the loader resolves it -----------------------
+
+MISSION_FILES = sorted(MISSIONS.glob("*.yaml")) + sorted((MISSIONS / "examples").glob("*.yaml"))
+
+
+@pytest.mark.parametrize("path", MISSION_FILES, ids=lambda p: p.relative_to(MISSIONS).as_posix())
+def test_mission_comments_name_data_files_relative_to_the_mission_file(path):
+    """``hopmission examples --copy DIR`` writes ``DIR/data/``, and the loader resolves a path
+    against the mission file's folder: a comment names a data file the same way."""
+    comments = [ln.split("#", 1)[1] for ln in path.read_text(encoding="utf-8").splitlines()
+                if "#" in ln]
+    named = [n for c in comments for n in re.findall(r"[\w./-]*data/[\w.-]+\.\w+", c)]
+    for name in named:
+        assert not name.startswith("missions/"), name
+        assert path.parent.joinpath(name).is_file(), name
+
+
+def test_every_example_is_a_pytest_scenario():
+    """The README says every example mission carries the marker and expectations."""
+    for e in list_examples():
+        head = (MISSIONS / e.path).read_text(encoding="utf-8")
+        assert re.search(r"^hopmission: 1\b", head, flags=re.M), e.path
+        assert re.search(r"^expect:", head, flags=re.M), e.path
+
+
 def test_relative_paths_resolve_against_the_mission_files_folder(tmp_path, monkeypatch):
     (tmp_path / "site" / "data").mkdir(parents=True)
     np.save(tmp_path / "site" / "data" / "g.npy", np.zeros((3, 3)))

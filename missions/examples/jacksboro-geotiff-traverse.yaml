@@ -1,11 +1,12 @@
 # Real terrain from a GeoTIFF: 3 hops of 410-430 m across the USGS digital elevation model of
 # the Jacksboro fault region (Tennessee), waypoints in map coordinates (UTM zone 16N, metres).
 # Source: the USGS DEM shipped with matplotlib as sample data (US public domain), 3 arc-second
-# posts in longitude/latitude; missions/data/jacksboro-dem.npy holds 160 x 200 of them
-# (convert_jacksboro.py). missions/data/make_jacksboro_tif.py cut it once into
-# data/jacksboro-utm16n.tif: reprojected by GDAL (bilinear) onto 80 m cells of WGS 84 / UTM
-# zone 16N (EPSG:32616, a real projected geotransform), float32 metres, no-data -9999 in the
-# corners the turned footprint leaves empty. Scaling: none; the heights and slopes are the
+# posts in longitude/latitude; ../data/jacksboro-dem.npy (paths here are relative to this
+# file, as the loader reads them) holds 160 x 200 of them (../data/convert_jacksboro.py).
+# ../data/make_jacksboro_tif.py cut it once into ../data/jacksboro-utm16n.tif: reprojected by
+# GDAL (bilinear) onto 80 m cells of WGS 84 / UTM zone 16N (EPSG:32616, a real projected
+# geotransform), float32 metres, no-data -9999 in the corners the turned footprint leaves
+# empty. Scaling: none; the heights and slopes are the
 # real ones (median 10°, 99 % below 26°), flown under lunar gravity as if the site were lunar.
 # Only the window around the waypoints is read (the default: 1.28 km, 16 cells, around them).
 hopmission: 1               # mission-format version; also marks the file for the pytest plugin

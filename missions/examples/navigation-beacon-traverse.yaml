@@ -10,6 +10,7 @@
 # settle point was estimated); with it they stay near the in-flight fix accuracy. Errors and
 # noise are drawn from the mission seed; nav_miss in the JSON is the landing displacement
 # against the same hop flown on the true state.
+hopmission: 1               # mission-format version; also marks the file for the pytest plugin
 name: navigation-beacon-traverse
 description: "A traverse flown on the estimated state: IMU only against IMU + lander beacon"
 seed: 7
