@@ -219,10 +219,14 @@ _SCHEDULER = re.compile(r"(?:(?:tcp|tls|ws|wss|ucx)://)?(\[[0-9A-Fa-f:.]+\]|[A-Z
 
 def _output(args, default_name, mission=None):
     """The recording path of ``-o`` (or the default), refused unless it can be written: ends in
-    ``.rrd``, is not a folder, its folder exists and takes a new file, it is not the mission."""
+    ``.rrd``, is not a folder, its folder exists and takes a new file, it is not the mission.
+
+    The path is kept as the user gave it (the default: ``default_name``, in the current
+    folder), so the table's first line, the JSON's ``recording`` and the summary stored in the
+    file name it the same way whether ``-o`` was given or not."""
     if args.output is not None and not args.output.strip():
         raise _Fail(2, "--output: empty file name")
-    out = Path(args.output) if args.output else Path.cwd() / default_name
+    out = Path(args.output) if args.output else Path(default_name)
     if out.suffix != ".rrd":
         raise _Fail(2, f"--output: {out} must end in .rrd")
     folder = out.parent
@@ -355,10 +359,19 @@ def _spawn(out):
 
 
 def _cmd_inspect(args):
-    from .inspect import CAMPAIGN_ENTITY, SUMMARY_ENTITY, RecordingError, read_summary
+    from .inspect import (
+        CAMPAIGN_ENTITY,
+        SUMMARY_ENTITY,
+        NotACampaign,
+        RecordingError,
+        read_summary,
+    )
 
     try:
         summary = read_summary(args.recording, CAMPAIGN_ENTITY if args.campaign else SUMMARY_ENTITY)
+    except NotACampaign:
+        raise _Fail(2, f"{args.recording} is a plan recording, not a campaign's: drop --campaign "
+                    f"(hopmission inspect {shlex.quote(args.recording)})") from None
     except RecordingError as exc:
         raise _Fail(2, str(exc)) from None
     try:

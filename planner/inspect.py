@@ -14,7 +14,8 @@ import stat
 import warnings
 from pathlib import Path
 
-__all__ = ["RecordingError", "read_summary", "APPLICATION_ID", "SUMMARY_ENTITY"]
+__all__ = ["RecordingError", "NotACampaign", "read_summary", "APPLICATION_ID",
+           "SUMMARY_ENTITY", "CAMPAIGN_ENTITY"]
 
 APPLICATION_ID = "hopmission"
 """Application id of every recording hopmission writes."""
@@ -28,6 +29,11 @@ _MAGIC = b"RRF2"
 class RecordingError(ValueError):
     """A recording that cannot be read back (one line, names the file), or the viewer cannot
     be started."""
+
+
+class NotACampaign(RecordingError):
+    """A campaign's summary was asked of a plan recording (``hopmission plan``'s, which holds
+    the hop summary only)."""
 
 
 def read_summary(path, entity=SUMMARY_ENTITY) -> dict:
@@ -47,6 +53,9 @@ def read_summary(path, entity=SUMMARY_ENTITY) -> dict:
 
     Raises
     ------
+    NotACampaign
+        (a :class:`RecordingError`) ``entity`` is :data:`CAMPAIGN_ENTITY` and the file is a plan
+        recording: it holds the hop summary (:data:`SUMMARY_ENTITY`) only.
     RecordingError
         One line: the file is missing or unreadable, is not an RRD file, is truncated or was
         never finished (no RRD footer), or was not written by hopmission (no summary).
@@ -92,18 +101,13 @@ def read_summary(path, entity=SUMMARY_ENTITY) -> dict:
             "`hopmission plan`"
         ) from None
     try:
-        chunks = (
-            store.stream()
-            .filter(content=entity, is_static=True, components="TextDocument:text")
-            .to_chunks()
-        )
-        texts = []
-        for ch in chunks:
-            col = ch.to_record_batch().column("TextDocument:text")
-            texts += [t for cell in col.to_pylist() if cell for t in cell]
+        texts = _texts(store, entity)
     except Exception as exc:  # noqa: BLE001
         raise RecordingError(f"{name}: damaged recording ({_one_line(exc)})") from None
     if not texts:
+        if entity == CAMPAIGN_ENTITY and _texts(store, SUMMARY_ENTITY):
+            raise NotACampaign(f"{name} is a plan recording, not a campaign's (it holds no "
+                               f"{entity} summary); read its hop summary instead")
         what = "plan" if entity == SUMMARY_ENTITY else "campaign"
         raise RecordingError(
             f"{name}: not a hopmission {what} recording (no {entity} summary in it)"
@@ -118,6 +122,20 @@ def read_summary(path, entity=SUMMARY_ENTITY) -> dict:
     if problem is not None:
         raise RecordingError(f"{name}: the {entity} document is malformed: {problem}")
     return summary
+
+
+def _texts(store, entity):
+    """The static text documents logged at ``entity``, in order."""
+    chunks = (
+        store.stream()
+        .filter(content=entity, is_static=True, components="TextDocument:text")
+        .to_chunks()
+    )
+    texts = []
+    for ch in chunks:
+        col = ch.to_record_batch().column("TextDocument:text")
+        texts += [t for cell in col.to_pylist() if cell for t in cell]
+    return texts
 
 
 # The shape of the summaries, as far as the hop and campaign tables read them: a field maps to

@@ -177,3 +177,78 @@ def test_every_example_mission_runs_a_campaign(path, tmp_path, monkeypatch, caps
         assert code == 0, err
         s = json.loads(out)
         assert s["runs"] == 3 and len(s["hops"]) >= len(mission.waypoints) - 1
+
+
+# ---- the recording's path, as given ------------------------------------------------------
+
+def _first_line_recording(out):
+    m = re.search(r"  recording (\S+)$", out.splitlines()[0])
+    assert m, out.splitlines()[0]
+    return m.group(1)
+
+
+@pytest.mark.parametrize("given", [None, "ux.rrd", "sub/x.rrd", "ABS"])
+def test_plan_names_the_recording_as_the_user_gave_it(mission_file, capsys, given):
+    """The first line of the table, the JSON's ``recording`` and the summary stored in the file
+    name the recording the same way: ``-o`` as given (relative stays relative), the default by
+    its name in the current folder."""
+    folder = mission_file.parent
+    (folder / "sub").mkdir()
+    if given == "ABS":
+        given = str(folder / "sub" / "abs.rrd")
+    want = given or "ux.rrd"
+    argv = ["plan", str(mission_file), "-q", *(["-o", given] if given else [])]
+    assert main(argv) == 0
+    assert _first_line_recording(capsys.readouterr().out) == want
+    assert main([*argv, "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["recording"] == want
+    assert (folder / want).is_file()
+    assert main(["inspect", want, "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["recording"] == want
+
+
+def test_montecarlo_names_the_recording_as_the_user_gave_it(mission_file, capsys):
+    for given, want in ((None, "ux-montecarlo.rrd"), ("mc.rrd", "mc.rrd")):
+        assert main(["montecarlo", str(mission_file), "--runs", "4", "--workers", "1", "-q",
+                     *(["-o", given] if given else [])]) == 0
+        out = capsys.readouterr().out
+        assert re.search(r"  recording (\S+)$", out.splitlines()[0]).group(1) == want
+        assert (mission_file.parent / want).is_file()
+
+
+# ---- inspect --campaign on a plan recording ------------------------------------------------
+
+def test_inspect_campaign_of_a_plan_recording_says_what_the_file_is(mission_file, capsys):
+    from hopmission.planner.inspect import (
+        CAMPAIGN_ENTITY,
+        NotACampaign,
+        RecordingError,
+        read_summary,
+    )
+
+    assert main(["plan", str(mission_file), "-q", "-o", "p.rrd"]) == 0
+    capsys.readouterr()
+    with pytest.raises(NotACampaign, match=r"^p\.rrd is a plan recording, not a campaign's"):
+        read_summary("p.rrd", CAMPAIGN_ENTITY)
+    assert issubclass(NotACampaign, RecordingError)
+    for extra in ([], ["--json"]):
+        assert main(["inspect", "p.rrd", "--campaign", *extra]) == 2
+        out, err = capsys.readouterr()
+        assert out == ""
+        assert err == ("hopmission inspect: error: p.rrd is a plan recording, not a campaign's: "
+                       "drop --campaign (hopmission inspect p.rrd)\n")
+    assert main(["inspect", "p.rrd"]) == 0  # what the message says to do works
+
+
+@pytest.mark.slow
+def test_inspect_campaign_of_a_plan_recording_as_a_process(mission_file):
+    import subprocess
+    import sys
+
+    subprocess.run([sys.executable, "-m", "hopmission", "plan", str(mission_file), "-q", "-o",
+                    "p.rrd"], check=True, capture_output=True)
+    r = subprocess.run([sys.executable, "-m", "hopmission", "inspect", "p.rrd", "--campaign"],
+                       capture_output=True, text=True)
+    assert (r.returncode, r.stdout) == (2, "")
+    assert re.fullmatch(r"hopmission inspect: error: p\.rrd is a plan recording, not a "
+                        r"campaign's: drop --campaign \(hopmission inspect p\.rrd\)\n", r.stderr)
