@@ -1,9 +1,15 @@
-"""Write the example recordings and render each in the real Rerun viewer to ``docs/img``.
+"""Write the example recordings and render each in the real Rerun viewer (the images of docs/img).
 
     python docs/render.py                     # every example mission, the lunar traverse with
-                                              # heights ×4, a Monte Carlo campaign
+                                              # heights ×4, a Monte Carlo campaign, into a new
+                                              # scratch folder (printed); docs/img is untouched
+    python docs/render.py --update-docs       # the same, replacing the committed docs/img/*.png
+    python docs/render.py --out DIR           # into DIR
     python docs/render.py lunar paper-case-4  # only the recordings whose name contains a word
     python docs/render.py --keep DIR          # also keep the .rrd files in DIR
+
+Only ``--update-docs`` writes into ``docs/img``: a trial render never overwrites the committed
+images.
 
 Each recording is written with the ``hopmission`` command line of the running Python, then
 opened in the viewer (``rerun`` next to that Python) in a real window on a virtual X display
@@ -39,7 +45,7 @@ SCREENSHOT_TIMEOUT = 120.0
 
 def jobs():
     """``(name, hopmission command-line arguments after the output is known)`` per image;
-    the image is ``docs/img/recording-<name>.png``."""
+    the image is ``recording-<name>.png`` in the image folder (:func:`image_folder`)."""
     missions = sorted((ROOT / "missions").glob("*.yaml")) + sorted(
         (ROOT / "missions" / "examples").glob("*.yaml")
     )
@@ -178,20 +184,43 @@ def _exit_on_sigterm(signum, frame):
     raise SystemExit(128 + signum)  # unwinds the with-blocks: the viewer and Xvfb are stopped
 
 
-def main(argv=None):
-    signal.signal(signal.SIGTERM, _exit_on_sigterm)
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def parser():
+    """The command line: which images, and where they go (a scratch folder unless told)."""
+    ap = argparse.ArgumentParser(
+        description=__doc__.splitlines()[0],
+        epilog="Without --out or --update-docs the images go to a new scratch folder (its path "
+               "is printed), so a trial render never overwrites the committed docs/img.")
     ap.add_argument("only", nargs="*", help="render only the names containing one of these")
     ap.add_argument("--keep", metavar="DIR", help="keep the recordings in DIR")
-    ap.add_argument("--out", metavar="DIR", default=str(IMG), help="image folder (docs/img)")
-    args = ap.parse_args(argv)
+    where = ap.add_mutually_exclusive_group()
+    where.add_argument("--out", metavar="DIR",
+                       help="image folder (default: a new scratch folder, printed)")
+    where.add_argument("--update-docs", action="store_true",
+                       help=f"write into {IMG.relative_to(ROOT)}, replacing the committed images")
+    return ap
+
+
+def image_folder(args) -> Path:
+    """Where the images go: ``docs/img`` only with ``--update-docs``, ``--out DIR`` if given,
+    else a new folder under the system's temporary directory."""
+    if args.update_docs:
+        return IMG
+    if args.out is not None:
+        return Path(args.out)
+    return Path(tempfile.mkdtemp(prefix="hopmission-render-"))
+
+
+def main(argv=None):
+    signal.signal(signal.SIGTERM, _exit_on_sigterm)
+    args = parser().parse_args(argv)
     rerun = Path(sys.executable).parent / "rerun"
     rerun = str(rerun) if rerun.is_file() else shutil.which("rerun")
     if rerun is None:
         raise SystemExit("no rerun executable (pip install rerun-sdk)")
     todo = [(n, a) for n, a in jobs() if not args.only or any(w in n for w in args.only)]
-    out_dir = Path(args.out)
+    out_dir = image_folder(args)
     out_dir.mkdir(parents=True, exist_ok=True)
+    print(f"images: {out_dir}", flush=True)
     failed = []
     with tempfile.TemporaryDirectory() as tmp, Xvfb() as x:
         keep = Path(args.keep) if args.keep else Path(tmp)
