@@ -49,7 +49,7 @@ COMMAND_EXAMPLES = {
   hopmission plan missions/mars-points-traverse.yaml --json --no-record > mars.json
   hopmission plan missions/mars-points-traverse.yaml --seed 4879600830898846275
       # on a mission with dispersions: replays the montecarlo run with that seed
-  hopmission plan MISSION.yaml --variant imu-only --seed 77   # run seed 77 of that variant's campaign
+  hopmission plan MISSION.yaml --variant imu-only --seed 77   # a run of its campaign
 """,
     "inspect": """\
   hopmission inspect paper-case-1.rrd                   # the hop table, no re-simulation

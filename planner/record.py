@@ -202,10 +202,11 @@ def _run_name(run):
     return "mission" if run.label is None else str(run.label)
 
 
-def _colour(i, n=len(_PALETTE)):
-    """Colour of the ``i``-th of ``n`` hops: the ten-colour palette while it suffices, else
-    ``n`` distinct hues (neighbours alternate in brightness), so no two hops share one."""
-    if n <= len(_PALETTE):
+def _colour(i, n=None):
+    """Colour of the ``i``-th of ``n`` hops: the ten-colour palette while it suffices (and
+    when ``n`` is not given), else ``n`` distinct hues (neighbours alternate in brightness),
+    so no two hops share one."""
+    if n is None or n <= len(_PALETTE):
         return _PALETTE[i % len(_PALETTE)]
     h = ((i % n) / n + 0.55) % 1.0 * 6.0  # from blue on, red (the settle points') later
     v = 0.92 if i % 2 == 0 else 0.68

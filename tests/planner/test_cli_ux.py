@@ -179,7 +179,8 @@ def test_every_example_mission_runs_a_campaign(path, tmp_path, monkeypatch, caps
         assert s["runs"] == 3 and len(s["hops"]) >= len(mission.waypoints) - 1
 
 
-NAV = Path(__file__).resolve().parents[2] / "missions" / "examples" / "navigation-beacon-traverse.yaml"
+NAV = (Path(__file__).resolve().parents[2] / "missions" / "examples"
+       / "navigation-beacon-traverse.yaml")
 
 
 def test_montecarlo_variant_all_flies_each_variant_in_turn(tmp_path, monkeypatch, capsys):
@@ -207,7 +208,8 @@ def test_montecarlo_variant_all_flies_each_variant_in_turn(tmp_path, monkeypatch
 
 
 @pytest.mark.parametrize("argv, match", [
-    (["--variant", "all", "-o", "x.rrd"], r"^hopmission montecarlo: error: --output: with --variant all"),
+    (["--variant", "all", "-o", "x.rrd"],
+     r"^hopmission montecarlo: error: --output: with --variant all"),
     (["--variant", "nope"], r"no variant labelled 'nope'; its variants are 'beacon', 'imu-only'"),
 ])
 def test_montecarlo_variant_refusals(argv, match, tmp_path, monkeypatch, capsys):

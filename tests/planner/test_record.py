@@ -922,7 +922,7 @@ def test_gamma_plot_range_holds_every_flown_angle_and_target(recorded):
 
 
 def test_scale_bar_names_stand_beyond_their_arrows_tips(recorded):
-    for r, path in recorded.values():
+    for _r, path in recorded.values():
         store = RrdReader(path).store()
         o = points(static_column(store, "/world/scale", "Arrows3D:origins")[0].values)
         v = points(static_column(store, "/world/scale", "Arrows3D:vectors")[0].values)
