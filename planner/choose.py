@@ -40,6 +40,7 @@ memoised scan).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -60,9 +61,10 @@ from .bounce import Bounces, BounceSettings, impact_velocity, settle, settle_end
 from .errors import MissionError
 from .mission import Dispersions
 from .pinpoint import SEEDS as pinpoint_seeds
-from .pinpoint import PinpointSearch, rank, search
+from .pinpoint import Candidate, PinpointSearch, rank, search
 from .resolution import ERROR_RESOLUTION, effort_key, error_key, snap_gamma
 from .robust import REPORT_SAMPLES, SEARCH_SAMPLES, RobustModel, fly_outcomes, quantile
+from .steady import steadiness
 from .terrain import Terrain
 
 __all__ = ["ImpactChoice", "predict_chain", "choose_impact_angle", "TIE_DRIFT"]
@@ -94,6 +96,13 @@ needs it, nothing where Newton answers (the common case). Past it the remaining 
 plans fail, and the choice is made among those planned."""
 _WARM_REACH = math.radians(2.0)
 """A batch of candidate plans starts from a solved plan this close in ``γ_f`` (else cold)."""
+STEADY_CANDIDATES = 32
+"""The nominal choice re-ranks this many of its best candidates (pairs, or angles aimed at
+the waypoint) by their worst final error under the guidance's landing accuracy
+(:mod:`hopmission.planner.steady`)."""
+STEADY_BAND = 0.5
+"""Only candidates whose nominal predicted error is within this (m) of the best are
+re-ranked: a steadier pair may cost that much nominal error, no more."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -145,6 +154,11 @@ class ImpactChoice:
         Robust mode with navigation: each outcome's knowledge at rest
         (:attr:`hopmission.planner.robust.FlownOutcomes.knowledge`), which the next hop's
         outcomes start with.
+    predicted_final_error_spread : float
+        The largest distance (m) between the predicted rest point and the rest points
+        predicted from the landing perturbed within the guidance's accuracy
+        (:data:`hopmission.planner.steady.PERTURBATIONS`): how much the flight can move the
+        prediction; ``inf`` when a perturbed landing is not valid, nan when none was made.
     plan : HopPlan or None
         The pre-launch minimum-effort plan at the chosen angle and aim (what the ``planned``
         law then follows).
@@ -171,6 +185,7 @@ class ImpactChoice:
     settle_samples: np.ndarray | None = None
     risk_quantile: float = math.nan
     knowledge_samples: tuple | None = None
+    predicted_final_error_spread: float = math.nan
 
     @property
     def predicted_drift(self):
@@ -547,6 +562,8 @@ def _choose(mission, start, target, fixed, label, start_samples, hop_index, know
         chain = hop.chain(gamma_f, label)
         ballistic = hop.ballistic_angle()
         scans = _scan(hop, lo, hi, [] if ballistic is None else [ballistic], label)
+    spread = math.nan if chain is None else _spread(hop, gamma_f, target if pl.aim ==
+                                                    "compensate" else hop.aim, label)
     residual = math.nan
     if chain is not None and pl.aim == "compensate":
         residual = math.hypot(*(chain.settle[:2] - target[:2]))
@@ -582,6 +599,7 @@ def _choose(mission, start, target, fixed, label, start_samples, hop_index, know
         settle_samples=None if found is None else found[5],
         knowledge_samples=None if found is None else found[6],
         risk_quantile=math.nan if robust is None or found is None else robust.q,
+        predicted_final_error_spread=spread,
     )
 
 
@@ -597,10 +615,85 @@ def _choose_here(hop, fixed, lo, hi, pl, label):
             curve_g, curve_e, _ = _curve(hop, pl, None, label, with_drift=False)
             return curve_g, curve_e
 
-        gamma_f, effort = _pick(hop, gam, drift, curve, ballistic)
+        gamma_f, effort = _pick(hop, gam, _steady_drift(hop, gam, drift, label), curve,
+                                ballistic)
     else:
         gamma_f, effort = float(fixed), hop.plan_effort(float(fixed))
     return gamma_f, effort, (gam, drift)
+
+
+def _landing(hop, gamma_f):
+    """The landing the plan expects at the hop's current aim, as
+    :func:`hopmission.planner.steady.steadiness` takes it, or None when it is not valid."""
+    if hop.surface - gamma_f < MIN_SURFACE_ANGLE or hop._v_land is None:
+        return None
+    return (hop._aim_xyz, float(gamma_f), hop.heading, hop._v_land)
+
+
+_BEHIND = 1e6
+"""Added to the nominal drift (m) of an angle not scored on its perturbed landings."""
+
+
+def _steady_drift(hop, gam, drift, label):
+    """The drifts :func:`_pick` chooses from: the :data:`STEADY_CANDIDATES` least-drift angles
+    (within :data:`STEADY_BAND` of the least) scored by their largest drift under the
+    guidance's landing accuracy, every other angle out (inf)."""
+    finite = np.flatnonzero(np.isfinite(drift))
+    if finite.size == 0:
+        return drift
+    order = finite[np.lexsort((gam[finite], [error_key(d) for d in drift[finite].tolist()]))]
+    best = float(drift[order[0]])
+    top = [int(i) for i in order[:STEADY_CANDIDATES] if drift[i] <= best + STEADY_BAND]
+    landings = [_landing(hop, float(gam[i])) for i in top]
+    st = steadiness(hop.terrain, hop.g, hop.settings, [x for x in landings if x is not None],
+                    hop.aim, label=label)
+    # the others (and a candidate with an invalid perturbed landing) stay in line behind,
+    # in their order of nominal drift: the pick skips angles whose plan cannot be flown
+    out = np.where(np.isfinite(drift), _BEHIND + drift, np.inf)
+    worst = iter(st.worst.tolist())
+    for i, x in zip(top, landings, strict=True):
+        if x is not None:
+            w = next(worst)
+            if math.isfinite(w):
+                out[i] = w
+    return out
+
+
+def _spread(hop, gamma_f, target, label):
+    """:attr:`ImpactChoice.predicted_final_error_spread` of ``gamma_f`` at the current aim."""
+    x = _landing(hop, gamma_f)
+    if x is None:
+        return math.nan
+    return float(steadiness(hop.terrain, hop.g, hop.settings, [x], target,
+                            label=label).spread[0])
+
+
+def _steady_ranking(hop, found, at, W, label):
+    """``found`` with its candidates re-ranked by their worst final error under the guidance's
+    landing accuracy: the refined candidates and the :data:`STEADY_CANDIDATES` best evaluated
+    pairs within :data:`STEADY_BAND` of the best, each scored on its nominal and perturbed
+    landings (one batch). The candidate map (``evaluated``) keeps the nominal errors."""
+    finite = sorted((c for c in found.evaluated if math.isfinite(c.error)), key=rank)
+    if not finite:
+        return found
+    best = finite[0].error
+    pool = list(dict.fromkeys([c for c in found.ranked if math.isfinite(c.error)]
+                              + [c for c in finite[:STEADY_CANDIDATES]
+                                 if c.error <= best + STEADY_BAND]))
+    keep, landings = [], []
+    for c in pool:
+        if at(c.aim):
+            x = _landing(hop, c.gamma_f)
+            if x is not None:
+                keep.append(c)
+                landings.append(x)
+    if not keep:
+        return found
+    st = steadiness(hop.terrain, hop.g, hop.settings, landings, W, label=label)
+    ranked = sorted((Candidate(c.aim, c.gamma_f, float(w) if math.isfinite(w)
+                               else _BEHIND + c.error)
+                     for c, w in zip(keep, st.worst.tolist(), strict=True)), key=rank)
+    return dataclasses.replace(found, ranked=ranked)
 
 
 def _curve(hop, pl, fixed, label, with_drift=True):
@@ -819,6 +912,8 @@ def _pinpoint(hop, target, fixed, lo, hi, label, robust=None, knowledge=None, se
     found = search(objective_many, W, lo, hi, fixed=fixed,
                    extra_gammas=() if ballistic is None else (ballistic,), max_radius=0.75 * d,
                    seeds=pinpoint_seeds if robust is None else ROBUST_SEEDS)
+    if robust is None:  # robust mode scores dispersed outcomes, far wider than these
+        found = _steady_ranking(hop, found, at, W, label)
     if robust is not None and navigation is not None and found.ranked:
         # flying on the estimate: what navigation adds to each outcome's landing, measured
         # on a pilot flight of the nominal search's best pair

@@ -296,6 +296,7 @@ class HopRecord:
             "predicted_final_error": _finite_or_none(c.predicted_final_error),
             # unbounded where more than 1 - q of the dispersed outcomes find no valid landing
             "predicted_final_error_q": _finite_or_none(c.predicted_final_error_q),
+            "predicted_final_error_spread": _finite_or_none(c.predicted_final_error_spread),
             "objective": c.objective,
             "launch_time": x["launch_time"],
             "flight_time": x["flight_time"],

@@ -140,9 +140,27 @@ def _sites(m, start, target, reach):
     X, Y = X.ravel(), Y.ravel()
     inside = terrain.contains(X, Y)
     X, Y = X[inside], Y[inside]
-    ok = terrain.slope_at(X, Y) <= m.planner.max_landing_slope
+    ok = (terrain.slope_at(X, Y) <= m.planner.max_landing_slope) & _off_creases(terrain, X, Y)
     X, Y = X[ok], Y[ok]
     return np.column_stack([X, Y, terrain.height(X, Y)])
+
+
+SITE_CLEARANCE = 0.02
+"""A routed site lies at least this far (m) inside one plane of the terrain: a landing on a
+crease (an edge between patches of different slope) bounces one way or the other with the
+guidance's last millimetre (:mod:`hopmission.planner.steady`)."""
+
+
+def _off_creases(terrain, X, Y, h=SITE_CLEARANCE):
+    """Whether the terrain is one plane within ``h`` of each point (its second differences
+    along x, y and both diagonals vanish, to 1e-9 m)."""
+    z = np.asarray(terrain.height(X, Y), float)
+    ok = np.isfinite(z)
+    for dx, dy in ((h, 0.0), (0.0, h), (h, h), (h, -h)):
+        zp = np.asarray(terrain.height(X + dx, Y + dy), float)
+        zm = np.asarray(terrain.height(X - dx, Y - dy), float)
+        ok &= np.isfinite(zp) & np.isfinite(zm) & (np.abs(zp + zm - 2.0 * z) <= 1e-9)
+    return ok
 
 
 def _edge(m, a, b, label):
