@@ -37,6 +37,7 @@ import numpy as np
 
 from hopmission.guidance import InfeasibleHop
 
+from . import workers
 from .choose import ImpactChoice, choose_impact_angle
 from .resolution import error_key, snap
 from .robust import quantile
@@ -183,37 +184,80 @@ def plan_approach(m, start, target, direct, *, fixed=None, hop_index=0, start_sa
     if direct.objective != "robust" or not error_key(q0) > error_key(APPROACH_ABOVE):
         return None
     start = np.asarray(start, float)
+    hop = _SiteHop(start=start, target=np.asarray(target, float), fixed=fixed,
+                   hop_index=hop_index, start_samples=start_samples, knowledge=knowledge,
+                   navigation=navigation, start_knowledge=start_knowledge)
+    sites = [(hop, site) for site in _sites(m, start, target)]
+    pool = workers.active()
+    trials = (pool.ordered(_try_site, m, sites) if pool is not None
+              else (_try_site(m, item) for item in sites))
     tried = []
     best = None
-    for site in _sites(m, start, target):
-        try:
-            via = choose_impact_angle(m, start, site, label=f"hop {hop_index}",
-                                      start_samples=start_samples, hop_index=hop_index,
-                                      knowledge=knowledge, navigation=navigation,
-                                      start_knowledge=start_knowledge, flown=True)
-            if _cliff(via, site):  # refused before the last hop is planned
-                tried.append((site, math.inf))
+    try:
+        for t in trials:
+            q = t.q
+            tried.append((t.site, q))
+            if t.via is None:
                 continue
-            last = choose_impact_angle(m, via.predicted.settle, target, fixed=fixed,
-                                       label=f"hop {hop_index + 1}",
-                                       start_samples=via.settle_samples,
-                                       hop_index=hop_index + 1, knowledge=knowledge,
-                                       navigation=navigation,
-                                       start_knowledge=via.knowledge_samples,
-                                       flown=True)
-        except InfeasibleHop:
-            tried.append((site, math.inf))
-            continue
-        q = float(last.predicted_final_error_q)
-        ok = not _cliff(last, target) and float(
-            np.mean(~np.isfinite(last.settle_samples[:, 0]))) <= APPROACH_FAIL
-        q = q if math.isfinite(q) and ok else math.inf
-        tried.append((site, q))
-        if best is None or error_key(q) < error_key(best[0]):
-            best = (q, site, via, last)
-        if error_key(q) <= error_key(APPROACH_GOOD * q0):
-            break
-    if best is None or not error_key(best[0]) <= error_key(APPROACH_GAIN * q0):
+            if best is None or error_key(q) < error_key(best.q):
+                best = t
+            if error_key(q) <= error_key(APPROACH_GOOD * q0):
+                break
+    finally:
+        trials.close()
+    if best is None or not error_key(best.q) <= error_key(APPROACH_GAIN * q0):
         return None
-    q, site, via, last = best
-    return Approach(site=site, via=via, last=last, direct_q=q0, candidates=tuple(tried))
+    return Approach(site=best.site, via=best.via, last=best.last, direct_q=q0,
+                    candidates=tuple(tried))
+
+
+@dataclass(frozen=True, eq=False)
+class _SiteHop:
+    """What every via site of one waypoint is planned from (:func:`plan_approach`'s
+    arguments)."""
+
+    start: np.ndarray
+    target: np.ndarray
+    fixed: float | None
+    hop_index: int
+    start_samples: np.ndarray | None
+    knowledge: object
+    navigation: object
+    start_knowledge: tuple | None
+
+
+@dataclass(frozen=True, eq=False)
+class _Trial:
+    """One via site planned as two hops: its last hop's quantile (m; ``inf`` when refused)
+    and the two choices (None when a hop of it cannot be flown or the via hop is refused)."""
+
+    site: np.ndarray
+    q: float
+    via: ImpactChoice | None = None
+    last: ImpactChoice | None = None
+
+
+def _try_site(m, item):
+    """Plan the via site ``item = (hop, site)`` as its two hops (a :class:`_Trial`). A
+    function of its arguments alone, so that a worker process computes it as the serial loop
+    would (:mod:`hopmission.planner.workers`)."""
+    hop, site = item
+    i = hop.hop_index
+    try:
+        via = choose_impact_angle(m, hop.start, site, label=f"hop {i}",
+                                  start_samples=hop.start_samples, hop_index=i,
+                                  knowledge=hop.knowledge, navigation=hop.navigation,
+                                  start_knowledge=hop.start_knowledge, flown=True)
+        if _cliff(via, site):  # refused before the last hop is planned
+            return _Trial(site, math.inf)
+        last = choose_impact_angle(m, via.predicted.settle, hop.target, fixed=hop.fixed,
+                                   label=f"hop {i + 1}", start_samples=via.settle_samples,
+                                   hop_index=i + 1, knowledge=hop.knowledge,
+                                   navigation=hop.navigation,
+                                   start_knowledge=via.knowledge_samples, flown=True)
+    except InfeasibleHop:
+        return _Trial(site, math.inf)
+    q = float(last.predicted_final_error_q)
+    ok = not _cliff(last, hop.target) and float(
+        np.mean(~np.isfinite(last.settle_samples[:, 0]))) <= APPROACH_FAIL
+    return _Trial(site, q if math.isfinite(q) and ok else math.inf, via, last)

@@ -53,7 +53,6 @@ from __future__ import annotations
 
 import dataclasses
 import os
-import sys
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 
@@ -86,6 +85,7 @@ from .results import (
 )
 from .robust import map_raise
 from .run import run_mission
+from .workers import die_with, stop_pool
 
 __all__ = [
     "CHUNK",
@@ -397,74 +397,7 @@ def _init_worker(kit, parent=None):
     global _WORKER_KIT
     _WORKER_KIT = kit
     if parent is not None:
-        _die_with(parent)
-
-
-def _die_with(parent):
-    """Make this pool worker end with the process ``parent`` that started the pool.
-
-    Ctrl-C and SIGTERM are the parent's to handle (it stops the pool); on Linux the kernel
-    kills the worker when the parent dies (``PR_SET_PDEATHSIG``), and a thread watching the
-    parent's pid does it elsewhere, or if the parent died before that was set.
-    """
-    import signal
-    import threading
-    import time
-
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    ppid = os.getppid()
-    if sys.platform.startswith("linux"):
-        try:
-            import ctypes
-
-            libc = ctypes.CDLL(None, use_errno=True)
-            libc.prctl(1, signal.SIGKILL, 0, 0, 0)  # PR_SET_PDEATHSIG
-        except (OSError, AttributeError):  # pragma: no cover - no prctl: the thread does it
-            pass
-
-    def gone():
-        if os.getppid() != ppid:
-            return True
-        try:
-            os.kill(parent, 0)
-        except ProcessLookupError:
-            return True
-        except OSError:
-            pass
-        return False
-
-    def watch():
-        while not gone():
-            time.sleep(0.5)
-        os._exit(1)
-
-    if gone():
-        os._exit(1)
-    threading.Thread(target=watch, name="hopmission-parent-watch", daemon=True).start()
-
-
-def _stop_pool(ex):
-    """Stop a process pool now: cancel what waits, kill the workers (a chunk cannot be
-    interrupted any other way) and do not wait for them."""
-    procs = list((getattr(ex, "_processes", None) or {}).values())
-    ex.shutdown(wait=False, cancel_futures=True)
-    for p in procs:
-        try:
-            p.kill()
-        except (OSError, ValueError, AttributeError):
-            pass
-    for p in procs:
-        try:
-            p.join(2.0)
-        except (OSError, ValueError, AssertionError):
-            pass
-    manager = getattr(ex, "_executor_manager_thread", None)
-    if manager is not None:  # let it close its wakeup pipe; the exit hook must not write to it
-        manager.join(2.0)
-        import concurrent.futures.process as cfp
-
-        getattr(cfp, "_threads_wakeups", {}).pop(manager, None)
+        die_with(parent)
 
 
 def _fly_chunk_pooled(runs, seeds):
@@ -577,7 +510,7 @@ def run_campaign(mission: Mission, runs, seed=None, workers=None, scheduler=None
             for f in as_completed(futs):
                 finished(futs[f], f.result())
         except BaseException:  # Ctrl-C, SIGTERM, a failed chunk: stop at once
-            _stop_pool(ex)
+            stop_pool(ex)
             raise
         ex.shutdown()
     table = RunTable.concat(parts)

@@ -113,6 +113,10 @@ def _parser():
     pp.add_argument("--vertical-exaggeration", type=float, default=1.0, metavar="K",
                     help="draw the heights ×K in the recording's 3-D view (default 1)")
     pp.add_argument("--no-record", action="store_true", help="write no recording")
+    pp.add_argument("--workers", type=int, default=None, metavar="K",
+                    help="processes that plan a hop's independent candidates (an approach's "
+                    "via sites), this one included (default: all cores; the plan is the same "
+                    "for any K)")
     pp.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
     pi = _sub(sub, "inspect", "print the hop table stored in a recording")
     pi.add_argument("recording", help="recording written by `hopmission plan` (.rrd)")
@@ -213,6 +217,24 @@ MAX_SEED = 2**63 - 1
 """Largest ``--seed`` (seeds are stored as 64-bit signed integers in the recording)."""
 MAX_WORKERS = 256
 """Most ``--workers`` (local processes)."""
+PROGRESS_AFTER = 2.0
+"""Seconds after which a run without a terminal on stderr reports its progress there, one
+line per hop (``plan``) or per tenth of the runs (``montecarlo``); the environment variable
+``HOPMISSION_PROGRESS_AFTER`` overrides it."""
+
+
+def _progress_after():
+    try:
+        return float(os.environ.get("HOPMISSION_PROGRESS_AFTER", PROGRESS_AFTER))
+    except ValueError:
+        return PROGRESS_AFTER
+
+
+def _check_workers(args):
+    if args.workers is not None and args.workers < 1:
+        raise _Fail(2, f"--workers: must be an integer >= 1, got {args.workers}")
+    if args.workers is not None and args.workers > MAX_WORKERS:
+        raise _Fail(2, f"--workers: at most {MAX_WORKERS}, got {args.workers}")
 _SCHEDULER = re.compile(r"(?:(?:tcp|tls|ws|wss|ucx)://)?(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+)"
                         r":(\d{1,5})")
 
@@ -289,17 +311,12 @@ def _cmd_plan(args):
     from .run import run_mission
 
     _check_seed(args.seed)
+    _check_workers(args)
     mission = _load(args.mission)
     _check_exaggeration(args)
     if not args.no_record:
         _output(args, f"{Path(args.mission).stem}.rrd", args.mission)  # check before flying
-    progress = None
-    if not args.quiet and sys.stderr.isatty():
-        t0 = time.perf_counter()
-
-        def progress(msg):
-            print(f"[{time.perf_counter() - t0:6.1f} s] {msg}", file=sys.stderr, flush=True)
-
+    progress = _hop_progress(args.quiet)
     try:
         if args.seed is not None and (mission.dispersions is not None or (
                 mission.navigation is not None and not mission.variants)):
@@ -307,7 +324,8 @@ def _cmd_plan(args):
 
             result = replay_run(mission, args.seed)
         else:
-            result = run_mission(mission, seed=args.seed, progress=progress)
+            result = run_mission(mission, seed=args.seed, progress=progress,
+                                 workers=args.workers)
     except InfeasibleHop as exc:
         raise _Fail(3, f"{exc}") from None
     except MissionError as exc:
@@ -389,11 +407,29 @@ def _cmd_validate(args):
     return 0
 
 
+def _hop_progress(quiet):
+    """``progress(message)`` printing a line per hop on stderr, with the time so far: always
+    on a terminal, else once the plan has taken :data:`PROGRESS_AFTER` seconds."""
+    if quiet:
+        return None
+    after = 0.0 if sys.stderr.isatty() else _progress_after()
+    t0 = time.perf_counter()
+
+    def progress(msg):
+        el = time.perf_counter() - t0
+        if el >= after:
+            print(f"[{el:6.1f} s] {msg}", file=sys.stderr, flush=True)
+
+    return progress
+
+
 def _progress_bar(quiet):
-    """``progress(done, total)`` drawing a bar on stderr (a line per 10 % when not a tty)."""
+    """``progress(done, total)`` drawing a bar on stderr (when not a tty, a line per 10 % once
+    the campaign has taken :data:`PROGRESS_AFTER` seconds)."""
     if quiet:
         return None
     tty = sys.stderr.isatty()
+    after = _progress_after()
     t0 = time.perf_counter()
     last = [-1]
 
@@ -406,7 +442,7 @@ def _progress_bar(quiet):
             print(f"\r[{'#' * n}{'.' * (30 - n)}] {done}/{total} runs  {el:5.1f} s"
                   f"  eta {eta:5.1f} s", end="" if done < total else "\n", file=sys.stderr,
                   flush=True)
-        elif int(10 * frac) > last[0]:
+        elif int(10 * frac) > last[0] and el >= after:
             last[0] = int(10 * frac)
             print(f"montecarlo: {done}/{total} runs ({el:.1f} s)", file=sys.stderr, flush=True)
 
@@ -483,10 +519,7 @@ def _cmd_montecarlo(args):
         raise _Fail(2, f"--runs: must be an integer >= 1, got {args.runs}")
     if args.runs > MAX_RUNS:
         raise _Fail(2, f"--runs: at most {MAX_RUNS} runs, got {args.runs}")
-    if args.workers is not None and args.workers < 1:
-        raise _Fail(2, f"--workers: must be an integer >= 1, got {args.workers}")
-    if args.workers is not None and args.workers > MAX_WORKERS:
-        raise _Fail(2, f"--workers: at most {MAX_WORKERS}, got {args.workers}")
+    _check_workers(args)
     _check_seed(args.seed)
     if args.rows and not args.json:
         raise _Fail(2, "--rows: only with --json")

@@ -38,9 +38,11 @@ from hopmission.guidance.navigation import fly_navigated, initial_knowledge, set
 
 from .bounce import settle
 from .choose import choose_impact_angle
+from .errors import MissionError
 from .mission import Mission
 from .results import Event, HopRecord, MissionResult, VariantRun, hop_events
 from .route import plan_route
+from .workers import using
 
 __all__ = ["HopRecord", "Event", "VariantRun", "MissionResult", "run_mission", "fly_leg"]
 
@@ -260,7 +262,7 @@ def _run_one(m: Mission, label, rng, progress, plan_navigation=None):
 
 
 def run_mission(mission: Mission, seed=None, progress=None, *,
-                plan_navigation=None) -> MissionResult:
+                plan_navigation=None, workers=1) -> MissionResult:
     """Fly every hop of a mission (each variant in turn) and return the result.
 
     Parameters
@@ -274,6 +276,10 @@ def run_mission(mission: Mission, seed=None, progress=None, *,
     plan_navigation : hopmission.guidance.navigation.NavSettings, optional
         For a mission flown on the truth (a campaign's nominal plan): the navigation its
         robust-mode outcomes fly with (:func:`~hopmission.planner.choose.choose_impact_angle`).
+    workers : int or None, optional
+        Processes that evaluate a hop's independent candidates (an approach's via sites), this
+        one included (:mod:`hopmission.planner.workers`); None: every core. Default 1. The
+        plan is the same for any number.
 
     Returns
     -------
@@ -287,12 +293,16 @@ def run_mission(mission: Mission, seed=None, progress=None, *,
     """
     if seed is None:
         seed = mission.seed if mission.seed is not None else 0
+    if workers is not None and (isinstance(workers, bool) or not isinstance(
+            workers, (int, np.integer)) or workers < 1):
+        raise MissionError(f"workers: must be an integer >= 1, got {workers!r}")
     runs = []
     variants = mission.variants or ()
-    if variants:
-        for v in variants:
-            runs.append(_run_one(v.mission, v.label, np.random.default_rng(seed), progress))
-    else:
-        runs.append(_run_one(mission, None, np.random.default_rng(seed), progress,
-                             plan_navigation))
+    with using(workers, [mission, *(v.mission for v in variants)]):
+        if variants:
+            for v in variants:
+                runs.append(_run_one(v.mission, v.label, np.random.default_rng(seed), progress))
+        else:
+            runs.append(_run_one(mission, None, np.random.default_rng(seed), progress,
+                                 plan_navigation))
     return MissionResult(mission=mission, runs=tuple(runs), seed=int(seed))

@@ -598,10 +598,20 @@ def files(tmp_path_factory):
     return _grid_files(tmp_path_factory.mktemp("grids"))
 
 
+_PROGRESS = re.compile(r"\[ *\d+\.\d s\] .*\n|montecarlo: \d+/\d+ runs \(.*\)\n")
+"""A progress line (printed without a terminal once a run has taken a few seconds)."""
+
+
+def _without_progress(err):
+    """``err`` without its progress lines: what the contract is about."""
+    return _PROGRESS.sub("", err) if isinstance(err, str) else err
+
+
 def _check_cli(tally, worker, argv, cwd, text, out_dir=None):
     """Run one CLI call in the worker and check the contract; return the exit code."""
     res, dt = worker.call(("cli", argv, str(cwd)))
     rc, out, err = res if len(res) == 3 else (res[0], "", res[1])  # ("hang" | "died", code)
+    err = _without_progress(err)
     tally.slowest = max(tally.slowest, dt)
     cmd = argv[0] + (" -o" if out_dir is not None else "")
     code = rc.split(":")[0] if isinstance(rc, str) else rc
@@ -705,6 +715,7 @@ def test_mission_files_through_the_executable(files, tmp_path):
             tally.fail(f"no answer within {TIME_BOUND} s", text)
             return
         tally.counts[f"exit {p.returncode}"] += 1
+        p.stderr = _without_progress(p.stderr)
         left = sorted(q.name for q in out_dir.iterdir())
         if p.returncode not in (0, 2, 3) and not tally.known_fault(p.stderr):
             tally.fail(f"exit {p.returncode}: {p.stderr[:2000]}", text)

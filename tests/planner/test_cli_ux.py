@@ -3,7 +3,10 @@ viewer can start, the campaign's worst run and replay line, and its progress wit
 terminal."""
 
 import json
+import os
 import re
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -118,13 +121,43 @@ def test_worst_run_is_the_one_with_the_worst_hop_and_replays(mission_file, capsy
     assert rep.hops[int(hop)].final_error == pytest.approx(fe.max(), abs=1e-9)
 
 
-def test_progress_without_a_terminal_about_every_tenth(mission_file, capsys):
+def test_progress_without_a_terminal_about_every_tenth(mission_file, capsys, monkeypatch):
+    monkeypatch.setenv("HOPMISSION_PROGRESS_AFTER", "0")  # report at once, however short
     assert main(["montecarlo", str(mission_file), "--runs", "200", "--workers", "1",
                  "--no-record"]) == 0
     err = capsys.readouterr().err.strip().splitlines()
     done = [int(re.match(r"montecarlo: (\d+)/200 runs", ln).group(1)) for ln in err]
     assert done[-1] == 200 and len(done) >= 9
     assert max(np.diff([0, *done])) <= 20
+
+
+def _plan_process(mission, *args, after):
+    env = {**os.environ, "HOPMISSION_PROGRESS_AFTER": str(after)}
+    return subprocess.run([sys.executable, "-m", "hopmission", "plan", str(mission),
+                           "--no-record", "--json", *args], capture_output=True, text=True,
+                          env=env, timeout=240)
+
+
+def test_plan_progress_without_a_terminal_one_line_per_hop(mission_file):
+    """Without a terminal, a plan that has taken the threshold prints one line per hop on
+    stderr (the threshold set to 0 s here: every hop); stdout stays the JSON alone; -q
+    silences it, and so does a plan shorter than the threshold."""
+    r = _plan_process(mission_file, after=0)
+    assert r.returncode == 0, r.stderr
+    summary = json.loads(r.stdout)
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == len(summary["hops"]) == 2
+    for k, ln in enumerate(lines):
+        assert re.fullmatch(rf"\[ *\d+\.\d s\] ux: hop {k} toward waypoints\[{k + 1}\]", ln), ln
+    quiet = _plan_process(mission_file, "-q", after=0)
+    assert quiet.returncode == 0 and quiet.stderr == ""
+    assert json.loads(quiet.stdout) == summary
+    assert _plan_process(mission_file, after=3600).stderr == ""
+
+
+def test_plan_workers_is_checked(mission_file, capsys):
+    assert main(["plan", str(mission_file), "--no-record", "--workers", "0"]) == 2
+    assert "--workers: must be an integer >= 1, got 0" in capsys.readouterr().err
 
 
 EXAMPLES = sorted((Path(__file__).resolve().parents[2] / "missions").rglob("*.yaml"))

@@ -1,0 +1,75 @@
+"""Worker processes for a hop's independent candidates (``plan --workers``): results in the
+serial order, whatever runs where, and the same plan for any number of workers."""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+
+import pytest
+
+import hopmission.planner.approach as approach
+from hopmission import run_mission
+from hopmission.planner.errors import MissionError
+from hopmission.planner.workers import Workers, using
+
+sys.path.insert(0, os.path.dirname(__file__))
+from test_approach import ramp  # noqa: E402
+
+
+def _square(mission, item):
+    return mission * item * item, os.getpid()
+
+
+def test_results_come_in_the_serial_order_from_every_process():
+    w = Workers(2)
+    try:
+        got = list(w.ordered(_square, 3, range(6)))
+    finally:
+        w.close()
+    assert [v for v, _ in got] == [3 * i * i for i in range(6)]
+    assert len({pid for _, pid in got}) >= 1  # the caller or the worker, as they come
+
+
+def test_a_loop_stopped_early_cancels_the_rest_and_one_worker_is_serial():
+    w = Workers(2)
+    try:
+        gen = w.ordered(_square, 1, range(50))
+        first = [next(gen)[0] for _ in range(3)]
+        gen.close()
+        assert first == [0, 1, 4]
+        assert [v for v, _ in w.ordered(_square, 2, [5])] == [50]
+    finally:
+        w.close()
+    serial = list(Workers(1).ordered(_square, 1, range(4)))
+    assert [v for v, _ in serial] == [0, 1, 4, 9] and {p for _, p in serial} == {os.getpid()}
+
+
+def test_using_makes_a_pool_active_for_its_block_only():
+    from hopmission.planner.workers import active
+
+    assert active() is None
+    with using(2) as w:
+        assert active() is w and w.n == 2
+    assert active() is None
+
+
+@pytest.mark.parametrize("bad", [0, -1, True, 1.5])
+def test_a_bad_number_of_workers_is_refused(bad):
+    with pytest.raises(MissionError, match="workers: must be an integer >= 1"):
+        run_mission(ramp("auto"), workers=bad)
+
+
+@pytest.mark.slow
+def test_an_approach_plans_the_same_on_one_and_two_workers(monkeypatch):
+    """Every via site tried (none is good enough to stop at; three of them here), on one
+    process and on two: the same sites, the same choice, the same summary to the last
+    digit."""
+    monkeypatch.setattr(approach, "APPROACH_GOOD", 0.0)
+    monkeypatch.setattr(approach, "APPROACH_SHARES", (0.25,))
+    plans = {n: run_mission(ramp("auto"), workers=n) for n in (1, 2)}
+    events = {n: [e.text for e in r.runs[0].events if e.kind == "approach"]
+              for n, r in plans.items()}
+    assert events[1] == events[2] and "(3 sites tried)" in events[1][0]
+    assert json.dumps(plans[1].summary()) == json.dumps(plans[2].summary())
