@@ -3,6 +3,7 @@ the shipped missions planned and flown once."""
 
 from __future__ import annotations
 
+import os
 import shutil
 import subprocess
 import sys
@@ -12,6 +13,11 @@ from pathlib import Path
 
 import profiles  # noqa: F401 -- registers the suite's Hypothesis profiles (tests/profiles.py)
 import pytest
+
+# Progress lines on stderr come after a wall-clock threshold, which a loaded machine reaches in
+# tests that count stderr's lines; they are off for the suite (and its subprocesses) except
+# in the tests of the progress lines, which set the threshold themselves.
+os.environ.setdefault("HOPMISSION_PROGRESS_AFTER", "1e9")
 
 ROOT = Path(__file__).resolve().parents[1]
 
