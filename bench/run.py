@@ -65,6 +65,8 @@ SECTIONS = (
      f"{PY} -m bench.bench_pinpoint", f"{PY} -m bench.bench_pinpoint --quick"),
     ("startup", "bench_startup", "Start-up: whole commands, the pytest plugin outside the project",
      f"{PY} -m bench.bench_startup", None),
+    ("plan", "bench_plan", "Whole plans: every example against a baseline commit, 1 and 2 workers",
+     f"{PY} -m bench.bench_plan", None),
     ("navigation", "bench_navigation", "Navigation: knowledge errors, consistency and cost",
      f"{PY} -m bench.bench_navigation", f"{PY} -m bench.bench_navigation --quick"),
     ("robust", "bench_robust", "Pinpoint under dispersions: robust against nominal, campaigns",
