@@ -359,6 +359,8 @@ def _cmd_plan(args):
         out = _output(args, f"{stem}.rrd", args.mission)
         _write(result, out, vertical_exaggeration=args.vertical_exaggeration)
     summary = result.summary(recording=None if out is None else str(out))
+    for w in summary["warnings"]:
+        _warn(w)
     if args.json:
         print(json.dumps(summary, indent=2))
     else:

@@ -304,6 +304,11 @@ class PlannerConfig:
         Fly straight to every waypoint, or (robust mode) reach a waypoint whose direct hop
         would settle widely through a via site a short hop away, on the side its patch falls
         toward (:mod:`hopmission.planner.approach`).
+    tolerance : float or None
+        A waypoint is reached when the robot rests within this distance of it (m), > 0; a plan
+        that does not rest there says so (:mod:`hopmission.planner.reach`). None: the
+        mission's ``expect: max_final_error``, else :data:`hopmission.planner.reach.TOLERANCE`
+        with ``aim: compensate`` (with ``aim: waypoint``, no rest point is asked for).
     """
 
     impact_angle: str | float = "auto"
@@ -315,6 +320,7 @@ class PlannerConfig:
     objective: str | None = None
     risk_quantile: float = 0.95
     approach: str = "direct"
+    tolerance: float | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -1194,6 +1200,7 @@ SECTIONS: dict[str, _Section] = {
         _Key("objective", _one_of(("nominal", "robust"))),
         _Key("risk_quantile", _num(lo=0, hi=1, lo_open=True, hi_open=True)),
         _Key("approach", _one_of(("direct", "auto"))),
+        _Key("tolerance", _num(lo=0, lo_open=True, hi=1000)),
     )),
     "expect": _Section(Expect, tuple(
         _Key(t.key, _int(lo=0) if t.integer else _num(lo=0)) for t in THRESHOLDS

@@ -25,6 +25,7 @@ from hopmission.guidance.navigation import NavFlight, NavKnowledge
 from .bounce import Bounces
 from .choose import ImpactChoice
 from .expect import THRESHOLDS
+from .reach import unreached
 from .mission import Dispersions, Mission
 
 __all__ = [
@@ -411,6 +412,8 @@ class MissionResult:
         in the raster's CRS (m). The other fields stay local. A dispersed campaign run
         replayed (``plan --seed``) carries ``"replay": true``, and ``"variant"`` (its label)
         when it is a run of one variant's campaign (``plan --variant L --seed S``).
+        ``warnings``: one line per waypoint the plan does not reach within its tolerance
+        (:func:`hopmission.planner.reach.unreached`), empty when every one is reached.
         """
         out = {
             "mission": self.mission.name,
@@ -420,6 +423,7 @@ class MissionResult:
             "variants": [r.label for r in self.runs if r.label is not None],
             "hops": [h.summary() for h in self.hops],
         }
+        out["warnings"] = [u.text() for u in unreached(self)]
         if self.meta.get("replay"):
             out["replay"] = True
         if self.meta.get("variant") is not None:
