@@ -25,8 +25,8 @@ from hopmission.guidance.navigation import NavFlight, NavKnowledge
 from .bounce import Bounces
 from .choose import ImpactChoice
 from .expect import THRESHOLDS
-from .reach import unreached
 from .mission import Dispersions, Mission
+from .reach import unreached
 
 __all__ = [
     "HOP_FIGURES",
