@@ -221,10 +221,23 @@ def main(argv=None):
     if args.compare:
         out += ["", "Baseline, in the same run: the same missions planned on nominal chains "
                 "alone (no perturbed landings; routed sites anywhere).", ""]
-        if not args.random_only:
-            out += _table(example_rows(True), "Baseline: the shipped examples")[0] + [""]
-        out += _table(random_rows(10 if args.quick else 40, args.seed, True),
-                      f"Baseline: random hops, seed {args.seed}")[0]
+        bex = [] if args.random_only else example_rows(True)
+        if bex:
+            out += _table(bex, "Baseline: the shipped examples")[0] + [""]
+        brnd = random_rows(10 if args.quick else 40, args.seed, True)
+        out += _table(brnd, f"Baseline: random hops, seed {args.seed}")[0]
+        out += ["", "#### Both, side by side (flown final error m over the planned hops)", "",
+                "| hops | planner | within bound | median | p90 | max |",
+                "|---|---|---:|---:|---:|---:|"]
+        for name, new, old in (("shipped examples", ex, bex), ("random", rnd, brnd)):
+            for who, rows in (("perturbed landings", new), ("nominal chains alone", old)):
+                ok = [r for r in rows if math.isfinite(r[3])]
+                if not ok:
+                    continue
+                f = np.array([r[4] for r in ok])
+                within = sum(r[4] <= allowed(r[3]) for r in ok)
+                out.append(f"| {name} | {who} | {within}/{len(ok)} | {np.median(f):.3f} | "
+                           f"{np.quantile(f, 0.9):.3f} | {f.max():.3f} |")
     print("\n".join(out))
     return 0 if (p1 == n1 and p2 == n2) else 1
 
