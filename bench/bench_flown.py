@@ -31,7 +31,6 @@ import os
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
@@ -208,11 +207,9 @@ def main(argv=None):
     ap.add_argument("--compare", action="store_true",
                     help="also the planner choosing on nominal chains alone (the baseline)")
     args = ap.parse_args(argv)
-    t0 = time.perf_counter()
     ex = [] if args.random_only else example_rows()
     rnd = random_rows(10 if args.quick else 40, args.seed)
-    out = ["## Flown against predicted", "", "    .venv/bin/python -m bench.bench_flown", "",
-           f"_Took {time.perf_counter() - t0:.0f} s on {time.strftime('%Y-%m-%d')}._", ""]
+    out = []
     lines, p1, n1 = _table(ex, "Every hop of the shipped examples (worst 10 by flown − "
                            "predicted)")
     out += lines + [""]

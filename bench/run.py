@@ -69,6 +69,8 @@ SECTIONS = (
      f"{PY} -m bench.bench_plan", None),
     ("navigation", "bench_navigation", "Navigation: knowledge errors, consistency and cost",
      f"{PY} -m bench.bench_navigation", f"{PY} -m bench.bench_navigation --quick"),
+    ("flown", "bench_flown", "Flown against predicted",
+     f"{PY} -m bench.bench_flown --compare", f"{PY} -m bench.bench_flown --quick"),
     ("robust", "bench_robust", "Pinpoint under dispersions: robust against nominal, campaigns",
      f"{PY} -m bench.bench_robust", f"{PY} -m bench.bench_robust --quick"),
     ("cpu", "bench_cpu", "Plans on other CPUs: the examples under emulated x86-64 levels",
