@@ -635,15 +635,20 @@ _BEHIND = 1e6
 
 
 def _steady_drift(hop, gam, drift, label):
-    """The drifts :func:`_pick` chooses from: the :data:`STEADY_CANDIDATES` least-drift angles
-    (within :data:`STEADY_BAND` of the least) scored by their largest drift under the
-    guidance's landing accuracy, every other angle out (inf)."""
+    """The drifts :func:`_pick` chooses from: every angle tied with the least drift and the
+    :data:`STEADY_CANDIDATES` least-drift angles (within :data:`STEADY_BAND` of the least),
+    scored by their largest drift under the guidance's landing accuracy; every other angle
+    behind them, in its order of nominal drift."""
     finite = np.flatnonzero(np.isfinite(drift))
     if finite.size == 0:
         return drift
-    order = finite[np.lexsort((gam[finite], [error_key(d) for d in drift[finite].tolist()]))]
+    keys = np.array([error_key(d) for d in drift[finite].tolist()], dtype=np.int64)
+    order = finite[np.lexsort((gam[finite], keys))]
     best = float(drift[order[0]])
-    top = [int(i) for i in order[:STEADY_CANDIDATES] if drift[i] <= best + STEADY_BAND]
+    # every angle tied with the least drift (the effort breaks those ties), and the next best
+    tied = [int(i) for i in finite[keys <= keys.min() + error_key(TIE_DRIFT)]]
+    top = list(dict.fromkeys(tied + [int(i) for i in order[:STEADY_CANDIDATES]
+                                     if drift[i] <= best + STEADY_BAND]))
     landings = [_landing(hop, float(gam[i])) for i in top]
     st = steadiness(hop.terrain, hop.g, hop.settings, [x for x in landings if x is not None],
                     hop.aim, label=label)
