@@ -75,10 +75,15 @@ _LEVELS = ((25, 3), (5, 4), (1, 4))
 """Refinement levels of the drift scan: (lattice step in 0.01°, half-width in steps)."""
 ROBUST_NOMINAL = 0.25
 """Robust mode only considers pairs whose nominal predicted final error is at most this (m)."""
-ROBUST_SEEDS = 24
-"""Seeds refined in robust mode, by the nominal search (which maps the pairs within
-:data:`ROBUST_NOMINAL`) and the robust one: a quantile over dispersed outcomes has many more
-local minima than the nominal error."""
+ROBUST_NOMINAL_SEEDS = 24
+"""Seeds the nominal search refines in robust mode: it maps the pairs within
+:data:`ROBUST_NOMINAL` that seed the robust search, and a quantile over dispersed outcomes has
+many more local minima than the nominal error, so they are mapped from more seeds than
+:data:`~hopmission.planner.pinpoint.SEEDS`."""
+ROBUST_SEEDS = 8
+"""Seeds the robust search refines, the best distinct ones of the pairs it starts from (the
+nominal search's within :data:`ROBUST_NOMINAL`, the whole degrees at the waypoint, the
+fixed-point steps and the polar lattice)."""
 ROBUST_RESOLUTION = 10.0
 """The robust refinement stops at 1 cm and 0.05° steps: the quantile of 64 outcomes is not
 resolved more finely than that."""
@@ -911,7 +916,7 @@ def _pinpoint(hop, target, fixed, lo, hi, label, robust=None, knowledge=None, se
     # robust mode: the nominal search maps the pairs within ROBUST_NOMINAL from more seeds
     found = search(objective_many, W, lo, hi, fixed=fixed,
                    extra_gammas=() if ballistic is None else (ballistic,), max_radius=0.75 * d,
-                   seeds=pinpoint_seeds if robust is None else ROBUST_SEEDS)
+                   seeds=pinpoint_seeds if robust is None else ROBUST_NOMINAL_SEEDS)
     if robust is None:  # robust mode scores dispersed outcomes, far wider than these
         found = _steady_ranking(hop, found, at, W, label)
     if robust is not None and navigation is not None and found.ranked:
