@@ -309,3 +309,26 @@ def test_the_robust_objective_needs_the_pinpoint_search(aim, ok):
         with pytest.raises(MissionError, match=r":5: planner\.objective: robust needs "
                                                r"planner\.aim: compensate"):
             parse_mission(text)
+
+
+@pytest.mark.slow
+def test_the_robust_search_from_its_seeds_is_as_good_as_from_three_times_as_many(mars4,
+                                                                                monkeypatch):
+    """The robust search refines ROBUST_SEEDS distinct seeds; refining three times as many
+    finds no pair predicted better by more than the tie band, hop after hop."""
+    from hopmission.planner import choose
+    from hopmission.planner.pinpoint import TIE_FINAL
+    from hopmission.planner.resolution import error_key
+
+    hops = run_mission(mars4).runs[0].hops
+    samples = None
+    for h in hops[:3]:
+        c = choose.choose_impact_angle(mars4, h.start, h.target, start_samples=samples,
+                                       hop_index=h.index)
+        with monkeypatch.context() as mp:
+            mp.setattr(choose, "ROBUST_SEEDS", 3 * choose.ROBUST_SEEDS)
+            wide = choose.choose_impact_angle(mars4, h.start, h.target,
+                                              start_samples=samples, hop_index=h.index)
+        assert error_key(c.predicted_final_error_q) <= error_key(
+            wide.predicted_final_error_q) + error_key(TIE_FINAL), (h.index,)
+        samples = c.settle_samples
