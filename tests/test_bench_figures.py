@@ -179,6 +179,7 @@ RECORD = "    .venv/bin/python -m bench.bench_record"
 VALIDATE = "### `hopmission validate`, whole process"
 PLUGIN = "### The pytest plugin in an unrelated folder"
 PROCESS = "### A whole `plan` process against a plain scipy-per-hop script"
+WHOLE = "### The three robust traverses again, on a quieter machine"
 KINDS = ("profile", "heightmap", "points")
 
 
@@ -272,6 +273,11 @@ README_SPEED = [
           lambda: cell(PLAN, "mars-points-traverse", "plan s, direct"),
           lambda: cell(PLAN, "jacksboro-dem-traverse", "plan s, approach: auto"),
           lambda: cell(PLAN, "jacksboro-dem-traverse", "plan s, direct")),
+    claim(r"DEM traverse plans in ([\d.]+) of the baseline's time, Mars in ([\d.]+), the lunar\s+"
+          r"heightmap in ([\d.]+),",
+          lambda: cell(WHOLE, "jacksboro-dem-traverse.yaml", "vs baseline"),
+          lambda: cell(WHOLE, "mars-points-traverse.yaml", "vs baseline"),
+          lambda: cell(WHOLE, "lunar-heightmap-traverse.yaml", "vs baseline")),
     claim(r"the (\d+)-hop lunar traverse: ([\d.]+) s \(([\d.]+)× faster than logging sample by "
           r"sample;\s+([\d.]+)× at 1000 hops\)",
           lambda: cell(RECORD, "lunar-heightmap-traverse", "hops"),
