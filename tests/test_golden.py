@@ -165,8 +165,12 @@ _EMULATED = emulated_below_top()
 
 #: Run again under the emulated CPU: the golden comparisons, and the tests that a campaign is
 #: byte-identical whatever its workers, chunks and batches.
+EMULATED_SKIP = ("jacksboro-dem-traverse", "mars-points-traverse")
+"""Examples the emulated run does not plan again: the two longest plans (two thirds of the
+run's time); their choices on other CPUs are measured by ``bench.bench_cpu``."""
 EMULATED_TESTS = (
-    "tests/test_golden.py::test_summary_matches_saved",
+    *(f"tests/test_golden.py::test_summary_matches_saved[{p.stem}]" for p in MISSIONS
+      if p.stem not in EMULATED_SKIP),
     "tests/test_golden.py::test_golden_covers_every_example",
     "tests/planner/test_campaign.py::test_same_seed_same_json_for_any_workers_and_dask",
     "tests/planner/test_campaign.py::test_replayed_run_equals_its_row",
@@ -181,8 +185,9 @@ EMULATED_TESTS = (
 @pytest.mark.slow
 @pytest.mark.skipif(_EMULATED is None, reason="this CPU has only numpy's baseline kernels")
 def test_golden_and_determinism_tests_pass_on_another_cpu(record_property):
-    """The golden comparisons (every example planned again) and the determinism tests, in a
-    fresh pytest whose numpy runs the kernels of a CPU one level below this one
+    """The golden comparisons (every example but :data:`EMULATED_SKIP` planned again) and the
+    determinism tests, in a fresh pytest whose numpy runs the kernels of a CPU one level below
+    this one
     (:func:`bench.cpu.emulated_below_top`: AVX2 on an AVX-512 machine, the baseline on an AVX2
     one); OpenBLAS's settings are left as the machine has them."""
     env = {k: v for k, v in os.environ.items() if k != "HOPMISSION_REGEN_GOLDEN"}
