@@ -67,17 +67,28 @@ def _run(cmd, **kw):
     return p
 
 
+def _copy_checkout(dst):
+    """Copy the repository's files (tracked and untracked, not ignored) into ``dst``."""
+    files = subprocess.run(["git", "ls-files", "-co", "--exclude-standard"], cwd=ROOT,
+                           capture_output=True, text=True, check=True).stdout.split()
+    for f in files:
+        if (ROOT / f).is_file():
+            (dst / f).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(ROOT / f, dst / f)
+
+
+@pytest.fixture
+def copy_checkout():
+    """``copy_checkout(dst)``: the repository's files copied into the folder ``dst``."""
+    return _copy_checkout
+
+
 @pytest.fixture(scope="session")
 def hopmission_wheel(tmp_path_factory):
     """The wheel built (``pip wheel --no-deps``) from a copy of the repository's files, once
     per session: a build/ folder left in the checkout would lend it stale modules."""
     src = tmp_path_factory.mktemp("src")
-    files = subprocess.run(["git", "ls-files", "-co", "--exclude-standard"], cwd=ROOT,
-                           capture_output=True, text=True, check=True).stdout.split()
-    for f in files:
-        if (ROOT / f).is_file():
-            (src / f).parent.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(ROOT / f, src / f)
+    _copy_checkout(src)
     out = tmp_path_factory.mktemp("wheel")
     _run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", out, src])
     (wheel,) = out.glob("hopmission-*.whl")

@@ -3,7 +3,6 @@ the two commands CI runs; its install section leads with commands that work from
 
 import re
 import shlex
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -76,18 +75,14 @@ def test_install_leads_with_what_works_from_a_clone():
 
 
 @pytest.mark.slow
-def test_install_wheel_commands_build_the_file_the_install_names(tmp_path, fresh_venv):
+def test_install_wheel_commands_build_the_file_the_install_names(tmp_path, fresh_venv,
+                                                                 copy_checkout):
     """The README's wheel command, run in a copy of the clone, writes one file that its
     install command's pattern names, and that file installs a working ``hopmission``."""
     blocks = re.findall(r"```bash\n(.*?)```", section("Install"), flags=re.S)
     build, install = commands(blocks[1])
     src = tmp_path / "clone"
-    files = subprocess.run(["git", "ls-files", "-co", "--exclude-standard"], cwd=ROOT,
-                           capture_output=True, text=True, check=True).stdout.split()
-    for f in files:
-        if (ROOT / f).is_file():
-            (src / f).parent.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(ROOT / f, src / f)
+    copy_checkout(src)
     argv = shlex.split(build)
     assert argv[:2] == ["pip", "wheel"] and "--no-deps" in argv  # nothing fetched here
     subprocess.run([sys.executable, "-m", "pip", *argv[1:], "-q"], cwd=src, check=True,
