@@ -1773,7 +1773,18 @@ def _log_campaign(rec, campaign, summary, size):
 
 OPEN_TIMEOUT = 10.0
 """Seconds opening the recording file (writing its header and blueprint) may take before the
-write is given up as failed: the Rerun file writer can stall on a nearly full disk."""
+write is given up as failed: the Rerun file writer can stall on a nearly full disk. The
+environment variable ``HOPMISSION_OPEN_TIMEOUT`` (seconds, > 0) overrides it (a slow network
+file system may want more, a test of a full disk less)."""
+
+
+def _open_timeout():
+    """:data:`OPEN_TIMEOUT`, or ``HOPMISSION_OPEN_TIMEOUT`` when it is a number > 0."""
+    try:
+        t = float(os.environ.get("HOPMISSION_OPEN_TIMEOUT", OPEN_TIMEOUT))
+    except ValueError:
+        return OPEN_TIMEOUT
+    return t if math.isfinite(t) and t > 0.0 else OPEN_TIMEOUT
 WRITE_TIMEOUT = 60.0
 """Seconds finishing the recording file (flushing it, writing its footer) may take."""
 
@@ -1921,7 +1932,7 @@ def write_recording(result, path, campaign=None, *, vertical_exaggeration=1.0) -
     bp = blueprint(result, campaign, vertical_exaggeration=vertical_exaggeration)
     rec = rr.RecordingStream(APPLICATION_ID, recording_id=uuid.uuid4())
     try:
-        _bounded(lambda: rec.save(tmp, default_blueprint=bp), tmp, "open", OPEN_TIMEOUT)
+        _bounded(lambda: rec.save(tmp, default_blueprint=bp), tmp, "open", _open_timeout())
         slugs = run_slugs(result)
         extent = _mission_extent(result)
         size = _scene_size(extent)

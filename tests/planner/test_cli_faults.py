@@ -49,6 +49,8 @@ def hopmission(args, cwd, fsize=None, timeout=120, **kw):
         if fsize is not None:
             resource.setrlimit(resource.RLIMIT_FSIZE, (fsize, fsize))
 
+    if fsize is not None and "env" not in kw:  # a stalled open gives up in 2 s, not 10
+        kw["env"] = dict(os.environ, HOPMISSION_OPEN_TIMEOUT="2")
     return subprocess.run([sys.executable, "-m", "hopmission", *map(str, args)], cwd=cwd,
                           capture_output=True, text=True, timeout=timeout, preexec_fn=limit,
                           **kw)

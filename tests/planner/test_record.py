@@ -979,3 +979,15 @@ def test_only_a_variant_along_an_earlier_arc_is_dashed(recorded):
                 strips = static_column(store, f"/world/{slug}/hop_{h.index}/flight",
                                        "LineStrips3D:strips")[0].as_py()
                 assert (len(strips) > 1) == dashed, (stem, slug, h.index)
+
+
+@pytest.mark.parametrize("value, expected", [(None, record.OPEN_TIMEOUT), ("2.5", 2.5),
+                                             ("0", record.OPEN_TIMEOUT),
+                                             ("soon", record.OPEN_TIMEOUT),
+                                             ("inf", record.OPEN_TIMEOUT)])
+def test_the_open_timeout_can_be_set_by_the_environment(monkeypatch, value, expected):
+    if value is None:
+        monkeypatch.delenv("HOPMISSION_OPEN_TIMEOUT", raising=False)
+    else:
+        monkeypatch.setenv("HOPMISSION_OPEN_TIMEOUT", value)
+    assert record._open_timeout() == expected
