@@ -1583,12 +1583,13 @@ def _right_column(cand_tabs, campaign):
     if campaign is None:
         return [cands]
     hops = campaign.nominal.hops[:MAX_CANDIDATE_TABS]
+    bounds = {h.index: _scatter_bounds(campaign, h.index) for h in hops}  # grid and tab alike
     per_hop = [
         rrb.Vertical(
             rrb.Spatial2DView(name=f"hop {h.index}: settle (dark), landing (light) − "
                               "waypoint; 95 % ellipses",
                               origin=f"/campaign/scatter/hop_{h.index}",
-                              visual_bounds=_scatter_bounds(campaign, h.index),
+                              visual_bounds=bounds[h.index],
                               background=_PLOT_BACKGROUND),
             rrb.Spatial2DView(name=f"hop {h.index}: final error CDF",
                               origin=f"/campaign/cdf/hop_{h.index}",
@@ -1602,7 +1603,7 @@ def _right_column(cand_tabs, campaign):
         rrb.Spatial2DView(
             name=f"hop {h.index}",
             origin=f"/campaign/scatter/hop_{h.index}",
-            visual_bounds=_scatter_bounds(campaign, h.index),
+            visual_bounds=bounds[h.index],
             background=_PLOT_BACKGROUND,
         )
         for h in hops
