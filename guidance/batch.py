@@ -98,7 +98,11 @@ class _Rhs:
     def __init__(self, law, g, heading, a_max, scale):
         self.law = law  # the law's batched form
         self.g = float(g)
-        self.lx, self.ly = -math.sin(heading), math.cos(heading)
+        if np.ndim(heading):  # one hop plane per run (moved hops)
+            self.lxy = np.stack([-np.sin(heading), np.cos(heading)], axis=1)
+            self.lx = self.ly = None
+        else:
+            self.lx, self.ly = -math.sin(heading), math.cos(heading)
         self.a_max = a_max
         self.scale = scale
 
@@ -118,7 +122,8 @@ class _Rhs:
     def __call__(self, idx, t, Y):
         u_v, u_h, _ = self.applied(idx, t, Y)
         vx, vy, vz = Y[:, 3], Y[:, 4], Y[:, 5]
-        nx, ny, nz, hx, hy, hz = hop_frame_scalar(vx, vy, vz, self.lx, self.ly, np.sqrt)
+        lx, ly = (self.lx, self.ly) if self.lx is not None else self.lxy[idx].T
+        nx, ny, nz, hx, hy, hz = hop_frame_scalar(vx, vy, vz, lx, ly, np.sqrt)
         uu = u_v * u_v + u_h * u_h
         return np.stack([vx, vy, vz, u_v * nx + u_h * hx, u_v * ny + u_h * hy,
                          u_v * nz + u_h * hz - self.g, 0.5 * uu, np.sqrt(uu)], axis=1)
@@ -150,6 +155,7 @@ def fly_batch(
     max_step=0.2,
     record=False,
     max_steps=MAX_FLIGHT_STEPS,
+    moves=None,
 ):
     """Fly ``N`` launches of one hop to ground contact, vectorized over the runs.
 
@@ -184,6 +190,10 @@ def fly_batch(
         a mission's scalar flight does (default
         :data:`~hopmission.guidance.flight.MAX_FLIGHT_STEPS`): a law that drives the step
         down would otherwise take hours of 1e-8 s steps.
+    moves : hopmission.guidance.laws.base.Moves, optional
+        Run ``i`` flies the law moved by its move (``law.moved(*moves.one(i))``: turned about
+        the vertical through the aim and shifted), all in one batch. Default: every run the
+        law as it is.
 
     Returns
     -------
@@ -229,13 +239,17 @@ def fly_batch(
     nfev = np.zeros(N, dtype=np.int64)
     hist = [] if record else None
 
+    if moves is not None and moves.n != N:
+        raise ValueError(f"{moves.n} moves for {N} runs")
     batched = getattr(law, "batched", None)
     try:
-        blaw = None if batched is None else batched(N)
+        blaw = None if batched is None else (batched(N) if moves is None
+                                              else batched(N, moves))
     except NotImplementedError:
         blaw = None
     if blaw is not None:
-        fun = _Rhs(blaw, g, float(law.heading), a_max, scale)
+        heading = float(law.heading) if moves is None else float(law.heading) + moves.rotation
+        fun = _Rhs(blaw, g, heading, a_max, scale)
 
         def event(runs, Y):
             z = height(Y[:, 0], Y[:, 1])
@@ -274,8 +288,12 @@ def fly_batch(
         scalar[:] = True
 
     flights = [None] * N if record else None
+    def law_of(i):  # run i's law, as flown
+        return law if moves is None else law.moved(*moves.one(i))
+
     for i in np.flatnonzero(scalar).tolist():
-        f = fly(law, r0[i], v0[i], g, ground_of(i), t0=t0, t_max=t_max, max_lateral_accel=a_max,
+        f = fly(law_of(i), r0[i], v0[i], g, ground_of(i), t0=t0, t_max=t_max,
+                max_lateral_accel=a_max,
                 thruster_elevation=thruster_elevation, rtol=rtol, atol=atol, max_step=max_step,
                 thrust_scale=float(scale[i]), max_steps=max_steps)
         out_t[i] = f.landing_time
@@ -290,7 +308,7 @@ def fly_batch(
     if record:
         for i in range(N):
             if flights[i] is None:
-                flights[i] = _flight_of(i, hist, fun, law, status[i], nfev[i],
+                flights[i] = _flight_of(i, hist, fun, law_of(i), status[i], nfev[i],
                                         thruster_elevation)
                 umax[i] = flights[i].max_lateral_accel  # the same samples, one number
     return BatchFlight(

@@ -70,6 +70,8 @@ from hopmission.guidance.navigation.flight import (
 from .bounce import settle, settle_many
 from .errors import MissionError, TerrainExit
 from .mission import Dispersions, Mission
+from .policy import cell_centre, correction_cell, correction_choice, redecide
+from .reach import tolerance
 from .results import (
     CHI2_95_2D,
     Campaign,
@@ -172,6 +174,8 @@ class _Hop:
     gamma_f: float
     speed: float
     plan: object  # HopPlan or None (GENEX laws)
+    kind: str = "waypoint"
+    predicted: np.ndarray | None = None  # the nominal choice's predicted settle point
 
 
 @dataclass(frozen=True, eq=False)
@@ -188,6 +192,12 @@ class _Kit:
     dispersions: Dispersions
     hops: tuple
     navigation: object = None  # NavSettings or None
+    replan: bool = False  # re-decide every hop from the believed rest (policy.redecide)
+    compensate: bool = False  # aim: compensate
+    tolerance: float | None = None  # m, a waypoint reached within it
+    max_corrections: int = 0
+    mission: object = None  # the mission on the truth, for the corrections' choices
+    cells: dict = dataclasses.field(default_factory=dict)  # correction choices per cell
 
     def law(self, h: _Hop):
         return prepare_hop(h.start, h.aim, self.robot.launch_angle, h.gamma_f, self.g,
@@ -201,20 +211,146 @@ def _kit(mission: Mission, nominal):
         _Hop(index=h.index, waypoint=h.waypoint, intermediate=h.intermediate,
              start=np.asarray(h.start, float), target=np.asarray(h.target, float),
              aim=np.asarray(h.aim, float), gamma_f=float(h.choice.gamma_f),
-             speed=float(h.launch_speed), plan=h.plan)
+             speed=float(h.launch_speed), plan=h.plan, kind=h.kind,
+             predicted=np.asarray(h.choice.predicted.settle, float))
         for h in nominal.hops
     )
+    p = mission.planner
     return _Kit(name=mission.name, g=float(mission.gravity), terrain=mission.terrain,
                 robot=mission.robot, guidance=mission.guidance, bounce=mission.bounce,
                 expect=mission.expect, dispersions=mission.dispersions or Dispersions(),
-                hops=hops, navigation=mission.navigation)
+                hops=hops, navigation=mission.navigation, replan=bool(p.replan),
+                compensate=p.aim == "compensate", tolerance=tolerance(mission),
+                max_corrections=int(p.max_corrections),
+                mission=dataclasses.replace(mission, navigation=None, variants=()))
+
+
+CORRECTION_STREAM = 0x636F72
+"""Second key of a run's stream of correction draws (:func:`correction_rng`)."""
+CORRECTION_FIGURES = ("corrections", "end_error", "correction_delta_v", "correction_effort",
+                      "correction_time")
+"""Per-hop figures of a campaign run beside :data:`HOP_FIGURES`: after a hop onto a waypoint,
+the corrections flown toward it, the final distance to it after them (m; the hop's own final
+error without corrections) and the corrections' Δv (m/s), effort (m²/s³) and time (s)."""
+
+
+def correction_rng(seed):
+    """The generator of run ``seed``'s correction draws: ``SeedSequence([seed,
+    CORRECTION_STREAM])``, :data:`DRAWS_PER_HOP` normals and one terrain-height normal per
+    correction, in the order the corrections are flown (the dispersion draws' layout is
+    unchanged)."""
+    return np.random.default_rng(np.random.SeedSequence([int(seed), CORRECTION_STREAM]))
 
 
 # ------------------------------------------------------------------------------ flying runs
 
 
+@dataclass(eq=False)
+class _Group:
+    """What :func:`_fly_group` gives back for the rows it flew."""
+
+    failure: dict  # row -> failure line
+    figures: dict  # row -> hop_figures (+ navigation figures)
+    rest: dict  # row -> (chain, raise)
+    flights: dict  # row -> Flight (record)
+    velocities: dict  # row -> launch velocity
+    nav: object = None  # (ok rows, Xs, Ps, errors) of the knowledge at rest
+
+
+def _fly_group(kit, law, rows, pos, know, gens, z, zt, eps, t_mission, *, aim, target,
+               gamma_f, speed, label, moves=None, record=False):
+    """Launch, fly and settle one hop for the runs ``rows`` (all with ``law``, each moved by
+    ``moves``): the dispersions ``z`` (rows, 5) and terrain-height draws ``zt`` (rows,), the
+    map error ``eps`` under each start. ``aim`` (rows, 3) is each run's aim."""
+    d = kit.dispersions
+    gi = kit.robot.launch_angle
+    a_max = kit.robot.max_lateral_accel
+    nav = kit.navigation
+    terrain = kit.terrain
+    height = terrain.height
+    out = _Group({}, {}, {}, {}, {})
+    start = pos[rows]
+    believed = start if nav is None else know[0][rows, 0:3]  # launched toward the aim
+    psi = np.arctan2(aim[:, 1] - believed[:, 1], aim[:, 0] - believed[:, 0])
+    psi = psi + d.launch_heading * z[:, 1]
+    gam = gi + d.launch_angle * z[:, 0]
+    V = np.maximum(speed + d.launch_speed * z[:, 2], 0.01 * speed)
+    c = np.cos(gam)
+    v0 = V[:, None] * np.stack([c * np.cos(psi), c * np.sin(psi), np.sin(gam)], axis=1)
+    scale = np.maximum(1.0 + d.thrust_scale * z[:, 4], 0.05)
+    lift = None
+    if d.terrain_height > 0.0:
+        lift = map_raise(start, aim, eps[rows], d.terrain_height * zt)
+    if nav is None:
+        bf = fly_batch(law, start, v0, kit.g, height, ground=terrain.ground(),
+                       ground_offset=lift, thrust_scale=scale, max_lateral_accel=a_max,
+                       thruster_elevation=kit.robot.thruster_elevation, record=record,
+                       moves=moves)
+    else:  # flown on the estimate, from the true start; the reference on the truth
+        bf = fly_navigated_runs(
+            law, start, v0, kit.g, terrain.ground(), nav, [gens[j] for j in rows.tolist()],
+            knowledge=tuple(a[rows] for a in know), height=height, ground_offset=lift,
+            thrust_scale=scale, max_lateral_accel=a_max,
+            thruster_elevation=kit.robot.thruster_elevation, reference=True, record=record,
+            moves=moves)
+    heading = float(law.heading) if moves is None else float(law.heading) + moves.rotation
+    chains = None
+    if not record:  # every landed run's chain at once (the same settle points as settle())
+        chains = _settle_landed(terrain, bf, lift, kit.g, kit.bounce, label, heading,
+                                d.restitution * z[:, 3])
+    settled = []
+    for jj, j in enumerate(rows.tolist()):
+        if bf.status[jj] != LANDED:
+            why = {TIMEOUT: "did not meet the ground in time",
+                   LEFT_TERRAIN: "left the terrain"}.get(int(bf.status[jj]), bf.message(jj))
+            out.failure[j] = f"{label}: the flight {why}"
+            continue
+        rl, vl = bf.landing_position[jj], bf.landing_velocity[jj]
+        if chains is not None:
+            ch, raise_ = chains[jj]
+            if isinstance(ch, str):
+                out.failure[j] = ch
+                continue
+        else:
+            raise_ = 0.0 if lift is None else float(lift(np.array([jj]), rl[:1], rl[1:2])[0])
+            hd = heading if np.ndim(heading) == 0 else float(heading[jj])
+            try:
+                ch = settle(terrain, rl - (0.0, 0.0, raise_), vl, kit.g, kit.bounce,
+                            label=label, heading=hd,
+                            restitution_shift=float(d.restitution * z[jj, 3])).raised(raise_)
+            except (TerrainExit, ValueError, MissionError) as exc:
+                out.failure[j] = _chain_failure(label, exc)
+                continue
+        fig = hop_figures(start=start[jj], launch_velocity=v0[jj], aim=aim[jj], target=target,
+                          gamma_f=gamma_f, launch_time=t_mission[j], landing=rl,
+                          landing_velocity=vl, flight_time=bf.landing_time[jj],
+                          control_effort=bf.control_effort[jj], delta_v=bf.delta_v[jj],
+                          max_lateral_accel=bf.max_lateral_accel[jj], chain=ch)
+        if nav is not None:
+            fig.update(nav_figures(bf, jj))
+            settled.append(jj)
+        out.figures[j], out.rest[j] = fig, (ch, raise_)
+        out.velocities[j] = v0[jj].copy()
+        if record:
+            out.flights[j] = bf.flights[jj]
+    if nav is not None and settled:  # the knowledge at rest of the runs that settled
+        ok = np.array(settled)
+        sel = rows[ok]
+        rest = np.array([out.rest[j][0].settle for j in sel.tolist()])
+        Xs, Ps = settle_knowledge_batch(bf.estimate[ok], bf.covariance[ok],
+                                        bf.landing_position[ok], rest, nav,
+                                        [gens[j] for j in sel.tolist()])
+        out.nav = (sel, Xs, Ps, bf.errors[ok])
+    return out
+
+
 def fly_runs(kit: _Kit, runs, seeds, record=False):
     """Fly runs (indices ``runs`` with seeds ``seeds``) of the campaign, hop by hop, batched.
+
+    With ``kit.replan`` every hop is re-decided per run from where it believes it rests
+    (:func:`hopmission.planner.policy.redecide`); after a hop onto a waypoint, a run resting
+    farther than the tolerance from it (as far as it knows) hops again toward it, up to
+    ``kit.max_corrections`` times (:func:`_correct`).
 
     Returns
     -------
@@ -226,10 +362,12 @@ def fly_runs(kit: _Kit, runs, seeds, record=False):
     d = kit.dispersions
     terrain = kit.terrain
     height = terrain.height
-    ground = terrain.ground()
-    table = RunTable.empty(runs, seeds, H, record=record,
-                           extra=() if kit.navigation is None else NAV_FIGURES)
+    extra = CORRECTION_FIGURES + (() if kit.navigation is None else NAV_FIGURES)
+    table = RunTable.empty(runs, seeds, H, record=record, extra=extra)
     failure, records = table.failure, table.records
+    table.data["corrections"][:] = 0.0
+    for k in CORRECTION_FIGURES[2:]:
+        table.data[k][:] = 0.0
     Z0 = np.empty((R, 2))
     Z = np.empty((R, H, DRAWS_PER_HOP))
     ZT = np.empty((R, H))
@@ -250,99 +388,164 @@ def fly_runs(kit: _Kit, runs, seeds, record=False):
                           "is off the terrain")
         alive &= ~off
     t_mission = np.zeros(R)
-    gi = kit.robot.launch_angle
-    a_max = kit.robot.max_lateral_accel
-    b = kit.bounce
     nav = kit.navigation
+    gens = know = None
     if nav is not None:  # power-on errors and the first start's knowledge, per run
         gens = [nav_rng(s) for s in seeds.tolist()]
         know = list(initial_knowledge_batch(pos, nav, gens))
+    corr = None
+    if kit.max_corrections > 0 and kit.tolerance is not None:
+        corr = [correction_rng(s) for s in seeds.tolist()]
     for k, h in enumerate(kit.hops):
         idx = np.flatnonzero(alive)
         if idx.size == 0:
             break
         law = kit.law(h)
-        z = Z[idx, k]
-        start = pos[idx]
-        believed = start if nav is None else know[0][idx, 0:3]  # launched toward the aim
-        psi = np.arctan2(h.aim[1] - believed[:, 1], h.aim[0] - believed[:, 0])
-        psi = psi + d.launch_heading * z[:, 1]
-        gam = gi + d.launch_angle * z[:, 0]
-        V = np.maximum(h.speed + d.launch_speed * z[:, 2], 0.01 * h.speed)
-        c = np.cos(gam)
-        v0 = V[:, None] * np.stack([c * np.cos(psi), c * np.sin(psi), np.sin(gam)], axis=1)
-        scale = np.maximum(1.0 + d.thrust_scale * z[:, 4], 0.05)
-        lift = None
-        if d.terrain_height > 0.0:
-            lift = map_raise(start, h.aim, eps[idx], d.terrain_height * ZT[idx, k])
-        if nav is None:
-            bf = fly_batch(law, start, v0, kit.g, height, ground=ground, ground_offset=lift,
-                           thrust_scale=scale, max_lateral_accel=a_max,
-                           thruster_elevation=kit.robot.thruster_elevation, record=record)
-        else:  # flown on the estimate, from the true start; the reference on the truth
-            bf = fly_navigated_runs(
-                law, start, v0, kit.g, ground, nav, [gens[j] for j in idx.tolist()],
-                knowledge=tuple(a[idx] for a in know), height=height, ground_offset=lift,
-                thrust_scale=scale, max_lateral_accel=a_max,
-                thruster_elevation=kit.robot.thruster_elevation, reference=True, record=record)
-            settled = np.zeros(idx.size, dtype=bool)
-            rest = np.zeros((idx.size, 3))
-        chains = None
-        if not record:  # every landed run's chain at once (the same settle points as settle())
-            chains = _settle_landed(terrain, bf, lift, kit.g, b, k, float(law.heading),
-                                    d.restitution * z[:, 3])
-        for jj, j in enumerate(idx.tolist()):
-            if bf.status[jj] != LANDED:
-                why = {TIMEOUT: "did not meet the ground in time",
-                       LEFT_TERRAIN: "left the terrain"}.get(
-                    int(bf.status[jj]), bf.message(jj))
-                failure[j] = f"hop {k}: the flight {why}"
-                alive[j] = False
-                continue
-            rl, vl = bf.landing_position[jj], bf.landing_velocity[jj]
-            if chains is not None:
-                ch, raise_ = chains[jj]
-                if isinstance(ch, str):
-                    failure[j] = ch
-                    alive[j] = False
-                    continue
-            else:
-                raise_ = 0.0 if lift is None else float(
-                    lift(np.array([jj]), rl[:1], rl[1:2])[0])
-                try:
-                    ch = settle(terrain, rl - (0.0, 0.0, raise_), vl, kit.g, b,
-                                label=f"hop {k}", heading=float(law.heading),
-                                restitution_shift=float(d.restitution * z[jj, 3])
-                                ).raised(raise_)
-                except (TerrainExit, ValueError, MissionError) as exc:
-                    failure[j] = _chain_failure(k, exc)
-                    alive[j] = False
-                    continue
-            fig = hop_figures(start=start[jj], launch_velocity=v0[jj], aim=h.aim, target=h.target,
-                              gamma_f=h.gamma_f, launch_time=t_mission[j], landing=rl,
-                              landing_velocity=vl, flight_time=bf.landing_time[jj],
-                              control_effort=bf.control_effort[jj], delta_v=bf.delta_v[jj],
-                              max_lateral_accel=bf.max_lateral_accel[jj], chain=ch)
-            if nav is not None:
-                fig.update(nav_figures(bf, jj))
-                settled[jj], rest[jj] = True, ch.settle
-            table.put(j, k, fig)
-            if record:
-                records[j].append((h, v0[jj].copy(), t_mission[j], bf.flights[jj], ch))
-            t_mission[j] += fig["flight_time"] + float(ch.duration)
-            pos[j] = ch.settle
-            eps[j] = raise_
-        if nav is not None:  # the knowledge at rest of the runs that settled
-            ok = np.flatnonzero(settled)
-            rows = idx[ok]
-            Xs, Ps = settle_knowledge_batch(bf.estimate[ok], bf.covariance[ok],
-                                            bf.landing_position[ok], rest[ok], nav,
-                                            [gens[j] for j in rows.tolist()])
-            know[0][rows], know[1][rows], know[2][rows] = Xs, Ps, bf.errors[ok]
-            if record:  # each record ends with the knowledge at rest
-                for n, (jj, j) in enumerate(zip(ok.tolist(), rows.tolist(), strict=True)):
-                    records[j][-1] += (NavKnowledge(Xs[n], Ps[n], bf.errors[jj].copy()),)
+        label = f"hop {k}"
+        moves, aim = None, np.tile(h.aim, (idx.size, 1))
+        if kit.replan:
+            believed = pos[idx] if nav is None else know[0][idx, 0:3]
+            rd = redecide(believed, start=h.start, aim=h.aim, target=h.predicted,
+                          gamma_i=kit.robot.launch_angle, gamma_f=h.gamma_f, speed=h.speed,
+                          g=kit.g, terrain=terrain, bounce=kit.bounce,
+                          compensate=kit.compensate, label=label)
+            moves, aim = rd.moves, rd.aim
+        grp = _fly_group(kit, law, idx, pos, know, gens, Z[idx, k], ZT[idx, k], eps,
+                         t_mission, aim=aim, target=h.target, gamma_f=h.gamma_f,
+                         speed=h.speed, label=label, moves=moves, record=record)
+        _keep(kit, table, grp, k, pos, eps, know, t_mission, alive)
+        if record:
+            for jj, j in enumerate(idx.tolist()):
+                if j in grp.figures:
+                    ch = grp.rest[j][0]
+                    mv = None if moves is None else moves.one(jj)
+                    rec = (h, grp.velocities[j], grp.figures[j]["launch_time"], grp.flights[j],
+                           ch, mv)
+                    records[j].append(rec + _knowledge_of(grp, j))
+        if corr is not None and h.kind == "waypoint":
+            _correct(kit, table, k, h, pos, eps, know, gens, corr, t_mission, alive, record)
     return table
+
+
+def _knowledge_of(grp, j):
+    """``(NavKnowledge,)`` of row ``j`` at rest in a navigated group, else ``()``."""
+    if grp.nav is None:
+        return ()
+    sel, Xs, Ps, E = grp.nav
+    n = np.flatnonzero(sel == j)
+    if n.size == 0:
+        return ()
+    n = int(n[0])
+    return (NavKnowledge(Xs[n], Ps[n], E[n].copy()),)
+
+
+def _keep(kit, table, grp, k, pos, eps, know, t_mission, alive):
+    """Store a group's hop ``k`` (or correction after it) and carry the runs on."""
+    for j, why in grp.failure.items():
+        table.failure[j] = why
+        alive[j] = False
+    for j, fig in grp.figures.items():
+        ch, raise_ = grp.rest[j]
+        table.put(j, k, fig)
+        table.data["end_error"][j, k] = fig["final_error"]
+        t_mission[j] += fig["flight_time"] + float(ch.duration)
+        pos[j] = ch.settle
+        eps[j] = raise_
+    if grp.nav is not None:
+        sel, Xs, Ps, E = grp.nav
+        know[0][sel], know[1][sel], know[2][sel] = Xs, Ps, E
+
+
+def _correct(kit, table, k, h, pos, eps, know, gens, corr, t_mission, alive, record):
+    """Correction hops after hop ``k`` onto waypoint ``h.target``: every run resting (as far as
+    it believes) farther than the tolerance hops toward it again, at most
+    ``kit.max_corrections`` times; each correction chosen per cell of the correction grid
+    (:mod:`hopmission.planner.policy`) and re-decided from the run's own start."""
+    w = h.target
+    tol = kit.tolerance
+    nav = kit.navigation
+    for c in range(kit.max_corrections):
+        idx = np.flatnonzero(alive)
+        believed = pos[idx] if nav is None else know[0][idx, 0:3]
+        off = np.hypot(believed[:, 0] - w[0], believed[:, 1] - w[1]) > tol
+        idx, believed = idx[off], believed[off]
+        if idx.size == 0:
+            return
+        draws = {}
+        for j in idx.tolist():
+            g = corr[j]
+            draws[j] = (g.standard_normal(DRAWS_PER_HOP), g.standard_normal())
+        ring, sector = correction_cell(believed, w)
+        label = f"hop {k} correction {c + 1}"
+        cells = {}
+        for n, key in enumerate(zip(ring.tolist(), sector.tolist(), strict=True)):
+            cells.setdefault(key, []).append(n)
+        for key, members in sorted(cells.items()):
+            rows = idx[members]
+            ch = _cell_choice(kit, k, h, key)
+            if isinstance(ch, str):  # no correction from this cell: the runs go on
+                continue
+            centre, choice = ch
+            law = prepare_hop(centre, choice.aim, kit.robot.launch_angle, choice.gamma_f,
+                              kit.g, speed=choice.launch_speed,
+                              time_to_go=kit.guidance.time_to_go, order=kit.guidance.order,
+                              max_lateral_accel=kit.robot.max_lateral_accel, plan=choice.plan)
+            rd = redecide(believed[members], start=centre, aim=choice.aim,
+                          target=choice.predicted.settle,
+                          gamma_i=kit.robot.launch_angle, gamma_f=choice.gamma_f,
+                          speed=choice.launch_speed, g=kit.g, terrain=kit.terrain,
+                          bounce=kit.bounce, compensate=True, label=label)
+            z = np.array([draws[j][0] for j in rows.tolist()])
+            zt = np.array([draws[j][1] for j in rows.tolist()])
+            grp = _fly_group(kit, law, rows, pos, know, gens, z, zt, eps, t_mission,
+                             aim=rd.aim, target=w, gamma_f=choice.gamma_f,
+                             speed=choice.launch_speed, label=label, moves=rd.moves,
+                             record=record)
+            data = table.data
+            for j, why in grp.failure.items():
+                table.failure[j] = why
+                alive[j] = False
+            for jj, j in enumerate(rows.tolist()):
+                if j not in grp.figures:
+                    continue
+                fig = grp.figures[j]
+                chain, raise_ = grp.rest[j]
+                data["corrections"][j, k] += 1
+                data["end_error"][j, k] = fig["final_error"]
+                data["correction_delta_v"][j, k] += fig["delta_v"]
+                data["correction_effort"][j, k] += fig["control_effort"]
+                span = fig["flight_time"] + float(chain.duration)
+                data["correction_time"][j, k] += span
+                t_mission[j] += span
+                pos[j] = chain.settle
+                eps[j] = raise_
+                if record:
+                    hop = _Hop(index=-1, waypoint=h.waypoint, intermediate=False,
+                               start=centre, target=w, aim=choice.aim, gamma_f=choice.gamma_f,
+                               speed=choice.launch_speed, plan=choice.plan, kind="correction")
+                    rec = (hop, grp.velocities[j], fig["launch_time"], grp.flights[j], chain,
+                           rd.moves.one(jj), choice)
+                    table.records[j].append(rec + _knowledge_of(grp, j))
+            if grp.nav is not None:
+                sel, Xs, Ps, E = grp.nav
+                know[0][sel], know[1][sel], know[2][sel] = Xs, Ps, E
+
+
+def _cell_choice(kit, k, h, key):
+    """``(centre, ImpactChoice)`` of the correction from cell ``key`` toward hop ``k``'s
+    waypoint (memoised per worker), or the reason there is none."""
+    memo = kit.cells
+    if (k, key) not in memo:
+        centre = cell_centre(key[0], key[1], h.target, kit.terrain)
+        if not np.isfinite(centre[2]):
+            memo[(k, key)] = "the cell is off the terrain"
+        else:
+            try:
+                memo[(k, key)] = (centre, correction_choice(kit.mission, centre, h.target,
+                                                            f"hop {k} correction"))
+            except (InfeasibleHop, TerrainExit, MissionError) as exc:
+                memo[(k, key)] = str(exc)
+    return memo[(k, key)]
 
 
 @dataclass(frozen=True)
@@ -354,12 +557,12 @@ class _Rest:
     duration: float
 
 
-def _chain_failure(k, exc):
-    """The run's failure line for a settle chain that failed on hop ``k``."""
-    return f"hop {k}: {exc}".replace(f"hop {k}: hop {k}: ", f"hop {k}: ")
+def _chain_failure(label, exc):
+    """The run's failure line for a settle chain that failed on the hop ``label``."""
+    return f"{label}: {exc}".replace(f"{label}: {label}: ", f"{label}: ")
 
 
-def _settle_landed(terrain, bf, lift, g, bounce, k, heading, shift):
+def _settle_landed(terrain, bf, lift, g, bounce, label, heading, shift):
     """The settle chains of the landed runs of ``bf`` at once (:func:`settle_many`): per run,
     ``(_Rest, raise)`` or ``(failure line, raise)``; ``None`` for the runs that did not land.
     ``lift`` raises the ground under each run (the map error), as :func:`settle` on the
@@ -373,13 +576,14 @@ def _settle_landed(terrain, bf, lift, g, bounce, k, heading, shift):
     raise_ = np.zeros(rows.size) if lift is None else np.asarray(
         lift(rows, rl[:, 0], rl[:, 1]), dtype=float)
     low = rl - np.stack([np.zeros(rows.size), np.zeros(rows.size), raise_], axis=1)
-    sb = settle_many(terrain, low, vl, g, bounce, label=f"hop {k}", heading=heading,
+    hd = heading if np.ndim(heading) == 0 else np.asarray(heading)[rows]
+    sb = settle_many(terrain, low, vl, g, bounce, label=label, heading=hd,
                      restitution_shift=shift[rows])
     ok = sb.ok
     for m, jj in enumerate(rows.tolist()):
         dz = float(raise_[m])
         if not ok[m]:
-            out[jj] = (_chain_failure(k, sb.reason[m]), dz)
+            out[jj] = (_chain_failure(label, sb.reason[m]), dz)
             continue
         st = sb.settle[m] + (0.0, 0.0, dz) if dz != 0.0 else sb.settle[m]
         out[jj] = (_Rest(st, int(sb.bounces[m]), float(sb.duration[m])), dz)
@@ -408,6 +612,10 @@ def _fly_chunk_pooled(runs, seeds):
 
 
 def _nominal(mission):
+    """The campaign's nominal plan: flown without errors, and without corrections (every run
+    makes its own, :func:`_correct`)."""
+    mission = dataclasses.replace(mission, planner=dataclasses.replace(
+        mission.planner, max_corrections=0))
     if mission.variants:
         raise MissionError(
             f"{mission.where('variants')}: a campaign flies one mission; this one has "
@@ -477,7 +685,7 @@ def run_campaign(mission: Mission, runs, seed=None, workers=None, scheduler=None
                                 progress=progress, nominal=nominal)
         finally:
             client.close(timeout=CONNECT_TIMEOUT)
-    if nominal is None:
+    if nominal is None or any(h.kind == "correction" for h in nominal.hops):
         nominal = _nominal(mission)
     kit = _kit(mission, nominal)
     idx = np.arange(int(runs))
@@ -515,7 +723,7 @@ def run_campaign(mission: Mission, runs, seed=None, workers=None, scheduler=None
         ex.shutdown()
     table = RunTable.concat(parts)
     return Campaign(mission=mission, nominal=nominal, seed=int(seed), table=table,
-                    success=run_success(kit, table))
+                    success=run_success(kit, table), meta={"tolerance": kit.tolerance})
 
 
 def _run_dask(scheduler, kit, chunks, finished):
@@ -605,24 +813,43 @@ def replay_run(mission: Mission, seed, nominal=None):
         The nominal mission cannot be flown, or the run fails (a flight that does not land,
         a chain that leaves the terrain), naming the hop.
     """
-    if nominal is None:
+    if nominal is None or any(h.kind == "correction" for h in nominal.hops):
         nominal = _nominal(mission)
     kit = _kit(mission, nominal)
     table = fly_runs(kit, [0], [seed], record=True)
     if table.failure[0]:
         raise InfeasibleHop(f"run with seed {seed}: {table.failure[0]}")
     hops, events = [], []
-    for (_, v0, t_launch, f, ch, *rest), nh in zip(table.records[0], nominal.hops, strict=True):
-        nav = f if rest else None  # a navigated hop: its NavFlight and the knowledge at rest
-        rec = HopRecord(
-            index=nh.index, variant=None, waypoint=nh.waypoint, intermediate=nh.intermediate,
-            kind=nh.kind, waypoint_label=nh.waypoint_label,
-            start=table.data["start"][0, nh.index].copy(), target=nh.target.copy(),
-            launch_angle=nh.launch_angle, launch_speed=nh.launch_speed, launch_velocity=v0,
-            launch_time=float(t_launch), choice=nh.choice, flight=f if nav is None else nav.flight,
-            bounces=ch, plan=nh.plan, navigation=nav, knowledge=rest[0] if rest else None)
-        hops.append(rec)
-        events.extend(hop_events(rec))
+    by_index = {nh.index: nh for nh in nominal.hops}
+    for rec in table.records[0]:
+        h, v0, t_launch, f, ch, mv, *rest = rec
+        correction = h.kind == "correction"
+        choice = rest.pop(0) if correction else by_index[h.index].choice
+        know = rest[0] if rest else None
+        nav = f if know is not None else None  # a navigated hop: its NavFlight
+        law = kit.law(h)
+        plan = getattr(law, "plan", None)
+        if mv is not None:  # re-decided: the run's own aim and plan
+            moved = law.moved(*mv)
+            plan = getattr(moved, "plan", None)
+            choice = dataclasses.replace(choice, aim=np.asarray(moved.aim, float).copy(),
+                                         plan=plan)
+        nh = by_index.get(h.index)
+        i = len(hops)
+        record = HopRecord(
+            index=i, variant=None, waypoint=h.waypoint, intermediate=h.intermediate,
+            kind=h.kind, waypoint_label=None if nh is None else nh.waypoint_label,
+            start=np.asarray((nav.flight if nav is not None else f).r[0], float).copy(),
+            target=h.target.copy(), launch_angle=kit.robot.launch_angle,
+            launch_speed=h.speed, launch_velocity=v0, launch_time=float(t_launch),
+            choice=choice, flight=f if nav is None else nav.flight, bounces=ch, plan=plan,
+            navigation=nav, knowledge=know)
+        if correction:
+            label = next((x.waypoint_label for x in nominal.hops
+                          if x.waypoint == h.waypoint), None)
+            record = dataclasses.replace(record, waypoint_label=label)
+        hops.append(record)
+        events.extend(hop_events(record))
     run = VariantRun(label=None, mission=mission, hops=tuple(hops), events=tuple(events))
     return MissionResult(mission=mission, runs=(run,), seed=int(seed),
                          meta={"replay": True})

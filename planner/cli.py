@@ -484,6 +484,11 @@ def _progress_bar(quiet):
     return progress
 
 
+def _pct(v):
+    """A rate as a percentage, ``-`` where there is none."""
+    return "-" if v is None else f"{100 * v:.1f} %"
+
+
 def format_campaign(summary, mission="<mission>"):
     """The human-readable statistics of a campaign summary."""
     from .tables import campaign_table
@@ -497,8 +502,33 @@ def format_campaign(summary, mission="<mission>"):
                  + (f"p{100 * q:g}" if q is not None else "quantile")
                  + " of the final error (robust mode); settle 95% semi-axes: of the ellipse "
                  "holding 95 % of the settle points, and the angle of its major axis from east")
-    lines.append(f"success {100 * summary['success_rate']:.1f} % (completed every hop and met "
-                 f"expect: on every hop onto a waypoint), completed "
+    tol = summary.get("tolerance")
+    wps = summary.get("waypoints") or []
+    if tol is not None and wps:
+        lines.append(f"waypoints (within {tol:g} m): first try measured / predicted, "
+                     "reached after corrections, corrections per run")
+        for w in wps:
+            name = f"W{w['waypoint']}" + (f" ({w['waypoint_label']})" if w["waypoint_label"]
+                                           else "")
+            hist = ", ".join(f"{n}: {c}" for n, c in w["corrections"].items())
+            lines.append(f"  {name} hop {w['hop']}: first try {_pct(w['first_try_rate'])} / "
+                         f"{_pct(w['predicted_first_try_rate'])}, reached "
+                         f"{_pct(w['reached_rate'])}, corrections {{{hist}}}")
+    tot = summary.get("totals") or {}
+    if tot.get("hops", {}).get("n"):
+        f = {k: tot[k] for k in ("hops", "delta_v", "control_effort", "time")}
+
+        def three(key, fmt, unit):
+            return " / ".join("-" if f[key][q] is None else format(f[key][q], fmt)
+                              for q in ("mean", "p95", "max")) + unit
+
+        lines.append(f"per completed run (mean / p95 / max): hops {three('hops', '.2f', '')}, "
+                     f"Δv {three('delta_v', '.2f', ' m/s')}, effort "
+                     f"{three('control_effort', '.3g', ' m²/s³')}, time "
+                     f"{three('time', '.1f', ' s')}")
+    within = "" if tol is None else f"ended every waypoint within {tol:g} m, "
+    lines.append(f"success {100 * summary['success_rate']:.1f} % (completed every hop, "
+                 f"{within}met expect: on every hop onto a waypoint), completed "
                  f"{100 * summary['completed_rate']:.1f} %")
     for why, n in summary["failures"].items():
         lines.append(f"  {n} run(s) failed: {why}")

@@ -145,7 +145,7 @@ _NUM = (int, float)
 _NUM_OR_NONE = (int, float, type(None))
 _VEC3 = "three numbers"
 _OPTIONAL = frozenset({"variant", "intermediate", "recording", "worst_run", "waypoint",
-                       "waypoint_label", "kind"})
+                       "waypoint_label", "kind", "tolerance", "waypoints", "totals"})
 _PLAN = {
     "mission": str, "gravity": _NUM, "recording": (str, type(None)),
     "hops": [{
@@ -169,6 +169,14 @@ _CAMPAIGN = {
     }],
     "success_rate": _NUM, "completed_rate": _NUM, "failures": dict,
     "worst_run": (dict, type(None)),
+    "tolerance": _NUM_OR_NONE,
+    "waypoints": [{
+        "waypoint": int, "hop": int, "waypoint_label": (str, type(None)),
+        "first_try_rate": _NUM_OR_NONE, "reached_rate": _NUM_OR_NONE,
+        "predicted_first_try_rate": _NUM_OR_NONE, "corrections": dict,
+    }],
+    "totals": {k: {"n": int, "mean": _NUM_OR_NONE, "p95": _NUM_OR_NONE, "max": _NUM_OR_NONE}
+               for k in ("hops", "delta_v", "control_effort", "time")},
 }
 _WORST = {"run": int, "seed": int, "completed": bool, "final_error": _NUM_OR_NONE,
           "failure": (str, type(None))}

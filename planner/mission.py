@@ -309,6 +309,13 @@ class PlannerConfig:
         that does not rest there says so (:mod:`hopmission.planner.reach`). None: the
         mission's ``expect: max_final_error``, else :data:`hopmission.planner.reach.TOLERANCE`
         with ``aim: compensate`` (with ``aim: waypoint``, no rest point is asked for).
+    replan : bool
+        Re-decide every hop from where the robot believes it rests, in every campaign run
+        (:mod:`hopmission.planner.policy`); ``plan`` always decides from there. Default False:
+        every campaign run flies the nominal plan's aims.
+    max_corrections : int
+        Extra hops toward a waypoint the robot rests farther than ``tolerance`` from, per
+        waypoint, >= 0 (default 0); a correction is a hop of its own kind (``correction``).
     """
 
     impact_angle: str | float = "auto"
@@ -321,6 +328,8 @@ class PlannerConfig:
     risk_quantile: float = 0.95
     approach: str = "direct"
     tolerance: float | None = None
+    replan: bool = False
+    max_corrections: int = 0
 
 
 @dataclass(frozen=True, eq=False)
@@ -1084,6 +1093,13 @@ def _int(**rng) -> Reader:
     return lambda ctx, v, p: _integer(ctx, v, p, **rng)
 
 
+def _bool(ctx, v, p) -> bool:
+    """``true`` or ``false``."""
+    if isinstance(v, ScalarNode) and v.tag == _BOOL:
+        return bool(_CONSTRUCTOR.construct_yaml_bool(v))
+    ctx.fail(p, _line(v), f"must be true or false, got {_describe(v)}")
+
+
 def _one_of(choices) -> Reader:
     """One of the words ``choices``."""
     return lambda ctx, v, p: _choice(ctx, v, p, choices)
@@ -1201,6 +1217,8 @@ SECTIONS: dict[str, _Section] = {
         _Key("risk_quantile", _num(lo=0, hi=1, lo_open=True, hi_open=True)),
         _Key("approach", _one_of(("direct", "auto"))),
         _Key("tolerance", _num(lo=0, lo_open=True, hi=1000)),
+        _Key("replan", _bool),
+        _Key("max_corrections", _int(lo=0, hi=20)),
     )),
     "expect": _Section(Expect, tuple(
         _Key(t.key, _int(lo=0) if t.integer else _num(lo=0)) for t in THRESHOLDS
@@ -1971,6 +1989,12 @@ def _mission(ctx: _Ctx, root: MappingNode, terrain_cache: dict) -> dict:
                  "robust needs planner.aim: compensate (the robust objective is the pinpoint "
                  "search's; with aim: waypoint only the impact angle is chosen, on the "
                  "predicted drift)")
+    if planner.max_corrections > 0 and planner.tolerance is None and planner.aim != "compensate" \
+            and (expect is None or expect.max_final_error is None):
+        ctx.fail("planner.max_corrections",
+                 ctx.line_of.get("planner.max_corrections", _line(root)),
+                 "needs a distance to correct to: set planner.tolerance (m), or "
+                 "expect: max_final_error, or planner.aim: compensate")
     if planner.approach == "auto":
         why = None
         if planner.aim != "compensate":

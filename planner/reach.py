@@ -124,7 +124,7 @@ def _reason(mission, h):
 
 def unreached(result) -> list[Unreached]:
     """Every waypoint a run of ``result`` rests farther from than its tolerance, in run and
-    hop order (the last hop onto each waypoint judges it)."""
+    hop order (the last hop onto each waypoint, a correction included, judges it)."""
     out = []
     for run in result.runs:
         m = run.mission
@@ -133,7 +133,7 @@ def unreached(result) -> list[Unreached]:
             continue
         last = {}
         for h in run.hops:
-            if h.kind == "waypoint":
+            if h.kind in ("waypoint", "correction"):
                 last[h.waypoint] = h
         for k, h in sorted(last.items()):
             if not (h.final_error > tol):

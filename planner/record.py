@@ -161,8 +161,9 @@ _PALETTE = np.array(
 _VIRIDIS = np.array(
     [[68, 1, 84], [59, 82, 139], [33, 145, 140], [94, 201, 98], [253, 231, 37]], dtype=float
 )
-_SITE = {"via": "via site", "route": "routed site"}
-"""Label of the landing point of a hop onto an intermediate site, by its kind."""
+_SITE = {"via": "via site", "route": "routed site", "correction": "correction"}
+"""Label of the landing point of a hop onto an intermediate site or of a correction, by its
+kind."""
 _CHOSEN = [230, 20, 20]
 _WAYPOINT = [235, 235, 235]
 _AIM = [255, 255, 255]

@@ -197,7 +197,7 @@ class HopRecord:
         The navigated flight (truth, estimate, covariance) of a mission with ``navigation:``.
     knowledge : hopmission.guidance.navigation.NavKnowledge or None
         The robot's knowledge at rest after the settle: the next hop starts from it.
-    kind : {"waypoint", "via", "route"}
+    kind : {"waypoint", "via", "route", "correction"}
         What the hop is for: onto its waypoint, onto the via site of an approach
         (:mod:`hopmission.planner.approach`), onto a site inserted by routing
         (:mod:`hopmission.planner.route`).
@@ -525,8 +525,11 @@ class RunTable:
 
 
 def run_success(kit_or_expect, table: RunTable):
-    """Runs that completed every hop and met every ``expect:`` threshold on every hop onto a
-    waypoint (bool array).
+    """Runs that completed every hop, ended every waypoint within the tolerance and met every
+    ``expect:`` threshold on every hop onto a waypoint (bool array).
+
+    A waypoint's final error is the one after its corrections (``end_error``, when the table
+    has it); the tolerance is the kit's (``planner.tolerance``, :func:`~.reach.tolerance`).
 
     The thresholds are the mission's, for its waypoints: a hop onto an approach's via site or
     a routed site is not judged by them (it must only be flown). Given only the ``Expect``
@@ -538,12 +541,16 @@ def run_success(kit_or_expect, table: RunTable):
     hops = getattr(kit_or_expect, "hops", None)
     onto = (np.ones(H, bool) if hops is None
             else np.array([not h.intermediate for h in hops], bool).reshape(H))
+    end = table.data.get("end_error")  # after the corrections, when the campaign keeps it
+    tol = getattr(kit_or_expect, "tolerance", None)
+    if tol is not None and end is not None:  # every waypoint ends within the tolerance
+        ok &= np.all(np.where(~onto, True, end <= tol), axis=1)
     if expect is not None:
         for t in THRESHOLDS:
             limit = getattr(expect, t.key)
             if limit is None:
                 continue
-            v = table.data[t.column]
+            v = table.data[t.column] if (t.column != "final_error" or end is None) else end
             if t.absolute:
                 v = np.abs(v)
             ok &= np.all(np.where(np.isnan(v) | ~onto, True, v <= limit), axis=1)
@@ -638,8 +645,14 @@ def campaign_summary(c: Campaign, recording=None, rows=False):
     level adds the completion and success rates, the last hop's final error, ``mission_stats``
     (miss, drift and final error over every hop of every run; the control effort and the
     mission time of each completed run) and the worst run (with its seed, to replay it): the
-    run whose worst hop onto a waypoint (not a via site) has the largest final error (``hop``,
-    ``final_error``), or a failed run if there is one.
+    run whose worst hop onto a waypoint (not a via site) has the largest final error after its
+    corrections (``hop``, ``final_error``), or a failed run if there is one. The closed loop
+    adds ``tolerance`` (m, or null), per waypoint ``waypoints`` (``waypoint``, ``hop``,
+    ``reached_rate`` after the corrections, ``first_try_rate``, the plan's
+    ``predicted_first_try_rate`` (:func:`predicted_first_try`; null in nominal mode), the
+    histogram ``corrections`` (number → runs), ``corrections_mean`` and ``final_error_end``) and
+    per completed run ``totals`` (``hops``, ``delta_v``, ``control_effort``, ``time``,
+    corrections included).
     Nothing in it depends on the number of workers.
     """
     t = c.table
@@ -690,15 +703,16 @@ def campaign_summary(c: Campaign, recording=None, rows=False):
         # the worst run is the one with the worst hop onto a waypoint (a via site's final error
         # is not the mission's; a failed run is worse than any)
         onto = np.array([not h.intermediate for h in c.nominal.hops])
-        fe = np.where(onto, d["final_error"], -np.inf)
+        fe = np.where(onto, d.get("end_error", d["final_error"]), -np.inf)  # after corrections
         per_run = np.max(fe, axis=1, initial=-np.inf, where=completed[:, None])
         j = int(np.argmax(np.where(completed, per_run, np.inf)))
         k = int(np.argmax(fe[j])) if completed[j] else None
         worst = {"run": int(t.runs[j]), "seed": int(t.seeds[j]),
                  "completed": bool(completed[j]), "hop": k,
-                 "final_error": None if k is None else float(d["final_error"][j, k]),
+                 "final_error": None if k is None else float(fe[j, k]),
                  "failure": t.failure[j] or None}
     disp = c.mission.dispersions or Dispersions()
+    waypoints, totals = _closed_loop(c, completed)
     out = {
         "mission": c.mission.name,
         "runs": int(R),
@@ -728,12 +742,71 @@ def campaign_summary(c: Campaign, recording=None, rows=False):
         },
         "worst_run": worst,
         "failures": _failure_counts(t.failure),
+        "tolerance": c.meta.get("tolerance"),
+        "waypoints": waypoints,
+        "totals": totals,
     }
     if c.meta.get("variant") is not None:
         out["variant"] = str(c.meta["variant"])  # the variant of the mission flown
     if rows:
         out["rows"] = [t.row(i) for i in range(R)]
     return out
+
+
+def predicted_first_try(choice, target, tol):
+    """The plan's probability that a hop rests within ``tol`` of ``target`` at the first try:
+    the fraction of its robust-mode dispersed outcomes (``choice.settle_samples``) that do;
+    None without them (nominal mode) or without a tolerance."""
+    S = getattr(choice, "settle_samples", None)
+    if S is None or tol is None or len(S) == 0:
+        return None
+    S = np.asarray(S, float)
+    return float(np.mean(np.hypot(S[:, 0] - target[0], S[:, 1] - target[1]) <= tol))
+
+
+def _closed_loop(c, completed):
+    """The campaign's per-waypoint figures and per-run totals (``waypoints``, ``totals``)."""
+    t = c.table
+    d = t.data
+    tol = c.meta.get("tolerance")
+    R = t.runs.size
+    zero = np.zeros(d["miss"].shape)
+    corr = d.get("corrections", zero)
+    end = d.get("end_error", d["final_error"])
+    waypoints = []
+    for k, h in enumerate(c.nominal.hops):
+        if h.kind != "waypoint":
+            continue
+        reached = t.hops_done > k
+        n = np.where(reached, corr[:, k], np.nan)
+        counts = np.unique(n[np.isfinite(n)].astype(int), return_counts=True)
+        waypoints.append({
+            "waypoint": int(h.waypoint),
+            "waypoint_label": h.waypoint_label,
+            "hop": k,
+            "reached_rate": None if tol is None or not R else float(np.mean(
+                np.where(reached, end[:, k] <= tol, False))),
+            "first_try_rate": None if tol is None or not R else float(np.mean(
+                np.where(reached, d["final_error"][:, k] <= tol, False))),
+            "predicted_first_try_rate": predicted_first_try(h.choice, h.target, tol),
+            "corrections": {str(int(a)): int(b) for a, b in zip(*counts, strict=True)},
+            "corrections_mean": _mean(n),
+            "final_error_end": _stats(end[:, k]),
+        })
+    hops = t.hops_done + np.nansum(corr, axis=1)
+    extra = {key: np.nansum(d.get(f"correction_{key}", zero), axis=1)
+             for key in ("delta_v", "effort", "time")}
+    H = d["miss"].shape[1]
+    end_time = (d["settle_time"][:, H - 1] + extra["time"]) if H else np.zeros(R)
+    totals = {
+        "hops": _stats(np.where(completed, hops, np.nan)),
+        "delta_v": _stats(np.where(completed, np.nansum(d["delta_v"], axis=1)
+                                   + extra["delta_v"], np.nan)),
+        "control_effort": _stats(np.where(completed, np.nansum(d["control_effort"], axis=1)
+                                          + extra["effort"], np.nan)),
+        "time": _stats(np.where(completed, end_time, np.nan)),
+    }
+    return waypoints, totals
 
 
 def _nav_stats(d, k):

@@ -56,8 +56,8 @@ def map_raise(start, aim, eps_before, eps):
     ----------
     start : ndarray, shape (N, 3)
         The runs' starts (m).
-    aim : array_like, shape (3,)
-        The hop's aim (m).
+    aim : array_like, shape (3,) or (N, 3)
+        The hop's aim, or each run's (m).
     eps_before, eps : ndarray, shape (N,)
         The raise under each run's start and around its landing (m).
 
@@ -68,7 +68,8 @@ def map_raise(start, aim, eps_before, eps):
         :func:`hopmission.guidance.batch.fly_batch`.
     """
     sx, sy = start[:, 0], start[:, 1]
-    ux, uy = aim[0] - sx, aim[1] - sy
+    aim = np.asarray(aim, dtype=float)
+    ux, uy = aim[..., 0] - sx, aim[..., 1] - sy
     n2 = np.maximum(ux * ux + uy * uy, 1e-12)
 
     def offset(runs, x, y):

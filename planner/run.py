@@ -40,6 +40,8 @@ from .bounce import settle
 from .choose import choose_impact_angle
 from .errors import MissionError
 from .mission import Mission
+from .policy import correction_choice
+from .reach import tolerance
 from .results import Event, HopRecord, MissionResult, VariantRun, hop_events
 from .route import plan_route
 from .workers import using
@@ -258,7 +260,41 @@ def _run_one(m: Mission, label, rng, progress, plan_navigation=None):
                 samples = samples + ((pos if know is None else know.position)
                                      - h.choice.predicted.settle)
             t = h.settle_time
+        for h in _corrections(m, wp, w, hops, label, rng, plan_navigation, progress):
+            hops.append(h)
+            events.extend(hop_events(h))
+            pos, know, t = h.settle, h.knowledge, h.settle_time
+            samples = known = None  # a correction's choice is nominal: no outcomes to carry
     return VariantRun(label=label, mission=m, hops=tuple(hops), events=tuple(events))
+
+
+def _corrections(m, wp, w, hops, label, rng, plan_navigation, progress):
+    """The correction hops toward waypoint ``w`` after its hop (``planner.max_corrections``):
+    while the robot believes it rests farther than the tolerance from it, one more hop toward
+    it, chosen in full from there (:func:`hopmission.planner.policy.correction_choice`).
+    Yields their records; a correction that cannot be flown ends the corrections."""
+    tol = tolerance(m)
+    if m.planner.max_corrections <= 0 or tol is None:
+        return
+    target = np.asarray(wp.position, float)
+    h = hops[-1]
+    for _ in range(m.planner.max_corrections):
+        rest = h.settle if h.knowledge is None else h.knowledge.position
+        if not np.hypot(rest[0] - target[0], rest[1] - target[1]) > tol:
+            return
+        k = len(hops)
+        if progress is not None:
+            progress(f"{m.name}{'' if label is None else ' [' + label + ']'}: hop {k} "
+                     f"corrects toward waypoints[{w}]")
+        try:
+            choice = correction_choice(m, rest, target, f"hop {k}")
+            h = fly_leg(m, h.settle, target, index=k, waypoint=w, fixed_angle=None,
+                        intermediate=False, t_launch=h.settle_time, rng=rng, variant=label,
+                        choice=choice, knowledge=h.knowledge, plan_navigation=plan_navigation,
+                        kind="correction", waypoint_label=wp.label)
+        except InfeasibleHop:
+            return  # the waypoint stays missed: the plan says so (planner.reach)
+        yield h
 
 
 def run_mission(mission: Mission, seed=None, progress=None, *,

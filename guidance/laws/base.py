@@ -22,9 +22,15 @@ A law (subclass :class:`Law`) has
     ``law(t, r, v)`` returns the same as a :class:`Command` (provided by :class:`Law`).
 ``reset()``
     Forget the warm starts (caches that do not change the command), at the start of a flight.
-``batched(n) -> BatchedLaw``
+``batched(n, moves=None) -> BatchedLaw``
     The same law over ``n`` runs at once (:class:`BatchedLaw`), for
     :func:`~hopmission.guidance.batch.fly_batch`. A law without it is flown run by run.
+    With :class:`Moves`, run ``j`` flies the law moved rigidly (:meth:`Law.moved`): a policy
+    that re-aims each run flies one law in one batch.
+``moved(rotation, shift) -> Law``
+    The same law turned by ``rotation`` (rad) about the vertical through its aim and shifted by
+    ``shift`` (m): the equations of motion (eq. 1: gravity vertical, thrust lateral) do not
+    change under such a move, so the moved law flies the moved hop.
 
 A law's scalar and batched forms live side by side in the law's module and do the same
 arithmetic (a batched run equals the scalar flight to the integration tolerance).
@@ -32,9 +38,13 @@ arithmetic (a batched run equals the scalar flight to the integration tolerance)
 
 from __future__ import annotations
 
+import math
+from dataclasses import dataclass
 from typing import NamedTuple
 
-__all__ = ["Command", "Law", "BatchedLaw", "default_time_floor"]
+import numpy as np
+
+__all__ = ["Command", "Law", "BatchedLaw", "Moves", "moved_heading", "default_time_floor"]
 
 
 class Command(NamedTuple):
@@ -51,6 +61,67 @@ class Command(NamedTuple):
 def default_time_floor(t_f):
     """Terminal floor on the time to go in the gains: ``max(0.02 s, 0.02 t_f)`` (s)."""
     return max(0.02, 0.02 * float(t_f))
+
+
+@dataclass(frozen=True, eq=False)
+class Moves:
+    """Rigid moves of a hop, one per run: turned about the vertical through the aim, shifted.
+
+    Attributes
+    ----------
+    rotation : ndarray, shape (n,)
+        Turn of run ``j``'s hop about the vertical through the law's aim (rad, counter-clockwise
+        seen from above): its heading is the law's plus ``rotation[j]``.
+    shift : ndarray, shape (n, 3)
+        Shift of run ``j``'s hop after the turn (m): its aim is the law's plus ``shift[j]``.
+    """
+
+    rotation: np.ndarray
+    shift: np.ndarray
+
+    def __post_init__(self):
+        rot = np.atleast_1d(np.asarray(self.rotation, dtype=float))
+        sh = np.atleast_2d(np.asarray(self.shift, dtype=float))
+        if rot.ndim != 1 or sh.shape != (rot.size, 3):
+            raise ValueError(f"Moves: rotation (n,) and shift (n, 3), got {rot.shape} and "
+                             f"{sh.shape}")
+        if not (np.all(np.isfinite(rot)) and np.all(np.isfinite(sh))):
+            raise ValueError("Moves: rotation and shift must be finite")
+        object.__setattr__(self, "rotation", rot)
+        object.__setattr__(self, "shift", sh)
+
+    @property
+    def n(self):
+        """Number of runs."""
+        return int(self.rotation.size)
+
+    def point(self, p, pivot):
+        """Where each run's move takes the point ``p`` (3,), turned about ``pivot`` (3,):
+        shape (n, 3) (m)."""
+        d = np.asarray(p, float) - np.asarray(pivot, float)
+        c, s = np.cos(self.rotation), np.sin(self.rotation)
+        out = np.empty((self.n, 3))
+        out[:, 0] = c * d[0] - s * d[1]
+        out[:, 1] = s * d[0] + c * d[1]
+        out[:, 2] = d[2]
+        return out + np.asarray(pivot, float) + self.shift
+
+    def take(self, rows):
+        """The moves of runs ``rows``."""
+        return Moves(self.rotation[rows], self.shift[rows])
+
+    def tile(self, k):
+        """The moves repeated ``k`` times (rows ``j + i n`` are run ``j``'s)."""
+        return Moves(np.tile(self.rotation, k), np.tile(self.shift, (k, 1)))
+
+    def one(self, j):
+        """Run ``j``'s ``(rotation, shift)``."""
+        return float(self.rotation[j]), self.shift[j].copy()
+
+
+def moved_heading(heading, rotation):
+    """A heading turned by ``rotation``, in (-π, π] (rad)."""
+    return math.remainder(float(heading) + float(rotation), 2.0 * math.pi)
 
 
 class Law:
@@ -71,9 +142,14 @@ class Law:
     def reset(self):
         """Forget the warm starts (called at the start of a flight)."""
 
-    def batched(self, n):
-        """The law over ``n`` runs at once (:class:`BatchedLaw`)."""
+    def batched(self, n, moves=None):
+        """The law over ``n`` runs at once (:class:`BatchedLaw`), each moved by ``moves``."""
         raise NotImplementedError(f"{type(self).__name__} has no batched form")
+
+    def moved(self, rotation, shift):
+        """This law turned by ``rotation`` (rad) about the vertical through its aim, then
+        shifted by ``shift`` (m) (see :class:`Moves`)."""
+        raise NotImplementedError(f"{type(self).__name__} cannot be moved")
 
 
 class BatchedLaw:

@@ -40,7 +40,7 @@ from ..time_to_go import (
     min_effort_root_batch,
     min_effort_time_to_go,
 )
-from .base import BatchedLaw, Law
+from .base import BatchedLaw, Law, moved_heading
 
 __all__ = ["GenexLaw", "BatchedGenexLaw", "prepare_min_effort", "prepare_range"]
 
@@ -123,9 +123,16 @@ class GenexLaw(Law):
         """Forget the warm start of the time to go (called at the start of a flight)."""
         self._T = None
 
-    def batched(self, n):
-        """This law over ``n`` runs (:class:`BatchedGenexLaw`)."""
-        return BatchedGenexLaw(self, n)
+    def batched(self, n, moves=None):
+        """This law over ``n`` runs (:class:`BatchedGenexLaw`), each moved by ``moves``."""
+        return BatchedGenexLaw(self, n, moves)
+
+    def moved(self, rotation, shift):
+        """This law turned by ``rotation`` (rad) about the vertical through its aim, then
+        shifted by ``shift`` (m): aim and heading moved (:class:`~.base.Moves`)."""
+        return GenexLaw(self.aim + np.asarray(shift, float), self.gamma_f,
+                        moved_heading(self.heading, rotation), self.g, self.n, self.time_to_go,
+                        self.gravity_compensation, self.t_floor)
 
     def final_velocity(self, r, v):
         """Desired final velocity: along ``(γ_f, ψ)``, speed from energy at the aim (m/s)."""
@@ -181,11 +188,32 @@ class GenexLaw(Law):
 
 
 class BatchedGenexLaw(BatchedLaw):
-    """:class:`GenexLaw` over ``n`` runs: the same terms on arrays, a warm start per run."""
+    """:class:`GenexLaw` over ``n`` runs: the same terms on arrays, a warm start per run.
 
-    def __init__(self, law: GenexLaw, n):
+    With ``moves`` (:class:`~.base.Moves`) run ``j`` flies the law moved by its move: its own
+    aim, final direction and hop plane, the same arithmetic as :meth:`GenexLaw.moved`'s law.
+    """
+
+    def __init__(self, law: GenexLaw, n, moves=None):
         self.law = law
         self.T = np.full(n, np.nan)  # the warm start of the time to go, one per run
+        self.moves = moves
+        if moves is not None:
+            if moves.n != n:
+                raise ValueError(f"{moves.n} moves for {n} runs")
+            heads = [moved_heading(law.heading, r) for r in moves.rotation.tolist()]
+            self.aims = law.aim + moves.shift  # (n, 3)
+            self.dirs = np.array([direction(law.gamma_f, h).tolist() for h in heads])
+            self.lxy = np.array([[-math.sin(h), math.cos(h)] for h in heads])
+
+    def frame(self, idx):
+        """``(aim x, y, z, final direction x, y, z, lateral x, y)`` of runs ``idx``: floats
+        without moves, else arrays."""
+        law = self.law
+        if self.moves is None:
+            return (*law._aim, *law._dir, law._lx, law._ly)
+        a, d, lxy = self.aims[idx], self.dirs[idx], self.lxy[idx]
+        return a[:, 0], a[:, 1], a[:, 2], d[:, 0], d[:, 1], d[:, 2], lxy[:, 0], lxy[:, 1]
 
     def cache(self, idx):
         return self.T[idx].copy()
@@ -199,13 +227,12 @@ class BatchedGenexLaw(BatchedLaw):
     def time_to_go(self, idx, x, y, z, vx, vy, vz):
         """:meth:`GenexLaw.time_to_go_at` per run (warm-started from each run's last root)."""
         law = self.law
-        ax, ay, az = law._aim
+        ax, ay, az, fx, fy, fz, _, _ = self.frame(idx)
         dx, dy, dz = ax - x, ay - y, az - z
         V2 = vx * vx + vy * vy + vz * vz
         if law.time_to_go == "range":
             return np.sqrt((dx * dx + dy * dy + dz * dz) / V2)
         Vf = np.sqrt(np.maximum(V2 - 2.0 * law.g * dz, 0.0))
-        fx, fy, fz = law._dir
         wx, wy, wz = Vf * fx - vx, Vf * fy - vy, Vf * fz - vz
         p = effort_quartic((dx, dy, dz), (vx, vy, vz), (wx, wy, wz), law._gc, law.n)
         res = min_effort_root_batch(p, self.T[idx])
@@ -213,24 +240,27 @@ class BatchedGenexLaw(BatchedLaw):
         if lost.size:  # first call, or lost the root: solve the quartic outright
             r = np.stack([x[lost], y[lost], z[lost]], axis=1)
             v = np.stack([vx[lost], vy[lost], vz[lost]], axis=1)
-            vf = Vf[lost, None] * np.array(law._dir)
-            res[lost] = min_effort_time_to_go(r, v, np.array(law._aim), vf, law._gc, law.n)
+            if self.moves is None:
+                aim, vf = np.array(law._aim), Vf[lost, None] * np.array(law._dir)
+            else:
+                rows = idx[lost]
+                aim, vf = self.aims[rows], Vf[lost, None] * self.dirs[rows]
+            res[lost] = min_effort_time_to_go(r, v, aim, vf, law._gc, law.n)
         self.T[idx] = res
         return res
 
     def __call__(self, idx, t, x, y, z, vx, vy, vz):
         law = self.law
-        ax, ay, az = law._aim
+        ax, ay, az, fx, fy, fz, lx, ly = self.frame(idx)
         T = self.time_to_go(idx, x, y, z, vx, vy, vz)
         Tp = np.maximum(T, _T_MIN)
         r = np.where(T < law.t_floor, Tp / law.t_floor, 1.0)  # the gains at the floor
         V2 = vx * vx + vy * vy + vz * vz
         Vf = np.sqrt(np.maximum(V2 - 2.0 * law.g * (az - z), 0.0))
-        fx, fy, fz = law._dir
         ux, uy, uz = genex_components(ax - x, ay - y, az - z, vx, vy, vz, Vf * fx - vx,
                                       Vf * fy - vy, Vf * fz - vz, Tp, law._k1 * r * r,
                                       law._k2 * r, law._gc)
-        nx, ny, nz, hx, hy, hz = hop_frame_scalar(vx, vy, vz, law._lx, law._ly, np.sqrt)
+        nx, ny, nz, hx, hy, hz = hop_frame_scalar(vx, vy, vz, lx, ly, np.sqrt)
         dx, dy, dz = ax - x, ay - y, az - z
         on = dx * dx + dy * dy + dz * dz >= V2 * (law.t_floor * law.t_floor)  # else: coast
         return (np.where(on, ux * nx + uy * ny + uz * nz, 0.0),

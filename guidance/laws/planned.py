@@ -34,13 +34,14 @@ per run) are the same arithmetic, side by side.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
 
 from ..genex import gains
 from ..plan import HopPlan, plan_hop
-from .base import BatchedLaw, Law, default_time_floor
+from .base import BatchedLaw, Law, default_time_floor, moved_heading
 from .genex import GenexLaw
 
 __all__ = ["PlannedLaw", "BatchedPlannedLaw", "prepare", "PLAN_ACCEL_MARGIN"]
@@ -169,9 +170,22 @@ class PlannedLaw(Law):
         if self.fallback is not None:
             self.fallback.reset()
 
-    def batched(self, n):
-        """This law over ``n`` runs (:class:`BatchedPlannedLaw`)."""
-        return BatchedPlannedLaw(self, n)
+    def batched(self, n, moves=None):
+        """This law over ``n`` runs (:class:`BatchedPlannedLaw`), each moved by ``moves``."""
+        return BatchedPlannedLaw(self, n, moves)
+
+    def moved(self, rotation, shift):
+        """This law turned by ``rotation`` (rad) about the vertical through its aim, then
+        shifted by ``shift`` (m): the plan's start, aim and heading moved, its in-plane path
+        the same (:class:`~.base.Moves`)."""
+        p = self.plan
+        c, s = math.cos(rotation), math.sin(rotation)
+        d = p.start - p.aim
+        start = p.aim + np.asarray(shift, float) + np.array(
+            [c * d[0] - s * d[1], s * d[0] + c * d[1], d[2]])
+        plan = dataclasses.replace(p, start=start, aim=p.aim + np.asarray(shift, float),
+                                   heading=moved_heading(p.heading, rotation))
+        return PlannedLaw(plan, self.n, self.t_floor, self.fallback is not None)
 
     # -- planned state -------------------------------------------------------------------
     def planned(self, tau):
@@ -306,10 +320,12 @@ class BatchedPlannedLaw(BatchedLaw):
     """:class:`PlannedLaw` over ``n`` runs: the same terms on arrays, a warm start per run.
 
     Where a run's state leaves the plan, the batched GENEX fallback commands it, evaluation by
-    evaluation, as the scalar law does.
+    evaluation, as the scalar law does. With ``moves`` (:class:`~.base.Moves`) run ``j``
+    follows the plan moved by its move (the start and heading of :meth:`PlannedLaw.moved`'s
+    law).
     """
 
-    def __init__(self, law: PlannedLaw, n):
+    def __init__(self, law: PlannedLaw, n, moves=None):
         p = law.plan
         self.coef = np.ascontiguousarray(law._coef.transpose(0, 2, 1))  # (segments, 4, 5)
         self.inv_h = law._inv_h
@@ -325,8 +341,16 @@ class BatchedPlannedLaw(BatchedLaw):
         self.energy = law._energy
         self.vmin_ahead = np.array(law._vmin_ahead)
         self.max_offset = law._max_offset
-        self.fallback = None if law.fallback is None else law.fallback.batched(n)
+        self.fallback = None if law.fallback is None else law.fallback.batched(n, moves)
         self.px, self.pz, self.ptau = p.x, p.z, p.tau
+        self.moves = moves
+        if moves is not None:
+            if moves.n != n:
+                raise ValueError(f"{moves.n} moves for {n} runs")
+            o = moves.point(p.start, p.aim)
+            heads = np.array([moved_heading(p.heading, r) for r in moves.rotation.tolist()])
+            self.origins = o
+            self.cs = np.stack([np.cos(heads), np.sin(heads)], axis=1)
         # the scalar law's warm start, one per run
         self.tau_last = np.zeros(n)
         self.t_last = np.full(n, np.nan)
@@ -420,11 +444,15 @@ class BatchedPlannedLaw(BatchedLaw):
         return tau, state
 
     def __call__(self, idx, t, x, y, z, vx, vy, vz):
-        ch, sh = self.ch, self.sh
-        dx, dy = x - self.ox, y - self.oy
+        if self.moves is None:
+            ch, sh, ox, oy, oz = self.ch, self.sh, self.ox, self.oy, self.oz
+        else:
+            o, cs = self.origins[idx], self.cs[idx]
+            ch, sh, ox, oy, oz = cs[:, 0], cs[:, 1], o[:, 0], o[:, 1], o[:, 2]
+        dx, dy = x - ox, y - oy
         xi = dx * ch + dy * sh
         eta = -dx * sh + dy * ch
-        zeta = z - self.oz
+        zeta = z - oz
         tl, ta = self.t_last[idx], self.tau_last[idx]
         first = np.isnan(tl)
         guess = np.where(first, ta, np.clip(ta + (t - np.where(first, 0.0, tl)) / self.tf,

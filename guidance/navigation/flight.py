@@ -624,7 +624,7 @@ def _flights(core, thruster_elevation):
 def fly_navigated_runs(law, r0, v0, g, ground, nav_settings, rng=None, *, knowledge=None,
                        truth=False, t0=0.0, t_max=None, max_lateral_accel=None, height=None,
                        thrust_scale=None, reference=False, thruster_elevation=None,
-                       record=False, ground_offset=None):
+                       record=False, ground_offset=None, moves=None):
     """Fly ``M`` runs of one hop on their estimated states, keeping what a campaign needs.
 
     The same flight as :func:`fly_navigated_batch` (one loop), without the histories: the
@@ -642,6 +642,9 @@ def fly_navigated_runs(law, r0, v0, g, ground, nav_settings, rng=None, *, knowle
     record : bool, optional
         Also keep the histories: the result's ``flights``, as :func:`fly_navigated_batch`
         returns them (the same loop, the same numbers).
+    moves : hopmission.guidance.laws.base.Moves, optional
+        Run ``i`` flies the (one) law moved by its move, as
+        :func:`hopmission.guidance.batch.fly_batch` does.
     knowledge : tuple of ndarray, optional
         ``(X (M, 15), P (M, 15, 15), E (M, 9))``: estimates, covariances and true sensor
         errors at launch (:func:`initial_knowledge_batch`); default drawn at ``r0``.
@@ -653,7 +656,7 @@ def fly_navigated_runs(law, r0, v0, g, ground, nav_settings, rng=None, *, knowle
     core = _fly(law, r0, v0, g, ground, nav_settings, rng, knowledge=knowledge, truth=truth,
                 t0=t0, t_max=t_max, max_lateral_accel=max_lateral_accel, height=height,
                 thrust_scale=thrust_scale, history=record, reference=reference,
-                ground_offset=ground_offset)
+                ground_offset=ground_offset, moves=moves)
     if not record:
         return core.batch
     return dataclasses.replace(core.batch, flights=tuple(_flights(core, thruster_elevation)))
@@ -679,7 +682,7 @@ def _lateral(u, v):
 
 def _fly(law, r0, v0, g, ground, nav_settings, rng, *, knowledge, truth, t0, t_max,
          max_lateral_accel, height, thrust_scale, history, reference=False,
-         ground_offset=None):
+         ground_offset=None, moves=None):
     """The navigated loop of :func:`fly_navigated_batch` and :func:`fly_navigated_runs`.
 
     With ``reference`` the same launches are also flown on the true state, as extra rows of
@@ -715,13 +718,19 @@ def _fly(law, r0, v0, g, ground, nav_settings, rng, *, knowledge, truth, t0, t_m
     M = len(r0)
     nv = M0 if navigated else 0  # rows 0..nv-1 are navigated, the others fly on the truth
     batched = None  # one law over the runs: its batched form when it has one
-    if not isinstance(law, list | tuple) and M > 1:
+    if moves is not None:  # one law moved per run (the reference rows: the same moves)
+        if isinstance(law, list | tuple) or moves.n != M0:
+            raise ValueError("moves need one law and one move per run")
+        moves = moves.tile(M // M0)
+    if not isinstance(law, list | tuple) and (M > 1 or moves is not None):
         try:
-            batched = law.batched(M)
+            batched = law.batched(M) if moves is None else law.batched(M, moves)
         except (AttributeError, NotImplementedError):
             batched = None
     if isinstance(law, list | tuple):
         laws = list(law)
+    elif moves is not None:  # each run's law as flown (the histories and the lateral axes)
+        laws = [law.moved(*moves.one(i)) for i in range(M)]
     else:
         laws = [law] * M if batched is not None else [law] + [_own(law) for _ in range(M - 1)]
     for lw in laws[:1] if batched is not None else laws:
@@ -742,6 +751,7 @@ def _fly(law, r0, v0, g, ground, nav_settings, rng, *, knowledge, truth, t0, t_m
     dt = 1.0 / s.imu.rate
     lx = [-math.sin(float(lw.heading)) for lw in laws]
     ly = [math.cos(float(lw.heading)) for lw in laws]
+    lxa, lya = np.array(lx), np.array(ly)
     cmds = _commands(laws) if batched is None else None
     a_max = None if max_lateral_accel is None else float(max_lateral_accel)
 
@@ -903,7 +913,11 @@ def _fly(law, r0, v0, g, ground, nav_settings, rng, *, knowledge, truth, t0, t_m
                 m = np.hypot(uv, uh)
                 sc = np.where(m > a_max, a_max / np.where(m > 0.0, m, 1.0), 1.0)
                 uv, uh = uv * sc, uh * sc
-            nvx, nvy, nvz, nhx, nhy, nhz = hop_frame_scalar(*xe[:, 3:6].T, lx[0], ly[0], np.sqrt)
+            if moves is None:
+                lxs, lys = lx[0], ly[0]
+            else:
+                lxs, lys = lxa[every[sel]], lya[every[sel]]
+            nvx, nvy, nvz, nhx, nhy, nhz = hop_frame_scalar(*xe[:, 3:6].T, lxs, lys, np.sqrt)
             c[sel] = np.column_stack([uv * nvx + uh * nhx, uv * nvy + uh * nhy,
                                       uv * nvz + uh * nhz])
             t_go[sel] = tg
