@@ -308,7 +308,9 @@ def fly_batch(
     if record:
         for i in range(N):
             if flights[i] is None:
-                flights[i] = _flight_of(i, hist, fun, law_of(i), status[i], nfev[i],
+                steps = hist if any(np.any(idx == i) for idx, _, _ in hist) else [
+                    (np.array([i]), np.array([float(t0)]), out_y[i:i + 1].copy())]  # unflown
+                flights[i] = _flight_of(i, steps, fun, law_of(i), status[i], nfev[i],
                                         thruster_elevation)
                 umax[i] = flights[i].max_lateral_accel  # the same samples, one number
     return BatchFlight(

@@ -532,6 +532,19 @@ def settle(terrain: Terrain, r_land, v_land, g, settings=None, *, label="hop", h
     )
 
 
+def rest_point(terrain: Terrain, chain, raise_=0.0) -> np.ndarray:
+    """Where the robot rests after ``chain`` (a :class:`Bounces` or a row of
+    :class:`SettleBatch`): its settle point, put on the ground (``terrain`` raised by
+    ``raise_``, m) when it settled at its landing point without bouncing -- the flight's contact
+    is located to its event tolerance, a nanometre above or below, and the next hop must start
+    on the ground; a bounced chain's contact is exact and kept as it is."""
+    st = np.asarray(chain.settle, dtype=float)
+    if int(chain.bounces) == 0:
+        z = float(terrain.height(st[:1], st[1:2])[0]) + float(raise_)
+        st = np.array([st[0], st[1], z])
+    return st
+
+
 def settle_ends(terrain: Terrain, r_land, v_land, g, settings: BounceSettings, *, label="hop",
                 heading=None, restitution_shift=0.0):
     """``(landing point, settle point)`` of :func:`settle` as tuples of floats, without the

@@ -67,7 +67,7 @@ from hopmission.guidance.navigation.flight import (
     settle_knowledge_batch,
 )
 
-from .bounce import settle, settle_many
+from .bounce import rest_point, settle, settle_many
 from .errors import MissionError, TerrainExit
 from .mission import Dispersions, Mission
 from .policy import cell_centre, correction_cell, correction_choice, redecide
@@ -225,6 +225,9 @@ def _kit(mission: Mission, nominal):
                 mission=dataclasses.replace(mission, navigation=None, variants=()))
 
 
+CORRECTION_OFFSET = 0.5
+"""A correction is re-aimed from a run's own start within this fraction of the hop's length of
+its cell's centre (a cell spans about a quarter of the distance to the waypoint)."""
 CORRECTION_STREAM = 0x636F72
 """Second key of a run's stream of correction draws (:func:`correction_rng`)."""
 CORRECTION_FIGURES = ("corrections", "end_error", "correction_delta_v", "correction_effort",
@@ -236,9 +239,9 @@ error without corrections) and the corrections' Δv (m/s), effort (m²/s³) and 
 
 def correction_rng(seed):
     """The generator of run ``seed``'s correction draws: ``SeedSequence([seed,
-    CORRECTION_STREAM])``, :data:`DRAWS_PER_HOP` normals and one terrain-height normal per
-    correction, in the order the corrections are flown (the dispersion draws' layout is
-    unchanged)."""
+    CORRECTION_STREAM])``, :data:`DRAWS_PER_HOP` normals per correction, in the order the
+    corrections are flown (the dispersion draws' layout is unchanged). A correction lands on
+    the ground the run rests on: the map's error there is the one of its last landing."""
     return np.random.default_rng(np.random.SeedSequence([int(seed), CORRECTION_STREAM]))
 
 
@@ -257,11 +260,11 @@ class _Group:
     nav: object = None  # (ok rows, Xs, Ps, errors) of the knowledge at rest
 
 
-def _fly_group(kit, law, rows, pos, know, gens, z, zt, eps, t_mission, *, aim, target,
-               gamma_f, speed, label, moves=None, record=False):
+def _fly_group(kit, law, rows, pos, know, gens, z, landing_raise, eps, t_mission, *, aim,
+               target, gamma_f, speed, label, moves=None, record=False):
     """Launch, fly and settle one hop for the runs ``rows`` (all with ``law``, each moved by
-    ``moves``): the dispersions ``z`` (rows, 5) and terrain-height draws ``zt`` (rows,), the
-    map error ``eps`` under each start. ``aim`` (rows, 3) is each run's aim."""
+    ``moves``): the dispersions ``z`` (rows, 5), the map error ``landing_raise`` (rows,) (m)
+    around each landing and ``eps`` under each start. ``aim`` (rows, 3) is each run's aim."""
     d = kit.dispersions
     gi = kit.robot.launch_angle
     a_max = kit.robot.max_lateral_accel
@@ -280,7 +283,7 @@ def _fly_group(kit, law, rows, pos, know, gens, z, zt, eps, t_mission, *, aim, t
     scale = np.maximum(1.0 + d.thrust_scale * z[:, 4], 0.05)
     lift = None
     if d.terrain_height > 0.0:
-        lift = map_raise(start, aim, eps[rows], d.terrain_height * zt)
+        lift = map_raise(start, aim, eps[rows], landing_raise)
     if nav is None:
         bf = fly_batch(law, start, v0, kit.g, height, ground=terrain.ground(),
                        ground_offset=lift, thrust_scale=scale, max_lateral_accel=a_max,
@@ -410,7 +413,8 @@ def fly_runs(kit: _Kit, runs, seeds, record=False):
                           g=kit.g, terrain=terrain, bounce=kit.bounce,
                           compensate=kit.compensate, label=label)
             moves, aim = rd.moves, rd.aim
-        grp = _fly_group(kit, law, idx, pos, know, gens, Z[idx, k], ZT[idx, k], eps,
+        grp = _fly_group(kit, law, idx, pos, know, gens, Z[idx, k],
+                         d.terrain_height * ZT[idx, k], eps,
                          t_mission, aim=aim, target=h.target, gamma_f=h.gamma_f,
                          speed=h.speed, label=label, moves=moves, record=record)
         _keep(kit, table, grp, k, pos, eps, know, t_mission, alive)
@@ -449,7 +453,7 @@ def _keep(kit, table, grp, k, pos, eps, know, t_mission, alive):
         table.put(j, k, fig)
         table.data["end_error"][j, k] = fig["final_error"]
         t_mission[j] += fig["flight_time"] + float(ch.duration)
-        pos[j] = ch.settle
+        pos[j] = rest_point(kit.terrain, ch, raise_)
         eps[j] = raise_
     if grp.nav is not None:
         sel, Xs, Ps, E = grp.nav
@@ -471,10 +475,7 @@ def _correct(kit, table, k, h, pos, eps, know, gens, corr, t_mission, alive, rec
         idx, believed = idx[off], believed[off]
         if idx.size == 0:
             return
-        draws = {}
-        for j in idx.tolist():
-            g = corr[j]
-            draws[j] = (g.standard_normal(DRAWS_PER_HOP), g.standard_normal())
+        draws = {j: corr[j].standard_normal(DRAWS_PER_HOP) for j in idx.tolist()}
         ring, sector = correction_cell(believed, w)
         label = f"hop {k} correction {c + 1}"
         cells = {}
@@ -490,14 +491,16 @@ def _correct(kit, table, k, h, pos, eps, know, gens, corr, t_mission, alive, rec
                               kit.g, speed=choice.launch_speed,
                               time_to_go=kit.guidance.time_to_go, order=kit.guidance.order,
                               max_lateral_accel=kit.robot.max_lateral_accel, plan=choice.plan)
-            rd = redecide(believed[members], start=centre, aim=choice.aim,
-                          target=choice.predicted.settle,
+            b = believed[members]
+            rd = redecide(b, start=centre, aim=choice.aim, target=choice.predicted.settle,
+                          offset=b[:, 2] - kit.terrain.height(b[:, 0], b[:, 1]),
+                          max_offset=CORRECTION_OFFSET,
                           gamma_i=kit.robot.launch_angle, gamma_f=choice.gamma_f,
                           speed=choice.launch_speed, g=kit.g, terrain=kit.terrain,
                           bounce=kit.bounce, compensate=True, label=label)
-            z = np.array([draws[j][0] for j in rows.tolist()])
-            zt = np.array([draws[j][1] for j in rows.tolist()])
-            grp = _fly_group(kit, law, rows, pos, know, gens, z, zt, eps, t_mission,
+            z = np.array([draws[j] for j in rows.tolist()])
+            # a correction lands on the ground the run rests on: the map's error there
+            grp = _fly_group(kit, law, rows, pos, know, gens, z, eps[rows], eps, t_mission,
                              aim=rd.aim, target=w, gamma_f=choice.gamma_f,
                              speed=choice.launch_speed, label=label, moves=rd.moves,
                              record=record)
@@ -517,7 +520,7 @@ def _correct(kit, table, k, h, pos, eps, know, gens, corr, t_mission, alive, rec
                 span = fig["flight_time"] + float(chain.duration)
                 data["correction_time"][j, k] += span
                 t_mission[j] += span
-                pos[j] = chain.settle
+                pos[j] = rest_point(kit.terrain, chain, raise_)
                 eps[j] = raise_
                 if record:
                     hop = _Hop(index=-1, waypoint=h.waypoint, intermediate=False,

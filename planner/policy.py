@@ -106,7 +106,8 @@ def _bearing(a, b):
 
 
 def redecide(believed, *, start, aim, target, gamma_i, gamma_f, speed, g, terrain, bounce,
-             compensate=True, label="hop") -> Redecision:
+             compensate=True, turn=False, offset=None, max_offset=None,
+             label="hop") -> Redecision:
     """Re-decide one hop for ``n`` runs resting at ``believed`` (see the module).
 
     Parameters
@@ -128,7 +129,17 @@ def redecide(believed, *, start, aim, target, gamma_i, gamma_f, speed, g, terrai
     bounce : BounceSettings
     compensate : bool, optional
         Move the aim to put the predicted settle point on the target (``aim: compensate``);
-        else the aim stays the nominal one (only the heading is re-decided).
+        else the aim stays the nominal one.
+    turn : bool, optional
+        Turn the hop plane about the aim's vertical to pass through each run's start (a
+        correction, chosen from its cell's centre); default the nominal plane.
+    offset : ndarray, shape (n,), optional
+        The known error of the map under each run (m): the true ground is the map raised by
+        it around the run's landing (a correction lands on the ground the run rests on,
+        ``believed z − map height`` there). Default 0.
+    max_offset : float, optional
+        The aim is re-decided only for runs starting within this fraction of the hop's length
+        of ``start`` (default :data:`MAX_OFFSET`).
     label : str, optional
 
     Returns
@@ -143,10 +154,14 @@ def redecide(believed, *, start, aim, target, gamma_i, gamma_f, speed, g, terrai
     psi0 = math.atan2(aim[1] - start[1], aim[0] - start[0])
     length = math.hypot(aim[0] - start[0], aim[1] - start[1])
     height = terrain.height
+    off = np.zeros(n) if offset is None else np.asarray(offset, float)
+    lift = np.stack([np.zeros(n), np.zeros(n), off], axis=1)
 
     def predict(a):
-        """Predicted settle points (n, 3) of landings at ``a`` from ``b``, nan where failed."""
-        psi = np.full(n, psi0)  # the nominal plane (see the module)
+        """Predicted settle points (n, 3) of landings at ``a`` (on the true ground) from
+        ``b``, nan where failed."""
+        # the nominal plane (see the module), or turned to pass through each run's start
+        psi = _bearing(b, a) if turn else np.full(n, psi0)
         v2 = speed * speed - 2.0 * g * (a[:, 2] - b[:, 2])
         ok = v2 > 0.0
         v = np.sqrt(np.where(ok, v2, 0.0))
@@ -154,20 +169,21 @@ def redecide(believed, *, start, aim, target, gamma_i, gamma_f, speed, g, terrai
         vl = np.stack([v * c * np.cos(psi), v * c * np.sin(psi), v * math.sin(gamma_f)],
                       axis=1)
         vl[~ok] = (0.0, 0.0, -1.0)
-        sb = settle_many(terrain, a, vl, g, bounce, label=label, heading=psi)
+        sb = settle_many(terrain, a - lift, vl, g, bounce, label=label, heading=psi)
         out = np.where((sb.ok & ok)[:, None], sb.settle, np.nan)
         return out
 
     def on_ground(a):
         a = a.copy()
-        a[:, 2] = height(a[:, 0], a[:, 1])
+        a[:, 2] = height(a[:, 0], a[:, 1]) + off
         return a
 
-    fixed = np.tile(aim, (n, 1))
+    fixed = np.tile(aim, (n, 1)) + lift
     best = fixed.copy()
     # the re-aim's prediction holds near the nominal start: farther, the landing speed and
     # heading leave what the nominal choice weighed, and the aim stays
-    near = np.hypot(b[:, 0] - start[0], b[:, 1] - start[1]) <= MAX_OFFSET * length
+    near = np.hypot(b[:, 0] - start[0], b[:, 1] - start[1]) <= (
+        MAX_OFFSET if max_offset is None else max_offset) * length
     s = predict(fixed)
     err = np.hypot(s[:, 0] - target[0], s[:, 1] - target[1])
     best_err = np.where(np.isfinite(err), err, np.inf)
@@ -188,7 +204,9 @@ def redecide(believed, *, start, aim, target, gamma_i, gamma_f, speed, g, terrai
             better = err < best_err
             best[better], best_err[better] = a[better], err[better]
     psi = _bearing(b, best)
-    moves = Moves(np.zeros(n), best - aim)
+    rotation = (np.remainder(psi - psi0 + math.pi, 2.0 * math.pi) - math.pi) if turn \
+        else np.zeros(n)
+    moves = Moves(rotation, best - aim)
     return Redecision(moves=moves, aim=best, heading=psi,
                       predicted_error=np.where(np.isfinite(best_err), best_err, np.nan))
 

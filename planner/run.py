@@ -36,7 +36,7 @@ from hopmission.guidance.flight import (
 from hopmission.guidance.genex import predicted_effort
 from hopmission.guidance.navigation import fly_navigated, initial_knowledge, settle_knowledge
 
-from .bounce import settle
+from .bounce import rest_point, settle
 from .choose import choose_impact_angle
 from .errors import MissionError
 from .mission import Mission
@@ -254,7 +254,7 @@ def _run_one(m: Mission, label, rng, progress, plan_navigation=None):
                 raise InfeasibleHop(f"{where}: hop {k} cannot be flown: {reason}") from exc
             hops.append(h)
             events.extend(hop_events(h))
-            pos, know = h.settle, h.knowledge
+            pos, know = rest_point(m.terrain, h.bounces), h.knowledge
             samples, known = h.choice.settle_samples, h.choice.knowledge_samples
             if samples is not None:  # centred on where this run settled (as far as it knows)
                 samples = samples + ((pos if know is None else know.position)
@@ -263,7 +263,7 @@ def _run_one(m: Mission, label, rng, progress, plan_navigation=None):
         for h in _corrections(m, wp, w, hops, label, rng, plan_navigation, progress):
             hops.append(h)
             events.extend(hop_events(h))
-            pos, know, t = h.settle, h.knowledge, h.settle_time
+            pos, know, t = rest_point(m.terrain, h.bounces), h.knowledge, h.settle_time
             samples = known = None  # a correction's choice is nominal: no outcomes to carry
     return VariantRun(label=label, mission=m, hops=tuple(hops), events=tuple(events))
 
@@ -279,7 +279,8 @@ def _corrections(m, wp, w, hops, label, rng, plan_navigation, progress):
     target = np.asarray(wp.position, float)
     h = hops[-1]
     for _ in range(m.planner.max_corrections):
-        rest = h.settle if h.knowledge is None else h.knowledge.position
+        at = rest_point(m.terrain, h.bounces)  # where it rests; what it believes:
+        rest = at if h.knowledge is None else h.knowledge.position
         if not np.hypot(rest[0] - target[0], rest[1] - target[1]) > tol:
             return
         k = len(hops)
@@ -288,7 +289,7 @@ def _corrections(m, wp, w, hops, label, rng, plan_navigation, progress):
                      f"corrects toward waypoints[{w}]")
         try:
             choice = correction_choice(m, rest, target, f"hop {k}")
-            h = fly_leg(m, h.settle, target, index=k, waypoint=w, fixed_angle=None,
+            h = fly_leg(m, at, target, index=k, waypoint=w, fixed_angle=None,
                         intermediate=False, t_launch=h.settle_time, rng=rng, variant=label,
                         choice=choice, knowledge=h.knowledge, plan_navigation=plan_navigation,
                         kind="correction", waypoint_label=wp.label)
