@@ -56,9 +56,10 @@ def sections(quick=False):
             out[label] = _campaign(m, nominal, runs, replan, corr, tol)
         wp = [k for k, h in enumerate(nominal.hops) if h.kind == "waypoint"]
         lines += [f"### {name}", "",
-                  "| configuration | success | Δv per run m/s (× fixed) | hops per run | "
+                  "| configuration | every waypoint within the tolerance | success (and "
+                  "`expect:`) | failed runs | Δv per run m/s (× fixed) | hops per run | "
                   "hops/s per core | worst waypoint p95 end m |",
-                  "|---|---:|---:|---:|---:|---:|"]
+                  "|---|---:|---:|---:|---:|---:|---:|---:|"]
         dv0 = None
         for label, (c, secs) in out.items():
             s = c.summary()
@@ -68,8 +69,12 @@ def sections(quick=False):
             d = c.table.data
             hops = float(np.sum(c.table.hops_done) + np.nansum(d["corrections"]))
             worst = max(float(np.nanpercentile(d["end_error"][:, k], 95)) for k in wp)
-            lines.append(f"| {label} (tolerance {s['tolerance']:g} m) | "
-                         f"{100 * s['success_rate']:.1f} % | {dv:.2f} ({dv / dv0:.3f}×) | "
+            done = c.table.hops_done == len(nominal.hops)
+            within = np.mean(done & np.all(d["end_error"][:, wp] <= s["tolerance"], axis=1))
+            failed = sum(s["failures"].values())
+            lines.append(f"| {label} (tolerance {s['tolerance']:g} m) | {100 * within:.1f} % | "
+                         f"{100 * s['success_rate']:.1f} % | {failed} | "
+                         f"{dv:.2f} ({dv / dv0:.3f}×) | "
                          f"{t['hops']['mean']:.3f} | {hops / secs:,.0f} | {worst:.3f} |")
         lines += ["", "| waypoint (hop) | fixed p95 | re-decide p95 | corr. 1 m: p95 end, "
                   "first try meas. / pred., corrections mean | corr. 0.3 m: p95 end, first try "

@@ -161,9 +161,9 @@ _PALETTE = np.array(
 _VIRIDIS = np.array(
     [[68, 1, 84], [59, 82, 139], [33, 145, 140], [94, 201, 98], [253, 231, 37]], dtype=float
 )
-_SITE = {"via": "via site", "route": "routed site", "correction": "correction"}
-"""Label of the landing point of a hop onto an intermediate site or of a correction, by its
-kind."""
+_SITE = {"via": "via site", "route": "routed site"}
+"""Label of the landing point of a hop onto an intermediate site, by its kind (a correction
+lands on its waypoint, whose label is there)."""
 _CHOSEN = [230, 20, 20]
 _WAYPOINT = [235, 235, 235]
 _AIM = [255, 255, 255]
@@ -1694,9 +1694,22 @@ def _ellipse_points(e, n=65):
 def _campaign_markdown(summary):
     """The campaign's statistics as markdown: rates, worst run, failures, the per-hop table."""
     s = summary
+    tol = s.get("tolerance")
+    within = "" if tol is None else f", ended every waypoint within {tol:g} m"
     out = [f"## {s['mission']}: {s['runs']} runs, seed {s['seed']}", "",
-           f"**success {100 * s['success_rate']:.1f} %** (completed every hop and met "
+           f"**success {100 * s['success_rate']:.1f} %** (completed every hop{within} and met "
            f"`expect:`), completed {100 * s['completed_rate']:.1f} %", ""]
+    if tol is not None and s.get("waypoints"):
+        out += [f"**Waypoints** (within {tol:g} m; corrections: number → runs)", "",
+                "| waypoint | hop | first try | predicted | reached | corrections |",
+                "|---|---:|---:|---:|---:|---|"]
+        for w in s["waypoints"]:
+            rates = [w["first_try_rate"], w["predicted_first_try_rate"], w["reached_rate"]]
+            cells = ["-" if r is None else f"{100 * r:.1f} %" for r in rates]
+            hist = ", ".join(f"{n} → {c}" for n, c in w["corrections"].items())
+            out.append(f"| W{w['waypoint']} | {w['hop']} | " + " | ".join(cells)
+                       + f" | {hist} |")
+        out.append("")
     w = s.get("worst_run")
     if w is not None:
         what = (f"final error {w['final_error']:.3f} m" if w["completed"]

@@ -26,7 +26,7 @@ from .bounce import Bounces
 from .choose import ImpactChoice
 from .expect import THRESHOLDS
 from .mission import Dispersions, Mission
-from .reach import unreached
+from .reach import tolerance, unreached
 
 __all__ = [
     "HOP_FIGURES",
@@ -412,6 +412,9 @@ class MissionResult:
         in the raster's CRS (m). The other fields stay local. A dispersed campaign run
         replayed (``plan --seed``) carries ``"replay": true``, and ``"variant"`` (its label)
         when it is a run of one variant's campaign (``plan --variant L --seed S``).
+        Per hop onto a waypoint, ``predicted_first_try_rate``: the plan's probability that a
+        dispersed run rests within the tolerance at the first try (:func:`predicted_first_try`;
+        null in nominal mode and on the other hops).
         ``warnings``: one line per waypoint the plan does not reach within its tolerance
         (:func:`hopmission.planner.reach.unreached`), empty when every one is reached.
         """
@@ -423,6 +426,11 @@ class MissionResult:
             "variants": [r.label for r in self.runs if r.label is not None],
             "hops": [h.summary() for h in self.hops],
         }
+        tols = {id(h): tolerance(run.mission) for run in self.runs for h in run.hops}
+        for h, h_out in zip(self.hops, out["hops"], strict=True):
+            # what the plan predicts of a dispersed run's first try onto each waypoint
+            h_out["predicted_first_try_rate"] = predicted_first_try(
+                h.choice, h.target, tols[id(h)]) if h.kind == "waypoint" else None
         out["warnings"] = [u.text() for u in unreached(self)]
         if self.meta.get("replay"):
             out["replay"] = True
