@@ -8,10 +8,13 @@ campaigns with the same seeds: the fixed plan (every run flies the nominal aims)
 (``planner.replan: true``), and re-decision with ``planner.max_corrections: 2`` at tolerances
 1 m and 0.3 m. Per waypoint: the p95 of the final error at the first try and at the end, the
 measured first-try rate against the plan's prediction (the fraction of its robust-mode
-outcomes within the tolerance; the binomial σ of the measured rate beside it), the mean number
+outcomes within the tolerance; the binomial σ of the measured rate beside it, and how many σ
+of the difference the two are apart: ``√(p(1−p)(1/runs + 1/outcomes))`` at the predicted
+rate ``p``, kept within half an outcome of 0 and 1), the mean number
 of corrections; per campaign the success rate (every waypoint within the tolerance), the mean
 Δv per run against the fixed plan's, and the throughput (hops, corrections included, per
-second per core, the flying alone, one worker in this process).
+second per core, one worker in this process: the runs alone, and the whole campaign with its
+nominal plan).
 """
 
 from __future__ import annotations
@@ -50,7 +53,9 @@ def sections(quick=False):
              "measured (± 1 binomial σ) / predicted by the plan at the tolerance.", ""]
     for name in MISSIONS:
         m = load_mission(ROOT / "missions" / f"{name}.yaml")
+        t0 = time.perf_counter()
         nominal = pc._nominal(m)
+        plan_s = time.perf_counter() - t0
         out = {}
         for label, replan, corr, tol in CONFIGS:
             out[label] = _campaign(m, nominal, runs, replan, corr, tol)
@@ -58,7 +63,7 @@ def sections(quick=False):
         lines += [f"### {name}", "",
                   "| configuration | every waypoint within the tolerance | success (and "
                   "`expect:`) | failed runs | Δv per run m/s (× fixed) | hops per run | "
-                  "hops/s per core | worst waypoint p95 end m |",
+                  "hops/s per core (plan included) | worst waypoint p95 end m |",
                   "|---|---:|---:|---:|---:|---:|---:|---:|"]
         dv0 = None
         for label, (c, secs) in out.items():
@@ -75,7 +80,8 @@ def sections(quick=False):
             lines.append(f"| {label} (tolerance {s['tolerance']:g} m) | {100 * within:.1f} % | "
                          f"{100 * s['success_rate']:.1f} % | {failed} | "
                          f"{dv:.2f} ({dv / dv0:.3f}×) | "
-                         f"{t['hops']['mean']:.3f} | {hops / secs:,.0f} | {worst:.3f} |")
+                         f"{t['hops']['mean']:.3f} | {hops / secs:,.0f} "
+                         f"({hops / (secs + plan_s):,.0f}) | {worst:.3f} |")
         lines += ["", "| waypoint (hop) | fixed p95 | re-decide p95 | corr. 1 m: p95 end, "
                   "first try meas. / pred., corrections mean | corr. 0.3 m: p95 end, first try "
                   "meas. / pred., corrections mean |", "|---|---:|---:|---|---|"]
@@ -90,16 +96,50 @@ def sections(quick=False):
                 d = c.table.data
                 reached = c.table.hops_done > k
                 first = float(np.mean(np.where(reached, d["final_error"][:, k] <= tol, False)))
-                sig = math.sqrt(max(first * (1 - first), 1e-12) / c.runs)
+                sig = math.sqrt(first * (1 - first) / c.runs)
                 pred = predicted_first_try(h.choice, h.target, tol)
                 pr = "-" if pred is None else f"{100 * pred:.1f} %"
-                z = "" if pred is None else f" ({abs(first - pred) / max(sig, 1e-9):.1f} σ)"
+                z = ""
+                if pred is not None:  # σ of the difference of two binomial fractions
+                    n_pred = len(h.choice.settle_samples)
+                    q = min(max(pred, 0.5 / n_pred), 1 - 0.5 / n_pred)
+                    sd = math.sqrt(q * (1 - q) * (1 / c.runs + 1 / n_pred))
+                    z = f" ({abs(first - pred) / sd:.1f} σ)"
                 cells.append(f"{np.nanpercentile(d['end_error'][:, k], 95):.3f}, "
                              f"{100 * first:.1f} ± {100 * sig:.1f} % / {pr}{z}, "
                              f"{np.nanmean(np.where(reached, d['corrections'][:, k], np.nan)):.3f}")
             lines.append("| " + " | ".join(cells) + " |")
-        lines.append("")
-    return lines
+        lines += ["", f"The nominal plan took {plan_s:.1f} s.", ""]
+    return lines + navigation_lines(runs)
+
+
+def navigation_lines(runs):
+    """The navigation example's two variants, fixed plan against the closed loop (tolerance
+    0.5 m, re-decided from the estimate, ≤ 2 corrections), judged on the truth."""
+    m0 = load_mission(ROOT / "missions" / "examples" / "navigation-beacon-traverse.yaml")
+    lines = ["### navigation-beacon-traverse (decisions from the estimate, success on the truth)",
+             "", f"{runs} runs, seed 7, tolerance 0.5 m (the example aims at its waypoints and "
+             "drifts 1.1 m at each landing).", "",
+             "| variant | loop | every waypoint within 0.5 m | reached per waypoint | "
+             "corrections per run | Δv per run m/s | NEES at landing per hop (15 dof) |",
+             "|---|---|---:|---|---:|---:|---|"]
+    for v in m0.variants:
+        for name, replan, corr in (("fixed plan", False, 0), ("closed loop", True, 2)):
+            m = dataclasses.replace(v.mission, planner=dataclasses.replace(
+                v.mission.planner, replan=replan, max_corrections=corr, tolerance=0.5))
+            c = pc.run_campaign(m, runs, seed=7, workers=1)
+            s = c.summary()
+            d = c.table.data
+            wp = [k for k, h in enumerate(c.nominal.hops) if h.kind == "waypoint"]
+            done = c.table.hops_done == len(c.nominal.hops)
+            within = float(np.mean(done & np.all(d["end_error"][:, wp] <= 0.5, axis=1)))
+            reached = ", ".join(f"{100 * w['reached_rate']:.1f} %" for w in s["waypoints"])
+            nees = ", ".join("-" if h["nees_mean"]["landing"] is None
+                             else f"{h['nees_mean']['landing']:.1f}" for h in s["hops"])
+            lines.append(f"| {v.label} | {name} | {100 * within:.1f} % | {reached} | "
+                         f"{np.nansum(d['corrections']) / c.runs:.2f} | "
+                         f"{s['totals']['delta_v']['mean']:.2f} | {nees} |")
+    return lines + [""]
 
 
 def main():

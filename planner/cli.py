@@ -508,7 +508,7 @@ def format_campaign(summary, mission="<mission>"):
         lines.append(f"waypoints (within {tol:g} m): first try measured / predicted, "
                      "reached after corrections, corrections per run")
         for w in wps:
-            name = f"W{w['waypoint']}" + (f" ({w['waypoint_label']})" if w["waypoint_label"]
+            name = f"W{w['waypoint']}" + (f" {w['waypoint_label']}" if w["waypoint_label"]
                                            else "")
             hist = ", ".join(f"{n}: {c}" for n, c in w["corrections"].items())
             lines.append(f"  {name} hop {w['hop']}: first try {_pct(w['first_try_rate'])} / "
