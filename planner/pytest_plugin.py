@@ -318,7 +318,9 @@ def check_expectations(expect, hops, prefix=""):
     expect : hopmission.planner.mission.Expect or None
         The thresholds of the run (m, degrees, m²/s³, count).
     hops : sequence of hopmission.planner.run.HopRecord
-        The hops of the run; those onto an intermediate site (routing, approach) are skipped.
+        The hops of the run; those onto an intermediate site (routing, approach) are skipped,
+        and the final error of a hop onto a waypoint is judged on the last correction toward
+        it when corrections follow (``planner.max_corrections``).
     prefix : str
         Put before every line (e.g. a variant label).
 
@@ -332,6 +334,12 @@ def check_expectations(expect, hops, prefix=""):
     lines, figures = [], []
     if expect is None:
         return lines, figures
+    hops = list(hops)
+    # a hop a correction toward the same waypoint follows is not where the robot rests: the
+    # waypoint's final error is the last correction's
+    corrected = {id(h) for i, h in enumerate(hops) if any(
+        getattr(x, "kind", None) == "correction" and x.waypoint == h.waypoint
+        for x in hops[i + 1:])}
     for hop in hops:
         if getattr(hop, "intermediate", False):  # a via or routed site: not the mission's
             continue
@@ -342,7 +350,7 @@ def check_expectations(expect, hops, prefix=""):
             summary["impact_angle_deg"] - summary["impact_angle_cmd_deg"])
         for t in THRESHOLDS:
             limit = getattr(expect, t.key)
-            if limit is None:
+            if limit is None or (t.column == "final_error" and id(hop) in corrected):
                 continue
             value = t.measure(summary)
             figures.append((f"{prefix}hop[{index}].{t.figure}", value))

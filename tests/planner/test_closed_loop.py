@@ -254,3 +254,17 @@ def test_montecarlo_reports_waypoints_and_totals(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "waypoints (within 0.3 m)" in out and "W2 hop 1: first try" in out
     assert "per completed run (mean / p95 / max): hops" in out
+
+
+def test_expectations_judge_a_corrected_waypoint_on_its_last_correction():
+    from hopmission.planner.pytest_plugin import check_expectations
+
+    text = FLAT.replace("dispersions: {launch_angle_deg: 1.0, launch_speed: 0.05, "
+                        "restitution: 0.03}\n", "") + "expect: {max_final_error: 0.3}\n"
+    m = parse_mission(text)
+    lines, figures = check_expectations(m.expect, run_mission(m).hops)
+    # the two corrections are judged; the two hops they corrected are not
+    assert lines == [] and [f for f, _ in figures] == ["hop[1].final_error", "hop[3].final_error"]
+    plain = dataclasses.replace(m, planner=dataclasses.replace(m.planner, max_corrections=0))
+    lines, _ = check_expectations(m.expect, run_mission(plain).hops)
+    assert len(lines) == 2 and all("final_error" in ln and "> 0.3" in ln for ln in lines)
