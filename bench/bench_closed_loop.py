@@ -110,7 +110,87 @@ def sections(quick=False):
                              f"{np.nanmean(np.where(reached, d['corrections'][:, k], np.nan)):.3f}")
             lines.append("| " + " | ".join(cells) + " |")
         lines += ["", f"The nominal plan took {plan_s:.1f} s.", ""]
-    return lines + navigation_lines(runs)
+    return lines + policy_lines(10 if quick else 20) + navigation_lines(runs)
+
+
+def policy_lines(starts=20, draws=64):
+    """The re-decision policy against a full choice from the same start.
+
+    For each example, the hop onto a waypoint whose runs start most widely (a 200-run
+    re-deciding campaign's starts), ``starts`` of those starts; from each, the hop re-decided by
+    the policy (:func:`hopmission.planner.policy.redecide`) and chosen in full
+    (:func:`hopmission.planner.choose.choose_impact_angle`, the mission's objective, the start
+    known exactly), both flown with the same ``draws`` dispersed launches (the campaign's own
+    flight and settle, :func:`hopmission.planner.campaign._fly_group`).
+    """
+    from hopmission.guidance import prepare_hop
+    from hopmission.guidance.laws.base import Moves
+    from hopmission.planner.choose import choose_impact_angle
+    from hopmission.planner.policy import redecide
+    from hopmission.planner.robust import REPORT_SAMPLES
+
+    lines = ["### The re-decision policy against a full choice from the same start", "",
+             f"{starts} starts of the hop onto a waypoint whose runs start most widely, each "
+             f"flown {draws} times with the same dispersed launches by the policy's plan and "
+             "by a full choice's; final error in m (p95 over the launches, then the mean and "
+             "the worst over the starts), and the time of one decision.", "",
+             "| mission | hop | start spread m (p95) | policy: mean / worst p95 | full choice: "
+             "mean / worst p95 | policy better or equal at | policy per run µs | full choice "
+             "s |", "|---|---:|---:|---|---|---:|---:|---:|"]
+    for name in MISSIONS:
+        m = load_mission(ROOT / "missions" / f"{name}.yaml")
+        nominal = pc._nominal(m)
+        mm = dataclasses.replace(m, planner=dataclasses.replace(m.planner, replan=True))
+        c = pc.run_campaign(mm, 200, seed=11, workers=1, nominal=nominal)
+        kit = pc._kit(mm, nominal)
+        d = c.table.data
+        spread = {k: float(np.nanpercentile(np.hypot(*(d["start"][:, k, :2]
+                                                       - nominal.hops[k].start[:2]).T), 95))
+                  for k, h in enumerate(nominal.hops) if h.kind == "waypoint" and k > 0}
+        k = max(spread, key=spread.get)
+        h, kh = nominal.hops[k], kit.hops[k]
+        disp = kit.dispersions
+        seeds = [pc.run_seed(5, i) for i in range(draws)]
+        Z = np.array([pc._draws(sd, 1)[1][0] for sd in seeds])
+        ZT = np.array([pc._draws(sd, 1)[2][0] for sd in seeds])
+        rows = np.arange(draws)
+        pol, full, t_pol, t_full = [], [], 0.0, 0.0
+        fixed = m.waypoints[h.waypoint].impact_angle
+        for b in d["start"][:starts, k]:
+            pos = np.tile(b, (draws, 1))
+            t0 = time.perf_counter()
+            rd = redecide(b[None, :], start=kh.start, aim=kh.aim, target=kh.predicted,
+                          gamma_i=m.robot.launch_angle, gamma_f=kh.gamma_f, speed=kh.speed,
+                          g=kit.g, terrain=m.terrain, bounce=m.bounce,
+                          compensate=kit.compensate)
+            t_pol += time.perf_counter() - t0
+            mv = Moves(np.repeat(rd.moves.rotation, draws), np.repeat(rd.moves.shift, draws, 0))
+            g1 = pc._fly_group(kit, kit.law(kh), rows, pos, None, None, Z,
+                               disp.terrain_height * ZT, np.zeros(draws), np.zeros(draws),
+                               aim=np.repeat(rd.aim, draws, 0), target=kh.target,
+                               gamma_f=kh.gamma_f, speed=kh.speed, label=f"hop {k}", moves=mv)
+            t0 = time.perf_counter()
+            ch = choose_impact_angle(m, b, h.target, fixed=fixed, label=f"hop {k}",
+                                     start_samples=np.tile(b, (REPORT_SAMPLES, 1)),
+                                     hop_index=k)
+            t_full += time.perf_counter() - t0
+            law = prepare_hop(b, ch.aim, m.robot.launch_angle, ch.gamma_f, kit.g,
+                              speed=ch.launch_speed, time_to_go=m.guidance.time_to_go,
+                              order=m.guidance.order,
+                              max_lateral_accel=m.robot.max_lateral_accel, plan=ch.plan)
+            g2 = pc._fly_group(kit, law, rows, pos, None, None, Z, disp.terrain_height * ZT,
+                               np.zeros(draws), np.zeros(draws),
+                               aim=np.tile(ch.aim, (draws, 1)), target=h.target,
+                               gamma_f=ch.gamma_f, speed=ch.launch_speed, label=f"hop {k}")
+            for g, out in ((g1, pol), (g2, full)):
+                fe = [g.figures[j]["final_error"] if j in g.figures else np.inf for j in rows]
+                out.append(float(np.percentile(fe, 95)))
+        pol, full = np.array(pol), np.array(full)
+        lines.append(f"| {name} | {k} (W{h.waypoint}) | {spread[k]:.2f} | {pol.mean():.3f} / "
+                     f"{pol.max():.3f} | {full.mean():.3f} / {full.max():.3f} | "
+                     f"{np.sum(pol <= full + 1e-3)} of {starts} | "
+                     f"{1e6 * t_pol / starts:,.0f} | {t_full / starts:.2f} |")
+    return lines + [""]
 
 
 def navigation_lines(runs):

@@ -726,7 +726,8 @@ def run_campaign(mission: Mission, runs, seed=None, workers=None, scheduler=None
         ex.shutdown()
     table = RunTable.concat(parts)
     return Campaign(mission=mission, nominal=nominal, seed=int(seed), table=table,
-                    success=run_success(kit, table), meta={"tolerance": kit.tolerance})
+                    success=run_success(kit, table),
+                    meta={"tolerance": kit.tolerance, "max_corrections": kit.max_corrections})
 
 
 def _run_dask(scheduler, kit, chunks, finished):

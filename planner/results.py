@@ -657,10 +657,11 @@ def campaign_summary(c: Campaign, recording=None, rows=False):
     corrections (``hop``, ``final_error``), or a failed run if there is one. The closed loop
     adds ``tolerance`` (m, or null), per waypoint ``waypoints`` (``waypoint``, ``hop``,
     ``reached_rate`` after the corrections, ``first_try_rate``, the plan's
-    ``predicted_first_try_rate`` (:func:`predicted_first_try`; null in nominal mode), the
-    histogram ``corrections`` (number → runs), ``corrections_mean`` and ``final_error_end``) and
-    per completed run ``totals`` (``hops``, ``delta_v``, ``control_effort``, ``time``,
-    corrections included).
+    ``predicted_first_try_rate`` (:func:`predicted_first_try`; null in nominal mode) and
+    ``predicted_corrections_mean`` (``1 −`` it, with corrections: every missed first try
+    corrected once), the histogram ``corrections`` (number → runs), ``corrections_mean`` and
+    ``final_error_end``) and per completed run ``totals`` (``hops``, ``delta_v``,
+    ``control_effort``, ``time``, corrections included).
     Nothing in it depends on the number of workers.
     """
     t = c.table
@@ -796,7 +797,11 @@ def _closed_loop(c, completed):
                 np.where(reached, end[:, k] <= tol, False))),
             "first_try_rate": None if tol is None or not R else float(np.mean(
                 np.where(reached, d["final_error"][:, k] <= tol, False))),
-            "predicted_first_try_rate": predicted_first_try(h.choice, h.target, tol),
+            "predicted_first_try_rate": (p := predicted_first_try(h.choice, h.target, tol)),
+            # each missed first try needs a correction, which (short, onto the waypoint's own
+            # patch) almost always reaches it
+            "predicted_corrections_mean": None if p is None or not c.meta.get(
+                "max_corrections") else 1.0 - p,
             "corrections": {str(int(a)): int(b) for a, b in zip(*counts, strict=True)},
             "corrections_mean": _mean(n),
             "final_error_end": _stats(end[:, k]),
