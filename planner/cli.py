@@ -511,9 +511,12 @@ def format_campaign(summary, mission="<mission>"):
             name = f"W{w['waypoint']}" + (f" {w['waypoint_label']}" if w["waypoint_label"]
                                            else "")
             hist = ", ".join(f"{n}: {c}" for n, c in w["corrections"].items())
+            mean, pred = w.get("corrections_mean"), w.get("predicted_corrections_mean")
+            per = "" if mean is None or pred is None else (
+                f" (mean {mean:.3f} / predicted {pred:.3f})")
             lines.append(f"  {name} hop {w['hop']}: first try {_pct(w['first_try_rate'])} / "
                          f"{_pct(w['predicted_first_try_rate'])}, reached "
-                         f"{_pct(w['reached_rate'])}, corrections {{{hist}}}")
+                         f"{_pct(w['reached_rate'])}, corrections {{{hist}}}{per}")
     tot = summary.get("totals") or {}
     if tot.get("hops", {}).get("n"):
         f = {k: tot[k] for k in ("hops", "delta_v", "control_effort", "time")}

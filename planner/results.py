@@ -414,7 +414,8 @@ class MissionResult:
         when it is a run of one variant's campaign (``plan --variant L --seed S``).
         Per hop onto a waypoint, ``predicted_first_try_rate``: the plan's probability that a
         dispersed run rests within the tolerance at the first try (:func:`predicted_first_try`;
-        null in nominal mode and on the other hops).
+        null in nominal mode and on the other hops), and with ``planner.max_corrections``
+        ``predicted_corrections_mean``, ``1 −`` it (every missed first try corrected once).
         ``warnings``: one line per waypoint the plan does not reach within its tolerance
         (:func:`hopmission.planner.reach.unreached`), empty when every one is reached.
         """
@@ -426,11 +427,15 @@ class MissionResult:
             "variants": [r.label for r in self.runs if r.label is not None],
             "hops": [h.summary() for h in self.hops],
         }
-        tols = {id(h): tolerance(run.mission) for run in self.runs for h in run.hops}
+        of = {id(h): run.mission for run in self.runs for h in run.hops}
         for h, h_out in zip(self.hops, out["hops"], strict=True):
-            # what the plan predicts of a dispersed run's first try onto each waypoint
-            h_out["predicted_first_try_rate"] = predicted_first_try(
-                h.choice, h.target, tols[id(h)]) if h.kind == "waypoint" else None
+            # what the plan predicts of a dispersed run's first try onto each waypoint, and of
+            # the corrections it then needs (each missed first try corrected once)
+            p = predicted_first_try(h.choice, h.target, tolerance(of[id(h)])) \
+                if h.kind == "waypoint" else None
+            h_out["predicted_first_try_rate"] = p
+            h_out["predicted_corrections_mean"] = None if p is None or not of[
+                id(h)].planner.max_corrections else 1.0 - p
         out["warnings"] = [u.text() for u in unreached(self)]
         if self.meta.get("replay"):
             out["replay"] = True
