@@ -133,10 +133,14 @@ def policy_lines(starts=20, draws=64):
              f"{starts} starts of the hop onto a waypoint whose runs start most widely, each "
              f"flown {draws} times with the same dispersed launches by the policy's plan and "
              "by a full choice's; final error in m (p95 over the launches, then the mean and "
-             "the worst over the starts), and the time of one decision.", "",
+             "the worst over the starts where neither has a failed launch in its top 5 %), "
+             "the launches that failed (a flight that does not land, a chain that leaves the "
+             "terrain), and the time of one decision (the policy for one run alone; in a "
+             "campaign it decides every run of a hop at once).", "",
              "| mission | hop | start spread m (p95) | policy: mean / worst p95 | full choice: "
-             "mean / worst p95 | policy better or equal at | policy per run µs | full choice "
-             "s |", "|---|---:|---:|---|---|---:|---:|---:|"]
+             "mean / worst p95 | policy better or equal at | failed launches: policy / full "
+             "choice | policy per run µs | full choice s |",
+             "|---|---:|---:|---|---|---:|---:|---:|---:|"]
     for name in MISSIONS:
         m = load_mission(ROOT / "missions" / f"{name}.yaml")
         nominal = pc._nominal(m)
@@ -154,7 +158,7 @@ def policy_lines(starts=20, draws=64):
         Z = np.array([pc._draws(sd, 1)[1][0] for sd in seeds])
         ZT = np.array([pc._draws(sd, 1)[2][0] for sd in seeds])
         rows = np.arange(draws)
-        pol, full, t_pol, t_full = [], [], 0.0, 0.0
+        pol, full, t_pol, t_full, failed, failed_full = [], [], 0.0, 0.0, [], []
         fixed = m.waypoints[h.waypoint].impact_angle
         for b in d["start"][:starts, k]:
             pos = np.tile(b, (draws, 1))
@@ -182,14 +186,18 @@ def policy_lines(starts=20, draws=64):
                                np.zeros(draws), np.zeros(draws),
                                aim=np.tile(ch.aim, (draws, 1)), target=h.target,
                                gamma_f=ch.gamma_f, speed=ch.launch_speed, label=f"hop {k}")
-            for g, out in ((g1, pol), (g2, full)):
+            for g, out, bad in ((g1, pol, failed), (g2, full, failed_full)):
                 fe = [g.figures[j]["final_error"] if j in g.figures else np.inf for j in rows]
-                out.append(float(np.percentile(fe, 95)))
+                bad.append(len(g.failure))
+                out.append(float(np.percentile(fe, 95, method="higher")))  # inf: a failure
         pol, full = np.array(pol), np.array(full)
-        lines.append(f"| {name} | {k} (W{h.waypoint}) | {spread[k]:.2f} | {pol.mean():.3f} / "
-                     f"{pol.max():.3f} | {full.mean():.3f} / {full.max():.3f} | "
-                     f"{np.sum(pol <= full + 1e-3)} of {starts} | "
-                     f"{1e6 * t_pol / starts:,.0f} | {t_full / starts:.2f} |")
+        ok = np.isfinite(pol) & np.isfinite(full)
+        lines.append(f"| {name} | {k} (W{h.waypoint}) | {spread[k]:.2f} | "
+                     f"{pol[ok].mean():.3f} / {pol[ok].max():.3f} | "
+                     f"{full[ok].mean():.3f} / {full[ok].max():.3f} | "
+                     f"{np.sum(pol <= full + 1e-3)} of {starts} | {sum(failed)} / "
+                     f"{sum(failed_full)} | {1e6 * t_pol / starts:,.0f} | "
+                     f"{t_full / starts:.2f} |")
     return lines + [""]
 
 
