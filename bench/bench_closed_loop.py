@@ -121,7 +121,8 @@ def policy_lines(starts=20, draws=64):
     the policy (:func:`hopmission.planner.policy.redecide`) and chosen in full
     (:func:`hopmission.planner.choose.choose_impact_angle`, the mission's objective, the start
     known exactly), both flown with the same ``draws`` dispersed launches (the campaign's own
-    flight and settle, :func:`hopmission.planner.campaign._fly_group`).
+    flight and settle, :func:`hopmission.planner.campaign._fly_group`), from the start put on
+    the map (the map's error is drawn for the landing only).
     """
     from hopmission.guidance import prepare_hop
     from hopmission.guidance.laws.base import Moves
@@ -161,6 +162,7 @@ def policy_lines(starts=20, draws=64):
         pol, full, t_pol, t_full, failed, failed_full = [], [], 0.0, 0.0, [], []
         fixed = m.waypoints[h.waypoint].impact_angle
         for b in d["start"][:starts, k]:
+            b = np.array([b[0], b[1], float(m.terrain.height(b[:1], b[1:2])[0])])  # on the map
             pos = np.tile(b, (draws, 1))
             t0 = time.perf_counter()
             rd = redecide(b[None, :], start=kh.start, aim=kh.aim, target=kh.predicted,
