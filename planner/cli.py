@@ -70,6 +70,11 @@ COMMAND_EXAMPLES = {
   hopmission montecarlo MISSION.yaml --runs 200 --variant imu+beacon   # one of its variants
   hopmission montecarlo MISSION.yaml --runs 200 --variant all   # each variant in turn
 """,
+    "schema": """\
+  hopmission schema > hopmission.schema.json
+      # then, at the top of a mission file (VS Code with the YAML extension):
+      # yaml-language-server: $schema=hopmission.schema.json
+""",
     "examples": """\
   hopmission examples                       # list the bundled missions
   hopmission examples --copy missions       # write them, with their terrain data, to missions/
@@ -167,6 +172,11 @@ def _parser():
                     help="write every example mission and its data below DIR")
     pe.add_argument("--force", action="store_true",
                     help="with --copy: overwrite files that exist already")
+    _sub(sub, "schema", "print the mission file's JSON Schema (draft 2020-12)",
+         description="Print the JSON Schema (draft 2020-12) of a mission file on stdout: every "
+         "key, its type and range, from the tables `validate` checks with. Editors that read "
+         "JSON Schema (VS Code's YAML extension and others) then complete and check mission "
+         "files; `validate` still gives the line-numbered errors and the checks across keys.")
     return p
 
 
@@ -651,6 +661,13 @@ def _campaign(args, loaded, label):
     return summary
 
 
+def _cmd_schema(args):
+    from .schema import mission_schema
+
+    print(json.dumps(mission_schema(), indent=2, ensure_ascii=False))
+    return 0
+
+
 def _cmd_examples(args):
     from hopmission.bundled import CopyRefused, copy_examples, list_examples
 
@@ -747,7 +764,8 @@ def _in_main_thread():
 def _dispatch(args):
     try:
         return {"plan": _cmd_plan, "inspect": _cmd_inspect, "validate": _cmd_validate,
-                "montecarlo": _cmd_montecarlo, "examples": _cmd_examples}[args.command](args)
+                "montecarlo": _cmd_montecarlo, "examples": _cmd_examples,
+                "schema": _cmd_schema}[args.command](args)
     except _Fail as exc:
         print(f"hopmission {args.command}: error: {exc}", file=sys.stderr)
         return exc.code

@@ -1068,6 +1068,16 @@ class _Section:
     def allowed(self) -> tuple[str, ...]:
         return tuple(k.key for k in self.keys)
 
+    def json_schema(self, required=()) -> dict:
+        """The JSON Schema of the mapping: every key with its reader's schema (a key that may
+        also be null: null means its default), nothing else."""
+        props = {k.key: {"anyOf": [getattr(k.read, "json_schema", {}), {"type": "null"}]}
+                 for k in self.keys}
+        out = {"type": "object", "properties": props, "additionalProperties": False}
+        if required:
+            out["required"] = list(required)
+        return out
+
     def read(self, ctx: _Ctx, node: Node, path: str):
         """Check the mapping at ``path`` and build the dataclass (absent/null keys: defaults)."""
         m = _mapping(ctx, node, path, self.allowed)
@@ -1078,19 +1088,37 @@ class _Section:
         return self.cls(**kw)
 
 
+def _schema(read: Reader, schema: dict) -> Reader:
+    """``read`` carrying the JSON Schema of what it accepts (``read.json_schema``,
+    :mod:`hopmission.planner.schema`)."""
+    read.json_schema = schema
+    return read
+
+
+def _range_schema(kind, lo=None, hi=None, lo_open=False, hi_open=False):
+    """The JSON Schema of a number (``kind``: ``"number"``, ``"integer"``) in a range."""
+    out = {"type": kind}
+    if lo is not None:
+        out["exclusiveMinimum" if lo_open else "minimum"] = lo
+    if hi is not None:
+        out["exclusiveMaximum" if hi_open else "maximum"] = hi
+    return out
+
+
 def _num(**rng) -> Reader:
     """A number in the range ``rng`` (see :func:`_number`)."""
-    return lambda ctx, v, p: _number(ctx, v, p, **rng)
+    return _schema(lambda ctx, v, p: _number(ctx, v, p, **rng), _range_schema("number", **rng))
 
 
 def _deg(**rng) -> Reader:
     """An angle in degrees within ``rng``, read as radians."""
-    return lambda ctx, v, p: _angle_deg(ctx, v, p, **rng)
+    return _schema(lambda ctx, v, p: _angle_deg(ctx, v, p, **rng),
+                   {**_range_schema("number", **rng), "description": "degrees"})
 
 
 def _int(**rng) -> Reader:
     """An integer in the range ``rng``."""
-    return lambda ctx, v, p: _integer(ctx, v, p, **rng)
+    return _schema(lambda ctx, v, p: _integer(ctx, v, p, **rng), _range_schema("integer", **rng))
 
 
 def _bool(ctx, v, p) -> bool:
@@ -1100,14 +1128,27 @@ def _bool(ctx, v, p) -> bool:
     ctx.fail(p, _line(v), f"must be true or false, got {_describe(v)}")
 
 
+_bool.json_schema = {"type": "boolean"}
+
+
+def _words_schema(choices) -> dict:
+    """The JSON Schema of one of the words ``choices``; a word YAML 1.1 reads as a boolean
+    (``off``, ``on``, ``yes``, ``no``), which the loader takes as the word, may be that
+    boolean too."""
+    bools = {"off": False, "no": False, "on": True, "yes": True}
+    extra = [bools[c] for c in choices if c in bools]
+    return {"enum": list(choices) + extra}
+
+
 def _one_of(choices) -> Reader:
     """One of the words ``choices``."""
-    return lambda ctx, v, p: _choice(ctx, v, p, choices)
+    return _schema(lambda ctx, v, p: _choice(ctx, v, p, choices), _words_schema(choices))
 
 
 def _word_or_num(choices, **rng) -> Reader:
     """One of the words ``choices`` or a number in ``rng``."""
-    return lambda ctx, v, p: _choice_or_number(ctx, v, p, choices, **rng)
+    return _schema(lambda ctx, v, p: _choice_or_number(ctx, v, p, choices, **rng),
+                   {"anyOf": [_words_schema(choices), _range_schema("number", **rng)]})
 
 
 def _word_or_deg(choices, **rng) -> Reader:
@@ -1117,7 +1158,9 @@ def _word_or_deg(choices, **rng) -> Reader:
         a = _choice_or_number(ctx, v, p, choices, **rng)
         return a if a in choices else a * _DEG
 
-    return read
+    return _schema(read, {"anyOf": [_words_schema(choices),
+                                    {**_range_schema("number", **rng),
+                                     "description": "degrees"}]})
 
 
 def _deg_pair(what, names, **rng) -> Reader:
@@ -1130,17 +1173,19 @@ def _deg_pair(what, names, **rng) -> Reader:
                      f"[{_fmt(lo)}, {_fmt(hi)}]")
         return (lo * _DEG, hi * _DEG)
 
-    return read
+    return _schema(read, {"type": "array", "items": _range_schema("number", **rng),
+                          "minItems": 2, "maxItems": 2, "description": f"degrees: {what}"})
 
 
 def _sub(section: _Section) -> Reader:
     """A nested section."""
-    return section.read
+    return _schema(lambda ctx, v, p: section.read(ctx, v, p), section.json_schema())
 
 
 def _replaced(message) -> Reader:
     """A key that is no longer read: its use fails with ``message`` (naming its successor)."""
-    return lambda ctx, v, p: ctx.fail(p, _line(v), f"{message}, got {_describe(v)}")
+    return _schema(lambda ctx, v, p: ctx.fail(p, _line(v), f"{message}, got {_describe(v)}"),
+                   {"not": {}, "description": message})
 
 
 _NAV_IMU = _Section(ImuModel, (
@@ -1158,7 +1203,9 @@ _NAV_THRUSTER = _Section(ThrusterModel, (
     _Key("max_accel", _num(lo=0, lo_open=True)),
 ))
 _NAV_BEACON = _Section(BeaconModel, (
-    _Key("position", lambda ctx, v, p: tuple(_vector(ctx, v, p, (3,), "a list [x, y, z]"))),
+    _Key("position", _schema(
+        lambda ctx, v, p: tuple(_vector(ctx, v, p, (3,), "a list [x, y, z]")),
+        {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3})),
     _Key("rate", _num(lo=0, lo_open=True)),
     _Key("range_noise", _num(lo=0, lo_open=True)),
     _Key("bearing_noise_deg", _deg(lo=0, hi=90, lo_open=True), "bearing_noise"),
@@ -1174,6 +1221,9 @@ def _beacon(ctx, v, p):
     """``navigation.beacon``: its position is required."""
     _mapping(ctx, v, p, _NAV_BEACON.allowed, required=("position",))
     return _NAV_BEACON.read(ctx, v, p)
+
+
+_beacon.json_schema = _NAV_BEACON.json_schema(required=("position",))
 
 
 SECTIONS: dict[str, _Section] = {

@@ -1,0 +1,110 @@
+"""The mission file's JSON Schema (draft 2020-12), derived from the reader tables.
+
+``hopmission schema`` prints it. Every section (``robot:``, ``planner:``, ``dispersions:``,
+``navigation:``, ...) comes from the same key table :func:`hopmission.planner.mission.load_mission`
+validates with (``SECTIONS``: each key's reader carries the schema of what it accepts, ranges
+included), so the two cannot disagree on a key, a type or a range. The terrain kinds list their
+keys (``type`` tells them apart); waypoints, gravity, the top level and ``variants:`` are
+written here, from the same names. The schema checks the shape a file must have; the loader
+still gives the one-line, line-numbered errors and the checks across keys (a robust objective
+needs ``aim: compensate``, a waypoint inside the terrain, ...).
+
+Editors that read JSON Schema complete and check mission files with it: with the YAML
+extension of VS Code (Red Hat's), write it once with ``hopmission schema > hopmission.schema.json``
+and put ``# yaml-language-server: $schema=hopmission.schema.json`` at the top of a mission
+file (or map ``*.yaml`` of the missions folder to it in ``yaml.schemas``).
+"""
+
+from __future__ import annotations
+
+from . import mission as _m
+
+__all__ = ["mission_schema", "SCHEMA_ID"]
+
+SCHEMA_ID = "https://hopmission.invalid/schema/mission-1.json"
+"""The schema's ``$id`` (a name, not an address to fetch)."""
+
+_NUMBER = {"type": "number"}
+_POINT = {"type": "array", "items": _NUMBER, "minItems": 2, "maxItems": 3,
+          "description": "[x, y] or [x, y, z] (m); z defaults to the terrain height"}
+
+
+def _nullable(schema):
+    return {"anyOf": [schema, {"type": "null"}]}
+
+
+def _terrain():
+    kinds = []
+    for kind, keys in _m._TERRAIN_KEYS.items():
+        props = {k: {} for k in keys}
+        props["type"] = {"const": kind}
+        kinds.append({"type": "object", "properties": props, "required": ["type"],
+                      "additionalProperties": False})
+    return {"oneOf": kinds, "description": "the terrain; `type` names its kind"}
+
+
+def _waypoints():
+    lo, hi = -90, 0
+    one = {"anyOf": [
+        _POINT,
+        {"type": "object", "required": ["at"], "additionalProperties": False, "properties": {
+            "at": _POINT,
+            "impact_angle_deg": {"type": "number", "minimum": lo, "exclusiveMaximum": hi,
+                                 "description": "degrees: the impact angle of the hop that "
+                                                "arrives here"},
+            "label": {"type": "string"}}},
+    ]}
+    return {"type": "array", "items": one, "minItems": 2,
+            "description": "the first is the start"}
+
+
+def _gravity():
+    lo, hi = _m.GRAVITY_RANGE
+    flo, fhi = _m.EARTH_FRACTION_RANGE
+    return {"anyOf": [
+        {"type": "number", "minimum": lo, "maximum": hi, "description": "m/s²"},
+        {"type": "object", "required": ["earth_fraction"], "additionalProperties": False,
+         "properties": {"earth_fraction": {"type": "number", "minimum": flo, "maximum": fhi}}},
+    ]}
+
+
+def _sections():
+    out = {}
+    for name, section in _m.SECTIONS.items():
+        out[name] = _nullable(section.json_schema())
+    return out
+
+
+def mission_schema() -> dict:
+    """The JSON Schema (draft 2020-12) of a mission file, as a JSON-able dict."""
+    sections = _sections()
+    top = {
+        "name": {"type": "string", "pattern": f"^{_m._NAME_RE}$"},
+        "description": {"type": "string"},
+        "hopmission": {"const": 1, "description": "the mission-format version"},
+        "seed": {"type": "integer", "minimum": 0},
+        "gravity": _gravity(),
+        "terrain": _terrain(),
+        "waypoints": _waypoints(),
+        **sections,
+    }
+    # a variant overrides parts of the mission: its terrain may name only the keys it changes
+    partial = {k: top[k] for k in _m._VARIANT_KEYS if k != "label"}
+    partial["terrain"] = {"type": "object", "additionalProperties": False, "properties": {
+        k: {} for keys in _m._TERRAIN_KEYS.values() for k in keys}}
+    variant = {"type": "object", "required": ["label"], "additionalProperties": False,
+               "properties": {"label": {"type": "string"}, **partial}}
+    top["variants"] = {"type": "array", "items": variant,
+                       "description": "alternatives of the mission, each flown in turn"}
+    missing = set(_m._TOP_KEYS) - set(top)
+    if missing:  # a top-level key the loader reads and this schema does not describe
+        raise RuntimeError(f"the schema misses the top-level keys {sorted(missing)}")
+    return {
+        "$schema": "https://json-schema.org/draft/2020-12/schema",
+        "$id": SCHEMA_ID,
+        "title": "hopmission mission file",
+        "type": "object",
+        "required": ["name", "gravity", "terrain", "waypoints"],
+        "additionalProperties": False,
+        "properties": {k: top[k] for k in _m._TOP_KEYS},
+    }
