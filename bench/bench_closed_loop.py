@@ -166,7 +166,7 @@ def policy_lines(starts=20, draws=64):
             pos = np.tile(b, (draws, 1))
             t0 = time.perf_counter()
             rd = redecide(b[None, :], start=kh.start, aim=kh.aim, target=kh.predicted,
-                          gamma_i=m.robot.launch_angle, gamma_f=kh.gamma_f, speed=kh.speed,
+                          gamma_f=kh.gamma_f, speed=kh.speed,
                           g=kit.g, terrain=m.terrain, bounce=m.bounce,
                           compensate=kit.compensate)
             t_pol += time.perf_counter() - t0

@@ -409,7 +409,7 @@ def fly_runs(kit: _Kit, runs, seeds, record=False):
         if kit.replan:
             believed = pos[idx] if nav is None else know[0][idx, 0:3]
             rd = redecide(believed, start=h.start, aim=h.aim, target=h.predicted,
-                          gamma_i=kit.robot.launch_angle, gamma_f=h.gamma_f, speed=h.speed,
+                          gamma_f=h.gamma_f, speed=h.speed,
                           g=kit.g, terrain=terrain, bounce=kit.bounce,
                           compensate=kit.compensate, label=label)
             moves, aim = rd.moves, rd.aim
@@ -421,43 +421,70 @@ def fly_runs(kit: _Kit, runs, seeds, record=False):
         if record:
             for jj, j in enumerate(idx.tolist()):
                 if j in grp.figures:
-                    ch = grp.rest[j][0]
                     mv = None if moves is None else moves.one(jj)
-                    rec = (h, grp.velocities[j], grp.figures[j]["launch_time"], grp.flights[j],
-                           ch, mv)
-                    records[j].append(rec + _knowledge_of(grp, j))
+                    records[j].append(_record(grp, j, h, mv))
         if corr is not None and h.kind == "waypoint":
             _correct(kit, table, k, h, pos, eps, know, gens, corr, t_mission, alive, record)
     return table
 
 
 def _knowledge_of(grp, j):
-    """``(NavKnowledge,)`` of row ``j`` at rest in a navigated group, else ``()``."""
+    """The :class:`NavKnowledge` of row ``j`` at rest in a navigated group, else None."""
     if grp.nav is None:
-        return ()
+        return None
     sel, Xs, Ps, E = grp.nav
     n = np.flatnonzero(sel == j)
     if n.size == 0:
-        return ()
+        return None
     n = int(n[0])
-    return (NavKnowledge(Xs[n], Ps[n], E[n].copy()),)
+    return NavKnowledge(Xs[n], Ps[n], E[n].copy())
 
 
-def _keep(kit, table, grp, k, pos, eps, know, t_mission, alive):
-    """Store a group's hop ``k`` (or correction after it) and carry the runs on."""
+def _keep(kit, table, grp, k, pos, eps, know, t_mission, alive, correction=False):
+    """Store what a group flew -- hop ``k``, or a correction after it -- and carry its runs on:
+    the failures, the figures (a correction's into the hop's correction figures), where each
+    run rests and on what ground, the mission time, the knowledge at rest."""
+    data = table.data
     for j, why in grp.failure.items():
         table.failure[j] = why
         alive[j] = False
     for j, fig in grp.figures.items():
         ch, raise_ = grp.rest[j]
-        table.put(j, k, fig)
-        table.data["end_error"][j, k] = fig["final_error"]
-        t_mission[j] += fig["flight_time"] + float(ch.duration)
+        span = fig["flight_time"] + float(ch.duration)
+        if correction:
+            data["corrections"][j, k] += 1
+            data["correction_delta_v"][j, k] += fig["delta_v"]
+            data["correction_effort"][j, k] += fig["control_effort"]
+            data["correction_time"][j, k] += span
+        else:
+            table.put(j, k, fig)
+        data["end_error"][j, k] = fig["final_error"]
+        t_mission[j] += span
         pos[j] = rest_point(kit.terrain, ch, raise_)
         eps[j] = raise_
     if grp.nav is not None:
         sel, Xs, Ps, E = grp.nav
         know[0][sel], know[1][sel], know[2][sel] = Xs, Ps, E
+
+
+@dataclass(frozen=True, eq=False)
+class _Record:
+    """One hop of a run flown with ``record=True`` (what :func:`replay_run` rebuilds)."""
+
+    hop: _Hop
+    launch_velocity: np.ndarray
+    launch_time: float
+    flight: object  # Flight, or NavFlight with navigation
+    chain: object  # Bounces
+    move: tuple | None  # (rotation, shift) of a re-decided hop, None for the nominal one
+    choice: object = None  # a correction's ImpactChoice (a nominal hop's is the plan's)
+    knowledge: object = None  # NavKnowledge at rest, with navigation
+
+
+def _record(grp, j, hop, move, choice=None):
+    """Run ``j``'s :class:`_Record` of a group it flew."""
+    return _Record(hop, grp.velocities[j], grp.figures[j]["launch_time"], grp.flights[j],
+                   grp.rest[j][0], move, choice, _knowledge_of(grp, j))
 
 
 def _correct(kit, table, k, h, pos, eps, know, gens, corr, t_mission, alive, record):
@@ -495,7 +522,7 @@ def _correct(kit, table, k, h, pos, eps, know, gens, corr, t_mission, alive, rec
             rd = redecide(b, start=centre, aim=choice.aim, target=choice.predicted.settle,
                           offset=b[:, 2] - kit.terrain.height(b[:, 0], b[:, 1]),
                           max_offset=CORRECTION_OFFSET,
-                          gamma_i=kit.robot.launch_angle, gamma_f=choice.gamma_f,
+                          gamma_f=choice.gamma_f,
                           speed=choice.launch_speed, g=kit.g, terrain=kit.terrain,
                           bounce=kit.bounce, compensate=True, label=label)
             z = np.array([draws[j] for j in rows.tolist()])
@@ -504,34 +531,14 @@ def _correct(kit, table, k, h, pos, eps, know, gens, corr, t_mission, alive, rec
                              aim=rd.aim, target=w, gamma_f=choice.gamma_f,
                              speed=choice.launch_speed, label=label, moves=rd.moves,
                              record=record)
-            data = table.data
-            for j, why in grp.failure.items():
-                table.failure[j] = why
-                alive[j] = False
-            for jj, j in enumerate(rows.tolist()):
-                if j not in grp.figures:
-                    continue
-                fig = grp.figures[j]
-                chain, raise_ = grp.rest[j]
-                data["corrections"][j, k] += 1
-                data["end_error"][j, k] = fig["final_error"]
-                data["correction_delta_v"][j, k] += fig["delta_v"]
-                data["correction_effort"][j, k] += fig["control_effort"]
-                span = fig["flight_time"] + float(chain.duration)
-                data["correction_time"][j, k] += span
-                t_mission[j] += span
-                pos[j] = rest_point(kit.terrain, chain, raise_)
-                eps[j] = raise_
-                if record:
-                    hop = _Hop(index=-1, waypoint=h.waypoint, intermediate=False,
-                               start=centre, target=w, aim=choice.aim, gamma_f=choice.gamma_f,
-                               speed=choice.launch_speed, plan=choice.plan, kind="correction")
-                    rec = (hop, grp.velocities[j], fig["launch_time"], grp.flights[j], chain,
-                           rd.moves.one(jj), choice)
-                    table.records[j].append(rec + _knowledge_of(grp, j))
-            if grp.nav is not None:
-                sel, Xs, Ps, E = grp.nav
-                know[0][sel], know[1][sel], know[2][sel] = Xs, Ps, E
+            _keep(kit, table, grp, k, pos, eps, know, t_mission, alive, correction=True)
+            if record:
+                hop = _Hop(index=-1, waypoint=h.waypoint, intermediate=False, start=centre,
+                           target=w, aim=choice.aim, gamma_f=choice.gamma_f,
+                           speed=choice.launch_speed, plan=choice.plan, kind="correction")
+                for jj, j in enumerate(rows.tolist()):
+                    if j in grp.figures:
+                        table.records[j].append(_record(grp, j, hop, rd.moves.one(jj), choice))
 
 
 def _cell_choice(kit, k, h, key):
@@ -826,10 +833,11 @@ def replay_run(mission: Mission, seed, nominal=None):
     hops, events = [], []
     by_index = {nh.index: nh for nh in nominal.hops}
     for rec in table.records[0]:
-        h, v0, t_launch, f, ch, mv, *rest = rec
+        h, v0, t_launch, f, ch, mv = (rec.hop, rec.launch_velocity, rec.launch_time,
+                                      rec.flight, rec.chain, rec.move)
         correction = h.kind == "correction"
-        choice = rest.pop(0) if correction else by_index[h.index].choice
-        know = rest[0] if rest else None
+        choice = rec.choice if correction else by_index[h.index].choice
+        know = rec.knowledge
         nav = f if know is not None else None  # a navigated hop: its NavFlight
         law = kit.law(h)
         plan = getattr(law, "plan", None)

@@ -2039,6 +2039,10 @@ def _mission(ctx: _Ctx, root: MappingNode, terrain_cache: dict) -> dict:
                  "robust needs planner.aim: compensate (the robust objective is the pinpoint "
                  "search's; with aim: waypoint only the impact angle is chosen, on the "
                  "predicted drift)")
+    if planner.replan and planner.aim != "compensate":
+        ctx.fail("planner.replan", ctx.line_of.get("planner.replan", _line(root)),
+                 "true needs planner.aim: compensate (with aim: waypoint the aim is the "
+                 "waypoint and γ_f is the nominal one: there is nothing to re-decide)")
     if planner.max_corrections > 0 and planner.tolerance is None and planner.aim != "compensate" \
             and (expect is None or expect.max_final_error is None):
         ctx.fail("planner.max_corrections",

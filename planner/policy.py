@@ -4,41 +4,37 @@ A campaign's runs do not start a hop where the nominal plan did: the previous ho
 each at rest somewhere in its settle region. ``planner.replan: true`` re-decides each run's hop
 from there -- from where the robot *believes* it rests (its navigation estimate with
 ``navigation:``, else the truth). A full choice
-(:func:`hopmission.planner.choose.choose_impact_angle`, 0.2-0.8 s) per run and hop would cost
-minutes per campaign, so the re-decision is a *policy* around the nominal choice, computed for
-all runs in one vectorised pass:
+(:func:`hopmission.planner.choose.choose_impact_angle`) per run and hop costs hundreds of
+flights, so the re-decision is a *policy* around the nominal choice, computed for all runs in
+one vectorised pass:
 
 1. The hop keeps its nominal impact angle ``γ_f``, launch speed, hop plane and pre-launch plan
    (the in-plane path, shifted to the run's aim: :class:`hopmission.guidance.laws.base.Moves`):
    the choice of ``γ_f`` is made for the landing patch, which the runs share, and the guidance
-   brings a run that starts beside the plane into it. (Turning the plane to pass through each
-   run's start made the measured p95 worse: the nominal choice, robust or via an approach,
-   weighed the landing heading of the nominal plane.)
+   brings a run that starts beside the plane into it. The plane is not turned toward each
+   run's start: the nominal choice (robust, or through a via site) weighed the landing
+   heading of the nominal plane.
 2. The run launches toward its own aim from where it believes it is.
 3. With ``planner.aim: compensate`` the aim moves so that the settle point predicted from the
    run's own landing state (its speed from its own start's height) falls where the nominal
-   choice's did, ``S``: ``a + D(a, ψ(a)) = S``
-   by fixed-point
-   iteration (as the nominal compensation, :mod:`hopmission.planner.choose`), the landing
-   velocity ``√(V₀² − 2gΔz)`` along ``(γ_f, ψ)`` (:func:`hopmission.planner.bounce.impact_velocity`
-   on arrays), the chains of every run at once (:func:`hopmission.planner.bounce.settle_many`).
-   (``S`` is the waypoint itself for a nominal choice; a robust choice may put it beside the
-   waypoint, where the quantile of the dispersed outcomes is least, and that is kept.)
-   The best of :data:`ITERATIONS` iterates is kept; an aim whose predicted chain fails, or that
-   would move farther than :data:`MAX_SHIFT` of the hop's length from the nominal aim, is not
-   taken (the nominal aim, seen from the run's start), and a run starting farther than
-   :data:`MAX_OFFSET` of the hop's length from the nominal start keeps the nominal aim: there
-   its landing speed and heading leave what the nominal choice weighed (a short approach hop
-   from a via site's scatter), and chasing the nominal chain's prediction made the measured
-   p95 worse.
+   choice's did, ``S``: ``a + D(a) = S`` by fixed-point iteration (as the nominal
+   compensation, :mod:`hopmission.planner.choose`), the landing velocity ``√(V₀² − 2gΔz)``
+   along ``(γ_f, ψ)`` (:func:`hopmission.planner.bounce.impact_velocity`, on arrays), the
+   chains of every run at once (:func:`hopmission.planner.bounce.settle_many`). ``S`` is the
+   waypoint itself for a nominal choice; a robust choice may put it beside the waypoint, where
+   the quantile of the dispersed outcomes is least, and that is kept. The best of
+   :data:`ITERATIONS` iterates is kept; an aim whose predicted chain fails, or that would move
+   farther than :data:`MAX_SHIFT` of the hop's length from the nominal aim, is not taken, and
+   a run starting farther than :data:`MAX_OFFSET` of the hop's length from the nominal start
+   keeps the nominal aim: there its landing speed and heading leave what the nominal choice
+   weighed (a short approach hop from a via site's scatter), and the nominal chain's
+   prediction is no guide.
 
-The plan is then flown moved rigidly for each run (turned about the vertical through the aim,
-shifted to the run's aim): eq. (1) does not change under such a move, so the moved plan is the
-minimum-effort plan of the moved hop, and the guidance absorbs the remaining difference between
-the run's start and the moved plan's (along the track, and in height).
-
-How close this comes to a full choice from the same start is measured in bench/ (a full choice
-from each of a sample of runs' starts, both flown).
+The plan is then flown moved rigidly for each run (shifted to the run's aim): eq. (1) does not
+change under such a move, so the moved plan is the minimum-effort plan of the moved hop, and the
+guidance absorbs the remaining difference between the run's start and the moved plan's (along
+the track, and in height). How close this comes to a full choice from the same start, and what
+turning the plane or re-aiming far runs did, is measured in bench/ (``bench_closed_loop``).
 
 A correction hop (``planner.max_corrections``) toward a waypoint is chosen in full
 (:func:`correction_choice`), once per cell of a polar grid around the waypoint (rings
@@ -60,7 +56,8 @@ from hopmission.guidance.laws.base import Moves
 
 from .bounce import settle_many
 
-__all__ = ["ITERATIONS", "MAX_SHIFT", "RING_RATIO", "SECTORS", "Redecision", "redecide",
+__all__ = ["ITERATIONS", "MAX_OFFSET", "MAX_SHIFT", "RING_RATIO", "SECTORS", "Redecision",
+           "redecide",
            "correction_cell", "cell_centre", "correction_choice"]
 
 ITERATIONS = 3
@@ -105,9 +102,8 @@ def _bearing(a, b):
     return np.arctan2(b[:, 1] - a[:, 1], b[:, 0] - a[:, 0])
 
 
-def redecide(believed, *, start, aim, target, gamma_i, gamma_f, speed, g, terrain, bounce,
-             compensate=True, turn=False, offset=None, max_offset=None,
-             label="hop") -> Redecision:
+def redecide(believed, *, start, aim, target, gamma_f, speed, g, terrain, bounce,
+             compensate=True, offset=None, max_offset=None, label="hop") -> Redecision:
     """Re-decide one hop for ``n`` runs resting at ``believed`` (see the module).
 
     Parameters
@@ -119,20 +115,19 @@ def redecide(believed, *, start, aim, target, gamma_i, gamma_f, speed, g, terrai
     target : ndarray, shape (3,)
         Where the re-decided hop's predicted settle point must fall: the nominal choice's
         predicted settle point (m).
-    gamma_i, gamma_f : float
-        Launch and impact flight-path angles (rad).
+    gamma_f : float
+        The hop's impact flight-path angle (rad).
     speed : float
         The hop's launch speed (m/s).
     g : float
         Gravity (m/s²).
-    terrain : Terrain
-    bounce : BounceSettings
+    terrain : hopmission.planner.terrain.Terrain
+        The map the chains are predicted on.
+    bounce : hopmission.planner.bounce.BounceSettings
+        The bounce rule of the chains.
     compensate : bool, optional
         Move the aim to put the predicted settle point on the target (``aim: compensate``);
         else the aim stays the nominal one.
-    turn : bool, optional
-        Turn the hop plane about the aim's vertical to pass through each run's start (a
-        correction, chosen from its cell's centre); default the nominal plane.
     offset : ndarray, shape (n,), optional
         The known error of the map under each run (m): the true ground is the map raised by
         it around the run's landing (a correction lands on the ground the run rests on,
@@ -141,6 +136,7 @@ def redecide(believed, *, start, aim, target, gamma_i, gamma_f, speed, g, terrai
         The aim is re-decided only for runs starting within this fraction of the hop's length
         of ``start`` (default :data:`MAX_OFFSET`).
     label : str, optional
+        Names the hop in the chains' messages.
 
     Returns
     -------
@@ -154,60 +150,49 @@ def redecide(believed, *, start, aim, target, gamma_i, gamma_f, speed, g, terrai
     psi0 = math.atan2(aim[1] - start[1], aim[0] - start[0])
     length = math.hypot(aim[0] - start[0], aim[1] - start[1])
     height = terrain.height
-    off = np.zeros(n) if offset is None else np.asarray(offset, float)
-    lift = np.stack([np.zeros(n), np.zeros(n), off], axis=1)
+    raise_ = np.zeros(n) if offset is None else np.asarray(offset, float)
+    lift = np.stack([np.zeros(n), np.zeros(n), raise_], axis=1)
+    psi = np.full(n, psi0)  # the nominal plane (see the module)
+    c, s_f = math.cos(gamma_f), math.sin(gamma_f)
 
     def predict(a):
         """Predicted settle points (n, 3) of landings at ``a`` (on the true ground) from
-        ``b``, nan where failed."""
-        # the nominal plane (see the module), or turned to pass through each run's start
-        psi = _bearing(b, a) if turn else np.full(n, psi0)
+        ``b``, nan where failed: the speed from energy (thrust is lateral), the direction
+        ``(γ_f, ψ)`` (:func:`~hopmission.planner.bounce.impact_velocity`, on arrays)."""
         v2 = speed * speed - 2.0 * g * (a[:, 2] - b[:, 2])
         ok = v2 > 0.0
         v = np.sqrt(np.where(ok, v2, 0.0))
-        c = math.cos(gamma_f)
-        vl = np.stack([v * c * np.cos(psi), v * c * np.sin(psi), v * math.sin(gamma_f)],
-                      axis=1)
+        vl = np.stack([v * c * np.cos(psi), v * c * np.sin(psi), v * s_f], axis=1)
         vl[~ok] = (0.0, 0.0, -1.0)
         sb = settle_many(terrain, a - lift, vl, g, bounce, label=label, heading=psi)
-        out = np.where((sb.ok & ok)[:, None], sb.settle, np.nan)
-        return out
+        return np.where((sb.ok & ok)[:, None], sb.settle, np.nan)
 
-    def on_ground(a):
-        a = a.copy()
-        a[:, 2] = height(a[:, 0], a[:, 1]) + off
-        return a
+    def error(settled):
+        e = np.hypot(settled[:, 0] - target[0], settled[:, 1] - target[1])
+        return np.where(np.isfinite(e), e, np.inf)
 
-    fixed = np.tile(aim, (n, 1)) + lift
-    best = fixed.copy()
+    best = np.tile(aim, (n, 1)) + lift  # the nominal aim, on the ground the run lands on
+    s = predict(best)
+    best_err = error(s)
     # the re-aim's prediction holds near the nominal start: farther, the landing speed and
     # heading leave what the nominal choice weighed, and the aim stays
     near = np.hypot(b[:, 0] - start[0], b[:, 1] - start[1]) <= (
         MAX_OFFSET if max_offset is None else max_offset) * length
-    s = predict(fixed)
-    err = np.hypot(s[:, 0] - target[0], s[:, 1] - target[1])
-    best_err = np.where(np.isfinite(err), err, np.inf)
     if compensate and n:
-        a = fixed.copy()
+        a = best.copy()
         for _ in range(ITERATIONS):
-            step = np.where(np.isfinite(s[:, :2]), target[:2] - s[:, :2], 0.0)
             a = a.copy()
-            a[:, :2] += step
-            far = (np.hypot(a[:, 0] - aim[0], a[:, 1] - aim[1]) > MAX_SHIFT * length) | ~near
-            a[far] = best[far]
-            a = on_ground(a)
-            off = ~np.isfinite(a[:, 2])
-            a[off] = best[off]
+            a[:, :2] += np.where(np.isfinite(s[:, :2]), target[:2] - s[:, :2], 0.0)
+            a[:, 2] = height(a[:, 0], a[:, 1]) + raise_
+            keep = (np.hypot(a[:, 0] - aim[0], a[:, 1] - aim[1]) > MAX_SHIFT * length) \
+                | ~near | ~np.isfinite(a[:, 2])
+            a[keep] = best[keep]
             s = predict(a)
-            err = np.hypot(s[:, 0] - target[0], s[:, 1] - target[1])
-            err = np.where(np.isfinite(err), err, np.inf)
+            err = error(s)
             better = err < best_err
             best[better], best_err[better] = a[better], err[better]
-    psi = _bearing(b, best)
-    rotation = (np.remainder(psi - psi0 + math.pi, 2.0 * math.pi) - math.pi) if turn \
-        else np.zeros(n)
-    moves = Moves(rotation, best - aim)
-    return Redecision(moves=moves, aim=best, heading=psi,
+    return Redecision(moves=Moves(np.zeros(n), best - aim), aim=best,
+                      heading=_bearing(b, best),
                       predicted_error=np.where(np.isfinite(best_err), best_err, np.nan))
 
 

@@ -320,7 +320,8 @@ def check_expectations(expect, hops, prefix=""):
     hops : sequence of hopmission.planner.run.HopRecord
         The hops of the run; those onto an intermediate site (routing, approach) are skipped,
         and the final error of a hop onto a waypoint is judged on the last correction toward
-        it when corrections follow (``planner.max_corrections``).
+        it when corrections follow (``planner.max_corrections``); a correction is judged on
+        its final error alone (the other limits are the waypoint hop's), as a campaign does.
     prefix : str
         Put before every line (e.g. a variant label).
 
@@ -350,7 +351,8 @@ def check_expectations(expect, hops, prefix=""):
             summary["impact_angle_deg"] - summary["impact_angle_cmd_deg"])
         for t in THRESHOLDS:
             limit = getattr(expect, t.key)
-            if limit is None or (t.column == "final_error" and id(hop) in corrected):
+            if limit is None or (t.column == "final_error" and id(hop) in corrected) or (
+                    getattr(hop, "kind", None) == "correction" and t.column != "final_error"):
                 continue
             value = t.measure(summary)
             figures.append((f"{prefix}hop[{index}].{t.figure}", value))

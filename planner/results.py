@@ -501,6 +501,12 @@ class RunTable:
                    {k: np.full((R, n_hops) + s, np.nan) for k, s in shapes.items()},
                    [[] for _ in range(R)] if record else None)
 
+    @property
+    def completed(self):
+        """Runs that flew every hop, and every correction they tried (bool array)."""
+        H = self.data["miss"].shape[1]
+        return (self.hops_done == H) & np.array([not f for f in self.failure], dtype=bool)
+
     def put(self, j, k, figures):
         """Store hop ``k`` of run ``j`` (:func:`hop_figures`) and count it done."""
         for name, v in figures.items():
@@ -533,7 +539,7 @@ class RunTable:
                 rec[name] = v if math.isfinite(v) else None
             hops.append(rec)
         return {"run": int(self.runs[i]), "seed": int(self.seeds[i]),
-                "completed": H == self.data["miss"].shape[1], "failure": self.failure[i] or None,
+                "completed": bool(self.completed[i]), "failure": self.failure[i] or None,
                 "hops": hops}
 
 
@@ -550,7 +556,7 @@ def run_success(kit_or_expect, table: RunTable):
     """
     expect = getattr(kit_or_expect, "expect", kit_or_expect)
     H = table.data["miss"].shape[1]
-    ok = table.hops_done == H
+    ok = table.completed.copy()
     hops = getattr(kit_or_expect, "hops", None)
     onto = (np.ones(H, bool) if hops is None
             else np.array([not h.intermediate for h in hops], bool).reshape(H))
@@ -710,7 +716,7 @@ def campaign_summary(c: Campaign, recording=None, rows=False):
         if "nav_miss" in d:  # a navigated campaign
             hops[-1].update(_nav_stats(d, k))
     H = len(c.nominal.hops)
-    completed = t.hops_done == H
+    completed = t.completed
     last = d["final_error"][:, H - 1] if H else np.zeros(0)
     worst = None
     if R and H:
@@ -752,7 +758,9 @@ def campaign_summary(c: Campaign, recording=None, rows=False):
             "final_error": _stats(d["final_error"].ravel()),
             "control_effort_per_run": _stats(
                 np.where(completed, np.nansum(d["control_effort"], axis=1), np.nan)),
-            "mission_time": _stats(d["settle_time"][:, H - 1] if H else np.zeros(0)),
+            "mission_time": _stats((d["settle_time"][:, H - 1] + (
+                d["correction_time"][:, H - 1] if "correction_time" in d else 0.0))
+                if H else np.zeros(0)),
         },
         "worst_run": worst,
         "failures": _failure_counts(t.failure),
@@ -815,7 +823,9 @@ def _closed_loop(c, completed):
     extra = {key: np.nansum(d.get(f"correction_{key}", zero), axis=1)
              for key in ("delta_v", "effort", "time")}
     H = d["miss"].shape[1]
-    end_time = (d["settle_time"][:, H - 1] + extra["time"]) if H else np.zeros(R)
+    # the last hop's settle time holds the corrections before it (each launch waits for them)
+    end_time = (d["settle_time"][:, H - 1] + d.get("correction_time", zero)[:, H - 1]) \
+        if H else np.zeros(R)
     totals = {
         "hops": _stats(np.where(completed, hops, np.nan)),
         "delta_v": _stats(np.where(completed, np.nansum(d["delta_v"], axis=1)

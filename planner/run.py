@@ -272,7 +272,14 @@ def _corrections(m, wp, w, hops, label, rng, plan_navigation, progress):
     """The correction hops toward waypoint ``w`` after its hop (``planner.max_corrections``):
     while the robot believes it rests farther than the tolerance from it, one more hop toward
     it, chosen in full from there (:func:`hopmission.planner.policy.correction_choice`).
-    Yields their records; a correction that cannot be flown ends the corrections."""
+    Yields their records. A correction that cannot be planned ends the corrections (the
+    waypoint stays missed); one that is planned and cannot be flown raises, as any hop.
+
+    Raises
+    ------
+    InfeasibleHop
+        A correction's flight that does not land, naming the waypoint and the hop.
+    """
     tol = tolerance(m)
     if m.planner.max_corrections <= 0 or tol is None:
         return
@@ -289,12 +296,17 @@ def _corrections(m, wp, w, hops, label, rng, plan_navigation, progress):
                      f"corrects toward waypoints[{w}]")
         try:
             choice = correction_choice(m, rest, target, f"hop {k}")
+        except InfeasibleHop:  # no correction can be planned from here: the waypoint stays
+            return  # missed, and the plan says so (planner.reach)
+        try:  # a correction that is planned and then cannot be flown fails like any hop
             h = fly_leg(m, at, target, index=k, waypoint=w, fixed_angle=None,
                         intermediate=False, t_launch=h.settle_time, rng=rng, variant=label,
                         choice=choice, knowledge=h.knowledge, plan_navigation=plan_navigation,
                         kind="correction", waypoint_label=wp.label)
-        except InfeasibleHop:
-            return  # the waypoint stays missed: the plan says so (planner.reach)
+        except InfeasibleHop as exc:
+            reason = str(exc).removeprefix(f"hop {k}: ")
+            raise InfeasibleHop(f"{m.where(f'waypoints[{w}]')}: hop {k} (a correction) "
+                                f"cannot be flown: {reason}") from exc
         yield h
 
 

@@ -101,7 +101,7 @@ def slope():
 
 def _redecide(m, h, believed, compensate=True):
     return redecide(believed, start=h.start, aim=h.aim, target=h.choice.predicted.settle,
-                    gamma_i=m.robot.launch_angle, gamma_f=h.choice.gamma_f,
+                    gamma_f=h.choice.gamma_f,
                     speed=h.launch_speed, g=m.gravity, terrain=m.terrain, bounce=m.bounce,
                     compensate=compensate)
 
@@ -182,6 +182,11 @@ def test_corrections_bring_every_run_within_the_tolerance_or_use_the_budget(corr
         assert w["reached_rate"] >= w["first_try_rate"]
         assert sum(w["corrections"].values()) == c.runs
     assert s["totals"]["hops"]["mean"] == pytest.approx(2 + n.sum() / c.runs)
+    # the last hop's settle time holds the corrections before it; add the last waypoint's
+    end = d["settle_time"][:, 1] + d["correction_time"][:, 1]
+    assert s["totals"]["time"]["mean"] == pytest.approx(end.mean())
+    assert s["mission_stats"]["mission_time"]["max"] == pytest.approx(end.max())
+    assert np.all(d["settle_time"][:, 1] >= d["settle_time"][:, 0] + d["correction_time"][:, 0])
     per_run = np.nansum(d["delta_v"], axis=1) + d["correction_delta_v"].sum(axis=1)
     assert s["totals"]["delta_v"]["max"] == pytest.approx(per_run.max())
     assert s["success_rate"] == pytest.approx(np.mean(np.all(ok, axis=1)))
@@ -228,6 +233,7 @@ def test_plan_corrects_a_waypoint_it_misses():
     ("planner: {max_corrections: -1}", r"planner\.max_corrections"),
     ("planner: {max_corrections: 1}", r"planner\.max_corrections: needs a distance to "
                                       r"correct to"),
+    ("planner: {replan: true}", r"planner\.replan: true needs planner\.aim: compensate"),
 ])
 def test_closed_loop_keys_are_checked(line, message):
     text = FLAT.replace("planner: {impact_angle_deg: -60, tolerance: 0.3, max_corrections: 2}",
@@ -268,3 +274,27 @@ def test_expectations_judge_a_corrected_waypoint_on_its_last_correction():
     plain = dataclasses.replace(m, planner=dataclasses.replace(m.planner, max_corrections=0))
     lines, _ = check_expectations(m.expect, run_mission(plain).hops)
     assert len(lines) == 2 and all("final_error" in ln and "> 0.3" in ln for ln in lines)
+
+
+def test_a_correction_keeps_the_known_map_error_at_every_iterate(slope):
+    """A run resting on ground 0.5 m above the map lands its correction there: each iterate's
+    aim is on the map raised by the offset."""
+    m, nominal = slope
+    h = nominal.hops[0]
+    b = h.start + np.array([[0.3, 0.2, 0.0], [-0.2, 0.1, 0.0]])
+    b[:, 2] = m.terrain.height(b[:, 0], b[:, 1]) + 0.5
+    rd = redecide(b, start=h.start, aim=h.aim, target=h.choice.predicted.settle,
+                  gamma_f=h.choice.gamma_f, speed=h.launch_speed, g=m.gravity,
+                  terrain=m.terrain, bounce=m.bounce, offset=np.full(2, 0.5), max_offset=0.5)
+    ground = m.terrain.height(rd.aim[:, 0], rd.aim[:, 1])
+    np.testing.assert_allclose(rd.aim[:, 2] - ground, 0.5, atol=1e-12)
+    assert np.all(np.isfinite(rd.predicted_error))
+
+
+def test_a_run_whose_last_correction_fails_is_not_completed():
+    from hopmission.planner.results import RunTable
+
+    t = RunTable.empty(np.arange(3), np.arange(3), 2)
+    t.hops_done[:] = 2
+    t.failure[1] = "hop 1 correction 1: the flight did not meet the ground in time"
+    assert t.completed.tolist() == [True, False, True]
