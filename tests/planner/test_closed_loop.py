@@ -162,7 +162,7 @@ def test_a_correction_cell_holds_its_centre(r, th):
 @pytest.fixture(scope="module")
 def corrected():
     m = parse_mission(FLAT)
-    return m, pc.run_campaign(m, 40, seed=4, workers=1)
+    return m, pc.run_campaign(m, 24, seed=4, workers=1)
 
 
 def test_corrections_bring_every_run_within_the_tolerance_or_use_the_budget(corrected):

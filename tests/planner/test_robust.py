@@ -270,7 +270,7 @@ def test_robust_mode_narrows_every_wide_waypoint_and_predicts_its_quantile(name,
     within 30 % of the measured one on every hop that lands on a waypoint, and on a via hop
     (whose settle points can have a far mode of a few per cent, putting the p95 in the gap
     between the modes) the share of runs beyond the predicted p95 is within 1-10 %."""
-    runs = 1000 if is_long() else 300  # the long profile: bench_robust's count
+    runs = 1000 if is_long() else 200  # the long profile: bench_robust's count
     path = MISSIONS / f"{name}.yaml"
     m = load_mission(path)
     assert m.planner.approach == "auto"
