@@ -539,7 +539,8 @@ class RunTable:
                 rec[name] = v if math.isfinite(v) else None
             hops.append(rec)
         return {"run": int(self.runs[i]), "seed": int(self.seeds[i]),
-                "completed": bool(self.completed[i]), "failure": self.failure[i] or None,
+                "completed": H == self.data["miss"].shape[1] and not self.failure[i],
+                "failure": self.failure[i] or None,
                 "hops": hops}
 
 

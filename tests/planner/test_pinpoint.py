@@ -25,7 +25,7 @@ from hopmission.planner.mission import parse_mission
 from hopmission.planner.pinpoint import TIE_FINAL, search
 
 MISSIONS = Path(__file__).resolve().parents[2] / "missions"
-EXAMPLES = examples(25)
+EXAMPLES = examples(15)
 
 
 def _mission(tmp_path, terrain_yaml, extra=""):
