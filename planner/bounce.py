@@ -62,6 +62,8 @@ import numpy as np
 
 from hopmission.guidance.launch import ballistic_launch_speed, hop_geometry
 
+from .body import Body
+from .contact import H_MIN, TANGENTIAL_RESTITUTION, ContactLaw, impulse, roll_out
 from .errors import InfeasibleHop, TerrainExit
 from .terrain import REASONS, SectionFieldError, Terrain, state3
 
@@ -176,7 +178,8 @@ def _seed_many(vx, vy, vz, nx, ny, nz, mu, heading):
 
 @dataclass(frozen=True, eq=False)
 class BounceModel:
-    """One impact rule of section 2.1, in its two forms (the same formulas).
+    """One bounce model: an impact rule of section 2.1 in its two forms (the same formulas),
+    or a chain of its own (``impulse``, ``mujoco``: ``one`` and ``many`` None).
 
     Attributes
     ----------
@@ -190,12 +193,18 @@ class BounceModel:
         (broadcast; unit normal; ``heading`` an array with nan for none, or None).
     summary : str
         One line for listings.
+    chain : {"point", "impulse", "mujoco"}
+        ``point``: the settle chain of this module applies ``one``/``many`` to a point robot;
+        ``impulse``: the rigid-body impacts, spin and roll-out of
+        :mod:`hopmission.planner.contact`; ``mujoco``: the MuJoCo engine
+        (:mod:`hopmission.planner.mujoco_engine`, an optional extra).
     """
 
     name: str
-    one: Callable
-    many: Callable
+    one: Callable | None
+    many: Callable | None
     summary: str
+    chain: str = "point"
 
 
 #: The bounce models by name (module docstring); ``bounce.model`` of a mission is one of them.
@@ -205,6 +214,11 @@ MODELS: dict[str, BounceModel] = {
                     "reflection about the patch normal, speed × μ"),
         BounceModel("seed", _seed_one, _seed_many,
                     "the paper's rule: γ' = -γ + β in the vertical plane of the motion"),
+        BounceModel("impulse", None, None,
+                    "rigid-body impacts with Coulomb friction and spin, then a roll-out to rest",
+                    "impulse"),
+        BounceModel("mujoco", None, None,
+                    "the MuJoCo contact engine on the terrain (the mujoco extra)", "mujoco"),
     )
 }
 
@@ -236,16 +250,29 @@ class BounceSettings:
         The robot settles at the first impact that leaves it slower than this (m/s), ``>= 0``.
     max_bounces : int
         At most this many flights after the landing, ``>= 0``.
+    friction : float
+        Coulomb coefficient of the ground (``impulse``, ``mujoco``), ``>= 0``.
+    rolling_resistance : float
+        Rolling-resistance torque over ``r N`` (``impulse``, ``mujoco``), ``>= 0``.
+    tangential_restitution : float
+        ``e_t`` of the ``impulse`` model, in [-1, 1] (:mod:`hopmission.planner.contact`).
+    body : Body
+        The robot as a rigid body (``impulse``: its inertia; ``mujoco``: shape, size, inertia).
 
     Raises
     ------
     SectionFieldError
-        ``bounce.model``, ``bounce.stop_speed``, ``bounce.max_bounces`` out of range.
+        ``bounce.model``, ``bounce.stop_speed``, ``bounce.max_bounces``, ``bounce.friction``,
+        ``bounce.rolling_resistance`` out of range.
     """
 
     model: str = "specular"
     stop_speed: float = 1.0
     max_bounces: int = 50
+    friction: float = 0.5
+    rolling_resistance: float = 0.1
+    tangential_restitution: float = TANGENTIAL_RESTITUTION
+    body: Body = Body()
 
     def __post_init__(self):
         rule = bounce_model(self.model)
@@ -261,25 +288,60 @@ class BounceSettings:
         if isinstance(mb, bool) or not isinstance(mb, (int, np.integer)) or mb < 0:
             raise SectionFieldError("max_bounces", f"must be an integer >= 0, got {mb!r}",
                                     "bounce")
+        et = self.tangential_restitution
+        if isinstance(et, bool) or not isinstance(et, (int, float, np.floating)) or not (
+                math.isfinite(et) and -1.0 <= et <= 1.0):
+            raise SectionFieldError("tangential_restitution", f"must be a number in [-1, 1], "
+                                    f"got {et!r}", "bounce")
+        object.__setattr__(self, "tangential_restitution", float(et))
+        for name in ("friction", "rolling_resistance"):
+            val = getattr(self, name)
+            try:
+                val = float(val)
+            except (TypeError, ValueError):
+                raise SectionFieldError(name, f"expected a number, got {val!r}",
+                                        "bounce") from None
+            if not (math.isfinite(val) and val >= 0.0):
+                raise SectionFieldError(name, f"must be a finite number >= 0, got {val!r}",
+                                        "bounce")
+            object.__setattr__(self, name, val)
+        if not isinstance(self.body, Body):
+            raise TypeError(f"body: expected a Body, got {self.body!r}")
         object.__setattr__(self, "stop_speed", stop)
         object.__setattr__(self, "max_bounces", int(mb))
         object.__setattr__(self, "_rule", rule)
+        k = self.body.inertia
+        object.__setattr__(self, "_contact", ContactLaw(
+            self.friction, self.rolling_resistance, 0.0 if k is None else 1.0 / k,
+            self.tangential_restitution))
 
     @property
     def rule(self) -> BounceModel:
         """The :class:`BounceModel` named by :attr:`model`."""
         return self._rule
 
+    @property
+    def contact(self) -> ContactLaw:
+        """Friction, rolling resistance and inertia of the ``impulse`` model."""
+        return self._contact
+
     @classmethod
-    def of(cls, settings) -> BounceSettings:
+    def of(cls, settings, body=None) -> BounceSettings:
         """``settings`` itself, or a :class:`BounceSettings` with the ``model``, ``stop_speed``
-        and ``max_bounces`` of any object that has them (a mission's ``bounce`` section);
-        None gives the defaults."""
-        if isinstance(settings, cls):
-            return settings
+        and ``max_bounces`` (and, where it has them, ``friction``, ``rolling_resistance`` and
+        ``body``) of any object (a mission's ``bounce`` section); None gives the defaults.
+        ``body``, when given, replaces the settings' own."""
         if settings is None:
-            return cls()
-        return cls(settings.model, settings.stop_speed, settings.max_bounces)
+            settings = cls()
+        if isinstance(settings, cls):
+            return settings if body is None or body == settings.body else \
+                dataclasses.replace(settings, body=body)
+        d = cls()
+        return cls(settings.model, settings.stop_speed, settings.max_bounces,
+                   getattr(settings, "friction", d.friction),
+                   getattr(settings, "rolling_resistance", d.rolling_resistance),
+                   getattr(settings, "tangential_restitution", d.tangential_restitution),
+                   body if body is not None else getattr(settings, "body", d.body))
 
 
 @dataclass(frozen=True, eq=False)
@@ -312,6 +374,12 @@ class Bounces:
         False when ``max_bounces`` stopped the chain before the robot was slow enough.
     model : str
         Bounce model used.
+    rollout : ndarray, shape (S, 3), or None
+        ``impulse`` and ``mujoco``: the path on the ground from the last impact to the settle
+        point (m), when the robot slid or rolled there; None otherwise (then ``settle`` is the
+        last impact point).
+    rollout_times : ndarray, shape (S,), or None
+        Time of each ``rollout`` point after the last impact (s).
     """
 
     impacts: np.ndarray
@@ -323,6 +391,8 @@ class Bounces:
     settle: np.ndarray
     settled: bool
     model: str
+    rollout: np.ndarray | None = None
+    rollout_times: np.ndarray | None = None
 
     @property
     def bounces(self) -> int:
@@ -342,8 +412,9 @@ class Bounces:
 
     @property
     def duration(self) -> float:
-        """Time from landing to the last impact (s)."""
-        return float(self.times[-1])
+        """Time from landing to rest (s): to the last impact, or the end of the roll-out."""
+        extra = 0.0 if self.rollout_times is None else float(self.rollout_times[-1])
+        return float(self.times[-1]) + extra
 
     def raised(self, dz: float) -> Bounces:
         """The same chain ``dz`` (m) higher: on a terrain raised by ``dz`` everywhere (the
@@ -351,8 +422,9 @@ class Bounces:
         if dz == 0.0:
             return self
         up = np.array([0.0, 0.0, float(dz)])
-        return dataclasses.replace(self, impacts=self.impacts + up,
-                                   arcs=tuple(a + up for a in self.arcs), settle=self.settle + up)
+        return dataclasses.replace(
+            self, impacts=self.impacts + up, arcs=tuple(a + up for a in self.arcs),
+            settle=self.settle + up, rollout=None if self.rollout is None else self.rollout + up)
 
 
 def bounce_velocity(v_in, normal, mu, model="specular", heading=None) -> np.ndarray:
@@ -506,11 +578,34 @@ def settle(terrain: Terrain, r_land, v_land, g, settings=None, *, label="hop", h
     samples = int(samples)
     if samples < 2:
         raise ValueError(f"samples: must be >= 2, got {samples}")
-    x, y, z = r.tolist()
-    vx, vy, vz = v.tolist()
-    pts, pids, vins, vouts, times, flights, settled = _chain(
-        terrain, x, y, z, vx, vy, vz, g, s, label, heading, float(restitution_shift), True
-    )
+    if s.rule.chain == "mujoco":
+        from . import mujoco_engine
+
+        return mujoco_engine.trace_mujoco(
+            terrain, r, v, g, body=s.body, friction=s.friction,
+            rolling_resistance=s.rolling_resistance, stop_speed=s.stop_speed,
+            restitution_shift=float(restitution_shift), samples=samples, label=label)
+    rollout = rollout_times = None
+    if s.rule.chain == "impulse":
+        tr: dict = {}
+        sb = _settle_rows(terrain, r[None], v[None], g, s, label, heading,
+                          float(restitution_shift), tr)
+        err = sb.error(0)
+        if err is not None:
+            raise err
+        pts, pids, vins, vouts, times, flights = (
+            tr[k] for k in ("points", "patches", "v_in", "v_out", "times", "flights"))
+        settled = bool(sb.settled[0])
+        if tr.get("rollout") is not None:
+            rollout, rollout_times = tr["rollout"], tr["rollout_times"]
+            rollout.setflags(write=False)
+            rollout_times.setflags(write=False)
+    else:
+        x, y, z = r.tolist()
+        vx, vy, vz = v.tolist()
+        pts, pids, vins, vouts, times, flights, settled = _chain(
+            terrain, x, y, z, vx, vy, vz, g, s, label, heading, float(restitution_shift), True
+        )
     ts_unit = np.linspace(0.0, 1.0, samples)
     arcs = []
     for (ox, oy, oz), vo, t, end in flights:
@@ -521,14 +616,16 @@ def settle(terrain: Terrain, r_land, v_land, g, settings=None, *, label="hop", h
         arc[:, 2] = oz + vo[2] * ts - 0.5 * g * ts * ts
         arc[-1] = end
         arcs.append(arc)
-    impacts = np.array(pts)
-    arrays = (impacts, np.array(pids, dtype=np.int64), np.array(vins), np.array(vouts),
-              np.array(times), impacts[-1].copy(), *arcs)
+    impacts = np.array(pts, dtype=float)
+    rest = impacts[-1].copy() if rollout is None else np.array(rollout[-1], dtype=float)
+    arrays = (impacts, np.array(pids, dtype=np.int64), np.array(vins, dtype=float),
+              np.array(vouts, dtype=float), np.array(times, dtype=float), rest, *arcs)
     for a in arrays:
         a.setflags(write=False)
     return Bounces(
         impacts=arrays[0], patches=arrays[1], v_in=arrays[2], v_out=arrays[3], times=arrays[4],
-        arcs=tuple(arcs), settle=arrays[5], settled=settled, model=s.model,
+        arcs=tuple(arcs), settle=arrays[5], settled=settled, model=s.model, rollout=rollout,
+        rollout_times=rollout_times,
     )
 
 
@@ -553,6 +650,13 @@ def settle_ends(terrain: Terrain, r_land, v_land, g, settings: BounceSettings, *
     Arguments as :func:`settle` (``r_land``, ``v_land`` sequences of 3 finite floats, ``g > 0``
     and ``settings`` a :class:`BounceSettings`, not checked again). Raises as :func:`settle`.
     """
+    if settings.rule.chain != "point":
+        sb = settle_many(terrain, [r_land], [v_land], g, settings, label=label,
+                         heading=heading, restitution_shift=restitution_shift)
+        err = sb.error(0)
+        if err is not None:
+            raise err
+        return tuple(sb.landing[0].tolist()), tuple(sb.settle[0].tolist())
     x, y, z = r_land
     vx, vy, vz = v_land
     return _chain(terrain, x, y, z, vx, vy, vz, g, settings, label, heading,
@@ -731,6 +835,148 @@ class SettleBatch:
         return None
 
 
+def _corners(terrain, p, x, y, ox, oy, oz, so):
+    """Per departure from ``(x, y)`` on patch ``p`` with velocity ``(ox, oy, oz)`` (speed
+    ``so``): the neighbouring patch it strikes at once (a concave corner: it starts on a shared
+    edge and heads under that patch), or -1."""
+    corner = np.full(len(p), -1, dtype=np.int64)
+    cand = np.flatnonzero(terrain.edge_margins(p, x, y) < _EDGE_NEAR)
+    if cand.size:
+        oh = _hypot(ox[cand], oy[cand])
+        up = oh > _VERTICAL * so[cand]
+        cand, oh = cand[up], oh[up]
+    if cand.size:
+        step = 1e-6 * terrain.feature_size / oh
+        q = terrain.patch_at(x[cand] + ox[cand] * step, y[cand] + oy[cand] * step)
+        nq = terrain.normals[np.maximum(q, 0)]
+        strike = (q >= 0) & (q != p[cand]) & (
+            ox[cand] * nq[:, 0] + oy[cand] * nq[:, 1] + oz[cand] * nq[:, 2] < 0.0)
+        corner[cand[strike]] = q[strike]
+    return corner
+
+
+def _impulse_rows(terrain, idx, x, y, z, v, p, g, s, sh, label, fail, res, trace):
+    """The ``impulse`` chains of the validated landings ``idx`` (:mod:`.contact`), all at once:
+    one impact of every unfinished run per step, then every roll-out together. Fills ``res``,
+    the ``(settle, bounces, duration, status)`` arrays of :func:`settle_many`."""
+    out, bounces, duration, status = res
+    c = s.contact
+    mus = terrain.restitution
+    normals = terrain.normals
+    stop = s.stop_speed
+    w = np.zeros_like(v)
+    t_now = np.zeros(idx.size)
+    flights = np.zeros(idx.size, dtype=np.int64)
+    rolls = []
+    shifted = bool(np.any(sh != 0.0))
+    if trace is not None:
+        trace.update(points=[], patches=[], v_in=[], v_out=[], times=[], flights=[])
+
+    def land(sel, pts):
+        d = idx[sel]
+        out[d] = pts
+        bounces[d] = flights[sel]
+        duration[d] = t_now[sel]
+
+    for k in range(s.max_bounces + 1):
+        if not idx.size:
+            break
+        nrm = normals[p]
+        e = mus[p]
+        if shifted:
+            e = np.where(sh == 0.0, e, np.clip(e + sh, 0.0, 1.0))
+        vo, wo = impulse(v.T, w.T, nrm.T, e, c)
+        vo = np.stack(vo, axis=1)
+        wo = np.stack(wo, axis=1)
+        if trace is not None:
+            trace["points"].append((x[0], y[0], z[0]))
+            trace["patches"].append(int(p[0]))
+            trace["v_in"].append(tuple(v[0]))
+            trace["times"].append(float(t_now[0]))
+        so = np.linalg.norm(vo, axis=1)
+        vn = np.sum(vo * nrm, axis=1)
+        rest = so < stop
+        low = ~rest & (vn * vn < 2.0 * g * nrm[:, 2] * H_MIN)
+        if low.any():  # the decaying bounces that follow: one plastic impact, then the ground
+            vl = vo[low] - 2.0 * vn[low, None] * nrm[low]
+            vp, wp = impulse(vl.T, wo[low].T, nrm[low].T, 0.0, c)
+            vo[low] = np.stack(vp, axis=1)
+            wo[low] = np.stack(wp, axis=1)
+            rolls.append((idx[low], x[low], y[low], vo[low], wo[low], p[low], t_now[low],
+                          flights[low]))
+        if trace is not None:
+            trace["v_out"].append(tuple(vo[0]))
+        capped = ~rest & ~low & (k == s.max_bounces)
+        if capped.any():
+            status[idx[capped]] = CAPPED
+        end = rest | capped
+        if end.any():
+            land(end, np.stack([x[end], y[end], z[end]], axis=1))
+        go = ~(end | low)
+        if not go.all():
+            idx, x, y, z, p, w, t_now, flights, vo, wo, so, sh = (
+                a[go] for a in (idx, x, y, z, p, w, t_now, flights, vo, wo, so, sh))
+        if not idx.size:
+            break
+        ox_, oy_, oz_ = vo[:, 0], vo[:, 1], vo[:, 2]
+        corner = _corners(terrain, p, x, y, ox_, oy_, oz_, so)
+        fly = corner < 0
+        t = np.zeros(idx.size)
+        alive = np.ones(idx.size, dtype=bool)
+        f = np.flatnonzero(fly)
+        v = vo.copy()
+        if f.size:
+            h = terrain.hit_arcs(x[f], y[f], z[f], ox_[f], oy_[f], oz_[f], g, p[f])
+            miss = h.patch < 0
+            if miss.any():
+                m = f[miss]
+                fail(idx[m], LEFT, [
+                    _exit_message(label, int(flights[i]) + 1, REASONS[rr], a, b, cc, d, te)
+                    for i, a, b, cc, d, te, rr in zip(m, x[m], y[m], ox_[m], oy_[m],
+                                                      h.t_end[miss], h.reason[miss],
+                                                      strict=True)])
+                alive[m] = False
+            th = np.where(miss, 0.0, h.t)
+            t[f] = th
+            start = (x[f].copy(), y[f].copy(), z[f].copy())
+            x[f] = x[f] + ox_[f] * th
+            y[f] = y[f] + oy_[f] * th
+            z[f] = z[f] + oz_[f] * th - 0.5 * g * th * th
+            v[f, 2] = oz_[f] - g * th
+            p[f] = np.where(miss, p[f], h.patch)
+            if trace is not None and f.size and alive[0]:
+                trace["flights"].append(((start[0][0], start[1][0], start[2][0]),
+                                         tuple(vo[0]), float(th[0]), (x[0], y[0], z[0])))
+        if trace is not None and not fly[0]:
+            trace["flights"].append(((x[0], y[0], z[0]), tuple(vo[0]), 0.0, (x[0], y[0], z[0])))
+        p = np.where(fly, p, corner)
+        t_now = t_now + t
+        flights = flights + 1
+        w = wo
+        if not alive.all():
+            idx, x, y, z, v, w, p, t_now, flights, sh = (
+                a[alive] for a in (idx, x, y, z, v, w, p, t_now, flights, sh))
+    if not rolls:
+        return
+    ri, rx, ry, rv, rw, rp, rt, rf = (np.concatenate(a) for a in zip(*rolls, strict=True))
+    ro = roll_out(terrain, rx, ry, rv, rw, rp, g, c, stop, path=trace is not None)
+    bounces[ri] = rf
+    duration[ri] = rt + ro.time
+    out[ri] = ro.point
+    status[ri[ro.code == 1]] = CAPPED
+    gone = np.flatnonzero(ro.code == 2)
+    if gone.size:
+        out[ri[gone]] = np.nan
+        duration[ri[gone]] = np.nan
+        bounces[ri[gone]] = 0
+        fail(ri[gone], LEFT, [f"{label}: the roll-out after bounce {int(rf[i])} leaves the "
+                              f"terrain at x={ro.point[i, 0]:.3f}, y={ro.point[i, 1]:.3f}"
+                              for i in gone.tolist()])
+    if trace is not None:
+        trace["rollout"] = ro.path
+        trace["rollout_times"] = ro.path_times
+
+
 def settle_many(terrain: Terrain, r_land, v_land, g, settings=None, *, label="hop",
                 heading=None, restitution_shift=None) -> SettleBatch:
     """:func:`settle` for ``N`` landing states at once, with numpy over the runs.
@@ -777,6 +1023,19 @@ def settle_many(terrain: Terrain, r_land, v_land, g, settings=None, *, label="ho
     if r.ndim != 2 or r.shape[1:] != (3,) or v.shape != r.shape:
         raise ValueError(f"r_land, v_land: expected two arrays of shape (N, 3), got {r.shape} "
                          f"and {v.shape}")
+    if s.rule.chain == "mujoco":
+        from . import mujoco_engine
+
+        return mujoco_engine.settle_mujoco(
+            terrain, r, v, g, body=s.body, friction=s.friction,
+            rolling_resistance=s.rolling_resistance, stop_speed=s.stop_speed,
+            restitution_shift=restitution_shift, label=label)
+    return _settle_rows(terrain, r, v, g, s, label, heading, restitution_shift, None)
+
+
+def _settle_rows(terrain, r, v, g, s, label, heading, restitution_shift, trace):
+    """The body of :func:`settle_many` (arguments checked); ``trace``, a dict for one run of
+    the ``impulse`` model, is filled with its impacts and roll-out for :func:`settle`."""
     n = len(r)
     shift = np.zeros(n) if restitution_shift is None else \
         np.broadcast_to(np.asarray(restitution_shift, dtype=float), (n,))
@@ -844,6 +1103,13 @@ def settle_many(terrain: Terrain, r_land, v_land, g, settings=None, *, label="ho
     idx, x, y, vx, vy, vz, vh, p, nrm = (a[keep] for a in (idx, x, y, vx, vy, vz, vh, p, nrm))
     z = zt[keep]
     landing[idx, 2] = z
+    if s.rule.chain == "impulse":
+        _impulse_rows(terrain, idx, x, y, z, np.stack([vx, vy, vz], axis=1), p, g, s,
+                      shift[idx], label, fail, (out, bounces, duration, status), trace)
+        for a in (landing, out, bounces, duration, status):
+            a.setflags(write=False)
+        return SettleBatch(landing=landing, settle=out, bounces=bounces, duration=duration,
+                           status=status, reason=tuple(reason))
     # the horizontal velocity of the last flight that had one: its direction is the heading
     # of a vertical impact (seed); nan until there is one (then the ``heading`` given)
     hx = np.where(vh > 0.0, vx, np.nan)
@@ -888,20 +1154,7 @@ def settle_many(terrain: Terrain, r_land, v_land, g, settings=None, *, label="ho
         moving = (ox_ != 0.0) | (oy_ != 0.0)
         hx = np.where(moving, ox_, hx)
         hy = np.where(moving, oy_, hy)
-        corner = np.full(idx.size, -1, dtype=np.int64)
-        cand = np.flatnonzero(terrain.edge_margins(p, x, y) < _EDGE_NEAR)
-        if cand.size:
-            oh = _hypot(ox_[cand], oy_[cand])
-            up = oh > _VERTICAL * so[cand]
-            cand, oh = cand[up], oh[up]
-        if cand.size:
-            # concave corner: does the departure head under a neighbouring patch?
-            step = 1e-6 * size / oh
-            q = terrain.patch_at(x[cand] + ox_[cand] * step, y[cand] + oy_[cand] * step)
-            nq = normals[np.maximum(q, 0)]
-            strike = (q >= 0) & (q != p[cand]) & (
-                ox_[cand] * nq[:, 0] + oy_[cand] * nq[:, 1] + oz_[cand] * nq[:, 2] < 0.0)
-            corner[cand[strike]] = q[strike]
+        corner = _corners(terrain, p, x, y, ox_, oy_, oz_, so)
         fly = corner < 0
         t = np.zeros(idx.size)
         f = np.flatnonzero(fly)

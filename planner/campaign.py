@@ -217,7 +217,7 @@ def _kit(mission: Mission, nominal):
     )
     p = mission.planner
     return _Kit(name=mission.name, g=float(mission.gravity), terrain=mission.terrain,
-                robot=mission.robot, guidance=mission.guidance, bounce=mission.bounce,
+                robot=mission.robot, guidance=mission.guidance, bounce=mission.bounce_settings,
                 expect=mission.expect, dispersions=mission.dispersions or Dispersions(),
                 hops=hops, navigation=mission.navigation, replan=bool(p.replan),
                 compensate=p.aim == "compensate", tolerance=tolerance(mission),

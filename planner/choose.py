@@ -57,7 +57,7 @@ from hopmission.guidance.flight import (
 from hopmission.guidance.launch import hop_geometry
 from hopmission.guidance.plan import evaluation_budget, plan_hops
 
-from .bounce import Bounces, BounceSettings, impact_velocity, settle, settle_ends, settle_many
+from .bounce import Bounces, impact_velocity, settle, settle_ends, settle_many
 from .errors import MissionError
 from .mission import Dispersions
 from .pinpoint import SEEDS as pinpoint_seeds
@@ -214,7 +214,7 @@ class _Hop:
         self._plans = {}
         self._solved = {}  # every solved plan, flyable or not: the warm starts
         self._drifts = {}
-        self.settings = BounceSettings.of(mission.bounce)
+        self.settings = mission.bounce_settings
         self.start = np.asarray(start, dtype=float)
         self.set_aim(aim)
 

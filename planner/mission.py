@@ -46,6 +46,7 @@ import math
 import re
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, make_dataclass
+from functools import cached_property
 from pathlib import Path
 from types import MappingProxyType
 from typing import Any, NoReturn
@@ -64,7 +65,11 @@ from hopmission.guidance.navigation.settings import (
     ThrusterModel,
 )
 
+from .body import SHAPES as BODY_SHAPES
+from .body import Body
 from .bounce import MODELS as BOUNCE_MODELS
+from .bounce import BounceSettings
+from .contact import TANGENTIAL_RESTITUTION
 from .errors import FieldError, MissionError
 from .expect import THRESHOLDS
 from .terrain import Terrain
@@ -227,6 +232,14 @@ class RobotConfig:
         every hop from where it settled), or None for a perfect launch. Python only: a
         mission file gives its errors in ``dispersions:`` (the ``robot.launch_dispersion`` key
         is refused, naming it).
+    shape : {"sphere", "box"}
+        The contact body of the ``impulse`` and ``mujoco`` bounce models: a sphere, or a cube
+        (MuJoCo only; the impulse model treats every body as round).
+    radius : float
+        Sphere radius or half the cube's side (m), > 0.
+    inertia : {"solid", "locked"} or float
+        Moment of inertia about the centre over ``m r²``: ``"solid"`` (2/5 for a sphere, 2/3
+        for a cube), ``"locked"`` (the body slides but does not rotate), or a number > 0.
     """
 
     launch_angle: float = 50.0 * _DEG
@@ -235,6 +248,17 @@ class RobotConfig:
     thruster_elevation: tuple[float, float] | None = None
     max_launch_speed: float | None = None
     launch_dispersion: Dispersion | None = None
+    shape: str = "sphere"
+    radius: float = 0.1
+    inertia: str | float = "solid"
+
+    @property
+    def body(self) -> Body:
+        """The contact body (:class:`~hopmission.planner.body.Body`) of ``shape``, ``radius``
+        and ``inertia``."""
+        k = self.inertia
+        k = None if k == "locked" else (BODY_SHAPES[self.shape] if k == "solid" else k)
+        return Body(self.shape, self.radius, k)
 
 
 @dataclass(frozen=True)
@@ -259,18 +283,31 @@ class BounceConfig:
 
     Attributes
     ----------
-    model : {"specular", "seed"}
+    model : {"specular", "seed", "impulse", "mujoco"}
         ``"specular"``: reflect about the patch normal, speed × μ; ``"seed"``: the paper's
-        section 2.1 rule. Equal on flat ground.
+        section 2.1 rule (equal on flat ground); ``"impulse"``: rigid-body impacts with
+        Coulomb friction and spin, then a roll-out to rest (:mod:`hopmission.planner.contact`);
+        ``"mujoco"``: the MuJoCo contact engine (the ``mujoco`` extra).
     stop_speed : float
         The robot settles when an impact leaves it slower than this (m/s), > 0.
     max_bounces : int
         Cap on the number of bounces, 0 to 1000 in a mission file.
+    friction : float
+        Coulomb friction coefficient of the ground (``impulse``, ``mujoco``), >= 0.
+    rolling_resistance : float
+        Rolling-resistance torque over ``radius × normal force`` (``impulse``, ``mujoco``),
+        >= 0.
+    tangential_restitution : float
+        ``impulse``: the slip after a sticking impact over the slip before, negated, in
+        [-1, 1] (0 a rigid stick; the default is fitted to MuJoCo).
     """
 
     model: str = "specular"
     stop_speed: float = 1.0
     max_bounces: int = 50
+    friction: float = 0.5
+    rolling_resistance: float = 0.1
+    tangential_restitution: float = TANGENTIAL_RESTITUTION
 
 
 @dataclass(frozen=True)
@@ -446,6 +483,12 @@ class Mission:
     line_of: Mapping[str, int] = field(default_factory=lambda: MappingProxyType({}), repr=False)
     source_name: str = "<string>"
     field_prefix: str = ""
+
+    @cached_property
+    def bounce_settings(self) -> BounceSettings:
+        """The settle chain's settings: ``bounce`` with the robot's contact body
+        (:class:`~hopmission.planner.bounce.BounceSettings`, validated once per mission)."""
+        return BounceSettings.of(self.bounce, body=self.robot.body)
 
     def where(self, path: str) -> str:
         """``"<file>:<line>: <prefix><path>"`` for an error about field ``path``.
@@ -1236,6 +1279,9 @@ SECTIONS: dict[str, _Section] = {
              _deg_pair("a list [θ_min, θ_max] of degrees", ("θ_min", "θ_max"), lo=-180, hi=180),
              "thruster_elevation"),
         _Key("max_launch_speed", _num(lo=0, lo_open=True, hi=MAX_SPEED)),
+        _Key("shape", _one_of(tuple(BODY_SHAPES))),
+        _Key("radius", _num(lo=0, lo_open=True, hi=10)),
+        _Key("inertia", _word_or_num(("solid", "locked"), lo=0, lo_open=True, hi=10)),
         # the one vocabulary of launch errors in a file is dispersions:
         _Key("launch_dispersion", _replaced(
             "replaced: launch errors must be given in the top-level dispersions: "
@@ -1250,6 +1296,9 @@ SECTIONS: dict[str, _Section] = {
         _Key("model", _one_of(BOUNCE_MODEL_CHOICES)),
         _Key("stop_speed", _num(lo=1e-3, hi=MAX_SPEED)),
         _Key("max_bounces", _int(lo=0, hi=1000)),
+        _Key("friction", _num(lo=0, hi=5)),
+        _Key("rolling_resistance", _num(lo=0, hi=5)),
+        _Key("tangential_restitution", _num(lo=-1, hi=1)),
     )),
     "planner": _Section(PlannerConfig, (
         _Key("impact_angle_deg", _word_or_deg(("auto",), lo=-90, hi=0, hi_open=True),
@@ -2025,6 +2074,12 @@ def _mission(ctx: _Ctx, root: MappingNode, terrain_cache: dict) -> dict:
     robot = _section(ctx, m, "robot", RobotConfig())
     guidance = _section(ctx, m, "guidance", GuidanceConfig())
     bounce = _section(ctx, m, "bounce", BounceConfig())
+    if bounce.model == "mujoco":
+        from . import mujoco_engine
+
+        if not mujoco_engine.available():
+            ctx.fail("bounce.model", ctx.line_of.get("bounce.model", _line(root)),
+                     "mujoco needs the MuJoCo extra: pip install 'hopmission[mujoco]'")
     planner = _section(ctx, m, "planner", PlannerConfig())
     waypoints = _waypoints(ctx, m["waypoints"][1], terrain, spec)
     expect = _section(ctx, m, "expect")

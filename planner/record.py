@@ -1096,6 +1096,9 @@ def _log_hop_geometry(rec, run, slug, h, colour, size, under=None):
             rr.LineStrips3D(list(b.arcs), colors=pale, radii=0.7 * w),
             static=True,
         )
+    if b.rollout is not None and len(b.rollout) > 1:
+        rec.log(f"{base}/rollout", rr.LineStrips3D([b.rollout], colors=pale, radii=0.7 * w),
+                static=True)
     if len(b.impacts) > 1:
         rec.log(
             f"{base}/impacts",
@@ -1154,6 +1157,14 @@ def _robot_track(run):
             vs.append(v)
             us.append(np.zeros_like(v))
             ks.append(np.full(len(arc), h.index))
+        if b.rollout is not None and len(b.rollout) > 1:  # sliding or rolling on the ground
+            tr = np.asarray(b.rollout_times, float)
+            ts.append(h.landing_time + float(b.times[-1]) + tr)
+            rs.append(b.rollout)
+            steady = len(tr) > 2 and bool(np.all(np.diff(tr) > 0))
+            vs.append(np.gradient(b.rollout, tr, axis=0) if steady else np.zeros_like(b.rollout))
+            us.append(np.zeros_like(b.rollout))
+            ks.append(np.full(len(tr), h.index))
         # at rest where it settled
         ts.append(np.array([h.settle_time]))
         rs.append(np.asarray(b.settle, float)[None, :])

@@ -183,7 +183,7 @@ def _edge(m, a, b, label):
     heading = math.atan2(b[1] - a[1], b[0] - a[0])
     if surface_angle(m.terrain.ground(), b, heading) - gamma_f < MIN_SURFACE_ANGLE:
         return None  # grazing landing
-    bc = m.bounce
+    bc = m.bounce_settings
     try:
         chain = settle(
             m.terrain,

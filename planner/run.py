@@ -177,7 +177,7 @@ def fly_leg(
         f.landing_position,
         f.landing_velocity,
         m.gravity,
-        m.bounce,
+        m.bounce_settings,
         label=label,
         heading=law.heading,
     )

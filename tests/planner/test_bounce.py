@@ -490,13 +490,16 @@ def random_landings(t, rng, n):
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(seed=st.integers(0, 2**31), kind=st.sampled_from(["flat", "heightmap", "points",
                                                           "profile"]),
-       model=st.sampled_from(sorted(MODELS)), stop=st.floats(0.0, 3.0),
+       model=st.sampled_from(sorted(m for m in MODELS if m != "mujoco")),
+       stop=st.floats(0.0, 3.0),
        cap=st.integers(0, 60), shifted=st.booleans())
 def test_settle_many_equals_the_scalar_chain_on_every_kind(seed, kind, model, stop, cap,
                                                            shifted):
     rng = np.random.default_rng(seed)
     t = random_terrain(kind, rng)
     r, v = random_landings(t, rng, 40)
+    if model == "impulse":  # a roll-out slower than this takes long to end
+        stop = max(stop, 0.5)
     s = BounceSettings(model, stop, cap)
     shift = rng.uniform(-0.3, 0.3, len(r)) * (rng.uniform(size=len(r)) < 0.7) if shifted \
         else None

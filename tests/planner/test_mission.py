@@ -235,7 +235,7 @@ BAD = [
     ("guidance unknown", doc("guidance:\n  gain: 3 #<\n"), "guidance.gain", "unknown key"),
     # ---- bounce
     ("bounce model", doc("bounce:\n  model: elastic #<\n"), "bounce.model",
-     "one of specular, seed, got 'elastic'"),
+     "one of specular, seed, impulse, mujoco, got 'elastic'"),
     ("stop speed", doc("bounce:\n  stop_speed: 0 #<\n"), "bounce.stop_speed",
      r"in \[0.001, 1000\], got 0"),
     ("max bounces", doc("bounce:\n  max_bounces: -1 #<\n"), "bounce.max_bounces",

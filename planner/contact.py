@@ -1,0 +1,302 @@
+"""The ``impulse`` bounce model: rigid-body impacts with friction and spin, and the roll-out.
+
+The paper's rule (section 2.1) scales the whole velocity by the restitution ``μ`` at every impact,
+so the drift along the ground shrinks like the bounce height. A body that strikes the ground
+obliquely loses its along-ground speed to friction instead, and a round body keeps part of it as
+spin. This model follows the rigid-body impact theory of Brach, *Mechanical Impact
+Dynamics* (1991, ch. 4) and Stronge, *Impact Mechanics* (2000, ch. 2-3) for a round body of
+radius ``r`` and moment of inertia ``I = k m r²`` (:class:`~hopmission.planner.body.Body`).
+
+Impact
+    With ``n̂`` the patch normal, ``v_n = v·n̂ < 0`` the normal and ``v_t`` the tangential
+    velocity of the centre, ``w = r ω`` the spin as a surface speed and
+    ``u = v_t - w × n̂`` the slip of the contact point, the normal impulse per unit mass is
+    ``j_n = -(1 + e) v_n`` (``e`` the patch restitution, ``μ`` of the terrain). The tangential
+    impulse that turns the slip into ``-e_t u`` is ``-(1 + e_t) q u``, with ``q = k / (1 + k)``
+    (``q = 1`` with rotation locked) and ``e_t`` the tangential restitution in Cross's
+    convention (*Am. J. Phys.* 70, 482 (2002); -1 frictionless, 0 a rigid stick, > 0 a grip
+    that reverses the slip); Coulomb's law caps it at ``f j_n`` (``f`` the friction
+    coefficient):
+
+    .. math:: \\mathbf{j}_t = -\\mathbf{u}\\,\\min\\Big((1 + e_t)\\,q,
+              \\frac{f\\,j_n}{|\\mathbf{u}|}\\Big),
+              \\qquad \\mathbf{v}' = \\mathbf{v}_t + \\mathbf{j}_t - e\\,v_n\\hat{\\mathbf{n}},
+              \\qquad \\mathbf{w}' = \\mathbf{w} - \\hat{\\mathbf{n}}\\times\\mathbf{j}_t / k.
+
+    The first case is stick (with ``e_t = 0`` the contact point leaves without slip: a solid
+    sphere keeps 5/7 of its tangential speed), the second slip (it loses ``f (1 + e) |v_n|``).
+    The spin is carried unchanged through the flight that follows. MuJoCo's soft friction
+    does not stop the slip within an impact: fitted to its oblique impacts it behaves as
+    ``e_t ≈ -1/3`` (docs/bounce.md), the default.
+
+Roll-out
+    A bounce that would rise less than :data:`H_MIN` above its patch is not flown: the rest of
+    the decaying bounces is one plastic impact (``e = 0``, the same law), and the body moves on
+    the ground. There gravity's along-patch part ``g_t`` drives it and friction ``F`` holds the
+    contact point (stick) up to ``f g n_z``; rolling resistance is a torque ``c_rr r N``
+    against the rolling (a rolling sphere then decelerates by ``c_rr g n_z / (1 + k)``). Each
+    step takes the friction that ends the slip within the step, capped by Coulomb's law (an
+    implicit step, stable at any step length):
+
+    .. math:: \\mathbf{F} = -\\frac{\\mathbf{u}/\\Delta t + \\mathbf{g}_t}{1 + 1/k},
+              \\qquad |\\mathbf{F}| \\le f g n_z .
+
+    The body follows the ground across patch edges (its velocity projected on the new patch)
+    and stops where its speed falls below the stop speed, as the paper's section 5 stops the
+    bouncing.
+
+The normal restitution ``e`` here is the patch's ``μ``; the along-ground motion is friction's,
+not ``μ``'s. With ``f = 0`` and rotation locked, the tangential velocity is kept at every impact.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["ContactLaw", "H_MIN", "RollOut", "TANGENTIAL_RESTITUTION", "impulse", "roll_out"]
+
+#: A bounce rising less than this above its patch (m) is not flown: the body stays in contact.
+H_MIN = 0.01
+#: The default tangential restitution ``e_t``: fitted to MuJoCo's oblique impacts (docs/bounce.md).
+TANGENTIAL_RESTITUTION = -0.33
+_DT_MAX = 0.05  # longest roll-out step (s)
+_DT_MIN = 1e-3  # shortest roll-out step (s)
+_STEP_FRACTION = 0.25  # a roll-out step travels at most this fraction of the terrain's feature size
+MAX_ROLL_TIME = 120.0  # a roll-out still moving after this long (s) is capped
+
+
+@dataclass(frozen=True)
+class ContactLaw:
+    """The constants of the impulse model for one chain (see the module docstring).
+
+    Attributes
+    ----------
+    friction : float
+        Coulomb coefficient ``f`` of the ground, >= 0.
+    rolling_resistance : float
+        ``c_rr``: rolling-resistance torque over ``r N``, >= 0 (MuJoCo's rolling friction
+        ``c_rr r``, in m).
+    ik : float
+        ``1 / k = m r² / I``; 0 with rotation locked.
+    tangential_restitution : float
+        ``e_t`` in [-1, 1]: the slip after a sticking impact is ``-e_t`` times the slip before.
+    """
+
+    friction: float
+    rolling_resistance: float
+    ik: float
+    tangential_restitution: float = 0.0
+
+    @property
+    def q(self) -> float:
+        """Impulse per unit slip of a sticking impact, ``(1 + e_t) k / (1 + k)`` (``1 + e_t``
+        with rotation locked)."""
+        return (1.0 + self.tangential_restitution) / (1.0 + self.ik)
+
+
+def _cross_n(wx, wy, wz, nx, ny, nz):
+    """``w × n̂`` on components."""
+    return wy * nz - wz * ny, wz * nx - wx * nz, wx * ny - wy * nx
+
+
+def impulse(v, w, n, e, c: ContactLaw):
+    """One impact (module docstring), vectorized over the components' shapes.
+
+    Parameters
+    ----------
+    v : tuple of 3 arrays
+        Incoming velocity of the centre (m/s), pointing into the patch.
+    w : tuple of 3 arrays
+        Spin as a surface speed ``r ω`` (m/s).
+    n : tuple of 3 arrays
+        Unit upward normal of the patch.
+    e : float or array
+        Normal restitution, in [0, 1].
+    c : ContactLaw
+        Friction, rolling resistance and inertia.
+
+    Returns
+    -------
+    (v', w') : tuple of two 3-tuples of arrays
+        Outgoing velocity (m/s) and spin (m/s).
+    """
+    vx, vy, vz = (np.asarray(a, dtype=float) for a in v)
+    wx, wy, wz = (np.asarray(a, dtype=float) for a in w)
+    nx, ny, nz = n
+    vn = vx * nx + vy * ny + vz * nz
+    tx, ty, tz = vx - vn * nx, vy - vn * ny, vz - vn * nz
+    cx, cy, cz = _cross_n(wx, wy, wz, nx, ny, nz)
+    ux, uy, uz = tx - cx, ty - cy, tz - cz
+    jn = -(1.0 + e) * np.minimum(vn, 0.0)
+    um = np.sqrt(ux * ux + uy * uy + uz * uz)
+    lim = c.friction * jn
+    q = c.q
+    with np.errstate(divide="ignore", invalid="ignore"):
+        scale = np.where(um * q <= lim, q, lim / np.where(um > 0.0, um, 1.0))
+    jx, jy, jz = -scale * ux, -scale * uy, -scale * uz
+    en = -e * np.minimum(vn, 0.0) + np.maximum(vn, 0.0)
+    vo = (tx + jx + en * nx, ty + jy + en * ny, tz + jz + en * nz)
+    if c.ik == 0.0:
+        return vo, (wx, wy, wz)
+    kx, ky, kz = _cross_n(jx, jy, jz, nx, ny, nz)  # j × n = -(n × j)
+    return vo, (wx + c.ik * kx, wy + c.ik * ky, wz + c.ik * kz)
+
+
+def roll_out(terrain, x, y, v, w, p, g, c: ContactLaw, stop, *, path=False):
+    """Move bodies on the ground until each is slower than ``stop`` (module docstring).
+
+    Parameters
+    ----------
+    terrain : Terrain
+        The surface.
+    x, y : ndarray, shape (N,)
+        Start points on the ground (m).
+    v, w : ndarray, shape (N, 3)
+        Velocity along the patch (m/s) and spin ``r ω`` (m/s).
+    p : ndarray of int, shape (N,)
+        Patch under each start.
+    g : float
+        Gravity (m/s²).
+    c : ContactLaw
+        Friction, rolling resistance and inertia.
+    stop : float
+        Stop speed (m/s).
+    path : bool, optional
+        Keep the points passed (for drawing one body's roll-out).
+
+    Returns
+    -------
+    RollOut
+        Where each body stops, how long it took, and whether it left the terrain or was
+        still moving after :data:`MAX_ROLL_TIME`.
+    """
+    n_rows = len(x)
+    x = np.array(x, dtype=float)
+    y = np.array(y, dtype=float)
+    v = np.array(v, dtype=float).reshape(n_rows, 3)
+    w = np.array(w, dtype=float).reshape(n_rows, 3)
+    p = np.array(p, dtype=np.int64)
+    z = terrain.plane_heights(p, x, y)
+    normals = terrain.normals
+    out = np.full((n_rows, 3), np.nan)
+    t_out = np.zeros(n_rows)
+    code = np.zeros(n_rows, dtype=np.int8)  # 0 rest, 1 still moving (capped), 2 left terrain
+    t = np.zeros(n_rows)
+    idx = np.arange(n_rows)
+    size = terrain.feature_size
+    step_len = _STEP_FRACTION * size if math.isfinite(size) else math.inf
+    f_lim = c.friction
+    crr = c.rolling_resistance
+    ik = c.ik
+    pts = [np.stack([x, y, z], axis=1)] if path else None
+    pts_t = [t.copy()] if path else None
+    nrm = normals[p]
+    v = v - np.sum(v * nrm, axis=1)[:, None] * nrm
+    while idx.size:
+        sp = np.linalg.norm(v, axis=1)
+        done = (sp < stop) | (sp <= 1e-9)
+        if done.any():
+            d = idx[done]
+            out[d] = np.stack([x[done], y[done], z[done]], axis=1)
+            t_out[d] = t[done]
+            keep = ~done
+            idx, x, y, z, v, w, p, t, nrm, sp = (a[keep] for a in (idx, x, y, z, v, w, p, t,
+                                                                   nrm, sp))
+            if not idx.size:
+                break
+        late = t >= MAX_ROLL_TIME
+        if late.any():
+            d = idx[late]
+            out[d] = np.stack([x[late], y[late], z[late]], axis=1)
+            t_out[d] = t[late]
+            code[d] = 1
+            keep = ~late
+            idx, x, y, z, v, w, p, t, nrm, sp = (a[keep] for a in (idx, x, y, z, v, w, p, t,
+                                                                   nrm, sp))
+            if not idx.size:
+                break
+        dt = np.clip(step_len / np.maximum(sp, 1e-12), _DT_MIN, _DT_MAX)
+        gn = g * nrm[:, 2]
+        gt = -g * np.array([0.0, 0.0, 1.0]) + gn[:, None] * nrm
+        if ik > 0.0 and crr > 0.0:  # rolling resistance: a torque against the rolling
+            wt = w - np.sum(w * nrm, axis=1)[:, None] * nrm
+            wm = np.linalg.norm(wt, axis=1)
+            dec = crr * gn * ik * dt
+            frac = np.where(wm > dec, dec / np.where(wm > 0.0, wm, 1.0), 1.0)
+            w = w - frac[:, None] * wt
+        u = v - np.cross(w, nrm)
+        fs = -(u / dt[:, None] + gt) / (1.0 + ik)
+        fm = np.linalg.norm(fs, axis=1)
+        lim = f_lim * gn
+        fs = fs * np.where(fm > lim, lim / np.where(fm > 0.0, fm, 1.0), 1.0)[:, None]
+        a = gt + fs
+        v_new = v + a * dt[:, None]
+        sp_new = np.linalg.norm(v_new, axis=1)
+        # the step that crosses the stop speed ends at the crossing (speed linear in the step)
+        cross = sp_new < stop
+        theta = np.where(cross, np.clip((sp - stop) / np.maximum(sp - sp_new, 1e-300), 0.0, 1.0),
+                         1.0)
+        h = dt * theta
+        x_new = x + v[:, 0] * h + 0.5 * a[:, 0] * h * h
+        y_new = y + v[:, 1] * h + 0.5 * a[:, 1] * h * h
+        if ik > 0.0:
+            w = w - ik * np.cross(nrm, fs) * h[:, None]
+        v = np.where(cross[:, None], 0.0, v_new)
+        t = t + h
+        q = terrain.patch_at(x_new, y_new)
+        gone = q < 0
+        if gone.any():
+            d = idx[gone]
+            out[d] = np.stack([x_new[gone], y_new[gone], np.full(int(gone.sum()), np.nan)],
+                              axis=1)
+            t_out[d] = t[gone]
+            code[d] = 2
+            keep = ~gone
+            idx, x_new, y_new, z, v, w, p, t, nrm, q = (
+                a[keep] for a in (idx, x_new, y_new, z, v, w, p, t, nrm, q))
+            if not idx.size:
+                break
+        moved = q != p
+        if moved.any():
+            nq = normals[q[moved]]
+            vm = v[moved]
+            v[moved] = vm - np.sum(vm * nq, axis=1)[:, None] * nq
+            nrm[moved] = nq
+            p = q
+        x, y = x_new, y_new
+        z = terrain.plane_heights(p, x, y)
+        if path:
+            pts.append(np.stack([x, y, z], axis=1))
+            pts_t.append(t.copy())
+    one = path and n_rows == 1
+    return RollOut(point=out, time=t_out, code=code,
+                   path=np.concatenate(pts) if one else None,
+                   path_times=np.concatenate(pts_t) if one else None)
+
+
+@dataclass(frozen=True, eq=False)
+class RollOut:
+    """Result of :func:`roll_out`.
+
+    Attributes
+    ----------
+    point : ndarray, shape (N, 3)
+        Where each body stopped (m); z nan where it left the terrain.
+    time : ndarray, shape (N,)
+        Duration of each roll-out (s).
+    code : ndarray of int8, shape (N,)
+        0 at rest, 1 still moving after :data:`MAX_ROLL_TIME`, 2 left the terrain.
+    path : ndarray, shape (S, 3) or None
+        The points passed, for a single body with ``path=True``.
+    path_times : ndarray, shape (S,) or None
+        Their times from the start of the roll-out (s).
+    """
+
+    point: np.ndarray
+    time: np.ndarray
+    code: np.ndarray
+    path: np.ndarray | None
+    path_times: np.ndarray | None
