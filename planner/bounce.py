@@ -63,6 +63,7 @@ import numpy as np
 from hopmission.guidance.launch import ballistic_launch_speed, hop_geometry
 
 from .body import Body
+from .chain import CAPPED, INVALID, LEFT, SETTLED, STATUS, Bounces, SettleBatch
 from .contact import H_MIN, TANGENTIAL_RESTITUTION, ContactLaw, impulse, roll_out
 from .errors import InfeasibleHop, TerrainExit
 from .terrain import REASONS, SectionFieldError, Terrain, state3
@@ -270,7 +271,7 @@ class BounceSettings:
     stop_speed: float = 1.0
     max_bounces: int = 50
     friction: float = 0.5
-    rolling_resistance: float = 0.1
+    rolling_resistance: float = 0.2
     tangential_restitution: float = TANGENTIAL_RESTITUTION
     body: Body = Body()
 
@@ -342,89 +343,6 @@ class BounceSettings:
                    getattr(settings, "rolling_resistance", d.rolling_resistance),
                    getattr(settings, "tangential_restitution", d.tangential_restitution),
                    body if body is not None else getattr(settings, "body", d.body))
-
-
-@dataclass(frozen=True, eq=False)
-class Bounces:
-    """The after-landing bounce chain of one hop (section 2.1).
-
-    Impact 0 is the landing; every later impact ends one bounce flight. The chain stops at the
-    first impact that leaves the robot slower than ``stop_speed`` (it settles there), or after
-    ``max_bounces`` flights.
-
-    Attributes
-    ----------
-    impacts : ndarray, shape (K, 3)
-        Impact points (m), on the terrain; ``impacts[0]`` is the landing point.
-    patches : ndarray of int, shape (K,)
-        Patch of each impact.
-    v_in : ndarray, shape (K, 3)
-        Incoming velocity at each impact (m/s).
-    v_out : ndarray, shape (K, 3)
-        Outgoing velocity given by the bounce rule (m/s), μ-scaled; for the settling impact its
-        speed is below ``stop_speed`` and it is not flown.
-    times : ndarray, shape (K,)
-        Time of each impact after the landing (s); ``times[0] = 0``.
-    arcs : tuple of ndarray
-        ``K - 1`` arrays of shape (S, 3): sampled points of each bounce flight (m), endpoints
-        included, for drawing.
-    settle : ndarray, shape (3,)
-        Where the robot comes to rest (m): the last impact point.
-    settled : bool
-        False when ``max_bounces`` stopped the chain before the robot was slow enough.
-    model : str
-        Bounce model used.
-    rollout : ndarray, shape (S, 3), or None
-        ``impulse`` and ``mujoco``: the path on the ground from the last impact to the settle
-        point (m), when the robot slid or rolled there; None otherwise (then ``settle`` is the
-        last impact point).
-    rollout_times : ndarray, shape (S,), or None
-        Time of each ``rollout`` point after the last impact (s).
-    """
-
-    impacts: np.ndarray
-    patches: np.ndarray
-    v_in: np.ndarray
-    v_out: np.ndarray
-    times: np.ndarray
-    arcs: tuple
-    settle: np.ndarray
-    settled: bool
-    model: str
-    rollout: np.ndarray | None = None
-    rollout_times: np.ndarray | None = None
-
-    @property
-    def bounces(self) -> int:
-        """Number of flights after the landing, ``K - 1``."""
-        return len(self.arcs)
-
-    @property
-    def drift(self) -> np.ndarray:
-        """``settle - impacts[0]`` (m), z component kept."""
-        return self.settle - self.impacts[0]
-
-    @property
-    def drift_horizontal(self) -> float:
-        """Horizontal distance from the landing point to the settle point (m)."""
-        d = self.drift
-        return float(math.hypot(d[0], d[1]))
-
-    @property
-    def duration(self) -> float:
-        """Time from landing to rest (s): to the last impact, or the end of the roll-out."""
-        extra = 0.0 if self.rollout_times is None else float(self.rollout_times[-1])
-        return float(self.times[-1]) + extra
-
-    def raised(self, dz: float) -> Bounces:
-        """The same chain ``dz`` (m) higher: on a terrain raised by ``dz`` everywhere (the
-        impact patches' normals, restitutions and the bounce flights are unchanged)."""
-        if dz == 0.0:
-            return self
-        up = np.array([0.0, 0.0, float(dz)])
-        return dataclasses.replace(
-            self, impacts=self.impacts + up, arcs=tuple(a + up for a in self.arcs),
-            settle=self.settle + up, rollout=None if self.rollout is None else self.rollout + up)
 
 
 def bounce_velocity(v_in, normal, mu, model="specular", heading=None) -> np.ndarray:
@@ -522,7 +440,7 @@ def _shifted(mu, shift):
 
 
 def settle(terrain: Terrain, r_land, v_land, g, settings=None, *, label="hop", heading=None,
-           samples=24, restitution_shift=0.0) -> Bounces:
+           samples=24, restitution_shift=0.0, friction_shift=0.0) -> Bounces:
     """Bounce chain from the landing state until the robot settles (sections 2.1 and 5).
 
     At every impact the bounce rule (:data:`MODELS`) gives the outgoing velocity on the
@@ -555,6 +473,8 @@ def settle(terrain: Terrain, r_land, v_land, g, settings=None, *, label="hop", h
         Points per drawn arc, ``>= 2``.
     restitution_shift : float, optional
         Added to every patch's μ, the sum clipped to [0, 1] (a dispersed Monte Carlo run).
+    friction_shift : float, optional
+        Added to ``settings.friction``, the sum kept >= 0 (``impulse``; a dispersed run).
 
     Returns
     -------
@@ -589,7 +509,7 @@ def settle(terrain: Terrain, r_land, v_land, g, settings=None, *, label="hop", h
     if s.rule.chain == "impulse":
         tr: dict = {}
         sb = _settle_rows(terrain, r[None], v[None], g, s, label, heading,
-                          float(restitution_shift), tr)
+                          float(restitution_shift), float(friction_shift), tr)
         err = sb.error(0)
         if err is not None:
             raise err
@@ -643,7 +563,7 @@ def rest_point(terrain: Terrain, chain, raise_=0.0) -> np.ndarray:
 
 
 def settle_ends(terrain: Terrain, r_land, v_land, g, settings: BounceSettings, *, label="hop",
-                heading=None, restitution_shift=0.0):
+                heading=None, restitution_shift=0.0, friction_shift=0.0):
     """``(landing point, settle point)`` of :func:`settle` as tuples of floats, without the
     record: the same arithmetic, so the same numbers, for scans over many landings.
 
@@ -652,7 +572,8 @@ def settle_ends(terrain: Terrain, r_land, v_land, g, settings: BounceSettings, *
     """
     if settings.rule.chain != "point":
         sb = settle_many(terrain, [r_land], [v_land], g, settings, label=label,
-                         heading=heading, restitution_shift=restitution_shift)
+                         heading=heading, restitution_shift=restitution_shift,
+                         friction_shift=friction_shift)
         err = sb.error(0)
         if err is not None:
             raise err
@@ -774,67 +695,6 @@ def _chain(terrain, x, y, z, vx, vy, vz, g, s, label, heading, shift, keep):
 
 # ------------------------------------------------------------------------------ many at once
 
-#: Outcome of one run of :func:`settle_many`, as coded in :attr:`SettleBatch.status`: the
-#: chain settled, stopped at ``max_bounces``, or failed where :func:`settle` raises
-#: :class:`TerrainExit` (left the terrain) or :class:`ValueError` (bad landing state).
-STATUS = ("settled", "max_bounces", "left_terrain", "invalid")
-SETTLED, CAPPED, LEFT, INVALID = range(4)
-
-
-@dataclass(frozen=True, eq=False)
-class SettleBatch:
-    """Settle chains of many landing states (:func:`settle_many`), run ``i`` in row ``i``.
-
-    Attributes
-    ----------
-    landing : ndarray, shape (N, 3)
-        Landing points snapped to the surface (m), ``Bounces.impacts[0]``.
-    settle : ndarray, shape (N, 3)
-        Settle points (m), ``Bounces.settle``; nan for a failed run.
-    bounces : ndarray of int, shape (N,)
-        Flights after the landing, ``Bounces.bounces``; 0 for a failed run.
-    duration : ndarray, shape (N,)
-        Time from landing to the last impact (s), ``Bounces.duration``; nan for a failed run.
-    status : ndarray of int8, shape (N,)
-        Index into :data:`STATUS`.
-    reason : tuple of (str or None)
-        For a failed run, the message :func:`settle` raises with; None otherwise.
-    """
-
-    landing: np.ndarray
-    settle: np.ndarray
-    bounces: np.ndarray
-    duration: np.ndarray
-    status: np.ndarray
-    reason: tuple
-
-    @property
-    def ok(self) -> np.ndarray:
-        """True for the runs that came to rest or reached ``max_bounces`` (no failure)."""
-        return self.status <= CAPPED
-
-    @property
-    def settled(self) -> np.ndarray:
-        """True where the robot came to rest (``Bounces.settled``)."""
-        return self.status == SETTLED
-
-    @property
-    def drift_horizontal(self) -> np.ndarray:
-        """Horizontal landing-to-settle distance (m), ``Bounces.drift_horizontal``."""
-        d = self.settle - self.landing
-        return np.hypot(d[:, 0], d[:, 1])
-
-    def error(self, i) -> Exception | None:
-        """The exception :func:`settle` raises for run ``i`` (:class:`TerrainExit` or
-        :class:`ValueError`), or None."""
-        st = int(self.status[i])
-        if st == LEFT:
-            return TerrainExit(self.reason[i])
-        if st == INVALID:
-            return ValueError(self.reason[i])
-        return None
-
-
 def _corners(terrain, p, x, y, ox, oy, oz, so):
     """Per departure from ``(x, y)`` on patch ``p`` with velocity ``(ox, oy, oz)`` (speed
     ``so``): the neighbouring patch it strikes at once (a concave corner: it starts on a shared
@@ -855,11 +715,13 @@ def _corners(terrain, p, x, y, ox, oy, oz, so):
     return corner
 
 
-def _impulse_rows(terrain, idx, x, y, z, v, p, g, s, sh, label, fail, res, trace):
+def _impulse_rows(terrain, idx, x, y, z, v, p, g, s, shifts, label, fail, res, trace):
     """The ``impulse`` chains of the validated landings ``idx`` (:mod:`.contact`), all at once:
-    one impact of every unfinished run per step, then every roll-out together. Fills ``res``,
-    the ``(settle, bounces, duration, status)`` arrays of :func:`settle_many`."""
+    one impact of every unfinished run per step, then every roll-out together. ``shifts`` are
+    the runs' restitution shifts and friction coefficients; fills ``res``, the ``(settle,
+    bounces, duration, status)`` arrays of :func:`settle_many`."""
     out, bounces, duration, status = res
+    sh, fr = shifts
     c = s.contact
     mus = terrain.restitution
     normals = terrain.normals
@@ -885,7 +747,7 @@ def _impulse_rows(terrain, idx, x, y, z, v, p, g, s, sh, label, fail, res, trace
         e = mus[p]
         if shifted:
             e = np.where(sh == 0.0, e, np.clip(e + sh, 0.0, 1.0))
-        vo, wo = impulse(v.T, w.T, nrm.T, e, c)
+        vo, wo = impulse(v.T, w.T, nrm.T, e, c, fr)
         vo = np.stack(vo, axis=1)
         wo = np.stack(wo, axis=1)
         if trace is not None:
@@ -899,11 +761,11 @@ def _impulse_rows(terrain, idx, x, y, z, v, p, g, s, sh, label, fail, res, trace
         low = ~rest & (vn * vn < 2.0 * g * nrm[:, 2] * H_MIN)
         if low.any():  # the decaying bounces that follow: one plastic impact, then the ground
             vl = vo[low] - 2.0 * vn[low, None] * nrm[low]
-            vp, wp = impulse(vl.T, wo[low].T, nrm[low].T, 0.0, c)
+            vp, wp = impulse(vl.T, wo[low].T, nrm[low].T, 0.0, c, fr[low])
             vo[low] = np.stack(vp, axis=1)
             wo[low] = np.stack(wp, axis=1)
             rolls.append((idx[low], x[low], y[low], vo[low], wo[low], p[low], t_now[low],
-                          flights[low]))
+                          flights[low], fr[low]))
         if trace is not None:
             trace["v_out"].append(tuple(vo[0]))
         capped = ~rest & ~low & (k == s.max_bounces)
@@ -914,8 +776,8 @@ def _impulse_rows(terrain, idx, x, y, z, v, p, g, s, sh, label, fail, res, trace
             land(end, np.stack([x[end], y[end], z[end]], axis=1))
         go = ~(end | low)
         if not go.all():
-            idx, x, y, z, p, w, t_now, flights, vo, wo, so, sh = (
-                a[go] for a in (idx, x, y, z, p, w, t_now, flights, vo, wo, so, sh))
+            idx, x, y, z, p, w, t_now, flights, vo, wo, so, sh, fr = (
+                a[go] for a in (idx, x, y, z, p, w, t_now, flights, vo, wo, so, sh, fr))
         if not idx.size:
             break
         ox_, oy_, oz_ = vo[:, 0], vo[:, 1], vo[:, 2]
@@ -954,12 +816,12 @@ def _impulse_rows(terrain, idx, x, y, z, v, p, g, s, sh, label, fail, res, trace
         flights = flights + 1
         w = wo
         if not alive.all():
-            idx, x, y, z, v, w, p, t_now, flights, sh = (
-                a[alive] for a in (idx, x, y, z, v, w, p, t_now, flights, sh))
+            idx, x, y, z, v, w, p, t_now, flights, sh, fr = (
+                a[alive] for a in (idx, x, y, z, v, w, p, t_now, flights, sh, fr))
     if not rolls:
         return
-    ri, rx, ry, rv, rw, rp, rt, rf = (np.concatenate(a) for a in zip(*rolls, strict=True))
-    ro = roll_out(terrain, rx, ry, rv, rw, rp, g, c, stop, path=trace is not None)
+    ri, rx, ry, rv, rw, rp, rt, rf, rfr = (np.concatenate(a) for a in zip(*rolls, strict=True))
+    ro = roll_out(terrain, rx, ry, rv, rw, rp, g, c, stop, path=trace is not None, friction=rfr)
     bounces[ri] = rf
     duration[ri] = rt + ro.time
     out[ri] = ro.point
@@ -978,7 +840,7 @@ def _impulse_rows(terrain, idx, x, y, z, v, p, g, s, sh, label, fail, res, trace
 
 
 def settle_many(terrain: Terrain, r_land, v_land, g, settings=None, *, label="hop",
-                heading=None, restitution_shift=None) -> SettleBatch:
+                heading=None, restitution_shift=None, friction_shift=None) -> SettleBatch:
     """:func:`settle` for ``N`` landing states at once, with numpy over the runs.
 
     The chains advance together, one impact of every unfinished run per step (a loop over the
@@ -1002,6 +864,8 @@ def settle_many(terrain: Terrain, r_land, v_land, g, settings=None, *, label="ho
         Hop heading (rad) of a vertical landing under ``seed``.
     restitution_shift : float or array_like, shape (N,), optional
         Per-run shift of every patch's μ, clipped to [0, 1], as in :func:`settle`.
+    friction_shift : float or array_like, shape (N,), optional
+        Per-run shift of the friction coefficient, kept >= 0 (``impulse``).
 
     Returns
     -------
@@ -1030,10 +894,12 @@ def settle_many(terrain: Terrain, r_land, v_land, g, settings=None, *, label="ho
             terrain, r, v, g, body=s.body, friction=s.friction,
             rolling_resistance=s.rolling_resistance, stop_speed=s.stop_speed,
             restitution_shift=restitution_shift, label=label)
-    return _settle_rows(terrain, r, v, g, s, label, heading, restitution_shift, None)
+    return _settle_rows(terrain, r, v, g, s, label, heading, restitution_shift,
+                        friction_shift, None)
 
 
-def _settle_rows(terrain, r, v, g, s, label, heading, restitution_shift, trace):
+def _settle_rows(terrain, r, v, g, s, label, heading, restitution_shift, friction_shift,
+                 trace):
     """The body of :func:`settle_many` (arguments checked); ``trace``, a dict for one run of
     the ``impulse`` model, is filled with its impacts and roll-out for :func:`settle`."""
     n = len(r)
@@ -1104,8 +970,11 @@ def _settle_rows(terrain, r, v, g, s, label, heading, restitution_shift, trace):
     z = zt[keep]
     landing[idx, 2] = z
     if s.rule.chain == "impulse":
+        fr = np.full(idx.size, s.friction) if friction_shift is None else np.maximum(
+            s.friction + np.broadcast_to(np.asarray(friction_shift, dtype=float), (n,))[idx],
+            0.0)
         _impulse_rows(terrain, idx, x, y, z, np.stack([vx, vy, vz], axis=1), p, g, s,
-                      shift[idx], label, fail, (out, bounces, duration, status), trace)
+                      (shift[idx], fr), label, fail, (out, bounces, duration, status), trace)
         for a in (landing, out, bounces, duration, status):
             a.setflags(write=False)
         return SettleBatch(landing=landing, settle=out, bounces=bounces, duration=duration,

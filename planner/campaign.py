@@ -148,13 +148,20 @@ def nav_figures(nb, i):
             "nees_apex": float(nb.nees[i, 1]), "nees_landing": float(nb.nees[i, 2])}
 
 
+FRICTION_STREAM = 0x667263
+"""Second key of a run's friction stream: ``SeedSequence([seed, FRICTION_STREAM])``."""
+
+
 def _draws(seed, n_hops):
-    """``(start (2,), per hop (n_hops, 5), terrain height per hop (n_hops,))`` standard normal
-    draws of one run."""
+    """``(start (2,), per hop (n_hops, 6), terrain height per hop (n_hops,))`` standard normal
+    draws of one run: per hop the :data:`DRAWS_PER_HOP` launch and bounce draws, then the
+    friction draw (from its own stream, so that the others are as without it)."""
     rng = np.random.default_rng(int(seed))
     start = rng.standard_normal(2)
     per_hop = rng.standard_normal((n_hops, DRAWS_PER_HOP))
-    return start, per_hop, rng.standard_normal(n_hops)
+    zt = rng.standard_normal(n_hops)
+    zf = np.random.default_rng(np.random.SeedSequence([int(seed), FRICTION_STREAM]))
+    return start, np.column_stack([per_hop, zf.standard_normal(n_hops)]), zt
 
 
 
@@ -263,7 +270,7 @@ class _Group:
 def _fly_group(kit, law, rows, pos, know, gens, z, landing_raise, eps, t_mission, *, aim,
                target, gamma_f, speed, label, moves=None, record=False):
     """Launch, fly and settle one hop for the runs ``rows`` (all with ``law``, each moved by
-    ``moves``): the dispersions ``z`` (rows, 5), the map error ``landing_raise`` (rows,) (m)
+    ``moves``): the dispersions ``z`` (rows, 6), the map error ``landing_raise`` (rows,) (m)
     around each landing and ``eps`` under each start. ``aim`` (rows, 3) is each run's aim."""
     d = kit.dispersions
     gi = kit.robot.launch_angle
@@ -300,7 +307,7 @@ def _fly_group(kit, law, rows, pos, know, gens, z, landing_raise, eps, t_mission
     chains = None
     if not record:  # every landed run's chain at once (the same settle points as settle())
         chains = _settle_landed(terrain, bf, lift, kit.g, kit.bounce, label, heading,
-                                d.restitution * z[:, 3])
+                                (d.restitution * z[:, 3], d.friction * z[:, 5]))
     settled = []
     for jj, j in enumerate(rows.tolist()):
         if bf.status[jj] != LANDED:
@@ -320,7 +327,8 @@ def _fly_group(kit, law, rows, pos, know, gens, z, landing_raise, eps, t_mission
             try:
                 ch = settle(terrain, rl - (0.0, 0.0, raise_), vl, kit.g, kit.bounce,
                             label=label, heading=hd,
-                            restitution_shift=float(d.restitution * z[jj, 3])).raised(raise_)
+                            restitution_shift=float(d.restitution * z[jj, 3]),
+                            friction_shift=float(d.friction * z[jj, 5])).raised(raise_)
             except (TerrainExit, ValueError, MissionError) as exc:
                 out.failure[j] = _chain_failure(label, exc)
                 continue
@@ -372,7 +380,7 @@ def fly_runs(kit: _Kit, runs, seeds, record=False):
     for k in CORRECTION_FIGURES[2:]:
         table.data[k][:] = 0.0
     Z0 = np.empty((R, 2))
-    Z = np.empty((R, H, DRAWS_PER_HOP))
+    Z = np.empty((R, H, DRAWS_PER_HOP + 1))
     ZT = np.empty((R, H))
     for j, s in enumerate(seeds.tolist()):
         Z0[j], Z[j], ZT[j] = _draws(s, H)
@@ -502,7 +510,10 @@ def _correct(kit, table, k, h, pos, eps, know, gens, corr, t_mission, alive, rec
         idx, believed = idx[off], believed[off]
         if idx.size == 0:
             return
-        draws = {j: corr[j].standard_normal(DRAWS_PER_HOP) for j in idx.tolist()}
+        # the friction draw only where friction is dispersed: the other draws stay as they were
+        draws = {j: np.append(corr[j].standard_normal(DRAWS_PER_HOP), corr[j].standard_normal()
+                              if kit.dispersions.friction > 0.0 else 0.0)
+                 for j in idx.tolist()}
         ring, sector = correction_cell(believed, w)
         label = f"hop {k} correction {c + 1}"
         cells = {}
@@ -588,7 +599,7 @@ def _settle_landed(terrain, bf, lift, g, bounce, label, heading, shift):
     low = rl - np.stack([np.zeros(rows.size), np.zeros(rows.size), raise_], axis=1)
     hd = heading if np.ndim(heading) == 0 else np.asarray(heading)[rows]
     sb = settle_many(terrain, low, vl, g, bounce, label=label, heading=hd,
-                     restitution_shift=shift[rows])
+                     restitution_shift=shift[0][rows], friction_shift=shift[1][rows])
     ok = sb.ok
     for m, jj in enumerate(rows.tolist()):
         dz = float(raise_[m])

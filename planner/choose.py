@@ -862,9 +862,12 @@ def _pinpoint(hop, target, fixed, lo, hi, label, robust=None, knowledge=None, se
         u = np.array([c * math.cos(psi), c * math.sin(psi), math.sin(g)])
         r, v = robust.landings(terrain, hop._aim_xyz, u, hop.speed, hop._v_land, hop.g, n)
         shift = np.concatenate([[0.0], robust.mu_shift[:n]])
+        fshift = None if robust.friction_shift is None else \
+            np.concatenate([[0.0], robust.friction_shift[:n]])
         ok = np.isfinite(v[:, 0])
         b = settle_many(terrain, np.where(ok[:, None], r, hop._aim_xyz), v, hop.g,
-                        hop.settings, label=label, heading=psi, restitution_shift=shift)
+                        hop.settings, label=label, heading=psi, restitution_shift=shift,
+                        friction_shift=fshift)
         ok = b.ok & ok
         if not ok[0]:
             return None, None
@@ -907,7 +910,9 @@ def _pinpoint(hop, target, fixed, lo, hi, label, robust=None, knowledge=None, se
         vv = va[keep, 1:].reshape(-1, 3)
         b = settle_many(terrain, ra[keep, 1:].reshape(-1, 3), vv, hop.g, hop.settings,
                         label=label, heading=np.repeat(heading[keep], n),
-                        restitution_shift=np.tile(robust.mu_shift[:n], keep.size))
+                        restitution_shift=np.tile(robust.mu_shift[:n], keep.size),
+                        friction_shift=None if robust.friction_shift is None
+                        else np.tile(robust.friction_shift[:n], keep.size))
         err = np.hypot(b.settle[:, 0] - W[0], b.settle[:, 1] - W[1])
         err = np.where(b.ok & np.isfinite(vv[:, 0]), err, np.inf).reshape(keep.size, n)
         qs = quantile(err, robust.q)

@@ -129,6 +129,9 @@ def _parser():
                     "via sites), this one included (default: all cores; the plan is the same "
                     "for any K)")
     pp.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
+    pp.add_argument("--verify", choices=("mujoco",), default=None,
+                    help="settle every hop's planned landing again with MuJoCo and print the "
+                         "two rest points side by side (needs the mujoco extra)")
     pi = _sub(sub, "inspect", "print the hop table stored in a recording")
     pi.add_argument("recording", help="recording written by `hopmission plan` (.rrd)")
     pi.add_argument("--json", action="store_true", help="print the JSON summary only")
@@ -348,6 +351,12 @@ def _cmd_plan(args):
             mission = dataclasses.replace(mission, variants=(chosen,))
     if not args.no_record:
         _output(args, f"{stem}.rrd", args.mission)  # check before flying
+    if args.verify == "mujoco":
+        from . import mujoco_engine
+
+        if not mujoco_engine.available():
+            raise _Fail(2, "--verify mujoco needs the MuJoCo extra: pip install "
+                        "'hopmission[mujoco]'")
     progress = _hop_progress(args.quiet)
     try:
         if args.seed is not None and (mission.dispersions is not None or (
@@ -369,12 +378,23 @@ def _cmd_plan(args):
         out = _output(args, f"{stem}.rrd", args.mission)
         _write(result, out, vertical_exaggeration=args.vertical_exaggeration)
     summary = result.summary(recording=None if out is None else str(out))
+    check = None
+    if args.verify == "mujoco":
+        from .verify import verify_mujoco
+
+        if progress is not None:
+            progress("verify: settling every hop again with MuJoCo")
+        check = verify_mujoco(result)
+        summary["verify"] = check.summary()
     for w in summary["warnings"]:
         _warn(w)
     if args.json:
         print(json.dumps(summary, indent=2))
     else:
         print(format_table(summary))
+        if check is not None:
+            print()
+            print(check.table())
     if args.spawn:
         _spawn(out)
     return 0

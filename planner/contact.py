@@ -62,9 +62,14 @@ __all__ = ["ContactLaw", "H_MIN", "RollOut", "TANGENTIAL_RESTITUTION", "impulse"
 H_MIN = 0.01
 #: The default tangential restitution ``e_t``: fitted to MuJoCo's oblique impacts (docs/bounce.md).
 TANGENTIAL_RESTITUTION = -0.33
-_DT_MAX = 0.05  # longest roll-out step (s)
+_DT_MAX = 0.25  # longest roll-out step (s)
 _DT_MIN = 1e-3  # shortest roll-out step (s)
-_STEP_FRACTION = 0.25  # a roll-out step travels at most this fraction of the terrain's feature size
+_STEP_FRACTION = 0.5  # a roll-out step travels at most this fraction of the terrain's feature size
+# rows of the roll-out's state matrix
+_X, _Y, _Z, _VX, _VY, _VZ, _WX, _WY, _WZ, _T, _F, _I = range(12)
+_ROWS = 12
+_V = slice(_VX, _VZ + 1)
+_W = slice(_WX, _WZ + 1)
 MAX_ROLL_TIME = 120.0  # a roll-out still moving after this long (s) is capped
 
 
@@ -102,7 +107,7 @@ def _cross_n(wx, wy, wz, nx, ny, nz):
     return wy * nz - wz * ny, wz * nx - wx * nz, wx * ny - wy * nx
 
 
-def impulse(v, w, n, e, c: ContactLaw):
+def impulse(v, w, n, e, c: ContactLaw, friction=None):
     """One impact (module docstring), vectorized over the components' shapes.
 
     Parameters
@@ -117,6 +122,8 @@ def impulse(v, w, n, e, c: ContactLaw):
         Normal restitution, in [0, 1].
     c : ContactLaw
         Friction, rolling resistance and inertia.
+    friction : float or array, optional
+        Coulomb coefficient per impact, in place of ``c.friction`` (a dispersed run's).
 
     Returns
     -------
@@ -132,7 +139,7 @@ def impulse(v, w, n, e, c: ContactLaw):
     ux, uy, uz = tx - cx, ty - cy, tz - cz
     jn = -(1.0 + e) * np.minimum(vn, 0.0)
     um = np.sqrt(ux * ux + uy * uy + uz * uz)
-    lim = c.friction * jn
+    lim = (c.friction if friction is None else friction) * jn
     q = c.q
     with np.errstate(divide="ignore", invalid="ignore"):
         scale = np.where(um * q <= lim, q, lim / np.where(um > 0.0, um, 1.0))
@@ -145,7 +152,7 @@ def impulse(v, w, n, e, c: ContactLaw):
     return vo, (wx + c.ik * kx, wy + c.ik * ky, wz + c.ik * kz)
 
 
-def roll_out(terrain, x, y, v, w, p, g, c: ContactLaw, stop, *, path=False):
+def roll_out(terrain, x, y, v, w, p, g, c: ContactLaw, stop, *, path=False, friction=None):
     """Move bodies on the ground until each is slower than ``stop`` (module docstring).
 
     Parameters
@@ -166,6 +173,8 @@ def roll_out(terrain, x, y, v, w, p, g, c: ContactLaw, stop, *, path=False):
         Stop speed (m/s).
     path : bool, optional
         Keep the points passed (for drawing one body's roll-out).
+    friction : array_like, shape (N,), optional
+        Coulomb coefficient of each body, in place of ``c.friction``.
 
     Returns
     -------
@@ -174,103 +183,110 @@ def roll_out(terrain, x, y, v, w, p, g, c: ContactLaw, stop, *, path=False):
         still moving after :data:`MAX_ROLL_TIME`.
     """
     n_rows = len(x)
-    x = np.array(x, dtype=float)
-    y = np.array(y, dtype=float)
-    v = np.array(v, dtype=float).reshape(n_rows, 3)
-    w = np.array(w, dtype=float).reshape(n_rows, 3)
-    p = np.array(p, dtype=np.int64)
-    z = terrain.plane_heights(p, x, y)
+    p = np.array(p, dtype=np.int64).reshape(n_rows)
+    # the state of the bodies still moving, one row per quantity: filtered in one go
+    S = np.empty((_ROWS, n_rows))
+    S[_X], S[_Y] = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    S[_Z] = terrain.plane_heights(p, S[_X], S[_Y])
+    S[_V] = np.asarray(v, dtype=float).reshape(n_rows, 3).T
+    S[_W] = np.asarray(w, dtype=float).reshape(n_rows, 3).T
+    S[_T] = 0.0
+    S[_F] = np.asarray(c.friction if friction is None else friction, dtype=float)
+    S[_I] = np.arange(n_rows)
     normals = terrain.normals
     out = np.full((n_rows, 3), np.nan)
     t_out = np.zeros(n_rows)
     code = np.zeros(n_rows, dtype=np.int8)  # 0 rest, 1 still moving (capped), 2 left terrain
-    t = np.zeros(n_rows)
-    idx = np.arange(n_rows)
     size = terrain.feature_size
     step_len = _STEP_FRACTION * size if math.isfinite(size) else math.inf
-    f_lim = c.friction
     crr = c.rolling_resistance
     ik = c.ik
-    pts = [np.stack([x, y, z], axis=1)] if path else None
-    pts_t = [t.copy()] if path else None
-    nrm = normals[p]
-    v = v - np.sum(v * nrm, axis=1)[:, None] * nrm
-    while idx.size:
-        sp = np.linalg.norm(v, axis=1)
+    pts = [S[_X:_Z + 1].T.copy()] if path else None
+    pts_t = [S[_T].copy()] if path else None
+    n = normals[p].T.copy()
+    vn = S[_VX] * n[0] + S[_VY] * n[1] + S[_VZ] * n[2]
+    S[_V] -= vn * n
+
+    def finish(sel, c_):
+        i = S[_I, sel].astype(np.int64)
+        out[i] = S[_X:_Z + 1, sel].T
+        t_out[i] = S[_T, sel]
+        code[i] = c_
+
+    while S.shape[1]:
+        vx, vy, vz = S[_VX], S[_VY], S[_VZ]
+        sp = np.sqrt(vx * vx + vy * vy + vz * vz)
         done = (sp < stop) | (sp <= 1e-9)
-        if done.any():
-            d = idx[done]
-            out[d] = np.stack([x[done], y[done], z[done]], axis=1)
-            t_out[d] = t[done]
-            keep = ~done
-            idx, x, y, z, v, w, p, t, nrm, sp = (a[keep] for a in (idx, x, y, z, v, w, p, t,
-                                                                   nrm, sp))
-            if not idx.size:
+        late = ~done & (S[_T] >= MAX_ROLL_TIME)
+        if done.any() or late.any():
+            finish(done, 0)
+            finish(late, 1)
+            keep = ~(done | late)
+            S, n, p, sp = S[:, keep], n[:, keep], p[keep], sp[keep]
+            if not S.shape[1]:
                 break
-        late = t >= MAX_ROLL_TIME
-        if late.any():
-            d = idx[late]
-            out[d] = np.stack([x[late], y[late], z[late]], axis=1)
-            t_out[d] = t[late]
-            code[d] = 1
-            keep = ~late
-            idx, x, y, z, v, w, p, t, nrm, sp = (a[keep] for a in (idx, x, y, z, v, w, p, t,
-                                                                   nrm, sp))
-            if not idx.size:
-                break
+            vx, vy, vz = S[_VX], S[_VY], S[_VZ]
+        nx, ny, nz = n
+        wx, wy, wz = S[_WX], S[_WY], S[_WZ]
         dt = np.clip(step_len / np.maximum(sp, 1e-12), _DT_MIN, _DT_MAX)
-        gn = g * nrm[:, 2]
-        gt = -g * np.array([0.0, 0.0, 1.0]) + gn[:, None] * nrm
+        gn = g * nz
+        gx, gy, gz = gn * nx, gn * ny, gn * nz - g  # gravity along the patch
         if ik > 0.0 and crr > 0.0:  # rolling resistance: a torque against the rolling
-            wt = w - np.sum(w * nrm, axis=1)[:, None] * nrm
-            wm = np.linalg.norm(wt, axis=1)
+            wn = wx * nx + wy * ny + wz * nz
+            tx, ty, tz = wx - wn * nx, wy - wn * ny, wz - wn * nz
+            wm = np.sqrt(tx * tx + ty * ty + tz * tz)
             dec = crr * gn * ik * dt
             frac = np.where(wm > dec, dec / np.where(wm > 0.0, wm, 1.0), 1.0)
-            w = w - frac[:, None] * wt
-        u = v - np.cross(w, nrm)
-        fs = -(u / dt[:, None] + gt) / (1.0 + ik)
-        fm = np.linalg.norm(fs, axis=1)
-        lim = f_lim * gn
-        fs = fs * np.where(fm > lim, lim / np.where(fm > 0.0, fm, 1.0), 1.0)[:, None]
-        a = gt + fs
-        v_new = v + a * dt[:, None]
-        sp_new = np.linalg.norm(v_new, axis=1)
+            wx, wy, wz = wx - frac * tx, wy - frac * ty, wz - frac * tz
+        cx, cy, cz = _cross_n(wx, wy, wz, nx, ny, nz)
+        inv = 1.0 / dt
+        k1 = 1.0 / (1.0 + ik)
+        fx = -((vx - cx) * inv + gx) * k1
+        fy = -((vy - cy) * inv + gy) * k1
+        fz = -((vz - cz) * inv + gz) * k1
+        fm = np.sqrt(fx * fx + fy * fy + fz * fz)
+        lim = S[_F] * gn
+        cap = np.where(fm > lim, lim / np.where(fm > 0.0, fm, 1.0), 1.0)
+        fx, fy, fz = fx * cap, fy * cap, fz * cap
+        ax, ay, az = gx + fx, gy + fy, gz + fz
+        ux, uy, uz = vx + ax * dt, vy + ay * dt, vz + az * dt
+        sp_new = np.sqrt(ux * ux + uy * uy + uz * uz)
         # the step that crosses the stop speed ends at the crossing (speed linear in the step)
         cross = sp_new < stop
-        theta = np.where(cross, np.clip((sp - stop) / np.maximum(sp - sp_new, 1e-300), 0.0, 1.0),
-                         1.0)
+        theta = np.where(cross, np.clip((sp - stop) / np.maximum(sp - sp_new, 1e-300),
+                                        0.0, 1.0), 1.0)
         h = dt * theta
-        x_new = x + v[:, 0] * h + 0.5 * a[:, 0] * h * h
-        y_new = y + v[:, 1] * h + 0.5 * a[:, 1] * h * h
+        xn = S[_X] + vx * h + 0.5 * ax * h * h
+        yn = S[_Y] + vy * h + 0.5 * ay * h * h
         if ik > 0.0:
-            w = w - ik * np.cross(nrm, fs) * h[:, None]
-        v = np.where(cross[:, None], 0.0, v_new)
-        t = t + h
-        q = terrain.patch_at(x_new, y_new)
+            jx, jy, jz = _cross_n(fx, fy, fz, nx, ny, nz)  # f × n = -(n × f)
+            wx, wy, wz = wx + ik * jx * h, wy + ik * jy * h, wz + ik * jz * h
+        S[_WX], S[_WY], S[_WZ] = wx, wy, wz
+        S[_VX] = np.where(cross, 0.0, ux)
+        S[_VY] = np.where(cross, 0.0, uy)
+        S[_VZ] = np.where(cross, 0.0, uz)
+        S[_T] += h
+        S[_X], S[_Y] = xn, yn
+        q = terrain.patch_at(xn, yn)
         gone = q < 0
         if gone.any():
-            d = idx[gone]
-            out[d] = np.stack([x_new[gone], y_new[gone], np.full(int(gone.sum()), np.nan)],
-                              axis=1)
-            t_out[d] = t[gone]
-            code[d] = 2
+            S[_Z, gone] = np.nan
+            finish(gone, 2)
             keep = ~gone
-            idx, x_new, y_new, z, v, w, p, t, nrm, q = (
-                a[keep] for a in (idx, x_new, y_new, z, v, w, p, t, nrm, q))
-            if not idx.size:
+            S, n, p, q = S[:, keep], n[:, keep], p[keep], q[keep]
+            if not S.shape[1]:
                 break
-        moved = q != p
-        if moved.any():
-            nq = normals[q[moved]]
-            vm = v[moved]
-            v[moved] = vm - np.sum(vm * nq, axis=1)[:, None] * nq
-            nrm[moved] = nq
+        moved = np.flatnonzero(q != p)
+        if moved.size:
+            nq = normals[q[moved]].T
+            vm = S[_V][:, moved]
+            S[_VX:_VZ + 1, moved] = vm - np.sum(vm * nq, axis=0) * nq
+            n[:, moved] = nq
             p = q
-        x, y = x_new, y_new
-        z = terrain.plane_heights(p, x, y)
+        S[_Z] = terrain.plane_heights(p, S[_X], S[_Y])
         if path:
-            pts.append(np.stack([x, y, z], axis=1))
-            pts_t.append(t.copy())
+            pts.append(S[_X:_Z + 1].T.copy())
+            pts_t.append(S[_T].copy())
     one = path and n_rows == 1
     return RollOut(point=out, time=t_out, code=code,
                    path=np.concatenate(pts) if one else None,

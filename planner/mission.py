@@ -192,6 +192,9 @@ class Dispersions:
     terrain_height : float
         σ of the elevation map's error (m): the true ground around each hop's landing is the
         map raised by one draw of it (see :mod:`hopmission.planner.campaign`).
+    friction : float
+        σ of the ground's friction coefficient, per hop (the result is kept >= 0; the
+        ``impulse`` bounce model).
     """
 
     launch_angle: float = 0.0
@@ -201,13 +204,14 @@ class Dispersions:
     start_position: float = 0.0
     thrust_scale: float = 0.0
     terrain_height: float = 0.0
+    friction: float = 0.0
 
     @property
     def zero(self):
         """All standard deviations are zero."""
         return not any((self.launch_angle, self.launch_heading, self.launch_speed,
                         self.restitution, self.start_position, self.thrust_scale,
-                        self.terrain_height))
+                        self.terrain_height, self.friction))
 
 
 @dataclass(frozen=True)
@@ -306,7 +310,7 @@ class BounceConfig:
     stop_speed: float = 1.0
     max_bounces: int = 50
     friction: float = 0.5
-    rolling_resistance: float = 0.1
+    rolling_resistance: float = 0.2
     tangential_restitution: float = TANGENTIAL_RESTITUTION
 
 
@@ -1330,6 +1334,7 @@ SECTIONS: dict[str, _Section] = {
         _Key("start_position", _num(lo=0, hi=100)),
         _Key("thrust_scale", _num(lo=0, hi=0.25)),
         _Key("terrain_height", _num(lo=0, hi=100)),
+        _Key("friction", _num(lo=0, hi=2)),
     )),
     "navigation": _Section(NavSettings, (
         _Key("imu", _sub(_NAV_IMU)),

@@ -122,6 +122,9 @@ class RobustModel:
         first :data:`SEARCH_SAMPLES`.
     mu_shift : ndarray, shape (REPORT_SAMPLES,)
         Restitution shift of each outcome (``dispersions.restitution`` × draw).
+    friction_shift : ndarray, shape (REPORT_SAMPLES,)
+        Friction shift of each outcome (``dispersions.friction`` × draw; the ``impulse``
+        model).
     start_z : ndarray, shape (REPORT_SAMPLES,)
         Height of each outcome's start (m).
     height_shift : ndarray, shape (REPORT_SAMPLES,)
@@ -151,6 +154,7 @@ class RobustModel:
     starts: np.ndarray | None = None
     nav_offsets: np.ndarray | None = None
     launch_errors: np.ndarray | None = None
+    friction_shift: np.ndarray | None = None
 
     @classmethod
     def for_hop(cls, dispersions, q, seed, hop_index, start_z, starts=None):
@@ -175,6 +179,7 @@ class RobustModel:
         z = rng.standard_normal((REPORT_SAMPLES, 2))
         zt = rng.standard_normal(REPORT_SAMPLES)  # after the others: they do not depend on it
         zl = rng.standard_normal((REPORT_SAMPLES, 3))  # likewise
+        zf = rng.standard_normal(REPORT_SAMPLES)  # likewise
         launch = np.column_stack([
             float(dispersions.launch_angle) * zl[:, 0],
             float(dispersions.launch_heading) * zl[:, 1],
@@ -184,7 +189,7 @@ class RobustModel:
                    mu_shift=float(dispersions.restitution) * z[:, 1], start_z=start_z,
                    height_shift=float(dispersions.terrain_height) * zt,
                    starts=None if starts is None else np.asarray(starts, dtype=float),
-                   launch_errors=launch)
+                   launch_errors=launch, friction_shift=float(dispersions.friction) * zf)
 
     def landing_speeds(self, speed, z_aim, g, n):
         """Landing speeds (m/s) of the first ``n`` outcomes for the launch speed ``speed``
@@ -464,7 +469,9 @@ def fly_outcomes(model, law, terrain, g, settings, *, launch_angle, speed, aim, 
     lift_z = up[:, None] * (0.0, 0.0, 1.0)
     out.landing[rows[landed]], out.landing_velocity[rows[landed]] = rl, vl
     b = settle_many(terrain, rl - lift_z, vl, g, settings, label=label,
-                    heading=float(law.heading), restitution_shift=model.mu_shift[rows[landed]])
+                    heading=float(law.heading), restitution_shift=model.mu_shift[rows[landed]],
+                    friction_shift=None if model.friction_shift is None
+                    else model.friction_shift[rows[landed]])
     good = b.ok
     done = rows[landed[good]]
     out.settle[done] = b.settle[good] + lift_z[good]
