@@ -23,11 +23,15 @@ Impact
               \\qquad \\mathbf{v}' = \\mathbf{v}_t + \\mathbf{j}_t - e\\,v_n\\hat{\\mathbf{n}},
               \\qquad \\mathbf{w}' = \\mathbf{w} - \\hat{\\mathbf{n}}\\times\\mathbf{j}_t / k.
 
+    Rolling resistance acts in the impact too: a couple ``c_rr r j_n`` (the torque of the
+    roll-out below, integrated over the impact) takes up to ``c_rr j_n / k`` off the rolling
+    part of ``w`` before friction acts.
+
     The first case is stick (with ``e_t = 0`` the contact point leaves without slip: a solid
     sphere keeps 5/7 of its tangential speed), the second slip (it loses ``f (1 + e) |v_n|``).
     The spin is carried unchanged through the flight that follows. MuJoCo's soft friction
     does not stop the slip within an impact: fitted to its oblique impacts it behaves as
-    ``e_t ≈ -1/3`` (docs/bounce.md), the default.
+    ``e_t ≈ -0.40`` (docs/bounce.md), the default.
 
 Roll-out
     A bounce that would rise less than :data:`H_MIN` above its patch is not flown: the rest of
@@ -61,7 +65,7 @@ __all__ = ["ContactLaw", "H_MIN", "RollOut", "TANGENTIAL_RESTITUTION", "impulse"
 #: A bounce rising less than this above its patch (m) is not flown: the body stays in contact.
 H_MIN = 0.01
 #: The default tangential restitution ``e_t``: fitted to MuJoCo's oblique impacts (docs/bounce.md).
-TANGENTIAL_RESTITUTION = -0.33
+TANGENTIAL_RESTITUTION = -0.40
 _DT_MAX = 0.25  # longest roll-out step (s)
 _DT_MIN = 1e-3  # shortest roll-out step (s)
 _STEP_FRACTION = 0.5  # a roll-out step travels at most this fraction of the terrain's feature size
@@ -135,21 +139,47 @@ def impulse(v, w, n, e, c: ContactLaw, friction=None):
     nx, ny, nz = n
     vn = vx * nx + vy * ny + vz * nz
     tx, ty, tz = vx - vn * nx, vy - vn * ny, vz - vn * nz
+    jn = -(1.0 + e) * np.minimum(vn, 0.0)
+    ik = c.ik
+    spare = 0.0
+    if ik > 0.0 and c.rolling_resistance > 0.0:
+        wx, wy, wz, spare = _resist(wx, wy, wz, nx, ny, nz, c.rolling_resistance * jn, ik)
     cx, cy, cz = _cross_n(wx, wy, wz, nx, ny, nz)
     ux, uy, uz = tx - cx, ty - cy, tz - cz
-    jn = -(1.0 + e) * np.minimum(vn, 0.0)
     um = np.sqrt(ux * ux + uy * uy + uz * uz)
     lim = (c.friction if friction is None else friction) * jn
-    q = c.q
+    jm = np.minimum(_stick((1.0 + c.tangential_restitution) * um, spare, ik), lim)
     with np.errstate(divide="ignore", invalid="ignore"):
-        scale = np.where(um * q <= lim, q, lim / np.where(um > 0.0, um, 1.0))
+        scale = np.where(um > 0.0, jm / np.where(um > 0.0, um, 1.0), 0.0)
     jx, jy, jz = -scale * ux, -scale * uy, -scale * uz
     en = -e * np.minimum(vn, 0.0) + np.maximum(vn, 0.0)
     vo = (tx + jx + en * nx, ty + jy + en * ny, tz + jz + en * nz)
-    if c.ik == 0.0:
+    if ik == 0.0:
         return vo, (wx, wy, wz)
+    # the part of the friction impulse the rolling couple does not take up spins the body
+    turn = ik * np.where(jm > spare, (jm - spare) / np.where(jm > 0.0, jm, 1.0), 0.0)
     kx, ky, kz = _cross_n(jx, jy, jz, nx, ny, nz)  # j × n = -(n × j)
-    return vo, (wx + c.ik * kx, wy + c.ik * ky, wz + c.ik * kz)
+    return vo, (wx + turn * kx, wy + turn * ky, wz + turn * kz)
+
+
+def _resist(wx, wy, wz, nx, ny, nz, cap, ik):
+    """The rolling couple, up to ``cap`` (an impulse or a force per unit mass, as a tangential
+    force at the contact), against the rolling part of the spin ``w``: ``(w', spare)``, the
+    spin after it and the part of ``cap`` left to resist a spin-up."""
+    wn = wx * nx + wy * ny + wz * nz
+    rx, ry, rz = wx - wn * nx, wy - wn * ny, wz - wn * nz
+    wm = np.sqrt(rx * rx + ry * ry + rz * rz)
+    dec = cap * ik
+    frac = np.where(wm > dec, dec / np.where(wm > 0.0, wm, 1.0), 1.0)
+    spare = np.maximum(cap - wm / ik, 0.0)
+    return wx - frac * rx, wy - frac * ry, wz - frac * rz, spare
+
+
+def _stick(need, spare, ik):
+    """Magnitude of the tangential impulse (or force) that changes the contact point's slip by
+    ``need``: the body's translation takes all of it, its spin what the rolling couple's
+    ``spare`` does not hold back (``|j| + ik (|j| - spare)⁺ = need``)."""
+    return np.where(need <= spare, need, (need + ik * spare) / (1.0 + ik))
 
 
 def roll_out(terrain, x, y, v, w, p, g, c: ContactLaw, stop, *, path=False, friction=None):
@@ -231,22 +261,19 @@ def roll_out(terrain, x, y, v, w, p, g, c: ContactLaw, stop, *, path=False, fric
         dt = np.clip(step_len / np.maximum(sp, 1e-12), _DT_MIN, _DT_MAX)
         gn = g * nz
         gx, gy, gz = gn * nx, gn * ny, gn * nz - g  # gravity along the patch
+        spare = 0.0
         if ik > 0.0 and crr > 0.0:  # rolling resistance: a torque against the rolling
-            wn = wx * nx + wy * ny + wz * nz
-            tx, ty, tz = wx - wn * nx, wy - wn * ny, wz - wn * nz
-            wm = np.sqrt(tx * tx + ty * ty + tz * tz)
-            dec = crr * gn * ik * dt
-            frac = np.where(wm > dec, dec / np.where(wm > 0.0, wm, 1.0), 1.0)
-            wx, wy, wz = wx - frac * tx, wy - frac * ty, wz - frac * tz
+            wx, wy, wz, spare = _resist(wx, wy, wz, nx, ny, nz, crr * gn * dt, ik)
+            spare = spare / dt
         cx, cy, cz = _cross_n(wx, wy, wz, nx, ny, nz)
         inv = 1.0 / dt
-        k1 = 1.0 / (1.0 + ik)
-        fx = -((vx - cx) * inv + gx) * k1
-        fy = -((vy - cy) * inv + gy) * k1
-        fz = -((vz - cz) * inv + gz) * k1
-        fm = np.sqrt(fx * fx + fy * fy + fz * fz)
-        lim = S[_F] * gn
-        cap = np.where(fm > lim, lim / np.where(fm > 0.0, fm, 1.0), 1.0)
+        # the friction that ends the slip within the step, capped by Coulomb's law
+        fx = -((vx - cx) * inv + gx)
+        fy = -((vy - cy) * inv + gy)
+        fz = -((vz - cz) * inv + gz)
+        need = np.sqrt(fx * fx + fy * fy + fz * fz)
+        fm = np.minimum(_stick(need, spare, ik), S[_F] * gn)
+        cap = np.where(need > 0.0, fm / np.where(need > 0.0, need, 1.0), 0.0)
         fx, fy, fz = fx * cap, fy * cap, fz * cap
         ax, ay, az = gx + fx, gy + fy, gz + fz
         ux, uy, uz = vx + ax * dt, vy + ay * dt, vz + az * dt
@@ -258,9 +285,10 @@ def roll_out(terrain, x, y, v, w, p, g, c: ContactLaw, stop, *, path=False, fric
         h = dt * theta
         xn = S[_X] + vx * h + 0.5 * ax * h * h
         yn = S[_Y] + vy * h + 0.5 * ay * h * h
-        if ik > 0.0:
+        if ik > 0.0:  # what the rolling couple does not hold back spins the body
+            turn = ik * h * np.where(fm > spare, (fm - spare) / np.where(fm > 0.0, fm, 1.0), 0.0)
             jx, jy, jz = _cross_n(fx, fy, fz, nx, ny, nz)  # f × n = -(n × f)
-            wx, wy, wz = wx + ik * jx * h, wy + ik * jy * h, wz + ik * jz * h
+            wx, wy, wz = wx + turn * jx, wy + turn * jy, wz + turn * jz
         S[_WX], S[_WY], S[_WZ] = wx, wy, wz
         S[_VX] = np.where(cross, 0.0, ux)
         S[_VY] = np.where(cross, 0.0, uy)

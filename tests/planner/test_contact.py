@@ -157,7 +157,7 @@ def test_impulse_chains_in_a_batch_equal_each_chain_alone_with_a_roll_out():
     psi = rng.uniform(-math.pi, math.pi, n)
     v = rng.uniform(3, 10, n)[:, None] * np.c_[np.cos(gf) * np.cos(psi),
                                                  np.cos(gf) * np.sin(psi), np.sin(gf)]
-    s = BounceSettings("impulse", friction=0.4, rolling_resistance=0.3)
+    s = BounceSettings("impulse", friction=0.4, rolling_resistance=0.02)
     b = settle_many(t, r, v, G, s)
     rolled = 0
     for i in range(n):
@@ -172,7 +172,7 @@ def test_impulse_chains_in_a_batch_equal_each_chain_alone_with_a_roll_out():
         if one.rollout is not None:
             assert np.abs(one.rollout[-1] - one.settle).max() == 0.0
             assert np.all(np.diff(one.rollout_times) >= 0)
-    assert rolled >= n // 3
+    assert rolled >= n // 4
 
 
 def test_mission_keys_of_the_impulse_model_and_their_errors():
