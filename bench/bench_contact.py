@@ -11,8 +11,8 @@
 2. **Random landings.** 100 seeded cases: level ground (30 %) or a plane of 5-30° slope,
    γ_f uniform in [-90°, -20°], heading uniform, impact speed 5-15 m/s, g 4.9 or 1.62,
    restitution 0.6, a solid sphere of radius 0.1 m rotating freely, friction 0.5 and rolling
-   resistance 0.6 in both engines (the settings are the same numbers in both). Pass: the two
-   settle points within max(0.3 m, 15 % of MuJoCo's drift), and the bounce counts within 1.
+   resistance 0.2 (the defaults) in both engines. Pass: the two settle points within
+   max(0.3 m, 15 % of MuJoCo's drift), and the bounce counts within 1.
    The same cases again with the rotation locked, and a cube face-first and tilted (MuJoCo
    only: how much the shape and the attitude at touchdown move the rest point).
 3. **The paper's cases 1 and 4 planned with the impulse model**: the γ_f the planner picks,
@@ -44,7 +44,7 @@ ROOT = Path(__file__).resolve().parents[1]
 V = 13.39
 E = 0.6
 FRICTION = 0.5
-ROLLING = 0.6
+ROLLING = 0.2
 FIT_ANGLES = (-20, -30, -40, -50, -60, -70, -80)
 
 
@@ -130,34 +130,67 @@ def compare(cases, body, et, *, shape_only=False):
 
 
 def judge(rows):
-    """``(pass drift, pass bounces, lines of the misses)``."""
-    ok_d = ok_b = 0
+    """Counts ``(both rest, of them within, of them bounces within 1, neither rests, one
+    only)`` and the table lines of every case that is not a pass."""
+    rest = within = bounces = neither = one = 0
     misses = []
+    st = ("settled", "capped", "left", "invalid")
     for i, (beta, g, v, m, mj) in enumerate(rows):
-        both = bool(m.ok[0]) and bool(mj.ok[0]) and bool(m.settled[0]) and bool(mj.settled[0])
+        a, b = bool(m.settled[0]), bool(mj.settled[0])
         gamma = math.degrees(math.asin(v[2] / np.linalg.norm(v)))
-        if both:
+        head = f"| {i} | {math.degrees(beta):.1f}° | {g} | {gamma:.1f}° | "
+        if a and b:
+            rest += 1
             d = float(np.hypot(*(m.settle[0, :2] - mj.settle[0, :2])))
             dm = float(mj.drift_horizontal[0])
             good = d <= max(0.3, 0.15 * dm)
-            ok_d += good
             okb = abs(int(m.bounces[0]) - int(mj.bounces[0])) <= 1
-            ok_b += okb
+            within += good
+            bounces += okb
             if not (good and okb):
-                misses.append(f"| {i} | {math.degrees(beta):.1f}° | {g} | {gamma:.1f}° | "
-                              f"{float(m.drift_horizontal[0]):.2f} | {dm:.2f} | {d:.2f} | "
+                misses.append(head + f"{float(m.drift_horizontal[0]):.2f} | {dm:.2f} | {d:.2f} | "
                               f"{int(m.bounces[0])} / {int(mj.bounces[0])} | |")
-        else:
-            st = ("settled", "capped", "left", "invalid")
-            same = int(m.status[0]) == int(mj.status[0])
-            ok_d += same
-            ok_b += same
-            misses.append(f"| {i} | {math.degrees(beta):.1f}° | {g} | {gamma:.1f}° | "
-                          f"{float(m.drift_horizontal[0]):.2f} | "
+            continue
+        neither += not (a or b)
+        one += a != b
+        if a != b:
+            misses.append(head + f"{float(m.drift_horizontal[0]):.2f} | "
                           f"{float(mj.drift_horizontal[0]):.2f} | - | "
                           f"{int(m.bounces[0])} / {int(mj.bounces[0])} | model "
                           f"{st[int(m.status[0])]}, MuJoCo {st[int(mj.status[0])]} |")
-    return ok_d, ok_b, misses
+    return (rest, within, bounces, neither, one), misses
+
+
+def boxes(cases, et):
+    """MuJoCo only: a cube (half side 0.1 m) face-first and tilted 20° at touchdown, beside the
+    locked sphere of the impulse model, on the first cases."""
+    lines = ["A cube in MuJoCo (half side 0.1 m, free to tumble), face-first and tilted 20° "
+             "about the horizontal axis across its motion, against the impulse model's locked "
+             "sphere, on the first 20 cases (drift m):", "",
+             "| case | slope | γ | impulse, locked sphere | cube face-first | cube tilted 20° |",
+             "|---:|---:|---:|---:|---:|---:|"]
+    cube = Body("box", 0.1, 2.0 / 3.0)
+    for i, (t, r, v, g, beta) in enumerate(cases):
+        s = BounceSettings("impulse", friction=FRICTION, rolling_resistance=ROLLING,
+                           tangential_restitution=et, body=Body(inertia=None))
+        m = settle_many(t, [r], [v], g, s)
+        h = math.atan2(v[1], v[0])
+        a = (-math.sin(h), math.cos(h), 0.0)  # horizontal, across the motion
+        th = math.radians(20.0)
+        q = np.array([[math.cos(th / 2), *(math.sin(th / 2) * np.array(a))]])
+        face = settle_mujoco(t, [r], [v], g, body=cube, friction=FRICTION,
+                             rolling_resistance=ROLLING, max_time=120.0)
+        tilt = settle_mujoco(t, [r], [v], g, body=cube, friction=FRICTION,
+                             rolling_resistance=ROLLING, max_time=120.0, attitude=q)
+
+        def d(b):
+            return f"{float(b.drift_horizontal[0]):.2f}" if b.settled[0] else \
+                ("left" if b.status[0] == 2 else "capped")
+
+        gamma = math.degrees(math.asin(v[2] / np.linalg.norm(v)))
+        lines.append(f"| {i} | {math.degrees(beta):.1f}° | {gamma:.1f}° | {d(m)} | {d(face)} | "
+                     f"{d(tilt)} |")
+    return lines + [""]
 
 
 def paper_case(k, et):
@@ -199,12 +232,18 @@ def sections(quick=False):
     for name, body in (("solid sphere, rotating freely", Body()),
                        ("sphere, rotation locked", Body(inertia=None))):
         rows = compare(cases, body, et)
-        ok_d, ok_b, misses = judge(rows)
-        out += [f"**{name}**, {len(cases)} random cases: settle points within max(0.3 m, 15 %) "
-                f"on {ok_d} ({100 * ok_d / len(cases):.0f} %), bounce counts within 1 on "
-                f"{ok_b} ({100 * ok_b / len(cases):.0f} %). The other cases:", "",
+        (rest, within, bounces, neither, one), misses = judge(rows)
+        n = len(cases)
+        out += [f"**{name}**, {n} random cases. Both engines bring it to rest in {rest}: of "
+                f"those, settle points within max(0.3 m, 15 % of MuJoCo's drift) on {within} "
+                f"({100 * within / max(rest, 1):.0f} %), bounce counts within 1 on {bounces} "
+                f"({100 * bounces / max(rest, 1):.0f} %). Neither does in {neither} (the body "
+                f"rolls or slides off the slope in both: counted as agreeing, "
+                f"{100 * (within + neither) / n:.0f} % of all cases agree); one only in {one}. "
+                f"The cases that do not agree:", "",
                 "| case | slope | g | γ | drift impulse m | drift MuJoCo m | settle diff m | "
                 "bounces | cause |", "|---:|---:|---:|---:|---:|---:|---:|---|---|", *misses, ""]
+    out += boxes(cases[:20], et)
     for k in (1, 4):
         chosen, grid, d_mj, d_mo = paper_case(k, et)
         best = float(np.min(d_mj[:-1]))

@@ -96,14 +96,15 @@ class Verification:
 
     def table(self) -> str:
         """The text table ``plan --verify mujoco`` prints."""
+        wl = max([len("hop")] + [len(h.label) for h in self.hops])
         rows = [f"verify: {self.model} against MuJoCo, each hop settled from its planned landing",
-                "hop  kind         model settle (x, y)      MuJoCo settle (x, y)   diff m  "
-                "bounces  MuJoCo"]
+                f"{'':>3}  {'hop':<{wl}}  {'model settle (x, y)':^22}  "
+                f"{'MuJoCo settle (x, y)':^22}   diff m  bounces  MuJoCo"]
         for h in self.hops:
             mj = (f"({h.mujoco[0]:9.3f}, {h.mujoco[1]:9.3f})" if math.isfinite(h.difference)
                   else f"{'failed':>22}")
             diff = f"{h.difference:7.3f}" if math.isfinite(h.difference) else "    n/a"
-            rows.append(f"{h.index:>3}  {h.label:<11}  ({h.model[0]:9.3f}, {h.model[1]:9.3f})  "
+            rows.append(f"{h.index:>3}  {h.label:<{wl}}  ({h.model[0]:9.3f}, {h.model[1]:9.3f})  "
                         f"{mj}  {diff}  {h.model_bounces:>3} / {h.mujoco_bounces:<3}"
                         f"  {h.status if h.reason is None else h.reason}")
         w = self.worst
@@ -113,8 +114,9 @@ class Verification:
 
 
 def _label(h) -> str:
-    if h.kind == "waypoint" and h.waypoint_label:
-        return str(h.waypoint_label)
+    """``W3`` for the hop onto waypoint 3, else its kind (``via``, ``correction`` ...)."""
+    if h.kind == "waypoint" and h.waypoint is not None:
+        return f"W{h.waypoint}"
     return str(h.kind)
 
 

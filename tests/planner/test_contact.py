@@ -206,3 +206,37 @@ def test_bounce_model_mujoco_without_the_extra_is_one_clear_error(monkeypatch):
     with pytest.raises(MissionError, match=r"^<string>:9: bounce\.model: mujoco needs the "
                                            r"MuJoCo extra: pip install 'hopmission\[mujoco\]'$"):
         parse_mission(base)
+
+
+def test_a_friction_shift_moves_an_impulse_chain_and_no_point_model():
+    t = Terrain.flat(restitution=0.6)
+    g30 = math.radians(-30.0)
+    r = np.zeros((3, 3))
+    v = np.tile([V * math.cos(g30), 0.0, V * math.sin(g30)], (3, 1))
+    shift = np.array([0.0, 0.2, -0.6])  # the last one clipped to no friction at all
+    imp = settle_many(t, r, v, G, BounceSettings("impulse", body=Body(inertia=None)),
+                      friction_shift=shift)
+    d = imp.drift_horizontal
+    assert d[1] < d[0] and imp.status[2] == 1  # frictionless: slides until capped
+    one = settle(t, r[1], v[1], G, BounceSettings("impulse", body=Body(inertia=None)),
+                 friction_shift=0.2)
+    assert one.settle[0] == pytest.approx(imp.settle[1, 0], abs=1e-9)
+    spec = settle_many(t, r, v, G, BounceSettings("specular"), friction_shift=shift)
+    assert np.all(spec.settle == spec.settle[0])
+
+
+def test_friction_dispersion_is_drawn_per_outcome_and_per_run():
+    from hopmission.planner import campaign as pc
+    from hopmission.planner.mission import Dispersions
+    from hopmission.planner.robust import RobustModel
+
+    m = RobustModel.for_hop(Dispersions(friction=0.1), 0.95, 3, 1, 0.0)
+    assert m.friction_shift.std() == pytest.approx(0.1, rel=0.15)
+    assert not np.allclose(m.friction_shift, 0.0)
+    assert np.all(RobustModel.for_hop(Dispersions(), 0.95, 3, 1, 0.0).friction_shift == 0.0)
+    # a run's friction draws come from their own stream: the other draws are as without them
+    _, per_hop, _ = pc._draws(pc.run_seed(7, 3), 4)
+    rng = np.random.default_rng(pc.run_seed(7, 3))
+    rng.standard_normal(2)
+    assert np.array_equal(per_hop[:, :5], rng.standard_normal((4, pc.DRAWS_PER_HOP)))
+    assert per_hop.shape == (4, 6) and np.all(np.isfinite(per_hop[:, 5]))

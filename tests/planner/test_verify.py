@@ -1,0 +1,107 @@
+"""``hopmission plan --verify mujoco``: each hop's rest point from MuJoCo beside the model's, and
+the impulse model against MuJoCo as an oracle on landings of its own."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from hopmission.planner import mujoco_engine
+from hopmission.planner.body import Body
+from hopmission.planner.bounce import BounceSettings, settle_many
+from hopmission.planner.cli import main
+from hopmission.planner.terrain import Terrain
+
+MISSION = """\
+hopmission: 1
+name: verify-flat
+gravity: 4.9
+terrain: {{type: flat, restitution: 0.6}}
+robot: {{launch_angle_deg: 50, inertia: locked}}
+bounce: {{model: {model}, friction: 0.5}}
+planner: {{aim: compensate}}
+waypoints:
+  - [0, 0]
+  - [30, 0]
+  - [30, 25]
+"""
+
+needs_mujoco = pytest.mark.skipif(not mujoco_engine.available(),
+                                  reason="the MuJoCo extra is not installed")
+
+
+def test_verify_without_the_extra_is_one_line_and_exit_2(tmp_path, monkeypatch, capsys):
+    p = tmp_path / "m.yaml"
+    p.write_text(MISSION.format(model="impulse"))
+    monkeypatch.setattr(mujoco_engine, "available", lambda: False)
+    code = main(["plan", str(p), "--no-record", "--verify", "mujoco"])
+    out, err = capsys.readouterr()
+    assert code == 2 and out == ""
+    assert err.strip().splitlines() == [
+        "hopmission plan: error: --verify mujoco needs the MuJoCo extra: pip install "
+        "'hopmission[mujoco]'"]
+
+
+@needs_mujoco
+def test_verify_puts_mujocos_rest_point_beside_the_impulse_models(tmp_path, capsys):
+    p = tmp_path / "m.yaml"
+    p.write_text(MISSION.format(model="impulse"))
+    code = main(["plan", str(p), "--no-record", "--verify", "mujoco", "--json", "-q"])
+    out, _ = capsys.readouterr()
+    assert code == 0
+    s = json.loads(out)
+    v = s["verify"]
+    assert v["engine"] == "mujoco" and v["model"] == "impulse" and len(v["hops"]) == 2
+    for h, hop in zip(v["hops"], s["hops"], strict=True):
+        assert h["model_settle"] == pytest.approx(hop["settle"], abs=1e-9)
+        assert h["mujoco_status"] == "settled" and h["mujoco_reason"] is None
+        # a locked sphere on level ground: the fitted impulse model holds to 0.3 m or 15 %
+        assert h["difference"] <= max(0.3, 0.15 * hop["drift"])
+    assert v["worst_difference"] == max(h["difference"] for h in v["hops"])
+    code = main(["plan", str(p), "--no-record", "--verify", "mujoco", "-q"])
+    out, _ = capsys.readouterr()
+    table = out[out.index("verify: impulse against MuJoCo"):].splitlines()
+    assert table[2].split()[1] == "W1" and table[-1].startswith("worst difference ")
+
+
+@needs_mujoco
+@pytest.mark.parametrize(("inertia", "angles"), [
+    (None, [-25.0, -45.0, -65.0, -85.0]),
+    # a free sphere's shallow landings roll farther in MuJoCo than in the model (the rolling
+    # couple is soft there too): held to this band only from -45° down (docs/bounce.md)
+    (0.4, [-45.0, -55.0, -65.0, -85.0]),
+])
+def test_the_impulse_model_follows_mujoco_on_level_ground(inertia, angles):
+    # oblique and steep landings of a sphere, locked or free, friction and rolling resistance
+    # alike in both engines: settle points within max(0.3 m, 15 % of MuJoCo's drift)
+    t = Terrain.flat(restitution=0.6)
+    body = Body(inertia=inertia)
+    gam = np.radians(angles)
+    psi = np.radians([10.0, 100.0, -150.0, 45.0])
+    v = 12.0 * np.c_[np.cos(gam) * np.cos(psi), np.cos(gam) * np.sin(psi), np.sin(gam)]
+    r = np.zeros((4, 3))
+    s = BounceSettings("impulse", friction=0.5, rolling_resistance=0.6, body=body)
+    m = settle_many(t, r, v, 4.9, s)
+    mj = mujoco_engine.settle_mujoco(t, r, v, 4.9, body=body, friction=0.5,
+                                     rolling_resistance=0.6, max_time=60.0)
+    assert m.settled.all() and mj.settled.all()
+    d = np.hypot(*(m.settle[:, :2] - mj.settle[:, :2]).T)
+    assert np.all(d <= np.maximum(0.3, 0.15 * mj.drift_horizontal)), (d, mj.drift_horizontal)
+    assert np.all(np.abs(m.bounces - mj.bounces) <= 1)
+    assert math.isfinite(float(d.max()))
+
+
+@needs_mujoco
+def test_a_mission_plans_with_mujoco_as_its_bounce_model():
+    from hopmission.planner.mission import parse_mission
+    from hopmission.planner.run import run_mission
+
+    m = parse_mission(MISSION.format(model="mujoco").replace("planner: {aim: compensate}\n", ""))
+    r = run_mission(m)
+    assert [h.bounces.model for h in r.hops] == ["mujoco", "mujoco"]
+    for h in r.hops:  # the least-drift angle of a sliding sphere: steep, no drift to speak of
+        assert h.bounces.settled and h.bounces.drift_horizontal < 0.3
+        assert h.bounces.bounces >= 2
