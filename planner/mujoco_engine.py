@@ -117,8 +117,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .body import Body
-from .contact import H_MIN
 from .chain import CAPPED, INVALID, LEFT, SETTLED, Bounces, SettleBatch
+from .contact import H_MIN
 from .terrain import Terrain
 
 __all__ = ["MISSING", "MujocoMissing", "Calibration", "available", "calibrate",
