@@ -253,8 +253,67 @@ def sections(quick=False):
                    f"(its drift {d_mo[-1]:.2f} m); MuJoCo drifts {at:.2f} m there, its best over "
                    f"the range is {best:.2f} m at {gbest:.0f}°; bound 1.2 × best + 0.3 = "
                    f"{1.2 * best + 0.3:.2f} m: {'met' if at <= 1.2 * best + 0.3 else 'MISSED'}")
+    out += ["", *throughput(quick)]
     out += ["", f"_Took {time.perf_counter() - t0:.0f} s._"]
     return out
+
+
+def throughput(quick=False):
+    """Chains per second of each model on one core, and a campaign with each."""
+    import hopmission.planner.campaign as pc
+
+    lines = ["Settle chains per second, one core, 13.39 m/s landings at random γ_f in "
+             "[-90°, -20°] and headings (the lunar example's heightmap for the analytic "
+             "models; MuJoCo on level ground and on the 15° plane, sphere, friction 0.5, "
+             "rolling resistance 0.2):", "",
+             "| model | terrain | landings | chains/s |", "|---|---|---:|---:|"]
+    m = load_mission(ROOT / "missions" / "lunar-heightmap-traverse.yaml")
+    rng = np.random.default_rng(5)
+    n = 1000 if not quick else 300
+    t = m.terrain
+    x0, x1, y0, y1 = t.bounds
+    x = rng.uniform(x0 + 20, x1 - 20, n)
+    y = rng.uniform(y0 + 20, y1 - 20, n)
+    r = np.c_[x, y, t.height(x, y)]
+    gf = np.radians(rng.uniform(-90, -20, n))
+    psi = rng.uniform(-math.pi, math.pi, n)
+    v = V * np.c_[np.cos(gf) * np.cos(psi), np.cos(gf) * np.sin(psi), np.sin(gf)]
+    for model in ("specular", "impulse"):
+        s = BounceSettings(model)
+        settle_many(t, r[:20], v[:20], m.gravity, s)
+        t0 = time.perf_counter()
+        settle_many(t, r, v, m.gravity, s)
+        lines.append(f"| {model} | lunar heightmap | {n} | {n / (time.perf_counter() - t0):,.0f} |")
+    k = 64 if not quick else 16
+    for name, terr in (("level", Terrain.flat()), ("15° plane", plane(math.radians(15.0), 0.3))):
+        rr = np.zeros((k, 3))
+        t0 = time.perf_counter()
+        settle_mujoco(terr, rr, v[:k], 1.62, body=Body(), friction=FRICTION,
+                      rolling_resistance=0.2, max_time=120.0)
+        lines.append(f"| mujoco | {name} | {k} | {k / (time.perf_counter() - t0):,.1f} |")
+    lines += ["", "A dispersion campaign of the Mars example (its own dispersions, plus friction "
+              "σ 0.05), 512 runs flown on one core after its nominal plan, with each model "
+              "(the plan made with the same model):", "",
+              "| bounce model | plan s | hops/s per core | failed runs |", "|---|---:|---:|---:|"]
+    for model in ("specular", "impulse"):
+        mm = load_mission(ROOT / "missions" / "mars-points-traverse.yaml")
+        mm = dataclasses.replace(mm, bounce=dataclasses.replace(mm.bounce, model=model),
+                                 variants=())
+        mm = dataclasses.replace(mm, dispersions=dataclasses.replace(mm.dispersions,
+                                                                     friction=0.05))
+        t0 = time.perf_counter()
+        nominal = run_mission(mm)
+        tp = time.perf_counter() - t0
+        kit = pc._kit(mm, nominal)
+        runs = 512 if not quick else 128
+        seeds = [pc.run_seed(7, i) for i in range(runs)]
+        pc.fly_runs(kit, np.arange(8), seeds[:8])
+        t0 = time.perf_counter()
+        tab = pc.fly_runs(kit, np.arange(runs), seeds)
+        dt = time.perf_counter() - t0
+        lines.append(f"| {model} | {tp:.1f} | {runs * len(kit.hops) / dt:,.0f} | "
+                     f"{sum(bool(f) for f in tab.failure)} |")
+    return lines
 
 
 def main():

@@ -75,6 +75,8 @@ SECTIONS = (
      f"{PY} -m bench.bench_robust", f"{PY} -m bench.bench_robust --quick"),
     ("closed", "bench_closed_loop", "Closed loop: re-decision and corrections",
      f"{PY} -m bench.bench_closed_loop", f"{PY} -m bench.bench_closed_loop --quick"),
+    ("contact", "bench_contact", "Bounce physics against MuJoCo",
+     f"{PY} -m bench.bench_contact", f"{PY} -m bench.bench_contact --quick"),
     ("cpu", "bench_cpu", "Plans on other CPUs: the examples under emulated x86-64 levels",
      f"{PY} -m bench.bench_cpu", None),
     ("raster", "bench_raster", "Raster heightmaps: a 20,000² GeoTIFF planned in its window",
