@@ -656,7 +656,7 @@ def _steady_drift(hop, gam, drift, label):
                                      if drift[i] <= best + STEADY_BAND]))
     landings = [_landing(hop, float(gam[i])) for i in top]
     st = steadiness(hop.terrain, hop.g, hop.settings, [x for x in landings if x is not None],
-                    hop.aim, label=label)
+                    hop.aim, label=label, wide=hop.settings.rule.chain != "point")
     # the others (and a candidate with an invalid perturbed landing) stay in line behind,
     # in their order of nominal drift: the pick skips angles whose plan cannot be flown
     out = np.where(np.isfinite(drift), _BEHIND + drift, np.inf)
@@ -699,7 +699,8 @@ def _steady_ranking(hop, found, at, W, label):
                 landings.append(x)
     if not keep:
         return found
-    st = steadiness(hop.terrain, hop.g, hop.settings, landings, W, label=label)
+    st = steadiness(hop.terrain, hop.g, hop.settings, landings, W, label=label,
+                    wide=hop.settings.rule.chain != "point")
     ranked = sorted((Candidate(c.aim, c.gamma_f, float(w) if math.isfinite(w)
                                else _BEHIND + c.error)
                      for c, w in zip(keep, st.worst.tolist(), strict=True)), key=rank)

@@ -27,7 +27,8 @@ import numpy as np
 
 from .bounce import settle_many
 
-__all__ = ["ANGLE", "HEADING", "SPEED", "POSITION", "PERTURBATIONS", "Steadiness", "steadiness"]
+__all__ = ["ANGLE", "HEADING", "SPEED", "POSITION", "PERTURBATIONS", "MODEL_ANGLE",
+           "MODEL_POSITION", "NEIGHBOURHOOD", "Steadiness", "steadiness"]
 
 ANGLE = math.radians(0.01)
 """Impact-angle perturbation (rad): about 3× the planned law's largest γ_f error."""
@@ -54,6 +55,24 @@ PERTURBATIONS = (
 """The perturbed landings of each candidate: ``(Δγ_f rad, Δheading rad, ΔV/V, along m,
 across m)``, one component at a time, each way."""
 
+MODEL_ANGLE = math.radians(0.5)
+"""Impact-angle neighbourhood of a fitted bounce model (rad)."""
+MODEL_POSITION = 0.1
+"""Landing-point neighbourhood of a fitted bounce model, along and across the hop (m)."""
+
+NEIGHBOURHOOD = (
+    (MODEL_ANGLE, 0.0, 0.0, 0.0, 0.0),
+    (-MODEL_ANGLE, 0.0, 0.0, 0.0, 0.0),
+    (0.0, 0.0, 0.0, MODEL_POSITION, 0.0),
+    (0.0, 0.0, 0.0, -MODEL_POSITION, 0.0),
+    (0.0, 0.0, 0.0, 0.0, MODEL_POSITION),
+    (0.0, 0.0, 0.0, 0.0, -MODEL_POSITION),
+)
+"""With a bounce model that is itself a fit (``impulse``, ``mujoco``: its friction constants
+are fitted or soft), the candidates are also settled from this wider neighbourhood, as wide as
+the model's own uncertainty: a pair whose rest point holds only in a narrow dip of the model's
+drift, beside a jump, is not chosen when a steadier pair exists."""
+
 
 @dataclass(frozen=True)
 class Steadiness:
@@ -76,7 +95,8 @@ class Steadiness:
     spread: np.ndarray
 
 
-def steadiness(terrain, g, settings, landings, target, *, label="hop") -> Steadiness:
+def steadiness(terrain, g, settings, landings, target, *, label="hop",
+               wide=False) -> Steadiness:
     """Settle each candidate landing and its :data:`PERTURBATIONS` in one batch.
 
     Parameters
@@ -92,12 +112,16 @@ def steadiness(terrain, g, settings, landings, target, *, label="hop") -> Steadi
         The point the final error is measured from (m; its first two coordinates).
     label : str, optional
         Names the hop in messages.
+    wide : bool, optional
+        Also the :data:`NEIGHBOURHOOD` landings (in ``worst``; ``spread`` stays the
+        guidance's).
 
     Returns
     -------
     Steadiness
     """
-    n, k = len(landings), len(PERTURBATIONS) + 1
+    pert = PERTURBATIONS + (NEIGHBOURHOOD if wide else ())
+    n, k = len(landings), len(pert) + 1
     if n == 0:
         e = np.zeros(0)
         return Steadiness(e, e, e)
@@ -105,7 +129,7 @@ def steadiness(terrain, g, settings, landings, target, *, label="hop") -> Steadi
     gam = np.array([x for _, x, _, _ in landings], float)
     psi = np.array([x for _, _, x, _ in landings], float)
     v = np.array([x for _, _, _, x in landings], float)
-    d = np.array([(0.0, 0.0, 0.0, 0.0, 0.0), *PERTURBATIONS])  # (k, 5)
+    d = np.array([(0.0, 0.0, 0.0, 0.0, 0.0), *pert])  # (k, 5)
     G = gam[:, None] + d[None, :, 0]
     P = psi[:, None] + d[None, :, 1]
     V = v[:, None] * (1.0 + d[None, :, 2])
@@ -127,9 +151,11 @@ def steadiness(terrain, g, settings, landings, target, *, label="hop") -> Steadi
     S = b.settle[:, :2].reshape(n, k, 2)
     t = np.asarray(target, float)[:2]
     err = np.where(ok, np.hypot(S[..., 0] - t[0], S[..., 1] - t[1]), np.inf)
-    far = np.where(ok, np.hypot(S[..., 0] - S[:, :1, 0], S[..., 1] - S[:, :1, 1]), np.inf)
+    g_rows = len(PERTURBATIONS) + 1  # the guidance's own: the spread reported
+    far = np.where(ok[:, :g_rows], np.hypot(S[:, :g_rows, 0] - S[:, :1, 0],
+                                            S[:, :g_rows, 1] - S[:, :1, 1]), np.inf)
     nominal = err[:, 0]
     all_ok = ok.all(axis=1)
     return Steadiness(nominal=nominal,
                       worst=np.where(all_ok, err.max(axis=1), np.inf),
-                      spread=np.where(all_ok, far.max(axis=1), np.inf))
+                      spread=np.where(ok[:, :g_rows].all(axis=1), far.max(axis=1), np.inf))

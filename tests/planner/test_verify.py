@@ -105,3 +105,18 @@ def test_a_mission_plans_with_mujoco_as_its_bounce_model():
     for h in r.hops:  # the least-drift angle of a sliding sphere: steep, no drift to speak of
         assert h.bounces.settled and h.bounces.drift_horizontal < 0.3
         assert h.bounces.bounces >= 2
+
+
+@needs_mujoco
+def test_verify_runs_on_a_shipped_example_with_variants(capsys):
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[2] / "missions" / "paper-case-2.yaml"
+    code = main(["plan", str(path), "--no-record", "--verify", "mujoco", "--json", "-q"])
+    out, _ = capsys.readouterr()
+    assert code == 0
+    s = json.loads(out)
+    hops = s["verify"]["hops"]
+    assert [h["hop"] for h in hops] == [f"gamma_i={g}:W1" for g in (30, 50, 70)]
+    # the paper's rule has no friction: MuJoCo's sphere stops metres from its rest point
+    assert all(h["mujoco_status"] == "settled" and h["difference"] > 1.0 for h in hops)
