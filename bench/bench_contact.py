@@ -291,16 +291,21 @@ def throughput(quick=False):
         settle_mujoco(terr, rr, v[:k], 1.62, body=Body(), friction=FRICTION,
                       rolling_resistance=0.2, max_time=120.0)
         lines.append(f"| mujoco | {name} | {k} | {k / (time.perf_counter() - t0):,.1f} |")
-    lines += ["", "A dispersion campaign of the Mars example (its own dispersions, plus friction "
-              "σ 0.05), 512 runs flown on one core after its nominal plan, with each model "
-              "(the plan made with the same model):", "",
-              "| bounce model | plan s | hops/s per core | failed runs |", "|---|---:|---:|---:|"]
-    for model in ("specular", "impulse"):
-        mm = load_mission(ROOT / "missions" / "mars-points-traverse.yaml")
+    lines += ["", "Dispersion campaigns (the Mars example's dispersions, plus friction σ 0.05), "
+              "512 runs flown on one core after the nominal plan, with each model (the plan "
+              "made with the same model; the fixed plan flown open loop, so a run that starts "
+              "a hop far from the plan's start can fail, and a flight that never meets the "
+              "ground is the slowest hop there is):", "",
+              "| mission | bounce model | plan s | hops/s per core | failed runs |",
+              "|---|---|---:|---:|---:|"]
+    disp = load_mission(ROOT / "missions" / "mars-points-traverse.yaml").dispersions
+    for name, model in ((n, m) for n in ("lunar-heightmap-traverse", "mars-points-traverse")
+                        for m in ("specular", "impulse")):
+        mm = load_mission(ROOT / "missions" / f"{name}.yaml")
         mm = dataclasses.replace(mm, bounce=dataclasses.replace(mm.bounce, model=model),
                                  variants=())
-        mm = dataclasses.replace(mm, dispersions=dataclasses.replace(mm.dispersions,
-                                                                     friction=0.05))
+        mm = dataclasses.replace(mm, dispersions=dataclasses.replace(
+            mm.dispersions or disp, friction=0.05))
         t0 = time.perf_counter()
         nominal = run_mission(mm)
         tp = time.perf_counter() - t0
@@ -311,7 +316,7 @@ def throughput(quick=False):
         t0 = time.perf_counter()
         tab = pc.fly_runs(kit, np.arange(runs), seeds)
         dt = time.perf_counter() - t0
-        lines.append(f"| {model} | {tp:.1f} | {runs * len(kit.hops) / dt:,.0f} | "
+        lines.append(f"| {name} | {model} | {tp:.1f} | {runs * len(kit.hops) / dt:,.0f} | "
                      f"{sum(bool(f) for f in tab.failure)} |")
     return lines
 
