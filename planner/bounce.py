@@ -368,6 +368,9 @@ def bounce_velocity(v_in, normal, mu, model="specular", heading=None) -> np.ndar
         Outgoing velocity (m/s); its speed is ``μ |v_in|``.
     """
     rule = bounce_model(model)
+    if rule.chain != "point":
+        raise ValueError(f"bounce_velocity: {rule.name!r} is a rigid-body model, its impact "
+                         f"needs the body's spin: use hopmission.planner.contact.impulse")
     v = np.asarray(v_in, dtype=float)
     n = np.asarray(normal, dtype=float)
     mu = np.asarray(mu, dtype=float)

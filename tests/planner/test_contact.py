@@ -257,3 +257,11 @@ def test_a_fitted_model_is_scored_over_its_neighbourhood_and_reports_the_guidanc
     assert np.array_equal(narrow.nominal, wide.nominal)
     assert np.array_equal(narrow.spread, wide.spread)
     assert np.all(wide.worst >= narrow.worst) and np.any(wide.worst > narrow.worst)
+
+
+def test_bounce_velocity_refuses_the_rigid_body_models():
+    from hopmission.planner.bounce import bounce_velocity
+
+    for name in ("impulse", "mujoco"):
+        with pytest.raises(ValueError, match=f"'{name}' is a rigid-body model"):
+            bounce_velocity([1.0, 0.0, -1.0], [0.0, 0.0, 1.0], 0.6, name)
