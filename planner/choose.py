@@ -838,7 +838,8 @@ def _pinpoint(hop, target, fixed, lo, hi, label, robust=None, knowledge=None, se
             v.append((vl * c * math.cos(psi), vl * c * math.sin(psi), vl * math.sin(g)))
             heading.append(psi)
         out = [(math.inf, None)] * len(pairs)
-        if 0 < len(rows) < _SCALAR_BELOW:  # a few pairs: the scalar chain is cheaper
+        # a few pairs: the scalar chain is cheaper (a rigid-body model has no scalar chain)
+        if 0 < len(rows) < _SCALAR_BELOW and hop.settings.rule.chain == "point":
             for i, ri, vi, psi in zip(rows, r, v, heading, strict=True):
                 try:
                     end = settle_ends(terrain, ri, vi, hop.g, hop.settings, label=label,
