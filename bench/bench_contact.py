@@ -161,6 +161,34 @@ def judge(rows):
     return (rest, within, bounces, neither, one), misses
 
 
+def case_one(et):
+    """The paper's case-1 landings (level ground, 13.39 m/s, g 4.9) in every model: the point
+    models drift alike at -30° and -60°, the friction models do not."""
+    t = Terrain.flat(restitution=E)
+    lines = ["The paper's case-1 landings on level ground (13.39 m/s, g 4.9, μ 0.6; friction "
+             "0.5, rolling resistance 0.2), drift m (bounces):", "",
+             "| model | body | γ_f −30° | γ_f −60° |", "|---|---|---:|---:|"]
+    for model, body, name in (("specular", Body(), "point"), ("seed", Body(), "point"),
+                              ("impulse", Body(inertia=None), "sphere, locked"),
+                              ("mujoco", Body(inertia=None), "sphere, locked"),
+                              ("impulse", Body(), "solid sphere"),
+                              ("mujoco", Body(), "solid sphere")):
+        row = []
+        for gd in (-30.0, -60.0):
+            gm = math.radians(gd)
+            v = [[V * math.cos(gm), 0.0, V * math.sin(gm)]]
+            if model == "mujoco":
+                b = settle_mujoco(t, [[0.0, 0.0, 0.0]], v, 4.9, body=body, friction=FRICTION,
+                                  rolling_resistance=ROLLING, max_time=120.0)
+            else:
+                s = BounceSettings(model, friction=FRICTION, rolling_resistance=ROLLING,
+                                   tangential_restitution=et, body=body)
+                b = settle_many(t, [[0.0, 0.0, 0.0]], v, 4.9, s)
+            row.append(f"{float(b.drift_horizontal[0]):.2f} ({int(b.bounces[0])})")
+        lines.append(f"| {model} | {name} | {row[0]} | {row[1]} |")
+    return lines + [""]
+
+
 def boxes(cases, et):
     """MuJoCo only: a cube (half side 0.1 m) face-first and tilted 20° at touchdown, beside the
     locked sphere of the impulse model, on the first cases."""
@@ -243,6 +271,7 @@ def sections(quick=False):
                 f"The cases that do not agree:", "",
                 "| case | slope | g | γ | drift impulse m | drift MuJoCo m | settle diff m | "
                 "bounces | cause |", "|---:|---:|---:|---:|---:|---:|---:|---|---|", *misses, ""]
+    out += case_one(et)
     out += boxes(cases[:20], et)
     for k in (1, 4):
         chosen, grid, d_mj, d_mo = paper_case(k, et)
