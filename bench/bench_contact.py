@@ -221,6 +221,23 @@ def boxes(cases, et):
     return lines + [""]
 
 
+def point_pick(k, model):
+    """``(γ_f °, predicted drift m, MuJoCo's drift m)`` of paper case ``k`` planned with a point
+    model: its landing settled by MuJoCo (the default body, friction 0.5, rolling resistance
+    0.2)."""
+    m = load_mission(ROOT / "missions" / f"paper-case-{k}.yaml")
+    m = dataclasses.replace(m, variants=(), bounce=dataclasses.replace(m.bounce, model=model),
+                            planner=dataclasses.replace(m.planner, impact_angle="auto"))
+    (h,) = run_mission(m).hops
+    s = m.bounce_settings
+    v = impact_velocity(h.start, h.aim, m.robot.launch_angle, h.choice.gamma_f, m.gravity,
+                        launch_speed=h.launch_speed)
+    mj = settle_mujoco(m.terrain, [h.aim], [v], m.gravity, body=s.body, friction=FRICTION,
+                       rolling_resistance=ROLLING, max_time=120.0)
+    return math.degrees(h.choice.gamma_f), float(h.choice.predicted_drift), float(
+        mj.drift_horizontal[0])
+
+
 def paper_case(k, et):
     """The γ_f the impulse model picks on paper case ``k``, and MuJoCo's drift over γ_f."""
     m = load_mission(ROOT / "missions" / f"paper-case-{k}.yaml")
@@ -274,6 +291,10 @@ def sections(quick=False):
     out += case_one(et)
     out += boxes(cases[:20], et)
     for k in (1, 4):
+        for model in ("specular", "seed"):
+            g_pick, pred, mj = point_pick(k, model)
+            out.append(f"- paper case {k}, planned with `{model}`: γ_f = {g_pick:.2f}° "
+                       f"(predicted drift {pred:.2f} m); MuJoCo drifts {mj:.2f} m there")
         chosen, grid, d_mj, d_mo = paper_case(k, et)
         best = float(np.min(d_mj[:-1]))
         at = float(d_mj[-1])
