@@ -868,7 +868,8 @@ def settle_many(terrain: Terrain, r_land, v_land, g, settings=None, *, label="ho
     restitution_shift : float or array_like, shape (N,), optional
         Per-run shift of every patch's μ, clipped to [0, 1], as in :func:`settle`.
     friction_shift : float or array_like, shape (N,), optional
-        Per-run shift of the friction coefficient, kept >= 0 (``impulse``).
+        Per-run shift of the friction coefficient, kept >= 0 (``impulse``; ``mujoco`` runs
+        every chain with ``settings.friction``).
 
     Returns
     -------
