@@ -63,7 +63,17 @@ import numpy as np
 from hopmission.guidance.launch import ballistic_launch_speed, hop_geometry
 
 from .body import Body
-from .chain import CAPPED, INVALID, LEFT, SETTLED, STATUS, Bounces, SettleBatch
+from .chain import (
+    CAPPED,
+    INVALID,
+    LEFT,
+    SETTLED,
+    STATUS,
+    Bounces,
+    SettleBatch,
+    check_g,
+    landing_arrays,
+)
 from .contact import H_MIN, TANGENTIAL_RESTITUTION, ContactLaw, impulse, roll_out
 from .errors import InfeasibleHop, TerrainExit
 from .terrain import REASONS, SectionFieldError, Terrain, state3
@@ -430,13 +440,6 @@ def impact_velocity(start, aim, gamma_i, gamma_f, g, launch_speed=None) -> np.nd
 # ------------------------------------------------------------------------------ the settle chain
 
 
-def _check_g(g):
-    g = float(g)
-    if not (math.isfinite(g) and g > 0.0):
-        raise ValueError(f"g: must be a finite number > 0, got {g!r}")
-    return g
-
-
 def _shifted(mu, shift):
     """Restitution ``μ + shift`` clipped to [0, 1] (a dispersed run's), ``μ`` when 0."""
     return mu if shift == 0.0 else min(max(mu + shift, 0.0), 1.0)
@@ -496,7 +499,7 @@ def settle(terrain: Terrain, r_land, v_land, g, settings=None, *, label="hop", h
         into the terrain.
     """
     s = BounceSettings.of(settings)
-    g = _check_g(g)
+    g = check_g(g)
     r, v = state3(r_land, f"{label}: r_land"), state3(v_land, f"{label}: v_land")
     samples = int(samples)
     if samples < 2:
@@ -718,6 +721,40 @@ def _corners(terrain, p, x, y, ox, oy, oz, so):
     return corner
 
 
+def _flights(terrain, idx, x, y, z, p, o, g, corner, number, label, fail):
+    """One bounce flight of every run from ``(x, y, z)`` on patch ``p`` with velocity ``o``
+    (three component arrays), to its exact next contact (:meth:`Terrain.hit_arcs`), or, where
+    ``corner >= 0``, a strike on that neighbouring patch at once. ``x, y, z, p`` are updated
+    in place; a run whose flight leaves the terrain fails (``number``: each run's bounce
+    number, for the message). Returns ``(t, vz, alive)``: flight times (s), vertical
+    velocities at the contact (m/s), and the runs still going."""
+    ox, oy, oz = o
+    fly = corner < 0
+    t = np.zeros(idx.size)
+    vz = np.array(oz, dtype=float)
+    alive = np.ones(idx.size, dtype=bool)
+    f = np.flatnonzero(fly)
+    if f.size:
+        h = terrain.hit_arcs(x[f], y[f], z[f], ox[f], oy[f], oz[f], g, p[f])
+        miss = h.patch < 0
+        if miss.any():
+            m = f[miss]
+            fail(idx[m], LEFT, [
+                _exit_message(label, int(k), REASONS[rr], a, b, c, d, te)
+                for k, a, b, c, d, te, rr in zip(number[m], x[m], y[m], ox[m], oy[m],
+                                                 h.t_end[miss], h.reason[miss], strict=True)])
+            alive[m] = False
+        th = np.where(miss, 0.0, h.t)
+        t[f] = th
+        x[f] = x[f] + ox[f] * th
+        y[f] = y[f] + oy[f] * th
+        z[f] = z[f] + oz[f] * th - 0.5 * g * th * th
+        vz[f] = oz[f] - g * th
+        p[f] = np.where(miss, p[f], h.patch)
+    p[~fly] = corner[~fly]
+    return t, vz, alive
+
+
 def _impulse_rows(terrain, idx, x, y, z, v, p, g, s, shifts, label, fail, res, trace):
     """The ``impulse`` chains of the validated landings ``idx`` (:mod:`.contact`), all at once:
     one impact of every unfinished run per step, then every roll-out together. ``shifts`` are
@@ -785,36 +822,13 @@ def _impulse_rows(terrain, idx, x, y, z, v, p, g, s, shifts, label, fail, res, t
             break
         ox_, oy_, oz_ = vo[:, 0], vo[:, 1], vo[:, 2]
         corner = _corners(terrain, p, x, y, ox_, oy_, oz_, so)
-        fly = corner < 0
-        t = np.zeros(idx.size)
-        alive = np.ones(idx.size, dtype=bool)
-        f = np.flatnonzero(fly)
+        start = (x[0], y[0], z[0]) if trace is not None else None
+        t, vz, alive = _flights(terrain, idx, x, y, z, p, vo.T, g, corner, flights + 1, label,
+                                fail)
         v = vo.copy()
-        if f.size:
-            h = terrain.hit_arcs(x[f], y[f], z[f], ox_[f], oy_[f], oz_[f], g, p[f])
-            miss = h.patch < 0
-            if miss.any():
-                m = f[miss]
-                fail(idx[m], LEFT, [
-                    _exit_message(label, int(flights[i]) + 1, REASONS[rr], a, b, cc, d, te)
-                    for i, a, b, cc, d, te, rr in zip(m, x[m], y[m], ox_[m], oy_[m],
-                                                      h.t_end[miss], h.reason[miss],
-                                                      strict=True)])
-                alive[m] = False
-            th = np.where(miss, 0.0, h.t)
-            t[f] = th
-            start = (x[f].copy(), y[f].copy(), z[f].copy())
-            x[f] = x[f] + ox_[f] * th
-            y[f] = y[f] + oy_[f] * th
-            z[f] = z[f] + oz_[f] * th - 0.5 * g * th * th
-            v[f, 2] = oz_[f] - g * th
-            p[f] = np.where(miss, p[f], h.patch)
-            if trace is not None and f.size and alive[0]:
-                trace["flights"].append(((start[0][0], start[1][0], start[2][0]),
-                                         tuple(vo[0]), float(th[0]), (x[0], y[0], z[0])))
-        if trace is not None and not fly[0]:
-            trace["flights"].append(((x[0], y[0], z[0]), tuple(vo[0]), 0.0, (x[0], y[0], z[0])))
-        p = np.where(fly, p, corner)
+        v[:, 2] = vz
+        if trace is not None and alive[0]:
+            trace["flights"].append((start, tuple(vo[0]), float(t[0]), (x[0], y[0], z[0])))
         t_now = t_now + t
         flights = flights + 1
         w = wo
@@ -885,12 +899,8 @@ def settle_many(terrain: Terrain, r_land, v_land, g, settings=None, *, label="ho
         ``g``, or arrays not of shape (N, 3).
     """
     s = BounceSettings.of(settings)
-    g = _check_g(g)
-    r = np.array(r_land, dtype=float)
-    v = np.array(v_land, dtype=float)
-    if r.ndim != 2 or r.shape[1:] != (3,) or v.shape != r.shape:
-        raise ValueError(f"r_land, v_land: expected two arrays of shape (N, 3), got {r.shape} "
-                         f"and {v.shape}")
+    g = check_g(g)
+    r, v = landing_arrays(r_land, v_land)
     if s.rule.chain == "mujoco":
         from . import mujoco_engine
 
@@ -1028,31 +1038,9 @@ def _settle_rows(terrain, r, v, g, s, label, heading, restitution_shift, frictio
         hx = np.where(moving, ox_, hx)
         hy = np.where(moving, oy_, hy)
         corner = _corners(terrain, p, x, y, ox_, oy_, oz_, so)
-        fly = corner < 0
-        t = np.zeros(idx.size)
-        f = np.flatnonzero(fly)
-        vx, vy, vz = ox_, oy_, oz_.copy()
-        if f.size:
-            h = terrain.hit_arcs(x[f], y[f], z[f], ox_[f], oy_[f], oz_[f], g, p[f])
-            miss = h.patch < 0
-            if miss.any():
-                m = f[miss]
-                fail(idx[m], LEFT, [
-                    _exit_message(label, k + 1, REASONS[rr], a, b, c, d, te)
-                    for a, b, c, d, te, rr in zip(x[m], y[m], ox_[m], oy_[m], h.t_end[miss],
-                                                  h.reason[miss], strict=True)])
-            th = np.where(miss, 0.0, h.t)
-            t[f] = th
-            x[f] = x[f] + ox_[f] * th
-            y[f] = y[f] + oy_[f] * th
-            z[f] = z[f] + oz_[f] * th - 0.5 * g * th * th
-            vz[f] = oz_[f] - g * th
-            p[f] = np.where(miss, p[f], h.patch)
-            alive = np.ones(idx.size, dtype=bool)
-            alive[f[miss]] = False
-        else:
-            alive = np.ones(idx.size, dtype=bool)
-        p = np.where(fly, p, corner)
+        t, vz, alive = _flights(terrain, idx, x, y, z, p, (ox_, oy_, oz_), g, corner,
+                                np.full(idx.size, k + 1), label, fail)
+        vx, vy = ox_, oy_
         t_now = t_now + t
         if not alive.all():
             idx, x, y, z, vx, vy, vz, p, hx, hy, sh, t_now = (

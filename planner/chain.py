@@ -11,7 +11,30 @@ import numpy as np
 
 from .errors import TerrainExit
 
-__all__ = ["Bounces", "SettleBatch", "STATUS", "SETTLED", "CAPPED", "LEFT", "INVALID"]
+__all__ = ["Bounces", "SettleBatch", "STATUS", "SETTLED", "CAPPED", "LEFT", "INVALID",
+           "check_g", "landing_arrays"]
+
+
+def check_g(g) -> float:
+    """Gravity ``g`` (m/s²) as a float; ValueError naming ``g`` unless finite and > 0."""
+    try:
+        g = float(g)
+    except (TypeError, ValueError):
+        raise ValueError(f"g: must be a finite number > 0, got {g!r}") from None
+    if not (math.isfinite(g) and g > 0.0):
+        raise ValueError(f"g: must be a finite number > 0, got {g!r}")
+    return g
+
+
+def landing_arrays(r_land, v_land):
+    """``(r, v)``, the landing points and velocities of a batch of settle chains as float
+    arrays of shape (N, 3) (copies); ValueError naming both otherwise."""
+    r = np.array(r_land, dtype=float)
+    v = np.array(v_land, dtype=float)
+    if r.ndim != 2 or r.shape[1:] != (3,) or v.shape != r.shape:
+        raise ValueError(f"r_land, v_land: expected two arrays of shape (N, 3), got {r.shape} "
+                         f"and {v.shape}")
+    return r, v
 
 
 @dataclass(frozen=True, eq=False)

@@ -117,7 +117,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .body import Body
-from .chain import CAPPED, INVALID, LEFT, SETTLED, Bounces, SettleBatch
+from .chain import CAPPED, INVALID, LEFT, SETTLED, Bounces, SettleBatch, check_g, landing_arrays
 from .contact import H_MIN
 from .terrain import Terrain
 
@@ -579,16 +579,6 @@ def _calibrated(e: float, g: float, body: Body) -> Calibration:
                        worst_error=float(worst))
 
 
-def _check_g(g):
-    try:
-        g = float(g)
-    except (TypeError, ValueError):
-        raise ValueError(f"g: must be a finite number > 0, got {g!r}") from None
-    if not (math.isfinite(g) and g > 0.0):
-        raise ValueError(f"g: must be a finite number > 0, got {g!r}")
-    return g
-
-
 def calibrate(restitution, g, body=None) -> Calibration:
     """The MuJoCo contact law whose vertical impact has coefficient of restitution
     ``restitution`` (module docstring, "Contact model and restitution calibration").
@@ -623,7 +613,7 @@ def calibrate(restitution, g, body=None) -> Calibration:
     if not (math.isfinite(e) and 0.0 <= e <= 1.0):
         raise ValueError(f"restitution: must lie in [0, 1], got {restitution!r}")
     body = Body() if body is None else body
-    return _calibrated(e, _check_g(g), body)
+    return _calibrated(e, check_g(g), body)
 
 
 def _calibration_for(e: float, g: float, body: Body) -> Calibration:
@@ -1228,12 +1218,8 @@ class _Engine:
 
 def _arguments(r_land, v_land, g, body, friction, rolling_resistance, stop_speed,
                restitution_shift, attitude, spin, max_time):
-    g = _check_g(g)
-    r = np.array(r_land, dtype=float)
-    v = np.array(v_land, dtype=float)
-    if r.ndim != 2 or r.shape[1:] != (3,) or v.shape != r.shape:
-        raise ValueError(f"r_land, v_land: expected two arrays of shape (N, 3), got {r.shape} "
-                         f"and {v.shape}")
+    g = check_g(g)
+    r, v = landing_arrays(r_land, v_land)
     n = len(r)
     if not isinstance(body, Body):
         raise ValueError(f"body: expected a Body, got {body!r}")
