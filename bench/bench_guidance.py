@@ -29,6 +29,7 @@ import numpy as np
 
 from bench.collocation import GRID, MODES, START, G, effort_table, ramp
 from hopmission.guidance import ballistic_launch_speed, fly, fly_hop, launch_velocity, prepare_hop
+from hopmission.guidance.batch import fly_batch
 
 __all__ = ["G", "GRID", "MODES", "START", "ramp", "timing_table", "sections", "main"]
 
@@ -66,9 +67,16 @@ def timing_table():
         for law, v0, gr in laws:
             fly(law, START, v0, G, gr, **kw)
 
+    def batch_of_one():  # the same flights, each a batch of one run
+        for law, v0, gr in laws:
+            def height(x, y, gr=gr):
+                return np.array([gr(a, b) for a, b in zip(x.tolist(), y.tolist(), strict=True)])
+            fly_batch(law, START[None], v0[None], G, height, ground=gr)
+
     n = len(GRID)
     base = median_time(lambda: flights(method="DOP853", rtol=1e-10, atol=1e-10)) / n
     fl = median_time(lambda: flights()) / n
+    one = median_time(batch_of_one) / n
     plan = median_time(prepared) / n
     whole = median_time(lambda: run("planned")) / n
     me = median_time(lambda: run("min_effort")) / n
@@ -77,6 +85,8 @@ def timing_table():
         "| baseline: planned law, solve_ivp DOP853 rtol 1e-10 (flight only) | "
         f"{base * 1e3:.2f} | 1.00 |",
         f"| planned law, default integrator (flight only) | {fl * 1e3:.2f} | {fl / base:.2f} |",
+        f"| the same flight as a batch of one run (`fly_batch`, N = 1) | {one * 1e3:.2f} | "
+        f"{one / base:.2f} ({one / fl:.1f}× the scalar flight) |",
         f"| pre-launch plan only | {plan * 1e3:.2f} | {plan / base:.2f} |",
         f"| whole hop, planned (plan + flight) | {whole * 1e3:.2f} | {whole / base:.2f} |",
         f"| whole hop, GENEX min-effort time to go | {me * 1e3:.2f} | {me / base:.2f} |",

@@ -59,16 +59,16 @@ from dataclasses import dataclass
 import numpy as np
 
 from hopmission.guidance import InfeasibleHop, prepare_hop
-from hopmission.guidance.batch import LANDED, LEFT_TERRAIN, TIMEOUT, fly_batch
+from hopmission.guidance.batch import LANDED, LEFT_TERRAIN, TIMEOUT
 from hopmission.guidance.navigation.flight import (
     NavKnowledge,
-    fly_navigated_runs,
     initial_knowledge_batch,
     settle_knowledge_batch,
 )
 
-from .bounce import rest_point, settle, settle_many
+from .bounce import rest_point, settle
 from .errors import MissionError, TerrainExit
+from .hops import LaunchErrors, Vehicle, World, fly_rows, launch_velocities, settle_landed
 from .mission import Dispersions, Mission
 from .policy import cell_centre, correction_cell, correction_choice, redecide
 from .reach import tolerance
@@ -206,6 +206,14 @@ class _Kit:
     mission: object = None  # the mission on the truth, for the corrections' choices
     cells: dict = dataclasses.field(default_factory=dict)  # correction choices per cell
 
+    @property
+    def world(self):
+        return World(self.terrain, self.g, self.bounce)
+
+    @property
+    def vehicle(self):
+        return Vehicle.of(self.robot, self.navigation)
+
     def law(self, h: _Hop):
         return prepare_hop(h.start, h.aim, self.robot.launch_angle, h.gamma_f, self.g,
                            speed=h.speed, time_to_go=self.guidance.time_to_go,
@@ -273,40 +281,24 @@ def _fly_group(kit, law, rows, pos, know, gens, z, landing_raise, eps, t_mission
     ``moves``): the dispersions ``z`` (rows, 6), the map error ``landing_raise`` (rows,) (m)
     around each landing and ``eps`` under each start. ``aim`` (rows, 3) is each run's aim."""
     d = kit.dispersions
-    gi = kit.robot.launch_angle
-    a_max = kit.robot.max_lateral_accel
     nav = kit.navigation
     terrain = kit.terrain
-    height = terrain.height
     out = _Group({}, {}, {}, {}, {})
     start = pos[rows]
     believed = start if nav is None else know[0][rows, 0:3]  # launched toward the aim
-    psi = np.arctan2(aim[:, 1] - believed[:, 1], aim[:, 0] - believed[:, 0])
-    psi = psi + d.launch_heading * z[:, 1]
-    gam = gi + d.launch_angle * z[:, 0]
-    V = np.maximum(speed + d.launch_speed * z[:, 2], 0.01 * speed)
-    c = np.cos(gam)
-    v0 = V[:, None] * np.stack([c * np.cos(psi), c * np.sin(psi), np.sin(gam)], axis=1)
-    scale = np.maximum(1.0 + d.thrust_scale * z[:, 4], 0.05)
+    errors = LaunchErrors.drawn(d, z[:, 0], z[:, 1], z[:, 2], z[:, 4])
+    v0 = launch_velocities(believed, aim, kit.robot.launch_angle, speed, errors)
     lift = None
     if d.terrain_height > 0.0:
         lift = map_raise(start, aim, eps[rows], landing_raise)
-    if nav is None:
-        bf = fly_batch(law, start, v0, kit.g, height, ground=terrain.ground(),
-                       ground_offset=lift, thrust_scale=scale, max_lateral_accel=a_max,
-                       thruster_elevation=kit.robot.thruster_elevation, record=record,
-                       moves=moves)
-    else:  # flown on the estimate, from the true start; the reference on the truth
-        bf = fly_navigated_runs(
-            law, start, v0, kit.g, terrain.ground(), nav, [gens[j] for j in rows.tolist()],
-            knowledge=tuple(a[rows] for a in know), height=height, ground_offset=lift,
-            thrust_scale=scale, max_lateral_accel=a_max,
-            thruster_elevation=kit.robot.thruster_elevation, reference=True, record=record,
-            moves=moves)
+    bf = fly_rows(law, start, v0, kit.world, kit.vehicle, lift=lift, thrust=errors.thrust,
+                  rngs=None if nav is None else [gens[j] for j in rows.tolist()],
+                  knowledge=None if nav is None else tuple(a[rows] for a in know),
+                  moves=moves, record=record, reference=True)
     heading = float(law.heading) if moves is None else float(law.heading) + moves.rotation
     chains = None
     if not record:  # every landed run's chain at once (the same settle points as settle())
-        chains = _settle_landed(terrain, bf, lift, kit.g, kit.bounce, label, heading,
+        chains = _settle_landed(kit.world, bf, lift, label, heading,
                                 (d.restitution * z[:, 3], d.friction * z[:, 5]))
     settled = []
     for jj, j in enumerate(rows.tolist()):
@@ -583,26 +575,17 @@ def _chain_failure(label, exc):
     return f"{label}: {exc}".replace(f"{label}: {label}: ", f"{label}: ")
 
 
-def _settle_landed(terrain, bf, lift, g, bounce, label, heading, shift):
-    """The settle chains of the landed runs of ``bf`` at once (:func:`settle_many`): per run,
-    ``(_Rest, raise)`` or ``(failure line, raise)``; ``None`` for the runs that did not land.
-    ``lift`` raises the ground under each run (the map error), as :func:`settle` on the
-    lowered landing, raised back."""
-    n = bf.status.size
-    out = [None] * n
-    rows = np.flatnonzero(bf.status == LANDED)
-    if rows.size == 0:
-        return out
-    rl, vl = bf.landing_position[rows], bf.landing_velocity[rows]
-    raise_ = np.zeros(rows.size) if lift is None else np.asarray(
-        lift(rows, rl[:, 0], rl[:, 1]), dtype=float)
-    low = rl - np.stack([np.zeros(rows.size), np.zeros(rows.size), raise_], axis=1)
-    hd = heading if np.ndim(heading) == 0 else np.asarray(heading)[rows]
-    sb = settle_many(terrain, low, vl, g, bounce, label=label, heading=hd,
-                     restitution_shift=shift[0][rows], friction_shift=shift[1][rows])
+def _settle_landed(world, bf, lift, label, heading, shift):
+    """The settle chains of the landed runs of ``bf`` at once
+    (:func:`~hopmission.planner.hops.settle_landed`): per run, ``(_Rest, raise)`` or
+    ``(failure line, raise)``; ``None`` for the runs that did not land."""
+    out = [None] * bf.status.size
+    got = settle_landed(world, bf, heading=heading, label=label, lift=lift,
+                        restitution_shift=shift[0], friction_shift=shift[1])
+    sb = got.chains
     ok = sb.ok
-    for m, jj in enumerate(rows.tolist()):
-        dz = float(raise_[m])
+    for m, jj in enumerate(got.rows.tolist()):
+        dz = float(got.raise_[m])
         if not ok[m]:
             out[jj] = (_chain_failure(label, sb.reason[m]), dz)
             continue

@@ -36,6 +36,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .hops import (
+    LaunchErrors,
+    Vehicle,
+    World,
+    fly_rows,
+    launch_speeds,
+    launch_velocities,
+    settle_landed,
+)
+
 __all__ = ["SEARCH_SAMPLES", "REPORT_SAMPLES", "RobustModel", "FlownOutcomes", "quantile",
            "map_raise", "fly_outcomes"]
 
@@ -180,10 +190,8 @@ class RobustModel:
         zt = rng.standard_normal(REPORT_SAMPLES)  # after the others: they do not depend on it
         zl = rng.standard_normal((REPORT_SAMPLES, 3))  # likewise
         zf = rng.standard_normal(REPORT_SAMPLES)  # likewise
-        launch = np.column_stack([
-            float(dispersions.launch_angle) * zl[:, 0],
-            float(dispersions.launch_heading) * zl[:, 1],
-            np.maximum(1.0 + float(dispersions.thrust_scale) * zl[:, 2], 0.05)])
+        le = LaunchErrors.drawn(dispersions, zl[:, 0], zl[:, 1], 0.0, zl[:, 2])
+        launch = np.column_stack([le.angle, le.heading, le.thrust])
         start_z = np.broadcast_to(np.asarray(start_z, dtype=float), (REPORT_SAMPLES,)).copy()
         return cls(q=float(q), speed_sigma=float(dispersions.launch_speed), z=z,
                    mu_shift=float(dispersions.restitution) * z[:, 1], start_z=start_z,
@@ -196,7 +204,7 @@ class RobustModel:
         (m/s) toward an aim at height ``z_aim`` (m, or one per outcome; both broadcast against
         the outcomes, e.g. ``(P, 1)`` and ``(P, n)`` for ``P`` pairs): energy conservation from
         each start; nan where the robot cannot climb to the aim."""
-        v0 = np.maximum(speed + self.speed_sigma * self.z[:n, 0], 0.01 * speed)
+        v0 = launch_speeds(speed, self.speed_sigma * self.z[:n, 0])
         v2 = v0 * v0 - 2.0 * g * (z_aim - self.start_z[:n])
         with np.errstate(invalid="ignore"):
             return np.where(v2 > 0.0, np.sqrt(np.maximum(v2, 0.0)), np.nan)
@@ -371,12 +379,12 @@ def fly_outcomes(model, law, terrain, g, settings, *, launch_angle, speed, aim, 
 
     With a map error the landing state is not the aim's: the robot meets the raised ground
     early or late on its guided arc, whose last metres the terminal guidance bends; flying on
-    an estimated state it lands where it believes the aim is. So the outcomes are flown, as a
-    campaign flies them (:func:`hopmission.guidance.batch.fly_batch` over the map raised by
-    :func:`map_raise`, or :func:`hopmission.guidance.navigation.fly_navigated_batch` with
-    ``navigation``; launch speed, elevation, heading and thrust scale dispersed, every run from
-    its start in :attr:`RobustModel.starts`), and settled on the raised ground with their
-    restitution shifts (:func:`hopmission.planner.bounce.settle_many`).
+    an estimated state it lands where it believes the aim is. So the outcomes are flown as a
+    campaign flies its runs, through the same pipeline (:mod:`hopmission.planner.hops`: launch
+    speed, elevation, heading and thrust scale dispersed, each outcome launched toward the aim
+    from where it believes it starts and flown from its start in :attr:`RobustModel.starts`,
+    over the map raised by :func:`map_raise`, on the estimated state with ``navigation``), and
+    settled on the raised ground with their restitution and friction shifts.
 
     Parameters
     ----------
@@ -414,10 +422,6 @@ def fly_outcomes(model, law, terrain, g, settings, *, launch_angle, speed, aim, 
     -------
     FlownOutcomes
     """
-    from hopmission.guidance.batch import LANDED, fly_batch
-
-    from .bounce import settle_many
-
     out = FlownOutcomes(np.full((n, 3), np.nan), np.full((n, 3), np.nan),
                         np.full((n, 3), np.nan))
     starts = model.starts[:n]
@@ -427,54 +431,46 @@ def fly_outcomes(model, law, terrain, g, settings, *, launch_angle, speed, aim, 
         return out
     r0 = starts[rows]
     aim = np.asarray(aim, dtype=float)
-    psi = np.arctan2(aim[1] - r0[:, 1], aim[0] - r0[:, 0])
-    V = np.maximum(speed + model.speed_sigma * model.z[rows, 0], 0.01 * speed)
-    gam = np.full(rows.size, float(launch_angle))
-    scale = None
-    if model.launch_errors is not None:
+    if model.launch_errors is None:
+        errors = LaunchErrors.none(rows.size)
+    else:
         le = model.launch_errors[rows]
-        gam, psi, scale = gam + le[:, 0], psi + le[:, 1], le[:, 2]
-    c = np.cos(gam)
-    v0 = V[:, None] * np.stack([c * np.cos(psi), c * np.sin(psi), np.sin(gam)], axis=1)
+        errors = LaunchErrors(angle=le[:, 0], heading=le[:, 1], speed=np.zeros(rows.size),
+                              thrust=le[:, 2])
+    errors = LaunchErrors(errors.angle, errors.heading, model.speed_sigma * model.z[rows, 0],
+                          errors.thrust)
+    know = None
     if navigation is not None:
         r0 = r0.copy()
         r0[:, 2] = terrain.height(r0[:, 0], r0[:, 1])  # at rest on the ground
-        keep = np.isfinite(r0[:, 2])
-        rows, r0, v0 = rows[keep], r0[keep], v0[keep]
-        scale = None if scale is None else scale[keep]
+        keep = np.flatnonzero(np.isfinite(r0[:, 2]))
+        rows, r0, errors = rows[keep], r0[keep], errors.take(keep)
         if rows.size == 0:
             return out
+        know = _outcome_knowledge(knowledge, r0, navigation, rng,
+                                  None if carried is None else tuple(a[rows] for a in carried))
+    # launched toward the aim from where each outcome believes it starts
+    believed = r0 if know is None else know[0][:, 0:3]
+    v0 = launch_velocities(believed, aim, float(launch_angle), speed, errors)
     before = r0[:, 2] - terrain.height(r0[:, 0], r0[:, 1])
     lift = map_raise(r0, aim, np.where(np.isfinite(before), before, 0.0),
                      model.height_shift[rows])
-    if navigation is None:
-        bf = fly_batch(law, r0, v0, g, terrain.height, ground=terrain.ground(),
-                       ground_offset=lift, thrust_scale=scale,
-                       max_lateral_accel=max_lateral_accel,
-                       thruster_elevation=thruster_elevation)
-    else:
-        from hopmission.guidance.navigation import fly_navigated_runs
-
-        know = _outcome_knowledge(knowledge, r0, navigation, rng,
-                                  None if carried is None else tuple(a[rows] for a in carried))
-        bf = fly_navigated_runs(law, r0, v0, g, terrain.ground(), navigation, rng,
-                                knowledge=know, max_lateral_accel=max_lateral_accel,
-                                height=terrain.height, ground_offset=lift,
-                                thrust_scale=scale)
-    landed = np.flatnonzero(bf.status == LANDED)
-    rl, vl = bf.landing_position[landed], bf.landing_velocity[landed]
-    up = lift(landed, rl[:, 0], rl[:, 1])
+    world = World(terrain, g, settings)
+    vehicle = Vehicle(float(launch_angle), max_lateral_accel, thruster_elevation, navigation)
+    bf = fly_rows(law, r0, v0, world, vehicle, lift=lift, thrust=errors.thrust, rngs=rng,
+                  knowledge=know)
+    got = settle_landed(world, bf, heading=float(law.heading), label=label, lift=lift,
+                        restitution_shift=model.mu_shift[rows],
+                        friction_shift=None if model.friction_shift is None
+                        else model.friction_shift[rows])
+    landed = got.rows
     if landed.size == 0:
         return out
-    lift_z = up[:, None] * (0.0, 0.0, 1.0)
+    rl, vl = bf.landing_position[landed], bf.landing_velocity[landed]
     out.landing[rows[landed]], out.landing_velocity[rows[landed]] = rl, vl
-    b = settle_many(terrain, rl - lift_z, vl, g, settings, label=label,
-                    heading=float(law.heading), restitution_shift=model.mu_shift[rows[landed]],
-                    friction_shift=None if model.friction_shift is None
-                    else model.friction_shift[rows[landed]])
-    good = b.ok
+    good = got.chains.ok
     done = rows[landed[good]]
-    out.settle[done] = b.settle[good] + lift_z[good]
+    out.settle[done] = got.chains.settle[good] + got.raise_[good, None] * (0.0, 0.0, 1.0)
     if navigation is None:
         return out
     from hopmission.guidance.navigation import generators, settle_knowledge_batch

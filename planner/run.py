@@ -23,7 +23,6 @@ import numpy as np
 from hopmission.guidance import (
     InfeasibleHop,
     fly,
-    launch_velocity,
     prepare_hop,
 )
 from hopmission.guidance.flight import (
@@ -39,6 +38,7 @@ from hopmission.guidance.navigation import fly_navigated, initial_knowledge, set
 from .bounce import rest_point, settle
 from .choose import choose_impact_angle
 from .errors import MissionError
+from .hops import LaunchErrors, launch_velocities
 from .mission import Mission
 from .policy import correction_choice
 from .reach import tolerance
@@ -49,13 +49,18 @@ from .workers import using
 __all__ = ["HopRecord", "Event", "VariantRun", "MissionResult", "run_mission", "fly_leg"]
 
 
-def _dispersed_velocity(m, start, aim, speed, rng):
+def _launch_velocity(m, start, aim, speed, rng=None):
+    """The launch velocity (m/s) toward ``aim`` from ``start``, by the launch rules of
+    :mod:`hopmission.planner.hops`; with ``rng`` and the mission's
+    ``robot.launch_dispersion``, its errors drawn (elevation and heading in rad, the speed
+    error relative to the planned speed)."""
     d = m.robot.launch_dispersion
-    gi = m.robot.launch_angle
-    if d is None:
-        return launch_velocity(start, aim, gi, speed)
-    dg, dpsi, dv = rng.normal(0.0, 1.0, 3) * np.array([d.angle, d.heading, d.speed])
-    return launch_velocity(start, aim, gi + dg, speed * (1.0 + dv), dpsi)
+    errors = LaunchErrors.none(1)
+    if rng is not None and d is not None:
+        dg, dpsi, dv = rng.normal(0.0, 1.0, 3) * np.array([d.angle, d.heading, d.speed])
+        errors = LaunchErrors(np.array([dg]), np.array([dpsi]), np.array([speed * dv]))
+    start = np.asarray(start, dtype=float)
+    return launch_velocities(start[None], aim, m.robot.launch_angle, speed, errors)[0]
 
 
 def _law_effort(law, start, v0, m):
@@ -143,8 +148,9 @@ def fly_leg(
     )
     ground = m.terrain.ground()
     check_ground(law, ground, start, gi)
-    v_nominal = launch_velocity(start, choice.aim, gi, speed)
-    v0 = _dispersed_velocity(m, start, choice.aim, speed, rng)
+    v_nominal = _launch_velocity(m, start, choice.aim, speed)
+    v0 = _launch_velocity(m, start, choice.aim, speed, rng) if \
+        m.robot.launch_dispersion is not None else v_nominal
     t_max, max_step = flight_bounds(law, start, v_nominal)
     opts = dict(t0=0.0, max_lateral_accel=m.robot.max_lateral_accel,
                 thruster_elevation=m.robot.thruster_elevation, t_max=t_max)

@@ -1,0 +1,116 @@
+"""The one hop pipeline: launch rules, flights and settle chains of many rows."""
+
+from __future__ import annotations
+
+import math
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hopmission.guidance import ballistic_launch_speed, prepare_hop
+from hopmission.guidance.batch import LANDED
+from hopmission.planner.bounce import BounceSettings, settle
+from hopmission.planner.hops import (
+    MIN_SPEED_SHARE,
+    MIN_THRUST_SCALE,
+    LaunchErrors,
+    Vehicle,
+    World,
+    fly_rows,
+    launch_speeds,
+    launch_velocities,
+    settle_landed,
+)
+from hopmission.planner.mission import Dispersions
+from hopmission.planner.robust import map_raise
+from hopmission.planner.terrain import Terrain
+
+ROOT = Path(__file__).resolve().parents[2]
+G = 1.62
+GI = math.radians(55.0)
+START = np.array([0.0, 0.0, 0.0])
+AIM = np.array([20.0, 5.0, 0.0])
+
+
+def test_heading_is_taken_from_the_believed_start():
+    true = np.tile(START, (3, 1))
+    believed = true + np.array([[0.0, 0.0, 0.0], [0.0, 4.0, 0.0], [-3.0, 0.0, 0.0]])
+    v = launch_velocities(believed, AIM, GI, 7.0, LaunchErrors.none(3))
+    np.testing.assert_allclose(np.linalg.norm(v, axis=1), 7.0, rtol=1e-15)
+    psi = np.arctan2(v[:, 1], v[:, 0])
+    want = np.arctan2(AIM[1] - believed[:, 1], AIM[0] - believed[:, 0])
+    np.testing.assert_allclose(psi, want, atol=1e-15)
+    assert abs(psi[1] - psi[0]) > 0.1  # not the heading from the true start
+    np.testing.assert_allclose(np.arcsin(v[:, 2] / 7.0), GI, atol=1e-15)
+
+
+def test_errors_add_to_elevation_heading_and_speed():
+    e = LaunchErrors(angle=np.array([0.01]), heading=np.array([-0.02]), speed=np.array([0.3]))
+    v = launch_velocities(START[None], AIM, GI, 7.0, e)[0]
+    assert np.linalg.norm(v) == pytest.approx(7.3, rel=1e-14)
+    assert math.asin(v[2] / 7.3) == pytest.approx(GI + 0.01, abs=1e-14)
+    assert math.atan2(v[1], v[0]) == pytest.approx(math.atan2(5.0, 20.0) - 0.02, abs=1e-14)
+
+
+def test_speed_and_thrust_floors():
+    assert launch_speeds(7.0, -100.0) == pytest.approx(MIN_SPEED_SHARE * 7.0)
+    np.testing.assert_allclose(launch_speeds(np.array([[7.0], [2.0]]), np.array([0.5, -50.0])),
+                               [[7.5, 0.07], [2.5, 0.02]])
+    d = Dispersions(launch_angle=0.01, launch_heading=0.02, launch_speed=0.1, thrust_scale=0.5)
+    z = np.array([1.0, -3.0])
+    e = LaunchErrors.drawn(d, z, z, z, z)
+    np.testing.assert_allclose(e.angle, [0.01, -0.03])
+    np.testing.assert_allclose(e.heading, [0.02, -0.06])
+    np.testing.assert_allclose(e.speed, [0.1, -0.3])
+    np.testing.assert_allclose(e.thrust, [1.5, MIN_THRUST_SCALE])
+    np.testing.assert_array_equal(e.take(np.array([1])).thrust, [MIN_THRUST_SCALE])
+
+
+def _law():
+    V = ballistic_launch_speed(START, AIM, GI, G)
+    return prepare_hop(START, AIM, GI, math.radians(-60.0), G, speed=V), V
+
+
+def test_rows_fly_land_and_settle_as_the_single_chain():
+    terrain = Terrain.flat(restitution=0.5)
+    law, V = _law()
+    world = World(terrain, G, BounceSettings.of(None))
+    n = 4
+    start = np.tile(START, (n, 1))
+    e = LaunchErrors(angle=np.zeros(n), heading=np.array([0.0, 0.01, -0.01, 0.0]),
+                     speed=np.array([0.0, 0.05, -0.05, -10 * V]))
+    v0 = launch_velocities(start, AIM, GI, V, e)
+    bf = fly_rows(law, start, v0, world, Vehicle(GI))
+    assert bf.status[0] == LANDED
+    np.testing.assert_allclose(bf.landing_position[0, :2], AIM[:2], atol=1e-3)
+    got = settle_landed(world, bf, heading=float(law.heading), label="hop 0")
+    assert set(got.rows.tolist()) <= set(range(n)) and 0 in got.rows
+    for m, i in enumerate(got.rows.tolist()):
+        one = settle(terrain, bf.landing_position[i], bf.landing_velocity[i], G, world.bounce,
+                     heading=float(law.heading))
+        np.testing.assert_allclose(got.settle[m], one.settle, atol=1e-9)
+
+
+def test_the_map_error_lowers_the_chain_and_raises_its_rest():
+    terrain = Terrain.flat(restitution=0.5)
+    law, V = _law()
+    world = World(terrain, G, BounceSettings.of(None))
+    start = START[None]
+    v0 = launch_velocities(start, AIM, GI, V, LaunchErrors.none(1))
+
+    lift = map_raise(start, AIM, np.zeros(1), np.full(1, 0.3))  # 0.3 m from halfway on
+    bf = fly_rows(law, start, v0, world, Vehicle(GI), lift=lift)
+    assert bf.landing_position[0, 2] == pytest.approx(0.3, abs=1e-9)  # met the raised ground
+    got = settle_landed(world, bf, heading=float(law.heading), label="hop 0", lift=lift)
+    np.testing.assert_allclose(got.raise_, [0.3])
+    assert got.settle[0, 2] == pytest.approx(0.3, abs=1e-12)
+
+
+def test_the_launch_rules_are_written_once():
+    """The speed floor, the thrust floor and the heading rule live in planner/hops.py only."""
+    pattern = re.compile(r"0\.01 \* speed|1\.0 \+ [\w.]*thrust_scale|arctan2\(aim")
+    found = [p.name for p in (ROOT / "planner").glob("*.py")
+             if p.name != "hops.py" and pattern.search(p.read_text())]
+    assert found == []
