@@ -198,13 +198,42 @@ class ImpactChoice:
         return self.predicted.drift_horizontal
 
 
-_AIM_STATE = ("aim", "heading", "slope_at_aim", "surface", "launch_blocked", "speed", "_v_land",
-              "_aim_key", "_aim_xyz", "_drift_here")
-"""What :meth:`_Hop.set_aim` sets."""
+@dataclass(frozen=True, eq=False)
+class _AimState:
+    """What the hop's geometry is at one aim (:meth:`_Hop.set_aim`): a value, so that a search
+    returning to an aim takes its state back (:meth:`_Hop.use`) instead of recomputing it."""
+
+    aim: np.ndarray  # (3,) m
+    heading: float  # rad, start → aim
+    slope_at_aim: float  # rad
+    surface: float  # rad, the ground's angle along the hop at the aim
+    launch_blocked: str | None  # why the launch does not clear the ground, or None
+    speed: float  # launch speed (m/s)
+    v_land: float | None  # landing speed from energy (m/s); None: cannot climb to the aim
+    key: tuple  # (aim tuple, speed): the memo key of plans and drifts
+    xyz: tuple  # the aim as a tuple of floats
+    drifts: dict  # γ_f -> drift (m) at this aim, memoised
+
+
+_STATE_FIELDS = ("aim", "heading", "slope_at_aim", "surface", "launch_blocked", "speed")
+
+
+@dataclass(frozen=True, eq=False)
+class _Found:
+    """The pinpoint search's choice (:func:`_pinpoint`), the hop's aim set to it."""
+
+    gamma_f: float  # rad
+    effort: float  # planned effort (m²/s³)
+    evaluations: int  # pairs evaluated
+    search: PinpointSearch
+    quantile: float  # robust mode: the reported quantile of the final error (m); else nan
+    samples: np.ndarray | None  # robust mode: the outcomes' settle points
+    knowledge: tuple | None  # robust mode with navigation: the outcomes' knowledge at rest
 
 
 class _Hop:
-    """One hop's fixed data for the predictions: mission settings and the geometry."""
+    """One hop's fixed data for the predictions: mission settings and the geometry at the
+    current aim (:attr:`state`; its fields read as attributes)."""
 
     def __init__(self, mission, start, aim):
         self.m = mission
@@ -218,28 +247,55 @@ class _Hop:
         self.start = np.asarray(start, dtype=float)
         self.set_aim(aim)
 
+    def __getattr__(self, name):  # the current aim's geometry (only for names not set here)
+        state = self.__dict__.get("state")
+        if state is not None and name in _STATE_FIELDS:
+            return getattr(state, name)
+        raise AttributeError(name)
+
+    @property
+    def _v_land(self):
+        return self.state.v_land
+
+    @property
+    def _aim_key(self):
+        return self.state.key
+
+    @property
+    def _aim_xyz(self):
+        return self.state.xyz
+
+    @property
+    def _drift_here(self):
+        return self.state.drifts
+
+    def use(self, state):
+        """Aim where ``state`` (an :class:`_AimState` of this hop) was taken."""
+        self.state = state
+
     def set_aim(self, aim, slope=None):
-        """Aim at ``aim`` (m); ``slope`` (rad), the terrain's there, when already known."""
+        """Aim at ``aim`` (m); ``slope`` (rad), the terrain's there, when already known.
+        Returns the new :class:`_AimState`."""
         aim = np.asarray(aim, dtype=float)
-        self.aim = aim
         m = self.m
-        _, dz, self.heading = hop_geometry(self.start, aim)
-        self.slope_at_aim = float(self.terrain.slope_at(aim[0], aim[1]) if slope is None
-                                  else slope)
-        self.surface = surface_angle(self.ground, aim, self.heading)
+        _, dz, heading = hop_geometry(self.start, aim)
+        slope_at_aim = float(self.terrain.slope_at(aim[0], aim[1]) if slope is None
+                             else slope)
+        surface = surface_angle(self.ground, aim, heading)
         # why the launch does not clear the ground along this heading (check_ground's first
         # test), or None: then no angle can be flown to this aim, and nothing is planned for it
-        self.launch_blocked = launch_blocked(self.ground, self.start, self.heading,
-                                             m.robot.launch_angle)
-        self.speed = launch_speed_for(
-            m.robot.launch_speed, self.start, aim, m.robot.launch_angle, self.g, self.slope_at_aim
+        blocked = launch_blocked(self.ground, self.start, heading, m.robot.launch_angle)
+        speed = launch_speed_for(
+            m.robot.launch_speed, self.start, aim, m.robot.launch_angle, self.g, slope_at_aim
         )
         # landing speed from energy, as impact_velocity() computes it (None: cannot climb)
-        v2 = float(self.speed) ** 2 - 2.0 * self.g * dz
-        self._v_land = math.sqrt(v2) if v2 > 0.0 else None
-        self._aim_key = (tuple(aim.tolist()), self.speed)
-        self._aim_xyz = tuple(aim.tolist())
-        self._drift_here = self._drifts.setdefault(self._aim_key, {})
+        v2 = float(speed) ** 2 - 2.0 * self.g * dz
+        key = (tuple(aim.tolist()), speed)
+        self.state = _AimState(aim=aim, heading=heading, slope_at_aim=slope_at_aim,
+                               surface=surface, launch_blocked=blocked, speed=speed,
+                               v_land=math.sqrt(v2) if v2 > 0.0 else None, key=key,
+                               xyz=tuple(aim.tolist()), drifts=self._drifts.setdefault(key, {}))
+        return self.state
 
     def chain(self, gamma_f, label):
         """Predicted settle chain for ``gamma_f``, or None when it is not a valid landing."""
@@ -563,7 +619,7 @@ def _choose(mission, start, target, fixed, label, start_samples, hop_index, know
         chain = hop.chain(gamma_f, label)
         iterations = 0
     else:
-        gamma_f, effort, iterations, search = found[:4]
+        gamma_f, effort, iterations = found.gamma_f, found.effort, found.evaluations
         chain = hop.chain(gamma_f, label)
         ballistic = hop.ballistic_angle()
         scans = _scan(hop, lo, hi, [] if ballistic is None else [ballistic], label)
@@ -598,11 +654,11 @@ def _choose(mission, start, target, fixed, label, start_samples, hop_index, know
         compensation_iterations=iterations,
         predicted_final_error=(math.nan if chain is None
                                else float(math.hypot(*(chain.settle[:2] - target[:2])))),
-        search=None if found is None else found[3],
+        search=None if found is None else found.search,
         objective="nominal" if robust is None or found is None else "robust",
-        predicted_final_error_q=math.nan if found is None else found[4],
-        settle_samples=None if found is None else found[5],
-        knowledge_samples=None if found is None else found[6],
+        predicted_final_error_q=math.nan if found is None else found.quantile,
+        settle_samples=None if found is None else found.samples,
+        knowledge_samples=None if found is None else found.knowledge,
         risk_quantile=math.nan if robust is None or found is None else robust.q,
         predicted_final_error_spread=spread,
     )
@@ -772,10 +828,9 @@ def _pinpoint(hop, target, fixed, lo, hi, label, robust=None, knowledge=None, se
     -- with a :class:`~hopmission.planner.robust.RobustModel`, of least final-error quantile
     among the pairs whose nominal final error is at most :data:`ROBUST_NOMINAL`
     (:func:`hopmission.planner.pinpoint.refine` from the nominal search's pairs) --, ties
-    broken by the lower planned effort among flyable pairs: ``(γ_f, effort, evaluations,
-    search, quantile, settle samples, knowledge samples)`` with the hop's aim set to the
-    chosen one, or None when no searched pair can be flown (the caller then aims at the
-    waypoint)."""
+    broken by the lower planned effort among flyable pairs: a :class:`_Found`, the hop's aim
+    set to the chosen one, or None when no searched pair can be flown (the caller then aims at
+    the waypoint)."""
     m = hop.m
     terrain = hop.terrain
     max_slope = m.planner.max_landing_slope
@@ -783,7 +838,7 @@ def _pinpoint(hop, target, fixed, lo, hi, label, robust=None, knowledge=None, se
     W = (float(target[0]), float(target[1]))
     wz = float(target[2])
 
-    sites = {}  # aim -> (its landing-site test, the hop's state at it), for revisits
+    sites = {}  # aim -> (its landing-site test, the hop's _AimState there), for revisits
     heights = {}  # aim -> the terrain's (height, slope) there, looked up for many at once
 
     def look_up(pairs):
@@ -797,14 +852,15 @@ def _pinpoint(hop, target, fixed, lo, hi, label, robust=None, knowledge=None, se
 
     def at(aim):
         """Set the hop's aim to the horizontal point ``aim``; False when it is no landing site."""
-        if hop.ok is not None and aim == (float(hop.aim[0]), float(hop.aim[1])):
-            return hop.ok
+        if current["ok"] is not None and aim == current["aim"]:
+            return current["ok"]
         seen = sites.get(aim)
         if seen is not None:
             ok, state = seen
             if state is not None:
-                hop.__dict__.update(state)
-            hop.ok = ok
+                hop.use(state)
+                current["aim"] = aim
+            current["ok"] = ok
             return ok
         z, slope = heights.pop(aim, (None, None))
         if aim == W:
@@ -814,14 +870,15 @@ def _pinpoint(hop, target, fixed, lo, hi, label, robust=None, knowledge=None, se
         ok = math.isfinite(z)
         state = None
         if ok:
+            current["aim"] = aim  # (also when the aim turns out not to be a landing site)
             try:
-                hop.set_aim(np.array([aim[0], aim[1], z]), slope)
-                state = {k: getattr(hop, k) for k in _AIM_STATE}
+                state = hop.set_aim(np.array([aim[0], aim[1], z]), slope)
             except InfeasibleHop:
                 ok = False
-        ok = ok and hop.slope_at_aim <= max_slope and (vmax is None or hop.speed <= vmax)
+        ok = ok and state is not None and hop.slope_at_aim <= max_slope and (
+            vmax is None or hop.speed <= vmax)
         sites[aim] = (ok, state)
-        hop.ok = ok
+        current["ok"] = ok
         return ok
 
     def objective_many(pairs):
@@ -922,7 +979,7 @@ def _pinpoint(hop, target, fixed, lo, hi, label, robust=None, knowledge=None, se
             out[rows[k]] = (float(q), (float(b0.settle[k, 0]), float(b0.settle[k, 1])))
         return out
 
-    hop.ok = None
+    current = {"aim": None, "ok": None}  # the aim last tested, and whether it is a landing site
     ballistic = hop.ballistic_angle() if fixed is None else None
     d = math.hypot(W[0] - float(hop.start[0]), W[1] - float(hop.start[1]))
     # robust mode: the nominal search maps the pairs within ROBUST_NOMINAL from more seeds
@@ -986,5 +1043,6 @@ def _pinpoint(hop, target, fixed, lo, hi, label, robust=None, knowledge=None, se
             if samples is not None:
                 errs = np.hypot(samples[:, 0] - W[0], samples[:, 1] - W[1])
                 q = float(quantile(np.where(np.isfinite(errs), errs, np.inf), robust.q))
-            return c.gamma_f, e, len(found.evaluated), found, q, samples, known
+            return _Found(gamma_f=c.gamma_f, effort=e, evaluations=len(found.evaluated),
+                          search=found, quantile=q, samples=samples, knowledge=known)
     return None
