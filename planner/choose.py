@@ -822,6 +822,64 @@ def _robust_model(mission, start, start_samples, hop_index):
                                starts=starts)
 
 
+class _Sites:
+    """The landing-site test of the aims a search visits, for one hop and its waypoint:
+    whether an aim is a landing site (on the terrain, no steeper than
+    ``planner.max_landing_slope_deg``, within ``robot.max_launch_speed``), each aim's geometry
+    kept as an :class:`_AimState` for revisits, and the hop aimed at the aim last tested when
+    it is one."""
+
+    def __init__(self, hop, target, max_slope, max_speed):
+        self.hop = hop
+        self.W = (float(target[0]), float(target[1]))
+        self.wz = float(target[2])
+        self.max_slope = max_slope
+        self.max_speed = max_speed
+        self.seen = {}  # aim -> (landing site?, its _AimState or None)
+        self.heights = {}  # aim -> the terrain's (height, slope) there, looked up for many
+        self.last = None  # the aim last tested
+        self.last_ok = None
+
+    def look_up(self, pairs):
+        """The heights and slopes at the aims of ``pairs`` not yet seen, in one call."""
+        new = list({a for a, _ in pairs if a not in self.seen and a not in self.heights})
+        if new:
+            t = self.hop.terrain
+            xy = np.array(new)
+            z = t.height(xy[:, 0], xy[:, 1]).tolist()
+            sl = t.slope_at(xy[:, 0], xy[:, 1]).tolist()
+            self.heights.update(zip(new, zip(z, sl, strict=True), strict=True))
+
+    def at(self, aim):
+        """Aim the hop at the horizontal point ``aim`` (a tuple); False when it is no landing
+        site (then the hop's geometry is not to be used)."""
+        if self.last_ok is not None and aim == self.last:
+            return self.last_ok
+        hop = self.hop
+        seen = self.seen.get(aim)
+        if seen is not None:
+            ok, state = seen
+            if state is not None:
+                hop.use(state)
+        else:
+            z, slope = self.heights.pop(aim, (None, None))
+            if aim == self.W:
+                z = self.wz
+            elif z is None:
+                z = float(hop.terrain.height(aim[0], aim[1]))
+            state = None
+            if math.isfinite(z):
+                try:
+                    state = hop.set_aim(np.array([aim[0], aim[1], z]), slope)
+                except InfeasibleHop:
+                    pass
+            ok = state is not None and state.slope_at_aim <= self.max_slope and (
+                self.max_speed is None or state.speed <= self.max_speed)
+            self.seen[aim] = (ok, state)
+        self.last, self.last_ok = aim, ok
+        return ok
+
+
 def _pinpoint(hop, target, fixed, lo, hi, label, robust=None, knowledge=None, seed=0,
               hop_index=0, navigation=None, carried=None, fly=False):
     """The (aim, γ_f) of least predicted final error (:func:`hopmission.planner.pinpoint.search`)
@@ -833,53 +891,10 @@ def _pinpoint(hop, target, fixed, lo, hi, label, robust=None, knowledge=None, se
     the waypoint)."""
     m = hop.m
     terrain = hop.terrain
-    max_slope = m.planner.max_landing_slope
-    vmax = m.robot.max_launch_speed
     W = (float(target[0]), float(target[1]))
-    wz = float(target[2])
 
-    sites = {}  # aim -> (its landing-site test, the hop's _AimState there), for revisits
-    heights = {}  # aim -> the terrain's (height, slope) there, looked up for many at once
-
-    def look_up(pairs):
-        """The heights and slopes at the aims of ``pairs`` not yet seen, in one call."""
-        new = list({a for a, _ in pairs if a not in sites and a not in heights})
-        if new:
-            xy = np.array(new)
-            z = terrain.height(xy[:, 0], xy[:, 1]).tolist()
-            sl = terrain.slope_at(xy[:, 0], xy[:, 1]).tolist()
-            heights.update(zip(new, zip(z, sl, strict=True), strict=True))
-
-    def at(aim):
-        """Set the hop's aim to the horizontal point ``aim``; False when it is no landing site."""
-        if current["ok"] is not None and aim == current["aim"]:
-            return current["ok"]
-        seen = sites.get(aim)
-        if seen is not None:
-            ok, state = seen
-            if state is not None:
-                hop.use(state)
-                current["aim"] = aim
-            current["ok"] = ok
-            return ok
-        z, slope = heights.pop(aim, (None, None))
-        if aim == W:
-            z = wz
-        elif z is None:
-            z = float(terrain.height(aim[0], aim[1]))
-        ok = math.isfinite(z)
-        state = None
-        if ok:
-            current["aim"] = aim  # (also when the aim turns out not to be a landing site)
-            try:
-                state = hop.set_aim(np.array([aim[0], aim[1], z]), slope)
-            except InfeasibleHop:
-                ok = False
-        ok = ok and state is not None and hop.slope_at_aim <= max_slope and (
-            vmax is None or hop.speed <= vmax)
-        sites[aim] = (ok, state)
-        current["ok"] = ok
-        return ok
+    sites = _Sites(hop, target, m.planner.max_landing_slope, m.robot.max_launch_speed)
+    look_up, at = sites.look_up, sites.at
 
     def objective_many(pairs):
         """``(final error, settle point)`` of many pairs: one vectorised settle chain
@@ -979,7 +994,6 @@ def _pinpoint(hop, target, fixed, lo, hi, label, robust=None, knowledge=None, se
             out[rows[k]] = (float(q), (float(b0.settle[k, 0]), float(b0.settle[k, 1])))
         return out
 
-    current = {"aim": None, "ok": None}  # the aim last tested, and whether it is a landing site
     ballistic = hop.ballistic_angle() if fixed is None else None
     d = math.hypot(W[0] - float(hop.start[0]), W[1] - float(hop.start[1]))
     # robust mode: the nominal search maps the pairs within ROBUST_NOMINAL from more seeds

@@ -124,3 +124,24 @@ def test_candidates_sets_the_effort_curve_not_the_angles_tried():
     assert a.gamma_f == b.gamma_f
     np.testing.assert_array_equal(a.scan_gamma, b.scan_gamma)
     np.testing.assert_array_equal(a.scan_drift, b.scan_drift)
+
+
+def test_a_site_off_the_map_leaves_the_current_aim_a_landing_site():
+    """The landing-site test of a search: an aim off the terrain is none, and the aim tested
+    before it still is one (and the hop is aimed there again)."""
+    from hopmission.planner.choose import _Sites
+
+    m = load_mission(MISSIONS / "lunar-heightmap-traverse.yaml")
+    start = np.asarray(m.waypoints[0].position, float)
+    target = np.asarray(m.waypoints[1].position, float)
+    hop = _Hop(m, start, target)
+    sites = _Sites(hop, target, m.planner.max_landing_slope, m.robot.max_launch_speed)
+    near = (float(target[0]) + 0.5, float(target[1]))
+    assert sites.at(near)
+    aimed = hop.aim.copy()
+    assert not sites.at((1e6, 1e6))  # off the map
+    assert sites.at(near)
+    np.testing.assert_array_equal(hop.aim, aimed)
+    assert sites.at((float(target[0]), float(target[1])))
+    assert hop.aim[0] == target[0] and hop.aim[2] == target[2]
+    assert sites.at(near) and hop.aim[0] == near[0]
