@@ -880,27 +880,24 @@ class _Sites:
         return ok
 
 
-def _pinpoint(hop, target, fixed, lo, hi, label, robust=None, knowledge=None, seed=0,
-              hop_index=0, navigation=None, carried=None, fly=False):
-    """The (aim, γ_f) of least predicted final error (:func:`hopmission.planner.pinpoint.search`)
-    -- with a :class:`~hopmission.planner.robust.RobustModel`, of least final-error quantile
-    among the pairs whose nominal final error is at most :data:`ROBUST_NOMINAL`
-    (:func:`hopmission.planner.pinpoint.refine` from the nominal search's pairs) --, ties
-    broken by the lower planned effort among flyable pairs: a :class:`_Found`, the hop's aim
-    set to the chosen one, or None when no searched pair can be flown (the caller then aims at
-    the waypoint)."""
-    m = hop.m
-    terrain = hop.terrain
-    W = (float(target[0]), float(target[1]))
+class _Objectives:
+    """The objectives a pinpoint search evaluates pairs ``(aim, γ_f)`` by, for one hop: the
+    nominal final error (:meth:`nominal`), and with a
+    :class:`~hopmission.planner.robust.RobustModel` the quantile of the final error over the
+    dispersed outcomes (:meth:`quantiles`, :meth:`outcomes`); each a batch of settle chains."""
 
-    sites = _Sites(hop, target, m.planner.max_landing_slope, m.robot.max_launch_speed)
-    look_up, at = sites.look_up, sites.at
+    def __init__(self, sites, label, robust=None):
+        self.sites = sites
+        self.label = label
+        self.robust = robust
 
-    def objective_many(pairs):
+    def nominal(self, pairs):
         """``(final error, settle point)`` of many pairs: one vectorised settle chain
         (:func:`~hopmission.planner.bounce.settle_many`) for the valid ones."""
+        hop, at, W = self.sites.hop, self.sites.at, self.sites.W
+        terrain = hop.terrain
         rows, r, v, heading = [], [], [], []
-        look_up(pairs)
+        self.sites.look_up(pairs)
         for i, (aim, g) in enumerate(pairs):
             if not at(aim) or hop.surface - g < MIN_SURFACE_ANGLE or hop._v_land is None:
                 continue
@@ -914,7 +911,7 @@ def _pinpoint(hop, target, fixed, lo, hi, label, robust=None, knowledge=None, se
         if 0 < len(rows) < _SCALAR_BELOW and hop.settings.rule.chain == "point":
             for i, ri, vi, psi in zip(rows, r, v, heading, strict=True):
                 try:
-                    end = settle_ends(terrain, ri, vi, hop.g, hop.settings, label=label,
+                    end = settle_ends(terrain, ri, vi, hop.g, hop.settings, label=self.label,
                                       heading=psi)[1]
                 except MissionError:
                     raise
@@ -922,39 +919,43 @@ def _pinpoint(hop, target, fixed, lo, hi, label, robust=None, knowledge=None, se
                     continue
                 out[i] = (math.hypot(end[0] - W[0], end[1] - W[1]), end[:2])
         elif rows:
-            b = settle_many(terrain, r, v, hop.g, hop.settings, label=label, heading=heading)
+            b = settle_many(terrain, r, v, hop.g, hop.settings, label=self.label, heading=heading)
             sx, sy = b.settle[:, 0].tolist(), b.settle[:, 1].tolist()
             for k, (i, ok) in enumerate(zip(rows, b.ok.tolist(), strict=True)):
                 if ok:
                     out[i] = (math.hypot(sx[k] - W[0], sy[k] - W[1]), (sx[k], sy[k]))
         return out
 
-    def outcomes(aim, g, n):
+    def outcomes(self, aim, g, n):
         """``(nominal settle (3,), settle points (n, 3) or None)`` of the first ``n``
         dispersed outcomes of a pair (None: not a valid landing)."""
+        hop = self.sites.hop
+        terrain = hop.terrain
         c, psi = math.cos(g), hop.heading
         u = np.array([c * math.cos(psi), c * math.sin(psi), math.sin(g)])
-        r, v = robust.landings(terrain, hop._aim_xyz, u, hop.speed, hop._v_land, hop.g, n)
-        shift = np.concatenate([[0.0], robust.mu_shift[:n]])
-        fshift = None if robust.friction_shift is None else \
-            np.concatenate([[0.0], robust.friction_shift[:n]])
+        r, v = self.robust.landings(terrain, hop._aim_xyz, u, hop.speed, hop._v_land, hop.g, n)
+        shift = np.concatenate([[0.0], self.robust.mu_shift[:n]])
+        fshift = None if self.robust.friction_shift is None else \
+            np.concatenate([[0.0], self.robust.friction_shift[:n]])
         ok = np.isfinite(v[:, 0])
         b = settle_many(terrain, np.where(ok[:, None], r, hop._aim_xyz), v, hop.g,
-                        hop.settings, label=label, heading=psi, restitution_shift=shift,
+                        hop.settings, label=self.label, heading=psi, restitution_shift=shift,
                         friction_shift=fshift)
         ok = b.ok & ok
         if not ok[0]:
             return None, None
-        up = np.concatenate([[0.0], robust.height_shift[:n]])
+        up = np.concatenate([[0.0], self.robust.height_shift[:n]])
         return b.settle[0], np.where(ok[1:, None], b.settle[1:] + up[1:, None] * (0, 0, 1),
                                      np.nan)
 
-    def robust_many(pairs):
+    def quantiles(self, pairs):
         """``(quantile of the final error, nominal settle point)`` of many pairs: one
         vectorised settle chain over every pair's outcomes."""
+        hop, at, W = self.sites.hop, self.sites.at, self.sites.W
+        terrain = hop.terrain
         n = SEARCH_SAMPLES
         rows, aims, us, speeds, vl, heading = [], [], [], [], [], []
-        look_up(pairs)
+        self.sites.look_up(pairs)
         for i, (aim, g) in enumerate(pairs):
             if not at(aim) or hop.surface - g < MIN_SURFACE_ANGLE or hop._v_land is None:
                 continue
@@ -968,12 +969,12 @@ def _pinpoint(hop, target, fixed, lo, hi, label, robust=None, knowledge=None, se
         out = [(math.inf, None)] * len(pairs)
         if not rows:
             return out
-        ra, va = robust.landings(terrain, aims, us, speeds, vl, hop.g, n)
+        ra, va = self.robust.landings(terrain, aims, us, speeds, vl, hop.g, n)
         ra = np.where(np.isfinite(va[:, :, :1]), ra, np.asarray(aims)[:, None, :])
         heading = np.asarray(heading)
         # the nominal outcomes first: only the pairs within ROBUST_NOMINAL are scored on their
         # dispersed outcomes (about half of the pairs a search visits are not)
-        b0 = settle_many(terrain, ra[:, 0], va[:, 0], hop.g, hop.settings, label=label,
+        b0 = settle_many(terrain, ra[:, 0], va[:, 0], hop.g, hop.settings, label=self.label,
                          heading=heading, restitution_shift=0.0)
         e0 = np.hypot(b0.settle[:, 0] - W[0], b0.settle[:, 1] - W[1])
         # at the planner's resolution, as error_key compares (inf and nan fail the test)
@@ -983,21 +984,38 @@ def _pinpoint(hop, target, fixed, lo, hi, label, robust=None, knowledge=None, se
             return out
         vv = va[keep, 1:].reshape(-1, 3)
         b = settle_many(terrain, ra[keep, 1:].reshape(-1, 3), vv, hop.g, hop.settings,
-                        label=label, heading=np.repeat(heading[keep], n),
-                        restitution_shift=np.tile(robust.mu_shift[:n], keep.size),
-                        friction_shift=None if robust.friction_shift is None
-                        else np.tile(robust.friction_shift[:n], keep.size))
+                        label=self.label, heading=np.repeat(heading[keep], n),
+                        restitution_shift=np.tile(self.robust.mu_shift[:n], keep.size),
+                        friction_shift=None if self.robust.friction_shift is None
+                        else np.tile(self.robust.friction_shift[:n], keep.size))
         err = np.hypot(b.settle[:, 0] - W[0], b.settle[:, 1] - W[1])
         err = np.where(b.ok & np.isfinite(vv[:, 0]), err, np.inf).reshape(keep.size, n)
-        qs = quantile(err, robust.q)
+        qs = quantile(err, self.robust.q)
         for k, q in zip(keep.tolist(), qs.tolist(), strict=True):
             out[rows[k]] = (float(q), (float(b0.settle[k, 0]), float(b0.settle[k, 1])))
         return out
 
+
+def _pinpoint(hop, target, fixed, lo, hi, label, robust=None, knowledge=None, seed=0,
+              hop_index=0, navigation=None, carried=None, fly=False):
+    """The (aim, γ_f) of least predicted final error (:func:`hopmission.planner.pinpoint.search`)
+    -- with a :class:`~hopmission.planner.robust.RobustModel`, of least final-error quantile
+    among the pairs whose nominal final error is at most :data:`ROBUST_NOMINAL`
+    (:func:`hopmission.planner.pinpoint.refine` from the nominal search's pairs) --, ties
+    broken by the lower planned effort among flyable pairs: a :class:`_Found`, the hop's aim
+    set to the chosen one, or None when no searched pair can be flown (the caller then aims at
+    the waypoint)."""
+    m = hop.m
+    W = (float(target[0]), float(target[1]))
+
+    sites = _Sites(hop, target, m.planner.max_landing_slope, m.robot.max_launch_speed)
+    at = sites.at
+    obj = _Objectives(sites, label, robust)
+
     ballistic = hop.ballistic_angle() if fixed is None else None
     d = math.hypot(W[0] - float(hop.start[0]), W[1] - float(hop.start[1]))
     # robust mode: the nominal search maps the pairs within ROBUST_NOMINAL from more seeds
-    found = search(objective_many, W, lo, hi, fixed=fixed,
+    found = search(obj.nominal, W, lo, hi, fixed=fixed,
                    extra_gammas=() if ballistic is None else (ballistic,), max_radius=0.75 * d,
                    seeds=pinpoint_seeds if robust is None else ROBUST_NOMINAL_SEEDS)
     if robust is None:  # robust mode scores dispersed outcomes, far wider than these
@@ -1012,6 +1030,7 @@ def _pinpoint(hop, target, fixed, lo, hi, label, robust=None, knowledge=None, se
                                     navigation=navigation, carried=carried)
             robust = robust.with_navigation(pilot, hop._aim_xyz, best.gamma_f, hop.heading,
                                             hop.speed, hop.g)
+            obj.robust = robust
     if robust is not None:
         # the same global search on the robust objective, seeded also by every pair the
         # nominal search found within ROBUST_NOMINAL (most of the lattice is outside it)
@@ -1019,7 +1038,7 @@ def _pinpoint(hop, target, fixed, lo, hi, label, robust=None, knowledge=None, se
                   if error_key(c.error) <= error_key(ROBUST_NOMINAL)]
         stride = max(1, math.ceil(len(inside) / ROBUST_INSIDE))
         inside = [(c.aim, c.gamma_f) for c in found.ranked] + inside[::stride]
-        found = search(robust_many, W, lo, hi, fixed=fixed, radius=found.radius,
+        found = search(obj.quantiles, W, lo, hi, fixed=fixed, radius=found.radius,
                        extra_gammas=() if ballistic is None else (ballistic,),
                        extra_pairs=inside, seeds=ROBUST_SEEDS, resolution=ROBUST_RESOLUTION)
     # the ties, by planned effort; else the first flyable pair in order of error (the
@@ -1053,7 +1072,7 @@ def _pinpoint(hop, target, fixed, lo, hi, label, robust=None, knowledge=None, se
                                         carried=carried)
                 samples, known = flown.settle, flown.knowledge
             elif robust is not None:
-                _, samples = outcomes(c.aim, c.gamma_f, REPORT_SAMPLES)
+                _, samples = obj.outcomes(c.aim, c.gamma_f, REPORT_SAMPLES)
             if samples is not None:
                 errs = np.hypot(samples[:, 0] - W[0], samples[:, 1] - W[1])
                 q = float(quantile(np.where(np.isfinite(errs), errs, np.inf), robust.q))
