@@ -26,6 +26,14 @@ quantile on a cliff (:data:`APPROACH_CLIFF`), and its last hop predicts at most
 :data:`APPROACH_GOOD` of it is taken at once, else the best acceptable one. Quantiles are
 compared with these thresholds and with each other at the planner's resolution
 (:func:`~hopmission.planner.resolution.error_key`), and the sites lie on its lattice.
+
+Without dispersions (the nominal objective) there is no spread to take out, but a waypoint can
+still be out of reach of every direct pair -- a patch so steep along the hop that every chain
+slides off it. There a waypoint whose direct hop's predicted final error exceeds the mission's
+tolerance (:func:`hopmission.planner.reach.tolerance`) is tried through the same sites, each
+planned as its two hops on their nominal predictions (the last hop from the via hop's
+predicted settle point, which the flight holds), and the same shares of the direct hop's
+error decide.
 """
 
 from __future__ import annotations
@@ -39,6 +47,7 @@ from hopmission.guidance import InfeasibleHop
 
 from . import workers
 from .choose import ImpactChoice, choose_impact_angle
+from .reach import tolerance
 from .resolution import error_key, snap
 from .robust import quantile
 
@@ -96,10 +105,14 @@ class Approach:
         The last hop's choice, planned from the via hop's predicted settle point with its
         dispersed settle points as the starts.
     direct_q : float
-        The direct hop's predicted quantile of the final error (m).
+        The direct hop's predicted quantile of the final error (m), or with the nominal
+        objective its predicted final error.
     candidates : tuple of (ndarray, float)
         The via sites tried, in order, with their last hop's predicted quantile (m; ``inf``
         where a hop of it cannot be flown or the candidate is refused).
+    robust : bool
+        Whether the hops were chosen on the robust objective (the figures are quantiles) or
+        the nominal one (predicted final errors).
     """
 
     site: np.ndarray
@@ -107,11 +120,14 @@ class Approach:
     last: ImpactChoice
     direct_q: float
     candidates: tuple
+    robust: bool = True
 
     @property
     def q(self) -> float:
-        """The last hop's predicted quantile of the final error (m)."""
-        return float(self.last.predicted_final_error_q)
+        """The last hop's predicted quantile of the final error (m), or with the nominal
+        objective its predicted final error."""
+        return float(self.last.predicted_final_error_q if self.robust
+                     else self.last.predicted_final_error)
 
 
 def _sites(m, start, target):
@@ -164,7 +180,7 @@ def plan_approach(m, start, target, direct, *, fixed=None, hop_index=0, start_sa
     start, target : array_like, shape (3,)
         Where the hop starts and the waypoint (m).
     direct : ImpactChoice
-        The direct hop's robust choice.
+        The direct hop's choice (robust, or nominal: module docstring).
     fixed : float, optional
         The waypoint's own impact angle (rad), for the last hop.
     hop_index : int, optional
@@ -180,13 +196,17 @@ def plan_approach(m, start, target, direct, *, fixed=None, hop_index=0, start_sa
         planned from the via hop's predicted settle point; the flown via hop settles there to
         about a millimetre.
     """
-    q0 = float(direct.predicted_final_error_q)
-    if direct.objective != "robust" or not error_key(q0) > error_key(APPROACH_ABOVE):
+    robust = direct.objective == "robust"
+    if robust:
+        q0, above = float(direct.predicted_final_error_q), APPROACH_ABOVE
+    else:
+        q0, above = float(direct.predicted_final_error), tolerance(m)
+    if above is None or not error_key(q0) > error_key(above):
         return None
     start = np.asarray(start, float)
     hop = _SiteHop(start=start, target=np.asarray(target, float), fixed=fixed,
                    hop_index=hop_index, start_samples=start_samples, knowledge=knowledge,
-                   navigation=navigation, start_knowledge=start_knowledge)
+                   navigation=navigation, start_knowledge=start_knowledge, robust=robust)
     sites = [(hop, site) for site in _sites(m, start, target)]
     pool = workers.active()
     trials = (pool.ordered(_try_site, m, sites) if pool is not None
@@ -208,7 +228,7 @@ def plan_approach(m, start, target, direct, *, fixed=None, hop_index=0, start_sa
     if best is None or not error_key(best.q) <= error_key(APPROACH_GAIN * q0):
         return None
     return Approach(site=best.site, via=best.via, last=best.last, direct_q=q0,
-                    candidates=tuple(tried))
+                    candidates=tuple(tried), robust=robust)
 
 
 @dataclass(frozen=True, eq=False)
@@ -224,6 +244,7 @@ class _SiteHop:
     knowledge: object
     navigation: object
     start_knowledge: tuple | None
+    robust: bool = True
 
 
 @dataclass(frozen=True, eq=False)
@@ -243,6 +264,8 @@ def _try_site(m, item):
     would (:mod:`hopmission.planner.workers`)."""
     hop, site = item
     i = hop.hop_index
+    if not hop.robust:
+        return _nominal_trial(m, hop, site)
     try:
         via = choose_impact_angle(m, hop.start, site, label=f"hop {i}",
                                   start_samples=hop.start_samples, hop_index=i,
@@ -261,3 +284,20 @@ def _try_site(m, item):
     ok = not _cliff(last, hop.target) and float(
         np.mean(~np.isfinite(last.settle_samples[:, 0]))) <= APPROACH_FAIL
     return _Trial(site, q if math.isfinite(q) and ok else math.inf, via, last)
+
+
+def _nominal_trial(m, hop, site):
+    """:func:`_try_site` on the nominal predictions: the last hop planned from the via hop's
+    predicted settle point; its predicted final error (m; ``inf`` when a hop of it cannot be
+    flown)."""
+    i = hop.hop_index
+    try:
+        via = choose_impact_angle(m, hop.start, site, label=f"hop {i}", hop_index=i,
+                                  knowledge=hop.knowledge, navigation=hop.navigation)
+        last = choose_impact_angle(m, via.predicted.settle, hop.target, fixed=hop.fixed,
+                                   label=f"hop {i + 1}", hop_index=i + 1,
+                                   knowledge=hop.knowledge, navigation=hop.navigation)
+    except InfeasibleHop:
+        return _Trial(site, math.inf)
+    q = float(last.predicted_final_error)
+    return _Trial(site, q if math.isfinite(q) else math.inf, via, last)

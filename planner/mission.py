@@ -2109,18 +2109,9 @@ def _mission(ctx: _Ctx, root: MappingNode, terrain_cache: dict) -> dict:
                  ctx.line_of.get("planner.max_corrections", _line(root)),
                  "needs a distance to correct to: set planner.tolerance (m), or "
                  "expect: max_final_error, or planner.aim: compensate")
-    if planner.approach == "auto":
-        why = None
-        if planner.aim != "compensate":
-            why = "needs planner.aim: compensate"
-        elif planner.objective == "nominal":
-            why = "needs the robust objective (planner.objective: nominal has no quantile)"
-        elif planner.objective is None and not ctx.prefix and (
-                dispersions is None or dispersions.zero):
-            why = "needs the robust objective, which needs non-zero dispersions:"
-        if why is not None:
-            ctx.fail("planner.approach", ctx.line_of.get("planner.approach", _line(root)),
-                     f"auto {why}")
+    if planner.approach == "auto" and planner.aim != "compensate":
+        ctx.fail("planner.approach", ctx.line_of.get("planner.approach", _line(root)),
+                 "auto needs planner.aim: compensate")
     return dict(
         name=name,
         gravity=gravity,

@@ -305,10 +305,11 @@ def plan_route(m, start, wp, w, t, first_index, start_samples=None, knowledge=No
                               start_knowledge=start_knowledge)
             if a is not None:
                 p = a.site
+                what, d = ((f"p{100 * choice.risk_quantile:g} final error", 2) if a.robust
+                           else ("final error", 3))
                 text = (f"hop {first_index}: approach to waypoints[{w}] through the via site "
-                        f"({p[0]:.1f}, {p[1]:.1f}): predicted p{100 * choice.risk_quantile:g} "
-                        f"final error {a.q:.2f} m against {a.direct_q:.2f} m direct "
-                        f"({len(a.candidates)} sites tried)")
+                        f"({p[0]:.1f}, {p[1]:.1f}): predicted {what} {a.q:.{d}f} m against "
+                        f"{a.direct_q:.{d}f} m direct ({len(a.candidates)} sites tried)")
                 # the last hop as planned from the via hop's predicted settle point; with
                 # navigation it is chosen again from what the robot knows there
                 last = a.last if m.navigation is None and navigation is None else None

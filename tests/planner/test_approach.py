@@ -137,34 +137,50 @@ def test_on_level_ground_the_sites_face_back_toward_the_start():
     np.testing.assert_allclose(np.abs(bearing), [180.0, 150.0, 150.0] * 2, atol=1e-9)
 
 
-@pytest.mark.parametrize("extra, msg", [
-    ("  objective: nominal\n", r"planner\.approach: auto needs the robust objective"),
-    ("", None),
-])
-def test_approach_needs_the_robust_objective(extra, msg):
-    text = RAMP.replace("APPROACH", "auto").replace("  approach: auto\n",
-                                                    "  approach: auto\n" + extra)
-    if msg is None:
-        assert parse_mission(text).planner.approach == "auto"
-    else:
-        with pytest.raises(MissionError, match=msg):
-            parse_mission(text)
+NOMINAL = RAMP.replace("APPROACH", "auto").replace(
+    "dispersions: {launch_speed: 0.05, restitution: 0.03, start_position: 0.05}\n", "")
 
 
 def test_approach_errors_name_the_field_and_its_line():
-    no_disp = RAMP.replace("APPROACH", "auto").replace(
-        "dispersions: {launch_speed: 0.05, restitution: 0.03, start_position: 0.05}\n", "")
-    with pytest.raises(MissionError, match=r":18: planner\.approach: auto needs the robust "
-                                           r"objective, which needs non-zero dispersions"):
-        parse_mission(no_disp)
-    with pytest.raises(MissionError, match=r"planner\.approach: auto needs planner\.aim: "
+    with pytest.raises(MissionError, match=r":19: planner\.approach: auto needs planner\.aim: "
                                            r"compensate"):
         parse_mission(RAMP.replace("APPROACH", "auto").replace("aim: compensate",
                                                                 "aim: waypoint"))
     with pytest.raises(MissionError,
                        match=r"planner\.approach: must be one of direct, auto, got 'sideways'"):
         parse_mission(RAMP.replace("APPROACH", "sideways"))
+    # the nominal objective takes approach hops too (below)
+    assert parse_mission(NOMINAL).planner.approach == "auto"
+    assert parse_mission(RAMP.replace("APPROACH", "auto").replace(
+        "  approach: auto\n", "  approach: auto\n  objective: nominal\n")).planner.approach == "auto"
 
+
+def _nominal_ramp(drop, tolerance=None):
+    text = NOMINAL.replace("[[0, 10], [100, -11]]", f"[[0, 10], [100, {drop}]]")
+    if tolerance is not None:
+        text = text.replace("  approach: auto\n", f"  approach: auto\n  tolerance: {tolerance}\n")
+    return parse_mission(text)
+
+
+def test_nominal_approach_where_the_direct_hop_misses_the_tolerance():
+    """Without dispersions, a waypoint whose direct hop predicts a final error beyond the
+    tolerance is tried through the via sites on the nominal predictions; a via site is kept
+    when its last hop predicts at most APPROACH_GAIN of the direct error, and the flight holds
+    the prediction."""
+    m = _nominal_ramp(-30, tolerance=0.001)
+    direct = run_mission(_nominal_ramp(-30)).runs[0].hops[0]  # tolerance 0.3 m: no approach
+    assert not direct.intermediate
+    q0 = direct.choice.predicted_final_error
+    assert q0 > 0.001
+    r = run_mission(m)
+    via, last = r.runs[0].hops
+    assert (via.kind, last.kind) == ("via", "waypoint")
+    assert last.choice.objective == "nominal"
+    assert last.choice.predicted_final_error <= APPROACH_GAIN * q0
+    assert float(last.final_error) <= last.choice.predicted_final_error + 0.05
+    np.testing.assert_allclose(last.start, via.bounces.settle, atol=1e-9)
+    (ev,) = [e for e in r.runs[0].events if e.kind == "approach"]
+    assert "predicted final error" in ev.text and "direct" in ev.text
 
 
 def test_a_via_hop_whose_quantile_sits_on_a_cliff_of_its_outcomes_is_refused():
