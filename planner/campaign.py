@@ -58,7 +58,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hopmission.guidance import InfeasibleHop, prepare_hop
+from hopmission.guidance import InfeasibleHop
 from hopmission.guidance.batch import LANDED, LEFT_TERRAIN, TIMEOUT
 from hopmission.guidance.navigation.flight import (
     NavKnowledge,
@@ -68,7 +68,15 @@ from hopmission.guidance.navigation.flight import (
 
 from .bounce import rest_point, settle
 from .errors import MissionError, TerrainExit
-from .hops import LaunchErrors, Vehicle, World, fly_rows, launch_velocities, settle_landed
+from .hops import (
+    HopToFly,
+    LaunchErrors,
+    Vehicle,
+    World,
+    fly_rows,
+    launch_velocities,
+    settle_landed,
+)
 from .mission import Dispersions, Mission
 from .policy import cell_centre, correction_cell, correction_choice, redecide
 from .reach import tolerance
@@ -215,10 +223,8 @@ class _Kit:
         return Vehicle.of(self.robot, self.navigation)
 
     def law(self, h: _Hop):
-        return prepare_hop(h.start, h.aim, self.robot.launch_angle, h.gamma_f, self.g,
-                           speed=h.speed, time_to_go=self.guidance.time_to_go,
-                           order=self.guidance.order,
-                           max_lateral_accel=self.robot.max_lateral_accel, plan=h.plan)
+        return HopToFly(h.start, h.aim, h.gamma_f, h.speed, h.plan).law(
+            self.vehicle, self.guidance, self.g)
 
 
 def _kit(mission: Mission, nominal):
@@ -517,10 +523,8 @@ def _correct(kit, table, k, h, pos, eps, know, gens, corr, t_mission, alive, rec
             if isinstance(ch, str):  # no correction from this cell: the runs go on
                 continue
             centre, choice = ch
-            law = prepare_hop(centre, choice.aim, kit.robot.launch_angle, choice.gamma_f,
-                              kit.g, speed=choice.launch_speed,
-                              time_to_go=kit.guidance.time_to_go, order=kit.guidance.order,
-                              max_lateral_accel=kit.robot.max_lateral_accel, plan=choice.plan)
+            law = HopToFly(centre, choice.aim, choice.gamma_f, choice.launch_speed,
+                           choice.plan).law(kit.vehicle, kit.guidance, kit.g)
             b = believed[members]
             rd = redecide(b, start=centre, aim=choice.aim, target=choice.predicted.settle,
                           offset=b[:, 2] - kit.terrain.height(b[:, 0], b[:, 1]),

@@ -46,7 +46,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hopmission.guidance import HopPlan, InfeasibleHop, launch_speed_for, plan_hop, prepare_hop
+from hopmission.guidance import HopPlan, InfeasibleHop, launch_speed_for, plan_hop
 from hopmission.guidance.flight import (
     MIN_SURFACE_ANGLE,
     PLAN_ACCEL_MARGIN,
@@ -59,6 +59,7 @@ from hopmission.guidance.plan import evaluation_budget, plan_hops
 
 from .bounce import Bounces, impact_velocity, settle, settle_ends, settle_many
 from .errors import MissionError
+from .hops import HopToFly, Vehicle, World
 from .mission import Dispersions
 from .pinpoint import SEEDS as pinpoint_seeds
 from .pinpoint import Candidate, PinpointSearch, rank, search
@@ -793,15 +794,13 @@ def _flown_outcomes(hop, gamma_f, robust, label, n=REPORT_SAMPLES, knowledge=Non
     (:func:`hopmission.planner.robust.fly_outcomes`); the navigation draws from a planning
     seed of their own."""
     m = hop.m
-    law = prepare_hop(hop.start, hop.aim, m.robot.launch_angle, gamma_f, hop.g,
-                      speed=hop.speed, time_to_go=m.guidance.time_to_go, order=m.guidance.order,
-                      max_lateral_accel=m.robot.max_lateral_accel, plan=hop.plan(gamma_f))
+    vehicle = Vehicle.of(m.robot, navigation)
+    law = HopToFly(hop.start, hop.aim, gamma_f, hop.speed, hop.plan(gamma_f)).law(
+        vehicle, m.guidance, hop.g)
     rng = np.random.default_rng(np.random.SeedSequence([int(seed), 7919, int(hop_index), n]))
-    return fly_outcomes(robust, law, hop.terrain, hop.g, hop.settings,
-                        launch_angle=m.robot.launch_angle, speed=hop.speed, aim=hop.aim,
-                        max_lateral_accel=m.robot.max_lateral_accel,
-                        thruster_elevation=m.robot.thruster_elevation, label=label, n=n,
-                        navigation=navigation, knowledge=knowledge, rng=rng, carried=carried)
+    return fly_outcomes(robust, law, World(hop.terrain, hop.g, hop.settings), vehicle,
+                        speed=hop.speed, aim=hop.aim, label=label, n=n, knowledge=knowledge,
+                        rng=rng, carried=carried)
 
 
 def _robust_model(mission, start, start_samples, hop_index):

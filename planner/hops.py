@@ -31,11 +31,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hopmission.guidance import prepare_hop
 from hopmission.guidance.batch import LANDED, fly_batch
 
 from .bounce import settle_many
 
-__all__ = ["MIN_SPEED_SHARE", "MIN_THRUST_SCALE", "Vehicle", "World", "LaunchErrors",
+__all__ = ["MIN_SPEED_SHARE", "MIN_THRUST_SCALE", "Vehicle", "World", "HopToFly", "LaunchErrors",
            "launch_speeds", "launch_velocities", "fly_rows", "Landed", "settle_landed"]
 
 MIN_SPEED_SHARE = 0.01
@@ -90,6 +91,39 @@ class World:
     terrain: object
     g: float
     bounce: object
+
+
+@dataclass(frozen=True, eq=False)
+class HopToFly:
+    """One hop as it was decided, the input of its guidance law.
+
+    Attributes
+    ----------
+    start : ndarray, shape (3,)
+        Where the law is planned from (m): the hop's start, or where the robot believes it is.
+    aim : ndarray, shape (3,)
+        The aim (m).
+    gamma_f : float
+        Commanded impact angle (rad).
+    speed : float
+        Launch speed (m/s).
+    plan : hopmission.guidance.plan.HopPlan or None
+        The pre-launch minimum-effort plan the ``planned`` law tracks (made while choosing).
+    """
+
+    start: np.ndarray
+    aim: np.ndarray
+    gamma_f: float
+    speed: float
+    plan: object = None
+
+    def law(self, vehicle, guidance, g):
+        """The hop's guidance law (:func:`hopmission.guidance.prepare_hop`) for ``vehicle``
+        under the mission's ``guidance`` settings and gravity ``g`` (m/s²)."""
+        return prepare_hop(self.start, self.aim, vehicle.launch_angle, self.gamma_f, g,
+                           speed=self.speed, time_to_go=guidance.time_to_go,
+                           order=guidance.order, max_lateral_accel=vehicle.max_lateral_accel,
+                           plan=self.plan)
 
 
 @dataclass(frozen=True, eq=False)

@@ -38,8 +38,6 @@ import numpy as np
 
 from .hops import (
     LaunchErrors,
-    Vehicle,
-    World,
     fly_rows,
     launch_speeds,
     launch_velocities,
@@ -372,8 +370,7 @@ def _drawn_knowledge(knowledge, starts, rng):
     return X, np.tile(knowledge.covariance, (M, 1, 1)), X[:, 6:15] - delta[:, 6:15]
 
 
-def fly_outcomes(model, law, terrain, g, settings, *, launch_angle, speed, aim, max_lateral_accel,
-                 thruster_elevation=None, label="hop", n=REPORT_SAMPLES, navigation=None,
+def fly_outcomes(model, law, world, vehicle, *, speed, aim, label="hop", n=REPORT_SAMPLES,
                  knowledge=None, rng=None, carried=None):
     """The first ``n`` outcomes of one pair, flown and settled.
 
@@ -383,45 +380,41 @@ def fly_outcomes(model, law, terrain, g, settings, *, launch_angle, speed, aim, 
     campaign flies its runs, through the same pipeline (:mod:`hopmission.planner.hops`: launch
     speed, elevation, heading and thrust scale dispersed, each outcome launched toward the aim
     from where it believes it starts and flown from its start in :attr:`RobustModel.starts`,
-    over the map raised by :func:`map_raise`, on the estimated state with ``navigation``), and
-    settled on the raised ground with their restitution and friction shifts.
+    over the map raised by :func:`map_raise`, on the estimated state with the vehicle's
+    navigation), and settled on the raised ground with their restitution and friction shifts.
 
     Parameters
     ----------
     model : RobustModel
         The hop's outcomes (with ``starts``).
     law : Law
-        The hop's guidance law (:func:`hopmission.guidance.prepare_hop`).
-    terrain : hopmission.planner.terrain.Terrain
-        The map.
-    g : float
-        Gravity (m/s²).
-    settings : hopmission.planner.bounce.BounceSettings
-        The bounce settings.
-    launch_angle, speed : float
-        Planned launch elevation (rad) and speed (m/s).
+        The hop's guidance law (:meth:`hopmission.planner.hops.HopToFly.law`).
+    world : hopmission.planner.hops.World
+        The map, gravity and bounce settings.
+    vehicle : hopmission.planner.hops.Vehicle
+        Launch elevation, thruster limits, and the navigation the outcomes fly on (None: the
+        true state).
+    speed : float
+        Planned launch speed (m/s).
     aim : ndarray, shape (3,)
         The aim (m).
-    max_lateral_accel, thruster_elevation
-        As :func:`hopmission.guidance.batch.fly_batch`.
     label : str, optional
         Names the hop in messages.
     n : int, optional
         Number of outcomes.
-    navigation : hopmission.guidance.navigation.NavSettings, optional
-        Fly on the estimated state.
     knowledge : hopmission.guidance.navigation.NavKnowledge, optional
         The robot's knowledge at the hop's start (:func:`_outcome_knowledge`).
     carried : tuple of ndarray, optional
         Each outcome's own knowledge from the previous hop (:attr:`FlownOutcomes.knowledge`,
         aligned with :attr:`RobustModel.starts`).
     rng : numpy.random.Generator, optional
-        The navigation draws (required with ``navigation``).
+        The navigation draws (required with navigation).
 
     Returns
     -------
     FlownOutcomes
     """
+    navigation = vehicle.navigation
     out = FlownOutcomes(np.full((n, 3), np.nan), np.full((n, 3), np.nan),
                         np.full((n, 3), np.nan))
     starts = model.starts[:n]
@@ -431,18 +424,16 @@ def fly_outcomes(model, law, terrain, g, settings, *, launch_angle, speed, aim, 
         return out
     r0 = starts[rows]
     aim = np.asarray(aim, dtype=float)
-    if model.launch_errors is None:
-        errors = LaunchErrors.none(rows.size)
-    else:
-        le = model.launch_errors[rows]
-        errors = LaunchErrors(angle=le[:, 0], heading=le[:, 1], speed=np.zeros(rows.size),
-                              thrust=le[:, 2])
-    errors = LaunchErrors(errors.angle, errors.heading, model.speed_sigma * model.z[rows, 0],
-                          errors.thrust)
+    zero = np.zeros(rows.size)
+    le = None if model.launch_errors is None else model.launch_errors[rows]
+    errors = LaunchErrors(angle=zero if le is None else le[:, 0],
+                          heading=zero if le is None else le[:, 1],
+                          speed=model.speed_sigma * model.z[rows, 0],
+                          thrust=None if le is None else le[:, 2])
     know = None
     if navigation is not None:
         r0 = r0.copy()
-        r0[:, 2] = terrain.height(r0[:, 0], r0[:, 1])  # at rest on the ground
+        r0[:, 2] = world.terrain.height(r0[:, 0], r0[:, 1])  # at rest on the ground
         keep = np.flatnonzero(np.isfinite(r0[:, 2]))
         rows, r0, errors = rows[keep], r0[keep], errors.take(keep)
         if rows.size == 0:
@@ -451,12 +442,10 @@ def fly_outcomes(model, law, terrain, g, settings, *, launch_angle, speed, aim, 
                                   None if carried is None else tuple(a[rows] for a in carried))
     # launched toward the aim from where each outcome believes it starts
     believed = r0 if know is None else know[0][:, 0:3]
-    v0 = launch_velocities(believed, aim, float(launch_angle), speed, errors)
-    before = r0[:, 2] - terrain.height(r0[:, 0], r0[:, 1])
+    v0 = launch_velocities(believed, aim, vehicle.launch_angle, speed, errors)
+    before = r0[:, 2] - world.terrain.height(r0[:, 0], r0[:, 1])
     lift = map_raise(r0, aim, np.where(np.isfinite(before), before, 0.0),
                      model.height_shift[rows])
-    world = World(terrain, g, settings)
-    vehicle = Vehicle(float(launch_angle), max_lateral_accel, thruster_elevation, navigation)
     bf = fly_rows(law, r0, v0, world, vehicle, lift=lift, thrust=errors.thrust, rngs=rng,
                   knowledge=know)
     got = settle_landed(world, bf, heading=float(law.heading), label=label, lift=lift,

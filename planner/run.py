@@ -23,7 +23,6 @@ import numpy as np
 from hopmission.guidance import (
     InfeasibleHop,
     fly,
-    prepare_hop,
 )
 from hopmission.guidance.flight import (
     MAX_FLIGHT_STEPS,
@@ -38,7 +37,7 @@ from hopmission.guidance.navigation import fly_navigated, initial_knowledge, set
 from .bounce import rest_point, settle
 from .choose import choose_impact_angle
 from .errors import MissionError
-from .hops import LaunchErrors, launch_velocities
+from .hops import HopToFly, LaunchErrors, Vehicle, launch_velocities
 from .mission import Mission
 from .policy import correction_choice
 from .reach import tolerance
@@ -134,18 +133,9 @@ def fly_leg(
             f"needs a launch speed of {speed:.3f} m/s, more than robot.max_launch_speed "
             f"= {m.robot.max_launch_speed:.3f} m/s"
         )
-    law = prepare_hop(
-        start,
-        choice.aim,
-        gi,
-        choice.gamma_f,
-        m.gravity,
-        speed=speed,
-        time_to_go=m.guidance.time_to_go,
-        order=m.guidance.order,
-        max_lateral_accel=m.robot.max_lateral_accel,
-        plan=choice.plan,  # planned while choosing γ_f
-    )
+    # the plan was made while choosing γ_f
+    law = HopToFly(start, choice.aim, choice.gamma_f, speed, choice.plan).law(
+        Vehicle.of(m.robot), m.guidance, m.gravity)
     ground = m.terrain.ground()
     check_ground(law, ground, start, gi)
     v_nominal = _launch_velocity(m, start, choice.aim, speed)

@@ -15,6 +15,7 @@ from hopmission.planner.bounce import BounceSettings, settle
 from hopmission.planner.hops import (
     MIN_SPEED_SHARE,
     MIN_THRUST_SCALE,
+    HopToFly,
     LaunchErrors,
     Vehicle,
     World,
@@ -23,7 +24,7 @@ from hopmission.planner.hops import (
     launch_velocities,
     settle_landed,
 )
-from hopmission.planner.mission import Dispersions
+from hopmission.planner.mission import Dispersions, GuidanceConfig
 from hopmission.planner.robust import map_raise
 from hopmission.planner.terrain import Terrain
 
@@ -70,7 +71,22 @@ def test_speed_and_thrust_floors():
 
 def _law():
     V = ballistic_launch_speed(START, AIM, GI, G)
-    return prepare_hop(START, AIM, GI, math.radians(-60.0), G, speed=V), V
+    return HopToFly(START, AIM, math.radians(-60.0), V).law(Vehicle(GI), GuidanceConfig(), G), V
+
+
+def test_the_law_of_a_hop_to_fly_is_the_prepared_one():
+    V = ballistic_launch_speed(START, AIM, GI, G)
+    gf = math.radians(-60.0)
+    law = HopToFly(START, AIM, gf, V).law(Vehicle(GI, max_lateral_accel=2.0),
+                                          GuidanceConfig(order=1), G)
+    ref = prepare_hop(START, AIM, GI, gf, G, speed=V, order=1, max_lateral_accel=2.0)
+    assert type(law) is type(ref) and law.gamma_f == gf and law.heading == ref.heading
+    np.testing.assert_array_equal(law.aim, AIM)
+    v0 = launch_velocities(START[None], AIM, GI, V, LaunchErrors.none(1))
+    world = World(Terrain.flat(), G, BounceSettings.of(None))
+    a = fly_rows(law, START[None], v0, world, Vehicle(GI, max_lateral_accel=2.0))
+    b = fly_rows(ref, START[None], v0, world, Vehicle(GI, max_lateral_accel=2.0))
+    np.testing.assert_array_equal(a.landing_position, b.landing_position)
 
 
 def test_rows_fly_land_and_settle_as_the_single_chain():
