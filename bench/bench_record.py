@@ -32,6 +32,7 @@ import rerun as rr
 
 import hopmission.planner.record as record
 from hopmission.planner.mission import load_mission
+from hopmission.planner.record import common, scene, write
 from hopmission.planner.run import Event, MissionResult, VariantRun, run_mission
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -86,9 +87,9 @@ def _loop_series(rec, path, t, k, values, name, colour, width=1.5):
 
 
 def _loop_robot(rec, run, slug, size, scales):
-    t, r, v, u, k = record._robot_track(run)
+    t, r, v, u, k = scene.robot_track(run)
     base = f"/world/{slug}/robot"
-    rec.log(base, rr.Points3D.from_fields(colors=[record._ROBOT], radii=0.015 * size), static=True)
+    rec.log(base, rr.Points3D.from_fields(colors=[common.ROBOT], radii=0.015 * size), static=True)
     for i in range(len(t)):
         rec.set_time(record.TIMELINE, duration=float(t[i]))
         rec.set_time(record.HOP_TIMELINE, sequence=int(k[i]))
@@ -107,12 +108,12 @@ def _loop_events(rec, run, slug):
 
 @contextmanager
 def per_sample_logging():
-    saved = record._series, record._log_robot, record._log_events
-    record._series, record._log_robot, record._log_events = _loop_series, _loop_robot, _loop_events
+    saved = write._series, scene.log_robot, write._log_events
+    write._series, scene.log_robot, write._log_events = _loop_series, _loop_robot, _loop_events
     try:
         yield
     finally:
-        record._series, record._log_robot, record._log_events = saved
+        write._series, scene.log_robot, write._log_events = saved
 
 
 # --------------------------------------------------------------- timing

@@ -674,7 +674,8 @@ STAGES = (
     ("flight (guidance/flight.py fly)", "guidance/flight.py", "fly", None),
     ("flown chain (calls from planner/run.py into planner/bounce.py)", "planner/bounce.py", None,
      "planner/run.py"),
-    ("record (planner/record.py write_recording)", "planner/record.py", "write_recording", None),
+    ("record (planner/record/write.py write_recording)", "planner/record/write.py",
+     "write_recording", None),
 )
 
 

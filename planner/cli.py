@@ -298,7 +298,7 @@ def _check_output(out, folder, mission):
     if mission is not None and (out.resolve() == Path(mission).resolve() or (
             out.exists() and os.path.samefile(out, mission))):
         raise _Fail(2, f"--output: {out} is the mission file itself; choose another name")
-    from .record import temp_path
+    from .record.atomic import temp_path
 
     probe = temp_path(out)
     try:  # the folder must take a new file (root passes any permission test, not this)

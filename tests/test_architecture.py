@@ -28,7 +28,10 @@ PACKAGES = ("hopmission", "hopmission.guidance", "hopmission.planner")
 """The installed packages; their subpackages are walked too."""
 
 #: The only modules that may import rerun: writing and reading recordings.
-RERUN_MODULES = {"hopmission.planner.record", "hopmission.planner.inspect"}
+RERUN_MODULES = {"hopmission.planner.inspect", "hopmission.planner.record.adapter",
+                 "hopmission.planner.record.atomic", "hopmission.planner.record.layout",
+                 "hopmission.planner.record.charts", "hopmission.planner.record.legend",
+                 "hopmission.planner.record.scene", "hopmission.planner.record.write"}
 
 def _modules():
     """``{module name: source path}`` of every module of the installed packages."""

@@ -17,9 +17,10 @@ from pathlib import Path
 
 import pytest
 
-from hopmission.planner import cli, record
+from hopmission.planner import cli
 from hopmission.planner.errors import MissionError
 from hopmission.planner.inspect import read_summary
+from hopmission.planner.record import atomic, write
 
 MISSIONS = Path(__file__).resolve().parents[2] / "missions"
 
@@ -131,7 +132,7 @@ def test_a_stalled_rerun_call_is_given_up(tmp_path):
     tmp.write_bytes(b"RRF2")
     t0 = time.monotonic()
     with pytest.raises(OSError) as info:
-        record._bounded(lambda: time.sleep(3), tmp, "open", timeout=0.2)
+        atomic.bounded(lambda: time.sleep(3), tmp, "open", timeout=0.2)
     assert time.monotonic() - t0 < 1.5
     assert info.value.stalled and "stalled for 0.2 s" in str(info.value)
 
@@ -145,17 +146,17 @@ def test_rerun_errors_become_the_os_error(tmp_path):
 
     tmp.mkdir()  # the probe cannot write either: the reason comes from Rerun's message
     with pytest.raises(OSError) as info:
-        record._bounded(fail, tmp, "open")
+        atomic.bounded(fail, tmp, "open")
     assert info.value.errno == 28 and info.value.strerror == os.strerror(28)
     with pytest.raises(ZeroDivisionError):  # a bug stays a bug
-        record._bounded(lambda: 1 / 0, tmp, "open")
+        atomic.bounded(lambda: 1 / 0, tmp, "open")
 
 
 def test_temp_name_is_short_and_in_the_same_folder(tmp_path):
     out = tmp_path / ("a" * 251 + ".rrd")
-    t = record.temp_path(out)
+    t = atomic.temp_path(out)
     assert t.parent == tmp_path and len(t.name) == len(".hm-12345678.tmp")
-    assert t != record.temp_path(out)
+    assert t != atomic.temp_path(out)
 
 
 def test_longest_valid_name_is_written(tmp_path, monkeypatch, capsys):
@@ -418,7 +419,7 @@ def test_a_signal_during_the_write_removes_the_temp_file(tmp_path, monkeypatch, 
     m = mission(tmp_path)
     assert run(["plan", m, "-q", "-o", "out.rrd"], capsys)[0] == 0
     old = (tmp_path / "out.rrd").read_bytes()
-    real = record._log_hop_figures
+    real = write._log_hop_figures
 
     def signalled(*a, **k):  # the signal arrives while the temporary file is being written
         assert temp_files(tmp_path)
@@ -426,7 +427,7 @@ def test_a_signal_during_the_write_removes_the_temp_file(tmp_path, monkeypatch, 
         time.sleep(1.0)
         return real(*a, **k)
 
-    monkeypatch.setattr(record, "_log_hop_figures", signalled)
+    monkeypatch.setattr(write, "_log_hop_figures", signalled)
     got, out, err = run(["plan", mission(tmp_path, "other", -50), "-q", "-o", "out.rrd"], capsys)
     assert got == code
     one_line(err, word)

@@ -12,10 +12,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import hopmission.planner.record as record
 from hopmission.planner.campaign import replay_run, run_campaign
 from hopmission.planner.cli import COMMAND_EXAMPLES, _parser, main
 from hopmission.planner.mission import load_mission
+from hopmission.planner.record import viewer
 
 COMMANDS = ("plan", "inspect", "validate", "montecarlo", "examples")
 
@@ -76,8 +76,8 @@ def test_spawn_warns_when_no_viewer_can_start(mission_file, monkeypatch, capsys,
     for k, v in env.items():
         monkeypatch.setenv(k, v)
     started = []
-    monkeypatch.setattr(record, "_viewer_executable", lambda: exe)
-    monkeypatch.setattr(record.subprocess, "Popen", lambda *a, **k: started.append(a))
+    monkeypatch.setattr(viewer, "_viewer_executable", lambda: exe)
+    monkeypatch.setattr(viewer.subprocess, "Popen", lambda *a, **k: started.append(a))
     assert main(["plan", str(mission_file), "-q", "--spawn"]) == 0
     out, err = capsys.readouterr()
     assert "mission ux" in out and (mission_file.parent / "ux.rrd").is_file()
@@ -89,8 +89,8 @@ def test_spawn_warns_when_no_viewer_can_start(mission_file, monkeypatch, capsys,
 def test_spawn_starts_the_viewer_with_a_display(mission_file, monkeypatch, capsys):
     monkeypatch.setenv("DISPLAY", ":0")
     started = []
-    monkeypatch.setattr(record, "_viewer_executable", lambda: "/usr/bin/rerun")
-    monkeypatch.setattr(record.subprocess, "Popen", lambda *a, **k: started.append(a[0]))
+    monkeypatch.setattr(viewer, "_viewer_executable", lambda: "/usr/bin/rerun")
+    monkeypatch.setattr(viewer.subprocess, "Popen", lambda *a, **k: started.append(a[0]))
     assert main(["plan", str(mission_file), "-q", "--spawn"]) == 0
     assert capsys.readouterr().err == ""
     assert started and started[0][0] == "/usr/bin/rerun"

@@ -416,7 +416,7 @@ def test_a_numpy_restitution_grid_with_a_raster_heightmap_is_refused(tmp_path):
 
 
 def test_the_recordings_legend_gives_every_waypoint_in_map_coordinates(planned):
-    from hopmission.planner.record import _waypoint_entries
+    from hopmission.planner.record.legend import waypoint_entries as _waypoint_entries
 
     r = planned(Path(__file__).resolve().parents[2] / "missions" / "examples"
                 / "jacksboro-geotiff-traverse.yaml")

@@ -19,7 +19,20 @@ import hopmission.planner.record as record
 from hopmission.planner import cli
 from hopmission.planner.inspect import RecordingError, read_summary
 from hopmission.planner.mission import load_mission
-from hopmission.planner.record import run_slugs, terrain_mesh, write_recording
+from hopmission.planner.record import (
+    adapter,
+    atomic,
+    camera,
+    charts,
+    common,
+    layout,
+    legend,
+    run_slugs,
+    scene,
+    terrain_mesh,
+    viewer,
+    write_recording,
+)
 from hopmission.planner.terrain import Terrain
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -196,13 +209,13 @@ def chart_samples(store, entity):
     strips in the hop's colour (not the frame, ticks or chosen line), a dot counting once."""
     strips = static_column(store, entity, "LineStrips2D:strips")[0].as_py()
     colours = static_column(store, entity, "LineStrips2D:colors")[0].as_py()
-    frame = {record._rgba(record._AXIS), record._rgba(record._CHOSEN)}
+    frame = {adapter.packed_rgba(common.AXIS), adapter.packed_rgba(common.CHOSEN)}
     out = []
     for s, c in zip(strips, colours, strict=True):
         s = np.asarray(s, float)
         if c in frame:
             continue
-        dot = len(s) == 2 and np.linalg.norm(s[1] - s[0]) < 1.01 * record._DOT
+        dot = len(s) == 2 and np.linalg.norm(s[1] - s[0]) < 1.01 * charts._DOT
         out.append(s[:1] if dot else s)
     P = np.concatenate(out) if out else np.zeros((0, 2))
     return P[np.argsort(P[:, 0], kind="stable")]
@@ -232,13 +245,13 @@ def test_recording_reads_back(recorded, stem):
     listed = [v for v in blueprint_views(path).values() if v.get("class")]
     views = {v["name"]: v["class"] for v in listed}
     kinds = sorted(v["class"] for v in listed)
-    alpha = record._has_alpha(r)
+    alpha = common.has_alpha(r)
     assert kinds.count("3D") == 1 and kinds.count("TimeSeries") == 4 + alpha
     assert kinds.count("TextLog") == 1 and kinds.count("Dataframe") == 1
     assert kinds.count("BarChart") == 0
     # two candidate charts a hop (variants overlaid: a hop index), the pinpoint map where the
     # aim is searched (two variants' at most), the legend
-    groups = record._candidate_groups(r)
+    groups = charts.candidate_groups(r)
     searched = sum(min(2, sum(h.choice.search is not None for _, h, _ in e))
                    for _, _, e in groups)
     assert kinds.count("2D") == 2 * len(groups) + searched + 1
@@ -287,9 +300,9 @@ def test_recording_reads_back(recorded, stem):
             else:  # dashed: a variant flying along the first variant's arc
                 assert run is not r.runs[0]
                 P = np.concatenate([points(p) for p in strips])
-                assert record._distance_to_polyline(P, f.r).max() < tol
+                assert scene._distance_to_polyline(P, f.r).max() < tol
                 first = next(g for g in r.runs[0].hops if g.index == h.index)
-                assert record._overlaps(f.r, first.flight.r, 1.0)
+                assert scene._overlaps(f.r, first.flight.r, 1.0)
             if b.bounces:
                 strips = static_column(store, f"{base}/bounces", "LineStrips3D:strips")[0].as_py()
                 assert len(strips) == b.bounces
@@ -329,7 +342,7 @@ def test_recording_reads_back(recorded, stem):
                 continue  # variants overlaid on one chart: see the variants' test
             drift = f"/candidates/{slug}/hop_{h.index}/drift"
             assert drift in entities and f"{drift}/marks" in entities
-            g, d = record._curve(h.choice.scan_gamma, h.choice.scan_drift)
+            g, d = charts._curve(h.choice.scan_gamma, h.choice.scan_drift)
             chart = chart_samples(store, drift)
             # the drawn curve is the scan, mapped affinely into the chart's box
             assert len(chart) == len(d)
@@ -402,7 +415,7 @@ def test_failed_write_leaves_existing_output_untouched(recorded, tmp_path, monke
     def fail(*a, **k):
         raise RuntimeError("disk on fire")
 
-    monkeypatch.setattr(record, "_log_robot", fail)  # after the terrain, hops and series
+    monkeypatch.setattr(scene, "log_robot", fail)  # after the terrain, hops and series
     with pytest.raises(RuntimeError, match="disk on fire"):
         write_recording(r, out)
     assert out.read_bytes() == before
@@ -425,7 +438,7 @@ def test_failed_write_through_the_cli_leaves_output_untouched(tmp_path, monkeypa
     def fail(*a, **k):
         raise RuntimeError("interrupted mid-write")
 
-    monkeypatch.setattr(record, "_log_candidates", fail)
+    monkeypatch.setattr(charts, "log_candidates", fail)
     code = cli.main(["plan", mission, "-q"])
     err = capsys.readouterr().err
     assert code != 0 and "interrupted mid-write" in err and len(err.strip().splitlines()) == 1
@@ -529,7 +542,7 @@ def test_inspect_bad_files_exit_2_with_one_line(make, needle, recorded, tmp_path
 
 def test_spawn_viewer_needs_an_executable(recorded, monkeypatch):
     _, path = recorded["paper-case-1"]
-    monkeypatch.setattr(record, "_viewer_executable", lambda: None)
+    monkeypatch.setattr(viewer, "_viewer_executable", lambda: None)
     with pytest.raises(RecordingError, match="no `rerun` executable"):
         record.spawn_viewer(path)
 
@@ -542,7 +555,7 @@ def test_spawn_viewer_starts_a_detached_rerun_on_the_file(recorded, monkeypatch)
         def __init__(self, args, **kw):
             seen["args"], seen["kw"] = args, kw
 
-    monkeypatch.setattr(record.subprocess, "Popen", FakePopen)
+    monkeypatch.setattr(viewer.subprocess, "Popen", FakePopen)
     record.spawn_viewer(path)
     assert seen["args"] == [str(RERUN), str(path)]
     assert seen["kw"].get("start_new_session") or os.name == "nt"
@@ -558,18 +571,19 @@ def test_fast_tensor_is_what_rerun_builds(values):
     from rerun.components import TensorDataBatch
 
     ref = TensorDataBatch(np.asarray(values, dtype=np.float64)).as_arrow_array()
-    got = record._tensor(values)
+    got = adapter.tensor_array(values)
     assert got.type == ref.type and got.equals(ref)
 
 
 def test_fast_bar_chart_is_what_rerun_builds():
     v, x, w = [0.5, 1.0, 2.0], [-80.0, -60.0, -40.0], [20.0, 20.0, 20.0]
     ref = rr.BarChart(v, abscissa=x, widths=w, color=[230, 20, 20])
-    got = record._bar_chart(v, x, w, [230, 20, 20])
+    got = adapter.bar_chart(v, x, w, [230, 20, 20])
     a = {b.component_descriptor(): b.as_arrow_array() for b in ref.as_component_batches()}
     b = {b.component_descriptor(): b.as_arrow_array() for b in got.as_component_batches()}
     assert a.keys() == b.keys() and all(a[k].equals(b[k]) for k in a)
-    assert record._rgba([1, 2, 3]) == 0x010203FF and record._rgba([1, 2, 3, 4]) == 0x01020304
+    assert adapter.packed_rgba([1, 2, 3]) == 0x010203FF
+    assert adapter.packed_rgba([1, 2, 3, 4]) == 0x01020304
 
 
 # ----------------------------------------------------------------------------- (6) readability
@@ -590,12 +604,12 @@ def test_legend_names_the_colour_scale_the_hops_and_the_waypoints(recorded, stem
         assert {f"{lo:.3g}", f"{hi:.3g}"} <= set(labels)
         # the bar runs from the low-μ colour to the high-μ colour
         bar = static_column(store, "/legend/restitution", "LineStrips2D:colors")[0].as_py()
-        ends = record._restitution_colours([lo, hi], lo, hi)
+        ends = common.restitution_colours([lo, hi], lo, hi)
         unpack = [[(c >> s) & 255 for s in (24, 16, 8)] for c in (bar[0], bar[-1])]
         assert np.abs(np.array(unpack) - ends).max() <= 30
     else:
         assert f"μ = {lo:.3g} everywhere" in labels
-    names = record._hop_names(r)
+    names = legend.hop_names(r)
     assert len(names) == sum(len(run.hops) for run in r.runs) == len(set(names))
     assert set(names) <= set(labels)
     for k, w in enumerate(r.mission.waypoints):
@@ -632,7 +646,7 @@ def test_shading_darkens_and_lightens_slopes_as_lambert_says():
         lit = terrain_mesh(t, vertical_exaggeration=k)["vertex_colors"].astype(float)
         s = k * slope
         factor = (s + math.sqrt(2.0)) / (2.0 * math.sqrt(1.0 + s * s)) / (math.sqrt(2.0) / 2.0)
-        want = np.clip(np.round(flat * np.clip(factor, *record.SHADE_RANGE)), 0, 255)
+        want = np.clip(np.round(flat * np.clip(factor, *scene.SHADE_RANGE)), 0, 255)
         assert np.abs(lit - want).max() <= 1.0, (slope, k)
         if slope == 0.0:
             assert np.array_equal(lit, flat)
@@ -645,7 +659,7 @@ def test_shaded_recording_differs_from_unshaded_where_the_slope_varies(recorded)
     store = RrdReader(path).store()
     got = np.array(static_column(store, "/world/terrain", "Mesh3D:vertex_colors")[0].as_py())
     flat = terrain_mesh(r.mission.terrain, shade=False)
-    want = np.array([record._rgba(c) for c in flat["vertex_colors"]])
+    want = np.array([adapter.packed_rgba(c) for c in flat["vertex_colors"]])
     V = flat["vertex_positions"].reshape(-1, 3, 3).astype(float)
     n = np.cross(V[:, 1] - V[:, 0], V[:, 2] - V[:, 0])
     level = np.abs(n[:, 2]) / np.linalg.norm(n, axis=1) > 1 - 1e-9
@@ -745,9 +759,9 @@ def test_variants_overlay_on_one_chart_each_named_in_its_colour(recorded):
     """Paper case 4: the four fixed γ_f of the variants on one drift and one effort chart."""
     r, path = recorded["paper-case-4"]
     store = RrdReader(path).store()
-    ((base, _, entries),) = record._candidate_groups(r)
+    ((base, _, entries),) = charts.candidate_groups(r)
     assert base == "/candidates/all_variants/hop_0" and len(entries) == len(r.runs) == 4
-    colours = [c for (c,) in record._hop_colours(r)]
+    colours = [c for (c,) in common.hop_colours(r)]
     for chart, what in (("effort", "predicted_effort"), ("drift", "predicted_drift")):
         labels = labels_of(store, f"{base}/{chart}/marks")
         cols = static_column(store, f"{base}/{chart}/marks", "Points2D:colors")[0].as_py()
@@ -759,14 +773,14 @@ def test_variants_overlay_on_one_chart_each_named_in_its_colour(recorded):
             unit = "m²/s³" if chart == "effort" else "m"
             text = f"{run.label}: γ_f {g0:.1f}°{fixed}, {v:.3g} {unit}"
             assert text in labels
-            assert cols[labels.index(text)] == record._rgba(c)  # in the variant's colour
+            assert cols[labels.index(text)] == adapter.packed_rgba(c)  # in the variant's colour
         # the abscissa is the drift scan's γ_f range, labelled
         ticks = [m for m in labels if re.fullmatch(r"−?\d+", m)]
         assert len(ticks) >= 3
     # the four γ_f are four points of the effort chart (one per variant), not one
     strips = static_column(store, f"{base}/effort", "LineStrips2D:strips")[0].as_py()
     dots = {round(s[0][0], 6) for s in strips if len(s) == 2
-            and np.linalg.norm(np.subtract(s[1], s[0])) < 1.01 * record._DOT}
+            and np.linalg.norm(np.subtract(s[1], s[0])) < 1.01 * charts._DOT}
     assert len(dots) == 4
 
 
@@ -778,7 +792,7 @@ def test_a_fixed_gamma_f_is_named_so_on_a_single_run(tmp_path):
     r = run_mission(v.mission)
     path = write_recording(r, tmp_path / "one.rrd")
     store = RrdReader(path).store()
-    ((base, title, _),) = record._candidate_groups(r)
+    ((base, title, _),) = charts.candidate_groups(r)
     (h,) = r.hops
     g0 = math.degrees(h.choice.gamma_f)
     marks = labels_of(store, f"{base}/effort/marks")
@@ -835,7 +849,7 @@ def points2(cell):
 def test_fast_strips2d_is_what_rerun_builds():
     strips = [np.array([[0.0, 1.0], [2.0, -3.5]]), np.array([[1.0, 1.0], [2.0, 2.0], [4.0, 0.5]])]
     ref = rr.components.LineStrip2DBatch(strips).as_arrow_array()
-    assert record._strips2d(strips).equals(ref)
+    assert adapter.strips2d(strips).equals(ref)
 
 
 def test_apart_keeps_the_pieces_of_a_path_away_from_another():
@@ -843,21 +857,21 @@ def test_apart_keeps_the_pieces_of_a_path_away_from_another():
     Q = np.column_stack([x[::10], np.zeros(11), np.zeros(11)])  # sparse vertices, a line
     bump = np.where((x > 4.0) & (x < 6.0), 1.0, 0.02)  # 2 cm off, except 1 m off in (4, 6)
     P = np.column_stack([x, bump, np.zeros_like(x)])
-    (piece,) = record._apart(P, Q, 0.5)
+    (piece,) = scene._apart(P, Q, 0.5)
     assert piece[0, 0] == pytest.approx(4.0) and piece[-1, 0] == pytest.approx(6.0)
-    assert record._apart(P, Q, 2.0) == []
+    assert scene._apart(P, Q, 2.0) == []
     # the exact distance to the polyline, not to its vertices: (5, 0.3) is 0.3 m from it
-    d = record._distance_to_polyline(np.array([[5.0, 0.3, 0.0], [-1.0, 0.0, 0.0]]), Q)
+    d = scene._distance_to_polyline(np.array([[5.0, 0.3, 0.0], [-1.0, 0.0, 0.0]]), Q)
     assert d == pytest.approx([0.3, 1.0])
 
 
 def test_the_camera_distance_is_the_closest_that_keeps_the_fill(recorded):
     r, _ = recorded["mars-points-traverse"]
-    position, target = record._eye_position(r)
-    P = record._traverse_points(r)
-    assert record._view_fill(position, target, P) == pytest.approx(record.CAMERA_FILL, rel=1e-9)
+    position, target = camera.eye_position(r)
+    P = camera.traverse_points(r)
+    assert camera.view_fill(position, target, P) == pytest.approx(camera.CAMERA_FILL, rel=1e-9)
     closer = target + 0.98 * (position - target)
-    assert record._view_fill(closer, target, P) > record.CAMERA_FILL
+    assert camera.view_fill(closer, target, P) > camera.CAMERA_FILL
 
 
 @pytest.mark.parametrize("stem", ["jacksboro-dem-traverse", "lunar-heightmap-traverse"])
@@ -905,15 +919,15 @@ def test_a_summary_without_waypoints_and_kinds_still_reads_as_a_table():
 
 def test_hop_colours_are_distinct_for_any_number_of_hops():
     for n in (1, 8, 10, 11, 15, 40):
-        cols = {tuple(int(v) for v in record._colour(i, n)) for i in range(n)}
+        cols = {tuple(int(v) for v in common.hop_colour(i, n)) for i in range(n)}
         assert len(cols) == n, n
     # the palette's ten while it suffices
-    assert np.array_equal(record._colour(3, 10), record._PALETTE[3])
+    assert np.array_equal(common.hop_colour(3, 10), common._PALETTE[3])
 
 
 def test_gamma_plot_range_holds_every_flown_angle_and_target(recorded):
     for r, _ in recorded.values():
-        lo, hi = record._gamma_range(r)
+        lo, hi = layout._gamma_range(r)
         g = np.concatenate([np.degrees(h.flight.gamma) for h in r.hops])
         targets = [math.degrees(h.choice.gamma_f) for h in r.hops]
         assert lo < min(g.min(), *targets) and max(g.max(), *targets) < hi
@@ -943,11 +957,11 @@ def test_campaign_distributions_and_success_curve_are_the_campaigns(campaign_rec
     for h in c.nominal.hops:
         labels = labels_of(store, f"/campaign/cdf/hop_{h.index}/marks")
         within = 100.0 * np.mean(fe[:, h.index] <= tol)
-        assert f"{within:.3g} % ≤ {record._metres(tol)}" in labels
+        assert f"{within:.3g} % ≤ {common.length_label(tol)}" in labels
     # the success curve ends at the campaign's success rate, named
     labels = labels_of(store, "/campaign/success/marks")
     assert f"{100 * c.success.mean():.1f} % after {c.runs} runs" in labels
-    wp = record._waypoint_hops(c)
+    wp = charts.waypoint_hops(c)
     assert wp and all(not c.nominal.hops[k].intermediate for k in wp)
     worst = min(wp, key=lambda k: np.mean(fe[:, k] <= tol))
     assert any(m.startswith(f"hop {worst}: ") for m in labels_of(store,
@@ -958,7 +972,7 @@ def test_error_scale_labels_its_ends(tmp_path):
     rec = rr.RecordingStream("t", recording_id="x")
     out = tmp_path / "s.rrd"
     rec.save(out)
-    record._log_error_scale(rec, "/s", 0.01, 2.5, "p95")
+    charts._log_error_scale(rec, "/s", 0.01, 2.5, "p95")
     rec.disconnect()
     store = RrdReader(out).store()
     assert labels_of(store, "/s/labels") == ["≤ 1 cm", "p95 (log)", "≥ 2.5 m"]
@@ -981,13 +995,13 @@ def test_only_a_variant_along_an_earlier_arc_is_dashed(recorded):
                 assert (len(strips) > 1) == dashed, (stem, slug, h.index)
 
 
-@pytest.mark.parametrize("value, expected", [(None, record.OPEN_TIMEOUT), ("2.5", 2.5),
-                                             ("0", record.OPEN_TIMEOUT),
-                                             ("soon", record.OPEN_TIMEOUT),
-                                             ("inf", record.OPEN_TIMEOUT)])
+@pytest.mark.parametrize("value, expected", [(None, atomic.OPEN_TIMEOUT), ("2.5", 2.5),
+                                             ("0", atomic.OPEN_TIMEOUT),
+                                             ("soon", atomic.OPEN_TIMEOUT),
+                                             ("inf", atomic.OPEN_TIMEOUT)])
 def test_the_open_timeout_can_be_set_by_the_environment(monkeypatch, value, expected):
     if value is None:
         monkeypatch.delenv("HOPMISSION_OPEN_TIMEOUT", raising=False)
     else:
         monkeypatch.setenv("HOPMISSION_OPEN_TIMEOUT", value)
-    assert record._open_timeout() == expected
+    assert atomic.open_timeout() == expected
