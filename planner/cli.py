@@ -12,6 +12,7 @@ line on stderr; ``--json`` prints only JSON on stdout. Python warnings and Rerun
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import json
 import math
@@ -25,6 +26,8 @@ import warnings
 from pathlib import Path
 
 from hopmission import __version__
+
+from .interrupts import deferred
 
 __all__ = ["main", "format_table", "format_campaign"]
 
@@ -373,30 +376,31 @@ def _cmd_plan(args):
         raise _Fail(3, f"{exc}") from None
     except MissionError as exc:
         raise _Fail(2, f"{exc}") from None
-    out = None
-    if not args.no_record:
-        out = _output(args, f"{stem}.rrd", args.mission)
-        _write(result, out, vertical_exaggeration=args.vertical_exaggeration)
-    summary = result.summary(recording=None if out is None else str(out))
     check = None
-    if args.verify == "mujoco":
+    if args.verify == "mujoco":  # before the recording: its rename ends what Ctrl-C can stop
         from .verify import verify_mujoco
 
         if progress is not None:
             progress("verify: settling every hop again with MuJoCo")
         check = verify_mujoco(result)
-        summary["verify"] = check.summary()
-    for w in summary["warnings"]:
-        _warn(w)
-    if args.json:
-        print(json.dumps(summary, indent=2))
-    else:
-        print(format_table(summary))
+    out = None if args.no_record else _output(args, f"{stem}.rrd", args.mission)
+    with deferred(deliver=False):  # from here on, an interrupt stops only the write
+        if out is not None:
+            _write(result, out, vertical_exaggeration=args.vertical_exaggeration)
+        summary = result.summary(recording=None if out is None else str(out))
         if check is not None:
-            print()
-            print(check.table())
-    if args.spawn:
-        _spawn(out)
+            summary["verify"] = check.summary()
+        for w in summary["warnings"]:
+            _warn(w)
+        if args.json:
+            print(json.dumps(summary, indent=2))
+        else:
+            print(format_table(summary))
+            if check is not None:
+                print()
+                print(check.table())
+        if args.spawn:
+            _spawn(out)
     return 0
 
 
@@ -640,19 +644,26 @@ def _cmd_montecarlo(args):
         labels = [v.label for v in loaded.variants]
         for label in labels:  # every refusal before the first campaign flies
             _campaign_mission(loaded, args, label)
-        summaries = [_campaign(args, loaded, label) for label in labels]
-        if args.json:
-            print(json.dumps({"variants": summaries}, indent=2))
+        with contextlib.ExitStack() as tail:
+            summaries = [_campaign(args, loaded, label, tail if i == len(labels) - 1 else None)
+                         for i, label in enumerate(labels)]
+            if args.json:
+                print(json.dumps({"variants": summaries}, indent=2))
         return 0
-    summary = _campaign(args, loaded, args.variant)
-    if args.json:
-        print(json.dumps(summary, indent=2))
+    with contextlib.ExitStack() as tail:
+        summary = _campaign(args, loaded, args.variant, tail)
+        if args.json:
+            print(json.dumps(summary, indent=2))
     return 0
 
 
-def _campaign(args, loaded, label):
+def _campaign(args, loaded, label, tail=None):
     """Fly the campaign of ``loaded`` (its variant ``label``, or itself), write its
-    recording, print its table (unless ``--json``) and return its summary."""
+    recording, print its table (unless ``--json``) and return its summary.
+
+    From the write on, an interrupt stops only the write (before its rename): for the
+    command's last campaign (``tail``, the command's exit stack) until the command ends, for
+    an earlier one until its table is printed, and then before the next campaign flies."""
     from hopmission.guidance import InfeasibleHop
 
     from .campaign import run_campaign
@@ -671,13 +682,16 @@ def _campaign(args, loaded, label):
     if label is not None:
         c.meta["variant"] = label
     if out is not None:
-        _write(c.nominal, _output(args, out.name, args.mission), campaign=c,
-               vertical_exaggeration=args.vertical_exaggeration)
-    summary = c.summary(recording=None if out is None else str(out), rows=args.rows)
-    if not args.json:
-        replay = shlex.quote(args.mission) + ("" if label is None
-                                              else f" --variant {shlex.quote(label)}")
-        print(format_campaign(summary, replay), flush=True)
+        out = _output(args, out.name, args.mission)
+    with contextlib.ExitStack() as here:
+        (here if tail is None else tail).enter_context(deferred(deliver=tail is None))
+        if out is not None:
+            _write(c.nominal, out, campaign=c, vertical_exaggeration=args.vertical_exaggeration)
+        summary = c.summary(recording=None if out is None else str(out), rows=args.rows)
+        if not args.json:
+            replay = shlex.quote(args.mission) + ("" if label is None
+                                                  else f" --variant {shlex.quote(label)}")
+            print(format_campaign(summary, replay), flush=True)
     return summary
 
 

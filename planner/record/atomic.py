@@ -10,6 +10,7 @@ only complete, and an existing one is left as it was on any failure.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import uuid
@@ -18,6 +19,7 @@ from pathlib import Path
 import rerun as rr
 
 from ..inspect import APPLICATION_ID
+from ..timeouts import Stalled, call_with_timeout
 
 OPEN_TIMEOUT = 10.0
 """Seconds opening the recording file (writing its header and blueprint) may take before the
@@ -46,33 +48,25 @@ def temp_path(path) -> Path:
     return path.with_name(f".hm-{uuid.uuid4().hex[:8]}.tmp")
 
 
-def bounded(call, tmp, what, timeout=None):
+def bounded(call, tmp, what, timeout=None, *, poll=None, grace=0.0):
     """Run ``call()`` in a helper thread for at most ``timeout`` s (:data:`WRITE_TIMEOUT`); a
-    Rerun error or a stall becomes the :class:`OSError` of the write (:func:`write_error`)."""
-    import threading
+    Rerun error or a stall becomes the :class:`OSError` of the write (:func:`write_error`).
 
-    box = {}
-
-    def go():
-        try:
-            call()
-        except BaseException as exc:  # noqa: BLE001 - handed to the calling thread
-            box["exc"] = exc
-
-    th = threading.Thread(target=go, name=f"hopmission-{what}", daemon=True)
-    th.start()
+    ``poll`` and ``grace`` are those of :func:`hopmission.planner.timeouts.call_with_timeout`:
+    the writer's :meth:`~hopmission.planner.interrupts.Deferral.check`, so that an interrupt
+    does not wait for the call, and the time an interrupted call is given to end (the open,
+    so that the file it creates exists when it is removed).
+    """
     timeout = WRITE_TIMEOUT if timeout is None else timeout
-    th.join(timeout)
-    if th.is_alive():  # stalled inside Rerun: don't let its exit hook wait for it too
+    try:
+        call_with_timeout(call, timeout, name=what, poll=poll, grace=grace)
+    except Stalled:  # stalled inside Rerun: don't let its exit hook wait for it too
         rr.unregister_shutdown()
         err = write_error(tmp, f"the recording writer stalled for {timeout:g} s")
         err.stalled = True  # the stream is stuck: closing it would stall too
-        raise err
-    exc = box.get("exc")
-    if isinstance(exc, (RuntimeError, OSError)):  # Rerun's "Failed to encode LogMsg: ..."
+        raise err from None
+    except (RuntimeError, OSError) as exc:  # Rerun's "Failed to encode LogMsg: ..."
         raise write_error(tmp, str(exc)) from None
-    if exc is not None:
-        raise exc
 
 
 def write_error(tmp, detail) -> OSError:
@@ -122,15 +116,37 @@ def check_complete(tmp):
         raise write_error(tmp, f"incomplete recording ({exc})") from None
 
 
+def commit(tmp, path, deferral):
+    """Rename ``tmp`` onto ``path``, unless an interrupt came first.
+
+    This is the last point where an interrupt stops the write (``deferral.check()``, see
+    :mod:`hopmission.planner.interrupts`): one that comes during or after the rename finds the
+    recording in place, and is the concern of whoever ends the deferral.
+    """
+    deferral.check()
+    os.replace(tmp, path)
+
+
 def discard(rec, tmp, stalled=False):
-    """Close ``rec`` (bounded, unless it ``stalled`` already) and remove ``tmp``, after a
-    failure."""
+    """Remove ``tmp`` and close ``rec`` (bounded, unless it ``stalled`` already), after a
+    failure or an interrupt.
+
+    The file goes first, so that an interrupted write leaves no name behind even while the
+    stream still flushes what it holds (into the removed file); where an open file cannot be
+    removed, it goes after the stream is closed.
+    """
+    try:
+        tmp.unlink()
+        removed = True
+    except FileNotFoundError:
+        removed = True
+    except PermissionError:  # an open file cannot be removed on this system
+        removed = False
     try:
         if not stalled:
             bounded(rec.disconnect, tmp, "close", timeout=5.0)
     except OSError:  # already failing; the original error matters
         pass
-    try:
-        tmp.unlink()
-    except FileNotFoundError:
-        pass
+    if not removed:
+        with contextlib.suppress(FileNotFoundError):
+            tmp.unlink()

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import uuid
 from importlib import metadata
 from pathlib import Path
@@ -18,6 +17,7 @@ import numpy as np
 import rerun as rr
 
 from ..inspect import APPLICATION_ID, CAMPAIGN_ENTITY, SUMMARY_ENTITY
+from ..interrupts import deferred
 from ..tables import campaign_table, hop_table
 from . import atomic, charts, scene
 from .adapter import arrow_colours, bar_chart, to_ns
@@ -392,6 +392,20 @@ def write_recording(result, path, campaign=None, *, vertical_exaggeration=1.0) -
     if not (math.isfinite(vertical_exaggeration) and vertical_exaggeration > 0.0):
         raise ValueError(f"vertical_exaggeration must be a positive number, not "
                          f"{vertical_exaggeration!r}")
+    with deferred() as interrupt:  # Ctrl-C and SIGTERM act between steps, not inside them
+        _write(result, path, campaign, vertical_exaggeration, interrupt)
+    return path
+
+
+OPEN_GRACE = 2.0
+"""Seconds an interrupted open of the recording file is given to end, so that the file it
+creates exists when the write removes it."""
+
+
+def _write(result, path, campaign, vertical_exaggeration, interrupt):
+    """The body of :func:`write_recording`, inside its deferral of interrupts: every
+    ``step()`` is a point where a Ctrl-C or SIGTERM that came stops the write."""
+    step = interrupt.check
     tmp = atomic.temp_path(path)
     summary = result.summary(recording=str(path))
     summary_text = json.dumps(summary, indent=2)
@@ -399,12 +413,14 @@ def write_recording(result, path, campaign=None, *, vertical_exaggeration=1.0) -
     rec = rr.RecordingStream(APPLICATION_ID, recording_id=uuid.uuid4())
     try:
         atomic.bounded(lambda: rec.save(tmp, default_blueprint=bp), tmp, "open",
-                       atomic.open_timeout())
+                       atomic.open_timeout(), poll=step, grace=OPEN_GRACE)
+        step()
         slugs = run_slugs(result)
         extent = mission_extent(result)
         size = scene_size(extent)
         scales = scene.arrow_scales(result, size)
         _log_static(rec, result, slugs, summary_text, extent, scales, vertical_exaggeration)
+        step()
         alpha = has_alpha(result)
         for j, (run, s, cols) in enumerate(zip(result.runs, slugs, hop_colours(result),
                                                 strict=True)):
@@ -413,18 +429,23 @@ def write_recording(result, path, campaign=None, *, vertical_exaggeration=1.0) -
                              None) if j else None
                 scene.log_hop_geometry(rec, run, s, h, colour, size, under)
                 _log_hop_series(rec, run, s, h, colour, alpha)
+                step()
             if run.hops:
                 scene.log_robot(rec, run, s, size, scales)
             _log_events(rec, run, s)
+            step()
         for base, _, entries in charts.candidate_groups(result):
             charts.log_candidates(rec, base, entries)
+            step()
         _log_hop_figures(rec, result, slugs, summary["hops"])
+        step()
         if campaign is not None:
             _log_campaign(rec, campaign, campaign.summary(recording=str(path)), size)
-        atomic.bounded(rec.disconnect, tmp, "finish")
+            step()
+        atomic.bounded(rec.disconnect, tmp, "finish", poll=step)
+        step()
         atomic.check_complete(tmp)
-        os.replace(tmp, path)
+        atomic.commit(tmp, path, interrupt)
     except BaseException as exc:
         atomic.discard(rec, tmp, getattr(exc, "stalled", False))
         raise
-    return path

@@ -524,3 +524,154 @@ def test_concurrent_plans_to_one_output_leave_one_complete_recording(tmp_path):
 
     RrdReader(tmp_path / "same.rrd").store()  # footer and manifest: a complete file
     assert temp_files(tmp_path) == []
+
+
+# ------------------------------------------------- signals at every instant of a write (fault 8)
+
+def long_mission(folder, hops=60):
+    """A flat mission of ``hops`` short hops at a fixed γ_f: planned in a second or two, it
+    writes a recording of several megabytes, whose write takes about a second."""
+    p = Path(folder) / "long.yaml"
+    wps = ", ".join(f"[{10 * i}, {5 * (i % 2)}]" for i in range(hops + 1))
+    p.write_text(FLAT.format(name="long", gf=-70).replace("[[0, 0], [30, 0], [55, 10]]",
+                                                          f"[{wps}]"))
+    return p
+
+
+def _await_write(folder, child):
+    """Wait until the child's temporary recording exists (the output checks' probe files,
+    gone at once, are not it); False if the child ended first."""
+    while os.waitpid(child, os.WNOHANG) == (0, 0):
+        if temp_files(folder):
+            time.sleep(0.002)
+            if temp_files(folder):
+                return True
+        time.sleep(0.0005)
+    return False
+
+
+def _attack(mission_file, folder, instants):
+    """Run ``hopmission plan MISSION -o out.rrd`` over an existing ``out.rrd`` once per
+    instant and signal it then; print one JSON line per run.
+
+    The mission is planned once, here; every run is a child forked from this process whose
+    ``plan`` takes that plan and writes the recording through the command line. An instant
+    is ``[signal name, when]``: ``when`` a fraction of the write's duration after the
+    temporary recording appeared (measured first, by runs without a signal: the first line,
+    ``{"write_s": ...}``), or ``"rename"``: as soon as ``out.rrd`` is replaced."""
+    import hopmission.planner.record  # noqa: F401 -- imported once, not by every child
+    from hopmission.planner import run as run_module
+    from hopmission.planner.mission import load_mission
+
+    signal.signal(signal.SIGINT, signal.default_int_handler)  # as at a terminal
+
+    result = run_module.run_mission(load_mission(mission_file))
+    run_module.run_mission = lambda *a, **k: result
+    out = Path(folder) / "out.rrd"
+    old = b"the previous recording"
+
+    def child():
+        pid = os.fork()
+        if pid == 0:  # the command line, as `hopmission plan` runs it
+            code = 99
+            try:
+                os.dup2(os.open(os.devnull, os.O_WRONLY), 1)
+                os.dup2(os.open(Path(folder) / "stderr", os.O_WRONLY | os.O_CREAT | os.O_TRUNC,
+                                0o600), 2)
+                code = cli.main(["plan", str(mission_file), "-q", "-o", str(out)])
+            finally:
+                os._exit(code)
+        return pid
+
+    writes = []
+    for _ in range(2):  # the write's duration: the shorter of two runs without a signal
+        out.write_bytes(old)
+        ino = os.stat(out).st_ino
+        pid = child()
+        _await_write(folder, pid)
+        t0 = time.monotonic()
+        while os.stat(out).st_ino == ino:
+            time.sleep(0.0005)
+        writes.append(time.monotonic() - t0)
+        os.waitpid(pid, 0)
+    write = min(writes)
+    print(json.dumps({"write_s": write}), flush=True)
+    for name, when in instants:
+        out.write_bytes(old)
+        ino = os.stat(out).st_ino
+        pid = child()
+        assert _await_write(folder, pid), "the child ended before it wrote"
+        if when == "rename":
+            while os.stat(out).st_ino == ino and os.waitpid(pid, os.WNOHANG) == (0, 0):
+                time.sleep(0.0002)
+        else:
+            time.sleep(when * write)
+        renamed_before = os.stat(out).st_ino != ino
+        os.kill(pid, getattr(signal, name))
+        renamed_after = os.stat(out).st_ino != ino
+        _, status = os.waitpid(pid, 0)
+        data = out.read_bytes()
+        print(json.dumps({
+            "signal": name, "when": when, "code": os.waitstatus_to_exitcode(status),
+            "renamed_before": renamed_before, "renamed_after": renamed_after,
+            "old_kept": data == old, "new_complete": data != old and _complete(out),
+            "temp_files": temp_files(folder),
+            "stderr": (Path(folder) / "stderr").read_text()}), flush=True)
+
+
+def _complete(path):
+    from rerun.chunk import RrdReader
+
+    try:
+        RrdReader(path).store()
+        return read_summary(path)["mission"] == "long"
+    except Exception:  # noqa: BLE001 - anything unreadable is not complete
+        return False
+
+
+SLOW_PANDAS = """\
+import time
+time.sleep(0.25)
+raise ImportError("pandas is not installed")
+"""
+"""A pandas that takes as long to import as a real one, and then is absent: Arrow imports pandas
+lazily on its first conversion of Python values (the write's first) and drops whatever that
+import raises -- a Ctrl-C's KeyboardInterrupt among it."""
+
+
+@pytest.mark.slow
+def test_a_signal_at_any_instant_of_the_write_stops_it_before_the_rename_only(tmp_path):
+    # SIGINT and SIGTERM in turn at 18 instants spread over the write of a recording of some
+    # megabytes over an existing one, and twice as soon as it is renamed: every time either
+    # the run stopped (130 / 143, the old file as it was, no temporary file), or -- only
+    # when the signal came after the rename -- it completed (0, the new recording)
+    lib = tmp_path / "lib"
+    lib.mkdir()
+    (lib / "pandas.py").write_text(SLOW_PANDAS)
+    m = long_mission(tmp_path)
+    instants = [[("SIGINT", "SIGTERM")[k % 2], k / 18] for k in range(18)]  # over the write
+    instants += [["SIGINT", "rename"], ["SIGTERM", "rename"]]
+    p = subprocess.run([sys.executable, __file__, str(m), str(tmp_path), json.dumps(instants)],
+                       capture_output=True, text=True, timeout=300,
+                       env=dict(os.environ, OPENBLAS_NUM_THREADS="1", RUST_LOG="off",
+                                PYTHONPATH=os.pathsep.join([str(lib), *sys.path])))
+    assert p.returncode == 0, p.stderr
+    write, *runs = [json.loads(line) for line in p.stdout.splitlines()]
+    assert write["write_s"] > 0.2, write  # long enough to be hit at 18 instants
+    assert len(runs) == 20
+    code = {"SIGINT": 130, "SIGTERM": 143}
+    word = {"SIGINT": "interrupted", "SIGTERM": "terminated"}
+    for r in runs:
+        assert r["temp_files"] == [], r
+        if r["code"] == code[r["signal"]]:
+            assert r["old_kept"] and not r["renamed_before"], r
+            one_line(r["stderr"], word[r["signal"]])
+        else:  # completed: only a signal that came after the rename may find it so
+            assert r["code"] == 0 and r["new_complete"] and r["renamed_after"], r
+    stopped = [r for r in runs if r["code"] != 0]
+    assert len(stopped) >= 12, runs  # most instants are before the rename
+    assert all(r["code"] == 0 for r in runs if r["when"] == "rename"), runs
+
+
+if __name__ == "__main__":  # the helper process of the test above
+    _attack(Path(sys.argv[1]), Path(sys.argv[2]), json.loads(sys.argv[3]))
