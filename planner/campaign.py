@@ -53,7 +53,6 @@ from __future__ import annotations
 
 import dataclasses
 import os
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -87,7 +86,8 @@ from .results import (
 )
 from .robust import map_raise
 from .run import run_mission
-from .workers import die_with, stop_pool
+from .timeouts import Stalled, call_with_timeout
+from .workers import die_with, process_pool, stop_pool
 
 __all__ = [
     "CHUNK",
@@ -732,8 +732,8 @@ def run_campaign(mission: Mission, runs, seed=None, workers=None, scheduler=None
     else:
         from concurrent.futures import as_completed
 
-        ex = ProcessPoolExecutor(max_workers=min(workers, len(chunks)), initializer=_init_worker,
-                                 initargs=(kit, os.getpid()))
+        ex = process_pool(min(workers, len(chunks)), initializer=_init_worker,
+                          initargs=(kit, os.getpid()))
         try:
             futs = {ex.submit(_fly_chunk_pooled, r, s): i for i, (r, s) in enumerate(chunks)}
             for f in as_completed(futs):
@@ -784,34 +784,22 @@ def connect_scheduler(address, timeout=None):
         ``--scheduler: ...``: Dask missing, the scheduler refused, silent, or not a Dask
         scheduler.
     """
-    import threading
-
     try:
         from distributed import Client
     except ImportError:
         raise MissionError("--scheduler: Dask is not installed (the extra hopmission[cluster]): "
                            "pip install 'dask[distributed]'") from None
     timeout = CONNECT_TIMEOUT if timeout is None else float(timeout)
-    box = {}
-
-    def go():
-        try:
-            box["client"] = Client(address, timeout=f"{timeout:g}s")
-        except BaseException as exc:  # noqa: BLE001 - handed to the calling thread
-            box["exc"] = exc
-
-    th = threading.Thread(target=go, name="hopmission-dask-connect", daemon=True)
-    th.start()
-    th.join(timeout + 2.0)
-    if th.is_alive():
+    try:
+        return call_with_timeout(lambda: Client(address, timeout=f"{timeout:g}s"),
+                                 timeout + 2.0, name="dask-connect")
+    except Stalled:
         raise MissionError(f"--scheduler: no answer from the Dask scheduler at {address} "
-                           f"within {timeout:g} s")
-    if "exc" in box:
-        exc = box["exc"]
+                           f"within {timeout:g} s") from None
+    except Exception as exc:  # noqa: BLE001 - whatever Dask raised: it is not reachable
         why = " ".join(str(exc).split())[:200] or type(exc).__name__
         raise MissionError(f"--scheduler: cannot reach the Dask scheduler at {address}: "
                            f"{why}") from None
-    return box["client"]
 
 
 def replay_run(mission: Mission, seed, nominal=None):

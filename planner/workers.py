@@ -14,7 +14,8 @@ the missions given to :func:`using` (nothing is pickled for them); a mission not
 travels with its task.
 
 This module also keeps the process-pool plumbing shared with campaigns: workers that die with
-the process that started them (:func:`die_with`) and a pool stopped at once (:func:`stop_pool`).
+the process that started them (:func:`die_with`) and a pool stopped at once (:func:`process_pool`,
+:func:`stop_pool`).
 """
 
 from __future__ import annotations
@@ -23,9 +24,13 @@ import contextlib
 import multiprocessing
 import os
 import sys
+import weakref
 from concurrent.futures import ProcessPoolExecutor
 
-__all__ = ["Workers", "using", "active", "default_workers", "die_with", "stop_pool"]
+from .timeouts import Stalled, call_with_timeout
+
+__all__ = ["Workers", "using", "active", "default_workers", "die_with", "process_pool",
+           "stop_pool"]
 
 _ACTIVE = None
 """The :class:`Workers` of the running :func:`using` block, or None."""
@@ -80,9 +85,8 @@ class Workers:
         if self._pool is None:
             methods = multiprocessing.get_all_start_methods()
             ctx = multiprocessing.get_context("fork" if "fork" in methods else None)
-            self._pool = ProcessPoolExecutor(max_workers=self.n - 1, mp_context=ctx,
-                                             initializer=_init,
-                                             initargs=(self.missions, os.getpid()))
+            self._pool = process_pool(self.n - 1, mp_context=ctx, initializer=_init,
+                                      initargs=(self.missions, os.getpid()))
         return self._pool
 
     def _ref(self, mission):
@@ -199,24 +203,49 @@ def die_with(parent):
     threading.Thread(target=watch, name="hopmission-parent-watch", daemon=True).start()
 
 
-def stop_pool(ex):
-    """Stop a process pool now: cancel what waits, kill the workers (a task cannot be
-    interrupted any other way) and do not wait for them."""
-    procs = list((getattr(ex, "_processes", None) or {}).values())
-    ex.shutdown(wait=False, cancel_futures=True)
-    for p in procs:
-        try:
-            p.kill()
-        except (OSError, ValueError, AttributeError):
-            pass
-    for p in procs:
-        try:
-            p.join(2.0)
-        except (OSError, ValueError, AssertionError):
-            pass
-    manager = getattr(ex, "_executor_manager_thread", None)
-    if manager is not None:  # let it close its wakeup pipe; the exit hook must not write to it
-        manager.join(2.0)
-        import concurrent.futures.process as cfp
+def process_pool(max_workers, *, initializer=None, initargs=(), mp_context=None):
+    """A :class:`~concurrent.futures.ProcessPoolExecutor` that :func:`stop_pool` can stop at
+    once: it notes the child processes that exist before it, so that the ones started after
+    (its workers) are known without reading the executor's internals.
 
-        getattr(cfp, "_threads_wakeups", {}).pop(manager, None)
+    Parameters
+    ----------
+    max_workers : int
+        Worker processes.
+    initializer, initargs, mp_context
+        As :class:`~concurrent.futures.ProcessPoolExecutor`.
+    """
+    earlier = {p.pid for p in multiprocessing.active_children()}
+    ex = ProcessPoolExecutor(max_workers=max_workers, mp_context=mp_context,
+                             initializer=initializer, initargs=initargs)
+    _EARLIER_CHILDREN[ex] = earlier
+    return ex
+
+
+_EARLIER_CHILDREN = weakref.WeakKeyDictionary()
+"""``{pool of process_pool: pids of this process's children from before it}``."""
+
+STOP_TIMEOUT = 5.0
+"""Seconds :func:`stop_pool` waits for a pool's manager to wind up once its workers are
+killed."""
+
+
+def stop_pool(ex):
+    """Stop a process pool now: cancel what waits, kill its workers (a task cannot be
+    interrupted any other way) and let the pool wind up, for at most :data:`STOP_TIMEOUT` s.
+
+    The workers are this process's children (:func:`multiprocessing.active_children`)
+    started since :func:`process_pool` made the pool (all of them, for another pool); the
+    pool's manager thread is joined through :meth:`~concurrent.futures.Executor.shutdown`,
+    so that the interpreter's exit hook finds it finished."""
+    earlier = _EARLIER_CHILDREN.pop(ex, set())
+    procs = [p for p in multiprocessing.active_children() if p.pid not in earlier]
+    for p in procs:
+        with contextlib.suppress(OSError, ValueError):
+            p.kill()
+    with contextlib.suppress(Stalled):
+        call_with_timeout(lambda: ex.shutdown(wait=True, cancel_futures=True), STOP_TIMEOUT,
+                          name="pool-stop")
+    for p in procs:
+        with contextlib.suppress(OSError, ValueError, AssertionError):
+            p.join(2.0)
