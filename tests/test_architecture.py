@@ -7,7 +7,8 @@ functions alike; from them the import graph, and the rules:
 * no cycle among hopmission modules (``networkx.simple_cycles``);
 * no name starting with ``_`` imported from another hopmission module;
 * ``hopmission.guidance`` (pure numerics) never imports ``hopmission.planner``;
-* Rerun is imported only where recordings are written and read;
+* Rerun is imported only where recordings are written and read, and nothing private of
+  Rerun (a name starting with ``_``) is touched outside its adapter;
 * the entry points (the CLI, the pytest plugin) are imported by no module, and the plugin
   loads no numerics until a mission item runs.
 """
@@ -32,6 +33,9 @@ RERUN_MODULES = {"hopmission.planner.inspect", "hopmission.planner.record.adapte
                  "hopmission.planner.record.atomic", "hopmission.planner.record.layout",
                  "hopmission.planner.record.charts", "hopmission.planner.record.legend",
                  "hopmission.planner.record.scene", "hopmission.planner.record.write"}
+
+#: The only module that may touch anything private of Rerun (its ``_``-names).
+RERUN_ADAPTER = "hopmission.planner.record.adapter"
 
 def _modules():
     """``{module name: source path}`` of every module of the installed packages."""
@@ -159,3 +163,50 @@ def test_the_pytest_plugin_loads_no_numerics():
             "if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
+
+
+def _rerun_private_uses(tree):
+    """``[(line, dotted name)]`` of the private Rerun names a module's AST touches: a name
+    starting with ``_`` imported from rerun, or an attribute starting with ``_`` anywhere on a
+    chain rooted at a name bound to rerun (``rr._x``, ``rr.components.Batch._ARROW_DATATYPE``,
+    ``Batch._x`` after ``from rerun.components import Batch``)."""
+    bound, out = set(), []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            for a in node.names:
+                if a.name == "rerun" or a.name.startswith("rerun."):
+                    bound.add(a.asname or a.name.split(".")[0])
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module and (
+                node.module == "rerun" or node.module.startswith("rerun.")):
+            for a in node.names:
+                bound.add(a.asname or a.name)
+                if _private(a.name):
+                    out.append((node.lineno, f"{node.module}.{a.name}"))
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Attribute):
+            chain, base = [], node
+            while isinstance(base, ast.Attribute):
+                chain.append(base.attr)
+                base = base.value
+            if isinstance(base, ast.Name) and base.id in bound and any(
+                    _private(a) for a in chain):
+                out.append((node.lineno, ".".join([base.id, *reversed(chain)])))
+    return sorted(set(out))
+
+
+@pytest.mark.parametrize("module", sorted(MODULES))
+def test_only_the_rerun_adapter_touches_private_rerun_names(module):
+    tree = ast.parse(MODULES[module].read_text(encoding="utf-8"))
+    uses = _rerun_private_uses(tree)
+    assert module == RERUN_ADAPTER or uses == [], uses
+
+
+def test_the_private_rerun_check_sees_what_it_must():
+    # the check itself: each form is found, public names and other modules' names are not
+    src = ("import rerun as rr\nimport numpy as np\nfrom rerun.components import Batch\n"
+           "from rerun import _hidden\n"
+           "a = rr.components.LineStrip2DBatch._ARROW_DATATYPE\nb = rr._bindings\n"
+           "c = Batch._ARROW_DATATYPE\nd = rr.Points3D\ne = np._core\n")
+    assert [n for _, n in _rerun_private_uses(ast.parse(src))] == [
+        "rerun._hidden", "rr.components.LineStrip2DBatch._ARROW_DATATYPE", "rr._bindings",
+        "Batch._ARROW_DATATYPE"]

@@ -44,7 +44,12 @@ def arrow_colours(*cs):
     return _packed(*(c if isinstance(c, int) else packed_rgba(c) for c in cs))
 
 
-_TENSOR_TYPE = TensorDataBatch._ARROW_DATATYPE
+def _stored(batch):
+    """The arrow array Rerun stores for a component batch: its public conversion."""
+    return batch.as_arrow_array()
+
+
+_TENSOR_TYPE = _stored(TensorDataBatch(np.zeros(1))).type
 _TENSOR_BUFFER_TYPE = _TENSOR_TYPE.field("buffer").type
 _F64 = [f.name for f in _TENSOR_BUFFER_TYPE].index("F64")
 _TENSOR_EMPTY_CHILDREN = [pa.array([], type=f.type) for f in _TENSOR_BUFFER_TYPE]
@@ -53,14 +58,7 @@ _TENSOR_F64_TYPE_ID = pa.array([_TENSOR_BUFFER_TYPE.type_codes[_F64]], type=pa.i
 _TENSOR_OFFSET_0 = pa.array([0], type=pa.int32()).buffers()[1]
 
 
-def tensor_array(values):
-    """A 1-D float64 ``TensorData`` arrow array (one tensor), built directly.
-
-    It is exactly what ``rr.components.TensorDataBatch(values)`` gives (the tests compare
-    them), in ~20 µs instead of ~0.5 ms: rerun's generic conversion goes through a dense-union
-    builder, three casts and an import per call, and bar charts (two tensors each) were most
-    of the time spent writing a recording.
-    """
+def _fast_tensor(values):
     v = np.ascontiguousarray(values, dtype=np.float64).ravel()
     children = list(_TENSOR_EMPTY_CHILDREN)
     children[_F64] = pa.ListArray.from_arrays(
@@ -74,19 +72,59 @@ def tensor_array(values):
     return pa.StructArray.from_arrays([shape, _TENSOR_NO_NAMES, buffer], fields=list(_TENSOR_TYPE))
 
 
-_STRIP2D_TYPE = rr.components.LineStrip2DBatch._ARROW_DATATYPE
+def _slow_tensor(values):
+    return _stored(TensorDataBatch(np.ascontiguousarray(values, dtype=np.float64).ravel()))
 
 
-def strips2d(strips):
-    """2-D line strips as the arrow array rerun stores (``list<fixed_size_list<f32, 2>>``),
-    built at once: rerun's own conversion goes strip by strip, and a chart has dozens (the
-    tests compare the two)."""
+def tensor_array(values):
+    """A 1-D float64 ``TensorData`` arrow array (one tensor), built directly.
+
+    It is exactly what ``rr.components.TensorDataBatch(values)`` gives (checked on import,
+    else that conversion is used; the tests compare them too), in ~20 µs instead of ~0.5 ms:
+    Rerun's generic conversion goes through a dense-union builder, three casts and an import
+    per call, and bar charts (two tensors each) were most of the time spent writing a
+    recording.
+    """
+    return _tensor_builder(values)
+
+
+_STRIP2D_TYPE = _stored(rr.components.LineStrip2DBatch([[[0.0, 0.0], [1.0, 1.0]]])).type
+
+
+def _fast_strips2d(strips):
     lens = [len(p) for p in strips]
     flat = pa.array(np.concatenate([np.asarray(p, np.float32).reshape(-1, 2) for p in strips])
                     .ravel() if strips else np.zeros(0, np.float32), type=pa.float32())
     inner = pa.FixedSizeListArray.from_arrays(flat, type=_STRIP2D_TYPE.value_type)
     return pa.ListArray.from_arrays(pa.array(np.r_[0, np.cumsum(lens)].astype(np.int32)), inner,
                                     type=_STRIP2D_TYPE)
+
+
+def _slow_strips2d(strips):
+    return _stored(rr.components.LineStrip2DBatch([np.asarray(p, np.float32) for p in strips]))
+
+
+def strips2d(strips):
+    """2-D line strips as the arrow array Rerun stores (``list<fixed_size_list<f32, 2>>``),
+    built at once (checked on import against Rerun's own conversion, else that is used): that
+    conversion goes strip by strip, and a chart has dozens (the tests compare the two)."""
+    return _strips2d_builder(strips)
+
+
+def _checked(fast, slow, probe):
+    """``fast`` where it builds what ``slow`` (Rerun's conversion) does for ``probe``, else
+    ``slow``: a Rerun that stores a component differently gets its own conversion."""
+    try:
+        if fast(probe).equals(slow(probe)):
+            return fast
+    except Exception:  # noqa: BLE001 - another layout: the generic conversion is right
+        pass
+    return slow
+
+
+_tensor_builder = _checked(_fast_tensor, _slow_tensor, np.array([0.5, -2.0, 3.25]))
+_strips2d_builder = _checked(_fast_strips2d, _slow_strips2d,
+                             [np.array([[0.0, 1.0], [2.0, 3.5]]), np.array([[4.0, 5.0]] * 3)])
 
 
 def bar_chart(values, abscissa, widths, colour):

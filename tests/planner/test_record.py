@@ -11,6 +11,7 @@ import uuid
 from pathlib import Path
 
 import numpy as np
+import pyarrow as pa
 import pytest
 import rerun as rr
 from rerun.chunk import RrdReader
@@ -850,6 +851,15 @@ def test_fast_strips2d_is_what_rerun_builds():
     strips = [np.array([[0.0, 1.0], [2.0, -3.5]]), np.array([[1.0, 1.0], [2.0, 2.0], [4.0, 0.5]])]
     ref = rr.components.LineStrip2DBatch(strips).as_arrow_array()
     assert adapter.strips2d(strips).equals(ref)
+
+
+def test_fast_builders_give_way_to_rerun_where_they_differ():
+    # on this Rerun the direct builders are used; one that builds something else is not
+    assert adapter._tensor_builder is adapter._fast_tensor
+    assert adapter._strips2d_builder is adapter._fast_strips2d
+    fast, slow = (lambda p: pa.array([1])), (lambda p: pa.array([2]))
+    assert adapter._checked(fast, slow, None) is slow
+    assert adapter._checked(lambda p: 1 / 0, slow, None) is slow
 
 
 def test_apart_keeps_the_pieces_of_a_path_away_from_another():
