@@ -30,6 +30,10 @@ def test_wheel_holds_only_the_hopmission_package(wheel):
     for sub in ("guidance/flight.py", "planner/cli.py", "bundled.py", "examples/__init__.py",
                 "examples/data/lunar-site.npy", "examples/data/lunar-restitution.npy"):
         assert f"hopmission/{sub}" in names
+    # every module of the source folders, in subpackages too (pyproject's package list)
+    for folder in ("guidance", "planner"):
+        for f in sorted((ROOT / folder).rglob("*.py")):
+            assert f"hopmission/{f.relative_to(ROOT).as_posix()}" in names, f
     assert sorted(n.removeprefix("hopmission/examples/") for n in names
                   if n.startswith("hopmission/examples/") and n.endswith(".yaml")) == MISSIONS
     meta = zipfile.ZipFile(wheel).read(f"{wheel.name.split('-py3')[0]}.dist-info/METADATA")
