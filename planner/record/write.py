@@ -355,13 +355,20 @@ def _log_campaign(rec, campaign, summary, size):
 def write_recording(result, path, campaign=None, *, vertical_exaggeration=1.0) -> Path:
     """Write the recording of a mission run to ``path`` (.rrd), atomically.
 
-    The data go to a temporary file in the same folder (:func:`temp_path`), the stream is
-    disconnected (which writes the RRD footer), the file is synced and read back (its footer
-    and manifest), and renamed onto ``path``: ``path`` appears only complete. Rerun only logs
-    its I/O errors, so a short write is found by that check, a stalled one by the time bounds
-    :data:`OPEN_TIMEOUT` and :data:`WRITE_TIMEOUT`, and either is raised as :class:`OSError`
-    (``ENOSPC``, ``EFBIG``...). On any exception the temporary file is removed and an existing
-    ``path`` is left as it was.
+    The data go to a temporary file in the same folder (:func:`.atomic.temp_path`), the stream
+    is disconnected (which writes the RRD footer), the file is synced and read back (its
+    footer and manifest), and renamed onto ``path``: ``path`` appears only complete. Rerun only
+    logs its I/O errors, so a short write is found by that check, a stalled one by the time
+    bounds :data:`.atomic.OPEN_TIMEOUT` and :data:`.atomic.WRITE_TIMEOUT`, and either is raised
+    as :class:`OSError` (``ENOSPC``, ``EFBIG``...). On any exception the temporary file is
+    removed and an existing ``path`` is left as it was.
+
+    A Ctrl-C (SIGINT) or SIGTERM stops the write at every instant before the rename: the
+    handlers only note it while the file is written, and it is acted on between the steps,
+    while Rerun's open and finish are waited for, and just before the rename
+    (:mod:`hopmission.planner.interrupts`), so third-party code cannot swallow it. One that
+    comes during or after the rename finds the recording in place and is acted on when the
+    function returns (or by the caller's enclosing deferral).
 
     Parameters
     ----------
