@@ -90,7 +90,8 @@ def _viewing_side(result):
 
 
 def eye_position(result, vertical_exaggeration=1.0):
-    """``(position, look target)`` of :func:`eye_controls` (view coordinates: heights stretched)."""
+    """``(position, look target)`` of the initial camera (:func:`.layout.eye_controls`), in
+    view coordinates (heights stretched)."""
     P = traverse_points(result) * [1.0, 1.0, vertical_exaggeration]
     lo, hi = P.min(axis=0), P.max(axis=0)
     c = 0.5 * (lo + hi)

@@ -212,7 +212,7 @@ def _log_search_map(rec, path, h):
 
 
 def _log_error_scale(rec, path, lo, hi, kind, n=24):
-    """The colour scale of :func:`error_colours` under a chart's x axis: a bar from ``lo``
+    """The colour scale of :func:`.common.error_colours` under a chart's x axis: a bar from ``lo``
     to ``hi`` (m, log scale) with its ends and what it measures written under it (the view's
     bounds leave room: :func:`chart_bounds` with ``colour_bar``)."""
     e = np.geomspace(lo, hi, n + 1)
@@ -294,7 +294,7 @@ def log_candidates(rec, base, entries):
 
 def scatter_frame(campaign, k):
     """``(centre, half width)`` of hop ``k``'s scatter view (m, relative to the waypoint, y
-    flipped as in :func:`_log_campaign`): its settle and landing clouds and its waypoint."""
+    flipped as in :func:`.write._log_campaign`): its settle and landing clouds and its waypoint."""
     d = campaign.table.data
     target = np.asarray(campaign.nominal.hops[k].target, float)[:2]
     P = np.concatenate([d["settle"][:, k, :2], d["landing"][:, k, :2], target[None, :]])

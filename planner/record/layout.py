@@ -24,7 +24,7 @@ every hop are in the recording (``/candidates/<run>/hop_<k>``) whatever the layo
 def eye_controls(result, vertical_exaggeration=1.0):
     """Camera: from the side of the overall direction of travel, 35° above, looking at the
     middle of what was flown (so the arcs are seen across, not end on), as close as lets the
-    whole traverse span :data:`CAMERA_FILL` of the view."""
+    whole traverse span :data:`.camera.CAMERA_FILL` of the view."""
     position, target = eye_position(result, vertical_exaggeration)
     return rrb.EyeControls3D(position=position, look_target=target, eye_up=[0.0, 0.0, 1.0])
 
