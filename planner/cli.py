@@ -681,12 +681,12 @@ def _campaign(args, loaded, label, tail=None):
         raise _Fail(2, f"{exc}") from None
     if label is not None:
         c.meta["variant"] = label
-    if out is not None:
-        out = _output(args, out.name, args.mission)
+    target = None if out is None else _output(args, out.name, args.mission)
     with contextlib.ExitStack() as here:
         (here if tail is None else tail).enter_context(deferred(deliver=tail is None))
-        if out is not None:
-            _write(c.nominal, out, campaign=c, vertical_exaggeration=args.vertical_exaggeration)
+        if target is not None:
+            _write(c.nominal, target, campaign=c,
+                   vertical_exaggeration=args.vertical_exaggeration)
         summary = c.summary(recording=None if out is None else str(out), rows=args.rows)
         if not args.json:
             replay = shlex.quote(args.mission) + ("" if label is None
