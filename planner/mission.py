@@ -43,17 +43,14 @@ from __future__ import annotations
 
 import hashlib
 import math
-import re
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass, field, make_dataclass
 from functools import cached_property
 from pathlib import Path
 from types import MappingProxyType
-from typing import Any, NoReturn
 
 import numpy as np
 import yaml
-from yaml.constructor import SafeConstructor
 from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
 
 from hopmission.guidance.flight import TIME_TO_GO_MODES
@@ -70,18 +67,47 @@ from .body import Body
 from .bounce import MODELS as BOUNCE_MODELS
 from .bounce import BounceSettings
 from .contact import TANGENTIAL_RESTITUTION
-from .errors import FieldError, MissionError
+from .errors import MissionError
 from .expect import THRESHOLDS
-from .terrain import Terrain
-from .terrain.loaders import MAX_GRID_ELEMENTS
-from .terrain.raster import (
-    decimated,
-    grid_span,
-    is_raster,
-    open_header,
-    read_resampled,
-    read_window,
-)
+from .fields import COORD as _COORD
+from .fields import DEG as _DEG
+from .fields import MAP as _MAP
+from .fields import MAX_COORD
+from .fields import MERGE as _MERGE
+from .fields import PLAIN_TAGS as _PLAIN_TAGS
+from .fields import SEQ as _SEQ
+from .fields import TAG as _T
+from .fields import Ctx as _Ctx
+from .fields import Key as _Key
+from .fields import Section as _Section
+from .fields import angle_deg as _angle_deg
+from .fields import boolean as _bool
+from .fields import choice as _choice
+from .fields import deg as _deg
+from .fields import deg_pair as _deg_pair
+from .fields import describe as _describe
+from .fields import fmt as _fmt
+from .fields import int_in as _int
+from .fields import integer as _integer
+from .fields import is_null as _is_null
+from .fields import lookup_line as _lookup_line
+from .fields import mapping as _mapping
+from .fields import node_line as _line
+from .fields import num as _num
+from .fields import number as _number
+from .fields import one_line as _one_line
+from .fields import one_of as _one_of
+from .fields import replaced as _replaced
+from .fields import sequence as _sequence
+from .fields import string as _string
+from .fields import sub as _sub
+from .fields import value_of as _value
+from .fields import vector as _vector
+from .fields import with_schema as _schema
+from .fields import word_or_deg as _word_or_deg
+from .fields import word_or_num as _word_or_num
+from .terrain import KINDS, Terrain
+from .terrain.heightmap import CELL_SIZE_RANGE, MAX_MAP_COORD, Z_SCALE_RANGE
 
 __all__ = [
     "BOUNCE_MODEL_CHOICES",
@@ -126,20 +152,10 @@ Z_TOLERANCE = 1e-3
 GRAVITY_RANGE = (1e-3, 100.0)
 #: Range of ``gravity.earth_fraction`` (the same span in units of :data:`EARTH_GRAVITY`).
 EARTH_FRACTION_RANGE = (1e-4, 10.0)
-#: Largest |coordinate| of any position, station, height or width in a mission (m).
-MAX_COORD = 1e6
 #: Largest speed in a mission (m/s): launch speeds, the speed limit, the stop speed.
 MAX_SPEED = 1e3
 #: Largest lateral acceleration of the thruster (m/s²).
 MAX_ACCEL = 1e3
-#: Range of a heightmap's ``cell_size`` (m).
-CELL_SIZE_RANGE = (1e-3, 1e4)
-#: Range of a heightmap's ``z_scale``.
-Z_SCALE_RANGE = (1e-6, 1e3)
-
-_COORD = {"lo": -MAX_COORD, "hi": MAX_COORD}
-
-_DEG = math.pi / 180.0
 
 
 # --------------------------------------------------------------------------------------------
@@ -596,13 +612,6 @@ def parse_mission(text: str, source: str = "<string>", base_dir=None) -> Mission
 # YAML → node graph, with limits
 # --------------------------------------------------------------------------------------------
 
-_T = "tag:yaml.org,2002:"
-_STR, _INT, _FLOAT, _BOOL, _NULL = (_T + t for t in ("str", "int", "float", "bool", "null"))
-_SEQ, _MAP, _MERGE = _T + "seq", _T + "map", _T + "merge"
-_PLAIN_TAGS = {_STR, _INT, _FLOAT, _BOOL, _NULL}
-# YAML 1.1 reads 1e3 (no dot) as a string; accept it as a float when unquoted.
-_EXP_FLOAT = re.compile(r"[-+]?(?:\d[\d_]*\.?[\d_]*|\.\d[\d_]*)[eE][-+]?\d+")
-
 
 class _TooDeep(Exception):
     def __init__(self, line):
@@ -765,287 +774,6 @@ def _children(node: Node):
 
 
 # --------------------------------------------------------------------------------------------
-# Validation context and small helpers
-# --------------------------------------------------------------------------------------------
-
-
-def _one_line(text: str) -> str:
-    return " ".join(str(text).split())
-
-
-def _line(node: Node) -> int:
-    return node.start_mark.line + 1
-
-
-def _lookup_line(line_of: Mapping[str, int], path: str, default: int) -> int:
-    """Line of ``path`` or of its longest known parent."""
-    while path:
-        if path in line_of:
-            return line_of[path]
-        cut = max(path.rfind("."), path.rfind("["))
-        if cut <= 0:
-            break
-        path = path[:cut]
-    return line_of.get(path, default)
-
-
-def _fmt(x: float) -> str:
-    """Compact number for messages: -90, 0.5, 1e-06."""
-    return format(float(x), "g")
-
-
-class _Ctx:
-    """Where errors go: the source name, a field prefix and the path → line map."""
-
-    def __init__(self, source: str, base_dir: Path, prefix: str = ""):
-        self.source = source
-        self.base_dir = base_dir
-        self.prefix = prefix
-        self.line_of: dict[str, int] = {}
-
-    def fail(self, path: str, line: int, message: str) -> NoReturn:
-        field = f"{self.prefix}{path}".rstrip(".")
-        head = f"{field}: " if field else ""
-        raise MissionError(_one_line(f"{self.source}:{line}: {head}{message}"))
-
-    def note(self, path: str, line: int) -> None:
-        self.line_of[path] = line
-
-
-_CONSTRUCTOR = SafeConstructor()
-
-
-def _scalar(node: ScalarNode) -> Any:
-    """Python value of a plain scalar node (str, int, float, bool, None)."""
-    tag = node.tag
-    if tag == _STR:
-        if node.style is None and _EXP_FLOAT.fullmatch(node.value):
-            return float(node.value.replace("_", ""))
-        return node.value
-    if tag == _INT:
-        return _CONSTRUCTOR.construct_yaml_int(node)
-    if tag == _FLOAT:
-        return _CONSTRUCTOR.construct_yaml_float(node)
-    if tag == _BOOL:
-        return _CONSTRUCTOR.construct_yaml_bool(node)
-    if tag == _NULL:
-        return None
-    raise TypeError(tag)
-
-
-def _describe(node: Node) -> str:
-    """The offending value, as written, for messages."""
-    if isinstance(node, ScalarNode):
-        text = node.value if len(node.value) <= 60 else node.value[:57] + "..."
-        if node.tag == _BOOL:
-            return f"{text} (a boolean)"
-        if node.tag == _NULL:
-            return "null"
-        if node.tag in (_INT, _FLOAT) or (
-            node.tag == _STR and node.style is None and _EXP_FLOAT.fullmatch(node.value)
-        ):
-            return text
-        if node.tag == _STR:
-            return repr(text)
-        return f"{text!r} (tagged {node.tag})"
-    if isinstance(node, SequenceNode):
-        n = len(node.value)
-        return f"a list of {n} item{'s' if n != 1 else ''}"
-    return "a mapping"
-
-
-def _is_null(node: Node | None) -> bool:
-    return node is None or (isinstance(node, ScalarNode) and node.tag == _NULL)
-
-
-def _check_tag(ctx: _Ctx, node: Node, path: str) -> None:
-    ok = {ScalarNode: _PLAIN_TAGS, SequenceNode: {_SEQ}, MappingNode: {_MAP}}[type(node)]
-    if node.tag not in ok:
-        ctx.fail(path, _line(node), f"unsupported YAML tag {node.tag!r}; plain values only")
-
-
-def _mapping(ctx: _Ctx, node: Node, path: str, allowed, required=(), what="a mapping"):
-    """Check a mapping node; return {key: (key_node, value_node)} in file order.
-
-    Unknown, duplicate and non-string keys are errors; required keys must be present and not
-    null. Every key is noted in ``ctx.line_of`` (line of the key for collections, of the value
-    for scalars).
-    """
-    if not isinstance(node, MappingNode):
-        ctx.fail(path, _line(node), f"must be {what}, got {_describe(node)}")
-    _check_tag(ctx, node, path)
-    out: dict[str, tuple[Node, Node]] = {}
-    for knode, vnode in node.value:
-        if not isinstance(knode, ScalarNode) or knode.tag not in (
-            _STR,
-            _INT,
-            _FLOAT,
-            _BOOL,
-            _NULL,
-            _MERGE,
-        ):
-            ctx.fail(path, _line(knode), f"keys must be plain names, got {_describe(knode)}")
-        key = knode.value
-        sub = f"{path}.{key}" if path else key
-        if knode.tag == _MERGE or (knode.style is None and key == "<<"):
-            ctx.fail(
-                sub,
-                _line(knode),
-                "YAML merge keys ('<<') are not supported; use variants or write the keys out",
-            )
-        if key in out:
-            ctx.fail(sub, _line(knode), f"duplicate key (first on line {_line(out[key][0])})")
-        if key not in allowed:
-            ctx.fail(sub, _line(knode), f"unknown key {key!r}; allowed: {', '.join(allowed)}")
-        out[key] = (knode, vnode)
-        ctx.note(sub, _line(vnode) if isinstance(vnode, ScalarNode) else _line(knode))
-    for key in required:
-        if key not in out or _is_null(out[key][1]):
-            sub = f"{path}.{key}" if path else key
-            line = _line(out[key][1]) if key in out else ctx.line_of.get(path, _line(node))
-            ctx.fail(sub, line, f"is required in {path}" if path else "is required")
-    return out
-
-
-def _value(m: dict, key: str) -> Node | None:
-    """The value node of ``key``, or None when absent or null."""
-    if key not in m or _is_null(m[key][1]):
-        return None
-    return m[key][1]
-
-
-def _range_text(lo, hi, lo_open, hi_open) -> str:
-    if lo is not None and hi is not None:
-        return f" in {'(' if lo_open else '['}{_fmt(lo)}, {_fmt(hi)}{')' if hi_open else ']'}"
-    if lo is not None:
-        return f" {'>' if lo_open else '>='} {_fmt(lo)}"
-    if hi is not None:
-        return f" {'<' if hi_open else '<='} {_fmt(hi)}"
-    return ""
-
-
-def _in_range(x, lo, hi, lo_open, hi_open) -> bool:
-    if lo is not None and (x <= lo if lo_open else x < lo):
-        return False
-    return not (hi is not None and (x >= hi if hi_open else x > hi))
-
-
-def _number(ctx, node, path, lo=None, hi=None, lo_open=False, hi_open=False, alt="") -> float:
-    """A finite number (not a boolean) within the given range.
-
-    ``alt`` (e.g. ``"'auto' or "``) is put in front of the description of what is allowed.
-    """
-    what = f"must be {alt}a number{_range_text(lo, hi, lo_open, hi_open)}"
-    if not isinstance(node, ScalarNode):
-        ctx.fail(path, _line(node), f"{what}, got {_describe(node)}")
-    _check_tag(ctx, node, path)
-    try:
-        x = _scalar(node)
-    except (ValueError, OverflowError, TypeError):
-        ctx.fail(path, _line(node), f"{what}, got {_describe(node)} (unreadable number)")
-    if isinstance(x, bool) or not isinstance(x, int | float):
-        ctx.fail(path, _line(node), f"{what}, got {_describe(node)}")
-    try:
-        x = float(x)
-    except OverflowError:
-        ctx.fail(path, _line(node), f"{what}, got {_describe(node)} (too large)")
-    if not math.isfinite(x):
-        ctx.fail(path, _line(node), f"{what}, got {_describe(node)} (not finite)")
-    if not _in_range(x, lo, hi, lo_open, hi_open):
-        ctx.fail(path, _line(node), f"{what}, got {_describe(node)}")
-    return x
-
-
-def _integer(ctx, node, path, lo=None, hi=None) -> int:
-    what = f"must be an integer{_range_text(lo, hi, False, False)}"
-    if not isinstance(node, ScalarNode):
-        ctx.fail(path, _line(node), f"{what}, got {_describe(node)}")
-    _check_tag(ctx, node, path)
-    if node.tag != _INT:
-        ctx.fail(path, _line(node), f"{what}, got {_describe(node)}")
-    try:
-        x = _scalar(node)
-    except (ValueError, OverflowError):
-        ctx.fail(path, _line(node), f"{what}, got {_describe(node)} (unreadable number)")
-    if not _in_range(x, lo, hi, False, False):
-        ctx.fail(path, _line(node), f"{what}, got {_describe(node)}")
-    return int(x)
-
-
-def _string(ctx, node, path, pattern=None, allowed_text="a string") -> str:
-    if (
-        not isinstance(node, ScalarNode)
-        or node.tag != _STR
-        or (node.style is None and _EXP_FLOAT.fullmatch(node.value))
-    ):
-        hint = "; quote it" if isinstance(node, ScalarNode) and node.tag != _NULL else ""
-        ctx.fail(path, _line(node), f"must be {allowed_text}, got {_describe(node)}{hint}")
-    s = node.value
-    if not s.strip():
-        ctx.fail(path, _line(node), f"must be {allowed_text}, got an empty string")
-    if pattern is not None and not re.fullmatch(pattern, s):
-        ctx.fail(path, _line(node), f"must be {allowed_text}, got {_describe(node)}")
-    return s
-
-
-def _word(node: Node) -> str | None:
-    """The text of a plain or quoted word scalar, as written (so ``off`` stays ``off``)."""
-    if isinstance(node, ScalarNode) and node.tag in (_STR, _BOOL):
-        return node.value
-    return None
-
-
-def _choice(ctx, node, path, choices) -> str:
-    word = _word(node)
-    if word not in choices:
-        ctx.fail(path, _line(node), f"must be one of {', '.join(choices)}, got {_describe(node)}")
-    return word
-
-
-def _choice_or_number(ctx, node, path, choices, **rng):
-    """One of the words ``choices``, or a number in the range ``rng`` (see :func:`_number`)."""
-    word = _word(node)
-    if word in choices:
-        return word
-    alt = " or ".join(map(repr, choices)) + " or "
-    if isinstance(node, ScalarNode) and word is None:  # int, float, null
-        return _number(ctx, node, path, alt=alt, **rng)
-    if isinstance(node, ScalarNode) and node.style is None and _EXP_FLOAT.fullmatch(node.value):
-        return _number(ctx, node, path, alt=alt, **rng)
-    what = _range_text(
-        rng.get("lo"), rng.get("hi"), rng.get("lo_open", False), rng.get("hi_open", False)
-    )
-    ctx.fail(path, _line(node), f"must be {alt}a number{what}, got {_describe(node)}")
-
-
-def _sequence(ctx, node, path, what, lengths=None, min_len=None) -> list[Node]:
-    line = ctx.line_of.get(path, _line(node))  # the key's line for a block list
-    if not isinstance(node, SequenceNode):
-        ctx.fail(path, line, f"must be {what}, got {_describe(node)}")
-    _check_tag(ctx, node, path)
-    n = len(node.value)
-    if lengths is not None and n not in lengths:
-        ctx.fail(path, line, f"must be {what}, got {_describe(node)}")
-    if min_len is not None and n < min_len:
-        ctx.fail(path, line, f"must be {what}, got {_describe(node)}")
-    return node.value
-
-
-def _vector(ctx, node, path, lengths, what, **rng) -> list[float]:
-    items = _sequence(ctx, node, path, what, lengths=lengths)
-    out = []
-    for i, item in enumerate(items):
-        sub = f"{path}[{i}]"
-        ctx.note(sub, _line(item))
-        out.append(_number(ctx, item, sub, **rng))
-    return out
-
-
-def _angle_deg(ctx, node, path, **rng) -> float:
-    return _number(ctx, node, path, **rng) * _DEG
-
-
-# --------------------------------------------------------------------------------------------
 # Sections
 # --------------------------------------------------------------------------------------------
 
@@ -1087,152 +815,10 @@ def _gravity(ctx: _Ctx, node: Node) -> float:
 # read in the table's order (the first bad one is reported) and listed in that order in the
 # "unknown key" message. Adding a key is one row.
 
-Reader = Callable[[_Ctx, Node, str], Any]
-
 #: Choices of ``guidance.time_to_go`` (the time-to-go estimators of the guidance laws).
 TIME_TO_GO_CHOICES = TIME_TO_GO_MODES
 #: Choices of ``bounce.model`` (the impact rules of the bounce chain).
 BOUNCE_MODEL_CHOICES = BOUNCE_MODELS
-
-
-@dataclass(frozen=True)
-class _Key:
-    """One key of a section: the YAML key, its reader and the dataclass field (default: key)."""
-
-    key: str
-    read: Reader
-    attr: str = ""
-
-
-@dataclass(frozen=True)
-class _Section:
-    """A mapping section: the dataclass it builds and its keys, in reading order."""
-
-    cls: type
-    keys: tuple[_Key, ...]
-
-    @property
-    def allowed(self) -> tuple[str, ...]:
-        return tuple(k.key for k in self.keys)
-
-    def json_schema(self, required=()) -> dict:
-        """The JSON Schema of the mapping: every key with its reader's schema (a key that may
-        also be null: null means its default), nothing else."""
-        props = {k.key: {"anyOf": [getattr(k.read, "json_schema", {}), {"type": "null"}]}
-                 for k in self.keys}
-        out = {"type": "object", "properties": props, "additionalProperties": False}
-        if required:
-            out["required"] = list(required)
-        return out
-
-    def read(self, ctx: _Ctx, node: Node, path: str):
-        """Check the mapping at ``path`` and build the dataclass (absent/null keys: defaults)."""
-        m = _mapping(ctx, node, path, self.allowed)
-        kw: dict[str, Any] = {}
-        for k in self.keys:
-            if (v := _value(m, k.key)) is not None:
-                kw[k.attr or k.key] = k.read(ctx, v, f"{path}.{k.key}")
-        return self.cls(**kw)
-
-
-def _schema(read: Reader, schema: dict) -> Reader:
-    """``read`` carrying the JSON Schema of what it accepts (``read.json_schema``,
-    :mod:`hopmission.planner.schema`)."""
-    read.json_schema = schema
-    return read
-
-
-def _range_schema(kind, lo=None, hi=None, lo_open=False, hi_open=False):
-    """The JSON Schema of a number (``kind``: ``"number"``, ``"integer"``) in a range."""
-    out = {"type": kind}
-    if lo is not None:
-        out["exclusiveMinimum" if lo_open else "minimum"] = lo
-    if hi is not None:
-        out["exclusiveMaximum" if hi_open else "maximum"] = hi
-    return out
-
-
-def _num(**rng) -> Reader:
-    """A number in the range ``rng`` (see :func:`_number`)."""
-    return _schema(lambda ctx, v, p: _number(ctx, v, p, **rng), _range_schema("number", **rng))
-
-
-def _deg(**rng) -> Reader:
-    """An angle in degrees within ``rng``, read as radians."""
-    return _schema(lambda ctx, v, p: _angle_deg(ctx, v, p, **rng),
-                   {**_range_schema("number", **rng), "description": "degrees"})
-
-
-def _int(**rng) -> Reader:
-    """An integer in the range ``rng``."""
-    return _schema(lambda ctx, v, p: _integer(ctx, v, p, **rng), _range_schema("integer", **rng))
-
-
-def _bool(ctx, v, p) -> bool:
-    """``true`` or ``false``."""
-    if isinstance(v, ScalarNode) and v.tag == _BOOL:
-        return bool(_CONSTRUCTOR.construct_yaml_bool(v))
-    ctx.fail(p, _line(v), f"must be true or false, got {_describe(v)}")
-
-
-_bool.json_schema = {"type": "boolean"}
-
-
-def _words_schema(choices) -> dict:
-    """The JSON Schema of one of the words ``choices``; a word YAML 1.1 reads as a boolean
-    (``off``, ``on``, ``yes``, ``no``), which the loader takes as the word, may be that
-    boolean too."""
-    bools = {"off": False, "no": False, "on": True, "yes": True}
-    extra = [bools[c] for c in choices if c in bools]
-    return {"enum": list(choices) + extra}
-
-
-def _one_of(choices) -> Reader:
-    """One of the words ``choices``."""
-    return _schema(lambda ctx, v, p: _choice(ctx, v, p, choices), _words_schema(choices))
-
-
-def _word_or_num(choices, **rng) -> Reader:
-    """One of the words ``choices`` or a number in ``rng``."""
-    return _schema(lambda ctx, v, p: _choice_or_number(ctx, v, p, choices, **rng),
-                   {"anyOf": [_words_schema(choices), _range_schema("number", **rng)]})
-
-
-def _word_or_deg(choices, **rng) -> Reader:
-    """One of the words ``choices`` or an angle in degrees within ``rng``, read as radians."""
-
-    def read(ctx, v, p):
-        a = _choice_or_number(ctx, v, p, choices, **rng)
-        return a if a in choices else a * _DEG
-
-    return _schema(read, {"anyOf": [_words_schema(choices),
-                                    {**_range_schema("number", **rng),
-                                     "description": "degrees"}]})
-
-
-def _deg_pair(what, names, **rng) -> Reader:
-    """A list ``[lo, hi]`` of degrees within ``rng``, ``lo < hi``; read as radians."""
-
-    def read(ctx, v, p):
-        lo, hi = _vector(ctx, v, p, (2,), what, **rng)
-        if not lo < hi:
-            ctx.fail(p, _line(v), f"{names[0]} must be less than {names[1]}, got "
-                     f"[{_fmt(lo)}, {_fmt(hi)}]")
-        return (lo * _DEG, hi * _DEG)
-
-    return _schema(read, {"type": "array", "items": _range_schema("number", **rng),
-                          "minItems": 2, "maxItems": 2, "description": f"degrees: {what}"})
-
-
-def _sub(section: _Section) -> Reader:
-    """A nested section."""
-    return _schema(lambda ctx, v, p: section.read(ctx, v, p), section.json_schema())
-
-
-def _replaced(message) -> Reader:
-    """A key that is no longer read: its use fails with ``message`` (naming its successor)."""
-    return _schema(lambda ctx, v, p: ctx.fail(p, _line(v), f"{message}, got {_describe(v)}"),
-                   {"not": {}, "description": message})
 
 
 _NAV_IMU = _Section(ImuModel, (
@@ -1252,7 +838,8 @@ _NAV_THRUSTER = _Section(ThrusterModel, (
 _NAV_BEACON = _Section(BeaconModel, (
     _Key("position", _schema(
         lambda ctx, v, p: tuple(_vector(ctx, v, p, (3,), "a list [x, y, z]")),
-        {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3})),
+        {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3},
+        "`[x, y, z]`"), required=True),
     _Key("rate", _num(lo=0, lo_open=True)),
     _Key("range_noise", _num(lo=0, lo_open=True)),
     _Key("bearing_noise_deg", _deg(lo=0, hi=90, lo_open=True), "bearing_noise"),
@@ -1262,15 +849,6 @@ _NAV_ALTIMETER = _Section(AltimeterModel, (
     _Key("rate", _num(lo=0, lo_open=True)),
     _Key("noise", _num(lo=0, lo_open=True)),
 ))
-
-
-def _beacon(ctx, v, p):
-    """``navigation.beacon``: its position is required."""
-    _mapping(ctx, v, p, _NAV_BEACON.allowed, required=("position",))
-    return _NAV_BEACON.read(ctx, v, p)
-
-
-_beacon.json_schema = _NAV_BEACON.json_schema(required=("position",))
 
 
 SECTIONS: dict[str, _Section] = {
@@ -1339,7 +917,7 @@ SECTIONS: dict[str, _Section] = {
     "navigation": _Section(NavSettings, (
         _Key("imu", _sub(_NAV_IMU)),
         _Key("thruster", _sub(_NAV_THRUSTER)),
-        _Key("beacon", _beacon),
+        _Key("beacon", _sub(_NAV_BEACON)),
         _Key("altimeter", _sub(_NAV_ALTIMETER)),
         _Key("position_sigma", _num(lo=0)),
         _Key("launch_velocity_sigma", _num(lo=0)),
@@ -1357,488 +935,22 @@ def _section(ctx: _Ctx, m: dict, name: str, default=None):
 
 # ---- terrain -------------------------------------------------------------------------------
 
-_TERRAIN_KEYS = {
-    "flat": ("type", "z", "restitution"),
-    "profile": ("type", "origin", "toward", "heading_deg", "stations", "half_width", "restitution"),
-    "points": ("type", "points", "restitution"),
-    "heightmap": ("type", "file", "key", "cell_size", "origin", "z_scale", "offset",
-                  "restitution", "coordinates", "band", "window", "nodata", "decimate"),
-}
-_DEFAULT_RESTITUTION = 0.6
-
-
-def _restitution(ctx, node, path) -> float:
-    return _number(ctx, node, path, lo=0, hi=1, lo_open=True)
-
-
-def _restitution_list(ctx, node, path, count: int, per: str) -> float | list[float]:
-    """A scalar or a list of ``count`` restitutions (one per ``per``)."""
-    if isinstance(node, SequenceNode):
-        items = _sequence(
-            ctx,
-            node,
-            path,
-            f"a number in (0, 1] or a list of {count} (one per {per})",
-            lengths=(count,),
-        )
-        out = []
-        for i, item in enumerate(items):
-            ctx.note(f"{path}[{i}]", _line(item))
-            out.append(_restitution(ctx, item, f"{path}[{i}]"))
-        return out
-    if isinstance(node, ScalarNode) and node.tag in (_INT, _FLOAT, _BOOL, _STR):
-        return _restitution(ctx, node, path)
-    ctx.fail(
-        path,
-        _line(node),
-        f"must be a number in (0, 1] or a list of {count} (one per {per}), got {_describe(node)}",
-    )
-
-
-def _resolve(ctx: _Ctx, node: Node, path: str) -> Path:
-    name = _string(ctx, node, path, allowed_text="a file path (a string)")
-    p = Path(name).expanduser()
-    if not p.is_absolute():
-        p = ctx.base_dir / p
-    if not p.is_file():
-        ctx.fail(path, _line(node), f"file {name!r} not found (looked for {p})")
-    return p
-
-
-def _load_grid(ctx: _Ctx, node: Node, path: str, key: str | None) -> tuple[np.ndarray, Path]:
-    """Read a grid file named by ``node`` with :meth:`Terrain.load_grid`; errors name ``path``."""
-    file = _resolve(ctx, node, path)
-    try:
-        grid = Terrain.load_grid(file, key=key, field=path)
-    except FieldError as exc:
-        ctx.fail(path, _line(node), _one_line(exc.reason))
-    return np.asarray(grid, dtype=float), file
-
 
 def _terrain(ctx: _Ctx, node: Node, waypoints: Node | None = None) -> tuple[Terrain, dict]:
+    """The terrain of its kind's declaration (``mission_keys`` of the registered kinds,
+    :mod:`hopmission.planner.terrain`): ``(terrain, spec)``."""
     p = "terrain"
+    kinds = {k: cls.mission_keys for k, cls in KINDS.items() if cls.mission_keys is not None}
     if not isinstance(node, MappingNode):
-        ctx.fail(
-            p,
-            _line(node),
-            f"must be a mapping with a type ({', '.join(_TERRAIN_KEYS)}), got {_describe(node)}",
-        )
+        ctx.fail(p, _line(node),
+                 f"must be a mapping with a type ({', '.join(kinds)}), got {_describe(node)}")
     raw = {k.value: (k, v) for k, v in node.value if isinstance(k, ScalarNode)}
     if "type" not in raw or _is_null(raw["type"][1]):
-        ctx.fail(
-            f"{p}.type",
-            ctx.line_of.get(p, _line(node)),
-            f"is required: one of {', '.join(_TERRAIN_KEYS)}",
-        )
-    kind = _choice(ctx, raw["type"][1], f"{p}.type", tuple(_TERRAIN_KEYS))
-    m = _mapping(ctx, node, p, _TERRAIN_KEYS[kind])
-    spec: dict[str, Any] = {"type": kind}
-    line = ctx.line_of.get(p, _line(node))
-
-    def build(factory, *args, **kwargs) -> Terrain:
-        try:
-            return factory(*args, **kwargs)
-        except FieldError as exc:
-            field = f"{p}.{exc.field}"
-            ctx.fail(field, _lookup_line(ctx.line_of, field, line), _one_line(exc.reason))
-        except ValueError as exc:  # MissionError is a ValueError
-            ctx.fail(p, line, _one_line(str(exc)))
-
-    if kind == "flat":
-        z = _number(ctx, v, f"{p}.z", **_COORD) if (v := _value(m, "z")) is not None else 0.0
-        mu = (
-            _restitution(ctx, v, f"{p}.restitution")
-            if (v := _value(m, "restitution")) is not None
-            else _DEFAULT_RESTITUTION
-        )
-        spec.update(z=z, restitution=mu)
-        return build(Terrain.flat, z, mu), spec
-
-    if kind == "profile":
-        origin = _vector(ctx, _required(ctx, m, p, "origin"), f"{p}.origin", (2,), "[x, y]",
-                         **_COORD)
-        has_toward, has_heading = (
-            _value(m, "toward") is not None,
-            _value(m, "heading_deg") is not None,
-        )
-        if has_toward == has_heading:
-            ctx.fail(
-                p,
-                line,
-                "give exactly one of toward: [x, y] or heading_deg: number"
-                f" (got {'both' if has_toward else 'neither'})",
-            )
-        toward = heading = None
-        if has_toward:
-            toward = _vector(ctx, m["toward"][1], f"{p}.toward", (2,), "[x, y]", **_COORD)
-            if math.hypot(toward[0] - origin[0], toward[1] - origin[1]) < 1e-9:
-                ctx.fail(
-                    f"{p}.toward",
-                    _line(m["toward"][1]),
-                    "must differ from origin (it gives the direction of the section), "
-                    f"got [{_fmt(toward[0])}, {_fmt(toward[1])}]",
-                )
-            spec["toward"] = toward
-        else:
-            heading_deg = _number(ctx, m["heading_deg"][1], f"{p}.heading_deg", lo=-360, hi=360)
-            heading = heading_deg * _DEG
-            spec["heading_deg"] = heading_deg
-        snode = _required(ctx, m, p, "stations")
-        items = _sequence(
-            ctx, snode, f"{p}.stations", "a list of at least 2 [s, z] stations", min_len=2
-        )
-        stations = []
-        for i, item in enumerate(items):
-            sub = f"{p}.stations[{i}]"
-            ctx.note(sub, _line(item))
-            s, z = _vector(ctx, item, sub, (2,), "[s, z] (distance along the section, height)",
-                           **_COORD)
-            if stations and not s > stations[-1][0]:
-                ctx.fail(
-                    sub,
-                    _line(item),
-                    f"s must increase along the section, got s = "
-                    f"{_fmt(s)} after {_fmt(stations[-1][0])}",
-                )
-            stations.append((s, z))
-        half = (
-            _number(ctx, v, f"{p}.half_width", lo=0, lo_open=True, hi=MAX_COORD)
-            if (v := _value(m, "half_width")) is not None
-            else 50.0
-        )
-        mu = (
-            _restitution_list(ctx, v, f"{p}.restitution", len(stations) - 1, "segment")
-            if (v := _value(m, "restitution")) is not None
-            else _DEFAULT_RESTITUTION
-        )
-        spec.update(
-            origin=origin, stations=[list(s) for s in stations], half_width=half, restitution=mu
-        )
-        return build(
-            Terrain.profile,
-            origin,
-            np.array(stations, dtype=float),
-            half,
-            mu,
-            toward=toward,
-            heading=heading,
-        ), spec
-
-    if kind == "points":
-        pnode = _required(ctx, m, p, "points")
-        items = _sequence(
-            ctx, pnode, f"{p}.points", "a list of at least 3 [x, y, z] points", min_len=3
-        )
-        pts = []
-        for i, item in enumerate(items):
-            sub = f"{p}.points[{i}]"
-            ctx.note(sub, _line(item))
-            pts.append(_vector(ctx, item, sub, (3,), "[x, y, z]", **_COORD))
-        mu = (
-            _restitution_list(ctx, v, f"{p}.restitution", len(pts), "point")
-            if (v := _value(m, "restitution")) is not None
-            else _DEFAULT_RESTITUTION
-        )
-        spec.update(points=pts, restitution=mu)
-        return build(Terrain.points, np.array(pts, dtype=float), mu), spec
-
-    # heightmap
-    fnode = _required(ctx, m, p, "file")
-    file = _resolve(ctx, fnode, f"{p}.file")
-    if is_raster(file):
-        return _raster_heightmap(ctx, m, p, fnode, file, build, waypoints, spec)
-    for k in _RASTER_ONLY:
-        if (v := _value(m, k)) is not None:
-            ctx.fail(f"{p}.{k}", ctx.line_of.get(f"{p}.{k}", _line(v)),
-                     f"only for a raster file (GeoTIFF or another GDAL format); "
-                     f"{file.name} is a numpy grid")
-    if (v := _value(m, "coordinates")) is not None:
-        if _choice(ctx, v, f"{p}.coordinates", _COORDINATES) != "local":
-            ctx.fail(f"{p}.coordinates", _line(v),
-                     f"map needs a raster file with a map frame (GeoTIFF or another GDAL "
-                     f"format); {file.name} is a numpy grid, so coordinates are local")
-    key = _string(ctx, v, f"{p}.key") if (v := _value(m, "key")) is not None else None
-    grid = _read_grid(ctx, fnode, f"{p}.file", key, file)
-    if grid.ndim != 2 or min(grid.shape) < 2:
-        ctx.fail(
-            f"{p}.file",
-            _line(fnode),
-            f"must hold a 2-D grid of at least 2 x 2 heights, got shape {grid.shape}",
-        )
-    if not np.all(np.isfinite(grid)):
-        ctx.fail(f"{p}.file", _line(fnode), "heights must be finite (found NaN or inf)")
-    cell: float | list[float] = 1.0
-    c_lo, c_hi = CELL_SIZE_RANGE
-    if (v := _value(m, "cell_size")) is not None:
-        if isinstance(v, SequenceNode):
-            cell = _vector(ctx, v, f"{p}.cell_size", (2,), "a number or [dx, dy]", lo=c_lo, hi=c_hi)
-        else:
-            cell = _number(ctx, v, f"{p}.cell_size", lo=c_lo, hi=c_hi, alt="[dx, dy] or ")
-    origin = (
-        _vector(ctx, v, f"{p}.origin", (2,), "[x, y]", **_COORD)
-        if (v := _value(m, "origin")) is not None
-        else [0.0, 0.0]
-    )
-    z_scale, offset = _z_scale_offset(ctx, m, p, grid, fnode)
-    mu: float | np.ndarray = _DEFAULT_RESTITUTION
-    spec_mu: float | str = _DEFAULT_RESTITUTION
-    if (v := _value(m, "restitution")) is not None:
-        if isinstance(v, ScalarNode) and v.tag == _STR and not _EXP_FLOAT.fullmatch(v.value):
-            grid_mu, mu_file = _load_grid(ctx, v, f"{p}.restitution", None)
-            if grid_mu.shape != grid.shape:
-                ctx.fail(
-                    f"{p}.restitution",
-                    _line(v),
-                    f"grid {mu_file.name} has shape {grid_mu.shape}, the heightmap "
-                    f"{grid.shape}; they must match",
-                )
-            if not (grid_mu.min() > 0 and grid_mu.max() <= 1):
-                ctx.fail(
-                    f"{p}.restitution",
-                    _line(v),
-                    f"values in {mu_file.name} must be in (0, 1], got "
-                    f"[{_fmt(grid_mu.min())}, {_fmt(grid_mu.max())}]",
-                )
-            mu, spec_mu = grid_mu, str(mu_file)
-        else:
-            mu = spec_mu = _number(
-                ctx, v, f"{p}.restitution", lo=0, hi=1, lo_open=True, alt="a file path or "
-            )
-    spec.update(file=str(file), cell_size=cell, origin=origin, z_scale=z_scale, restitution=spec_mu)
-    if offset != 0.0:
-        spec["offset"] = offset
-    if key is not None:
-        spec["key"] = key
-    return build(Terrain.heightmap, grid, cell, origin, z_scale, mu, offset=offset), spec
-
-
-#: Heightmap keys that only a raster file takes.
-_RASTER_ONLY = ("band", "window", "nodata", "decimate")
-#: Heightmap keys that a raster file does not take (its header gives them).
-_NUMPY_ONLY = ("key", "cell_size")
-#: How waypoints (and a window) are written: ``terrain.coordinates``.
-_COORDINATES = ("map", "local")
-#: Range of map coordinates (m): projected northings reach 1e7.
-MAX_MAP_COORD = 1e8
-#: The default window: the waypoints' box widened by this (m), and by at least
-#: :data:`WINDOW_MARGIN_CELLS` cells.
-WINDOW_MARGIN = 100.0
-#: The least margin of the default window, in cells.
-WINDOW_MARGIN_CELLS = 16
-
-
-def _read_grid(ctx, node, path, key, file):
-    try:
-        grid = Terrain.load_grid(file, key=key, field=path)
-    except FieldError as exc:
-        ctx.fail(path, _line(node), _one_line(exc.reason))
-    return np.asarray(grid, dtype=float)
-
-
-def _z_scale_offset(ctx, m, p, grid, fnode):
-    """``z_scale`` and ``offset`` of a heightmap, the scaled heights checked within ±1e6 m."""
-    z_scale = (
-        _number(ctx, v, f"{p}.z_scale", lo=Z_SCALE_RANGE[0], hi=Z_SCALE_RANGE[1])
-        if (v := _value(m, "z_scale")) is not None
-        else 1.0
-    )
-    offset = (
-        _number(ctx, v, f"{p}.offset", **_COORD) if (v := _value(m, "offset")) is not None
-        else 0.0
-    )
-    fin = grid[np.isfinite(grid)]
-    top = (max(abs(float(fin.max()) * z_scale + offset), abs(float(fin.min()) * z_scale + offset))
-           if fin.size else 0.0)
-    if top > MAX_COORD:
-        znode = _value(m, "z_scale") or _value(m, "offset")
-        what = "heights × z_scale + offset" if _value(m, "offset") else "heights × z_scale"
-        ctx.fail(f"{p}.z_scale" if _value(m, "z_scale") else (
-            f"{p}.offset" if _value(m, "offset") else f"{p}.file"), _line(znode or fnode),
-            f"{what} reach {_fmt(top)} m; they must be within ±{_fmt(MAX_COORD)} m")
-    return z_scale, offset
-
-
-def _waypoint_box(ctx, wnode):
-    """The box ``(xmin, ymin, xmax, ymax)`` of the waypoints as written (numbers that read as
-    such; the waypoints are validated later), or None."""
-    xs, ys = [], []
-    items = wnode.value if isinstance(wnode, SequenceNode) else []
-    for item in items:
-        at = item
-        if isinstance(item, MappingNode):
-            at = next((v for k, v in item.value if isinstance(k, ScalarNode) and k.value == "at"),
-                      None)
-        if not isinstance(at, SequenceNode) or len(at.value) not in (2, 3):
-            continue
-        try:
-            x, y = (float(_scalar(n)) for n in at.value[:2])
-        except (TypeError, ValueError, AttributeError, OverflowError):
-            continue
-        if math.isfinite(x) and math.isfinite(y):
-            xs.append(x)
-            ys.append(y)
-    if not xs:
-        return None
-    return min(xs), min(ys), max(xs), max(ys)
-
-
-def _raster_heightmap(ctx, m, p, fnode, file, build, wnode, spec):
-    """A heightmap read from a GDAL raster (:mod:`.terrain.raster`): header, window, data."""
-    for k in _NUMPY_ONLY:
-        if (v := _value(m, k)) is not None:
-            ctx.fail(f"{p}.{k}", ctx.line_of.get(f"{p}.{k}", _line(v)),
-                     f"not for a raster file: {file.name} gives its cell size and "
-                     f"orientation in its geotransform")
-    cnode = _value(m, "coordinates")
-    if cnode is None:
-        ctx.fail(f"{p}.coordinates", ctx.line_of.get(p, _line(fnode)),
-                 "is required with a raster file: map (waypoints and window in the raster's "
-                 "CRS) or local (metres from the grid's origin)")
-    coords = _choice(ctx, cnode, f"{p}.coordinates", _COORDINATES)
-    band = _integer(ctx, v, f"{p}.band", lo=1, hi=65535) if (v := _value(m, "band")) else 1
-    origin = (
-        _vector(ctx, v, f"{p}.origin", (2,), "[x, y]", **_COORD)
-        if (v := _value(m, "origin")) is not None
-        else [0.0, 0.0]
-    )
-    nodata = (_number(ctx, v, f"{p}.nodata") if (v := _value(m, "nodata")) is not None
-              else None)
-    try:
-        h = open_header(file, field=f"{p}.file", band=band, origin=origin, nodata=nodata)
-    except FieldError as exc:
-        ctx.fail(exc.field, _lookup_line(ctx.line_of, exc.field, _line(fnode)),
-                 _one_line(exc.reason))
-    frame = h.frame
-    wpath = f"{p}.window"
-    win = _value(m, "window")
-    margin = None
-    box = None
-    if win is None or isinstance(win, MappingNode):
-        if win is not None:
-            wm = _mapping(ctx, win, wpath, ("margin",), required=("margin",))
-            margin = _number(ctx, wm["margin"][1], f"{wpath}.margin", lo=0, hi=MAX_COORD)
-        else:
-            margin = max(WINDOW_MARGIN, WINDOW_MARGIN_CELLS * max(h.dx, h.dy))
-        wb = _waypoint_box(ctx, wnode)
-        if wb is None:
-            ctx.fail(wpath, ctx.line_of.get(wpath, ctx.line_of.get(p, _line(fnode))),
-                     "the waypoints give no area to read; give window: [x_min, y_min, "
-                     "x_max, y_max] or full")
-        box = (wb[0] - margin, wb[1] - margin, wb[2] + margin, wb[3] + margin)
-    elif _word(win) == "full":
-        box = None
-    elif isinstance(win, SequenceNode):
-        lim = MAX_MAP_COORD if coords == "map" else MAX_COORD
-        box = tuple(_vector(ctx, win, wpath, (4,), "[x_min, y_min, x_max, y_max] or full or "
-                            "{margin: m}", lo=-lim, hi=lim))
-        if not (box[0] < box[2] and box[1] < box[3]):
-            ctx.fail(wpath, _line(win), f"must have x_min < x_max and y_min < y_max, got "
-                                        f"[{', '.join(_fmt(b) for b in box)}]")
-    else:
-        ctx.fail(wpath, _line(win), f"must be [x_min, y_min, x_max, y_max], full or "
-                                    f"{{margin: m}}, got {_describe(win)}")
-    if box is None:
-        span = (0, h.width - 1, 0, h.height - 1)
-    else:
-        if coords == "map":  # the local box around the map box's corners
-            cx, cy = frame.to_local(np.array([box[0], box[2], box[2], box[0]]),
-                                    np.array([box[1], box[1], box[3], box[3]]))
-            box = (float(cx.min()), float(cy.min()), float(cx.max()), float(cy.max()))
-        span = grid_span(h, box)
-        if span is None:
-            ctx.fail(wpath if win is not None else f"{p}.file",
-                     _line(win) if win is not None else _line(fnode),
-                     f"the window misses the raster {file.name} "
-                     f"({_raster_extent_text(h, coords)})")
-    i0, i1, j0, j1 = span
-    step = 1
-    if (v := _value(m, "decimate")) is not None:
-        step = _integer(ctx, v, f"{p}.decimate", lo=1, hi=1000)
-    read = span
-    if step > 1:
-        read = decimated(h, span, step)
-        if read is None:
-            ctx.fail(f"{p}.decimate", _line(v), f"keeps fewer than 2 x 2 of the window's "
-                                                f"{j1 - j0 + 1} x {i1 - i0 + 1} grid points")
-        i0, j0, kx, ky = read
-        i1, j1 = i0 + (kx - 1) * step, j0 + (ky - 1) * step
-    nxw, nyw = (i1 - i0) // step + 1, (j1 - j0) // step + 1
-    n = nxw * nyw
-    if n > MAX_GRID_ELEMENTS:
-        ctx.fail(wpath if win is not None else f"{p}.file",
-                 _line(win) if win is not None else _line(fnode),
-                 f"the window covers {nyw} x {nxw} = {n} grid points of "
-                 f"{file.name}{f' (one in {step})' if step > 1 else ''}, more than the limit of "
-                 f"{MAX_GRID_ELEMENTS} (2048 x 2048); give a smaller window or decimate: n")
-    try:
-        grid = read_window(h, read, field=f"{p}.file", step=step)
-    except FieldError as exc:
-        ctx.fail(f"{p}.file", _line(fnode), _one_line(exc.reason))
-    ok = np.isfinite(grid)
-    if not (ok[:-1, :-1] & ok[:-1, 1:] & ok[1:, :-1] & ok[1:, 1:]).any():
-        ctx.fail(wpath if win is not None else f"{p}.file",
-                 _line(win) if win is not None else _line(fnode),
-                 f"the window read of {file.name} ({j1 - j0 + 1} x {i1 - i0 + 1} grid points) "
-                 f"holds no cell with data at its four corners (all no-data)")
-    z_scale, offset = _z_scale_offset(ctx, m, p, grid, fnode)
-    mu: float | np.ndarray = _DEFAULT_RESTITUTION
-    spec_mu: float | str = _DEFAULT_RESTITUTION
-    if (v := _value(m, "restitution")) is not None:
-        if isinstance(v, ScalarNode) and v.tag == _STR and not _EXP_FLOAT.fullmatch(v.value):
-            mpath = f"{p}.restitution"
-            mu_file = _resolve(ctx, v, mpath)
-            if not is_raster(mu_file):
-                ctx.fail(mpath, _line(v), f"{mu_file.name} is a numpy grid; with a raster "
-                                          f"heightmap the restitution map is a raster too "
-                                          f"(it is read on the heightmap's window)")
-            try:
-                grid_mu = read_resampled(mu_file, h, read, mpath, step=step)
-            except FieldError as exc:
-                ctx.fail(mpath, _line(v), _one_line(exc.reason))
-            with np.errstate(invalid="ignore"):
-                bad = np.isfinite(grid_mu) & ~((grid_mu > 0) & (grid_mu <= 1))
-            if bad.any():
-                ctx.fail(mpath, _line(v), f"values in {mu_file.name} must be in (0, 1], got "
-                                          f"{_fmt(grid_mu[bad][0])}")
-            mu, spec_mu = grid_mu, str(mu_file)
-        else:
-            mu = spec_mu = _number(ctx, v, f"{p}.restitution", lo=0, hi=1, lo_open=True,
-                                   alt="a file path or ")
-    wx0 = origin[0] + i0 * h.dx
-    wy0 = origin[1] + j0 * h.dy
-    spec.update(file=str(file), coordinates=coords, band=band, origin=origin,
-                cell_size=[h.dx * step, h.dy * step], z_scale=z_scale, restitution=spec_mu,
-                window_grid=[i0, i1, j0, j1], map=frame, crs=frame.crs,
-                vertical_units=h.units or "metre (not stated)", decimate=step)
-    if offset != 0.0:
-        spec["offset"] = offset
-    if nodata is not None:
-        spec["nodata"] = nodata
-    if margin is not None:
-        spec["window_margin"] = margin
-    return build(Terrain.heightmap, grid, [h.dx * step, h.dy * step], [wx0, wy0], z_scale, mu,
-                 offset=offset, nodata=True), spec
-
-
-def _raster_extent_text(h, coords) -> str:
-    """What a raster covers, in the coordinates of the mission's waypoints."""
-    ox, oy = h.frame.origin
-    xs = np.array([ox, ox + (h.width - 1) * h.dx])
-    ys = np.array([oy, oy + (h.height - 1) * h.dy])
-    if coords == "map":
-        gx, gy = np.meshgrid(xs, ys)
-        e, n = h.frame.to_map(gx.ravel(), gy.ravel())
-        return (f"its grid points span E in [{e.min():.2f}, {e.max():.2f}], N in "
-                f"[{n.min():.2f}, {n.max():.2f}] of {h.frame.crs}")
-    return f"x in [{_fmt(xs[0])}, {_fmt(xs[1])}], y in [{_fmt(ys[0])}, {_fmt(ys[1])}]"
-
-
-def _required(ctx: _Ctx, m: dict, path: str, key: str) -> Node:
-    v = _value(m, key)
-    if v is None:
-        line = _line(m[key][1]) if key in m else ctx.line_of.get(path, 1)
-        ctx.fail(f"{path}.{key}", line, f"is required in {path}")
-    return v
+        ctx.fail(f"{p}.type", ctx.line_of.get(p, _line(node)),
+                 f"is required: one of {', '.join(kinds)}")
+    kind = kinds[_choice(ctx, raw["type"][1], f"{p}.type", tuple(kinds))]
+    m = _mapping(ctx, node, p, kind.allowed)
+    return kind.read(ctx, m, p, ctx.line_of.get(p, _line(node)), waypoints)
 
 
 # ---- waypoints -----------------------------------------------------------------------------
@@ -1933,22 +1045,9 @@ def _extent_text(terrain: Terrain, spec: dict, x: float, y: float) -> str:
                 f"[{n.min():.2f}, {n.max():.2f}] of {spec['crs']}; widen terrain.window")
     if "map" in spec:
         box += "; widen terrain.window"
-    if spec["type"] == "points":
-        return f"the convex hull of the survey points, within {box}"
-    if spec["type"] == "profile":
-        ox, oy = spec["origin"]
-        if "toward" in spec:
-            h = math.atan2(spec["toward"][1] - oy, spec["toward"][0] - ox)
-        else:
-            h = spec["heading_deg"] * _DEG
-        s = (x - ox) * math.cos(h) + (y - oy) * math.sin(h)
-        w = -(x - ox) * math.sin(h) + (y - oy) * math.cos(h)
-        st = spec["stations"]
-        return (
-            f"it is at s = {s:.3f} m along the section and {w:.3f} m off it; the profile "
-            f"covers s in [{_fmt(st[0][0])}, {_fmt(st[-1][0])}] and "
-            f"±{_fmt(spec['half_width'])} m"
-        )
+    kind = KINDS[spec["type"]].mission_keys
+    if kind.extent is not None:
+        return kind.extent(spec, x, y, box)
     return box
 
 

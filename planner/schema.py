@@ -18,6 +18,7 @@ file (or map ``*.yaml`` of the missions folder to it in ``yaml.schemas``).
 from __future__ import annotations
 
 from . import mission as _m
+from .terrain import KINDS
 
 __all__ = ["mission_schema", "SCHEMA_ID"]
 
@@ -33,14 +34,25 @@ def _nullable(schema):
     return {"anyOf": [schema, {"type": "null"}]}
 
 
+def _kinds() -> dict:
+    """The registered terrain kinds a mission file may name: kind → its declaration."""
+    return {k: cls.mission_keys for k, cls in KINDS.items() if cls.mission_keys is not None}
+
+
 def _terrain():
-    kinds = []
-    for kind, keys in _m._TERRAIN_KEYS.items():
-        props = {k: {} for k in keys}
-        props["type"] = {"const": kind}
-        kinds.append({"type": "object", "properties": props, "required": ["type"],
-                      "additionalProperties": False})
+    kinds = [keys.json_schema(kind) for kind, keys in _kinds().items()]
     return {"oneOf": kinds, "description": "the terrain; `type` names its kind"}
+
+
+def _partial_terrain():
+    """A variant's terrain: any key of any kind, each with the schemas the kinds give it."""
+    props: dict = {"type": {"enum": list(_kinds())}}
+    for keys in _kinds().values():
+        for k in keys.keys:
+            alts = props.setdefault(k.key, {"anyOf": [{"type": "null"}]})["anyOf"]
+            if k.json_schema() not in alts:
+                alts.append(k.json_schema())
+    return {"type": "object", "additionalProperties": False, "properties": props}
 
 
 def _waypoints():
@@ -90,8 +102,7 @@ def mission_schema() -> dict:
     }
     # a variant overrides parts of the mission: its terrain may name only the keys it changes
     partial = {k: top[k] for k in _m._VARIANT_KEYS if k != "label"}
-    partial["terrain"] = {"type": "object", "additionalProperties": False, "properties": {
-        k: {} for keys in _m._TERRAIN_KEYS.values() for k in keys}}
+    partial["terrain"] = _partial_terrain()
     variant = {"type": "object", "required": ["label"], "additionalProperties": False,
                "properties": {"label": {"type": "string"}, **partial}}
     top["variants"] = {"type": "array", "items": variant,

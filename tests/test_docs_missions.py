@@ -12,6 +12,7 @@ from hopmission.bundled import list_examples
 from hopmission.planner import mission as schema
 from hopmission.planner.errors import MissionError
 from hopmission.planner.mission import load_mission
+from hopmission.planner.terrain import KINDS
 
 ROOT = Path(__file__).resolve().parents[1]
 DOC = ROOT / "docs" / "missions.md"
@@ -65,7 +66,7 @@ def test_the_terrain_table_lists_every_key_of_every_type():
         kind = key(r[0]) if r[0] else kind
         found.setdefault(kind, []).append(key(r[1]))
     assert {k: sorted(v) for k, v in found.items()} == {
-        k: sorted(x for x in v if x != "type") for k, v in schema._TERRAIN_KEYS.items()}
+        k: sorted(key.key for key in cls.mission_keys.keys) for k, cls in KINDS.items()}
 
 
 def test_the_variants_overrides_are_the_keys_a_variant_may_set():

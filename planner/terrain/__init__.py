@@ -34,11 +34,15 @@ from __future__ import annotations
 
 from .base import KINDS, REASONS, ArcHits, Contact, Terrain, register_kind
 from .checks import SectionFieldError, state3
-from .flat import FlatTerrain
-from .grid import GridTerrain
 from .loaders import load_grid
-from .points import PointsTerrain
+
+# the kinds register in this order, the order a mission file's messages list them in
+# isort: off
+from .flat import FlatTerrain
 from .profile import ProfileTerrain
+from .points import PointsTerrain
+from .grid import GridTerrain
+# isort: on
 
 __all__ = ["ArcHits", "Contact", "Terrain", "FlatTerrain", "ProfileTerrain", "PointsTerrain",
            "GridTerrain", "KINDS", "REASONS", "register_kind", "load_grid", "SectionFieldError",

@@ -17,7 +17,10 @@ clipped to its horizontal extent, and in it the kind walks the patches under the
 horizontal projection, solving each patch plane in closed form (:mod:`.patches`).
 
 A new kind is one module with a subclass registered by :func:`register_kind` (the name is
-``Terrain.kind``) and one import line in the package's ``__init__``.
+``Terrain.kind``) and one import line in the package's ``__init__``. Its ``mission_keys``
+(:class:`~hopmission.planner.fields.KindKeys`) declares how a mission file writes it -- the
+keys, their ranges and defaults, and the builder -- from which the mission loader, the JSON
+Schema and the documentation's terrain table are derived.
 """
 
 from __future__ import annotations
@@ -136,6 +139,9 @@ class Terrain(abc.ABC):
     """
 
     kind = "?"
+    #: How a mission file writes this kind (``terrain: {type: <kind>, ...}``):
+    #: a :class:`~hopmission.planner.fields.KindKeys`, or None for a kind files do not name.
+    mission_keys = None
 
     # ------------------------------------------------------------------ construction
 

@@ -6,8 +6,10 @@ import math
 
 import numpy as np
 
+from ..fields import COORD, Key, KindKeys, num
 from .base import BOTTOM, HIT, Terrain, register_kind
 from .checks import check_restitution, finite_number
+from .keys import RESTITUTION, restitution
 from .patches import descend_time, descend_times
 
 __all__ = ["FlatTerrain"]
@@ -15,11 +17,23 @@ __all__ = ["FlatTerrain"]
 _INF = math.inf
 
 
+def _from_file(src):
+    """A mission file's ``terrain: {type: flat, ...}``."""
+    z, mu = src.values["z"], src.values["restitution"]
+    return src.make(FlatTerrain.build, z, mu), {"type": "flat", "z": z, "restitution": mu}
+
+
 @register_kind
 class FlatTerrain(Terrain):
     """The level plane ``z = z0`` (patch 0, everywhere); contact with an arc in closed form."""
 
     kind = "flat"
+    mission_keys = KindKeys(
+        keys=(
+            Key("z", num(**COORD), value=0.0, doc="m, height of the unbounded plane"),
+            Key("restitution", restitution, value=RESTITUTION),
+        ),
+        build=_from_file, doc="the unbounded level plane z = z")
 
     @classmethod
     def build(cls, z=0.0, restitution=0.6) -> FlatTerrain:

@@ -26,6 +26,7 @@ from .checks import (
     finite_positive,
     finite_vector,
 )
+from .heightmap import HEIGHTMAP_KEYS
 from .patches import (
     EDGE,
     IN_TOL,
@@ -49,6 +50,7 @@ class GridTerrain(Terrain):
     """A heightmap: a regular grid of heights (:meth:`build`)."""
 
     kind = "heightmap"
+    mission_keys = HEIGHTMAP_KEYS
 
     @classmethod
     def build(cls, z, cell_size=1.0, origin=(0.0, 0.0), z_scale=1.0,

@@ -11,8 +11,10 @@ import math
 
 import numpy as np
 
+from ..fields import COORD, Key, KindKeys, point_list
 from .base import Terrain, register_kind
 from .checks import SectionFieldError, check_restitution, finite_rows
+from .keys import RESTITUTION, restitution_per
 from .patches import (
     IN_TOL,
     SLAB,
@@ -34,11 +36,33 @@ _INF = math.inf
 _TAIL = 8
 
 
+def _from_file(src):
+    """A mission file's ``terrain: {type: points, ...}``."""
+    pts, mu = src.values["points"], src.values["restitution"]
+    terrain = src.make(PointsTerrain.build, np.array(pts, dtype=float), mu)
+    return terrain, {"type": "points", "points": pts, "restitution": mu}
+
+
+def _extent(spec, x, y, box):
+    return f"the convex hull of the survey points, within {box}"
+
+
 @register_kind
 class PointsTerrain(Terrain):
     """Delaunay-triangulated survey points (:meth:`build`)."""
 
     kind = "points"
+    mission_keys = KindKeys(
+        keys=(
+            Key("points", point_list(3, "[x, y, z]", 3, "a list of at least 3 [x, y, z] points",
+                                     **COORD),
+                required=True, note="not collinear, no two with the same x, y",
+                doc="m, survey points, Delaunay-triangulated"),
+            Key("restitution", restitution_per("point", lambda v: len(v["points"])),
+                value=RESTITUTION, doc="a patch's μ is the mean of its three vertices"),
+        ),
+        build=_from_file, extent=_extent,
+        doc="scattered survey points, Delaunay-triangulated")
 
     @classmethod
     def build(cls, points, restitution=0.6) -> PointsTerrain:

@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 
+from ..fields import COORD, DEG, MAX_COORD, Key, KindKeys, fmt, node_line, num, point, point_list
 from .base import Terrain, register_kind
 from .checks import (
     SectionFieldError,
@@ -21,6 +22,7 @@ from .checks import (
     finite_rows,
     finite_vector,
 )
+from .keys import RESTITUTION, restitution_per
 from .patches import (
     EDGE,
     IN_TOL,
@@ -38,11 +40,77 @@ __all__ = ["ProfileTerrain"]
 _INF = math.inf
 
 
+def _increasing(ctx, node, path, row, before):
+    if before and not row[0] > before[-1][0]:
+        ctx.fail(path, node_line(node), f"s must increase along the section, got s = "
+                                        f"{fmt(row[0])} after {fmt(before[-1][0])}")
+
+
+def _from_file(src):
+    """A mission file's ``terrain: {type: profile, ...}``."""
+    v = src.values
+    origin, toward, heading_deg = v["origin"], v["toward"], v["heading_deg"]
+    if (toward is None) == (heading_deg is None):
+        src.fail(None, "give exactly one of toward: [x, y] or heading_deg: number"
+                       f" (got {'both' if toward is not None else 'neither'})")
+    spec: dict = {"type": "profile"}
+    if toward is not None:
+        if math.hypot(toward[0] - origin[0], toward[1] - origin[1]) < 1e-9:
+            src.fail("toward", "must differ from origin (it gives the direction of the "
+                               f"section), got [{fmt(toward[0])}, {fmt(toward[1])}]",
+                     line=node_line(src.node("toward")))
+        spec["toward"] = toward
+    else:
+        spec["heading_deg"] = heading_deg
+    stations, half, mu = v["stations"], v["half_width"], v["restitution"]
+    spec.update(origin=origin, stations=[list(s) for s in stations], half_width=half,
+                restitution=mu)
+    terrain = src.make(ProfileTerrain.build, origin, np.array(stations, dtype=float), half, mu,
+                       toward=toward, heading=None if heading_deg is None else heading_deg * DEG)
+    return terrain, spec
+
+
+def _extent(spec, x, y, box):
+    ox, oy = spec["origin"]
+    if "toward" in spec:
+        h = math.atan2(spec["toward"][1] - oy, spec["toward"][0] - ox)
+    else:
+        h = spec["heading_deg"] * DEG
+    s = (x - ox) * math.cos(h) + (y - oy) * math.sin(h)
+    w = -(x - ox) * math.sin(h) + (y - oy) * math.cos(h)
+    st = spec["stations"]
+    return (f"it is at s = {s:.3f} m along the section and {w:.3f} m off it; the profile "
+            f"covers s in [{fmt(st[0][0])}, {fmt(st[-1][0])}] and ±{fmt(spec['half_width'])} m")
+
+
 @register_kind
 class ProfileTerrain(Terrain):
     """The paper's extruded vertical section (:meth:`build`)."""
 
     kind = "profile"
+    mission_keys = KindKeys(
+        keys=(
+            Key("origin", point(2, "[x, y]", **COORD), required=True,
+                doc="m, the point s = 0 of the section"),
+            Key("toward", point(2, "[x, y]", **COORD), default="—", note="≠ origin",
+                doc="m, a point the section runs toward; give exactly one of `toward`, "
+                    "`heading_deg`"),
+            Key("heading_deg", num(lo=-360, hi=360), default="—",
+                doc="degrees from +x toward +y"),
+            Key("stations", point_list(2, "[s, z]", 2, "a list of at least 2 [s, z] stations",
+                                       check=_increasing,
+                                       item_what="[s, z] (distance along the section, height)",
+                                       **COORD),
+                required=True, note="s strictly increasing (may be negative)",
+                doc="m along the section, m height; the paper's polyline"),
+            Key("half_width", num(lo=0, lo_open=True, hi=MAX_COORD), value=50.0,
+                doc="m, lateral extent either side of the section"),
+            Key("restitution",
+                restitution_per("segment", lambda v: len(v["stations"]) - 1),
+                value=RESTITUTION, note="`len(stations) - 1` segments"),
+        ),
+        build=_from_file, extent=_extent,
+        doc="the paper's vertical section (a polyline) extruded sideways")
 
     @classmethod
     def build(cls, origin, stations, half_width=50.0, restitution=0.6, toward=None,
