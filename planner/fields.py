@@ -548,8 +548,9 @@ class Key:
     value: Any = None
 
     def json_schema(self) -> dict:
-        """The reader's schema, described by :attr:`doc`."""
-        out = dict(getattr(self.read, "json_schema", {}))
+        """The key's JSON Schema: its reader's, or null (the default), described by
+        :attr:`doc`."""
+        out = {"anyOf": [getattr(self.read, "json_schema", {}), {"type": "null"}]}
         if self.doc:
             out["description"] = self.doc
         return out
@@ -597,11 +598,7 @@ class Section:
     def json_schema(self, required=()) -> dict:
         """The JSON Schema of the mapping: every key with its reader's schema (a key that may
         also be null: null means its default), nothing else."""
-        props = {}
-        for k in self.keys:
-            props[k.key] = {"anyOf": [k.json_schema(), {"type": "null"}]}
-            if k.doc:
-                props[k.key]["description"] = k.doc
+        props = {k.key: k.json_schema() for k in self.keys}
         out = {"type": "object", "properties": props, "additionalProperties": False}
         required = tuple(required) + tuple(k.key for k in self.keys if k.required)
         if required:
@@ -752,11 +749,7 @@ class KindKeys:
 
     def json_schema(self, kind: str) -> dict:
         """The JSON Schema of a terrain of this kind."""
-        props = {"type": {"const": kind}}
-        for k in self.keys:
-            props[k.key] = {"anyOf": [k.json_schema(), {"type": "null"}]}
-            if k.doc:
-                props[k.key]["description"] = k.doc
+        props = {"type": {"const": kind}} | {k.key: k.json_schema() for k in self.keys}
         out = {"type": "object", "properties": props,
                "required": ["type"] + [k.key for k in self.keys if k.required],
                "additionalProperties": False}

@@ -50,8 +50,8 @@ def _partial_terrain():
     for keys in _kinds().values():
         for k in keys.keys:
             alts = props.setdefault(k.key, {"anyOf": [{"type": "null"}]})["anyOf"]
-            if k.json_schema() not in alts:
-                alts.append(k.json_schema())
+            if k.read.json_schema not in alts:
+                alts.append(k.read.json_schema)
     return {"type": "object", "additionalProperties": False, "properties": props}
 
 
