@@ -33,6 +33,8 @@ class Threshold:
         Bound ``|column|`` (a signed error).
     integer : bool
         The limit and the figure are counts.
+    doc : str
+        What the limit bounds, with its unit, for the documentation's key table.
     """
 
     key: str
@@ -41,6 +43,7 @@ class Threshold:
     unit: str
     absolute: bool = False
     integer: bool = False
+    doc: str = ""
 
     def measure(self, figures):
         """The bounded value of a hop, from its per-hop figures (a mapping by column)."""
@@ -52,13 +55,16 @@ class Threshold:
 
 
 THRESHOLDS = (
-    Threshold("max_final_error", "final_error", "final_error", "m"),
-    Threshold("max_miss", "miss", "miss", "m"),
-    Threshold("max_drift", "drift", "drift", "m"),
+    Threshold("max_final_error", "final_error", "final_error", "m",
+              doc="m, horizontal settle − target"),
+    Threshold("max_miss", "miss", "miss", "m", doc="m, landing − aim"),
+    Threshold("max_drift", "drift", "drift", "m", doc="m, horizontal settle − landing"),
     Threshold("max_impact_angle_error", "impact_angle_error", "impact_angle_error_deg",
-              "degrees", absolute=True),
-    Threshold("max_control_effort", "control_effort", "control_effort", "m²/s³"),
-    Threshold("max_bounces", "bounces", "bounces", "count", integer=True),
+              "degrees", absolute=True, doc="degrees, |flown − commanded impact angle|"),
+    Threshold("max_control_effort", "control_effort", "control_effort", "m²/s³",
+              doc="½∫|u|²dt, m²/s³"),
+    Threshold("max_bounces", "bounces", "bounces", "count", integer=True,
+              doc="bounces after the landing"),
 )
 """Every ``expect:`` threshold, in the order of the mission file's documentation."""
 

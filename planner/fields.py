@@ -23,6 +23,7 @@ The JSON Schema (:mod:`hopmission.planner.schema`) and the key tables of docs/mi
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
 from collections.abc import Callable, Mapping
@@ -340,7 +341,7 @@ def doc_number(x) -> str:
 def doc_range(lo=None, hi=None, lo_open=False, hi_open=False, integer=False) -> str:
     """The "allowed" text of a range: ``(0, 90)``, ``>= 0``, ``±1e6``, ``0 … 6``."""
     if lo is not None and hi is not None:
-        if lo == -hi and not lo_open and not hi_open:
+        if lo == -hi and hi >= 1e5 and not lo_open and not hi_open:
             return f"±{doc_number(hi)}"
         if integer:
             return f"{doc_number(lo)} … {doc_number(hi)}"
@@ -353,13 +354,16 @@ def doc_range(lo=None, hi=None, lo_open=False, hi_open=False, integer=False) -> 
     return ""
 
 
-def with_schema(read: Reader, schema: dict, type: str = "", allowed: str = "") -> Reader:
+def with_schema(read: Reader, schema: dict, type: str = "", allowed: str = "",
+                scale: float = 1.0) -> Reader:
     """``read`` carrying what it accepts: its JSON Schema (``read.json_schema``,
-    :mod:`hopmission.planner.schema`) and the key tables' type and allowed texts
-    (``read.doc_type``, ``read.doc_allowed``)."""
+    :mod:`hopmission.planner.schema`), the key tables' type and allowed texts
+    (``read.doc_type``, ``read.doc_allowed``) and the factor from the file's unit to the value
+    read (``read.scale``: :data:`DEG` for degrees read as radians)."""
     read.json_schema = schema
     read.doc_type = type
     read.doc_allowed = allowed
+    read.scale = scale
     return read
 
 
@@ -383,7 +387,7 @@ def deg(**rng) -> Reader:
     """An angle in degrees within ``rng``, read as radians."""
     return with_schema(lambda ctx, v, p: angle_deg(ctx, v, p, **rng),
                        {**range_schema("number", **rng), "description": "degrees"},
-                       "number", doc_range(**rng))
+                       "number", doc_range(**rng), DEG)
 
 
 def int_in(**rng) -> Reader:
@@ -440,7 +444,7 @@ def word_or_deg(choices, **rng) -> Reader:
     return with_schema(read, {"anyOf": [words_schema(choices),
                                         {**range_schema("number", **rng),
                                          "description": "degrees"}]},
-                       f"{doc_words(choices)} or number", f"number in {doc_range(**rng)}")
+                       f"{doc_words(choices)} or number", f"number in {doc_range(**rng)}", DEG)
 
 
 def deg_pair(what, names, **rng) -> Reader:
@@ -456,7 +460,7 @@ def deg_pair(what, names, **rng) -> Reader:
     return with_schema(read, {"type": "array", "items": range_schema("number", **rng),
                               "minItems": 2, "maxItems": 2, "description": f"degrees: {what}"},
                        f"`[{names[0]}, {names[1]}]`",
-                       f"each in {doc_range(**rng)}, {names[0]} < {names[1]}")
+                       f"each in {doc_range(**rng)}, {names[0]} < {names[1]}", DEG)
 
 
 def point(n: int, names: str, **rng) -> Reader:
@@ -499,8 +503,10 @@ with_schema(text, {"type": "string", "minLength": 1}, "string")
 
 
 def sub(section: Section, type: str = "mapping") -> Reader:
-    """A nested section."""
-    return with_schema(lambda ctx, v, p: section.read(ctx, v, p), section.json_schema(), type)
+    """A nested section (``read.section``)."""
+    read = with_schema(lambda ctx, v, p: section.read(ctx, v, p), section.json_schema(), type)
+    read.section = section
+    return read
 
 
 def replaced(message) -> Reader:
@@ -579,7 +585,8 @@ def markdown_table(rows, header=("key", "type", "default", "allowed", "unit / me
     """A Markdown table of ``rows`` (lists of cells) under ``header``; ``|`` in a cell is
     escaped."""
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    lines += ["| " + " | ".join(c.replace("|", "\\|") for c in r) + " |" for r in rows]
+    lines += ["|" + "|".join(f" {c.replace('|', chr(92) + '|')} " if c else " " for c in r) + "|"
+              for r in rows]
     return "\n".join(lines) + "\n"
 
 
@@ -605,9 +612,28 @@ class Section:
             out["required"] = list(dict.fromkeys(required))
         return out
 
+    def default(self, k: Key) -> str:
+        """The default of key ``k`` as the key table writes it: its own text, else the
+        dataclass field's default in the file's unit."""
+        if k.required:
+            return "**required**"
+        if k.default:
+            return k.default
+        f = {f.name: f for f in dataclasses.fields(self.cls)}[k.attr or k.key]
+        x = f.default
+        if x is None or x is dataclasses.MISSING:
+            return "none"
+        scale = getattr(k.read, "scale", 1.0)
+        if isinstance(x, int | float) and not isinstance(x, bool):
+            x = x / scale
+        elif isinstance(x, tuple):
+            x = [v / scale for v in x]
+        return doc_value(x)
+
     def markdown(self) -> str:
         """The section's key table (docs/missions.md)."""
-        return markdown_table([k.row() for k in self.keys])
+        return markdown_table([[r[0], r[1], self.default(k), *r[3:]]
+                               for k, r in ((k, k.row()) for k in self.keys)])
 
     def read(self, ctx: Ctx, node: Node, path: str):
         """Check the mapping at ``path`` and build the dataclass (absent/null keys: defaults)."""

@@ -822,106 +822,230 @@ BOUNCE_MODEL_CHOICES = BOUNCE_MODELS
 
 
 _NAV_IMU = _Section(ImuModel, (
-    _Key("rate", _num(lo=0, hi=10000, lo_open=True)),
-    _Key("accel_noise", _num(lo=0)),
-    _Key("accel_bias", _num(lo=0)),
-    _Key("accel_bias_walk", _num(lo=0)),
-    _Key("gyro_noise_deg", _deg(lo=0), "gyro_noise"),
-    _Key("gyro_bias_deg", _deg(lo=0), "gyro_bias"),
-    _Key("gyro_bias_walk_deg", _deg(lo=0), "gyro_bias_walk"),
+    _Key("rate", _num(lo=0, hi=10000, lo_open=True),
+        doc="Hz, also the guidance loop's"),
+    _Key("accel_noise", _num(lo=0),
+        doc='m/s/√s, velocity random walk'),
+    _Key("accel_bias", _num(lo=0),
+        doc='m/s², 1σ at power-on'),
+    _Key("accel_bias_walk", _num(lo=0),
+        doc='m/s²/√s'),
+    _Key("gyro_noise_deg", _deg(lo=0), "gyro_noise",
+        doc="deg/√s, angle random walk (the attitude error's random walk)"),
+    _Key("gyro_bias_deg", _deg(lo=0), "gyro_bias",
+        doc="deg/s, 1σ (the attitude error's drift)"),
+    _Key("gyro_bias_walk_deg", _deg(lo=0), "gyro_bias_walk",
+        doc='deg/s/√s'),
 ))
 _NAV_THRUSTER = _Section(ThrusterModel, (
-    _Key("attitude_error_deg", _deg(lo=0, hi=30), "attitude_error"),
-    _Key("slew_rate_deg", _deg(lo=0, lo_open=True), "slew_rate"),
-    _Key("max_accel", _num(lo=0, lo_open=True)),
+    _Key("attitude_error_deg", _deg(lo=0, hi=30), "attitude_error",
+        doc='degrees, 1σ per axis of the attitude knowledge error at the first launch'),
+    _Key("slew_rate_deg", _deg(lo=0, lo_open=True), "slew_rate",
+        doc='deg/s, how fast the thrust direction turns'),
+    _Key("max_accel", _num(lo=0, lo_open=True),
+        doc="m/s², the thruster's largest acceleration"),
 ))
 _NAV_BEACON = _Section(BeaconModel, (
     _Key("position", _schema(
         lambda ctx, v, p: tuple(_vector(ctx, v, p, (3,), "a list [x, y, z]")),
         {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3},
-        "`[x, y, z]`"), required=True),
-    _Key("rate", _num(lo=0, lo_open=True)),
-    _Key("range_noise", _num(lo=0, lo_open=True)),
-    _Key("bearing_noise_deg", _deg(lo=0, hi=90, lo_open=True), "bearing_noise"),
-    _Key("rest_fixes", _int(lo=0, hi=10000)),
+        "`[x, y, z]`"), required=True,
+        doc="m, the beacon's position"),
+    _Key("rate", _num(lo=0, lo_open=True),
+        doc='Hz, fixes in flight'),
+    _Key("range_noise", _num(lo=0, lo_open=True),
+        doc='m, 1σ of a range'),
+    _Key("bearing_noise_deg", _deg(lo=0, hi=90, lo_open=True), "bearing_noise",
+        doc='degrees, 1σ of the azimuth and of the elevation'),
+    _Key("rest_fixes", _int(lo=0, hi=10000),
+        doc='fixes at rest after each settle'),
 ))
 _NAV_ALTIMETER = _Section(AltimeterModel, (
-    _Key("rate", _num(lo=0, lo_open=True)),
-    _Key("noise", _num(lo=0, lo_open=True)),
+    _Key("rate", _num(lo=0, lo_open=True),
+        doc='Hz'),
+    _Key("noise", _num(lo=0, lo_open=True),
+        doc='m, 1σ of a height above the ground below'),
 ))
 
 
 SECTIONS: dict[str, _Section] = {
     "robot": _Section(RobotConfig, (
-        _Key("launch_angle_deg", _deg(lo=0, hi=90, lo_open=True, hi_open=True), "launch_angle"),
+        _Key("launch_angle_deg", _deg(lo=0, hi=90, lo_open=True, hi_open=True), "launch_angle",
+            doc='degrees, launch flight-path angle γ_i'),
         _Key("launch_speed",
-             _word_or_num(("ballistic", "seed"), lo=0, lo_open=True, hi=MAX_SPEED)),
-        _Key("max_lateral_accel", _num(lo=0, lo_open=True, hi=MAX_ACCEL)),
+             _word_or_num(("ballistic", "seed"), lo=0, lo_open=True, hi=MAX_SPEED),
+            doc=('`ballistic`: the exact speed for the unguided arc to reach the aim point; '
+                 "`seed`: the paper's V = sqrt(d g cos²β / (2 cos γ_i sin γ_i)); a number: m/s")),
+        _Key("max_lateral_accel", _num(lo=0, lo_open=True, hi=MAX_ACCEL),
+            doc='m/s², saturation of the thruster'),
         _Key("thruster_elevation_deg",
              _deg_pair("a list [θ_min, θ_max] of degrees", ("θ_min", "θ_max"), lo=-180, hi=180),
-             "thruster_elevation"),
-        _Key("max_launch_speed", _num(lo=0, lo_open=True, hi=MAX_SPEED)),
-        _Key("shape", _one_of(tuple(BODY_SHAPES))),
-        _Key("radius", _num(lo=0, lo_open=True, hi=10)),
-        _Key("inertia", _word_or_num(("solid", "locked"), lo=0, lo_open=True, hi=10)),
+             "thruster_elevation",
+            doc='degrees, cable-actuation range (section 4.1)'),
+        _Key("max_launch_speed", _num(lo=0, lo_open=True, hi=MAX_SPEED),
+            doc='m/s; a hop needing more is routed via intermediate sites'),
+        _Key("shape", _one_of(tuple(BODY_SHAPES)),
+            doc=('the contact body of the `impulse` and `mujoco` bounce models: a sphere, or a'
+                 ' cube (MuJoCo only; the impulse model treats every body as round, with its '
+                 'inertia)')),
+        _Key("radius", _num(lo=0, lo_open=True, hi=10),
+            doc=("m, sphere radius or half the cube's side (MuJoCo's geometry; the impulse "
+                 'model does not depend on it)')),
+        _Key("inertia", _word_or_num(("solid", "locked"), lo=0, lo_open=True, hi=10),
+            doc=('moment of inertia about the centre over m r²: `solid` is 2/5 for a sphere, '
+                 '2/3 for a cube; `locked`: the body slides but does not rotate')),
         # the one vocabulary of launch errors in a file is dispersions:
         _Key("launch_dispersion", _replaced(
             "replaced: launch errors must be given in the top-level dispersions: "
             "(launch_angle_deg, launch_heading_deg, launch_speed in m/s; `hopmission plan "
-            "--seed N` flies one dispersed run, `hopmission montecarlo` many)")),
+            "--seed N` flies one dispersed run, `hopmission montecarlo` many)"),
+            doc=('replaced by the top-level `dispersions:` (`launch_angle_deg`, '
+                 '`launch_heading_deg`, `launch_speed` in m/s): one vocabulary for launch '
+                 'errors; `plan --seed N` flies one dispersed run, `montecarlo` many'),
+            default='—'),
     )),
     "guidance": _Section(GuidanceConfig, (
-        _Key("order", _int(lo=0, hi=6)),
-        _Key("time_to_go", _one_of(TIME_TO_GO_CHOICES)),
+        _Key("order", _int(lo=0, hi=6),
+            doc='n of the GENEX cost, gains K1 = (n+2)(n+3), K2 = −(n+1)(n+2)'),
+        _Key("time_to_go", _one_of(TIME_TO_GO_CHOICES),
+            doc='estimate of the time to go T (see `guidance/time_to_go.py`)'),
     )),
     "bounce": _Section(BounceConfig, (
-        _Key("model", _one_of(BOUNCE_MODEL_CHOICES)),
-        _Key("stop_speed", _num(lo=1e-3, hi=MAX_SPEED)),
-        _Key("max_bounces", _int(lo=0, hi=1000)),
-        _Key("friction", _num(lo=0, hi=5)),
-        _Key("rolling_resistance", _num(lo=0, hi=5)),
-        _Key("tangential_restitution", _num(lo=-1, hi=1)),
+        _Key("model", _one_of(BOUNCE_MODEL_CHOICES),
+            doc=("`specular`: reflect about the patch normal, speed × μ; `seed`: the paper's "
+                 'section-2.1 rule (bounce angle = impact angle with the sign changed, ± the '
+                 'slope); equal on flat ground. `impulse`: rigid-body impacts with Coulomb '
+                 'friction and spin, then a slide or roll to rest (`docs/bounce.md`); '
+                 '`mujoco`: every chain simulated by MuJoCo (slow: for checking, see `plan '
+                 '--verify mujoco`)'),
+            note='`mujoco` needs the `mujoco` extra'),
+        _Key("stop_speed", _num(lo=1e-3, hi=MAX_SPEED),
+            doc='m/s; the robot settles when an impact leaves it slower'),
+        _Key("max_bounces", _int(lo=0, hi=1000),
+            doc=('at most this many bounces per chain (a chain on μ = 1 never settles; the '
+                 'bound keeps it finite)')),
+        _Key("friction", _num(lo=0, hi=5),
+            doc='Coulomb coefficient of the ground (`impulse`, `mujoco`)'),
+        _Key("rolling_resistance", _num(lo=0, hi=5),
+            doc=('rolling-resistance torque over radius × normal force (`impulse`, `mujoco`; '
+                 "MuJoCo's rolling friction is this × `robot.radius`); a rolling solid sphere "
+                 'decelerates by this × g / 1.4')),
+        _Key("tangential_restitution", _num(lo=-1, hi=1),
+            doc=("`impulse`: the contact point's slip after a sticking impact is −this × the "
+                 "slip before (Cross's convention: −1 frictionless, 0 a rigid stick); the "
+                 "default is fitted to MuJoCo's oblique impacts (`docs/bounce.md`)")),
     )),
     "planner": _Section(PlannerConfig, (
         _Key("impact_angle_deg", _word_or_deg(("auto",), lo=-90, hi=0, hi_open=True),
-             "impact_angle"),
+             "impact_angle",
+            doc='degrees; `auto`: chosen per hop from the predicted drift'),
         _Key("impact_angle_range_deg",
              _deg_pair("a list [lo, hi] of degrees in [-90, 0)", ("lo", "hi"), lo=-90, hi=0,
                        hi_open=True),
-             "impact_angle_range"),
-        _Key("candidates", _int(lo=2, hi=1000)),
-        _Key("aim", _one_of(("waypoint", "compensate"))),
+             "impact_angle_range",
+            doc='degrees, the range `auto` searches'),
+        _Key("candidates", _int(lo=2, hi=1000),
+            doc=('with `impact_angle_deg: auto`, the number of evenly spaced γ_f over '
+                 "`impact_angle_range_deg` whose planned effort is drawn as the recording's "
+                 'effort curve (the drift curve beside it is the scan itself). It does not set'
+                 ' the angles `auto` tries (every whole degree of the range, then finer steps '
+                 'around the best, see the README\'s "Choosing γ_f"); only with a fixed-speed '
+                 'launch (no unguided arc) does it enter the choice: angles of equal drift are'
+                 ' then split around the cheapest of these points')),
+        _Key("aim", _one_of(("waypoint", "compensate")),
+            doc=('`compensate`: choose the aim and γ_f together so that the robot comes to '
+                 'rest on the waypoint (the pinpoint search)')),
         _Key("max_landing_slope_deg", _deg(lo=0, hi=90, lo_open=True, hi_open=True),
-             "max_landing_slope"),
-        _Key("routing", _one_of(("auto", "off"))),
-        _Key("objective", _one_of(("nominal", "robust"))),
-        _Key("risk_quantile", _num(lo=0, hi=1, lo_open=True, hi_open=True)),
-        _Key("approach", _one_of(("direct", "auto"))),
-        _Key("tolerance", _num(lo=0, lo_open=True, hi=1000)),
-        _Key("replan", _bool),
-        _Key("max_corrections", _int(lo=0, hi=20)),
+             "max_landing_slope",
+            doc='degrees; steeper patches are not landing sites'),
+        _Key("routing", _one_of(("auto", "off")),
+            doc=('`auto`: route around hops that cannot be flown directly. (`off` unquoted is '
+                 'fine.)')),
+        _Key("objective", _one_of(("nominal", "robust")),
+            doc=('what the pinpoint search minimises: the predicted final error, or its '
+                 '`risk_quantile` over the dispersions (launch speed, restitution, and where '
+                 'each dispersed run starts), among pairs whose nominal error is at most 0.25 '
+                 'm'),
+            default='`robust` with `dispersions:`, else `nominal`',
+            note=('`robust` needs `aim: compensate` (refused with `aim: waypoint`, where no '
+                  'pair is searched)')),
+        _Key("risk_quantile", _num(lo=0, hi=1, lo_open=True, hi_open=True),
+            doc='the quantile robust mode minimises'),
+        _Key("approach", _one_of(("direct", "auto")),
+            doc=('`auto`: a waypoint whose direct hop predicts a quantile above 0.5 m is '
+                 'reached through a via site a quarter (then 0.4) of the hop away, on the side'
+                 ' its patch falls toward, when that at least halves the predicted quantile '
+                 "and none of the last hop's 400 flown outcomes fails to land "
+                 '(`hopmission.planner.approach`); the via hop is an intermediate hop'),
+            note='`auto` needs `aim: compensate` and the robust objective'),
+        _Key("tolerance", _num(lo=0, lo_open=True, hi=1000),
+            doc=('m; a waypoint is reached when the robot rests within this distance; a '
+                 'waypoint the plan does not reach within it gets a warning line on stderr '
+                 'naming it, its line, the predicted and flown errors and why '
+                 "(`hopmission.planner.reach`), also in the JSON summary's `warnings`"),
+            default=('`expect: max_final_error`, else 0.3 with `aim: compensate` (with `aim: '
+                     'waypoint`: none, no rest point asked for)')),
+        _Key("replan", _bool,
+            doc=('re-decide every hop of every campaign run from where the robot believes it '
+                 'rests (its navigation estimate with `navigation:`, else the truth): the aim '
+                 "moved so that the settle point predicted from the run's own start falls "
+                 "where the nominal choice's did (`hopmission.planner.policy`); `plan` always "
+                 'decides from where the robot rests'),
+            note='`true` needs `aim: compensate`'),
+        _Key("max_corrections", _int(lo=0, hi=20),
+            doc=('per waypoint: while the robot believes it rests farther than `tolerance` '
+                 'from the waypoint, it hops toward it again, at most this many times; each is'
+                 ' a hop of kind `correction` (chosen by the pinpoint search with the nominal '
+                 'objective, whatever `aim` says), in `plan` and in every campaign run'),
+            note=('needs a tolerance (`tolerance`, `expect: max_final_error` or `aim: '
+                  'compensate`)')),
     )),
     "expect": _Section(Expect, tuple(
-        _Key(t.key, _int(lo=0) if t.integer else _num(lo=0)) for t in THRESHOLDS
+        _Key(t.key, _int(lo=0) if t.integer else _num(lo=0), doc=t.doc) for t in THRESHOLDS
     )),
     "dispersions": _Section(Dispersions, (
-        _Key("launch_angle_deg", _deg(lo=0, hi=30), "launch_angle"),
-        _Key("launch_heading_deg", _deg(lo=0, hi=30), "launch_heading"),
-        _Key("launch_speed", _num(lo=0, hi=100)),
-        _Key("restitution", _num(lo=0, hi=0.5)),
-        _Key("start_position", _num(lo=0, hi=100)),
-        _Key("thrust_scale", _num(lo=0, hi=0.25)),
-        _Key("terrain_height", _num(lo=0, hi=100)),
-        _Key("friction", _num(lo=0, hi=2)),
+        _Key("launch_angle_deg", _deg(lo=0, hi=30), "launch_angle",
+            doc='degrees, launch elevation error, every hop'),
+        _Key("launch_heading_deg", _deg(lo=0, hi=30), "launch_heading",
+            doc='degrees, launch heading error, every hop'),
+        _Key("launch_speed", _num(lo=0, hi=100),
+            doc=('m/s, launch speed error, every hop (the speed kept >= 1 % of the planned '
+                 'one)')),
+        _Key("restitution", _num(lo=0, hi=0.5),
+            doc="added to μ of every patch in the hop's bounce chain, clipped to [0, 1]"),
+        _Key("start_position", _num(lo=0, hi=100),
+            doc=('m, each horizontal coordinate of the first start (height back on the '
+                 'terrain)')),
+        _Key("thrust_scale", _num(lo=0, hi=0.25),
+            doc=('fraction: the thruster delivers (1 + ε) × the command (kept >= 0.05), every '
+                 'hop')),
+        _Key("terrain_height", _num(lo=0, hi=100),
+            doc=("m, the elevation map's error: the true ground around each hop's landing is "
+                 "the map raised by ε (one draw per hop), blended from the previous hop's ε "
+                 'over the first half of the hop')),
+        _Key("friction", _num(lo=0, hi=2),
+            doc=("added to `bounce.friction` in the hop's bounce chain (kept >= 0; the "
+                 "`impulse` model), every hop; in the robust objective's outcomes too")),
     )),
     "navigation": _Section(NavSettings, (
-        _Key("imu", _sub(_NAV_IMU)),
-        _Key("thruster", _sub(_NAV_THRUSTER)),
-        _Key("beacon", _sub(_NAV_BEACON)),
-        _Key("altimeter", _sub(_NAV_ALTIMETER)),
-        _Key("position_sigma", _num(lo=0)),
-        _Key("launch_velocity_sigma", _num(lo=0)),
-        _Key("guidance_rate", _num(lo=0, hi=10000, lo_open=True)),
+        _Key("imu", _sub(_NAV_IMU),
+            doc="the inertial measurement unit; its rate is also the guidance loop's",
+            default="100 Hz, no errors"),
+        _Key("thruster", _sub(_NAV_THRUSTER),
+            doc="how the thrust is realised: attitude knowledge, slew rate, largest acceleration",
+            default="no errors"),
+        _Key("beacon", _sub(_NAV_BEACON),
+            doc="range, azimuth and elevation fixes to a known point"),
+        _Key("altimeter", _sub(_NAV_ALTIMETER),
+            doc="fixes of the height above the ground below"),
+        _Key("position_sigma", _num(lo=0),
+            doc='m, 1σ of the first start'),
+        _Key("launch_velocity_sigma", _num(lo=0),
+            doc='m/s, 1σ of the measured launch velocity'),
+        _Key("guidance_rate", _num(lo=0, hi=10000, lo_open=True),
+            doc=("Hz: the law's command is held between its samples (a whole number of IMU "
+                 'samples)'),
+            default='the IMU rate'),
     )),
 }
 """The mapping sections of a mission file: name → keys → reader → dataclass field."""

@@ -18,9 +18,10 @@ file (or map ``*.yaml`` of the missions folder to it in ``yaml.schemas``).
 from __future__ import annotations
 
 from . import mission as _m
+from .fields import markdown_table
 from .terrain import KINDS
 
-__all__ = ["mission_schema", "SCHEMA_ID"]
+__all__ = ["SCHEMA_ID", "doc_table", "key_tables", "mission_schema", "with_key_tables"]
 
 SCHEMA_ID = "https://hopmission.invalid/schema/mission-1.json"
 """The schema's ``$id`` (a name, not an address to fetch)."""
@@ -87,6 +88,48 @@ def _sections():
     return out
 
 
+def key_tables() -> dict[str, str]:
+    """The key tables of docs/missions.md, generated from the same declarations: heading
+    line → Markdown table (the mapping sections, their nested mappings, the terrain kinds)."""
+    out = {}
+    for name, section in _m.SECTIONS.items():
+        out[f"### `{name}`"] = section.markdown()
+        for k in section.keys:
+            if (nested := getattr(k.read, "section", None)) is not None:
+                out[f"#### `{name}.{k.key}`"] = nested.markdown()
+    rows = [r for kind, keys in _kinds().items() for r in keys.rows(kind)]
+    out["### `terrain`"] = markdown_table(
+        rows, ("type", "key", "type", "default", "allowed", "meaning"))
+    return out
+
+
+def _table_at(text: str, heading: str) -> tuple[int, int]:
+    """``(start, end)`` of the first table under the line ``heading`` in ``text``."""
+    at = text.index(f"\n{heading}\n") + len(heading) + 2
+    start = text.index("\n|", at) + 1
+    nxt = text.find("\n#", at)
+    if nxt != -1 and nxt < start:
+        raise ValueError(f"no table under {heading!r}")
+    end = start
+    while end < len(text) and text.startswith("|", end):
+        end = text.index("\n", end) + 1
+    return start, end
+
+
+def doc_table(text: str, heading: str) -> str:
+    """The first table under the line ``heading`` of a Markdown ``text``, as written."""
+    start, end = _table_at(text, heading)
+    return text[start:end]
+
+
+def with_key_tables(text: str) -> str:
+    """``text`` (docs/missions.md) with every key table replaced by the generated one."""
+    for heading, table in key_tables().items():
+        start, end = _table_at(text, heading)
+        text = text[:start] + table + text[end:]
+    return text
+
+
 def mission_schema() -> dict:
     """The JSON Schema (draft 2020-12) of a mission file, as a JSON-able dict."""
     sections = _sections()
@@ -119,3 +162,12 @@ def mission_schema() -> dict:
         "additionalProperties": False,
         "properties": {k: top[k] for k in _m._TOP_KEYS},
     }
+
+
+if __name__ == "__main__":  # python -m hopmission.planner.schema docs/missions.md
+    import sys
+    from pathlib import Path
+
+    for name in sys.argv[1:]:
+        doc = Path(name)
+        doc.write_text(with_key_tables(doc.read_text(encoding="utf-8")), encoding="utf-8")

@@ -12,6 +12,7 @@ from hopmission.bundled import list_examples
 from hopmission.planner import mission as schema
 from hopmission.planner.errors import MissionError
 from hopmission.planner.mission import load_mission
+from hopmission.planner.schema import doc_table, key_tables
 from hopmission.planner.terrain import KINDS
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -54,19 +55,20 @@ def test_the_top_level_table_lists_every_key_the_loader_reads():
     assert set(schema.SECTIONS) <= set(keys)  # every mapping section among them
 
 
-@pytest.mark.parametrize("name", list(schema.SECTIONS))
-def test_each_sections_table_lists_its_keys(name):
-    rows = table(part(f"### `{name}`"))
-    assert [key(r[0]) for r in rows] == list(schema.SECTIONS[name].allowed)
+@pytest.mark.parametrize("heading", list(key_tables()))
+def test_each_key_table_is_the_one_its_declarations_generate(heading):
+    """The key tables (keys, types, defaults, ranges, meanings) come from the key declarations
+    the loader validates with, the terrain kinds' included."""
+    assert doc_table(text(), heading) == key_tables()[heading], (
+        "the table differs from its declarations; regenerate it with "
+        "`python -m hopmission.planner.schema docs/missions.md`")
 
 
-def test_the_terrain_table_lists_every_key_of_every_type():
-    found, kind = {}, None
-    for r in table(part("### `terrain`")):
-        kind = key(r[0]) if r[0] else kind
-        found.setdefault(kind, []).append(key(r[1]))
-    assert {k: sorted(v) for k, v in found.items()} == {
-        k: sorted(key.key for key in cls.mission_keys.keys) for k, cls in KINDS.items()}
+def test_every_section_and_every_terrain_kind_has_a_table():
+    headings = set(key_tables())
+    assert {f"### `{name}`" for name in schema.SECTIONS} | {"### `terrain`"} <= headings
+    kinds = [key(r[0]) for r in table(part("### `terrain`")) if r[0]]
+    assert kinds == [k for k, cls in KINDS.items() if cls.mission_keys is not None]
 
 
 def test_the_variants_overrides_are_the_keys_a_variant_may_set():

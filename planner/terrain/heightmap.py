@@ -381,7 +381,7 @@ HEIGHTMAP_KEYS = KindKeys(
             doc="how the waypoints and `window` are written: `map`, in the raster's CRS (e.g. "
                 "UTM eastings and northings, m); `local`, in the planner's frame (m)"),
         Key("band", int_in(lo=1, hi=65535), value=1,
-            note="raster only; 1 … the number of bands", doc="the band holding the heights"),
+            note="raster only; at most the number of bands", doc="the band holding the heights"),
         Key("window", _window, default="`{margin: max(100 m, 16 cells)}`",
             doc="the part of the raster read (a windowed read): a box, the whole raster, or the "
                 "waypoints' box widened by `margin`"),
