@@ -27,7 +27,11 @@ How the file is read
   folder.
 * The mapping sections (``robot``, ``guidance``, ``bounce``, ``planner``, ``expect``,
   ``dispersions``, ``navigation``) are tables, :data:`SECTIONS`: each key with its reader (type,
-  range, choices) and the dataclass field it sets.
+  range, choices), the dataclass field it sets and its meaning. ``terrain`` is read from the
+  declaration of its kind (``mission_keys`` of the registered
+  :class:`~hopmission.planner.terrain.Terrain` kinds), in the same vocabulary
+  (:mod:`hopmission.planner.fields`). The JSON Schema (:mod:`hopmission.planner.schema`) and
+  docs/missions.md's key tables are generated from these declarations.
 
 Variants
 --------
@@ -234,19 +238,22 @@ class Dispersions:
 class RobotConfig:
     """The robot and its launch.
 
+    The ranges of these fields in a mission file (in its units) are in the ``robot`` table of
+    :data:`SECTIONS`, which docs/missions.md shows.
+
     Attributes
     ----------
     launch_angle : float
-        Launch flight-path angle γ_i (rad), in (0, 90°).
+        Launch flight-path angle γ_i (rad).
     launch_speed : {"ballistic", "seed"} or float
         ``"ballistic"``: the exact speed of the unguided arc through the aim point;
-        ``"seed"``: the paper's section-5 formula; or a fixed speed (m/s), > 0.
+        ``"seed"``: the paper's section-5 formula; or a fixed speed (m/s).
     max_lateral_accel : float or None
-        Saturation of the thruster's lateral acceleration (m/s²), > 0.
+        Saturation of the thruster's lateral acceleration (m/s²).
     thruster_elevation : tuple of float or None
         Cable-actuation range (θ_min, θ_max) of the thruster elevation (rad), section 4.1.
     max_launch_speed : float or None
-        Hops needing a faster launch are routed via intermediate sites (m/s), > 0.
+        Hops needing a faster launch are routed via intermediate sites (m/s).
     launch_dispersion : Dispersion or None
         Launch errors that :func:`hopmission.planner.run.run_mission` samples (re-planning
         every hop from where it settled), or None for a perfect launch. Python only: a
@@ -256,10 +263,10 @@ class RobotConfig:
         The contact body of the ``impulse`` and ``mujoco`` bounce models: a sphere, or a cube
         (MuJoCo only; the impulse model treats every body as round).
     radius : float
-        Sphere radius or half the cube's side (m), > 0.
+        Sphere radius or half the cube's side (m).
     inertia : {"solid", "locked"} or float
         Moment of inertia about the centre over ``m r²``: ``"solid"`` (2/5 for a sphere, 2/3
-        for a cube), ``"locked"`` (the body slides but does not rotate), or a number > 0.
+        for a cube), ``"locked"`` (the body slides but does not rotate), or a number.
     """
 
     launch_angle: float = 50.0 * _DEG
@@ -285,10 +292,13 @@ class RobotConfig:
 class GuidanceConfig:
     """GENEX settings.
 
+    The ranges of these fields in a mission file (in its units) are in the ``guidance`` table of
+    :data:`SECTIONS`, which docs/missions.md shows.
+
     Attributes
     ----------
     order : int
-        Order n >= 0 of the GENEX cost (section 3), at most 6.
+        Order n of the GENEX cost (section 3).
     time_to_go : {"planned", "min_effort", "range"}
         Time-to-go estimator (see :mod:`hopmission.guidance.time_to_go`).
     """
@@ -301,6 +311,9 @@ class GuidanceConfig:
 class BounceConfig:
     """After-landing bounce chain.
 
+    The ranges of these fields in a mission file (in its units) are in the ``bounce`` table of
+    :data:`SECTIONS`, which docs/missions.md shows.
+
     Attributes
     ----------
     model : {"specular", "seed", "impulse", "mujoco"}
@@ -309,17 +322,16 @@ class BounceConfig:
         Coulomb friction and spin, then a roll-out to rest (:mod:`hopmission.planner.contact`);
         ``"mujoco"``: the MuJoCo contact engine (the ``mujoco`` extra).
     stop_speed : float
-        The robot settles when an impact leaves it slower than this (m/s), > 0.
+        The robot settles when an impact leaves it slower than this (m/s).
     max_bounces : int
-        Cap on the number of bounces, 0 to 1000 in a mission file.
+        Cap on the number of bounces.
     friction : float
-        Coulomb friction coefficient of the ground (``impulse``, ``mujoco``), >= 0.
+        Coulomb friction coefficient of the ground (``impulse``, ``mujoco``).
     rolling_resistance : float
-        Rolling-resistance torque over ``radius × normal force`` (``impulse``, ``mujoco``),
-        >= 0.
+        Rolling-resistance torque over ``radius × normal force`` (``impulse``, ``mujoco``).
     tangential_restitution : float
-        ``impulse``: the slip after a sticking impact over the slip before, negated, in
-        [-1, 1] (0 a rigid stick; the default is fitted to MuJoCo).
+        ``impulse``: the slip after a sticking impact over the slip before, negated (0 a
+        rigid stick; the default is fitted to MuJoCo).
     """
 
     model: str = "specular"
@@ -334,21 +346,24 @@ class BounceConfig:
 class PlannerConfig:
     """Choice of impact angle, aim point and routing.
 
+    The ranges of these fields in a mission file (in its units) are in the ``planner`` table of
+    :data:`SECTIONS`, which docs/missions.md shows.
+
     Attributes
     ----------
     impact_angle : "auto" or float
-        ``"auto"`` (chosen per hop from predicted drift) or a fixed γ_f (rad) in [-90°, 0).
+        ``"auto"`` (chosen per hop from predicted drift) or a fixed γ_f (rad).
     impact_angle_range : tuple of float
-        Range (lo, hi) searched by ``auto`` (rad), -90° <= lo < hi < 0.
+        Range (lo, hi) searched by ``auto`` (rad), lo < hi.
     candidates : int
         Number of evenly spaced γ_f over ``impact_angle_range`` whose planned effort is the
-        recording's effort curve (with ``auto``), >= 2. It does not set the angles ``auto``
+        recording's effort curve (with ``auto``). It does not set the angles ``auto``
         scans; only without an unguided arc (a fixed launch speed) it centres the tie-break
         between angles of equal drift on the cheapest of them.
     aim : {"waypoint", "compensate"}
         Aim at the waypoint, or aim so that the settle point is the waypoint.
     max_landing_slope : float
-        Patches steeper than this are not landing sites (rad), in (0, 90°).
+        Patches steeper than this are not landing sites (rad).
     routing : {"auto", "off"}
         Route around hops that cannot be flown directly, or not.
     objective : {"nominal", "robust"} or None
@@ -356,13 +371,13 @@ class PlannerConfig:
         error, or its ``risk_quantile`` over the mission's ``dispersions``. None (the file
         does not say): ``robust`` when the mission has dispersions, else ``nominal``.
     risk_quantile : float
-        The quantile robust mode minimises, in (0, 1).
+        The quantile robust mode minimises.
     approach : {"direct", "auto"}
         Fly straight to every waypoint, or (robust mode) reach a waypoint whose direct hop
         would settle widely through a via site a short hop away, on the side its patch falls
         toward (:mod:`hopmission.planner.approach`).
     tolerance : float or None
-        A waypoint is reached when the robot rests within this distance of it (m), > 0; a plan
+        A waypoint is reached when the robot rests within this distance of it (m); a plan
         that does not rest there says so (:mod:`hopmission.planner.reach`). None: the
         mission's ``expect: max_final_error``, else :data:`hopmission.planner.reach.TOLERANCE`
         with ``aim: compensate`` (with ``aim: waypoint``, no rest point is asked for).
@@ -372,7 +387,7 @@ class PlannerConfig:
         every campaign run flies the nominal plan's aims.
     max_corrections : int
         Extra hops toward a waypoint the robot rests farther than ``tolerance`` from, per
-        waypoint, >= 0 (default 0); a correction is a hop of its own kind (``correction``).
+        waypoint (default 0); a correction is a hop of its own kind (``correction``).
     """
 
     impact_angle: str | float = "auto"

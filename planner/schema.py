@@ -1,13 +1,18 @@
-"""The mission file's JSON Schema (draft 2020-12), derived from the reader tables.
+"""The mission file's JSON Schema (draft 2020-12) and its documentation's key tables, derived
+from the key declarations the loader validates with.
 
-``hopmission schema`` prints it. Every section (``robot:``, ``planner:``, ``dispersions:``,
-``navigation:``, ...) comes from the same key table :func:`hopmission.planner.mission.load_mission`
-validates with (``SECTIONS``: each key's reader carries the schema of what it accepts, ranges
-included), so the two cannot disagree on a key, a type or a range. The terrain kinds list their
-keys (``type`` tells them apart); waypoints, gravity, the top level and ``variants:`` are
-written here, from the same names. The schema checks the shape a file must have; the loader
-still gives the one-line, line-numbered errors and the checks across keys (a robust objective
-needs ``aim: compensate``, a waypoint inside the terrain, ...).
+``hopmission schema`` prints the schema. Every section (``robot:``, ``planner:``,
+``dispersions:``, ``navigation:``, ...) comes from the same key table
+:func:`hopmission.planner.mission.load_mission` validates with (``SECTIONS``), and every terrain
+kind from its own declaration (``mission_keys`` of the registered kinds): each key's reader
+carries the schema of what it accepts, ranges included, and each key its meaning (the
+schema's ``description``, which editors show). So the loader, the schema and docs/missions.md
+(:func:`key_tables`; ``python -m hopmission.planner.schema docs/missions.md`` rewrites its
+tables) cannot disagree on a key, a type, a default or a range. Waypoints, gravity, the top
+level and ``variants:`` are written here, from the loader's names and constants. The schema
+checks the shape a file must have; the loader still gives the one-line, line-numbered errors
+and the checks across keys (a robust objective needs ``aim: compensate``, a waypoint inside
+the terrain, ...).
 
 Editors that read JSON Schema complete and check mission files with it: with the YAML
 extension of VS Code (Red Hat's), write it once with ``hopmission schema > hopmission.schema.json``
