@@ -553,10 +553,12 @@ class Key:
     required: bool = False
     value: Any = None
 
-    def json_schema(self) -> dict:
-        """The key's JSON Schema: its reader's, or null (the default), described by
-        :attr:`doc`."""
-        out = {"anyOf": [getattr(self.read, "json_schema", {}), {"type": "null"}]}
+    def json_schema(self, schema: dict | None = None) -> dict:
+        """The key's JSON Schema: ``schema`` (default: its reader's), or null (the default)
+        unless it is required, described by :attr:`doc`."""
+        if schema is None:
+            schema = getattr(self.read, "json_schema", {})
+        out = dict(schema) if self.required else {"anyOf": [schema, {"type": "null"}]}
         if self.doc:
             out["description"] = self.doc
         return out

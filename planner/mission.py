@@ -76,7 +76,7 @@ from .expect import THRESHOLDS
 from .fields import COORD as _COORD
 from .fields import DEG as _DEG
 from .fields import MAP as _MAP
-from .fields import MAX_COORD
+from .fields import MAX_COORD, Reader
 from .fields import MERGE as _MERGE
 from .fields import PLAIN_TAGS as _PLAIN_TAGS
 from .fields import SEQ as _SEQ
@@ -84,12 +84,12 @@ from .fields import TAG as _T
 from .fields import Ctx as _Ctx
 from .fields import Key as _Key
 from .fields import Section as _Section
-from .fields import angle_deg as _angle_deg
 from .fields import boolean as _bool
 from .fields import choice as _choice
 from .fields import deg as _deg
 from .fields import deg_pair as _deg_pair
 from .fields import describe as _describe
+from .fields import doc_range as _doc_range
 from .fields import fmt as _fmt
 from .fields import int_in as _int
 from .fields import integer as _integer
@@ -101,10 +101,12 @@ from .fields import num as _num
 from .fields import number as _number
 from .fields import one_line as _one_line
 from .fields import one_of as _one_of
+from .fields import range_schema as _range_schema
 from .fields import replaced as _replaced
 from .fields import sequence as _sequence
 from .fields import string as _string
 from .fields import sub as _sub
+from .fields import text as _text
 from .fields import value_of as _value
 from .fields import vector as _vector
 from .fields import with_schema as _schema
@@ -135,7 +137,9 @@ __all__ = [
     "RobotConfig",
     "SECTIONS",
     "TIME_TO_GO_CHOICES",
+    "TOP_LEVEL",
     "Variant",
+    "WAYPOINT_KEYS",
     "Waypoint",
     "Z_SCALE_RANGE",
     "load_mission",
@@ -792,39 +796,6 @@ def _children(node: Node):
 # Sections
 # --------------------------------------------------------------------------------------------
 
-#: Top-level keys, in reading order, each with whether a variant may override it.
-_TOP_LEVEL = (
-    ("name", False),
-    ("description", False),
-    ("hopmission", False),  # the mission-format version (1); marks the file for pytest
-    ("seed", False),
-    ("gravity", True),
-    ("terrain", True),
-    ("robot", True),
-    ("guidance", True),
-    ("bounce", True),
-    ("planner", True),
-    ("waypoints", True),
-    ("expect", True),
-    ("dispersions", False),
-    ("navigation", True),
-    ("variants", False),
-)
-_TOP_KEYS = tuple(k for k, _ in _TOP_LEVEL)
-_VARIANT_KEYS = ("label",) + tuple(k for k, in_variant in _TOP_LEVEL if in_variant)
-_NAME_RE = r"[A-Za-z0-9._-]{1,100}"
-
-
-def _gravity(ctx: _Ctx, node: Node) -> float:
-    if isinstance(node, MappingNode):
-        m = _mapping(ctx, node, "gravity", ("earth_fraction",), required=("earth_fraction",))
-        lo, hi = EARTH_FRACTION_RANGE
-        f = _number(ctx, m["earth_fraction"][1], "gravity.earth_fraction", lo=lo, hi=hi)
-        return EARTH_GRAVITY * f
-    lo, hi = GRAVITY_RANGE
-    return _number(ctx, node, "gravity", lo=lo, hi=hi, alt="{earth_fraction: f} or ")
-
-
 # A section (robot:, guidance:, ...) is a table of its keys: YAML key → reader → field of the
 # section's dataclass. A reader is ``read(ctx, value_node, field_path) -> value``; the keys are
 # read in the table's order (the first bad one is reported) and listed in that order in the
@@ -1066,6 +1037,109 @@ SECTIONS: dict[str, _Section] = {
 """The mapping sections of a mission file: name → keys → reader → dataclass field."""
 
 
+# ---- the top level and the waypoints ----------------------------------------------------------
+
+_NAME_RE = r"[A-Za-z0-9._-]{1,100}"
+
+
+def _read_name(ctx, v, p) -> str:
+    return _string(ctx, v, p, pattern=_NAME_RE,
+                   allowed_text="a name of letters, digits, '.', '_' or '-' (at most 100)")
+
+
+def _read_version(ctx, v, p) -> int:
+    if _integer(ctx, v, p) != 1:
+        ctx.fail(p, _line(v), f"the mission-format version must be 1, got {v.value}")
+    return 1
+
+
+def _gravity(ctx: _Ctx, node: Node, path: str = "gravity") -> float:
+    if isinstance(node, MappingNode):
+        m = _mapping(ctx, node, path, ("earth_fraction",), required=("earth_fraction",))
+        lo, hi = EARTH_FRACTION_RANGE
+        f = _number(ctx, m["earth_fraction"][1], f"{path}.earth_fraction", lo=lo, hi=hi)
+        return EARTH_GRAVITY * f
+    lo, hi = GRAVITY_RANGE
+    return _number(ctx, node, path, lo=lo, hi=hi, alt="{earth_fraction: f} or ")
+
+
+def _elsewhere(type: str, allowed: str = "") -> Reader:
+    """The table entry of a key read by code of its own (terrain, waypoints, variants)."""
+
+    def read(ctx, v, p):
+        raise TypeError(f"{p} is read by its own code")
+
+    return _schema(read, {}, type, allowed)
+
+
+_schema(_read_name, {"type": "string", "pattern": f"^{_NAME_RE}$"}, "string",
+        "`[A-Za-z0-9._-]`, 1–100 characters")
+_schema(_read_version, {"const": 1}, "integer", "`1`")
+_schema(_gravity, {"anyOf": [
+    _range_schema("number", *GRAVITY_RANGE),
+    {"type": "object", "required": ["earth_fraction"], "additionalProperties": False,
+     "properties": {"earth_fraction": _range_schema("number", *EARTH_FRACTION_RANGE)}}]},
+    "number, or `{earth_fraction: f}`",
+    f"{_doc_range(*GRAVITY_RANGE)}; `f` in {_doc_range(*EARTH_FRACTION_RANGE)}")
+
+_SEE_BELOW = "see below"
+
+#: The top-level keys, in reading order, each with whether a variant may override it.
+TOP_LEVEL: tuple[tuple[_Key, bool], ...] = (
+    (_Key("name", _read_name, required=True, doc="used in output file names"), False),
+    (_Key("description", _text, doc="free text"), False),
+    (_Key("hopmission", _read_version,
+          doc="the mission-format version; a line `hopmission: 1` near the top also marks the "
+              "file for the pytest plugin (`docs/scenarios.md`); any other value is an error"),
+     False),
+    (_Key("seed", _int(lo=0),
+          doc="the default campaign seed of `montecarlo` (the CLI's `--seed` is the other "
+              "source)"), False),
+    (_Key("gravity", _gravity, required=True,
+          doc=f"m/s² (small bodies to super-Earths); `earth_fraction` means `f × "
+              f"{_fmt(EARTH_GRAVITY)}` (g_e of the paper)"), True),
+    (_Key("terrain", _elsewhere("mapping", _SEE_BELOW), required=True, doc="the ground"), True),
+    *((_Key(s, _sub(SECTIONS[s]), default="all defaults", note=_SEE_BELOW), True)
+      for s in ("robot", "guidance", "bounce", "planner")),
+    (_Key("waypoints", _elsewhere("list", "at least 2"), required=True,
+          doc="the first is the start"), True),
+    (_Key("expect", _sub(SECTIONS["expect"]), note=_SEE_BELOW,
+          doc="thresholds checked on the planned mission (and per run by `montecarlo`)"), True),
+    (_Key("dispersions", _sub(SECTIONS["dispersions"]), note=_SEE_BELOW,
+          doc="errors of a `montecarlo` campaign, replayed one run at a time by `plan --seed` "
+              "(not in a variant)"), False),
+    (_Key("navigation", _sub(SECTIONS["navigation"]), note=_SEE_BELOW,
+          doc="fly every hop on the robot's estimated state (IMU, thruster attitude, beacon, "
+              "altimeter, estimator); absent: the true state is flown"), True),
+    (_Key("variants", _elsewhere("list", _SEE_BELOW),
+          doc="labelled variants of the mission (extension)"), False),
+)
+_TOP = {k.key: k for k, _ in TOP_LEVEL}
+_TOP_KEYS = tuple(_TOP)
+_VARIANT_KEYS = ("label",) + tuple(k.key for k, in_variant in TOP_LEVEL if in_variant)
+
+#: The keys of a waypoint written as a mapping (``{at: [x, y], ...}``).
+WAYPOINT_KEYS = (
+    _Key("at", _schema(lambda ctx, v, p: _vector(ctx, v, p, (2, 3), "[x, y] or [x, y, z]",
+                                                 **_COORD),
+                       # the schema cannot tell a map frame: the widest range
+                       {"type": "array",
+                        "items": _range_schema("number", -MAX_MAP_COORD, MAX_MAP_COORD),
+                        "minItems": 2, "maxItems": 3}, "`[x, y]` or `[x, y, z]`",
+                       _doc_range(**_COORD)),
+         required=True,
+         note="on the terrain; with `terrain.coordinates: map`, map coordinates (easting and "
+              f"northing of the raster's CRS) within {_doc_range(-MAX_MAP_COORD, MAX_MAP_COORD)}",
+         doc="m; z defaults to the terrain height"),
+    _Key("impact_angle_deg", _deg(lo=-90, hi=0, hi_open=True), default="planner's",
+         note="not on `waypoints[0]`",
+         doc="degrees; γ_f of the hop that ARRIVES at this waypoint, overriding "
+             "`planner.impact_angle_deg`"),
+    _Key("label", _text, doc="free text"),
+)
+_WAYPOINT = {k.key: k for k in WAYPOINT_KEYS}
+
+
 def _section(ctx: _Ctx, m: dict, name: str, default=None):
     """The dataclass of section ``name`` of the top-level mapping ``m``, or ``default``."""
     node = _value(m, name)
@@ -1108,7 +1182,7 @@ def _waypoints(ctx: _Ctx, node: Node, terrain: Terrain, spec: dict) -> tuple[Way
         ctx.note(path, _line(item))
         angle = label = None
         if isinstance(item, MappingNode):
-            m = _mapping(ctx, item, path, ("at", "impact_angle_deg", "label"), required=("at",))
+            m = _mapping(ctx, item, path, tuple(_WAYPOINT), required=("at",))
             at_node, at_path = m["at"][1], f"{path}.at"
             if (v := _value(m, "impact_angle_deg")) is not None:
                 if i == 0:
@@ -1118,9 +1192,9 @@ def _waypoints(ctx: _Ctx, node: Node, terrain: Terrain, spec: dict) -> tuple[Way
                         "not allowed on the start; an impact angle belongs to the hop "
                         "that arrives at a waypoint (waypoints[1] onward)",
                     )
-                angle = _angle_deg(ctx, v, f"{path}.impact_angle_deg", lo=-90, hi=0, hi_open=True)
+                angle = _WAYPOINT["impact_angle_deg"].read(ctx, v, f"{path}.impact_angle_deg")
             if (v := _value(m, "label")) is not None:
-                label = _string(ctx, v, f"{path}.label")
+                label = _WAYPOINT["label"].read(ctx, v, f"{path}.label")
         elif isinstance(item, SequenceNode):
             at_node, at_path = item, path
         else:
@@ -1285,22 +1359,15 @@ def _mission(ctx: _Ctx, root: MappingNode, terrain_cache: dict) -> dict:
         root,
         "",
         _TOP_KEYS if not ctx.prefix else _TOP_KEYS[:-1],
-        required=("name", "gravity", "terrain", "waypoints"),
+        required=tuple(k.key for k, _ in TOP_LEVEL if k.required),
     )
-    name = _string(
-        ctx,
-        m["name"][1],
-        "name",
-        pattern=_NAME_RE,
-        allowed_text="a name of letters, digits, '.', '_' or '-' (at most 100)",
-    )
-    description = (
-        _string(ctx, v, "description") if (v := _value(m, "description")) is not None else None
-    )
-    seed = _integer(ctx, v, "seed", lo=0) if (v := _value(m, "seed")) is not None else None
-    if (v := _value(m, "hopmission")) is not None and _integer(ctx, v, "hopmission") != 1:
-        ctx.fail("hopmission", _line(v), f"the mission-format version must be 1, got {v.value}")
-    gravity = _gravity(ctx, m["gravity"][1])
+    name = _TOP["name"].read(ctx, m["name"][1], "name")
+    given = {k: v for k in ("description", "seed", "hopmission") if (v := _value(m, k)) is not None}
+    description, seed = (_TOP[k].read(ctx, given[k], k) if k in given else None
+                         for k in ("description", "seed"))
+    if "hopmission" in given:
+        _TOP["hopmission"].read(ctx, given["hopmission"], "hopmission")
+    gravity = _TOP["gravity"].read(ctx, m["gravity"][1], "gravity")
     tnode = m["terrain"][1]
     wnode = m["waypoints"][1]
     entry = terrain_cache.get(id(tnode))

@@ -31,15 +31,6 @@ __all__ = ["SCHEMA_ID", "doc_table", "key_tables", "mission_schema", "with_key_t
 SCHEMA_ID = "https://hopmission.invalid/schema/mission-1.json"
 """The schema's ``$id`` (a name, not an address to fetch)."""
 
-_NUMBER = {"type": "number"}
-_POINT = {"type": "array", "items": _NUMBER, "minItems": 2, "maxItems": 3,
-          "description": "[x, y] or [x, y, z] (m); z defaults to the terrain height"}
-
-
-def _nullable(schema):
-    return {"anyOf": [schema, {"type": "null"}]}
-
-
 def _kinds() -> dict:
     """The registered terrain kinds a mission file may name: kind → its declaration."""
     return {k: cls.mission_keys for k, cls in KINDS.items() if cls.mission_keys is not None}
@@ -62,41 +53,21 @@ def _partial_terrain():
 
 
 def _waypoints():
-    lo, hi = -90, 0
+    keys = _m.WAYPOINT_KEYS
     one = {"anyOf": [
-        _POINT,
-        {"type": "object", "required": ["at"], "additionalProperties": False, "properties": {
-            "at": _POINT,
-            "impact_angle_deg": {"type": "number", "minimum": lo, "exclusiveMaximum": hi,
-                                 "description": "degrees: the impact angle of the hop that "
-                                                "arrives here"},
-            "label": {"type": "string"}}},
+        keys[0].read.json_schema,
+        {"type": "object", "required": [k.key for k in keys if k.required],
+         "additionalProperties": False, "properties": {k.key: k.json_schema() for k in keys}},
     ]}
-    return {"type": "array", "items": one, "minItems": 2,
-            "description": "the first is the start"}
-
-
-def _gravity():
-    lo, hi = _m.GRAVITY_RANGE
-    flo, fhi = _m.EARTH_FRACTION_RANGE
-    return {"anyOf": [
-        {"type": "number", "minimum": lo, "maximum": hi, "description": "m/s²"},
-        {"type": "object", "required": ["earth_fraction"], "additionalProperties": False,
-         "properties": {"earth_fraction": {"type": "number", "minimum": flo, "maximum": fhi}}},
-    ]}
-
-
-def _sections():
-    out = {}
-    for name, section in _m.SECTIONS.items():
-        out[name] = _nullable(section.json_schema())
-    return out
+    return {"type": "array", "items": one, "minItems": 2}
 
 
 def key_tables() -> dict[str, str]:
     """The key tables of docs/missions.md, generated from the same declarations: heading
-    line → Markdown table (the mapping sections, their nested mappings, the terrain kinds)."""
-    out = {}
+    line → Markdown table (the top level, the waypoints, the mapping sections and their nested
+    mappings, the terrain kinds)."""
+    out = {"### Top level": markdown_table([k.row() for k, _ in _m.TOP_LEVEL]),
+           "### `waypoints`": markdown_table([k.row() for k in _m.WAYPOINT_KEYS])}
     for name, section in _m.SECTIONS.items():
         out[f"### `{name}`"] = section.markdown()
         for k in section.keys:
@@ -137,33 +108,20 @@ def with_key_tables(text: str) -> str:
 
 def mission_schema() -> dict:
     """The JSON Schema (draft 2020-12) of a mission file, as a JSON-able dict."""
-    sections = _sections()
-    top = {
-        "name": {"type": "string", "pattern": f"^{_m._NAME_RE}$"},
-        "description": {"type": "string"},
-        "hopmission": {"const": 1, "description": "the mission-format version"},
-        "seed": {"type": "integer", "minimum": 0},
-        "gravity": _gravity(),
-        "terrain": _terrain(),
-        "waypoints": _waypoints(),
-        **sections,
-    }
+    own = {"terrain": _terrain(), "waypoints": _waypoints()}
+    top = {k.key: k.json_schema(own.get(k.key)) for k, _ in _m.TOP_LEVEL}
     # a variant overrides parts of the mission: its terrain may name only the keys it changes
     partial = {k: top[k] for k in _m._VARIANT_KEYS if k != "label"}
     partial["terrain"] = _partial_terrain()
     variant = {"type": "object", "required": ["label"], "additionalProperties": False,
                "properties": {"label": {"type": "string"}, **partial}}
-    top["variants"] = {"type": "array", "items": variant,
-                       "description": "alternatives of the mission, each flown in turn"}
-    missing = set(_m._TOP_KEYS) - set(top)
-    if missing:  # a top-level key the loader reads and this schema does not describe
-        raise RuntimeError(f"the schema misses the top-level keys {sorted(missing)}")
+    top["variants"] = _m._TOP["variants"].json_schema({"type": "array", "items": variant})
     return {
         "$schema": "https://json-schema.org/draft/2020-12/schema",
         "$id": SCHEMA_ID,
         "title": "hopmission mission file",
         "type": "object",
-        "required": ["name", "gravity", "terrain", "waypoints"],
+        "required": [k.key for k, _ in _m.TOP_LEVEL if k.required],
         "additionalProperties": False,
         "properties": {k: top[k] for k in _m._TOP_KEYS},
     }

@@ -109,9 +109,10 @@ def test_the_json_schema_describes_it(ramp):
     kinds = {k["properties"]["type"]["const"]: k
              for k in schema["properties"]["terrain"]["oneOf"]}
     assert kinds["ramp"]["required"] == ["type", "slope_deg"]
-    slope = kinds["ramp"]["properties"]["slope_deg"]
-    assert slope["description"] == "degrees, rise along +x"
-    assert {"type": "number", "minimum": -30, "maximum": 30} in slope["anyOf"]
+    assert kinds["ramp"]["properties"]["slope_deg"] == {
+        "type": "number", "minimum": -30, "maximum": 30, "description": "degrees, rise along +x"}
+    assert {"type": "number", "minimum": 1, "maximum": 1e4} in \
+        kinds["ramp"]["properties"]["length"]["anyOf"]  # or null: the default
     v = jsonschema.Draft202012Validator(schema)
     good = {"name": "r", "gravity": 1.62, "terrain": {"type": "ramp", "slope_deg": 5},
             "waypoints": [[10, 0], [40, 5]]}
