@@ -74,6 +74,7 @@ COMMAND_EXAMPLES = {
   hopmission schema > hopmission.schema.json
       # then, at the top of a mission file (VS Code with the YAML extension):
       # yaml-language-server: $schema=hopmission.schema.json
+  hopmission schema --summary plan > summary.schema.json   # what plan --json prints
 """,
     "examples": """\
   hopmission examples                       # list the bundled missions
@@ -175,11 +176,15 @@ def _parser():
                     help="write every example mission and its data below DIR")
     pe.add_argument("--force", action="store_true",
                     help="with --copy: overwrite files that exist already")
-    _sub(sub, "schema", "print the mission file's JSON Schema (draft 2020-12)",
-         description="Print the JSON Schema (draft 2020-12) of a mission file on stdout: every "
-         "key, its type and range, from the tables `validate` checks with. Editors that read "
-         "JSON Schema (VS Code's YAML extension and others) then complete and check mission "
-         "files; `validate` still gives the line-numbered errors and the checks across keys.")
+    s = _sub(sub, "schema", "print the mission file's JSON Schema (draft 2020-12)",
+             description="Print the JSON Schema (draft 2020-12) of a mission file on stdout: "
+             "every key, its type, range, default and meaning, from the key declarations "
+             "`validate` checks with. Editors that read JSON Schema (VS Code's YAML extension "
+             "and others) then complete and check mission files; `validate` still gives the "
+             "line-numbered errors and the checks across keys.")
+    s.add_argument("--summary", choices=("plan", "campaign"),
+                   help="print instead the JSON Schema of the JSON summary of `plan --json` "
+                        "(and `inspect --json`) or of `montecarlo --json`")
     return p
 
 
@@ -682,9 +687,15 @@ def _campaign(args, loaded, label):
 
 
 def _cmd_schema(args):
-    from .schema import mission_schema
+    if args.summary is not None:
+        from .summary_schema import summary_schema
 
-    print(json.dumps(mission_schema(), indent=2, ensure_ascii=False))
+        schema = summary_schema(campaign=args.summary == "campaign")
+    else:
+        from .schema import mission_schema
+
+        schema = mission_schema()
+    print(json.dumps(schema, indent=2, ensure_ascii=False))
     return 0
 
 

@@ -3,7 +3,8 @@
 Reads the recording alone (no mission file, no re-simulation): the summary is stored in the
 ``.rrd`` as a static text document at :data:`SUMMARY_ENTITY`, exactly as
 ``json.dumps`` wrote it, so every float comes back bit for bit. Only the chunk holding it is
-read (:class:`rerun.chunk.RrdReader`, the chunk API; no dataframe engine needed).
+read (:class:`rerun.chunk.RrdReader`, the chunk API; no dataframe engine needed). A summary
+the tables could not read is refused against its JSON Schema (:mod:`.summary_schema`).
 """
 
 from __future__ import annotations
@@ -13,6 +14,8 @@ import os
 import stat
 import warnings
 from pathlib import Path
+
+from .summary_schema import mismatch, summary_schema
 
 __all__ = ["RecordingError", "NotACampaign", "read_summary", "APPLICATION_ID",
            "SUMMARY_ENTITY", "CAMPAIGN_ENTITY"]
@@ -118,7 +121,7 @@ def read_summary(path, entity=SUMMARY_ENTITY) -> dict:
         raise RecordingError(f"{name}: the {entity} document is not valid JSON") from None
     if not isinstance(summary, dict) or not isinstance(summary.get("hops"), list):
         raise RecordingError(f"{name}: the {entity} document has no hop list")
-    problem = _mismatch(summary, _PLAN if entity == SUMMARY_ENTITY else _CAMPAIGN, "")
+    problem = mismatch(summary, summary_schema(campaign=entity != SUMMARY_ENTITY))
     if problem is not None:
         raise RecordingError(f"{name}: the {entity} document is malformed: {problem}")
     return summary
@@ -136,97 +139,6 @@ def _texts(store, entity):
         col = ch.to_record_batch().column("TextDocument:text")
         texts += [t for cell in col.to_pylist() if cell for t in cell]
     return texts
-
-
-# The shape of the summaries, as far as the hop and campaign tables read them: a field maps to
-# a type, a tuple of allowed types, a dict (a nested object), a one-element list (a list of
-# those), or _VEC3. Keys in _OPTIONAL may be missing; other keys are not checked.
-_NUM = (int, float)
-_NUM_OR_NONE = (int, float, type(None))
-_VEC3 = "three numbers"
-_OPTIONAL = frozenset({"variant", "intermediate", "recording", "worst_run", "waypoint",
-                       "waypoint_label", "kind", "tolerance", "waypoints", "totals"})
-_PLAN = {
-    "mission": str, "gravity": _NUM, "recording": (str, type(None)),
-    "hops": [{
-        "index": int, "variant": (str, type(None)), "intermediate": bool, "target": _VEC3,
-        "waypoint": int, "waypoint_label": (str, type(None)), "kind": str,
-        "impact_angle_cmd_deg": _NUM_OR_NONE, "impact_angle_deg": _NUM_OR_NONE,
-        "miss": _NUM_OR_NONE, "bounces": int, "drift": _NUM_OR_NONE,
-        "final_error": _NUM_OR_NONE, "control_effort": _NUM_OR_NONE, "delta_v": _NUM_OR_NONE,
-        "flight_time": _NUM_OR_NONE,
-    }],
-}
-_STATS = {"p50": _NUM_OR_NONE, "p95": _NUM_OR_NONE, "max": _NUM_OR_NONE}
-_CAMPAIGN = {
-    "mission": str, "runs": int, "seed": int, "recording": (str, type(None)),
-    "hops": [{
-        "index": int, "intermediate": bool, "reached": int, "completed": int, "miss": _STATS,
-        "waypoint": int, "waypoint_label": (str, type(None)), "kind": str,
-        "drift": _STATS, "final_error": _STATS,
-        "settle_ellipse_95": {"semi_major": _NUM_OR_NONE, "semi_minor": _NUM_OR_NONE,
-                              "angle_deg": _NUM_OR_NONE},
-    }],
-    "success_rate": _NUM, "completed_rate": _NUM, "failures": dict,
-    "worst_run": (dict, type(None)),
-    "tolerance": _NUM_OR_NONE,
-    "waypoints": [{
-        "waypoint": int, "hop": int, "waypoint_label": (str, type(None)),
-        "first_try_rate": _NUM_OR_NONE, "reached_rate": _NUM_OR_NONE,
-        "predicted_first_try_rate": _NUM_OR_NONE, "corrections": dict,
-    }],
-    "totals": {k: {"n": int, "mean": _NUM_OR_NONE, "p95": _NUM_OR_NONE, "max": _NUM_OR_NONE}
-               for k in ("hops", "delta_v", "control_effort", "time")},
-}
-_WORST = {"run": int, "seed": int, "completed": bool, "final_error": _NUM_OR_NONE,
-          "failure": (str, type(None))}
-
-
-def _mismatch(value, spec, where):
-    """Where ``value`` departs from ``spec`` (``"hops[2].miss: ..."``), or None."""
-    if isinstance(spec, dict):
-        if not isinstance(value, dict):
-            return f"{where or 'the document'}: expected an object"
-        for key, sub in spec.items():
-            at = f"{where}.{key}" if where else key
-            if key not in value:
-                if key in _OPTIONAL:
-                    continue
-                return f"{at}: missing"
-            problem = _mismatch(value[key], sub, at)
-            if problem is None and key == "worst_run" and value[key] is not None:
-                problem = _mismatch(value[key], _WORST, at)
-            if problem is None and key == "failures":
-                bad = [k for k, n in value[key].items() if not isinstance(n, int)
-                       or isinstance(n, bool)]
-                problem = f"{at}.{bad[0]}: expected an integer" if bad else None
-            if problem is not None:
-                return problem
-        return None
-    if isinstance(spec, list):
-        if not isinstance(value, list):
-            return f"{where}: expected a list"
-        for i, item in enumerate(value):
-            problem = _mismatch(item, spec[0], f"{where}[{i}]")
-            if problem is not None:
-                return problem
-        return None
-    if spec is _VEC3:
-        ok = (isinstance(value, list) and len(value) == 3
-              and all(isinstance(v, _NUM) and not isinstance(v, bool) for v in value))
-        return None if ok else f"{where}: expected {_VEC3}"
-    types = spec if isinstance(spec, tuple) else (spec,)
-    if isinstance(value, bool) and bool not in types:
-        ok = False
-    else:
-        ok = isinstance(value, types)
-    if ok:
-        return None
-    names = {int: "an integer", float: "a number", str: "a string", bool: "true/false",
-             dict: "an object", type(None): "null"}
-    if float in types:
-        types = tuple(t for t in types if t is not int)
-    return f"{where}: expected {' or '.join(names[t] for t in types)}"
 
 
 def _one_line(exc):
