@@ -36,6 +36,15 @@ from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
 
 from .errors import MissionError
 
+__all__ = [
+    "COORD", "DEG", "MAX_COORD", "Ctx", "Key", "KindInput", "KindKeys", "Reader", "Section",
+    "angle_deg", "boolean", "choice", "choice_or_number", "deg", "deg_pair", "describe",
+    "doc_range", "doc_value", "int_in", "integer", "markdown_table", "mapping", "num", "number",
+    "one_of", "point", "point_list", "range_schema", "replaced", "required", "resolve_path",
+    "sequence", "string", "sub", "text", "value_of", "vector", "with_schema", "word_of",
+    "word_or_deg", "word_or_num",
+]
+
 #: Largest |coordinate| of any position, station, height or width in a mission (m).
 MAX_COORD = 1e6
 #: The range of a coordinate, as keyword arguments of :func:`number` and :func:`num`.
@@ -51,10 +60,12 @@ PLAIN_TAGS = {STR, INT, FLOAT, BOOL, NULL}
 EXP_FLOAT = re.compile(r"[-+]?(?:\d[\d_]*\.?[\d_]*|\.\d[\d_]*)[eE][-+]?\d+")
 
 def one_line(text: str) -> str:
+    """``text`` on one line (runs of whitespace, newlines included, made one space)."""
     return " ".join(str(text).split())
 
 
 def node_line(node: Node) -> int:
+    """The 1-based line where ``node`` starts."""
     return node.start_mark.line + 1
 
 
@@ -85,11 +96,13 @@ class Ctx:
         self.line_of: dict[str, int] = {}
 
     def fail(self, path: str, line: int, message: str) -> NoReturn:
+        """Raise the one-line :class:`MissionError` ``<source>:<line>: <field>: <message>``."""
         field = f"{self.prefix}{path}".rstrip(".")
         head = f"{field}: " if field else ""
         raise MissionError(one_line(f"{self.source}:{line}: {head}{message}"))
 
     def note(self, path: str, line: int) -> None:
+        """Remember the line of field ``path``."""
         self.line_of[path] = line
 
 
@@ -136,10 +149,12 @@ def describe(node: Node) -> str:
 
 
 def is_null(node: Node | None) -> bool:
+    """``node`` is absent or an explicit null (the default applies)."""
     return node is None or (isinstance(node, ScalarNode) and node.tag == NULL)
 
 
 def check_tag(ctx: Ctx, node: Node, path: str) -> None:
+    """Refuse a node with an explicit tag other than the plain ones."""
     ok = {ScalarNode: PLAIN_TAGS, SequenceNode: {SEQ}, MappingNode: {MAP}}[type(node)]
     if node.tag not in ok:
         ctx.fail(path, node_line(node), f"unsupported YAML tag {node.tag!r}; plain values only")
@@ -197,6 +212,7 @@ def value_of(m: dict, key: str) -> Node | None:
 
 
 def range_text(lo, hi, lo_open, hi_open) -> str:
+    """`` in [lo, hi)``, `` >= lo``, ... for messages (empty without bounds)."""
     if lo is not None and hi is not None:
         return f" in {'(' if lo_open else '['}{fmt(lo)}, {fmt(hi)}{')' if hi_open else ']'}"
     if lo is not None:
@@ -207,6 +223,7 @@ def range_text(lo, hi, lo_open, hi_open) -> str:
 
 
 def in_range(x, lo, hi, lo_open, hi_open) -> bool:
+    """``x`` lies within the range (a bound of None: unbounded)."""
     if lo is not None and (x <= lo if lo_open else x < lo):
         return False
     return not (hi is not None and (x >= hi if hi_open else x > hi))
@@ -239,6 +256,7 @@ def number(ctx, node, path, lo=None, hi=None, lo_open=False, hi_open=False, alt=
 
 
 def integer(ctx, node, path, lo=None, hi=None) -> int:
+    """An integer (written as one, not a boolean) within ``[lo, hi]``."""
     what = f"must be an integer{range_text(lo, hi, False, False)}"
     if not isinstance(node, ScalarNode):
         ctx.fail(path, node_line(node), f"{what}, got {describe(node)}")
@@ -255,6 +273,8 @@ def integer(ctx, node, path, lo=None, hi=None) -> int:
 
 
 def string(ctx, node, path, pattern=None, allowed_text="a string") -> str:
+    """A non-empty string (not a number or boolean YAML would read), matching ``pattern``
+    when given; ``allowed_text`` says what is allowed in the message."""
     if (
         not isinstance(node, ScalarNode)
         or node.tag != STR
@@ -278,6 +298,7 @@ def word_of(node: Node) -> str | None:
 
 
 def choice(ctx, node, path, choices) -> str:
+    """One of the words ``choices``, as written."""
     word = word_of(node)
     if word not in choices:
         ctx.fail(path, node_line(node),
@@ -302,6 +323,8 @@ def choice_or_number(ctx, node, path, choices, **rng):
 
 
 def sequence(ctx, node, path, what, lengths=None, min_len=None) -> list[Node]:
+    """The items of a list of one of ``lengths`` or at least ``min_len`` items (``what``
+    describes it in the message, on the key's line for a block list)."""
     line = ctx.line_of.get(path, node_line(node))  # the key's line for a block list
     if not isinstance(node, SequenceNode):
         ctx.fail(path, line, f"must be {what}, got {describe(node)}")
@@ -315,6 +338,7 @@ def sequence(ctx, node, path, what, lengths=None, min_len=None) -> list[Node]:
 
 
 def vector(ctx, node, path, lengths, what, **rng) -> list[float]:
+    """A list of one of ``lengths`` numbers, each within ``rng``."""
     items = sequence(ctx, node, path, what, lengths=lengths)
     out = []
     for i, item in enumerate(items):
@@ -325,6 +349,7 @@ def vector(ctx, node, path, lengths, what, **rng) -> list[float]:
 
 
 def angle_deg(ctx, node, path, **rng) -> float:
+    """An angle in degrees within ``rng``, in radians."""
     return number(ctx, node, path, **rng) * DEG
 
 
@@ -649,6 +674,7 @@ class Section:
 
 
 def resolve_path(ctx: Ctx, node: Node, path: str) -> Path:
+    """The existing file a string names, relative to the mission file's folder."""
     name = string(ctx, node, path, allowed_text="a file path (a string)")
     p = Path(name).expanduser()
     if not p.is_absolute():
@@ -659,12 +685,13 @@ def resolve_path(ctx: Ctx, node: Node, path: str) -> Path:
 
 
 def required(ctx: Ctx, m: dict, path: str, key: str) -> Node:
+    """The value node of ``key`` in the checked mapping ``m``; fails when it is absent or
+    null."""
     v = value_of(m, key)
     if v is None:
         line = node_line(m[key][1]) if key in m else ctx.line_of.get(path, 1)
         ctx.fail(f"{path}.{key}", line, f"is required in {path}")
     return v
-
 
 
 # ---- terrain kinds ---------------------------------------------------------------------------
