@@ -710,7 +710,8 @@ class KindInput:
     nodes : dict
         Key → ``(key node, value node)`` as written.
     values : dict
-        Key → value read by its reader; a key not given has its :attr:`Key.value`.
+        Key → value read by its reader; a key not given has its :attr:`Key.value` (filled in
+        reading order).
     line : int
         The line of the terrain mapping.
     waypoints : yaml.Node or None
@@ -766,7 +767,8 @@ class KindKeys:
     ----------
     keys : tuple of Key
         The keys besides ``type``, in reading order. A reader with ``uses_values`` is called
-        ``read(ctx, node, path, values)`` with the values read before it.
+        ``read(ctx, node, path, src)``: ``src`` is the :class:`KindInput` with the values read
+        before it (and every key as written).
     build : callable
         ``build(KindInput) -> (Terrain, spec)``: the checks across keys, the terrain, and the
         spec (the validated mapping, YAML units, for the recording).
@@ -789,18 +791,18 @@ class KindKeys:
 
     def read(self, ctx: Ctx, m: dict, path: str, line: int, waypoints: Node | None = None):
         """Read the keys of the checked mapping ``m`` and build: ``(terrain, spec)``."""
-        values: dict[str, Any] = {}
+        src = KindInput(ctx, path, m, {}, line, waypoints)
         for k in self.keys:
             v = value_of(m, k.key)
             if v is None:
                 if k.required:
                     required(ctx, m, path, k.key)
-                values[k.key] = list(k.value) if isinstance(k.value, list) else k.value
+                src.values[k.key] = list(k.value) if isinstance(k.value, list) else k.value
             elif getattr(k.read, "uses_values", False):
-                values[k.key] = k.read(ctx, v, f"{path}.{k.key}", values)
+                src.values[k.key] = k.read(ctx, v, f"{path}.{k.key}", src)
             else:
-                values[k.key] = k.read(ctx, v, f"{path}.{k.key}")
-        return self.build(KindInput(ctx, path, m, values, line, waypoints))
+                src.values[k.key] = k.read(ctx, v, f"{path}.{k.key}")
+        return self.build(src)
 
     def json_schema(self, kind: str) -> dict:
         """The JSON Schema of a terrain of this kind."""

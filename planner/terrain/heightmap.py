@@ -54,10 +54,6 @@ __all__ = ["CELL_SIZE_RANGE", "HEIGHTMAP_KEYS", "MAX_MAP_COORD", "WINDOW_MARGIN"
 CELL_SIZE_RANGE = (1e-3, 1e4)
 #: Range of a heightmap's ``z_scale``.
 Z_SCALE_RANGE = (1e-6, 1e3)
-#: Heightmap keys that only a raster file takes.
-_RASTER_ONLY = ("band", "window", "nodata", "decimate")
-#: Heightmap keys that a raster file does not take (its header gives them).
-_NUMPY_ONLY = ("key", "cell_size")
 #: How waypoints (and a window) are written: ``terrain.coordinates``.
 _COORDINATES = ("map", "local")
 #: Range of map coordinates (m): projected northings reach 1e7.
@@ -107,7 +103,7 @@ with_schema(_restitution, {"anyOf": [range_schema("number", **RESTITUTION_RANGE)
                                      {"type": "string"}]}, "number or path", "(0, 1]")
 
 
-def _window(ctx, node, path, values):
+def _window(ctx, node, path, src):
     """``{margin: m}``, ``"full"`` or a box ``(x_min, y_min, x_max, y_max)``."""
     if isinstance(node, MappingNode):
         wm = mapping(ctx, node, path, ("margin",), required=("margin",))
@@ -115,7 +111,7 @@ def _window(ctx, node, path, values):
     if word_of(node) == "full":
         return "full"
     if isinstance(node, SequenceNode):
-        lim = MAX_MAP_COORD if values["coordinates"] == "map" else MAX_COORD
+        lim = MAX_MAP_COORD if src.values["coordinates"] == "map" else MAX_COORD
         box = tuple(vector(ctx, node, path, (4,), "[x_min, y_min, x_max, y_max] or full or "
                            "{margin: m}", lo=-lim, hi=lim))
         if not (box[0] < box[2] and box[1] < box[3]):
@@ -135,6 +131,26 @@ with_schema(_window, {"anyOf": [_BOX, {"const": "full"}, {
     "`[x_min, y_min, x_max, y_max]`, `full` or `{margin: m}`",
     "raster only; a box in `coordinates`; `margin` in [0, 1e6] m; at most 2048 × 2048 grid "
     "points")
+
+
+def _only(raster: bool, read):
+    """``read`` for a key that only a raster file (``raster``) or only a numpy grid takes: the
+    key is refused, whatever its value, when the file is of the other type."""
+
+    def guarded(ctx, node, path, src):
+        file = src.values["file"]
+        if is_raster(file) != raster:
+            ctx.fail(path, ctx.line_of.get(path, node_line(node)),
+                     f"only for a raster file (GeoTIFF or another GDAL format); {file.name} "
+                     f"is a numpy grid" if raster else
+                     f"not for a raster file: {file.name} gives its cell size and "
+                     f"orientation in its geotransform")
+        if getattr(read, "uses_values", False):
+            return read(ctx, node, path, src)
+        return read(ctx, node, path)
+
+    guarded.uses_values = True
+    return with_schema(guarded, read.json_schema, read.doc_type, read.doc_allowed, read.scale)
 
 
 # ---- the two builders ----------------------------------------------------------------------
@@ -168,10 +184,6 @@ def _from_file(src):
     fnode, file = src.node("file"), src.values["file"]
     if is_raster(file):
         return _raster(src, fnode, file)
-    for k in _RASTER_ONLY:
-        if src.node(k) is not None:
-            src.fail(k, f"only for a raster file (GeoTIFF or another GDAL format); "
-                        f"{file.name} is a numpy grid")
     if src.values["coordinates"] not in (None, "local"):
         src.fail("coordinates", f"map needs a raster file with a map frame (GeoTIFF or another "
                                 f"GDAL format); {file.name} is a numpy grid, so coordinates "
@@ -233,10 +245,6 @@ def _waypoint_box(wnode):
 def _raster(src, fnode, file):
     """A heightmap read from a GDAL raster (:mod:`.raster`): header, window, data."""
     ctx, p, v = src.ctx, src.path, src.values
-    for k in _NUMPY_ONLY:
-        if src.node(k) is not None:
-            src.fail(k, f"not for a raster file: {file.name} gives its cell size and "
-                        f"orientation in its geotransform")
     coords = v["coordinates"]
     if coords is None:
         src.fail("coordinates", "is required with a raster file: map (waypoints and window in "
@@ -361,9 +369,9 @@ HEIGHTMAP_KEYS = KindKeys(
                  "heightmaps\" below; heights × `z_scale` + `offset` within ±1e6",
             doc="heights (m before `z_scale`); element `[j, i]` is at `(ox + i dx, oy + j dy)`: "
                 "rows along +y, columns along +x"),
-        Key("key", text, default="first array", note="not with a raster",
+        Key("key", _only(False, text), default="first array", note="not with a raster",
             doc="array name inside an `.npz`"),
-        Key("cell_size", _cell_size, value=1.0,
+        Key("cell_size", _only(False, _cell_size), value=1.0,
             note="not with a raster (its geotransform gives it)", doc="m per cell"),
         Key("origin", point(2, "[x, y]", **COORD), value=[0.0, 0.0],
             doc="m, position of element `[0, 0]` (with a raster: of the raster's grid point "
@@ -380,14 +388,14 @@ HEIGHTMAP_KEYS = KindKeys(
             note="`map` only with a raster",
             doc="how the waypoints and `window` are written: `map`, in the raster's CRS (e.g. "
                 "UTM eastings and northings, m); `local`, in the planner's frame (m)"),
-        Key("band", int_in(lo=1, hi=65535), value=1,
+        Key("band", _only(True, int_in(lo=1, hi=65535)), value=1,
             note="raster only; at most the number of bands", doc="the band holding the heights"),
-        Key("window", _window, default="`{margin: max(100 m, 16 cells)}`",
+        Key("window", _only(True, _window), default="`{margin: max(100 m, 16 cells)}`",
             doc="the part of the raster read (a windowed read): a box, the whole raster, or the "
                 "waypoints' box widened by `margin`"),
-        Key("nodata", num(), default="the file's", note="raster only",
+        Key("nodata", _only(True, num()), default="the file's", note="raster only",
             doc="a no-data value used instead of the file's (heights equal to it are no-data)"),
-        Key("decimate", int_in(lo=1, hi=1000), value=1, note="raster only",
+        Key("decimate", _only(True, int_in(lo=1, hi=1000)), value=1, note="raster only",
             doc="read one grid point in `decimate` along each axis (a GDAL decimated read, "
                 "nearest neighbour, never the file's overviews): the cell size is `decimate` "
                 "times the file's; `validate` and the summary's `map.decimate` say so"),

@@ -38,11 +38,11 @@ restitution = num(**RESTITUTION_RANGE)
 
 def restitution_per(per: str, count: Callable[[dict], int]) -> Reader:
     """Reader of a restitution, or a list of one per ``per`` (``"segment"``, ``"point"``);
-    ``count(values)`` is how many, from the keys read before it."""
+    ``count(values)`` is how many, from the values of the keys read before it."""
     rng = RESTITUTION_RANGE
 
-    def read(ctx, node, path, values):
-        n = count(values)
+    def read(ctx, node, path, src):
+        n = count(src.values)
         what = f"a number in (0, 1] or a list of {n} (one per {per})"
         if isinstance(node, SequenceNode):
             out = []

@@ -12,7 +12,19 @@ import math
 
 import numpy as np
 
-from ..fields import COORD, DEG, MAX_COORD, Key, KindKeys, fmt, node_line, num, point, point_list
+from ..fields import (
+    COORD,
+    DEG,
+    MAX_COORD,
+    Key,
+    KindKeys,
+    fmt,
+    node_line,
+    num,
+    point,
+    point_list,
+    with_schema,
+)
 from .base import Terrain, register_kind
 from .checks import (
     SectionFieldError,
@@ -46,13 +58,28 @@ def _increasing(ctx, node, path, row, before):
                                         f"{fmt(row[0])} after {fmt(before[-1][0])}")
 
 
+def _exactly_one(got: str) -> str:
+    return f"give exactly one of toward: [x, y] or heading_deg: number (got {got})"
+
+
+def _direction(read):
+    """``read`` for ``toward`` or ``heading_deg``, refusing both before either is read."""
+
+    def guarded(ctx, node, path, src):
+        if src.node("toward") is not None and src.node("heading_deg") is not None:
+            src.fail(None, _exactly_one("both"))
+        return read(ctx, node, path)
+
+    guarded.uses_values = True
+    return with_schema(guarded, read.json_schema, read.doc_type, read.doc_allowed)
+
+
 def _from_file(src):
     """A mission file's ``terrain: {type: profile, ...}``."""
     v = src.values
     origin, toward, heading_deg = v["origin"], v["toward"], v["heading_deg"]
-    if (toward is None) == (heading_deg is None):
-        src.fail(None, "give exactly one of toward: [x, y] or heading_deg: number"
-                       f" (got {'both' if toward is not None else 'neither'})")
+    if toward is None and heading_deg is None:
+        src.fail(None, _exactly_one("neither"))
     spec: dict = {"type": "profile"}
     if toward is not None:
         if math.hypot(toward[0] - origin[0], toward[1] - origin[1]) < 1e-9:
@@ -92,10 +119,10 @@ class ProfileTerrain(Terrain):
         keys=(
             Key("origin", point(2, "[x, y]", **COORD), required=True,
                 doc="m, the point s = 0 of the section"),
-            Key("toward", point(2, "[x, y]", **COORD), default="—", note="≠ origin",
+            Key("toward", _direction(point(2, "[x, y]", **COORD)), default="—", note="≠ origin",
                 doc="m, a point the section runs toward; give exactly one of `toward`, "
                     "`heading_deg`"),
-            Key("heading_deg", num(lo=-360, hi=360), default="—",
+            Key("heading_deg", _direction(num(lo=-360, hi=360)), default="—",
                 doc="degrees from +x toward +y"),
             Key("stations", point_list(2, "[s, z]", 2, "a list of at least 2 [s, z] stations",
                                        check=_increasing,
