@@ -112,7 +112,7 @@ from .fields import vector as _vector
 from .fields import with_schema as _schema
 from .fields import word_or_deg as _word_or_deg
 from .fields import word_or_num as _word_or_num
-from .terrain import KINDS, Terrain
+from .terrain import Terrain, mission_kinds
 from .terrain.heightmap import CELL_SIZE_RANGE, MAX_MAP_COORD, Z_SCALE_RANGE
 
 __all__ = [
@@ -1153,7 +1153,7 @@ def _terrain(ctx: _Ctx, node: Node, waypoints: Node | None = None) -> tuple[Terr
     """The terrain of its kind's declaration (``mission_keys`` of the registered kinds,
     :mod:`hopmission.planner.terrain`): ``(terrain, spec)``."""
     p = "terrain"
-    kinds = {k: cls.mission_keys for k, cls in KINDS.items() if cls.mission_keys is not None}
+    kinds = mission_kinds()
     if not isinstance(node, MappingNode):
         ctx.fail(p, _line(node),
                  f"must be a mapping with a type ({', '.join(kinds)}), got {_describe(node)}")
@@ -1258,7 +1258,7 @@ def _extent_text(terrain: Terrain, spec: dict, x: float, y: float) -> str:
                 f"[{n.min():.2f}, {n.max():.2f}] of {spec['crs']}; widen terrain.window")
     if "map" in spec:
         box += "; widen terrain.window"
-    kind = KINDS[spec["type"]].mission_keys
+    kind = mission_kinds()[spec["type"]]
     if kind.extent is not None:
         return kind.extent(spec, x, y, box)
     return box

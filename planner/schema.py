@@ -24,27 +24,22 @@ from __future__ import annotations
 
 from . import mission as _m
 from .fields import markdown_table
-from .terrain import KINDS
+from .terrain import mission_kinds
 
 __all__ = ["SCHEMA_ID", "doc_table", "key_tables", "mission_schema", "with_key_tables"]
 
 SCHEMA_ID = "https://hopmission.invalid/schema/mission-1.json"
 """The schema's ``$id`` (a name, not an address to fetch)."""
 
-def _kinds() -> dict:
-    """The registered terrain kinds a mission file may name: kind → its declaration."""
-    return {k: cls.mission_keys for k, cls in KINDS.items() if cls.mission_keys is not None}
-
-
 def _terrain():
-    kinds = [keys.json_schema(kind) for kind, keys in _kinds().items()]
+    kinds = [keys.json_schema(kind) for kind, keys in mission_kinds().items()]
     return {"oneOf": kinds, "description": "the terrain; `type` names its kind"}
 
 
 def _partial_terrain():
     """A variant's terrain: any key of any kind, each with the schemas the kinds give it."""
-    props: dict = {"type": {"enum": list(_kinds())}}
-    for keys in _kinds().values():
+    props: dict = {"type": {"enum": list(mission_kinds())}}
+    for keys in mission_kinds().values():
         for k in keys.keys:
             alts = props.setdefault(k.key, {"anyOf": [{"type": "null"}]})["anyOf"]
             if k.read.json_schema not in alts:
@@ -73,7 +68,7 @@ def key_tables() -> dict[str, str]:
         for k in section.keys:
             if (nested := getattr(k.read, "section", None)) is not None:
                 out[f"#### `{name}.{k.key}`"] = nested.markdown()
-    rows = [r for kind, keys in _kinds().items() for r in keys.rows(kind)]
+    rows = [r for kind, keys in mission_kinds().items() for r in keys.rows(kind)]
     out["### `terrain`"] = markdown_table(
         rows, ("type", "key", "type", "default", "allowed", "meaning"))
     return out

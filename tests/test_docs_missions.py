@@ -13,7 +13,7 @@ from hopmission.planner import mission as schema
 from hopmission.planner.errors import MissionError
 from hopmission.planner.mission import load_mission
 from hopmission.planner.schema import doc_table, key_tables
-from hopmission.planner.terrain import KINDS
+from hopmission.planner.terrain import mission_kinds
 
 ROOT = Path(__file__).resolve().parents[1]
 DOC = ROOT / "docs" / "missions.md"
@@ -68,7 +68,7 @@ def test_every_section_and_every_terrain_kind_has_a_table():
     headings = set(key_tables())
     assert {f"### `{name}`" for name in schema.SECTIONS} | {"### `terrain`"} <= headings
     kinds = [key(r[0]) for r in table(part("### `terrain`")) if r[0]]
-    assert kinds == [k for k, cls in KINDS.items() if cls.mission_keys is not None]
+    assert kinds == list(mission_kinds())
 
 
 def test_the_variants_overrides_are_the_keys_a_variant_may_set():

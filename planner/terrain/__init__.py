@@ -32,7 +32,7 @@ Conventions: x east, y north, z up, metres, seconds; gravity ``(0, 0, -g)``.
 
 from __future__ import annotations
 
-from .base import KINDS, REASONS, ArcHits, Contact, Terrain, register_kind
+from .base import KINDS, REASONS, ArcHits, Contact, Terrain, mission_kinds, register_kind
 from .checks import SectionFieldError, state3
 from .loaders import load_grid
 
@@ -45,5 +45,5 @@ from .grid import GridTerrain
 # isort: on
 
 __all__ = ["ArcHits", "Contact", "Terrain", "FlatTerrain", "ProfileTerrain", "PointsTerrain",
-           "GridTerrain", "KINDS", "REASONS", "register_kind", "load_grid", "SectionFieldError",
-           "state3"]
+           "GridTerrain", "KINDS", "REASONS", "mission_kinds", "register_kind", "load_grid",
+           "SectionFieldError", "state3"]

@@ -43,7 +43,7 @@ from .patches import (
     readonly,
 )
 
-__all__ = ["ArcHits", "Contact", "Terrain", "KINDS", "register_kind", "REASONS"]
+__all__ = ["ArcHits", "Contact", "Terrain", "KINDS", "mission_kinds", "register_kind", "REASONS"]
 
 _INF = math.inf
 
@@ -60,6 +60,12 @@ def register_kind(cls):
     """Class decorator: register a :class:`Terrain` subclass under its ``kind``."""
     KINDS[cls.kind] = cls
     return cls
+
+
+def mission_kinds() -> dict:
+    """The registered kinds a mission file may name (those with ``mission_keys``), in
+    registration order: kind → its :class:`~hopmission.planner.fields.KindKeys`."""
+    return {k: cls.mission_keys for k, cls in KINDS.items() if cls.mission_keys is not None}
 
 
 @dataclass(frozen=True, eq=False)
