@@ -34,7 +34,7 @@ from typing import Any, NoReturn
 from yaml.constructor import SafeConstructor
 from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
 
-from .errors import MissionError
+from .errors import FieldError, MissionError
 
 __all__ = [
     "COORD", "DEG", "MAX_COORD", "Ctx", "Key", "KindInput", "KindKeys", "Reader", "Section",
@@ -742,8 +742,6 @@ class KindInput:
     def make(self, factory, *args, **kwargs):
         """``factory(*args, **kwargs)``, its :class:`FieldError` turned into the one-line error
         naming ``terrain.<field>``."""
-        from .errors import FieldError
-
         try:
             return factory(*args, **kwargs)
         except FieldError as exc:
