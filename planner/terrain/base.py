@@ -17,7 +17,10 @@ clipped to its horizontal extent, and in it the kind walks the patches under the
 horizontal projection, solving each patch plane in closed form (:mod:`.patches`).
 
 A new kind is one module with a subclass registered by :func:`register_kind` (the name is
-``Terrain.kind``) and one import line in the package's ``__init__``.
+``Terrain.kind``) and one import line in the package's ``__init__``. Its ``mission_keys``
+(:class:`~hopmission.planner.fields.KindKeys`) declares how a mission file writes it -- the
+keys, their ranges and defaults, and the builder -- from which the mission loader, the JSON
+Schema and the documentation's terrain table are derived.
 """
 
 from __future__ import annotations
@@ -40,7 +43,7 @@ from .patches import (
     readonly,
 )
 
-__all__ = ["ArcHits", "Contact", "Terrain", "KINDS", "register_kind", "REASONS"]
+__all__ = ["ArcHits", "Contact", "Terrain", "KINDS", "mission_kinds", "register_kind", "REASONS"]
 
 _INF = math.inf
 
@@ -57,6 +60,12 @@ def register_kind(cls):
     """Class decorator: register a :class:`Terrain` subclass under its ``kind``."""
     KINDS[cls.kind] = cls
     return cls
+
+
+def mission_kinds() -> dict:
+    """The registered kinds a mission file may name (those with ``mission_keys``), in
+    registration order: kind → its :class:`~hopmission.planner.fields.KindKeys`."""
+    return {k: cls.mission_keys for k, cls in KINDS.items() if cls.mission_keys is not None}
 
 
 @dataclass(frozen=True, eq=False)
@@ -136,6 +145,9 @@ class Terrain(abc.ABC):
     """
 
     kind = "?"
+    #: How a mission file writes this kind (``terrain: {type: <kind>, ...}``):
+    #: a :class:`~hopmission.planner.fields.KindKeys`, or None for a kind files do not name.
+    mission_keys = None
 
     # ------------------------------------------------------------------ construction
 
