@@ -962,8 +962,10 @@ SECTIONS: dict[str, _Section] = {
                  'reached through a via site a quarter (then 0.4) of the hop away, on the side'
                  ' its patch falls toward, when that at least halves the predicted quantile '
                  "and none of the last hop's 400 flown outcomes fails to land "
-                 '(`hopmission.planner.approach`); the via hop is an intermediate hop'),
-            note='`auto` needs `aim: compensate` and the robust objective'),
+                 '(`hopmission.planner.approach`); with the nominal objective, a waypoint '
+                 'whose direct hop predicts a final error beyond the tolerance, when the via '
+                 'site at least halves it; the via hop is an intermediate hop'),
+            note='`auto` needs `aim: compensate`'),
         _Key("tolerance", _num(lo=0, lo_open=True, hi=1000),
             doc=('m; a waypoint is reached when the robot rests within this distance; a '
                  'waypoint the plan does not reach within it gets a warning line on stderr '
