@@ -149,7 +149,8 @@ def judge(rows):
             bounces += okb
             if not (good and okb):
                 misses.append(head + f"{float(m.drift_horizontal[0]):.2f} | {dm:.2f} | {d:.2f} | "
-                              f"{int(m.bounces[0])} / {int(mj.bounces[0])} | |")
+                              f"{int(m.bounces[0])} / {int(mj.bounces[0])} | "
+                              f"{_cause(m, mj)} |")
             continue
         neither += not (a or b)
         one += a != b
@@ -159,6 +160,55 @@ def judge(rows):
                           f"{int(m.bounces[0])} / {int(mj.bounces[0])} | model "
                           f"{st[int(m.status[0])]}, MuJoCo {st[int(mj.status[0])]} |")
     return (rest, within, bounces, neither, one), misses
+
+
+def _cause(m, mj):
+    """What a case that does not agree shows: which engine bounces more, and which drifts
+    farther."""
+    nb, mb = int(m.bounces[0]), int(mj.bounces[0])
+    dm, dj = float(m.drift_horizontal[0]), float(mj.drift_horizontal[0])
+    what = []
+    if mb > nb + 1:
+        what.append(f"MuJoCo bounces {mb - nb} more")
+    elif nb > mb + 1:
+        what.append(f"the model bounces {nb - mb} more")
+    if dj > dm:
+        what.append(f"MuJoCo drifts {100 * (dj / max(dm, 1e-9) - 1):.0f} % farther")
+    else:
+        what.append(f"the model drifts {100 * (dm / max(dj, 1e-9) - 1):.0f} % farther")
+    return "; ".join(what)
+
+
+SLIDE_SPEEDS = (0.25, 0.5, 1.0, 2.0, 5.0)
+"""Normal impact speeds (m/s) of :func:`sliding_restitution`."""
+
+
+def sliding_restitution():
+    """MuJoCo's normal restitution of one impact on level ground (calibrated to 0.6, g 1.62)
+    at the normal speeds :data:`SLIDE_SPEEDS`, vertical and with 6 m/s along the ground,
+    sliding (no spin) or rolling (spin matching the speed), per body and rolling resistance;
+    the impulse model's is 0.6 in every row (rigid-body Coulomb friction does not act along
+    the normal of a sphere)."""
+    flat = Terrain.flat(restitution=E)
+    lines = ["| body | rolling resistance | along the ground | "
+             + " | ".join(f"{v:g} m/s" for v in SLIDE_SPEEDS) + " |",
+             "|---|---:|---|" + "---:|" * len(SLIDE_SPEEDS)]
+    for name, k in (("locked", None), ("solid sphere", 0.4)):
+        for rr in (0.0, ROLLING):
+            for what, vt, spin in (("none (vertical)", 0.0, False), ("6 m/s, sliding", 6.0, False),
+                                   ("6 m/s, rolling", 6.0, True)):
+                if spin and k is None:
+                    continue
+                body = Body(inertia=k)
+                row = []
+                for vn in SLIDE_SPEEDS:
+                    w = (0.0, vt / body.radius, 0.0) if spin else None
+                    tr = trace_mujoco(flat, (0.0, 0.0, 0.0), (vt, 0.0, -vn), 1.62, body=body,
+                                      friction=FRICTION, rolling_resistance=rr,
+                                      max_time=1.6 * vn / 1.62 + 0.05, spin=w, stop_speed=0.01)
+                    row.append(f"{float(tr.v_out[0, 2]) / vn:.3f}")
+                lines.append(f"| {name} | {rr:g} | {what} | " + " | ".join(row) + " |")
+    return lines
 
 
 def case_one(et):
@@ -288,6 +338,16 @@ def sections(quick=False):
                 f"The cases that do not agree:", "",
                 "| case | slope | g | γ | drift impulse m | drift MuJoCo m | settle diff m | "
                 "bounces | cause |", "|---:|---:|---:|---:|---:|---:|---:|---|---|", *misses, ""]
+    out += ["MuJoCo's normal restitution of one impact on level ground, calibrated to 0.600 on "
+            "vertical drops at 1-20 m/s, against the normal impact speed: where friction slides "
+            "or rolling resistance acts during the impact, its soft contact gives back more "
+            "than 0.6 of the normal speed at low speeds -- the later, slower bounces of a "
+            "chain (the same with the pyramidal cone, impratio 20, NoSlip iterations, or a "
+            "softer friction reference, which only weakens the friction itself). The impulse "
+            "model keeps 0.6 (rigid-body Coulomb friction acts along the surface only), so "
+            "MuJoCo's chains of a sliding or rolling sphere bounce longer and drift farther. "
+            "Below about 0.5 m/s MuJoCo's vertical restitution falls under its calibration "
+            "(calibrated from 1 m/s up):", "", *sliding_restitution(), ""]
     out += case_one(et)
     out += boxes(cases[:20], et)
     for k in (1, 4):
