@@ -21,8 +21,8 @@ row's ground is (:func:`hopmission.planner.robust.map_raise`).
 
 The plan's one launch keeps the scalar flight (:func:`hopmission.guidance.fly`): it records the
 whole trajectory for the recording and checks the nominal launch's arrival, and a batch of one
-costs several times the scalar flight (bench/RESULTS.md); it takes its launch velocity from
-:func:`launch_velocities` all the same.
+costs about 35 times the scalar flight (bench/RESULTS.md, "Guidance: time per hop"); it takes
+its launch velocity from :func:`launch_velocities` all the same.
 """
 
 from __future__ import annotations
