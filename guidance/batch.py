@@ -32,6 +32,13 @@ __all__ = ["BatchFlight", "fly_batch", "LANDED", "TIMEOUT", "LEFT_TERRAIN", "BEL
            "HOVERING"]
 
 LANDED, TIMEOUT, LEFT_TERRAIN, BELOW_GROUND, HOVERING = 0, 1, 2, 3, 4
+STALL_WINDOW = 100
+"""A run that advances less than :data:`STALL_PROGRESS` of its ``t_max`` over this many tries
+of its integrator gives up (``TIMEOUT``) as it would at its step budget: a law that drives the
+step down to nanoseconds would otherwise hold the whole batch for the rest of the budget."""
+STALL_PROGRESS = 1e-4
+"""See :data:`STALL_WINDOW` (a fraction of ``t_max``, itself at least 60 s)."""
+
 _FROM_INTEGRATION = np.empty(5, dtype=np.int64)  # integrate's row status -> a flight's
 _FROM_INTEGRATION[[integrate.EVENT, integrate.END, integrate.UNDEFINED, integrate.STALLED,
                    integrate.STOPPED]] = (LANDED, TIMEOUT, LEFT_TERRAIN, TIMEOUT, HOVERING)
@@ -281,7 +288,8 @@ def fly_batch(
                                           atol=atol, event=event, max_step=max_step,
                                           record=keep if record else None, quadrature=(6,),
                                           event_rows=True, stop=hovering,
-                                          max_steps=max_steps)
+                                          max_steps=max_steps,
+                                          stall=(STALL_WINDOW, STALL_PROGRESS * t_max))
             out_t[live], out_y[live], nfev[live] = res.t, res.y, res.nfev
             status[live] = _FROM_INTEGRATION[res.status]
     else:

@@ -681,7 +681,7 @@ class _RowSimpson:
 
 def dopri45_batch(fun, idx, t0, y0, t_end, *, rtol=1e-7, atol=1e-7, event=None,
                   max_step=math.inf, record=None, quadrature=(), event_rows=False,
-                  stop=None, max_steps=None):
+                  stop=None, max_steps=None, stall=None):
     """Integrate ``N`` independent states ``y' = fun(t, y)``, one per row, each on its own.
 
     The method of :func:`dopri45` (the same tableau, error norm, controller, initial step and
@@ -728,6 +728,12 @@ def dopri45_batch(fun, idx, t0, y0, t_end, *, rtol=1e-7, atol=1e-7, event=None,
     max_steps : int, optional
         As :func:`dopri45`: a row that has tried this many steps (accepted or rejected)
         without ending gives up where it is (:data:`STALLED`). Unbounded by default.
+    stall : tuple of (int, float), optional
+        ``(window, progress)``: a row that has advanced less than ``progress`` (s) over its
+        last ``window`` tries gives up where it is (:data:`STALLED`), as it would at the step
+        budget, without spending the rest of it -- a right-hand side that drives the steps
+        down to nanoseconds never ends otherwise, and with the budget it holds the whole
+        batch for thousands of passes over its few stuck rows. Needs ``max_steps``.
 
     Returns
     -------
@@ -765,9 +771,17 @@ def dopri45_batch(fun, idx, t0, y0, t_end, *, rtol=1e-7, atol=1e-7, event=None,
     brackets = []
     pending = []  # steps across the event not yet located: (rows, t1, y1, f1, g1)
     tried = np.zeros(N, dtype=np.int64)
+    mark_t, mark_n = t.copy(), np.zeros(N, dtype=np.int64)  # where each row was, at which try
     while act.size or pending:
         if max_steps is not None and act.size:  # the step budget, per row
             tried[act] += 1
+            if stall is not None:  # rows that stopped advancing give up at once
+                window, progress = stall
+                due = act[tried[act] - mark_n[act] >= window]
+                if due.size:
+                    stuck = due[t[due] - mark_t[due] < progress]
+                    mark_t[due], mark_n[due] = t[due], tried[due]
+                    tried[stuck] = max_steps + 1
             over = act[tried[act] > max_steps]
             if over.size:
                 stopped[over] = True

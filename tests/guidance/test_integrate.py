@@ -212,3 +212,26 @@ def test_a_batched_row_whose_steps_are_driven_down_gives_up_within_its_step_budg
     assert res.status[0] == STALLED and res.t[0] < 1e-3
     assert res.status[1] == END and res.y[1, 0] == pytest.approx(10.0, rel=1e-9)
     assert res.nfev[0] <= 6 * 500 + 20
+
+
+def test_a_batched_row_that_stops_advancing_gives_up_at_its_stall_window():
+    """With ``stall=(window, progress)`` the chattering row of the test above gives up after
+    about ``window`` tries instead of its whole step budget; a row that keeps advancing is
+    not touched, with or without it."""
+    from hopmission.guidance.integrate import STALLED
+
+    def fun(idx, t, Y):
+        F = np.ones_like(Y)
+        chatter = idx == 0
+        F[chatter] = -1e9 * np.sign(Y[chatter])
+        return F
+
+    y0 = np.array([[1e-6], [0.0]])
+    kw = dict(rtol=1e-6, atol=1e-6, max_steps=5000)
+    slow = dopri45_batch(fun, np.arange(2), 0.0, y0, 10.0, **kw)
+    fast = dopri45_batch(fun, np.arange(2), 0.0, y0, 10.0, stall=(100, 1e-3), **kw)
+    assert slow.status[0] == fast.status[0] == STALLED
+    assert slow.nfev[0] > 6 * 4000 and fast.nfev[0] <= 6 * 200 + 20
+    assert fast.status[1] == END
+    np.testing.assert_array_equal(fast.y[1], slow.y[1])
+    np.testing.assert_array_equal(fast.nfev[1], slow.nfev[1])
