@@ -85,15 +85,16 @@ def brute_force(m, start, target, radius, step=0.25):
                 hop.set_aim(np.array([a[0], a[1], z]))
             except ValueError:
                 continue
-            if hop.slope_at_aim > m.planner.max_landing_slope or hop._v_land is None:
+            if hop.slope_at_aim > m.planner.max_landing_slope or hop.state.v_land is None:
                 continue
             for g in gammas:
                 if hop.surface - g < math.radians(1.0):
                     continue
                 c = math.cos(g)
                 r.append((a[0], a[1], z))
-                v.append((hop._v_land * c * math.cos(hop.heading),
-                          hop._v_land * c * math.sin(hop.heading), hop._v_land * math.sin(g)))
+                vl = hop.state.v_land
+                v.append((vl * c * math.cos(hop.heading), vl * c * math.sin(hop.heading),
+                          vl * math.sin(g)))
                 hd.append(hop.heading)
         if r:
             b = settle_many(m.terrain, r, v, m.gravity, settings, heading=hd)

@@ -254,22 +254,6 @@ class _Hop:
             return getattr(state, name)
         raise AttributeError(name)
 
-    @property
-    def _v_land(self):
-        return self.state.v_land
-
-    @property
-    def _aim_key(self):
-        return self.state.key
-
-    @property
-    def _aim_xyz(self):
-        return self.state.xyz
-
-    @property
-    def _drift_here(self):
-        return self.state.drifts
-
     def use(self, state):
         """Aim where ``state`` (an :class:`_AimState` of this hop) was taken."""
         self.state = state
@@ -325,7 +309,7 @@ class _Hop:
         landing is not valid: ``chain(...).drift_horizontal`` without building the chain's
         record (the same arithmetic, so the same number). Memoised per aim and angle."""
         gamma_f = float(gamma_f)
-        memo = self._drift_here
+        memo = self.state.drifts
         d = memo.get(gamma_f)
         if d is not None:
             return d
@@ -338,13 +322,13 @@ class _Hop:
     def ends(self, gamma_f, label):
         """``(landing point, settle point)`` of the predicted chain, or None when it is not a
         valid landing: ``chain()``'s ``impacts[0]`` and ``settle`` without the record."""
-        if self.surface - gamma_f < MIN_SURFACE_ANGLE or self._v_land is None:
+        if self.surface - gamma_f < MIN_SURFACE_ANGLE or self.state.v_land is None:
             return None
-        v = self._v_land
+        v = self.state.v_land
         c = math.cos(gamma_f)
         psi = self.heading
         try:
-            return settle_ends(self.terrain, self._aim_xyz,
+            return settle_ends(self.terrain, self.state.xyz,
                                (v * (c * math.cos(psi)), v * (c * math.sin(psi)),
                                 v * math.sin(gamma_f)), float(self.g), self.settings,
                                label=label, heading=self.heading)
@@ -359,7 +343,7 @@ class _Hop:
         is warm-started from the solved plans of this hop nearest in ``γ_f``, flyable or not
         (the same optimum, in a few Newton iterations)."""
         gamma_f = float(gamma_f)
-        key = (*self._aim_key, gamma_f)
+        key = (*self.state.key, gamma_f)
         if key not in self._plans and self.launch_blocked:
             self._plans[key] = None
         if key not in self._plans:
@@ -382,7 +366,7 @@ class _Hop:
         together (:func:`hopmission.guidance.plan.plan_hops`); each is warm-started from the solved
         plans nearest in ``γ_f`` when one is within ``_WARM_REACH``, else from the unguided arc."""
         todo = [g for g in dict.fromkeys(float(x) for x in gammas)
-                if (*self._aim_key, g) not in self._plans]
+                if (*self.state.key, g) not in self._plans]
         if len(todo) < 2 or self.launch_blocked:
             for g in todo:
                 self.plan(g)
@@ -398,7 +382,7 @@ class _Hop:
         plans = plan_hops(self.start, self.aim, m.robot.launch_angle, self.speed, todo, self.g,
                           max_lateral_accel=a_plan, warm=warm)
         for g, plan in zip(todo, plans, strict=True):
-            key = (*self._aim_key, g)
+            key = (*self.state.key, g)
             if isinstance(plan, InfeasibleHop):
                 plan = None
             else:
@@ -413,7 +397,7 @@ class _Hop:
         """The (up to) four solved plans nearest to ``gamma_f`` (at this aim if any), for a
         warm start from their extrapolation; None when nothing is solved yet."""
         ranked = sorted(
-            ((tuple(aim_key) != self._aim_key, abs(g - gamma_f)), i, plan)
+            ((tuple(aim_key) != self.state.key, abs(g - gamma_f)), i, plan)
             for i, ((*aim_key, g), plan) in enumerate(self._solved.items())
         )
         if not ranked:
@@ -687,9 +671,9 @@ def _choose_here(hop, fixed, lo, hi, pl, label):
 def _landing(hop, gamma_f):
     """The landing the plan expects at the hop's current aim, as
     :func:`hopmission.planner.steady.steadiness` takes it, or None when it is not valid."""
-    if hop.surface - gamma_f < MIN_SURFACE_ANGLE or hop._v_land is None:
+    if hop.surface - gamma_f < MIN_SURFACE_ANGLE or hop.state.v_land is None:
         return None
-    return (hop._aim_xyz, float(gamma_f), hop.heading, hop._v_land)
+    return (hop.state.xyz, float(gamma_f), hop.heading, hop.state.v_land)
 
 
 _BEHIND = 1e6
@@ -898,11 +882,11 @@ class _Objectives:
         rows, r, v, heading = [], [], [], []
         self.sites.look_up(pairs)
         for i, (aim, g) in enumerate(pairs):
-            if not at(aim) or hop.surface - g < MIN_SURFACE_ANGLE or hop._v_land is None:
+            if not at(aim) or hop.surface - g < MIN_SURFACE_ANGLE or hop.state.v_land is None:
                 continue
-            c, vl, psi = math.cos(g), hop._v_land, hop.heading
+            c, vl, psi = math.cos(g), hop.state.v_land, hop.heading
             rows.append(i)
-            r.append(hop._aim_xyz)
+            r.append(hop.state.xyz)
             v.append((vl * c * math.cos(psi), vl * c * math.sin(psi), vl * math.sin(g)))
             heading.append(psi)
         out = [(math.inf, None)] * len(pairs)
@@ -932,12 +916,13 @@ class _Objectives:
         terrain = hop.terrain
         c, psi = math.cos(g), hop.heading
         u = np.array([c * math.cos(psi), c * math.sin(psi), math.sin(g)])
-        r, v = self.robust.landings(terrain, hop._aim_xyz, u, hop.speed, hop._v_land, hop.g, n)
+        st = hop.state
+        r, v = self.robust.landings(terrain, st.xyz, u, st.speed, st.v_land, hop.g, n)
         shift = np.concatenate([[0.0], self.robust.mu_shift[:n]])
         fshift = None if self.robust.friction_shift is None else \
             np.concatenate([[0.0], self.robust.friction_shift[:n]])
         ok = np.isfinite(v[:, 0])
-        b = settle_many(terrain, np.where(ok[:, None], r, hop._aim_xyz), v, hop.g,
+        b = settle_many(terrain, np.where(ok[:, None], r, hop.state.xyz), v, hop.g,
                         hop.settings, label=self.label, heading=psi, restitution_shift=shift,
                         friction_shift=fshift)
         ok = b.ok & ok
@@ -956,14 +941,14 @@ class _Objectives:
         rows, aims, us, speeds, vl, heading = [], [], [], [], [], []
         self.sites.look_up(pairs)
         for i, (aim, g) in enumerate(pairs):
-            if not at(aim) or hop.surface - g < MIN_SURFACE_ANGLE or hop._v_land is None:
+            if not at(aim) or hop.surface - g < MIN_SURFACE_ANGLE or hop.state.v_land is None:
                 continue
             c, psi = math.cos(g), hop.heading
             rows.append(i)
-            aims.append(hop._aim_xyz)
+            aims.append(hop.state.xyz)
             us.append((c * math.cos(psi), c * math.sin(psi), math.sin(g)))
             speeds.append(hop.speed)
-            vl.append(hop._v_land)
+            vl.append(hop.state.v_land)
             heading.append(psi)
         out = [(math.inf, None)] * len(pairs)
         if not rows:
@@ -1027,7 +1012,7 @@ def _pinpoint(hop, target, fixed, lo, hi, label, robust=None, knowledge=None, se
             pilot = _flown_outcomes(hop, best.gamma_f, robust, label, n=SEARCH_SAMPLES,
                                     knowledge=knowledge, seed=seed, hop_index=hop_index,
                                     navigation=navigation, carried=carried)
-            robust = robust.with_navigation(pilot, hop._aim_xyz, best.gamma_f, hop.heading,
+            robust = robust.with_navigation(pilot, hop.state.xyz, best.gamma_f, hop.heading,
                                             hop.speed, hop.g)
             obj.robust = robust
     if robust is not None:

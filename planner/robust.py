@@ -459,7 +459,7 @@ def fly_outcomes(model, law, world, vehicle, *, speed, aim, label="hop", n=REPOR
     out.landing[rows[landed]], out.landing_velocity[rows[landed]] = rl, vl
     good = got.chains.ok
     done = rows[landed[good]]
-    out.settle[done] = got.chains.settle[good] + got.raise_[good, None] * (0.0, 0.0, 1.0)
+    out.settle[done] = got.settle[good]
     if navigation is None:
         return out
     from hopmission.guidance.navigation import generators, settle_knowledge_batch

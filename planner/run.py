@@ -139,8 +139,7 @@ def fly_leg(
     ground = m.terrain.ground()
     check_ground(law, ground, start, gi)
     v_nominal = _launch_velocity(m, start, choice.aim, speed)
-    v0 = _launch_velocity(m, start, choice.aim, speed, rng) if \
-        m.robot.launch_dispersion is not None else v_nominal
+    v0 = _launch_velocity(m, start, choice.aim, speed, rng)
     t_max, max_step = flight_bounds(law, start, v_nominal)
     opts = dict(t0=0.0, max_lateral_accel=m.robot.max_lateral_accel,
                 thruster_elevation=m.robot.thruster_elevation, t_max=t_max)

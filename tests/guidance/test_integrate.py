@@ -195,20 +195,22 @@ def test_aux_is_the_last_evaluation_at_each_recorded_state():
     assert abs(res.y[-1][0]) < 1e-12
 
 
+def _chatter(idx, t, Y):
+    """Row 0 switches sign across y = 0 (a bang-bang command chattering); the others ramp."""
+    F = np.ones_like(Y)
+    chatter = idx == 0
+    F[chatter] = -1e9 * np.sign(Y[chatter])
+    return F
+
+
 def test_a_batched_row_whose_steps_are_driven_down_gives_up_within_its_step_budget():
     """A right-hand side that switches sign across y = 0 (a bang-bang command chattering)
     keeps a row's steps near 1e-8 s: with ``max_steps`` the row gives up there (STALLED) in a
     bounded number of steps, and the other rows are not held back."""
     from hopmission.guidance.integrate import STALLED
 
-    def fun(idx, t, Y):
-        F = np.ones_like(Y)
-        chatter = idx == 0
-        F[chatter] = -1e9 * np.sign(Y[chatter])
-        return F
-
     y0 = np.array([[1e-6], [0.0]])
-    res = dopri45_batch(fun, np.arange(2), 0.0, y0, 10.0, rtol=1e-6, atol=1e-6, max_steps=500)
+    res = dopri45_batch(_chatter, np.arange(2), 0.0, y0, 10.0, rtol=1e-6, atol=1e-6, max_steps=500)
     assert res.status[0] == STALLED and res.t[0] < 1e-3
     assert res.status[1] == END and res.y[1, 0] == pytest.approx(10.0, rel=1e-9)
     assert res.nfev[0] <= 6 * 500 + 20
@@ -220,16 +222,10 @@ def test_a_batched_row_that_stops_advancing_gives_up_at_its_stall_window():
     not touched, with or without it."""
     from hopmission.guidance.integrate import STALLED
 
-    def fun(idx, t, Y):
-        F = np.ones_like(Y)
-        chatter = idx == 0
-        F[chatter] = -1e9 * np.sign(Y[chatter])
-        return F
-
     y0 = np.array([[1e-6], [0.0]])
     kw = dict(rtol=1e-6, atol=1e-6, max_steps=5000)
-    slow = dopri45_batch(fun, np.arange(2), 0.0, y0, 10.0, **kw)
-    fast = dopri45_batch(fun, np.arange(2), 0.0, y0, 10.0, stall=(100, 1e-3), **kw)
+    slow = dopri45_batch(_chatter, np.arange(2), 0.0, y0, 10.0, **kw)
+    fast = dopri45_batch(_chatter, np.arange(2), 0.0, y0, 10.0, stall=(100, 1e-3), **kw)
     assert slow.status[0] == fast.status[0] == STALLED
     assert slow.nfev[0] > 6 * 4000 and fast.nfev[0] <= 6 * 200 + 20
     assert fast.status[1] == END

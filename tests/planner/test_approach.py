@@ -151,8 +151,9 @@ def test_approach_errors_name_the_field_and_its_line():
         parse_mission(RAMP.replace("APPROACH", "sideways"))
     # the nominal objective takes approach hops too (below)
     assert parse_mission(NOMINAL).planner.approach == "auto"
-    assert parse_mission(RAMP.replace("APPROACH", "auto").replace(
-        "  approach: auto\n", "  approach: auto\n  objective: nominal\n")).planner.approach == "auto"
+    nominal = RAMP.replace("APPROACH", "auto").replace(
+        "  approach: auto\n", "  approach: auto\n  objective: nominal\n")
+    assert parse_mission(nominal).planner.approach == "auto"
 
 
 def _nominal_ramp(drop, tolerance=None):

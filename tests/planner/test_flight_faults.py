@@ -62,7 +62,7 @@ def test_a_landing_at_a_valley_vertex_shallower_than_the_slope_before_it_is_no_c
     hop = _Hop(m, start, aim)
     steep, shallow = math.radians(-60.0), math.radians(-30.0)
     with pytest.raises(ValueError, match="does not point into the terrain"):
-        v = hop._v_land
+        v = hop.state.v_land
         settle(m.terrain, aim, (v * math.cos(shallow), 0.0, v * math.sin(shallow)), m.gravity,
                hop.settings)
     assert hop.ends(shallow, "hop") is None
