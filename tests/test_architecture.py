@@ -210,3 +210,70 @@ def test_the_private_rerun_check_sees_what_it_must():
     assert [n for _, n in _rerun_private_uses(ast.parse(src))] == [
         "rerun._hidden", "rr.components.LineStrip2DBatch._ARROW_DATATYPE", "rr._bindings",
         "Batch._ARROW_DATATYPE"]
+
+
+#: Public functions take at most this many parameters (``self``/``cls`` not counted; ``*args``
+#: and ``**kwargs`` count one each): beyond it, the arguments belong in a settings object.
+MAX_PARAMETERS = 6
+
+#: No function (public or not) is longer than this many lines, decorators excluded.
+MAX_LINES = 80
+
+#: The documented numerical kernels allowed to be longer, each with its reason (at most five).
+LONG_KERNELS = {
+    "hopmission.guidance.integrate.dopri45":
+        "the scalar Dormand-Prince 5(4) step loop: step control, dense output and event "
+        "location in one loop of Python floats, where a call per step costs a measured share",
+    "hopmission.guidance.integrate.dopri45_batch":
+        "the batched Dormand-Prince 5(4) step loop: the same loop over rows of arrays, with "
+        "per-row acceptance, events and stalls",
+}
+assert len(LONG_KERNELS) <= 5
+
+
+def _function_shapes(module):
+    """``[(qualified name, public, parameters, lines)]`` of every function of ``module``."""
+    tree = ast.parse(MODULES[module].read_text(encoding="utf-8"))
+    module_public = not any(_private(part) for part in module.split("."))
+    out = []
+
+    def walk(node, prefix, public):
+        for child in ast.iter_child_nodes(node):
+            if isinstance(child, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                a = child.args
+                names = [p.arg for p in a.posonlyargs + a.args + a.kwonlyargs]
+                if names and names[0] in ("self", "cls"):
+                    names = names[1:]
+                n = len(names) + (a.vararg is not None) + (a.kwarg is not None)
+                name = f"{prefix}{child.name}"
+                pub = public and not _private(child.name)
+                out.append((name, pub, n, child.end_lineno - child.lineno + 1))
+                walk(child, f"{name}.", False)  # a nested function is nobody's interface
+            elif isinstance(child, ast.ClassDef):
+                walk(child, f"{prefix}{child.name}.", public and not _private(child.name))
+
+    walk(tree, f"{module}.", module_public)
+    return out
+
+
+@pytest.mark.parametrize("module", sorted(MODULES))
+def test_public_functions_take_few_parameters(module):
+    wide = [(name, n) for name, pub, n, _ in _function_shapes(module)
+            if pub and n > MAX_PARAMETERS]
+    assert wide == [], f"more than {MAX_PARAMETERS} parameters: group them in a settings object"
+
+
+@pytest.mark.parametrize("module", sorted(MODULES))
+def test_functions_are_short_outside_the_listed_kernels(module):
+    long = [(name, lines) for name, _, _, lines in _function_shapes(module)
+            if lines > MAX_LINES and name not in LONG_KERNELS]
+    assert long == [], f"longer than {MAX_LINES} lines: split by phase, or list as a kernel"
+
+
+def test_the_shape_check_sees_what_it_must():
+    # every listed kernel exists and is long; a wide public method is counted without self
+    shapes = {name: (pub, n, lines) for m in MODULES for name, pub, n, lines in
+              _function_shapes(m)}
+    for name in LONG_KERNELS:
+        assert shapes[name][2] > MAX_LINES, name
+    assert shapes["hopmission.planner.run.run_mission"][0]
