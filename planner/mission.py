@@ -1304,45 +1304,7 @@ def _parse(text: str, source: str, base_dir: Path, path: Path | None, sha: str) 
             root.end_mark,
         )
         for i, item in enumerate(items):
-            vp = f"variants[{i}]"
-            ctx.note(vp, _line(item))
-            vm = _mapping(ctx, item, vp, _VARIANT_KEYS, required=("label",))
-            label = _string(ctx, vm["label"][1], f"{vp}.label")
-            if label in seen:
-                ctx.fail(
-                    f"{vp}.label",
-                    _line(vm["label"][1]),
-                    f"duplicate label {label!r} (also variants[{seen[label]}])",
-                )
-            seen[label] = i
-            overrides = MappingNode(
-                _MAP,
-                [(k, v) for k, v in item.value if k.value != "label"],
-                item.start_mark,
-                item.end_mark,
-            )
-            merged = _merge(ctx, base_root, overrides, vp, top=True)
-            vctx = _Ctx(source, base_dir, prefix=f"{vp}.")
-            fields = _mission(vctx, merged, cache)
-            fields.pop("_terrain_cache")
-            fields["dispersions"] = base["dispersions"]  # the mission's, for robust mode
-            variants.append(
-                Variant(
-                    label,
-                    Mission(
-                        **fields,
-                        variants=(),
-                        source=path,
-                        source_sha256=sha,
-                        line_of=MappingProxyType(dict(vctx.line_of)),
-                        source_name=source,
-                        field_prefix=f"{vp}.",
-                    ),
-                )
-            )
-            for k, line in vctx.line_of.items():
-                ctx.line_of[f"{vp}.{k}"] = line
-            ctx.line_of[vp] = _line(item)
+            variants.append(_variant(ctx, item, i, seen, base_root, base, cache, path, sha))
     base.pop("_terrain_cache")
     return Mission(
         **base,
@@ -1352,6 +1314,52 @@ def _parse(text: str, source: str, base_dir: Path, path: Path | None, sha: str) 
         line_of=MappingProxyType(dict(ctx.line_of)),
         source_name=source,
     )
+
+
+def _variant(ctx: _Ctx, item: Node, i: int, seen: dict, base_root: MappingNode, base: dict,
+             cache: dict, path: Path | None, sha: str) -> Variant:
+    """Variant ``i`` of the list: its overrides merged into ``base_root`` (the mission's
+    mapping without ``variants``; ``base``: its fields read, ``cache``: its terrain) and
+    validated as a whole mission of the file ``path`` (SHA-256 ``sha``). Its lines join
+    ``ctx``'s under ``variants[i].``; ``seen`` (label → index) refuses a duplicate label."""
+    vp = f"variants[{i}]"
+    ctx.note(vp, _line(item))
+    vm = _mapping(ctx, item, vp, _VARIANT_KEYS, required=("label",))
+    label = _string(ctx, vm["label"][1], f"{vp}.label")
+    if label in seen:
+        ctx.fail(
+            f"{vp}.label",
+            _line(vm["label"][1]),
+            f"duplicate label {label!r} (also variants[{seen[label]}])",
+        )
+    seen[label] = i
+    overrides = MappingNode(
+        _MAP,
+        [(k, v) for k, v in item.value if k.value != "label"],
+        item.start_mark,
+        item.end_mark,
+    )
+    merged = _merge(ctx, base_root, overrides, vp, top=True)
+    vctx = _Ctx(ctx.source, ctx.base_dir, prefix=f"{vp}.")
+    fields = _mission(vctx, merged, cache)
+    fields.pop("_terrain_cache")
+    fields["dispersions"] = base["dispersions"]  # the mission's, for robust mode
+    variant = Variant(
+        label,
+        Mission(
+            **fields,
+            variants=(),
+            source=path,
+            source_sha256=sha,
+            line_of=MappingProxyType(dict(vctx.line_of)),
+            source_name=ctx.source,
+            field_prefix=f"{vp}.",
+        ),
+    )
+    for k, line in vctx.line_of.items():
+        ctx.line_of[f"{vp}.{k}"] = line
+    ctx.line_of[vp] = _line(item)
+    return variant
 
 
 def _mission(ctx: _Ctx, root: MappingNode, terrain_cache: dict) -> dict:
@@ -1370,19 +1378,7 @@ def _mission(ctx: _Ctx, root: MappingNode, terrain_cache: dict) -> dict:
     if "hopmission" in given:
         _TOP["hopmission"].read(ctx, given["hopmission"], "hopmission")
     gravity = _TOP["gravity"].read(ctx, m["gravity"][1], "gravity")
-    tnode = m["terrain"][1]
-    wnode = m["waypoints"][1]
-    entry = terrain_cache.get(id(tnode))
-    if entry is not None and entry[3] not in (None, id(wnode)):
-        entry = None  # a window taken from other waypoints
-    if entry is not None:
-        terrain, spec, sub_lines, wp = entry
-        ctx.line_of.update(sub_lines)
-    else:
-        before = set(ctx.line_of)
-        terrain, spec = _terrain(ctx, tnode, wnode)
-        sub_lines = {k: v for k, v in ctx.line_of.items() if k not in before}
-        wp = id(wnode) if "window_margin" in spec else None
+    terrain, spec, sub_lines, wp = _cached_terrain(ctx, m, terrain_cache)
     robot = _section(ctx, m, "robot", RobotConfig())
     guidance = _section(ctx, m, "guidance", GuidanceConfig())
     bounce = _section(ctx, m, "bounce", BounceConfig())
@@ -1399,6 +1395,50 @@ def _mission(ctx: _Ctx, root: MappingNode, terrain_cache: dict) -> dict:
     if not ctx.prefix and _value(m, "dispersions") is not None:
         dispersions = _section(ctx, m, "dispersions")
     navigation = _section(ctx, m, "navigation")
+    _check_planner(ctx, root, planner, expect)
+    return dict(
+        name=name,
+        gravity=gravity,
+        terrain=terrain,
+        terrain_spec=spec,
+        robot=robot,
+        guidance=guidance,
+        bounce=bounce,
+        planner=planner,
+        waypoints=waypoints,
+        expect=expect,
+        description=description,
+        seed=seed,
+        dispersions=dispersions,
+        navigation=navigation,
+        _terrain_cache=(terrain, spec, sub_lines, wp),
+    )
+
+
+def _cached_terrain(ctx: _Ctx, m: dict, terrain_cache: dict):
+    """``(terrain, spec, lines, waypoints id)`` of the mission mapping ``m``: read, or the
+    one ``terrain_cache`` holds for the same terrain node (a variant that keeps the mission's
+    terrain; not when its window was taken from other waypoints). ``lines`` are the terrain's
+    field lines, noted in ``ctx`` either way; the id is of the waypoints node a window was
+    taken around (None without one)."""
+    tnode = m["terrain"][1]
+    wnode = m["waypoints"][1]
+    entry = terrain_cache.get(id(tnode))
+    if entry is not None and entry[3] not in (None, id(wnode)):
+        entry = None  # a window taken from other waypoints
+    if entry is not None:
+        terrain, spec, sub_lines, wp = entry
+        ctx.line_of.update(sub_lines)
+    else:
+        before = set(ctx.line_of)
+        terrain, spec = _terrain(ctx, tnode, wnode)
+        sub_lines = {k: v for k, v in ctx.line_of.items() if k not in before}
+        wp = id(wnode) if "window_margin" in spec else None
+    return terrain, spec, sub_lines, wp
+
+
+def _check_planner(ctx: _Ctx, root: MappingNode, planner, expect) -> None:
+    """The checks of ``planner:`` across its keys (and ``expect:``), each naming its key."""
     if planner.objective == "robust" and planner.aim != "compensate":
         # the robust objective is what the pinpoint search minimises: aimed at the waypoint
         # there is no search, and the hop would silently be flown nominal
@@ -1419,23 +1459,6 @@ def _mission(ctx: _Ctx, root: MappingNode, terrain_cache: dict) -> dict:
     if planner.approach == "auto" and planner.aim != "compensate":
         ctx.fail("planner.approach", ctx.line_of.get("planner.approach", _line(root)),
                  "auto needs planner.aim: compensate")
-    return dict(
-        name=name,
-        gravity=gravity,
-        terrain=terrain,
-        terrain_spec=spec,
-        robot=robot,
-        guidance=guidance,
-        bounce=bounce,
-        planner=planner,
-        waypoints=waypoints,
-        expect=expect,
-        description=description,
-        seed=seed,
-        dispersions=dispersions,
-        navigation=navigation,
-        _terrain_cache=(terrain, spec, sub_lines, wp),
-    )
 
 
 def _merge(ctx: _Ctx, base: MappingNode, over: MappingNode, path: str, top=False) -> MappingNode:
