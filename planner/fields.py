@@ -37,7 +37,8 @@ from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
 from .errors import FieldError, MissionError
 
 __all__ = [
-    "COORD", "DEG", "MAX_COORD", "Ctx", "Key", "KindInput", "KindKeys", "Reader", "Section",
+    "COORD", "DEG", "MAX_COORD", "Ctx", "Key", "KindInput", "KindKeys", "Range", "Reader",
+    "Section",
     "angle_deg", "boolean", "choice", "choice_or_number", "deg", "deg_pair", "describe",
     "doc_range", "doc_value", "int_in", "integer", "markdown_table", "mapping", "num", "number",
     "one_of", "point", "point_list", "range_schema", "replaced", "required", "resolve_path",
@@ -47,7 +48,7 @@ __all__ = [
 
 #: Largest |coordinate| of any position, station, height or width in a mission (m).
 MAX_COORD = 1e6
-#: The range of a coordinate, as keyword arguments of :func:`number` and :func:`num`.
+#: The range of a coordinate, as keyword arguments of :func:`num` and :class:`Range`.
 COORD = {"lo": -MAX_COORD, "hi": MAX_COORD}
 DEG = math.pi / 180.0
 """Radians per degree."""
@@ -229,12 +230,38 @@ def in_range(x, lo, hi, lo_open, hi_open) -> bool:
     return not (hi is not None and (x >= hi if hi_open else x > hi))
 
 
-def number(ctx, node, path, lo=None, hi=None, lo_open=False, hi_open=False, alt="") -> float:
-    """A finite number (not a boolean) within the given range.
+@dataclass(frozen=True)
+class Range:
+    """The range a number must lie in, in the file's unit.
+
+    Attributes
+    ----------
+    lo, hi : float or None
+        The bounds (None: unbounded on that side).
+    lo_open, hi_open : bool
+        The bound itself is excluded.
+    """
+
+    lo: float | None = None
+    hi: float | None = None
+    lo_open: bool = False
+    hi_open: bool = False
+
+    def text(self) -> str:
+        """`` in [lo, hi)``, `` >= lo``, ... for messages (:func:`range_text`)."""
+        return range_text(self.lo, self.hi, self.lo_open, self.hi_open)
+
+    def __contains__(self, x) -> bool:
+        return in_range(x, self.lo, self.hi, self.lo_open, self.hi_open)
+
+
+def number(ctx, node, path, within: Range | None = None, alt="") -> float:
+    """A finite number (not a boolean) within the range ``within`` (None: any).
 
     ``alt`` (e.g. ``"'auto' or "``) is put in front of the description of what is allowed.
     """
-    what = f"must be {alt}a number{range_text(lo, hi, lo_open, hi_open)}"
+    within = Range() if within is None else within
+    what = f"must be {alt}a number{within.text()}"
     if not isinstance(node, ScalarNode):
         ctx.fail(path, node_line(node), f"{what}, got {describe(node)}")
     check_tag(ctx, node, path)
@@ -250,7 +277,7 @@ def number(ctx, node, path, lo=None, hi=None, lo_open=False, hi_open=False, alt=
         ctx.fail(path, node_line(node), f"{what}, got {describe(node)} (too large)")
     if not math.isfinite(x):
         ctx.fail(path, node_line(node), f"{what}, got {describe(node)} (not finite)")
-    if not in_range(x, lo, hi, lo_open, hi_open):
+    if x not in within:
         ctx.fail(path, node_line(node), f"{what}, got {describe(node)}")
     return x
 
@@ -312,14 +339,12 @@ def choice_or_number(ctx, node, path, choices, **rng):
     if word in choices:
         return word
     alt = " or ".join(map(repr, choices)) + " or "
+    within = Range(**rng)
     if isinstance(node, ScalarNode) and word is None:  # int, float, null
-        return number(ctx, node, path, alt=alt, **rng)
+        return number(ctx, node, path, within, alt=alt)
     if isinstance(node, ScalarNode) and node.style is None and EXP_FLOAT.fullmatch(node.value):
-        return number(ctx, node, path, alt=alt, **rng)
-    what = range_text(
-        rng.get("lo"), rng.get("hi"), rng.get("lo_open", False), rng.get("hi_open", False)
-    )
-    ctx.fail(path, node_line(node), f"must be {alt}a number{what}, got {describe(node)}")
+        return number(ctx, node, path, within, alt=alt)
+    ctx.fail(path, node_line(node), f"must be {alt}a number{within.text()}, got {describe(node)}")
 
 
 def sequence(ctx, node, path, what, lengths=None, min_len=None) -> list[Node]:
@@ -344,13 +369,13 @@ def vector(ctx, node, path, lengths, what, **rng) -> list[float]:
     for i, item in enumerate(items):
         sub = f"{path}[{i}]"
         ctx.note(sub, node_line(item))
-        out.append(number(ctx, item, sub, **rng))
+        out.append(number(ctx, item, sub, Range(**rng)))
     return out
 
 
 def angle_deg(ctx, node, path, **rng) -> float:
     """An angle in degrees within ``rng``, in radians."""
-    return number(ctx, node, path, **rng) * DEG
+    return number(ctx, node, path, Range(**rng)) * DEG
 
 
 Reader = Callable[[Ctx, Node, str], Any]
@@ -404,7 +429,8 @@ def range_schema(kind, lo=None, hi=None, lo_open=False, hi_open=False):
 
 def num(**rng) -> Reader:
     """A number in the range ``rng`` (see :func:`number`)."""
-    return with_schema(lambda ctx, v, p: number(ctx, v, p, **rng), range_schema("number", **rng),
+    within = Range(**rng)
+    return with_schema(lambda ctx, v, p: number(ctx, v, p, within), range_schema("number", **rng),
                        "number", doc_range(**rng))
 
 
@@ -488,35 +514,33 @@ def deg_pair(what, names, **rng) -> Reader:
                        f"each in {doc_range(**rng)}, {names[0]} < {names[1]}", DEG)
 
 
-def point(n: int, names: str, **rng) -> Reader:
-    """A list of ``n`` numbers in ``rng``, written ``names`` (``"[x, y]"``)."""
+def point(n: int, names: str, what: str = "", **rng) -> Reader:
+    """A list of ``n`` numbers in ``rng``, written ``names`` (``"[x, y]"``; described
+    ``what`` in messages, default ``names``)."""
     items = range_schema("number", **rng)
-    return with_schema(lambda ctx, v, p: vector(ctx, v, p, (n,), names, **rng),
+    return with_schema(lambda ctx, v, p: vector(ctx, v, p, (n,), what or names, **rng),
                        {"type": "array", "items": items, "minItems": n, "maxItems": n},
                        f"`{names}`", doc_range(**rng))
 
 
-def point_list(n: int, names: str, least: int, what: str, check=None, item_what=None,
-               **rng) -> Reader:
-    """A list of at least ``least`` lists of ``n`` numbers in ``rng`` (each written ``names``,
-    described ``item_what`` in messages; the whole ``what``); ``check(ctx, item_node,
-    item_path, row, rows_before)`` may refuse a row."""
+def point_list(item: Reader, least: int, what: str, check=None) -> Reader:
+    """A list of at least ``least`` points, each read by ``item`` (a :func:`point` reader;
+    the whole described ``what`` in messages); ``check(ctx, item_node, item_path, row,
+    rows_before)`` may refuse a row."""
 
     def read(ctx, node, path):
         rows: list[list[float]] = []
-        for i, item in enumerate(sequence(ctx, node, path, what, min_len=least)):
+        for i, node_i in enumerate(sequence(ctx, node, path, what, min_len=least)):
             sub = f"{path}[{i}]"
-            ctx.note(sub, node_line(item))
-            row = vector(ctx, item, sub, (n,), item_what or names, **rng)
+            ctx.note(sub, node_line(node_i))
+            row = item(ctx, node_i, sub)
             if check is not None:
-                check(ctx, item, sub, row, rows)
+                check(ctx, node_i, sub, row, rows)
             rows.append(row)
         return rows
 
-    item = {"type": "array", "items": range_schema("number", **rng), "minItems": n,
-            "maxItems": n}
-    return with_schema(read, {"type": "array", "items": item, "minItems": least},
-                       f"list of `{names}`", f"≥ {least}; each within {doc_range(**rng)}")
+    return with_schema(read, {"type": "array", "items": item.json_schema, "minItems": least},
+                       f"list of {item.doc_type}", f"≥ {least}; each within {item.doc_allowed}")
 
 
 def text(ctx, v, p) -> str:

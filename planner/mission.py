@@ -83,6 +83,7 @@ from .fields import SEQ as _SEQ
 from .fields import TAG as _T
 from .fields import Ctx as _Ctx
 from .fields import Key as _Key
+from .fields import Range as _Range
 from .fields import Section as _Section
 from .fields import boolean as _bool
 from .fields import choice as _choice
@@ -1059,10 +1060,10 @@ def _gravity(ctx: _Ctx, node: Node, path: str = "gravity") -> float:
     if isinstance(node, MappingNode):
         m = _mapping(ctx, node, path, ("earth_fraction",), required=("earth_fraction",))
         lo, hi = EARTH_FRACTION_RANGE
-        f = _number(ctx, m["earth_fraction"][1], f"{path}.earth_fraction", lo=lo, hi=hi)
+        f = _number(ctx, m["earth_fraction"][1], f"{path}.earth_fraction", _Range(lo, hi))
         return EARTH_GRAVITY * f
     lo, hi = GRAVITY_RANGE
-    return _number(ctx, node, path, lo=lo, hi=hi, alt="{earth_fraction: f} or ")
+    return _number(ctx, node, path, _Range(lo, hi), alt="{earth_fraction: f} or ")
 
 
 def _elsewhere(type: str, allowed: str = "") -> Reader:

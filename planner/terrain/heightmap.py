@@ -22,6 +22,7 @@ from ..fields import (
     STR,
     Key,
     KindKeys,
+    Range,
     describe,
     doc_range,
     fmt,
@@ -79,7 +80,7 @@ def _cell_size(ctx, node, path):
     lo, hi = CELL_SIZE_RANGE
     if isinstance(node, SequenceNode):
         return vector(ctx, node, path, (2,), "a number or [dx, dy]", lo=lo, hi=hi)
-    return number(ctx, node, path, lo=lo, hi=hi, alt="[dx, dy] or ")
+    return number(ctx, node, path, Range(lo, hi), alt="[dx, dy] or ")
 
 
 _CELL = range_schema("number", *CELL_SIZE_RANGE)
@@ -96,7 +97,7 @@ def _restitution(ctx, node, path):
     """A restitution, or the path of a grid of them (read once the heightmap's grid is)."""
     if _is_path(node):
         return resolve_path(ctx, node, path)
-    return number(ctx, node, path, **RESTITUTION_RANGE, alt="a file path or ")
+    return number(ctx, node, path, Range(**RESTITUTION_RANGE), alt="a file path or ")
 
 
 with_schema(_restitution, {"anyOf": [range_schema("number", **RESTITUTION_RANGE),
@@ -107,7 +108,7 @@ def _window(ctx, node, path, src):
     """``{margin: m}``, ``"full"`` or a box ``(x_min, y_min, x_max, y_max)``."""
     if isinstance(node, MappingNode):
         wm = mapping(ctx, node, path, ("margin",), required=("margin",))
-        return {"margin": number(ctx, wm["margin"][1], f"{path}.margin", lo=0, hi=MAX_COORD)}
+        return {"margin": number(ctx, wm["margin"][1], f"{path}.margin", Range(0, MAX_COORD))}
     if word_of(node) == "full":
         return "full"
     if isinstance(node, SequenceNode):

@@ -15,6 +15,7 @@ from ..fields import (
     FLOAT,
     INT,
     STR,
+    Range,
     Reader,
     describe,
     node_line,
@@ -48,10 +49,10 @@ def restitution_per(per: str, count: Callable[[dict], int]) -> Reader:
             out = []
             for i, item in enumerate(sequence(ctx, node, path, what, lengths=(n,))):
                 ctx.note(f"{path}[{i}]", node_line(item))
-                out.append(number(ctx, item, f"{path}[{i}]", **rng))
+                out.append(number(ctx, item, f"{path}[{i}]", Range(**rng)))
             return out
         if isinstance(node, ScalarNode) and node.tag in (INT, FLOAT, BOOL, STR):
-            return number(ctx, node, path, **rng)
+            return number(ctx, node, path, Range(**rng))
         ctx.fail(path, node_line(node), f"must be {what}, got {describe(node)}")
 
     read.uses_values = True

@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from ..fields import COORD, Key, KindKeys, point_list
+from ..fields import COORD, Key, KindKeys, point, point_list
 from .base import Terrain, register_kind
 from .checks import SectionFieldError, check_restitution, finite_rows
 from .keys import RESTITUTION, restitution_per
@@ -54,8 +54,8 @@ class PointsTerrain(Terrain):
     kind = "points"
     mission_keys = KindKeys(
         keys=(
-            Key("points", point_list(3, "[x, y, z]", 3, "a list of at least 3 [x, y, z] points",
-                                     **COORD),
+            Key("points", point_list(point(3, "[x, y, z]", **COORD), 3,
+                                     "a list of at least 3 [x, y, z] points"),
                 required=True, note="not collinear, no two with the same x, y",
                 doc="m, survey points, Delaunay-triangulated"),
             Key("restitution", restitution_per("point", lambda v: len(v["points"])),
