@@ -82,9 +82,12 @@ from .reach import tolerance
 from .results import (
     CHI2_95_2D,
     Campaign,
+    HopGoal,
     HopRecord,
+    Launch,
     MissionResult,
     RunTable,
+    Touchdown,
     VariantRun,
     campaign_summary,
     ellipse_95,
@@ -330,11 +333,8 @@ def _fly_group(kit, law, rows, pos, know, gens, z, landing_raise, eps, t_mission
             except (TerrainExit, ValueError, MissionError) as exc:
                 out.failure[j] = _chain_failure(label, exc)
                 continue
-        fig = hop_figures(start=start[jj], launch_velocity=v0[jj], aim=aim[jj], target=target,
-                          gamma_f=gamma_f, launch_time=t_mission[j], landing=rl,
-                          landing_velocity=vl, flight_time=bf.landing_time[jj],
-                          control_effort=bf.control_effort[jj], delta_v=bf.delta_v[jj],
-                          max_lateral_accel=bf.max_lateral_accel[jj], chain=ch)
+        fig = hop_figures(Launch(start[jj], v0[jj], t_mission[j]),
+                          HopGoal(aim[jj], target, gamma_f), Touchdown.of_row(bf, jj), ch)
         if nav is not None:
             fig.update(nav_figures(bf, jj))
             settled.append(jj)

@@ -32,6 +32,9 @@ __all__ = [
     "HOP_FIGURES",
     "CHI2_95_2D",
     "Event",
+    "Launch",
+    "HopGoal",
+    "Touchdown",
     "HopRecord",
     "VariantRun",
     "MissionResult",
@@ -75,27 +78,98 @@ def _finite_or_none(v):
     return v if math.isfinite(v) else None
 
 
-def hop_figures(*, start, launch_velocity, aim, target, gamma_f, launch_time, landing,
-                landing_velocity, flight_time, control_effort, delta_v, max_lateral_accel,
-                chain: Bounces):
+@dataclass(frozen=True, eq=False)
+class Launch:
+    """Where and when a hop left the ground.
+
+    Attributes
+    ----------
+    start : ndarray, shape (3,)
+        Launch point (m).
+    velocity : ndarray, shape (3,)
+        Actual launch velocity, dispersion included (m/s).
+    time : float
+        Mission time of the launch (s).
+    """
+
+    start: np.ndarray
+    velocity: np.ndarray
+    time: float
+
+
+@dataclass(frozen=True, eq=False)
+class HopGoal:
+    """What a hop was flown for.
+
+    Attributes
+    ----------
+    aim : ndarray, shape (3,)
+        The aim point (m).
+    target : ndarray, shape (3,)
+        The hop's target (m): its waypoint, or the site routing or an approach put in.
+    gamma_f : float
+        Commanded impact angle (rad).
+    """
+
+    aim: np.ndarray
+    target: np.ndarray
+    gamma_f: float
+
+
+@dataclass(frozen=True, eq=False)
+class Touchdown:
+    """How a guided flight met the ground, and what it spent on the way.
+
+    Attributes
+    ----------
+    position : ndarray, shape (3,)
+        Ground contact (m).
+    velocity : ndarray, shape (3,)
+        Velocity at the contact (m/s).
+    flight_time : float
+        Launch to contact (s).
+    control_effort : float
+        ½∫|u|²dt of the thruster (m²/s³).
+    delta_v : float
+        ∫|u|dt (m/s).
+    max_lateral_accel : float
+        The largest |u| of the flight (m/s²).
+    """
+
+    position: np.ndarray
+    velocity: np.ndarray
+    flight_time: float
+    control_effort: float
+    delta_v: float
+    max_lateral_accel: float
+
+    @classmethod
+    def of(cls, flight: Flight) -> Touchdown:
+        """The touchdown of one flight (:class:`hopmission.guidance.Flight`)."""
+        return cls(flight.landing_position, flight.landing_velocity, flight.flight_time,
+                   flight.control_effort, flight.delta_v, flight.max_lateral_accel)
+
+    @classmethod
+    def of_row(cls, flights, j: int) -> Touchdown:
+        """The touchdown of row ``j`` of a batch of flights (its ``landing_position``,
+        ``landing_velocity``, ``landing_time``, ... arrays)."""
+        return cls(flights.landing_position[j], flights.landing_velocity[j],
+                   flights.landing_time[j], flights.control_effort[j], flights.delta_v[j],
+                   flights.max_lateral_accel[j])
+
+
+def hop_figures(launch: Launch, goal: HopGoal, touchdown: Touchdown, chain: Bounces):
     """The per-hop figures (:data:`HOP_FIGURES`) of one flown and settled hop.
 
     Parameters
     ----------
-    start, launch_velocity : ndarray, shape (3,)
-        Launch point (m) and actual launch velocity (m/s).
-    aim, target : ndarray, shape (3,)
-        The hop's aim point and target (m).
-    gamma_f : float
-        Commanded impact angle (rad).
-    launch_time : float
-        Mission time of the launch (s).
-    landing, landing_velocity : ndarray, shape (3,)
-        Ground contact (m) and velocity there (m/s).
-    flight_time : float
-        Launch to contact (s).
-    control_effort, delta_v, max_lateral_accel : float
-        ½∫|u|²dt (m²/s³), ∫|u|dt (m/s) and the largest |u| (m/s²) of the flight.
+    launch : Launch
+        Launch point (m), actual launch velocity (m/s) and mission time (s).
+    goal : HopGoal
+        The hop's aim point and target (m) and its commanded impact angle (rad).
+    touchdown : Touchdown
+        Ground contact (m), velocity there (m/s), flight time (s), and the flight's effort
+        (m²/s³), Δv (m/s) and largest |u| (m/s²).
     chain : hopmission.planner.bounce.Bounces
         The after-landing chain (or any object with its ``settle``, ``bounces`` and
         ``duration``: a campaign's row of :class:`hopmission.planner.bounce.SettleBatch`).
@@ -108,24 +182,25 @@ def hop_figures(*, start, launch_velocity, aim, target, gamma_f, launch_time, la
         ``final_error``, the horizontal distances of the settle point to the landing and to the
         target (m); ``settle_time = launch_time + flight_time + chain duration`` (s).
     """
-    rl, vl, st = landing, landing_velocity, chain.settle
+    rl, vl, st = touchdown.position, touchdown.velocity, chain.settle
+    aim, target = goal.aim, goal.target
     gamma = math.atan2(vl[2], math.hypot(vl[0], vl[1]))
-    t0, ft = float(launch_time), float(flight_time)
+    t0, ft = float(launch.time), float(touchdown.flight_time)
     return {
-        "start": start,
-        "launch_velocity": launch_velocity,
+        "start": launch.start,
+        "launch_velocity": launch.velocity,
         "landing": rl,
         "landing_velocity": vl,
         "settle": st,
         "miss": float(np.linalg.norm(rl - aim)),
         "impact_angle_deg": math.degrees(gamma),
-        "impact_angle_error_deg": math.degrees(gamma - gamma_f),
+        "impact_angle_error_deg": math.degrees(gamma - goal.gamma_f),
         "drift": float(np.hypot(st[0] - rl[0], st[1] - rl[1])),
         "final_error": float(np.hypot(st[0] - target[0], st[1] - target[1])),
         "bounces": int(chain.bounces),
-        "control_effort": float(control_effort),
-        "delta_v": float(delta_v),
-        "max_lateral_accel": float(max_lateral_accel),
+        "control_effort": float(touchdown.control_effort),
+        "delta_v": float(touchdown.delta_v),
+        "max_lateral_accel": float(touchdown.max_lateral_accel),
         "flight_time": ft,
         "launch_time": t0,
         "settle_time": t0 + ft + float(chain.duration),
@@ -227,13 +302,9 @@ class HopRecord:
     @cached_property
     def figures(self):
         """The hop's per-hop figures (:func:`hop_figures`)."""
-        f = self.flight
-        return hop_figures(
-            start=self.start, launch_velocity=self.launch_velocity, aim=self.choice.aim,
-            target=self.target, gamma_f=self.choice.gamma_f, launch_time=self.launch_time,
-            landing=f.landing_position, landing_velocity=f.landing_velocity,
-            flight_time=f.flight_time, control_effort=f.control_effort, delta_v=f.delta_v,
-            max_lateral_accel=f.max_lateral_accel, chain=self.bounces)
+        return hop_figures(Launch(self.start, self.launch_velocity, self.launch_time),
+                           HopGoal(self.choice.aim, self.target, self.choice.gamma_f),
+                           Touchdown.of(self.flight), self.bounces)
 
     @property
     def aim(self):
