@@ -29,7 +29,7 @@ import numpy as np
 
 import hopmission.planner.campaign as pc
 from hopmission.planner.mission import load_mission
-from hopmission.planner.results import predicted_first_try
+from hopmission.planner.summaries import predicted_first_try
 
 ROOT = Path(__file__).resolve().parents[1]
 MISSIONS = ("mars-points-traverse", "jacksboro-dem-traverse", "lunar-heightmap-traverse")

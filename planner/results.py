@@ -13,7 +13,6 @@
 from __future__ import annotations
 
 import math
-import re
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -25,8 +24,16 @@ from hopmission.guidance.navigation import NavFlight, NavKnowledge
 from .bounce import Bounces
 from .choose import ImpactChoice
 from .expect import THRESHOLDS
-from .mission import Dispersions, Mission
-from .reach import tolerance, unreached
+from .mission import Mission
+from .summaries import (
+    CHI2_95_2D,
+    HOP_FIGURES,
+    campaign_summary,
+    ellipse_95,
+    hop_summary,
+    plan_summary,
+    run_row,
+)
 
 __all__ = [
     "HOP_FIGURES",
@@ -46,37 +53,6 @@ __all__ = [
     "ellipse_95",
     "campaign_summary",
 ]
-
-CHI2_95_2D = -2.0 * math.log(0.05)
-"""χ²(2) quantile of 0.95: the 95 % ellipse of a 2-D normal is ``dᵀΣ⁻¹d = 5.991``."""
-
-#: Per-hop figures of a flown hop (:func:`hop_figures`): name → trailing shape. SI, degrees.
-HOP_FIGURES = {
-    "start": (3,),
-    "launch_velocity": (3,),
-    "landing": (3,),
-    "landing_velocity": (3,),
-    "settle": (3,),
-    "miss": (),
-    "impact_angle_deg": (),
-    "impact_angle_error_deg": (),
-    "drift": (),
-    "final_error": (),
-    "bounces": (),
-    "control_effort": (),
-    "delta_v": (),
-    "max_lateral_accel": (),
-    "flight_time": (),
-    "launch_time": (),
-    "settle_time": (),
-}
-
-
-def _finite_or_none(v):
-    """A figure for the JSON summary: the float, or None where it is nan or infinite."""
-    v = float(v)
-    return v if math.isfinite(v) else None
-
 
 @dataclass(frozen=True, eq=False)
 class Launch:
@@ -337,50 +313,9 @@ class HopRecord:
         return self.figures["final_error"]
 
     def summary(self):
-        """The hop record of the JSON summary, degrees and SI."""
-        x, b, c, nav = self.figures, self.bounces, self.choice, self.navigation
-        return {
-            "index": self.index,
-            "variant": self.variant,
-            "waypoint": self.waypoint,
-            "waypoint_label": self.waypoint_label,
-            "intermediate": self.intermediate,
-            "kind": self.kind,
-            "start": _list(self.start),
-            "target": _list(self.target),
-            "aim": _list(c.aim),
-            "launch_angle_deg": math.degrees(self.launch_angle),
-            "launch_speed": float(self.launch_speed),
-            "impact_angle_cmd_deg": math.degrees(c.gamma_f),
-            "impact_angle_deg": x["impact_angle_deg"],
-            "impact_angle_mode": c.mode,
-            "landing": _list(x["landing"]),
-            "landing_velocity": _list(x["landing_velocity"]),
-            "miss": x["miss"],
-            "nav_error_at_landing": None if nav is None else nav.nav_error_at_landing,
-            "nav_miss": None if nav is None else nav.nav_miss,
-            "bounces": x["bounces"],
-            "settled": bool(b.settled),
-            "settle": _list(x["settle"]),
-            "drift": x["drift"],
-            "predicted_drift": float(c.predicted_drift),
-            "final_error": x["final_error"],
-            "predicted_final_error": _finite_or_none(c.predicted_final_error),
-            # unbounded where more than 1 - q of the dispersed outcomes find no valid landing
-            "predicted_final_error_q": _finite_or_none(c.predicted_final_error_q),
-            "predicted_final_error_spread": _finite_or_none(c.predicted_final_error_spread),
-            "objective": c.objective,
-            "launch_time": x["launch_time"],
-            "flight_time": x["flight_time"],
-            "control_effort": x["control_effort"],
-            "predicted_effort": float(c.predicted_effort),
-            "delta_v": x["delta_v"],
-            "max_lateral_accel": x["max_lateral_accel"],
-        }
-
-
-def _list(a):
-    return [float(x) for x in np.asarray(a, dtype=float).tolist()]
+        """The hop record of the JSON summary, degrees and SI
+        (:data:`hopmission.planner.summaries.HOP`)."""
+        return hop_summary(self)
 
 
 def hop_events(h: HopRecord):
@@ -490,43 +425,7 @@ class MissionResult:
         ``warnings``: one line per waypoint the plan does not reach within its tolerance
         (:func:`hopmission.planner.reach.unreached`), empty when every one is reached.
         """
-        out = {
-            "mission": self.mission.name,
-            "gravity": float(self.mission.gravity),
-            "recording": None if recording is None else str(recording),
-            "seed": int(self.seed),
-            "variants": [r.label for r in self.runs if r.label is not None],
-            "hops": [h.summary() for h in self.hops],
-        }
-        of = {id(h): run.mission for run in self.runs for h in run.hops}
-        for h, h_out in zip(self.hops, out["hops"], strict=True):
-            # what the plan predicts of a dispersed run's first try onto each waypoint, and of
-            # the corrections it then needs (each missed first try corrected once)
-            p = predicted_first_try(h.choice, h.target, tolerance(of[id(h)])) \
-                if h.kind == "waypoint" else None
-            h_out["predicted_first_try_rate"] = p
-            h_out["predicted_corrections_mean"] = None if p is None or not of[
-                id(h)].planner.max_corrections else 1.0 - p
-        out["warnings"] = [u.text() for u in unreached(self)]
-        if self.meta.get("replay"):
-            out["replay"] = True
-        if self.meta.get("variant") is not None:
-            out["variant"] = str(self.meta["variant"])
-        frame = self.mission.terrain_spec.get("map")
-        if frame is not None:
-            spec = self.mission.terrain_spec
-            out["map"] = {"coordinates": spec["coordinates"], **frame.describe(),
-                          "decimate": spec["decimate"]}
-            for hop in out["hops"]:
-                hop["map"] = {k: _to_map(frame, hop[k])
-                              for k in ("start", "target", "aim", "landing", "settle")}
-        return out
-
-
-def _to_map(frame, p):
-    """``[E, N, z]`` (m) of a local ``[x, y, z]`` in the map frame ``frame``."""
-    e, n = frame.to_map(p[0], p[1])
-    return [float(e), float(n), float(p[2])]
+        return plan_summary(self, recording)
 
 
 # ------------------------------------------------------------------------------ a campaign
@@ -596,23 +495,9 @@ class RunTable:
         )
 
     def row(self, i):
-        """Run ``i`` of the table as a JSON-able mapping (SI, degrees)."""
-        H = int(self.hops_done[i])
-        hops = []
-        for k in range(H):
-            rec = {"index": k}
-            for name, shape in HOP_FIGURES.items():
-                v = self.data[name][i, k]
-                rec[name] = [float(x) for x in v] if shape else (
-                    int(v) if name == "bounces" else float(v))
-            for name in [n for n in self.data if n not in HOP_FIGURES]:  # navigation: nan = null
-                v = float(self.data[name][i, k])
-                rec[name] = v if math.isfinite(v) else None
-            hops.append(rec)
-        return {"run": int(self.runs[i]), "seed": int(self.seeds[i]),
-                "completed": H == self.data["miss"].shape[1] and not self.failure[i],
-                "failure": self.failure[i] or None,
-                "hops": hops}
+        """Run ``i`` of the table as a JSON-able mapping (SI, degrees;
+        :data:`hopmission.planner.summaries.RUN_ROW`)."""
+        return run_row(self, i)
 
 
 def run_success(kit_or_expect, table: RunTable):
@@ -680,261 +565,3 @@ class Campaign:
     def summary(self, recording=None, rows=False):
         """The campaign's JSON summary (see :func:`campaign_summary`)."""
         return campaign_summary(self, recording=recording, rows=rows)
-
-
-def _stats(x):
-    x = np.asarray(x, dtype=float)
-    x = x[np.isfinite(x)]
-    if x.size == 0:
-        return {"n": 0, "mean": None, "std": None, "p50": None, "p95": None, "max": None}
-    return {"n": int(x.size), "mean": float(np.mean(x)), "std": float(np.std(x)),
-            "p50": float(np.percentile(x, 50)), "p95": float(np.percentile(x, 95)),
-            "max": float(np.max(x))}
-
-
-def ellipse_95(points):
-    """The 95 % ellipse of a 2-D normal fitted to ``points`` (N, 2).
-
-    Returns
-    -------
-    dict
-        ``center`` [x, y] (m), ``semi_major``, ``semi_minor`` (m), ``angle_deg`` (of the major
-        axis from +x, in (-90, 90]), ``n``; the axes are ``sqrt(5.991 λ)`` for the eigenvalues
-        ``λ`` of the sample covariance (``ddof = 1``). ``None`` values for fewer than 2 points.
-    """
-    P = np.asarray(points, dtype=float)
-    P = P[np.all(np.isfinite(P), axis=1)]
-    n = int(P.shape[0])
-    if n < 2:
-        return {"n": n, "center": None if n == 0 else [float(v) for v in P[0]],
-                "semi_major": None, "semi_minor": None, "angle_deg": None}
-    c = P.mean(axis=0)
-    C = np.cov(P.T, ddof=1)
-    lam, vec = np.linalg.eigh(C)
-    lam = np.maximum(lam, 0.0)
-    major = vec[:, 1]
-    ang = math.degrees(math.atan2(major[1], major[0]))
-    if ang <= -90.0:
-        ang += 180.0
-    elif ang > 90.0:
-        ang -= 180.0
-    return {"n": n, "center": [float(c[0]), float(c[1])],
-            "semi_major": float(math.sqrt(CHI2_95_2D * lam[1])),
-            "semi_minor": float(math.sqrt(CHI2_95_2D * lam[0])), "angle_deg": float(ang)}
-
-
-def campaign_summary(c: Campaign, recording=None, rows=False):
-    """``{"mission", "runs", "seed", "hops": [...], "success_rate", ...}`` of a campaign.
-
-    Per hop: how many runs reached and completed it, and the ``miss``, ``drift``,
-    ``final_error``, ``impact_angle_error_deg``, ``control_effort`` distributions (n, mean, std,
-    p50, p95, max), the 95 % ``landing_ellipse_95`` and ``settle_ellipse_95``, the measured
-    ``final_error_q`` at ``planner.risk_quantile`` beside the plan's ``predicted_final_error_q``
-    (robust mode; null otherwise), and for a mission with ``navigation:`` the
-    ``nav_error_at_landing`` and ``nav_miss`` distributions and ``nees_mean`` (the filter's
-    average NEES at launch, apex and landing, 15 degrees of freedom); the mission
-    level adds the completion and success rates, the last hop's final error, ``mission_stats``
-    (miss, drift and final error over every hop of every run; the control effort and the
-    mission time of each completed run) and the worst run (with its seed, to replay it): the
-    run whose worst hop onto a waypoint (not a via site) has the largest final error after its
-    corrections (``hop``, ``final_error``), or a failed run if there is one. The closed loop
-    adds ``tolerance`` (m, or null), per waypoint ``waypoints`` (``waypoint``, ``hop``,
-    ``reached_rate`` after the corrections, ``first_try_rate``, the plan's
-    ``predicted_first_try_rate`` (:func:`predicted_first_try`; null in nominal mode) and
-    ``predicted_corrections_mean`` (``1 −`` it, with corrections: every missed first try
-    corrected once), the histogram ``corrections`` (number → runs), ``corrections_mean`` and
-    ``final_error_end``) and per completed run ``totals`` (``hops``, ``delta_v``,
-    ``control_effort``, ``time``, corrections included).
-    Nothing in it depends on the number of workers.
-    """
-    t = c.table
-    d = t.data
-    R = t.runs.size
-    hops = []
-    q = float(c.mission.planner.risk_quantile)
-    for k, h in enumerate(c.nominal.hops):
-        done = t.hops_done > k
-        fe = d["final_error"][:, k]
-        fe = fe[np.isfinite(fe)]
-        pq = h.choice.predicted_final_error_q
-        reached = t.hops_done >= k  # at the start of hop k
-        hops.append({
-            "index": k,
-            "waypoint": int(h.waypoint),
-            "waypoint_label": h.waypoint_label,
-            "intermediate": bool(h.intermediate),
-            "kind": h.kind,
-            "target": [float(v) for v in h.target],
-            "aim": [float(v) for v in h.aim],
-            "impact_angle_cmd_deg": math.degrees(h.choice.gamma_f),
-            "reached": int(np.count_nonzero(reached)),
-            "completed": int(np.count_nonzero(done)),
-            "miss": _stats(d["miss"][:, k]),
-            "drift": _stats(d["drift"][:, k]),
-            "final_error": _stats(d["final_error"][:, k]),
-            "impact_angle_error_deg": _stats(np.abs(d["impact_angle_error_deg"][:, k])),
-            "control_effort": _stats(d["control_effort"][:, k]),
-            "landing_ellipse_95": ellipse_95(d["landing"][:, k, :2]),
-            "settle_ellipse_95": ellipse_95(d["settle"][:, k, :2]),
-            "nominal": {"miss": float(h.figures["miss"]), "drift": float(h.drift),
-                        "final_error": float(h.final_error),
-                        "settle": [float(v) for v in h.settle]},
-            "objective": h.choice.objective,
-            "risk_quantile": q,
-            "final_error_q": float(np.percentile(fe, 100.0 * q)) if fe.size else None,
-            "predicted_final_error": _finite_or_none(h.choice.predicted_final_error),
-            "predicted_final_error_q": _finite_or_none(pq),
-        })
-        if "nav_miss" in d:  # a navigated campaign
-            hops[-1].update(_nav_stats(d, k))
-    H = len(c.nominal.hops)
-    completed = t.completed
-    last = d["final_error"][:, H - 1] if H else np.zeros(0)
-    worst = None
-    if R and H:
-        # the worst run is the one with the worst hop onto a waypoint (a via site's final error
-        # is not the mission's; a failed run is worse than any)
-        onto = np.array([not h.intermediate for h in c.nominal.hops])
-        fe = np.where(onto, d.get("end_error", d["final_error"]), -np.inf)  # after corrections
-        per_run = np.max(fe, axis=1, initial=-np.inf, where=completed[:, None])
-        j = int(np.argmax(np.where(completed, per_run, np.inf)))
-        k = int(np.argmax(fe[j])) if completed[j] else None
-        worst = {"run": int(t.runs[j]), "seed": int(t.seeds[j]),
-                 "completed": bool(completed[j]), "hop": k,
-                 "final_error": None if k is None else float(fe[j, k]),
-                 "failure": t.failure[j] or None}
-    disp = c.mission.dispersions or Dispersions()
-    waypoints, totals = _closed_loop(c, completed)
-    out = {
-        "mission": c.mission.name,
-        "runs": int(R),
-        "seed": int(c.seed),
-        "recording": None if recording is None else str(recording),
-        "dispersions": {
-            "launch_angle_deg": math.degrees(disp.launch_angle),
-            "launch_heading_deg": math.degrees(disp.launch_heading),
-            "launch_speed": disp.launch_speed,
-            "restitution": disp.restitution,
-            "start_position": disp.start_position,
-            "thrust_scale": disp.thrust_scale,
-            "terrain_height": disp.terrain_height,
-        },
-        "hops": hops,
-        "success_rate": float(np.mean(c.success)) if R else 0.0,
-        "completed_rate": float(np.mean(completed)) if R else 0.0,
-        "final_error": _stats(last),
-        "mission_stats": {
-            # over every hop of every run, and per completed run
-            "miss": _stats(d["miss"].ravel()),
-            "drift": _stats(d["drift"].ravel()),
-            "final_error": _stats(d["final_error"].ravel()),
-            "control_effort_per_run": _stats(
-                np.where(completed, np.nansum(d["control_effort"], axis=1), np.nan)),
-            "mission_time": _stats((d["settle_time"][:, H - 1] + (
-                d["correction_time"][:, H - 1] if "correction_time" in d else 0.0))
-                if H else np.zeros(0)),
-        },
-        "worst_run": worst,
-        "failures": _failure_counts(t.failure),
-        "tolerance": c.meta.get("tolerance"),
-        "waypoints": waypoints,
-        "totals": totals,
-    }
-    if c.meta.get("variant") is not None:
-        out["variant"] = str(c.meta["variant"])  # the variant of the mission flown
-    if rows:
-        out["rows"] = [t.row(i) for i in range(R)]
-    return out
-
-
-def predicted_first_try(choice, target, tol):
-    """The plan's probability that a hop rests within ``tol`` of ``target`` at the first try:
-    the fraction of its robust-mode dispersed outcomes (``choice.settle_samples``) that do;
-    None without them (nominal mode) or without a tolerance."""
-    S = getattr(choice, "settle_samples", None)
-    if S is None or tol is None or len(S) == 0:
-        return None
-    S = np.asarray(S, float)
-    return float(np.mean(np.hypot(S[:, 0] - target[0], S[:, 1] - target[1]) <= tol))
-
-
-def _closed_loop(c, completed):
-    """The campaign's per-waypoint figures and per-run totals (``waypoints``, ``totals``)."""
-    t = c.table
-    d = t.data
-    tol = c.meta.get("tolerance")
-    R = t.runs.size
-    zero = np.zeros(d["miss"].shape)
-    corr = d.get("corrections", zero)
-    end = d.get("end_error", d["final_error"])
-    waypoints = []
-    for k, h in enumerate(c.nominal.hops):
-        if h.kind != "waypoint":
-            continue
-        reached = t.hops_done > k
-        n = np.where(reached, corr[:, k], np.nan)
-        counts = np.unique(n[np.isfinite(n)].astype(int), return_counts=True)
-        waypoints.append({
-            "waypoint": int(h.waypoint),
-            "waypoint_label": h.waypoint_label,
-            "hop": k,
-            "reached_rate": None if tol is None or not R else float(np.mean(
-                np.where(reached, end[:, k] <= tol, False))),
-            "first_try_rate": None if tol is None or not R else float(np.mean(
-                np.where(reached, d["final_error"][:, k] <= tol, False))),
-            "predicted_first_try_rate": (p := predicted_first_try(h.choice, h.target, tol)),
-            # each missed first try needs a correction, which (short, onto the waypoint's own
-            # patch) almost always reaches it
-            "predicted_corrections_mean": None if p is None or not c.meta.get(
-                "max_corrections") else 1.0 - p,
-            "corrections": {str(int(a)): int(b) for a, b in zip(*counts, strict=True)},
-            "corrections_mean": _mean(n),
-            "final_error_end": _stats(end[:, k]),
-        })
-    hops = t.hops_done + np.nansum(corr, axis=1)
-    extra = {key: np.nansum(d.get(f"correction_{key}", zero), axis=1)
-             for key in ("delta_v", "effort", "time")}
-    H = d["miss"].shape[1]
-    # the last hop's settle time holds the corrections before it (each launch waits for them)
-    end_time = (d["settle_time"][:, H - 1] + d.get("correction_time", zero)[:, H - 1]) \
-        if H else np.zeros(R)
-    totals = {
-        "hops": _stats(np.where(completed, hops, np.nan)),
-        "delta_v": _stats(np.where(completed, np.nansum(d["delta_v"], axis=1)
-                                   + extra["delta_v"], np.nan)),
-        "control_effort": _stats(np.where(completed, np.nansum(d["control_effort"], axis=1)
-                                          + extra["effort"], np.nan)),
-        "time": _stats(np.where(completed, end_time, np.nan)),
-    }
-    return waypoints, totals
-
-
-def _nav_stats(d, k):
-    """Hop ``k``'s navigation statistics of a navigated campaign's table data."""
-    return {
-        "nav_error_at_landing": _stats(d["nav_error_at_landing"][:, k]),
-        "nav_miss": _stats(d["nav_miss"][:, k]),
-        "nees_mean": {w: _mean(d[f"nees_{w}"][:, k]) for w in ("launch", "apex", "landing")},
-    }
-
-
-def _mean(x):
-    x = np.asarray(x, dtype=float)
-    x = x[np.isfinite(x)]
-    return float(np.mean(x)) if x.size else None
-
-
-def _failure_counts(failures):
-    """Failed runs per reason: ``{"hop 3: bounce n leaves the terrain": 12, ...}``.
-
-    The reason is the failure text without its coordinates, other numbers as ``n``.
-    """
-    out = {}
-    for f in failures:
-        if f:
-            head, _, rest = f.partition(":")
-            rest = re.sub(r"\s*(at )?x=[-+\d.e]+, y=[-+\d.e]+", "", rest)
-            rest = re.sub(r"(?<![\w.])[-+]?\d+(\.\d+)?(e[-+]?\d+)?(?![\w.])", "n", rest)
-            key = f"{head}: {' '.join(rest.split())}"
-            out[key] = out.get(key, 0) + 1
-    return dict(sorted(out.items()))

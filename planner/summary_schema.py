@@ -1,12 +1,14 @@
-"""The JSON summaries' shapes, as JSON Schemas (draft 2020-12), and the check that applies them.
+"""The JSON summaries' shapes as JSON Schemas (draft 2020-12), and the check that applies them.
 
 ``hopmission inspect`` reads a summary back from a recording and refuses one that the hop and
 campaign tables could not read (:func:`hopmission.planner.inspect.read_summary`). The shapes
-are written here in the language of the mission file's schema (:mod:`.schema`), JSON Schema,
-so that there is one schema language: :func:`summary_schema` gives them to any validator, and
-:func:`mismatch` checks a document against them with one-line messages naming the field
-(``hops[2].miss: expected a number or null``). A shape lists what the tables read: other keys
-are allowed and not checked; keys that are not ``required`` may be missing.
+come from the declaration the summaries are built from (:mod:`.summaries`: every key with its
+type, nullability, unit and meaning), written in the language of the mission file's schema
+(:mod:`.schema`), JSON Schema, so that there is one schema language: :func:`summary_schema`
+gives them to any validator, and :func:`mismatch` checks a document against them with one-line
+messages naming the field (``hops[2].miss: expected a number or null``). A shape lists what the
+tables read (the fields the declaration marks checked): other keys are allowed and not
+checked; keys that are not ``required`` may be missing.
 
 :func:`mismatch` implements the part of JSON Schema used here: ``type`` (a name or a list),
 ``properties`` with ``required``, ``additionalProperties`` as a schema, ``items``, and lists of
@@ -15,76 +17,17 @@ a fixed number of numbers (``[x, y, z]``, checked as one).
 
 from __future__ import annotations
 
+from .summaries import CAMPAIGN, PLAN
+
 __all__ = ["summary_schema", "mismatch"]
 
 _NUM = {"type": "number"}
-_INT = {"type": "integer"}
-_STR = {"type": "string"}
-_BOOL = {"type": "boolean"}
-_NUM_OR_NULL = {"type": ["number", "null"]}
-_STR_OR_NULL = {"type": ["string", "null"]}
-_VEC3 = {"type": "array", "items": _NUM, "minItems": 3, "maxItems": 3}
-
-
-#: Keys any object of a summary may lack (older recordings, plans without variants, ...).
-_OPTIONAL = frozenset({"variant", "intermediate", "recording", "worst_run", "waypoint",
-                       "waypoint_label", "kind", "tolerance", "waypoints", "totals"})
-
-
-def _obj(props: dict, *, nullable=False) -> dict:
-    """An object with the keys ``props`` (name → schema, checked in this order), each required
-    unless it is one of :data:`_OPTIONAL`; other keys allowed."""
-    return {"type": ["object", "null"] if nullable else "object", "properties": props,
-            "required": [k for k in props if k not in _OPTIONAL]}
-
-
-def _list(item: dict) -> dict:
-    return {"type": "array", "items": item}
-
-
-def _stats(*keys) -> dict:
-    return _obj({k: _NUM_OR_NULL for k in keys})
-
-
-_PLAN = _obj({
-    "mission": _STR, "gravity": _NUM, "recording": _STR_OR_NULL,
-    "hops": _list(_obj({
-        "index": _INT, "variant": _STR_OR_NULL, "intermediate": _BOOL, "target": _VEC3,
-        "waypoint": _INT, "waypoint_label": _STR_OR_NULL, "kind": _STR,
-        "impact_angle_cmd_deg": _NUM_OR_NULL, "impact_angle_deg": _NUM_OR_NULL,
-        "miss": _NUM_OR_NULL, "bounces": _INT, "drift": _NUM_OR_NULL,
-        "final_error": _NUM_OR_NULL, "control_effort": _NUM_OR_NULL, "delta_v": _NUM_OR_NULL,
-        "flight_time": _NUM_OR_NULL,
-    })),
-})
-_STATS = _stats("p50", "p95", "max")
-_CAMPAIGN = _obj({
-    "mission": _STR, "runs": _INT, "seed": _INT, "recording": _STR_OR_NULL,
-    "hops": _list(_obj({
-        "index": _INT, "intermediate": _BOOL, "reached": _INT, "completed": _INT,
-        "miss": _STATS, "waypoint": _INT, "waypoint_label": _STR_OR_NULL, "kind": _STR,
-        "drift": _STATS, "final_error": _STATS,
-        "settle_ellipse_95": _stats("semi_major", "semi_minor", "angle_deg"),
-    })),
-    "success_rate": _NUM, "completed_rate": _NUM,
-    "failures": {"type": "object", "additionalProperties": _INT},
-    "worst_run": _obj({"run": _INT, "seed": _INT, "completed": _BOOL,
-                       "final_error": _NUM_OR_NULL, "failure": _STR_OR_NULL}, nullable=True),
-    "tolerance": _NUM_OR_NULL,
-    "waypoints": _list(_obj({
-        "waypoint": _INT, "hop": _INT, "waypoint_label": _STR_OR_NULL,
-        "first_try_rate": _NUM_OR_NULL, "reached_rate": _NUM_OR_NULL,
-        "predicted_first_try_rate": _NUM_OR_NULL, "corrections": {"type": "object"},
-    })),
-    "totals": _obj({k: _obj({"n": _INT, "mean": _NUM_OR_NULL, "p95": _NUM_OR_NULL,
-                             "max": _NUM_OR_NULL})
-                    for k in ("hops", "delta_v", "control_effort", "time")}),
-})
 
 
 def summary_schema(campaign: bool = False) -> dict:
     """The JSON Schema (draft 2020-12) of the JSON summary of ``hopmission plan --json`` (or,
-    with ``campaign``, of ``hopmission montecarlo --json``), as far as the tables read it.
+    with ``campaign``, of ``hopmission montecarlo --json``), as far as the tables read it
+    (:data:`hopmission.planner.summaries.PLAN`, :data:`~hopmission.planner.summaries.CAMPAIGN`).
 
     Parameters
     ----------
@@ -97,7 +40,7 @@ def summary_schema(campaign: bool = False) -> dict:
     """
     return {"$schema": "https://json-schema.org/draft/2020-12/schema",
             "title": f"hopmission {'campaign' if campaign else 'plan'} summary",
-            **(_CAMPAIGN if campaign else _PLAN)}
+            **(CAMPAIGN if campaign else PLAN).json_schema()}
 
 
 _NAMES = {"integer": "an integer", "number": "a number", "string": "a string",
