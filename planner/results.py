@@ -1,13 +1,17 @@
-"""What a mission run and a dispersion campaign produce: result objects, per-hop figures, summaries.
+"""What a mission run and a dispersion campaign produce: result objects and per-hop figures.
 
 * :func:`hop_figures` is the one place the per-hop figures of a flown hop are computed (miss,
-  impact angle and its error, drift, final error, bounces, effort, times; :data:`HOP_FIGURES`):
-  a :class:`HopRecord` of ``hopmission plan`` and every run of a campaign's :class:`RunTable`
-  get theirs from it, so a replayed campaign run reports what the campaign did.
+  impact angle and its error, drift, final error, bounces, effort, times; :data:`HOP_FIGURES`)
+  from its :class:`Launch`, :class:`HopGoal` and :class:`Touchdown`: a :class:`HopRecord` of
+  ``hopmission plan`` and every run of a campaign's :class:`RunTable` get theirs from it, so a
+  replayed campaign run reports what the campaign did.
 * :class:`HopRecord`, :class:`VariantRun`, :class:`MissionResult` and :class:`Event`: one
   mission run (:func:`hopmission.planner.run.run_mission`), with its JSON summary.
-* :class:`RunTable`, :class:`Campaign` and :func:`campaign_summary`: a dispersion campaign
-  (:func:`hopmission.planner.campaign.run_campaign`) and its statistics.
+* :class:`RunTable` and :class:`Campaign`: a dispersion campaign
+  (:func:`hopmission.planner.campaign.run_campaign`), with its JSON summary.
+
+The JSON summaries are declared, and built, in :mod:`hopmission.planner.summaries`
+(:func:`campaign_summary` and :func:`ellipse_95` are importable from here).
 """
 
 from __future__ import annotations
