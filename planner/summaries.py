@@ -171,9 +171,6 @@ class Shape:
     fields: tuple[Field, ...]
     prepare: Callable[[Any], Any] | None = None
 
-    def __getitem__(self, key: str) -> Field:
-        return next(f for f in self.fields if f.key == key)
-
     def build(self, source) -> dict:
         """The summary object of ``source``: every field built here whose ``when`` holds."""
         if self.prepare is not None:
