@@ -27,9 +27,9 @@ from pathlib import Path
 
 import numpy as np
 
-import hopmission.planner.campaign as pc
+import hopmission.planner.execute.campaign as pc
+from hopmission.planner.execute.results import predicted_first_try
 from hopmission.planner.mission import load_mission
-from hopmission.planner.results import predicted_first_try
 
 ROOT = Path(__file__).resolve().parents[1]
 MISSIONS = ("mars-points-traverse", "jacksboro-dem-traverse", "lunar-heightmap-traverse")
@@ -118,17 +118,17 @@ def policy_lines(starts=20, draws=64):
 
     For each example, the hop onto a waypoint whose runs start most widely (a 200-run
     re-deciding campaign's starts), ``starts`` of those starts; from each, the hop re-decided by
-    the policy (:func:`hopmission.planner.policy.redecide`) and chosen in full
-    (:func:`hopmission.planner.choose.choose_impact_angle`, the mission's objective, the start
-    known exactly), both flown with the same ``draws`` dispersed launches (the campaign's own
-    flight and settle, :func:`hopmission.planner.campaign._fly_group`), from the start put on
-    the map (the map's error is drawn for the landing only).
+    the policy (:func:`hopmission.planner.decide.policy.redecide`) and chosen in full
+    (:func:`hopmission.planner.decide.choose.choose_impact_angle`, the mission's objective, the
+    start known exactly), both flown with the same ``draws`` dispersed launches (the campaign's
+    own flight and settle, :func:`hopmission.planner.execute.campaign._fly_group`), from the start
+    put on the map (the map's error is drawn for the landing only).
     """
     from hopmission.guidance import prepare_hop
     from hopmission.guidance.laws.base import Moves
-    from hopmission.planner.choose import choose_impact_angle
-    from hopmission.planner.policy import redecide
-    from hopmission.planner.robust import REPORT_SAMPLES
+    from hopmission.planner.decide.choose import choose_impact_angle
+    from hopmission.planner.decide.policy import redecide
+    from hopmission.planner.decide.robust import REPORT_SAMPLES
 
     lines = ["### The re-decision policy against a full choice from the same start", "",
              f"{starts} starts of the hop onto a waypoint whose runs start most widely, each "

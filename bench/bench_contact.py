@@ -32,13 +32,13 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import minimize_scalar
 
-from hopmission.planner.body import Body
-from hopmission.planner.bounce import BounceSettings, impact_velocity, settle_many
-from hopmission.planner.contact import ContactLaw, impulse
+from hopmission.planner.execute.run import run_mission
 from hopmission.planner.mission import load_mission
-from hopmission.planner.mujoco_engine import settle_mujoco, trace_mujoco
-from hopmission.planner.run import run_mission
-from hopmission.planner.terrain import Terrain
+from hopmission.planner.world.body import Body
+from hopmission.planner.world.bounce import BounceSettings, impact_velocity, settle_many
+from hopmission.planner.world.contact import ContactLaw, impulse
+from hopmission.planner.world.mujoco_engine import settle_mujoco, trace_mujoco
+from hopmission.planner.world.terrain import Terrain
 
 ROOT = Path(__file__).resolve().parents[1]
 V = 13.39
@@ -370,7 +370,7 @@ def sections(quick=False):
 
 def throughput(quick=False):
     """Chains per second of each model on one core, and a campaign with each."""
-    import hopmission.planner.campaign as pc
+    import hopmission.planner.execute.campaign as pc
 
     lines = ["Settle chains per second, one core, 13.39 m/s landings at random γ_f in "
              "[-90°, -20°] and headings (the lunar example's heightmap for the analytic "

@@ -49,9 +49,9 @@ def allowed(predicted):
 NOMINAL_ONLY = """\
 import sys
 import numpy as np
-import hopmission.planner.choose as choose
-import hopmission.planner.route as route
-from hopmission.planner.cli import main
+import hopmission.planner.decide.choose as choose
+import hopmission.planner.decide.route as route
+from hopmission.planner.io.cli import main
 choose._steady_ranking = lambda hop, found, at, W, label: found
 choose._steady_drift = lambda hop, gam, drift, label: drift
 route._off_creases = lambda terrain, X, Y, h=0.0: np.ones(np.shape(X), bool)

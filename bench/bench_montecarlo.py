@@ -4,13 +4,14 @@
     .venv/bin/python -m bench.bench_montecarlo --quick    # fewer runs
 
 For each mission, the runs of a campaign are flown hop by hop in chunks of
-``hopmission.planner.campaign.CHUNK`` runs (:func:`hopmission.planner.campaign.fly_runs`: the
-batched planned law plus the exact settle chain of every run), on ONE core, in this process: the
-figure is hops (flight + landing + settle chain) per second. The baseline in the same run is the
-same runs flown one at a time with the scalar flight (:func:`hopmission.guidance.fly`, the
-integrator ``hopmission plan`` uses) and the same settle chains, which is what a campaign would cost
-without batching. Then the whole command (nominal plan + campaign, no recording) with 1 and 2 local
-workers, and the agreement of the batched runs with the one-at-a-time runs.
+``hopmission.planner.execute.campaign.CHUNK`` runs
+(:func:`hopmission.planner.execute.campaign.fly_runs`: the batched planned law plus the exact settle
+chain of every run), on ONE core, in this process: the figure is hops (flight + landing + settle
+chain) per second. The baseline in the same run is the same runs flown one at a time with the scalar
+flight (:func:`hopmission.guidance.fly`, the integrator ``hopmission plan`` uses) and the same
+settle chains, which is what a campaign would cost without batching. Then the whole command (nominal
+plan + campaign, no recording) with 1 and 2 local workers, and the agreement of the batched runs
+with the one-at-a-time runs.
 """
 
 from __future__ import annotations
@@ -22,11 +23,11 @@ from pathlib import Path
 
 import numpy as np
 
-import hopmission.planner.campaign as pc
+import hopmission.planner.execute.campaign as pc
 from hopmission.guidance import fly
-from hopmission.planner.bounce import settle
+from hopmission.planner.execute.run import run_mission
 from hopmission.planner.mission import Dispersions, load_mission
-from hopmission.planner.run import run_mission
+from hopmission.planner.world.bounce import settle
 
 ROOT = Path(__file__).resolve().parents[1]
 DISP = Dispersions(launch_angle=math.radians(1.0), launch_heading=math.radians(0.5),

@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 from scipy.stats import chi2
 
-import hopmission.planner.campaign as pc
+import hopmission.planner.execute.campaign as pc
 from hopmission.guidance import ballistic_launch_speed, fly, launch_velocity, prepare_hop
 from hopmission.guidance.batch import fly_batch
 from hopmission.guidance.navigation import (
@@ -42,8 +42,8 @@ from hopmission.guidance.navigation import (
     fly_navigated_batch,
     fly_navigated_runs,
 )
-from hopmission.planner.bounce import settle
 from hopmission.planner.mission import Dispersions, load_mission
+from hopmission.planner.world.bounce import settle
 
 __all__ = ["EXAMPLE", "FIGURE", "first_hop", "study", "study_figure", "study_table",
            "consistency_table", "timing_table", "campaign_table", "sections", "main"]

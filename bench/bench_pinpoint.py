@@ -8,7 +8,7 @@ each, the predicted final error of
 
 * aiming at the waypoint with the best whole-degree ``γ_f`` (the baseline the search never does
   worse than),
-* the pinpoint search (:func:`hopmission.planner.choose.choose_impact_angle`, nominal),
+* the pinpoint search (:func:`hopmission.planner.decide.choose.choose_impact_angle`, nominal),
 * a brute-force grid of aims (0.25 m over ±``R``, ``R`` the search's neighbourhood) × every
   whole degree, evaluated with the vectorised settle chain -- an independent reference that
   shares only the chain,
@@ -33,8 +33,8 @@ from pathlib import Path
 import numpy as np
 
 from hopmission import load_mission, run_mission
-from hopmission.planner.bounce import BounceSettings, settle_many
-from hopmission.planner.choose import _Hop, choose_impact_angle
+from hopmission.planner.decide.choose import _Hop, choose_impact_angle
+from hopmission.planner.world.bounce import BounceSettings, settle_many
 
 ROOT = Path(__file__).resolve().parents[1]
 MISSIONS = ("jacksboro-dem-traverse", "mars-points-traverse", "lunar-heightmap-traverse")

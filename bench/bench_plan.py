@@ -39,8 +39,8 @@ LAUNCH = """\
 import sys
 sys.meta_path[:] = [f for f in sys.meta_path if "editable" not in repr(f).lower()]
 sys.path.insert(0, {tree!r})
-from hopmission.planner.cli import main
-import hopmission.planner.cli as cli
+from hopmission.planner.io.cli import main
+import hopmission.planner.io.cli as cli
 assert cli.__file__.startswith({tree!r}), cli.__file__
 sys.argv[0] = "hopmission"
 raise SystemExit(main())
@@ -115,9 +115,9 @@ def _timed(fn, times):
 
 def robust_choices():
     """Median and largest time (s) of one robust choice per hop of each robust example."""
-    from hopmission.planner import route
+    from hopmission.planner.decide import route
+    from hopmission.planner.execute.run import run_mission
     from hopmission.planner.mission import load_mission
-    from hopmission.planner.run import run_mission
 
     rows = []
     for path in examples():

@@ -104,8 +104,8 @@ def missions(d):
 
 
 def in_process(path, repeat):
+    from hopmission.planner.execute.run import run_mission
     from hopmission.planner.mission import load_mission
-    from hopmission.planner.run import run_mission
 
     times, result = [], None
     for _ in range(repeat):

@@ -5,8 +5,8 @@
 
 Cases: the lunar heightmap traverse (8 hops, 23,400-patch terrain) and a synthetic mission of 1000
 hops (the lunar hops tiled end to end in mission time). Each is written twice in the same run: by
-:func:`hopmission.planner.record.write_recording` as shipped (every time series, the robot and the
-event log sent with ``send_columns``), and with those same entities written by the loop a naive
+:func:`hopmission.planner.io.record.write_recording` as shipped (every time series, the robot and
+the event log sent with ``send_columns``), and with those same entities written by the loop a naive
 logger would use, ``set_time`` x2 + ``log`` per sample. Everything else (terrain, static geometry,
 candidates, summary, blueprint, footer, rename) is the same code in both, so the difference is the
 bulk logging alone. Times are wall clock of the whole write, after one warm-up write (the first
@@ -30,10 +30,10 @@ from pathlib import Path
 import numpy as np
 import rerun as rr
 
-import hopmission.planner.record as record
+import hopmission.planner.io.record as record
+from hopmission.planner.execute.run import Event, MissionResult, VariantRun, run_mission
+from hopmission.planner.io.record import common, scene, write
 from hopmission.planner.mission import load_mission
-from hopmission.planner.record import common, scene, write
-from hopmission.planner.run import Event, MissionResult, VariantRun, run_mission
 
 ROOT = Path(__file__).resolve().parents[1]
 

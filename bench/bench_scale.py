@@ -8,8 +8,8 @@
 Sections (``--only`` names):
 
 ``hop``
-    Per-hop time (flight + settle chain) against the *scipy baseline*, measured in the same run
-    on the same hops: GENEX (section 3.1) with gravity absorbed in the zero-effort errors and ``T =
+    Per-hop time (flight + settle chain) against the *scipy baseline*, measured in the same run on
+    the same hops: GENEX (section 3.1) with gravity absorbed in the zero-effort errors and ``T =
     |R_f - R| / |V|`` (floored at 0.05 s like :class:`hopmission.guidance.GenexLaw`), projected on
     the plane normal to the velocity (the thrust is lateral), integrated by
     ``scipy.integrate.solve_ivp`` (RK45, rtol = atol = 1e-6) with a right-hand side on small numpy
@@ -17,19 +17,19 @@ Sections (``--only`` names):
     on the closed-form ballistic arc, the crossing located by linear interpolation of the height gap
     between the two steps, reflected about the patch normal (:meth:`Terrain.normal_at`) with its
     restitution, until the outgoing speed is below ``stop_speed`` (the rule of
-    :func:`hopmission.planner.bounce.settle`). ``max_step = 0.01 s`` because ``solve_ivp`` only sees
-    a ground crossing as a sign change of the event between two accepted steps: a smooth coasting
-    arc is otherwise integrated in steps of a second or more, and a step that dips below a bump and
-    comes back out (a 2 m heightmap cell is crossed in 0.2 s at 10 m/s) would not be seen; 0.01 s is
-    10 cm of travel at 10 m/s, well below the terrain features. The baseline uses the same scalar
-    ``Terrain.ground()`` as ours for the event and the steps (the fast path, so the baseline is not
-    slowed by the array API).
+    :func:`hopmission.planner.world.bounce.settle`). ``max_step = 0.01 s`` because ``solve_ivp``
+    only sees a ground crossing as a sign change of the event between two accepted steps: a smooth
+    coasting arc is otherwise integrated in steps of a second or more, and a step that dips below a
+    bump and comes back out (a 2 m heightmap cell is crossed in 0.2 s at 10 m/s) would not be seen;
+    0.01 s is 10 cm of travel at 10 m/s, well below the terrain features. The baseline uses the same
+    scalar ``Terrain.ground()`` as ours for the event and the steps (the fast path, so the baseline
+    is not slowed by the array API).
 ``mission``
     Whole missions of 1, 10, 100, 1000 hops generated here (a serpentine chain of 20-40 m hops on a
     flat terrain and on a 400 m x 400 m lunar-like heightmap), each size in its own subprocess:
     parse (:func:`hopmission.planner.mission.parse_mission`), plan + fly
-    (:func:`hopmission.planner.run.run_mission`), record
-    (:func:`hopmission.planner.record.write_recording`), timed separately; cost per hop, growth
+    (:func:`hopmission.planner.execute.run.run_mission`), record
+    (:func:`hopmission.planner.io.record.write_recording`), timed separately; cost per hop, growth
     exponent (log-log slope) and peak memory (``VmHWM``, the high-water mark of the subprocess).
 ``terrain``
     Terrain build and contact queries for about 1e3 ... 1e6 patches (heightmap and survey
@@ -70,11 +70,11 @@ from hopmission.guidance import (
     launch_velocity,
     prepare_hop,
 )
-from hopmission.planner.bounce import BounceSettings, settle
+from hopmission.planner.execute.run import run_mission
+from hopmission.planner.io.record import write_recording
 from hopmission.planner.mission import load_mission, parse_mission
-from hopmission.planner.record import write_recording
-from hopmission.planner.run import run_mission
-from hopmission.planner.terrain import Terrain
+from hopmission.planner.world.bounce import BounceSettings, settle
+from hopmission.planner.world.terrain import Terrain
 
 ROOT = Path(__file__).resolve().parents[1]
 SECTIONS = ("hop", "mission", "terrain", "profile")
@@ -665,16 +665,16 @@ def _fmt(s):
 
 STAGES = (
     # label, callee file, callee function (None: any), caller file (None: any caller)
-    ("choose γ_f and aim (planner/choose.py choose_impact_angle)", "planner/choose.py",
-     "choose_impact_angle", None),
+    ("choose γ_f and aim (planner/decide/choose.py choose_impact_angle)",
+     "planner/decide/choose.py", "choose_impact_angle", None),
     ("of which pre-launch plans (calls from choose.py into guidance/plan.py)",
-     "guidance/plan.py", None, "planner/choose.py"),
-    ("of which predicted chains (calls from choose.py into planner/bounce.py)",
-     "planner/bounce.py", None, "planner/choose.py"),
+     "guidance/plan.py", None, "planner/decide/choose.py"),
+    ("of which predicted chains (calls from choose.py into planner/world/bounce.py)",
+     "planner/world/bounce.py", None, "planner/decide/choose.py"),
     ("flight (guidance/flight.py fly)", "guidance/flight.py", "fly", None),
-    ("flown chain (calls from planner/run.py into planner/bounce.py)", "planner/bounce.py", None,
-     "planner/run.py"),
-    ("record (planner/record/write.py write_recording)", "planner/record/write.py",
+    ("flown chain (calls from planner/execute/run.py into planner/world/bounce.py)",
+     "planner/world/bounce.py", None, "planner/execute/run.py"),
+    ("record (planner/io/record/write.py write_recording)", "planner/io/record/write.py",
      "write_recording", None),
 )
 

@@ -50,7 +50,7 @@ BASELINE = """\
 import json, math, sys, time
 import numpy as np
 from bench.bench_scale import baseline_chain, baseline_flight, serpentine
-from hopmission.planner.terrain import Terrain
+from hopmission.planner.world.terrain import Terrain
 t0 = time.perf_counter()
 ter = Terrain.flat(restitution=0.6)
 ground = ter.ground()
@@ -149,7 +149,7 @@ def plan_section(repeat):
         hops = len(json.loads(out)["hops"])
         path.write_text(mission_text("flat", 100))
         auto, _ = wall(EXE + ["plan", str(path), "--json", "--no-record"], repeat)
-        imports, _ = wall([sys.executable, "-c", "import hopmission.planner.run"], repeat)
+        imports, _ = wall([sys.executable, "-c", "import hopmission.planner.execute.run"], repeat)
         script, out = wall([sys.executable, "-c", BASELINE, "100"], repeat)
         loop = json.loads(out)["loop"]
         start, _ = wall([sys.executable, "-c", "import numpy, scipy.integrate"], repeat)
@@ -165,7 +165,7 @@ def plan_section(repeat):
         f"| baseline script as a whole process (imports the bench module) | {script:.2f} | "
         f"{script / ours:.1f}× |",
         f"| `hopmission plan --json --no-record` | {ours:.2f} | |",
-        f"| of which the imports (`python -c \"import hopmission.planner.run\"`) | "
+        f"| of which the imports (`python -c \"import hopmission.planner.execute.run\"`) | "
         f"{imports:.2f} | |",
         f"| the same with γ_f chosen per hop and aim compensation (`bench_scale` flat) | "
         f"{auto:.2f} | {base / auto:.1f}× |", "",

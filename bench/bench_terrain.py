@@ -22,7 +22,7 @@ import time
 
 import numpy as np
 
-from hopmission.planner.bounce import (
+from hopmission.planner.world.bounce import (
     MODELS,
     BounceSettings,
     impact_velocity,
@@ -30,7 +30,7 @@ from hopmission.planner.bounce import (
     settle_ends,
     settle_many,
 )
-from hopmission.planner.terrain import Terrain
+from hopmission.planner.world.terrain import Terrain
 
 G = 0.5 * 9.8
 

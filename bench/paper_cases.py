@@ -14,8 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
+from hopmission.planner.execute.run import run_mission
 from hopmission.planner.mission import load_mission
-from hopmission.planner.run import run_mission
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -178,7 +178,7 @@ def fly_batch(
         Gravity (m/s²).
     height : callable
         ``height(x, y)`` on arrays (m), ``nan`` outside the terrain
-        (:meth:`hopmission.planner.terrain.Terrain.height`).
+        (:meth:`hopmission.planner.world.terrain.Terrain.height`).
     ground : callable, optional
         The scalar ``ground(x, y)`` for runs flown by :func:`hopmission.guidance.flight.fly`;
         default ``height`` on one point.

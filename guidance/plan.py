@@ -57,8 +57,9 @@ alone. (On some hops whose direct optimum is far from the floor a loop costs les
 not sought there, so that the common case keeps its plans and its cost.)
 
 :func:`plan_hops` solves one hop at several ``γ_f`` together (the candidate curve of
-:mod:`hopmission.planner.choose`): the same Newton iterations on a batch axis, so one pass of numpy
-calls per iteration serves every angle, and an angle that leaves the easy case is solved alone.
+:mod:`hopmission.planner.decide.choose`): the same Newton iterations on a batch axis, so one pass of
+numpy calls per iteration serves every angle, and an angle that leaves the easy case is solved
+alone.
 
 The result, :class:`HopPlan`, is the *shape* the in-flight command follows
 (:class:`hopmission.guidance.laws.PlannedLaw`): the remaining planned time is its time to go, and

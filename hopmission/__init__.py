@@ -74,10 +74,10 @@ __version__ = "0.2.0"
 #: public name -> the module it is imported from, on first use.
 _API = {
     "load_mission": "hopmission.planner.mission",
-    "run_mission": "hopmission.planner.run",
-    "write_recording": "hopmission.planner.record",
-    "read_summary": "hopmission.planner.inspect",
-    "run_campaign": "hopmission.planner.campaign",
+    "run_mission": "hopmission.planner.execute.run",
+    "write_recording": "hopmission.planner.io.record",
+    "read_summary": "hopmission.planner.io.inspect",
+    "run_campaign": "hopmission.planner.execute.campaign",
     "list_examples": "hopmission.bundled",
     "copy_examples": "hopmission.bundled",
     "MissionError": "hopmission.planner.errors",

@@ -1,5 +1,5 @@
 """``python -m hopmission``: the same command line as ``hopmission``."""
 
-from hopmission.planner.cli import main
+from hopmission.planner.io.cli import main
 
 raise SystemExit(main())

@@ -2,8 +2,8 @@
 
 :data:`THRESHOLDS` is the one list of them: the mission schema reads its keys
 (:mod:`hopmission.planner.mission`), a campaign counts the runs meeting them
-(:mod:`hopmission.planner.campaign`) and the pytest plugin checks the hops of a planned mission
-against them (:mod:`hopmission.planner.pytest_plugin`). Adding a threshold is one row.
+(:mod:`hopmission.planner.execute.campaign`) and the pytest plugin checks the hops of a planned
+mission against them (:mod:`hopmission.planner.io.pytest_plugin`). Adding a threshold is one row.
 
 Pure Python (no numpy): the pytest plugin imports it in every pytest run of the environment.
 """
@@ -26,7 +26,7 @@ class Threshold:
     figure : str
         Name of the figure in failure lines (``hop[2].final_error 0.84 > 0.5``).
     column : str
-        The per-hop figure it bounds (:data:`hopmission.planner.results.HOP_FIGURES`).
+        The per-hop figure it bounds (:data:`hopmission.planner.execute.results.HOP_FIGURES`).
     unit : str
         Unit of the limit, as written in the mission file.
     absolute : bool

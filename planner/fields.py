@@ -3,7 +3,7 @@
 A mission file is validated from the YAML node graph, so that every error names its field and
 line (:mod:`hopmission.planner.mission`). This module holds what every part of the file is read
 with, so that the mission loader and the terrain kinds (each declares its own keys in its module,
-:mod:`hopmission.planner.terrain`) share one language:
+:mod:`hopmission.planner.world.terrain`) share one language:
 
 * checks of one node -- :func:`number`, :func:`integer`, :func:`string`, :func:`choice`,
   :func:`vector`, :func:`mapping`, ... -- that raise a one-line
@@ -17,7 +17,7 @@ with, so that the mission loader and the terrain kinds (each declares its own ke
   keys that builds a dataclass); :class:`KindKeys` is the same for a terrain kind, whose
   builder turns the values read into a terrain.
 
-The JSON Schema (:mod:`hopmission.planner.schema`) and the key tables of docs/missions.md
+The JSON Schema (:mod:`hopmission.planner.io.schema`) and the key tables of docs/missions.md
 (:func:`markdown_table`) are generated from these declarations.
 """
 
@@ -382,7 +382,7 @@ def doc_range(lo=None, hi=None, lo_open=False, hi_open=False, integer=False) -> 
 def with_schema(read: Reader, schema: dict, type: str = "", allowed: str = "",
                 scale: float = 1.0) -> Reader:
     """``read`` carrying what it accepts: its JSON Schema (``read.json_schema``,
-    :mod:`hopmission.planner.schema`), the key tables' type and allowed texts
+    :mod:`hopmission.planner.io.schema`), the key tables' type and allowed texts
     (``read.doc_type``, ``read.doc_allowed``) and the factor from the file's unit to the value
     read (``read.scale``: :data:`DEG` for degrees read as radians)."""
     read.json_schema = schema
@@ -756,7 +756,7 @@ class KindInput:
 class KindKeys:
     """A terrain kind as a mission file writes it: ``terrain: {type: <kind>, <keys>}``.
 
-    A :class:`~hopmission.planner.terrain.Terrain` subclass declares it as its
+    A :class:`~hopmission.planner.world.terrain.Terrain` subclass declares it as its
     ``mission_keys``; the mission loader reads the keys in order with their readers (a key not
     given takes :attr:`Key.value`), then calls :attr:`build`. The JSON Schema and the
     documentation's terrain table come from the same declaration.

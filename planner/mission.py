@@ -29,8 +29,8 @@ How the file is read
   ``dispersions``, ``navigation``) are tables, :data:`SECTIONS`: each key with its reader (type,
   range, choices), the dataclass field it sets and its meaning. ``terrain`` is read from the
   declaration of its kind (``mission_keys`` of the registered
-  :class:`~hopmission.planner.terrain.Terrain` kinds), in the same vocabulary
-  (:mod:`hopmission.planner.fields`). The JSON Schema (:mod:`hopmission.planner.schema`) and
+  :class:`~hopmission.planner.world.terrain.Terrain` kinds), in the same vocabulary
+  (:mod:`hopmission.planner.fields`). The JSON Schema (:mod:`hopmission.planner.io.schema`) and
   docs/missions.md's key tables are generated from these declarations.
 
 Variants
@@ -66,11 +66,6 @@ from hopmission.guidance.navigation.settings import (
     ThrusterModel,
 )
 
-from .body import SHAPES as BODY_SHAPES
-from .body import Body
-from .bounce import MODELS as BOUNCE_MODELS
-from .bounce import BounceSettings
-from .contact import TANGENTIAL_RESTITUTION
 from .errors import MissionError
 from .expect import THRESHOLDS
 from .fields import COORD as _COORD
@@ -112,8 +107,13 @@ from .fields import vector as _vector
 from .fields import with_schema as _schema
 from .fields import word_or_deg as _word_or_deg
 from .fields import word_or_num as _word_or_num
-from .terrain import Terrain, mission_kinds
-from .terrain.heightmap import CELL_SIZE_RANGE, MAX_MAP_COORD, Z_SCALE_RANGE
+from .world.body import SHAPES as BODY_SHAPES
+from .world.body import Body
+from .world.bounce import MODELS as BOUNCE_MODELS
+from .world.bounce import BounceSettings
+from .world.contact import TANGENTIAL_RESTITUTION
+from .world.terrain import Terrain, mission_kinds
+from .world.terrain.heightmap import CELL_SIZE_RANGE, MAX_MAP_COORD, Z_SCALE_RANGE
 
 __all__ = [
     "BOUNCE_MODEL_CHOICES",
@@ -196,7 +196,7 @@ class Dispersions:
 
     Each run of ``hopmission montecarlo`` draws, from its own seed, a start-position error
     for the first hop and, for every hop, independent normal errors with these standard
-    deviations (see :mod:`hopmission.planner.campaign`).
+    deviations (see :mod:`hopmission.planner.execute.campaign`).
 
     Attributes
     ----------
@@ -215,7 +215,7 @@ class Dispersions:
         σ of the thruster's delivered/commanded ratio (fraction; 0.05 = 5 %).
     terrain_height : float
         σ of the elevation map's error (m): the true ground around each hop's landing is the
-        map raised by one draw of it (see :mod:`hopmission.planner.campaign`).
+        map raised by one draw of it (see :mod:`hopmission.planner.execute.campaign`).
     friction : float
         σ of the ground's friction coefficient, per hop (the result is kept >= 0; the
         ``impulse`` bounce model).
@@ -259,7 +259,7 @@ class RobotConfig:
     max_launch_speed : float or None
         Hops needing a faster launch are routed via intermediate sites (m/s).
     launch_dispersion : Dispersion or None
-        Launch errors that :func:`hopmission.planner.run.run_mission` samples (re-planning
+        Launch errors that :func:`hopmission.planner.execute.run.run_mission` samples (re-planning
         every hop from where it settled), or None for a perfect launch. Python only: a
         mission file gives its errors in ``dispersions:`` (the ``robot.launch_dispersion`` key
         is refused, naming it).
@@ -285,7 +285,7 @@ class RobotConfig:
 
     @property
     def body(self) -> Body:
-        """The contact body (:class:`~hopmission.planner.body.Body`) of ``shape``, ``radius``
+        """The contact body (:class:`~hopmission.planner.world.body.Body`) of ``shape``, ``radius``
         and ``inertia``."""
         k = self.inertia
         k = None if k == "locked" else (BODY_SHAPES[self.shape] if k == "solid" else k)
@@ -323,7 +323,8 @@ class BounceConfig:
     model : {"specular", "seed", "impulse", "mujoco"}
         ``"specular"``: reflect about the patch normal, speed × μ; ``"seed"``: the paper's
         section 2.1 rule (equal on flat ground); ``"impulse"``: rigid-body impacts with
-        Coulomb friction and spin, then a roll-out to rest (:mod:`hopmission.planner.contact`);
+        Coulomb friction and spin, then a roll-out to rest
+        (:mod:`hopmission.planner.world.contact`);
         ``"mujoco"``: the MuJoCo contact engine (the ``mujoco`` extra).
     stop_speed : float
         The robot settles when an impact leaves it slower than this (m/s).
@@ -379,7 +380,7 @@ class PlannerConfig:
     approach : {"direct", "auto"}
         Fly straight to every waypoint, or (robust mode) reach a waypoint whose direct hop
         would settle widely through a via site a short hop away, on the side its patch falls
-        toward (:mod:`hopmission.planner.approach`).
+        toward (:mod:`hopmission.planner.decide.approach`).
     tolerance : float or None
         A waypoint is reached when the robot rests within this distance of it (m); a plan
         that does not rest there says so (:mod:`hopmission.planner.reach`). None: the
@@ -387,8 +388,8 @@ class PlannerConfig:
         with ``aim: compensate`` (with ``aim: waypoint``, no rest point is asked for).
     replan : bool
         Re-decide every hop from where the robot believes it rests, in every campaign run
-        (:mod:`hopmission.planner.policy`); ``plan`` always decides from there. Default False:
-        every campaign run flies the nominal plan's aims.
+        (:mod:`hopmission.planner.decide.policy`); ``plan`` always decides from there. Default
+        False: every campaign run flies the nominal plan's aims.
     max_corrections : int
         Extra hops toward a waypoint the robot rests farther than ``tolerance`` from, per
         waypoint (default 0); a correction is a hop of its own kind (``correction``).
@@ -468,7 +469,7 @@ class Mission:
         ``[A-Za-z0-9._-]+``, used in output file names.
     gravity : float
         Gravitational acceleration (m/s²), > 0.
-    terrain : hopmission.planner.terrain.Terrain
+    terrain : hopmission.planner.world.terrain.Terrain
         The ground.
     terrain_spec : dict
         The validated ``terrain`` mapping with defaults filled in and file paths resolved
@@ -526,7 +527,7 @@ class Mission:
     @cached_property
     def bounce_settings(self) -> BounceSettings:
         """The settle chain's settings: ``bounce`` with the robot's contact body
-        (:class:`~hopmission.planner.bounce.BounceSettings`, validated once per mission)."""
+        (:class:`~hopmission.planner.world.bounce.BounceSettings`, validated once per mission)."""
         return BounceSettings.of(self.bounce, body=self.robot.body)
 
     def where(self, path: str) -> str:
@@ -962,7 +963,7 @@ SECTIONS: dict[str, _Section] = {
                  'reached through a via site a quarter (then 0.4) of the hop away, on the side'
                  ' its patch falls toward, when that at least halves the predicted quantile '
                  "and none of the last hop's 400 flown outcomes fails to land "
-                 '(`hopmission.planner.approach`); with the nominal objective, a waypoint '
+                 '(`hopmission.planner.decide.approach`); with the nominal objective, a waypoint '
                  'whose direct hop predicts a final error beyond the tolerance, when the via '
                  'site at least halves it; the via hop is an intermediate hop'),
             note='`auto` needs `aim: compensate`'),
@@ -977,8 +978,8 @@ SECTIONS: dict[str, _Section] = {
             doc=('re-decide every hop of every campaign run from where the robot believes it '
                  'rests (its navigation estimate with `navigation:`, else the truth): the aim '
                  "moved so that the settle point predicted from the run's own start falls "
-                 "where the nominal choice's did (`hopmission.planner.policy`); `plan` always "
-                 'decides from where the robot rests'),
+                 "where the nominal choice's did (`hopmission.planner.decide.policy`); `plan` "
+                 'always decides from where the robot rests'),
             note='`true` needs `aim: compensate`'),
         _Key("max_corrections", _int(lo=0, hi=20),
             doc=('per waypoint: while the robot believes it rests farther than `tolerance` '
@@ -1153,7 +1154,7 @@ def _section(ctx: _Ctx, m: dict, name: str, default=None):
 
 def _terrain(ctx: _Ctx, node: Node, waypoints: Node | None = None) -> tuple[Terrain, dict]:
     """The terrain of its kind's declaration (``mission_keys`` of the registered kinds,
-    :mod:`hopmission.planner.terrain`): ``(terrain, spec)``."""
+    :mod:`hopmission.planner.world.terrain`): ``(terrain, spec)``."""
     p = "terrain"
     kinds = mission_kinds()
     if not isinstance(node, MappingNode):
@@ -1387,7 +1388,7 @@ def _mission(ctx: _Ctx, root: MappingNode, terrain_cache: dict) -> dict:
     guidance = _section(ctx, m, "guidance", GuidanceConfig())
     bounce = _section(ctx, m, "bounce", BounceConfig())
     if bounce.model == "mujoco":
-        from . import mujoco_engine
+        from .world import mujoco_engine
 
         if not mujoco_engine.available():
             ctx.fail("bounce.model", ctx.line_of.get("bounce.model", _line(root)),

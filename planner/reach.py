@@ -11,7 +11,8 @@ the mission file, the predicted and flown final errors, and the first reason tha
 * the mission does not compensate the drift (``aim: waypoint``): the bounces carry the robot
   off the waypoint by their drift;
 * the flight came to rest farther than its prediction (the chain forks under the guidance's
-  landing accuracy: :mod:`hopmission.planner.steady`), or the hop flew on its estimated state;
+  landing accuracy: :mod:`hopmission.planner.decide.steady`), or the hop flew on its estimated
+  state;
 * the pinpoint search found no pair within the tolerance: the least predicted error of every
   (aim, γ_f) it tried, and the slope of the waypoint's patch and the direction it falls;
 * with a fixed γ_f, that the angle is fixed.

@@ -35,7 +35,9 @@ def test_python_m_runs_the_command_line():
 
 
 def test_api_names_resolve_to_the_layer_functions():
-    from hopmission.planner import campaign, inspect, mission, record, run
+    from hopmission.planner import mission
+    from hopmission.planner.execute import campaign, run
+    from hopmission.planner.io import inspect, record
 
     assert hopmission.load_mission is mission.load_mission
     assert hopmission.run_mission is run.run_mission

@@ -29,13 +29,13 @@ PACKAGES = ("hopmission", "hopmission.guidance", "hopmission.planner")
 """The installed packages; their subpackages are walked too."""
 
 #: The only modules that may import rerun: writing and reading recordings.
-RERUN_MODULES = {"hopmission.planner.inspect", "hopmission.planner.record.adapter",
-                 "hopmission.planner.record.atomic", "hopmission.planner.record.layout",
-                 "hopmission.planner.record.charts", "hopmission.planner.record.legend",
-                 "hopmission.planner.record.scene", "hopmission.planner.record.write"}
+RERUN_MODULES = {"hopmission.planner.io.inspect", "hopmission.planner.io.record.adapter",
+                 "hopmission.planner.io.record.atomic", "hopmission.planner.io.record.layout",
+                 "hopmission.planner.io.record.charts", "hopmission.planner.io.record.legend",
+                 "hopmission.planner.io.record.scene", "hopmission.planner.io.record.write"}
 
 #: The only module that may touch anything private of Rerun (its ``_``-names).
-RERUN_ADAPTER = "hopmission.planner.record.adapter"
+RERUN_ADAPTER = "hopmission.planner.io.record.adapter"
 
 def _modules():
     """``{module name: source path}`` of every module of the installed packages."""
@@ -99,12 +99,13 @@ def _private(name):
 
 def test_every_module_is_found():
     # the walk sees the planner, guidance and the public face (not an empty package list)
-    assert {"hopmission.planner.run", "hopmission.planner.mission", "hopmission.guidance.flight",
-            "hopmission.planner.cli"} <= set(MODULES)
+    assert {"hopmission.planner.execute.run", "hopmission.planner.mission",
+            "hopmission.guidance.flight",
+            "hopmission.planner.io.cli"} <= set(MODULES)
     assert all(p.is_file() for p in MODULES.values())
     # function-level imports are seen: the CLI imports the planner inside its commands
-    cli = {target for target, _, _ in IMPORTS["hopmission.planner.cli"]}
-    assert "hopmission.planner.run" in cli
+    cli = {target for target, _, _ in IMPORTS["hopmission.planner.io.cli"]}
+    assert "hopmission.planner.execute.run" in cli
 
 
 def import_graph():
@@ -152,13 +153,13 @@ def test_rerun_only_where_recordings_are_written_and_read(module):
 def test_entry_points_are_imported_by_no_module():
     # the CLI and the pytest plugin sit on top: only `python -m hopmission` imports the CLI
     g = import_graph()
-    assert sorted(g.predecessors("hopmission.planner.cli")) == ["hopmission.__main__"]
-    assert sorted(g.predecessors("hopmission.planner.pytest_plugin")) == []
+    assert sorted(g.predecessors("hopmission.planner.io.cli")) == ["hopmission.__main__"]
+    assert sorted(g.predecessors("hopmission.planner.io.pytest_plugin")) == []
 
 
 def test_the_pytest_plugin_loads_no_numerics():
     # pytest loads the plugin in every run of the environment: numpy only once a mission runs
-    code = ("import sys, hopmission.planner.pytest_plugin; "
+    code = ("import sys, hopmission.planner.io.pytest_plugin; "
             "print(sorted(m for m in ('numpy', 'scipy', 'rerun', 'hopmission.guidance.flight') "
             "if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
@@ -276,4 +277,46 @@ def test_the_shape_check_sees_what_it_must():
               _function_shapes(m)}
     for name in LONG_KERNELS:
         assert shapes[name][2] > MAX_LINES, name
-    assert shapes["hopmission.planner.run.run_mission"][0]
+    assert shapes["hopmission.planner.execute.run.run_mission"][0]
+
+
+#: The planner's layers, bottom up. A module may import its own layer and those below, never one
+#: above: the world knows nothing of decisions, decisions never fly a mission, and only the I/O
+#: layer (command line, plugin, recordings) sees everything. The shared modules at the top of
+#: ``planner/`` are values and vocabularies every layer uses.
+PLANNER_LAYERS = (
+    ("shared", {"hopmission.planner", "hopmission.planner.errors", "hopmission.planner.events",
+                "hopmission.planner.expect", "hopmission.planner.fields",
+                "hopmission.planner.interrupts", "hopmission.planner.reach",
+                "hopmission.planner.resolution", "hopmission.planner.timeouts"}),
+    ("world", "hopmission.planner.world"),
+    ("mission", {"hopmission.planner.mission"}),
+    ("decide", "hopmission.planner.decide"),
+    ("execute", "hopmission.planner.execute"),
+    ("io", "hopmission.planner.io"),
+)
+
+
+def _planner_layer(module):
+    """Index in :data:`PLANNER_LAYERS` of a planner module's layer (None outside the planner)."""
+    for i, (_, members) in enumerate(PLANNER_LAYERS):
+        if isinstance(members, set):
+            if module in members:
+                return i
+        elif module == members or module.startswith(members + "."):
+            return i
+    return None
+
+
+def test_every_planner_module_has_a_layer():
+    assert sorted(m for m in MODULES if m.startswith("hopmission.planner")
+                  and _planner_layer(m) is None) == []
+
+
+@pytest.mark.parametrize("module", sorted(m for m in MODULES if m.startswith("hopmission.planner")))
+def test_planner_layers_import_downward_only(module):
+    here = _planner_layer(module)
+    up = sorted({(target, PLANNER_LAYERS[_planner_layer(target)][0]) for target, _, _ in
+                 IMPORTS[module] if target.startswith("hopmission.planner")
+                 and _planner_layer(target) is not None and _planner_layer(target) > here})
+    assert up == [], f"{PLANNER_LAYERS[here][0]} imports a layer above it"

@@ -11,9 +11,9 @@ import pytest
 from hopmission.bundled import list_examples
 from hopmission.planner import mission as schema
 from hopmission.planner.errors import MissionError
+from hopmission.planner.io.schema import doc_table, key_tables
 from hopmission.planner.mission import load_mission
-from hopmission.planner.schema import doc_table, key_tables
-from hopmission.planner.terrain import mission_kinds
+from hopmission.planner.world.terrain import mission_kinds
 
 ROOT = Path(__file__).resolve().parents[1]
 DOC = ROOT / "docs" / "missions.md"
@@ -61,7 +61,7 @@ def test_each_key_table_is_the_one_its_declarations_generate(heading):
     the loader validates with, the terrain kinds' included."""
     assert doc_table(text(), heading) == key_tables()[heading], (
         "the table differs from its declarations; regenerate it with "
-        "`python -m hopmission.planner.schema docs/missions.md`")
+        "`python -m hopmission.planner.io.schema docs/missions.md`")
 
 
 def test_every_section_and_every_terrain_kind_has_a_table():

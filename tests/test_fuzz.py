@@ -98,7 +98,7 @@ def _report_folder(request):
 def _serve(conn):
     """Child: run tasks ``("cli", argv, cwd)`` or ``("hop", text, base_dir)`` until EOF."""
     resource.setrlimit(resource.RLIMIT_AS, (12 << 30, 12 << 30))
-    from hopmission.planner.cli import main
+    from hopmission.planner.io.cli import main
 
     while True:
         try:

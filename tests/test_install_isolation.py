@@ -54,14 +54,14 @@ def test_other_guidance_and_planner_packages_coexist(tmp_path, hopmission_wheel,
     run([sys.executable, "-m", "pip", "--python", py, "install", "-q", "--no-deps",
          "--no-index", dummy_wheel])
     check = textwrap.dedent("""
-        import guidance, planner, hopmission, hopmission.guidance, hopmission.planner.run
+        import guidance, planner, hopmission, hopmission.guidance, hopmission.planner.execute.run
         from hopmission.guidance import InfeasibleHop
         print(guidance.OWNER, planner.OWNER, hopmission.guidance.__name__,
-              hopmission.planner.run.__name__)
+              hopmission.planner.execute.run.__name__)
     """)
     out = run([py, "-c", check], cwd=tmp_path).stdout.split()
     assert out == ["dummy-guidance", "dummy-planner", "hopmission.guidance",
-                   "hopmission.planner.run"]
+                   "hopmission.planner.execute.run"]
     cli = py.parent / "hopmission"
     mission = ROOT / "missions" / "paper-case-1.yaml"
     summary = json.loads(run([cli, "plan", mission, "--json", "--no-record"],

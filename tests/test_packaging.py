@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from hopmission.bundled import CopyRefused, copy_examples, example_files, list_examples
-from hopmission.planner.cli import main
+from hopmission.planner.io.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
 MISSIONS = sorted(p.relative_to(ROOT / "missions").as_posix()
@@ -27,7 +27,7 @@ def test_wheel_holds_only_the_hopmission_package(wheel):
     names = zipfile.ZipFile(wheel).namelist()
     tops = {n.split("/")[0] for n in names}
     assert tops == {"hopmission", f"{wheel.name.split('-py3')[0]}.dist-info"}
-    for sub in ("guidance/flight.py", "planner/cli.py", "bundled.py", "examples/__init__.py",
+    for sub in ("guidance/flight.py", "planner/io/cli.py", "bundled.py", "examples/__init__.py",
                 "examples/data/lunar-site.npy", "examples/data/lunar-restitution.npy"):
         assert f"hopmission/{sub}" in names
     # every module of the source folders, in subpackages too (pyproject's package list)
@@ -91,11 +91,11 @@ def test_a_non_editable_install_works_from_the_clones_root(wheel, fresh_venv):
 
     r = run("-m", "hopmission", "--version")
     assert r.returncode == 0 and r.stdout.startswith("hopmission "), r.stderr
-    r = run("-c", "import hopmission.planner.cli as c, hopmission.examples as e, hopmission;"
+    r = run("-c", "import hopmission.planner.io.cli as c, hopmission.examples as e, hopmission;"
             "print(c.__file__); print(e.__file__); print(hopmission.list_examples()[0].name)")
     assert r.returncode == 0, r.stderr
     cli, examples, first = r.stdout.split()
-    assert Path(cli) == ROOT / "planner" / "cli.py"  # the checkout's code, found from its root
+    assert Path(cli) == ROOT / "planner" / "io" / "cli.py"  # the checkout's code, from its root
     assert Path(examples) == ROOT / "missions" / "__init__.py" and first
     r = run("-m", "pytest", "-q", "-p", "no:cacheprovider", "--collect-only")
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
@@ -153,7 +153,7 @@ def _imported(args, tmp_path):
     for line in p.stderr.splitlines():
         if line.startswith("import time:") and "|" in line:
             names.add(line.rsplit("|", 1)[1].strip())
-    assert "hopmission.planner.cli" in names  # the parse worked
+    assert "hopmission.planner.io.cli" in names  # the parse worked
     return names
 
 

@@ -527,7 +527,7 @@ def test_the_preallocated_prediction_is_the_plain_product():
 def test_a_500_run_campaign_is_consistent(beacon_fixes):
     """Average NEES at launch, apex and landing inside the 95 % χ² interval of 500 runs,
     over a whole campaign (dispersed launches, a thrust scale error, the reference rows)."""
-    from hopmission.planner.campaign import run_campaign
+    from hopmission.planner.execute.campaign import run_campaign
     from hopmission.planner.mission import parse_mission
 
     beacon = ("  beacon: {position: [-3, 2, 0.5], rate: 5, range_noise: 0.05, "

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from hopmission import run_campaign, run_mission
-from hopmission.planner.approach import (
+from hopmission.planner.decide.approach import (
     APPROACH_ABOVE,
     APPROACH_BEARINGS,
     APPROACH_GAIN,
@@ -187,7 +187,7 @@ def test_nominal_approach_where_the_direct_hop_misses_the_tolerance():
 def test_a_via_hop_whose_quantile_sits_on_a_cliff_of_its_outcomes_is_refused():
     from types import SimpleNamespace
 
-    from hopmission.planner.approach import APPROACH_CLIFF, _cliff
+    from hopmission.planner.decide.approach import APPROACH_CLIFF, _cliff
 
     rng = np.random.default_rng(3)
     site = np.array([10.0, 5.0, 0.0])
@@ -211,7 +211,7 @@ def test_a_hop_without_dispersed_outcomes_counts_as_a_cliff():
     at its site: no outcomes, no prediction; the site is refused instead of crashing."""
     from types import SimpleNamespace
 
-    from hopmission.planner.approach import _cliff
+    from hopmission.planner.decide.approach import _cliff
 
     assert _cliff(SimpleNamespace(settle_samples=None, risk_quantile=0.95), [0.0, 0.0])
     tight = np.column_stack([np.linspace(0.1, 0.2, 400), np.zeros(400), np.zeros(400)])

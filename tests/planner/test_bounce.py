@@ -10,7 +10,8 @@ from hypothesis import HealthCheck, assume, event, given, settings
 from hypothesis import strategies as st
 
 from hopmission.guidance.launch import ballistic_launch_speed
-from hopmission.planner.bounce import (
+from hopmission.planner.errors import InfeasibleHop, MissionError, TerrainExit
+from hopmission.planner.world.bounce import (
     MODELS,
     Bounces,
     BounceSettings,
@@ -19,8 +20,7 @@ from hopmission.planner.bounce import (
     settle,
     settle_many,
 )
-from hopmission.planner.errors import InfeasibleHop, MissionError, TerrainExit
-from hopmission.planner.terrain import Terrain
+from hopmission.planner.world.terrain import Terrain
 
 G = 0.5 * 9.8  # section 5: g = eff * g_e, eff = 0.5
 MU = 0.6

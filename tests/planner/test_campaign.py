@@ -1,4 +1,4 @@
-"""Dispersion campaigns (hopmission.planner.campaign, ``hopmission montecarlo``)."""
+"""Dispersion campaigns (hopmission.planner.execute.campaign, ``hopmission montecarlo``)."""
 
 import json
 import math
@@ -8,16 +8,16 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-import hopmission.planner.campaign as pc
-from hopmission.planner.campaign import ellipse_95, replay_run, run_campaign, run_seed
-from hopmission.planner.cli import main
+import hopmission.planner.execute.campaign as pc
 from hopmission.planner.errors import MissionError
+from hopmission.planner.execute.campaign import ellipse_95, replay_run, run_campaign, run_seed
+from hopmission.planner.execute.results import HOP_FIGURES, run_success
+from hopmission.planner.execute.run import run_mission
 from hopmission.planner.expect import THRESHOLDS
+from hopmission.planner.io.cli import main
+from hopmission.planner.io.pytest_plugin import check_expectations
+from hopmission.planner.io.tables import _sig, campaign_table
 from hopmission.planner.mission import Expect, parse_mission
-from hopmission.planner.pytest_plugin import check_expectations
-from hopmission.planner.results import HOP_FIGURES, run_success
-from hopmission.planner.run import run_mission
-from hopmission.planner.tables import _sig, campaign_table
 
 MISSION = """\
 name: mc-test
@@ -403,7 +403,7 @@ def test_success_judges_the_expect_limits_on_hops_onto_a_waypoint_only():
     ``max_final_error``; judged on every hop (no hops given), it does."""
     from types import SimpleNamespace
 
-    from hopmission.planner.results import RunTable
+    from hopmission.planner.execute.results import RunTable
 
     t = RunTable.empty(np.arange(3), np.arange(3), 2)
     t.hops_done[:] = [2, 2, 1]

@@ -8,7 +8,7 @@ import pytest
 
 from hopmission.guidance import plan_hop
 from hopmission.guidance.flight import PLAN_ACCEL_MARGIN
-from hopmission.planner.choose import TIE_DRIFT, _Hop, choose_impact_angle, predict_chain
+from hopmission.planner.decide.choose import TIE_DRIFT, _Hop, choose_impact_angle, predict_chain
 from hopmission.planner.mission import load_mission
 from hopmission.planner.resolution import snap_gamma
 
@@ -129,7 +129,7 @@ def test_candidates_sets_the_effort_curve_not_the_angles_tried():
 def test_a_site_off_the_map_leaves_the_current_aim_a_landing_site():
     """The landing-site test of a search: an aim off the terrain is none, and the aim tested
     before it still is one (and the hop is aimed there again)."""
-    from hopmission.planner.choose import _Sites
+    from hopmission.planner.decide.choose import _Sites
 
     m = load_mission(MISSIONS / "lunar-heightmap-traverse.yaml")
     start = np.asarray(m.waypoints[0].position, float)

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from hopmission.planner import cli
-from hopmission.planner.cli import main
+from hopmission.planner.io import cli
+from hopmission.planner.io.cli import main
 
 FLAT = """
 name: {name}
@@ -178,7 +178,7 @@ def test_the_command_line_runs_blas_on_one_thread_unless_told(preset):
     env = {k: v for k, v in os.environ.items() if k not in cli.BLAS_THREADS}
     if preset:
         env["OPENBLAS_NUM_THREADS"] = preset
-    code = ("import sys; from hopmission.planner import cli; cli.single_threaded_blas(); "
+    code = ("import sys; from hopmission.planner.io import cli; cli.single_threaded_blas(); "
             "import numpy, os; print([os.environ.get(k) for k in cli.BLAS_THREADS])")
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
                          check=True).stdout

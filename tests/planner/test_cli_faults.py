@@ -17,10 +17,10 @@ from pathlib import Path
 
 import pytest
 
-from hopmission.planner import cli
 from hopmission.planner.errors import MissionError
-from hopmission.planner.inspect import read_summary
-from hopmission.planner.record import atomic, write
+from hopmission.planner.io import cli
+from hopmission.planner.io.inspect import read_summary
+from hopmission.planner.io.record import atomic, write
 
 MISSIONS = Path(__file__).resolve().parents[2] / "missions"
 
@@ -82,8 +82,8 @@ def no_flying(monkeypatch):
     def boom(*a, **k):
         raise AssertionError("flew the mission before refusing")
 
-    monkeypatch.setattr("hopmission.planner.run.run_mission", boom)
-    monkeypatch.setattr("hopmission.planner.campaign._nominal", boom)
+    monkeypatch.setattr("hopmission.planner.execute.run.run_mission", boom)
+    monkeypatch.setattr("hopmission.planner.execute.campaign._nominal", boom)
 
 
 # --------------------------------------------------------------------- failed writes (fault 1)
@@ -273,7 +273,7 @@ def test_bad_options_are_refused_before_flying(tmp_path, capsys, no_flying, argv
 
 
 def test_campaign_bounds_runs_itself():
-    from hopmission.planner.campaign import MAX_RUNS, run_campaign
+    from hopmission.planner.execute.campaign import MAX_RUNS, run_campaign
 
     with pytest.raises(MissionError, match=f"--runs: at most {MAX_RUNS} runs"):
         run_campaign(None, MAX_RUNS + 1)
@@ -323,7 +323,7 @@ def test_a_server_that_is_not_dask_is_refused_before_flying(tmp_path, capsys, no
 @pytest.mark.slow
 def test_a_silent_server_is_given_up():
     pytest.importorskip("distributed")
-    from hopmission.planner.campaign import connect_scheduler
+    from hopmission.planner.execute.campaign import connect_scheduler
 
     srv = _Server(None)
     t0 = time.monotonic()
@@ -374,7 +374,7 @@ CAMP = {"mission": "c", "runs": 3, "seed": 0, "hops": [CHOP], "success_rate": 1.
     ({**CAMP, "hops": [{**CHOP, "miss": {"p50": 1.0}}]}, True, "hops[0].miss.p95: missing"),
 ])
 def test_inspect_refuses_a_malformed_summary(tmp_path, capsys, doc, campaign, field):
-    from hopmission.planner.inspect import CAMPAIGN_ENTITY, SUMMARY_ENTITY
+    from hopmission.planner.io.inspect import CAMPAIGN_ENTITY, SUMMARY_ENTITY
 
     p = _recording_with(tmp_path, CAMPAIGN_ENTITY if campaign else SUMMARY_ENTITY, doc)
     for extra in ([], ["--json"]):
@@ -385,7 +385,7 @@ def test_inspect_refuses_a_malformed_summary(tmp_path, capsys, doc, campaign, fi
 
 
 def test_inspect_accepts_a_wellformed_forged_summary(tmp_path, capsys):
-    from hopmission.planner.inspect import CAMPAIGN_ENTITY
+    from hopmission.planner.io.inspect import CAMPAIGN_ENTITY
 
     p = _recording_with(tmp_path, CAMPAIGN_ENTITY, CAMP)
     code, out, err = run(["inspect", p, "--campaign"], capsys)
@@ -559,8 +559,8 @@ def _attack(mission_file, folder, instants):
     is ``[signal name, when]``: ``when`` a fraction of the write's duration after the
     temporary recording appeared (measured first, by runs without a signal: the first line,
     ``{"write_s": ...}``), or ``"rename"``: as soon as ``out.rrd`` is replaced."""
-    import hopmission.planner.record  # noqa: F401 -- imported once, not by every child
-    from hopmission.planner import run as run_module
+    import hopmission.planner.io.record  # noqa: F401 -- imported once, not by every child
+    from hopmission.planner.execute import run as run_module
     from hopmission.planner.mission import load_mission
 
     signal.signal(signal.SIGINT, signal.default_int_handler)  # as at a terminal

@@ -12,10 +12,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hopmission.planner.campaign import replay_run, run_campaign
-from hopmission.planner.cli import COMMAND_EXAMPLES, _parser, main
+from hopmission.planner.execute.campaign import replay_run, run_campaign
+from hopmission.planner.io.cli import COMMAND_EXAMPLES, _parser, main
+from hopmission.planner.io.record import viewer
 from hopmission.planner.mission import load_mission
-from hopmission.planner.record import viewer
 
 COMMANDS = ("plan", "inspect", "validate", "montecarlo", "examples")
 
@@ -171,7 +171,7 @@ def test_every_example_mission_runs_a_campaign(path, tmp_path, monkeypatch, caps
     dispersions, no navigation) is refused in one line, naming what to add. The nominal mission the
     campaign starts from is the session's plan of the example (the same plan: an example has
     no launch dispersion, so the seed it is flown with does not change it)."""
-    import hopmission.planner.campaign as campaign
+    import hopmission.planner.execute.campaign as campaign
 
     monkeypatch.chdir(tmp_path)
     mission = load_mission(path)
@@ -329,7 +329,7 @@ def test_montecarlo_names_the_recording_as_the_user_gave_it(mission_file, capsys
 # ---- inspect --campaign on a plan recording ------------------------------------------------
 
 def test_inspect_campaign_of_a_plan_recording_says_what_the_file_is(mission_file, capsys):
-    from hopmission.planner.inspect import (
+    from hopmission.planner.io.inspect import (
         CAMPAIGN_ENTITY,
         NotACampaign,
         RecordingError,

@@ -9,22 +9,22 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-import hopmission.planner.campaign as pc
+import hopmission.planner.execute.campaign as pc
 from hopmission.guidance import fly, launch_velocity, prepare_hop
 from hopmission.guidance.batch import fly_batch
 from hopmission.guidance.laws.base import Moves
-from hopmission.planner.cli import main
-from hopmission.planner.errors import MissionError
-from hopmission.planner.mission import parse_mission
-from hopmission.planner.policy import (
+from hopmission.planner.decide.policy import (
     RING_RATIO,
     SECTORS,
     cell_centre,
     correction_cell,
     redecide,
 )
+from hopmission.planner.errors import MissionError
+from hopmission.planner.execute.run import run_mission
+from hopmission.planner.io.cli import main
+from hopmission.planner.mission import parse_mission
 from hopmission.planner.reach import unreached
-from hopmission.planner.run import run_mission
 
 SLOPE = """\
 hopmission: 1
@@ -263,7 +263,7 @@ def test_montecarlo_reports_waypoints_and_totals(tmp_path, capsys):
 
 
 def test_expectations_judge_a_corrected_waypoint_on_its_last_correction():
-    from hopmission.planner.pytest_plugin import check_expectations
+    from hopmission.planner.io.pytest_plugin import check_expectations
 
     text = FLAT.replace("dispersions: {launch_angle_deg: 1.0, launch_speed: 0.05, "
                         "restitution: 0.03}\n", "") + "expect: {max_final_error: 0.3}\n"
@@ -292,7 +292,7 @@ def test_a_correction_keeps_the_known_map_error_at_every_iterate(slope):
 
 
 def test_a_run_whose_last_correction_fails_is_not_completed():
-    from hopmission.planner.results import RunTable
+    from hopmission.planner.execute.results import RunTable
 
     t = RunTable.empty(np.arange(3), np.arange(3), 2)
     t.hops_done[:] = 2

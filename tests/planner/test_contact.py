@@ -10,12 +10,12 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hopmission.planner.body import Body
-from hopmission.planner.bounce import BounceSettings, settle, settle_many
-from hopmission.planner.contact import ContactLaw, impulse, roll_out
 from hopmission.planner.errors import MissionError
 from hopmission.planner.mission import parse_mission
-from hopmission.planner.terrain import Terrain
+from hopmission.planner.world.body import Body
+from hopmission.planner.world.bounce import BounceSettings, settle, settle_many
+from hopmission.planner.world.contact import ContactLaw, impulse, roll_out
+from hopmission.planner.world.terrain import Terrain
 
 G = 4.9
 V = 13.39  # the paper's impact speed (section 5)
@@ -198,7 +198,7 @@ def test_mission_keys_of_the_impulse_model_and_their_errors():
 
 
 def test_bounce_model_mujoco_without_the_extra_is_one_clear_error(monkeypatch):
-    from hopmission.planner import mujoco_engine
+    from hopmission.planner.world import mujoco_engine
 
     monkeypatch.setattr(mujoco_engine, "available", lambda: False)
     base = ("name: m\ngravity: 4.9\nterrain:\n  type: flat\nwaypoints:\n  - [0, 0]\n"
@@ -226,9 +226,9 @@ def test_a_friction_shift_moves_an_impulse_chain_and_no_point_model():
 
 
 def test_friction_dispersion_is_drawn_per_outcome_and_per_run():
-    from hopmission.planner import campaign as pc
+    from hopmission.planner.decide.robust import RobustModel
+    from hopmission.planner.execute import campaign as pc
     from hopmission.planner.mission import Dispersions
-    from hopmission.planner.robust import RobustModel
 
     m = RobustModel.for_hop(Dispersions(friction=0.1), 0.95, 3, 1, 0.0)
     assert m.friction_shift.std() == pytest.approx(0.1, rel=0.15)
@@ -243,7 +243,7 @@ def test_friction_dispersion_is_drawn_per_outcome_and_per_run():
 
 
 def test_a_fitted_model_is_scored_over_its_neighbourhood_and_reports_the_guidances_spread():
-    from hopmission.planner.steady import NEIGHBOURHOOD, steadiness
+    from hopmission.planner.decide.steady import NEIGHBOURHOOD, steadiness
 
     t = Terrain.heightmap(np.random.default_rng(8).uniform(0, 2.0, (14, 14)), cell_size=3.0)
     s = BounceSettings("impulse", body=Body(inertia=None))
@@ -260,7 +260,7 @@ def test_a_fitted_model_is_scored_over_its_neighbourhood_and_reports_the_guidanc
 
 
 def test_bounce_velocity_refuses_the_rigid_body_models():
-    from hopmission.planner.bounce import bounce_velocity
+    from hopmission.planner.world.bounce import bounce_velocity
 
     for name in ("impulse", "mujoco"):
         with pytest.raises(ValueError, match=f"'{name}' is a rigid-body model"):

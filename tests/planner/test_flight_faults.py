@@ -7,11 +7,11 @@ import pytest
 
 from hopmission.guidance import InfeasibleHop
 from hopmission.guidance.launch import ballistic_launch_speed
-from hopmission.planner.bounce import settle
-from hopmission.planner.choose import _Hop, choose_impact_angle, predict_chain
-from hopmission.planner.cli import main
+from hopmission.planner.decide.choose import _Hop, choose_impact_angle, predict_chain
+from hopmission.planner.execute.run import run_mission
+from hopmission.planner.io.cli import main
 from hopmission.planner.mission import load_mission, parse_mission
-from hopmission.planner.run import run_mission
+from hopmission.planner.world.bounce import settle
 
 SAWTOOTH = """
 name: route

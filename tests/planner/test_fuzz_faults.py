@@ -13,9 +13,9 @@ from hopmission.guidance.batch import LANDED, fly_batch
 from hopmission.guidance.flight import T_MAX_FACTOR, flight_bounds, fly, fly_hop
 from hopmission.guidance.genex import predicted_effort
 from hopmission.guidance.launch import launch_velocity
-from hopmission.planner.cli import main
+from hopmission.planner.execute.run import run_mission
+from hopmission.planner.io.cli import main
 from hopmission.planner.mission import parse_mission
-from hopmission.planner.run import run_mission
 
 #: (distance (m), g (m/s²), γ_i (°), γ_f (°), order, launch rule): min_effort GENEX hops on
 #: flat ground that missed by 2.8 m, 0.33 m and 5.3 m, the thruster unlimited

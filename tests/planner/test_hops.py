@@ -11,8 +11,10 @@ import pytest
 
 from hopmission.guidance import ballistic_launch_speed, prepare_hop
 from hopmission.guidance.batch import LANDED
-from hopmission.planner.bounce import BounceSettings, settle
-from hopmission.planner.hops import (
+from hopmission.planner.decide.robust import map_raise
+from hopmission.planner.mission import Dispersions, GuidanceConfig
+from hopmission.planner.world.bounce import BounceSettings, settle
+from hopmission.planner.world.hops import (
     MIN_SPEED_SHARE,
     MIN_THRUST_SCALE,
     HopToFly,
@@ -24,9 +26,7 @@ from hopmission.planner.hops import (
     launch_velocities,
     settle_landed,
 )
-from hopmission.planner.mission import Dispersions, GuidanceConfig
-from hopmission.planner.robust import map_raise
-from hopmission.planner.terrain import Terrain
+from hopmission.planner.world.terrain import Terrain
 
 ROOT = Path(__file__).resolve().parents[2]
 G = 1.62
@@ -125,7 +125,7 @@ def test_the_map_error_lowers_the_chain_and_raises_its_rest():
 
 
 def test_the_launch_rules_are_written_once():
-    """The speed floor, the thrust floor and the heading rule live in planner/hops.py only."""
+    """The speed floor, the thrust floor and the heading rule live in planner/world/hops.py only."""
     pattern = re.compile(r"0\.01 \* speed|1\.0 \+ [\w.]*thrust_scale|arctan2\(aim")
     found = [p.name for p in (ROOT / "planner").glob("*.py")
              if p.name != "hops.py" and pattern.search(p.read_text())]

@@ -999,7 +999,7 @@ def test_data_files_are_small_and_regenerate_identically(loaded):
 
 
 def test_cli_validate_exit_2(tmp_path, capsys):
-    cli = pytest.importorskip("hopmission.planner.cli")
+    cli = pytest.importorskip("hopmission.planner.io.cli")
     bad = tmp_path / "bad.yaml"
     bad.write_text(doc("planner:\n  impact_angle_deg: 10\n"))
     try:
@@ -1007,7 +1007,7 @@ def test_cli_validate_exit_2(tmp_path, capsys):
     except SystemExit as exc:
         code = exc.code
     except TypeError:
-        pytest.skip("hopmission.planner.cli.main does not take an argument list")
+        pytest.skip("hopmission.planner.io.cli.main does not take an argument list")
     assert code == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "planner.impact_angle_deg" in err and ":9:" in err

@@ -11,10 +11,10 @@ import pytest
 
 mujoco = pytest.importorskip("mujoco", reason="the MuJoCo extra is not installed")
 
-from hopmission.planner import mujoco_engine as me  # noqa: E402
-from hopmission.planner.body import Body  # noqa: E402
-from hopmission.planner.bounce import CAPPED, INVALID, LEFT, SETTLED  # noqa: E402
-from hopmission.planner.terrain import Terrain  # noqa: E402
+from hopmission.planner.world import mujoco_engine as me  # noqa: E402
+from hopmission.planner.world.body import Body  # noqa: E402
+from hopmission.planner.world.bounce import CAPPED, INVALID, LEFT, SETTLED  # noqa: E402
+from hopmission.planner.world.terrain import Terrain  # noqa: E402
 
 V = 13.39  # impact speed (m/s)
 G = 1.62  # lunar gravity (m/s²)

@@ -8,8 +8,8 @@ import pytest
 
 from hopmission.guidance.navigation import NavSettings
 from hopmission.planner.errors import MissionError
+from hopmission.planner.execute.run import run_mission
 from hopmission.planner.mission import parse_mission
-from hopmission.planner.run import run_mission
 
 BASE = """name: nav
 seed: 3
@@ -120,15 +120,15 @@ DISP = "dispersions: {launch_angle_deg: 0.5, thrust_scale: 0.02, restitution: 0.
 
 @pytest.fixture(scope="module")
 def nav_campaign():
-    from hopmission.planner.campaign import run_campaign
+    from hopmission.planner.execute.campaign import run_campaign
 
     m = parse_mission(BASE + NAV + DISP)
     return m, run_campaign(m, 24, seed=5, workers=1)
 
 
 def test_a_campaign_flies_the_navigation(nav_campaign):
-    from hopmission.planner.campaign import run_campaign
-    from hopmission.planner.tables import campaign_table
+    from hopmission.planner.execute.campaign import run_campaign
+    from hopmission.planner.io.tables import campaign_table
 
     m, c = nav_campaign
     s = c.summary()
@@ -154,7 +154,7 @@ def test_a_campaign_flies_the_navigation(nav_campaign):
 
 
 def test_a_navigated_run_replays_by_seed_and_does_not_depend_on_its_chunk(nav_campaign):
-    from hopmission.planner.campaign import replay_run, run_campaign
+    from hopmission.planner.execute.campaign import replay_run, run_campaign
 
     m, c = nav_campaign
     bigger = run_campaign(m, 40, seed=5, workers=1, nominal=c.nominal)  # other chunks
@@ -174,7 +174,7 @@ def test_a_navigated_campaign_is_the_same_on_a_process_pool_and_dask(nav_campaig
 
     import distributed
 
-    from hopmission.planner.campaign import run_campaign
+    from hopmission.planner.execute.campaign import run_campaign
 
     m, c = nav_campaign
     text = json.dumps(c.summary(rows=True), sort_keys=True)
@@ -190,12 +190,12 @@ def test_a_navigated_campaign_is_the_same_on_a_process_pool_and_dask(nav_campaig
 def test_plan_seed_replays_a_navigated_campaign_run(nav_campaign, tmp_path, capsys):
     import json
 
-    from hopmission.planner.cli import main
+    from hopmission.planner.io.cli import main
 
     m, c = nav_campaign
     path = tmp_path / "nav.yaml"
     path.write_text(BASE + NAV)  # no dispersions: the seed still names a campaign run
-    from hopmission.planner.campaign import run_campaign
+    from hopmission.planner.execute.campaign import run_campaign
 
     camp = run_campaign(parse_mission(BASE + NAV), 16, seed=2, workers=1)
     row = camp.table.row(3)
@@ -206,7 +206,7 @@ def test_plan_seed_replays_a_navigated_campaign_run(nav_campaign, tmp_path, caps
 
 
 def test_a_navigated_campaign_lands_on_the_raised_map():
-    from hopmission.planner import campaign as pc
+    from hopmission.planner.execute import campaign as pc
 
     m = parse_mission(BASE + NAV + "dispersions: {terrain_height: 0.05}\n")
     c = pc.run_campaign(m, 8, seed=2, workers=1)
@@ -228,7 +228,7 @@ def test_a_navigated_hop_too_long_to_fly_sample_by_sample_is_refused_at_once():
     import time
 
     from hopmission.guidance import InfeasibleHop
-    from hopmission.planner.run import MAX_NAVIGATED_SAMPLES
+    from hopmission.planner.execute.run import MAX_NAVIGATED_SAMPLES
 
     text = BASE.replace("  - [0, 0]\n", "  - [-1000000, 0]\n") + NAV
     t0 = time.monotonic()

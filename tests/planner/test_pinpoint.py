@@ -20,9 +20,9 @@ from hypothesis import strategies as st
 from profiles import examples
 
 from hopmission import InfeasibleHop, load_mission
-from hopmission.planner.choose import _Hop, choose_impact_angle, predict_chain
+from hopmission.planner.decide.choose import _Hop, choose_impact_angle, predict_chain
+from hopmission.planner.decide.pinpoint import TIE_FINAL, search
 from hopmission.planner.mission import parse_mission
-from hopmission.planner.pinpoint import TIE_FINAL, search
 
 MISSIONS = Path(__file__).resolve().parents[2] / "missions"
 EXAMPLES = examples(15)

@@ -1,4 +1,4 @@
-"""Missions as pytest scenarios: hopmission.planner.pytest_plugin run through ``pytester``."""
+"""Missions as pytest scenarios: hopmission.planner.io.pytest_plugin run through ``pytester``."""
 
 import glob
 import importlib.metadata
@@ -11,11 +11,11 @@ from types import SimpleNamespace
 import numpy as np  # noqa: F401
 import pytest
 
-import hopmission.planner.pytest_plugin as plugin
+import hopmission.planner.io.pytest_plugin as plugin
 from hopmission.planner.errors import MissionError
+from hopmission.planner.execute.run import run_mission
+from hopmission.planner.io.pytest_plugin import _format_figure, check_expectations
 from hopmission.planner.mission import Expect, load_mission, parse_mission
-from hopmission.planner.pytest_plugin import _format_figure, check_expectations
-from hopmission.planner.run import run_mission
 
 pytest_plugins = ["pytester"]
 
@@ -32,7 +32,7 @@ waypoints:
 """
 
 # This module imports the plugin, so pytest cannot assert-rewrite it again (it has no asserts).
-PLUGIN = ("-p", "hopmission.planner.pytest_plugin",
+PLUGIN = ("-p", "hopmission.planner.io.pytest_plugin",
           "-W", "ignore::pytest.PytestAssertRewriteWarning")
 
 
@@ -199,7 +199,7 @@ def test_variant_item_flies_the_variants_run(pytester):
 
 
 def test_seed_option(pytester, monkeypatch):
-    import hopmission.planner.run as planner_run
+    import hopmission.planner.execute.run as planner_run
 
     seeds = []
     real = planner_run.run_mission
@@ -274,7 +274,7 @@ def test_marker_and_location(pytester):
 
 
 def test_other_exceptions_keep_their_traceback(pytester, monkeypatch):
-    import hopmission.planner.run as planner_run
+    import hopmission.planner.execute.run as planner_run
 
     def boom(*args, **kwargs):
         raise RuntimeError("planner bug")
@@ -289,7 +289,7 @@ def test_other_exceptions_keep_their_traceback(pytester, monkeypatch):
 def test_entry_point(pytester, monkeypatch):
     """Installed with its entry point, plain ``pytest`` collects missions (no ``-p``)."""
     eps = importlib.metadata.entry_points(group="pytest11", name="hopmission")
-    if not any(ep.value == "hopmission.planner.pytest_plugin" for ep in eps):
+    if not any(ep.value == "hopmission.planner.io.pytest_plugin" for ep in eps):
         pytest.skip("entry point pytest11:hopmission not installed (pyproject.toml, pip install)")
     monkeypatch.delenv("PYTEST_DISABLE_PLUGIN_AUTOLOAD")
     pytester.makefile(".yaml", hop=mission("hop", {"max_final_error": 50}))
@@ -441,7 +441,8 @@ def test_check_expectations():
 
 
 def test_planned_mission_plans_each_content_and_seed_once(tmp_path, monkeypatch):
-    from hopmission.planner import pytest_plugin, run
+    from hopmission.planner.execute import run
+    from hopmission.planner.io import pytest_plugin
 
     monkeypatch.setattr(pytest_plugin, "_PLANNED", {})
     flights = []
@@ -462,7 +463,7 @@ def test_mission_items_take_the_plan_a_test_made_with_the_fixture(pytester):
     """A test asking ``planned_mission`` for a file, then that file's mission item: one flight."""
     pytester.makefile(".yaml", hop=mission("hop", {"max_final_error": 50}))
     pytester.makeconftest("""
-        import hopmission.planner.run as run
+        import hopmission.planner.execute.run as run
         FLIGHTS = []
         real = run.run_mission
         def counted(m, seed=None, **kw):

@@ -18,8 +18,8 @@ import numpy as np
 import pytest
 from numpy.lib import format as npy_format
 
-from hopmission.planner.cli import main
 from hopmission.planner.errors import MissionError
+from hopmission.planner.io.cli import main
 from hopmission.planner.mission import (
     EARTH_FRACTION_RANGE,
     EARTH_GRAVITY,
@@ -29,7 +29,7 @@ from hopmission.planner.mission import (
     load_mission,
     parse_mission,
 )
-from hopmission.planner.terrain.loaders import MAX_GRID_ELEMENTS, load_grid
+from hopmission.planner.world.terrain.loaders import MAX_GRID_ELEMENTS, load_grid
 
 BASE = {
     "name": "name: t\n",

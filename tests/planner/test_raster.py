@@ -15,10 +15,10 @@ import pytest
 rasterio = pytest.importorskip("rasterio", reason="rasterio (extra geo) reads GDAL rasters")
 from rasterio.transform import Affine  # noqa: E402
 
-from hopmission.planner.bounce import settle  # noqa: E402
 from hopmission.planner.errors import InfeasibleHop, MissionError, TerrainExit  # noqa: E402
+from hopmission.planner.execute.run import run_mission  # noqa: E402
 from hopmission.planner.mission import parse_mission  # noqa: E402
-from hopmission.planner.run import run_mission  # noqa: E402
+from hopmission.planner.world.bounce import settle  # noqa: E402
 
 CRS = "EPSG:32616"
 E0, N0 = 500000.0, 4000000.0
@@ -416,7 +416,7 @@ def test_a_numpy_restitution_grid_with_a_raster_heightmap_is_refused(tmp_path):
 
 
 def test_the_recordings_legend_gives_every_waypoint_in_map_coordinates(planned):
-    from hopmission.planner.record.legend import waypoint_entries as _waypoint_entries
+    from hopmission.planner.io.record.legend import waypoint_entries as _waypoint_entries
 
     r = planned(Path(__file__).resolve().parents[2] / "missions" / "examples"
                 / "jacksboro-geotiff-traverse.yaml")

@@ -8,10 +8,10 @@ from types import SimpleNamespace
 import pytest
 
 from hopmission.planner import reach
-from hopmission.planner.cli import main
 from hopmission.planner.errors import MissionError
+from hopmission.planner.execute.run import run_mission
+from hopmission.planner.io.cli import main
 from hopmission.planner.mission import load_mission, parse_mission
-from hopmission.planner.run import run_mission
 
 SLOPE = """\
 name: slope

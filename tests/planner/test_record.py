@@ -16,11 +16,10 @@ import pytest
 import rerun as rr
 from rerun.chunk import RrdReader
 
-import hopmission.planner.record as record
-from hopmission.planner import cli
-from hopmission.planner.inspect import RecordingError, read_summary
-from hopmission.planner.mission import load_mission
-from hopmission.planner.record import (
+import hopmission.planner.io.record as record
+from hopmission.planner.io import cli
+from hopmission.planner.io.inspect import RecordingError, read_summary
+from hopmission.planner.io.record import (
     adapter,
     atomic,
     camera,
@@ -34,7 +33,8 @@ from hopmission.planner.record import (
     viewer,
     write_recording,
 )
-from hopmission.planner.terrain import Terrain
+from hopmission.planner.mission import load_mission
+from hopmission.planner.world.terrain import Terrain
 
 ROOT = Path(__file__).resolve().parents[2]
 MISSIONS = sorted((ROOT / "missions").glob("*.yaml")) + sorted(
@@ -149,7 +149,7 @@ def test_inspect_table_reads_the_recording_only(recorded, tmp_path, monkeypatch,
     def boom(*a, **k):
         raise AssertionError("inspect must not simulate")
 
-    monkeypatch.setattr("hopmission.planner.run.run_mission", boom)
+    monkeypatch.setattr("hopmission.planner.execute.run.run_mission", boom)
     monkeypatch.setattr("hopmission.planner.mission.load_mission", boom)
     assert cli.main(["inspect", str(alone)]) == 0
     out = capsys.readouterr().out
@@ -787,7 +787,7 @@ def test_variants_overlay_on_one_chart_each_named_in_its_colour(recorded):
 
 def test_a_fixed_gamma_f_is_named_so_on_a_single_run(tmp_path):
     m = load_mission(ROOT / "missions" / "paper-case-4.yaml")
-    from hopmission.planner.run import run_mission
+    from hopmission.planner.execute.run import run_mission
 
     (v,) = [v for v in m.variants if v.label == "gamma_f=-50"]
     r = run_mission(v.mission)
@@ -803,7 +803,7 @@ def test_a_fixed_gamma_f_is_named_so_on_a_single_run(tmp_path):
 
 @pytest.fixture(scope="module")
 def campaign_recording(tmp_path_factory, planned):
-    from hopmission.planner.campaign import run_campaign
+    from hopmission.planner.execute.campaign import run_campaign
 
     path = ROOT / "missions" / "mars-points-traverse.yaml"
     c = run_campaign(load_mission(path), 24, seed=1, workers=1, nominal=planned(path))
@@ -916,7 +916,7 @@ def test_pinpoint_candidate_map_has_every_candidate_coloured_and_the_choice_name
 
 def test_a_summary_without_waypoints_and_kinds_still_reads_as_a_table():
     """A recording written before hops carried ``waypoint`` and ``kind`` prints its table."""
-    from hopmission.planner.cli import format_table
+    from hopmission.planner.io.cli import format_table
 
     hop = {"index": 0, "variant": None, "intermediate": True, "target": [1.0, 2.0, 0.0],
            "impact_angle_cmd_deg": -60.0, "impact_angle_deg": -60.0, "miss": 0.0,

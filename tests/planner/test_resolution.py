@@ -13,7 +13,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from hopmission.planner import choose
+from hopmission.planner.decide import choose
+from hopmission.planner.execute.run import run_mission
 from hopmission.planner.mission import load_mission
 from hopmission.planner.resolution import (
     AIM_LATTICE,
@@ -24,7 +25,6 @@ from hopmission.planner.resolution import (
     snap_aim,
     snap_gamma,
 )
-from hopmission.planner.run import run_mission
 
 MISSIONS = Path(__file__).resolve().parents[2] / "missions"
 

@@ -11,10 +11,10 @@ import pytest
 from profiles import is_long
 
 from hopmission import load_mission, run_campaign, run_mission
-from hopmission.planner.choose import objective
+from hopmission.planner.decide.choose import objective
+from hopmission.planner.decide.robust import REPORT_SAMPLES, RobustModel, quantile
 from hopmission.planner.errors import MissionError
 from hopmission.planner.mission import Dispersions, parse_mission
-from hopmission.planner.robust import REPORT_SAMPLES, RobustModel, quantile
 
 MISSIONS = Path(__file__).resolve().parents[2] / "missions"
 
@@ -102,7 +102,7 @@ def test_free_angle_is_at_least_as_robust_as_the_nominal_modes_angle(mars4):
     q_robust = [h.choice.predicted_final_error_q for h in robust]
     assert all(math.isnan(h.choice.predicted_final_error_q) for h in nominal)
     # robust mode at each hop's nominal-mode angle, from the same start samples
-    from hopmission.planner.choose import choose_impact_angle
+    from hopmission.planner.decide.choose import choose_impact_angle
 
     samples = None
     for h_nom, q_r in zip(nominal, q_robust, strict=True):
@@ -121,7 +121,7 @@ def test_free_angle_is_at_least_as_robust_as_the_nominal_modes_angle(mars4):
 def test_map_error_moves_the_landing_along_the_arc_onto_the_raised_plane():
     """``dispersions.terrain_height`` in the search: on a plane the dispersed landing points
     lie on the plane raised by each draw, on the landing line through the aim."""
-    from hopmission.planner.terrain import Terrain
+    from hopmission.planner.world.terrain import Terrain
 
     t = Terrain.profile([0.0, 0.0], [[-50.0, -5.0], [100.0, 10.0]], half_width=40.0,
                         toward=[1.0, 0.0])
@@ -236,7 +236,7 @@ def test_an_unbounded_predicted_quantile_is_null_in_the_summary_not_infinity(tmp
     import io
     import json
 
-    from hopmission.planner.cli import main
+    from hopmission.planner.io.cli import main
 
     root = Path(__file__).resolve().parents[2] / "missions"
     text = (root / "jacksboro-dem-traverse.yaml").read_text()
@@ -316,8 +316,8 @@ def test_the_robust_search_from_its_seeds_is_as_good_as_from_three_times_as_many
                                                                                 monkeypatch):
     """The robust search refines ROBUST_SEEDS distinct seeds; refining three times as many
     finds no pair predicted better by more than the tie band, hop after hop."""
-    from hopmission.planner import choose
-    from hopmission.planner.pinpoint import TIE_FINAL
+    from hopmission.planner.decide import choose
+    from hopmission.planner.decide.pinpoint import TIE_FINAL
     from hopmission.planner.resolution import error_key
 
     hops = run_mission(mars4).runs[0].hops

@@ -9,18 +9,18 @@ import numpy as np
 import pytest
 
 from hopmission.guidance import InfeasibleHop
-from hopmission.planner.choose import (
+from hopmission.planner.decide.choose import (
     ROBUST_NOMINAL,
     TIE_DRIFT,
     choose_impact_angle,
     predict_chain,
 )
+from hopmission.planner.decide.route import build_graph, direct_problem
+from hopmission.planner.execute.results import HOP_FIGURES
+from hopmission.planner.execute.run import run_mission
+from hopmission.planner.io.tables import HOP_COLUMNS, hop_table
 from hopmission.planner.mission import load_mission, parse_mission
 from hopmission.planner.resolution import ERROR_RESOLUTION
-from hopmission.planner.results import HOP_FIGURES
-from hopmission.planner.route import build_graph, direct_problem
-from hopmission.planner.run import run_mission
-from hopmission.planner.tables import HOP_COLUMNS, hop_table
 
 MISSIONS = Path(__file__).resolve().parents[2] / "missions"
 
@@ -307,9 +307,9 @@ def test_hop_figures_agree_with_the_flight_and_the_chain(runs):
 
 
 def test_result_types_are_importable_where_they_were():
-    import hopmission.planner.campaign as campaign
-    import hopmission.planner.results as results
-    import hopmission.planner.run as run
+    import hopmission.planner.execute.campaign as campaign
+    import hopmission.planner.execute.results as results
+    import hopmission.planner.execute.run as run
 
     for name in ("Event", "HopRecord", "VariantRun", "MissionResult"):
         assert getattr(run, name) is getattr(results, name)
@@ -354,7 +354,7 @@ def test_hop_table_text_and_markdown_show_the_same_cells(name, runs):
 def test_every_hop_says_what_it_is_for(runs, name, kinds):
     """``kind`` in the summary and the table: onto a waypoint, a routed site or a via site,
     with the waypoint it serves and its label."""
-    from hopmission.planner.cli import format_table
+    from hopmission.planner.io.cli import format_table
 
     r = runs(f"examples/{name}" if name.startswith("route") else name)
     s = r.summary()

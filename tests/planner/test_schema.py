@@ -8,10 +8,10 @@ import jsonschema
 import pytest
 import yaml
 
-from hopmission.planner.cli import main
 from hopmission.planner.errors import MissionError
+from hopmission.planner.io.cli import main
+from hopmission.planner.io.schema import mission_schema
 from hopmission.planner.mission import SECTIONS, parse_mission
-from hopmission.planner.schema import mission_schema
 
 ROOT = Path(__file__).resolve().parents[2]
 BASE = {"name": "s", "gravity": 1.62, "terrain": {"type": "flat"},

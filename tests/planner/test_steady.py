@@ -8,10 +8,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hopmission.planner import steady
-from hopmission.planner.bounce import BounceSettings, settle_many
-from hopmission.planner.route import SITE_CLEARANCE, _off_creases
-from hopmission.planner.terrain import Terrain
+from hopmission.planner.decide import steady
+from hopmission.planner.decide.route import SITE_CLEARANCE, _off_creases
+from hopmission.planner.world.bounce import BounceSettings, settle_many
+from hopmission.planner.world.terrain import Terrain
 
 ROOT = Path(__file__).resolve().parents[2]
 EXAMPLES = sorted((ROOT / "missions").glob("*.yaml")) + sorted(

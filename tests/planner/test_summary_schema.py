@@ -7,7 +7,7 @@ from pathlib import Path
 import jsonschema
 import pytest
 
-from hopmission.planner.summary_schema import mismatch, summary_schema
+from hopmission.planner.io.summary_schema import mismatch, summary_schema
 
 GOLDEN = Path(__file__).resolve().parents[1] / "data" / "golden"
 
@@ -71,7 +71,7 @@ def test_the_check_names_the_field_and_agrees_with_a_schema_validator(doc, campa
 
 @pytest.mark.parametrize("which", ["plan", "campaign"])
 def test_hopmission_schema_prints_the_summary_shape(which, capsys):
-    from hopmission.planner.cli import main
+    from hopmission.planner.io.cli import main
 
     assert main(["schema", "--summary", which]) == 0
     assert json.loads(capsys.readouterr().out) == summary_schema(campaign=which == "campaign")

@@ -10,7 +10,7 @@ from hypothesis import HealthCheck, assume, event, given, settings
 from hypothesis import strategies as st
 
 from hopmission.planner.errors import MissionError
-from hopmission.planner.terrain import (
+from hopmission.planner.world.terrain import (
     KINDS,
     REASONS,
     Contact,
@@ -699,7 +699,7 @@ def test_hit_arcs_equals_hit_arc_per_arc(seed, kind):
 def test_points_inner_box_is_inside_the_hull_and_changes_no_contact(seed, n):
     """The box the batched contact search uses to skip the hull test lies inside the convex
     hull, and the contacts are the same with and without it."""
-    from hopmission.planner.terrain.patches import inner_box
+    from hopmission.planner.world.terrain.patches import inner_box
 
     rng = np.random.default_rng(seed)
     pts = np.column_stack([rng.uniform(0, 50, n), rng.uniform(0, 30, n), rng.normal(0, 1, n)])

@@ -9,14 +9,14 @@ import jsonschema
 import numpy as np
 import pytest
 
-from hopmission.planner.cli import main
 from hopmission.planner.errors import MissionError
+from hopmission.planner.execute.run import run_mission
 from hopmission.planner.fields import Key, KindKeys, num
+from hopmission.planner.io.cli import main
+from hopmission.planner.io.schema import mission_schema
 from hopmission.planner.mission import parse_mission
-from hopmission.planner.run import run_mission
-from hopmission.planner.schema import mission_schema
-from hopmission.planner.terrain import KINDS, ProfileTerrain, register_kind
-from hopmission.planner.terrain.keys import RESTITUTION, restitution
+from hopmission.planner.world.terrain import KINDS, ProfileTerrain, register_kind
+from hopmission.planner.world.terrain.keys import RESTITUTION, restitution
 
 
 def _ramp(src):

@@ -9,11 +9,11 @@ import math
 import numpy as np
 import pytest
 
-from hopmission.planner import mujoco_engine
-from hopmission.planner.body import Body
-from hopmission.planner.bounce import BounceSettings, settle_many
-from hopmission.planner.cli import main
-from hopmission.planner.terrain import Terrain
+from hopmission.planner.io.cli import main
+from hopmission.planner.world import mujoco_engine
+from hopmission.planner.world.body import Body
+from hopmission.planner.world.bounce import BounceSettings, settle_many
+from hopmission.planner.world.terrain import Terrain
 
 MISSION = """\
 hopmission: 1
@@ -96,8 +96,8 @@ def test_the_impulse_model_follows_mujoco_on_level_ground(inertia, angles):
 
 @needs_mujoco
 def test_a_mission_plans_with_mujoco_as_its_bounce_model():
+    from hopmission.planner.execute.run import run_mission
     from hopmission.planner.mission import parse_mission
-    from hopmission.planner.run import run_mission
 
     m = parse_mission(MISSION.format(model="mujoco").replace("planner: {aim: compensate}\n", ""))
     r = run_mission(m)

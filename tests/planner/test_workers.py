@@ -9,10 +9,10 @@ import sys
 
 import pytest
 
-import hopmission.planner.approach as approach
+import hopmission.planner.decide.approach as approach
 from hopmission import run_mission
+from hopmission.planner.decide.workers import Workers, using
 from hopmission.planner.errors import MissionError
-from hopmission.planner.workers import Workers, using
 
 sys.path.insert(0, os.path.dirname(__file__))
 from test_approach import ramp  # noqa: E402
@@ -47,7 +47,7 @@ def test_a_loop_stopped_early_cancels_the_rest_and_one_worker_is_serial():
 
 
 def test_using_makes_a_pool_active_for_its_block_only():
-    from hopmission.planner.workers import active
+    from hopmission.planner.decide.workers import active
 
     assert active() is None
     with using(2) as w:

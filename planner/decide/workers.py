@@ -1,0 +1,251 @@
+"""Worker processes for the independent evaluations inside one hop's choice (``plan --workers``).
+
+A mission's hops are planned one after another (each starts where the previous one settles),
+but inside one hop some evaluations do not depend on each other: an approach's via sites
+(:mod:`hopmission.planner.decide.approach`) are each planned as two hops of their own. With more
+than one worker they are evaluated ahead of the serial loop, on a process pool: the calling process
+evaluates the next item itself while the workers take the ones after it, and the results are
+handed back in the serial order. Each item is computed by the same code from the same inputs
+wherever it runs, so a plan is the same, bit for bit, for any number of workers; an item the
+serial loop would not have reached (it stopped early) is computed and discarded.
+
+The pool is started on first use and lives for one :func:`using` block. Forked workers inherit
+the missions given to :func:`using` (nothing is pickled for them); a mission not among them
+travels with its task.
+
+This module also keeps the process-pool plumbing shared with campaigns: workers that die with
+the process that started them (:func:`die_with`) and a pool stopped at once (:func:`process_pool`,
+:func:`stop_pool`).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import multiprocessing
+import os
+import sys
+import weakref
+from concurrent.futures import ProcessPoolExecutor
+
+from ..timeouts import Stalled, call_with_timeout
+
+__all__ = ["Workers", "using", "active", "default_workers", "die_with", "process_pool",
+           "stop_pool"]
+
+_ACTIVE = None
+"""The :class:`Workers` of the running :func:`using` block, or None."""
+_WORKER_MISSIONS = ()
+"""In a pool worker: the missions the pool was started with."""
+
+
+def default_workers() -> int:
+    """The number of cores this process may run on (at least 1)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):  # pragma: no cover - no affinity on this platform
+        return max(1, os.cpu_count() or 1)
+
+
+def _init(missions, parent):
+    global _WORKER_MISSIONS
+    _WORKER_MISSIONS = missions
+    die_with(parent)
+
+
+class _Inherited(int):
+    """A task's mission given as its index among the missions the workers inherited."""
+
+
+def _call(fn, mission, item):
+    """A task in a worker: ``fn(mission, item)``, the mission one the worker inherited
+    (:class:`_Inherited`) or the mission itself."""
+    if isinstance(mission, _Inherited):
+        mission = _WORKER_MISSIONS[mission]
+    return fn(mission, item)
+
+
+class Workers:
+    """A pool of ``n - 1`` worker processes beside the calling one, started on first use.
+
+    Parameters
+    ----------
+    n : int
+        Processes evaluating items, the calling one included (>= 1; 1 evaluates everything
+        in the calling process).
+    missions : sequence of Mission, optional
+        The missions the tasks will be about; forked workers inherit them.
+    """
+
+    def __init__(self, n, missions=()):
+        self.n = int(n)
+        self.missions = tuple(missions)
+        self._pool = None
+
+    def _executor(self):
+        if self._pool is None:
+            methods = multiprocessing.get_all_start_methods()
+            ctx = multiprocessing.get_context("fork" if "fork" in methods else None)
+            self._pool = process_pool(self.n - 1, mp_context=ctx, initializer=_init,
+                                      initargs=(self.missions, os.getpid()))
+        return self._pool
+
+    def _ref(self, mission):
+        for i, m in enumerate(self.missions):
+            if m is mission:
+                return _Inherited(i)
+        return mission
+
+    def ordered(self, fn, mission, items):
+        """``fn(mission, item)`` for every item, yielded in the order of ``items``.
+
+        ``fn`` must be a module-level function (it is pickled by name) whose result depends
+        only on its arguments. While the caller consumes one result, up to ``n - 1`` of the
+        next items are evaluated by the workers; an item no worker has started when its turn
+        comes is evaluated in the calling process. Closing the generator early (the caller's
+        loop stops) cancels the items not started.
+        """
+        items = list(items)
+        if self.n <= 1 or len(items) <= 1:
+            for item in items:
+                yield fn(mission, item)
+            return
+        ex = self._executor()
+        ref = self._ref(mission)
+        futures = {}
+        try:
+            for i, item in enumerate(items):
+                for j in range(i + 1, min(i + self.n, len(items))):
+                    if j not in futures:
+                        futures[j] = ex.submit(_call, fn, ref, items[j])
+                f = futures.pop(i, None)
+                if f is not None and not f.cancel():
+                    yield f.result()
+                else:
+                    yield fn(mission, item)
+        finally:
+            for f in futures.values():
+                f.cancel()
+
+    def close(self):
+        """Stop the workers (at once: what they still compute is not wanted)."""
+        if self._pool is not None:
+            stop_pool(self._pool)
+            self._pool = None
+
+
+@contextlib.contextmanager
+def using(n, missions=()):
+    """Make a :class:`Workers` of ``n`` processes the active one inside the block.
+
+    Parameters
+    ----------
+    n : int or None
+        Processes, the calling one included; None: :func:`default_workers`.
+    missions : sequence of Mission, optional
+        As :class:`Workers`.
+    """
+    global _ACTIVE
+    w = Workers(default_workers() if n is None else n, missions)
+    saved, _ACTIVE = _ACTIVE, w
+    try:
+        yield w
+    finally:
+        _ACTIVE = saved
+        w.close()
+
+
+def active():
+    """The :class:`Workers` of the enclosing :func:`using` block, or None (serial)."""
+    return _ACTIVE
+
+
+def die_with(parent):
+    """Make this pool worker end with the process ``parent`` that started the pool.
+
+    Ctrl-C and SIGTERM are the parent's to handle (it stops the pool); on Linux the kernel
+    kills the worker when the parent dies (``PR_SET_PDEATHSIG``), and a thread watching the
+    parent's pid does it elsewhere, or if the parent died before that was set.
+    """
+    import signal
+    import threading
+    import time
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    ppid = os.getppid()
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(1, signal.SIGKILL, 0, 0, 0)  # PR_SET_PDEATHSIG
+        except (OSError, AttributeError):  # pragma: no cover - no prctl: the thread does it
+            pass
+
+    def gone():
+        if os.getppid() != ppid:
+            return True
+        try:
+            os.kill(parent, 0)
+        except ProcessLookupError:
+            return True
+        except OSError:
+            pass
+        return False
+
+    def watch():
+        while not gone():
+            time.sleep(0.5)
+        os._exit(1)
+
+    if gone():
+        os._exit(1)
+    threading.Thread(target=watch, name="hopmission-parent-watch", daemon=True).start()
+
+
+def process_pool(max_workers, *, initializer=None, initargs=(), mp_context=None):
+    """A :class:`~concurrent.futures.ProcessPoolExecutor` that :func:`stop_pool` can stop at
+    once: it notes the child processes that exist before it, so that the ones started after
+    (its workers) are known without reading the executor's internals.
+
+    Parameters
+    ----------
+    max_workers : int
+        Worker processes.
+    initializer, initargs, mp_context
+        As :class:`~concurrent.futures.ProcessPoolExecutor`.
+    """
+    earlier = {p.pid for p in multiprocessing.active_children()}
+    ex = ProcessPoolExecutor(max_workers=max_workers, mp_context=mp_context,
+                             initializer=initializer, initargs=initargs)
+    _EARLIER_CHILDREN[ex] = earlier
+    return ex
+
+
+_EARLIER_CHILDREN = weakref.WeakKeyDictionary()
+"""``{pool of process_pool: pids of this process's children from before it}``."""
+
+STOP_TIMEOUT = 5.0
+"""Seconds :func:`stop_pool` waits for a pool's manager to wind up once its workers are
+killed."""
+
+
+def stop_pool(ex):
+    """Stop a process pool now: cancel what waits, kill its workers (a task cannot be
+    interrupted any other way) and let the pool wind up, for at most :data:`STOP_TIMEOUT` s.
+
+    The workers are this process's children (:func:`multiprocessing.active_children`)
+    started since :func:`process_pool` made the pool (all of them, for another pool); the
+    pool's manager thread is joined through :meth:`~concurrent.futures.Executor.shutdown`,
+    so that the interpreter's exit hook finds it finished."""
+    earlier = _EARLIER_CHILDREN.pop(ex, set())
+    procs = [p for p in multiprocessing.active_children() if p.pid not in earlier]
+    for p in procs:
+        with contextlib.suppress(OSError, ValueError):
+            p.kill()
+    with contextlib.suppress(Stalled):
+        call_with_timeout(lambda: ex.shutdown(wait=True, cancel_futures=True), STOP_TIMEOUT,
+                          name="pool-stop")
+    for p in procs:
+        with contextlib.suppress(OSError, ValueError, AssertionError):
+            p.join(2.0)

@@ -1,0 +1,355 @@
+"""Sequential execution of a mission: choose → (route) → fly → land → bounce → settle → next.
+
+Hop ``k + 1`` starts at rest on the terrain where hop ``k`` settled. For every hop the planner
+chooses the impact angle and aim (:mod:`hopmission.planner.decide.choose`), makes the pre-launch
+plan (:func:`hopmission.guidance.prepare_hop`), launches with the launch rule from the *actual*
+start (plus the mission's launch dispersion, drawn from the seed), flies the closed loop to ground
+contact on the terrain (:func:`hopmission.guidance.fly`), and runs the bounce chain from the actual
+landing state (:func:`hopmission.planner.world.bounce.settle`). A hop that cannot be flown directly
+is routed through intermediate landing sites (:mod:`hopmission.planner.decide.route`) when
+``planner.routing: auto``.
+
+Mission time runs on: a hop launches at the instant the previous one settled.
+
+The result types (:class:`HopRecord`, :class:`Event`, :class:`VariantRun`, :class:`MissionResult`)
+live in :mod:`hopmission.planner.execute.results` and are importable from here.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from hopmission.guidance import (
+    InfeasibleHop,
+    fly,
+)
+from hopmission.guidance.flight import (
+    MAX_FLIGHT_STEPS,
+    T_MAX_FACTOR,
+    check_arrival,
+    check_ground,
+    flight_bounds,
+)
+from hopmission.guidance.genex import predicted_effort
+from hopmission.guidance.navigation import fly_navigated, initial_knowledge, settle_knowledge
+
+from ..decide.choose import choose_impact_angle
+from ..decide.policy import correction_choice
+from ..decide.route import plan_route
+from ..decide.workers import using
+from ..errors import MissionError
+from ..events import Event
+from ..mission import Mission
+from ..reach import tolerance
+from ..world.bounce import rest_point, settle
+from ..world.hops import HopToFly, LaunchErrors, Vehicle, launch_velocities
+from .results import HopRecord, MissionResult, VariantRun, hop_events
+
+__all__ = ["HopRecord", "Event", "VariantRun", "MissionResult", "run_mission", "fly_leg"]
+
+
+def _launch_velocity(m, start, aim, speed, rng=None):
+    """The launch velocity (m/s) toward ``aim`` from ``start``, by the launch rules of
+    :mod:`hopmission.planner.world.hops`; with ``rng`` and the mission's
+    ``robot.launch_dispersion``, its errors drawn (elevation and heading in rad, the speed
+    error relative to the planned speed)."""
+    d = m.robot.launch_dispersion
+    errors = LaunchErrors.none(1)
+    if rng is not None and d is not None:
+        dg, dpsi, dv = rng.normal(0.0, 1.0, 3) * np.array([d.angle, d.heading, d.speed])
+        errors = LaunchErrors(np.array([dg]), np.array([dpsi]), np.array([speed * dv]))
+    start = np.asarray(start, dtype=float)
+    return launch_velocities(start[None], aim, m.robot.launch_angle, speed, errors)[0]
+
+
+def _law_effort(law, start, v0, m):
+    """Predicted effort of a hop without a finite planned one (m²/s³): the plan's, else the
+    open-loop GENEX solution's from the launch over the law's time to go there."""
+    plan = getattr(law, "plan", None)
+    if plan is not None:
+        return float(plan.effort)
+    T = float(law.time_to_go_at(start, v0))
+    law.reset()
+    return float(predicted_effort(start, v0, law.aim, law.final_velocity(start, v0), T,
+                                  m.guidance.order, m.gravity))
+
+
+MAX_NAVIGATED_SAMPLES = 25_000
+"""A hop flown on the estimated state takes at most this many IMU samples in its expected
+flight time (8 min at 50 Hz): the navigated flight steps the filter sample by sample, about
+0.5 ms each, and a longer one would hold a plan for minutes."""
+
+
+def fly_leg(
+    m,
+    start,
+    target,
+    *,
+    index,
+    waypoint,
+    fixed_angle,
+    intermediate,
+    t_launch,
+    rng,
+    variant,
+    choice=None,
+    start_samples=None,
+    knowledge=None,
+    plan_navigation=None,
+    start_knowledge=None,
+    kind=None,
+    waypoint_label=None,
+):
+    """Choose, plan, launch, fly and settle one hop; returns its :class:`HopRecord`.
+
+    ``kind`` is what the hop is for (:attr:`HopRecord.kind`; default ``"route"`` for an
+    intermediate hop, else ``"waypoint"``), ``waypoint_label`` its waypoint's label.
+
+    ``start_samples`` (robust mode) are where the dispersed runs start the hop, passed to
+    :func:`~hopmission.planner.decide.choose.choose_impact_angle`.
+
+    With ``m.navigation`` the hop is planned and launched from ``knowledge`` (the robot's
+    estimate of ``start``, :class:`hopmission.guidance.navigation.NavKnowledge`) and flown on its
+    estimated state (:func:`hopmission.guidance.navigation.fly_navigated`); the record carries
+    the navigated flight and the knowledge at rest after the settle.
+
+    Raises
+    ------
+    InfeasibleHop
+        With the hop named, if the hop cannot be planned or flown.
+    """
+    label = f"hop {index}"
+    nav = m.navigation
+    true_start, start = start, start if nav is None else knowledge.position
+    if choice is None:
+        choice = choose_impact_angle(m, start, target, fixed=fixed_angle, label=label,
+                                     start_samples=start_samples, hop_index=index,
+                                     knowledge=knowledge, navigation=plan_navigation,
+                                     start_knowledge=start_knowledge)
+    gi = m.robot.launch_angle
+    speed = choice.launch_speed
+    if m.robot.max_launch_speed is not None and speed > m.robot.max_launch_speed:
+        raise InfeasibleHop(
+            f"needs a launch speed of {speed:.3f} m/s, more than robot.max_launch_speed "
+            f"= {m.robot.max_launch_speed:.3f} m/s"
+        )
+    # the plan was made while choosing γ_f
+    law = HopToFly(start, choice.aim, choice.gamma_f, speed, choice.plan).law(
+        Vehicle.of(m.robot), m.guidance, m.gravity)
+    ground = m.terrain.ground()
+    check_ground(law, ground, start, gi)
+    v_nominal = _launch_velocity(m, start, choice.aim, speed)
+    v0 = _launch_velocity(m, start, choice.aim, speed, rng)
+    t_max, max_step = flight_bounds(law, start, v_nominal)
+    opts = dict(t0=0.0, max_lateral_accel=m.robot.max_lateral_accel,
+                thruster_elevation=m.robot.thruster_elevation, t_max=t_max)
+    if nav is None:
+        opts["max_step"], opts["max_steps"] = max_step, MAX_FLIGHT_STEPS
+        f, navigated = fly(law, start, v0, m.gravity, ground, **opts), None
+    else:  # flown on the estimate, from the true start
+        t_e = t_max / T_MAX_FACTOR  # the hop's expected flight time (flight_bounds)
+        samples = t_e * nav.imu.rate
+        if samples > MAX_NAVIGATED_SAMPLES:
+            raise InfeasibleHop(
+                f"flown on the estimated state it would take {samples:,.0f} IMU samples "
+                f"({t_e:.0f} s at navigation.imu.rate {nav.imu.rate:g} Hz), more than "
+                f"{MAX_NAVIGATED_SAMPLES:,}: shorten the hop or lower the rate")
+        navigated = fly_navigated(law, true_start, v0, m.gravity, ground, nav, rng,
+                                  knowledge=knowledge, reference=True, **opts)
+        f = navigated.flight
+    if not f.landed:
+        raise InfeasibleHop(f"did not meet the ground within {f.t[-1]:.1f} s ({f.message})")
+    if nav is None:  # the nominal launch must arrive: the chain was predicted from the aim
+        nominal = f if m.robot.launch_dispersion is None else fly(
+            law, start, v_nominal, m.gravity, ground, **opts)
+        if nominal.landed:
+            check_arrival(nominal, m.robot.max_lateral_accel,
+                          f"the {m.guidance.time_to_go} law")
+    if not np.isfinite(choice.predicted_effort):  # no plan: the law's own prediction
+        choice = replace(choice, predicted_effort=_law_effort(law, start, v_nominal, m))
+    b = settle(
+        m.terrain,
+        f.landing_position,
+        f.landing_velocity,
+        m.gravity,
+        m.bounce_settings,
+        label=label,
+        heading=law.heading,
+    )
+    rest = None if nav is None else settle_knowledge(navigated, b.settle, nav, rng)
+    return HopRecord(
+        index=index,
+        variant=variant,
+        waypoint=waypoint,
+        intermediate=intermediate,
+        kind=kind if kind is not None else ("route" if intermediate else "waypoint"),
+        waypoint_label=waypoint_label,
+        start=np.asarray(true_start, float).copy(),
+        target=np.asarray(target, float).copy(),
+        launch_angle=gi,
+        launch_speed=speed,
+        launch_velocity=v0,
+        launch_time=t_launch,
+        choice=choice,
+        flight=f,
+        bounces=b,
+        plan=getattr(law, "plan", None),
+        navigation=navigated,
+        knowledge=rest,
+    )
+
+
+def _run_one(m: Mission, label, rng, progress, plan_navigation=None):
+    hops = []
+    events = []
+    pos = np.asarray(m.waypoints[0].position, dtype=float)
+    know = None if m.navigation is None else initial_knowledge(pos, m.navigation, rng)
+    t = 0.0
+    samples = None  # robust mode: where the dispersed runs start the next hop
+    known = None  # robust mode with navigation: what each of them knows there
+    for w in range(1, len(m.waypoints)):
+        wp = m.waypoints[w]
+        where = m.where(f"waypoints[{w}]")
+        legs, route_events = plan_route(m, pos if know is None else know.position, wp, w, t,
+                                        len(hops), samples, knowledge=know,
+                                        navigation=plan_navigation, start_knowledge=known)
+        events.extend(route_events)
+        # an intermediate leg is an approach's via site when the legs came with its event
+        via = any(e.kind == "approach" for e in route_events)
+        for j, (target, intermediate, choice) in enumerate(legs):
+            k = len(hops)
+            fixed = wp.impact_angle if not intermediate and j == len(legs) - 1 else None
+            if progress is not None:
+                progress(
+                    f"{m.name}{'' if label is None else ' [' + label + ']'}: hop {k} "
+                    f"toward waypoints[{w}]"
+                )
+            try:
+                h = fly_leg(
+                    m,
+                    pos,
+                    target,
+                    index=k,
+                    waypoint=w,
+                    fixed_angle=fixed,
+                    intermediate=intermediate,
+                    t_launch=t,
+                    rng=rng,
+                    variant=label,
+                    choice=choice,
+                    start_samples=samples,
+                    knowledge=know,
+                    plan_navigation=plan_navigation,
+                    start_knowledge=known,
+                    kind="waypoint" if not intermediate else ("via" if via else "route"),
+                    waypoint_label=wp.label,
+                )
+            except InfeasibleHop as exc:
+                reason = str(exc).removeprefix(f"hop {k}: ")
+                raise InfeasibleHop(f"{where}: hop {k} cannot be flown: {reason}") from exc
+            hops.append(h)
+            events.extend(hop_events(h))
+            pos, know = rest_point(m.terrain, h.bounces), h.knowledge
+            samples, known = h.choice.settle_samples, h.choice.knowledge_samples
+            if samples is not None:  # centred on where this run settled (as far as it knows)
+                samples = samples + ((pos if know is None else know.position)
+                                     - h.choice.predicted.settle)
+            t = h.settle_time
+        for h in _corrections(m, wp, w, hops, label, rng, plan_navigation, progress):
+            hops.append(h)
+            events.extend(hop_events(h))
+            pos, know, t = rest_point(m.terrain, h.bounces), h.knowledge, h.settle_time
+            samples = known = None  # a correction's choice is nominal: no outcomes to carry
+    return VariantRun(label=label, mission=m, hops=tuple(hops), events=tuple(events))
+
+
+def _corrections(m, wp, w, hops, label, rng, plan_navigation, progress):
+    """The correction hops toward waypoint ``w`` after its hop (``planner.max_corrections``):
+    while the robot believes it rests farther than the tolerance from it, one more hop toward
+    it, chosen in full from there (:func:`hopmission.planner.decide.policy.correction_choice`).
+    Yields their records. A correction that cannot be planned ends the corrections (the
+    waypoint stays missed); one that is planned and cannot be flown raises, as any hop.
+
+    Raises
+    ------
+    InfeasibleHop
+        A correction's flight that does not land, naming the waypoint and the hop.
+    """
+    tol = tolerance(m)
+    if m.planner.max_corrections <= 0 or tol is None:
+        return
+    target = np.asarray(wp.position, float)
+    h = hops[-1]
+    for _ in range(m.planner.max_corrections):
+        at = rest_point(m.terrain, h.bounces)  # where it rests; what it believes:
+        rest = at if h.knowledge is None else h.knowledge.position
+        if not np.hypot(rest[0] - target[0], rest[1] - target[1]) > tol:
+            return
+        k = len(hops)
+        if progress is not None:
+            progress(f"{m.name}{'' if label is None else ' [' + label + ']'}: hop {k} "
+                     f"corrects toward waypoints[{w}]")
+        try:
+            choice = correction_choice(m, rest, target, f"hop {k}")
+        except InfeasibleHop:  # no correction can be planned from here: the waypoint stays
+            return  # missed, and the plan says so (planner.reach)
+        try:  # a correction that is planned and then cannot be flown fails like any hop
+            h = fly_leg(m, at, target, index=k, waypoint=w, fixed_angle=None,
+                        intermediate=False, t_launch=h.settle_time, rng=rng, variant=label,
+                        choice=choice, knowledge=h.knowledge, plan_navigation=plan_navigation,
+                        kind="correction", waypoint_label=wp.label)
+        except InfeasibleHop as exc:
+            reason = str(exc).removeprefix(f"hop {k}: ")
+            raise InfeasibleHop(f"{m.where(f'waypoints[{w}]')}: hop {k} (a correction) "
+                                f"cannot be flown: {reason}") from exc
+        yield h
+
+
+def run_mission(mission: Mission, seed=None, progress=None, *,
+                plan_navigation=None, workers=1) -> MissionResult:
+    """Fly every hop of a mission (each variant in turn) and return the result.
+
+    Parameters
+    ----------
+    mission : Mission
+        A validated mission (:func:`hopmission.planner.mission.load_mission`).
+    seed : int, optional
+        Seed of the launch dispersion; default the mission's ``seed``, else 0.
+    progress : callable, optional
+        Called with a one-line status before each hop.
+    plan_navigation : hopmission.guidance.navigation.NavSettings, optional
+        For a mission flown on the truth (a campaign's nominal plan): the navigation its
+        robust-mode outcomes fly with
+        (:func:`~hopmission.planner.decide.choose.choose_impact_angle`).
+    workers : int or None, optional
+        Processes that evaluate a hop's independent candidates (an approach's via sites), this
+        one included (:mod:`hopmission.planner.decide.workers`); None: every core. Default 1. The
+        plan is the same for any number.
+
+    Returns
+    -------
+    MissionResult
+
+    Raises
+    ------
+    InfeasibleHop
+        A hop that cannot be planned or flown; the message names the waypoint, its YAML line,
+        the hop and the reason.
+    """
+    if seed is None:
+        seed = mission.seed if mission.seed is not None else 0
+    if workers is not None and (isinstance(workers, bool) or not isinstance(
+            workers, (int, np.integer)) or workers < 1):
+        raise MissionError(f"workers: must be an integer >= 1, got {workers!r}")
+    runs = []
+    variants = mission.variants or ()
+    with using(workers, [mission, *(v.mission for v in variants)]):
+        if variants:
+            for v in variants:
+                runs.append(_run_one(v.mission, v.label, np.random.default_rng(seed), progress))
+        else:
+            runs.append(_run_one(mission, None, np.random.default_rng(seed), progress,
+                                 plan_navigation))
+    return MissionResult(mission=mission, runs=tuple(runs), seed=int(seed))

@@ -1,0 +1,315 @@
+"""One hop flown for many rows at once: launched, flown, landed and settled.
+
+A campaign flies each hop for all its runs, a robust choice flies a candidate pair's dispersed
+outcomes, and a plan flies its one launch; they launch by the same rules, here, stated once:
+
+* **Heading**: a row launches toward the aim from where it *believes* it starts -- its
+  navigation estimate, which is the true start when the mission has no ``navigation:`` -- plus
+  its heading error. The robot can only point the launch from what it knows; the flight then
+  starts from the true start.
+* **Elevation**: the launch angle plus the row's error.
+* **Speed**: the planned launch speed plus the row's error (m/s), kept at least
+  :data:`MIN_SPEED_SHARE` of the planned speed: a launch error never reverses the launch.
+* **Thrust**: the delivered / commanded acceleration, ``1 +`` the row's error, kept at least
+  :data:`MIN_THRUST_SCALE` (:meth:`LaunchErrors.drawn`).
+
+:func:`fly_rows` flies the launches (:func:`hopmission.guidance.batch.fly_batch`, or
+:func:`hopmission.guidance.navigation.fly_navigated_runs` on the estimated state) and
+:func:`settle_landed` runs the settle chains of every landed row in one batch
+(:func:`hopmission.planner.world.bounce.settle_many`), over the map raised by its error where a
+row's ground is (:func:`hopmission.planner.decide.robust.map_raise`).
+
+The plan's one launch keeps the scalar flight (:func:`hopmission.guidance.fly`): it records the
+whole trajectory for the recording and checks the nominal launch's arrival, and a batch of one
+costs about 35 times the scalar flight (bench/RESULTS.md, "Guidance: time per hop"); it takes
+its launch velocity from :func:`launch_velocities` all the same.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from hopmission.guidance import prepare_hop
+from hopmission.guidance.batch import LANDED, fly_batch
+
+from .bounce import settle_many
+
+__all__ = ["MIN_SPEED_SHARE", "MIN_THRUST_SCALE", "Vehicle", "World", "HopToFly", "LaunchErrors",
+           "launch_speeds", "launch_velocities", "fly_rows", "Landed", "settle_landed"]
+
+MIN_SPEED_SHARE = 0.01
+"""A dispersed launch speed is at least this share of the planned one."""
+MIN_THRUST_SCALE = 0.05
+"""A dispersed thrust scale (delivered / commanded acceleration) is at least this."""
+
+
+@dataclass(frozen=True, eq=False)
+class Vehicle:
+    """What flies every hop of a mission.
+
+    Attributes
+    ----------
+    launch_angle : float
+        Planned launch elevation (rad), ``robot.launch_angle_deg``.
+    max_lateral_accel : float or None
+        Thruster limit (m/s²), ``robot.max_lateral_accel``.
+    thruster_elevation : float or None
+        Fixed thruster elevation in the hop frame (rad), ``robot.thruster_elevation_deg``.
+    navigation : hopmission.guidance.navigation.NavSettings or None
+        Fly on the estimated state with these settings; None: on the true state.
+    """
+
+    launch_angle: float
+    max_lateral_accel: float | None = None
+    thruster_elevation: float | None = None
+    navigation: object = None
+
+    @classmethod
+    def of(cls, robot, navigation=None):
+        """The vehicle of a mission's ``robot`` (:class:`~hopmission.planner.mission.Robot`)
+        and its ``navigation`` settings."""
+        return cls(float(robot.launch_angle), robot.max_lateral_accel,
+                   robot.thruster_elevation, navigation)
+
+
+@dataclass(frozen=True, eq=False)
+class World:
+    """Where a hop lands and settles.
+
+    Attributes
+    ----------
+    terrain : hopmission.planner.world.terrain.Terrain
+        The map.
+    g : float
+        Gravity (m/s²).
+    bounce : hopmission.planner.world.bounce.BounceSettings
+        The bounce settings.
+    """
+
+    terrain: object
+    g: float
+    bounce: object
+
+
+@dataclass(frozen=True, eq=False)
+class HopToFly:
+    """One hop as it was decided, the input of its guidance law.
+
+    Attributes
+    ----------
+    start : ndarray, shape (3,)
+        Where the law is planned from (m): the hop's start, or where the robot believes it is.
+    aim : ndarray, shape (3,)
+        The aim (m).
+    gamma_f : float
+        Commanded impact angle (rad).
+    speed : float
+        Launch speed (m/s).
+    plan : hopmission.guidance.plan.HopPlan or None
+        The pre-launch minimum-effort plan the ``planned`` law tracks (made while choosing).
+    """
+
+    start: np.ndarray
+    aim: np.ndarray
+    gamma_f: float
+    speed: float
+    plan: object = None
+
+    def law(self, vehicle, guidance, g):
+        """The hop's guidance law (:func:`hopmission.guidance.prepare_hop`) for ``vehicle``
+        under the mission's ``guidance`` settings and gravity ``g`` (m/s²)."""
+        return prepare_hop(self.start, self.aim, vehicle.launch_angle, self.gamma_f, g,
+                           speed=self.speed, time_to_go=guidance.time_to_go,
+                           order=guidance.order, max_lateral_accel=vehicle.max_lateral_accel,
+                           plan=self.plan)
+
+
+@dataclass(frozen=True, eq=False)
+class LaunchErrors:
+    """The launch errors of ``N`` rows.
+
+    Attributes
+    ----------
+    angle, heading : ndarray, shape (N,)
+        Elevation and heading errors (rad).
+    speed : ndarray, shape (N,)
+        Launch-speed error (m/s).
+    thrust : ndarray, shape (N,) or None
+        Thrust scale, delivered / commanded acceleration (None: 1).
+    """
+
+    angle: np.ndarray
+    heading: np.ndarray
+    speed: np.ndarray
+    thrust: np.ndarray | None = None
+
+    @classmethod
+    def drawn(cls, dispersions, z_angle, z_heading, z_speed, z_thrust):
+        """The errors of standard normal draws under the mission's ``dispersions:`` (their
+        standard deviations times the draws; the thrust scale ``1 + σ z``, kept at least
+        :data:`MIN_THRUST_SCALE`)."""
+        d = dispersions
+        return cls(angle=float(d.launch_angle) * z_angle,
+                   heading=float(d.launch_heading) * z_heading,
+                   speed=float(d.launch_speed) * z_speed,
+                   thrust=np.maximum(1.0 + float(d.thrust_scale) * z_thrust, MIN_THRUST_SCALE))
+
+    @classmethod
+    def none(cls, n):
+        """``n`` rows without errors."""
+        z = np.zeros(n)
+        return cls(angle=z, heading=z, speed=z)
+
+    def take(self, rows):
+        """The errors of ``rows`` (an index array)."""
+        return LaunchErrors(self.angle[rows], self.heading[rows], self.speed[rows],
+                            None if self.thrust is None else self.thrust[rows])
+
+
+def launch_speeds(speed, error):
+    """Dispersed launch speeds (m/s): the planned ``speed`` plus ``error``, kept at least
+    :data:`MIN_SPEED_SHARE` of it (arrays broadcast)."""
+    return np.maximum(speed + error, MIN_SPEED_SHARE * speed)
+
+
+def launch_velocities(believed, aim, launch_angle, speed, errors):
+    """Launch velocities (m/s) of ``N`` rows by the rules of the module docstring.
+
+    Parameters
+    ----------
+    believed : ndarray, shape (N, 3)
+        Where each row believes it starts (m).
+    aim : array_like, shape (3,) or (N, 3)
+        The aim, or each row's (m).
+    launch_angle : float
+        Planned launch elevation (rad).
+    speed : float
+        Planned launch speed (m/s).
+    errors : LaunchErrors
+        Each row's errors.
+
+    Returns
+    -------
+    ndarray, shape (N, 3)
+    """
+    aim = np.asarray(aim, dtype=float)
+    psi = np.arctan2(aim[..., 1] - believed[:, 1], aim[..., 0] - believed[:, 0])
+    psi = psi + errors.heading
+    gam = launch_angle + errors.angle
+    V = launch_speeds(speed, errors.speed)
+    c = np.cos(gam)
+    return V[:, None] * np.stack([c * np.cos(psi), c * np.sin(psi), np.sin(gam)], axis=1)
+
+
+def fly_rows(law, start, v0, world, vehicle, *, lift=None, thrust=None, rngs=None,
+             knowledge=None, moves=None, record=False, reference=False):
+    """Fly ``N`` launches of one hop to the ground.
+
+    Parameters
+    ----------
+    law : Law
+        The hop's law (:func:`hopmission.guidance.prepare_hop`).
+    start, v0 : ndarray, shape (N, 3)
+        True starts (m) and launch velocities (m/s, :func:`launch_velocities`).
+    world : World
+        The map and gravity.
+    vehicle : Vehicle
+        Thruster limits, and the navigation that flies on the estimate.
+    lift : callable, optional
+        The map's error under each row (``ground_offset`` of
+        :func:`~hopmission.guidance.batch.fly_batch`).
+    thrust : ndarray, shape (N,), optional
+        Thrust scale per row.
+    rngs : numpy.random.Generator or list of them, optional
+        With navigation: the sensor draws, one generator or one per row.
+    knowledge : tuple of ndarray, optional
+        With navigation: each row's ``(X, P, E)`` at the start.
+    moves : hopmission.guidance.laws.base.Moves, optional
+        Row ``i`` flies the law moved by its move.
+    record : bool, optional
+        Keep every row's flight history.
+    reference : bool, optional
+        With navigation: also fly each row on the true state, for the landing the estimate
+        cost it (:attr:`~hopmission.guidance.navigation.NavBatch.reference_landing`).
+
+    Returns
+    -------
+    hopmission.guidance.batch.BatchFlight
+        With navigation, the navigated batch (its estimates and covariances at landing).
+    """
+    terrain = world.terrain
+    nav = vehicle.navigation
+    if nav is None:
+        return fly_batch(law, start, v0, world.g, terrain.height, ground=terrain.ground(),
+                         ground_offset=lift, thrust_scale=thrust,
+                         max_lateral_accel=vehicle.max_lateral_accel,
+                         thruster_elevation=vehicle.thruster_elevation, record=record,
+                         moves=moves)
+    from hopmission.guidance.navigation import fly_navigated_runs
+
+    return fly_navigated_runs(law, start, v0, world.g, terrain.ground(), nav, rngs,
+                              knowledge=knowledge, height=terrain.height, ground_offset=lift,
+                              thrust_scale=thrust, max_lateral_accel=vehicle.max_lateral_accel,
+                              thruster_elevation=vehicle.thruster_elevation, reference=reference,
+                              record=record, moves=moves)
+
+
+@dataclass(frozen=True, eq=False)
+class Landed:
+    """The settle chains of the landed rows of a batch of flights.
+
+    Attributes
+    ----------
+    rows : ndarray of int, shape (L,)
+        The landed rows (positions in the batch).
+    raise_ : ndarray, shape (L,)
+        The map's error under each landing (m): the chains ran on the map lowered by it.
+    chains : hopmission.planner.world.chain.SettleBatch
+        Their chains, on the lowered map.
+    """
+
+    rows: np.ndarray
+    raise_: np.ndarray
+    chains: object
+
+    @property
+    def settle(self):
+        """Settle points (m), raised back onto the true ground; nan where a chain failed."""
+        return np.where(self.chains.ok[:, None],
+                        self.chains.settle + self.raise_[:, None] * (0.0, 0.0, 1.0), np.nan)
+
+
+def settle_landed(world, bf, *, heading, label, lift=None, restitution_shift=None,
+                  friction_shift=None):
+    """The settle chains of every landed row of ``bf`` at once (:class:`Landed`).
+
+    Parameters
+    ----------
+    world : World
+        The map, gravity and bounce settings.
+    bf : hopmission.guidance.batch.BatchFlight
+        The flights.
+    heading : float or ndarray, shape (N,)
+        The hop's heading (rad), for the chain of a vertical landing.
+    label : str
+        Names the hop in the failure messages.
+    lift : callable, optional
+        The map's error (:func:`fly_rows`): each chain runs from the landing lowered by it,
+        on the map (its settle point then raised back, :attr:`Landed.settle`).
+    restitution_shift, friction_shift : ndarray, shape (N,), optional
+        Each row's shift of the restitution and the friction coefficient.
+    """
+    rows = np.flatnonzero(bf.status == LANDED)
+    rl, vl = bf.landing_position[rows], bf.landing_velocity[rows]
+    raise_ = np.zeros(rows.size) if lift is None else np.asarray(
+        lift(rows, rl[:, 0], rl[:, 1]), dtype=float)
+    low = rl - np.stack([np.zeros(rows.size), np.zeros(rows.size), raise_], axis=1)
+    hd = heading if np.ndim(heading) == 0 else np.asarray(heading)[rows]
+    chains = settle_many(world.terrain, low, vl, world.g, world.bounce, label=label, heading=hd,
+                         restitution_shift=None if restitution_shift is None
+                         else np.asarray(restitution_shift)[rows],
+                         friction_shift=None if friction_shift is None
+                         else np.asarray(friction_shift)[rows])
+    return Landed(rows=rows, raise_=raise_, chains=chains)
