@@ -39,11 +39,13 @@ LAUNCH = """\
 import sys
 sys.meta_path[:] = [f for f in sys.meta_path if "editable" not in repr(f).lower()]
 sys.path.insert(0, {tree!r})
-from hopmission.planner.io.cli import main
-import hopmission.planner.io.cli as cli
+try:
+    import hopmission.planner.io.cli as cli
+except ModuleNotFoundError:  # a baseline from before the planner's subpackages
+    import hopmission.planner.cli as cli
 assert cli.__file__.startswith({tree!r}), cli.__file__
 sys.argv[0] = "hopmission"
-raise SystemExit(main())
+raise SystemExit(cli.main())
 """
 
 
