@@ -1,5 +1,5 @@
 """The JSON summaries and their JSON Schemas come from one declaration
-(:mod:`hopmission.planner.summaries`): every key a summary holds is declared, every declared key
+(:mod:`hopmission.planner.execute.summaries`): every key a summary holds is declared, every declared key
 is written, each value has its declared type, and the schema is the declared fields the tables
 read."""
 
@@ -10,11 +10,11 @@ from pathlib import Path
 
 import pytest
 
-from hopmission.planner.campaign import run_campaign
+from hopmission.planner.execute.campaign import run_campaign
 from hopmission.planner.mission import parse_mission
-from hopmission.planner.run import run_mission
-from hopmission.planner.summaries import CAMPAIGN, ELLIPSE, PLAN, REQUIRED, STATS, Field, Shape
-from hopmission.planner.summary_schema import summary_schema
+from hopmission.planner.execute.run import run_mission
+from hopmission.planner.execute.summaries import CAMPAIGN, ELLIPSE, PLAN, REQUIRED, STATS, Field, Shape
+from hopmission.planner.io.summary_schema import summary_schema
 
 GOLDEN = Path(__file__).resolve().parents[1] / "data" / "golden"
 
