@@ -1,7 +1,7 @@
 """The JSON summaries and their JSON Schemas come from one declaration
-(:mod:`hopmission.planner.execute.summaries`): every key a summary holds is declared, every declared key
-is written, each value has its declared type, and the schema is the declared fields the tables
-read."""
+(:mod:`hopmission.planner.execute.summaries`): every key a summary holds is declared, every
+declared key is written, each value has its declared type, and the schema is the declared
+fields the tables read."""
 
 import dataclasses
 import json
@@ -11,10 +11,18 @@ from pathlib import Path
 import pytest
 
 from hopmission.planner.execute.campaign import run_campaign
-from hopmission.planner.mission import parse_mission
 from hopmission.planner.execute.run import run_mission
-from hopmission.planner.execute.summaries import CAMPAIGN, ELLIPSE, PLAN, REQUIRED, STATS, Field, Shape
+from hopmission.planner.execute.summaries import (
+    CAMPAIGN,
+    ELLIPSE,
+    PLAN,
+    REQUIRED,
+    STATS,
+    Field,
+    Shape,
+)
 from hopmission.planner.io.summary_schema import summary_schema
+from hopmission.planner.mission import parse_mission
 
 GOLDEN = Path(__file__).resolve().parents[1] / "data" / "golden"
 
