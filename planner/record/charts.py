@@ -10,6 +10,8 @@ abscissa labels. They are therefore drawn here as line charts in 2-D views
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 import rerun as rr
@@ -70,24 +72,60 @@ def chart_bounds(n_marks=1, *, colour_bar=False):
     return rrb.VisualBounds2D(x_range=[-0.3, 1.72], y_range=[top, 0.52 if colour_bar else 0.3])
 
 
-def line_chart(rec, path, xlabel, ylabel, curves, marks=(), *, xlim=None, ylim=None, dots=False,
-           point_label="chosen"):
-    """A line chart in a 2-D view (a bar chart view has no abscissa tick labels).
+@dataclass(frozen=True, eq=False)
+class LineChart:
+    """What a :func:`line_chart` draws: its axes, curves and named points.
 
-    ``path`` gets the lines (frame, ticks, each curve split at gaps, each named point's
-    vertical line: one ``LineStrips2D``) and ``path/marks`` the labelled points (tick labels,
-    axis titles, the named points and their texts: one ``Points2D``). Data are mapped into a
-    :data:`_PLOT_W` × :data:`_PLOT_H` box, y up (2-D views have y down, hence the sign), so
-    units need not match. The texts of the named points stand above the box, one line each
-    (the view's bounds: :func:`chart_bounds`), under the y axis's title.
-
-    ``curves`` is a list of ``(x, y, colour)``; ``marks`` of ``(x, y, text, colour)`` (the
-    chosen γ_f: one, named "chosen" beside its point too; one per variant when variants are
-    overlaid); ``xlim``, ``ylim`` the ranges (default: the data's); ``dots`` draws each sample
-    as a dot; ``point_label`` is written beside a lone named point (None: nothing). Returns
-    the mapping ``(px, py)`` from data to the view's coordinates.
+    Attributes
+    ----------
+    xlabel, ylabel : str
+        The axes' titles (with their units).
+    curves : sequence of (array_like, array_like, colour), optional
+        ``(x, y, colour)`` of each curve, in the data's units; split where the samples have a
+        gap (more than 2.5 times their median spacing).
+    marks : sequence of (float, float, str, colour), optional
+        ``(x, y, text, colour)`` of each named point (the chosen γ_f: one; one per variant
+        when variants are overlaid); its text stands above the plotting box.
+    xlim, ylim : (float, float), optional
+        The axes' ranges, in the data's units (default: the data's; ``ylim`` from 0 at most,
+        with a tenth of headroom).
+    dots : bool, optional
+        Draw each sample of a curve as a dot too.
+    point_label : str or None, optional
+        Written beside a lone named point (None: nothing).
     """
-    curves = [(np.asarray(x, float), np.asarray(y, float), c) for x, y, c in curves]
+
+    xlabel: str
+    ylabel: str
+    curves: Sequence = ()
+    marks: Sequence = ()
+    xlim: tuple[float, float] | None = None
+    ylim: tuple[float, float] | None = None
+    dots: bool = False
+    point_label: str | None = "chosen"
+
+
+@dataclass(frozen=True, eq=False)
+class _Frame:
+    """The data's ranges ``[x0, x1]`` × ``[y0, y1]`` mapped onto the plotting box."""
+
+    x0: float
+    x1: float
+    y0: float
+    y1: float
+
+    def px(self, v):
+        """Data abscissae → the view's x."""
+        return (np.asarray(v, float) - self.x0) / (self.x1 - self.x0) * _PLOT_W
+
+    def py(self, v):
+        """Data ordinates → the view's y (down in a 2-D view, hence the sign)."""
+        return -(np.asarray(v, float) - self.y0) / (self.y1 - self.y0) * _PLOT_H
+
+
+def _frame(curves, marks, xlim, ylim):
+    """The :class:`_Frame` of a chart: the given ranges, else the data's (a degenerate x range
+    widened by 5 either side; y from 0 at most, a tenth of headroom above)."""
     xs = [v for v in [c[0] for c in curves] + [[m[0] for m in marks]] if len(v)]
     ys = [v for v in [c[1] for c in curves] + [[m[1] for m in marks]] if len(v)]
     x0, x1 = xlim if xlim is not None else (min(map(np.min, xs)), max(map(np.max, xs)))
@@ -99,71 +137,123 @@ def line_chart(rec, path, xlabel, ylabel, curves, marks=(), *, xlim=None, ylim=N
         y1 = max(map(np.max, ys)) if ys else 1.0
         y0 = min(0.0, min(map(np.min, ys))) if ys else 0.0
         y1 = y1 + 0.1 * max(y1 - y0, 1e-12) if y1 > y0 else y0 + 1.0
+    return _Frame(x0, x1, y0, y1)
 
-    def px(v):
-        return (np.asarray(v, float) - x0) / (x1 - x0) * _PLOT_W
 
-    def py(v):
-        return -(np.asarray(v, float) - y0) / (y1 - y0) * _PLOT_H
+class _Canvas:
+    """The lines (one ``LineStrips2D``) and labelled points (one ``Points2D``) of a chart,
+    collected in drawing order and logged together."""
 
-    strips, s_col, s_rad = [], [], []
+    def __init__(self):
+        self.strips, self.s_col, self.s_rad = [], [], []
+        self.pts, self.labels, self.p_col, self.p_rad = [], [], [], []
 
-    def strip(p, c, r):
-        strips.append(np.asarray(p, dtype=np.float32))
-        s_col.append(c)
-        s_rad.append(r)
+    def strip(self, p, c, r):
+        """A line through the points ``p`` (view units) of colour ``c`` and radius ``r``."""
+        self.strips.append(np.asarray(p, dtype=np.float32))
+        self.s_col.append(c)
+        self.s_rad.append(r)
 
-    strip([[0.0, -_PLOT_H], [0.0, 0.0], [_PLOT_W, 0.0]], AXIS, 0.004)
-    pts, labels, p_col, p_rad = [], [], [], []
-    xt, yt = _ticks(x0, x1), _ticks(y0, y1 - 0.05 * (y1 - y0), 3)
+    def label(self, p, text, colour):
+        """A text at ``p`` (view units; a label hangs centred below its point)."""
+        self.pts.append(p)
+        self.labels.append(text)
+        self.p_col.append(colour)
+        self.p_rad.append(0.0)
+
+    def log(self, rec, path):
+        """The lines at ``path``, the labelled points at ``path/marks`` (static)."""
+        rec.log(path, rr.LineStrips2D(strips2d(self.strips), colors=arrow_colours(*self.s_col),
+                                      radii=self.s_rad), static=True)
+        rec.log(f"{path}/marks", rr.Points2D(self.pts, labels=self.labels,
+                                             colors=arrow_colours(*self.p_col),
+                                             radii=self.p_rad), static=True)
+
+
+def _draw_axes(canvas, f, chart):
+    """The frame, the round ticks and their labels, and the axes' titles (the y axis's above
+    the named points' lines of text)."""
+    px, py = f.px, f.py
+    canvas.strip([[0.0, -_PLOT_H], [0.0, 0.0], [_PLOT_W, 0.0]], AXIS, 0.004)
+    xt, yt = _ticks(f.x0, f.x1), _ticks(f.y0, f.y1 - 0.05 * (f.y1 - f.y0), 3)
     xstep = float(xt[1] - xt[0]) if len(xt) > 1 else 1.0
     ystep = float(yt[1] - yt[0]) if len(yt) > 1 else 1.0
     for v in xt:
-        strip([[px(v), 0.0], [px(v), 0.03]], AXIS, 0.004)
-        pts.append([px(v), 0.04])
-        labels.append(_tick_text(v, xstep))
+        canvas.strip([[px(v), 0.0], [px(v), 0.03]], AXIS, 0.004)
+        canvas.label([px(v), 0.04], _tick_text(v, xstep), TEXT)
     for v in yt:
-        strip([[-0.03, py(v)], [0.0, py(v)]], AXIS, 0.004)
-        pts.append([-0.18, py(v) - 0.035])
-        labels.append(_tick_text(v, ystep))
-    n_head = max(len(marks), 1)
-    pts += [[0.5 * _PLOT_W, 0.15],
-            [0.5 * _PLOT_W, -_PLOT_H - 0.2 - _HEADER_LINE * (n_head - 1)]]
-    labels += [xlabel, ylabel]
-    p_col += [TEXT] * len(labels)
-    p_rad += [0.0] * len(labels)
+        canvas.strip([[-0.03, py(v)], [0.0, py(v)]], AXIS, 0.004)
+        canvas.label([-0.18, py(v) - 0.035], _tick_text(v, ystep), TEXT)
+    n_head = max(len(chart.marks), 1)
+    canvas.label([0.5 * _PLOT_W, 0.15], chart.xlabel, TEXT)
+    canvas.label([0.5 * _PLOT_W, -_PLOT_H - 0.2 - _HEADER_LINE * (n_head - 1)], chart.ylabel,
+                 TEXT)
+
+
+def _draw_curves(canvas, f, curves, dots):
+    """Each curve split at its gaps (a lone sample between gaps: a dot), and with ``dots``
+    each sample as a dot."""
+    px, py = f.px, f.py
     for x, y, colour in curves:
         if not len(x):
             continue
         gap = 2.5 * float(np.median(np.diff(x))) if len(x) > 2 else math.inf
         for seg in np.split(np.arange(len(x)), np.flatnonzero(np.diff(x) > gap) + 1):
             if len(seg) > 1:
-                strip(np.column_stack([px(x[seg]), py(y[seg])]), colour, 0.008)
+                canvas.strip(np.column_stack([px(x[seg]), py(y[seg])]), colour, 0.008)
             elif not dots:  # a lone sample between gaps: a dot
-                strip([[px(x[seg[0]]), py(y[seg[0]])], [px(x[seg[0]]) + _DOT, py(y[seg[0]])]],
-                      colour, 0.012)
+                canvas.strip([[px(x[seg[0]]), py(y[seg[0]])],
+                              [px(x[seg[0]]) + _DOT, py(y[seg[0]])]], colour, 0.012)
         if dots:  # a very short segment draws as a round dot
             for a, b in zip(px(x), py(y), strict=True):
-                strip([[a, b], [a + _DOT, b]], colour, 0.018)
+                canvas.strip([[a, b], [a + _DOT, b]], colour, 0.018)
+
+
+def _draw_marks(canvas, f, marks, point_label):
+    """Each named point with its vertical line, its text above the box (one line each), and
+    ``point_label`` beside a lone one."""
     for j, (cx, cy, text, colour) in enumerate(marks):
-        ux, uy = float(px(cx)), float(py(cy))
-        strip([[ux, 0.0], [ux, uy]], colour, 0.006)
-        strip([[ux, uy], [ux + _DOT, uy]], colour, 0.03)  # the named point
+        ux, uy = float(f.px(cx)), float(f.py(cy))
+        canvas.strip([[ux, 0.0], [ux, uy]], colour, 0.006)
+        canvas.strip([[ux, uy], [ux + _DOT, uy]], colour, 0.03)  # the named point
         if len(marks) == 1 and point_label:
             # "chosen" above its point (a label hangs centred below its point), inside
-            pts.append([min(max(ux, 0.15), _PLOT_W - 0.15), uy - 0.1])
-            labels.append(point_label)
-            p_col.append(colour)
-            p_rad.append(0.0)
-        pts.append([0.5 * _PLOT_W, -_PLOT_H - 0.08 - _HEADER_LINE * (len(marks) - 1 - j)])
-        labels.append(text)
-        p_col.append(colour)
-        p_rad.append(0.0)
-    rec.log(path, rr.LineStrips2D(strips2d(strips), colors=arrow_colours(*s_col), radii=s_rad),
-            static=True)
-    rec.log(f"{path}/marks", rr.Points2D(pts, labels=labels, colors=arrow_colours(*p_col),
-                                         radii=p_rad), static=True)
-    return px, py
+            canvas.label([min(max(ux, 0.15), _PLOT_W - 0.15), uy - 0.1], point_label, colour)
+        canvas.label([0.5 * _PLOT_W, -_PLOT_H - 0.08 - _HEADER_LINE * (len(marks) - 1 - j)],
+                     text, colour)
+
+
+def line_chart(rec, path, chart):
+    """A line chart in a 2-D view (a bar chart view has no abscissa tick labels).
+
+    ``path`` gets the lines (frame, ticks, each curve split at gaps, each named point's
+    vertical line: one ``LineStrips2D``) and ``path/marks`` the labelled points (tick labels,
+    axis titles, the named points and their texts: one ``Points2D``). Data are mapped into a
+    :data:`_PLOT_W` × :data:`_PLOT_H` box, y up (2-D views have y down, hence the sign), so
+    units need not match. The texts of the named points stand above the box, one line each
+    (the view's bounds: :func:`chart_bounds`), under the y axis's title.
+
+    Parameters
+    ----------
+    rec : rerun.RecordingStream
+    path : str
+        The chart's entity.
+    chart : LineChart
+        What is drawn.
+
+    Returns
+    -------
+    (callable, callable)
+        The mapping ``(px, py)`` from data to the view's coordinates.
+    """
+    curves = [(np.asarray(x, float), np.asarray(y, float), c) for x, y, c in chart.curves]
+    f = _frame(curves, chart.marks, chart.xlim, chart.ylim)
+    canvas = _Canvas()
+    _draw_axes(canvas, f, chart)
+    _draw_curves(canvas, f, curves, chart.dots)
+    _draw_marks(canvas, f, chart.marks, chart.point_label)
+    canvas.log(rec, path)
+    return f.px, f.py
 
 
 def _search_map(h):
@@ -195,11 +285,11 @@ def _log_search_map(rec, path, h):
     value = c.predicted_final_error_q if robust else c.predicted_final_error
     off = float(np.hypot(*(np.asarray(c.aim, float)[:2] - np.asarray(h.target, float)[:2])))
     g0 = math.degrees(c.gamma_f)
-    px, py = line_chart(rec, path, "aim offset along the hop (m)", "γ_f (°)", [],
-                    [(cx, g0, f"chosen {g0:.1f}°, {off:.2f} m off: {kind} {value:.3g} m",
-                      CHOSEN)],
-                    xlim=(float(min(along.min(), cx)), float(max(along.max(), cx))),
-                    ylim=(float(min(g.min(), g0)) - 2.0, float(max(g.max(), g0)) + 2.0))
+    px, py = line_chart(rec, path, LineChart(
+        "aim offset along the hop (m)", "γ_f (°)", [],
+        [(cx, g0, f"chosen {g0:.1f}°, {off:.2f} m off: {kind} {value:.3g} m", CHOSEN)],
+        xlim=(float(min(along.min(), cx)), float(max(along.max(), cx))),
+        ylim=(float(min(g.min(), g0)) - 2.0, float(max(g.max(), g0)) + 2.0)))
     hi = float(c.search.baseline.error)
     if not math.isfinite(hi):
         hi = float(np.max(err))
@@ -284,9 +374,10 @@ def log_candidates(rec, base, entries):
                                  f"{pe:.3g} m²/s³", mc))
     allg = np.concatenate([np.asarray(g, float) for g in allg])
     xlim = (float(allg.min()), float(allg.max()))
-    line_chart(rec, f"{base}/drift", "γ_f (°)", "predicted drift (m)", drift, d_marks, xlim=xlim)
-    line_chart(rec, f"{base}/effort", "γ_f (°)", "predicted effort (m²/s³)", effort, e_marks,
-           xlim=xlim, dots=True)
+    line_chart(rec, f"{base}/drift",
+               LineChart("γ_f (°)", "predicted drift (m)", drift, d_marks, xlim=xlim))
+    line_chart(rec, f"{base}/effort", LineChart("γ_f (°)", "predicted effort (m²/s³)", effort,
+                                                e_marks, xlim=xlim, dots=True))
     for j, (_, h, _) in enumerate(entries):
         if h.choice.search is not None:
             _log_search_map(rec, search_path(base, entries, j), h)
@@ -361,24 +452,25 @@ def log_campaign_charts(rec, campaign, colours):
     for k in range(d.shape[1]):
         v, f = _cdf(d[:, k])
         hi = max(float(v[-1]) if len(v) else 0.0, 1.15 * (tol or 0.0), 1e-3)
-        line_chart(rec, f"/campaign/cdf/hop_{k}", "final error (m)", "runs (%)",
-               [(v, f, colours[k])], [mark(v, CHOSEN, "")], xlim=(0.0, hi),
-               ylim=(0.0, 105.0), point_label=None)
+        line_chart(rec, f"/campaign/cdf/hop_{k}", LineChart(
+            "final error (m)", "runs (%)", [(v, f, colours[k])], [mark(v, CHOSEN, "")],
+            xlim=(0.0, hi), ylim=(0.0, 105.0), point_label=None))
     curves = [(*_cdf(d[:, k]), colours[k]) for k in wp]
     worst = min(wp, key=lambda k: float(np.mean(d[:, k] <= tol)) if tol is not None
                 else -float(np.nanquantile(d[:, k], 0.95))) if wp else None
     marks = [] if worst is None else [mark(_cdf(d[:, worst])[0], CHOSEN,
                                            f"hop {worst}: ")]
     hi = max([float(c[0][-1]) for c in curves if len(c[0])] + [1.15 * (tol or 0.0), 1e-3])
-    line_chart(rec, "/campaign/cdf/waypoints", "final error (m)", "runs (%)", curves, marks,
-           xlim=(0.0, hi), ylim=(0.0, 105.0), point_label=None)
+    line_chart(rec, "/campaign/cdf/waypoints", LineChart(
+        "final error (m)", "runs (%)", curves, marks, xlim=(0.0, hi), ylim=(0.0, 105.0),
+        point_label=None))
     ok = np.asarray(campaign.success, float)
     n = np.arange(1, len(ok) + 1)
     rate = 100.0 * np.cumsum(ok) / n
     lo = 0.0 if len(rate) < 2 else max(0.0, 10.0 * math.floor(float(
         np.min(rate[min(9, len(rate) - 1):])) / 10.0 - 0.5))
-    line_chart(rec, "/campaign/success", "runs flown", "success (%)",
-           [(n, np.clip(rate, lo, 101.0), TEXT)],
-           [(float(n[-1]), float(rate[-1]), f"{rate[-1]:.1f} % after {len(ok)} runs",
-             CHOSEN)] if len(ok) else [],
-           xlim=(0.0, float(max(len(ok), 1))), ylim=(lo, 101.0), point_label=None)
+    line_chart(rec, "/campaign/success", LineChart(
+        "runs flown", "success (%)", [(n, np.clip(rate, lo, 101.0), TEXT)],
+        [(float(n[-1]), float(rate[-1]), f"{rate[-1]:.1f} % after {len(ok)} runs",
+          CHOSEN)] if len(ok) else [],
+        xlim=(0.0, float(max(len(ok), 1))), ylim=(lo, 101.0), point_label=None))
