@@ -10,6 +10,7 @@ settled instead of leaving a frozen copy at the end of every hop.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 import rerun as rr
@@ -96,42 +97,9 @@ def terrain_mesh(terrain, bounds=None, max_patches=MAX_MESH_PATCHES, *, shade=Tr
     T = np.asarray(T, dtype=np.int64)
     stride = 1
     if len(T) > max_patches and terrain.kind == "heightmap":
-        # vertex (i, j) has index j nx + i (Terrain.heightmap): recover the grid
-        nx = int(np.argmax(V[:, 1] != V[0, 1]))
-        ny = len(V) // nx
-        stride = math.ceil(math.sqrt(len(T) / max_patches))
-        while 2 * len(range(0, nx, stride)) * len(range(0, ny, stride)) > max_patches:
-            stride += 1
-        ii = np.unique(np.r_[np.arange(0, nx, stride), nx - 1])
-        jj = np.unique(np.r_[np.arange(0, ny, stride), ny - 1])
-        vid = jj[:, None] * nx + ii[None, :]
-        v00, v10 = vid[:-1, :-1].ravel(), vid[:-1, 1:].ravel()
-        v11, v01 = vid[1:, 1:].ravel(), vid[1:, :-1].ravel()
-        T = np.concatenate([np.stack([v00, v10, v11], axis=1), np.stack([v00, v11, v01], axis=1)])
-        c = V[T].mean(axis=1)
-        mu = np.asarray(terrain.restitution_at(c[:, 0], c[:, 1]), dtype=float)
-        mu = np.where(np.isfinite(mu), mu, 0.5 * (lo + hi))
+        T, mu, stride = _decimated(terrain, V, T, max_patches, (lo, hi))
     elif len(T) > max_patches:
-        mu_p = mu_all[patch]
-        acc = np.bincount(T.ravel(), weights=np.repeat(mu_p, 3), minlength=len(V))
-        cnt = np.bincount(T.ravel(), minlength=len(V))
-        vmu = acc / np.maximum(cnt, 1)
-        colours = restitution_colours(vmu, lo, hi)
-        if shade:
-            P = V[T]
-            fn = np.cross(P[:, 1] - P[:, 0], P[:, 2] - P[:, 0])  # area-weighted face normals
-            vn = np.stack([np.bincount(T.ravel(), weights=np.repeat(fn[:, i], 3),
-                                       minlength=len(V)) for i in range(3)], axis=1)
-            vn /= np.maximum(np.linalg.norm(vn, axis=1, keepdims=True), 1e-300)
-            colours = _shade(colours, vn, vertical_exaggeration)
-        return {
-            "vertex_positions": V.astype(np.float32),
-            "triangle_indices": T.astype(np.uint32),
-            "vertex_colors": colours,
-            "vertex_normals": None,
-            "decimation": 1,
-            "mu_range": (lo, hi),
-        }
+        return _shared_vertex_mesh(V, T, mu_all[patch], (lo, hi), shade, vertical_exaggeration)
     else:
         mu = mu_all[patch]
     P = V[T]  # (M, 3, 3)
@@ -146,6 +114,56 @@ def terrain_mesh(terrain, bounds=None, max_patches=MAX_MESH_PATCHES, *, shade=Tr
         "vertex_colors": np.repeat(colours, 3, axis=0),
         "vertex_normals": np.repeat(n, 3, axis=0).astype(np.float32),
         "decimation": stride,
+        "mu_range": (lo, hi),
+    }
+
+
+def _decimated(terrain, V, T, max_patches, mu_range):
+    """``(triangles, μ of each, stride)`` of a heightmap drawn on every ``stride``-th grid line
+    (the smallest stride that brings it under ``max_patches``, the last row and column always
+    kept), each coarse triangle's μ the restitution under its centroid (the middle of
+    ``mu_range`` off the map)."""
+    lo, hi = mu_range
+    # vertex (i, j) has index j nx + i (Terrain.heightmap): recover the grid
+    nx = int(np.argmax(V[:, 1] != V[0, 1]))
+    ny = len(V) // nx
+    stride = math.ceil(math.sqrt(len(T) / max_patches))
+    while 2 * len(range(0, nx, stride)) * len(range(0, ny, stride)) > max_patches:
+        stride += 1
+    ii = np.unique(np.r_[np.arange(0, nx, stride), nx - 1])
+    jj = np.unique(np.r_[np.arange(0, ny, stride), ny - 1])
+    vid = jj[:, None] * nx + ii[None, :]
+    v00, v10 = vid[:-1, :-1].ravel(), vid[:-1, 1:].ravel()
+    v11, v01 = vid[1:, 1:].ravel(), vid[1:, :-1].ravel()
+    T = np.concatenate([np.stack([v00, v10, v11], axis=1), np.stack([v00, v11, v01], axis=1)])
+    c = V[T].mean(axis=1)
+    mu = np.asarray(terrain.restitution_at(c[:, 0], c[:, 1]), dtype=float)
+    mu = np.where(np.isfinite(mu), mu, 0.5 * (lo + hi))
+    return T, mu, stride
+
+
+def _shared_vertex_mesh(V, T, mu_p, mu_range, shade, vertical_exaggeration):
+    """The :func:`terrain_mesh` of a large terrain other than a heightmap: its triangles on
+    shared vertices, each vertex coloured by the mean μ of the patches ``mu_p`` around it and
+    shaded by their area-weighted normal."""
+    lo, hi = mu_range
+    acc = np.bincount(T.ravel(), weights=np.repeat(mu_p, 3), minlength=len(V))
+    cnt = np.bincount(T.ravel(), minlength=len(V))
+    vmu = acc / np.maximum(cnt, 1)
+    colours = restitution_colours(vmu, lo, hi)
+    if shade:
+        P = V[T]
+        fn = np.cross(P[:, 1] - P[:, 0], P[:, 2] - P[:, 0])  # area-weighted face normals
+        vn = np.stack([np.bincount(T.ravel(), weights=np.repeat(fn[:, i], 3),
+                                   minlength=len(V)) for i in range(3)], axis=1)
+        vn /= np.maximum(np.linalg.norm(vn, axis=1, keepdims=True), 1e-300)
+        colours = _shade(colours, vn, vertical_exaggeration)
+    return {
+        "vertex_positions": V.astype(np.float32),
+        "triangle_indices": T.astype(np.uint32),
+        "vertex_colors": colours,
+        "vertex_normals": None,
+        "decimation": 1,
         "mu_range": (lo, hi),
     }
 
@@ -221,10 +239,43 @@ def _overlaps(P, Q, tol):
         np.asarray(P, float), np.asarray(Q, float)), 0.9)) < tol
 
 
-def log_hop_geometry(rec, run, slug, h, colour, size, under=None):
-    """A hop's arcs and points in the 3-D scene. ``under`` is the flown arc of the same hop
-    of an earlier variant: where this hop flies along it (as variants with the same
-    choices do), its arc is drawn dashed and wider, so both stay visible."""
+@dataclass(frozen=True, eq=False)
+class HopStyle:
+    """How a hop is drawn in the 3-D scene (:func:`log_hop_geometry`).
+
+    Attributes
+    ----------
+    colour : array_like of int
+        The hop's colour (RGB, 0-255); its bounces and its plan are drawn lighter.
+    size : float
+        The scene's size (m): the lines' and points' widths are fractions of it.
+    under : ndarray, shape (n, 3), optional
+        The flown arc (m) of the same hop of an earlier variant: where this hop flies along
+        it (as variants with the same choices do), its arc is drawn dashed and wider, so both
+        stay visible. None: the first variant.
+    """
+
+    colour: object
+    size: float
+    under: np.ndarray | None = None
+
+
+def log_hop_geometry(rec, run, slug, h, style):
+    """A hop's arcs and points in the 3-D scene, under ``/world/<slug>/hop_<k>``.
+
+    Parameters
+    ----------
+    rec : rerun.RecordingStream
+    run : hopmission.planner.results.VariantRun
+        The run the hop belongs to (its label names the hop's intermediate sites).
+    slug : str
+        The run's entity name (:func:`.common.run_slugs`).
+    h : hopmission.planner.results.HopRecord
+        The hop.
+    style : HopStyle
+        Its colour, the scene's size and the earlier variant's arc it may fly along.
+    """
+    colour, size, under = style.colour, style.size, style.under
     k = h.index
     base = f"/world/{slug}/hop_{k}"
     f, b = h.flight, h.bounces

@@ -434,7 +434,7 @@ def _write(result, path, campaign, vertical_exaggeration, interrupt):
             for h, colour in zip(run.hops, cols, strict=True):
                 under = next((g.flight.r for g in result.runs[0].hops if g.index == h.index),
                              None) if j else None
-                scene.log_hop_geometry(rec, run, s, h, colour, size, under)
+                scene.log_hop_geometry(rec, run, s, h, scene.HopStyle(colour, size, under))
                 _log_hop_series(rec, run, s, h, colour, alpha)
                 step()
             if run.hops:
