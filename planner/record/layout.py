@@ -63,6 +63,25 @@ def blueprint(result, campaign=None, *, vertical_exaggeration=1.0):
     :data:`MAX_CANDIDATE_TABS`); for a campaign, the clouds' map first. The time panel opens
     on ``mission_time``.
     """
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            _left_column(result, campaign, vertical_exaggeration),
+            rrb.Vertical(*_time_series(result), name="Time series"),
+            *_right_column(_candidate_tabs(result), campaign),
+            column_shares=[5, 3, 2] if campaign is None else [5, 3, 3],
+        ),
+        rrb.TimePanel(timeline=TIMELINE, state="collapsed"),
+        rrb.TopPanel(state="hidden"),
+        rrb.BlueprintPanel(state="collapsed"),
+        rrb.SelectionPanel(state="collapsed"),
+        collapse_panels=False,
+    )
+
+
+def _candidate_tabs(result):
+    """One tab per group of :func:`.charts.candidate_groups` (the first
+    :data:`MAX_CANDIDATE_TABS`): the drift and effort charts, and the pinpoint search maps of
+    the first two entries that have one."""
     cand_tabs = []
     for base, title, entries in candidate_groups(result)[:MAX_CANDIDATE_TABS]:
         n = len(entries)
@@ -85,7 +104,12 @@ def blueprint(result, campaign=None, *, vertical_exaggeration=1.0):
         cand_tabs.append(rrb.Vertical(*views, name=title))
     if not cand_tabs:  # a run without hops cannot happen, but keep the layout valid
         cand_tabs.append(rrb.Spatial2DView(name="γ_f candidates", origin="/candidates"))
+    return cand_tabs
 
+
+def _time_series(result):
+    """The middle column, three plots high against mission time over the whole mission: γ,
+    the lateral thrust, and a tab group of speed, time to go and (when non-zero somewhere) α."""
     t_end = max([h.settle_time for h in result.hops] or [1.0])
     whole = rrb.TimeRange(
         start=rrb.TimeRangeBoundary.absolute(seconds=0.0),
@@ -104,7 +128,7 @@ def blueprint(result, campaign=None, *, vertical_exaggeration=1.0):
         )
 
     # three plots high; the last is a tab group
-    series = [
+    return [
         ts("γ (°); pale: its γ_f target", "/plots/gamma", _gamma_range(result)),
         ts("lateral thrust (m/s²): u_v; pale: u_h", "/plots/thrust"),
         rrb.Tabs(
@@ -114,48 +138,41 @@ def blueprint(result, campaign=None, *, vertical_exaggeration=1.0):
             name="speed, time to go",
         ),
     ]
+
+
+def _left_column(result, campaign, vertical_exaggeration):
+    """The 3-D scene over the legend and the tabs of the event log, hop table, per-hop
+    figures and JSON summaries."""
     zx = "" if vertical_exaggeration == 1.0 else f", heights ×{vertical_exaggeration:g}"
-    return rrb.Blueprint(
-        rrb.Horizontal(
-            rrb.Vertical(
-                rrb.Spatial3DView(
-                    name=f"{result.mission.name}: terrain shaded, coloured by μ; hops{zx}",
-                    origin="/world",
-                    eye_controls=eye_controls(result, vertical_exaggeration),
-                ),
-                rrb.Horizontal(
-                    rrb.Spatial2DView(
-                        name="Legend",
-                        origin=LEGEND_ENTITY,
-                        visual_bounds=legend_bounds(result),
-                        background=PLOT_BACKGROUND,
-                    ),
-                    rrb.Tabs(
-                        rrb.TextLogView(name="Events", origin="/log", columns=_EVENT_COLUMNS),
-                        rrb.TextDocumentView(name="Hop table", origin="/hop_table"),
-                        rrb.DataframeView(
-                            name="Hop figures",
-                            origin="/hops",
-                            query=rrb.archetypes.DataframeQuery(timeline=HOP_TIMELINE),
-                        ),
-                        rrb.TextDocumentView(name="Summary (JSON)", origin=SUMMARY_ENTITY),
-                        *([] if campaign is None else [
-                            rrb.TextDocumentView(name="Campaign (JSON)", origin=CAMPAIGN_ENTITY)]),
-                        name="Log and summary",
-                    ),
-                    column_shares=[2, 3],
-                ),
-                row_shares=[3, 2],
-            ),
-            rrb.Vertical(*series, name="Time series"),
-            *_right_column(cand_tabs, campaign),
-            column_shares=[5, 3, 2] if campaign is None else [5, 3, 3],
+    return rrb.Vertical(
+        rrb.Spatial3DView(
+            name=f"{result.mission.name}: terrain shaded, coloured by μ; hops{zx}",
+            origin="/world",
+            eye_controls=eye_controls(result, vertical_exaggeration),
         ),
-        rrb.TimePanel(timeline=TIMELINE, state="collapsed"),
-        rrb.TopPanel(state="hidden"),
-        rrb.BlueprintPanel(state="collapsed"),
-        rrb.SelectionPanel(state="collapsed"),
-        collapse_panels=False,
+        rrb.Horizontal(
+            rrb.Spatial2DView(
+                name="Legend",
+                origin=LEGEND_ENTITY,
+                visual_bounds=legend_bounds(result),
+                background=PLOT_BACKGROUND,
+            ),
+            rrb.Tabs(
+                rrb.TextLogView(name="Events", origin="/log", columns=_EVENT_COLUMNS),
+                rrb.TextDocumentView(name="Hop table", origin="/hop_table"),
+                rrb.DataframeView(
+                    name="Hop figures",
+                    origin="/hops",
+                    query=rrb.archetypes.DataframeQuery(timeline=HOP_TIMELINE),
+                ),
+                rrb.TextDocumentView(name="Summary (JSON)", origin=SUMMARY_ENTITY),
+                *([] if campaign is None else [
+                    rrb.TextDocumentView(name="Campaign (JSON)", origin=CAMPAIGN_ENTITY)]),
+                name="Log and summary",
+            ),
+            column_shares=[2, 3],
+        ),
+        row_shares=[3, 2],
     )
 
 
