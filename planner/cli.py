@@ -109,6 +109,17 @@ def _parser():
     p.add_argument("--version", action="version", version=f"hopmission {__version__}")
     sub = p.add_subparsers(dest="command", required=True,
                            metavar="{plan,inspect,validate,montecarlo,examples}")
+    _plan_parser(sub)
+    _inspect_parser(sub)
+    _validate_parser(sub)
+    _montecarlo_parser(sub)
+    _examples_parser(sub)
+    _schema_parser(sub)
+    return p
+
+
+def _plan_parser(sub):
+    """``hopmission plan``'s arguments."""
     pp = _sub(sub, "plan", "plan and fly a mission, write its recording")
     pp.add_argument("mission", help="mission file (YAML)")
     pp.add_argument("-o", "--output", metavar="OUT.rrd",
@@ -136,14 +147,26 @@ def _parser():
     pp.add_argument("--verify", choices=("mujoco",), default=None,
                     help="settle every hop's planned landing again with MuJoCo and print the "
                          "two rest points side by side (needs the mujoco extra)")
+
+
+def _inspect_parser(sub):
+    """``hopmission inspect``'s arguments."""
     pi = _sub(sub, "inspect", "print the hop table stored in a recording")
     pi.add_argument("recording", help="recording written by `hopmission plan` (.rrd)")
     pi.add_argument("--json", action="store_true", help="print the JSON summary only")
     pi.add_argument("--campaign", action="store_true",
                     help="a montecarlo recording: the campaign's statistics instead of the "
                     "nominal hop table")
+
+
+def _validate_parser(sub):
+    """``hopmission validate``'s arguments."""
     pv = _sub(sub, "validate", "check a mission file without flying it")
     pv.add_argument("mission", help="mission file (YAML)")
+
+
+def _montecarlo_parser(sub):
+    """``hopmission montecarlo``'s arguments."""
     pm = _sub(sub, "montecarlo", "dispersion campaign: fly the plan N times with random "
               "errors (the mission's dispersions:)")
     pm.add_argument("mission", help="mission file (YAML)")
@@ -169,6 +192,10 @@ def _parser():
                     "one table and one recording (<stem>-<label>-montecarlo.rrd) each; with "
                     "--json, {\"variants\": [summary, ...]}")
     pm.add_argument("-q", "--quiet", action="store_true", help="no progress bar on stderr")
+
+
+def _examples_parser(sub):
+    """``hopmission examples``'s arguments."""
     pe = _sub(sub, "examples", "list the example missions that come with hopmission, or copy "
               "them (with their terrain data) to a folder",
               description="List the example missions that come with hopmission (name and "
@@ -179,6 +206,10 @@ def _parser():
                     help="write every example mission and its data below DIR")
     pe.add_argument("--force", action="store_true",
                     help="with --copy: overwrite files that exist already")
+
+
+def _schema_parser(sub):
+    """``hopmission schema``'s arguments."""
     s = _sub(sub, "schema", "print the mission file's JSON Schema (draft 2020-12)",
              description="Print the JSON Schema (draft 2020-12) of a mission file on stdout: "
              "every key, its type, range, default and meaning, from the key declarations "
@@ -188,7 +219,6 @@ def _parser():
     s.add_argument("--summary", choices=("plan", "campaign"),
                    help="print instead the JSON Schema of the JSON summary of `plan --json` "
                         "(and `inspect --json`) or of `montecarlo --json`")
-    return p
 
 
 def format_table(summary):
