@@ -65,6 +65,24 @@ def read_summary(path, entity=SUMMARY_ENTITY) -> dict:
     """
     p = Path(path)
     name = str(p)
+    _check_header(p, name)
+    store = _hopmission_store(p, name)
+    text = _summary_text(store, name, entity)
+    try:
+        summary = json.loads(text)
+    except ValueError:
+        raise RecordingError(f"{name}: the {entity} document is not valid JSON") from None
+    if not isinstance(summary, dict) or not isinstance(summary.get("hops"), list):
+        raise RecordingError(f"{name}: the {entity} document has no hop list")
+    problem = mismatch(summary, summary_schema(campaign=entity != SUMMARY_ENTITY))
+    if problem is not None:
+        raise RecordingError(f"{name}: the {entity} document is malformed: {problem}")
+    return summary
+
+
+def _check_header(p, name):
+    """Refuse (:class:`RecordingError`, naming the file ``name``) a path ``p`` that is not a
+    readable regular file starting with the RRD magic bytes."""
     try:  # non-blocking, so that a FIFO or device is refused instead of waited on
         with open(os.open(p, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0)), "rb") as fh:
             mode = os.fstat(fh.fileno()).st_mode
@@ -82,6 +100,10 @@ def read_summary(path, entity=SUMMARY_ENTITY) -> dict:
     if head != _MAGIC:
         raise RecordingError(f"{name}: not an RRD recording (no Rerun file header)")
 
+
+def _hopmission_store(p, name):
+    """The chunk store of the first hopmission recording in the RRD file ``p``; a damaged or
+    unfinished file, or one hopmission did not write, is refused (:class:`RecordingError`)."""
     from rerun.chunk import RrdReader
 
     try:
@@ -97,12 +119,17 @@ def read_summary(path, entity=SUMMARY_ENTITY) -> dict:
         found = f"application id {', '.join(apps)}" if apps else "no recording in it"
         raise RecordingError(f"{name}: not a hopmission recording ({found})")
     try:
-        store = reader.store(store=ours[0])
+        return reader.store(store=ours[0])
     except Exception:  # noqa: BLE001 - RuntimeError "Legacy RRD without footer", ...
         raise RecordingError(
             f"{name}: truncated or incomplete recording (no RRD footer); write it again with "
             "`hopmission plan`"
         ) from None
+
+
+def _summary_text(store, name, entity):
+    """The last text document logged at ``entity``; none there is refused
+    (:class:`NotACampaign` when a campaign's was asked of a plan recording)."""
     try:
         texts = _texts(store, entity)
     except Exception as exc:  # noqa: BLE001
@@ -115,16 +142,7 @@ def read_summary(path, entity=SUMMARY_ENTITY) -> dict:
         raise RecordingError(
             f"{name}: not a hopmission {what} recording (no {entity} summary in it)"
         )
-    try:
-        summary = json.loads(texts[-1])
-    except ValueError:
-        raise RecordingError(f"{name}: the {entity} document is not valid JSON") from None
-    if not isinstance(summary, dict) or not isinstance(summary.get("hops"), list):
-        raise RecordingError(f"{name}: the {entity} document has no hop list")
-    problem = mismatch(summary, summary_schema(campaign=entity != SUMMARY_ENTITY))
-    if problem is not None:
-        raise RecordingError(f"{name}: the {entity} document is malformed: {problem}")
-    return summary
+    return texts[-1]
 
 
 def _texts(store, entity):
