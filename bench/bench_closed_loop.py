@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 import hopmission.planner.campaign as pc
+from hopmission.guidance import Hop, LawSettings, Thruster
 from hopmission.planner.mission import load_mission
 from hopmission.planner.results import predicted_first_try
 
@@ -180,10 +181,10 @@ def policy_lines(starts=20, draws=64):
                                      start_samples=np.tile(b, (REPORT_SAMPLES, 1)),
                                      hop_index=k)
             t_full += time.perf_counter() - t0
-            law = prepare_hop(b, ch.aim, m.robot.launch_angle, ch.gamma_f, kit.g,
-                              speed=ch.launch_speed, time_to_go=m.guidance.time_to_go,
-                              order=m.guidance.order,
-                              max_lateral_accel=m.robot.max_lateral_accel, plan=ch.plan)
+            law = prepare_hop(Hop(b, ch.aim, m.robot.launch_angle, ch.gamma_f), kit.g,
+                              speed=ch.launch_speed,
+                              settings=LawSettings(m.guidance.time_to_go, m.guidance.order),
+                              thruster=Thruster(m.robot.max_lateral_accel), plan=ch.plan)
             g2 = pc._fly_group(kit, law, rows, pos, None, None, Z, disp.terrain_height * ZT,
                                np.zeros(draws), np.zeros(draws),
                                aim=np.tile(ch.aim, (draws, 1)), target=h.target,

@@ -28,8 +28,18 @@ import time
 import numpy as np
 
 from bench.collocation import GRID, MODES, START, G, effort_table, ramp
-from hopmission.guidance import ballistic_launch_speed, fly, fly_hop, launch_velocity, prepare_hop
-from hopmission.guidance.batch import fly_batch
+from hopmission.guidance import (
+    Hop,
+    LawSettings,
+    Solver,
+    Surface,
+    ballistic_launch_speed,
+    fly,
+    fly_hop,
+    launch_velocity,
+    prepare_hop,
+)
+from hopmission.guidance.batch import Runs, fly_batch
 
 __all__ = ["G", "GRID", "MODES", "START", "ramp", "timing_table", "sections", "main"]
 
@@ -47,34 +57,35 @@ def timing_table():
     out = ["", "### Time per hop (acceptance grid, 24 hops; median of 5 runs each)", "",
            "| what | median ms per hop | vs baseline |", "|---|---:|---:|"]
 
-    def run(mode, **kw):
+    def run(mode):
         for gi, gf, dz in GRID:
-            fly_hop(START, np.array([50.0, 50.0, dz]), math.radians(gi), math.radians(gf), G,
-                    ground=ramp(dz), time_to_go=mode, **kw)
+            fly_hop(Hop(START, np.array([50.0, 50.0, dz]), math.radians(gi), math.radians(gf)),
+                    Surface(G, ramp(dz)), settings=LawSettings(time_to_go=mode))
 
     def prepared():
         laws = []
         for gi, gf, dz in GRID:
             aim = np.array([50.0, 50.0, dz])
             V = ballistic_launch_speed(START, aim, math.radians(gi), G)
-            laws.append((prepare_hop(START, aim, math.radians(gi), math.radians(gf), G, speed=V),
+            laws.append((prepare_hop(Hop(START, aim, math.radians(gi), math.radians(gf)), G,
+                                     speed=V),
                          launch_velocity(START, aim, math.radians(gi), V), ramp(dz)))
         return laws
 
     laws = prepared()
 
-    def flights(**kw):
+    def flights(solver=None):
         for law, v0, gr in laws:
-            fly(law, START, v0, G, gr, **kw)
+            fly(law, START, v0, Surface(G, gr), solver=solver)
 
     def batch_of_one():  # the same flights, each a batch of one run
         for law, v0, gr in laws:
             def height(x, y, gr=gr):
                 return np.array([gr(a, b) for a, b in zip(x.tolist(), y.tolist(), strict=True)])
-            fly_batch(law, START[None], v0[None], G, height, ground=gr)
+            fly_batch(law, Runs(START[None], v0[None]), Surface(G, gr, height))
 
     n = len(GRID)
-    base = median_time(lambda: flights(method="DOP853", rtol=1e-10, atol=1e-10)) / n
+    base = median_time(lambda: flights(Solver(method="DOP853", rtol=1e-10, atol=1e-10))) / n
     fl = median_time(lambda: flights()) / n
     one = median_time(batch_of_one) / n
     plan = median_time(prepared) / n

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 import hopmission.planner.campaign as pc
-from hopmission.guidance import fly
+from hopmission.guidance import Surface, Thruster, fly
 from hopmission.planner.bounce import settle
 from hopmission.planner.mission import Dispersions, load_mission
 from hopmission.planner.run import run_mission
@@ -75,8 +75,9 @@ def _scalar_runs(kit, seeds, table):
             V = max(h.speed + d.launch_speed * z[2], 0.01 * h.speed)
             v0 = V * np.array([math.cos(gam) * math.cos(psi), math.cos(gam) * math.sin(psi),
                                math.sin(gam)])
-            f = fly(law, pos, v0, kit.g, ground, max_lateral_accel=kit.robot.max_lateral_accel,
-                    thrust_scale=max(1.0 + d.thrust_scale * z[4], 0.05))
+            f = fly(law, pos, v0, Surface(kit.g, ground),
+                    thruster=Thruster(kit.robot.max_lateral_accel,
+                                      scale=max(1.0 + d.thrust_scale * z[4], 0.05)))
             if not f.landed:
                 break
             try:

@@ -34,8 +34,15 @@ import numpy as np
 from scipy.stats import chi2
 
 import hopmission.planner.campaign as pc
-from hopmission.guidance import ballistic_launch_speed, fly, launch_velocity, prepare_hop
-from hopmission.guidance.batch import fly_batch
+from hopmission.guidance import (
+    Hop,
+    Surface,
+    ballistic_launch_speed,
+    fly,
+    launch_velocity,
+    prepare_hop,
+)
+from hopmission.guidance.batch import Runs, fly_batch
 from hopmission.guidance.navigation import (
     N_STATE,
     fly_navigated,
@@ -63,7 +70,7 @@ def first_hop():
     start, target = m.waypoints[0].position, m.waypoints[1].position
     gi = m.robot.launch_angle
     speed = ballistic_launch_speed(start, target, gi, m.gravity)
-    law = prepare_hop(start, target, gi, m.planner.impact_angle, m.gravity, speed=speed)
+    law = prepare_hop(Hop(start, target, gi, m.planner.impact_angle), m.gravity, speed=speed)
     return m, law, start, target, launch_velocity(start, target, gi, speed)
 
 
@@ -182,9 +189,9 @@ def timing_table(repeat=5, batch=512):
     R, V = np.tile(start, (batch, 1)), np.tile(v0, (batch, 1))
     rows = [
         ("un-navigated `fly`, alone (`plan`'s hop)", 1,
-         lambda: fly(law, start, v0, g, ground)),
+         lambda: fly(law, start, v0, Surface(g, ground))),
         (f"un-navigated `fly_batch`, batch of {batch} (a campaign's hop)", batch,
-         lambda: fly_batch(law, R, V, g, height)),
+         lambda: fly_batch(law, Runs(R, V), Surface(g, height=height))),
         ("navigated alone, with its reference (`plan`'s hop, IMU + beacon)", 1,
          lambda: fly_navigated(law, start, v0, g, ground, nav, np.random.default_rng(1),
                                reference=True)),

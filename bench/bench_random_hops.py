@@ -25,7 +25,15 @@ import time
 import numpy as np
 
 from bench.collocation import ACCURATE, collocation_reference, effort_table
-from hopmission.guidance import InfeasibleHop, ballistic_launch_speed, fly_hop, plan_hop
+from hopmission.guidance import (
+    Hop,
+    InfeasibleHop,
+    Launch,
+    Surface,
+    ballistic_launch_speed,
+    fly_hop,
+    plan_hop,
+)
 
 __all__ = ["draw", "random_table", "main"]
 
@@ -86,16 +94,16 @@ def random_table(n=60, seed=7):
     for start, aim, gi, gf, g, V in draw(n, seed):
         label = (f"γ_i {math.degrees(gi):.1f}° γ_f {math.degrees(gf):.1f}° d {aim[0]:.1f} m "
                  f"Δz {aim[2]:+.2f} m g {g:.2f} V₀ {V:.2f} m/s")
-        kw = dict(ground=_plane(aim), launch_speed=V)
+        hop, surface, launch = Hop(start, aim, gi, gf), Surface(g, _plane(aim)), Launch(V)
         try:
-            f = fly_hop(start, aim, gi, gf, g, **kw)
+            f = fly_hop(hop, surface, launch=launch)
             tp = time.perf_counter()
             plan = plan_hop(start, aim, gi, V, gf, g)
             times.append(time.perf_counter() - tp)
         except InfeasibleHop as e:
             skipped.append(f"{label}: refused ({e})")
             continue
-        fine = fly_hop(start, aim, gi, gf, g, **ACCURATE, **kw)
+        fine = fly_hop(hop, surface, launch=launch, solver=ACCURATE)
         ref, free = _reference(start, aim, gi, V, gf, g, plan)
         misses.append(f.miss)
         errs.append(abs(math.degrees(f.impact_angle_error)))

@@ -64,12 +64,15 @@ from scipy.integrate import solve_ivp
 from bench.bench_terrain import landing_states, time_chains, timed
 from hopmission.guidance import (
     InfeasibleHop,
+    LawSettings,
+    Surface,
     ballistic_launch_speed,
     fly,
     fly_hop,
     launch_velocity,
     prepare_hop,
 )
+from hopmission.guidance.launch import Hop as GuidanceHop
 from hopmission.planner.bounce import BounceSettings, settle
 from hopmission.planner.mission import load_mission, parse_mission
 from hopmission.planner.record import write_recording
@@ -217,7 +220,8 @@ def _ours_chain(h, f):
 
 def run_ours(h, mode="planned"):
     t0 = time.perf_counter()
-    f = fly_hop(h.start, h.aim, h.gi, h.gf, h.g, ground=h.ground, time_to_go=mode)
+    f = fly_hop(GuidanceHop(h.start, h.aim, h.gi, h.gf), Surface(h.g, h.ground),
+                settings=LawSettings(time_to_go=mode))
     t1 = time.perf_counter()
     b = _ours_chain(h, f)
     t2 = time.perf_counter()
@@ -227,13 +231,13 @@ def run_ours(h, mode="planned"):
 def prepared(h):
     """The pre-launch part of a planned hop (not timed in the ``prepared`` row)."""
     speed = ballistic_launch_speed(h.start, h.aim, h.gi, h.g)
-    law = prepare_hop(h.start, h.aim, h.gi, h.gf, h.g, speed=speed)
+    law = prepare_hop(GuidanceHop(h.start, h.aim, h.gi, h.gf), h.g, speed=speed)
     return law, launch_velocity(h.start, h.aim, h.gi, speed)
 
 
 def run_prepared(h, law, v0):
     t0 = time.perf_counter()
-    f = fly(law, h.start, v0, h.g, h.ground)
+    f = fly(law, h.start, v0, Surface(h.g, h.ground))
     t1 = time.perf_counter()
     b = _ours_chain(h, f)
     t2 = time.perf_counter()

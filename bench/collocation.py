@@ -57,7 +57,15 @@ from scipy.optimize import minimize
 from scipy.sparse import bmat, csr_matrix
 from scipy.sparse.linalg import splu
 
-from hopmission.guidance import ballistic_launch_speed, fly_hop, hop_geometry
+from hopmission.guidance import (
+    Hop,
+    LawSettings,
+    Solver,
+    Surface,
+    ballistic_launch_speed,
+    fly_hop,
+    hop_geometry,
+)
 from hopmission.guidance.reference import min_effort_reference
 
 __all__ = [
@@ -82,7 +90,7 @@ HARD_HOPS = ((70, -30, 0.0), (30, -90, 3.0), (50, -70, 0.0))
 REFINEMENT_MESHES = (10, 20, 40, 80, 160, 320)
 J_MIN = 1e-3
 """Hops with a smaller optimum (m²/s³) are left out of the effort ratios."""
-ACCURATE = {"method": "DOP853", "rtol": 1e-11, "atol": 1e-12}
+ACCURATE = Solver(method="DOP853", rtol=1e-11, atol=1e-12)
 """Flight integrator settings for re-checking a flown effort below the optimum."""
 
 
@@ -769,16 +777,16 @@ def effort_table(refs=None):
         agree.append(rel)
         row = [f"{gi}", f"{gf}", f"{dz:g}", f"{J:.4f}", f"{rel:+.1e}"]
         for mode in MODES:
-            f = fly_hop(START, aim, gam_i, gam_f, G, ground=ramp(dz), time_to_go=mode)
+            f = fly_hop(Hop(START, aim, gam_i, gam_f), Surface(G, ramp(dz)),
+                        settings=LawSettings(time_to_go=mode))
             miss, err = f.miss, abs(math.degrees(f.impact_angle_error))
             worst[mode] = (max(worst[mode][0], miss), max(worst[mode][1], err))
             if J >= J_MIN:
                 ratios[mode].append(f.control_effort / J)
                 row.append(f"{f.control_effort / J:.3f}")
                 if f.control_effort < J:
-                    fine = fly_hop(
-                        START, aim, gam_i, gam_f, G, ground=ramp(dz), time_to_go=mode, **ACCURATE
-                    )
+                    fine = fly_hop(Hop(START, aim, gam_i, gam_f), Surface(G, ramp(dz)),
+                                   settings=LawSettings(time_to_go=mode), solver=ACCURATE)
                     below.append(
                         ((gi, gf, dz), mode, f.control_effort / J, fine.control_effort / J)
                     )

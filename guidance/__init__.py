@@ -9,6 +9,9 @@ fly_hop
 prepare_hop, fly
     The same in two steps: the pre-launch plan (an in-flight law) and the closed-loop flight
     from any state.
+Hop, Launch, LawSettings, Thruster, Surface, Solver
+    What they take: the hop, how it is launched, the law's settings, the thruster, gravity and
+    the ground, the integrator's settings.
 plan_hop
     The minimum-effort hop (:class:`HopPlan`) the default law follows.
 PlannedLaw, GenexLaw
@@ -27,17 +30,18 @@ from .lazy import lazy_names
 
 _SUBMODULE = {
     "InfeasibleHop": "errors",
-    **dict.fromkeys(("Flight", "fly", "fly_hop", "launch_speed_for", "prepare_hop"), "flight"),
+    **dict.fromkeys(("Flight", "FlightEnd", "Solver", "Surface", "fly", "fly_hop",
+                     "launch_speed_for", "prepare_hop"), "flight"),
     **dict.fromkeys(("direction", "flight_path_angles", "hop_frame", "lateral_components",
                      "velocity_frame"), "frames"),
     **dict.fromkeys(("Gains", "gains", "genex_command", "predicted_effort",
                      "zero_effort_errors"), "genex"),
-    **dict.fromkeys(("ballistic_launch_speed", "hop_geometry", "launch_velocity",
-                     "seed_launch_speed"), "launch"),
-    **dict.fromkeys(("Command", "GenexLaw", "PlannedLaw"), "laws"),
+    **dict.fromkeys(("Hop", "Launch", "ballistic_launch_speed", "hop_geometry",
+                     "launch_velocity", "seed_launch_speed"), "launch"),
+    **dict.fromkeys(("Command", "GenexLaw", "LawSettings", "PlannedLaw"), "laws"),
     **dict.fromkeys(("NavSettings", "fly_navigated"), "navigation"),
     **dict.fromkeys(("HopPlan", "plan_hop"), "plan"),
-    **dict.fromkeys(("attitude_correction", "thruster_direction"), "thruster"),
+    **dict.fromkeys(("Thruster", "attitude_correction", "thruster_direction"), "thruster"),
     **dict.fromkeys(("min_effort_time_to_go", "range_over_speed"), "time_to_go"),
 }
 
@@ -50,6 +54,9 @@ __getattr__, __dir__ = lazy_names(__name__, {n: f".{m}" for n, m in _SUBMODULE.i
 __all__ = [
     "InfeasibleHop",
     "Flight",
+    "FlightEnd",
+    "Solver",
+    "Surface",
     "fly",
     "fly_hop",
     "prepare_hop",
@@ -64,17 +71,21 @@ __all__ = [
     "genex_command",
     "predicted_effort",
     "zero_effort_errors",
+    "Hop",
+    "Launch",
     "ballistic_launch_speed",
     "hop_geometry",
     "launch_velocity",
     "seed_launch_speed",
     "Command",
     "GenexLaw",
+    "LawSettings",
     "PlannedLaw",
     "NavSettings",
     "fly_navigated",
     "HopPlan",
     "plan_hop",
+    "Thruster",
     "attitude_correction",
     "thruster_direction",
     "min_effort_time_to_go",

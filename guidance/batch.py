@@ -20,16 +20,26 @@ integration tolerance (tests: < 1e-6 m). A law without a batched form is flown r
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from . import integrate
-from .flight import MAX_FLIGHT_STEPS, STALL_SPEED, Flight, fly, hover_time
+from .flight import (
+    MAX_FLIGHT_STEPS,
+    STALL_SPEED,
+    Flight,
+    FlightEnd,
+    Solver,
+    Surface,
+    fly,
+    hover_time,
+)
 from .frames import hop_frame_scalar
+from .thruster import Thruster
 
-__all__ = ["BatchFlight", "fly_batch", "LANDED", "TIMEOUT", "LEFT_TERRAIN", "BELOW_GROUND",
-           "HOVERING"]
+__all__ = ["Runs", "BatchFlight", "fly_batch", "BATCH_SOLVER", "LANDED", "TIMEOUT",
+           "LEFT_TERRAIN", "BELOW_GROUND", "HOVERING"]
 
 LANDED, TIMEOUT, LEFT_TERRAIN, BELOW_GROUND, HOVERING = 0, 1, 2, 3, 4
 STALL_WINDOW = 100
@@ -38,6 +48,12 @@ of its integrator gives up (``TIMEOUT``) as it would at its step budget: a law t
 step down to nanoseconds would otherwise hold the whole batch for the rest of the budget."""
 STALL_PROGRESS = 1e-4
 """See :data:`STALL_WINDOW` (a fraction of ``t_max``, itself at least 60 s)."""
+
+BATCH_SOLVER = Solver(max_steps=MAX_FLIGHT_STEPS)
+"""The default :class:`~hopmission.guidance.flight.Solver` of :func:`fly_batch`: a run gives
+up (``TIMEOUT``) after trying :data:`~hopmission.guidance.flight.MAX_FLIGHT_STEPS` steps, as a
+mission's scalar flight does: a law that drives the step down would otherwise take hours of
+1e-8 s steps."""
 
 _FROM_INTEGRATION = np.empty(5, dtype=np.int64)  # integrate's row status -> a flight's
 _FROM_INTEGRATION[[integrate.EVENT, integrate.END, integrate.UNDEFINED, integrate.STALLED,
@@ -49,6 +65,68 @@ _STATUS_TEXT = {
     BELOW_GROUND: "the hop starts below the ground",
     HOVERING: "the robot hovers at its energy ceiling, held up by the lateral thrust",
 }
+
+
+@dataclass(frozen=True, eq=False)
+class Runs:
+    """``N`` launches of one hop, and what else differs from run to run.
+
+    Attributes
+    ----------
+    r0, v0 : ndarray, shape (N, 3)
+        Launch positions (m) and velocities (m/s).
+    thrust_scale : array_like, shape (N,), or float, optional
+        Delivered / commanded acceleration per run, ``> 0`` (default 1), times the thruster's
+        own ``scale``.
+    ground_offset : callable, optional
+        ``ground_offset(runs, x, y) -> dz`` (m): run ``runs[i]`` meets the ground
+        ``height(x, y) + dz`` instead (e.g. an error of the elevation map), ``runs`` the run
+        indices (``0 … N-1``) and ``x, y`` arrays of one size. Default none.
+    moves : hopmission.guidance.laws.base.Moves, optional
+        Run ``i`` flies the law moved by its move (``law.moved(*moves.one(i))``: turned about
+        the vertical through the aim and shifted), all in one batch. Default: every run the
+        law as it is.
+    """
+
+    r0: np.ndarray
+    v0: np.ndarray
+    thrust_scale: object = None
+    ground_offset: object = None
+    moves: object = None
+
+    def __post_init__(self):
+        r0 = np.atleast_2d(np.asarray(self.r0, dtype=float))
+        v0 = np.atleast_2d(np.asarray(self.v0, dtype=float))
+        N = r0.shape[0]
+        if r0.shape != (N, 3) or v0.shape != (N, 3):
+            raise ValueError(f"r0 and v0 must have shape (N, 3), got {r0.shape} and {v0.shape}")
+        if not (np.all(np.isfinite(r0)) and np.all(np.isfinite(v0))):
+            raise ValueError("launch positions r0 and velocities v0 must be finite")
+        if np.any(np.linalg.norm(v0, axis=1) <= 0.0):
+            raise ValueError("launch velocities v0 must be nonzero")
+        if self.moves is not None and self.moves.n != N:
+            raise ValueError(f"{self.moves.n} moves for {N} runs")
+        object.__setattr__(self, "r0", r0)
+        object.__setattr__(self, "v0", v0)
+
+    @property
+    def n(self):
+        """Number of runs."""
+        return int(self.r0.shape[0])
+
+    def scales(self, thruster):
+        """Each run's delivered / commanded acceleration with ``thruster`` (shape (N,))."""
+        N = self.n
+        scale = np.ones(N) if self.thrust_scale is None else np.broadcast_to(
+            np.asarray(self.thrust_scale, dtype=float), (N,)).copy()
+        scale = scale * float(thruster.scale)
+        if not np.all(np.isfinite(scale) & (scale > 0.0)):
+            raise ValueError("thrust_scale must be finite and > 0")
+        return scale
+
+    def law_of(self, law, i):
+        """Run ``i``'s law, as flown."""
+        return law if self.moves is None else law.moved(*self.moves.one(i))
 
 
 @dataclass(frozen=True, eq=False)
@@ -115,7 +193,7 @@ class _Rhs:
 
     def applied(self, idx, t, Y):
         x, y, z, vx, vy, vz = Y[:, 0], Y[:, 1], Y[:, 2], Y[:, 3], Y[:, 4], Y[:, 5]
-        u_v, u_h, t_go = self.law(idx, t, x, y, z, vx, vy, vz)
+        u_v, u_h, t_go = self.law(idx, t, (x, y, z, vx, vy, vz))
         V = np.sqrt(vx * vx + vy * vy + vz * vz)
         fade = np.where(V < STALL_SPEED, V / STALL_SPEED, 1.0)
         u_v, u_h = u_v * fade, u_h * fade
@@ -143,27 +221,7 @@ class _Rhs:
         return out
 
 
-def fly_batch(
-    law,
-    r0,
-    v0,
-    g,
-    height,
-    *,
-    ground=None,
-    ground_offset=None,
-    thrust_scale=None,
-    t0=0.0,
-    t_max=None,
-    max_lateral_accel=None,
-    thruster_elevation=None,
-    rtol=1e-6,
-    atol=1e-6,
-    max_step=0.2,
-    record=False,
-    max_steps=MAX_FLIGHT_STEPS,
-    moves=None,
-):
+def fly_batch(law, runs, surface, *, thruster=None, solver=None, record=False):
     """Fly ``N`` launches of one hop to ground contact, vectorized over the runs.
 
     Parameters
@@ -172,170 +230,176 @@ def fly_batch(
         The hop's law (the same object for every run), flown in its batched form
         (:meth:`~hopmission.guidance.laws.base.Law.batched`; the law's own warm starts are not
         used). A law without one is flown run by run by :func:`hopmission.guidance.flight.fly`.
-    r0, v0 : array_like, shape (N, 3)
-        Launch positions (m) and velocities (m/s).
-    g : float
-        Gravity (m/s²).
-    height : callable
-        ``height(x, y)`` on arrays (m), ``nan`` outside the terrain
-        (:meth:`hopmission.planner.terrain.Terrain.height`).
-    ground : callable, optional
-        The scalar ``ground(x, y)`` for runs flown by :func:`hopmission.guidance.flight.fly`;
-        default ``height`` on one point.
-    ground_offset : callable, optional
-        ``ground_offset(runs, x, y) -> dz`` (m): run ``runs[i]`` meets the ground
-        ``height(x, y) + dz`` instead (e.g. an error of the elevation map), ``runs`` the run
-        indices (``0 … N-1``) and ``x, y`` arrays of one size. Default none.
-    thrust_scale : array_like, shape (N,), optional
-        Delivered / commanded acceleration per run, ``> 0`` (default 1).
-    t0, t_max, max_lateral_accel, thruster_elevation, rtol, atol, max_step
-        As :func:`hopmission.guidance.flight.fly`.
+    runs : Runs
+        The launches (``r0``, ``v0``, shape (N, 3)), each run's thrust scale, ground offset
+        and move of the law.
+    surface : hopmission.guidance.flight.Surface
+        Gravity (m/s²) and the ground: ``height(x, y)`` on arrays (m, ``nan`` outside the
+        terrain, :meth:`hopmission.planner.terrain.Terrain.height`), needed; the scalar
+        ``ground(x, y)`` for runs flown by :func:`hopmission.guidance.flight.fly` (default
+        ``height`` on one point).
+    thruster : Thruster, optional
+        As :func:`hopmission.guidance.flight.fly`; its ``scale`` multiplies each run's
+        ``thrust_scale``.
+    solver : hopmission.guidance.flight.Solver, optional
+        As :func:`hopmission.guidance.flight.fly` (method ``"dp45"`` only). Default
+        :data:`BATCH_SOLVER`: a run gives up (``TIMEOUT``, not landed) after trying
+        :data:`~hopmission.guidance.flight.MAX_FLIGHT_STEPS` integration steps.
     record : bool, optional
         Also return every run's :class:`~hopmission.guidance.flight.Flight` (histories).
-    max_steps : int, optional
-        A run gives up (``TIMEOUT``, not landed) after trying this many integration steps, as
-        a mission's scalar flight does (default
-        :data:`~hopmission.guidance.flight.MAX_FLIGHT_STEPS`): a law that drives the step
-        down would otherwise take hours of 1e-8 s steps.
-    moves : hopmission.guidance.laws.base.Moves, optional
-        Run ``i`` flies the law moved by its move (``law.moved(*moves.one(i))``: turned about
-        the vertical through the aim and shifted), all in one batch. Default: every run the
-        law as it is.
 
     Returns
     -------
     BatchFlight
     """
-    r0 = np.atleast_2d(np.asarray(r0, dtype=float))
-    v0 = np.atleast_2d(np.asarray(v0, dtype=float))
-    N = r0.shape[0]
-    if r0.shape != (N, 3) or v0.shape != (N, 3):
-        raise ValueError(f"r0 and v0 must have shape (N, 3), got {r0.shape} and {v0.shape}")
-    if not (np.all(np.isfinite(r0)) and np.all(np.isfinite(v0))):
-        raise ValueError("launch positions r0 and velocities v0 must be finite")
-    if np.any(np.linalg.norm(v0, axis=1) <= 0.0):
-        raise ValueError("launch velocities v0 must be nonzero")
-    scale = np.ones(N) if thrust_scale is None else np.broadcast_to(
-        np.asarray(thrust_scale, dtype=float), (N,)).copy()
-    if not np.all(np.isfinite(scale) & (scale > 0.0)):
-        raise ValueError("thrust_scale must be finite and > 0")
-    if ground is None:
-        def ground(x, y):
-            return float(height(np.array([x]), np.array([y]))[0])
-
-    def ground_of(i):  # the scalar ground of run i
-        if ground_offset is None:
-            return ground
-
-        def lifted(x, y):
-            dz = ground_offset(np.array([i]), np.array([x]), np.array([y]))
-            return ground(x, y) + float(dz[0])
-        return lifted
-    a_max = None if max_lateral_accel is None else float(max_lateral_accel)
-    plan = getattr(law, "plan", None)
-    if t_max is None:
-        t_max = max(60.0, 20.0 * plan.t_f) if plan is not None else 60.0
-    t_end = float(t0) + float(t_max)
-
-    status = np.full(N, TIMEOUT, dtype=np.int64)
-    scalar = np.zeros(N, dtype=bool)
-    out_t = np.full(N, float(t0))
-    out_y = np.zeros((N, 8))
-    out_y[:, :3], out_y[:, 3:6] = r0, v0
-    umax = np.zeros(N)
-    nfev = np.zeros(N, dtype=np.int64)
+    thruster = Thruster() if thruster is None else thruster
+    solver = BATCH_SOLVER if solver is None else solver
+    if solver.method != "dp45":
+        raise ValueError(f"fly_batch integrates with 'dp45' only, got method {solver.method!r}")
+    if surface.height is None:
+        raise ValueError("fly_batch needs the ground on arrays: Surface.height")
+    N = runs.n
+    scale = runs.scales(thruster)
+    t_max = solver.duration(law)
+    out = _Outcome(N, float(solver.t0), runs)
     hist = [] if record else None
-
-    if moves is not None and moves.n != N:
-        raise ValueError(f"{moves.n} moves for {N} runs")
-    batched = getattr(law, "batched", None)
-    try:
-        blaw = None if batched is None else (batched(N) if moves is None
-                                              else batched(N, moves))
-    except NotImplementedError:
-        blaw = None
+    blaw = _batched_law(law, N, runs.moves)
+    fun = None
     if blaw is not None:
-        heading = float(law.heading) if moves is None else float(law.heading) + moves.rotation
-        fun = _Rhs(blaw, g, heading, a_max, scale)
-
-        def event(runs, Y):
-            z = height(Y[:, 0], Y[:, 1])
-            if ground_offset is not None:
-                z = z + ground_offset(runs, Y[:, 0], Y[:, 1])
-            return Y[:, 2] - z
-
-        def keep(idx, t, Y):  # every recorded state: the history, and the largest |u|
-            hist.append((idx, t, Y))
-            uv, uh, _ = fun.commands(idx, t, Y)
-            umax[idx] = np.maximum(umax[idx], np.hypot(uv, uh))
-
-        slow_since = np.full(N, np.nan)  # when each run last fell below STALL_SPEED
-        t_hover = hover_time(g)
-
-        def hovering(idx, t, Y):  # the scalar flight's hover check, per run
-            V2 = np.einsum("ij,ij->i", Y[:, 3:6], Y[:, 3:6])
-            slow = V2 < STALL_SPEED * STALL_SPEED
-            since = np.where(slow, np.where(np.isnan(slow_since[idx]), t, slow_since[idx]),
-                             np.nan)
-            slow_since[idx] = since
-            return slow & (t - since > t_hover)
-
-        below = ~(event(np.arange(N), out_y) >= -1e-9)
-        status[below] = BELOW_GROUND
-        live = np.flatnonzero(~below)
-        if live.size:
-            res = integrate.dopri45_batch(fun, live, float(t0), out_y[live], t_end, rtol=rtol,
-                                          atol=atol, event=event, max_step=max_step,
-                                          record=keep if record else None, quadrature=(6,),
-                                          event_rows=True, stop=hovering,
-                                          max_steps=max_steps,
-                                          stall=(STALL_WINDOW, STALL_PROGRESS * t_max))
-            out_t[live], out_y[live], nfev[live] = res.t, res.y, res.nfev
-            status[live] = _FROM_INTEGRATION[res.status]
+        heading = float(law.heading) if runs.moves is None else (
+            float(law.heading) + runs.moves.rotation)
+        a_max = None if thruster.max_lateral_accel is None else float(thruster.max_lateral_accel)
+        fun = _Rhs(blaw, surface.g, heading, a_max, scale)
+        _integrate_rows(fun, runs, surface, replace(solver, t_max=t_max), out, hist)
     else:
-        scalar[:] = True
-
+        out.scalar[:] = True
     flights = [None] * N if record else None
-    def law_of(i):  # run i's law, as flown
-        return law if moves is None else law.moved(*moves.one(i))
-
-    for i in np.flatnonzero(scalar).tolist():
-        f = fly(law_of(i), r0[i], v0[i], g, ground_of(i), t0=t0, t_max=t_max,
-                max_lateral_accel=a_max,
-                thruster_elevation=thruster_elevation, rtol=rtol, atol=atol, max_step=max_step,
-                thrust_scale=float(scale[i]), max_steps=max_steps)
-        out_t[i] = f.landing_time
-        out_y[i, :3], out_y[i, 3:6] = f.landing_position, f.landing_velocity
-        out_y[i, 6], out_y[i, 7] = f.control_effort, f.delta_v
-        status[i] = LANDED if f.landed else (
-            LEFT_TERRAIN if not np.isfinite(ground_of(i)(*f.r[-1, :2])) else TIMEOUT)
-        umax[i] = f.max_lateral_accel
-        nfev[i] = f.nfev
+    one = replace(solver, t_max=t_max)
+    for i in np.flatnonzero(out.scalar).tolist():
+        ground = _ground_of(runs, surface, i)
+        f = fly(runs.law_of(law, i), runs.r0[i], runs.v0[i], Surface(surface.g, ground),
+                thruster=replace(thruster, scale=float(scale[i])), solver=one)
+        out.take(i, f, ground)
         if record:
             flights[i] = f
     if record:
         for i in range(N):
             if flights[i] is None:
                 steps = hist if any(np.any(idx == i) for idx, _, _ in hist) else [
-                    (np.array([i]), np.array([float(t0)]), out_y[i:i + 1].copy())]  # unflown
-                flights[i] = _flight_of(i, steps, fun, law_of(i), status[i], nfev[i],
-                                        thruster_elevation)
-                umax[i] = flights[i].max_lateral_accel  # the same samples, one number
-    return BatchFlight(
-        landing_time=out_t,
-        landing_position=out_y[:, :3].copy(),
-        landing_velocity=out_y[:, 3:6].copy(),
-        control_effort=np.maximum(out_y[:, 6], 0.0),
-        delta_v=out_y[:, 7].copy(),
-        max_lateral_accel=umax,
-        status=status,
-        scalar=scalar,
-        nfev=nfev,
-        flights=None if flights is None else tuple(flights),
-    )
+                    (np.array([i]), np.array([float(solver.t0)]), out.y[i:i + 1].copy())]  # unflown
+                flights[i] = _flight_of(i, steps, fun, runs.law_of(law, i), out.status[i],
+                                        out.nfev[i], thruster)
+                out.umax[i] = flights[i].max_lateral_accel  # the same samples, one number
+    return out.result(flights)
 
 
-def _flight_of(i, hist, fun, law, status, nfev, thruster_elevation):
+class _Outcome:
+    """Where each run of :func:`fly_batch` ended, filled in as the runs are flown."""
+
+    def __init__(self, N, t0, runs):
+        self.status = np.full(N, TIMEOUT, dtype=np.int64)
+        self.scalar = np.zeros(N, dtype=bool)
+        self.t = np.full(N, t0)
+        self.y = np.zeros((N, 8))
+        self.y[:, :3], self.y[:, 3:6] = runs.r0, runs.v0
+        self.umax = np.zeros(N)
+        self.nfev = np.zeros(N, dtype=np.int64)
+
+    def take(self, i, f, ground):
+        """Run ``i`` from its scalar :class:`Flight` ``f`` over ``ground``."""
+        self.t[i] = f.landing_time
+        self.y[i, :3], self.y[i, 3:6] = f.landing_position, f.landing_velocity
+        self.y[i, 6], self.y[i, 7] = f.control_effort, f.delta_v
+        self.status[i] = LANDED if f.landed else (
+            LEFT_TERRAIN if not np.isfinite(ground(*f.r[-1, :2])) else TIMEOUT)
+        self.umax[i] = f.max_lateral_accel
+        self.nfev[i] = f.nfev
+
+    def result(self, flights):
+        return BatchFlight(
+            landing_time=self.t,
+            landing_position=self.y[:, :3].copy(),
+            landing_velocity=self.y[:, 3:6].copy(),
+            control_effort=np.maximum(self.y[:, 6], 0.0),
+            delta_v=self.y[:, 7].copy(),
+            max_lateral_accel=self.umax,
+            status=self.status,
+            scalar=self.scalar,
+            nfev=self.nfev,
+            flights=None if flights is None else tuple(flights),
+        )
+
+
+def _batched_law(law, N, moves):
+    """The law's batched form over ``N`` runs (moved by ``moves``), or None without one."""
+    batched = getattr(law, "batched", None)
+    try:
+        return None if batched is None else (batched(N) if moves is None
+                                             else batched(N, moves))
+    except NotImplementedError:
+        return None
+
+
+def _ground_of(runs, surface, i):
+    """The scalar ground run ``i`` meets (offset by its ``ground_offset``)."""
+    ground = surface.point_ground()
+    if runs.ground_offset is None:
+        return ground
+    ground_offset = runs.ground_offset
+
+    def lifted(x, y):
+        dz = ground_offset(np.array([i]), np.array([x]), np.array([y]))
+        return ground(x, y) + float(dz[0])
+    return lifted
+
+
+def _integrate_rows(fun, runs, surface, solver, out, hist):
+    """The runs with a batched law integrated together
+    (:func:`~hopmission.guidance.integrate.dopri45_batch`), their ends written to ``out``;
+    with ``hist`` (a list) every recorded state appended to it."""
+    height, ground_offset, N = surface.height, runs.ground_offset, runs.n
+
+    def event(rows, Y):
+        z = height(Y[:, 0], Y[:, 1])
+        if ground_offset is not None:
+            z = z + ground_offset(rows, Y[:, 0], Y[:, 1])
+        return Y[:, 2] - z
+
+    def keep(idx, t, Y):  # every recorded state: the history, and the largest |u|
+        hist.append((idx, t, Y))
+        uv, uh, _ = fun.commands(idx, t, Y)
+        out.umax[idx] = np.maximum(out.umax[idx], np.hypot(uv, uh))
+
+    slow_since = np.full(N, np.nan)  # when each run last fell below STALL_SPEED
+    t_hover = hover_time(surface.g)
+
+    def hovering(idx, t, Y):  # the scalar flight's hover check, per run
+        V2 = np.einsum("ij,ij->i", Y[:, 3:6], Y[:, 3:6])
+        slow = V2 < STALL_SPEED * STALL_SPEED
+        since = np.where(slow, np.where(np.isnan(slow_since[idx]), t, slow_since[idx]),
+                         np.nan)
+        slow_since[idx] = since
+        return slow & (t - since > t_hover)
+
+    below = ~(event(np.arange(N), out.y) >= -1e-9)
+    out.status[below] = BELOW_GROUND
+    live = np.flatnonzero(~below)
+    if not live.size:
+        return
+    t0, t_max = float(solver.t0), solver.t_max
+    t_end = t0 + float(t_max)
+    control = integrate.StepControl(rtol=solver.rtol, atol=solver.atol,
+                                    max_step=solver.max_step, max_steps=solver.max_steps,
+                                    stall=(STALL_WINDOW, STALL_PROGRESS * t_max))
+    hooks = integrate.Hooks(event=event, event_rows=True, stop=hovering,
+                            record=keep if hist is not None else None, quadrature=(6,))
+    res = integrate.dopri45_batch(fun, live, (t0, t_end), out.y[live], control=control,
+                                  hooks=hooks)
+    out.t[live], out.y[live], out.nfev[live] = res.t, res.y, res.nfev
+    out.status[live] = _FROM_INTEGRATION[res.status]
+
+
+def _flight_of(i, hist, fun, law, status, nfev, thruster):
     """The :class:`Flight` of batched run ``i`` from the recorded steps."""
     ts, ys = [], []
     for idx, t, Y in hist:
@@ -356,6 +420,5 @@ def _flight_of(i, hist, fun, law, status, nfev, thruster_elevation):
     cmds = [fun.applied(ii, t[j:j + 1], Y[j:j + 1]) for j in range(t.size)]
     fun.law.restore(ii, saved)
     u_v, u_h, t_go = (np.array([c[k][0] for c in cmds]) for k in range(3))
-    return Flight.from_history(law, t, Y, u_v, u_h, t_go, landed=status == LANDED,
-                               message=_STATUS_TEXT[int(status)], nfev=nfev,
-                               thruster_elevation=thruster_elevation)
+    end = FlightEnd(status == LANDED, _STATUS_TEXT[int(status)], nfev)
+    return Flight.from_history(law, t, Y, np.column_stack([u_v, u_h, t_go]), end, thruster)

@@ -38,13 +38,20 @@ import numpy as np
 
 from .errors import InfeasibleHop
 from .frames import hop_frame_scalar
-from .integrate import dopri45
-from .launch import ballistic_launch_speed, launch_velocity, seed_launch_speed
-from .laws import PLAN_ACCEL_MARGIN, REGISTRY
-from .thruster import attitude_correction, thruster_direction
+from .integrate import Hooks, StepControl, dopri45
+from .launch import Hop, Launch, ballistic_launch_speed, launch_velocity, seed_launch_speed
+from .laws import PLAN_ACCEL_MARGIN, REGISTRY, LawSettings
+from .thruster import Thruster, attitude_correction, thruster_direction
 
 __all__ = [
     "Flight",
+    "FlightEnd",
+    "Surface",
+    "Solver",
+    "Hop",
+    "Launch",
+    "LawSettings",
+    "Thruster",
     "fly",
     "fly_hop",
     "prepare_hop",
@@ -75,6 +82,100 @@ def hover_time(g):
     """How long a flight may stay below :data:`STALL_SPEED` before it counts as hovering (s):
     ``max(1 s, HOVER_STALLS · STALL_SPEED / g)``."""
     return max(1.0, HOVER_STALLS * STALL_SPEED / g)
+
+
+@dataclass(frozen=True, eq=False)
+class Surface:
+    """What a hop flies over: the gravity and the ground it meets.
+
+    Attributes
+    ----------
+    g : float
+        Gravity (m/s²), along -z.
+    ground : callable or None
+        ``ground(x, y) -> float``, terrain height (m) at a horizontal position (``nan``
+        outside the terrain). Default: ``height`` on one point.
+    height : callable or None
+        The same on arrays (``height(x, y)``, m), as
+        :meth:`hopmission.planner.terrain.Terrain.height`: the ground of
+        :func:`hopmission.guidance.batch.fly_batch`, which needs it.
+    """
+
+    g: float
+    ground: object = None
+    height: object = None
+
+    def point_ground(self):
+        """The scalar ``ground(x, y)`` (m): :attr:`ground`, else :attr:`height` on one point."""
+        if self.ground is not None:
+            return self.ground
+        height = self.height
+        if height is None:
+            raise ValueError("Surface: give ground (or height) to fly over")
+
+        def ground(x, y):
+            return float(height(np.array([x]), np.array([y]))[0])
+        return ground
+
+
+@dataclass(frozen=True)
+class Solver:
+    """How a flight is integrated, and for how long.
+
+    Attributes
+    ----------
+    method : str
+        ``"dp45"`` (default): the lean Dormand–Prince 5(4) of
+        :mod:`hopmission.guidance.integrate`; or, for :func:`fly`, any
+        :func:`scipy.integrate.solve_ivp` method name (``"RK45"``, ``"DOP853"``, ``"LSODA"``...).
+    rtol, atol : float
+        Integrator tolerances (default 1e-6).
+    max_step : float
+        Longest integration step (s, default 0.2); the histories are recorded at every step.
+    max_steps : int
+        With the default integrator, give up (not landed) after this many steps (default
+        100 000; :func:`~hopmission.guidance.batch.fly_batch`'s default solver has
+        :data:`MAX_FLIGHT_STEPS`).
+    t0 : float
+        Start time (s).
+    t_max : float or None
+        Give up after this flight time (s). Default: 60 s or 20× the plan's flight time
+        (:func:`flight_bounds` gives a mission's).
+    """
+
+    method: str = "dp45"
+    rtol: float = 1e-6
+    atol: float = 1e-6
+    max_step: float = 0.2
+    max_steps: int = 100000
+    t0: float = 0.0
+    t_max: float | None = None
+
+    def duration(self, law):
+        """:attr:`t_max`, or its default for ``law`` (s)."""
+        if self.t_max is not None:
+            return self.t_max
+        plan = getattr(law, "plan", None)
+        return max(60.0, 20.0 * plan.t_f) if plan is not None else 60.0
+
+
+@dataclass(frozen=True)
+class FlightEnd:
+    """How a flight ended.
+
+    Attributes
+    ----------
+    landed : bool
+        Whether it met the ground (see :attr:`Flight.landed`).
+    message : str
+        Integrator status.
+    nfev : int
+        Right-hand-side evaluations.
+    """
+
+    landed: bool
+    message: str
+    nfev: int
 
 
 @dataclass(frozen=True, eq=False)
@@ -145,8 +246,7 @@ class Flight:
     nfev: int
 
     @classmethod
-    def from_history(cls, law, t, Y, u_v, u_h, t_go, *, landed, message, nfev,
-                     thruster_elevation=None):
+    def from_history(cls, law, t, Y, commands, end, thruster=None):
         """The flight of ``law`` from its recorded states.
 
         Parameters
@@ -158,21 +258,22 @@ class Flight:
         Y : ndarray, shape (N, 8)
             States: position (m), velocity (m/s), effort ``½∫|u|²dt`` and ``∫|u|dt``; the last
             one is the contact (or where the flight ended).
-        u_v, u_h, t_go : ndarray, shape (N,)
-            The applied command and the law's time to go at the states.
-        landed : bool
-        message : str
-        nfev : int
-        thruster_elevation : tuple of float, optional
-            ``(θ_min, θ_max)`` for the attitude correction (rad).
+        commands : ndarray, shape (N, 3)
+            The applied command ``(u_v, u_h)`` (m/s²) and the law's time to go (s) at the
+            states.
+        end : FlightEnd
+            How the flight ended.
+        thruster : Thruster, optional
+            Its ``elevation`` range for the attitude correction (default unlimited).
         """
         r, v = Y[:, 0:3].copy(), Y[:, 3:6].copy()
         vh = np.hypot(v[:, 0], v[:, 1])
         gamma = np.arctan2(v[:, 2], vh)
         psi = np.where(vh > 1e-9 * np.abs(v[:, 2]), np.arctan2(v[:, 1], v[:, 0]),
                        float(law.heading))
+        u_v, u_h, t_go = commands.T
         theta_d = thruster_direction(gamma, u_v)
-        lo, hi = thruster_elevation if thruster_elevation is not None else (None, None)
+        lo, hi = (Thruster() if thruster is None else thruster).elevation_range
         y_end = Y[-1]
         return cls(
             t=t,
@@ -192,9 +293,9 @@ class Flight:
             landing_velocity=y_end[3:6].copy(),
             control_effort=max(float(y_end[6]), 0.0),
             delta_v=float(y_end[7]),
-            landed=bool(landed),
-            message=str(message),
-            nfev=int(nfev),
+            landed=bool(end.landed),
+            message=str(end.message),
+            nfev=int(end.nfev),
         )
 
     @property
@@ -234,24 +335,7 @@ class Flight:
         return np.linalg.norm(self.v, axis=1)
 
 
-def fly(
-    law,
-    r0,
-    v0,
-    g,
-    ground,
-    *,
-    t0=0.0,
-    t_max=None,
-    max_lateral_accel=None,
-    thruster_elevation=None,
-    method="dp45",
-    rtol=1e-6,
-    atol=1e-6,
-    max_step=0.2,
-    thrust_scale=1.0,
-    max_steps=100000,
-):
+def fly(law, r0, v0, surface, *, thruster=None, solver=None):
     """Fly a hop in closed loop from ``(r0, v0)`` until it meets the ground.
 
     Parameters
@@ -261,39 +345,58 @@ def fly(
         the attributes ``aim``, ``gamma_f`` and ``heading``.
     r0, v0 : array_like, shape (3,)
         Initial position (m) and velocity (m/s): any state, not only the planned launch.
-    g : float
-        Gravity (m/s²), along -z.
-    ground : callable
-        ``ground(x, y) -> float``, terrain height (m) at a horizontal position.
-    t0 : float, optional
-        Start time (s).
-    t_max : float, optional
-        Give up after this flight time (s). Default: 60 s or 20× the plan's flight time.
-    max_lateral_accel : float, optional
-        Thruster saturation (m/s²): the command is scaled down to ``|u| <= max_lateral_accel``.
-        Below :data:`STALL_SPEED` the thrust is also faded out, since at rest no direction is
-        normal to the velocity (without this a point mass could hover on lateral thrust).
-    thruster_elevation : tuple of float, optional
-        ``(θ_min, θ_max)`` reachable thruster elevation (rad) for the attitude correction.
-    method : str, optional
-        ``"dp45"`` (default): the lean Dormand–Prince 5(4) of :mod:`hopmission.guidance.integrate`;
-        or any :func:`scipy.integrate.solve_ivp` method name (``"RK45"``, ``"DOP853"``,
-        ``"LSODA"``...).
-    rtol, atol : float, optional
-        Integrator tolerances.
-    max_step : float, optional
-        Longest integration step (s); the histories are recorded at every step.
-    thrust_scale : float, optional
-        The thruster delivers this multiple of the (saturated) command, ``> 0``: an actuator
-        gain error the law does not know of (default 1). The histories and the effort are of
-        the delivered acceleration.
-    max_steps : int, optional
-        With the default integrator, give up (not landed) after this many steps.
+    surface : Surface
+        Gravity (m/s², along -z) and the ground ``ground(x, y) -> float`` (m) the hop meets.
+    thruster : Thruster, optional
+        Saturation ``max_lateral_accel`` (m/s²: the command is scaled down to
+        ``|u| <= max_lateral_accel``), the elevation range of the attitude correction (rad) and
+        the delivered ``scale`` of the command (``> 0``; the histories and the effort are of
+        the delivered acceleration). Default: unlimited, exact. Below :data:`STALL_SPEED` the
+        thrust is also faded out, since at rest no direction is normal to the velocity (without
+        this a point mass could hover on lateral thrust).
+    solver : Solver, optional
+        Integrator, tolerances, step limits, start time and ``t_max`` (default :class:`Solver`).
 
     Returns
     -------
     Flight
     """
+    thruster = Thruster() if thruster is None else thruster
+    solver = Solver() if solver is None else solver
+    r0, v0, thrust_scale = _start(r0, v0, thruster.scale)
+    ground = surface.point_ground()
+    t0, t_max = solver.t0, solver.duration(law)
+    if hasattr(law, "reset"):
+        law.reset()  # the laws' warm starts are caches; start each flight from scratch
+    rhs, last = _flight_rhs(law, surface.g, thruster.max_lateral_accel, thrust_scale)
+
+    def contact(t, y):
+        return y[2] - ground(y[0], y[1])
+
+    contact.terminal = True
+    contact.direction = -1.0
+
+    y0 = np.concatenate([r0, v0, [0.0, 0.0]])
+    if contact(t0, y0) < -1e-9:
+        raise InfeasibleHop(
+            f"the hop starts {-contact(t0, y0):.3g} m below the ground "
+            f"at ({r0[0]:.3f}, {r0[1]:.3f})"
+        )
+    span = (t0, t0 + t_max)
+    if solver.method == "dp45":
+        ts, Y, cmds, end = _integrate_dp45(rhs, last, contact, span, y0, solver,
+                                           _hover_check(surface.g))
+    else:
+        ts, Y, cmds, end = _integrate_solve_ivp(rhs, last, contact, span, y0, solver)
+    landed, message = end.landed, end.message
+    if landed:
+        landed, message = _on_ground(Y, contact, ts[-1], message)
+    return Flight.from_history(law, ts, Y.T, cmds, FlightEnd(landed, message, end.nfev),
+                               thruster)
+
+
+def _start(r0, v0, thrust_scale):
+    """``(r0, v0, thrust_scale)`` of :func:`fly`, checked."""
     r0 = np.asarray(r0, dtype=float)
     thrust_scale = float(thrust_scale)
     if not (math.isfinite(thrust_scale) and thrust_scale > 0.0):
@@ -303,19 +406,22 @@ def fly(
         raise ValueError("initial position r0 and velocity v0 must be finite")
     if float(np.linalg.norm(v0)) <= 0.0:
         raise ValueError("initial velocity v0 must be nonzero")
-    if t_max is None:
-        plan = getattr(law, "plan", None)
-        t_max = max(60.0, 20.0 * plan.t_f) if plan is not None else 60.0
+    return r0, v0, thrust_scale
+
+
+def _flight_rhs(law, g, max_lateral_accel, thrust_scale):
+    """``(rhs, last)``: eq. (1) with the law, the stall fade, the saturation and the thrust
+    scale, as ``rhs(t, s) -> ds/dt`` on the 8 floats of a flight's state; ``last[0]`` is the
+    applied ``(u_v, u_h, t_go)`` of its last call."""
     heading = float(law.heading)
-    if hasattr(law, "reset"):
-        law.reset()  # the laws' warm starts are caches; start each flight from scratch
     lx, ly = -math.sin(heading), math.cos(heading)
     a_max = None if max_lateral_accel is None else float(max_lateral_accel)
 
-    command = getattr(law, "evaluate", None)  # (t, x, y, z, vx, vy, vz) -> (u_v, u_h, t_go)
+    command = getattr(law, "evaluate", None)  # (t, (x, y, z, vx, vy, vz)) -> (u_v, u_h, t_go)
     if command is None:
 
-        def command(t, x, yy, z, vx, vy, vz):
+        def command(t, s):
+            x, yy, z, vx, vy, vz = s
             cmd = law(t, (x, yy, z), (vx, vy, vz))
             return cmd.u_v, cmd.u_h, cmd.t_go
 
@@ -324,7 +430,7 @@ def fly(
 
     def rhs(t, s):
         x, yy, z, vx, vy, vz, _, _ = s
-        u_v, u_h, t_go = command(t, x, yy, z, vx, vy, vz)
+        u_v, u_h, t_go = command(t, (x, yy, z, vx, vy, vz))
         V = sqrt(vx * vx + vy * vy + vz * vz)
         if V < stall:  # no direction normal to a velocity at rest: fade the thrust out
             u_v, u_h = u_v * V / stall, u_h * V / stall
@@ -342,14 +448,14 @@ def fly(
         uu = u_v * u_v + u_h * u_h
         return [vx, vy, vz, ax, ay, az, 0.5 * uu, sqrt(uu)]
 
-    def applied(t, y):
-        rhs(t, y)
-        return last[0]
+    return rhs, last
 
-    def contact(t, y):
-        return y[2] - ground(y[0], y[1])
 
+def _hover_check(g):
+    """``stop(t, y)`` of a flight: why it hovers (below :data:`STALL_SPEED` for longer than
+    :func:`hover_time`), or None."""
     t_hover = hover_time(g)
+    stall = STALL_SPEED
     slow_since = [None]  # when the speed last fell below STALL_SPEED (None: it is above)
 
     def hovering(t, y):
@@ -367,62 +473,55 @@ def fly(
                 f"{t - slow_since[0]:.2f} s at ({y[0]:.2f}, {y[1]:.2f}, {y[2]:.2f}), "
                 f"held up by the lateral thrust (the law cannot bring it to the aim)")
 
-    contact.terminal = True
-    contact.direction = -1.0
+    return hovering
 
-    y0 = np.concatenate([r0, v0, [0.0, 0.0]])
-    if contact(t0, y0) < -1e-9:
-        raise InfeasibleHop(
-            f"the hop starts {-contact(t0, y0):.3g} m below the ground "
-            f"at ({r0[0]:.3f}, {r0[1]:.3f})"
-        )
-    if method == "dp45":
-        res = dopri45(
-            rhs,
-            t0,
-            y0.tolist(),
-            t0 + t_max,
-            rtol=rtol,
-            atol=atol,
-            event=contact,
-            max_step=max_step,
-            aux=lambda: last[0],
-            stop=hovering,
-            quadrature=(6,),  # the effort by Simpson's rule on the accepted steps
-            max_steps=max_steps,
-        )
-        landed, message, nfev = res.event and res.located, res.message, res.nfev
-        ts = np.array(res.t)
-        N = len(res.t)  # np.fromiter on the flattened lists: a third of np.array's time
-        Y = np.fromiter(chain.from_iterable(res.y), float, count=8 * N).reshape(N, 8).T
-        # the command at each recorded state is the one of its FSAL evaluation
-        cmds = np.fromiter(chain.from_iterable(res.aux), float, count=3 * N).reshape(N, 3)
-    else:
-        from scipy.integrate import solve_ivp  # imported here: slow to import, off by default
 
-        sol = solve_ivp(
-            lambda t, y: rhs(t, y.tolist()),
-            (t0, t0 + t_max),
-            y0,
-            method=method,
-            rtol=rtol,
-            atol=atol,
-            events=contact,
-            max_step=max_step,
-        )
-        landed = sol.status == 1 and len(sol.t_events[0]) > 0
-        message, nfev = sol.message, sol.nfev
-        ts, Y = sol.t, sol.y
-        if landed:
-            ts = np.append(ts[:-1], sol.t_events[0][0])
-            Y = np.column_stack([Y[:, :-1], sol.y_events[0][0]])
-    if method != "dp45":
-        cmds = np.array([applied(ti, yi) for ti, yi in zip(ts.tolist(), Y.T.tolist(), strict=True)])
+def _integrate_dp45(rhs, last, contact, span, y0, solver, hovering):
+    """The flight on :func:`~hopmission.guidance.integrate.dopri45`: ``(t, Y (8, N), commands
+    (N, 3), FlightEnd)``, the command at each recorded state the one of its FSAL evaluation."""
+    res = dopri45(
+        rhs,
+        span,
+        y0.tolist(),
+        control=StepControl(rtol=solver.rtol, atol=solver.atol, max_step=solver.max_step,
+                            max_steps=solver.max_steps),
+        hooks=Hooks(event=contact, aux=lambda: last[0], stop=hovering,
+                    quadrature=(6,)),  # the effort by Simpson's rule on the accepted steps
+    )
+    ts = np.array(res.t)
+    N = len(res.t)  # np.fromiter on the flattened lists: a third of np.array's time
+    Y = np.fromiter(chain.from_iterable(res.y), float, count=8 * N).reshape(N, 8).T
+    cmds = np.fromiter(chain.from_iterable(res.aux), float, count=3 * N).reshape(N, 3)
+    return ts, Y, cmds, FlightEnd(res.event and res.located, res.message, res.nfev)
+
+
+def _integrate_solve_ivp(rhs, last, contact, span, y0, solver):
+    """The flight on :func:`scipy.integrate.solve_ivp` (``solver.method``): as
+    :func:`_integrate_dp45`, the commands evaluated again at the recorded states."""
+    from scipy.integrate import solve_ivp  # imported here: slow to import, off by default
+
+    sol = solve_ivp(
+        lambda t, y: rhs(t, y.tolist()),
+        span,
+        y0,
+        method=solver.method,
+        rtol=solver.rtol,
+        atol=solver.atol,
+        events=contact,
+        max_step=solver.max_step,
+    )
+    landed = sol.status == 1 and len(sol.t_events[0]) > 0
+    ts, Y = sol.t, sol.y
     if landed:
-        landed, message = _on_ground(Y, contact, ts[-1], message)
-    u_v, u_h, t_go = cmds.T
-    return Flight.from_history(law, ts, Y.T, u_v, u_h, t_go, landed=landed, message=message,
-                               nfev=nfev, thruster_elevation=thruster_elevation)
+        ts = np.append(ts[:-1], sol.t_events[0][0])
+        Y = np.column_stack([Y[:, :-1], sol.y_events[0][0]])
+
+    def applied(t, y):
+        rhs(t, y)
+        return last[0]
+
+    cmds = np.array([applied(ti, yi) for ti, yi in zip(ts.tolist(), Y.T.tolist(), strict=True)])
+    return ts, Y, cmds, FlightEnd(landed, sol.message, sol.nfev)
 
 
 CONTACT_TOL = 1e-9
@@ -642,46 +741,28 @@ def check_arrival(flight, max_lateral_accel=None, name="the law", tol=None):
         )
 
 
-def prepare_hop(
-    start,
-    aim,
-    gamma_i,
-    gamma_f,
-    g,
-    *,
-    speed,
-    time_to_go="planned",
-    order=0,
-    max_lateral_accel=None,
-    t_floor=None,
-    gravity_compensation=True,
-    plan=None,
-):
+def prepare_hop(hop, g, *, speed, settings=None, thruster=None, plan=None):
     """Everything done before launch: the in-flight law for the hop.
 
     Parameters
     ----------
-    start, aim : array_like, shape (3,)
-        Launch and aim points (m).
-    gamma_i, gamma_f : float
-        Launch and commanded impact flight-path angles (rad).
+    hop : Hop
+        Start and aim (m), launch and commanded impact flight-path angles (rad).
     g : float
         Gravity (m/s²).
     speed : float
         Planned launch speed (m/s).
-    time_to_go : {"planned", "min_effort", "range"}, optional
-        The law, by its name in :data:`hopmission.guidance.laws.REGISTRY`. ``"planned"``
-        (default): plan the minimum-effort hop (:func:`hopmission.guidance.plan.plan_hop`) and
-        follow it (:class:`hopmission.guidance.laws.PlannedLaw`). The others fly
-        :class:`hopmission.guidance.laws.GenexLaw` with that time-to-go estimator.
-    order : int, optional
-        GENEX order ``n``.
-    max_lateral_accel : float, optional
-        Thruster limit (m/s²); the plan uses at most :data:`PLAN_ACCEL_MARGIN` of it.
-    t_floor : float, optional
-        Terminal floor on the time to go (s).
-    gravity_compensation : bool, optional
-        For the GENEX laws: absorb gravity in the zero-effort errors.
+    settings : LawSettings, optional
+        The law, by its name ``time_to_go`` in :data:`hopmission.guidance.laws.REGISTRY`:
+        ``"planned"`` (default) plans the minimum-effort hop
+        (:func:`hopmission.guidance.plan.plan_hop`) and follows it
+        (:class:`hopmission.guidance.laws.PlannedLaw`); the others fly
+        :class:`hopmission.guidance.laws.GenexLaw` with that time-to-go estimator. With its
+        GENEX ``order``, terminal floor ``t_floor`` (s) and, for the GENEX laws,
+        ``gravity_compensation``.
+    thruster : Thruster, optional
+        Its limit ``max_lateral_accel`` (m/s²); the plan uses at most
+        :data:`PLAN_ACCEL_MARGIN` of it.
     plan : HopPlan, optional
         A plan of this hop made beforehand (while choosing ``γ_f``), for the laws that follow
         one (``"planned"``, which then does not plan again); the others ignore it.
@@ -692,95 +773,50 @@ def prepare_hop(
         :class:`~hopmission.guidance.laws.PlannedLaw` or
         :class:`~hopmission.guidance.laws.GenexLaw` for the names above.
     """
+    settings = LawSettings() if settings is None else settings
+    time_to_go = settings.time_to_go
     prepare = REGISTRY.get(time_to_go) if isinstance(time_to_go, str) else None
     if prepare is None:
         raise ValueError(f"time_to_go must be one of {TIME_TO_GO_MODES}, got {time_to_go!r}")
-    return prepare(start, aim, gamma_i, gamma_f, g, speed=speed, order=order,
-                   max_lateral_accel=max_lateral_accel, t_floor=t_floor,
-                   gravity_compensation=gravity_compensation, plan=plan)
+    return prepare(hop, g, speed=speed, settings=settings, thruster=thruster, plan=plan)
 
 
-def fly_hop(
-    start,
-    aim,
-    gamma_i,
-    gamma_f,
-    g,
-    ground=None,
-    *,
-    launch_speed="ballistic",
-    slope=0.0,
-    time_to_go="planned",
-    order=0,
-    launch_error=(0.0, 0.0, 0.0),
-    max_lateral_accel=None,
-    thruster_elevation=None,
-    t_floor=None,
-    **fly_options,
-):
+def fly_hop(hop, surface, *, launch=None, settings=None, thruster=None, solver=None):
     """Plan, launch and fly one hop.
 
     Parameters
     ----------
-    start, aim : array_like, shape (3,)
-        Launch and aim points (m).
-    gamma_i, gamma_f : float
-        Launch and commanded impact flight-path angles (rad).
-    g : float
-        Gravity (m/s²).
-    ground : callable, optional
-        ``ground(x, y) -> height`` (m). Default: the plane through ``start`` and ``aim`` that
-        is level across the hop.
-    launch_speed : {"ballistic", "seed"} or float, optional
-        Launch rule (:func:`launch_speed_for`).
-    slope : float, optional
-        Landing-surface inclination for the ``"seed"`` rule (rad).
-    time_to_go : {"planned", "min_effort", "range"}, optional
-        See :func:`prepare_hop`.
-    order : int, optional
-        GENEX order.
-    launch_error : tuple of float, optional
-        ``(Δγ (rad), Δψ (rad), ΔV/V)`` of the actual launch against the planned one; the
-        plan is made for the planned launch, the flight starts from the actual one.
-    max_lateral_accel, thruster_elevation, t_floor
-        See :func:`fly` and :func:`prepare_hop`.
-    **fly_options
-        Passed to :func:`fly`.
+    hop : Hop
+        Start and aim (m), launch and commanded impact flight-path angles (rad).
+    surface : Surface
+        Gravity (m/s²) and the ground ``ground(x, y) -> height`` (m). Without a ground: the
+        plane through ``start`` and ``aim`` that is level across the hop.
+    launch : Launch, optional
+        The launch speed rule (:func:`launch_speed_for`), the landing slope of the ``"seed"``
+        rule (rad) and the launch error ``(Δγ (rad), Δψ (rad), ΔV/V)`` of the actual launch
+        against the planned one: the plan is made for the planned launch, the flight starts
+        from the actual one. Default: ballistic, exact.
+    settings : LawSettings, optional
+        The law (see :func:`prepare_hop`).
+    thruster : Thruster, optional
+        See :func:`fly` (its limit also bounds the plan, :func:`prepare_hop`).
+    solver : Solver, optional
+        See :func:`fly`.
 
     Returns
     -------
     Flight
     """
-    start = np.asarray(start, dtype=float)
-    aim = np.asarray(aim, dtype=float)
-    speed = launch_speed_for(launch_speed, start, aim, gamma_i, g, slope)
-    law = prepare_hop(
-        start,
-        aim,
-        gamma_i,
-        gamma_f,
-        g,
-        speed=speed,
-        time_to_go=time_to_go,
-        order=order,
-        max_lateral_accel=max_lateral_accel,
-        t_floor=t_floor,
-    )
-    d_gamma, d_psi, d_speed = launch_error
+    launch = Launch() if launch is None else launch
+    start, aim, gamma_i, g = hop.start, hop.aim, hop.gamma_i, surface.g
+    speed = launch_speed_for(launch.speed, start, aim, gamma_i, g, launch.slope)
+    law = prepare_hop(hop, g, speed=speed, settings=settings, thruster=thruster)
+    d_gamma, d_psi, d_speed = launch.error
     v0 = launch_velocity(start, aim, gamma_i + d_gamma, speed * (1.0 + d_speed), d_psi)
-    if ground is None:
-        ground = _ramp(start, aim)
-    check_ground(law, ground, start, gamma_i)
-    return fly(
-        law,
-        start,
-        v0,
-        g,
-        ground,
-        max_lateral_accel=max_lateral_accel,
-        thruster_elevation=thruster_elevation,
-        **fly_options,
-    )
+    if surface.ground is None and surface.height is None:
+        surface = Surface(g, _ramp(start, aim))
+    check_ground(law, surface.point_ground(), start, gamma_i)
+    return fly(law, start, v0, surface, thruster=thruster, solver=solver)
 
 
 def _ramp(start, aim):

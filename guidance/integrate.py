@@ -45,8 +45,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Integration", "BatchIntegration", "dopri45", "dopri45_batch", "EVENT", "END",
-           "UNDEFINED", "STALLED", "STOPPED"]
+__all__ = ["StepControl", "Hooks", "Integration", "BatchIntegration", "dopri45", "dopri45_batch",
+           "EVENT", "END", "UNDEFINED", "STALLED", "STOPPED"]
 
 # Dormand–Prince 5(4) tableau
 _C = (0.0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1.0, 1.0)
@@ -99,6 +99,89 @@ class Integration:
     message: str
     aux: list | None = None
     located: bool = True
+
+
+@dataclass(frozen=True)
+class StepControl:
+    """How the steps of :func:`dopri45` and :func:`dopri45_batch` are taken.
+
+    Attributes
+    ----------
+    rtol, atol : float
+        Tolerances of the local error (RMS norm, as in ``solve_ivp``; default 1e-7).
+    max_step : float
+        Largest step (s; default unbounded).
+    max_steps : int or None
+        Give up after this many steps (:func:`dopri45`: accepted ones; :func:`dopri45_batch`:
+        tries per row, accepted or rejected, :data:`STALLED`; None there: unbounded).
+        Default 100 000.
+    first_step : float or None
+        :func:`dopri45`: the initial step (s); default from the standard estimate. The batched
+        driver always estimates it.
+    stall : tuple of (int, float) or None
+        :func:`dopri45_batch`: ``(window, progress)``, a row that has advanced less than
+        ``progress`` (s) over its last ``window`` tries gives up where it is (:data:`STALLED`),
+        as it would at the step budget, without spending the rest of it -- a right-hand side
+        that drives the steps down to nanoseconds never ends otherwise, and with the budget it
+        holds the whole batch for thousands of passes over its few stuck rows. Needs
+        ``max_steps``. Default None.
+    """
+
+    rtol: float = 1e-7
+    atol: float = 1e-7
+    max_step: float = math.inf
+    max_steps: int | None = 100000
+    first_step: float | None = None
+    stall: tuple | None = None
+
+
+@dataclass(frozen=True)
+class Hooks:
+    """What :func:`dopri45` and :func:`dopri45_batch` watch and report besides the states.
+
+    Attributes
+    ----------
+    event : callable or None
+        The terminal event: the integration (a row) stops where it crosses from positive to
+        non-positive, located exactly (direction -1). :func:`dopri45`: ``event(t, y) ->
+        float``; a start on the surface (``g <= 0``) shortens the first step until it ends
+        above it (:data:`_OFF_SURFACE_SHRINK`); a state that does not leave the surface ends
+        the integration without an event. :func:`dopri45_batch`: ``event(Y) -> g`` per row
+        (``event(idx_rows, Y)`` with ``event_rows``); a row also stops where ``g`` is ``nan``
+        (:data:`UNDEFINED`), and one that does not leave the surface is :data:`STALLED`.
+    event_rows : bool
+        :func:`dopri45_batch`: call ``event(idx_rows, Y)``, with the ids of the rows (as
+        ``fun``): an event that differs from row to row. Default False.
+    stop : callable or None
+        Called at each accepted step's end (after the event check). :func:`dopri45`:
+        ``stop(t, y) -> str or None``, a string ends the integration there with that message
+        (no event). :func:`dopri45_batch`: ``stop(idx, t, Y) -> bool array`` for the rows that
+        go on, a row where it is true ends there (:data:`STOPPED`).
+    aux : callable or None
+        :func:`dopri45`: ``aux() -> object``, called right after ``fun`` has been evaluated at
+        each recorded state (at the start, at each accepted step's end -- its FSAL evaluation
+        -- and at the event); the values are returned in :attr:`Integration.aux`. A
+        right-hand side that remembers a by-product of its last call (the guidance command) can
+        so return it for the recorded states without evaluating it again.
+    record : callable or None
+        :func:`dopri45_batch`: ``record(idx, t, Y)``, called with every recorded state: the
+        start, each accepted step and the event.
+    quadrature : sequence of int
+        Components that are integrals of their right-hand side that nothing else depends on
+        (a flight's effort), and smooth: their value in the last returned state (each row's,
+        in the batch) is Simpson's rule on each accepted step (:class:`_Simpson`: one more
+        evaluation of ``fun`` per step, at the step's Hermite midpoint, after ``aux`` has been
+        read), not the stages' (which still drive the step size, so the other components are
+        as without it). The earlier states keep the stages' values. (An integrand with kinks,
+        ``|u|`` through zero or at saturation, is better on the stages.) Default none.
+    """
+
+    event: object = None
+    event_rows: bool = False
+    stop: object = None
+    aux: object = None
+    record: object = None
+    quadrature: tuple = ()
 
 
 class _FLOAT_OPS:  # noqa: N801 -- a namespace, as numpy is for arrays
@@ -301,68 +384,38 @@ class _Simpson:
         return ys
 
 
-def dopri45(
-    fun,
-    t0,
-    y0,
-    t_end,
-    *,
-    rtol=1e-7,
-    atol=1e-7,
-    event=None,
-    max_step=math.inf,
-    first_step=None,
-    max_steps=100000,
-    aux=None,
-    stop=None,
-    quadrature=(),
-):
+def dopri45(fun, t_span, y0, *, control=None, hooks=None):
     """Integrate ``y' = fun(t, y)`` from ``t0`` to ``t_end`` or a terminal event.
 
     Parameters
     ----------
     fun : callable
         ``fun(t, y) -> list``; ``y`` is a list of floats.
-    t0, t_end : float
-        Interval (s).
+    t_span : tuple of float
+        ``(t0, t_end)``, the interval (s).
     y0 : sequence of float
         Initial state.
-    rtol, atol : float, optional
-        Tolerances of the local error (RMS norm, as in ``solve_ivp``).
-    event : callable, optional
-        ``event(t, y) -> float``; the integration stops where it crosses from positive to
-        non-positive (a terminal event of direction -1). From a start on the surface
-        (``g <= 0``) the first step is shortened until it ends above it
-        (:data:`_OFF_SURFACE_SHRINK`); a state that does not leave the surface ends the
-        integration without an event.
-    max_step : float, optional
-        Largest step (s).
-    first_step : float, optional
-        Initial step (s); default from the standard estimate.
-    max_steps : int, optional
-        Give up after this many steps.
-    aux : callable, optional
-        ``aux() -> object``, called right after ``fun`` has been evaluated at each recorded
-        state (at the start, at each accepted step's end -- its FSAL evaluation -- and at the
-        event); the values are returned in :attr:`Integration.aux`. A right-hand side that
-        remembers a by-product of its last call (the guidance command) can so return it for
-        the recorded states without evaluating it again.
-    stop : callable, optional
-        ``stop(t, y) -> str or None``, called at each accepted step's end (after the event
-        check): a string ends the integration there, with that message (no event).
-    quadrature : sequence of int, optional
-        Components that are integrals of their right-hand side that nothing else depends on
-        (a flight's effort), and smooth: their value in the last returned state is Simpson's
-        rule on each accepted step (:class:`_Simpson`: one more evaluation of ``fun`` per
-        step, at the step's Hermite midpoint, after ``aux`` has been read), not the stages'
-        (which still drive the step size, so the other components are as without it). The
-        earlier states keep the stages' values. (An integrand with kinks, ``|u|`` through zero
-        or at saturation, is better on the stages.)
+    control : StepControl, optional
+        Tolerances and step limits (default :class:`StepControl`'s: rtol = atol = 1e-7, no
+        largest step, 100 000 steps).
+    hooks : Hooks, optional
+        The terminal ``event``, ``stop``, ``aux`` and ``quadrature`` (:class:`Hooks`; its
+        ``record`` and ``event_rows`` are the batched driver's). Default none.
 
     Returns
     -------
     Integration
     """
+    control = StepControl() if control is None else control
+    hooks = Hooks() if hooks is None else hooks
+    if hooks.record is not None or hooks.event_rows:
+        raise ValueError("dopri45: Hooks.record and Hooks.event_rows are dopri45_batch's "
+                         "(use Hooks.aux)")
+    rtol, atol, max_step, max_steps = control.rtol, control.atol, control.max_step, \
+        control.max_steps
+    first_step = control.first_step
+    event, aux, stop, quadrature = hooks.event, hooks.aux, hooks.stop, hooks.quadrature
+    t0, t_end = t_span
     t = float(t0)
     y = [float(v) for v in y0]
     n = len(y)
@@ -679,9 +732,7 @@ class _RowSimpson:
         self.acc[rows] += h / 6.0 * (F0[:, q] + 4.0 * Fm[:, q] + F1[:, q])
 
 
-def dopri45_batch(fun, idx, t0, y0, t_end, *, rtol=1e-7, atol=1e-7, event=None,
-                  max_step=math.inf, record=None, quadrature=(), event_rows=False,
-                  stop=None, max_steps=None, stall=None):
+def dopri45_batch(fun, idx, t_span, y0, *, control=None, hooks=None):
     """Integrate ``N`` independent states ``y' = fun(t, y)``, one per row, each on its own.
 
     The method of :func:`dopri45` (the same tableau, error norm, controller, initial step and
@@ -694,51 +745,38 @@ def dopri45_batch(fun, idx, t0, y0, t_end, *, rtol=1e-7, atol=1e-7, event=None,
         ``fun(idx, t, Y) -> F``: the right-hand side of the rows ``idx`` (their ids, a subset of
         ``idx`` below), at their times ``t`` (shape ``(m,)``) and states ``Y`` (``(m, n)``).
     idx : ndarray of int, shape (N,)
-        Ids of the rows, passed on to ``fun`` and ``record`` (a caller's own numbering).
-    t0 : float or ndarray, shape (N,)
-        Start times (s).
+        Ids of the rows, passed on to ``fun``, ``Hooks.record`` and an ``event_rows`` event (a
+        caller's own numbering).
+    t_span : tuple
+        ``(t0, t_end)``: start times and ends of the interval (s), each a float or an ndarray
+        of shape (N,).
     y0 : ndarray, shape (N, n)
         Initial states.
-    t_end : float or ndarray, shape (N,)
-        End of the interval (s).
-    rtol, atol, max_step
-        As :func:`dopri45`.
-    event : callable, optional
-        ``event(Y) -> g`` per row; a row stops where ``g`` crosses from positive to
-        non-positive (located exactly), or where it is ``nan`` (:data:`UNDEFINED`). A row
-        starting on the surface (``g <= 0``) shortens its first step until it ends above it,
-        as :func:`dopri45`; one that does not leave the surface is :data:`STALLED`. The steps
-        across the event are located together, once every other row has ended or crossed:
-        the locator's numpy calls are per pass, not per row, and rows cross at different
-        steps (a campaign's landings spread over tens of steps). A row's result is the same
-        as located at once (rows are independent).
-    event_rows : bool, optional
-        Call ``event(idx_rows, Y)`` instead, with the ids of the rows (as ``fun``): an event
-        that differs from row to row.
-    record : callable, optional
-        ``record(idx, t, Y)``, called with every recorded state: the start, each accepted step
-        and the event.
-    quadrature : sequence of int, optional
-        As :func:`dopri45`: those components of each row's returned state are the quadrature
-        of their right-hand side at the row's accepted states.
-    stop : callable, optional
-        ``stop(idx, t, Y) -> bool array``, called at the accepted steps' ends of the rows that
-        go on (after the event check), as ``stop`` of :func:`dopri45`: a row where it is true
-        ends there (:data:`STOPPED`).
-    max_steps : int, optional
-        As :func:`dopri45`: a row that has tried this many steps (accepted or rejected)
-        without ending gives up where it is (:data:`STALLED`). Unbounded by default.
-    stall : tuple of (int, float), optional
-        ``(window, progress)``: a row that has advanced less than ``progress`` (s) over its
-        last ``window`` tries gives up where it is (:data:`STALLED`), as it would at the step
-        budget, without spending the rest of it -- a right-hand side that drives the steps
-        down to nanoseconds never ends otherwise, and with the budget it holds the whole
-        batch for thousands of passes over its few stuck rows. Needs ``max_steps``.
+    control : StepControl, optional
+        Tolerances and step limits, with ``max_steps`` per row and ``stall``
+        (:class:`StepControl`; ``first_step`` is not used). Default :class:`StepControl`'s
+        with ``max_steps=None``: unbounded.
+    hooks : Hooks, optional
+        The terminal ``event`` (``event_rows``), ``stop``, ``record`` and ``quadrature``
+        (:class:`Hooks`; its ``aux`` is the scalar driver's). The steps across the event are
+        located together, once every other row has ended or crossed: the locator's numpy calls
+        are per pass, not per row, and rows cross at different steps (a campaign's landings
+        spread over tens of steps). A row's result is the same as located at once (rows are
+        independent). Default none.
 
     Returns
     -------
     BatchIntegration
     """
+    control = StepControl(max_steps=None) if control is None else control
+    hooks = Hooks() if hooks is None else hooks
+    if hooks.aux is not None:
+        raise ValueError("dopri45_batch: Hooks.aux is dopri45's (use Hooks.record)")
+    rtol, atol, max_step = control.rtol, control.atol, control.max_step
+    max_steps, stall = control.max_steps, control.stall
+    event, event_rows, stop = hooks.event, hooks.event_rows, hooks.stop
+    record, quadrature = hooks.record, hooks.quadrature
+    t0, t_end = t_span
     y0 = np.asarray(y0, dtype=float)
     N = y0.shape[0]
     t = np.broadcast_to(np.asarray(t0, dtype=float), (N,)).copy()

@@ -9,15 +9,64 @@ Two rules are provided:
   ``V = sqrt(d g cos²β / (2 cos γ_i sin γ_i))``, kept to reproduce the paper. It uses the 3-D
   distance ``d`` and the landing-surface inclination ``β`` and ignores the height difference,
   so with a rise the unguided arc falls short and the guidance makes up the difference.
+
+A hop is a :class:`Hop` (where from, where to, launch and impact angles), and how it is
+launched a :class:`Launch` (the speed rule and the launch's error against the plan).
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 
 from .errors import InfeasibleHop
 
-__all__ = ["ballistic_launch_speed", "seed_launch_speed", "launch_velocity", "hop_geometry"]
+__all__ = ["Hop", "Launch", "ballistic_launch_speed", "seed_launch_speed", "launch_velocity",
+           "hop_geometry"]
+
+
+@dataclass(frozen=True, eq=False)
+class Hop:
+    """One hop: from a start to an aim, launched and arriving at given flight-path angles.
+
+    Attributes
+    ----------
+    start, aim : ndarray, shape (3,)
+        Launch and aim points (m).
+    gamma_i, gamma_f : float
+        Launch and commanded impact flight-path angles (rad).
+    """
+
+    start: np.ndarray
+    aim: np.ndarray
+    gamma_i: float
+    gamma_f: float
+
+    def __post_init__(self):
+        object.__setattr__(self, "start", np.asarray(self.start, dtype=float))
+        object.__setattr__(self, "aim", np.asarray(self.aim, dtype=float))
+
+
+@dataclass(frozen=True)
+class Launch:
+    """How a hop is launched.
+
+    Attributes
+    ----------
+    speed : {"ballistic", "seed"} or float
+        The launch speed rule (:func:`hopmission.guidance.flight.launch_speed_for`), or the
+        speed (m/s). Default ``"ballistic"``.
+    slope : float
+        Landing-surface inclination for the ``"seed"`` rule (rad).
+    error : tuple of float
+        ``(Δγ (rad), Δψ (rad), ΔV/V)`` of the actual launch against the planned one: the plan
+        is made for the planned launch, the flight starts from the actual one.
+    """
+
+    speed: object = "ballistic"
+    slope: float = 0.0
+    error: tuple = (0.0, 0.0, 0.0)
 
 
 def hop_geometry(start, aim):

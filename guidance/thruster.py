@@ -14,13 +14,45 @@ the body is rotated by the attitude correction
 
 and ``α = 0`` inside the range. After the rotation the thruster is exactly normal to the velocity,
 so the applied acceleration is unchanged; ``α`` is what the attitude controller must deliver.
+
+:class:`Thruster` is what a flight knows of the actuator: its saturation, the elevation range of
+the attitude correction, and the share of the command it delivers.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
-__all__ = ["thruster_direction", "attitude_correction"]
+__all__ = ["Thruster", "thruster_direction", "attitude_correction"]
+
+
+@dataclass(frozen=True)
+class Thruster:
+    """The lateral thruster a hop is flown with.
+
+    Attributes
+    ----------
+    max_lateral_accel : float or None
+        Saturation (m/s²): the command is scaled down to ``|u| <= max_lateral_accel`` (the
+        pre-launch plan uses at most ``PLAN_ACCEL_MARGIN`` of it). None: unlimited.
+    elevation : tuple of float or None
+        ``(θ_min, θ_max)``, the reachable thruster elevation (rad) for the attitude correction
+        (:func:`attitude_correction`). None: unlimited.
+    scale : float
+        The thruster delivers this multiple of the (saturated) command, ``> 0``: an actuator
+        gain error the law does not know of (default 1).
+    """
+
+    max_lateral_accel: float | None = None
+    elevation: tuple | None = None
+    scale: float = 1.0
+
+    @property
+    def elevation_range(self):
+        """``(θ_min, θ_max)`` with None for an unlimited side (rad)."""
+        return self.elevation if self.elevation is not None else (None, None)
 
 
 def thruster_direction(gamma, u_v):

@@ -31,8 +31,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hopmission.guidance import prepare_hop
-from hopmission.guidance.batch import LANDED, fly_batch
+from hopmission.guidance import Hop, LawSettings, Surface, Thruster, prepare_hop
+from hopmission.guidance.batch import LANDED, Runs, fly_batch
 
 from .bounce import settle_many
 
@@ -120,10 +120,10 @@ class HopToFly:
     def law(self, vehicle, guidance, g):
         """The hop's guidance law (:func:`hopmission.guidance.prepare_hop`) for ``vehicle``
         under the mission's ``guidance`` settings and gravity ``g`` (m/s²)."""
-        return prepare_hop(self.start, self.aim, vehicle.launch_angle, self.gamma_f, g,
-                           speed=self.speed, time_to_go=guidance.time_to_go,
-                           order=guidance.order, max_lateral_accel=vehicle.max_lateral_accel,
-                           plan=self.plan)
+        return prepare_hop(Hop(self.start, self.aim, vehicle.launch_angle, self.gamma_f), g,
+                           speed=self.speed,
+                           settings=LawSettings(guidance.time_to_go, guidance.order),
+                           thruster=Thruster(vehicle.max_lateral_accel), plan=self.plan)
 
 
 @dataclass(frozen=True, eq=False)
@@ -242,11 +242,10 @@ def fly_rows(law, start, v0, world, vehicle, *, lift=None, thrust=None, rngs=Non
     terrain = world.terrain
     nav = vehicle.navigation
     if nav is None:
-        return fly_batch(law, start, v0, world.g, terrain.height, ground=terrain.ground(),
-                         ground_offset=lift, thrust_scale=thrust,
-                         max_lateral_accel=vehicle.max_lateral_accel,
-                         thruster_elevation=vehicle.thruster_elevation, record=record,
-                         moves=moves)
+        return fly_batch(law, Runs(start, v0, thrust, lift, moves),
+                         Surface(world.g, terrain.ground(), terrain.height),
+                         thruster=Thruster(vehicle.max_lateral_accel, vehicle.thruster_elevation),
+                         record=record)
     from hopmission.guidance.navigation import fly_navigated_runs
 
     return fly_navigated_runs(law, start, v0, world.g, terrain.ground(), nav, rngs,

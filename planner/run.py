@@ -22,11 +22,14 @@ import numpy as np
 
 from hopmission.guidance import (
     InfeasibleHop,
+    Surface,
+    Thruster,
     fly,
 )
 from hopmission.guidance.flight import (
     MAX_FLIGHT_STEPS,
     T_MAX_FACTOR,
+    Solver,
     check_arrival,
     check_ground,
     flight_bounds,
@@ -144,8 +147,9 @@ def fly_leg(
     opts = dict(t0=0.0, max_lateral_accel=m.robot.max_lateral_accel,
                 thruster_elevation=m.robot.thruster_elevation, t_max=t_max)
     if nav is None:
-        opts["max_step"], opts["max_steps"] = max_step, MAX_FLIGHT_STEPS
-        f, navigated = fly(law, start, v0, m.gravity, ground, **opts), None
+        flown = dict(thruster=Thruster(m.robot.max_lateral_accel, m.robot.thruster_elevation),
+                     solver=Solver(t_max=t_max, max_step=max_step, max_steps=MAX_FLIGHT_STEPS))
+        f, navigated = fly(law, start, v0, Surface(m.gravity, ground), **flown), None
     else:  # flown on the estimate, from the true start
         t_e = t_max / T_MAX_FACTOR  # the hop's expected flight time (flight_bounds)
         samples = t_e * nav.imu.rate
@@ -161,7 +165,7 @@ def fly_leg(
         raise InfeasibleHop(f"did not meet the ground within {f.t[-1]:.1f} s ({f.message})")
     if nav is None:  # the nominal launch must arrive: the chain was predicted from the aim
         nominal = f if m.robot.launch_dispersion is None else fly(
-            law, start, v_nominal, m.gravity, ground, **opts)
+            law, start, v_nominal, Surface(m.gravity, ground), **flown)
         if nominal.landed:
             check_arrival(nominal, m.robot.max_lateral_accel,
                           f"the {m.guidance.time_to_go} law")

@@ -8,15 +8,17 @@ prepares the law before launch:
 ``"min_effort"``, ``"range"`` (:mod:`~hopmission.guidance.laws.genex`)
     the paper's GENEX toward the aim with that time-to-go estimator (:class:`GenexLaw`).
 
-A prepare function is called as ``prepare(start, aim, gamma_i, gamma_f, g, *, speed, order,
-max_lateral_accel, t_floor, gravity_compensation, plan)`` (SI units, radians; ``plan`` a
+A prepare function is called as ``prepare(hop, g, *, speed, settings, thruster, plan)`` (a
+:class:`~hopmission.guidance.launch.Hop`, gravity and launch speed in SI units, the
+:class:`~hopmission.guidance.laws.base.LawSettings`, the
+:class:`~hopmission.guidance.thruster.Thruster`, and ``plan`` a
 :class:`~hopmission.guidance.plan.HopPlan` of this hop made beforehand, or None) and returns a
 law (:mod:`hopmission.guidance.laws.base`: what a law provides).
 :func:`hopmission.guidance.prepare_hop`, the mission schema and the dispersion campaign all read
 :data:`REGISTRY`, so a new law is its module and one entry here.
 """
 
-from .base import BatchedLaw, Command, Law, default_time_floor
+from .base import BatchedLaw, Command, Law, LawSettings, default_time_floor
 from .genex import BatchedGenexLaw, GenexLaw, prepare_min_effort, prepare_range
 from .planned import PLAN_ACCEL_MARGIN, BatchedPlannedLaw, PlannedLaw
 from .planned import prepare as prepare_planned
@@ -26,6 +28,7 @@ __all__ = [
     "Command",
     "Law",
     "BatchedLaw",
+    "LawSettings",
     "PlannedLaw",
     "BatchedPlannedLaw",
     "GenexLaw",

@@ -16,14 +16,16 @@ A law (subclass :class:`Law`) has
 ``plan`` : HopPlan or None
     The pre-launch plan it follows, if any (the flight's default ``t_max`` and the clearance
     check read it).
-``evaluate(t, x, y, z, vx, vy, vz) -> (u_v, u_h, t_go)``
-    The command on plain floats (m/s², m/s², s); ``t_go`` is the time to go the law used,
-    before the terminal floor, never negative. This is the flight's hot loop.
+``evaluate(t, state) -> (u_v, u_h, t_go)``
+    The command at time ``t`` (s) and ``state = (x, y, z, vx, vy, vz)`` (m, m/s), on plain
+    floats (m/s², m/s², s); ``t_go`` is the time to go the law used, before the terminal floor,
+    never negative. This is the flight's hot loop.
     ``law(t, r, v)`` returns the same as a :class:`Command` (provided by :class:`Law`).
 ``reset()``
     Forget the warm starts (caches that do not change the command), at the start of a flight.
 ``batched(n, moves=None) -> BatchedLaw``
-    The same law over ``n`` runs at once (:class:`BatchedLaw`), for
+    The same law over ``n`` runs at once (:class:`BatchedLaw`: ``blaw(idx, t, state)`` with
+    the six components of ``state`` arrays, one element per run), for
     :func:`~hopmission.guidance.batch.fly_batch`. A law without it is flown run by run.
     With :class:`Moves`, run ``j`` flies the law moved rigidly (:meth:`Law.moved`): a policy
     that re-aims each run flies one law in one batch.
@@ -44,7 +46,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["Command", "Law", "BatchedLaw", "Moves", "moved_heading", "default_time_floor"]
+__all__ = ["Command", "Law", "BatchedLaw", "LawSettings", "Moves", "moved_heading",
+           "default_time_floor"]
 
 
 class Command(NamedTuple):
@@ -56,6 +59,31 @@ class Command(NamedTuple):
     """Along ``n̂_h``, normal to the velocity in the horizontal plane (m/s²)."""
     t_go: float
     """Time to go the law used, before the terminal floor (s)."""
+
+
+@dataclass(frozen=True)
+class LawSettings:
+    """How a hop's law is chosen and tuned (the mission's ``guidance:``).
+
+    Attributes
+    ----------
+    time_to_go : str
+        The law, by its name in :data:`hopmission.guidance.laws.REGISTRY` (default
+        ``"planned"``); for :class:`~hopmission.guidance.laws.genex.GenexLaw` the time-to-go
+        estimator, ``"min_effort"`` or ``"range"``.
+    order : int
+        GENEX order ``n``.
+    t_floor : float or None
+        Terminal floor on the time to go (s); None: the law's default.
+    gravity_compensation : bool
+        For the GENEX laws: absorb gravity in the zero-effort errors (default). ``False`` is the
+        paper's gravity-free form.
+    """
+
+    time_to_go: str = "planned"
+    order: int = 0
+    t_floor: float | None = None
+    gravity_compensation: bool = True
 
 
 def default_time_floor(t_f):
@@ -133,10 +161,11 @@ class Law:
         """The command at time ``t`` (s), position ``r`` (m), velocity ``v`` (m/s)."""
         x, y, z = r
         vx, vy, vz = v
-        return Command(*self.evaluate(t, x, y, z, vx, vy, vz))
+        return Command(*self.evaluate(t, (x, y, z, vx, vy, vz)))
 
-    def evaluate(self, t, x, y, z, vx, vy, vz):  # pragma: no cover - the protocol
-        """``(u_v, u_h, t_go)`` on plain floats (m/s², m/s², s)."""
+    def evaluate(self, t, state):  # pragma: no cover - the protocol
+        """``(u_v, u_h, t_go)`` (m/s², m/s², s) at time ``t`` (s) and
+        ``state = (x, y, z, vx, vy, vz)`` (m, m/s), plain floats."""
         raise NotImplementedError
 
     def reset(self):
@@ -158,8 +187,9 @@ class BatchedLaw:
     Every run keeps its own warm starts, so a run's command does not depend on the others.
     """
 
-    def __call__(self, idx, t, x, y, z, vx, vy, vz):  # pragma: no cover - the protocol
-        """``(u_v, u_h, t_go)`` arrays for the runs ``idx`` at their times and states."""
+    def __call__(self, idx, t, state):  # pragma: no cover - the protocol
+        """``(u_v, u_h, t_go)`` arrays for the runs ``idx`` at their times ``t`` (s) and states
+        ``state = (x, y, z, vx, vy, vz)``, six arrays of one element per run (m, m/s)."""
         raise NotImplementedError
 
     def cache(self, idx):

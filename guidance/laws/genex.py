@@ -28,6 +28,7 @@ element per run) are the same arithmetic, side by side.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -40,24 +41,27 @@ from ..time_to_go import (
     min_effort_root_batch,
     min_effort_time_to_go,
 )
-from .base import BatchedLaw, Law, moved_heading
+from .base import BatchedLaw, Law, LawSettings, moved_heading
 
 __all__ = ["GenexLaw", "BatchedGenexLaw", "prepare_min_effort", "prepare_range"]
 
 _T_MIN = 1e-9
 """Smallest time to go in the zero-effort errors (s): the range estimate is 0 at the aim."""
+_GENEX = LawSettings(time_to_go="min_effort")
+"""The default settings of :class:`GenexLaw`."""
 
 
 def _prepare(time_to_go):
-    def prepare(start, aim, gamma_i, gamma_f, g, *, speed=None, order=0,
-                max_lateral_accel=None, t_floor=None, gravity_compensation=True, plan=None):
+    def prepare(hop, g, *, speed=None, settings=None, thruster=None, plan=None):
+        start, aim = hop.start, hop.aim
         psi = math.atan2(aim[1] - start[1], aim[0] - start[0])
-        kw = {} if t_floor is None else {"t_floor": t_floor}
-        return GenexLaw(aim, gamma_f, psi, g, order, time_to_go, gravity_compensation, **kw)
+        settings = LawSettings() if settings is None else settings
+        return GenexLaw(aim, hop.gamma_f, psi, g,
+                        dataclasses.replace(settings, time_to_go=time_to_go))
 
     prepare.__doc__ = (f"GENEX toward the aim, heading start → aim, {time_to_go} time to go "
-                       "(no pre-launch plan: ``speed``, ``max_lateral_accel`` and ``plan`` are "
-                       "not used).")
+                       "(no pre-launch plan: ``speed``, ``thruster`` and ``plan`` are not "
+                       "used).")
     return prepare
 
 
@@ -78,28 +82,18 @@ class GenexLaw(Law):
         Heading of the desired final velocity (rad).
     g : float
         Gravity (m/s²).
-    n : int, optional
-        GENEX order.
-    time_to_go : {"min_effort", "range"}, optional
-        Estimator of the time to go.
-    gravity_compensation : bool, optional
-        Absorb gravity in the zero-effort errors (default). ``False`` is the paper's
-        gravity-free form.
-    t_floor : float, optional
-        Terminal floor on the time to go (s); default 0.05 s.
+    settings : LawSettings, optional
+        ``time_to_go``, the estimator of the time to go, ``"min_effort"`` (default) or
+        ``"range"``; ``order``, the GENEX order ``n``; ``gravity_compensation``, absorb gravity
+        in the zero-effort errors (default; ``False`` is the paper's gravity-free form);
+        ``t_floor``, the terminal floor on the time to go (s; default 0.05 s).
     """
 
-    def __init__(
-        self,
-        aim,
-        gamma_f,
-        heading,
-        g,
-        n=0,
-        time_to_go="min_effort",
-        gravity_compensation=True,
-        t_floor=0.05,
-    ):
+    def __init__(self, aim, gamma_f, heading, g, settings=None):
+        settings = _GENEX if settings is None else settings
+        time_to_go, n = settings.time_to_go, settings.order
+        t_floor = 0.05 if settings.t_floor is None else settings.t_floor
+        gravity_compensation = settings.gravity_compensation
         if time_to_go not in ("min_effort", "range"):
             raise ValueError(f"time_to_go must be 'min_effort' or 'range', got {time_to_go!r}")
         self.aim = np.asarray(aim, dtype=float)
@@ -131,8 +125,12 @@ class GenexLaw(Law):
         """This law turned by ``rotation`` (rad) about the vertical through its aim, then
         shifted by ``shift`` (m): aim and heading moved (:class:`~.base.Moves`)."""
         return GenexLaw(self.aim + np.asarray(shift, float), self.gamma_f,
-                        moved_heading(self.heading, rotation), self.g, self.n, self.time_to_go,
-                        self.gravity_compensation, self.t_floor)
+                        moved_heading(self.heading, rotation), self.g, self.settings)
+
+    @property
+    def settings(self):
+        """The law's :class:`~hopmission.guidance.laws.base.LawSettings`."""
+        return LawSettings(self.time_to_go, self.n, self.t_floor, self.gravity_compensation)
 
     def final_velocity(self, r, v):
         """Desired final velocity: along ``(γ_f, ψ)``, speed from energy at the aim (m/s)."""
@@ -164,8 +162,10 @@ class GenexLaw(Law):
         self._T = T
         return T
 
-    def evaluate(self, t, x, y, z, vx, vy, vz):
-        """The command on plain floats: ``(u_v, u_h, t_go)`` (m/s², m/s², s)."""
+    def evaluate(self, t, state):
+        """The command at time ``t`` (s) and state ``(x, y, z, vx, vy, vz)`` (m, m/s) on plain
+        floats: ``(u_v, u_h, t_go)`` (m/s², m/s², s)."""
+        x, y, z, vx, vy, vz = state
         ax, ay, az = self._aim
         T = self._time_to_go(x, y, z, vx, vy, vz)
         k1, k2 = self._k1, self._k2
@@ -224,8 +224,10 @@ class BatchedGenexLaw(BatchedLaw):
     def forget(self, idx):
         self.T[idx] = np.nan
 
-    def time_to_go(self, idx, x, y, z, vx, vy, vz):
-        """:meth:`GenexLaw.time_to_go_at` per run (warm-started from each run's last root)."""
+    def time_to_go(self, idx, state):
+        """:meth:`GenexLaw.time_to_go_at` per run (warm-started from each run's last root), at
+        the states ``(x, y, z, vx, vy, vz)`` (six arrays, m, m/s) of runs ``idx``."""
+        x, y, z, vx, vy, vz = state
         law = self.law
         ax, ay, az, fx, fy, fz, _, _ = self.frame(idx)
         dx, dy, dz = ax - x, ay - y, az - z
@@ -249,10 +251,11 @@ class BatchedGenexLaw(BatchedLaw):
         self.T[idx] = res
         return res
 
-    def __call__(self, idx, t, x, y, z, vx, vy, vz):
+    def __call__(self, idx, t, state):
+        x, y, z, vx, vy, vz = state
         law = self.law
         ax, ay, az, fx, fy, fz, lx, ly = self.frame(idx)
-        T = self.time_to_go(idx, x, y, z, vx, vy, vz)
+        T = self.time_to_go(idx, state)
         Tp = np.maximum(T, _T_MIN)
         r = np.where(T < law.t_floor, Tp / law.t_floor, 1.0)  # the gains at the floor
         V2 = vx * vx + vy * vy + vz * vz

@@ -41,7 +41,7 @@ import numpy as np
 
 from ..genex import gains
 from ..plan import HopPlan, plan_hop
-from .base import BatchedLaw, Law, default_time_floor, moved_heading
+from .base import BatchedLaw, Law, LawSettings, default_time_floor, moved_heading
 from .genex import GenexLaw
 
 __all__ = ["PlannedLaw", "BatchedPlannedLaw", "prepare", "PLAN_ACCEL_MARGIN"]
@@ -53,18 +53,22 @@ PLAN_ACCEL_MARGIN = 0.95
 """Fraction of ``max_lateral_accel`` the planned hop may use."""
 
 
-def prepare(start, aim, gamma_i, gamma_f, g, *, speed, order=0, max_lateral_accel=None,
-            t_floor=None, gravity_compensation=True, plan=None):
+def prepare(hop, g, *, speed, settings=None, thruster=None, plan=None):
     """Plan the minimum-effort hop (:func:`hopmission.guidance.plan.plan_hop`) and follow it.
 
-    The plan uses at most :data:`PLAN_ACCEL_MARGIN` of the thruster limit, leaving the feedback
-    room to correct; ``plan`` (a :class:`HopPlan` of this hop, made while choosing ``γ_f``) is
-    followed as it is. ``gravity_compensation`` is the fallback's (always on).
+    The plan uses at most :data:`PLAN_ACCEL_MARGIN` of the thruster limit
+    (``thruster.max_lateral_accel``), leaving the feedback room to correct; ``plan`` (a
+    :class:`HopPlan` of this hop, made while choosing ``γ_f``) is followed as it is. Of the
+    ``settings``, ``order`` and ``t_floor`` are the law's; ``gravity_compensation`` is the
+    fallback's (always on).
     """
+    settings = LawSettings() if settings is None else settings
     if plan is None:
+        max_lateral_accel = None if thruster is None else thruster.max_lateral_accel
         a_plan = None if max_lateral_accel is None else PLAN_ACCEL_MARGIN * max_lateral_accel
-        plan = plan_hop(start, aim, gamma_i, speed, gamma_f, g, max_lateral_accel=a_plan)
-    return PlannedLaw(plan, order, t_floor)
+        plan = plan_hop(hop.start, hop.aim, hop.gamma_i, speed, hop.gamma_f, g,
+                        max_lateral_accel=a_plan)
+    return PlannedLaw(plan, settings.order, settings.t_floor)
 
 
 class PlannedLaw(Law):
@@ -101,7 +105,8 @@ class PlannedLaw(Law):
         self._ox, self._oy, self._oz = plan.start.tolist()
         self._ch, self._sh = math.cos(plan.heading), math.sin(plan.heading)
         self.fallback = (
-            GenexLaw(plan.aim, plan.gamma_f, plan.heading, plan.g, n, "min_effort")
+            GenexLaw(plan.aim, plan.gamma_f, plan.heading, plan.g,
+                     LawSettings(time_to_go="min_effort", order=n))
             if fallback
             else None
         )
@@ -141,7 +146,7 @@ class PlannedLaw(Law):
             math.sin(gam[-1]),
             float(gam[-1]),
         )
-        # the constants of evaluate(), unpacked in one go per call
+        # the constants of evaluate() and _project(), unpacked in one go per call
         self._consts = (
             self._ch,
             self._sh,
@@ -149,10 +154,7 @@ class PlannedLaw(Law):
             self._oy,
             self._oz,
             self._tf,
-            self._inv_h,
-            self._segs,
             self._nodes - 2,
-            self._tau_ext,
             self._g,
             self._k1,
             self._k12,
@@ -161,6 +163,7 @@ class PlannedLaw(Law):
             self._max_offset,
             -self._max_offset,
         )
+        self._path = (self._tf, self._inv_h, self._segs, self._nodes - 2, self._tau_ext)
         self.reset()
 
     def reset(self):
@@ -225,22 +228,58 @@ class PlannedLaw(Law):
         p = self.plan
         return float(p.tau[np.argmin((p.x - xi) ** 2 + (p.z - zeta) ** 2)])
 
-    def evaluate(self, t, x, y, z, vx, vy, vz):
-        """The command on plain floats: ``(u_v, u_h, t_go)`` (m/s², m/s², s).
+    def evaluate(self, t, state):
+        """The command at time ``t`` (s) and state ``(x, y, z, vx, vy, vz)`` (m, m/s) on plain
+        floats: ``(u_v, u_h, t_go)`` (m/s², m/s², s).
+
+        The position projected on the planned path by :meth:`_project` (:meth:`locate`
+        inlined), the fallback's test and the command of the module docstring.
+        """
+        x, y, z, vx, vy, vz = state
+        (ch, sh, ox, oy, oz, tf, i_max, g, k1, k12,
+         energy, deficit_max, m, m_neg) = self._consts  # fmt: skip
+        dx, dy = x - ox, y - oy
+        xi = dx * ch + dy * sh  # along the hop plane
+        eta = -dx * sh + dy * ch  # out of the plane (left positive)
+        zeta = z - oz
+        tau, c, s, e, vp, gdot_p = self._project(t, xi, zeta)
+        v_xi = vx * ch + vy * sh
+        e_dot = -v_xi * s + vz * c
+        eta_dot = -vx * sh + vy * ch
+        T = tf * (1.0 - tau)
+        V2 = vx * vx + vy * vy + vz * vz
+        fallback = self.fallback
+        if fallback is not None:
+            n = i_max + 1  # the last node
+            i = int(tau * n)
+            if i > n:
+                i = n
+            deficit = energy - (V2 + 2.0 * g * zeta)
+            if deficit > deficit_max[i] or e > m or e < m_neg or eta > m or eta < m_neg:
+                return fallback.evaluate(t, state)
+        Te = self.t_floor
+        if T > Te:
+            Te = T
+        # gravity's share along n̂_v of the hop frame (cos γ for a velocity in the plane)
+        cos_g = v_xi / _sqrt(v_xi * v_xi + vz * vz)
+        feed = V2 * gdot_p / vp + g * cos_g
+        TT = Te * Te
+        u_v = feed - (k1 * e + k12 * e_dot * Te) / TT
+        u_h = -(k1 * eta + k12 * eta_dot * Te) / TT
+        return u_v, u_h, (0.0 if T < 0.0 else T)
+
+    def _project(self, t, xi, zeta):
+        """The planned point of the in-plane position ``(xi, zeta)`` (m) at time ``t`` (s):
+        ``(tau, cos γ_p, sin γ_p, e, V_p, γ̇_p)``, ``e`` the normal distance from the path (m).
 
         The path evaluation and Newton's method of :meth:`locate` inlined (the flight's hot
         loop, :func:`hopmission.guidance.flight.fly`): Newton from the point predicted by the
         time since the last call stops when the step is below 1e-9 (the along-path error is then
         < 1e-9 t_f V_p; the pre-step point is kept); when the derivative no longer points to a
         root or after 12 iterations it restarts once from the nearest node, and if that fails
-        too the last iterate is kept.
+        too the last iterate is kept. The point is the warm start of the next call.
         """
-        (ch, sh, ox, oy, oz, tf, inv_h, segs, i_max, tau_ext, g, k1, k12,
-         energy, deficit_max, m, m_neg) = self._consts  # fmt: skip
-        dx, dy = x - ox, y - oy
-        xi = dx * ch + dy * sh  # along the hop plane
-        eta = -dx * sh + dy * ch  # out of the plane (left positive)
-        zeta = z - oz
+        tf, inv_h, segs, i_max, tau_ext = self._path
         tau = self._tau
         t_last = self._t
         if t_last is not None:  # predict the point from the time since the last call
@@ -290,30 +329,7 @@ class PlannedLaw(Law):
             restarted, it = True, 0
             tau = self._nearest_node(xi, zeta)
         self._tau = tau
-        v_xi = vx * ch + vy * sh
-        e_dot = -v_xi * s + vz * c
-        eta_dot = -vx * sh + vy * ch
-        T = tf * (1.0 - tau)
-        V2 = vx * vx + vy * vy + vz * vz
-        fallback = self.fallback
-        if fallback is not None:
-            n = i_max + 1  # the last node
-            i = int(tau * n)
-            if i > n:
-                i = n
-            deficit = energy - (V2 + 2.0 * g * zeta)
-            if deficit > deficit_max[i] or e > m or e < m_neg or eta > m or eta < m_neg:
-                return fallback.evaluate(t, x, y, z, vx, vy, vz)
-        Te = self.t_floor
-        if T > Te:
-            Te = T
-        # gravity's share along n̂_v of the hop frame (cos γ for a velocity in the plane)
-        cos_g = v_xi / _sqrt(v_xi * v_xi + vz * vz)
-        feed = V2 * gdot_p / vp + g * cos_g
-        TT = Te * Te
-        u_v = feed - (k1 * e + k12 * e_dot * Te) / TT
-        u_h = -(k1 * eta + k12 * eta_dot * Te) / TT
-        return u_v, u_h, (0.0 if T < 0.0 else T)
+        return tau, c, s, e, vp, gdot_p
 
 
 class BatchedPlannedLaw(BatchedLaw):
@@ -443,7 +459,8 @@ class BatchedPlannedLaw(BatchedLaw):
             state[:, rest] = self.planned(tau[rest])
         return tau, state
 
-    def __call__(self, idx, t, x, y, z, vx, vy, vz):
+    def __call__(self, idx, t, state):
+        x, y, z, vx, vy, vz = state
         if self.moves is None:
             ch, sh, ox, oy, oz = self.ch, self.sh, self.ox, self.oy, self.oz
         else:
@@ -481,7 +498,7 @@ class BatchedPlannedLaw(BatchedLaw):
                 np.abs(eta) > self.max_offset)
             if off.any():
                 k = np.flatnonzero(off)
-                fv, fh, ft = self.fallback(idx[k], t[k], x[k], y[k], z[k], vx[k], vy[k], vz[k])
+                fv, fh, ft = self.fallback(idx[k], t[k], (x[k], y[k], z[k], vx[k], vy[k], vz[k]))
                 u_v, u_h, t_go = u_v.copy(), u_h.copy(), t_go.copy()
                 u_v[k], u_h[k], t_go[k] = fv, fh, ft
         return u_v, u_h, t_go

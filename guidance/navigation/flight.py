@@ -49,8 +49,9 @@ from functools import cached_property
 import numpy as np
 
 from ..batch import LANDED, LEFT_TERRAIN, TIMEOUT
-from ..flight import Flight
+from ..flight import Flight, FlightEnd
 from ..frames import hop_frame_scalar, lateral_components
+from ..thruster import Thruster
 from .ekf import (
     ATTITUDE,
     N_STATE,
@@ -490,7 +491,8 @@ def _commands(laws):
         if getattr(law, "evaluate", None) is not None:
             out.append(law.evaluate)
         else:
-            def command(t, x, y, z, vx, vy, vz, law=law):
+            def command(t, state, law=law):
+                x, y, z, vx, vy, vz = state
                 c = law(t, (x, y, z), (vx, vy, vz))
                 return c.u_v, c.u_h, c.t_go
             out.append(command)
@@ -907,7 +909,7 @@ def _fly(law, r0, v0, g, ground, nav_settings, rng, *, knowledge, truth, t0, t_m
             pass
         elif batched is not None:
             xe = X[sel, 0:6]
-            uv, uh, tg = batched(every[sel], np.full(idx.size, t), *xe.T)
+            uv, uh, tg = batched(every[sel], np.full(idx.size, t), xe.T)
             nfev += idx.size
             if a_max is not None:
                 m = np.hypot(uv, uh)
@@ -925,7 +927,7 @@ def _fly(law, r0, v0, g, ground, nav_settings, rng, *, knowledge, truth, t0, t_m
             est = X[:, 0:6].tolist()
             for i in idx.tolist():
                 x, y, z, vx, vy, vz = est[i]
-                uv, uh, tg = cmds[i](t, x, y, z, vx, vy, vz)
+                uv, uh, tg = cmds[i](t, (x, y, z, vx, vy, vz))
                 nfev += 1
                 if a_max is not None and (m := math.hypot(uv, uh)) > a_max:
                     uv, uh = uv * a_max / m, uh * a_max / m
@@ -1098,10 +1100,10 @@ def _result(law, t, x, x_est, sigma, ne, dof, u_cmd, u, t_go, innov, P, status, 
     dv = np.concatenate([[0.0], np.cumsum(mag * dts)])
     landed = status == LANDED
     flight = Flight.from_history(
-        law, t, np.column_stack([x[:, 0:6], effort, dv]), u_v, u_h, t_go, landed=landed,
-        message="landed" if landed else ("left the terrain" if status == LEFT_TERRAIN
-                                         else "t_max passed in flight"),
-        nfev=nfev, thruster_elevation=thruster_elevation)
+        law, t, np.column_stack([x[:, 0:6], effort, dv]), np.column_stack([u_v, u_h, t_go]),
+        FlightEnd(landed, "landed" if landed else ("left the terrain" if status == LEFT_TERRAIN
+                                                   else "t_max passed in flight"), nfev),
+        Thruster(elevation=thruster_elevation))
     alpha, u_t = thrust_tilt(u, v)
     know = NavKnowledge(x_est[-1].copy(), P.copy(), x[-1, 6:15].copy())
     return NavFlight(t=t, x=x, x_est=x_est, sigma=sigma, nees=ne, nees_dof=dof, u_cmd=u_cmd, u=u,

@@ -13,7 +13,7 @@ from conftest import START
 
 from bench.collocation import _hop as hop
 from bench.collocation import _Problem, collocation_sequence, ramp
-from hopmission.guidance import fly_hop
+from hopmission.guidance import Hop, Surface, fly_hop
 from hopmission.guidance.reference import min_effort_reference
 
 G = 4.9
@@ -47,7 +47,7 @@ def test_collocation_agrees_with_indirect_converges_and_brackets_the_flight(gi, 
     np.testing.assert_allclose(E, V * V, rtol=1e-5)
     # the default flight spends no less than the optimum (up to its landing errors) and
     # not much more
-    f = fly_hop(START, aim, gam_i, gam_f, G, ground=ramp(dz))
+    f = fly_hop(Hop(START, aim, gam_i, gam_f), Surface(G, ramp(dz)))
     assert 0.98 <= f.control_effort / best.effort <= 1.05
 
 

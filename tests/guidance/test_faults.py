@@ -6,9 +6,18 @@ import math
 import numpy as np
 import pytest
 
-from hopmission.guidance import InfeasibleHop, prepare_hop
+from hopmission.guidance import (
+    Hop,
+    InfeasibleHop,
+    LawSettings,
+    Solver,
+    Surface,
+    Thruster,
+    prepare_hop,
+)
+from hopmission.guidance.batch import Runs
 from hopmission.guidance.flight import CONTACT_TOL, STALL_SPEED, fly
-from hopmission.guidance.integrate import EVENT, dopri45, dopri45_batch
+from hopmission.guidance.integrate import EVENT, Hooks, StepControl, dopri45, dopri45_batch
 from hopmission.guidance.launch import ballistic_launch_speed, launch_velocity
 from hopmission.guidance.laws import GenexLaw, Law
 
@@ -44,15 +53,17 @@ def _over_the_rim(past):
 @pytest.mark.parametrize("past", [0.002, 0.01, 0.05, 0.2])
 def test_the_event_past_a_kink_is_located_to_the_tolerance_by_both_drivers(past):
     y0, x_land = _over_the_rim(past)
-    res = dopri45(_projectile, 0.0, y0, 5.0, rtol=1e-6, atol=1e-6, max_step=0.3,
-                  event=lambda t, y: y[1] - rim_ground(y[0]))
+    res = dopri45(_projectile, (0.0, 5.0), y0,
+                  control=StepControl(rtol=1e-6, atol=1e-6, max_step=0.3),
+                  hooks=Hooks(event=lambda t, y: y[1] - rim_ground(y[0])))
     assert res.event and res.located and res.message == "a termination event occurred"
     x, z = res.y[-1][0], res.y[-1][1]
     assert abs(z - rim_ground(x)) <= 1e-12 * (1.0 + abs(x))
     assert x == pytest.approx(x_land, abs=1e-9)  # the projectile is exact in DP5
-    rows = dopri45_batch(_projectile_rows, np.arange(1), 0.0, np.array([y0]), 5.0,
-                         rtol=1e-6, atol=1e-6, max_step=0.3,
-                         event=lambda Y: Y[:, 1] - np.minimum(0.0, WALL * (Y[:, 0] - RIM)))
+    rows = dopri45_batch(_projectile_rows, np.arange(1), (0.0, 5.0), np.array([y0]),
+                         control=StepControl(rtol=1e-6, atol=1e-6, max_step=0.3, max_steps=None),
+                         hooks=Hooks(event=lambda Y: Y[:, 1] - np.minimum(0.0,
+                                                                          WALL * (Y[:, 0] - RIM))))
     assert rows.status[0] == EVENT
     np.testing.assert_allclose(rows.y[0], res.y[-1], rtol=0.0, atol=1e-12)
     assert rows.t[0] == pytest.approx(res.t[-1], abs=1e-13)
@@ -62,7 +73,8 @@ def test_an_event_not_defined_near_its_root_is_reported_not_landed():
     def event(t, y):
         return math.nan if abs(y[1]) < 0.05 else y[1]
 
-    res = dopri45(_projectile, 0.0, [0.0, 1.0, 3.0, 2.0], 5.0, max_step=0.3, event=event)
+    res = dopri45(_projectile, (0.0, 5.0), [0.0, 1.0, 3.0, 2.0], control=StepControl(max_step=0.3),
+                  hooks=Hooks(event=event))
     assert res.event and not res.located
     assert res.message.startswith("the termination event was not located in [")
 
@@ -75,14 +87,14 @@ class Coast(Law):
     def __init__(self, aim):
         self.aim = np.asarray(aim, float)
 
-    def evaluate(self, t, x, y, z, vx, vy, vz):
+    def evaluate(self, t, state):
         return 0.0, 0.0, 1.0
 
 
 def test_a_flight_lands_on_the_ground_past_a_kink_and_on_a_tiny_step():
     y0, x_land = _over_the_rim(0.05)
     r0, v0 = [y0[0], 0.0, y0[1]], [y0[2], 0.0, y0[3]]
-    f = fly(Coast([x_land, 0.0, 0.0]), r0, v0, G, rim_ground, max_step=0.3)
+    f = fly(Coast([x_land, 0.0, 0.0]), r0, v0, Surface(G, rim_ground), solver=Solver(max_step=0.3))
     x, _, z = f.landing_position
     assert f.landed and abs(z - rim_ground(x)) <= CONTACT_TOL
     assert x == pytest.approx(x_land, abs=1e-9)
@@ -92,7 +104,7 @@ def test_a_flight_lands_on_the_ground_past_a_kink_and_on_a_tiny_step():
     def stepped(x, y):
         return 3e-7 if x >= x_land else 0.0
 
-    f = fly(Coast([x_land, 0.0, 0.0]), r0, v0, G, stepped, max_step=0.3)
+    f = fly(Coast([x_land, 0.0, 0.0]), r0, v0, Surface(G, stepped), solver=Solver(max_step=0.3))
     x, y, z = f.landing_position
     assert f.landed and abs(z - stepped(x, y)) <= CONTACT_TOL
     assert f.r[-1, 2] == z
@@ -106,15 +118,16 @@ def test_a_flight_into_a_cliff_face_is_not_a_landing():
     def cliff(x, y):
         return 1.0 if x >= x_land - 0.2 else 0.0
 
-    f = fly(Coast([x_land, 0.0, 0.0]), [y0[0], 0.0, y0[1]], [y0[2], 0.0, y0[3]], G, cliff,
-            max_step=0.3)
+    f = fly(Coast([x_land, 0.0, 0.0]), [y0[0], 0.0, y0[1]], [y0[2], 0.0, y0[3]], Surface(G, cliff),
+            solver=Solver(max_step=0.3))
     assert not f.landed
     assert "the ground contact was not located" in f.message
 
 
 def test_an_arc_through_a_standstill_at_its_apex_is_not_a_hover():
     # launched straight up at 5 m/s on the Moon: below STALL_SPEED for 2 · 0.1 / 1.62 = 0.12 s
-    f = fly(Coast([0.0, 0.0, 0.0]), [0.0, 0.0, 0.0], [1e-4, 0.0, 5.0], 1.62, lambda x, y: 0.0)
+    f = fly(Coast([0.0, 0.0, 0.0]), [0.0, 0.0, 0.0], [1e-4, 0.0, 5.0],
+            Surface(1.62, lambda x, y: 0.0))
     assert f.landed and f.flight_time == pytest.approx(2 * 5.0 / 1.62, rel=1e-9)
     assert f.speed.min() < STALL_SPEED
 
@@ -129,9 +142,10 @@ def test_a_min_effort_genex_flight_held_up_at_its_energy_ceiling_is_ended_as_a_h
     def step(x, y):
         return min(top, max(0.0, (x - edge) * top / 0.1))
 
-    law = GenexLaw(aim, math.radians(-86.8723401176242), 0.0, g, time_to_go="min_effort")
+    law = GenexLaw(aim, math.radians(-86.8723401176242), 0.0, g,
+                   LawSettings(time_to_go="min_effort"))
     v0 = launch_velocity(np.zeros(3), aim, math.radians(40.20478757723936), 14.693903976002979)
-    f = fly(law, np.zeros(3), v0, g, step)
+    f = fly(law, np.zeros(3), v0, Surface(g, step))
     assert not f.landed and "hovers at its energy ceiling" in f.message
     slow = f.t[f.speed >= STALL_SPEED][-1]  # the last state above the stall speed
     assert 1.0 < f.t[-1] - slow < 1.0 + 0.2 + 1e-9  # ended within a step of the hover time
@@ -162,13 +176,13 @@ def test_the_reported_effort_is_the_accurate_flights_to_1e_4():
             aim, gi, gf, g, k = _random_hop(rng)
             try:
                 v = ballistic_launch_speed(np.zeros(3), aim, gi, g)
-                law = prepare_hop(np.zeros(3), aim, gi, gf, g, speed=v * k)
+                law = prepare_hop(Hop(np.zeros(3), aim, gi, gf), g, speed=v * k)
             except InfeasibleHop:
                 continue
             v0 = launch_velocity(np.zeros(3), aim, gi, v * k)
             ramp = _plane(aim)
-            a = fly(law, np.zeros(3), v0, g, ramp)
-            b = fly(law, np.zeros(3), v0, g, ramp, rtol=1e-11, atol=1e-11)
+            a = fly(law, np.zeros(3), v0, Surface(g, ramp))
+            b = fly(law, np.zeros(3), v0, Surface(g, ramp), solver=Solver(rtol=1e-11, atol=1e-11))
             assert a.landed and b.landed
             worst = max(worst, abs(a.control_effort / b.control_effort - 1.0))
             assert a.delta_v == pytest.approx(b.delta_v, rel=1e-3, abs=1e-9)
@@ -197,13 +211,14 @@ def test_a_batched_flight_held_up_at_its_energy_ceiling_is_ended_as_the_scalar_o
     def height(x, y):
         return np.minimum(top, np.maximum(0.0, (np.asarray(x) - edge) * top / 0.1))
 
-    law = GenexLaw(aim, math.radians(-86.8723401176242), 0.0, g, time_to_go="min_effort")
+    law = GenexLaw(aim, math.radians(-86.8723401176242), 0.0, g,
+                   LawSettings(time_to_go="min_effort"))
     v0 = launch_velocity(np.zeros(3), aim, math.radians(40.20478757723936), 14.693903976002979)
-    scalar = fly(law, np.zeros(3), v0, g, lambda x, y: float(height(x, y)))
+    scalar = fly(law, np.zeros(3), v0, Surface(g, lambda x, y: float(height(x, y))))
     assert not scalar.landed and "hovers" in scalar.message
     ok = launch_velocity(np.zeros(3), aim, math.radians(60.0),
                          ballistic_launch_speed(np.zeros(3), aim, math.radians(60.0), g))
-    b = fly_batch(law, np.zeros((3, 3)), np.stack([ok, v0, ok]), g, height)
+    b = fly_batch(law, Runs(np.zeros((3, 3)), np.stack([ok, v0, ok])), Surface(g, height=height))
     assert b.status.tolist() == [LANDED, HOVERING, LANDED]
     assert "hovers" in b.message(1)
     assert b.landing_time[1] == pytest.approx(scalar.landing_time, abs=1e-6)
@@ -220,14 +235,15 @@ def test_a_contact_past_a_kink_of_the_command_keeps_the_energy_relation():
     g, a_max = 5.050366990171906, 12.760109697280551
     start = np.array([0.0, 0.0, -0.72701161])
     aim = np.array([108.604325, -0.0726027028, 10.0333292])
-    law = GenexLaw(aim, math.radians(-60.79), math.atan2(aim[1], aim[0]), g, 0, "range")
+    law = GenexLaw(aim, math.radians(-60.79), math.atan2(aim[1], aim[0]), g,
+                   LawSettings(time_to_go="range", order=0))
     v0 = launch_velocity(start, aim, math.radians(5.0), 25.64258800485387)
     for top in np.linspace(9.0, 10.5, 11).tolist():
-        f = fly(law, start, v0, g, lambda x, y, top=top: top if x > 50.0 else -1.0,
-                max_lateral_accel=a_max)
-        b = fly_batch(law, start[None], v0[None], g,
-                      lambda x, y, top=top: np.where(x > 50.0, top, -1.0),
-                      max_lateral_accel=a_max)
+        f = fly(law, start, v0, Surface(g, lambda x, y, top=top: top if x > 50.0 else -1.0),
+                thruster=Thruster(max_lateral_accel=a_max))
+        b = fly_batch(law, Runs(start[None], v0[None]),
+                      Surface(g, height=lambda x, y, top=top: np.where(x > 50.0, top, -1.0)),
+                      thruster=Thruster(max_lateral_accel=a_max))
         for r, v in ((f.landing_position, f.landing_velocity),
                      (b.landing_position[0], b.landing_velocity[0])):
             e0 = v0 @ v0 + 2 * g * (start[2] - r[2])

@@ -10,7 +10,13 @@ from hypothesis import strategies as st
 from profiles import examples
 
 from hopmission.guidance import (
+    Hop,
     InfeasibleHop,
+    Launch,
+    LawSettings,
+    Solver,
+    Surface,
+    Thruster,
     ballistic_launch_speed,
     fly,
     fly_hop,
@@ -44,7 +50,7 @@ def check_landing(f, g):
 @pytest.mark.parametrize("case", GRID, ids=grid_id)
 def test_acceptance_grid_default_time_to_go(case, paper_hop):
     start, aim, gi, gf, g = paper_hop(*case)
-    f = fly_hop(start, aim, gi, gf, g)
+    f = fly_hop(Hop(start, aim, gi, gf), Surface(g))
     check_landing(f, g)
     # the histories sample the whole flight and end on the contact
     assert f.t[0] == 0.0 and f.t[-1] == pytest.approx(f.landing_time)
@@ -56,7 +62,8 @@ def test_acceptance_grid_default_time_to_go(case, paper_hop):
 def test_launch_angle_error_paper_case_2(case, error_deg, paper_hop):
     """Plan for γ_i, launch at γ_i ± 5°: the guidance still lands with the same accuracy."""
     start, aim, gi, gf, g = paper_hop(*case)
-    f = fly_hop(start, aim, gi, gf, g, launch_error=(math.radians(error_deg), 0.0, 0.0))
+    f = fly_hop(Hop(start, aim, gi, gf), Surface(g),
+                launch=Launch(error=(math.radians(error_deg), 0.0, 0.0)))
     check_landing(f, g)
     assert f.gamma[0] == pytest.approx(gi + math.radians(error_deg), abs=1e-12)
 
@@ -70,21 +77,15 @@ def test_unguided_impact_angle_costs_no_effort(gi, rise):
     V = ballistic_launch_speed(START, aim, gam, g)
     vx, vz0 = V * math.cos(gam), V * math.sin(gam)
     gamma_b = math.atan2(-math.sqrt(vz0 * vz0 - 2 * g * rise), vx)
-    f = fly_hop(START, aim, gam, gamma_b, g)
+    f = fly_hop(Hop(START, aim, gam, gamma_b), Surface(g))
     check_landing(f, g)
     assert f.control_effort < 1e-3
 
 
 def test_heading_error_corrected_out_of_plane():
     aim = np.array([50.0, 50.0, 0.0])
-    f = fly_hop(
-        START,
-        aim,
-        math.radians(50),
-        math.radians(-60),
-        4.9,
-        launch_error=(0.0, math.radians(3.0), 0.02),
-    )
+    f = fly_hop(Hop(START, aim, math.radians(50), math.radians(-60)), Surface(4.9),
+                launch=Launch(error=(0.0, math.radians(3.0), 0.02)))
     check_landing(f, 4.9)
     assert np.max(np.abs(f.u_h)) > 0.1  # the horizontal channel did the work
 
@@ -96,7 +97,7 @@ def test_contact_is_located_on_the_ground_not_by_overshoot():
         s = ((x - 30.0) * 20.0 + (y - 20.0) * 30.0) / (20.0**2 + 30.0**2)
         return 3.0 * s
 
-    f = fly_hop(START, aim, math.radians(50), math.radians(-70), 4.9, ground=ground)
+    f = fly_hop(Hop(START, aim, math.radians(50), math.radians(-70)), Surface(4.9, ground))
     p = f.landing_position
     assert abs(p[2] - ground(p[0], p[1])) < 1e-9
 
@@ -104,17 +105,11 @@ def test_contact_is_located_on_the_ground_not_by_overshoot():
 def test_flight_from_an_arbitrary_state():
     """Closed loop from a mid-air state that is not on any plan."""
     aim = np.array([50.0, 50.0, 0.0])
-    law = prepare_hop(
-        START,
-        aim,
-        math.radians(50),
-        math.radians(-80),
-        4.9,
-        speed=ballistic_launch_speed(START, aim, math.radians(50), 4.9),
-    )
+    law = prepare_hop(Hop(START, aim, math.radians(50), math.radians(-80)), 4.9,
+                      speed=ballistic_launch_speed(START, aim, math.radians(50), 4.9))
     r0 = np.array([36.0, 29.0, 5.0])
     v0 = np.array([4.0, 5.0, 6.5])
-    f = fly(law, r0, v0, 4.9, lambda x, y: 0.0)
+    f = fly(law, r0, v0, Surface(4.9, lambda x, y: 0.0))
     check_landing(f, 4.9)
 
 
@@ -123,7 +118,8 @@ def test_flight_from_an_arbitrary_state():
 def test_genex_time_to_go_modes_fly_to_the_ground(mode, n):
     """The non-default modes stay selectable and land near the aim (they are measured in bench/)."""
     aim = np.array([50.0, 50.0, 0.0])
-    f = fly_hop(START, aim, math.radians(50), math.radians(-60), 4.9, time_to_go=mode, order=n)
+    f = fly_hop(Hop(START, aim, math.radians(50), math.radians(-60)), Surface(4.9),
+                settings=LawSettings(time_to_go=mode, order=n))
     assert f.landed and f.miss < 0.5
     assert abs(math.degrees(f.impact_angle_error)) < 3.0
     assert np.all(np.isfinite(f.u_v)) and np.all(np.isfinite(f.t_go))
@@ -131,9 +127,10 @@ def test_genex_time_to_go_modes_fly_to_the_ground(mode, n):
 
 def test_saturation_limits_the_applied_command():
     aim = np.array([50.0, 50.0, 0.0])
-    free = fly_hop(START, aim, math.radians(30), math.radians(-80), 4.9)
+    free = fly_hop(Hop(START, aim, math.radians(30), math.radians(-80)), Surface(4.9))
     limit = 0.8 * free.max_lateral_accel
-    f = fly_hop(START, aim, math.radians(30), math.radians(-80), 4.9, max_lateral_accel=limit)
+    f = fly_hop(Hop(START, aim, math.radians(30), math.radians(-80)), Surface(4.9),
+                thruster=Thruster(max_lateral_accel=limit))
     assert f.max_lateral_accel <= limit * (1 + 1e-9)
     check_landing(f, 4.9)  # the plan respects the limit, so accuracy is kept
 
@@ -141,13 +138,15 @@ def test_saturation_limits_the_applied_command():
 def test_saturation_below_what_the_hop_needs_is_infeasible():
     aim = np.array([50.0, 50.0, 0.0])
     with pytest.raises(InfeasibleHop, match="thruster limit"):
-        fly_hop(START, aim, math.radians(30), math.radians(-90), 4.9, max_lateral_accel=0.5)
+        fly_hop(Hop(START, aim, math.radians(30), math.radians(-90)), Surface(4.9),
+                thruster=Thruster(max_lateral_accel=0.5))
 
 
 def test_attitude_correction_recorded_per_step():
     aim = np.array([50.0, 50.0, 0.0])
     lim = (math.radians(-100.0), math.radians(100.0))
-    f = fly_hop(START, aim, math.radians(70), math.radians(-30), 4.9, thruster_elevation=lim)
+    f = fly_hop(Hop(START, aim, math.radians(70), math.radians(-30)), Surface(4.9),
+                thruster=Thruster(elevation=lim))
     outside = (f.theta_d > lim[1]) | (f.theta_d < lim[0])
     assert outside.any() and (~outside).any()
     np.testing.assert_allclose(f.alpha[~outside], 0.0)
@@ -178,7 +177,7 @@ def test_random_feasible_hops_land_or_raise_documented_error(hop):
     aim = start + np.array([d * math.cos(psi), d * math.sin(psi), dz])
     ramp = math.atan2(dz, d)  # the default ground is the plane through start and aim
     try:
-        f = fly_hop(start, aim, math.radians(gi), math.radians(gf), g)
+        f = fly_hop(Hop(start, aim, math.radians(gi), math.radians(gf)), Surface(g))
     except InfeasibleHop as exc:
         # the documented causes: the launch cannot reach the aim, or the ground is in the way
         unreachable = math.tan(math.radians(gi)) <= dz / d
@@ -191,15 +190,17 @@ def test_random_feasible_hops_land_or_raise_documented_error(hop):
 
 def test_initial_state_validation():
     aim = np.array([50.0, 50.0, 0.0])
-    law = prepare_hop(START, aim, 0.8, -1.0, 4.9, speed=15.0)
+    law = prepare_hop(Hop(START, aim, 0.8, -1.0), 4.9, speed=15.0)
     with pytest.raises(ValueError, match="must be finite"):
-        fly(law, [np.nan, 0, 0], [1, 0, 1], 4.9, lambda x, y: 0.0)
+        fly(law, [np.nan, 0, 0], [1, 0, 1], Surface(4.9, lambda x, y: 0.0))
     with pytest.raises(ValueError, match="nonzero"):
-        fly(law, START, [0, 0, 0], 4.9, lambda x, y: 0.0)
+        fly(law, START, [0, 0, 0], Surface(4.9, lambda x, y: 0.0))
     with pytest.raises(InfeasibleHop, match="below the ground"):
-        fly(law, START - [0, 0, 1], launch_velocity(START, aim, 0.8, 15.0), 4.9, lambda x, y: 0.0)
+        fly(law, START - [0, 0, 1], launch_velocity(START, aim, 0.8, 15.0),
+            Surface(4.9, lambda x, y: 0.0))
     with pytest.raises(ValueError, match="time_to_go must be one of"):
-        prepare_hop(START, aim, 0.8, -1.0, 4.9, speed=15.0, time_to_go="fast")
+        prepare_hop(Hop(START, aim, 0.8, -1.0), 4.9, speed=15.0,
+                    settings=LawSettings(time_to_go="fast"))
 
 
 @pytest.mark.parametrize("case", [(30, -90, True), (70, -30, False), (50, -70, True)])
@@ -207,15 +208,16 @@ def test_default_integrator_agrees_with_solve_ivp(case, paper_hop):
     """The lean Dormand–Prince integrator and scipy's DOP853 land at the same state."""
     start, aim, gi, gf, g = paper_hop(*case)
     V = ballistic_launch_speed(start, aim, gi, g)
-    law = prepare_hop(start, aim, gi, gf, g, speed=V)
+    law = prepare_hop(Hop(start, aim, gi, gf), g, speed=V)
     v0 = launch_velocity(start, aim, gi, V)
     dz = aim[2]
 
     def ground(x, y):
         return dz * ((x - 30.0) * 20.0 + (y - 20.0) * 30.0) / (20.0**2 + 30.0**2)
 
-    a = fly(law, start, v0, g, ground, rtol=1e-10, atol=1e-10)
-    b = fly(law, start, v0, g, ground, method="DOP853", rtol=1e-11, atol=1e-11)
+    a = fly(law, start, v0, Surface(g, ground), solver=Solver(rtol=1e-10, atol=1e-10))
+    b = fly(law, start, v0, Surface(g, ground),
+            solver=Solver(method="DOP853", rtol=1e-11, atol=1e-11))
     np.testing.assert_allclose(a.landing_position, b.landing_position, atol=1e-6)
     np.testing.assert_allclose(a.landing_velocity, b.landing_velocity, atol=1e-6)
     assert a.landing_time == pytest.approx(b.landing_time, abs=1e-7)

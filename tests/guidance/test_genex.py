@@ -6,7 +6,13 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
-from hopmission.guidance import gains, genex_command, predicted_effort, zero_effort_errors
+from hopmission.guidance import (
+    LawSettings,
+    gains,
+    genex_command,
+    predicted_effort,
+    zero_effort_errors,
+)
 
 
 @pytest.mark.parametrize(("n", "k1", "k2"), [(0, 6, -2), (1, 12, -6), (2, 20, -12), (3, 30, -20)])
@@ -115,7 +121,7 @@ def test_scalar_genex_law_equals_the_vectorized_functions(mode, n):
     )
 
     g, aim = 3.71, np.array([40.0, 12.0, 2.0])
-    law = GenexLaw(aim, -1.1, 0.3, g, n, mode)
+    law = GenexLaw(aim, -1.1, 0.3, g, LawSettings(time_to_go=mode, order=n))
     rng = np.random.default_rng(n)
     for _ in range(20):
         r = rng.uniform(-5, 30, 3)

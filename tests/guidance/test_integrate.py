@@ -2,6 +2,7 @@
 each other, the generated step, the shared controller and initial-step rule, the ``aux`` hook."""
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -15,6 +16,8 @@ from hopmission.guidance.integrate import (
     EVENT,
     STALLED,
     UNDEFINED,
+    Hooks,
+    StepControl,
     _batch_step,
     _controller,
     _initial_step,
@@ -115,20 +118,23 @@ def _landing_time(z0, vz0):
 
 def test_both_drivers_locate_the_event_exactly_and_agree():
     starts = [[0.0, 1.0, 3.0, 4.0], [0.0, 0.2, 1.0, 9.0], [2.0, 5.0, -1.0, 0.5]]
-    rows = dopri45_batch(_projectile_rows, np.arange(3), 0.0, np.array(starts), 20.0,
-                         rtol=1e-6, atol=1e-6, event=lambda Y: Y[:, 1], max_step=0.2)
+    rows = dopri45_batch(_projectile_rows, np.arange(3), (0.0, 20.0), np.array(starts),
+                         control=StepControl(rtol=1e-6, atol=1e-6, max_step=0.2, max_steps=None),
+                         hooks=Hooks(event=lambda Y: Y[:, 1]))
     assert np.all(rows.status == EVENT)
     for i, y0 in enumerate(starts):
-        res = dopri45(_projectile, 0.0, y0, 20.0, rtol=1e-6, atol=1e-6,
-                      event=lambda t, y: y[1], max_step=0.2)
+        res = dopri45(_projectile, (0.0, 20.0), y0,
+                      control=StepControl(rtol=1e-6, atol=1e-6, max_step=0.2),
+                      hooks=Hooks(event=lambda t, y: y[1]))
         te = _landing_time(y0[1], y0[3])
         assert res.event and res.t[-1] == pytest.approx(te, abs=1e-10)
         assert abs(res.y[-1][1]) < 1e-12 and abs(rows.y[i, 1]) < 1e-12
         assert rows.t[i] == pytest.approx(te, abs=1e-10)
         np.testing.assert_allclose(rows.y[i], res.y[-1], atol=1e-9)
     # a row's result does not depend on the rows it is integrated with
-    alone = dopri45_batch(_projectile_rows, np.arange(1), 0.0, np.array(starts[1:2]), 20.0,
-                          rtol=1e-6, atol=1e-6, event=lambda Y: Y[:, 1], max_step=0.2)
+    alone = dopri45_batch(_projectile_rows, np.arange(1), (0.0, 20.0), np.array(starts[1:2]),
+                          control=StepControl(rtol=1e-6, atol=1e-6, max_step=0.2, max_steps=None),
+                          hooks=Hooks(event=lambda Y: Y[:, 1]))
     assert np.array_equal(alone.y[0], rows.y[1]) and alone.t[0] == rows.t[1]
 
 
@@ -143,13 +149,15 @@ def test_a_hop_that_leaves_the_surface_and_meets_it_within_the_first_step_is_loc
     # from the surface (g = 0) the 0.5 s first step ends below it again: the arc is above it
     # in between and meets it at 0.0204 s; flying on would pass under the surface
     y0 = [0.0, 0.0, 1.0, 0.5]
-    res = dopri45(_projectile, 0.0, y0, 5.0, rtol=1e-6, atol=1e-6, first_step=0.5,
-                  event=lambda t, y: y[1] - SLOPE * y[0])
+    res = dopri45(_projectile, (0.0, 5.0), y0,
+                  control=StepControl(rtol=1e-6, atol=1e-6, first_step=0.5),
+                  hooks=Hooks(event=lambda t, y: y[1] - SLOPE * y[0]))
     assert res.event and res.located
     assert res.t[-1] == pytest.approx(_slope_time(1.0, 0.5), abs=1e-10)
     starts = np.array([y0, [0.0, 0.0, 2.0, 0.81], [0.0, 0.0, 1.0, 3.0]])
-    rows = dopri45_batch(_projectile_rows, np.arange(3), 0.0, starts, 5.0, rtol=1e-6,
-                         atol=1e-6, event=lambda Y: Y[:, 1] - SLOPE * Y[:, 0])
+    rows = dopri45_batch(_projectile_rows, np.arange(3), (0.0, 5.0), starts,
+                         control=StepControl(rtol=1e-6, atol=1e-6, max_steps=None),
+                         hooks=Hooks(event=lambda Y: Y[:, 1] - SLOPE * Y[:, 0]))
     assert rows.status.tolist() == [EVENT] * 3
     np.testing.assert_allclose(rows.t, [_slope_time(*v) for v in starts[:, 2:]], atol=1e-10)
     np.testing.assert_allclose(rows.y[:, 1], SLOPE * rows.y[:, 0], atol=1e-13)
@@ -157,12 +165,13 @@ def test_a_hop_that_leaves_the_surface_and_meets_it_within_the_first_step_is_loc
 
 def test_a_state_that_does_not_leave_the_surface_ends_without_an_event():
     into = [0.0, 0.0, 1.0, 0.2]  # launched into the surface
-    res = dopri45(_projectile, 0.0, into, 5.0, event=lambda t, y: y[1] - SLOPE * y[0])
+    res = dopri45(_projectile, (0.0, 5.0), into,
+                  hooks=Hooks(event=lambda t, y: y[1] - SLOPE * y[0]))
     assert not res.event and "does not leave the event's surface" in res.message
     assert res.t[-1] == 0.0
     starts = np.array([into, [0.0, 0.0, 1.0, 0.5]])
-    rows = dopri45_batch(_projectile_rows, np.arange(2), 0.0, starts, 5.0,
-                         event=lambda Y: Y[:, 1] - SLOPE * Y[:, 0])
+    rows = dopri45_batch(_projectile_rows, np.arange(2), (0.0, 5.0), starts,
+                         hooks=Hooks(event=lambda Y: Y[:, 1] - SLOPE * Y[:, 0]))
     assert rows.status.tolist() == [STALLED, EVENT] and rows.t[0] == 0.0
 
 
@@ -172,8 +181,9 @@ def test_batched_rows_end_at_the_interval_or_where_the_event_is_undefined():
 
     Y0 = np.array([[0.0, 100.0, 2.5, 0.0], [0.0, 100.0, 0.1, 0.0]])
     seen = []
-    res = dopri45_batch(_projectile_rows, np.array([7, 9]), 0.0, Y0, 2.0, event=event,
-                        max_step=0.25, record=lambda idx, t, Y: seen.append(idx.copy()))
+    res = dopri45_batch(_projectile_rows, np.array([7, 9]), (0.0, 2.0), Y0,
+                        control=StepControl(max_step=0.25, max_steps=None),
+                        hooks=Hooks(event=event, record=lambda idx, t, Y: seen.append(idx.copy())))
     assert res.status.tolist() == [UNDEFINED, END]
     assert res.y[0, 0] >= 3.0 and res.t[1] == 2.0
     assert res.y[1, 1] == pytest.approx(100.0 - 0.5 * G * 4.0, abs=1e-9)
@@ -187,8 +197,8 @@ def test_aux_is_the_last_evaluation_at_each_recorded_state():
         last[0] = (t, tuple(y))
         return [y[1], -9.81]
 
-    res = dopri45(fun, 0.0, [1.0, 2.0], 10.0, event=lambda t, y: y[0], max_step=0.05,
-                  aux=lambda: last[0])
+    res = dopri45(fun, (0.0, 10.0), [1.0, 2.0], control=StepControl(max_step=0.05),
+                  hooks=Hooks(event=lambda t, y: y[0], aux=lambda: last[0]))
     assert res.event and len(res.aux) == len(res.t)
     for t, y, (ta, ya) in zip(res.t, res.y, res.aux, strict=True):
         assert math.isclose(ta, t, rel_tol=1e-15, abs_tol=1e-15) and list(ya) == y
@@ -210,7 +220,8 @@ def test_a_batched_row_whose_steps_are_driven_down_gives_up_within_its_step_budg
     from hopmission.guidance.integrate import STALLED
 
     y0 = np.array([[1e-6], [0.0]])
-    res = dopri45_batch(_chatter, np.arange(2), 0.0, y0, 10.0, rtol=1e-6, atol=1e-6, max_steps=500)
+    res = dopri45_batch(_chatter, np.arange(2), (0.0, 10.0), y0,
+                        control=StepControl(rtol=1e-6, atol=1e-6, max_steps=500))
     assert res.status[0] == STALLED and res.t[0] < 1e-3
     assert res.status[1] == END and res.y[1, 0] == pytest.approx(10.0, rel=1e-9)
     assert res.nfev[0] <= 6 * 500 + 20
@@ -223,9 +234,10 @@ def test_a_batched_row_that_stops_advancing_gives_up_at_its_stall_window():
     from hopmission.guidance.integrate import STALLED
 
     y0 = np.array([[1e-6], [0.0]])
-    kw = dict(rtol=1e-6, atol=1e-6, max_steps=5000)
-    slow = dopri45_batch(_chatter, np.arange(2), 0.0, y0, 10.0, **kw)
-    fast = dopri45_batch(_chatter, np.arange(2), 0.0, y0, 10.0, stall=(100, 1e-3), **kw)
+    control = StepControl(rtol=1e-6, atol=1e-6, max_steps=5000)
+    slow = dopri45_batch(_chatter, np.arange(2), (0.0, 10.0), y0, control=control)
+    fast = dopri45_batch(_chatter, np.arange(2), (0.0, 10.0), y0,
+                         control=replace(control, stall=(100, 1e-3)))
     assert slow.status[0] == fast.status[0] == STALLED
     assert slow.nfev[0] > 6 * 4000 and fast.nfev[0] <= 6 * 200 + 20
     assert fast.status[1] == END

@@ -9,13 +9,16 @@ from conftest import G_PAPER, RISE_AIM, START
 
 from hopmission.guidance import (
     GenexLaw,
+    Hop,
+    LawSettings,
     PlannedLaw,
+    Surface,
     ballistic_launch_speed,
     fly,
     launch_velocity,
     prepare_hop,
 )
-from hopmission.guidance.batch import LANDED, fly_batch
+from hopmission.guidance.batch import LANDED, Runs, fly_batch
 from hopmission.guidance.flight import TIME_TO_GO_MODES
 from hopmission.guidance.laws import REGISTRY, BatchedLaw, Law
 
@@ -32,12 +35,12 @@ class _Coast(Law):
     def __init__(self, aim, gamma_f, heading):
         self.aim, self.gamma_f, self.heading = np.asarray(aim, float), gamma_f, heading
 
-    def evaluate(self, t, x, y, z, vx, vy, vz):
+    def evaluate(self, t, state):
         return 0.0, 0.0, 1.0
 
 
 class _BatchedCoast(BatchedLaw):
-    def __call__(self, idx, t, x, y, z, vx, vy, vz):
+    def __call__(self, idx, t, state):
         return np.zeros(idx.size), np.zeros(idx.size), np.ones(idx.size)
 
 
@@ -46,14 +49,16 @@ class _CoastBatched(_Coast):
         return _BatchedCoast()
 
 
-def _prepare_coast(start, aim, gamma_i, gamma_f, g, **_):
-    return _CoastBatched(aim, gamma_f, math.atan2(aim[1] - start[1], aim[0] - start[0]))
+def _prepare_coast(hop, g, **_):
+    start, aim = hop.start, hop.aim
+    return _CoastBatched(aim, hop.gamma_f, math.atan2(aim[1] - start[1], aim[0] - start[0]))
 
 
 def test_the_registry_names_the_laws_of_prepare_hop():
     assert tuple(REGISTRY) == TIME_TO_GO_MODES == ("planned", "min_effort", "range")
     V = ballistic_launch_speed(START, RISE_AIM, GI, G_PAPER)
-    laws = {name: prepare_hop(START, RISE_AIM, GI, GF, G_PAPER, speed=V, time_to_go=name)
+    laws = {name: prepare_hop(Hop(START, RISE_AIM, GI, GF), G_PAPER, speed=V,
+                              settings=LawSettings(time_to_go=name))
             for name in REGISTRY}
     assert isinstance(laws["planned"], PlannedLaw)
     assert laws["min_effort"].time_to_go == "min_effort" and laws["range"].time_to_go == "range"
@@ -63,35 +68,37 @@ def test_the_registry_names_the_laws_of_prepare_hop():
         assert law.gamma_f == pytest.approx(GF)
         assert law.heading == pytest.approx(math.atan2(30.0, 20.0))
     with pytest.raises(ValueError, match="time_to_go must be one of .*'planned'"):
-        prepare_hop(START, RISE_AIM, GI, GF, G_PAPER, speed=V, time_to_go="bogus")
+        prepare_hop(Hop(START, RISE_AIM, GI, GF), G_PAPER, speed=V,
+                    settings=LawSettings(time_to_go="bogus"))
 
 
 def test_a_plan_made_beforehand_is_followed_as_it_is():
     V = ballistic_launch_speed(START, RISE_AIM, GI, G_PAPER)
-    law = prepare_hop(START, RISE_AIM, GI, GF, G_PAPER, speed=V)
-    again = prepare_hop(START, RISE_AIM, GI, GF, G_PAPER, speed=V, plan=law.plan)
+    law = prepare_hop(Hop(START, RISE_AIM, GI, GF), G_PAPER, speed=V)
+    again = prepare_hop(Hop(START, RISE_AIM, GI, GF), G_PAPER, speed=V, plan=law.plan)
     assert again.plan is law.plan
-    assert prepare_hop(START, RISE_AIM, GI, GF, G_PAPER, speed=V, time_to_go="range",
-                       plan=law.plan).plan is None
+    assert prepare_hop(Hop(START, RISE_AIM, GI, GF), G_PAPER, speed=V,
+                       settings=LawSettings(time_to_go="range"), plan=law.plan).plan is None
 
 
 def test_a_registered_law_is_flown_alone_and_batched(monkeypatch):
     monkeypatch.setitem(REGISTRY, "coast", _prepare_coast)
     aim = np.array([50.0, 50.0, 0.0])
     V = ballistic_launch_speed(START, aim, GI, G_PAPER)
-    law = prepare_hop(START, aim, GI, GF, G_PAPER, speed=V, time_to_go="coast")
+    law = prepare_hop(Hop(START, aim, GI, GF), G_PAPER, speed=V,
+                      settings=LawSettings(time_to_go="coast"))
     v0 = launch_velocity(START, aim, GI, V)
-    f = fly(law, START, v0, G_PAPER, _ground)
+    f = fly(law, START, v0, Surface(G_PAPER, _ground))
     # no thrust on the exact ballistic launch: it lands on the aim
     assert f.landed and f.miss < 1e-9 and f.control_effort == 0.0
     assert f.flight_time == pytest.approx(2 * V * math.sin(GI) / G_PAPER, rel=1e-12)
     v0s = np.array([v0, launch_velocity(START, aim, GI + 0.05, V)])
-    bf = fly_batch(law, np.tile(START, (2, 1)), v0s, G_PAPER, _ground)
+    bf = fly_batch(law, Runs(np.tile(START, (2, 1)), v0s), Surface(G_PAPER, height=_ground))
     assert not bf.scalar.any() and np.all(bf.status == LANDED)
     np.testing.assert_allclose(bf.landing_position[0], f.landing_position, atol=1e-9)
     # without a batched form the runs are flown one by one, to the same landings
     plain = _Coast(law.aim, law.gamma_f, law.heading)
-    bs = fly_batch(plain, np.tile(START, (2, 1)), v0s, G_PAPER, _ground)
+    bs = fly_batch(plain, Runs(np.tile(START, (2, 1)), v0s), Surface(G_PAPER, height=_ground))
     assert bs.scalar.all()
     np.testing.assert_allclose(bs.landing_position, bf.landing_position, atol=1e-9)
 
@@ -115,7 +122,7 @@ waypoints: [[30, 20], [50, 50]]
 
 def test_planned_path_and_projection_on_one_point():
     V = ballistic_launch_speed(START, RISE_AIM, GI, G_PAPER)
-    law = prepare_hop(START, RISE_AIM, GI, GF, G_PAPER, speed=V)
+    law = prepare_hop(Hop(START, RISE_AIM, GI, GF), G_PAPER, speed=V)
     p = law.plan
     for k in (0, 17, 64, p.tau.size - 1):  # the interpolant passes through the nodes
         x, z, v, gam, _ = law.planned(p.tau[k])

@@ -7,7 +7,15 @@ import pytest
 from scipy.spatial.transform import Rotation
 from scipy.stats import chi2
 
-from hopmission.guidance import ballistic_launch_speed, fly, launch_velocity, prepare_hop
+from hopmission.guidance import (
+    Hop,
+    Solver,
+    Surface,
+    ballistic_launch_speed,
+    fly,
+    launch_velocity,
+    prepare_hop,
+)
 from hopmission.guidance.navigation import (
     AltimeterModel,
     BeaconModel,
@@ -40,7 +48,7 @@ def flat(x, y):
 def hop():
     gi = math.radians(50.0)
     speed = ballistic_launch_speed(START, AIM, gi, G)
-    law = prepare_hop(START, AIM, gi, math.radians(-60.0), G, speed=speed)
+    law = prepare_hop(Hop(START, AIM, gi, math.radians(-60.0)), G, speed=speed)
     return law, launch_velocity(START, AIM, gi, speed)
 
 
@@ -97,7 +105,7 @@ def test_nav_miss_is_zero_for_a_perfect_robot_and_grows_with_errors(hop):
 
 def test_sampled_loop_converges_to_the_continuous_flight(hop):
     law, v0 = hop
-    ref = fly(law, START, v0, G, flat, rtol=1e-10, atol=1e-10)
+    ref = fly(law, START, v0, Surface(G, flat), solver=Solver(rtol=1e-10, atol=1e-10))
     err = []
     for rate in (100.0, 400.0):
         f = fly_navigated(law, START, v0, G, flat, NavSettings(imu=ImuModel(rate=rate)),

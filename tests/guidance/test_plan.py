@@ -6,7 +6,14 @@ import numpy as np
 import pytest
 from conftest import START
 
-from hopmission.guidance import InfeasibleHop, ballistic_launch_speed, fly_hop, plan_hop
+from hopmission.guidance import (
+    Hop,
+    InfeasibleHop,
+    Surface,
+    ballistic_launch_speed,
+    fly_hop,
+    plan_hop,
+)
 from hopmission.guidance.plan import _Batch, _Transcription, plan_hops
 from hopmission.guidance.reference import min_effort_reference
 
@@ -76,7 +83,7 @@ def test_flown_effort_is_within_two_percent_of_the_numerical_minimum(gi, gf, dz)
     aim, gam_i, V, gam_f = hop(gi, gf, dz)
     ref = min_effort_reference(START, aim, gam_i, V, gam_f, G)
     assert ref.success, ref.message
-    f = fly_hop(START, aim, gam_i, gam_f, G)
+    f = fly_hop(Hop(START, aim, gam_i, gam_f), Surface(G))
     ratio = f.control_effort / ref.effort
     assert 0.98 < ratio < 1.02, f"flown/minimum = {ratio:.4f}"
 

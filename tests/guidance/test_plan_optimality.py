@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from bench.collocation import collocation_reference
-from hopmission.guidance import fly_hop, plan_hop
+from hopmission.guidance import Hop, Launch, Surface, fly_hop, plan_hop
 from hopmission.guidance.launch import hop_geometry
 from hopmission.guidance.plan import _make_plan, _solve, _Transcription, plan_hops
 from hopmission.guidance.reference import min_effort_reference
@@ -81,7 +81,7 @@ def test_sine_basis_grows_near_a_stall_to_the_collocation_optimum():
     assert p10.effort > 1.005 * ref.effort  # 10 terms are short of the optimum
     assert p.coefficients.size > 10
     assert p.effort == pytest.approx(ref.effort, rel=5e-4)
-    f = fly_hop(START, aim, gi, gf, g, ground=ground(aim), launch_speed=V)
+    f = fly_hop(Hop(START, aim, gi, gf), Surface(g, ground(aim)), launch=Launch(speed=V))
     assert 0.999 < f.control_effort / ref.effort < 1.001
 
 
@@ -97,7 +97,7 @@ def test_easy_hops_keep_ten_terms_and_the_optimum(h):
     assert p.coefficients.size == 10 and p.message.startswith("Newton")
     hi = plan_hop(START, aim, gi, V, gf, g, terms=40, max_terms=40)
     assert p.effort == pytest.approx(hi.effort, rel=5e-4)
-    f = fly_hop(START, aim, gi, gf, g, ground=ground(aim), launch_speed=V)
+    f = fly_hop(Hop(START, aim, gi, gf), Surface(g, ground(aim)), launch=Launch(speed=V))
     assert 0.999 < f.control_effort / ref.effort < 1.01
 
 
@@ -115,7 +115,7 @@ def test_a_loop_over_the_top_reaches_the_collocation_optimum():
     assert v.min() >= 0.1 * (1.0 - 1e-9) and v.min() <= 0.1 * (1.0 + 1e-6)
     assert p.effort <= 1.05 * ref.effort
     assert p.effort == pytest.approx(ref.effort, rel=2e-3)
-    f = fly_hop(START, aim, gi, gf, g, ground=ground(aim), launch_speed=V)
+    f = fly_hop(Hop(START, aim, gi, gf), Surface(g, ground(aim)), launch=Launch(speed=V))
     assert f.control_effort <= 1.05 * ref.effort
     assert f.miss < 1e-3 and abs(f.impact_angle_error) < 1e-3
     # the indirect solution (no floor) from the looping guess: a loop too, a little cheaper
@@ -147,7 +147,7 @@ def test_worst_random_hops_reach_the_collocation_optimum(h):
     assert p.turns == 0 and not p.message.startswith("Newton")
     assert p.speed_profile.min() >= 0.1 * V * (1.0 - 1e-9)
     assert p.effort == pytest.approx(ref.effort, rel=5e-3)
-    f = fly_hop(START, aim, gi, gf, g, ground=ground(aim), launch_speed=V)
+    f = fly_hop(Hop(START, aim, gi, gf), Surface(g, ground(aim)), launch=Launch(speed=V))
     assert f.control_effort <= 1.05 * ref.effort
 
 

@@ -10,8 +10,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import hopmission.planner.campaign as pc
-from hopmission.guidance import fly, launch_velocity, prepare_hop
-from hopmission.guidance.batch import fly_batch
+from hopmission.guidance import Hop, LawSettings, Surface, fly, launch_velocity, prepare_hop
+from hopmission.guidance.batch import Runs, fly_batch
 from hopmission.guidance.laws.base import Moves
 from hopmission.planner.cli import main
 from hopmission.planner.errors import MissionError
@@ -65,8 +65,8 @@ def _flat(g=1.62):
 def test_a_moved_batch_flies_each_run_as_its_moved_law_alone(time_to_go):
     g, gi = 1.62, math.radians(60)
     start, aim = np.array([0.0, 0.0, 0.0]), np.array([30.0, 5.0, 0.0])
-    law = prepare_hop(start, aim, gi, math.radians(-60), g, speed=8.0, time_to_go=time_to_go,
-                      order=1)
+    law = prepare_hop(Hop(start, aim, gi, math.radians(-60)), g, speed=8.0,
+                      settings=LawSettings(time_to_go=time_to_go, order=1))
     rng = np.random.default_rng(3)
     n = 5
     sh = rng.normal(0, 1.0, (n, 3))
@@ -74,9 +74,9 @@ def test_a_moved_batch_flies_each_run_as_its_moved_law_alone(time_to_go):
     mv = Moves(rng.normal(0, 0.1, n), sh)
     r0 = mv.point(start, aim) + rng.normal(0, 0.3, (n, 3)) * (1, 1, 0)
     v0 = np.array([launch_velocity(r0[j], aim + sh[j], gi, 8.0) for j in range(n)])
-    bf = fly_batch(law, r0, v0, g, _flat(), moves=mv)
+    bf = fly_batch(law, Runs(r0, v0, moves=mv), Surface(g, height=_flat()))
     for j in range(n):
-        alone = fly(law.moved(*mv.one(j)), r0[j], v0[j], g, lambda x, y: 0.0)
+        alone = fly(law.moved(*mv.one(j)), r0[j], v0[j], Surface(g, lambda x, y: 0.0))
         assert np.abs(alone.landing_position - bf.landing_position[j]).max() < 1e-9
         # the moved hop lands at its moved aim (the law's accuracy, as unmoved)
         assert np.linalg.norm(bf.landing_position[j] - (aim + sh[j])) < 1e-3
@@ -87,10 +87,11 @@ def test_moves_refuse_shapes_that_do_not_match():
         Moves(np.zeros(3), np.zeros((2, 3)))
     with pytest.raises(ValueError, match="must be finite"):
         Moves(np.array([np.nan]), np.zeros((1, 3)))
-    law = prepare_hop(np.zeros(3), np.array([10.0, 0, 0]), 1.0, -1.0, 1.62, speed=5.0)
+    law = prepare_hop(Hop(np.zeros(3), np.array([10.0, 0, 0]), 1.0, -1.0), 1.62, speed=5.0)
     with pytest.raises(ValueError, match="2 moves for 3 runs"):
-        fly_batch(law, np.zeros((3, 3)), np.tile([1.0, 0, 2.0], (3, 1)), 1.62, _flat(),
-                  moves=Moves(np.zeros(2), np.zeros((2, 3))))
+        fly_batch(law, Runs(np.zeros((3, 3)), np.tile([1.0, 0, 2.0], (3, 1)),
+                            moves=Moves(np.zeros(2), np.zeros((2, 3)))),
+                  Surface(1.62, height=_flat()))
 
 
 @pytest.fixture(scope="module")

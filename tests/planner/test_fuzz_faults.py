@@ -8,8 +8,16 @@ import math
 import numpy as np
 import pytest
 
-from hopmission.guidance import InfeasibleHop, plan_hop, prepare_hop
-from hopmission.guidance.batch import LANDED, fly_batch
+from hopmission.guidance import (
+    Hop,
+    InfeasibleHop,
+    Launch,
+    LawSettings,
+    Surface,
+    plan_hop,
+    prepare_hop,
+)
+from hopmission.guidance.batch import LANDED, Runs, fly_batch
 from hopmission.guidance.flight import T_MAX_FACTOR, flight_bounds, fly, fly_hop
 from hopmission.guidance.genex import predicted_effort
 from hopmission.guidance.launch import launch_velocity
@@ -33,8 +41,8 @@ def test_min_effort_genex_lands_on_the_aim_through_its_last_milliseconds(d, g, g
     # term K2 w / T and the min-effort root jumping to seconds as it vanished at the aim
     # turned the last milliseconds into a loop of 10^4 m/s²
     aim = np.array([d, 0.0, 0.0])
-    f = fly_hop(np.zeros(3), aim, math.radians(gi), math.radians(gf), g,
-                launch_speed=rule, time_to_go="min_effort", order=n)
+    f = fly_hop(Hop(np.zeros(3), aim, math.radians(gi), math.radians(gf)), Surface(g),
+                launch=Launch(speed=rule), settings=LawSettings(time_to_go="min_effort", order=n))
     assert f.landed and f.miss < 1e-3
     assert f.max_lateral_accel < 100.0
 
@@ -42,12 +50,13 @@ def test_min_effort_genex_lands_on_the_aim_through_its_last_milliseconds(d, g, g
 def test_the_batched_genex_law_coasts_at_the_aim_as_the_scalar_one():
     d, g, gi, gf, n, _ = MIN_EFFORT_MISSES[0]
     aim = np.array([d, 0.0, 0.0])
-    law = prepare_hop(np.zeros(3), aim, math.radians(gi), math.radians(gf), g, speed=48.28,
-                      time_to_go="min_effort", order=n)
+    law = prepare_hop(Hop(np.zeros(3), aim, math.radians(gi), math.radians(gf)), g, speed=48.28,
+                      settings=LawSettings(time_to_go="min_effort", order=n))
     v0 = launch_velocity(np.zeros(3), aim, math.radians(gi), 48.28)
     v1 = launch_velocity(np.zeros(3), aim, math.radians(gi) + 1e-3, 48.28)
-    one = [fly(law, np.zeros(3), v, g, lambda x, y: 0.0) for v in (v0, v1)]
-    b = fly_batch(law, np.zeros((2, 3)), np.stack([v0, v1]), g, lambda x, y: 0.0 * x)
+    one = [fly(law, np.zeros(3), v, Surface(g, lambda x, y: 0.0)) for v in (v0, v1)]
+    b = fly_batch(law, Runs(np.zeros((2, 3)), np.stack([v0, v1])),
+                  Surface(g, height=lambda x, y: 0.0 * x))
     assert np.all(b.status == LANDED)
     for i, f in enumerate(one):
         assert np.allclose(b.landing_position[i], f.landing_position, atol=1e-6)
@@ -108,11 +117,11 @@ def test_a_slow_hop_on_a_small_body_is_given_its_flight_time():
 
 def test_flight_bounds_scale_with_the_plan():
     start, aim = np.zeros(3), np.array([100.0, 0.0, 0.0])
-    law = prepare_hop(start, aim, math.radians(45), math.radians(-50), 0.01, speed=1.0)
+    law = prepare_hop(Hop(start, aim, math.radians(45), math.radians(-50)), 0.01, speed=1.0)
     t_max, max_step = flight_bounds(law, start, launch_velocity(start, aim, 0.7854, 1.0))
     assert t_max == pytest.approx(T_MAX_FACTOR * law.plan.t_f)
     assert max_step == pytest.approx(law.plan.t_f / 500)
-    fast = prepare_hop(start, np.array([5.0, 0, 0]), 0.7854, -0.8, 9.81, speed=7.0)
+    fast = prepare_hop(Hop(start, np.array([5.0, 0, 0]), 0.7854, -0.8), 9.81, speed=7.0)
     assert flight_bounds(fast, start, launch_velocity(start, aim, 0.7854, 7.0)) == (60.0, 0.2)
 
 
@@ -135,8 +144,8 @@ def test_a_hop_without_a_plan_reports_the_laws_predicted_effort():
     res = run_mission(m)
     h = res.hops[0]
     e = res.summary(recording=None)["hops"][0]["predicted_effort"]
-    law = prepare_hop(h.start, h.choice.aim, h.launch_angle, h.choice.gamma_f, m.gravity,
-                      speed=h.launch_speed, time_to_go="range")
+    law = prepare_hop(Hop(h.start, h.choice.aim, h.launch_angle, h.choice.gamma_f), m.gravity,
+                      speed=h.launch_speed, settings=LawSettings(time_to_go="range"))
     v0 = h.launch_velocity
     T = float(np.linalg.norm(h.choice.aim - h.start) / np.linalg.norm(v0))
     assert e == pytest.approx(float(predicted_effort(h.start, v0, h.choice.aim,

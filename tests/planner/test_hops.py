@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hopmission.guidance import ballistic_launch_speed, prepare_hop
+from hopmission.guidance import Hop, LawSettings, Thruster, ballistic_launch_speed, prepare_hop
 from hopmission.guidance.batch import LANDED
 from hopmission.planner.bounce import BounceSettings, settle
 from hopmission.planner.hops import (
@@ -79,7 +79,8 @@ def test_the_law_of_a_hop_to_fly_is_the_prepared_one():
     gf = math.radians(-60.0)
     law = HopToFly(START, AIM, gf, V).law(Vehicle(GI, max_lateral_accel=2.0),
                                           GuidanceConfig(order=1), G)
-    ref = prepare_hop(START, AIM, GI, gf, G, speed=V, order=1, max_lateral_accel=2.0)
+    ref = prepare_hop(Hop(START, AIM, GI, gf), G, speed=V, settings=LawSettings(order=1),
+                      thruster=Thruster(2.0))
     assert type(law) is type(ref) and law.gamma_f == gf and law.heading == ref.heading
     np.testing.assert_array_equal(law.aim, AIM)
     v0 = launch_velocities(START[None], AIM, GI, V, LaunchErrors.none(1))
