@@ -146,7 +146,7 @@ class PlannedLaw(Law):
             math.sin(gam[-1]),
             float(gam[-1]),
         )
-        # the constants of evaluate() and _project(), unpacked in one go per call
+        # the constants of evaluate(), unpacked in one go per call
         self._consts = (
             self._ch,
             self._sh,
@@ -154,7 +154,10 @@ class PlannedLaw(Law):
             self._oy,
             self._oz,
             self._tf,
+            self._inv_h,
+            self._segs,
             self._nodes - 2,
+            self._tau_ext,
             self._g,
             self._k1,
             self._k12,
@@ -163,7 +166,6 @@ class PlannedLaw(Law):
             self._max_offset,
             -self._max_offset,
         )
-        self._path = (self._tf, self._inv_h, self._segs, self._nodes - 2, self._tau_ext)
         self.reset()
 
     def reset(self):
@@ -206,9 +208,12 @@ class PlannedLaw(Law):
         """Planned point whose path normal passes through ``(xi, zeta)``.
 
         Newton's method on the along-path error ``(ξ - x_p) cos γ_p + (ζ - z_p) sin γ_p``
-        from ``tau`` (default: the last located point, a cache that does not change the root);
-        restarted from the nearest node when Newton stalls.
-        (:meth:`BatchedPlannedLaw.locate` on one point.)
+        from ``tau`` (default: the last located point, a cache that does not change the root)
+        stops when the step is below 1e-9 (the along-path error is then < 1e-9 t_f V_p; the
+        pre-step point is kept); when the derivative no longer points to a root or after 12
+        iterations it restarts once from the nearest node, and if that fails too the last
+        iterate is kept. (:meth:`BatchedPlannedLaw.locate` on one point; :meth:`evaluate` the
+        same inlined on floats.)
 
         Returns
         -------
@@ -229,57 +234,17 @@ class PlannedLaw(Law):
         return float(p.tau[np.argmin((p.x - xi) ** 2 + (p.z - zeta) ** 2)])
 
     def evaluate(self, t, state):
-        """The command at time ``t`` (s) and state ``(x, y, z, vx, vy, vz)`` (m, m/s) on plain
-        floats: ``(u_v, u_h, t_go)`` (m/s², m/s², s).
-
-        The position projected on the planned path by :meth:`_project` (:meth:`locate`
-        inlined), the fallback's test and the command of the module docstring.
-        """
+        """The command at time ``t`` (s) and state ``(x, y, z, vx, vy, vz)`` (m, m/s), floats:
+        ``(u_v, u_h, t_go)`` (m/s², m/s², s). The flight's hot loop: :meth:`locate` inlined on
+        floats (its rules, from the point predicted by the time since the last call), then the
+        module docstring's command."""
         x, y, z, vx, vy, vz = state
-        (ch, sh, ox, oy, oz, tf, i_max, g, k1, k12,
+        (ch, sh, ox, oy, oz, tf, inv_h, segs, i_max, tau_ext, g, k1, k12,
          energy, deficit_max, m, m_neg) = self._consts  # fmt: skip
         dx, dy = x - ox, y - oy
         xi = dx * ch + dy * sh  # along the hop plane
         eta = -dx * sh + dy * ch  # out of the plane (left positive)
         zeta = z - oz
-        tau, c, s, e, vp, gdot_p = self._project(t, xi, zeta)
-        v_xi = vx * ch + vy * sh
-        e_dot = -v_xi * s + vz * c
-        eta_dot = -vx * sh + vy * ch
-        T = tf * (1.0 - tau)
-        V2 = vx * vx + vy * vy + vz * vz
-        fallback = self.fallback
-        if fallback is not None:
-            n = i_max + 1  # the last node
-            i = int(tau * n)
-            if i > n:
-                i = n
-            deficit = energy - (V2 + 2.0 * g * zeta)
-            if deficit > deficit_max[i] or e > m or e < m_neg or eta > m or eta < m_neg:
-                return fallback.evaluate(t, state)
-        Te = self.t_floor
-        if T > Te:
-            Te = T
-        # gravity's share along n̂_v of the hop frame (cos γ for a velocity in the plane)
-        cos_g = v_xi / _sqrt(v_xi * v_xi + vz * vz)
-        feed = V2 * gdot_p / vp + g * cos_g
-        TT = Te * Te
-        u_v = feed - (k1 * e + k12 * e_dot * Te) / TT
-        u_h = -(k1 * eta + k12 * eta_dot * Te) / TT
-        return u_v, u_h, (0.0 if T < 0.0 else T)
-
-    def _project(self, t, xi, zeta):
-        """The planned point of the in-plane position ``(xi, zeta)`` (m) at time ``t`` (s):
-        ``(tau, cos γ_p, sin γ_p, e, V_p, γ̇_p)``, ``e`` the normal distance from the path (m).
-
-        The path evaluation and Newton's method of :meth:`locate` inlined (the flight's hot
-        loop, :func:`hopmission.guidance.flight.fly`): Newton from the point predicted by the
-        time since the last call stops when the step is below 1e-9 (the along-path error is then
-        < 1e-9 t_f V_p; the pre-step point is kept); when the derivative no longer points to a
-        root or after 12 iterations it restarts once from the nearest node, and if that fails
-        too the last iterate is kept. The point is the warm start of the next call.
-        """
-        tf, inv_h, segs, i_max, tau_ext = self._path
         tau = self._tau
         t_last = self._t
         if t_last is not None:  # predict the point from the time since the last call
@@ -289,13 +254,10 @@ class PlannedLaw(Law):
             if tau > 1.5:
                 tau = 1.5
         self._t = t
-        restarted = False
-        it = 0
+        restarted, it = False, 0
         while True:  # Newton on the along-path error, the path evaluation inlined
             if tau >= tau_ext:
-                x1, z1, V1, c1, s1, g1 = self._end
-                sp = (tau - 1.0) * tf * V1
-                xp, zp, vp, gam_p, gdot_p = x1 + sp * c1, z1 + sp * s1, V1, g1, 0.0
+                xp, zp, vp, gam_p, gdot_p = self._straight_on(tau)
             else:
                 q = tau * inv_h
                 i = int(q)
@@ -323,13 +285,41 @@ class PlannedLaw(Law):
                         tau = 0.0
                     it += 1
                     continue
-            # Newton stalls or did not converge: restart once from the nearest node
-            if restarted:
+            if restarted:  # Newton stalls or did not converge: restart once, nearest node
                 break
-            restarted, it = True, 0
-            tau = self._nearest_node(xi, zeta)
+            restarted, it, tau = True, 0, self._nearest_node(xi, zeta)
         self._tau = tau
-        return tau, c, s, e, vp, gdot_p
+        v_xi = vx * ch + vy * sh
+        e_dot = -v_xi * s + vz * c
+        eta_dot = -vx * sh + vy * ch
+        T = tf * (1.0 - tau)
+        V2 = vx * vx + vy * vy + vz * vz
+        fallback = self.fallback
+        if fallback is not None:
+            n = i_max + 1  # the last node
+            i = int(tau * n)
+            if i > n:
+                i = n
+            deficit = energy - (V2 + 2.0 * g * zeta)
+            if deficit > deficit_max[i] or e > m or e < m_neg or eta > m or eta < m_neg:
+                return fallback.evaluate(t, state)
+        Te = self.t_floor
+        if T > Te:
+            Te = T
+        # gravity's share along n̂_v of the hop frame (cos γ for a velocity in the plane)
+        cos_g = v_xi / _sqrt(v_xi * v_xi + vz * vz)
+        feed = V2 * gdot_p / vp + g * cos_g
+        TT = Te * Te
+        u_v = feed - (k1 * e + k12 * e_dot * Te) / TT
+        u_h = -(k1 * eta + k12 * eta_dot * Te) / TT
+        return u_v, u_h, (0.0 if T < 0.0 else T)
+
+    def _straight_on(self, tau):
+        """The planned ``x, z, V, γ, γ̇`` beyond two node spacings past the arrival: straight
+        on along ``γ_f`` at the arrival speed (:meth:`planned`)."""
+        x1, z1, V1, c1, s1, g1 = self._end
+        sp = (tau - 1.0) * self._tf * V1
+        return x1 + sp * c1, z1 + sp * s1, V1, g1, 0.0
 
 
 class BatchedPlannedLaw(BatchedLaw):

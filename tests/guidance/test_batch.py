@@ -10,6 +10,7 @@ from hopmission.guidance import (
     GenexLaw,
     Hop,
     LawSettings,
+    Solver,
     Surface,
     Thruster,
     ballistic_launch_speed,
@@ -18,6 +19,7 @@ from hopmission.guidance import (
     prepare_hop,
 )
 from hopmission.guidance.batch import BELOW_GROUND, LANDED, LEFT_TERRAIN, Runs, fly_batch
+from hopmission.guidance.laws.base import Moves
 
 G = 4.9
 START = np.array([30.0, 20.0, 0.0])
@@ -158,3 +160,14 @@ def test_bad_inputs():
         fly_batch(law, Runs(START[None, :], np.zeros((1, 3))), Surface(G, height=ramp(0.0)))
     with pytest.raises(ValueError, match="thrust_scale must be a finite number > 0"):
         fly(law, START, v0[0], Surface(G, ramp(0.0)), thruster=Thruster(scale=-1.0))
+    # the settings objects: a batch needs the ground on arrays, integrates with dp45 only, and
+    # has as many moves as runs; a flight needs a ground
+    with pytest.raises(ValueError, match="Surface.height"):
+        fly_batch(law, Runs(START[None, :], v0), Surface(G, ramp(0.0)))
+    with pytest.raises(ValueError, match="'dp45' only"):
+        fly_batch(law, Runs(START[None, :], v0), Surface(G, height=ramp(0.0)),
+                  solver=Solver(method="RK45"))
+    with pytest.raises(ValueError, match="2 moves for 1 runs"):
+        Runs(START[None, :], v0, moves=Moves(np.zeros(2), np.zeros((2, 3))))
+    with pytest.raises(ValueError, match="give ground"):
+        fly(law, START, v0[0], Surface(G))

@@ -190,6 +190,14 @@ def test_batched_rows_end_at_the_interval_or_where_the_event_is_undefined():
     assert set(np.concatenate(seen).tolist()) == {7, 9}
 
 
+def test_each_driver_refuses_the_other_drivers_hooks():
+    with pytest.raises(ValueError, match="Hooks.record"):
+        dopri45(_projectile, (0.0, 1.0), [0.0, 1.0, 1.0, 1.0], hooks=Hooks(record=print))
+    with pytest.raises(ValueError, match="Hooks.aux"):
+        dopri45_batch(_projectile_rows, np.arange(1), (0.0, 1.0), np.ones((1, 4)),
+                      hooks=Hooks(aux=list))
+
+
 def test_aux_is_the_last_evaluation_at_each_recorded_state():
     last = [None]
 
