@@ -121,7 +121,7 @@ class Runs:
             np.asarray(self.thrust_scale, dtype=float), (N,)).copy()
         scale = scale * float(thruster.scale)
         if not np.all(np.isfinite(scale) & (scale > 0.0)):
-            raise ValueError("thrust_scale must be finite and > 0")
+            raise ValueError("Runs.thrust_scale (times Thruster.scale) must be finite and > 0")
         return scale
 
     def law_of(self, law, i):

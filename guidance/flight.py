@@ -10,7 +10,7 @@ is normal to the velocity, so ``d|v|²/dt = 2 v·g`` and the speed obeys ``V² =
 exactly; the integrator is not told this, so the relation is a check of the integration. The effort
 ``½∫|u|²dt`` and ``∫|u|dt`` are integrated as two extra states; with the default integrator the
 reported effort is Simpson's rule on ``½|u|²`` over each accepted step, its midpoint on the
-step's Hermite interpolant (``quadrature=`` of :func:`~hopmission.guidance.integrate.dopri45`),
+step's Hermite interpolant (``Hooks.quadrature`` of :func:`~hopmission.guidance.integrate.dopri45`),
 not the stages' sum: at the stages the state is of lower order and the feedback command noisy,
 which on a small effort made it percents low. On random hops at the default tolerances it is
 within 3e-5 of the effort at rtol 1e-11 (``tests/guidance/test_faults.py``).
@@ -22,9 +22,9 @@ A landing is on the ground to :data:`CONTACT_TOL` (a root bracketed to the last 
 farther, on a ground not continuous, is moved onto it when within :data:`SNAP_LIMIT`; farther
 still, the flight has not landed and says so).
 The right-hand side has the ``fun(t, y)`` form, so any ``solve_ivp`` method can be used
-(``method=``). The law is any :mod:`hopmission.guidance.laws` law (its ``evaluate`` on floats is
-called), or any callable ``law(t, r, v) -> Command`` with the attributes ``aim``, ``gamma_f`` and
-``heading``.
+(``Solver.method``). The law is any :mod:`hopmission.guidance.laws` law (its ``evaluate`` on
+floats is called), or any callable ``law(t, r, v) -> Command`` with the attributes ``aim``,
+``gamma_f`` and ``heading``.
 """
 
 from __future__ import annotations
@@ -400,7 +400,7 @@ def _start(r0, v0, thrust_scale):
     r0 = np.asarray(r0, dtype=float)
     thrust_scale = float(thrust_scale)
     if not (math.isfinite(thrust_scale) and thrust_scale > 0.0):
-        raise ValueError(f"thrust_scale must be a finite number > 0, got {thrust_scale!r}")
+        raise ValueError(f"Thruster.scale must be a finite number > 0, got {thrust_scale!r}")
     v0 = np.asarray(v0, dtype=float)
     if not (np.all(np.isfinite(r0)) and np.all(np.isfinite(v0))):
         raise ValueError("initial position r0 and velocity v0 must be finite")

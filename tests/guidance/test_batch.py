@@ -152,13 +152,13 @@ def test_bad_inputs():
     V = ballistic_launch_speed(START, aim, gi, G)
     law = prepare_hop(Hop(START, aim, gi, math.radians(-60)), G, speed=V)
     v0 = launch_velocity(START, aim, gi, V)[None, :]
-    with pytest.raises(ValueError, match="thrust_scale must be finite and > 0"):
+    with pytest.raises(ValueError, match=r"thrust_scale \(times Thruster.scale\) must be finite"):
         fly_batch(law, Runs(START[None, :], v0, thrust_scale=[0.0]), Surface(G, height=ramp(0.0)))
     with pytest.raises(ValueError, match=r"shape \(N, 3\)"):
         fly_batch(law, Runs(START[None, :], np.zeros((2, 3))), Surface(G, height=ramp(0.0)))
     with pytest.raises(ValueError, match="must be nonzero"):
         fly_batch(law, Runs(START[None, :], np.zeros((1, 3))), Surface(G, height=ramp(0.0)))
-    with pytest.raises(ValueError, match="thrust_scale must be a finite number > 0"):
+    with pytest.raises(ValueError, match="Thruster.scale must be a finite number > 0"):
         fly(law, START, v0[0], Surface(G, ramp(0.0)), thruster=Thruster(scale=-1.0))
     # the settings objects: a batch needs the ground on arrays, integrates with dp45 only, and
     # has as many moves as runs; a flight needs a ground
