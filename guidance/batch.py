@@ -260,7 +260,7 @@ def fly_batch(law, runs, surface, *, thruster=None, solver=None, record=False):
         raise ValueError("fly_batch needs the ground on arrays: Surface.height")
     N = runs.n
     scale = runs.scales(thruster)
-    t_max = solver.duration(law)
+    solver = replace(solver, t_max=solver.duration(law))  # the moved laws' too
     out = _Outcome(N, float(solver.t0), runs)
     hist = [] if record else None
     blaw = _batched_law(law, N, runs.moves)
@@ -270,15 +270,14 @@ def fly_batch(law, runs, surface, *, thruster=None, solver=None, record=False):
             float(law.heading) + runs.moves.rotation)
         a_max = None if thruster.max_lateral_accel is None else float(thruster.max_lateral_accel)
         fun = _Rhs(blaw, surface.g, heading, a_max, scale)
-        _integrate_rows(fun, runs, surface, replace(solver, t_max=t_max), out, hist)
+        _integrate_rows(fun, runs, surface, solver, out, hist)
     else:
         out.scalar[:] = True
     flights = [None] * N if record else None
-    one = replace(solver, t_max=t_max)
     for i in np.flatnonzero(out.scalar).tolist():
         ground = _ground_of(runs, surface, i)
         f = fly(runs.law_of(law, i), runs.r0[i], runs.v0[i], Surface(surface.g, ground),
-                thruster=replace(thruster, scale=float(scale[i])), solver=one)
+                thruster=replace(thruster, scale=float(scale[i])), solver=solver)
         out.take(i, f, ground)
         if record:
             flights[i] = f
@@ -316,6 +315,7 @@ class _Outcome:
         self.nfev[i] = f.nfev
 
     def result(self, flights):
+        """The :class:`BatchFlight` (``flights``: every run's, or None)."""
         return BatchFlight(
             landing_time=self.t,
             landing_position=self.y[:, :3].copy(),
