@@ -288,7 +288,7 @@ def hop_table(name, hops, repeat):
                     "bounces",
         "planned": "ours: fly_hop default (pre-launch plan + flight) + settle",
         "prepared": "ours: flight + settle, plan prepared beforehand",
-        "range": "ours, the baseline's law: fly_hop(time_to_go='range') + settle",
+        "range": "ours, the baseline's law: fly_hop(settings=LawSettings('range')) + settle",
     }
     lines = [f"#### {name} ({len(ok)} hops, median of {repeat} passes)", "",
              "| method | flight ms/hop | chain ms/hop | total ms/hop | speed-up vs baseline "
