@@ -69,7 +69,8 @@ _STATUS_TEXT = {
 
 @dataclass(frozen=True, eq=False)
 class Runs:
-    """``N`` launches of one hop, and what else differs from run to run.
+    """``N`` launches of one hop, and what else differs from run to run (the ground's error
+    under each run: :attr:`hopmission.guidance.flight.Surface.offset`).
 
     Attributes
     ----------
@@ -78,10 +79,6 @@ class Runs:
     thrust_scale : array_like, shape (N,), or float, optional
         Delivered / commanded acceleration per run, ``> 0`` (default 1), times the thruster's
         own ``scale``.
-    ground_offset : callable, optional
-        ``ground_offset(runs, x, y) -> dz`` (m): run ``runs[i]`` meets the ground
-        ``height(x, y) + dz`` instead (e.g. an error of the elevation map), ``runs`` the run
-        indices (``0 … N-1``) and ``x, y`` arrays of one size. Default none.
     moves : hopmission.guidance.laws.base.Moves, optional
         Run ``i`` flies the law moved by its move (``law.moved(*moves.one(i))``: turned about
         the vertical through the aim and shifted), all in one batch. Default: every run the
@@ -91,7 +88,6 @@ class Runs:
     r0: np.ndarray
     v0: np.ndarray
     thrust_scale: object = None
-    ground_offset: object = None
     moves: object = None
 
     def __post_init__(self):
@@ -231,13 +227,13 @@ def fly_batch(law, runs, surface, *, thruster=None, solver=None, record=False):
         (:meth:`~hopmission.guidance.laws.base.Law.batched`; the law's own warm starts are not
         used). A law without one is flown run by run by :func:`hopmission.guidance.flight.fly`.
     runs : Runs
-        The launches (``r0``, ``v0``, shape (N, 3)), each run's thrust scale, ground offset
-        and move of the law.
+        The launches (``r0``, ``v0``, shape (N, 3)), each run's thrust scale and move of the
+        law.
     surface : hopmission.guidance.flight.Surface
         Gravity (m/s²) and the ground: ``height(x, y)`` on arrays (m, ``nan`` outside the
         terrain, :meth:`hopmission.planner.terrain.Terrain.height`), needed; the scalar
         ``ground(x, y)`` for runs flown by :func:`hopmission.guidance.flight.fly` (default
-        ``height`` on one point).
+        ``height`` on one point); each run's ``offset`` of it.
     thruster : Thruster, optional
         As :func:`hopmission.guidance.flight.fly`; its ``scale`` multiplies each run's
         ``thrust_scale``.
@@ -275,7 +271,7 @@ def fly_batch(law, runs, surface, *, thruster=None, solver=None, record=False):
         out.scalar[:] = True
     flights = [None] * N if record else None
     for i in np.flatnonzero(out.scalar).tolist():
-        ground = _ground_of(runs, surface, i)
+        ground = surface.ground_of(i)
         f = fly(runs.law_of(law, i), runs.r0[i], runs.v0[i], Surface(surface.g, ground),
                 thruster=replace(thruster, scale=float(scale[i])), solver=solver)
         out.take(i, f, ground)
@@ -340,24 +336,11 @@ def _batched_law(law, N, moves):
         return None
 
 
-def _ground_of(runs, surface, i):
-    """The scalar ground run ``i`` meets (offset by its ``ground_offset``)."""
-    ground = surface.point_ground()
-    if runs.ground_offset is None:
-        return ground
-    ground_offset = runs.ground_offset
-
-    def lifted(x, y):
-        dz = ground_offset(np.array([i]), np.array([x]), np.array([y]))
-        return ground(x, y) + float(dz[0])
-    return lifted
-
-
 def _integrate_rows(fun, runs, surface, solver, out, hist):
     """The runs with a batched law integrated together
     (:func:`~hopmission.guidance.integrate.dopri45_batch`), their ends written to ``out``;
     with ``hist`` (a list) every recorded state appended to it."""
-    height, ground_offset, N = surface.height, runs.ground_offset, runs.n
+    height, ground_offset, N = surface.height, surface.offset, runs.n
 
     def event(rows, Y):
         z = height(Y[:, 0], Y[:, 1])

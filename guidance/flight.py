@@ -30,7 +30,7 @@ floats is called), or any callable ``law(t, r, v) -> Command`` with the attribut
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cached_property
 from itertools import chain
 
@@ -99,14 +99,20 @@ class Surface:
         The same on arrays (``height(x, y)``, m), as
         :meth:`hopmission.planner.terrain.Terrain.height`: the ground of
         :func:`hopmission.guidance.batch.fly_batch`, which needs it.
+    offset : callable or None
+        ``offset(runs, x, y) -> dz`` (m): run ``runs[i]`` meets the ground raised by ``dz``
+        (e.g. an error of the elevation map), ``runs`` the run indices (``0 … N-1``) and
+        ``x, y`` arrays of one size; a single flight is run 0. Default none.
     """
 
     g: float
     ground: object = None
     height: object = None
+    offset: object = None
 
     def point_ground(self):
-        """The scalar ``ground(x, y)`` (m): :attr:`ground`, else :attr:`height` on one point."""
+        """The scalar ``ground(x, y)`` (m): :attr:`ground`, else :attr:`height` on one point
+        (without the offset)."""
         if self.ground is not None:
             return self.ground
         height = self.height
@@ -116,6 +122,19 @@ class Surface:
         def ground(x, y):
             return float(height(np.array([x]), np.array([y]))[0])
         return ground
+
+    def ground_of(self, run):
+        """The scalar ground run ``run`` meets (m): :meth:`point_ground` raised by its
+        :attr:`offset`."""
+        ground = self.point_ground()
+        offset = self.offset
+        if offset is None:
+            return ground
+
+        def lifted(x, y):
+            dz = offset(np.array([run]), np.array([x]), np.array([y]))
+            return ground(x, y) + float(dz[0])
+        return lifted
 
 
 @dataclass(frozen=True)
@@ -346,7 +365,8 @@ def fly(law, r0, v0, surface, *, thruster=None, solver=None):
     r0, v0 : array_like, shape (3,)
         Initial position (m) and velocity (m/s): any state, not only the planned launch.
     surface : Surface
-        Gravity (m/s², along -z) and the ground ``ground(x, y) -> float`` (m) the hop meets.
+        Gravity (m/s², along -z) and the ground ``ground(x, y) -> float`` (m) the hop meets
+        (raised by the offset of run 0, if any).
     thruster : Thruster, optional
         Saturation ``max_lateral_accel`` (m/s²: the command is scaled down to
         ``|u| <= max_lateral_accel``), the elevation range of the attitude correction (rad) and
@@ -364,7 +384,7 @@ def fly(law, r0, v0, surface, *, thruster=None, solver=None):
     thruster = Thruster() if thruster is None else thruster
     solver = Solver() if solver is None else solver
     r0, v0, thrust_scale = _start(r0, v0, thruster.scale)
-    ground = surface.point_ground()
+    ground = surface.ground_of(0)
     t0, t_max = solver.t0, solver.duration(law)
     if hasattr(law, "reset"):
         law.reset()  # the laws' warm starts are caches; start each flight from scratch
@@ -814,8 +834,8 @@ def fly_hop(hop, surface, *, launch=None, settings=None, thruster=None, solver=N
     d_gamma, d_psi, d_speed = launch.error
     v0 = launch_velocity(start, aim, gamma_i + d_gamma, speed * (1.0 + d_speed), d_psi)
     if surface.ground is None and surface.height is None:
-        surface = Surface(g, _ramp(start, aim))
-    check_ground(law, surface.point_ground(), start, gamma_i)
+        surface = replace(surface, ground=_ramp(start, aim))
+    check_ground(law, surface.ground_of(0), start, gamma_i)
     return fly(law, start, v0, surface, thruster=thruster, solver=solver)
 
 

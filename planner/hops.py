@@ -242,8 +242,8 @@ def fly_rows(law, start, v0, world, vehicle, *, lift=None, thrust=None, rngs=Non
     terrain = world.terrain
     nav = vehicle.navigation
     if nav is None:
-        return fly_batch(law, Runs(start, v0, thrust, lift, moves),
-                         Surface(world.g, terrain.ground(), terrain.height),
+        return fly_batch(law, Runs(start, v0, thrust, moves),
+                         Surface(world.g, terrain.ground(), terrain.height, lift),
                          thruster=Thruster(vehicle.max_lateral_accel, vehicle.thruster_elevation),
                          record=record)
     from hopmission.guidance.navigation import fly_navigated_runs
