@@ -231,7 +231,7 @@ def fly_batch(law, runs, surface, *, thruster=None, solver=None, record=False):
         law.
     surface : hopmission.guidance.flight.Surface
         Gravity (m/s²) and the ground: ``height(x, y)`` on arrays (m, ``nan`` outside the
-        terrain, :meth:`hopmission.planner.terrain.Terrain.height`), needed; the scalar
+        terrain, :meth:`hopmission.planner.world.terrain.Terrain.height`), needed; the scalar
         ``ground(x, y)`` for runs flown by :func:`hopmission.guidance.flight.fly` (default
         ``height`` on one point); each run's ``offset`` of it.
     thruster : Thruster, optional

@@ -97,7 +97,7 @@ class Surface:
         outside the terrain). Default: ``height`` on one point.
     height : callable or None
         The same on arrays (``height(x, y)``, m), as
-        :meth:`hopmission.planner.terrain.Terrain.height`: the ground of
+        :meth:`hopmission.planner.world.terrain.Terrain.height`: the ground of
         :func:`hopmission.guidance.batch.fly_batch`, which needs it.
     offset : callable or None
         ``offset(runs, x, y) -> dz`` (m): run ``runs[i]`` meets the ground raised by ``dz``
