@@ -42,7 +42,7 @@ def _campaign(m, nominal, runs, replan, corrections, tol):
     m = dataclasses.replace(m, planner=dataclasses.replace(
         m.planner, replan=replan, max_corrections=corrections, tolerance=tol))
     t0 = time.perf_counter()
-    c = pc.run_campaign(m, runs, seed=7, workers=1, nominal=nominal)
+    c = pc._run_campaign(m, runs, seed=7, workers=1, nominal=nominal)
     return c, time.perf_counter() - t0
 
 
@@ -126,8 +126,9 @@ def policy_lines(starts=20, draws=64):
     """
     from hopmission.guidance import prepare_hop
     from hopmission.guidance.laws.base import Moves
-    from hopmission.planner.choose import choose_impact_angle
-    from hopmission.planner.policy import redecide
+    from hopmission.planner.choose import ChoiceContext, HopToChoose, Spread, choose_impact_angle
+    from hopmission.planner.hops import HopToFly, World
+    from hopmission.planner.policy import ReAim, redecide
     from hopmission.planner.robust import REPORT_SAMPLES
 
     lines = ["### The re-decision policy against a full choice from the same start", "",
@@ -146,7 +147,7 @@ def policy_lines(starts=20, draws=64):
         m = load_mission(ROOT / "missions" / f"{name}.yaml")
         nominal = pc._nominal(m)
         mm = dataclasses.replace(m, planner=dataclasses.replace(m.planner, replan=True))
-        c = pc.run_campaign(mm, 200, seed=11, workers=1, nominal=nominal)
+        c = pc._run_campaign(mm, 200, seed=11, workers=1, nominal=nominal)
         kit = pc._kit(mm, nominal)
         d = c.table.data
         spread = {k: float(np.nanpercentile(np.hypot(*(d["start"][:, k, :2]
@@ -165,10 +166,9 @@ def policy_lines(starts=20, draws=64):
             b = np.array([b[0], b[1], float(m.terrain.height(b[:1], b[1:2])[0])])  # on the map
             pos = np.tile(b, (draws, 1))
             t0 = time.perf_counter()
-            rd = redecide(b[None, :], start=kh.start, aim=kh.aim, target=kh.predicted,
-                          gamma_f=kh.gamma_f, speed=kh.speed,
-                          g=kit.g, terrain=m.terrain, bounce=m.bounce,
-                          compensate=kit.compensate)
+            rd = redecide(b[None, :], HopToFly(kh.start, kh.aim, kh.gamma_f, kh.speed),
+                          World(m.terrain, kit.g, m.bounce), ReAim(kh.predicted,
+                                                                   compensate=kit.compensate))
             t_pol += time.perf_counter() - t0
             mv = Moves(np.repeat(rd.moves.rotation, draws), np.repeat(rd.moves.shift, draws, 0))
             g1 = pc._fly_group(kit, kit.law(kh), rows, pos, None, None, Z,
@@ -176,9 +176,9 @@ def policy_lines(starts=20, draws=64):
                                aim=np.repeat(rd.aim, draws, 0), target=kh.target,
                                gamma_f=kh.gamma_f, speed=kh.speed, label=f"hop {k}", moves=mv)
             t0 = time.perf_counter()
-            ch = choose_impact_angle(m, b, h.target, fixed=fixed, label=f"hop {k}",
-                                     start_samples=np.tile(b, (REPORT_SAMPLES, 1)),
-                                     hop_index=k)
+            ch = choose_impact_angle(ChoiceContext(m), HopToChoose(
+                b, h.target, fixed=fixed, label=f"hop {k}", index=k,
+                spread=Spread(np.tile(b, (REPORT_SAMPLES, 1)))))
             t_full += time.perf_counter() - t0
             law = prepare_hop(b, ch.aim, m.robot.launch_angle, ch.gamma_f, kit.g,
                               speed=ch.launch_speed, time_to_go=m.guidance.time_to_go,

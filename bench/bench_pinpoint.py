@@ -34,7 +34,7 @@ import numpy as np
 
 from hopmission import load_mission, run_mission
 from hopmission.planner.bounce import BounceSettings, settle_many
-from hopmission.planner.choose import _Hop, choose_impact_angle
+from hopmission.planner.choose import ChoiceContext, HopToChoose, Spread, _Hop, choose_impact_angle
 
 ROOT = Path(__file__).resolve().parents[1]
 MISSIONS = ("jacksboro-dem-traverse", "mars-points-traverse", "lunar-heightmap-traverse")
@@ -111,7 +111,7 @@ def quality(n, seed=1):
     rows = []
     for start, target in random_hops(m, n, seed):
         try:
-            c = choose_impact_angle(m, start, target)
+            c = choose_impact_angle(ChoiceContext(m), HopToChoose(start, target))
         except ValueError:
             continue
         if c.search is None:
@@ -132,8 +132,8 @@ def costs():
             samples = None
             for h in hops:
                 t0 = time.perf_counter()
-                c = choose_impact_angle(mm, h.start, h.target, fixed=None,
-                                        start_samples=samples, hop_index=h.index)
+                c = choose_impact_angle(ChoiceContext(mm), HopToChoose(
+                    h.start, h.target, index=h.index, spread=Spread.of(samples)))
                 times.append(time.perf_counter() - t0)
                 samples = c.settle_samples
             rows.append((name, objective, len(hops), statistics.median(times), max(times)))

@@ -38,6 +38,7 @@ error decide.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -45,8 +46,7 @@ import numpy as np
 
 from hopmission.guidance import InfeasibleHop
 
-from . import workers
-from .choose import ImpactChoice, choose_impact_angle
+from .choose import ChoiceContext, HopToChoose, ImpactChoice, Spread, choose_impact_angle
 from .reach import tolerance
 from .resolution import error_key, snap
 from .robust import quantile
@@ -169,24 +169,19 @@ def _cliff(choice, target):
     return not (math.isfinite(hi) and error_key(hi) <= error_key(APPROACH_CLIFF * lo))
 
 
-def plan_approach(m, start, target, direct, *, fixed=None, hop_index=0, start_samples=None,
-                  knowledge=None, navigation=None, start_knowledge=None):
-    """The via site for the waypoint ``target``, or None when the direct hop is kept.
+def plan_approach(context, hop, direct):
+    """The via site for the waypoint ``hop.target``, or None when the direct hop is kept.
 
     Parameters
     ----------
-    m : hopmission.planner.mission.Mission
-        The mission (``planner.approach: auto``).
-    start, target : array_like, shape (3,)
-        Where the hop starts and the waypoint (m).
+    context : hopmission.planner.choose.ChoiceContext
+        The mission run (``planner.approach: auto``); its workers plan the sites.
+    hop : hopmission.planner.choose.HopToChoose
+        The direct hop: where it starts and the waypoint (m), the waypoint's own impact angle
+        (for the last hop), the index the via hop would get (the last hop is the next), what
+        the robot knows and where the dispersed runs start (for the via hop).
     direct : ImpactChoice
         The direct hop's choice (robust, or nominal: module docstring).
-    fixed : float, optional
-        The waypoint's own impact angle (rad), for the last hop.
-    hop_index : int, optional
-        Index the via hop would get (the last hop is the next).
-    start_samples, knowledge, navigation, start_knowledge : optional
-        As :func:`~hopmission.planner.choose.choose_impact_angle`, for the via hop.
 
     Returns
     -------
@@ -196,6 +191,7 @@ def plan_approach(m, start, target, direct, *, fixed=None, hop_index=0, start_sa
         planned from the via hop's predicted settle point; the flown via hop settles there to
         about a millimetre.
     """
+    m = context.mission
     robust = direct.objective == "robust"
     if robust:
         q0, above = float(direct.predicted_final_error_q), APPROACH_ABOVE
@@ -203,12 +199,12 @@ def plan_approach(m, start, target, direct, *, fixed=None, hop_index=0, start_sa
         q0, above = float(direct.predicted_final_error), tolerance(m)
     if above is None or not error_key(q0) > error_key(above):
         return None
-    start = np.asarray(start, float)
-    hop = _SiteHop(start=start, target=np.asarray(target, float), fixed=fixed,
-                   hop_index=hop_index, start_samples=start_samples, knowledge=knowledge,
-                   navigation=navigation, start_knowledge=start_knowledge, robust=robust)
-    sites = [(hop, site) for site in _sites(m, start, target)]
-    pool = workers.active()
+    start = np.asarray(hop.start, float)
+    site_hop = _SiteHop(dataclasses.replace(hop, start=start,
+                                            target=np.asarray(hop.target, float)),
+                        navigation=context.navigation, robust=robust)
+    sites = [(site_hop, site) for site in _sites(m, start, hop.target)]
+    pool = context.workers
     trials = (pool.ordered(_try_site, m, sites) if pool is not None
               else (_try_site(m, item) for item in sites))
     tried = []
@@ -233,17 +229,12 @@ def plan_approach(m, start, target, direct, *, fixed=None, hop_index=0, start_sa
 
 @dataclass(frozen=True, eq=False)
 class _SiteHop:
-    """What every via site of one waypoint is planned from (:func:`plan_approach`'s
-    arguments)."""
+    """What every via site of one waypoint is planned from: the direct hop (its start, the
+    waypoint, ...), the navigation of the robust outcomes (the context's), and whether the
+    hops are chosen on the robust objective."""
 
-    start: np.ndarray
-    target: np.ndarray
-    fixed: float | None
-    hop_index: int
-    start_samples: np.ndarray | None
-    knowledge: object
-    navigation: object
-    start_knowledge: tuple | None
+    hop: HopToChoose
+    navigation: object = None
     robust: bool = True
 
 
@@ -259,25 +250,24 @@ class _Trial:
 
 
 def _try_site(m, item):
-    """Plan the via site ``item = (hop, site)`` as its two hops (a :class:`_Trial`). A
+    """Plan the via site ``item = (site hop, site)`` as its two hops (a :class:`_Trial`). A
     function of its arguments alone, so that a worker process computes it as the serial loop
     would (:mod:`hopmission.planner.workers`)."""
-    hop, site = item
-    i = hop.hop_index
-    if not hop.robust:
-        return _nominal_trial(m, hop, site)
+    sh, site = item
+    hop, context = sh.hop, ChoiceContext(m, sh.navigation)
+    i = hop.index
+    if not sh.robust:
+        return _nominal_trial(context, hop, site)
     try:
-        via = choose_impact_angle(m, hop.start, site, label=f"hop {i}",
-                                  start_samples=hop.start_samples, hop_index=i,
-                                  knowledge=hop.knowledge, navigation=hop.navigation,
-                                  start_knowledge=hop.start_knowledge, flown=True)
+        via = choose_impact_angle(context, HopToChoose(
+            hop.start, site, label=f"hop {i}", index=i, knowledge=hop.knowledge,
+            spread=hop.spread, flown=True))
         if _cliff(via, site):  # refused before the last hop is planned
             return _Trial(site, math.inf)
-        last = choose_impact_angle(m, via.predicted.settle, hop.target, fixed=hop.fixed,
-                                   label=f"hop {i + 1}", start_samples=via.settle_samples,
-                                   hop_index=i + 1, knowledge=hop.knowledge,
-                                   navigation=hop.navigation,
-                                   start_knowledge=via.knowledge_samples, flown=True)
+        last = choose_impact_angle(context, HopToChoose(
+            via.predicted.settle, hop.target, fixed=hop.fixed, label=f"hop {i + 1}",
+            index=i + 1, knowledge=hop.knowledge,
+            spread=Spread.of(via.settle_samples, via.knowledge_samples), flown=True))
     except InfeasibleHop:
         return _Trial(site, math.inf)
     q = float(last.predicted_final_error_q)
@@ -286,17 +276,17 @@ def _try_site(m, item):
     return _Trial(site, q if math.isfinite(q) and ok else math.inf, via, last)
 
 
-def _nominal_trial(m, hop, site):
+def _nominal_trial(context, hop, site):
     """:func:`_try_site` on the nominal predictions: the last hop planned from the via hop's
     predicted settle point; its predicted final error (m; ``inf`` when a hop of it cannot be
     flown)."""
-    i = hop.hop_index
+    i = hop.index
     try:
-        via = choose_impact_angle(m, hop.start, site, label=f"hop {i}", hop_index=i,
-                                  knowledge=hop.knowledge, navigation=hop.navigation)
-        last = choose_impact_angle(m, via.predicted.settle, hop.target, fixed=hop.fixed,
-                                   label=f"hop {i + 1}", hop_index=i + 1,
-                                   knowledge=hop.knowledge, navigation=hop.navigation)
+        via = choose_impact_angle(context, HopToChoose(hop.start, site, label=f"hop {i}",
+                                                       index=i, knowledge=hop.knowledge))
+        last = choose_impact_angle(context, HopToChoose(
+            via.predicted.settle, hop.target, fixed=hop.fixed, label=f"hop {i + 1}",
+            index=i + 1, knowledge=hop.knowledge))
     except InfeasibleHop:
         return _Trial(site, math.inf)
     q = float(last.predicted_final_error)

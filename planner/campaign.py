@@ -68,8 +68,10 @@ from hopmission.guidance.navigation.flight import (
 from .bounce import rest_point, settle
 from .errors import MissionError, TerrainExit
 from .hops import (
+    BounceShifts,
     HopToFly,
     LaunchErrors,
+    Launches,
     Vehicle,
     World,
     fly_rows,
@@ -77,7 +79,7 @@ from .hops import (
     settle_landed,
 )
 from .mission import Dispersions, Mission
-from .policy import cell_centre, correction_cell, correction_choice, redecide
+from .policy import ReAim, cell_centre, correction_cell, correction_choice, redecide
 from .reach import tolerance
 from .results import (
     CHI2_95_2D,
@@ -297,10 +299,10 @@ def _fly_group(kit, law, rows, pos, know, gens, z, landing_raise, eps, t_mission
     lift = None
     if d.terrain_height > 0.0:
         lift = map_raise(start, aim, eps[rows], landing_raise)
-    bf = fly_rows(law, start, v0, kit.world, kit.vehicle, lift=lift, thrust=errors.thrust,
-                  rngs=None if nav is None else [gens[j] for j in rows.tolist()],
-                  knowledge=None if nav is None else tuple(a[rows] for a in know),
-                  moves=moves, record=record, reference=True)
+    launches = Launches(start, v0, thrust=errors.thrust, lift=lift, moves=moves,
+                        knowledge=None if nav is None else tuple(a[rows] for a in know),
+                        rngs=None if nav is None else [gens[j] for j in rows.tolist()])
+    bf = fly_rows(law, launches, kit.world, kit.vehicle, record=record, reference=True)
     heading = float(law.heading) if moves is None else float(law.heading) + moves.rotation
     chains = None
     if not record:  # every landed run's chain at once (the same settle points as settle())
@@ -414,10 +416,8 @@ def fly_runs(kit: _Kit, runs, seeds, record=False):
         moves, aim = None, np.tile(h.aim, (idx.size, 1))
         if kit.replan:
             believed = pos[idx] if nav is None else know[0][idx, 0:3]
-            rd = redecide(believed, start=h.start, aim=h.aim, target=h.predicted,
-                          gamma_f=h.gamma_f, speed=h.speed,
-                          g=kit.g, terrain=terrain, bounce=kit.bounce,
-                          compensate=kit.compensate, label=label)
+            rd = redecide(believed, HopToFly(h.start, h.aim, h.gamma_f, h.speed), kit.world,
+                          ReAim(h.predicted, compensate=kit.compensate), label=label)
             moves, aim = rd.moves, rd.aim
         grp = _fly_group(kit, law, idx, pos, know, gens, Z[idx, k],
                          d.terrain_height * ZT[idx, k], eps,
@@ -526,12 +526,10 @@ def _correct(kit, table, k, h, pos, eps, know, gens, corr, t_mission, alive, rec
             law = HopToFly(centre, choice.aim, choice.gamma_f, choice.launch_speed,
                            choice.plan).law(kit.vehicle, kit.guidance, kit.g)
             b = believed[members]
-            rd = redecide(b, start=centre, aim=choice.aim, target=choice.predicted.settle,
-                          offset=b[:, 2] - kit.terrain.height(b[:, 0], b[:, 1]),
-                          max_offset=CORRECTION_OFFSET,
-                          gamma_f=choice.gamma_f,
-                          speed=choice.launch_speed, g=kit.g, terrain=kit.terrain,
-                          bounce=kit.bounce, compensate=True, label=label)
+            rd = redecide(b, HopToFly(centre, choice.aim, choice.gamma_f, choice.launch_speed),
+                          kit.world, ReAim(choice.predicted.settle, compensate=True,
+                                           max_offset=CORRECTION_OFFSET),
+                          offset=b[:, 2] - kit.terrain.height(b[:, 0], b[:, 1]), label=label)
             z = np.array([draws[j] for j in rows.tolist()])
             # a correction lands on the ground the run rests on: the map's error there
             grp = _fly_group(kit, law, rows, pos, know, gens, z, eps[rows], eps, t_mission,
@@ -585,7 +583,7 @@ def _settle_landed(world, bf, lift, label, heading, shift):
     ``(failure line, raise)``; ``None`` for the runs that did not land."""
     out = [None] * bf.status.size
     got = settle_landed(world, bf, heading=heading, label=label, lift=lift,
-                        restitution_shift=shift[0], friction_shift=shift[1])
+                        shifts=BounceShifts(shift[0], shift[1]))
     sb = got.chains
     ok = sb.ok
     for m, jj in enumerate(got.rows.tolist()):
@@ -640,7 +638,7 @@ def _nominal(mission):
 
 
 def run_campaign(mission: Mission, runs, seed=None, workers=None, scheduler=None,
-                 progress=None, nominal=None) -> Campaign:
+                 progress=None) -> Campaign:
     """Fly ``runs`` dispersed runs of a mission.
 
     Parameters
@@ -659,8 +657,6 @@ def run_campaign(mission: Mission, runs, seed=None, workers=None, scheduler=None
         ``hopmission[cluster]``).
     progress : callable, optional
         ``progress(done_runs, total_runs)`` after every chunk.
-    nominal : hopmission.planner.run.MissionResult, optional
-        The nominal run, when already flown.
 
     Returns
     -------
@@ -674,23 +670,19 @@ def run_campaign(mission: Mission, runs, seed=None, workers=None, scheduler=None
     InfeasibleHop
         The nominal mission cannot be flown.
     """
-    if isinstance(runs, bool) or not isinstance(runs, (int, np.integer)) or runs < 1:
-        raise MissionError(f"--runs: must be an integer >= 1, got {runs!r}")
-    if runs > MAX_RUNS:
-        raise MissionError(f"--runs: at most {MAX_RUNS} runs, got {runs}")
-    if seed is None:
-        seed = mission.seed if mission.seed is not None else 0
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise MissionError(f"--seed: must be an integer >= 0, got {seed!r}")
-    if workers is None:
-        workers = os.cpu_count() or 1
-    if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
-        raise MissionError(f"--workers: must be an integer >= 1, got {workers!r}")
+    return _run_campaign(mission, runs, seed, workers, scheduler, progress)
+
+
+def _run_campaign(mission, runs, seed=None, workers=None, scheduler=None, progress=None,
+                  nominal=None):
+    """:func:`run_campaign`, from the nominal run ``nominal`` when it is already flown (a
+    :class:`~hopmission.planner.run.MissionResult`; flown here when None or when it has
+    corrections)."""
+    seed, workers = _checked(mission, runs, seed, workers)
     if isinstance(scheduler, str):  # reach the cluster before flying anything
         client = connect_scheduler(scheduler)
         try:
-            return run_campaign(mission, runs, seed=seed, workers=workers, scheduler=client,
-                                progress=progress, nominal=nominal)
+            return _run_campaign(mission, runs, seed, workers, client, progress, nominal)
         finally:
             client.close(timeout=CONNECT_TIMEOUT)
     if nominal is None or any(h.kind == "correction" for h in nominal.hops):
@@ -717,22 +709,52 @@ def run_campaign(mission: Mission, runs, seed=None, workers=None, scheduler=None
         for i, (r, s) in enumerate(chunks):
             finished(i, fly_runs(kit, r, s))
     else:
-        from concurrent.futures import as_completed
-
-        ex = process_pool(min(workers, len(chunks)), initializer=_init_worker,
-                          initargs=(kit, os.getpid()))
-        try:
-            futs = {ex.submit(_fly_chunk_pooled, r, s): i for i, (r, s) in enumerate(chunks)}
-            for f in as_completed(futs):
-                finished(futs[f], f.result())
-        except BaseException:  # Ctrl-C, SIGTERM, a failed chunk: stop at once
-            stop_pool(ex)
-            raise
-        ex.shutdown()
+        _run_pool(workers, kit, chunks, finished)
     table = RunTable.concat(parts)
     return Campaign(mission=mission, nominal=nominal, seed=int(seed), table=table,
                     success=run_success(kit, table),
                     meta={"tolerance": kit.tolerance, "max_corrections": kit.max_corrections})
+
+
+def _checked(mission, runs, seed, workers):
+    """``(seed, workers)`` of a campaign, their defaults filled in, once ``runs``, ``seed``
+    and ``workers`` are checked.
+
+    Raises
+    ------
+    MissionError
+        Naming the bad argument.
+    """
+    if isinstance(runs, bool) or not isinstance(runs, (int, np.integer)) or runs < 1:
+        raise MissionError(f"--runs: must be an integer >= 1, got {runs!r}")
+    if runs > MAX_RUNS:
+        raise MissionError(f"--runs: at most {MAX_RUNS} runs, got {runs}")
+    if seed is None:
+        seed = mission.seed if mission.seed is not None else 0
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise MissionError(f"--seed: must be an integer >= 0, got {seed!r}")
+    if workers is None:
+        workers = os.cpu_count() or 1
+    if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
+        raise MissionError(f"--workers: must be an integer >= 1, got {workers!r}")
+    return seed, workers
+
+
+def _run_pool(workers, kit, chunks, finished):
+    """Fly the chunks on a local pool of ``workers`` processes, ``finished(i, part)`` as each
+    comes back; stopped at once on Ctrl-C, SIGTERM or a failed chunk."""
+    from concurrent.futures import as_completed
+
+    ex = process_pool(min(workers, len(chunks)), initializer=_init_worker,
+                      initargs=(kit, os.getpid()))
+    try:
+        futs = {ex.submit(_fly_chunk_pooled, r, s): i for i, (r, s) in enumerate(chunks)}
+        for f in as_completed(futs):
+            finished(futs[f], f.result())
+    except BaseException:  # Ctrl-C, SIGTERM, a failed chunk: stop at once
+        stop_pool(ex)
+        raise
+    ex.shutdown()
 
 
 def _run_dask(scheduler, kit, chunks, finished):

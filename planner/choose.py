@@ -62,13 +62,22 @@ from .errors import MissionError
 from .hops import HopToFly, Vehicle, World
 from .mission import Dispersions
 from .pinpoint import SEEDS as pinpoint_seeds
-from .pinpoint import Candidate, PinpointSearch, rank, search
+from .pinpoint import Angles, Candidate, PinpointSearch, Refinement, rank, search
 from .resolution import ERROR_RESOLUTION, effort_key, error_key, snap_gamma
-from .robust import REPORT_SAMPLES, SEARCH_SAMPLES, RobustModel, fly_outcomes, quantile
+from .robust import (
+    REPORT_SAMPLES,
+    SEARCH_SAMPLES,
+    FlownPair,
+    OutcomeKnowledge,
+    RobustModel,
+    fly_outcomes,
+    quantile,
+)
 from .steady import steadiness
 from .terrain import Terrain
 
-__all__ = ["ImpactChoice", "predict_chain", "choose_impact_angle", "TIE_DRIFT"]
+__all__ = ["ImpactChoice", "ChoiceContext", "HopToChoose", "Spread", "predict_chain",
+           "choose_impact_angle", "TIE_DRIFT"]
 
 TIE_DRIFT = 1e-3
 """Predicted drifts closer than this (m) are equal; the lower effort wins."""
@@ -526,43 +535,111 @@ def _pick(hop, gam, drift, curve, ballistic):
     )
 
 
-def choose_impact_angle(mission, start, target, fixed=None, label="hop", *, start_samples=None,
-                        hop_index=0, knowledge=None, navigation=None, start_knowledge=None,
-                        flown=False):
-    """Choose ``γ_f`` (and the aim) for the hop from ``start`` to the waypoint ``target``.
+@dataclass(frozen=True, eq=False)
+class ChoiceContext:
+    """What every impact-angle choice of one mission run is made with, built once per run
+    (:func:`hopmission.planner.run.run_mission`) and taken by each step of a hop's decision:
+    the routing (:func:`~hopmission.planner.route.plan_route`), the approach
+    (:func:`~hopmission.planner.approach.plan_approach`) and the choice
+    (:func:`choose_impact_angle`).
 
-    Parameters
+    Attributes
     ----------
     mission : hopmission.planner.mission.Mission
-        The mission (terrain, gravity, robot, bounce, planner settings).
-    start : array_like, shape (3,)
-        Launch point on the terrain (m).
-    target : array_like, shape (3,)
-        Waypoint (m).
-    fixed : float, optional
-        A fixed impact angle (rad) from the mission or the waypoint; ``None`` means the
-        mission's ``planner.impact_angle`` (``"auto"`` or a number).
-    label : str, optional
+        The terrain, gravity, robot, guidance, bounce and planner settings, the dispersions.
+    navigation : hopmission.guidance.navigation.NavSettings or None
+        Robust mode: the navigation the dispersed outcomes fly with; None: the mission's
+        ``navigation``. A campaign's nominal plan is flown on the truth and weighs here the
+        navigation its runs fly with.
+    workers : hopmission.planner.workers.Workers or None
+        The processes an approach's via sites are planned on; None: one after another, in
+        this process. The plan is the same for any number.
+    """
+
+    mission: object
+    navigation: object = None
+    workers: object = None
+
+    @property
+    def outcome_navigation(self):
+        """The navigation the robust outcomes fly with (None: on the true state)."""
+        return self.mission.navigation if self.navigation is None else self.navigation
+
+
+@dataclass(frozen=True, eq=False)
+class Spread:
+    """Where a hop's dispersed outcomes start, and what each knows there (robust mode): the
+    previous hop's :attr:`ImpactChoice.settle_samples` and
+    :attr:`ImpactChoice.knowledge_samples`.
+
+    Attributes
+    ----------
+    points : ndarray, shape (REPORT_SAMPLES, 3)
+        The outcomes' start points (m).
+    knowledge : tuple of ndarray or None
+        With navigation: each outcome's knowledge at rest
+        (:attr:`hopmission.planner.robust.FlownOutcomes.knowledge`), aligned with ``points``.
+    """
+
+    points: np.ndarray
+    knowledge: tuple | None = None
+
+    @classmethod
+    def of(cls, points, knowledge=None):
+        """The spread of ``points`` (None when there are none: no robust choice made)."""
+        return None if points is None else cls(points, knowledge)
+
+
+@dataclass(frozen=True, eq=False)
+class HopToChoose:
+    """One hop whose impact angle and aim are to be chosen.
+
+    Attributes
+    ----------
+    start : ndarray, shape (3,)
+        Launch point on the terrain (m); with navigation, where the robot believes it is.
+    target : ndarray, shape (3,)
+        The waypoint, or the site the hop is for (m).
+    fixed : float or None
+        A fixed impact angle (rad) from the mission or the waypoint; None: the mission's
+        ``planner.impact_angle`` (``"auto"`` or a number).
+    label : str
         Names the hop in messages.
-    start_samples : array_like, shape (REPORT_SAMPLES, 3), optional
-        Robust mode: where the dispersed runs start this hop (m), e.g. the previous hop's
-        ``settle_samples``; default the start dispersed by ``dispersions.start_position``.
-    hop_index : int, optional
+    index : int
         Index of the hop in its run (robust mode: selects the hop's draws).
-    knowledge : hopmission.guidance.navigation.NavKnowledge, optional
-        With ``navigation``: what the robot knows at the start (robust mode: each outcome's
+    knowledge : hopmission.guidance.navigation.NavKnowledge or None
+        With navigation: what the robot knows at the start (robust mode: each outcome's
         knowledge is drawn from it).
-    navigation : hopmission.guidance.navigation.NavSettings, optional
-        Robust mode: the outcomes fly on their estimated states with these settings; default
-        the mission's ``navigation``.
-    start_knowledge : tuple of ndarray, optional
-        Robust mode with navigation: each outcome's knowledge from the previous hop (its
-        ``knowledge_samples``, aligned with ``start_samples``).
-    flown : bool, optional
+    spread : Spread or None
+        Robust mode: where the dispersed runs start this hop; None: the start dispersed by
+        ``dispersions.start_position``.
+    flown : bool
         Robust mode: fly the chosen pair's reported outcomes from their starts with the hop's
         law (as a map error or navigation does anyway), so that ``settle_samples`` has a nan
         row for every outcome that does not land -- e.g. one that starts too far for the
         planned launch speed. Default: the landings from energy, through the chain only.
+    """
+
+    start: np.ndarray
+    target: np.ndarray
+    fixed: float | None = None
+    label: str = "hop"
+    index: int = 0
+    knowledge: object = None
+    spread: Spread | None = None
+    flown: bool = False
+
+
+def choose_impact_angle(context, hop):
+    """Choose ``γ_f`` (and the aim) for a hop toward its waypoint.
+
+    Parameters
+    ----------
+    context : ChoiceContext
+        The mission run the hop belongs to.
+    hop : HopToChoose
+        The hop: its start and waypoint (m), fixed angle, label, index, what the robot knows,
+        where the dispersed runs start.
 
     Returns
     -------
@@ -574,30 +651,23 @@ def choose_impact_angle(mission, start, target, fixed=None, label="hop", *, star
         If no angle in the range gives a valid landing.
     """
     with evaluation_budget(PLAN_BUDGET):
-        return _choose(mission, start, target, fixed, label, start_samples, hop_index,
-                       knowledge, navigation, start_knowledge, flown)
+        return _choose(context, hop)
 
 
-def _choose(mission, start, target, fixed, label, start_samples, hop_index, knowledge,
-            navigation, start_knowledge, flown=False):
+def _choose(context, ask):
     """:func:`choose_impact_angle` inside its planning budget."""
+    mission = context.mission
     pl = mission.planner
-    if fixed is None and pl.impact_angle != "auto":
-        fixed = float(pl.impact_angle)
-    lo, hi = pl.impact_angle_range
-    if fixed is not None:
-        lo, hi = min(lo, fixed), max(hi, fixed)
-    target = np.asarray(target, dtype=float)
-    hop = _Hop(mission, start, target)
+    fixed, lo, hi = _angle_range(pl, ask.fixed)
+    target = np.asarray(ask.target, dtype=float)
+    label = ask.label
+    hop = _Hop(mission, ask.start, target)
     found = None
     robust = None
     if pl.aim == "compensate" and objective(mission) == "robust":
-        robust = _robust_model(mission, start, start_samples, hop_index)
+        robust = _robust_model(mission, ask.start, ask.spread, ask.index)
     if pl.aim == "compensate":
-        found = _pinpoint(hop, target, fixed, lo, hi, label, robust, knowledge=knowledge,
-                          seed=0 if mission.seed is None else mission.seed, hop_index=hop_index,
-                          navigation=mission.navigation if navigation is None else navigation,
-                          carried=start_knowledge, fly=flown)
+        found = _pinpoint(hop, ask, fixed, (lo, hi), robust, context.outcome_navigation)
     if found is None:
         hop.set_aim(target)
         gamma_f, effort, scans = _choose_here(hop, fixed, lo, hi, pl, label)
@@ -649,6 +719,18 @@ def _choose(mission, start, target, fixed, label, start_samples, hop_index, know
     )
 
 
+def _angle_range(pl, fixed):
+    """``(fixed, lo, hi)``: the fixed angle in force (the hop's, else a numeric
+    ``planner.impact_angle``, else None) and the range of ``γ_f`` searched (rad), widened to
+    hold it."""
+    if fixed is None and pl.impact_angle != "auto":
+        fixed = float(pl.impact_angle)
+    lo, hi = pl.impact_angle_range
+    if fixed is not None:
+        lo, hi = min(lo, fixed), max(hi, fixed)
+    return fixed, lo, hi
+
+
 def _choose_here(hop, fixed, lo, hi, pl, label):
     """γ_f and its planned effort at the hop's current aim, with the drift scan for the
     record."""
@@ -696,8 +778,9 @@ def _steady_drift(hop, gam, drift, label):
     top = list(dict.fromkeys(tied + [int(i) for i in order[:STEADY_CANDIDATES]
                                      if drift[i] <= best + STEADY_BAND]))
     landings = [_landing(hop, float(gam[i])) for i in top]
-    st = steadiness(hop.terrain, hop.g, hop.settings, [x for x in landings if x is not None],
-                    hop.aim, label=label, wide=hop.settings.rule.chain != "point")
+    st = steadiness(World(hop.terrain, hop.g, hop.settings),
+                    [x for x in landings if x is not None], hop.aim, label=label,
+                    wide=hop.settings.rule.chain != "point")
     # the others (and a candidate with an invalid perturbed landing) stay in line behind,
     # in their order of nominal drift: the pick skips angles whose plan cannot be flown
     out = np.where(np.isfinite(drift), _BEHIND + drift, np.inf)
@@ -715,7 +798,7 @@ def _spread(hop, gamma_f, target, label):
     x = _landing(hop, gamma_f)
     if x is None:
         return math.nan
-    return float(steadiness(hop.terrain, hop.g, hop.settings, [x], target,
+    return float(steadiness(World(hop.terrain, hop.g, hop.settings), [x], target,
                             label=label).spread[0])
 
 
@@ -740,7 +823,7 @@ def _steady_ranking(hop, found, at, W, label):
                 landings.append(x)
     if not keep:
         return found
-    st = steadiness(hop.terrain, hop.g, hop.settings, landings, W, label=label,
+    st = steadiness(World(hop.terrain, hop.g, hop.settings), landings, W, label=label,
                     wide=hop.settings.rule.chain != "point")
     ranked = sorted((Candidate(c.aim, c.gamma_f, float(w) if math.isfinite(w)
                                else _BEHIND + c.error)
@@ -771,27 +854,30 @@ def objective(mission):
     return "robust" if d is not None and not d.zero else "nominal"
 
 
-def _flown_outcomes(hop, gamma_f, robust, label, n=REPORT_SAMPLES, knowledge=None, seed=0,
-                    hop_index=0, navigation=None, carried=None):
+def _flown_outcomes(hop, ask, gamma_f, robust, navigation, n=REPORT_SAMPLES):
     """The robust model's first ``n`` outcomes of ``(aim, gamma_f)`` flown with the hop's law,
-    over the raised map or on the estimated state
+    over the raised map or on the estimated state with ``navigation``
     (:func:`hopmission.planner.robust.fly_outcomes`); the navigation draws from a planning
     seed of their own."""
     m = hop.m
+    seed = 0 if m.seed is None else m.seed
     vehicle = Vehicle.of(m.robot, navigation)
     law = HopToFly(hop.start, hop.aim, gamma_f, hop.speed, hop.plan(gamma_f)).law(
         vehicle, m.guidance, hop.g)
-    rng = np.random.default_rng(np.random.SeedSequence([int(seed), 7919, int(hop_index), n]))
-    return fly_outcomes(robust, law, World(hop.terrain, hop.g, hop.settings), vehicle,
-                        speed=hop.speed, aim=hop.aim, label=label, n=n, knowledge=knowledge,
-                        rng=rng, carried=carried)
+    rng = np.random.default_rng(np.random.SeedSequence([int(seed), 7919, int(ask.index), n]))
+    knowing = OutcomeKnowledge(knowledge=ask.knowledge, rng=rng,
+                               carried=None if ask.spread is None else ask.spread.knowledge)
+    return fly_outcomes(robust, FlownPair(law, hop.speed, hop.aim, ask.label),
+                        World(hop.terrain, hop.g, hop.settings), vehicle, n=n, knowing=knowing)
 
 
-def _robust_model(mission, start, start_samples, hop_index):
-    """The dispersed outcomes of this hop (:class:`~hopmission.planner.robust.RobustModel`)."""
+def _robust_model(mission, start, spread, hop_index):
+    """The dispersed outcomes of this hop (:class:`~hopmission.planner.robust.RobustModel`),
+    starting where ``spread`` says (None: the start dispersed by
+    ``dispersions.start_position``)."""
     d = mission.dispersions if mission.dispersions is not None else Dispersions()
     seed = mission.seed if mission.seed is not None else 0
-    if start_samples is None:
+    if spread is None:
         rng = np.random.default_rng(np.random.SeedSequence([int(seed), 7919, 1 << 20]))
         xy = np.asarray(start, float)[:2] + d.start_position * rng.standard_normal(
             (REPORT_SAMPLES, 2))
@@ -799,7 +885,7 @@ def _robust_model(mission, start, start_samples, hop_index):
         starts = np.column_stack([xy, z])
         z = np.where(np.isfinite(z), z, float(start[2]))
     else:
-        starts = np.asarray(start_samples, float)
+        starts = np.asarray(spread.points, float)
         z = np.where(np.isfinite(starts[:, 2]), starts[:, 2], float(start[2]))
     return RobustModel.for_hop(d, mission.planner.risk_quantile, seed, hop_index, z,
                                starts=starts)
@@ -917,7 +1003,8 @@ class _Objectives:
         c, psi = math.cos(g), hop.heading
         u = np.array([c * math.cos(psi), c * math.sin(psi), math.sin(g)])
         st = hop.state
-        r, v = self.robust.landings(terrain, st.xyz, u, st.speed, st.v_land, hop.g, n)
+        r, v = self.robust.landings(World(terrain, hop.g, hop.settings), st.xyz, u, st.speed,
+                                     st.v_land, n)
         shift = np.concatenate([[0.0], self.robust.mu_shift[:n]])
         fshift = None if self.robust.friction_shift is None else \
             np.concatenate([[0.0], self.robust.friction_shift[:n]])
@@ -953,7 +1040,7 @@ class _Objectives:
         out = [(math.inf, None)] * len(pairs)
         if not rows:
             return out
-        ra, va = self.robust.landings(terrain, aims, us, speeds, vl, hop.g, n)
+        ra, va = self.robust.landings(World(terrain, hop.g, hop.settings), aims, us, speeds, vl, n)
         ra = np.where(np.isfinite(va[:, :, :1]), ra, np.asarray(aims)[:, None, :])
         heading = np.asarray(heading)
         # the nominal outcomes first: only the pairs within ROBUST_NOMINAL are scored on their
@@ -980,86 +1067,109 @@ class _Objectives:
         return out
 
 
-def _pinpoint(hop, target, fixed, lo, hi, label, robust=None, knowledge=None, seed=0,
-              hop_index=0, navigation=None, carried=None, fly=False):
+def _pinpoint(hop, ask, fixed, span, robust, navigation):
     """The (aim, γ_f) of least predicted final error (:func:`hopmission.planner.pinpoint.search`)
     -- with a :class:`~hopmission.planner.robust.RobustModel`, of least final-error quantile
-    among the pairs whose nominal final error is at most :data:`ROBUST_NOMINAL`
-    (:func:`hopmission.planner.pinpoint.refine` from the nominal search's pairs) --, ties
-    broken by the lower planned effort among flyable pairs: a :class:`_Found`, the hop's aim
-    set to the chosen one, or None when no searched pair can be flown (the caller then aims at
-    the waypoint)."""
+    among the pairs whose nominal final error is at most :data:`ROBUST_NOMINAL`, searched again
+    from the nominal search's pairs --, ties broken by the lower planned effort among flyable
+    pairs: a :class:`_Found`, the hop's aim set to the chosen one, or None when no searched
+    pair can be flown (the caller then aims at the waypoint). ``span`` is the range of ``γ_f``
+    (rad), ``navigation`` what the robust outcomes fly with."""
     m = hop.m
+    target = np.asarray(ask.target, dtype=float)
     W = (float(target[0]), float(target[1]))
-
     sites = _Sites(hop, target, m.planner.max_landing_slope, m.robot.max_launch_speed)
-    at = sites.at
-    obj = _Objectives(sites, label, robust)
-
+    obj = _Objectives(sites, ask.label, robust)
     ballistic = hop.ballistic_angle() if fixed is None else None
+    angles = Angles(span[0], span[1], fixed, () if ballistic is None else (ballistic,))
     d = math.hypot(W[0] - float(hop.start[0]), W[1] - float(hop.start[1]))
     # robust mode: the nominal search maps the pairs within ROBUST_NOMINAL from more seeds
-    found = search(obj.nominal, W, lo, hi, fixed=fixed,
-                   extra_gammas=() if ballistic is None else (ballistic,), max_radius=0.75 * d,
-                   seeds=pinpoint_seeds if robust is None else ROBUST_NOMINAL_SEEDS)
+    found = search(obj.nominal, W, angles, max_radius=0.75 * d, refinement=Refinement(
+        seeds=pinpoint_seeds if robust is None else ROBUST_NOMINAL_SEEDS))
     if robust is None:  # robust mode scores dispersed outcomes, far wider than these
-        found = _steady_ranking(hop, found, at, W, label)
-    if robust is not None and navigation is not None and found.ranked:
-        # flying on the estimate: what navigation adds to each outcome's landing, measured
-        # on a pilot flight of the nominal search's best pair
+        found = _steady_ranking(hop, found, sites.at, W, ask.label)
+    else:
+        found = _robust_search(hop, ask, obj, angles, found, navigation)
+    return _flyable_choice(hop, ask, obj, found, navigation)
+
+
+def _robust_search(hop, ask, obj, angles, found, navigation):
+    """The robust search of :func:`_pinpoint` after its nominal search ``found``: the same
+    global search on the quantiles of the dispersed outcomes (``obj.robust``), seeded also by
+    every pair the nominal search found within :data:`ROBUST_NOMINAL` (most of the lattice is
+    outside it). Flying on the estimate (``navigation``), ``obj.robust`` first takes what
+    navigation adds to each outcome's landing, measured on a pilot flight of the nominal
+    search's best pair."""
+    W = obj.sites.W
+    if navigation is not None and found.ranked:
         best = found.ranked[0]
-        if at(best.aim):
-            pilot = _flown_outcomes(hop, best.gamma_f, robust, label, n=SEARCH_SAMPLES,
-                                    knowledge=knowledge, seed=seed, hop_index=hop_index,
-                                    navigation=navigation, carried=carried)
-            robust = robust.with_navigation(pilot, hop.state.xyz, best.gamma_f, hop.heading,
-                                            hop.speed, hop.g)
-            obj.robust = robust
-    if robust is not None:
-        # the same global search on the robust objective, seeded also by every pair the
-        # nominal search found within ROBUST_NOMINAL (most of the lattice is outside it)
-        inside = [(c.aim, c.gamma_f) for c in found.evaluated
-                  if error_key(c.error) <= error_key(ROBUST_NOMINAL)]
-        stride = max(1, math.ceil(len(inside) / ROBUST_INSIDE))
-        inside = [(c.aim, c.gamma_f) for c in found.ranked] + inside[::stride]
-        found = search(obj.quantiles, W, lo, hi, fixed=fixed, radius=found.radius,
-                       extra_gammas=() if ballistic is None else (ballistic,),
-                       extra_pairs=inside, seeds=ROBUST_SEEDS, resolution=ROBUST_RESOLUTION)
-    # the ties, by planned effort; else the first flyable pair in order of error (the
-    # baseline's whole degrees are among them, so the choice is never predicted worse than the
-    # best flyable angle aimed at the waypoint, unless _MAX_PLANS plans all fail)
+        if obj.sites.at(best.aim):
+            pilot = _flown_outcomes(hop, ask, best.gamma_f, obj.robust, navigation,
+                                    n=SEARCH_SAMPLES)
+            obj.robust = obj.robust.with_navigation(pilot, hop.state.xyz, best.gamma_f,
+                                                    hop.heading, hop.speed, hop.g)
+    inside = [(c.aim, c.gamma_f) for c in found.evaluated
+              if error_key(c.error) <= error_key(ROBUST_NOMINAL)]
+    stride = max(1, math.ceil(len(inside) / ROBUST_INSIDE))
+    inside = [(c.aim, c.gamma_f) for c in found.ranked] + inside[::stride]
+    return search(obj.quantiles, W, angles, radius=found.radius, refinement=Refinement(
+        seeds=ROBUST_SEEDS, resolution=ROBUST_RESOLUTION, extra_pairs=tuple(inside)))
+
+
+def _flyable_choice(hop, ask, obj, found, navigation):
+    """The choice among ``found``'s pairs (a :class:`_Found`, or None): the ties, by planned
+    effort; else the first flyable pair in order of error (the baseline's whole degrees are
+    among them, so the choice is never predicted worse than the best flyable angle aimed at
+    the waypoint, unless :data:`_MAX_PLANS` plans all fail). In robust mode with its
+    reported outcomes."""
     ties = found.ties()
     rest = sorted((c for c in found.evaluated if math.isfinite(c.error)), key=rank)
     tried = set()
     for group in (ties, rest):
-        flyable = []
-        for c in group:
-            if (c.aim, c.gamma_f) in tried:
-                continue
-            if len(tried) >= _MAX_PLANS:
-                break
-            tried.add((c.aim, c.gamma_f))
-            at(c.aim)
-            e = hop.plan_effort(c.gamma_f)
-            if math.isfinite(e):
-                flyable.append((e, c.error, c))
-                if group is rest:
-                    break
+        flyable = _flyable(hop, obj.sites.at, group, tried, first=group is rest)
         if flyable:
             e, _, c = min(flyable, key=lambda t: (effort_key(t[0]), rank(t[2])))
-            at(c.aim)
-            q, samples, known = math.nan, None, None
-            if robust is not None and (fly or np.any(robust.height_shift != 0.0)
-                                       or navigation is not None):
-                flown = _flown_outcomes(hop, c.gamma_f, robust, label, knowledge=knowledge,
-                                        seed=seed, hop_index=hop_index, navigation=navigation,
-                                        carried=carried)
-                samples, known = flown.settle, flown.knowledge
-            elif robust is not None:
-                _, samples = obj.outcomes(c.aim, c.gamma_f, REPORT_SAMPLES)
-            if samples is not None:
-                errs = np.hypot(samples[:, 0] - W[0], samples[:, 1] - W[1])
-                q = float(quantile(np.where(np.isfinite(errs), errs, np.inf), robust.q))
+            obj.sites.at(c.aim)
+            q, samples, known = _reported(hop, ask, obj, c, navigation)
             return _Found(gamma_f=c.gamma_f, effort=e, evaluations=len(found.evaluated),
                           search=found, quantile=q, samples=samples, knowledge=known)
     return None
+
+
+def _flyable(hop, at, group, tried, first):
+    """``[(planned effort, error, candidate)]`` of the flyable pairs of ``group`` not yet in
+    ``tried`` (each planned once, at most :data:`_MAX_PLANS` in all); with ``first``, only
+    the first flyable one."""
+    flyable = []
+    for c in group:
+        if (c.aim, c.gamma_f) in tried:
+            continue
+        if len(tried) >= _MAX_PLANS:
+            break
+        tried.add((c.aim, c.gamma_f))
+        at(c.aim)
+        e = hop.plan_effort(c.gamma_f)
+        if math.isfinite(e):
+            flyable.append((e, c.error, c))
+            if first:
+                break
+    return flyable
+
+
+def _reported(hop, ask, obj, c, navigation):
+    """``(quantile, settle points, knowledge)`` of the chosen pair ``c``'s reported outcomes
+    in robust mode (flown with its law where a map error, navigation or ``ask.flown`` asks for
+    it, else from its landings through the chain); ``(nan, None, None)`` otherwise."""
+    robust = obj.robust
+    q, samples, known = math.nan, None, None
+    if robust is not None and (ask.flown or np.any(robust.height_shift != 0.0)
+                               or navigation is not None):
+        flown = _flown_outcomes(hop, ask, c.gamma_f, robust, navigation)
+        samples, known = flown.settle, flown.knowledge
+    elif robust is not None:
+        _, samples = obj.outcomes(c.aim, c.gamma_f, REPORT_SAMPLES)
+    if samples is not None:
+        W = obj.sites.W
+        errs = np.hypot(samples[:, 0] - W[0], samples[:, 1] - W[1])
+        q = float(quantile(np.where(np.isfinite(errs), errs, np.inf), robust.q))
+    return q, samples, known

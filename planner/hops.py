@@ -37,7 +37,8 @@ from hopmission.guidance.batch import LANDED, fly_batch
 from .bounce import settle_many
 
 __all__ = ["MIN_SPEED_SHARE", "MIN_THRUST_SCALE", "Vehicle", "World", "HopToFly", "LaunchErrors",
-           "launch_speeds", "launch_velocities", "fly_rows", "Landed", "settle_landed"]
+           "launch_speeds", "launch_velocities", "Launches", "fly_rows", "BounceShifts", "Landed",
+           "settle_landed"]
 
 MIN_SPEED_SHARE = 0.01
 """A dispersed launch speed is at least this share of the planned one."""
@@ -203,31 +204,52 @@ def launch_velocities(believed, aim, launch_angle, speed, errors):
     return V[:, None] * np.stack([c * np.cos(psi), c * np.sin(psi), np.sin(gam)], axis=1)
 
 
-def fly_rows(law, start, v0, world, vehicle, *, lift=None, thrust=None, rngs=None,
-             knowledge=None, moves=None, record=False, reference=False):
+@dataclass(frozen=True, eq=False)
+class Launches:
+    """``N`` launches of one hop, as :func:`fly_rows` flies them.
+
+    Attributes
+    ----------
+    start : ndarray, shape (N, 3)
+        True starts (m).
+    velocity : ndarray, shape (N, 3)
+        Launch velocities (m/s, :func:`launch_velocities`).
+    thrust : ndarray, shape (N,) or None
+        Thrust scale per row (None: 1).
+    lift : callable or None
+        The map's error under each row (``ground_offset`` of
+        :func:`~hopmission.guidance.batch.fly_batch`; :func:`hopmission.planner.robust.map_raise`).
+    moves : hopmission.guidance.laws.base.Moves or None
+        Row ``i`` flies the law moved by its move.
+    knowledge : tuple of ndarray or None
+        With navigation: each row's ``(X, P, E)`` at the start.
+    rngs : numpy.random.Generator or list of them, or None
+        With navigation: the sensor draws, one generator or one per row.
+    """
+
+    start: np.ndarray
+    velocity: np.ndarray
+    thrust: np.ndarray | None = None
+    lift: object = None
+    moves: object = None
+    knowledge: tuple | None = None
+    rngs: object = None
+
+
+def fly_rows(law, launches, world, vehicle, *, record=False, reference=False):
     """Fly ``N`` launches of one hop to the ground.
 
     Parameters
     ----------
     law : Law
         The hop's law (:func:`hopmission.guidance.prepare_hop`).
-    start, v0 : ndarray, shape (N, 3)
-        True starts (m) and launch velocities (m/s, :func:`launch_velocities`).
+    launches : Launches
+        The rows: true starts, launch velocities, thrust scales, the map's error, moves, and
+        with navigation what each row knows and its sensor draws.
     world : World
         The map and gravity.
     vehicle : Vehicle
         Thruster limits, and the navigation that flies on the estimate.
-    lift : callable, optional
-        The map's error under each row (``ground_offset`` of
-        :func:`~hopmission.guidance.batch.fly_batch`).
-    thrust : ndarray, shape (N,), optional
-        Thrust scale per row.
-    rngs : numpy.random.Generator or list of them, optional
-        With navigation: the sensor draws, one generator or one per row.
-    knowledge : tuple of ndarray, optional
-        With navigation: each row's ``(X, P, E)`` at the start.
-    moves : hopmission.guidance.laws.base.Moves, optional
-        Row ``i`` flies the law moved by its move.
     record : bool, optional
         Keep every row's flight history.
     reference : bool, optional
@@ -241,6 +263,8 @@ def fly_rows(law, start, v0, world, vehicle, *, lift=None, thrust=None, rngs=Non
     """
     terrain = world.terrain
     nav = vehicle.navigation
+    start, v0, lift, thrust = launches.start, launches.velocity, launches.lift, launches.thrust
+    moves, rngs, knowledge = launches.moves, launches.rngs, launches.knowledge
     if nav is None:
         return fly_batch(law, start, v0, world.g, terrain.height, ground=terrain.ground(),
                          ground_offset=lift, thrust_scale=thrust,
@@ -254,6 +278,22 @@ def fly_rows(law, start, v0, world, vehicle, *, lift=None, thrust=None, rngs=Non
                               thrust_scale=thrust, max_lateral_accel=vehicle.max_lateral_accel,
                               thruster_elevation=vehicle.thruster_elevation, reference=reference,
                               record=record, moves=moves)
+
+
+@dataclass(frozen=True, eq=False)
+class BounceShifts:
+    """Each row's shift of the surface coefficients in its settle chain.
+
+    Attributes
+    ----------
+    restitution : ndarray, shape (N,) or None
+        Added to every patch's restitution (clipped to [0, 1]).
+    friction : ndarray, shape (N,) or None
+        Added to the friction coefficient (the ``impulse`` model).
+    """
+
+    restitution: np.ndarray | None = None
+    friction: np.ndarray | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -281,8 +321,7 @@ class Landed:
                         self.chains.settle + self.raise_[:, None] * (0.0, 0.0, 1.0), np.nan)
 
 
-def settle_landed(world, bf, *, heading, label, lift=None, restitution_shift=None,
-                  friction_shift=None):
+def settle_landed(world, bf, *, heading, label, lift=None, shifts=None):
     """The settle chains of every landed row of ``bf`` at once (:class:`Landed`).
 
     Parameters
@@ -298,9 +337,11 @@ def settle_landed(world, bf, *, heading, label, lift=None, restitution_shift=Non
     lift : callable, optional
         The map's error (:func:`fly_rows`): each chain runs from the landing lowered by it,
         on the map (its settle point then raised back, :attr:`Landed.settle`).
-    restitution_shift, friction_shift : ndarray, shape (N,), optional
+    shifts : BounceShifts, optional
         Each row's shift of the restitution and the friction coefficient.
     """
+    shifts = BounceShifts() if shifts is None else shifts
+    restitution_shift, friction_shift = shifts.restitution, shifts.friction
     rows = np.flatnonzero(bf.status == LANDED)
     rl, vl = bf.landing_position[rows], bf.landing_velocity[rows]
     raise_ = np.zeros(rows.size) if lift is None else np.asarray(

@@ -48,7 +48,8 @@ from dataclasses import dataclass
 
 from .resolution import error_key, snap, snap_aim, snap_gamma
 
-__all__ = ["TIE_FINAL", "Candidate", "PinpointSearch", "search", "refine"]
+__all__ = ["TIE_FINAL", "Angles", "Refinement", "Candidate", "PinpointSearch", "search",
+           "refine"]
 
 TIE_FINAL = 0.01
 """Predicted final errors within this (m) of the least are ties; the lower effort wins."""
@@ -161,13 +162,58 @@ class _Evaluator:
         return self.settles[(aim[0], aim[1], g)]
 
 
-def refine(objective_many, waypoint, starts, radius, lo, hi, *, fixed=False, rounds=None,
-           seeds=SEEDS):
+@dataclass(frozen=True)
+class Angles:
+    """The impact angles a search covers.
+
+    Attributes
+    ----------
+    lo, hi : float
+        Range of ``γ_f`` (rad), ``lo < hi < 0``.
+    fixed : float or None
+        A fixed impact angle (rad): only the aim is searched.
+    extra : tuple of float
+        More baseline angles (rad), e.g. the unguided arc's impact angle.
+    """
+
+    lo: float
+    hi: float
+    fixed: float | None = None
+    extra: tuple = ()
+
+
+@dataclass(frozen=True, eq=False)
+class Refinement:
+    """Which seeds a search refines, and how finely.
+
+    Attributes
+    ----------
+    seeds : int
+        How many of the best distinct seeds are refined (default :data:`SEEDS`; a quantile
+        objective, rougher than the nominal error, is searched from more).
+    resolution : float
+        Scales the smallest refinement steps (1 mm and 0.005° at 1): a quantile estimated
+        from a few dozen outcomes is not worth refining to a millimetre.
+    rounds : int or None
+        Compass rounds per refined seed; None: the default bound.
+    extra_pairs : sequence of (aim, gamma_f)
+        More seeds, e.g. the best pairs of a nominal search when this one is robust
+        (:func:`search`).
+    """
+
+    seeds: int = SEEDS
+    resolution: float = 1.0
+    rounds: int | None = None
+    extra_pairs: tuple = ()
+
+
+def refine(objective_many, waypoint, starts, radius, angles, refinement=None):
     """Re-rank ``starts`` under another objective and refine the best of them.
 
-    Every pair of ``starts`` is evaluated (in one batch), then the :data:`SEEDS` best distinct
-    ones are refined by the same compass search as :func:`search`. This is how a robust
-    objective (a quantile of the final error) is searched from the nominal search's pairs.
+    Every pair of ``starts`` is evaluated (in one batch), then the ``refinement.seeds`` best
+    distinct ones are refined by the same compass search as :func:`search`. This is how a
+    robust objective (a quantile of the final error) can be searched from another search's
+    pairs.
 
     Parameters
     ----------
@@ -179,26 +225,24 @@ def refine(objective_many, waypoint, starts, radius, lo, hi, *, fixed=False, rou
         The pairs to start from (their ``error`` is ignored).
     radius : float
         The aim neighbourhood's radius (m): the refinement's first aim step is radius / 8.
-    lo, hi : float
-        Range of ``γ_f`` (rad).
-    fixed : bool, optional
-        Only the aim varies.
-    rounds : int, optional
-        Compass rounds per refined pair (default as :func:`search`).
-    seeds : int, optional
-        How many of the best distinct pairs are refined.
+    angles : Angles
+        The range of ``γ_f`` (rad); with ``fixed``, only the aim varies.
+    refinement : Refinement, optional
+        How many pairs are refined, with how many rounds (``extra_pairs`` is not used).
 
     Returns
     -------
     PinpointSearch
         ``baseline`` is the best of ``starts`` under the new objective.
     """
+    how = Refinement() if refinement is None else refinement
     W = (float(waypoint[0]), float(waypoint[1]))
     ev = _Evaluator(objective_many, W)
     radius = snap(float(radius))
     pairs = [ev.pair(c.aim, c.gamma_f) for c in starts]
     scored = [Candidate(a, g, e) for (a, g), e in zip(pairs, ev.many(pairs), strict=True)]
-    refined = _refine(ev, W, _distinct(scored, radius, seeds), radius, lo, hi, fixed, rounds)
+    refined = _refine(ev, W, _distinct(scored, radius, how.seeds), radius, angles.lo, angles.hi,
+                      angles.fixed is not None, how.rounds, how.resolution)
     ranked = sorted({(c.aim, c.gamma_f): c for c in [*refined, *scored]}.values(), key=rank)
     best_start = min(scored, key=rank)
     return PinpointSearch(ranked=ranked, baseline=best_start, radius=radius,
@@ -227,20 +271,9 @@ def _whole_degrees(lo, hi, extra=()):
     return sorted(set([lo, hi, *grid, *(e for e in extra if lo <= e <= hi)]))
 
 
-def search(
-    objective_many: Callable[[list], list],
-    waypoint,
-    lo: float,
-    hi: float,
-    *,
-    fixed: float | None = None,
-    extra_gammas=(),
-    max_radius: float = math.inf,
-    radius: float | None = None,
-    extra_pairs=(),
-    seeds: int = SEEDS,
-    resolution: float = 1.0,
-) -> PinpointSearch:
+def search(objective_many: Callable[[list], list], waypoint, angles: Angles, *,
+           radius: float | None = None, max_radius: float = math.inf,
+           refinement: Refinement | None = None) -> PinpointSearch:
     """Search the pair (aim, ``γ_f``) of least predicted final error.
 
     Parameters
@@ -252,44 +285,29 @@ def search(
         polls step from. Called with batches of pairs, once per distinct pair (memoised here).
     waypoint : array_like
         The waypoint; its first two components are used (m).
-    lo, hi : float
-        Range of ``γ_f`` (rad), ``lo < hi < 0``.
-    fixed : float, optional
-        A fixed impact angle (rad): only the aim is searched.
-    extra_gammas : sequence of float, optional
-        More baseline angles (rad), e.g. the unguided arc's impact angle.
-    max_radius : float, optional
-        Upper bound on the aim neighbourhood's radius (m).
+    angles : Angles
+        The range of ``γ_f`` (rad), a fixed angle, more baseline angles.
     radius : float, optional
-        The neighbourhood's radius (m), instead of sizing it by the drift at the waypoint.
-    extra_pairs : sequence of (aim, gamma_f), optional
-        More seeds, e.g. the best pairs of a nominal search when this one is robust.
-    seeds : int, optional
-        How many of the best distinct seeds are refined (default :data:`SEEDS`; a quantile
-        objective, rougher than the nominal error, is searched from more).
-    resolution : float, optional
-        Scales the smallest refinement steps (1 mm and 0.005° at 1): a quantile estimated
-        from a few dozen outcomes is not worth refining to a millimetre.
+        The aim neighbourhood's radius (m), instead of sizing it by the drift at the waypoint.
+    max_radius : float, optional
+        Upper bound on the aim neighbourhood's radius when sized by the drift (m).
+    refinement : Refinement, optional
+        The seeds refined and the smallest steps (default :class:`Refinement`).
 
     Returns
     -------
     PinpointSearch
     """
+    how = Refinement() if refinement is None else refinement
     W = (float(waypoint[0]), float(waypoint[1]))
     ev = _Evaluator(objective_many, W)
-    f_many, settle_xy, evaluated = ev.many, ev.settle_xy, ev.evaluated
-
-    if fixed is not None:
-        gammas = [float(fixed)]
-        lo = hi = float(fixed)
-    else:
-        gammas = _whole_degrees(lo, hi, [snap_gamma(g) for g in extra_gammas])
-    base = [Candidate(W, g, e) for g, e in zip(gammas, f_many([(W, g) for g in gammas]),
+    lo, hi, gammas = _baseline_angles(angles)
+    base = [Candidate(W, g, e) for g, e in zip(gammas, ev.many([(W, g) for g in gammas]),
                                                strict=True)]
     baseline = min(base, key=rank)
     drifts = []
     for g in gammas:
-        s = settle_xy(W, g)
+        s = ev.settle_xy(W, g)
         if s is not None:
             drifts.append((g, s[0] - W[0], s[1] - W[1]))
     if radius is not None:
@@ -299,18 +317,41 @@ def search(
     else:  # the waypoint itself is no landing site (too steep, say): look around it
         radius = min(_NO_DRIFT_RADIUS, max_radius)
     radius = snap(radius)
-    f_many(list(extra_pairs))
+    ev.many(list(how.extra_pairs))
+    _seed(ev, W, drifts, radius, gammas if angles.fixed is not None else sorted(
+        {g for g in gammas if round(math.degrees(g)) % _LATTICE_STEP_DEG == 0}
+        | {baseline.gamma_f}))
 
-    # seeds: the fixed-point path's first two steps for every angle, and a polar lattice
+    # refinement of the best few distinct seeds
+    starts = _distinct(ev.evaluated, radius, how.seeds)
+    refined = _refine(ev, W, starts, radius, lo, hi, angles.fixed is not None, how.rounds,
+                      how.resolution)
+    ranked = sorted({(c.aim, c.gamma_f): c for c in [*refined, baseline]}.values(), key=rank)
+    return PinpointSearch(ranked=ranked, baseline=baseline, radius=radius,
+                          evaluated=ev.evaluated)
+
+
+def _baseline_angles(angles):
+    """``(lo, hi, baseline angles)`` of a search: the fixed angle alone (the range collapsed
+    onto it), else the whole degrees of the range with its ends and the extra angles."""
+    if angles.fixed is not None:
+        fixed = float(angles.fixed)
+        return fixed, fixed, [fixed]
+    return angles.lo, angles.hi, _whole_degrees(angles.lo, angles.hi,
+                                                [snap_gamma(g) for g in angles.extra])
+
+
+def _seed(ev, W, drifts, radius, lattice_g):
+    """Evaluate the seeds: the fixed-point path's first two steps for every baseline angle
+    (``drifts``: its drift at the waypoint), and a polar lattice of aims over the disc of
+    ``radius`` at the angles ``lattice_g``."""
     first = [ev.pair((W[0] - dx, W[1] - dy), g) for g, dx, dy in drifts]
     second = []
-    for (a1, g), e in zip(first, f_many(first), strict=True):
-        s = settle_xy(a1, g) if e < math.inf else None
+    for (a1, g), e in zip(first, ev.many(first), strict=True):
+        s = ev.settle_xy(a1, g) if e < math.inf else None
         if s is not None:
             second.append(ev.pair((a1[0] - (s[0] - W[0]), a1[1] - (s[1] - W[1])), g))
-    f_many(second)
-    lattice_g = gammas if fixed is not None else sorted(
-        {g for g in gammas if round(math.degrees(g)) % _LATTICE_STEP_DEG == 0} | {baseline.gamma_f})
+    ev.many(second)
     lattice = []
     for k in range(1, _RINGS + 1):
         r = radius * k / _RINGS
@@ -318,14 +359,7 @@ def search(
             t = 2.0 * math.pi * (j + 0.5 * (k % 2)) / (8 * k)
             aim = snap_aim((W[0] + r * math.cos(t), W[1] + r * math.sin(t)), W)
             lattice += [(aim, g) for g in lattice_g]
-    f_many(lattice)
-
-    # refinement of the best few distinct seeds
-    starts = _distinct(evaluated, radius, seeds)
-    refined = _refine(ev, W, starts, radius, lo, hi, fixed is not None,
-                      resolution=resolution)
-    ranked = sorted({(c.aim, c.gamma_f): c for c in [*refined, baseline]}.values(), key=rank)
-    return PinpointSearch(ranked=ranked, baseline=baseline, radius=radius, evaluated=evaluated)
+    ev.many(lattice)
 
 
 def _refine(ev, W, seeds, radius, lo, hi, fixed_gamma, rounds=None, resolution=1.0):

@@ -57,7 +57,7 @@ from hopmission.guidance.laws.base import Moves
 from .bounce import settle_many
 
 __all__ = ["ITERATIONS", "MAX_OFFSET", "MAX_SHIFT", "RING_RATIO", "SECTORS", "Redecision",
-           "redecide",
+           "ReAim", "redecide",
            "correction_cell", "cell_centre", "correction_choice"]
 
 ITERATIONS = 3
@@ -102,39 +102,46 @@ def _bearing(a, b):
     return np.arctan2(b[:, 1] - a[:, 1], b[:, 0] - a[:, 0])
 
 
-def redecide(believed, *, start, aim, target, gamma_f, speed, g, terrain, bounce,
-             compensate=True, offset=None, max_offset=None, label="hop") -> Redecision:
+@dataclass(frozen=True, eq=False)
+class ReAim:
+    """How :func:`redecide` re-aims a hop for each run.
+
+    Attributes
+    ----------
+    target : ndarray, shape (3,)
+        Where the re-decided hop's predicted settle point must fall: the nominal choice's
+        predicted settle point (m).
+    compensate : bool
+        Move the aim to put the predicted settle point on the target (``aim: compensate``);
+        else the aim stays the nominal one.
+    max_offset : float
+        The aim is re-decided only for runs starting within this fraction of the hop's
+        length of the nominal start (default :data:`MAX_OFFSET`).
+    """
+
+    target: np.ndarray
+    compensate: bool = True
+    max_offset: float = MAX_OFFSET
+
+
+def redecide(believed, hop, world, rule, *, offset=None, label="hop") -> Redecision:
     """Re-decide one hop for ``n`` runs resting at ``believed`` (see the module).
 
     Parameters
     ----------
     believed : ndarray, shape (n, 3)
         Where each run believes it rests (m).
-    start, aim : ndarray, shape (3,)
-        The nominal hop's start and aim (m).
-    target : ndarray, shape (3,)
-        Where the re-decided hop's predicted settle point must fall: the nominal choice's
-        predicted settle point (m).
-    gamma_f : float
-        The hop's impact flight-path angle (rad).
-    speed : float
-        The hop's launch speed (m/s).
-    g : float
-        Gravity (m/s²).
-    terrain : hopmission.planner.terrain.Terrain
-        The map the chains are predicted on.
-    bounce : hopmission.planner.bounce.BounceSettings
-        The bounce rule of the chains.
-    compensate : bool, optional
-        Move the aim to put the predicted settle point on the target (``aim: compensate``);
-        else the aim stays the nominal one.
+    hop : hopmission.planner.hops.HopToFly
+        The nominal hop: its start and aim (m), impact flight-path angle (rad) and launch
+        speed (m/s); its plan is not used.
+    world : hopmission.planner.hops.World
+        The map the chains are predicted on, gravity (m/s²) and the bounce rule.
+    rule : ReAim
+        The target of the re-aim, whether to re-aim, and for which runs.
     offset : ndarray, shape (n,), optional
         The known error of the map under each run (m): the true ground is the map raised by
         it around the run's landing (a correction lands on the ground the run rests on,
         ``believed z − map height`` there). Default 0.
-    max_offset : float, optional
-        The aim is re-decided only for runs starting within this fraction of the hop's length
-        of ``start`` (default :data:`MAX_OFFSET`).
     label : str, optional
         Names the hop in the chains' messages.
 
@@ -144,56 +151,67 @@ def redecide(believed, *, start, aim, target, gamma_f, speed, g, terrain, bounce
     """
     b = np.atleast_2d(np.asarray(believed, dtype=float))
     n = b.shape[0]
-    aim = np.asarray(aim, float)
-    start = np.asarray(start, float)
-    target = np.asarray(target, float)
-    psi0 = math.atan2(aim[1] - start[1], aim[0] - start[0])
+    aim = np.asarray(hop.aim, float)
+    start = np.asarray(hop.start, float)
+    target = np.asarray(rule.target, float)
     length = math.hypot(aim[0] - start[0], aim[1] - start[1])
-    height = terrain.height
     raise_ = np.zeros(n) if offset is None else np.asarray(offset, float)
     lift = np.stack([np.zeros(n), np.zeros(n), raise_], axis=1)
-    psi = np.full(n, psi0)  # the nominal plane (see the module)
-    c, s_f = math.cos(gamma_f), math.sin(gamma_f)
-
-    def predict(a):
-        """Predicted settle points (n, 3) of landings at ``a`` (on the true ground) from
-        ``b``, nan where failed: the speed from energy (thrust is lateral), the direction
-        ``(γ_f, ψ)`` (:func:`~hopmission.planner.bounce.impact_velocity`, on arrays)."""
-        v2 = speed * speed - 2.0 * g * (a[:, 2] - b[:, 2])
-        ok = v2 > 0.0
-        v = np.sqrt(np.where(ok, v2, 0.0))
-        vl = np.stack([v * c * np.cos(psi), v * c * np.sin(psi), v * s_f], axis=1)
-        vl[~ok] = (0.0, 0.0, -1.0)
-        sb = settle_many(terrain, a - lift, vl, g, bounce, label=label, heading=psi)
-        return np.where((sb.ok & ok)[:, None], sb.settle, np.nan)
+    p = _Predictor(b, hop, world, lift, label)
 
     def error(settled):
         e = np.hypot(settled[:, 0] - target[0], settled[:, 1] - target[1])
         return np.where(np.isfinite(e), e, np.inf)
 
     best = np.tile(aim, (n, 1)) + lift  # the nominal aim, on the ground the run lands on
-    s = predict(best)
+    s = p.settle(best)
     best_err = error(s)
     # the re-aim's prediction holds near the nominal start: farther, the landing speed and
     # heading leave what the nominal choice weighed, and the aim stays
-    near = np.hypot(b[:, 0] - start[0], b[:, 1] - start[1]) <= (
-        MAX_OFFSET if max_offset is None else max_offset) * length
-    if compensate and n:
+    near = np.hypot(b[:, 0] - start[0], b[:, 1] - start[1]) <= rule.max_offset * length
+    if rule.compensate and n:
         a = best.copy()
         for _ in range(ITERATIONS):
             a = a.copy()
             a[:, :2] += np.where(np.isfinite(s[:, :2]), target[:2] - s[:, :2], 0.0)
-            a[:, 2] = height(a[:, 0], a[:, 1]) + raise_
+            a[:, 2] = world.terrain.height(a[:, 0], a[:, 1]) + raise_
             keep = (np.hypot(a[:, 0] - aim[0], a[:, 1] - aim[1]) > MAX_SHIFT * length) \
                 | ~near | ~np.isfinite(a[:, 2])
             a[keep] = best[keep]
-            s = predict(a)
+            s = p.settle(a)
             err = error(s)
             better = err < best_err
             best[better], best_err[better] = a[better], err[better]
     return Redecision(moves=Moves(np.zeros(n), best - aim), aim=best,
                       heading=_bearing(b, best),
                       predicted_error=np.where(np.isfinite(best_err), best_err, np.nan))
+
+
+class _Predictor:
+    """Predicted settle points of the runs' landings in the nominal hop's plane."""
+
+    def __init__(self, believed, hop, world, lift, label):
+        self.b, self.world, self.lift, self.label = believed, world, lift, label
+        aim, start = np.asarray(hop.aim, float), np.asarray(hop.start, float)
+        psi0 = math.atan2(aim[1] - start[1], aim[0] - start[0])
+        self.psi = np.full(believed.shape[0], psi0)  # the nominal plane (see the module)
+        self.c, self.s_f = math.cos(hop.gamma_f), math.sin(hop.gamma_f)
+        self.speed = hop.speed
+
+    def settle(self, a):
+        """Predicted settle points (n, 3) of landings at ``a`` (on the true ground) from the
+        believed rests, nan where failed: the speed from energy (thrust is lateral), the
+        direction ``(γ_f, ψ)`` (:func:`~hopmission.planner.bounce.impact_velocity`, on
+        arrays)."""
+        speed, g, psi, c, s_f = self.speed, self.world.g, self.psi, self.c, self.s_f
+        v2 = speed * speed - 2.0 * g * (a[:, 2] - self.b[:, 2])
+        ok = v2 > 0.0
+        v = np.sqrt(np.where(ok, v2, 0.0))
+        vl = np.stack([v * c * np.cos(psi), v * c * np.sin(psi), v * s_f], axis=1)
+        vl[~ok] = (0.0, 0.0, -1.0)
+        sb = settle_many(self.world.terrain, a - self.lift, vl, g, self.world.bounce,
+                         label=self.label, heading=psi)
+        return np.where((sb.ok & ok)[:, None], sb.settle, np.nan)
 
 
 def correction_cell(believed, waypoint):
@@ -230,8 +248,8 @@ def correction_choice(mission, start, waypoint, label):
     InfeasibleHop
         The hop cannot be planned.
     """
-    from .choose import choose_impact_angle
+    from .choose import ChoiceContext, HopToChoose, choose_impact_angle
 
     m = dataclasses.replace(mission, planner=dataclasses.replace(
         mission.planner, objective="nominal", approach="direct", aim="compensate"))
-    return choose_impact_angle(m, start, waypoint, label=label)
+    return choose_impact_angle(ChoiceContext(m), HopToChoose(start, waypoint, label=label))

@@ -37,15 +37,17 @@ from dataclasses import dataclass
 import numpy as np
 
 from .hops import (
+    BounceShifts,
     LaunchErrors,
+    Launches,
     fly_rows,
     launch_speeds,
     launch_velocities,
     settle_landed,
 )
 
-__all__ = ["SEARCH_SAMPLES", "REPORT_SAMPLES", "RobustModel", "FlownOutcomes", "quantile",
-           "map_raise", "fly_outcomes"]
+__all__ = ["SEARCH_SAMPLES", "REPORT_SAMPLES", "RobustModel", "FlownOutcomes", "FlownPair",
+           "OutcomeKnowledge", "quantile", "map_raise", "fly_outcomes"]
 
 SEARCH_SAMPLES = 64
 """Dispersed outcomes per candidate pair during the search."""
@@ -207,13 +209,13 @@ class RobustModel:
         with np.errstate(invalid="ignore"):
             return np.where(v2 > 0.0, np.sqrt(np.maximum(v2, 0.0)), np.nan)
 
-    def landings(self, terrain, aim, u, speed, v_nominal, g, n):
+    def landings(self, world, aim, u, speed, v_nominal, n):
         """The nominal and the first ``n`` dispersed landing states of ``P`` pairs.
 
         Parameters
         ----------
-        terrain : hopmission.planner.terrain.Terrain
-            The map.
+        world : hopmission.planner.hops.World
+            The map and gravity (m/s²).
         aim : array_like, shape (P, 3) or (3,)
             The aims, on the map (m).
         u : array_like, shape (P, 3) or (3,)
@@ -222,8 +224,6 @@ class RobustModel:
             Planned launch speeds (m/s).
         v_nominal : array_like, shape (P,) or scalar
             Nominal landing speeds (m/s).
-        g : float
-            Gravity (m/s²).
         n : int
             Number of dispersed outcomes.
 
@@ -235,6 +235,7 @@ class RobustModel:
         v : ndarray, shape (P, n + 1, 3) or (n + 1, 3)
             Landing velocities (m/s); nan where the robot does not get there.
         """
+        terrain, g = world.terrain, world.g
         one = np.ndim(aim) == 1
         aim = np.atleast_2d(np.asarray(aim, dtype=float))
         u = np.atleast_2d(np.asarray(u, dtype=float))
@@ -370,8 +371,49 @@ def _drawn_knowledge(knowledge, starts, rng):
     return X, np.tile(knowledge.covariance, (M, 1, 1)), X[:, 6:15] - delta[:, 6:15]
 
 
-def fly_outcomes(model, law, world, vehicle, *, speed, aim, label="hop", n=REPORT_SAMPLES,
-                 knowledge=None, rng=None, carried=None):
+@dataclass(frozen=True, eq=False)
+class FlownPair:
+    """The candidate pair whose outcomes are flown (:func:`fly_outcomes`).
+
+    Attributes
+    ----------
+    law : Law
+        The hop's guidance law (:meth:`hopmission.planner.hops.HopToFly.law`).
+    speed : float
+        Planned launch speed (m/s).
+    aim : ndarray, shape (3,)
+        The aim (m).
+    label : str
+        Names the hop in messages.
+    """
+
+    law: object
+    speed: float
+    aim: np.ndarray
+    label: str = "hop"
+
+
+@dataclass(frozen=True, eq=False)
+class OutcomeKnowledge:
+    """What the outcomes know, flown on their estimated states (:func:`fly_outcomes`).
+
+    Attributes
+    ----------
+    knowledge : hopmission.guidance.navigation.NavKnowledge or None
+        The robot's knowledge at the hop's start (:func:`_outcome_knowledge`).
+    carried : tuple of ndarray or None
+        Each outcome's own knowledge from the previous hop (:attr:`FlownOutcomes.knowledge`,
+        aligned with :attr:`RobustModel.starts`).
+    rng : numpy.random.Generator or None
+        The navigation draws (required with navigation).
+    """
+
+    knowledge: object = None
+    carried: tuple | None = None
+    rng: object = None
+
+
+def fly_outcomes(model, pair, world, vehicle, *, n=REPORT_SAMPLES, knowing=None):
     """The first ``n`` outcomes of one pair, flown and settled.
 
     With a map error the landing state is not the aim's: the robot meets the raised ground
@@ -387,34 +429,23 @@ def fly_outcomes(model, law, world, vehicle, *, speed, aim, label="hop", n=REPOR
     ----------
     model : RobustModel
         The hop's outcomes (with ``starts``).
-    law : Law
-        The hop's guidance law (:meth:`hopmission.planner.hops.HopToFly.law`).
+    pair : FlownPair
+        The pair: its law, planned launch speed and aim.
     world : hopmission.planner.hops.World
         The map, gravity and bounce settings.
     vehicle : hopmission.planner.hops.Vehicle
         Launch elevation, thruster limits, and the navigation the outcomes fly on (None: the
         true state).
-    speed : float
-        Planned launch speed (m/s).
-    aim : ndarray, shape (3,)
-        The aim (m).
-    label : str, optional
-        Names the hop in messages.
     n : int, optional
         Number of outcomes.
-    knowledge : hopmission.guidance.navigation.NavKnowledge, optional
-        The robot's knowledge at the hop's start (:func:`_outcome_knowledge`).
-    carried : tuple of ndarray, optional
-        Each outcome's own knowledge from the previous hop (:attr:`FlownOutcomes.knowledge`,
-        aligned with :attr:`RobustModel.starts`).
-    rng : numpy.random.Generator, optional
-        The navigation draws (required with navigation).
+    knowing : OutcomeKnowledge, optional
+        With navigation: what the outcomes know at the start, and the navigation draws.
 
     Returns
     -------
     FlownOutcomes
     """
-    navigation = vehicle.navigation
+    knowing = OutcomeKnowledge() if knowing is None else knowing
     out = FlownOutcomes(np.full((n, 3), np.nan), np.full((n, 3), np.nan),
                         np.full((n, 3), np.nan))
     starts = model.starts[:n]
@@ -422,36 +453,18 @@ def fly_outcomes(model, law, world, vehicle, *, speed, aim, label="hop", n=REPOR
     rows = np.flatnonzero(ok)
     if rows.size == 0:
         return out
-    r0 = starts[rows]
-    aim = np.asarray(aim, dtype=float)
-    zero = np.zeros(rows.size)
-    le = None if model.launch_errors is None else model.launch_errors[rows]
-    errors = LaunchErrors(angle=zero if le is None else le[:, 0],
-                          heading=zero if le is None else le[:, 1],
-                          speed=model.speed_sigma * model.z[rows, 0],
-                          thrust=None if le is None else le[:, 2])
-    know = None
-    if navigation is not None:
-        r0 = r0.copy()
-        r0[:, 2] = world.terrain.height(r0[:, 0], r0[:, 1])  # at rest on the ground
-        keep = np.flatnonzero(np.isfinite(r0[:, 2]))
-        rows, r0, errors = rows[keep], r0[keep], errors.take(keep)
-        if rows.size == 0:
-            return out
-        know = _outcome_knowledge(knowledge, r0, navigation, rng,
-                                  None if carried is None else tuple(a[rows] for a in carried))
-    # launched toward the aim from where each outcome believes it starts
-    believed = r0 if know is None else know[0][:, 0:3]
-    v0 = launch_velocities(believed, aim, vehicle.launch_angle, speed, errors)
-    before = r0[:, 2] - world.terrain.height(r0[:, 0], r0[:, 1])
-    lift = map_raise(r0, aim, np.where(np.isfinite(before), before, 0.0),
-                     model.height_shift[rows])
-    bf = fly_rows(law, r0, v0, world, vehicle, lift=lift, thrust=errors.thrust, rngs=rng,
-                  knowledge=know)
-    got = settle_landed(world, bf, heading=float(law.heading), label=label, lift=lift,
-                        restitution_shift=model.mu_shift[rows],
-                        friction_shift=None if model.friction_shift is None
-                        else model.friction_shift[rows])
+    launch = _launches(model, pair, world, vehicle, rows, knowing)
+    if launch is None:
+        return out
+    rows, r0, errors, know = launch
+    lift = _map_raise_of(model, pair, world, rows, r0)
+    bf = fly_rows(pair.law, Launches(r0, _launch_velocity(pair, vehicle, r0, errors, know),
+                                     thrust=errors.thrust, lift=lift, rngs=knowing.rng,
+                                     knowledge=know), world, vehicle)
+    got = settle_landed(world, bf, heading=float(pair.law.heading), label=pair.label, lift=lift,
+                        shifts=BounceShifts(model.mu_shift[rows],
+                                            None if model.friction_shift is None
+                                            else model.friction_shift[rows]))
     landed = got.rows
     if landed.size == 0:
         return out
@@ -460,12 +473,61 @@ def fly_outcomes(model, law, world, vehicle, *, speed, aim, label="hop", n=REPOR
     good = got.chains.ok
     done = rows[landed[good]]
     out.settle[done] = got.settle[good]
-    if navigation is None:
+    if vehicle.navigation is None:
         return out
+    return _with_knowledge(out, bf, landed[good], done, vehicle.navigation, knowing.rng)
+
+
+def _launches(model, pair, world, vehicle, rows, knowing):
+    """``(rows, starts, launch errors, knowledge)`` of the outcomes ``rows`` that launch: with
+    navigation only those at rest on the terrain, each with what it knows at the start
+    (:func:`_outcome_knowledge`); None when none does."""
+    r0 = model.starts[rows]
+    zero = np.zeros(rows.size)
+    le = None if model.launch_errors is None else model.launch_errors[rows]
+    errors = LaunchErrors(angle=zero if le is None else le[:, 0],
+                          heading=zero if le is None else le[:, 1],
+                          speed=model.speed_sigma * model.z[rows, 0],
+                          thrust=None if le is None else le[:, 2])
+    navigation = vehicle.navigation
+    if navigation is None:
+        return rows, r0, errors, None
+    r0 = r0.copy()
+    r0[:, 2] = world.terrain.height(r0[:, 0], r0[:, 1])  # at rest on the ground
+    keep = np.flatnonzero(np.isfinite(r0[:, 2]))
+    rows, r0, errors = rows[keep], r0[keep], errors.take(keep)
+    if rows.size == 0:
+        return None
+    carried = knowing.carried
+    know = _outcome_knowledge(knowing.knowledge, r0, navigation, knowing.rng,
+                              None if carried is None else tuple(a[rows] for a in carried))
+    return rows, r0, errors, know
+
+
+def _launch_velocity(pair, vehicle, r0, errors, know):
+    """The launch velocities (m/s), toward the aim from where each outcome believes it
+    starts."""
+    believed = r0 if know is None else know[0][:, 0:3]
+    return launch_velocities(believed, np.asarray(pair.aim, dtype=float), vehicle.launch_angle,
+                             pair.speed, errors)
+
+
+def _map_raise_of(model, pair, world, rows, r0):
+    """The map's raise along the hop for the outcomes ``rows`` starting at ``r0``
+    (:func:`map_raise`): from the ground each rests on to its own error around the landing."""
+    before = r0[:, 2] - world.terrain.height(r0[:, 0], r0[:, 1])
+    return map_raise(r0, np.asarray(pair.aim, dtype=float),
+                     np.where(np.isfinite(before), before, 0.0), model.height_shift[rows])
+
+
+def _with_knowledge(out, bf, k, done, navigation, rng):
+    """``out`` with the knowledge at rest of the settled outcomes ``done`` (rows ``k`` of the
+    navigated batch ``bf``), the position part as the estimate's error."""
     from hopmission.guidance.navigation import generators, settle_knowledge_batch
 
-    k = landed[good]
-    X, P = settle_knowledge_batch(bf.estimate[k], bf.covariance[k], rl[good], out.settle[done],
+    n = out.settle.shape[0]
+    rl = bf.landing_position[k]
+    X, P = settle_knowledge_batch(bf.estimate[k], bf.covariance[k], rl, out.settle[done],
                                   navigation, generators(rng, k.size))
     X[:, :3] -= out.settle[done]
     KX, KP, KE = np.full((n, 15), np.nan), np.full((n, 15, 15), np.nan), np.full((n, 9), np.nan)

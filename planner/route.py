@@ -26,6 +26,7 @@ Otherwise, with ``planner.routing: auto``, the hop becomes a path in a graph (:m
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -251,32 +252,22 @@ def build_graph(m, start, target, label="hop"):
     return RouteGraph(graph=G, start=0, target=1)
 
 
-def plan_route(m, start, wp, w, t, first_index, start_samples=None, knowledge=None,
-               navigation=None, start_knowledge=None):
+def plan_route(context, hop, w, t):
     """Legs toward waypoint ``w``: direct when possible (through a via site with
     ``planner.approach: auto``, :mod:`hopmission.planner.approach`), else routed.
 
     Parameters
     ----------
-    m : hopmission.planner.mission.Mission
-        The mission.
-    start : ndarray, shape (3,)
-        Current position (m).
-    wp : hopmission.planner.mission.Waypoint
-        The waypoint.
+    context : hopmission.planner.choose.ChoiceContext
+        The mission run.
+    hop : hopmission.planner.choose.HopToChoose
+        The direct hop: from the current position (m) to the waypoint's position with its own
+        impact angle, the index the first hop of the leg will get, what the robot knows and
+        where the dispersed runs start (robust mode).
     w : int
-        Its index.
+        The waypoint's index.
     t : float
         Mission time (s), for the events.
-    first_index : int
-        Index the first hop of the leg will get.
-    start_samples : ndarray, optional
-        Robust mode: where the dispersed runs start (see
-        :func:`~hopmission.planner.choose.choose_impact_angle`).
-    knowledge : hopmission.guidance.navigation.NavKnowledge, optional
-        With navigation: what the robot knows at the start (robust mode).
-    navigation, start_knowledge : optional
-        As :func:`~hopmission.planner.choose.choose_impact_angle`.
 
     Returns
     -------
@@ -285,37 +276,62 @@ def plan_route(m, start, wp, w, t, first_index, start_samples=None, knowledge=No
         choice already made while checking it.
     events : list of hopmission.planner.results.Event
     """
-    target = np.asarray(wp.position, float)
-    problem = direct_problem(m, start, target)
+    m = context.mission
+    target = np.asarray(hop.target, float)
+    problem, choice = _direct(context, hop, target)
+    if problem is None:
+        if m.planner.approach == "auto" and choice is not None:
+            through = _through_via_site(context, hop, choice, w, t)
+            if through is not None:
+                return through
+        return [(target, False, choice)], []
+    return _routed(m, hop, target, w, t, problem)
+
+
+def _direct(context, hop, target):
+    """``(problem, choice)`` of the direct hop: why it cannot be flown (None when it can) and
+    its impact-angle choice (None when it cannot)."""
+    problem = direct_problem(context.mission, hop.start, target)
     choice = None
     if problem is None:
         try:
-            choice = choose_impact_angle(
-                m, start, target, fixed=wp.impact_angle, label=f"hop {first_index}",
-                start_samples=start_samples, hop_index=first_index, knowledge=knowledge,
-                navigation=navigation, start_knowledge=start_knowledge,
-            )
+            choice = choose_impact_angle(context, dataclasses.replace(hop, target=target))
         except InfeasibleHop as exc:
             problem = str(exc)
-    if problem is None:
-        if m.planner.approach == "auto" and choice is not None:
-            a = plan_approach(m, start, target, choice, fixed=wp.impact_angle,
-                              hop_index=first_index, start_samples=start_samples,
-                              knowledge=knowledge, navigation=navigation,
-                              start_knowledge=start_knowledge)
-            if a is not None:
-                p = a.site
-                what, d = ((f"p{100 * choice.risk_quantile:g} final error", 2) if a.robust
-                           else ("final error", 3))
-                text = (f"hop {first_index}: approach to waypoints[{w}] through the via site "
-                        f"({p[0]:.1f}, {p[1]:.1f}): predicted {what} {a.q:.{d}f} m against "
-                        f"{a.direct_q:.{d}f} m direct ({len(a.candidates)} sites tried)")
-                # the last hop as planned from the via hop's predicted settle point; with
-                # navigation it is chosen again from what the robot knows there
-                last = a.last if m.navigation is None and navigation is None else None
-                return [(a.site.copy(), True, a.via), (target, False, last)], [
-                    Event(t, first_index, "approach", text)]
-        return [(target, False, choice)], []
+    return problem, choice
+
+
+def _through_via_site(context, hop, choice, w, t):
+    """The legs and event of the approach through a via site (``planner.approach: auto``),
+    or None when the direct hop is kept."""
+    m = context.mission
+    first_index = hop.index
+    a = plan_approach(context, hop, choice)
+    if a is None:
+        return None
+    p = a.site
+    what, d = ((f"p{100 * choice.risk_quantile:g} final error", 2) if a.robust
+               else ("final error", 3))
+    text = (f"hop {first_index}: approach to waypoints[{w}] through the via site "
+            f"({p[0]:.1f}, {p[1]:.1f}): predicted {what} {a.q:.{d}f} m against "
+            f"{a.direct_q:.{d}f} m direct ({len(a.candidates)} sites tried)")
+    # the last hop as planned from the via hop's predicted settle point; with
+    # navigation it is chosen again from what the robot knows there
+    last = a.last if m.navigation is None and context.navigation is None else None
+    return [(a.site.copy(), True, a.via), (np.asarray(hop.target, float), False, last)], [
+        Event(t, first_index, "approach", text)]
+
+
+def _routed(m, hop, target, w, t, problem):
+    """The legs and event of the hop routed through intermediate sites (the shortest path
+    of :func:`build_graph`).
+
+    Raises
+    ------
+    InfeasibleHop
+        Routing is off, cannot change the final landing, or finds no route.
+    """
+    first_index = hop.index
     where = m.where(f"waypoints[{w}]")
     slope = float(m.terrain.slope_at(target[0], target[1]))
     if slope > m.planner.max_landing_slope or m.planner.routing == "off":
@@ -326,7 +342,7 @@ def plan_route(m, start, wp, w, t, first_index, start_samples=None, knowledge=No
         )
     import networkx as nx
 
-    rg = build_graph(m, start, target, label=f"hop {first_index}")
+    rg = build_graph(m, hop.start, target, label=f"hop {first_index}")
     try:
         path = nx.dijkstra_path(rg.graph, rg.start, rg.target, weight="weight")
     except nx.NetworkXNoPath:

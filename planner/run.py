@@ -16,7 +16,7 @@ The result types (:class:`HopRecord`, :class:`Event`, :class:`VariantRun`,
 
 from __future__ import annotations
 
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -35,7 +35,7 @@ from hopmission.guidance.genex import predicted_effort
 from hopmission.guidance.navigation import fly_navigated, initial_knowledge, settle_knowledge
 
 from .bounce import rest_point, settle
-from .choose import choose_impact_angle
+from .choose import ChoiceContext, HopToChoose, Spread, choose_impact_angle
 from .errors import MissionError
 from .hops import HopToFly, LaunchErrors, Vehicle, launch_velocities
 from .mission import Mission
@@ -45,7 +45,7 @@ from .results import Event, HopRecord, MissionResult, VariantRun, hop_events
 from .route import plan_route
 from .workers import using
 
-__all__ = ["HopRecord", "Event", "VariantRun", "MissionResult", "run_mission", "fly_leg"]
+__all__ = ["HopRecord", "Event", "VariantRun", "MissionResult", "Leg", "run_mission", "fly_leg"]
 
 
 def _launch_velocity(m, start, aim, speed, rng=None):
@@ -80,53 +80,72 @@ flight time (8 min at 50 Hz): the navigated flight steps the filter sample by sa
 0.5 ms each, and a longer one would hold a plan for minutes."""
 
 
-def fly_leg(
-    m,
-    start,
-    target,
-    *,
-    index,
-    waypoint,
-    fixed_angle,
-    intermediate,
-    t_launch,
-    rng,
-    variant,
-    choice=None,
-    start_samples=None,
-    knowledge=None,
-    plan_navigation=None,
-    start_knowledge=None,
-    kind=None,
-    waypoint_label=None,
-):
+@dataclass(frozen=True, eq=False)
+class Leg:
+    """One hop of a run to fly (:func:`fly_leg`).
+
+    Attributes
+    ----------
+    hop : hopmission.planner.choose.HopToChoose
+        The hop as it is chosen: from where the robot believes it starts (its navigation
+        estimate, else the true start) toward its target, with its fixed angle, label and
+        index, what the robot knows and where the dispersed runs start (robust mode).
+    start : ndarray, shape (3,)
+        Where the robot truly starts (m).
+    waypoint : int
+        Index of the waypoint the hop serves.
+    kind : str
+        What the hop is for (:attr:`HopRecord.kind`): ``"waypoint"``, ``"via"``, ``"route"``
+        or ``"correction"``.
+    waypoint_label : str or None
+        The waypoint's label.
+    t_launch : float
+        Mission time of the launch (s).
+    choice : ImpactChoice or None
+        The choice already made (while routing, or a correction's); None: chosen here.
+    """
+
+    hop: object
+    start: np.ndarray
+    waypoint: int
+    kind: str = "waypoint"
+    waypoint_label: str | None = None
+    t_launch: float = 0.0
+    choice: object = None
+
+    @property
+    def intermediate(self):
+        """Whether the hop lands short of its waypoint (a via or routed site)."""
+        return self.kind in ("via", "route")
+
+
+def fly_leg(context, leg, rng, variant=None):
     """Choose, plan, launch, fly and settle one hop; returns its :class:`HopRecord`.
 
-    ``kind`` is what the hop is for (:attr:`HopRecord.kind`; default ``"route"`` for an
-    intermediate hop, else ``"waypoint"``), ``waypoint_label`` its waypoint's label.
+    With ``m.navigation`` the hop is planned and launched from ``leg.hop.knowledge`` (the
+    robot's estimate of its start, :class:`hopmission.guidance.navigation.NavKnowledge`) and
+    flown on its estimated state (:func:`hopmission.guidance.navigation.fly_navigated`); the
+    record carries the navigated flight and the knowledge at rest after the settle.
 
-    ``start_samples`` (robust mode) are where the dispersed runs start the hop, passed to
-    :func:`~hopmission.planner.choose.choose_impact_angle`.
-
-    With ``m.navigation`` the hop is planned and launched from ``knowledge`` (the robot's
-    estimate of ``start``, :class:`hopmission.guidance.navigation.NavKnowledge`) and flown on its
-    estimated state (:func:`hopmission.guidance.navigation.fly_navigated`); the record carries
-    the navigated flight and the knowledge at rest after the settle.
+    Parameters
+    ----------
+    context : hopmission.planner.choose.ChoiceContext
+        The mission run.
+    leg : Leg
+        The hop to fly.
+    rng : numpy.random.Generator
+        The run's draws (launch dispersion, navigation).
+    variant : str, optional
+        The label of the variant flown.
 
     Raises
     ------
     InfeasibleHop
         With the hop named, if the hop cannot be planned or flown.
     """
-    label = f"hop {index}"
-    nav = m.navigation
-    true_start, start = start, start if nav is None else knowledge.position
-    if choice is None:
-        choice = choose_impact_angle(m, start, target, fixed=fixed_angle, label=label,
-                                     start_samples=start_samples, hop_index=index,
-                                     knowledge=knowledge, navigation=plan_navigation,
-                                     start_knowledge=start_knowledge)
-    gi = m.robot.launch_angle
+    m = context.mission
+    hop = leg.hop
+    choice = leg.choice if leg.choice is not None else choose_impact_angle(context, hop)
     speed = choice.launch_speed
     if m.robot.max_launch_speed is not None and speed > m.robot.max_launch_speed:
         raise InfeasibleHop(
@@ -134,8 +153,58 @@ def fly_leg(
             f"= {m.robot.max_launch_speed:.3f} m/s"
         )
     # the plan was made while choosing γ_f
-    law = HopToFly(start, choice.aim, choice.gamma_f, speed, choice.plan).law(
+    law = HopToFly(hop.start, choice.aim, choice.gamma_f, speed, choice.plan).law(
         Vehicle.of(m.robot), m.guidance, m.gravity)
+    f, navigated, v0, v_nominal = _fly(m, leg, law, choice, rng)
+    if not np.isfinite(choice.predicted_effort):  # no plan: the law's own prediction
+        choice = replace(choice, predicted_effort=_law_effort(law, hop.start, v_nominal, m))
+    b = settle(
+        m.terrain,
+        f.landing_position,
+        f.landing_velocity,
+        m.gravity,
+        m.bounce_settings,
+        label=hop.label,
+        heading=law.heading,
+    )
+    rest = None if navigated is None else settle_knowledge(navigated, b.settle, m.navigation,
+                                                           rng)
+    return HopRecord(
+        index=hop.index,
+        variant=variant,
+        waypoint=leg.waypoint,
+        intermediate=leg.intermediate,
+        kind=leg.kind,
+        waypoint_label=leg.waypoint_label,
+        start=np.asarray(leg.start, float).copy(),
+        target=np.asarray(hop.target, float).copy(),
+        launch_angle=m.robot.launch_angle,
+        launch_speed=speed,
+        launch_velocity=v0,
+        launch_time=leg.t_launch,
+        choice=choice,
+        flight=f,
+        bounces=b,
+        plan=getattr(law, "plan", None),
+        navigation=navigated,
+        knowledge=rest,
+    )
+
+
+def _fly(m, leg, law, choice, rng):
+    """Launch the hop's ``law`` and fly it to the ground: ``(flight, navigated flight or None,
+    launch velocity, nominal launch velocity)``; on the estimated state with the mission's
+    navigation, from the true start. The nominal launch must arrive: the chain was predicted
+    from the aim.
+
+    Raises
+    ------
+    InfeasibleHop
+        The launch does not clear the ground, the navigated flight would take too many IMU
+        samples, the flight does not land, or the nominal one misses its arrival.
+    """
+    nav = m.navigation
+    start, speed, gi = leg.hop.start, choice.launch_speed, m.robot.launch_angle
     ground = m.terrain.ground()
     check_ground(law, ground, start, gi)
     v_nominal = _launch_velocity(m, start, choice.aim, speed)
@@ -154,8 +223,8 @@ def fly_leg(
                 f"flown on the estimated state it would take {samples:,.0f} IMU samples "
                 f"({t_e:.0f} s at navigation.imu.rate {nav.imu.rate:g} Hz), more than "
                 f"{MAX_NAVIGATED_SAMPLES:,}: shorten the hop or lower the rate")
-        navigated = fly_navigated(law, true_start, v0, m.gravity, ground, nav, rng,
-                                  knowledge=knowledge, reference=True, **opts)
+        navigated = fly_navigated(law, leg.start, v0, m.gravity, ground, nav, rng,
+                                  knowledge=leg.hop.knowledge, reference=True, **opts)
         f = navigated.flight
     if not f.landed:
         raise InfeasibleHop(f"did not meet the ground within {f.t[-1]:.1f} s ({f.message})")
@@ -165,54 +234,30 @@ def fly_leg(
         if nominal.landed:
             check_arrival(nominal, m.robot.max_lateral_accel,
                           f"the {m.guidance.time_to_go} law")
-    if not np.isfinite(choice.predicted_effort):  # no plan: the law's own prediction
-        choice = replace(choice, predicted_effort=_law_effort(law, start, v_nominal, m))
-    b = settle(
-        m.terrain,
-        f.landing_position,
-        f.landing_velocity,
-        m.gravity,
-        m.bounce_settings,
-        label=label,
-        heading=law.heading,
-    )
-    rest = None if nav is None else settle_knowledge(navigated, b.settle, nav, rng)
-    return HopRecord(
-        index=index,
-        variant=variant,
-        waypoint=waypoint,
-        intermediate=intermediate,
-        kind=kind if kind is not None else ("route" if intermediate else "waypoint"),
-        waypoint_label=waypoint_label,
-        start=np.asarray(true_start, float).copy(),
-        target=np.asarray(target, float).copy(),
-        launch_angle=gi,
-        launch_speed=speed,
-        launch_velocity=v0,
-        launch_time=t_launch,
-        choice=choice,
-        flight=f,
-        bounces=b,
-        plan=getattr(law, "plan", None),
-        navigation=navigated,
-        knowledge=rest,
-    )
+    return f, navigated, v0, v_nominal
 
 
-def _run_one(m: Mission, label, rng, progress, plan_navigation=None):
+def _progress_line(m, label, k, w, what="toward"):
+    """The progress line before hop ``k`` toward (or correcting toward) waypoint ``w``."""
+    return f"{m.name}{'' if label is None else ' [' + label + ']'}: hop {k} {what} waypoints[{w}]"
+
+
+def _run_one(context, label, rng, progress):
+    m = context.mission
     hops = []
     events = []
     pos = np.asarray(m.waypoints[0].position, dtype=float)
     know = None if m.navigation is None else initial_knowledge(pos, m.navigation, rng)
     t = 0.0
-    samples = None  # robust mode: where the dispersed runs start the next hop
-    known = None  # robust mode with navigation: what each of them knows there
+    spread = None  # robust mode: where the dispersed runs start the next hop, what they know
     for w in range(1, len(m.waypoints)):
         wp = m.waypoints[w]
         where = m.where(f"waypoints[{w}]")
-        legs, route_events = plan_route(m, pos if know is None else know.position, wp, w, t,
-                                        len(hops), samples, knowledge=know,
-                                        navigation=plan_navigation, start_knowledge=known)
+        believed = pos if know is None else know.position
+        k = len(hops)
+        legs, route_events = plan_route(context, HopToChoose(
+            believed, wp.position, fixed=wp.impact_angle, label=f"hop {k}", index=k,
+            knowledge=know, spread=spread), w, t)
         events.extend(route_events)
         # an intermediate leg is an approach's via site when the legs came with its event
         via = any(e.kind == "approach" for e in route_events)
@@ -220,30 +265,13 @@ def _run_one(m: Mission, label, rng, progress, plan_navigation=None):
             k = len(hops)
             fixed = wp.impact_angle if not intermediate and j == len(legs) - 1 else None
             if progress is not None:
-                progress(
-                    f"{m.name}{'' if label is None else ' [' + label + ']'}: hop {k} "
-                    f"toward waypoints[{w}]"
-                )
+                progress(_progress_line(m, label, k, w))
+            hop = HopToChoose(pos if know is None else know.position, target, fixed=fixed,
+                              label=f"hop {k}", index=k, knowledge=know, spread=spread)
+            leg = Leg(hop, pos, w, "waypoint" if not intermediate else ("via" if via else "route"),
+                      wp.label, t, choice)
             try:
-                h = fly_leg(
-                    m,
-                    pos,
-                    target,
-                    index=k,
-                    waypoint=w,
-                    fixed_angle=fixed,
-                    intermediate=intermediate,
-                    t_launch=t,
-                    rng=rng,
-                    variant=label,
-                    choice=choice,
-                    start_samples=samples,
-                    knowledge=know,
-                    plan_navigation=plan_navigation,
-                    start_knowledge=known,
-                    kind="waypoint" if not intermediate else ("via" if via else "route"),
-                    waypoint_label=wp.label,
-                )
+                h = fly_leg(context, leg, rng, label)
             except InfeasibleHop as exc:
                 reason = str(exc).removeprefix(f"hop {k}: ")
                 raise InfeasibleHop(f"{where}: hop {k} cannot be flown: {reason}") from exc
@@ -254,16 +282,17 @@ def _run_one(m: Mission, label, rng, progress, plan_navigation=None):
             if samples is not None:  # centred on where this run settled (as far as it knows)
                 samples = samples + ((pos if know is None else know.position)
                                      - h.choice.predicted.settle)
+            spread = Spread.of(samples, known)
             t = h.settle_time
-        for h in _corrections(m, wp, w, hops, label, rng, plan_navigation, progress):
+        for h in _corrections(context, wp, w, hops, label, rng, progress):
             hops.append(h)
             events.extend(hop_events(h))
             pos, know, t = rest_point(m.terrain, h.bounces), h.knowledge, h.settle_time
-            samples = known = None  # a correction's choice is nominal: no outcomes to carry
+            spread = None  # a correction's choice is nominal: no outcomes to carry
     return VariantRun(label=label, mission=m, hops=tuple(hops), events=tuple(events))
 
 
-def _corrections(m, wp, w, hops, label, rng, plan_navigation, progress):
+def _corrections(context, wp, w, hops, label, rng, progress):
     """The correction hops toward waypoint ``w`` after its hop (``planner.max_corrections``):
     while the robot believes it rests farther than the tolerance from it, one more hop toward
     it, chosen in full from there (:func:`hopmission.planner.policy.correction_choice`).
@@ -275,6 +304,7 @@ def _corrections(m, wp, w, hops, label, rng, plan_navigation, progress):
     InfeasibleHop
         A correction's flight that does not land, naming the waypoint and the hop.
     """
+    m = context.mission
     tol = tolerance(m)
     if m.planner.max_corrections <= 0 or tol is None:
         return
@@ -287,17 +317,15 @@ def _corrections(m, wp, w, hops, label, rng, plan_navigation, progress):
             return
         k = len(hops)
         if progress is not None:
-            progress(f"{m.name}{'' if label is None else ' [' + label + ']'}: hop {k} "
-                     f"corrects toward waypoints[{w}]")
+            progress(_progress_line(m, label, k, w, "corrects toward"))
         try:
             choice = correction_choice(m, rest, target, f"hop {k}")
         except InfeasibleHop:  # no correction can be planned from here: the waypoint stays
             return  # missed, and the plan says so (planner.reach)
+        leg = Leg(HopToChoose(rest, target, label=f"hop {k}", index=k, knowledge=h.knowledge),
+                  at, w, "correction", wp.label, h.settle_time, choice)
         try:  # a correction that is planned and then cannot be flown fails like any hop
-            h = fly_leg(m, at, target, index=k, waypoint=w, fixed_angle=None,
-                        intermediate=False, t_launch=h.settle_time, rng=rng, variant=label,
-                        choice=choice, knowledge=h.knowledge, plan_navigation=plan_navigation,
-                        kind="correction", waypoint_label=wp.label)
+            h = fly_leg(context, leg, rng, label)
         except InfeasibleHop as exc:
             reason = str(exc).removeprefix(f"hop {k}: ")
             raise InfeasibleHop(f"{m.where(f'waypoints[{w}]')}: hop {k} (a correction) "
@@ -342,11 +370,12 @@ def run_mission(mission: Mission, seed=None, progress=None, *,
         raise MissionError(f"workers: must be an integer >= 1, got {workers!r}")
     runs = []
     variants = mission.variants or ()
-    with using(workers, [mission, *(v.mission for v in variants)]):
+    with using(workers, [mission, *(v.mission for v in variants)]) as pool:
         if variants:
             for v in variants:
-                runs.append(_run_one(v.mission, v.label, np.random.default_rng(seed), progress))
+                runs.append(_run_one(ChoiceContext(v.mission, workers=pool), v.label,
+                                     np.random.default_rng(seed), progress))
         else:
-            runs.append(_run_one(mission, None, np.random.default_rng(seed), progress,
-                                 plan_navigation))
+            runs.append(_run_one(ChoiceContext(mission, plan_navigation, pool), None,
+                                 np.random.default_rng(seed), progress))
     return MissionResult(mission=mission, runs=tuple(runs), seed=int(seed))

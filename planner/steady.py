@@ -95,16 +95,13 @@ class Steadiness:
     spread: np.ndarray
 
 
-def steadiness(terrain, g, settings, landings, target, *, label="hop",
-               wide=False) -> Steadiness:
+def steadiness(world, landings, target, *, label="hop", wide=False) -> Steadiness:
     """Settle each candidate landing and its :data:`PERTURBATIONS` in one batch.
 
     Parameters
     ----------
-    terrain : hopmission.planner.terrain.Terrain
-    g : float
-        Gravity (m/s²).
-    settings : hopmission.planner.bounce.BounceSettings
+    world : hopmission.planner.hops.World
+        The map, gravity (m/s²) and bounce settings the chains settle with.
     landings : sequence of (aim, gamma_f, heading, speed)
         Each candidate's landing point ``(x, y, z)`` (m), impact angle (rad), hop heading
         (rad) and landing speed (m/s).
@@ -120,6 +117,7 @@ def steadiness(terrain, g, settings, landings, target, *, label="hop",
     -------
     Steadiness
     """
+    terrain, g, settings = world.terrain, world.g, world.bounce
     pert = PERTURBATIONS + (NEIGHBOURHOOD if wide else ())
     n, k = len(landings), len(pert) + 1
     if n == 0:

@@ -56,7 +56,7 @@ def nominal(mission):
 
 @pytest.fixture(scope="module")
 def campaign(mission, nominal):
-    return run_campaign(mission, 24, seed=5, workers=1, nominal=nominal)
+    return pc._run_campaign(mission, 24, seed=5, workers=1, nominal=nominal)
 
 
 def test_run_seeds_are_distinct_and_replayable():
@@ -72,7 +72,7 @@ def test_run_seeds_are_distinct_and_replayable():
 
 def test_zero_dispersions_equal_the_nominal_plan(nominal):
     m = parse_mission(MISSION)
-    c = run_campaign(m, 6, seed=1, workers=1, nominal=nominal)
+    c = pc._run_campaign(m, 6, seed=1, workers=1, nominal=nominal)
     d = c.table.data
     assert np.all(c.table.hops_done == len(nominal.hops))
     for k, h in enumerate(nominal.hops):
@@ -140,14 +140,14 @@ def test_success_agrees_with_the_pytest_plugin(mission, nominal, campaign):
 
 @pytest.mark.slow
 def test_same_seed_same_json_for_any_workers_and_dask(mission, nominal, monkeypatch):
-    base = run_campaign(mission, 20, seed=9, workers=1, nominal=nominal).summary(rows=True)
+    base = pc._run_campaign(mission, 20, seed=9, workers=1, nominal=nominal).summary(rows=True)
     monkeypatch.setattr(pc, "CHUNK", 6)  # 4 chunks
-    one = run_campaign(mission, 20, seed=9, workers=1, nominal=nominal).summary(rows=True)
-    two = run_campaign(mission, 20, seed=9, workers=2, nominal=nominal).summary(rows=True)
+    one = pc._run_campaign(mission, 20, seed=9, workers=1, nominal=nominal).summary(rows=True)
+    two = pc._run_campaign(mission, 20, seed=9, workers=2, nominal=nominal).summary(rows=True)
     distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                   dashboard_address=None) as cluster:
-        dask = run_campaign(mission, 20, seed=9, scheduler=cluster.scheduler_address,
+        dask = pc._run_campaign(mission, 20, seed=9, scheduler=cluster.scheduler_address,
                             nominal=nominal).summary(rows=True)
     text = json.dumps(base, sort_keys=True)
     assert json.dumps(one, sort_keys=True) == text
@@ -224,9 +224,9 @@ def test_campaign_errors(mission, nominal):
     with pytest.raises(MissionError, match="--runs: must be an integer >= 1"):
         run_campaign(mission, 0)
     with pytest.raises(MissionError, match="--workers: must be an integer >= 1"):
-        run_campaign(mission, 2, workers=0, nominal=nominal)
+        pc._run_campaign(mission, 2, workers=0, nominal=nominal)
     with pytest.raises(MissionError, match="--seed: must be an integer >= 0"):
-        run_campaign(mission, 2, seed=-1, nominal=nominal)
+        pc._run_campaign(mission, 2, seed=-1, nominal=nominal)
     v = parse_mission(MISSION + "variants:\n  - {label: a}\n  - {label: b}\n")
     with pytest.raises(MissionError, match="variants: a campaign flies one mission"):
         run_campaign(v, 2)
@@ -368,7 +368,7 @@ def test_terrain_height_dispersion_raises_the_ground_under_each_landing():
     sigma = 0.4
     m = parse_mission(MISSION + f"dispersions: {{terrain_height: {sigma}}}\n")
     nom = run_mission(m)
-    camp = run_campaign(m, 12, seed=9, workers=1, nominal=nom)
+    camp = pc._run_campaign(m, 12, seed=9, workers=1, nominal=nom)
     data = camp.table.data
     gamma = math.radians(-65.0)
     for j, s in enumerate(camp.table.seeds.tolist()):

@@ -8,7 +8,14 @@ import pytest
 
 from hopmission.guidance import plan_hop
 from hopmission.guidance.flight import PLAN_ACCEL_MARGIN
-from hopmission.planner.choose import TIE_DRIFT, _Hop, choose_impact_angle, predict_chain
+from hopmission.planner.choose import (
+    TIE_DRIFT,
+    ChoiceContext,
+    HopToChoose,
+    _Hop,
+    choose_impact_angle,
+    predict_chain,
+)
 from hopmission.planner.mission import load_mission
 from hopmission.planner.resolution import snap_gamma
 
@@ -52,7 +59,7 @@ def test_scan_holds_every_whole_degree_and_a_fine_lattice_around_the_choice(name
     if name.startswith("examples/"):
         start, target = m.waypoints[0].position, m.waypoints[0].position + [12.0, 3.0, 0.0]
         target[2] = float(m.terrain.height(target[0], target[1]))
-    c = choose_impact_angle(m, start, target)
+    c = choose_impact_angle(ChoiceContext(m), HopToChoose(start, target))
     lo, hi = m.planner.impact_angle_range
     scanned = set(c.scan_gamma.tolist())
     deg = range(math.ceil(math.degrees(lo)), math.floor(math.degrees(hi)) + 1)
@@ -75,7 +82,8 @@ def test_scan_holds_every_whole_degree_and_a_fine_lattice_around_the_choice(name
 
 def test_fixed_angle_keeps_the_whole_degree_scan_only():
     m, ((start, target),) = first_hops("mars-points-traverse.yaml", 1)
-    c = choose_impact_angle(m, start, target, fixed=math.radians(-62.5))
+    c = choose_impact_angle(ChoiceContext(m), HopToChoose(start, target,
+                                                              fixed=math.radians(-62.5)))
     assert c.mode == "fixed" and c.gamma_f == math.radians(-62.5)
     lo, hi = m.planner.impact_angle_range
     whole = {math.radians(d) for d in range(-90, -29)} | {lo, hi}
@@ -90,7 +98,7 @@ def test_fixed_angle_keeps_the_whole_degree_scan_only():
 @pytest.mark.parametrize("name", ["mars-points-traverse.yaml", "lunar-heightmap-traverse.yaml"])
 def test_warm_started_candidate_curve_has_the_cold_efforts(name):
     m, ((start, target),) = first_hops(name, 1)
-    c = choose_impact_angle(m, start, target)
+    c = choose_impact_angle(ChoiceContext(m), HopToChoose(start, target))
     a = m.robot.max_lateral_accel
     a_plan = None if a is None else PLAN_ACCEL_MARGIN * a
     for gf, e in zip(c.curve_gamma.tolist(), c.curve_effort.tolist(), strict=True):
@@ -116,7 +124,7 @@ def test_candidates_sets_the_effort_curve_not_the_angles_tried():
     out = []
     for k in (2, 41):
         mk = dataclasses.replace(m, planner=dataclasses.replace(m.planner, candidates=k))
-        c = choose_impact_angle(mk, start, target)
+        c = choose_impact_angle(ChoiceContext(mk), HopToChoose(start, target))
         np.testing.assert_array_equal(c.curve_gamma, np.linspace(lo, hi, k))
         assert np.isfinite(c.curve_effort).sum() >= k // 2
         out.append(c)

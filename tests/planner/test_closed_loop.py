@@ -15,10 +15,12 @@ from hopmission.guidance.batch import fly_batch
 from hopmission.guidance.laws.base import Moves
 from hopmission.planner.cli import main
 from hopmission.planner.errors import MissionError
+from hopmission.planner.hops import HopToFly, World
 from hopmission.planner.mission import parse_mission
 from hopmission.planner.policy import (
     RING_RATIO,
     SECTORS,
+    ReAim,
     cell_centre,
     correction_cell,
     redecide,
@@ -100,10 +102,9 @@ def slope():
 
 
 def _redecide(m, h, believed, compensate=True):
-    return redecide(believed, start=h.start, aim=h.aim, target=h.choice.predicted.settle,
-                    gamma_f=h.choice.gamma_f,
-                    speed=h.launch_speed, g=m.gravity, terrain=m.terrain, bounce=m.bounce,
-                    compensate=compensate)
+    return redecide(believed, HopToFly(h.start, h.aim, h.choice.gamma_f, h.launch_speed),
+                    World(m.terrain, m.gravity, m.bounce),
+                    ReAim(h.choice.predicted.settle, compensate=compensate))
 
 
 def test_redecided_from_the_nominal_start_the_aim_stays(slope):
@@ -135,7 +136,7 @@ def test_replan_halves_the_flown_p95_on_a_slope(slope):
     out = {}
     for replan in (False, True):
         mm = dataclasses.replace(m, planner=dataclasses.replace(m.planner, replan=replan))
-        c = pc.run_campaign(mm, 48, seed=2, workers=1, nominal=nominal)
+        c = pc._run_campaign(mm, 48, seed=2, workers=1, nominal=nominal)
         out[replan] = c.table.data["final_error"][:, 0]
     assert np.percentile(out[True], 95) < 0.7 * np.percentile(out[False], 95)
     assert np.median(out[True]) < 0.7 * np.median(out[False])
@@ -283,9 +284,9 @@ def test_a_correction_keeps_the_known_map_error_at_every_iterate(slope):
     h = nominal.hops[0]
     b = h.start + np.array([[0.3, 0.2, 0.0], [-0.2, 0.1, 0.0]])
     b[:, 2] = m.terrain.height(b[:, 0], b[:, 1]) + 0.5
-    rd = redecide(b, start=h.start, aim=h.aim, target=h.choice.predicted.settle,
-                  gamma_f=h.choice.gamma_f, speed=h.launch_speed, g=m.gravity,
-                  terrain=m.terrain, bounce=m.bounce, offset=np.full(2, 0.5), max_offset=0.5)
+    rd = redecide(b, HopToFly(h.start, h.aim, h.choice.gamma_f, h.launch_speed),
+                  World(m.terrain, m.gravity, m.bounce),
+                  ReAim(h.choice.predicted.settle, max_offset=0.5), offset=np.full(2, 0.5))
     ground = m.terrain.height(rd.aim[:, 0], rd.aim[:, 1])
     np.testing.assert_allclose(rd.aim[:, 2] - ground, 0.5, atol=1e-12)
     assert np.all(np.isfinite(rd.predicted_error))

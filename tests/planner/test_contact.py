@@ -243,6 +243,7 @@ def test_friction_dispersion_is_drawn_per_outcome_and_per_run():
 
 
 def test_a_fitted_model_is_scored_over_its_neighbourhood_and_reports_the_guidances_spread():
+    from hopmission.planner.hops import World
     from hopmission.planner.steady import NEIGHBOURHOOD, steadiness
 
     t = Terrain.heightmap(np.random.default_rng(8).uniform(0, 2.0, (14, 14)), cell_size=3.0)
@@ -251,8 +252,8 @@ def test_a_fitted_model_is_scored_over_its_neighbourhood_and_reports_the_guidanc
     for gd in (-80.0, -60.0, -40.0):
         x, y = 18.0, 20.0
         landings.append(((x, y, float(t.height(x, y))), math.radians(gd), 0.4, 9.0))
-    narrow = steadiness(t, G, s, landings, (21.0, 20.0))
-    wide = steadiness(t, G, s, landings, (21.0, 20.0), wide=True)
+    narrow = steadiness(World(t, G, s), landings, (21.0, 20.0))
+    wide = steadiness(World(t, G, s), landings, (21.0, 20.0), wide=True)
     assert len(NEIGHBOURHOOD) == 6
     assert np.array_equal(narrow.nominal, wide.nominal)
     assert np.array_equal(narrow.spread, wide.spread)

@@ -8,7 +8,13 @@ import pytest
 from hopmission.guidance import InfeasibleHop
 from hopmission.guidance.launch import ballistic_launch_speed
 from hopmission.planner.bounce import settle
-from hopmission.planner.choose import _Hop, choose_impact_angle, predict_chain
+from hopmission.planner.choose import (
+    ChoiceContext,
+    HopToChoose,
+    _Hop,
+    choose_impact_angle,
+    predict_chain,
+)
 from hopmission.planner.cli import main
 from hopmission.planner.mission import load_mission, parse_mission
 from hopmission.planner.run import run_mission
@@ -73,7 +79,7 @@ def test_a_landing_at_a_valley_vertex_shallower_than_the_slope_before_it_is_no_c
     assert hop.ends(steep, "hop") is not None
     assert hop.drift(steep, "hop") == predict_chain(m, start, aim, steep).drift_horizontal
     # the choice at that aim only takes landings
-    c = choose_impact_angle(m, start, aim)
+    c = choose_impact_angle(ChoiceContext(m), HopToChoose(start, aim))
     n = m.terrain.normals[c.predicted.patches[0]]
     assert float(np.dot(c.predicted.v_in[0], n)) < 0.0
 

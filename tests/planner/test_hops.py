@@ -17,6 +17,7 @@ from hopmission.planner.hops import (
     MIN_THRUST_SCALE,
     HopToFly,
     LaunchErrors,
+    Launches,
     Vehicle,
     World,
     fly_rows,
@@ -84,8 +85,8 @@ def test_the_law_of_a_hop_to_fly_is_the_prepared_one():
     np.testing.assert_array_equal(law.aim, AIM)
     v0 = launch_velocities(START[None], AIM, GI, V, LaunchErrors.none(1))
     world = World(Terrain.flat(), G, BounceSettings.of(None))
-    a = fly_rows(law, START[None], v0, world, Vehicle(GI, max_lateral_accel=2.0))
-    b = fly_rows(ref, START[None], v0, world, Vehicle(GI, max_lateral_accel=2.0))
+    a = fly_rows(law, Launches(START[None], v0), world, Vehicle(GI, max_lateral_accel=2.0))
+    b = fly_rows(ref, Launches(START[None], v0), world, Vehicle(GI, max_lateral_accel=2.0))
     np.testing.assert_array_equal(a.landing_position, b.landing_position)
 
 
@@ -98,7 +99,7 @@ def test_rows_fly_land_and_settle_as_the_single_chain():
     e = LaunchErrors(angle=np.zeros(n), heading=np.array([0.0, 0.01, -0.01, 0.0]),
                      speed=np.array([0.0, 0.05, -0.05, -10 * V]))
     v0 = launch_velocities(start, AIM, GI, V, e)
-    bf = fly_rows(law, start, v0, world, Vehicle(GI))
+    bf = fly_rows(law, Launches(start, v0), world, Vehicle(GI))
     assert bf.status[0] == LANDED
     np.testing.assert_allclose(bf.landing_position[0, :2], AIM[:2], atol=1e-3)
     got = settle_landed(world, bf, heading=float(law.heading), label="hop 0")
@@ -117,7 +118,7 @@ def test_the_map_error_lowers_the_chain_and_raises_its_rest():
     v0 = launch_velocities(start, AIM, GI, V, LaunchErrors.none(1))
 
     lift = map_raise(start, AIM, np.zeros(1), np.full(1, 0.3))  # 0.3 m from halfway on
-    bf = fly_rows(law, start, v0, world, Vehicle(GI), lift=lift)
+    bf = fly_rows(law, Launches(start, v0, lift=lift), world, Vehicle(GI))
     assert bf.landing_position[0, 2] == pytest.approx(0.3, abs=1e-9)  # met the raised ground
     got = settle_landed(world, bf, heading=float(law.heading), label="hop 0", lift=lift)
     np.testing.assert_allclose(got.raise_, [0.3])

@@ -154,10 +154,10 @@ def test_a_campaign_flies_the_navigation(nav_campaign):
 
 
 def test_a_navigated_run_replays_by_seed_and_does_not_depend_on_its_chunk(nav_campaign):
-    from hopmission.planner.campaign import replay_run, run_campaign
+    from hopmission.planner.campaign import _run_campaign, replay_run
 
     m, c = nav_campaign
-    bigger = run_campaign(m, 40, seed=5, workers=1, nominal=c.nominal)  # other chunks
+    bigger = _run_campaign(m, 40, seed=5, workers=1, nominal=c.nominal)  # other chunks
     for i in (0, 17):
         row = c.table.row(i)
         assert bigger.table.row(i) == row
@@ -174,15 +174,15 @@ def test_a_navigated_campaign_is_the_same_on_a_process_pool_and_dask(nav_campaig
 
     import distributed
 
-    from hopmission.planner.campaign import run_campaign
+    from hopmission.planner.campaign import _run_campaign
 
     m, c = nav_campaign
     text = json.dumps(c.summary(rows=True), sort_keys=True)
-    pooled = run_campaign(m, 24, seed=5, workers=2, nominal=c.nominal)
+    pooled = _run_campaign(m, 24, seed=5, workers=2, nominal=c.nominal)
     assert json.dumps(pooled.summary(rows=True), sort_keys=True) == text
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                   dashboard_address=None) as cluster:
-        dask = run_campaign(m, 24, seed=5, scheduler=cluster.scheduler_address,
+        dask = _run_campaign(m, 24, seed=5, scheduler=cluster.scheduler_address,
                             nominal=c.nominal)
     assert json.dumps(dask.summary(rows=True), sort_keys=True) == text
 

@@ -20,9 +20,15 @@ from hypothesis import strategies as st
 from profiles import examples
 
 from hopmission import InfeasibleHop, load_mission
-from hopmission.planner.choose import _Hop, choose_impact_angle, predict_chain
+from hopmission.planner.choose import (
+    ChoiceContext,
+    HopToChoose,
+    _Hop,
+    choose_impact_angle,
+    predict_chain,
+)
 from hopmission.planner.mission import parse_mission
-from hopmission.planner.pinpoint import TIE_FINAL, search
+from hopmission.planner.pinpoint import TIE_FINAL, Angles, search
 
 MISSIONS = Path(__file__).resolve().parents[2] / "missions"
 EXAMPLES = examples(15)
@@ -92,7 +98,7 @@ def test_choice_is_never_worse_than_any_whole_degree_at_the_waypoint(tmp_path, k
         if c is not None and at_waypoint.plan(math.radians(d)) is not None:
             ref.append(math.hypot(*(c.settle[:2] - target[:2])))
     try:
-        choice = choose_impact_angle(m, start, target)
+        choice = choose_impact_angle(ChoiceContext(m), HopToChoose(start, target))
     except InfeasibleHop:  # no flyable pair: the hop is refused (counted, not silently passed)
         event("refused")
         return
@@ -111,7 +117,7 @@ def test_search_beats_a_brute_force_grid_on_the_rocky_mesa():
     m = dataclasses.replace(m, planner=dataclasses.replace(m.planner, objective="nominal"))
     W = np.array([118.0, 89.0, float(m.terrain.height(118.0, 89.0))])
     start = np.array([107.0, 70.0, float(m.terrain.height(107.0, 70.0))])
-    choice = choose_impact_angle(m, start, W)
+    choice = choose_impact_angle(ChoiceContext(m), HopToChoose(start, W))
     hop = _Hop(m, start, W)
     best = math.inf
     for dx in np.arange(-5.0, 5.01, 0.5):
@@ -143,7 +149,7 @@ def test_search_on_a_smooth_map_finds_the_fixed_point():
     """A synthetic drift field s(a) = a + D(γ): the search must land on a = W - D."""
     W = (3.0, -2.0)
     found = search(_field(W, lambda a, g: (a[0] + 1.7 * (1 + 0.1 * g), a[1] + 0.4)),
-                   W, -1.2, -0.6)
+                   W, Angles(-1.2, -0.6))
     assert found.ranked[0].error < 1e-3
     assert found.baseline.error > 1.0
     ties = found.ties()
@@ -158,14 +164,14 @@ def test_search_on_a_jumpy_map_beats_the_fixed_point_path():
     def settle(a, g):
         return (a[0] + (4.0 if a[0] < 0.0 else 1.0) + 0.3 * (g + 1.0), a[1])
 
-    found = search(_field(W, settle), W, -1.2, -0.6)
+    found = search(_field(W, settle), W, Angles(-1.2, -0.6))
     assert found.ranked[0].error < 1e-3
     assert found.ranked[0].aim[0] < 0.0  # only aims west of the jump can settle on W
 
 
 def test_search_respects_a_fixed_angle():
-    found = search(_field((0.0, 0.0), lambda a, g: (a[0] + 2.0, a[1])), (0.0, 0.0), -1.5,
-                   -0.5, fixed=-1.0)
+    found = search(_field((0.0, 0.0), lambda a, g: (a[0] + 2.0, a[1])), (0.0, 0.0),
+                   Angles(-1.5, -0.5, fixed=-1.0))
     assert {c.gamma_f for c in found.evaluated} == {-1.0}
     assert found.ranked[0].aim == pytest.approx((-2.0, 0.0), abs=2e-3)
 

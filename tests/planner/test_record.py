@@ -803,10 +803,10 @@ def test_a_fixed_gamma_f_is_named_so_on_a_single_run(tmp_path):
 
 @pytest.fixture(scope="module")
 def campaign_recording(tmp_path_factory, planned):
-    from hopmission.planner.campaign import run_campaign
+    from hopmission.planner.campaign import _run_campaign
 
     path = ROOT / "missions" / "mars-points-traverse.yaml"
-    c = run_campaign(load_mission(path), 24, seed=1, workers=1, nominal=planned(path))
+    c = _run_campaign(load_mission(path), 24, seed=1, workers=1, nominal=planned(path))
     path = tmp_path_factory.mktemp("mc") / "mc.rrd"
     return c, write_recording(c.nominal, path, campaign=c)
 

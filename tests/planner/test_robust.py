@@ -11,8 +11,10 @@ import pytest
 from profiles import is_long
 
 from hopmission import load_mission, run_campaign, run_mission
+from hopmission.planner.campaign import _run_campaign
 from hopmission.planner.choose import objective
 from hopmission.planner.errors import MissionError
+from hopmission.planner.hops import World
 from hopmission.planner.mission import Dispersions, parse_mission
 from hopmission.planner.robust import REPORT_SAMPLES, RobustModel, quantile
 
@@ -83,7 +85,7 @@ def mars4():
 @pytest.mark.slow
 def test_predicted_quantile_is_calibrated_against_a_campaign(mars4):
     nominal = run_mission(mars4)
-    c = run_campaign(mars4, 300, seed=5, workers=1, nominal=nominal)
+    c = _run_campaign(mars4, 300, seed=5, workers=1, nominal=nominal)
     s = c.summary()
     for h, hs in zip(nominal.runs[0].hops, s["hops"], strict=True):
         pred = h.choice.predicted_final_error_q
@@ -102,15 +104,15 @@ def test_free_angle_is_at_least_as_robust_as_the_nominal_modes_angle(mars4):
     q_robust = [h.choice.predicted_final_error_q for h in robust]
     assert all(math.isnan(h.choice.predicted_final_error_q) for h in nominal)
     # robust mode at each hop's nominal-mode angle, from the same start samples
-    from hopmission.planner.choose import choose_impact_angle
+    from hopmission.planner.choose import ChoiceContext, HopToChoose, Spread, choose_impact_angle
 
     samples = None
     for h_nom, q_r in zip(nominal, q_robust, strict=True):
         m_fixed = dataclasses.replace(mars4, planner=dataclasses.replace(
             mars4.planner, objective="robust", aim="compensate"))
-        c = choose_impact_angle(m_fixed, h_nom.start, h_nom.target,
-                                fixed=h_nom.choice.gamma_f, start_samples=samples,
-                                hop_index=h_nom.index)
+        c = choose_impact_angle(ChoiceContext(m_fixed), HopToChoose(
+            h_nom.start, h_nom.target, fixed=h_nom.choice.gamma_f, index=h_nom.index,
+            spread=Spread.of(samples)))
         samples = c.settle_samples
         assert q_r <= 1.1 * c.predicted_final_error_q + 0.05, (h_nom.index, q_r,
                                                                 c.predicted_final_error_q)
@@ -130,7 +132,7 @@ def test_map_error_moves_the_landing_along_the_arc_onto_the_raised_plane():
     aim = np.array([20.0, 1.0, float(t.height(20.0, 1.0))])
     g = math.radians(-70.0)
     u = np.array([math.cos(g) * math.cos(0.1), math.cos(g) * math.sin(0.1), math.sin(g)])
-    r, v = rm.landings(t, aim, u, 9.0, 8.0, 1.62, 50)
+    r, v = rm.landings(World(t, 1.62, None), aim, u, 9.0, 8.0, 50)
     eps = rm.height_shift[:50]
     assert np.std(eps) > 0.2
     n = t.normal_at(aim[0], aim[1])
@@ -154,7 +156,7 @@ def test_predicted_quantile_with_a_map_error_is_calibrated_against_a_campaign():
     m = dataclasses.replace(m, waypoints=m.waypoints[:4],
                             dispersions=Dispersions(terrain_height=0.3))
     nominal = run_mission(m)
-    c = run_campaign(m, 300, seed=5, workers=1, nominal=nominal)
+    c = _run_campaign(m, 300, seed=5, workers=1, nominal=nominal)
     for h, hs in zip(nominal.runs[0].hops, c.summary()["hops"], strict=True):
         pred, meas = h.choice.predicted_final_error_q, hs["final_error_q"]
         assert h.choice.objective == "robust" and pred > 0.1
@@ -277,7 +279,7 @@ def test_robust_mode_narrows_every_wide_waypoint_and_predicts_its_quantile(name,
     nominal = dataclasses.replace(m, planner=dataclasses.replace(m.planner,
                                                                  objective="nominal"))
     s_nom = run_campaign(nominal, runs, seed=11, workers=1).summary()
-    c = run_campaign(m, runs, seed=11, workers=1, nominal=planned(path))  # its robust plan
+    c = _run_campaign(m, runs, seed=11, workers=1, nominal=planned(path))  # its robust plan
     s_rob = c.summary()
     wide = 0
     for hn, hr in zip(_by_waypoint(s_nom), _by_waypoint(s_rob), strict=True):
@@ -323,12 +325,12 @@ def test_the_robust_search_from_its_seeds_is_as_good_as_from_three_times_as_many
     hops = run_mission(mars4).runs[0].hops
     samples = None
     for h in hops[:3]:
-        c = choose.choose_impact_angle(mars4, h.start, h.target, start_samples=samples,
-                                       hop_index=h.index)
+        hop = choose.HopToChoose(h.start, h.target, index=h.index,
+                                 spread=choose.Spread.of(samples))
+        c = choose.choose_impact_angle(choose.ChoiceContext(mars4), hop)
         with monkeypatch.context() as mp:
             mp.setattr(choose, "ROBUST_SEEDS", 3 * choose.ROBUST_SEEDS)
-            wide = choose.choose_impact_angle(mars4, h.start, h.target,
-                                              start_samples=samples, hop_index=h.index)
+            wide = choose.choose_impact_angle(choose.ChoiceContext(mars4), hop)
         assert error_key(c.predicted_final_error_q) <= error_key(
             wide.predicted_final_error_q) + error_key(TIE_FINAL), (h.index,)
         samples = c.settle_samples

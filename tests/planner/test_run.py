@@ -12,6 +12,8 @@ from hopmission.guidance import InfeasibleHop
 from hopmission.planner.choose import (
     ROBUST_NOMINAL,
     TIE_DRIFT,
+    ChoiceContext,
+    HopToChoose,
     choose_impact_angle,
     predict_chain,
 )
@@ -166,7 +168,8 @@ def test_auto_impact_angle_never_drifts_more_than_a_fixed_one(name, runs):
                    f"{math.degrees(gf):.0f}°: {chain.drift_horizontal:.6f} m")
             assert c.predicted_drift <= chain.drift_horizontal + TIE_DRIFT, msg
             at_aim = dataclasses.replace(m, planner=dataclasses.replace(m.planner, aim="waypoint"))
-            fixed_effort = choose_impact_angle(at_aim, h.start, c.aim, fixed=gf).predicted_effort
+            fixed_effort = choose_impact_angle(
+                ChoiceContext(at_aim), HopToChoose(h.start, c.aim, fixed=gf)).predicted_effort
             assert c.predicted_effort <= fixed_effort, msg
     assert checked > 0
 
@@ -182,7 +185,8 @@ bounce: {stop_speed: 50}
 planner: {impact_angle_range_deg: [-85, -25]}
 waypoints: [[0, 0], [30, 0]]
 """)
-    c = choose_impact_angle(m, m.waypoints[0].position, m.waypoints[1].position)
+    c = choose_impact_angle(ChoiceContext(m), HopToChoose(m.waypoints[0].position,
+                                                        m.waypoints[1].position))
     assert np.all(c.scan_drift[np.isfinite(c.scan_drift)] <= TIE_DRIFT)
     # the unguided arc's own impact angle (−50° on level ground) needs no thrust at all
     assert math.degrees(c.gamma_f) == pytest.approx(-50.0, abs=1e-9)
@@ -197,7 +201,8 @@ def test_blocked_hop_is_routed_and_the_route_is_the_cheapest_in_its_graph(runs):
     m = load_mission(ROUTE)
     start, target = m.waypoints[0].position, m.waypoints[1].position
     with pytest.raises(InfeasibleHop):
-        choose_impact_angle(m, start, target)  # no direct arc clears the ridge
+        # no direct arc clears the ridge
+        choose_impact_angle(ChoiceContext(m), HopToChoose(start, target))
     assert direct_problem(m, start, target) is None  # ... though slope and speed are fine
     r = runs("examples/route-around-ridge.yaml")
     hops = r.hops

@@ -10,6 +10,7 @@ import pytest
 
 from hopmission.planner import steady
 from hopmission.planner.bounce import BounceSettings, settle_many
+from hopmission.planner.hops import World
 from hopmission.planner.route import SITE_CLEARANCE, _off_creases
 from hopmission.planner.terrain import Terrain
 
@@ -34,7 +35,7 @@ def test_perturbations_move_one_component_each_way():
 
 def test_on_a_plane_the_rest_point_barely_moves():
     t = Terrain.flat(restitution=0.6)
-    st = steady.steadiness(t, 3.71, SETTINGS, [landing((0, 0, 0), -60.0)], (0.0, 0.0))
+    st = steady.steadiness(World(t, 3.71, SETTINGS), [landing((0, 0, 0), -60.0)], (0.0, 0.0))
     # the nominal error is the chain's drift, as settle_many gives it
     v = 8.0 * np.array([math.cos(math.radians(-60)), 0.0, math.sin(math.radians(-60))])
     b = settle_many(t, [[0.0, 0.0, 0.0]], [v], 3.71, SETTINGS)
@@ -53,7 +54,7 @@ def test_a_landing_on_a_crease_is_found_unsteady():
         math.radians(20.0)))], half_width=40.0, restitution=0.6, heading=0.0)
     on = landing((s0, 0.0, 0.0), -60.0)
     off = landing((s0 - 3.0, 0.0, 0.0), -60.0)
-    st = steady.steadiness(t, 3.71, SETTINGS, [on, off], (s0, 0.0))
+    st = steady.steadiness(World(t, 3.71, SETTINGS), [on, off], (s0, 0.0))
     assert st.spread[0] > 0.5 > 0.05 > st.spread[1]
     assert st.worst[0] > st.worst[1] - 3.0  # measured from the same point: the fork costs
 
@@ -61,13 +62,13 @@ def test_a_landing_on_a_crease_is_found_unsteady():
 def test_an_invalid_perturbed_landing_makes_the_candidate_unsteady():
     t = Terrain.heightmap(np.zeros((5, 5)), cell_size=1.0, restitution=0.6)
     # at the map's edge: the landing point moved outward is off the map
-    st = steady.steadiness(t, 3.71, SETTINGS, [landing((4.0, 2.0, 0.0), -89.0)], (4.0, 2.0))
+    st = steady.steadiness(World(t, 3.71, SETTINGS), [landing((4.0, 2.0, 0.0), -89.0)], (4.0, 2.0))
     assert math.isinf(st.worst[0]) and math.isinf(st.spread[0])
     assert math.isfinite(st.nominal[0]) or math.isinf(st.nominal[0])
 
 
 def test_no_candidates():
-    st = steady.steadiness(Terrain.flat(), 3.71, SETTINGS, [], (0.0, 0.0))
+    st = steady.steadiness(World(Terrain.flat(), 3.71, SETTINGS), [], (0.0, 0.0))
     assert st.worst.shape == st.spread.shape == (0,)
 
 
