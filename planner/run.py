@@ -243,6 +243,8 @@ def _progress_line(m, label, k, w, what="toward"):
 
 
 def _run_one(context, label, rng, progress):
+    """Fly one variant's run (its mission is ``context.mission``, its draws ``rng``): every
+    waypoint's legs in turn, each from where the last one settled, then its corrections."""
     m = context.mission
     hops = []
     events = []
