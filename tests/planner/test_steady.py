@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hopmission.planner import steady
+from hopmission.planner.decide import steady
 from hopmission.planner.decide.route import SITE_CLEARANCE, _off_creases
 from hopmission.planner.world.bounce import BounceSettings, settle_many
 from hopmission.planner.world.hops import World
