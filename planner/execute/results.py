@@ -233,6 +233,10 @@ class HopRecord:
         (:mod:`hopmission.planner.decide.route`).
     waypoint_label : str or None
         The waypoint's ``label`` in the mission file.
+    rest : ndarray, shape (3,), or None
+        Where the robot rests (m): the settle point, put on the ground when the chain did not
+        bounce (:func:`hopmission.planner.world.bounce.rest_point`); the next hop starts there.
+        ``None`` in a campaign run's replayed record.
     """
 
     index: int
@@ -253,6 +257,7 @@ class HopRecord:
     knowledge: NavKnowledge | None = None
     kind: str = "waypoint"
     waypoint_label: str | None = None
+    rest: np.ndarray | None = None
 
     @cached_property
     def figures(self):

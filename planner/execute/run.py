@@ -172,8 +172,8 @@ def fly_leg(context, leg, rng, variant=None):
         label=hop.label,
         heading=law.heading,
     )
-    rest = None if navigated is None else settle_knowledge(navigated, b.settle, m.navigation,
-                                                           rng)
+    known = None if navigated is None else settle_knowledge(navigated, b.settle, m.navigation,
+                                                            rng)
     return HopRecord(
         index=hop.index,
         variant=variant,
@@ -192,7 +192,8 @@ def fly_leg(context, leg, rng, variant=None):
         bounces=b,
         plan=getattr(law, "plan", None),
         navigation=navigated,
-        knowledge=rest,
+        knowledge=known,
+        rest=rest_point(m.terrain, b),
     )
 
 
@@ -285,17 +286,16 @@ def _run_one(context, label, rng, progress):
                 raise InfeasibleHop(f"{where}: hop {k} cannot be flown: {reason}") from exc
             hops.append(h)
             events.extend(hop_events(h))
-            pos, know = rest_point(m.terrain, h.bounces), h.knowledge
+            pos, know, t = h.rest, h.knowledge, h.settle_time
             samples, known = h.choice.settle_samples, h.choice.knowledge_samples
             if samples is not None:  # centred on where this run settled (as far as it knows)
                 samples = samples + ((pos if know is None else know.position)
                                      - h.choice.predicted.settle)
-            spread = Spread.of(samples, known)
-            t = h.settle_time
+            spread = Spread.of(samples, known)  # the next hop's decision starts here
         for h in _corrections(context, wp, w, hops, label, rng, progress):
             hops.append(h)
             events.extend(hop_events(h))
-            pos, know, t = rest_point(m.terrain, h.bounces), h.knowledge, h.settle_time
+            pos, know, t = h.rest, h.knowledge, h.settle_time
             spread = None  # a correction's choice is nominal: no outcomes to carry
     return VariantRun(label=label, mission=m, hops=tuple(hops), events=tuple(events))
 
@@ -319,7 +319,7 @@ def _corrections(context, wp, w, hops, label, rng, progress):
     target = np.asarray(wp.position, float)
     h = hops[-1]
     for _ in range(m.planner.max_corrections):
-        at = rest_point(m.terrain, h.bounces)  # where it rests; what it believes:
+        at = h.rest  # where it rests; what it believes:
         rest = at if h.knowledge is None else h.knowledge.position
         if not np.hypot(rest[0] - target[0], rest[1] - target[1]) > tol:
             return
