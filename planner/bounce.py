@@ -71,15 +71,17 @@ from .chain import (
     STATUS,
     Bounces,
     SettleBatch,
+    Touchdown,
     check_g,
     landing_arrays,
 )
-from .contact import H_MIN, TANGENTIAL_RESTITUTION, ContactLaw, impulse, roll_out
+from .contact import H_MIN, TANGENTIAL_RESTITUTION, ContactLaw, RollStart, impulse, roll_out
 from .errors import InfeasibleHop, TerrainExit
 from .terrain import REASONS, SectionFieldError, Terrain, state3
 
 __all__ = ["BounceModel", "BounceSettings", "Bounces", "MODELS", "SettleBatch", "STATUS",
-           "bounce_velocity", "impact_velocity", "settle", "settle_ends", "settle_many"]
+           "Touchdown", "bounce_velocity", "impact_velocity", "settle", "settle_ends",
+           "settle_many"]
 
 _VERTICAL = 1e-9  # |v_xy| <= _VERTICAL |v|: a vertical impact
 _TINY = 1e-150  # below this |v_xy| (m/s) the horizontal direction is normalised after rescaling
@@ -445,8 +447,13 @@ def _shifted(mu, shift):
     return mu if shift == 0.0 else min(max(mu + shift, 0.0), 1.0)
 
 
-def settle(terrain: Terrain, r_land, v_land, g, settings=None, *, label="hop", heading=None,
-           samples=24, restitution_shift=0.0, friction_shift=0.0) -> Bounces:
+def _shift_of(value) -> float:
+    """A scalar shift of :class:`Touchdown` as a float, 0 for None."""
+    return 0.0 if value is None else float(value)
+
+
+def settle(terrain: Terrain, touchdown: Touchdown, g, settings=None, *, label="hop",
+           samples=24) -> Bounces:
     """Bounce chain from the landing state until the robot settles (sections 2.1 and 5).
 
     At every impact the bounce rule (:data:`MODELS`) gives the outgoing velocity on the
@@ -462,10 +469,12 @@ def settle(terrain: Terrain, r_land, v_land, g, settings=None, *, label="hop", h
     ----------
     terrain : Terrain
         The surface.
-    r_land : array_like, shape (3,)
-        Landing point (m), on the terrain (within 1e-6 m; its height is snapped to the surface).
-    v_land : array_like, shape (3,)
-        Incoming velocity at landing (m/s), pointing into the terrain.
+    touchdown : Touchdown
+        One landing: ``position`` and ``velocity`` of shape (3,), a scalar ``heading``
+        (rad, the hop plane of a vertical landing under ``seed``, see
+        :func:`bounce_velocity`), scalar restitution and friction shifts (a dispersed Monte
+        Carlo run; ``friction_shift`` for ``impulse``); ``attitude`` and ``spin`` for the
+        ``mujoco`` model only.
     g : float
         Gravity (m/s²), > 0.
     settings : BounceSettings, optional
@@ -473,14 +482,8 @@ def settle(terrain: Terrain, r_land, v_land, g, settings=None, *, label="hop", h
         mission's ``bounce``); default ``BounceSettings()``.
     label : str, optional
         Names the hop in error messages.
-    heading : float, optional
-        Hop heading (rad) for a vertical landing under ``seed`` (see :func:`bounce_velocity`).
     samples : int, optional
         Points per drawn arc, ``>= 2``.
-    restitution_shift : float, optional
-        Added to every patch's μ, the sum clipped to [0, 1] (a dispersed Monte Carlo run).
-    friction_shift : float, optional
-        Added to ``settings.friction``, the sum kept >= 0 (``impulse``; a dispersed run).
 
     Returns
     -------
@@ -496,42 +499,55 @@ def settle(terrain: Terrain, r_land, v_land, g, settings=None, *, label="hop", h
         ``bounce.model``, ``bounce.stop_speed``, ``bounce.max_bounces`` out of range.
     ValueError
         Non-finite inputs, a landing point off the surface, a landing velocity not pointing
-        into the terrain.
+        into the terrain, an attitude or spin for an analytic model.
     """
     s = BounceSettings.of(settings)
     g = check_g(g)
-    r, v = state3(r_land, f"{label}: r_land"), state3(v_land, f"{label}: v_land")
+    r = state3(touchdown.position, f"{label}: r_land")
+    v = state3(touchdown.velocity, f"{label}: v_land")
     samples = int(samples)
     if samples < 2:
         raise ValueError(f"samples: must be >= 2, got {samples}")
+    shift = _shift_of(touchdown.restitution_shift)
     if s.rule.chain == "mujoco":
         from . import mujoco_engine
 
         return mujoco_engine.trace_mujoco(
-            terrain, r, v, g, body=s.body, friction=s.friction,
-            rolling_resistance=s.rolling_resistance, stop_speed=s.stop_speed,
-            restitution_shift=float(restitution_shift), samples=samples, label=label)
-    rollout = rollout_times = None
+            terrain, dataclasses.replace(touchdown, position=r, velocity=v,
+                                         restitution_shift=shift), g, s, label=label,
+            engine=mujoco_engine.MujocoSettings(samples=samples))
+    touchdown.check_point(s.model)
+    heading = touchdown.heading
     if s.rule.chain == "impulse":
-        tr: dict = {}
-        sb = _settle_rows(terrain, r[None], v[None], g, s, label, heading,
-                          float(restitution_shift), float(friction_shift), tr)
-        err = sb.error(0)
-        if err is not None:
-            raise err
-        pts, pids, vins, vouts, times, flights = (
-            tr[k] for k in ("points", "patches", "v_in", "v_out", "times", "flights"))
-        settled = bool(sb.settled[0])
-        if tr.get("rollout") is not None:
-            rollout, rollout_times = tr["rollout"], tr["rollout_times"]
-            rollout.setflags(write=False)
-            rollout_times.setflags(write=False)
-    else:
-        x, y, z = r.tolist()
-        vx, vy, vz = v.tolist()
-        pts, pids, vins, vouts, times, flights, settled = _chain(
-            terrain, x, y, z, vx, vy, vz, g, s, label, heading, float(restitution_shift), True
-        )
+        return _impulse_record(terrain, r, v, g, s, label, heading, shift,
+                               _shift_of(touchdown.friction_shift), samples)
+    x, y, z = r.tolist()
+    vx, vy, vz = v.tolist()
+    chain = _chain(terrain, x, y, z, vx, vy, vz, g, s, label, heading, shift, True)
+    return _record(chain, g, s, samples)
+
+
+def _impulse_record(terrain, r, v, g, s, label, heading, shift, friction_shift, samples):
+    """:func:`settle` of the ``impulse`` model: the batch chain of one run, traced."""
+    tr: dict = {}
+    sb = _settle_rows(terrain, r[None], v[None], g, s, label, heading, shift, friction_shift,
+                      tr)
+    err = sb.error(0)
+    if err is not None:
+        raise err
+    chain = tuple(tr[k] for k in ("points", "patches", "v_in", "v_out", "times", "flights"))
+    rollout = rollout_times = None
+    if tr.get("rollout") is not None:
+        rollout, rollout_times = tr["rollout"], tr["rollout_times"]
+        rollout.setflags(write=False)
+        rollout_times.setflags(write=False)
+    return _record((*chain, bool(sb.settled[0])), g, s, samples, rollout, rollout_times)
+
+
+def _record(chain, g, s, samples, rollout=None, rollout_times=None) -> Bounces:
+    """The :class:`Bounces` of a traced chain ``(points, patches, v_in, v_out, times, flights,
+    settled)`` (:func:`_chain`), its flights drawn with ``samples`` points each."""
+    pts, pids, vins, vouts, times, flights, settled = chain
     ts_unit = np.linspace(0.0, 1.0, samples)
     arcs = []
     for (ox, oy, oz), vo, t, end in flights:
@@ -568,26 +584,32 @@ def rest_point(terrain: Terrain, chain, raise_=0.0) -> np.ndarray:
     return st
 
 
-def settle_ends(terrain: Terrain, r_land, v_land, g, settings: BounceSettings, *, label="hop",
-                heading=None, restitution_shift=0.0, friction_shift=0.0):
+def settle_ends(terrain: Terrain, touchdown: Touchdown, g, settings: BounceSettings, *,
+                label="hop"):
     """``(landing point, settle point)`` of :func:`settle` as tuples of floats, without the
     record: the same arithmetic, so the same numbers, for scans over many landings.
 
-    Arguments as :func:`settle` (``r_land``, ``v_land`` sequences of 3 finite floats, ``g > 0``
-    and ``settings`` a :class:`BounceSettings`, not checked again). Raises as :func:`settle`.
+    Arguments as :func:`settle` (``touchdown.position``, ``touchdown.velocity`` sequences of 3
+    finite floats, ``g > 0`` and ``settings`` a :class:`BounceSettings`, not checked again).
+    Raises as :func:`settle`.
     """
+    shift = _shift_of(touchdown.restitution_shift)
     if settings.rule.chain != "point":
-        sb = settle_many(terrain, [r_land], [v_land], g, settings, label=label,
-                         heading=heading, restitution_shift=restitution_shift,
-                         friction_shift=friction_shift)
+        one = dataclasses.replace(
+            touchdown, position=[touchdown.position], velocity=[touchdown.velocity],
+            restitution_shift=shift, friction_shift=_shift_of(touchdown.friction_shift),
+            attitude=None if touchdown.attitude is None else [touchdown.attitude],
+            spin=None if touchdown.spin is None else [touchdown.spin])
+        sb = settle_many(terrain, one, g, settings, label=label)
         err = sb.error(0)
         if err is not None:
             raise err
         return tuple(sb.landing[0].tolist()), tuple(sb.settle[0].tolist())
-    x, y, z = r_land
-    vx, vy, vz = v_land
-    return _chain(terrain, x, y, z, vx, vy, vz, g, settings, label, heading,
-                  restitution_shift, False)
+    touchdown.check_point(settings.model)
+    x, y, z = touchdown.position
+    vx, vy, vz = touchdown.velocity
+    return _chain(terrain, x, y, z, vx, vy, vz, g, settings, label, touchdown.heading, shift,
+                  False)
 
 
 def _landing_patch(terrain, x, y, vx, vy, vh, speed):
@@ -609,20 +631,11 @@ def _exit_message(label, k, reason, ox, oy, vox, voy, t_end):
     return f"{label}: bounce {k} from x={ox:.3f}, y={oy:.3f} finds no contact with the terrain"
 
 
-def _chain(terrain, x, y, z, vx, vy, vz, g, s, label, heading, shift, keep):
-    """The settle chain of :func:`settle` on plain floats (arguments already validated).
-
-    ``keep=True``: returns ``(points, patches, v_in, v_out, times, flights, settled)``, lists of
-    tuples, ``flights`` holding ``(start, v_out, duration, end)`` of each bounce flight.
-    ``keep=False``: returns ``(landing point, settle point)`` only (:func:`settle_ends`).
-    """
+def _chain_landing(terrain, x, y, z, vx, vy, vz, label):
+    """The checked landing of :func:`_chain`: ``(patch, z on it, its normal, |v_xy|)``."""
     speed = math.sqrt(vx * vx + vy * vy + vz * vz)
     if speed == 0.0:
         raise ValueError(f"{label}: v_land is zero")
-    stop = s.stop_speed
-    max_bounces = s.max_bounces
-    bounce = s.rule.one
-    size = terrain.feature_size
     vh = math.hypot(vx, vy)
     p = _landing_patch(terrain, x, y, vx, vy, vh, speed)
     if p < 0:
@@ -631,22 +644,46 @@ def _chain(terrain, x, y, z, vx, vy, vz, g, s, label, heading, shift, keep):
     if abs(z - zt) > 1e-6 * (1.0 + abs(zt)):
         raise ValueError(f"{label}: r_land is {z - zt:+.3g} m from the terrain surface "
                          f"(z = {zt:.6f} at x={x:.3f}, y={y:.3f})")
-    z = zt
-    normals = terrain.normals
-    mus = terrain.restitution
-    n = tuple(normals[p].tolist())
+    n = tuple(terrain.normals[p].tolist())
     if vx * n[0] + vy * n[1] + vz * n[2] >= 0.0:
         raise ValueError(f"{label}: v_land does not point into the terrain at the landing point")
+    return p, zt, n, vh
+
+
+def _corner(terrain, size, p, ox, oy, vo, oh, so):
+    """The neighbouring patch a departure from ``(ox, oy)`` on patch ``p`` with velocity
+    ``vo`` (horizontal speed ``oh``, speed ``so``) strikes at once (a concave corner), or -1;
+    ``size`` is the terrain's feature size (m)."""
+    if oh > _VERTICAL * so and terrain.edge_margin(p, ox, oy) < _EDGE_NEAR:
+        # concave corner: does the departure head under a neighbouring patch?
+        step = 1e-6 * size / oh
+        q = terrain.patch_id(ox + vo[0] * step, oy + vo[1] * step)
+        if q >= 0 and q != p:
+            nq = terrain.normals[q]
+            if vo[0] * nq[0] + vo[1] * nq[1] + vo[2] * nq[2] < 0.0:
+                return q
+    return -1
+
+
+def _chain(terrain, x, y, z, vx, vy, vz, g, s, label, heading, shift, keep):
+    """The settle chain of :func:`settle` on plain floats (arguments already validated).
+
+    ``keep=True``: returns ``(points, patches, v_in, v_out, times, flights, settled)``, lists of
+    tuples, ``flights`` holding ``(start, v_out, duration, end)`` of each bounce flight.
+    ``keep=False``: returns ``(landing point, settle point)`` only (:func:`settle_ends`).
+    """
+    p, z, n, vh = _chain_landing(terrain, x, y, z, vx, vy, vz, label)
+    stop = s.stop_speed
+    max_bounces = s.max_bounces
+    bounce = s.rule.one
+    size = terrain.feature_size
+    normals = terrain.normals
+    mus = terrain.restitution
     hd = math.atan2(vy, vx) if vh > 0.0 else (None if heading is None else float(heading))
     here = (x, y, z)
     v_in = (vx, vy, vz)
     if keep:
-        pts = [here]
-        pids = [p]
-        vins = [v_in]
-        vouts = []
-        times = [0.0]
-        flights = []
+        pts, pids, vins, vouts, times, flights = [here], [p], [v_in], [], [0.0], []
     t_now = 0.0
     settled = False
     n_flights = 0
@@ -665,15 +702,7 @@ def _chain(terrain, x, y, z, vx, vy, vz, g, s, label, heading, shift, keep):
         oh = math.hypot(vo[0], vo[1])
         if oh > 0.0:
             hd = math.atan2(vo[1], vo[0])
-        corner = -1
-        if oh > _VERTICAL * so and terrain.edge_margin(p, ox, oy) < _EDGE_NEAR:
-            # concave corner: does the departure head under a neighbouring patch?
-            step = 1e-6 * size / oh
-            q = terrain.patch_id(ox + vo[0] * step, oy + vo[1] * step)
-            if q >= 0 and q != p:
-                nq = normals[q]
-                if vo[0] * nq[0] + vo[1] * nq[1] + vo[2] * nq[2] < 0.0:
-                    corner = q
+        corner = _corner(terrain, size, p, ox, oy, vo, oh, so)
         if corner >= 0:  # it strikes that patch at once, at the same point
             t, p = 0.0, corner
             v_in = vo
@@ -735,7 +764,7 @@ def _flights(terrain, idx, x, y, z, p, o, g, corner, number, label, fail):
     alive = np.ones(idx.size, dtype=bool)
     f = np.flatnonzero(fly)
     if f.size:
-        h = terrain.hit_arcs(x[f], y[f], z[f], ox[f], oy[f], oz[f], g, p[f])
+        h = terrain.hit_arcs((x[f], y[f], z[f]), (ox[f], oy[f], oz[f]), g, p[f])
         miss = h.patch < 0
         if miss.any():
             m = f[miss]
@@ -755,12 +784,62 @@ def _flights(terrain, idx, x, y, z, p, o, g, corner, number, label, fail):
     return t, vz, alive
 
 
-def _impulse_rows(terrain, idx, x, y, z, v, p, g, s, shifts, label, fail, res, trace):
+class _Rows:
+    """The result arrays of a batch of ``N`` settle chains, filled as the chains end."""
+
+    def __init__(self, r):
+        n = len(r)
+        self.status = np.full(n, SETTLED, dtype=np.int8)
+        self.reason: list = [None] * n
+        self.bounces = np.zeros(n, dtype=np.int64)
+        self.out = np.full((n, 3), np.nan)
+        self.duration = np.full(n, np.nan)
+        self.landing = r.copy()
+
+    def fail(self, rows, code, messages):
+        """Runs ``rows`` fail with status ``code`` and one message each."""
+        for i, msg in zip(rows.tolist(), messages, strict=True):
+            self.status[i] = code
+            self.reason[i] = msg
+
+    def end(self, rows, points, bounces, duration):
+        """Runs ``rows`` end at ``points`` after ``bounces`` flights and ``duration`` (s)."""
+        self.out[rows] = points
+        self.bounces[rows] = bounces
+        self.duration[rows] = duration
+
+    def batch(self) -> SettleBatch:
+        """The finished :class:`SettleBatch` (its arrays read-only)."""
+        for a in (self.landing, self.out, self.bounces, self.duration, self.status):
+            a.setflags(write=False)
+        return SettleBatch(landing=self.landing, settle=self.out, bounces=self.bounces,
+                           duration=self.duration, status=self.status,
+                           reason=tuple(self.reason))
+
+
+def _impact(v, w, nrm, e, c, fr, g, stop):
+    """One ``impulse`` impact of every run: ``(v', w', |v'|, rest, low)``, ``rest`` where the
+    run settles, ``low`` where the bounce would rise less than :data:`.contact.H_MIN` (its
+    decaying bounces then end in one plastic impact, and the run rolls out)."""
+    vo, wo = impulse(v.T, w.T, nrm.T, e, c, fr)
+    vo = np.stack(vo, axis=1)
+    wo = np.stack(wo, axis=1)
+    so = np.linalg.norm(vo, axis=1)
+    vn = np.sum(vo * nrm, axis=1)
+    rest = so < stop
+    low = ~rest & (vn * vn < 2.0 * g * nrm[:, 2] * H_MIN)
+    if low.any():  # the decaying bounces that follow: one plastic impact, then the ground
+        vl = vo[low] - 2.0 * vn[low, None] * nrm[low]
+        vp, wp = impulse(vl.T, wo[low].T, nrm[low].T, 0.0, c, fr[low])
+        vo[low] = np.stack(vp, axis=1)
+        wo[low] = np.stack(wp, axis=1)
+    return vo, wo, so, rest, low
+
+
+def _impulse_rows(terrain, idx, x, y, z, v, p, g, s, shifts, label, rows, trace):
     """The ``impulse`` chains of the validated landings ``idx`` (:mod:`.contact`), all at once:
     one impact of every unfinished run per step, then every roll-out together. ``shifts`` are
-    the runs' restitution shifts and friction coefficients; fills ``res``, the ``(settle,
-    bounces, duration, status)`` arrays of :func:`settle_many`."""
-    out, bounces, duration, status = res
+    the runs' restitution shifts and friction coefficients; fills ``rows`` (:class:`_Rows`)."""
     sh, fr = shifts
     c = s.contact
     mus = terrain.restitution
@@ -773,13 +852,6 @@ def _impulse_rows(terrain, idx, x, y, z, v, p, g, s, shifts, label, fail, res, t
     shifted = bool(np.any(sh != 0.0))
     if trace is not None:
         trace.update(points=[], patches=[], v_in=[], v_out=[], times=[], flights=[])
-
-    def land(sel, pts):
-        d = idx[sel]
-        out[d] = pts
-        bounces[d] = flights[sel]
-        duration[d] = t_now[sel]
-
     for k in range(s.max_bounces + 1):
         if not idx.size:
             break
@@ -787,33 +859,23 @@ def _impulse_rows(terrain, idx, x, y, z, v, p, g, s, shifts, label, fail, res, t
         e = mus[p]
         if shifted:
             e = np.where(sh == 0.0, e, np.clip(e + sh, 0.0, 1.0))
-        vo, wo = impulse(v.T, w.T, nrm.T, e, c, fr)
-        vo = np.stack(vo, axis=1)
-        wo = np.stack(wo, axis=1)
+        vo, wo, so, rest, low = _impact(v, w, nrm, e, c, fr, g, stop)
+        if low.any():
+            rolls.append((idx[low], x[low], y[low], vo[low], wo[low], p[low], t_now[low],
+                          flights[low], fr[low]))
         if trace is not None:
             trace["points"].append((x[0], y[0], z[0]))
             trace["patches"].append(int(p[0]))
             trace["v_in"].append(tuple(v[0]))
             trace["times"].append(float(t_now[0]))
-        so = np.linalg.norm(vo, axis=1)
-        vn = np.sum(vo * nrm, axis=1)
-        rest = so < stop
-        low = ~rest & (vn * vn < 2.0 * g * nrm[:, 2] * H_MIN)
-        if low.any():  # the decaying bounces that follow: one plastic impact, then the ground
-            vl = vo[low] - 2.0 * vn[low, None] * nrm[low]
-            vp, wp = impulse(vl.T, wo[low].T, nrm[low].T, 0.0, c, fr[low])
-            vo[low] = np.stack(vp, axis=1)
-            wo[low] = np.stack(wp, axis=1)
-            rolls.append((idx[low], x[low], y[low], vo[low], wo[low], p[low], t_now[low],
-                          flights[low], fr[low]))
-        if trace is not None:
             trace["v_out"].append(tuple(vo[0]))
         capped = ~rest & ~low & (k == s.max_bounces)
         if capped.any():
-            status[idx[capped]] = CAPPED
+            rows.status[idx[capped]] = CAPPED
         end = rest | capped
         if end.any():
-            land(end, np.stack([x[end], y[end], z[end]], axis=1))
+            rows.end(idx[end], np.stack([x[end], y[end], z[end]], axis=1), flights[end],
+                     t_now[end])
         go = ~(end | low)
         if not go.all():
             idx, x, y, z, p, w, t_now, flights, vo, wo, so, sh, fr = (
@@ -824,7 +886,7 @@ def _impulse_rows(terrain, idx, x, y, z, v, p, g, s, shifts, label, fail, res, t
         corner = _corners(terrain, p, x, y, ox_, oy_, oz_, so)
         start = (x[0], y[0], z[0]) if trace is not None else None
         t, vz, alive = _flights(terrain, idx, x, y, z, p, vo.T, g, corner, flights + 1, label,
-                                fail)
+                                rows.fail)
         v = vo.copy()
         v[:, 2] = vz
         if trace is not None and alive[0]:
@@ -835,29 +897,31 @@ def _impulse_rows(terrain, idx, x, y, z, v, p, g, s, shifts, label, fail, res, t
         if not alive.all():
             idx, x, y, z, v, w, p, t_now, flights, sh, fr = (
                 a[alive] for a in (idx, x, y, z, v, w, p, t_now, flights, sh, fr))
-    if not rolls:
-        return
+    if rolls:
+        _roll_rows(terrain, rolls, g, s, label, rows, trace)
+
+
+def _roll_rows(terrain, rolls, g, s, label, rows, trace):
+    """Every roll-out of :func:`_impulse_rows` at once (:func:`.contact.roll_out`): ``rolls``
+    holds, per impact step, the runs that went to the ground there."""
     ri, rx, ry, rv, rw, rp, rt, rf, rfr = (np.concatenate(a) for a in zip(*rolls, strict=True))
-    ro = roll_out(terrain, rx, ry, rv, rw, rp, g, c, stop, path=trace is not None, friction=rfr)
-    bounces[ri] = rf
-    duration[ri] = rt + ro.time
-    out[ri] = ro.point
-    status[ri[ro.code == 1]] = CAPPED
+    ro = roll_out(terrain, RollStart(rx, ry, rv, rw, rp, friction=rfr), g, s.contact,
+                  s.stop_speed, path=trace is not None)
+    rows.end(ri, ro.point, rf, rt + ro.time)
+    rows.status[ri[ro.code == 1]] = CAPPED
     gone = np.flatnonzero(ro.code == 2)
     if gone.size:
-        out[ri[gone]] = np.nan
-        duration[ri[gone]] = np.nan
-        bounces[ri[gone]] = 0
-        fail(ri[gone], LEFT, [f"{label}: the roll-out after bounce {int(rf[i])} leaves the "
-                              f"terrain at x={ro.point[i, 0]:.3f}, y={ro.point[i, 1]:.3f}"
-                              for i in gone.tolist()])
+        rows.end(ri[gone], np.nan, 0, np.nan)
+        rows.fail(ri[gone], LEFT, [f"{label}: the roll-out after bounce {int(rf[i])} leaves "
+                                   f"the terrain at x={ro.point[i, 0]:.3f}, "
+                                   f"y={ro.point[i, 1]:.3f}" for i in gone.tolist()])
     if trace is not None:
         trace["rollout"] = ro.path
         trace["rollout_times"] = ro.path_times
 
 
-def settle_many(terrain: Terrain, r_land, v_land, g, settings=None, *, label="hop",
-                heading=None, restitution_shift=None, friction_shift=None) -> SettleBatch:
+def settle_many(terrain: Terrain, touchdown: Touchdown, g, settings=None, *,
+                label="hop") -> SettleBatch:
     """:func:`settle` for ``N`` landing states at once, with numpy over the runs.
 
     The chains advance together, one impact of every unfinished run per step (a loop over the
@@ -869,21 +933,18 @@ def settle_many(terrain: Terrain, r_land, v_land, g, settings=None, *, label="ho
     ----------
     terrain : Terrain
         The surface.
-    r_land, v_land : array_like, shape (N, 3)
-        Landing points (m) and velocities (m/s), as in :func:`settle`.
+    touchdown : Touchdown
+        ``N`` landings: ``position`` (m) and ``velocity`` (m/s) of shape (N, 3), as in
+        :func:`settle`; ``heading`` (rad, float or shape (N,)) of a vertical landing under
+        ``seed``; per-run ``restitution_shift`` (every patch's μ, clipped to [0, 1]) and
+        ``friction_shift`` (kept >= 0; ``impulse``, ``mujoco`` runs every chain with
+        ``settings.friction``), floats or shape (N,); ``attitude``, ``spin`` for ``mujoco``.
     g : float
         Gravity (m/s²), > 0.
     settings : BounceSettings, optional
         As in :func:`settle`.
     label : str, optional
         Names the hop in the failure messages.
-    heading : float or array_like, shape (N,), optional
-        Hop heading (rad) of a vertical landing under ``seed``.
-    restitution_shift : float or array_like, shape (N,), optional
-        Per-run shift of every patch's μ, clipped to [0, 1], as in :func:`settle`.
-    friction_shift : float or array_like, shape (N,), optional
-        Per-run shift of the friction coefficient, kept >= 0 (``impulse``; ``mujoco`` runs
-        every chain with ``settings.friction``).
 
     Returns
     -------
@@ -896,43 +957,27 @@ def settle_many(terrain: Terrain, r_land, v_land, g, settings=None, *, label="ho
     SectionFieldError
         Bad ``settings``.
     ValueError
-        ``g``, or arrays not of shape (N, 3).
+        ``g``, arrays not of shape (N, 3), an attitude or spin for an analytic model.
     """
     s = BounceSettings.of(settings)
     g = check_g(g)
-    r, v = landing_arrays(r_land, v_land)
+    r, v = landing_arrays(touchdown.position, touchdown.velocity)
     if s.rule.chain == "mujoco":
         from . import mujoco_engine
 
         return mujoco_engine.settle_mujoco(
-            terrain, r, v, g, body=s.body, friction=s.friction,
-            rolling_resistance=s.rolling_resistance, stop_speed=s.stop_speed,
-            restitution_shift=restitution_shift, label=label)
-    return _settle_rows(terrain, r, v, g, s, label, heading, restitution_shift,
-                        friction_shift, None)
+            terrain, dataclasses.replace(touchdown, position=r, velocity=v), g, s, label=label)
+    touchdown.check_point(s.model)
+    return _settle_rows(terrain, r, v, g, s, label, touchdown.heading,
+                        touchdown.restitution_shift, touchdown.friction_shift, None)
 
 
-def _settle_rows(terrain, r, v, g, s, label, heading, restitution_shift, friction_shift,
-                 trace):
-    """The body of :func:`settle_many` (arguments checked); ``trace``, a dict for one run of
-    the ``impulse`` model, is filled with its impacts and roll-out for :func:`settle`."""
-    n = len(r)
-    shift = np.zeros(n) if restitution_shift is None else \
-        np.broadcast_to(np.asarray(restitution_shift, dtype=float), (n,))
-    hd0 = np.full(n, np.nan) if heading is None else \
-        np.broadcast_to(np.asarray(heading, dtype=float), (n,)).copy()
-    status = np.full(n, SETTLED, dtype=np.int8)
-    reason: list = [None] * n
-    bounces = np.zeros(n, dtype=np.int64)
-    out = np.full((n, 3), np.nan)
-    duration = np.full(n, np.nan)
-    landing = r.copy()
-
-    def fail(rows, code, messages):
-        for i, msg in zip(rows.tolist(), messages, strict=True):
-            status[i] = code
-            reason[i] = msg
-
+def _valid_landings(terrain, r, v, label, rows):
+    """The landings of a batch that :func:`settle` would accept: ``(idx, x, y, z, vx, vy, vz,
+    vh, p, nrm)``, their rows, points snapped onto their impact patches ``p``, velocities,
+    horizontal speeds and patch normals; the others fail in ``rows``, with the messages of
+    :func:`settle`, and ``rows.landing`` takes the snapped heights."""
+    fail = rows.fail
     fin_r = np.isfinite(r).all(axis=1)
     fin_v = np.isfinite(v).all(axis=1)
     bad = np.flatnonzero(~fin_r)
@@ -950,8 +995,6 @@ def _settle_rows(terrain, r, v, g, s, label, heading, restitution_shift, frictio
     keep = ~zero
     idx, x, y, z, vx, vy, vz, speed = (a[keep] for a in (idx, x, y, z, vx, vy, vz, speed))
     size = terrain.feature_size
-    normals = terrain.normals
-    mus = terrain.restitution
     # impact patch: the one the arc is over just before touching down (the approach side)
     vh = _hypot(vx, vy)
     p = terrain.patch_at(x, y)
@@ -974,7 +1017,7 @@ def _settle_rows(terrain, r, v, g, s, label, heading, restitution_shift, frictio
     fail(idx[off], INVALID, [f"{label}: r_land is {a - b:+.3g} m from the terrain surface "
                              f"(z = {b:.6f} at x={c:.3f}, y={d:.3f})"
                              for a, b, c, d in zip(z[off], zt[off], x[off], y[off], strict=True)])
-    nrm = normals[p]
+    nrm = terrain.normals[p]
     into = vx * nrm[:, 0] + vy * nrm[:, 1] + vz * nrm[:, 2] < 0.0
     away = ~off & ~into
     fail(idx[away], INVALID, [f"{label}: v_land does not point into the terrain at the landing "
@@ -982,17 +1025,54 @@ def _settle_rows(terrain, r, v, g, s, label, heading, restitution_shift, frictio
     keep = ~off & into
     idx, x, y, vx, vy, vz, vh, p, nrm = (a[keep] for a in (idx, x, y, vx, vy, vz, vh, p, nrm))
     z = zt[keep]
-    landing[idx, 2] = z
+    rows.landing[idx, 2] = z
+    return idx, x, y, z, vx, vy, vz, vh, p, nrm
+
+
+def _settle_rows(terrain, r, v, g, s, label, heading, restitution_shift, friction_shift,
+                 trace):
+    """The body of :func:`settle_many` (arguments checked); ``trace``, a dict for one run of
+    the ``impulse`` model, is filled with its impacts and roll-out for :func:`settle`."""
+    n = len(r)
+    shift = np.zeros(n) if restitution_shift is None else \
+        np.broadcast_to(np.asarray(restitution_shift, dtype=float), (n,))
+    hd0 = np.full(n, np.nan) if heading is None else \
+        np.broadcast_to(np.asarray(heading, dtype=float), (n,)).copy()
+    rows = _Rows(r)
+    idx, x, y, z, vx, vy, vz, vh, p, nrm = _valid_landings(terrain, r, v, label, rows)
     if s.rule.chain == "impulse":
         fr = np.full(idx.size, s.friction) if friction_shift is None else np.maximum(
             s.friction + np.broadcast_to(np.asarray(friction_shift, dtype=float), (n,))[idx],
             0.0)
         _impulse_rows(terrain, idx, x, y, z, np.stack([vx, vy, vz], axis=1), p, g, s,
-                      (shift[idx], fr), label, fail, (out, bounces, duration, status), trace)
-        for a in (landing, out, bounces, duration, status):
-            a.setflags(write=False)
-        return SettleBatch(landing=landing, settle=out, bounces=bounces, duration=duration,
-                           status=status, reason=tuple(reason))
+                      (shift[idx], fr), label, rows, trace)
+        return rows.batch()
+    idx = _point_rows(terrain, (idx, x, y, z, vx, vy, vz, vh, p, nrm), g, s, label,
+                      (hd0, shift), rows)
+    for i in idx.tolist():  # the last few chains: the scalar chain (the same numbers), from the
+        # landing, is cheaper than numpy steps over a handful of runs
+        hd_i = None if math.isnan(hd0[i]) else float(hd0[i])
+        try:
+            c = _chain(terrain, *r[i].tolist(), *v[i].tolist(), g, s, label, hd_i,
+                       float(shift[i]), True)
+        except TerrainExit as exc:
+            rows.fail(np.array([i]), LEFT, [str(exc)])
+            continue
+        pts, _, _, _, times, flights, settled = c
+        rows.end(i, pts[-1], len(flights), times[-1])
+        rows.status[i] = SETTLED if settled else CAPPED
+    return rows.batch()
+
+
+def _point_rows(terrain, landings, g, s, label, given, rows):
+    """The chains of a point-robot model (``specular``, ``seed``) from the validated
+    ``landings`` of :func:`_valid_landings`, all at once, until at most :data:`_TAIL` are left;
+    ``given`` holds every run's heading (nan: none) and restitution shift. Returns the rows
+    left, to be finished by the scalar chain from their landings."""
+    idx, x, y, z, vx, vy, vz, vh, p, nrm = landings
+    hd0, shift = given
+    normals = terrain.normals
+    mus = terrain.restitution
     # the horizontal velocity of the last flight that had one: its direction is the heading
     # of a vertical impact (seed); nan until there is one (then the ``heading`` given)
     hx = np.where(vh > 0.0, vx, np.nan)
@@ -1021,13 +1101,10 @@ def _settle_rows(terrain, r, v, g, s, label, heading, restitution_shift, frictio
         so = np.sqrt(ox_ * ox_ + oy_ * oy_ + oz_ * oz_)
         done = so < stop
         if k == s.max_bounces:
-            status[idx[~done]] = CAPPED
+            rows.status[idx[~done]] = CAPPED
             done[:] = True
         if done.any():
-            d = idx[done]
-            out[d, 0], out[d, 1], out[d, 2] = x[done], y[done], z[done]
-            bounces[d] = k
-            duration[d] = t_now[done]
+            rows.end(idx[done], np.stack([x[done], y[done], z[done]], axis=1), k, t_now[done])
             go = ~done
             idx, x, y, z, p, hx, hy, sh, t_now = (a[go] for a in
                                                   (idx, x, y, z, p, hx, hy, sh, t_now))
@@ -1039,28 +1116,11 @@ def _settle_rows(terrain, r, v, g, s, label, heading, restitution_shift, frictio
         hy = np.where(moving, oy_, hy)
         corner = _corners(terrain, p, x, y, ox_, oy_, oz_, so)
         t, vz, alive = _flights(terrain, idx, x, y, z, p, (ox_, oy_, oz_), g, corner,
-                                np.full(idx.size, k + 1), label, fail)
+                                np.full(idx.size, k + 1), label, rows.fail)
         vx, vy = ox_, oy_
         t_now = t_now + t
         if not alive.all():
             idx, x, y, z, vx, vy, vz, p, hx, hy, sh, t_now = (
                 a[alive] for a in (idx, x, y, z, vx, vy, vz, p, hx, hy, sh, t_now))
         nrm = normals[p]
-    for i in idx.tolist():  # the last few chains: the scalar chain (the same numbers), from the
-        # landing, is cheaper than numpy steps over a handful of runs
-        hd_i = None if math.isnan(hd0[i]) else float(hd0[i])
-        try:
-            c = _chain(terrain, *r[i].tolist(), *v[i].tolist(), g, s, label, hd_i,
-                       float(shift[i]), True)
-        except TerrainExit as exc:
-            fail(np.array([i]), LEFT, [str(exc)])
-            continue
-        pts, _, _, _, times, flights, settled = c
-        out[i] = pts[-1]
-        bounces[i] = len(flights)
-        duration[i] = times[-1]
-        status[i] = SETTLED if settled else CAPPED
-    for a in (landing, out, bounces, duration, status):
-        a.setflags(write=False)
-    return SettleBatch(landing=landing, settle=out, bounces=bounces, duration=duration,
-                       status=status, reason=tuple(reason))
+    return idx

@@ -1,5 +1,6 @@
-"""What a settle chain produces: one hop's chain (:class:`Bounces`) and many at once
-(:class:`SettleBatch`), whichever model made them (:mod:`.bounce`, :mod:`.mujoco_engine`)."""
+"""What a settle chain starts from and produces: the landing state (:class:`Touchdown`), one
+hop's chain (:class:`Bounces`) and many at once (:class:`SettleBatch`), whichever model made
+them (:mod:`.bounce`, :mod:`.mujoco_engine`)."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ import numpy as np
 
 from .errors import TerrainExit
 
-__all__ = ["Bounces", "SettleBatch", "STATUS", "SETTLED", "CAPPED", "LEFT", "INVALID",
+__all__ = ["Touchdown", "Bounces", "SettleBatch", "STATUS", "SETTLED", "CAPPED", "LEFT", "INVALID",
            "check_g", "landing_arrays"]
 
 
@@ -35,6 +36,53 @@ def landing_arrays(r_land, v_land):
         raise ValueError(f"r_land, v_land: expected two arrays of shape (N, 3), got {r.shape} "
                          f"and {v.shape}")
     return r, v
+
+
+@dataclass(frozen=True, eq=False)
+class Touchdown:
+    """The state a settle chain starts from: one landing, or ``N`` of them.
+
+    The analytic chains (:func:`.bounce.settle`, :func:`.bounce.settle_many`) treat the robot
+    as a point that lands without spin; the MuJoCo engine (:mod:`.mujoco_engine`) also takes
+    the body's attitude and spin. The restitution and friction shifts are a dispersed Monte
+    Carlo run's ground. The arrays are checked by the function that takes them.
+
+    Attributes
+    ----------
+    position : array_like, shape (3,) or (N, 3)
+        Landing point (m), on the terrain (within 1e-6 m; its height is snapped to the
+        surface).
+    velocity : array_like, shape (3,) or (N, 3)
+        Incoming velocity at landing (m/s), pointing into the terrain.
+    heading : float or array_like, shape (N,), optional
+        Hop heading (rad): the hop plane of a vertical landing under ``seed``
+        (:func:`.bounce.bounce_velocity`); nan or None for none.
+    restitution_shift : float or array_like, shape (N,), optional
+        Added to every patch's restitution μ, the sum clipped to [0, 1]; None: no shift.
+    friction_shift : float or array_like, shape (N,), optional
+        Added to the settings' friction coefficient, the sum kept >= 0 (``impulse``; MuJoCo
+        runs every chain with the settings' friction); None: no shift.
+    attitude : array_like, shape (4,) or (N, 4), optional
+        Attitude quaternions (w, x, y, z) at landing (MuJoCo only); default: a cube face-first
+        (a face on the patch, yawed to the velocity's trace on it).
+    spin : array_like, shape (3,) or (N, 3), optional
+        Angular velocity at landing (rad/s, world axes; MuJoCo only); default 0.
+    """
+
+    position: object
+    velocity: object
+    heading: object = None
+    restitution_shift: object = None
+    friction_shift: object = None
+    attitude: object = None
+    spin: object = None
+
+    def check_point(self, model: str) -> None:
+        """ValueError unless the landing is a point's, without attitude or spin: the analytic
+        chain ``model`` has no body orientation."""
+        if self.attitude is not None or self.spin is not None:
+            raise ValueError(f"attitude, spin: the {model!r} chain starts from a point without "
+                             f"spin; only the mujoco model takes them")
 
 
 @dataclass(frozen=True, eq=False)

@@ -60,7 +60,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["ContactLaw", "H_MIN", "RollOut", "TANGENTIAL_RESTITUTION", "impulse", "roll_out"]
+__all__ = ["ContactLaw", "H_MIN", "RollOut", "RollStart", "TANGENTIAL_RESTITUTION", "impulse",
+           "roll_out"]
 
 #: A bounce rising less than this above its patch (m) is not flown: the body stays in contact.
 H_MIN = 0.01
@@ -182,19 +183,104 @@ def _stick(need, spare, ik):
     return np.where(need <= spare, need, (need + ik * spare) / (1.0 + ik))
 
 
-def roll_out(terrain, x, y, v, w, p, g, c: ContactLaw, stop, *, path=False, friction=None):
+@dataclass(frozen=True, eq=False)
+class RollStart:
+    """Bodies at the start of a roll-out on the ground (:func:`roll_out`).
+
+    Attributes
+    ----------
+    x, y : array_like, shape (N,)
+        Start points on the ground (m).
+    v, w : array_like, shape (N, 3)
+        Velocity along the patch (m/s) and spin ``r ω`` (m/s).
+    patch : array_like of int, shape (N,)
+        Patch under each start.
+    friction : array_like, shape (N,), optional
+        Coulomb coefficient of each body's ground, in place of the law's (a dispersed run's).
+    """
+
+    x: object
+    y: object
+    v: object
+    w: object
+    patch: object
+    friction: object = None
+
+
+def _roll_state(terrain, bodies: RollStart, p, c: ContactLaw):
+    """The state matrix of :func:`roll_out`'s bodies (one row per quantity, one column per
+    body), their velocities projected onto their patches, and those patches' normals (3, N)."""
+    n_rows = len(p)
+    S = np.empty((_ROWS, n_rows))
+    S[_X], S[_Y] = np.asarray(bodies.x, dtype=float), np.asarray(bodies.y, dtype=float)
+    S[_Z] = terrain.plane_heights(p, S[_X], S[_Y])
+    S[_V] = np.asarray(bodies.v, dtype=float).reshape(n_rows, 3).T
+    S[_W] = np.asarray(bodies.w, dtype=float).reshape(n_rows, 3).T
+    S[_T] = 0.0
+    S[_F] = np.asarray(c.friction if bodies.friction is None else bodies.friction, dtype=float)
+    S[_I] = np.arange(n_rows)
+    n = terrain.normals[p].T.copy()
+    vn = S[_VX] * n[0] + S[_VY] * n[1] + S[_VZ] * n[2]
+    S[_V] -= vn * n
+    return S, n
+
+
+def _roll_step(S, n, sp, g, c: ContactLaw, stop, step_len):
+    """One implicit friction step of every moving body (module docstring), in place on the
+    state matrix ``S``; ``sp`` are the bodies' speeds (m/s). The step that crosses the stop
+    speed ends at the crossing (the speed taken linear in the step)."""
+    vx, vy, vz = S[_VX], S[_VY], S[_VZ]
+    nx, ny, nz = n
+    wx, wy, wz = S[_WX], S[_WY], S[_WZ]
+    crr = c.rolling_resistance
+    ik = c.ik
+    dt = np.clip(step_len / np.maximum(sp, 1e-12), _DT_MIN, _DT_MAX)
+    gn = g * nz
+    gx, gy, gz = gn * nx, gn * ny, gn * nz - g  # gravity along the patch
+    spare = 0.0
+    if ik > 0.0 and crr > 0.0:  # rolling resistance: a torque against the rolling
+        wx, wy, wz, spare = _resist(wx, wy, wz, nx, ny, nz, crr * gn * dt, ik)
+        spare = spare / dt
+    cx, cy, cz = _cross_n(wx, wy, wz, nx, ny, nz)
+    inv = 1.0 / dt
+    # the friction that ends the slip within the step, capped by Coulomb's law
+    fx = -((vx - cx) * inv + gx)
+    fy = -((vy - cy) * inv + gy)
+    fz = -((vz - cz) * inv + gz)
+    need = np.sqrt(fx * fx + fy * fy + fz * fz)
+    fm = np.minimum(_stick(need, spare, ik), S[_F] * gn)
+    cap = np.where(need > 0.0, fm / np.where(need > 0.0, need, 1.0), 0.0)
+    fx, fy, fz = fx * cap, fy * cap, fz * cap
+    ax, ay, az = gx + fx, gy + fy, gz + fz
+    ux, uy, uz = vx + ax * dt, vy + ay * dt, vz + az * dt
+    sp_new = np.sqrt(ux * ux + uy * uy + uz * uz)
+    cross = sp_new < stop
+    theta = np.where(cross, np.clip((sp - stop) / np.maximum(sp - sp_new, 1e-300),
+                                    0.0, 1.0), 1.0)
+    h = dt * theta
+    xn = S[_X] + vx * h + 0.5 * ax * h * h
+    yn = S[_Y] + vy * h + 0.5 * ay * h * h
+    if ik > 0.0:  # what the rolling couple does not hold back spins the body
+        turn = ik * h * np.where(fm > spare, (fm - spare) / np.where(fm > 0.0, fm, 1.0), 0.0)
+        jx, jy, jz = _cross_n(fx, fy, fz, nx, ny, nz)  # f × n = -(n × f)
+        wx, wy, wz = wx + turn * jx, wy + turn * jy, wz + turn * jz
+    S[_WX], S[_WY], S[_WZ] = wx, wy, wz
+    S[_VX] = np.where(cross, 0.0, ux)
+    S[_VY] = np.where(cross, 0.0, uy)
+    S[_VZ] = np.where(cross, 0.0, uz)
+    S[_T] += h
+    S[_X], S[_Y] = xn, yn
+
+
+def roll_out(terrain, bodies: RollStart, g, c: ContactLaw, stop, *, path=False) -> RollOut:
     """Move bodies on the ground until each is slower than ``stop`` (module docstring).
 
     Parameters
     ----------
     terrain : Terrain
         The surface.
-    x, y : ndarray, shape (N,)
-        Start points on the ground (m).
-    v, w : ndarray, shape (N, 3)
-        Velocity along the patch (m/s) and spin ``r ω`` (m/s).
-    p : ndarray of int, shape (N,)
-        Patch under each start.
+    bodies : RollStart
+        Where the ``N`` bodies start, their velocities, spins, patches and frictions.
     g : float
         Gravity (m/s²).
     c : ContactLaw
@@ -203,8 +289,6 @@ def roll_out(terrain, x, y, v, w, p, g, c: ContactLaw, stop, *, path=False, fric
         Stop speed (m/s).
     path : bool, optional
         Keep the points passed (for drawing one body's roll-out).
-    friction : array_like, shape (N,), optional
-        Coulomb coefficient of each body, in place of ``c.friction``.
 
     Returns
     -------
@@ -212,30 +296,18 @@ def roll_out(terrain, x, y, v, w, p, g, c: ContactLaw, stop, *, path=False, fric
         Where each body stops, how long it took, and whether it left the terrain or was
         still moving after :data:`MAX_ROLL_TIME`.
     """
-    n_rows = len(x)
-    p = np.array(p, dtype=np.int64).reshape(n_rows)
+    n_rows = len(bodies.x)
+    p = np.array(bodies.patch, dtype=np.int64).reshape(n_rows)
     # the state of the bodies still moving, one row per quantity: filtered in one go
-    S = np.empty((_ROWS, n_rows))
-    S[_X], S[_Y] = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
-    S[_Z] = terrain.plane_heights(p, S[_X], S[_Y])
-    S[_V] = np.asarray(v, dtype=float).reshape(n_rows, 3).T
-    S[_W] = np.asarray(w, dtype=float).reshape(n_rows, 3).T
-    S[_T] = 0.0
-    S[_F] = np.asarray(c.friction if friction is None else friction, dtype=float)
-    S[_I] = np.arange(n_rows)
+    S, n = _roll_state(terrain, bodies, p, c)
     normals = terrain.normals
     out = np.full((n_rows, 3), np.nan)
     t_out = np.zeros(n_rows)
     code = np.zeros(n_rows, dtype=np.int8)  # 0 rest, 1 still moving (capped), 2 left terrain
     size = terrain.feature_size
     step_len = _STEP_FRACTION * size if math.isfinite(size) else math.inf
-    crr = c.rolling_resistance
-    ik = c.ik
     pts = [S[_X:_Z + 1].T.copy()] if path else None
     pts_t = [S[_T].copy()] if path else None
-    n = normals[p].T.copy()
-    vn = S[_VX] * n[0] + S[_VY] * n[1] + S[_VZ] * n[2]
-    S[_V] -= vn * n
 
     def finish(sel, c_):
         i = S[_I, sel].astype(np.int64)
@@ -255,47 +327,8 @@ def roll_out(terrain, x, y, v, w, p, g, c: ContactLaw, stop, *, path=False, fric
             S, n, p, sp = S[:, keep], n[:, keep], p[keep], sp[keep]
             if not S.shape[1]:
                 break
-            vx, vy, vz = S[_VX], S[_VY], S[_VZ]
-        nx, ny, nz = n
-        wx, wy, wz = S[_WX], S[_WY], S[_WZ]
-        dt = np.clip(step_len / np.maximum(sp, 1e-12), _DT_MIN, _DT_MAX)
-        gn = g * nz
-        gx, gy, gz = gn * nx, gn * ny, gn * nz - g  # gravity along the patch
-        spare = 0.0
-        if ik > 0.0 and crr > 0.0:  # rolling resistance: a torque against the rolling
-            wx, wy, wz, spare = _resist(wx, wy, wz, nx, ny, nz, crr * gn * dt, ik)
-            spare = spare / dt
-        cx, cy, cz = _cross_n(wx, wy, wz, nx, ny, nz)
-        inv = 1.0 / dt
-        # the friction that ends the slip within the step, capped by Coulomb's law
-        fx = -((vx - cx) * inv + gx)
-        fy = -((vy - cy) * inv + gy)
-        fz = -((vz - cz) * inv + gz)
-        need = np.sqrt(fx * fx + fy * fy + fz * fz)
-        fm = np.minimum(_stick(need, spare, ik), S[_F] * gn)
-        cap = np.where(need > 0.0, fm / np.where(need > 0.0, need, 1.0), 0.0)
-        fx, fy, fz = fx * cap, fy * cap, fz * cap
-        ax, ay, az = gx + fx, gy + fy, gz + fz
-        ux, uy, uz = vx + ax * dt, vy + ay * dt, vz + az * dt
-        sp_new = np.sqrt(ux * ux + uy * uy + uz * uz)
-        # the step that crosses the stop speed ends at the crossing (speed linear in the step)
-        cross = sp_new < stop
-        theta = np.where(cross, np.clip((sp - stop) / np.maximum(sp - sp_new, 1e-300),
-                                        0.0, 1.0), 1.0)
-        h = dt * theta
-        xn = S[_X] + vx * h + 0.5 * ax * h * h
-        yn = S[_Y] + vy * h + 0.5 * ay * h * h
-        if ik > 0.0:  # what the rolling couple does not hold back spins the body
-            turn = ik * h * np.where(fm > spare, (fm - spare) / np.where(fm > 0.0, fm, 1.0), 0.0)
-            jx, jy, jz = _cross_n(fx, fy, fz, nx, ny, nz)  # f × n = -(n × f)
-            wx, wy, wz = wx + turn * jx, wy + turn * jy, wz + turn * jz
-        S[_WX], S[_WY], S[_WZ] = wx, wy, wz
-        S[_VX] = np.where(cross, 0.0, ux)
-        S[_VY] = np.where(cross, 0.0, uy)
-        S[_VZ] = np.where(cross, 0.0, uz)
-        S[_T] += h
-        S[_X], S[_Y] = xn, yn
-        q = terrain.patch_at(xn, yn)
+        _roll_step(S, n, sp, g, c, stop, step_len)
+        q = terrain.patch_at(S[_X], S[_Y])
         gone = q < 0
         if gone.any():
             S[_Z, gone] = np.nan

@@ -110,6 +110,7 @@ one by one where it is missing.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 from dataclasses import dataclass
@@ -121,7 +122,7 @@ from .chain import CAPPED, INVALID, LEFT, SETTLED, Bounces, SettleBatch, check_g
 from .contact import H_MIN
 from .terrain import Terrain
 
-__all__ = ["MISSING", "MujocoMissing", "Calibration", "available", "calibrate",
+__all__ = ["MISSING", "MujocoMissing", "MujocoSettings", "Calibration", "available", "calibrate",
            "settle_mujoco", "trace_mujoco", "TIMESTEP", "TIMECONST",
            "SOLIMP", "DELTA0", "CHATTER", "RELEASE", "SPEEDS"]
 
@@ -856,6 +857,92 @@ def _run(terrain, r, v, g, body, friction, rolling, stop, shift, attitude, spin,
                        status=status, reason=tuple(reason)), rec
 
 
+class _Pool:
+    """The slots of one call's pool of simulations (:func:`_sims`): which run each holds, and
+    the per-slot state of its chain (time, contact, slow time, flights, lift, step count)."""
+
+    def __init__(self, sims, n, nslot, kind, start, cals):
+        self.s = sims
+        self.free, self.locked_box = kind
+        self.centre0, self.quat0, self.om0, self.vel0 = start
+        self.results = [None] * n
+        contact = np.array([max(1, round(c.contact_time / TIMESTEP)) for c in cals])
+        self.hold = np.maximum(20, np.ceil(_HOLD * contact)).astype(np.int64)
+        self.solref = np.array([c.solref for c in cals])
+        self.run_of = np.full(nslot, -1, dtype=np.int64)
+        self.t = np.zeros(nslot)
+        self.in_contact = np.zeros(nslot, dtype=bool)
+        self.slow = np.zeros(nslot, dtype=np.int64)
+        self.flights = np.zeros(nslot, dtype=np.int64)
+        self.lift = np.zeros(nslot)  # highest clearance of the current flight (m)
+        self.prev_v = np.zeros((nslot, 3))
+        self.nstep = np.ones(nslot, dtype=np.int64)
+        self.pending = list(range(n))[::-1]
+
+    def load(self, slots):
+        """The next pending runs into ``slots``, at their landing state."""
+        s = self.s
+        k = np.array([self.pending.pop() for _ in slots], dtype=np.int64)
+        self.run_of[slots] = k
+        self.t[slots] = 0.0
+        self.in_contact[slots] = True  # the landing contact begins at t = 0
+        self.slow[slots] = 0
+        self.flights[slots] = 0
+        self.lift[slots] = 0.0
+        self.nstep[slots] = 1
+        s.warm[slots] = 0.0
+        s.solref[slots] = self.solref[k][:, None, :]
+        if self.free:
+            s.qpos[slots, :3] = self.centre0[k]
+            s.qpos[slots, 3:7] = self.quat0[k]
+            s.qvel[slots, :3] = self.vel0[k]
+            s.qvel[slots, 3:6] = self.om0[k]
+        else:
+            s.qpos[slots] = self.centre0[k]
+            s.qvel[slots] = self.vel0[k]
+            if self.locked_box:
+                s.bquat[slots, 1] = self.quat0[k]
+        self.prev_v[slots] = self.vel0[k]
+        s.forward(slots)
+
+    def finish(self, slots, code, points=None, why=None):
+        """The runs in ``slots`` end with status ``code``: at ``points`` (settled, capped) or
+        with the messages ``why`` (failed); their slots are freed."""
+        for j, sl in enumerate(np.asarray(slots).tolist()):
+            k = int(self.run_of[sl])
+            if code <= CAPPED:
+                self.results[k] = (code, points[j], int(self.flights[sl]), float(self.t[sl]),
+                                   None)
+            else:
+                self.results[k] = (code, None, 0, math.nan, why[j])
+            self.run_of[sl] = -1
+
+
+class _Now:
+    """The state the live slots ``alive`` of a pool reach in one iteration's step (each slot
+    stepped its ``nstep``: 1 or ``_CHUNK``), read from the contact sensor."""
+
+    def __init__(self, pool, alive):
+        s = pool.s
+        self.ks = ks = pool.nstep[alive]
+        many = ks > 1
+        if many.any():
+            s.step(alive[many], _CHUNK)
+            if not many.all():
+                s.step(alive[~many], 1)
+        else:
+            s.step(alive, 1)
+        pool.t[alive] += TIMESTEP * ks
+        self.qp = s.qpos[alive]
+        self.qv = s.qvel[alive]
+        self.sd = sd = s.sensor[alive]
+        self.c = self.qp[:, :3]
+        self.lin = lin = self.qv[:, :3]
+        self.found = found = sd[:, 0] > 0.0
+        self.dist = np.where(found, sd[:, 1], np.inf)
+        self.touching = self.dist < RELEASE
+        self.speed = np.sqrt(np.einsum("ij,ij->i", lin, lin))
+        self.ic = pool.in_contact[alive]
 class _Engine:
     """Steps the runs of one call in a pool of simulations (module docstring)."""
 
@@ -871,6 +958,9 @@ class _Engine:
         # vertical clearance of the centre that keeps the body off the surface (beyond the gap)
         self.clear_hit = _bounding(body) * lip + self.gap + 2.0 * scene.error + 1e-4 * r
         self.clear_skip = self.clear_hit + 0.01 * r
+        self.hop = max(CHATTER * r, H_MIN)  # a bounce, as the impulse model counts them
+        self.v_align = math.sqrt(2.0 * g * self.hop)  # slower approaches are not aligned
+        self.box_exact = terrain.kind == "heightmap" and getattr(terrain, "no_data", None) is None
 
     # -------------------------------------------------------------- helpers
 
@@ -913,192 +1003,149 @@ class _Engine:
         a flight that cannot reach the detection gap in that time, or in a hop of the soft
         contact too slow for its impact to be aligned.
         """
-        body, terrain, rec = self.body, self.terrain, self.rec
+        body = self.body
         n = len(runs)
-        dt = TIMESTEP
         nslot = min(n, _SLOTS)
         locked_box = body.locked and body.shape == "box"
         s = _sims(self.mj, self.model, nslot, self.nthread, locked_box, self.engine)
-        results = [None] * n
-        contact = np.array([max(1, round(c.contact_time / dt)) for c in cals])
-        hold = np.maximum(20, np.ceil(_HOLD * contact)).astype(np.int64)
-        hop = max(CHATTER * body.radius, H_MIN)  # a bounce, as the impulse model counts them
-        v_align = math.sqrt(2.0 * self.g * hop)  # slower approaches are not aligned
-        solref = np.array([c.solref for c in cals])
-        run_of = np.full(nslot, -1, dtype=np.int64)
-        t = np.zeros(nslot)
-        in_contact = np.zeros(nslot, dtype=bool)
-        slow = np.zeros(nslot, dtype=np.int64)
-        flights = np.zeros(nslot, dtype=np.int64)
-        lift = np.zeros(nslot)  # highest clearance of the current flight (m)
-        prev_v = np.zeros((nslot, 3))
-        nstep = np.ones(nslot, dtype=np.int64)
-        pending = list(range(n))[::-1]
-        box_exact = terrain.kind == "heightmap" and getattr(terrain, "no_data", None) is None
-        x0, x1, y0, y1 = terrain.bounds
-        fast_travel = 0.5 * self.gap
-        stop2 = 1.25 * self.stop
-        chunk_time = _CHUNK * dt
-
-        def load(slots):
-            k = np.array([pending.pop() for _ in slots], dtype=np.int64)
-            run_of[slots] = k
-            t[slots] = 0.0
-            in_contact[slots] = True  # the landing contact begins at t = 0
-            slow[slots] = 0
-            flights[slots] = 0
-            lift[slots] = 0.0
-            nstep[slots] = 1
-            s.warm[slots] = 0.0
-            s.solref[slots] = solref[k][:, None, :]
-            if self.free:
-                s.qpos[slots, :3] = centre0[k]
-                s.qpos[slots, 3:7] = quat0[k]
-                s.qvel[slots, :3] = vel0[k]
-                s.qvel[slots, 3:6] = om0[k]
-            else:
-                s.qpos[slots] = centre0[k]
-                s.qvel[slots] = vel0[k]
-                if locked_box:
-                    s.bquat[slots, 1] = quat0[k]
-            prev_v[slots] = vel0[k]
-            s.forward(slots)
-
-        def finish(slots, code, points=None, why=None):
-            for j, sl in enumerate(np.asarray(slots).tolist()):
-                k = int(run_of[sl])
-                if code <= CAPPED:
-                    results[k] = (code, points[j], int(flights[sl]), float(t[sl]), None)
-                else:
-                    results[k] = (code, None, 0, math.nan, why[j])
-                run_of[sl] = -1
-
-        load(np.arange(nslot))
+        pool = _Pool(s, n, nslot, (self.free, locked_box), (centre0, quat0, om0, vel0), cals)
+        pool.load(np.arange(nslot))
         it = 0
         while True:
-            alive = np.flatnonzero(run_of >= 0)
+            alive = np.flatnonzero(pool.run_of >= 0)
             if alive.size == 0:
                 break
             it += 1
-            ks = nstep[alive]
-            many = ks > 1
-            if many.any():
-                s.step(alive[many], _CHUNK)
-                if not many.all():
-                    s.step(alive[~many], 1)
-            else:
-                s.step(alive, 1)
-            t[alive] += dt * ks
-            qp = s.qpos[alive]
-            qv = s.qvel[alive]
-            sd = s.sensor[alive]
-            c = qp[:, :3]
-            lin = qv[:, :3]
-            found = sd[:, 0] > 0.0
-            dist = np.where(found, sd[:, 1], np.inf)
-            touching = dist < RELEASE
-            speed = np.sqrt(np.einsum("ij,ij->i", lin, lin))
-            ended = np.zeros(alive.size, dtype=bool)
-            traced = rec is not None  # one run, in slot 0: index 0 of every array
-            ic = in_contact[alive]
-            # the centre leaves the terrain
-            if self.scene.bounded:
-                out = (c[:, 0] < x0) | (c[:, 0] > x1) | (c[:, 1] < y0) | (c[:, 1] > y1)
-                if not box_exact and it % 4 == 0:
-                    out |= terrain.patch_at(c[:, 0], c[:, 1]) < 0
-                if out.any():
-                    w = np.flatnonzero(out)
-                    flying = ~ic[w] & (lift[alive[w]] >= hop)
-                    k = flights[alive[w]] + flying
-                    finish(alive[w], LEFT, why=[
-                        _exit_message(self.label, int(kk), float(c[j, 0]), float(c[j, 1]),
-                                      bool(f)) for j, kk, f in zip(w.tolist(), k, flying,
-                                                                   strict=True)])
-                    ended |= out
-            # a contact released: the end of an impact
-            rel = ~ended & ic & ~touching
-            if rel.any():
-                w = np.flatnonzero(rel)
-                done = speed[w] < self.stop
-                if done.any():
-                    finish(alive[w[done]], SETTLED, self._settle_point(c[w[done]]))
-                    ended[w[done]] = True
-                    if traced:
-                        rec.v_out.append(lin[0].copy())
-                go = w[~done]
-                in_contact[alive[go]] = False
-                lift[alive[go]] = 0.0
-                if traced and go.size:
-                    rec.pending_out = lin[0].copy()
-                    rec.knots = [(float(t[0]), *c[0].tolist())]
-            # a contact begins: after a flight, a new impact; after chatter, the same one
-            beg = ~ended & ~in_contact[alive] & (dist < 0.0)
-            if beg.any():
-                sl = alive[beg]
-                real = lift[sl] >= hop
-                flights[sl[real]] += 1
-                slow[sl[real]] = 0
-                in_contact[sl] = True
-                if traced:
-                    if real[0]:
-                        self._record_impact(float(t[0]), c[0], sd[0], prev_v[0])
-                    else:
-                        rec.knots = None
-                        rec.pending_out = None
-            ic = in_contact[alive]
-            # airborne
-            nc = ~ended & ~ic
-            lift[alive[nc]] = np.maximum(lift[alive[nc]], dist[nc])
-            if traced and nc[0] and rec.knots is not None:
-                rec.knots.append((float(t[0]), *c[0].tolist()))
-            # in continuous contact, slower than stop_speed for long enough
-            cc = ~ended & ic
-            slow_now = cc & (speed < self.stop)
-            slow[alive[slow_now]] += ks[slow_now]
-            slow[alive[cc & ~slow_now]] = 0
-            held = slow_now & (slow[alive] >= hold[run_of[alive]])
-            if held.any():
-                finish(alive[held], SETTLED, self._settle_point(c[held]))
-                ended |= held
+            now = _Now(pool, alive)
+            ended = self._exits(pool, alive, now, it)
+            self._contacts(pool, alive, now, ended)
+            ic = self._rests(pool, alive, now, ended)
+            pool.prev_v[alive] = now.lin
+            self._next_steps(pool, alive, now, ended, ic)
+            # the freed slots take the next runs
+            free = np.flatnonzero(pool.run_of < 0)
+            if pool.pending and free.size:
+                pool.load(free[:len(pool.pending)])
+        return pool.results
+
+    def _exits(self, pool, alive, now, it):
+        """Runs whose centre left the terrain end (``left_terrain``); returns the ended mask
+        of ``alive``."""
+        ended = np.zeros(alive.size, dtype=bool)
+        if not self.scene.bounded:
+            return ended
+        c = now.c
+        x0, x1, y0, y1 = self.terrain.bounds
+        out = (c[:, 0] < x0) | (c[:, 0] > x1) | (c[:, 1] < y0) | (c[:, 1] > y1)
+        if not self.box_exact and it % 4 == 0:
+            out |= self.terrain.patch_at(c[:, 0], c[:, 1]) < 0
+        if out.any():
+            w = np.flatnonzero(out)
+            flying = ~now.ic[w] & (pool.lift[alive[w]] >= self.hop)
+            k = pool.flights[alive[w]] + flying
+            pool.finish(alive[w], LEFT, why=[
+                _exit_message(self.label, int(kk), float(c[j, 0]), float(c[j, 1]), bool(f))
+                for j, kk, f in zip(w.tolist(), k, flying, strict=True)])
+            ended |= out
+        return ended
+
+    def _contacts(self, pool, alive, now, ended):
+        """Contacts released (the end of an impact: a run slower than ``stop_speed`` settles)
+        and contacts begun (after a flight, a new impact; after chatter, the same one)."""
+        rec = self.rec
+        traced = rec is not None  # one run, in slot 0: index 0 of every array
+        c, lin = now.c, now.lin
+        rel = ~ended & now.ic & ~now.touching
+        if rel.any():
+            w = np.flatnonzero(rel)
+            done = now.speed[w] < self.stop
+            if done.any():
+                pool.finish(alive[w[done]], SETTLED, self._settle_point(c[w[done]]))
+                ended[w[done]] = True
                 if traced:
                     rec.v_out.append(lin[0].copy())
-            # max_time
-            late = ~ended & (t[alive] >= self.max_time - 0.5 * dt)
-            if late.any():
-                finish(alive[late], CAPPED, self._settle_point(c[late]))
-                ended |= late
-                if traced:
-                    self._record_cap(lin[0], bool(ic[0]))
-            prev_v[alive] = lin
-            live = ~ended
-            # the next iteration's step count
-            room = (self.max_time - t[alive]) > chunk_time + dt
-            fast_contact = ic & touching & (speed > stop2)
-            reach = (speed + self.g * chunk_time) * (chunk_time + 2.0 * dt)
-            approach = -np.einsum("ij,ij->i", lin, sd[:, 5:8])
-            creep = found & (approach < v_align)  # a hop of the soft contact: not aligned
-            far = ~ic & (np.where(found, dist > reach, reach < fast_travel) | creep)
-            nstep[alive] = np.where(live & room & (fast_contact | far), _CHUNK, 1)
-            # a contact that begins within the next step: met exactly
-            cand = live & ~ic & found & (dist >= 0.0) & ~far
-            if cand.any():
-                w = np.flatnonzero(cand)
-                self._align(s, alive, w, qp, qv, sd, t)
-                nstep[alive[w]] = 1
-            # a clear flight: flown in closed form
-            cand = live & ~ic & ~found
-            if cand.any():
-                w = np.flatnonzero(cand)
-                clr = c[w, 2] - terrain.height(c[w, 0], c[w, 1])
-                w = w[clr > self.clear_skip]
-                if w.size:
-                    self._skip(s, alive, w, c, lin, t, flights, finish)
-                    nstep[alive[w]] = 1
-            # the freed slots take the next runs
-            free = np.flatnonzero(run_of < 0)
-            if pending and free.size:
-                load(free[:len(pending)])
-        return results
+            go = w[~done]
+            pool.in_contact[alive[go]] = False
+            pool.lift[alive[go]] = 0.0
+            if traced and go.size:
+                rec.pending_out = lin[0].copy()
+                rec.knots = [(float(pool.t[0]), *c[0].tolist())]
+        beg = ~ended & ~pool.in_contact[alive] & (now.dist < 0.0)
+        if beg.any():
+            sl = alive[beg]
+            real = pool.lift[sl] >= self.hop
+            pool.flights[sl[real]] += 1
+            pool.slow[sl[real]] = 0
+            pool.in_contact[sl] = True
+            if traced:
+                if real[0]:
+                    self._record_impact(float(pool.t[0]), c[0], now.sd[0], pool.prev_v[0])
+                else:
+                    rec.knots = None
+                    rec.pending_out = None
+
+    def _rests(self, pool, alive, now, ended):
+        """The airborne runs' clearance; runs in continuous contact slower than ``stop_speed``
+        for long enough settle, runs at ``max_time`` are capped. Returns the in-contact mask
+        of ``alive``."""
+        rec = self.rec
+        traced = rec is not None
+        c, lin = now.c, now.lin
+        ic = pool.in_contact[alive]
+        # airborne
+        nc = ~ended & ~ic
+        pool.lift[alive[nc]] = np.maximum(pool.lift[alive[nc]], now.dist[nc])
+        if traced and nc[0] and rec.knots is not None:
+            rec.knots.append((float(pool.t[0]), *c[0].tolist()))
+        # in continuous contact, slower than stop_speed for long enough
+        cc = ~ended & ic
+        slow_now = cc & (now.speed < self.stop)
+        pool.slow[alive[slow_now]] += now.ks[slow_now]
+        pool.slow[alive[cc & ~slow_now]] = 0
+        held = slow_now & (pool.slow[alive] >= pool.hold[pool.run_of[alive]])
+        if held.any():
+            pool.finish(alive[held], SETTLED, self._settle_point(c[held]))
+            ended |= held
+            if traced:
+                rec.v_out.append(lin[0].copy())
+        # max_time
+        late = ~ended & (pool.t[alive] >= self.max_time - 0.5 * TIMESTEP)
+        if late.any():
+            pool.finish(alive[late], CAPPED, self._settle_point(c[late]))
+            ended |= late
+            if traced:
+                self._record_cap(lin[0], bool(ic[0]))
+        return ic
+
+    def _next_steps(self, pool, alive, now, ended, ic):
+        """The next iteration's step count of every live run; a contact that begins within
+        the next step is met exactly, a clear flight is flown in closed form."""
+        dt = TIMESTEP
+        chunk_time = _CHUNK * dt
+        c, lin, sd, found, dist = now.c, now.lin, now.sd, now.found, now.dist
+        live = ~ended
+        room = (self.max_time - pool.t[alive]) > chunk_time + dt
+        fast_contact = ic & now.touching & (now.speed > 1.25 * self.stop)
+        reach = (now.speed + self.g * chunk_time) * (chunk_time + 2.0 * dt)
+        approach = -np.einsum("ij,ij->i", lin, sd[:, 5:8])
+        creep = found & (approach < self.v_align)  # a hop of the soft contact: not aligned
+        far = ~ic & (np.where(found, dist > reach, reach < 0.5 * self.gap) | creep)
+        pool.nstep[alive] = np.where(live & room & (fast_contact | far), _CHUNK, 1)
+        # a contact that begins within the next step: met exactly
+        cand = live & ~ic & found & (dist >= 0.0) & ~far
+        if cand.any():
+            w = np.flatnonzero(cand)
+            self._align(pool.s, alive, w, now.qp, now.qv, sd, pool.t)
+            pool.nstep[alive[w]] = 1
+        # a clear flight: flown in closed form
+        cand = live & ~ic & ~found
+        if cand.any():
+            w = np.flatnonzero(cand)
+            clr = c[w, 2] - self.terrain.height(c[w, 0], c[w, 1])
+            w = w[clr > self.clear_skip]
+            if w.size:
+                self._skip(pool.s, alive, w, c, lin, pool.t, pool.flights, pool.finish)
+                pool.nstep[alive[w]] = 1
 
     # -------------------------------------------------------------- trace records
 
@@ -1168,8 +1215,8 @@ class _Engine:
     def _skip(self, s, alive, w, c, lin, t, flights, finish):
         """Clear flights of slots ``alive[w]``, flown in closed form down to the clearance
         ``clear_hit`` above the terrain (or out of it, or to ``max_time``)."""
-        h = self.terrain.hit_arcs(c[w, 0].copy(), c[w, 1].copy(), c[w, 2] - self.clear_hit,
-                                  lin[w, 0].copy(), lin[w, 1].copy(), lin[w, 2].copy(), self.g)
+        h = self.terrain.hit_arcs((c[w, 0].copy(), c[w, 1].copy(), c[w, 2] - self.clear_hit),
+                                  (lin[w, 0].copy(), lin[w, 1].copy(), lin[w, 2].copy()), self.g)
         sl = alive[w]
         tau = np.where(h.patch >= 0, h.t, np.nan_to_num(h.t_end, nan=np.inf))
         over = t[sl] + tau >= self.max_time
@@ -1216,26 +1263,66 @@ class _Engine:
 # ------------------------------------------------------------------------------ public entry
 
 
-def _arguments(r_land, v_land, g, body, friction, rolling_resistance, stop_speed,
-               restitution_shift, attitude, spin, max_time):
+@dataclass(frozen=True)
+class MujocoSettings:
+    """How the engine runs (module docstring), beyond the chain's own settings.
+
+    Attributes
+    ----------
+    max_time : float
+        Simulated time after the landing (s) after which a run stops as ``max_bounces``,
+        > 0.
+    nthread : int
+        Threads of MuJoCo's batch (1: the calling thread), >= 1; :func:`settle_mujoco` only.
+    samples : int
+        Points per drawn flight arc of :func:`trace_mujoco`, >= 2.
+
+    Raises
+    ------
+    ValueError
+        A field out of range, naming it.
+    """
+
+    max_time: float = 60.0
+    nthread: int = 1
+    samples: int = 24
+
+    def __post_init__(self):
+        mt = float(self.max_time)
+        if not (math.isfinite(mt) and mt > 0.0):
+            raise ValueError(f"max_time: must be a finite number > 0, got {self.max_time!r}")
+        samples = int(self.samples)
+        if samples < 2:
+            raise ValueError(f"samples: must be >= 2, got {samples}")
+        nthread = int(self.nthread)
+        if nthread < 1:
+            raise ValueError(f"nthread: must be an integer >= 1, got {self.nthread!r}")
+        object.__setattr__(self, "max_time", mt)
+        object.__setattr__(self, "samples", samples)
+        object.__setattr__(self, "nthread", nthread)
+
+
+def _arguments(touchdown, g, settings, attitude, spin):
+    """The checked arguments of a call: ``(g, r, v, body, friction, rolling resistance, stop
+    speed, restitution shifts, attitudes, spins)``."""
     g = check_g(g)
-    r, v = landing_arrays(r_land, v_land)
+    r, v = landing_arrays(touchdown.position, touchdown.velocity)
     n = len(r)
+    body = settings.body
     if not isinstance(body, Body):
         raise ValueError(f"body: expected a Body, got {body!r}")
-    fr = float(friction)
+    fr = float(settings.friction)
     if not (math.isfinite(fr) and fr >= 0.0):
-        raise ValueError(f"friction: must be a finite number >= 0, got {friction!r}")
-    rr = float(rolling_resistance)
+        raise ValueError(f"friction: must be a finite number >= 0, got {settings.friction!r}")
+    rr = float(settings.rolling_resistance)
     if not (math.isfinite(rr) and rr >= 0.0):
         raise ValueError(f"rolling_resistance: must be a finite number >= 0, got "
-                         f"{rolling_resistance!r}")
-    stop = float(stop_speed)
+                         f"{settings.rolling_resistance!r}")
+    stop = float(settings.stop_speed)
     if not (math.isfinite(stop) and stop >= 0.0):
-        raise ValueError(f"stop_speed: must be a finite number >= 0, got {stop_speed!r}")
-    mt = float(max_time)
-    if not (math.isfinite(mt) and mt > 0.0):
-        raise ValueError(f"max_time: must be a finite number > 0, got {max_time!r}")
+        raise ValueError(f"stop_speed: must be a finite number >= 0, got "
+                         f"{settings.stop_speed!r}")
+    restitution_shift = touchdown.restitution_shift
     shift = np.zeros(n) if restitution_shift is None else \
         np.broadcast_to(np.asarray(restitution_shift, dtype=float), (n,)).copy()
     if not np.all(np.isfinite(shift)):
@@ -1252,47 +1339,36 @@ def _arguments(r_land, v_land, g, body, friction, rolling_resistance, stop_speed
         sp = np.broadcast_to(np.asarray(spin, dtype=float), (n, 3)).copy()
         if not np.all(np.isfinite(sp)):
             raise ValueError("spin: must be finite (rad/s)")
-    return g, r, v, fr, rr, stop, shift, att, sp, mt
+    return g, r, v, body, fr, rr, stop, shift, att, sp
 
 
-def settle_mujoco(terrain: Terrain, r_land, v_land, g, *, body, friction, rolling_resistance,
-                  stop_speed=1.0, restitution_shift=None, attitude=None,
-                  spin=None, max_time=60.0, label="hop", nthread=1) -> SettleBatch:
+def settle_mujoco(terrain: Terrain, touchdown, g, settings, *, label="hop",
+                  engine=None) -> SettleBatch:
     """Settle chains of ``N`` landings simulated in MuJoCo (module docstring).
 
     Parameters
     ----------
     terrain : Terrain
         The surface.
-    r_land : array_like, shape (N, 3)
-        Landing points (m), on the terrain (the robot as a point; within 1e-6 m).
-    v_land : array_like, shape (N, 3)
-        Velocities at landing (m/s), into the terrain.
+    touchdown : Touchdown
+        ``N`` landings (:class:`~.chain.Touchdown`): ``position`` (m, shape (N, 3), on the
+        terrain, the robot as a point; within 1e-6 m), ``velocity`` (m/s, shape (N, 3), into
+        the terrain); ``restitution_shift`` (float or shape (N,)) added to the landing patch's
+        restitution, the sum clipped to [0, 1]; ``attitude`` (shape (N, 4), quaternions w, x,
+        y, z; default a cube face-first: a face on the patch, yawed to the velocity's trace on
+        it; the body's lowest point touches the landing point); ``spin`` (rad/s, world axes,
+        shape (N, 3); default 0; ignored when rotation is locked). ``heading`` and
+        ``friction_shift`` are not used.
     g : float
         Gravity (m/s²), > 0.
-    body : Body
-        The robot's contact body.
-    friction : float
-        Coulomb friction coefficient, >= 0.
-    rolling_resistance : float
-        Dimensionless rolling resistance ``c_rr`` >= 0 (rolling friction ``c_rr × radius``).
-    stop_speed : float, optional
-        Settling speed of the stop rule (m/s), >= 0.
-    restitution_shift : float or array_like, shape (N,), optional
-        Added to the landing patch's restitution, the sum clipped to [0, 1].
-    attitude : array_like, shape (N, 4), optional
-        Attitude quaternions (w, x, y, z) at landing; default: a cube face-first (a face on the
-        patch, yawed to the velocity's trace on it). The body's lowest point touches the
-        landing point.
-    spin : array_like, shape (N, 3), optional
-        Angular velocity at landing (rad/s, world axes); default 0. Ignored when rotation is
-        locked.
-    max_time : float, optional
-        Simulated time after the landing (s) after which a run stops as ``max_bounces``.
+    settings : BounceSettings
+        ``body`` (the robot's contact body), ``friction`` (Coulomb coefficient, >= 0),
+        ``rolling_resistance`` (dimensionless ``c_rr`` >= 0: rolling friction ``c_rr ×
+        radius``) and ``stop_speed`` (m/s, >= 0) of the chain; its ``model`` is not used.
     label : str, optional
         Names the hop in the messages.
-    nthread : int, optional
-        Threads of MuJoCo's batch (1: the calling thread).
+    engine : MujocoSettings, optional
+        ``max_time`` and ``nthread``; default ``MujocoSettings()``.
 
     Returns
     -------
@@ -1313,21 +1389,21 @@ def settle_mujoco(terrain: Terrain, r_land, v_land, g, *, body, friction, rollin
         A restitution that cannot be calibrated within 0.01 (:func:`calibrate`).
     """
     _mujoco()
-    g, r, v, fr, rr, stop, shift, att, sp, mt = _arguments(
-        r_land, v_land, g, body, friction, rolling_resistance, stop_speed, restitution_shift,
-        attitude, spin, max_time)
-    batch, _ = _run(terrain, r, v, g, body, fr, rr, stop, shift, att, sp, mt, label,
-                    int(nthread))
+    engine = MujocoSettings() if engine is None else engine
+    g, r, v, body, fr, rr, stop, shift, att, sp = _arguments(
+        touchdown, g, settings, touchdown.attitude, touchdown.spin)
+    batch, _ = _run(terrain, r, v, g, body, fr, rr, stop, shift, att, sp, engine.max_time,
+                    label, engine.nthread)
     return batch
 
 
-def trace_mujoco(terrain: Terrain, r_land, v_land, g, *, body, friction, rolling_resistance,
-                 stop_speed=1.0, restitution_shift=0.0, attitude=None,
-                 spin=None, max_time=60.0, samples=24, label="hop") -> Bounces:
+def trace_mujoco(terrain: Terrain, touchdown, g, settings, *, label="hop",
+                 engine=None) -> Bounces:
     """The MuJoCo settle chain of one landing, with its impacts and flights.
 
-    Arguments as :func:`settle_mujoco` for one landing (``r_land``, ``v_land`` shape (3,),
-    ``attitude`` shape (4,), ``spin`` shape (3,)); ``samples`` points per flight arc (>= 2).
+    Arguments as :func:`settle_mujoco` for one landing (``touchdown.position``,
+    ``touchdown.velocity`` shape (3,), ``attitude`` shape (4,), ``spin`` shape (3,), a scalar
+    ``restitution_shift``); ``engine.samples`` points per flight arc.
 
     Returns
     -------
@@ -1351,17 +1427,18 @@ def trace_mujoco(terrain: Terrain, r_land, v_land, g, *, body, friction, rolling
         An invalid landing (the message of ``SettleBatch.reason``) or bad arguments.
     """
     _mujoco()
-    samples = int(samples)
-    if samples < 2:
-        raise ValueError(f"samples: must be >= 2, got {samples}")
+    engine = MujocoSettings() if engine is None else engine
+    attitude, spin = touchdown.attitude, touchdown.spin
     att = None if attitude is None else np.asarray(attitude, dtype=float).reshape(1, 4)
     sp = None if spin is None else np.asarray(spin, dtype=float).reshape(1, 3)
-    g, r, v, fr, rr, stop, shift, att, sp, mt = _arguments(
-        np.asarray(r_land, dtype=float).reshape(1, -1),
-        np.asarray(v_land, dtype=float).reshape(1, -1), g, body, friction, rolling_resistance,
-        stop_speed, restitution_shift, att, sp, max_time)
-    batch, rec = _run(terrain, r, v, g, body, fr, rr, stop, shift, att, sp, mt, label, 1,
-                      samples)
+    one = dataclasses.replace(
+        touchdown, position=np.asarray(touchdown.position, dtype=float).reshape(1, -1),
+        velocity=np.asarray(touchdown.velocity, dtype=float).reshape(1, -1),
+        restitution_shift=0.0 if touchdown.restitution_shift is None
+        else touchdown.restitution_shift)
+    g, r, v, body, fr, rr, stop, shift, att, sp = _arguments(one, g, settings, att, sp)
+    batch, rec = _run(terrain, r, v, g, body, fr, rr, stop, shift, att, sp, engine.max_time,
+                      label, 1, engine.samples)
     err = batch.error(0)
     if err is not None:
         raise err

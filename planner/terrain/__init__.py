@@ -32,7 +32,16 @@ Conventions: x east, y north, z up, metres, seconds; gravity ``(0, 0, -g)``.
 
 from __future__ import annotations
 
-from .base import KINDS, REASONS, ArcHits, Contact, Terrain, mission_kinds, register_kind
+from .base import (
+    KINDS,
+    REASONS,
+    ArcHits,
+    Contact,
+    HeightCoding,
+    Terrain,
+    mission_kinds,
+    register_kind,
+)
 from .checks import SectionFieldError, state3
 from .loaders import load_grid
 
@@ -44,6 +53,6 @@ from .points import PointsTerrain
 from .grid import GridTerrain
 # isort: on
 
-__all__ = ["ArcHits", "Contact", "Terrain", "FlatTerrain", "ProfileTerrain", "PointsTerrain",
-           "GridTerrain", "KINDS", "REASONS", "mission_kinds", "register_kind", "load_grid",
-           "SectionFieldError", "state3"]
+__all__ = ["ArcHits", "Contact", "HeightCoding", "Terrain", "FlatTerrain", "ProfileTerrain",
+           "PointsTerrain", "GridTerrain", "KINDS", "REASONS", "mission_kinds", "register_kind",
+           "load_grid", "SectionFieldError", "state3"]

@@ -114,6 +114,30 @@ class ArcHits:
     reason: np.ndarray
 
 
+@dataclass(frozen=True)
+class HeightCoding:
+    """How the numbers of a grid of heights code the surface (``terrain.z_scale``,
+    ``terrain.offset``; an elevation product's no-data points).
+
+    The surface is ``z * z_scale + offset``. The fields are checked where the grid is built
+    (:meth:`GridTerrain.build <.grid.GridTerrain.build>`), naming the mission key.
+
+    Attributes
+    ----------
+    z_scale : float
+        Factor applied to the grid's values, > 0.
+    offset : float
+        Height added after ``z_scale`` (m).
+    nodata : bool
+        False: every value must be finite. True: non-finite values mark no-data points; a
+        cell with one at a corner is outside the map (:mod:`.grid`).
+    """
+
+    z_scale: float = 1.0
+    offset: float = 0.0
+    nodata: bool = False
+
+
 class Terrain(abc.ABC):
     """Triangulated terrain with per-patch restitution (section 2).
 
@@ -206,11 +230,10 @@ class Terrain(abc.ABC):
         return KINDS["points"].build(points, restitution)
 
     @classmethod
-    def heightmap(cls, z, cell_size=1.0, origin=(0.0, 0.0), z_scale=1.0,
-                  restitution=0.6, offset=0.0, nodata=False) -> Terrain:
+    def heightmap(cls, z, cell_size=1.0, origin=(0.0, 0.0), restitution=0.6,
+                  coding=None) -> Terrain:
         """A regular grid of heights: :meth:`GridTerrain.build <.grid.GridTerrain.build>`."""
-        return KINDS["heightmap"].build(z, cell_size, origin, z_scale, restitution,
-                                        offset=offset, nodata=nodata)
+        return KINDS["heightmap"].build(z, cell_size, origin, restitution, coding)
 
     @staticmethod
     def load_grid(path, key=None, field="terrain.file") -> np.ndarray:
@@ -504,13 +527,15 @@ class Terrain(abc.ABC):
             return None, t_end, reason
         return c, None, None
 
-    def hit_arcs(self, x0, y0, z0, vx, vy, vz, g, start_patch=None) -> ArcHits:
+    def hit_arcs(self, origin, velocity, g, start_patch=None) -> ArcHits:
         """:meth:`hit_arc` for a batch of arcs at once (``t_min = 0``, no ``t_max``).
 
         Parameters
         ----------
-        x0, y0, z0, vx, vy, vz : ndarray, shape (N,)
-            Start points (m) and velocities (m/s), finite.
+        origin : (ndarray, ndarray, ndarray)
+            Start points ``(x0, y0, z0)`` (m), three arrays of shape (N,), finite.
+        velocity : (ndarray, ndarray, ndarray)
+            Start velocities ``(vx, vy, vz)`` (m/s), three arrays of shape (N,), finite.
         g : float
             Gravity (m/s²), > 0.
         start_patch : ndarray of int, shape (N,), optional
@@ -521,6 +546,8 @@ class Terrain(abc.ABC):
         ArcHits
             The same contacts as :meth:`hit_arc` on each arc, to rounding.
         """
+        x0, y0, z0 = origin
+        vx, vy, vz = velocity
         n = len(x0)
         sp = np.full(n, -1, dtype=np.int64) if start_patch is None else \
             np.asarray(start_patch, dtype=np.int64)

@@ -18,7 +18,7 @@ import math
 
 import numpy as np
 
-from .base import Terrain, register_kind
+from .base import HeightCoding, Terrain, register_kind
 from .checks import (
     SectionFieldError,
     check_restitution,
@@ -45,6 +45,107 @@ __all__ = ["GridTerrain"]
 _INF = math.inf
 
 
+def _grid_values(z, nodata):
+    """``(z, finite)``: the grid as a float array of at least 2 x 2, and where it is finite
+    (every point unless ``nodata``)."""
+    try:
+        zz = np.asarray(z, dtype=float)
+    except (TypeError, ValueError):
+        raise SectionFieldError("z", "expected a 2-D array of heights") from None
+    if zz.ndim != 2:
+        raise SectionFieldError("z", f"expected a 2-D grid of heights, got shape {zz.shape}")
+    ny, nx = zz.shape
+    if ny < 2 or nx < 2:
+        raise SectionFieldError("z", f"the grid must be at least 2 x 2, got {ny} x {nx}")
+    fin = np.isfinite(zz)
+    if not nodata and not fin.all():
+        j, i = np.argwhere(~fin)[0]
+        raise SectionFieldError("z", f"non-finite height {float(zz[j, i])!r} at row {j}, "
+                                     f"column {i}")
+    return zz, fin
+
+
+def _spacing(cell_size, origin):
+    """``(dx, dy, origin)`` of a grid, checked (m)."""
+    cs = np.atleast_1d(np.asarray(cell_size, dtype=object))
+    if cs.shape == (1,):
+        cs = np.array([cs[0], cs[0]], dtype=object)
+    if cs.shape != (2,):
+        raise SectionFieldError("cell_size", f"expected a number or [dx, dy], got "
+                                             f"{cell_size!r}")
+    dx = finite_positive(cs[0], "cell_size")
+    dy = finite_positive(cs[1], "cell_size")
+    return dx, dy, finite_vector(origin, 2, "origin")
+
+
+def _holes(zz, fin, restitution):
+    """The no-data points of a grid (non-finite heights or restitutions): ``(z, restitution,
+    hole)``, the holes filled (the lowest height, μ 0.5) and ``hole`` the cells with one at a
+    corner (None if there is none)."""
+    mu_arr = np.asarray(restitution, dtype=float)
+    if mu_arr.shape == zz.shape:
+        fin = fin & np.isfinite(mu_arr)
+    if fin.all():
+        return zz, restitution, None
+    bad = ~fin
+    hole_c = (bad[:-1, :-1] | bad[:-1, 1:] | bad[1:, :-1] | bad[1:, 1:]).ravel()
+    if hole_c.all():
+        raise SectionFieldError("z", "no cell of the grid has data at its four corners")
+    fill = float(zz[fin].min())
+    zz = np.where(fin, zz, fill)
+    if mu_arr.shape == zz.shape:
+        restitution = np.where(fin, mu_arr, 0.5)
+    return zz, restitution, readonly(hole_c)
+
+
+def _grid_mesh(zg, ox, oy, dx, dy):
+    """``(vertices, triangles)`` of the grid of heights ``zg`` (:meth:`GridTerrain.build`)."""
+    ny, nx = zg.shape
+    verts = np.empty((ny, nx, 3))
+    verts[:, :, 0] = ox + dx * np.arange(nx)[None, :]
+    verts[:, :, 1] = oy + dy * np.arange(ny)[:, None]
+    verts[:, :, 2] = zg
+    verts = verts.reshape(-1, 3)
+    vid = np.arange(ny * nx, dtype=np.int64).reshape(ny, nx)
+    v00 = vid[:-1, :-1].ravel()
+    v10 = vid[:-1, 1:].ravel()
+    v11 = vid[1:, 1:].ravel()
+    v01 = vid[1:, :-1].ravel()
+    nc = v00.size
+    tris = np.empty((2 * nc, 3), dtype=np.int64)
+    tris[0::2, 0] = v00
+    tris[0::2, 1] = v10
+    tris[0::2, 2] = v11
+    tris[1::2, 0] = v00
+    tris[1::2, 1] = v11
+    tris[1::2, 2] = v01
+    return verts, tris
+
+
+def _grid_planes(zg, mu_pt, dx, dy):
+    """``(grad, mu)``: the height gradient and restitution of every triangle of the grid
+    ``zg`` with per-point restitutions ``mu_pt`` (a patch's μ the mean of its vertices')."""
+    z00 = zg[:-1, :-1].ravel()
+    z10 = zg[:-1, 1:].ravel()
+    z11 = zg[1:, 1:].ravel()
+    z01 = zg[1:, :-1].ravel()
+    nc = z00.size
+    grad = np.empty((2 * nc, 2))
+    grad[0::2, 0] = (z10 - z00) / dx
+    grad[0::2, 1] = (z11 - z10) / dy
+    grad[1::2, 0] = (z11 - z01) / dx
+    grad[1::2, 1] = (z01 - z00) / dy
+    if np.ptp(mu_pt) == 0.0:
+        mu = np.full(2 * nc, float(mu_pt.flat[0]))
+    else:
+        m00 = mu_pt[:-1, :-1].ravel()
+        m11 = mu_pt[1:, 1:].ravel()
+        mu = np.empty(2 * nc)
+        mu[0::2] = (m00 + mu_pt[:-1, 1:].ravel() + m11) / 3.0
+        mu[1::2] = (m00 + m11 + mu_pt[1:, :-1].ravel()) / 3.0
+    return grad, mu
+
+
 @register_kind
 class GridTerrain(Terrain):
     """A heightmap: a regular grid of heights (:meth:`build`)."""
@@ -53,8 +154,8 @@ class GridTerrain(Terrain):
     mission_keys = HEIGHTMAP_KEYS
 
     @classmethod
-    def build(cls, z, cell_size=1.0, origin=(0.0, 0.0), z_scale=1.0,
-              restitution=0.6, offset=0.0, nodata=False) -> GridTerrain:
+    def build(cls, z, cell_size=1.0, origin=(0.0, 0.0), restitution=0.6,
+              coding=None) -> GridTerrain:
         """A regular grid of heights, each cell split into two triangles.
 
         Element ``z[j, i]`` is the height at ``x = ox + i dx``, ``y = oy + j dy`` (rows run
@@ -67,23 +168,20 @@ class GridTerrain(Terrain):
         Parameters
         ----------
         z : array_like, shape (ny, nx)
-            Heights (m before ``z_scale``), finite, at least 2 x 2.
+            Heights (m before ``coding.z_scale``), finite, at least 2 x 2.
         cell_size : float or (float, float), optional
             Grid spacing ``dx`` or ``(dx, dy)`` (m), > 0.
         origin : (float, float), optional
             ``(ox, oy)``, position of element ``[0, 0]`` (m).
-        z_scale : float, optional
-            Factor applied to ``z``, > 0.
         restitution : float or array_like, shape (ny, nx), optional
             μ in (0, 1], one value or one per grid point; a patch's μ is the mean of its three
-            vertices' values (section 2). With ``nodata``, a non-finite μ marks a no-data
-            point as well.
-        offset : float, optional
-            Height added after ``z_scale`` (m): the surface is ``z * z_scale + offset``.
-        nodata : bool, optional
-            False (default): every height must be finite. True: non-finite heights mark
-            no-data points; a cell with one at a corner is outside the map (see the module
-            docstring). At least one cell must be whole.
+            vertices' values (section 2). With ``coding.nodata``, a non-finite μ marks a
+            no-data point as well.
+        coding : HeightCoding, optional
+            How ``z`` codes the surface: ``z * z_scale + offset`` (m), and whether non-finite
+            heights mark no-data points (a cell with one at a corner is outside the map, see
+            the module docstring; at least one cell must be whole). Default
+            ``HeightCoding()``: ``z`` as it is, every height finite.
 
         Returns
         -------
@@ -93,89 +191,25 @@ class GridTerrain(Terrain):
         ------
         SectionFieldError
             ``z`` (not 2-D, smaller than 2 x 2, non-finite), ``cell_size``, ``origin``,
-            ``z_scale``, ``restitution``.
+            ``z_scale``, ``offset``, ``restitution``.
         """
-        try:
-            zz = np.asarray(z, dtype=float)
-        except (TypeError, ValueError):
-            raise SectionFieldError("z", "expected a 2-D array of heights") from None
-        if zz.ndim != 2:
-            raise SectionFieldError("z", f"expected a 2-D grid of heights, got shape {zz.shape}")
+        coding = HeightCoding() if coding is None else coding
+        nodata = coding.nodata
+        zz, fin = _grid_values(z, nodata)
         ny, nx = zz.shape
-        if ny < 2 or nx < 2:
-            raise SectionFieldError("z", f"the grid must be at least 2 x 2, got {ny} x {nx}")
-        fin = np.isfinite(zz)
-        if not nodata and not fin.all():
-            j, i = np.argwhere(~fin)[0]
-            raise SectionFieldError("z", f"non-finite height {float(zz[j, i])!r} at row {j}, "
-                                         f"column {i}")
-        cs = np.atleast_1d(np.asarray(cell_size, dtype=object))
-        if cs.shape == (1,):
-            cs = np.array([cs[0], cs[0]], dtype=object)
-        if cs.shape != (2,):
-            raise SectionFieldError("cell_size", f"expected a number or [dx, dy], got "
-                                                 f"{cell_size!r}")
-        dx = finite_positive(cs[0], "cell_size")
-        dy = finite_positive(cs[1], "cell_size")
-        o = finite_vector(origin, 2, "origin")
-        zs = finite_positive(z_scale, "z_scale")
-        off = finite_number(offset, "offset")
+        dx, dy, o = _spacing(cell_size, origin)
+        zs = finite_positive(coding.z_scale, "z_scale")
+        off = finite_number(coding.offset, "offset")
         hole = None
         if nodata:
-            mu_arr = np.asarray(restitution, dtype=float)
-            if mu_arr.shape == (ny, nx):
-                fin = fin & np.isfinite(mu_arr)
-            if not fin.all():
-                bad = ~fin
-                hole_c = (bad[:-1, :-1] | bad[:-1, 1:] | bad[1:, :-1] | bad[1:, 1:]).ravel()
-                if hole_c.all():
-                    raise SectionFieldError("z", "no cell of the grid has data at its four "
-                                                 "corners")
-                fill = float(zz[fin].min())
-                zz = np.where(fin, zz, fill)
-                if mu_arr.shape == (ny, nx):
-                    restitution = np.where(fin, mu_arr, 0.5)
-                hole = readonly(hole_c)
+            zz, restitution, hole = _holes(zz, fin, restitution)
         mu_pt = check_restitution(restitution, (ny, nx))
         zg = zz * zs if zs != 1.0 else zz.copy()
         if off != 0.0:
             zg = zg + off
         ox, oy = float(o[0]), float(o[1])
-        verts = np.empty((ny, nx, 3))
-        verts[:, :, 0] = ox + dx * np.arange(nx)[None, :]
-        verts[:, :, 1] = oy + dy * np.arange(ny)[:, None]
-        verts[:, :, 2] = zg
-        verts = verts.reshape(-1, 3)
-        vid = np.arange(ny * nx, dtype=np.int64).reshape(ny, nx)
-        v00 = vid[:-1, :-1].ravel()
-        v10 = vid[:-1, 1:].ravel()
-        v11 = vid[1:, 1:].ravel()
-        v01 = vid[1:, :-1].ravel()
-        nc = v00.size
-        tris = np.empty((2 * nc, 3), dtype=np.int64)
-        tris[0::2, 0] = v00
-        tris[0::2, 1] = v10
-        tris[0::2, 2] = v11
-        tris[1::2, 0] = v00
-        tris[1::2, 1] = v11
-        tris[1::2, 2] = v01
-        z00 = zg[:-1, :-1].ravel()
-        z10 = zg[:-1, 1:].ravel()
-        z11 = zg[1:, 1:].ravel()
-        z01 = zg[1:, :-1].ravel()
-        grad = np.empty((2 * nc, 2))
-        grad[0::2, 0] = (z10 - z00) / dx
-        grad[0::2, 1] = (z11 - z10) / dy
-        grad[1::2, 0] = (z11 - z01) / dx
-        grad[1::2, 1] = (z01 - z00) / dy
-        if np.ptp(mu_pt) == 0.0:
-            mu = np.full(2 * nc, float(mu_pt.flat[0]))
-        else:
-            m00 = mu_pt[:-1, :-1].ravel()
-            m11 = mu_pt[1:, 1:].ravel()
-            mu = np.empty(2 * nc)
-            mu[0::2] = (m00 + mu_pt[:-1, 1:].ravel() + m11) / 3.0
-            mu[1::2] = (m00 + m11 + mu_pt[1:, :-1].ravel()) / 3.0
+        verts, tris = _grid_mesh(zg, ox, oy, dx, dy)
+        grad, mu = _grid_planes(zg, mu_pt, dx, dy)
         zg = readonly(zg)
         impl = {"ox": ox, "oy": oy, "dx": dx, "dy": dy, "nx": nx, "ny": ny, "z": zg,
                 "zflat": readonly(zg.ravel()), "hole": hole,

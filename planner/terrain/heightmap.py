@@ -42,7 +42,7 @@ from ..fields import (
     with_schema,
     word_of,
 )
-from .base import Terrain
+from .base import HeightCoding, Terrain
 from .keys import RESTITUTION, RESTITUTION_RANGE
 from .loaders import MAX_GRID_ELEMENTS, load_grid
 from .raster import decimated, grid_span, is_raster, open_header, read_resampled, read_window
@@ -215,7 +215,8 @@ def _from_file(src):
         spec["offset"] = offset
     if key is not None:
         spec["key"] = key
-    return src.make(Terrain.heightmap, grid, cell, origin, z_scale, mu, offset=offset), spec
+    return src.make(Terrain.heightmap, grid, cell, origin, mu,
+                    HeightCoding(z_scale, offset)), spec
 
 
 def _waypoint_box(wnode):
@@ -341,8 +342,8 @@ def _raster(src, fnode, file):
         spec["nodata"] = nodata
     if margin is not None:
         spec["window_margin"] = margin
-    return src.make(Terrain.heightmap, grid, [h.dx * step, h.dy * step], [wx0, wy0], z_scale,
-                    mu, offset=offset, nodata=True), spec
+    return src.make(Terrain.heightmap, grid, [h.dx * step, h.dy * step], [wx0, wy0], mu,
+                    HeightCoding(z_scale, offset, nodata=True)), spec
 
 
 def _raster_extent_text(h, coords) -> str:
