@@ -65,7 +65,7 @@ from hopmission.guidance.navigation.flight import (
     settle_knowledge_batch,
 )
 
-from .bounce import rest_point, settle
+from .bounce import Touchdown, rest_point, settle
 from .errors import MissionError, TerrainExit
 from .hops import (
     HopToFly,
@@ -323,10 +323,11 @@ def _fly_group(kit, law, rows, pos, know, gens, z, landing_raise, eps, t_mission
             raise_ = 0.0 if lift is None else float(lift(np.array([jj]), rl[:1], rl[1:2])[0])
             hd = heading if np.ndim(heading) == 0 else float(heading[jj])
             try:
-                ch = settle(terrain, rl - (0.0, 0.0, raise_), vl, kit.g, kit.bounce,
-                            label=label, heading=hd,
-                            restitution_shift=float(d.restitution * z[jj, 3]),
-                            friction_shift=float(d.friction * z[jj, 5])).raised(raise_)
+                ch = settle(terrain, Touchdown(
+                    rl - (0.0, 0.0, raise_), vl, heading=hd,
+                    restitution_shift=float(d.restitution * z[jj, 3]),
+                    friction_shift=float(d.friction * z[jj, 5])), kit.g, kit.bounce,
+                            label=label).raised(raise_)
             except (TerrainExit, ValueError, MissionError) as exc:
                 out.failure[j] = _chain_failure(label, exc)
                 continue

@@ -57,7 +57,7 @@ from hopmission.guidance.flight import (
 from hopmission.guidance.launch import hop_geometry
 from hopmission.guidance.plan import evaluation_budget, plan_hops
 
-from .bounce import Bounces, impact_velocity, settle, settle_ends, settle_many
+from .bounce import Bounces, Touchdown, impact_velocity, settle, settle_ends, settle_many
 from .errors import MissionError
 from .hops import HopToFly, Vehicle, World
 from .mission import Dispersions
@@ -292,12 +292,10 @@ class _Hop:
             )
             return settle(
                 self.terrain,
-                self.aim,
-                v,
+                Touchdown(self.aim, v, heading=self.heading),
                 self.g,
                 self.settings,
                 label=label,
-                heading=self.heading,
             )
         except MissionError:
             raise
@@ -328,10 +326,10 @@ class _Hop:
         c = math.cos(gamma_f)
         psi = self.heading
         try:
-            return settle_ends(self.terrain, self.state.xyz,
-                               (v * (c * math.cos(psi)), v * (c * math.sin(psi)),
-                                v * math.sin(gamma_f)), float(self.g), self.settings,
-                               label=label, heading=self.heading)
+            return settle_ends(self.terrain, Touchdown(
+                self.state.xyz, (v * (c * math.cos(psi)), v * (c * math.sin(psi)),
+                                 v * math.sin(gamma_f)), heading=self.heading), float(self.g),
+                self.settings, label=label)
         except MissionError:
             raise
         except ValueError:  # InfeasibleHop, or a landing that grazes or leaves the surface
@@ -894,15 +892,16 @@ class _Objectives:
         if 0 < len(rows) < _SCALAR_BELOW and hop.settings.rule.chain == "point":
             for i, ri, vi, psi in zip(rows, r, v, heading, strict=True):
                 try:
-                    end = settle_ends(terrain, ri, vi, hop.g, hop.settings, label=self.label,
-                                      heading=psi)[1]
+                    end = settle_ends(terrain, Touchdown(ri, vi, heading=psi), hop.g,
+                                      hop.settings, label=self.label)[1]
                 except MissionError:
                     raise
                 except ValueError:  # InfeasibleHop, or not a landing (settle_many: invalid)
                     continue
                 out[i] = (math.hypot(end[0] - W[0], end[1] - W[1]), end[:2])
         elif rows:
-            b = settle_many(terrain, r, v, hop.g, hop.settings, label=self.label, heading=heading)
+            b = settle_many(terrain, Touchdown(r, v, heading=heading), hop.g, hop.settings,
+                            label=self.label)
             sx, sy = b.settle[:, 0].tolist(), b.settle[:, 1].tolist()
             for k, (i, ok) in enumerate(zip(rows, b.ok.tolist(), strict=True)):
                 if ok:
@@ -922,9 +921,10 @@ class _Objectives:
         fshift = None if self.robust.friction_shift is None else \
             np.concatenate([[0.0], self.robust.friction_shift[:n]])
         ok = np.isfinite(v[:, 0])
-        b = settle_many(terrain, np.where(ok[:, None], r, hop.state.xyz), v, hop.g,
-                        hop.settings, label=self.label, heading=psi, restitution_shift=shift,
-                        friction_shift=fshift)
+        b = settle_many(terrain, Touchdown(np.where(ok[:, None], r, hop.state.xyz), v,
+                                           heading=psi, restitution_shift=shift,
+                                           friction_shift=fshift),
+                        hop.g, hop.settings, label=self.label)
         ok = b.ok & ok
         if not ok[0]:
             return None, None
@@ -958,8 +958,9 @@ class _Objectives:
         heading = np.asarray(heading)
         # the nominal outcomes first: only the pairs within ROBUST_NOMINAL are scored on their
         # dispersed outcomes (about half of the pairs a search visits are not)
-        b0 = settle_many(terrain, ra[:, 0], va[:, 0], hop.g, hop.settings, label=self.label,
-                         heading=heading, restitution_shift=0.0)
+        b0 = settle_many(terrain, Touchdown(ra[:, 0], va[:, 0], heading=heading,
+                                            restitution_shift=0.0),
+                         hop.g, hop.settings, label=self.label)
         e0 = np.hypot(b0.settle[:, 0] - W[0], b0.settle[:, 1] - W[1])
         # at the planner's resolution, as error_key compares (inf and nan fail the test)
         keep = np.flatnonzero(b0.ok & np.isfinite(va[:, 0, 0])
@@ -967,11 +968,12 @@ class _Objectives:
         if keep.size == 0:
             return out
         vv = va[keep, 1:].reshape(-1, 3)
-        b = settle_many(terrain, ra[keep, 1:].reshape(-1, 3), vv, hop.g, hop.settings,
-                        label=self.label, heading=np.repeat(heading[keep], n),
-                        restitution_shift=np.tile(self.robust.mu_shift[:n], keep.size),
-                        friction_shift=None if self.robust.friction_shift is None
-                        else np.tile(self.robust.friction_shift[:n], keep.size))
+        b = settle_many(terrain, Touchdown(
+            ra[keep, 1:].reshape(-1, 3), vv, heading=np.repeat(heading[keep], n),
+            restitution_shift=np.tile(self.robust.mu_shift[:n], keep.size),
+            friction_shift=None if self.robust.friction_shift is None
+            else np.tile(self.robust.friction_shift[:n], keep.size)),
+                        hop.g, hop.settings, label=self.label)
         err = np.hypot(b.settle[:, 0] - W[0], b.settle[:, 1] - W[1])
         err = np.where(b.ok & np.isfinite(vv[:, 0]), err, np.inf).reshape(keep.size, n)
         qs = quantile(err, self.robust.q)

@@ -34,7 +34,7 @@ import numpy as np
 from hopmission.guidance import prepare_hop
 from hopmission.guidance.batch import LANDED, fly_batch
 
-from .bounce import settle_many
+from .bounce import Touchdown, settle_many
 
 __all__ = ["MIN_SPEED_SHARE", "MIN_THRUST_SCALE", "Vehicle", "World", "HopToFly", "LaunchErrors",
            "launch_speeds", "launch_velocities", "fly_rows", "Landed", "settle_landed"]
@@ -307,9 +307,10 @@ def settle_landed(world, bf, *, heading, label, lift=None, restitution_shift=Non
         lift(rows, rl[:, 0], rl[:, 1]), dtype=float)
     low = rl - np.stack([np.zeros(rows.size), np.zeros(rows.size), raise_], axis=1)
     hd = heading if np.ndim(heading) == 0 else np.asarray(heading)[rows]
-    chains = settle_many(world.terrain, low, vl, world.g, world.bounce, label=label, heading=hd,
-                         restitution_shift=None if restitution_shift is None
-                         else np.asarray(restitution_shift)[rows],
-                         friction_shift=None if friction_shift is None
-                         else np.asarray(friction_shift)[rows])
+    chains = settle_many(world.terrain, Touchdown(
+        low, vl, heading=hd,
+        restitution_shift=None if restitution_shift is None
+        else np.asarray(restitution_shift)[rows],
+        friction_shift=None if friction_shift is None
+        else np.asarray(friction_shift)[rows]), world.g, world.bounce, label=label)
     return Landed(rows=rows, raise_=raise_, chains=chains)

@@ -41,7 +41,7 @@ from hopmission.guidance import (
 from hopmission.guidance.flight import MIN_SURFACE_ANGLE, surface_angle
 
 from .approach import plan_approach
-from .bounce import settle
+from .bounce import Touchdown, settle
 from .choose import choose_impact_angle
 from .resolution import ERROR_RESOLUTION, error_key
 from .results import Event
@@ -187,8 +187,7 @@ def _edge(m, a, b, label):
     try:
         chain = settle(
             m.terrain,
-            c.point,
-            c.velocity,
+            Touchdown(c.point, c.velocity),
             m.gravity,
             bc,
             label=label,

@@ -34,7 +34,7 @@ from hopmission.guidance.flight import (
 from hopmission.guidance.genex import predicted_effort
 from hopmission.guidance.navigation import fly_navigated, initial_knowledge, settle_knowledge
 
-from .bounce import rest_point, settle
+from .bounce import Touchdown, rest_point, settle
 from .choose import choose_impact_angle
 from .errors import MissionError
 from .hops import HopToFly, LaunchErrors, Vehicle, launch_velocities
@@ -169,12 +169,10 @@ def fly_leg(
         choice = replace(choice, predicted_effort=_law_effort(law, start, v_nominal, m))
     b = settle(
         m.terrain,
-        f.landing_position,
-        f.landing_velocity,
+        Touchdown(f.landing_position, f.landing_velocity, heading=law.heading),
         m.gravity,
         m.bounce_settings,
         label=label,
-        heading=law.heading,
     )
     rest = None if nav is None else settle_knowledge(navigated, b.settle, nav, rng)
     return HopRecord(

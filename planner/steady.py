@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .bounce import settle_many
+from .bounce import Touchdown, settle_many
 
 __all__ = ["ANGLE", "HEADING", "SPEED", "POSITION", "PERTURBATIONS", "MODEL_ANGLE",
            "MODEL_POSITION", "NEIGHBOURHOOD", "Steadiness", "steadiness"]
@@ -146,7 +146,7 @@ def steadiness(terrain, g, settings, landings, target, *, label="hop",
                    axis=-1).reshape(-1, 3)
     ok = np.isfinite(r[:, 2])
     r = np.where(ok[:, None], r, np.repeat(aim, k, axis=0))
-    b = settle_many(terrain, r, vel, g, settings, label=label, heading=P.ravel())
+    b = settle_many(terrain, Touchdown(r, vel, heading=P.ravel()), g, settings, label=label)
     ok = (ok & b.ok).reshape(n, k)
     S = b.settle[:, :2].reshape(n, k, 2)
     t = np.asarray(target, float)[:2]

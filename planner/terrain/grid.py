@@ -4,12 +4,13 @@ Cell ``(i, j)`` is cut along its south-west to north-east diagonal; the contact 
 cells under the arc's horizontal line in crossing order (a DDA grid walk), for one arc in plain
 floats and for a batch of arcs with numpy (one step of every walk at a time).
 
-A grid may have no-data points (an elevation product's holes, built with ``nodata=True``). A
-cell with a no-data corner is not ground: it lies outside the map exactly as the area beyond
-the grid's edge does. Points on it are not on the terrain (``patch_at`` -1, ``height`` nan),
-the scalar ground is nan there, and an arc whose horizontal track enters such a cell before
-it meets the ground leaves the map there (the contact search ends with ``"exit"``, so a
-bounce chain raises :class:`~hopmission.planner.errors.TerrainExit` as at the edge).
+A grid may have no-data points (an elevation product's holes, built with
+``HeightCoding(nodata=True)``). A cell with a no-data corner is not ground: it lies outside the
+map exactly as the area beyond the grid's edge does. Points on it are not on the terrain
+(``patch_at`` -1, ``height`` nan), the scalar ground is nan there, and an arc whose horizontal
+track enters such a cell before it meets the ground leaves the map there (the contact search
+ends with ``"exit"``, so a bounce chain raises :class:`~hopmission.planner.errors.TerrainExit`
+as at the edge).
 """
 
 from __future__ import annotations
