@@ -416,9 +416,6 @@ class GridTerrain(Terrain):
         x0, y0, z0, vx, vy, vz, g = arc
         P = self._impl
         ox, oy, dx, dy, nx, ny = P["ox"], P["oy"], P["dx"], P["dy"], P["nx"], P["ny"]
-        item = P["z"].item
-        snap = self._snap
-        tol = IN_TOL
         tlim = t_hi * (1 + 1e-12) + 1e-300
         gx0 = (x0 - ox) / dx
         gy0 = (y0 - oy) / dy
@@ -429,15 +426,8 @@ class GridTerrain(Terrain):
         si = 1 if gvx > 0 else -1
         sj = 1 if gvy > 0 else -1
         hole = None if P["hole2"] is None else P["hole2"].item
-        if hole is not None:  # when the arc is above the highest point (as in clear_interval)
-            c_top = z0 - self._top
-            d_top = vz * vz + 2.0 * g * c_top
-            t_up = t_dn = math.nan
-            if c_top < 0.0 and d_top > 0.0:
-                sq = math.sqrt(d_top)
-                t_up, t_dn = (vz - sq) / g, (vz + sq) / g
-                if not (t_up > t_lo and t_dn < t_hi):
-                    t_up = t_dn = math.nan
+        if hole is not None:
+            t_up, t_dn = self._above_top(z0, vz, g, t_lo, t_hi)
         t_cell = t_lo
         for _ in range(2 * (nx + ny) + 8):
             if hole is not None and hole(j, i):
@@ -446,43 +436,9 @@ class GridTerrain(Terrain):
                 t_out = min(tx, ty, t_hi)
                 if not (t_cell >= t_up and t_out <= t_dn):  # (False for nan)
                     return None, (t_dn if t_up <= t_cell < t_dn else t_cell)
-                skip = True  # passed over above the highest point
+                best_k = -1  # passed over above the highest point
             else:
-                skip = False
-            xi = ox + dx * i
-            yj = oy + dy * j
-            z00 = item(j, i)
-            z10 = item(j, i + 1)
-            z01 = item(j + 1, i)
-            z11 = item(j + 1, i + 1)
-            cell2 = 2 * (j * (nx - 1) + i)
-            best_t = _INF
-            best_k = -1
-            for upper in () if skip else (0, 1):
-                if upper:
-                    a = (z11 - z01) / dx
-                    b_ = (z01 - z00) / dy
-                else:
-                    a = (z10 - z00) / dx
-                    b_ = (z11 - z10) / dy
-                c = (z0 - z00) - a * (x0 - xi) - b_ * (y0 - yj)
-                if abs(c) <= snap:
-                    c = 0.0
-                t = descend_time(c, vz - a * vx - b_ * vy, g)
-                k = cell2 + upper
-                if k == start_patch and t <= 0.0:
-                    continue
-                if not (t > t_min and t <= tlim and t < best_t):
-                    continue
-                u = (x0 + vx * t - ox) / dx - i
-                v = (y0 + vy * t - oy) / dy - j
-                if upper:
-                    ok = v >= u - tol and v <= 1 + tol and u >= -tol
-                else:
-                    ok = u >= v - tol and u <= 1 + tol and v >= -tol
-                if ok:
-                    best_t = t
-                    best_k = k
+                best_t, best_k = self._cell_hit(arc, i, j, (t_min, tlim), start_patch)
             if best_k >= 0:
                 return (best_t, best_k), None
             # next grid line crossed; a step off the grid ends that axis (a line on the outer
@@ -499,9 +455,107 @@ class GridTerrain(Terrain):
                 j += sj
         return self._contact_brute(arc, t_min, t_hi), None  # pragma: no cover - walk guard
 
+    def _above_top(self, z0, vz, g, t_lo, t_hi):
+        """``(t_up, t_dn)``: the interval inside ``(t_lo, t_hi)`` in which an arc is above the
+        grid's highest point (as in :func:`.patches.clear_interval`), nan if there is none."""
+        c_top = z0 - self._top
+        d_top = vz * vz + 2.0 * g * c_top
+        t_up = t_dn = math.nan
+        if c_top < 0.0 and d_top > 0.0:
+            sq = math.sqrt(d_top)
+            t_up, t_dn = (vz - sq) / g, (vz + sq) / g
+            if not (t_up > t_lo and t_dn < t_hi):
+                t_up = t_dn = math.nan
+        return t_up, t_dn
+
+    def _cell_hit(self, arc, i, j, window, start_patch):
+        """The earliest contact ``(t, patch)`` of ``arc`` with the two triangles of cell
+        ``(i, j)`` in ``window = (t_min, t_lim)`` (s, open below), ``(inf, -1)`` if none: the
+        planes, roots and inside tests of :meth:`_best_root` on floats."""
+        x0, y0, z0, vx, vy, vz, g = arc
+        t_min, tlim = window
+        P = self._impl
+        ox, oy, dx, dy, nx = P["ox"], P["oy"], P["dx"], P["dy"], P["nx"]
+        item = P["z"].item
+        snap = self._snap
+        tol = IN_TOL
+        xi = ox + dx * i
+        yj = oy + dy * j
+        z00 = item(j, i)
+        z10 = item(j, i + 1)
+        z01 = item(j + 1, i)
+        z11 = item(j + 1, i + 1)
+        cell2 = 2 * (j * (nx - 1) + i)
+        best_t = _INF
+        best_k = -1
+        for upper in (0, 1):
+            if upper:
+                a = (z11 - z01) / dx
+                b_ = (z01 - z00) / dy
+            else:
+                a = (z10 - z00) / dx
+                b_ = (z11 - z10) / dy
+            c = (z0 - z00) - a * (x0 - xi) - b_ * (y0 - yj)
+            if abs(c) <= snap:
+                c = 0.0
+            t = descend_time(c, vz - a * vx - b_ * vy, g)
+            k = cell2 + upper
+            if k == start_patch and t <= 0.0:
+                continue
+            if not (t > t_min and t <= tlim and t < best_t):
+                continue
+            u = (x0 + vx * t - ox) / dx - i
+            v = (y0 + vy * t - oy) / dy - j
+            if upper:
+                ok = v >= u - tol and v <= 1 + tol and u >= -tol
+            else:
+                ok = u >= v - tol and u <= 1 + tol and v >= -tol
+            if ok:
+                best_t = t
+                best_k = k
+        return best_t, best_k
+
     def _walk_many(self, arcs, t_min, t_lo, t_hi, start_patch):
         """:meth:`_cells_grid` + :meth:`_best_root` over a batch: the cells every arc crosses,
         all arcs in one flat candidate list (grouped by arc, each group in crossing order)."""
+        x0, y0, z0, vx, vy, vz, g = arcs
+        P = self._impl
+        n = len(x0)
+        rp, pair, ts, ci, cj = self._crossings(arcs, t_lo, t_hi)
+        k, rk, t, ok = self._cell_roots(arcs, rp, ci, cj, t_min, t_hi, start_patch)
+        X, Y, VX, VY = x0[rk], y0[rk], vx[rk], vy[rk]
+        t_hole = None
+        if P["hole"] is not None:  # no-data cells: each walk ends where it enters the first
+            hp = P["hole"][k[0::2] // 2]
+            t_hole = np.full(n, _INF)
+            np.minimum.at(t_hole, rp[hp], ts[pair[hp]])
+            with np.errstate(invalid="ignore"):
+                ok &= ~np.repeat(hp, 2) & (t <= t_hole[rk])
+        c = np.flatnonzero(ok)
+        c = c[self._inside(k[c], X[c] + VX[c] * t[c], Y[c] + VY[c] * t[c])]
+        t_out = np.full(n, np.nan)
+        k_out = np.full(n, -1, dtype=np.int64)
+        if c.size:
+            rc = rk[c]
+            tc = t[c]
+            first = np.flatnonzero(np.r_[True, rc[1:] != rc[:-1]])
+            tbest = np.minimum.reduceat(tc, first)
+            runs = rc[first]
+            tie = tc <= np.repeat(tbest + TIE * (1.0 + tbest), np.diff(np.r_[first, c.size]))
+            pos = np.where(tie, np.arange(c.size), c.size)
+            m = np.minimum.reduceat(pos, first)  # first in crossing order among ties
+            t_out[runs] = tc[m]
+            k_out[runs] = k[c[m]]
+        t_stop = np.full(n, np.nan)
+        if t_hole is not None:
+            stop = (k_out < 0) & np.isfinite(t_hole)
+            t_stop[stop] = t_hole[stop]
+        return t_out, k_out, t_stop
+
+    def _crossings(self, arcs, t_lo, t_hi):
+        """The cells the arcs' horizontal lines cross in ``[t_lo, t_hi]`` (s), in crossing
+        order: ``(rp, pair, ts, ci, cj)``, each cell's arc, its entry among the sorted crossing
+        times ``ts`` and its column and row."""
         x0, y0, z0, vx, vy, vz, g = arcs
         P = self._impl
         ox, oy, dx, dy, nx, ny = P["ox"], P["oy"], P["dx"], P["dy"], P["nx"], P["ny"]
@@ -554,7 +608,15 @@ class GridTerrain(Terrain):
         tm = 0.5 * (ts[pair] + ts[pair + 1])
         ci = np.clip(np.floor(gx0[rp] + gvx[rp] * tm).astype(np.int64), 0, nx - 2)
         cj = np.clip(np.floor(gy0[rp] + gvy[rp] * tm).astype(np.int64), 0, ny - 2)
-        # both triangles of each cell: planes from the cell's corner heights (as in build)
+        return rp, pair, ts, ci, cj
+
+    def _cell_roots(self, arcs, rp, ci, cj, t_min, t_hi, start_patch):
+        """The roots of the arcs ``rp`` over both triangles of their cells ``(ci, cj)``:
+        ``(k, rk, t, ok)``, the patches, their arcs, the descending roots (s) and which lie in
+        the arcs' windows (planes from the cells' corner heights, as in :meth:`build`)."""
+        x0, y0, z0, vx, vy, vz, g = arcs
+        P = self._impl
+        ox, oy, dx, dy, nx = P["ox"], P["oy"], P["dx"], P["dy"], P["nx"]
         zf = P["zflat"]
         v00 = cj * nx + ci
         z00 = zf[v00]
@@ -579,30 +641,4 @@ class GridTerrain(Terrain):
         with np.errstate(invalid="ignore"):
             t[(k == start_patch[rk]) & (t <= 0.0)] = np.nan
             ok = (t > t_min) & (t <= t_hi[rk] * (1 + 1e-12) + 1e-300)
-        t_hole = None
-        if P["hole"] is not None:  # no-data cells: each walk ends where it enters the first
-            hp = P["hole"][k[0::2] // 2]
-            t_hole = np.full(n, _INF)
-            np.minimum.at(t_hole, rp[hp], ts[pair[hp]])
-            with np.errstate(invalid="ignore"):
-                ok &= ~np.repeat(hp, 2) & (t <= t_hole[rk])
-        c = np.flatnonzero(ok)
-        c = c[self._inside(k[c], X[c] + VX[c] * t[c], Y[c] + VY[c] * t[c])]
-        t_out = np.full(n, np.nan)
-        k_out = np.full(n, -1, dtype=np.int64)
-        if c.size:
-            rc = rk[c]
-            tc = t[c]
-            first = np.flatnonzero(np.r_[True, rc[1:] != rc[:-1]])
-            tbest = np.minimum.reduceat(tc, first)
-            runs = rc[first]
-            tie = tc <= np.repeat(tbest + TIE * (1.0 + tbest), np.diff(np.r_[first, c.size]))
-            pos = np.where(tie, np.arange(c.size), c.size)
-            m = np.minimum.reduceat(pos, first)  # first in crossing order among ties
-            t_out[runs] = tc[m]
-            k_out[runs] = k[c[m]]
-        t_stop = np.full(n, np.nan)
-        if t_hole is not None:
-            stop = (k_out < 0) & np.isfinite(t_hole)
-            t_stop[stop] = t_hole[stop]
-        return t_out, k_out, t_stop
+        return k, rk, t, ok

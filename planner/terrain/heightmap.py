@@ -245,19 +245,51 @@ def _waypoint_box(wnode):
 
 def _raster(src, fnode, file):
     """A heightmap read from a GDAL raster (:mod:`.raster`): header, window, data."""
-    ctx, p, v = src.ctx, src.path, src.values
+    v = src.values
     coords = v["coordinates"]
-    if coords is None:
+    h = _raster_header(src, fnode, file)
+    span, margin, at = _raster_window(src, fnode, file, h)
+    grid, read, (i0, i1, j0, j1), step = _raster_grid(src, fnode, file, h, (span, at))
+    z_scale, offset = _z_scale_offset(src, grid, fnode)
+    mu, spec_mu = _raster_restitution(src, h, read, step)
+    origin, frame, nodata = v["origin"], h.frame, v["nodata"]
+    wx0 = origin[0] + i0 * h.dx
+    wy0 = origin[1] + j0 * h.dy
+    spec = {"type": "heightmap", "file": str(file), "coordinates": coords, "band": v["band"],
+            "origin": origin, "cell_size": [h.dx * step, h.dy * step], "z_scale": z_scale,
+            "restitution": spec_mu, "window_grid": [i0, i1, j0, j1], "map": frame,
+            "crs": frame.crs, "vertical_units": h.units or "metre (not stated)",
+            "decimate": step}
+    if offset != 0.0:
+        spec["offset"] = offset
+    if nodata is not None:
+        spec["nodata"] = nodata
+    if margin is not None:
+        spec["window_margin"] = margin
+    return src.make(Terrain.heightmap, grid, [h.dx * step, h.dy * step], [wx0, wy0], mu,
+                    HeightCoding(z_scale, offset, nodata=True)), spec
+
+
+def _raster_header(src, fnode, file):
+    """The raster's header (:func:`.raster.open_header`), with ``coordinates`` required."""
+    ctx, p, v = src.ctx, src.path, src.values
+    if v["coordinates"] is None:
         src.fail("coordinates", "is required with a raster file: map (waypoints and window in "
                                 "the raster's CRS) or local (metres from the grid's origin)",
                  line=ctx.line_of.get(p, node_line(fnode)))
-    band, origin, nodata = v["band"], v["origin"], v["nodata"]
     try:
-        h = open_header(file, field=f"{p}.file", band=band, origin=origin, nodata=nodata)
+        return open_header(file, field=f"{p}.file", band=v["band"], origin=v["origin"],
+                           nodata=v["nodata"])
     except FieldError as exc:
         ctx.fail(exc.field, lookup_line(ctx.line_of, exc.field, node_line(fnode)),
                  one_line(exc.reason))
-    frame = h.frame
+
+
+def _raster_window(src, fnode, file, h):
+    """``(span, margin, at)``: the grid span ``(i0, i1, j0, j1)`` of the window to read (the
+    waypoints' box plus ``margin``, a box, or the whole raster), and where an error about it
+    goes (the window, else the file)."""
+    ctx, p, v = src.ctx, src.path, src.values
     wpath = f"{p}.window"
     win, wnode = v["window"], src.node("window")
     margin = box = None
@@ -275,18 +307,26 @@ def _raster(src, fnode, file):
     # where an error about the window read goes: the window, else the file
     at = (wpath, node_line(wnode)) if wnode is not None else (f"{p}.file", node_line(fnode))
     if box is None:
-        span = (0, h.width - 1, 0, h.height - 1)
-    else:
-        if coords == "map":  # the local box around the map box's corners
-            cx, cy = frame.to_local(np.array([box[0], box[2], box[2], box[0]]),
-                                    np.array([box[1], box[1], box[3], box[3]]))
-            box = (float(cx.min()), float(cy.min()), float(cx.max()), float(cy.max()))
-        span = grid_span(h, box)
-        if span is None:
-            ctx.fail(*at, f"the window misses the raster {file.name} "
-                          f"({_raster_extent_text(h, coords)})")
+        return (0, h.width - 1, 0, h.height - 1), margin, at
+    coords = v["coordinates"]
+    if coords == "map":  # the local box around the map box's corners
+        cx, cy = h.frame.to_local(np.array([box[0], box[2], box[2], box[0]]),
+                                  np.array([box[1], box[1], box[3], box[3]]))
+        box = (float(cx.min()), float(cy.min()), float(cx.max()), float(cy.max()))
+    span = grid_span(h, box)
+    if span is None:
+        ctx.fail(*at, f"the window misses the raster {file.name} "
+                      f"({_raster_extent_text(h, coords)})")
+    return span, margin, at
+
+
+def _raster_grid(src, fnode, file, h, window):
+    """``(grid, read, (i0, i1, j0, j1), step)``: the heights of the window ``(span, at)``,
+    one point in ``decimate``, what was read, the grid points kept and the step."""
+    ctx, p = src.ctx, src.path
+    span, at = window
     i0, i1, j0, j1 = span
-    step = v["decimate"]
+    step = src.values["decimate"]
     read = span
     if step > 1:
         read = decimated(h, span, step)
@@ -311,8 +351,14 @@ def _raster(src, fnode, file):
     if not (ok[:-1, :-1] & ok[:-1, 1:] & ok[1:, :-1] & ok[1:, 1:]).any():
         ctx.fail(*at, f"the window read of {file.name} ({j1 - j0 + 1} x {i1 - i0 + 1} grid "
                       f"points) holds no cell with data at its four corners (all no-data)")
-    z_scale, offset = _z_scale_offset(src, grid, fnode)
-    mu = spec_mu = v["restitution"]
+    return grid, read, (i0, i1, j0, j1), step
+
+
+def _raster_restitution(src, h, read, step):
+    """``(mu, spec)``: the restitution, a number or a raster read on the heightmap's window,
+    and what the summary records of it."""
+    ctx, p = src.ctx, src.path
+    mu = spec_mu = src.values["restitution"]
     if not isinstance(mu, float | int):
         mpath, mnode, mu_file = f"{p}.restitution", src.node("restitution"), mu
         if not is_raster(mu_file):
@@ -329,21 +375,7 @@ def _raster(src, fnode, file):
             ctx.fail(mpath, node_line(mnode), f"values in {mu_file.name} must be in (0, 1], "
                                               f"got {fmt(grid_mu[bad][0])}")
         mu, spec_mu = grid_mu, str(mu_file)
-    wx0 = origin[0] + i0 * h.dx
-    wy0 = origin[1] + j0 * h.dy
-    spec = {"type": "heightmap", "file": str(file), "coordinates": coords, "band": band,
-            "origin": origin, "cell_size": [h.dx * step, h.dy * step], "z_scale": z_scale,
-            "restitution": spec_mu, "window_grid": [i0, i1, j0, j1], "map": frame,
-            "crs": frame.crs, "vertical_units": h.units or "metre (not stated)",
-            "decimate": step}
-    if offset != 0.0:
-        spec["offset"] = offset
-    if nodata is not None:
-        spec["nodata"] = nodata
-    if margin is not None:
-        spec["window_margin"] = margin
-    return src.make(Terrain.heightmap, grid, [h.dx * step, h.dy * step], [wx0, wy0], mu,
-                    HeightCoding(z_scale, offset, nodata=True)), spec
+    return mu, spec_mu
 
 
 def _raster_extent_text(h, coords) -> str:

@@ -356,23 +356,14 @@ class PointsTerrain(Terrain):
                     start_patch[j])
         return t, k, ts
 
-    def _walk_window(self, arcs, t_min, t_lo, t_hi, start_patch):
-        """The batched neighbour walk over ``[t_lo, t_hi]``: ``(t, patch, t_stop)`` arrays."""
+    def _entry_patches(self, arcs, t_lo, t_hi, sp, t_stop):
+        """The patch each walk enters at ``t_lo``: its start patch ``sp`` if it is on it, else
+        the one found there (a step inside for an entry on the hull's edge); -1 where there is
+        none, ``t_stop`` then set to ``t_lo`` in place."""
         x0, y0, z0, vx, vy, vz, g = arcs
-        P = self._impl
-        edge = P["edge"]
-        nbr = P["nbr"]
-        plane = P["plane"]
-        snap = self._snap
-        tol = IN_TOL
-        n = len(x0)
-        t_out_ = np.full(n, np.nan)
-        k_out = np.full(n, -1, dtype=np.int64)
-        t_stop = np.full(n, np.nan)
         xs = x0 + vx * t_lo
         ys = y0 + vy * t_lo
-        sp = start_patch
-        k = np.full(n, -1, dtype=np.int64)
+        k = np.full(len(x0), -1, dtype=np.int64)
         has = (sp >= 0) & (sp < self.n_patches)
         if has.any():
             h = np.flatnonzero(has)
@@ -387,6 +378,23 @@ class PointsTerrain(Terrain):
             k[miss] = self._find(x0[miss] + vx[miss] * tt, y0[miss] + vy[miss] * tt)
             out = miss[k[miss] < 0]
             t_stop[out] = t_lo[out]
+        return k
+
+    def _walk_window(self, arcs, t_min, t_lo, t_hi, start_patch):
+        """The batched neighbour walk over ``[t_lo, t_hi]``: ``(t, patch, t_stop)`` arrays."""
+        x0, y0, z0, vx, vy, vz, g = arcs
+        P = self._impl
+        edge = P["edge"]
+        nbr = P["nbr"]
+        plane = P["plane"]
+        snap = self._snap
+        tol = IN_TOL
+        n = len(x0)
+        t_out_ = np.full(n, np.nan)
+        k_out = np.full(n, -1, dtype=np.int64)
+        t_stop = np.full(n, np.nan)
+        sp = start_patch
+        k = self._entry_patches(arcs, t_lo, t_hi, sp, t_stop)
         act = np.flatnonzero(k >= 0)
         tc = t_lo.copy()
         tlim = t_hi * (1 + 1e-12) + 1e-300

@@ -110,6 +110,56 @@ def _extent(spec, x, y, box):
             f"covers s in [{fmt(st[0][0])}, {fmt(st[-1][0])}] and ±{fmt(spec['half_width'])} m")
 
 
+def _section_heading(o, toward, heading):
+    """The section's direction (rad): toward the point ``toward`` from ``o``, or ``heading``
+    (exactly one of them given)."""
+    if (toward is None) == (heading is None):
+        raise SectionFieldError("toward", "give exactly one of toward or heading")
+    if toward is not None:
+        tw = finite_vector(toward, 2, "toward")
+        dx, dy = tw - o
+        if math.hypot(dx, dy) == 0.0:
+            raise SectionFieldError("toward", "coincides with terrain.origin, no direction")
+        return math.atan2(dy, dx)
+    return finite_number(heading, "heading")
+
+
+def _stations(stations):
+    """``(stations (N, 2), their steps in s)``, checked: finite, ``s`` strictly increasing."""
+    st = finite_rows(stations, 2, "stations", "[s, z] pairs", 2, "stations")
+    ds = np.diff(st[:, 0])
+    if (ds <= 0).any():
+        k = int(np.argmax(ds <= 0)) + 1
+        raise SectionFieldError(
+            f"stations[{k}]", f"s = {st[k, 0]:g} is not greater than the previous "
+            f"station's s = {st[k - 1, 0]:g} (stations must be strictly increasing)"
+        )
+    return st, ds
+
+
+def _section_mesh(o, e, st, hw):
+    """``(vertices, triangles)`` of the section through ``stations`` from ``o`` along the unit
+    direction ``e``, extruded ``±hw`` (m): two vertices per station, two triangles per
+    segment (:meth:`ProfileTerrain.build`)."""
+    ex, ey = e
+    s, z = st[:, 0], st[:, 1]
+    n = len(st)
+    nseg = n - 1
+    verts = np.empty((2 * n, 3))
+    # vertex 2k: (s_k, -hw), 2k+1: (s_k, +hw); the left of the section is (-ey, ex)
+    verts[0::2, 0] = o[0] + s * ex + hw * ey
+    verts[0::2, 1] = o[1] + s * ey - hw * ex
+    verts[1::2, 0] = o[0] + s * ex - hw * ey
+    verts[1::2, 1] = o[1] + s * ey + hw * ex
+    verts[0::2, 2] = z
+    verts[1::2, 2] = z
+    k = np.arange(nseg)
+    tris = np.empty((2 * nseg, 3), dtype=np.int64)
+    tris[0::2] = np.stack([2 * k, 2 * k + 2, 2 * k + 3], axis=1)
+    tris[1::2] = np.stack([2 * k, 2 * k + 3, 2 * k + 1], axis=1)
+    return verts, tris
+
+
 @register_kind
 class ProfileTerrain(Terrain):
     """The paper's extruded vertical section (:meth:`build`)."""
@@ -178,42 +228,14 @@ class ProfileTerrain(Terrain):
             ``heading``, ``half_width``, ``restitution``, ``origin``.
         """
         o = finite_vector(origin, 2, "origin")
-        if (toward is None) == (heading is None):
-            raise SectionFieldError("toward", "give exactly one of toward or heading")
-        if toward is not None:
-            tw = finite_vector(toward, 2, "toward")
-            dx, dy = tw - o
-            if math.hypot(dx, dy) == 0.0:
-                raise SectionFieldError("toward", "coincides with terrain.origin, no direction")
-            h = math.atan2(dy, dx)
-        else:
-            h = finite_number(heading, "heading")
-        st = finite_rows(stations, 2, "stations", "[s, z] pairs", 2, "stations")
-        ds = np.diff(st[:, 0])
-        if (ds <= 0).any():
-            k = int(np.argmax(ds <= 0)) + 1
-            raise SectionFieldError(
-                f"stations[{k}]", f"s = {st[k, 0]:g} is not greater than the previous "
-                f"station's s = {st[k - 1, 0]:g} (stations must be strictly increasing)"
-            )
+        h = _section_heading(o, toward, heading)
+        st, ds = _stations(stations)
         hw = finite_positive(half_width, "half_width")
         nseg = len(st) - 1
         mu_seg = check_restitution(restitution, (nseg,))
         ex, ey = math.cos(h), math.sin(h)
         s, z = st[:, 0], st[:, 1]
-        n = len(st)
-        verts = np.empty((2 * n, 3))
-        # vertex 2k: (s_k, -hw), 2k+1: (s_k, +hw); the left of the section is (-ey, ex)
-        verts[0::2, 0] = o[0] + s * ex + hw * ey
-        verts[0::2, 1] = o[1] + s * ey - hw * ex
-        verts[1::2, 0] = o[0] + s * ex - hw * ey
-        verts[1::2, 1] = o[1] + s * ey + hw * ex
-        verts[0::2, 2] = z
-        verts[1::2, 2] = z
-        k = np.arange(nseg)
-        tris = np.empty((2 * nseg, 3), dtype=np.int64)
-        tris[0::2] = np.stack([2 * k, 2 * k + 2, 2 * k + 3], axis=1)
-        tris[1::2] = np.stack([2 * k, 2 * k + 3, 2 * k + 1], axis=1)
+        verts, tris = _section_mesh(o, (ex, ey), st, hw)
         m = np.diff(z) / ds
         grad = np.repeat(np.stack([m * ex, m * ey], axis=1), 2, axis=0)
         mu = np.repeat(mu_seg, 2)

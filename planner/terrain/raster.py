@@ -199,18 +199,7 @@ def open_header(path, field="terrain.file", band=1, origin=(0.0, 0.0), nodata=No
     with src:
         if not 1 <= band <= src.count:
             raise FieldError(field, f"{p} has {src.count} band(s); band {band} does not exist")
-        crs = src.crs
-        if crs is None:
-            raise FieldError(field, f"{p} has no coordinate reference system; a raster "
-                                    f"heightmap needs a projected CRS in metres")
-        if crs.is_geographic:
-            raise FieldError(field, f"{p} is in a geographic CRS ({_crs_name(crs)}, degrees); "
-                                    f"reproject it to a projected CRS in metres, e.g. "
-                                    f"gdalwarp -t_srs EPSG:326xx (UTM)")
-        lin = crs.linear_units_factor if crs.is_projected else ("metre", 1.0)
-        if abs(float(lin[1]) - 1.0) > 1e-12:
-            raise FieldError(field, f"{p} is in {_crs_name(crs)}, whose unit is {lin[0]}; "
-                                    f"the planner needs metres")
+        crs = _metric_crs(src.crs, p, field)
         a, b, c, d, e, f = (float(v) for v in tuple(src.transform)[:6])
         su = math.hypot(a, d)
         sw = math.hypot(b, e)
@@ -225,23 +214,47 @@ def open_header(path, field="terrain.file", band=1, origin=(0.0, 0.0), nodata=No
         p0 = (c + a * 0.5 + b * (row0 + 0.5), f + d * 0.5 + e * (row0 + 0.5))
         nd = src.nodatavals[band - 1] if nodata is None else nodata
         nd = None if nd is None or (isinstance(nd, float) and math.isnan(nd)) else float(nd)
-        units = (src.units[band - 1] or "").strip()
-        factor = _UNITS.get(units.lower())
-        if factor is None:
-            raise FieldError(unit_field or field,
-                             f"{p} states the vertical unit {units!r}, which the planner does "
-                             f"not know (metres, feet, US survey feet, km, cm, mm)")
-        scale = src.scales[band - 1]
-        off = src.offsets[band - 1]
-        scale = 1.0 if scale is None else float(scale)
-        off = 0.0 if off is None else float(off)
+        units, scale, off = _vertical(src, band, p, unit_field or field)
         return RasterHeader(
             path=p, width=int(src.width), height=int(src.height), band=int(band), dx=su, dy=sw,
             flip=flip,
             frame=MapFrame(crs=_crs_name(crs), p0=p0, x_axis=xa, y_axis=ya,
                            origin=(float(origin[0]), float(origin[1]))),
-            nodata=nd, z_factor=scale * factor, z_offset=off * factor, units=units,
+            nodata=nd, z_factor=scale, z_offset=off, units=units,
             transform=(a, b, c, d, e, f))
+
+
+def _metric_crs(crs, p, field):
+    """The raster's CRS ``crs`` if it is projected in metres; FieldError otherwise."""
+    if crs is None:
+        raise FieldError(field, f"{p} has no coordinate reference system; a raster "
+                                f"heightmap needs a projected CRS in metres")
+    if crs.is_geographic:
+        raise FieldError(field, f"{p} is in a geographic CRS ({_crs_name(crs)}, degrees); "
+                                f"reproject it to a projected CRS in metres, e.g. "
+                                f"gdalwarp -t_srs EPSG:326xx (UTM)")
+    lin = crs.linear_units_factor if crs.is_projected else ("metre", 1.0)
+    if abs(float(lin[1]) - 1.0) > 1e-12:
+        raise FieldError(field, f"{p} is in {_crs_name(crs)}, whose unit is {lin[0]}; "
+                                f"the planner needs metres")
+    return crs
+
+
+def _vertical(src, band, p, field):
+    """``(units, z_factor, z_offset)`` of a band: its stated vertical unit, and the scale and
+    offset that turn its values into metres; FieldError (naming ``field``) for a unit the
+    planner does not know."""
+    units = (src.units[band - 1] or "").strip()
+    factor = _UNITS.get(units.lower())
+    if factor is None:
+        raise FieldError(field,
+                         f"{p} states the vertical unit {units!r}, which the planner does "
+                         f"not know (metres, feet, US survey feet, km, cm, mm)")
+    scale = src.scales[band - 1]
+    off = src.offsets[band - 1]
+    scale = 1.0 if scale is None else float(scale)
+    off = 0.0 if off is None else float(off)
+    return units, scale * factor, off * factor
 
 
 def grid_span(h: RasterHeader, box):
