@@ -24,7 +24,7 @@ import numpy as np
 
 import hopmission.planner.campaign as pc
 from hopmission.guidance import fly
-from hopmission.planner.bounce import settle
+from hopmission.planner.bounce import Touchdown, settle
 from hopmission.planner.mission import Dispersions, load_mission
 from hopmission.planner.run import run_mission
 
@@ -80,9 +80,10 @@ def _scalar_runs(kit, seeds, table):
             if not f.landed:
                 break
             try:
-                settle(terrain, f.landing_position, f.landing_velocity, kit.g, kit.bounce,
-                       heading=float(law.heading),
-                       restitution_shift=float(d.restitution * z[3]))
+                settle(terrain, Touchdown(f.landing_position, f.landing_velocity,
+                                          heading=float(law.heading),
+                                          restitution_shift=float(d.restitution * z[3])),
+                       kit.g, kit.bounce)
             except Exception:  # noqa: BLE001 - a failed run stops, as in the campaign
                 break
             out[j, k] = f.landing_position

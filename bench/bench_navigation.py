@@ -42,7 +42,7 @@ from hopmission.guidance.navigation import (
     fly_navigated_batch,
     fly_navigated_runs,
 )
-from hopmission.planner.bounce import settle
+from hopmission.planner.bounce import Touchdown, settle
 from hopmission.planner.mission import Dispersions, load_mission
 
 __all__ = ["EXAMPLE", "FIGURE", "first_hop", "study", "study_figure", "study_table",
@@ -97,7 +97,8 @@ def study(runs=200):
                 nb = _runs(m, law, start, v0, s, runs)
                 final = []
                 for rl, vl in zip(nb.landing_position, nb.landing_velocity, strict=True):
-                    b = settle(m.terrain, rl, vl, m.gravity, m.bounce, heading=law.heading)
+                    b = settle(m.terrain, Touchdown(rl, vl, heading=law.heading), m.gravity,
+                               m.bounce)
                     final.append(math.hypot(b.settle[0] - target[0], b.settle[1] - target[1]))
                 miss = np.linalg.norm(nb.landing_position - law.aim, axis=1)
                 out[label, att, bias] = (_p95(miss), _p95(nb.nav_error_at_landing),

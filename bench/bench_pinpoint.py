@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from hopmission import load_mission, run_mission
-from hopmission.planner.bounce import BounceSettings, settle_many
+from hopmission.planner.bounce import BounceSettings, Touchdown, settle_many
 from hopmission.planner.choose import _Hop, choose_impact_angle
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -97,7 +97,7 @@ def brute_force(m, start, target, radius, step=0.25):
                           vl * math.sin(g)))
                 hd.append(hop.heading)
         if r:
-            b = settle_many(m.terrain, r, v, m.gravity, settings, heading=hd)
+            b = settle_many(m.terrain, Touchdown(r, v, heading=hd), m.gravity, settings)
             e = np.hypot(b.settle[:, 0] - target[0], b.settle[:, 1] - target[1])
             e = e[b.ok]
             if e.size:

@@ -70,7 +70,7 @@ from hopmission.guidance import (
     launch_velocity,
     prepare_hop,
 )
-from hopmission.planner.bounce import BounceSettings, settle
+from hopmission.planner.bounce import BounceSettings, Touchdown, settle
 from hopmission.planner.mission import load_mission, parse_mission
 from hopmission.planner.record import write_recording
 from hopmission.planner.run import run_mission
@@ -211,8 +211,8 @@ def run_baseline(h):
 
 
 def _ours_chain(h, f):
-    return settle(h.terrain, f.landing_position, f.landing_velocity, h.g,
-                  BounceSettings("specular", h.stop, h.max_bounces), heading=h.heading)
+    return settle(h.terrain, Touchdown(f.landing_position, f.landing_velocity, heading=h.heading),
+                  h.g, BounceSettings("specular", h.stop, h.max_bounces))
 
 
 def run_ours(h, mode="planned"):

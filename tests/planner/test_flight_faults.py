@@ -7,7 +7,7 @@ import pytest
 
 from hopmission.guidance import InfeasibleHop
 from hopmission.guidance.launch import ballistic_launch_speed
-from hopmission.planner.bounce import settle
+from hopmission.planner.bounce import Touchdown, settle
 from hopmission.planner.choose import _Hop, choose_impact_angle, predict_chain
 from hopmission.planner.cli import main
 from hopmission.planner.mission import load_mission, parse_mission
@@ -63,8 +63,8 @@ def test_a_landing_at_a_valley_vertex_shallower_than_the_slope_before_it_is_no_c
     steep, shallow = math.radians(-60.0), math.radians(-30.0)
     with pytest.raises(ValueError, match="does not point into the terrain"):
         v = hop.state.v_land
-        settle(m.terrain, aim, (v * math.cos(shallow), 0.0, v * math.sin(shallow)), m.gravity,
-               hop.settings)
+        settle(m.terrain, Touchdown(aim, (v * math.cos(shallow), 0.0, v * math.sin(shallow))),
+               m.gravity, hop.settings)
     assert hop.ends(shallow, "hop") is None
     assert hop.drift(shallow, "hop") == math.inf
     assert hop.chain(shallow, "hop") is None

@@ -11,7 +11,7 @@ import pytest
 
 from hopmission.guidance import ballistic_launch_speed, prepare_hop
 from hopmission.guidance.batch import LANDED
-from hopmission.planner.bounce import BounceSettings, settle
+from hopmission.planner.bounce import BounceSettings, Touchdown, settle
 from hopmission.planner.hops import (
     MIN_SPEED_SHARE,
     MIN_THRUST_SCALE,
@@ -104,8 +104,8 @@ def test_rows_fly_land_and_settle_as_the_single_chain():
     got = settle_landed(world, bf, heading=float(law.heading), label="hop 0")
     assert set(got.rows.tolist()) <= set(range(n)) and 0 in got.rows
     for m, i in enumerate(got.rows.tolist()):
-        one = settle(terrain, bf.landing_position[i], bf.landing_velocity[i], G, world.bounce,
-                     heading=float(law.heading))
+        one = settle(terrain, Touchdown(bf.landing_position[i], bf.landing_velocity[i],
+                                        heading=float(law.heading)), G, world.bounce)
         np.testing.assert_allclose(got.settle[m], one.settle, atol=1e-9)
 
 

@@ -13,7 +13,14 @@ mujoco = pytest.importorskip("mujoco", reason="the MuJoCo extra is not installed
 
 from hopmission.planner import mujoco_engine as me  # noqa: E402
 from hopmission.planner.body import Body  # noqa: E402
-from hopmission.planner.bounce import CAPPED, INVALID, LEFT, SETTLED  # noqa: E402
+from hopmission.planner.bounce import (  # noqa: E402
+    CAPPED,
+    INVALID,
+    LEFT,
+    SETTLED,
+    BounceSettings,
+    Touchdown,
+)
 from hopmission.planner.terrain import Terrain  # noqa: E402
 
 V = 13.39  # impact speed (m/s)
@@ -22,14 +29,27 @@ FLAT = Terrain.flat(0.0, 0.6)
 SPHERE = Body()  # a solid sphere of radius 0.1 m
 
 
+def _objects(r, v, body, friction, rolling_resistance, kw):
+    """``(Touchdown, BounceSettings, MujocoSettings, label)`` of a call written with the
+    tests' keywords (``stop_speed``, ``restitution_shift``, ``attitude``, ``spin``,
+    ``max_time``, ``samples``, ``label``)."""
+    landing = {k: kw.pop(k) for k in ("restitution_shift", "attitude", "spin") if k in kw}
+    engine = me.MujocoSettings(**{k: kw.pop(k) for k in ("max_time", "samples") if k in kw})
+    s = BounceSettings("mujoco", kw.pop("stop_speed", 1.0), friction=friction,
+                       rolling_resistance=rolling_resistance, body=body)
+    label = kw.pop("label", "hop")
+    assert not kw, kw
+    return Touchdown(r, v, **landing), s, engine, label
+
+
 def settle(terrain, r, v, g=G, body=SPHERE, friction=0.5, rolling_resistance=0.0, **kw):
-    return me.settle_mujoco(terrain, r, v, g, body=body, friction=friction,
-                            rolling_resistance=rolling_resistance, **kw)
+    td, s, engine, label = _objects(r, v, body, friction, rolling_resistance, kw)
+    return me.settle_mujoco(terrain, td, g, s, label=label, engine=engine)
 
 
 def trace(terrain, r, v, g=G, body=SPHERE, friction=0.5, rolling_resistance=0.0, **kw):
-    return me.trace_mujoco(terrain, r, v, g, body=body, friction=friction,
-                           rolling_resistance=rolling_resistance, **kw)
+    td, s, engine, label = _objects(r, v, body, friction, rolling_resistance, kw)
+    return me.trace_mujoco(terrain, td, g, s, label=label, engine=engine)
 
 
 def oblique(gamma_deg, speed=V):
@@ -273,3 +293,12 @@ def test_restitution_shift_attitude_and_spin():
     assert c.status[0] == SETTLED and np.hypot(*c.settle[0, :2]) < 0.5
     with pytest.raises(ValueError, match="attitude"):
         settle(FLAT, r, v, G, attitude=[[0, 0, 0, 0]] * 2)
+
+
+def test_engine_settings_are_checked_and_name_the_field():
+    with pytest.raises(ValueError, match="^max_time: must be a finite number > 0"):
+        me.MujocoSettings(max_time=0.0)
+    with pytest.raises(ValueError, match="^samples: must be >= 2"):
+        me.MujocoSettings(samples=1)
+    with pytest.raises(ValueError, match="^nthread: must be an integer >= 1"):
+        me.MujocoSettings(nthread=0)

@@ -16,6 +16,7 @@ from hopmission.planner.terrain import (
     Contact,
     FlatTerrain,
     GridTerrain,
+    HeightCoding,
     PointsTerrain,
     ProfileTerrain,
     Terrain,
@@ -130,7 +131,8 @@ def test_flat_is_one_unbounded_patch():
 
 def test_heightmap_layout_diagonal_and_values():
     z = np.array([[0.0, 1.0, 2.0], [3.0, 5.0, 4.0]])  # rows along +y, columns along +x
-    t = Terrain.heightmap(z, cell_size=(2.0, 4.0), origin=(10.0, 20.0), z_scale=0.5)
+    t = Terrain.heightmap(z, cell_size=(2.0, 4.0), origin=(10.0, 20.0),
+                          coding=HeightCoding(z_scale=0.5))
     assert t.n_patches == 2 * 2 * 1 and t.bounds == (10.0, 14.0, 20.0, 24.0)
     assert t.z_range == (0.0, 2.5)
     # every vertex is on the surface; vertex (i, j) has index j*nx + i
@@ -575,7 +577,10 @@ def test_contact_rejects_bad_arguments():
         (lambda: Terrain.heightmap(np.zeros((2, 2)), cell_size=(1, 2, 3)),
          r"^terrain\.cell_size"),
         (lambda: Terrain.heightmap(np.zeros((2, 2)), origin=(0, np.nan)), r"^terrain\.origin"),
-        (lambda: Terrain.heightmap(np.zeros((2, 2)), z_scale=0), r"^terrain\.z_scale"),
+        (lambda: Terrain.heightmap(np.zeros((2, 2)), coding=HeightCoding(z_scale=0)),
+         r"^terrain\.z_scale"),
+        (lambda: Terrain.heightmap(np.zeros((2, 2)), coding=HeightCoding(offset=np.inf)),
+         r"^terrain\.offset"),
         (lambda: Terrain.heightmap(np.zeros((2, 3)), restitution=np.full((3, 2), 0.5)),
          r"^terrain\.restitution: expected a scalar or an array of shape \(2, 3\)"),
         (lambda: Terrain.heightmap(np.zeros((2, 3)), restitution=[[0.5, 0.5, 0.5],
@@ -681,7 +686,7 @@ def test_hit_arcs_equals_hit_arc_per_arc(seed, kind):
                  rng.uniform(t.z_range[0] - 1, t.z_range[1] + 5, n))
     start = np.where(on, t.patch_at(x, y), -1)
     v = rng.normal(0.0, 4.0, (n, 3))
-    h = t.hit_arcs(x, y, z, v[:, 0], v[:, 1], v[:, 2], G, start)
+    h = t.hit_arcs((x, y, z), (v[:, 0], v[:, 1], v[:, 2]), G, start)
     for i in range(n):
         arc = (x[i], y[i], z[i], *v[i].tolist(), G)
         hit, t_end, reason = t.hit_arc(arc, 0.0, None, int(start[i]) if start[i] >= 0 else None)
@@ -719,7 +724,7 @@ def test_points_inner_box_is_inside_the_hull_and_changes_no_contact(seed, n):
     z0 = rng.uniform(2, 6, m)
     ang = rng.uniform(-np.pi, np.pi, m)
     sp = rng.uniform(0.5, 20, m)
-    args = (x0, y0, z0, sp * np.cos(ang), sp * np.sin(ang), rng.uniform(-3, 6, m), 3.7)
+    args = ((x0, y0, z0), (sp * np.cos(ang), sp * np.sin(ang), rng.uniform(-3, 6, m)), 3.7)
     with_box = t.hit_arcs(*args)
     t._impl["inner"] = None
     try:
