@@ -296,6 +296,13 @@ def test_settle_rejects_bad_input():
         settle(t, Touchdown([0, 0, 0], [1, 0, 1]), G)
     with pytest.raises(ValueError, match=r"^g:"):
         settle(t, Touchdown([0, 0, 0], [1, 0, -1]), -1.0)
+    # a body's attitude and spin are MuJoCo's: the point chains refuse them
+    for model in ("specular", "seed", "impulse"):
+        with pytest.raises(ValueError, match=r"^attitude, spin: the '\w+' chain starts from"):
+            settle(t, Touchdown([0, 0, 0], [1, 0, -1], spin=[0, 1, 0]), G, BounceSettings(model))
+        with pytest.raises(ValueError, match=r"^attitude, spin:"):
+            settle_many(t, Touchdown([[0, 0, 0]], [[1, 0, -1]], attitude=[[1, 0, 0, 0]]), G,
+                        BounceSettings(model))
 
 
 def test_concave_corner_strikes_the_neighbour_patch():
