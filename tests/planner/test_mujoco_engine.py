@@ -11,9 +11,9 @@ import pytest
 
 mujoco = pytest.importorskip("mujoco", reason="the MuJoCo extra is not installed")
 
-from hopmission.planner import mujoco_engine as me  # noqa: E402
-from hopmission.planner.body import Body  # noqa: E402
-from hopmission.planner.bounce import (  # noqa: E402
+from hopmission.planner.world import mujoco_engine as me  # noqa: E402
+from hopmission.planner.world.body import Body  # noqa: E402
+from hopmission.planner.world.bounce import (  # noqa: E402
     CAPPED,
     INVALID,
     LEFT,
@@ -21,7 +21,7 @@ from hopmission.planner.bounce import (  # noqa: E402
     BounceSettings,
     Touchdown,
 )
-from hopmission.planner.terrain import Terrain  # noqa: E402
+from hopmission.planner.world.terrain import Terrain  # noqa: E402
 
 V = 13.39  # impact speed (m/s)
 G = 1.62  # lunar gravity (m/s²)
