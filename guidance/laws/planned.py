@@ -41,7 +41,7 @@ import numpy as np
 
 from ..genex import gains
 from ..plan import HopPlan, plan_hop
-from .base import BatchedLaw, Law, default_time_floor, moved_heading
+from .base import BatchedLaw, Law, LawSettings, default_time_floor, moved_heading
 from .genex import GenexLaw
 
 __all__ = ["PlannedLaw", "BatchedPlannedLaw", "prepare", "PLAN_ACCEL_MARGIN"]
@@ -53,18 +53,22 @@ PLAN_ACCEL_MARGIN = 0.95
 """Fraction of ``max_lateral_accel`` the planned hop may use."""
 
 
-def prepare(start, aim, gamma_i, gamma_f, g, *, speed, order=0, max_lateral_accel=None,
-            t_floor=None, gravity_compensation=True, plan=None):
+def prepare(hop, g, *, speed, settings=None, thruster=None, plan=None):
     """Plan the minimum-effort hop (:func:`hopmission.guidance.plan.plan_hop`) and follow it.
 
-    The plan uses at most :data:`PLAN_ACCEL_MARGIN` of the thruster limit, leaving the feedback
-    room to correct; ``plan`` (a :class:`HopPlan` of this hop, made while choosing ``γ_f``) is
-    followed as it is. ``gravity_compensation`` is the fallback's (always on).
+    The plan uses at most :data:`PLAN_ACCEL_MARGIN` of the thruster limit
+    (``thruster.max_lateral_accel``), leaving the feedback room to correct; ``plan`` (a
+    :class:`HopPlan` of this hop, made while choosing ``γ_f``) is followed as it is. Of the
+    ``settings``, ``order`` and ``t_floor`` are the law's; ``gravity_compensation`` is the
+    fallback's (always on).
     """
+    settings = LawSettings() if settings is None else settings
     if plan is None:
+        max_lateral_accel = None if thruster is None else thruster.max_lateral_accel
         a_plan = None if max_lateral_accel is None else PLAN_ACCEL_MARGIN * max_lateral_accel
-        plan = plan_hop(start, aim, gamma_i, speed, gamma_f, g, max_lateral_accel=a_plan)
-    return PlannedLaw(plan, order, t_floor)
+        plan = plan_hop(hop.start, hop.aim, hop.gamma_i, speed, hop.gamma_f, g,
+                        max_lateral_accel=a_plan)
+    return PlannedLaw(plan, settings.order, settings.t_floor)
 
 
 class PlannedLaw(Law):
@@ -101,7 +105,8 @@ class PlannedLaw(Law):
         self._ox, self._oy, self._oz = plan.start.tolist()
         self._ch, self._sh = math.cos(plan.heading), math.sin(plan.heading)
         self.fallback = (
-            GenexLaw(plan.aim, plan.gamma_f, plan.heading, plan.g, n, "min_effort")
+            GenexLaw(plan.aim, plan.gamma_f, plan.heading, plan.g,
+                     LawSettings(time_to_go="min_effort", order=n))
             if fallback
             else None
         )
@@ -203,9 +208,12 @@ class PlannedLaw(Law):
         """Planned point whose path normal passes through ``(xi, zeta)``.
 
         Newton's method on the along-path error ``(ξ - x_p) cos γ_p + (ζ - z_p) sin γ_p``
-        from ``tau`` (default: the last located point, a cache that does not change the root);
-        restarted from the nearest node when Newton stalls.
-        (:meth:`BatchedPlannedLaw.locate` on one point.)
+        from ``tau`` (default: the last located point, a cache that does not change the root)
+        stops when the step is below 1e-9 (the along-path error is then < 1e-9 t_f V_p; the
+        pre-step point is kept); when the derivative no longer points to a root or after 12
+        iterations it restarts once from the nearest node, and if that fails too the last
+        iterate is kept. (:meth:`BatchedPlannedLaw.locate` on one point; :meth:`evaluate` the
+        same inlined on floats.)
 
         Returns
         -------
@@ -225,16 +233,12 @@ class PlannedLaw(Law):
         p = self.plan
         return float(p.tau[np.argmin((p.x - xi) ** 2 + (p.z - zeta) ** 2)])
 
-    def evaluate(self, t, x, y, z, vx, vy, vz):
-        """The command on plain floats: ``(u_v, u_h, t_go)`` (m/s², m/s², s).
-
-        The path evaluation and Newton's method of :meth:`locate` inlined (the flight's hot
-        loop, :func:`hopmission.guidance.flight.fly`): Newton from the point predicted by the
-        time since the last call stops when the step is below 1e-9 (the along-path error is then
-        < 1e-9 t_f V_p; the pre-step point is kept); when the derivative no longer points to a
-        root or after 12 iterations it restarts once from the nearest node, and if that fails
-        too the last iterate is kept.
-        """
+    def evaluate(self, t, state):
+        """The command at time ``t`` (s) and state ``(x, y, z, vx, vy, vz)`` (m, m/s), floats:
+        ``(u_v, u_h, t_go)`` (m/s², m/s², s). The flight's hot loop: :meth:`locate` inlined on
+        floats (its rules, from the point predicted by the time since the last call), then the
+        module docstring's command."""
+        x, y, z, vx, vy, vz = state
         (ch, sh, ox, oy, oz, tf, inv_h, segs, i_max, tau_ext, g, k1, k12,
          energy, deficit_max, m, m_neg) = self._consts  # fmt: skip
         dx, dy = x - ox, y - oy
@@ -250,13 +254,10 @@ class PlannedLaw(Law):
             if tau > 1.5:
                 tau = 1.5
         self._t = t
-        restarted = False
-        it = 0
+        restarted, it = False, 0
         while True:  # Newton on the along-path error, the path evaluation inlined
             if tau >= tau_ext:
-                x1, z1, V1, c1, s1, g1 = self._end
-                sp = (tau - 1.0) * tf * V1
-                xp, zp, vp, gam_p, gdot_p = x1 + sp * c1, z1 + sp * s1, V1, g1, 0.0
+                xp, zp, vp, gam_p, gdot_p = self._straight_on(tau)
             else:
                 q = tau * inv_h
                 i = int(q)
@@ -284,11 +285,9 @@ class PlannedLaw(Law):
                         tau = 0.0
                     it += 1
                     continue
-            # Newton stalls or did not converge: restart once from the nearest node
-            if restarted:
+            if restarted:  # Newton stalls or did not converge: restart once, nearest node
                 break
-            restarted, it = True, 0
-            tau = self._nearest_node(xi, zeta)
+            restarted, it, tau = True, 0, self._nearest_node(xi, zeta)
         self._tau = tau
         v_xi = vx * ch + vy * sh
         e_dot = -v_xi * s + vz * c
@@ -303,7 +302,7 @@ class PlannedLaw(Law):
                 i = n
             deficit = energy - (V2 + 2.0 * g * zeta)
             if deficit > deficit_max[i] or e > m or e < m_neg or eta > m or eta < m_neg:
-                return fallback.evaluate(t, x, y, z, vx, vy, vz)
+                return fallback.evaluate(t, state)
         Te = self.t_floor
         if T > Te:
             Te = T
@@ -314,6 +313,13 @@ class PlannedLaw(Law):
         u_v = feed - (k1 * e + k12 * e_dot * Te) / TT
         u_h = -(k1 * eta + k12 * eta_dot * Te) / TT
         return u_v, u_h, (0.0 if T < 0.0 else T)
+
+    def _straight_on(self, tau):
+        """The planned ``x, z, V, γ, γ̇`` beyond two node spacings past the arrival: straight
+        on along ``γ_f`` at the arrival speed (:meth:`planned`)."""
+        x1, z1, V1, c1, s1, g1 = self._end
+        sp = (tau - 1.0) * self._tf * V1
+        return x1 + sp * c1, z1 + sp * s1, V1, g1, 0.0
 
 
 class BatchedPlannedLaw(BatchedLaw):
@@ -443,7 +449,8 @@ class BatchedPlannedLaw(BatchedLaw):
             state[:, rest] = self.planned(tau[rest])
         return tau, state
 
-    def __call__(self, idx, t, x, y, z, vx, vy, vz):
+    def __call__(self, idx, t, state):
+        x, y, z, vx, vy, vz = state
         if self.moves is None:
             ch, sh, ox, oy, oz = self.ch, self.sh, self.ox, self.oy, self.oz
         else:
@@ -481,7 +488,7 @@ class BatchedPlannedLaw(BatchedLaw):
                 np.abs(eta) > self.max_offset)
             if off.any():
                 k = np.flatnonzero(off)
-                fv, fh, ft = self.fallback(idx[k], t[k], x[k], y[k], z[k], vx[k], vy[k], vz[k])
+                fv, fh, ft = self.fallback(idx[k], t[k], (x[k], y[k], z[k], vx[k], vy[k], vz[k]))
                 u_v, u_h, t_go = u_v.copy(), u_h.copy(), t_go.copy()
                 u_v[k], u_h[k], t_go[k] = fv, fh, ft
         return u_v, u_h, t_go

@@ -1,19 +1,22 @@
-"""What a mission run and a dispersion campaign produce: result objects, per-hop figures, summaries.
+"""What a mission run and a dispersion campaign produce: result objects and per-hop figures.
 
 * :func:`hop_figures` is the one place the per-hop figures of a flown hop are computed (miss,
-  impact angle and its error, drift, final error, bounces, effort, times; :data:`HOP_FIGURES`):
-  a :class:`HopRecord` of ``hopmission plan`` and every run of a campaign's :class:`RunTable`
-  get theirs from it, so a replayed campaign run reports what the campaign did.
+  impact angle and its error, drift, final error, bounces, effort, times; :data:`HOP_FIGURES`)
+  from its :class:`Launch`, :class:`HopGoal` and :class:`Touchdown`: a :class:`HopRecord` of
+  ``hopmission plan`` and every run of a campaign's :class:`RunTable` get theirs from it, so a
+  replayed campaign run reports what the campaign did.
 * :class:`HopRecord`, :class:`VariantRun`, :class:`MissionResult` and :class:`Event`: one
   mission run (:func:`hopmission.planner.execute.run.run_mission`), with its JSON summary.
-* :class:`RunTable`, :class:`Campaign` and :func:`campaign_summary`: a dispersion campaign
-  (:func:`hopmission.planner.execute.campaign.run_campaign`) and its statistics.
+* :class:`RunTable` and :class:`Campaign`: a dispersion campaign
+  (:func:`hopmission.planner.execute.campaign.run_campaign`), with its JSON summary.
+
+The JSON summaries are declared, and built, in :mod:`hopmission.planner.execute.summaries`
+(:func:`campaign_summary` and :func:`ellipse_95` are importable from here).
 """
 
 from __future__ import annotations
 
 import math
-import re
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -25,14 +28,25 @@ from hopmission.guidance.navigation import NavFlight, NavKnowledge
 from ..decide.choose import ImpactChoice
 from ..events import Event
 from ..expect import THRESHOLDS
-from ..mission import Dispersions, Mission
-from ..reach import tolerance, unreached
+from ..mission import Mission
 from ..world.bounce import Bounces
+from .summaries import (
+    CHI2_95_2D,
+    HOP_FIGURES,
+    campaign_summary,
+    ellipse_95,
+    hop_summary,
+    plan_summary,
+    run_row,
+)
 
 __all__ = [
     "HOP_FIGURES",
     "CHI2_95_2D",
     "Event",
+    "Launch",
+    "HopGoal",
+    "Touchdown",
     "HopRecord",
     "VariantRun",
     "MissionResult",
@@ -45,58 +59,98 @@ __all__ = [
     "campaign_summary",
 ]
 
-CHI2_95_2D = -2.0 * math.log(0.05)
-"""χ²(2) quantile of 0.95: the 95 % ellipse of a 2-D normal is ``dᵀΣ⁻¹d = 5.991``."""
+@dataclass(frozen=True, eq=False)
+class Launch:
+    """Where and when a hop left the ground.
 
-#: Per-hop figures of a flown hop (:func:`hop_figures`): name → trailing shape. SI, degrees.
-HOP_FIGURES = {
-    "start": (3,),
-    "launch_velocity": (3,),
-    "landing": (3,),
-    "landing_velocity": (3,),
-    "settle": (3,),
-    "miss": (),
-    "impact_angle_deg": (),
-    "impact_angle_error_deg": (),
-    "drift": (),
-    "final_error": (),
-    "bounces": (),
-    "control_effort": (),
-    "delta_v": (),
-    "max_lateral_accel": (),
-    "flight_time": (),
-    "launch_time": (),
-    "settle_time": (),
-}
+    Attributes
+    ----------
+    start : ndarray, shape (3,)
+        Launch point (m).
+    velocity : ndarray, shape (3,)
+        Actual launch velocity, dispersion included (m/s).
+    time : float
+        Mission time of the launch (s).
+    """
+
+    start: np.ndarray
+    velocity: np.ndarray
+    time: float
 
 
-def _finite_or_none(v):
-    """A figure for the JSON summary: the float, or None where it is nan or infinite."""
-    v = float(v)
-    return v if math.isfinite(v) else None
+@dataclass(frozen=True, eq=False)
+class HopGoal:
+    """What a hop was flown for.
+
+    Attributes
+    ----------
+    aim : ndarray, shape (3,)
+        The aim point (m).
+    target : ndarray, shape (3,)
+        The hop's target (m): its waypoint, or the site routing or an approach put in.
+    gamma_f : float
+        Commanded impact angle (rad).
+    """
+
+    aim: np.ndarray
+    target: np.ndarray
+    gamma_f: float
 
 
-def hop_figures(*, start, launch_velocity, aim, target, gamma_f, launch_time, landing,
-                landing_velocity, flight_time, control_effort, delta_v, max_lateral_accel,
-                chain: Bounces):
+@dataclass(frozen=True, eq=False)
+class Touchdown:
+    """How a guided flight met the ground, and what it spent on the way.
+
+    Attributes
+    ----------
+    position : ndarray, shape (3,)
+        Ground contact (m).
+    velocity : ndarray, shape (3,)
+        Velocity at the contact (m/s).
+    flight_time : float
+        Launch to contact (s).
+    control_effort : float
+        ½∫|u|²dt of the thruster (m²/s³).
+    delta_v : float
+        ∫|u|dt (m/s).
+    max_lateral_accel : float
+        The largest |u| of the flight (m/s²).
+    """
+
+    position: np.ndarray
+    velocity: np.ndarray
+    flight_time: float
+    control_effort: float
+    delta_v: float
+    max_lateral_accel: float
+
+    @classmethod
+    def of(cls, flight: Flight) -> Touchdown:
+        """The touchdown of one flight (:class:`hopmission.guidance.Flight`)."""
+        return cls(flight.landing_position, flight.landing_velocity, flight.flight_time,
+                   flight.control_effort, flight.delta_v, flight.max_lateral_accel)
+
+    @classmethod
+    def of_row(cls, flights, j: int) -> Touchdown:
+        """The touchdown of row ``j`` of a batch of flights (its ``landing_position``,
+        ``landing_velocity``, ``landing_time``, ... arrays)."""
+        return cls(flights.landing_position[j], flights.landing_velocity[j],
+                   flights.landing_time[j], flights.control_effort[j], flights.delta_v[j],
+                   flights.max_lateral_accel[j])
+
+
+def hop_figures(launch: Launch, goal: HopGoal, touchdown: Touchdown, chain: Bounces):
     """The per-hop figures (:data:`HOP_FIGURES`) of one flown and settled hop.
 
     Parameters
     ----------
-    start, launch_velocity : ndarray, shape (3,)
-        Launch point (m) and actual launch velocity (m/s).
-    aim, target : ndarray, shape (3,)
-        The hop's aim point and target (m).
-    gamma_f : float
-        Commanded impact angle (rad).
-    launch_time : float
-        Mission time of the launch (s).
-    landing, landing_velocity : ndarray, shape (3,)
-        Ground contact (m) and velocity there (m/s).
-    flight_time : float
-        Launch to contact (s).
-    control_effort, delta_v, max_lateral_accel : float
-        ½∫|u|²dt (m²/s³), ∫|u|dt (m/s) and the largest |u| (m/s²) of the flight.
+    launch : Launch
+        Launch point (m), actual launch velocity (m/s) and mission time (s).
+    goal : HopGoal
+        The hop's aim point and target (m) and its commanded impact angle (rad).
+    touchdown : Touchdown
+        Ground contact (m), velocity there (m/s), flight time (s), and the flight's effort
+        (m²/s³), Δv (m/s) and largest |u| (m/s²).
     chain : hopmission.planner.world.bounce.Bounces
         The after-landing chain (or any object with its ``settle``, ``bounces`` and
         ``duration``: a campaign's row of :class:`hopmission.planner.world.bounce.SettleBatch`).
@@ -109,24 +163,25 @@ def hop_figures(*, start, launch_velocity, aim, target, gamma_f, launch_time, la
         ``final_error``, the horizontal distances of the settle point to the landing and to the
         target (m); ``settle_time = launch_time + flight_time + chain duration`` (s).
     """
-    rl, vl, st = landing, landing_velocity, chain.settle
+    rl, vl, st = touchdown.position, touchdown.velocity, chain.settle
+    aim, target = goal.aim, goal.target
     gamma = math.atan2(vl[2], math.hypot(vl[0], vl[1]))
-    t0, ft = float(launch_time), float(flight_time)
+    t0, ft = float(launch.time), float(touchdown.flight_time)
     return {
-        "start": start,
-        "launch_velocity": launch_velocity,
+        "start": launch.start,
+        "launch_velocity": launch.velocity,
         "landing": rl,
         "landing_velocity": vl,
         "settle": st,
         "miss": float(np.linalg.norm(rl - aim)),
         "impact_angle_deg": math.degrees(gamma),
-        "impact_angle_error_deg": math.degrees(gamma - gamma_f),
+        "impact_angle_error_deg": math.degrees(gamma - goal.gamma_f),
         "drift": float(np.hypot(st[0] - rl[0], st[1] - rl[1])),
         "final_error": float(np.hypot(st[0] - target[0], st[1] - target[1])),
         "bounces": int(chain.bounces),
-        "control_effort": float(control_effort),
-        "delta_v": float(delta_v),
-        "max_lateral_accel": float(max_lateral_accel),
+        "control_effort": float(touchdown.control_effort),
+        "delta_v": float(touchdown.delta_v),
+        "max_lateral_accel": float(touchdown.max_lateral_accel),
         "flight_time": ft,
         "launch_time": t0,
         "settle_time": t0 + ft + float(chain.duration),
@@ -202,13 +257,9 @@ class HopRecord:
     @cached_property
     def figures(self):
         """The hop's per-hop figures (:func:`hop_figures`)."""
-        f = self.flight
-        return hop_figures(
-            start=self.start, launch_velocity=self.launch_velocity, aim=self.choice.aim,
-            target=self.target, gamma_f=self.choice.gamma_f, launch_time=self.launch_time,
-            landing=f.landing_position, landing_velocity=f.landing_velocity,
-            flight_time=f.flight_time, control_effort=f.control_effort, delta_v=f.delta_v,
-            max_lateral_accel=f.max_lateral_accel, chain=self.bounces)
+        return hop_figures(Launch(self.start, self.launch_velocity, self.launch_time),
+                           HopGoal(self.choice.aim, self.target, self.choice.gamma_f),
+                           Touchdown.of(self.flight), self.bounces)
 
     @property
     def aim(self):
@@ -241,50 +292,9 @@ class HopRecord:
         return self.figures["final_error"]
 
     def summary(self):
-        """The hop record of the JSON summary, degrees and SI."""
-        x, b, c, nav = self.figures, self.bounces, self.choice, self.navigation
-        return {
-            "index": self.index,
-            "variant": self.variant,
-            "waypoint": self.waypoint,
-            "waypoint_label": self.waypoint_label,
-            "intermediate": self.intermediate,
-            "kind": self.kind,
-            "start": _list(self.start),
-            "target": _list(self.target),
-            "aim": _list(c.aim),
-            "launch_angle_deg": math.degrees(self.launch_angle),
-            "launch_speed": float(self.launch_speed),
-            "impact_angle_cmd_deg": math.degrees(c.gamma_f),
-            "impact_angle_deg": x["impact_angle_deg"],
-            "impact_angle_mode": c.mode,
-            "landing": _list(x["landing"]),
-            "landing_velocity": _list(x["landing_velocity"]),
-            "miss": x["miss"],
-            "nav_error_at_landing": None if nav is None else nav.nav_error_at_landing,
-            "nav_miss": None if nav is None else nav.nav_miss,
-            "bounces": x["bounces"],
-            "settled": bool(b.settled),
-            "settle": _list(x["settle"]),
-            "drift": x["drift"],
-            "predicted_drift": float(c.predicted_drift),
-            "final_error": x["final_error"],
-            "predicted_final_error": _finite_or_none(c.predicted_final_error),
-            # unbounded where more than 1 - q of the dispersed outcomes find no valid landing
-            "predicted_final_error_q": _finite_or_none(c.predicted_final_error_q),
-            "predicted_final_error_spread": _finite_or_none(c.predicted_final_error_spread),
-            "objective": c.objective,
-            "launch_time": x["launch_time"],
-            "flight_time": x["flight_time"],
-            "control_effort": x["control_effort"],
-            "predicted_effort": float(c.predicted_effort),
-            "delta_v": x["delta_v"],
-            "max_lateral_accel": x["max_lateral_accel"],
-        }
-
-
-def _list(a):
-    return [float(x) for x in np.asarray(a, dtype=float).tolist()]
+        """The hop record of the JSON summary, degrees and SI
+        (:data:`hopmission.planner.execute.summaries.HOP`)."""
+        return hop_summary(self)
 
 
 def hop_events(h: HopRecord):
@@ -394,43 +404,7 @@ class MissionResult:
         ``warnings``: one line per waypoint the plan does not reach within its tolerance
         (:func:`hopmission.planner.reach.unreached`), empty when every one is reached.
         """
-        out = {
-            "mission": self.mission.name,
-            "gravity": float(self.mission.gravity),
-            "recording": None if recording is None else str(recording),
-            "seed": int(self.seed),
-            "variants": [r.label for r in self.runs if r.label is not None],
-            "hops": [h.summary() for h in self.hops],
-        }
-        of = {id(h): run.mission for run in self.runs for h in run.hops}
-        for h, h_out in zip(self.hops, out["hops"], strict=True):
-            # what the plan predicts of a dispersed run's first try onto each waypoint, and of
-            # the corrections it then needs (each missed first try corrected once)
-            p = predicted_first_try(h.choice, h.target, tolerance(of[id(h)])) \
-                if h.kind == "waypoint" else None
-            h_out["predicted_first_try_rate"] = p
-            h_out["predicted_corrections_mean"] = None if p is None or not of[
-                id(h)].planner.max_corrections else 1.0 - p
-        out["warnings"] = [u.text() for u in unreached(self)]
-        if self.meta.get("replay"):
-            out["replay"] = True
-        if self.meta.get("variant") is not None:
-            out["variant"] = str(self.meta["variant"])
-        frame = self.mission.terrain_spec.get("map")
-        if frame is not None:
-            spec = self.mission.terrain_spec
-            out["map"] = {"coordinates": spec["coordinates"], **frame.describe(),
-                          "decimate": spec["decimate"]}
-            for hop in out["hops"]:
-                hop["map"] = {k: _to_map(frame, hop[k])
-                              for k in ("start", "target", "aim", "landing", "settle")}
-        return out
-
-
-def _to_map(frame, p):
-    """``[E, N, z]`` (m) of a local ``[x, y, z]`` in the map frame ``frame``."""
-    e, n = frame.to_map(p[0], p[1])
-    return [float(e), float(n), float(p[2])]
+        return plan_summary(self, recording)
 
 
 # ------------------------------------------------------------------------------ a campaign
@@ -500,23 +474,9 @@ class RunTable:
         )
 
     def row(self, i):
-        """Run ``i`` of the table as a JSON-able mapping (SI, degrees)."""
-        H = int(self.hops_done[i])
-        hops = []
-        for k in range(H):
-            rec = {"index": k}
-            for name, shape in HOP_FIGURES.items():
-                v = self.data[name][i, k]
-                rec[name] = [float(x) for x in v] if shape else (
-                    int(v) if name == "bounces" else float(v))
-            for name in [n for n in self.data if n not in HOP_FIGURES]:  # navigation: nan = null
-                v = float(self.data[name][i, k])
-                rec[name] = v if math.isfinite(v) else None
-            hops.append(rec)
-        return {"run": int(self.runs[i]), "seed": int(self.seeds[i]),
-                "completed": H == self.data["miss"].shape[1] and not self.failure[i],
-                "failure": self.failure[i] or None,
-                "hops": hops}
+        """Run ``i`` of the table as a JSON-able mapping (SI, degrees;
+        :data:`hopmission.planner.execute.summaries.RUN_ROW`)."""
+        return run_row(self, i)
 
 
 def run_success(kit_or_expect, table: RunTable):
@@ -584,261 +544,3 @@ class Campaign:
     def summary(self, recording=None, rows=False):
         """The campaign's JSON summary (see :func:`campaign_summary`)."""
         return campaign_summary(self, recording=recording, rows=rows)
-
-
-def _stats(x):
-    x = np.asarray(x, dtype=float)
-    x = x[np.isfinite(x)]
-    if x.size == 0:
-        return {"n": 0, "mean": None, "std": None, "p50": None, "p95": None, "max": None}
-    return {"n": int(x.size), "mean": float(np.mean(x)), "std": float(np.std(x)),
-            "p50": float(np.percentile(x, 50)), "p95": float(np.percentile(x, 95)),
-            "max": float(np.max(x))}
-
-
-def ellipse_95(points):
-    """The 95 % ellipse of a 2-D normal fitted to ``points`` (N, 2).
-
-    Returns
-    -------
-    dict
-        ``center`` [x, y] (m), ``semi_major``, ``semi_minor`` (m), ``angle_deg`` (of the major
-        axis from +x, in (-90, 90]), ``n``; the axes are ``sqrt(5.991 λ)`` for the eigenvalues
-        ``λ`` of the sample covariance (``ddof = 1``). ``None`` values for fewer than 2 points.
-    """
-    P = np.asarray(points, dtype=float)
-    P = P[np.all(np.isfinite(P), axis=1)]
-    n = int(P.shape[0])
-    if n < 2:
-        return {"n": n, "center": None if n == 0 else [float(v) for v in P[0]],
-                "semi_major": None, "semi_minor": None, "angle_deg": None}
-    c = P.mean(axis=0)
-    C = np.cov(P.T, ddof=1)
-    lam, vec = np.linalg.eigh(C)
-    lam = np.maximum(lam, 0.0)
-    major = vec[:, 1]
-    ang = math.degrees(math.atan2(major[1], major[0]))
-    if ang <= -90.0:
-        ang += 180.0
-    elif ang > 90.0:
-        ang -= 180.0
-    return {"n": n, "center": [float(c[0]), float(c[1])],
-            "semi_major": float(math.sqrt(CHI2_95_2D * lam[1])),
-            "semi_minor": float(math.sqrt(CHI2_95_2D * lam[0])), "angle_deg": float(ang)}
-
-
-def campaign_summary(c: Campaign, recording=None, rows=False):
-    """``{"mission", "runs", "seed", "hops": [...], "success_rate", ...}`` of a campaign.
-
-    Per hop: how many runs reached and completed it, and the ``miss``, ``drift``,
-    ``final_error``, ``impact_angle_error_deg``, ``control_effort`` distributions (n, mean, std,
-    p50, p95, max), the 95 % ``landing_ellipse_95`` and ``settle_ellipse_95``, the measured
-    ``final_error_q`` at ``planner.risk_quantile`` beside the plan's ``predicted_final_error_q``
-    (robust mode; null otherwise), and for a mission with ``navigation:`` the
-    ``nav_error_at_landing`` and ``nav_miss`` distributions and ``nees_mean`` (the filter's
-    average NEES at launch, apex and landing, 15 degrees of freedom); the mission
-    level adds the completion and success rates, the last hop's final error, ``mission_stats``
-    (miss, drift and final error over every hop of every run; the control effort and the
-    mission time of each completed run) and the worst run (with its seed, to replay it): the
-    run whose worst hop onto a waypoint (not a via site) has the largest final error after its
-    corrections (``hop``, ``final_error``), or a failed run if there is one. The closed loop
-    adds ``tolerance`` (m, or null), per waypoint ``waypoints`` (``waypoint``, ``hop``,
-    ``reached_rate`` after the corrections, ``first_try_rate``, the plan's
-    ``predicted_first_try_rate`` (:func:`predicted_first_try`; null in nominal mode) and
-    ``predicted_corrections_mean`` (``1 −`` it, with corrections: every missed first try
-    corrected once), the histogram ``corrections`` (number → runs), ``corrections_mean`` and
-    ``final_error_end``) and per completed run ``totals`` (``hops``, ``delta_v``,
-    ``control_effort``, ``time``, corrections included).
-    Nothing in it depends on the number of workers.
-    """
-    t = c.table
-    d = t.data
-    R = t.runs.size
-    hops = []
-    q = float(c.mission.planner.risk_quantile)
-    for k, h in enumerate(c.nominal.hops):
-        done = t.hops_done > k
-        fe = d["final_error"][:, k]
-        fe = fe[np.isfinite(fe)]
-        pq = h.choice.predicted_final_error_q
-        reached = t.hops_done >= k  # at the start of hop k
-        hops.append({
-            "index": k,
-            "waypoint": int(h.waypoint),
-            "waypoint_label": h.waypoint_label,
-            "intermediate": bool(h.intermediate),
-            "kind": h.kind,
-            "target": [float(v) for v in h.target],
-            "aim": [float(v) for v in h.aim],
-            "impact_angle_cmd_deg": math.degrees(h.choice.gamma_f),
-            "reached": int(np.count_nonzero(reached)),
-            "completed": int(np.count_nonzero(done)),
-            "miss": _stats(d["miss"][:, k]),
-            "drift": _stats(d["drift"][:, k]),
-            "final_error": _stats(d["final_error"][:, k]),
-            "impact_angle_error_deg": _stats(np.abs(d["impact_angle_error_deg"][:, k])),
-            "control_effort": _stats(d["control_effort"][:, k]),
-            "landing_ellipse_95": ellipse_95(d["landing"][:, k, :2]),
-            "settle_ellipse_95": ellipse_95(d["settle"][:, k, :2]),
-            "nominal": {"miss": float(h.figures["miss"]), "drift": float(h.drift),
-                        "final_error": float(h.final_error),
-                        "settle": [float(v) for v in h.settle]},
-            "objective": h.choice.objective,
-            "risk_quantile": q,
-            "final_error_q": float(np.percentile(fe, 100.0 * q)) if fe.size else None,
-            "predicted_final_error": _finite_or_none(h.choice.predicted_final_error),
-            "predicted_final_error_q": _finite_or_none(pq),
-        })
-        if "nav_miss" in d:  # a navigated campaign
-            hops[-1].update(_nav_stats(d, k))
-    H = len(c.nominal.hops)
-    completed = t.completed
-    last = d["final_error"][:, H - 1] if H else np.zeros(0)
-    worst = None
-    if R and H:
-        # the worst run is the one with the worst hop onto a waypoint (a via site's final error
-        # is not the mission's; a failed run is worse than any)
-        onto = np.array([not h.intermediate for h in c.nominal.hops])
-        fe = np.where(onto, d.get("end_error", d["final_error"]), -np.inf)  # after corrections
-        per_run = np.max(fe, axis=1, initial=-np.inf, where=completed[:, None])
-        j = int(np.argmax(np.where(completed, per_run, np.inf)))
-        k = int(np.argmax(fe[j])) if completed[j] else None
-        worst = {"run": int(t.runs[j]), "seed": int(t.seeds[j]),
-                 "completed": bool(completed[j]), "hop": k,
-                 "final_error": None if k is None else float(fe[j, k]),
-                 "failure": t.failure[j] or None}
-    disp = c.mission.dispersions or Dispersions()
-    waypoints, totals = _closed_loop(c, completed)
-    out = {
-        "mission": c.mission.name,
-        "runs": int(R),
-        "seed": int(c.seed),
-        "recording": None if recording is None else str(recording),
-        "dispersions": {
-            "launch_angle_deg": math.degrees(disp.launch_angle),
-            "launch_heading_deg": math.degrees(disp.launch_heading),
-            "launch_speed": disp.launch_speed,
-            "restitution": disp.restitution,
-            "start_position": disp.start_position,
-            "thrust_scale": disp.thrust_scale,
-            "terrain_height": disp.terrain_height,
-        },
-        "hops": hops,
-        "success_rate": float(np.mean(c.success)) if R else 0.0,
-        "completed_rate": float(np.mean(completed)) if R else 0.0,
-        "final_error": _stats(last),
-        "mission_stats": {
-            # over every hop of every run, and per completed run
-            "miss": _stats(d["miss"].ravel()),
-            "drift": _stats(d["drift"].ravel()),
-            "final_error": _stats(d["final_error"].ravel()),
-            "control_effort_per_run": _stats(
-                np.where(completed, np.nansum(d["control_effort"], axis=1), np.nan)),
-            "mission_time": _stats((d["settle_time"][:, H - 1] + (
-                d["correction_time"][:, H - 1] if "correction_time" in d else 0.0))
-                if H else np.zeros(0)),
-        },
-        "worst_run": worst,
-        "failures": _failure_counts(t.failure),
-        "tolerance": c.meta.get("tolerance"),
-        "waypoints": waypoints,
-        "totals": totals,
-    }
-    if c.meta.get("variant") is not None:
-        out["variant"] = str(c.meta["variant"])  # the variant of the mission flown
-    if rows:
-        out["rows"] = [t.row(i) for i in range(R)]
-    return out
-
-
-def predicted_first_try(choice, target, tol):
-    """The plan's probability that a hop rests within ``tol`` of ``target`` at the first try:
-    the fraction of its robust-mode dispersed outcomes (``choice.settle_samples``) that do;
-    None without them (nominal mode) or without a tolerance."""
-    S = getattr(choice, "settle_samples", None)
-    if S is None or tol is None or len(S) == 0:
-        return None
-    S = np.asarray(S, float)
-    return float(np.mean(np.hypot(S[:, 0] - target[0], S[:, 1] - target[1]) <= tol))
-
-
-def _closed_loop(c, completed):
-    """The campaign's per-waypoint figures and per-run totals (``waypoints``, ``totals``)."""
-    t = c.table
-    d = t.data
-    tol = c.meta.get("tolerance")
-    R = t.runs.size
-    zero = np.zeros(d["miss"].shape)
-    corr = d.get("corrections", zero)
-    end = d.get("end_error", d["final_error"])
-    waypoints = []
-    for k, h in enumerate(c.nominal.hops):
-        if h.kind != "waypoint":
-            continue
-        reached = t.hops_done > k
-        n = np.where(reached, corr[:, k], np.nan)
-        counts = np.unique(n[np.isfinite(n)].astype(int), return_counts=True)
-        waypoints.append({
-            "waypoint": int(h.waypoint),
-            "waypoint_label": h.waypoint_label,
-            "hop": k,
-            "reached_rate": None if tol is None or not R else float(np.mean(
-                np.where(reached, end[:, k] <= tol, False))),
-            "first_try_rate": None if tol is None or not R else float(np.mean(
-                np.where(reached, d["final_error"][:, k] <= tol, False))),
-            "predicted_first_try_rate": (p := predicted_first_try(h.choice, h.target, tol)),
-            # each missed first try needs a correction, which (short, onto the waypoint's own
-            # patch) almost always reaches it
-            "predicted_corrections_mean": None if p is None or not c.meta.get(
-                "max_corrections") else 1.0 - p,
-            "corrections": {str(int(a)): int(b) for a, b in zip(*counts, strict=True)},
-            "corrections_mean": _mean(n),
-            "final_error_end": _stats(end[:, k]),
-        })
-    hops = t.hops_done + np.nansum(corr, axis=1)
-    extra = {key: np.nansum(d.get(f"correction_{key}", zero), axis=1)
-             for key in ("delta_v", "effort", "time")}
-    H = d["miss"].shape[1]
-    # the last hop's settle time holds the corrections before it (each launch waits for them)
-    end_time = (d["settle_time"][:, H - 1] + d.get("correction_time", zero)[:, H - 1]) \
-        if H else np.zeros(R)
-    totals = {
-        "hops": _stats(np.where(completed, hops, np.nan)),
-        "delta_v": _stats(np.where(completed, np.nansum(d["delta_v"], axis=1)
-                                   + extra["delta_v"], np.nan)),
-        "control_effort": _stats(np.where(completed, np.nansum(d["control_effort"], axis=1)
-                                          + extra["effort"], np.nan)),
-        "time": _stats(np.where(completed, end_time, np.nan)),
-    }
-    return waypoints, totals
-
-
-def _nav_stats(d, k):
-    """Hop ``k``'s navigation statistics of a navigated campaign's table data."""
-    return {
-        "nav_error_at_landing": _stats(d["nav_error_at_landing"][:, k]),
-        "nav_miss": _stats(d["nav_miss"][:, k]),
-        "nees_mean": {w: _mean(d[f"nees_{w}"][:, k]) for w in ("launch", "apex", "landing")},
-    }
-
-
-def _mean(x):
-    x = np.asarray(x, dtype=float)
-    x = x[np.isfinite(x)]
-    return float(np.mean(x)) if x.size else None
-
-
-def _failure_counts(failures):
-    """Failed runs per reason: ``{"hop 3: bounce n leaves the terrain": 12, ...}``.
-
-    The reason is the failure text without its coordinates, other numbers as ``n``.
-    """
-    out = {}
-    for f in failures:
-        if f:
-            head, _, rest = f.partition(":")
-            rest = re.sub(r"\s*(at )?x=[-+\d.e]+, y=[-+\d.e]+", "", rest)
-            rest = re.sub(r"(?<![\w.])[-+]?\d+(\.\d+)?(e[-+]?\d+)?(?![\w.])", "n", rest)
-            key = f"{head}: {' '.join(rest.split())}"
-            out[key] = out.get(key, 0) + 1
-    return dict(sorted(out.items()))
