@@ -35,7 +35,12 @@ from scipy.optimize import minimize_scalar
 from hopmission.planner.execute.run import run_mission
 from hopmission.planner.mission import load_mission
 from hopmission.planner.world.body import Body
-from hopmission.planner.world.bounce import BounceSettings, Touchdown, impact_velocity, settle_many
+from hopmission.planner.world.bounce import (
+    BounceSettings,
+    LandingState,
+    impact_velocity,
+    settle_many,
+)
 from hopmission.planner.world.contact import ContactLaw, impulse
 from hopmission.planner.world.mujoco_engine import MujocoSettings, settle_mujoco, trace_mujoco
 from hopmission.planner.world.terrain import Terrain
@@ -73,7 +78,7 @@ def _one_impact(body, gammas, g=4.9):
     for gd in gammas:
         gm = math.radians(gd)
         v = (V * math.cos(gm), 0.0, V * math.sin(gm))
-        tr = trace_mujoco(flat, Touchdown((0.0, 0.0, 0.0), v), g,
+        tr = trace_mujoco(flat, LandingState((0.0, 0.0, 0.0), v), g,
                           _mj(body, rolling_resistance=0.0), engine=MujocoSettings(max_time=0.5))
         out.append((v, float(tr.v_out[0, 0])))
     return out
@@ -130,8 +135,8 @@ def compare(cases, body, et, *, shape_only=False):
     for t, r, v, g, beta in cases:
         s = BounceSettings("impulse", friction=FRICTION, rolling_resistance=ROLLING,
                            tangential_restitution=et, body=body)
-        m = None if shape_only else settle_many(t, Touchdown([r], [v]), g, s)
-        mj = settle_mujoco(t, Touchdown([r], [v]), g, _mj(body), engine=LONG)
+        m = None if shape_only else settle_many(t, LandingState([r], [v]), g, s)
+        mj = settle_mujoco(t, LandingState([r], [v]), g, _mj(body), engine=LONG)
         rows.append((beta, g, v, m, mj))
     return rows
 
@@ -210,7 +215,7 @@ def sliding_restitution():
                 row = []
                 for vn in SLIDE_SPEEDS:
                     w = (0.0, vt / body.radius, 0.0) if spin else None
-                    tr = trace_mujoco(flat, Touchdown((0.0, 0.0, 0.0), (vt, 0.0, -vn), spin=w),
+                    tr = trace_mujoco(flat, LandingState((0.0, 0.0, 0.0), (vt, 0.0, -vn), spin=w),
                                       1.62, _mj(body, rolling_resistance=rr, stop_speed=0.01),
                                       engine=MujocoSettings(max_time=1.6 * vn / 1.62 + 0.05))
                     row.append(f"{float(tr.v_out[0, 2]) / vn:.3f}")
@@ -235,12 +240,12 @@ def case_one(et):
             gm = math.radians(gd)
             v = [[V * math.cos(gm), 0.0, V * math.sin(gm)]]
             if model == "mujoco":
-                b = settle_mujoco(t, Touchdown([[0.0, 0.0, 0.0]], v), 4.9, _mj(body),
+                b = settle_mujoco(t, LandingState([[0.0, 0.0, 0.0]], v), 4.9, _mj(body),
                                   engine=LONG)
             else:
                 s = BounceSettings(model, friction=FRICTION, rolling_resistance=ROLLING,
                                    tangential_restitution=et, body=body)
-                b = settle_many(t, Touchdown([[0.0, 0.0, 0.0]], v), 4.9, s)
+                b = settle_many(t, LandingState([[0.0, 0.0, 0.0]], v), 4.9, s)
             row.append(f"{float(b.drift_horizontal[0]):.2f} ({int(b.bounces[0])})")
         lines.append(f"| {model} | {name} | {row[0]} | {row[1]} |")
     return lines + [""]
@@ -258,13 +263,13 @@ def boxes(cases, et):
     for i, (t, r, v, g, beta) in enumerate(cases):
         s = BounceSettings("impulse", friction=FRICTION, rolling_resistance=ROLLING,
                            tangential_restitution=et, body=Body(inertia=None))
-        m = settle_many(t, Touchdown([r], [v]), g, s)
+        m = settle_many(t, LandingState([r], [v]), g, s)
         h = math.atan2(v[1], v[0])
         a = (-math.sin(h), math.cos(h), 0.0)  # horizontal, across the motion
         th = math.radians(20.0)
         q = np.array([[math.cos(th / 2), *(math.sin(th / 2) * np.array(a))]])
-        face = settle_mujoco(t, Touchdown([r], [v]), g, _mj(cube), engine=LONG)
-        tilt = settle_mujoco(t, Touchdown([r], [v], attitude=q), g, _mj(cube), engine=LONG)
+        face = settle_mujoco(t, LandingState([r], [v]), g, _mj(cube), engine=LONG)
+        tilt = settle_mujoco(t, LandingState([r], [v], attitude=q), g, _mj(cube), engine=LONG)
 
         def d(b):
             return f"{float(b.drift_horizontal[0]):.2f}" if b.settled[0] else \
@@ -287,7 +292,7 @@ def point_pick(k, model):
     s = m.bounce_settings
     v = impact_velocity(h.start, h.aim, m.robot.launch_angle, h.choice.gamma_f, m.gravity,
                         launch_speed=h.launch_speed)
-    mj = settle_mujoco(m.terrain, Touchdown([h.aim], [v]), m.gravity, _mj(s.body), engine=LONG)
+    mj = settle_mujoco(m.terrain, LandingState([h.aim], [v]), m.gravity, _mj(s.body), engine=LONG)
     return math.degrees(h.choice.gamma_f), float(h.choice.predicted_drift), float(
         mj.drift_horizontal[0])
 
@@ -313,9 +318,9 @@ def paper_case(k, et):
         rl.append(np.asarray(h.aim, float))
         vl.append(v)
     rl, vl = np.array(rl), np.array(vl)
-    mj = settle_mujoco(m.terrain, Touchdown(rl, vl), m.gravity,
+    mj = settle_mujoco(m.terrain, LandingState(rl, vl), m.gravity,
                        _mj(s.body, s.friction, s.rolling_resistance), engine=LONG)
-    mo = settle_many(m.terrain, Touchdown(rl, vl), m.gravity, s)
+    mo = settle_many(m.terrain, LandingState(rl, vl), m.gravity, s)
     d_mj = np.where(mj.ok, mj.drift_horizontal, np.inf)
     return chosen, grid, d_mj, mo.drift_horizontal
 
@@ -394,15 +399,15 @@ def throughput(quick=False):
     v = V * np.c_[np.cos(gf) * np.cos(psi), np.cos(gf) * np.sin(psi), np.sin(gf)]
     for model in ("specular", "impulse"):
         s = BounceSettings(model)
-        settle_many(t, Touchdown(r[:20], v[:20]), m.gravity, s)
+        settle_many(t, LandingState(r[:20], v[:20]), m.gravity, s)
         t0 = time.perf_counter()
-        settle_many(t, Touchdown(r, v), m.gravity, s)
+        settle_many(t, LandingState(r, v), m.gravity, s)
         lines.append(f"| {model} | lunar heightmap | {n} | {n / (time.perf_counter() - t0):,.0f} |")
     k = 64 if not quick else 16
     for name, terr in (("level", Terrain.flat()), ("15° plane", plane(math.radians(15.0), 0.3))):
         rr = np.zeros((k, 3))
         t0 = time.perf_counter()
-        settle_mujoco(terr, Touchdown(rr, v[:k]), 1.62, _mj(Body(), rolling_resistance=0.2),
+        settle_mujoco(terr, LandingState(rr, v[:k]), 1.62, _mj(Body(), rolling_resistance=0.2),
                       engine=LONG)
         lines.append(f"| mujoco | {name} | {k} | {k / (time.perf_counter() - t0):,.1f} |")
     lines += ["", "Dispersion campaigns (the Mars example's dispersions, plus friction σ 0.05), "

@@ -27,7 +27,7 @@ import hopmission.planner.execute.campaign as pc
 from hopmission.guidance import Surface, Thruster, fly
 from hopmission.planner.execute.run import run_mission
 from hopmission.planner.mission import Dispersions, load_mission
-from hopmission.planner.world.bounce import Touchdown, settle
+from hopmission.planner.world.bounce import LandingState, settle
 
 ROOT = Path(__file__).resolve().parents[1]
 DISP = Dispersions(launch_angle=math.radians(1.0), launch_heading=math.radians(0.5),
@@ -82,7 +82,7 @@ def _scalar_runs(kit, seeds, table):
             if not f.landed:
                 break
             try:
-                settle(terrain, Touchdown(f.landing_position, f.landing_velocity,
+                settle(terrain, LandingState(f.landing_position, f.landing_velocity,
                                           heading=float(law.heading),
                                           restitution_shift=float(d.restitution * z[3])),
                        kit.g, kit.bounce)

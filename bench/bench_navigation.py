@@ -50,7 +50,7 @@ from hopmission.guidance.navigation import (
     fly_navigated_runs,
 )
 from hopmission.planner.mission import Dispersions, load_mission
-from hopmission.planner.world.bounce import Touchdown, settle
+from hopmission.planner.world.bounce import LandingState, settle
 
 __all__ = ["EXAMPLE", "FIGURE", "first_hop", "study", "study_figure", "study_table",
            "consistency_table", "timing_table", "campaign_table", "sections", "main"]
@@ -104,7 +104,7 @@ def study(runs=200):
                 nb = _runs(m, law, start, v0, s, runs)
                 final = []
                 for rl, vl in zip(nb.landing_position, nb.landing_velocity, strict=True):
-                    b = settle(m.terrain, Touchdown(rl, vl, heading=law.heading), m.gravity,
+                    b = settle(m.terrain, LandingState(rl, vl, heading=law.heading), m.gravity,
                                m.bounce)
                     final.append(math.hypot(b.settle[0] - target[0], b.settle[1] - target[1]))
                 miss = np.linalg.norm(nb.landing_position - law.aim, axis=1)

@@ -34,7 +34,7 @@ import numpy as np
 
 from hopmission import load_mission, run_mission
 from hopmission.planner.decide.choose import _Hop, choose_impact_angle
-from hopmission.planner.world.bounce import BounceSettings, Touchdown, settle_many
+from hopmission.planner.world.bounce import BounceSettings, LandingState, settle_many
 
 ROOT = Path(__file__).resolve().parents[1]
 MISSIONS = ("jacksboro-dem-traverse", "mars-points-traverse", "lunar-heightmap-traverse")
@@ -97,7 +97,7 @@ def brute_force(m, start, target, radius, step=0.25):
                           vl * math.sin(g)))
                 hd.append(hop.heading)
         if r:
-            b = settle_many(m.terrain, Touchdown(r, v, heading=hd), m.gravity, settings)
+            b = settle_many(m.terrain, LandingState(r, v, heading=hd), m.gravity, settings)
             e = np.hypot(b.settle[:, 0] - target[0], b.settle[:, 1] - target[1])
             e = e[b.ok]
             if e.size:

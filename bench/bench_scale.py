@@ -76,7 +76,7 @@ from hopmission.guidance.launch import Hop as GuidanceHop
 from hopmission.planner.execute.run import run_mission
 from hopmission.planner.io.record import write_recording
 from hopmission.planner.mission import load_mission, parse_mission
-from hopmission.planner.world.bounce import BounceSettings, Touchdown, settle
+from hopmission.planner.world.bounce import BounceSettings, LandingState, settle
 from hopmission.planner.world.terrain import Terrain
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -214,8 +214,9 @@ def run_baseline(h):
 
 
 def _ours_chain(h, f):
-    return settle(h.terrain, Touchdown(f.landing_position, f.landing_velocity, heading=h.heading),
-                  h.g, BounceSettings("specular", h.stop, h.max_bounces))
+    return settle(h.terrain,
+                  LandingState(f.landing_position, f.landing_velocity, heading=h.heading), h.g,
+                  BounceSettings("specular", h.stop, h.max_bounces))
 
 
 def run_ours(h, mode="planned"):

@@ -25,7 +25,7 @@ import numpy as np
 from hopmission.planner.world.bounce import (
     MODELS,
     BounceSettings,
-    Touchdown,
+    LandingState,
     impact_velocity,
     settle,
     settle_ends,
@@ -61,7 +61,7 @@ def time_chains(terrain, states, g):
     nb = []
     for r, v in states:
         t0 = time.perf_counter()
-        b = settle(terrain, Touchdown(r, v), g)
+        b = settle(terrain, LandingState(r, v), g)
         per.append(time.perf_counter() - t0)
         nb.append(b.bounces)
     return statistics.median(per), float(np.mean(nb))
@@ -154,7 +154,7 @@ def bench(quick=False):
 
     states = landing_states(terrain, 100 if quick else 400)
     for r, v in states[:10]:  # warm up
-        settle(terrain, Touchdown(r, v), G)
+        settle(terrain, LandingState(r, v), G)
     t_chain, mean_b = time_chains(terrain, states, G)
 
     few = states[: (5 if quick else 10)]
@@ -162,7 +162,7 @@ def bench(quick=False):
     ts_brute = []
     max_dev = 0.0
     for r, v in few:
-        exact = settle(terrain, Touchdown(r, v), G).settle
+        exact = settle(terrain, LandingState(r, v), G).settle
         t0 = time.perf_counter()
         s_step = chain_baseline(terrain, r, v, G, "stepped")
         ts_step.append(time.perf_counter() - t0)
@@ -171,7 +171,7 @@ def bench(quick=False):
         t0 = time.perf_counter()
         s_brute = chain_baseline(terrain, r, v, G, "brute")
         ts_brute.append(time.perf_counter() - t0)
-        assert np.linalg.norm(s_brute - settle(terrain, Touchdown(r, v), G).settle) < 1e-9
+        assert np.linalg.norm(s_brute - settle(terrain, LandingState(r, v), G).settle) < 1e-9
     t_step = statistics.median(ts_step)
     t_brute = statistics.median(ts_brute)
     rows.append((f"settle chain, exact grid walk (mean {mean_b:.1f} bounces, {len(states)} chains)",
@@ -244,7 +244,7 @@ def many_rows(grid, pts, n):
         t0 = time.perf_counter()
         for r, v in states:
             try:
-                scalar.append(settle(ter, Touchdown(r, v), G))
+                scalar.append(settle(ter, LandingState(r, v), G))
             except ValueError:  # TerrainExit is a ValueError
                 scalar.append(None)
         t_loop = (time.perf_counter() - t0) / n
@@ -252,11 +252,11 @@ def many_rows(grid, pts, n):
         t0 = time.perf_counter()
         for r, v in states:
             try:
-                settle_ends(ter, Touchdown(r.tolist(), v.tolist()), G, settings)
+                settle_ends(ter, LandingState(r.tolist(), v.tolist()), G, settings)
             except ValueError:
                 pass
         t_ends = (time.perf_counter() - t0) / n
-        t_many, b = timed(lambda ter=ter, R=R, V=V: settle_many(ter, Touchdown(R, V), G), 3)
+        t_many, b = timed(lambda ter=ter, R=R, V=V: settle_many(ter, LandingState(R, V), G), 3)
         ok = [i for i, c in enumerate(scalar) if c is not None]
         assert all(not b.ok[i] for i, c in enumerate(scalar) if c is None)
         dev = max(float(np.abs(b.settle[i] - scalar[i].settle).max()) for i in ok)
@@ -330,7 +330,7 @@ def paper():
         for gf, _ in lands:
             v = impact_velocity(START, tgt, math.radians(gi), math.radians(gf), G)
             for model in ("seed", "specular"):
-                b = settle(ter, Touchdown(tgt, v), G, BounceSettings(model))
+                b = settle(ter, LandingState(tgt, v), G, BounceSettings(model))
                 vo = b.v_out[0]
                 ang = math.degrees(math.atan2(vo[2], float(vo[:2] @ E_HOP)))
                 along = float(b.drift[:2] @ E_HOP)

@@ -60,7 +60,7 @@ from hopmission.guidance.plan import evaluation_budget, plan_hops
 from ..errors import MissionError
 from ..mission import Dispersions
 from ..resolution import ERROR_RESOLUTION, effort_key, error_key, snap_gamma
-from ..world.bounce import Bounces, Touchdown, impact_velocity, settle, settle_ends, settle_many
+from ..world.bounce import Bounces, LandingState, impact_velocity, settle, settle_ends, settle_many
 from ..world.hops import HopToFly, Vehicle, World
 from ..world.terrain import Terrain
 from .pinpoint import SEEDS as pinpoint_seeds
@@ -292,7 +292,7 @@ class _Hop:
             )
             return settle(
                 self.terrain,
-                Touchdown(self.aim, v, heading=self.heading),
+                LandingState(self.aim, v, heading=self.heading),
                 self.g,
                 self.settings,
                 label=label,
@@ -326,7 +326,7 @@ class _Hop:
         c = math.cos(gamma_f)
         psi = self.heading
         try:
-            return settle_ends(self.terrain, Touchdown(
+            return settle_ends(self.terrain, LandingState(
                 self.state.xyz, (v * (c * math.cos(psi)), v * (c * math.sin(psi)),
                                  v * math.sin(gamma_f)), heading=self.heading), float(self.g),
                 self.settings, label=label)
@@ -892,7 +892,7 @@ class _Objectives:
         if 0 < len(rows) < _SCALAR_BELOW and hop.settings.rule.chain == "point":
             for i, ri, vi, psi in zip(rows, r, v, heading, strict=True):
                 try:
-                    end = settle_ends(terrain, Touchdown(ri, vi, heading=psi), hop.g,
+                    end = settle_ends(terrain, LandingState(ri, vi, heading=psi), hop.g,
                                       hop.settings, label=self.label)[1]
                 except MissionError:
                     raise
@@ -900,7 +900,7 @@ class _Objectives:
                     continue
                 out[i] = (math.hypot(end[0] - W[0], end[1] - W[1]), end[:2])
         elif rows:
-            b = settle_many(terrain, Touchdown(r, v, heading=heading), hop.g, hop.settings,
+            b = settle_many(terrain, LandingState(r, v, heading=heading), hop.g, hop.settings,
                             label=self.label)
             sx, sy = b.settle[:, 0].tolist(), b.settle[:, 1].tolist()
             for k, (i, ok) in enumerate(zip(rows, b.ok.tolist(), strict=True)):
@@ -921,7 +921,7 @@ class _Objectives:
         fshift = None if self.robust.friction_shift is None else \
             np.concatenate([[0.0], self.robust.friction_shift[:n]])
         ok = np.isfinite(v[:, 0])
-        b = settle_many(terrain, Touchdown(np.where(ok[:, None], r, hop.state.xyz), v,
+        b = settle_many(terrain, LandingState(np.where(ok[:, None], r, hop.state.xyz), v,
                                            heading=psi, restitution_shift=shift,
                                            friction_shift=fshift),
                         hop.g, hop.settings, label=self.label)
@@ -958,7 +958,7 @@ class _Objectives:
         heading = np.asarray(heading)
         # the nominal outcomes first: only the pairs within ROBUST_NOMINAL are scored on their
         # dispersed outcomes (about half of the pairs a search visits are not)
-        b0 = settle_many(terrain, Touchdown(ra[:, 0], va[:, 0], heading=heading,
+        b0 = settle_many(terrain, LandingState(ra[:, 0], va[:, 0], heading=heading,
                                             restitution_shift=0.0),
                          hop.g, hop.settings, label=self.label)
         e0 = np.hypot(b0.settle[:, 0] - W[0], b0.settle[:, 1] - W[1])
@@ -968,7 +968,7 @@ class _Objectives:
         if keep.size == 0:
             return out
         vv = va[keep, 1:].reshape(-1, 3)
-        b = settle_many(terrain, Touchdown(
+        b = settle_many(terrain, LandingState(
             ra[keep, 1:].reshape(-1, 3), vv, heading=np.repeat(heading[keep], n),
             restitution_shift=np.tile(self.robust.mu_shift[:n], keep.size),
             friction_shift=None if self.robust.friction_shift is None

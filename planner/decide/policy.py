@@ -54,7 +54,7 @@ import numpy as np
 
 from hopmission.guidance.laws.base import Moves
 
-from ..world.bounce import Touchdown, settle_many
+from ..world.bounce import LandingState, settle_many
 
 __all__ = ["ITERATIONS", "MAX_OFFSET", "MAX_SHIFT", "RING_RATIO", "SECTORS", "Redecision",
            "redecide",
@@ -164,7 +164,7 @@ def redecide(believed, *, start, aim, target, gamma_f, speed, g, terrain, bounce
         v = np.sqrt(np.where(ok, v2, 0.0))
         vl = np.stack([v * c * np.cos(psi), v * c * np.sin(psi), v * s_f], axis=1)
         vl[~ok] = (0.0, 0.0, -1.0)
-        sb = settle_many(terrain, Touchdown(a - lift, vl, heading=psi), g, bounce, label=label)
+        sb = settle_many(terrain, LandingState(a - lift, vl, heading=psi), g, bounce, label=label)
         return np.where((sb.ok & ok)[:, None], sb.settle, np.nan)
 
     def error(settled):

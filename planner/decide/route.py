@@ -43,7 +43,7 @@ from hopmission.guidance.flight import MIN_SURFACE_ANGLE, surface_angle
 
 from ..events import Event
 from ..resolution import ERROR_RESOLUTION, error_key
-from ..world.bounce import Touchdown, settle
+from ..world.bounce import LandingState, settle
 from .approach import plan_approach
 from .choose import choose_impact_angle
 
@@ -188,7 +188,7 @@ def _edge(m, a, b, label):
     try:
         chain = settle(
             m.terrain,
-            Touchdown(c.point, c.velocity),
+            LandingState(c.point, c.velocity),
             m.gravity,
             bc,
             label=label,

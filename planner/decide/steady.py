@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..world.bounce import Touchdown, settle_many
+from ..world.bounce import LandingState, settle_many
 
 __all__ = ["ANGLE", "HEADING", "SPEED", "POSITION", "PERTURBATIONS", "MODEL_ANGLE",
            "MODEL_POSITION", "NEIGHBOURHOOD", "Steadiness", "steadiness"]
@@ -146,7 +146,7 @@ def steadiness(terrain, g, settings, landings, target, *, label="hop",
                    axis=-1).reshape(-1, 3)
     ok = np.isfinite(r[:, 2])
     r = np.where(ok[:, None], r, np.repeat(aim, k, axis=0))
-    b = settle_many(terrain, Touchdown(r, vel, heading=P.ravel()), g, settings, label=label)
+    b = settle_many(terrain, LandingState(r, vel, heading=P.ravel()), g, settings, label=label)
     ok = (ok & b.ok).reshape(n, k)
     S = b.settle[:, :2].reshape(n, k, 2)
     t = np.asarray(target, float)[:2]

@@ -73,7 +73,7 @@ from ..errors import MissionError, TerrainExit
 from ..mission import Dispersions, Mission
 from ..reach import tolerance
 from ..timeouts import Stalled, call_with_timeout
-from ..world.bounce import Touchdown, rest_point, settle
+from ..world.bounce import LandingState, rest_point, settle
 from ..world.hops import (
     HopToFly,
     LaunchErrors,
@@ -327,7 +327,7 @@ def _fly_group(kit, law, rows, pos, know, gens, z, landing_raise, eps, t_mission
             raise_ = 0.0 if lift is None else float(lift(np.array([jj]), rl[:1], rl[1:2])[0])
             hd = heading if np.ndim(heading) == 0 else float(heading[jj])
             try:
-                ch = settle(terrain, Touchdown(
+                ch = settle(terrain, LandingState(
                     rl - (0.0, 0.0, raise_), vl, heading=hd,
                     restitution_shift=float(d.restitution * z[jj, 3]),
                     friction_shift=float(d.friction * z[jj, 5])), kit.g, kit.bounce,

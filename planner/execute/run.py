@@ -46,7 +46,7 @@ from ..errors import MissionError
 from ..events import Event
 from ..mission import Mission
 from ..reach import tolerance
-from ..world.bounce import Touchdown, rest_point, settle
+from ..world.bounce import LandingState, rest_point, settle
 from ..world.hops import HopToFly, LaunchErrors, Vehicle, launch_velocities
 from .results import HopRecord, MissionResult, VariantRun, hop_events
 
@@ -175,7 +175,7 @@ def fly_leg(
         choice = replace(choice, predicted_effort=_law_effort(law, start, v_nominal, m))
     b = settle(
         m.terrain,
-        Touchdown(f.landing_position, f.landing_velocity, heading=law.heading),
+        LandingState(f.landing_position, f.landing_velocity, heading=law.heading),
         m.gravity,
         m.bounce_settings,
         label=label,

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..world.bounce import STATUS, Touchdown
+from ..world.bounce import STATUS, LandingState
 
 __all__ = ["HopCheck", "Verification", "verify_mujoco"]
 
@@ -150,7 +150,7 @@ def verify_mujoco(result) -> Verification:
         v = np.array([np.asarray(h.flight.landing_velocity, float) for h in hops])
         # the flight's contact is located to its event tolerance: put it on the surface
         r[:, 2] = m.terrain.height(r[:, 0], r[:, 1])
-        sb = settle_mujoco(m.terrain, Touchdown(r, v), float(m.gravity), s, label="hop")
+        sb = settle_mujoco(m.terrain, LandingState(r, v), float(m.gravity), s, label="hop")
         for i, h in enumerate(hops):
             model = np.asarray(h.bounces.settle, float)
             mj = np.asarray(sb.settle[i], float)

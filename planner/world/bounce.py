@@ -71,8 +71,8 @@ from .chain import (
     SETTLED,
     STATUS,
     Bounces,
+    LandingState,
     SettleBatch,
-    Touchdown,
     check_g,
     landing_arrays,
 )
@@ -80,7 +80,7 @@ from .contact import H_MIN, TANGENTIAL_RESTITUTION, ContactLaw, RollStart, impul
 from .terrain import REASONS, SectionFieldError, Terrain, state3
 
 __all__ = ["BounceModel", "BounceSettings", "Bounces", "MODELS", "SettleBatch", "STATUS",
-           "Touchdown", "bounce_velocity", "impact_velocity", "settle", "settle_ends",
+           "LandingState", "bounce_velocity", "impact_velocity", "settle", "settle_ends",
            "settle_many"]
 
 _VERTICAL = 1e-9  # |v_xy| <= _VERTICAL |v|: a vertical impact
@@ -448,11 +448,11 @@ def _shifted(mu, shift):
 
 
 def _shift_of(value) -> float:
-    """A scalar shift of :class:`Touchdown` as a float, 0 for None."""
+    """A scalar shift of :class:`LandingState` as a float, 0 for None."""
     return 0.0 if value is None else float(value)
 
 
-def settle(terrain: Terrain, touchdown: Touchdown, g, settings=None, *, label="hop",
+def settle(terrain: Terrain, touchdown: LandingState, g, settings=None, *, label="hop",
            samples=24) -> Bounces:
     """Bounce chain from the landing state until the robot settles (sections 2.1 and 5).
 
@@ -469,7 +469,7 @@ def settle(terrain: Terrain, touchdown: Touchdown, g, settings=None, *, label="h
     ----------
     terrain : Terrain
         The surface.
-    touchdown : Touchdown
+    touchdown : LandingState
         One landing: ``position`` and ``velocity`` of shape (3,), a scalar ``heading``
         (rad, the hop plane of a vertical landing under ``seed``, see
         :func:`bounce_velocity`), scalar restitution and friction shifts (a dispersed Monte
@@ -584,7 +584,7 @@ def rest_point(terrain: Terrain, chain, raise_=0.0) -> np.ndarray:
     return st
 
 
-def settle_ends(terrain: Terrain, touchdown: Touchdown, g, settings: BounceSettings, *,
+def settle_ends(terrain: Terrain, touchdown: LandingState, g, settings: BounceSettings, *,
                 label="hop"):
     """``(landing point, settle point)`` of :func:`settle` as tuples of floats, without the
     record: the same arithmetic, so the same numbers, for scans over many landings.
@@ -920,7 +920,7 @@ def _roll_rows(terrain, rolls, g, s, label, rows, trace):
         trace["rollout_times"] = ro.path_times
 
 
-def settle_many(terrain: Terrain, touchdown: Touchdown, g, settings=None, *,
+def settle_many(terrain: Terrain, touchdown: LandingState, g, settings=None, *,
                 label="hop") -> SettleBatch:
     """:func:`settle` for ``N`` landing states at once, with numpy over the runs.
 
@@ -933,7 +933,7 @@ def settle_many(terrain: Terrain, touchdown: Touchdown, g, settings=None, *,
     ----------
     terrain : Terrain
         The surface.
-    touchdown : Touchdown
+    touchdown : LandingState
         ``N`` landings: ``position`` (m) and ``velocity`` (m/s) of shape (N, 3), as in
         :func:`settle`; ``heading`` (rad, float or shape (N,)) of a vertical landing under
         ``seed``; per-run ``restitution_shift`` (every patch's μ, clipped to [0, 1]) and

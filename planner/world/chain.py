@@ -1,4 +1,4 @@
-"""What a settle chain starts from and produces: the landing state (:class:`Touchdown`), one
+"""What a settle chain starts from and produces: the landing state (:class:`LandingState`), one
 hop's chain (:class:`Bounces`) and many at once (:class:`SettleBatch`), whichever model made
 them (:mod:`.bounce`, :mod:`.mujoco_engine`)."""
 
@@ -12,8 +12,8 @@ import numpy as np
 
 from ..errors import TerrainExit
 
-__all__ = ["Touchdown", "Bounces", "SettleBatch", "STATUS", "SETTLED", "CAPPED", "LEFT", "INVALID",
-           "check_g", "landing_arrays"]
+__all__ = ["LandingState", "Bounces", "SettleBatch", "STATUS", "SETTLED", "CAPPED", "LEFT",
+           "INVALID", "check_g", "landing_arrays"]
 
 
 def check_g(g) -> float:
@@ -39,7 +39,7 @@ def landing_arrays(r_land, v_land):
 
 
 @dataclass(frozen=True, eq=False)
-class Touchdown:
+class LandingState:
     """The state a settle chain starts from: one landing, or ``N`` of them.
 
     The analytic chains (:func:`.bounce.settle`, :func:`.bounce.settle_many`) treat the robot

@@ -34,7 +34,7 @@ import numpy as np
 from hopmission.guidance import Hop, LawSettings, Surface, Thruster, prepare_hop
 from hopmission.guidance.batch import LANDED, Runs, fly_batch
 
-from .bounce import Touchdown, settle_many
+from .bounce import LandingState, settle_many
 
 __all__ = ["MIN_SPEED_SHARE", "MIN_THRUST_SCALE", "Vehicle", "World", "HopToFly", "LaunchErrors",
            "launch_speeds", "launch_velocities", "fly_rows", "Landed", "settle_landed"]
@@ -306,7 +306,7 @@ def settle_landed(world, bf, *, heading, label, lift=None, restitution_shift=Non
         lift(rows, rl[:, 0], rl[:, 1]), dtype=float)
     low = rl - np.stack([np.zeros(rows.size), np.zeros(rows.size), raise_], axis=1)
     hd = heading if np.ndim(heading) == 0 else np.asarray(heading)[rows]
-    chains = settle_many(world.terrain, Touchdown(
+    chains = settle_many(world.terrain, LandingState(
         low, vl, heading=hd,
         restitution_shift=None if restitution_shift is None
         else np.asarray(restitution_shift)[rows],

@@ -1350,8 +1350,8 @@ def settle_mujoco(terrain: Terrain, touchdown, g, settings, *, label="hop",
     ----------
     terrain : Terrain
         The surface.
-    touchdown : Touchdown
-        ``N`` landings (:class:`~.chain.Touchdown`): ``position`` (m, shape (N, 3), on the
+    touchdown : LandingState
+        ``N`` landings (:class:`~.chain.LandingState`): ``position`` (m, shape (N, 3), on the
         terrain, the robot as a point; within 1e-6 m), ``velocity`` (m/s, shape (N, 3), into
         the terrain); ``restitution_shift`` (float or shape (N,)) added to the landing patch's
         restitution, the sum clipped to [0, 1]; ``attitude`` (shape (N, 4), quaternions w, x,

@@ -15,7 +15,7 @@ from hopmission.planner.world.bounce import (
     MODELS,
     Bounces,
     BounceSettings,
-    Touchdown,
+    LandingState,
     bounce_velocity,
     impact_velocity,
     settle,
@@ -222,8 +222,8 @@ def test_bounce_velocity_is_vectorized():
 def test_flat_chain_closed_form_and_models_agree():
     t = Terrain.flat(restitution=MU)
     r, v = landing(TARGET_FLAT, 50.0, -60.0)
-    a = settle(t, Touchdown(r, v), G, BounceSettings("specular"))
-    b = settle(t, Touchdown(r, v), G, BounceSettings("seed"))
+    a = settle(t, LandingState(r, v), G, BounceSettings("specular"))
+    b = settle(t, LandingState(r, v), G, BounceSettings("seed"))
     check_chain(t, a, G)
     np.testing.assert_allclose(a.impacts, b.impacts, atol=1e-12)
     np.testing.assert_allclose(a.times, b.times, atol=1e-12)
@@ -243,8 +243,8 @@ def test_models_agree_on_a_level_heightmap():
     t = Terrain.heightmap(np.full((40, 50), 2.0), cell_size=2.0, origin=(20.0, 10.0))
     r = np.array([50.0, 50.0, 2.0])
     v = impact_velocity(START, [50, 50, 0], math.radians(50), math.radians(-40), G)
-    a = settle(t, Touchdown(r, v), G, BounceSettings("specular"))
-    b = settle(t, Touchdown(r, v), G, BounceSettings("seed"))
+    a = settle(t, LandingState(r, v), G, BounceSettings("specular"))
+    b = settle(t, LandingState(r, v), G, BounceSettings("seed"))
     check_chain(t, a, G)
     np.testing.assert_allclose(a.impacts, b.impacts, atol=1e-10)
     np.testing.assert_allclose(a.v_out, b.v_out, atol=1e-10)
@@ -253,17 +253,17 @@ def test_models_agree_on_a_level_heightmap():
 def test_stop_speed_and_max_bounces():
     t = Terrain.flat(restitution=0.5)
     v = np.array([3.0, 0.0, -9.0])
-    b = settle(t, Touchdown([0, 0, 0], v), G, BounceSettings(stop_speed=0.0, max_bounces=7))
+    b = settle(t, LandingState([0, 0, 0], v), G, BounceSettings(stop_speed=0.0, max_bounces=7))
     assert b.bounces == 7 and not b.settled and len(b.impacts) == 8
     check_chain(t, b, G, stop=0.0)
-    s = settle(t, Touchdown([0, 0, 0], v), G, BounceSettings(stop_speed=100.0))
+    s = settle(t, LandingState([0, 0, 0], v), G, BounceSettings(stop_speed=100.0))
     assert s.bounces == 0 and s.settled and s.drift_horizontal == 0.0
     np.testing.assert_allclose(s.v_out[0], 0.5 * v * [1, 1, -1])
-    z = settle(t, Touchdown([0, 0, 0], v), G, BounceSettings(max_bounces=0))
+    z = settle(t, LandingState([0, 0, 0], v), G, BounceSettings(max_bounces=0))
     assert z.bounces == 0 and not z.settled
     # threshold: an impact leaving exactly stop_speed still flies
     speed = np.linalg.norm(v)
-    e = settle(t, Touchdown([0, 0, 0], v), G, BounceSettings(stop_speed=0.5 * speed))
+    e = settle(t, LandingState([0, 0, 0], v), G, BounceSettings(stop_speed=0.5 * speed))
     assert e.bounces == 1 and e.settled
 
 
@@ -271,37 +271,37 @@ def test_chain_that_leaves_the_terrain_names_the_hop():
     t = Terrain.heightmap(np.zeros((11, 11)), cell_size=1.0)
     with pytest.raises(TerrainExit, match=r"^hop 3: bounce 1 leaves the terrain at "
                                           r"x=10\.000, y=5\.000$"):
-        settle(t, Touchdown([5.0, 5.0, 0.0], [10.0, 0.0, -10.0]), G, label="hop 3")
+        settle(t, LandingState([5.0, 5.0, 0.0], [10.0, 0.0, -10.0]), G, label="hop 3")
     # flights of 1.84 m, 0.66 m, ... from x = 7: the second one crosses x = 10
     with pytest.raises(TerrainExit, match=r"^hop 0: bounce 2 leaves the terrain at x=10\.000"):
-        settle(t, Touchdown([8.0, 5.0, 0.0], [2.5, 0.0, -5.0]), G, label="hop 0")
+        settle(t, LandingState([8.0, 5.0, 0.0], [2.5, 0.0, -5.0]), G, label="hop 0")
     with pytest.raises(TerrainExit, match=r"^h: the landing point x=12\.000, y=5\.000 is outside"):
-        settle(t, Touchdown([12.0, 5.0, 0.0], [1.0, 0.0, -1.0]), G, label="h")
+        settle(t, LandingState([12.0, 5.0, 0.0], [1.0, 0.0, -1.0]), G, label="h")
     assert issubclass(TerrainExit, InfeasibleHop) and issubclass(TerrainExit, ValueError)
 
 
 def test_settle_rejects_bad_input():
     t = Terrain.flat()
     with pytest.raises(MissionError, match=r"^bounce\.model"):
-        settle(t, Touchdown([0, 0, 0], [1, 0, -1]), G, BounceSettings("plastic"))
+        settle(t, LandingState([0, 0, 0], [1, 0, -1]), G, BounceSettings("plastic"))
     with pytest.raises(MissionError, match=r"^bounce\.stop_speed"):
-        settle(t, Touchdown([0, 0, 0], [1, 0, -1]), G, BounceSettings(stop_speed=-1))
+        settle(t, LandingState([0, 0, 0], [1, 0, -1]), G, BounceSettings(stop_speed=-1))
     with pytest.raises(MissionError, match=r"^bounce\.max_bounces"):
-        settle(t, Touchdown([0, 0, 0], [1, 0, -1]), G, BounceSettings(max_bounces=-2))
+        settle(t, LandingState([0, 0, 0], [1, 0, -1]), G, BounceSettings(max_bounces=-2))
     with pytest.raises(MissionError, match=r"^bounce\.max_bounces"):
-        settle(t, Touchdown([0, 0, 0], [1, 0, -1]), G, BounceSettings(max_bounces=2.5))
+        settle(t, LandingState([0, 0, 0], [1, 0, -1]), G, BounceSettings(max_bounces=2.5))
     with pytest.raises(ValueError, match=r"^hop: r_land is \+0\.5 m from the terrain"):
-        settle(t, Touchdown([0, 0, 0.5], [1, 0, -1]), G)
+        settle(t, LandingState([0, 0, 0.5], [1, 0, -1]), G)
     with pytest.raises(ValueError, match=r"^hop: v_land does not point into the terrain"):
-        settle(t, Touchdown([0, 0, 0], [1, 0, 1]), G)
+        settle(t, LandingState([0, 0, 0], [1, 0, 1]), G)
     with pytest.raises(ValueError, match=r"^g:"):
-        settle(t, Touchdown([0, 0, 0], [1, 0, -1]), -1.0)
+        settle(t, LandingState([0, 0, 0], [1, 0, -1]), -1.0)
     # a body's attitude and spin are MuJoCo's: the point chains refuse them
     for model in ("specular", "seed", "impulse"):
         with pytest.raises(ValueError, match=r"^attitude, spin: the '\w+' chain starts from"):
-            settle(t, Touchdown([0, 0, 0], [1, 0, -1], spin=[0, 1, 0]), G, BounceSettings(model))
+            settle(t, LandingState([0, 0, 0], [1, 0, -1], spin=[0, 1, 0]), G, BounceSettings(model))
         with pytest.raises(ValueError, match=r"^attitude, spin:"):
-            settle_many(t, Touchdown([[0, 0, 0]], [[1, 0, -1]], attitude=[[1, 0, 0, 0]]), G,
+            settle_many(t, LandingState([[0, 0, 0]], [[1, 0, -1]], attitude=[[1, 0, 0, 0]]), G,
                         BounceSettings(model))
 
 
@@ -311,7 +311,8 @@ def test_concave_corner_strikes_the_neighbour_patch():
     x = np.array([-10.0, 0.0, 10.0])
     z = np.tile(np.abs(x) * math.tan(math.radians(40.0)), (5, 1))
     t = Terrain.heightmap(z, cell_size=(10.0, 5.0), origin=(-10.0, -10.0))
-    b = settle(t, Touchdown([0.0, 0.0, 0.0], [0.0, 0.0, -9.0]), G, BounceSettings(stop_speed=2.0))
+    b = settle(t, LandingState([0.0, 0.0, 0.0], [0.0, 0.0, -9.0]), G,
+               BounceSettings(stop_speed=2.0))
     check_chain(t, b, G, stop=2.0)
     assert b.times[1] == 0.0 and b.patches[0] != b.patches[1]
     n0, n1 = t.normals[b.patches[0]], t.normals[b.patches[1]]
@@ -343,7 +344,7 @@ def test_chain_invariants_on_random_terrain(seed, model, kind, gamma_f, psi, spe
     n = t.normal_at(r[0], r[1])
     assume(v @ n < 0)
     try:
-        b = settle(t, Touchdown(r, v), G, BounceSettings(model))
+        b = settle(t, LandingState(r, v), G, BounceSettings(model))
     except TerrainExit:
         event("left the terrain")
         return
@@ -371,7 +372,7 @@ def test_case1_flat_vertical_landing_settles_in_place_and_complementary_angles_d
     out = {}
     for gf in (-90.0, -60.0, -30.0):
         r, v = landing(TARGET_FLAT, 50.0, gf)
-        b = settle(t, Touchdown(r, v), G, BounceSettings(model))
+        b = settle(t, LandingState(r, v), G, BounceSettings(model))
         check_chain(t, b, G)
         out[gf] = b
     assert out[-90.0].drift_horizontal < 1e-12  # the paper: "settled almost at the landing point"
@@ -396,7 +397,7 @@ def test_case3_slopes(model, beta):
     t = slope_terrain(beta)
     r, v = landing(TARGET_SLOPE, 70.0, -60.0)
     assert int(t.patch_at(r[0], r[1])) in (2, 3)  # on the incline
-    b = settle(t, Touchdown(r, v), G, BounceSettings(model))
+    b = settle(t, LandingState(r, v), G, BounceSettings(model))
     check_chain(t, b, G)
     n_b, drift, sign = CASE3[model][beta]
     assert b.bounces == n_b
@@ -419,7 +420,7 @@ CASE4 = {  # γ_f (deg): (bounces, horizontal drift (m), direction, first bounce
 def test_case4_one_slope_different_impact_angles(model, gamma_f):
     t = slope_terrain(15)
     r, v = landing(TARGET_SLOPE, 70.0, gamma_f)
-    b = settle(t, Touchdown(r, v), G, BounceSettings(model))
+    b = settle(t, LandingState(r, v), G, BounceSettings(model))
     check_chain(t, b, G)
     n_b, drift, sign, first = CASE4[model][gamma_f]
     assert angle_in_hop_plane(b.v_out[0]) == pytest.approx(first, abs=1e-6)
@@ -437,7 +438,7 @@ def test_case4_seed_reading_matches_the_paper_text():
     drift = {}
     for gf in (-90, -70, -50, -30):
         r, v = landing(TARGET_SLOPE, 70.0, gf)
-        b = settle(t, Touchdown(r, v), G, BounceSettings("seed"))
+        b = settle(t, LandingState(r, v), G, BounceSettings("seed"))
         drift[gf] = along(b.drift)
     assert drift[-90] < 0 and drift[-50] > 0 and drift[-30] > 0
     assert abs(drift[-70]) == min(abs(d) for d in drift.values())
@@ -512,12 +513,12 @@ def test_settle_many_equals_the_scalar_chain_on_every_kind(seed, kind, model, st
     shift = rng.uniform(-0.3, 0.3, len(r)) * (rng.uniform(size=len(r)) < 0.7) if shifted \
         else None
     heading = rng.uniform(-math.pi, math.pi, len(r))
-    batch = settle_many(t, Touchdown(r, v, heading=heading, restitution_shift=shift), G, s,
+    batch = settle_many(t, LandingState(r, v, heading=heading, restitution_shift=shift), G, s,
                         label="hop 2")
     assert batch.settle.shape == (len(r), 3) and batch.bounces.shape == (len(r),)
     for i in range(len(r)):
         try:
-            b = settle(t, Touchdown(r[i], v[i], heading=float(heading[i]),
+            b = settle(t, LandingState(r[i], v[i], heading=float(heading[i]),
                                     restitution_shift=0.0 if shift is None else float(shift[i])),
                        G, s, label="hop 2")
         except (TerrainExit, ValueError) as exc:
@@ -540,13 +541,13 @@ def test_settle_many_equals_the_scalar_chain_on_every_kind(seed, kind, model, st
 def test_settle_many_rejects_bad_shapes_and_settings():
     t = Terrain.flat()
     with pytest.raises(ValueError, match=r"^r_land, v_land: expected two arrays of shape"):
-        settle_many(t, Touchdown(np.zeros((3, 3)), np.zeros((2, 3))), G)
+        settle_many(t, LandingState(np.zeros((3, 3)), np.zeros((2, 3))), G)
     with pytest.raises(MissionError, match=r"^bounce\.model: unknown model 'elastic'"):
-        settle_many(t, Touchdown(np.zeros((1, 3)), [[1.0, 0.0, -1.0]]), G,
+        settle_many(t, LandingState(np.zeros((1, 3)), [[1.0, 0.0, -1.0]]), G,
                     BounceSettings("elastic"))
     with pytest.raises(ValueError, match=r"^g:"):
-        settle_many(t, Touchdown(np.zeros((1, 3)), [[1.0, 0.0, -1.0]]), 0.0)
-    b = settle_many(t, Touchdown([[0, 0, 0], [np.nan, 0, 0], [0, 0, 0]], [[1, 0, -1], [1, 0, -1],
+        settle_many(t, LandingState(np.zeros((1, 3)), [[1.0, 0.0, -1.0]]), 0.0)
+    b = settle_many(t, LandingState([[0, 0, 0], [np.nan, 0, 0], [0, 0, 0]], [[1, 0, -1], [1, 0, -1],
                                                                [0, 0, 0]]), G, label="h")
     assert b.status.tolist() == [0, 3, 3]
     assert b.reason[1].startswith("h: r_land must be 3 finite numbers")

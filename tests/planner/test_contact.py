@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 from hopmission.planner.errors import MissionError
 from hopmission.planner.mission import parse_mission
 from hopmission.planner.world.body import Body
-from hopmission.planner.world.bounce import BounceSettings, Touchdown, settle, settle_many
+from hopmission.planner.world.bounce import BounceSettings, LandingState, settle, settle_many
 from hopmission.planner.world.contact import ContactLaw, RollStart, impulse, roll_out
 from hopmission.planner.world.terrain import Terrain
 
@@ -116,7 +116,7 @@ def test_a_roll_out_that_leaves_the_map_fails_naming_the_bounce():
     t = Terrain.heightmap(np.zeros((3, 3)), cell_size=5.0)
     s = BounceSettings("impulse", body=Body(inertia=None), friction=0.05)
     g = math.radians(-10.0)
-    b = settle_many(t, Touchdown([[1.0, 5.0, 0.0]], [[V * math.cos(g), 0.0, V * math.sin(g)]]),
+    b = settle_many(t, LandingState([[1.0, 5.0, 0.0]], [[V * math.cos(g), 0.0, V * math.sin(g)]]),
                     G, s, label="hop 3")
     assert b.status.tolist() == [2]
     assert b.reason[0].startswith("hop 3: ") and "leaves the terrain" in b.reason[0]
@@ -127,15 +127,15 @@ def test_the_chain_drifts_as_friction_says_and_not_on_a_vertical_landing():
     t = Terrain.flat(restitution=0.6)
     s = BounceSettings("impulse", body=Body(inertia=None), friction=0.5,
                        tangential_restitution=0.0)
-    b = settle(t, Touchdown((0, 0, 0), (0.0, 0.0, -V)), G, s)
+    b = settle(t, LandingState((0, 0, 0), (0.0, 0.0, -V)), G, s)
     assert b.drift_horizontal == 0.0 and b.bounces == 5 and b.settled  # as the point models
     # γ_f = -60°, locked, rigid stick: the first impact stops the slide, straight bounces after
     g60 = math.radians(-60.0)
-    b = settle(t, Touchdown((0, 0, 0), (V * math.cos(g60), 0.0, V * math.sin(g60))), G, s)
+    b = settle(t, LandingState((0, 0, 0), (V * math.cos(g60), 0.0, V * math.sin(g60))), G, s)
     assert b.drift_horizontal < 1e-12
     # γ_f = -30°: slips at the first two impacts, sticks at the third (by hand below)
     g30 = math.radians(-30.0)
-    b = settle(t, Touchdown((0, 0, 0), (V * math.cos(g30), 0.0, V * math.sin(g30))), G, s)
+    b = settle(t, LandingState((0, 0, 0), (V * math.cos(g30), 0.0, V * math.sin(g30))), G, s)
     vt, vn, x = V * math.cos(g30), -V * math.sin(g30), 0.0
     for _ in range(3):
         vt = max(0.0, vt - 0.5 * 1.6 * vn)
@@ -158,11 +158,11 @@ def test_impulse_chains_in_a_batch_equal_each_chain_alone_with_a_roll_out():
     v = rng.uniform(3, 10, n)[:, None] * np.c_[np.cos(gf) * np.cos(psi),
                                                  np.cos(gf) * np.sin(psi), np.sin(gf)]
     s = BounceSettings("impulse", friction=0.4, rolling_resistance=0.02)
-    b = settle_many(t, Touchdown(r, v), G, s)
+    b = settle_many(t, LandingState(r, v), G, s)
     rolled = 0
     for i in range(n):
         try:
-            one = settle(t, Touchdown(r[i], v[i]), G, s)
+            one = settle(t, LandingState(r[i], v[i]), G, s)
         except ValueError as exc:
             assert str(exc) == b.reason[i]
             continue
@@ -214,14 +214,14 @@ def test_a_friction_shift_moves_an_impulse_chain_and_no_point_model():
     r = np.zeros((3, 3))
     v = np.tile([V * math.cos(g30), 0.0, V * math.sin(g30)], (3, 1))
     shift = np.array([0.0, 0.2, -0.6])  # the last one clipped to no friction at all
-    imp = settle_many(t, Touchdown(r, v, friction_shift=shift), G,
+    imp = settle_many(t, LandingState(r, v, friction_shift=shift), G,
                       BounceSettings("impulse", body=Body(inertia=None)))
     d = imp.drift_horizontal
     assert d[1] < d[0] and imp.status[2] == 1  # frictionless: slides until capped
-    one = settle(t, Touchdown(r[1], v[1], friction_shift=0.2), G,
+    one = settle(t, LandingState(r[1], v[1], friction_shift=0.2), G,
                  BounceSettings("impulse", body=Body(inertia=None)))
     assert one.settle[0] == pytest.approx(imp.settle[1, 0], abs=1e-9)
-    spec = settle_many(t, Touchdown(r, v, friction_shift=shift), G, BounceSettings("specular"))
+    spec = settle_many(t, LandingState(r, v, friction_shift=shift), G, BounceSettings("specular"))
     assert np.all(spec.settle == spec.settle[0])
 
 

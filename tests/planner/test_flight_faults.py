@@ -11,7 +11,7 @@ from hopmission.planner.decide.choose import _Hop, choose_impact_angle, predict_
 from hopmission.planner.execute.run import run_mission
 from hopmission.planner.io.cli import main
 from hopmission.planner.mission import load_mission, parse_mission
-from hopmission.planner.world.bounce import Touchdown, settle
+from hopmission.planner.world.bounce import LandingState, settle
 
 SAWTOOTH = """
 name: route
@@ -63,7 +63,7 @@ def test_a_landing_at_a_valley_vertex_shallower_than_the_slope_before_it_is_no_c
     steep, shallow = math.radians(-60.0), math.radians(-30.0)
     with pytest.raises(ValueError, match="does not point into the terrain"):
         v = hop.state.v_land
-        settle(m.terrain, Touchdown(aim, (v * math.cos(shallow), 0.0, v * math.sin(shallow))),
+        settle(m.terrain, LandingState(aim, (v * math.cos(shallow), 0.0, v * math.sin(shallow))),
                m.gravity, hop.settings)
     assert hop.ends(shallow, "hop") is None
     assert hop.drift(shallow, "hop") == math.inf

@@ -13,7 +13,7 @@ from hopmission.guidance import Hop, LawSettings, Thruster, ballistic_launch_spe
 from hopmission.guidance.batch import LANDED
 from hopmission.planner.decide.robust import map_raise
 from hopmission.planner.mission import Dispersions, GuidanceConfig
-from hopmission.planner.world.bounce import BounceSettings, Touchdown, settle
+from hopmission.planner.world.bounce import BounceSettings, LandingState, settle
 from hopmission.planner.world.hops import (
     MIN_SPEED_SHARE,
     MIN_THRUST_SCALE,
@@ -105,7 +105,7 @@ def test_rows_fly_land_and_settle_as_the_single_chain():
     got = settle_landed(world, bf, heading=float(law.heading), label="hop 0")
     assert set(got.rows.tolist()) <= set(range(n)) and 0 in got.rows
     for m, i in enumerate(got.rows.tolist()):
-        one = settle(terrain, Touchdown(bf.landing_position[i], bf.landing_velocity[i],
+        one = settle(terrain, LandingState(bf.landing_position[i], bf.landing_velocity[i],
                                         heading=float(law.heading)), G, world.bounce)
         np.testing.assert_allclose(got.settle[m], one.settle, atol=1e-9)
 

@@ -19,7 +19,7 @@ from hopmission.planner.world.bounce import (  # noqa: E402
     LEFT,
     SETTLED,
     BounceSettings,
-    Touchdown,
+    LandingState,
 )
 from hopmission.planner.world.terrain import Terrain  # noqa: E402
 
@@ -30,7 +30,7 @@ SPHERE = Body()  # a solid sphere of radius 0.1 m
 
 
 def _objects(r, v, body, friction, rolling_resistance, kw):
-    """``(Touchdown, BounceSettings, MujocoSettings, label)`` of a call written with the
+    """``(LandingState, BounceSettings, MujocoSettings, label)`` of a call written with the
     tests' keywords (``stop_speed``, ``restitution_shift``, ``attitude``, ``spin``,
     ``max_time``, ``samples``, ``label``)."""
     landing = {k: kw.pop(k) for k in ("restitution_shift", "attitude", "spin") if k in kw}
@@ -39,7 +39,7 @@ def _objects(r, v, body, friction, rolling_resistance, kw):
                        rolling_resistance=rolling_resistance, body=body)
     label = kw.pop("label", "hop")
     assert not kw, kw
-    return Touchdown(r, v, **landing), s, engine, label
+    return LandingState(r, v, **landing), s, engine, label
 
 
 def settle(terrain, r, v, g=G, body=SPHERE, friction=0.5, rolling_resistance=0.0, **kw):

@@ -18,7 +18,7 @@ from rasterio.transform import Affine  # noqa: E402
 from hopmission.planner.errors import InfeasibleHop, MissionError, TerrainExit  # noqa: E402
 from hopmission.planner.execute.run import run_mission  # noqa: E402
 from hopmission.planner.mission import parse_mission  # noqa: E402
-from hopmission.planner.world.bounce import Touchdown, settle  # noqa: E402
+from hopmission.planner.world.bounce import LandingState, settle  # noqa: E402
 
 CRS = "EPSG:32616"
 E0, N0 = 500000.0, 4000000.0
@@ -285,7 +285,7 @@ def test_a_no_data_hole_under_a_bounce_ends_the_run_as_leaving_the_map(tmp_path)
     x_exit = max(i - 3.0, x0 + vx * t_dn)
     assert x_exit > i - 3.0 + 1.0  # (this bounce passes over the hole's edge above the top)
     with pytest.raises(TerrainExit, match=r"^hop 0: bounce 1 leaves the terrain at x=") as info:
-        settle(t, Touchdown(hop.figures["landing"], hop.figures["landing_velocity"]), 1.62,
+        settle(t, LandingState(hop.figures["landing"], hop.figures["landing_velocity"]), 1.62,
                whole.bounce, label="hop 0")
     assert float(str(info.value).split("x=")[1].split(",")[0]) == pytest.approx(x_exit,
                                                                                 abs=1e-3)

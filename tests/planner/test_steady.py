@@ -10,7 +10,7 @@ import pytest
 
 from hopmission.planner.decide import steady
 from hopmission.planner.decide.route import SITE_CLEARANCE, _off_creases
-from hopmission.planner.world.bounce import BounceSettings, Touchdown, settle_many
+from hopmission.planner.world.bounce import BounceSettings, LandingState, settle_many
 from hopmission.planner.world.terrain import Terrain
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -37,7 +37,7 @@ def test_on_a_plane_the_rest_point_barely_moves():
     st = steady.steadiness(t, 3.71, SETTINGS, [landing((0, 0, 0), -60.0)], (0.0, 0.0))
     # the nominal error is the chain's drift, as settle_many gives it
     v = 8.0 * np.array([math.cos(math.radians(-60)), 0.0, math.sin(math.radians(-60))])
-    b = settle_many(t, Touchdown([[0.0, 0.0, 0.0]], [v]), 3.71, SETTINGS)
+    b = settle_many(t, LandingState([[0.0, 0.0, 0.0]], [v]), 3.71, SETTINGS)
     assert st.nominal[0] == pytest.approx(float(np.hypot(*b.settle[0, :2])), abs=1e-12)
     assert st.worst[0] >= st.nominal[0]
     # 0.01° and 0.05 % of an 8 m/s landing move a ~10 m drift by centimetres at most

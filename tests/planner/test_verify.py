@@ -12,7 +12,7 @@ import pytest
 from hopmission.planner.io.cli import main
 from hopmission.planner.world import mujoco_engine
 from hopmission.planner.world.body import Body
-from hopmission.planner.world.bounce import BounceSettings, Touchdown, settle_many
+from hopmission.planner.world.bounce import BounceSettings, LandingState, settle_many
 from hopmission.planner.world.terrain import Terrain
 
 MISSION = """\
@@ -84,8 +84,8 @@ def test_the_impulse_model_follows_mujoco_on_level_ground(inertia, angles):
     v = 12.0 * np.c_[np.cos(gam) * np.cos(psi), np.cos(gam) * np.sin(psi), np.sin(gam)]
     r = np.zeros((4, 3))
     s = BounceSettings("impulse", friction=0.5, rolling_resistance=0.6, body=body)
-    m = settle_many(t, Touchdown(r, v), 4.9, s)
-    mj = mujoco_engine.settle_mujoco(t, Touchdown(r, v), 4.9, s)  # (its model is not used)
+    m = settle_many(t, LandingState(r, v), 4.9, s)
+    mj = mujoco_engine.settle_mujoco(t, LandingState(r, v), 4.9, s)  # (its model is not used)
     assert m.settled.all() and mj.settled.all()
     d = np.hypot(*(m.settle[:, :2] - mj.settle[:, :2]).T)
     assert np.all(d <= np.maximum(0.3, 0.15 * mj.drift_horizontal)), (d, mj.drift_horizontal)
