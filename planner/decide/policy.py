@@ -54,7 +54,7 @@ import numpy as np
 
 from hopmission.guidance.laws.base import Moves
 
-from ..world.bounce import settle_many
+from ..world.bounce import LandingState, settle_many
 
 __all__ = ["ITERATIONS", "MAX_OFFSET", "MAX_SHIFT", "RING_RATIO", "SECTORS", "Redecision",
            "ReAim", "redecide",
@@ -209,8 +209,8 @@ class _Predictor:
         v = np.sqrt(np.where(ok, v2, 0.0))
         vl = np.stack([v * c * np.cos(psi), v * c * np.sin(psi), v * s_f], axis=1)
         vl[~ok] = (0.0, 0.0, -1.0)
-        sb = settle_many(self.world.terrain, a - self.lift, vl, g, self.world.bounce,
-                         label=self.label, heading=psi)
+        sb = settle_many(self.world.terrain, LandingState(a - self.lift, vl, heading=psi), g,
+                         self.world.bounce, label=self.label)
         return np.where((sb.ok & ok)[:, None], sb.settle, np.nan)
 
 

@@ -73,7 +73,7 @@ from ..errors import MissionError, TerrainExit
 from ..mission import Dispersions, Mission
 from ..reach import tolerance
 from ..timeouts import Stalled, call_with_timeout
-from ..world.bounce import rest_point, settle
+from ..world.bounce import LandingState, rest_point, settle
 from ..world.hops import (
     BounceShifts,
     HopToFly,
@@ -329,10 +329,11 @@ def _fly_group(kit, law, rows, pos, know, gens, z, landing_raise, eps, t_mission
             raise_ = 0.0 if lift is None else float(lift(np.array([jj]), rl[:1], rl[1:2])[0])
             hd = heading if np.ndim(heading) == 0 else float(heading[jj])
             try:
-                ch = settle(terrain, rl - (0.0, 0.0, raise_), vl, kit.g, kit.bounce,
-                            label=label, heading=hd,
-                            restitution_shift=float(d.restitution * z[jj, 3]),
-                            friction_shift=float(d.friction * z[jj, 5])).raised(raise_)
+                ch = settle(terrain, LandingState(
+                    rl - (0.0, 0.0, raise_), vl, heading=hd,
+                    restitution_shift=float(d.restitution * z[jj, 3]),
+                    friction_shift=float(d.friction * z[jj, 5])), kit.g, kit.bounce,
+                            label=label).raised(raise_)
             except (TerrainExit, ValueError, MissionError) as exc:
                 out.failure[j] = _chain_failure(label, exc)
                 continue

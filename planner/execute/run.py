@@ -46,7 +46,7 @@ from ..errors import MissionError
 from ..events import Event
 from ..mission import Mission
 from ..reach import tolerance
-from ..world.bounce import rest_point, settle
+from ..world.bounce import LandingState, rest_point, settle
 from ..world.hops import HopToFly, LaunchErrors, Vehicle, launch_velocities
 from .results import HopRecord, MissionResult, VariantRun, hop_events
 
@@ -165,12 +165,10 @@ def fly_leg(context, leg, rng, variant=None):
         choice = replace(choice, predicted_effort=_law_effort(law, hop.start, v_nominal, m))
     b = settle(
         m.terrain,
-        f.landing_position,
-        f.landing_velocity,
+        LandingState(f.landing_position, f.landing_velocity, heading=law.heading),
         m.gravity,
         m.bounce_settings,
         label=hop.label,
-        heading=law.heading,
     )
     known = None if navigated is None else settle_knowledge(navigated, b.settle, m.navigation,
                                                             rng)

@@ -4,12 +4,13 @@ Cell ``(i, j)`` is cut along its south-west to north-east diagonal; the contact 
 cells under the arc's horizontal line in crossing order (a DDA grid walk), for one arc in plain
 floats and for a batch of arcs with numpy (one step of every walk at a time).
 
-A grid may have no-data points (an elevation product's holes, built with ``nodata=True``). A
-cell with a no-data corner is not ground: it lies outside the map exactly as the area beyond
-the grid's edge does. Points on it are not on the terrain (``patch_at`` -1, ``height`` nan),
-the scalar ground is nan there, and an arc whose horizontal track enters such a cell before
-it meets the ground leaves the map there (the contact search ends with ``"exit"``, so a
-bounce chain raises :class:`~hopmission.planner.errors.TerrainExit` as at the edge).
+A grid may have no-data points (an elevation product's holes, built with
+``HeightCoding(nodata=True)``). A cell with a no-data corner is not ground: it lies outside the
+map exactly as the area beyond the grid's edge does. Points on it are not on the terrain
+(``patch_at`` -1, ``height`` nan), the scalar ground is nan there, and an arc whose horizontal
+track enters such a cell before it meets the ground leaves the map there (the contact search
+ends with ``"exit"``, so a bounce chain raises :class:`~hopmission.planner.errors.TerrainExit`
+as at the edge).
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ import math
 
 import numpy as np
 
-from .base import Terrain, register_kind
+from .base import HeightCoding, Terrain, register_kind
 from .checks import (
     SectionFieldError,
     check_restitution,
@@ -45,6 +46,107 @@ __all__ = ["GridTerrain"]
 _INF = math.inf
 
 
+def _grid_values(z, nodata):
+    """``(z, finite)``: the grid as a float array of at least 2 x 2, and where it is finite
+    (every point unless ``nodata``)."""
+    try:
+        zz = np.asarray(z, dtype=float)
+    except (TypeError, ValueError):
+        raise SectionFieldError("z", "expected a 2-D array of heights") from None
+    if zz.ndim != 2:
+        raise SectionFieldError("z", f"expected a 2-D grid of heights, got shape {zz.shape}")
+    ny, nx = zz.shape
+    if ny < 2 or nx < 2:
+        raise SectionFieldError("z", f"the grid must be at least 2 x 2, got {ny} x {nx}")
+    fin = np.isfinite(zz)
+    if not nodata and not fin.all():
+        j, i = np.argwhere(~fin)[0]
+        raise SectionFieldError("z", f"non-finite height {float(zz[j, i])!r} at row {j}, "
+                                     f"column {i}")
+    return zz, fin
+
+
+def _spacing(cell_size, origin):
+    """``(dx, dy, origin)`` of a grid, checked (m)."""
+    cs = np.atleast_1d(np.asarray(cell_size, dtype=object))
+    if cs.shape == (1,):
+        cs = np.array([cs[0], cs[0]], dtype=object)
+    if cs.shape != (2,):
+        raise SectionFieldError("cell_size", f"expected a number or [dx, dy], got "
+                                             f"{cell_size!r}")
+    dx = finite_positive(cs[0], "cell_size")
+    dy = finite_positive(cs[1], "cell_size")
+    return dx, dy, finite_vector(origin, 2, "origin")
+
+
+def _holes(zz, fin, restitution):
+    """The no-data points of a grid (non-finite heights or restitutions): ``(z, restitution,
+    hole)``, the holes filled (the lowest height, μ 0.5) and ``hole`` the cells with one at a
+    corner (None if there is none)."""
+    mu_arr = np.asarray(restitution, dtype=float)
+    if mu_arr.shape == zz.shape:
+        fin = fin & np.isfinite(mu_arr)
+    if fin.all():
+        return zz, restitution, None
+    bad = ~fin
+    hole_c = (bad[:-1, :-1] | bad[:-1, 1:] | bad[1:, :-1] | bad[1:, 1:]).ravel()
+    if hole_c.all():
+        raise SectionFieldError("z", "no cell of the grid has data at its four corners")
+    fill = float(zz[fin].min())
+    zz = np.where(fin, zz, fill)
+    if mu_arr.shape == zz.shape:
+        restitution = np.where(fin, mu_arr, 0.5)
+    return zz, restitution, readonly(hole_c)
+
+
+def _grid_mesh(zg, ox, oy, dx, dy):
+    """``(vertices, triangles)`` of the grid of heights ``zg`` (:meth:`GridTerrain.build`)."""
+    ny, nx = zg.shape
+    verts = np.empty((ny, nx, 3))
+    verts[:, :, 0] = ox + dx * np.arange(nx)[None, :]
+    verts[:, :, 1] = oy + dy * np.arange(ny)[:, None]
+    verts[:, :, 2] = zg
+    verts = verts.reshape(-1, 3)
+    vid = np.arange(ny * nx, dtype=np.int64).reshape(ny, nx)
+    v00 = vid[:-1, :-1].ravel()
+    v10 = vid[:-1, 1:].ravel()
+    v11 = vid[1:, 1:].ravel()
+    v01 = vid[1:, :-1].ravel()
+    nc = v00.size
+    tris = np.empty((2 * nc, 3), dtype=np.int64)
+    tris[0::2, 0] = v00
+    tris[0::2, 1] = v10
+    tris[0::2, 2] = v11
+    tris[1::2, 0] = v00
+    tris[1::2, 1] = v11
+    tris[1::2, 2] = v01
+    return verts, tris
+
+
+def _grid_planes(zg, mu_pt, dx, dy):
+    """``(grad, mu)``: the height gradient and restitution of every triangle of the grid
+    ``zg`` with per-point restitutions ``mu_pt`` (a patch's μ the mean of its vertices')."""
+    z00 = zg[:-1, :-1].ravel()
+    z10 = zg[:-1, 1:].ravel()
+    z11 = zg[1:, 1:].ravel()
+    z01 = zg[1:, :-1].ravel()
+    nc = z00.size
+    grad = np.empty((2 * nc, 2))
+    grad[0::2, 0] = (z10 - z00) / dx
+    grad[0::2, 1] = (z11 - z10) / dy
+    grad[1::2, 0] = (z11 - z01) / dx
+    grad[1::2, 1] = (z01 - z00) / dy
+    if np.ptp(mu_pt) == 0.0:
+        mu = np.full(2 * nc, float(mu_pt.flat[0]))
+    else:
+        m00 = mu_pt[:-1, :-1].ravel()
+        m11 = mu_pt[1:, 1:].ravel()
+        mu = np.empty(2 * nc)
+        mu[0::2] = (m00 + mu_pt[:-1, 1:].ravel() + m11) / 3.0
+        mu[1::2] = (m00 + m11 + mu_pt[1:, :-1].ravel()) / 3.0
+    return grad, mu
+
+
 @register_kind
 class GridTerrain(Terrain):
     """A heightmap: a regular grid of heights (:meth:`build`)."""
@@ -53,8 +155,8 @@ class GridTerrain(Terrain):
     mission_keys = HEIGHTMAP_KEYS
 
     @classmethod
-    def build(cls, z, cell_size=1.0, origin=(0.0, 0.0), z_scale=1.0,
-              restitution=0.6, offset=0.0, nodata=False) -> GridTerrain:
+    def build(cls, z, cell_size=1.0, origin=(0.0, 0.0), restitution=0.6,
+              coding=None) -> GridTerrain:
         """A regular grid of heights, each cell split into two triangles.
 
         Element ``z[j, i]`` is the height at ``x = ox + i dx``, ``y = oy + j dy`` (rows run
@@ -67,23 +169,20 @@ class GridTerrain(Terrain):
         Parameters
         ----------
         z : array_like, shape (ny, nx)
-            Heights (m before ``z_scale``), finite, at least 2 x 2.
+            Heights (m before ``coding.z_scale``), finite, at least 2 x 2.
         cell_size : float or (float, float), optional
             Grid spacing ``dx`` or ``(dx, dy)`` (m), > 0.
         origin : (float, float), optional
             ``(ox, oy)``, position of element ``[0, 0]`` (m).
-        z_scale : float, optional
-            Factor applied to ``z``, > 0.
         restitution : float or array_like, shape (ny, nx), optional
             μ in (0, 1], one value or one per grid point; a patch's μ is the mean of its three
-            vertices' values (section 2). With ``nodata``, a non-finite μ marks a no-data
-            point as well.
-        offset : float, optional
-            Height added after ``z_scale`` (m): the surface is ``z * z_scale + offset``.
-        nodata : bool, optional
-            False (default): every height must be finite. True: non-finite heights mark
-            no-data points; a cell with one at a corner is outside the map (see the module
-            docstring). At least one cell must be whole.
+            vertices' values (section 2). With ``coding.nodata``, a non-finite μ marks a
+            no-data point as well.
+        coding : HeightCoding, optional
+            How ``z`` codes the surface: ``z * z_scale + offset`` (m), and whether non-finite
+            heights mark no-data points (a cell with one at a corner is outside the map, see
+            the module docstring; at least one cell must be whole). Default
+            ``HeightCoding()``: ``z`` as it is, every height finite.
 
         Returns
         -------
@@ -93,89 +192,25 @@ class GridTerrain(Terrain):
         ------
         SectionFieldError
             ``z`` (not 2-D, smaller than 2 x 2, non-finite), ``cell_size``, ``origin``,
-            ``z_scale``, ``restitution``.
+            ``z_scale``, ``offset``, ``restitution``.
         """
-        try:
-            zz = np.asarray(z, dtype=float)
-        except (TypeError, ValueError):
-            raise SectionFieldError("z", "expected a 2-D array of heights") from None
-        if zz.ndim != 2:
-            raise SectionFieldError("z", f"expected a 2-D grid of heights, got shape {zz.shape}")
+        coding = HeightCoding() if coding is None else coding
+        nodata = coding.nodata
+        zz, fin = _grid_values(z, nodata)
         ny, nx = zz.shape
-        if ny < 2 or nx < 2:
-            raise SectionFieldError("z", f"the grid must be at least 2 x 2, got {ny} x {nx}")
-        fin = np.isfinite(zz)
-        if not nodata and not fin.all():
-            j, i = np.argwhere(~fin)[0]
-            raise SectionFieldError("z", f"non-finite height {float(zz[j, i])!r} at row {j}, "
-                                         f"column {i}")
-        cs = np.atleast_1d(np.asarray(cell_size, dtype=object))
-        if cs.shape == (1,):
-            cs = np.array([cs[0], cs[0]], dtype=object)
-        if cs.shape != (2,):
-            raise SectionFieldError("cell_size", f"expected a number or [dx, dy], got "
-                                                 f"{cell_size!r}")
-        dx = finite_positive(cs[0], "cell_size")
-        dy = finite_positive(cs[1], "cell_size")
-        o = finite_vector(origin, 2, "origin")
-        zs = finite_positive(z_scale, "z_scale")
-        off = finite_number(offset, "offset")
+        dx, dy, o = _spacing(cell_size, origin)
+        zs = finite_positive(coding.z_scale, "z_scale")
+        off = finite_number(coding.offset, "offset")
         hole = None
         if nodata:
-            mu_arr = np.asarray(restitution, dtype=float)
-            if mu_arr.shape == (ny, nx):
-                fin = fin & np.isfinite(mu_arr)
-            if not fin.all():
-                bad = ~fin
-                hole_c = (bad[:-1, :-1] | bad[:-1, 1:] | bad[1:, :-1] | bad[1:, 1:]).ravel()
-                if hole_c.all():
-                    raise SectionFieldError("z", "no cell of the grid has data at its four "
-                                                 "corners")
-                fill = float(zz[fin].min())
-                zz = np.where(fin, zz, fill)
-                if mu_arr.shape == (ny, nx):
-                    restitution = np.where(fin, mu_arr, 0.5)
-                hole = readonly(hole_c)
+            zz, restitution, hole = _holes(zz, fin, restitution)
         mu_pt = check_restitution(restitution, (ny, nx))
         zg = zz * zs if zs != 1.0 else zz.copy()
         if off != 0.0:
             zg = zg + off
         ox, oy = float(o[0]), float(o[1])
-        verts = np.empty((ny, nx, 3))
-        verts[:, :, 0] = ox + dx * np.arange(nx)[None, :]
-        verts[:, :, 1] = oy + dy * np.arange(ny)[:, None]
-        verts[:, :, 2] = zg
-        verts = verts.reshape(-1, 3)
-        vid = np.arange(ny * nx, dtype=np.int64).reshape(ny, nx)
-        v00 = vid[:-1, :-1].ravel()
-        v10 = vid[:-1, 1:].ravel()
-        v11 = vid[1:, 1:].ravel()
-        v01 = vid[1:, :-1].ravel()
-        nc = v00.size
-        tris = np.empty((2 * nc, 3), dtype=np.int64)
-        tris[0::2, 0] = v00
-        tris[0::2, 1] = v10
-        tris[0::2, 2] = v11
-        tris[1::2, 0] = v00
-        tris[1::2, 1] = v11
-        tris[1::2, 2] = v01
-        z00 = zg[:-1, :-1].ravel()
-        z10 = zg[:-1, 1:].ravel()
-        z11 = zg[1:, 1:].ravel()
-        z01 = zg[1:, :-1].ravel()
-        grad = np.empty((2 * nc, 2))
-        grad[0::2, 0] = (z10 - z00) / dx
-        grad[0::2, 1] = (z11 - z10) / dy
-        grad[1::2, 0] = (z11 - z01) / dx
-        grad[1::2, 1] = (z01 - z00) / dy
-        if np.ptp(mu_pt) == 0.0:
-            mu = np.full(2 * nc, float(mu_pt.flat[0]))
-        else:
-            m00 = mu_pt[:-1, :-1].ravel()
-            m11 = mu_pt[1:, 1:].ravel()
-            mu = np.empty(2 * nc)
-            mu[0::2] = (m00 + mu_pt[:-1, 1:].ravel() + m11) / 3.0
-            mu[1::2] = (m00 + m11 + mu_pt[1:, :-1].ravel()) / 3.0
+        verts, tris = _grid_mesh(zg, ox, oy, dx, dy)
+        grad, mu = _grid_planes(zg, mu_pt, dx, dy)
         zg = readonly(zg)
         impl = {"ox": ox, "oy": oy, "dx": dx, "dy": dy, "nx": nx, "ny": ny, "z": zg,
                 "zflat": readonly(zg.ravel()), "hole": hole,
@@ -381,9 +416,6 @@ class GridTerrain(Terrain):
         x0, y0, z0, vx, vy, vz, g = arc
         P = self._impl
         ox, oy, dx, dy, nx, ny = P["ox"], P["oy"], P["dx"], P["dy"], P["nx"], P["ny"]
-        item = P["z"].item
-        snap = self._snap
-        tol = IN_TOL
         tlim = t_hi * (1 + 1e-12) + 1e-300
         gx0 = (x0 - ox) / dx
         gy0 = (y0 - oy) / dy
@@ -394,15 +426,8 @@ class GridTerrain(Terrain):
         si = 1 if gvx > 0 else -1
         sj = 1 if gvy > 0 else -1
         hole = None if P["hole2"] is None else P["hole2"].item
-        if hole is not None:  # when the arc is above the highest point (as in clear_interval)
-            c_top = z0 - self._top
-            d_top = vz * vz + 2.0 * g * c_top
-            t_up = t_dn = math.nan
-            if c_top < 0.0 and d_top > 0.0:
-                sq = math.sqrt(d_top)
-                t_up, t_dn = (vz - sq) / g, (vz + sq) / g
-                if not (t_up > t_lo and t_dn < t_hi):
-                    t_up = t_dn = math.nan
+        if hole is not None:
+            t_up, t_dn = self._above_top(z0, vz, g, t_lo, t_hi)
         t_cell = t_lo
         for _ in range(2 * (nx + ny) + 8):
             if hole is not None and hole(j, i):
@@ -411,43 +436,9 @@ class GridTerrain(Terrain):
                 t_out = min(tx, ty, t_hi)
                 if not (t_cell >= t_up and t_out <= t_dn):  # (False for nan)
                     return None, (t_dn if t_up <= t_cell < t_dn else t_cell)
-                skip = True  # passed over above the highest point
+                best_k = -1  # passed over above the highest point
             else:
-                skip = False
-            xi = ox + dx * i
-            yj = oy + dy * j
-            z00 = item(j, i)
-            z10 = item(j, i + 1)
-            z01 = item(j + 1, i)
-            z11 = item(j + 1, i + 1)
-            cell2 = 2 * (j * (nx - 1) + i)
-            best_t = _INF
-            best_k = -1
-            for upper in () if skip else (0, 1):
-                if upper:
-                    a = (z11 - z01) / dx
-                    b_ = (z01 - z00) / dy
-                else:
-                    a = (z10 - z00) / dx
-                    b_ = (z11 - z10) / dy
-                c = (z0 - z00) - a * (x0 - xi) - b_ * (y0 - yj)
-                if abs(c) <= snap:
-                    c = 0.0
-                t = descend_time(c, vz - a * vx - b_ * vy, g)
-                k = cell2 + upper
-                if k == start_patch and t <= 0.0:
-                    continue
-                if not (t > t_min and t <= tlim and t < best_t):
-                    continue
-                u = (x0 + vx * t - ox) / dx - i
-                v = (y0 + vy * t - oy) / dy - j
-                if upper:
-                    ok = v >= u - tol and v <= 1 + tol and u >= -tol
-                else:
-                    ok = u >= v - tol and u <= 1 + tol and v >= -tol
-                if ok:
-                    best_t = t
-                    best_k = k
+                best_t, best_k = self._cell_hit(arc, i, j, (t_min, tlim), start_patch)
             if best_k >= 0:
                 return (best_t, best_k), None
             # next grid line crossed; a step off the grid ends that axis (a line on the outer
@@ -464,9 +455,107 @@ class GridTerrain(Terrain):
                 j += sj
         return self._contact_brute(arc, t_min, t_hi), None  # pragma: no cover - walk guard
 
+    def _above_top(self, z0, vz, g, t_lo, t_hi):
+        """``(t_up, t_dn)``: the interval inside ``(t_lo, t_hi)`` in which an arc is above the
+        grid's highest point (as in :func:`.patches.clear_interval`), nan if there is none."""
+        c_top = z0 - self._top
+        d_top = vz * vz + 2.0 * g * c_top
+        t_up = t_dn = math.nan
+        if c_top < 0.0 and d_top > 0.0:
+            sq = math.sqrt(d_top)
+            t_up, t_dn = (vz - sq) / g, (vz + sq) / g
+            if not (t_up > t_lo and t_dn < t_hi):
+                t_up = t_dn = math.nan
+        return t_up, t_dn
+
+    def _cell_hit(self, arc, i, j, window, start_patch):
+        """The earliest contact ``(t, patch)`` of ``arc`` with the two triangles of cell
+        ``(i, j)`` in ``window = (t_min, t_lim)`` (s, open below), ``(inf, -1)`` if none: the
+        planes, roots and inside tests of :meth:`_best_root` on floats."""
+        x0, y0, z0, vx, vy, vz, g = arc
+        t_min, tlim = window
+        P = self._impl
+        ox, oy, dx, dy, nx = P["ox"], P["oy"], P["dx"], P["dy"], P["nx"]
+        item = P["z"].item
+        snap = self._snap
+        tol = IN_TOL
+        xi = ox + dx * i
+        yj = oy + dy * j
+        z00 = item(j, i)
+        z10 = item(j, i + 1)
+        z01 = item(j + 1, i)
+        z11 = item(j + 1, i + 1)
+        cell2 = 2 * (j * (nx - 1) + i)
+        best_t = _INF
+        best_k = -1
+        for upper in (0, 1):
+            if upper:
+                a = (z11 - z01) / dx
+                b_ = (z01 - z00) / dy
+            else:
+                a = (z10 - z00) / dx
+                b_ = (z11 - z10) / dy
+            c = (z0 - z00) - a * (x0 - xi) - b_ * (y0 - yj)
+            if abs(c) <= snap:
+                c = 0.0
+            t = descend_time(c, vz - a * vx - b_ * vy, g)
+            k = cell2 + upper
+            if k == start_patch and t <= 0.0:
+                continue
+            if not (t > t_min and t <= tlim and t < best_t):
+                continue
+            u = (x0 + vx * t - ox) / dx - i
+            v = (y0 + vy * t - oy) / dy - j
+            if upper:
+                ok = v >= u - tol and v <= 1 + tol and u >= -tol
+            else:
+                ok = u >= v - tol and u <= 1 + tol and v >= -tol
+            if ok:
+                best_t = t
+                best_k = k
+        return best_t, best_k
+
     def _walk_many(self, arcs, t_min, t_lo, t_hi, start_patch):
         """:meth:`_cells_grid` + :meth:`_best_root` over a batch: the cells every arc crosses,
         all arcs in one flat candidate list (grouped by arc, each group in crossing order)."""
+        x0, y0, z0, vx, vy, vz, g = arcs
+        P = self._impl
+        n = len(x0)
+        rp, pair, ts, ci, cj = self._crossings(arcs, t_lo, t_hi)
+        k, rk, t, ok = self._cell_roots(arcs, rp, ci, cj, t_min, t_hi, start_patch)
+        X, Y, VX, VY = x0[rk], y0[rk], vx[rk], vy[rk]
+        t_hole = None
+        if P["hole"] is not None:  # no-data cells: each walk ends where it enters the first
+            hp = P["hole"][k[0::2] // 2]
+            t_hole = np.full(n, _INF)
+            np.minimum.at(t_hole, rp[hp], ts[pair[hp]])
+            with np.errstate(invalid="ignore"):
+                ok &= ~np.repeat(hp, 2) & (t <= t_hole[rk])
+        c = np.flatnonzero(ok)
+        c = c[self._inside(k[c], X[c] + VX[c] * t[c], Y[c] + VY[c] * t[c])]
+        t_out = np.full(n, np.nan)
+        k_out = np.full(n, -1, dtype=np.int64)
+        if c.size:
+            rc = rk[c]
+            tc = t[c]
+            first = np.flatnonzero(np.r_[True, rc[1:] != rc[:-1]])
+            tbest = np.minimum.reduceat(tc, first)
+            runs = rc[first]
+            tie = tc <= np.repeat(tbest + TIE * (1.0 + tbest), np.diff(np.r_[first, c.size]))
+            pos = np.where(tie, np.arange(c.size), c.size)
+            m = np.minimum.reduceat(pos, first)  # first in crossing order among ties
+            t_out[runs] = tc[m]
+            k_out[runs] = k[c[m]]
+        t_stop = np.full(n, np.nan)
+        if t_hole is not None:
+            stop = (k_out < 0) & np.isfinite(t_hole)
+            t_stop[stop] = t_hole[stop]
+        return t_out, k_out, t_stop
+
+    def _crossings(self, arcs, t_lo, t_hi):
+        """The cells the arcs' horizontal lines cross in ``[t_lo, t_hi]`` (s), in crossing
+        order: ``(rp, pair, ts, ci, cj)``, each cell's arc, its entry among the sorted crossing
+        times ``ts`` and its column and row."""
         x0, y0, z0, vx, vy, vz, g = arcs
         P = self._impl
         ox, oy, dx, dy, nx, ny = P["ox"], P["oy"], P["dx"], P["dy"], P["nx"], P["ny"]
@@ -519,7 +608,15 @@ class GridTerrain(Terrain):
         tm = 0.5 * (ts[pair] + ts[pair + 1])
         ci = np.clip(np.floor(gx0[rp] + gvx[rp] * tm).astype(np.int64), 0, nx - 2)
         cj = np.clip(np.floor(gy0[rp] + gvy[rp] * tm).astype(np.int64), 0, ny - 2)
-        # both triangles of each cell: planes from the cell's corner heights (as in build)
+        return rp, pair, ts, ci, cj
+
+    def _cell_roots(self, arcs, rp, ci, cj, t_min, t_hi, start_patch):
+        """The roots of the arcs ``rp`` over both triangles of their cells ``(ci, cj)``:
+        ``(k, rk, t, ok)``, the patches, their arcs, the descending roots (s) and which lie in
+        the arcs' windows (planes from the cells' corner heights, as in :meth:`build`)."""
+        x0, y0, z0, vx, vy, vz, g = arcs
+        P = self._impl
+        ox, oy, dx, dy, nx = P["ox"], P["oy"], P["dx"], P["dy"], P["nx"]
         zf = P["zflat"]
         v00 = cj * nx + ci
         z00 = zf[v00]
@@ -544,30 +641,4 @@ class GridTerrain(Terrain):
         with np.errstate(invalid="ignore"):
             t[(k == start_patch[rk]) & (t <= 0.0)] = np.nan
             ok = (t > t_min) & (t <= t_hi[rk] * (1 + 1e-12) + 1e-300)
-        t_hole = None
-        if P["hole"] is not None:  # no-data cells: each walk ends where it enters the first
-            hp = P["hole"][k[0::2] // 2]
-            t_hole = np.full(n, _INF)
-            np.minimum.at(t_hole, rp[hp], ts[pair[hp]])
-            with np.errstate(invalid="ignore"):
-                ok &= ~np.repeat(hp, 2) & (t <= t_hole[rk])
-        c = np.flatnonzero(ok)
-        c = c[self._inside(k[c], X[c] + VX[c] * t[c], Y[c] + VY[c] * t[c])]
-        t_out = np.full(n, np.nan)
-        k_out = np.full(n, -1, dtype=np.int64)
-        if c.size:
-            rc = rk[c]
-            tc = t[c]
-            first = np.flatnonzero(np.r_[True, rc[1:] != rc[:-1]])
-            tbest = np.minimum.reduceat(tc, first)
-            runs = rc[first]
-            tie = tc <= np.repeat(tbest + TIE * (1.0 + tbest), np.diff(np.r_[first, c.size]))
-            pos = np.where(tie, np.arange(c.size), c.size)
-            m = np.minimum.reduceat(pos, first)  # first in crossing order among ties
-            t_out[runs] = tc[m]
-            k_out[runs] = k[c[m]]
-        t_stop = np.full(n, np.nan)
-        if t_hole is not None:
-            stop = (k_out < 0) & np.isfinite(t_hole)
-            t_stop[stop] = t_hole[stop]
-        return t_out, k_out, t_stop
+        return k, rk, t, ok
