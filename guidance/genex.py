@@ -80,15 +80,15 @@ def _gravity_vector(g, like):
     return gv
 
 
-def zero_effort_errors(r, v, r_f, v_f, t_go, g=0.0):
+def zero_effort_errors(state, target, t_go, g=0.0):
     """Zero-effort miss and zero-effort velocity error on the gravity-bent coasting arc.
 
     Parameters
     ----------
-    r, v : array_like, shape (..., 3)
-        Position (m) and velocity (m/s).
-    r_f, v_f : array_like, shape (..., 3)
-        Aim point (m) and desired final velocity (m/s).
+    state : tuple of array_like, each shape (..., 3)
+        ``(r, v)``: position (m) and velocity (m/s).
+    target : tuple of array_like, each shape (..., 3)
+        ``(r_f, v_f)``: aim point (m) and desired final velocity (m/s).
     t_go : array_like, shape (...)
         Time to go ``T`` (s).
     g : float, optional
@@ -99,23 +99,23 @@ def zero_effort_errors(r, v, r_f, v_f, t_go, g=0.0):
     zem, zev : ndarray, shape (..., 3)
         ``R_f - R - V T - ½ g T²`` (m) and ``V_f - V - g T`` (m/s).
     """
-    r, v, r_f, v_f = (np.asarray(a, dtype=float) for a in (r, v, r_f, v_f))
+    r, v, r_f, v_f = (np.asarray(a, dtype=float) for a in (*state, *target))
     T = np.asarray(t_go, dtype=float)[..., None]
     gv = _gravity_vector(g, r)
     return r_f - r - v * T - 0.5 * gv * T * T, v_f - v - gv * T
 
 
-def genex_command(r, v, r_f, v_f, t_go, n=0, g=0.0):
+def genex_command(state, target, t_go, n=0, g=0.0):
     """GENEX acceleration command in the inertial frame (vectorized).
 
     .. math:: \\mathbf{U}^I = \\frac{1}{T^2}\\left[K_1 \\mathbf{z} + K_2 \\mathbf{w} T\\right]
 
     Parameters
     ----------
-    r, v : array_like, shape (..., 3)
-        Position (m) and velocity (m/s) of one or many robots.
-    r_f, v_f : array_like, shape (..., 3)
-        Aim point (m) and desired final velocity (m/s).
+    state : tuple of array_like, each shape (..., 3)
+        ``(r, v)``: position (m) and velocity (m/s) of one or many robots.
+    target : tuple of array_like, each shape (..., 3)
+        ``(r_f, v_f)``: aim point (m) and desired final velocity (m/s).
     t_go : array_like, shape (...)
         Time to go (s), > 0.
     n : int, optional
@@ -130,14 +130,15 @@ def genex_command(r, v, r_f, v_f, t_go, n=0, g=0.0):
         *in addition to* gravity.
     """
     k = gains(n)
-    r, v, r_f, v_f = (np.asarray(a, dtype=float) for a in (r, v, r_f, v_f))
+    r, v, r_f, v_f = (np.asarray(a, dtype=float) for a in (*state, *target))
     dr, w = r_f - r, v_f - v
-    u = genex_components(*np.moveaxis(dr, -1, 0), *np.moveaxis(v, -1, 0),
-                         *np.moveaxis(w, -1, 0), np.asarray(t_go, dtype=float), k.k1, k.k2, g)
+    u = genex_components(tuple(np.moveaxis(dr, -1, 0)), tuple(np.moveaxis(v, -1, 0)),
+                         tuple(np.moveaxis(w, -1, 0)), np.asarray(t_go, dtype=float),
+                         (k.k1, k.k2), g)
     return np.stack(np.broadcast_arrays(*u), axis=-1)
 
 
-def genex_components(dx, dy, dz, vx, vy, vz, wx, wy, wz, T, k1, k2, g=0.0):
+def genex_components(dr, v, w, T, k, g=0.0):
     """:func:`genex_command` component by component, on floats or arrays alike.
 
     The one copy of the command: the laws call it on floats (one state) and on arrays (one
@@ -145,16 +146,16 @@ def genex_components(dx, dy, dz, vx, vy, vz, wx, wy, wz, T, k1, k2, g=0.0):
 
     Parameters
     ----------
-    dx, dy, dz : float or ndarray
-        ``R_f - R`` (m).
-    vx, vy, vz : float or ndarray
-        ``V`` (m/s).
-    wx, wy, wz : float or ndarray
-        ``V_f - V`` (m/s).
+    dr : tuple of float or ndarray
+        ``(dx, dy, dz) = R_f - R`` (m).
+    v : tuple of float or ndarray
+        ``(vx, vy, vz) = V`` (m/s).
+    w : tuple of float or ndarray
+        ``(wx, wy, wz) = V_f - V`` (m/s).
     T : float or ndarray
         Time to go (s), > 0.
-    k1, k2 : float
-        GENEX gains (:func:`gains`).
+    k : tuple of float or ndarray
+        ``(k1, k2)``: the GENEX gains (:func:`gains`), or the laws' gains scaled near the end.
     g : float, optional
         Gravity (m/s², along -z) absorbed into the zero-effort errors.
 
@@ -163,6 +164,10 @@ def genex_components(dx, dy, dz, vx, vy, vz, wx, wy, wz, T, k1, k2, g=0.0):
     ux, uy, uz
         ``K1 z / T² + K2 w / T`` (m/s²), ``z = R_f - R - V T - ½ g T²``, ``w = V_f - V - g T``.
     """
+    dx, dy, dz = dr
+    vx, vy, vz = v
+    wx, wy, wz = w
+    k1, k2 = k
     c1, c2 = k1 / (T * T), k2 / T
     return (
         c1 * (dx - vx * T) + c2 * wx,
@@ -203,7 +208,7 @@ def effort_coefficients(n=0):
     return A, B, C
 
 
-def predicted_effort(r, v, r_f, v_f, t_go, n=0, g=0.0):
+def predicted_effort(state, target, t_go, n=0, g=0.0):
     """Effort ``½∫|u|² dt`` of the open-loop GENEX solution over the time to go.
 
     .. math:: J(T) = A\frac{|\\mathbf z|^2}{T^3} + B\frac{\\mathbf z\\cdot\\mathbf w}{T^2}
@@ -214,7 +219,7 @@ def predicted_effort(r, v, r_f, v_f, t_go, n=0, g=0.0):
 
     Parameters
     ----------
-    r, v, r_f, v_f, t_go, n, g
+    state, target, t_go, n, g
         As in :func:`genex_command`.
 
     Returns
@@ -223,7 +228,7 @@ def predicted_effort(r, v, r_f, v_f, t_go, n=0, g=0.0):
         Predicted effort (m²/s³) of the unconstrained (double-integrator) problem.
     """
     A, B, C = effort_coefficients(n)
-    zem, zev = zero_effort_errors(r, v, r_f, v_f, t_go, g)
+    zem, zev = zero_effort_errors(state, target, t_go, g)
     T = np.asarray(t_go, dtype=float)
     zz = np.einsum("...i,...i->...", zem, zem)
     zw = np.einsum("...i,...i->...", zem, zev)

@@ -70,7 +70,7 @@ def _law_effort(law, start, v0, m):
         return float(plan.effort)
     T = float(law.time_to_go_at(start, v0))
     law.reset()
-    return float(predicted_effort(start, v0, law.aim, law.final_velocity(start, v0), T,
+    return float(predicted_effort((start, v0), (law.aim, law.final_velocity(start, v0)), T,
                                   m.guidance.order, m.gravity))
 
 

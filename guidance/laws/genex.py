@@ -177,8 +177,9 @@ class GenexLaw(Law):
         V2 = vx * vx + vy * vy + vz * vz
         Vf = math.sqrt(max(V2 - 2.0 * self.g * (az - z), 0.0))
         fx, fy, fz = self._dir
-        ux, uy, uz = genex_components(ax - x, ay - y, az - z, vx, vy, vz, Vf * fx - vx,
-                                      Vf * fy - vy, Vf * fz - vz, Tp, k1, k2, self._gc)
+        ux, uy, uz = genex_components((ax - x, ay - y, az - z), (vx, vy, vz),
+                                      (Vf * fx - vx, Vf * fy - vy, Vf * fz - vz), Tp, (k1, k2),
+                                      self._gc)
         dx, dy, dz = ax - x, ay - y, az - z
         reach = V2 * self.t_floor * self.t_floor
         if dx * dx + dy * dy + dz * dz < reach:  # the aim within T_floor at this speed: coast
@@ -257,9 +258,9 @@ class BatchedGenexLaw(BatchedLaw):
         r = np.where(T < law.t_floor, Tp / law.t_floor, 1.0)  # the gains at the floor
         V2 = vx * vx + vy * vy + vz * vz
         Vf = np.sqrt(np.maximum(V2 - 2.0 * law.g * (az - z), 0.0))
-        ux, uy, uz = genex_components(ax - x, ay - y, az - z, vx, vy, vz, Vf * fx - vx,
-                                      Vf * fy - vy, Vf * fz - vz, Tp, law._k1 * r * r,
-                                      law._k2 * r, law._gc)
+        ux, uy, uz = genex_components((ax - x, ay - y, az - z), (vx, vy, vz),
+                                      (Vf * fx - vx, Vf * fy - vy, Vf * fz - vz), Tp,
+                                      (law._k1 * r * r, law._k2 * r), law._gc)
         nx, ny, nz, hx, hy, hz = hop_frame_scalar(vx, vy, vz, lx, ly, np.sqrt)
         dx, dy, dz = ax - x, ay - y, az - z
         on = dx * dx + dy * dy + dz * dz >= V2 * (law.t_floor * law.t_floor)  # else: coast

@@ -34,7 +34,7 @@ def test_gravity_free_command_is_the_papers_closed_form(n):
     rng = np.random.default_rng(n)
     R, V, Rf, Vf = (rng.normal(scale=10, size=(50, 3)) for _ in range(4))
     T = rng.uniform(0.1, 8.0, 50)
-    u = genex_command(R, V, Rf, Vf, T, n, g=0.0)
+    u = genex_command((R, V), (Rf, Vf), T, n, g=0.0)
     np.testing.assert_allclose(u, paper_formula(R, V, Rf, Vf, T, n), rtol=1e-12, atol=1e-12)
 
 
@@ -63,7 +63,7 @@ def test_gravity_compensated_genex_drives_double_integrator_to_target(n):
 
     def rhs(t, y):
         T = max(tf - t, 1e-9)
-        u = genex_command(y[:3], y[3:], rf, vf, T, n, g)
+        u = genex_command((y[:3], y[3:]), (rf, vf), T, n, g)
         return np.concatenate([y[3:], u + [0.0, 0.0, -g]])
 
     sol = solve_ivp(rhs, (0, tf - 1e-6), np.concatenate([r0, v0]), rtol=1e-11, atol=1e-11)
@@ -80,11 +80,11 @@ def test_predicted_effort_matches_open_loop_integral(n):
 
     # integrate the closed loop with exact time to go: for GENEX this is the open-loop optimum
     def rhs(t, y):
-        u = genex_command(y[:3], y[3:6], rf, vf, T - t, n, g)
+        u = genex_command((y[:3], y[3:6]), (rf, vf), T - t, n, g)
         return np.concatenate([y[3:6], u + [0.0, 0.0, -g], [0.5 * u @ u]])
 
     sol = solve_ivp(rhs, (0, T - 1e-7), np.zeros(7) + np.r_[r, v, 0], rtol=1e-11, atol=1e-12)
-    assert sol.y[6, -1] == pytest.approx(float(predicted_effort(r, v, rf, vf, T, n, g)), rel=1e-5)
+    assert sol.y[6, -1] == pytest.approx(float(predicted_effort((r, v), (rf, vf), T, n, g)), rel=1e-5)
 
 
 @settings(max_examples=40, deadline=None)
@@ -92,11 +92,11 @@ def test_predicted_effort_matches_open_loop_integral(n):
 def test_vectorized_over_states(n, T, g):
     rng = np.random.default_rng(7)
     R, V, Rf, Vf = (rng.normal(scale=5, size=(4, 6, 3)) for _ in range(4))
-    u = genex_command(R, V, Rf, Vf, np.full((4, 6), T), n, g)
+    u = genex_command((R, V), (Rf, Vf), np.full((4, 6), T), n, g)
     assert u.shape == (4, 6, 3)
-    one = genex_command(R[2, 3], V[2, 3], Rf[2, 3], Vf[2, 3], T, n, g)
+    one = genex_command((R[2, 3], V[2, 3]), (Rf[2, 3], Vf[2, 3]), T, n, g)
     np.testing.assert_allclose(u[2, 3], one, rtol=1e-13)
-    zem, zev = zero_effort_errors(R, V, Rf, Vf, T, g)
+    zem, zev = zero_effort_errors((R, V), (Rf, Vf), T, g)
     np.testing.assert_allclose(
         zem[..., 2], Rf[..., 2] - R[..., 2] - V[..., 2] * T + 0.5 * g * T * T
     )
@@ -126,7 +126,7 @@ def test_scalar_genex_law_equals_the_vectorized_functions(mode, n):
             if mode == "range"
             else min_effort_time_to_go(r, v, aim, vf, g, n)
         )
-        u = genex_command(r, v, aim, vf, max(float(T), law.t_floor), n, g)
+        u = genex_command((r, v), (aim, vf), max(float(T), law.t_floor), n, g)
         uv, uh = lateral_components(u, v, law.heading)
         c = law(0.0, tuple(r), tuple(v))
         assert c.t_go == pytest.approx(float(T), rel=1e-9)
@@ -141,7 +141,7 @@ def test_min_effort_time_to_go_is_the_minimum_of_the_predicted_effort():
     Ts = np.linspace(0.3, 15, 100001)
     for n in range(3):
         T = float(min_effort_time_to_go(r, v, rf, vf, 4.9, n))
-        J = predicted_effort(r, v, rf, vf, Ts, n, 4.9)
+        J = predicted_effort((r, v), (rf, vf), Ts, n, 4.9)
         assert T == pytest.approx(Ts[np.argmin(J)], abs=2e-4)
     # without gravity J only decreases with T: no finite minimum, range/speed is returned
     T0 = float(min_effort_time_to_go(r, v, rf, vf, 0.0))

@@ -139,9 +139,8 @@ def test_a_hop_without_a_plan_reports_the_laws_predicted_effort():
                       speed=h.launch_speed, time_to_go="range")
     v0 = h.launch_velocity
     T = float(np.linalg.norm(h.choice.aim - h.start) / np.linalg.norm(v0))
-    assert e == pytest.approx(float(predicted_effort(h.start, v0, h.choice.aim,
-                                                     law.final_velocity(h.start, v0), T, 0,
-                                                     m.gravity)), rel=1e-12)
+    assert e == pytest.approx(float(predicted_effort((h.start, v0), (
+        h.choice.aim, law.final_velocity(h.start, v0)), T, 0, m.gravity)), rel=1e-12)
     assert math.isfinite(e) and e > 0.0
 
 
