@@ -75,13 +75,15 @@ filter is consistent.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from .geometry import cross_matrix, hold_step, rotation_matrix, wrap_angle
 
 __all__ = ["N_STATE", "POS", "VEL", "ACCEL_BIAS", "ATTITUDE", "GYRO_BIAS", "COVARIANCE_RATE",
-           "covariance_period", "process_noise", "transition", "propagate_mean", "PredictWork",
-           "predict", "CovarianceWindow", "update", "nees"]
+           "covariance_period", "process_noise", "WindowSums", "transition", "propagate_mean",
+           "PredictWork", "ImuStep", "predict", "CovarianceWindow", "Fix", "update", "nees"]
 
 N_STATE = 15
 POS, VEL, ACCEL_BIAS, ATTITUDE, GYRO_BIAS = (slice(i, i + 3) for i in range(0, 15, 3))
@@ -135,7 +137,35 @@ def process_noise(imu, dt, n=1):
     return Q
 
 
-def transition(dt, n, SR, Sa, DR=None, Da=None, Ea=None, out=None, out_t=None):
+@dataclass(frozen=True, eq=False)
+class WindowSums:
+    """The sums over a window's samples ``j = 1 … n`` that its transition depends on.
+
+    Attributes
+    ----------
+    n : int or ndarray of int, shape (M,)
+        Samples, or one count per run.
+    SR, Sa : ndarray, shapes (M, 3, 3) and (M, 3)
+        ``S_R = Σ_j R_j`` and ``S_a = Σ_j â_j`` (m/s²).
+    DR, Da, Ea : ndarray, shapes (M, 3, 3), (M, 3), (M, 3), optional
+        ``D_R = Σ_j (n-j) R_j``, ``D_a = Σ_j (n-j) â_j`` and
+        ``E_a = Σ_j (n-j)(n-j-1)/2 â_j``; None: zero (one sample).
+    """
+
+    n: object
+    SR: np.ndarray
+    Sa: np.ndarray
+    DR: np.ndarray | None = None
+    Da: np.ndarray | None = None
+    Ea: np.ndarray | None = None
+
+    def rows(self, rows):
+        """The sums of the runs ``rows`` only (``n`` as it is)."""
+        return WindowSums(self.n, *(None if x is None else x[rows]
+                                    for x in (self.SR, self.Sa, self.DR, self.Da, self.Ea)))
+
+
+def transition(dt, sums, out=None, out_t=None):
     """The transition ``Φ_n ⋯ Φ_1`` of ``n`` samples from sums over them; see the module docstring.
 
     The samples ``j = 1 … n`` enter only through ``R_j`` (the rotation of the estimated attitude
@@ -159,13 +189,8 @@ def transition(dt, n, SR, Sa, DR=None, Da=None, Ea=None, out=None, out_t=None):
     ----------
     dt : float or ndarray, shape (M,)
         Sample length (s), or one per run.
-    n : int or ndarray of int, shape (M,)
-        Samples, or one count per run.
-    SR, Sa : ndarray, shapes (M, 3, 3) and (M, 3)
-        ``S_R = Σ_j R_j`` and ``S_a = Σ_j â_j`` (m/s²).
-    DR, Da, Ea : ndarray, shapes (M, 3, 3), (M, 3), (M, 3), optional
-        ``D_R = Σ_j (n-j) R_j``, ``D_a = Σ_j (n-j) â_j`` and
-        ``E_a = Σ_j (n-j)(n-j-1)/2 â_j``; None: zero (one sample).
+    sums : WindowSums
+        The window's sample count and sums.
     out, out_t : ndarray, shape (M, 15, 15), optional
         ``Φ`` and ``Φᵀ`` written in place (their other entries must be those of the identity).
 
@@ -174,6 +199,7 @@ def transition(dt, n, SR, Sa, DR=None, Da=None, Ea=None, out=None, out_t=None):
     ndarray, shape (M, 15, 15)
         ``Φ``.
     """
+    n, SR, Sa, DR, Da, Ea = sums.n, sums.SR, sums.Sa, sums.DR, sums.Da, sums.Ea
     m = len(SR)
     d = np.asarray(dt, dtype=float)
     d2, d1 = (d, d) if d.ndim == 0 else (d[:, None, None], d[:, None])
@@ -263,10 +289,10 @@ class PredictWork:
         """A product array that is not ``P``."""
         return self.out[1] if self.out[0] is P else self.out[0]
 
-    def transition(self, *sums):
-        """:func:`transition` into ``F`` and ``Ft`` (a contiguous ``Φᵀ``: a transposed operand
-        halves the speed of the batched product)."""
-        return transition(self.dt, *sums, out=self.F, out_t=self.Ft)
+    def transition(self, sums):
+        """:func:`transition` of :class:`WindowSums` ``sums`` into ``F`` and ``Ft`` (a
+        contiguous ``Φᵀ``: a transposed operand halves the speed of the batched product)."""
+        return transition(self.dt, sums, out=self.F, out_t=self.Ft)
 
     def propagate(self, P, Q):
         """``F P Fᵀ + Q`` into one of the work arrays (``Q`` (15, 15): only its nonzero entries
@@ -280,7 +306,26 @@ class PredictWork:
         return Pn
 
 
-def predict(x, P, f, g, dt, Q, R=None, work=None):
+@dataclass(frozen=True, eq=False)
+class ImuStep:
+    """One IMU sample of ``M`` runs as the filter propagates it.
+
+    Attributes
+    ----------
+    f : ndarray, shape (M, 3)
+        Sensed specific force over the sample (m/s²).
+    dt : float or ndarray, shape (M,)
+        Sample length (s), or one per run.
+    Q : ndarray, shape (15, 15) or (M, 15, 15)
+        :func:`process_noise` of that ``dt``.
+    """
+
+    f: np.ndarray
+    dt: object
+    Q: np.ndarray
+
+
+def predict(x, P, step, g, R=None, work=None):
     """Propagate estimates and covariances over one IMU sample.
 
     Parameters
@@ -289,14 +334,10 @@ def predict(x, P, f, g, dt, Q, R=None, work=None):
         Estimates.
     P : ndarray, shape (M, 15, 15)
         Covariances.
-    f : ndarray, shape (M, 3)
-        Sensed specific force over the sample (m/s²).
+    step : ImuStep
+        The sample: sensed specific force, length and process noise.
     g : float
         Gravity (m/s²), along -z.
-    dt : float or ndarray, shape (M,)
-        Sample length (s), or one per run.
-    Q : ndarray, shape (15, 15) or (M, 15, 15)
-        :func:`process_noise` of that ``dt``.
     R : ndarray, shape (M, 3, 3), optional
         ``R(δ̂)`` of the estimates, when already computed; None: computed here, or the
         identity when every ``δ̂`` is zero.
@@ -311,12 +352,13 @@ def predict(x, P, f, g, dt, Q, R=None, work=None):
     a : ndarray, shape (M, 3)
         The estimated thrust ``â`` over the sample (m/s²).
     """
-    xn, a, R = propagate_mean(x, f, g, dt, R)
+    dt, Q = step.dt, step.Q
+    xn, a, R = propagate_mean(x, step.f, g, dt, R)
     G = np.broadcast_to(np.eye(3), (len(x), 3, 3)) if R is None else R
     if work is None or np.ndim(dt) or np.ndim(Q) == 3:
-        F = transition(dt, 1, G, a)
+        F = transition(dt, WindowSums(1, G, a))
         return xn, F @ P @ F.transpose(0, 2, 1) + Q, a
-    work.transition(1, G, a)
+    work.transition(WindowSums(1, G, a))
     return xn, work.propagate(P, Q), a
 
 
@@ -394,7 +436,7 @@ class CovarianceWindow:
         k = len(P)
         F = np.broadcast_to(np.eye(N_STATE), (k, N_STATE, N_STATE)).copy()
         Ft = F.copy()
-        transition(self.dt, n, SR[0], Sa[0], SR[1], Sa[1], Sa[2], out=F, out_t=Ft)
+        transition(self.dt, WindowSums(n, SR[0], Sa[0], SR[1], Sa[1], Sa[2]), out=F, out_t=Ft)
         Pn = F @ P @ Ft
         Q = np.stack([self.noise(i) for i in range(int(n.max(initial=0)) + 1)])
         Q = Q.reshape(len(Q), N_STATE * N_STATE)
@@ -419,11 +461,11 @@ class CovarianceWindow:
         if self.n == 0:
             return P.copy() if rows is None else P[rows]
         SR, Sa = self.SR, self.Sa
-        sums = self.n, SR[0], Sa[0], SR[1], Sa[1], Sa[2]
+        sums = WindowSums(self.n, SR[0], Sa[0], SR[1], Sa[1], Sa[2])
         if rows is None:
-            self.work.transition(*sums)
+            self.work.transition(sums)
             return self.work.propagate(P, self.noise())
-        F = transition(self.dt, *(x[rows] if i else x for i, x in enumerate(sums)))
+        F = transition(self.dt, sums.rows(rows))
         return F @ P[rows] @ F.transpose(0, 2, 1) + self.noise()
 
     def reset(self):
@@ -452,23 +494,40 @@ def _inverse_sym(S):
     return np.stack([A, B, C, B, D, E, C, E, F], axis=1).reshape(-1, 3, 3) / det[:, None, None]
 
 
-def update(x, P, z, z_pred, H, Rm, mask, angles=()):
-    """Kalman update of the runs in ``mask`` with one fix each (Joseph form).
+@dataclass(frozen=True, eq=False)
+class Fix:
+    """One fix of ``M`` runs: measured and predicted, with its Jacobian and noise.
 
-    Parameters
+    Attributes
     ----------
-    x, P : ndarray, shapes (M, 15) and (M, 15, 15)
-        Estimates and covariances, updated in place for the runs in ``mask``.
     z, z_pred : ndarray, shape (M, m)
         Measured and predicted fixes.
     H : ndarray, shape (M, m, 15)
         Measurement Jacobians at the estimates.
     Rm : ndarray, shape (m, m)
         Measurement covariance.
-    mask : ndarray of bool, shape (M,)
-        Runs that take the fix.
     angles : tuple of int, optional
         Rows of ``z`` that are angles (their innovation is wrapped to ``[-π, π)``).
+    """
+
+    z: np.ndarray
+    z_pred: np.ndarray
+    H: np.ndarray
+    Rm: np.ndarray
+    angles: tuple = ()
+
+
+def update(x, P, fix, mask):
+    """Kalman update of the runs in ``mask`` with one fix each (Joseph form).
+
+    Parameters
+    ----------
+    x, P : ndarray, shapes (M, 15) and (M, 15, 15)
+        Estimates and covariances, updated in place for the runs in ``mask``.
+    fix : Fix
+        The fix of every run.
+    mask : ndarray of bool, shape (M,)
+        Runs that take the fix.
 
     Returns
     -------
@@ -477,6 +536,7 @@ def update(x, P, z, z_pred, H, Rm, mask, angles=()):
     S : ndarray, shape (k, m, m)
         Their covariances.
     """
+    z, z_pred, H, Rm, angles = fix.z, fix.z_pred, fix.H, fix.Rm, fix.angles
     idx = np.flatnonzero(mask)
     if idx.size == 0:
         m = z.shape[1]

@@ -57,6 +57,8 @@ from .ekf import (
     POS,
     VEL,
     CovarianceWindow,
+    Fix,
+    ImuStep,
     covariance_period,
     nees,
     predict,
@@ -465,7 +467,7 @@ def settle_knowledge_batch(X, P, r_contact, settle, settings, rngs):
         W = np.stack([g.standard_normal((b.rest_fixes, 3)) for g in rngs]) @ np.sqrt(Rm)
         for j in range(b.rest_fixes):
             z_pred, H, valid = beacon(X[:, POS], b.position)
-            update(X, P, z_true + W[:, j], z_pred, H, Rm, valid & ok, angles=(1, 2))
+            update(X, P, Fix(z_true + W[:, j], z_pred, H, Rm, angles=(1, 2)), valid & ok)
     return X, P
 
 
@@ -971,8 +973,8 @@ def _fly(law, r0, v0, g, ground, nav_settings, rng, *, knowledge, truth, t0, t_m
             if ln.size:
                 tl = tau[ln]
                 fl = imu_sample(ub[ln], En_[ln, 0:3], s.imu, tl, Z[ln, 0:3])
-                Xn[ln], P[ln], _ = predict(Xn_[ln], current(ln), fl, g, tl,
-                                           process_noise(s.imu, tl),
+                Xn[ln], P[ln], _ = predict(Xn_[ln], current(ln),
+                                           ImuStep(fl, tl, process_noise(s.imu, tl)), g,
                                            None if Rn is None else Rn[ln])
                 open_[ln] = False
             window.add(Rn, a_est)
@@ -1011,7 +1013,7 @@ def _fly(law, r0, v0, g, ground, nav_settings, rng, *, knowledge, truth, t0, t_m
                 zm = zt + Z[:, cols] * np.sqrt(np.diag(Rm))
                 zp, Hm, valid = model(Xn_[:, POS])
                 mask = gn & ok & valid
-                nus, Ss = update(Xn_, P, zm, zp, Hm, Rm, mask, angles=angles)
+                nus, Ss = update(Xn_, P, Fix(zm, zp, Hm, Rm, angles), mask)
                 if history:
                     for j, i in enumerate(np.flatnonzero(mask).tolist()):
                         H["innov"][i].append(Innovation(t + dt, kind, nus[j], Ss[j]))

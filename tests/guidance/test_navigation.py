@@ -22,7 +22,7 @@ from hopmission.guidance.navigation import (
     realise_thrust,
     settle_knowledge,
 )
-from hopmission.guidance.navigation.ekf import N_STATE, POS, update
+from hopmission.guidance.navigation.ekf import N_STATE, POS, Fix, update
 from hopmission.guidance.navigation.geometry import rotate, rotation_matrix
 from hopmission.guidance.navigation.sensors import altimeter, beacon
 
@@ -251,7 +251,7 @@ def test_update_matches_the_information_form():
     x_ref = x[0].copy()
     P_ref = np.linalg.inv(np.linalg.inv(P[0]) + H[0].T @ np.linalg.inv(Rm) @ H[0])
     x_ref = x_ref + P_ref @ H[0].T @ np.linalg.inv(Rm) @ (z[0] - zp)
-    update(x, P, z, zp[None], H, Rm, np.array([True]))
+    update(x, P, Fix(z, zp[None], H, Rm), np.array([True]))
     assert np.abs(P[0] - P_ref).max() < 1e-10
     assert np.abs(x[0] - x_ref).max() < 1e-10
 
@@ -262,7 +262,7 @@ def test_angle_innovations_wrap_across_pi():
     H[0, 0, 1] = 1.0
     x = np.zeros((1, N_STATE))
     z, zp = np.array([[math.pi - 0.01]]), np.array([[-math.pi + 0.01]])
-    nu, S = update(x, P, z, zp, H, np.array([[0.01]]), np.array([True]), angles=(0,))
+    nu, S = update(x, P, Fix(z, zp, H, np.array([[0.01]]), angles=(0,)), np.array([True]))
     assert nu[0, 0] == pytest.approx(-0.02, abs=1e-12)  # not 2π - 0.02
     assert x[0, 1] == pytest.approx(-0.01, abs=1e-12)  # half the innovation (equal variances)
 
@@ -477,7 +477,7 @@ def test_contact_inside_a_sample_matches_brent():
 
 
 def test_the_preallocated_prediction_is_the_plain_product():
-    from hopmission.guidance.navigation.ekf import PredictWork, predict, process_noise
+    from hopmission.guidance.navigation.ekf import ImuStep, PredictWork, predict, process_noise
     from hopmission.guidance.navigation.geometry import rotation_matrix
 
     rng = np.random.default_rng(6)
@@ -489,8 +489,9 @@ def test_the_preallocated_prediction_is_the_plain_product():
     imu = noisy().imu
     Q = process_noise(imu, dt)
     work = PredictWork(M, dt)
-    xa, Pa, a = predict(x, P, f, G, dt, Q, work=work)
-    xb, Pb, b = predict(x, P, f, G, np.full(M, dt), process_noise(imu, np.full(M, dt)))
+    xa, Pa, a = predict(x, P, ImuStep(f, dt, Q), G, work=work)
+    xb, Pb, b = predict(x, P, ImuStep(f, np.full(M, dt), process_noise(imu, np.full(M, dt))),
+                        G)
     np.testing.assert_allclose(xa, xb, rtol=0, atol=1e-15)
     np.testing.assert_allclose(Pa, Pb, rtol=1e-13, atol=1e-15)
     # an independent Jacobian: finite differences of the mean step
@@ -502,8 +503,8 @@ def test_the_preallocated_prediction_is_the_plain_product():
         for j in range(N_STATE):
             e = np.zeros(N_STATE)
             e[j] = h
-            xp, _, _ = predict(x0 + e, P[:1], f[:1], G, dt, Q)
-            xm, _, _ = predict(x0 - e, P[:1], f[:1], G, dt, Q)
+            xp, _, _ = predict(x0 + e, P[:1], ImuStep(f[:1], dt, Q), G)
+            xm, _, _ = predict(x0 - e, P[:1], ImuStep(f[:1], dt, Q), G)
             J[:, j] = (xp[0] - xm[0]) / (2 * h)
         return J
 
@@ -515,11 +516,11 @@ def test_the_preallocated_prediction_is_the_plain_product():
     x0 = x[:1].copy()
     x0[:, 9:12] = 0.0
     w0 = PredictWork(1, dt)
-    predict(x0, P[:1], f[:1], G, dt, Q, work=w0)
+    predict(x0, P[:1], ImuStep(f[:1], dt, Q), G, work=w0)
     np.testing.assert_allclose(w0.F[0], jacobian(x0), rtol=0, atol=1e-8)
     # a second call writes the other array: the first result survives
     Pa0 = Pa.copy()
-    predict(xa, Pa, f, G, dt, Q, work=work)
+    predict(xa, Pa, ImuStep(f, dt, Q), G, work=work)
     assert np.array_equal(Pa, Pa0)
 
 
@@ -582,6 +583,7 @@ def test_the_covariance_window_is_the_product_of_its_samples():
     relative order ``(|â| n Δt)² σ_g² / σ_a²``); a subset of rows is the same as all."""
     from hopmission.guidance.navigation.ekf import (
         CovarianceWindow,
+        ImuStep,
         predict,
         process_noise,
         propagate_mean,
@@ -599,7 +601,7 @@ def test_the_covariance_window_is_the_product_of_its_samples():
             f = rng.normal(0.0, 3.0, (M, 3))
             xn, a, R = propagate_mean(xs, f, G, dt)
             window.add(R, a)
-            xp, Ps, _ = predict(xs, Ps, f, G, dt, process_noise(imu, dt))
+            xp, Ps, _ = predict(xs, Ps, ImuStep(f, dt, process_noise(imu, dt)), G)
             assert np.array_equal(xp, xn)
             xs = xn
         Pw = window.covariance(P0)
@@ -620,11 +622,11 @@ def test_the_covariance_window_is_the_product_of_its_samples():
 def test_the_process_noise_of_n_samples_sums_the_carried_noise():
     """``process_noise(imu, dt, n)`` against the brute-force sum ``Σ Φ₀ᵐ Q Φ₀ᵐᵀ`` of the
     transition without the thrust and attitude terms."""
-    from hopmission.guidance.navigation.ekf import process_noise, transition
+    from hopmission.guidance.navigation.ekf import WindowSums, process_noise, transition
 
     imu, dt = noisy().imu, 0.02
     Q = process_noise(imu, dt)
-    F0 = transition(dt, 1, np.zeros((1, 3, 3)), np.zeros((1, 3)))[0]
+    F0 = transition(dt, WindowSums(1, np.zeros((1, 3, 3)), np.zeros((1, 3))))[0]
     for n in (1, 2, 7):
         ref, Fm = np.zeros_like(Q), np.eye(N_STATE)
         for _ in range(n):
@@ -697,7 +699,7 @@ def test_update_matches_the_information_form_for_every_fix_size(m):
     zp = np.einsum("kij,kj->ki", H, x)
     mask = np.array([True, False, True, True, False])
     x0, P0 = x.copy(), P.copy()
-    update(x, P, z, zp, H, Rm, mask)
+    update(x, P, Fix(z, zp, H, Rm), mask)
     for i in range(M):
         if not mask[i]:
             assert np.array_equal(x[i], x0[i]) and np.array_equal(P[i], P0[i])
