@@ -26,6 +26,7 @@ import numpy as np
 
 from bench.collocation import ACCURATE, collocation_reference, effort_table
 from hopmission.guidance import InfeasibleHop, ballistic_launch_speed, fly_hop, plan_hop
+from hopmission.guidance.plan import HopToPlan
 
 __all__ = ["draw", "random_table", "main"]
 
@@ -90,7 +91,7 @@ def random_table(n=60, seed=7):
         try:
             f = fly_hop(start, aim, gi, gf, g, **kw)
             tp = time.perf_counter()
-            plan = plan_hop(start, aim, gi, V, gf, g)
+            plan = plan_hop(HopToPlan(start, aim, gi, V, g), gf)
             times.append(time.perf_counter() - tp)
         except InfeasibleHop as e:
             skipped.append(f"{label}: refused ({e})")

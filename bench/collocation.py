@@ -58,6 +58,7 @@ from scipy.sparse import bmat, csr_matrix
 from scipy.sparse.linalg import splu
 
 from hopmission.guidance import ballistic_launch_speed, fly_hop, hop_geometry
+from hopmission.guidance.plan import HopToPlan
 from hopmission.guidance.reference import min_effort_reference
 
 __all__ = [
@@ -689,7 +690,7 @@ def _hop(gi, gf, dz):
 
 def _indirect(aim, gi, V, gf):
     try:
-        r = min_effort_reference(START, aim, gi, V, gf, G)
+        r = min_effort_reference(HopToPlan(START, aim, gi, V, G), gf)
     except Exception:  # noqa: BLE001 - reported as missing
         return math.nan
     return r.effort if r.success else math.nan

@@ -36,7 +36,7 @@ _SUBMODULE = {
                      "seed_launch_speed"), "launch"),
     **dict.fromkeys(("Command", "GenexLaw", "PlannedLaw"), "laws"),
     **dict.fromkeys(("NavSettings", "fly_navigated"), "navigation"),
-    **dict.fromkeys(("HopPlan", "plan_hop"), "plan"),
+    **dict.fromkeys(("HopPlan", "HopToPlan", "PlanSettings", "plan_hop"), "plan"),
     **dict.fromkeys(("attitude_correction", "thruster_direction"), "thruster"),
     **dict.fromkeys(("min_effort_time_to_go", "range_over_speed"), "time_to_go"),
 }
@@ -74,6 +74,8 @@ __all__ = [
     "NavSettings",
     "fly_navigated",
     "HopPlan",
+    "HopToPlan",
+    "PlanSettings",
     "plan_hop",
     "attitude_correction",
     "thruster_direction",

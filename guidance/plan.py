@@ -77,13 +77,99 @@ import numpy as np
 from .errors import InfeasibleHop
 from .launch import hop_geometry
 
-__all__ = ["HopPlan", "plan_hop", "plan_hops", "evaluation_budget"]
+__all__ = ["HopToPlan", "PlanSettings", "HopPlan", "plan_hop", "plan_hops", "evaluation_budget"]
 
 _N_NODES = 129
 _MAX_EVALS = 500
 """The SLSQP fallback gives up after this many evaluations of the transcription (a converging
 solve takes tens to a few hundred, on 40 sine terms; a line search that cannot descend took
 thousands, half a second a plan)."""
+
+
+@dataclass(frozen=True, eq=False)
+class HopToPlan:
+    """A hop to plan: its launch, its aim and the gravity; the impact angle ``γ_f`` is the
+    argument of :func:`plan_hop` (and the swept one of :func:`plan_hops`).
+
+    Attributes
+    ----------
+    start, aim : ndarray, shape (3,)
+        Launch point and aim point (m).
+    gamma_i : float
+        Launch flight-path angle (rad), heading toward the aim.
+    speed : float
+        Launch speed ``V₀`` (m/s).
+    g : float
+        Gravity (m/s²).
+    """
+
+    start: np.ndarray
+    aim: np.ndarray
+    gamma_i: float
+    speed: float
+    g: float
+
+    def __post_init__(self):
+        object.__setattr__(self, "start", np.asarray(self.start, dtype=float))
+        object.__setattr__(self, "aim", np.asarray(self.aim, dtype=float))
+
+    def climbs(self, dz, min_speed_fraction):
+        """Whether the launch speed reaches the aim ``dz`` (m) higher with more than
+        ``min_speed_fraction`` of itself to spare."""
+        v_aim2 = self.speed * self.speed - 2.0 * self.g * dz
+        return not v_aim2 <= (min_speed_fraction * self.speed) ** 2
+
+
+@dataclass(frozen=True)
+class PlanSettings:
+    """The transcription's and the optimiser's settings of :func:`plan_hop`.
+
+    Attributes
+    ----------
+    terms : int
+        Number ``K`` of sine terms of the shape.
+    min_speed_fraction : float
+        Floor on the planned speed, as a fraction of ``V₀``.
+    max_lateral_accel : float or None
+        Thruster limit ``a_max`` (m/s²) imposed on the plan; None: none.
+    n_nodes : int
+        Quadrature nodes (of ``terms`` sine terms; a larger basis has as many per term).
+    maxiter : int
+        SLSQP iteration limit.
+    method : {"auto", "slsqp"}
+        ``"auto"``: Newton's method on the optimality conditions of the equality-constrained
+        problem (exact Hessian, a handful of iterations), accepted when the speed floor and the
+        thruster limit are then inactive, with SLSQP otherwise (or if Newton does not
+        converge). ``"slsqp"``: SLSQP only.
+    max_terms : int
+        Largest sine basis: the basis doubles from ``terms`` (up to this) while that saves
+        more than ``effort_rtol`` of the effort (where the inequalities are inactive, as one
+        Newton step on the larger basis predicts; where the speed floor or thruster limit
+        binds, as solved). With 20 terms the flown effort of the benchmark's random hops is
+        within 0.2 % of the collocation optimum (under the same floor); more terms make
+        sharper, slower apexes, which a launch error of a few degrees can then no longer
+        follow.
+    effort_rtol : float
+        Relative saving of the effort that grows the basis.
+
+    Raises
+    ------
+    ValueError
+        If ``method`` is neither ``"auto"`` nor ``"slsqp"``.
+    """
+
+    terms: int = 10
+    min_speed_fraction: float = 0.1
+    max_lateral_accel: float | None = None
+    n_nodes: int = _N_NODES
+    maxiter: int = 200
+    method: str = "auto"
+    max_terms: int = 20
+    effort_rtol: float = 1e-4
+
+    def __post_init__(self):
+        if self.method not in ("auto", "slsqp"):
+            raise ValueError(f"method: expected 'auto' or 'slsqp', got {self.method!r}")
 
 
 @dataclass(frozen=True, eq=False)
@@ -1046,7 +1132,7 @@ def _gain_bound(tr, p):
     return max(-(float(gJ @ dp) + 0.5 * float(dp @ H @ dp)), 0.0)
 
 
-def _finish(sol, make, method, maxiter, max_terms, rtol, cold=True, newton=None, starts=True):
+def _finish(sol, make, settings, cold=True, newton=None, starts=True):
     """The best of the starts (:func:`_other_starts`; ``sol`` alone without ``starts``), with
     the sine basis grown until the effort settles.
 
@@ -1056,8 +1142,10 @@ def _finish(sol, make, method, maxiter, max_terms, rtol, cold=True, newton=None,
     and a prediction below ``rtol`` of the effort keeps the plan; otherwise (and where the
     speed floor or thruster limit binds, as near a stall, where the shape is sharpest) the
     larger basis is solved from the smaller's shape and kept, and it grows again until that
-    saves less than ``rtol``.
+    saves less than ``rtol`` (``settings.effort_rtol``, up to ``settings.max_terms`` terms).
     """
+    method, maxiter = settings.method, settings.maxiter
+    max_terms, rtol = settings.max_terms, settings.effort_rtol
     best = cur = _other_starts(sol, method, maxiter, cold, newton) if starts else sol
     K = cur.tr.K
     while cur.feasible and K < max_terms:
@@ -1081,7 +1169,7 @@ def _finish(sol, make, method, maxiter, max_terms, rtol, cold=True, newton=None,
     return best
 
 
-def _looped(sol, make, terms, method, maxiter, max_terms, rtol, warm, gamma_f):
+def _looped(sol, make, settings, warm, gamma_f):
     """``sol``, or the optimum that loops back over the top where that is better.
 
     The shape family keeps the number of whole turns of the velocity fixed (``γ`` runs from
@@ -1090,7 +1178,7 @@ def _looped(sol, make, terms, method, maxiter, max_terms, rtol, warm, gamma_f):
     over the top instead (``m = 1``: up, backward through ``γ = π`` at the speed floor, down,
     and forward to ``γ_f``), for less effort than it takes to bend the fall forward. Where
     the speed floor binds on ``sol`` (its apex would stall, as on such hops) the loop is
-    solved on ``terms`` sine terms, from the unguided shape with the extra turn or from the
+    solved on ``settings.terms`` sine terms, from the unguided shape with the extra turn or from the
     ``warm`` plans that loop; where that costs less than :data:`_LOOP_SCREEN` times ``sol``
     its basis is grown (:func:`_finish`, without the extra flight times: a loop is a slow
     high arc), and the better of the two is kept. Elsewhere (Newton's answers, the common
@@ -1101,59 +1189,29 @@ def _looped(sol, make, terms, method, maxiter, max_terms, rtol, warm, gamma_f):
     V = (sol.tr.profiles(sol.p) if sol.prof is None else sol.prof)[2]
     if float(V.min()) - sol.tr.vmin > _FLOOR_BINDS:
         return sol
+    terms = settings.terms
     tr = make(terms, turns=1)
-    first = _solve(tr, _initial_guess(tr, terms, _bounds(tr), warm, gamma_f), method, maxiter)
+    first = _solve(tr, _initial_guess(tr, terms, _bounds(tr), warm, gamma_f), settings.method,
+                   settings.maxiter)
     if not (first.feasible and first.J < _LOOP_SCREEN * sol.J):
         return sol
-    loop = _finish(first, lambda k, n=None: make(k, n, turns=1), method, maxiter, max_terms,
-                   rtol, starts=False)
+    loop = _finish(first, lambda k, n=None: make(k, n, turns=1), settings, starts=False)
     if not (loop.feasible and loop.J < sol.J):
         return sol
     return replace(loop, message=f"{loop.message} (looping over the top)")
 
 
-def plan_hop(
-    start,
-    aim,
-    gamma_i,
-    speed,
-    gamma_f,
-    g,
-    *,
-    terms=10,
-    min_speed_fraction=0.1,
-    max_lateral_accel=None,
-    n_nodes=_N_NODES,
-    maxiter=200,
-    warm=None,
-    method="auto",
-    max_terms=20,
-    effort_rtol=1e-4,
-):
-    """Plan the minimum-effort hop from ``start`` to ``aim`` arriving at ``gamma_f``.
+def plan_hop(hop, gamma_f, settings=PlanSettings(), *, warm=None):
+    """Plan the minimum-effort hop from ``hop.start`` to ``hop.aim`` arriving at ``gamma_f``.
 
     Parameters
     ----------
-    start, aim : array_like, shape (3,)
-        Launch point and aim point (m).
-    gamma_i : float
-        Launch flight-path angle (rad), heading toward the aim.
-    speed : float
-        Launch speed (m/s).
+    hop : HopToPlan
+        The launch (point, flight-path angle, speed), the aim and the gravity.
     gamma_f : float
         Commanded impact flight-path angle (rad), in [-π/2, 0).
-    g : float
-        Gravity (m/s²).
-    terms : int, optional
-        Number ``K`` of sine terms of the shape.
-    min_speed_fraction : float, optional
-        Floor on the planned speed, as a fraction of ``V₀``.
-    max_lateral_accel : float, optional
-        Thruster limit ``a_max`` (m/s²) imposed on the plan.
-    n_nodes : int, optional
-        Quadrature nodes.
-    maxiter : int, optional
-        SLSQP iteration limit.
+    settings : PlanSettings, optional
+        The transcription (sine terms, nodes, speed floor, thruster limit) and the optimiser.
     warm : HopPlan or sequence of HopPlan, optional
         Solved plans to start the optimiser from (a warm start), typically the same hop at
         nearby ``γ_f``: the shape coefficients and flight time (in the units of each plan's own
@@ -1161,21 +1219,6 @@ def plan_hop(
         four plans (the nearest first), are the initial guess instead of the unguided arc. Only the
         starting point changes, so the optimum is the same to the optimiser's tolerance;
         solving a sweep of ``γ_f`` in order, each from its neighbours, takes 2-4 iterations.
-    method : {"auto", "slsqp"}, optional
-        ``"auto"``: Newton's method on the optimality conditions of the equality-constrained
-        problem (exact Hessian, a handful of iterations), accepted when the speed floor and the
-        thruster limit are then inactive, with SLSQP otherwise (or if Newton does not
-        converge). ``"slsqp"``: SLSQP only.
-    max_terms : int, optional
-        Largest sine basis: the basis doubles from ``terms`` (up to this) while that saves
-        more than ``effort_rtol`` of the effort (where the inequalities are inactive, as one
-        Newton step on the larger basis predicts; where the speed floor or thruster limit
-        binds, as solved). With 20 terms the flown effort of the benchmark's random hops is
-        within 0.2 % of the collocation optimum (under the same floor); more terms make
-        sharper, slower apexes, which a launch error of a few degrees can then no longer
-        follow.
-    effort_rtol : float, optional
-        Relative saving of the effort that grows the basis.
 
     Every solve is also started from the unguided shape at the flight times
     :data:`T_STARTS` (and from the unguided arc when ``warm`` is given): the effort can have
@@ -1194,50 +1237,54 @@ def plan_hop(
         If the aim lies above the height the launch speed can reach, or no trajectory meets
         the end conditions within the speed floor and thruster limit.
     """
-    start = np.asarray(start, dtype=float)
-    aim = np.asarray(aim, dtype=float)
-    d, dz, psi = hop_geometry(start, aim)
+    d, dz, psi = hop_geometry(hop.start, hop.aim)
+    frac = settings.min_speed_fraction
     if d <= 1e-9:
         raise InfeasibleHop(
             "start and aim are on the same vertical: a hop needs horizontal distance"
         )
-    v_aim2 = speed * speed - 2.0 * g * dz
-    if v_aim2 <= (min_speed_fraction * speed) ** 2:
+    if not hop.climbs(dz, frac):
         raise InfeasibleHop(
-            f"launch speed {speed:.3f} m/s cannot climb {dz:.3f} m to the aim with speed to spare "
-            f"(needs more than {math.sqrt(2 * g * dz / (1 - min_speed_fraction**2)):.3f} m/s)"
+            f"launch speed {hop.speed:.3f} m/s cannot climb {dz:.3f} m to the aim with speed to "
+            f"spare (needs more than {math.sqrt(2 * hop.g * dz / (1 - frac**2)):.3f} m/s)"
         )
-    tr = _Transcription(
-        d, dz, gamma_i, gamma_f, speed, g, terms, min_speed_fraction, max_lateral_accel, n_nodes
-    )
-    K = terms
-
-    def make(k, n=None, turns=0):
-        return _Transcription(d, dz, gamma_i, gamma_f, speed, g, k, min_speed_fraction,
-                              max_lateral_accel, n or _nodes_for(k, terms, n_nodes), turns)
-
-    if method not in ("auto", "slsqp"):
-        raise ValueError(f"method: expected 'auto' or 'slsqp', got {method!r}")
-    x0 = _initial_guess(tr, K, _bounds(tr), warm, float(gamma_f))
-    sol = _finish(_solve(tr, x0, method, maxiter), make, method, maxiter, max_terms,
-                  effort_rtol, cold=warm is None)
-    sol = _looped(sol, make, terms, method, maxiter, max_terms, effort_rtol, warm,
-                  float(gamma_f))
+    make = _transcriptions(hop, d, dz, gamma_f, settings)
+    tr = make(settings.terms)
+    x0 = _initial_guess(tr, settings.terms, _bounds(tr), warm, float(gamma_f))
+    sol = _finish(_solve(tr, x0, settings.method, settings.maxiter), make, settings,
+                  cold=warm is None)
+    sol = _looped(sol, make, settings, warm, float(gamma_f))
     if not sol.feasible:
-        if max_lateral_accel is not None:
+        if settings.max_lateral_accel is not None:
             raise InfeasibleHop(
-                f"no hop within the thruster limit {max_lateral_accel:.3f} m/s² reaches the aim "
-                f"at γ_f = {math.degrees(gamma_f):.2f}° ({sol.message})"
+                f"no hop within the thruster limit {settings.max_lateral_accel:.3f} m/s² reaches "
+                f"the aim at γ_f = {math.degrees(gamma_f):.2f}° ({sol.message})"
             )
         raise InfeasibleHop(
             f"no trajectory found that reaches the aim at γ_f = {math.degrees(gamma_f):.2f}° "
             f"(end-point error {sol.closure * tr.ell:.3g} m; {sol.message})"
         )
-    return _make_plan(start, aim, psi, gamma_i, gamma_f, speed, g, sol)
+    return _make_plan(hop, gamma_f, psi, sol)
 
 
-def _make_plan(start, aim, psi, gamma_i, gamma_f, speed, g, sol):
-    """The :class:`HopPlan` of a solve (:class:`_Solved`)."""
+def _transcriptions(hop, d, dz, gamma_f, settings):
+    """``make(k, n=None, turns=0)``: the :class:`_Transcription` of the hop (in-plane distance
+    ``d``, rise ``dz``, m) at ``gamma_f`` on ``k`` sine terms, ``n`` nodes (default as many per
+    term as ``settings`` gives its ``terms``) and ``turns`` extra whole turns."""
+    s = settings
+
+    def make(k, n=None, turns=0):
+        return _Transcription(d, dz, hop.gamma_i, gamma_f, hop.speed, hop.g, k,
+                              s.min_speed_fraction, s.max_lateral_accel,
+                              n or _nodes_for(k, s.terms, s.n_nodes), turns)
+
+    return make
+
+
+def _make_plan(hop, gamma_f, psi, sol):
+    """The :class:`HopPlan` of a solve (:class:`_Solved`) of ``hop`` at ``gamma_f`` (rad),
+    heading ``psi`` (rad)."""
+    g = hop.g
     tr, p, Jn = sol.tr, sol.p, sol.J
     success, nit = sol.success, sol.iterations
     message = sol.message
@@ -1246,12 +1293,12 @@ def _make_plan(start, aim, psi, gamma_i, gamma_f, speed, g, sol):
     U = tr.ell / tr.T0
     t_f = float(p[K] * tr.T0)
     return HopPlan(
-        start=start,
-        aim=aim,
+        start=hop.start,
+        aim=hop.aim,
         heading=psi,
-        gamma_i=float(gamma_i),
+        gamma_i=float(hop.gamma_i),
         gamma_f=float(gamma_f),
-        speed=float(speed),
+        speed=float(hop.speed),
         g=float(g),
         t_f=t_f,
         coefficients=np.array(p[:K]),
@@ -1269,9 +1316,7 @@ def _make_plan(start, aim, psi, gamma_i, gamma_f, speed, g, sol):
     )
 
 
-def plan_hops(start, aim, gamma_i, speed, gammas, g, *, terms=10, min_speed_fraction=0.1,
-              max_lateral_accel=None, n_nodes=_N_NODES, warm=None, max_terms=20,
-              effort_rtol=1e-4):
+def plan_hops(hop, gammas, settings=PlanSettings(), *, warm=None):
     """:func:`plan_hop` of one hop at several impact angles, solved together.
 
     Newton's iterations run on all the angles at once (one pass of numpy calls per iteration
@@ -1279,15 +1324,17 @@ def plan_hops(start, aim, gamma_i, speed, gammas, g, *, terms=10, min_speed_frac
     optima in ``t_f``); an angle whose solve leaves the easy case (the speed floor or the
     thruster limit binds, the Hessian needs a shift, the box or the line search stalls the
     step) is solved again alone by :func:`plan_hop`, with its SLSQP fallback. The optimum of
-    each angle is the one :func:`plan_hop` finds, to the same tolerances.
+    each angle is the one :func:`plan_hop` finds, to the same tolerances. With
+    ``settings.method = "slsqp"`` every angle is planned alone.
 
     Parameters
     ----------
-    start, aim, gamma_i, speed, g, terms, min_speed_fraction, max_lateral_accel, n_nodes, \
-    max_terms, effort_rtol
+    hop : HopToPlan
         As :func:`plan_hop`.
     gammas : sequence of float
         Commanded impact angles (rad).
+    settings : PlanSettings, optional
+        As :func:`plan_hop`.
     warm : callable, optional
         ``warm(gamma_f)`` gives the warm start of :func:`plan_hop` for each angle.
 
@@ -1298,40 +1345,49 @@ def plan_hops(start, aim, gamma_i, speed, gammas, g, *, terms=10, min_speed_frac
         :func:`plan_hop` raises for it.
     """
     gammas = [float(x) for x in gammas]
-    kw = dict(terms=terms, min_speed_fraction=min_speed_fraction,
-              max_lateral_accel=max_lateral_accel, n_nodes=n_nodes, max_terms=max_terms,
-              effort_rtol=effort_rtol)
 
     def alone(gf):
         try:
-            return plan_hop(start, aim, gamma_i, speed, gf, g,
-                            warm=None if warm is None else warm(gf), **kw)
+            return plan_hop(hop, gf, settings, warm=None if warm is None else warm(gf))
         except InfeasibleHop as e:
             return e
 
-    start = np.asarray(start, dtype=float)
-    aim = np.asarray(aim, dtype=float)
-    d, dz, psi = hop_geometry(start, aim)
-    v_aim2 = speed * speed - 2.0 * g * dz
-    if len(gammas) < 2 or d <= 1e-9 or v_aim2 <= (min_speed_fraction * speed) ** 2:
+    d, dz, psi = hop_geometry(hop.start, hop.aim)
+    if (len(gammas) < 2 or d <= 1e-9 or not hop.climbs(dz, settings.min_speed_fraction)
+            or settings.method != "auto"):
         return [alone(gf) for gf in gammas]  # (the errors plan_hop raises)
-    K = terms
-
-    def maker(gf):
-        return lambda k, n=None, turns=0: _Transcription(
-            d, dz, gamma_i, gf, speed, g, k, min_speed_fraction, max_lateral_accel,
-            n or _nodes_for(k, terms, n_nodes), turns)
-
-    trs = [maker(gf)(K) for gf in gammas]
-    bounds = _bounds(trs[0])
+    makes = [_transcriptions(hop, d, dz, gf, settings) for gf in gammas]
     warms = [None if warm is None else warm(gf) for gf in gammas]
+    sols, newton = _solve_together([make(settings.terms) for make in makes], warms, gammas)
+    out = []
+    for i, (gf, sol) in enumerate(zip(gammas, sols, strict=True)):
+        if sol is not None:
+            sol = _finish(sol, makes[i], settings, warms[i] is None, newton[i])
+            sol = _looped(sol, makes[i], settings, warms[i], gf)
+        if sol is not None and sol.feasible:
+            out.append(_make_plan(hop, gf, psi, sol))
+        else:
+            out.append(alone(gf))
+    return out
+
+
+def _solve_together(trs, warms, gammas):
+    """Newton's solves of the transcriptions ``trs`` (one hop at the angles ``gammas``) from
+    their ``warm`` starts, in one batch, and then those of the extra starts
+    (:func:`_start_points`) of every angle so solved, in another.
+
+    Returns ``(sols, newton)``: per angle the :class:`_Solved` where Newton's answer holds
+    the inequalities, else None; and, per angle so solved, Newton's ``(p or None,
+    iterations)`` from each of its extra starts.
+    """
+    K = trs[0].K
+    bounds = _bounds(trs[0])
     x0 = np.array([_initial_guess(tr, K, bounds, w, gf)
                    for tr, w, gf in zip(trs, warms, gammas, strict=True)])
     solved = _newton_batch(_Batch(trs), x0, bounds)
     sols = [_accept(tr, p, nit) for tr, (p, nit) in zip(trs, solved, strict=True)]
-    colds = [w is None for w in warms]
-    # the extra starts of every angle solved so far, in one batch
-    extra = [(i, _start_points(trs[i], colds[i])) for i, sol in enumerate(sols) if sol is not None]
+    extra = [(i, _start_points(trs[i], warms[i] is None))
+             for i, sol in enumerate(sols) if sol is not None]
     rows = []
     if extra:
         rows = _newton_batch(_Batch([trs[i] for i, x in extra for _ in x]),
@@ -1339,14 +1395,4 @@ def plan_hops(start, aim, gamma_i, speed, gammas, g, *, terms=10, min_speed_frac
     newton, at = {}, 0
     for i, x in extra:
         newton[i], at = rows[at:at + len(x)], at + len(x)
-    out = []
-    for i, (gf, sol) in enumerate(zip(gammas, sols, strict=True)):
-        if sol is not None:
-            sol = _finish(sol, maker(gf), "auto", 200, max_terms, effort_rtol, colds[i],
-                          newton[i])
-            sol = _looped(sol, maker(gf), K, "auto", 200, max_terms, effort_rtol, warms[i], gf)
-        if sol is not None and sol.feasible:
-            out.append(_make_plan(start, aim, psi, gamma_i, gf, speed, g, sol))
-        else:
-            out.append(alone(gf))
-    return out
+    return sols, newton

@@ -55,7 +55,7 @@ from hopmission.guidance.flight import (
     surface_angle,
 )
 from hopmission.guidance.launch import hop_geometry
-from hopmission.guidance.plan import evaluation_budget, plan_hops
+from hopmission.guidance.plan import HopToPlan, PlanSettings, evaluation_budget, plan_hops
 
 from .bounce import Bounces, impact_velocity, settle, settle_ends, settle_many
 from .errors import MissionError
@@ -352,8 +352,9 @@ class _Hop:
             warm = self._warm(gamma_f)
             try:
                 a_plan = None if a is None else PLAN_ACCEL_MARGIN * a
-                plan = plan_hop(self.start, self.aim, m.robot.launch_angle, self.speed, gamma_f,
-                                self.g, max_lateral_accel=a_plan, warm=warm)
+                plan = plan_hop(HopToPlan(self.start, self.aim, m.robot.launch_angle,
+                                          self.speed, self.g), gamma_f,
+                                PlanSettings(max_lateral_accel=a_plan), warm=warm)
                 self._solved[key] = plan
                 check_clearance(plan, self.ground, self.terrain.height)
             except InfeasibleHop:
@@ -379,8 +380,9 @@ class _Hop:
             w = self._warm(gamma_f)
             return w if w and abs(w[0].gamma_f - gamma_f) <= _WARM_REACH else None
 
-        plans = plan_hops(self.start, self.aim, m.robot.launch_angle, self.speed, todo, self.g,
-                          max_lateral_accel=a_plan, warm=warm)
+        plans = plan_hops(HopToPlan(self.start, self.aim, m.robot.launch_angle, self.speed,
+                                    self.g), todo, PlanSettings(max_lateral_accel=a_plan),
+                          warm=warm)
         for g, plan in zip(todo, plans, strict=True):
             key = (*self.state.key, g)
             if isinstance(plan, InfeasibleHop):

@@ -40,7 +40,7 @@ import math
 import numpy as np
 
 from ..genex import gains
-from ..plan import HopPlan, plan_hop
+from ..plan import HopPlan, HopToPlan, PlanSettings, plan_hop
 from .base import BatchedLaw, Law, default_time_floor, moved_heading
 from .genex import GenexLaw
 
@@ -63,7 +63,8 @@ def prepare(start, aim, gamma_i, gamma_f, g, *, speed, order=0, max_lateral_acce
     """
     if plan is None:
         a_plan = None if max_lateral_accel is None else PLAN_ACCEL_MARGIN * max_lateral_accel
-        plan = plan_hop(start, aim, gamma_i, speed, gamma_f, g, max_lateral_accel=a_plan)
+        plan = plan_hop(HopToPlan(start, aim, gamma_i, speed, g), gamma_f,
+                        PlanSettings(max_lateral_accel=a_plan))
     return PlannedLaw(plan, order, t_floor)
 
 

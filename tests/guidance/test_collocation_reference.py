@@ -13,7 +13,7 @@ from conftest import START
 
 from bench.collocation import _hop as hop
 from bench.collocation import _Problem, collocation_sequence, ramp
-from hopmission.guidance import fly_hop
+from hopmission.guidance import HopToPlan, fly_hop
 from hopmission.guidance.reference import min_effort_reference
 
 G = 4.9
@@ -31,7 +31,7 @@ def test_collocation_agrees_with_indirect_converges_and_brackets_the_flight(gi, 
     assert np.all(steps[1:] < steps[:-1])  # |J_N − J_2N| decreasing
     assert steps[-1] < 1e-4 * J[-1]  # N = 40 → 80 changes J by < 1e-4 relative
     best = seq[-1]
-    ind = min_effort_reference(START, aim, gam_i, V, gam_f, G)
+    ind = min_effort_reference(HopToPlan(START, aim, gam_i, V, G), gam_f)
     assert ind.success
     assert best.effort == pytest.approx(ind.effort, rel=5e-3)
     assert best.t_f == pytest.approx(ind.t_f, rel=5e-3)

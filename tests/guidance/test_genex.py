@@ -84,7 +84,8 @@ def test_predicted_effort_matches_open_loop_integral(n):
         return np.concatenate([y[3:6], u + [0.0, 0.0, -g], [0.5 * u @ u]])
 
     sol = solve_ivp(rhs, (0, T - 1e-7), np.zeros(7) + np.r_[r, v, 0], rtol=1e-11, atol=1e-12)
-    assert sol.y[6, -1] == pytest.approx(float(predicted_effort((r, v), (rf, vf), T, n, g)), rel=1e-5)
+    J = float(predicted_effort((r, v), (rf, vf), T, n, g))
+    assert sol.y[6, -1] == pytest.approx(J, rel=1e-5)
 
 
 @settings(max_examples=40, deadline=None)

@@ -6,7 +6,14 @@ import numpy as np
 import pytest
 from conftest import START
 
-from hopmission.guidance import InfeasibleHop, ballistic_launch_speed, fly_hop, plan_hop
+from hopmission.guidance import (
+    HopToPlan,
+    InfeasibleHop,
+    PlanSettings,
+    ballistic_launch_speed,
+    fly_hop,
+    plan_hop,
+)
 from hopmission.guidance.plan import _Batch, _Transcription, plan_hops
 from hopmission.guidance.reference import min_effort_reference
 
@@ -22,7 +29,7 @@ def hop(gi, gf, dz):
 @pytest.mark.parametrize(("gi", "gf", "dz"), [(30, -90, 0.0), (50, -30, 3.0), (70, -50, 0.0)])
 def test_plan_meets_its_end_conditions_and_energy(gi, gf, dz):
     aim, gam_i, V, gam_f = hop(gi, gf, dz)
-    p = plan_hop(START, aim, gam_i, V, gam_f, G)
+    p = plan_hop(HopToPlan(START, aim, gam_i, V, G), gam_f)
     assert p.success
     np.testing.assert_allclose(p.positions[-1], aim, atol=1e-6)
     np.testing.assert_allclose(p.positions[0], START, atol=1e-12)
@@ -74,7 +81,7 @@ HARD = [
 @pytest.mark.parametrize(("gi", "gf", "dz"), HARD)
 def test_flown_effort_is_within_two_percent_of_the_numerical_minimum(gi, gf, dz):
     aim, gam_i, V, gam_f = hop(gi, gf, dz)
-    ref = min_effort_reference(START, aim, gam_i, V, gam_f, G)
+    ref = min_effort_reference(HopToPlan(START, aim, gam_i, V, G), gam_f)
     assert ref.success, ref.message
     f = fly_hop(START, aim, gam_i, gam_f, G)
     ratio = f.control_effort / ref.effort
@@ -83,7 +90,8 @@ def test_flown_effort_is_within_two_percent_of_the_numerical_minimum(gi, gf, dz)
 
 def test_aim_above_the_reachable_height_is_infeasible():
     with pytest.raises(InfeasibleHop, match="cannot climb"):
-        plan_hop(START, [40.0, 20.0, 30.0], math.radians(80), 10.0, math.radians(-60), 9.8)
+        plan_hop(HopToPlan(START, [40.0, 20.0, 30.0], math.radians(80), 10.0, 9.8),
+                 math.radians(-60))
 
 
 def test_exact_lagrangian_hessian_matches_finite_differences():
@@ -112,8 +120,8 @@ def test_exact_lagrangian_hessian_matches_finite_differences():
                                               (50, -50, 0.0), (70, -90, 3.0)])
 def test_newton_and_slsqp_find_the_same_optimum(gi, gf, dz):
     aim, gam_i, V, gam_f = hop(gi, gf, dz)
-    a = plan_hop(START, aim, gam_i, V, gam_f, G)
-    b = plan_hop(START, aim, gam_i, V, gam_f, G, method="slsqp")
+    a = plan_hop(HopToPlan(START, aim, gam_i, V, G), gam_f)
+    b = plan_hop(HopToPlan(START, aim, gam_i, V, G), gam_f, PlanSettings(method="slsqp"))
     assert a.message.startswith("Newton") and a.iterations <= 10
     assert a.effort == pytest.approx(b.effort, rel=1e-6, abs=1e-9)
     np.testing.assert_allclose(a.positions[-1], aim, atol=1e-9)
@@ -125,8 +133,9 @@ def test_stalling_optimum_under_the_speed_floor_is_left_to_slsqp():
     # (70°, -30°, 3 m rise): the unconstrained optimum nearly stalls at the apex (HARD above)
     # on 10 sine terms (its sharper shapes on more terms clear the floor)
     aim, gam_i, V, gam_f = hop(70, -30, 3.0)
-    a = plan_hop(START, aim, gam_i, V, gam_f, G, max_terms=10)
-    b = plan_hop(START, aim, gam_i, V, gam_f, G, max_terms=10, method="slsqp")
+    a = plan_hop(HopToPlan(START, aim, gam_i, V, G), gam_f, PlanSettings(max_terms=10))
+    b = plan_hop(HopToPlan(START, aim, gam_i, V, G),
+                 gam_f, PlanSettings(max_terms=10, method="slsqp"))
     assert not a.message.startswith("Newton")
     assert a.effort == pytest.approx(b.effort, rel=1e-9)
     assert np.min(a.speed_profile) >= 0.1 * V * (1 - 1e-9)  # the floor at every node
@@ -137,8 +146,8 @@ def test_warm_started_sweep_gives_the_cold_optimum_in_fewer_iterations():
     prev = None
     warm_its = cold_its = 0
     for gf in np.radians(np.linspace(-90, -30, 15)).tolist():
-        cold = plan_hop(START, aim, gam_i, V, gf, G, method="slsqp")
-        warm = plan_hop(START, aim, gam_i, V, gf, G, warm=prev)
+        cold = plan_hop(HopToPlan(START, aim, gam_i, V, G), gf, PlanSettings(method="slsqp"))
+        warm = plan_hop(HopToPlan(START, aim, gam_i, V, G), gf, warm=prev)
         assert warm.effort == pytest.approx(cold.effort, rel=1e-6, abs=1e-9)
         assert warm.gamma[-1] == pytest.approx(gf, abs=1e-12)
         np.testing.assert_allclose(warm.positions[-1], aim, atol=1e-9)
@@ -148,25 +157,28 @@ def test_warm_started_sweep_gives_the_cold_optimum_in_fewer_iterations():
         prev = warm
     assert warm_its < 0.5 * cold_its
     # a warm start from another hop (other units) is only a starting point
-    other = plan_hop(START, [20.0, 80.0, -1.0], gam_i, 14.0, math.radians(-45), G)
-    p = plan_hop(START, aim, gam_i, V, math.radians(-45), G, warm=other)
-    q = plan_hop(START, aim, gam_i, V, math.radians(-45), G, method="slsqp")
+    other = plan_hop(HopToPlan(START, [20.0, 80.0, -1.0], gam_i, 14.0, G), math.radians(-45))
+    p = plan_hop(HopToPlan(START, aim, gam_i, V, G), math.radians(-45), warm=other)
+    q = plan_hop(HopToPlan(START, aim, gam_i, V, G),
+                 math.radians(-45), PlanSettings(method="slsqp"))
     assert p.effort == pytest.approx(q.effort, rel=1e-6)
 
 
 def test_binding_thruster_limit_falls_back_to_slsqp():
     aim, gam_i, V, gam_f = hop(50, -80, 0.0)
-    free = plan_hop(START, aim, gam_i, V, gam_f, G)
+    free = plan_hop(HopToPlan(START, aim, gam_i, V, G), gam_f)
     limit = 0.8 * free.max_lateral_accel
-    a = plan_hop(START, aim, gam_i, V, gam_f, G, max_lateral_accel=limit)
-    b = plan_hop(START, aim, gam_i, V, gam_f, G, max_lateral_accel=limit, method="slsqp")
+    a = plan_hop(HopToPlan(START, aim, gam_i, V, G), gam_f, PlanSettings(max_lateral_accel=limit))
+    b = plan_hop(HopToPlan(START, aim, gam_i, V, G),
+                 gam_f, PlanSettings(max_lateral_accel=limit, method="slsqp"))
     assert not a.message.startswith("Newton")
     assert a.effort == pytest.approx(b.effort, rel=1e-9) and a.effort > free.effort
     # a limit that does not bind leaves Newton's answer
-    c = plan_hop(START, aim, gam_i, V, gam_f, G, max_lateral_accel=1.2 * free.max_lateral_accel)
+    c = plan_hop(HopToPlan(START, aim, gam_i, V, G),
+                 gam_f, PlanSettings(max_lateral_accel=1.2 * free.max_lateral_accel))
     assert c.message.startswith("Newton") and c.effort == pytest.approx(free.effort, rel=1e-12)
     with pytest.raises(ValueError, match="method"):
-        plan_hop(START, aim, gam_i, V, gam_f, G, method="bfgs")
+        plan_hop(HopToPlan(START, aim, gam_i, V, G), gam_f, PlanSettings(method="bfgs"))
 
 
 def test_batched_plans_are_the_single_plans():
@@ -189,10 +201,12 @@ def test_batched_plans_are_the_single_plans():
                                    atol=1e-12)
     for gi, dz, a_max in ((50, 2.0, None), (70, 3.0, None), (50, 0.0, 2.0)):
         aim, gam_i, V, _ = hop(gi, -60, dz)
-        batch = plan_hops(START, aim, gam_i, V, gs, G, max_lateral_accel=a_max)
+        batch = plan_hops(HopToPlan(START, aim, gam_i, V, G),
+                          gs, PlanSettings(max_lateral_accel=a_max))
         for gf, b in zip(gs, batch, strict=True):
             try:
-                one = plan_hop(START, aim, gam_i, V, gf, G, max_lateral_accel=a_max)
+                one = plan_hop(HopToPlan(START, aim, gam_i, V, G),
+                               gf, PlanSettings(max_lateral_accel=a_max))
             except InfeasibleHop as e:
                 assert isinstance(b, InfeasibleHop) and str(b) == str(e)
                 continue
@@ -201,8 +215,9 @@ def test_batched_plans_are_the_single_plans():
             assert b.gamma[-1] == pytest.approx(gf, abs=1e-12)
     # the stalling arc of (70°, -30°, 3 m) on 10 terms goes to SLSQP, in the batch as alone
     aim, gam_i, V, gam_f = hop(70, -30, 3.0)
-    b = plan_hops(START, aim, gam_i, V, [gam_f, math.radians(-60)], G, max_terms=10)
+    b = plan_hops(HopToPlan(START, aim, gam_i, V, G),
+                  [gam_f, math.radians(-60)], PlanSettings(max_terms=10))
     assert not b[0].message.startswith("Newton") and b[1].message.startswith("Newton")
     # errors plan_hop raises come back per angle
-    out = plan_hops(START, [40.0, 20.0, 30.0], math.radians(80), 10.0, gs[:2], 9.8)
+    out = plan_hops(HopToPlan(START, [40.0, 20.0, 30.0], math.radians(80), 10.0, 9.8), gs[:2])
     assert all(isinstance(e, InfeasibleHop) and "cannot climb" in str(e) for e in out)

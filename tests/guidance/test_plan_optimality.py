@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from bench.collocation import collocation_reference
-from hopmission.guidance import fly_hop, plan_hop
+from hopmission.guidance import HopToPlan, PlanSettings, fly_hop, plan_hop
 from hopmission.guidance.launch import hop_geometry
 from hopmission.guidance.plan import _make_plan, _solve, _Transcription, plan_hops
 from hopmission.guidance.reference import min_effort_reference
@@ -36,7 +36,7 @@ def ground(aim):
 
 def test_binding_speed_floor_holds_at_every_node():
     aim, gi, gf, g, V = hop(*SLOW_APEX)
-    p = plan_hop(START, aim, gi, V, gf, g)
+    p = plan_hop(HopToPlan(START, aim, gi, V, g), gf)
     v = p.speed_profile / V
     assert v.min() >= 0.1 * (1.0 - 1e-9)
     assert v.min() <= 0.1 * (1.0 + 1e-6)  # it binds
@@ -56,14 +56,15 @@ def test_of_two_local_optima_in_the_flight_time_the_better_is_kept():
     assert fast.feasible and slow.feasible
     assert fast.p[-1] < 0.5 * slow.p[-1]  # two distinct optima in t_f
     assert fast.J > 1.3 * slow.J
-    p = plan_hop(START, aim, gi, V, gf, g)
+    p = plan_hop(HopToPlan(START, aim, gi, V, g), gf)
     assert p.effort <= slow.J * scale * (1.0 + 1e-9)
     # started in the worse basin (a warm start there), the plan still ends in the better one
     tr40 = _Transcription(d, dz, gi, gf, V, g, 40, 0.1, None, 513)
-    worse = _make_plan(START, aim, 0.0, gi, gf, V, g,
+    worse = _make_plan(HopToPlan(START, aim, gi, V, g), gf, 0.0,
                        _solve(tr40, np.r_[np.zeros(40), 0.4 * tr40.tb], "auto", 200))
     assert worse.effort > 1.3 * p.effort and worse.t_f < 0.5 * p.t_f
-    assert plan_hop(START, aim, gi, V, gf, g, warm=worse).effort <= p.effort * (1.0 + 1e-6)
+    again = plan_hop(HopToPlan(START, aim, gi, V, g), gf, warm=worse)
+    assert again.effort <= p.effort * (1.0 + 1e-6)
     # the floor binds, so the loop over the top is solved too: here it costs more, and the
     # direct turn is kept
     loop = _solve(_Transcription(d, dz, gi, gf, V, g, 20, 0.1, None, 257, turns=1),
@@ -76,8 +77,8 @@ def test_sine_basis_grows_near_a_stall_to_the_collocation_optimum():
     aim, gi, gf, g, V = hop(*NEAR_STALL)
     ref = collocation_reference(START, aim, gi, V, gf, g, min_speed_fraction=0.1)
     assert ref.success
-    p10 = plan_hop(START, aim, gi, V, gf, g, max_terms=10)
-    p = plan_hop(START, aim, gi, V, gf, g)
+    p10 = plan_hop(HopToPlan(START, aim, gi, V, g), gf, PlanSettings(max_terms=10))
+    p = plan_hop(HopToPlan(START, aim, gi, V, g), gf)
     assert p10.effort > 1.005 * ref.effort  # 10 terms are short of the optimum
     assert p.coefficients.size > 10
     assert p.effort == pytest.approx(ref.effort, rel=5e-4)
@@ -91,11 +92,11 @@ def test_easy_hops_keep_ten_terms_and_the_optimum(h):
     """Where 10 terms suffice the larger basis's predicted gain is below 1e-4: the plan keeps
     them, and the flown effort is the floor-constrained collocation optimum's."""
     aim, gi, gf, g, V = hop(*h)
-    p = plan_hop(START, aim, gi, V, gf, g)
+    p = plan_hop(HopToPlan(START, aim, gi, V, g), gf)
     ref = collocation_reference(START, aim, gi, V, gf, g, min_speed_fraction=0.1)
     assert ref.success
     assert p.coefficients.size == 10 and p.message.startswith("Newton")
-    hi = plan_hop(START, aim, gi, V, gf, g, terms=40, max_terms=40)
+    hi = plan_hop(HopToPlan(START, aim, gi, V, g), gf, PlanSettings(terms=40, max_terms=40))
     assert p.effort == pytest.approx(hi.effort, rel=5e-4)
     f = fly_hop(START, aim, gi, gf, g, ground=ground(aim), launch_speed=V)
     assert 0.999 < f.control_effort / ref.effort < 1.01
@@ -105,7 +106,7 @@ def test_a_loop_over_the_top_reaches_the_collocation_optimum():
     aim, gi, gf, g, V = hop(*LOOP_OVER_TOP)
     ref = collocation_reference(START, aim, gi, V, gf, g, min_speed_fraction=0.1)
     assert ref.success
-    p = plan_hop(START, aim, gi, V, gf, g)
+    p = plan_hop(HopToPlan(START, aim, gi, V, g), gf)
     # it loops: backward through γ = π, one turn more than the direct γ_i -> γ_f
     assert p.turns == 1 and p.gamma.max() > math.pi and "looping" in p.message
     assert p.gamma[-1] == pytest.approx(gf + 2 * math.pi, abs=1e-12)
@@ -119,7 +120,7 @@ def test_a_loop_over_the_top_reaches_the_collocation_optimum():
     assert f.control_effort <= 1.05 * ref.effort
     assert f.miss < 1e-3 and abs(f.impact_angle_error) < 1e-3
     # the indirect solution (no floor) from the looping guess: a loop too, a little cheaper
-    ind = min_effort_reference(START, aim, gi, V, gf, g)
+    ind = min_effort_reference(HopToPlan(START, aim, gi, V, g), gf)
     assert ind.success and 0.98 * ref.effort < ind.effort <= ref.effort
     # the direct turn, even on 20 sine terms, stays 13 % above the optimum
     d, dz, _ = hop_geometry(START, aim)
@@ -127,10 +128,10 @@ def test_a_loop_over_the_top_reaches_the_collocation_optimum():
     direct = _solve(tr, np.r_[np.zeros(20), tr.tb], "auto", 200)
     assert direct.feasible and direct.J * g * g * tr.T0 > 1.1 * ref.effort
     # the batched sweep finds the same loop, and a loop's plan warm-starts the loop
-    swept = plan_hops(START, aim, gi, V, [gf - 0.02, gf, gf + 0.02], g)
+    swept = plan_hops(HopToPlan(START, aim, gi, V, g), [gf - 0.02, gf, gf + 0.02])
     assert swept[1].turns == 1
     assert swept[1].effort == pytest.approx(p.effort, rel=1e-6)
-    warm = plan_hop(START, aim, gi, V, gf, g, warm=[swept[0], swept[2]])
+    warm = plan_hop(HopToPlan(START, aim, gi, V, g), gf, warm=[swept[0], swept[2]])
     assert warm.effort == pytest.approx(p.effort, rel=1e-6) and warm.turns == 1
 
 
@@ -143,7 +144,7 @@ def test_worst_random_hops_reach_the_collocation_optimum(h):
     aim, gi, gf, g, V = hop(*h)
     ref = collocation_reference(START, aim, gi, V, gf, g, min_speed_fraction=0.1)
     assert ref.success
-    p = plan_hop(START, aim, gi, V, gf, g)
+    p = plan_hop(HopToPlan(START, aim, gi, V, g), gf)
     assert p.turns == 0 and not p.message.startswith("Newton")
     assert p.speed_profile.min() >= 0.1 * V * (1.0 - 1e-9)
     assert p.effort == pytest.approx(ref.effort, rel=5e-3)
@@ -155,7 +156,7 @@ def test_a_loop_is_not_sought_where_newton_answers():
     """A short steep hop whose direct optimum is far from the floor: a loop over the top costs
     less, but the common case keeps Newton's direct turn (its plan and its cost unchanged)."""
     aim, gi, gf, g, V = hop(11.09467, 4.06392, 34.80844, -68.55126, 2.6903, 9.09125)
-    p = plan_hop(START, aim, gi, V, gf, g)
+    p = plan_hop(HopToPlan(START, aim, gi, V, g), gf)
     assert p.message.startswith("Newton") and p.turns == 0
     assert p.speed_profile.min() > 0.5 * V  # far from the floor
     d, dz, _ = hop_geometry(START, aim)
@@ -169,14 +170,15 @@ def test_an_evaluation_budget_bounds_the_slsqp_work_of_the_plans_inside_it():
     from hopmission.guidance.plan import _BUDGET, evaluation_budget
 
     aim, gi, gf, g, V = hop(*SLOW_APEX)  # the floor binds: SLSQP is needed
-    free = plan_hop(START, aim, gi, V, gf, g)
+    free = plan_hop(HopToPlan(START, aim, gi, V, g), gf)
     with evaluation_budget(100000):
-        same = plan_hop(START, aim, gi, V, gf, g)
+        same = plan_hop(HopToPlan(START, aim, gi, V, g), gf)
         spent = 100000 - _BUDGET.get()[0]
     assert same.effort == free.effort and 0 < spent < 100000
     with evaluation_budget(0), pytest.raises(InfeasibleHop, match="budget"):
-        plan_hop(START, aim, gi, V, gf, g)
+        plan_hop(HopToPlan(START, aim, gi, V, g), gf)
     easy = hop(*NEAR_STALL)  # Newton answers: nothing is spent
     with evaluation_budget(0):
-        assert math.isfinite(plan_hop(START, easy[0], easy[1], easy[4], easy[2], easy[3]).effort)
+        easy_hop = HopToPlan(START, easy[0], easy[1], easy[4], easy[3])
+        assert math.isfinite(plan_hop(easy_hop, easy[2]).effort)
     assert _BUDGET.get() is None  # the budget ends with its block

@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hopmission.guidance import plan_hop
+from hopmission.guidance import HopToPlan, PlanSettings, plan_hop
 from hopmission.guidance.flight import PLAN_ACCEL_MARGIN
 from hopmission.planner.choose import TIE_DRIFT, _Hop, choose_impact_angle, predict_chain
 from hopmission.planner.mission import load_mission
@@ -96,8 +96,9 @@ def test_warm_started_candidate_curve_has_the_cold_efforts(name):
     for gf, e in zip(c.curve_gamma.tolist(), c.curve_effort.tolist(), strict=True):
         if not math.isfinite(e):
             continue
-        cold = plan_hop(start, c.aim, m.robot.launch_angle, c.launch_speed, gf, m.gravity,
-                        max_lateral_accel=a_plan, method="slsqp")
+        cold = plan_hop(HopToPlan(start, c.aim, m.robot.launch_angle, c.launch_speed,
+                                  m.gravity), gf,
+                        PlanSettings(max_lateral_accel=a_plan, method="slsqp"))
         assert e == pytest.approx(cold.effort, rel=1e-6, abs=1e-9)
     # the chosen plan is the flown one, at the chosen angle and aim
     assert c.plan is not None and c.plan.gamma_f == c.gamma_f

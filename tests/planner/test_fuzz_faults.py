@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from hopmission.guidance import InfeasibleHop, plan_hop, prepare_hop
+from hopmission.guidance import HopToPlan, InfeasibleHop, PlanSettings, plan_hop, prepare_hop
 from hopmission.guidance.batch import LANDED, fly_batch
 from hopmission.guidance.flight import T_MAX_FACTOR, flight_bounds, fly, fly_hop
 from hopmission.guidance.genex import predicted_effort
@@ -159,9 +159,9 @@ def test_a_plan_whose_optimiser_cannot_descend_is_refused_within_its_evaluations
     monkeypatch.setattr(plan_module._Transcription, "evaluate", counted)
     with pytest.raises(InfeasibleHop, match=rf"did not converge in {plan_module._MAX_EVALS} "
                                              "evaluations"):
-        plan_hop([0.0, 0.0, 0.0], [58.57250977498998, 102.59114960096977, 0.0],
-                 0.3483861838859886, 1.1, -0.7815685221272937, 21.841607957781218,
-                 max_lateral_accel=14.751853725509738)
+        plan_hop(HopToPlan([0.0, 0.0, 0.0], [58.57250977498998, 102.59114960096977, 0.0],
+                           0.3483861838859886, 1.1, 21.841607957781218), -0.7815685221272937,
+                 PlanSettings(max_lateral_accel=14.751853725509738))
     assert len(calls) <= plan_module._MAX_EVALS + 10  # SLSQP's and the Newton attempt before
 
 
