@@ -321,6 +321,20 @@ def _basis(K, n_nodes):
 _BASES = {}
 
 
+class _Record:
+    """Named intermediate arrays of one evaluation (attributes set as they are computed)."""
+
+
+def _fitted_multipliers(gE, gJ):
+    """The least-squares multipliers of ``gJ + lam · gE = 0`` (the 2 x 2 normal equations)."""
+    a11, a12, a22 = gE[0] @ gE[0], gE[0] @ gE[1], gE[1] @ gE[1]
+    b1, b2 = gE[0] @ gJ, gE[1] @ gJ
+    det = a11 * a22 - a12 * a12
+    if det > 1e-12 * a11 * a22:
+        return np.array([(a12 * b2 - a22 * b1) / det, (a12 * b1 - a11 * b2) / det])
+    return -np.linalg.lstsq(gE.T, gJ, rcond=None)[0]
+
+
 class _Transcription:
     """Batched evaluation of cost and constraints on the nondimensional problem."""
 
@@ -395,89 +409,110 @@ class _Transcription:
         seventh item; with ``fit`` (and no ``lam``) the multipliers are the least-squares fit
         of ``dJ/dp + lam · dE/dp = 0`` here, appended as an eighth item after the Hessian.
         """
+        d = self._first_order(p)
+        J, gJ, E, gE = d.J, d.gJ, d.E, d.gE
+        ineq, gin = self._inequalities(d) if inequalities else (None, None)
+        if lam is None and fit:
+            lam = _fitted_multipliers(gE, gJ)
+        elif lam is None:
+            return J, gJ, E, gE, ineq, gin
+        H = self._hessian(d, lam)
+        if fit:
+            return J, gJ, E, gE, ineq, gin, H, lam
+        return J, gJ, E, gE, ineq, gin, H
+
+    def _first_order(self, p):
+        """The profiles along ``p``, their derivatives in ``c`` and ``T``, and the cost and
+        end-point errors with their gradients (:meth:`evaluate`), as attributes of one record."""
+        d = _Record()
         K, N = self.K, self.n
-        T = float(p[K])
+        d.T = T = float(p[K])
         Phi, dPhi, w = self.Phi, self.dPhi, self.w
         gg = p[:K] @ self.PhiCat  # (Σ c_k Φ_k, Σ c_k Φ'_k) in one product
         gam = self.base + gg[:N]
-        gdot = (self.dbase + gg[N:]) / T
-        cg, sg = np.cos(gam), np.sin(gam)
+        d.gdot = gdot = (self.dbase + gg[N:]) / T
+        d.cg, d.sg = cg, sg = np.cos(gam), np.sin(gam)
         # V and its derivatives d/dc_k (rows k) from one cumulative integral
         F = np.empty((K + 1, N))
         F[0] = sg
         np.multiply(Phi, cg, out=F[1:])
         C = self.cum(F)
-        V_T = -C[0]  # (V - V0) / T
-        V = self.V0 + T * V_T
-        V_c = C[1:]
+        d.V_T = V_T = -C[0]  # (V - V0) / T
+        d.V = V = self.V0 + T * V_T
+        d.V_c = V_c = C[1:]
         V_c *= -T  # (K, N)
-        VoT = V / T
-        a = V * gdot + cg
-        a_c = V_c * gdot  # (K, N)
+        d.VoT = VoT = V / T
+        d.a = a = V * gdot + cg
+        d.a_c = a_c = V_c * gdot  # (K, N)
         a_c += VoT * dPhi
         a_c -= sg * Phi
-        a_T = (V_T - VoT) * gdot
-        wa = w * a
-        wc, ws = w * cg, w * sg
-        wV = w * V
+        d.a_T = a_T = (V_T - VoT) * gdot
+        d.wa = wa = w * a
+        d.wc, d.ws = wc, ws = w * cg, w * sg
+        d.wV = wV = w * V
         S = np.dot(wa, a)
-        J = 0.5 * T * S
-        gJ = np.empty(K + 1)
+        d.J = 0.5 * T * S
+        d.gJ = gJ = np.empty(K + 1)
         gJ[:K] = T * (a_c @ wa)
         gJ[K] = 0.5 * S + T * np.dot(wa, a_T)
-        R = np.empty((N, 4))
+        d.R = R = np.empty((N, 4))
         R[:, 0] = wc
         R[:, 1] = ws
         np.multiply(wV, sg, out=R[:, 2])
         np.multiply(wV, cg, out=R[:, 3])
-        VR = V_c @ R[:, :2]
+        d.VR = VR = V_c @ R[:, :2]
         PR = Phi @ R[:, 2:]
         xe = T * R[:, 3].sum()  # T ∫ V cos γ
         ze = T * R[:, 2].sum()  # T ∫ V sin γ
-        sVTc, sVTs = np.dot(V_T, wc), np.dot(V_T, ws)
-        gE = np.empty((2, K + 1))
+        d.sVTc, d.sVTs = sVTc, sVTs = np.dot(V_T, wc), np.dot(V_T, ws)
+        d.gE = gE = np.empty((2, K + 1))
         gE[0, :K] = T * (VR[:, 0] - PR[:, 0])  # d/dc of T ∫ V cos γ
         gE[1, :K] = T * (VR[:, 1] + PR[:, 1])  # d/dc of T ∫ V sin γ
         gE[0, K] = xe / T + T * sVTc
         gE[1, K] = ze / T + T * sVTs
-        E = np.array([xe - self.d, ze - self.dz])
-        ineq = gin = None
-        if inequalities:
-            sub = self.sub
-            Vs, VTs = V[sub], V_T[sub]
-            n_sub = Vs.size
-            if self.a_max is None:
-                ineq = Vs - self.vmin
-                gin = np.empty((n_sub, K + 1))
-                gin[:, :K] = V_c[:, sub].T
-                gin[:, K] = VTs
-            else:
-                asub = a[sub]
-                ineq = np.concatenate([Vs - self.vmin, self.a_max**2 - asub**2])
-                gin = np.empty((2 * n_sub, K + 1))
-                gin[:n_sub, :K] = V_c[:, sub].T
-                gin[:n_sub, K] = VTs
-                gin[n_sub:, :K] = (-2.0 * asub)[:, None] * a_c[:, sub].T
-                gin[n_sub:, K] = -2.0 * asub * a_T[sub]
-        if lam is None and fit:  # least squares: the 2 x 2 normal equations
-            a11, a12, a22 = gE[0] @ gE[0], gE[0] @ gE[1], gE[1] @ gE[1]
-            b1, b2 = gE[0] @ gJ, gE[1] @ gJ
-            det = a11 * a22 - a12 * a12
-            if det > 1e-12 * a11 * a22:
-                lam = np.array([(a12 * b2 - a22 * b1) / det, (a12 * b1 - a11 * b2) / det])
-            else:
-                lam = -np.linalg.lstsq(gE.T, gJ, rcond=None)[0]
-        elif lam is None:
-            return J, gJ, E, gE, ineq, gin
-        # Exact Hessian of J + l1 x_end + l2 z_end. With g = dγ/dc_k = Φ_k: V_kl is the
-        # cumulative integral of T sin γ Φ_k Φ_l, so its weighted sums go through the adjoint of
-        # cum(); a_kl = V_kl γ̇ + V_k Φ'_l/T + V_l Φ'_k/T - cos γ Φ_k Φ_l, and the end points'
-        # integrands V cos γ, V sin γ likewise. The T derivatives follow from V_T = (V - V0)/T,
-        # V_kT = V_k/T and γ̇ ∝ 1/T.
+        d.E = np.array([xe - self.d, ze - self.dz])
+        return d
+
+    def _inequalities(self, d):
+        """The speed floor (and thruster limit) at the nodes and their gradients, from
+        :meth:`_first_order`'s record."""
+        K = self.K
+        sub = self.sub
+        Vs, VTs = d.V[sub], d.V_T[sub]
+        n_sub = Vs.size
+        if self.a_max is None:
+            ineq = Vs - self.vmin
+            gin = np.empty((n_sub, K + 1))
+            gin[:, :K] = d.V_c[:, sub].T
+            gin[:, K] = VTs
+        else:
+            asub = d.a[sub]
+            ineq = np.concatenate([Vs - self.vmin, self.a_max**2 - asub**2])
+            gin = np.empty((2 * n_sub, K + 1))
+            gin[:n_sub, :K] = d.V_c[:, sub].T
+            gin[:n_sub, K] = VTs
+            gin[n_sub:, :K] = (-2.0 * asub)[:, None] * d.a_c[:, sub].T
+            gin[n_sub:, K] = -2.0 * asub * d.a_T[sub]
+        return ineq, gin
+
+    def _hessian(self, d, lam):
+        """Exact Hessian of ``J + l1 x_end + l2 z_end`` from :meth:`_first_order`'s record.
+
+        With ``g = dγ/dc_k = Φ_k``: ``V_kl`` is the cumulative integral of ``T sin γ Φ_k Φ_l``,
+        so its weighted sums go through the adjoint of ``cum()``; ``a_kl = V_kl γ̇ + V_k Φ'_l/T
+        + V_l Φ'_k/T - cos γ Φ_k Φ_l``, and the end points' integrands ``V cos γ``, ``V sin γ``
+        likewise. The ``T`` derivatives follow from ``V_T = (V - V0)/T``, ``V_kT = V_k/T`` and
+        ``γ̇ ∝ 1/T``.
+        """
+        K, N = self.K, self.n
+        Phi, dPhi, w = self.Phi, self.dPhi, self.w
+        T, gdot, cg, sg, V_T, VoT = d.T, d.gdot, d.cg, d.sg, d.V_T, d.VoT
+        a, a_c, a_T, wa, wc, ws, wV = d.a, d.a_c, d.a_T, d.wa, d.wc, d.ws, d.wV
+        V_c, VR, gE = d.V_c, d.VR, d.gE
         l1, l2 = float(lam[0]), float(lam[1])
         H = np.empty((K + 1, K + 1))
         u = T * (wa * gdot + l1 * wc + l2 * ws)  # weight of V_kl in the Lagrangian
-        q = T * (self.cum_adjoint(u) * sg - (wa + l1 * wV) * cg - l2 * R[:, 2])
+        q = T * (self.cum_adjoint(u) * sg - (wa + l1 * wV) * cg - l2 * d.R[:, 2])
         B = dPhi * wa
         B += Phi * (T * (l2 * wc - l1 * ws))
         M = V_c @ B.T
@@ -494,10 +529,8 @@ class _Transcription:
         )
         a_TT = 2.0 * gdot * (VoT - V_T) / T
         H[K, K] = (2.0 * np.dot(wa, a_T) + T * np.dot(w, a_T * a_T + a * a_TT)
-                   + 2.0 * (l1 * sVTc + l2 * sVTs))
-        if fit:
-            return J, gJ, E, gE, ineq, gin, H, lam
-        return J, gJ, E, gE, ineq, gin, H
+                   + 2.0 * (l1 * d.sVTc + l2 * d.sVTs))
+        return H
 
     def values(self, prof, p):
         """Cost, end-point errors and inequalities from :meth:`profiles` (no gradients)."""
@@ -544,65 +577,73 @@ class _Batch:
     def evaluate(self, p, idx, lam=None):
         """``(J, gJ, E, gE, H, lam)`` of the rows ``idx`` at ``p`` (B, K + 1); without ``lam``
         the multipliers are the least-squares fit (as ``evaluate(fit=True)``)."""
+        d = self._first_order(p, idx)
+        if lam is None:
+            lam = _fitted_multipliers_batch(d.gE, d.gJ)
+        return d.J, d.gJ, d.E, d.gE, self._hessian(d, lam), lam
+
+    def _first_order(self, p, idx):
+        """:meth:`_Transcription._first_order` of the rows ``idx`` at ``p`` (B, K + 1)."""
+        d = _Record()
         K, N = self.K, self.n
         Phi, dPhi, w = self.Phi, self.dPhi, self.w
         nb = p.shape[0]
-        T = p[:, K]
-        Tc = T[:, None]
+        d.T = T = p[:, K]
+        d.Tc = Tc = T[:, None]
         gg = p[:, :K] @ self.PhiCat
         gam = self.base[idx] + gg[:, :N]
-        gdot = (self.dbase[idx] + gg[:, N:]) / Tc
-        cg, sg = np.cos(gam), np.sin(gam)
+        d.gdot = gdot = (self.dbase[idx] + gg[:, N:]) / Tc
+        d.cg, d.sg = cg, sg = np.cos(gam), np.sin(gam)
         F = np.empty((nb, K + 1, N))
         F[:, 0] = sg
         np.multiply(Phi, cg[:, None, :], out=F[:, 1:])
         C = self.cum(F)
-        V_T = -C[:, 0]
+        d.V_T = V_T = -C[:, 0]
         V = self.V0 + Tc * V_T
-        V_c = C[:, 1:]
+        d.V_c = V_c = C[:, 1:]
         V_c *= -T[:, None, None]
-        VoT = V / Tc
-        a = V * gdot + cg
-        a_c = V_c * gdot[:, None, :]
+        d.VoT = VoT = V / Tc
+        d.a = a = V * gdot + cg
+        d.a_c = a_c = V_c * gdot[:, None, :]
         a_c += VoT[:, None, :] * dPhi
         a_c -= sg[:, None, :] * Phi
-        a_T = (V_T - VoT) * gdot
-        wa = w * a
-        wc, ws = w * cg, w * sg
-        wV = w * V
+        d.a_T = a_T = (V_T - VoT) * gdot
+        d.wa = wa = w * a
+        d.wc, d.ws = wc, ws = w * cg, w * sg
+        d.wV = wV = w * V
         S = np.einsum("bn,bn->b", wa, a)
-        J = 0.5 * T * S
-        gJ = np.empty((nb, K + 1))
+        d.J = 0.5 * T * S
+        d.gJ = gJ = np.empty((nb, K + 1))
         gJ[:, :K] = Tc * np.einsum("bkn,bn->bk", a_c, wa)
-        waT = np.einsum("bn,bn->b", wa, a_T)
+        d.waT = waT = np.einsum("bn,bn->b", wa, a_T)
         gJ[:, K] = 0.5 * S + T * waT
-        R = np.empty((nb, N, 4))
+        d.R = R = np.empty((nb, N, 4))
         R[:, :, 0] = wc
         R[:, :, 1] = ws
         np.multiply(wV, sg, out=R[:, :, 2])
         np.multiply(wV, cg, out=R[:, :, 3])
-        VR = V_c @ R[:, :, :2]  # (B, K, 2)
+        d.VR = VR = V_c @ R[:, :, :2]  # (B, K, 2)
         PR = Phi @ R[:, :, 2:]
         xe = T * R[:, :, 3].sum(-1)
         ze = T * R[:, :, 2].sum(-1)
-        sVTc = np.einsum("bn,bn->b", V_T, wc)
-        sVTs = np.einsum("bn,bn->b", V_T, ws)
-        gE = np.empty((nb, 2, K + 1))
+        d.sVTc = sVTc = np.einsum("bn,bn->b", V_T, wc)
+        d.sVTs = sVTs = np.einsum("bn,bn->b", V_T, ws)
+        d.gE = gE = np.empty((nb, 2, K + 1))
         gE[:, 0, :K] = Tc * (VR[:, :, 0] - PR[:, :, 0])
         gE[:, 1, :K] = Tc * (VR[:, :, 1] + PR[:, :, 1])
         gE[:, 0, K] = xe / T + T * sVTc
         gE[:, 1, K] = ze / T + T * sVTs
-        E = np.stack([xe - self.d, ze - self.dz], axis=1)
-        if lam is None:
-            a11 = np.einsum("bk,bk->b", gE[:, 0], gE[:, 0])
-            a12 = np.einsum("bk,bk->b", gE[:, 0], gE[:, 1])
-            a22 = np.einsum("bk,bk->b", gE[:, 1], gE[:, 1])
-            b1 = np.einsum("bk,bk->b", gE[:, 0], gJ)
-            b2 = np.einsum("bk,bk->b", gE[:, 1], gJ)
-            det = a11 * a22 - a12 * a12
-            with np.errstate(divide="ignore", invalid="ignore"):
-                lam = np.stack([(a12 * b2 - a22 * b1) / det, (a12 * b1 - a11 * b2) / det], 1)
-            lam[~(det > 1e-12 * a11 * a22)] = np.nan  # the caller drops these rows
+        d.E = np.stack([xe - self.d, ze - self.dz], axis=1)
+        return d
+
+    def _hessian(self, d, lam):
+        """:meth:`_Transcription._hessian` of every row of :meth:`_first_order`'s record."""
+        K, N = self.K, self.n
+        Phi, dPhi, w = self.Phi, self.dPhi, self.w
+        T, Tc, gdot, cg, sg, V_T, VoT = d.T, d.Tc, d.gdot, d.cg, d.sg, d.V_T, d.VoT
+        a, a_c, a_T, wa, wc, ws, wV = d.a, d.a_c, d.a_T, d.wa, d.wc, d.ws, d.wV
+        V_c, VR, gE, R = d.V_c, d.VR, d.gE, d.R
+        nb = T.shape[0]
         l1, l2 = lam[:, 0:1], lam[:, 1:2]
         H = np.empty((nb, K + 1, K + 1))
         u = Tc * (wa * gdot + l1 * wc + l2 * ws)
@@ -627,9 +668,24 @@ class _Batch:
         H[:, :K, K] = col
         H[:, K, :K] = col
         a_TT = 2.0 * gdot * (VoT - V_T) / Tc
-        H[:, K, K] = (2.0 * waT + T * np.einsum("n,bn->b", w, a_T * a_T + a * a_TT)
-                      + 2.0 * (lam[:, 0] * sVTc + lam[:, 1] * sVTs))
-        return J, gJ, E, gE, H, lam
+        H[:, K, K] = (2.0 * d.waT + T * np.einsum("n,bn->b", w, a_T * a_T + a * a_TT)
+                      + 2.0 * (lam[:, 0] * d.sVTc + lam[:, 1] * d.sVTs))
+        return H
+
+
+def _fitted_multipliers_batch(gE, gJ):
+    """:func:`_fitted_multipliers` of every row, nan where the normal equations are
+    degenerate (the caller drops those rows)."""
+    a11 = np.einsum("bk,bk->b", gE[:, 0], gE[:, 0])
+    a12 = np.einsum("bk,bk->b", gE[:, 0], gE[:, 1])
+    a22 = np.einsum("bk,bk->b", gE[:, 1], gE[:, 1])
+    b1 = np.einsum("bk,bk->b", gE[:, 0], gJ)
+    b2 = np.einsum("bk,bk->b", gE[:, 1], gJ)
+    det = a11 * a22 - a12 * a12
+    with np.errstate(divide="ignore", invalid="ignore"):
+        lam = np.stack([(a12 * b2 - a22 * b1) / det, (a12 * b1 - a11 * b2) / det], 1)
+    lam[~(det > 1e-12 * a11 * a22)] = np.nan  # the caller drops these rows
+    return lam
 
 
 def _newton(tr, x0, bounds, maxiter=30):
@@ -664,19 +720,8 @@ def _newton(tr, x0, bounds, maxiter=30):
             J, gJ, E, gE, _, _, H, lam = tr.evaluate(p, inequalities=False, fit=True)
         else:
             J, gJ, E, gE, _, _, H = tr.evaluate(p, lam, inequalities=False)
-        # Newton's step heads for a minimum only where H is positive definite on the tangent
-        # space of the constraints; H + rho gE'gE positive definite proves it, else shift H
         gEt[:] = gE.T
-        rho = (1.0 + float(np.abs(H).max())) / max(float((gEt * gEt).sum(0).min()), 1e-300)
-        try:
-            np.linalg.cholesky(H + rho * (gEt @ gE))
-        except np.linalg.LinAlgError:
-            Z = np.linalg.qr(gE.T, mode="complete")[0][:, 2:]
-            ev = np.linalg.eigvalsh(Z.T @ H @ Z)
-            floor = 1e-8 * max(1.0, float(ev[-1]))
-            if ev[0] < floor:
-                H = H + (floor - ev[0]) * eye
-        kkt[:n, :n] = H
+        kkt[:n, :n] = _tangent_definite(H, gE, gEt, eye)
         kkt[:n, n:] = gEt
         kkt[n:, :n] = gE
         rhs[:n] = -gJ
@@ -690,15 +735,10 @@ def _newton(tr, x0, bounds, maxiter=30):
         if not math.isfinite(step) or not math.isfinite(float(lam_new.sum())):
             return None, it
         e_inf = max(abs(float(E[0])), abs(float(E[1])))
-        # largest step in the box
-        s = 1.0
         out = p + dp
-        if not ((out >= lo) & (out <= hi)).all():
-            with np.errstate(divide="ignore", invalid="ignore"):
-                room = np.where(dp > 0, (hi - p) / dp, np.where(dp < 0, (lo - p) / dp, np.inf))
-            s = 0.99 * float(np.min(room))
-            if not s > 1e-2:  # pressed against the box: not Newton's kind of problem
-                return None, it
+        s = _box_step(p, dp, out, lo, hi)
+        if s is None:  # pressed against the box: not Newton's kind of problem
+            return None, it
         # inside the region of quadratic convergence, the error left after a full step is about
         # C step² (C from the last two full steps): take it and stop once that is below 1e-10
         if s == 1.0 and e_inf < 1e-6:
@@ -706,22 +746,57 @@ def _newton(tr, x0, bounds, maxiter=30):
             if step < 1e-6 or (step < 1e-4 and c_est * step * step < 1e-10):
                 return out, it
         prev = step if s == 1.0 else None
-        # L1 merit J + mu |E|_1 with mu above the multipliers; Armijo backtracking
-        mu = 2.0 * max(abs(float(lam_new[0])), abs(float(lam_new[1]))) + 1e-3
-        e1 = abs(float(E[0])) + abs(float(E[1]))
-        phi0 = J + mu * e1
-        slope = min(float(gJ @ dp) - mu * e1, 0.0)
-        for _ in range(40):
-            pn = p + s * dp
-            Jn, e_x, e_z = tr.merit(pn)
-            if Jn + mu * (abs(e_x) + abs(e_z)) <= phi0 + 1e-4 * s * slope:
-                break
-            s *= 0.5
-        else:
+        found = _line_search(tr, p, dp, s, (J, gJ, E), lam_new)
+        if found is None:
             return None, it
-        p = pn
+        s, p = found
         lam = lam + s * (lam_new - lam)
     return None, maxiter
+
+
+def _tangent_definite(H, gE, gEt, eye):
+    """``H``, or ``H`` shifted to be positive definite on the tangent space of the constraints
+    (gradients ``gE``, ``gEt = gE.T``): Newton's step heads for a minimum only there.
+    ``H + rho gE'gE`` positive definite proves it."""
+    rho = (1.0 + float(np.abs(H).max())) / max(float((gEt * gEt).sum(0).min()), 1e-300)
+    try:
+        np.linalg.cholesky(H + rho * (gEt @ gE))
+    except np.linalg.LinAlgError:
+        Z = np.linalg.qr(gE.T, mode="complete")[0][:, 2:]
+        ev = np.linalg.eigvalsh(Z.T @ H @ Z)
+        floor = 1e-8 * max(1.0, float(ev[-1]))
+        if ev[0] < floor:
+            H = H + (floor - ev[0]) * eye
+    return H
+
+
+def _box_step(p, dp, out, lo, hi):
+    """The largest step (a fraction of ``dp``, 1 when ``out = p + dp`` is inside) that keeps
+    ``p`` in the box ``[lo, hi]``; None when that is 1 % or less of it."""
+    if ((out >= lo) & (out <= hi)).all():
+        return 1.0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        room = np.where(dp > 0, (hi - p) / dp, np.where(dp < 0, (lo - p) / dp, np.inf))
+    s = 0.99 * float(np.min(room))
+    return s if s > 1e-2 else None
+
+
+def _line_search(tr, p, dp, s, at_p, lam_new):
+    """Armijo backtracking from the step ``s`` of ``dp`` on the L1 merit ``J + mu |E|_1`` (``mu``
+    above the multipliers ``lam_new``), with ``at_p = (J, gJ, E)`` at ``p``. Returns ``(s,
+    p + s dp)``, or None when 40 halvings do not descend."""
+    J, gJ, E = at_p
+    mu = 2.0 * max(abs(float(lam_new[0])), abs(float(lam_new[1]))) + 1e-3
+    e1 = abs(float(E[0])) + abs(float(E[1]))
+    phi0 = J + mu * e1
+    slope = min(float(gJ @ dp) - mu * e1, 0.0)
+    for _ in range(40):
+        pn = p + s * dp
+        Jn, e_x, e_z = tr.merit(pn)
+        if Jn + mu * (abs(e_x) + abs(e_z)) <= phi0 + 1e-4 * s * slope:
+            return s, pn
+        s *= 0.5
+    return None
 
 
 def _newton_batch(bt, x0, bounds, maxiter=30):
@@ -748,51 +823,14 @@ def _newton_batch(bt, x0, bounds, maxiter=30):
             J, gJ, E, gE, H, la = bt.evaluate(pa, active, lam[active])
         lam[active] = la
         keep = np.isfinite(la).all(1) & np.isfinite(H).all((1, 2))
-        gEt = gE.transpose(0, 2, 1)
-        rho = (1.0 + np.abs(H).max((1, 2))) / np.maximum((gEt * gEt).sum(1).min(1), 1e-300)
-        A = H + rho[:, None, None] * (gEt @ gE)
-        A[~keep] = np.eye(n)
-        try:
-            np.linalg.cholesky(A)
-        except np.linalg.LinAlgError:
-            for i in range(A.shape[0]):
-                try:
-                    np.linalg.cholesky(A[i])
-                except np.linalg.LinAlgError:
-                    keep[i] = False
-        m = active.size
-        kkt = np.zeros((m, n + 2, n + 2))
-        kkt[:, :n, :n] = H
-        kkt[:, :n, n:] = gEt
-        kkt[:, n:, :n] = gE
-        kkt[~keep] = np.eye(n + 2)
-        rhs = np.empty((m, n + 2))
-        rhs[:, :n] = -gJ
-        rhs[:, n:] = -E
-        rhs[~keep] = 0.0
-        try:
-            sol = np.linalg.solve(kkt, rhs[..., None])[..., 0]
-        except np.linalg.LinAlgError:
-            sol = np.zeros((m, n + 2))
-            for i in range(m):
-                try:
-                    sol[i] = np.linalg.solve(kkt[i], rhs[i])
-                except np.linalg.LinAlgError:
-                    keep[i] = False
+        _keep_tangent_definite(H, gE, keep)
+        sol = _kkt_solve_batch(H, gJ, E, gE, keep)
         dp, lam_new = sol[:, :n], sol[:, n:]
         step = np.abs(dp).max(1)
         keep &= np.isfinite(step) & np.isfinite(lam_new.sum(1))
         e_inf = np.abs(E).max(1)
-        s = np.ones(m)
         out = pa + dp
-        box = ~((out >= lo) & (out <= hi)).all(1) & keep
-        for i in np.flatnonzero(box):
-            with np.errstate(divide="ignore", invalid="ignore"):
-                room = np.where(dp[i] > 0, (hi - pa[i]) / dp[i],
-                                np.where(dp[i] < 0, (lo - pa[i]) / dp[i], np.inf))
-            s[i] = 0.99 * float(np.min(room))
-            if not s[i] > 1e-2:
-                keep[i] = False
+        s = _box_steps(pa, dp, out, (lo, hi), keep)
         pr = prev[active]
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             c_est = np.where(np.isfinite(pr), np.maximum(1.0, step / pr**2), np.inf)
@@ -805,23 +843,7 @@ def _newton_batch(bt, x0, bounds, maxiter=30):
         go = keep & ~done
         for i in np.flatnonzero(~keep):
             out_it[active[i]] = it
-        # L1 merit backtracking, row by row in step, all rows at once in numpy
-        mu = 2.0 * np.abs(lam_new).max(1) + 1e-3
-        e1 = np.abs(E).sum(1)
-        phi0 = J + mu * e1
-        slope = np.minimum(np.einsum("bk,bk->b", gJ, dp) - mu * e1, 0.0)
-        pend = np.flatnonzero(go)
-        for _ in range(40):
-            if pend.size == 0:
-                break
-            pn = pa[pend] + s[pend, None] * dp[pend]
-            Jn, e_x, e_z = bt.merit(pn, active[pend])
-            ok = (Jn + mu[pend] * (np.abs(e_x) + np.abs(e_z))
-                  <= phi0[pend] + 1e-4 * s[pend] * slope[pend])
-            acc = pend[ok]
-            p[active[acc]] = pn[ok]
-            pend = pend[~ok]
-            s[pend] *= 0.5
+        pend = _line_search_batch(bt, (p, pa, dp, s), (J, gJ, E), lam_new, go, active)
         go[pend] = False  # the line search stalled
         for i in pend:
             out_it[active[i]] = it
@@ -830,6 +852,95 @@ def _newton_batch(bt, x0, bounds, maxiter=30):
         lam[ai] = lam[ai] + s[moved, None] * (lam_new[moved] - lam[ai])
         active = ai
     return list(zip(out_p, out_it, strict=True))
+
+
+def _keep_tangent_definite(H, gE, keep):
+    """Clear ``keep`` of the rows whose ``H`` is not positive definite on the tangent space of
+    their constraints (:func:`_tangent_definite` would shift it: not the easy case)."""
+    n = H.shape[-1]
+    gEt = gE.transpose(0, 2, 1)
+    rho = (1.0 + np.abs(H).max((1, 2))) / np.maximum((gEt * gEt).sum(1).min(1), 1e-300)
+    A = H + rho[:, None, None] * (gEt @ gE)
+    A[~keep] = np.eye(n)
+    try:
+        np.linalg.cholesky(A)
+    except np.linalg.LinAlgError:
+        for i in range(A.shape[0]):
+            try:
+                np.linalg.cholesky(A[i])
+            except np.linalg.LinAlgError:
+                keep[i] = False
+
+
+def _kkt_solve_batch(H, gJ, E, gE, keep):
+    """The Newton steps and new multipliers ``(dp, lam)`` of the rows, one row per KKT system
+    (zero for the rows not kept, and for those whose system is singular, then cleared of
+    ``keep``)."""
+    m, n = gJ.shape
+    kkt = np.zeros((m, n + 2, n + 2))
+    kkt[:, :n, :n] = H
+    kkt[:, :n, n:] = gE.transpose(0, 2, 1)
+    kkt[:, n:, :n] = gE
+    kkt[~keep] = np.eye(n + 2)
+    rhs = np.empty((m, n + 2))
+    rhs[:, :n] = -gJ
+    rhs[:, n:] = -E
+    rhs[~keep] = 0.0
+    try:
+        return np.linalg.solve(kkt, rhs[..., None])[..., 0]
+    except np.linalg.LinAlgError:
+        sol = np.zeros((m, n + 2))
+        for i in range(m):
+            try:
+                sol[i] = np.linalg.solve(kkt[i], rhs[i])
+            except np.linalg.LinAlgError:
+                keep[i] = False
+        return sol
+
+
+def _box_steps(pa, dp, out, box, keep):
+    """:func:`_box_step` of every kept row (1 for the others); a row pressed against the box is
+    cleared of ``keep``."""
+    lo, hi = box
+    s = np.ones(len(pa))
+    outside = ~((out >= lo) & (out <= hi)).all(1) & keep
+    for i in np.flatnonzero(outside):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            room = np.where(dp[i] > 0, (hi - pa[i]) / dp[i],
+                            np.where(dp[i] < 0, (lo - pa[i]) / dp[i], np.inf))
+        s[i] = 0.99 * float(np.min(room))
+        if not s[i] > 1e-2:
+            keep[i] = False
+    return s
+
+
+def _line_search_batch(bt, steps, at_p, lam_new, go, active):
+    """:func:`_line_search` of the rows ``go``, row by row in step, all rows at once in numpy.
+
+    ``steps = (p, pa, dp, s)``: the iterates of every row (the accepted ones written into
+    ``p`` at ``active``), those of the active rows, their steps and step lengths (halved in
+    place); ``at_p = (J, gJ, E)`` at ``pa``. Returns the rows (of the active ones) whose
+    search stalled.
+    """
+    p, pa, dp, s = steps
+    J, gJ, E = at_p
+    mu = 2.0 * np.abs(lam_new).max(1) + 1e-3
+    e1 = np.abs(E).sum(1)
+    phi0 = J + mu * e1
+    slope = np.minimum(np.einsum("bk,bk->b", gJ, dp) - mu * e1, 0.0)
+    pend = np.flatnonzero(go)
+    for _ in range(40):
+        if pend.size == 0:
+            break
+        pn = pa[pend] + s[pend, None] * dp[pend]
+        Jn, e_x, e_z = bt.merit(pn, active[pend])
+        ok = (Jn + mu[pend] * (np.abs(e_x) + np.abs(e_z))
+              <= phi0[pend] + 1e-4 * s[pend] * slope[pend])
+        acc = pend[ok]
+        p[active[acc]] = pn[ok]
+        pend = pend[~ok]
+        s[pend] *= 0.5
+    return pend
 
 
 def _shape_of(plan, K):
