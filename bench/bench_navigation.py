@@ -38,6 +38,9 @@ from hopmission.guidance import ballistic_launch_speed, fly, launch_velocity, pr
 from hopmission.guidance.batch import fly_batch
 from hopmission.guidance.navigation import (
     N_STATE,
+    Launches,
+    NavOptions,
+    Surface,
     fly_navigated,
     fly_navigated_batch,
     fly_navigated_runs,
@@ -67,10 +70,12 @@ def first_hop():
     return m, law, start, target, launch_velocity(start, target, gi, speed)
 
 
-def _runs(m, law, start, v0, settings, runs, seed=1, **kw):
-    return fly_navigated_runs(law, np.tile(start, (runs, 1)), np.tile(v0, (runs, 1)),
-                              m.gravity, m.terrain.ground(), settings,
-                              np.random.default_rng(seed), height=m.terrain.height, **kw)
+def _runs(m, law, start, v0, settings, runs, seed=1, reference=False):
+    launches = Launches(np.tile(start, (runs, 1)), np.tile(v0, (runs, 1)),
+                        np.random.default_rng(seed))
+    return fly_navigated_runs(law, launches, Surface(m.gravity, m.terrain.ground(),
+                                                     m.terrain.height), settings,
+                              NavOptions(reference=reference))
 
 
 def _p95(values):
@@ -152,9 +157,10 @@ def consistency_table(runs=200):
              "|---|---:|---:|---:|---:|"]
     for label, beacon in (("IMU only", None), ("IMU + beacon", m.navigation.beacon)):
         s = dataclasses.replace(m.navigation, beacon=beacon)
-        fs = fly_navigated_batch(law, np.tile(start, (runs, 1)), np.tile(v0, (runs, 1)),
-                                 m.gravity, m.terrain.ground(), s, np.random.default_rng(1),
-                                 height=m.terrain.height)
+        launches = Launches(np.tile(start, (runs, 1)), np.tile(v0, (runs, 1)),
+                            np.random.default_rng(1))
+        fs = fly_navigated_batch(law, launches,
+                                 Surface(m.gravity, m.terrain.ground(), m.terrain.height), s)
         rows = [np.mean([f.nees[k(f)] for f in fs])
                 for k in (lambda f: 0, lambda f: f.apex_index, lambda f: -1)]
         nis = [i.nis for f in fs for i in f.innovations]
@@ -186,8 +192,8 @@ def timing_table(repeat=5, batch=512):
         (f"un-navigated `fly_batch`, batch of {batch} (a campaign's hop)", batch,
          lambda: fly_batch(law, R, V, g, height)),
         ("navigated alone, with its reference (`plan`'s hop, IMU + beacon)", 1,
-         lambda: fly_navigated(law, start, v0, g, ground, nav, np.random.default_rng(1),
-                               reference=True)),
+         lambda: fly_navigated(law, Launches.one(start, v0, np.random.default_rng(1)),
+                               Surface(g, ground), nav, NavOptions(reference=True))),
     ]
     for label, s in (("IMU only", imu_only), ("IMU + beacon", nav)):
         rows.append((f"navigated, batch of {batch}, with the reference ({label})", batch,
@@ -195,8 +201,8 @@ def timing_table(repeat=5, batch=512):
     rows.append((f"navigated, batch of {batch}, no reference (IMU + beacon)", batch,
                  lambda: _runs(m, law, start, v0, nav, batch)))
     rows.append((f"navigated, batch of {batch}, full histories (IMU + beacon)", batch,
-                 lambda: fly_navigated_batch(law, R, V, g, ground, nav,
-                                             np.random.default_rng(1), height=height)))
+                 lambda: fly_navigated_batch(law, Launches(R, V, np.random.default_rng(1)),
+                                             Surface(g, ground, height), nav)))
     ts = _interleaved([fn for _, _, fn in rows], repeat)
     per = [t / n for t, (_, n, _) in zip(ts, rows, strict=True)]
     lines = [f"First hop of the example, {nav.imu.rate:g} Hz IMU "

@@ -247,13 +247,13 @@ def fly_rows(law, start, v0, world, vehicle, *, lift=None, thrust=None, rngs=Non
                          max_lateral_accel=vehicle.max_lateral_accel,
                          thruster_elevation=vehicle.thruster_elevation, record=record,
                          moves=moves)
-    from hopmission.guidance.navigation import fly_navigated_runs
+    from hopmission.guidance.navigation import Launches, NavOptions, Surface, fly_navigated_runs
 
-    return fly_navigated_runs(law, start, v0, world.g, terrain.ground(), nav, rngs,
-                              knowledge=knowledge, height=terrain.height, ground_offset=lift,
-                              thrust_scale=thrust, max_lateral_accel=vehicle.max_lateral_accel,
-                              thruster_elevation=vehicle.thruster_elevation, reference=reference,
-                              record=record, moves=moves)
+    return fly_navigated_runs(law, Launches(start, v0, rngs, knowledge, thrust, moves),
+                              Surface(world.g, terrain.ground(), terrain.height, lift), nav,
+                              NavOptions(max_lateral_accel=vehicle.max_lateral_accel,
+                                         thruster_elevation=vehicle.thruster_elevation,
+                                         reference=reference), record=record)
 
 
 @dataclass(frozen=True, eq=False)

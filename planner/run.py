@@ -32,7 +32,14 @@ from hopmission.guidance.flight import (
     flight_bounds,
 )
 from hopmission.guidance.genex import predicted_effort
-from hopmission.guidance.navigation import fly_navigated, initial_knowledge, settle_knowledge
+from hopmission.guidance.navigation import (
+    Launches,
+    NavOptions,
+    Surface,
+    fly_navigated,
+    initial_knowledge,
+    settle_knowledge,
+)
 
 from .bounce import rest_point, settle
 from .choose import choose_impact_angle
@@ -154,8 +161,9 @@ def fly_leg(
                 f"flown on the estimated state it would take {samples:,.0f} IMU samples "
                 f"({t_e:.0f} s at navigation.imu.rate {nav.imu.rate:g} Hz), more than "
                 f"{MAX_NAVIGATED_SAMPLES:,}: shorten the hop or lower the rate")
-        navigated = fly_navigated(law, true_start, v0, m.gravity, ground, nav, rng,
-                                  knowledge=knowledge, reference=True, **opts)
+        navigated = fly_navigated(law, Launches.one(true_start, v0, rng, knowledge),
+                                  Surface(m.gravity, ground), nav,
+                                  NavOptions(reference=True, **opts))
         f = navigated.flight
     if not f.landed:
         raise InfeasibleHop(f"did not meet the ground within {f.t[-1]:.1f} s ({f.message})")

@@ -12,7 +12,8 @@ from ..lazy import lazy_names
 
 _SUBMODULE = {
     **dict.fromkeys(("N_STATE", "nees"), "ekf"),
-    **dict.fromkeys(("Innovation", "NavBatch", "NavFlight", "NavKnowledge", "fly_navigated",
+    **dict.fromkeys(("Innovation", "Launches", "NavBatch", "NavFlight", "NavKnowledge",
+                     "NavOptions", "Surface", "fly_navigated",
                      "fly_navigated_batch", "fly_navigated_runs", "generators",
                      "initial_knowledge", "initial_knowledge_batch", "settle_knowledge",
                      "settle_knowledge_batch"), "flight"),
@@ -25,9 +26,12 @@ __all__ = [
     "N_STATE",
     "nees",
     "Innovation",
+    "Launches",
     "NavBatch",
     "NavFlight",
     "NavKnowledge",
+    "NavOptions",
+    "Surface",
     "fly_navigated",
     "fly_navigated_batch",
     "fly_navigated_runs",

@@ -83,8 +83,9 @@ from .thrust import realise_thrust, thrust_tilt
 NEES_BATCH = 32
 """Rows whose NEES is computed together (bounds the memory of the pending covariances)."""
 
-__all__ = ["NavKnowledge", "Innovation", "NavFlight", "NavBatch", "generators", "fly_navigated",
-           "fly_navigated_batch", "fly_navigated_runs", "initial_knowledge",
+__all__ = ["NavKnowledge", "Innovation", "NavFlight", "NavBatch", "Surface", "Launches",
+           "NavOptions", "generators", "fly_navigated", "fly_navigated_batch",
+           "fly_navigated_runs", "initial_knowledge",
            "initial_knowledge_batch", "settle_knowledge", "settle_knowledge_batch"]
 
 
@@ -499,8 +500,104 @@ def _commands(laws):
     return out
 
 
-def fly_navigated(law, r0, v0, g, ground, nav_settings, rng=None, *, knowledge=None,
-                  reference=False, **options):
+@dataclass(frozen=True, eq=False)
+class Surface:
+    """Gravity and the ground a navigated hop flies over and meets.
+
+    Attributes
+    ----------
+    g : float
+        Gravity (m/s²), along -z.
+    ground : callable
+        ``ground(x, y) -> float``, terrain height (m).
+    height : callable, optional
+        ``height(x, y)`` on arrays (m), nan off the terrain: the contact test of every run at
+        once; default ``ground`` point by point.
+    offset : callable, optional
+        ``offset(runs, x, y)``: the true ground of runs ``runs`` is ``height`` raised by this
+        (m), as in :func:`hopmission.guidance.batch.fly_batch` (a map error).
+    """
+
+    g: float
+    ground: object
+    height: object = None
+    offset: object = None
+
+
+@dataclass(frozen=True, eq=False)
+class Launches:
+    """The ``M`` runs of one navigated hop: where each is launched and what differs between
+    them.
+
+    Attributes
+    ----------
+    r0, v0 : array_like, shape (M, 3)
+        True launch points (m) and velocities (m/s).
+    rng : numpy.random.Generator or sequence of Generator, optional
+        Required with navigation settings: each run draws from its own stream
+        (:func:`generators`), so a run's flight does not depend on the others of its batch;
+        used in order: the launch velocity's measurement, then the flight's noise in blocks of
+        :data:`~hopmission.guidance.navigation.sensors.BLOCK` samples.
+    knowledge : tuple of ndarray, optional
+        ``(X (M, 15), P (M, 15, 15), E (M, 9))``: estimates, covariances and true sensor
+        errors at launch (:func:`initial_knowledge_batch`, or the previous hop's
+        :func:`settle_knowledge_batch`); default drawn at ``r0`` (:func:`initial_knowledge`).
+    thrust_scale : array_like, shape (M,), optional
+        Delivered / commanded thrust per run (default 1): the IMU senses what is delivered.
+    moves : hopmission.guidance.laws.base.Moves, optional
+        Run ``i`` flies the (one) law moved by its move, as
+        :func:`hopmission.guidance.batch.fly_batch` does.
+    """
+
+    r0: np.ndarray
+    v0: np.ndarray
+    rng: object = None
+    knowledge: tuple | None = None
+    thrust_scale: np.ndarray | None = None
+    moves: object = None
+
+    @classmethod
+    def one(cls, r0, v0, rng=None, knowledge=None):
+        """One run launched from ``r0`` (m) at ``v0`` (m/s), both shape (3,), drawing from
+        ``rng``, knowing ``knowledge`` (a :class:`NavKnowledge`, e.g. the previous hop's
+        :func:`settle_knowledge`; default :func:`initial_knowledge` at ``r0``)."""
+        know = None if knowledge is None else tuple(
+            a[None] for a in (knowledge.estimate, knowledge.covariance, knowledge.errors))
+        return cls(np.asarray(r0, float)[None], np.asarray(v0, float)[None], rng, know)
+
+
+@dataclass(frozen=True)
+class NavOptions:
+    """How a navigated hop is flown, and what is flown besides.
+
+    Attributes
+    ----------
+    t0 : float
+        Launch time (s).
+    t_max : float or None
+        Give up after this flight time (s). Default: 60 s or 20× the plan's flight time.
+    max_lateral_accel : float or None
+        Saturation of the law's lateral command (m/s²), as in :func:`hopmission.guidance.fly`.
+    thruster_elevation : tuple of float or None
+        ``(θ_min, θ_max)`` for the flights' attitude correction histories (rad).
+    truth : bool
+        Fly on the true state with the settings' sample rate and thruster limits (no sensors,
+        no attitude error, no random draws): the reference of :attr:`NavFlight.nav_miss`.
+        Navigation settings None are the same with ``NavSettings()``.
+    reference : bool
+        Also fly every launch on the true state with the same sample rate and thruster (extra
+        rows of the same loop), for :attr:`NavFlight.nav_miss`.
+    """
+
+    t0: float = 0.0
+    t_max: float | None = None
+    max_lateral_accel: float | None = None
+    thruster_elevation: tuple | None = None
+    truth: bool = False
+    reference: bool = False
+
+
+def fly_navigated(law, launch, surface, nav_settings, options=NavOptions()):
     """Fly one hop on its estimated state.
 
     Parameters
@@ -508,45 +605,32 @@ def fly_navigated(law, r0, v0, g, ground, nav_settings, rng=None, *, knowledge=N
     law : callable
         ``law(t, r, v) -> Command`` with ``aim``, ``gamma_f`` and ``heading`` attributes
         (:mod:`hopmission.guidance.laws`); evaluated on the estimate.
-    r0, v0 : array_like, shape (3,)
-        True launch point (m) and launch velocity (m/s).
-    g : float
-        Gravity (m/s²), along -z.
-    ground : callable
-        ``ground(x, y) -> float``, terrain height (m).
+    launch : Launches
+        The one run (:meth:`Launches.one`): true launch point and velocity, its generator
+        (required with ``nav_settings``) and its knowledge at launch.
+    surface : Surface
+        Gravity and the ground.
     nav_settings : NavSettings or None
         Sensors, thruster and prior. None: the same sampled loop flown on the true state.
-    rng : numpy.random.Generator, optional
-        Source of every random draw (required with ``nav_settings``), used in order: the
-        launch velocity's measurement, then the flight's noise in blocks of
-        :data:`~hopmission.guidance.navigation.sensors.BLOCK` samples.
-    knowledge : NavKnowledge, optional
-        Knowledge at launch (the previous hop's :func:`settle_knowledge`); default
-        :func:`initial_knowledge` at ``r0``.
-    reference : bool, optional
-        Also fly the hop on the true state with the same sample rate and thruster (same launch
-        state and options), for :attr:`NavFlight.nav_miss`.
-    **options
-        ``t0``, ``t_max``, ``max_lateral_accel``, ``thruster_elevation``, ``height``,
-        ``thrust_scale`` (see :func:`fly_navigated_batch`).
+    options : NavOptions, optional
+        Launch time, time limit, saturation, thruster elevation; with ``reference``, also the
+        hop flown on the true state with the same sample rate and thruster (same launch
+        state), for :attr:`NavFlight.nav_miss` (without ``nav_settings`` the flight is its own
+        reference).
 
     Returns
     -------
     NavFlight
     """
-    know = None if knowledge is None else [knowledge]
-    r0, v0 = np.asarray(r0, float)[None], np.asarray(v0, float)[None]
-    nav = fly_navigated_batch(law, r0, v0, g, ground, nav_settings, rng, knowledge=know,
-                              reference=reference and nav_settings is not None, **options)[0]
+    reference = options.reference
+    nav = fly_navigated_batch(law, launch, surface, nav_settings, dataclasses.replace(
+        options, reference=reference and nav_settings is not None))[0]
     if reference and nav.reference is None:  # un-navigated: the flight is its own reference
         nav = dataclasses.replace(nav, reference=nav.flight)
     return nav
 
 
-def fly_navigated_batch(law, r0, v0, g, ground, nav_settings, rng=None, *, knowledge=None,
-                        truth=False, t0=0.0, t_max=None, max_lateral_accel=None,
-                        thruster_elevation=None, height=None, thrust_scale=None,
-                        reference=False, ground_offset=None):
+def fly_navigated_batch(law, launches, surface, nav_settings, options=NavOptions()):
     """Fly ``M`` runs of one hop on their estimated states, with their full histories.
 
     Parameters
@@ -554,52 +638,21 @@ def fly_navigated_batch(law, r0, v0, g, ground, nav_settings, rng=None, *, knowl
     law : callable or sequence of callables
         The law, or one law per run. One law is flown over the runs in its batched form
         (``law.batched(M)``, one warm start per run) when it has one, else as a copy per run.
-    r0, v0 : array_like, shape (M, 3)
-        True launch points (m) and velocities (m/s).
-    g : float
-        Gravity (m/s²).
-    ground : callable
-        ``ground(x, y) -> float`` (m).
+    launches : Launches
+        The runs: launch states, generators, knowledge at launch, thrust scales, moves.
+    surface : Surface
+        Gravity and the ground (and the runs' map errors).
     nav_settings : NavSettings or None
         See :func:`fly_navigated`.
-    rng : numpy.random.Generator or sequence of Generator, optional
-        Required with ``nav_settings``: each run draws from its own stream (:func:`generators`),
-        so a run's flight does not depend on the others of its batch.
-    knowledge : sequence of NavKnowledge, optional
-        Per run; default :func:`initial_knowledge` at each ``r0``.
-    truth : bool, optional
-        Fly on the true state with the settings' sample rate and thruster limits (no sensors,
-        no attitude error, no random draws): the reference of :attr:`NavFlight.nav_miss`.
-        ``nav_settings=None`` is the same with ``NavSettings()``.
-    t0 : float, optional
-        Launch time (s).
-    t_max : float, optional
-        Give up after this flight time (s). Default: 60 s or 20× the plan's flight time.
-    max_lateral_accel : float, optional
-        Saturation of the law's lateral command (m/s²), as in :func:`hopmission.guidance.fly`.
-    thruster_elevation : tuple of float, optional
-        ``(θ_min, θ_max)`` for the flight's attitude correction history (rad).
-    height : callable, optional
-        ``height(x, y)`` on arrays (m), nan off the terrain: the contact test of every run at
-        once; default ``ground`` point by point.
-    thrust_scale : array_like, shape (M,), optional
-        Delivered / commanded thrust per run (default 1): the IMU senses what is delivered.
-    reference : bool, optional
-        Also fly every launch on the true state with the same sample rate and thruster (extra
-        rows of the same loop), for :attr:`NavFlight.nav_miss`.
-    ground_offset : callable, optional
-        ``ground_offset(rows, x, y)``: the true ground of runs ``rows`` is ``height`` raised by
-        this (m), as in :func:`hopmission.guidance.batch.fly_batch` (a map error).
+    options : NavOptions, optional
+        How the runs are flown (and whether their reference is flown too).
 
     Returns
     -------
     list of NavFlight
     """
-    core = _fly(law, r0, v0, g, ground, nav_settings, rng, knowledge=knowledge, truth=truth,
-                t0=t0, t_max=t_max, max_lateral_accel=max_lateral_accel, height=height,
-                thrust_scale=thrust_scale, history=True, reference=reference,
-                ground_offset=ground_offset)
-    return _flights(core, thruster_elevation)
+    core = _fly(law, launches, surface, nav_settings, options, history=True)
+    return _flights(core, options.thruster_elevation)
 
 
 def _flights(core, thruster_elevation):
@@ -623,10 +676,7 @@ def _flights(core, thruster_elevation):
     return out
 
 
-def fly_navigated_runs(law, r0, v0, g, ground, nav_settings, rng=None, *, knowledge=None,
-                       truth=False, t0=0.0, t_max=None, max_lateral_accel=None, height=None,
-                       thrust_scale=None, reference=False, thruster_elevation=None,
-                       record=False, ground_offset=None, moves=None):
+def fly_navigated_runs(law, launches, surface, nav_settings, options=NavOptions(), record=False):
     """Fly ``M`` runs of one hop on their estimated states, keeping what a campaign needs.
 
     The same flight as :func:`fly_navigated_batch` (one loop), without the histories: the
@@ -635,33 +685,22 @@ def fly_navigated_runs(law, r0, v0, g, ground, nav_settings, rng=None, *, knowle
 
     Parameters
     ----------
-    law, r0, v0, g, ground, nav_settings, rng, truth, t0, t_max, max_lateral_accel, height,
-    thrust_scale, reference, ground_offset
-        As :func:`fly_navigated_batch` (with ``reference``, the result's
-        ``reference_landing``).
-    thruster_elevation : tuple of float, optional
-        For the recorded flights, as :func:`fly_navigated_batch`.
+    law, launches, surface, nav_settings, options
+        As :func:`fly_navigated_batch` (with ``options.reference``, the result's
+        ``reference_landing``; ``options.thruster_elevation`` for the recorded flights).
     record : bool, optional
         Also keep the histories: the result's ``flights``, as :func:`fly_navigated_batch`
         returns them (the same loop, the same numbers).
-    moves : hopmission.guidance.laws.base.Moves, optional
-        Run ``i`` flies the (one) law moved by its move, as
-        :func:`hopmission.guidance.batch.fly_batch` does.
-    knowledge : tuple of ndarray, optional
-        ``(X (M, 15), P (M, 15, 15), E (M, 9))``: estimates, covariances and true sensor
-        errors at launch (:func:`initial_knowledge_batch`); default drawn at ``r0``.
 
     Returns
     -------
     NavBatch
     """
-    core = _fly(law, r0, v0, g, ground, nav_settings, rng, knowledge=knowledge, truth=truth,
-                t0=t0, t_max=t_max, max_lateral_accel=max_lateral_accel, height=height,
-                thrust_scale=thrust_scale, history=record, reference=reference,
-                ground_offset=ground_offset, moves=moves)
+    core = _fly(law, launches, surface, nav_settings, options, history=record)
     if not record:
         return core.batch
-    return dataclasses.replace(core.batch, flights=tuple(_flights(core, thruster_elevation)))
+    flights = _flights(core, options.thruster_elevation)
+    return dataclasses.replace(core.batch, flights=tuple(flights))
 
 
 @dataclass(frozen=True, eq=False)
@@ -682,101 +721,159 @@ def _lateral(u, v):
     return np.sqrt(np.maximum(uu - uv * uv / np.where(vv > 0.0, vv, 1.0), 0.0))
 
 
-def _fly(law, r0, v0, g, ground, nav_settings, rng, *, knowledge, truth, t0, t_max,
-         max_lateral_accel, height, thrust_scale, history, reference=False,
-         ground_offset=None, moves=None):
+def _fly(law, launches, surface, nav_settings, options, history):
     """The navigated loop of :func:`fly_navigated_batch` and :func:`fly_navigated_runs`.
 
-    With ``reference`` the same launches are also flown on the true state, as extra rows of
-    the same loop (rows ``M..2M-1``): they share the law's batched evaluation, the thruster
-    and the truth's arithmetic, and take no part in the filter.
+    With ``options.reference`` the same launches are also flown on the true state, as extra
+    rows of the same loop (rows ``M..2M-1``): they share the law's batched evaluation, the
+    thruster and the truth's arithmetic, and take no part in the filter.
     """
-    r0 = np.atleast_2d(np.asarray(r0, dtype=float))
-    v0 = np.atleast_2d(np.asarray(v0, dtype=float))
+    loop = _Loop(law, launches, surface, nav_settings, options)
+    loop.fly(history)
+    return loop.result()
+
+
+def _launch_states(launches):
+    """The launch points and velocities of ``launches`` as (M, 3) arrays, checked."""
+    r0 = np.atleast_2d(np.asarray(launches.r0, dtype=float))
+    v0 = np.atleast_2d(np.asarray(launches.v0, dtype=float))
     if r0.shape != v0.shape or r0.shape[1] != 3:
         raise ValueError(f"r0 and v0 must both have shape (M, 3), got {r0.shape} and {v0.shape}")
     if not (np.isfinite(r0).all() and np.isfinite(v0).all()):
         raise ValueError("initial position r0 and velocity v0 must be finite")
     if not (np.linalg.norm(v0, axis=1) > 0.0).all():
         raise ValueError("initial velocity v0 must be nonzero")
-    if nav_settings is not None and not isinstance(nav_settings, NavSettings):
-        raise TypeError(f"nav_settings must be a NavSettings or None, got "
-                        f"{type(nav_settings).__name__}")
-    M0 = len(r0)
-    navigated = nav_settings is not None and not truth
-    gens = generators(rng, M0) if navigated else None
-    scale = None if thrust_scale is None else np.broadcast_to(
-        np.asarray(thrust_scale, dtype=float), (M0,)).copy()
-    if scale is not None and not np.all(np.isfinite(scale) & (scale > 0.0)):
-        raise ValueError("thrust_scale must be finite and > 0")
-    if isinstance(law, list | tuple) and len(law) != M0:
-        raise ValueError(f"{len(law)} laws for {M0} runs")
-    reference = bool(reference) and navigated
-    if reference:  # the truth rows after the navigated ones
-        r0, v0 = np.vstack([r0, r0]), np.vstack([v0, v0])
-        scale = None if scale is None else np.concatenate([scale, scale])
-        if isinstance(law, list | tuple):
-            law = list(law) + [_own(lw) for lw in law]
-    M = len(r0)
-    nv = M0 if navigated else 0  # rows 0..nv-1 are navigated, the others fly on the truth
-    batched = None  # one law over the runs: its batched form when it has one
-    if moves is not None:  # one law moved per run (the reference rows: the same moves)
-        if isinstance(law, list | tuple) or moves.n != M0:
-            raise ValueError("moves need one law and one move per run")
-        moves = moves.tile(M // M0)
-    if not isinstance(law, list | tuple) and (M > 1 or moves is not None):
-        try:
-            batched = law.batched(M) if moves is None else law.batched(M, moves)
-        except (AttributeError, NotImplementedError):
-            batched = None
-    if isinstance(law, list | tuple):
-        laws = list(law)
-    elif moves is not None:  # each run's law as flown (the histories and the lateral axes)
-        laws = [law.moved(*moves.one(i)) for i in range(M)]
-    else:
-        laws = [law] * M if batched is not None else [law] + [_own(law) for _ in range(M - 1)]
-    for lw in laws[:1] if batched is not None else laws:
-        if hasattr(lw, "reset"):
-            lw.reset()
-    if t_max is None:
-        plan = getattr(laws[0], "plan", None)
-        t_max = max(60.0, 20.0 * plan.t_f) if plan is not None else 60.0
-    if height is None:
-        height = _vectorised(ground)
-    if ground_offset is None:
-        def hgt(rows, x, y):  # the true ground under runs ``rows``
-            return height(x, y)
-    else:
-        def hgt(rows, x, y):
-            return height(x, y) + ground_offset(rows % M0, x, y)
-    s = NavSettings() if nav_settings is None else nav_settings
-    dt = 1.0 / s.imu.rate
-    lx = [-math.sin(float(lw.heading)) for lw in laws]
-    ly = [math.cos(float(lw.heading)) for lw in laws]
-    lxa, lya = np.array(lx), np.array(ly)
-    cmds = _commands(laws) if batched is None else None
-    a_max = None if max_lateral_accel is None else float(max_lateral_accel)
+    return r0, v0
 
-    # truth, sensor errors, estimate at launch
-    every = np.arange(M)
-    r, v = r0.copy(), v0.copy()
-    X = np.zeros((M, N_STATE))
-    X[:, POS], X[:, VEL] = r, v
-    E = np.zeros((M, 9))
-    P = np.zeros((nv, N_STATE, N_STATE))
-    fixes = []  # (kind, period, model function, covariance, angle rows, noise columns)
-    if navigated:
+
+class _Loop:
+    """One fixed-step loop at the IMU rate over the rows of a navigated batch.
+
+    Rows ``0 .. nv-1`` fly on their estimates (``nv = M0`` runs, none when flown on the
+    truth); the others on the true state: all the runs when un-navigated, or the reference
+    rows ``M0 .. 2 M0 - 1``, which fly runs ``0 .. M0 - 1`` again (:attr:`run`). Each sample
+    is one pass of the phases, in order: :meth:`command` (the law on the estimate),
+    :meth:`thrust` (realised through the believed attitude), :meth:`move` (the truth over the
+    sample and the ground contact inside it), :meth:`propagate` (the filter with the IMU),
+    :meth:`account` (the figures of the sample), :meth:`walk_and_fix` (the sensor errors and
+    the fixes), :meth:`events` (NEES at the apex and at contact).
+    """
+
+    def __init__(self, law, launches, surface, nav_settings, options):
+        r0, v0 = _launch_states(launches)
+        if nav_settings is not None and not isinstance(nav_settings, NavSettings):
+            raise TypeError(f"nav_settings must be a NavSettings or None, got "
+                            f"{type(nav_settings).__name__}")
+        self.M0 = M0 = len(r0)
+        navigated = nav_settings is not None and not options.truth
+        gens = generators(launches.rng, M0) if navigated else None
+        ts = launches.thrust_scale
+        scale = None if ts is None else np.broadcast_to(
+            np.asarray(ts, dtype=float), (M0,)).copy()
+        if scale is not None and not np.all(np.isfinite(scale) & (scale > 0.0)):
+            raise ValueError("thrust_scale must be finite and > 0")
+        if isinstance(law, list | tuple) and len(law) != M0:
+            raise ValueError(f"{len(law)} laws for {M0} runs")
+        self.reference = bool(options.reference) and navigated
+        if self.reference:  # the truth rows after the navigated ones
+            r0, v0 = np.vstack([r0, r0]), np.vstack([v0, v0])
+            scale = None if scale is None else np.concatenate([scale, scale])
+            if isinstance(law, list | tuple):
+                law = list(law) + [_own(lw) for lw in law]
+        self.M = M = len(r0)
+        self.nv = M0 if navigated else 0
+        self.scale = scale
+        self.run = np.arange(M) % M0  # the run each row flies
+        self._laws(law, launches.moves)
+        t_max = options.t_max
+        if t_max is None:
+            plan = getattr(self.laws[0], "plan", None)
+            t_max = max(60.0, 20.0 * plan.t_f) if plan is not None else 60.0
+        self.t0, self.t_max = options.t0, t_max
+        self.g = surface.g
+        self.height = _vectorised(surface.ground) if surface.height is None else surface.height
+        self.offset = surface.offset
+        self.s = s = NavSettings() if nav_settings is None else nav_settings
+        self.dt = 1.0 / s.imu.rate
+        self.a_max = (None if options.max_lateral_accel is None
+                      else float(options.max_lateral_accel))
+        self._launch(r0, v0, gens, launches.knowledge)
+
+    def ground(self, rows, x, y):
+        """The true ground (m) at ``(x, y)`` under the rows ``rows``."""
+        if self.offset is None:
+            return self.height(x, y)
+        return self.height(x, y) + self.offset(self.run[rows], x, y)
+
+    def _laws(self, law, moves):
+        """Each row's law as flown (:attr:`laws`, with their lateral axes), and the batched
+        form of one law over the rows (:attr:`batched`) when it has one."""
+        M, M0 = self.M, self.M0
+        batched = None  # one law over the runs: its batched form when it has one
+        if moves is not None:  # one law moved per run (the reference rows: the same moves)
+            if isinstance(law, list | tuple) or moves.n != M0:
+                raise ValueError("moves need one law and one move per run")
+            moves = moves.tile(M // M0)
+        if not isinstance(law, list | tuple) and (M > 1 or moves is not None):
+            try:
+                batched = law.batched(M) if moves is None else law.batched(M, moves)
+            except (AttributeError, NotImplementedError):
+                batched = None
+        if isinstance(law, list | tuple):
+            laws = list(law)
+        elif moves is not None:  # each run's law as flown (the histories and the lateral axes)
+            laws = [law.moved(*moves.one(i)) for i in range(M)]
+        else:
+            laws = [law] * M if batched is not None else [law] + [_own(law) for _ in range(M - 1)]
+        for lw in laws[:1] if batched is not None else laws:
+            if hasattr(lw, "reset"):
+                lw.reset()
+        self.laws, self.batched, self.moves = laws, batched, moves
+        self.lx = [-math.sin(float(lw.heading)) for lw in laws]
+        self.ly = [math.cos(float(lw.heading)) for lw in laws]
+        self.lxa, self.lya = np.array(self.lx), np.array(self.ly)
+        self.cmds = _commands(laws) if batched is None else None
+
+    def _launch(self, r0, v0, gens, knowledge):
+        """Truth, sensor errors and estimate at launch, and the figures' accumulators."""
+        M, nv = self.M, self.nv
+        self.every = np.arange(M)
+        self.r, self.v = r0.copy(), v0.copy()
+        self.X = np.zeros((M, N_STATE))
+        self.X[:, POS], self.X[:, VEL] = self.r, self.v
+        E = np.zeros((M, 9))
+        self.P = np.zeros((nv, N_STATE, N_STATE))
+        self.fixes = []  # (kind, period, model function, covariance, angle rows, noise columns)
+        if nv:
+            self._start_filter(r0, v0, gens, knowledge, E)
+        self.open_ = np.ones(nv, dtype=bool)  # rows whose covariance the window carries
+        self.errors = SensorErrors(E)
+        self.Xn_, self.En_ = self.X[:nv], self.errors.values[:nv]  # the navigated rows
+        r = self.r
+        self.phi = r[:, 2] - self.ground(self.every, r[:, 0], r[:, 1])
+        for i in np.flatnonzero(self.phi < -1e-9).tolist():
+            raise ValueError(f"run {int(self.run[i])} starts {-self.phi[i]:.3g} m below the "
+                             f"ground")
+        self.active = np.ones(M, dtype=bool)
+        self.status = np.full(M, TIMEOUT, dtype=np.int64)
+        self.t_end = np.full(M, float(self.t0))
+        self.effort, self.dvel, self.umax = np.zeros(M), np.zeros(M), np.zeros(M)
+        self.ne, self.ndof = np.full((M, 3), np.nan), np.zeros((M, 3), dtype=np.int64)
+        self.apex_seen = np.zeros(M, dtype=bool)
+        self.axis = None
+        self.c = np.zeros((M, 3))
+        self.u = np.zeros((M, 3))
+        self.t_go = np.zeros(M)
+        self.nfev = 0
+
+    def _start_filter(self, r0, v0, gens, knowledge, E):
+        """The navigated rows' knowledge at launch (drawn, or ``knowledge``), their measured
+        launch velocity, the covariance window, the fixes and the noise streams."""
+        nv, s, X, P = self.nv, self.s, self.X, self.P
         if knowledge is None:
             Xk, Pk, Ek = initial_knowledge_batch(r0[:nv], s, gens)
-        elif isinstance(knowledge, tuple) and len(knowledge) == 3 and \
-                isinstance(knowledge[0], np.ndarray):
-            Xk, Pk, Ek = (np.array(a, dtype=float) for a in knowledge)
         else:
-            if len(knowledge) != nv:
-                raise ValueError(f"{len(knowledge)} knowledge records for {nv} runs")
-            Xk = np.stack([k.estimate for k in knowledge])
-            Pk = np.stack([k.covariance for k in knowledge])
-            Ek = np.stack([k.errors for k in knowledge])
+            Xk, Pk, Ek = (np.array(a, dtype=float) for a in knowledge)
         if Xk.shape != (nv, N_STATE) or Pk.shape != (nv, N_STATE, N_STATE) or \
                 Ek.shape != (nv, 9):
             raise ValueError(f"knowledge of {nv} runs must have shapes ({nv}, 15), "
@@ -787,47 +884,33 @@ def _fly(law, r0, v0, g, ground, nav_settings, rng, *, knowledge, truth, t0, t_m
         P[:, VEL, :] = 0.0
         P[:, :, VEL] = 0.0
         P[:, VEL, VEL] = sv * sv * np.eye(3)
-        window = CovarianceWindow(nv, dt, s.imu)
+        self.window = CovarianceWindow(nv, self.dt, s.imu)
         width = 12
         if s.beacon is not None:
             pos = s.beacon.position
-            fixes.append(("beacon", s.period(s.beacon.rate), lambda rr: beacon(rr, pos),
-                          beacon_noise(s.beacon), (1, 2), slice(width, width + 3)))
+            self.fixes.append(("beacon", s.period(s.beacon.rate), lambda rr: beacon(rr, pos),
+                               beacon_noise(s.beacon), (1, 2), slice(width, width + 3)))
             width += 3
         if s.altimeter is not None:
-            fixes.append(("altimeter", s.period(s.altimeter.rate),
-                          lambda rr: altimeter(rr, lambda x, y: hgt(every[:nv], x, y)),
-                          np.array([[s.altimeter.noise**2]]), (), slice(width, width + 1)))
+            below = self.every[:nv]
+            self.fixes.append(("altimeter", s.period(s.altimeter.rate),
+                               lambda rr: altimeter(rr, lambda x, y: self.ground(below, x, y)),
+                               np.array([[s.altimeter.noise**2]]), (), slice(width, width + 1)))
             width += 1
-        noise = NoiseStreams(gens, width)
-        steps = {covariance_period(s.imu.rate)} | {fix[1] for fix in fixes}
-    open_ = np.ones(nv, dtype=bool)  # rows whose covariance the window carries (in flight)
-    errors = SensorErrors(E)
-    Xn_, En_ = X[:nv], errors.values[:nv]  # views of the navigated rows
+        self.noise = NoiseStreams(gens, width)
+        self.steps = {covariance_period(s.imu.rate)} | {fix[1] for fix in self.fixes}
 
-    phi = r[:, 2] - hgt(every, r[:, 0], r[:, 1])
-    for i in np.flatnonzero(phi < -1e-9).tolist():
-        raise ValueError(f"run {i % M0} starts {-phi[i]:.3g} m below the ground")
-    active = np.ones(M, dtype=bool)
-    status = np.full(M, TIMEOUT, dtype=np.int64)
-    t_end = np.full(M, float(t0))
-    effort, dvel, umax = np.zeros(M), np.zeros(M), np.zeros(M)
-    ne, ndof = np.full((M, 3), np.nan), np.zeros((M, 3), dtype=np.int64)
-    apex_seen = np.zeros(M, dtype=bool)
-    axis = None
-    c = np.zeros((M, 3))
-    u = np.zeros((M, 3))
-    t_go = np.zeros(M)
-    nfev = 0
+    # -- the covariances -------------------------------------------------------------------
 
-    def current(rows=None):
+    def current(self, rows=None):
         """The covariances of navigated rows ``rows`` (all: None) at this sample."""
+        window, P, open_ = self.window, self.P, self.open_
         if window.n == 0:
             return P if rows is None else P[rows]
         if rows is None:
             if open_.all():
                 return window.covariance(P)
-            rows = np.arange(nv)
+            rows = np.arange(self.nv)
         o = open_[rows]
         if o.all():
             return window.covariance(P, rows)
@@ -836,230 +919,326 @@ def _fly(law, r0, v0, g, ground, nav_settings, rng, *, knowledge, truth, t0, t_m
             Pr[o] = window.covariance(P, rows[o])
         return Pr
 
-    def close(rows):
+    def close(self, rows):
         """The navigated rows ``rows`` end their flight: their covariances are final."""
         if rows.size:
-            P[rows] = current(rows)
-            open_[rows] = False
+            self.P[rows] = self.current(rows)
+            self.open_[rows] = False
 
-    def consistency(col, rows, xt):
-        rows = rows[rows < nv]
+    def consistency(self, col, rows, xt):
+        """The NEES of the navigated rows among ``rows`` into column ``col`` (launch, apex,
+        contact), from the true states ``xt``."""
+        rows = rows[rows < self.nv]
         if rows.size:
-            ne[rows, col], ndof[rows, col] = nees(xt[rows] - X[rows], current(rows))
+            self.ne[rows, col], self.ndof[rows, col] = nees(xt[rows] - self.X[rows],
+                                                            self.current(rows))
 
-    H = None
-    if history:
-        H = {k: [] for k in ("t", "x", "x_est", "sigma", "nees", "dof", "u_cmd", "u", "t_go")}
-        H["innov"] = [[] for _ in range(M)]
-        end_row = np.zeros(M, dtype=np.int64)
-        # the errors and covariances of the samples whose σ and NEES are computed NEES_BATCH
-        # samples at a time; with few runs, the covariances too, from the window's sums then
-        # (the interpreter's cost of a step is shared by the samples; the same numbers as
-        # :func:`current`)
-        pend = []
-        blank = np.full(M - nv, np.nan), np.zeros(M - nv, dtype=np.int64)
-        deferred = nv <= NEES_BATCH
+    def truth(self):
+        """The true states of every row (ekf layout)."""
+        return np.hstack([self.r, self.v, self.errors.values])
 
-        def flush():
-            if pend:
-                e = np.concatenate([p[0] for p in pend])
-                Pc = np.concatenate([p[1] for p in pend])
-                if deferred:
-                    n, SR, Sa = (np.concatenate([p[2][i] for p in pend], axis=min(i, 1))
-                                 for i in range(3))
-                    Pc = window.steps(Pc, n, SR, Sa)
-                vals, dof = nees(e, Pc)
-                sd = np.sqrt(np.maximum(np.diagonal(Pc, axis1=1, axis2=2), 0.0))
-                for vv, dd, ss in zip(vals.reshape(len(pend), nv), dof.reshape(len(pend), nv),
-                                      sd.reshape(len(pend), nv, N_STATE), strict=True):
-                    H["nees"].append(np.concatenate([vv, blank[0]]))
-                    H["dof"].append(np.concatenate([dd, blank[1]]))
-                    H["sigma"].append(np.concatenate([ss, np.zeros((M - nv, N_STATE))]))
-                pend.clear()
+    # -- the loop --------------------------------------------------------------------------
 
-        def record(t, xt):
-            H["t"].append(t)
-            H["x"].append(xt)
-            H["x_est"].append(X.copy())
-            if nv:
-                pend.append((xt[:nv] - X[:nv], P.copy(), window.state(open_)) if deferred
-                            else (xt[:nv] - X[:nv], current().copy()))
-                if len(pend) == NEES_BATCH:
-                    flush()
-            else:
-                H["sigma"].append(np.zeros((M, N_STATE)))
-                H["nees"].append(np.full(M, np.nan))
-                H["dof"].append(np.zeros(M, int))
+    def fly(self, history):
+        """Fly every row to contact or ``t_max`` (recording the histories with ``history``)."""
+        self.hist = _History(self) if history else None
+        xt = self.truth()
+        self.consistency(0, self.every, xt)
+        first_down = np.flatnonzero(self.v[:, 2] <= 0.0)
+        self.ne[first_down, 1], self.ndof[first_down, 1] = (self.ne[first_down, 0],
+                                                            self.ndof[first_down, 0])
+        self.apex_seen[first_down] = True
+        if self.hist is not None:
+            self.hist.record(self.t0, xt)
+        for k in range(int(math.ceil(self.t_max / self.dt))):
+            t = self.t0 + k * self.dt
+            idx = np.flatnonzero(self.active)
+            sel = slice(None) if idx.size == self.M else idx  # every run in flight
+            if k % self.s.guidance_period == 0:
+                self.command(t, idx, sel)
+            Rn, u_b = self.thrust(sel)
+            r1, v1, land = self.move(sel)
+            Z = self.propagate(k, idx, land, Rn, u_b) if self.nv else None
+            going = self.account(t, sel, land, r1, v1)
+            if self.nv:
+                self.walk_and_fix(k, t, going, Z)
+            self.events(t, going)
+            self.active = going
+            if not self.active.any():
+                break
+        self.xt = self.close_in_flight()
 
-    xt = np.hstack([r, v, errors.values])
-    consistency(0, every, xt)
-    first_down = np.flatnonzero(v[:, 2] <= 0.0)
-    ne[first_down, 1], ndof[first_down, 1] = ne[first_down, 0], ndof[first_down, 0]
-    apex_seen[first_down] = True
-    if history:
-        record(t0, xt)
-    law_every = s.guidance_period
-    for k in range(int(math.ceil(t_max / dt))):
-        t = t0 + k * dt
-        idx = np.flatnonzero(active)
-        sel = slice(None) if idx.size == M else idx  # every run in flight: no gathering
-        # 1. the law on the estimate; its command in the estimated velocity's hop frame (held
-        # between the guidance samples)
-        if k % law_every:
-            pass
-        elif batched is not None:
+    def command(self, t, idx, sel):
+        """1. The law on the estimate; its command in the estimated velocity's hop frame
+        (held between the guidance samples)."""
+        X, c, t_go, a_max = self.X, self.c, self.t_go, self.a_max
+        if self.batched is not None:
+            rows = self.every[sel]
             xe = X[sel, 0:6]
-            uv, uh, tg = batched(every[sel], np.full(idx.size, t), *xe.T)
-            nfev += idx.size
+            uv, uh, tg = self.batched(rows, np.full(idx.size, t), *xe.T)
+            self.nfev += idx.size
             if a_max is not None:
                 m = np.hypot(uv, uh)
                 sc = np.where(m > a_max, a_max / np.where(m > 0.0, m, 1.0), 1.0)
                 uv, uh = uv * sc, uh * sc
-            if moves is None:
-                lxs, lys = lx[0], ly[0]
+            if self.moves is None:
+                lxs, lys = self.lx[0], self.ly[0]
             else:
-                lxs, lys = lxa[every[sel]], lya[every[sel]]
+                lxs, lys = self.lxa[rows], self.lya[rows]
             nvx, nvy, nvz, nhx, nhy, nhz = hop_frame_scalar(*xe[:, 3:6].T, lxs, lys, np.sqrt)
             c[sel] = np.column_stack([uv * nvx + uh * nhx, uv * nvy + uh * nhy,
                                       uv * nvz + uh * nhz])
             t_go[sel] = tg
-        else:
-            est = X[:, 0:6].tolist()
-            for i in idx.tolist():
-                x, y, z, vx, vy, vz = est[i]
-                uv, uh, tg = cmds[i](t, x, y, z, vx, vy, vz)
-                nfev += 1
-                if a_max is not None and (m := math.hypot(uv, uh)) > a_max:
-                    uv, uh = uv * a_max / m, uh * a_max / m
-                nvx, nvy, nvz, nhx, nhy, nhz = hop_frame_scalar(vx, vy, vz, lx[i], ly[i])
-                c[i] = (uv * nvx + uh * nhx, uv * nvy + uh * nhy, uv * nvz + uh * nhz)
-                t_go[i] = tg
-        # 2. the thruster realises it through the believed attitude
+            return
+        est = X[:, 0:6].tolist()
+        for i in idx.tolist():
+            x, y, z, vx, vy, vz = est[i]
+            uv, uh, tg = self.cmds[i](t, x, y, z, vx, vy, vz)
+            self.nfev += 1
+            if a_max is not None and (m := math.hypot(uv, uh)) > a_max:
+                uv, uh = uv * a_max / m, uh * a_max / m
+            nvx, nvy, nvz, nhx, nhy, nhz = hop_frame_scalar(vx, vy, vz, self.lx[i], self.ly[i])
+            c[i] = (uv * nvx + uh * nhx, uv * nvy + uh * nhy, uv * nvz + uh * nhz)
+            t_go[i] = tg
+
+    def thrust(self, sel):
+        """2. The thruster realises the command through the believed attitude (the truth rows
+        point with the identity and have no attitude error). Returns ``R(δ̂)`` of the
+        navigated rows (None: the identity) and the believed thrust."""
+        Xn_, nv = self.Xn_, self.nv
         Rn = rotation_matrix(Xn_[:, ATTITUDE]) if Xn_[:, ATTITUDE].any() else None
-        # (the truth rows point with the identity and have no attitude error)
-        u_b, u_new, axis = realise_thrust(c, axis, Rn, errors.attitude[:nv], dt, s.thruster)
-        if scale is not None:
-            u_b, u_new = u_b * scale[:, None], u_new * scale[:, None]
+        u_b, u_new, self.axis = realise_thrust(self.c, self.axis, Rn, self.errors.attitude[:nv],
+                                               self.dt, self.s.thruster)
+        if self.scale is not None:
+            u_b, u_new = u_b * self.scale[:, None], u_new * self.scale[:, None]
+        u, v = self.u, self.v
         u[sel] = u_new[sel]
-        umax[sel] = np.maximum(umax[sel], _lateral(u[sel], v[sel]))
-        if history:
-            H["u_cmd"].append(c.copy())
-            H["u"].append(u.copy())
-            H["t_go"].append(t_go.copy())
-        # 3. the truth over the sample (exact for the held thrust)
+        self.umax[sel] = np.maximum(self.umax[sel], _lateral(u[sel], v[sel]))
+        if self.hist is not None:
+            self.hist.commands(self.c, u, self.t_go)
+        return Rn, u_b
+
+    def move(self, sel):
+        """3-4. The truth over the sample (exact for the held thrust), and the ground contact
+        inside it on the exact arc. Returns the truth at the sample's end and the rows that
+        meet the ground (their contact times in :attr:`tau`)."""
+        r, v, u, g, dt, active, phi = self.r, self.v, self.u, self.g, self.dt, self.active, self.phi
         r1, v1 = hold_step(r, v, u, g, dt)
-        # 4. ground contact inside the sample, on the exact arc
-        p1 = np.full(M, np.nan)
-        p1[sel] = r1[sel, 2] - hgt(every[sel], r1[sel, 0], r1[sel, 1])
-        off = active & np.isnan(p1)
+        p1 = np.full(self.M, np.nan)
+        p1[sel] = r1[sel, 2] - self.ground(self.every[sel], r1[sel, 0], r1[sel, 1])
+        self.off = active & np.isnan(p1)
         land = active & (p1 <= 0.0) & (phi > 0.0)
         li = np.flatnonzero(land)
-        tau = np.full(M, dt)
+        self.tau = np.full(self.M, dt)
         if li.size:
-            tau[li] = _contact(r[li], v[li], u[li], g, lambda j, x, y, li=li: hgt(li[j], x, y),
-                               dt, phi[li], p1[li])
-        going = active & ~land & ~off
-        phi = np.where(active, p1, phi)
-        # 5. the IMU's view of the sample; the filter propagates with it (the last sample
-        #    shortened to the contact); the covariances step every few samples and before
-        #    they are used (:class:`~hopmission.guidance.navigation.ekf.CovarianceWindow`)
-        if nv:
-            an = idx[idx < nv]
-            Z = noise.take(an)
-            ub = u_b[:nv]
-            f = imu_sample(ub, En_[:, 0:3], s.imu, dt, Z[:, 0:3])
-            Xn, a_est, _ = propagate_mean(Xn_, f, g, dt, Rn)
-            ln = li[li < nv]
-            if ln.size:
-                tl = tau[ln]
-                fl = imu_sample(ub[ln], En_[ln, 0:3], s.imu, tl, Z[ln, 0:3])
-                Xn[ln], P[ln], _ = predict(Xn_[ln], current(ln),
-                                           ImuStep(fl, tl, process_noise(s.imu, tl)), g,
-                                           None if Rn is None else Rn[ln])
-                open_[ln] = False
-            window.add(Rn, a_est)
-            if an.size == nv:
-                Xn_[:] = Xn
-            else:
-                Xn_[an] = Xn[an]
-            close(np.flatnonzero(off[:nv]))
-            if any((k + 1) % n == 0 for n in steps):
-                if open_.all():
-                    P = window.covariance(P)
-                elif open_.any():
-                    rows_open = np.flatnonzero(open_)
-                    P[rows_open] = window.covariance(P, rows_open)
-                window.reset()
+            self.tau[li] = _contact(r[li], v[li], u[li], g,
+                                    lambda j, x, y, li=li: self.ground(li[j], x, y),
+                                    dt, phi[li], p1[li])
+        self.phi = np.where(active, p1, phi)
+        return r1, v1, li
+
+    def propagate(self, k, idx, li, Rn, u_b):
+        """5. The IMU's view of the sample; the filter propagates with it (the last sample
+        shortened to the contact); the covariances step every few samples and before they are
+        used (:class:`~hopmission.guidance.navigation.ekf.CovarianceWindow`). Returns the
+        sample's noise draws of the navigated rows."""
+        nv, s, dt, g, Xn_, En_ = self.nv, self.s, self.dt, self.g, self.Xn_, self.En_
+        window, open_ = self.window, self.open_
+        an = idx[idx < nv]
+        Z = self.noise.take(an)
+        ub = u_b[:nv]
+        f = imu_sample(ub, En_[:, 0:3], s.imu, dt, Z[:, 0:3])
+        Xn, a_est, _ = propagate_mean(Xn_, f, g, dt, Rn)
+        ln = li[li < nv]
+        if ln.size:
+            tl = self.tau[ln]
+            fl = imu_sample(ub[ln], En_[ln, 0:3], s.imu, tl, Z[ln, 0:3])
+            Xn[ln], self.P[ln], _ = predict(Xn_[ln], self.current(ln),
+                                            ImuStep(fl, tl, process_noise(s.imu, tl)), g,
+                                            None if Rn is None else Rn[ln])
+            open_[ln] = False
+        window.add(Rn, a_est)
+        if an.size == nv:
+            Xn_[:] = Xn
+        else:
+            Xn_[an] = Xn[an]
+        self.close(np.flatnonzero(self.off[:nv]))
+        if any((k + 1) % n == 0 for n in self.steps):
+            if open_.all():
+                self.P = window.covariance(self.P)
+            elif open_.any():
+                rows_open = np.flatnonzero(open_)
+                self.P[rows_open] = window.covariance(self.P, rows_open)
+            window.reset()
+        return Z
+
+    def account(self, t, sel, li, r1, v1):
+        """The landed rows' truth at contact, the effort and Δv of the sample, the ends of
+        flight; the truth moves on. Returns the rows still in flight."""
+        r, v, u, tau, nv = self.r, self.v, self.u, self.tau, self.nv
+        land = np.zeros(self.M, dtype=bool)
+        land[li] = True
+        going = self.active & ~land & ~self.off
         if li.size:
-            r1[li], v1[li] = hold_step(r[li], v[li], u[li], g, tau[li, None])
-            status[li] = LANDED
+            r1[li], v1[li] = hold_step(r[li], v[li], u[li], self.g, tau[li, None])
+            self.status[li] = LANDED
         step = tau[sel]
         us = u[sel]
         mag2 = dot(us, us)
-        effort[sel] += 0.5 * mag2 * step
-        dvel[sel] += np.sqrt(mag2) * step
-        status[off] = LEFT_TERRAIN
-        t_end[sel] = t + step
+        self.effort[sel] += 0.5 * mag2 * step
+        self.dvel[sel] += np.sqrt(mag2) * step
+        self.status[self.off] = LEFT_TERRAIN
+        self.t_end[sel] = t + step
         r[sel], v[sel] = r1[sel], v1[sel]
-        X[nv:, POS], X[nv:, VEL] = r[nv:], v[nv:]
-        # 6. the sensor errors walk (those of a landed run stay as at contact); fixes
-        if nv:
-            gn = going[:nv]
-            walk_errors(errors, s.imu, dt, Z[:, 3:12], np.flatnonzero(gn))
-            for kind, period, model, Rm, angles, cols in fixes:
-                if (k + 1) % period or not gn.any():
-                    continue
-                zt, _, ok = model(r[:nv])
-                zm = zt + Z[:, cols] * np.sqrt(np.diag(Rm))
-                zp, Hm, valid = model(Xn_[:, POS])
-                mask = gn & ok & valid
-                nus, Ss = update(Xn_, P, Fix(zm, zp, Hm, Rm, angles), mask)
-                if history:
-                    for j, i in enumerate(np.flatnonzero(mask).tolist()):
-                        H["innov"][i].append(Innovation(t + dt, kind, nus[j], Ss[j]))
-        down = np.flatnonzero(active & ~apex_seen & (v[:, 2] <= 0.0))
+        self.X[nv:, POS], self.X[nv:, VEL] = r[nv:], v[nv:]
+        return going
+
+    def walk_and_fix(self, k, t, going, Z):
+        """6. The sensor errors walk (those of a landed run stay as at contact); the fixes
+        that are due."""
+        nv, r, Xn_ = self.nv, self.r, self.Xn_
+        gn = going[:nv]
+        walk_errors(self.errors, self.s.imu, self.dt, Z[:, 3:12], np.flatnonzero(gn))
+        for kind, period, model, Rm, angles, cols in self.fixes:
+            if (k + 1) % period or not gn.any():
+                continue
+            zt, _, ok = model(r[:nv])
+            zm = zt + Z[:, cols] * np.sqrt(np.diag(Rm))
+            zp, Hm, valid = model(Xn_[:, POS])
+            mask = gn & ok & valid
+            nus, Ss = update(Xn_, self.P, Fix(zm, zp, Hm, Rm, angles), mask)
+            if self.hist is not None:
+                for j, i in enumerate(np.flatnonzero(mask).tolist()):
+                    self.hist.innov[i].append(Innovation(t + self.dt, kind, nus[j], Ss[j]))
+
+    def events(self, t, going):
+        """The NEES at the apex (the first sample descending) and at the end of flight; the
+        history's sample."""
+        active, v = self.active, self.v
+        down = np.flatnonzero(active & ~self.apex_seen & (v[:, 2] <= 0.0))
         ended = np.flatnonzero(active & ~going)
-        if history or down.size or ended.size:
-            xt = np.hstack([r, v, errors.values])
-        consistency(1, down, xt)
-        apex_seen[down] = True
-        consistency(2, ended, xt)
-        umax[ended] = np.maximum(umax[ended], _lateral(u[ended], v[ended]))
-        if history:
-            record(t + dt, xt)
-            end_row[ended] = len(H["t"]) - 1
-        active = going
-        if not active.any():
-            break
-    last = np.flatnonzero(active)  # t_max passed in flight
-    if nv:
-        close(last[last < nv])
-    xt = np.hstack([r, v, errors.values])
-    consistency(2, last, xt)
-    nope = np.flatnonzero(~apex_seen)
-    ne[nope, 1], ndof[nope, 1] = ne[nope, 2], ndof[nope, 2]
-    rows = slice(0, M0)
-    ref = slice(M0, M) if reference else None
-    batch = NavBatch(
-        landing_time=t_end[rows], landing_position=r[rows].copy(),
-        landing_velocity=v[rows].copy(), control_effort=effort[rows], delta_v=dvel[rows],
-        max_lateral_accel=umax[rows], status=status[rows], estimate=X[rows].copy(),
-        covariance=P.copy() if nv else np.zeros((M0, N_STATE, N_STATE)),
-        errors=errors.values[rows].copy(), truth=xt[rows].copy(), nees=ne[rows],
-        nees_dof=ndof[rows], nfev=nfev,
-        reference_landing=None if ref is None else np.where(
-            (status[ref] == LANDED)[:, None], r[ref], np.nan))
-    if not history:
-        return _Core(batch, None)
-    end_row[last] = len(H["t"]) - 1
-    flush()
-    for key in ("u_cmd", "u", "t_go"):  # the contact row repeats the last sample's command
-        H[key].append(H[key][-1])
-    hist = {k: np.stack(H[k], axis=1) for k in ("x", "x_est", "sigma", "nees", "dof", "u_cmd",
-                                                 "u", "t_go")}
-    hist.update(t=np.array(H["t"]), innov=H["innov"], end_row=end_row, laws=laws,
-                status=status, t_end=t_end, P=P, M0=M0)
-    return _Core(batch, hist)
+        xt = None
+        if self.hist or down.size or ended.size:
+            xt = self.truth()
+        self.consistency(1, down, xt)
+        self.apex_seen[down] = True
+        self.consistency(2, ended, xt)
+        self.umax[ended] = np.maximum(self.umax[ended], _lateral(self.u[ended], v[ended]))
+        if self.hist is not None:
+            self.hist.record(t + self.dt, xt)
+            self.hist.end_row[ended] = len(self.hist.H["t"]) - 1
+
+    def close_in_flight(self):
+        """The rows still in flight at ``t_max``: their covariances final, their NEES at the
+        end; a row that never descended takes its apex NEES from the end. Returns the truth."""
+        last = np.flatnonzero(self.active)  # t_max passed in flight
+        self.last = last
+        if self.nv:
+            self.close(last[last < self.nv])
+        xt = self.truth()
+        self.consistency(2, last, xt)
+        nope = np.flatnonzero(~self.apex_seen)
+        self.ne[nope, 1], self.ndof[nope, 1] = self.ne[nope, 2], self.ndof[nope, 2]
+        return xt
+
+    def result(self):
+        """The :class:`_Core` of the loop flown: the batch's figures, and the histories."""
+        M0, M, nv, r, status = self.M0, self.M, self.nv, self.r, self.status
+        rows = slice(0, M0)
+        ref = slice(M0, M) if self.reference else None
+        batch = NavBatch(
+            landing_time=self.t_end[rows], landing_position=r[rows].copy(),
+            landing_velocity=self.v[rows].copy(), control_effort=self.effort[rows],
+            delta_v=self.dvel[rows], max_lateral_accel=self.umax[rows], status=status[rows],
+            estimate=self.X[rows].copy(),
+            covariance=self.P.copy() if nv else np.zeros((M0, N_STATE, N_STATE)),
+            errors=self.errors.values[rows].copy(), truth=self.xt[rows].copy(),
+            nees=self.ne[rows], nees_dof=self.ndof[rows], nfev=self.nfev,
+            reference_landing=None if ref is None else np.where(
+                (status[ref] == LANDED)[:, None], r[ref], np.nan))
+        if self.hist is None:
+            return _Core(batch, None)
+        return _Core(batch, self.hist.arrays(self.last))
+
+
+class _History:
+    """The histories of a :class:`_Loop` flown with them: every sample's truth, estimate,
+    σ, NEES, command, thrust and time to go, and every run's innovations.
+
+    The errors and covariances of the samples whose σ and NEES are computed
+    :data:`NEES_BATCH` samples at a time; with few runs, the covariances too, from the
+    window's sums then (the interpreter's cost of a step is shared by the samples; the same
+    numbers as :meth:`_Loop.current`).
+    """
+
+    def __init__(self, loop):
+        self.loop = loop
+        M, nv = loop.M, loop.nv
+        self.H = {k: [] for k in ("t", "x", "x_est", "sigma", "nees", "dof", "u_cmd", "u",
+                                  "t_go")}
+        self.innov = [[] for _ in range(M)]
+        self.end_row = np.zeros(M, dtype=np.int64)
+        self.pend = []
+        self.blank = np.full(M - nv, np.nan), np.zeros(M - nv, dtype=np.int64)
+        self.deferred = nv <= NEES_BATCH
+
+    def flush(self):
+        """σ and NEES of the pending samples."""
+        pend, H, loop = self.pend, self.H, self.loop
+        if not pend:
+            return
+        M, nv = loop.M, loop.nv
+        e = np.concatenate([p[0] for p in pend])
+        Pc = np.concatenate([p[1] for p in pend])
+        if self.deferred:
+            n, SR, Sa = (np.concatenate([p[2][i] for p in pend], axis=min(i, 1))
+                         for i in range(3))
+            Pc = loop.window.steps(Pc, n, SR, Sa)
+        vals, dof = nees(e, Pc)
+        sd = np.sqrt(np.maximum(np.diagonal(Pc, axis1=1, axis2=2), 0.0))
+        for vv, dd, ss in zip(vals.reshape(len(pend), nv), dof.reshape(len(pend), nv),
+                              sd.reshape(len(pend), nv, N_STATE), strict=True):
+            H["nees"].append(np.concatenate([vv, self.blank[0]]))
+            H["dof"].append(np.concatenate([dd, self.blank[1]]))
+            H["sigma"].append(np.concatenate([ss, np.zeros((M - nv, N_STATE))]))
+        pend.clear()
+
+    def record(self, t, xt):
+        """One sample at time ``t`` (s), true states ``xt``."""
+        H, loop = self.H, self.loop
+        M, nv, X = loop.M, loop.nv, loop.X
+        H["t"].append(t)
+        H["x"].append(xt)
+        H["x_est"].append(X.copy())
+        if nv:
+            self.pend.append((xt[:nv] - X[:nv], loop.P.copy(), loop.window.state(loop.open_))
+                             if self.deferred else (xt[:nv] - X[:nv], loop.current().copy()))
+            if len(self.pend) == NEES_BATCH:
+                self.flush()
+        else:
+            H["sigma"].append(np.zeros((M, N_STATE)))
+            H["nees"].append(np.full(M, np.nan))
+            H["dof"].append(np.zeros(M, int))
+
+    def commands(self, c, u, t_go):
+        """The sample's command, thrust and time to go."""
+        H = self.H
+        H["u_cmd"].append(c.copy())
+        H["u"].append(u.copy())
+        H["t_go"].append(t_go.copy())
+
+    def arrays(self, last):
+        """The histories as arrays (rows ``last`` ended at ``t_max``), for :func:`_flights`."""
+        H, loop = self.H, self.loop
+        self.end_row[last] = len(H["t"]) - 1
+        self.flush()
+        for key in ("u_cmd", "u", "t_go"):  # the contact row repeats the last sample's command
+            H[key].append(H[key][-1])
+        hist = {k: np.stack(H[k], axis=1) for k in ("x", "x_est", "sigma", "nees", "dof",
+                                                     "u_cmd", "u", "t_go")}
+        hist.update(t=np.array(H["t"]), innov=self.innov, end_row=self.end_row, laws=loop.laws,
+                    status=loop.status, t_end=loop.t_end, P=loop.P, M0=loop.M0)
+        return hist
 
 
 def _contact(r, v, u, g, height, dt, f0, f1, xtol=1e-13):

@@ -12,8 +12,11 @@ from hopmission.guidance.navigation import (
     AltimeterModel,
     BeaconModel,
     ImuModel,
+    Launches,
     NavKnowledge,
+    NavOptions,
     NavSettings,
+    Surface,
     ThrusterModel,
     fly_navigated,
     fly_navigated_batch,
@@ -66,8 +69,9 @@ def test_perfect_sensors_fly_the_truth_loop(hop):
     law, v0 = hop
     perfect = NavSettings(imu=ImuModel(rate=100.0),
                           beacon=BeaconModel(position=BEACON, rate=10.0))
-    nav = fly_navigated(law, START, v0, G, flat, perfect, np.random.default_rng(3))
-    truth = fly_navigated(law, START, v0, G, flat, None)
+    nav = fly_navigated(law, Launches.one(START, v0, np.random.default_rng(3)), Surface(G, flat),
+                        perfect)
+    truth = fly_navigated(law, Launches.one(START, v0), Surface(G, flat), None)
     assert nav.flight.landed and truth.flight.landed
     assert nav.nav_error.max() <= 1e-9  # the estimate is the truth
     assert len(nav.innovations) > 20  # fixes were taken and moved nothing (zero covariance)
@@ -80,19 +84,20 @@ def test_perfect_sensors_fly_the_truth_loop(hop):
 def test_nav_miss_is_zero_for_a_perfect_robot_and_grows_with_errors(hop):
     law, v0 = hop
     limited = ThrusterModel(slew_rate=math.radians(30.0), max_accel=1.0)
-    perfect = fly_navigated(law, START, v0, G, flat,
+    perfect = fly_navigated(law, Launches.one(START, v0, np.random.default_rng(1)),
+                            Surface(G, flat),
                             NavSettings(imu=ImuModel(rate=50.0), thruster=limited),
-                            np.random.default_rng(1), reference=True)
+                            NavOptions(reference=True))
     assert perfect.nav_miss <= 1e-9  # the thruster's limits are in the reference too
     assert perfect.flight.miss > 1e-3  # ... and they do cost accuracy
     tilted = NavSettings(imu=ImuModel(rate=50.0),
                          thruster=ThrusterModel(attitude_error=math.radians(2.0),
                                                 slew_rate=limited.slew_rate, max_accel=1.0))
-    nav = fly_navigated(law, START, v0, G, flat, tilted, np.random.default_rng(1),
-                        reference=True)
+    nav = fly_navigated(law, Launches.one(START, v0, np.random.default_rng(1)), Surface(G, flat),
+                        tilted, NavOptions(reference=True))
     assert nav.nav_miss > 1e-2
-    assert math.isnan(fly_navigated(law, START, v0, G, flat, tilted,
-                                    np.random.default_rng(1)).nav_miss)
+    assert math.isnan(fly_navigated(law, Launches.one(START, v0, np.random.default_rng(1)),
+                                    Surface(G, flat), tilted).nav_miss)
 
 
 def test_sampled_loop_converges_to_the_continuous_flight(hop):
@@ -100,8 +105,8 @@ def test_sampled_loop_converges_to_the_continuous_flight(hop):
     ref = fly(law, START, v0, G, flat, rtol=1e-10, atol=1e-10)
     err = []
     for rate in (100.0, 400.0):
-        f = fly_navigated(law, START, v0, G, flat, NavSettings(imu=ImuModel(rate=rate)),
-                          np.random.default_rng(0)).flight
+        f = fly_navigated(law, Launches.one(START, v0, np.random.default_rng(0)), Surface(G, flat),
+                          NavSettings(imu=ImuModel(rate=rate))).flight
         err.append(np.linalg.norm(f.landing_position - ref.landing_position))
     assert err[0] < 1e-4
     assert 2.5 < err[0] / err[1] < 6.0  # first order in the sample length
@@ -110,9 +115,10 @@ def test_sampled_loop_converges_to_the_continuous_flight(hop):
 def test_runs_of_a_batch_fly_their_own_law(hop):
     law, v0 = hop
     dv = np.array([[0.0, 0.0, 0.0], [0.05, -0.03, 0.02], [-0.04, 0.02, -0.05]])
-    batch = fly_navigated_batch(law, np.tile(START, (3, 1)), v0 + dv, G, flat, None)
+    batch = fly_navigated_batch(law, Launches(np.tile(START, (3, 1)), v0 + dv), Surface(G, flat),
+                                None)
     for f, d in zip(batch, dv, strict=True):
-        alone = fly_navigated(law, START, v0 + d, G, flat, None)
+        alone = fly_navigated(law, Launches.one(START, v0 + d), Surface(G, flat), None)
         assert f.r.shape == alone.r.shape
         assert np.abs(f.r - alone.r).max() <= 1e-12
         assert f.flight.landing_time == pytest.approx(alone.flight.landing_time, abs=1e-12)
@@ -120,9 +126,11 @@ def test_runs_of_a_batch_fly_their_own_law(hop):
 
 def test_a_seed_fixes_the_flight(hop):
     law, v0 = hop
-    a, b = (fly_navigated(law, START, v0, G, flat, noisy(True), np.random.default_rng(11))
+    a, b = (fly_navigated(law, Launches.one(START, v0, np.random.default_rng(11)), Surface(G, flat),
+                          noisy(True))
             for _ in range(2))
-    c = fly_navigated(law, START, v0, G, flat, noisy(True), np.random.default_rng(12))
+    c = fly_navigated(law, Launches.one(START, v0, np.random.default_rng(12)), Surface(G, flat),
+                      noisy(True))
     assert np.array_equal(a.x_est, b.x_est) and np.array_equal(a.x, b.x)
     assert not np.array_equal(a.x_est, c.x_est)
 
@@ -143,8 +151,9 @@ def test_attitude_error_tilts_the_thrust(hop):
     s = NavSettings(imu=ImuModel(rate=100.0), thruster=ThrusterModel(attitude_error=0.01))
     e_l = np.array([-AIM[1], AIM[0], 0.0]) / np.hypot(AIM[0], AIM[1])  # normal to the hop plane
     tilt = math.radians(1.0)
-    nav = fly_navigated(law, START, v0, G, flat, s, np.random.default_rng(0),
-                        knowledge=_knowing(tilt * e_l, s))
+    nav = fly_navigated(law,
+                        Launches.one(START, v0, np.random.default_rng(0), _knowing(tilt * e_l, s)),
+                        Surface(G, flat), s)
     u0 = np.linalg.norm(nav.u[0])
     assert u0 > 0.1
     # at launch the estimate is the truth: the thrust is off the velocity normal by the error
@@ -169,7 +178,7 @@ def test_slew_and_thrust_limits(hop):
     rate, slew, a_max = 100.0, math.radians(20.0), 1.0
     s = NavSettings(imu=ImuModel(rate=rate),
                     thruster=ThrusterModel(slew_rate=slew, max_accel=a_max))
-    nav = fly_navigated(law, START, v0, G, flat, s, np.random.default_rng(0))
+    nav = fly_navigated(law, Launches.one(START, v0, np.random.default_rng(0)), Surface(G, flat), s)
     mag = np.linalg.norm(nav.u, axis=1)
     assert mag.max() <= a_max + 1e-12
     on = mag[:-1] > 1e-6
@@ -272,8 +281,8 @@ def test_filter_is_consistent(hop, beacon_fixes):
     """Average NEES at launch, apex and landing inside the 95 % χ² interval of M runs."""
     law, v0 = hop
     M = 200
-    fs = fly_navigated_batch(law, np.tile(START, (M, 1)), np.tile(v0, (M, 1)), G, flat,
-                             noisy(beacon_fixes), np.random.default_rng(5))
+    launches = Launches(np.tile(START, (M, 1)), np.tile(v0, (M, 1)), np.random.default_rng(5))
+    fs = fly_navigated_batch(law, launches, Surface(G, flat), noisy(beacon_fixes))
     assert all(f.flight.landed for f in fs)
     lo, hi = chi2.ppf([0.025, 0.975], N_STATE * M) / M
     for row in (lambda f: 0, lambda f: f.apex_index, lambda f: -1):
@@ -293,10 +302,11 @@ def test_altimeter_fixes_are_consistent_and_bound_the_height(hop):
     imu = ImuModel(rate=50.0, accel_noise=0.02, accel_bias=0.03)
     runs = {}
     for alt in (None, AltimeterModel(rate=10.0, noise=0.01)):
+        launches = Launches(np.tile(START, (M, 1)), np.tile(v0, (M, 1)),
+                            np.random.default_rng(13))
         runs[alt is None] = fly_navigated_batch(
-            law, np.tile(START, (M, 1)), np.tile(v0, (M, 1)), G, flat,
-            NavSettings(imu=imu, altimeter=alt, launch_velocity_sigma=0.02),
-            np.random.default_rng(13))
+            law, launches, Surface(G, flat),
+            NavSettings(imu=imu, altimeter=alt, launch_velocity_sigma=0.02))
     nis = np.array([i.nis for f in runs[False] for i in f.innovations])
     assert all(i.kind == "altimeter" for f in runs[False] for i in f.innovations)
     lo, hi = chi2.ppf([0.025, 0.975], len(nis)) / len(nis)
@@ -310,8 +320,8 @@ def test_altimeter_fixes_are_consistent_and_bound_the_height(hop):
 
 def _p95(settings, law, v0, M=40, seed=7):
     """95th percentiles of (navigation error at landing, landing miss) over M runs (m)."""
-    fs = fly_navigated_batch(law, np.tile(START, (M, 1)), np.tile(v0, (M, 1)), G, flat,
-                             settings, np.random.default_rng(seed))
+    launches = Launches(np.tile(START, (M, 1)), np.tile(v0, (M, 1)), np.random.default_rng(seed))
+    fs = fly_navigated_batch(law, launches, Surface(G, flat), settings)
     return (float(np.percentile([f.nav_error_at_landing for f in fs], 95)),
             float(np.percentile([f.flight.miss for f in fs], 95)))
 
@@ -337,7 +347,7 @@ def test_errors_act_in_the_right_direction(hop):
 def test_knowledge_carries_to_the_next_start(hop):
     law, v0 = hop
     s = noisy()
-    nav = fly_navigated(law, START, v0, G, flat, s, np.random.default_rng(8))
+    nav = fly_navigated(law, Launches.one(START, v0, np.random.default_rng(8)), Surface(G, flat), s)
     settle = nav.flight.landing_position + np.array([0.7, -0.2, 0.0])
     k = settle_knowledge(nav, settle, s, np.random.default_rng(9))
     err = nav.x_est[-1, POS] - nav.x[-1, POS]
@@ -349,7 +359,8 @@ def test_knowledge_carries_to_the_next_start(hop):
     k2 = settle_knowledge(nav, settle, fixes, np.random.default_rng(9))
     assert np.all(k2.position_sigma < 0.5 * k.position_sigma)
     # the next hop starts from the carried estimate
-    nxt = fly_navigated(law, settle, v0, G, flat, s, np.random.default_rng(10), knowledge=k2)
+    nxt = fly_navigated(law, Launches.one(settle, v0, np.random.default_rng(10), k2),
+                        Surface(G, flat), s)
     assert np.array_equal(nxt.x_est[0, POS], k2.position)
 
 
@@ -372,13 +383,14 @@ def test_settings_name_the_bad_field(make, match):
 def test_driver_refuses_bad_arguments(hop):
     law, v0 = hop
     with pytest.raises(TypeError, match="rng must be a numpy.random.Generator"):
-        fly_navigated(law, START, v0, G, flat, NavSettings(), None)
+        fly_navigated(law, Launches.one(START, v0, None), Surface(G, flat), NavSettings())
     with pytest.raises(TypeError, match="nav_settings must be a NavSettings"):
-        fly_navigated(law, START, v0, G, flat, {"imu": 1}, np.random.default_rng(0))
+        fly_navigated(law, Launches.one(START, v0, np.random.default_rng(0)), Surface(G, flat),
+                      {"imu": 1})
     with pytest.raises(ValueError, match="v0 must be nonzero"):
-        fly_navigated(law, START, np.zeros(3), G, flat, None)
+        fly_navigated(law, Launches.one(START, np.zeros(3)), Surface(G, flat), None)
     with pytest.raises(ValueError, match="below the ground"):
-        fly_navigated(law, START - [0, 0, 1], v0, G, flat, None)
+        fly_navigated(law, Launches.one(START - [0, 0, 1], v0), Surface(G, flat), None)
 
 
 # ------------------------------------------------------------------ the batched form
@@ -393,9 +405,10 @@ def test_the_lean_batch_is_the_flight_with_histories(hop):
     M = 6
     dv = np.random.default_rng(0).normal(0.0, 0.03, (M, 3))
     R, V = np.tile(START, (M, 1)), v0 + dv
-    nb = fly_navigated_runs(law, R, V, G, flat, noisy(True), _gens(*range(M)), reference=True)
-    fs = fly_navigated_batch(law, R, V, G, flat, noisy(True), _gens(*range(M)),
-                             reference=True)
+    nb = fly_navigated_runs(law, Launches(R, V, _gens(*range(M))), Surface(G, flat), noisy(True),
+                            NavOptions(reference=True))
+    fs = fly_navigated_batch(law, Launches(R, V, _gens(*range(M))), Surface(G, flat), noisy(True),
+                             NavOptions(reference=True))
     for i, f in enumerate(fs):
         assert np.array_equal(nb.landing_position[i], f.flight.landing_position)
         assert nb.landing_time[i] == f.flight.landing_time
@@ -414,10 +427,11 @@ def test_the_lean_batch_is_the_flight_with_histories(hop):
 def test_a_run_does_not_depend_on_the_others_of_its_batch(hop):
     law, v0 = hop
     dv = np.random.default_rng(1).normal(0.0, 0.03, (5, 3))
-    all5 = fly_navigated_runs(law, np.tile(START, (5, 1)), v0 + dv, G, flat, noisy(True),
-                              _gens(10, 11, 12, 13, 14), reference=True)
-    two = fly_navigated_runs(law, np.tile(START, (2, 1)), v0 + dv[[1, 3]], G, flat,
-                             noisy(True), _gens(11, 13), reference=True)
+    all5 = fly_navigated_runs(law,
+                              Launches(np.tile(START, (5, 1)), v0 + dv, _gens(10, 11, 12, 13, 14)),
+                              Surface(G, flat), noisy(True), NavOptions(reference=True))
+    two = fly_navigated_runs(law, Launches(np.tile(START, (2, 1)), v0 + dv[[1, 3]], _gens(11, 13)),
+                             Surface(G, flat), noisy(True), NavOptions(reference=True))
     for a, b in ((1, 0), (3, 1)):
         assert np.array_equal(all5.landing_position[a], two.landing_position[b])
         assert np.array_equal(all5.reference_landing[a], two.reference_landing[b])
@@ -431,17 +445,20 @@ def test_batched_perfect_sensors_fly_the_truth_and_the_reference_is_the_truth_lo
     R = np.tile(START, (M, 1))
     perfect = NavSettings(imu=ImuModel(rate=100.0), beacon=BeaconModel(position=BEACON,
                                                                        rate=10.0))
-    nb = fly_navigated_runs(law, R, V, G, flat, perfect, _gens(*range(M)), reference=True)
-    truth = fly_navigated_runs(law, R, V, G, flat, perfect, truth=True)
+    nb = fly_navigated_runs(law, Launches(R, V, _gens(*range(M))), Surface(G, flat), perfect,
+                            NavOptions(reference=True))
+    truth = fly_navigated_runs(law, Launches(R, V), Surface(G, flat), perfect,
+                               NavOptions(truth=True))
     assert nb.landed.all() and truth.landed.all()
     assert np.abs(nb.landing_position - truth.landing_position).max() <= 1e-9
     assert np.abs(nb.landing_time - truth.landing_time).max() <= 1e-9
     assert nb.nav_error_at_landing.max() <= 1e-9
     assert np.array_equal(nb.reference_landing, truth.landing_position)
     # with errors the reference rows are still the truth loop, bit for bit
-    noisy_nb = fly_navigated_runs(law, R, V, G, flat, noisy(True), _gens(*range(M)),
-                                  reference=True)
-    ref = fly_navigated_runs(law, R, V, G, flat, noisy(True), truth=True)
+    noisy_nb = fly_navigated_runs(law, Launches(R, V, _gens(*range(M))), Surface(G, flat),
+                                  noisy(True), NavOptions(reference=True))
+    ref = fly_navigated_runs(law, Launches(R, V), Surface(G, flat), noisy(True),
+                             NavOptions(truth=True))
     assert np.array_equal(noisy_nb.reference_landing, ref.landing_position)
     assert noisy_nb.nav_miss.min() > 1e-3
 
@@ -561,13 +578,15 @@ def test_guidance_rate_holds_the_command_between_its_samples(hop):
 
     law, v0 = hop
     s = noisy(beacon_fixes=True)
-    base = fly_navigated(law, START, v0, G, flat, s, np.random.default_rng(4))
-    same = fly_navigated(law, START, v0, G, flat, dataclasses.replace(s, guidance_rate=50.0),
-                         np.random.default_rng(4))
+    base = fly_navigated(law, Launches.one(START, v0, np.random.default_rng(4)), Surface(G, flat),
+                         s)
+    same = fly_navigated(law, Launches.one(START, v0, np.random.default_rng(4)), Surface(G, flat),
+                         dataclasses.replace(s, guidance_rate=50.0))
     np.testing.assert_array_equal(same.r, base.r)
     slow = dataclasses.replace(s, guidance_rate=10.0)
     assert slow.guidance_period == 5
-    f = fly_navigated(law, START, v0, G, flat, slow, np.random.default_rng(4))
+    f = fly_navigated(law, Launches.one(START, v0, np.random.default_rng(4)), Surface(G, flat),
+                      slow)
     u = f.u_cmd[: 5 * ((len(f.u_cmd) - 1) // 5)].reshape(-1, 5, 3)
     np.testing.assert_array_equal(u, np.repeat(u[:, :1], 5, axis=1))  # held over 5 samples
     assert not np.array_equal(u[:, 0], np.roll(u[:, 0], 1, axis=0))  # and re-evaluated
@@ -651,7 +670,7 @@ def test_the_covariance_steps_leave_the_filter_as_at_every_sample(hop, monkeypat
     runs = {}
     for key, rate in (("window", ekf.COVARIANCE_RATE), ("every", s.imu.rate)):
         monkeypatch.setattr(ekf, "COVARIANCE_RATE", rate)
-        runs[key] = fly_navigated_runs(law, R, V, G, flat, s, _gens(*range(M)))
+        runs[key] = fly_navigated_runs(law, Launches(R, V, _gens(*range(M))), Surface(G, flat), s)
     a, b = runs["window"], runs["every"]
     assert ekf.covariance_period(s.imu.rate) == 1
     moved = np.abs(a.landing_position - b.landing_position).max()
@@ -672,10 +691,10 @@ def test_recorded_covariances_do_not_depend_on_the_batch(hop):
     law, v0 = hop
     M = NEES_BATCH + 4
     dv = np.random.default_rng(3).normal(0.0, 0.03, (M, 3))
-    many = fly_navigated_batch(law, np.tile(START, (M, 1)), v0 + dv, G, flat, noisy(True),
-                               _gens(*range(M)))
-    few = fly_navigated_batch(law, np.tile(START, (2, 1)), v0 + dv[[5, M - 1]], G, flat,
-                              noisy(True), _gens(5, M - 1))
+    many = fly_navigated_batch(law, Launches(np.tile(START, (M, 1)), v0 + dv, _gens(*range(M))),
+                               Surface(G, flat), noisy(True))
+    few = fly_navigated_batch(law, Launches(np.tile(START, (2, 1)), v0 + dv[[5, M - 1]],
+                                            _gens(5, M - 1)), Surface(G, flat), noisy(True))
     for a, b in ((many[5], few[0]), (many[M - 1], few[1])):
         assert np.array_equal(a.r, b.r)
         np.testing.assert_allclose(a.sigma, b.sigma, rtol=1e-12, atol=1e-18)
