@@ -933,7 +933,7 @@ class _Loop:
             self.ne[rows, col], self.ndof[rows, col] = nees(xt[rows] - self.X[rows],
                                                             self.current(rows))
 
-    def truth(self):
+    def true_states(self):
         """The true states of every row (ekf layout)."""
         return np.hstack([self.r, self.v, self.errors.values])
 
@@ -942,7 +942,7 @@ class _Loop:
     def fly(self, history):
         """Fly every row to contact or ``t_max`` (recording the histories with ``history``)."""
         self.hist = _History(self) if history else None
-        xt = self.truth()
+        xt = self.true_states()
         self.consistency(0, self.every, xt)
         first_down = np.flatnonzero(self.v[:, 2] <= 0.0)
         self.ne[first_down, 1], self.ndof[first_down, 1] = (self.ne[first_down, 0],
@@ -1119,7 +1119,7 @@ class _Loop:
         ended = np.flatnonzero(active & ~going)
         xt = None
         if self.hist or down.size or ended.size:
-            xt = self.truth()
+            xt = self.true_states()
         self.consistency(1, down, xt)
         self.apex_seen[down] = True
         self.consistency(2, ended, xt)
@@ -1135,7 +1135,7 @@ class _Loop:
         self.last = last
         if self.nv:
             self.close(last[last < self.nv])
-        xt = self.truth()
+        xt = self.true_states()
         self.consistency(2, last, xt)
         nope = np.flatnonzero(~self.apex_seen)
         self.ne[nope, 1], self.ndof[nope, 1] = self.ne[nope, 2], self.ndof[nope, 2]
