@@ -34,6 +34,7 @@ from hopmission.guidance import (
     fly_hop,
     plan_hop,
 )
+from hopmission.guidance.plan import HopToPlan
 
 __all__ = ["draw", "random_table", "main"]
 
@@ -98,7 +99,7 @@ def random_table(n=60, seed=7):
         try:
             f = fly_hop(hop, surface, launch=launch)
             tp = time.perf_counter()
-            plan = plan_hop(start, aim, gi, V, gf, g)
+            plan = plan_hop(HopToPlan(start, aim, gi, V, g), gf)
             times.append(time.perf_counter() - tp)
         except InfeasibleHop as e:
             skipped.append(f"{label}: refused ({e})")

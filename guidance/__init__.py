@@ -40,7 +40,7 @@ _SUBMODULE = {
                      "launch_velocity", "seed_launch_speed"), "launch"),
     **dict.fromkeys(("Command", "GenexLaw", "LawSettings", "PlannedLaw"), "laws"),
     **dict.fromkeys(("NavSettings", "fly_navigated"), "navigation"),
-    **dict.fromkeys(("HopPlan", "plan_hop"), "plan"),
+    **dict.fromkeys(("HopPlan", "HopToPlan", "PlanSettings", "plan_hop"), "plan"),
     **dict.fromkeys(("Thruster", "attitude_correction", "thruster_direction"), "thruster"),
     **dict.fromkeys(("min_effort_time_to_go", "range_over_speed"), "time_to_go"),
 }
@@ -84,6 +84,8 @@ __all__ = [
     "NavSettings",
     "fly_navigated",
     "HopPlan",
+    "HopToPlan",
+    "PlanSettings",
     "plan_hop",
     "Thruster",
     "attitude_correction",

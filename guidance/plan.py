@@ -78,13 +78,99 @@ import numpy as np
 from .errors import InfeasibleHop
 from .launch import hop_geometry
 
-__all__ = ["HopPlan", "plan_hop", "plan_hops", "evaluation_budget"]
+__all__ = ["HopToPlan", "PlanSettings", "HopPlan", "plan_hop", "plan_hops", "evaluation_budget"]
 
 _N_NODES = 129
 _MAX_EVALS = 500
 """The SLSQP fallback gives up after this many evaluations of the transcription (a converging
 solve takes tens to a few hundred, on 40 sine terms; a line search that cannot descend took
 thousands, half a second a plan)."""
+
+
+@dataclass(frozen=True, eq=False)
+class HopToPlan:
+    """A hop to plan: its launch, its aim and the gravity; the impact angle ``γ_f`` is the
+    argument of :func:`plan_hop` (and the swept one of :func:`plan_hops`).
+
+    Attributes
+    ----------
+    start, aim : ndarray, shape (3,)
+        Launch point and aim point (m).
+    gamma_i : float
+        Launch flight-path angle (rad), heading toward the aim.
+    speed : float
+        Launch speed ``V₀`` (m/s).
+    g : float
+        Gravity (m/s²).
+    """
+
+    start: np.ndarray
+    aim: np.ndarray
+    gamma_i: float
+    speed: float
+    g: float
+
+    def __post_init__(self):
+        object.__setattr__(self, "start", np.asarray(self.start, dtype=float))
+        object.__setattr__(self, "aim", np.asarray(self.aim, dtype=float))
+
+    def climbs(self, dz, min_speed_fraction):
+        """Whether the launch speed reaches the aim ``dz`` (m) higher with more than
+        ``min_speed_fraction`` of itself to spare."""
+        v_aim2 = self.speed * self.speed - 2.0 * self.g * dz
+        return not v_aim2 <= (min_speed_fraction * self.speed) ** 2
+
+
+@dataclass(frozen=True)
+class PlanSettings:
+    """The transcription's and the optimiser's settings of :func:`plan_hop`.
+
+    Attributes
+    ----------
+    terms : int
+        Number ``K`` of sine terms of the shape.
+    min_speed_fraction : float
+        Floor on the planned speed, as a fraction of ``V₀``.
+    max_lateral_accel : float or None
+        Thruster limit ``a_max`` (m/s²) imposed on the plan; None: none.
+    n_nodes : int
+        Quadrature nodes (of ``terms`` sine terms; a larger basis has as many per term).
+    maxiter : int
+        SLSQP iteration limit.
+    method : {"auto", "slsqp"}
+        ``"auto"``: Newton's method on the optimality conditions of the equality-constrained
+        problem (exact Hessian, a handful of iterations), accepted when the speed floor and the
+        thruster limit are then inactive, with SLSQP otherwise (or if Newton does not
+        converge). ``"slsqp"``: SLSQP only.
+    max_terms : int
+        Largest sine basis: the basis doubles from ``terms`` (up to this) while that saves
+        more than ``effort_rtol`` of the effort (where the inequalities are inactive, as one
+        Newton step on the larger basis predicts; where the speed floor or thruster limit
+        binds, as solved). With 20 terms the flown effort of the benchmark's random hops is
+        within 0.2 % of the collocation optimum (under the same floor); more terms make
+        sharper, slower apexes, which a launch error of a few degrees can then no longer
+        follow.
+    effort_rtol : float
+        Relative saving of the effort that grows the basis.
+
+    Raises
+    ------
+    ValueError
+        If ``method`` is neither ``"auto"`` nor ``"slsqp"``.
+    """
+
+    terms: int = 10
+    min_speed_fraction: float = 0.1
+    max_lateral_accel: float | None = None
+    n_nodes: int = _N_NODES
+    maxiter: int = 200
+    method: str = "auto"
+    max_terms: int = 20
+    effort_rtol: float = 1e-4
+
+    def __post_init__(self):
+        if self.method not in ("auto", "slsqp"):
+            raise ValueError(f"method: expected 'auto' or 'slsqp', got {self.method!r}")
 
 
 @dataclass(frozen=True, eq=False)
@@ -236,6 +322,20 @@ def _basis(K, n_nodes):
 _BASES = {}
 
 
+class _Record:
+    """Named intermediate arrays of one evaluation (attributes set as they are computed)."""
+
+
+def _fitted_multipliers(gE, gJ):
+    """The least-squares multipliers of ``gJ + lam · gE = 0`` (the 2 x 2 normal equations)."""
+    a11, a12, a22 = gE[0] @ gE[0], gE[0] @ gE[1], gE[1] @ gE[1]
+    b1, b2 = gE[0] @ gJ, gE[1] @ gJ
+    det = a11 * a22 - a12 * a12
+    if det > 1e-12 * a11 * a22:
+        return np.array([(a12 * b2 - a22 * b1) / det, (a12 * b1 - a11 * b2) / det])
+    return -np.linalg.lstsq(gE.T, gJ, rcond=None)[0]
+
+
 class _Transcription:
     """Batched evaluation of cost and constraints on the nondimensional problem."""
 
@@ -310,89 +410,110 @@ class _Transcription:
         seventh item; with ``fit`` (and no ``lam``) the multipliers are the least-squares fit
         of ``dJ/dp + lam · dE/dp = 0`` here, appended as an eighth item after the Hessian.
         """
+        d = self._first_order(p)
+        J, gJ, E, gE = d.J, d.gJ, d.E, d.gE
+        ineq, gin = self._inequalities(d) if inequalities else (None, None)
+        if lam is None and fit:
+            lam = _fitted_multipliers(gE, gJ)
+        elif lam is None:
+            return J, gJ, E, gE, ineq, gin
+        H = self._hessian(d, lam)
+        if fit:
+            return J, gJ, E, gE, ineq, gin, H, lam
+        return J, gJ, E, gE, ineq, gin, H
+
+    def _first_order(self, p):
+        """The profiles along ``p``, their derivatives in ``c`` and ``T``, and the cost and
+        end-point errors with their gradients (:meth:`evaluate`), as attributes of one record."""
+        d = _Record()
         K, N = self.K, self.n
-        T = float(p[K])
+        d.T = T = float(p[K])
         Phi, dPhi, w = self.Phi, self.dPhi, self.w
         gg = p[:K] @ self.PhiCat  # (Σ c_k Φ_k, Σ c_k Φ'_k) in one product
         gam = self.base + gg[:N]
-        gdot = (self.dbase + gg[N:]) / T
-        cg, sg = np.cos(gam), np.sin(gam)
+        d.gdot = gdot = (self.dbase + gg[N:]) / T
+        d.cg, d.sg = cg, sg = np.cos(gam), np.sin(gam)
         # V and its derivatives d/dc_k (rows k) from one cumulative integral
         F = np.empty((K + 1, N))
         F[0] = sg
         np.multiply(Phi, cg, out=F[1:])
         C = self.cum(F)
-        V_T = -C[0]  # (V - V0) / T
-        V = self.V0 + T * V_T
-        V_c = C[1:]
+        d.V_T = V_T = -C[0]  # (V - V0) / T
+        d.V = V = self.V0 + T * V_T
+        d.V_c = V_c = C[1:]
         V_c *= -T  # (K, N)
-        VoT = V / T
-        a = V * gdot + cg
-        a_c = V_c * gdot  # (K, N)
+        d.VoT = VoT = V / T
+        d.a = a = V * gdot + cg
+        d.a_c = a_c = V_c * gdot  # (K, N)
         a_c += VoT * dPhi
         a_c -= sg * Phi
-        a_T = (V_T - VoT) * gdot
-        wa = w * a
-        wc, ws = w * cg, w * sg
-        wV = w * V
+        d.a_T = a_T = (V_T - VoT) * gdot
+        d.wa = wa = w * a
+        d.wc, d.ws = wc, ws = w * cg, w * sg
+        d.wV = wV = w * V
         S = np.dot(wa, a)
-        J = 0.5 * T * S
-        gJ = np.empty(K + 1)
+        d.J = 0.5 * T * S
+        d.gJ = gJ = np.empty(K + 1)
         gJ[:K] = T * (a_c @ wa)
         gJ[K] = 0.5 * S + T * np.dot(wa, a_T)
-        R = np.empty((N, 4))
+        d.R = R = np.empty((N, 4))
         R[:, 0] = wc
         R[:, 1] = ws
         np.multiply(wV, sg, out=R[:, 2])
         np.multiply(wV, cg, out=R[:, 3])
-        VR = V_c @ R[:, :2]
+        d.VR = VR = V_c @ R[:, :2]
         PR = Phi @ R[:, 2:]
         xe = T * R[:, 3].sum()  # T ∫ V cos γ
         ze = T * R[:, 2].sum()  # T ∫ V sin γ
-        sVTc, sVTs = np.dot(V_T, wc), np.dot(V_T, ws)
-        gE = np.empty((2, K + 1))
+        d.sVTc, d.sVTs = sVTc, sVTs = np.dot(V_T, wc), np.dot(V_T, ws)
+        d.gE = gE = np.empty((2, K + 1))
         gE[0, :K] = T * (VR[:, 0] - PR[:, 0])  # d/dc of T ∫ V cos γ
         gE[1, :K] = T * (VR[:, 1] + PR[:, 1])  # d/dc of T ∫ V sin γ
         gE[0, K] = xe / T + T * sVTc
         gE[1, K] = ze / T + T * sVTs
-        E = np.array([xe - self.d, ze - self.dz])
-        ineq = gin = None
-        if inequalities:
-            sub = self.sub
-            Vs, VTs = V[sub], V_T[sub]
-            n_sub = Vs.size
-            if self.a_max is None:
-                ineq = Vs - self.vmin
-                gin = np.empty((n_sub, K + 1))
-                gin[:, :K] = V_c[:, sub].T
-                gin[:, K] = VTs
-            else:
-                asub = a[sub]
-                ineq = np.concatenate([Vs - self.vmin, self.a_max**2 - asub**2])
-                gin = np.empty((2 * n_sub, K + 1))
-                gin[:n_sub, :K] = V_c[:, sub].T
-                gin[:n_sub, K] = VTs
-                gin[n_sub:, :K] = (-2.0 * asub)[:, None] * a_c[:, sub].T
-                gin[n_sub:, K] = -2.0 * asub * a_T[sub]
-        if lam is None and fit:  # least squares: the 2 x 2 normal equations
-            a11, a12, a22 = gE[0] @ gE[0], gE[0] @ gE[1], gE[1] @ gE[1]
-            b1, b2 = gE[0] @ gJ, gE[1] @ gJ
-            det = a11 * a22 - a12 * a12
-            if det > 1e-12 * a11 * a22:
-                lam = np.array([(a12 * b2 - a22 * b1) / det, (a12 * b1 - a11 * b2) / det])
-            else:
-                lam = -np.linalg.lstsq(gE.T, gJ, rcond=None)[0]
-        elif lam is None:
-            return J, gJ, E, gE, ineq, gin
-        # Exact Hessian of J + l1 x_end + l2 z_end. With g = dγ/dc_k = Φ_k: V_kl is the
-        # cumulative integral of T sin γ Φ_k Φ_l, so its weighted sums go through the adjoint of
-        # cum(); a_kl = V_kl γ̇ + V_k Φ'_l/T + V_l Φ'_k/T - cos γ Φ_k Φ_l, and the end points'
-        # integrands V cos γ, V sin γ likewise. The T derivatives follow from V_T = (V - V0)/T,
-        # V_kT = V_k/T and γ̇ ∝ 1/T.
+        d.E = np.array([xe - self.d, ze - self.dz])
+        return d
+
+    def _inequalities(self, d):
+        """The speed floor (and thruster limit) at the nodes and their gradients, from
+        :meth:`_first_order`'s record."""
+        K = self.K
+        sub = self.sub
+        Vs, VTs = d.V[sub], d.V_T[sub]
+        n_sub = Vs.size
+        if self.a_max is None:
+            ineq = Vs - self.vmin
+            gin = np.empty((n_sub, K + 1))
+            gin[:, :K] = d.V_c[:, sub].T
+            gin[:, K] = VTs
+        else:
+            asub = d.a[sub]
+            ineq = np.concatenate([Vs - self.vmin, self.a_max**2 - asub**2])
+            gin = np.empty((2 * n_sub, K + 1))
+            gin[:n_sub, :K] = d.V_c[:, sub].T
+            gin[:n_sub, K] = VTs
+            gin[n_sub:, :K] = (-2.0 * asub)[:, None] * d.a_c[:, sub].T
+            gin[n_sub:, K] = -2.0 * asub * d.a_T[sub]
+        return ineq, gin
+
+    def _hessian(self, d, lam):
+        """Exact Hessian of ``J + l1 x_end + l2 z_end`` from :meth:`_first_order`'s record.
+
+        With ``g = dγ/dc_k = Φ_k``: ``V_kl`` is the cumulative integral of ``T sin γ Φ_k Φ_l``,
+        so its weighted sums go through the adjoint of ``cum()``; ``a_kl = V_kl γ̇ + V_k Φ'_l/T
+        + V_l Φ'_k/T - cos γ Φ_k Φ_l``, and the end points' integrands ``V cos γ``, ``V sin γ``
+        likewise. The ``T`` derivatives follow from ``V_T = (V - V0)/T``, ``V_kT = V_k/T`` and
+        ``γ̇ ∝ 1/T``.
+        """
+        K, N = self.K, self.n
+        Phi, dPhi, w = self.Phi, self.dPhi, self.w
+        T, gdot, cg, sg, V_T, VoT = d.T, d.gdot, d.cg, d.sg, d.V_T, d.VoT
+        a, a_c, a_T, wa, wc, ws, wV = d.a, d.a_c, d.a_T, d.wa, d.wc, d.ws, d.wV
+        V_c, VR, gE = d.V_c, d.VR, d.gE
         l1, l2 = float(lam[0]), float(lam[1])
         H = np.empty((K + 1, K + 1))
         u = T * (wa * gdot + l1 * wc + l2 * ws)  # weight of V_kl in the Lagrangian
-        q = T * (self.cum_adjoint(u) * sg - (wa + l1 * wV) * cg - l2 * R[:, 2])
+        q = T * (self.cum_adjoint(u) * sg - (wa + l1 * wV) * cg - l2 * d.R[:, 2])
         B = dPhi * wa
         B += Phi * (T * (l2 * wc - l1 * ws))
         M = V_c @ B.T
@@ -409,10 +530,8 @@ class _Transcription:
         )
         a_TT = 2.0 * gdot * (VoT - V_T) / T
         H[K, K] = (2.0 * np.dot(wa, a_T) + T * np.dot(w, a_T * a_T + a * a_TT)
-                   + 2.0 * (l1 * sVTc + l2 * sVTs))
-        if fit:
-            return J, gJ, E, gE, ineq, gin, H, lam
-        return J, gJ, E, gE, ineq, gin, H
+                   + 2.0 * (l1 * d.sVTc + l2 * d.sVTs))
+        return H
 
     def values(self, prof, p):
         """Cost, end-point errors and inequalities from :meth:`profiles` (no gradients)."""
@@ -459,65 +578,73 @@ class _Batch:
     def evaluate(self, p, idx, lam=None):
         """``(J, gJ, E, gE, H, lam)`` of the rows ``idx`` at ``p`` (B, K + 1); without ``lam``
         the multipliers are the least-squares fit (as ``evaluate(fit=True)``)."""
+        d = self._first_order(p, idx)
+        if lam is None:
+            lam = _fitted_multipliers_batch(d.gE, d.gJ)
+        return d.J, d.gJ, d.E, d.gE, self._hessian(d, lam), lam
+
+    def _first_order(self, p, idx):
+        """:meth:`_Transcription._first_order` of the rows ``idx`` at ``p`` (B, K + 1)."""
+        d = _Record()
         K, N = self.K, self.n
         Phi, dPhi, w = self.Phi, self.dPhi, self.w
         nb = p.shape[0]
-        T = p[:, K]
-        Tc = T[:, None]
+        d.T = T = p[:, K]
+        d.Tc = Tc = T[:, None]
         gg = p[:, :K] @ self.PhiCat
         gam = self.base[idx] + gg[:, :N]
-        gdot = (self.dbase[idx] + gg[:, N:]) / Tc
-        cg, sg = np.cos(gam), np.sin(gam)
+        d.gdot = gdot = (self.dbase[idx] + gg[:, N:]) / Tc
+        d.cg, d.sg = cg, sg = np.cos(gam), np.sin(gam)
         F = np.empty((nb, K + 1, N))
         F[:, 0] = sg
         np.multiply(Phi, cg[:, None, :], out=F[:, 1:])
         C = self.cum(F)
-        V_T = -C[:, 0]
+        d.V_T = V_T = -C[:, 0]
         V = self.V0 + Tc * V_T
-        V_c = C[:, 1:]
+        d.V_c = V_c = C[:, 1:]
         V_c *= -T[:, None, None]
-        VoT = V / Tc
-        a = V * gdot + cg
-        a_c = V_c * gdot[:, None, :]
+        d.VoT = VoT = V / Tc
+        d.a = a = V * gdot + cg
+        d.a_c = a_c = V_c * gdot[:, None, :]
         a_c += VoT[:, None, :] * dPhi
         a_c -= sg[:, None, :] * Phi
-        a_T = (V_T - VoT) * gdot
-        wa = w * a
-        wc, ws = w * cg, w * sg
-        wV = w * V
+        d.a_T = a_T = (V_T - VoT) * gdot
+        d.wa = wa = w * a
+        d.wc, d.ws = wc, ws = w * cg, w * sg
+        d.wV = wV = w * V
         S = np.einsum("bn,bn->b", wa, a)
-        J = 0.5 * T * S
-        gJ = np.empty((nb, K + 1))
+        d.J = 0.5 * T * S
+        d.gJ = gJ = np.empty((nb, K + 1))
         gJ[:, :K] = Tc * np.einsum("bkn,bn->bk", a_c, wa)
-        waT = np.einsum("bn,bn->b", wa, a_T)
+        d.waT = waT = np.einsum("bn,bn->b", wa, a_T)
         gJ[:, K] = 0.5 * S + T * waT
-        R = np.empty((nb, N, 4))
+        d.R = R = np.empty((nb, N, 4))
         R[:, :, 0] = wc
         R[:, :, 1] = ws
         np.multiply(wV, sg, out=R[:, :, 2])
         np.multiply(wV, cg, out=R[:, :, 3])
-        VR = V_c @ R[:, :, :2]  # (B, K, 2)
+        d.VR = VR = V_c @ R[:, :, :2]  # (B, K, 2)
         PR = Phi @ R[:, :, 2:]
         xe = T * R[:, :, 3].sum(-1)
         ze = T * R[:, :, 2].sum(-1)
-        sVTc = np.einsum("bn,bn->b", V_T, wc)
-        sVTs = np.einsum("bn,bn->b", V_T, ws)
-        gE = np.empty((nb, 2, K + 1))
+        d.sVTc = sVTc = np.einsum("bn,bn->b", V_T, wc)
+        d.sVTs = sVTs = np.einsum("bn,bn->b", V_T, ws)
+        d.gE = gE = np.empty((nb, 2, K + 1))
         gE[:, 0, :K] = Tc * (VR[:, :, 0] - PR[:, :, 0])
         gE[:, 1, :K] = Tc * (VR[:, :, 1] + PR[:, :, 1])
         gE[:, 0, K] = xe / T + T * sVTc
         gE[:, 1, K] = ze / T + T * sVTs
-        E = np.stack([xe - self.d, ze - self.dz], axis=1)
-        if lam is None:
-            a11 = np.einsum("bk,bk->b", gE[:, 0], gE[:, 0])
-            a12 = np.einsum("bk,bk->b", gE[:, 0], gE[:, 1])
-            a22 = np.einsum("bk,bk->b", gE[:, 1], gE[:, 1])
-            b1 = np.einsum("bk,bk->b", gE[:, 0], gJ)
-            b2 = np.einsum("bk,bk->b", gE[:, 1], gJ)
-            det = a11 * a22 - a12 * a12
-            with np.errstate(divide="ignore", invalid="ignore"):
-                lam = np.stack([(a12 * b2 - a22 * b1) / det, (a12 * b1 - a11 * b2) / det], 1)
-            lam[~(det > 1e-12 * a11 * a22)] = np.nan  # the caller drops these rows
+        d.E = np.stack([xe - self.d, ze - self.dz], axis=1)
+        return d
+
+    def _hessian(self, d, lam):
+        """:meth:`_Transcription._hessian` of every row of :meth:`_first_order`'s record."""
+        K, N = self.K, self.n
+        Phi, dPhi, w = self.Phi, self.dPhi, self.w
+        T, Tc, gdot, cg, sg, V_T, VoT = d.T, d.Tc, d.gdot, d.cg, d.sg, d.V_T, d.VoT
+        a, a_c, a_T, wa, wc, ws, wV = d.a, d.a_c, d.a_T, d.wa, d.wc, d.ws, d.wV
+        V_c, VR, gE, R = d.V_c, d.VR, d.gE, d.R
+        nb = T.shape[0]
         l1, l2 = lam[:, 0:1], lam[:, 1:2]
         H = np.empty((nb, K + 1, K + 1))
         u = Tc * (wa * gdot + l1 * wc + l2 * ws)
@@ -542,9 +669,24 @@ class _Batch:
         H[:, :K, K] = col
         H[:, K, :K] = col
         a_TT = 2.0 * gdot * (VoT - V_T) / Tc
-        H[:, K, K] = (2.0 * waT + T * np.einsum("n,bn->b", w, a_T * a_T + a * a_TT)
-                      + 2.0 * (lam[:, 0] * sVTc + lam[:, 1] * sVTs))
-        return J, gJ, E, gE, H, lam
+        H[:, K, K] = (2.0 * d.waT + T * np.einsum("n,bn->b", w, a_T * a_T + a * a_TT)
+                      + 2.0 * (lam[:, 0] * d.sVTc + lam[:, 1] * d.sVTs))
+        return H
+
+
+def _fitted_multipliers_batch(gE, gJ):
+    """:func:`_fitted_multipliers` of every row, nan where the normal equations are
+    degenerate (the caller drops those rows)."""
+    a11 = np.einsum("bk,bk->b", gE[:, 0], gE[:, 0])
+    a12 = np.einsum("bk,bk->b", gE[:, 0], gE[:, 1])
+    a22 = np.einsum("bk,bk->b", gE[:, 1], gE[:, 1])
+    b1 = np.einsum("bk,bk->b", gE[:, 0], gJ)
+    b2 = np.einsum("bk,bk->b", gE[:, 1], gJ)
+    det = a11 * a22 - a12 * a12
+    with np.errstate(divide="ignore", invalid="ignore"):
+        lam = np.stack([(a12 * b2 - a22 * b1) / det, (a12 * b1 - a11 * b2) / det], 1)
+    lam[~(det > 1e-12 * a11 * a22)] = np.nan  # the caller drops these rows
+    return lam
 
 
 def _newton(tr, x0, bounds, maxiter=30):
@@ -579,19 +721,8 @@ def _newton(tr, x0, bounds, maxiter=30):
             J, gJ, E, gE, _, _, H, lam = tr.evaluate(p, inequalities=False, fit=True)
         else:
             J, gJ, E, gE, _, _, H = tr.evaluate(p, lam, inequalities=False)
-        # Newton's step heads for a minimum only where H is positive definite on the tangent
-        # space of the constraints; H + rho gE'gE positive definite proves it, else shift H
         gEt[:] = gE.T
-        rho = (1.0 + float(np.abs(H).max())) / max(float((gEt * gEt).sum(0).min()), 1e-300)
-        try:
-            np.linalg.cholesky(H + rho * (gEt @ gE))
-        except np.linalg.LinAlgError:
-            Z = np.linalg.qr(gE.T, mode="complete")[0][:, 2:]
-            ev = np.linalg.eigvalsh(Z.T @ H @ Z)
-            floor = 1e-8 * max(1.0, float(ev[-1]))
-            if ev[0] < floor:
-                H = H + (floor - ev[0]) * eye
-        kkt[:n, :n] = H
+        kkt[:n, :n] = _tangent_definite(H, gE, gEt, eye)
         kkt[:n, n:] = gEt
         kkt[n:, :n] = gE
         rhs[:n] = -gJ
@@ -605,15 +736,10 @@ def _newton(tr, x0, bounds, maxiter=30):
         if not math.isfinite(step) or not math.isfinite(float(lam_new.sum())):
             return None, it
         e_inf = max(abs(float(E[0])), abs(float(E[1])))
-        # largest step in the box
-        s = 1.0
         out = p + dp
-        if not ((out >= lo) & (out <= hi)).all():
-            with np.errstate(divide="ignore", invalid="ignore"):
-                room = np.where(dp > 0, (hi - p) / dp, np.where(dp < 0, (lo - p) / dp, np.inf))
-            s = 0.99 * float(np.min(room))
-            if not s > 1e-2:  # pressed against the box: not Newton's kind of problem
-                return None, it
+        s = _box_step(p, dp, out, lo, hi)
+        if s is None:  # pressed against the box: not Newton's kind of problem
+            return None, it
         # inside the region of quadratic convergence, the error left after a full step is about
         # C step² (C from the last two full steps): take it and stop once that is below 1e-10
         if s == 1.0 and e_inf < 1e-6:
@@ -621,22 +747,57 @@ def _newton(tr, x0, bounds, maxiter=30):
             if step < 1e-6 or (step < 1e-4 and c_est * step * step < 1e-10):
                 return out, it
         prev = step if s == 1.0 else None
-        # L1 merit J + mu |E|_1 with mu above the multipliers; Armijo backtracking
-        mu = 2.0 * max(abs(float(lam_new[0])), abs(float(lam_new[1]))) + 1e-3
-        e1 = abs(float(E[0])) + abs(float(E[1]))
-        phi0 = J + mu * e1
-        slope = min(float(gJ @ dp) - mu * e1, 0.0)
-        for _ in range(40):
-            pn = p + s * dp
-            Jn, e_x, e_z = tr.merit(pn)
-            if Jn + mu * (abs(e_x) + abs(e_z)) <= phi0 + 1e-4 * s * slope:
-                break
-            s *= 0.5
-        else:
+        found = _line_search(tr, p, dp, s, (J, gJ, E), lam_new)
+        if found is None:
             return None, it
-        p = pn
+        s, p = found
         lam = lam + s * (lam_new - lam)
     return None, maxiter
+
+
+def _tangent_definite(H, gE, gEt, eye):
+    """``H``, or ``H`` shifted to be positive definite on the tangent space of the constraints
+    (gradients ``gE``, ``gEt = gE.T``): Newton's step heads for a minimum only there.
+    ``H + rho gE'gE`` positive definite proves it."""
+    rho = (1.0 + float(np.abs(H).max())) / max(float((gEt * gEt).sum(0).min()), 1e-300)
+    try:
+        np.linalg.cholesky(H + rho * (gEt @ gE))
+    except np.linalg.LinAlgError:
+        Z = np.linalg.qr(gE.T, mode="complete")[0][:, 2:]
+        ev = np.linalg.eigvalsh(Z.T @ H @ Z)
+        floor = 1e-8 * max(1.0, float(ev[-1]))
+        if ev[0] < floor:
+            H = H + (floor - ev[0]) * eye
+    return H
+
+
+def _box_step(p, dp, out, lo, hi):
+    """The largest step (a fraction of ``dp``, 1 when ``out = p + dp`` is inside) that keeps
+    ``p`` in the box ``[lo, hi]``; None when that is 1 % or less of it."""
+    if ((out >= lo) & (out <= hi)).all():
+        return 1.0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        room = np.where(dp > 0, (hi - p) / dp, np.where(dp < 0, (lo - p) / dp, np.inf))
+    s = 0.99 * float(np.min(room))
+    return s if s > 1e-2 else None
+
+
+def _line_search(tr, p, dp, s, at_p, lam_new):
+    """Armijo backtracking from the step ``s`` of ``dp`` on the L1 merit ``J + mu |E|_1`` (``mu``
+    above the multipliers ``lam_new``), with ``at_p = (J, gJ, E)`` at ``p``. Returns ``(s,
+    p + s dp)``, or None when 40 halvings do not descend."""
+    J, gJ, E = at_p
+    mu = 2.0 * max(abs(float(lam_new[0])), abs(float(lam_new[1]))) + 1e-3
+    e1 = abs(float(E[0])) + abs(float(E[1]))
+    phi0 = J + mu * e1
+    slope = min(float(gJ @ dp) - mu * e1, 0.0)
+    for _ in range(40):
+        pn = p + s * dp
+        Jn, e_x, e_z = tr.merit(pn)
+        if Jn + mu * (abs(e_x) + abs(e_z)) <= phi0 + 1e-4 * s * slope:
+            return s, pn
+        s *= 0.5
+    return None
 
 
 def _newton_batch(bt, x0, bounds, maxiter=30):
@@ -663,51 +824,14 @@ def _newton_batch(bt, x0, bounds, maxiter=30):
             J, gJ, E, gE, H, la = bt.evaluate(pa, active, lam[active])
         lam[active] = la
         keep = np.isfinite(la).all(1) & np.isfinite(H).all((1, 2))
-        gEt = gE.transpose(0, 2, 1)
-        rho = (1.0 + np.abs(H).max((1, 2))) / np.maximum((gEt * gEt).sum(1).min(1), 1e-300)
-        A = H + rho[:, None, None] * (gEt @ gE)
-        A[~keep] = np.eye(n)
-        try:
-            np.linalg.cholesky(A)
-        except np.linalg.LinAlgError:
-            for i in range(A.shape[0]):
-                try:
-                    np.linalg.cholesky(A[i])
-                except np.linalg.LinAlgError:
-                    keep[i] = False
-        m = active.size
-        kkt = np.zeros((m, n + 2, n + 2))
-        kkt[:, :n, :n] = H
-        kkt[:, :n, n:] = gEt
-        kkt[:, n:, :n] = gE
-        kkt[~keep] = np.eye(n + 2)
-        rhs = np.empty((m, n + 2))
-        rhs[:, :n] = -gJ
-        rhs[:, n:] = -E
-        rhs[~keep] = 0.0
-        try:
-            sol = np.linalg.solve(kkt, rhs[..., None])[..., 0]
-        except np.linalg.LinAlgError:
-            sol = np.zeros((m, n + 2))
-            for i in range(m):
-                try:
-                    sol[i] = np.linalg.solve(kkt[i], rhs[i])
-                except np.linalg.LinAlgError:
-                    keep[i] = False
+        _keep_tangent_definite(H, gE, keep)
+        sol = _kkt_solve_batch(H, gJ, E, gE, keep)
         dp, lam_new = sol[:, :n], sol[:, n:]
         step = np.abs(dp).max(1)
         keep &= np.isfinite(step) & np.isfinite(lam_new.sum(1))
         e_inf = np.abs(E).max(1)
-        s = np.ones(m)
         out = pa + dp
-        box = ~((out >= lo) & (out <= hi)).all(1) & keep
-        for i in np.flatnonzero(box):
-            with np.errstate(divide="ignore", invalid="ignore"):
-                room = np.where(dp[i] > 0, (hi - pa[i]) / dp[i],
-                                np.where(dp[i] < 0, (lo - pa[i]) / dp[i], np.inf))
-            s[i] = 0.99 * float(np.min(room))
-            if not s[i] > 1e-2:
-                keep[i] = False
+        s = _box_steps(pa, dp, out, (lo, hi), keep)
         pr = prev[active]
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             c_est = np.where(np.isfinite(pr), np.maximum(1.0, step / pr**2), np.inf)
@@ -720,23 +844,7 @@ def _newton_batch(bt, x0, bounds, maxiter=30):
         go = keep & ~done
         for i in np.flatnonzero(~keep):
             out_it[active[i]] = it
-        # L1 merit backtracking, row by row in step, all rows at once in numpy
-        mu = 2.0 * np.abs(lam_new).max(1) + 1e-3
-        e1 = np.abs(E).sum(1)
-        phi0 = J + mu * e1
-        slope = np.minimum(np.einsum("bk,bk->b", gJ, dp) - mu * e1, 0.0)
-        pend = np.flatnonzero(go)
-        for _ in range(40):
-            if pend.size == 0:
-                break
-            pn = pa[pend] + s[pend, None] * dp[pend]
-            Jn, e_x, e_z = bt.merit(pn, active[pend])
-            ok = (Jn + mu[pend] * (np.abs(e_x) + np.abs(e_z))
-                  <= phi0[pend] + 1e-4 * s[pend] * slope[pend])
-            acc = pend[ok]
-            p[active[acc]] = pn[ok]
-            pend = pend[~ok]
-            s[pend] *= 0.5
+        pend = _line_search_batch(bt, (p, pa, dp, s), (J, gJ, E), lam_new, go, active)
         go[pend] = False  # the line search stalled
         for i in pend:
             out_it[active[i]] = it
@@ -745,6 +853,95 @@ def _newton_batch(bt, x0, bounds, maxiter=30):
         lam[ai] = lam[ai] + s[moved, None] * (lam_new[moved] - lam[ai])
         active = ai
     return list(zip(out_p, out_it, strict=True))
+
+
+def _keep_tangent_definite(H, gE, keep):
+    """Clear ``keep`` of the rows whose ``H`` is not positive definite on the tangent space of
+    their constraints (:func:`_tangent_definite` would shift it: not the easy case)."""
+    n = H.shape[-1]
+    gEt = gE.transpose(0, 2, 1)
+    rho = (1.0 + np.abs(H).max((1, 2))) / np.maximum((gEt * gEt).sum(1).min(1), 1e-300)
+    A = H + rho[:, None, None] * (gEt @ gE)
+    A[~keep] = np.eye(n)
+    try:
+        np.linalg.cholesky(A)
+    except np.linalg.LinAlgError:
+        for i in range(A.shape[0]):
+            try:
+                np.linalg.cholesky(A[i])
+            except np.linalg.LinAlgError:
+                keep[i] = False
+
+
+def _kkt_solve_batch(H, gJ, E, gE, keep):
+    """The Newton steps and new multipliers ``(dp, lam)`` of the rows, one row per KKT system
+    (zero for the rows not kept, and for those whose system is singular, then cleared of
+    ``keep``)."""
+    m, n = gJ.shape
+    kkt = np.zeros((m, n + 2, n + 2))
+    kkt[:, :n, :n] = H
+    kkt[:, :n, n:] = gE.transpose(0, 2, 1)
+    kkt[:, n:, :n] = gE
+    kkt[~keep] = np.eye(n + 2)
+    rhs = np.empty((m, n + 2))
+    rhs[:, :n] = -gJ
+    rhs[:, n:] = -E
+    rhs[~keep] = 0.0
+    try:
+        return np.linalg.solve(kkt, rhs[..., None])[..., 0]
+    except np.linalg.LinAlgError:
+        sol = np.zeros((m, n + 2))
+        for i in range(m):
+            try:
+                sol[i] = np.linalg.solve(kkt[i], rhs[i])
+            except np.linalg.LinAlgError:
+                keep[i] = False
+        return sol
+
+
+def _box_steps(pa, dp, out, box, keep):
+    """:func:`_box_step` of every kept row (1 for the others); a row pressed against the box is
+    cleared of ``keep``."""
+    lo, hi = box
+    s = np.ones(len(pa))
+    outside = ~((out >= lo) & (out <= hi)).all(1) & keep
+    for i in np.flatnonzero(outside):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            room = np.where(dp[i] > 0, (hi - pa[i]) / dp[i],
+                            np.where(dp[i] < 0, (lo - pa[i]) / dp[i], np.inf))
+        s[i] = 0.99 * float(np.min(room))
+        if not s[i] > 1e-2:
+            keep[i] = False
+    return s
+
+
+def _line_search_batch(bt, steps, at_p, lam_new, go, active):
+    """:func:`_line_search` of the rows ``go``, row by row in step, all rows at once in numpy.
+
+    ``steps = (p, pa, dp, s)``: the iterates of every row (the accepted ones written into
+    ``p`` at ``active``), those of the active rows, their steps and step lengths (halved in
+    place); ``at_p = (J, gJ, E)`` at ``pa``. Returns the rows (of the active ones) whose
+    search stalled.
+    """
+    p, pa, dp, s = steps
+    J, gJ, E = at_p
+    mu = 2.0 * np.abs(lam_new).max(1) + 1e-3
+    e1 = np.abs(E).sum(1)
+    phi0 = J + mu * e1
+    slope = np.minimum(np.einsum("bk,bk->b", gJ, dp) - mu * e1, 0.0)
+    pend = np.flatnonzero(go)
+    for _ in range(40):
+        if pend.size == 0:
+            break
+        pn = pa[pend] + s[pend, None] * dp[pend]
+        Jn, e_x, e_z = bt.merit(pn, active[pend])
+        ok = (Jn + mu[pend] * (np.abs(e_x) + np.abs(e_z))
+              <= phi0[pend] + 1e-4 * s[pend] * slope[pend])
+        acc = pend[ok]
+        p[active[acc]] = pn[ok]
+        pend = pend[~ok]
+        s[pend] *= 0.5
+    return pend
 
 
 def _shape_of(plan, K):
@@ -1047,7 +1244,7 @@ def _gain_bound(tr, p):
     return max(-(float(gJ @ dp) + 0.5 * float(dp @ H @ dp)), 0.0)
 
 
-def _finish(sol, make, method, maxiter, max_terms, rtol, cold=True, newton=None, starts=True):
+def _finish(sol, make, settings, cold=True, newton=None, starts=True):
     """The best of the starts (:func:`_other_starts`; ``sol`` alone without ``starts``), with
     the sine basis grown until the effort settles.
 
@@ -1057,8 +1254,10 @@ def _finish(sol, make, method, maxiter, max_terms, rtol, cold=True, newton=None,
     and a prediction below ``rtol`` of the effort keeps the plan; otherwise (and where the
     speed floor or thruster limit binds, as near a stall, where the shape is sharpest) the
     larger basis is solved from the smaller's shape and kept, and it grows again until that
-    saves less than ``rtol``.
+    saves less than ``rtol`` (``settings.effort_rtol``, up to ``settings.max_terms`` terms).
     """
+    method, maxiter = settings.method, settings.maxiter
+    max_terms, rtol = settings.max_terms, settings.effort_rtol
     best = cur = _other_starts(sol, method, maxiter, cold, newton) if starts else sol
     K = cur.tr.K
     while cur.feasible and K < max_terms:
@@ -1082,7 +1281,7 @@ def _finish(sol, make, method, maxiter, max_terms, rtol, cold=True, newton=None,
     return best
 
 
-def _looped(sol, make, terms, method, maxiter, max_terms, rtol, warm, gamma_f):
+def _looped(sol, make, settings, warm, gamma_f):
     """``sol``, or the optimum that loops back over the top where that is better.
 
     The shape family keeps the number of whole turns of the velocity fixed (``γ`` runs from
@@ -1091,7 +1290,7 @@ def _looped(sol, make, terms, method, maxiter, max_terms, rtol, warm, gamma_f):
     over the top instead (``m = 1``: up, backward through ``γ = π`` at the speed floor, down,
     and forward to ``γ_f``), for less effort than it takes to bend the fall forward. Where
     the speed floor binds on ``sol`` (its apex would stall, as on such hops) the loop is
-    solved on ``terms`` sine terms, from the unguided shape with the extra turn or from the
+    solved on ``settings.terms`` sine terms, from the unguided shape with the extra turn or from the
     ``warm`` plans that loop; where that costs less than :data:`_LOOP_SCREEN` times ``sol``
     its basis is grown (:func:`_finish`, without the extra flight times: a loop is a slow
     high arc), and the better of the two is kept. Elsewhere (Newton's answers, the common
@@ -1102,59 +1301,29 @@ def _looped(sol, make, terms, method, maxiter, max_terms, rtol, warm, gamma_f):
     V = (sol.tr.profiles(sol.p) if sol.prof is None else sol.prof)[2]
     if float(V.min()) - sol.tr.vmin > _FLOOR_BINDS:
         return sol
+    terms = settings.terms
     tr = make(terms, turns=1)
-    first = _solve(tr, _initial_guess(tr, terms, _bounds(tr), warm, gamma_f), method, maxiter)
+    first = _solve(tr, _initial_guess(tr, terms, _bounds(tr), warm, gamma_f), settings.method,
+                   settings.maxiter)
     if not (first.feasible and first.J < _LOOP_SCREEN * sol.J):
         return sol
-    loop = _finish(first, lambda k, n=None: make(k, n, turns=1), method, maxiter, max_terms,
-                   rtol, starts=False)
+    loop = _finish(first, lambda k, n=None: make(k, n, turns=1), settings, starts=False)
     if not (loop.feasible and loop.J < sol.J):
         return sol
     return replace(loop, message=f"{loop.message} (looping over the top)")
 
 
-def plan_hop(
-    start,
-    aim,
-    gamma_i,
-    speed,
-    gamma_f,
-    g,
-    *,
-    terms=10,
-    min_speed_fraction=0.1,
-    max_lateral_accel=None,
-    n_nodes=_N_NODES,
-    maxiter=200,
-    warm=None,
-    method="auto",
-    max_terms=20,
-    effort_rtol=1e-4,
-):
-    """Plan the minimum-effort hop from ``start`` to ``aim`` arriving at ``gamma_f``.
+def plan_hop(hop, gamma_f, settings=PlanSettings(), *, warm=None):
+    """Plan the minimum-effort hop from ``hop.start`` to ``hop.aim`` arriving at ``gamma_f``.
 
     Parameters
     ----------
-    start, aim : array_like, shape (3,)
-        Launch point and aim point (m).
-    gamma_i : float
-        Launch flight-path angle (rad), heading toward the aim.
-    speed : float
-        Launch speed (m/s).
+    hop : HopToPlan
+        The launch (point, flight-path angle, speed), the aim and the gravity.
     gamma_f : float
         Commanded impact flight-path angle (rad), in [-π/2, 0).
-    g : float
-        Gravity (m/s²).
-    terms : int, optional
-        Number ``K`` of sine terms of the shape.
-    min_speed_fraction : float, optional
-        Floor on the planned speed, as a fraction of ``V₀``.
-    max_lateral_accel : float, optional
-        Thruster limit ``a_max`` (m/s²) imposed on the plan.
-    n_nodes : int, optional
-        Quadrature nodes.
-    maxiter : int, optional
-        SLSQP iteration limit.
+    settings : PlanSettings, optional
+        The transcription (sine terms, nodes, speed floor, thruster limit) and the optimiser.
     warm : HopPlan or sequence of HopPlan, optional
         Solved plans to start the optimiser from (a warm start), typically the same hop at
         nearby ``γ_f``: the shape coefficients and flight time (in the units of each plan's own
@@ -1162,21 +1331,6 @@ def plan_hop(
         four plans (the nearest first), are the initial guess instead of the unguided arc. Only the
         starting point changes, so the optimum is the same to the optimiser's tolerance;
         solving a sweep of ``γ_f`` in order, each from its neighbours, takes 2-4 iterations.
-    method : {"auto", "slsqp"}, optional
-        ``"auto"``: Newton's method on the optimality conditions of the equality-constrained
-        problem (exact Hessian, a handful of iterations), accepted when the speed floor and the
-        thruster limit are then inactive, with SLSQP otherwise (or if Newton does not
-        converge). ``"slsqp"``: SLSQP only.
-    max_terms : int, optional
-        Largest sine basis: the basis doubles from ``terms`` (up to this) while that saves
-        more than ``effort_rtol`` of the effort (where the inequalities are inactive, as one
-        Newton step on the larger basis predicts; where the speed floor or thruster limit
-        binds, as solved). With 20 terms the flown effort of the benchmark's random hops is
-        within 0.2 % of the collocation optimum (under the same floor); more terms make
-        sharper, slower apexes, which a launch error of a few degrees can then no longer
-        follow.
-    effort_rtol : float, optional
-        Relative saving of the effort that grows the basis.
 
     Every solve is also started from the unguided shape at the flight times
     :data:`T_STARTS` (and from the unguided arc when ``warm`` is given): the effort can have
@@ -1195,50 +1349,54 @@ def plan_hop(
         If the aim lies above the height the launch speed can reach, or no trajectory meets
         the end conditions within the speed floor and thruster limit.
     """
-    start = np.asarray(start, dtype=float)
-    aim = np.asarray(aim, dtype=float)
-    d, dz, psi = hop_geometry(start, aim)
+    d, dz, psi = hop_geometry(hop.start, hop.aim)
+    frac = settings.min_speed_fraction
     if d <= 1e-9:
         raise InfeasibleHop(
             "start and aim are on the same vertical: a hop needs horizontal distance"
         )
-    v_aim2 = speed * speed - 2.0 * g * dz
-    if v_aim2 <= (min_speed_fraction * speed) ** 2:
+    if not hop.climbs(dz, frac):
         raise InfeasibleHop(
-            f"launch speed {speed:.3f} m/s cannot climb {dz:.3f} m to the aim with speed to spare "
-            f"(needs more than {math.sqrt(2 * g * dz / (1 - min_speed_fraction**2)):.3f} m/s)"
+            f"launch speed {hop.speed:.3f} m/s cannot climb {dz:.3f} m to the aim with speed to "
+            f"spare (needs more than {math.sqrt(2 * hop.g * dz / (1 - frac**2)):.3f} m/s)"
         )
-    tr = _Transcription(
-        d, dz, gamma_i, gamma_f, speed, g, terms, min_speed_fraction, max_lateral_accel, n_nodes
-    )
-    K = terms
-
-    def make(k, n=None, turns=0):
-        return _Transcription(d, dz, gamma_i, gamma_f, speed, g, k, min_speed_fraction,
-                              max_lateral_accel, n or _nodes_for(k, terms, n_nodes), turns)
-
-    if method not in ("auto", "slsqp"):
-        raise ValueError(f"method: expected 'auto' or 'slsqp', got {method!r}")
-    x0 = _initial_guess(tr, K, _bounds(tr), warm, float(gamma_f))
-    sol = _finish(_solve(tr, x0, method, maxiter), make, method, maxiter, max_terms,
-                  effort_rtol, cold=warm is None)
-    sol = _looped(sol, make, terms, method, maxiter, max_terms, effort_rtol, warm,
-                  float(gamma_f))
+    make = _transcriptions(hop, d, dz, gamma_f, settings)
+    tr = make(settings.terms)
+    x0 = _initial_guess(tr, settings.terms, _bounds(tr), warm, float(gamma_f))
+    sol = _finish(_solve(tr, x0, settings.method, settings.maxiter), make, settings,
+                  cold=warm is None)
+    sol = _looped(sol, make, settings, warm, float(gamma_f))
     if not sol.feasible:
-        if max_lateral_accel is not None:
+        if settings.max_lateral_accel is not None:
             raise InfeasibleHop(
-                f"no hop within the thruster limit {max_lateral_accel:.3f} m/s² reaches the aim "
-                f"at γ_f = {math.degrees(gamma_f):.2f}° ({sol.message})"
+                f"no hop within the thruster limit {settings.max_lateral_accel:.3f} m/s² reaches "
+                f"the aim at γ_f = {math.degrees(gamma_f):.2f}° ({sol.message})"
             )
         raise InfeasibleHop(
             f"no trajectory found that reaches the aim at γ_f = {math.degrees(gamma_f):.2f}° "
             f"(end-point error {sol.closure * tr.ell:.3g} m; {sol.message})"
         )
-    return _make_plan(start, aim, psi, gamma_i, gamma_f, speed, g, sol)
+    return _make_plan(hop, gamma_f, psi, sol)
 
 
-def _make_plan(start, aim, psi, gamma_i, gamma_f, speed, g, sol):
-    """The :class:`HopPlan` of a solve (:class:`_Solved`)."""
+def _transcriptions(hop, d, dz, gamma_f, settings):
+    """``make(k, n=None, turns=0)``: the :class:`_Transcription` of the hop (in-plane distance
+    ``d``, rise ``dz``, m) at ``gamma_f`` on ``k`` sine terms, ``n`` nodes (default as many per
+    term as ``settings`` gives its ``terms``) and ``turns`` extra whole turns."""
+    s = settings
+
+    def make(k, n=None, turns=0):
+        return _Transcription(d, dz, hop.gamma_i, gamma_f, hop.speed, hop.g, k,
+                              s.min_speed_fraction, s.max_lateral_accel,
+                              n or _nodes_for(k, s.terms, s.n_nodes), turns)
+
+    return make
+
+
+def _make_plan(hop, gamma_f, psi, sol):
+    """The :class:`HopPlan` of a solve (:class:`_Solved`) of ``hop`` at ``gamma_f`` (rad),
+    heading ``psi`` (rad)."""
+    g = hop.g
     tr, p, Jn = sol.tr, sol.p, sol.J
     success, nit = sol.success, sol.iterations
     message = sol.message
@@ -1247,12 +1405,12 @@ def _make_plan(start, aim, psi, gamma_i, gamma_f, speed, g, sol):
     U = tr.ell / tr.T0
     t_f = float(p[K] * tr.T0)
     return HopPlan(
-        start=start,
-        aim=aim,
+        start=hop.start,
+        aim=hop.aim,
         heading=psi,
-        gamma_i=float(gamma_i),
+        gamma_i=float(hop.gamma_i),
         gamma_f=float(gamma_f),
-        speed=float(speed),
+        speed=float(hop.speed),
         g=float(g),
         t_f=t_f,
         coefficients=np.array(p[:K]),
@@ -1270,9 +1428,7 @@ def _make_plan(start, aim, psi, gamma_i, gamma_f, speed, g, sol):
     )
 
 
-def plan_hops(start, aim, gamma_i, speed, gammas, g, *, terms=10, min_speed_fraction=0.1,
-              max_lateral_accel=None, n_nodes=_N_NODES, warm=None, max_terms=20,
-              effort_rtol=1e-4):
+def plan_hops(hop, gammas, settings=PlanSettings(), *, warm=None):
     """:func:`plan_hop` of one hop at several impact angles, solved together.
 
     Newton's iterations run on all the angles at once (one pass of numpy calls per iteration
@@ -1280,15 +1436,17 @@ def plan_hops(start, aim, gamma_i, speed, gammas, g, *, terms=10, min_speed_frac
     optima in ``t_f``); an angle whose solve leaves the easy case (the speed floor or the
     thruster limit binds, the Hessian needs a shift, the box or the line search stalls the
     step) is solved again alone by :func:`plan_hop`, with its SLSQP fallback. The optimum of
-    each angle is the one :func:`plan_hop` finds, to the same tolerances.
+    each angle is the one :func:`plan_hop` finds, to the same tolerances. With
+    ``settings.method = "slsqp"`` every angle is planned alone.
 
     Parameters
     ----------
-    start, aim, gamma_i, speed, g, terms, min_speed_fraction, max_lateral_accel, n_nodes, \
-    max_terms, effort_rtol
+    hop : HopToPlan
         As :func:`plan_hop`.
     gammas : sequence of float
         Commanded impact angles (rad).
+    settings : PlanSettings, optional
+        As :func:`plan_hop`.
     warm : callable, optional
         ``warm(gamma_f)`` gives the warm start of :func:`plan_hop` for each angle.
 
@@ -1299,40 +1457,49 @@ def plan_hops(start, aim, gamma_i, speed, gammas, g, *, terms=10, min_speed_frac
         :func:`plan_hop` raises for it.
     """
     gammas = [float(x) for x in gammas]
-    kw = dict(terms=terms, min_speed_fraction=min_speed_fraction,
-              max_lateral_accel=max_lateral_accel, n_nodes=n_nodes, max_terms=max_terms,
-              effort_rtol=effort_rtol)
 
     def alone(gf):
         try:
-            return plan_hop(start, aim, gamma_i, speed, gf, g,
-                            warm=None if warm is None else warm(gf), **kw)
+            return plan_hop(hop, gf, settings, warm=None if warm is None else warm(gf))
         except InfeasibleHop as e:
             return e
 
-    start = np.asarray(start, dtype=float)
-    aim = np.asarray(aim, dtype=float)
-    d, dz, psi = hop_geometry(start, aim)
-    v_aim2 = speed * speed - 2.0 * g * dz
-    if len(gammas) < 2 or d <= 1e-9 or v_aim2 <= (min_speed_fraction * speed) ** 2:
+    d, dz, psi = hop_geometry(hop.start, hop.aim)
+    if (len(gammas) < 2 or d <= 1e-9 or not hop.climbs(dz, settings.min_speed_fraction)
+            or settings.method != "auto"):
         return [alone(gf) for gf in gammas]  # (the errors plan_hop raises)
-    K = terms
-
-    def maker(gf):
-        return lambda k, n=None, turns=0: _Transcription(
-            d, dz, gamma_i, gf, speed, g, k, min_speed_fraction, max_lateral_accel,
-            n or _nodes_for(k, terms, n_nodes), turns)
-
-    trs = [maker(gf)(K) for gf in gammas]
-    bounds = _bounds(trs[0])
+    makes = [_transcriptions(hop, d, dz, gf, settings) for gf in gammas]
     warms = [None if warm is None else warm(gf) for gf in gammas]
+    sols, newton = _solve_together([make(settings.terms) for make in makes], warms, gammas)
+    out = []
+    for i, (gf, sol) in enumerate(zip(gammas, sols, strict=True)):
+        if sol is not None:
+            sol = _finish(sol, makes[i], settings, warms[i] is None, newton[i])
+            sol = _looped(sol, makes[i], settings, warms[i], gf)
+        if sol is not None and sol.feasible:
+            out.append(_make_plan(hop, gf, psi, sol))
+        else:
+            out.append(alone(gf))
+    return out
+
+
+def _solve_together(trs, warms, gammas):
+    """Newton's solves of the transcriptions ``trs`` (one hop at the angles ``gammas``) from
+    their ``warm`` starts, in one batch, and then those of the extra starts
+    (:func:`_start_points`) of every angle so solved, in another.
+
+    Returns ``(sols, newton)``: per angle the :class:`_Solved` where Newton's answer holds
+    the inequalities, else None; and, per angle so solved, Newton's ``(p or None,
+    iterations)`` from each of its extra starts.
+    """
+    K = trs[0].K
+    bounds = _bounds(trs[0])
     x0 = np.array([_initial_guess(tr, K, bounds, w, gf)
                    for tr, w, gf in zip(trs, warms, gammas, strict=True)])
     solved = _newton_batch(_Batch(trs), x0, bounds)
     sols = [_accept(tr, p, nit) for tr, (p, nit) in zip(trs, solved, strict=True)]
-    colds = [w is None for w in warms]
-    # the extra starts of every angle solved so far, in one batch
-    extra = [(i, _start_points(trs[i], colds[i])) for i, sol in enumerate(sols) if sol is not None]
+    extra = [(i, _start_points(trs[i], warms[i] is None))
+             for i, sol in enumerate(sols) if sol is not None]
     rows = []
     if extra:
         rows = _newton_batch(_Batch([trs[i] for i, x in extra for _ in x]),
@@ -1340,14 +1507,4 @@ def plan_hops(start, aim, gamma_i, speed, gammas, g, *, terms=10, min_speed_frac
     newton, at = {}, 0
     for i, x in extra:
         newton[i], at = rows[at:at + len(x)], at + len(x)
-    out = []
-    for i, (gf, sol) in enumerate(zip(gammas, sols, strict=True)):
-        if sol is not None:
-            sol = _finish(sol, maker(gf), "auto", 200, max_terms, effort_rtol, colds[i],
-                          newton[i])
-            sol = _looped(sol, maker(gf), K, "auto", 200, max_terms, effort_rtol, warms[i], gf)
-        if sol is not None and sol.feasible:
-            out.append(_make_plan(start, aim, psi, gamma_i, gf, speed, g, sol))
-        else:
-            out.append(alone(gf))
-    return out
+    return sols, newton

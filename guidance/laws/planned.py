@@ -40,7 +40,7 @@ import math
 import numpy as np
 
 from ..genex import gains
-from ..plan import HopPlan, plan_hop
+from ..plan import HopPlan, HopToPlan, PlanSettings, plan_hop
 from .base import BatchedLaw, Law, LawSettings, default_time_floor, moved_heading
 from .genex import GenexLaw
 
@@ -66,8 +66,8 @@ def prepare(hop, g, *, speed, settings=None, thruster=None, plan=None):
     if plan is None:
         max_lateral_accel = None if thruster is None else thruster.max_lateral_accel
         a_plan = None if max_lateral_accel is None else PLAN_ACCEL_MARGIN * max_lateral_accel
-        plan = plan_hop(hop.start, hop.aim, hop.gamma_i, speed, hop.gamma_f, g,
-                        max_lateral_accel=a_plan)
+        plan = plan_hop(HopToPlan(hop.start, hop.aim, hop.gamma_i, speed, g), hop.gamma_f,
+                        PlanSettings(max_lateral_accel=a_plan))
     return PlannedLaw(plan, settings.order, settings.t_floor)
 
 

@@ -36,7 +36,13 @@ from hopmission.guidance.flight import (
     flight_bounds,
 )
 from hopmission.guidance.genex import predicted_effort
-from hopmission.guidance.navigation import fly_navigated, initial_knowledge, settle_knowledge
+from hopmission.guidance.navigation import (
+    Launches,
+    NavOptions,
+    fly_navigated,
+    initial_knowledge,
+    settle_knowledge,
+)
 
 from ..decide.choose import ChoiceContext, HopToChoose, Spread, choose_impact_angle
 from ..decide.policy import correction_choice
@@ -75,7 +81,7 @@ def _law_effort(law, start, v0, m):
         return float(plan.effort)
     T = float(law.time_to_go_at(start, v0))
     law.reset()
-    return float(predicted_effort(start, v0, law.aim, law.final_velocity(start, v0), T,
+    return float(predicted_effort((start, v0), (law.aim, law.final_velocity(start, v0)), T,
                                   m.guidance.order, m.gravity))
 
 
@@ -228,8 +234,9 @@ def _fly(m, leg, law, choice, rng):
                 f"flown on the estimated state it would take {samples:,.0f} IMU samples "
                 f"({t_e:.0f} s at navigation.imu.rate {nav.imu.rate:g} Hz), more than "
                 f"{MAX_NAVIGATED_SAMPLES:,}: shorten the hop or lower the rate")
-        navigated = fly_navigated(law, leg.start, v0, m.gravity, ground, nav, rng,
-                                  knowledge=leg.hop.knowledge, reference=True, **opts)
+        navigated = fly_navigated(law, Launches.one(leg.start, v0, rng, leg.hop.knowledge),
+                                  Surface(m.gravity, ground), nav,
+                                  NavOptions(reference=True, **opts))
         f = navigated.flight
     if not f.landed:
         raise InfeasibleHop(f"did not meet the ground within {f.t[-1]:.1f} s ({f.message})")

@@ -20,7 +20,9 @@ from hopmission.guidance.navigation import (
     AltimeterModel,
     BeaconModel,
     ImuModel,
+    Launches,
     NavKnowledge,
+    NavOptions,
     NavSettings,
     ThrusterModel,
     fly_navigated,
@@ -30,7 +32,7 @@ from hopmission.guidance.navigation import (
     realise_thrust,
     settle_knowledge,
 )
-from hopmission.guidance.navigation.ekf import N_STATE, POS, update
+from hopmission.guidance.navigation.ekf import N_STATE, POS, Fix, update
 from hopmission.guidance.navigation.geometry import rotate, rotation_matrix
 from hopmission.guidance.navigation.sensors import altimeter, beacon
 
@@ -74,8 +76,9 @@ def test_perfect_sensors_fly_the_truth_loop(hop):
     law, v0 = hop
     perfect = NavSettings(imu=ImuModel(rate=100.0),
                           beacon=BeaconModel(position=BEACON, rate=10.0))
-    nav = fly_navigated(law, START, v0, G, flat, perfect, np.random.default_rng(3))
-    truth = fly_navigated(law, START, v0, G, flat, None)
+    nav = fly_navigated(law, Launches.one(START, v0, np.random.default_rng(3)), Surface(G, flat),
+                        perfect)
+    truth = fly_navigated(law, Launches.one(START, v0), Surface(G, flat), None)
     assert nav.flight.landed and truth.flight.landed
     assert nav.nav_error.max() <= 1e-9  # the estimate is the truth
     assert len(nav.innovations) > 20  # fixes were taken and moved nothing (zero covariance)
@@ -88,19 +91,20 @@ def test_perfect_sensors_fly_the_truth_loop(hop):
 def test_nav_miss_is_zero_for_a_perfect_robot_and_grows_with_errors(hop):
     law, v0 = hop
     limited = ThrusterModel(slew_rate=math.radians(30.0), max_accel=1.0)
-    perfect = fly_navigated(law, START, v0, G, flat,
+    perfect = fly_navigated(law, Launches.one(START, v0, np.random.default_rng(1)),
+                            Surface(G, flat),
                             NavSettings(imu=ImuModel(rate=50.0), thruster=limited),
-                            np.random.default_rng(1), reference=True)
+                            NavOptions(reference=True))
     assert perfect.nav_miss <= 1e-9  # the thruster's limits are in the reference too
     assert perfect.flight.miss > 1e-3  # ... and they do cost accuracy
     tilted = NavSettings(imu=ImuModel(rate=50.0),
                          thruster=ThrusterModel(attitude_error=math.radians(2.0),
                                                 slew_rate=limited.slew_rate, max_accel=1.0))
-    nav = fly_navigated(law, START, v0, G, flat, tilted, np.random.default_rng(1),
-                        reference=True)
+    nav = fly_navigated(law, Launches.one(START, v0, np.random.default_rng(1)), Surface(G, flat),
+                        tilted, NavOptions(reference=True))
     assert nav.nav_miss > 1e-2
-    assert math.isnan(fly_navigated(law, START, v0, G, flat, tilted,
-                                    np.random.default_rng(1)).nav_miss)
+    assert math.isnan(fly_navigated(law, Launches.one(START, v0, np.random.default_rng(1)),
+                                    Surface(G, flat), tilted).nav_miss)
 
 
 def test_sampled_loop_converges_to_the_continuous_flight(hop):
@@ -108,8 +112,8 @@ def test_sampled_loop_converges_to_the_continuous_flight(hop):
     ref = fly(law, START, v0, Surface(G, flat), solver=Solver(rtol=1e-10, atol=1e-10))
     err = []
     for rate in (100.0, 400.0):
-        f = fly_navigated(law, START, v0, G, flat, NavSettings(imu=ImuModel(rate=rate)),
-                          np.random.default_rng(0)).flight
+        f = fly_navigated(law, Launches.one(START, v0, np.random.default_rng(0)), Surface(G, flat),
+                          NavSettings(imu=ImuModel(rate=rate))).flight
         err.append(np.linalg.norm(f.landing_position - ref.landing_position))
     assert err[0] < 1e-4
     assert 2.5 < err[0] / err[1] < 6.0  # first order in the sample length
@@ -118,9 +122,10 @@ def test_sampled_loop_converges_to_the_continuous_flight(hop):
 def test_runs_of_a_batch_fly_their_own_law(hop):
     law, v0 = hop
     dv = np.array([[0.0, 0.0, 0.0], [0.05, -0.03, 0.02], [-0.04, 0.02, -0.05]])
-    batch = fly_navigated_batch(law, np.tile(START, (3, 1)), v0 + dv, G, flat, None)
+    batch = fly_navigated_batch(law, Launches(np.tile(START, (3, 1)), v0 + dv), Surface(G, flat),
+                                None)
     for f, d in zip(batch, dv, strict=True):
-        alone = fly_navigated(law, START, v0 + d, G, flat, None)
+        alone = fly_navigated(law, Launches.one(START, v0 + d), Surface(G, flat), None)
         assert f.r.shape == alone.r.shape
         assert np.abs(f.r - alone.r).max() <= 1e-12
         assert f.flight.landing_time == pytest.approx(alone.flight.landing_time, abs=1e-12)
@@ -128,9 +133,11 @@ def test_runs_of_a_batch_fly_their_own_law(hop):
 
 def test_a_seed_fixes_the_flight(hop):
     law, v0 = hop
-    a, b = (fly_navigated(law, START, v0, G, flat, noisy(True), np.random.default_rng(11))
+    a, b = (fly_navigated(law, Launches.one(START, v0, np.random.default_rng(11)), Surface(G, flat),
+                          noisy(True))
             for _ in range(2))
-    c = fly_navigated(law, START, v0, G, flat, noisy(True), np.random.default_rng(12))
+    c = fly_navigated(law, Launches.one(START, v0, np.random.default_rng(12)), Surface(G, flat),
+                      noisy(True))
     assert np.array_equal(a.x_est, b.x_est) and np.array_equal(a.x, b.x)
     assert not np.array_equal(a.x_est, c.x_est)
 
@@ -151,8 +158,9 @@ def test_attitude_error_tilts_the_thrust(hop):
     s = NavSettings(imu=ImuModel(rate=100.0), thruster=ThrusterModel(attitude_error=0.01))
     e_l = np.array([-AIM[1], AIM[0], 0.0]) / np.hypot(AIM[0], AIM[1])  # normal to the hop plane
     tilt = math.radians(1.0)
-    nav = fly_navigated(law, START, v0, G, flat, s, np.random.default_rng(0),
-                        knowledge=_knowing(tilt * e_l, s))
+    nav = fly_navigated(law,
+                        Launches.one(START, v0, np.random.default_rng(0), _knowing(tilt * e_l, s)),
+                        Surface(G, flat), s)
     u0 = np.linalg.norm(nav.u[0])
     assert u0 > 0.1
     # at launch the estimate is the truth: the thrust is off the velocity normal by the error
@@ -177,7 +185,7 @@ def test_slew_and_thrust_limits(hop):
     rate, slew, a_max = 100.0, math.radians(20.0), 1.0
     s = NavSettings(imu=ImuModel(rate=rate),
                     thruster=ThrusterModel(slew_rate=slew, max_accel=a_max))
-    nav = fly_navigated(law, START, v0, G, flat, s, np.random.default_rng(0))
+    nav = fly_navigated(law, Launches.one(START, v0, np.random.default_rng(0)), Surface(G, flat), s)
     mag = np.linalg.norm(nav.u, axis=1)
     assert mag.max() <= a_max + 1e-12
     on = mag[:-1] > 1e-6
@@ -259,7 +267,7 @@ def test_update_matches_the_information_form():
     x_ref = x[0].copy()
     P_ref = np.linalg.inv(np.linalg.inv(P[0]) + H[0].T @ np.linalg.inv(Rm) @ H[0])
     x_ref = x_ref + P_ref @ H[0].T @ np.linalg.inv(Rm) @ (z[0] - zp)
-    update(x, P, z, zp[None], H, Rm, np.array([True]))
+    update(x, P, Fix(z, zp[None], H, Rm), np.array([True]))
     assert np.abs(P[0] - P_ref).max() < 1e-10
     assert np.abs(x[0] - x_ref).max() < 1e-10
 
@@ -270,7 +278,7 @@ def test_angle_innovations_wrap_across_pi():
     H[0, 0, 1] = 1.0
     x = np.zeros((1, N_STATE))
     z, zp = np.array([[math.pi - 0.01]]), np.array([[-math.pi + 0.01]])
-    nu, S = update(x, P, z, zp, H, np.array([[0.01]]), np.array([True]), angles=(0,))
+    nu, S = update(x, P, Fix(z, zp, H, np.array([[0.01]]), angles=(0,)), np.array([True]))
     assert nu[0, 0] == pytest.approx(-0.02, abs=1e-12)  # not 2π - 0.02
     assert x[0, 1] == pytest.approx(-0.01, abs=1e-12)  # half the innovation (equal variances)
 
@@ -280,8 +288,8 @@ def test_filter_is_consistent(hop, beacon_fixes):
     """Average NEES at launch, apex and landing inside the 95 % χ² interval of M runs."""
     law, v0 = hop
     M = 200
-    fs = fly_navigated_batch(law, np.tile(START, (M, 1)), np.tile(v0, (M, 1)), G, flat,
-                             noisy(beacon_fixes), np.random.default_rng(5))
+    launches = Launches(np.tile(START, (M, 1)), np.tile(v0, (M, 1)), np.random.default_rng(5))
+    fs = fly_navigated_batch(law, launches, Surface(G, flat), noisy(beacon_fixes))
     assert all(f.flight.landed for f in fs)
     lo, hi = chi2.ppf([0.025, 0.975], N_STATE * M) / M
     for row in (lambda f: 0, lambda f: f.apex_index, lambda f: -1):
@@ -301,10 +309,11 @@ def test_altimeter_fixes_are_consistent_and_bound_the_height(hop):
     imu = ImuModel(rate=50.0, accel_noise=0.02, accel_bias=0.03)
     runs = {}
     for alt in (None, AltimeterModel(rate=10.0, noise=0.01)):
+        launches = Launches(np.tile(START, (M, 1)), np.tile(v0, (M, 1)),
+                            np.random.default_rng(13))
         runs[alt is None] = fly_navigated_batch(
-            law, np.tile(START, (M, 1)), np.tile(v0, (M, 1)), G, flat,
-            NavSettings(imu=imu, altimeter=alt, launch_velocity_sigma=0.02),
-            np.random.default_rng(13))
+            law, launches, Surface(G, flat),
+            NavSettings(imu=imu, altimeter=alt, launch_velocity_sigma=0.02))
     nis = np.array([i.nis for f in runs[False] for i in f.innovations])
     assert all(i.kind == "altimeter" for f in runs[False] for i in f.innovations)
     lo, hi = chi2.ppf([0.025, 0.975], len(nis)) / len(nis)
@@ -318,8 +327,8 @@ def test_altimeter_fixes_are_consistent_and_bound_the_height(hop):
 
 def _p95(settings, law, v0, M=40, seed=7):
     """95th percentiles of (navigation error at landing, landing miss) over M runs (m)."""
-    fs = fly_navigated_batch(law, np.tile(START, (M, 1)), np.tile(v0, (M, 1)), G, flat,
-                             settings, np.random.default_rng(seed))
+    launches = Launches(np.tile(START, (M, 1)), np.tile(v0, (M, 1)), np.random.default_rng(seed))
+    fs = fly_navigated_batch(law, launches, Surface(G, flat), settings)
     return (float(np.percentile([f.nav_error_at_landing for f in fs], 95)),
             float(np.percentile([f.flight.miss for f in fs], 95)))
 
@@ -345,7 +354,7 @@ def test_errors_act_in_the_right_direction(hop):
 def test_knowledge_carries_to_the_next_start(hop):
     law, v0 = hop
     s = noisy()
-    nav = fly_navigated(law, START, v0, G, flat, s, np.random.default_rng(8))
+    nav = fly_navigated(law, Launches.one(START, v0, np.random.default_rng(8)), Surface(G, flat), s)
     settle = nav.flight.landing_position + np.array([0.7, -0.2, 0.0])
     k = settle_knowledge(nav, settle, s, np.random.default_rng(9))
     err = nav.x_est[-1, POS] - nav.x[-1, POS]
@@ -357,7 +366,8 @@ def test_knowledge_carries_to_the_next_start(hop):
     k2 = settle_knowledge(nav, settle, fixes, np.random.default_rng(9))
     assert np.all(k2.position_sigma < 0.5 * k.position_sigma)
     # the next hop starts from the carried estimate
-    nxt = fly_navigated(law, settle, v0, G, flat, s, np.random.default_rng(10), knowledge=k2)
+    nxt = fly_navigated(law, Launches.one(settle, v0, np.random.default_rng(10), k2),
+                        Surface(G, flat), s)
     assert np.array_equal(nxt.x_est[0, POS], k2.position)
 
 
@@ -380,13 +390,14 @@ def test_settings_name_the_bad_field(make, match):
 def test_driver_refuses_bad_arguments(hop):
     law, v0 = hop
     with pytest.raises(TypeError, match="rng must be a numpy.random.Generator"):
-        fly_navigated(law, START, v0, G, flat, NavSettings(), None)
+        fly_navigated(law, Launches.one(START, v0, None), Surface(G, flat), NavSettings())
     with pytest.raises(TypeError, match="nav_settings must be a NavSettings"):
-        fly_navigated(law, START, v0, G, flat, {"imu": 1}, np.random.default_rng(0))
+        fly_navigated(law, Launches.one(START, v0, np.random.default_rng(0)), Surface(G, flat),
+                      {"imu": 1})
     with pytest.raises(ValueError, match="v0 must be nonzero"):
-        fly_navigated(law, START, np.zeros(3), G, flat, None)
+        fly_navigated(law, Launches.one(START, np.zeros(3)), Surface(G, flat), None)
     with pytest.raises(ValueError, match="below the ground"):
-        fly_navigated(law, START - [0, 0, 1], v0, G, flat, None)
+        fly_navigated(law, Launches.one(START - [0, 0, 1], v0), Surface(G, flat), None)
 
 
 # ------------------------------------------------------------------ the batched form
@@ -401,9 +412,10 @@ def test_the_lean_batch_is_the_flight_with_histories(hop):
     M = 6
     dv = np.random.default_rng(0).normal(0.0, 0.03, (M, 3))
     R, V = np.tile(START, (M, 1)), v0 + dv
-    nb = fly_navigated_runs(law, R, V, G, flat, noisy(True), _gens(*range(M)), reference=True)
-    fs = fly_navigated_batch(law, R, V, G, flat, noisy(True), _gens(*range(M)),
-                             reference=True)
+    nb = fly_navigated_runs(law, Launches(R, V, _gens(*range(M))), Surface(G, flat), noisy(True),
+                            NavOptions(reference=True))
+    fs = fly_navigated_batch(law, Launches(R, V, _gens(*range(M))), Surface(G, flat), noisy(True),
+                             NavOptions(reference=True))
     for i, f in enumerate(fs):
         assert np.array_equal(nb.landing_position[i], f.flight.landing_position)
         assert nb.landing_time[i] == f.flight.landing_time
@@ -422,10 +434,11 @@ def test_the_lean_batch_is_the_flight_with_histories(hop):
 def test_a_run_does_not_depend_on_the_others_of_its_batch(hop):
     law, v0 = hop
     dv = np.random.default_rng(1).normal(0.0, 0.03, (5, 3))
-    all5 = fly_navigated_runs(law, np.tile(START, (5, 1)), v0 + dv, G, flat, noisy(True),
-                              _gens(10, 11, 12, 13, 14), reference=True)
-    two = fly_navigated_runs(law, np.tile(START, (2, 1)), v0 + dv[[1, 3]], G, flat,
-                             noisy(True), _gens(11, 13), reference=True)
+    all5 = fly_navigated_runs(law,
+                              Launches(np.tile(START, (5, 1)), v0 + dv, _gens(10, 11, 12, 13, 14)),
+                              Surface(G, flat), noisy(True), NavOptions(reference=True))
+    two = fly_navigated_runs(law, Launches(np.tile(START, (2, 1)), v0 + dv[[1, 3]], _gens(11, 13)),
+                             Surface(G, flat), noisy(True), NavOptions(reference=True))
     for a, b in ((1, 0), (3, 1)):
         assert np.array_equal(all5.landing_position[a], two.landing_position[b])
         assert np.array_equal(all5.reference_landing[a], two.reference_landing[b])
@@ -439,17 +452,20 @@ def test_batched_perfect_sensors_fly_the_truth_and_the_reference_is_the_truth_lo
     R = np.tile(START, (M, 1))
     perfect = NavSettings(imu=ImuModel(rate=100.0), beacon=BeaconModel(position=BEACON,
                                                                        rate=10.0))
-    nb = fly_navigated_runs(law, R, V, G, flat, perfect, _gens(*range(M)), reference=True)
-    truth = fly_navigated_runs(law, R, V, G, flat, perfect, truth=True)
+    nb = fly_navigated_runs(law, Launches(R, V, _gens(*range(M))), Surface(G, flat), perfect,
+                            NavOptions(reference=True))
+    truth = fly_navigated_runs(law, Launches(R, V), Surface(G, flat), perfect,
+                               NavOptions(truth=True))
     assert nb.landed.all() and truth.landed.all()
     assert np.abs(nb.landing_position - truth.landing_position).max() <= 1e-9
     assert np.abs(nb.landing_time - truth.landing_time).max() <= 1e-9
     assert nb.nav_error_at_landing.max() <= 1e-9
     assert np.array_equal(nb.reference_landing, truth.landing_position)
     # with errors the reference rows are still the truth loop, bit for bit
-    noisy_nb = fly_navigated_runs(law, R, V, G, flat, noisy(True), _gens(*range(M)),
-                                  reference=True)
-    ref = fly_navigated_runs(law, R, V, G, flat, noisy(True), truth=True)
+    noisy_nb = fly_navigated_runs(law, Launches(R, V, _gens(*range(M))), Surface(G, flat),
+                                  noisy(True), NavOptions(reference=True))
+    ref = fly_navigated_runs(law, Launches(R, V), Surface(G, flat), noisy(True),
+                             NavOptions(truth=True))
     assert np.array_equal(noisy_nb.reference_landing, ref.landing_position)
     assert noisy_nb.nav_miss.min() > 1e-3
 
@@ -485,7 +501,7 @@ def test_contact_inside_a_sample_matches_brent():
 
 
 def test_the_preallocated_prediction_is_the_plain_product():
-    from hopmission.guidance.navigation.ekf import PredictWork, predict, process_noise
+    from hopmission.guidance.navigation.ekf import ImuStep, PredictWork, predict, process_noise
     from hopmission.guidance.navigation.geometry import rotation_matrix
 
     rng = np.random.default_rng(6)
@@ -497,8 +513,9 @@ def test_the_preallocated_prediction_is_the_plain_product():
     imu = noisy().imu
     Q = process_noise(imu, dt)
     work = PredictWork(M, dt)
-    xa, Pa, a = predict(x, P, f, G, dt, Q, work=work)
-    xb, Pb, b = predict(x, P, f, G, np.full(M, dt), process_noise(imu, np.full(M, dt)))
+    xa, Pa, a = predict(x, P, ImuStep(f, dt, Q), G, work=work)
+    xb, Pb, b = predict(x, P, ImuStep(f, np.full(M, dt), process_noise(imu, np.full(M, dt))),
+                        G)
     np.testing.assert_allclose(xa, xb, rtol=0, atol=1e-15)
     np.testing.assert_allclose(Pa, Pb, rtol=1e-13, atol=1e-15)
     # an independent Jacobian: finite differences of the mean step
@@ -510,8 +527,8 @@ def test_the_preallocated_prediction_is_the_plain_product():
         for j in range(N_STATE):
             e = np.zeros(N_STATE)
             e[j] = h
-            xp, _, _ = predict(x0 + e, P[:1], f[:1], G, dt, Q)
-            xm, _, _ = predict(x0 - e, P[:1], f[:1], G, dt, Q)
+            xp, _, _ = predict(x0 + e, P[:1], ImuStep(f[:1], dt, Q), G)
+            xm, _, _ = predict(x0 - e, P[:1], ImuStep(f[:1], dt, Q), G)
             J[:, j] = (xp[0] - xm[0]) / (2 * h)
         return J
 
@@ -523,11 +540,11 @@ def test_the_preallocated_prediction_is_the_plain_product():
     x0 = x[:1].copy()
     x0[:, 9:12] = 0.0
     w0 = PredictWork(1, dt)
-    predict(x0, P[:1], f[:1], G, dt, Q, work=w0)
+    predict(x0, P[:1], ImuStep(f[:1], dt, Q), G, work=w0)
     np.testing.assert_allclose(w0.F[0], jacobian(x0), rtol=0, atol=1e-8)
     # a second call writes the other array: the first result survives
     Pa0 = Pa.copy()
-    predict(xa, Pa, f, G, dt, Q, work=work)
+    predict(xa, Pa, ImuStep(f, dt, Q), G, work=work)
     assert np.array_equal(Pa, Pa0)
 
 
@@ -568,13 +585,15 @@ def test_guidance_rate_holds_the_command_between_its_samples(hop):
 
     law, v0 = hop
     s = noisy(beacon_fixes=True)
-    base = fly_navigated(law, START, v0, G, flat, s, np.random.default_rng(4))
-    same = fly_navigated(law, START, v0, G, flat, dataclasses.replace(s, guidance_rate=50.0),
-                         np.random.default_rng(4))
+    base = fly_navigated(law, Launches.one(START, v0, np.random.default_rng(4)), Surface(G, flat),
+                         s)
+    same = fly_navigated(law, Launches.one(START, v0, np.random.default_rng(4)), Surface(G, flat),
+                         dataclasses.replace(s, guidance_rate=50.0))
     np.testing.assert_array_equal(same.r, base.r)
     slow = dataclasses.replace(s, guidance_rate=10.0)
     assert slow.guidance_period == 5
-    f = fly_navigated(law, START, v0, G, flat, slow, np.random.default_rng(4))
+    f = fly_navigated(law, Launches.one(START, v0, np.random.default_rng(4)), Surface(G, flat),
+                      slow)
     u = f.u_cmd[: 5 * ((len(f.u_cmd) - 1) // 5)].reshape(-1, 5, 3)
     np.testing.assert_array_equal(u, np.repeat(u[:, :1], 5, axis=1))  # held over 5 samples
     assert not np.array_equal(u[:, 0], np.roll(u[:, 0], 1, axis=0))  # and re-evaluated
@@ -590,6 +609,7 @@ def test_the_covariance_window_is_the_product_of_its_samples():
     relative order ``(|â| n Δt)² σ_g² / σ_a²``); a subset of rows is the same as all."""
     from hopmission.guidance.navigation.ekf import (
         CovarianceWindow,
+        ImuStep,
         predict,
         process_noise,
         propagate_mean,
@@ -607,7 +627,7 @@ def test_the_covariance_window_is_the_product_of_its_samples():
             f = rng.normal(0.0, 3.0, (M, 3))
             xn, a, R = propagate_mean(xs, f, G, dt)
             window.add(R, a)
-            xp, Ps, _ = predict(xs, Ps, f, G, dt, process_noise(imu, dt))
+            xp, Ps, _ = predict(xs, Ps, ImuStep(f, dt, process_noise(imu, dt)), G)
             assert np.array_equal(xp, xn)
             xs = xn
         Pw = window.covariance(P0)
@@ -628,11 +648,11 @@ def test_the_covariance_window_is_the_product_of_its_samples():
 def test_the_process_noise_of_n_samples_sums_the_carried_noise():
     """``process_noise(imu, dt, n)`` against the brute-force sum ``Σ Φ₀ᵐ Q Φ₀ᵐᵀ`` of the
     transition without the thrust and attitude terms."""
-    from hopmission.guidance.navigation.ekf import process_noise, transition
+    from hopmission.guidance.navigation.ekf import WindowSums, process_noise, transition
 
     imu, dt = noisy().imu, 0.02
     Q = process_noise(imu, dt)
-    F0 = transition(dt, 1, np.zeros((1, 3, 3)), np.zeros((1, 3)))[0]
+    F0 = transition(dt, WindowSums(1, np.zeros((1, 3, 3)), np.zeros((1, 3))))[0]
     for n in (1, 2, 7):
         ref, Fm = np.zeros_like(Q), np.eye(N_STATE)
         for _ in range(n):
@@ -657,7 +677,7 @@ def test_the_covariance_steps_leave_the_filter_as_at_every_sample(hop, monkeypat
     runs = {}
     for key, rate in (("window", ekf.COVARIANCE_RATE), ("every", s.imu.rate)):
         monkeypatch.setattr(ekf, "COVARIANCE_RATE", rate)
-        runs[key] = fly_navigated_runs(law, R, V, G, flat, s, _gens(*range(M)))
+        runs[key] = fly_navigated_runs(law, Launches(R, V, _gens(*range(M))), Surface(G, flat), s)
     a, b = runs["window"], runs["every"]
     assert ekf.covariance_period(s.imu.rate) == 1
     moved = np.abs(a.landing_position - b.landing_position).max()
@@ -678,10 +698,10 @@ def test_recorded_covariances_do_not_depend_on_the_batch(hop):
     law, v0 = hop
     M = NEES_BATCH + 4
     dv = np.random.default_rng(3).normal(0.0, 0.03, (M, 3))
-    many = fly_navigated_batch(law, np.tile(START, (M, 1)), v0 + dv, G, flat, noisy(True),
-                               _gens(*range(M)))
-    few = fly_navigated_batch(law, np.tile(START, (2, 1)), v0 + dv[[5, M - 1]], G, flat,
-                              noisy(True), _gens(5, M - 1))
+    many = fly_navigated_batch(law, Launches(np.tile(START, (M, 1)), v0 + dv, _gens(*range(M))),
+                               Surface(G, flat), noisy(True))
+    few = fly_navigated_batch(law, Launches(np.tile(START, (2, 1)), v0 + dv[[5, M - 1]],
+                                            _gens(5, M - 1)), Surface(G, flat), noisy(True))
     for a, b in ((many[5], few[0]), (many[M - 1], few[1])):
         assert np.array_equal(a.r, b.r)
         np.testing.assert_allclose(a.sigma, b.sigma, rtol=1e-12, atol=1e-18)
@@ -705,7 +725,7 @@ def test_update_matches_the_information_form_for_every_fix_size(m):
     zp = np.einsum("kij,kj->ki", H, x)
     mask = np.array([True, False, True, True, False])
     x0, P0 = x.copy(), P.copy()
-    update(x, P, z, zp, H, Rm, mask)
+    update(x, P, Fix(z, zp, H, Rm), mask)
     for i in range(M):
         if not mask[i]:
             assert np.array_equal(x[i], x0[i]) and np.array_equal(P[i], P0[i])

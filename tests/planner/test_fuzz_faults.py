@@ -10,9 +10,11 @@ import pytest
 
 from hopmission.guidance import (
     Hop,
+    HopToPlan,
     InfeasibleHop,
     Launch,
     LawSettings,
+    PlanSettings,
     Surface,
     plan_hop,
     prepare_hop,
@@ -148,9 +150,8 @@ def test_a_hop_without_a_plan_reports_the_laws_predicted_effort():
                       speed=h.launch_speed, settings=LawSettings(time_to_go="range"))
     v0 = h.launch_velocity
     T = float(np.linalg.norm(h.choice.aim - h.start) / np.linalg.norm(v0))
-    assert e == pytest.approx(float(predicted_effort(h.start, v0, h.choice.aim,
-                                                     law.final_velocity(h.start, v0), T, 0,
-                                                     m.gravity)), rel=1e-12)
+    assert e == pytest.approx(float(predicted_effort((h.start, v0), (
+        h.choice.aim, law.final_velocity(h.start, v0)), T, 0, m.gravity)), rel=1e-12)
     assert math.isfinite(e) and e > 0.0
 
 
@@ -169,9 +170,9 @@ def test_a_plan_whose_optimiser_cannot_descend_is_refused_within_its_evaluations
     monkeypatch.setattr(plan_module._Transcription, "evaluate", counted)
     with pytest.raises(InfeasibleHop, match=rf"did not converge in {plan_module._MAX_EVALS} "
                                              "evaluations"):
-        plan_hop([0.0, 0.0, 0.0], [58.57250977498998, 102.59114960096977, 0.0],
-                 0.3483861838859886, 1.1, -0.7815685221272937, 21.841607957781218,
-                 max_lateral_accel=14.751853725509738)
+        plan_hop(HopToPlan([0.0, 0.0, 0.0], [58.57250977498998, 102.59114960096977, 0.0],
+                           0.3483861838859886, 1.1, 21.841607957781218), -0.7815685221272937,
+                 PlanSettings(max_lateral_accel=14.751853725509738))
     assert len(calls) <= plan_module._MAX_EVALS + 10  # SLSQP's and the Newton attempt before
 
 
