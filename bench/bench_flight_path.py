@@ -24,14 +24,10 @@ accepted for the plan when the batch of one costs at most 10 % more in total.
 from __future__ import annotations
 
 import argparse
-import json
 import os
-import statistics
-import subprocess
 import sys
-import time
 
-from bench.bench_plan import ROOT, examples, same_choices
+from bench.bench_plan import ROOT, examples, same_choices, timed_json
 
 LIMIT = 0.10
 """The batch of one may cost at most this share more than the scalar flight, in total."""
@@ -72,17 +68,7 @@ def plan(mission, batch_of_one, repeat):
     head = [sys.executable, "-c", BATCH_OF_ONE] if batch_of_one else [sys.executable, "-m",
                                                                         "hopmission"]
     cmd = [*head, "plan", str(mission), "--no-record", "--json", "-q", "--workers", "1"]
-    times, out = [], None
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        p = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True)
-        times.append(time.perf_counter() - t0)
-        if p.returncode != 0:
-            how = "batch of one" if batch_of_one else "scalar"
-            raise RuntimeError(f"plan {mission.name} ({how}): exit {p.returncode}: "
-                               f"{(p.stderr.strip().splitlines() or [''])[-1]}")
-        out = json.loads(p.stdout)
-    return statistics.median(times), out
+    return timed_json(cmd, ROOT, env, repeat)
 
 
 def measure(repeat=1):

@@ -71,14 +71,18 @@ def plan(mission, tree, extra=(), repeat=1):
     if tree is not None:  # that tree's planner first, and not the editable install's
         cmd = [sys.executable, "-c", LAUNCH.format(tree=str(tree))]
     cmd += ["plan", str(mission), "--no-record", "--json", "-q", *extra]
-    cwd = ROOT if tree is None else tree
+    return timed_json(cmd, ROOT if tree is None else tree, env, repeat)
+
+
+def timed_json(cmd, cwd, env, repeat):
+    """Median wall time (s) of ``repeat`` processes ``cmd`` and the last one's JSON output."""
     times, out = [], None
     for _ in range(repeat):
         t0 = time.perf_counter()
         p = subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True)
         times.append(time.perf_counter() - t0)
         if p.returncode != 0:
-            raise RuntimeError(f"{' '.join(cmd)}: exit {p.returncode}: "
+            raise RuntimeError(f"{' '.join(cmd[:1] + cmd[-6:])}: exit {p.returncode}: "
                                f"{(p.stderr.strip().splitlines() or [''])[-1]}")
         out = json.loads(p.stdout)
     return statistics.median(times), out
