@@ -220,12 +220,11 @@ def _fly(m, leg, law, choice, rng):
     v_nominal = _launch_velocity(m, start, choice.aim, speed)
     v0 = _launch_velocity(m, start, choice.aim, speed, rng)
     t_max, max_step = flight_bounds(law, start, v_nominal)
-    opts = dict(t0=0.0, max_lateral_accel=m.robot.max_lateral_accel,
-                thruster_elevation=m.robot.thruster_elevation, t_max=t_max)
+    surface = Surface(m.gravity, ground)
     if nav is None:
         flown = dict(thruster=Thruster(m.robot.max_lateral_accel, m.robot.thruster_elevation),
                      solver=Solver(t_max=t_max, max_step=max_step, max_steps=MAX_FLIGHT_STEPS))
-        f, navigated = fly(law, start, v0, Surface(m.gravity, ground), **flown), None
+        f, navigated = fly(law, start, v0, surface, **flown), None
     else:  # flown on the estimate, from the true start
         t_e = t_max / T_MAX_FACTOR  # the hop's expected flight time (flight_bounds)
         samples = t_e * nav.imu.rate
@@ -234,15 +233,16 @@ def _fly(m, leg, law, choice, rng):
                 f"flown on the estimated state it would take {samples:,.0f} IMU samples "
                 f"({t_e:.0f} s at navigation.imu.rate {nav.imu.rate:g} Hz), more than "
                 f"{MAX_NAVIGATED_SAMPLES:,}: shorten the hop or lower the rate")
+        options = NavOptions(t0=0.0, t_max=t_max, max_lateral_accel=m.robot.max_lateral_accel,
+                             thruster_elevation=m.robot.thruster_elevation, reference=True)
         navigated = fly_navigated(law, Launches.one(leg.start, v0, rng, leg.hop.knowledge),
-                                  Surface(m.gravity, ground), nav,
-                                  NavOptions(reference=True, **opts))
+                                  surface, nav, options)
         f = navigated.flight
     if not f.landed:
         raise InfeasibleHop(f"did not meet the ground within {f.t[-1]:.1f} s ({f.message})")
     if nav is None:  # the nominal launch must arrive: the chain was predicted from the aim
         nominal = f if m.robot.launch_dispersion is None else fly(
-            law, start, v_nominal, Surface(m.gravity, ground), **flown)
+            law, start, v_nominal, surface, **flown)
         if nominal.landed:
             check_arrival(nominal, m.robot.max_lateral_accel,
                           f"the {m.guidance.time_to_go} law")
