@@ -1,4 +1,4 @@
-"""The plan's flight: the scalar integrator against the batched one with a batch of one run.
+"""The plan's flight: the batched integrator on a batch of one run against the scalar one.
 
     .venv/bin/python -m bench.bench_flight_path              # markdown on stdout
     .venv/bin/python -m bench.bench_flight_path --repeat 3
@@ -6,19 +6,19 @@
 Every example (``missions/*.yaml``, ``missions/examples/*.yaml``) is planned as a fresh
 process, ``hopmission plan MISSION --no-record --json -q --workers 1``, twice:
 
-``scalar``
-    As shipped: each hop's flight (and its nominal twin) by
-    :func:`hopmission.guidance.flight.fly`, the scalar Dormand-Prince driver.
 ``batch of one``
-    The same process with that call replaced by :func:`hopmission.guidance.batch.fly_batch`
-    on one run (``Runs`` of shape (1, 3), the mission's terrain heights on arrays,
-    ``record=True`` for the flight's history), i.e. what the plan would cost if the scalar
-    flight were dropped for the batched pipeline.
+    As shipped: each hop's flight (and its nominal twin) through the hop pipeline,
+    :func:`hopmission.planner.world.hops.fly_rows` on one row with ``record=True``
+    (:func:`hopmission.guidance.batch.fly_batch`, the batched Dormand-Prince driver).
+``scalar``
+    The same process with that call replaced, for the un-navigated one-row flights, by
+    :func:`hopmission.guidance.flight.fly`, the scalar driver, with the same bounds; i.e. what
+    the plan would save by keeping a scalar flight of its own.
 
 Each figure is the median wall time of ``--repeat`` processes; ``same choices`` compares the
 two plans' aims and commanded impact angles (the two integrators step alike but not to the last
-bit). The total decides whether the scalar flight is worth keeping: the batched pipeline is
-accepted for the plan when the batch of one costs at most 10 % more in total.
+bit). The total decides whether the plan may fly through the batched pipeline: it is accepted
+when the batch of one costs at most 10 % more in total.
 """
 
 from __future__ import annotations
@@ -32,30 +32,35 @@ from bench.bench_plan import ROOT, examples, same_choices, timed_json
 LIMIT = 0.10
 """The batch of one may cost at most this share more than the scalar flight, in total."""
 
-BATCH_OF_ONE = """\
+SCALAR = """\
 import sys
+import numpy as np
 import hopmission.planner.execute.run as run
-from hopmission.guidance.batch import Runs, fly_batch
-from hopmission.guidance.flight import Surface
+from hopmission.guidance.batch import LANDED, TIMEOUT
+from hopmission.guidance.flight import MAX_FLIGHT_STEPS, Solver, Surface, Thruster, fly
 
-_terrain = []
-_original_fly_one_leg = run._fly
-
-
-def _fly_remembering_the_terrain(m, *args):
-    _terrain[:] = [m.terrain]
-    return _original_fly_one_leg(m, *args)
+_pipeline = run.fly_rows
 
 
-def _fly_as_a_batch_of_one(law, r0, v0, surface, *, thruster=None, solver=None):
-    batch = fly_batch(law, Runs(r0[None], v0[None]),
-                      Surface(surface.g, surface.ground, _terrain[0].height),
-                      thruster=thruster, solver=solver, record=True)
-    return batch.flights[0]
+class _One:
+    def __init__(self, f):
+        self.flights = (f,)
+        self.status = np.array([LANDED if f.landed else TIMEOUT])
+        self.landing_position = f.landing_position[None]
+        self.landing_velocity = f.landing_velocity[None]
 
 
-run._fly = _fly_remembering_the_terrain
-run.fly = _fly_as_a_batch_of_one
+def _fly_scalar(law, launches, world, vehicle, *, record=False, reference=False):
+    if vehicle.navigation is not None or len(launches.start) != 1 or not record:
+        return _pipeline(law, launches, world, vehicle, record=record, reference=reference)
+    t_max, max_step = launches.bounds
+    return _One(fly(law, launches.start[0], launches.velocity[0],
+                    Surface(world.g, world.terrain.ground()),
+                    thruster=Thruster(vehicle.max_lateral_accel, vehicle.thruster_elevation),
+                    solver=Solver(t_max=t_max, max_step=max_step, max_steps=MAX_FLIGHT_STEPS)))
+
+
+run.fly_rows = _fly_scalar
 import hopmission.planner.io.cli as cli
 sys.argv[0] = "hopmission"
 raise SystemExit(cli.main())
@@ -65,8 +70,8 @@ raise SystemExit(cli.main())
 def plan(mission, batch_of_one, repeat):
     """Median wall time (s) of ``repeat`` plan processes and the last JSON summary."""
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
-    head = [sys.executable, "-c", BATCH_OF_ONE] if batch_of_one else [sys.executable, "-m",
-                                                                        "hopmission"]
+    head = [sys.executable, "-m", "hopmission"] if batch_of_one else [sys.executable, "-c",
+                                                                        SCALAR]
     cmd = [*head, "plan", str(mission), "--no-record", "--json", "-q", "--workers", "1"]
     return timed_json(cmd, ROOT, env, repeat)
 
@@ -85,8 +90,8 @@ def sections(quick=False, repeat=None):
     repeat = repeat if repeat is not None else (1 if quick else 3)
     rows = measure(repeat)
     out = [f"Every example, `hopmission plan M --no-record --json -q --workers 1`, whole process, "
-           f"median of {repeat}: the plan's flights by the scalar integrator (as shipped) and "
-           "by the batched one on a batch of one run.", "",
+           f"median of {repeat}: the plan's flights by the batched integrator on a batch of one "
+           "run (as shipped) and by the scalar one.", "",
            "| example | scalar s | batch of one s | ratio | same choices |",
            "|---|---:|---:|---:|---|"]
     for name, s, b, same in rows:

@@ -282,7 +282,9 @@ def fly_batch(law, runs, surface, *, thruster=None, solver=None, record=False):
             if flights[i] is None:
                 steps = hist if any(np.any(idx == i) for idx, _, _ in hist) else [
                     (np.array([i]), np.array([float(solver.t0)]), out.y[i:i + 1].copy())]  # unflown
-                flights[i] = _flight_of(i, steps, fun, runs.law_of(law, i), out.status[i],
+                why = (f"gave up after {solver.max_steps} steps, or sooner where the step fell "
+                       f"too small to advance" if out.gave_up[i] else None)
+                flights[i] = _flight_of(i, steps, fun, runs.law_of(law, i), (out.status[i], why),
                                         out.nfev[i], thruster)
                 out.umax[i] = flights[i].max_lateral_accel  # the same samples, one number
     return out.result(flights)
@@ -293,6 +295,7 @@ class _Outcome:
 
     def __init__(self, N, t0, runs):
         self.status = np.full(N, TIMEOUT, dtype=np.int64)
+        self.gave_up = np.zeros(N, dtype=bool)  # a TIMEOUT at the step budget, not at t_max
         self.scalar = np.zeros(N, dtype=bool)
         self.t = np.full(N, t0)
         self.y = np.zeros((N, 8))
@@ -380,10 +383,13 @@ def _integrate_rows(fun, runs, surface, solver, out, hist):
                                   hooks=hooks)
     out.t[live], out.y[live], out.nfev[live] = res.t, res.y, res.nfev
     out.status[live] = _FROM_INTEGRATION[res.status]
+    out.gave_up[live] = res.status == integrate.STALLED
 
 
-def _flight_of(i, hist, fun, law, status, nfev, thruster):
-    """The :class:`Flight` of batched run ``i`` from the recorded steps."""
+def _flight_of(i, hist, fun, law, end, nfev, thruster):
+    """The :class:`Flight` of batched run ``i`` from the recorded steps; ``end`` is its
+    ``(status, message or None)`` (None: the status's text)."""
+    status, why = end
     ts, ys = [], []
     for idx, t, Y in hist:
         k = np.flatnonzero(idx == i)
@@ -403,5 +409,5 @@ def _flight_of(i, hist, fun, law, status, nfev, thruster):
     cmds = [fun.applied(ii, t[j:j + 1], Y[j:j + 1]) for j in range(t.size)]
     fun.law.restore(ii, saved)
     u_v, u_h, t_go = (np.array([c[k][0] for c in cmds]) for k in range(3))
-    end = FlightEnd(status == LANDED, _STATUS_TEXT[int(status)], nfev)
+    end = FlightEnd(status == LANDED, why or _STATUS_TEXT[int(status)], nfev)
     return Flight.from_history(law, t, Y, np.column_stack([u_v, u_h, t_go]), end, thruster)

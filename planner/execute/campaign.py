@@ -73,7 +73,7 @@ from ..errors import MissionError, TerrainExit
 from ..mission import Dispersions, Mission
 from ..reach import tolerance
 from ..timeouts import Stalled, call_with_timeout
-from ..world.bounce import LandingState, rest_point, settle
+from ..world.bounce import rest_point
 from ..world.hops import (
     BounceShifts,
     HopToFly,
@@ -294,7 +294,6 @@ def _fly_group(kit, law, rows, pos, know, gens, z, landing_raise, eps, t_mission
     around each landing and ``eps`` under each start. ``aim`` (rows, 3) is each run's aim."""
     d = kit.dispersions
     nav = kit.navigation
-    terrain = kit.terrain
     out = _Group({}, {}, {}, {}, {})
     start = pos[rows]
     believed = start if nav is None else know[0][rows, 0:3]  # launched toward the aim
@@ -308,10 +307,9 @@ def _fly_group(kit, law, rows, pos, know, gens, z, landing_raise, eps, t_mission
                         rngs=None if nav is None else [gens[j] for j in rows.tolist()])
     bf = fly_rows(law, launches, kit.world, kit.vehicle, record=record, reference=True)
     heading = float(law.heading) if moves is None else float(law.heading) + moves.rotation
-    chains = None
-    if not record:  # every landed run's chain at once (the same settle points as settle())
-        chains = _settle_landed(kit.world, bf, lift, label, heading,
-                                (d.restitution * z[:, 3], d.friction * z[:, 5]))
+    # every landed run's chain at once (recorded: each traced, with its arcs)
+    chains = _settle_landed(kit.world, bf, lift, label, heading,
+                            (d.restitution * z[:, 3], d.friction * z[:, 5]))
     settled = []
     for jj, j in enumerate(rows.tolist()):
         if bf.status[jj] != LANDED:
@@ -319,24 +317,10 @@ def _fly_group(kit, law, rows, pos, know, gens, z, landing_raise, eps, t_mission
                    LEFT_TERRAIN: "left the terrain"}.get(int(bf.status[jj]), bf.message(jj))
             out.failure[j] = f"{label}: the flight {why}"
             continue
-        rl, vl = bf.landing_position[jj], bf.landing_velocity[jj]
-        if chains is not None:
-            ch, raise_ = chains[jj]
-            if isinstance(ch, str):
-                out.failure[j] = ch
-                continue
-        else:
-            raise_ = 0.0 if lift is None else float(lift(np.array([jj]), rl[:1], rl[1:2])[0])
-            hd = heading if np.ndim(heading) == 0 else float(heading[jj])
-            try:
-                ch = settle(terrain, LandingState(
-                    rl - (0.0, 0.0, raise_), vl, heading=hd,
-                    restitution_shift=float(d.restitution * z[jj, 3]),
-                    friction_shift=float(d.friction * z[jj, 5])), kit.g, kit.bounce,
-                            label=label).raised(raise_)
-            except (TerrainExit, ValueError, MissionError) as exc:
-                out.failure[j] = _chain_failure(label, exc)
-                continue
+        ch, raise_ = chains[jj]
+        if isinstance(ch, str):
+            out.failure[j] = ch
+            continue
         fig = hop_figures(Launch(start[jj], v0[jj], t_mission[j]),
                           HopGoal(aim[jj], target, gamma_f), Touchdown.of_row(bf, jj), ch)
         if nav is not None:
@@ -586,12 +570,15 @@ def _settle_landed(world, bf, lift, label, heading, shift):
     out = [None] * bf.status.size
     got = settle_landed(world, bf, heading=heading, label=label, lift=lift,
                         shifts=BounceShifts(shift[0], shift[1]))
-    sb = got.chains
+    sb, records = got.chains, got.records
     ok = sb.ok
     for m, jj in enumerate(got.rows.tolist()):
         dz = float(got.raise_[m])
         if not ok[m]:
             out[jj] = (_chain_failure(label, sb.reason[m]), dz)
+            continue
+        if records is not None:
+            out[jj] = (records[m], dz)
             continue
         st = sb.settle[m] + (0.0, 0.0, dz) if dz != 0.0 else sb.settle[m]
         out[jj] = (_Rest(st, int(sb.bounces[m]), float(sb.duration[m])), dz)

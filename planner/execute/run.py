@@ -4,8 +4,10 @@ Hop ``k + 1`` starts at rest on the terrain where hop ``k`` settled. For every h
 chooses the impact angle and aim (:mod:`hopmission.planner.decide.choose`), makes the pre-launch
 plan (:func:`hopmission.guidance.prepare_hop`), launches with the launch rule from the *actual*
 start (plus the mission's launch dispersion, drawn from the seed), flies the closed loop to ground
-contact on the terrain (:func:`hopmission.guidance.fly`), and runs the bounce chain from the actual
-landing state (:func:`hopmission.planner.world.bounce.settle`). A hop that cannot be flown directly
+contact on the terrain and runs the bounce chain from the actual landing state -- a batch of one
+row through the hop pipeline that campaigns and robust choices use
+(:func:`hopmission.planner.world.hops.fly_rows`,
+:func:`~hopmission.planner.world.hops.settle_landed`). A hop that cannot be flown directly
 is routed through intermediate landing sites (:mod:`hopmission.planner.decide.route`) when
 ``planner.routing: auto``.
 
@@ -21,28 +23,15 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from hopmission.guidance import (
-    InfeasibleHop,
-    Surface,
-    Thruster,
-    fly,
-)
+from hopmission.guidance import InfeasibleHop
 from hopmission.guidance.flight import (
-    MAX_FLIGHT_STEPS,
     T_MAX_FACTOR,
-    Solver,
     check_arrival,
     check_ground,
     flight_bounds,
 )
 from hopmission.guidance.genex import predicted_effort
-from hopmission.guidance.navigation import (
-    Launches,
-    NavOptions,
-    fly_navigated,
-    initial_knowledge,
-    settle_knowledge,
-)
+from hopmission.guidance.navigation import initial_knowledge, settle_knowledge
 
 from ..decide.choose import ChoiceContext, HopToChoose, Spread, choose_impact_angle
 from ..decide.policy import correction_choice
@@ -52,8 +41,17 @@ from ..errors import MissionError
 from ..events import Event
 from ..mission import Mission
 from ..reach import tolerance
-from ..world.bounce import LandingState, rest_point, settle
-from ..world.hops import HopToFly, LaunchErrors, Vehicle, launch_velocities
+from ..world.bounce import rest_point
+from ..world.hops import (
+    HopToFly,
+    LaunchErrors,
+    Launches,
+    Vehicle,
+    World,
+    fly_rows,
+    launch_velocities,
+    settle_landed,
+)
 from .results import HopRecord, MissionResult, VariantRun, hop_events
 
 __all__ = ["HopRecord", "Event", "VariantRun", "MissionResult", "Leg", "run_mission", "fly_leg"]
@@ -166,16 +164,12 @@ def fly_leg(context, leg, rng, variant=None):
     # the plan was made while choosing γ_f
     law = HopToFly(hop.start, choice.aim, choice.gamma_f, speed, choice.plan).law(
         Vehicle.of(m.robot), m.guidance, m.gravity)
-    f, navigated, v0, v_nominal = _fly(m, leg, law, choice, rng)
+    bf, v0, v_nominal = _fly(m, leg, law, choice, rng)
+    navigated = None if m.navigation is None else bf.flights[0]
+    f = bf.flights[0] if navigated is None else navigated.flight
     if not np.isfinite(choice.predicted_effort):  # no plan: the law's own prediction
         choice = replace(choice, predicted_effort=_law_effort(law, hop.start, v_nominal, m))
-    b = settle(
-        m.terrain,
-        LandingState(f.landing_position, f.landing_velocity, heading=law.heading),
-        m.gravity,
-        m.bounce_settings,
-        label=hop.label,
-    )
+    b = _settle(m, bf, law, hop.label)
     known = None if navigated is None else settle_knowledge(navigated, b.settle, m.navigation,
                                                             rng)
     return HopRecord(
@@ -202,10 +196,10 @@ def fly_leg(context, leg, rng, variant=None):
 
 
 def _fly(m, leg, law, choice, rng):
-    """Launch the hop's ``law`` and fly it to the ground: ``(flight, navigated flight or None,
-    launch velocity, nominal launch velocity)``; on the estimated state with the mission's
-    navigation, from the true start. The nominal launch must arrive: the chain was predicted
-    from the aim.
+    """Launch the hop's ``law`` from the true start and fly it to the ground, a batch of one
+    row (:func:`~hopmission.planner.world.hops.fly_rows`, its history recorded):
+    ``(batch, launch velocity, nominal launch velocity)``; on the estimated state with the
+    mission's navigation. The nominal launch must arrive: the chain was predicted from the aim.
 
     Raises
     ------
@@ -215,38 +209,53 @@ def _fly(m, leg, law, choice, rng):
     """
     nav = m.navigation
     start, speed, gi = leg.hop.start, choice.launch_speed, m.robot.launch_angle
-    ground = m.terrain.ground()
-    check_ground(law, ground, start, gi)
+    check_ground(law, m.terrain.ground(), start, gi)
     v_nominal = _launch_velocity(m, start, choice.aim, speed)
     v0 = _launch_velocity(m, start, choice.aim, speed, rng)
-    t_max, max_step = flight_bounds(law, start, v_nominal)
-    surface = Surface(m.gravity, ground)
-    if nav is None:
-        flown = dict(thruster=Thruster(m.robot.max_lateral_accel, m.robot.thruster_elevation),
-                     solver=Solver(t_max=t_max, max_step=max_step, max_steps=MAX_FLIGHT_STEPS))
-        f, navigated = fly(law, start, v0, surface, **flown), None
-    else:  # flown on the estimate, from the true start
-        t_e = t_max / T_MAX_FACTOR  # the hop's expected flight time (flight_bounds)
+    bounds = flight_bounds(law, start, v_nominal)
+    world, vehicle = _world(m), Vehicle.of(m.robot, nav)
+    knowledge = None
+    if nav is not None:  # flown on the estimate, from the true start
+        t_e = bounds[0] / T_MAX_FACTOR  # the hop's expected flight time (flight_bounds)
         samples = t_e * nav.imu.rate
         if samples > MAX_NAVIGATED_SAMPLES:
             raise InfeasibleHop(
                 f"flown on the estimated state it would take {samples:,.0f} IMU samples "
                 f"({t_e:.0f} s at navigation.imu.rate {nav.imu.rate:g} Hz), more than "
                 f"{MAX_NAVIGATED_SAMPLES:,}: shorten the hop or lower the rate")
-        options = NavOptions(t0=0.0, t_max=t_max, max_lateral_accel=m.robot.max_lateral_accel,
-                             thruster_elevation=m.robot.thruster_elevation, reference=True)
-        navigated = fly_navigated(law, Launches.one(leg.start, v0, rng, leg.hop.knowledge),
-                                  surface, nav, options)
-        f = navigated.flight
+        k = leg.hop.knowledge
+        knowledge = None if k is None else tuple(
+            a[None] for a in (k.estimate, k.covariance, k.errors))
+    bf = fly_rows(law, Launches(np.asarray(leg.start, float)[None], v0[None], knowledge=knowledge,
+                                rngs=rng, bounds=bounds), world, vehicle, record=True,
+                  reference=True)
+    f = bf.flights[0] if nav is None else bf.flights[0].flight
     if not f.landed:
         raise InfeasibleHop(f"did not meet the ground within {f.t[-1]:.1f} s ({f.message})")
     if nav is None:  # the nominal launch must arrive: the chain was predicted from the aim
-        nominal = f if m.robot.launch_dispersion is None else fly(
-            law, start, v_nominal, surface, **flown)
+        nominal = f if m.robot.launch_dispersion is None else fly_rows(
+            law, Launches(np.asarray(start, float)[None], v_nominal[None], bounds=bounds), world,
+            vehicle, record=True).flights[0]
         if nominal.landed:
             check_arrival(nominal, m.robot.max_lateral_accel,
                           f"the {m.guidance.time_to_go} law")
-    return f, navigated, v0, v_nominal
+    return bf, v0, v_nominal
+
+
+def _world(m):
+    """The mission's :class:`~hopmission.planner.world.hops.World`."""
+    return World(m.terrain, m.gravity, m.bounce_settings)
+
+
+def _settle(m, bf, law, label):
+    """The recorded chain of the batch of one's landing
+    (:func:`~hopmission.planner.world.hops.settle_landed`); raises what
+    :func:`~hopmission.planner.world.bounce.settle` raises."""
+    landed = settle_landed(_world(m), bf, heading=law.heading, label=label)
+    err = landed.chains.error(0)
+    if err is not None:
+        raise err
+    return landed.records[0]
 
 
 def _progress_line(m, label, k, w, what="toward"):

@@ -62,7 +62,7 @@ import numpy as np
 
 from hopmission.guidance.launch import ballistic_launch_speed, hop_geometry
 
-from ..errors import InfeasibleHop, TerrainExit
+from ..errors import InfeasibleHop, MissionError, TerrainExit
 from .body import Body
 from .chain import (
     CAPPED,
@@ -921,7 +921,7 @@ def _roll_rows(terrain, rolls, g, s, label, rows, trace):
 
 
 def settle_many(terrain: Terrain, touchdown: LandingState, g, settings=None, *,
-                label="hop") -> SettleBatch:
+                label="hop", record=False) -> SettleBatch:
     """:func:`settle` for ``N`` landing states at once, with numpy over the runs.
 
     The chains advance together, one impact of every unfinished run per step (a loop over the
@@ -945,6 +945,10 @@ def settle_many(terrain: Terrain, touchdown: LandingState, g, settings=None, *,
         As in :func:`settle`.
     label : str, optional
         Names the hop in the failure messages.
+    record : bool, optional
+        Also keep every run's whole chain (:attr:`SettleBatch.records`, for a recording): each
+        run is then traced by :func:`settle` (the same chain, its flights drawn), one after
+        another.
 
     Returns
     -------
@@ -962,6 +966,9 @@ def settle_many(terrain: Terrain, touchdown: LandingState, g, settings=None, *,
     s = BounceSettings.of(settings)
     g = check_g(g)
     r, v = landing_arrays(touchdown.position, touchdown.velocity)
+    if record:
+        return _traced_rows(terrain, dataclasses.replace(touchdown, position=r, velocity=v), g,
+                            s, label)
     if s.rule.chain == "mujoco":
         from . import mujoco_engine
 
@@ -970,6 +977,31 @@ def settle_many(terrain: Terrain, touchdown: LandingState, g, settings=None, *,
     touchdown.check_point(s.model)
     return _settle_rows(terrain, r, v, g, s, label, touchdown.heading,
                         touchdown.restitution_shift, touchdown.friction_shift, None)
+
+
+def _traced_rows(terrain, touchdown, g, s, label):
+    """:func:`settle_many` with ``record``: every run's chain by :func:`settle`, a failure
+    (:class:`TerrainExit`, a bad landing state) kept in its row as :func:`settle_many` keeps
+    it; a :class:`MissionError` (the settings, or the engine missing) is raised."""
+    r = touchdown.position
+    rows = _Rows(r)
+    records = [None] * len(r)
+    for i in range(len(r)):
+        try:
+            b = settle(terrain, touchdown.row(i), g, s, label=label)
+        except TerrainExit as exc:
+            rows.fail(np.array([i]), LEFT, [str(exc)])
+            continue
+        except MissionError:  # the settings, not the run: as settle_many raises it
+            raise
+        except ValueError as exc:
+            rows.fail(np.array([i]), INVALID, [str(exc)])
+            continue
+        records[i] = b
+        rows.landing[i] = b.impacts[0]
+        rows.end(i, b.settle, b.bounces, b.duration)
+        rows.status[i] = SETTLED if b.settled else CAPPED
+    return dataclasses.replace(rows.batch(), records=tuple(records))
 
 
 def _valid_landings(terrain, r, v, label, rows):

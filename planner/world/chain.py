@@ -84,6 +84,25 @@ class LandingState:
             raise ValueError(f"attitude, spin: the {model!r} chain starts from a point without "
                              f"spin; only the mujoco model takes them")
 
+    def row(self, i) -> LandingState:
+        """Landing ``i`` of ``N``: its arrays' row ``i``, its shifts and heading as floats (a
+        nan heading, none, as None)."""
+
+        def one(a, shape):
+            if a is None:
+                return None
+            a = np.asarray(a, dtype=float)
+            return a if a.ndim == shape else a[i]
+
+        def scalar(a):
+            return None if a is None else float(one(a, 0))
+
+        heading = scalar(self.heading)
+        heading = None if heading is None or math.isnan(heading) else heading
+        return LandingState(one(self.position, 1), one(self.velocity, 1), heading,
+                            scalar(self.restitution_shift), scalar(self.friction_shift),
+                            one(self.attitude, 1), one(self.spin, 1))
+
 
 @dataclass(frozen=True, eq=False)
 class Bounces:
@@ -194,6 +213,9 @@ class SettleBatch:
         Index into :data:`STATUS`.
     reason : tuple of (str or None)
         For a failed run, the message :func:`settle` raises with; None otherwise.
+    records : tuple of (Bounces or None), or None
+        With ``record=True``: every run's whole chain, as :func:`settle` gives it (None for a
+        failed run); None otherwise.
     """
 
     landing: np.ndarray
@@ -202,6 +224,7 @@ class SettleBatch:
     duration: np.ndarray
     status: np.ndarray
     reason: tuple
+    records: tuple | None = None
 
     @property
     def ok(self) -> np.ndarray:

@@ -19,20 +19,21 @@ outcomes, and a plan flies its one launch; they launch by the same rules, here, 
 (:func:`hopmission.planner.world.bounce.settle_many`), over the map raised by its error where a
 row's ground is (:func:`hopmission.planner.decide.robust.map_raise`).
 
-The plan's one launch keeps the scalar flight (:func:`hopmission.guidance.fly`): it records the
-whole trajectory for the recording and checks the nominal launch's arrival, and a batch of one
-costs about 35 times the scalar flight (bench/RESULTS.md, "Guidance: time per hop"); it takes
-its launch velocity from :func:`launch_velocities` all the same.
+The plan flies its one launch here too, as a batch of one row with ``record`` (the flight's
+history and the chain's arcs, for the recording): a plan, a campaign and a robust choice fly and
+settle a hop by the same code. The scalar flight (:func:`hopmission.guidance.fly`) stays the
+guidance's entry point for one flight; whole plans cost 7 % more through the batch of one than
+through it (bench/RESULTS.md, "The plan's flight").
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from hopmission.guidance import Hop, LawSettings, Surface, Thruster, prepare_hop
-from hopmission.guidance.batch import LANDED, Runs, fly_batch
+from hopmission.guidance.batch import BATCH_SOLVER, LANDED, Runs, fly_batch
 
 from .bounce import LandingState, settle_many
 
@@ -226,6 +227,12 @@ class Launches:
         With navigation: each row's ``(X, P, E)`` at the start.
     rngs : numpy.random.Generator or list of them, or None
         With navigation: the sensor draws, one generator or one per row.
+    bounds : tuple of float or None
+        ``(t_max, max_step)`` (s) of every row's flight,
+        :func:`~hopmission.guidance.flight.flight_bounds` of the hop's nominal launch (a
+        navigated flight takes ``t_max``); None: those of
+        :data:`~hopmission.guidance.batch.BATCH_SOLVER` (60 s or 20× the plan's flight time,
+        0.2 s).
     """
 
     start: np.ndarray
@@ -235,6 +242,7 @@ class Launches:
     moves: object = None
     knowledge: tuple | None = None
     rngs: object = None
+    bounds: tuple | None = None
 
 
 def fly_rows(law, launches, world, vehicle, *, record=False, reference=False):
@@ -252,7 +260,7 @@ def fly_rows(law, launches, world, vehicle, *, record=False, reference=False):
     vehicle : Vehicle
         Thruster limits, and the navigation that flies on the estimate.
     record : bool, optional
-        Keep every row's flight history.
+        Keep every row's flight history (and :func:`settle_landed` then every chain's).
     reference : bool, optional
         With navigation: also fly each row on the true state, for the landing the estimate
         cost it (:attr:`~hopmission.guidance.navigation.NavBatch.reference_landing`).
@@ -266,16 +274,19 @@ def fly_rows(law, launches, world, vehicle, *, record=False, reference=False):
     nav = vehicle.navigation
     start, v0, lift, thrust = launches.start, launches.velocity, launches.lift, launches.thrust
     moves, rngs, knowledge = launches.moves, launches.rngs, launches.knowledge
+    t_max, max_step = (None, BATCH_SOLVER.max_step) if launches.bounds is None \
+        else launches.bounds
     if nav is None:
         return fly_batch(law, Runs(start, v0, thrust, moves),
                          Surface(world.g, terrain.ground(), terrain.height, lift),
                          thruster=Thruster(vehicle.max_lateral_accel, vehicle.thruster_elevation),
+                         solver=replace(BATCH_SOLVER, t_max=t_max, max_step=max_step),
                          record=record)
     from hopmission.guidance.navigation import Launches, NavOptions, fly_navigated_runs
 
     return fly_navigated_runs(law, Launches(start, v0, rngs, knowledge, thrust, moves),
                               Surface(world.g, terrain.ground(), terrain.height, lift), nav,
-                              NavOptions(max_lateral_accel=vehicle.max_lateral_accel,
+                              NavOptions(t_max=t_max, max_lateral_accel=vehicle.max_lateral_accel,
                                          thruster_elevation=vehicle.thruster_elevation,
                                          reference=reference), record=record)
 
@@ -307,12 +318,22 @@ class Landed:
     raise_ : ndarray, shape (L,)
         The map's error under each landing (m): the chains ran on the map lowered by it.
     chains : hopmission.planner.world.chain.SettleBatch
-        Their chains, on the lowered map.
+        Their chains, on the lowered map (with :attr:`~.chain.SettleBatch.records` when the
+        flights were recorded).
     """
 
     rows: np.ndarray
     raise_: np.ndarray
     chains: object
+
+    @property
+    def records(self):
+        """Each landed row's whole chain (:class:`~.chain.Bounces`), raised back onto the true
+        ground, None where it failed; None when the flights were not recorded."""
+        if self.chains.records is None:
+            return None
+        return tuple(None if b is None else b.raised(float(dz))
+                     for b, dz in zip(self.chains.records, self.raise_.tolist(), strict=True))
 
     @property
     def settle(self):
@@ -322,7 +343,9 @@ class Landed:
 
 
 def settle_landed(world, bf, *, heading, label, lift=None, shifts=None):
-    """The settle chains of every landed row of ``bf`` at once (:class:`Landed`).
+    """The settle chains of every landed row of ``bf`` at once (:class:`Landed`); of a
+    recorded batch (``bf.flights``, :func:`fly_rows` with ``record``), with every chain's
+    record, for the recording.
 
     Parameters
     ----------
@@ -353,5 +376,6 @@ def settle_landed(world, bf, *, heading, label, lift=None, shifts=None):
         restitution_shift=None if restitution_shift is None
         else np.asarray(restitution_shift)[rows],
         friction_shift=None if friction_shift is None
-        else np.asarray(friction_shift)[rows]), world.g, world.bounce, label=label)
+        else np.asarray(friction_shift)[rows]), world.g, world.bounce, label=label,
+        record=bf.flights is not None)
     return Landed(rows=rows, raise_=raise_, chains=chains)

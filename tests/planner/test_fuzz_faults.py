@@ -197,7 +197,7 @@ def test_a_flight_whose_law_drives_the_step_down_gives_up_within_its_step_budget
 
     with pytest.raises(InfeasibleHop, match=rf"waypoints\[1\]: hop 0 cannot be flown: did not "
                                             rf"meet the ground within [0-9.]+ s \(gave up after "
-                                            rf"{MAX_FLIGHT_STEPS} steps\)"):
+                                            rf"{MAX_FLIGHT_STEPS} steps"):
         run_mission(parse_mission(STRUGGLE))
 
 

@@ -132,3 +132,63 @@ def test_the_launch_rules_are_written_once():
     found = [p.name for p in (ROOT / "planner").glob("*.py")
              if p.name != "hops.py" and pattern.search(p.read_text())]
     assert found == []
+
+
+def test_a_recorded_batch_has_every_chain_traced_as_settle_traces_it():
+    """Flown with ``record``, the rows keep their histories and their chains: each chain is the
+    one :func:`settle` records on its landing, raised back by the map's error; the batch's
+    settle points are the untraced chains' to rounding, and a failing chain keeps its message."""
+    terrain = Terrain.heightmap(np.zeros((4, 5)), cell_size=10.0, origin=(-5.0, -15.0),
+                                restitution=0.6)
+    law, V = _law()
+    world = World(terrain, G, BounceSettings.of(None))
+    n = 3
+    start = np.tile(START, (n, 1))
+    e = LaunchErrors(angle=np.zeros(n), heading=np.array([0.0, 0.02, 0.0]),
+                     speed=np.array([0.0, 0.1, 0.4 * V]))  # the last one bounces off the map
+    v0 = launch_velocities(start, AIM, GI, V, e)
+    lift = map_raise(start, AIM, np.zeros(n), np.full(n, 0.2))
+    plain = fly_rows(law, Launches(start, v0, lift=lift), world, Vehicle(GI))
+    bf = fly_rows(law, Launches(start, v0, lift=lift), world, Vehicle(GI), record=True)
+    assert bf.flights is not None and plain.flights is None
+    np.testing.assert_array_equal(bf.landing_position, plain.landing_position)
+    traced = settle_landed(world, bf, heading=float(law.heading), label="hop 3", lift=lift)
+    untraced = settle_landed(world, plain, heading=float(law.heading), label="hop 3", lift=lift)
+    assert plain.status.tolist() == [LANDED] * n and untraced.records is None
+    assert traced.chains.status.tolist() == untraced.chains.status.tolist()
+    assert traced.chains.reason == untraced.chains.reason
+    assert re.match(r"hop 3: bounce \d+ leaves the terrain", traced.chains.reason[2])
+    assert traced.records[2] is None and traced.chains.error(2) is not None
+    np.testing.assert_allclose(traced.settle[:2], untraced.settle[:2], atol=1e-9)
+    for m in range(2):
+        r = bf.landing_position[m] - (0.0, 0.0, 0.2)
+        one = settle(terrain, LandingState(r, bf.landing_velocity[m], heading=float(law.heading)),
+                     G, world.bounce, label="hop 3").raised(0.2)
+        got = traced.records[m]
+        np.testing.assert_array_equal(got.impacts, one.impacts)
+        np.testing.assert_array_equal(got.settle, traced.settle[m])
+        assert got.bounces == one.bounces >= 1 and len(got.arcs) == got.bounces
+        assert got.impacts[0, 2] == pytest.approx(0.2, abs=1e-9)  # on the true (raised) ground
+
+
+def test_the_plan_flies_its_hop_through_the_pipeline_as_the_scalar_flight_would():
+    """The plan's batch of one lands where the scalar Dormand-Prince flight lands, to the
+    integrators' agreement, and its record's chain is the chain of that landing."""
+    from hopmission.guidance import Surface, fly
+    from hopmission.planner.execute.run import run_mission
+    from hopmission.planner.mission import load_mission
+
+    m = load_mission(ROOT / "missions" / "paper-case-4.yaml")
+    for hop in run_mission(m).runs[0].hops:
+        law = prepare_hop(Hop(hop.start, hop.choice.aim, m.robot.launch_angle,
+                              hop.choice.gamma_f), m.gravity, speed=hop.launch_speed,
+                          settings=LawSettings(m.guidance.time_to_go, m.guidance.order),
+                          plan=hop.plan)
+        f = fly(law, hop.start, hop.launch_velocity, Surface(m.gravity, m.terrain.ground()))
+        assert f.landed and hop.flight.landed
+        np.testing.assert_allclose(hop.flight.landing_position, f.landing_position, atol=1e-8)
+        assert hop.flight.t.size >= 10  # the history, for the recording
+        b = settle(m.terrain, LandingState(hop.flight.landing_position,
+                                           hop.flight.landing_velocity, heading=law.heading),
+                   m.gravity, m.bounce_settings)
+        np.testing.assert_allclose(hop.bounces.settle, b.settle, atol=1e-9)

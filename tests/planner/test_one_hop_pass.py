@@ -6,7 +6,9 @@ The run (:mod:`hopmission.planner.execute.run`) is the only orchestrator of a ho
 * ``decide`` — the decisions (:mod:`hopmission.planner.decide`): route, via site, aim and γ_f;
 * ``fly`` — the law, the launch and the flight (:mod:`hopmission.guidance`, the world's
   :mod:`~hopmission.planner.world.hops` and terrain);
-* ``settle`` — the bounce chain to rest (:mod:`hopmission.planner.world.bounce`);
+* ``settle`` — the bounce chain to rest (:mod:`hopmission.planner.world.bounce` and its
+  values in :mod:`~hopmission.planner.world.chain`, the world's
+  :func:`~hopmission.planner.world.hops.settle_landed` and what it gives);
 * ``record`` — the hop's record and events (:mod:`hopmission.planner.execute.results`).
 
 Calls into the shared values (the mission, the tolerance) are not a step. For every hop the
@@ -32,12 +34,15 @@ MISSIONS = Path(__file__).resolve().parents[2] / "missions"
 PASS = r"(decide fly settle record )+(decide )?"
 
 
-def _step(filename):
-    """The step a call into ``filename`` is for, or None (shared values, outside the project)."""
-    f = filename.replace("\\", "/")
+def _step(code):
+    """The step a call into ``code`` (a code object) is for, or None (shared values, outside
+    the project)."""
+    f = code.co_filename.replace("\\", "/")
     if "/planner/decide/" in f:
         return "decide"
-    if f.endswith("/planner/world/bounce.py"):
+    if f.endswith(("/planner/world/bounce.py", "/planner/world/chain.py")) or (
+            f.endswith("/planner/world/hops.py")
+            and code.co_qualname.startswith(("settle", "Landed."))):
         return "settle"
     if "/guidance/" in f or "/planner/world/" in f:
         return "fly"
@@ -54,7 +59,7 @@ def _steps_of_run(mission):
     def profile(frame, event, arg):
         if event != "call" or frame.f_back is None or frame.f_back.f_code.co_filename != run_file:
             return
-        step = _step(frame.f_code.co_filename)
+        step = _step(frame.f_code)
         if step is not None and (not steps or steps[-1] != step):
             steps.append(step)
 
