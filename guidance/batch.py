@@ -172,6 +172,19 @@ class BatchFlight:
         """One line on how run ``i`` ended."""
         return _STATUS_TEXT[int(self.status[i])]
 
+    @classmethod
+    def of(cls, flights, surface):
+        """The batch of ``flights`` flown one by one by :func:`hopmission.guidance.flight.fly`
+        over ``surface`` (:class:`~hopmission.guidance.flight.Surface` with ``height``; a run
+        that ended over no terrain has status :data:`LEFT_TERRAIN`), their histories kept."""
+        n = len(flights)
+        out = _Outcome(n, 0.0, Runs(np.array([f.r[0] for f in flights]).reshape(n, 3),
+                                    np.array([f.v[0] for f in flights]).reshape(n, 3)))
+        out.scalar[:] = True
+        for i, f in enumerate(flights):
+            out.take(i, f, surface.ground_of(i))
+        return out.result(flights)
+
 
 class _Rhs:
     """Eq. (1) with the batched law, saturation, stall fade and thrust scale."""

@@ -31,9 +31,8 @@ a sharp edge): plain regula falsi then keeps the far end for ever and creeps to 
 
 The float and row forms of the step and of the locator are twins side by side: the row form on
 one state costs 35 times the float form on one flight (numpy's per-call overhead; bench/RESULTS.md,
-"Guidance: time per hop"), and the float form run row by row several times the row form. A
-mission's plan flies its hops on the row form all the same (a batch of one, through the one hop
-pipeline), at 7 % more in total: the flight is a small share of a plan.
+"Guidance: time per hop"; 8 times in the flights of a whole plan, "The plan's flight"), and the
+float form run row by row several times the row form.
 
 The integrators are used by :func:`hopmission.guidance.flight.fly` (by default) and
 :func:`hopmission.guidance.batch.fly_batch`; any :func:`solve_ivp` method can be chosen for the

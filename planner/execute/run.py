@@ -4,9 +4,9 @@ Hop ``k + 1`` starts at rest on the terrain where hop ``k`` settled. For every h
 chooses the impact angle and aim (:mod:`hopmission.planner.decide.choose`), makes the pre-launch
 plan (:func:`hopmission.guidance.prepare_hop`), launches with the launch rule from the *actual*
 start (plus the mission's launch dispersion, drawn from the seed), flies the closed loop to ground
-contact on the terrain and runs the bounce chain from the actual landing state -- a batch of one
-row through the hop pipeline that campaigns and robust choices use
-(:func:`hopmission.planner.world.hops.fly_rows`,
+contact on the terrain and runs the bounce chain from the actual landing state, through the hop
+pipeline that campaigns and robust choices use (:func:`hopmission.planner.world.hops.fly_one`,
+the one-launch form of :func:`~hopmission.planner.world.hops.fly_rows`, and
 :func:`~hopmission.planner.world.hops.settle_landed`). A hop that cannot be flown directly
 is routed through intermediate landing sites (:mod:`hopmission.planner.decide.route`) when
 ``planner.routing: auto``.
@@ -43,12 +43,13 @@ from ..mission import Mission
 from ..reach import tolerance
 from ..world.bounce import rest_point
 from ..world.hops import (
+    BounceShifts,
     HopToFly,
     LaunchErrors,
     Launches,
     Vehicle,
     World,
-    fly_rows,
+    fly_one,
     launch_velocities,
     settle_landed,
 )
@@ -196,8 +197,8 @@ def fly_leg(context, leg, rng, variant=None):
 
 
 def _fly(m, leg, law, choice, rng):
-    """Launch the hop's ``law`` from the true start and fly it to the ground, a batch of one
-    row (:func:`~hopmission.planner.world.hops.fly_rows`, its history recorded):
+    """Launch the hop's ``law`` from the true start and fly it to the ground, one row of the
+    hop pipeline (:func:`~hopmission.planner.world.hops.fly_one`, its history recorded):
     ``(batch, launch velocity, nominal launch velocity)``; on the estimated state with the
     mission's navigation. The nominal launch must arrive: the chain was predicted from the aim.
 
@@ -226,16 +227,15 @@ def _fly(m, leg, law, choice, rng):
         k = leg.hop.knowledge
         knowledge = None if k is None else tuple(
             a[None] for a in (k.estimate, k.covariance, k.errors))
-    bf = fly_rows(law, Launches(np.asarray(leg.start, float)[None], v0[None], knowledge=knowledge,
-                                rngs=rng, bounds=bounds), world, vehicle, record=True,
-                  reference=True)
+    bf = fly_one(law, Launches(np.asarray(leg.start, float)[None], v0[None], knowledge=knowledge,
+                               rngs=rng, bounds=bounds), world, vehicle)
     f = bf.flights[0] if nav is None else bf.flights[0].flight
     if not f.landed:
         raise InfeasibleHop(f"did not meet the ground within {f.t[-1]:.1f} s ({f.message})")
     if nav is None:  # the nominal launch must arrive: the chain was predicted from the aim
-        nominal = f if m.robot.launch_dispersion is None else fly_rows(
+        nominal = f if m.robot.launch_dispersion is None else fly_one(
             law, Launches(np.asarray(start, float)[None], v_nominal[None], bounds=bounds), world,
-            vehicle, record=True).flights[0]
+            vehicle).flights[0]
         if nominal.landed:
             check_arrival(nominal, m.robot.max_lateral_accel,
                           f"the {m.guidance.time_to_go} law")
@@ -250,8 +250,13 @@ def _world(m):
 def _settle(m, bf, law, label):
     """The recorded chain of the batch of one's landing
     (:func:`~hopmission.planner.world.hops.settle_landed`); raises what
-    :func:`~hopmission.planner.world.bounce.settle` raises."""
-    landed = settle_landed(_world(m), bf, heading=law.heading, label=label)
+    :func:`~hopmission.planner.world.bounce.settle` raises. Flown on the estimate, MuJoCo's
+    body meets the ground face-first as the robot believes: turned by its attitude knowledge
+    error at contact."""
+    shifts = None
+    if m.navigation is not None and m.bounce.model == "mujoco":
+        shifts = BounceShifts(tilt=bf.errors[:, 3:6])
+    landed = settle_landed(_world(m), bf, heading=law.heading, label=label, shifts=shifts)
     err = landed.chains.error(0)
     if err is not None:
         raise err

@@ -19,11 +19,11 @@ outcomes, and a plan flies its one launch; they launch by the same rules, here, 
 (:func:`hopmission.planner.world.bounce.settle_many`), over the map raised by its error where a
 row's ground is (:func:`hopmission.planner.decide.robust.map_raise`).
 
-The plan flies its one launch here too, as a batch of one row with ``record`` (the flight's
-history and the chain's arcs, for the recording): a plan, a campaign and a robust choice fly and
-settle a hop by the same code. The scalar flight (:func:`hopmission.guidance.fly`) stays the
-guidance's entry point for one flight; whole plans cost 7 % more through the batch of one than
-through it (bench/RESULTS.md, "The plan's flight").
+The plan flies its one launch here too (:func:`fly_one`, recorded: the flight's history and
+the chain's arcs, for the recording): a plan, a campaign and a robust choice launch, fly and
+settle a hop by the same rules and code. One un-navigated launch is flown by the scalar driver
+(:func:`hopmission.guidance.fly`, the same method on floats), which in a plan costs an eighth of
+the batched driver on one row (bench/RESULTS.md, "The plan's flight").
 """
 
 from __future__ import annotations
@@ -32,13 +32,14 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from hopmission.guidance import Hop, LawSettings, Surface, Thruster, prepare_hop
-from hopmission.guidance.batch import BATCH_SOLVER, LANDED, Runs, fly_batch
+from hopmission.guidance import Hop, LawSettings, Surface, Thruster, fly, prepare_hop
+from hopmission.guidance.batch import BATCH_SOLVER, LANDED, BatchFlight, Runs, fly_batch
 
 from .bounce import LandingState, settle_many
 
 __all__ = ["MIN_SPEED_SHARE", "MIN_THRUST_SCALE", "Vehicle", "World", "HopToFly", "LaunchErrors",
-           "launch_speeds", "launch_velocities", "Launches", "fly_rows", "BounceShifts", "Landed",
+           "launch_speeds", "launch_velocities", "Launches", "fly_rows", "fly_one", "BounceShifts",
+           "Landed",
            "settle_landed"]
 
 MIN_SPEED_SHARE = 0.01
@@ -291,9 +292,43 @@ def fly_rows(law, launches, world, vehicle, *, record=False, reference=False):
                                          reference=reference), record=record)
 
 
+def fly_one(law, launches, world, vehicle):
+    """:func:`fly_rows` of one launch, recorded and with its reference: the plan's flight of
+    each hop.
+
+    Un-navigated, the launch is flown by the scalar driver
+    (:func:`hopmission.guidance.flight.fly`: the same Dormand-Prince method on floats, to the
+    same bounds): in a plan the batched driver on one row costs 8 times as much CPU as the
+    scalar one, 12 % of the whole plan (bench/RESULTS.md, "The plan's flight"). On the estimate
+    it is the navigated loop of :func:`fly_rows`, whose one-row form is its own.
+
+    Parameters
+    ----------
+    law, launches, world, vehicle
+        As :func:`fly_rows`, ``launches`` of one row.
+
+    Returns
+    -------
+    hopmission.guidance.batch.BatchFlight
+        One row, its flight recorded (with navigation, the navigated batch).
+    """
+    if vehicle.navigation is not None or len(launches.start) != 1:
+        return fly_rows(law, launches, world, vehicle, record=True, reference=True)
+    t_max, max_step = (None, BATCH_SOLVER.max_step) if launches.bounds is None \
+        else launches.bounds
+    surface = Surface(world.g, world.terrain.ground(), world.terrain.height, launches.lift)
+    runs = Runs(launches.start, launches.velocity, launches.thrust, launches.moves)
+    thruster = Thruster(vehicle.max_lateral_accel, vehicle.thruster_elevation)
+    f = fly(runs.law_of(law, 0), runs.r0[0], runs.v0[0], surface,
+            thruster=replace(thruster, scale=float(runs.scales(thruster)[0])),
+            solver=replace(BATCH_SOLVER, t_max=t_max, max_step=max_step))
+    return BatchFlight.of([f], surface)
+
+
 @dataclass(frozen=True, eq=False)
 class BounceShifts:
-    """Each row's shift of the surface coefficients in its settle chain.
+    """Each row's shift of the surface coefficients in its settle chain, and of its body's
+    attitude at touchdown.
 
     Attributes
     ----------
@@ -301,10 +336,14 @@ class BounceShifts:
         Added to every patch's restitution (clipped to [0, 1]).
     friction : ndarray, shape (N,) or None
         Added to the friction coefficient (the ``impulse`` model).
+    tilt : ndarray, shape (N, 3) or None
+        Turns the body's attitude at touchdown by this rotation vector (rad, world axes; the
+        ``mujoco`` model, :attr:`~.chain.LandingState.tilt`).
     """
 
     restitution: np.ndarray | None = None
     friction: np.ndarray | None = None
+    tilt: np.ndarray | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -376,6 +415,8 @@ def settle_landed(world, bf, *, heading, label, lift=None, shifts=None):
         restitution_shift=None if restitution_shift is None
         else np.asarray(restitution_shift)[rows],
         friction_shift=None if friction_shift is None
-        else np.asarray(friction_shift)[rows]), world.g, world.bounce, label=label,
+        else np.asarray(friction_shift)[rows],
+        tilt=None if shifts.tilt is None else np.asarray(shifts.tilt)[rows]), world.g,
+        world.bounce, label=label,
         record=bf.flights is not None)
     return Landed(rows=rows, raise_=raise_, chains=chains)

@@ -171,24 +171,31 @@ def test_a_recorded_batch_has_every_chain_traced_as_settle_traces_it():
         assert got.impacts[0, 2] == pytest.approx(0.2, abs=1e-9)  # on the true (raised) ground
 
 
-def test_the_plan_flies_its_hop_through_the_pipeline_as_the_scalar_flight_would():
-    """The plan's batch of one lands where the scalar Dormand-Prince flight lands, to the
-    integrators' agreement, and its record's chain is the chain of that landing."""
-    from hopmission.guidance import Surface, fly
-    from hopmission.planner.execute.run import run_mission
-    from hopmission.planner.mission import load_mission
+def test_one_launch_flies_by_the_scalar_driver_as_the_batch_of_one_would():
+    """:func:`fly_one` (the plan's flight) lands where :func:`fly_rows` lands the same launch
+    as a batch of one row -- with a thrust error, a moved law and the map raised under it --
+    to the two integrators' agreement, and both keep the flight's history."""
+    from hopmission.guidance.laws.base import Moves
+    from hopmission.planner.world.hops import fly_one
 
-    m = load_mission(ROOT / "missions" / "paper-case-4.yaml")
-    for hop in run_mission(m).runs[0].hops:
-        law = prepare_hop(Hop(hop.start, hop.choice.aim, m.robot.launch_angle,
-                              hop.choice.gamma_f), m.gravity, speed=hop.launch_speed,
-                          settings=LawSettings(m.guidance.time_to_go, m.guidance.order),
-                          plan=hop.plan)
-        f = fly(law, hop.start, hop.launch_velocity, Surface(m.gravity, m.terrain.ground()))
-        assert f.landed and hop.flight.landed
-        np.testing.assert_allclose(hop.flight.landing_position, f.landing_position, atol=1e-8)
-        assert hop.flight.t.size >= 10  # the history, for the recording
-        b = settle(m.terrain, LandingState(hop.flight.landing_position,
-                                           hop.flight.landing_velocity, heading=law.heading),
-                   m.gravity, m.bounce_settings)
-        np.testing.assert_allclose(hop.bounces.settle, b.settle, atol=1e-9)
+    terrain = Terrain.flat(restitution=0.5)
+    law, V = _law()
+    world = World(terrain, G, BounceSettings.of(None))
+    v0 = launch_velocities(START[None], AIM, GI, V, LaunchErrors(
+        np.array([0.01]), np.array([-0.02]), np.array([0.1])))
+    lift = map_raise(START[None], AIM, np.zeros(1), np.full(1, 0.25))
+    launches = Launches(START[None], v0, thrust=np.array([0.93]), lift=lift,
+                        moves=Moves(np.array([0.01]), np.array([[0.4, -0.3, 0.0]])),
+                        bounds=(60.0, 0.2))
+    one = fly_one(law, launches, world, Vehicle(GI, max_lateral_accel=3.0))
+    batch = fly_rows(law, launches, world, Vehicle(GI, max_lateral_accel=3.0), record=True)
+    assert one.scalar.tolist() == [True] and batch.scalar.tolist() == [False]
+    assert one.status.tolist() == batch.status.tolist() == [LANDED]
+    np.testing.assert_allclose(one.landing_position, batch.landing_position, atol=1e-8)
+    np.testing.assert_allclose(one.control_effort, batch.control_effort, rtol=1e-6)
+    assert one.landing_position[0, 2] == pytest.approx(0.25, abs=1e-9)  # the raised ground
+    f, g = one.flights[0], batch.flights[0]
+    assert f.t.size >= 10 and abs(f.t.size - g.t.size) <= 2
+    np.testing.assert_allclose(f.aim, g.aim)
+    got = settle_landed(world, one, heading=float(law.heading), label="hop 0", lift=lift)
+    assert got.records is not None and got.records[0].impacts[0, 2] == pytest.approx(0.25)
