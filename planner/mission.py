@@ -220,6 +220,10 @@ class Dispersions:
     friction : float
         σ of the ground's friction coefficient, per hop (the result is kept >= 0; the
         ``impulse`` bounce model).
+    touchdown_tilt : float
+        σ of the robot's attitude at touchdown about each horizontal axis of the hop, along
+        and across it (rad): the face-first attitude turned by it, per hop (the ``mujoco``
+        bounce model's box).
     """
 
     launch_angle: float = 0.0
@@ -230,13 +234,14 @@ class Dispersions:
     thrust_scale: float = 0.0
     terrain_height: float = 0.0
     friction: float = 0.0
+    touchdown_tilt: float = 0.0
 
     @property
     def zero(self):
         """All standard deviations are zero."""
         return not any((self.launch_angle, self.launch_heading, self.launch_speed,
                         self.restitution, self.start_position, self.thrust_scale,
-                        self.terrain_height, self.friction))
+                        self.terrain_height, self.friction, self.touchdown_tilt))
 
 
 @dataclass(frozen=True)
@@ -1016,6 +1021,10 @@ SECTIONS: dict[str, _Section] = {
         _Key("friction", _num(lo=0, hi=2),
             doc=("added to `bounce.friction` in the hop's bounce chain (kept >= 0; the "
                  "`impulse` model), every hop; in the robust objective's outcomes too")),
+        _Key("touchdown_tilt_deg", _deg(lo=0, hi=45), "touchdown_tilt",
+            doc=("degrees, the robot's attitude at touchdown turned from face-first about "
+                 "each horizontal axis of the hop (along it and across it), every hop"),
+            note="needs `bounce.model: mujoco` and `robot.shape: box`"),
     )),
     "navigation": _Section(NavSettings, (
         _Key("imu", _sub(_NAV_IMU),
@@ -1398,6 +1407,7 @@ def _mission(ctx: _Ctx, root: MappingNode, terrain_cache: dict) -> dict:
         dispersions = _section(ctx, m, "dispersions")
     navigation = _section(ctx, m, "navigation")
     _check_planner(ctx, root, planner, expect)
+    _check_tilt(ctx, root, dispersions, bounce, robot)
     return dict(
         name=name,
         gravity=gravity,
@@ -1415,6 +1425,19 @@ def _mission(ctx: _Ctx, root: MappingNode, terrain_cache: dict) -> dict:
         navigation=navigation,
         _terrain_cache=(terrain, spec, sub_lines, wp),
     )
+
+
+def _check_tilt(ctx: _Ctx, root: MappingNode, dispersions, bounce, robot) -> None:
+    """A dispersed attitude at touchdown needs a body that has one: MuJoCo's box (a point
+    chain has no attitude, and a sphere's does not change its contact)."""
+    if dispersions is None or dispersions.touchdown_tilt == 0.0:
+        return
+    if bounce.model != "mujoco" or robot.shape != "box":
+        key = "dispersions.touchdown_tilt_deg"
+        ctx.fail(key, ctx.line_of.get(key, _line(root)),
+                 f"turns the robot's attitude at touchdown, which only the mujoco bounce "
+                 f"model's box has (here bounce.model: {bounce.model}, robot.shape: "
+                 f"{robot.shape}): set both, or remove it")
 
 
 def _cached_terrain(ctx: _Ctx, m: dict, terrain_cache: dict):

@@ -164,18 +164,46 @@ def nav_figures(nb, i):
 
 FRICTION_STREAM = 0x667263
 """Second key of a run's friction stream: ``SeedSequence([seed, FRICTION_STREAM])``."""
+TILT_STREAM = 0x74696c74
+"""Second key of a run's stream of attitude tilts at touchdown: ``SeedSequence([seed,
+TILT_STREAM])``, two normals per hop (about the hop's along- and cross-track axes)."""
+EXTRA_DRAWS = 3
+"""Draws per hop beside :data:`DRAWS_PER_HOP`, each from a stream of its own: the friction,
+and the two tilts at touchdown."""
 
 
 def _draws(seed, n_hops):
-    """``(start (2,), per hop (n_hops, 6), terrain height per hop (n_hops,))`` standard normal
+    """``(start (2,), per hop (n_hops, 8), terrain height per hop (n_hops,))`` standard normal
     draws of one run: per hop the :data:`DRAWS_PER_HOP` launch and bounce draws, then the
-    friction draw (from its own stream, so that the others are as without it)."""
+    friction draw and the two tilt draws (each from its own stream, so that the others are as
+    without them)."""
     rng = np.random.default_rng(int(seed))
     start = rng.standard_normal(2)
     per_hop = rng.standard_normal((n_hops, DRAWS_PER_HOP))
     zt = rng.standard_normal(n_hops)
     zf = np.random.default_rng(np.random.SeedSequence([int(seed), FRICTION_STREAM]))
-    return start, np.column_stack([per_hop, zf.standard_normal(n_hops)]), zt
+    za = np.random.default_rng(np.random.SeedSequence([int(seed), TILT_STREAM]))
+    return start, np.column_stack([per_hop, zf.standard_normal(n_hops),
+                                   za.standard_normal((n_hops, 2))]), zt
+
+
+def _tilts(kit, heading, z, nb):
+    """Each row's tilt of its attitude at touchdown (rad, world axes; None without one): the
+    dispersed turn about the hop's along- and cross-track axes (draws ``z[:, 6:8]``) plus,
+    flown on the estimate, the attitude knowledge error at contact of the navigated batch
+    ``nb`` (the robot meets the ground face-first as it believes). The ``mujoco`` model only."""
+    if kit.bounce.model != "mujoco":
+        return None
+    sigma = kit.dispersions.touchdown_tilt
+    if sigma == 0.0 and kit.navigation is None:
+        return None
+    c, s = np.cos(heading), np.sin(heading)
+    zero = np.zeros_like(c)
+    along, across = np.stack([c, s, zero], axis=-1), np.stack([-s, c, zero], axis=-1)
+    tilt = sigma * (z[:, 6:7] * along + z[:, 7:8] * across)
+    if kit.navigation is not None:
+        tilt = tilt + nb.errors[:, 3:6]
+    return tilt
 
 
 
@@ -308,8 +336,8 @@ def _fly_group(kit, law, rows, pos, know, gens, z, landing_raise, eps, t_mission
     bf = fly_rows(law, launches, kit.world, kit.vehicle, record=record, reference=True)
     heading = float(law.heading) if moves is None else float(law.heading) + moves.rotation
     # every landed run's chain at once (recorded: each traced, with its arcs)
-    chains = _settle_landed(kit.world, bf, lift, label, heading,
-                            (d.restitution * z[:, 3], d.friction * z[:, 5]))
+    chains = _settle_landed(kit.world, bf, lift, label, heading, BounceShifts(
+        d.restitution * z[:, 3], d.friction * z[:, 5], _tilts(kit, heading, z, bf)))
     settled = []
     for jj, j in enumerate(rows.tolist()):
         if bf.status[jj] != LANDED:
@@ -366,7 +394,7 @@ def fly_runs(kit: _Kit, runs, seeds, record=False):
     for k in CORRECTION_FIGURES[2:]:
         table.data[k][:] = 0.0
     Z0 = np.empty((R, 2))
-    Z = np.empty((R, H, DRAWS_PER_HOP + 1))
+    Z = np.empty((R, H, DRAWS_PER_HOP + EXTRA_DRAWS))
     ZT = np.empty((R, H))
     for j, s in enumerate(seeds.tolist()):
         Z0[j], Z[j], ZT[j] = _draws(s, H)
@@ -494,10 +522,13 @@ def _correct(kit, table, k, h, pos, eps, know, gens, corr, t_mission, alive, rec
         idx, believed = idx[off], believed[off]
         if idx.size == 0:
             return
-        # the friction draw only where friction is dispersed: the other draws stay as they were
-        draws = {j: np.append(corr[j].standard_normal(DRAWS_PER_HOP), corr[j].standard_normal()
-                              if kit.dispersions.friction > 0.0 else 0.0)
-                 for j in idx.tolist()}
+        # the friction and tilt draws only where they are dispersed: the other draws stay as
+        # they were
+        draws = {j: np.concatenate([
+            corr[j].standard_normal(DRAWS_PER_HOP),
+            [corr[j].standard_normal() if kit.dispersions.friction > 0.0 else 0.0],
+            corr[j].standard_normal(2) if kit.dispersions.touchdown_tilt > 0.0 else (0.0, 0.0)])
+            for j in idx.tolist()}
         ring, sector = correction_cell(believed, w)
         label = f"hop {k} correction {c + 1}"
         cells = {}
@@ -563,13 +594,12 @@ def _chain_failure(label, exc):
     return f"{label}: {exc}".replace(f"{label}: {label}: ", f"{label}: ")
 
 
-def _settle_landed(world, bf, lift, label, heading, shift):
+def _settle_landed(world, bf, lift, label, heading, shifts):
     """The settle chains of the landed runs of ``bf`` at once
     (:func:`~hopmission.planner.world.hops.settle_landed`): per run, ``(_Rest, raise)`` or
     ``(failure line, raise)``; ``None`` for the runs that did not land."""
     out = [None] * bf.status.size
-    got = settle_landed(world, bf, heading=heading, label=label, lift=lift,
-                        shifts=BounceShifts(shift[0], shift[1]))
+    got = settle_landed(world, bf, heading=heading, label=label, lift=lift, shifts=shifts)
     sb, records = got.chains, got.records
     ok = sb.ok
     for m, jj in enumerate(got.rows.tolist()):

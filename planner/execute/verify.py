@@ -120,8 +120,20 @@ def _label(h) -> str:
     return str(h.kind)
 
 
+def _tilts(hops):
+    """The body's tilt at each hop's touchdown (rad, world axes): its attitude knowledge error
+    at contact where it flew on its estimate (it meets the ground face-first as it
+    believes); None when no hop did."""
+    if all(h.navigation is None for h in hops):
+        return None
+    return np.array([np.zeros(3) if h.navigation is None
+                     else np.asarray(h.navigation.knowledge.errors[3:6], float) for h in hops])
+
+
 def verify_mujoco(result) -> Verification:
-    """Settle every hop of ``result`` (a planned mission) again with MuJoCo.
+    """Settle every hop of ``result`` (a planned mission) again with MuJoCo: from each hop's
+    landing state, with the robot's body; a hop flown on its estimate lands turned by its
+    attitude knowledge error at contact.
 
     Parameters
     ----------
@@ -150,7 +162,8 @@ def verify_mujoco(result) -> Verification:
         v = np.array([np.asarray(h.flight.landing_velocity, float) for h in hops])
         # the flight's contact is located to its event tolerance: put it on the surface
         r[:, 2] = m.terrain.height(r[:, 0], r[:, 1])
-        sb = settle_mujoco(m.terrain, LandingState(r, v), float(m.gravity), s, label="hop")
+        sb = settle_mujoco(m.terrain, LandingState(r, v, tilt=_tilts(hops)), float(m.gravity),
+                           s, label="hop")
         for i, h in enumerate(hops):
             model = np.asarray(h.bounces.settle, float)
             mj = np.asarray(sb.settle[i], float)

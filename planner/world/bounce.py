@@ -599,7 +599,8 @@ def settle_ends(terrain: Terrain, touchdown: LandingState, g, settings: BounceSe
             touchdown, position=[touchdown.position], velocity=[touchdown.velocity],
             restitution_shift=shift, friction_shift=_shift_of(touchdown.friction_shift),
             attitude=None if touchdown.attitude is None else [touchdown.attitude],
-            spin=None if touchdown.spin is None else [touchdown.spin])
+            spin=None if touchdown.spin is None else [touchdown.spin],
+            tilt=None if touchdown.tilt is None else [touchdown.tilt])
         sb = settle_many(terrain, one, g, settings, label=label)
         err = sb.error(0)
         if err is not None:

@@ -67,6 +67,9 @@ class LandingState:
         (a face on the patch, yawed to the velocity's trace on it).
     spin : array_like, shape (3,) or (N, 3), optional
         Angular velocity at landing (rad/s, world axes; MuJoCo only); default 0.
+    tilt : array_like, shape (3,) or (N, 3), optional
+        The attitude (given, or the default) turned by this rotation vector (rad, world axes;
+        MuJoCo only): a dispersed attitude at touchdown, or the navigation's attitude error.
     """
 
     position: object
@@ -76,13 +79,14 @@ class LandingState:
     friction_shift: object = None
     attitude: object = None
     spin: object = None
+    tilt: object = None
 
     def check_point(self, model: str) -> None:
-        """ValueError unless the landing is a point's, without attitude or spin: the analytic
-        chain ``model`` has no body orientation."""
-        if self.attitude is not None or self.spin is not None:
-            raise ValueError(f"attitude, spin: the {model!r} chain starts from a point without "
-                             f"spin; only the mujoco model takes them")
+        """ValueError unless the landing is a point's, without attitude, tilt or spin: the
+        analytic chain ``model`` has no body orientation."""
+        if self.attitude is not None or self.spin is not None or self.tilt is not None:
+            raise ValueError(f"attitude, spin, tilt: the {model!r} chain starts from a point "
+                             f"without spin; only the mujoco model takes them")
 
     def row(self, i) -> LandingState:
         """Landing ``i`` of ``N``: its arrays' row ``i``, its shifts and heading as floats (a
@@ -101,7 +105,7 @@ class LandingState:
         heading = None if heading is None or math.isnan(heading) else heading
         return LandingState(one(self.position, 1), one(self.velocity, 1), heading,
                             scalar(self.restitution_shift), scalar(self.friction_shift),
-                            one(self.attitude, 1), one(self.spin, 1))
+                            one(self.attitude, 1), one(self.spin, 1), one(self.tilt, 1))
 
 
 @dataclass(frozen=True, eq=False)

@@ -780,8 +780,13 @@ def _validate(terrain, r, v, label):
     return status, reason, patch, landing
 
 
-def _initial(body: Body, landing, normal, v, attitude, spin):
-    """Initial ``(centre (N,3), quat (N,4), omega_local (N,3))`` of the runs."""
+def _initial(body: Body, landing, normal, v, attitude, spin, tilt=None):
+    """Initial ``(centre (N,3), quat (N,4), omega_local (N,3))`` of the runs; ``tilt`` (N, 3)
+    rotates each attitude (given, or the default) by a rotation vector in world axes (rad)."""
+    if tilt is not None:
+        if attitude is None:
+            _, attitude, _ = _initial(body, landing, normal, v, None, None)
+        attitude = _quat_mul(_quat_rotvec(tilt), attitude)
     r = body.radius
     n = len(landing)
     if attitude is None:
@@ -820,9 +825,10 @@ def _initial(body: Body, landing, normal, v, attitude, spin):
     return centre, quat, om
 
 
-def _run(terrain, r, v, g, body, friction, rolling, stop, shift, attitude, spin, max_time,
+def _run(terrain, r, v, g, body, friction, rolling, stop, shift, pose, max_time,
          label, nthread, samples=0, engine=None):
-    """The engine: every run to its end. Returns ``(SettleBatch, _Trace or None)``."""
+    """The engine: every run to its end; ``pose`` is the runs' ``(attitude, spin, tilt)``
+    (each None or one row per run). Returns ``(SettleBatch, _Trace or None)``."""
     mj = _mujoco()
     n = len(r)
     status, reason, patch, landing = _validate(terrain, r, v, label)
@@ -837,9 +843,8 @@ def _run(terrain, r, v, g, body, friction, rolling, stop, shift, attitude, spin,
         normal = terrain.normals[patch[todo]]
         mu = np.clip(terrain.restitution[patch[todo]] + shift[todo], 0.0, 1.0)
         cals = [_calibration_for(float(e), g, body) for e in mu]
-        att = None if attitude is None else attitude[todo]
-        sp = None if spin is None else spin[todo]
-        centre0, quat0, om0 = _initial(body, landing[todo], normal, v[todo], att, sp)
+        att, sp, tl = (None if a is None else a[todo] for a in pose)
+        centre0, quat0, om0 = _initial(body, landing[todo], normal, v[todo], att, sp, tl)
         if samples:
             rec = _Trace(impacts=[landing[todo[0]].copy()], v_in=[v[todo[0]].copy()],
                          v_out=[], times=[0.0], arcs=[])
@@ -1304,7 +1309,7 @@ class MujocoSettings:
 
 def _arguments(touchdown, g, settings, attitude, spin):
     """The checked arguments of a call: ``(g, r, v, body, friction, rolling resistance, stop
-    speed, restitution shifts, attitudes, spins)``."""
+    speed, restitution shifts, (attitudes, spins, tilts))``."""
     g = check_g(g)
     r, v = landing_arrays(touchdown.position, touchdown.velocity)
     n = len(r)
@@ -1339,7 +1344,12 @@ def _arguments(touchdown, g, settings, attitude, spin):
         sp = np.broadcast_to(np.asarray(spin, dtype=float), (n, 3)).copy()
         if not np.all(np.isfinite(sp)):
             raise ValueError("spin: must be finite (rad/s)")
-    return g, r, v, body, fr, rr, stop, shift, att, sp
+    tl = None
+    if touchdown.tilt is not None:
+        tl = np.broadcast_to(np.asarray(touchdown.tilt, dtype=float), (n, 3)).copy()
+        if not np.all(np.isfinite(tl)):
+            raise ValueError("tilt: must be finite (rad)")
+    return g, r, v, body, fr, rr, stop, shift, (att, sp, tl)
 
 
 def settle_mujoco(terrain: Terrain, touchdown, g, settings, *, label="hop",
@@ -1356,9 +1366,10 @@ def settle_mujoco(terrain: Terrain, touchdown, g, settings, *, label="hop",
         the terrain); ``restitution_shift`` (float or shape (N,)) added to the landing patch's
         restitution, the sum clipped to [0, 1]; ``attitude`` (shape (N, 4), quaternions w, x,
         y, z; default a cube face-first: a face on the patch, yawed to the velocity's trace on
-        it; the body's lowest point touches the landing point); ``spin`` (rad/s, world axes,
-        shape (N, 3); default 0; ignored when rotation is locked). ``heading`` and
-        ``friction_shift`` are not used.
+        it; the body's lowest point touches the landing point); ``tilt`` (rad, world axes,
+        shape (3,) or (N, 3)): that attitude turned by this rotation vector, e.g. the attitude
+        error at touchdown; ``spin`` (rad/s, world axes, shape (N, 3); default 0; ignored when
+        rotation is locked). ``heading`` and ``friction_shift`` are not used.
     g : float
         Gravity (m/s²), > 0.
     settings : BounceSettings
@@ -1390,9 +1401,9 @@ def settle_mujoco(terrain: Terrain, touchdown, g, settings, *, label="hop",
     """
     _mujoco()
     engine = MujocoSettings() if engine is None else engine
-    g, r, v, body, fr, rr, stop, shift, att, sp = _arguments(
+    g, r, v, body, fr, rr, stop, shift, pose = _arguments(
         touchdown, g, settings, touchdown.attitude, touchdown.spin)
-    batch, _ = _run(terrain, r, v, g, body, fr, rr, stop, shift, att, sp, engine.max_time,
+    batch, _ = _run(terrain, r, v, g, body, fr, rr, stop, shift, pose, engine.max_time,
                     label, engine.nthread)
     return batch
 
@@ -1436,8 +1447,10 @@ def trace_mujoco(terrain: Terrain, touchdown, g, settings, *, label="hop",
         velocity=np.asarray(touchdown.velocity, dtype=float).reshape(1, -1),
         restitution_shift=0.0 if touchdown.restitution_shift is None
         else touchdown.restitution_shift)
-    g, r, v, body, fr, rr, stop, shift, att, sp = _arguments(one, g, settings, att, sp)
-    batch, rec = _run(terrain, r, v, g, body, fr, rr, stop, shift, att, sp, engine.max_time,
+    one = dataclasses.replace(one, tilt=None if touchdown.tilt is None
+                              else np.asarray(touchdown.tilt, dtype=float).reshape(1, 3))
+    g, r, v, body, fr, rr, stop, shift, pose = _arguments(one, g, settings, att, sp)
+    batch, rec = _run(terrain, r, v, g, body, fr, rr, stop, shift, pose, engine.max_time,
                       label, 1, engine.samples)
     err = batch.error(0)
     if err is not None:

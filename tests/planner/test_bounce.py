@@ -298,10 +298,13 @@ def test_settle_rejects_bad_input():
         settle(t, LandingState([0, 0, 0], [1, 0, -1]), -1.0)
     # a body's attitude and spin are MuJoCo's: the point chains refuse them
     for model in ("specular", "seed", "impulse"):
-        with pytest.raises(ValueError, match=r"^attitude, spin: the '\w+' chain starts from"):
+        with pytest.raises(ValueError, match=r"^attitude, spin, tilt: the '\w+' chain starts"):
             settle(t, LandingState([0, 0, 0], [1, 0, -1], spin=[0, 1, 0]), G, BounceSettings(model))
-        with pytest.raises(ValueError, match=r"^attitude, spin:"):
+        with pytest.raises(ValueError, match=r"^attitude, spin, tilt:"):
             settle_many(t, LandingState([[0, 0, 0]], [[1, 0, -1]], attitude=[[1, 0, 0, 0]]), G,
+                        BounceSettings(model))
+        with pytest.raises(ValueError, match=r"^attitude, spin, tilt:"):
+            settle_many(t, LandingState([[0, 0, 0]], [[1, 0, -1]], tilt=[[0.1, 0, 0]]), G,
                         BounceSettings(model))
 
 

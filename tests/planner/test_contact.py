@@ -239,7 +239,11 @@ def test_friction_dispersion_is_drawn_per_outcome_and_per_run():
     rng = np.random.default_rng(pc.run_seed(7, 3))
     rng.standard_normal(2)
     assert np.array_equal(per_hop[:, :5], rng.standard_normal((4, pc.DRAWS_PER_HOP)))
-    assert per_hop.shape == (4, 6) and np.all(np.isfinite(per_hop[:, 5]))
+    assert per_hop.shape == (4, pc.DRAWS_PER_HOP + pc.EXTRA_DRAWS) == (4, 8)
+    assert np.all(np.isfinite(per_hop[:, 5:]))
+    # ... and so do its tilt draws at touchdown, two per hop
+    tilt = np.random.default_rng(np.random.SeedSequence([pc.run_seed(7, 3), pc.TILT_STREAM]))
+    assert np.array_equal(per_hop[:, 6:8], tilt.standard_normal((4, 2)))
 
 
 def test_a_fitted_model_is_scored_over_its_neighbourhood_and_reports_the_guidances_spread():

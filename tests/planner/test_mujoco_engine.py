@@ -31,9 +31,10 @@ SPHERE = Body()  # a solid sphere of radius 0.1 m
 
 def _objects(r, v, body, friction, rolling_resistance, kw):
     """``(LandingState, BounceSettings, MujocoSettings, label)`` of a call written with the
-    tests' keywords (``stop_speed``, ``restitution_shift``, ``attitude``, ``spin``,
+    tests' keywords (``stop_speed``, ``restitution_shift``, ``attitude``, ``spin``, ``tilt``,
     ``max_time``, ``samples``, ``label``)."""
-    landing = {k: kw.pop(k) for k in ("restitution_shift", "attitude", "spin") if k in kw}
+    landing = {k: kw.pop(k) for k in ("restitution_shift", "attitude", "spin", "tilt")
+               if k in kw}
     engine = me.MujocoSettings(**{k: kw.pop(k) for k in ("max_time", "samples") if k in kw})
     s = BounceSettings("mujoco", kw.pop("stop_speed", 1.0), friction=friction,
                        rolling_resistance=rolling_resistance, body=body)
@@ -272,7 +273,8 @@ def test_settle_and_trace_agree_and_a_batch_equals_its_runs():
 def test_the_fallback_loop_gives_the_batch_numbers():
     r = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
     v = np.array([oblique(-60, 5.0), oblique(-75, 3.0)])
-    args = (FLAT, r, v, G, Body("box"), 0.5, 0.2, 1.0, np.zeros(2), None, None, 10.0, "hop", 1)
+    args = (FLAT, r, v, G, Body("box"), 0.5, 0.2, 1.0, np.zeros(2), (None, None, None), 10.0,
+            "hop", 1)
     a, _ = me._run(*args, engine="batch")
     b, _ = me._run(*args, engine="loop")
     # the same physics; the solver's warm start differs in the last bits
@@ -293,6 +295,30 @@ def test_restitution_shift_attitude_and_spin():
     assert c.status[0] == SETTLED and np.hypot(*c.settle[0, :2]) < 0.5
     with pytest.raises(ValueError, match="attitude"):
         settle(FLAT, r, v, G, attitude=[[0, 0, 0, 0]] * 2)
+
+
+def test_a_tilt_turns_the_default_attitude_and_a_tilted_cube_tumbles_away():
+    """``tilt`` turns the face-first attitude by a rotation vector: 45° about x is the edge-on
+    quaternion given as ``attitude``; zero is no tilt; a cube landing vertically 20° off
+    face-first tumbles metres away, where face-first it stays (to the face-first chain's own
+    few centimetres)."""
+    r, v = [[0.0, 0.0, 0.0]], [[0.0, 0.0, -V]]
+    box = Body("box", inertia=2.0 / 3.0)
+    q = [math.cos(math.pi / 8), math.sin(math.pi / 8), 0.0, 0.0]
+    edge = settle(FLAT, r, [[0.0, 0.0, -3.0]], G, body=box, attitude=[q], max_time=10.0)
+    turned = settle(FLAT, r, [[0.0, 0.0, -3.0]], G, body=box, tilt=[[math.pi / 4, 0.0, 0.0]],
+                    max_time=10.0)
+    np.testing.assert_allclose(turned.settle, edge.settle, atol=1e-6)
+    assert turned.bounces.tolist() == edge.bounces.tolist()
+    flat = settle(FLAT, r, v, 4.9, body=box, max_time=40.0)
+    zero = settle(FLAT, r, v, 4.9, body=box, tilt=[[0.0, 0.0, 0.0]], max_time=40.0)
+    np.testing.assert_allclose(zero.settle, flat.settle, atol=1e-6)
+    tilted = settle(FLAT, r, v, 4.9, body=box, tilt=[[0.0, math.radians(20.0), 0.0]],
+                    max_time=40.0)
+    assert flat.status[0] == SETTLED and np.hypot(*flat.settle[0, :2]) < 0.05
+    assert tilted.status[0] == SETTLED and np.hypot(*tilted.settle[0, :2]) > 1.0
+    with pytest.raises(ValueError, match="^tilt: must be finite"):
+        settle(FLAT, r, v, G, body=box, tilt=[[math.nan, 0.0, 0.0]])
 
 
 def test_engine_settings_are_checked_and_name_the_field():

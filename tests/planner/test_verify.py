@@ -119,3 +119,59 @@ def test_verify_runs_on_a_shipped_example_with_variants(capsys):
     assert [h["hop"] for h in hops] == [f"gamma_i={g}:W1" for g in (30, 50, 70)]
     # the paper's rule has no friction: MuJoCo's sphere stops metres from its rest point
     assert all(h["mujoco_status"] == "settled" and h["difference"] > 1.0 for h in hops)
+
+
+TILTED = """\
+hopmission: 1
+name: tilted-cube
+gravity: 4.9
+terrain: {{type: flat, restitution: 0.6}}
+robot: {{launch_angle_deg: 50, shape: box, radius: 0.1}}
+bounce: {{model: mujoco, friction: 0.5, max_bounces: 12}}
+waypoints:
+  - [0, 0]
+  - {{at: [12, 0], impact_angle_deg: -90}}
+dispersions: {{launch_speed: 0.0{tilt}}}
+"""
+
+
+def test_a_dispersed_tilt_at_touchdown_needs_mujocos_box(tmp_path):
+    from hopmission.planner.errors import MissionError
+    from hopmission.planner.mission import parse_mission
+
+    text = TILTED.format(tilt=", touchdown_tilt_deg: 3")
+    for old, new in (("model: mujoco", "model: impulse"), ("shape: box", "shape: sphere")):
+        with pytest.raises(MissionError, match=r"^<string>:10: dispersions\.touchdown_tilt_deg: "
+                                               r"turns the robot's attitude at touchdown, which "
+                                               r"only the mujoco bounce model's box has"):
+            parse_mission(text.replace(old, new))
+    if mujoco_engine.available():
+        assert parse_mission(text).dispersions.touchdown_tilt == pytest.approx(math.radians(3))
+
+
+@needs_mujoco
+def test_a_campaign_turns_mujocos_cube_by_its_drawn_tilt_at_touchdown():
+    """A vertical landing face-first stays where it lands; tilted by a few degrees (σ 4°, two
+    draws per hop from their own stream) the cube tumbles away, each run by its own draws,
+    while the launch draws and the flights stay those of the untilted campaign. (The nominal
+    plan is made with the impulse model, which settles a vertical landing where it lands too:
+    the same hop, planned in a fraction of MuJoCo's time.)"""
+    import dataclasses
+
+    from hopmission.planner.execute import campaign as pc
+    from hopmission.planner.execute.run import run_mission
+    from hopmission.planner.mission import parse_mission
+
+    straight = parse_mission(TILTED.format(tilt=""))
+    tilted = parse_mission(TILTED.format(tilt=", touchdown_tilt_deg: 4"))
+    nominal = run_mission(dataclasses.replace(
+        straight, bounce=dataclasses.replace(straight.bounce, model="impulse")))
+    a = pc._run_campaign(straight, 4, seed=3, workers=1, nominal=nominal)
+    b = pc._run_campaign(tilted, 4, seed=3, workers=1, nominal=nominal)
+    ra, rb = (c.summary(rows=True)["rows"] for c in (a, b))
+    for x, y in zip(ra, rb, strict=True):
+        hx, hy = x["hops"][0], y["hops"][0]
+        assert hx["landing"] == hy["landing"] and hx["launch_velocity"] == hy["launch_velocity"]
+        assert hx["drift"] < 0.05  # face-first
+    drifts = [r["hops"][0]["drift"] for r in rb]
+    assert min(drifts) > 0.3 and len({round(d, 6) for d in drifts}) == 4
