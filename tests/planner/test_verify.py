@@ -175,3 +175,32 @@ def test_a_campaign_turns_mujocos_cube_by_its_drawn_tilt_at_touchdown():
         assert hx["drift"] < 0.05  # face-first
     drifts = [r["hops"][0]["drift"] for r in rb]
     assert min(drifts) > 0.3 and len({round(d, 6) for d in drifts}) == 4
+
+
+def test_verify_turns_a_navigated_hops_body_by_its_attitude_knowledge_error(monkeypatch):
+    """Flown on its estimate, a hop meets the ground face-first as the robot believes: MuJoCo
+    is given each hop's attitude knowledge error at contact as its tilt."""
+    from pathlib import Path
+
+    from hopmission.planner.execute.run import run_mission
+    from hopmission.planner.execute.verify import verify_mujoco
+    from hopmission.planner.mission import load_mission
+
+    path = Path(__file__).resolve().parents[2] / "missions/examples/navigation-beacon-traverse.yaml"
+    result = run_mission(load_mission(path))
+    seen = []
+
+    class Seen(Exception):
+        pass
+
+    def settle_mujoco(terrain, touchdown, g, settings, label="hop"):
+        seen.append(np.asarray(touchdown.tilt, float))
+        raise Seen
+
+    monkeypatch.setattr(mujoco_engine, "settle_mujoco", settle_mujoco)
+    with pytest.raises(Seen):
+        verify_mujoco(result)
+    hops = result.runs[0].hops
+    want = np.array([h.navigation.knowledge.errors[3:6] for h in hops])
+    np.testing.assert_array_equal(seen[0], want)
+    assert np.all(np.linalg.norm(want, axis=1) > 0.0)
