@@ -17,10 +17,11 @@ process, ``hopmission plan MISSION --no-record --json -q --workers 1``, twice:
     would cost without a scalar flight of its own.
 
 Each figure is the median wall time of ``--repeat`` processes, and the process's CPU time
-beside it (less sensitive to a shared machine's load); ``same choices`` compares the two
-plans' aims and commanded impact angles (the two integrators step alike but not to the last
-bit). The total decides whether the scalar flight is worth keeping: the batched pipeline
-would be taken for the plan if the batch of one cost at most 10 % more in total.
+beside it; ``same choices`` compares the two plans' aims and commanded impact angles (the two
+integrators step alike but not to the last bit). Then the CPU time of the plans' flights alone,
+both ways, in one process: what they add to the scalar plans' CPU total decides whether the
+scalar flight is worth keeping (the batched pipeline would be taken for the plan if it added
+at most 10 %).
 """
 
 from __future__ import annotations
@@ -93,6 +94,43 @@ def measure(repeat=1):
     return rows
 
 
+def flights_cpu():
+    """``[(example, scalar s, batch-of-one s, navigated)]``: CPU time in each plan's flights
+    alone, both ways, in this process (:func:`time.process_time` around every call of the
+    plan's flight)."""
+    import hopmission.planner.execute.run as run
+    from hopmission.planner.mission import load_mission
+    from hopmission.planner.world.hops import fly_one, fly_rows
+
+    spent = [0.0]
+
+    def timed(f):
+        def flight(*args):
+            t0 = time.process_time()
+            try:
+                return f(*args)
+            finally:
+                spent[0] += time.process_time() - t0
+        return flight
+
+    def batch_of_one(law, launches, world, vehicle):
+        return fly_rows(law, launches, world, vehicle, record=True, reference=True)
+
+    rows = []
+    try:
+        for path in examples():
+            m = load_mission(path)
+            got = []
+            for f in (fly_one, batch_of_one):
+                run.fly_one, spent[0] = timed(f), 0.0
+                run.run_mission(m)
+                got.append(spent[0])
+            rows.append((path.stem, *got, m.navigation is not None))
+    finally:
+        run.fly_one = fly_one
+    return rows
+
+
 def sections(quick=False, repeat=None):
     repeat = repeat if repeat is not None else (1 if quick else 3)
     rows = measure(repeat)
@@ -107,11 +145,27 @@ def sections(quick=False, repeat=None):
     tot = [sum(r[k][q] for r in rows) for k in (1, 2) for q in (0, 1)]
     out.append(f"| **total** | **{tot[0]:.2f}** | **{tot[2]:.2f}** | **{tot[2] / tot[0]:.2f}** | "
                f"**{tot[1]:.2f}** | **{tot[3]:.2f}** | **{tot[3] / tot[1]:.2f}** | |")
-    cpu = tot[3] / tot[1] - 1
-    verdict = ("within" if cpu <= LIMIT else "beyond")
-    out += ["", f"The batch of one costs {100 * (tot[2] / tot[0] - 1):+.0f} % of wall time and "
-            f"{100 * cpu:+.0f} % of CPU time in total, {verdict} the {100 * LIMIT:.0f} % the "
-            f"batched pipeline would be allowed for the plan."]
+    out += ["", f"Whole processes: the batch of one costs {100 * (tot[2] / tot[0] - 1):+.0f} % of "
+            f"wall time and {100 * (tot[3] / tot[1] - 1):+.0f} % of CPU time in total; the robust "
+            "examples' plan times alone move by seconds between processes on a shared machine "
+            "(their choices are the same), so the flights are timed alone below."]
+    fl = flights_cpu()
+    out += ["", "CPU time in the plan's flights alone (each hop's flight and nominal twin, "
+            "`process_time` around every call, one plan of each example in one process):", "",
+            "| example | scalar CPU s | batch of one CPU s | ratio |", "|---|---:|---:|---:|"]
+    out += [f"| {name}{' (navigated)' if nav else ''} | {a:.2f} | {b:.2f} | {b / a:.1f} |"
+            for name, a, b, nav in fl]
+    free = [r for r in fl if not r[3]]
+    ta, tb = sum(r[1] for r in free), sum(r[2] for r in free)
+    out += [f"| **total, un-navigated** | **{ta:.2f}** | **{tb:.2f}** | **{tb / ta:.0f}** |", "",
+            f"On the un-navigated examples the batched driver on one row costs {tb / ta:.0f} "
+            f"times the scalar one's CPU in the plans' flights ({tb - ta:.1f} s more over "
+            f"{len(free)} plans); the navigated example flies its one-row loop either way."]
+    extra = sum(r[2] - r[1] for r in fl) / tot[1]
+    verdict = "within" if extra <= LIMIT else "beyond"
+    out += ["", f"Added to the {tot[1]:.1f} s of CPU the scalar plans take, the batch of one's "
+            f"flights cost {100 * extra:+.0f} %: {verdict} the {100 * LIMIT:.0f} % the batched "
+            "pipeline would be allowed for the plan."]
     return out
 
 

@@ -30,9 +30,9 @@ the bracket closes. The Illinois rule matters where ``g`` has a kink in the step
 a sharp edge): plain regula falsi then keeps the far end for ever and creeps to the root.
 
 The float and row forms of the step and of the locator are twins side by side: the row form on
-one state costs 35 times the float form on one flight (numpy's per-call overhead; bench/RESULTS.md,
-"Guidance: time per hop"; 8 times in the flights of a whole plan, "The plan's flight"), and the
-float form run row by row several times the row form.
+one state costs 35 times the float form on one flight (numpy's per-call overhead;
+bench/RESULTS.md, "Guidance: time per hop"; about 30 times in the flights of a whole plan, "The
+plan's flight"), and the float form run row by row several times the row form.
 
 The integrators are used by :func:`hopmission.guidance.flight.fly` (by default) and
 :func:`hopmission.guidance.batch.fly_batch`; any :func:`solve_ivp` method can be chosen for the

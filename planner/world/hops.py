@@ -22,8 +22,8 @@ row's ground is (:func:`hopmission.planner.decide.robust.map_raise`).
 The plan flies its one launch here too (:func:`fly_one`, recorded: the flight's history and
 the chain's arcs, for the recording): a plan, a campaign and a robust choice launch, fly and
 settle a hop by the same rules and code. One un-navigated launch is flown by the scalar driver
-(:func:`hopmission.guidance.fly`, the same method on floats), which in a plan costs an eighth of
-the batched driver on one row (bench/RESULTS.md, "The plan's flight").
+(:func:`hopmission.guidance.fly`, the same method on floats), which in a plan costs a thirtieth
+of the batched driver on one row (bench/RESULTS.md, "The plan's flight").
 """
 
 from __future__ import annotations
@@ -298,8 +298,9 @@ def fly_one(law, launches, world, vehicle):
 
     Un-navigated, the launch is flown by the scalar driver
     (:func:`hopmission.guidance.flight.fly`: the same Dormand-Prince method on floats, to the
-    same bounds): in a plan the batched driver on one row costs 8 times as much CPU as the
-    scalar one, 12 % of the whole plan (bench/RESULTS.md, "The plan's flight"). On the estimate
+    same bounds): in a plan's flights the batched driver on one row costs about 30 times the
+    scalar one's CPU, a fifth more for the whole plan (bench/RESULTS.md, "The plan's
+    flight"). On the estimate
     it is the navigated loop of :func:`fly_rows`, whose one-row form is its own.
 
     Parameters
