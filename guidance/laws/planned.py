@@ -333,7 +333,9 @@ class BatchedPlannedLaw(BatchedLaw):
 
     def __init__(self, law: PlannedLaw, n, moves=None):
         p = law.plan
-        self.coef = np.ascontiguousarray(law._coef.transpose(0, 2, 1))  # (segments, 4, 5)
+        # (4 powers, 5 columns, segments): a gather of segments gives each power's columns
+        # as contiguous rows, and Horner's rule runs along the runs
+        self.coef = np.ascontiguousarray(law._coef.transpose(2, 1, 0))
         self.inv_h = law._inv_h
         self.tau_ext = law._tau_ext
         self.nodes = law._nodes
@@ -345,7 +347,7 @@ class BatchedPlannedLaw(BatchedLaw):
         self.k1, self.k12 = law._k1, law._k12
         self.t_floor = law.t_floor
         self.energy = law._energy
-        self.vmin_ahead = np.array(law._vmin_ahead)
+        self.deficit_max = 0.75 * np.array(law._vmin_ahead)  # the deficit that hands over
         self.max_offset = law._max_offset
         self.fallback = None if law.fallback is None else law.fallback.batched(n, moves)
         self.px, self.pz, self.ptau = p.x, p.z, p.tau
@@ -377,18 +379,20 @@ class BatchedPlannedLaw(BatchedLaw):
 
     def planned(self, tau):
         """Planned x, z, V, γ, γ̇ at normalised times ``tau`` (arrays), shape (5, n)."""
-        i = np.minimum((np.minimum(tau, 1.0) * self.inv_h).astype(np.int64), self.nodes - 2)
-        u = (tau * self.inv_h - i)[:, None]
-        P = self.coef[i]  # (n, 4, 5): cubic in u per column
-        out = P[:, 0] + u * (P[:, 1] + u * (P[:, 2] + u * P[:, 3]))
+        q = tau * self.inv_h
+        # the segment of min(tau, 1): min(tau * 1/h, 1/h) is min(tau, 1) * 1/h, rounding
+        # being monotonic
+        i = np.minimum(np.minimum(q, self.inv_h).astype(np.int64), self.nodes - 2)
+        u = q - i
+        P = self.coef.take(i, axis=2)  # (4, 5, n): the cubic in u of each column
+        out = P[0] + u * (P[1] + u * (P[2] + u * P[3]))
         ext = tau >= self.tau_ext  # straight on; before it, the last cubic extrapolated
         if ext.any():
             x1, z1, V1, c1, s1, g1 = self.end
             s = (tau[ext] - 1.0) * self.tf * V1
-            out[ext] = np.stack(
-                [x1 + s * c1, z1 + s * s1, np.full(s.size, V1), np.full(s.size, g1),
-                 np.zeros(s.size)], axis=1)
-        return out.T
+            out[:, ext] = np.stack([x1 + s * c1, z1 + s * s1, np.full(s.size, V1),
+                                    np.full(s.size, g1), np.zeros(s.size)])
+        return out
 
     def locate(self, xi, zeta, tau):
         """Newton on the along-path error, as :meth:`PlannedLaw.evaluate`, per element.
@@ -415,27 +419,28 @@ class BatchedPlannedLaw(BatchedLaw):
                 c, s = np.cos(gam), np.sin(gam)
                 dx, dz = xa - x, za - z
                 f = dx * c + dz * s
-                df = tf * (-vp + (dz * c - dx * s) * gdot)
+                df = tf * ((dz * c - dx * s) * gdot - vp)  # tf (-v_p + e γ̇_p)
                 ok = df < -1e-9
                 if ok.all():
                     step = f / df
+                    conv = np.abs(step) < 1e-9
+                    if not conv.any():  # every element steps on (the common case)
+                        ta = np.maximum(ta - step, 0.0)
+                        continue
+                    upd = ~conv
                 else:
                     step = np.where(ok, f / np.where(ok, df, -1.0), 0.0)
-                small = np.abs(step) < 1e-9
-                conv = ok & small
+                    small = np.abs(step) < 1e-9
+                    conv = ok & small
+                    upd = ok & ~small
+                    stop = ~ok  # Newton stalls here: keep the iterate for the restart
+                    tau[ids[stop]] = ta[stop]
                 if conv.any():
                     k = ids[conv]
                     done[k] = True
                     tau[k] = ta[conv]
                     state[:, k] = st[:, conv]
-                upd = ok & ~small
-                tn = np.maximum(ta - step, 0.0)
-                if upd.all():
-                    ta = tn
-                else:
-                    stop = ~ok  # Newton stalls here: keep the iterate for the restart
-                    tau[ids[stop]] = ta[stop]
-                    ta, xa, za, ids = tn[upd], xa[upd], za[upd], ids[upd]
+                ta, xa, za, ids = np.maximum(ta[upd] - step[upd], 0.0), xa[upd], za[upd], ids[upd]
             if ids.size:
                 tau[ids] = ta  # not converged in 12 iterations
             if attempt == 0:
@@ -484,7 +489,7 @@ class BatchedPlannedLaw(BatchedLaw):
         if self.fallback is not None:  # off the plan: the fallback commands
             i = np.minimum((tau * (self.nodes - 1)).astype(np.int64), self.nodes - 1)
             deficit = self.energy - (V2 + 2.0 * self.g * zeta)
-            off = (deficit > 0.75 * self.vmin_ahead[i]) | (np.abs(e) > self.max_offset) | (
+            off = (deficit > self.deficit_max[i]) | (np.abs(e) > self.max_offset) | (
                 np.abs(eta) > self.max_offset)
             if off.any():
                 k = np.flatnonzero(off)
