@@ -190,6 +190,10 @@ class Terrain(abc.ABC):
         zc = vertices[:, 2]
         set_(self, "z_range", (float(zc.min()), float(zc.max())))
         set_(self, "_grad", readonly(grad))
+        # each patch plane's reference vertex and gradient, (x, y, z, a, b) rows over the
+        # patches: plane_heights gathers five contiguous rows
+        set_(self, "_planes", readonly(np.ascontiguousarray(
+            np.concatenate([vertices[triangles[:, 0]], grad], axis=1).T)))
         set_(self, "_impl", impl)
         finite = [abs(v) for v in bounds if math.isfinite(v)]
         coord = max([abs(self.z_range[0]), abs(self.z_range[1])] + finite)
@@ -326,9 +330,8 @@ class Terrain(abc.ABC):
 
     def plane_heights(self, k, x, y) -> np.ndarray:
         """Height (m) of patch plane ``k`` (valid ids, array) at ``x, y`` (m), broadcast."""
-        ref = self.vertices[self.triangles[k, 0]]
-        g = self._grad[k]
-        return ref[..., 2] + g[..., 0] * (x - ref[..., 0]) + g[..., 1] * (y - ref[..., 1])
+        rx, ry, rz, a, b = self._planes.take(k, axis=1)
+        return rz + a * (x - rx) + b * (y - ry)
 
     def plane_height(self, k: int, x: float, y: float) -> float:
         """:meth:`plane_heights` of one valid patch at one point (plain floats)."""
@@ -623,11 +626,8 @@ class Terrain(abc.ABC):
     def _roots(self, k, arc):
         """Descending root (s) of the arc's height above each patch plane ``k``; nan if none."""
         x0, y0, z0, vx, vy, vz, g = arc
-        ref = self.vertices[self.triangles[k, 0]]
-        gr = self._grad[k]
-        a = gr[:, 0]
-        b_ = gr[:, 1]
-        c = (z0 - ref[:, 2]) - a * (x0 - ref[:, 0]) - b_ * (y0 - ref[:, 1])
+        rx, ry, rz, a, b_ = self._planes.take(k, axis=1)
+        c = (z0 - rz) - a * (x0 - rx) - b_ * (y0 - ry)
         c[np.abs(c) <= self._snap] = 0.0
         return descend_times(c, vz - a * vx - b_ * vy, g)
 

@@ -133,6 +133,8 @@ class PointsTerrain(Terrain):
                 "hull_list": list(zip(*(a.tolist() for a in hull), strict=True)),
                 "inner": inner_box(hull, xy.mean(axis=0), box),
                 "plane": readonly(np.concatenate([pts[simp[:, 0]], grad], axis=1)),
+                # the same tables a row per coefficient: batches gather contiguous rows
+                "edge_t": readonly(np.ascontiguousarray(edge.T)),
                 "scale": float(np.sqrt(np.abs(det).mean()))}
         return cls(vertices=pts, triangles=simp, grad=grad, restitution=mu,
                    bounds=box, impl=impl)
@@ -180,10 +182,9 @@ class PointsTerrain(Terrain):
                    e[6] * x + e[7] * y + e[8])
 
     def edge_margins(self, k, x, y):
-        e = self._impl["edge"][k]
-        return np.minimum(np.minimum(e[:, 0] * x + e[:, 1] * y + e[:, 2],
-                                     e[:, 3] * x + e[:, 4] * y + e[:, 5]),
-                          e[:, 6] * x + e[:, 7] * y + e[:, 8])
+        e = self._impl["edge_t"].take(k, axis=1)
+        return np.minimum(np.minimum(e[0] * x + e[1] * y + e[2], e[3] * x + e[4] * y + e[5]),
+                          e[6] * x + e[7] * y + e[8])
 
     @property
     def feature_size(self):
@@ -384,9 +385,9 @@ class PointsTerrain(Terrain):
         """The batched neighbour walk over ``[t_lo, t_hi]``: ``(t, patch, t_stop)`` arrays."""
         x0, y0, z0, vx, vy, vz, g = arcs
         P = self._impl
-        edge = P["edge"]
+        edge = P["edge_t"]
         nbr = P["nbr"]
-        plane = P["plane"]
+        plane = self._planes
         snap = self._snap
         tol = IN_TOL
         n = len(x0)
@@ -402,20 +403,19 @@ class PointsTerrain(Terrain):
             if act.size <= _TAIL:
                 break
             ka = k[act]
-            e = edge[ka]
+            e = edge.take(ka, axis=1)
             xa, ya, vxa, vya = x0[act], y0[act], vx[act], vy[act]
             t_ex = np.full(act.size, _INF)
             i_ex = np.full(act.size, -1, dtype=np.int64)
             for i in (0, 1, 2):
-                beta = e[:, 3 * i] * vxa + e[:, 3 * i + 1] * vya
+                beta = e[3 * i] * vxa + e[3 * i + 1] * vya
                 with np.errstate(invalid="ignore", divide="ignore"):
-                    te = -(e[:, 3 * i] * xa + e[:, 3 * i + 1] * ya + e[:, 3 * i + 2]) / beta
+                    te = -(e[3 * i] * xa + e[3 * i + 1] * ya + e[3 * i + 2]) / beta
                 better = (beta < 0.0) & (te < t_ex)
                 t_ex = np.where(better, te, t_ex)
                 i_ex = np.where(better, i, i_ex)
-            pk = plane[ka]
-            a, b_ = pk[:, 3], pk[:, 4]
-            c = (z0[act] - pk[:, 2]) - a * (xa - pk[:, 0]) - b_ * (ya - pk[:, 1])
+            px, py, pz, a, b_ = plane.take(ka, axis=1)
+            c = (z0[act] - pz) - a * (xa - px) - b_ * (ya - py)
             c = np.where(np.abs(c) <= snap, 0.0, c)
             t = descend_times(c, vz[act] - a * vxa - b_ * vya, g)
             with np.errstate(invalid="ignore"):
@@ -423,9 +423,9 @@ class PointsTerrain(Terrain):
                 xt = xa + vxa * t
                 yt = ya + vya * t
                 hit = ((t > t_min) & (t <= tlim[act])
-                       & (e[:, 0] * xt + e[:, 1] * yt + e[:, 2] >= -tol)
-                       & (e[:, 3] * xt + e[:, 4] * yt + e[:, 5] >= -tol)
-                       & (e[:, 6] * xt + e[:, 7] * yt + e[:, 8] >= -tol))
+                       & (e[0] * xt + e[1] * yt + e[2] >= -tol)
+                       & (e[3] * xt + e[4] * yt + e[5] >= -tol)
+                       & (e[6] * xt + e[7] * yt + e[8] >= -tol))
             t_out_[act[hit]] = t[hit]
             k_out[act[hit]] = ka[hit]
             go = ~hit & (t_ex < t_hi[act])
