@@ -634,21 +634,41 @@ def _batch_step(fun, idx, t, Y, F, h):
     """:func:`_stepper` on rows, each with its own ``h``: ``(Y_new, F_new, err)``."""
     hc = h[:, None]
     k1 = F
-    k2 = fun(idx, t + _C[1] * h, Y + hc * (_A[1][0] * k1))
+    k2 = fun(idx, t + _C[1] * h, _weighted(hc, ((_A[1][0], k1),), Y))
     a = _A[2]
-    k3 = fun(idx, t + _C[2] * h, Y + hc * (a[0] * k1 + a[1] * k2))
+    k3 = fun(idx, t + _C[2] * h, _weighted(hc, ((a[0], k1), (a[1], k2)), Y))
     a = _A[3]
-    k4 = fun(idx, t + _C[3] * h, Y + hc * (a[0] * k1 + a[1] * k2 + a[2] * k3))
+    k4 = fun(idx, t + _C[3] * h, _weighted(hc, ((a[0], k1), (a[1], k2), (a[2], k3)), Y))
     a = _A[4]
-    k5 = fun(idx, t + _C[4] * h, Y + hc * (a[0] * k1 + a[1] * k2 + a[2] * k3 + a[3] * k4))
+    k5 = fun(idx, t + _C[4] * h, _weighted(hc, ((a[0], k1), (a[1], k2), (a[2], k3),
+                                                (a[3], k4)), Y))
     a = _A[5]
-    k6 = fun(idx, t + h, Y + hc * (a[0] * k1 + a[1] * k2 + a[2] * k3 + a[3] * k4 + a[4] * k5))
+    k6 = fun(idx, t + h, _weighted(hc, ((a[0], k1), (a[1], k2), (a[2], k3), (a[3], k4),
+                                        (a[4], k5)), Y))
     b = _B
-    Yn = Y + hc * (b[0] * k1 + b[2] * k3 + b[3] * k4 + b[4] * k5 + b[5] * k6)
+    Yn = _weighted(hc, ((b[0], k1), (b[2], k3), (b[3], k4), (b[4], k5), (b[5], k6)), Y)
     k7 = fun(idx, t + h, Yn)
     e = _E
-    err = hc * (e[0] * k1 + e[2] * k3 + e[3] * k4 + e[4] * k5 + e[5] * k6 + e[6] * k7)
+    err = _weighted(hc, ((e[0], k1), (e[2], k3), (e[3], k4), (e[4], k5), (e[5], k6),
+                         (e[6], k7)))
     return Yn, k7, err
+
+
+def _weighted(hc, terms, Y=None):
+    """``Y + hc * (w_0 k_0 + w_1 k_1 + ...)`` over ``terms = ((w_0, k_0), ...)`` (without ``Y``
+    when None), summed left to right as the expression is, in one buffer: the same numbers
+    without a temporary array per operation."""
+    (w0, k0), *rest = terms
+    acc = w0 * k0
+    if rest:
+        tmp = np.empty_like(acc)
+        for w, k in rest:
+            np.multiply(w, k, out=tmp)
+            acc += tmp
+    acc *= hc
+    if Y is not None:
+        acc += Y
+    return acc
 
 
 def _locate_rows(fun, event, idx, t0, y0, f0, t1, y1, f1, g0, g1, atol=1.0, rtol=1.0):
