@@ -568,13 +568,18 @@ class GridTerrain(Terrain):
         # (windows 0 and 1 of each arc; the crossing order is kept)
         t_up, t_dn, split = clear_interval(z0, vz, g, self._top, t_lo, t_hi)
         two = np.flatnonzero(split)
-        rid = np.concatenate([np.arange(n), two])
-        win = np.concatenate([np.zeros(n, dtype=np.int64), np.ones(two.size, dtype=np.int64)])
-        w_lo = np.concatenate([t_lo, t_dn[two]])
-        w_hi = np.concatenate([np.where(split, t_up, t_hi), t_hi[two]])
+        if two.size:
+            rid = np.concatenate([np.arange(n), two])
+            win = np.concatenate([np.zeros(n, dtype=np.int64), np.ones(two.size, dtype=np.int64)])
+            w_lo = np.concatenate([t_lo, t_dn[two]])
+            w_hi = np.concatenate([np.where(split, t_up, t_hi), t_hi[two]])
+            lines = ((gx0[rid], gvx[rid]), (gy0[rid], gvy[rid]))
+        else:  # one window per arc, in the arcs' order (the same arrays, not gathered)
+            rid, w_lo, w_hi = np.arange(n), t_lo, t_hi
+            lines = ((gx0, gvx), (gy0, gvy))
         # grid lines crossed strictly inside each window, per axis: k0, k0 + 1, ...
         axes = []
-        for p0, pv in ((gx0[rid], gvx[rid]), (gy0[rid], gvy[rid])):
+        for p0, pv in lines:
             a = p0 + pv * w_lo
             b = p0 + pv * w_hi
             k0 = np.floor(np.minimum(a, b)) + 1.0
@@ -594,8 +599,11 @@ class GridTerrain(Terrain):
         # crossing order: by arc, window, then time; one float sort key (windows ranked, times
         # as fractions of their window: crossings closer than ~1e-12 of it may swap, which only
         # reorders zero-length cells)
-        rank = np.empty(rid.size)
-        rank[np.lexsort((win, rid))] = 2.0 * np.arange(rid.size)
+        if two.size:
+            rank = np.empty(rid.size)
+            rank[np.lexsort((win, rid))] = 2.0 * np.arange(rid.size)
+        else:  # the windows are already in order: rank i is 2 i
+            rank = 2.0 * np.arange(rid.size)
         span = w_hi - w_lo
         with np.errstate(invalid="ignore", divide="ignore"):
             u = np.clip(np.where(span[w] > 0.0, (ts - w_lo[w]) / span[w], np.minimum(j, 1)),
@@ -604,7 +612,7 @@ class GridTerrain(Terrain):
         ts = ts[order]
         w = w[order]
         pair = np.flatnonzero(w[:-1] == w[1:])  # consecutive times of one window: a cell
-        rp = rid[w[pair]]
+        rp = rid[w[pair]] if two.size else w[pair]
         tm = 0.5 * (ts[pair] + ts[pair + 1])
         ci = np.clip(np.floor(gx0[rp] + gvx[rp] * tm).astype(np.int64), 0, nx - 2)
         cj = np.clip(np.floor(gy0[rp] + gvy[rp] * tm).astype(np.int64), 0, ny - 2)
