@@ -406,7 +406,7 @@ class BatchedPlannedLaw(BatchedLaw):
         state = np.empty((5, n))
         tf = self.tf
         for attempt in range(2):
-            ids = np.flatnonzero(~done)
+            ids = np.arange(n) if attempt == 0 else (~done).nonzero()[0]
             if ids.size == n:
                 ta, xa, za = tau, xi, zeta
             else:
@@ -444,12 +444,12 @@ class BatchedPlannedLaw(BatchedLaw):
             if ids.size:
                 tau[ids] = ta  # not converged in 12 iterations
             if attempt == 0:
-                rest = np.flatnonzero(~done)
+                rest = (~done).nonzero()[0]
                 if rest.size:
                     d2 = (self.px[None, :] - xi[rest, None]) ** 2 + (
                         self.pz[None, :] - zeta[rest, None]) ** 2
                     tau[rest] = self.ptau[np.argmin(d2, axis=1)]
-        rest = np.flatnonzero(~done)
+        rest = (~done).nonzero()[0]
         if rest.size:
             state[:, rest] = self.planned(tau[rest])
         return tau, state
@@ -483,8 +483,9 @@ class BatchedPlannedLaw(BatchedLaw):
         cos_g = v_xi / np.sqrt(v_xi * v_xi + vz * vz)
         feed = V2 * gdot_p / vp + self.g * cos_g
         k1, k12 = self.k1, self.k12
-        u_v = feed - (k1 * e + k12 * e_dot * Te) / (Te * Te)
-        u_h = -(k1 * eta + k12 * eta_dot * Te) / (Te * Te)
+        TT = Te * Te
+        u_v = feed - (k1 * e + k12 * e_dot * Te) / TT
+        u_h = -(k1 * eta + k12 * eta_dot * Te) / TT
         t_go = np.maximum(T, 0.0)
         if self.fallback is not None:  # off the plan: the fallback commands
             i = np.minimum((tau * (self.nodes - 1)).astype(np.int64), self.nodes - 1)
