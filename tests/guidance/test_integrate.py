@@ -55,6 +55,28 @@ def test_one_step_is_the_stability_polynomial(h):
     np.testing.assert_allclose(Yn, Y * _stability(h * np.array(LAMBDAS)), rtol=1e-14)
 
 
+def test_the_batched_step_sums_its_stages_as_written():
+    """The stage sums of ``_batch_step`` are the tableau's expressions to the bit."""
+    from hopmission.guidance.integrate import _A, _B, _C, _E
+
+    rng = np.random.default_rng(3)
+    Y, h, t = rng.normal(size=(40, 3)), rng.uniform(0.01, 0.5, 40), rng.uniform(0, 2, 40)
+    F = _oscillator_rows(None, t, Y)
+    Yn, Fn, err = _batch_step(_oscillator_rows, np.arange(40), t, Y, F, h)
+    hc, k = h[:, None], [F]
+    for s in range(1, 6):
+        a = _A[s]
+        acc = a[0] * k[0]
+        for j in range(1, s):
+            acc = acc + a[j] * k[j]
+        k.append(_oscillator_rows(None, t + _C[s] * h, Y + hc * acc))
+    yn = Y + hc * (_B[0] * k[0] + _B[2] * k[2] + _B[3] * k[3] + _B[4] * k[4] + _B[5] * k[5])
+    k7 = _oscillator_rows(None, t + h, yn)
+    e = _E
+    er = hc * (e[0] * k[0] + e[2] * k[2] + e[3] * k[3] + e[4] * k[4] + e[5] * k[5] + e[6] * k7)
+    assert np.array_equal(Yn, yn) and np.array_equal(Fn, k7) and np.array_equal(err, er)
+
+
 def _oscillator(t, y):
     return [y[1], -y[0] + 0.1 * math.sin(3.0 * t), y[0] * y[0]]
 

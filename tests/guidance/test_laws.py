@@ -135,6 +135,31 @@ def test_planned_path_and_projection_on_one_point():
     assert 0.0 < tau < 1.0
 
 
+def test_the_batched_plan_is_the_scalar_forms_cubic_to_the_bit():
+    V = ballistic_launch_speed(START, RISE_AIM, GI, G_PAPER)
+    law = prepare_hop(Hop(START, RISE_AIM, GI, GF), G_PAPER, speed=V)
+    p = law.plan
+    h = float(p.tau[1] - p.tau[0])
+    mid = 0.5 * (p.tau[1:] + p.tau[:-1])
+    tau = np.concatenate([p.tau, mid, np.linspace(0.0, 1.0 + 3.0 * h, 157),
+                          [1.0 + 0.5 * h, 1.0 + 2.0 * h, 1.4]])
+    got = law.batched(tau.size).planned(tau)
+
+    def scalar(t):  # PlannedLaw.evaluate's cubic, on floats from its own table
+        if t >= 1.0 + 2.0 * h:
+            return law._straight_on(t)
+        q = t * (1.0 / h)
+        i = min(int(q), p.tau.size - 2)
+        u = q - i
+        c = law._segs[i]
+        return tuple(c[4 * j] + u * (c[4 * j + 1] + u * (c[4 * j + 2] + u * c[4 * j + 3]))
+                     for j in range(5))
+
+    assert got.shape == (5, tau.size)
+    for j, t in enumerate(tau.tolist()):
+        assert tuple(got[:, j].tolist()) == scalar(t)
+
+
 def test_importing_the_guidance_does_not_import_scipy_integrate():
     """solve_ivp is imported by fly() only when asked for (start-up time of the CLI)."""
     import subprocess

@@ -432,6 +432,20 @@ def test_scalar_point_queries_match_the_vectorized_ones(kind):
     assert Terrain.flat().patch_id(math.nan, 0.0) == -1
 
 
+@pytest.mark.parametrize("kind", sorted(BUILDERS))
+def test_edge_margins_are_the_scalar_margins_to_the_bit(kind):
+    rng = np.random.default_rng(11)
+    for seed in range(4):
+        t = BUILDERS[kind](seed)
+        x, y = sample_xy(t, rng, 300)
+        k = t.patch_at(x, y)
+        x, y, k = x[k >= 0], y[k >= 0], k[k >= 0]
+        many = t.edge_margins(k, x, y)
+        one = [t.edge_margin(int(ki), xi, yi)
+               for ki, xi, yi in zip(k.tolist(), x.tolist(), y.tolist(), strict=True)]
+        assert many.tolist() == one
+
+
 def test_hull_window_of_survey_points_is_the_half_plane_clip():
     rng = np.random.default_rng(8)
     for seed in range(8):
