@@ -968,11 +968,14 @@ class _Objectives:
         rows, r, v, heading = [], [], [], []
         self.sites.look_up(pairs)
         for i, (aim, g) in enumerate(pairs):
-            if not at(aim) or hop.surface - g < MIN_SURFACE_ANGLE or hop.state.v_land is None:
+            if not at(aim):
                 continue
-            c, vl, psi = math.cos(g), hop.state.v_land, hop.heading
+            st = hop.state  # the aim's geometry (read once: the hop's attributes are its)
+            if st.surface - g < MIN_SURFACE_ANGLE or st.v_land is None:
+                continue
+            c, vl, psi = math.cos(g), st.v_land, st.heading
             rows.append(i)
-            r.append(hop.state.xyz)
+            r.append(st.xyz)
             v.append((vl * c * math.cos(psi), vl * c * math.sin(psi), vl * math.sin(g)))
             heading.append(psi)
         out = [(math.inf, None)] * len(pairs)
@@ -1030,14 +1033,17 @@ class _Objectives:
         rows, aims, us, speeds, vl, heading = [], [], [], [], [], []
         self.sites.look_up(pairs)
         for i, (aim, g) in enumerate(pairs):
-            if not at(aim) or hop.surface - g < MIN_SURFACE_ANGLE or hop.state.v_land is None:
+            if not at(aim):
                 continue
-            c, psi = math.cos(g), hop.heading
+            st = hop.state  # the aim's geometry (read once: the hop's attributes are its)
+            if st.surface - g < MIN_SURFACE_ANGLE or st.v_land is None:
+                continue
+            c, psi = math.cos(g), st.heading
             rows.append(i)
-            aims.append(hop.state.xyz)
+            aims.append(st.xyz)
             us.append((c * math.cos(psi), c * math.sin(psi), math.sin(g)))
-            speeds.append(hop.speed)
-            vl.append(hop.state.v_land)
+            speeds.append(st.speed)
+            vl.append(st.v_land)
             heading.append(psi)
         out = [(math.inf, None)] * len(pairs)
         if not rows:
