@@ -523,7 +523,6 @@ class GridTerrain(Terrain):
         n = len(x0)
         rp, pair, ts, ci, cj = self._crossings(arcs, t_lo, t_hi)
         k, rk, t, ok = self._cell_roots(arcs, rp, ci, cj, t_min, t_hi, start_patch)
-        X, Y, VX, VY = x0[rk], y0[rk], vx[rk], vy[rk]
         t_hole = None
         if P["hole"] is not None:  # no-data cells: each walk ends where it enters the first
             hp = P["hole"][k[0::2] // 2]
@@ -532,7 +531,8 @@ class GridTerrain(Terrain):
             with np.errstate(invalid="ignore"):
                 ok &= ~np.repeat(hp, 2) & (t <= t_hole[rk])
         c = np.flatnonzero(ok)
-        c = c[self._inside(k[c], X[c] + VX[c] * t[c], Y[c] + VY[c] * t[c])]
+        rc, tc = rk[c], t[c]  # the candidates' arcs: their lines gathered for these alone
+        c = c[self._inside(k[c], x0[rc] + vx[rc] * tc, y0[rc] + vy[rc] * tc)]
         t_out = np.full(n, np.nan)
         k_out = np.full(n, -1, dtype=np.int64)
         if c.size:
