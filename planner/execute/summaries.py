@@ -806,6 +806,10 @@ _DISPERSIONS = Shape("dispersions", (
     Field("thrust_scale", "number", "", "σ of the thrust scale", lambda disp: disp.thrust_scale),
     Field("terrain_height", "number", "m", "σ of the elevation map's error",
           lambda disp: disp.terrain_height),
+    Field("friction", "number", "", "σ of the ground's friction coefficient",
+          lambda disp: disp.friction),
+    Field("touchdown_tilt_deg", "number", "deg", "σ of the attitude at touchdown, about each "
+          "horizontal axis of the hop", _deg("touchdown_tilt")),
 ))
 
 _MISSION_STATS = Shape("mission statistics", (
