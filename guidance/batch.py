@@ -27,7 +27,9 @@ import numpy as np
 from . import integrate
 from .flight import (
     MAX_FLIGHT_STEPS,
+    STALL_PROGRESS,
     STALL_SPEED,
+    STALL_WINDOW,
     Flight,
     FlightEnd,
     Solver,
@@ -42,12 +44,6 @@ __all__ = ["Runs", "BatchFlight", "fly_batch", "BATCH_SOLVER", "LANDED", "TIMEOU
            "LEFT_TERRAIN", "BELOW_GROUND", "HOVERING"]
 
 LANDED, TIMEOUT, LEFT_TERRAIN, BELOW_GROUND, HOVERING = 0, 1, 2, 3, 4
-STALL_WINDOW = 100
-"""A run that advances less than :data:`STALL_PROGRESS` of its ``t_max`` over this many tries
-of its integrator gives up (``TIMEOUT``) as it would at its step budget: a law that drives the
-step down to nanoseconds would otherwise hold the whole batch for the rest of the budget."""
-STALL_PROGRESS = 1e-4
-"""See :data:`STALL_WINDOW` (a fraction of ``t_max``, itself at least 60 s)."""
 
 BATCH_SOLVER = Solver(max_steps=MAX_FLIGHT_STEPS)
 """The default :class:`~hopmission.guidance.flight.Solver` of :func:`fly_batch`: a run gives

@@ -504,7 +504,8 @@ def _integrate_dp45(rhs, last, contact, span, y0, solver, hovering):
         span,
         y0.tolist(),
         control=StepControl(rtol=solver.rtol, atol=solver.atol, max_step=solver.max_step,
-                            max_steps=solver.max_steps),
+                            max_steps=solver.max_steps,
+                            stall=(STALL_WINDOW, STALL_PROGRESS * (span[1] - span[0]))),
         hooks=Hooks(event=contact, aux=lambda: last[0], stop=hovering,
                     quadrature=(6,)),  # the effort by Simpson's rule on the accepted steps
     )
@@ -698,6 +699,15 @@ flight at its longest step takes to its expected flight time (a flight that land
 takes a few hundred, at most 800 over random hops of every law), so more means the law has
 driven the step down (a command of thousands of m/s² that does not bring the robot down:
 minutes of integration)."""
+
+
+STALL_WINDOW = 100
+"""A flight that advances less than :data:`STALL_PROGRESS` of its ``t_max`` over this many tries
+of its integrator gives up (not landed) as it would at its step budget: a law that drives the
+step down to nanoseconds would otherwise spend the rest of the budget (and, batched, hold the
+whole batch for it)."""
+STALL_PROGRESS = 1e-4
+"""See :data:`STALL_WINDOW` (a fraction of ``t_max``, itself at least 60 s)."""
 
 
 def flight_bounds(law, r0, v0):

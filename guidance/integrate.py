@@ -120,12 +120,12 @@ class StepControl:
         :func:`dopri45`: the initial step (s); default from the standard estimate. The batched
         driver always estimates it.
     stall : tuple of (int, float) or None
-        :func:`dopri45_batch`: ``(window, progress)``, a row that has advanced less than
-        ``progress`` (s) over its last ``window`` tries gives up where it is (:data:`STALLED`),
-        as it would at the step budget, without spending the rest of it -- a right-hand side
-        that drives the steps down to nanoseconds never ends otherwise, and with the budget it
-        holds the whole batch for thousands of passes over its few stuck rows. Needs
-        ``max_steps``. Default None.
+        ``(window, progress)``: a row that has advanced less than ``progress`` (s) over its
+        last ``window`` tries (:func:`dopri45`: steps) gives up where it is (batched:
+        :data:`STALLED`), as it would at the step budget, without spending the rest of it -- a
+        right-hand side that drives the steps down to nanoseconds never ends otherwise, and
+        with the budget it holds a batch for thousands of passes over its few stuck rows.
+        Batched, it needs ``max_steps``. Default None.
     """
 
     rtol: float = 1e-7
@@ -440,9 +440,16 @@ def dopri45(fun, t_span, y0, *, control=None, hooks=None):
     g_prev = event(t, y) if event is not None else None
     err_old = 1e-4  # the last accepted step's error norm (PI control)
     rejected = False
-    for _ in range(max_steps):
+    window, progress = (0, 0.0) if control.stall is None else control.stall
+    mark_t, mark_n = t, 0  # where the flight was, at which try
+    for tries in range(max_steps):
         if t >= t_end:
             return done(False, "reached the end of the interval")
+        if window and tries - mark_n >= window:  # it stopped advancing: give up at once
+            if t - mark_t < progress:
+                return done(False, f"gave up after {tries} steps: less than {progress:.3g} s "
+                                   f"advanced over the last {window}")
+            mark_t, mark_n = t, tries
         if t_end - t < h:
             h = t_end - t
         while True:

@@ -2,6 +2,7 @@
 each other, the generated step, the shared controller and initial-step rule, the ``aux`` hook."""
 
 import math
+import re
 from dataclasses import replace
 
 import numpy as np
@@ -273,3 +274,25 @@ def test_a_batched_row_that_stops_advancing_gives_up_at_its_stall_window():
     assert fast.status[1] == END
     np.testing.assert_array_equal(fast.y[1], slow.y[1])
     np.testing.assert_array_equal(fast.nfev[1], slow.nfev[1])
+
+
+def test_the_scalar_driver_gives_up_at_its_stall_window_too():
+    """The float form keeps the same rule: the chattering state of the tests above gives up
+    after about ``window`` steps instead of its budget, saying so; a state that advances is
+    integrated to the bit as without it."""
+
+    def chatter(t, y):
+        return [-1e9 * math.copysign(1.0, y[0]) if y[0] != 0.0 else 0.0]
+
+    def ramp(t, y):
+        return [1.0]
+
+    control = StepControl(rtol=1e-6, atol=1e-6, max_steps=5000)
+    slow = dopri45(chatter, (0.0, 10.0), [1e-6], control=control)
+    fast = dopri45(chatter, (0.0, 10.0), [1e-6], control=replace(control, stall=(100, 1e-3)))
+    assert slow.message == "gave up after 5000 steps" and slow.nfev > 6 * 4000
+    assert re.fullmatch(r"gave up after (100|200) steps: less than 0\.001 s advanced over the "
+                        r"last 100", fast.message) and fast.nfev <= 6 * 200 + 20
+    a = dopri45(ramp, (0.0, 10.0), [0.0], control=control)
+    b = dopri45(ramp, (0.0, 10.0), [0.0], control=replace(control, stall=(100, 1e-3)))
+    assert a.t == b.t and a.y == b.y and a.message == b.message == "reached the end of the interval"

@@ -4,6 +4,7 @@ slow hops on small bodies, a hop without a planned effort, a pre-launch plan tha
 converged."""
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -192,13 +193,17 @@ waypoints: [[0.0, 0.0], [500.0, 0.13379270449486547]]
 def test_a_flight_whose_law_drives_the_step_down_gives_up_within_its_step_budget():
     # 58 m/s toward an aim 500 m away under 1e-3 m/s² (the unguided arc goes 1 700 km): the
     # order-6 min-effort command turns the robot at thousands of m/s², the steps fall to
-    # 0.3 ms and the flight integrated 37 000 steps (over a minute) before it was stopped
-    from hopmission.guidance.flight import MAX_FLIGHT_STEPS
+    # 0.3 ms and the flight integrated 37 000 steps (over a minute) before it was stopped; now
+    # it gives up as soon as it stops advancing, within its step budget
+    from hopmission.guidance.flight import MAX_FLIGHT_STEPS, STALL_WINDOW
 
-    with pytest.raises(InfeasibleHop, match=rf"waypoints\[1\]: hop 0 cannot be flown: did not "
-                                            rf"meet the ground within [0-9.]+ s \(gave up after "
-                                            rf"{MAX_FLIGHT_STEPS} steps"):
+    with pytest.raises(InfeasibleHop, match=r"waypoints\[1\]: hop 0 cannot be flown: did not "
+                                            r"meet the ground within [0-9.]+ s \(gave up after "
+                                            r"(\d+) steps: less than [0-9.e-]+ s advanced over "
+                                            rf"the last {STALL_WINDOW}\)") as got:
         run_mission(parse_mission(STRUGGLE))
+    steps = int(re.search(r"gave up after (\d+) steps", str(got.value)).group(1))
+    assert STALL_WINDOW <= steps <= MAX_FLIGHT_STEPS
 
 
 @pytest.mark.slow
