@@ -245,6 +245,18 @@ class Launches:
     rngs: object = None
     bounds: tuple | None = None
 
+    def solver(self):
+        """The rows' integration: :data:`~hopmission.guidance.batch.BATCH_SOLVER` within
+        :attr:`bounds`."""
+        if self.bounds is None:
+            return BATCH_SOLVER
+        t_max, max_step = self.bounds
+        return replace(BATCH_SOLVER, t_max=t_max, max_step=max_step)
+
+    def surface(self, world):
+        """Gravity and the ground of ``world``, raised under each row by :attr:`lift`."""
+        return Surface(world.g, world.terrain.ground(), world.terrain.height, self.lift)
+
 
 def fly_rows(law, launches, world, vehicle, *, record=False, reference=False):
     """Fly ``N`` launches of one hop to the ground.
@@ -271,25 +283,21 @@ def fly_rows(law, launches, world, vehicle, *, record=False, reference=False):
     hopmission.guidance.batch.BatchFlight
         With navigation, the navigated batch (its estimates and covariances at landing).
     """
-    terrain = world.terrain
     nav = vehicle.navigation
-    start, v0, lift, thrust = launches.start, launches.velocity, launches.lift, launches.thrust
+    start, v0, thrust = launches.start, launches.velocity, launches.thrust
     moves, rngs, knowledge = launches.moves, launches.rngs, launches.knowledge
-    t_max, max_step = (None, BATCH_SOLVER.max_step) if launches.bounds is None \
-        else launches.bounds
+    surface, solver = launches.surface(world), launches.solver()
     if nav is None:
-        return fly_batch(law, Runs(start, v0, thrust, moves),
-                         Surface(world.g, terrain.ground(), terrain.height, lift),
+        return fly_batch(law, Runs(start, v0, thrust, moves), surface,
                          thruster=Thruster(vehicle.max_lateral_accel, vehicle.thruster_elevation),
-                         solver=replace(BATCH_SOLVER, t_max=t_max, max_step=max_step),
-                         record=record)
+                         solver=solver, record=record)
     from hopmission.guidance.navigation import Launches, NavOptions, fly_navigated_runs
 
-    return fly_navigated_runs(law, Launches(start, v0, rngs, knowledge, thrust, moves),
-                              Surface(world.g, terrain.ground(), terrain.height, lift), nav,
-                              NavOptions(t_max=t_max, max_lateral_accel=vehicle.max_lateral_accel,
-                                         thruster_elevation=vehicle.thruster_elevation,
-                                         reference=reference), record=record)
+    return fly_navigated_runs(law, Launches(start, v0, rngs, knowledge, thrust, moves), surface,
+                              nav, NavOptions(t_max=solver.t_max,
+                                              max_lateral_accel=vehicle.max_lateral_accel,
+                                              thruster_elevation=vehicle.thruster_elevation,
+                                              reference=reference), record=record)
 
 
 def fly_one(law, launches, world, vehicle):
@@ -299,9 +307,9 @@ def fly_one(law, launches, world, vehicle):
     Un-navigated, the launch is flown by the scalar driver
     (:func:`hopmission.guidance.flight.fly`: the same Dormand-Prince method on floats, to the
     same bounds): in a plan's flights the batched driver on one row costs about 30 times the
-    scalar one's CPU, a fifth more for the whole plan (bench/RESULTS.md, "The plan's
-    flight"). On the estimate
-    it is the navigated loop of :func:`fly_rows`, whose one-row form is its own.
+    scalar one's CPU, 14 % more for the whole plan (bench/RESULTS.md, "The plan's flight").
+    On the estimate it is the navigated loop of :func:`fly_rows`, whose one-row form is its
+    own.
 
     Parameters
     ----------
@@ -315,14 +323,12 @@ def fly_one(law, launches, world, vehicle):
     """
     if vehicle.navigation is not None or len(launches.start) != 1:
         return fly_rows(law, launches, world, vehicle, record=True, reference=True)
-    t_max, max_step = (None, BATCH_SOLVER.max_step) if launches.bounds is None \
-        else launches.bounds
-    surface = Surface(world.g, world.terrain.ground(), world.terrain.height, launches.lift)
+    surface = launches.surface(world)
     runs = Runs(launches.start, launches.velocity, launches.thrust, launches.moves)
     thruster = Thruster(vehicle.max_lateral_accel, vehicle.thruster_elevation)
     f = fly(runs.law_of(law, 0), runs.r0[0], runs.v0[0], surface,
             thruster=replace(thruster, scale=float(runs.scales(thruster)[0])),
-            solver=replace(BATCH_SOLVER, t_max=t_max, max_step=max_step))
+            solver=launches.solver())
     return BatchFlight.of([f], surface)
 
 
