@@ -112,7 +112,7 @@ from .world.body import SHAPES as BODY_SHAPES
 from .world.body import Body
 from .world.bounce import MODELS as BOUNCE_MODELS
 from .world.bounce import BounceSettings
-from .world.contact import TANGENTIAL_RESTITUTION
+from .world.contact import SLIP_REBOUND, TANGENTIAL_RESTITUTION
 from .world.terrain import Terrain, mission_kinds
 from .world.terrain.heightmap import CELL_SIZE_RANGE, MAX_MAP_COORD, Z_SCALE_RANGE
 
@@ -343,6 +343,9 @@ class BounceConfig:
     tangential_restitution : float
         ``impulse``: the slip after a sticking impact over the slip before, negated (0 a
         rigid stick; the default is fitted to MuJoCo).
+    slip_rebound : float
+        ``impulse``: normal speed gained at an impact per m/s of the contact point's slip (0 a
+        rigid body; the default is fitted to MuJoCo).
     """
 
     model: str = "specular"
@@ -351,6 +354,7 @@ class BounceConfig:
     friction: float = 0.5
     rolling_resistance: float = 0.2
     tangential_restitution: float = TANGENTIAL_RESTITUTION
+    slip_rebound: float = SLIP_REBOUND
 
 
 @dataclass(frozen=True)
@@ -927,6 +931,10 @@ SECTIONS: dict[str, _Section] = {
             doc=("`impulse`: the contact point's slip after a sticking impact is −this × the "
                  "slip before (Cross's convention: −1 frictionless, 0 a rigid stick); the "
                  "default is fitted to MuJoCo's oblique impacts (`docs/bounce.md`)")),
+        _Key("slip_rebound", _num(lo=0, hi=1),
+            doc=("`impulse`: an impact whose contact point arrives slipping at u m/s leaves with "
+                 "this × u more normal speed (a soft contact's rebound from slip; 0 a rigid "
+                 "body); the default is fitted to MuJoCo's oblique impacts (`docs/bounce.md`)")),
     )),
     "planner": _Section(PlannerConfig, (
         _Key("impact_angle_deg", _word_or_deg(("auto",), lo=-90, hi=0, hi_open=True),

@@ -76,7 +76,15 @@ from .chain import (
     check_g,
     landing_arrays,
 )
-from .contact import H_MIN, TANGENTIAL_RESTITUTION, ContactLaw, RollStart, impulse, roll_out
+from .contact import (
+    H_MIN,
+    SLIP_REBOUND,
+    TANGENTIAL_RESTITUTION,
+    ContactLaw,
+    RollStart,
+    impulse,
+    roll_out,
+)
 from .terrain import REASONS, SectionFieldError, Terrain, state3
 
 __all__ = ["BounceModel", "BounceSettings", "Bounces", "MODELS", "SettleBatch", "STATUS",
@@ -271,12 +279,16 @@ class BounceSettings:
         ``e_t`` of the ``impulse`` model, in [-1, 1] (:mod:`hopmission.planner.world.contact`).
     body : Body
         The robot as a rigid body (``impulse``: its inertia; ``mujoco``: shape, size, inertia).
+    slip_rebound : float
+        ``κ`` of the ``impulse`` model, in [0, 1]: normal speed gained at an impact per m/s of
+        the contact point's slip (:mod:`hopmission.planner.world.contact`).
 
     Raises
     ------
     SectionFieldError
         ``bounce.model``, ``bounce.stop_speed``, ``bounce.max_bounces``, ``bounce.friction``,
-        ``bounce.rolling_resistance`` out of range.
+        ``bounce.rolling_resistance``, ``bounce.tangential_restitution``,
+        ``bounce.slip_rebound`` out of range.
     """
 
     model: str = "specular"
@@ -286,6 +298,7 @@ class BounceSettings:
     rolling_resistance: float = 0.2
     tangential_restitution: float = TANGENTIAL_RESTITUTION
     body: Body = Body()
+    slip_rebound: float = SLIP_REBOUND
 
     def __post_init__(self):
         rule = bounce_model(self.model)
@@ -307,6 +320,12 @@ class BounceSettings:
             raise SectionFieldError("tangential_restitution", f"must be a number in [-1, 1], "
                                     f"got {et!r}", "bounce")
         object.__setattr__(self, "tangential_restitution", float(et))
+        kr = self.slip_rebound
+        if isinstance(kr, bool) or not isinstance(kr, (int, float, np.floating)) or not (
+                math.isfinite(kr) and 0.0 <= kr <= 1.0):
+            raise SectionFieldError("slip_rebound", f"must be a number in [0, 1], got {kr!r}",
+                                    "bounce")
+        object.__setattr__(self, "slip_rebound", float(kr))
         for name in ("friction", "rolling_resistance"):
             val = getattr(self, name)
             try:
@@ -326,7 +345,7 @@ class BounceSettings:
         k = self.body.inertia
         object.__setattr__(self, "_contact", ContactLaw(
             self.friction, self.rolling_resistance, 0.0 if k is None else 1.0 / k,
-            self.tangential_restitution))
+            self.tangential_restitution, self.slip_rebound))
 
     @property
     def rule(self) -> BounceModel:
@@ -335,7 +354,8 @@ class BounceSettings:
 
     @property
     def contact(self) -> ContactLaw:
-        """Friction, rolling resistance and inertia of the ``impulse`` model."""
+        """Friction, rolling resistance, inertia, tangential restitution and slip rebound of
+        the ``impulse`` model."""
         return self._contact
 
     @classmethod
@@ -354,7 +374,8 @@ class BounceSettings:
                    getattr(settings, "friction", d.friction),
                    getattr(settings, "rolling_resistance", d.rolling_resistance),
                    getattr(settings, "tangential_restitution", d.tangential_restitution),
-                   body if body is not None else getattr(settings, "body", d.body))
+                   body if body is not None else getattr(settings, "body", d.body),
+                   getattr(settings, "slip_rebound", d.slip_rebound))
 
 
 def bounce_velocity(v_in, normal, mu, model="specular", heading=None) -> np.ndarray:

@@ -23,9 +23,31 @@ Impact
               \\qquad \\mathbf{v}' = \\mathbf{v}_t + \\mathbf{j}_t - e\\,v_n\\hat{\\mathbf{n}},
               \\qquad \\mathbf{w}' = \\mathbf{w} - \\hat{\\mathbf{n}}\\times\\mathbf{j}_t / k.
 
-    Rolling resistance acts in the impact too: a couple ``c_rr r j_n`` (the torque of the
-    roll-out below, integrated over the impact) takes up to ``c_rr j_n / k`` off the rolling
+    Rolling resistance acts in the impact too: a couple of up to ``c_rr r j_n`` (the torque of
+    the roll-out below, integrated over the impact) takes up to ``c_rr j_n / k`` off the rolling
     part of ``w`` before friction acts.
+
+    Friction and the rolling couple share one limit, an ellipse, as the friction force and the
+    moment of a contact patch do in the ellipsoidal limit surface of Howe & Cutkosky
+    (*Int. J. Robot. Res.* 15, 557 (1996)) and in MuJoCo's elliptic friction cone:
+
+    .. math:: \\Big(\\frac{|\\mathbf{j}_t|}{f\\,j_n}\\Big)^2
+              + \\Big(\\frac{\\rho}{c_{rr}\\,j_n}\\Big)^2 \\le 1,
+
+    ``ρ`` the couple as a force at the contact. The impact is solved with the whole couple,
+    then once more with the couple's limit cut to ``c_rr j_n √(1 - (|j_t| / f j_n)²)`` (one
+    corrector pass): a sliding impact, whose friction is at its limit, meets no rolling
+    resistance, a gentle one nearly all of it.
+
+    A soft contact cannot slip without moving along its normal (Todorov, *Convex and
+    analytically-invertible dynamics with contacts and constraints*, ICRA 2014: "the only way
+    to initiate slip is to generate some motion in the normal direction"): an impact whose
+    contact point arrives slipping at ``|u|`` leaves with ``κ |u|`` more normal speed,
+
+    .. math:: v'_n = -e\\,v_n + \\kappa\\,|\\mathbf{u}|  \\qquad (e > 0),
+
+    ``κ`` the slip rebound (``0`` a rigid body; a plastic impact, ``e = 0``, gains none). Fitted
+    to MuJoCo's oblique impacts with ``e_t`` it is :data:`SLIP_REBOUND`, the default.
 
     The first case is stick (with ``e_t = 0`` the contact point leaves without slip: a solid
     sphere keeps 5/7 of its tangential speed), the second slip (it loses ``f (1 + e) |v_n|``).
@@ -37,10 +59,11 @@ Roll-out
     A bounce that would rise less than :data:`H_MIN` above its patch is not flown: the rest of
     the decaying bounces is one plastic impact (``e = 0``, the same law), and the body moves on
     the ground. There gravity's along-patch part ``g_t`` drives it and friction ``F`` holds the
-    contact point (stick) up to ``f g n_z``; rolling resistance is a torque ``c_rr r N``
-    against the rolling (a rolling sphere then decelerates by ``c_rr g n_z / (1 + k)``). Each
-    step takes the friction that ends the slip within the step, capped by Coulomb's law (an
-    implicit step, stable at any step length):
+    contact point (stick) up to ``f g n_z``; rolling resistance is a torque of up to ``c_rr r N``
+    against the rolling, sharing the elliptic limit with friction as in the impact (a sphere
+    rolling on level ground then decelerates by ``c_rr g √(1 - r²) / (1 + k)``, ``r = c_rr /
+    (f (1 + k))``). Each step takes the friction that ends the slip within the step, capped by
+    Coulomb's law (an implicit step, stable at any step length):
 
     .. math:: \\mathbf{F} = -\\frac{\\mathbf{u}/\\Delta t + \\mathbf{g}_t}{1 + 1/k},
               \\qquad |\\mathbf{F}| \\le f g n_z .
@@ -60,13 +83,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["ContactLaw", "H_MIN", "RollOut", "RollStart", "TANGENTIAL_RESTITUTION", "impulse",
-           "roll_out"]
+__all__ = ["ContactLaw", "H_MIN", "RollOut", "RollStart", "SLIP_REBOUND", "TANGENTIAL_RESTITUTION",
+           "impulse", "roll_out"]
 
 #: A bounce rising less than this above its patch (m) is not flown: the body stays in contact.
 H_MIN = 0.01
 #: The default tangential restitution ``e_t``: fitted to MuJoCo's oblique impacts (docs/bounce.md).
 TANGENTIAL_RESTITUTION = -0.40
+#: The default slip rebound ``κ``: fitted to MuJoCo's oblique impacts (docs/bounce.md).
+SLIP_REBOUND = 0.008
 _DT_MAX = 0.25  # longest roll-out step (s)
 _DT_MIN = 1e-3  # shortest roll-out step (s)
 _STEP_FRACTION = 0.5  # a roll-out step travels at most this fraction of the terrain's feature size
@@ -93,12 +118,16 @@ class ContactLaw:
         ``1 / k = m r² / I``; 0 with rotation locked.
     tangential_restitution : float
         ``e_t`` in [-1, 1]: the slip after a sticking impact is ``-e_t`` times the slip before.
+    slip_rebound : float
+        ``κ >= 0``: normal speed gained per unit of the contact point's slip at an impact
+        (0 a rigid body).
     """
 
     friction: float
     rolling_resistance: float
     ik: float
     tangential_restitution: float = 0.0
+    slip_rebound: float = 0.0
 
     @property
     def q(self) -> float:
@@ -136,31 +165,59 @@ def impulse(v, w, n, e, c: ContactLaw, friction=None):
         Outgoing velocity (m/s) and spin (m/s).
     """
     vx, vy, vz = (np.asarray(a, dtype=float) for a in v)
-    wx, wy, wz = (np.asarray(a, dtype=float) for a in w)
+    w = tuple(np.asarray(a, dtype=float) for a in w)
     nx, ny, nz = n
     vn = vx * nx + vy * ny + vz * nz
-    tx, ty, tz = vx - vn * nx, vy - vn * ny, vz - vn * nz
+    t = (vx - vn * nx, vy - vn * ny, vz - vn * nz)
     jn = -(1.0 + e) * np.minimum(vn, 0.0)
+    lim = (c.friction if friction is None else friction) * jn
+    if c.ik > 0.0 and c.rolling_resistance > 0.0:
+        couple = c.rolling_resistance * jn
+        jt, *_ = _tangential(t, w, n, couple, lim, c)
+        couple = couple * _share(jt, lim)
+    else:
+        couple = 0.0
+    (jx, jy, jz), wo = _tangential(t, w, n, couple, lim, c)[1:]
+    en = -e * np.minimum(vn, 0.0) + np.maximum(vn, 0.0)
+    if c.slip_rebound > 0.0:  # the soft contact's rebound from the arriving slip
+        cx, cy, cz = _cross_n(*w, nx, ny, nz)
+        ux, uy, uz = t[0] - cx, t[1] - cy, t[2] - cz
+        en = en + np.where(np.asarray(e) > 0.0, c.slip_rebound, 0.0) * np.sqrt(
+            ux * ux + uy * uy + uz * uz)
+    vo = (t[0] + jx + en * nx, t[1] + jy + en * ny, t[2] + jz + en * nz)
+    return vo, wo
+
+
+def _share(jt, lim):
+    """The part of the rolling couple's limit that a friction impulse (or force) ``jt`` leaves
+    under the elliptic limit (module docstring): ``√(1 - (jt / lim)²)``."""
+    r = np.minimum(jt / np.where(lim > 0.0, lim, 1.0), 1.0)
+    return np.sqrt(1.0 - r * r)
+
+
+def _tangential(t, w, n, couple, lim, c: ContactLaw):
+    """The tangential part of one impact: ``(|j_t|, j_t, w')``, the friction impulse that turns
+    the contact point's slip into ``-e_t`` of itself, capped at ``lim``, after the rolling
+    couple (up to ``couple``, as an impulse at the contact) has acted on the spin ``w``."""
+    wx, wy, wz = w
+    nx, ny, nz = n
     ik = c.ik
     spare = 0.0
-    if ik > 0.0 and c.rolling_resistance > 0.0:
-        wx, wy, wz, spare = _resist(wx, wy, wz, nx, ny, nz, c.rolling_resistance * jn, ik)
+    if ik > 0.0 and np.any(couple):
+        wx, wy, wz, spare = _resist(wx, wy, wz, nx, ny, nz, couple, ik)
     cx, cy, cz = _cross_n(wx, wy, wz, nx, ny, nz)
-    ux, uy, uz = tx - cx, ty - cy, tz - cz
+    ux, uy, uz = t[0] - cx, t[1] - cy, t[2] - cz
     um = np.sqrt(ux * ux + uy * uy + uz * uz)
-    lim = (c.friction if friction is None else friction) * jn
     jm = np.minimum(_stick((1.0 + c.tangential_restitution) * um, spare, ik), lim)
     with np.errstate(divide="ignore", invalid="ignore"):
         scale = np.where(um > 0.0, jm / np.where(um > 0.0, um, 1.0), 0.0)
-    jx, jy, jz = -scale * ux, -scale * uy, -scale * uz
-    en = -e * np.minimum(vn, 0.0) + np.maximum(vn, 0.0)
-    vo = (tx + jx + en * nx, ty + jy + en * ny, tz + jz + en * nz)
+    j = (-scale * ux, -scale * uy, -scale * uz)
     if ik == 0.0:
-        return vo, (wx, wy, wz)
+        return jm, j, (wx, wy, wz)
     # the part of the friction impulse the rolling couple does not take up spins the body
     turn = ik * np.where(jm > spare, (jm - spare) / np.where(jm > 0.0, jm, 1.0), 0.0)
-    kx, ky, kz = _cross_n(jx, jy, jz, nx, ny, nz)  # j × n = -(n × j)
-    return vo, (wx + turn * kx, wy + turn * ky, wz + turn * kz)
+    kx, ky, kz = _cross_n(*j, nx, ny, nz)  # j × n = -(n × j)
+    return jm, j, (wx + turn * kx, wy + turn * ky, wz + turn * kz)
 
 
 def _resist(wx, wy, wz, nx, ny, nz, cap, ik):
@@ -231,24 +288,37 @@ def _roll_step(S, n, sp, g, c: ContactLaw, stop, step_len):
     speed ends at the crossing (the speed taken linear in the step)."""
     vx, vy, vz = S[_VX], S[_VY], S[_VZ]
     nx, ny, nz = n
-    wx, wy, wz = S[_WX], S[_WY], S[_WZ]
     crr = c.rolling_resistance
     ik = c.ik
     dt = np.clip(step_len / np.maximum(sp, 1e-12), _DT_MIN, _DT_MAX)
     gn = g * nz
     gx, gy, gz = gn * nx, gn * ny, gn * nz - g  # gravity along the patch
-    spare = 0.0
-    if ik > 0.0 and crr > 0.0:  # rolling resistance: a torque against the rolling
-        wx, wy, wz, spare = _resist(wx, wy, wz, nx, ny, nz, crr * gn * dt, ik)
-        spare = spare / dt
-    cx, cy, cz = _cross_n(wx, wy, wz, nx, ny, nz)
+    lim = S[_F] * gn
     inv = 1.0 / dt
-    # the friction that ends the slip within the step, capped by Coulomb's law
-    fx = -((vx - cx) * inv + gx)
-    fy = -((vy - cy) * inv + gy)
-    fz = -((vz - cz) * inv + gz)
-    need = np.sqrt(fx * fx + fy * fy + fz * fz)
-    fm = np.minimum(_stick(need, spare, ik), S[_F] * gn)
+
+    def forces(couple):
+        # the rolling couple (up to ``couple`` per unit mass, as a force at the contact)
+        # against the rolling, then the friction that ends the slip within the step, capped
+        # by Coulomb's law
+        wx, wy, wz = S[_WX], S[_WY], S[_WZ]
+        spare = 0.0
+        if couple is not None:
+            wx, wy, wz, spare = _resist(wx, wy, wz, nx, ny, nz, couple * dt, ik)
+            spare = spare / dt
+        cx, cy, cz = _cross_n(wx, wy, wz, nx, ny, nz)
+        fx = -((vx - cx) * inv + gx)
+        fy = -((vy - cy) * inv + gy)
+        fz = -((vz - cz) * inv + gz)
+        need = np.sqrt(fx * fx + fy * fy + fz * fz)
+        fm = np.minimum(_stick(need, spare, ik), lim)
+        return wx, wy, wz, spare, fx, fy, fz, need, fm
+
+    if ik > 0.0 and crr > 0.0:  # rolling resistance: a torque against the rolling
+        couple = crr * gn
+        fm = forces(couple)[-1]
+        wx, wy, wz, spare, fx, fy, fz, need, fm = forces(couple * _share(fm, lim))
+    else:
+        wx, wy, wz, spare, fx, fy, fz, need, fm = forces(None)
     cap = np.where(need > 0.0, fm / np.where(need > 0.0, need, 1.0), 0.0)
     fx, fy, fz = fx * cap, fy * cap, fz * cap
     ax, ay, az = gx + fx, gy + fy, gz + fz

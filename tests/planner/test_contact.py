@@ -79,10 +79,17 @@ def test_an_impact_conserves_angular_momentum_about_the_contact_and_never_gains_
         assert np.allclose(tv, to, atol=1e-12) and np.allclose(w, wo, atol=1e-12)
 
 
+def _rolling(crr, k, f=0.5):
+    """A sphere's deceleration rolling on level ground: c_rr g √(1 - r²) / (1 + k), the
+    couple's limit shared with the friction that holds the rolling, r = c_rr / (f (1 + k))."""
+    r = crr / (f * (1.0 + k))
+    return crr * G * math.sqrt(1.0 - r * r) / (1.0 + k)
+
+
 @pytest.mark.parametrize(("inertia", "crr", "decel"), [
     (None, 0.0, 0.5 * G),  # locked: slides to rest at f g
-    (0.4, 0.2, 0.2 * G / 1.4),  # a solid sphere rolls with c_rr g / (1 + k)
-    (2.0 / 3.0, 0.3, 0.3 * G / (5.0 / 3.0)),  # a shell
+    (0.4, 0.2, _rolling(0.2, 0.4)),  # a solid sphere
+    (2.0 / 3.0, 0.3, _rolling(0.3, 2.0 / 3.0)),  # a shell
 ])
 def test_the_roll_out_on_level_ground_stops_where_constant_deceleration_says(inertia, crr,
                                                                              decel):
@@ -126,7 +133,7 @@ def test_a_roll_out_that_leaves_the_map_fails_naming_the_bounce():
 def test_the_chain_drifts_as_friction_says_and_not_on_a_vertical_landing():
     t = Terrain.flat(restitution=0.6)
     s = BounceSettings("impulse", body=Body(inertia=None), friction=0.5,
-                       tangential_restitution=0.0)
+                       tangential_restitution=0.0, slip_rebound=0.0)  # a rigid body
     b = settle(t, LandingState((0, 0, 0), (0.0, 0.0, -V)), G, s)
     assert b.drift_horizontal == 0.0 and b.bounces == 5 and b.settled  # as the point models
     # γ_f = -60°, locked, rigid stick: the first impact stops the slide, straight bounces after
@@ -145,6 +152,46 @@ def test_the_chain_drifts_as_friction_says_and_not_on_a_vertical_landing():
         x += vt * 2 * vn / G
     assert b.drift_horizontal == pytest.approx(x, rel=1e-9)
     assert b.duration >= b.times[-1]
+
+
+def test_a_slipping_impact_rebounds_by_the_slip_rebound_times_the_slip():
+    kappa = 0.05
+    c = ContactLaw(0.5, 0.0, 0.0, 0.0, kappa)  # locked
+    # slipping at 6 m/s onto level ground at 2 m/s: the normal speed gains kappa x 6
+    vo, _ = hit((6.0, 0.0, -2.0), c=c)
+    assert vo[2] == pytest.approx(0.6 * 2.0 + kappa * 6.0, rel=1e-12)
+    # the slip is the contact point's: a sphere rolling without slip gains nothing
+    c = ContactLaw(0.5, 0.0, 1.0 / 0.4, 0.0, kappa)
+    vo, _ = hit((6.0, 0.0, -2.0), w=(0.0, 6.0, 0.0), c=c)  # w × n = (6, 0, 0) = v_t
+    assert vo[2] == pytest.approx(1.2, rel=1e-12)
+    # a vertical impact, and a plastic one, gain nothing
+    assert hit((0.0, 0.0, -2.0), c=c)[0][2] == pytest.approx(1.2, rel=1e-12)
+    assert hit((6.0, 0.0, -2.0), e=0.0, c=c)[0][2] == 0.0
+    with pytest.raises(MissionError, match="slip_rebound: must be a number in"):
+        BounceSettings("impulse", slip_rebound=-0.1)
+
+
+@pytest.mark.parametrize("gamma", [-20.0, -45.0, -70.0])
+def test_friction_and_the_rolling_couple_share_an_elliptic_limit_in_an_impact(gamma):
+    # a solid sphere landing without spin, by hand: the impact solved with the whole couple
+    # c = c_rr j_n, then again with c √(1 - (j_t / f j_n)²)
+    f, crr, k, e, et = 0.5, 0.2, 0.4, 0.6, -0.4
+    a = math.radians(gamma)
+    vt, vn = 9.0 * math.cos(a), -9.0 * math.sin(a)
+    jn, ik = (1 + e) * vn, 1 / k
+
+    def j(couple):  # the friction impulse the couple leaves (the body spun by the rest)
+        need = (1 + et) * vt
+        return min(need if need <= couple else (need + ik * couple) / (1 + ik), f * jn)
+
+    r = j(crr * jn) / (f * jn)
+    want = vt - j(crr * jn * math.sqrt(1 - r * r))
+    c = ContactLaw(f, crr, ik, et)
+    vo, _ = hit((vt, 0.0, -vn), e=e, c=c)
+    assert vo[0] == pytest.approx(want, rel=1e-12)
+    # between the impact without rolling resistance and the one with its whole couple
+    free, _ = hit((vt, 0.0, -vn), e=e, c=ContactLaw(f, 0.0, ik, et))
+    assert vt - j(crr * jn) <= vo[0] <= free[0] + 1e-12
 
 
 def test_impulse_chains_in_a_batch_equal_each_chain_alone_with_a_roll_out():

@@ -328,3 +328,36 @@ def test_engine_settings_are_checked_and_name_the_field():
         me.MujocoSettings(samples=1)
     with pytest.raises(ValueError, match="^nthread: must be an integer >= 1"):
         me.MujocoSettings(nthread=0)
+
+
+# ------------------------------------------------------------------------------ the impulse model
+
+
+def _plane(beta_deg, azimuth_deg, half=400.0):
+    """A plane through the origin falling at ``beta`` toward ``azimuth`` (μ 0.6)."""
+    b, a = math.radians(beta_deg), math.radians(azimuth_deg)
+    xs = np.array([-half, half])
+    X, Y = np.meshgrid(xs, xs)
+    Z = -math.tan(b) * (X * math.cos(a) + Y * math.sin(a))
+    return Terrain.heightmap(Z, cell_size=2 * half, origin=(-half, -half), restitution=0.6)
+
+
+@pytest.mark.parametrize(("terrain", "v"), [
+    (FLAT, [4.6, -7.2, -3.8]),  # a shallow landing: bounces, then a long roll
+    (_plane(7.2, 58.8), [5.26, -1.78, -2.7]),  # across a slope its rolling resistance holds
+], ids=["level", "slope"])
+def test_the_impulse_model_settles_a_rolling_sphere_where_mujoco_does(terrain, v):
+    # friction 0.5 and rolling resistance 0.2 in both, g 4.9, a free solid sphere: the
+    # settle points within 5 % of MuJoCo's drift (the model without the shared limit and the
+    # slip rebound missed these by 17 % and 24 %), the bounce counts within one
+    r = [[0.0, 0.0, float(terrain.height(0.0, 0.0))]]
+    mj = settle(terrain, r, [v], 4.9, friction=0.5, rolling_resistance=0.2, max_time=60.0)
+    s = BounceSettings("impulse", friction=0.5, rolling_resistance=0.2, body=SPHERE)
+    from hopmission.planner.world.bounce import settle_many
+
+    m = settle_many(terrain, LandingState(r, [v]), 4.9, s)
+    assert mj.status[0] == SETTLED and m.status[0] == SETTLED
+    drift = float(mj.drift_horizontal[0])
+    assert drift > 5.0  # a chain that rolls, not one that stays put
+    assert np.hypot(*(m.settle[0, :2] - mj.settle[0, :2])) <= 0.05 * drift
+    assert abs(int(m.bounces[0]) - int(mj.bounces[0])) <= 1
