@@ -1023,7 +1023,8 @@ SECTIONS: dict[str, _Section] = {
                  "`impulse` model), every hop; in the robust objective's outcomes too")),
         _Key("touchdown_tilt_deg", _deg(lo=0, hi=45), "touchdown_tilt",
             doc=("degrees, the robot's attitude at touchdown turned from face-first about "
-                 "each horizontal axis of the hop (along it and across it), every hop"),
+                 "each horizontal axis of the hop (along it and across it), every hop; in "
+                 "the robust objective's outcomes too"),
             note="needs `bounce.model: mujoco` and `robot.shape: box`"),
     )),
     "navigation": _Section(NavSettings, (

@@ -1012,10 +1012,13 @@ class _Objectives:
         shift = np.concatenate([[0.0], self.robust.mu_shift[:n]])
         fshift = None if self.robust.friction_shift is None else \
             np.concatenate([[0.0], self.robust.friction_shift[:n]])
+        tilt = self.robust.tilts(psi, n)
+        if tilt is not None:  # the nominal outcome lands face-first
+            tilt = np.concatenate([np.zeros((1, 3)), tilt])
         ok = np.isfinite(v[:, 0])
         b = settle_many(terrain, LandingState(np.where(ok[:, None], r, hop.state.xyz), v,
                                            heading=psi, restitution_shift=shift,
-                                           friction_shift=fshift),
+                                           friction_shift=fshift, tilt=tilt),
                         hop.g, hop.settings, label=self.label)
         ok = b.ok & ok
         if not ok[0]:
@@ -1063,11 +1066,13 @@ class _Objectives:
         if keep.size == 0:
             return out
         vv = va[keep, 1:].reshape(-1, 3)
+        tilt = self.robust.tilts(heading[keep], n)  # about each pair's own axes
         b = settle_many(terrain, LandingState(
             ra[keep, 1:].reshape(-1, 3), vv, heading=np.repeat(heading[keep], n),
             restitution_shift=np.tile(self.robust.mu_shift[:n], keep.size),
             friction_shift=None if self.robust.friction_shift is None
-            else np.tile(self.robust.friction_shift[:n], keep.size)),
+            else np.tile(self.robust.friction_shift[:n], keep.size),
+            tilt=None if tilt is None else tilt.reshape(-1, 3)),
                         hop.g, hop.settings, label=self.label)
         err = np.hypot(b.settle[:, 0] - W[0], b.settle[:, 1] - W[1])
         err = np.where(b.ok & np.isfinite(vv[:, 0]), err, np.inf).reshape(keep.size, n)

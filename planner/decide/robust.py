@@ -12,6 +12,13 @@ correct:
   the first start dispersed by ``dispersions.start_position``);
 * the **restitution** of the patches the chain meets, shifted by ``σ_μ z'_j`` (clipped to
   [0, 1]), as the campaign does;
+* the **attitude at touchdown** (``dispersions.touchdown_tilt_deg``, MuJoCo's box): each
+  outcome's body meets the ground turned from face-first by ``σ_t (z_a e_along + z_c
+  e_across)`` about the hop's along- and cross-track axes, the campaign's tilt
+  (:func:`hopmission.planner.world.hops.touchdown_tilts`), its draws from a stream of their own
+  (:data:`~hopmission.planner.world.hops.TILT_STREAM`) so that every other draw is as without
+  them; flown on the estimate, turned further by the outcome's attitude knowledge error at
+  contact, as a campaign run is;
 * the **elevation map's error** ``ε_j = σ_h z''_j`` (``dispersions.terrain_height``): the true
   ground around the landing is the map raised by ``ε_j``, so the robot meets it earlier or later
   on its arc, at ``a + u s_j`` with ``s_j = n_z ε_j / (n · u)`` (``u`` the landing direction,
@@ -36,6 +43,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..world.hops import (
+    TILT_STREAM,
     BounceShifts,
     LaunchErrors,
     Launches,
@@ -43,6 +51,7 @@ from ..world.hops import (
     launch_speeds,
     launch_velocities,
     settle_landed,
+    touchdown_tilts,
 )
 
 __all__ = ["SEARCH_SAMPLES", "REPORT_SAMPLES", "RobustModel", "FlownOutcomes", "FlownPair",
@@ -152,6 +161,17 @@ class RobustModel:
         draw, kept >= 0.05), as a campaign draws them: the guidance takes them out of the
         landing point, not quite out of the landing state, so the flown outcomes
         (:func:`fly_outcomes`) have them.
+    tilt_sigma : float
+        σ of the attitude at touchdown about each horizontal axis of the hop (rad),
+        ``dispersions.touchdown_tilt_deg``.
+    tilt_z : ndarray, shape (REPORT_SAMPLES, 2) or None
+        Standard normal draws of each outcome's tilt at touchdown (about the along- and the
+        cross-track axis; :meth:`tilts`), from
+        :data:`~hopmission.planner.world.hops.TILT_STREAM`; None without the dispersion.
+    nav_tilt : ndarray, shape (SEARCH_SAMPLES, 3) or None
+        With navigation and a tilt dispersion: the attitude knowledge error at contact (rad,
+        world axes) of each of the first :data:`SEARCH_SAMPLES` outcomes, measured on the
+        pilot flight (:meth:`with_navigation`), that turns its body further.
     """
 
     q: float
@@ -164,6 +184,9 @@ class RobustModel:
     nav_offsets: np.ndarray | None = None
     launch_errors: np.ndarray | None = None
     friction_shift: np.ndarray | None = None
+    tilt_sigma: float = 0.0
+    tilt_z: np.ndarray | None = None
+    nav_tilt: np.ndarray | None = None
 
     @classmethod
     def for_hop(cls, dispersions, q, seed, hop_index, start_z, starts=None):
@@ -191,12 +214,47 @@ class RobustModel:
         zf = rng.standard_normal(REPORT_SAMPLES)  # likewise
         le = LaunchErrors.drawn(dispersions, zl[:, 0], zl[:, 1], 0.0, zl[:, 2])
         launch = np.column_stack([le.angle, le.heading, le.thrust])
+        tilt = float(dispersions.touchdown_tilt)
+        za = None
+        if tilt > 0.0:  # a stream of its own: the draws above are as without it
+            za = np.random.default_rng(np.random.SeedSequence(
+                [int(seed), 7919, int(hop_index), TILT_STREAM])).standard_normal(
+                    (REPORT_SAMPLES, 2))
         start_z = np.broadcast_to(np.asarray(start_z, dtype=float), (REPORT_SAMPLES,)).copy()
         return cls(q=float(q), speed_sigma=float(dispersions.launch_speed), z=z,
                    mu_shift=float(dispersions.restitution) * z[:, 1], start_z=start_z,
                    height_shift=float(dispersions.terrain_height) * zt,
                    starts=None if starts is None else np.asarray(starts, dtype=float),
-                   launch_errors=launch, friction_shift=float(dispersions.friction) * zf)
+                   launch_errors=launch, friction_shift=float(dispersions.friction) * zf,
+                   tilt_sigma=tilt, tilt_z=za)
+
+    def tilts(self, heading, n, *, navigated=True):
+        """The first ``n`` outcomes' tilts of the attitude at touchdown (rotation vectors, rad,
+        world axes; :attr:`~hopmission.planner.world.chain.LandingState.tilt`), or None
+        without a tilt dispersion.
+
+        Parameters
+        ----------
+        heading : float or array_like, shape (P,)
+            The hop's heading ψ (rad), or each of ``P`` pairs'.
+        n : int
+            Number of outcomes.
+        navigated : bool, optional
+            Add :attr:`nav_tilt` (the pilot's attitude knowledge errors), when there is one.
+
+        Returns
+        -------
+        ndarray, shape (n, 3) or (P, n, 3), or None
+            :func:`~hopmission.planner.world.hops.touchdown_tilts` of :attr:`tilt_z` about
+            each pair's along- and cross-track axes.
+        """
+        if self.tilt_z is None:
+            return None
+        t = touchdown_tilts(self.tilt_sigma, np.asarray(heading, dtype=float)[..., None],
+                            self.tilt_z[:n])
+        if navigated and self.nav_tilt is not None:
+            t = t + self.nav_tilt[:n]
+        return t
 
     def landing_speeds(self, speed, z_aim, g, n):
         """Landing speeds (m/s) of the first ``n`` outcomes for the launch speed ``speed``
@@ -291,7 +349,9 @@ class RobustModel:
         Returns
         -------
         RobustModel
-            The offsets of an outcome whose pilot did not land are zero.
+            The offsets of an outcome whose pilot did not land are zero; with a tilt
+            dispersion, :attr:`nav_tilt` the pilot's attitude knowledge errors at contact
+            (zero likewise).
         """
         n = SEARCH_SAMPLES
         r, v = flown.landing[:n], flown.landing_velocity[:n]
@@ -306,7 +366,11 @@ class RobustModel:
                 np.linalg.norm(v, axis=1) - self.landing_speeds(speed, r[:, 2], g, n),
             ])
         off[~np.isfinite(off).all(axis=1)] = 0.0
-        return dataclasses.replace(self, nav_offsets=off)
+        nav_tilt = None
+        if self.tilt_z is not None and flown.attitude_error is not None:
+            nav_tilt = flown.attitude_error[:n].copy()
+            nav_tilt[~np.isfinite(nav_tilt).all(axis=1)] = 0.0
+        return dataclasses.replace(self, nav_offsets=off, nav_tilt=nav_tilt)
 
 
 @dataclass(frozen=True, eq=False)
@@ -326,12 +390,17 @@ class FlownOutcomes:
         (n, 15), P (n, 15, 15), E (n, 9))`` (nan rows elsewhere), the position part of ``X``
         the estimate's *error* (estimate − true settle point, m), so that it carries to the
         next hop's outcomes wherever they start.
+    attitude_error : ndarray, shape (n, 3) or None
+        Flown on the estimated state with a tilt dispersion: each landed outcome's attitude
+        knowledge error at contact (rad, world axes; nan rows elsewhere), which turned its
+        body at touchdown; None otherwise.
     """
 
     landing: np.ndarray
     landing_velocity: np.ndarray
     settle: np.ndarray
     knowledge: tuple | None = None
+    attitude_error: np.ndarray | None = None
 
 
 def _outcome_knowledge(knowledge, starts, settings, rng, carried=None):
@@ -422,7 +491,9 @@ def fly_outcomes(model, pair, world, vehicle, *, n=REPORT_SAMPLES, knowing=None)
     speed, elevation, heading and thrust scale dispersed, each outcome launched toward the aim
     from where it believes it starts and flown from its start in :attr:`RobustModel.starts`,
     over the map raised by :func:`map_raise`, on the estimated state with the vehicle's
-    navigation), and settled on the raised ground with their restitution and friction shifts.
+    navigation), and settled on the raised ground with their restitution and friction shifts
+    and their tilts at touchdown (:meth:`RobustModel.tilts`, plus on the estimate each one's
+    attitude knowledge error at contact, as a campaign run's).
 
     Parameters
     ----------
@@ -460,21 +531,42 @@ def fly_outcomes(model, pair, world, vehicle, *, n=REPORT_SAMPLES, knowing=None)
     bf = fly_rows(pair.law, Launches(r0, _launch_velocity(pair, vehicle, r0, errors, know),
                                      thrust=errors.thrust, lift=lift, rngs=knowing.rng,
                                      knowledge=know), world, vehicle)
-    got = settle_landed(world, bf, heading=float(pair.law.heading), label=pair.label, lift=lift,
+    heading = float(pair.law.heading)
+    got = settle_landed(world, bf, heading=heading, label=pair.label, lift=lift,
                         shifts=BounceShifts(model.mu_shift[rows],
                                             None if model.friction_shift is None
-                                            else model.friction_shift[rows]))
+                                            else model.friction_shift[rows],
+                                            _outcome_tilts(model, heading, n, rows, bf,
+                                                           vehicle.navigation)))
     landed = got.rows
     if landed.size == 0:
         return out
     rl, vl = bf.landing_position[landed], bf.landing_velocity[landed]
     out.landing[rows[landed]], out.landing_velocity[rows[landed]] = rl, vl
+    if vehicle.navigation is not None and model.tilt_z is not None:
+        att = np.full((n, 3), np.nan)
+        att[rows[landed]] = bf.errors[landed, 3:6]
+        out = dataclasses.replace(out, attitude_error=att)
     good = got.chains.ok
     done = rows[landed[good]]
     out.settle[done] = got.settle[good]
     if vehicle.navigation is None:
         return out
     return _with_knowledge(out, bf, landed[good], done, vehicle.navigation, knowing.rng)
+
+
+def _outcome_tilts(model, heading, n, rows, bf, navigation):
+    """The tilts at touchdown (rad, world axes) of the outcomes ``rows`` flown in ``bf``, or
+    None without a tilt dispersion: their drawn tilts about the hop's axes
+    (:meth:`RobustModel.tilts`), plus, flown on the estimate, each one's own attitude knowledge
+    error at contact (the navigated batch's, as a campaign run's)."""
+    tilt = model.tilts(heading, n, navigated=False)
+    if tilt is None:
+        return None
+    tilt = tilt[rows]
+    if navigation is not None:
+        tilt = tilt + bf.errors[:, 3:6]
+    return tilt
 
 
 def _launches(model, pair, world, vehicle, rows, knowing):

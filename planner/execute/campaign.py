@@ -75,6 +75,7 @@ from ..reach import tolerance
 from ..timeouts import Stalled, call_with_timeout
 from ..world.bounce import rest_point
 from ..world.hops import (
+    TILT_STREAM,
     BounceShifts,
     HopToFly,
     LaunchErrors,
@@ -84,6 +85,7 @@ from ..world.hops import (
     fly_rows,
     launch_velocities,
     settle_landed,
+    touchdown_tilts,
 )
 from .results import (
     CHI2_95_2D,
@@ -164,9 +166,6 @@ def nav_figures(nb, i):
 
 FRICTION_STREAM = 0x667263
 """Second key of a run's friction stream: ``SeedSequence([seed, FRICTION_STREAM])``."""
-TILT_STREAM = 0x74696c74
-"""Second key of a run's stream of attitude tilts at touchdown: ``SeedSequence([seed,
-TILT_STREAM])``, two normals per hop (about the hop's along- and cross-track axes)."""
 EXTRA_DRAWS = 3
 """Draws per hop beside :data:`DRAWS_PER_HOP`, each from a stream of its own: the friction,
 and the two tilts at touchdown."""
@@ -191,16 +190,15 @@ def _tilts(kit, heading, z, nb):
     """Each row's tilt of its attitude at touchdown (rad, world axes; None without one): the
     dispersed turn about the hop's along- and cross-track axes (draws ``z[:, 6:8]``) plus,
     flown on the estimate, the attitude knowledge error at contact of the navigated batch
-    ``nb`` (the robot meets the ground face-first as it believes). The ``mujoco`` model only."""
+    ``nb`` (the robot meets the ground face-first as it believes). The ``mujoco`` model only.
+    The draws come from :data:`~hopmission.planner.world.hops.TILT_STREAM`
+    (:func:`_draws`)."""
     if kit.bounce.model != "mujoco":
         return None
     sigma = kit.dispersions.touchdown_tilt
     if sigma == 0.0 and kit.navigation is None:
         return None
-    c, s = np.cos(heading), np.sin(heading)
-    zero = np.zeros_like(c)
-    along, across = np.stack([c, s, zero], axis=-1), np.stack([-s, c, zero], axis=-1)
-    tilt = sigma * (z[:, 6:7] * along + z[:, 7:8] * across)
+    tilt = touchdown_tilts(sigma, heading, z[:, 6:8])
     if kit.navigation is not None:
         tilt = tilt + nb.errors[:, 3:6]
     return tilt

@@ -39,8 +39,7 @@ from .bounce import LandingState, settle_many
 
 __all__ = ["MIN_SPEED_SHARE", "MIN_THRUST_SCALE", "Vehicle", "World", "HopToFly", "LaunchErrors",
            "launch_speeds", "launch_velocities", "Launches", "fly_rows", "fly_one", "BounceShifts",
-           "Landed",
-           "settle_landed"]
+           "TILT_STREAM", "touchdown_tilts", "Landed", "settle_landed"]
 
 MIN_SPEED_SHARE = 0.01
 """A dispersed launch speed is at least this share of the planned one."""
@@ -351,6 +350,38 @@ class BounceShifts:
     restitution: np.ndarray | None = None
     friction: np.ndarray | None = None
     tilt: np.ndarray | None = None
+
+
+TILT_STREAM = 0x74696c74
+"""Key of the streams of attitude tilts at touchdown (``dispersions.touchdown_tilt_deg``), two
+normals per hop (about the hop's along- and cross-track axes): a campaign run's
+``SeedSequence([seed, TILT_STREAM])``, a robust choice's ``SeedSequence([seed, 7919, hop,
+TILT_STREAM])``; a stream of their own, so that every other draw is as without them."""
+
+
+def touchdown_tilts(sigma, heading, z):
+    """Tilts of the attitude at touchdown (rotation vectors, rad, world axes) of standard normal
+    draws: ``σ (z_a e_along + z_c e_across)``, ``e_along = (cos ψ, sin ψ, 0)`` and ``e_across =
+    (-sin ψ, cos ψ, 0)`` the hop's horizontal along- and cross-track axes.
+
+    Parameters
+    ----------
+    sigma : float
+        σ of the turn about each axis (rad), ``dispersions.touchdown_tilt_deg``.
+    heading : float or ndarray, shape (...)
+        The hop's heading ψ (rad), broadcast against the draws' leading axes.
+    z : ndarray, shape (..., 2)
+        Standard normal draws: about the along-track axis, about the cross-track axis.
+
+    Returns
+    -------
+    ndarray, shape (..., 3)
+        :attr:`BounceShifts.tilt` (:attr:`~.chain.LandingState.tilt`): horizontal vectors.
+    """
+    c, s = np.cos(heading), np.sin(heading)
+    zero = np.zeros_like(c)
+    along, across = np.stack([c, s, zero], axis=-1), np.stack([-s, c, zero], axis=-1)
+    return sigma * (z[..., 0:1] * along + z[..., 1:2] * across)
 
 
 @dataclass(frozen=True, eq=False)

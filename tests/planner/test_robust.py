@@ -12,7 +12,7 @@ from profiles import is_long
 
 from hopmission import load_mission, run_campaign, run_mission
 from hopmission.planner.decide.choose import objective
-from hopmission.planner.decide.robust import REPORT_SAMPLES, RobustModel, quantile
+from hopmission.planner.decide.robust import REPORT_SAMPLES, SEARCH_SAMPLES, RobustModel, quantile
 from hopmission.planner.errors import MissionError
 from hopmission.planner.execute.campaign import _run_campaign
 from hopmission.planner.mission import Dispersions, parse_mission
@@ -339,3 +339,145 @@ def test_the_robust_search_from_its_seeds_is_as_good_as_from_three_times_as_many
         assert error_key(c.predicted_final_error_q) <= error_key(
             wide.predicted_final_error_q) + error_key(TIE_FINAL), (h.index,)
         samples = c.settle_samples
+
+
+def test_robust_outcomes_draw_their_touchdown_tilts_about_the_hops_axes():
+    """``dispersions.touchdown_tilt_deg`` turns each robust outcome's attitude at touchdown
+    about the hop's horizontal along- and cross-track axes by σ × its own two draws, from a
+    stream of their own (every other draw is as without it), by the campaign's formula."""
+    from types import SimpleNamespace
+
+    from hopmission.planner.execute import campaign as pc
+    from hopmission.planner.world.hops import TILT_STREAM
+
+    base = Dispersions(launch_speed=0.2, restitution=0.05, friction=0.1, terrain_height=0.3)
+    sigma = math.radians(3.0)
+    plain = RobustModel.for_hop(base, 0.9, seed=3, hop_index=2, start_z=0.0)
+    tilted = RobustModel.for_hop(dataclasses.replace(base, touchdown_tilt=sigma), 0.9, seed=3,
+                                 hop_index=2, start_z=0.0)
+    assert plain.tilt_z is None and plain.tilts(0.7, REPORT_SAMPLES) is None  # zero σ: none
+    for f in ("z", "mu_shift", "friction_shift", "height_shift", "launch_errors"):
+        np.testing.assert_array_equal(getattr(tilted, f), getattr(plain, f), err_msg=f)
+    want = np.random.default_rng(np.random.SeedSequence([3, 7919, 2, TILT_STREAM]))
+    np.testing.assert_array_equal(tilted.tilt_z, want.standard_normal((REPORT_SAMPLES, 2)))
+    psi = 0.7
+    t = tilted.tilts(psi, REPORT_SAMPLES)
+    assert t.shape == (REPORT_SAMPLES, 3) and np.all(t[:, 2] == 0.0)  # horizontal axes
+    along = t @ (math.cos(psi), math.sin(psi), 0.0)
+    across = t @ (-math.sin(psi), math.cos(psi), 0.0)
+    np.testing.assert_allclose(along, sigma * tilted.tilt_z[:, 0], rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(across, sigma * tilted.tilt_z[:, 1], rtol=1e-12, atol=1e-15)
+    # σ about each axis: the rms within sampling error of 400 draws (about 3.5 %)
+    assert np.sqrt(np.mean(along ** 2)) == pytest.approx(sigma, rel=0.12)
+    assert np.sqrt(np.mean(across ** 2)) == pytest.approx(sigma, rel=0.12)
+    assert abs(np.corrcoef(along, across)[0, 1]) < 0.15
+    # one pair per heading: each about its own axes, the hop at 90° turned by 90°
+    pairs = tilted.tilts([0.0, math.pi / 2], SEARCH_SAMPLES)
+    assert pairs.shape == (2, SEARCH_SAMPLES, 3)
+    np.testing.assert_allclose(pairs[1, :, 0], -pairs[0, :, 1], atol=1e-15)
+    np.testing.assert_allclose(pairs[1, :, 1], pairs[0, :, 0], atol=1e-15)
+    # the campaign's tilt of the same draws, on MuJoCo without navigation
+    kit = SimpleNamespace(bounce=SimpleNamespace(model="mujoco"), navigation=None,
+                          dispersions=SimpleNamespace(touchdown_tilt=sigma))
+    z = np.zeros((REPORT_SAMPLES, 8))
+    z[:, 6:8] = tilted.tilt_z
+    np.testing.assert_array_equal(pc._tilts(kit, psi, z, None), t)
+
+
+TILTED_BOX = """\
+hopmission: 1
+name: tilted-box
+gravity: 4.9
+terrain: {{type: flat, restitution: 0.6}}
+robot: {{launch_angle_deg: 50, shape: box, radius: 0.1}}
+bounce: {{model: mujoco, friction: 0.5, max_bounces: 12}}
+planner: {{aim: compensate}}
+waypoints:
+  - [0, 0]
+  - {{at: [12, 0], impact_angle_deg: -90}}
+dispersions: {{launch_speed: 0.05, touchdown_tilt_deg: {tilt}}}
+"""
+
+
+def _box_objectives(tilt, extra=""):
+    """``(mission, hop, objectives)`` of the box's one hop toward (12, 0), aimed there."""
+    from hopmission.planner.decide import choose
+
+    m = parse_mission(TILTED_BOX.format(tilt=tilt) + extra)
+    start, target = np.zeros(3), np.array([12.0, 0.0, 0.0])
+    hop = choose._Hop(m, start, target)
+    sites = choose._Sites(hop, target, m.planner.max_landing_slope, m.robot.max_launch_speed)
+    obj = choose._Objectives(sites, "hop", choose._robust_model(m, start, None, 1))
+    assert sites.at((12.0, 0.0))
+    return m, hop, obj
+
+
+def test_the_robust_objective_of_a_box_on_mujoco_lands_it_tilted(monkeypatch):
+    """Each dispersed outcome of the search reaches MuJoCo with its own tilt: a box landing
+    vertically face-first stays about where it lands (σ = 0: no tilt, the quantile under half a
+    metre), tilted by σ 4° it tumbles metres away, and the quantile says so; zero draws
+    through the tilted path give the untilted objective. Four outcomes, not 64."""
+    pytest.importorskip("mujoco", reason="the MuJoCo extra is not installed")
+    from hopmission.planner.decide import choose
+
+    monkeypatch.setattr(choose, "SEARCH_SAMPLES", 4)
+    seen = []
+    real = choose.settle_many
+
+    def spy(terrain, touchdown, *a, **k):
+        seen.append(touchdown.tilt)
+        return real(terrain, touchdown, *a, **k)
+
+    monkeypatch.setattr(choose, "settle_many", spy)
+    pair = [((12.0, 0.0), -math.pi / 2)]
+    _, _, flat = _box_objectives(0)
+    (q0, _), = flat.quantiles(pair)
+    assert seen == [None, None] and q0 < 0.5
+    _, hop, obj = _box_objectives(4)
+    (q4, _), = obj.quantiles(pair)
+    assert seen[2] is None  # the nominal outcome lands face-first
+    np.testing.assert_array_equal(seen[3], obj.robust.tilts(hop.heading, 4))
+    assert np.all(np.linalg.norm(seen[3], axis=1) > 0.0) and q4 > max(1.5, 3.0 * q0)
+    obj.robust = dataclasses.replace(obj.robust, tilt_z=np.zeros_like(obj.robust.tilt_z))
+    (qz, _), = obj.quantiles(pair)
+    assert qz == pytest.approx(q0, abs=1e-9)
+
+
+def test_flown_robust_outcomes_land_tilted_and_turned_by_their_attitude_knowledge_error(
+        monkeypatch):
+    """The flown outcomes (a navigated hop's report and pilot) settle with the drawn tilt
+    plus each one's attitude knowledge error at contact, as a campaign run does; the pilot's
+    errors turn the search's outcomes too. Four outcomes."""
+    pytest.importorskip("mujoco", reason="the MuJoCo extra is not installed")
+    from hopmission.planner.decide import choose
+    from hopmission.planner.world import hops
+
+    seen = []
+    real = hops.settle_many
+
+    def spy(terrain, touchdown, *a, **k):
+        seen.append(np.asarray(touchdown.tilt, float))
+        return real(terrain, touchdown, *a, **k)
+
+    monkeypatch.setattr(hops, "settle_many", spy)
+    m, hop, obj = _box_objectives(4, _nav("accel_noise: 0.02, accel_bias: 0.03, "
+                                          "gyro_noise_deg: 0.05, gyro_bias_deg: 0.02", 1.0))
+    ask = choose.HopToChoose(np.zeros(3), np.array([12.0, 0.0, 0.0]), index=1)
+    flown = choose._flown_outcomes(hop, ask, -math.pi / 2, obj.robust, m.navigation, n=4)
+    att = flown.attitude_error
+    assert np.all(np.isfinite(flown.settle)) and np.all(np.isfinite(att))
+    assert np.all(np.linalg.norm(att, axis=1) > 1e-3)  # a degree's attitude knowledge error
+    drawn = obj.robust.tilts(hop.heading, 4)
+    np.testing.assert_allclose(seen[-1], drawn + att, rtol=1e-12, atol=1e-15)
+    # the pilot's errors (zero where it did not land) go to the search's outcomes
+    pad = dataclasses.replace(flown, **{f: np.concatenate([getattr(flown, f),
+                                                            np.full((SEARCH_SAMPLES - 4, 3),
+                                                                    np.nan)])
+                                        for f in ("landing", "landing_velocity", "settle",
+                                                  "attitude_error")})
+    nav = obj.robust.with_navigation(pad, hop.state.xyz, -math.pi / 2, hop.heading, hop.speed,
+                                     hop.g)
+    np.testing.assert_array_equal(nav.nav_tilt[:4], att)
+    assert np.all(nav.nav_tilt[4:] == 0.0)
+    np.testing.assert_allclose(nav.tilts(hop.heading, SEARCH_SAMPLES)[:4], drawn + att,
+                               rtol=1e-12, atol=1e-15)
