@@ -888,7 +888,8 @@ def _robust_model(mission, start, spread, hop_index):
         starts = np.asarray(spread.points, float)
         z = np.where(np.isfinite(starts[:, 2]), starts[:, 2], float(start[2]))
     return RobustModel.for_hop(d, mission.planner.risk_quantile, seed, hop_index, z,
-                               starts=starts)
+                               starts=starts, attitude=(mission.bounce.model == "mujoco"
+                                                        and mission.robot.shape == "box"))
 
 
 class _Sites:

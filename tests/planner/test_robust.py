@@ -415,7 +415,7 @@ def _box_objectives(tilt, extra=""):
 def test_the_robust_objective_of_a_box_on_mujoco_lands_it_tilted(monkeypatch):
     """Each dispersed outcome of the search reaches MuJoCo with its own tilt: a box landing
     vertically face-first stays about where it lands (σ = 0: no tilt, the quantile under half a
-    metre), tilted by σ 4° it tumbles metres away, and the quantile says so; zero draws
+    metre, every tilt zero), tilted by σ 4° it tumbles metres away, and the quantile says so; zero draws
     through the tilted path give the untilted objective. Four outcomes, not 64."""
     pytest.importorskip("mujoco", reason="the MuJoCo extra is not installed")
     from hopmission.planner.decide import choose
@@ -432,7 +432,8 @@ def test_the_robust_objective_of_a_box_on_mujoco_lands_it_tilted(monkeypatch):
     pair = [((12.0, 0.0), -math.pi / 2)]
     _, _, flat = _box_objectives(0)
     (q0, _), = flat.quantiles(pair)
-    assert seen == [None, None] and q0 < 0.5
+    # σ = 0: the outcomes land face-first (zero tilts: a box on MuJoCo sees its attitude)
+    assert seen[0] is None and seen[1].shape == (4, 3) and not np.any(seen[1]) and q0 < 0.5
     _, hop, obj = _box_objectives(4)
     (q4, _), = obj.quantiles(pair)
     assert seen[2] is None  # the nominal outcome lands face-first
