@@ -414,8 +414,8 @@ def _box_objectives(tilt, extra=""):
 
 def test_the_robust_objective_of_a_box_on_mujoco_lands_it_tilted(monkeypatch):
     """Each dispersed outcome of the search reaches MuJoCo with its own tilt: a box landing
-    vertically face-first stays about where it lands (σ = 0: no tilt, the quantile under half a
-    metre, every tilt zero), tilted by σ 4° it tumbles metres away, and the quantile says so; zero draws
+    vertically face-first stays about where it lands (σ = 0: every tilt zero, the quantile under
+    half a metre), tilted by σ 4° it tumbles metres away, and the quantile says so; zero draws
     through the tilted path give the untilted objective. Four outcomes, not 64."""
     pytest.importorskip("mujoco", reason="the MuJoCo extra is not installed")
     from hopmission.planner.decide import choose
@@ -444,11 +444,13 @@ def test_the_robust_objective_of_a_box_on_mujoco_lands_it_tilted(monkeypatch):
     assert qz == pytest.approx(q0, abs=1e-9)
 
 
+@pytest.mark.parametrize("tilt", [4, 0])
 def test_flown_robust_outcomes_land_tilted_and_turned_by_their_attitude_knowledge_error(
-        monkeypatch):
+        monkeypatch, tilt):
     """The flown outcomes (a navigated hop's report and pilot) settle with the drawn tilt
     plus each one's attitude knowledge error at contact, as a campaign run does; the pilot's
-    errors turn the search's outcomes too. Four outcomes."""
+    errors turn the search's outcomes too; without a tilt dispersion the error alone turns
+    them. Four outcomes."""
     pytest.importorskip("mujoco", reason="the MuJoCo extra is not installed")
     from hopmission.planner.decide import choose
     from hopmission.planner.world import hops
@@ -461,7 +463,7 @@ def test_flown_robust_outcomes_land_tilted_and_turned_by_their_attitude_knowledg
         return real(terrain, touchdown, *a, **k)
 
     monkeypatch.setattr(hops, "settle_many", spy)
-    m, hop, obj = _box_objectives(4, _nav("accel_noise: 0.02, accel_bias: 0.03, "
+    m, hop, obj = _box_objectives(tilt, _nav("accel_noise: 0.02, accel_bias: 0.03, "
                                           "gyro_noise_deg: 0.05, gyro_bias_deg: 0.02", 1.0))
     ask = choose.HopToChoose(np.zeros(3), np.array([12.0, 0.0, 0.0]), index=1)
     flown = choose._flown_outcomes(hop, ask, -math.pi / 2, obj.robust, m.navigation, n=4)
@@ -469,6 +471,7 @@ def test_flown_robust_outcomes_land_tilted_and_turned_by_their_attitude_knowledg
     assert np.all(np.isfinite(flown.settle)) and np.all(np.isfinite(att))
     assert np.all(np.linalg.norm(att, axis=1) > 1e-3)  # a degree's attitude knowledge error
     drawn = obj.robust.tilts(hop.heading, 4)
+    assert np.any(drawn) == (tilt > 0)
     np.testing.assert_allclose(seen[-1], drawn + att, rtol=1e-12, atol=1e-15)
     # the pilot's errors (zero where it did not land) go to the search's outcomes
     pad = dataclasses.replace(flown, **{f: np.concatenate([getattr(flown, f),
