@@ -3,11 +3,13 @@
     .venv/bin/python -m bench.bench_contact            # markdown on stdout
     .venv/bin/python -m bench.bench_contact --quick    # 30 random cases instead of 100
 
-1. **The fit.** MuJoCo's friction is soft: it does not stop a sticking impact's slip within the
-   impact. The impulse model's one free contact constant, the tangential restitution ``e_t``,
-   is fitted once, by least squares, to the tangential speed MuJoCo leaves after one impact on
-   level ground (13.39 m/s, γ from -20° to -80°, friction 0.5, e = 0.6, g 4.9, a sphere free
-   and locked). Every other figure below uses that value.
+1. **The fit.** MuJoCo's contact is soft: it does not stop a sticking impact's slip within the
+   impact, and an impact that slips rebounds a little faster than its restitution says. The
+   impulse model's two free contact constants, the tangential restitution ``e_t`` and the
+   slip rebound ``κ``, are fitted once, by least squares, to the tangential and the normal
+   speed MuJoCo leaves after one impact on level ground (13.39 m/s, γ from -20° to -80°,
+   friction 0.5, no rolling resistance, e = 0.6, g 4.9, a sphere free and locked). Every other
+   figure below uses those values.
 2. **Random landings.** 100 seeded cases: level ground (30 %) or a plane of 5-30° slope,
    γ_f uniform in [-90°, -20°], heading uniform, impact speed 5-15 m/s, g 4.9 or 1.62,
    restitution 0.6, a solid sphere of radius 0.1 m rotating freely, friction 0.5 and rolling
@@ -72,7 +74,7 @@ def plane(beta, azimuth, restitution=E, half=400.0):
 
 
 def _one_impact(body, gammas, g=4.9):
-    """MuJoCo's tangential speed after one impact, per γ (level ground)."""
+    """MuJoCo's tangential and normal speed after one impact, per γ (level ground)."""
     flat = Terrain.flat(restitution=E)
     out = []
     for gd in gammas:
@@ -80,32 +82,43 @@ def _one_impact(body, gammas, g=4.9):
         v = (V * math.cos(gm), 0.0, V * math.sin(gm))
         tr = trace_mujoco(flat, LandingState((0.0, 0.0, 0.0), v), g,
                           _mj(body, rolling_resistance=0.0), engine=MujocoSettings(max_time=0.5))
-        out.append((v, float(tr.v_out[0, 0])))
+        out.append((v, (float(tr.v_out[0, 0]), float(tr.v_out[0, 2]))))
     return out
 
 
 def fit():
-    """``(e_t, table lines)``: the least-squares tangential restitution."""
+    """``(e_t, κ, table lines, rms of v_t, rms of v_n)``: the least-squares tangential
+    restitution and slip rebound."""
     data = {k: _one_impact(Body(inertia=k), FIT_ANGLES) for k in (None, 0.4)}
 
-    def model(et, k, v):
-        c = ContactLaw(FRICTION, 0.0, 0.0 if k is None else 1.0 / k, et)
+    def model(et, k, v, kappa=0.0):
+        c = ContactLaw(FRICTION, 0.0, 0.0 if k is None else 1.0 / k, et, kappa)
         vo, _ = impulse(tuple(np.array(v)), (0.0, 0.0, 0.0), (0.0, 0.0, 1.0), E, c)
-        return float(vo[0])
+        return float(vo[0]), float(vo[2])
 
     def loss(et):
-        return sum((model(et, k, v) - mj) ** 2 for k, rows in data.items() for v, mj in rows)
+        return sum((model(et, k, v)[0] - mj[0]) ** 2 for k, rows in data.items()
+                   for v, mj in rows)
 
     et = float(minimize_scalar(loss, bounds=(-1.0, 0.5), method="bounded",
                                options={"xatol": 1e-4}).x)
-    lines = ["| body | γ | v_t in | MuJoCo v_t out | impulse, e_t fitted | rigid stick e_t = 0 |",
-             "|---|---:|---:|---:|---:|---:|"]
-    for k, rows in data.items():
-        for gd, (v, mj) in zip(FIT_ANGLES, rows, strict=True):
+    # v_n' = e |v_n| + κ |u|, the slip u = v_t of a landing without spin: linear in κ
+    rows = [(v, mj) for r in data.values() for v, mj in r]
+    u = np.array([v[0] for v, _ in rows])
+    gain = np.array([mj[1] - E * -v[2] for v, mj in rows])
+    kappa = float(u @ gain / (u @ u))
+    lines = ["| body | γ | v_t in | MuJoCo v_t out | impulse, fitted | rigid stick e_t = 0 | "
+             "v_n in | MuJoCo v_n out | impulse, fitted | rigid κ = 0 |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    for k, rws in data.items():
+        for gd, (v, mj) in zip(FIT_ANGLES, rws, strict=True):
+            ft, fn = model(et, k, v, kappa)
             lines.append(f"| {'locked' if k is None else 'solid sphere'} | {gd}° | {v[0]:.2f} | "
-                         f"{mj:.2f} | {model(et, k, v):.2f} | {model(0.0, k, v):.2f} |")
-    rms = math.sqrt(loss(et) / sum(len(r) for r in data.values()))
-    return et, lines, rms
+                         f"{mj[0]:.2f} | {ft:.2f} | {model(0.0, k, v)[0]:.2f} | {-v[2]:.2f} | "
+                         f"{mj[1]:.3f} | {fn:.3f} | {E * -v[2]:.3f} |")
+    rms = math.sqrt(loss(et) / len(rows))
+    rms_n = math.sqrt(float(np.mean((gain - kappa * u) ** 2)))
+    return et, kappa, lines, rms, rms_n
 
 
 def random_cases(n, seed=11):
@@ -129,12 +142,65 @@ def random_cases(n, seed=11):
     return out
 
 
-def compare(cases, body, et, *, shape_only=False):
-    """Per case: model and MuJoCo settle, drift, bounces, status."""
+def _impulse(et, kappa, body, friction=FRICTION, rolling_resistance=ROLLING):
+    """The impulse model's chain settings of this study, with the fitted constants."""
+    return BounceSettings("impulse", friction=friction, rolling_resistance=rolling_resistance,
+                          tangential_restitution=et, slip_rebound=kappa, body=body)
+
+
+def held_cases(n, seed=12):
+    """``n`` landings on 5-30° planes whose rolling resistance could hold a sphere at rest,
+    ``c_rr = 1.5 tan β``, drawn as :func:`random_cases` draws the rest: (terrain, r, v, g, beta,
+    c_rr)."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(n):
+        beta = math.radians(rng.uniform(5.0, 30.0))
+        t = plane(beta, rng.uniform(-math.pi, math.pi))
+        g = float(rng.choice([4.9, 1.62]))
+        gf = math.radians(rng.uniform(-90.0, -20.0))
+        psi = rng.uniform(-math.pi, math.pi)
+        sp = rng.uniform(5.0, 15.0)
+        v = sp * np.array([math.cos(gf) * math.cos(psi), math.cos(gf) * math.sin(psi),
+                           math.sin(gf)])
+        if v @ t.normals[0] >= -0.05 * sp:
+            v[2] = -abs(v[2]) - 0.5 * sp
+        out.append((t, np.zeros(3), v, g, beta, 1.5 * math.tan(beta)))
+    return out
+
+
+def held(fitted, n=20):
+    """The free sphere on slopes its rolling resistance could hold (:func:`held_cases`): per
+    case, where each engine ends."""
+    lines = [f"**solid sphere on slopes rolling resistance could hold** (c_rr = 1.5 tan β, "
+             f"{n} landings on 5–30° planes, otherwise drawn as above; rest, `left` the 800 m "
+             f"plane, or `capped` still moving after two minutes):", "",
+             "| case | slope | c_rr | g | γ | impulse drift m (bounces) | MuJoCo drift m "
+             "(bounces) | settle diff m |", "|---:|---:|---:|---:|---:|---|---|---:|"]
+    st = ("", "capped", "left", "invalid")
+    for i, (t, r, v, g, beta, crr) in enumerate(held_cases(n)):
+        m = settle_many(t, LandingState([r], [v]), g,
+                        _impulse(*fitted, Body(), rolling_resistance=crr))
+        mj = settle_mujoco(t, LandingState([r], [v]), g, _mj(Body(), rolling_resistance=crr),
+                           engine=LONG)
+
+        def d(b):
+            return (f"{float(b.drift_horizontal[0]):.2f} ({int(b.bounces[0])})"
+                    if b.settled[0] else st[int(b.status[0])])
+
+        diff = (f"{float(np.hypot(*(m.settle[0, :2] - mj.settle[0, :2]))):.2f}"
+                if m.settled[0] and mj.settled[0] else "-")
+        gamma = math.degrees(math.asin(v[2] / np.linalg.norm(v)))
+        lines.append(f"| {i} | {math.degrees(beta):.1f}° | {crr:.2f} | {g} | {gamma:.0f}° | "
+                     f"{d(m)} | {d(mj)} | {diff} |")
+    return lines + [""]
+
+
+def compare(cases, body, fitted, *, shape_only=False):
+    """Per case: model and MuJoCo settle, drift, bounces, status; ``fitted = (e_t, κ)``."""
     rows = []
     for t, r, v, g, beta in cases:
-        s = BounceSettings("impulse", friction=FRICTION, rolling_resistance=ROLLING,
-                           tangential_restitution=et, body=body)
+        s = _impulse(*fitted, body)
         m = None if shape_only else settle_many(t, LandingState([r], [v]), g, s)
         mj = settle_mujoco(t, LandingState([r], [v]), g, _mj(body), engine=LONG)
         rows.append((beta, g, v, m, mj))
@@ -195,12 +261,12 @@ SLIDE_SPEEDS = (0.25, 0.5, 1.0, 2.0, 5.0)
 """Normal impact speeds (m/s) of :func:`sliding_restitution`."""
 
 
-def sliding_restitution():
+def sliding_restitution(fitted):
     """MuJoCo's normal restitution of one impact on level ground (calibrated to 0.6, g 1.62)
     at the normal speeds :data:`SLIDE_SPEEDS`, vertical and with 6 m/s along the ground,
-    sliding (no spin) or rolling (spin matching the speed), per body and rolling resistance;
-    the impulse model's is 0.6 in every row (rigid-body Coulomb friction does not act along
-    the normal of a sphere)."""
+    sliding (no spin) or rolling (spin matching the speed), per body and rolling resistance,
+    each beside the impulse model's (``0.6 + κ |u| / |v_n|``, ``u`` the arriving slip) with
+    the fitted constants ``fitted = (e_t, κ)``."""
     flat = Terrain.flat(restitution=E)
     lines = ["| body | rolling resistance | along the ground | "
              + " | ".join(f"{v:g} m/s" for v in SLIDE_SPEEDS) + " |",
@@ -214,16 +280,19 @@ def sliding_restitution():
                 body = Body(inertia=k)
                 row = []
                 for vn in SLIDE_SPEEDS:
-                    w = (0.0, vt / body.radius, 0.0) if spin else None
+                    w = (0.0, vt / body.radius, 0.0) if spin else None  # ω (rad/s)
                     tr = trace_mujoco(flat, LandingState((0.0, 0.0, 0.0), (vt, 0.0, -vn), spin=w),
                                       1.62, _mj(body, rolling_resistance=rr, stop_speed=0.01),
                                       engine=MujocoSettings(max_time=1.6 * vn / 1.62 + 0.05))
-                    row.append(f"{float(tr.v_out[0, 2]) / vn:.3f}")
+                    ws = (0.0, vt if spin else 0.0, 0.0)  # the model's r ω: w × n = v_t
+                    vo, _ = impulse((vt, 0.0, -vn), ws, (0.0, 0.0, 1.0), E,
+                                    _impulse(*fitted, body, rolling_resistance=rr).contact)
+                    row.append(f"{float(tr.v_out[0, 2]) / vn:.3f} / {float(vo[2]) / vn:.3f}")
                 lines.append(f"| {name} | {rr:g} | {what} | " + " | ".join(row) + " |")
     return lines
 
 
-def case_one(et):
+def case_one(fitted):
     """The paper's case-1 landings (level ground, 13.39 m/s, g 4.9) in every model: the point
     models drift alike at -30° and -60°, the friction models do not."""
     t = Terrain.flat(restitution=E)
@@ -243,15 +312,14 @@ def case_one(et):
                 b = settle_mujoco(t, LandingState([[0.0, 0.0, 0.0]], v), 4.9, _mj(body),
                                   engine=LONG)
             else:
-                s = BounceSettings(model, friction=FRICTION, rolling_resistance=ROLLING,
-                                   tangential_restitution=et, body=body)
+                s = dataclasses.replace(_impulse(*fitted, body), model=model)
                 b = settle_many(t, LandingState([[0.0, 0.0, 0.0]], v), 4.9, s)
             row.append(f"{float(b.drift_horizontal[0]):.2f} ({int(b.bounces[0])})")
         lines.append(f"| {model} | {name} | {row[0]} | {row[1]} |")
     return lines + [""]
 
 
-def boxes(cases, et):
+def boxes(cases, fitted):
     """MuJoCo only: a cube (half side 0.1 m) face-first and tilted 20° at touchdown, beside the
     locked sphere of the impulse model, on the first cases."""
     lines = ["A cube in MuJoCo (half side 0.1 m, free to tumble), face-first and tilted 20° "
@@ -261,8 +329,7 @@ def boxes(cases, et):
              "|---:|---:|---:|---:|---:|---:|"]
     cube = Body("box", 0.1, 2.0 / 3.0)
     for i, (t, r, v, g, beta) in enumerate(cases):
-        s = BounceSettings("impulse", friction=FRICTION, rolling_resistance=ROLLING,
-                           tangential_restitution=et, body=Body(inertia=None))
+        s = _impulse(*fitted, Body(inertia=None))
         m = settle_many(t, LandingState([r], [v]), g, s)
         h = math.atan2(v[1], v[0])
         a = (-math.sin(h), math.cos(h), 0.0)  # horizontal, across the motion
@@ -297,13 +364,14 @@ def point_pick(k, model):
         mj.drift_horizontal[0])
 
 
-def paper_case(k, et):
+def paper_case(k, fitted):
     """The γ_f the impulse model picks on paper case ``k``, and MuJoCo's drift over γ_f."""
     m = load_mission(ROOT / "missions" / f"paper-case-{k}.yaml")
     m = dataclasses.replace(
         m, variants=(),
         bounce=dataclasses.replace(m.bounce, model="impulse", friction=FRICTION,
-                                   rolling_resistance=ROLLING, tangential_restitution=et),
+                                   rolling_resistance=ROLLING, tangential_restitution=fitted[0],
+                                   slip_rebound=fitted[1]),
         planner=dataclasses.replace(m.planner, impact_angle="auto"))
     r = run_mission(m)
     (h,) = r.hops
@@ -328,14 +396,17 @@ def paper_case(k, et):
 def sections(quick=False):
     out = []
     t0 = time.perf_counter()
-    et, lines, rms = fit()
+    et, kappa, lines, rms, rms_n = fit()
+    fitted = (et, kappa)
     out += [f"Fitted tangential restitution e_t = {et:.3f} (rms error {rms:.2f} m/s over "
-            f"{2 * len(FIT_ANGLES)} impacts; the default of `bounce.tangential_restitution`):",
+            f"{2 * len(FIT_ANGLES)} impacts; the default of `bounce.tangential_restitution`) "
+            f"and slip rebound κ = {kappa:.4f} (rms error {rms_n:.3f} m/s of the normal speed; "
+            f"the default of `bounce.slip_rebound`):",
             "", *lines, ""]
     cases = random_cases(30 if quick else 100)
     for name, body in (("solid sphere, rotating freely", Body()),
                        ("sphere, rotation locked", Body(inertia=None))):
-        rows = compare(cases, body, et)
+        rows = compare(cases, body, fitted)
         (rest, within, bounces, neither, one), misses = judge(rows)
         n = len(cases)
         out += [f"**{name}**, {n} random cases. Both engines bring it to rest in {rest}: of "
@@ -347,24 +418,24 @@ def sections(quick=False):
                 f"The cases that do not agree:", "",
                 "| case | slope | g | γ | drift impulse m | drift MuJoCo m | settle diff m | "
                 "bounces | cause |", "|---:|---:|---:|---:|---:|---:|---:|---|---|", *misses, ""]
-    out += ["MuJoCo's normal restitution of one impact on level ground, calibrated to 0.600 on "
-            "vertical drops at 1-20 m/s, against the normal impact speed: where friction slides "
-            "or rolling resistance acts during the impact, its soft contact gives back more "
-            "than 0.6 of the normal speed at low speeds -- the later, slower bounces of a "
-            "chain (the same with the pyramidal cone, impratio 20, NoSlip iterations, or a "
-            "softer friction reference, which only weakens the friction itself). The impulse "
-            "model keeps 0.6 (rigid-body Coulomb friction acts along the surface only), so "
-            "MuJoCo's chains of a sliding or rolling sphere bounce longer and drift farther. "
-            "Below about 0.5 m/s MuJoCo's vertical restitution falls under its calibration "
-            "(calibrated from 1 m/s up):", "", *sliding_restitution(), ""]
-    out += case_one(et)
-    out += boxes(cases[:20], et)
+    out += ["MuJoCo's normal restitution of one impact on level ground (calibrated to 0.600 on "
+            "vertical drops at 1-20 m/s) / the impulse model's, against the normal impact "
+            "speed. MuJoCo's soft contact cannot slip without moving along the normal: an "
+            "impact that slides gives back more than 0.6 of the normal speed, the more the "
+            "slower it is (the later bounces of a chain); the model's slip rebound κ|u| is "
+            "that, fitted on the 13.39 m/s impacts above. It does not follow MuJoCo's rise "
+            "where only rolling resistance acts (the rolling rows of MuJoCo's cone are soft "
+            "too), nor its fall under the calibration below about 0.5 m/s (calibrated from "
+            "1 m/s up):", "", *sliding_restitution(fitted), ""]
+    out += held(fitted, 8 if quick else 20)
+    out += case_one(fitted)
+    out += boxes(cases[:20], fitted)
     for k in (1, 4):
         for model in ("specular", "seed"):
             g_pick, pred, mj = point_pick(k, model)
             out.append(f"- paper case {k}, planned with `{model}`: γ_f = {g_pick:.2f}° "
                        f"(predicted drift {pred:.2f} m); MuJoCo drifts {mj:.2f} m there")
-        chosen, grid, d_mj, d_mo = paper_case(k, et)
+        chosen, grid, d_mj, d_mo = paper_case(k, fitted)
         best = float(np.min(d_mj[:-1]))
         at = float(d_mj[-1])
         gbest = math.degrees(grid[int(np.argmin(d_mj[:-1]))])
