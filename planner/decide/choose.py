@@ -887,9 +887,13 @@ def _robust_model(mission, start, spread, hop_index):
     else:
         starts = np.asarray(spread.points, float)
         z = np.where(np.isfinite(starts[:, 2]), starts[:, 2], float(start[2]))
-    return RobustModel.for_hop(d, mission.planner.risk_quantile, seed, hop_index, z,
-                               starts=starts, attitude=(mission.bounce.model == "mujoco"
-                                                        and mission.robot.shape == "box"))
+    model = RobustModel.for_hop(d, mission.planner.risk_quantile, seed, hop_index, z,
+                                starts=starts)
+    if model.tilt_z is None and mission.bounce.model == "mujoco" and mission.robot.shape == "box":
+        # the chain sees the attitude: no tilt drawn, but on the estimate the attitude
+        # knowledge error still turns the body, as in a campaign run
+        model = dataclasses.replace(model, tilt_z=np.zeros((REPORT_SAMPLES, 2)))
+    return model
 
 
 class _Sites:

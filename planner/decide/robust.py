@@ -190,7 +190,7 @@ class RobustModel:
     nav_tilt: np.ndarray | None = None
 
     @classmethod
-    def for_hop(cls, dispersions, q, seed, hop_index, start_z, starts=None, *, attitude=False):
+    def for_hop(cls, dispersions, q, seed, hop_index, start_z, starts=None):
         """The model of hop ``hop_index`` with draws from ``(seed, hop_index)``.
 
         Parameters
@@ -207,10 +207,6 @@ class RobustModel:
             Start height of each outcome (m).
         starts : array_like, shape (REPORT_SAMPLES, 3), optional
             Start point of each outcome (m).
-        attitude : bool, optional
-            The settle chain sees the attitude at touchdown (``mujoco`` with a box): without a
-            tilt dispersion the outcomes then land face-first as the robot believes, turned on
-            the estimate by their attitude knowledge error, as a campaign's runs do.
         """
         rng = np.random.default_rng(np.random.SeedSequence([int(seed), 7919, int(hop_index)]))
         z = rng.standard_normal((REPORT_SAMPLES, 2))
@@ -225,8 +221,6 @@ class RobustModel:
             za = np.random.default_rng(np.random.SeedSequence(
                 [int(seed), 7919, int(hop_index), TILT_STREAM])).standard_normal(
                     (REPORT_SAMPLES, 2))
-        elif attitude:  # no tilt drawn, but the attitude knowledge error still turns the body
-            za = np.zeros((REPORT_SAMPLES, 2))
         start_z = np.broadcast_to(np.asarray(start_z, dtype=float), (REPORT_SAMPLES,)).copy()
         return cls(q=float(q), speed_sigma=float(dispersions.launch_speed), z=z,
                    mu_shift=float(dispersions.restitution) * z[:, 1], start_z=start_z,
