@@ -51,6 +51,7 @@ up (``TIMEOUT``) after trying :data:`~hopmission.guidance.flight.MAX_FLIGHT_STEP
 mission's scalar flight does: a law that drives the step down would otherwise take hours of
 1e-8 s steps."""
 
+_STALL, _HALF = np.asarray(STALL_SPEED), np.asarray(0.5)  # 0-d arrays (:class:`_Rhs`)
 _FROM_INTEGRATION = np.empty(5, dtype=np.int64)  # integrate's row status -> a flight's
 _FROM_INTEGRATION[[integrate.EVENT, integrate.END, integrate.UNDEFINED, integrate.STALLED,
                    integrate.STOPPED]] = (LANDED, TIMEOUT, LEFT_TERRAIN, TIMEOUT, HOVERING)
@@ -187,36 +188,52 @@ class _Rhs:
 
     def __init__(self, law, g, heading, a_max, scale):
         self.law = law  # the law's batched form
-        self.g = float(g)
+        # the constants as 0-d arrays: numpy's operations with them skip the conversion of a
+        # Python float (the same numbers, ~0.2 µs less a call)
+        self.g = np.asarray(float(g))
         if np.ndim(heading):  # one hop plane per run (moved hops)
             self.lxy = np.stack([-np.sin(heading), np.cos(heading)], axis=1)
             self.lx = self.ly = None
         else:
-            self.lx, self.ly = -math.sin(heading), math.cos(heading)
-        self.a_max = a_max
+            self.lx, self.ly = np.asarray(-math.sin(heading)), np.asarray(math.cos(heading))
+        self.a_max = None if a_max is None else np.asarray(float(a_max))
         self.scale = scale
 
     def applied(self, idx, t, Y):
+        """The delivered ``(u_v, u_h, t_go)`` at the rows' states ``Y``."""
+        return self._delivered(idx, t, Y)[:3]
+
+    def _delivered(self, idx, t, Y):
+        """:meth:`applied` and the rows' speeds ``|v|`` (m/s)."""
         x, y, z, vx, vy, vz = Y[:, 0], Y[:, 1], Y[:, 2], Y[:, 3], Y[:, 4], Y[:, 5]
         u_v, u_h, t_go = self.law(idx, t, (x, y, z, vx, vy, vz))
         V = np.sqrt(vx * vx + vy * vy + vz * vz)
-        fade = np.where(V < STALL_SPEED, V / STALL_SPEED, 1.0)
-        u_v, u_h = u_v * fade, u_h * fade
+        slow = V < _STALL
+        if slow.any():  # elsewhere the fade is 1, and x * 1.0 is x
+            fade = np.where(slow, V / _STALL, 1.0)
+            u_v, u_h = u_v * fade, u_h * fade
         if self.a_max is not None:
             m = np.hypot(u_v, u_h)
             k = np.where(m > self.a_max, self.a_max / np.where(m > 0.0, m, 1.0), 1.0)
             u_v, u_h = u_v * k, u_h * k
         sc = self.scale[idx]
-        return u_v * sc, u_h * sc, t_go
+        return u_v * sc, u_h * sc, t_go, V
 
     def __call__(self, idx, t, Y):
-        u_v, u_h, _ = self.applied(idx, t, Y)
+        u_v, u_h, _, V = self._delivered(idx, t, Y)
         vx, vy, vz = Y[:, 3], Y[:, 4], Y[:, 5]
         lx, ly = (self.lx, self.ly) if self.lx is not None else self.lxy[idx].T
-        nx, ny, nz, hx, hy, hz = hop_frame_scalar(vx, vy, vz, lx, ly, np.sqrt)
+        nx, ny, nz, hx, hy, hz = hop_frame_scalar(vx, vy, vz, lx, ly, np.sqrt, V)
         uu = u_v * u_v + u_h * u_h
-        return np.stack([vx, vy, vz, u_v * nx + u_h * hx, u_v * ny + u_h * hy,
-                         u_v * nz + u_h * hz - self.g, 0.5 * uu, np.sqrt(uu)], axis=1)
+        # the columns written in place: [v, u_v n̂_v + u_h n̂_h - g ẑ, ½|u|², |u|]
+        F = np.empty((Y.shape[0], 8))
+        F[:, 0:3] = Y[:, 3:6]
+        np.add(u_v * nx, u_h * hx, out=F[:, 3])
+        np.add(u_v * ny, u_h * hy, out=F[:, 4])
+        np.subtract(u_v * nz + u_h * hz, self.g, out=F[:, 5])
+        np.multiply(_HALF, uu, out=F[:, 6])
+        np.sqrt(uu, out=F[:, 7])
+        return F
 
     def commands(self, idx, t, Y):
         """Delivered ``(u_v, u_h, t_go)`` at recorded states (the law's warm starts are kept)."""

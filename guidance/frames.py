@@ -106,12 +106,13 @@ def hop_frame(v, heading):
     return t, np.stack(n[:3], axis=-1), np.stack(n[3:], axis=-1)
 
 
-def hop_frame_scalar(vx, vy, vz, lx, ly, sqrt=math.sqrt):
+def hop_frame_scalar(vx, vy, vz, lx, ly, sqrt=math.sqrt, speed=None):
     """The normals of :func:`hop_frame` component by component: ``n̂_v`` and ``n̂_h``.
 
     The one copy of the hop frame: on floats (one velocity, the default ``sqrt``) or on arrays
     of components (``sqrt=np.sqrt``). ``(lx, ly)`` is the horizontal unit vector ``ê_l`` to the
-    left of the hop heading.
+    left of the hop heading. ``speed`` is ``sqrt(vx * vx + vy * vy + vz * vz)`` where the
+    caller has it already (the same number).
 
     Returns
     -------
@@ -121,7 +122,7 @@ def hop_frame_scalar(vx, vy, vz, lx, ly, sqrt=math.sqrt):
     nx, ny, nz = -vz * ly, vz * lx, vx * ly - vy * lx
     m = sqrt(nx * nx + ny * ny + nz * nz)
     nx, ny, nz = nx / m, ny / m, nz / m
-    V = sqrt(vx * vx + vy * vy + vz * vz)
+    V = sqrt(vx * vx + vy * vy + vz * vz) if speed is None else speed
     tx, ty, tz = vx / V, vy / V, vz / V
     return nx, ny, nz, ny * tz - nz * ty, nz * tx - nx * tz, nx * ty - ny * tx
 

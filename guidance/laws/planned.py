@@ -49,6 +49,9 @@ __all__ = ["PlannedLaw", "BatchedPlannedLaw", "prepare", "PLAN_ACCEL_MARGIN"]
 _cos, _sin, _sqrt = math.cos, math.sin, math.sqrt
 _NEWTON = 12
 """Newton iterations of the path projection per attempt."""
+_NEWTON_TOL, _NEWTON_SLOPE, _ZERO = np.asarray(1e-9), np.asarray(-1e-9), np.asarray(0.0)
+"""The batched projection's step tolerance and least derivative, and zero (0-d arrays:
+:class:`BatchedPlannedLaw`)."""
 PLAN_ACCEL_MARGIN = 0.95
 """Fraction of ``max_lateral_accel`` the planned hop may use."""
 
@@ -226,7 +229,7 @@ class PlannedLaw(Law):
         ta, st = BatchedPlannedLaw(self, 1).locate(
             np.array([float(xi)]), np.array([float(zeta)]), np.array([float(tau)]))
         self._tau = float(ta[0])
-        return self._tau, tuple(float(v) for v in st[:, 0])
+        return self._tau, tuple(float(v) for v in st[:5, 0])
 
     def _nearest_node(self, xi, zeta):
         """Normalised time of the plan's node nearest to ``(xi, zeta)``."""
@@ -329,26 +332,36 @@ class BatchedPlannedLaw(BatchedLaw):
     evaluation, as the scalar law does. With ``moves`` (:class:`~.base.Moves`) run ``j``
     follows the plan moved by its move (the start and heading of :meth:`PlannedLaw.moved`'s
     law).
+
+    The constants that meet arrays are held as 0-d arrays: numpy's operations between an array
+    and a 0-d array skip the conversion of a Python float (about 0.2 µs of each call, a tenth
+    of the law on a campaign's 500 runs), with the same numbers.
     """
 
     def __init__(self, law: PlannedLaw, n, moves=None):
         p = law.plan
+        c = np.asarray  # a 0-d array of a float (see the class docstring)
         # (4 powers, 5 columns, segments): a gather of segments gives each power's columns
         # as contiguous rows, and Horner's rule runs along the runs
         self.coef = np.ascontiguousarray(law._coef.transpose(2, 1, 0))
-        self.inv_h = law._inv_h
-        self.tau_ext = law._tau_ext
+        self.inv_h = c(law._inv_h)
+        # the segment index min(int(min(q, 1/h)), nodes - 2) as int(min(q, i_cap)): the same
+        # for every q (nan and inf too), with one call fewer
+        self.i_cap = c(min(law._inv_h, float(law._nodes - 2)))
+        self.tau_ext = c(law._tau_ext)
         self.nodes = law._nodes
-        self.tf = law._tf
+        self.last_f, self.last_i = c(float(law._nodes - 1)), c(law._nodes - 1, dtype=np.int64)
+        self.tf = c(law._tf)
         self.end = law._end
-        self.ox, self.oy, self.oz = law._ox, law._oy, law._oz
-        self.ch, self.sh = law._ch, law._sh
-        self.g = law._g
-        self.k1, self.k12 = law._k1, law._k12
-        self.t_floor = law.t_floor
-        self.energy = law._energy
+        self.ox, self.oy, self.oz = c(law._ox), c(law._oy), c(law._oz)
+        self.ch, self.sh = c(law._ch), c(law._sh)
+        self.g = c(law._g)
+        self.k1, self.k12 = c(law._k1), c(law._k12)
+        self.t_floor = c(law.t_floor)
+        self.energy = c(law._energy)
+        self.two_g = c(2.0 * law._g)
         self.deficit_max = 0.75 * np.array(law._vmin_ahead)  # the deficit that hands over
-        self.max_offset = law._max_offset
+        self.max_offset = c(law._max_offset)
         self.fallback = None if law.fallback is None else law.fallback.batched(n, moves)
         self.px, self.pz, self.ptau = p.x, p.z, p.tau
         self.moves = moves
@@ -377,15 +390,22 @@ class BatchedPlannedLaw(BatchedLaw):
         if self.fallback is not None:
             self.fallback.forget(idx)
 
-    def planned(self, tau):
-        """Planned x, z, V, γ, γ̇ at normalised times ``tau`` (arrays), shape (5, n)."""
+    def planned(self, tau, out=None):
+        """Planned x, z, V, γ, γ̇ at normalised times ``tau`` (arrays), shape (5, n) (written
+        into ``out``, shape (5, n), if given)."""
         q = tau * self.inv_h
         # the segment of min(tau, 1): min(tau * 1/h, 1/h) is min(tau, 1) * 1/h, rounding
         # being monotonic
-        i = np.minimum(np.minimum(q, self.inv_h).astype(np.int64), self.nodes - 2)
+        i = np.minimum(q, self.i_cap).astype(np.int64)
         u = q - i
         P = self.coef.take(i, axis=2)  # (4, 5, n): the cubic in u of each column
-        out = P[0] + u * (P[1] + u * (P[2] + u * P[3]))
+        # P[0] + u * (P[1] + u * (P[2] + u * P[3])), in one buffer
+        acc = u * P[3]
+        acc += P[2]
+        acc *= u
+        acc += P[1]
+        acc *= u
+        out = np.add(acc, P[0], out=out)
         ext = tau >= self.tau_ext  # straight on; before it, the last cubic extrapolated
         if ext.any():
             x1, z1, V1, c1, s1, g1 = self.end
@@ -398,13 +418,17 @@ class BatchedPlannedLaw(BatchedLaw):
         """Newton on the along-path error, as :meth:`PlannedLaw.evaluate`, per element.
 
         The working set shrinks as elements converge; every element follows its own
-        iterates (the same as alone).
+        iterates (the same as alone). Returns ``tau`` and the planned state there with the
+        cosine and sine of its ``γ``, shape (7, n): :meth:`planned`'s five rows, ``cos γ``,
+        ``sin γ``.
         """
         tau = tau.copy()
         n = tau.size
         done = np.zeros(n, dtype=bool)
-        state = np.empty((5, n))
+        n_done = 0
+        state = np.empty((7, n))
         tf = self.tf
+        tol, slope, zero = _NEWTON_TOL, _NEWTON_SLOPE, _ZERO
         for attempt in range(2):
             ids = np.arange(n) if attempt == 0 else (~done).nonzero()[0]
             if ids.size == n:
@@ -414,23 +438,25 @@ class BatchedPlannedLaw(BatchedLaw):
             for _ in range(_NEWTON):
                 if ids.size == 0:
                     break
-                st = self.planned(ta)
-                x, z, vp, gam, gdot = st
-                c, s = np.cos(gam), np.sin(gam)
+                st = np.empty((7, ids.size))
+                self.planned(ta, st[:5])
+                x, z, vp, gam, gdot, c, s = st
+                np.cos(gam, out=c)
+                np.sin(gam, out=s)
                 dx, dz = xa - x, za - z
                 f = dx * c + dz * s
                 df = tf * ((dz * c - dx * s) * gdot - vp)  # tf (-v_p + e γ̇_p)
-                ok = df < -1e-9
+                ok = df < slope
                 if ok.all():
                     step = f / df
-                    conv = np.abs(step) < 1e-9
+                    conv = np.abs(step) < tol
                     if not conv.any():  # every element steps on (the common case)
-                        ta = np.maximum(ta - step, 0.0)
+                        ta = np.maximum(ta - step, zero)
                         continue
                     upd = ~conv
                 else:
                     step = np.where(ok, f / np.where(ok, df, -1.0), 0.0)
-                    small = np.abs(step) < 1e-9
+                    small = np.abs(step) < tol
                     conv = ok & small
                     upd = ok & ~small
                     stop = ~ok  # Newton stalls here: keep the iterate for the restart
@@ -438,20 +464,26 @@ class BatchedPlannedLaw(BatchedLaw):
                 if conv.any():
                     k = ids[conv]
                     done[k] = True
+                    n_done += k.size
                     tau[k] = ta[conv]
                     state[:, k] = st[:, conv]
-                ta, xa, za, ids = np.maximum(ta[upd] - step[upd], 0.0), xa[upd], za[upd], ids[upd]
+                ta, xa, za, ids = np.maximum(ta[upd] - step[upd], zero), xa[upd], za[upd], ids[upd]
             if ids.size:
                 tau[ids] = ta  # not converged in 12 iterations
+            if n_done == n:
+                break
             if attempt == 0:
                 rest = (~done).nonzero()[0]
-                if rest.size:
-                    d2 = (self.px[None, :] - xi[rest, None]) ** 2 + (
-                        self.pz[None, :] - zeta[rest, None]) ** 2
-                    tau[rest] = self.ptau[np.argmin(d2, axis=1)]
-        rest = (~done).nonzero()[0]
-        if rest.size:
-            state[:, rest] = self.planned(tau[rest])
+                d2 = (self.px[None, :] - xi[rest, None]) ** 2 + (
+                    self.pz[None, :] - zeta[rest, None]) ** 2
+                tau[rest] = self.ptau[np.argmin(d2, axis=1)]
+        if n_done < n:
+            rest = (~done).nonzero()[0]
+            st = np.empty((7, rest.size))
+            gam = self.planned(tau[rest], st[:5])[3]
+            np.cos(gam, out=st[5])
+            np.sin(gam, out=st[6])
+            state[:, rest] = st
         return tau, state
 
     def __call__(self, idx, t, state):
@@ -461,22 +493,26 @@ class BatchedPlannedLaw(BatchedLaw):
         else:
             o, cs = self.origins[idx], self.cs[idx]
             ch, sh, ox, oy, oz = cs[:, 0], cs[:, 1], o[:, 0], o[:, 1], o[:, 2]
+        # a - b for -b + a, the same number (IEEE subtraction is the sum with -b): one call
+        # fewer per difference, here and below
         dx, dy = x - ox, y - oy
         xi = dx * ch + dy * sh
-        eta = -dx * sh + dy * ch
+        eta = dy * ch - dx * sh
         zeta = z - oz
         tl, ta = self.t_last[idx], self.tau_last[idx]
         first = np.isnan(tl)
-        guess = np.where(first, ta, np.clip(ta + (t - np.where(first, 0.0, tl)) / self.tf,
-                                            0.0, 1.5))
+        if first.any():
+            guess = np.where(first, ta, np.clip(ta + (t - np.where(first, 0.0, tl)) / self.tf,
+                                                0.0, 1.5))
+        else:  # every run has a warm start (every call after a flight's first)
+            guess = np.clip(ta + (t - tl) / self.tf, 0.0, 1.5)
         self.t_last[idx] = t
-        tau, (xp, zp, vp, gam_p, gdot_p) = self.locate(xi, zeta, guess)
+        tau, (xp, zp, vp, gam_p, gdot_p, c, s) = self.locate(xi, zeta, guess)
         self.tau_last[idx] = tau
-        c, s = np.cos(gam_p), np.sin(gam_p)
-        e = -(xi - xp) * s + (zeta - zp) * c
+        e = (zeta - zp) * c - (xi - xp) * s
         v_xi = vx * ch + vy * sh
-        e_dot = -v_xi * s + vz * c
-        eta_dot = -vx * sh + vy * ch
+        e_dot = vz * c - v_xi * s
+        eta_dot = vy * ch - vx * sh
         T = self.tf * (1.0 - tau)
         V2 = vx * vx + vy * vy + vz * vz
         Te = np.where(T > self.t_floor, T, self.t_floor)
@@ -488,10 +524,11 @@ class BatchedPlannedLaw(BatchedLaw):
         u_h = -(k1 * eta + k12 * eta_dot * Te) / TT
         t_go = np.maximum(T, 0.0)
         if self.fallback is not None:  # off the plan: the fallback commands
-            i = np.minimum((tau * (self.nodes - 1)).astype(np.int64), self.nodes - 1)
-            deficit = self.energy - (V2 + 2.0 * self.g * zeta)
-            off = (deficit > self.deficit_max[i]) | (np.abs(e) > self.max_offset) | (
-                np.abs(eta) > self.max_offset)
+            i = np.minimum((tau * self.last_f).astype(np.int64), self.last_i)
+            deficit = self.energy - (V2 + self.two_g * zeta)
+            # |e| > m or |η| > m as max(|e|, |η|) > m, fmax skipping a nan as `or` does
+            off = (deficit > self.deficit_max[i]) | (
+                np.fmax(np.abs(e), np.abs(eta)) > self.max_offset)
             if off.any():
                 k = np.flatnonzero(off)
                 fv, fh, ft = self.fallback(idx[k], t[k], (x[k], y[k], z[k], vx[k], vy[k], vz[k]))
