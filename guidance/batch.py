@@ -209,7 +209,7 @@ class _Rhs:
         u_v, u_h, t_go = self.law(idx, t, (x, y, z, vx, vy, vz))
         V = np.sqrt(vx * vx + vy * vy + vz * vz)
         slow = V < _STALL
-        if slow.any():  # elsewhere the fade is 1, and x * 1.0 is x
+        if np.count_nonzero(slow):  # elsewhere the fade is 1, and x * 1.0 is x
             fade = np.where(slow, V / _STALL, 1.0)
             u_v, u_h = u_v * fade, u_h * fade
         if self.a_max is not None:

@@ -608,6 +608,8 @@ def _locate(fun, event, t0, y0, f0, t1, y1, f1, g0, g1, aux=None, xs=None, a1=No
     return tr, ye, fe, nfev, ae, located, ee
 
 
+_count = np.count_nonzero  # of a bool array: the .any() tests of the batched driver, 5x faster
+
 EVENT, END, UNDEFINED, STALLED, STOPPED = 0, 1, 2, 3, 4
 """How a row of :func:`dopri45_batch` ended: the terminal event, the end of the interval, an
 undefined event (``nan``: the state left the event's domain), the step size below 1e-14 or
@@ -719,14 +721,14 @@ def _locate_rows(fun, event, idx, t0, y0, f0, t1, y1, f1, g0, g1, atol=1.0, rtol
         yy, ff, err = _batch_step(fun, idx[todo], t0[todo], y0[todo], f0[todo], hh)
         en = _ARRAY_OPS.rms(err, atol + rtol * np.maximum(np.abs(y0[todo]), np.abs(yy)))
         before = hh <= 0.0  # not past the bracket's start: its own state
-        if before.any():
+        if _count(before):
             yy[before], ff[before], en[before] = y0[todo[before]], f0[todo[before]], 0.0
         ye[todo], fe[todo], ee[todo] = yy, ff, en
         nfev[todo] += 6
         gt = event(idx[todo], yy)
         ge[todo] = gt
         nearer = np.abs(gt) < best[todo]
-        if nearer.any():
+        if _count(nearer):
             k = todo[nearer]
             best[k], bt[k], by[k], bf[k] = np.abs(gt[nearer]), tr[k], yy[nearer], ff[nearer]
             be[k] = en[nearer]
@@ -880,7 +882,7 @@ def dopri45_batch(fun, idx, t_span, y0, *, control=None, hooks=None):
         en = _ARRAY_OPS.rms(err, atol + rtol * np.maximum(np.abs(Y[act]), np.abs(Yn)))
         acc = en <= 1.0
         rj = ~acc
-        if rj.any():  # rejected steps: shrink
+        if _count(rj):  # rejected steps: shrink
             hr = ha[rj] * _shrink(en[rj], _ARRAY_OPS)
             r = act[rj]
             h[r] = hr
@@ -897,7 +899,7 @@ def dopri45_batch(fun, idx, t_span, y0, *, control=None, hooks=None):
             cross = (g_prev[ia] > 0.0) & (gn <= 0.0)
             gone = np.isnan(gn)
             retry = (g_prev[ia] <= 0.0) & (gn <= 0.0)  # from the surface, not above it
-            if retry.any():
+            if _count(retry):
                 r = ia[retry]
                 h[r] = ha[acc][retry] * _OFF_SURFACE_SHRINK
                 rejected[r] = True
@@ -905,11 +907,11 @@ def dopri45_batch(fun, idx, t_span, y0, *, control=None, hooks=None):
                 stopped[tiny] = True
                 status[tiny] = STALLED
                 out_t[tiny], out_y[tiny] = t[tiny], Y[tiny]
-            if cross.any():  # located later, with the other rows' crossings
-                c = np.flatnonzero(cross)
+            if _count(cross):  # located later, with the other rows' crossings
+                c = cross.nonzero()[0]
                 pending.append((ia[c], tn[c], Ya[c], Fa[c], gn[c]))
-            if gone.any():
-                k = np.flatnonzero(gone)
+            if _count(gone):
+                k = gone.nonzero()[0]
                 status[ia[k]] = UNDEFINED
                 out_t[ia[k]], out_y[ia[k]] = tn[k], Ya[k]
                 if quad is not None:
@@ -930,17 +932,17 @@ def dopri45_batch(fun, idx, t_span, y0, *, control=None, hooks=None):
             done = t[ib] >= t_end[ib]
             if stop is not None and ib.size:
                 halt = np.asarray(stop(idx[ib], t[ib], Y[ib]), dtype=bool) & ~done
-                if halt.any():
+                if _count(halt):
                     h_ = ib[halt]
                     status[h_] = STOPPED
                     out_t[h_], out_y[h_] = t[h_], Y[h_]
                     done = done | halt
-            if done.any():
+            if _count(done):
                 d = ib[done & (status[ib] != STOPPED)]
                 status[d] = END
                 out_t[d], out_y[d] = t[d], Y[d]
             still = ib[~done]
-            if retry.any():
+            if _count(retry):
                 r = ia[retry]
                 still = np.concatenate([still, r[~stopped[r]]])
         else:

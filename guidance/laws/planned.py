@@ -49,6 +49,7 @@ __all__ = ["PlannedLaw", "BatchedPlannedLaw", "prepare", "PLAN_ACCEL_MARGIN"]
 _cos, _sin, _sqrt = math.cos, math.sin, math.sqrt
 _NEWTON = 12
 """Newton iterations of the path projection per attempt."""
+_count = np.count_nonzero  # of a bool array: as .any() / .all() tests, in a fifth of the time
 _NEWTON_TOL, _NEWTON_SLOPE, _ZERO = np.asarray(1e-9), np.asarray(-1e-9), np.asarray(0.0)
 """The batched projection's step tolerance and least derivative, and zero (0-d arrays:
 :class:`BatchedPlannedLaw`)."""
@@ -407,7 +408,7 @@ class BatchedPlannedLaw(BatchedLaw):
         acc *= u
         out = np.add(acc, P[0], out=out)
         ext = tau >= self.tau_ext  # straight on; before it, the last cubic extrapolated
-        if ext.any():
+        if _count(ext):
             x1, z1, V1, c1, s1, g1 = self.end
             s = (tau[ext] - 1.0) * self.tf * V1
             out[:, ext] = np.stack([x1 + s * c1, z1 + s * s1, np.full(s.size, V1),
@@ -447,10 +448,10 @@ class BatchedPlannedLaw(BatchedLaw):
                 f = dx * c + dz * s
                 df = tf * ((dz * c - dx * s) * gdot - vp)  # tf (-v_p + e γ̇_p)
                 ok = df < slope
-                if ok.all():
+                if _count(ok) == ok.size:
                     step = f / df
                     conv = np.abs(step) < tol
-                    if not conv.any():  # every element steps on (the common case)
+                    if not _count(conv):  # every element steps on (the common case)
                         ta = np.maximum(ta - step, zero)
                         continue
                     upd = ~conv
@@ -461,7 +462,7 @@ class BatchedPlannedLaw(BatchedLaw):
                     upd = ok & ~small
                     stop = ~ok  # Newton stalls here: keep the iterate for the restart
                     tau[ids[stop]] = ta[stop]
-                if conv.any():
+                if _count(conv):
                     k = ids[conv]
                     done[k] = True
                     n_done += k.size
@@ -501,11 +502,11 @@ class BatchedPlannedLaw(BatchedLaw):
         zeta = z - oz
         tl, ta = self.t_last[idx], self.tau_last[idx]
         first = np.isnan(tl)
-        if first.any():
-            guess = np.where(first, ta, np.clip(ta + (t - np.where(first, 0.0, tl)) / self.tf,
-                                                0.0, 1.5))
+        if _count(first):
+            guess = np.where(first, ta, (ta + (t - np.where(first, 0.0, tl)) / self.tf).clip(
+                0.0, 1.5))
         else:  # every run has a warm start (every call after a flight's first)
-            guess = np.clip(ta + (t - tl) / self.tf, 0.0, 1.5)
+            guess = (ta + (t - tl) / self.tf).clip(0.0, 1.5)
         self.t_last[idx] = t
         tau, (xp, zp, vp, gam_p, gdot_p, c, s) = self.locate(xi, zeta, guess)
         self.tau_last[idx] = tau
@@ -529,8 +530,8 @@ class BatchedPlannedLaw(BatchedLaw):
             # |e| > m or |η| > m as max(|e|, |η|) > m, fmax skipping a nan as `or` does
             off = (deficit > self.deficit_max[i]) | (
                 np.fmax(np.abs(e), np.abs(eta)) > self.max_offset)
-            if off.any():
-                k = np.flatnonzero(off)
+            if _count(off):
+                k = off.nonzero()[0]
                 fv, fh, ft = self.fallback(idx[k], t[k], (x[k], y[k], z[k], vx[k], vy[k], vz[k]))
                 u_v, u_h, t_go = u_v.copy(), u_h.copy(), t_go.copy()
                 u_v[k], u_h[k], t_go[k] = fv, fh, ft
