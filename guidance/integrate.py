@@ -751,6 +751,10 @@ class _RowSimpson:
         self.rhs = rhs
         self.idx = list(idx)
         self.acc = np.zeros((n, len(self.idx)))
+        # a run of components as a slice (a view, not a gather)
+        i0 = self.idx[0]
+        self.cols = (slice(i0, i0 + len(self.idx)) if self.idx == list(range(i0, i0 + len(self.idx)))
+                     else self.idx)
 
     def step(self, rows, t0, Y0, F0, t1, Y1, F1):
         """Add each row's step from ``(t0, Y0, F0)`` to ``(t1, Y1, F1)`` (positions ``rows``)."""
@@ -758,7 +762,7 @@ class _RowSimpson:
             return
         h = (t1 - t0)[:, None]
         Fm = self.rhs(rows, t0 + 0.5 * h[:, 0], 0.5 * (Y0 + Y1) + 0.125 * h * (F0 - F1))
-        q = self.idx
+        q = self.cols
         self.acc[rows] += h / 6.0 * (F0[:, q] + 4.0 * Fm[:, q] + F1[:, q])
 
 
@@ -876,10 +880,12 @@ def dopri45_batch(fun, idx, t_span, y0, *, control=None, hooks=None):
             status[rc[ok]] = EVENT
             act = np.sort(r[~stopped[r]])
             continue
-        ha = np.minimum(h[act], t_end[act] - t[act])
-        Yn, Fn, err = _batch_step(rhs, act, t[act], Y[act], F[act], ha)
+        # the rows' states gathered once, by take (a fifth of fancy indexing's cost on rows)
+        t_act, Y_act = t[act], Y.take(act, axis=0)
+        ha = np.minimum(h[act], t_end[act] - t_act)
+        Yn, Fn, err = _batch_step(rhs, act, t_act, Y_act, F.take(act, axis=0), ha)
         nfev[act] += 6
-        en = _ARRAY_OPS.rms(err, atol + rtol * np.maximum(np.abs(Y[act]), np.abs(Yn)))
+        en = _ARRAY_OPS.rms(err, atol + rtol * np.maximum(np.abs(Y_act), np.abs(Yn)))
         acc = en <= 1.0
         rj = ~acc
         if _count(rj):  # rejected steps: shrink
@@ -894,7 +900,8 @@ def dopri45_batch(fun, idx, t_span, y0, *, control=None, hooks=None):
         ia = act[acc]
         if ia.size:
             tn = t[ia] + ha[acc]
-            Ya, Fa = Yn[acc], Fn[acc]
+            ai = acc.nonzero()[0]
+            Ya, Fa = Yn.take(ai, axis=0), Fn.take(ai, axis=0)
             gn = ev(ia, Ya) if event is not None else np.ones(ia.size)
             cross = (g_prev[ia] > 0.0) & (gn <= 0.0)
             gone = np.isnan(gn)
@@ -920,18 +927,20 @@ def dopri45_batch(fun, idx, t_span, y0, *, control=None, hooks=None):
                     nfev[r] += 1
             adv = ~cross & ~gone & ~retry
             ib = ia[adv]
+            bi_ = adv.nonzero()[0]
+            Yb, Fb, tb = Ya.take(bi_, axis=0), Fa.take(bi_, axis=0), tn[adv]
             if quad is not None:
-                quad.step(ib, t[ib], Y[ib], F[ib], tn[adv], Ya[adv], Fa[adv])
+                quad.step(ib, t[ib], Y.take(ib, axis=0), F.take(ib, axis=0), tb, Yb, Fb)
                 nfev[ib] += 1
-            t[ib], Y[ib], F[ib], g_prev[ib] = tn[adv], Ya[adv], Fa[adv], gn[adv]
+            t[ib], Y[ib], F[ib], g_prev[ib] = tb, Yb, Fb, gn[adv]
             fac, err_old[ib] = _controller(en[acc][adv], err_old[ib], rejected[ib], _ARRAY_OPS)
             rejected[ib] = False
             h[ib] = np.minimum(ha[acc][adv] * fac, max_step)
             if record is not None and ib.size:
-                record(idx[ib], tn[adv].copy(), Ya[adv].copy())
+                record(idx[ib], tb.copy(), Yb.copy())
             done = t[ib] >= t_end[ib]
             if stop is not None and ib.size:
-                halt = np.asarray(stop(idx[ib], t[ib], Y[ib]), dtype=bool) & ~done
+                halt = np.asarray(stop(idx[ib], tb, Yb), dtype=bool) & ~done
                 if _count(halt):
                     h_ = ib[halt]
                     status[h_] = STOPPED

@@ -462,13 +462,19 @@ class BatchedPlannedLaw(BatchedLaw):
                     upd = ok & ~small
                     stop = ~ok  # Newton stalls here: keep the iterate for the restart
                     tau[ids[stop]] = ta[stop]
+                # gathers by index (take), several times faster than by mask
                 if _count(conv):
-                    k = ids[conv]
+                    ci = conv.nonzero()[0]
+                    if ci.size == n:  # every element at once: the iterate is the result
+                        return ta, st
+                    k = ids.take(ci)
                     done[k] = True
                     n_done += k.size
-                    tau[k] = ta[conv]
-                    state[:, k] = st[:, conv]
-                ta, xa, za, ids = np.maximum(ta[upd] - step[upd], zero), xa[upd], za[upd], ids[upd]
+                    tau[k] = ta.take(ci)
+                    state[:, k] = st.take(ci, axis=1)
+                ui = upd.nonzero()[0]
+                ta, xa, za, ids = (np.maximum(ta.take(ui) - step.take(ui), zero), xa.take(ui),
+                                   za.take(ui), ids.take(ui))
             if ids.size:
                 tau[ids] = ta  # not converged in 12 iterations
             if n_done == n:
