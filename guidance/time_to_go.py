@@ -196,7 +196,7 @@ def min_effort_root_batch(p, T0, iterations=8):
     T = np.array(T0, dtype=float)
     res = np.full(T.size, np.nan)
     live = np.isfinite(T)
-    if not live.any():
+    if not np.count_nonzero(live):  # .any() of a bool array, faster
         return res
     a0, a1, a2, a4, a4x4, a2x2 = 3 * p0, 2 * p1, p2, p4, 4 * p4, 2 * p2
     with np.errstate(over="ignore", invalid="ignore"):  # the elements already out are dropped
@@ -210,6 +210,6 @@ def min_effort_root_batch(p, T0, iterations=8):
             conv = good & (np.abs(step) <= 1e-12 * T)
             res = np.where(conv, T, res)
             live = good & ~conv
-            if not live.any():
+            if not np.count_nonzero(live):  # .any() of a bool array, faster
                 break
     return res

@@ -239,7 +239,7 @@ class BatchedGenexLaw(BatchedLaw):
         wx, wy, wz = Vf * fx - vx, Vf * fy - vy, Vf * fz - vz
         p = effort_quartic((dx, dy, dz), (vx, vy, vz), (wx, wy, wz), law._gc, law.n)
         res = min_effort_root_batch(p, self.T[idx])
-        lost = np.flatnonzero(np.isnan(res))
+        lost = np.isnan(res).nonzero()[0]
         if lost.size:  # first call, or lost the root: solve the quartic outright
             r = np.stack([x[lost], y[lost], z[lost]], axis=1)
             v = np.stack([vx[lost], vy[lost], vz[lost]], axis=1)
