@@ -608,7 +608,7 @@ def _locate(fun, event, t0, y0, f0, t1, y1, f1, g0, g1, aux=None, xs=None, a1=No
     return tr, ye, fe, nfev, ae, located, ee
 
 
-_count = np.count_nonzero  # of a bool array: the .any() tests of the batched driver, 5x faster
+_count = np.count_nonzero  # the .any() tests of a bool array, at a fraction of their cost
 
 EVENT, END, UNDEFINED, STALLED, STOPPED = 0, 1, 2, 3, 4
 """How a row of :func:`dopri45_batch` ended: the terminal event, the end of the interval, an

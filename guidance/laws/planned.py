@@ -49,7 +49,7 @@ __all__ = ["PlannedLaw", "BatchedPlannedLaw", "prepare", "PLAN_ACCEL_MARGIN"]
 _cos, _sin, _sqrt = math.cos, math.sin, math.sqrt
 _NEWTON = 12
 """Newton iterations of the path projection per attempt."""
-_count = np.count_nonzero  # of a bool array: as .any() / .all() tests, in a fifth of the time
+_count = np.count_nonzero  # .any() / .all() tests of a bool array, at a fraction of their cost
 _NEWTON_TOL, _NEWTON_SLOPE, _ZERO = np.asarray(1e-9), np.asarray(-1e-9), np.asarray(0.0)
 """The batched projection's step tolerance and least derivative, and zero (0-d arrays:
 :class:`BatchedPlannedLaw`)."""
@@ -335,8 +335,8 @@ class BatchedPlannedLaw(BatchedLaw):
     law).
 
     The constants that meet arrays are held as 0-d arrays: numpy's operations between an array
-    and a 0-d array skip the conversion of a Python float (about 0.2 µs of each call, a tenth
-    of the law on a campaign's 500 runs), with the same numbers.
+    and a 0-d array skip the conversion of a Python float (about 0.2 µs of each such call),
+    with the same numbers.
     """
 
     def __init__(self, law: PlannedLaw, n, moves=None):
