@@ -752,9 +752,8 @@ class _RowSimpson:
         self.idx = list(idx)
         self.acc = np.zeros((n, len(self.idx)))
         # a run of components as a slice (a view, not a gather)
-        i0 = self.idx[0]
-        self.cols = (slice(i0, i0 + len(self.idx)) if self.idx == list(range(i0, i0 + len(self.idx)))
-                     else self.idx)
+        i0, m = self.idx[0], len(self.idx)
+        self.cols = slice(i0, i0 + m) if self.idx == list(range(i0, i0 + m)) else self.idx
 
     def step(self, rows, t0, Y0, F0, t1, Y1, F1):
         """Add each row's step from ``(t0, Y0, F0)`` to ``(t1, Y1, F1)`` (positions ``rows``)."""

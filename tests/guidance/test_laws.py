@@ -160,6 +160,33 @@ def test_the_batched_plan_is_the_scalar_forms_cubic_to_the_bit():
         assert tuple(got[:, j].tolist()) == scalar(t)
 
 
+def test_the_batched_projection_gives_each_element_its_own_bits_and_angle():
+    V = ballistic_launch_speed(START, RISE_AIM, GI, G_PAPER)
+    law = prepare_hop(Hop(START, RISE_AIM, GI, GF), G_PAPER, speed=V)
+    p = law.plan
+    rng = np.random.default_rng(11)
+    k = rng.integers(0, p.tau.size, 23)
+    # on the path, near it, off it, past the arrival, and far below the apex (beyond the
+    # centre of curvature: Newton stalls there, restarts from the nearest node, stalls again)
+    xi = np.concatenate([p.x[k], p.x[k] + rng.normal(0.0, 0.3, k.size), [0.5 * p.x[-1]],
+                         [p.x[-1] + 3.0], [p.x[np.argmax(p.z)]]])
+    zeta = np.concatenate([p.z[k], p.z[k] + rng.normal(0.0, 0.3, k.size),
+                           [float(np.max(p.z)) + 40.0], [p.z[-1] - 2.0],
+                           [float(np.max(p.z)) - 500.0]])
+    tau0 = np.concatenate([p.tau[k], np.clip(p.tau[k] + 0.05, 0.0, 1.5), [0.9], [1.0], [0.5]])
+    tau, st = law.batched(xi.size).locate(xi, zeta, tau0)
+    assert st.shape == (7, xi.size)
+    planned = law.batched(xi.size).planned(tau)
+    assert st[:5].tobytes() == planned.tobytes()
+    assert st[5].tobytes() == np.cos(st[3]).tobytes()
+    assert st[6].tobytes() == np.sin(st[3]).tobytes()
+    assert tau[-2] > 1.0  # past the arrival: on the straight extension
+    for j in range(xi.size):  # each element as located alone
+        t1, s1 = law.batched(1).locate(xi[j:j + 1], zeta[j:j + 1], tau0[j:j + 1])
+        assert t1[0] == tau[j]
+        assert s1[:, 0].tobytes() == st[:, j].tobytes()
+
+
 def test_importing_the_guidance_does_not_import_scipy_integrate():
     """solve_ivp is imported by fly() only when asked for (start-up time of the CLI)."""
     import subprocess
