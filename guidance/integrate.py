@@ -608,6 +608,8 @@ def _locate(fun, event, t0, y0, f0, t1, y1, f1, g0, g1, aux=None, xs=None, a1=No
     return tr, ye, fe, nfev, ae, located, ee
 
 
+_count = np.count_nonzero  # the .any() tests of a bool array, at a fraction of their cost
+
 EVENT, END, UNDEFINED, STALLED, STOPPED = 0, 1, 2, 3, 4
 """How a row of :func:`dopri45_batch` ended: the terminal event, the end of the interval, an
 undefined event (``nan``: the state left the event's domain), the step size below 1e-14 or
@@ -719,14 +721,14 @@ def _locate_rows(fun, event, idx, t0, y0, f0, t1, y1, f1, g0, g1, atol=1.0, rtol
         yy, ff, err = _batch_step(fun, idx[todo], t0[todo], y0[todo], f0[todo], hh)
         en = _ARRAY_OPS.rms(err, atol + rtol * np.maximum(np.abs(y0[todo]), np.abs(yy)))
         before = hh <= 0.0  # not past the bracket's start: its own state
-        if before.any():
+        if _count(before):
             yy[before], ff[before], en[before] = y0[todo[before]], f0[todo[before]], 0.0
         ye[todo], fe[todo], ee[todo] = yy, ff, en
         nfev[todo] += 6
         gt = event(idx[todo], yy)
         ge[todo] = gt
         nearer = np.abs(gt) < best[todo]
-        if nearer.any():
+        if _count(nearer):
             k = todo[nearer]
             best[k], bt[k], by[k], bf[k] = np.abs(gt[nearer]), tr[k], yy[nearer], ff[nearer]
             be[k] = en[nearer]
@@ -749,6 +751,9 @@ class _RowSimpson:
         self.rhs = rhs
         self.idx = list(idx)
         self.acc = np.zeros((n, len(self.idx)))
+        # a run of components as a slice (a view, not a gather)
+        i0, m = self.idx[0], len(self.idx)
+        self.cols = slice(i0, i0 + m) if self.idx == list(range(i0, i0 + m)) else self.idx
 
     def step(self, rows, t0, Y0, F0, t1, Y1, F1):
         """Add each row's step from ``(t0, Y0, F0)`` to ``(t1, Y1, F1)`` (positions ``rows``)."""
@@ -756,7 +761,7 @@ class _RowSimpson:
             return
         h = (t1 - t0)[:, None]
         Fm = self.rhs(rows, t0 + 0.5 * h[:, 0], 0.5 * (Y0 + Y1) + 0.125 * h * (F0 - F1))
-        q = self.idx
+        q = self.cols
         self.acc[rows] += h / 6.0 * (F0[:, q] + 4.0 * Fm[:, q] + F1[:, q])
 
 
@@ -874,13 +879,15 @@ def dopri45_batch(fun, idx, t_span, y0, *, control=None, hooks=None):
             status[rc[ok]] = EVENT
             act = np.sort(r[~stopped[r]])
             continue
-        ha = np.minimum(h[act], t_end[act] - t[act])
-        Yn, Fn, err = _batch_step(rhs, act, t[act], Y[act], F[act], ha)
+        # the rows' states gathered once, by take (a fifth of fancy indexing's cost on rows)
+        t_act, Y_act = t[act], Y.take(act, axis=0)
+        ha = np.minimum(h[act], t_end[act] - t_act)
+        Yn, Fn, err = _batch_step(rhs, act, t_act, Y_act, F.take(act, axis=0), ha)
         nfev[act] += 6
-        en = _ARRAY_OPS.rms(err, atol + rtol * np.maximum(np.abs(Y[act]), np.abs(Yn)))
+        en = _ARRAY_OPS.rms(err, atol + rtol * np.maximum(np.abs(Y_act), np.abs(Yn)))
         acc = en <= 1.0
         rj = ~acc
-        if rj.any():  # rejected steps: shrink
+        if _count(rj):  # rejected steps: shrink
             hr = ha[rj] * _shrink(en[rj], _ARRAY_OPS)
             r = act[rj]
             h[r] = hr
@@ -892,12 +899,13 @@ def dopri45_batch(fun, idx, t_span, y0, *, control=None, hooks=None):
         ia = act[acc]
         if ia.size:
             tn = t[ia] + ha[acc]
-            Ya, Fa = Yn[acc], Fn[acc]
+            ai = acc.nonzero()[0]
+            Ya, Fa = Yn.take(ai, axis=0), Fn.take(ai, axis=0)
             gn = ev(ia, Ya) if event is not None else np.ones(ia.size)
             cross = (g_prev[ia] > 0.0) & (gn <= 0.0)
             gone = np.isnan(gn)
             retry = (g_prev[ia] <= 0.0) & (gn <= 0.0)  # from the surface, not above it
-            if retry.any():
+            if _count(retry):
                 r = ia[retry]
                 h[r] = ha[acc][retry] * _OFF_SURFACE_SHRINK
                 rejected[r] = True
@@ -905,11 +913,11 @@ def dopri45_batch(fun, idx, t_span, y0, *, control=None, hooks=None):
                 stopped[tiny] = True
                 status[tiny] = STALLED
                 out_t[tiny], out_y[tiny] = t[tiny], Y[tiny]
-            if cross.any():  # located later, with the other rows' crossings
-                c = np.flatnonzero(cross)
+            if _count(cross):  # located later, with the other rows' crossings
+                c = cross.nonzero()[0]
                 pending.append((ia[c], tn[c], Ya[c], Fa[c], gn[c]))
-            if gone.any():
-                k = np.flatnonzero(gone)
+            if _count(gone):
+                k = gone.nonzero()[0]
                 status[ia[k]] = UNDEFINED
                 out_t[ia[k]], out_y[ia[k]] = tn[k], Ya[k]
                 if quad is not None:
@@ -918,29 +926,31 @@ def dopri45_batch(fun, idx, t_span, y0, *, control=None, hooks=None):
                     nfev[r] += 1
             adv = ~cross & ~gone & ~retry
             ib = ia[adv]
+            bi_ = adv.nonzero()[0]
+            Yb, Fb, tb = Ya.take(bi_, axis=0), Fa.take(bi_, axis=0), tn[adv]
             if quad is not None:
-                quad.step(ib, t[ib], Y[ib], F[ib], tn[adv], Ya[adv], Fa[adv])
+                quad.step(ib, t[ib], Y.take(ib, axis=0), F.take(ib, axis=0), tb, Yb, Fb)
                 nfev[ib] += 1
-            t[ib], Y[ib], F[ib], g_prev[ib] = tn[adv], Ya[adv], Fa[adv], gn[adv]
+            t[ib], Y[ib], F[ib], g_prev[ib] = tb, Yb, Fb, gn[adv]
             fac, err_old[ib] = _controller(en[acc][adv], err_old[ib], rejected[ib], _ARRAY_OPS)
             rejected[ib] = False
             h[ib] = np.minimum(ha[acc][adv] * fac, max_step)
             if record is not None and ib.size:
-                record(idx[ib], tn[adv].copy(), Ya[adv].copy())
+                record(idx[ib], tb.copy(), Yb.copy())
             done = t[ib] >= t_end[ib]
             if stop is not None and ib.size:
-                halt = np.asarray(stop(idx[ib], t[ib], Y[ib]), dtype=bool) & ~done
-                if halt.any():
+                halt = np.asarray(stop(idx[ib], tb, Yb), dtype=bool) & ~done
+                if _count(halt):
                     h_ = ib[halt]
                     status[h_] = STOPPED
                     out_t[h_], out_y[h_] = t[h_], Y[h_]
                     done = done | halt
-            if done.any():
+            if _count(done):
                 d = ib[done & (status[ib] != STOPPED)]
                 status[d] = END
                 out_t[d], out_y[d] = t[d], Y[d]
             still = ib[~done]
-            if retry.any():
+            if _count(retry):
                 r = ia[retry]
                 still = np.concatenate([still, r[~stopped[r]]])
         else:
