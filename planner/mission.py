@@ -926,7 +926,8 @@ SECTIONS: dict[str, _Section] = {
         _Key("rolling_resistance", _num(lo=0, hi=5),
             doc=('rolling-resistance torque over radius × normal force (`impulse`, `mujoco`; '
                  "MuJoCo's rolling friction is this × `robot.radius`); a rolling solid sphere "
-                 'decelerates by this × g / 1.4')),
+                 'decelerates by about this × g / 1.4 (a little less: it shares one limit with '
+                 'the friction, `docs/bounce.md`)')),
         _Key("tangential_restitution", _num(lo=-1, hi=1),
             doc=("`impulse`: the contact point's slip after a sticking impact is −this × the "
                  "slip before (Cross's convention: −1 frictionless, 0 a rigid stick); the "
