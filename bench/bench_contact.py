@@ -127,19 +127,25 @@ def random_cases(n, seed=11):
     out = []
     for _ in range(n):
         beta = 0.0 if rng.uniform() < 0.3 else math.radians(rng.uniform(5.0, 30.0))
-        az = rng.uniform(-math.pi, math.pi)
-        t = plane(beta, az)
-        g = float(rng.choice([4.9, 1.62]))
-        gf = math.radians(rng.uniform(-90.0, -20.0))
-        psi = rng.uniform(-math.pi, math.pi)
-        sp = rng.uniform(5.0, 15.0)
-        v = sp * np.array([math.cos(gf) * math.cos(psi), math.cos(gf) * math.sin(psi),
-                           math.sin(gf)])
-        r = np.array([0.0, 0.0, 0.0])
-        if v @ t.normals[0] >= -0.05 * sp:  # grazing or from below the slope: steeper
-            v[2] = -abs(v[2]) - 0.5 * sp
-        out.append((t, r, v, g, beta))
+        t = plane(beta, rng.uniform(-math.pi, math.pi))
+        g, v = _landing(rng, t)
+        out.append((t, np.zeros(3), v, g, beta))
     return out
+
+
+def _landing(rng, t):
+    """``(g, v)`` of one random landing on the plane ``t``: g 4.9 or 1.62, γ_f in
+    [-90°, -20°], any heading, 5-15 m/s; a landing grazing the plane or meeting it from below
+    is made steeper."""
+    g = float(rng.choice([4.9, 1.62]))
+    gf = math.radians(rng.uniform(-90.0, -20.0))
+    psi = rng.uniform(-math.pi, math.pi)
+    sp = rng.uniform(5.0, 15.0)
+    v = sp * np.array([math.cos(gf) * math.cos(psi), math.cos(gf) * math.sin(psi),
+                       math.sin(gf)])
+    if v @ t.normals[0] >= -0.05 * sp:
+        v[2] = -abs(v[2]) - 0.5 * sp
+    return g, v
 
 
 def _impulse(et, kappa, body, friction=FRICTION, rolling_resistance=ROLLING):
@@ -157,14 +163,7 @@ def held_cases(n, seed=12):
     for _ in range(n):
         beta = math.radians(rng.uniform(5.0, 30.0))
         t = plane(beta, rng.uniform(-math.pi, math.pi))
-        g = float(rng.choice([4.9, 1.62]))
-        gf = math.radians(rng.uniform(-90.0, -20.0))
-        psi = rng.uniform(-math.pi, math.pi)
-        sp = rng.uniform(5.0, 15.0)
-        v = sp * np.array([math.cos(gf) * math.cos(psi), math.cos(gf) * math.sin(psi),
-                           math.sin(gf)])
-        if v @ t.normals[0] >= -0.05 * sp:
-            v[2] = -abs(v[2]) - 0.5 * sp
+        g, v = _landing(rng, t)
         out.append((t, np.zeros(3), v, g, beta, 1.5 * math.tan(beta)))
     return out
 
