@@ -280,10 +280,13 @@ def test_cli_montecarlo_recording(mission_file, tmp_path, capsys):
     (["--runs", "3", "--rows"], 2, "--rows: only with --json"),
     (["--runs", "3", "-o", "x.txt"], 2, "must end in .rrd"),
     pytest.param(["--runs", "3", "--scheduler", "tcp://127.0.0.1:9"], 2,
-                 "cannot reach the Dask scheduler", marks=pytest.mark.slow),  # waits ~10 s
+                 "cannot reach the Dask scheduler", marks=pytest.mark.slow),  # waits ~1 s
 ])
 def test_cli_montecarlo_errors(mission_file, tmp_path, capsys, monkeypatch, argv, code, message):
     monkeypatch.chdir(tmp_path)
+    # Dask retries a refused port until its connect timeout: 1 s here, not the 10 s default
+    # (the same error, from Dask's own timeout, well inside connect_scheduler's own bound)
+    monkeypatch.setattr(pc, "CONNECT_TIMEOUT", 1.0)
     assert main(["montecarlo", str(mission_file), "-q"] + argv) == code
     err = capsys.readouterr().err
     assert message in err and err.count("\n") == 1 and "Traceback" not in err
