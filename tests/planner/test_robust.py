@@ -82,9 +82,17 @@ def mars4():
                                planner=dataclasses.replace(m.planner, approach="direct"))
 
 
+@pytest.fixture(scope="module")
+def mars4_plan(mars4):
+    """``mars4`` planned and flown (robust mode), once for the tests that read it (they share
+    an xdist group, so that they share this plan too): treat it as read-only."""
+    return run_mission(mars4)
+
+
 @pytest.mark.slow
-def test_predicted_quantile_is_calibrated_against_a_campaign(mars4):
-    nominal = run_mission(mars4)
+@pytest.mark.xdist_group("mars4")
+def test_predicted_quantile_is_calibrated_against_a_campaign(mars4, mars4_plan):
+    nominal = mars4_plan
     c = _run_campaign(mars4, 300, seed=5, workers=1, nominal=nominal)
     s = c.summary()
     for h, hs in zip(nominal.runs[0].hops, s["hops"], strict=True):
@@ -94,10 +102,11 @@ def test_predicted_quantile_is_calibrated_against_a_campaign(mars4):
         assert abs(meas - pred) <= 0.3 * pred, (h.index, meas, pred)
 
 
-def test_free_angle_is_at_least_as_robust_as_the_nominal_modes_angle(mars4):
+@pytest.mark.xdist_group("mars4")
+def test_free_angle_is_at_least_as_robust_as_the_nominal_modes_angle(mars4, mars4_plan):
     """Robust mode with γ_f free is (up to sampling noise) no worse than robust mode held at
     the angle nominal mode chose, scored on the same dispersed outcomes."""
-    robust = run_mission(mars4).runs[0].hops
+    robust = mars4_plan.runs[0].hops
     nominal_m = dataclasses.replace(
         mars4, planner=dataclasses.replace(mars4.planner, objective="nominal"))
     nominal = run_mission(nominal_m).runs[0].hops
@@ -319,7 +328,8 @@ def test_the_robust_objective_needs_the_pinpoint_search(aim, ok):
 
 
 @pytest.mark.slow
-def test_the_robust_search_from_its_seeds_is_as_good_as_from_three_times_as_many(mars4,
+@pytest.mark.xdist_group("mars4")
+def test_the_robust_search_from_its_seeds_is_as_good_as_from_three_times_as_many(mars4, mars4_plan,
                                                                                 monkeypatch):
     """The robust search refines ROBUST_SEEDS distinct seeds; refining three times as many
     finds no pair predicted better by more than the tie band, hop after hop."""
@@ -327,7 +337,7 @@ def test_the_robust_search_from_its_seeds_is_as_good_as_from_three_times_as_many
     from hopmission.planner.decide.pinpoint import TIE_FINAL
     from hopmission.planner.resolution import error_key
 
-    hops = run_mission(mars4).runs[0].hops
+    hops = mars4_plan.runs[0].hops
     samples = None
     for h in hops[:3]:
         hop = choose.HopToChoose(h.start, h.target, index=h.index,
