@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hopmission import run_campaign, run_mission
+from hopmission import run_mission
 from hopmission.planner.decide.approach import (
     APPROACH_ABOVE,
     APPROACH_BEARINGS,
@@ -14,6 +14,7 @@ from hopmission.planner.decide.approach import (
     APPROACH_SHARES,
     _sites,
 )
+from hopmission.planner.execute.campaign import _run_campaign
 from hopmission.planner.mission import MissionError, parse_mission
 
 # a 12° ramp falling along +x: the direct hop lands going downhill, so every rebound leans
@@ -50,11 +51,14 @@ def ramp(approach="auto", **replace):
 
 @pytest.fixture(scope="module")
 def ramp_runs():
-    """The ramp mission planned and flown as 300-run campaigns, direct and with approach."""
+    """The ramp mission planned and flown as 300-run campaigns, direct and with approach (each
+    campaign from that plan: the ramp has no launch dispersion or corrections, so it is the
+    campaign's nominal plan)."""
     out = {}
     for ap in ("direct", "auto"):
         m = ramp(ap)
-        out[ap] = (run_mission(m), run_campaign(m, 300, seed=5, workers=1).summary())
+        plan = run_mission(m)
+        out[ap] = (plan, _run_campaign(m, 300, seed=5, workers=1, nominal=plan).summary())
     return out
 
 
