@@ -14,10 +14,21 @@ from pathlib import Path
 import profiles  # noqa: F401 -- registers the suite's Hypothesis profiles (tests/profiles.py)
 import pytest
 
+from hopmission.planner.io.cli import BLAS_THREADS  # imports no numpy
+
 # Progress lines on stderr come after a wall-clock threshold, which a loaded machine reaches in
 # tests that count stderr's lines; they are off for the suite (and its subprocesses) except
 # in the tests of the progress lines, which set the threshold themselves.
 os.environ.setdefault("HOPMISSION_PROGRESS_AFTER", "1e9")
+
+# numpy's BLAS on one thread unless the environment says otherwise, as the command line runs
+# it (hopmission.planner.io.cli.single_threaded_blas, which leaves it alone once numpy is
+# imported): the suite runs a process per core (pytest-xdist), and tests start more, where BLAS
+# threads spin waiting for each other -- a test of a few BLAS-bound seconds took up to 20 times
+# as long beside its neighbours. Set before numpy is imported here, in the xdist workers and in
+# the subprocesses (which inherit it).
+for _k in BLAS_THREADS:
+    os.environ.setdefault(_k, "1")
 
 ROOT = Path(__file__).resolve().parents[1]
 

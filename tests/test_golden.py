@@ -189,7 +189,8 @@ def test_golden_and_determinism_tests_pass_on_another_cpu(record_property):
     determinism tests, in a fresh pytest whose numpy runs the kernels of a CPU one level below
     this one
     (:func:`bench.cpu.emulated_below_top`: AVX2 on an AVX-512 machine, the baseline on an AVX2
-    one); OpenBLAS's settings are left as the machine has them."""
+    one); OpenBLAS's kernels are left as the machine has them (on one thread, as in the rest
+    of the suite: tests/conftest.py)."""
     env = {k: v for k, v in os.environ.items() if k != "HOPMISSION_REGEN_GOLDEN"}
     env["NPY_DISABLE_CPU_FEATURES"] = _EMULATED
     p = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
