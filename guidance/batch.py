@@ -223,7 +223,7 @@ class _Rhs:
         u_v, u_h, _, V = self._delivered(idx, t, Y)
         vx, vy, vz = Y[:, 3], Y[:, 4], Y[:, 5]
         lx, ly = (self.lx, self.ly) if self.lx is not None else self.lxy[idx].T
-        nx, ny, nz, hx, hy, hz = hop_frame_scalar(vx, vy, vz, lx, ly, np.sqrt, V)
+        nx, ny, nz, hx, hy, hz = hop_frame_scalar((vx, vy, vz), (lx, ly), np.sqrt, V)
         uu = u_v * u_v + u_h * u_h
         # the columns written in place: [v, u_v n̂_v + u_h n̂_h - g ẑ, ½|u|², |u|]
         F = np.empty((Y.shape[0], 8))

@@ -461,7 +461,7 @@ def _flight_rhs(law, g, max_lateral_accel, thrust_scale):
         if scaled:
             u_v, u_h = u_v * thrust_scale, u_h * thrust_scale
         last[0] = (u_v, u_h, t_go)
-        nx, ny, nz, hx, hy, hz = frame(vx, vy, vz, lx, ly)
+        nx, ny, nz, hx, hy, hz = frame((vx, vy, vz), (lx, ly))
         ax = u_v * nx + u_h * hx
         ay = u_v * ny + u_h * hy
         az = u_v * nz + u_h * hz - g

@@ -101,24 +101,27 @@ def hop_frame(v, heading):
     """
     v = np.asarray(v, dtype=float)
     vx, vy, vz = np.moveaxis(v, -1, 0)
-    n = hop_frame_scalar(vx, vy, vz, -math.sin(heading), math.cos(heading), np.sqrt)
+    n = hop_frame_scalar((vx, vy, vz), (-math.sin(heading), math.cos(heading)), np.sqrt)
     t = v / np.linalg.norm(v, axis=-1, keepdims=True)
     return t, np.stack(n[:3], axis=-1), np.stack(n[3:], axis=-1)
 
 
-def hop_frame_scalar(vx, vy, vz, lx, ly, sqrt=math.sqrt, speed=None):
+def hop_frame_scalar(v, left, sqrt=math.sqrt, speed=None):
     """The normals of :func:`hop_frame` component by component: ``n̂_v`` and ``n̂_h``.
 
     The one copy of the hop frame: on floats (one velocity, the default ``sqrt``) or on arrays
-    of components (``sqrt=np.sqrt``). ``(lx, ly)`` is the horizontal unit vector ``ê_l`` to the
-    left of the hop heading. ``speed`` is ``sqrt(vx * vx + vy * vy + vz * vz)`` where the
-    caller has it already (the same number).
+    of components (``sqrt=np.sqrt``). ``v = (vx, vy, vz)`` is the velocity by components and
+    ``left = (lx, ly)`` the horizontal unit vector ``ê_l`` to the left of the hop heading.
+    ``speed`` is ``sqrt(vx * vx + vy * vy + vz * vz)`` where the caller has it already (the
+    same number).
 
     Returns
     -------
     tuple of float or ndarray
         ``(n_vx, n_vy, n_vz, n_hx, n_hy, n_hz)``.
     """
+    vx, vy, vz = v
+    lx, ly = left
     nx, ny, nz = -vz * ly, vz * lx, vx * ly - vy * lx
     m = sqrt(nx * nx + ny * ny + nz * nz)
     nx, ny, nz = nx / m, ny / m, nz / m

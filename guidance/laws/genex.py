@@ -184,7 +184,7 @@ class GenexLaw(Law):
         reach = V2 * self.t_floor * self.t_floor
         if dx * dx + dy * dy + dz * dz < reach:  # the aim within T_floor at this speed: coast
             return 0.0, 0.0, T
-        nvx, nvy, nvz, nhx, nhy, nhz = hop_frame_scalar(vx, vy, vz, self._lx, self._ly)
+        nvx, nvy, nvz, nhx, nhy, nhz = hop_frame_scalar((vx, vy, vz), (self._lx, self._ly))
         return ux * nvx + uy * nvy + uz * nvz, ux * nhx + uy * nhy + uz * nhz, T
 
 
@@ -264,7 +264,7 @@ class BatchedGenexLaw(BatchedLaw):
         ux, uy, uz = genex_components((ax - x, ay - y, az - z), (vx, vy, vz),
                                       (Vf * fx - vx, Vf * fy - vy, Vf * fz - vz), Tp,
                                       (law._k1 * r * r, law._k2 * r), law._gc)
-        nx, ny, nz, hx, hy, hz = hop_frame_scalar(vx, vy, vz, lx, ly, np.sqrt)
+        nx, ny, nz, hx, hy, hz = hop_frame_scalar((vx, vy, vz), (lx, ly), np.sqrt)
         dx, dy, dz = ax - x, ay - y, az - z
         on = dx * dx + dy * dy + dz * dz >= V2 * (law.t_floor * law.t_floor)  # else: coast
         return (np.where(on, ux * nx + uy * ny + uz * nz, 0.0),

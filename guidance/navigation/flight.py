@@ -964,7 +964,8 @@ class _Loop:
                 lxs, lys = self.lx[0], self.ly[0]
             else:
                 lxs, lys = self.lxa[rows], self.lya[rows]
-            nvx, nvy, nvz, nhx, nhy, nhz = hop_frame_scalar(*xe[:, 3:6].T, lxs, lys, np.sqrt)
+            nvx, nvy, nvz, nhx, nhy, nhz = hop_frame_scalar(tuple(xe[:, 3:6].T), (lxs, lys),
+                                                            np.sqrt)
             c[sel] = np.column_stack([uv * nvx + uh * nhx, uv * nvy + uh * nhy,
                                       uv * nvz + uh * nhz])
             t_go[sel] = tg
@@ -976,7 +977,7 @@ class _Loop:
             self.nfev += 1
             if a_max is not None and (m := math.hypot(uv, uh)) > a_max:
                 uv, uh = uv * a_max / m, uh * a_max / m
-            nvx, nvy, nvz, nhx, nhy, nhz = hop_frame_scalar(vx, vy, vz, self.lx[i], self.ly[i])
+            nvx, nvy, nvz, nhx, nhy, nhz = hop_frame_scalar((vx, vy, vz), (self.lx[i], self.ly[i]))
             c[i] = (uv * nvx + uh * nhx, uv * nvy + uh * nhy, uv * nvz + uh * nhz)
             t_go[i] = tg
 

@@ -108,12 +108,12 @@ def test_hop_frame_scalar_takes_the_callers_speed_to_the_bit():
     vx, vy, vz = rng.normal(0.0, 6.0, (3, 40))
     lx, ly = -math.sin(0.7), math.cos(0.7)
     speed = np.sqrt(vx * vx + vy * vy + vz * vz)
-    alone = hop_frame_scalar(vx, vy, vz, lx, ly, np.sqrt)
-    given_speed = hop_frame_scalar(vx, vy, vz, np.asarray(lx), np.asarray(ly), np.sqrt, speed)
+    alone = hop_frame_scalar((vx, vy, vz), (lx, ly), np.sqrt)
+    given_speed = hop_frame_scalar((vx, vy, vz), (np.asarray(lx), np.asarray(ly)), np.sqrt, speed)
     for a, b in zip(alone, given_speed, strict=True):
         assert a.tobytes() == b.tobytes()
     # on floats: the speed given is the one used (twice |v| halves n_h = n_v x v / |v|)
-    assert hop_frame_scalar(3.0, 4.0, 0.0, 0.0, 1.0) == pytest.approx(
+    assert hop_frame_scalar((3.0, 4.0, 0.0), (0.0, 1.0)) == pytest.approx(
         (0.0, 0.0, 1.0, -0.8, 0.6, 0.0), abs=1e-15)
-    assert hop_frame_scalar(3.0, 4.0, 0.0, 0.0, 1.0, math.sqrt, 10.0) == pytest.approx(
+    assert hop_frame_scalar((3.0, 4.0, 0.0), (0.0, 1.0), math.sqrt, 10.0) == pytest.approx(
         (0.0, 0.0, 1.0, -0.4, 0.3, 0.0), abs=1e-15)
