@@ -141,3 +141,19 @@ def planned(planned_mission):
     example's result, a pinpoint example takes 10-17 s to plan, and the mission items of
     ``missions/`` take theirs from the same plan (the plugin's ``planned_mission``)."""
     return lambda path: planned_mission(path)
+
+
+@pytest.fixture
+def campaigns_from_plan(planned, monkeypatch):
+    """``campaigns_from_plan(path, same)``: for this test, a campaign of a mission that
+    ``same(mission)`` accepts starts from the session's plan of ``path`` (:func:`planned`: the
+    same nominal plan the campaign would make), any other mission's is planned as usual."""
+    import hopmission.planner.execute.campaign as campaign
+
+    own = campaign._nominal
+
+    def use(path, same):
+        monkeypatch.setattr(campaign, "_nominal",
+                            lambda m: planned(path) if same(m) else own(m))
+
+    return use

@@ -35,24 +35,17 @@ def python_example():
 
 
 @pytest.mark.slow
-def test_python_api_example_runs(tmp_path, monkeypatch, capsys, planned):
+def test_python_api_example_runs(tmp_path, monkeypatch, capsys, campaigns_from_plan):
     """The example as written. Its campaign starts from the session's plan of the shipped Mars
-    traverse (``planned``: the same plan -- the copy's bytes are the shipped file's, and the
-    mission has no corrections, launch dispersion or navigation that would make a campaign's
-    nominal plan differ from it); any other mission is planned as the campaign would."""
-    import hopmission.planner.execute.campaign as campaign
-
+    traverse (``campaigns_from_plan``: the same plan -- the copy's bytes are the shipped
+    file's, and the mission has no corrections, launch dispersion or navigation that would
+    make a campaign's nominal plan differ from it); any other mission is planned as the
+    campaign would."""
     shipped = ROOT / "missions" / "mars-points-traverse.yaml"
-    own = campaign._nominal
-
-    def nominal(m):
-        if (m.source_sha256 == hashlib.sha256(shipped.read_bytes()).hexdigest()
-                and m.planner.max_corrections == 0 and m.navigation is None
-                and m.robot.launch_dispersion is None and (m.seed or 0) == 0):
-            return planned(shipped)
-        return own(m)
-
-    monkeypatch.setattr(campaign, "_nominal", nominal)
+    sha = hashlib.sha256(shipped.read_bytes()).hexdigest()
+    campaigns_from_plan(shipped, lambda m: (
+        m.source_sha256 == sha and m.planner.max_corrections == 0 and m.navigation is None
+        and m.robot.launch_dispersion is None and (m.seed or 0) == 0))
     monkeypatch.chdir(tmp_path)  # it copies the examples here and writes its recording here
     code = python_example()
     exec(compile(code, "README.md:Python API", "exec"), {"__name__": "__readme__"})

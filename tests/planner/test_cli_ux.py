@@ -164,25 +164,18 @@ EXAMPLES = sorted((Path(__file__).resolve().parents[2] / "missions").rglob("*.ya
 
 
 @pytest.mark.parametrize("path", EXAMPLES, ids=lambda p: p.stem)
-def test_every_example_mission_runs_a_campaign(path, tmp_path, monkeypatch, capsys, planned):
+def test_every_example_mission_runs_a_campaign(path, tmp_path, monkeypatch, capsys,
+                                               campaigns_from_plan):
     """A campaign flies one mission: the examples without variants run one; those with (the
     paper's cases, one variant per curve) say so in one line, naming ``--variant`` and their
     labels, and fly the variant asked for; a mission in which nothing is random (no
     dispersions, no navigation) is refused in one line, naming what to add. The nominal mission the
     campaign starts from is the session's plan of the example (the same plan: an example has
     no launch dispersion, so the seed it is flown with does not change it)."""
-    import hopmission.planner.execute.campaign as campaign
-
     monkeypatch.chdir(tmp_path)
     mission = load_mission(path)
-    own = campaign._nominal
-
-    def nominal(m):
-        if m.variants or m.navigation is not None or m.robot.launch_dispersion is not None:
-            return own(m)
-        return planned(path)
-
-    monkeypatch.setattr(campaign, "_nominal", nominal)
+    campaigns_from_plan(path, lambda m: not (m.variants or m.navigation is not None
+                                             or m.robot.launch_dispersion is not None))
     code = main(["montecarlo", str(path), "--runs", "3", "--workers", "1", "--no-record",
                  "-q", "--json"])
     out, err = capsys.readouterr()
