@@ -78,7 +78,8 @@ import numpy as np
 from .errors import InfeasibleHop
 from .launch import hop_geometry
 
-__all__ = ["HopToPlan", "PlanSettings", "HopPlan", "plan_hop", "plan_hops", "evaluation_budget"]
+__all__ = ["HopToPlan", "PlanSettings", "HopPlan", "plan_hop", "plan_hops", "evaluation_budget",
+           "evaluation_budget_left"]
 
 _N_NODES = 129
 _MAX_EVALS = 500
@@ -1078,6 +1079,14 @@ def evaluation_budget(n):
         yield
     finally:
         _BUDGET.reset(token)
+
+
+def evaluation_budget_left():
+    """The evaluations left to the innermost :func:`evaluation_budget`, or None outside one:
+    work deferred past the ``with`` block (a chart's plans) resumes with
+    ``evaluation_budget(evaluation_budget_left())`` as if it had run inside."""
+    budget = _BUDGET.get()
+    return None if budget is None else int(budget[0])
 
 
 _SCREEN = 24

@@ -40,6 +40,7 @@ memoised scan).
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 from dataclasses import dataclass
@@ -55,7 +56,13 @@ from hopmission.guidance.flight import (
     surface_angle,
 )
 from hopmission.guidance.launch import hop_geometry
-from hopmission.guidance.plan import HopToPlan, PlanSettings, evaluation_budget, plan_hops
+from hopmission.guidance.plan import (
+    HopToPlan,
+    PlanSettings,
+    evaluation_budget,
+    evaluation_budget_left,
+    plan_hops,
+)
 
 from ..errors import MissionError
 from ..mission import Dispersions
@@ -76,7 +83,7 @@ from .robust import (
 )
 from .steady import steadiness
 
-__all__ = ["ImpactChoice", "ChoiceContext", "HopToChoose", "Spread", "predict_chain",
+__all__ = ["ImpactChoice", "CandidateCurves", "ChoiceContext", "HopToChoose", "Spread", "predict_chain",
            "choose_impact_angle", "TIE_DRIFT"]
 
 TIE_DRIFT = 1e-3
@@ -132,6 +139,8 @@ class ImpactChoice:
         Aim point on the terrain (m).
     mode : str
         ``"auto"`` or ``"fixed"``.
+    evidence : CandidateCurves
+        The drift scan and the candidate curve below, computed when first read.
     scan_gamma, scan_drift : ndarray, shape (M,)
         Drift scan: ``γ_f`` (rad) and predicted horizontal drift (m, ``inf`` where the
         candidate is infeasible), at the final aim.
@@ -182,11 +191,7 @@ class ImpactChoice:
     gamma_f: float
     aim: np.ndarray
     mode: str
-    scan_gamma: np.ndarray
-    scan_drift: np.ndarray
-    curve_gamma: np.ndarray
-    curve_effort: np.ndarray
-    curve_drift: np.ndarray
+    evidence: CandidateCurves
     predicted: Bounces
     predicted_effort: float
     launch_speed: float
@@ -206,6 +211,92 @@ class ImpactChoice:
     def predicted_drift(self):
         """Predicted horizontal drift at the chosen angle (m)."""
         return self.predicted.drift_horizontal
+
+    @property
+    def scan_gamma(self):
+        """Drift scan's ``γ_f`` (rad)."""
+        return self.evidence.values()[0]
+
+    @property
+    def scan_drift(self):
+        """Drift scan's predicted horizontal drift (m, ``inf`` where infeasible)."""
+        return self.evidence.values()[1]
+
+    @property
+    def curve_gamma(self):
+        """Candidate curve's ``γ_f`` (rad)."""
+        return self.evidence.values()[2]
+
+    @property
+    def curve_effort(self):
+        """Candidate curve's planned effort (m²/s³, ``nan`` where no plan exists)."""
+        return self.evidence.values()[3]
+
+    @property
+    def curve_drift(self):
+        """Candidate curve's predicted drift (m)."""
+        return self.evidence.values()[4]
+
+
+class CandidateCurves:
+    """The drift scan and the candidate curve of one choice (:class:`ImpactChoice`), which only
+    the recording's charts draw: computed on first read, from the choice's own hop (the same
+    memoised drifts and warm-started plans, inside what was left of its planning budget), so
+    the numbers are those computed at once. Most choices of a plan never need them: the via
+    sites an approach does not take, every choice of a plan without a recording. Pickled, it
+    is computed first (a worker's choice reaches the main process complete).
+
+    Parameters
+    ----------
+    hop : _Hop or None
+        The choice's hop, aimed at the chosen aim; None with ``values``.
+    how : tuple or None
+        ``(lo, hi, extra, scans, pl, fixed, label, budget)``: the drift scan's range and extra
+        angles (rad), the scan when the choice already made it (else None), the planner
+        settings, the fixed angle, the label, the planning budget left.
+    values : tuple of ndarray, optional
+        ``(scan_gamma, scan_drift, curve_gamma, curve_effort, curve_drift)``, known already.
+    """
+
+    __slots__ = ("_hop", "_how", "_values")
+
+    def __init__(self, hop=None, how=None, values=None):
+        self._hop = None if values is not None else _kept(hop)
+        self._how = None if values is not None else how
+        self._values = None if values is None else tuple(values)
+
+    def values(self):
+        """``(scan_gamma, scan_drift, curve_gamma, curve_effort, curve_drift)``."""
+        if self._values is None:
+            hop = self._hop
+            lo, hi, extra, scans, pl, fixed, label, budget = self._how
+            with evaluation_budget(budget) if budget is not None else contextlib.nullcontext():
+                gam, drift = _scan(hop, lo, hi, extra, label) if scans is None else scans
+                curve_g, curve_e, curve_d = _curve(hop, pl, fixed, label)
+            self._values = (gam, drift, curve_g, curve_e, curve_d)
+            self._hop = self._how = None
+        return self._values
+
+    def __getstate__(self):
+        return self.values()
+
+    def __setstate__(self, values):
+        self._hop = self._how = None
+        self._values = values
+
+
+def _kept(hop):
+    """A copy of ``hop`` holding only what :class:`CandidateCurves` reads: its geometry at the
+    current aim, and that aim's drifts and plans (the warm starts of the curve's plans, which
+    come from this aim's plans whenever there is one; all of them otherwise)."""
+    k = hop.state.key
+    keep = hop.__class__.__new__(hop.__class__)
+    keep.__dict__.update(hop.__dict__)
+    here = {key: p for key, p in hop._solved.items() if key[:-1] == k}
+    keep._solved = here if here else dict(hop._solved)
+    keep._plans = {key: p for key, p in hop._plans.items() if key[:-1] == k}
+    keep._drifts = {k: hop._drifts.get(k, {})}
+    return keep
 
 
 @dataclass(frozen=True, eq=False)
@@ -676,15 +767,12 @@ def _choose(context, ask):
     else:
         gamma_f, effort, iterations = found.gamma_f, found.effort, found.evaluations
         chain = hop.chain(gamma_f, label)
-        ballistic = hop.ballistic_angle()
-        scans = _scan(hop, lo, hi, [] if ballistic is None else [ballistic], label)
+        scans = None  # the record's alone: CandidateCurves makes it when read
     spread = math.nan if chain is None else _spread(hop, gamma_f, target if pl.aim ==
                                                     "compensate" else hop.aim, label)
     residual = math.nan
     if chain is not None and pl.aim == "compensate":
         residual = math.hypot(*(chain.settle[:2] - target[:2]))
-    gam, drift = scans
-    curve_g, curve_e, curve_d = _curve(hop, pl, fixed, label)
     mode = "auto" if fixed is None else "fixed"
     if chain is None:
         raise InfeasibleHop(
@@ -696,11 +784,7 @@ def _choose(context, ask):
         gamma_f=gamma_f,
         aim=hop.aim.copy(),
         mode=mode,
-        scan_gamma=gam,
-        scan_drift=drift,
-        curve_gamma=curve_g,
-        curve_effort=curve_e,
-        curve_drift=curve_d,
+        evidence=_evidence(hop, (lo, hi), scans, pl, fixed, label),
         predicted=chain,
         predicted_effort=effort,
         launch_speed=hop.speed,
@@ -719,6 +803,15 @@ def _choose(context, ask):
     )
 
 
+def _evidence(hop, span, scans, pl, fixed, label):
+    """The :class:`CandidateCurves` of the choice the hop is aimed at: its drift scan
+    (``scans`` when the choice made it, else at every whole degree of ``span`` and the unguided
+    arc's angle) and candidate curve, computed when first read."""
+    ballistic = hop.ballistic_angle()
+    return CandidateCurves(hop, (span[0], span[1], [] if ballistic is None else [ballistic],
+                                 scans, pl, fixed, label, evaluation_budget_left()))
+
+
 def _angle_range(pl, fixed):
     """``(fixed, lo, hi)``: the fixed angle in force (the hop's, else a numeric
     ``planner.impact_angle``, else None) and the range of ``γ_f`` searched (rad), widened to
@@ -732,21 +825,19 @@ def _angle_range(pl, fixed):
 
 
 def _choose_here(hop, fixed, lo, hi, pl, label):
-    """γ_f and its planned effort at the hop's current aim, with the drift scan for the
-    record."""
+    """γ_f and its planned effort at the hop's current aim, with the drift scan the choice
+    made (None with a fixed angle: the record's alone, made when read)."""
+    if fixed is not None:
+        return float(fixed), hop.plan_effort(float(fixed)), None
     ballistic = hop.ballistic_angle()
     gam, drift = _scan(hop, lo, hi, [] if ballistic is None else [ballistic], label)
-    if fixed is None:
-        gam, drift = _refine(hop, gam, drift, lo, hi, label)
+    gam, drift = _refine(hop, gam, drift, lo, hi, label)
 
-        def curve():
-            curve_g, curve_e, _ = _curve(hop, pl, None, label, with_drift=False)
-            return curve_g, curve_e
+    def curve():
+        curve_g, curve_e, _ = _curve(hop, pl, None, label, with_drift=False)
+        return curve_g, curve_e
 
-        gamma_f, effort = _pick(hop, gam, _steady_drift(hop, gam, drift, label), curve,
-                                ballistic)
-    else:
-        gamma_f, effort = float(fixed), hop.plan_effort(float(fixed))
+    gamma_f, effort = _pick(hop, gam, _steady_drift(hop, gam, drift, label), curve, ballistic)
     return gamma_f, effort, (gam, drift)
 
 

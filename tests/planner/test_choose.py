@@ -154,3 +154,42 @@ def test_a_site_off_the_map_leaves_the_current_aim_a_landing_site():
     assert sites.at((float(target[0]), float(target[1])))
     assert hop.aim[0] == target[0] and hop.aim[2] == target[2]
     assert sites.at(near) and hop.aim[0] == near[0]
+
+
+@pytest.mark.parametrize("name, aim", [("lunar-heightmap-traverse.yaml", "compensate"),
+                                       ("profile-ridge-traverse.yaml", "waypoint")])
+def test_candidate_curves_are_made_when_read_and_equal_a_fresh_scan(name, aim):
+    """The drift scan and candidate curve are computed on first read: the scan equals a fresh
+    hop's at the chosen aim bit for bit (the same chains), and a pickled choice carries them
+    computed (a worker's choice), equal to the original's and without its hop."""
+    import dataclasses
+    import pickle
+
+    from hopmission.planner.decide.choose import _scan
+
+    m, ((start, target),) = first_hops(name, 1)
+    m = dataclasses.replace(m, planner=dataclasses.replace(m.planner, aim=aim,
+                                                           impact_angle=math.radians(-60.0)
+                                                           if aim == "waypoint" else "auto"))
+    c = choose_impact_angle(ChoiceContext(m), HopToChoose(start, target))
+    assert c.evidence._values is None  # nothing drawn yet: nothing computed
+    copy = pickle.loads(pickle.dumps(c))
+    assert c.evidence._values is not None and c.evidence._hop is None
+    lo, hi = m.planner.impact_angle_range
+    if c.mode == "fixed":
+        lo, hi = min(lo, c.gamma_f), max(hi, c.gamma_f)
+    hop = _Hop(m, start, c.aim)
+    b = hop.ballistic_angle()
+    gam, drift = _scan(hop, lo, hi, [] if b is None else [b], "hop")
+    np.testing.assert_array_equal(c.scan_gamma, gam)
+    np.testing.assert_array_equal(c.scan_drift, drift)
+    assert np.isfinite(drift).sum() > 5
+    for k in ("scan_gamma", "scan_drift", "curve_gamma", "curve_effort", "curve_drift"):
+        np.testing.assert_array_equal(getattr(copy, k), getattr(c, k))
+    assert c.curve_gamma.size == m.planner.candidates
+    np.testing.assert_array_equal(c.curve_drift,
+                                  [hop.drift(g, "hop") for g in c.curve_gamma.tolist()])
+    if c.mode == "fixed":
+        assert np.all(np.isnan(c.curve_effort))
+    else:
+        assert np.isfinite(c.curve_effort).sum() >= c.curve_gamma.size // 2
