@@ -48,12 +48,20 @@ from hopmission.guidance import InfeasibleHop
 
 from ..reach import tolerance
 from ..resolution import error_key, snap
-from .choose import ChoiceContext, HopToChoose, ImpactChoice, Spread, choose_impact_angle
+from .choose import (
+    ChoiceContext,
+    HopToChoose,
+    ImpactChoice,
+    Spread,
+    choose_impact_angle,
+    objective,
+)
 from .robust import quantile
 
 __all__ = [
     "Approach",
     "plan_approach",
+    "start_ahead",
     "APPROACH_ABOVE",
     "APPROACH_GAIN",
     "APPROACH_GOOD",
@@ -169,7 +177,30 @@ def _cliff(choice, target):
     return not (math.isfinite(hi) and error_key(hi) <= error_key(APPROACH_CLIFF * lo))
 
 
-def plan_approach(context, hop, direct):
+def start_ahead(context, hop):
+    """Start the first via sites of ``hop``'s waypoint on the context's workers before its
+    direct hop is chosen (:meth:`~hopmission.planner.decide.workers.Workers.ahead`), as
+    :func:`plan_approach` would plan them in robust mode; None when nothing is started (one
+    process, or the mission's objective is not robust). The direct hop's choice decides
+    whether they are wanted: give the result to :func:`plan_approach`, which takes them or
+    cancels them, and cancel it yourself when you do not call it."""
+    m = context.mission
+    pool = context.workers
+    if pool is None or pool.n <= 1 or m.planner.aim != "compensate" or objective(m) != "robust":
+        return None
+    return pool.ahead(_try_site, m, _site_items(context, hop, robust=True))
+
+
+def _site_items(context, hop, robust):
+    """The via sites of ``hop``'s waypoint as the items :func:`_try_site` plans."""
+    start = np.asarray(hop.start, float)
+    site_hop = _SiteHop(dataclasses.replace(hop, start=start,
+                                            target=np.asarray(hop.target, float)),
+                        navigation=context.navigation, robust=robust)
+    return [(site_hop, site) for site in _sites(context.mission, start, hop.target)]
+
+
+def plan_approach(context, hop, direct, ahead=None):
     """The via site for the waypoint ``hop.target``, or None when the direct hop is kept.
 
     Parameters
@@ -182,6 +213,9 @@ def plan_approach(context, hop, direct):
         the robot knows and where the dispersed runs start (for the via hop).
     direct : ImpactChoice
         The direct hop's choice (robust, or nominal: module docstring).
+    ahead : hopmission.planner.decide.workers.Ahead or None, optional
+        The sites :func:`start_ahead` started for this hop (taken when the direct hop's choice
+        is robust and asks for an approach, else cancelled).
 
     Returns
     -------
@@ -197,15 +231,16 @@ def plan_approach(context, hop, direct):
         q0, above = float(direct.predicted_final_error_q), APPROACH_ABOVE
     else:
         q0, above = float(direct.predicted_final_error), tolerance(m)
+    if ahead is not None and not robust:  # started as robust trials: not these
+        ahead.cancel()
+        ahead = None
     if above is None or not error_key(q0) > error_key(above):
+        if ahead is not None:
+            ahead.cancel()
         return None
-    start = np.asarray(hop.start, float)
-    site_hop = _SiteHop(dataclasses.replace(hop, start=start,
-                                            target=np.asarray(hop.target, float)),
-                        navigation=context.navigation, robust=robust)
-    sites = [(site_hop, site) for site in _sites(m, start, hop.target)]
+    sites = _site_items(context, hop, robust)
     pool = context.workers
-    trials = (pool.ordered(_try_site, m, sites) if pool is not None
+    trials = (pool.ordered(_try_site, m, sites, ahead) if pool is not None
               else (_try_site(m, item) for item in sites))
     tried = []
     best = None

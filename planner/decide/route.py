@@ -45,7 +45,7 @@ from hopmission.guidance.flight import MIN_SURFACE_ANGLE, surface_angle
 from ..events import Event
 from ..resolution import ERROR_RESOLUTION, error_key
 from ..world.bounce import LandingState, settle
-from .approach import plan_approach
+from .approach import plan_approach, start_ahead
 from .choose import choose_impact_angle
 
 if TYPE_CHECKING:  # networkx is imported when a hop is routed
@@ -278,20 +278,30 @@ def plan_route(context, hop, w, t):
     """
     m = context.mission
     target = np.asarray(hop.target, float)
-    problem, choice = _direct(context, hop, target)
-    if problem is None:
-        if m.planner.approach == "auto" and choice is not None:
-            through = _through_via_site(context, hop, choice, w, t)
-            if through is not None:
-                return through
-        return [(target, False, choice)], []
+    problem = direct_problem(m, hop.start, target)
+    # with workers, the first via sites are planned while the direct hop is chosen (the
+    # choice says whether they are wanted; the plan is the same either way)
+    ahead = start_ahead(context, hop) if problem is None and m.planner.approach == "auto" \
+        else None
+    try:
+        problem, choice = _direct(context, hop, target, problem)
+        if problem is None:
+            if m.planner.approach == "auto" and choice is not None:
+                through = _through_via_site(context, hop, choice, w, t, ahead)
+                ahead = None  # plan_approach took it or cancelled it
+                if through is not None:
+                    return through
+            return [(target, False, choice)], []
+    finally:
+        if ahead is not None:
+            ahead.cancel()
     return _routed(m, hop, target, w, t, problem)
 
 
-def _direct(context, hop, target):
-    """``(problem, choice)`` of the direct hop: why it cannot be flown (None when it can) and
-    its impact-angle choice (None when it cannot)."""
-    problem = direct_problem(context.mission, hop.start, target)
+def _direct(context, hop, target, problem):
+    """``(problem, choice)`` of the direct hop: why it cannot be flown (None when it can;
+    ``problem`` the geometric one, :func:`direct_problem`) and its impact-angle choice (None
+    when it cannot)."""
     choice = None
     if problem is None:
         try:
@@ -301,12 +311,13 @@ def _direct(context, hop, target):
     return problem, choice
 
 
-def _through_via_site(context, hop, choice, w, t):
+def _through_via_site(context, hop, choice, w, t, ahead=None):
     """The legs and event of the approach through a via site (``planner.approach: auto``),
-    or None when the direct hop is kept."""
+    or None when the direct hop is kept; ``ahead`` the sites started early
+    (:func:`~hopmission.planner.decide.approach.start_ahead`)."""
     m = context.mission
     first_index = hop.index
-    a = plan_approach(context, hop, choice)
+    a = plan_approach(context, hop, choice, ahead)
     if a is None:
         return None
     p = a.site

@@ -29,7 +29,7 @@ from concurrent.futures import ProcessPoolExecutor
 
 from ..timeouts import Stalled, call_with_timeout
 
-__all__ = ["Workers", "using", "active", "default_workers", "die_with", "process_pool",
+__all__ = ["Workers", "Ahead", "using", "active", "default_workers", "die_with", "process_pool",
            "stop_pool"]
 
 _ACTIVE = None
@@ -95,27 +95,50 @@ class Workers:
                 return _Inherited(i)
         return mission
 
-    def ordered(self, fn, mission, items):
+    def ahead(self, fn, mission, items):
+        """Start ``fn(mission, item)`` for the first ``n - 1`` of ``items`` on the workers now,
+        before the caller knows whether it will want them (while it computes what decides
+        that); None with one process.
+
+        Returns
+        -------
+        Ahead or None
+            To give :meth:`ordered` the same ``fn``, ``mission`` and ``items`` (it takes the
+            results from there), or to :meth:`Ahead.cancel` when they are not wanted.
+        """
+        items = list(items)
+        if self.n <= 1 or not items:
+            return None
+        ex = self._executor()
+        ref = self._ref(mission)
+        return Ahead(self, {j: ex.submit(_call, fn, ref, items[j])
+                            for j in range(min(self.n - 1, len(items)))})
+
+    def ordered(self, fn, mission, items, ahead=None):
         """``fn(mission, item)`` for every item, yielded in the order of ``items``.
 
         ``fn`` must be a module-level function (it is pickled by name) whose result depends
         only on its arguments. While the caller consumes one result, up to ``n - 1`` of the
         next items are evaluated by the workers; an item no worker has started when its turn
         comes is evaluated in the calling process. Closing the generator early (the caller's
-        loop stops) cancels the items not started.
+        loop stops) cancels the items not started. ``ahead`` (:meth:`ahead` of the same
+        ``fn``, ``mission`` and ``items``) holds items already started.
         """
         items = list(items)
-        if self.n <= 1 or len(items) <= 1:
+        futures = {} if ahead is None else ahead.take()
+        if self.n <= 1 or (len(items) <= 1 and not futures):
             for item in items:
                 yield fn(mission, item)
             return
         ex = self._executor()
         ref = self._ref(mission)
-        futures = {}
+        early = set(futures)
         try:
             for i, item in enumerate(items):
+                # while an item started ahead is awaited, nothing more is queued behind it (the
+                # caller may stop there); after it, the calling process works beside the pool
                 for j in range(i + 1, min(i + self.n, len(items))):
-                    if j not in futures:
+                    if j not in futures and i not in early:
                         futures[j] = ex.submit(_call, fn, ref, items[j])
                 f = futures.pop(i, None)
                 if f is not None and not f.cancel():
@@ -131,6 +154,27 @@ class Workers:
         if self._pool is not None:
             stop_pool(self._pool)
             self._pool = None
+
+
+class Ahead:
+    """Items started on the workers by :meth:`Workers.ahead`: ``{index: future}``."""
+
+    def __init__(self, workers, futures):
+        self._workers = workers
+        self._futures = futures
+
+    def take(self):
+        """The futures, handed over once (to :meth:`Workers.ordered`)."""
+        futures, self._futures = self._futures, {}
+        return futures
+
+    def cancel(self):
+        """Drop the items: those not started are cancelled, and a worker still computing one
+        is stopped (the pool starts again on next use), so that the next items do not queue
+        behind work nobody wants."""
+        running = [f for f in self.take().values() if not f.cancel() and not f.done()]
+        if running:
+            self._workers.close()
 
 
 @contextlib.contextmanager

@@ -46,6 +46,48 @@ def test_a_loop_stopped_early_cancels_the_rest_and_one_worker_is_serial():
     assert [v for v, _ in serial] == [0, 1, 4, 9] and {p for _, p in serial} == {os.getpid()}
 
 
+def _slow_square(mission, item):
+    import time
+
+    time.sleep(mission)
+    return item * item, os.getpid()
+
+
+def test_items_started_ahead_are_taken_in_the_serial_order():
+    """Items started before the caller asks (:meth:`Workers.ahead`) come back from the worker
+    that computed them, in the serial order with the rest; one process starts nothing."""
+    assert Workers(1).ahead(_square, 1, range(3)) is None
+    w = Workers(2)
+    try:
+        ahead = w.ahead(_square, 2, range(5))
+        got = list(w.ordered(_square, 2, range(5), ahead))
+        assert [v for v, _ in got] == [2 * i * i for i in range(5)]
+        assert got[0][1] != os.getpid()  # the item started ahead ran on the worker
+        assert ahead.take() == {}  # handed over once
+    finally:
+        w.close()
+
+
+def test_items_not_wanted_are_dropped_and_a_busy_worker_is_stopped():
+    """Cancelled while a worker still computes one (the caller decided it does not want
+    them), the pool stops at once rather than queue the next items behind it, and starts
+    again on next use."""
+    import time
+
+    w = Workers(2)
+    try:
+        ahead = w.ahead(_slow_square, 5.0, range(3))
+        time.sleep(0.5)  # the worker has taken the first item
+        t0 = time.perf_counter()
+        ahead.cancel()
+        assert w._pool is None
+        got = list(w.ordered(_square, 1, range(4)))
+        assert time.perf_counter() - t0 < 4.0  # not behind the 5 s item
+        assert [v for v, _ in got] == [0, 1, 4, 9]
+    finally:
+        w.close()
+
+
 def test_using_makes_a_pool_active_for_its_block_only():
     from hopmission.planner.decide.workers import active
 
