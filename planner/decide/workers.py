@@ -9,6 +9,11 @@ handed back in the serial order. Each item is computed by the same code from the
 wherever it runs, so a plan is the same, bit for bit, for any number of workers; an item the
 serial loop would not have reached (it stopped early) is computed and discarded.
 
+Items can also be started before the caller knows it will want them (:meth:`Workers.ahead`):
+an approach's first via sites while the direct hop is chosen, which decides whether there is an
+approach at all. Dropped while a worker still computes one, the pool is stopped and started
+again on next use, so that the next items do not wait behind it.
+
 The pool is started on first use and lives for one :func:`using` block. Forked workers inherit
 the missions given to :func:`using` (nothing is pickled for them); a mission not among them
 travels with its task.

@@ -115,3 +115,27 @@ def test_an_approach_plans_the_same_on_one_and_two_workers(monkeypatch):
               for n, r in plans.items()}
     assert events[1] == events[2] and "(3 sites tried)" in events[1][0]
     assert json.dumps(plans[1].summary()) == json.dumps(plans[2].summary())
+
+
+def test_via_sites_start_ahead_only_with_workers_and_a_robust_objective():
+    """The direct hop's first via sites are started only where workers would plan them and
+    the objective is robust; they are exactly the items the approach then plans."""
+    import numpy as np
+
+    from hopmission.planner.decide.choose import ChoiceContext, HopToChoose
+
+    m = ramp("auto")
+    a, b = (w.position for w in m.waypoints)
+    hop = HopToChoose(np.asarray(a, float), np.asarray(b, float), index=0)
+    assert approach.start_ahead(ChoiceContext(m), hop) is None  # serial
+    nominal = ramp("auto", **{"dispersions: {launch_speed: 0.05, restitution: 0.03, "
+                              "start_position: 0.05}": ""})
+    w = Workers(2, [m, nominal])
+    try:
+        assert approach.start_ahead(ChoiceContext(nominal, workers=w), hop) is None
+        ahead = approach.start_ahead(ChoiceContext(m, workers=w), hop)
+        items = approach._site_items(ChoiceContext(m, workers=w), hop, robust=True)
+        assert len(ahead.take()) == 1 and len(items) == 6
+        ahead.cancel()
+    finally:
+        w.close()
