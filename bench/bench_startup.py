@@ -4,7 +4,11 @@
     .venv/bin/python -m bench.bench_startup --repeat 3
 
 Every figure is the median wall time of ``--repeat`` fresh processes, each against its
-baseline in the same run:
+baseline in the same run, after one unmeasured run of the same command: with Python's bytecode
+cache kept (``PYTHONDONTWRITEBYTECODE`` is dropped from the environment), as a user's machine
+runs a command the second time (the first compiles the sources it imports; where the cache
+cannot be written, every run does, which costs hopmission's ``plan`` about 0.3 s more and the
+baseline script about 0.1 s):
 
 ``plugin``
     A folder with one trivial test and 40 YAML data files of ~350 KB each (no marker):
@@ -78,7 +82,11 @@ def fixed_mission(n_hops):
 
 
 def wall(cmd, repeat, cwd=ROOT, env=None):
-    """Median wall time (s) of ``repeat`` runs of ``cmd``, and the last run's stdout."""
+    """Median wall time (s) of ``repeat`` runs of ``cmd`` after one unmeasured run (the
+    bytecode cache written), and the last run's stdout."""
+    env = dict(os.environ if env is None else env)
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
+    subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True)
     times, out = [], ""
     for _ in range(repeat):
         t0 = time.perf_counter()
@@ -89,6 +97,26 @@ def wall(cmd, repeat, cwd=ROOT, env=None):
                                f"{(p.stderr.strip().splitlines() or [''])[-1]}")
         out = p.stdout
     return statistics.median(times), out
+
+
+def walls(cmds, repeat, cwd=ROOT):
+    """:func:`wall` of several commands measured in turn, round after round (a slow spell of a
+    shared machine then falls on all of them alike): ``[(median s, last stdout)]``."""
+    env = dict(os.environ)
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
+    for cmd in cmds:  # the unmeasured first runs
+        subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True)
+    times, outs = [[] for _ in cmds], [""] * len(cmds)
+    for _ in range(repeat):
+        for k, cmd in enumerate(cmds):
+            t0 = time.perf_counter()
+            p = subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True)
+            times[k].append(time.perf_counter() - t0)
+            if p.returncode not in (0, 5):
+                raise RuntimeError(f"{' '.join(map(str, cmd))}: exit {p.returncode}: "
+                                   f"{(p.stderr.strip().splitlines() or [''])[-1]}")
+            outs[k] = p.stdout
+    return [(statistics.median(t), o) for t, o in zip(times, outs, strict=True)]
 
 
 def data_folder(d: Path) -> int:
@@ -143,22 +171,24 @@ def validate_section(repeat):
 
 def plan_section(repeat):
     with tempfile.TemporaryDirectory() as d:
-        path = Path(d) / "flat-100.yaml"
-        path.write_text(fixed_mission(100))
-        ours, out = wall(EXE + ["plan", str(path), "--json", "--no-record"], repeat)
+        fixed, chosen = Path(d) / "flat-100.yaml", Path(d) / "flat-100-auto.yaml"
+        fixed.write_text(fixed_mission(100))
+        chosen.write_text(mission_text("flat", 100))
+        (ours, out), (script, sout), (start, _), (imports, _), (auto, _) = walls([
+            EXE + ["plan", str(fixed), "--json", "--no-record"],
+            [sys.executable, "-c", BASELINE, "100"],
+            [sys.executable, "-c", "import numpy, scipy.integrate"],
+            [sys.executable, "-c", "import hopmission.planner.execute.run"],
+            EXE + ["plan", str(chosen), "--json", "--no-record"]], repeat)
         hops = len(json.loads(out)["hops"])
-        path.write_text(mission_text("flat", 100))
-        auto, _ = wall(EXE + ["plan", str(path), "--json", "--no-record"], repeat)
-        imports, _ = wall([sys.executable, "-c", "import hopmission.planner.execute.run"], repeat)
-        script, out = wall([sys.executable, "-c", BASELINE, "100"], repeat)
-        loop = json.loads(out)["loop"]
-        start, _ = wall([sys.executable, "-c", "import numpy, scipy.integrate"], repeat)
+        loop = json.loads(sout)["loop"]
     base = start + loop
     lines = [
         "### A whole `plan` process against a plain scipy-per-hop script", "",
         f"A 100-hop flat mission ({hops} hops: `bench_scale`'s waypoints, γ_i 50°, γ_f −60°, "
         "aim at the waypoint), `hopmission plan --json --no-record`, against a script flying "
-        f"the same legs with `bench_scale`'s per-hop baseline; median of {repeat}.", "",
+        f"the same legs with `bench_scale`'s per-hop baseline; median of {repeat}, the "
+        "processes measured in turn round after round.", "",
         "| process | wall s | ours faster by |", "|---|---:|---:|",
         f"| baseline: start-up (`import numpy, scipy.integrate`) + hop loop "
         f"({start:.2f} + {loop:.2f}) | {base:.2f} | {base / ours:.1f}× |",
