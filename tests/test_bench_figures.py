@@ -179,7 +179,13 @@ RECORD = "    .venv/bin/python -m bench.bench_record"
 VALIDATE = "### `hopmission validate`, whole process"
 PLUGIN = "### The pytest plugin in an unrelated folder"
 PROCESS = "### A whole `plan` process against a plain scipy-per-hop script"
-WHOLE = "### The three robust traverses again, on a quieter machine"
+WHOLE = "### Every example, `hopmission plan M --no-record --json`, whole process"
+AHEAD = "### Two workers: via sites started while the direct hop is chosen"
+
+
+def _two_workers(mission):
+    """A whole plan's time on two workers as a share of the baseline's."""
+    return cell(WHOLE, mission, "2 workers s") / cell(WHOLE, mission, "baseline s")
 KINDS = ("profile", "heightmap", "points")
 
 
@@ -275,11 +281,19 @@ README_SPEED = [
           lambda: cell(PLAN, "mars-points-traverse", "plan s, direct"),
           lambda: cell(PLAN, "jacksboro-dem-traverse", "plan s, approach: auto"),
           lambda: cell(PLAN, "jacksboro-dem-traverse", "plan s, direct")),
-    claim(r"DEM traverse plans in ([\d.]+) of the baseline's time, Mars in ([\d.]+), the lunar\s+"
-          r"heightmap in ([\d.]+),",
+    claim(r"DEM\s+traverse plans in ([\d.]+) of the baseline's time on one worker and ([\d.]+) on "
+          r"two, Mars in ([\d.]+)\s+and ([\d.]+), the lunar heightmap in ([\d.]+); every other "
+          r"example takes at most ([\d.]+) s on one\s+worker",
           lambda: cell(WHOLE, "jacksboro-dem-traverse.yaml", "vs baseline"),
+          lambda: _two_workers("jacksboro-dem-traverse.yaml"),
           lambda: cell(WHOLE, "mars-points-traverse.yaml", "vs baseline"),
-          lambda: cell(WHOLE, "lunar-heightmap-traverse.yaml", "vs baseline")),
+          lambda: _two_workers("mars-points-traverse.yaml"),
+          lambda: cell(WHOLE, "lunar-heightmap-traverse.yaml", "vs baseline"),
+          lambda: hi(WHOLE, lambda r: not any(k in r[0] for k in (
+              "jacksboro-dem", "mars-points", "lunar-heightmap")), "1 worker s")),
+    claim(r"Mars plans in ([\d.]+) s on one worker where it took\s+([\d.]+) s before",
+          lambda: cell(AHEAD, ("mars-points-traverse", "1"), "this tree s"),
+          lambda: cell(AHEAD, ("mars-points-traverse", "1"), "`e8a5589` s")),
     claim(r"the (\d+)-hop lunar traverse: ([\d.]+) s \(([\d.]+)× faster than logging sample by "
           r"sample;\s+([\d.]+)× at 1000 hops\)",
           lambda: cell(RECORD, "lunar-heightmap-traverse", "hops"),
@@ -306,7 +320,7 @@ README_SPEED = [
 SETTINGS = {
     "navigation.md Cost": {"2", "15", "64", "512"},
     "README Speed": {"2", "1", "0.01", "100", "320,000", "1000", "1,000,000", "4,096", "1,000",
-                     "64", "10", "20,000", "3"},
+                     "64", "10", "20,000", "3", "400"},
     "README navigated campaigns": {"50", "2"},
 }
 

@@ -76,13 +76,14 @@ class Workers:
     ----------
     n : int
         Processes evaluating items, the calling one included (>= 1; 1 evaluates everything
-        in the calling process).
+        in the calling process). In a daemonic process (one of another pool's workers), which
+        may not start processes of its own, everything is evaluated in it: the same plan.
     missions : sequence of Mission, optional
         The missions the tasks will be about; forked workers inherit them.
     """
 
     def __init__(self, n, missions=()):
-        self.n = int(n)
+        self.n = 1 if multiprocessing.current_process().daemon else int(n)
         self.missions = tuple(missions)
         self._pool = None
 

@@ -139,3 +139,24 @@ def test_via_sites_start_ahead_only_with_workers_and_a_robust_objective():
         ahead.cancel()
     finally:
         w.close()
+
+
+def _plan_in_a_daemon(q):
+    w = Workers(2)
+    q.put((w.n, [v for v, _ in w.ordered(_square, 1, range(3))],
+           w.ahead(_square, 1, range(3)) is None))
+
+
+def test_a_daemonic_process_plans_serially():
+    """A daemonic process (another pool's worker) may not start processes: its workers
+    evaluate everything in it, the same results."""
+    import multiprocessing
+
+    ctx = multiprocessing.get_context("fork")
+    q = ctx.Queue()
+    p = ctx.Process(target=_plan_in_a_daemon, args=(q,), daemon=True)
+    p.start()
+    try:
+        assert q.get(timeout=30) == (1, [0, 1, 4], True)
+    finally:
+        p.join(10)
