@@ -83,8 +83,8 @@ from .robust import (
 )
 from .steady import steadiness
 
-__all__ = ["ImpactChoice", "CandidateCurves", "ChoiceContext", "HopToChoose", "Spread", "predict_chain",
-           "choose_impact_angle", "TIE_DRIFT"]
+__all__ = ["ImpactChoice", "CandidateCurves", "ChoiceContext", "HopToChoose", "Spread",
+           "predict_chain", "choose_impact_angle", "TIE_DRIFT"]
 
 TIE_DRIFT = 1e-3
 """Predicted drifts closer than this (m) are equal; the lower effort wins."""
@@ -212,30 +212,18 @@ class ImpactChoice:
         """Predicted horizontal drift at the chosen angle (m)."""
         return self.predicted.drift_horizontal
 
-    @property
-    def scan_gamma(self):
-        """Drift scan's ``γ_f`` (rad)."""
-        return self.evidence.values()[0]
-
-    @property
-    def scan_drift(self):
-        """Drift scan's predicted horizontal drift (m, ``inf`` where infeasible)."""
-        return self.evidence.values()[1]
-
-    @property
-    def curve_gamma(self):
-        """Candidate curve's ``γ_f`` (rad)."""
-        return self.evidence.values()[2]
-
-    @property
-    def curve_effort(self):
-        """Candidate curve's planned effort (m²/s³, ``nan`` where no plan exists)."""
-        return self.evidence.values()[3]
-
-    @property
-    def curve_drift(self):
-        """Candidate curve's predicted drift (m)."""
-        return self.evidence.values()[4]
+    scan_gamma = property(lambda self: self.evidence.values()[0],
+                          doc="Drift scan's ``γ_f`` (rad).")
+    scan_drift = property(lambda self: self.evidence.values()[1],
+                          doc="Drift scan's predicted horizontal drift (m, ``inf`` where "
+                              "infeasible).")
+    curve_gamma = property(lambda self: self.evidence.values()[2],
+                           doc="Candidate curve's ``γ_f`` (rad).")
+    curve_effort = property(lambda self: self.evidence.values()[3],
+                            doc="Candidate curve's planned effort (m²/s³, ``nan`` where no "
+                                "plan exists).")
+    curve_drift = property(lambda self: self.evidence.values()[4],
+                           doc="Candidate curve's predicted drift (m).")
 
 
 class CandidateCurves:
