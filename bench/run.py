@@ -82,6 +82,8 @@ SECTIONS = (
      f"{PY} -m bench.bench_contact", f"{PY} -m bench.bench_contact --quick"),
     ("cpu", "bench_cpu", "Plans on other CPUs: the examples under emulated x86-64 levels",
      f"{PY} -m bench.bench_cpu", None),
+    ("kernel", "bench_kernel", "A compiled kernel against vectorised numpy: the planned law",
+     f"{PY} -m bench.bench_kernel", None),
     ("raster", "bench_raster", "Raster heightmaps: a 20,000² GeoTIFF planned in its window",
      f"{PY} -m bench.bench_raster", f"{PY} -m bench.bench_raster --repeat 3"),
 )
