@@ -4,7 +4,8 @@
     .venv/bin/python -m bench.bench_startup --repeat 3
 
 Every figure is the median wall time of ``--repeat`` fresh processes, each against its
-baseline in the same run, after one unmeasured run of the same command: with Python's bytecode
+baseline in the same run, the commands of a table measured in turn round after round, after
+one unmeasured run of each: with Python's bytecode
 cache kept (``PYTHONDONTWRITEBYTECODE`` is dropped from the environment), as a user's machine
 runs a command the second time (the first compiles the sources it imports; where the cache
 cannot be written, every run does, which costs hopmission's ``plan`` about 0.3 s more and the
@@ -81,28 +82,11 @@ def fixed_mission(n_hops):
     return FIXED + "waypoints:\n" + "".join(f"  - [{x:g}, {y:g}]\n" for x, y in serpentine(n_hops))
 
 
-def wall(cmd, repeat, cwd=ROOT, env=None):
-    """Median wall time (s) of ``repeat`` runs of ``cmd`` after one unmeasured run (the
-    bytecode cache written), and the last run's stdout."""
+def walls(cmds, repeat, cwd=ROOT, env=None):
+    """Median wall times (s) of ``repeat`` runs of each of ``cmds``, measured in turn, round
+    after round (a slow spell of a shared machine then falls on all of them alike), after one
+    unmeasured run of each (the bytecode cache written): ``[(median s, last stdout)]``."""
     env = dict(os.environ if env is None else env)
-    env.pop("PYTHONDONTWRITEBYTECODE", None)
-    subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True)
-    times, out = [], ""
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        p = subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True)
-        times.append(time.perf_counter() - t0)
-        if p.returncode not in (0, 5):
-            raise RuntimeError(f"{' '.join(map(str, cmd))}: exit {p.returncode}: "
-                               f"{(p.stderr.strip().splitlines() or [''])[-1]}")
-        out = p.stdout
-    return statistics.median(times), out
-
-
-def walls(cmds, repeat, cwd=ROOT):
-    """:func:`wall` of several commands measured in turn, round after round (a slow spell of a
-    shared machine then falls on all of them alike): ``[(median s, last stdout)]``."""
-    env = dict(os.environ)
     env.pop("PYTHONDONTWRITEBYTECODE", None)
     for cmd in cmds:  # the unmeasured first runs
         subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True)
@@ -133,9 +117,9 @@ def plugin_section(repeat):
     with tempfile.TemporaryDirectory() as d:
         size = data_folder(Path(d))
         base = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider"]
-        off, _ = wall(base + ["-p", "no:hopmission"], repeat, cwd=d, env=env)
-        on, out = wall(base, repeat, cwd=d, env=env)
-        every, _ = wall(base + ["-o", "hopmission_missions=all"], repeat, cwd=d, env=env)
+        (off, _), (on, out), (every, _) = walls(
+            [base + ["-p", "no:hopmission"], base, base + ["-o", "hopmission_missions=all"]],
+            repeat, cwd=d, env=env)
     assert "1 passed" in out, out
     lines = [
         "### The pytest plugin in an unrelated folder", "",
@@ -154,9 +138,9 @@ def validate_section(repeat):
     with tempfile.TemporaryDirectory() as d:
         path = Path(d) / "flat-100.yaml"
         path.write_text(mission_text("flat", 100))
-        t, out = wall(EXE + ["validate", str(path)], repeat)
-        bare, _ = wall([sys.executable, "-c", "pass"], repeat)
-        numpy, _ = wall([sys.executable, "-c", "import numpy, yaml"], repeat)
+        (t, out), (bare, _), (numpy, _) = walls(
+            [EXE + ["validate", str(path)], [sys.executable, "-c", "pass"],
+             [sys.executable, "-c", "import numpy, yaml"]], repeat)
     assert out.startswith("ok: "), out
     lines = [
         "### `hopmission validate`, whole process", "",
