@@ -160,3 +160,25 @@ def test_a_daemonic_process_plans_serially():
         assert q.get(timeout=30) == (1, [0, 1, 4], True)
     finally:
         p.join(10)
+
+
+@pytest.mark.slow
+def test_via_sites_started_for_a_direct_hop_that_is_kept_change_nothing(monkeypatch):
+    """The direct hop keeps its waypoint (no approach asked for): the sites started while it
+    was chosen are dropped, and the plan is the one of one process to the last digit."""
+    monkeypatch.setattr(approach, "APPROACH_ABOVE", 1e9)
+    started = []
+    orig = approach.start_ahead
+
+    def spy(context, hop):
+        a = orig(context, hop)
+        started.append(a is not None)
+        return a
+
+    import hopmission.planner.decide.route as route
+
+    monkeypatch.setattr(route, "start_ahead", spy)
+    plans = {n: run_mission(ramp("auto"), workers=n) for n in (1, 2)}
+    assert started == [False, True]  # one process starts nothing; two start the sites
+    assert not [e for e in plans[2].runs[0].events if e.kind == "approach"]
+    assert json.dumps(plans[1].summary()) == json.dumps(plans[2].summary())
