@@ -231,12 +231,11 @@ def plan_approach(context, hop, direct, ahead=None):
         q0, above = float(direct.predicted_final_error_q), APPROACH_ABOVE
     else:
         q0, above = float(direct.predicted_final_error), tolerance(m)
-    if ahead is not None and not robust:  # started as robust trials: not these
+    wanted = above is not None and error_key(q0) > error_key(above)
+    if ahead is not None and not (wanted and robust):  # (started as robust trials)
         ahead.cancel()
         ahead = None
-    if above is None or not error_key(q0) > error_key(above):
-        if ahead is not None:
-            ahead.cancel()
+    if not wanted:
         return None
     sites = _site_items(context, hop, robust)
     pool = context.workers

@@ -236,22 +236,20 @@ class CandidateCurves:
 
     Parameters
     ----------
-    hop : _Hop or None
-        The choice's hop, aimed at the chosen aim; None with ``values``.
-    how : tuple or None
+    hop : _Hop
+        The choice's hop, aimed at the chosen aim.
+    how : tuple
         ``(lo, hi, extra, scans, pl, fixed, label, budget)``: the drift scan's range and extra
         angles (rad), the scan when the choice already made it (else None), the planner
         settings, the fixed angle, the label, the planning budget left.
-    values : tuple of ndarray, optional
-        ``(scan_gamma, scan_drift, curve_gamma, curve_effort, curve_drift)``, known already.
     """
 
     __slots__ = ("_hop", "_how", "_values")
 
-    def __init__(self, hop=None, how=None, values=None):
-        self._hop = None if values is not None else _kept(hop)
-        self._how = None if values is not None else how
-        self._values = None if values is None else tuple(values)
+    def __init__(self, hop, how):
+        self._hop = _kept(hop)
+        self._how = how
+        self._values = None
 
     def values(self):
         """``(scan_gamma, scan_drift, curve_gamma, curve_effort, curve_drift)``."""
