@@ -757,7 +757,7 @@ def _corners(terrain, p, x, y, ox, oy, oz, so):
     ``so``): the neighbouring patch it strikes at once (a concave corner: it starts on a shared
     edge and heads under that patch), or -1."""
     corner = np.full(len(p), -1, dtype=np.int64)
-    cand = np.flatnonzero(terrain.edge_margins(p, x, y) < _EDGE_NEAR)
+    cand = (terrain.edge_margins(p, x, y) < _EDGE_NEAR).nonzero()[0]
     if cand.size:
         oh = _hypot(ox[cand], oy[cand])
         up = oh > _VERTICAL * so[cand]
@@ -784,7 +784,7 @@ def _flights(terrain, idx, x, y, z, p, o, g, corner, number, label, fail):
     t = np.zeros(idx.size)
     vz = np.array(oz, dtype=float)
     alive = np.ones(idx.size, dtype=bool)
-    f = np.flatnonzero(fly)
+    f = fly.nonzero()[0]
     if f.size:
         h = terrain.hit_arcs((x[f], y[f], z[f]), (ox[f], oy[f], oz[f]), g, p[f])
         miss = h.patch < 0
@@ -931,7 +931,7 @@ def _roll_rows(terrain, rolls, g, s, label, rows, trace):
                   s.stop_speed, path=trace is not None)
     rows.end(ri, ro.point, rf, rt + ro.time)
     rows.status[ri[ro.code == 1]] = CAPPED
-    gone = np.flatnonzero(ro.code == 2)
+    gone = (ro.code == 2).nonzero()[0]
     if gone.size:
         rows.end(ri[gone], np.nan, 0, np.nan)
         rows.fail(ri[gone], LEFT, [f"{label}: the roll-out after bounce {int(rf[i])} leaves "
@@ -1034,13 +1034,13 @@ def _valid_landings(terrain, r, v, label, rows):
     fail = rows.fail
     fin_r = np.isfinite(r).all(axis=1)
     fin_v = np.isfinite(v).all(axis=1)
-    bad = np.flatnonzero(~fin_r)
+    bad = (~fin_r).nonzero()[0]
     fail(bad, INVALID, [f"{label}: r_land must be 3 finite numbers, got {r[i].tolist()}"
                         for i in bad])
-    bad = np.flatnonzero(fin_r & ~fin_v)
+    bad = (fin_r & ~fin_v).nonzero()[0]
     fail(bad, INVALID, [f"{label}: v_land must be 3 finite numbers, got {v[i].tolist()}"
                         for i in bad])
-    idx = np.flatnonzero(fin_r & fin_v)
+    idx = (fin_r & fin_v).nonzero()[0]
     x, y, z = (r[idx, q] for q in range(3))
     vx, vy, vz = (v[idx, q] for q in range(3))
     speed = np.sqrt(vx * vx + vy * vy + vz * vz)
@@ -1060,7 +1060,7 @@ def _valid_landings(terrain, r, v, label, rows):
                                               (idx, x, y, z, vx, vy, vz, speed, vh, p))
     edge = vh > _VERTICAL * speed
     if edge.any():
-        e = np.flatnonzero(edge)
+        e = edge.nonzero()[0]
         e = e[terrain.edge_margins(p[e], x[e], y[e]) < _EDGE_NEAR]
         if e.size:
             step = 1e-7 * size / vh[e]
@@ -1143,7 +1143,7 @@ def _point_rows(terrain, landings, g, s, label, given, rows):
         if shifted:
             mu = np.where(sh == 0.0, mu, np.clip(mu + sh, 0.0, 1.0))
         hd = None
-        vert = np.flatnonzero((vx == 0.0) & (vy == 0.0))
+        vert = ((vx == 0.0) & (vy == 0.0)).nonzero()[0]
         if vert.size:
             hd = np.full(idx.size, np.nan)
             known = ~np.isnan(hx[vert])

@@ -564,7 +564,7 @@ class Terrain(abc.ABC):
         patch = np.full(n, -1, dtype=np.int64)
         t_end = np.where(below, 0.0, tb)
         reason = np.full(n, BOTTOM, dtype=np.int8)
-        ok = np.flatnonzero(~below)
+        ok = (~below).nonzero()[0]
         if ok.size:
             if ok.size == n:
                 ok = slice(None)  # views when every arc is searched
@@ -587,7 +587,7 @@ class Terrain(abc.ABC):
                 x, y = x0 + vx * t, y0 + vy * t
                 inside &= (x > box[0]) & (x < box[1]) & (y > box[2]) & (y < box[3])
             te_in, te_out = np.full(n, -np.inf), np.full(n, np.inf)
-            out = np.flatnonzero(~inside)
+            out = (~inside).nonzero()[0]
             if out.size:
                 te_in[out], te_out[out] = self.extent_windows(x0[out], y0[out], vx[out],
                                                               vy[out])
@@ -601,7 +601,7 @@ class Terrain(abc.ABC):
         n = len(x0)
         t = np.full(n, np.nan)
         patch = np.full(n, -1, dtype=np.int64)
-        idx = np.flatnonzero(~empty)
+        idx = (~empty).nonzero()[0]
         if idx.size:
             go = slice(None) if idx.size == n else idx  # (a view when every arc is walked)
             sub = tuple(a[go] for a in arcs[:6]) + (g,)
@@ -641,7 +641,7 @@ class Terrain(abc.ABC):
             ok = (t > t_min) & (t <= t_hi * (1 + 1e-12) + 1e-300)
         if not ok.any():
             return None
-        idx = np.flatnonzero(ok)
+        idx = ok.nonzero()[0]
         tt = t[idx]
         ins = self._inside(k[idx], x0 + vx * tt, y0 + vy * tt)
         if not ins.any():
@@ -660,7 +660,7 @@ class Terrain(abc.ABC):
         t = self._roots(k, arc)
         with np.errstate(invalid="ignore"):
             ok = (t > t_min) & (t <= t_hi)
-        idx = np.flatnonzero(ok)
+        idx = ok.nonzero()[0]
         tt = t[idx]
         ins = inside_triangles(self.vertices, self.triangles, idx, x0 + vx * tt, y0 + vy * tt,
                                IN_TOL)

@@ -530,7 +530,7 @@ class GridTerrain(Terrain):
             np.minimum.at(t_hole, rp[hp], ts[pair[hp]])
             with np.errstate(invalid="ignore"):
                 ok &= ~np.repeat(hp, 2) & (t <= t_hole[rk])
-        c = np.flatnonzero(ok)
+        c = ok.nonzero()[0]
         rc, tc = rk[c], t[c]  # the candidates' arcs: their lines gathered for these alone
         c = c[self._inside(k[c], x0[rc] + vx[rc] * tc, y0[rc] + vy[rc] * tc)]
         t_out = np.full(n, np.nan)
@@ -538,10 +538,10 @@ class GridTerrain(Terrain):
         if c.size:
             rc = rk[c]
             tc = t[c]
-            first = np.flatnonzero(np.r_[True, rc[1:] != rc[:-1]])
+            first = np.concatenate(([True], rc[1:] != rc[:-1])).nonzero()[0]
             tbest = np.minimum.reduceat(tc, first)
             runs = rc[first]
-            tie = tc <= np.repeat(tbest + TIE * (1.0 + tbest), np.diff(np.r_[first, c.size]))
+            tie = tc <= np.repeat(tbest + TIE * (1.0 + tbest), np.diff(np.append(first, c.size)))
             pos = np.where(tie, np.arange(c.size), c.size)
             m = np.minimum.reduceat(pos, first)  # first in crossing order among ties
             t_out[runs] = tc[m]
@@ -567,7 +567,7 @@ class GridTerrain(Terrain):
         # no contact while the arc is above the highest point: walk the cells before and after
         # (windows 0 and 1 of each arc; the crossing order is kept)
         t_up, t_dn, split = clear_interval(z0, vz, g, self._top, t_lo, t_hi)
-        two = np.flatnonzero(split)
+        two = split.nonzero()[0]
         if two.size:
             rid = np.concatenate([np.arange(n), two])
             win = np.concatenate([np.zeros(n, dtype=np.int64), np.ones(two.size, dtype=np.int64)])
@@ -611,7 +611,7 @@ class GridTerrain(Terrain):
         order = np.argsort(rank[w] + u)
         ts = ts[order]
         w = w[order]
-        pair = np.flatnonzero(w[:-1] == w[1:])  # consecutive times of one window: a cell
+        pair = (w[:-1] == w[1:]).nonzero()[0]  # consecutive times of one window: a cell
         rp = rid[w[pair]] if two.size else w[pair]
         tm = 0.5 * (ts[pair] + ts[pair + 1])
         ci = np.clip(np.floor(gx0[rp] + gvx[rp] * tm).astype(np.int64), 0, nx - 2)
