@@ -70,6 +70,7 @@ from ..resolution import ERROR_RESOLUTION, effort_key, error_key, snap_gamma
 from ..world.bounce import Bounces, LandingState, impact_velocity, settle, settle_ends, settle_many
 from ..world.hops import HopToFly, Vehicle, World
 from ..world.terrain import Terrain
+from . import workers
 from .pinpoint import SEEDS as pinpoint_seeds
 from .pinpoint import Angles, Candidate, PinpointSearch, Refinement, rank, search
 from .robust import (
@@ -232,7 +233,10 @@ class CandidateCurves:
     memoised drifts and warm-started plans, inside what was left of its planning budget), so
     the numbers are those computed at once. Most choices of a plan never need them: the via
     sites an approach does not take, every choice of a plan without a recording. Pickled, it
-    is computed first (a worker's choice reaches the main process complete).
+    is computed first, except in a plan's worker process about a mission the workers
+    inherited (:func:`~hopmission.planner.decide.workers.inherited`): such a choice reaches the
+    main process still to be computed, its hop rebuilt there on the main process's copy of the
+    mission, so the via sites tried on workers and not taken cost nothing here either.
 
     Parameters
     ----------
@@ -264,11 +268,30 @@ class CandidateCurves:
         return self._values
 
     def __getstate__(self):
+        if self._values is None:
+            ref = workers.inherited(self._hop.m)
+            if ref is not None:  # to the process that started the workers: still to compute
+                d = self._hop.__dict__
+                return {"mission": int(ref), "how": self._how,
+                        "hop": {k: d[k] for k in _HOP_CARRIED}}
         return self.values()
 
-    def __setstate__(self, values):
+    def __setstate__(self, state):
         self._hop = self._how = None
-        self._values = values
+        self._values = None
+        if isinstance(state, dict):  # from a worker: the hop on this process's mission
+            m = workers.inheritance(state["mission"])
+            hop = _Hop.__new__(_Hop)
+            hop.__dict__.update(m=m, terrain=m.terrain, ground=m.terrain.ground(), g=m.gravity,
+                                settings=m.bounce_settings, **state["hop"])
+            self._hop, self._how = hop, state["how"]
+        else:
+            self._values = state
+
+
+_HOP_CARRIED = ("start", "state", "_plans", "_solved", "_drifts")
+"""What of a :class:`_Hop` a worker's uncomputed :class:`CandidateCurves` carries (the rest is
+the mission's)."""
 
 
 def _kept(hop):

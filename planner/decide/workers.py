@@ -34,8 +34,8 @@ from concurrent.futures import ProcessPoolExecutor
 
 from ..timeouts import Stalled, call_with_timeout
 
-__all__ = ["Workers", "Ahead", "using", "active", "default_workers", "die_with", "process_pool",
-           "stop_pool"]
+__all__ = ["Workers", "Ahead", "using", "active", "default_workers", "inherited", "inheritance",
+           "die_with", "process_pool", "stop_pool"]
 
 _ACTIVE = None
 """The :class:`Workers` of the running :func:`using` block, or None."""
@@ -207,6 +207,33 @@ def using(n, missions=()):
 def active():
     """The :class:`Workers` of the enclosing :func:`using` block, or None (serial)."""
     return _ACTIVE
+
+
+def inherited(mission):
+    """In a worker process of :class:`Workers`: ``mission``'s index among the missions the
+    workers inherited (what :func:`inheritance` turns back into the calling process's own copy),
+    or None (not in a worker, or a mission that travelled with its task)."""
+    for i, m in enumerate(_WORKER_MISSIONS):
+        if m is mission:
+            return _Inherited(i)
+    return None
+
+
+def inheritance(ref):
+    """In the process that started the workers, inside its :func:`using` block: the mission that
+    :func:`inherited` gave the index ``ref`` of in a worker.
+
+    Raises
+    ------
+    RuntimeError
+        Outside the :func:`using` block whose workers sent it (a worker's result unpickled
+        anywhere else).
+    """
+    w = _ACTIVE
+    if w is None or not 0 <= int(ref) < len(w.missions):
+        raise RuntimeError("a plan worker's result refers to a mission of its pool: unpickle it "
+                           "inside that pool's `using` block")
+    return w.missions[int(ref)]
 
 
 def die_with(parent):

@@ -182,3 +182,41 @@ def test_via_sites_started_for_a_direct_hop_that_is_kept_change_nothing(monkeypa
     assert started == [False, True]  # one process starts nothing; two start the sites
     assert not [e for e in plans[2].runs[0].events if e.kind == "approach"]
     assert json.dumps(plans[1].summary()) == json.dumps(plans[2].summary())
+
+
+def _first_choice(mission, item):
+    from hopmission.planner.decide.choose import ChoiceContext, HopToChoose, choose_impact_angle
+
+    start, target = item
+    return choose_impact_angle(ChoiceContext(mission), HopToChoose(start, target))
+
+
+def test_a_workers_choice_arrives_with_its_curves_to_compute_and_computes_the_same():
+    """A choice made on a worker about the mission the workers inherited reaches the main
+    process with its drift scan and candidate curve still to compute (the via sites not taken
+    never pay for them); read there, they are the serial choice's, bit for bit. Unpickled
+    outside the pool's block, it says where it belongs."""
+    import pickle
+
+    import numpy as np
+
+    from hopmission.planner.mission import load_mission
+
+    m = load_mission(os.path.join(os.path.dirname(__file__), "..", "..", "missions",
+                                  "lunar-heightmap-traverse.yaml"))
+    item = (m.waypoints[0].position, m.waypoints[1].position)
+    here = _first_choice(m, item)
+    with using(2, [m]) as pool:
+        ahead = pool.ahead(_first_choice, m, [item])
+        (there,) = list(pool.ordered(_first_choice, m, [item], ahead))
+        assert there.evidence._values is None and there.evidence._hop.m is m
+        sent = pickle.dumps(there)  # (in the main process: computed, then pickled)
+        assert there.evidence._values is not None
+    assert there.gamma_f == here.gamma_f and np.array_equal(there.aim, here.aim)
+    for name in ("scan_gamma", "scan_drift", "curve_gamma", "curve_effort", "curve_drift"):
+        np.testing.assert_array_equal(getattr(there, name), getattr(here, name))
+    np.testing.assert_array_equal(pickle.loads(sent).curve_drift, here.curve_drift)
+    from hopmission.planner.decide.workers import inheritance
+
+    with pytest.raises(RuntimeError, match="unpickle it inside that pool's `using` block"):
+        inheritance(0)
