@@ -271,9 +271,9 @@ class CandidateCurves:
         if self._values is None:
             ref = workers.inherited(self._hop.m)
             if ref is not None:  # to the process that started the workers: still to compute
-                d = self._hop.__dict__
                 return {"mission": int(ref), "how": self._how,
-                        "hop": {k: d[k] for k in _HOP_CARRIED}}
+                        "hop": {k: v for k, v in self._hop.__dict__.items()
+                                if k not in _MISSION_FIELDS}}
         return self.values()
 
     def __setstate__(self, state):
@@ -282,16 +282,16 @@ class CandidateCurves:
         if isinstance(state, dict):  # from a worker: the hop on this process's mission
             m = workers.inheritance(state["mission"])
             hop = _Hop.__new__(_Hop)
-            hop.__dict__.update(m=m, terrain=m.terrain, ground=m.terrain.ground(), g=m.gravity,
-                                settings=m.bounce_settings, **state["hop"])
+            hop.__dict__.update(state["hop"])
+            hop.on_mission(m)
             self._hop, self._how = hop, state["how"]
         else:
             self._values = state
 
 
-_HOP_CARRIED = ("start", "state", "_plans", "_solved", "_drifts")
-"""What of a :class:`_Hop` a worker's uncomputed :class:`CandidateCurves` carries (the rest is
-the mission's)."""
+_MISSION_FIELDS = ("m", "terrain", "ground", "g", "settings")
+"""What :meth:`_Hop.on_mission` sets: a worker's uncomputed :class:`CandidateCurves` carries the
+rest of its hop, and the main process sets these from its own copy of the mission."""
 
 
 def _kept(hop):
@@ -346,16 +346,20 @@ class _Hop:
     current aim (:attr:`state`; its fields read as attributes)."""
 
     def __init__(self, mission, start, aim):
+        self.on_mission(mission)
+        self._plans = {}
+        self._solved = {}  # every solved plan, flyable or not: the warm starts
+        self._drifts = {}
+        self.start = np.asarray(start, dtype=float)
+        self.set_aim(aim)
+
+    def on_mission(self, mission):
+        """Take the mission and what the hop reads of it (:data:`_MISSION_FIELDS`)."""
         self.m = mission
         self.terrain: Terrain = mission.terrain
         self.ground = mission.terrain.ground()
         self.g = mission.gravity
-        self._plans = {}
-        self._solved = {}  # every solved plan, flyable or not: the warm starts
-        self._drifts = {}
         self.settings = mission.bounce_settings
-        self.start = np.asarray(start, dtype=float)
-        self.set_aim(aim)
 
     def __getattr__(self, name):  # the current aim's geometry (only for names not set here)
         state = self.__dict__.get("state")

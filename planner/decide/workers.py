@@ -96,10 +96,8 @@ class Workers:
         return self._pool
 
     def _ref(self, mission):
-        for i, m in enumerate(self.missions):
-            if m is mission:
-                return _Inherited(i)
-        return mission
+        ref = _index(mission, self.missions)
+        return mission if ref is None else ref
 
     def ahead(self, fn, mission, items):
         """Start ``fn(mission, item)`` for the first ``n - 1`` of ``items`` on the workers now,
@@ -213,7 +211,12 @@ def inherited(mission):
     """In a worker process of :class:`Workers`: ``mission``'s index among the missions the
     workers inherited (what :func:`inheritance` turns back into the calling process's own copy),
     or None (not in a worker, or a mission that travelled with its task)."""
-    for i, m in enumerate(_WORKER_MISSIONS):
+    return _index(mission, _WORKER_MISSIONS)
+
+
+def _index(mission, missions):
+    """``mission``'s index among ``missions`` (an :class:`_Inherited`), or None."""
+    for i, m in enumerate(missions):
         if m is mission:
             return _Inherited(i)
     return None
