@@ -316,16 +316,32 @@ def stop_pool(ex):
 
     The workers are this process's children (:func:`multiprocessing.active_children`)
     started since :func:`process_pool` made the pool (all of them, for another pool); the
-    pool's manager thread is joined through :meth:`~concurrent.futures.Executor.shutdown`,
-    so that the interpreter's exit hook finds it finished."""
+    pool's manager thread is joined through :meth:`~concurrent.futures.Executor.shutdown`
+    once they are dead (and the result pipe closed, :func:`_end_results`), so that the
+    interpreter's exit hook finds it finished."""
     earlier = _EARLIER_CHILDREN.pop(ex, set())
     procs = [p for p in multiprocessing.active_children() if p.pid not in earlier]
     for p in procs:
         with contextlib.suppress(OSError, ValueError):
             p.kill()
-    with contextlib.suppress(Stalled):
-        call_with_timeout(lambda: ex.shutdown(wait=True, cancel_futures=True), STOP_TIMEOUT,
-                          name="pool-stop")
     for p in procs:
         with contextlib.suppress(OSError, ValueError, AssertionError):
             p.join(2.0)
+    _end_results(ex)
+    with contextlib.suppress(Stalled):
+        call_with_timeout(lambda: ex.shutdown(wait=True, cancel_futures=True), STOP_TIMEOUT,
+                          name="pool-stop")
+
+
+def _end_results(ex):
+    """Close this process's end of the pipe that ``ex``'s workers send their results on.
+
+    A worker killed while it sends a result leaves part of a message in that pipe, and the
+    pool's manager thread waits for the rest of it for ever: its ``shutdown`` would not return
+    and the interpreter's exit would hang on that thread. The workers dead, this process holds
+    the pipe's last writing end; closing it ends the wait (end of file), the manager takes the
+    pool as broken and winds up. A pool without that pipe (another Python) is left as it is."""
+    writer = getattr(getattr(ex, "_result_queue", None), "_writer", None)
+    if writer is not None:
+        with contextlib.suppress(OSError):
+            writer.close()

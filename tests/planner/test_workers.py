@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import subprocess
 import sys
 
 import pytest
@@ -220,3 +221,41 @@ def test_a_workers_choice_arrives_with_its_curves_to_compute_and_computes_the_sa
 
     with pytest.raises(RuntimeError, match="unpickle it inside that pool's `using` block"):
         inheritance(0)
+
+
+
+HALF_SENT = """
+import os, struct, sys, threading, time
+from hopmission.planner.decide.workers import process_pool, stop_pool
+
+def half_sent(marker):  # a worker killed while it sends a result leaves the first bytes of it
+    f = sys._getframe()
+    while "result_queue" not in f.f_locals:
+        f = f.f_back
+    os.write(f.f_locals["result_queue"]._writer.fileno(), struct.pack("!i", 1 << 20) + b"x" * 99)
+    open(marker, "w").close()
+    time.sleep(60)
+
+if __name__ == "__main__":
+    ex = process_pool(1)
+    ex.submit(half_sent, sys.argv[1])
+    while not os.path.exists(sys.argv[1]):
+        time.sleep(0.01)
+    time.sleep(0.2)  # the pool's manager thread reads the message and waits for the rest
+    t0 = time.monotonic()
+    stop_pool(ex)
+    print(f"{time.monotonic() - t0:.3f}", len(threading.enumerate()))
+"""
+
+
+def test_a_pool_whose_worker_died_sending_a_result_stops_at_once(tmp_path):
+    from hopmission.planner.decide.workers import STOP_TIMEOUT
+
+    script = tmp_path / "half_sent.py"
+    script.write_text(HALF_SENT)
+    r = subprocess.run([sys.executable, str(script), str(tmp_path / "sent")],
+                       capture_output=True, text=True, timeout=60)  # the exit does not hang
+    assert r.returncode == 0, r.stderr
+    took, threads = r.stdout.split()
+    assert float(took) < STOP_TIMEOUT / 2
+    assert threads == "1"  # the pool's manager thread ended: nothing for the exit to wait for
