@@ -26,6 +26,7 @@ import numpy as np
 
 from . import integrate
 from .flight import (
+    HOVER_SPEED,
     MAX_FLIGHT_STEPS,
     STALL_PROGRESS,
     STALL_SPEED,
@@ -35,6 +36,7 @@ from .flight import (
     Solver,
     Surface,
     fly,
+    hover_late,
     hover_time,
 )
 from .frames import hop_frame_scalar
@@ -139,7 +141,8 @@ class BatchFlight:
     status : ndarray of int, shape (N,)
         :data:`LANDED`, :data:`TIMEOUT`, :data:`LEFT_TERRAIN`, :data:`BELOW_GROUND` or
         :data:`HOVERING` (ended as :func:`hopmission.guidance.flight.fly` ends a hover: below
-        its ``STALL_SPEED`` for longer than its hover time).
+        its ``STALL_SPEED`` for longer than its hover time, or late and below its
+        ``HOVER_SPEED``).
     scalar : ndarray of bool, shape (N,)
         Runs flown one by one by :func:`hopmission.guidance.flight.fly` (a law without a
         batched form).
@@ -292,7 +295,7 @@ def fly_batch(law, runs, surface, *, thruster=None, solver=None, record=False):
             float(law.heading) + runs.moves.rotation)
         a_max = None if thruster.max_lateral_accel is None else float(thruster.max_lateral_accel)
         fun = _Rhs(blaw, surface.g, heading, a_max, scale)
-        _integrate_rows(fun, runs, surface, solver, out, hist)
+        _integrate_rows(fun, runs, surface, solver, out, hist, hover_late(law))
     else:
         out.scalar[:] = True
     flights = [None] * N if record else None
@@ -365,10 +368,11 @@ def _batched_law(law, N, moves):
         return None
 
 
-def _integrate_rows(fun, runs, surface, solver, out, hist):
+def _integrate_rows(fun, runs, surface, solver, out, hist, late=None):
     """The runs with a batched law integrated together
     (:func:`~hopmission.guidance.integrate.dopri45_batch`), their ends written to ``out``;
-    with ``hist`` (a list) every recorded state appended to it."""
+    with ``hist`` (a list) every recorded state appended to it; ``late``: the law's
+    :func:`~hopmission.guidance.flight.hover_late`."""
     height, ground_offset, N = surface.height, surface.offset, runs.n
 
     def event(rows, Y):
@@ -383,15 +387,22 @@ def _integrate_rows(fun, runs, surface, solver, out, hist):
         out.umax[idx] = np.maximum(out.umax[idx], np.hypot(uv, uh))
 
     slow_since = np.full(N, np.nan)  # when each run last fell below STALL_SPEED
-    t_hover = hover_time(surface.g)
+    crawl_since = np.full(N, np.nan)  # ... below HOVER_SPEED
+    t_hover, t_crawl = hover_time(surface.g), hover_time(surface.g, HOVER_SPEED)
+
+    def since(was, idx, t, now):  # when each run of idx fell below a speed (nan: above)
+        s = np.where(now, np.where(np.isnan(was[idx]), t, was[idx]), np.nan)
+        was[idx] = s
+        return s
 
     def hovering(idx, t, Y):  # the scalar flight's hover check, per run
         V2 = np.einsum("ij,ij->i", Y[:, 3:6], Y[:, 3:6])
         slow = V2 < STALL_SPEED * STALL_SPEED
-        since = np.where(slow, np.where(np.isnan(slow_since[idx]), t, slow_since[idx]),
-                         np.nan)
-        slow_since[idx] = since
-        return slow & (t - since > t_hover)
+        out = slow & (t - since(slow_since, idx, t, slow) > t_hover)
+        if late is not None:
+            crawl = V2 < HOVER_SPEED * HOVER_SPEED
+            out |= crawl & (t - t0 > late) & (t - since(crawl_since, idx, t, crawl) > t_crawl)
+        return out
 
     below = ~(event(np.arange(N), out.y) >= -1e-9)
     out.status[below] = BELOW_GROUND

@@ -61,6 +61,10 @@ __all__ = [
     "check_clearance",
     "check_arrival",
     "flight_bounds",
+    "hover_time",
+    "hover_late",
+    "HOVER_SPEED",
+    "HOVER_LATE",
     "MAX_FLIGHT_STEPS",
     "surface_angle",
     "PLAN_ACCEL_MARGIN",
@@ -78,10 +82,30 @@ that slow is within ``STALL_SPEED² / 2g`` of the energy ceiling; an arc passes 
 ``2 STALL_SPEED / g``, and only a law holding the robot up against gravity stays."""
 
 
-def hover_time(g):
-    """How long a flight may stay below :data:`STALL_SPEED` before it counts as hovering (s):
-    ``max(1 s, HOVER_STALLS · STALL_SPEED / g)``."""
-    return max(1.0, HOVER_STALLS * STALL_SPEED / g)
+HOVER_SPEED = 0.5
+"""A flight that follows a plan and is still in the air :data:`HOVER_LATE` times the plan's
+flight time after its start also hovers once it has stayed below this speed (m/s) for longer
+than ``hover_time(g, HOVER_SPEED)``. Slow is then within ``HOVER_SPEED² / 2g`` of the energy
+ceiling (3.4 cm on Mars), which an arc passes in at most ``2 HOVER_SPEED / g``. The test at
+:data:`STALL_SPEED` alone misses a law that holds the robot there in a limit cycle: the
+thrust fades out below STALL_SPEED, the robot sinks and speeds up, the thrust turns it back
+up, and the speed swings between about 0.05 and 0.4 m/s for as long as the flight is let."""
+HOVER_LATE = 1.5
+"""See :data:`HOVER_SPEED`: the share of the plan's flight time after which it applies (the
+dispersed runs of a hop land within a few per cent of its flight time)."""
+
+
+def hover_time(g, speed=STALL_SPEED):
+    """How long a flight may stay below ``speed`` (m/s; default :data:`STALL_SPEED`) before
+    it counts as hovering (s): ``max(1 s, HOVER_STALLS · speed / g)``."""
+    return max(1.0, HOVER_STALLS * speed / g)
+
+
+def hover_late(law):
+    """The time after a flight's start (s) past which :data:`HOVER_SPEED`'s hover test holds:
+    :data:`HOVER_LATE` times the flight time of ``law``'s plan, or None for a law without one."""
+    plan = getattr(law, "plan", None)
+    return None if plan is None else HOVER_LATE * float(plan.t_f)
 
 
 @dataclass(frozen=True, eq=False)
@@ -405,7 +429,7 @@ def fly(law, r0, v0, surface, *, thruster=None, solver=None):
     span = (t0, t0 + t_max)
     if solver.method == "dp45":
         ts, Y, cmds, end = _integrate_dp45(rhs, last, contact, span, y0, solver,
-                                           _hover_check(surface.g))
+                                           _hover_check(surface.g, t0, hover_late(law)))
     else:
         ts, Y, cmds, end = _integrate_solve_ivp(rhs, last, contact, span, y0, solver)
     landed, message = end.landed, end.message
@@ -471,27 +495,39 @@ def _flight_rhs(law, g, max_lateral_accel, thrust_scale):
     return rhs, last
 
 
-def _hover_check(g):
-    """``stop(t, y)`` of a flight: why it hovers (below :data:`STALL_SPEED` for longer than
-    :func:`hover_time`), or None."""
-    t_hover = hover_time(g)
-    stall = STALL_SPEED
+def _hover_check(g, t0=0.0, late=None):
+    """``stop(t, y)`` of a flight started at ``t0`` (s): why it hovers, or None. Below
+    :data:`STALL_SPEED` for longer than :func:`hover_time`; or, ``late`` s after ``t0`` (a
+    planned flight's :func:`hover_late`; None: never), below :data:`HOVER_SPEED` for longer
+    than ``hover_time(g, HOVER_SPEED)``."""
+    t_hover, t_crawl = hover_time(g), hover_time(g, HOVER_SPEED)
+    stall, crawl = STALL_SPEED, HOVER_SPEED
     slow_since = [None]  # when the speed last fell below STALL_SPEED (None: it is above)
+    crawl_since = [None]  # ... below HOVER_SPEED
 
     def hovering(t, y):
         vx, vy, vz = y[3], y[4], y[5]
         V2 = vx * vx + vy * vy + vz * vz
+        if V2 >= crawl * crawl:
+            slow_since[0] = crawl_since[0] = None
+            return None
+        if crawl_since[0] is None:
+            crawl_since[0] = t
         if V2 >= stall * stall:
             slow_since[0] = None
-            return None
-        if slow_since[0] is None:
+        elif slow_since[0] is None:
             slow_since[0] = t
-            return None
-        if t - slow_since[0] <= t_hover:
-            return None
-        return (f"the robot hovers at its energy ceiling: below {stall:g} m/s for "
-                f"{t - slow_since[0]:.2f} s at ({y[0]:.2f}, {y[1]:.2f}, {y[2]:.2f}), "
-                f"held up by the lateral thrust (the law cannot bring it to the aim)")
+        if slow_since[0] is not None and t - slow_since[0] > t_hover:
+            return (f"the robot hovers at its energy ceiling: below {stall:g} m/s for "
+                    f"{t - slow_since[0]:.2f} s at ({y[0]:.2f}, {y[1]:.2f}, {y[2]:.2f}), "
+                    f"held up by the lateral thrust (the law cannot bring it to the aim)")
+        if late is not None and t - t0 > late and t - crawl_since[0] > t_crawl:
+            return (f"the robot hovers at its energy ceiling: below {crawl:g} m/s for "
+                    f"{t - crawl_since[0]:.2f} s at ({y[0]:.2f}, {y[1]:.2f}, {y[2]:.2f}), "
+                    f"{t - t0:.2f} s after the start, {HOVER_LATE:g} times the plan's flight "
+                    f"time and more, held up by the lateral thrust (the law cannot bring it "
+                    f"to the aim)")
+        return None
 
     return hovering
 

@@ -152,6 +152,93 @@ def test_a_min_effort_genex_flight_held_up_at_its_energy_ceiling_is_ended_as_a_h
     assert f.speed[-1] < STALL_SPEED and f.r[-1, 0] > 40.0
 
 
+class _Plan:
+    def __init__(self, t_f):
+        self.t_f = t_f
+
+
+class Holder(Law):
+    """Thrust normal to the velocity of four times the gravity, always: a robot launched at
+    0.35 m/s loops in circles of 2 cm at its energy ceiling, at 0.25-0.43 m/s (above the
+    stall fade), and never comes down. ``t_f``: the flight time of its plan (None: no plan)."""
+
+    heading, gamma_f = 0.0, -math.pi / 4
+
+    def __init__(self, aim, a, t_f=None):
+        self.aim, self.a = np.asarray(aim, float), float(a)
+        self.plan = None if t_f is None else _Plan(t_f)
+
+    def evaluate(self, t, state):
+        return self.a, 0.0, 1.0
+
+    def batched(self, n):
+        return _HolderRows(self.a)
+
+
+class _HolderRows:
+    def __init__(self, a):
+        self.a = a
+
+    def __call__(self, idx, t, state):
+        n = len(idx)
+        return np.full(n, self.a), np.zeros(n), np.ones(n)
+
+    def cache(self, idx):
+        return None
+
+    def restore(self, idx, saved):
+        pass
+
+
+def test_a_planned_flight_held_up_in_a_limit_cycle_is_ended_as_a_hover_once_late():
+    from hopmission.guidance.flight import HOVER_LATE, HOVER_SPEED, Solver, hover_time
+
+    g = 1.62
+    r0, v0 = [0.0, 0.0, 1.0], [0.35, 0.0, 0.0]
+    flat = Surface(g, lambda x, y: 0.0)
+    # without a plan only the stall test could end it, and it never does: on to the budget
+    free = fly(Holder([5.0, 0.0, 0.0], 4 * g), r0, v0, flat, solver=Solver(t_max=20.0))
+    assert not free.landed and "hovers" not in free.message
+    assert free.speed[5:].min() > STALL_SPEED and free.speed.max() < HOVER_SPEED
+    assert np.ptp(free.r[:, 2]) < 0.05 and free.t[-1] > 19.0
+    # with a plan of 2 s: ended as a hover at the first step past 1.5 × 2 s
+    t_f = 2.0
+    f = fly(Holder([5.0, 0.0, 0.0], 4 * g, t_f), r0, v0, flat)
+    assert not f.landed and f"below {HOVER_SPEED:g} m/s" in f.message
+    late = max(HOVER_LATE * t_f, hover_time(g, HOVER_SPEED))
+    assert late < f.t[-1] <= late + (f.t[-1] - f.t[-2]) + 1e-12
+
+
+def test_a_lob_slow_past_its_plans_flight_time_still_lands():
+    # straight up at 5 m/s on the Moon with a plan of 1 s: below HOVER_SPEED for
+    # 2 · 0.5 / 1.62 = 0.62 s at its apex, at 3.1 s (past 1.5 × 1 s), shorter than the hover time
+    from hopmission.guidance.flight import HOVER_SPEED
+
+    law = Coast([0.0, 0.0, 0.0])
+    law.plan = _Plan(1.0)
+    f = fly(law, [0.0, 0.0, 0.0], [1e-4, 0.0, 5.0], Surface(1.62, lambda x, y: 0.0))
+    assert f.landed and f.flight_time == pytest.approx(2 * 5.0 / 1.62, rel=1e-9)
+    assert f.speed.min() < HOVER_SPEED
+
+
+def test_a_batched_flight_held_up_in_a_limit_cycle_ends_as_the_scalar_one():
+    from hopmission.guidance.batch import HOVERING, LANDED, fly_batch
+
+    g = 1.62
+    law = Holder([5.0, 0.0, 0.0], 4 * g, 2.0)
+    r0 = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    v0 = np.array([[0.35, 0.0, 0.0], [1.0, 0.0, 3.0], [0.35, 0.0, 0.0]])
+    scalar = fly(law, r0[0], v0[0], Surface(g, lambda x, y: 0.0))
+    # the middle run's thrust turns it round and round as well, but from 3 m/s: it meets the
+    # ground first
+    b = fly_batch(law, Runs(r0, v0), Surface(g, height=lambda x, y: np.zeros(np.shape(x))))
+    assert b.status.tolist() == [HOVERING, LANDED, HOVERING]
+    assert "hovers" in b.message(0)
+    for i in (0, 2):
+        assert b.landing_time[i] == pytest.approx(scalar.landing_time, abs=1e-9)
+        assert np.allclose(b.landing_position[i], scalar.landing_position, atol=1e-9)
+
+
 def _random_hop(rng):
     """A hop drawn off the acceptance grid: γ_i 20-75°, γ_f -90...-20°, 5-80 m, Δz ±5 m,
     g 1.62-9.81 m/s², launch speed 0.9-1.15× the unguided arc's."""
