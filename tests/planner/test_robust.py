@@ -165,10 +165,13 @@ def test_map_error_moves_the_landing_along_the_arc_onto_the_raised_plane():
 def test_predicted_quantile_with_a_map_error_is_calibrated_against_a_campaign():
     """The real-DEM traverse's first three hops with only ``terrain_height`` dispersed: the
     robot meets the raised ground early or late, where the terminal guidance has bent its arc;
-    the reported quantile (its outcomes flown) matches a campaign's within 30 %."""
+    the reported quantile (its outcomes flown) matches a campaign's within 30 %. Without
+    approach hops (their via sites are tried in the tests of the whole traverses), which
+    would take four fifths of the plan's time."""
     m = load_mission(MISSIONS / "jacksboro-dem-traverse.yaml")
     m = dataclasses.replace(m, waypoints=m.waypoints[:4],
-                            dispersions=Dispersions(terrain_height=0.3))
+                            dispersions=Dispersions(terrain_height=0.3),
+                            planner=dataclasses.replace(m.planner, approach="off"))
     nominal = run_mission(m)
     c = _run_campaign(m, 300, seed=5, workers=1, nominal=nominal)
     for h, hs in zip(nominal.runs[0].hops, c.summary()["hops"], strict=True):
