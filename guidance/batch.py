@@ -398,11 +398,11 @@ def _integrate_rows(fun, runs, surface, solver, out, hist, late=None):
     def hovering(idx, t, Y):  # the scalar flight's hover check, per run
         V2 = np.einsum("ij,ij->i", Y[:, 3:6], Y[:, 3:6])
         slow = V2 < STALL_SPEED * STALL_SPEED
-        out = slow & (t - since(slow_since, idx, t, slow) > t_hover)
+        ended = slow & (t - since(slow_since, idx, t, slow) > t_hover)
         if late is not None:
             crawl = V2 < HOVER_SPEED * HOVER_SPEED
-            out |= crawl & (t - t0 > late) & (t - since(crawl_since, idx, t, crawl) > t_crawl)
-        return out
+            ended |= crawl & (t - t0 > late) & (t - since(crawl_since, idx, t, crawl) > t_crawl)
+        return ended
 
     below = ~(event(np.arange(N), out.y) >= -1e-9)
     out.status[below] = BELOW_GROUND
