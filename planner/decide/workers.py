@@ -3,11 +3,12 @@
 A mission's hops are planned one after another (each starts where the previous one settles),
 but inside one hop some evaluations do not depend on each other: an approach's via sites
 (:mod:`hopmission.planner.decide.approach`) are each planned as two hops of their own. With more
-than one worker they are evaluated ahead of the serial loop, on a process pool: the calling process
-evaluates the next item itself while the workers take the ones after it, and the results are
-handed back in the serial order. Each item is computed by the same code from the same inputs
-wherever it runs, so a plan is the same, bit for bit, for any number of workers; an item the
-serial loop would not have reached (it stopped early) is computed and discarded.
+than one worker they are evaluated ahead of the serial loop, on a process pool: each idle worker
+takes the next item nobody has started, the calling process computes the others (also while it
+waits for a worker's), and the results are handed back in the serial order. Each item is computed
+by the same code from the same inputs wherever it runs, so a plan is the same, bit for bit, for
+any number of workers; an item the serial loop would not have reached (it stopped early) is
+computed and discarded.
 
 Items can also be started before the caller knows it will want them (:meth:`Workers.ahead`):
 an approach's first via sites while the direct hop is chosen, which decides whether there is an
@@ -122,11 +123,14 @@ class Workers:
         """``fn(mission, item)`` for every item, yielded in the order of ``items``.
 
         ``fn`` must be a module-level function (it is pickled by name) whose result depends
-        only on its arguments. While the caller consumes one result, up to ``n - 1`` of the
-        next items are evaluated by the workers; an item no worker has started when its turn
-        comes is evaluated in the calling process. Closing the generator early (the caller's
-        loop stops) cancels the items not started. ``ahead`` (:meth:`ahead` of the same
-        ``fn``, ``mission`` and ``items``) holds items already started.
+        only on its arguments. Each idle worker takes the next item nobody has started (one
+        at a time, so that no item waits behind a busy worker), and while the calling process
+        waits for an item a worker computes, it computes the next free item itself; an item
+        nobody has started when its turn comes is computed in the calling process. Closing the
+        generator early (the caller's loop stops) drops the items not finished. ``ahead``
+        (:meth:`ahead` of the same ``fn``, ``mission`` and ``items``) holds items already
+        started; while one of them is awaited nothing else is started (the caller may stop
+        there).
         """
         items = list(items)
         futures = {} if ahead is None else ahead.take()
@@ -137,18 +141,31 @@ class Workers:
         ex = self._executor()
         ref = self._ref(mission)
         early = set(futures)
+        done = {}  # results the calling process computed ahead of their turn
+
+        def free(i):  # the first item after i that nobody has started, or None
+            return next((j for j in range(i + 1, len(items))
+                         if j not in futures and j not in done), None)
+
         try:
             for i, item in enumerate(items):
-                # while an item started ahead is awaited, nothing more is queued behind it (the
-                # caller may stop there); after it, the calling process works beside the pool
-                for j in range(i + 1, min(i + self.n, len(items))):
-                    if j not in futures and i not in early:
+                if i not in early:
+                    busy = sum(not f.done() for f in futures.values())
+                    while busy < self.n - 1 and (j := free(i)) is not None:
                         futures[j] = ex.submit(_call, fn, ref, items[j])
+                        busy += 1
+                if i in done:
+                    yield done.pop(i).get()
+                    continue
                 f = futures.pop(i, None)
-                if f is not None and not f.cancel():
-                    yield f.result()
-                else:
+                if f is None:
                     yield fn(mission, item)
+                    continue
+                # (an idle worker was there for it: it is started, or about to be); one item
+                # meanwhile, not more, so that a caller stopping at this one waits one at most
+                if i not in early and not f.done() and (j := free(i)) is not None:
+                    done[j] = _Result.of(fn, mission, items[j])
+                yield f.result()
         finally:
             for f in futures.values():
                 f.cancel()
@@ -158,6 +175,26 @@ class Workers:
         if self._pool is not None:
             stop_pool(self._pool)
             self._pool = None
+
+
+class _Result:
+    """What ``fn(mission, item)`` returned or raised (an :class:`Exception`), computed ahead
+    of its turn in :meth:`Workers.ordered` and handed over, or raised, at its turn."""
+
+    def __init__(self, value=None, error=None):
+        self.value, self.error = value, error
+
+    @classmethod
+    def of(cls, fn, mission, item):
+        try:
+            return cls(fn(mission, item))
+        except Exception as exc:  # noqa: BLE001 - raised again at the item's turn
+            return cls(error=exc)
+
+    def get(self):
+        if self.error is not None:
+            raise self.error
+        return self.value
 
 
 class Ahead:

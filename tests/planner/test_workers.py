@@ -54,6 +54,44 @@ def _slow_square(mission, item):
     return item * item, os.getpid()
 
 
+def _nap(mission, item):
+    """``item = (seconds, value)``: sleeps, then ``(value, pid)``; a value ``"bad"`` raises."""
+    import time
+
+    time.sleep(item[0])
+    if item[1] == "bad":
+        raise ValueError("a bad item")
+    return item[1], os.getpid()
+
+
+def test_the_caller_computes_the_next_item_while_a_worker_computes_its_own():
+    """Item 1 takes a second on the worker; the calling process computes item 2 in the
+    meantime instead of waiting (it would otherwise queue behind item 1 on the worker), one
+    item only (a caller stopping at item 1 waits for one at most), and the results still
+    come in the serial order."""
+    w = Workers(2)
+    try:
+        list(w.ordered(_nap, None, [(0.0, -1)]))  # the pool started
+        got = list(w.ordered(_nap, None, [(0.0, 0), (1.0, 1), (0.2, 2), (0.0, 3), (0.0, 4)]))
+    finally:
+        w.close()
+    assert [v for v, _ in got] == [0, 1, 2, 3, 4]
+    me = os.getpid()
+    assert got[0][1] == me and got[1][1] != me and got[2][1] == me
+
+
+def test_an_error_of_an_item_computed_ahead_of_its_turn_is_raised_at_its_turn():
+    w = Workers(2)
+    try:
+        gen = w.ordered(_nap, None, [(0.0, 0), (0.5, 1), (0.0, "bad"), (0.0, 3)])
+        assert next(gen)[0] == 0
+        assert next(gen)[0] == 1  # "bad" was computed while item 1 was awaited: not raised yet
+        with pytest.raises(ValueError, match="a bad item"):
+            next(gen)
+    finally:
+        w.close()
+
+
 def test_items_started_ahead_are_taken_in_the_serial_order():
     """Items started before the caller asks (:meth:`Workers.ahead`) come back from the worker
     that computed them, in the serial order with the rest; one process starts nothing."""
