@@ -181,6 +181,7 @@ PLUGIN = "### The pytest plugin in an unrelated folder"
 PROCESS = "### A whole `plan` process against a plain scipy-per-hop script"
 WHOLE = "### Every example, `hopmission plan M --no-record --json`, whole process"
 AHEAD = "### Two workers: via sites started while the direct hop is chosen"
+NO_QUEUE = "### Two workers: no via site queued behind a busy worker"
 
 
 def _two_workers(mission):
@@ -291,6 +292,9 @@ README_SPEED = [
           lambda: cell(WHOLE, "lunar-heightmap-traverse.yaml", "vs baseline"),
           lambda: hi(WHOLE, lambda r: not any(k in r[0] for k in (
               "jacksboro-dem", "mars-points", "lunar-heightmap")), "1 worker s")),
+    claim(r"DEM's two-worker plan ([\d.]+) → ([\d.]+) s, medians of three",
+          lambda: cell(NO_QUEUE, "jacksboro-dem-traverse", "before, median s"),
+          lambda: cell(NO_QUEUE, "jacksboro-dem-traverse", "this tree, median s")),
     claim(r"Mars plans in ([\d.]+) s on one worker where it took\s+([\d.]+) s before",
           lambda: cell(AHEAD, ("mars-points-traverse", "1"), "this tree s"),
           lambda: cell(AHEAD, ("mars-points-traverse", "1"), "`e8a5589` s")),
