@@ -127,7 +127,8 @@ class Workers:
         at a time, so that no item waits behind a busy worker), and while the calling process
         waits for an item a worker computes, it computes the next free item itself; an item
         nobody has started when its turn comes is computed in the calling process. Closing the
-        generator early (the caller's loop stops) drops the items not finished. ``ahead``
+        generator early (the caller's loop stops) drops the items not finished, and stops the
+        pool if a worker still computes one (it starts again on next use). ``ahead``
         (:meth:`ahead` of the same ``fn``, ``mission`` and ``items``) holds items already
         started; while one of them is awaited nothing else is started (the caller may stop
         there).
@@ -166,9 +167,9 @@ class Workers:
                 if i not in early and not f.done() and (j := free(i)) is not None:
                     done[j] = _Result.of(fn, mission, items[j])
                 yield f.result()
-        finally:
-            for f in futures.values():
-                f.cancel()
+        finally:  # a worker still computing an item nobody wants is stopped (Ahead.cancel)
+            if [f for f in futures.values() if not f.cancel() and not f.done()]:
+                self.close()
 
     def close(self):
         """Stop the workers (at once: what they still compute is not wanted)."""

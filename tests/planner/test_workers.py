@@ -80,6 +80,26 @@ def test_the_caller_computes_the_next_item_while_a_worker_computes_its_own():
     assert got[0][1] == me and got[1][1] != me and got[2][1] == me
 
 
+def test_a_loop_stopped_while_a_worker_computes_an_item_stops_that_worker():
+    """The caller stops after item 1 while the worker has started item 2 (5 s): the pool is
+    stopped at once, so the next items do not wait behind it."""
+    import time
+
+    w = Workers(2)
+    try:
+        gen = w.ordered(_nap, None, [(0.3, 0), (0.0, 1), (5.0, 2), (0.0, 3)])
+        assert [next(gen)[0], next(gen)[0]] == [0, 1]
+        time.sleep(0.5)  # the worker has taken item 2
+        t0 = time.perf_counter()
+        gen.close()
+        assert w._pool is None
+        got = list(w.ordered(_nap, None, [(0.0, 4), (0.0, 5), (0.0, 6)]))
+        assert time.perf_counter() - t0 < 4.0  # not behind the 5 s item
+        assert [v for v, _ in got] == [4, 5, 6]
+    finally:
+        w.close()
+
+
 def test_an_error_of_an_item_computed_ahead_of_its_turn_is_raised_at_its_turn():
     w = Workers(2)
     try:
