@@ -13,6 +13,11 @@ process, ``hopmission plan MISSION --no-record --json``:
 ``1 worker`` / ``2 workers``
     This tree with ``--workers 1`` (one core) and ``--workers 2``.
 
+With ``--narrow`` the mission planned is instead the Mars traverse cut to its first three
+waypoints with ``impact_angle_range_deg: [-90, -89.999]`` (:func:`narrow_mars`), a case the
+mission-file fuzz found: two of its dispersed outcomes hover in a limit cycle at their energy
+ceiling.
+
 Each figure is the median wall time of ``--repeat`` processes. The JSON of every run is
 compared with the baseline's: the same hops, aims and commanded impact angles (``same
 choices``). The last table is the time of one robust choice (``planner.objective: robust``)
@@ -54,8 +59,23 @@ def examples():
     return sorted([*ROOT.glob("missions/*.yaml"), *ROOT.glob("missions/examples/*.yaml")])
 
 
+def narrow_mars(folder):
+    """The Mars traverse cut to its first three waypoints with ``impact_angle_range_deg:
+    [-90, -89.999]``, written into ``folder`` (its path)."""
+    import re
+
+    text = re.sub(r"impact_angle_range_deg: \[[^\]]*\]", "impact_angle_range_deg: [-90, -89.999]",
+                  (ROOT / "missions" / "mars-points-traverse.yaml").read_text())
+    head, _, rest = text.partition("waypoints:\n")
+    wps = [ln for ln in rest.splitlines() if ln.startswith("  - ")][:3]
+    path = Path(folder) / "mars-narrow-range.yaml"
+    path.write_text(head + "waypoints:\n" + "\n".join(wps) + "\n")
+    return path
+
+
 def export(commit, where):
-    """The tree of ``commit`` written into the folder ``where``."""
+    """The tree of ``commit`` written into the folder ``where`` (made if need be)."""
+    Path(where).mkdir(parents=True, exist_ok=True)
     archive = subprocess.run(["git", "archive", "--format=tar", commit], cwd=ROOT,
                              capture_output=True, check=True).stdout
     subprocess.run(["tar", "-x", "-C", str(where)], input=archive, check=True)
@@ -141,21 +161,23 @@ def robust_choices():
     return rows
 
 
-def measure(repeat=1, baseline=BASELINE):
-    """``(markdown lines, headline figures)``."""
+def measure(repeat=1, baseline=BASELINE, narrow=False):
+    """``(markdown lines, headline figures)``; ``narrow``: :func:`narrow_mars` alone."""
     rows = []
     with tempfile.TemporaryDirectory() as d:
-        tree = export(baseline, d)
-        for path in examples():
+        tree = export(baseline, Path(d) / "tree")
+        for path in ([narrow_mars(d)] if narrow else examples()):
             t_base, s_base = plan(path, tree, repeat=repeat)
             t1, s1 = plan(path, None, ("--workers", "1"), repeat)
             t2, s2 = plan(path, None, ("--workers", "2"), repeat)
             same = same_choices(s_base, s1) and same_choices(s1, s2) and s1 == s2
-            rows.append((path.relative_to(ROOT / "missions"), t_base, t1, t2, same))
+            rows.append((path.relative_to(ROOT / "missions") if not narrow else Path(path.name),
+                         t_base, t1, t2, same))
             print(f"({path.stem}: {t_base:.1f} / {t1:.1f} / {t2:.1f} s)", file=sys.stderr)
     slow = [r for r in rows if r[1] > GOAL_S]
+    what = "The narrow-range Mars case" if narrow else "Every example"
     lines = [
-        "### Every example, `hopmission plan M --no-record --json`, whole process", "",
+        f"### {what}, `hopmission plan M --no-record --json`, whole process", "",
         f"Baseline: the planner of `{baseline}` run from a `git archive` of it, in the same "
         f"run; median of {repeat}.", "",
         "| mission | baseline s | 1 worker s | vs baseline | 2 workers s | 2 vs 1 worker | "
@@ -165,6 +187,8 @@ def measure(repeat=1, baseline=BASELINE):
         lines.append(f"| {name} | {tb:.2f} | {t1:.2f} | {t1 / tb:.2f} | {t2:.2f} | "
                      f"{t1 / t2:.2f}× | {'yes' if same else 'NO'} |")
     worst = max(r[2] for r in rows)
+    if narrow:
+        return lines + [""], {"slowest_s": worst, "all_same": all(r[4] for r in rows)}
     lines += ["", f"Goal every example ≤ {GOAL_S:g} s on one core: slowest {worst:.1f} s; "
               f"the slow ones (baseline > {GOAL_S:g} s) ≤ {GOAL_SHARE:g} of the baseline: "
               + ", ".join(f"{r[0].stem} {r[2] / r[1]:.2f}" for r in slow) + ".", ""]
@@ -188,8 +212,10 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=1, help="processes per figure (median)")
     ap.add_argument("--baseline", default=BASELINE, help="the commit compared against")
+    ap.add_argument("--narrow", action="store_true",
+                    help="plan the narrow-range Mars case (narrow_mars) instead of the examples")
     args = ap.parse_args(argv)
-    lines, _ = measure(args.repeat, args.baseline)
+    lines, _ = measure(args.repeat, args.baseline, args.narrow)
     print("\n".join(lines))
     return 0
 
