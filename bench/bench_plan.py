@@ -68,8 +68,9 @@ def narrow_mars(folder):
                   (ROOT / "missions" / "mars-points-traverse.yaml").read_text())
     head, _, rest = text.partition("waypoints:\n")
     wps = [ln for ln in rest.splitlines() if ln.startswith("  - ")][:3]
+    tail = rest[rest.index("\nexpect:"):] if "\nexpect:" in rest else ""
     path = Path(folder) / "mars-narrow-range.yaml"
-    path.write_text(head + "waypoints:\n" + "\n".join(wps) + "\n")
+    path.write_text(head + "waypoints:\n" + "\n".join(wps) + "\n" + tail)
     return path
 
 

@@ -213,20 +213,13 @@ def test_a_narrow_impact_angle_range_with_approach_hops_plans_in_bounded_time(tm
     outcomes had a run whose law drove the integrator's step to 1e-8 s (the batched flight had
     no step budget: no answer in 5 minutes), and a via hop without dispersed outcomes then
     crashed the cliff test. It now plans, exit 0, in seconds."""
-    import re
     import subprocess
     import sys
     import time
-    from pathlib import Path
 
-    src = (Path(__file__).resolve().parents[2] / "missions" / "mars-points-traverse.yaml")
-    text = re.sub(r"impact_angle_range_deg: \[[^\]]*\]", "impact_angle_range_deg: [-90, -89.999]",
-                  src.read_text())
-    head, _, rest = text.partition("waypoints:\n")
-    wps = [ln for ln in rest.splitlines() if ln.startswith("  - ")][:3]
-    tail = rest[rest.index("\nexpect:"):] if "\nexpect:" in rest else ""
-    m = tmp_path / "narrow.yaml"
-    m.write_text(head + "waypoints:\n" + "\n".join(wps) + "\n" + tail)
+    from bench.bench_plan import narrow_mars
+
+    m = narrow_mars(tmp_path)
     t0 = time.monotonic()
     p = subprocess.run([sys.executable, "-m", "hopmission", "plan", str(m), "--json",
                         "--no-record", "-q"], capture_output=True, text=True, timeout=240)
