@@ -169,6 +169,17 @@ def test_light_commands_import_neither_scipy_integrate_nor_rerun(args, tmp_path)
         assert heavy not in names, heavy
 
 
+def test_a_plan_that_starts_no_pool_imports_no_process_machinery(tmp_path):
+    """multiprocessing and concurrent.futures (some 40 modules) load only with a pool: a plan
+    with no via site to farm out and ``validate`` never start one."""
+    for args in (["plan", str(ROOT / "missions" / "paper-case-1.yaml"), "--no-record", "--json",
+                  "--workers", "2"],
+                 ["validate", str(ROOT / "missions" / "jacksboro-dem-traverse.yaml")]):
+        names = _imported(args, tmp_path)
+        for heavy in ("multiprocessing", "concurrent.futures", "zipfile"):
+            assert heavy not in names, (args[0], heavy)
+
+
 def test_plan_imports_rerun_only_when_it_records(tmp_path):
     mission = str(ROOT / "missions" / "paper-case-1.yaml")
     assert "rerun" not in _imported(["plan", mission, "--no-record", "--json"], tmp_path)

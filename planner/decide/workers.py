@@ -27,11 +27,9 @@ the process that started them (:func:`die_with`) and a pool stopped at once (:fu
 from __future__ import annotations
 
 import contextlib
-import multiprocessing
 import os
 import sys
 import weakref
-from concurrent.futures import ProcessPoolExecutor
 
 from ..timeouts import Stalled, call_with_timeout
 
@@ -84,12 +82,14 @@ class Workers:
     """
 
     def __init__(self, n, missions=()):
-        self.n = 1 if multiprocessing.current_process().daemon else int(n)
+        self.n = 1 if _daemonic() else int(n)
         self.missions = tuple(missions)
         self._pool = None
 
     def _executor(self):
         if self._pool is None:
+            import multiprocessing
+
             methods = multiprocessing.get_all_start_methods()
             ctx = multiprocessing.get_context("fork" if "fork" in methods else None)
             self._pool = process_pool(self.n - 1, mp_context=ctx, initializer=_init,
@@ -277,6 +277,14 @@ def inheritance(ref):
     return w.missions[int(ref)]
 
 
+def _daemonic():
+    """Whether this process is a daemonic :mod:`multiprocessing` process (another pool's
+    worker), which may not start processes of its own. A process :mod:`multiprocessing` did not
+    start has no need to import it (tens of modules, about 15 ms) to know it is not one."""
+    mp = sys.modules.get("multiprocessing")
+    return mp is not None and bool(mp.current_process().daemon)
+
+
 def die_with(parent):
     """Make this pool worker end with the process ``parent`` that started the pool.
 
@@ -333,6 +341,9 @@ def process_pool(max_workers, *, initializer=None, initargs=(), mp_context=None)
     initializer, initargs, mp_context
         As :class:`~concurrent.futures.ProcessPoolExecutor`.
     """
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
     earlier = {p.pid for p in multiprocessing.active_children()}
     ex = ProcessPoolExecutor(max_workers=max_workers, mp_context=mp_context,
                              initializer=initializer, initargs=initargs)
@@ -357,6 +368,8 @@ def stop_pool(ex):
     pool's manager thread is joined through :meth:`~concurrent.futures.Executor.shutdown`
     once they are dead (and the result pipe closed, :func:`_end_results`), so that the
     interpreter's exit hook finds it finished."""
+    import multiprocessing
+
     earlier = _EARLIER_CHILDREN.pop(ex, set())
     procs = [p for p in multiprocessing.active_children() if p.pid not in earlier]
     for p in procs:

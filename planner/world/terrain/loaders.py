@@ -15,7 +15,6 @@ from __future__ import annotations
 import os
 import re
 import warnings
-import zipfile
 
 import numpy as np
 from numpy.lib import format as npy_format
@@ -127,6 +126,8 @@ def _read_npy(fh, p, field, what, inside=""):
 
 def _read_npz(p, key, field):
     """The first array (or ``key``) of an ``.npz`` file, its header read before decompressing."""
+    import zipfile  # (only .npz grids need it)
+
     try:
         zf = zipfile.ZipFile(p)
     except (zipfile.BadZipFile, zipfile.LargeZipFile, OSError, ValueError):
