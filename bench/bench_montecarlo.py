@@ -2,6 +2,7 @@
 
     .venv/bin/python -m bench.bench_montecarlo            # markdown tables
     .venv/bin/python -m bench.bench_montecarlo --quick    # fewer runs
+    .venv/bin/python -m bench.bench_montecarlo --chunks   # chunk sizes of whole campaigns
 
 For each mission, the runs of a campaign are flown hop by hop in chunks of
 ``hopmission.planner.execute.campaign.CHUNK`` runs
@@ -149,11 +150,53 @@ def sections(quick=False):
     return lines
 
 
+def tenth_chunks(runs):
+    """The chunk size before :func:`~hopmission.planner.execute.campaign.chunk_size`: a tenth of
+    the campaign, 16 to 512 runs (the baseline of :func:`chunk_sections`)."""
+    return min(512, max(16, -(-runs // 10)))
+
+
+def chunk_sections(quick=False):
+    """Whole campaigns' flights on one core (the nominal plan made once, outside the timing),
+    chunked as :func:`~hopmission.planner.execute.campaign.chunk_size` does against
+    :func:`tenth_chunks`, in turn; every run's figures compared."""
+    names = ("jacksboro-dem-traverse", "mars-points-traverse", "lunar-heightmap-traverse")
+    sizes = (200,) if quick else (200, 1000)
+    lines = ["Campaign flights on one core in this process (`fly_runs` over the chunks of a "
+             "campaign, the nominal plan made beforehand), chunked by `chunk_size` (a tenth of "
+             f"the runs within {pc.CHUNK_MIN}-{pc.CHUNK}) against a tenth within 16-512; "
+             "median of 3, the two measured in turn; every run's figures compared.", "",
+             "| mission | runs | tenth, 16-512: chunk | s | `chunk_size`: chunk | s | faster by "
+             "| same figures |", "|---|---:|---:|---:|---:|---:|---:|---|"]
+    for name in names:
+        m = load_mission(ROOT / "missions" / f"{name}.yaml")
+        kit = pc._kit(m, pc._nominal(m))
+        for runs in sizes:
+            seeds = [pc.run_seed(11, i) for i in range(runs)]
+            rules = (tenth_chunks(runs), pc.chunk_size(runs))
+            times, tables = ([], []), [None, None]
+            for _ in range(3):
+                for k, size in enumerate(rules):
+                    t0 = time.perf_counter()
+                    tables[k] = pc.RunTable.concat([
+                        pc.fly_runs(kit, np.arange(a, min(a + size, runs)), seeds[a:a + size])
+                        for a in range(0, runs, size)])
+                    times[k].append(time.perf_counter() - t0)
+            old, new = (float(np.median(t)) for t in times)
+            same = all(np.array_equal(tables[0].data[key], tables[1].data[key], equal_nan=True)
+                       for key in tables[0].data)
+            lines.append(f"| {name} | {runs} | {rules[0]} | {old:.2f} | {rules[1]} | {new:.2f} "
+                         f"| {old / new:.1f}× | {'yes' if same else 'NO'} |")
+    return lines
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--chunks", action="store_true",
+                    help="only the chunk-size comparison (chunk_sections)")
     a = ap.parse_args()
-    print("\n".join(sections(quick=a.quick)))
+    print("\n".join(chunk_sections(a.quick) if a.chunks else sections(quick=a.quick)))
 
 
 if __name__ == "__main__":

@@ -43,9 +43,9 @@ The result types (:class:`Campaign`, :class:`RunTable`) and the statistics
 (:func:`campaign_summary`) live in :mod:`hopmission.planner.execute.results` and are importable
 from here.
 
-Runs are flown in chunks of at most :data:`CHUNK` runs (a tenth of the campaign when that is
-smaller, so that progress is reported every 10 %), every hop of a chunk at once
-(:func:`hopmission.guidance.batch.fly_batch`); the chunks go to a local process pool or a Dask
+Runs are flown in chunks (:func:`chunk_size`: a tenth of the campaign, so that progress is
+reported every 10 %, within :data:`CHUNK_MIN` and :data:`CHUNK` runs), every hop of a chunk at
+once (:func:`hopmission.guidance.batch.fly_batch`); the chunks go to a local process pool or a Dask
 cluster and come back in order. A run's arithmetic does not depend on the other runs of its
 chunk, so a campaign's result is the same for any number of workers and any chunking.
 """
@@ -107,6 +107,8 @@ from .run import run_mission
 
 __all__ = [
     "CHUNK",
+    "CHUNK_MIN",
+    "chunk_size",
     "Campaign",
     "RunTable",
     "run_seed",
@@ -120,8 +122,12 @@ __all__ = [
     "run_success",
 ]
 
-CHUNK = 512
+CHUNK = 1024
 """Most runs per task, flown together hop by hop (a run's figures do not depend on the others)."""
+CHUNK_MIN = 256
+"""Fewest runs per task of a campaign that has more: every step of a hop's flight costs a pass of
+numpy calls whatever the number of runs, which dominates below a few hundred runs (on the DEM
+traverse 200 runs took 9 s in chunks of 20 and 1.4 s in one)."""
 MAX_RUNS = 10_000_000
 """Most runs of one campaign (its per-run table is held in memory)."""
 CONNECT_TIMEOUT = 10.0
@@ -707,8 +713,7 @@ def _run_campaign(mission, runs, seed=None, workers=None, scheduler=None, progre
     kit = _kit(mission, nominal)
     idx = np.arange(int(runs))
     seeds = [run_seed(seed, i) for i in idx.tolist()]
-    # about a tenth of the campaign per chunk (for the progress report), at most CHUNK runs
-    size = min(CHUNK, max(16, -(-int(runs) // 10)))
+    size = chunk_size(int(runs), 1 if scheduler is None and workers == 1 else workers)
     chunks = [(idx[a:a + size], seeds[a:a + size]) for a in range(0, int(runs), size)]
     parts = [None] * len(chunks)
     done = 0
@@ -731,6 +736,16 @@ def _run_campaign(mission, runs, seed=None, workers=None, scheduler=None, progre
     return Campaign(mission=mission, nominal=nominal, seed=int(seed), table=table,
                     success=run_success(kit, table),
                     meta={"tolerance": kit.tolerance, "max_corrections": kit.max_corrections})
+
+
+def chunk_size(runs, workers=1):
+    """Runs per task of a campaign of ``runs`` on ``workers`` processes: a tenth of the runs
+    (progress is reported per task), but at least :data:`CHUNK_MIN` and at most :data:`CHUNK`,
+    and at most an equal share of each worker when there are several (at least 16 runs)."""
+    size = min(CHUNK, max(CHUNK_MIN, -(-runs // 10)))
+    if workers > 1:
+        size = min(size, max(16, -(-runs // workers)))
+    return max(1, min(size, runs))
 
 
 def _checked(mission, runs, seed, workers):

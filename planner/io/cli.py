@@ -279,7 +279,8 @@ MAX_WORKERS = 256
 """Most ``--workers`` (local processes)."""
 PROGRESS_AFTER = 2.0
 """Seconds after which a run without a terminal on stderr reports its progress there, one
-line per hop (``plan``) or per tenth of the runs (``montecarlo``); the environment variable
+line per hop (``plan``) or per chunk of the runs (``montecarlo``: a tenth of them, within
+:func:`~hopmission.planner.execute.campaign.chunk_size`'s bounds); the environment variable
 ``HOPMISSION_PROGRESS_AFTER`` overrides it."""
 
 
@@ -528,8 +529,8 @@ def _hop_progress(quiet):
 
 
 def _progress_bar(quiet):
-    """``progress(done, total)`` drawing a bar on stderr (when not a tty, a line per 10 % once
-    the campaign has taken :data:`PROGRESS_AFTER` seconds)."""
+    """``progress(done, total)`` drawing a bar on stderr (when not a tty, a line per chunk, at
+    most one per 10 %, once the campaign has taken :data:`PROGRESS_AFTER` seconds)."""
     if quiet:
         return None
     tty = sys.stderr.isatty()

@@ -122,13 +122,36 @@ def test_worst_run_is_the_one_with_the_worst_hop_and_replays(mission_file, capsy
 
 
 def test_progress_without_a_terminal_about_every_tenth(mission_file, capsys, monkeypatch):
+    """A line per chunk: a tenth of the runs where that is at least CHUNK_MIN runs (lowered
+    here, so that 200 runs make tenths), else per CHUNK_MIN runs (200 runs: one line)."""
+    import hopmission.planner.execute.campaign as pc
+
     monkeypatch.setenv("HOPMISSION_PROGRESS_AFTER", "0")  # report at once, however short
-    assert main(["montecarlo", str(mission_file), "--runs", "200", "--workers", "1",
-                 "--no-record"]) == 0
-    err = capsys.readouterr().err.strip().splitlines()
-    done = [int(re.match(r"montecarlo: (\d+)/200 runs", ln).group(1)) for ln in err]
-    assert done[-1] == 200 and len(done) >= 9
-    assert max(np.diff([0, *done])) <= 20
+    argv = ["montecarlo", str(mission_file), "--runs", "200", "--workers", "1", "--no-record"]
+    for low, lines in ((16, None), (pc.CHUNK_MIN, 1)):
+        with monkeypatch.context() as mp:
+            mp.setattr(pc, "CHUNK_MIN", low)
+            assert main(argv) == 0
+        err = capsys.readouterr().err.strip().splitlines()
+        done = [int(re.match(r"montecarlo: (\d+)/200 runs", ln).group(1)) for ln in err]
+        assert done[-1] == 200
+        if lines is None:
+            assert len(done) >= 9 and max(np.diff([0, *done])) <= 20
+        else:
+            assert len(done) == lines
+
+
+@pytest.mark.parametrize("runs, workers, sizes", [
+    (200, 1, [200]), (1000, 1, [256, 256, 256, 232]), (5000, 1, [500] * 10),
+    (20000, 1, [1024] * 19 + [544]), (200, 2, [100, 100]), (1000, 4, [250] * 4),
+    (20, 2, [16, 4]), (3, 1, [3]),
+])
+def test_campaign_chunks_a_tenth_within_bounds_and_a_share_per_worker(runs, workers, sizes):
+    """Chunks: a tenth of the runs within [CHUNK_MIN, CHUNK], at most a worker's share."""
+    import hopmission.planner.execute.campaign as pc
+
+    size = pc.chunk_size(runs, workers)
+    assert [min(size, runs - a) for a in range(0, runs, size)] == sizes
 
 
 def _plan_process(mission, *args, after):
