@@ -173,6 +173,7 @@ SIZES = "### Terrain build and contact queries"
 TERRAIN = "    .venv/bin/python -m bench.bench_terrain"
 CAMPAIGN = "Campaign runs flown on one core in this process"
 WORKERS = "Whole campaign (`run_campaign`"
+CHUNKS = "### Chunks of a campaign: a tenth of the runs, at least 256"
 CHOICE = "| mission | objective | hops | choice median s | choice max s |"
 PLAN = "| mission (robust) | plan s, direct |"
 RECORD = "    .venv/bin/python -m bench.bench_record"
@@ -267,6 +268,10 @@ README_SPEED = [
     claim(r"law\), ([\d.]+)–([\d.]+)× flying the\s+same runs one at a time",
           lambda: lo(CAMPAIGN, lambda r: True, "speed-up"),
           lambda: hi(CAMPAIGN, lambda r: True, "speed-up")),
+    claim(r"a campaign of 200 runs flies ([\d.]+)–([\d.]+)× faster in one chunk than in "
+          r"tenths",
+          lambda: lo(CHUNKS, lambda r: r[1] == "200", "faster by"),
+          lambda: hi(CHUNKS, lambda r: r[1] == "200", "faster by")),
     claim(r"2 workers ([\d.]+)× one on the whole Mars",
           lambda: cell(WORKERS, "1", "wall s") / cell(WORKERS, "2", "wall s")),
     claim(r"costs\s+([\d.]+)–([\d.]+) s per hop \(median; ([\d.]+) s at most\)",
@@ -324,7 +329,7 @@ README_SPEED = [
 SETTINGS = {
     "navigation.md Cost": {"2", "15", "64", "512"},
     "README Speed": {"2", "1", "0.01", "100", "320,000", "1000", "1,000,000", "4,096", "1,000",
-                     "64", "10", "20,000", "3", "400"},
+                     "64", "10", "20,000", "3", "400", "256", "200"},
     "README navigated campaigns": {"50", "2"},
 }
 
