@@ -713,7 +713,9 @@ def _run_campaign(mission, runs, seed=None, workers=None, scheduler=None, progre
     kit = _kit(mission, nominal)
     idx = np.arange(int(runs))
     seeds = [run_seed(seed, i) for i in idx.tolist()]
-    size = chunk_size(int(runs), 1 if scheduler is None and workers == 1 else workers)
+    if scheduler is not None:  # a cluster's share per worker is per thread it runs tasks on
+        workers = _cluster_threads(scheduler, workers)
+    size = chunk_size(int(runs), workers)
     chunks = [(idx[a:a + size], seeds[a:a + size]) for a in range(0, int(runs), size)]
     parts = [None] * len(chunks)
     done = 0
@@ -746,6 +748,16 @@ def chunk_size(runs, workers=1):
     if workers > 1:
         size = min(size, max(16, -(-runs // workers)))
     return max(1, min(size, runs))
+
+
+def _cluster_threads(client, default):
+    """The threads a Dask ``client``'s cluster runs tasks on (``client.nthreads()``, summed
+    over its workers), or ``default`` when it does not say (an empty cluster, another client)."""
+    try:
+        n = int(sum(client.nthreads().values()))
+    except Exception:  # noqa: BLE001 - not a distributed.Client, or the scheduler is gone
+        return default
+    return n if n >= 1 else default
 
 
 def _checked(mission, runs, seed, workers):

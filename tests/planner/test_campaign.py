@@ -462,3 +462,21 @@ def test_campaign_table_parts_hold_every_column_once(campaign):
     for w, o, p in zip(whole, out, spread, strict=True):
         assert o[0] == p[0] == w[0]
         assert sorted(o + p[1:]) == sorted(w)
+
+
+def test_a_cluster_campaign_is_chunked_per_thread_of_the_cluster():
+    """On Dask the share per worker is per thread of the cluster (``client.nthreads()``), so a
+    cluster larger than this machine gets as many chunks as it has threads to run them."""
+
+    class Client:
+        def __init__(self, threads):
+            self.threads = threads
+
+        def nthreads(self):
+            return self.threads
+
+    assert pc._cluster_threads(Client({"tcp://a": 2, "tcp://b": 3}), 1) == 5
+    assert pc._cluster_threads(Client({}), 2) == 2  # no worker yet: the local default
+    assert pc._cluster_threads(object(), 4) == 4
+    assert pc.chunk_size(1000, pc._cluster_threads(Client({"tcp://a": 8}), 2)) == 125
+    assert pc.chunk_size(1000, 2) == 256
