@@ -401,7 +401,8 @@ def _integrate_rows(fun, runs, surface, solver, out, hist, late=None):
         ended = slow & (t - since(slow_since, idx, t, slow) > t_hover)
         if late is not None:
             crawl = V2 < HOVER_SPEED * HOVER_SPEED
-            ended |= crawl & (t - t0 > late) & (t - since(crawl_since, idx, t, crawl) > t_crawl)
+            ended |= crawl & (t - np.maximum(since(crawl_since, idx, t, crawl), t0 + late)
+                              > t_crawl)
         return ended
 
     below = ~(event(np.arange(N), out.y) >= -1e-9)

@@ -85,8 +85,11 @@ that slow is within ``STALL_SPEED² / 2g`` of the energy ceiling; an arc passes 
 HOVER_SPEED = 0.5
 """A flight that follows a plan and is still in the air :data:`HOVER_LATE` times the plan's
 flight time after its start also hovers once it has stayed below this speed (m/s) for longer
-than ``hover_time(g, HOVER_SPEED)``. Slow is then within ``HOVER_SPEED² / 2g`` of the energy
-ceiling (3.4 cm on Mars), which an arc passes in at most ``2 HOVER_SPEED / g``. The test at
+than ``hover_time(g, HOVER_SPEED)`` since then (a slow spell is counted from that time at the
+earliest: a short correction hop held slow near its apex for about a second before it comes
+down would otherwise be cut short just before landing). Slow is then within
+``HOVER_SPEED² / 2g`` of the energy ceiling (3.4 cm on Mars), which an arc passes in at most
+``2 HOVER_SPEED / g``. The test at
 :data:`STALL_SPEED` alone misses a law that holds the robot there in a limit cycle: the
 thrust fades out below STALL_SPEED, the robot sinks and speeds up, the thrust turns it back
 up, and the speed swings between about 0.05 and 0.4 m/s for as long as the flight is let."""
@@ -497,9 +500,9 @@ def _flight_rhs(law, g, max_lateral_accel, thrust_scale):
 
 def _hover_check(g, t0=0.0, late=None):
     """``stop(t, y)`` of a flight started at ``t0`` (s): why it hovers, or None. Below
-    :data:`STALL_SPEED` for longer than :func:`hover_time`; or, ``late`` s after ``t0`` (a
-    planned flight's :func:`hover_late`; None: never), below :data:`HOVER_SPEED` for longer
-    than ``hover_time(g, HOVER_SPEED)``."""
+    :data:`STALL_SPEED` for longer than :func:`hover_time`; or below :data:`HOVER_SPEED` for
+    longer than ``hover_time(g, HOVER_SPEED)`` counted from ``late`` s after ``t0`` (a planned
+    flight's :func:`hover_late`; None: never) at the earliest."""
     t_hover, t_crawl = hover_time(g), hover_time(g, HOVER_SPEED)
     stall, crawl = STALL_SPEED, HOVER_SPEED
     slow_since = [None]  # when the speed last fell below STALL_SPEED (None: it is above)
@@ -521,7 +524,7 @@ def _hover_check(g, t0=0.0, late=None):
             return (f"the robot hovers at its energy ceiling: below {stall:g} m/s for "
                     f"{t - slow_since[0]:.2f} s at ({y[0]:.2f}, {y[1]:.2f}, {y[2]:.2f}), "
                     f"held up by the lateral thrust (the law cannot bring it to the aim)")
-        if late is not None and t - t0 > late and t - crawl_since[0] > t_crawl:
+        if late is not None and t - max(crawl_since[0], t0 + late) > t_crawl:
             return (f"the robot hovers at its energy ceiling: below {crawl:g} m/s for "
                     f"{t - crawl_since[0]:.2f} s at ({y[0]:.2f}, {y[1]:.2f}, {y[2]:.2f}), "
                     f"{t - t0:.2f} s after the start, {HOVER_LATE:g} times the plan's flight "

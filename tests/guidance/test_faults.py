@@ -201,12 +201,64 @@ def test_a_planned_flight_held_up_in_a_limit_cycle_is_ended_as_a_hover_once_late
     assert not free.landed and "hovers" not in free.message
     assert free.speed[5:].min() > STALL_SPEED and free.speed.max() < HOVER_SPEED
     assert np.ptp(free.r[:, 2]) < 0.05 and free.t[-1] > 19.0
-    # with a plan of 2 s: ended as a hover at the first step past 1.5 × 2 s
+    # with a plan of 2 s: ended as a hover at the first step past the hover time after 1.5 × 2 s
     t_f = 2.0
     f = fly(Holder([5.0, 0.0, 0.0], 4 * g, t_f), r0, v0, flat)
     assert not f.landed and f"below {HOVER_SPEED:g} m/s" in f.message
-    late = max(HOVER_LATE * t_f, hover_time(g, HOVER_SPEED))
+    late = HOVER_LATE * t_f + hover_time(g, HOVER_SPEED)
     assert late < f.t[-1] <= late + (f.t[-1] - f.t[-2]) + 1e-12
+
+
+class HoldThenDrop(Holder):
+    """:class:`Holder` until ``t_release`` (s), then no thrust: the robot falls from its
+    energy ceiling and lands."""
+
+    def __init__(self, aim, a, t_f, t_release):
+        super().__init__(aim, a, t_f)
+        self.t_release = float(t_release)
+
+    def evaluate(self, t, state):
+        return (self.a if t < self.t_release else 0.0), 0.0, 1.0
+
+    def batched(self, n):
+        return _HoldThenDropRows(self.a, self.t_release)
+
+
+class _HoldThenDropRows(_HolderRows):
+    def __init__(self, a, t_release):
+        super().__init__(a)
+        self.t_release = t_release
+
+    def __call__(self, idx, t, state):
+        n = len(idx)
+        return np.where(t < self.t_release, self.a, 0.0) * np.ones(n), np.zeros(n), np.ones(n)
+
+
+def test_a_flight_held_slow_from_before_its_late_time_lands_if_released_within_the_hover_time():
+    """A short hop held slow near its apex for about a second and then let down (a correction
+    hop of the lunar traverse did this) lands: the slow spell counts from 1.5 t_f on, not from
+    when it began. Held for longer than the hover time past 1.5 t_f, it hovers."""
+    from hopmission.guidance.batch import HOVERING, LANDED, fly_batch
+    from hopmission.guidance.flight import HOVER_LATE, HOVER_SPEED, hover_time
+
+    g, t_f = 1.62, 1.0
+    late, t_crawl = HOVER_LATE * t_f, hover_time(g, HOVER_SPEED)
+    r0, v0 = [0.0, 0.0, 1.0], [0.35, 0.0, 0.0]
+    flat = Surface(g, lambda x, y: 0.0)
+    soon = HoldThenDrop([5.0, 0.0, 0.0], 4 * g, t_f, late + 0.4 * t_crawl)
+    f = fly(soon, r0, v0, flat)
+    assert f.landed, f.message
+    assert f.speed[f.t < soon.t_release].max() < HOVER_SPEED  # slow from the start, held
+    assert f.landing_time > soon.t_release + 0.5  # it fell from about 1 m
+    long_law = HoldThenDrop([5.0, 0.0, 0.0], 4 * g, t_f, late + 2.0 * t_crawl)
+    held = fly(long_law, r0, v0, flat)
+    assert not held.landed and "hovers" in held.message
+    runs, ground = Runs(np.array([r0, r0]), np.array([v0, [0.35, 0.0, 0.2]])), Surface(
+        g, height=lambda x, y: np.zeros(np.shape(x)))
+    b = fly_batch(soon, runs, ground)
+    assert b.status.tolist() == [LANDED, LANDED]
+    assert b.landing_time[0] == pytest.approx(f.landing_time, abs=1e-9)
+    assert fly_batch(long_law, runs, ground).status.tolist() == [HOVERING, HOVERING]
 
 
 def test_a_lob_slow_past_its_plans_flight_time_still_lands():
