@@ -126,8 +126,9 @@ CHUNK = 1024
 """Most runs per task, flown together hop by hop (a run's figures do not depend on the others)."""
 CHUNK_MIN = 256
 """Fewest runs per task of a campaign that has more: every step of a hop's flight costs a pass of
-numpy calls whatever the number of runs, which dominates below a few hundred runs (on the DEM
-traverse 200 runs took 9 s in chunks of 20 and 1.4 s in one)."""
+numpy calls whatever the number of runs, which dominates below a few hundred runs (a campaign
+of 200 runs flies several times faster in one chunk than in tenths: bench/RESULTS.md, "Chunks
+of a campaign")."""
 MAX_RUNS = 10_000_000
 """Most runs of one campaign (its per-run table is held in memory)."""
 CONNECT_TIMEOUT = 10.0
