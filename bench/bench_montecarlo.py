@@ -114,13 +114,8 @@ def sections(quick=False):
         seeds = [pc.run_seed(1, i) for i in range(runs)]
         pc.fly_runs(kit, np.arange(8), seeds[:8])  # warm-up
         t0 = time.perf_counter()
-        tab = pc.fly_runs(kit, np.arange(runs)[:pc.CHUNK], seeds[:pc.CHUNK])
-        parts = [tab]
-        for a in range(pc.CHUNK, runs, pc.CHUNK):
-            parts.append(pc.fly_runs(kit, np.arange(a, min(a + pc.CHUNK, runs)),
-                                     seeds[a:a + pc.CHUNK]))
+        table = _fly_chunked(kit, seeds, pc.CHUNK)
         dt = time.perf_counter() - t0
-        table = pc.RunTable.concat(parts)
         hops = int(np.sum(table.hops_done))
         t0 = time.perf_counter()
         ref = _scalar_runs(kit, seeds[:base_runs], table)
@@ -148,6 +143,13 @@ def sections(quick=False):
         ref = ref or text
         lines.append(f"| {w} | {dt:.2f} | {n / dt:,.0f} | {same} |")
     return lines
+
+
+def _fly_chunked(kit, seeds, size):
+    """The runs of ``seeds`` flown in this process in chunks of ``size``, as one table."""
+    n = len(seeds)
+    return pc.RunTable.concat([pc.fly_runs(kit, np.arange(a, min(a + size, n)), seeds[a:a + size])
+                               for a in range(0, n, size)])
 
 
 def tenth_chunks(runs):
@@ -178,9 +180,7 @@ def chunk_sections(quick=False):
             for _ in range(3):
                 for k, size in enumerate(rules):
                     t0 = time.perf_counter()
-                    tables[k] = pc.RunTable.concat([
-                        pc.fly_runs(kit, np.arange(a, min(a + size, runs)), seeds[a:a + size])
-                        for a in range(0, runs, size)])
+                    tables[k] = _fly_chunked(kit, seeds, size)
                     times[k].append(time.perf_counter() - t0)
             old, new = (float(np.median(t)) for t in times)
             same = all(np.array_equal(tables[0].data[key], tables[1].data[key], equal_nan=True)
