@@ -53,6 +53,7 @@ chunk, so a campaign's result is the same for any number of workers and any chun
 from __future__ import annotations
 
 import dataclasses
+import gc
 import os
 from dataclasses import dataclass
 
@@ -845,8 +846,8 @@ def connect_scheduler(address, timeout=None):
                            "pip install 'dask[distributed]'") from None
     timeout = CONNECT_TIMEOUT if timeout is None else float(timeout)
     try:
-        return call_with_timeout(lambda: Client(address, timeout=f"{timeout:g}s"),
-                                 timeout + 2.0, name="dask-connect")
+        return call_with_timeout(lambda: _client(Client, address, timeout), timeout + 2.0,
+                                 name="dask-connect")
     except Stalled:
         raise MissionError(f"--scheduler: no answer from the Dask scheduler at {address} "
                            f"within {timeout:g} s") from None
@@ -854,6 +855,28 @@ def connect_scheduler(address, timeout=None):
         why = " ".join(str(exc).split())[:200] or type(exc).__name__
         raise MissionError(f"--scheduler: cannot reach the Dask scheduler at {address}: "
                            f"{why}") from None
+
+
+class _NotConnected(Exception):
+    """Why ``distributed.Client`` could not connect (its message alone, no traceback)."""
+
+
+def _client(Client, address, timeout):
+    """``Client(address)`` within ``timeout`` s; if it fails, the half-started client is
+    collected before the error is raised.
+
+    A client that fails to connect is left in reference cycles, so the garbage collector
+    finalises it later, at whatever allocation it runs. Its ``__del__`` closes it, which takes
+    the lock that every ``distributed`` client's loop runner shares (a class attribute, not
+    re-entrant): run inside another client's or cluster's start, which holds that lock, it
+    waits for it for ever, and so does every later client or ``LocalCluster`` of the process.
+    Collected here, outside the lock, it cannot."""
+    try:
+        return Client(address, timeout=f"{timeout:g}s")
+    except Exception as exc:  # noqa: BLE001 - whatever Dask raised: it is not reachable
+        failure = _NotConnected(" ".join(str(exc).split())[:200] or type(exc).__name__)
+    gc.collect()  # (the error's traceback, which held the client, is gone)
+    raise failure
 
 
 def replay_run(mission: Mission, seed, nominal=None):

@@ -480,3 +480,22 @@ def test_a_cluster_campaign_is_chunked_per_thread_of_the_cluster():
     assert pc._cluster_threads(object(), 4) == 4
     assert pc.chunk_size(1000, pc._cluster_threads(Client({"tcp://a": 8}), 2)) == 125
     assert pc.chunk_size(1000, 2) == 256
+
+
+@pytest.mark.slow
+def test_a_failed_connection_leaves_no_client_for_the_garbage_collector():
+    """A client that failed to connect, finalised later by the garbage collector inside
+    another client's start, would wait for ever on the lock that every client's loop runner
+    shares (and so would every later client or cluster of the process): the failed client is
+    collected before the error is raised, so none is left behind."""
+    import gc
+
+    distributed = pytest.importorskip("distributed")
+    gc.disable()  # nothing but connect_scheduler itself may collect it
+    try:
+        with pytest.raises(MissionError, match="cannot reach the Dask scheduler"):
+            pc.connect_scheduler("tcp://127.0.0.1:9", timeout=1.0)
+        left = [o for o in gc.get_objects() if isinstance(o, distributed.Client)]
+    finally:
+        gc.enable()
+    assert left == []
