@@ -870,7 +870,9 @@ def _client(Client, address, timeout):
     the lock that every ``distributed`` client's loop runner shares (a class attribute, not
     re-entrant): run inside another client's or cluster's start, which holds that lock, it
     waits for it for ever, and so does every later client or ``LocalCluster`` of the process.
-    Collected here, outside the lock, it cannot."""
+    Collected here, outside the lock, it cannot; so is any such client already waiting to be
+    collected when this one starts."""
+    gc.collect()
     try:
         return Client(address, timeout=f"{timeout:g}s")
     except Exception as exc:  # noqa: BLE001 - whatever Dask raised: it is not reachable
