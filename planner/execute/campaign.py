@@ -851,14 +851,14 @@ def connect_scheduler(address, timeout=None):
     except Stalled:
         raise MissionError(f"--scheduler: no answer from the Dask scheduler at {address} "
                            f"within {timeout:g} s") from None
-    except Exception as exc:  # noqa: BLE001 - whatever Dask raised: it is not reachable
-        why = " ".join(str(exc).split())[:200] or type(exc).__name__
+    except _NotConnected as exc:
         raise MissionError(f"--scheduler: cannot reach the Dask scheduler at {address}: "
-                           f"{why}") from None
+                           f"{exc}") from None
 
 
 class _NotConnected(Exception):
-    """Why ``distributed.Client`` could not connect (its message alone, no traceback)."""
+    """Why ``distributed.Client`` could not connect: what it raised, on one line of at most
+    200 characters (its message, else its type), without its traceback."""
 
 
 def _client(Client, address, timeout):
