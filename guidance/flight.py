@@ -89,10 +89,10 @@ than ``hover_time(g, HOVER_SPEED)`` since then (a slow spell is counted from tha
 earliest: a short correction hop held slow near its apex for about a second before it comes
 down would otherwise be cut short just before landing). Slow is then within
 ``HOVER_SPEED² / 2g`` of the energy ceiling (3.4 cm on Mars), which an arc passes in at most
-``2 HOVER_SPEED / g``. The test at
-:data:`STALL_SPEED` alone misses a law that holds the robot there in a limit cycle: the
-thrust fades out below STALL_SPEED, the robot sinks and speeds up, the thrust turns it back
-up, and the speed swings between about 0.05 and 0.4 m/s for as long as the flight is let."""
+``2 HOVER_SPEED / g``. The test at :data:`STALL_SPEED` alone misses a law that holds the robot
+there in a limit cycle: the thrust fades out below STALL_SPEED, the robot sinks and speeds up,
+the thrust turns it back up, and the speed swings between about 0.05 and 0.4 m/s for as long as
+the flight is let."""
 HOVER_LATE = 1.5
 """See :data:`HOVER_SPEED`: the share of the plan's flight time after which it applies (the
 dispersed runs of a hop land within a few per cent of its flight time)."""
@@ -498,6 +498,13 @@ def _flight_rhs(law, g, max_lateral_accel, thrust_scale):
     return rhs, last
 
 
+def _hovers(speed, spell, y, when=""):
+    """Why a flight hovers: below ``speed`` (m/s) for ``spell`` s at the state ``y``."""
+    return (f"the robot hovers at its energy ceiling: below {speed:g} m/s for {spell:.2f} s at "
+            f"({y[0]:.2f}, {y[1]:.2f}, {y[2]:.2f}), {when}held up by the lateral thrust (the "
+            f"law cannot bring it to the aim)")
+
+
 def _hover_check(g, t0=0.0, late=None):
     """``stop(t, y)`` of a flight started at ``t0`` (s): why it hovers, or None. Below
     :data:`STALL_SPEED` for longer than :func:`hover_time`; or below :data:`HOVER_SPEED` for
@@ -521,15 +528,11 @@ def _hover_check(g, t0=0.0, late=None):
         elif slow_since[0] is None:
             slow_since[0] = t
         if slow_since[0] is not None and t - slow_since[0] > t_hover:
-            return (f"the robot hovers at its energy ceiling: below {stall:g} m/s for "
-                    f"{t - slow_since[0]:.2f} s at ({y[0]:.2f}, {y[1]:.2f}, {y[2]:.2f}), "
-                    f"held up by the lateral thrust (the law cannot bring it to the aim)")
+            return _hovers(stall, t - slow_since[0], y)
         if late is not None and t - max(crawl_since[0], t0 + late) > t_crawl:
-            return (f"the robot hovers at its energy ceiling: below {crawl:g} m/s for "
-                    f"{t - crawl_since[0]:.2f} s at ({y[0]:.2f}, {y[1]:.2f}, {y[2]:.2f}), "
-                    f"{t - t0:.2f} s after the start, {HOVER_LATE:g} times the plan's flight "
-                    f"time and more, held up by the lateral thrust (the law cannot bring it "
-                    f"to the aim)")
+            return _hovers(crawl, t - crawl_since[0], y,
+                           f"{t - t0:.2f} s after the start, {HOVER_LATE:g} times the plan's "
+                           f"flight time and more, ")
         return None
 
     return hovering
